@@ -1,0 +1,1 @@
+# stereo CLI (apps/)

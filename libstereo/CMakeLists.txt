@@ -1,0 +1,19 @@
+# stereo::core — core types, stage interface, registry, pipeline, I/O, metrics, pipeline specs.
+set(STEREO_CORE_SOURCES
+  src/cost_volume.cc
+  src/disparity_map.cc
+  src/image.cc
+  src/options.cc
+  src/parallel.cc
+  src/pipeline.cc
+  src/registry.cc)
+# Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).
+foreach(area io metrics spec)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${area}/sources.cmake)
+    include(${CMAKE_CURRENT_SOURCE_DIR}/src/${area}/sources.cmake)
+  endif()
+endforeach()
+stereo_add_library(NAME stereo_core ALIAS core
+  SOURCES ${STEREO_CORE_SOURCES}
+  DEPS ${OpenCV_LIBS} OpenMP::OpenMP_CXX Threads::Threads)
+target_include_directories(stereo_core PUBLIC ${OpenCV_INCLUDE_DIRS})

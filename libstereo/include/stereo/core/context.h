@@ -1,0 +1,26 @@
+// Context: run-wide settings that are not stage options (threads, memory budget, weights).
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <string>
+
+namespace stereo {
+
+struct Context {
+  // Worker threads; -1 = all cores. Results never depend on it (fixed work split, see parallel.h).
+  int num_threads = -1;
+  // Upper bound on one stage's big buffers (cost volumes, activations) in bytes; 0 = no limit.
+  // Stages that would exceed it throw ResourceError stating needed and allowed bytes.
+  size_t max_memory_bytes = 0;
+  // Weights file for learned stages (safetensors); empty = the stage's default or an error.
+  std::string weights_path;
+  // Optional progress report in [0, 1] for long stages; may be empty.
+  std::function<void(double fraction)> progress;
+};
+
+// Throws ResourceError if `bytes` exceeds context.max_memory_bytes (when set). `what` names the
+// buffer, e.g. "census cost volume 1242x375x128 uint16".
+void CheckMemoryBudget(const Context& context, size_t bytes, const std::string& what);
+
+}  // namespace stereo

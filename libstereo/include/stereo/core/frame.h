@@ -1,0 +1,40 @@
+// StereoFrame: the data that flows through a pipeline. Each stage reads some fields and writes
+// others (Stage::inputs / Stage::outputs); the Pipeline checks the order before running.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/disparity_map.h"
+#include "stereo/core/image.h"
+
+namespace stereo {
+
+// Bit flags naming the fields of StereoFrame, for stage input/output declarations.
+enum Field : uint32_t {
+  kFieldImages = 1u << 0,          // left, right (always present)
+  kFieldCost = 1u << 1,            // cost (left-referenced volume)
+  kFieldDisparity = 1u << 2,       // disparity (left view)
+  kFieldDisparityRight = 1u << 3,  // disparity_right (right view, for LR checks)
+  kFieldConfidence = 1u << 4,      // disparity.confidence
+};
+using FieldSet = uint32_t;
+// "cost", "disparity", ...: comma-separated names of the fields in `fields`.
+std::string FieldNames(FieldSet fields);
+
+struct StereoFrame {
+  Image left, right;  // same size, same channel count (checked by Pipeline::Run)
+  // Disparity search range [min_disparity, max_disparity): max is exclusive, so
+  // num_disparities = max - min. min may be negative.
+  int min_disparity = 0;
+  int max_disparity = 64;
+
+  CostVolume cost;                 // H x W x D, referenced to the left image
+  DisparityMap disparity;          // left view
+  DisparityMap disparity_right;    // right view (d > 0: right (x, y) matches left (x + d, y))
+
+  int num_disparities() const { return max_disparity - min_disparity; }
+};
+
+}  // namespace stereo

@@ -1,0 +1,56 @@
+// Pipeline: an ordered list of stages that it owns, checked and timed.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "stereo/core/context.h"
+#include "stereo/core/frame.h"
+#include "stereo/core/stage.h"
+
+namespace stereo {
+
+struct StageTiming {
+  std::string name;
+  double wall_ms = 0.0;
+  size_t peak_rss_bytes = 0;  // process peak resident memory after the stage (VmHWM)
+};
+
+class Pipeline {
+ public:
+  Pipeline() = default;
+  Pipeline(Pipeline&&) = default;
+  Pipeline& operator=(Pipeline&&) = default;
+
+  void Add(std::unique_ptr<Stage> stage);
+  size_t size() const { return stages_.size(); }
+  const Stage& stage(size_t i) const { return *stages_[i]; }
+
+  // Throws InvalidArgument naming the first stage whose inputs no earlier stage produces, e.g.
+  // "stage 3 'lr_check' needs disparity_right, which no earlier stage produces". Also fails if
+  // the pipeline produces no disparity at all.
+  void Validate() const;
+
+  // Checks the frame (images non-empty, same size and channels, range non-empty and not wider
+  // than the image), then runs every stage in order. Timings of this run are in timings().
+  void Run(const Context& context, StereoFrame* frame);
+  const std::vector<StageTiming>& timings() const { return timings_; }
+
+  // "census(w=9,h=7) > sgm > wta": the stage names joined (for tables and logs).
+  std::string Describe() const;
+
+ private:
+  std::vector<std::unique_ptr<Stage>> stages_;
+  std::vector<StageTiming> timings_;
+};
+
+// Checks that a frame can be processed: non-empty same-size images, a non-empty disparity range
+// whose width (num_disparities) does not exceed the image width. Throws InvalidArgument.
+void ValidateFrame(const StereoFrame& frame);
+
+// Current and peak resident set size of this process (Linux /proc/self/status), 0 if unknown.
+size_t CurrentRssBytes();
+size_t PeakRssBytes();
+
+}  // namespace stereo
