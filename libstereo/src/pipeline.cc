@@ -47,6 +47,7 @@ std::string FieldNames(FieldSet fields) {
       {kFieldDisparity, "disparity"},
       {kFieldDisparityRight, "disparity_right"},
       {kFieldConfidence, "confidence"},
+      {kFieldOutliers, "outliers"},
   };
   std::string out;
   for (const auto& [field, name] : kNames) {

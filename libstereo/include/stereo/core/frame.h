@@ -18,8 +18,12 @@ enum Field : uint32_t {
   kFieldDisparity = 1u << 2,       // disparity (left view)
   kFieldDisparityRight = 1u << 3,  // disparity_right (right view, for LR checks)
   kFieldConfidence = 1u << 4,      // disparity.confidence
+  kFieldOutliers = 1u << 5,        // outliers (classified by a left-right check)
 };
 using FieldSet = uint32_t;
+
+// Values of StereoFrame::outliers.
+enum OutlierClass : uint8_t { kConsistent = 0, kOcclusion = 1, kMismatch = 2 };
 // "cost", "disparity", ...: comma-separated names of the fields in `fields`.
 std::string FieldNames(FieldSet fields);
 
@@ -33,6 +37,9 @@ struct StereoFrame {
   CostVolume cost;                 // H x W x D, referenced to the left image
   DisparityMap disparity;          // left view
   DisparityMap disparity_right;    // right view (d > 0: right (x, y) matches left (x + d, y))
+  // Outlier classes of the left disparity, CV_8UC1, set by a left-right check (Mei et al. 2011):
+  // 0 = consistent, 1 = occlusion, 2 = mismatch. Empty until a stage produces it.
+  cv::Mat outliers;
 
   int num_disparities() const { return max_disparity - min_disparity; }
 };
