@@ -42,6 +42,8 @@ find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
 
 include(GNUInstallDirs)
+# Every executable (the `stereo` CLI, tests, benchmarks) lands in <build>/bin.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 include(cmake/StereoHelpers.cmake)
 
 add_subdirectory(libstereo)
