@@ -1,0 +1,5 @@
+# stereo::aggregation — cost aggregation and optimisation stages (box, cbca, sgm, scanline, wta).
+stereo_add_library(NAME stereo_aggregation ALIAS aggregation
+  SOURCES
+    src/cross_support.cc
+  DEPS stereo::core)

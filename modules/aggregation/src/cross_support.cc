@@ -1,0 +1,91 @@
+#include "stereo/aggregation/cross_support.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::aggregation {
+
+bool CrossArmOptions::IsValid(std::string* error) const {
+  if (l1 < 1 || l1 > 1000) {
+    *error = "l1 (maximum arm length) must be in 1..1000, got " + std::to_string(l1);
+    return false;
+  }
+  if (l2 < 0 || l2 > l1) {
+    *error = "l2 must be in 0..l1 (" + std::to_string(l1) + "), got " + std::to_string(l2);
+    return false;
+  }
+  if (!(tau1 > 0.0f) || !(tau2 > 0.0f)) {
+    *error = "tau1 and tau2 must be > 0, got tau1=" + std::to_string(tau1) +
+             " tau2=" + std::to_string(tau2);
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+// Max channel difference between pixels a and b (pointers to `channels` floats).
+inline float ColourDistance(const float* a, const float* b, int channels) {
+  float d = std::fabs(a[0] - b[0]);
+  for (int c = 1; c < channels; ++c) d = std::max(d, std::fabs(a[c] - b[c]));
+  return d;
+}
+
+// Length of the arm starting at `p` and stepping by `step` floats, at most `limit` steps.
+inline int ArmLength(const float* p, std::ptrdiff_t step, int limit, int channels,
+                     const CrossArmOptions& o) {
+  int length = 0;
+  const float* prev = p;
+  for (int k = 1; k <= limit; ++k) {
+    const float* q = p + step * k;
+    const float dp = ColourDistance(p, q, channels);
+    if (!(dp < o.tau1) || !(ColourDistance(q, prev, channels) < o.tau1)) break;
+    if (k > o.l2 && !(dp < o.tau2)) break;
+    length = k;
+    prev = q;
+  }
+  return length;
+}
+
+}  // namespace
+
+CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("cross arms: " + error);
+  if (image.empty()) throw InvalidArgument("cross arms: the image is empty");
+  cv::Mat pixels = image.pixels;
+  if (pixels.depth() != CV_32F) throw InvalidArgument("cross arms: expected a CV_32F image");
+  if (!pixels.isContinuous()) pixels = pixels.clone();
+  const int width = pixels.cols, height = pixels.rows, channels = pixels.channels();
+  CrossArms arms;
+  arms.left.create(height, width, CV_16SC1);
+  arms.right.create(height, width, CV_16SC1);
+  arms.up.create(height, width, CV_16SC1);
+  arms.down.create(height, width, CV_16SC1);
+  const std::ptrdiff_t row_step = static_cast<std::ptrdiff_t>(width) * channels;
+  ParallelFor(0, height, 16, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* row = pixels.ptr<float>(y);
+      int16_t* left = arms.left.ptr<int16_t>(y);
+      int16_t* right = arms.right.ptr<int16_t>(y);
+      int16_t* up = arms.up.ptr<int16_t>(y);
+      int16_t* down = arms.down.ptr<int16_t>(y);
+      for (int x = 0; x < width; ++x) {
+        const float* p = row + x * channels;
+        left[x] = static_cast<int16_t>(ArmLength(p, -channels, std::min(options.l1, x), channels, options));
+        right[x] = static_cast<int16_t>(
+            ArmLength(p, channels, std::min(options.l1, width - 1 - x), channels, options));
+        up[x] = static_cast<int16_t>(ArmLength(p, -row_step, std::min(options.l1, y), channels, options));
+        down[x] = static_cast<int16_t>(
+            ArmLength(p, row_step, std::min(options.l1, height - 1 - y), channels, options));
+      }
+    }
+  });
+  return arms;
+}
+
+}  // namespace stereo::aggregation

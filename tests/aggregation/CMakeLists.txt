@@ -1,0 +1,1 @@
+stereo_add_test(aggregation_cross_support_test SOURCES cross_support_test.cc LIBS stereo::aggregation)

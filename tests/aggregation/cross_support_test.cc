@@ -1,0 +1,134 @@
+#include "stereo/aggregation/cross_support.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::aggregation {
+namespace {
+
+// Piecewise-constant colour image with noise, so arms have many different lengths.
+Image MakeImage(int width, int height, int channels, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> noise(-3.0f, 3.0f);
+  cv::Mat m(height, width, channels == 3 ? CV_32FC3 : CV_32FC1);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      for (int c = 0; c < channels; ++c) {
+        const float base = static_cast<float>(((x / 13 + y / 9) * (40 + 30 * c)) % 256);
+        m.ptr<float>(y)[x * channels + c] = std::clamp(base + noise(rng), 0.0f, 255.0f);
+      }
+    }
+  }
+  Image image;
+  image.pixels = m;
+  return image;
+}
+
+float Dc(const cv::Mat& m, int y0, int x0, int y1, int x1) {
+  float d = 0.0f;
+  for (int c = 0; c < m.channels(); ++c) {
+    d = std::max(d, std::fabs(m.ptr<float>(y0)[x0 * m.channels() + c] - m.ptr<float>(y1)[x1 * m.channels() + c]));
+  }
+  return d;
+}
+
+// Textbook: the arm is the largest k such that every pixel 1..k satisfies the three rules.
+int NaiveArm(const cv::Mat& m, int y, int x, int dy, int dx, const CrossArmOptions& o) {
+  int k = 0;
+  while (true) {
+    const int n = k + 1, qy = y + dy * n, qx = x + dx * n;
+    if (qy < 0 || qy >= m.rows || qx < 0 || qx >= m.cols || n > o.l1) break;
+    const bool rule1 = Dc(m, y, x, qy, qx) < o.tau1 && Dc(m, qy, qx, qy - dy, qx - dx) < o.tau1;
+    const bool rule3 = n <= o.l2 || Dc(m, y, x, qy, qx) < o.tau2;
+    if (!rule1 || !rule3) break;
+    k = n;
+  }
+  return k;
+}
+
+TEST(CrossArms, MatchesNaiveRulesOnOddSizes) {
+  for (int channels : {1, 3}) {
+    const Image image = MakeImage(131, 97, channels, 7 + channels);
+    CrossArmOptions o;
+    o.l1 = 21;
+    o.l2 = 9;
+    o.tau1 = 20.0f;
+    o.tau2 = 5.0f;
+    const CrossArms arms = ComputeCrossArms(image, o);
+    ASSERT_EQ(arms.left.type(), CV_16SC1);
+    ASSERT_EQ(arms.left.rows, 97);
+    ASSERT_EQ(arms.left.cols, 131);
+    int mismatches = 0, distinct_long = 0;
+    for (int y = 0; y < 97; ++y) {
+      for (int x = 0; x < 131; ++x) {
+        mismatches += arms.left.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, 0, -1, o);
+        mismatches += arms.right.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, 0, 1, o);
+        mismatches += arms.up.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, -1, 0, o);
+        mismatches += arms.down.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, 1, 0, o);
+        distinct_long += arms.right.at<int16_t>(y, x) > o.l2;
+      }
+    }
+    EXPECT_EQ(mismatches, 0);
+    EXPECT_EQ(arms.left.at<int16_t>(0, 0), 0);   // image border
+    EXPECT_EQ(arms.up.at<int16_t>(0, 50), 0);
+    EXPECT_GT(distinct_long, 100);  // the tau2 rule was exercised
+  }
+}
+
+TEST(CrossArms, UniformImageGivesMaximumArmsClippedByBorders) {
+  Image image;
+  image.pixels = cv::Mat(40, 50, CV_32FC1, cv::Scalar(100.0f));
+  CrossArmOptions o;  // l1 = 34
+  const CrossArms arms = ComputeCrossArms(image, o);
+  EXPECT_EQ(arms.left.at<int16_t>(10, 45), 34);
+  EXPECT_EQ(arms.right.at<int16_t>(10, 45), 4);
+  EXPECT_EQ(arms.up.at<int16_t>(10, 45), 10);
+  EXPECT_EQ(arms.down.at<int16_t>(10, 45), 29);
+}
+
+TEST(CrossArms, StepEdgeStopsArmsAndThreadsDoNotMatter) {
+  const Image image = MakeImage(131, 97, 3, 3);
+  CrossArms one, two;
+  SetNumThreads(1);
+  one = ComputeCrossArms(image, {});
+  SetNumThreads(2);
+  two = ComputeCrossArms(image, {});
+  SetNumThreads(-1);
+  EXPECT_EQ(cv::norm(one.left, two.left, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(one.down, two.down, cv::NORM_INF), 0.0);
+
+  cv::Mat step(5, 20, CV_32FC1, cv::Scalar(0.0f));
+  step.colRange(10, 20).setTo(200.0f);
+  Image s;
+  s.pixels = step;
+  const CrossArms a = ComputeCrossArms(s, {});
+  EXPECT_EQ(a.right.at<int16_t>(2, 5), 4);  // stops at x = 9, before the edge
+  EXPECT_EQ(a.left.at<int16_t>(2, 10), 0);
+}
+
+TEST(CrossArms, RejectsInvalidOptions) {
+  std::string error;
+  CrossArmOptions o;
+  o.l2 = 40;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("l2"), std::string::npos);
+  o = {};
+  o.l1 = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = {};
+  o.tau2 = -1.0f;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THROW(ComputeCrossArms(Image{}, {}), InvalidArgument);
+  Image image;
+  image.pixels = cv::Mat(3, 3, CV_32FC1, cv::Scalar(0.0f));
+  EXPECT_THROW(ComputeCrossArms(image, o), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace stereo::aggregation
