@@ -1,0 +1,17 @@
+// bench-nn: times the CNN kernels on the layer shapes of LaC-GwcNet at 256x512 input.
+#pragma once
+
+namespace stereo::nn::kernels {
+
+// Entry point of `stereo bench-nn` (argv[0] is the command name, not parsed). Options:
+//   --json     print {"peak_gflops": .., "ops": [{"name","shape","fwd_ms","bwd_ms","gflops",
+//              "peak_fraction"}, ..]} instead of a table
+//   --quick    smaller shapes, for a smoke run of a few seconds
+//   --runs N   timed runs per pass (median reported), default 3
+//   --threads N  worker threads (default 2, as the peak micro-benchmark)
+// The peak is measured in the same run by an AVX2 FMA micro-benchmark on the same threads.
+// gflops/peak_fraction are for the forward pass; bwd_ms is backward-data + backward-weight.
+// Returns 0 on success, 2 on bad arguments (message on stderr).
+int RunBenchNn(int argc, char** argv);
+
+}  // namespace stereo::nn::kernels
