@@ -1,0 +1,95 @@
+// grad: gradient difference on the gray image, optionally mixed with the colour AD.
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "cost_common.h"
+#include "stereo/census/pixel_costs.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::census {
+namespace {
+
+// Plane 0: horizontal, plane 1: vertical central-difference gradient of the gray image.
+std::vector<cv::Mat> Gradients(const Image& image) {
+  const cv::Mat gray = image.Gray();
+  const int w = gray.cols, h = gray.rows;
+  cv::Mat gx(h, w, CV_32FC1), gy(h, w, CV_32FC1);
+  for (int y = 0; y < h; ++y) {
+    const float* row = gray.ptr<float>(y);
+    const float* up = gray.ptr<float>(y > 0 ? y - 1 : y);
+    const float* down = gray.ptr<float>(y + 1 < h ? y + 1 : y);
+    for (int x = 0; x < w; ++x) {
+      gx.ptr<float>(y)[x] = 0.5f * (row[x + 1 < w ? x + 1 : x] - row[x > 0 ? x - 1 : x]);
+      gy.ptr<float>(y)[x] = 0.5f * (down[x] - up[x]);
+    }
+  }
+  return {gx, gy};
+}
+
+}  // namespace
+
+bool GradOptions::IsValid(std::string* error) const {
+  if (!(ad_weight >= 0.0f && ad_weight <= 1.0f)) {
+    *error = "ad_weight must be in 0..1, got " + std::to_string(ad_weight);
+    return false;
+  }
+  return CheckTrunc("trunc_grad", trunc_grad, error) && CheckTrunc("trunc_ad", trunc_ad, error);
+}
+
+void ComputeGradCost(const Context& context, const Image& left, const Image& right,
+                     int min_disparity, int num_disparities, const GradOptions& options,
+                     CostVolume* cost) {
+  CheckPair(left, right, num_disparities, "grad");
+  const int width = left.width(), height = left.height(), channels = left.channels();
+  PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "grad", cost);
+  const std::vector<cv::Mat> lg = Gradients(left), rg = Gradients(right);
+  const bool use_ad = options.ad_weight > 0.0f;
+  const std::vector<cv::Mat> lp = use_ad ? Planes(left) : std::vector<cv::Mat>();
+  const std::vector<cv::Mat> rp = use_ad ? Planes(right) : std::vector<cv::Mat>();
+  const float worst = static_cast<float>(cost->WorstValue());
+  const float trunc_grad = options.trunc_grad > 0.0f ? options.trunc_grad : worst;
+  const float trunc_ad = options.trunc_ad > 0.0f ? options.trunc_ad : worst;
+  const float w_ad = options.ad_weight, w_grad = 1.0f - options.ad_weight;
+  const float channel_count = static_cast<float>(channels);
+
+  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+    std::vector<float> grev, crev;
+    for (int y = y0; y < y1; ++y) {
+      ReversedRows(rg, y, &grev);
+      if (use_ad) ReversedRows(rp, y, &crev);
+      for (int x = 0; x < width; ++x) {
+        float* out = cost->pixel<float>(y, x);
+        int kb, ke;
+        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+        FillOutside(out, kb, ke, num_disparities, worst);
+        const int base = width - 1 - x + min_disparity;
+        const float lx = lg[0].ptr<float>(y)[x], ly = lg[1].ptr<float>(y)[x];
+        const float* rx = grev.data() + base;
+        const float* ry = rx + width;
+        if (options.vertical) {
+          for (int k = kb; k < ke; ++k) {
+            out[k] = w_grad * std::min(std::fabs(lx - rx[k]) + std::fabs(ly - ry[k]), trunc_grad);
+          }
+        } else {
+          for (int k = kb; k < ke; ++k) out[k] = w_grad * std::min(std::fabs(lx - rx[k]), trunc_grad);
+        }
+        if (!use_ad) continue;
+        for (int k = kb; k < ke; ++k) {
+          float sum = 0.0f;
+          for (int c = 0; c < channels; ++c) {
+            sum += std::fabs(lp[c].ptr<float>(y)[x] - crev[static_cast<size_t>(c) * width + base + k]);
+          }
+          out[k] += w_ad * std::min(sum / channel_count, trunc_ad);
+        }
+      }
+    }
+  });
+}
+
+void GradCostStage::Run(const Context& context, StereoFrame* frame) const {
+  ComputeGradCost(context, frame->left, frame->right, frame->min_disparity, frame->num_disparities(),
+                  options_, &frame->cost);
+}
+
+}  // namespace stereo::census

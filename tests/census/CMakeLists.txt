@@ -1,0 +1,1 @@
+stereo_add_test(census_pixel_costs_test SOURCES pixel_costs_test.cc LIBS stereo::census)
