@@ -1,6 +1,7 @@
 // ad / bt / grad against naive references on odd sizes, ranges and channel counts.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -110,6 +111,165 @@ TEST(AdCost, StageReadsFrameAndRejectsBadInput) {
   Context small;
   small.max_memory_bytes = 1000;
   EXPECT_THROW(stage->Run(small, &f), ResourceError);
+}
+
+// Naive BT, straight from the definition; Clamp() replaces missing neighbours by the pixel.
+float BtRange(const Image& im, int y, int x, int c, bool upper) {
+  const int w = im.width();
+  const float v = Pix(im, y, x, c);
+  const float minus = 0.5f * (v + Pix(im, y, std::max(x - 1, 0), c));
+  const float plus = 0.5f * (v + Pix(im, y, std::min(x + 1, w - 1), c));
+  return upper ? std::max({v, minus, plus}) : std::min({v, minus, plus});
+}
+
+std::vector<float> NaiveBt(const Image& l, const Image& r, int min_d, int num_d, float trunc) {
+  const int w = l.width(), h = l.height(), ch = l.channels();
+  std::vector<float> out;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < num_d; ++k) {
+        const int xr = x - (min_d + k);
+        if (xr < 0 || xr >= w) { out.push_back(std::numeric_limits<float>::max()); continue; }
+        float sum = 0.0f;
+        for (int c = 0; c < ch; ++c) {
+          const float lv = Pix(l, y, x, c), rv = Pix(r, y, xr, c);
+          const float d_lr = std::max({0.0f, lv - BtRange(r, y, xr, c, true), BtRange(r, y, xr, c, false) - lv});
+          const float d_rl = std::max({0.0f, rv - BtRange(l, y, x, c, true), BtRange(l, y, x, c, false) - rv});
+          sum += std::min(d_lr, d_rl);
+        }
+        float v = sum / ch;
+        if (trunc > 0.0f) v = std::min(v, trunc);
+        out.push_back(v);
+      }
+  return out;
+}
+
+TEST(BtCost, MatchesNaiveReference) {
+  uint32_t seed = 100;
+  for (const Case& c : kCases) {
+    const Image l = RandomImage(c.width, c.height, c.channels, c.bits, seed++);
+    const Image r = RandomImage(c.width, c.height, c.channels, c.bits, seed++);
+    for (float trunc : {0.0f, 15.0f}) {
+      BtOptions o;
+      o.trunc = trunc;
+      CostVolume v;
+      ComputeBtCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v);
+      ExpectNear(v, NaiveBt(l, r, c.min_disparity, c.num_disparities, trunc),
+                 "bt " + std::to_string(c.width) + "x" + std::to_string(c.channels));
+    }
+  }
+}
+
+TEST(BtCost, IsZeroForHalfPixelShiftOfALinearRamp) {
+  // The point of BT: a ramp sampled half a pixel apart still matches with zero cost.
+  cv::Mat l(3, 20, CV_32FC1), r(3, 20, CV_32FC1);
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 20; ++x) {
+      l.at<float>(y, x) = 10.0f * x;
+      r.at<float>(y, x) = 10.0f * x + 5.0f;  // right(x) = left(x + 0.5)
+    }
+  CostVolume v;
+  ComputeBtCost(Context{}, Image::FromMat(l, "l"), Image::FromMat(r, "r"), 0, 2, BtOptions{}, &v);
+  EXPECT_FLOAT_EQ(v.at<float>(1, 10, 0), 0.0f);  // d = 0: true shift 0.5
+  EXPECT_FLOAT_EQ(v.at<float>(1, 10, 1), 0.0f);  // d = 1: true shift 0.5 the other way
+  AdOptions ad;
+  ComputeAdCost(Context{}, Image::FromMat(l, "l"), Image::FromMat(r, "r"), 0, 2, ad, &v);
+  EXPECT_FLOAT_EQ(v.at<float>(1, 10, 0), 5.0f);
+}
+
+// Naive gradient cost with its own gradient code.
+std::vector<float> NaiveGrad(const Image& l, const Image& r, int min_d, int num_d, const GradOptions& o) {
+  const int w = l.width(), h = l.height(), ch = l.channels();
+  const cv::Mat lg = l.Gray(), rg = r.Gray();
+  auto gx = [&](const cv::Mat& g, int y, int x) {
+    return 0.5f * (g.at<float>(y, std::min(x + 1, w - 1)) - g.at<float>(y, std::max(x - 1, 0)));
+  };
+  auto gy = [&](const cv::Mat& g, int y, int x) {
+    return 0.5f * (g.at<float>(std::min(y + 1, h - 1), x) - g.at<float>(std::max(y - 1, 0), x));
+  };
+  const float big = std::numeric_limits<float>::max();
+  std::vector<float> out;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < num_d; ++k) {
+        const int xr = x - (min_d + k);
+        if (xr < 0 || xr >= w) { out.push_back(big); continue; }
+        float g = std::fabs(gx(lg, y, x) - gx(rg, y, xr));
+        if (o.vertical) g += std::fabs(gy(lg, y, x) - gy(rg, y, xr));
+        if (o.trunc_grad > 0.0f) g = std::min(g, o.trunc_grad);
+        float v = (1.0f - o.ad_weight) * g;
+        if (o.ad_weight > 0.0f) {
+          float sum = 0.0f;
+          for (int c = 0; c < ch; ++c) sum += std::fabs(Pix(l, y, x, c) - Pix(r, y, xr, c));
+          float ad = sum / ch;
+          if (o.trunc_ad > 0.0f) ad = std::min(ad, o.trunc_ad);
+          v += o.ad_weight * ad;
+        }
+        out.push_back(v);
+      }
+  return out;
+}
+
+TEST(GradCost, MatchesNaiveReference) {
+  uint32_t seed = 200;
+  GradOptions variants[3];
+  variants[1].vertical = false;
+  variants[1].trunc_grad = 7.0f;
+  variants[2].ad_weight = 0.3f;
+  variants[2].trunc_ad = 25.0f;
+  variants[2].trunc_grad = 9.0f;
+  for (const Case& c : kCases) {
+    const Image l = RandomImage(c.width, c.height, c.channels, c.bits, seed++);
+    const Image r = RandomImage(c.width, c.height, c.channels, c.bits, seed++);
+    for (const GradOptions& o : variants) {
+      CostVolume v;
+      ComputeGradCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v);
+      ExpectNear(v, NaiveGrad(l, r, c.min_disparity, c.num_disparities, o),
+                 "grad " + std::to_string(c.width) + "x" + std::to_string(c.channels));
+    }
+  }
+}
+
+TEST(PixelCosts, OneAndTwoThreadsAreBitIdentical) {
+  const Image l = RandomImage(131, 97, 3, 8, 300), r = RandomImage(131, 97, 3, 8, 301);
+  for (const char* name : {"ad", "bt", "grad"}) {
+    StageRegistry registry;
+    RegisterCensusStages(&registry);
+    auto stage = registry.Create(name, {});
+    StereoFrame f1, f2;
+    f1.left = f2.left = l;
+    f1.right = f2.right = r;
+    f1.min_disparity = f2.min_disparity = -3;
+    f1.max_disparity = f2.max_disparity = 34;
+    SetNumThreads(1);
+    stage->Run(Context{}, &f1);
+    SetNumThreads(2);
+    stage->Run(Context{}, &f2);
+    SetNumThreads(-1);
+    ASSERT_EQ(f1.cost.size_bytes(), f2.cost.size_bytes());
+    EXPECT_EQ(std::memcmp(f1.cost.raw(), f2.cost.raw(), f1.cost.size_bytes()), 0) << name;
+  }
+}
+
+TEST(PixelCosts, IsValidRejectsBadOptions) {
+  std::string error;
+  GradOptions g;
+  g.ad_weight = 1.5f;
+  EXPECT_FALSE(g.IsValid(&error));
+  EXPECT_NE(error.find("ad_weight"), std::string::npos);
+  g.ad_weight = 0.5f;
+  g.trunc_grad = -2.0f;
+  EXPECT_FALSE(g.IsValid(&error));
+  EXPECT_NE(error.find("trunc_grad"), std::string::npos);
+  BtOptions b;
+  b.trunc = std::numeric_limits<float>::infinity();
+  EXPECT_FALSE(b.IsValid(&error));
+  AdOptions a;
+  a.trunc = -0.5f;
+  EXPECT_FALSE(a.IsValid(&error));
+  EXPECT_NE(error.find("-0.5"), std::string::npos);
+  EXPECT_TRUE(AdOptions{}.IsValid(&error));
+  EXPECT_TRUE(GradOptions{}.IsValid(&error));
 }
 
 }  // namespace
