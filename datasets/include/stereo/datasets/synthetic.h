@@ -21,12 +21,15 @@ struct SyntheticOptions {
   int channels = 1;           // 1 (gray) or 3 (colour)
   int bit_depth = 8;          // 8 or 16: depth of the rendered matrices before Image conversion
   float background_disparity = 4.0f;   // disparity of the background plane at its centre, >= 0
-  float background_slant = 0.0f;       // disparity change per pixel along x for the background
+  float background_slant = 0.0f;       // disparity change per pixel along x for the background,
+                                       // [-0.5, 0.5]; ignored when integer_disparities
   int num_objects = 3;        // foreground rectangles, 0..16
   float max_disparity = 20.0f;         // foreground disparities lie in (background, max_disparity]
-  bool integer_disparities = true;     // round all disparities (exact integer GT) or keep slants
+  bool integer_disparities = true;     // true: every surface fronto-parallel at an integer
+                                       // disparity (exact integer GT, slants dropped);
+                                       // false: real-valued disparities, slanted surfaces
   float noise_sigma = 0.0f;   // Gaussian noise added to both images, in 8-bit units
-  uint64_t seed = 1;
+  uint64_t seed = 1;          // any value; same seed and options -> bit-identical pair
   bool IsValid(std::string* error) const;
 };
 
