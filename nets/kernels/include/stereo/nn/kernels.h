@@ -29,7 +29,7 @@
 // bit-identical for any thread count.
 //
 // Errors: invalid shapes (non-positive sizes, channels not divisible by groups, empty output,
-// output_padding >= max(stride, dilation)) throw stereo::InvalidArgument naming the field and value.
+// output_padding >= stride) throw stereo::InvalidArgument naming the field and value.
 // Null data pointers are the caller's bug (only bias/dbias may be null).
 #pragma once
 
@@ -99,7 +99,7 @@ struct ConvTranspose3dShape {
   int t = 1, r = 1, s = 1;  // kernel depth, height, width, >= 1
   int stride_d = 1, stride_h = 1, stride_w = 1;                    // >= 1
   int pad_d = 0, pad_h = 0, pad_w = 0;                             // >= 0
-  int output_padding_d = 0, output_padding_h = 0, output_padding_w = 0;  // 0 .. max(stride, dilation)-1
+  int output_padding_d = 0, output_padding_h = 0, output_padding_w = 0;  // 0 .. stride-1
   int dilation_d = 1, dilation_h = 1, dilation_w = 1;              // >= 1
   int groups = 1;                                                  // >= 1
 

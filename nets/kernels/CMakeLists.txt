@@ -1,0 +1,12 @@
+# stereo::nn_kernels — fast CPU conv2d / conv3d / conv_transpose3d / GEMM kernels and bench-nn.
+stereo_add_library(NAME stereo_nn_kernels ALIAS nn_kernels
+  SOURCES
+    src/shapes.cc
+    src/gemm.cc
+    src/conv3d.cc
+    src/conv_api.cc
+  DEPS stereo::core Eigen3::Eigen)
+# Parallelism comes only from stereo::ParallelFor (fixed work split); Eigen must stay serial.
+# -O3: the GEMM inner kernels are Eigen templates instantiated here, worth the extra inlining.
+target_compile_definitions(stereo_nn_kernels PRIVATE EIGEN_DONT_PARALLELIZE)
+target_compile_options(stereo_nn_kernels PRIVATE -O3)

@@ -1,0 +1,1 @@
+stereo_add_test(nn_kernels_conv_test SOURCES conv_test.cc LIBS stereo::nn_kernels)

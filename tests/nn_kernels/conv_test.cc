@@ -1,0 +1,376 @@
+// Fast convolution kernels vs naive double references (reference.h) on odd shapes.
+//
+// Tolerances: max |fast - ref| <= tol * max(1, max |ref|), tol = 1e-12 for double and 2e-5 for
+// float (inputs uniform in [-1, 1], at most a few hundred terms per output).
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "reference.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+#include "stereo/nn/kernels.h"
+
+namespace stereo::nn::kernels {
+namespace {
+
+using testing::RandomVector;
+using testing::ToFloat;
+
+template <typename T>
+double Tolerance() {
+  return std::is_same_v<T, double> ? 1e-12 : 2e-5;
+}
+
+template <typename T>
+void ExpectClose(const std::vector<T>& fast, const std::vector<double>& ref, const std::string& what) {
+  ASSERT_EQ(fast.size(), ref.size()) << what;
+  double scale = 0.0, max_error = 0.0;
+  for (size_t i = 0; i < ref.size(); ++i) {
+    scale = std::max(scale, std::abs(ref[i]));
+    max_error = std::max(max_error, std::abs(double(fast[i]) - ref[i]));
+    if (!std::isfinite(double(fast[i]))) max_error = std::numeric_limits<double>::infinity();
+  }
+  EXPECT_GT(scale, 0.1) << what << ": reference is (nearly) zero, the test would prove nothing";
+  EXPECT_LE(max_error, Tolerance<T>() * std::max(1.0, scale)) << what << " (max |ref| = " << scale << ")";
+}
+
+template <typename T>
+std::vector<T> Cast(const std::vector<double>& v) {
+  return std::vector<T>(v.begin(), v.end());
+}
+
+// Runs forward / backward-data / backward-weight of one conv3d shape in precision T.
+template <typename T>
+void CheckConv3d(const Conv3dShape& s, const std::string& name) {
+  const auto x = RandomVector(s.InputSize(), 1);
+  const auto w = RandomVector(s.WeightSize(), 2);
+  const auto b = RandomVector(size_t(s.k), 3);
+  const auto dy = RandomVector(s.OutputSize(), 4);
+  const auto xt = Cast<T>(x), wt = Cast<T>(w), bt = Cast<T>(b), dyt = Cast<T>(dy);
+  // Outputs start as NaN: the kernels must overwrite every element.
+  std::vector<T> y(s.OutputSize(), std::numeric_limits<T>::quiet_NaN());
+  Conv3dForward(s, xt.data(), wt.data(), bt.data(), y.data());
+  ExpectClose(y, testing::RefConvForward(s, x, w, &b), name + " forward");
+  std::vector<T> dx(s.InputSize(), std::numeric_limits<T>::quiet_NaN());
+  Conv3dBackwardData(s, dyt.data(), wt.data(), dx.data());
+  ExpectClose(dx, testing::RefConvBackwardData(s, dy, w), name + " backward data");
+  std::vector<T> dw(s.WeightSize(), std::numeric_limits<T>::quiet_NaN()), db(size_t(s.k));
+  Conv3dBackwardWeight(s, dyt.data(), xt.data(), dw.data(), db.data());
+  ExpectClose(dw, testing::RefConvBackwardWeight(s, dy, x), name + " backward weight");
+  const size_t pixels = s.OutputSize() / (size_t(s.n) * s.k);
+  std::vector<double> db_ref(size_t(s.k), 0.0);
+  for (size_t i = 0; i < dy.size(); ++i) db_ref[(i / pixels) % s.k] += dy[i];
+  ExpectClose(db, db_ref, name + " backward bias");
+}
+
+Conv3dShape Shape3d(int n, int c, int d, int h, int w, int k, int t, int r, int s) {
+  Conv3dShape shape;
+  shape.n = n;
+  shape.c = c;
+  shape.d = d;
+  shape.h = h;
+  shape.w = w;
+  shape.k = k;
+  shape.t = t;
+  shape.r = r;
+  shape.s = s;
+  return shape;
+}
+
+std::vector<std::pair<std::string, Conv3dShape>> Conv3dCases() {
+  std::vector<std::pair<std::string, Conv3dShape>> cases;
+  Conv3dShape s = Shape3d(2, 3, 5, 7, 9, 4, 3, 3, 3);
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  cases.push_back({"k3 s1 p1", s});
+  s = Shape3d(2, 3, 5, 7, 9, 4, 3, 3, 3);
+  s.stride_d = s.stride_h = s.stride_w = 2;
+  cases.push_back({"k3 s2 p0", s});
+  s = Shape3d(2, 3, 5, 7, 9, 4, 3, 3, 3);
+  s.stride_d = 2, s.stride_h = 1, s.stride_w = 2;
+  s.pad_d = s.pad_h = s.pad_w = 2;
+  s.dilation_d = s.dilation_h = s.dilation_w = 2;
+  cases.push_back({"k3 s(2,1,2) p2 d2", s});
+  s = Shape3d(2, 6, 5, 7, 9, 6, 3, 1, 2);
+  s.pad_d = 1, s.pad_h = 0, s.pad_w = 1;
+  s.groups = 3;
+  cases.push_back({"k(3,1,2) groups 3", s});
+  s = Shape3d(2, 5, 5, 7, 9, 4, 1, 1, 1);
+  cases.push_back({"pointwise", s});
+  s = Shape3d(1, 3, 5, 7, 9, 4, 2, 2, 2);
+  s.stride_d = s.stride_h = s.stride_w = 3;
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  cases.push_back({"k2 s3 p1", s});
+  // Many channels: several pixel tiles and input-channel blocks per call.
+  s = Shape3d(1, 12, 9, 17, 33, 5, 3, 3, 3);
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  cases.push_back({"12ch multi-tile", s});
+  return cases;
+}
+
+TEST(Conv3d, FloatMatchesReference) {
+  for (const auto& [name, shape] : Conv3dCases()) CheckConv3d<float>(shape, name);
+}
+
+TEST(Conv3d, DoubleMatchesReference) {
+  for (const auto& [name, shape] : Conv3dCases()) CheckConv3d<double>(shape, name);
+}
+
+// ---- conv2d ----
+
+template <typename T>
+void CheckConv2d(const Conv2dShape& s, const std::string& name) {
+  // The reference is the 3-D one on an explicitly written depth-1 shape.
+  Conv3dShape s3 = Shape3d(s.n, s.c, 1, s.h, s.w, s.k, 1, s.r, s.s);
+  s3.stride_h = s.stride_h, s3.stride_w = s.stride_w, s3.pad_h = s.pad_h, s3.pad_w = s.pad_w;
+  s3.dilation_h = s.dilation_h, s3.dilation_w = s.dilation_w, s3.groups = s.groups;
+  ASSERT_EQ(s.OutputSize(), s3.OutputSize()) << name;
+  const auto x = RandomVector(s.InputSize(), 11);
+  const auto w = RandomVector(s.WeightSize(), 12);
+  const auto b = RandomVector(size_t(s.k), 13);
+  const auto dy = RandomVector(s.OutputSize(), 14);
+  const auto xt = Cast<T>(x), wt = Cast<T>(w), bt = Cast<T>(b), dyt = Cast<T>(dy);
+  std::vector<T> y(s.OutputSize(), std::numeric_limits<T>::quiet_NaN());
+  Conv2dForward(s, xt.data(), wt.data(), bt.data(), y.data());
+  ExpectClose(y, testing::RefConvForward(s3, x, w, &b), name + " forward");
+  std::vector<T> dx(s.InputSize(), std::numeric_limits<T>::quiet_NaN());
+  Conv2dBackwardData(s, dyt.data(), wt.data(), dx.data());
+  ExpectClose(dx, testing::RefConvBackwardData(s3, dy, w), name + " backward data");
+  std::vector<T> dw(s.WeightSize(), std::numeric_limits<T>::quiet_NaN());
+  Conv2dBackwardWeight(s, dyt.data(), xt.data(), dw.data(), static_cast<T*>(nullptr));
+  ExpectClose(dw, testing::RefConvBackwardWeight(s3, dy, x), name + " backward weight");
+}
+
+Conv2dShape Shape2d(int n, int c, int h, int w, int k, int r, int s) {
+  Conv2dShape shape;
+  shape.n = n;
+  shape.c = c;
+  shape.h = h;
+  shape.w = w;
+  shape.k = k;
+  shape.r = r;
+  shape.s = s;
+  return shape;
+}
+
+std::vector<std::pair<std::string, Conv2dShape>> Conv2dCases() {
+  std::vector<std::pair<std::string, Conv2dShape>> cases;
+  Conv2dShape s = Shape2d(2, 3, 13, 11, 4, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"3x3 s1 p1", s});
+  s = Shape2d(2, 3, 13, 11, 4, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  cases.push_back({"3x3 s2 p0", s});
+  s = Shape2d(2, 3, 13, 11, 4, 3, 3);
+  s.pad_h = s.pad_w = 2;
+  s.dilation_h = s.dilation_w = 2;
+  cases.push_back({"3x3 p2 d2", s});
+  s = Shape2d(2, 3, 13, 11, 6, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  s.groups = 3;
+  cases.push_back({"depthwise x2 groups 3", s});
+  s = Shape2d(2, 6, 13, 11, 3, 3, 2);
+  s.stride_h = 2, s.stride_w = 1, s.pad_h = 1, s.pad_w = 2;
+  s.groups = 3;
+  cases.push_back({"3x2 s(2,1) p(1,2) groups 3", s});
+  s = Shape2d(2, 5, 13, 11, 4, 1, 1);
+  cases.push_back({"1x1", s});
+  s = Shape2d(1, 16, 97, 131, 5, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"131x97 16ch", s});
+  return cases;
+}
+
+TEST(Conv2d, FloatMatchesReference) {
+  for (const auto& [name, shape] : Conv2dCases()) CheckConv2d<float>(shape, name);
+}
+
+TEST(Conv2d, DoubleMatchesReference) {
+  for (const auto& [name, shape] : Conv2dCases()) CheckConv2d<double>(shape, name);
+}
+
+// ---- conv_transpose3d ----
+
+template <typename T>
+void CheckTransposed(const ConvTranspose3dShape& s, const std::string& name) {
+  const auto x = RandomVector(s.InputSize(), 21);
+  const auto w = RandomVector(s.WeightSize(), 22);
+  const auto b = RandomVector(size_t(s.k), 23);
+  const auto dy = RandomVector(s.OutputSize(), 24);
+  const auto xt = Cast<T>(x), wt = Cast<T>(w), bt = Cast<T>(b), dyt = Cast<T>(dy);
+  std::vector<double> y_ref(s.OutputSize(), 0.0), dx_ref(s.InputSize(), 0.0), dw_ref(s.WeightSize(), 0.0);
+  testing::ForEachTransposedTerm(s, [&](size_t xi, size_t wi, size_t yi) {
+    y_ref[yi] += x[xi] * w[wi];
+    dx_ref[xi] += dy[yi] * w[wi];
+    dw_ref[wi] += x[xi] * dy[yi];
+  });
+  const size_t pixels = s.OutputSize() / (size_t(s.n) * s.k);
+  std::vector<double> db_ref(size_t(s.k), 0.0);
+  for (size_t i = 0; i < y_ref.size(); ++i) {
+    y_ref[i] += b[(i / pixels) % s.k];
+    db_ref[(i / pixels) % s.k] += dy[i];
+  }
+  std::vector<T> y(s.OutputSize(), std::numeric_limits<T>::quiet_NaN());
+  ConvTranspose3dForward(s, xt.data(), wt.data(), bt.data(), y.data());
+  ExpectClose(y, y_ref, name + " forward");
+  std::vector<T> dx(s.InputSize(), std::numeric_limits<T>::quiet_NaN());
+  ConvTranspose3dBackwardData(s, dyt.data(), wt.data(), dx.data());
+  ExpectClose(dx, dx_ref, name + " backward data");
+  std::vector<T> dw(s.WeightSize(), std::numeric_limits<T>::quiet_NaN()), db(size_t(s.k));
+  ConvTranspose3dBackwardWeight(s, dyt.data(), xt.data(), dw.data(), db.data());
+  ExpectClose(dw, dw_ref, name + " backward weight");
+  ExpectClose(db, db_ref, name + " backward bias");
+}
+
+ConvTranspose3dShape ShapeT(int n, int c, int d, int h, int w, int k, int kernel) {
+  ConvTranspose3dShape s;
+  s.n = n;
+  s.c = c;
+  s.d = d;
+  s.h = h;
+  s.w = w;
+  s.k = k;
+  s.t = s.r = s.s = kernel;
+  return s;
+}
+
+std::vector<std::pair<std::string, ConvTranspose3dShape>> TransposedCases() {
+  std::vector<std::pair<std::string, ConvTranspose3dShape>> cases;
+  ConvTranspose3dShape s = ShapeT(2, 3, 3, 4, 5, 4, 3);
+  s.stride_d = s.stride_h = s.stride_w = 2;
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  s.output_padding_d = s.output_padding_h = s.output_padding_w = 1;
+  cases.push_back({"hourglass up: s2 p1 op1", s});
+  s = ShapeT(2, 3, 3, 4, 5, 4, 3);
+  cases.push_back({"s1 p0", s});
+  s = ShapeT(1, 3, 3, 4, 5, 4, 3);
+  s.stride_d = 2, s.stride_h = 3, s.stride_w = 1;
+  s.pad_d = 0, s.pad_h = 1, s.pad_w = 1;
+  s.output_padding_d = 1, s.output_padding_h = 2, s.output_padding_w = 0;
+  s.dilation_w = 2;
+  cases.push_back({"s(2,3,1) p(0,1,1) op(1,2,0) dil_w 2", s});
+  s = ShapeT(2, 4, 3, 4, 5, 6, 3);
+  s.stride_d = s.stride_h = s.stride_w = 2;
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  s.groups = 2;
+  cases.push_back({"groups 2 s2 p1", s});
+  return cases;
+}
+
+TEST(ConvTranspose3d, FloatMatchesReference) {
+  for (const auto& [name, shape] : TransposedCases()) CheckTransposed<float>(shape, name);
+}
+
+TEST(ConvTranspose3d, DoubleMatchesReference) {
+  for (const auto& [name, shape] : TransposedCases()) CheckTransposed<double>(shape, name);
+}
+
+TEST(ConvTranspose3d, OutputSizeFollowsPyTorch) {
+  // torch.nn.ConvTranspose3d(64, 32, 3, stride=2, padding=1, output_padding=1) on 24x32x64.
+  ConvTranspose3dShape s = ShapeT(1, 64, 24, 32, 64, 32, 3);
+  s.stride_d = s.stride_h = s.stride_w = 2;
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  s.output_padding_d = s.output_padding_h = s.output_padding_w = 1;
+  EXPECT_EQ(s.out_d(), 48);
+  EXPECT_EQ(s.out_h(), 64);
+  EXPECT_EQ(s.out_w(), 128);
+  EXPECT_EQ(s.WeightSize(), size_t(64) * 32 * 27);
+}
+
+// ---- fused inference ----
+
+TEST(ConvFused, MatchesConvThenScaleShiftRelu) {
+  Conv3dShape s = Shape3d(1, 4, 5, 6, 7, 5, 3, 3, 3);
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  const auto x = ToFloat(RandomVector(s.InputSize(), 31));
+  const auto w = ToFloat(RandomVector(s.WeightSize(), 32));
+  const auto scale = ToFloat(RandomVector(size_t(s.k), 33));
+  const auto shift = ToFloat(RandomVector(size_t(s.k), 34));
+  std::vector<float> plain(s.OutputSize()), fused(s.OutputSize()), fused_linear(s.OutputSize());
+  Conv3dForward(s, x.data(), w.data(), static_cast<const float*>(nullptr), plain.data());
+  Conv3dForwardFused(s, x.data(), w.data(), scale.data(), shift.data(), true, fused.data());
+  Conv3dForwardFused(s, x.data(), w.data(), scale.data(), shift.data(), false, fused_linear.data());
+  const size_t pixels = s.OutputSize() / s.k;
+  int clamped = 0;
+  for (size_t i = 0; i < plain.size(); ++i) {
+    const float linear = scale[i / pixels] * plain[i] + shift[i / pixels];
+    EXPECT_NEAR(fused_linear[i], linear, 1e-5f) << i;
+    EXPECT_NEAR(fused[i], std::max(0.0f, linear), 1e-5f) << i;
+    clamped += fused[i] == 0.0f;
+  }
+  EXPECT_GT(clamped, int(plain.size() / 5));  // the ReLU really cut something
+
+  Conv2dShape s2 = Shape2d(2, 3, 9, 11, 4, 3, 3);
+  s2.pad_h = s2.pad_w = 1;
+  const auto x2 = ToFloat(RandomVector(s2.InputSize(), 35));
+  const auto w2 = ToFloat(RandomVector(s2.WeightSize(), 36));
+  std::vector<float> plain2(s2.OutputSize()), fused2(s2.OutputSize());
+  Conv2dForward(s2, x2.data(), w2.data(), static_cast<const float*>(nullptr), plain2.data());
+  Conv2dForwardFused(s2, x2.data(), w2.data(), nullptr, shift.data(), true, fused2.data());
+  const size_t pixels2 = size_t(s2.out_h()) * s2.out_w();
+  for (size_t i = 0; i < plain2.size(); ++i) {
+    EXPECT_NEAR(fused2[i], std::max(0.0f, plain2[i] + shift[(i / pixels2) % s2.k]), 1e-5f) << i;
+  }
+}
+
+// ---- determinism and errors ----
+
+// Runs all passes of a multi-chunk conv3d and a transposed conv, returns every output.
+std::vector<float> AllOutputs() {
+  Conv3dShape s = Shape3d(2, 12, 9, 17, 33, 6, 3, 3, 3);
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  const auto x = ToFloat(RandomVector(s.InputSize(), 41));
+  const auto w = ToFloat(RandomVector(s.WeightSize(), 42));
+  const auto dy = ToFloat(RandomVector(s.OutputSize(), 43));
+  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
+  Conv3dForward(s, x.data(), w.data(), static_cast<const float*>(nullptr), y.data());
+  Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
+  Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+  std::vector<float> all = y;
+  all.insert(all.end(), dx.begin(), dx.end());
+  all.insert(all.end(), dw.begin(), dw.end());
+  all.insert(all.end(), db.begin(), db.end());
+  return all;
+}
+
+TEST(ConvDeterminism, OneAndTwoThreadsBitIdentical) {
+  SetNumThreads(1);
+  const std::vector<float> one = AllOutputs();
+  SetNumThreads(2);
+  const std::vector<float> two = AllOutputs();
+  SetNumThreads(0);
+  ASSERT_EQ(one.size(), two.size());
+  EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(float)), 0);
+}
+
+TEST(ConvErrors, InvalidShapesThrowNamingTheField) {
+  Conv3dShape s = Shape3d(1, 6, 5, 5, 5, 4, 3, 3, 3);
+  s.groups = 4;  // 6 channels not divisible by 4
+  std::vector<float> buf(4096);
+  try {
+    Conv3dForward(s, buf.data(), buf.data(), static_cast<const float*>(nullptr), buf.data());
+    ADD_FAILURE() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("c=6"), std::string::npos) << e.what();
+  }
+  Conv2dShape s2 = Shape2d(1, 1, 2, 2, 1, 5, 5);  // kernel larger than the padded input
+  EXPECT_THROW(Conv2dForward(s2, buf.data(), buf.data(), static_cast<const float*>(nullptr), buf.data()),
+               InvalidArgument);
+  ConvTranspose3dShape t = ShapeT(1, 1, 2, 2, 2, 1, 3);
+  t.stride_d = 2;
+  t.output_padding_d = 2;  // must be < stride
+  try {
+    ConvTranspose3dForward(t, buf.data(), buf.data(), static_cast<const float*>(nullptr), buf.data());
+    ADD_FAILURE() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("output_padding_d=2"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace stereo::nn::kernels
