@@ -1,1 +1,2 @@
 stereo_add_test(nn_kernels_conv_test SOURCES conv_test.cc LIBS stereo::nn_kernels)
+stereo_add_test(nn_kernels_gemm_test SOURCES gemm_test.cc LIBS stereo::nn_kernels)
