@@ -2,4 +2,6 @@
 stereo_add_library(NAME stereo_aggregation ALIAS aggregation
   SOURCES
     src/cross_support.cc
+    src/sgm.cc
+    src/wta.cc
   DEPS stereo::core)

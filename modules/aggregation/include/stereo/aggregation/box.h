@@ -1,0 +1,46 @@
+// box: mean of the cost over a (2r+1) x (2r+1) window, independently per disparity.
+//
+//   out(y, x, k) = sum of in(y', x', k) over the window / number of summed cells,
+// where the window is clipped at the image border and non-computable cells (in == WorstValue)
+// are left out of both sum and count; a window with no computable cell gives FLT_MAX (the float
+// worst value). With the `ad` cost this is SAD up to the constant factor (2r+1)^2 away from the
+// borders. Separable running sums: integer inputs are summed exactly in int64, float in double.
+// Output: float32, Polarity kept (similarity volumes are averaged the same way).
+#pragma once
+
+#include <string>
+
+#include "stereo/core/context.h"
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::aggregation {
+
+struct BoxOptions {
+  int radius = 2;  // half window size in pixels, 0..50 (window 2r+1)
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<BoxOptions> Schema() {
+    return OptionsSchema<BoxOptions>().Int("r", &BoxOptions::radius,
+                                           "half window size in pixels, 0..50 (window 2r+1)");
+  }
+};
+
+// `out` must not alias `in`; its buffer is reused.
+void AggregateBox(const Context& context, const CostVolume& in, const BoxOptions& options,
+                  CostVolume* out);
+
+class BoxStage : public Stage {
+ public:
+  explicit BoxStage(const BoxOptions& options) : options_(options) {}
+  std::string_view name() const override { return "box"; }
+  StageKind kind() const override { return StageKind::kAggregation; }
+  FieldSet inputs() const override { return kFieldCost; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  BoxOptions options_;
+};
+
+}  // namespace stereo::aggregation

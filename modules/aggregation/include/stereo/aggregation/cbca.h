@@ -1,0 +1,53 @@
+// cbca: cross-based cost aggregation (Zhang et al. 2009, iterated as in Mei et al. 2011).
+//
+// Support region of pixel p at disparity d (Zhang's intersection rule): the horizontal arms are
+//   min(left-image arm at p, right-image arm at p - d) (left-image arm alone when p - d is outside),
+// likewise the vertical arms; arms from ComputeCrossArms (cross_support.h).
+// One pass, horizontal-first: E(p) = sum over the horizontal segment of p, then
+// out(p) = sum over the vertical segment of p of E, each row segment using its own pixel's
+// horizontal arms (the cross-based "upright cross" of every pixel on p's vertical arm);
+// vertical-first swaps the roles. Values are weighted sums divided by the summed weights, where
+// non-computable input cells (WorstValue) weigh 0 and all others 1, so the result is the mean cost
+// over the support region; a region without computable cells gives FLT_MAX.
+// Passes alternate: iteration 1, 3, ... horizontal-first; 2, 4, ... vertical-first.
+// Sums use prefix sums in double. Output: float32, polarity kept.
+#pragma once
+
+#include <string>
+
+#include "stereo/aggregation/cross_support.h"
+#include "stereo/core/context.h"
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/image.h"
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::aggregation {
+
+struct CbcaOptions {
+  CrossArmOptions arms;   // arm rules: l1, l2, tau1, tau2
+  int iterations = 4;     // aggregation passes, 1..16
+  bool use_right = true;  // intersect with the right image's arms (Zhang 2009); false: left only
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<CbcaOptions> Schema();
+};
+
+// Throws InvalidArgument (bad options, image size differing from the volume). `out` must not
+// alias `in`.
+void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
+                   const Image& right, const CbcaOptions& options, CostVolume* out);
+
+class CbcaStage : public Stage {
+ public:
+  explicit CbcaStage(const CbcaOptions& options) : options_(options) {}
+  std::string_view name() const override { return "cbca"; }
+  StageKind kind() const override { return StageKind::kAggregation; }
+  FieldSet inputs() const override { return kFieldCost; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  CbcaOptions options_;
+};
+
+}  // namespace stereo::aggregation

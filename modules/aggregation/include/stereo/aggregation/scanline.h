@@ -1,0 +1,58 @@
+// scanline: scanline optimisation of AD-Census (Mei et al. 2011, section 2.3).
+//
+// Four directions r (left->right, right->left, top->bottom, bottom->top):
+//   L_r(p, d) = C(p, d) + min(L_r(p-r, d), L_r(p-r, d±1) + P1, min_k L_r(p-r, k) + P2)
+//               - min_k L_r(p-r, k),        L_r = C where p - r leaves the image,
+//   out(p, d) = (L_1 + L_2 + L_3 + L_4) / 4.
+// P1, P2 depend on D1 = Dc(p, p-r) in the left image and D2 = Dc(p-d, p-d-r) in the right image
+// (Dc = max channel difference, 8-bit scale):
+//   D1 < tau and D2 < tau: P1 = pi1,      P2 = pi2
+//   exactly one >= tau:    P1 = pi1 / 4,  P2 = pi2 / 4
+//   both >= tau:           P1 = pi1 / 10, P2 = pi2 / 10
+// D2 counts as < tau when p-d or p-d-r lies outside the right image.
+// Float arithmetic; the input is converted to float, non-computable cells (WorstValue) and
+// non-finite values are replaced by the largest computable cost of the volume first.
+// Needs Polarity::kCost. Output: float32, kCost.
+#pragma once
+
+#include <string>
+
+#include "stereo/core/context.h"
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/image.h"
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::aggregation {
+
+struct ScanlineOptions {
+  float pi1 = 1.0f;   // base penalty for a ±1 disparity change, cost units, >= 0
+  float pi2 = 3.0f;   // base penalty for larger jumps, cost units, >= pi1
+  float tau = 15.0f;  // colour-difference threshold tau_SO, 8-bit scale, > 0
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<ScanlineOptions> Schema() {
+    return OptionsSchema<ScanlineOptions>()
+        .Float("pi1", &ScanlineOptions::pi1, "base penalty for a +-1 disparity change, >= 0")
+        .Float("pi2", &ScanlineOptions::pi2, "base penalty for larger jumps, >= pi1")
+        .Float("tau", &ScanlineOptions::tau, "colour threshold tau_SO (8-bit scale), > 0");
+  }
+};
+
+// Throws InvalidArgument (similarity volume, bad options, images not matching the volume).
+void AggregateScanline(const Context& context, const CostVolume& in, const Image& left,
+                       const Image& right, const ScanlineOptions& options, CostVolume* out);
+
+class ScanlineStage : public Stage {
+ public:
+  explicit ScanlineStage(const ScanlineOptions& options) : options_(options) {}
+  std::string_view name() const override { return "scanline"; }
+  StageKind kind() const override { return StageKind::kAggregation; }
+  FieldSet inputs() const override { return kFieldCost; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  ScanlineOptions options_;
+};
+
+}  // namespace stereo::aggregation

@@ -1,0 +1,81 @@
+// sgm: semi-global matching (Hirschmüller, PAMI 2008) on any cost volume (Polarity::kCost).
+//
+// For each path direction r, with C the integer cost described below:
+//   L_r(p, d) = C(p, d) + min(L_r(p-r, d), L_r(p-r, d-1) + P1, L_r(p-r, d+1) + P1,
+//                             min_k L_r(p-r, k) + P2(p, r)) - min_k L_r(p-r, k)
+// (a path starts with L_r = C where p - r leaves the image) and the output is S = sum_r L_r.
+// Paths: 4 = horizontal + vertical; 8 adds the diagonals; 16 adds the knight's moves
+// (±1, ±2) and (±2, ±1).
+//
+// adaptive_p2: P2(p, r) = max(P1, floor(P2 / (|I(p) - I(p-r)| + 1))), I = left gray image
+// rounded to integers on the 8-bit scale; otherwise P2(p, r) = P2.
+//
+// Integer cost C:
+//   uint8  input: used as stored (the worst value 255 is an ordinary bounded cost);
+//   uint16 input: as stored, non-computable cells (65535) replaced by the largest computable cost;
+//   float  input: round(c * float_scale), non-computable cells (FLT_MAX) and anything above
+//                 65535 replaced by the largest scaled computable cost (clamped to 65535).
+//   P1 and P2 are given in input cost units and rounded after multiplying by float_scale for
+//   float inputs (so p1/p2 keep their meaning for every type).
+//
+// Range and types (Cmax = largest C, P2max = largest P2 used):
+//   0 <= L_r <= Cmax + P2max: L_r >= C since the min term is >= min_k L_r(p-r, k); and at
+//   k* = argmin L_r(p-r, .) the min term is <= min_k L_r(p-r,k) + P2 so L_r <= C + P2max.
+//   Hence path costs are held in uint16 whenever Cmax + P2max <= 65535 (always for uint8
+//   input; saturating adds of P1 cannot change the minimum because min_k L + P2 <= 65535 is a
+//   candidate), otherwise in uint32.
+//   The sum S <= num_paths * (Cmax + P2max). If that is <= 65535 the output is uint16 (exact, no
+//   saturation); otherwise float32 holding the exact integer sums (< 2^24 for all valid options).
+//   E.g. census (uint8) with 8 paths and P2 <= 7936 gives uint16 output.
+// Output polarity: kCost, same size and disparity range as the input.
+#pragma once
+
+#include <string>
+
+#include "stereo/core/context.h"
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/image.h"
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::aggregation {
+
+struct SgmOptions {
+  int num_paths = 8;           // 4, 8 or 16
+  float p1 = 7.0f;             // penalty for a ±1 disparity change, input cost units, >= 0
+  float p2 = 86.0f;            // penalty for larger jumps, input cost units, >= p1
+  bool adaptive_p2 = false;    // P2 / (|I(p) - I(p-r)| + 1), never below P1 (see above)
+  float float_scale = 64.0f;   // float input only: integer cost = round(cost * scale), > 0
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<SgmOptions> Schema() {
+    return OptionsSchema<SgmOptions>()
+        .Int("paths", &SgmOptions::num_paths, "number of path directions: 4, 8 or 16")
+        .Float("p1", &SgmOptions::p1, "penalty for a +-1 disparity change, input cost units, >= 0")
+        .Float("p2", &SgmOptions::p2, "penalty for larger disparity jumps, input cost units, >= p1")
+        .Bool("adaptive_p2", &SgmOptions::adaptive_p2,
+              "P2 / (|I(p)-I(p-r)| + 1), never below P1 (I = left gray image)")
+        .Float("float_scale", &SgmOptions::float_scale,
+               "float volumes: integer cost = round(cost * float_scale), > 0");
+  }
+};
+
+// `left` is needed only for adaptive_p2 (may be empty otherwise); it must have the volume's size.
+// Throws InvalidArgument (similarity volume, bad options, size mismatch, penalties that exceed
+// 30000 integer units) and ResourceError (context.max_memory_bytes). `out` must not alias `in`.
+void AggregateSgm(const Context& context, const CostVolume& in, const Image& left,
+                  const SgmOptions& options, CostVolume* out);
+
+class SgmStage : public Stage {
+ public:
+  explicit SgmStage(const SgmOptions& options) : options_(options) {}
+  std::string_view name() const override { return "sgm"; }
+  StageKind kind() const override { return StageKind::kAggregation; }
+  FieldSet inputs() const override { return kFieldCost; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  SgmOptions options_;
+};
+
+}  // namespace stereo::aggregation

@@ -1,0 +1,245 @@
+// Winner-takes-all. The left view scans each pixel's contiguous cost curve. The right view walks
+// the same memory in the same order and keeps, per right pixel, the best value seen so far in a
+// buffer indexed so that the D candidates of one left pixel are contiguous (q = k + W-1-x, i.e.
+// xr = W-1-min_disparity-q): vector-friendly and one pass over the volume for both views.
+#include "stereo/aggregation/wta.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#ifdef __AVX2__
+#include <immintrin.h>
+#endif
+
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::aggregation {
+
+bool WtaOptions::IsValid(std::string* error) const {
+  if (uniqueness < 0 || uniqueness > 100) {
+    *error = "uniqueness must be in 0..100 (percent), got " + std::to_string(uniqueness);
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+constexpr int kRowGrain = 4;
+
+// Sub-pixel offset for costs (lower is better) around the winner.
+double SubpixelOffset(Subpixel mode, double cm, double c0, double cp) {
+  if (mode == Subpixel::kParabola) {
+    const double denom = cm - 2.0 * c0 + cp;
+    return denom > 0.0 ? (cm - cp) / (2.0 * denom) : 0.0;
+  }
+  if (mode == Subpixel::kEquiangular) {
+    const double denom = std::max(cm - c0, cp - c0);
+    return denom > 0.0 ? (cm - cp) / (2.0 * denom) : 0.0;
+  }
+  return 0.0;
+}
+
+// Unique when b * (100 + u) < s * 100 for the best value s farther than 1 from the winner.
+template <typename Get>
+bool IsUnique(int uniqueness, int lo, int hi, int best, double b, const Get& get) {
+  if (uniqueness == 0) return true;
+  bool any = false;
+  double s = 0.0;
+  for (int k = lo; k <= hi; ++k) {
+    if (k >= best - 1 && k <= best + 1) continue;
+    const double v = get(k);
+    if (!any || v < s) s = v;
+    any = true;
+  }
+  return !any || b * (100.0 + uniqueness) < s * 100.0;
+}
+
+// Value as a cost (negated for similarity volumes), as double.
+template <typename T, bool kSimilarity>
+inline double AsCost(T v) {
+  return kSimilarity ? -static_cast<double>(v) : static_cast<double>(v);
+}
+
+// Index of the best value in curve[lo..hi] (first one on ties).
+template <typename T, bool kSimilarity>
+inline int BestIndex(const T* curve, int lo, int hi) {
+#ifdef __AVX2__
+  if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
+    if (hi - lo + 1 >= 16) {
+      __m256i vmin = _mm256_set1_epi16(-1);
+      int k = lo;
+      for (; k + 16 <= hi + 1; k += 16) {
+        vmin = _mm256_min_epu16(vmin, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(curve + k)));
+      }
+      const __m128i m8 = _mm_min_epu16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
+      uint16_t best = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
+      for (int t = k; t <= hi; ++t) best = std::min(best, curve[t]);
+      const __m256i vb = _mm256_set1_epi16(static_cast<short>(best));
+      for (k = lo; k + 16 <= hi + 1; k += 16) {
+        const __m256i eq = _mm256_cmpeq_epi16(
+            vb, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(curve + k)));
+        const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(eq));
+        if (mask != 0) return k + __builtin_ctz(mask) / 2;
+      }
+      for (; k <= hi; ++k) {
+        if (curve[k] == best) return k;
+      }
+    }
+  }
+#endif
+  int best = lo;
+  for (int k = lo + 1; k <= hi; ++k) {
+    if (kSimilarity ? curve[k] > curve[best] : curve[k] < curve[best]) best = k;
+  }
+  return best;
+}
+
+// Right view, one row: best[q], index[q] over the volume row in left-pixel order.
+template <typename T, bool kSimilarity>
+void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<int32_t>* index) {
+  const int span = width + nd - 1;
+  best->assign(span, kSimilarity ? std::numeric_limits<T>::lowest() : std::numeric_limits<T>::max());
+  index->assign(span, -1);
+  T* bv = best->data();
+  int32_t* bi = index->data();
+  for (int x = 0; x < width; ++x) {
+    const T* c = row + static_cast<size_t>(x) * nd;
+    T* b = bv + (width - 1 - x);
+    int32_t* ix = bi + (width - 1 - x);
+    int k = 0;
+#ifdef __AVX2__
+    if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
+      // index stored as int32: two halves of 8 lanes each.
+      const __m256i bias = _mm256_set1_epi16(static_cast<short>(0x8000));
+      for (; k + 16 <= nd; k += 16) {
+        const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + k));
+        const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + k));
+        const __m256i lt = _mm256_cmpgt_epi16(_mm256_xor_si256(o, bias), _mm256_xor_si256(v, bias));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(b + k), _mm256_min_epu16(v, o));
+        const __m256i kv_lo = _mm256_add_epi32(_mm256_set1_epi32(k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+        const __m256i kv_hi = _mm256_add_epi32(kv_lo, _mm256_set1_epi32(8));
+        const __m256i m_lo = _mm256_cvtepi16_epi32(_mm256_castsi256_si128(lt));
+        const __m256i m_hi = _mm256_cvtepi16_epi32(_mm256_extracti128_si256(lt, 1));
+        __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
+        __m256i* i1 = reinterpret_cast<__m256i*>(ix + k + 8);
+        _mm256_storeu_si256(i0, _mm256_blendv_epi8(_mm256_loadu_si256(i0), kv_lo, m_lo));
+        _mm256_storeu_si256(i1, _mm256_blendv_epi8(_mm256_loadu_si256(i1), kv_hi, m_hi));
+      }
+    }
+#endif
+    for (; k < nd; ++k) {
+      if (kSimilarity ? c[k] > b[k] : c[k] < b[k]) {
+        b[k] = c[k];
+        ix[k] = k;
+      }
+    }
+  }
+}
+
+template <typename T, bool kSimilarity>
+void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* left,
+              DisparityMap* right) {
+  const int width = cost.width(), height = cost.height(), nd = cost.num_disparities();
+  const int dmin = cost.min_disparity();
+  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+    std::vector<T> best;
+    std::vector<int32_t> index;
+    for (int y = y0; y < y1; ++y) {
+      float* out = left->values.ptr<float>(y);
+      for (int x = 0; x < width; ++x) {
+        // Disparities whose match x - d lies inside the right image.
+        const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
+        if (lo > hi) {
+          out[x] = DisparityMap::kInvalid;
+          continue;
+        }
+        const T* curve = cost.pixel<T>(y, x);
+        const int k = BestIndex<T, kSimilarity>(curve, lo, hi);
+        const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
+        if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
+          out[x] = DisparityMap::kInvalid;
+          continue;
+        }
+        double offset = 0.0;
+        if (options.subpixel != Subpixel::kNone && k > lo && k < hi) {
+          offset = SubpixelOffset(options.subpixel, get(k - 1), get(k), get(k + 1));
+        }
+        out[x] = static_cast<float>(dmin + k + offset);
+      }
+      if (right == nullptr) continue;
+      RightRowBest<T, kSimilarity>(cost.pixel<T>(y, 0), width, nd, &best, &index);
+      float* rout = right->values.ptr<float>(y);
+      for (int xr = 0; xr < width; ++xr) {
+        const int q = width - 1 - dmin - xr;  // see the file comment
+        // Candidates: d with xr + d inside the image.
+        const int lo = std::max(0, -xr - dmin), hi = std::min(nd - 1, width - 1 - xr - dmin);
+        if (lo > hi) {
+          rout[xr] = DisparityMap::kInvalid;
+          continue;
+        }
+        // No strict improvement over the initial extreme value: all candidates tie, take lo.
+        const int k = index[q] < 0 ? lo : index[q];
+        const auto get = [&](int t) {
+          return AsCost<T, kSimilarity>(cost.pixel<T>(y, xr + dmin + t)[t]);
+        };
+        if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
+          rout[xr] = DisparityMap::kInvalid;
+          continue;
+        }
+        double offset = 0.0;
+        if (options.subpixel != Subpixel::kNone && k > lo && k < hi) {
+          offset = SubpixelOffset(options.subpixel, get(k - 1), get(k), get(k + 1));
+        }
+        rout[xr] = static_cast<float>(dmin + k + offset);
+      }
+    }
+  });
+}
+
+template <typename T>
+void WtaDispatch(const CostVolume& cost, const WtaOptions& options, DisparityMap* left,
+                 DisparityMap* right) {
+  if (cost.polarity() == Polarity::kCost) {
+    WtaTyped<T, false>(cost, options, left, right);
+  } else {
+    WtaTyped<T, true>(cost, options, left, right);
+  }
+}
+
+}  // namespace
+
+void ComputeWta(const Context&, const CostVolume& cost, const WtaOptions& options,
+                DisparityMap* left, DisparityMap* right) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("wta: " + error);
+  if (cost.empty()) throw InvalidArgument("wta: the cost volume is empty (run a cost stage first)");
+  if (left->values.rows != cost.height() || left->values.cols != cost.width() ||
+      left->values.type() != CV_32FC1) {
+    *left = DisparityMap(cost.width(), cost.height());
+  }
+  left->confidence.release();
+  if (right != nullptr) {
+    if (right->values.rows != cost.height() || right->values.cols != cost.width() ||
+        right->values.type() != CV_32FC1) {
+      *right = DisparityMap(cost.width(), cost.height());
+    }
+    right->confidence.release();
+  }
+  switch (cost.type()) {
+    case CostType::kU8: WtaDispatch<uint8_t>(cost, options, left, right); break;
+    case CostType::kU16: WtaDispatch<uint16_t>(cost, options, left, right); break;
+    case CostType::kF32: WtaDispatch<float>(cost, options, left, right); break;
+  }
+}
+
+void WtaStage::Run(const Context& context, StereoFrame* frame) const {
+  ComputeWta(context, frame->cost, options_, &frame->disparity,
+             options_.right ? &frame->disparity_right : nullptr);
+}
+
+}  // namespace stereo::aggregation

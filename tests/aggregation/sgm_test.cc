@@ -1,0 +1,240 @@
+#include "stereo/aggregation/sgm.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::aggregation {
+namespace {
+
+// Step r of every path: L(p) depends on L(p - r).
+std::vector<std::pair<int, int>> Directions(int num_paths) {
+  std::vector<std::pair<int, int>> d = {{0, 1}, {0, -1}, {1, 0}, {-1, 0}};
+  if (num_paths >= 8) d.insert(d.end(), {{1, 1}, {1, -1}, {-1, 1}, {-1, -1}});
+  if (num_paths >= 16) {
+    d.insert(d.end(), {{1, 2}, {1, -2}, {-1, 2}, {-1, -2}, {2, 1}, {2, -1}, {-2, 1}, {-2, -1}});
+  }
+  return d;
+}
+
+// The integer cost the stage works on (rules of sgm.h), computed the obvious way.
+std::vector<int64_t> IntegerCosts(const CostVolume& in, float scale) {
+  std::vector<int64_t> c(in.num_elements());
+  int64_t cmax = 0;
+  std::vector<bool> computable(c.size(), true);
+  for (size_t i = 0; i < c.size(); ++i) {
+    const int y = static_cast<int>(i / (in.width() * in.num_disparities()));
+    const int x = static_cast<int>(i / in.num_disparities() % in.width());
+    const int k = static_cast<int>(i % in.num_disparities());
+    const double v = in.Get(y, x, k);
+    if (in.type() == CostType::kU8) {
+      c[i] = static_cast<int64_t>(v);
+      cmax = 255;
+    } else if (in.type() == CostType::kU16) {
+      computable[i] = v != 65535.0;
+      c[i] = static_cast<int64_t>(v);
+      if (computable[i]) cmax = std::max(cmax, c[i]);
+    } else {
+      computable[i] = v < FLT_MAX;
+      if (computable[i]) {
+        c[i] = std::min<int64_t>(65535, std::llround(std::max(v, 0.0) * scale));
+        cmax = std::max(cmax, c[i]);
+      }
+    }
+  }
+  for (size_t i = 0; i < c.size(); ++i) {
+    if (!computable[i]) c[i] = cmax;
+  }
+  return c;
+}
+
+// Textbook SGM in int64, one full volume per path, summed.
+std::vector<int64_t> NaiveSgm(const CostVolume& in, const cv::Mat& gray, const SgmOptions& o) {
+  const int w = in.width(), h = in.height(), nd = in.num_disparities();
+  const double unit = in.type() == CostType::kF32 ? o.float_scale : 1.0;
+  const int64_t p1 = std::llround(o.p1 * unit), p2 = std::llround(o.p2 * unit);
+  const std::vector<int64_t> c = IntegerCosts(in, o.float_scale);
+  auto at = [&](int y, int x, int k) { return (static_cast<size_t>(y) * w + x) * nd + k; };
+  std::vector<int64_t> sum(c.size(), 0), l(c.size());
+  for (const auto& [dy, dx] : Directions(o.num_paths)) {
+    for (int yi = 0; yi < h; ++yi) {
+      const int y = dy >= 0 ? yi : h - 1 - yi;
+      for (int xi = 0; xi < w; ++xi) {
+        const int x = dx >= 0 ? xi : w - 1 - xi;
+        const int py = y - dy, px = x - dx;
+        if (py < 0 || py >= h || px < 0 || px >= w) {
+          for (int k = 0; k < nd; ++k) l[at(y, x, k)] = c[at(y, x, k)];
+          continue;
+        }
+        int64_t pen2 = p2;
+        if (o.adaptive_p2) {
+          const int diff = std::abs(static_cast<int>(gray.at<float>(y, x)) -
+                                    static_cast<int>(gray.at<float>(py, px)));
+          pen2 = std::max(p1, p2 / (diff + 1));
+        }
+        int64_t minp = INT64_MAX;
+        for (int k = 0; k < nd; ++k) minp = std::min(minp, l[at(py, px, k)]);
+        for (int k = 0; k < nd; ++k) {
+          int64_t best = l[at(py, px, k)];
+          if (k > 0) best = std::min(best, l[at(py, px, k - 1)] + p1);
+          if (k + 1 < nd) best = std::min(best, l[at(py, px, k + 1)] + p1);
+          best = std::min(best, minp + pen2);
+          l[at(y, x, k)] = c[at(y, x, k)] + best - minp;
+        }
+      }
+    }
+    for (size_t i = 0; i < sum.size(); ++i) sum[i] += l[i];
+  }
+  return sum;
+}
+
+Image GrayImage(int w, int h, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> v(0, 40);
+  cv::Mat m(h, w, CV_32FC1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) m.at<float>(y, x) = static_cast<float>(((x / 11) * 37 % 200) + v(rng));
+  Image image;
+  image.pixels = m;
+  return image;
+}
+
+template <typename T>
+CostVolume RandomVolume(int w, int h, int dmin, int nd, int max_value, unsigned seed,
+                        double worst_fraction = 0.05) {
+  CostVolume v(w, h, dmin, nd, CostTypeOf<T>::value, Polarity::kCost);
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> dist(0, max_value);
+  std::bernoulli_distribution worst(worst_fraction);
+  T* p = v.data<T>();
+  for (size_t i = 0; i < v.num_elements(); ++i) {
+    p[i] = worst(rng) ? static_cast<T>(v.WorstValue()) : static_cast<T>(dist(rng));
+  }
+  return v;
+}
+
+void ExpectEqualsNaive(const CostVolume& in, const Image& left, const SgmOptions& o,
+                       CostType expected_type) {
+  CostVolume out;
+  AggregateSgm(Context{}, in, left, o, &out);
+  ASSERT_EQ(out.type(), expected_type);
+  ASSERT_EQ(out.min_disparity(), in.min_disparity());
+  const std::vector<int64_t> ref = NaiveSgm(in, left.pixels, o);
+  size_t mismatches = 0;
+  double max_ref = 0;
+  for (int y = 0; y < in.height(); ++y)
+    for (int x = 0; x < in.width(); ++x)
+      for (int k = 0; k < in.num_disparities(); ++k) {
+        const double r = static_cast<double>(ref[(static_cast<size_t>(y) * in.width() + x) * in.num_disparities() + k]);
+        max_ref = std::max(max_ref, r);
+        mismatches += out.Get(y, x, k) != r;
+      }
+  EXPECT_EQ(mismatches, 0u) << "paths=" << o.num_paths << " adaptive=" << o.adaptive_p2;
+  EXPECT_GT(max_ref, 0.0);
+}
+
+TEST(Sgm, MatchesTextbookRecursionOnOddSizesU8) {
+  const CostVolume in = RandomVolume<uint8_t>(131, 97, -5, 37, 80, 1);
+  const Image left = GrayImage(131, 97, 2);
+  for (int paths : {4, 8, 16}) {
+    for (bool adaptive : {false, true}) {
+      SgmOptions o;
+      o.num_paths = paths;
+      o.p1 = 7;
+      o.p2 = 90;
+      o.adaptive_p2 = adaptive;
+      ExpectEqualsNaive(in, left, o, CostType::kU16);
+    }
+  }
+}
+
+TEST(Sgm, WideSumsGoToFloatOutputAndLargeCostsToWidePaths) {
+  const Image left = GrayImage(45, 23, 3);
+  SgmOptions o;
+  o.p1 = 300;
+  o.p2 = 9000;
+  // Path costs fit uint16 (3000 + 9000), the 8-path sum does not: float output.
+  ExpectEqualsNaive(RandomVolume<uint16_t>(45, 23, 3, 256, 3000, 4), left, o, CostType::kF32);
+  // D = 256 with costs up to 60000: uint32 path costs.
+  o.p2 = 20000;
+  o.num_paths = 16;
+  o.adaptive_p2 = true;
+  ExpectEqualsNaive(RandomVolume<uint16_t>(45, 23, -7, 256, 60000, 5), left, o, CostType::kF32);
+  // uint8 with the largest P2 that still gives uint16 output for 8 paths: 8 * (255 + 7936) = 65528.
+  o = {};
+  o.p1 = 10;
+  o.p2 = 7936;
+  ExpectEqualsNaive(RandomVolume<uint8_t>(45, 23, 0, 256, 255, 6, 0.3), left, o, CostType::kU16);
+}
+
+TEST(Sgm, FloatVolumesAreScaledToIntegers) {
+  CostVolume in(53, 31, -3, 21, CostType::kF32, Polarity::kCost);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(0.0f, 2.0f);
+  for (size_t i = 0; i < in.num_elements(); ++i) in.data<float>()[i] = (i % 17 == 0) ? FLT_MAX : u(rng);
+  SgmOptions o;
+  o.p1 = 0.2f;
+  o.p2 = 1.5f;
+  o.float_scale = 64.0f;
+  ExpectEqualsNaive(in, GrayImage(53, 31, 1), o, CostType::kU16);
+}
+
+TEST(Sgm, OneAndTwoThreadsAreBitIdentical) {
+  const CostVolume in = RandomVolume<uint8_t>(131, 97, -5, 37, 80, 11);
+  const Image left = GrayImage(131, 97, 12);
+  SgmOptions o;
+  o.adaptive_p2 = true;
+  CostVolume a, b;
+  SetNumThreads(1);
+  AggregateSgm(Context{}, in, left, o, &a);
+  SetNumThreads(2);
+  AggregateSgm(Context{}, in, left, o, &b);
+  SetNumThreads(-1);
+  ASSERT_EQ(a.size_bytes(), b.size_bytes());
+  EXPECT_EQ(std::memcmp(a.raw(), b.raw(), a.size_bytes()), 0);
+}
+
+TEST(Sgm, RejectsInvalidOptionsAndInputs) {
+  std::string error;
+  SgmOptions o;
+  o.num_paths = 6;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("4, 8 or 16"), std::string::npos);
+  o = {};
+  o.p1 = 20;
+  o.p2 = 10;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("p2 must be >= p1"), std::string::npos);
+  o = {};
+  o.float_scale = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = {};
+  o.p1 = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+
+  CostVolume sim(8, 4, 0, 4, CostType::kF32, Polarity::kSimilarity);
+  CostVolume out;
+  EXPECT_THROW(AggregateSgm(Context{}, sim, Image{}, SgmOptions{}, &out), InvalidArgument);
+  CostVolume in(8, 4, 0, 4, CostType::kU8, Polarity::kCost);
+  in.Fill(1);
+  SgmOptions adaptive;
+  adaptive.adaptive_p2 = true;
+  EXPECT_THROW(AggregateSgm(Context{}, in, Image{}, adaptive, &out), InvalidArgument);
+  SgmOptions huge;
+  huge.p2 = 40000;
+  EXPECT_THROW(AggregateSgm(Context{}, in, Image{}, huge, &out), InvalidArgument);
+  Context tight;
+  tight.max_memory_bytes = 100;
+  EXPECT_THROW(AggregateSgm(tight, in, Image{}, SgmOptions{}, &out), ResourceError);
+}
+
+}  // namespace
+}  // namespace stereo::aggregation
