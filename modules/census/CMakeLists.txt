@@ -6,5 +6,10 @@ stereo_add_library(NAME stereo_census ALIAS census
     src/ad_cost.cc
     src/bt_cost.cc
     src/grad_cost.cc
+    src/census_transform.cc
+    src/hamming.cc
+    src/census_cost.cc
+    src/adcensus_cost.cc
+    src/opencv_sgbm.cc
     src/register.cc
   DEPS stereo::core)

@@ -1,1 +1,2 @@
 stereo_add_test(census_pixel_costs_test SOURCES pixel_costs_test.cc LIBS stereo::census)
+stereo_add_test(census_census_costs_test SOURCES census_costs_test.cc LIBS stereo::census)

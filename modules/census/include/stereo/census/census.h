@@ -25,6 +25,8 @@
 #pragma once
 
 #include "stereo/core/registry.h"
+#include "stereo/census/census_costs.h"
+#include "stereo/census/opencv_sgbm.h"
 #include "stereo/census/pixel_costs.h"
 
 namespace stereo::census {

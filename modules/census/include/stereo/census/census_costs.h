@@ -1,0 +1,147 @@
+// Census-family costs: census, cs_census (center-symmetric Census), adcensus (Mei et al. 2011).
+//
+// Transforms work on the gray image (Image::Gray(); colour inputs are converted first). Window
+// pixels outside the image are replaced by the nearest edge pixel (replicate border), so every
+// pixel gets a full descriptor. Descriptors are bit-packed into one uint64 word (<= 64 bits) or
+// two (65..80 bits, i.e. 9x9), and the matching cost is the Hamming distance (popcount of XOR).
+//
+// census / cs_census write uint8 volumes (Hamming distance, at most 80 / 40; out-of-image
+// matches hold 255 = WorstValue()); adcensus writes float32 in [0, 2) (out-of-image: FLT_MAX).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "stereo/core/context.h"
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/image.h"
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::census {
+
+// Largest supported window side; 9x9 has 80 neighbours, i.e. two 64-bit words.
+constexpr int kMaxCensusWindow = 9;
+
+// Bit-packed descriptors of every pixel: word w of pixel (x, y) is
+// bits[(w * height + y) * width + x] (one plane per word, so rows of a word are contiguous).
+struct CensusDescriptors {
+  int width = 0, height = 0;
+  int num_bits = 0;   // descriptor length
+  int num_words = 0;  // 1 or 2
+  std::vector<uint64_t> bits;
+  const uint64_t* row(int word, int y) const {
+    return bits.data() + (static_cast<size_t>(word) * height + y) * width;
+  }
+  uint64_t* row(int word, int y) { return bits.data() + (static_cast<size_t>(word) * height + y) * width; }
+};
+
+// Census transform of a CV_32FC1 image with an odd window_w x window_h window (1..9 each, not 1x1).
+// Neighbours are numbered row-major over the window, skipping the centre; bit i (word i / 64,
+// bit i % 64) is 1 iff neighbour i is darker than the centre (strictly less).
+// Throws InvalidArgument for bad windows or an image smaller than the window.
+void CensusTransform(const Context& context, const cv::Mat& gray, int window_w, int window_h,
+                     CensusDescriptors* out);
+
+// Center-symmetric Census: for the (w*h - 1) / 2 offsets o before the centre (row-major), bit i is
+// 1 iff I(p + o_i) < I(p - o_i). Same window rules as CensusTransform.
+void CenterSymmetricCensusTransform(const Context& context, const cv::Mat& gray, int window_w,
+                                    int window_h, CensusDescriptors* out);
+
+// Hamming-distance volume (uint8, kCost) between left descriptors and right descriptors at x - d,
+// for d in [min_disparity, min_disparity + num_disparities); out-of-image matches hold 255.
+// Both descriptor sets must have the same size and length (InvalidArgument otherwise).
+void HammingCostVolume(const Context& context, const CensusDescriptors& left,
+                       const CensusDescriptors& right, int min_disparity, int num_disparities,
+                       CostVolume* cost);
+
+// --- census ---------------------------------------------------------------------------------
+struct CensusOptions {
+  int window_w = 9;  // window width in pixels, odd, 1..9
+  int window_h = 7;  // window height in pixels, odd, 1..9 (9x7: 62 bits, one word)
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<CensusOptions> Schema() {
+    return OptionsSchema<CensusOptions>()
+        .Int("w", &CensusOptions::window_w, "window width, odd, 1..9")
+        .Int("h", &CensusOptions::window_h, "window height, odd, 1..9");
+  }
+};
+
+class CensusCostStage : public Stage {
+ public:
+  explicit CensusCostStage(const CensusOptions& options) : options_(options) {}
+  std::string_view name() const override { return "census"; }
+  StageKind kind() const override { return StageKind::kCost; }
+  FieldSet inputs() const override { return kFieldImages; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  CensusOptions options_;
+};
+
+// --- cs_census ------------------------------------------------------------------------------
+struct CsCensusOptions {
+  int window_w = 9;  // window width in pixels, odd, 1..9
+  int window_h = 7;  // window height in pixels, odd, 1..9 (9x7: 31 bits)
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<CsCensusOptions> Schema() {
+    return OptionsSchema<CsCensusOptions>()
+        .Int("w", &CsCensusOptions::window_w, "window width, odd, 1..9")
+        .Int("h", &CsCensusOptions::window_h, "window height, odd, 1..9");
+  }
+};
+
+class CsCensusCostStage : public Stage {
+ public:
+  explicit CsCensusCostStage(const CsCensusOptions& options) : options_(options) {}
+  std::string_view name() const override { return "cs_census"; }
+  StageKind kind() const override { return StageKind::kCost; }
+  FieldSet inputs() const override { return kFieldImages; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  CsCensusOptions options_;
+};
+
+// --- adcensus -------------------------------------------------------------------------------
+// Mei et al., "On building an accurate stereo matching system on graphics hardware" (2011):
+//   C = (1 - exp(-C_AD / lambda_ad)) + (1 - exp(-C_census / lambda_census)),
+// C_AD = mean over colour channels of |L - R|, C_census = Hamming distance of the gray Census.
+struct AdCensusOptions {
+  float lambda_ad = 10.0f;      // AD scale, intensity units (8-bit scale), > 0
+  float lambda_census = 30.0f;  // Census scale, bits, > 0
+  int window_w = 9;             // Census window width, odd, 1..9
+  int window_h = 7;             // Census window height, odd, 1..9
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<AdCensusOptions> Schema() {
+    return OptionsSchema<AdCensusOptions>()
+        .Float("lambda_ad", &AdCensusOptions::lambda_ad, "AD scale in 8-bit intensity units, > 0")
+        .Float("lambda_census", &AdCensusOptions::lambda_census, "Census scale in bits, > 0")
+        .Int("w", &AdCensusOptions::window_w, "Census window width, odd, 1..9")
+        .Int("h", &AdCensusOptions::window_h, "Census window height, odd, 1..9");
+  }
+};
+
+void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
+                         int min_disparity, int num_disparities, const AdCensusOptions& options,
+                         CostVolume* cost);
+
+class AdCensusCostStage : public Stage {
+ public:
+  explicit AdCensusCostStage(const AdCensusOptions& options) : options_(options) {}
+  std::string_view name() const override { return "adcensus"; }
+  StageKind kind() const override { return StageKind::kCost; }
+  FieldSet inputs() const override { return kFieldImages; }
+  FieldSet outputs() const override { return kFieldCost; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  AdCensusOptions options_;
+};
+
+}  // namespace stereo::census
