@@ -1,1 +1,70 @@
-# stereo CLI (apps/)
+# stereo CLI (apps/): the built-in stage/preset registration (stereo::stages), the eval engine
+# (stereo::eval) and the `stereo` binary. Every module is optional: the CLI builds with whatever
+# module targets exist and registers their stages.
+
+# A module is linked when its target exists and one of its sources defines its Register function
+# (modules land incrementally; a target without it would not link).
+function(stereo_module_has_register target function out)
+  set(${out} FALSE PARENT_SCOPE)
+  if(NOT TARGET ${target})
+    return()
+  endif()
+  get_target_property(sources ${target} SOURCES)
+  get_target_property(dir ${target} SOURCE_DIR)
+  foreach(source ${sources})
+    if(NOT IS_ABSOLUTE ${source})
+      set(source ${dir}/${source})
+    endif()
+    if(EXISTS ${source})
+      file(STRINGS ${source} hits REGEX "void ${function}\\(")
+      if(hits)
+        set(${out} TRUE PARENT_SCOPE)
+        return()
+      endif()
+    endif()
+  endforeach()
+endfunction()
+
+stereo_add_library(NAME stereo_stages ALIAS stages
+  SOURCES builtin/src/builtin.cc
+  DEPS stereo::core)
+target_include_directories(stereo_stages PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/builtin/include>)
+install(DIRECTORY builtin/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+foreach(pair "census;RegisterCensusStages" "aggregation;RegisterAggregationStages" "refine;RegisterRefineStages")
+  list(GET pair 0 module)
+  list(GET pair 1 function)
+  stereo_module_has_register(stereo_${module} ${function} found)
+  if(found)
+    string(TOUPPER ${module} upper)
+    target_link_libraries(stereo_stages PUBLIC stereo::${module})
+    target_compile_definitions(stereo_stages PRIVATE STEREO_HAVE_${upper})
+    message(STATUS "stereo CLI: with stage module ${module}")
+  endif()
+endforeach()
+
+set(STEREO_CLI_SOURCES
+  main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc)
+add_executable(stereo ${STEREO_CLI_SOURCES})
+target_include_directories(stereo PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(stereo PRIVATE stereo::stages stereo::core ${OpenCV_LIBS})
+if(TARGET stereo::nn_kernels AND EXISTS ${CMAKE_SOURCE_DIR}/nets/kernels/include/stereo/nn/bench.h)
+  stereo_module_has_register(stereo_nn_kernels RunBenchNn found)
+  if(NOT found)
+    # RunBenchNn is `int`, not `void`: look for its definition directly.
+    get_target_property(sources stereo_nn_kernels SOURCES)
+    foreach(source ${sources})
+      if(EXISTS ${CMAKE_SOURCE_DIR}/nets/kernels/${source})
+        file(STRINGS ${CMAKE_SOURCE_DIR}/nets/kernels/${source} hits REGEX "int RunBenchNn\\(")
+        if(hits)
+          set(found TRUE)
+        endif()
+      endif()
+    endforeach()
+  endif()
+  if(found)
+    target_link_libraries(stereo PRIVATE stereo::nn_kernels)
+    target_compile_definitions(stereo PRIVATE STEREO_HAVE_NN_KERNELS)
+  endif()
+endif()
+install(TARGETS stereo RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,33 @@
+// Every stage and preset shipped with the toolkit, registered in one call.
+//
+//   stereo::RegisterBuiltinStages();
+//   stereo::Pipeline p = stereo::BuildPipeline(stereo::ResolvePipelineSpec("sgm"),
+//                                              stereo::StageRegistry::Global());
+//
+// The stereo::stages target links whichever stage modules the build has (census, aggregation,
+// refine); presets whose stages are missing are not registered but listed by UnavailablePresets().
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace stereo {
+
+// Registers every built-in module's stages into StageRegistry::Global() and the presets into
+// PresetRegistry::Global(). Idempotent and thread-safe.
+void RegisterBuiltinStages();
+
+// Modules compiled into this build, e.g. {"census", "aggregation", "refine"}.
+std::vector<std::string> BuiltinModules();
+
+// Presets known to the toolkit but not registered because this build lacks a stage they use.
+struct UnavailablePreset {
+  std::string name, spec, reason;
+};
+std::vector<UnavailablePreset> UnavailablePresets();
+
+// The pipeline used when none is given: "sgm" when registered, else "sad". Throws
+// InvalidArgument when neither is available.
+std::string DefaultPresetName();
+
+}  // namespace stereo

@@ -1,0 +1,110 @@
+#include "stereo/stages/builtin.h"
+
+#include <mutex>
+
+#include "stereo/core/error.h"
+#include "stereo/core/registry.h"
+#include "stereo/core/spec.h"
+
+// The modules are declared here rather than through their headers so that this file builds with
+// whichever modules exist (apps/CMakeLists.txt defines STEREO_HAVE_<MODULE> for each).
+namespace stereo {
+#ifdef STEREO_HAVE_CENSUS
+namespace census { void RegisterCensusStages(StageRegistry* registry); }
+#endif
+#ifdef STEREO_HAVE_AGGREGATION
+namespace aggregation { void RegisterAggregationStages(StageRegistry* registry); }
+#endif
+#ifdef STEREO_HAVE_REFINE
+namespace refine { void RegisterRefineStages(StageRegistry* registry); }
+#endif
+
+namespace {
+
+struct PresetDefinition {
+  const char* name;
+  const char* spec;
+  const char* description;
+};
+
+const PresetDefinition kPresets[] = {
+    {"sad", "ad > box(r=3) > wta(subpixel=parabola,right=true) > lr_check > fill > median(k=3)",
+     "absolute differences, 7x7 box aggregation, winner-takes-all with left-right check and fill"},
+    {"sgm", "census > sgm(paths=8) > wta(subpixel=parabola,right=true) > lr_check > fill > median(k=3)",
+     "Census cost + 8-path semi-global matching (Hirschmueller 2008) with left-right check and fill"},
+    {"adcensus",
+     "adcensus > cbca > scanline > wta(right=true) > lr_check > region_voting > interpolate > "
+     "discontinuity > median",
+     "AD-Census (Mei et al. 2011): cross-based aggregation, scanline optimisation, full refinement"},
+    {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
+};
+
+std::mutex& Mutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+
+std::vector<UnavailablePreset>& Unavailable() {
+  static std::vector<UnavailablePreset> list;
+  return list;
+}
+
+}  // namespace
+
+std::vector<std::string> BuiltinModules() {
+  std::vector<std::string> modules;
+#ifdef STEREO_HAVE_CENSUS
+  modules.push_back("census");
+#endif
+#ifdef STEREO_HAVE_AGGREGATION
+  modules.push_back("aggregation");
+#endif
+#ifdef STEREO_HAVE_REFINE
+  modules.push_back("refine");
+#endif
+  return modules;
+}
+
+void RegisterBuiltinStages() {
+  std::lock_guard<std::mutex> lock(Mutex());
+  static bool done = false;
+  if (done) return;
+  done = true;
+  StageRegistry& registry = StageRegistry::Global();
+#ifdef STEREO_HAVE_CENSUS
+  census::RegisterCensusStages(&registry);
+#endif
+#ifdef STEREO_HAVE_AGGREGATION
+  aggregation::RegisterAggregationStages(&registry);
+#endif
+#ifdef STEREO_HAVE_REFINE
+  refine::RegisterRefineStages(&registry);
+#endif
+  PresetRegistry& presets = PresetRegistry::Global();
+  for (const PresetDefinition& p : kPresets) {
+    // A preset is offered only when it builds: every stage exists and accepts its options.
+    try {
+      BuildPipeline(ParsePipelineSpec(p.spec), registry);
+      presets.Add(p.name, p.spec, p.description);
+    } catch (const Error& e) {
+      Unavailable().push_back({p.name, p.spec, e.what()});
+    }
+  }
+}
+
+std::vector<UnavailablePreset> UnavailablePresets() {
+  RegisterBuiltinStages();
+  std::lock_guard<std::mutex> lock(Mutex());
+  return Unavailable();
+}
+
+std::string DefaultPresetName() {
+  RegisterBuiltinStages();
+  for (const char* name : {"sgm", "sad"}) {
+    if (PresetRegistry::Global().Find(name) != nullptr) return name;
+  }
+  throw InvalidArgument("no default pipeline: this build has neither the 'sgm' nor the 'sad' preset; "
+                        "pass one with -p (see `stereo stages`)");
+}
+
+}  // namespace stereo

@@ -1,0 +1,108 @@
+#include "cli_util.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "stereo/core/error.h"
+#include "stereo/stages/builtin.h"
+
+namespace stereo::cli {
+
+std::string FileExtension(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  const size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string ext = path.substr(dot);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+void CheckOutputPath(const std::string& path, const std::vector<std::string>& extensions,
+                     const std::string& flag) {
+  const std::string ext = FileExtension(path);
+  if (std::find(extensions.begin(), extensions.end(), ext) == extensions.end()) {
+    std::string list;
+    for (const auto& e : extensions) list += (list.empty() ? "" : " or ") + e;
+    throw InvalidArgument(flag + " '" + path + "': the file name must end in " + list);
+  }
+  const size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  struct stat info {};
+  if (stat(dir.c_str(), &info) != 0 || !S_ISDIR(info.st_mode)) {
+    throw IoError(flag + " '" + path + "': directory '" + dir + "' does not exist");
+  }
+  if (access(dir.c_str(), W_OK) != 0) {
+    throw IoError(flag + " '" + path + "': directory '" + dir + "' is not writable");
+  }
+  if (stat(path.c_str(), &info) == 0 && S_ISDIR(info.st_mode)) {
+    throw IoError(flag + " '" + path + "' is a directory");
+  }
+}
+
+void CheckInputFile(const std::string& path, const std::string& what) {
+  struct stat info {};
+  if (stat(path.c_str(), &info) != 0) {
+    throw IoError("cannot open " + what + " '" + path + "': " + std::strerror(errno));
+  }
+  if (!S_ISREG(info.st_mode)) throw IoError(what + " '" + path + "' is not a regular file");
+  if (access(path.c_str(), R_OK) != 0) throw IoError(what + " '" + path + "' is not readable");
+}
+
+void MakeDirectories(const std::string& path) {
+  std::string current;
+  size_t start = 0;
+  while (start <= path.size()) {
+    const size_t slash = path.find('/', start);
+    const size_t end = slash == std::string::npos ? path.size() : slash;
+    current = path.substr(0, end);
+    if (!current.empty()) {
+      struct stat info {};
+      if (stat(current.c_str(), &info) != 0) {
+        if (mkdir(current.c_str(), 0777) != 0 && errno != EEXIST) {
+          throw IoError("cannot create directory '" + current + "': " + std::strerror(errno));
+        }
+      } else if (!S_ISDIR(info.st_mode)) {
+        throw IoError("'" + current + "' exists and is not a directory");
+      }
+    }
+    if (slash == std::string::npos) break;
+    start = slash + 1;
+  }
+}
+
+PipelineSpec ResolveSpecArgument(const std::string& argument) {
+  RegisterBuiltinStages();
+  return ResolvePipelineSpec(argument.empty() ? DefaultPresetName() : argument);
+}
+
+void ResolveRange(const PipelineSpec& spec, const std::optional<int>& min_flag,
+                  const std::optional<int>& max_flag, int* min_disparity, int* max_disparity) {
+  *min_disparity = min_flag.value_or(spec.min_disparity.value_or(0));
+  *max_disparity = max_flag.value_or(spec.max_disparity.value_or(64));
+  if (*max_disparity <= *min_disparity) {
+    throw InvalidArgument("disparity range [" + std::to_string(*min_disparity) + ", " +
+                          std::to_string(*max_disparity) +
+                          ") is empty: --max-disp (exclusive) must be greater than --min-disp");
+  }
+}
+
+std::string FormatBytes(size_t bytes) {
+  char buffer[64];
+  const double mib = static_cast<double>(bytes) / (1024.0 * 1024.0);
+  std::snprintf(buffer, sizeof(buffer), "%.1f MiB", mib);
+  return buffer;
+}
+
+double Median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  const size_t n = values.size();
+  return n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+}
+
+}  // namespace stereo::cli

@@ -1,0 +1,39 @@
+// Helpers shared by the subcommands: output path checks, pipeline resolution, formatting.
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "stereo/core/pipeline.h"
+#include "stereo/core/spec.h"
+
+namespace stereo::cli {
+
+// Throws IoError unless `path` has one of `extensions` (lower case, with dot) and its directory
+// exists and is writable, so a run can fail before it writes anything.
+void CheckOutputPath(const std::string& path, const std::vector<std::string>& extensions,
+                     const std::string& flag);
+// Throws IoError unless `path` is an existing readable file.
+void CheckInputFile(const std::string& path, const std::string& what);
+// Creates `path` and its parents (like mkdir -p); throws IoError naming the path.
+void MakeDirectories(const std::string& path);
+
+// Lower-case extension with the dot ("" if none).
+std::string FileExtension(const std::string& path);
+
+// -p argument (preset, file or text; empty = the default preset) -> spec.
+PipelineSpec ResolveSpecArgument(const std::string& argument);
+
+// The disparity range: flags override the spec, which overrides [0, 64).
+void ResolveRange(const PipelineSpec& spec, const std::optional<int>& min_flag,
+                  const std::optional<int>& max_flag, int* min_disparity, int* max_disparity);
+
+// "12.3 MiB"
+std::string FormatBytes(size_t bytes);
+
+// Median of a non-empty list.
+double Median(std::vector<double> values);
+
+}  // namespace stereo::cli

@@ -1,0 +1,80 @@
+// stereo: the command-line harness. One subcommand per file; see `stereo --help`.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "commands.h"
+#include "flags.h"
+#include "stereo/core/error.h"
+
+#ifdef STEREO_HAVE_NN_KERNELS
+#include "stereo/nn/bench.h"
+#endif
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: stereo COMMAND [args] [flags]   (stereo COMMAND --help for details)\n"
+    "\n"
+    "commands:\n"
+    "  match     LEFT RIGHT: compute a disparity map with a pipeline\n"
+    "  eval      --data DIR: run pipelines on datasets and tabulate metrics\n"
+    "  stages    list every stage with its options\n"
+    "  presets   list the named pipelines\n"
+    "  viz       DISP: colour map (and error map against ground truth)\n"
+    "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
+    "  bench-nn  time the CNN kernels\n"
+    "\n"
+    "exit status: 0 success, 1 error (bad input file, option or spec), 2 command-line mistake\n";
+
+int Dispatch(const std::string& command, int argc, char** argv) {
+  using namespace stereo::cli;
+  if (command == "match") return RunMatch(argc, argv);
+  if (command == "eval") {
+#ifdef STEREO_HAVE_EVAL
+    return RunEval(argc, argv);
+#else
+    throw stereo::Error("eval is not available: this build lacks stereo::datasets or the metrics");
+#endif
+  }
+  if (command == "stages") return RunStages(argc, argv);
+  if (command == "presets") return RunPresets(argc, argv);
+  if (command == "viz") return RunViz(argc, argv);
+  if (command == "bench") return RunBench(argc, argv);
+  if (command == "bench-nn") {
+#ifdef STEREO_HAVE_NN_KERNELS
+    return stereo::nn::kernels::RunBenchNn(argc, argv);
+#else
+    throw stereo::Error("bench-nn is not available: this build has no stereo::nn_kernels target");
+#endif
+  }
+  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fputs(kUsage, stderr);
+    return 2;
+  }
+  const std::string command = argv[1];
+  if (command == "--help" || command == "-h" || command == "help") {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
+  try {
+    return Dispatch(command, argc - 1, argv + 1);
+  } catch (const stereo::cli::UsageError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  } catch (const stereo::Error& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    // OpenCV or the standard library: still a clean message and a non-zero status, never a crash.
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+}

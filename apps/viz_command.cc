@@ -1,0 +1,99 @@
+// stereo viz DISP: colour map, and with --gt an error map plus EPE / bad-2.0.
+#include <cmath>
+#include <cstdio>
+
+#include "cli_util.h"
+#include "commands.h"
+#include "flags.h"
+#include "stereo/core/io.h"
+
+namespace stereo::cli {
+
+int RunViz(int argc, char** argv) {
+  std::string disparity_path, gt_path, output, error_output;
+  std::string min_text, max_text, png_scale_text;
+  FlagParser flags("viz", "DISP [flags]",
+                   "Writes a colour-coded disparity map (jet-like from --min to --max, invalid = black). With\n"
+                   "--gt it also writes an error map (|d - gt| from blue = good to red = bad, 2 px in the middle;\n"
+                   "no GT = black, no estimate = white) and prints EPE (mean |d - gt| over pixels with GT and an\n"
+                   "estimate) and bad-2.0 (percent of GT pixels with error > 2 px or no estimate).");
+  flags.Positional("DISP", &disparity_path, "disparity map: .pfm, KITTI 16-bit .png, or 8-bit .png with --png-scale");
+  flags.String("", "--gt", &gt_path, "GT", "ground-truth disparity (same formats)");
+  flags.String("-o", "--output", &output, "OUT.png", "colour map output (default: none)");
+  flags.String("", "--error-map", &error_output, "OUT.png",
+               "error map output (default with --gt and -o: OUT_error.png next to -o)");
+  flags.String("", "--min", &min_text, "D", "disparity shown as the coldest colour (default: the map's minimum)");
+  flags.String("", "--max", &max_text, "D", "disparity shown as the hottest colour (default: the map's maximum)");
+  flags.String("", "--png-scale", &png_scale_text, "S", "divisor for 8-bit PNG disparities (Middlebury: 1..16)");
+  if (!flags.Parse(argc, argv)) return 0;
+
+  auto parse_float = [](const std::string& text, const std::string& flag, float fallback) {
+    if (text.empty()) return fallback;
+    float value = 0.0f;
+    std::string error;
+    if (!ParseFloatOption(text, &value, &error)) throw UsageError(flag + ": " + error);
+    return value;
+  };
+  const float min_d = parse_float(min_text, "--min", 0.0f);
+  const float max_d = parse_float(max_text, "--max", 0.0f);
+  const float png_scale = parse_float(png_scale_text, "--png-scale", 0.0f);
+  if (!min_text.empty() && !max_text.empty() && max_d <= min_d) {
+    throw UsageError("--max (" + max_text + ") must be greater than --min (" + min_text + ")");
+  }
+  if (output.empty() && gt_path.empty()) throw UsageError("nothing to do: give -o OUT.png and/or --gt GT");
+  if (!output.empty()) CheckOutputPath(output, {".png"}, "-o");
+  if (error_output.empty() && !gt_path.empty() && !output.empty()) {
+    error_output = output.substr(0, output.size() - 4) + "_error.png";
+  }
+  if (!error_output.empty()) {
+    if (gt_path.empty()) throw UsageError("--error-map needs --gt");
+    CheckOutputPath(error_output, {".png"}, "--error-map");
+  }
+
+  const DisparityMap disparity = io::ReadDisparity(disparity_path, png_scale);
+  DisparityMap gt;
+  if (!gt_path.empty()) {
+    gt = io::ReadDisparity(gt_path, png_scale);
+    if (gt.width() != disparity.width() || gt.height() != disparity.height()) {
+      throw InvalidArgument("'" + gt_path + "' is " + std::to_string(gt.width()) + "x" + std::to_string(gt.height()) +
+                            " but '" + disparity_path + "' is " + std::to_string(disparity.width()) + "x" +
+                            std::to_string(disparity.height()));
+    }
+  }
+
+  // When only one bound is given, the other comes from the map's valid values.
+  float lo = min_d, hi = max_d;
+  if (min_text.empty() || max_text.empty()) {
+    double vmin = 0, vmax = 0;
+    cv::Mat valid = disparity.values == disparity.values;  // false for NaN
+    if (cv::countNonZero(valid) > 0) cv::minMaxLoc(disparity.values, &vmin, &vmax, nullptr, nullptr, valid);
+    if (min_text.empty()) lo = static_cast<float>(vmin);
+    if (max_text.empty()) hi = static_cast<float>(vmax);
+  }
+  if (!output.empty()) io::WriteImage(output, io::ColorizeDisparity(disparity, lo, hi));
+  if (!gt.empty()) {
+    if (!error_output.empty()) io::WriteImage(error_output, io::ErrorMap(disparity, gt, 2.0f));
+    double sum = 0.0;
+    size_t with_gt = 0, with_both = 0, bad = 0;
+    for (int y = 0; y < gt.height(); ++y) {
+      for (int x = 0; x < gt.width(); ++x) {
+        const float g = gt.at(y, x), d = disparity.at(y, x);
+        if (!DisparityMap::IsValid(g)) continue;
+        ++with_gt;
+        if (!DisparityMap::IsValid(d)) { ++bad; continue; }
+        const double error = std::fabs(d - g);
+        sum += error;
+        ++with_both;
+        if (error > 2.0) ++bad;
+      }
+    }
+    std::printf("gt pixels  %zu\nestimated  %zu (%.2f%%)\nEPE        %.4f px\nbad-2.0    %.2f%%\n", with_gt,
+                with_both, with_gt ? 100.0 * with_both / with_gt : 0.0, with_both ? sum / with_both : 0.0,
+                with_gt ? 100.0 * bad / with_gt : 0.0);
+  }
+  if (!output.empty()) std::printf("wrote      %s\n", output.c_str());
+  if (!error_output.empty()) std::printf("wrote      %s\n", error_output.c_str());
+  return 0;
+}
+
+}  // namespace stereo::cli
