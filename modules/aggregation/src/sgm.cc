@@ -321,6 +321,169 @@ void RunSweeps(const Problem& p, RowMerger* merger) {
   });
 }
 
+#ifdef __AVX2__
+// Costs of pixel (y, x) as uint16 with padded lanes = max, for the fused sweep.
+inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
+  int k = 0;
+  switch (p.in->type()) {
+    case CostType::kU8: {
+      const uint8_t* src = p.in->pixel<uint8_t>(y, x);
+      for (; k + 16 <= p.nd; k += 16) {
+        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + k));
+        _mm256_store_si256(reinterpret_cast<__m256i*>(c + k), _mm256_cvtepu8_epi16(b));
+      }
+      for (; k < p.nd; ++k) c[k] = src[k];
+      break;
+    }
+    case CostType::kU16: {
+      const uint16_t* src = p.in->pixel<uint16_t>(y, x);
+      for (; k < p.nd; ++k) c[k] = ConvertCost<uint16_t>(src[k], p);
+      break;
+    }
+    case CostType::kF32: {
+      const float* src = p.in->pixel<float>(y, x);
+      for (; k < p.nd; ++k) c[k] = ConvertCost<uint16_t>(src[k], p);
+      break;
+    }
+  }
+  for (; k < p.ndp; ++k) c[k] = 0xFFFF;
+}
+
+// The same recursion as Sweep(), for uint16 path costs, with all directions of one pixel done
+// together per 16-disparity chunk: the cost chunk is loaded once, the direction sum stays in a
+// register and goes straight to the output row, which the sweep holds locked while it works on
+// it (the other sweep, arriving second, adds to it).
+template <int kDirs, typename SumT>
+void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
+                  std::vector<uint8_t>* done) {
+  const size_t row_elems = static_cast<size_t>(p.width) * p.stride;
+  std::vector<std::vector<uint16_t>> rings(kDirs);
+  std::vector<std::vector<uint16_t>> ring_mins(kDirs);
+  for (int t = 0; t < kDirs; ++t) {
+    const int slots = p.dirs[t].di + 1;
+    rings[t].assign(p.dirs[t].di == 0 ? 2 * p.stride : slots * row_elems, 0xFFFF);
+    ring_mins[t].assign(p.dirs[t].di == 0 ? 2 : static_cast<size_t>(slots) * p.width, 0);
+  }
+  std::vector<uint16_t> zero(p.stride, 0xFFFF);
+  std::fill(zero.begin() + kPad, zero.begin() + kPad + p.ndp, uint16_t{0});
+  alignas(32) uint16_t c[1024 + 16];
+  alignas(32) SumT sums[1024 + 16];
+  const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
+
+  for (int i = 0; i < p.height; ++i) {
+    const int y = backward ? p.height - 1 - i : i;
+    std::lock_guard<std::mutex> lock((*locks)[y]);
+    const bool add = (*done)[y] != 0;
+    (*done)[y] = 1;
+    for (int j = 0; j < p.width; ++j) {
+      const int x = backward ? p.width - 1 - j : j;
+      LoadPixelCosts16(p, y, x, c);
+      const uint16_t* lp[kDirs];
+      uint16_t* l[kDirs];
+      uint16_t* minl[kDirs];
+      __m256i vjump[kDirs], vminp[kDirs], vmin[kDirs];
+      const __m256i vp1 = _mm256_set1_epi16(static_cast<short>(p.p1));
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        const Direction& r = p.dirs[t];
+        const int pi = i - r.di, pj = j - r.dj;
+        const bool starts = pi < 0 || pj < 0 || pj >= p.width;
+        uint16_t minp;
+        if (r.di == 0) {
+          lp[t] = starts ? zero.data() + kPad : rings[t].data() + (pj & 1) * p.stride + kPad;
+          minp = starts ? 0 : ring_mins[t][pj & 1];
+          l[t] = rings[t].data() + (j & 1) * p.stride + kPad;
+          minl[t] = &ring_mins[t][j & 1];
+        } else {
+          const int slots = r.di + 1;
+          const size_t prev_row = static_cast<size_t>(starts ? 0 : pi % slots);
+          lp[t] = starts ? zero.data() + kPad
+                         : rings[t].data() + prev_row * row_elems + static_cast<size_t>(pj) * p.stride + kPad;
+          minp = starts ? 0 : ring_mins[t][prev_row * p.width + pj];
+          const size_t cur_row = static_cast<size_t>(i % slots);
+          l[t] = rings[t].data() + cur_row * row_elems + static_cast<size_t>(j) * p.stride + kPad;
+          minl[t] = &ring_mins[t][cur_row * p.width + j];
+        }
+        uint32_t p2 = p.p2;
+        if (p.adaptive && !starts) {
+          const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
+          p2 = p.p2_table[std::abs(static_cast<int>(p.gray[static_cast<size_t>(y) * p.width + x]) -
+                                   static_cast<int>(p.gray[static_cast<size_t>(yp) * p.width + xp]))];
+        }
+        vjump[t] = _mm256_set1_epi16(static_cast<short>(minp + p2));
+        vminp[t] = _mm256_set1_epi16(static_cast<short>(minp));
+        vmin[t] = _mm256_set1_epi16(-1);
+      }
+      uint16_t* dst16 = direct ? out->pixel<uint16_t>(y, x) : nullptr;
+      for (int k = 0; k < p.ndp; k += 16) {
+        const __m256i cv = _mm256_load_si256(reinterpret_cast<const __m256i*>(c + k));
+        __m256i sum = _mm256_setzero_si256();
+        __m256i sum_lo = _mm256_setzero_si256(), sum_hi = _mm256_setzero_si256();
+#pragma GCC unroll 8
+        for (int t = 0; t < kDirs; ++t) {
+          const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k));
+          const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k - 1));
+          const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k + 1));
+          __m256i m = _mm256_min_epu16(_mm256_adds_epu16(_mm256_min_epu16(b, e), vp1), a);
+          m = _mm256_sub_epi16(_mm256_min_epu16(m, vjump[t]), vminp[t]);
+          const __m256i v = _mm256_adds_epu16(cv, m);
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(l[t] + k), v);
+          vmin[t] = _mm256_min_epu16(vmin[t], v);
+          if constexpr (std::is_same_v<SumT, uint16_t>) {
+            sum = _mm256_add_epi16(sum, v);
+          } else {
+            sum_lo = _mm256_add_epi32(sum_lo, _mm256_cvtepu16_epi32(_mm256_castsi256_si128(v)));
+            sum_hi = _mm256_add_epi32(sum_hi, _mm256_cvtepu16_epi32(_mm256_extracti128_si256(v, 1)));
+          }
+        }
+        if constexpr (std::is_same_v<SumT, uint16_t>) {
+          if (direct) {
+            __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
+            _mm256_storeu_si256(o, add ? _mm256_add_epi16(_mm256_loadu_si256(o), sum) : sum);
+          } else {
+            _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k), sum);
+          }
+        } else {
+          _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k), sum_lo);
+          _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k + 8), sum_hi);
+        }
+      }
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        const __m128i m8 = _mm_min_epu16(_mm256_castsi256_si128(vmin[t]), _mm256_extracti128_si256(vmin[t], 1));
+        *minl[t] = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
+      }
+      if (direct) continue;
+      if (out->type() == CostType::kU16) {
+        uint16_t* dst = out->pixel<uint16_t>(y, x);
+        for (int k = 0; k < p.nd; ++k) dst[k] = static_cast<uint16_t>((add ? dst[k] : 0) + sums[k]);
+      } else {
+        float* dst = out->pixel<float>(y, x);
+        for (int k = 0; k < p.nd; ++k) {
+          dst[k] = add ? dst[k] + static_cast<float>(sums[k]) : static_cast<float>(sums[k]);
+        }
+      }
+    }
+  }
+}
+
+template <typename SumT>
+void RunFusedSweeps(const Problem& p, CostVolume* out) {
+  std::vector<std::mutex> locks(p.height);
+  std::vector<uint8_t> done(p.height, 0);
+  ParallelFor(0, 2, 1, [&](int b, int e) {
+    for (int s = b; s < e; ++s) {
+      const bool backward = s == 1;
+      switch (p.dirs.size()) {
+        case 2: FusedSweep16<2, SumT>(p, backward, out, &locks, &done); break;
+        case 4: FusedSweep16<4, SumT>(p, backward, out, &locks, &done); break;
+        default: FusedSweep16<8, SumT>(p, backward, out, &locks, &done); break;
+      }
+    }
+  });
+}
+#endif
+
 }  // namespace
 
 void AggregateSgm(const Context& context, const CostVolume& in, const Image& left,
@@ -380,6 +543,16 @@ void AggregateSgm(const Context& context, const CostVolume& in, const Image& lef
                     "sgm output volume " + std::to_string(p.width) + "x" + std::to_string(p.height) +
                         "x" + std::to_string(p.nd) + " " + CostTypeName(out_type) + " + path buffers");
   out->Reset(p.width, p.height, in.min_disparity(), p.nd, out_type, Polarity::kCost);
+#ifdef __AVX2__
+  if (path16 && p.ndp <= 1024) {
+    if (out16) {
+      RunFusedSweeps<uint16_t>(p, out);
+    } else {
+      RunFusedSweeps<uint32_t>(p, out);
+    }
+    return;
+  }
+#endif
   RowMerger merger(p, out);
   if (path16 && out16) {
     RunSweeps<uint16_t, uint16_t>(p, &merger);
