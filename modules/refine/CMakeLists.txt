@@ -1,0 +1,15 @@
+# stereo::refine -- refinement stages (lr_check, speckle, fill, region_voting, interpolate,
+# discontinuity, median, weighted_median).
+stereo_add_library(NAME stereo_refine ALIAS refine
+  SOURCES
+    src/discontinuity.cc
+    src/fill.cc
+    src/interpolate.cc
+    src/lr_check.cc
+    src/median.cc
+    src/refine_util.cc
+    src/region_voting.cc
+    src/register.cc
+    src/speckle.cc
+    src/weighted_median.cc
+  DEPS stereo::core stereo::aggregation)

@@ -1,0 +1,55 @@
+// "Proper interpolation" of outliers (Mei et al. 2011, section 2.4).
+//
+// For each NaN pixel p, walk from p in 16 directions -- the integer steps (1,0) (2,1) (1,1) (1,2)
+// (0,1) (-1,2) (-1,1) (-2,1) (-1,0) (-2,-1) (-1,-1) (-1,-2) (0,-1) (1,-2) (1,-1) (2,-1), i.e.
+// roughly every 22.5 degrees -- and take in each direction the first valid pixel of the *input*
+// map within max_steps steps (none if it leaves the image first). Then:
+//   * occlusion (outliers == kOcclusion, no outliers map, or an unclassified NaN): the lowest
+//     of the found disparities (occluded pixels belong to the background);
+//   * mismatch (outliers == kMismatch): the disparity of the found pixel whose colour in the left
+//     image is most similar to p's (sum of |channel differences|; ties: lower disparity).
+// A pixel for which no direction finds a valid pixel stays NaN. With only_classified = true only
+// pixels classified kOcclusion / kMismatch are filled (needs outliers). Outliers stay unchanged.
+#pragma once
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::refine {
+
+struct InterpolateOptions {
+  int max_steps = 1000;          // steps searched per direction, 1..100000
+  bool only_classified = false;  // fill only pixels that outliers marks occlusion / mismatch
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<InterpolateOptions> Schema() {
+    return OptionsSchema<InterpolateOptions>()
+        .Int("max_steps", &InterpolateOptions::max_steps, "steps searched per direction, 1..100000")
+        .Bool("only_classified", &InterpolateOptions::only_classified,
+              "fill only pixels classified occlusion/mismatch by lr_check (needs outliers)");
+  }
+};
+
+// Fills `disparity` in place. `outliers` may be empty; `guide` (left image) is needed when
+// outliers contains mismatches.
+void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide,
+                         const cv::Mat& outliers, cv::Mat* disparity);
+
+// Stage "interpolate": reads disparity (and outliers when present), writes disparity.
+class InterpolateStage : public Stage {
+ public:
+  explicit InterpolateStage(const InterpolateOptions& options) : options_(options) {}
+  std::string_view name() const override { return "interpolate"; }
+  StageKind kind() const override { return StageKind::kRefinement; }
+  FieldSet inputs() const override { return kFieldDisparity; }
+  FieldSet outputs() const override { return kFieldDisparity; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  InterpolateOptions options_;
+};
+
+}  // namespace stereo::refine

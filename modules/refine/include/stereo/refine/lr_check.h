@@ -1,0 +1,53 @@
+// Left-right consistency check with outlier classification (Mei et al. 2011).
+//
+// Rule, for a left pixel (x, y) with disparity d (NaN = already invalid):
+//   consistent  iff d is valid, xr = round(x - d) (half away from zero) lies in [0, W),
+//               dR = right(y, xr) is valid and |d - dR| <= max_diff.
+// Every other pixel becomes NaN and gets a class in `outliers`:
+//   kMismatch   iff some integer candidate disparity c in [min_disparity, max_disparity) with
+//               xr = x - c in [0, W) has a valid right disparity with |c - right(y, xr)| <= max_diff,
+//               i.e. the epipolar line of (x, y) crosses the right disparity map, so a correct
+//               match exists but was not found;
+//   kOcclusion  otherwise (no right pixel maps back onto (x, y): it is hidden in the right view).
+// Consistent pixels get kConsistent and keep their value unchanged.
+#pragma once
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::refine {
+
+struct LrCheckOptions {
+  float max_diff = 1.0f;  // largest allowed |d - dR| in pixels, >= 0
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<LrCheckOptions> Schema() {
+    return OptionsSchema<LrCheckOptions>().Float(
+        "max_diff", &LrCheckOptions::max_diff, "largest allowed |d - dR| in pixels, >= 0");
+  }
+};
+
+// Applies the check in place to `disparity` (CV_32FC1) against `disparity_right` (same size) and
+// writes `outliers` (CV_8UC1, same size). [min_disparity, max_disparity) is the search range used
+// for the mismatch test (max exclusive). Throws InvalidArgument on bad sizes, types or range.
+void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
+                    int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
+
+// Stage "lr_check": reads disparity and disparity_right, writes disparity and outliers.
+class LrCheckStage : public Stage {
+ public:
+  explicit LrCheckStage(const LrCheckOptions& options) : options_(options) {}
+  std::string_view name() const override { return "lr_check"; }
+  StageKind kind() const override { return StageKind::kRefinement; }
+  FieldSet inputs() const override { return kFieldDisparity | kFieldDisparityRight; }
+  FieldSet outputs() const override { return kFieldDisparity | kFieldOutliers; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  LrCheckOptions options_;
+};
+
+}  // namespace stereo::refine

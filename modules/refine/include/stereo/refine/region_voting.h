@@ -1,0 +1,66 @@
+// Iterative region voting (Mei et al. 2011, section 2.4) over cross-based support regions.
+//
+// The support region of p is the union of the horizontal arms of the pixels on p's vertical arm
+// (arms from stereo::aggregation::ComputeCrossArms on the left image). Each iteration reads the
+// map left by the previous one (so the result does not depend on the visiting order). For every
+// NaN pixel p, the valid pixels of its region whose rounded disparity r = round(d) lies in
+// [min_disparity, max_disparity) vote for bin r (others are ignored); S = number of votes,
+// H(r) = votes for r, r* = the bin with most votes (ties: lower r). If S > tau_s and
+// H(r*) / S > tau_h, p gets the mean of the voters' values in bin r* (= r* for integer maps)
+// and, when outliers exist, becomes kConsistent. Stops after `iterations` or when nothing changes.
+#pragma once
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "stereo/aggregation/cross_support.h"
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+
+namespace stereo::refine {
+
+struct RegionVotingOptions {
+  int tau_s = 20;       // a region needs more than tau_s votes, >= 0
+  float tau_h = 0.4f;   // the winning bin needs more than this fraction of the votes, [0, 1)
+  int iterations = 5;   // voting rounds, 1..100
+  // Cross arms of the support region (see cross_support.h; Mei et al.'s values).
+  int l1 = 34;          // maximum arm length in pixels, 1..1000
+  int l2 = 17;          // arm length beyond which tau2 applies, 0..l1
+  float tau1 = 20.0f;   // colour threshold (max channel difference, 8-bit scale), > 0
+  float tau2 = 6.0f;    // colour threshold beyond l2, > 0
+  aggregation::CrossArmOptions ArmOptions() const { return {l1, l2, tau1, tau2}; }
+  bool IsValid(std::string* error) const;
+  static OptionsSchema<RegionVotingOptions> Schema() {
+    return OptionsSchema<RegionVotingOptions>()
+        .Int("tau_s", &RegionVotingOptions::tau_s, "a region needs more than tau_s votes, >= 0")
+        .Float("tau_h", &RegionVotingOptions::tau_h,
+               "the winning bin needs more than this fraction of the votes, [0, 1)")
+        .Int("iterations", &RegionVotingOptions::iterations, "voting rounds, 1..100")
+        .Int("l1", &RegionVotingOptions::l1, "maximum cross arm length in pixels, 1..1000")
+        .Int("l2", &RegionVotingOptions::l2, "arm length beyond which tau2 applies, 0..l1")
+        .Float("tau1", &RegionVotingOptions::tau1, "arm colour threshold (8-bit scale), > 0")
+        .Float("tau2", &RegionVotingOptions::tau2, "arm colour threshold beyond l2, > 0");
+  }
+};
+
+// Votes in place. `arms` must match the disparity size; `outliers` may be null or empty.
+// Returns the number of pixels filled.
+int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArms& arms,
+                 int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
+
+// Stage "region_voting": reads disparity (and outliers when present), writes both.
+class RegionVotingStage : public Stage {
+ public:
+  explicit RegionVotingStage(const RegionVotingOptions& options) : options_(options) {}
+  std::string_view name() const override { return "region_voting"; }
+  StageKind kind() const override { return StageKind::kRefinement; }
+  FieldSet inputs() const override { return kFieldDisparity; }
+  FieldSet outputs() const override { return kFieldDisparity; }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  RegionVotingOptions options_;
+};
+
+}  // namespace stereo::refine

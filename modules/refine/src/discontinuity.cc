@@ -1,0 +1,89 @@
+#include "stereo/refine/discontinuity.h"
+
+#include <cmath>
+
+#include "refine_util.h"
+#include "stereo/core/disparity_map.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::refine {
+namespace {
+
+// One pass along (dx, dy): reads `in`, writes `out` (a copy of `in` on entry).
+void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const cv::Mat& in,
+                cv::Mat* out) {
+  const int width = in.cols, height = in.rows;
+  const bool lower_is_better = cost.polarity() == Polarity::kCost;
+  const double worst = cost.WorstValue();
+  auto better = [&](double a, double b) { return lower_is_better ? a < b : a > b; };
+  // Cost of pixel (x, y) at float disparity d; nullopt-like `false` when outside the volume.
+  auto lookup = [&](int y, int x, float d, double* value) {
+    const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
+    if (!(k >= 0.0 && k < cost.num_disparities())) return false;
+    *value = cost.Get(y, x, static_cast<int>(k));
+    return true;
+  };
+  ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+    for (int y = y_begin; y < y_end; ++y) {
+      for (int x = 0; x < width; ++x) {
+        const float d = in.ptr<float>(y)[x];
+        if (!DisparityMap::IsValid(d)) continue;
+        double own;
+        if (!lookup(y, x, d, &own)) own = worst;
+        bool found = false;
+        double best = own;
+        float best_d = d;
+        for (int side : {-1, 1}) {
+          const int nx = x + side * dx, ny = y + side * dy;
+          if (nx < 0 || nx >= width || ny < 0 || ny >= height) continue;
+          const float e = in.ptr<float>(ny)[nx];
+          if (!DisparityMap::IsValid(e) || !(std::fabs(e - d) > threshold)) continue;
+          double c;
+          if (!lookup(y, x, e, &c)) continue;
+          if (better(c, best)) {
+            best = c;
+            best_d = e;
+            found = true;
+          }
+        }
+        if (found) out->ptr<float>(y)[x] = best_d;
+      }
+    }
+  });
+}
+
+}  // namespace
+
+bool DiscontinuityOptions::IsValid(std::string* error) const {
+  if (!(edge_threshold >= 0.0f) || !std::isfinite(edge_threshold)) {
+    *error = "edge_threshold must be a finite number >= 0, got " + FormatFloatOption(edge_threshold);
+    return false;
+  }
+  return true;
+}
+
+void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume& cost,
+                           cv::Mat* disparity) {
+  const std::string stage = "discontinuity";
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  internal::CheckDisparityMat(*disparity, stage, "disparity");
+  if (cost.empty()) throw InvalidArgument(stage + ": the cost volume is empty; a cost stage must run first");
+  if (cost.width() != disparity->cols || cost.height() != disparity->rows) {
+    throw InvalidArgument(stage + ": cost volume is " + std::to_string(cost.width()) + "x" +
+                          std::to_string(cost.height()) + ", disparity is " +
+                          std::to_string(disparity->cols) + "x" + std::to_string(disparity->rows));
+  }
+  cv::Mat horizontal = disparity->clone();
+  AdjustPass(options.edge_threshold, cost, 1, 0, *disparity, &horizontal);
+  cv::Mat vertical = horizontal.clone();
+  AdjustPass(options.edge_threshold, cost, 0, 1, horizontal, &vertical);
+  *disparity = vertical;
+}
+
+void DiscontinuityStage::Run(const Context&, StereoFrame* frame) const {
+  AdjustDiscontinuities(options_, frame->cost, &frame->disparity.values);
+}
+
+}  // namespace stereo::refine

@@ -1,0 +1,92 @@
+#include "stereo/refine/lr_check.h"
+
+#include <cmath>
+#include <vector>
+
+#include "refine_util.h"
+#include "stereo/core/disparity_map.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::refine {
+
+bool LrCheckOptions::IsValid(std::string* error) const {
+  if (!(max_diff >= 0.0f) || !std::isfinite(max_diff)) {
+    *error = "max_diff must be a finite number >= 0, got " + FormatFloatOption(max_diff);
+    return false;
+  }
+  return true;
+}
+
+void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
+                    int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
+  const std::string stage = "lr_check";
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  internal::CheckDisparityMat(*disparity, stage, "disparity");
+  internal::CheckDisparityMat(disparity_right, stage, "disparity_right");
+  const int width = disparity->cols, height = disparity->rows;
+  internal::CheckSize(disparity_right, width, height, stage, "disparity_right");
+  if (max_disparity <= min_disparity) {
+    throw InvalidArgument(stage + ": empty disparity range [" + std::to_string(min_disparity) + ", " +
+                          std::to_string(max_disparity) + ")");
+  }
+  outliers->create(height, width, CV_8UC1);
+  const float max_diff = options.max_diff;
+
+  ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+    // hit[x]: some right pixel maps back onto left x within max_diff (the mismatch test).
+    std::vector<unsigned char> hit(width);
+    for (int y = y_begin; y < y_end; ++y) {
+      float* left = disparity->ptr<float>(y);
+      const float* right = disparity_right.ptr<float>(y);
+      unsigned char* classes = outliers->ptr<unsigned char>(y);
+      std::fill(hit.begin(), hit.end(), 0);
+      for (int xr = 0; xr < width; ++xr) {
+        const float dr = right[xr];
+        if (!DisparityMap::IsValid(dr)) continue;
+        // Candidates c = x - xr with |c - dr| <= max_diff; the exact test below decides.
+        const double lo = std::ceil(static_cast<double>(dr) - max_diff) - 1.0;
+        const double hi = std::floor(static_cast<double>(dr) + max_diff) + 1.0;
+        const int c_begin = static_cast<int>(std::max<double>(lo, min_disparity));
+        const int c_end = static_cast<int>(std::min<double>(hi, max_disparity - 1));
+        for (int c = c_begin; c <= c_end; ++c) {
+          const int x = xr + c;
+          if (x < 0 || x >= width) continue;
+          if (std::fabs(static_cast<float>(c) - dr) <= max_diff) hit[x] = 1;
+        }
+      }
+      for (int x = 0; x < width; ++x) {
+        const float d = left[x];
+        bool consistent = false;
+        if (DisparityMap::IsValid(d)) {
+          const float xr = std::round(static_cast<float>(x) - d);
+          if (xr >= 0.0f && xr < static_cast<float>(width)) {
+            const float dr = right[static_cast<int>(xr)];
+            consistent = DisparityMap::IsValid(dr) && std::fabs(d - dr) <= max_diff;
+          }
+        }
+        if (consistent) {
+          classes[x] = kConsistent;
+        } else {
+          left[x] = DisparityMap::kInvalid;
+          classes[x] = hit[x] ? kMismatch : kOcclusion;
+        }
+      }
+    }
+  });
+}
+
+void LrCheckStage::Run(const Context&, StereoFrame* frame) const {
+  internal::CheckDisparityMat(frame->disparity.values, "lr_check", "disparity");
+  internal::CheckSize(frame->disparity.values, frame->left.width(), frame->left.height(), "lr_check",
+                      "disparity");
+  LeftRightCheck(options_, frame->disparity_right.values, frame->min_disparity, frame->max_disparity,
+                 &frame->disparity.values, &frame->outliers);
+  if (!frame->disparity.confidence.empty()) {
+    // Rejected pixels have no confidence left.
+    frame->disparity.confidence.setTo(0.0f, frame->outliers != kConsistent);
+  }
+}
+
+}  // namespace stereo::refine

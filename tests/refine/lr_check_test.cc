@@ -1,0 +1,139 @@
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/error.h"
+#include "stereo/core/frame.h"
+#include "stereo/core/parallel.h"
+#include "stereo/refine/lr_check.h"
+#include "test_util.h"
+
+namespace stereo::refine {
+namespace {
+
+using testing::RandomDisparity;
+using testing::SameMap;
+
+// Plain transcription of the rule in lr_check.h.
+void ReferenceLrCheck(float max_diff, const cv::Mat& right, int min_d, int max_d, cv::Mat* left,
+                      cv::Mat* classes) {
+  const int w = left->cols;
+  *classes = cv::Mat(left->rows, w, CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < left->rows; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const float d = left->at<float>(y, x);
+      bool ok = false;
+      if (!std::isnan(d)) {
+        const float xr = std::round(x - d);
+        if (xr >= 0 && xr < w) {
+          const float dr = right.at<float>(y, static_cast<int>(xr));
+          ok = !std::isnan(dr) && std::fabs(d - dr) <= max_diff;
+        }
+      }
+      if (ok) continue;
+      left->at<float>(y, x) = NAN;
+      bool mismatch = false;
+      for (int c = min_d; c < max_d; ++c) {
+        const int xr = x - c;
+        if (xr < 0 || xr >= w) continue;
+        const float dr = right.at<float>(y, xr);
+        if (!std::isnan(dr) && std::fabs(static_cast<float>(c) - dr) <= max_diff) mismatch = true;
+      }
+      classes->at<unsigned char>(y, x) = mismatch ? kMismatch : kOcclusion;
+    }
+  }
+}
+
+TEST(LrCheck, HandMadeOcclusionAndMismatch) {
+  // Background d=2, a foreground object d=4 at left x=6..9 (right x=2..5). Left x=4,5 are hidden
+  // in the right view (occlusion), x=0,1 leave the image; x=10 is a wrong match (mismatch) and
+  // x=11 was already invalid but its true match exists (mismatch).
+  const float left_values[12] = {2, 2, 2, 2, 2, 2, 4, 4, 4, 4, 7, NAN};
+  const float right_values[12] = {2, 2, 4, 4, 4, 4, 2, 2, 2, 2, 2, 2};
+  cv::Mat left(1, 12, CV_32FC1), right(1, 12, CV_32FC1), classes;
+  for (int x = 0; x < 12; ++x) {
+    left.at<float>(0, x) = left_values[x];
+    right.at<float>(0, x) = right_values[x];
+  }
+  LrCheckOptions options;
+  options.max_diff = 0.0f;
+  LeftRightCheck(options, right, 0, 8, &left, &classes);
+  const unsigned char expected_classes[12] = {1, 1, 0, 0, 1, 1, 0, 0, 0, 0, 2, 2};
+  for (int x = 0; x < 12; ++x) {
+    EXPECT_EQ(classes.at<unsigned char>(0, x), expected_classes[x]) << "x=" << x;
+    if (expected_classes[x] == 0) {
+      EXPECT_EQ(left.at<float>(0, x), left_values[x]) << "x=" << x;
+    } else {
+      EXPECT_TRUE(std::isnan(left.at<float>(0, x))) << "x=" << x;
+    }
+  }
+}
+
+TEST(LrCheck, MatchesReferenceOnOddSizesAndNegativeRange) {
+  for (bool integer : {true, false}) {
+    for (float max_diff : {0.0f, 0.5f, 1.0f, 2.5f}) {
+      const cv::Mat left = RandomDisparity(131, 97, -3.0f, 17.0f, 0.05, integer, 7);
+      // A right map close to the left one, so that many pixels pass.
+      cv::Mat right = RandomDisparity(131, 97, -3.0f, 17.0f, 0.05, integer, 8);
+      for (int y = 0; y < 97; ++y)
+        for (int x = 0; x < 131; x += 2) right.at<float>(y, x) = left.at<float>(y, x);
+      cv::Mat fast = left.clone(), slow = left.clone(), fast_classes, slow_classes;
+      LrCheckOptions options;
+      options.max_diff = max_diff;
+      LeftRightCheck(options, right, -3, 17, &fast, &fast_classes);
+      ReferenceLrCheck(max_diff, right, -3, 17, &slow, &slow_classes);
+      EXPECT_TRUE(SameMap(fast, slow)) << "max_diff " << max_diff << " integer " << integer;
+      EXPECT_EQ(cv::countNonZero(fast_classes != slow_classes), 0);
+      // Float maps never hit an integer candidate exactly, so max_diff = 0 finds no mismatch.
+      if (integer || max_diff >= 0.5f) {
+        EXPECT_GT(cv::countNonZero(fast_classes == kMismatch), 100);
+      }
+      EXPECT_GT(cv::countNonZero(fast_classes == kOcclusion), 10);
+      EXPECT_GT(cv::countNonZero(fast_classes == kConsistent), 100);
+    }
+  }
+}
+
+TEST(LrCheck, SameResultForOneAndTwoThreads) {
+  const cv::Mat left = RandomDisparity(131, 97, 0.0f, 20.0f, 0.05, true, 3);
+  const cv::Mat right = RandomDisparity(131, 97, 0.0f, 20.0f, 0.05, true, 4);
+  cv::Mat a = left.clone(), b = left.clone(), ca, cb;
+  SetNumThreads(1);
+  LeftRightCheck({}, right, 0, 20, &a, &ca);
+  SetNumThreads(2);
+  LeftRightCheck({}, right, 0, 20, &b, &cb);
+  SetNumThreads(-1);
+  EXPECT_TRUE(SameMap(a, b));
+  EXPECT_EQ(cv::countNonZero(ca != cb), 0);
+}
+
+TEST(LrCheck, RejectsBadInput) {
+  std::string error;
+  LrCheckOptions bad;
+  bad.max_diff = -1.0f;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("max_diff"), std::string::npos);
+  bad.max_diff = NAN;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_TRUE(LrCheckOptions{}.IsValid(&error));
+
+  cv::Mat left(5, 6, CV_32FC1, cv::Scalar(1)), classes;
+  EXPECT_THROW(LeftRightCheck({}, cv::Mat(), 0, 4, &left, &classes), InvalidArgument);
+  EXPECT_THROW(LeftRightCheck({}, cv::Mat(5, 7, CV_32FC1), 0, 4, &left, &classes), InvalidArgument);
+  EXPECT_THROW(LeftRightCheck({}, cv::Mat(5, 6, CV_8UC1), 0, 4, &left, &classes), InvalidArgument);
+  EXPECT_THROW(LeftRightCheck({}, left.clone(), 4, 4, &left, &classes), InvalidArgument);
+
+  StereoFrame frame;
+  frame.left.pixels = cv::Mat(5, 6, CV_32FC1, cv::Scalar(0));
+  frame.right = frame.left;
+  frame.disparity.values = left.clone();
+  EXPECT_THROW(LrCheckStage({}).Run({}, &frame), InvalidArgument);  // no disparity_right
+  frame.disparity_right.values = left.clone();
+  LrCheckStage({}).Run({}, &frame);
+  EXPECT_EQ(frame.outliers.type(), CV_8UC1);
+  // d = 1 everywhere: only x = 0 leaves the image.
+  EXPECT_EQ(cv::countNonZero(frame.outliers), 5);
+}
+
+}  // namespace
+}  // namespace stereo::refine

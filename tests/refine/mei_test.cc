@@ -1,0 +1,316 @@
+// region_voting, interpolate and discontinuity: the Mei et al. 2011 refinement steps.
+#include <cmath>
+#include <map>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "stereo/aggregation/cross_support.h"
+#include "stereo/core/error.h"
+#include "stereo/core/frame.h"
+#include "stereo/core/parallel.h"
+#include "stereo/refine/discontinuity.h"
+#include "stereo/refine/interpolate.h"
+#include "stereo/refine/region_voting.h"
+#include "test_util.h"
+
+namespace stereo::refine {
+namespace {
+
+using testing::BlockyDisparity;
+using testing::RandomDisparity;
+using testing::RandomImage;
+using testing::SameMap;
+
+// ---- region voting ---------------------------------------------------------------------------
+
+cv::Mat ReferenceVoting(const RegionVotingOptions& o, const aggregation::CrossArms& arms, int min_d,
+                        int max_d, const cv::Mat& in, cv::Mat* classes) {
+  cv::Mat cur = in.clone();
+  for (int it = 0; it < o.iterations; ++it) {
+    const cv::Mat prev = cur.clone();
+    for (int y = 0; y < in.rows; ++y) {
+      for (int x = 0; x < in.cols; ++x) {
+        if (!std::isnan(prev.at<float>(y, x))) continue;
+        std::map<int, std::pair<int, double>> bins;  // rounded d -> (votes, sum)
+        int total = 0;
+        for (int yy = y - arms.up.at<short>(y, x); yy <= y + arms.down.at<short>(y, x); ++yy) {
+          for (int xx = x - arms.left.at<short>(yy, x); xx <= x + arms.right.at<short>(yy, x); ++xx) {
+            const float d = prev.at<float>(yy, xx);
+            if (std::isnan(d)) continue;
+            const int r = static_cast<int>(std::round(d));
+            if (r < min_d || r >= max_d) continue;
+            bins[r].first++;
+            bins[r].second += d;
+            ++total;
+          }
+        }
+        int best = 0, best_votes = -1;
+        for (auto& [r, v] : bins) if (v.first > best_votes) { best = r; best_votes = v.first; }
+        if (total > o.tau_s && best_votes > o.tau_h * static_cast<double>(total)) {
+          cur.at<float>(y, x) = static_cast<float>(bins[best].second / best_votes);
+          if (classes) classes->at<unsigned char>(y, x) = kConsistent;
+        }
+      }
+    }
+  }
+  return cur;
+}
+
+TEST(RegionVoting, FillsHoleInsideAUniformRegion) {
+  // Uniform image: the arms cover the whole 15x15 map, so every hole sees all valid pixels.
+  const Image image = Image::FromMat(cv::Mat(15, 15, CV_8UC1, cv::Scalar(100)), "flat");
+  const auto arms = aggregation::ComputeCrossArms(image, {});
+  cv::Mat d(15, 15, CV_32FC1, cv::Scalar(5.0f));
+  d(cv::Rect(0, 0, 15, 5)).setTo(9.0f);  // 75 votes for 9, 149 for 5 (the hole does not vote)
+  d.at<float>(7, 7) = NAN;
+  cv::Mat classes(15, 15, CV_8UC1, cv::Scalar(0));
+  classes.at<unsigned char>(7, 7) = kMismatch;
+  cv::Mat out = d.clone();
+  EXPECT_EQ(RegionVoting({}, arms, 0, 16, &out, &classes), 1);
+  EXPECT_EQ(out.at<float>(7, 7), 5.0f);
+  EXPECT_EQ(classes.at<unsigned char>(7, 7), kConsistent);
+  // 149/224 = 0.665 of the votes: not enough for tau_h = 0.7.
+  RegionVotingOptions strict;
+  strict.tau_h = 0.7f;
+  out = d.clone();
+  EXPECT_EQ(RegionVoting(strict, arms, 0, 16, &out, nullptr), 0);
+  EXPECT_TRUE(std::isnan(out.at<float>(7, 7)));
+  // Votes outside [min, max) do not count: with range [0, 6) only the 5s vote.
+  strict.tau_h = 0.99f;
+  out = d.clone();
+  EXPECT_EQ(RegionVoting(strict, arms, 0, 6, &out, nullptr), 1);
+  EXPECT_EQ(out.at<float>(7, 7), 5.0f);
+}
+
+TEST(RegionVoting, MatchesReferenceOnOddSizes) {
+  cv::Mat gray(97, 131, CV_8UC1);
+  for (int y = 0; y < 97; ++y)
+    for (int x = 0; x < 131; ++x) gray.at<unsigned char>(y, x) = static_cast<unsigned char>(((x / 13) * 37 + (y / 11) * 71) % 256);
+  const Image image = Image::FromMat(gray, "blocks");
+  const auto arms = aggregation::ComputeCrossArms(image, {});
+  for (bool integer : {true, false}) {
+    const cv::Mat in = RandomDisparity(131, 97, -3.0f, 9.0f, 0.4, integer, 51);
+    RegionVotingOptions o;
+    o.tau_s = 5;
+    o.tau_h = 0.1f;
+    cv::Mat fast = in.clone(), fast_classes(97, 131, CV_8UC1, cv::Scalar(kMismatch));
+    cv::Mat slow_classes = fast_classes.clone();
+    const int filled = RegionVoting(o, arms, -3, 9, &fast, &fast_classes);
+    const cv::Mat slow = ReferenceVoting(o, arms, -3, 9, in, &slow_classes);
+    EXPECT_TRUE(SameMap(fast, slow));
+    EXPECT_EQ(cv::countNonZero(fast_classes != slow_classes), 0);
+    EXPECT_GT(filled, 1000);
+    EXPECT_EQ(filled, testing::CountNan(in) - testing::CountNan(fast));
+  }
+  const cv::Mat in = RandomDisparity(131, 97, 0.0f, 9.0f, 0.4, true, 52);
+  cv::Mat a = in.clone(), b = in.clone();
+  SetNumThreads(1);
+  RegionVoting({}, arms, 0, 9, &a, nullptr);
+  SetNumThreads(2);
+  RegionVoting({}, arms, 0, 9, &b, nullptr);
+  SetNumThreads(-1);
+  EXPECT_TRUE(SameMap(a, b));
+}
+
+TEST(RegionVoting, RejectsBadOptions) {
+  std::string error;
+  RegionVotingOptions o;
+  o.tau_h = 1.0f;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("tau_h"), std::string::npos);
+  o = {};
+  o.tau_s = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = {};
+  o.iterations = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = {};
+  o.l2 = 40;  // > l1: rejected by the cross-arm rules
+  EXPECT_FALSE(o.IsValid(&error));
+  aggregation::CrossArms arms;
+  cv::Mat d(4, 4, CV_32FC1, cv::Scalar(1));
+  EXPECT_THROW(RegionVoting({}, arms, 0, 4, &d, nullptr), InvalidArgument);
+}
+
+// ---- interpolate -----------------------------------------------------------------------------
+
+cv::Mat ReferenceInterpolate(const InterpolateOptions& o, const cv::Mat& g, const cv::Mat& classes,
+                             const cv::Mat& in) {
+  const int dirs[16][2] = {{1, 0}, {2, 1}, {1, 1}, {1, 2}, {0, 1}, {-1, 2}, {-1, 1}, {-2, 1},
+                           {-1, 0}, {-2, -1}, {-1, -1}, {-1, -2}, {0, -1}, {1, -2}, {1, -1}, {2, -1}};
+  cv::Mat out = in.clone();
+  for (int y = 0; y < in.rows; ++y) {
+    for (int x = 0; x < in.cols; ++x) {
+      if (!std::isnan(in.at<float>(y, x))) continue;
+      const int cls = classes.empty() ? static_cast<int>(kOcclusion) : classes.at<unsigned char>(y, x);
+      if (o.only_classified && cls == kConsistent) continue;
+      float best = NAN, best_c = 0;
+      for (auto& dir : dirs) {
+        for (int t = 1; t <= o.max_steps; ++t) {
+          const int xx = x + t * dir[0], yy = y + t * dir[1];
+          if (xx < 0 || yy < 0 || xx >= in.cols || yy >= in.rows) break;
+          const float d = in.at<float>(yy, xx);
+          if (std::isnan(d)) continue;
+          float c = 0;
+          for (int k = 0; k < g.channels() && cls == kMismatch; ++k)
+            c += std::fabs(g.ptr<float>(y)[x * g.channels() + k] - g.ptr<float>(yy)[xx * g.channels() + k]);
+          if (cls == kMismatch) {
+            if (std::isnan(best) || c < best_c || (c == best_c && d < best)) { best = d; best_c = c; }
+          } else if (std::isnan(best) || d < best) {
+            best = d;
+          }
+          break;
+        }
+      }
+      out.at<float>(y, x) = best;
+    }
+  }
+  return out;
+}
+
+TEST(Interpolate, OcclusionTakesLowestMismatchTakesClosestColour) {
+  // Left half d = 3 (dark), right half d = 8 (bright); the hole at (4, 4) is bright.
+  cv::Mat d(9, 9, CV_32FC1, cv::Scalar(3.0f)), g(9, 9, CV_32FC1, cv::Scalar(10.0f));
+  d(cv::Rect(4, 0, 5, 9)).setTo(8.0f);
+  g(cv::Rect(4, 0, 5, 9)).setTo(200.0f);
+  d.at<float>(4, 4) = NAN;
+  cv::Mat occluded = d.clone();
+  InterpolateOutliers({}, g, cv::Mat(), &occluded);
+  EXPECT_EQ(occluded.at<float>(4, 4), 3.0f);
+  cv::Mat classes(9, 9, CV_8UC1, cv::Scalar(kConsistent));
+  classes.at<unsigned char>(4, 4) = kMismatch;
+  cv::Mat mismatched = d.clone();
+  InterpolateOutliers({}, g, classes, &mismatched);
+  EXPECT_EQ(mismatched.at<float>(4, 4), 8.0f);
+  // An unclassified hole is left alone with only_classified.
+  classes.at<unsigned char>(4, 4) = kConsistent;
+  InterpolateOptions only;
+  only.only_classified = true;
+  cv::Mat untouched = d.clone();
+  InterpolateOutliers(only, g, classes, &untouched);
+  EXPECT_TRUE(std::isnan(untouched.at<float>(4, 4)));
+  EXPECT_THROW(InterpolateOutliers(only, g, cv::Mat(), &untouched), InvalidArgument);
+}
+
+TEST(Interpolate, MatchesReferenceOnOddSizes) {
+  const cv::Mat in = RandomDisparity(131, 97, -5.0f, 30.0f, 0.6, false, 61);
+  cv::Mat classes(97, 131, CV_8UC1);
+  std::mt19937 rng(62);
+  for (int y = 0; y < 97; ++y)
+    for (int x = 0; x < 131; ++x) classes.at<unsigned char>(y, x) = rng() % 3;
+  for (int channels : {1, 3}) {
+    const cv::Mat g = RandomImage(131, 97, channels, 63);
+    for (int steps : {1, 3, 1000}) {
+      for (bool only : {false, true}) {
+        InterpolateOptions o{steps, only};
+        cv::Mat fast = in.clone();
+        InterpolateOutliers(o, g, classes, &fast);
+        EXPECT_TRUE(SameMap(fast, ReferenceInterpolate(o, g, classes, in)));
+      }
+    }
+  }
+  cv::Mat a = in.clone(), b = in.clone();
+  const cv::Mat g = RandomImage(131, 97, 3, 64);
+  SetNumThreads(1);
+  InterpolateOutliers({}, g, classes, &a);
+  SetNumThreads(2);
+  InterpolateOutliers({}, g, classes, &b);
+  SetNumThreads(-1);
+  EXPECT_TRUE(SameMap(a, b));
+  EXPECT_EQ(testing::CountNan(a), 0);
+  std::string error;
+  EXPECT_FALSE((InterpolateOptions{0, false}.IsValid(&error)));
+  EXPECT_NE(error.find("max_steps"), std::string::npos);
+}
+
+// ---- discontinuity ---------------------------------------------------------------------------
+
+cv::Mat ReferenceDiscontinuity(float t, const CostVolume& cost, const cv::Mat& in) {
+  const bool low = cost.polarity() == Polarity::kCost;
+  auto cost_at = [&](int y, int x, float d, double* c) {
+    const int k = static_cast<int>(std::round(d)) - cost.min_disparity();
+    if (k < 0 || k >= cost.num_disparities()) return false;
+    *c = cost.Get(y, x, k);
+    return true;
+  };
+  cv::Mat cur = in.clone();
+  for (int pass = 0; pass < 2; ++pass) {
+    const cv::Mat prev = cur.clone();
+    const int dx = pass == 0 ? 1 : 0, dy = pass == 0 ? 0 : 1;
+    for (int y = 0; y < in.rows; ++y) {
+      for (int x = 0; x < in.cols; ++x) {
+        const float d = prev.at<float>(y, x);
+        if (std::isnan(d)) continue;
+        double best;
+        if (!cost_at(y, x, d, &best)) best = cost.WorstValue();
+        float best_d = d;
+        for (int s = -1; s <= 1; s += 2) {
+          const int xx = x + s * dx, yy = y + s * dy;
+          if (xx < 0 || yy < 0 || xx >= in.cols || yy >= in.rows) continue;
+          const float e = prev.at<float>(yy, xx);
+          double c;
+          if (std::isnan(e) || !(std::fabs(e - d) > t) || !cost_at(y, x, e, &c)) continue;
+          if (low ? c < best : c > best) { best = c; best_d = e; }
+        }
+        cur.at<float>(y, x) = best_d;
+      }
+    }
+  }
+  return cur;
+}
+
+TEST(Discontinuity, MovesEdgeToTheBetterCostAndHonoursPolarity) {
+  // One row: d = 2 2 2 6 6 6; pixel 2's cost prefers 6, so the edge moves left by one.
+  cv::Mat d(1, 6, CV_32FC1, cv::Scalar(2.0f));
+  d(cv::Rect(3, 0, 3, 1)).setTo(6.0f);
+  CostVolume cost(6, 1, 0, 8, CostType::kF32, Polarity::kCost);
+  cost.Fill(10.0);
+  cost.at<float>(0, 2, 6) = 1.0f;
+  cv::Mat out = d.clone();
+  AdjustDiscontinuities({}, cost, &out);
+  const float expected[6] = {2, 2, 6, 6, 6, 6};
+  for (int x = 0; x < 6; ++x) EXPECT_EQ(out.at<float>(0, x), expected[x]) << x;
+  // As a similarity (higher is better) pixel 2 keeps 2 (its own 10 beats 1 for d = 6), and
+  // pixel 3 (own 10) moves to 2 because its similarity at d = 2 is 50.
+  CostVolume similarity(6, 1, 0, 8, CostType::kF32, Polarity::kSimilarity);
+  similarity.Fill(10.0);
+  similarity.at<float>(0, 2, 6) = 1.0f;
+  similarity.at<float>(0, 3, 2) = 50.0f;
+  out = d.clone();
+  AdjustDiscontinuities({}, similarity, &out);
+  const float expected_similarity[6] = {2, 2, 2, 2, 6, 6};
+  for (int x = 0; x < 6; ++x) EXPECT_EQ(out.at<float>(0, x), expected_similarity[x]) << x;
+}
+
+TEST(Discontinuity, MatchesReferenceOnOddSizes) {
+  for (Polarity polarity : {Polarity::kCost, Polarity::kSimilarity}) {
+    CostVolume cost(131, 97, -2, 13, CostType::kU8, polarity);
+    std::mt19937 rng(71);
+    for (size_t i = 0; i < cost.num_elements(); ++i) cost.data<uint8_t>()[i] = rng() % 64;
+    const cv::Mat in = RandomDisparity(131, 97, -4.0f, 13.0f, 0.1, false, 72);  // some out of range
+    for (float t : {0.0f, 1.0f, 4.0f}) {
+      cv::Mat fast = in.clone();
+      AdjustDiscontinuities({t}, cost, &fast);
+      const cv::Mat slow = ReferenceDiscontinuity(t, cost, in);
+      EXPECT_TRUE(SameMap(fast, slow)) << "t " << t;
+      EXPECT_GT(cv::countNonZero(fast != in), 1000);
+    }
+    cv::Mat a = in.clone(), b = in.clone();
+    SetNumThreads(1);
+    AdjustDiscontinuities({}, cost, &a);
+    SetNumThreads(2);
+    AdjustDiscontinuities({}, cost, &b);
+    SetNumThreads(-1);
+    EXPECT_TRUE(SameMap(a, b));
+  }
+  std::string error;
+  EXPECT_FALSE((DiscontinuityOptions{-1.0f}.IsValid(&error)));
+  cv::Mat d(4, 4, CV_32FC1, cv::Scalar(1));
+  EXPECT_THROW(AdjustDiscontinuities({}, CostVolume(), &d), InvalidArgument);
+  EXPECT_THROW(AdjustDiscontinuities({}, CostVolume(5, 4, 0, 4, CostType::kF32, Polarity::kCost), &d),
+               InvalidArgument);
+}
+
+}  // namespace
+}  // namespace stereo::refine
