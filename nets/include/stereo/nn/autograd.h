@@ -1,0 +1,46 @@
+// Reverse-mode autograd: grad mode and the hook that ops use to record themselves.
+//
+// Every differentiable op computes its output, then calls RecordOp with its inputs and a backward
+// rule (a closure mapping the output's gradient to one gradient per input). The rule lives in the
+// same file as the op. Nothing is recorded under NoGradGuard or when no input requires grad.
+// Backward rules run with grad mode off (no higher-order gradients).
+//
+// A closure must not capture the op's output Tensor itself (that would form a reference cycle);
+// capture output.Detach() instead, which shares the data but not the history.
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include "stereo/nn/tensor.h"
+
+namespace stereo::nn {
+
+// True unless a NoGradGuard is alive on this thread.
+bool GradEnabled();
+
+// Disables tape recording on this thread for its lifetime (nests).
+class NoGradGuard {
+ public:
+  NoGradGuard();
+  ~NoGradGuard();
+  NoGradGuard(const NoGradGuard&) = delete;
+  NoGradGuard& operator=(const NoGradGuard&) = delete;
+
+ private:
+  bool previous_;
+};
+
+// True if grad mode is on and any defined input requires grad.
+bool AnyRequiresGrad(const std::vector<Tensor>& inputs);
+
+// Gradients for each input, in order; an undefined Tensor means "no gradient" (treated as zero).
+// Each defined gradient must have its input's shape and dtype.
+using BackwardFn = std::function<std::vector<Tensor>(const Tensor& grad_output)>;
+
+// Attaches `backward` to `output` (which then requires grad) if AnyRequiresGrad(inputs).
+// `op_name` appears in error messages raised during the backward sweep.
+void RecordOp(const char* op_name, const std::vector<Tensor>& inputs, Tensor* output,
+              BackwardFn backward);
+
+}  // namespace stereo::nn

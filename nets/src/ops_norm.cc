@@ -1,0 +1,196 @@
+// Batch normalisation and channel L2 normalisation, with their backward rules.
+#include <cmath>
+
+#include "op_util.h"
+#include "stereo/nn/ops.h"
+
+namespace stereo::nn {
+namespace {
+using detail::DimSplit;
+using detail::DispatchFloat;
+
+void CheckChannelVector(const char* op, const char* what, const Tensor& t, int64_t channels) {
+  if (!t.defined()) return;
+  detail::CheckFloatTensor(t, op, what);
+  if (t.dim() != 1 || t.shape()[0] != channels) {
+    throw InvalidArgument(std::string(op) + ": " + what + " has shape " + ShapeString(t.shape()) +
+                          ", expected [" + std::to_string(channels) + "]");
+  }
+}
+}  // namespace
+
+Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tensor running_mean,
+                 Tensor running_var, bool training, double momentum, double eps) {
+  const char* op = "BatchNorm";
+  detail::CheckFloatTensor(x, op, "input");
+  if (x.dim() != 4 && x.dim() != 5) {
+    throw InvalidArgument(std::string(op) + ": expected a 4-D or 5-D input, got " + ShapeString(x.shape()));
+  }
+  const DimSplit s = detail::SplitAt(x.shape(), 1);
+  const int64_t channels = s.size;
+  CheckChannelVector(op, "weight", weight, channels);
+  CheckChannelVector(op, "bias", bias, channels);
+  CheckChannelVector(op, "running_mean", running_mean, channels);
+  CheckChannelVector(op, "running_var", running_var, channels);
+  if (weight.defined()) detail::CheckSameDType(x, weight, op);
+  if (bias.defined()) detail::CheckSameDType(x, bias, op);
+  if (!training && (!running_mean.defined() || !running_var.defined())) {
+    throw InvalidArgument(std::string(op) + ": eval mode needs running_mean and running_var");
+  }
+  const int64_t count = s.outer * s.inner;  // values per channel
+  if (training && count < 2) {
+    throw InvalidArgument(std::string(op) + ": training needs more than 1 value per channel, input " +
+                          ShapeString(x.shape()));
+  }
+  // Per-channel scale a and shift b with y = a * x + b; xhat = (x - mean) * invstd.
+  std::vector<double> mean(channels), invstd(channels);
+  Tensor y = Tensor::Empty(x.shape(), x.dtype());
+  DispatchFloat(x.dtype(), op, [&](auto zero) {
+    using T = decltype(zero);
+    const T* px = x.data<T>();
+    ParallelFor(0, static_cast<int>(channels), 1, [&](int b, int e) {
+      for (int c = b; c < e; ++c) {
+        if (training) {
+          double sum = 0.0;
+          for (int64_t n = 0; n < s.outer; ++n) {
+            const T* p = px + (n * channels + c) * s.inner;
+            for (int64_t i = 0; i < s.inner; ++i) sum += p[i];
+          }
+          const double m = sum / count;
+          double sq = 0.0;
+          for (int64_t n = 0; n < s.outer; ++n) {
+            const T* p = px + (n * channels + c) * s.inner;
+            for (int64_t i = 0; i < s.inner; ++i) sq += (p[i] - m) * (p[i] - m);
+          }
+          mean[c] = m;
+          invstd[c] = 1.0 / std::sqrt(sq / count + eps);
+          if (running_mean.defined()) {
+            const double rm = running_mean.Get(c), rv = running_var.Get(c);
+            const double unbiased = sq / (count - 1);
+            const double new_rm = (1.0 - momentum) * rm + momentum * m;
+            const double new_rv = (1.0 - momentum) * rv + momentum * unbiased;
+            if (running_mean.dtype() == DType::kF32) {
+              running_mean.data<float>()[c] = static_cast<float>(new_rm);
+              running_var.data<float>()[c] = static_cast<float>(new_rv);
+            } else {
+              running_mean.data<double>()[c] = new_rm;
+              running_var.data<double>()[c] = new_rv;
+            }
+          }
+        } else {
+          mean[c] = running_mean.Get(c);
+          invstd[c] = 1.0 / std::sqrt(running_var.Get(c) + eps);
+        }
+        const double w = weight.defined() ? weight.Get(c) : 1.0;
+        const double sh = bias.defined() ? bias.Get(c) : 0.0;
+        T* py = y.data<T>();
+        for (int64_t n = 0; n < s.outer; ++n) {
+          const T* p = px + (n * channels + c) * s.inner;
+          T* q = py + (n * channels + c) * s.inner;
+          for (int64_t i = 0; i < s.inner; ++i) q[i] = static_cast<T>((p[i] - mean[c]) * invstd[c] * w + sh);
+        }
+      }
+    });
+  });
+  const Tensor xs = x.Detach();
+  const Tensor ws = weight.defined() ? weight.Detach() : Tensor();
+  const bool need_x = x.requires_grad();
+  const bool need_w = weight.defined() && weight.requires_grad();
+  const bool need_b = bias.defined() && bias.requires_grad();
+  RecordOp(op, {x, weight, bias}, &y, [=](const Tensor& g) {
+    Tensor gx, gw, gb;
+    if (need_x) gx = Tensor::Empty(xs.shape(), g.dtype());
+    if (need_w) gw = Tensor::Empty({channels}, g.dtype());
+    if (need_b) gb = Tensor::Empty({channels}, g.dtype());
+    DispatchFloat(g.dtype(), op, [&](auto zero) {
+      using T = decltype(zero);
+      const T* pg = g.data<T>();
+      const T* px = xs.data<T>();
+      ParallelFor(0, static_cast<int>(channels), 1, [&](int b, int e) {
+        for (int c = b; c < e; ++c) {
+          double sum_g = 0.0, sum_gx = 0.0;  // sum g, sum g * xhat
+          for (int64_t n = 0; n < s.outer; ++n) {
+            const int64_t base = (n * channels + c) * s.inner;
+            for (int64_t i = 0; i < s.inner; ++i) {
+              sum_g += pg[base + i];
+              sum_gx += pg[base + i] * (px[base + i] - mean[c]) * invstd[c];
+            }
+          }
+          if (need_w) gw.data<T>()[c] = static_cast<T>(sum_gx);
+          if (need_b) gb.data<T>()[c] = static_cast<T>(sum_g);
+          if (!need_x) continue;
+          const double w = ws.defined() ? ws.Get(c) : 1.0;
+          T* o = gx.data<T>();
+          for (int64_t n = 0; n < s.outer; ++n) {
+            const int64_t base = (n * channels + c) * s.inner;
+            for (int64_t i = 0; i < s.inner; ++i) {
+              if (training) {
+                const double xhat = (px[base + i] - mean[c]) * invstd[c];
+                o[base + i] = static_cast<T>(w * invstd[c] / count * (count * pg[base + i] - sum_g - xhat * sum_gx));
+              } else {
+                o[base + i] = static_cast<T>(w * invstd[c] * pg[base + i]);
+              }
+            }
+          }
+        }
+      });
+    });
+    return std::vector<Tensor>{gx, gw, gb};
+  });
+  return y;
+}
+
+Tensor L2NormalizeChannels(const Tensor& x, double eps) {
+  const char* op = "L2NormalizeChannels";
+  detail::CheckFloatTensor(x, op, "input");
+  if (x.dim() < 2) throw InvalidArgument(std::string(op) + ": expected at least 2 dims, got " + ShapeString(x.shape()));
+  const DimSplit s = detail::SplitAt(x.shape(), 1);
+  Tensor y = Tensor::Empty(x.shape(), x.dtype());
+  Tensor norm = Tensor::Empty({s.outer, s.inner}, DType::kF64);  // max(||x||, eps) per pixel
+  const int rows = detail::ToInt(s.outer * s.inner, op);
+  DispatchFloat(x.dtype(), op, [&](auto zero) {
+    using T = decltype(zero);
+    const T* px = x.data<T>();
+    T* py = y.data<T>();
+    double* pn = norm.data<double>();
+    ParallelFor(0, rows, 1024, [&](int b, int e) {
+      for (int idx = b; idx < e; ++idx) {
+        const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
+        double sq = 0.0;
+        for (int64_t c = 0; c < s.size; ++c) sq += static_cast<double>(px[base + c * s.inner]) * px[base + c * s.inner];
+        const double nrm = std::max(std::sqrt(sq), eps);
+        pn[idx] = nrm;
+        for (int64_t c = 0; c < s.size; ++c) py[base + c * s.inner] = static_cast<T>(px[base + c * s.inner] / nrm);
+      }
+    });
+  });
+  const Tensor ys = y.Detach();
+  RecordOp(op, {x}, &y, [=](const Tensor& g) {
+    Tensor gx = Tensor::Empty(g.shape(), g.dtype());
+    DispatchFloat(g.dtype(), op, [&](auto zero) {
+      using T = decltype(zero);
+      const T* pg = g.data<T>();
+      const T* py = ys.data<T>();
+      const double* pn = norm.data<double>();
+      T* o = gx.data<T>();
+      ParallelFor(0, rows, 1024, [&](int b, int e) {
+        for (int idx = b; idx < e; ++idx) {
+          const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
+          const bool clamped = pn[idx] <= eps;  // then y = x / eps, a linear map
+          double dot = 0.0;
+          if (!clamped) {
+            for (int64_t c = 0; c < s.size; ++c) dot += static_cast<double>(pg[base + c * s.inner]) * py[base + c * s.inner];
+          }
+          for (int64_t c = 0; c < s.size; ++c) {
+            const int64_t p = base + c * s.inner;
+            o[p] = static_cast<T>((pg[p] - dot * py[p]) / pn[idx]);
+          }
+        }
+      });
+    });
+    return std::vector<Tensor>{gx};
+  });
+  return y;
+}
+
+}  // namespace stereo::nn

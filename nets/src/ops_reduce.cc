@@ -1,0 +1,187 @@
+// Reductions and softmax, each with its backward rule. Sums accumulate in double in a fixed
+// order (fixed chunks, combined sequentially), so results do not depend on the thread count.
+#include <cmath>
+#include <limits>
+
+#include "op_util.h"
+#include "stereo/nn/ops.h"
+
+namespace stereo::nn {
+namespace {
+using detail::DispatchFloat;
+using detail::DimSplit;
+
+// Repeats g (shape with `dim` removed or kept as 1) along dim to full shape (outer, size, inner).
+Tensor ExpandAlong(const Tensor& g, const Shape& shape, const DimSplit& s, double scale) {
+  Tensor out = Tensor::Empty(shape, g.dtype());
+  DispatchFloat(g.dtype(), "Sum", [&](auto zero) {
+    using T = decltype(zero);
+    const T* pg = g.data<T>();
+    T* o = out.data<T>();
+    ParallelFor(0, detail::ToInt(s.outer, "Sum"), detail::kRowGrain, [&](int b, int e) {
+      for (int64_t i = b; i < e; ++i) {
+        for (int64_t k = 0; k < s.size; ++k) {
+          for (int64_t j = 0; j < s.inner; ++j) {
+            o[(i * s.size + k) * s.inner + j] = static_cast<T>(pg[i * s.inner + j] * scale);
+          }
+        }
+      }
+    });
+  });
+  return out;
+}
+
+Tensor SumAll(const Tensor& a, double scale, const char* name) {
+  detail::CheckFloatTensor(a, name, "input");
+  Tensor out = Tensor::Empty({}, a.dtype());
+  const int n = detail::ToInt(a.numel(), name);
+  constexpr int kGrain = 65536;
+  DispatchFloat(a.dtype(), name, [&](auto zero) {
+    using T = decltype(zero);
+    const T* x = a.data<T>();
+    std::vector<double> partial((n + kGrain - 1) / kGrain + 1, 0.0);
+    ParallelFor(0, n, kGrain, [&](int b, int e) {
+      double s = 0.0;
+      for (int i = b; i < e; ++i) s += x[i];
+      partial[b / kGrain] = s;
+    });
+    double total = 0.0;
+    for (double p : partial) total += p;
+    out.data<T>()[0] = static_cast<T>(total * scale);
+  });
+  const Shape shape = a.shape();
+  RecordOp(name, {a}, &out, [shape, scale](const Tensor& g) {
+    return std::vector<Tensor>{Tensor::Full(shape, g.item() * scale, g.dtype())};
+  });
+  return out;
+}
+
+Tensor SumDim(const Tensor& a, int dim, bool keep_dim, bool mean, const char* name) {
+  detail::CheckFloatTensor(a, name, "input");
+  dim = detail::NormalizeDim(dim, a.dim(), name);
+  const DimSplit s = detail::SplitAt(a.shape(), dim);
+  Shape out_shape = a.shape();
+  if (keep_dim) out_shape[dim] = 1;
+  else out_shape.erase(out_shape.begin() + dim);
+  const double scale = mean ? 1.0 / static_cast<double>(s.size) : 1.0;
+  Tensor out = Tensor::Empty(out_shape, a.dtype());
+  DispatchFloat(a.dtype(), name, [&](auto zero) {
+    using T = decltype(zero);
+    const T* x = a.data<T>();
+    T* o = out.data<T>();
+    ParallelFor(0, detail::ToInt(s.outer * s.inner, name), 256, [&](int b, int e) {
+      for (int idx = b; idx < e; ++idx) {
+        const int64_t i = idx / s.inner, j = idx % s.inner;
+        double acc = 0.0;
+        for (int64_t k = 0; k < s.size; ++k) acc += x[(i * s.size + k) * s.inner + j];
+        o[idx] = static_cast<T>(acc * scale);
+      }
+    });
+  });
+  const Shape shape = a.shape();
+  RecordOp(name, {a}, &out, [shape, s, scale](const Tensor& g) {
+    return std::vector<Tensor>{ExpandAlong(g, shape, s, scale)};
+  });
+  return out;
+}
+
+Tensor SoftmaxImpl(const Tensor& a, int dim, bool log, const char* name) {
+  detail::CheckFloatTensor(a, name, "input");
+  dim = detail::NormalizeDim(dim, a.dim(), name);
+  const DimSplit s = detail::SplitAt(a.shape(), dim);
+  Tensor out = Tensor::Empty(a.shape(), a.dtype());
+  const int rows = detail::ToInt(s.outer * s.inner, name);
+  DispatchFloat(a.dtype(), name, [&](auto zero) {
+    using T = decltype(zero);
+    const T* x = a.data<T>();
+    T* y = out.data<T>();
+    ParallelFor(0, rows, 256, [&](int b, int e) {
+      for (int idx = b; idx < e; ++idx) {
+        const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
+        double m = -std::numeric_limits<double>::infinity();
+        for (int64_t k = 0; k < s.size; ++k) m = std::max(m, static_cast<double>(x[base + k * s.inner]));
+        double z = 0.0;
+        for (int64_t k = 0; k < s.size; ++k) z += std::exp(x[base + k * s.inner] - m);
+        const double log_z = m + std::log(z);
+        for (int64_t k = 0; k < s.size; ++k) {
+          const double v = x[base + k * s.inner] - log_z;
+          y[base + k * s.inner] = static_cast<T>(log ? v : std::exp(v));
+        }
+      }
+    });
+  });
+  const Tensor y_saved = out.Detach();
+  RecordOp(name, {a}, &out, [y_saved, s, rows, log, name](const Tensor& g) {
+    Tensor gx = Tensor::Empty(g.shape(), g.dtype());
+    DispatchFloat(g.dtype(), name, [&](auto zero) {
+      using T = decltype(zero);
+      const T* pg = g.data<T>();
+      const T* y = y_saved.data<T>();
+      T* o = gx.data<T>();
+      ParallelFor(0, rows, 256, [&](int b, int e) {
+        for (int idx = b; idx < e; ++idx) {
+          const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
+          double acc = 0.0;
+          for (int64_t k = 0; k < s.size; ++k) {
+            const int64_t p = base + k * s.inner;
+            acc += log ? pg[p] : pg[p] * y[p];
+          }
+          for (int64_t k = 0; k < s.size; ++k) {
+            const int64_t p = base + k * s.inner;
+            // softmax: y (g - <g, y>); log_softmax: g - softmax * sum(g)
+            o[p] = static_cast<T>(log ? pg[p] - std::exp(static_cast<double>(y[p])) * acc
+                                      : y[p] * (pg[p] - acc));
+          }
+        }
+      });
+    });
+    return std::vector<Tensor>{gx};
+  });
+  return out;
+}
+
+}  // namespace
+
+Tensor Sum(const Tensor& a) { return SumAll(a, 1.0, "Sum"); }
+Tensor Mean(const Tensor& a) {
+  detail::CheckFloatTensor(a, "Mean", "input");
+  if (a.numel() == 0) throw InvalidArgument("Mean: empty tensor " + ShapeString(a.shape()));
+  return SumAll(a, 1.0 / static_cast<double>(a.numel()), "Mean");
+}
+Tensor Sum(const Tensor& a, int dim, bool keep_dim) { return SumDim(a, dim, keep_dim, false, "Sum"); }
+Tensor Mean(const Tensor& a, int dim, bool keep_dim) { return SumDim(a, dim, keep_dim, true, "Mean"); }
+Tensor Softmax(const Tensor& a, int dim) { return SoftmaxImpl(a, dim, false, "Softmax"); }
+Tensor LogSoftmax(const Tensor& a, int dim) { return SoftmaxImpl(a, dim, true, "LogSoftmax"); }
+
+Tensor Dot(const Tensor& a, const Tensor& b) {
+  detail::CheckSameShape(a, b, "Dot");
+  return Sum(Mul(a, b));
+}
+
+Tensor Argmax(const Tensor& a, int dim) {
+  detail::CheckFloatTensor(a, "Argmax", "input");
+  dim = detail::NormalizeDim(dim, a.dim(), "Argmax");
+  const DimSplit s = detail::SplitAt(a.shape(), dim);
+  if (s.size == 0) throw InvalidArgument("Argmax: empty dim in " + ShapeString(a.shape()));
+  Shape out_shape = a.shape();
+  out_shape.erase(out_shape.begin() + dim);
+  Tensor out = Tensor::Empty(out_shape, DType::kI64);
+  int64_t* o = out.data<int64_t>();
+  DispatchFloat(a.dtype(), "Argmax", [&](auto zero) {
+    using T = decltype(zero);
+    const T* x = a.data<T>();
+    ParallelFor(0, detail::ToInt(s.outer * s.inner, "Argmax"), 256, [&](int b, int e) {
+      for (int idx = b; idx < e; ++idx) {
+        const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
+        int64_t best = 0;
+        for (int64_t k = 1; k < s.size; ++k) {
+          if (x[base + k * s.inner] > x[base + best * s.inner]) best = k;
+        }
+        o[idx] = best;
+      }
+    });
+  });
+  return out;
+}
+
+}  // namespace stereo::nn
