@@ -4,6 +4,7 @@ stereo_add_test(refine_test
     lr_check_test.cc
     median_test.cc
     mei_test.cc
+    real_data_test.cc
     speckle_test.cc
     stages_test.cc
   LIBS stereo::refine)
