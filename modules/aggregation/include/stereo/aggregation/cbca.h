@@ -25,11 +25,24 @@
 namespace stereo::aggregation {
 
 struct CbcaOptions {
-  CrossArmOptions arms;   // arm rules: l1, l2, tau1, tau2
+  int l1 = 34;            // maximum arm length in pixels, 1..1000 (CrossArmOptions::l1)
+  int l2 = 17;            // arm length beyond which tau2 applies, 0..l1
+  float tau1 = 20.0f;     // colour threshold up to l2 (max channel difference, 8-bit scale), > 0
+  float tau2 = 6.0f;      // colour threshold beyond l2, > 0
   int iterations = 4;     // aggregation passes, 1..16
   bool use_right = true;  // intersect with the right image's arms (Zhang 2009); false: left only
   bool IsValid(std::string* error) const;
-  static OptionsSchema<CbcaOptions> Schema();
+  CrossArmOptions arms() const;  // l1, l2, tau1, tau2 as CrossArmOptions
+  static OptionsSchema<CbcaOptions> Schema() {
+    return OptionsSchema<CbcaOptions>()
+        .Int("l1", &CbcaOptions::l1, "maximum arm length in pixels, 1..1000")
+        .Int("l2", &CbcaOptions::l2, "arm length beyond which tau2 applies, 0..l1")
+        .Float("tau1", &CbcaOptions::tau1, "colour threshold up to l2 (8-bit scale), > 0")
+        .Float("tau2", &CbcaOptions::tau2, "colour threshold beyond l2 (8-bit scale), > 0")
+        .Int("iterations", &CbcaOptions::iterations, "aggregation passes, 1..16")
+        .Bool("use_right", &CbcaOptions::use_right,
+              "intersect the support with the right image's arms (Zhang 2009)");
+  }
 };
 
 // Throws InvalidArgument (bad options, image size differing from the volume). `out` must not
