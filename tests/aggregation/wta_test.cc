@@ -1,0 +1,191 @@
+#include "stereo/aggregation/wta.h"
+
+#include <cmath>
+#include <cstring>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+#include "test_volumes.h"
+
+namespace stereo::aggregation {
+namespace {
+
+using testing::RandomVolume;
+
+// Value as a cost (similarity negated), as in wta.h.
+double CostOf(const CostVolume& v, int y, int x, int k) {
+  const double c = v.Get(y, x, k);
+  return v.polarity() == Polarity::kCost ? c : -c;
+}
+
+// Naive argmin over the valid range with the documented rules; returns NaN if invalid.
+float NaivePick(const CostVolume& v, int y, int x_of_k_offset, bool right_view, int u, Subpixel sp) {
+  const int w = v.width(), nd = v.num_disparities(), dmin = v.min_disparity();
+  auto x_at = [&](int k) { return right_view ? x_of_k_offset + dmin + k : x_of_k_offset; };
+  auto valid = [&](int k) {
+    const int x = x_at(k);
+    const int match = right_view ? x_of_k_offset : x - dmin - k;
+    return x >= 0 && x < w && match >= 0 && match < w;
+  };
+  int best = -1;
+  for (int k = 0; k < nd; ++k) {
+    if (valid(k) && (best < 0 || CostOf(v, y, x_at(k), k) < CostOf(v, y, x_at(best), best))) best = k;
+  }
+  if (best < 0) return NAN;
+  const double b = CostOf(v, y, x_at(best), best);
+  if (u > 0) {
+    bool any = false;
+    double s = 0;
+    for (int k = 0; k < nd; ++k) {
+      if (!valid(k) || std::abs(k - best) <= 1) continue;
+      const double c = CostOf(v, y, x_at(k), k);
+      if (!any || c < s) s = c;
+      any = true;
+    }
+    if (any && !(b * (100 + u) < s * 100)) return NAN;
+  }
+  double off = 0;
+  if (sp != Subpixel::kNone && best > 0 && best + 1 < nd && valid(best - 1) && valid(best + 1)) {
+    const double cm = CostOf(v, y, x_at(best - 1), best - 1), cp = CostOf(v, y, x_at(best + 1), best + 1);
+    if (sp == Subpixel::kParabola) {
+      const double den = cm - 2 * b + cp;
+      if (den > 0) off = (cm - cp) / (2 * den);
+    } else {
+      const double den = std::max(cm - b, cp - b);
+      if (den > 0) off = (cm - cp) / (2 * den);
+    }
+  }
+  return static_cast<float>(dmin + best + off);
+}
+
+void ExpectMatchesNaive(const CostVolume& v, const WtaOptions& o) {
+  DisparityMap left, right;
+  ComputeWta(Context{}, v, o, &left, o.right ? &right : nullptr);
+  int mismatches = 0, valid = 0, invalid = 0;
+  for (int y = 0; y < v.height(); ++y) {
+    for (int x = 0; x < v.width(); ++x) {
+      const float ref = NaivePick(v, y, x, false, o.uniqueness, o.subpixel);
+      const float got = left.at(y, x);
+      if (std::isnan(ref) != std::isnan(got) || (!std::isnan(ref) && std::fabs(ref - got) > 1e-5f)) ++mismatches;
+      std::isnan(ref) ? ++invalid : ++valid;
+      if (o.right) {
+        const float rref = NaivePick(v, y, x, true, o.uniqueness, o.subpixel);
+        const float rgot = right.at(y, x);
+        if (std::isnan(rref) != std::isnan(rgot) || (!std::isnan(rref) && std::fabs(rref - rgot) > 1e-5f)) ++mismatches;
+      }
+    }
+  }
+  EXPECT_EQ(mismatches, 0) << "type " << CostTypeName(v.type()) << " u=" << o.uniqueness;
+  EXPECT_GT(valid, 0);
+}
+
+TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
+  const std::vector<CostVolume> volumes = {
+      RandomVolume<uint8_t>(131, 97, -5, 37, 80, 1),
+      RandomVolume<uint16_t>(131, 41, -5, 37, 2000, 2),  // AVX2 paths
+      RandomVolume<uint16_t>(67, 13, 4, 48, 9, 3),       // many ties
+      RandomVolume<float>(131, 23, -5, 37, 2.0, 4),
+      RandomVolume<float>(53, 17, -3, 21, 1.0, 5, 0.05, Polarity::kSimilarity)};
+  for (Subpixel sp : {Subpixel::kNone, Subpixel::kParabola, Subpixel::kEquiangular}) {
+    for (int u : {0, 10}) {
+      WtaOptions o;
+      o.subpixel = sp;
+      o.uniqueness = u;
+      o.right = true;
+      for (const CostVolume& v : volumes) ExpectMatchesNaive(v, o);
+    }
+  }
+}
+
+// One pixel row of width 40 with a hand-made curve at pixel x = 30 (min_disparity 0).
+CostVolume Curve(const std::vector<float>& values) {
+  CostVolume v(40, 1, 0, static_cast<int>(values.size()), CostType::kF32, Polarity::kCost);
+  v.Fill(100.0);
+  for (size_t k = 0; k < values.size(); ++k) v.at<float>(0, 30, static_cast<int>(k)) = values[k];
+  return v;
+}
+
+float Pick(const CostVolume& v, Subpixel sp, int u = 0) {
+  WtaOptions o;
+  o.subpixel = sp;
+  o.uniqueness = u;
+  DisparityMap d;
+  ComputeWta(Context{}, v, o, &d, nullptr);
+  return d.at(0, 30);
+}
+
+TEST(Wta, SubpixelFormulasOnHandMadeCurves) {
+  const CostVolume v = Curve({9, 9, 4, 1, 2, 9, 9});  // best at d = 3
+  EXPECT_FLOAT_EQ(Pick(v, Subpixel::kNone), 3.0f);
+  EXPECT_FLOAT_EQ(Pick(v, Subpixel::kParabola), 3.25f);           // (4-2) / (2 (4-2+2))
+  EXPECT_FLOAT_EQ(Pick(v, Subpixel::kEquiangular), 3.0f + 1.0f / 3.0f);  // (4-2) / (2 * 3)
+  // A symmetric V: no offset. Best at the end of the range: no fit.
+  EXPECT_FLOAT_EQ(Pick(Curve({9, 5, 1, 5, 9}), Subpixel::kParabola), 2.0f);
+  EXPECT_FLOAT_EQ(Pick(Curve({1, 5, 9}), Subpixel::kParabola), 0.0f);
+  // Equiangular on an exact V with slopes 3 around a true minimum at 2.4: c = 3 |d - 2.4|.
+  EXPECT_NEAR(Pick(Curve({7.2f, 4.2f, 1.2f, 1.8f, 4.8f}), Subpixel::kEquiangular), 2.4f, 1e-5);
+  // Parabola on an exact parabola (d - 1.7)^2 recovers 1.7.
+  EXPECT_NEAR(Pick(Curve({2.89f, 0.49f, 0.09f, 1.69f, 5.29f}), Subpixel::kParabola), 1.7f, 1e-5);
+}
+
+TEST(Wta, UniquenessFollowsOpenCvRatio) {
+  // best 10 at d = 5; its neighbour 10.5 does not count; second best elsewhere 11.
+  const CostVolume v = Curve({20, 20, 11, 20, 20, 10, 10.5f, 20, 20});
+  EXPECT_FLOAT_EQ(Pick(v, Subpixel::kNone, 5), 5.0f);   // 10 * 105 = 1050 < 1100
+  EXPECT_TRUE(std::isnan(Pick(v, Subpixel::kNone, 10)));  // 1100 < 1100 fails
+  EXPECT_TRUE(std::isnan(Pick(v, Subpixel::kNone, 15)));
+}
+
+TEST(Wta, RightViewAndBordersOnAShiftedPair) {
+  // A volume that is 0 exactly at d = 3 everywhere else 50: left = 3 where x >= 3, right = 3
+  // where xr + 3 < w. Left pixels x < min_disparity have no candidate at all.
+  CostVolume v(20, 2, 2, 4, CostType::kU8, Polarity::kCost);  // d in [2, 6)
+  v.Fill(50);
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 20; ++x) v.at<uint8_t>(y, x, 1) = 0;
+  WtaOptions o;
+  o.right = true;
+  DisparityMap l, r;
+  ComputeWta(Context{}, v, o, &l, &r);
+  EXPECT_TRUE(std::isnan(l.at(0, 0)));  // x - d < 0 for every d >= 2
+  EXPECT_TRUE(std::isnan(l.at(0, 1)));
+  EXPECT_FLOAT_EQ(l.at(0, 2), 2.0f);    // only d = 2 is inside the image
+  EXPECT_FLOAT_EQ(l.at(1, 10), 3.0f);
+  EXPECT_FLOAT_EQ(r.at(1, 10), 3.0f);
+  EXPECT_FLOAT_EQ(r.at(0, 16), 3.0f);
+  EXPECT_FLOAT_EQ(r.at(0, 17), 2.0f);  // xr + 3 = 20 is outside: only d = 2 remains
+  EXPECT_TRUE(std::isnan(r.at(0, 18)));
+}
+
+TEST(Wta, ThreadCountDoesNotChangeResult) {
+  const CostVolume v = RandomVolume<uint16_t>(131, 97, -5, 64, 500, 8);
+  WtaOptions o;
+  o.right = true;
+  o.subpixel = Subpixel::kParabola;
+  o.uniqueness = 5;
+  DisparityMap a, ar, b, br;
+  SetNumThreads(1);
+  ComputeWta(Context{}, v, o, &a, &ar);
+  SetNumThreads(2);
+  ComputeWta(Context{}, v, o, &b, &br);
+  SetNumThreads(-1);
+  EXPECT_EQ(std::memcmp(a.values.data, b.values.data, a.values.total() * 4), 0);
+  EXPECT_EQ(std::memcmp(ar.values.data, br.values.data, ar.values.total() * 4), 0);
+}
+
+TEST(Wta, RejectsBadOptionsAndEmptyVolume) {
+  std::string error;
+  WtaOptions o;
+  o.uniqueness = 101;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("101"), std::string::npos);
+  o.uniqueness = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  DisparityMap d;
+  EXPECT_THROW(ComputeWta(Context{}, CostVolume{}, WtaOptions{}, &d, nullptr), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace stereo::aggregation
