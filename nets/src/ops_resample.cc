@@ -1,5 +1,6 @@
 // Max pooling, nearest 2x upsampling, bilinear/trilinear interpolation and grid_sample, with
 // their backward rules. Interpolation follows PyTorch's index arithmetic exactly.
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -47,6 +48,7 @@ Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, cons
   const int64_t planes = x.shape()[0] * x.shape()[1];
   const int64_t in_plane = in[0] * in[1] * in[2], out_plane = out[0] * out[1] * out[2];
   Tensor y = Tensor::Empty(out_shape, x.dtype());
+  const std::array<int64_t, 3> ins{in[0], in[1], in[2]};  // by value: the rule outlives `in`
   // Visits the 8 (or fewer distinct) taps of every output element: f(out_index, in_index, weight).
   auto for_taps = [=](int64_t od, int64_t oh, int64_t ow, auto f) {
     const int64_t ds[2] = {ad.i0[od], ad.i1[od]}, hs[2] = {ah.i0[oh], ah.i1[oh]}, ws[2] = {aw.i0[ow], aw.i1[ow]};
@@ -54,7 +56,7 @@ Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, cons
                  wl[2] = {1.0 - aw.lambda[ow], aw.lambda[ow]};
     for (int a = 0; a < 2; ++a)
       for (int b = 0; b < 2; ++b)
-        for (int c = 0; c < 2; ++c) f((ds[a] * in[1] + hs[b]) * in[2] + ws[c], dl[a] * hl[b] * wl[c]);
+        for (int c = 0; c < 2; ++c) f((ds[a] * ins[1] + hs[b]) * ins[2] + ws[c], dl[a] * hl[b] * wl[c]);
   };
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
