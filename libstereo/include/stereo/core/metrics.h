@@ -107,6 +107,18 @@ struct SceneMetrics {
   size_t num_scenes = 1;              // > 1 for aggregates
 };
 
+// --- Masks ------------------------------------------------------------------------------------
+// Reads a mask file (8-bit gray, or palette/colour with equal channels, e.g. Middlebury v2
+// nonocc.png, MiddEval3 mask0nocc.png, KITTI obj_map.png) as CV_8UC1. IoError / FormatError
+// like io::ReadImage; FormatError for 16-bit files or channels that differ.
+cv::Mat ReadMask(const std::string& path);
+// Non-occlusion mask from a GT defined only on non-occluded pixels (KITTI disp_noc, evaluated
+// against disp_occ): 255 where it is valid, 128 elsewhere.
+cv::Mat NonoccludedMaskFromGroundTruth(const DisparityMap& nonoccluded_ground_truth);
+// Non-occlusion mask from an occlusion map (CV_8UC1, SceneFlow/STTR style, non-zero = occluded):
+// 255 where the map is 0, 128 elsewhere.
+cv::Mat NonoccludedMaskFromOcclusion(const cv::Mat& occlusion);
+
 // Evaluates one estimate against its ground truth. Throws InvalidArgument for invalid options,
 // maps that are not CV_32FC1, or masks whose size/type do not match the GT.
 SceneMetrics Evaluate(const DisparityMap& estimate, const DisparityMap& ground_truth,
