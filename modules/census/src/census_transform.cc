@@ -1,10 +1,15 @@
 // Census and center-symmetric Census transforms (bit-packed, replicate border).
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
+#ifdef __AVX2__
+#include <immintrin.h>
+#endif
 
 #include "cost_common.h"
 #include "stereo/census/census_costs.h"
@@ -27,9 +32,62 @@ struct BitPair {
   int ax, ay, bx, by;
 };
 
-// Runs the comparisons on a replicate-padded copy of the image, row-parallel. For a fixed bit
-// the loop over x reads two contiguous rows and ORs into a contiguous descriptor row, which the
-// compiler vectorises.
+// Bits [first, last) of pixels [x0, x1) of one row, one pixel at a time (tails, non-AVX2 builds).
+// `a` / `b` are the per-bit offsets (in floats) from the pixel in the padded image.
+void TransformScalar(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
+                     int x0, int x1, int num_words, uint64_t* const* dst) {
+  const int num_bits = static_cast<int>(a.size());
+  for (int x = x0; x < x1; ++x) {
+    const float* p = centre + x;
+    for (int w = 0; w < num_words; ++w) {
+      uint64_t word = 0;
+      const int end = std::min(num_bits, 64 * (w + 1));
+      for (int i = 64 * w; i < end; ++i) word |= static_cast<uint64_t>(p[a[i]] < p[b[i]]) << (i % 64);
+      dst[w][x] = word;
+    }
+  }
+}
+
+#ifdef __AVX2__
+// Eight pixels at a time: each comparison gives an all-ones lane mask that is ANDed with the
+// bit's value and ORed into 32-bit accumulators (bits 0-31, 32-63, 64-79); the accumulators are
+// then interleaved into the 64-bit words of the eight pixels.
+int TransformAvx2(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
+                  int width, int num_words, uint64_t* const* dst) {
+  const int num_bits = static_cast<int>(a.size());
+  int x = 0;
+  for (; x + 8 <= width; x += 8) {
+    const float* p = centre + x;
+    __m256i acc[3];
+    for (int part = 0; part < 3; ++part) {
+      __m256i sum = _mm256_setzero_si256();
+      const int end = std::min(num_bits, 32 * (part + 1));
+      for (int i = 32 * part; i < end; ++i) {
+        const __m256 va = _mm256_loadu_ps(p + a[i]);
+        const __m256 vb = _mm256_loadu_ps(p + b[i]);
+        const __m256i mask = _mm256_castps_si256(_mm256_cmp_ps(va, vb, _CMP_LT_OQ));
+        const __m256i bit = _mm256_set1_epi32(static_cast<int>(1u << (i % 32)));
+        sum = _mm256_or_si256(sum, _mm256_and_si256(mask, bit));
+      }
+      acc[part] = sum;
+    }
+    // Word 0 = acc0 | acc1 << 32: unpack gives pixels {0,1,4,5} and {2,3,6,7}.
+    const __m256i lo = _mm256_unpacklo_epi32(acc[0], acc[1]);
+    const __m256i hi = _mm256_unpackhi_epi32(acc[0], acc[1]);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst[0] + x), _mm256_permute2x128_si256(lo, hi, 0x20));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst[0] + x + 4), _mm256_permute2x128_si256(lo, hi, 0x31));
+    if (num_words == 2) {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst[1] + x),
+                          _mm256_cvtepu32_epi64(_mm256_castsi256_si128(acc[2])));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst[1] + x + 4),
+                          _mm256_cvtepu32_epi64(_mm256_extracti128_si256(acc[2], 1)));
+    }
+  }
+  return x;
+}
+#endif
+
+// Runs the comparisons on a replicate-padded copy of the image, row-parallel.
 void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pairs,
                CensusDescriptors* out) {
   const int rx = w / 2, ry = h / 2;
@@ -39,18 +97,23 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
   out->height = gray.rows;
   out->num_bits = static_cast<int>(pairs.size());
   out->num_words = (out->num_bits + 63) / 64;
-  out->bits.assign(static_cast<size_t>(out->num_words) * out->width * out->height, 0);
+  out->bits.resize(static_cast<size_t>(out->num_words) * out->width * out->height);
+  const long stride = static_cast<long>(padded.step1());
+  std::vector<long> a, b;
+  for (const BitPair& p : pairs) {
+    a.push_back(p.ay * stride + p.ax);
+    b.push_back(p.by * stride + p.bx);
+  }
   const int width = out->width;
   ParallelFor(0, out->height, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
-      for (int i = 0; i < out->num_bits; ++i) {
-        const BitPair& p = pairs[i];
-        const float* a = padded.ptr<float>(y + ry + p.ay) + rx + p.ax;
-        const float* b = padded.ptr<float>(y + ry + p.by) + rx + p.bx;
-        uint64_t* dst = out->row(i / 64, y);
-        const int shift = i % 64;
-        for (int x = 0; x < width; ++x) dst[x] |= static_cast<uint64_t>(a[x] < b[x]) << shift;
-      }
+      const float* centre = padded.ptr<float>(y + ry) + rx;
+      uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
+      int done = 0;
+#ifdef __AVX2__
+      done = TransformAvx2(centre, a, b, width, out->num_words, dst);
+#endif
+      TransformScalar(centre, a, b, done, width, out->num_words, dst);
     }
   });
 }
