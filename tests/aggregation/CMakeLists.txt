@@ -2,3 +2,5 @@ stereo_add_test(aggregation_cross_support_test SOURCES cross_support_test.cc LIB
 stereo_add_test(aggregation_sgm_test SOURCES sgm_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_box_test SOURCES box_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregation)
+stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)
+stereo_add_test(aggregation_scanline_test SOURCES scanline_test.cc LIBS stereo::aggregation)

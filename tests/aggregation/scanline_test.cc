@@ -1,0 +1,154 @@
+#include "stereo/aggregation/scanline.h"
+
+#include <cfloat>
+#include <cmath>
+#include <cstring>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+#include "test_volumes.h"
+
+namespace stereo::aggregation {
+namespace {
+
+using testing::BlockyImage;
+using testing::RandomVolume;
+
+double Dc(const cv::Mat& m, int y0, int x0, int y1, int x1) {
+  double d = 0;
+  for (int c = 0; c < m.channels(); ++c) {
+    d = std::max(d, std::fabs(static_cast<double>(m.ptr<float>(y0)[x0 * m.channels() + c]) -
+                              m.ptr<float>(y1)[x1 * m.channels() + c]));
+  }
+  return d;
+}
+
+// Mei et al. 2011 scanline optimisation, one full volume per direction, in double.
+std::vector<double> NaiveScanline(const CostVolume& in, const Image& left, const Image& right,
+                                  const ScanlineOptions& o) {
+  const int w = in.width(), h = in.height(), nd = in.num_disparities(), dmin = in.min_disparity();
+  auto at = [&](int y, int x, int k) { return (static_cast<size_t>(y) * w + x) * nd + k; };
+  std::vector<double> c(in.num_elements());
+  double cmax = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < nd; ++k)
+        if (in.Get(y, x, k) != in.WorstValue()) cmax = std::max(cmax, in.Get(y, x, k));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int k = 0; k < nd; ++k) {
+        const double v = in.Get(y, x, k);
+        c[at(y, x, k)] = v == in.WorstValue() ? cmax : v;
+      }
+  std::vector<double> sum(c.size(), 0.0), l(c.size());
+  const int dirs[4][2] = {{0, 1}, {0, -1}, {1, 0}, {-1, 0}};  // (dy, dx): p - r = (y-dy, x-dx)
+  for (const auto& r : dirs) {
+    const int dy = r[0], dx = r[1];
+    for (int yi = 0; yi < h; ++yi) {
+      const int y = dy >= 0 ? yi : h - 1 - yi;
+      for (int xi = 0; xi < w; ++xi) {
+        const int x = dx >= 0 ? xi : w - 1 - xi;
+        const int qy = y - dy, qx = x - dx;
+        if (qy < 0 || qy >= h || qx < 0 || qx >= w) {
+          for (int k = 0; k < nd; ++k) l[at(y, x, k)] = c[at(y, x, k)];
+          continue;
+        }
+        double minq = l[at(qy, qx, 0)];
+        for (int k = 1; k < nd; ++k) minq = std::min(minq, l[at(qy, qx, k)]);
+        const bool d1 = Dc(left.pixels, y, x, qy, qx) >= o.tau;
+        for (int k = 0; k < nd; ++k) {
+          const int xr = x - dmin - k, xqr = qx - dmin - k;
+          const bool d2 = xr >= 0 && xr < w && xqr >= 0 && xqr < w &&
+                          Dc(right.pixels, y, xr, qy, xqr) >= o.tau;
+          const double div = d1 && d2 ? 10 : (d1 || d2 ? 4 : 1);
+          const double p1 = o.pi1 / div, p2 = o.pi2 / div;
+          double m = l[at(qy, qx, k)];
+          if (k > 0) m = std::min(m, l[at(qy, qx, k - 1)] + p1);
+          if (k + 1 < nd) m = std::min(m, l[at(qy, qx, k + 1)] + p1);
+          m = std::min(m, minq + p2);
+          l[at(y, x, k)] = c[at(y, x, k)] + m - minq;
+        }
+      }
+    }
+    for (size_t i = 0; i < sum.size(); ++i) sum[i] += l[i];
+  }
+  for (double& v : sum) v /= 4;
+  return sum;
+}
+
+TEST(Scanline, MatchesMeiRecursionOnOddSizes) {
+  const Image left = BlockyImage(131, 31, 3, 1, 10.0f), right = BlockyImage(131, 31, 3, 2, 10.0f);
+  ScanlineOptions o;
+  for (const CostVolume& in : {RandomVolume<float>(131, 31, -5, 37, 2.0, 3),
+                               RandomVolume<uint8_t>(131, 31, 2, 11, 80, 4)}) {
+    CostVolume out;
+    AggregateScanline(Context{}, in, left, right, o, &out);
+    ASSERT_EQ(out.type(), CostType::kF32);
+    const std::vector<double> ref = NaiveScanline(in, left, right, o);
+    double err = 0;
+    for (size_t i = 0; i < ref.size(); ++i) {
+      err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+    }
+    // float accumulation along paths of up to 131 steps vs double
+    EXPECT_LT(err, 1e-5) << CostTypeName(in.type());
+  }
+}
+
+TEST(Scanline, PenaltiesDropAtColourEdges) {
+  // One row, 2 disparities: cost prefers k=0 left of the edge and k=1 right of it. Across a
+  // strong edge (both images) the jump costs pi2/10 instead of pi2.
+  const int w = 8;
+  CostVolume in(w, 1, 0, 2, CostType::kF32, Polarity::kCost);
+  for (int x = 0; x < w; ++x) {
+    in.at<float>(0, x, 0) = x < 4 ? 0.0f : 1.0f;
+    in.at<float>(0, x, 1) = x < 4 ? 1.0f : 0.0f;
+  }
+  Image flat, edge;
+  flat.pixels = cv::Mat(1, w, CV_32FC1, cv::Scalar(50.0f));
+  edge.pixels = flat.pixels.clone();
+  edge.pixels.colRange(4, w).setTo(200.0f);
+  CostVolume a, b;
+  ScanlineOptions o;
+  AggregateScanline(Context{}, in, flat, flat, o, &a);
+  AggregateScanline(Context{}, in, edge, edge, o, &b);
+  // Naive values are checked above; here the edge must make the jump cheaper.
+  EXPECT_LT(b.at<float>(0, 4, 1), a.at<float>(0, 4, 1));
+  const std::vector<double> ref = NaiveScanline(in, edge, edge, o);
+  EXPECT_NEAR(b.at<float>(0, 4, 1), ref[4 * 2 + 1], 1e-6);
+}
+
+TEST(Scanline, ThreadCountDoesNotChangeResult) {
+  const Image left = BlockyImage(131, 97, 3, 5), right = BlockyImage(131, 97, 3, 6);
+  const CostVolume in = RandomVolume<float>(131, 97, -5, 13, 2.0, 7);
+  CostVolume a, b;
+  SetNumThreads(1);
+  AggregateScanline(Context{}, in, left, right, ScanlineOptions{}, &a);
+  SetNumThreads(2);
+  AggregateScanline(Context{}, in, left, right, ScanlineOptions{}, &b);
+  SetNumThreads(-1);
+  EXPECT_EQ(std::memcmp(a.raw(), b.raw(), a.size_bytes()), 0);
+}
+
+TEST(Scanline, RejectsBadOptionsSimilarityAndSizes) {
+  std::string error;
+  ScanlineOptions o;
+  o.pi2 = 0.5f;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("pi2"), std::string::npos);
+  o = {};
+  o.tau = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  const Image img = BlockyImage(10, 10, 1, 1);
+  CostVolume out;
+  EXPECT_THROW(AggregateScanline(Context{}, RandomVolume<float>(10, 10, 0, 3, 1.0, 1, 0.0, Polarity::kSimilarity),
+                                 img, img, ScanlineOptions{}, &out),
+               InvalidArgument);
+  EXPECT_THROW(AggregateScanline(Context{}, RandomVolume<float>(11, 10, 0, 3, 1.0, 1), img, img,
+                                 ScanlineOptions{}, &out),
+               InvalidArgument);
+}
+
+}  // namespace
+}  // namespace stereo::aggregation
