@@ -13,6 +13,18 @@ namespace {
 
 using internal::Quote;
 
+// 255 where the disparity is valid. (cv::compare must not be used for this: how it treats NaN
+// differs between its SIMD and scalar paths.)
+cv::Mat ValidMask(const DisparityMap& d) {
+  cv::Mat valid(d.values.size(), CV_8UC1);
+  for (int y = 0; y < valid.rows; ++y) {
+    const float* row = d.values.ptr<float>(y);
+    uint8_t* out = valid.ptr<uint8_t>(y);
+    for (int x = 0; x < valid.cols; ++x) out[x] = DisparityMap::IsValid(row[x]) ? 255 : 0;
+  }
+  return valid;
+}
+
 std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
 
 void CheckSize(const cv::Mat& m, const std::string& path, const SceneRef& ref, const cv::Mat& left) {
@@ -38,10 +50,7 @@ cv::Mat DecodeNonOccluded(const SceneRef& ref) {
     case MaskEncoding::kMiddlebury2014: return ReadMask(ref.nonoccluded_mask) == 255;
     case MaskEncoding::kWhiteNonOccluded: return ReadMask(ref.nonoccluded_mask) >= 128;
     case MaskEncoding::kNonZeroOccluded: return ReadMask(ref.nonoccluded_mask) == 0;
-    case MaskEncoding::kValidDisparity: {
-      const DisparityMap noc = io::ReadDisparity(ref.nonoccluded_mask);
-      return noc.values == noc.values;  // NaN != NaN: true exactly where valid
-    }
+    case MaskEncoding::kValidDisparity: return ValidMask(io::ReadDisparity(ref.nonoccluded_mask));
     case MaskEncoding::kNone: break;
   }
   throw InvalidArgument("scene '" + ref.name + "': nonoccluded_mask " + Quote(ref.nonoccluded_mask) +
@@ -84,8 +93,7 @@ Scene LoadScene(const SceneRef& ref) {
     scene.nonoccluded = DecodeNonOccluded(ref);
     CheckSize(scene.nonoccluded, ref.nonoccluded_mask, ref, left);
     if (!scene.ground_truth.empty()) {
-      const cv::Mat& gt = scene.ground_truth.values;
-      scene.nonoccluded.setTo(0, gt != gt);  // no GT: not counted as non-occluded
+      scene.nonoccluded.setTo(0, ValidMask(scene.ground_truth) == 0);  // no GT: not non-occluded
     }
   }
   if (!ref.discontinuity_mask.empty()) {

@@ -1,1 +1,3 @@
 stereo_add_test(datasets_synthetic_test SOURCES synthetic_test.cc LIBS stereo::datasets)
+stereo_add_test(datasets_discover_test SOURCES discover_test.cc fixture_tree.cc LIBS stereo::datasets)
+stereo_add_test(datasets_shared_data_test SOURCES shared_data_test.cc LIBS stereo::datasets)
