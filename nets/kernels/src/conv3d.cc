@@ -9,11 +9,13 @@
 #include <algorithm>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "conv_internal.h"
 #include "gemm_serial.h"
 #include "im2col.h"
+#include "sgemm_avx2.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 
@@ -50,6 +52,46 @@ bool IsPointwise(const ConvGeometry& g) {
          g.pad_d == 0 && g.pad_h == 0 && g.pad_w == 0;
 }
 
+// Float forward on AVX2+FMA: im2col straight into packed GEMM panels, weights packed once.
+constexpr int64_t kPackedTileBytes = int64_t(1) << 21;
+
+void ConvForwardPacked(const Conv3dShape& shape, const float* x, const float* w, const Epilogue<float>& epilogue,
+                       float* y) {
+  const ConvGeometry g(shape);
+  const int groups = shape.groups;
+  const int cg = shape.c / groups, kg = shape.k / groups;
+  const int64_t rows = int64_t(cg) * g.Taps();
+  const int64_t in_pixels = g.InPixels(), out_pixels = g.OutPixels();
+  int64_t tile = kPackedTileBytes / (rows * int64_t(sizeof(float)));
+  tile = std::min(out_pixels, std::max<int64_t>(kTileQuantum, tile / kTileQuantum * kTileQuantum));
+  const int64_t tiles = (out_pixels + tile - 1) / tile;
+  const int64_t items = int64_t(shape.n) * groups * tiles;
+  if (items > INT32_MAX) throw InvalidArgument("conv forward: too many pixel tiles (" + std::to_string(items) + ")");
+  const int64_t a_size = PackedASize(kg, int(rows));
+  std::vector<float> a_packed(size_t(a_size * groups));
+  for (int gi = 0; gi < groups; ++gi) {
+    PackA(kg, int(rows), w + int64_t(gi) * kg * rows, rows, false, a_packed.data() + gi * a_size);
+  }
+  ParallelFor(0, int(items), 1, [&](int item_begin, int item_end) {
+    for (int item = item_begin; item < item_end; ++item) {
+      const int64_t ti = item % tiles;
+      const int gi = int((item / tiles) % groups);
+      const int ni = int(item / (tiles * groups));
+      const int64_t p0 = ti * tile, p1 = std::min(out_pixels, p0 + tile), len = p1 - p0;
+      const float* x_n = x + int64_t(ni) * shape.c * in_pixels;
+      // Row stride padded off multiples of 4 KB so the 24-wide column blocks of consecutive rows do
+      // not all fall into the same L1 sets; kSgemmNr floats of slack for the last row's overread.
+      const int64_t ld_col = (len + 15) / 16 * 16 + 16;
+      float* col = Scratch<float>(size_t(rows * ld_col + kSgemmNr));
+      Im2ColTile(g, x_n, gi * cg, (gi + 1) * cg, p0, p1, col, ld_col);
+      float* y_tile = y + (int64_t(ni) * shape.k + int64_t(gi) * kg) * out_pixels + p0;
+      SgemmRowMajorB(kg, int(len), int(rows), a_packed.data() + gi * a_size, col, ld_col, false, y_tile,
+                     out_pixels);
+      epilogue.Apply(gi * kg, kg, int(len), out_pixels, y_tile);
+    }
+  });
+}
+
 int ChannelBlock(int channels_per_group) {
   const int blocks = std::min(channels_per_group, kChannelBlocks);
   return (channels_per_group + blocks - 1) / blocks;
@@ -64,6 +106,12 @@ void CheckShape(const Conv3dShape& shape, const char* function) {
 
 template <typename T>
 void ConvForward(const Conv3dShape& shape, const T* x, const T* w, const Epilogue<T>& epilogue, T* y) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (HasAvx2Fma()) {
+      ConvForwardPacked(shape, x, w, epilogue, y);
+      return;
+    }
+  }
   const ConvGeometry g(shape);
   const int groups = shape.groups;
   const int cg = shape.c / groups, kg = shape.k / groups;
@@ -88,7 +136,7 @@ void ConvForward(const Conv3dShape& shape, const T* x, const T* w, const Epilogu
         ld_col = in_pixels;
       } else {
         T* buffer = Scratch<T>(size_t(rows * len));
-        Im2ColTile(g, x_n, gi * cg, (gi + 1) * cg, p0, p1, buffer);
+        Im2ColTile(g, x_n, gi * cg, (gi + 1) * cg, p0, p1, buffer, len);
         col = buffer;
         ld_col = len;
       }
@@ -165,7 +213,7 @@ void ConvBackwardWeight(const Conv3dShape& shape, const T* dy, const T* x, T* dw
             col = x_n + c0 * in_pixels + p0;
             ld_col = in_pixels;
           } else {
-            Im2ColTile(g, x_n, c0, c1, p0, p1, col_buffer);
+            Im2ColTile(g, x_n, c0, c1, p0, p1, col_buffer, len);
           }
           // dw_block (kg x rows) += dy tile (kg x len) * col^T (len x rows).
           GemmSerial(false, true, kg, int(rows), int(len), dy_g + p0, int(out_pixels), col, int(ld_col), true,

@@ -63,18 +63,18 @@ inline void ValidRange(int iw0, int stride, int w, int len, int* lo, int* hi) {
   *hi = std::max(*lo, std::min(b, len));
 }
 
-// col (rows = (c_end - c_begin) * taps, row length p_end - p_begin) from x of one image.
+// col (rows = (c_end - c_begin) * taps, row length p_end - p_begin, row stride ld_col) from x of
+// one image.
 template <typename T>
 void Im2ColTile(const ConvGeometry& g, const T* x, int c_begin, int c_end, int64_t p_begin, int64_t p_end,
-                T* col) {
-  const int64_t len_tile = p_end - p_begin;
+                T* col, int64_t ld_col) {
   const int64_t in_pixels = g.InPixels();
   T* row = col;
   for (int c = c_begin; c < c_end; ++c) {
     const T* xc = x + c * in_pixels;
     for (int kt = 0; kt < g.t; ++kt) {
       for (int kr = 0; kr < g.r; ++kr) {
-        for (int ks = 0; ks < g.s; ++ks, row += len_tile) {
+        for (int ks = 0; ks < g.s; ++ks, row += ld_col) {
           ForEachRun(g, p_begin, p_end, kt, kr, ks, [&](int off, int64_t in_row, int iw0, int len) {
             T* dst = row + off;
             if (in_row < 0) {

@@ -1,0 +1,211 @@
+// bench-nn: forward/backward timings of the kernels on LaC-GwcNet's layer shapes (256x512 input:
+// 3-D cost-volume layers at 48 disparities x 64 x 128, the 2-D feature layer at 128 x 256).
+#include "stereo/nn/bench.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "fma_peak.h"
+#include "stereo/core/parallel.h"
+#include "stereo/nn/kernels.h"
+
+namespace stereo::nn::kernels {
+namespace {
+
+struct BenchOptions {
+  bool json = false;   // machine-readable output
+  bool quick = false;  // shapes divided by 4 per spatial dim
+  int runs = 3;        // timed runs per pass, >= 1
+  int threads = 2;     // worker threads, >= 1
+};
+
+struct OpResult {
+  std::string name, shape;
+  double fwd_ms = 0, bwd_ms = 0, gflops = 0, bwd_gflops = 0, peak_fraction = 0;
+};
+
+double MedianMs(int runs, const std::function<void()>& fn) {
+  fn();  // warm-up: page faults, scratch growth
+  std::vector<double> ms;
+  for (int i = 0; i < runs; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    fn();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+std::vector<float> Random(size_t size, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
+  std::vector<float> v(size);
+  for (float& e : v) e = uniform(rng);
+  return v;
+}
+
+std::string Dims(std::initializer_list<int> dims) {
+  std::string s;
+  for (int d : dims) s += (s.empty() ? "" : "x") + std::to_string(d);
+  return s;
+}
+
+OpResult BenchConv3d(const std::string& name, const Conv3dShape& s, int runs) {
+  const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
+  const auto dy = Random(s.OutputSize(), 4);
+  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
+  OpResult r;
+  r.name = name;
+  r.shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) +
+            " k" + Dims({s.t, s.r, s.s}) + " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d);
+  r.fwd_ms = MedianMs(runs, [&] { Conv3dForward(s, x.data(), w.data(), b.data(), y.data()); });
+  r.bwd_ms = MedianMs(runs, [&] {
+    Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
+    Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+  });
+  const double flops = Conv3dFlops(s);
+  r.gflops = flops / (r.fwd_ms * 1e6);
+  r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
+  return r;
+}
+
+OpResult BenchTransposed(const std::string& name, const ConvTranspose3dShape& s, int runs) {
+  const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
+  const auto dy = Random(s.OutputSize(), 4);
+  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
+  OpResult r;
+  r.name = name;
+  r.shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) +
+            " k" + Dims({s.t, s.r, s.s}) + " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d) +
+            " op" + std::to_string(s.output_padding_d);
+  r.fwd_ms = MedianMs(runs, [&] { ConvTranspose3dForward(s, x.data(), w.data(), b.data(), y.data()); });
+  r.bwd_ms = MedianMs(runs, [&] {
+    ConvTranspose3dBackwardData(s, dy.data(), w.data(), dx.data());
+    ConvTranspose3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+  });
+  const double flops = ConvTranspose3dFlops(s);
+  r.gflops = flops / (r.fwd_ms * 1e6);
+  r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
+  return r;
+}
+
+OpResult BenchConv2d(const std::string& name, const Conv2dShape& s, int runs) {
+  const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
+  const auto dy = Random(s.OutputSize(), 4);
+  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
+  OpResult r;
+  r.name = name;
+  r.shape = Dims({s.n, s.c, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_h(), s.out_w()}) + " k" +
+            Dims({s.r, s.s}) + " s" + std::to_string(s.stride_h) + " p" + std::to_string(s.pad_h);
+  r.fwd_ms = MedianMs(runs, [&] { Conv2dForward(s, x.data(), w.data(), b.data(), y.data()); });
+  r.bwd_ms = MedianMs(runs, [&] {
+    Conv2dBackwardData(s, dy.data(), w.data(), dx.data());
+    Conv2dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+  });
+  const double flops = Conv2dFlops(s);
+  r.gflops = flops / (r.fwd_ms * 1e6);
+  r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
+  return r;
+}
+
+Conv3dShape Conv3x3x3(int c, int d, int h, int w, int k, int stride) {
+  Conv3dShape s;
+  s.n = 1, s.c = c, s.d = d, s.h = h, s.w = w, s.k = k;
+  s.t = s.r = s.s = 3;
+  s.stride_d = s.stride_h = s.stride_w = stride;
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  return s;
+}
+
+std::vector<OpResult> RunAll(const BenchOptions& options) {
+  const int scale = options.quick ? 4 : 1;
+  const int d = 48 / scale, h = 64 / scale, w = 128 / scale;
+  std::vector<OpResult> results;
+  results.push_back(BenchConv3d("conv3d_3x3x3_64to32", Conv3x3x3(64, d, h, w, 32, 1), options.runs));
+  results.push_back(BenchConv3d("conv3d_3x3x3_32to32", Conv3x3x3(32, d, h, w, 32, 1), options.runs));
+  results.push_back(BenchConv3d("conv3d_3x3x3_32to64_s2", Conv3x3x3(32, d, h, w, 64, 2), options.runs));
+  ConvTranspose3dShape t;
+  t.n = 1, t.c = 64, t.d = d / 2, t.h = h / 2, t.w = w / 2, t.k = 32;
+  t.t = t.r = t.s = 3;
+  t.stride_d = t.stride_h = t.stride_w = 2;
+  t.pad_d = t.pad_h = t.pad_w = 1;
+  t.output_padding_d = t.output_padding_h = t.output_padding_w = 1;
+  results.push_back(BenchTransposed("convtranspose3d_3x3x3_64to32_s2", t, options.runs));
+  Conv2dShape s2;
+  s2.n = 1, s2.c = 32, s2.h = 128 / scale, s2.w = 256 / scale, s2.k = 32;
+  s2.r = s2.s = 3;
+  s2.pad_h = s2.pad_w = 1;
+  results.push_back(BenchConv2d("conv2d_3x3_32to32", s2, options.runs));
+  return results;
+}
+
+bool ParseInt(const char* text, int* value) {
+  char* end = nullptr;
+  const long v = std::strtol(text, &end, 10);
+  if (end == text || *end != '\0' || v < 1 || v > 1000) return false;
+  *value = int(v);
+  return true;
+}
+
+}  // namespace
+
+int RunBenchNn(int argc, char** argv) {
+  BenchOptions options;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--json") {
+      options.json = true;
+    } else if (arg == "--quick") {
+      options.quick = true;
+    } else if ((arg == "--runs" || arg == "--threads") && i + 1 < argc) {
+      int* target = arg == "--runs" ? &options.runs : &options.threads;
+      if (!ParseInt(argv[++i], target)) {
+        std::fprintf(stderr, "bench-nn: %s '%s' is not an integer in 1..1000\n", arg.c_str(), argv[i]);
+        return 2;
+      }
+    } else if (arg == "--help" || arg == "-h") {
+      std::printf("usage: bench-nn [--json] [--quick] [--runs N] [--threads N]\n");
+      return 0;
+    } else {
+      std::fprintf(stderr, "bench-nn: unknown argument '%s' (expected --json, --quick, --runs N, --threads N)\n",
+                   arg.c_str());
+      return 2;
+    }
+  }
+  const int previous_threads = NumThreads();
+  SetNumThreads(options.threads);
+  const double peak = internal::MeasureFmaPeakGflops(options.threads, options.quick ? 0.1 : 0.5);
+  std::vector<OpResult> results = RunAll(options);
+  SetNumThreads(previous_threads);
+  for (OpResult& r : results) r.peak_fraction = peak > 0 ? r.gflops / peak : 0.0;
+
+  if (options.json) {
+    std::printf("{\"peak_gflops\": %.2f, \"threads\": %d, \"ops\": [", peak, options.threads);
+    for (size_t i = 0; i < results.size(); ++i) {
+      const OpResult& r = results[i];
+      std::printf("%s\n  {\"name\": \"%s\", \"shape\": \"%s\", \"fwd_ms\": %.3f, \"bwd_ms\": %.3f, "
+                  "\"gflops\": %.2f, \"bwd_gflops\": %.2f, \"peak_fraction\": %.4f}",
+                  i ? "," : "", r.name.c_str(), r.shape.c_str(), r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops,
+                  r.peak_fraction);
+    }
+    std::printf("\n]}\n");
+  } else {
+    std::printf("measured fp32 FMA peak: %.1f GFLOP/s on %d threads\n", peak, options.threads);
+    std::printf("%-34s %-52s %10s %10s %8s %8s %6s\n", "op", "shape", "fwd ms", "bwd ms", "fwd GF/s", "bwd GF/s",
+                "peak");
+    for (const OpResult& r : results) {
+      std::printf("%-34s %-52s %10.2f %10.2f %8.1f %8.1f %5.1f%%\n", r.name.c_str(), r.shape.c_str(), r.fwd_ms,
+                  r.bwd_ms, r.gflops, r.bwd_gflops, 100 * r.peak_fraction);
+    }
+  }
+  std::fflush(stdout);
+  return 0;
+}
+
+}  // namespace stereo::nn::kernels

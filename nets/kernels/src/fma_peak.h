@@ -1,0 +1,10 @@
+// Measured fp32 peak of this machine: an AVX2 FMA throughput micro-benchmark.
+#pragma once
+
+namespace stereo::nn::kernels::internal {
+
+// GFLOP/s (2 per lane per FMA) of independent 8-lane FMA chains on `threads` threads at once, best
+// of a few repetitions of about `seconds` each. Returns 0 if the CPU lacks AVX2/FMA.
+double MeasureFmaPeakGflops(int threads, double seconds);
+
+}  // namespace stereo::nn::kernels::internal

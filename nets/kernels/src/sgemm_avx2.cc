@@ -1,0 +1,119 @@
+#include "sgemm_avx2.h"
+
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstring>
+
+namespace stereo::nn::kernels::internal {
+namespace {
+
+// Depth of one k block: a 24-wide B micro-panel of kKc rows (24 KB) stays in L1 while every row
+// panel of A streams past it.
+constexpr int kKc = 256;
+
+// C[0..MR) x [0..24) (+)= A panel (kc x 4) * B panel (kc x 24). 12 accumulators + 3 B registers
+// + 1 broadcast = 16 ymm registers. Rows >= MR are not touched.
+template <int MR>
+__attribute__((target("avx2,fma"), always_inline)) inline void MicroKernel(int kc, const float* a, const float* b,
+                                                                           int64_t ldb, bool accumulate,
+                                                                           float* c, int64_t ldc) {
+  __m256 acc[MR][3];
+#pragma GCC unroll 4
+  for (int i = 0; i < MR; ++i) {
+    acc[i][0] = _mm256_setzero_ps();
+    acc[i][1] = _mm256_setzero_ps();
+    acc[i][2] = _mm256_setzero_ps();
+  }
+  for (int p = 0; p < kc; ++p) {
+    const __m256 b0 = _mm256_loadu_ps(b);
+    const __m256 b1 = _mm256_loadu_ps(b + 8);
+    const __m256 b2 = _mm256_loadu_ps(b + 16);
+#pragma GCC unroll 4
+    for (int i = 0; i < MR; ++i) {
+      const __m256 ai = _mm256_broadcast_ss(a + i);
+      acc[i][0] = _mm256_fmadd_ps(ai, b0, acc[i][0]);
+      acc[i][1] = _mm256_fmadd_ps(ai, b1, acc[i][1]);
+      acc[i][2] = _mm256_fmadd_ps(ai, b2, acc[i][2]);
+    }
+    a += kSgemmMr;
+    b += ldb;
+  }
+#pragma GCC unroll 4
+  for (int i = 0; i < MR; ++i) {
+    float* row = c + i * ldc;
+    if (accumulate) {
+      acc[i][0] = _mm256_add_ps(acc[i][0], _mm256_loadu_ps(row));
+      acc[i][1] = _mm256_add_ps(acc[i][1], _mm256_loadu_ps(row + 8));
+      acc[i][2] = _mm256_add_ps(acc[i][2], _mm256_loadu_ps(row + 16));
+    }
+    _mm256_storeu_ps(row, acc[i][0]);
+    _mm256_storeu_ps(row + 8, acc[i][1]);
+    _mm256_storeu_ps(row + 16, acc[i][2]);
+  }
+}
+
+// One 4x24 block, possibly at the right/bottom edge (rows < 4 or cols < 24): edges go through a
+// small buffer so that C outside the valid block is never read or written.
+__attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const float* a, const float* b,
+                                               int64_t ldb, bool accumulate, float* c, int64_t ldc) {
+  if (cols == kSgemmNr) {
+    switch (rows) {
+      case 4: MicroKernel<4>(kc, a, b, ldb, accumulate, c, ldc); return;
+      case 3: MicroKernel<3>(kc, a, b, ldb, accumulate, c, ldc); return;
+      case 2: MicroKernel<2>(kc, a, b, ldb, accumulate, c, ldc); return;
+      default: MicroKernel<1>(kc, a, b, ldb, accumulate, c, ldc); return;
+    }
+  }
+  alignas(32) float tmp[kSgemmMr * kSgemmNr];
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) tmp[i * kSgemmNr + j] = accumulate ? c[i * ldc + j] : 0.0f;
+  }
+  MicroKernel<4>(kc, a, b, ldb, true, tmp, kSgemmNr);
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) c[i * ldc + j] = tmp[i * kSgemmNr + j];
+  }
+}
+
+}  // namespace
+
+bool HasAvx2Fma() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+
+void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed) {
+  for (int i0 = 0; i0 < m; i0 += kSgemmMr) {
+    float* panel = packed + int64_t(i0) * k;
+    for (int p = 0; p < k; ++p) {
+      for (int i = 0; i < kSgemmMr; ++i) {
+        const int row = i0 + i;
+        panel[p * kSgemmMr + i] = row < m ? (trans ? a[int64_t(p) * lda + row] : a[int64_t(row) * lda + p]) : 0.0f;
+      }
+    }
+  }
+}
+
+void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
+                    float* c, int64_t ldc) {
+  if (k == 0) {
+    if (!accumulate) {
+      for (int i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    }
+    return;
+  }
+  for (int k0 = 0; k0 < k; k0 += kKc) {
+    const int kc = std::min(kKc, k - k0);
+    const bool acc = accumulate || k0 > 0;
+    for (int j0 = 0; j0 < n; j0 += kSgemmNr) {
+      const float* b_panel = b + int64_t(k0) * ldb + j0;
+      const int cols = std::min(kSgemmNr, n - j0);
+      for (int i0 = 0; i0 < m; i0 += kSgemmMr) {
+        const float* a_panel = a_packed + int64_t(i0) * k + int64_t(k0) * kSgemmMr;
+        Block(std::min(kSgemmMr, m - i0), cols, kc, a_panel, b_panel, ldb, acc, c + i0 * ldc + j0, ldc);
+      }
+    }
+  }
+}
+
+}  // namespace stereo::nn::kernels::internal

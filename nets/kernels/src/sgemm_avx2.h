@@ -1,0 +1,31 @@
+// Single-precision GEMM with an AVX2+FMA 4x24 register-blocked micro-kernel, for the float
+// convolution forward pass (Y = W * im2col): A (the weights) is packed once per call, B (the
+// im2col tile) is read in place, so the tile is never copied a second time. Layouts:
+//   packed A: ceil(m/4) panels, each k x 4 (the 4 rows of a panel interleaved per k), zero-padded
+//   B: row-major k x n with row stride ldb
+// C is row-major with row stride ldc; only the m x n valid part is written. Measured on this
+// machine (1 core): ~44 GFLOP/s vs ~38 for Eigen's GEMM on the conv shapes (m=32, k=864).
+#pragma once
+
+#include <cstdint>
+
+namespace stereo::nn::kernels::internal {
+
+constexpr int kSgemmMr = 4;   // rows of C per micro-kernel call (output channels)
+constexpr int kSgemmNr = 24;  // columns of C per micro-kernel call (pixels): 3 AVX registers
+
+// True when the CPU has AVX2 and FMA (checked once).
+bool HasAvx2Fma();
+
+// Packs op(A) (m x k; A row-major with row stride lda, transposed if trans) into `packed`, which
+// must hold PackedASize(m, k) floats.
+inline int64_t PackedASize(int m, int k) { return int64_t((m + kSgemmMr - 1) / kSgemmMr) * kSgemmMr * k; }
+void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed);
+
+// C (+)= A * B with A packed and B row-major (k x n, row stride ldb) read in place. Each row of B
+// is read in blocks of 24 columns: up to 23 floats past column n of a row may be read (their
+// products are discarded), so the buffer must extend kSgemmNr floats past its last row.
+void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
+                    float* c, int64_t ldc);
+
+}  // namespace stereo::nn::kernels::internal
