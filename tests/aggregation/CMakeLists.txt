@@ -4,3 +4,4 @@ stereo_add_test(aggregation_box_test SOURCES box_test.cc LIBS stereo::aggregatio
 stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_scanline_test SOURCES scanline_test.cc LIBS stereo::aggregation)
+stereo_add_test(aggregation_stages_test SOURCES stages_test.cc LIBS stereo::aggregation)
