@@ -219,6 +219,15 @@ TEST(Interpolate, MatchesReferenceOnOddSizes) {
   SetNumThreads(-1);
   EXPECT_TRUE(SameMap(a, b));
   EXPECT_EQ(testing::CountNan(a), 0);
+  // A single valid pixel: only the pixels on its 16 rays see it.
+  cv::Mat lonely(97, 131, CV_32FC1, cv::Scalar(NAN));
+  lonely.at<float>(40, 60) = 7.0f;
+  cv::Mat filled = lonely.clone();
+  InterpolateOutliers({}, cv::Mat(), cv::Mat(), &filled);
+  EXPECT_TRUE(SameMap(filled, ReferenceInterpolate({}, g, cv::Mat(), lonely)));
+  EXPECT_EQ(filled.at<float>(40, 0), 7.0f);
+  EXPECT_EQ(filled.at<float>(20, 20), 7.0f);  // (60, 40) - 20 * (2, 1)
+  EXPECT_TRUE(std::isnan(filled.at<float>(41, 0)));
   std::string error;
   EXPECT_FALSE((InterpolateOptions{0, false}.IsValid(&error)));
   EXPECT_NE(error.find("max_steps"), std::string::npos);

@@ -1,10 +1,11 @@
 #include "stereo/refine/interpolate.h"
 
+#include <vector>
+
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/core/error.h"
 #include "stereo/core/frame.h"
-#include "stereo/core/parallel.h"
 
 namespace stereo::refine {
 namespace {
@@ -36,43 +37,67 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   }
   if (!outliers.empty()) internal::CheckGuide(guide, width, height, stage);
 
+  // For each direction, nearest[p] = index of the first valid pixel met walking from p (or -1),
+  // by dynamic programming: nearest[p] = p + dir if that is valid, else nearest[p + dir]. That is
+  // O(16 N) whatever the hole sizes, and equal to walking step by step. Both the occlusion rule
+  // (min d) and the mismatch rule (min (colour, d)) are order-free, so directions can be
+  // processed one after the other. Single-threaded: each pass is a few simple operations per
+  // pixel, cheaper than waking threads 16 times.
   const cv::Mat input = disparity->clone();  // sources are never pixels filled by this pass
-  ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
-    for (int y = y_begin; y < y_end; ++y) {
-      const float* in_row = input.ptr<float>(y);
-      float* out_row = disparity->ptr<float>(y);
-      const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
-      for (int x = 0; x < width; ++x) {
-        if (DisparityMap::IsValid(in_row[x])) continue;
-        const int cls = classes ? classes[x] : static_cast<int>(kOcclusion);
-        if (options.only_classified && cls != kOcclusion && cls != kMismatch) continue;
-        float best = DisparityMap::kInvalid;
-        float best_color = 0.0f;
-        for (const auto& dir : kDirections) {
-          int xx = x, yy = y;
-          for (int step = 0; step < options.max_steps; ++step) {
-            xx += dir[0];
-            yy += dir[1];
-            if (xx < 0 || xx >= width || yy < 0 || yy >= height) break;
-            const float d = input.ptr<float>(yy)[xx];
-            if (!DisparityMap::IsValid(d)) continue;
-            if (cls == kMismatch) {
-              const float color = internal::ColorL1(guide, y, x, yy, xx);
-              if (!DisparityMap::IsValid(best) || color < best_color ||
-                  (color == best_color && d < best)) {
-                best = d;
-                best_color = color;
-              }
-            } else if (!DisparityMap::IsValid(best) || d < best) {
-              best = d;
-            }
-            break;
-          }
+  const float* in = input.ptr<float>(0);
+  const int n = width * height;
+  std::vector<int> nearest(n);
+  std::vector<float> best(n, DisparityMap::kInvalid), best_color(n, 0.0f);
+  for (const auto& dir : kDirections) {
+    const int dx = dir[0], dy = dir[1];
+    // Visit order: p + dir before p.
+    const int y_first = dy > 0 ? height - 1 : 0, y_step = dy > 0 ? -1 : 1;
+    const int x_first = dx > 0 ? width - 1 : 0, x_step = dx > 0 ? -1 : 1;
+    for (int y = y_first; y >= 0 && y < height; y += y_step) {
+      for (int x = x_first; x >= 0 && x < width; x += x_step) {
+        const int xx = x + dx, yy = y + dy;
+        int found = -1;
+        if (xx >= 0 && xx < width && yy >= 0 && yy < height) {
+          const int q = yy * width + xx;
+          found = DisparityMap::IsValid(in[q]) ? q : nearest[q];
         }
-        out_row[x] = best;
+        nearest[y * width + x] = found;
       }
     }
-  });
+    {
+      for (int y = 0; y < height; ++y) {
+        const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
+        for (int x = 0; x < width; ++x) {
+          const int p = y * width + x;
+          if (DisparityMap::IsValid(in[p]) || nearest[p] < 0) continue;
+          const int q = nearest[p], qx = q % width, qy = q / width;
+          const int steps = dx != 0 ? (qx - x) / dx : (qy - y) / dy;
+          if (steps > options.max_steps) continue;
+          const float d = in[q];
+          if (classes != nullptr && classes[x] == kMismatch) {
+            const float color = internal::ColorL1(guide, y, x, qy, qx);
+            if (!DisparityMap::IsValid(best[p]) || color < best_color[p] ||
+                (color == best_color[p] && d < best[p])) {
+              best[p] = d;
+              best_color[p] = color;
+            }
+          } else if (!DisparityMap::IsValid(best[p]) || d < best[p]) {
+            best[p] = d;
+          }
+        }
+      }
+    }
+  }
+  for (int y = 0; y < height; ++y) {
+    const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
+    float* out_row = disparity->ptr<float>(y);
+    for (int x = 0; x < width; ++x) {
+      if (DisparityMap::IsValid(in[y * width + x])) continue;
+      const int cls = classes ? classes[x] : static_cast<int>(kOcclusion);
+      if (options.only_classified && cls != kOcclusion && cls != kMismatch) continue;
+      out_row[x] = best[y * width + x];
+    }
+  }
 }
 
 void InterpolateStage::Run(const Context&, StereoFrame* frame) const {

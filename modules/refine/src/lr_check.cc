@@ -83,7 +83,8 @@ void LrCheckStage::Run(const Context&, StereoFrame* frame) const {
                       "disparity");
   LeftRightCheck(options_, frame->disparity_right.values, frame->min_disparity, frame->max_disparity,
                  &frame->disparity.values, &frame->outliers);
-  if (!frame->disparity.confidence.empty()) {
+  if (frame->disparity.confidence.size() == frame->outliers.size() &&
+      frame->disparity.confidence.type() == CV_32FC1) {
     // Rejected pixels have no confidence left.
     frame->disparity.confidence.setTo(0.0f, frame->outliers != kConsistent);
   }

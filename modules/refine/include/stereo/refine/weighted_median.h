@@ -6,6 +6,8 @@
 // The output is the weighted median: sort the (d, w) pairs by d (then w), accumulate the weights
 // in double in that order, and take the first d whose cumulative weight reaches half the total.
 // A window without valid values gives NaN; a NaN centre stays NaN unless fill_holes = true.
+// (A valid centre has weight 1, so the total is never 0 there; if every weight of a filled hole
+// underflows to 0, the smallest neighbour value is taken.)
 #pragma once
 
 #include <string>
