@@ -43,11 +43,28 @@ foreach(pair "census;RegisterCensusStages" "aggregation;RegisterAggregationStage
   endif()
 endforeach()
 
+# The eval engine needs the dataset loaders and the metrics (part of stereo::core).
+set(STEREO_HAVE_EVAL FALSE)
+if(TARGET stereo::datasets AND EXISTS ${CMAKE_SOURCE_DIR}/libstereo/src/metrics/sources.cmake)
+  set(STEREO_HAVE_EVAL TRUE)
+  stereo_add_library(NAME stereo_eval ALIAS eval
+    SOURCES eval/src/engine.cc eval/src/score.cc eval/src/submission.cc eval/src/results.cc eval/src/tables.cc
+    DEPS stereo::core stereo::datasets)
+  target_include_directories(stereo_eval PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/eval/include>
+                                         PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/eval/src)
+  install(DIRECTORY eval/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endif()
+
 set(STEREO_CLI_SOURCES
   main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc)
 add_executable(stereo ${STEREO_CLI_SOURCES})
 target_include_directories(stereo PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereo PRIVATE stereo::stages stereo::core ${OpenCV_LIBS})
+if(STEREO_HAVE_EVAL)
+  target_sources(stereo PRIVATE eval_command.cc)
+  target_link_libraries(stereo PRIVATE stereo::eval)
+  target_compile_definitions(stereo PRIVATE STEREO_HAVE_EVAL)
+endif()
 if(TARGET stereo::nn_kernels AND EXISTS ${CMAKE_SOURCE_DIR}/nets/kernels/include/stereo/nn/bench.h)
   stereo_module_has_register(stereo_nn_kernels RunBenchNn found)
   if(NOT found)

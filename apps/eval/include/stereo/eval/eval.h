@@ -1,0 +1,124 @@
+// The evaluation engine behind `stereo eval`: runs pipelines on benchmark scenes, scores them
+// with the metrics that fit each dataset, and renders / saves / merges the results.
+//
+//   EvalOptions options;
+//   options.data_roots = {"/data/middlebury2014"};
+//   options.pipelines = {ResolvePipelineSpec("sgm")};
+//   EvalRun run = RunEvaluation(options, nullptr);
+//   std::cout << RenderTables(run, TableFormat::kMarkdown);
+//
+// Metrics per dataset (stereo::metrics semantics in parentheses; all in percent except errors):
+//   Middlebury 2001-2014 (kMiddlebury, estimates clipped to the search range):
+//       bad2.0_noc, bad2.0_all (error > 2 px or no estimate), avgerr, rms (over valid estimates,
+//       all pixels), invalid (% of GT pixels without estimate)
+//   KITTI 2012/2015 (kKitti, devkit background interpolation): D1_all, D1_noc, EPE (all),
+//       density (% of GT pixels with an original estimate)
+//   ETH3D (kMiddlebury, no clipping): bad1.0_noc, bad1.0_all, EPE (all, valid estimates)
+//   SceneFlow (kPlain: valid estimates only): EPE, bad1, bad3 (all pixels), invalid
+// `_noc` figures appear only when the scene has a non-occlusion mask. Each table row also has
+// time_s: the pipeline's wall time on the scene. Summaries are the mean of the per-scene figures
+// over the scenes where a figure is defined (the benchmarks' table average).
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "stereo/core/disparity_map.h"
+#include "stereo/core/spec.h"
+#include "stereo/datasets/dataset.h"
+
+namespace stereo::eval {
+
+// One pipeline on one scene.
+struct SceneResult {
+  std::string pipeline;   // pipeline label (PipelineSpec::name)
+  std::string dataset;    // "middlebury2014", "kitti2015", ...
+  std::string scene;      // SceneRef::name, e.g. "middlebury2014/trainingQ/Motorcycle"
+  int width = 0, height = 0;
+  int min_disparity = 0, max_disparity = 0;  // the range searched
+  double seconds = 0.0;                     // pipeline wall time
+  std::vector<std::pair<std::string, double>> metrics;  // in table order; NaN = undefined
+};
+
+// Everything a run (or a merge of shard runs) produced.
+struct EvalRun {
+  std::vector<std::string> pipelines;  // labels, in -p order
+  std::vector<std::string> specs;      // canonical spec text per pipeline
+  std::vector<SceneResult> results;
+};
+
+struct EvalOptions {
+  std::vector<std::string> data_roots;    // scene, dataset or tree folders (DiscoverScenes)
+  std::vector<PipelineSpec> pipelines;    // run in this order; labels must be distinct
+  std::optional<int> min_disparity, max_disparity;  // override every scene's range when set
+  int shard_index = 0, shard_count = 1;   // evaluate scenes with index % count == index
+  std::string out_dir;                    // submission-format disparities; empty = none
+  int num_threads = -1;
+  size_t max_memory_bytes = 0;
+  std::string weights_path;
+  // Results of an earlier run: (pipeline, scene) pairs found here are not run again.
+  EvalRun previous;
+  bool IsValid(std::string* error) const;
+};
+
+// Progress after each (scene, pipeline): done / total and the finished result.
+using ProgressFn = std::function<void(size_t done, size_t total, const SceneResult& result)>;
+
+// Discovers the scenes (sorted, duplicates across roots removed), keeps this shard's, and runs
+// every pipeline on each. Throws InvalidArgument for bad options or a root without scenes and
+// rethrows any stage error prefixed with the scene and pipeline. `on_result` (may be empty) is
+// called after each new result, e.g. to save partial results.
+EvalRun RunEvaluation(const EvalOptions& options, const ProgressFn& on_result);
+
+
+// The table metrics of one estimate on one scene (columns as listed at the top). Throws
+// InvalidArgument when the scene has no ground truth.
+std::vector<std::pair<std::string, double>> ScoreScene(const datasets::Scene& scene,
+                                                       const DisparityMap& estimate);
+
+// Writes `estimate` in the scene's benchmark submission layout under out_dir/<SafeLabel(pipeline)>:
+//   Middlebury: <scene minus dataset prefix>/disp0<LABEL>.pfm + time<LABEL>.txt (seconds)
+//   KITTI 2015: disp_0/<frame>.png (16-bit; negative or >= 256 px disparities written as invalid)
+//   KITTI 2012: kitti2012/disp_0/<frame>.png (same; a separate folder so frame ids cannot clash)
+//   ETH3D:      low_res_two_view/<scene>.pfm + <scene>.txt ("runtime <seconds>")
+//   SceneFlow:  sceneflow/<scene minus dataset prefix>.pfm
+// Returns the disparity file written.
+std::string WriteSubmission(const std::string& out_dir, const std::string& pipeline,
+                            const datasets::SceneRef& scene, const DisparityMap& estimate,
+                            double seconds);
+
+enum class TableFormat { kMarkdown, kCsv, kJson };
+// Per-scene table and per-dataset summary. Markdown: for each dataset one table of scenes and one
+// summary table; CSV: one long table "table,dataset,pipeline,scene,metric,value"; JSON: the
+// results document (ResultsToJson) plus a "summary" array.
+std::string RenderTables(const EvalRun& run, TableFormat format);
+
+// Mean over scenes per (dataset, pipeline); rows in dataset, then pipeline order.
+struct SummaryRow {
+  std::string dataset, pipeline;
+  size_t num_scenes = 0;
+  std::vector<std::pair<std::string, double>> metrics;  // includes "time_s"
+};
+std::vector<SummaryRow> Summarize(const EvalRun& run);
+
+// The results document of --results / --merge:
+//   {"format": "stereo-eval-results", "version": 1, "pipelines": [...], "specs": [...],
+//    "results": [{"pipeline", "dataset", "scene", "width", "height", "min_disp", "max_disp",
+//                 "seconds", "metrics": {"name": value, ...}}, ...]}
+// NaN and INF are written as the strings "nan", "inf", "-inf" (OpenCV's JSON reader has no null).
+std::string ResultsToJson(const EvalRun& run);
+// Throws IoError / FormatError naming the file.
+EvalRun ReadResultsFile(const std::string& path);
+// Union of several runs: pipelines in first-seen order, results sorted (dataset, pipeline order,
+// scene). A (pipeline, scene) pair present twice must agree or FormatError is thrown.
+EvalRun MergeRuns(const std::vector<EvalRun>& runs);
+// Sorts results into table order (dataset, pipeline order, scene).
+void SortResults(EvalRun* run);
+
+// A label usable as a folder name: [A-Za-z0-9._-], others replaced by '_', at most 64 chars.
+std::string SafeLabel(const std::string& label);
+
+}  // namespace stereo::eval

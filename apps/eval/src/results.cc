@@ -1,0 +1,190 @@
+// Result records: sorting, summaries, the JSON results document, merging shards.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <opencv2/core.hpp>
+
+#include "json_text.h"
+#include "stereo/core/error.h"
+#include "stereo/eval/eval.h"
+
+namespace stereo::eval {
+namespace {
+
+size_t IndexOf(const std::vector<std::string>& list, const std::string& value) {
+  return static_cast<size_t>(std::find(list.begin(), list.end(), value) - list.begin());
+}
+
+double ReadNumber(const cv::FileNode& node, const std::string& what, const std::string& path) {
+  if (node.isInt()) return static_cast<int>(node);
+  if (node.isReal()) return static_cast<double>(node);
+  if (node.isString()) {
+    const std::string s = node;
+    if (s == "nan") return std::nan("");
+    if (s == "inf") return HUGE_VAL;
+    if (s == "-inf") return -HUGE_VAL;
+  }
+  throw FormatError("'" + path + "': " + what + " must be a number (or \"nan\"/\"inf\")");
+}
+
+std::string ReadString(const cv::FileNode& node, const std::string& what, const std::string& path) {
+  if (!node.isString()) throw FormatError("'" + path + "': " + what + " must be a string");
+  return node;
+}
+
+bool SameNumber(double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; }
+
+}  // namespace
+
+void SortResults(EvalRun* run) {
+  std::stable_sort(run->results.begin(), run->results.end(), [run](const SceneResult& a, const SceneResult& b) {
+    if (a.dataset != b.dataset) return a.dataset < b.dataset;
+    const size_t pa = IndexOf(run->pipelines, a.pipeline), pb = IndexOf(run->pipelines, b.pipeline);
+    if (pa != pb) return pa < pb;
+    return a.scene < b.scene;
+  });
+}
+
+std::vector<SummaryRow> Summarize(const EvalRun& run) {
+  EvalRun sorted = run;
+  SortResults(&sorted);
+  std::vector<SummaryRow> rows;
+  std::vector<std::vector<size_t>> counts;  // per row, per metric: scenes where it is defined
+  for (const SceneResult& r : sorted.results) {
+    if (rows.empty() || rows.back().dataset != r.dataset || rows.back().pipeline != r.pipeline) {
+      rows.push_back({r.dataset, r.pipeline, 0, {}});
+      counts.emplace_back();
+    }
+    SummaryRow& row = rows.back();
+    ++row.num_scenes;
+    std::vector<std::pair<std::string, double>> values = r.metrics;
+    values.emplace_back("time_s", r.seconds);
+    for (const auto& [name, value] : values) {
+      auto it = std::find_if(row.metrics.begin(), row.metrics.end(), [&](const auto& m) { return m.first == name; });
+      if (it == row.metrics.end()) {
+        row.metrics.emplace_back(name, 0.0);
+        counts.back().push_back(0);
+        it = row.metrics.end() - 1;
+      }
+      if (!std::isnan(value)) {
+        it->second += value;
+        ++counts.back()[static_cast<size_t>(it - row.metrics.begin())];
+      }
+    }
+  }
+  for (size_t i = 0; i < rows.size(); ++i) {
+    for (size_t m = 0; m < rows[i].metrics.size(); ++m) {
+      double& v = rows[i].metrics[m].second;
+      v = counts[i][m] == 0 ? std::nan("") : v / static_cast<double>(counts[i][m]);
+    }
+  }
+  return rows;
+}
+
+std::string ResultsJsonBody(const EvalRun& run) {
+  std::string out = "{\"format\": \"stereo-eval-results\", \"version\": 1,\n \"pipelines\": [";
+  for (size_t i = 0; i < run.pipelines.size(); ++i) out += (i ? ", " : "") + JsonString(run.pipelines[i]);
+  out += "],\n \"specs\": [";
+  for (size_t i = 0; i < run.specs.size(); ++i) out += (i ? ", " : "") + JsonString(run.specs[i]);
+  out += "],\n \"results\": [";
+  for (size_t i = 0; i < run.results.size(); ++i) {
+    const SceneResult& r = run.results[i];
+    out += std::string(i ? "," : "") + "\n  {\"pipeline\": " + JsonString(r.pipeline) + ", \"dataset\": " +
+           JsonString(r.dataset) + ", \"scene\": " + JsonString(r.scene) + ", \"width\": " + std::to_string(r.width) +
+           ", \"height\": " + std::to_string(r.height) + ", \"min_disp\": " + std::to_string(r.min_disparity) +
+           ", \"max_disp\": " + std::to_string(r.max_disparity) + ", \"seconds\": " + JsonNumber(r.seconds) +
+           ", \"metrics\": {";
+    for (size_t m = 0; m < r.metrics.size(); ++m) {
+      out += (m ? ", " : "") + JsonString(r.metrics[m].first) + ": " + JsonNumber(r.metrics[m].second);
+    }
+    out += "}}";
+  }
+  out += "]";
+  return out;
+}
+
+std::string ResultsToJson(const EvalRun& run) { return ResultsJsonBody(run) + "}\n"; }
+
+EvalRun ReadResultsFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError("cannot open results file '" + path + "'");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  cv::FileStorage storage;
+  try {
+    storage.open(buffer.str(), cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_JSON);
+  } catch (const cv::Exception& e) {
+    throw FormatError("'" + path + "' is not valid JSON: " + e.err);
+  }
+  const cv::FileNode root = storage.root();
+  if (!root.isMap() || !root["format"].isString() || static_cast<std::string>(root["format"]) != "stereo-eval-results") {
+    throw FormatError("'" + path + "' is not a stereo eval results file (written by `stereo eval --results`)");
+  }
+  EvalRun run;
+  const cv::FileNode pipelines = root["pipelines"], specs = root["specs"], results = root["results"];
+  if (!pipelines.isSeq() || !results.isSeq()) throw FormatError("'" + path + "': missing 'pipelines' or 'results'");
+  for (const auto& p : pipelines) run.pipelines.push_back(ReadString(p, "pipelines[]", path));
+  if (specs.isSeq()) for (const auto& s : specs) run.specs.push_back(ReadString(s, "specs[]", path));
+  run.specs.resize(run.pipelines.size());
+  int index = 0;
+  for (const auto& node : results) {
+    const std::string where = "results[" + std::to_string(index++) + "]";
+    if (!node.isMap()) throw FormatError("'" + path + "': " + where + " must be an object");
+    SceneResult r;
+    r.pipeline = ReadString(node["pipeline"], where + ".pipeline", path);
+    r.dataset = ReadString(node["dataset"], where + ".dataset", path);
+    r.scene = ReadString(node["scene"], where + ".scene", path);
+    r.width = static_cast<int>(ReadNumber(node["width"], where + ".width", path));
+    r.height = static_cast<int>(ReadNumber(node["height"], where + ".height", path));
+    r.min_disparity = static_cast<int>(ReadNumber(node["min_disp"], where + ".min_disp", path));
+    r.max_disparity = static_cast<int>(ReadNumber(node["max_disp"], where + ".max_disp", path));
+    r.seconds = ReadNumber(node["seconds"], where + ".seconds", path);
+    const cv::FileNode metrics = node["metrics"];
+    if (!metrics.isMap()) throw FormatError("'" + path + "': " + where + ".metrics must be an object");
+    for (const auto& m : metrics) r.metrics.emplace_back(m.name(), ReadNumber(m, where + ".metrics." + m.name(), path));
+    if (IndexOf(run.pipelines, r.pipeline) == run.pipelines.size()) {
+      throw FormatError("'" + path + "': " + where + " names pipeline '" + r.pipeline + "' not listed in 'pipelines'");
+    }
+    run.results.push_back(std::move(r));
+  }
+  return run;
+}
+
+EvalRun MergeRuns(const std::vector<EvalRun>& runs) {
+  EvalRun merged;
+  std::map<std::pair<std::string, std::string>, size_t> where;
+  for (const EvalRun& run : runs) {
+    for (size_t i = 0; i < run.pipelines.size(); ++i) {
+      if (IndexOf(merged.pipelines, run.pipelines[i]) == merged.pipelines.size()) {
+        merged.pipelines.push_back(run.pipelines[i]);
+        merged.specs.push_back(i < run.specs.size() ? run.specs[i] : "");
+      }
+    }
+    for (const SceneResult& r : run.results) {
+      const auto key = std::make_pair(r.pipeline, r.scene);
+      const auto it = where.find(key);
+      if (it == where.end()) {
+        where[key] = merged.results.size();
+        merged.results.push_back(r);
+        continue;
+      }
+      const SceneResult& old = merged.results[it->second];
+      bool same = old.metrics.size() == r.metrics.size();
+      for (size_t m = 0; same && m < r.metrics.size(); ++m) {
+        same = old.metrics[m].first == r.metrics[m].first && SameNumber(old.metrics[m].second, r.metrics[m].second);
+      }
+      if (!same) {
+        throw FormatError("results disagree for pipeline '" + r.pipeline + "' on scene '" + r.scene +
+                          "': the merged files come from different runs");
+      }
+    }
+  }
+  SortResults(&merged);
+  return merged;
+}
+
+}  // namespace stereo::eval
