@@ -8,24 +8,26 @@ namespace {
 
 template <typename TransformFn>
 void RunCensusFamily(const Context& context, const char* stage, int w, int h, TransformFn transform,
-                     StereoFrame* frame) {
+                     CensusDescriptors* left, CensusDescriptors* right, StereoFrame* frame) {
   CheckPair(frame->left, frame->right, frame->num_disparities(), stage);
   CheckWindow(frame->left, w, h, stage);
-  CensusDescriptors left, right;
-  transform(context, frame->left.Gray(), w, h, &left);
-  transform(context, frame->right.Gray(), w, h, &right);
-  HammingCostVolume(context, left, right, frame->min_disparity, frame->num_disparities(), &frame->cost);
+  transform(context, frame->left.Gray(), w, h, left);
+  transform(context, frame->right.Gray(), w, h, right);
+  HammingCostVolume(context, *left, *right, frame->min_disparity, frame->num_disparities(), &frame->cost);
 }
 
 }  // namespace
 
 void CensusCostStage::Run(const Context& context, StereoFrame* frame) const {
-  RunCensusFamily(context, "census", options_.window_w, options_.window_h, CensusTransform, frame);
+  std::lock_guard<std::mutex> lock(mutex_);
+  RunCensusFamily(context, "census", options_.window_w, options_.window_h, CensusTransform, &left_,
+                  &right_, frame);
 }
 
 void CsCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
+  std::lock_guard<std::mutex> lock(mutex_);
   RunCensusFamily(context, "cs_census", options_.window_w, options_.window_h,
-                  CenterSymmetricCensusTransform, frame);
+                  CenterSymmetricCensusTransform, &left_, &right_, frame);
 }
 
 }  // namespace stereo::census

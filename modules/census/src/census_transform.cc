@@ -49,25 +49,27 @@ void TransformScalar(const float* centre, const std::vector<long>& a, const std:
 }
 
 #ifdef __AVX2__
-// Eight pixels at a time: each comparison gives an all-ones lane mask that is ANDed with the
-// bit's value and ORed into 32-bit accumulators (bits 0-31, 32-63, 64-79); the accumulators are
-// then interleaved into the 64-bit words of the eight pixels.
+// Eight pixels at a time. Bits are shifted in from the top: acc = 2 * acc - mask adds a 1 where
+// the comparison holds (mask = -1), so walking the bits of a 32-bit part from last to first
+// leaves bit i at position i % 32 with two cheap ops per comparison. The 32-bit parts (bits 0-31,
+// 32-63, 64-79) are then interleaved into the 64-bit words of the eight pixels. When every
+// comparison is against the centre (plain Census) the centre stays in a register.
+template <bool kCentreOnly>
 int TransformAvx2(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
                   int width, int num_words, uint64_t* const* dst) {
   const int num_bits = static_cast<int>(a.size());
   int x = 0;
   for (; x + 8 <= width; x += 8) {
     const float* p = centre + x;
-    __m256i acc[3];
-    for (int part = 0; part < 3; ++part) {
+    const __m256 c = _mm256_loadu_ps(p);
+    __m256i acc[3] = {_mm256_setzero_si256(), _mm256_setzero_si256(), _mm256_setzero_si256()};
+    for (int part = 0; part * 32 < num_bits; ++part) {
       __m256i sum = _mm256_setzero_si256();
-      const int end = std::min(num_bits, 32 * (part + 1));
-      for (int i = 32 * part; i < end; ++i) {
+      for (int i = std::min(num_bits, 32 * (part + 1)) - 1; i >= 32 * part; --i) {
         const __m256 va = _mm256_loadu_ps(p + a[i]);
-        const __m256 vb = _mm256_loadu_ps(p + b[i]);
+        const __m256 vb = kCentreOnly ? c : _mm256_loadu_ps(p + b[i]);
         const __m256i mask = _mm256_castps_si256(_mm256_cmp_ps(va, vb, _CMP_LT_OQ));
-        const __m256i bit = _mm256_set1_epi32(static_cast<int>(1u << (i % 32)));
-        sum = _mm256_or_si256(sum, _mm256_and_si256(mask, bit));
+        sum = _mm256_sub_epi32(_mm256_add_epi32(sum, sum), mask);
       }
       acc[part] = sum;
     }
@@ -105,13 +107,16 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
     b.push_back(p.by * stride + p.bx);
   }
   const int width = out->width;
+  bool centre_only = true;
+  for (long offset : b) centre_only = centre_only && offset == 0;
   ParallelFor(0, out->height, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const float* centre = padded.ptr<float>(y + ry) + rx;
       uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
       int done = 0;
 #ifdef __AVX2__
-      done = TransformAvx2(centre, a, b, width, out->num_words, dst);
+      done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
+                         : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
 #endif
       TransformScalar(centre, a, b, done, width, out->num_words, dst);
     }

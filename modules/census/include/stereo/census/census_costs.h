@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -81,6 +82,9 @@ class CensusCostStage : public Stage {
 
  private:
   CensusOptions options_;
+  // Descriptor buffers reused across Run() calls (no per-frame allocation), guarded by mutex_.
+  mutable std::mutex mutex_;
+  mutable CensusDescriptors left_, right_;
 };
 
 // --- cs_census ------------------------------------------------------------------------------
@@ -106,6 +110,9 @@ class CsCensusCostStage : public Stage {
 
  private:
   CsCensusOptions options_;
+  // Descriptor buffers reused across Run() calls (no per-frame allocation), guarded by mutex_.
+  mutable std::mutex mutex_;
+  mutable CensusDescriptors left_, right_;
 };
 
 // --- adcensus -------------------------------------------------------------------------------
