@@ -18,3 +18,7 @@ target_compile_definitions(stereo_datasets PRIVATE
   STEREO_DATASETS_SOURCE_SAMPLE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sample"
   STEREO_DATASETS_INSTALL_SAMPLE_DIR="${CMAKE_INSTALL_PREFIX}/${STEREO_SAMPLE_INSTALL_DIR}")
 install(DIRECTORY sample/ DESTINATION ${STEREO_SAMPLE_INSTALL_DIR})
+install(PROGRAMS download_middlebury2014.sh download_kitti2012.sh download_kitti2015.sh
+                 download_eth3d.sh download_sceneflow.sh
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/stereo/datasets)
+install(FILES download_common.sh README.md DESTINATION ${CMAKE_INSTALL_DATADIR}/stereo/datasets)
