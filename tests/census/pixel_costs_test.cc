@@ -272,5 +272,28 @@ TEST(PixelCosts, IsValidRejectsBadOptions) {
   EXPECT_TRUE(GradOptions{}.IsValid(&error));
 }
 
+TEST(Registration, RegistersEveryStageWithItsKindAndDefaults) {
+  StageRegistry registry;
+  RegisterCensusStages(&registry);
+  for (const char* name : {"ad", "bt", "grad", "census", "cs_census", "adcensus"}) {
+    const StageInfo* info = registry.Find(name);
+    ASSERT_NE(info, nullptr) << name;
+    EXPECT_EQ(info->kind, StageKind::kCost) << name;
+    auto stage = registry.Create(name, {});
+    EXPECT_EQ(stage->name(), name);
+    EXPECT_EQ(stage->outputs(), kFieldCost);
+  }
+  const StageInfo* sgbm = registry.Find("opencv_sgbm");
+  ASSERT_NE(sgbm, nullptr);
+  EXPECT_EQ(sgbm->kind, StageKind::kOptimization);
+  EXPECT_EQ(registry.Create("opencv_sgbm", {})->outputs(), kFieldDisparity);
+  const StageInfo* census = registry.Find("census");
+  ASSERT_EQ(census->options.size(), 2u);
+  EXPECT_EQ(census->options[0].key, "w");
+  EXPECT_EQ(census->options[0].default_value, "9");
+  EXPECT_EQ(census->options[1].default_value, "7");
+  EXPECT_THROW(RegisterCensusStages(&registry), InvalidArgument);  // names are taken
+}
+
 }  // namespace
 }  // namespace stereo::census
