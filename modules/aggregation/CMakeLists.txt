@@ -9,3 +9,9 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/sgm.cc
     src/wta.cc
   DEPS stereo::core)
+# GCC's generic/Zen tuning splits unaligned 256-bit loads and stores into two 128-bit halves; the
+# SGM and WTA kernels do mostly unaligned 256-bit accesses, so keep them whole.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(stereo_aggregation PRIVATE
+    -mno-avx256-split-unaligned-load -mno-avx256-split-unaligned-store)
+endif()

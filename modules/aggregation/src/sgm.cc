@@ -369,15 +369,38 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
   alignas(32) uint16_t c[1024 + 16];
   alignas(32) SumT sums[1024 + 16];
   const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
+  const bool direct_u8 = p.in->type() == CostType::kU8 && p.nd % 16 == 0;
 
   for (int i = 0; i < p.height; ++i) {
     const int y = backward ? p.height - 1 - i : i;
     std::lock_guard<std::mutex> lock((*locks)[y]);
     const bool add = (*done)[y] != 0;
     (*done)[y] = 1;
+    // Streamed stores are weakly ordered: fence them before the row lock is released.
+    struct Fence { ~Fence() { _mm_sfence(); } } fence;
+    // Row pointers of every direction's ring for this row (no divisions in the pixel loop).
+    uint16_t* prev_row[kDirs];
+    uint16_t* cur_row[kDirs];
+    uint16_t* prev_mins[kDirs];
+    uint16_t* cur_mins[kDirs];
+    bool row_starts[kDirs];
+    for (int t = 0; t < kDirs; ++t) {
+      const Direction& r = p.dirs[t];
+      if (r.di == 0) continue;
+      const int slots = r.di + 1;
+      row_starts[t] = i - r.di < 0;
+      const size_t prev_slot = static_cast<size_t>(row_starts[t] ? 0 : (i - r.di) % slots);
+      const size_t cur_slot = static_cast<size_t>(i % slots);
+      prev_row[t] = rings[t].data() + prev_slot * row_elems + kPad;
+      cur_row[t] = rings[t].data() + cur_slot * row_elems + kPad;
+      prev_mins[t] = ring_mins[t].data() + prev_slot * p.width;
+      cur_mins[t] = ring_mins[t].data() + cur_slot * p.width;
+    }
     for (int j = 0; j < p.width; ++j) {
       const int x = backward ? p.width - 1 - j : j;
-      LoadPixelCosts16(p, y, x, c);
+      // uint8 volumes with whole chunks are widened in the chunk loop, others staged in c.
+      const uint8_t* c8 = direct_u8 ? p.in->pixel<uint8_t>(y, x) : nullptr;
+      if (!direct_u8) LoadPixelCosts16(p, y, x, c);
       const uint16_t* lp[kDirs];
       uint16_t* l[kDirs];
       uint16_t* minl[kDirs];
@@ -387,22 +410,20 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       for (int t = 0; t < kDirs; ++t) {
         const Direction& r = p.dirs[t];
         const int pi = i - r.di, pj = j - r.dj;
-        const bool starts = pi < 0 || pj < 0 || pj >= p.width;
         uint16_t minp;
+        bool starts;
         if (r.di == 0) {
+          starts = pj < 0;
           lp[t] = starts ? zero.data() + kPad : rings[t].data() + (pj & 1) * p.stride + kPad;
           minp = starts ? 0 : ring_mins[t][pj & 1];
           l[t] = rings[t].data() + (j & 1) * p.stride + kPad;
           minl[t] = &ring_mins[t][j & 1];
         } else {
-          const int slots = r.di + 1;
-          const size_t prev_row = static_cast<size_t>(starts ? 0 : pi % slots);
-          lp[t] = starts ? zero.data() + kPad
-                         : rings[t].data() + prev_row * row_elems + static_cast<size_t>(pj) * p.stride + kPad;
-          minp = starts ? 0 : ring_mins[t][prev_row * p.width + pj];
-          const size_t cur_row = static_cast<size_t>(i % slots);
-          l[t] = rings[t].data() + cur_row * row_elems + static_cast<size_t>(j) * p.stride + kPad;
-          minl[t] = &ring_mins[t][cur_row * p.width + j];
+          starts = row_starts[t] || pj < 0 || pj >= p.width;
+          lp[t] = starts ? zero.data() + kPad : prev_row[t] + static_cast<size_t>(pj) * p.stride;
+          minp = starts ? 0 : prev_mins[t][pj];
+          l[t] = cur_row[t] + static_cast<size_t>(j) * p.stride;
+          minl[t] = &cur_mins[t][j];
         }
         uint32_t p2 = p.p2;
         if (p.adaptive && !starts) {
@@ -416,7 +437,9 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       }
       uint16_t* dst16 = direct ? out->pixel<uint16_t>(y, x) : nullptr;
       for (int k = 0; k < p.ndp; k += 16) {
-        const __m256i cv = _mm256_load_si256(reinterpret_cast<const __m256i*>(c + k));
+        const __m256i cv =
+            direct_u8 ? _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c8 + k)))
+                      : _mm256_load_si256(reinterpret_cast<const __m256i*>(c + k));
         __m256i sum = _mm256_setzero_si256();
         __m256i sum_lo = _mm256_setzero_si256(), sum_hi = _mm256_setzero_si256();
 #pragma GCC unroll 8
@@ -438,8 +461,14 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
         }
         if constexpr (std::is_same_v<SumT, uint16_t>) {
           if (direct) {
+            // dst16 + k is 32-byte aligned (64-byte aligned volume, nd % 16 == 0). The first
+            // sweep's row is not read again soon: stream it past the cache (no read-for-ownership).
             __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
-            _mm256_storeu_si256(o, add ? _mm256_add_epi16(_mm256_loadu_si256(o), sum) : sum);
+            if (add) {
+              _mm256_store_si256(o, _mm256_add_epi16(_mm256_load_si256(o), sum));
+            } else {
+              _mm256_stream_si256(o, sum);
+            }
           } else {
             _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k), sum);
           }
