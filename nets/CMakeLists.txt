@@ -25,4 +25,5 @@ stereo_add_library(NAME stereo_nn ALIAS nn
   DEPS stereo::core Eigen3::Eigen)
 if(TARGET stereo_nn_kernels)
   target_link_libraries(stereo_nn PUBLIC stereo::nn_kernels)
+  target_compile_definitions(stereo_nn PRIVATE STEREO_NN_HAVE_KERNELS)
 endif()

@@ -1,13 +1,71 @@
 // Conv2d / Conv3d / ConvTranspose3d as autograd ops over the direct kernels in conv_kernels.cc.
 // One geometry covers all three: Conv2d is the depth-1 case, and a transposed convolution is the
 // data-gradient of the convolution that maps its output back to its input.
+#include <atomic>
+
 #include "conv_kernels.h"
 #include "op_util.h"
 #include "stereo/nn/ops.h"
+#ifdef STEREO_NN_HAVE_KERNELS
+#include "stereo/nn/kernels.h"
+#endif
 
 namespace stereo::nn {
 namespace {
 using detail::ConvGeometry;
+
+std::atomic<bool> g_reference_kernels{false};
+
+#ifdef STEREO_NN_HAVE_KERNELS
+kernels::Conv3dShape ToShape(const ConvGeometry& g) {
+  kernels::Conv3dShape s;
+  s.n = static_cast<int>(g.n);
+  s.c = static_cast<int>(g.c_in);
+  s.d = static_cast<int>(g.in[0]);
+  s.h = static_cast<int>(g.in[1]);
+  s.w = static_cast<int>(g.in[2]);
+  s.k = static_cast<int>(g.c_out);
+  s.t = static_cast<int>(g.kernel[0]);
+  s.r = static_cast<int>(g.kernel[1]);
+  s.s = static_cast<int>(g.kernel[2]);
+  s.stride_d = static_cast<int>(g.stride[0]);
+  s.stride_h = static_cast<int>(g.stride[1]);
+  s.stride_w = static_cast<int>(g.stride[2]);
+  s.pad_d = static_cast<int>(g.padding[0]);
+  s.pad_h = static_cast<int>(g.padding[1]);
+  s.pad_w = static_cast<int>(g.padding[2]);
+  s.dilation_d = static_cast<int>(g.dilation[0]);
+  s.dilation_h = static_cast<int>(g.dilation[1]);
+  s.dilation_w = static_cast<int>(g.dilation[2]);
+  s.groups = static_cast<int>(g.groups);
+  return s;
+}
+#endif
+
+// The three passes of one convolution geometry: stereo::nn_kernels when built (im2col + GEMM),
+// else (or when the reference is selected) the direct loops of conv_kernels.cc.
+template <typename T>
+void Forward(const ConvGeometry& g, const T* x, const T* w, const T* bias, T* y) {
+#ifdef STEREO_NN_HAVE_KERNELS
+  if (!g_reference_kernels) return kernels::Conv3dForward<T>(ToShape(g), x, w, bias, y);
+#endif
+  detail::ConvForward<T>(g, x, w, bias, y);
+}
+template <typename T>
+void BackwardData(const ConvGeometry& g, const T* gy, const T* w, T* gx) {
+#ifdef STEREO_NN_HAVE_KERNELS
+  if (!g_reference_kernels) return kernels::Conv3dBackwardData<T>(ToShape(g), gy, w, gx);
+#endif
+  detail::ConvBackwardData<T>(g, gy, w, gx);
+}
+template <typename T>
+void BackwardWeight(const ConvGeometry& g, const T* x, const T* gy, T* gw) {
+#ifdef STEREO_NN_HAVE_KERNELS
+  if (!g_reference_kernels) return kernels::Conv3dBackwardWeight<T>(ToShape(g), gy, x, gw, nullptr);
+#endif
+  detail::ConvBackwardWeight<T>(g, x, gy, gw);
+}
+
 using detail::DispatchFloat;
 
 std::string Triple(const int64_t* v) {
@@ -62,7 +120,7 @@ Tensor ConvImpl(const char* op, const Tensor& x, const Tensor& w, const Tensor& 
   Tensor y = Tensor::Empty({g.n, g.c_out, g.out[0], g.out[1], g.out[2]}, x.dtype());
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
-    detail::ConvForward<T>(g, x.data<T>(), w.data<T>(), bias.defined() ? bias.data<T>() : nullptr, y.data<T>());
+    Forward<T>(g, x.data<T>(), w.data<T>(), bias.defined() ? bias.data<T>() : nullptr, y.data<T>());
   });
   y = y.Reshape(out_shape_user);
   const Tensor xs = x.Detach(), ws = w.Detach();
@@ -75,11 +133,11 @@ Tensor ConvImpl(const char* op, const Tensor& x, const Tensor& w, const Tensor& 
       using T = decltype(zero);
       if (need_x) {
         gx = Tensor::Empty(x_shape, gy.dtype());
-        detail::ConvBackwardData<T>(g, gy.data<T>(), ws.data<T>(), gx.data<T>());
+        BackwardData<T>(g, gy.data<T>(), ws.data<T>(), gx.data<T>());
       }
       if (need_w) {
         gw = Tensor::Empty(w_shape, gy.dtype());
-        detail::ConvBackwardWeight<T>(g, xs.data<T>(), gy.data<T>(), gw.data<T>());
+        BackwardWeight<T>(g, xs.data<T>(), gy.data<T>(), gw.data<T>());
       }
     });
     if (need_b) gb = BiasGrad(gy);
@@ -133,6 +191,8 @@ Tensor ConvNd(const char* op, const Tensor& x, const Tensor& w, const Tensor& bi
 
 }  // namespace
 
+void UseReferenceConvKernels(bool reference) { g_reference_kernels = reference; }
+
 Tensor Conv2d(const Tensor& x, const Tensor& weight, const Tensor& bias, const Conv2dParams& p) {
   return ConvNd("Conv2d", x, weight, bias, 2, p.stride.data(), p.padding.data(), p.dilation.data(), p.groups);
 }
@@ -180,7 +240,7 @@ Tensor ConvTranspose3d(const Tensor& x, const Tensor& w, const Tensor& bias, con
   Tensor y = Tensor::Empty({g.n, g.c_in, g.in[0], g.in[1], g.in[2]}, x.dtype());
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
-    detail::ConvBackwardData<T>(g, x.data<T>(), w.data<T>(), y.data<T>());
+    BackwardData<T>(g, x.data<T>(), w.data<T>(), y.data<T>());
     if (bias.defined()) {
       const T* b = bias.data<T>();
       T* py = y.data<T>();
@@ -200,11 +260,11 @@ Tensor ConvTranspose3d(const Tensor& x, const Tensor& w, const Tensor& bias, con
       using T = decltype(zero);
       if (need_x) {  // adjoint of the adjoint: the forward convolution
         gx = Tensor::Empty(x_shape, gy.dtype());
-        detail::ConvForward<T>(g, gy.data<T>(), ws.data<T>(), nullptr, gx.data<T>());
+        Forward<T>(g, gy.data<T>(), ws.data<T>(), nullptr, gx.data<T>());
       }
       if (need_w) {  // the conv's weight gradient with its "input" = gy and "output grad" = x
         gw = Tensor::Empty(w_shape, gy.dtype());
-        detail::ConvBackwardWeight<T>(g, gy.data<T>(), xs.data<T>(), gw.data<T>());
+        BackwardWeight<T>(g, gy.data<T>(), xs.data<T>(), gw.data<T>());
       }
     });
     if (need_b) gb = BiasGrad(gy);

@@ -94,6 +94,10 @@ Tensor Conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, const C
 Tensor ConvTranspose3d(const Tensor& x, const Tensor& weight, const Tensor& bias,
                        const ConvTranspose3dParams& params = {});
 
+// The convolutions run on stereo::nn_kernels (im2col + GEMM) when that target is built. true
+// switches every convolution to simple direct loops (the reference the tests compare against).
+void UseReferenceConvKernels(bool reference);
+
 // --- Normalisation ------------------------------------------------------------------------------
 // Batch norm over dim 1 of a 4-D or 5-D input. training: normalise with the batch statistics
 // (biased variance) and, when running_mean/var are defined, update them in place:
