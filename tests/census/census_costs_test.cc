@@ -247,9 +247,10 @@ TEST(CensusCosts, RejectsBadWindowsAndSmallImages) {
   f.left = RandomImage(30, 20, 1, 8, 1);
   f.right = RandomImage(30, 20, 1, 8, 2);
   Context small;
-  small.max_memory_bytes = 30 * 20 * 4 - 1;
+  // The budget covers the uint8 volume (30*20*4) and both 2-word descriptor images (2*30*20*16).
+  small.max_memory_bytes = 30 * 20 * 4 + 2 * 30 * 20 * 16 - 1;
   EXPECT_THROW(stage->Run(small, &f), ResourceError);
-  small.max_memory_bytes = 30 * 20 * 16;
+  small.max_memory_bytes += 1;
   EXPECT_NO_THROW(stage->Run(small, &f));
 }
 

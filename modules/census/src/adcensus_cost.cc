@@ -17,6 +17,11 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("adcensus: " + error);
   const int width = left.width(), height = left.height(), channels = left.channels();
+  const size_t pixels = static_cast<size_t>(width) * height;
+  const int words = (options.window_w * options.window_h - 1 + 63) / 64;
+  CheckMemoryBudget(context, pixels * num_disparities * sizeof(float) + 2 * pixels * sizeof(uint64_t) * words,
+                    "adcensus cost volume " + std::to_string(width) + "x" + std::to_string(height) + "x" +
+                        std::to_string(num_disparities) + " float32 plus descriptors");
   CensusDescriptors ld, rd;
   CensusTransform(context, left.Gray(), options.window_w, options.window_h, &ld);
   CensusTransform(context, right.Gray(), options.window_w, options.window_h, &rd);
@@ -29,7 +34,6 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
   for (int h = 0; h <= ld.num_bits; ++h) {
     census_term[h] = 1.0f - std::exp(-static_cast<float>(h) / options.lambda_census);
   }
-  const int words = ld.num_words;
 
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<float> crev;
