@@ -23,6 +23,7 @@ struct BenchOptions {
   bool quick = false;  // shapes divided by 4 per spatial dim
   int runs = 3;        // timed runs per pass, >= 1
   int threads = 2;     // worker threads, >= 1
+  std::string only;    // run only the op of this name; empty = all
 };
 
 struct OpResult {
@@ -126,22 +127,33 @@ Conv3dShape Conv3x3x3(int c, int d, int h, int w, int k, int stride) {
 std::vector<OpResult> RunAll(const BenchOptions& options) {
   const int scale = options.quick ? 4 : 1;
   const int d = 48 / scale, h = 64 / scale, w = 128 / scale;
+  const auto wanted = [&](const char* name) { return options.only.empty() || options.only == name; };
   std::vector<OpResult> results;
-  results.push_back(BenchConv3d("conv3d_3x3x3_64to32", Conv3x3x3(64, d, h, w, 32, 1), options.runs));
-  results.push_back(BenchConv3d("conv3d_3x3x3_32to32", Conv3x3x3(32, d, h, w, 32, 1), options.runs));
-  results.push_back(BenchConv3d("conv3d_3x3x3_32to64_s2", Conv3x3x3(32, d, h, w, 64, 2), options.runs));
-  ConvTranspose3dShape t;
-  t.n = 1, t.c = 64, t.d = d / 2, t.h = h / 2, t.w = w / 2, t.k = 32;
-  t.t = t.r = t.s = 3;
-  t.stride_d = t.stride_h = t.stride_w = 2;
-  t.pad_d = t.pad_h = t.pad_w = 1;
-  t.output_padding_d = t.output_padding_h = t.output_padding_w = 1;
-  results.push_back(BenchTransposed("convtranspose3d_3x3x3_64to32_s2", t, options.runs));
-  Conv2dShape s2;
-  s2.n = 1, s2.c = 32, s2.h = 128 / scale, s2.w = 256 / scale, s2.k = 32;
-  s2.r = s2.s = 3;
-  s2.pad_h = s2.pad_w = 1;
-  results.push_back(BenchConv2d("conv2d_3x3_32to32", s2, options.runs));
+  if (wanted("conv3d_3x3x3_64to32")) {
+    results.push_back(BenchConv3d("conv3d_3x3x3_64to32", Conv3x3x3(64, d, h, w, 32, 1), options.runs));
+  }
+  if (wanted("conv3d_3x3x3_32to32")) {
+    results.push_back(BenchConv3d("conv3d_3x3x3_32to32", Conv3x3x3(32, d, h, w, 32, 1), options.runs));
+  }
+  if (wanted("conv3d_3x3x3_32to64_s2")) {
+    results.push_back(BenchConv3d("conv3d_3x3x3_32to64_s2", Conv3x3x3(32, d, h, w, 64, 2), options.runs));
+  }
+  if (wanted("convtranspose3d_3x3x3_64to32_s2")) {
+    ConvTranspose3dShape t;
+    t.n = 1, t.c = 64, t.d = d / 2, t.h = h / 2, t.w = w / 2, t.k = 32;
+    t.t = t.r = t.s = 3;
+    t.stride_d = t.stride_h = t.stride_w = 2;
+    t.pad_d = t.pad_h = t.pad_w = 1;
+    t.output_padding_d = t.output_padding_h = t.output_padding_w = 1;
+    results.push_back(BenchTransposed("convtranspose3d_3x3x3_64to32_s2", t, options.runs));
+  }
+  if (wanted("conv2d_3x3_32to32")) {
+    Conv2dShape s2;
+    s2.n = 1, s2.c = 32, s2.h = 128 / scale, s2.w = 256 / scale, s2.k = 32;
+    s2.r = s2.s = 3;
+    s2.pad_h = s2.pad_w = 1;
+    results.push_back(BenchConv2d("conv2d_3x3_32to32", s2, options.runs));
+  }
   return results;
 }
 
@@ -169,11 +181,13 @@ int RunBenchNn(int argc, char** argv) {
         std::fprintf(stderr, "bench-nn: %s '%s' is not an integer in 1..1000\n", arg.c_str(), argv[i]);
         return 2;
       }
+    } else if (arg == "--only" && i + 1 < argc) {
+      options.only = argv[++i];
     } else if (arg == "--help" || arg == "-h") {
-      std::printf("usage: bench-nn [--json] [--quick] [--runs N] [--threads N]\n");
+      std::printf("usage: bench-nn [--json] [--quick] [--runs N] [--threads N] [--only OP]\n");
       return 0;
     } else {
-      std::fprintf(stderr, "bench-nn: unknown argument '%s' (expected --json, --quick, --runs N, --threads N)\n",
+      std::fprintf(stderr, "bench-nn: unknown argument '%s' (expected --json, --quick, --runs N, --threads N, --only OP)\n",
                    arg.c_str());
       return 2;
     }
@@ -183,6 +197,10 @@ int RunBenchNn(int argc, char** argv) {
   const double peak = internal::MeasureFmaPeakGflops(options.threads, options.quick ? 0.1 : 0.5);
   std::vector<OpResult> results = RunAll(options);
   SetNumThreads(previous_threads);
+  if (results.empty()) {
+    std::fprintf(stderr, "bench-nn: --only '%s' names no op\n", options.only.c_str());
+    return 2;
+  }
   for (OpResult& r : results) r.peak_fraction = peak > 0 ? r.gflops / peak : 0.0;
 
   if (options.json) {

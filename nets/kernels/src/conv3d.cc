@@ -80,9 +80,9 @@ void ConvForwardPacked(const Conv3dShape& shape, const float* x, const float* w,
       const int64_t p0 = ti * tile, p1 = std::min(out_pixels, p0 + tile), len = p1 - p0;
       const float* x_n = x + int64_t(ni) * shape.c * in_pixels;
       // Row stride padded off multiples of 4 KB so the 24-wide column blocks of consecutive rows do
-      // not all fall into the same L1 sets; kSgemmNr floats of slack for the last row's overread.
+      // not all fall into the same L1 sets.
       const int64_t ld_col = (len + 15) / 16 * 16 + 16;
-      float* col = Scratch<float>(size_t(rows * ld_col + kSgemmNr));
+      float* col = Scratch<float>(size_t(rows * ld_col));
       Im2ColTile(g, x_n, gi * cg, (gi + 1) * cg, p0, p1, col, ld_col);
       float* y_tile = y + (int64_t(ni) * shape.k + int64_t(gi) * kg) * out_pixels + p0;
       SgemmRowMajorB(kg, int(len), int(rows), a_packed.data() + gi * a_size, col, ld_col, false, y_tile,
@@ -166,6 +166,14 @@ void ConvBackwardData(const Conv3dShape& shape, const T* dy, const T* w, T* dx) 
       const int64_t tile = PixelTile<T>(rows, out_pixels);
       T* dcol = Scratch<T>(size_t(rows * tile));
       const T* w_block = w + int64_t(gi) * kg * w_cols + int64_t(c0 - gi * cg) * taps;
+      // Float on AVX2: W_block^T packed once per chunk for the register-blocked kernel.
+      std::vector<float> a_packed;
+      if constexpr (std::is_same_v<T, float>) {
+        if (HasAvx2Fma()) {
+          a_packed.resize(size_t(PackedASize(int(rows), kg)));
+          PackA(int(rows), kg, w_block, w_cols, true, a_packed.data());
+        }
+      }
       for (int ni = 0; ni < shape.n; ++ni) {
         T* dx_n = dx + int64_t(ni) * shape.c * in_pixels;
         std::fill(dx_n + c0 * in_pixels, dx_n + c1 * in_pixels, T(0));
@@ -173,8 +181,17 @@ void ConvBackwardData(const Conv3dShape& shape, const T* dy, const T* w, T* dx) 
         for (int64_t p0 = 0; p0 < out_pixels; p0 += tile) {
           const int64_t p1 = std::min(out_pixels, p0 + tile), len = p1 - p0;
           // dcol (rows x len) = W_block^T (rows x kg) * dy tile (kg x len).
-          GemmSerial(true, false, int(rows), int(len), kg, w_block, int(w_cols), dy_g + p0, int(out_pixels), false,
-                     dcol, int(len));
+          if constexpr (std::is_same_v<T, float>) {
+            if (!a_packed.empty()) {
+              SgemmRowMajorB(int(rows), int(len), kg, a_packed.data(), dy_g + p0, out_pixels, false, dcol, len);
+            } else {
+              GemmSerial(true, false, int(rows), int(len), kg, w_block, int(w_cols), dy_g + p0, int(out_pixels),
+                         false, dcol, int(len));
+            }
+          } else {
+            GemmSerial(true, false, int(rows), int(len), kg, w_block, int(w_cols), dy_g + p0, int(out_pixels), false,
+                       dcol, int(len));
+          }
           Col2ImTileAdd(g, dcol, c0, c1, p0, p1, dx_n);
         }
       }

@@ -65,11 +65,17 @@ __attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const
       default: MicroKernel<1>(kc, a, b, ldb, accumulate, c, ldc); return;
     }
   }
+  // Edge block: copy the valid columns of B into a zero-padded panel (never read past column n)
+  // and compute into a small C buffer (never touch C outside the block).
+  alignas(32) float b_panel[kKc * kSgemmNr];
+  for (int p = 0; p < kc; ++p) {
+    for (int j = 0; j < kSgemmNr; ++j) b_panel[p * kSgemmNr + j] = j < cols ? b[p * ldb + j] : 0.0f;
+  }
   alignas(32) float tmp[kSgemmMr * kSgemmNr];
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) tmp[i * kSgemmNr + j] = accumulate ? c[i * ldc + j] : 0.0f;
   }
-  MicroKernel<4>(kc, a, b, ldb, true, tmp, kSgemmNr);
+  MicroKernel<4>(kc, a, b_panel, kSgemmNr, true, tmp, kSgemmNr);
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) c[i * ldc + j] = tmp[i * kSgemmNr + j];
   }
@@ -102,8 +108,11 @@ void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, 
     }
     return;
   }
-  for (int k0 = 0; k0 < k; k0 += kKc) {
-    const int kc = std::min(kKc, k - k0);
+  // Equal k blocks of at most kKc (288 = 2 x 144, not 256 + 32: a short block wastes C traffic).
+  const int k_blocks = (k + kKc - 1) / kKc;
+  const int k_step = (k + k_blocks - 1) / k_blocks;
+  for (int k0 = 0; k0 < k; k0 += k_step) {
+    const int kc = std::min(k_step, k - k0);
     const bool acc = accumulate || k0 > 0;
     for (int j0 = 0; j0 < n; j0 += kSgemmNr) {
       const float* b_panel = b + int64_t(k0) * ldb + j0;

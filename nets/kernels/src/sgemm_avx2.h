@@ -22,9 +22,8 @@ bool HasAvx2Fma();
 inline int64_t PackedASize(int m, int k) { return int64_t((m + kSgemmMr - 1) / kSgemmMr) * kSgemmMr * k; }
 void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed);
 
-// C (+)= A * B with A packed and B row-major (k x n, row stride ldb) read in place. Each row of B
-// is read in blocks of 24 columns: up to 23 floats past column n of a row may be read (their
-// products are discarded), so the buffer must extend kSgemmNr floats past its last row.
+// C (+)= A * B with A packed and B row-major (k x n, row stride ldb) read in place (only its
+// k x n part is read).
 void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
                     float* c, int64_t ldc);
 

@@ -9,6 +9,7 @@ namespace stereo::nn::kernels {
 //   --quick    smaller shapes, for a smoke run of a few seconds
 //   --runs N   timed runs per pass (median reported), default 3
 //   --threads N  worker threads (default 2, as the peak micro-benchmark)
+//   --only OP  run only the op of that name (e.g. conv2d_3x3_32to32)
 // The peak is measured in the same run by an AVX2 FMA micro-benchmark on the same threads.
 // gflops/peak_fraction are for the forward pass; bwd_ms is backward-data + backward-weight.
 // Returns 0 on success, 2 on bad arguments (message on stderr).

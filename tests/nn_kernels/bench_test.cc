@@ -1,0 +1,41 @@
+// bench-nn smoke test: argument handling and the JSON report of a --quick run.
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "stereo/nn/bench.h"
+
+namespace stereo::nn::kernels {
+namespace {
+
+int RunBench(std::vector<std::string> args) {
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  return RunBenchNn(int(argv.size()), argv.data());
+}
+
+TEST(BenchNn, RejectsUnknownArgumentsAndBadCounts) {
+  EXPECT_EQ(RunBench({"bench-nn", "--bogus"}), 2);
+  EXPECT_EQ(RunBench({"bench-nn", "--runs", "0"}), 2);
+  EXPECT_EQ(RunBench({"bench-nn", "--threads", "x"}), 2);
+}
+
+TEST(BenchNn, QuickJsonListsEveryOpWithPositiveFigures) {
+  ::testing::internal::CaptureStdout();
+  const int rc = RunBench({"bench-nn", "--quick", "--json", "--runs", "1", "--threads", "1"});
+  const std::string out = ::testing::internal::GetCapturedStdout();
+  ASSERT_EQ(rc, 0);
+  EXPECT_NE(out.find("\"peak_gflops\": "), std::string::npos) << out;
+  for (const char* name : {"conv3d_3x3x3_64to32", "conv3d_3x3x3_32to32", "conv3d_3x3x3_32to64_s2",
+                           "convtranspose3d_3x3x3_64to32_s2", "conv2d_3x3_32to32"}) {
+    EXPECT_NE(out.find(std::string("\"name\": \"") + name + "\""), std::string::npos) << name;
+  }
+  // The peak is measured, so it must be a positive number on any x86-64 with AVX2.
+  const size_t at = out.find("\"peak_gflops\": ") + 15;
+  EXPECT_GT(std::stod(out.substr(at)), 0.0);
+  EXPECT_EQ(out.find("\"gflops\": 0.00"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace stereo::nn::kernels

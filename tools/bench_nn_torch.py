@@ -1,0 +1,175 @@
+#!/usr/bin/python3
+"""PyTorch (CPU) counterpart of `stereo bench-nn`: same ops, shapes, timing rule and JSON.
+
+Run with Debian's PyTorch and the OpenMP OpenBLAS:
+  LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 tools/bench_nn_torch.py \
+      [--quick] [--runs N] [--threads N] [--json] [--ours build/.../stereo_bench_nn]
+
+--ours BIN also runs our benchmark binary (same --quick/--runs/--threads, one op at a time,
+interleaved with PyTorch's run of the same op) and prints, per op, our time / PyTorch time
+ratios (< 1 means we are faster) and both GFLOP/s, in one report.
+fwd_ms is the median forward time; bwd_ms the median time of the input + weight (+ bias)
+gradients, computed with torch.autograd.grad so both run (as in our backward-data +
+backward-weight). GFLOP/s and peak_fraction are for the forward pass; the peak is taken from our
+binary's FMA micro-benchmark (median over its per-op runs) when --ours is given (PyTorch has
+none), else reported as null.
+"""
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+
+import torch
+import torch.nn.functional as F
+
+
+def median_ms(runs, fn):
+    fn()  # warm-up: allocations, oneDNN primitive creation
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
+def conv_flops(n, k, c_per_group, kernel, out_spatial):
+    flops = 2.0 * n * k * c_per_group
+    for v in kernel:
+        flops *= v
+    for v in out_spatial:
+        flops *= v
+    return flops
+
+
+def dims(shape):
+    return "x".join(str(v) for v in shape)
+
+
+def bench_op(name, runs, x_shape, w_shape, out_channels, forward, flops_fn, shape_suffix):
+    torch.manual_seed(0)
+    x = (torch.rand(x_shape) * 2 - 1).requires_grad_(True)
+    w = (torch.rand(w_shape) * 2 - 1).requires_grad_(True)
+    b = (torch.rand(out_channels) * 2 - 1).requires_grad_(True)
+    with torch.no_grad():
+        y = forward(x, w, b)
+    dy = torch.rand(y.shape) * 2 - 1
+
+    def fwd():
+        with torch.no_grad():
+            forward(x, w, b)
+
+    def bwd():
+        # Time forward + grad() on a fresh graph; bwd_ms = this minus the no-grad forward time.
+        out = forward(x, w, b)
+        torch.autograd.grad(out, (x, w, b), dy)
+
+    fwd_ms = median_ms(runs, fwd)
+    fwd_bwd_ms = median_ms(runs, bwd)
+    flops = flops_fn(y.shape)
+    return {
+        "name": name,
+        "shape": dims(x_shape) + " -> " + dims(tuple(y.shape)) + shape_suffix,
+        "fwd_ms": round(fwd_ms, 3),
+        "bwd_ms": round(max(fwd_bwd_ms - fwd_ms, 0.0), 3),
+        "gflops": round(flops / (fwd_ms * 1e6), 2),
+        "bwd_gflops": round(2 * flops / (max(fwd_bwd_ms - fwd_ms, 1e-6) * 1e6), 2),
+    }
+
+
+def op_table(quick, runs):
+    """(name, thunk) per op; each thunk benchmarks that op and returns its result dict."""
+    scale = 4 if quick else 1
+    d, h, w = 48 // scale, 64 // scale, 128 // scale
+    table = []
+    for c_in, c_out, stride, name in [(64, 32, 1, "conv3d_3x3x3_64to32"), (32, 32, 1, "conv3d_3x3x3_32to32"),
+                                      (32, 64, 2, "conv3d_3x3x3_32to64_s2")]:
+        table.append((name, lambda c_in=c_in, c_out=c_out, stride=stride, name=name: bench_op(
+            name, runs, (1, c_in, d, h, w), (c_out, c_in, 3, 3, 3), c_out,
+            lambda x, wt, b: F.conv3d(x, wt, b, stride=stride, padding=1),
+            lambda y_shape: conv_flops(1, y_shape[1], c_in, (3, 3, 3), y_shape[2:]),
+            " k3x3x3 s%d p1" % stride)))
+    # Transposed: input 64 x (d/2, h/2, w/2), weight c_in x c_out x 3x3x3; flops of the adjoint conv.
+    table.append(("convtranspose3d_3x3x3_64to32_s2", lambda: bench_op(
+        "convtranspose3d_3x3x3_64to32_s2", runs, (1, 64, d // 2, h // 2, w // 2), (64, 32, 3, 3, 3), 32,
+        lambda x, wt, b: F.conv_transpose3d(x, wt, b, stride=2, padding=1, output_padding=1),
+        lambda y_shape: conv_flops(1, 64, 32, (3, 3, 3), (d // 2, h // 2, w // 2)),
+        " k3x3x3 s2 p1 op1")))
+    table.append(("conv2d_3x3_32to32", lambda: bench_op(
+        "conv2d_3x3_32to32", runs, (1, 32, 128 // scale, 256 // scale), (32, 32, 3, 3), 32,
+        lambda x, wt, b: F.conv2d(x, wt, b, padding=1),
+        lambda y_shape: conv_flops(1, 32, 32, (3, 3), y_shape[2:]),
+        " k3x3 s1 p1")))
+    return table
+
+
+def run_ours(binary, args, only=None):
+    cmd = [binary, "--json", "--runs", str(args.runs), "--threads", str(args.threads)]
+    if args.quick:
+        cmd.append("--quick")
+    if only:
+        cmd += ["--only", only]
+    return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shapes divided by 4 per spatial dim")
+    parser.add_argument("--runs", type=int, default=3, help="timed runs per pass (median)")
+    parser.add_argument("--threads", type=int, default=2, help="torch.set_num_threads")
+    parser.add_argument("--json", action="store_true", help="print JSON only")
+    parser.add_argument("--ours", metavar="BIN", help="also run our stereo_bench_nn and print ratios")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    # With --ours, each op runs ours then PyTorch back to back, so that both see the same machine
+    # load (on a shared machine the load drifts over a whole run); our peak is measured per op too.
+    ops, ours_ops, peaks = [], [], []
+    for name, thunk in op_table(args.quick, args.runs):
+        if args.ours:
+            mine = run_ours(args.ours, args, only=name)
+            ours_ops += mine["ops"]
+            peaks.append(mine["peak_gflops"])
+        ops.append(thunk())
+    peak = statistics.median(peaks) if peaks else None
+    for op in ops:
+        op["peak_fraction"] = round(op["gflops"] / peak, 4) if peak else None
+    result = {"peak_gflops": peak, "threads": args.threads, "torch": torch.__version__,
+              "mkldnn": torch.backends.mkldnn.is_available(), "ops": ops}
+    if args.ours:
+        by_name = {op["name"]: op for op in ours_ops}
+        result["ours"] = {"peak_gflops_per_op": peaks, "ops": ours_ops}
+        result["ratios"] = [{
+            "name": op["name"],
+            "fwd_ratio": round(by_name[op["name"]]["fwd_ms"] / op["fwd_ms"], 3),
+            "bwd_ratio": round(by_name[op["name"]]["bwd_ms"] / op["bwd_ms"], 3) if op["bwd_ms"] > 0 else None,
+        } for op in ops]
+    ours = args.ours
+
+    if args.json:
+        print(json.dumps(result, indent=1))
+        return 0
+    print("torch %s (mkldnn=%s), %d threads; peak %s GFLOP/s" % (
+        torch.__version__, result["mkldnn"], args.threads, "%.1f" % peak if peak else "n/a"))
+    header = "%-34s %10s %10s %9s" % ("op", "fwd ms", "bwd ms", "fwd GF/s")
+    if ours:
+        header += " %10s %10s %9s %9s %9s" % ("ours fwd", "ours bwd", "ours GF/s", "fwd ratio", "bwd ratio")
+    print(header)
+    for i, op in enumerate(ops):
+        line = "%-34s %10.2f %10.2f %9.1f" % (op["name"], op["fwd_ms"], op["bwd_ms"], op["gflops"])
+        if ours:
+            mine = by_name[op["name"]]
+            ratio = result["ratios"][i]
+            line += " %10.2f %10.2f %9.1f %9.2f %9s" % (
+                mine["fwd_ms"], mine["bwd_ms"], mine["gflops"], ratio["fwd_ratio"],
+                "%.2f" % ratio["bwd_ratio"] if ratio["bwd_ratio"] is not None else "n/a")
+        print(line)
+    if ours:
+        print("ratio = our time / PyTorch time (< 1: we are faster)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
