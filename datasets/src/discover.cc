@@ -63,21 +63,12 @@ bool ParseDatasetKind(const std::string& name, DatasetKind* kind) {
   return false;
 }
 
-const char* EvalSemanticsName(EvalSemantics semantics) {
-  switch (semantics) {
-    case EvalSemantics::kMiddlebury: return "middlebury";
-    case EvalSemantics::kKitti: return "kitti";
-    case EvalSemantics::kPlain: return "plain";
-  }
-  return "unknown";
-}
-
-EvalSemantics SemanticsOf(DatasetKind kind) {
+metrics::Semantics SemanticsOf(DatasetKind kind) {
   switch (kind) {
     case DatasetKind::kKitti2012:
-    case DatasetKind::kKitti2015: return EvalSemantics::kKitti;
-    case DatasetKind::kSceneFlow: return EvalSemantics::kPlain;
-    default: return EvalSemantics::kMiddlebury;
+    case DatasetKind::kKitti2015: return metrics::Semantics::kKitti;
+    case DatasetKind::kSceneFlow: return metrics::Semantics::kPlain;
+    default: return metrics::Semantics::kMiddlebury;
   }
 }
 

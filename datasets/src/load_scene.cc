@@ -125,6 +125,22 @@ StereoFrame MakeFrame(const Scene& scene) {
   return frame;
 }
 
+metrics::EvaluationMasks EvaluationMasksOf(const Scene& scene) {
+  metrics::EvaluationMasks masks;
+  masks.nonoccluded = scene.nonoccluded;
+  masks.object_map = scene.object_map;
+  return masks;
+}
+
+metrics::MetricsOptions MetricsOptionsOf(const Scene& scene) {
+  metrics::MetricsOptions options;
+  options.semantics = scene.semantics;
+  if (scene.semantics == metrics::Semantics::kMiddlebury) {
+    options.max_disparity = static_cast<float>(scene.max_disparity);
+  }
+  return options;
+}
+
 std::string BundledSampleDir() {
   if (internal::IsDir(STEREO_DATASETS_SOURCE_SAMPLE_DIR)) return STEREO_DATASETS_SOURCE_SAMPLE_DIR;
   return STEREO_DATASETS_INSTALL_SAMPLE_DIR;

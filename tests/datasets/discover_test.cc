@@ -177,7 +177,7 @@ TEST_F(FixtureTree, Middlebury2014PfmGtMaskAndCalibRange) {
   const std::string name = "middlebury2014/trainingQ/Synth";
   const Scene s = LoadChecked(name);
   const SyntheticPair& p = Pair(name);
-  EXPECT_EQ(s.semantics, EvalSemantics::kMiddlebury);
+  EXPECT_EQ(s.semantics, metrics::Semantics::kMiddlebury);
   EXPECT_EQ(s.ref.max_disparity, p.max_disparity);  // calib ndisp
   EXPECT_EQ(s.left.channels(), 3);
   EXPECT_EQ(cv::norm(s.left.pixels, p.left.pixels, cv::NORM_INF), 0.0);
@@ -269,7 +269,7 @@ TEST_F(FixtureTree, Kitti2012PrefersColourAndDerivesOcclusionFromNoc) {
   EXPECT_EQ(gray.left.channels(), 1);
   EXPECT_EQ(colour.left.channels(), 3);
   EXPECT_NE(colour.ref.left.find("colored_0"), std::string::npos);
-  EXPECT_EQ(gray.semantics, EvalSemantics::kKitti);
+  EXPECT_EQ(gray.semantics, metrics::Semantics::kKitti);
   EXPECT_EQ(gray.ref.max_disparity, 192);
   EXPECT_EQ(Differences(gray.ground_truth, occ), 0);  // disp_occ, 16-bit / 256
   EXPECT_EQ(MaskDifferences(gray.nonoccluded, ExpectedNoc(p, occ)), 0);
@@ -295,7 +295,7 @@ TEST_F(FixtureTree, SceneFlowBothLayouts) {
     const std::string name = "sceneflow/frames_cleanpass/TRAIN/A/0000/0006";
     const Scene s = LoadChecked(name);
     const SyntheticPair& p = Pair(name);
-    EXPECT_EQ(s.semantics, EvalSemantics::kPlain);
+    EXPECT_EQ(s.semantics, metrics::Semantics::kPlain);
     EXPECT_EQ(s.left.channels(), 3);  // RGBA: alpha dropped
     EXPECT_EQ(cv::norm(s.left.pixels, p.left.pixels, cv::NORM_INF), 0.0);
     EXPECT_EQ(Differences(s.ground_truth, p.ground_truth), 0);
@@ -309,6 +309,38 @@ TEST_F(FixtureTree, SceneFlowBothLayouts) {
     EXPECT_EQ(Differences(s.ground_truth, p.ground_truth), 0);
     EXPECT_EQ(MaskDifferences(s.nonoccluded, p.nonoccluded), 0);
     EXPECT_EQ(s.ref.max_disparity, 192);
+  }
+}
+
+int CountValid(const DisparityMap& d) {
+  return static_cast<int>(std::lround(d.Density() * d.width() * d.height()));
+}
+
+TEST_F(FixtureTree, ScenesPlugIntoMetricsEvaluate) {
+  {
+    const Scene s = LoadChecked("middlebury2014/trainingQ/Synth");
+    const metrics::MetricsOptions o = MetricsOptionsOf(s);
+    EXPECT_EQ(o.semantics, metrics::Semantics::kMiddlebury);
+    EXPECT_EQ(o.max_disparity, static_cast<float>(s.max_disparity));
+    const metrics::SceneMetrics m = metrics::Evaluate(s.ground_truth, s.ground_truth, EvaluationMasksOf(s), o);
+    ASSERT_TRUE(m.has_occlusion_mask);
+    EXPECT_EQ(m.all.num_pixels, static_cast<size_t>(CountValid(s.ground_truth)));
+    EXPECT_EQ(m.nonoccluded.num_pixels, static_cast<size_t>(cv::countNonZero(s.nonoccluded)));
+    EXPECT_GT(m.occluded.num_pixels, 0u);
+    EXPECT_EQ(m.all.epe, 0.0);
+    for (double bad : m.all.bad) EXPECT_EQ(bad, 0.0);
+  }
+  {
+    const Scene s = LoadChecked("kitti2015/training/000046_10");
+    const metrics::MetricsOptions o = MetricsOptionsOf(s);
+    EXPECT_EQ(o.semantics, metrics::Semantics::kKitti);
+    DisparityMap off;  // GT + 4 px everywhere: every KITTI pixel with GT > 3 px off
+    off.values = s.ground_truth.values + 4.0f;
+    const metrics::SceneMetrics m = metrics::Evaluate(off, s.ground_truth, EvaluationMasksOf(s), o);
+    ASSERT_TRUE(m.has_object_map);
+    EXPECT_EQ(m.foreground.num_pixels + m.background.num_pixels, m.all.num_pixels);
+    EXPECT_GT(m.foreground.num_pixels, 0u);
+    EXPECT_NEAR(m.all.epe, 4.0, 1e-5);
   }
 }
 
@@ -458,9 +490,9 @@ TEST(Discover, KindNamesRoundTrip) {
   DatasetKind k{};
   EXPECT_FALSE(ParseDatasetKind("kitti", &k));
   EXPECT_STREQ(DatasetKindName(DatasetKind::kKitti2015), "kitti2015");
-  EXPECT_STREQ(EvalSemanticsName(SemanticsOf(DatasetKind::kSceneFlow)), "plain");
-  EXPECT_STREQ(EvalSemanticsName(SemanticsOf(DatasetKind::kKitti2012)), "kitti");
-  EXPECT_STREQ(EvalSemanticsName(SemanticsOf(DatasetKind::kEth3d)), "middlebury");
+  EXPECT_STREQ(metrics::SemanticsName(SemanticsOf(DatasetKind::kSceneFlow)), "plain");
+  EXPECT_STREQ(metrics::SemanticsName(SemanticsOf(DatasetKind::kKitti2012)), "kitti");
+  EXPECT_STREQ(metrics::SemanticsName(SemanticsOf(DatasetKind::kEth3d)), "middlebury");
 }
 
 }  // namespace

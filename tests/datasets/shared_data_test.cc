@@ -117,6 +117,12 @@ TEST_F(SharedData, EverySceneIsFoundWithItsKindSizeAndRange) {
     PhotometricErrors(s, &with_gt, &at_zero);
     EXPECT_LT(with_gt, 0.5 * at_zero) << ref.name << ": " << with_gt << " vs " << at_zero;
     EXPECT_NO_THROW(ValidateFrame(MakeFrame(s))) << ref.name;
+    // The scene plugs into the metrics: the GT scored against itself is perfect.
+    const metrics::SceneMetrics m =
+        metrics::Evaluate(s.ground_truth, s.ground_truth, EvaluationMasksOf(s), MetricsOptionsOf(s));
+    EXPECT_EQ(m.all.num_pixels, static_cast<size_t>(CountValid(s.ground_truth))) << ref.name;
+    EXPECT_EQ(m.all.epe, 0.0) << ref.name;
+    EXPECT_EQ(m.has_occlusion_mask, !s.nonoccluded.empty()) << ref.name;
   }
 }
 
@@ -147,7 +153,7 @@ TEST_F(SharedData, KnownGroundTruthFacts) {
     EXPECT_NEAR(s.ground_truth.Density(), 0.1182, 0.0001);
     EXPECT_NEAR(MaxGt(s.ground_truth), 65.7, 0.1);
     EXPECT_TRUE(s.nonoccluded.empty());  // no disp_noc_0 shipped
-    EXPECT_EQ(s.semantics, EvalSemantics::kKitti);
+    EXPECT_EQ(s.semantics, metrics::Semantics::kKitti);
   }
   {
     const Scene s = LoadScene(Find("kitti2012/training/000070_10"));
@@ -178,7 +184,7 @@ TEST_F(SharedData, KnownGroundTruthFacts) {
     EXPECT_EQ(s.ground_truth.Density(), 1.0);
     EXPECT_NEAR(MaxGt(s.ground_truth), 130.4, 0.1);
     EXPECT_EQ(cv::countNonZero(s.nonoccluded), 960 * 540 - 77933);
-    EXPECT_EQ(s.semantics, EvalSemantics::kPlain);
+    EXPECT_EQ(s.semantics, metrics::Semantics::kPlain);
   }
 }
 

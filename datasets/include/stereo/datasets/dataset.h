@@ -58,6 +58,7 @@
 #include "stereo/core/disparity_map.h"
 #include "stereo/core/frame.h"
 #include "stereo/core/image.h"
+#include "stereo/core/metrics.h"
 
 namespace stereo::datasets {
 
@@ -79,13 +80,9 @@ const char* DatasetKindName(DatasetKind kind);
 // Inverse of DatasetKindName; false for an unknown name.
 bool ParseDatasetKind(const std::string& name, DatasetKind* kind);
 
-// How a benchmark scores a scene (the metrics module maps these to its own rules):
-//   kMiddlebury: dense GT, bad-pixel rates over all / non-occluded pixels (Middlebury, ETH3D);
-//   kKitti: sparse LiDAR GT, D1 (error > 3 px and > 5 %) over all / non-occluded pixels;
-//   kPlain: dense synthetic GT, end-point error (SceneFlow).
-enum class EvalSemantics { kMiddlebury, kKitti, kPlain };
-const char* EvalSemanticsName(EvalSemantics semantics);  // "middlebury", "kitti", "plain"
-EvalSemantics SemanticsOf(DatasetKind kind);
+// The benchmark rules a scene is scored by (see stereo/core/metrics.h): kMiddlebury for the
+// Middlebury sets and ETH3D, kKitti for KITTI 2012/2015, kPlain (end-point error) for SceneFlow.
+metrics::Semantics SemanticsOf(DatasetKind kind);
 
 // How SceneRef::nonoccluded_mask encodes visibility.
 enum class MaskEncoding {
@@ -131,7 +128,7 @@ struct Scene {
   cv::Mat object_map;       // KITTI 2015 obj_map as stored (CV_8UC1, 0 = background); empty if none
   // Search range [min, max); max is clamped to the image width so the frame always validates.
   int min_disparity = 0, max_disparity = 0;
-  EvalSemantics semantics = EvalSemantics::kMiddlebury;
+  metrics::Semantics semantics = metrics::Semantics::kMiddlebury;
 };
 
 struct DiscoverOptions {
@@ -157,6 +154,15 @@ Scene LoadScene(const SceneRef& ref);
 
 // A frame holding the scene's images and search range, for Pipeline::Run.
 StereoFrame MakeFrame(const Scene& scene);
+
+// What metrics::Evaluate needs to score an estimate of this scene by its benchmark's rules:
+//   metrics::Evaluate(frame.disparity, scene.ground_truth, EvaluationMasksOf(scene),
+//                     MetricsOptionsOf(scene));
+// Masks: the scene's nonoccluded mask and KITTI object map (empty when unknown). Options: the
+// scene's semantics; for kMiddlebury the estimate clipping bound is the scene's max_disparity
+// (calib ndisp for Middlebury 2014). Bad-pixel thresholds keep metrics' defaults.
+metrics::EvaluationMasks EvaluationMasksOf(const Scene& scene);
+metrics::MetricsOptions MetricsOptionsOf(const Scene& scene);
 
 // The small scene bundled with the toolkit (Middlebury 2001 tsukuba, see
 // datasets/sample/tsukuba/ATTRIBUTION.md): the source tree's datasets/sample when it exists,
