@@ -49,7 +49,7 @@ struct MiddleburyCalib {
   double focal_px = 0.0;  // cam0 fx
   double cx0 = 0.0, cy0 = 0.0, cx1 = 0.0;
   double doffs = 0.0;     // x-difference of principal points, cx1 - cx0
-  double baseline = 0.0;  // in the file's unit (mm for Middlebury, m for ETH3D)
+  double baseline = 0.0;  // in the file's unit (mm for Middlebury and for ETH3D's two-view calib)
   int width = 0, height = 0;
   int ndisp = 0;          // conservative bound on the number of disparity levels; 0 if absent
   int vmin = 0, vmax = 0; // tight bounds on the GT disparities; 0 if absent
