@@ -7,6 +7,8 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/register.cc
     src/scanline.cc
     src/sgm.cc
+    src/sgm_avx2.cc
+    src/sgm_scalar.cc
     src/wta.cc
   DEPS stereo::core)
 # GCC's generic/Zen tuning splits unaligned 256-bit loads and stores into two 128-bit halves; the

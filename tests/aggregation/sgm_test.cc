@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "sgm_internal.h"  // g_force_scalar_sweeps: test both sweep implementations
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 
@@ -121,13 +122,12 @@ CostVolume RandomVolume(int w, int h, int dmin, int nd, int max_value, unsigned 
   return v;
 }
 
-void ExpectEqualsNaive(const CostVolume& in, const Image& left, const SgmOptions& o,
-                       CostType expected_type) {
+void ExpectEqualsNaiveOnce(const CostVolume& in, const Image& left, const SgmOptions& o,
+                           CostType expected_type, const std::vector<int64_t>& ref) {
   CostVolume out;
   AggregateSgm(Context{}, in, left, o, &out);
   ASSERT_EQ(out.type(), expected_type);
   ASSERT_EQ(out.min_disparity(), in.min_disparity());
-  const std::vector<int64_t> ref = NaiveSgm(in, left.pixels, o);
   size_t mismatches = 0;
   double max_ref = 0;
   for (int y = 0; y < in.height(); ++y)
@@ -139,6 +139,18 @@ void ExpectEqualsNaive(const CostVolume& in, const Image& left, const SgmOptions
       }
   EXPECT_EQ(mismatches, 0u) << "paths=" << o.num_paths << " adaptive=" << o.adaptive_p2;
   EXPECT_GT(max_ref, 0.0);
+}
+
+// Both the AVX2 sweeps (where they apply) and the scalar ones must equal the reference.
+void ExpectEqualsNaive(const CostVolume& in, const Image& left, const SgmOptions& o,
+                       CostType expected_type) {
+  const std::vector<int64_t> ref = NaiveSgm(in, left.pixels, o);
+  for (bool scalar : {false, true}) {
+    SCOPED_TRACE(scalar ? "scalar sweeps" : "default sweeps");
+    sgm_internal::g_force_scalar_sweeps = scalar;
+    ExpectEqualsNaiveOnce(in, left, o, expected_type, ref);
+  }
+  sgm_internal::g_force_scalar_sweeps = false;
 }
 
 TEST(Sgm, MatchesTextbookRecursionOnOddSizesU8) {

@@ -1,0 +1,225 @@
+// AVX2 SGM sweeps for 16-bit path costs (the fast path of sgm.h): 16 disparities per
+// instruction, all directions of a pixel per chunk, each row's sums written straight into the
+// output. The recursion and the bounds that make uint16 exact are in sgm.h.
+#include <algorithm>
+#include <cstdlib>
+#include <mutex>
+#include <type_traits>
+
+#ifdef __AVX2__
+#include <immintrin.h>
+#endif
+
+#include "sgm_internal.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::aggregation::sgm_internal {
+
+#ifdef __AVX2__
+namespace {
+
+// Costs of pixel (y, x) as uint16 with padded lanes = max, for the fused sweep.
+inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
+  int k = 0;
+  switch (p.in->type()) {
+    case CostType::kU8: {
+      const uint8_t* src = p.in->pixel<uint8_t>(y, x);
+      for (; k + 16 <= p.nd; k += 16) {
+        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + k));
+        _mm256_store_si256(reinterpret_cast<__m256i*>(c + k), _mm256_cvtepu8_epi16(b));
+      }
+      for (; k < p.nd; ++k) c[k] = src[k];
+      break;
+    }
+    case CostType::kU16: {
+      const uint16_t* src = p.in->pixel<uint16_t>(y, x);
+      for (; k < p.nd; ++k) c[k] = ConvertCost<uint16_t>(src[k], p);
+      break;
+    }
+    case CostType::kF32: {
+      const float* src = p.in->pixel<float>(y, x);
+      for (; k < p.nd; ++k) c[k] = ConvertCost<uint16_t>(src[k], p);
+      break;
+    }
+  }
+  for (; k < p.ndp; ++k) c[k] = 0xFFFF;
+}
+
+// The same recursion as Sweep(), for uint16 path costs, with all directions of one pixel done
+// together per 16-disparity chunk: the cost chunk is loaded once, the direction sum stays in a
+// register and goes straight to the output row, which the sweep holds locked while it works on
+// it (the other sweep, arriving second, adds to it).
+template <int kDirs, typename SumT>
+void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
+                  std::vector<uint8_t>* done) {
+  const size_t row_elems = static_cast<size_t>(p.width) * p.stride;
+  std::vector<std::vector<uint16_t>> rings(kDirs);
+  std::vector<std::vector<uint16_t>> ring_mins(kDirs);
+  for (int t = 0; t < kDirs; ++t) {
+    const int slots = p.dirs[t].di + 1;
+    rings[t].assign(p.dirs[t].di == 0 ? 2 * p.stride : slots * row_elems, 0xFFFF);
+    ring_mins[t].assign(p.dirs[t].di == 0 ? 2 : static_cast<size_t>(slots) * p.width, 0);
+  }
+  std::vector<uint16_t> zero(p.stride, 0xFFFF);
+  std::fill(zero.begin() + kPad, zero.begin() + kPad + p.ndp, uint16_t{0});
+  alignas(32) uint16_t c[1024 + 16];
+  alignas(32) SumT sums[1024 + 16];
+  const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
+  const bool direct_u8 = p.in->type() == CostType::kU8 && p.nd % 16 == 0;
+
+  for (int i = 0; i < p.height; ++i) {
+    const int y = backward ? p.height - 1 - i : i;
+    std::lock_guard<std::mutex> lock((*locks)[y]);
+    const bool add = (*done)[y] != 0;
+    (*done)[y] = 1;
+    // Streamed stores are weakly ordered: fence them before the row lock is released.
+    struct Fence { ~Fence() { _mm_sfence(); } } fence;
+    // Row pointers of every direction's ring for this row (no divisions in the pixel loop).
+    uint16_t* prev_row[kDirs];
+    uint16_t* cur_row[kDirs];
+    uint16_t* prev_mins[kDirs];
+    uint16_t* cur_mins[kDirs];
+    bool row_starts[kDirs];
+    for (int t = 0; t < kDirs; ++t) {
+      const Direction& r = p.dirs[t];
+      if (r.di == 0) continue;
+      const int slots = r.di + 1;
+      row_starts[t] = i - r.di < 0;
+      const size_t prev_slot = static_cast<size_t>(row_starts[t] ? 0 : (i - r.di) % slots);
+      const size_t cur_slot = static_cast<size_t>(i % slots);
+      prev_row[t] = rings[t].data() + prev_slot * row_elems + kPad;
+      cur_row[t] = rings[t].data() + cur_slot * row_elems + kPad;
+      prev_mins[t] = ring_mins[t].data() + prev_slot * p.width;
+      cur_mins[t] = ring_mins[t].data() + cur_slot * p.width;
+    }
+    for (int j = 0; j < p.width; ++j) {
+      const int x = backward ? p.width - 1 - j : j;
+      // uint8 volumes with whole chunks are widened in the chunk loop, others staged in c.
+      const uint8_t* c8 = direct_u8 ? p.in->pixel<uint8_t>(y, x) : nullptr;
+      if (!direct_u8) LoadPixelCosts16(p, y, x, c);
+      const uint16_t* lp[kDirs];
+      uint16_t* l[kDirs];
+      uint16_t* minl[kDirs];
+      __m256i vjump[kDirs], vminp[kDirs], vmin[kDirs];
+      const __m256i vp1 = _mm256_set1_epi16(static_cast<short>(p.p1));
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        const Direction& r = p.dirs[t];
+        const int pi = i - r.di, pj = j - r.dj;
+        uint16_t minp;
+        bool starts;
+        if (r.di == 0) {
+          starts = pj < 0;
+          lp[t] = starts ? zero.data() + kPad : rings[t].data() + (pj & 1) * p.stride + kPad;
+          minp = starts ? 0 : ring_mins[t][pj & 1];
+          l[t] = rings[t].data() + (j & 1) * p.stride + kPad;
+          minl[t] = &ring_mins[t][j & 1];
+        } else {
+          starts = row_starts[t] || pj < 0 || pj >= p.width;
+          lp[t] = starts ? zero.data() + kPad : prev_row[t] + static_cast<size_t>(pj) * p.stride;
+          minp = starts ? 0 : prev_mins[t][pj];
+          l[t] = cur_row[t] + static_cast<size_t>(j) * p.stride;
+          minl[t] = &cur_mins[t][j];
+        }
+        uint32_t p2 = p.p2;
+        if (p.adaptive && !starts) {
+          const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
+          p2 = p.p2_table[std::abs(static_cast<int>(p.gray[static_cast<size_t>(y) * p.width + x]) -
+                                   static_cast<int>(p.gray[static_cast<size_t>(yp) * p.width + xp]))];
+        }
+        vjump[t] = _mm256_set1_epi16(static_cast<short>(minp + p2));
+        vminp[t] = _mm256_set1_epi16(static_cast<short>(minp));
+        vmin[t] = _mm256_set1_epi16(-1);
+      }
+      uint16_t* dst16 = direct ? out->pixel<uint16_t>(y, x) : nullptr;
+      for (int k = 0; k < p.ndp; k += 16) {
+        const __m256i cv =
+            direct_u8 ? _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c8 + k)))
+                      : _mm256_load_si256(reinterpret_cast<const __m256i*>(c + k));
+        __m256i sum = _mm256_setzero_si256();
+        __m256i sum_lo = _mm256_setzero_si256(), sum_hi = _mm256_setzero_si256();
+#pragma GCC unroll 8
+        for (int t = 0; t < kDirs; ++t) {
+          const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k));
+          const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k - 1));
+          const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k + 1));
+          __m256i m = _mm256_min_epu16(_mm256_adds_epu16(_mm256_min_epu16(b, e), vp1), a);
+          m = _mm256_sub_epi16(_mm256_min_epu16(m, vjump[t]), vminp[t]);
+          const __m256i v = _mm256_adds_epu16(cv, m);
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(l[t] + k), v);
+          vmin[t] = _mm256_min_epu16(vmin[t], v);
+          if constexpr (std::is_same_v<SumT, uint16_t>) {
+            sum = _mm256_add_epi16(sum, v);
+          } else {
+            sum_lo = _mm256_add_epi32(sum_lo, _mm256_cvtepu16_epi32(_mm256_castsi256_si128(v)));
+            sum_hi = _mm256_add_epi32(sum_hi, _mm256_cvtepu16_epi32(_mm256_extracti128_si256(v, 1)));
+          }
+        }
+        if constexpr (std::is_same_v<SumT, uint16_t>) {
+          if (direct) {
+            // dst16 + k is 32-byte aligned (64-byte aligned volume, nd % 16 == 0). The first
+            // sweep's row is not read again soon: stream it past the cache (no read-for-ownership).
+            __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
+            if (add) {
+              _mm256_store_si256(o, _mm256_add_epi16(_mm256_load_si256(o), sum));
+            } else {
+              _mm256_stream_si256(o, sum);
+            }
+          } else {
+            _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k), sum);
+          }
+        } else {
+          _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k), sum_lo);
+          _mm256_store_si256(reinterpret_cast<__m256i*>(sums + k + 8), sum_hi);
+        }
+      }
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        const __m128i m8 = _mm_min_epu16(_mm256_castsi256_si128(vmin[t]), _mm256_extracti128_si256(vmin[t], 1));
+        *minl[t] = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
+      }
+      if (direct) continue;
+      if (out->type() == CostType::kU16) {
+        uint16_t* dst = out->pixel<uint16_t>(y, x);
+        for (int k = 0; k < p.nd; ++k) dst[k] = static_cast<uint16_t>((add ? dst[k] : 0) + sums[k]);
+      } else {
+        float* dst = out->pixel<float>(y, x);
+        for (int k = 0; k < p.nd; ++k) {
+          dst[k] = add ? dst[k] + static_cast<float>(sums[k]) : static_cast<float>(sums[k]);
+        }
+      }
+    }
+  }
+}
+
+template <typename SumT>
+void RunFusedSweeps(const Problem& p, CostVolume* out) {
+  std::vector<std::mutex> locks(p.height);
+  std::vector<uint8_t> done(p.height, 0);
+  ParallelFor(0, 2, 1, [&](int b, int e) {
+    for (int s = b; s < e; ++s) {
+      const bool backward = s == 1;
+      switch (p.dirs.size()) {
+        case 2: FusedSweep16<2, SumT>(p, backward, out, &locks, &done); break;
+        case 4: FusedSweep16<4, SumT>(p, backward, out, &locks, &done); break;
+        default: FusedSweep16<8, SumT>(p, backward, out, &locks, &done); break;
+      }
+    }
+  });
+}
+}  // namespace
+
+bool RunFusedSweeps16(const Problem& p, CostVolume* out) {
+  if (p.ndp > 1024) return false;
+  if (out->type() == CostType::kU16) {
+    RunFusedSweeps<uint16_t>(p, out);
+  } else {
+    RunFusedSweeps<uint32_t>(p, out);
+  }
+  return true;
+}
+#else
+bool RunFusedSweeps16(const Problem&, CostVolume*) { return false; }
+#endif
+
+}  // namespace stereo::aggregation::sgm_internal

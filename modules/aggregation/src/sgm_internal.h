@@ -1,0 +1,67 @@
+// Private to the sgm stage: the problem description shared by the two sweep implementations.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cfloat>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "stereo/core/cost_volume.h"
+
+namespace stereo::aggregation::sgm_internal {
+
+constexpr int kMaxPenalty = 30000;  // integer units; keeps every bound in sgm.h below 2^24
+constexpr int kPad = 8;             // guard elements before and after each pixel's path costs
+
+struct Direction {
+  int di, dj;  // p - r = (i - di, j - dj) in sweep coordinates; di == 0 only for the horizontal
+};
+
+// Everything a sweep needs; built once by AggregateSgm.
+struct Problem {
+  const CostVolume* in = nullptr;
+  int width = 0, height = 0, nd = 0;
+  int ndp = 0;     // nd rounded up to a multiple of 16
+  int stride = 0;  // ndp + 2 * kPad
+  float scale = 1.0f;
+  uint32_t cmax = 0;
+  uint32_t p1 = 0, p2 = 0;
+  bool adaptive = false;
+  std::array<uint32_t, 256> p2_table{};
+  std::vector<uint8_t> gray;  // rounded gray image, only for adaptive P2
+  std::vector<Direction> dirs;
+};
+
+// Forward half of the directions for 4, 8 or 16 paths (the backward sweep mirrors the image).
+std::vector<Direction> ForwardDirections(int num_paths);
+
+// Largest computable integer cost of the volume (see sgm.h).
+uint32_t MaxCost(const CostVolume& in, float scale);
+
+// Input element -> integer cost (sgm.h: worst values -> cmax, floats scaled and clamped).
+template <typename T>
+inline T ConvertCost(uint8_t v, const Problem&) { return v; }
+template <typename T>
+inline T ConvertCost(uint16_t v, const Problem& p) { return v == 65535u ? p.cmax : v; }
+template <typename T>
+inline T ConvertCost(float v, const Problem& p) {
+  if (!(v < FLT_MAX)) return static_cast<T>(p.cmax);
+  const float s = std::nearbyint(std::max(v, 0.0f) * p.scale);
+  return s >= static_cast<float>(p.cmax) ? static_cast<T>(p.cmax) : static_cast<T>(s);
+}
+
+// Generic sweeps: any path type (uint16 / uint32) and sum type, scalar code. Writes `out`
+// (kU16 or kF32, already shaped).
+void RunScalarSweeps(const Problem& p, bool path16, CostVolume* out);
+
+// The AVX2 fused sweeps for 16-bit path costs; returns false (and does nothing) when they do not
+// apply (no AVX2 build, more than 1024 disparities). `out` as above.
+bool RunFusedSweeps16(const Problem& p, CostVolume* out);
+
+// Tests only: when true, AggregateSgm runs the scalar sweeps even where the AVX2 ones apply, so
+// that both implementations are compared with the reference.
+extern bool g_force_scalar_sweeps;
+
+}  // namespace stereo::aggregation::sgm_internal
