@@ -1,6 +1,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -115,6 +116,47 @@ TEST(Safetensors, FuzzedBytesNeverCrash) {
     }
   }
   EXPECT_GT(rejected, 100);  // most corruptions are detected; none crashed
+}
+
+// Every key, shape and dtype of the official LaC checkpoint (DataParallel "module." prefix) fits
+// the format and the tensor type: zero tensors of those shapes survive a round trip.
+TEST(Safetensors, HoldsTheFullLacCheckpointLayout) {
+  const std::string path = std::string(STEREO_SHARED_DATA_DIR) + "/../lac_state_dict_keys.txt";
+  std::ifstream in(path);
+  if (!in) GTEST_SKIP() << "no " << path;
+  TensorMap m;
+  int64_t parameters = 0;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream fields(line);
+    std::string key, shape_text, dtype, kind;
+    std::getline(fields, key, '\t');
+    std::getline(fields, shape_text, '\t');
+    std::getline(fields, dtype, '\t');
+    std::getline(fields, kind, '\t');
+    Shape shape;
+    std::string digits;
+    for (char ch : shape_text) {
+      if (ch >= '0' && ch <= '9') {
+        digits += ch;
+      } else if (!digits.empty()) {
+        shape.push_back(std::stoll(digits));
+        digits.clear();
+      }
+    }
+    ASSERT_TRUE(dtype == "float32" || dtype == "int64") << key;
+    m["module." + key] = Tensor::Zeros(shape, dtype == "int64" ? DType::kI64 : DType::kF32);
+    if (kind == "P") parameters += ShapeNumel(shape);
+  }
+  EXPECT_EQ(m.size(), 761u);
+  EXPECT_EQ(parameters, 9429798);
+  const SafetensorsContent c = ParseSafetensors(SerializeSafetensors(m), "lac");
+  ASSERT_EQ(c.tensors.size(), m.size());
+  for (const auto& [k, t] : m) {
+    EXPECT_EQ(c.tensors.at(k).shape(), t.shape()) << k;
+    EXPECT_EQ(c.tensors.at(k).dtype(), t.dtype()) << k;
+  }
 }
 
 }  // namespace
