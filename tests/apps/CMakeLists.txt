@@ -1,0 +1,9 @@
+# End-to-end tests of the `stereo` binary (run through popen in a temp dir) and unit tests of the
+# eval engine's tables and result merging.
+if(TARGET stereo AND TARGET stereo::eval)
+  stereo_add_test(apps_cli_test SOURCES cli_test.cc cli_test_util.cc
+                  LIBS stereo::stages stereo::datasets stereo::core)
+  target_compile_definitions(apps_cli_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>")
+  add_dependencies(apps_cli_test stereo)
+  stereo_add_test(apps_eval_test SOURCES eval_test.cc LIBS stereo::eval stereo::core)
+endif()
