@@ -46,9 +46,30 @@ float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
   return d;
 }
 
+// Max channel difference of every pixel to its left neighbour (dx) and upper neighbour (dy);
+// 0 in the first column / row. A step along r = (0, ±1) or (±1, 0) between p and p - r looks up
+// the pixel of the pair that lies to the right / below.
+struct NeighbourDiffs {
+  cv::Mat dx, dy;  // CV_32FC1
+  explicit NeighbourDiffs(const cv::Mat& m)
+      : dx(m.rows, m.cols, CV_32FC1, cv::Scalar(0)), dy(m.rows, m.cols, CV_32FC1, cv::Scalar(0)) {
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x) {
+        if (x > 0) dx.at<float>(y, x) = ColourDiff(m, y, x, y, x - 1);
+        if (y > 0) dy.at<float>(y, x) = ColourDiff(m, y, x, y - 1, x);
+      }
+  }
+  // Dc between (y, x) and (qy, qx), 4-neighbours.
+  float Between(int y, int x, int qy, int qx) const {
+    if (qy == y) return dx.at<float>(y, std::max(x, qx));
+    return dy.at<float>(std::max(y, qy), x);
+  }
+};
+
 struct Context2 {
   const float* cost = nullptr;  // W x H x D floats, non-computable cells already replaced
-  cv::Mat left, right;
+  const NeighbourDiffs* left = nullptr;
+  const NeighbourDiffs* right = nullptr;
   int w = 0, h = 0, nd = 0, dmin = 0;
   ScanlineOptions o;
 };
@@ -58,11 +79,11 @@ void Step(const Context2& c, int y, int x, int qy, int qx, const float* lq, floa
   const float* cp = c.cost + (static_cast<size_t>(y) * c.w + x) * c.nd;
   float minq = lq[0];
   for (int k = 1; k < c.nd; ++k) minq = std::min(minq, lq[k]);
-  const bool d1 = ColourDiff(c.left, y, x, qy, qx) >= c.o.tau;
+  const bool d1 = c.left->Between(y, x, qy, qx) >= c.o.tau;
   for (int k = 0; k < c.nd; ++k) {
     const int xr = x - c.dmin - k, xqr = qx - c.dmin - k;
     bool d2 = false;
-    if (xr >= 0 && xr < c.w && xqr >= 0 && xqr < c.w) d2 = ColourDiff(c.right, y, xr, qy, xqr) >= c.o.tau;
+    if (xr >= 0 && xr < c.w && xqr >= 0 && xqr < c.w) d2 = c.right->Between(y, xr, qy, xqr) >= c.o.tau;
     const float div = d1 && d2 ? 10.0f : (d1 || d2 ? 4.0f : 1.0f);
     const float p1 = c.o.pi1 / div, p2 = c.o.pi2 / div;
     float m = lq[k];
@@ -110,8 +131,9 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
   });
   Context2 c;
   c.cost = cost.data();
-  c.left = left.pixels;
-  c.right = right.pixels;
+  const NeighbourDiffs left_diffs(left.pixels), right_diffs(right.pixels);
+  c.left = &left_diffs;
+  c.right = &right_diffs;
   c.w = w;
   c.h = h;
   c.nd = nd;
