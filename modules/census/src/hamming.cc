@@ -66,7 +66,7 @@ void ScalarPixel(const uint64_t* a, const uint64_t* r, size_t plane, int k_begin
 // (low and high nibbles of every byte in separate planes) so that XOR with the equally split
 // left descriptor directly yields pshufb indices. vpsadbw sums the 8 byte counts of each 64-bit
 // lane; three packs and one permute + shuffle put the 32 counts in disparity order.
-// (On Zen 1 this is ~1.7x faster than scalar POPCNT per element, which is store-bound.)
+// Measured on the 2-core Zen 1 build machine: ~1.45x faster than a scalar POPCNT loop.
 template <int kWords>
 void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
   const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
