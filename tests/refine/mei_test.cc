@@ -103,6 +103,22 @@ TEST(RegionVoting, MatchesReferenceOnOddSizes) {
     EXPECT_GT(filled, 1000);
     EXPECT_EQ(filled, testing::CountNan(in) - testing::CountNan(fast));
   }
+  {
+    // Mei's voting thresholds, a uniform guide with arms of 8 and a 30x30 hole: it takes
+    // several rounds to reach the hole's centre.
+    const auto wide = aggregation::ComputeCrossArms(
+        Image::FromMat(cv::Mat(97, 131, CV_8UC1, cv::Scalar(90)), "flat"), {8, 4, 20.0f, 6.0f});
+    cv::Mat in = RandomDisparity(131, 97, 6.0f, 7.9f, 0.2, true, 53);
+    in(cv::Rect(20, 10, 30, 30)).setTo(NAN);
+    cv::Mat fast = in.clone();
+    const int filled = RegionVoting({}, wide, 0, 32, &fast, nullptr);
+    EXPECT_TRUE(SameMap(fast, ReferenceVoting({}, wide, 0, 32, in, nullptr)));
+    EXPECT_GT(filled, 2000);
+    RegionVotingOptions one;
+    one.iterations = 1;
+    cv::Mat once = in.clone();
+    EXPECT_LT(RegionVoting(one, wide, 0, 32, &once, nullptr), filled);
+  }
   const cv::Mat in = RandomDisparity(131, 97, 0.0f, 9.0f, 0.4, true, 52);
   cv::Mat a = in.clone(), b = in.clone();
   SetNumThreads(1);

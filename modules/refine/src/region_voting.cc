@@ -47,9 +47,37 @@ int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArm
   }
   const int num_bins = max_disparity - min_disparity;
 
+  // Row prefix sums count pixels in a region in O(vertical arm length): `voters` (pixels with a
+  // bin) skips regions with too few votes before any histogram is built, and `changed` (pixels
+  // filled by the previous iteration) skips pixels whose vote set is the same as last time (they
+  // failed then, so they would fail again).
+  auto region_count = [&](const cv::Mat& prefix, int y, int x) {
+    const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
+    const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
+    int count = 0;
+    for (int yy = y0; yy <= y1; ++yy) {
+      const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
+      const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
+      count += prefix.ptr<int>(yy)[x1 + 1] - prefix.ptr<int>(yy)[x0];
+    }
+    return count;
+  };
+  cv::Mat changed(height, width + 1, CV_32SC1, cv::Scalar(0)), voters(height, width + 1, CV_32SC1);
+  cv::Mat bins(height, width, CV_32SC1);  // bin of each pixel of the previous map, -1 = none
   int filled = 0;
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     const cv::Mat previous = disparity->clone();
+    for (int y = 0; y < height; ++y) {
+      const float* row = previous.ptr<float>(y);
+      int* bin_row = bins.ptr<int>(y);
+      int* voters_row = voters.ptr<int>(y);
+      voters_row[0] = 0;
+      for (int x = 0; x < width; ++x) {
+        const double bin = std::round(static_cast<double>(row[x])) - min_disparity;
+        bin_row[x] = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins ? static_cast<int>(bin) : -1;
+        voters_row[x + 1] = voters_row[x] + (bin_row[x] >= 0 ? 1 : 0);
+      }
+    }
     std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
       std::vector<int> votes(num_bins, 0);
@@ -59,24 +87,23 @@ int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArm
       for (int y = y_begin; y < y_end; ++y) {
         for (int x = 0; x < width; ++x) {
           if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
+          if (region_count(voters, y, x) <= options.tau_s) continue;
+          if (iteration > 0 && region_count(changed, y, x) == 0) continue;
           int total = 0;
           touched.clear();
-          // Clamped so that hand-made arms cannot leave the image.
           const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
           const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
           for (int yy = y0; yy <= y1; ++yy) {
             const float* row = previous.ptr<float>(yy);
+            const int* bin_row = bins.ptr<int>(yy);
             const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
             const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
             for (int xx = x0; xx <= x1; ++xx) {
-              const float d = row[xx];
-              if (!DisparityMap::IsValid(d)) continue;
-              const double bin = std::round(static_cast<double>(d)) - min_disparity;
-              if (!(bin >= 0.0 && bin < num_bins)) continue;
-              const int b = static_cast<int>(bin);
+              const int b = bin_row[xx];
+              if (b < 0) continue;
               if (votes[b] == 0) touched.push_back(b);
               ++votes[b];
-              sums[b] += d;
+              sums[b] += row[xx];
               ++total;
             }
           }
@@ -100,10 +127,19 @@ int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArm
       }
       filled_per_chunk[y_begin / internal::kRowGrain] = count;
     });
-    int changed = 0;
-    for (int c : filled_per_chunk) changed += c;
-    filled += changed;
-    if (changed == 0) break;
+    int changed_pixels = 0;
+    for (int c : filled_per_chunk) changed_pixels += c;
+    filled += changed_pixels;
+    if (changed_pixels == 0) break;
+    for (int y = 0; y < height; ++y) {
+      const float* before = previous.ptr<float>(y);
+      const float* after = disparity->ptr<float>(y);
+      int* changed_row = changed.ptr<int>(y);
+      for (int x = 0; x < width; ++x) {
+        const bool now_filled = !DisparityMap::IsValid(before[x]) && DisparityMap::IsValid(after[x]);
+        changed_row[x + 1] = changed_row[x] + (now_filled ? 1 : 0);
+      }
+    }
   }
   return filled;
 }
