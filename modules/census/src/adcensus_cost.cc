@@ -8,6 +8,21 @@
 #include "stereo/core/parallel.h"
 
 namespace stereo::census {
+namespace {
+
+// True when every intensity is a whole number (8-bit sources): then the colour AD sum is an
+// integer in [0, 255 * channels] and its exp term can be tabulated exactly.
+bool IsIntegral(const cv::Mat& pixels) {
+  for (int y = 0; y < pixels.rows; ++y) {
+    const float* row = pixels.ptr<float>(y);
+    for (int i = 0; i < pixels.cols * pixels.channels(); ++i) {
+      if (row[i] != std::floor(row[i]) || row[i] < 0.0f || row[i] > 255.0f) return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
 
 void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
@@ -29,6 +44,15 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
   const std::vector<cv::Mat> lp = Planes(left), rp = Planes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float channel_count = static_cast<float>(channels);
+  // The AD term of integral images takes at most 766 values: tabulate it, computed exactly as
+  // below so that both paths give identical floats. Otherwise (16-bit sources) call exp.
+  const bool tabulate_ad = IsIntegral(left.pixels) && IsIntegral(right.pixels);
+  std::vector<float> ad_term_of_sum;
+  if (tabulate_ad) {
+    for (int sum = 0; sum <= 255 * channels; ++sum) {
+      ad_term_of_sum.push_back(1.0f - std::exp(-(static_cast<float>(sum) / channel_count) / options.lambda_ad));
+    }
+  }
   // The Census term takes at most 81 values: tabulate it once.
   std::vector<float> census_term(ld.num_bits + 1);
   for (int h = 0; h <= ld.num_bits; ++h) {
@@ -58,7 +82,8 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
           for (int w = 0; w < words; ++w) {
             hamming += __builtin_popcountll(ld.row(w, y)[x] ^ drev[static_cast<size_t>(w) * width + base + k]);
           }
-          const float ad_term = 1.0f - std::exp(-(sum / channel_count) / options.lambda_ad);
+          const float ad_term = tabulate_ad ? ad_term_of_sum[static_cast<int>(sum)]
+                                            : 1.0f - std::exp(-(sum / channel_count) / options.lambda_ad);
           out[k] = ad_term + census_term[hamming];
         }
       }
