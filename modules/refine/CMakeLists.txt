@@ -1,5 +1,5 @@
 # stereo::refine -- refinement stages (lr_check, speckle, fill, region_voting, interpolate,
-# discontinuity, median, weighted_median).
+# discontinuity, subpixel_enhance, median, weighted_median).
 stereo_add_library(NAME stereo_refine ALIAS refine
   SOURCES
     src/discontinuity.cc
@@ -11,5 +11,6 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/region_voting.cc
     src/register.cc
     src/speckle.cc
+    src/subpixel_enhance.cc
     src/weighted_median.cc
   DEPS stereo::core stereo::aggregation)

@@ -7,4 +7,5 @@ stereo_add_test(refine_test
     real_data_test.cc
     speckle_test.cc
     stages_test.cc
+    subpixel_enhance_test.cc
   LIBS stereo::refine)

@@ -16,7 +16,7 @@ TEST(RefineStages, AllRegisteredAsRefinementAndRejectBadOptions) {
   StageRegistry registry;
   RegisterRefineStages(&registry);
   for (const char* name : {"lr_check", "speckle", "fill", "region_voting", "interpolate",
-                           "discontinuity", "median", "weighted_median"}) {
+                           "discontinuity", "subpixel_enhance", "median", "weighted_median"}) {
     const StageInfo* info = registry.Find(name);
     ASSERT_NE(info, nullptr) << name;
     EXPECT_EQ(info->kind, StageKind::kRefinement);

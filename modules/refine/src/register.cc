@@ -16,6 +16,8 @@ void RegisterRefineStages(StageRegistry* registry) {
       "interpolate", kind, "fills outliers from the nearest valid pixels in 16 directions (Mei et al.)");
   registry->Register<DiscontinuityStage, DiscontinuityOptions>(
       "discontinuity", kind, "moves disparity edges to the neighbour with the better matching cost");
+  registry->Register<SubpixelEnhanceStage, SubpixelEnhanceOptions>(
+      "subpixel_enhance", kind, "parabola fit on the matching cost around each disparity (Mei et al.)");
   registry->Register<MedianStage, MedianOptions>("median", kind, "NaN-aware 3x3 or 5x5 median filter");
   registry->Register<WeightedMedianStage, WeightedMedianOptions>(
       "weighted_median", kind, "weighted median guided by colour similarity and distance");

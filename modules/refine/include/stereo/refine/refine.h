@@ -7,10 +7,12 @@
 //   interpolate     fills outliers from the nearest valid pixels in 16 directions (Mei et al.)
 //   fill            fills holes along scanlines: background for occlusions, colour/linear else
 //   discontinuity   snaps disparity edges to the neighbour with the better matching cost
+//   subpixel_enhance parabola fit on the cost around each (integer) disparity
 //   median          NaN-aware 3x3 / 5x5 median
 //   weighted_median colour- and distance-weighted median guided by the left image
 //
-// A typical Mei et al. chain: "... > lr_check > region_voting > interpolate > discontinuity".
+// A typical Mei et al. chain:
+//   "... > lr_check > region_voting > interpolate > discontinuity > subpixel_enhance > median".
 // Each stage's header documents its exact rule; each has a free function for direct use.
 #pragma once
 
@@ -22,6 +24,7 @@
 #include "stereo/refine/median.h"
 #include "stereo/refine/region_voting.h"
 #include "stereo/refine/speckle.h"
+#include "stereo/refine/subpixel_enhance.h"
 #include "stereo/refine/weighted_median.h"
 
 namespace stereo::refine {

@@ -1,0 +1,56 @@
+#include "stereo/refine/subpixel_enhance.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "refine_util.h"
+#include "stereo/core/disparity_map.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::refine {
+
+int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity) {
+  const std::string stage = "subpixel_enhance";
+  internal::CheckDisparityMat(*disparity, stage, "disparity");
+  if (cost.empty()) throw InvalidArgument(stage + ": the cost volume is empty; a cost stage must run first");
+  const int width = disparity->cols, height = disparity->rows;
+  if (cost.width() != width || cost.height() != height) {
+    throw InvalidArgument(stage + ": cost volume is " + std::to_string(cost.width()) + "x" +
+                          std::to_string(cost.height()) + ", disparity is " + std::to_string(width) +
+                          "x" + std::to_string(height));
+  }
+  const bool lower_is_better = cost.polarity() == Polarity::kCost;
+  const int num = cost.num_disparities();
+  std::vector<int> refined_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
+  ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+    int refined = 0;
+    for (int y = y_begin; y < y_end; ++y) {
+      float* row = disparity->ptr<float>(y);
+      for (int x = 0; x < width; ++x) {
+        if (!DisparityMap::IsValid(row[x])) continue;
+        const double kd = std::round(static_cast<double>(row[x])) - cost.min_disparity();
+        if (!(kd >= 1.0 && kd <= num - 2)) continue;
+        const int k = static_cast<int>(kd);
+        const double minus = cost.Get(y, x, k - 1), centre = cost.Get(y, x, k),
+                     plus = cost.Get(y, x, k + 1);
+        const double denom = minus + plus - 2.0 * centre;
+        if (lower_is_better ? !(denom > 0.0) : !(denom < 0.0)) continue;
+        const double offset = std::clamp((minus - plus) / (2.0 * denom), -0.5, 0.5);
+        row[x] = static_cast<float>(cost.min_disparity() + k + offset);
+        ++refined;
+      }
+    }
+    refined_per_chunk[y_begin / internal::kRowGrain] = refined;
+  });
+  int total = 0;
+  for (int r : refined_per_chunk) total += r;
+  return total;
+}
+
+void SubpixelEnhanceStage::Run(const Context&, StereoFrame* frame) const {
+  SubpixelEnhance(frame->cost, &frame->disparity.values);
+}
+
+}  // namespace stereo::refine
