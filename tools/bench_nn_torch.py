@@ -8,7 +8,7 @@ Run with Debian's PyTorch and the OpenMP OpenBLAS:
 --ours BIN also runs our benchmark binary (same --quick/--runs/--threads, one op at a time,
 interleaved with PyTorch's run of the same op) and prints, per op, our time / PyTorch time
 ratios (< 1 means we are faster) and both GFLOP/s, in one report.
-fwd_ms is the median forward time; bwd_ms the median time of the input + weight (+ bias)
+fwd_ms is the median forward time (fwd_cpu_ms: process CPU time, all threads); bwd_ms the median time of the input + weight (+ bias)
 gradients, computed with torch.autograd.grad so both run (as in our backward-data +
 backward-weight). GFLOP/s and peak_fraction are for the forward pass; the peak is taken from our
 binary's FMA micro-benchmark (median over its per-op runs) when --ours is given (PyTorch has
@@ -26,13 +26,16 @@ import torch.nn.functional as F
 
 
 def median_ms(runs, fn):
+    """(median wall ms, median process CPU ms) of `runs` calls after a warm-up."""
     fn()  # warm-up: allocations, oneDNN primitive creation
-    times = []
+    times, cpu = [], []
     for _ in range(runs):
+        cpu_start = time.process_time()
         start = time.perf_counter()
         fn()
         times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
+        cpu.append((time.process_time() - cpu_start) * 1e3)
+    return statistics.median(times), statistics.median(cpu)
 
 
 def conv_flops(n, k, c_per_group, kernel, out_spatial):
@@ -66,10 +69,12 @@ def bench_op(name, runs, x_shape, w_shape, out_channels, forward, flops_fn, shap
         out = forward(x, w, b)
         torch.autograd.grad(out, (x, w, b), dy)
 
-    fwd_ms = median_ms(runs, fwd)
-    fwd_bwd_ms = median_ms(runs, bwd)
+    fwd_ms, fwd_cpu_ms = median_ms(runs, fwd)
+    fwd_bwd_ms, fwd_bwd_cpu_ms = median_ms(runs, bwd)
     flops = flops_fn(y.shape)
     return {
+        "fwd_cpu_ms": round(fwd_cpu_ms, 3),
+        "bwd_cpu_ms": round(max(fwd_bwd_cpu_ms - fwd_cpu_ms, 0.0), 3),
         "name": name,
         "shape": dims(x_shape) + " -> " + dims(tuple(y.shape)) + shape_suffix,
         "fwd_ms": round(fwd_ms, 3),
@@ -145,6 +150,9 @@ def main():
             "name": op["name"],
             "fwd_ratio": round(by_name[op["name"]]["fwd_ms"] / op["fwd_ms"], 3),
             "bwd_ratio": round(by_name[op["name"]]["bwd_ms"] / op["bwd_ms"], 3) if op["bwd_ms"] > 0 else None,
+            "fwd_cpu_ratio": round(by_name[op["name"]]["fwd_cpu_ms"] / op["fwd_cpu_ms"], 3),
+            "bwd_cpu_ratio": (round(by_name[op["name"]]["bwd_cpu_ms"] / op["bwd_cpu_ms"], 3)
+                              if op["bwd_cpu_ms"] > 0 else None),
         } for op in ops]
     ours = args.ours
 
@@ -155,19 +163,22 @@ def main():
         torch.__version__, result["mkldnn"], args.threads, "%.1f" % peak if peak else "n/a"))
     header = "%-34s %10s %10s %9s" % ("op", "fwd ms", "bwd ms", "fwd GF/s")
     if ours:
-        header += " %10s %10s %9s %9s %9s" % ("ours fwd", "ours bwd", "ours GF/s", "fwd ratio", "bwd ratio")
+        header += " %10s %10s %9s %9s %9s %9s %9s" % ("ours fwd", "ours bwd", "ours GF/s", "fwd ratio",
+                                                       "bwd ratio", "fwd cpu r", "bwd cpu r")
     print(header)
     for i, op in enumerate(ops):
         line = "%-34s %10.2f %10.2f %9.1f" % (op["name"], op["fwd_ms"], op["bwd_ms"], op["gflops"])
         if ours:
             mine = by_name[op["name"]]
             ratio = result["ratios"][i]
-            line += " %10.2f %10.2f %9.1f %9.2f %9s" % (
+            line += " %10.2f %10.2f %9.1f %9.2f %9s %9.2f %9s" % (
                 mine["fwd_ms"], mine["bwd_ms"], mine["gflops"], ratio["fwd_ratio"],
-                "%.2f" % ratio["bwd_ratio"] if ratio["bwd_ratio"] is not None else "n/a")
+                "%.2f" % ratio["bwd_ratio"] if ratio["bwd_ratio"] is not None else "n/a",
+                ratio["fwd_cpu_ratio"],
+                "%.2f" % ratio["bwd_cpu_ratio"] if ratio["bwd_cpu_ratio"] is not None else "n/a")
         print(line)
     if ours:
-        print("ratio = our time / PyTorch time (< 1: we are faster)")
+        print("ratio = our time / PyTorch time (< 1: we are faster); cpu r = same with process CPU time")
     return 0
 
 

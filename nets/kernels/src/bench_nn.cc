@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstring>
 #include <functional>
@@ -29,17 +30,30 @@ struct BenchOptions {
 struct OpResult {
   std::string name, shape;
   double fwd_ms = 0, bwd_ms = 0, gflops = 0, bwd_gflops = 0, peak_fraction = 0;
+  double fwd_cpu_ms = 0, bwd_cpu_ms = 0;  // process CPU time, all threads (robust to a loaded machine)
+  double cpu_peak_fraction = 0;           // forward GFLOP per CPU-second / the FMA loop's
 };
 
-double MedianMs(int runs, const std::function<void()>& fn) {
+double ProcessCpuMs() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+// Median wall time (ms) of `runs` calls after a warm-up; *cpu_ms gets the median CPU time.
+double MedianMs(int runs, const std::function<void()>& fn, double* cpu_ms) {
   fn();  // warm-up: page faults, scratch growth
-  std::vector<double> ms;
+  std::vector<double> ms, cpu;
   for (int i = 0; i < runs; ++i) {
+    const double cpu_start = ProcessCpuMs();
     const auto start = std::chrono::steady_clock::now();
     fn();
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    cpu.push_back(ProcessCpuMs() - cpu_start);
   }
   std::sort(ms.begin(), ms.end());
+  std::sort(cpu.begin(), cpu.end());
+  *cpu_ms = cpu[cpu.size() / 2];
   return ms[ms.size() / 2];
 }
 
@@ -65,11 +79,11 @@ OpResult BenchConv3d(const std::string& name, const Conv3dShape& s, int runs) {
   r.name = name;
   r.shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) +
             " k" + Dims({s.t, s.r, s.s}) + " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d);
-  r.fwd_ms = MedianMs(runs, [&] { Conv3dForward(s, x.data(), w.data(), b.data(), y.data()); });
+  r.fwd_ms = MedianMs(runs, [&] { Conv3dForward(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
   r.bwd_ms = MedianMs(runs, [&] {
     Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
     Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
-  });
+  }, &r.bwd_cpu_ms);
   const double flops = Conv3dFlops(s);
   r.gflops = flops / (r.fwd_ms * 1e6);
   r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
@@ -85,11 +99,12 @@ OpResult BenchTransposed(const std::string& name, const ConvTranspose3dShape& s,
   r.shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) +
             " k" + Dims({s.t, s.r, s.s}) + " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d) +
             " op" + std::to_string(s.output_padding_d);
-  r.fwd_ms = MedianMs(runs, [&] { ConvTranspose3dForward(s, x.data(), w.data(), b.data(), y.data()); });
+  r.fwd_ms = MedianMs(
+      runs, [&] { ConvTranspose3dForward(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
   r.bwd_ms = MedianMs(runs, [&] {
     ConvTranspose3dBackwardData(s, dy.data(), w.data(), dx.data());
     ConvTranspose3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
-  });
+  }, &r.bwd_cpu_ms);
   const double flops = ConvTranspose3dFlops(s);
   r.gflops = flops / (r.fwd_ms * 1e6);
   r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
@@ -104,11 +119,11 @@ OpResult BenchConv2d(const std::string& name, const Conv2dShape& s, int runs) {
   r.name = name;
   r.shape = Dims({s.n, s.c, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_h(), s.out_w()}) + " k" +
             Dims({s.r, s.s}) + " s" + std::to_string(s.stride_h) + " p" + std::to_string(s.pad_h);
-  r.fwd_ms = MedianMs(runs, [&] { Conv2dForward(s, x.data(), w.data(), b.data(), y.data()); });
+  r.fwd_ms = MedianMs(runs, [&] { Conv2dForward(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
   r.bwd_ms = MedianMs(runs, [&] {
     Conv2dBackwardData(s, dy.data(), w.data(), dx.data());
     Conv2dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
-  });
+  }, &r.bwd_cpu_ms);
   const double flops = Conv2dFlops(s);
   r.gflops = flops / (r.fwd_ms * 1e6);
   r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
@@ -194,32 +209,43 @@ int RunBenchNn(int argc, char** argv) {
   }
   const int previous_threads = NumThreads();
   SetNumThreads(options.threads);
-  const double peak = internal::MeasureFmaPeakGflops(options.threads, options.quick ? 0.1 : 0.5);
+  double peak_per_cpu_second = 0.0;
+  const double peak =
+      internal::MeasureFmaPeakGflops(options.threads, options.quick ? 0.1 : 0.5, &peak_per_cpu_second);
   std::vector<OpResult> results = RunAll(options);
   SetNumThreads(previous_threads);
   if (results.empty()) {
     std::fprintf(stderr, "bench-nn: --only '%s' names no op\n", options.only.c_str());
     return 2;
   }
-  for (OpResult& r : results) r.peak_fraction = peak > 0 ? r.gflops / peak : 0.0;
+  for (OpResult& r : results) {
+    r.peak_fraction = peak > 0 ? r.gflops / peak : 0.0;
+    // Same ratio in CPU-time terms: flops per CPU-second of the op over those of the FMA loop.
+    r.cpu_peak_fraction = peak_per_cpu_second > 0 && r.fwd_cpu_ms > 0
+                              ? (r.gflops * r.fwd_ms / r.fwd_cpu_ms) / peak_per_cpu_second
+                              : 0.0;
+  }
 
   if (options.json) {
-    std::printf("{\"peak_gflops\": %.2f, \"threads\": %d, \"ops\": [", peak, options.threads);
+    std::printf("{\"peak_gflops\": %.2f, \"peak_gflops_per_cpu_second\": %.2f, \"threads\": %d, \"ops\": [", peak,
+                peak_per_cpu_second, options.threads);
     for (size_t i = 0; i < results.size(); ++i) {
       const OpResult& r = results[i];
       std::printf("%s\n  {\"name\": \"%s\", \"shape\": \"%s\", \"fwd_ms\": %.3f, \"bwd_ms\": %.3f, "
-                  "\"gflops\": %.2f, \"bwd_gflops\": %.2f, \"peak_fraction\": %.4f}",
+                  "\"gflops\": %.2f, \"bwd_gflops\": %.2f, \"peak_fraction\": %.4f, \"fwd_cpu_ms\": %.3f, "
+                  "\"bwd_cpu_ms\": %.3f, \"cpu_peak_fraction\": %.4f}",
                   i ? "," : "", r.name.c_str(), r.shape.c_str(), r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops,
-                  r.peak_fraction);
+                  r.peak_fraction, r.fwd_cpu_ms, r.bwd_cpu_ms, r.cpu_peak_fraction);
     }
     std::printf("\n]}\n");
   } else {
-    std::printf("measured fp32 FMA peak: %.1f GFLOP/s on %d threads\n", peak, options.threads);
-    std::printf("%-34s %-52s %10s %10s %8s %8s %6s\n", "op", "shape", "fwd ms", "bwd ms", "fwd GF/s", "bwd GF/s",
-                "peak");
+    std::printf("measured fp32 FMA peak: %.1f GFLOP/s on %d threads (%.1f per CPU-second)\n", peak,
+                options.threads, peak_per_cpu_second);
+    std::printf("%-34s %-52s %10s %10s %8s %8s %6s %6s\n", "op", "shape", "fwd ms", "bwd ms", "fwd GF/s",
+                "bwd GF/s", "peak", "cpu");
     for (const OpResult& r : results) {
-      std::printf("%-34s %-52s %10.2f %10.2f %8.1f %8.1f %5.1f%%\n", r.name.c_str(), r.shape.c_str(), r.fwd_ms,
-                  r.bwd_ms, r.gflops, r.bwd_gflops, 100 * r.peak_fraction);
+      std::printf("%-34s %-52s %10.2f %10.2f %8.1f %8.1f %5.1f%% %5.1f%%\n", r.name.c_str(), r.shape.c_str(),
+                  r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops, 100 * r.peak_fraction, 100 * r.cpu_peak_fraction);
     }
   }
   std::fflush(stdout);

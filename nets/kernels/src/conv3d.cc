@@ -92,6 +92,20 @@ void ConvForwardPacked(const Conv3dShape& shape, const float* x, const float* w,
   });
 }
 
+// dcol (rows x len) = W_block^T (rows x kg) * dy tile (kg x len): the AVX2 kernel for float when
+// W_block^T was packed, else Eigen.
+template <typename T>
+void DcolGemm(const std::vector<float>& a_packed, int rows, int len, int kg, const T* w_block, int64_t w_cols,
+              const T* dy, int64_t ld_dy, T* dcol) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (!a_packed.empty()) {
+      SgemmRowMajorB(rows, len, kg, a_packed.data(), dy, ld_dy, false, dcol, len);
+      return;
+    }
+  }
+  GemmSerial(true, false, rows, len, kg, w_block, int(w_cols), dy, int(ld_dy), false, dcol, len);
+}
+
 int ChannelBlock(int channels_per_group) {
   const int blocks = std::min(channels_per_group, kChannelBlocks);
   return (channels_per_group + blocks - 1) / blocks;
@@ -181,17 +195,7 @@ void ConvBackwardData(const Conv3dShape& shape, const T* dy, const T* w, T* dx) 
         for (int64_t p0 = 0; p0 < out_pixels; p0 += tile) {
           const int64_t p1 = std::min(out_pixels, p0 + tile), len = p1 - p0;
           // dcol (rows x len) = W_block^T (rows x kg) * dy tile (kg x len).
-          if constexpr (std::is_same_v<T, float>) {
-            if (!a_packed.empty()) {
-              SgemmRowMajorB(int(rows), int(len), kg, a_packed.data(), dy_g + p0, out_pixels, false, dcol, len);
-            } else {
-              GemmSerial(true, false, int(rows), int(len), kg, w_block, int(w_cols), dy_g + p0, int(out_pixels),
-                         false, dcol, int(len));
-            }
-          } else {
-            GemmSerial(true, false, int(rows), int(len), kg, w_block, int(w_cols), dy_g + p0, int(out_pixels), false,
-                       dcol, int(len));
-          }
+          DcolGemm(a_packed, int(rows), int(len), kg, w_block, w_cols, dy_g + p0, out_pixels, dcol);
           Col2ImTileAdd(g, dcol, c0, c1, p0, p1, dx_n);
         }
       }

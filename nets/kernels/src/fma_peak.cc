@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <ctime>
 
 #include "stereo/core/parallel.h"
 
@@ -46,7 +47,13 @@ __attribute__((target("avx2,fma"))) float FmaChains(int64_t iterations, float se
 
 }  // namespace
 
-double MeasureFmaPeakGflops(int threads, double seconds) {
+double ProcessCpuSeconds() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+double MeasureFmaPeakGflops(int threads, double seconds, double* per_cpu_second) {
   if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return 0.0;
   threads = std::max(1, threads);
   // Calibrate the iteration count on one thread, then run one chunk per thread concurrently.
@@ -63,19 +70,23 @@ double MeasureFmaPeakGflops(int threads, double seconds) {
     iterations *= 4;
   }
   iterations = std::max<int64_t>(iterations, 1024);
-  double best = 0.0;
+  double best = 0.0, best_cpu = 0.0;
   for (int rep = 0; rep < 3; ++rep) {
     float sinks[64] = {};
+    const double cpu_start = ProcessCpuSeconds();
     const auto start = std::chrono::steady_clock::now();
     ParallelFor(0, threads, 1, [&](int begin, int end) {
       for (int t = begin; t < end; ++t) sinks[t % 64] = FmaChains(iterations, 1.0f + t);
     });
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double cpu = ProcessCpuSeconds() - cpu_start;
     volatile float sink = sinks[0];
     (void)sink;
     const double flops = double(threads) * double(iterations) * kChains * 8 * 2;
     best = std::max(best, flops / elapsed * 1e-9);
+    best_cpu = std::max(best_cpu, flops / std::max(cpu, 1e-9) * 1e-9);
   }
+  if (per_cpu_second) *per_cpu_second = best_cpu;
   return best;
 }
 

@@ -4,14 +4,17 @@
 namespace stereo::nn::kernels {
 
 // Entry point of `stereo bench-nn` (argv[0] is the command name, not parsed). Options:
-//   --json     print {"peak_gflops": .., "ops": [{"name","shape","fwd_ms","bwd_ms","gflops",
-//              "peak_fraction"}, ..]} instead of a table
+//   --json     print {"peak_gflops": .., "peak_gflops_per_cpu_second": .., "threads": ..,
+//              "ops": [{"name","shape","fwd_ms","bwd_ms","gflops","bwd_gflops","peak_fraction",
+//              "fwd_cpu_ms","bwd_cpu_ms","cpu_peak_fraction"}, ..]} instead of a table
 //   --quick    smaller shapes, for a smoke run of a few seconds
 //   --runs N   timed runs per pass (median reported), default 3
 //   --threads N  worker threads (default 2, as the peak micro-benchmark)
 //   --only OP  run only the op of that name (e.g. conv2d_3x3_32to32)
 // The peak is measured in the same run by an AVX2 FMA micro-benchmark on the same threads.
 // gflops/peak_fraction are for the forward pass; bwd_ms is backward-data + backward-weight.
+// *_cpu_ms are process CPU times and cpu_peak_fraction the forward's GFLOP per CPU-second over the
+// FMA loop's: on a shared, oversubscribed machine these stay meaningful when wall times do not.
 // Returns 0 on success, 2 on bad arguments (message on stderr).
 int RunBenchNn(int argc, char** argv);
 
