@@ -59,6 +59,11 @@ TEST(OpenCvSgbm, HonoursNegativeMinDisparityAndFixedPointScale) {
   StereoFrame f;
   const Result r = RunSgbm({}, 1, -5, -16, 8, &f);  // 24 levels: searched as 32
   ASSERT_GT(r.total, 5000);
+  // Invalid bands: min + rounded count = -16 + 32 = 16 columns on the left, 16 on the right.
+  for (int y = 0; y < f.disparity.height(); ++y) {
+    EXPECT_TRUE(std::isnan(f.disparity.at(y, 15)));
+    EXPECT_TRUE(std::isnan(f.disparity.at(y, f.disparity.width() - 16)));
+  }
   // Values are OpenCV's 1/16-pixel fixed point divided by 16.
   for (int y = 0; y < f.disparity.height(); ++y)
     for (int x = 0; x < f.disparity.width(); ++x) {

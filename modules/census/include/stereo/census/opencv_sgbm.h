@@ -8,8 +8,10 @@
 //   num_disparities rounded *up* to the next multiple of 16; disparities it finds beyond the
 //   requested max_disparity are reported invalid (NaN), so the output always lies in the range.
 // * OpenCV's fixed-point output (1/16 px) becomes float pixels; its invalid value
-//   ((minDisparity - 1) * 16) becomes NaN. Like OpenCV, the leftmost max_disparity columns (where
-//   not every candidate match lies in the right image) are invalid.
+//   ((minDisparity - 1) * 16) becomes NaN. As in OpenCV, the bands where not every candidate
+//   match lies in the right image are invalid: the leftmost min_disparity +
+//   OpenCvNumDisparities(n) columns and, for a negative min_disparity, the rightmost
+//   -min_disparity columns.
 // * Only disparity is written (no confidence, no right-view map).
 #pragma once
 
