@@ -77,7 +77,12 @@ TEST(LrCheck, MatchesReferenceOnOddSizesAndNegativeRange) {
       cv::Mat right = RandomDisparity(131, 97, -3.0f, 17.0f, 0.05, integer, 8);
       for (int y = 0; y < 97; ++y)
         for (int x = 0; x < 131; x += 2) right.at<float>(y, x) = left.at<float>(y, x);
+      // Extreme values (as a learned stage may emit) on both sides.
+      right.at<float>(5, 7) = 1e30f;
+      right.at<float>(6, 8) = -1e30f;
       cv::Mat fast = left.clone(), slow = left.clone(), fast_classes, slow_classes;
+      fast.at<float>(7, 9) = slow.at<float>(7, 9) = 1e30f;
+      fast.at<float>(8, 9) = slow.at<float>(8, 9) = -1e30f;
       LrCheckOptions options;
       options.max_diff = max_diff;
       LeftRightCheck(options, right, -3, 17, &fast, &fast_classes);

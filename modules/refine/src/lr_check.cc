@@ -1,5 +1,6 @@
 #include "stereo/refine/lr_check.h"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -48,8 +49,9 @@ void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_righ
         // Candidates c = x - xr with |c - dr| <= max_diff; the exact test below decides.
         const double lo = std::ceil(static_cast<double>(dr) - max_diff) - 1.0;
         const double hi = std::floor(static_cast<double>(dr) + max_diff) + 1.0;
-        const int c_begin = static_cast<int>(std::max<double>(lo, min_disparity));
-        const int c_end = static_cast<int>(std::min<double>(hi, max_disparity - 1));
+        // Clamped in double first: a huge learned value must not overflow the int cast.
+        const int c_begin = static_cast<int>(std::clamp<double>(lo, min_disparity, max_disparity));
+        const int c_end = static_cast<int>(std::clamp<double>(hi, min_disparity - 1, max_disparity - 1));
         for (int c = c_begin; c <= c_end; ++c) {
           const int x = xr + c;
           if (x < 0 || x >= width) continue;
