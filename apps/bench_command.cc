@@ -25,7 +25,8 @@ void ResetPeakRss() {
 
 struct Series {
   std::vector<double> ms;
-  size_t peak_rss = 0;
+  size_t peak_rss = 0;    // VmHWM after the run (includes everything resident before it)
+  size_t peak_extra = 0;  // VmHWM after minus VmRSS before: what the run itself added at peak
 };
 
 std::string JsonNumber(double v) {
@@ -83,12 +84,15 @@ int RunBench(int argc, char** argv) {
   std::vector<std::string> stage_order;
   auto time_it = [](Series* series, bool record, const std::function<void()>& body) {
     ResetPeakRss();
+    const size_t before = CurrentRssBytes();
     const auto start = std::chrono::steady_clock::now();
     body();
     const auto stop = std::chrono::steady_clock::now();
     if (!record) return;
     series->ms.push_back(std::chrono::duration<double, std::milli>(stop - start).count());
-    series->peak_rss = std::max(series->peak_rss, PeakRssBytes());
+    const size_t peak = PeakRssBytes();
+    series->peak_rss = std::max(series->peak_rss, peak);
+    series->peak_extra = std::max(series->peak_extra, peak > before ? peak - before : size_t{0});
   };
   for (int run = 0; run <= runs; ++run) {
     const bool record = run > 0;  // run 0 warms caches and allocates reused buffers
@@ -124,7 +128,8 @@ int RunBench(int argc, char** argv) {
                       ", \"runs\": " + std::to_string(runs) + ", \"threads\": " + std::to_string(NumThreads()) +
                       ", \"median_ms\": " + JsonNumber(p_ms) +
                       ", \"ms_per_mpix_disp\": " + JsonNumber(p_ms / mpix_disp) +
-                      ", \"peak_rss_bytes\": " + std::to_string(pipeline_series.peak_rss) + ", \"stages\": {";
+                      ", \"peak_rss_bytes\": " + std::to_string(pipeline_series.peak_rss) +
+                      ", \"peak_extra_bytes\": " + std::to_string(pipeline_series.peak_extra) + ", \"stages\": {";
     for (size_t i = 0; i < stage_order.size(); ++i) {
       out += (i ? ", " : "") + std::string("\"") + stage_order[i] + "\": " + JsonNumber(Median(stage_ms[stage_order[i]]));
     }
@@ -134,7 +139,8 @@ int RunBench(int argc, char** argv) {
         const double ms = Median(s.ms);
         return std::string("\"") + name + "\": {\"median_ms\": " + JsonNumber(ms) +
                ", \"ms_per_mpix_disp\": " + JsonNumber(ms / mpix_disp) +
-               ", \"peak_rss_bytes\": " + std::to_string(s.peak_rss) + ", \"ratio\": " + JsonNumber(p_ms / ms) + "}";
+               ", \"peak_rss_bytes\": " + std::to_string(s.peak_rss) +
+               ", \"peak_extra_bytes\": " + std::to_string(s.peak_extra) + ", \"ratio\": " + JsonNumber(p_ms / ms) + "}";
       };
       out += ", \"baseline\": {" + entry("sgbm_3way", three_way) + ", " + entry("hh", hh) + "}";
     }
@@ -144,9 +150,10 @@ int RunBench(int argc, char** argv) {
   std::printf("pair      %dx%d, %d disparities [%d, %d), %d run(s), %d thread(s)\n", frame.left.width(),
               frame.left.height(), frame.num_disparities(), frame.min_disparity, frame.max_disparity, runs,
               NumThreads());
-  std::printf("%-28s %12s %16s %14s %10s\n", "method", "median ms", "ms/(MP*disp)", "peak RSS", "ratio");
-  std::printf("%-28s %12.2f %16.4f %14s %10s\n", "pipeline", p_ms, p_ms / mpix_disp,
-              FormatBytes(pipeline_series.peak_rss).c_str(), "1.00");
+  std::printf("%-28s %12s %16s %14s %14s %10s\n", "method", "median ms", "ms/(MP*disp)", "peak RSS", "peak extra",
+              "ratio");
+  std::printf("%-28s %12.2f %16.4f %14s %14s %10s\n", "pipeline", p_ms, p_ms / mpix_disp,
+              FormatBytes(pipeline_series.peak_rss).c_str(), FormatBytes(pipeline_series.peak_extra).c_str(), "1.00");
   for (const std::string& key : stage_order) {
     std::printf("  %-26s %12.2f\n", key.c_str(), Median(stage_ms[key]));
   }
@@ -154,10 +161,12 @@ int RunBench(int argc, char** argv) {
     for (const auto& [name, series] : {std::pair<const char*, const Series*>{"cv::StereoSGBM 3way", &three_way},
                                        {"cv::StereoSGBM hh", &hh}}) {
       const double ms = Median(series->ms);
-      std::printf("%-28s %12.2f %16.4f %14s %10.2f\n", name, ms, ms / mpix_disp, FormatBytes(series->peak_rss).c_str(),
-                  p_ms / ms);
+      std::printf("%-28s %12.2f %16.4f %14s %14s %10.2f\n", name, ms, ms / mpix_disp,
+                  FormatBytes(series->peak_rss).c_str(), FormatBytes(series->peak_extra).c_str(), p_ms / ms);
     }
-    std::printf("ratio = pipeline ms / baseline ms (> 1: the pipeline is slower); SGBM searched %d disparities\n",
+    std::printf("ratio = pipeline ms / baseline ms (> 1: the pipeline is slower); SGBM searched %d disparities\n"
+                "peak RSS = process VmHWM after the run (includes what earlier runs left resident);\n"
+                "peak extra = that peak minus the RSS just before the run\n",
                 sgbm_disparities);
   }
   return 0;

@@ -93,6 +93,15 @@ TEST(StereoMatch, InputErrorsExitNonZeroNamingTheCulprit) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("corrupt.png"), std::string::npos) << r.err;
 
+  r = RunStereo("match left.png right.png -p sad --max-memory 1k -o d.pfm", dir.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("memory budget is 1024 bytes"), std::string::npos) << r.err;
+  EXPECT_FALSE(Exists(dir / "d.pfm"));
+
+  r = RunStereo("match left.png right.png -p sad --weights none.safetensors", dir.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("none.safetensors"), std::string::npos) << r.err;
+
   r = RunStereo("match left.png right.png -p sad --max-disp 200 -o d.pfm", dir.path());
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("wider than the image"), std::string::npos) << r.err;

@@ -93,8 +93,11 @@ class SpecError : public InvalidArgument {
 // empty stage, trailing '>', missing '=' or value, duplicate option, unterminated quote).
 PipelineSpec ParsePipelineSpec(const std::string& text);
 
-// Reads a YAML/JSON spec file (schema above). Throws IoError when the file cannot be read and
-// SpecError (naming the file) when its content does not follow the schema.
+// Reads a YAML/JSON spec file (schema above). Throws IoError when the file cannot be read,
+// InvalidArgument for another extension, FormatError (naming the file and the element, e.g.
+// "'p.yaml': stages[2] must be a stage name or ...") when the content is not valid YAML/JSON or
+// does not follow the schema, and SpecError (prefixed with the file) for a text-form `stages`
+// string with a syntax error. Stage/option mistakes surface later, in BuildPipeline.
 PipelineSpec LoadPipelineSpecFile(const std::string& path);
 
 // Creates every stage from `registry` and checks the stage order (Pipeline::Validate). Throws
