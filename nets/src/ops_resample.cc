@@ -254,6 +254,8 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
   auto for_taps = [=](const auto* pgrid, int64_t b, int64_t k, auto f) {
     const double sx = Unnormalize(pgrid[(b * pixels + k) * 2], w, align_corners);
     const double sy = Unnormalize(pgrid[(b * pixels + k) * 2 + 1], h, align_corners);
+    // Far outside (or NaN): every tap is padding. Also keeps the integer casts below defined.
+    if (!(sx > -2.0 && sx < static_cast<double>(w) + 1.0 && sy > -2.0 && sy < static_cast<double>(h) + 1.0)) return;
     const double fx = std::floor(sx), fy = std::floor(sy);
     const int64_t x0 = static_cast<int64_t>(fx), y0 = static_cast<int64_t>(fy);
     const double tx = sx - fx, ty = sy - fy;

@@ -113,6 +113,8 @@ Tensor GroupCorrelationVolume(const Tensor& left, const Tensor& right, int num_d
       const T* pg = g.data<T>();
       const T* pl = ls.data<T>();
       const T* pr = rs.data<T>();
+      T* ogl = need_l ? gl.data<T>() : nullptr;
+      T* ogr = need_r ? gr.data<T>() : nullptr;
       ParallelFor(0, detail::ToInt(n * c, op), 1, [&](int b, int e) {
         for (int job = b; job < e; ++job) {
           const int64_t bn = job / c, ch = job % c, grp = ch / cpg;
@@ -123,8 +125,8 @@ Tensor GroupCorrelationVolume(const Tensor& left, const Tensor& right, int num_d
             for (int64_t y = 0; y < h; ++y)
               for (int64_t x = d; x < w; ++x) {
                 const T gs = static_cast<T>(gv[y * w + x] * inv);
-                if (need_l) gl.data<T>()[job * h * w + y * w + x] += gs * r[y * w + x - d];
-                if (need_r) gr.data<T>()[job * h * w + y * w + x - d] += gs * l[y * w + x];
+                if (ogl) ogl[job * h * w + y * w + x] += gs * r[y * w + x - d];
+                if (ogr) ogr[job * h * w + y * w + x - d] += gs * l[y * w + x];
               }
           }
         }

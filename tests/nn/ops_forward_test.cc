@@ -181,6 +181,16 @@ TEST(OpsForward, BadInputsNameTheOpAndShapes) {
   EXPECT_NE(ErrorOf([&] { Softmax(a, 4); }).find("Softmax: dim 4 out of range"), std::string::npos);
 }
 
+TEST(OpsForward, GridSampleFarOutsideOrNanIsZero) {
+  Tensor x = Tensor::Ones({1, 2, 3, 4});
+  Tensor grid = Tensor::FromVector(std::vector<float>{1e30f, 0.f, NAN, 0.f, -5.f, -5.f, 0.f, 0.f}, {1, 1, 4, 2});
+  const Tensor y = GridSample(x, grid, false);
+  EXPECT_EQ(y.Get(0), 0.0);
+  EXPECT_EQ(y.Get(1), 0.0);
+  EXPECT_EQ(y.Get(2), 0.0);
+  EXPECT_FLOAT_EQ(static_cast<float>(y.Get(3)), 1.0f);  // the centre of an all-ones image
+}
+
 TEST(OpsForward, NoGradInferenceKeepsNoHistory) {
   Rng rng(12);
   Tensor w = Tensor::Randn({4, 3, 3, 3}, &rng).set_requires_grad(true);

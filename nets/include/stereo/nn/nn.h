@@ -21,7 +21,9 @@
 //   loss.Backward();
 //   adam.Step();
 // Inference with official weights:
-//   net.LoadSafetensors("lac.safetensors", {.strip_prefix = "module."});
+//   LoadStateDictOptions load;
+//   load.strip_prefix = "module.";                     // DataParallel checkpoints
+//   net.LoadSafetensors("lac.safetensors", load);      // throws listing every bad key
 //   net.Eval();
 //   NoGradGuard no_grad;
 //   Tensor disparity = net.Forward(x);
