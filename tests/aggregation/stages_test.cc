@@ -131,6 +131,32 @@ TEST(AggregationStages, PipelinesOnSyntheticShiftAreExact) {
   }
 }
 
+TEST(AggregationStages, RepeatedRunsReuseBuffersAndGiveTheSameResult) {
+  // The stages swap their output buffer with frame->cost: a second and third frame must not see
+  // leftovers of the first, whatever their sizes.
+  const StageRegistry registry = MakeRegistry();
+  for (const char* name : {"sgm", "box", "cbca", "scanline"}) {
+    Pipeline p;
+    p.Add(registry.Create("test_census", {}));
+    p.Add(registry.Create(name, {}));
+    p.Add(registry.Create("wta", {}));
+    cv::Mat first;
+    for (int run = 0; run < 3; ++run) {
+      const int w = run == 1 ? 23 : 41;  // a different size in between
+      StereoFrame f;
+      f.left = testing::BlockyImage(w, 17, 3, 1, 20.0f);
+      f.right = testing::BlockyImage(w, 17, 3, 2, 20.0f);
+      f.min_disparity = -2;
+      f.max_disparity = 9;
+      p.Run(Context{}, &f);
+      if (run == 0) first = f.disparity.values.clone();
+      if (run == 2) {
+        EXPECT_EQ(cv::norm(first, f.disparity.values, cv::NORM_INF), 0.0) << name;
+      }
+    }
+  }
+}
+
 TEST(AggregationStages, CensusSgmWtaOnKitti) {
   const std::string dir = std::string(STEREO_SHARED_DATA_DIR) + "/kitti2015/training/";
   if (!std::filesystem::exists(dir + "image_2/000046_10.png")) GTEST_SKIP() << "no shared data";

@@ -98,9 +98,9 @@ void AggregateBox(const Context& context, const CostVolume& in, const BoxOptions
 }
 
 void BoxStage::Run(const Context& context, StereoFrame* frame) const {
-  CostVolume out;
-  AggregateBox(context, frame->cost, options_, &out);
-  frame->cost = std::move(out);
+  std::lock_guard<std::mutex> lock(mutex_);
+  AggregateBox(context, frame->cost, options_, &scratch_);
+  std::swap(frame->cost, scratch_);
 }
 
 }  // namespace stereo::aggregation

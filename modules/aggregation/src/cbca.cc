@@ -210,9 +210,9 @@ void AggregateCbca(const Context& context, const CostVolume& in, const Image& le
 }
 
 void CbcaStage::Run(const Context& context, StereoFrame* frame) const {
-  CostVolume out;
-  AggregateCbca(context, frame->cost, frame->left, frame->right, options_, &out);
-  frame->cost = std::move(out);
+  std::lock_guard<std::mutex> lock(mutex_);
+  AggregateCbca(context, frame->cost, frame->left, frame->right, options_, &scratch_);
+  std::swap(frame->cost, scratch_);
 }
 
 }  // namespace stereo::aggregation

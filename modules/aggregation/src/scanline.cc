@@ -197,9 +197,9 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
 }
 
 void ScanlineStage::Run(const Context& context, StereoFrame* frame) const {
-  CostVolume out;
-  AggregateScanline(context, frame->cost, frame->left, frame->right, options_, &out);
-  frame->cost = std::move(out);
+  std::lock_guard<std::mutex> lock(mutex_);
+  AggregateScanline(context, frame->cost, frame->left, frame->right, options_, &scratch_);
+  std::swap(frame->cost, scratch_);
 }
 
 }  // namespace stereo::aggregation

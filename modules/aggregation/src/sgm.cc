@@ -101,9 +101,9 @@ void AggregateSgm(const Context& context, const CostVolume& in, const Image& lef
 }
 
 void SgmStage::Run(const Context& context, StereoFrame* frame) const {
-  CostVolume out;
-  AggregateSgm(context, frame->cost, frame->left, options_, &out);
-  frame->cost = std::move(out);
+  std::lock_guard<std::mutex> lock(mutex_);
+  AggregateSgm(context, frame->cost, frame->left, options_, &scratch_);
+  std::swap(frame->cost, scratch_);
 }
 
 }  // namespace stereo::aggregation

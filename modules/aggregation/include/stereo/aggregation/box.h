@@ -8,6 +8,7 @@
 // Output: float32, Polarity kept (similarity volumes are averaged the same way).
 #pragma once
 
+#include <mutex>
 #include <string>
 
 #include "stereo/core/context.h"
@@ -41,6 +42,10 @@ class BoxStage : public Stage {
 
  private:
   BoxOptions options_;
+  // Output buffer, swapped with frame->cost after each run so that the volumes of consecutive
+  // frames reuse their memory; guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable CostVolume scratch_;
 };
 
 }  // namespace stereo::aggregation

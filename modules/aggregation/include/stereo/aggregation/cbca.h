@@ -13,6 +13,7 @@
 // Sums use prefix sums in double. Output: float32, polarity kept.
 #pragma once
 
+#include <mutex>
 #include <string>
 
 #include "stereo/aggregation/cross_support.h"
@@ -61,6 +62,10 @@ class CbcaStage : public Stage {
 
  private:
   CbcaOptions options_;
+  // Output buffer, swapped with frame->cost after each run so that the volumes of consecutive
+  // frames reuse their memory; guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable CostVolume scratch_;
 };
 
 }  // namespace stereo::aggregation

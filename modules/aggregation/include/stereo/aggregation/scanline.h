@@ -15,6 +15,7 @@
 // Needs Polarity::kCost. Output: float32, kCost.
 #pragma once
 
+#include <mutex>
 #include <string>
 
 #include "stereo/core/context.h"
@@ -53,6 +54,10 @@ class ScanlineStage : public Stage {
 
  private:
   ScanlineOptions options_;
+  // Output buffer, swapped with frame->cost after each run so that the volumes of consecutive
+  // frames reuse their memory; guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable CostVolume scratch_;
 };
 
 }  // namespace stereo::aggregation

@@ -30,6 +30,7 @@
 // Output polarity: kCost, same size and disparity range as the input.
 #pragma once
 
+#include <mutex>
 #include <string>
 
 #include "stereo/core/context.h"
@@ -76,6 +77,10 @@ class SgmStage : public Stage {
 
  private:
   SgmOptions options_;
+  // Output buffer, swapped with frame->cost after each run so that the volumes of consecutive
+  // frames reuse their memory; guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable CostVolume scratch_;
 };
 
 }  // namespace stereo::aggregation
