@@ -61,6 +61,17 @@ TEST(StereoMatch, WritesPfmAndKittiPngThatAgreeWithTheGroundTruth) {
   EXPECT_GT(compared, 131u * 97u / 2);
 }
 
+TEST(StereoMatch, RunsTheDefaultPipelineWithoutP) {
+  TempDir dir;
+  const datasets::SyntheticPair pair = WritePair(dir.path(), 6);
+  RegisterBuiltinStages();
+  const RunResult r = RunStereo("match left.png right.png --max-disp 24 -o d.pfm", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string expected = ParsePipelineSpec(PresetRegistry::Global().Find(DefaultPresetName())->spec).ToString();
+  EXPECT_NE(r.out.find("pipeline  " + expected + "\n"), std::string::npos) << r.out;
+  EXPECT_GT(FractionWithin1px(io::ReadDisparity(dir / "d.pfm"), pair), 0.9);
+}
+
 TEST(StereoMatch, AcceptsASpecFileWithItsOwnRange) {
   TempDir dir;
   WritePair(dir.path(), 8);
@@ -194,6 +205,9 @@ TEST(StereoStages, ListsEveryRegisteredStageAndPreset) {
     EXPECT_NE(presets.out.find(p.spec), std::string::npos) << p.name;
   }
   EXPECT_NE(PresetRegistry::Global().Find("sad"), nullptr);
+  RegisterBuiltinStages();  // idempotent: no "registered twice"
+  EXPECT_EQ(StageRegistry::Global().List().size(), stages.size());
+  EXPECT_EQ(DefaultPresetName(), PresetRegistry::Global().Find("sgm") ? "sgm" : "sad");
 }
 
 TEST(StereoViz, PrintsEpeAndWritesMaps) {
@@ -357,13 +371,29 @@ TEST(StereoEval, EmptyOrMissingDataFolderIsAnError) {
 
 TEST(StereoEval, OutWritesMiddleburySubmissionFiles) {
   TempDir dir;
-  WriteMiddlebury2014Scene(dir / "data", 40, 24);
+  std::system(("mkdir -p '" + dir.path() + "/data'").c_str());
+  WriteMiddlebury2014Scene(dir / "data/train", 40, 24);
+  // A test-split scene: no GT, so it is run and saved but not scored.
+  WriteMiddlebury2014Scene(dir / "data/test", 41, 24);
+  std::remove((dir / "data/test/disp0GT.pfm").c_str());
+  std::remove((dir / "data/test/mask0nocc.png").c_str());
   const RunResult r = RunStereo("eval --data data -p sad --out sub", dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const DisparityMap d = io::ReadDisparity(dir / "sub/sad/data/disp0sad.pfm");
-  EXPECT_EQ(d.width(), 131);
-  const std::string time = ReadText(dir / "sub/sad/data/timesad.txt");
-  EXPECT_GE(std::stod(time), 0.0);
+  for (const char* scene : {"train", "test"}) {
+    const std::string folder = dir / ("sub/sad/" + std::string(scene));
+    const DisparityMap d = io::ReadDisparity(folder + "/disp0sad.pfm");
+    EXPECT_EQ(d.width(), 131);
+    EXPECT_GE(std::stod(ReadText(folder + "/timesad.txt")), 0.0);
+  }
+  const std::vector<std::string> test_row = RowCells(r.out, "| sad | middlebury2014/test |");
+  ASSERT_EQ(test_row.size(), 8u) << r.out;
+  EXPECT_EQ(test_row[2], "-");
+  EXPECT_EQ(test_row[3], "-");
+  // The summary averages only the scored scene.
+  const std::vector<std::string> train_row = RowCells(r.out, "| sad | middlebury2014/train |");
+  const std::vector<std::string> summary = RowCells(r.out, "| sad | 2 |");
+  ASSERT_EQ(summary.size(), 8u) << r.out;
+  EXPECT_EQ(summary[3], train_row[3]);
 }
 
 }  // namespace

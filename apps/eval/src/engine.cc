@@ -94,7 +94,8 @@ EvalRun RunEvaluation(const EvalOptions& options, const ProgressFn& on_result) {
         pipelines[p].Run(context, &frame);
         result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         if (frame.disparity.empty()) throw Error("the pipeline left no disparity map");
-        result.metrics = ScoreScene(scene, frame.disparity);
+        // Scenes without GT (benchmark test splits) are run and saved but not scored.
+        if (!scene.ground_truth.empty()) result.metrics = ScoreScene(scene, frame.disparity);
         if (!options.out_dir.empty()) {
           WriteSubmission(options.out_dir, spec.name, ref, frame.disparity, result.seconds);
         }

@@ -15,7 +15,8 @@
 //       density (% of GT pixels with an original estimate)
 //   ETH3D (kMiddlebury, no clipping): bad1.0_noc, bad1.0_all, EPE (all, valid estimates)
 //   SceneFlow (kPlain: valid estimates only): EPE, bad1, bad3 (all pixels), invalid
-// `_noc` figures appear only when the scene has a non-occlusion mask. Each table row also has
+// `_noc` figures appear only when the scene has a non-occlusion mask. Scenes without ground truth
+// (test splits) are run, timed and saved with --out, but have no metrics ("-" in the tables). Each table row also has
 // time_s: the pipeline's wall time on the scene. Summaries are the mean of the per-scene figures
 // over the scenes where a figure is defined (the benchmarks' table average).
 #pragma once
