@@ -82,6 +82,8 @@ void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_block
   for (int block = 0; block < num_blocks; ++block) {
     const int k = 32 * block;
     __m256i s[8];
+    // Fully unrolled, so that s[] lives in registers (-O2 does not unroll this on its own).
+#pragma GCC unroll 8
     for (int i = 0; i < 8; ++i) {
       __m256i count = zero;
       for (int w = 0; w < kWords; ++w) {
