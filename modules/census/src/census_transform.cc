@@ -65,6 +65,7 @@ int TransformAvx2(const float* centre, const std::vector<long>& a, const std::ve
     __m256i acc[3] = {_mm256_setzero_si256(), _mm256_setzero_si256(), _mm256_setzero_si256()};
     for (int part = 0; part * 32 < num_bits; ++part) {
       __m256i sum = _mm256_setzero_si256();
+#pragma GCC unroll 4
       for (int i = std::min(num_bits, 32 * (part + 1)) - 1; i >= 32 * part; --i) {
         const __m256 va = _mm256_loadu_ps(p + a[i]);
         const __m256 vb = kCentreOnly ? c : _mm256_loadu_ps(p + b[i]);
