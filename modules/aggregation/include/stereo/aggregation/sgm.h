@@ -13,8 +13,9 @@
 // Integer cost C:
 //   uint8  input: used as stored (the worst value 255 is an ordinary bounded cost);
 //   uint16 input: as stored, non-computable cells (65535) replaced by the largest computable cost;
-//   float  input: round(c * float_scale), non-computable cells (FLT_MAX) and anything above
-//                 65535 replaced by the largest scaled computable cost (clamped to 65535).
+//   float  input: round(max(c, 0) * float_scale); non-computable cells (FLT_MAX, NaN) and
+//                 values above the largest scaled computable cost (itself clamped to 65535)
+//                 become that largest cost.
 //   P1 and P2 are given in input cost units and rounded after multiplying by float_scale for
 //   float inputs (so p1/p2 keep their meaning for every type).
 //
