@@ -28,7 +28,7 @@ inline Image RandomImage(int width, int height, int channels, int bits, uint32_t
   return Image::FromMat(m, "random test image");
 }
 
-// A smooth-ish random pair: `right` is `left` shifted so that left (x, y) matches right
+// A random-texture pair: `right` is `left` shifted so that left (x, y) matches right
 // (x - disparity, y); columns with no source are filled with fresh noise.
 inline void ShiftedPair(int width, int height, int channels, int disparity, uint32_t seed,
                         Image* left, Image* right) {
