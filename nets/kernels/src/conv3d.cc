@@ -8,6 +8,7 @@
 //                    accumulates over images and tiles in a fixed order.
 #include <algorithm>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -50,6 +51,89 @@ int64_t PixelTile(int64_t rows, int64_t pixels) {
 bool IsPointwise(const ConvGeometry& g) {
   return g.t == 1 && g.r == 1 && g.s == 1 && g.stride_d == 1 && g.stride_h == 1 && g.stride_w == 1 &&
          g.pad_d == 0 && g.pad_h == 0 && g.pad_w == 0;
+}
+
+// Float forward, stride 1: the input is copied once, zero-padded, so that every tap of output
+// position q (flattened over a plane of the padded grid, od*Hp*Wp + oh*Wp + ow) reads input q +
+// offset(c, tap): the GEMM reads its B rows straight from the padded input, no im2col. The
+// positions with ow >= out_w (2*pad_w + ... per row) are computed and dropped.
+constexpr int64_t kPaddedTilePixels = 768;
+
+void ConvForwardPadded(const Conv3dShape& shape, const float* x, const float* w, const Epilogue<float>& epilogue,
+                       float* y) {
+  const ConvGeometry g(shape);
+  const int groups = shape.groups;
+  const int cg = shape.c / groups, kg = shape.k / groups;
+  const int taps = g.Taps();
+  const int64_t rows = int64_t(cg) * taps;
+  const int dp = g.d + 2 * g.pad_d, hp = g.h + 2 * g.pad_h, wp = g.w + 2 * g.pad_w;
+  const int64_t plane_p = int64_t(hp) * wp, volume_p = int64_t(dp) * plane_p;
+  const int64_t in_pixels = g.InPixels(), out_plane = int64_t(g.oh) * g.ow, out_pixels = g.OutPixels();
+  // Padded input, all images and channels (about the input's size; reused by every tile).
+  std::vector<float> padded(size_t(int64_t(shape.n) * shape.c * volume_p), 0.0f);
+  ParallelFor(0, shape.n * shape.c, 1, [&](int begin, int end) {
+    for (int nc = begin; nc < end; ++nc) {
+      const float* src = x + int64_t(nc) * in_pixels;
+      float* dst = padded.data() + int64_t(nc) * volume_p;
+      for (int z = 0; z < g.d; ++z) {
+        for (int r = 0; r < g.h; ++r) {
+          std::memcpy(dst + (z + g.pad_d) * plane_p + int64_t(r + g.pad_h) * wp + g.pad_w,
+                      src + (int64_t(z) * g.h + r) * g.w, sizeof(float) * g.w);
+        }
+      }
+    }
+  });
+  // B row of (channel in group, tap), relative to the group's first channel.
+  std::vector<int64_t> offsets(static_cast<size_t>(rows));
+  for (int c = 0; c < cg; ++c) {
+    for (int kt = 0; kt < g.t; ++kt) {
+      for (int kr = 0; kr < g.r; ++kr) {
+        for (int ks = 0; ks < g.s; ++ks) {
+          offsets[size_t((c * g.t + kt) * g.r + kr) * g.s + ks] =
+              c * volume_p + kt * g.dil_d * plane_p + int64_t(kr) * g.dil_h * wp + ks * g.dil_w;
+        }
+      }
+    }
+  }
+  const int64_t a_size = PackedASize(kg, int(rows));
+  std::vector<float> a_packed(size_t(a_size * groups));
+  for (int gi = 0; gi < groups; ++gi) {
+    PackA(kg, int(rows), w + int64_t(gi) * kg * rows, rows, false, a_packed.data() + gi * a_size);
+  }
+  // Per output plane od, positions [0, plane_len) of the padded grid cover every valid output.
+  const int64_t plane_len = int64_t(g.oh - 1) * wp + g.ow;
+  const int64_t tile = std::min(plane_len, kPaddedTilePixels);
+  const int64_t tiles = (plane_len + tile - 1) / tile;
+  const int64_t items = int64_t(shape.n) * groups * g.od * tiles;
+  if (items > INT32_MAX) throw InvalidArgument("conv forward: too many pixel tiles (" + std::to_string(items) + ")");
+  ParallelFor(0, int(items), 1, [&](int item_begin, int item_end) {
+    for (int item = item_begin; item < item_end; ++item) {
+      const int64_t ti = item % tiles;
+      const int od = int((item / tiles) % g.od);
+      const int gi = int((item / (tiles * g.od)) % groups);
+      const int ni = int(item / (tiles * g.od * groups));
+      const int64_t q0 = ti * tile, q1 = std::min(plane_len, q0 + tile), len = q1 - q0;
+      const float* base = padded.data() + (int64_t(ni) * shape.c + int64_t(gi) * cg) * volume_p + od * plane_p + q0;
+      float* c_tile = Scratch<float>(size_t(kg * len));
+      SgemmOffsetB(kg, int(len), int(rows), a_packed.data() + gi * a_size, base, offsets.data(), false, c_tile,
+                   len);
+      epilogue.Apply(gi * kg, kg, int(len), len, c_tile);
+      // Scatter the valid positions (ow < out_w) of each padded row into y.
+      float* y_plane = y + (int64_t(ni) * shape.k + int64_t(gi) * kg) * out_pixels + od * out_plane;
+      for (int64_t q = q0; q < q1;) {
+        const int oh = int(q / wp), ow = int(q % wp);
+        const int64_t run_end = std::min(q1, int64_t(oh) * wp + wp);
+        const int valid = int(std::max<int64_t>(0, std::min<int64_t>(run_end, int64_t(oh) * wp + g.ow) - q));
+        if (valid > 0) {
+          for (int kk = 0; kk < kg; ++kk) {
+            std::memcpy(y_plane + kk * out_pixels + int64_t(oh) * g.ow + ow, c_tile + kk * len + (q - q0),
+                        sizeof(float) * valid);
+          }
+        }
+        q = run_end;
+      }
+    }
+  });
 }
 
 // Float forward on AVX2+FMA: im2col straight into packed GEMM panels, weights packed once.
@@ -122,7 +206,11 @@ template <typename T>
 void ConvForward(const Conv3dShape& shape, const T* x, const T* w, const Epilogue<T>& epilogue, T* y) {
   if constexpr (std::is_same_v<T, float>) {
     if (HasAvx2Fma()) {
-      ConvForwardPacked(shape, x, w, epilogue, y);
+      if (shape.stride_d == 1 && shape.stride_h == 1 && shape.stride_w == 1) {
+        ConvForwardPadded(shape, x, w, epilogue, y);
+      } else {
+        ConvForwardPacked(shape, x, w, epilogue, y);
+      }
       return;
     }
   }

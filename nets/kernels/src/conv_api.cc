@@ -4,6 +4,7 @@
 
 #include "conv_internal.h"
 #include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {
@@ -70,9 +71,12 @@ void ConvTranspose3dForward(const ConvTranspose3dShape& shape, const T* x, const
     internal::Epilogue<T> epilogue;
     epilogue.bias = bias;
     const int64_t pixels = int64_t(adjoint.d) * adjoint.h * adjoint.w;
-    for (int ni = 0; ni < shape.n; ++ni) {
-      epilogue.Apply(0, shape.k, int(pixels), pixels, y + int64_t(ni) * shape.k * pixels);
-    }
+    // One chunk per (image, channel) plane; each element is touched once, so any split is exact.
+    ParallelFor(0, shape.n * shape.k, 1, [&](int begin, int end) {
+      for (int plane = begin; plane < end; ++plane) {
+        epilogue.Apply(plane % shape.k, 1, int(pixels), pixels, y + int64_t(plane) * pixels);
+      }
+    });
   }
 }
 

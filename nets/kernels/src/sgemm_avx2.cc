@@ -12,12 +12,25 @@ namespace {
 // panel of A streams past it.
 constexpr int kKc = 256;
 
+// Where row p of a B block starts: a fixed stride (a row-major matrix) or a per-row offset table
+// (the taps of a stride-1 convolution over a padded input: no im2col at all).
+struct StridedRows {
+  const float* b;
+  int64_t ld;
+  const float* Row(int p) const { return b + p * ld; }
+};
+struct OffsetRows {
+  const float* b;
+  const int64_t* offsets;
+  const float* Row(int p) const { return b + offsets[p]; }
+};
+
 // C[0..MR) x [0..24) (+)= A panel (kc x 4) * B panel (kc x 24). 12 accumulators + 3 B registers
 // + 1 broadcast = 16 ymm registers. Rows >= MR are not touched.
-template <int MR>
-__attribute__((target("avx2,fma"), always_inline)) inline void MicroKernel(int kc, const float* a, const float* b,
-                                                                           int64_t ldb, bool accumulate,
-                                                                           float* c, int64_t ldc) {
+template <int MR, typename Rows>
+__attribute__((target("avx2,fma"), always_inline)) inline void MicroKernel(int kc, const float* a, Rows rows,
+                                                                           bool accumulate, float* c,
+                                                                           int64_t ldc) {
   __m256 acc[MR][3];
 #pragma GCC unroll 4
   for (int i = 0; i < MR; ++i) {
@@ -26,6 +39,7 @@ __attribute__((target("avx2,fma"), always_inline)) inline void MicroKernel(int k
     acc[i][2] = _mm256_setzero_ps();
   }
   for (int p = 0; p < kc; ++p) {
+    const float* b = rows.Row(p);
     const __m256 b0 = _mm256_loadu_ps(b);
     const __m256 b1 = _mm256_loadu_ps(b + 8);
     const __m256 b2 = _mm256_loadu_ps(b + 16);
@@ -37,7 +51,6 @@ __attribute__((target("avx2,fma"), always_inline)) inline void MicroKernel(int k
       acc[i][2] = _mm256_fmadd_ps(ai, b2, acc[i][2]);
     }
     a += kSgemmMr;
-    b += ldb;
   }
 #pragma GCC unroll 4
   for (int i = 0; i < MR; ++i) {
@@ -55,27 +68,29 @@ __attribute__((target("avx2,fma"), always_inline)) inline void MicroKernel(int k
 
 // One 4x24 block, possibly at the right/bottom edge (rows < 4 or cols < 24): edges go through a
 // small buffer so that C outside the valid block is never read or written.
-__attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const float* a, const float* b,
-                                               int64_t ldb, bool accumulate, float* c, int64_t ldc) {
+template <typename Rows>
+__attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const float* a, Rows b_rows,
+                                               bool accumulate, float* c, int64_t ldc) {
   if (cols == kSgemmNr) {
     switch (rows) {
-      case 4: MicroKernel<4>(kc, a, b, ldb, accumulate, c, ldc); return;
-      case 3: MicroKernel<3>(kc, a, b, ldb, accumulate, c, ldc); return;
-      case 2: MicroKernel<2>(kc, a, b, ldb, accumulate, c, ldc); return;
-      default: MicroKernel<1>(kc, a, b, ldb, accumulate, c, ldc); return;
+      case 4: MicroKernel<4>(kc, a, b_rows, accumulate, c, ldc); return;
+      case 3: MicroKernel<3>(kc, a, b_rows, accumulate, c, ldc); return;
+      case 2: MicroKernel<2>(kc, a, b_rows, accumulate, c, ldc); return;
+      default: MicroKernel<1>(kc, a, b_rows, accumulate, c, ldc); return;
     }
   }
   // Edge block: copy the valid columns of B into a zero-padded panel (never read past column n)
   // and compute into a small C buffer (never touch C outside the block).
   alignas(32) float b_panel[kKc * kSgemmNr];
   for (int p = 0; p < kc; ++p) {
-    for (int j = 0; j < kSgemmNr; ++j) b_panel[p * kSgemmNr + j] = j < cols ? b[p * ldb + j] : 0.0f;
+    const float* b = b_rows.Row(p);
+    for (int j = 0; j < kSgemmNr; ++j) b_panel[p * kSgemmNr + j] = j < cols ? b[j] : 0.0f;
   }
   alignas(32) float tmp[kSgemmMr * kSgemmNr];
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) tmp[i * kSgemmNr + j] = accumulate ? c[i * ldc + j] : 0.0f;
   }
-  MicroKernel<4>(kc, a, b_panel, kSgemmNr, true, tmp, kSgemmNr);
+  MicroKernel<4>(kc, a, StridedRows{b_panel, kSgemmNr}, true, tmp, kSgemmNr);
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) c[i * ldc + j] = tmp[i * kSgemmNr + j];
   }
@@ -100,8 +115,13 @@ void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed)
   }
 }
 
-void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
-                    float* c, int64_t ldc) {
+// The blocked loop shared by both B layouts; rows_at(k0, j0) gives the Rows of B's block that
+// starts at row k0, column j0.
+namespace {
+
+template <typename RowsAt>
+void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bool accumulate, float* c,
+                  int64_t ldc) {
   if (k == 0) {
     if (!accumulate) {
       for (int i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
@@ -115,14 +135,28 @@ void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, 
     const int kc = std::min(k_step, k - k0);
     const bool acc = accumulate || k0 > 0;
     for (int j0 = 0; j0 < n; j0 += kSgemmNr) {
-      const float* b_panel = b + int64_t(k0) * ldb + j0;
+      const auto b_rows = rows_at(k0, j0);
       const int cols = std::min(kSgemmNr, n - j0);
       for (int i0 = 0; i0 < m; i0 += kSgemmMr) {
         const float* a_panel = a_packed + int64_t(i0) * k + int64_t(k0) * kSgemmMr;
-        Block(std::min(kSgemmMr, m - i0), cols, kc, a_panel, b_panel, ldb, acc, c + i0 * ldc + j0, ldc);
+        Block(std::min(kSgemmMr, m - i0), cols, kc, a_panel, b_rows, acc, c + i0 * ldc + j0, ldc);
       }
     }
   }
+}
+
+}  // namespace
+
+void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
+                    float* c, int64_t ldc) {
+  SgemmBlocked(m, n, k, a_packed, [&](int k0, int j0) { return StridedRows{b + int64_t(k0) * ldb + j0, ldb}; },
+               accumulate, c, ldc);
+}
+
+void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
+                  bool accumulate, float* c, int64_t ldc) {
+  SgemmBlocked(m, n, k, a_packed, [&](int k0, int j0) { return OffsetRows{b + j0, row_offsets + k0}; },
+               accumulate, c, ldc);
 }
 
 }  // namespace stereo::nn::kernels::internal

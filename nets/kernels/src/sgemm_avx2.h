@@ -27,4 +27,9 @@ void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed)
 void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
                     float* c, int64_t ldc);
 
+// Same with row p of B starting at b + row_offsets[p] (columns contiguous from there): the taps of
+// a stride-1 convolution read straight from a zero-padded input, with no im2col copy.
+void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
+                  bool accumulate, float* c, int64_t ldc);
+
 }  // namespace stereo::nn::kernels::internal

@@ -23,7 +23,11 @@
 //   Conv3dForward(s, x.data(), w.data(), bias.data(), y.data());
 //
 // Implementation: im2col of a bounded tile of output pixels (never a whole volume; scratch is
-// per thread, at most a few MB, and reused across calls) followed by a blocked GEMM. Work is split
+// per thread, at most ~2 MB, and reused across calls) followed by a blocked GEMM: for float on
+// AVX2+FMA CPUs (forward and backward-data) a 4x24 register-blocked micro-kernel that reads the
+// im2col tile in place; otherwise (double, backward-weight, older CPUs) Eigen's GEMM, serial per
+// chunk. Float results therefore differ in rounding between CPUs with and without AVX2, never
+// between thread counts. Work is split
 // by stereo::ParallelFor into chunks that depend only on the shape (pixel tiles for forward, input
 // channel chunks for the backward passes), and no reduction is split across chunks, so results are
 // bit-identical for any thread count.
