@@ -9,7 +9,8 @@
 //               i.e. the epipolar line of (x, y) crosses the right disparity map, so a correct
 //               match exists but was not found;
 //   kOcclusion  otherwise (no right pixel maps back onto (x, y): it is hidden in the right view).
-// Consistent pixels get kConsistent and keep their value unchanged.
+// Consistent pixels get kConsistent and keep their value unchanged. The stage also sets
+// disparity.confidence to 0 at rejected pixels when a confidence map of the same size exists.
 #pragma once
 
 #include <string>
