@@ -76,9 +76,13 @@ void DetectKitti2012(const fs::path& split, const DiscoverOptions& options, std:
 }  // namespace
 
 bool DetectKitti(const fs::path& dir, const DiscoverOptions& options, std::vector<SceneRef>* scenes) {
-  const bool is2015 = IsDir(dir / "image_2") && IsDir(dir / "image_3");
-  const bool is2012 = (IsDir(dir / "image_0") && IsDir(dir / "image_1")) ||
-                      (IsDir(dir / "colored_0") && IsDir(dir / "colored_1"));
+  // A left folder with its right folder or a GT folder next to it; a missing right frame is
+  // then reported by name instead of the split being silently skipped.
+  const bool is2015 = IsDir(dir / "image_2") &&
+                      (IsDir(dir / "image_3") || IsDir(dir / "disp_occ_0") || IsDir(dir / "disp_noc_0"));
+  const bool gt2012 = IsDir(dir / "disp_occ") || IsDir(dir / "disp_noc");
+  const bool is2012 = (IsDir(dir / "image_0") && (IsDir(dir / "image_1") || gt2012)) ||
+                      (IsDir(dir / "colored_0") && (IsDir(dir / "colored_1") || gt2012));
   if (is2015) DetectKitti2015(dir, options, scenes);
   if (is2012) DetectKitti2012(dir, options, scenes);
   return is2015 || is2012;

@@ -391,6 +391,8 @@ TEST(DiscoverErrors, MissingRightImagesAreNamed) {
     const fs::path split = WriteKitti2015(dir.path(), p);
     fs::remove(split / "image_3" / "000046_10.png");
     ExpectFormatError(dir.path(), "image_3/000046_10.png");
+    fs::remove_all(split / "image_3");  // the whole right folder gone: still named
+    ExpectFormatError(dir.path(), "image_3/000046_10.png");
   }
   {
     TempDir dir;
