@@ -145,7 +145,8 @@ struct DiscoverOptions {
 // recognisable scene (the message lists the layouts looked for), or when options are invalid;
 // FormatError when a folder is clearly one layout but lacks a required file (e.g. im0.png and
 // calib.txt without im1.png, a KITTI left frame without its right frame); IoError when a folder
-// cannot be listed.
+// cannot be listed. Reads only small text files (calib.txt, info.txt, drange.txt, dmin.txt) and
+// PNG headers, no images.
 std::vector<SceneRef> DiscoverScenes(const std::string& root, const DiscoverOptions& options = {});
 
 // Reads every file of the scene. Throws IoError / FormatError naming the file (missing, corrupt,
