@@ -26,7 +26,9 @@
 // per thread, at most ~2 MB, and reused across calls) followed by a blocked GEMM: for float on
 // AVX2+FMA CPUs (forward and backward-data) a 4x24 register-blocked micro-kernel that reads the
 // im2col tile in place; otherwise (double, backward-weight, older CPUs) Eigen's GEMM, serial per
-// chunk. Float results therefore differ in rounding between CPUs with and without AVX2, never
+// chunk. Exception: the float stride-1 forward skips im2col and reads the taps from a zero-padded
+// copy of the input, allocated per call (input size x (1+2p/D)(1+2p/H)(1+2p/W), e.g. 110 MB for
+// 1x64x48x64x128 floats), which makes it ~20% faster. Float results therefore differ in rounding between CPUs with and without AVX2, never
 // between thread counts. Work is split
 // by stereo::ParallelFor into chunks that depend only on the shape (pixel tiles for forward, input
 // channel chunks for the backward passes), and no reduction is split across chunks, so results are
