@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cstdio>
+#include <cstdint>
 #include <cstring>
 
 #include <sys/stat.h>
@@ -52,6 +53,23 @@ void CheckInputFile(const std::string& path, const std::string& what) {
   }
   if (!S_ISREG(info.st_mode)) throw IoError(what + " '" + path + "' is not a regular file");
   if (access(path.c_str(), R_OK) != 0) throw IoError(what + " '" + path + "' is not readable");
+}
+
+void CheckWeightsFile(const std::string& path) {
+  CheckInputFile(path, "weights file");
+  FILE* file = std::fopen(path.c_str(), "rb");
+  if (file == nullptr) throw IoError("cannot open weights file '" + path + "': " + std::strerror(errno));
+  unsigned char prefix[9] = {};
+  const size_t got = std::fread(prefix, 1, sizeof(prefix), file);
+  std::fseek(file, 0, SEEK_END);
+  const long size = std::ftell(file);
+  std::fclose(file);
+  uint64_t header = 0;
+  for (int i = 7; i >= 0; --i) header = (header << 8) | prefix[i];
+  if (got < sizeof(prefix) || prefix[8] != '{' || size < 8 || header > static_cast<uint64_t>(size) - 8) {
+    throw FormatError("weights file '" + path + "' is not a safetensors file (expected an 8-byte header length " +
+                      "followed by a JSON header of that many bytes)");
+  }
 }
 
 void MakeDirectories(const std::string& path) {

@@ -17,6 +17,10 @@ void CheckOutputPath(const std::string& path, const std::vector<std::string>& ex
                      const std::string& flag);
 // Throws IoError unless `path` is an existing readable file.
 void CheckInputFile(const std::string& path, const std::string& what);
+// CheckInputFile, then a cheap look at the safetensors framing (8-byte little-endian header
+// length, a JSON header starting with '{' that fits the file), so that a wrong --weights fails
+// before any work instead of deep inside a learned stage. Throws FormatError naming the file.
+void CheckWeightsFile(const std::string& path);
 // Creates `path` and its parents (like mkdir -p); throws IoError naming the path.
 void MakeDirectories(const std::string& path);
 

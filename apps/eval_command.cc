@@ -111,7 +111,7 @@ int RunEval(int argc, char** argv) {
   options.num_threads = threads;
   options.max_memory_bytes = max_memory;
   options.weights_path = weights;
-  if (!weights.empty()) CheckInputFile(weights, "weights file");
+  if (!weights.empty()) CheckWeightsFile(weights);
   if (!out_dir.empty()) {
     MakeDirectories(out_dir);
     if (access(out_dir.c_str(), W_OK) != 0) throw IoError("--out '" + out_dir + "' is not writable");

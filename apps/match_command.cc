@@ -6,17 +6,20 @@
 #include "commands.h"
 #include "flags.h"
 #include "stereo/core/io.h"
+#include "stereo/core/options.h"
 #include "stereo/core/parallel.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
+#include "stereo/core/tiling.h"
 
 namespace stereo::cli {
 
 int RunMatch(int argc, char** argv) {
-  std::string left_path, right_path, spec_argument, output, color, weights;
+  std::string left_path, right_path, spec_argument, output, color, weights, tile;
   std::optional<int> min_disp, max_disp;
   size_t max_memory = 0;
   int threads = -1;
+  int tile_overlap = TilingOptions().overlap_rows;
   bool quiet = false;
   FlagParser flags("match", "LEFT RIGHT [flags]",
                    "Computes the left-view disparity of a rectified stereo pair and prints per-stage wall time\n"
@@ -36,6 +39,11 @@ int RunMatch(int argc, char** argv) {
   flags.String("", "--weights", &weights, "FILE", "weights file (safetensors) for learned stages");
   flags.Bytes("--max-memory", &max_memory,
               "budget for one stage's big buffers, with k/M/G suffixes (powers of 1024); 0 = no limit");
+  flags.String("", "--tile", &tile, "auto|N",
+               "process the image in horizontal bands of N rows (full width), or of as many rows as\n"
+               "                          --max-memory allows (auto); results differ from untiled ones only near\n"
+               "                          band seams (default: untiled)");
+  flags.Int("", "--tile-overlap", &tile_overlap, "rows run above and below each band and then dropped, >= 0");
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (results do not depend on it)");
   flags.Bool("--quiet", &quiet, "print nothing but errors");
   if (!flags.Parse(argc, argv)) return 0;
@@ -56,8 +64,17 @@ int RunMatch(int argc, char** argv) {
     }
   }
   if (!color.empty()) CheckOutputPath(color, {".png"}, "--color");
-  if (!weights.empty()) CheckInputFile(weights, "weights file");
+  if (!weights.empty()) CheckWeightsFile(weights);
   if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count, got " + std::to_string(threads));
+  TilingOptions tiling;
+  tiling.overlap_rows = tile_overlap;
+  if (tile_overlap < 0) throw UsageError("--tile-overlap: expected rows >= 0, got " + std::to_string(tile_overlap));
+  if (!tile.empty() && tile != "auto") {
+    std::string error;
+    if (!ParseIntOption(tile, &tiling.band_rows, &error) || tiling.band_rows < 1) {
+      throw UsageError("--tile: expected 'auto' or a positive row count, got '" + tile + "'");
+    }
+  }
 
   // 3. Inputs.
   frame.left = io::ReadImage(left_path);
@@ -69,7 +86,19 @@ int RunMatch(int argc, char** argv) {
   context.num_threads = threads;
   context.max_memory_bytes = max_memory;
   context.weights_path = weights;
-  pipeline.Run(context, &frame);
+  TilingReport tiled;
+  if (tile.empty()) {
+    try {
+      pipeline.Run(context, &frame);
+    } catch (const ResourceError& e) {
+      throw ResourceError(std::string(e.what()) + "; rerun with --tile auto to process the image in bands of rows");
+    }
+    tiled.num_bands = 1;
+    tiled.band_rows = frame.left.height();
+    tiled.timings = pipeline.timings();
+  } else {
+    tiled = RunTiled(pipeline, context, &frame, tiling);
+  }
   if (frame.disparity.empty()) throw Error("pipeline '" + spec.ToString() + "' left no disparity map");
 
   // 5. Outputs: render everything first, then write, so a failing encoder writes nothing.
@@ -85,9 +114,13 @@ int RunMatch(int argc, char** argv) {
     std::printf("pipeline  %s\n", spec.ToString().c_str());
     std::printf("image     %dx%d, %d channel(s); disparity range [%d, %d); %d thread(s)\n", frame.left.width(),
                 frame.left.height(), frame.left.channels(), frame.min_disparity, frame.max_disparity, NumThreads());
+    if (!tile.empty()) {
+      std::printf("tiling    %d band(s) of up to %d rows, %d overlap rows\n", tiled.num_bands, tiled.band_rows,
+                  tiled.overlap_rows);
+    }
     std::printf("%-18s %10s %14s\n", "stage", "wall ms", "peak RSS");
     double total = 0.0;
-    for (const StageTiming& t : pipeline.timings()) {
+    for (const StageTiming& t : tiled.timings) {
       std::printf("%-18s %10.1f %14s\n", t.name.c_str(), t.wall_ms, FormatBytes(t.peak_rss_bytes).c_str());
       total += t.wall_ms;
     }
