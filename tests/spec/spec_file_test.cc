@@ -62,6 +62,18 @@ TEST_F(SpecFileTest, ReadsJsonWithBooleansAndAStringForm) {
   EXPECT_EQ(text.stages[0].options[0].second, "3");
 }
 
+// Found by fuzz_spec: OpenCV's YAML reader throws std::length_error on a flow map with an empty
+// key; that must surface as a FormatError naming the file, not escape as a foreign exception.
+TEST_F(SpecFileTest, ReaderFailuresInsideOpenCvBecomeFormatErrors) {
+  const std::string path = Write("flow.yaml", "%YAML:1.0\nstages:\n  - census: { :w9, h: 7}\n");
+  try {
+    LoadPipelineSpecFile(path);
+    FAIL() << "accepted a malformed flow map";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(SpecFileTest, ErrorsNameTheFileAndPointIntoTheCanonicalText) {
   const std::string path = Write("bad.yaml", "stages:\n  - census: {w: 9, hh: 7}\n  - wta\n");
   const PipelineSpec spec = LoadPipelineSpecFile(path);

@@ -53,7 +53,7 @@ std::optional<int> ReadRangeKey(const cv::FileNode& root, const char* key, const
 
 }  // namespace
 
-PipelineSpec LoadPipelineSpecFile(const std::string& path) {
+static PipelineSpec LoadPipelineSpecFileUnguarded(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError("cannot open pipeline spec file '" + path + "'");
   std::stringstream buffer;
@@ -142,6 +142,22 @@ PipelineSpec LoadPipelineSpecFile(const std::string& path) {
                       "); the range is [min_disp, max_disp)");
   }
   return parsed;
+}
+
+PipelineSpec LoadPipelineSpecFile(const std::string& path) {
+  // cv::FileStorage throws more than cv::Exception on malformed input (fuzzing found
+  // std::length_error from its YAML reader for "{ :w9 }"), and from node accessors too; whatever
+  // escapes is a file-format problem of this file, never a crash.
+  try {
+    return LoadPipelineSpecFileUnguarded(path);
+  } catch (const Error&) {
+    throw;
+  } catch (const cv::Exception& e) {
+    throw FormatError("'" + path + "' could not be parsed: " + e.err);
+  } catch (const std::exception& e) {
+    throw FormatError("'" + path + "' could not be parsed (the YAML/JSON reader failed: " +
+                      std::string(e.what()) + ")");
+  }
 }
 
 }  // namespace stereo
