@@ -1,9 +1,15 @@
-// Cross-based aggregation with prefix sums. One pass = two stages over the whole volume:
-//   stage 1 sums every cell's own segment (horizontal or vertical) into a float volume of sums
-//           plus a uint16 volume of summed weights;
+// Cross-based aggregation, one disparity slice at a time. Every disparity is independent (its
+// support regions depend on d only through the right image's arms), so all passes of a slice run
+// on H x W scratch that stays in cache instead of on whole-volume temporaries:
+//   the volume is read in blocks of kDisparityBlock disparities into a D-major copy (one strided
+//   read per block, not per disparity), each slice is aggregated and written back into the block,
+//   and the block is scattered into the output.
+// One pass = two stages on a slice:
+//   stage 1 sums every cell's own segment (horizontal or vertical) into float sums plus uint16
+//           summed weights;
 //   stage 2 sums those over the other direction's segment of the pixel and normalises.
-// Horizontal segments use row prefix sums (one row of W x D doubles per worker), vertical ones
-// column prefix sums over blocks of kColumnBlock columns (H x block x D doubles per worker).
+// Segment sums are differences of prefix sums accumulated in double in a fixed order (x along
+// rows, y down columns), so results do not depend on the thread count.
 #include "stereo/aggregation/cbca.h"
 
 #include <algorithm>
@@ -37,110 +43,141 @@ CrossArmOptions CbcaOptions::arms() const {
 
 namespace {
 
-constexpr int kRowGrain = 4;
-constexpr int kColumnBlock = 8;
+// 16 floats = one cache line of a pixel's disparity vector.
+constexpr int kDisparityBlock = 16;
 
-struct Arms {
-  CrossArms left, right;
-  bool use_right = false;
-  int width = 0, dmin = 0;
-  // Arm of pixel (x, y) at disparity index k, intersected with the right pixel's when enabled.
-  int Get(const cv::Mat& l, const cv::Mat& r, int y, int x, int k) const {
-    int a = l.at<int16_t>(y, x);
-    const int xr = x - dmin - k;
-    if (use_right && xr >= 0 && xr < width) a = std::min<int>(a, r.at<int16_t>(y, xr));
-    return a;
-  }
+// Per-worker scratch for one H x W slice.
+struct SliceScratch {
+  std::vector<float> value;        // current values (FLT_MAX where weight is 0)
+  std::vector<uint8_t> weight;     // 0/1 weights of `value`
+  std::vector<float> sum;          // stage-1 sums
+  std::vector<uint16_t> count;     // stage-1 summed weights
+  std::vector<int16_t> left, right, up, down;  // arms of this disparity (intersected)
+  std::vector<double> prefix;      // row prefix (W + 1) or column prefix ((H + 1) x W)
+  std::vector<int32_t> prefix_w;
+  std::vector<int32_t> index_a, index_b;  // one row's segment bounds as prefix indices
+
+  SliceScratch(int w, int h)
+      : value(static_cast<size_t>(w) * h), weight(value.size()), sum(value.size()),
+        count(value.size()), left(value.size()), right(value.size()), up(value.size()),
+        down(value.size()), prefix(static_cast<size_t>(w) * (h + 1)), prefix_w(prefix.size()),
+        index_a(w), index_b(w) {}
 };
 
-struct Sums {
-  std::vector<float> value;     // W x H x D, same layout as the volume
-  std::vector<uint16_t> weight;  // summed weights
-};
-
-// Stage over horizontal segments: dst(p) = sum of src over p's horizontal segment.
-template <typename GetW>
-void HorizontalStage(int w, int h, int nd, const float* src, const GetW& src_weight,
-                     const Arms& arms, float* dst_value, uint16_t* dst_weight, float* normalised,
-                     uint8_t* normalised_weight) {
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    std::vector<double> prefix(static_cast<size_t>(w + 1) * nd);
-    std::vector<int32_t> prefix_w(static_cast<size_t>(w + 1) * nd);
-    for (int y = y0; y < y1; ++y) {
-      const size_t row = static_cast<size_t>(y) * w * nd;
-      std::fill(prefix.begin(), prefix.begin() + nd, 0.0);
-      std::fill(prefix_w.begin(), prefix_w.begin() + nd, 0);
-      for (int x = 0; x < w; ++x) {
-        for (int k = 0; k < nd; ++k) {
-          const size_t i = row + static_cast<size_t>(x) * nd + k;
-          const int wt = src_weight(i);
-          prefix[(x + 1) * nd + k] = prefix[x * nd + k] + (wt ? static_cast<double>(src[i]) : 0.0);
-          prefix_w[(x + 1) * nd + k] = prefix_w[x * nd + k] + wt;
-        }
-      }
-      for (int x = 0; x < w; ++x) {
-        for (int k = 0; k < nd; ++k) {
-          const int a = x - arms.Get(arms.left.left, arms.right.left, y, x, k);
-          const int b = x + arms.Get(arms.left.right, arms.right.right, y, x, k) + 1;
-          const size_t i = row + static_cast<size_t>(x) * nd + k;
-          const double s = prefix[b * nd + k] - prefix[a * nd + k];
-          const int32_t c = prefix_w[b * nd + k] - prefix_w[a * nd + k];
-          if (normalised != nullptr) {
-            normalised[i] = c > 0 ? static_cast<float>(s / c) : FLT_MAX;
-            normalised_weight[i] = c > 0;
-          } else {
-            dst_value[i] = static_cast<float>(s);
-            dst_weight[i] = static_cast<uint16_t>(c);
-          }
-        }
-      }
+// Arms of slice k: the left image's arm, intersected with the right image's arm at x - d when
+// enabled and inside the image.
+void SliceArms(const CrossArms& la, const CrossArms& ra, bool use_right, int w, int h, int d,
+               SliceScratch* s) {
+  const cv::Mat* lm[4] = {&la.left, &la.right, &la.up, &la.down};
+  const cv::Mat* rm[4] = {&ra.left, &ra.right, &ra.up, &ra.down};
+  int16_t* dst[4] = {s->left.data(), s->right.data(), s->up.data(), s->down.data()};
+  // Columns x with 0 <= x - d < w take the intersection.
+  const int xb = std::clamp(d, 0, w), xe = std::clamp(w + d, 0, w);
+  for (int a = 0; a < 4; ++a) {
+    for (int y = 0; y < h; ++y) {
+      const int16_t* l = lm[a]->ptr<int16_t>(y);
+      int16_t* o = dst[a] + static_cast<size_t>(y) * w;
+      std::copy(l, l + w, o);
+      if (!use_right) continue;
+      const int16_t* r = rm[a]->ptr<int16_t>(y);
+      for (int x = xb; x < xe; ++x) o[x] = std::min(o[x], r[x - d]);
     }
-  });
+  }
 }
 
-// Stage over vertical segments, the same with columns.
-template <typename GetW>
-void VerticalStage(int w, int h, int nd, const float* src, const GetW& src_weight,
-                   const Arms& arms, float* dst_value, uint16_t* dst_weight, float* normalised,
-                   uint8_t* normalised_weight) {
-  const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
-  ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-    std::vector<double> prefix(static_cast<size_t>(h + 1) * kColumnBlock * nd);
-    std::vector<int32_t> prefix_w(prefix.size());
-    for (int block = b0; block < b1; ++block) {
-      const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-      const size_t cells = static_cast<size_t>(x1 - x0) * nd;  // per prefix row
-      std::fill(prefix.begin(), prefix.begin() + cells, 0.0);
-      std::fill(prefix_w.begin(), prefix_w.begin() + cells, 0);
-      for (int y = 0; y < h; ++y) {
-        const size_t base = (static_cast<size_t>(y) * w + x0) * nd;
-        for (size_t c = 0; c < cells; ++c) {
-          const int wt = src_weight(base + c);
-          prefix[(y + 1) * cells + c] = prefix[y * cells + c] + (wt ? static_cast<double>(src[base + c]) : 0.0);
-          prefix_w[(y + 1) * cells + c] = prefix_w[y * cells + c] + wt;
-        }
-      }
-      for (int y = 0; y < h; ++y) {
-        for (int x = x0; x < x1; ++x) {
-          for (int k = 0; k < nd; ++k) {
-            const int a = y - arms.Get(arms.left.up, arms.right.up, y, x, k);
-            const int b = y + arms.Get(arms.left.down, arms.right.down, y, x, k) + 1;
-            const size_t c = static_cast<size_t>(x - x0) * nd + k;
-            const size_t i = (static_cast<size_t>(y) * w + x) * nd + k;
-            const double s = prefix[b * cells + c] - prefix[a * cells + c];
-            const int32_t n = prefix_w[b * cells + c] - prefix_w[a * cells + c];
-            if (normalised != nullptr) {
-              normalised[i] = n > 0 ? static_cast<float>(s / n) : FLT_MAX;
-              normalised_weight[i] = n > 0;
-            } else {
-              dst_value[i] = static_cast<float>(s);
-              dst_weight[i] = static_cast<uint16_t>(n);
-            }
-          }
-        }
-      }
+// Writes one row of segment results from prefix differences at [a, b): stage 1 stores sums and
+// counts, stage 2 (normalise) means (FLT_MAX for empty) and 0/1 weights. `stride` scales the
+// prefix indices (1 along a row, W down a column).
+void WriteSegments(int n, const double* __restrict prefix, const int32_t* __restrict prefix_w,
+                   const int32_t* __restrict a, const int32_t* __restrict b, bool normalise,
+                   float* __restrict out, uint16_t* __restrict out_count, float* __restrict mean,
+                   uint8_t* __restrict mean_weight) {
+  if (normalise) {
+    for (int i = 0; i < n; ++i) {
+      // Branch-free so that the loop vectorises: divide by max(c, 1), then select.
+      const double sum = prefix[b[i]] - prefix[a[i]];
+      const int32_t c = prefix_w[b[i]] - prefix_w[a[i]];
+      const float q = static_cast<float>(sum / static_cast<double>(std::max(c, 1)));
+      mean[i] = c > 0 ? q : FLT_MAX;
+      mean_weight[i] = static_cast<uint8_t>(c > 0);
     }
-  });
+  } else {
+    for (int i = 0; i < n; ++i) {
+      out[i] = static_cast<float>(prefix[b[i]] - prefix[a[i]]);
+      out_count[i] = static_cast<uint16_t>(prefix_w[b[i]] - prefix_w[a[i]]);
+    }
+  }
+}
+
+// Horizontal segment sums of (src, src_w) over each pixel's [x - left, x + right].
+template <typename W>
+void Horizontal(int w, int h, const float* __restrict src, const W* __restrict src_w,
+                SliceScratch* s, bool normalise) {
+  double* __restrict prefix = s->prefix.data();
+  int32_t* __restrict prefix_w = s->prefix_w.data();
+  int32_t* __restrict a = s->index_a.data();
+  int32_t* __restrict b = s->index_b.data();
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    // Running sums in registers: reloading prefix[x] would put a store-to-load round trip on
+    // the dependency chain of every element.
+    double run = 0.0;
+    int32_t run_w = 0;
+    prefix[0] = 0.0;
+    prefix_w[0] = 0;
+    for (int x = 0; x < w; ++x) {
+      const int wt = src_w[row + x];
+      run += wt ? static_cast<double>(src[row + x]) : 0.0;
+      run_w += wt;
+      prefix[x + 1] = run;
+      prefix_w[x + 1] = run_w;
+    }
+    const int16_t* __restrict al = s->left.data() + row;
+    const int16_t* __restrict ar = s->right.data() + row;
+    for (int x = 0; x < w; ++x) {
+      a[x] = x - al[x];
+      b[x] = x + ar[x] + 1;
+    }
+    WriteSegments(w, prefix, prefix_w, a, b, normalise, s->sum.data() + row, s->count.data() + row,
+                  s->value.data() + row, s->weight.data() + row);
+  }
+}
+
+// The same over each pixel's vertical segment [y - up, y + down], via column prefix sums built
+// row by row.
+template <typename W>
+void Vertical(int w, int h, const float* __restrict src, const W* __restrict src_w,
+              SliceScratch* s, bool normalise) {
+  double* __restrict prefix = s->prefix.data();
+  int32_t* __restrict prefix_w = s->prefix_w.data();
+  int32_t* __restrict a = s->index_a.data();
+  int32_t* __restrict b = s->index_b.data();
+  std::fill(prefix, prefix + w, 0.0);
+  std::fill(prefix_w, prefix_w + w, 0);
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    const double* __restrict p0 = prefix + row;
+    double* __restrict p1 = prefix + row + w;
+    const int32_t* __restrict q0 = prefix_w + row;
+    int32_t* __restrict q1 = prefix_w + row + w;
+    const float* __restrict v = src + row;
+    const W* __restrict vw = src_w + row;
+    for (int x = 0; x < w; ++x) {
+      p1[x] = p0[x] + (vw[x] ? static_cast<double>(v[x]) : 0.0);
+      q1[x] = q0[x] + vw[x];
+    }
+  }
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    const int16_t* __restrict au = s->up.data() + row;
+    const int16_t* __restrict ad = s->down.data() + row;
+    for (int x = 0; x < w; ++x) {
+      a[x] = (y - au[x]) * w + x;
+      b[x] = (y + ad[x] + 1) * w + x;
+    }
+    WriteSegments(w, prefix, prefix_w, a, b, normalise, s->sum.data() + row, s->count.data() + row,
+                  s->value.data() + row, s->weight.data() + row);
+  }
 }
 
 }  // namespace
@@ -158,55 +195,71 @@ void AggregateCbca(const Context& context, const CostVolume& in, const Image& le
                           "x" + std::to_string(h));
   }
   if (2 * options.l1 + 1 > 65535) throw InvalidArgument("cbca: l1 too large");
-  const size_t cells = in.num_elements();
-  CheckMemoryBudget(context, cells * (sizeof(float) * 2 + sizeof(uint16_t) + sizeof(uint8_t)),
-                    "cbca buffers for " + std::to_string(w) + "x" + std::to_string(h) + "x" +
-                        std::to_string(nd) + " (2 float volumes, weights)");
-  Arms arms;
-  arms.left = ComputeCrossArms(left, options.arms());
-  arms.use_right = options.use_right;
-  if (options.use_right) arms.right = ComputeCrossArms(right, options.arms());
-  arms.width = w;
-  arms.dmin = in.min_disparity();
+  const size_t pixels = static_cast<size_t>(w) * h;
+  const int num_blocks = (nd + kDisparityBlock - 1) / kDisparityBlock;
+  // Per worker: the block copy, the slice scratch (values, weights, sums, counts, 4 arms) and
+  // the column prefix sums.
+  const size_t per_worker = pixels * (kDisparityBlock * sizeof(float) + 4 + 1 + 4 + 2 + 4 * 2) +
+                            static_cast<size_t>(w) * (h + 1) * (sizeof(double) + sizeof(int32_t));
+  const size_t workers = static_cast<size_t>(std::min(NumThreads(), num_blocks));
+  CheckMemoryBudget(context, pixels * nd * sizeof(float) + workers * per_worker,
+                    "cbca output " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+                        std::to_string(nd) + " float32 plus per-thread slice scratch");
+  CrossArms left_arms = ComputeCrossArms(left, options.arms());
+  CrossArms right_arms;
+  if (options.use_right) right_arms = ComputeCrossArms(right, options.arms());
+  const int dmin = in.min_disparity();
+  const bool similarity = in.polarity() == Polarity::kSimilarity;
 
-  out->Reset(w, h, in.min_disparity(), nd, CostType::kF32, in.polarity());
-  float* cur = out->data<float>();
-  std::vector<uint8_t> cur_w(cells);
-  // Input -> float values and 0/1 weights (non-computable cells weigh 0).
+  out->Reset(w, h, dmin, nd, CostType::kF32, in.polarity());
+  float* dst = out->data<float>();
   internal::DispatchType(in, [&](auto tag) {
     using T = decltype(tag);
     const T* src = in.data<T>();
     const T worst = static_cast<T>(in.WorstValue());
-    ParallelFor(0, h, 16, [&](int y0, int y1) {
-      for (size_t i = static_cast<size_t>(y0) * w * nd; i < static_cast<size_t>(y1) * w * nd; ++i) {
-        const bool ok = internal::Computable(src[i], worst);
-        cur[i] = ok ? static_cast<float>(src[i]) : FLT_MAX;
-        cur_w[i] = ok;
+    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
+      SliceScratch s(w, h);
+      std::vector<float> block(pixels * kDisparityBlock);
+      std::vector<uint8_t> block_w(block.size());
+      for (int blk = b0; blk < b1; ++blk) {
+        const int k0 = blk * kDisparityBlock, nk = std::min(nd, k0 + kDisparityBlock) - k0;
+        // Gather: block[j][p] = volume(p, k0 + j); non-computable cells weigh 0.
+        for (size_t p = 0; p < pixels; ++p) {
+          const T* cell = src + p * nd + k0;
+          for (int j = 0; j < nk; ++j) {
+            const bool ok = internal::Computable(cell[j], worst);
+            block[j * pixels + p] = ok ? static_cast<float>(cell[j]) : FLT_MAX;
+            block_w[j * pixels + p] = ok;
+          }
+        }
+        for (int j = 0; j < nk; ++j) {
+          SliceArms(left_arms, right_arms, options.use_right, w, h, dmin + k0 + j, &s);
+          std::copy(block.begin() + j * pixels, block.begin() + (j + 1) * pixels, s.value.begin());
+          std::copy(block_w.begin() + j * pixels, block_w.begin() + (j + 1) * pixels, s.weight.begin());
+          for (int it = 0; it < options.iterations; ++it) {
+            // Stage 1 adds values of weight 0/1; stage 2 adds stage-1 sums and their counts, so
+            // the quotient is the mean over all computable cells of the cross-shaped support.
+            if (it % 2 == 0) {
+              Horizontal(w, h, s.value.data(), s.weight.data(), &s, false);
+              Vertical(w, h, s.sum.data(), s.count.data(), &s, true);
+            } else {
+              Vertical(w, h, s.value.data(), s.weight.data(), &s, false);
+              Horizontal(w, h, s.sum.data(), s.count.data(), &s, true);
+            }
+          }
+          float* slice = block.data() + j * pixels;
+          for (size_t p = 0; p < pixels; ++p) {
+            // FLT_MAX marks empty supports; the float similarity worst value is lowest().
+            slice[p] = similarity && !s.weight[p] ? -FLT_MAX : s.value[p];
+          }
+        }
+        for (size_t p = 0; p < pixels; ++p) {
+          float* cell = dst + p * nd + k0;
+          for (int j = 0; j < nk; ++j) cell[j] = block[j * pixels + p];
+        }
       }
     });
   });
-  Sums tmp;
-  tmp.value.resize(cells);
-  tmp.weight.resize(cells);
-  const auto w_cur = [&](size_t i) { return static_cast<int>(cur_w[i]); };
-  const auto w_tmp = [&](size_t i) { return static_cast<int>(tmp.weight[i]); };
-  for (int it = 0; it < options.iterations; ++it) {
-    // Stage 1 adds values of weight 0/1; stage 2 adds stage-1 sums and their counts, so the
-    // quotient is the mean over all computable cells of the cross-shaped support.
-    if (it % 2 == 0) {
-      HorizontalStage(w, h, nd, cur, w_cur, arms, tmp.value.data(), tmp.weight.data(), nullptr, nullptr);
-      VerticalStage(w, h, nd, tmp.value.data(), w_tmp, arms, nullptr, nullptr, cur, cur_w.data());
-    } else {
-      VerticalStage(w, h, nd, cur, w_cur, arms, tmp.value.data(), tmp.weight.data(), nullptr, nullptr);
-      HorizontalStage(w, h, nd, tmp.value.data(), w_tmp, arms, nullptr, nullptr, cur, cur_w.data());
-    }
-  }
-  if (in.polarity() == Polarity::kSimilarity) {
-    // FLT_MAX marks empty supports; the float similarity worst value is lowest().
-    for (size_t i = 0; i < cells; ++i) {
-      if (!cur_w[i]) cur[i] = -FLT_MAX;
-    }
-  }
 }
 
 void CbcaStage::Run(const Context& context, StereoFrame* frame) const {
