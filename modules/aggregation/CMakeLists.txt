@@ -17,3 +17,6 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(stereo_aggregation PRIVATE
     -mno-avx256-split-unaligned-load -mno-avx256-split-unaligned-store)
 endif()
+# The cbca and scanline inner loops run over the disparity (scanline) or along rows (cbca) with
+# trip counts unknown at compile time; -O2's very-cheap vectoriser skips such loops.
+set_source_files_properties(src/cbca.cc src/scanline.cc PROPERTIES COMPILE_OPTIONS "-O3")

@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "stereo/core/error.h"
@@ -46,53 +48,113 @@ float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
   return d;
 }
 
-// Max channel difference of every pixel to its left neighbour (dx) and upper neighbour (dy);
-// 0 in the first column / row. A step along r = (0, ±1) or (±1, 0) between p and p - r looks up
-// the pixel of the pair that lies to the right / below.
-struct NeighbourDiffs {
-  cv::Mat dx, dy;  // CV_32FC1
-  explicit NeighbourDiffs(const cv::Mat& m)
-      : dx(m.rows, m.cols, CV_32FC1, cv::Scalar(0)), dy(m.rows, m.cols, CV_32FC1, cv::Scalar(0)) {
+// Colour edges: ex(y, x) = 1 when the max channel difference of (y, x) to its left neighbour is
+// >= tau, ey(y, x) the same to its upper neighbour; 0 in the first column / row. A step along
+// r = (0, +-1) or (+-1, 0) between p and p - r looks up the pixel of the pair that lies to the
+// right / below.
+struct EdgeFlags {
+  int w = 0;
+  std::vector<uint8_t> ex, ey;  // H x W
+  EdgeFlags(const cv::Mat& m, float tau)
+      : w(m.cols), ex(static_cast<size_t>(m.rows) * m.cols, 0), ey(ex.size(), 0) {
     for (int y = 0; y < m.rows; ++y)
       for (int x = 0; x < m.cols; ++x) {
-        if (x > 0) dx.at<float>(y, x) = ColourDiff(m, y, x, y, x - 1);
-        if (y > 0) dy.at<float>(y, x) = ColourDiff(m, y, x, y - 1, x);
+        const size_t i = static_cast<size_t>(y) * w + x;
+        if (x > 0) ex[i] = ColourDiff(m, y, x, y, x - 1) >= tau;
+        if (y > 0) ey[i] = ColourDiff(m, y, x, y - 1, x) >= tau;
       }
-  }
-  // Dc between (y, x) and (qy, qx), 4-neighbours.
-  float Between(int y, int x, int qy, int qx) const {
-    if (qy == y) return dx.at<float>(y, std::max(x, qx));
-    return dy.at<float>(std::max(y, qy), x);
   }
 };
 
 struct Context2 {
   const float* cost = nullptr;  // W x H x D floats, non-computable cells already replaced
-  const NeighbourDiffs* left = nullptr;
-  const NeighbourDiffs* right = nullptr;
+  const EdgeFlags* left = nullptr;
+  const EdgeFlags* right = nullptr;
   int w = 0, h = 0, nd = 0, dmin = 0;
-  ScanlineOptions o;
+  float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
 };
 
+// Per-worker buffers of one step.
+struct StepScratch {
+  std::vector<float> p1, p2;
+  explicit StepScratch(int nd) : p1(nd), p2(nd) {}
+};
+
+// Minimum of n floats; eight independent lanes so the loop vectorises (min is exact, so the
+// order does not matter).
+float MinOf(const float* v, int n) {
+  float lanes[8];
+  int k = 0;
+  if (n >= 8) {
+    for (int i = 0; i < 8; ++i) lanes[i] = v[i];
+    for (k = 8; k + 8 <= n; k += 8)
+      for (int i = 0; i < 8; ++i) lanes[i] = std::min(lanes[i], v[k + i]);
+  } else {
+    for (int i = 0; i < 8; ++i) lanes[i] = v[0];
+  }
+  float m = lanes[0];
+  for (int i = 1; i < 8; ++i) m = std::min(m, lanes[i]);
+  for (; k < n; ++k) m = std::min(m, v[k]);
+  return m;
+}
+
 // One step of the recursion at p = (y, x) coming from q = p - r = (qy, qx); writes l (D values).
-void Step(const Context2& c, int y, int x, int qy, int qx, const float* lq, float* l) {
+// lq and l point at element 0 of buffers padded with +inf at [-1] and [nd], so the +-1 neighbours
+// need no bounds tests (min with +inf is a no-op).
+void Step(const Context2& c, int y, int x, int qy, int qx, const float* __restrict lq,
+          float* __restrict l,
+          StepScratch* s) {
   const float* cp = c.cost + (static_cast<size_t>(y) * c.w + x) * c.nd;
-  float minq = lq[0];
-  for (int k = 1; k < c.nd; ++k) minq = std::min(minq, lq[k]);
-  const bool d1 = c.left->Between(y, x, qy, qx) >= c.o.tau;
+  const float minq = MinOf(lq, c.nd);
+  // The right-image pair of disparity index k is (x - dmin - k, qx - dmin - k); its edge flag is
+  // at column hi - dmin - k of row `er`, defined when both pixels are inside the image.
+  const uint8_t* er;
+  int d1, hi, lo;
+  if (qy == y) {
+    hi = std::max(x, qx);
+    lo = std::min(x, qx);
+    d1 = c.left->ex[static_cast<size_t>(y) * c.w + hi];
+    er = c.right->ex.data() + static_cast<size_t>(y) * c.w;
+  } else {
+    hi = lo = x;
+    const int ye = std::max(y, qy);
+    d1 = c.left->ey[static_cast<size_t>(ye) * c.w + x];
+    er = c.right->ey.data() + static_cast<size_t>(ye) * c.w;
+  }
+  // k with lo - dmin - k >= 0 and hi - dmin - k < w.
+  const int kb = std::clamp(hi - c.dmin - c.w + 1, 0, c.nd);
+  const int ke = std::clamp(lo - c.dmin + 1, kb, c.nd);
+  float* __restrict p1 = s->p1.data();
+  float* __restrict p2 = s->p2.data();
+  for (int k = 0; k < kb; ++k) {
+    p1[k] = c.p1[d1];
+    p2[k] = c.p2[d1];
+  }
+  const int e0 = hi - c.dmin;
+  for (int k = kb; k < ke; ++k) {
+    const int n = d1 + er[e0 - k];
+    p1[k] = c.p1[n];
+    p2[k] = c.p2[n];
+  }
+  for (int k = ke; k < c.nd; ++k) {
+    p1[k] = c.p1[d1];
+    p2[k] = c.p2[d1];
+  }
   for (int k = 0; k < c.nd; ++k) {
-    const int xr = x - c.dmin - k, xqr = qx - c.dmin - k;
-    bool d2 = false;
-    if (xr >= 0 && xr < c.w && xqr >= 0 && xqr < c.w) d2 = c.right->Between(y, xr, qy, xqr) >= c.o.tau;
-    const float div = d1 && d2 ? 10.0f : (d1 || d2 ? 4.0f : 1.0f);
-    const float p1 = c.o.pi1 / div, p2 = c.o.pi2 / div;
     float m = lq[k];
-    if (k > 0) m = std::min(m, lq[k - 1] + p1);
-    if (k + 1 < c.nd) m = std::min(m, lq[k + 1] + p1);
-    m = std::min(m, minq + p2);
+    m = std::min(m, lq[k - 1] + p1[k]);
+    m = std::min(m, lq[k + 1] + p1[k]);
+    m = std::min(m, minq + p2[k]);
     l[k] = cp[k] + m - minq;
   }
 }
+
+// A path buffer of nd values padded with +inf on both sides; Data() is element 0.
+struct PathBuffer {
+  std::vector<float> v;
+  explicit PathBuffer(int nd) : v(nd + 2, std::numeric_limits<float>::infinity()) {}
+  float* Data() { return v.data() + 1; }
+};
 
 }  // namespace
 
@@ -131,57 +193,67 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
   });
   Context2 c;
   c.cost = cost.data();
-  const NeighbourDiffs left_diffs(left.pixels), right_diffs(right.pixels);
-  c.left = &left_diffs;
-  c.right = &right_diffs;
+  const EdgeFlags left_edges(left.pixels, options.tau), right_edges(right.pixels, options.tau);
+  c.left = &left_edges;
+  c.right = &right_edges;
   c.w = w;
   c.h = h;
   c.nd = nd;
   c.dmin = in.min_disparity();
-  c.o = options;
+  const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
+  for (int i = 0; i < 3; ++i) {
+    c.p1[i] = options.pi1 / divisors[i];
+    c.p2[i] = options.pi2 / divisors[i];
+  }
   out->Reset(w, h, in.min_disparity(), nd, CostType::kF32, Polarity::kCost);
   float* o = out->data<float>();
   auto at = [&](int y, int x) { return (static_cast<size_t>(y) * w + x) * nd; };
 
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    std::vector<float> a(nd), b(nd);
+    PathBuffer pa(nd), pb(nd);
+    StepScratch scratch(nd);
     for (int y = y0; y < y1; ++y) {
+      float* a = pa.Data();
+      float* b = pb.Data();
       for (int x = 0; x < w; ++x) {  // left -> right
         if (x == 0) {
-          std::copy(c.cost + at(y, 0), c.cost + at(y, 0) + nd, a.begin());
+          std::copy(c.cost + at(y, 0), c.cost + at(y, 0) + nd, a);
         } else {
-          Step(c, y, x, y, x - 1, a.data(), b.data());
-          a.swap(b);
+          Step(c, y, x, y, x - 1, a, b, &scratch);
+          std::swap(a, b);
         }
-        std::copy(a.begin(), a.end(), o + at(y, x));
+        std::copy(a, a + nd, o + at(y, x));
       }
       for (int x = w - 1; x >= 0; --x) {  // right -> left
         if (x == w - 1) {
-          std::copy(c.cost + at(y, x), c.cost + at(y, x) + nd, a.begin());
+          std::copy(c.cost + at(y, x), c.cost + at(y, x) + nd, a);
         } else {
-          Step(c, y, x, y, x + 1, a.data(), b.data());
-          a.swap(b);
+          Step(c, y, x, y, x + 1, a, b, &scratch);
+          std::swap(a, b);
         }
-        for (int k = 0; k < nd; ++k) o[at(y, x) + k] += a[k];
+        float* dst = o + at(y, x);
+        for (int k = 0; k < nd; ++k) dst[k] += a[k];
       }
     }
   });
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
   ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-    std::vector<float> a(static_cast<size_t>(kColumnBlock) * nd), b(a.size());
+    // One padded path buffer pair per column of the block.
+    std::vector<PathBuffer> pa(kColumnBlock, PathBuffer(nd)), pb(kColumnBlock, PathBuffer(nd));
+    StepScratch scratch(nd);
     for (int block = b0; block < b1; ++block) {
       const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
       for (int pass = 0; pass < 2; ++pass) {  // top -> bottom, then bottom -> top
         for (int i = 0; i < h; ++i) {
           const int y = pass == 0 ? i : h - 1 - i, qy = pass == 0 ? y - 1 : y + 1;
           for (int x = x0; x < x1; ++x) {
-            float* la = a.data() + static_cast<size_t>(x - x0) * nd;
-            float* lb = b.data() + static_cast<size_t>(x - x0) * nd;
+            float* la = pa[x - x0].Data();
             if (i == 0) {
               std::copy(c.cost + at(y, x), c.cost + at(y, x) + nd, la);
             } else {
-              Step(c, y, x, qy, x, la, lb);
-              std::copy(lb, lb + nd, la);
+              Step(c, y, x, qy, x, la, pb[x - x0].Data(), &scratch);
+              std::swap(pa[x - x0], pb[x - x0]);
+              la = pa[x - x0].Data();
             }
             float* dst = o + at(y, x);
             if (pass == 0) {
