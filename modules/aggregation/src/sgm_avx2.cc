@@ -18,6 +18,8 @@ namespace stereo::aggregation::sgm_internal {
 #ifdef __AVX2__
 namespace {
 
+constexpr int kPrefetchPixels = 12;  // prefetch distance along the row (6 and 12 measured equal)
+
 // Costs of pixel (y, x) as uint16 with padded lanes = max, for the fused sweep.
 inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
   int k = 0;
@@ -66,6 +68,8 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
   alignas(32) SumT sums[1024 + 16];
   const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
   const bool direct_u8 = p.in->type() == CostType::kU8 && p.nd % 16 == 0;
+  const int in_bytes = p.nd * static_cast<int>(CostTypeSize(p.in->type()));
+  const int out_bytes = p.nd * static_cast<int>(CostTypeSize(out->type()));
 
   for (int i = 0; i < p.height; ++i) {
     const int y = backward ? p.height - 1 - i : i;
@@ -97,6 +101,18 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       // uint8 volumes with whole chunks are widened in the chunk loop, others staged in c.
       const uint8_t* c8 = direct_u8 ? p.in->pixel<uint8_t>(y, x) : nullptr;
       if (!direct_u8) LoadPixelCosts16(p, y, x, c);
+      // The input and (for the sweep that arrives second) the output row come from DRAM, far
+      // from where the hardware prefetcher expects them at a row start: fetch a few pixels ahead.
+      if (j + kPrefetchPixels < p.width) {
+        const int xa = backward ? x - kPrefetchPixels : x + kPrefetchPixels;
+        const char* in_ahead = static_cast<const char*>(p.in->raw()) +
+                               (static_cast<size_t>(y) * p.width + xa) * in_bytes;
+        for (int b = 0; b < in_bytes; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        if (add && direct) {
+          const char* out_ahead = reinterpret_cast<const char*>(out->pixel<uint16_t>(y, xa));
+          for (int b = 0; b < out_bytes; b += 64) _mm_prefetch(out_ahead + b, _MM_HINT_T0);
+        }
+      }
       const uint16_t* lp[kDirs];
       uint16_t* l[kDirs];
       uint16_t* minl[kDirs];
