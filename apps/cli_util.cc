@@ -35,9 +35,10 @@ void CheckOutputPath(const std::string& path, const std::vector<std::string>& ex
   const size_t slash = path.find_last_of('/');
   const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
   struct stat info {};
-  if (stat(dir.c_str(), &info) != 0 || !S_ISDIR(info.st_mode)) {
+  if (stat(dir.c_str(), &info) != 0) {
     throw IoError(flag + " '" + path + "': directory '" + dir + "' does not exist");
   }
+  if (!S_ISDIR(info.st_mode)) throw IoError(flag + " '" + path + "': '" + dir + "' is not a directory");
   if (access(dir.c_str(), W_OK) != 0) {
     throw IoError(flag + " '" + path + "': directory '" + dir + "' is not writable");
   }
@@ -69,6 +70,21 @@ void CheckWeightsFile(const std::string& path) {
   if (got < sizeof(prefix) || prefix[8] != '{' || size < 8 || header > static_cast<uint64_t>(size) - 8) {
     throw FormatError("weights file '" + path + "' is not a safetensors file (expected an 8-byte header length " +
                       "followed by a JSON header of that many bytes)");
+  }
+}
+
+void WriteOutputs(const std::vector<OutputWrite>& writes) {
+  std::vector<std::string> created;
+  try {
+    for (const OutputWrite& w : writes) {
+      struct stat info {};
+      const bool existed = stat(w.path.c_str(), &info) == 0;
+      w.write();
+      if (!existed) created.push_back(w.path);
+    }
+  } catch (...) {
+    for (const std::string& path : created) std::remove(path.c_str());
+    throw;
   }
 }
 

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -21,6 +22,15 @@ void CheckInputFile(const std::string& path, const std::string& what);
 // length, a JSON header starting with '{' that fits the file), so that a wrong --weights fails
 // before any work instead of deep inside a learned stage. Throws FormatError naming the file.
 void CheckWeightsFile(const std::string& path);
+// Output files of one command: each `write` creates its `path` (atomically, see io.h). Runs them in
+// order; when one throws (a failure CheckOutputPath could not foresee, e.g. a read-only file
+// system seen as writable by root), the files written by the earlier ones are removed again if
+// they did not exist before, so a failed command leaves no new output behind. Then rethrows.
+struct OutputWrite {
+  std::string path;
+  std::function<void()> write;
+};
+void WriteOutputs(const std::vector<OutputWrite>& writes);
 // Creates `path` and its parents (like mkdir -p); throws IoError naming the path.
 void MakeDirectories(const std::string& path);
 

@@ -107,8 +107,10 @@ int RunMatch(int argc, char** argv) {
     colored = io::ColorizeDisparity(frame.disparity, static_cast<float>(frame.min_disparity),
                                     static_cast<float>(frame.max_disparity - 1));
   }
-  if (!output.empty()) io::WriteDisparity(output, frame.disparity);
-  if (!color.empty()) io::WriteImage(color, colored);
+  std::vector<OutputWrite> writes;
+  if (!output.empty()) writes.push_back({output, [&] { io::WriteDisparity(output, frame.disparity); }});
+  if (!color.empty()) writes.push_back({color, [&] { io::WriteImage(color, colored); }});
+  WriteOutputs(writes);
 
   if (!quiet) {
     std::printf("pipeline  %s\n", spec.ToString().c_str());
