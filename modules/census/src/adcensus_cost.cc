@@ -1,5 +1,7 @@
 // adcensus: Mei et al. 2011 combination of colour AD and Census Hamming distance.
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
 #include <vector>
 
 #include "cost_common.h"
@@ -20,6 +22,44 @@ bool IsIntegral(const cv::Mat& pixels) {
     }
   }
   return true;
+}
+
+// One row of the integral-image path: intensities as ints, so the AD sum is exact integer
+// arithmetic (the same value the float path computes for whole numbers) and indexes the table
+// directly. C channels and Words descriptor words are compile-time constants so the per-disparity
+// loop has no inner loops. lrow[c][x] / rrev[c][j] as in ReversedRows; ldesc[w][x] / rdesc[w][j]
+// likewise (rdesc reversed).
+template <int C, int Words>
+void IntegralRow(int width, int min_disparity, int num_disparities, const int32_t* lrow,
+                 const int32_t* rrev, const uint64_t* ldesc, const uint64_t* rdesc,
+                 const float* ad_term, const float* census_term, float worst, float* out_row) {
+  for (int x = 0; x < width; ++x) {
+    float* out = out_row + static_cast<size_t>(x) * num_disparities;
+    int kb, ke;
+    ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    FillOutside(out, kb, ke, num_disparities, worst);
+    const int base = width - 1 - x + min_disparity;
+    int lv[C];
+    for (int c = 0; c < C; ++c) lv[c] = lrow[c * width + x];
+    uint64_t ld[Words];
+    for (int w = 0; w < Words; ++w) ld[w] = ldesc[w * width + x];
+    for (int k = kb; k < ke; ++k) {
+      const int j = base + k;
+      int sum = 0;
+      for (int c = 0; c < C; ++c) sum += std::abs(lv[c] - rrev[c * width + j]);
+      int hamming = 0;
+      for (int w = 0; w < Words; ++w) hamming += __builtin_popcountll(ld[w] ^ rdesc[w * width + j]);
+      out[k] = ad_term[sum] + census_term[hamming];
+    }
+  }
+}
+
+using IntegralRowFn = void (*)(int, int, int, const int32_t*, const int32_t*, const uint64_t*,
+                               const uint64_t*, const float*, const float*, float, float*);
+
+IntegralRowFn PickIntegralRow(int channels, int words) {
+  if (channels == 1) return words == 1 ? IntegralRow<1, 1> : IntegralRow<1, 2>;
+  return words == 1 ? IntegralRow<3, 1> : IntegralRow<3, 2>;
 }
 
 }  // namespace
@@ -59,6 +99,34 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
     census_term[h] = 1.0f - std::exp(-static_cast<float>(h) / options.lambda_census);
   }
 
+  if (tabulate_ad && (channels == 1 || channels == 3) && (words == 1 || words == 2)) {
+    const IntegralRowFn row_fn = PickIntegralRow(channels, words);
+    ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+      std::vector<int32_t> lrow(static_cast<size_t>(channels) * width), rrev(lrow.size());
+      std::vector<uint64_t> ldesc(static_cast<size_t>(words) * width), rdesc(ldesc.size());
+      for (int y = y0; y < y1; ++y) {
+        for (int c = 0; c < channels; ++c) {
+          const float* l = lp[c].ptr<float>(y);
+          const float* r = rp[c].ptr<float>(y);
+          for (int x = 0; x < width; ++x) {
+            lrow[static_cast<size_t>(c) * width + x] = static_cast<int32_t>(l[x]);
+            rrev[static_cast<size_t>(c) * width + width - 1 - x] = static_cast<int32_t>(r[x]);
+          }
+        }
+        for (int w = 0; w < words; ++w) {
+          const uint64_t* l = ld.row(w, y);
+          const uint64_t* r = rd.row(w, y);
+          for (int x = 0; x < width; ++x) {
+            ldesc[static_cast<size_t>(w) * width + x] = l[x];
+            rdesc[static_cast<size_t>(w) * width + width - 1 - x] = r[x];
+          }
+        }
+        row_fn(width, min_disparity, num_disparities, lrow.data(), rrev.data(), ldesc.data(),
+               rdesc.data(), ad_term_of_sum.data(), census_term.data(), worst, cost->pixel<float>(y, 0));
+      }
+    });
+    return;
+  }
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<float> crev;
     std::vector<uint64_t> drev(static_cast<size_t>(words) * width);
