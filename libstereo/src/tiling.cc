@@ -8,11 +8,13 @@
 namespace stereo {
 namespace {
 
-// Bytes per cost-volume cell assumed by the automatic layout: a float volume plus an aggregated
-// copy (SGM, CBCA keep two). Stages with bigger buffers are caught by the retry in RunTiled.
-constexpr size_t kBytesPerCell = 8;
-// Per-pixel bytes for descriptors and images (two 64-bit census words per view, float images).
-constexpr size_t kBytesPerPixel = 64;
+// Bytes per cost-volume cell assumed by the automatic layout: one float volume, the largest
+// buffer of most stages (census/SGM keep 1-2 bytes, CBCA and scanline up to 11). A band that
+// still exceeds the budget is caught by the retry in RunTiled; a guess on the safe side would
+// instead make every band mostly overlap.
+constexpr size_t kBytesPerCell = 4;
+// Per-pixel bytes for descriptors and images (census words of both views, float images).
+constexpr size_t kBytesPerPixel = 32;
 
 // Rows [begin, end) of `mat`, copied so that every stage sees a continuous matrix.
 cv::Mat Rows(const cv::Mat& mat, int begin, int end) { return mat.rowRange(begin, end).clone(); }

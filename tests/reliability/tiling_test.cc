@@ -1,6 +1,7 @@
 // RunTiled (stereo/core/tiling.h): tiled vs untiled runs, automatic band heights from the memory
 // budget, and `stereo match --tile`.
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -81,7 +82,7 @@ TEST(TilingOptions, RejectsNegativeValues) {
 
 TEST(AutoBandRows, FollowsTheBudget) {
   const size_t per_row = EstimateBytesPerRow(100, 16);
-  EXPECT_EQ(per_row, 100u * (16u * 8u + 64u));
+  EXPECT_EQ(per_row, 100u * (16u * 4u + 32u));
   EXPECT_EQ(AutoBandRows(100, 50, 16, 0, 8), 50);                  // no budget: one band
   EXPECT_EQ(AutoBandRows(100, 50, 16, per_row * 50, 8), 50);       // everything fits
   EXPECT_EQ(AutoBandRows(100, 50, 16, per_row * 30 + 5, 8), 14);   // 30 rows - 2 x 8 overlap
@@ -140,8 +141,9 @@ TEST(RunTiled, SgmDiffersOnlyInFewPixels) {
   EXPECT_EQ(report.num_bands, 4);
   const int different = CountDifferent(tiled.disparity.values, full.disparity.values);
   // Paths restart at band edges 16 rows outside the kept rows; their influence has mostly decayed.
-  EXPECT_LT(different, 131 * 97 / 50) << different << " pixels differ";
-  EXPECT_EQ(CountDifferent(tiled.disparity_right.values, full.disparity_right.values) < 131 * 97 / 50, true);
+  EXPECT_LT(different, 131 * 97 / 200) << different << " pixels differ";
+  std::printf("sgm tiled (4 bands, overlap 16): %d of %d pixels differ from untiled\n", different, 131 * 97);
+  EXPECT_LT(CountDifferent(tiled.disparity_right.values, full.disparity_right.values), 131 * 97 / 200);
   ASSERT_FALSE(tiled.outliers.empty());
   EXPECT_EQ(tiled.outliers.rows, 97);
   EXPECT_EQ(tiled.outliers.type(), full.outliers.type());
@@ -175,8 +177,16 @@ TEST(RunTiled, AutoFitsABudgetTheFullVolumeExceeds) {
   StereoFrame tiled = Frame(pair);
   const TilingReport report = RunTiled(pipeline, context, &tiled, options);
   EXPECT_GT(report.num_bands, 1);
+  std::printf("600 KiB budget: %d bands of %d rows after %d attempt(s)\n", report.num_bands, report.band_rows,
+              report.attempts);
   EXPECT_EQ(tiled.disparity.height(), 97);
   EXPECT_GT(tiled.disparity.Density(), 0.9);
+  // The automatic layout is an ordinary layout: forcing its band height reproduces it exactly.
+  options.band_rows = report.band_rows;
+  StereoFrame again = Frame(pair);
+  const TilingReport forced_report = RunTiled(pipeline, context, &again, options);
+  EXPECT_EQ(forced_report.num_bands, report.num_bands);
+  EXPECT_EQ(CountDifferent(again.disparity.values, tiled.disparity.values), 0);
 
   // A forced band height that does not fit is not silently shrunk.
   options.band_rows = 97;

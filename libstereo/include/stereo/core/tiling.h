@@ -47,8 +47,9 @@ struct TilingReport {
   std::vector<StageTiming> timings;
 };
 
-// Bytes one image row is expected to need in the largest stage buffer (a W x D cost volume of
-// floats plus descriptors): the basis of the automatic band height.
+// Bytes one image row is expected to need in the largest stage buffer (a row of a W x D float
+// cost volume plus descriptors, W * (4 * D + 32)): the basis of the automatic band height. Stages
+// with bigger buffers make the first layout fail, and RunTiled then shrinks the bands.
 size_t EstimateBytesPerRow(int width, int num_disparities);
 
 // Central rows per band for an automatic layout: the largest band whose estimated buffers
