@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #ifdef __AVX2__
@@ -99,56 +100,58 @@ inline int BestIndex(const T* curve, int lo, int hi) {
   return best;
 }
 
-// Right view, one row: best[q], index[q] over the volume row in left-pixel order.
-template <typename T, bool kSimilarity>
-void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<int32_t>* index) {
+// Right view, one row: best[q], index[q] over the volume row in left-pixel order. Index type I is
+// int32_t (kNoIndex = -1) in general and uint16_t (kNoIndex = 0xFFFF) for uint16 cost volumes
+// with fewer than 65535 disparities, where the AVX2 loop then updates 16 indices per blend
+// instead of 8 (measured: the right view's share of wta ~1.6x faster).
+template <typename I>
+constexpr I kNoIndex = static_cast<I>(-1);
+
+template <typename T, bool kSimilarity, typename I>
+void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<I>* index) {
   const int span = width + nd - 1;
   best->assign(span, kSimilarity ? std::numeric_limits<T>::lowest() : std::numeric_limits<T>::max());
-  index->assign(span, -1);
+  index->assign(span, kNoIndex<I>);
   T* bv = best->data();
-  int32_t* bi = index->data();
+  I* bi = index->data();
   for (int x = 0; x < width; ++x) {
     const T* c = row + static_cast<size_t>(x) * nd;
     T* b = bv + (width - 1 - x);
-    int32_t* ix = bi + (width - 1 - x);
+    I* ix = bi + (width - 1 - x);
     int k = 0;
 #ifdef __AVX2__
-    if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
-      // index stored as int32: two halves of 8 lanes each.
+    if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
+      // Strictly smaller (unsigned compare via the sign-bias trick) takes the new index.
       const __m256i bias = _mm256_set1_epi16(static_cast<short>(0x8000));
+      const __m256i lanes = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
       for (; k + 16 <= nd; k += 16) {
         const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + k));
         const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + k));
         const __m256i lt = _mm256_cmpgt_epi16(_mm256_xor_si256(o, bias), _mm256_xor_si256(v, bias));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(b + k), _mm256_min_epu16(v, o));
-        const __m256i kv_lo = _mm256_add_epi32(_mm256_set1_epi32(k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
-        const __m256i kv_hi = _mm256_add_epi32(kv_lo, _mm256_set1_epi32(8));
-        const __m256i m_lo = _mm256_cvtepi16_epi32(_mm256_castsi256_si128(lt));
-        const __m256i m_hi = _mm256_cvtepi16_epi32(_mm256_extracti128_si256(lt, 1));
+        const __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k)), lanes);
         __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
-        __m256i* i1 = reinterpret_cast<__m256i*>(ix + k + 8);
-        _mm256_storeu_si256(i0, _mm256_blendv_epi8(_mm256_loadu_si256(i0), kv_lo, m_lo));
-        _mm256_storeu_si256(i1, _mm256_blendv_epi8(_mm256_loadu_si256(i1), kv_hi, m_hi));
+        _mm256_storeu_si256(i0, _mm256_blendv_epi8(_mm256_loadu_si256(i0), kv, lt));
       }
     }
 #endif
     for (; k < nd; ++k) {
       if (kSimilarity ? c[k] > b[k] : c[k] < b[k]) {
         b[k] = c[k];
-        ix[k] = k;
+        ix[k] = static_cast<I>(k);
       }
     }
   }
 }
 
-template <typename T, bool kSimilarity>
+template <typename T, bool kSimilarity, typename I>
 void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* left,
               DisparityMap* right) {
   const int width = cost.width(), height = cost.height(), nd = cost.num_disparities();
   const int dmin = cost.min_disparity();
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<T> best;
-    std::vector<int32_t> index;
+    std::vector<I> index;
     for (int y = y0; y < y1; ++y) {
       float* out = left->values.ptr<float>(y);
       for (int x = 0; x < width; ++x) {
@@ -172,7 +175,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
         out[x] = static_cast<float>(dmin + k + offset);
       }
       if (right == nullptr) continue;
-      RightRowBest<T, kSimilarity>(cost.pixel<T>(y, 0), width, nd, &best, &index);
+      RightRowBest<T, kSimilarity, I>(cost.pixel<T>(y, 0), width, nd, &best, &index);
       float* rout = right->values.ptr<float>(y);
       for (int xr = 0; xr < width; ++xr) {
         const int q = width - 1 - dmin - xr;  // see the file comment
@@ -183,7 +186,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
           continue;
         }
         // No strict improvement over the initial extreme value: all candidates tie, take lo.
-        const int k = index[q] < 0 ? lo : index[q];
+        const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
         const auto get = [&](int t) {
           return AsCost<T, kSimilarity>(cost.pixel<T>(y, xr + dmin + t)[t]);
         };
@@ -205,9 +208,13 @@ template <typename T>
 void WtaDispatch(const CostVolume& cost, const WtaOptions& options, DisparityMap* left,
                  DisparityMap* right) {
   if (cost.polarity() == Polarity::kCost) {
-    WtaTyped<T, false>(cost, options, left, right);
+    if (std::is_same_v<T, uint16_t> && cost.num_disparities() < 65535) {
+      WtaTyped<T, false, uint16_t>(cost, options, left, right);
+    } else {
+      WtaTyped<T, false, int32_t>(cost, options, left, right);
+    }
   } else {
-    WtaTyped<T, true>(cost, options, left, right);
+    WtaTyped<T, true, int32_t>(cost, options, left, right);
   }
 }
 
