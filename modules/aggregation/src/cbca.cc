@@ -8,6 +8,9 @@
 //   stage 1 sums every cell's own segment (horizontal or vertical) into float sums plus uint16
 //           summed weights;
 //   stage 2 sums those over the other direction's segment of the pixel and normalises.
+// Vertical segments are rows of the transposed slice: stage 1 writes its output transposed, so
+// every stage runs along contiguous rows with one row of prefix sums in L1 (column prefix sums
+// over the whole slice would miss the cache at every segment end).
 // Segment sums are differences of prefix sums accumulated in double in a fixed order (x along
 // rows, y down columns), so results do not depend on the thread count.
 #include "stereo/aggregation/cbca.h"
@@ -46,137 +49,123 @@ namespace {
 // 16 floats = one cache line of a pixel's disparity vector.
 constexpr int kDisparityBlock = 16;
 
-// Per-worker scratch for one H x W slice.
+// Arms of one image in both layouts: row-major (left, right: y-major) for horizontal segments and
+// transposed (up, down: x-major) for vertical ones, so that both kinds of segment are rows.
+struct ArmRows {
+  std::vector<int16_t> left, right;  // H x W
+  std::vector<int16_t> up, down;     // W x H (transposed)
+  ArmRows() = default;
+  ArmRows(const CrossArms& arms, int w, int h)
+      : left(static_cast<size_t>(w) * h), right(left.size()), up(left.size()), down(left.size()) {
+    for (int y = 0; y < h; ++y) {
+      const int16_t* l = arms.left.ptr<int16_t>(y);
+      const int16_t* r = arms.right.ptr<int16_t>(y);
+      const int16_t* u = arms.up.ptr<int16_t>(y);
+      const int16_t* d = arms.down.ptr<int16_t>(y);
+      std::copy(l, l + w, left.begin() + static_cast<size_t>(y) * w);
+      std::copy(r, r + w, right.begin() + static_cast<size_t>(y) * w);
+      for (int x = 0; x < w; ++x) {
+        up[static_cast<size_t>(x) * h + y] = u[x];
+        down[static_cast<size_t>(x) * h + y] = d[x];
+      }
+    }
+  }
+};
+
+// Per-worker scratch for one slice. A slice is held row-major (R, H x W) or transposed
+// (T, W x H); every stage reads rows of one layout and, in stage 1, writes the other.
 struct SliceScratch {
   std::vector<float> value;        // current values (FLT_MAX where weight is 0)
   std::vector<uint8_t> weight;     // 0/1 weights of `value`
   std::vector<float> sum;          // stage-1 sums
   std::vector<uint16_t> count;     // stage-1 summed weights
-  std::vector<int16_t> left, right, up, down;  // arms of this disparity (intersected)
-  std::vector<double> prefix;      // row prefix (W + 1) or column prefix ((H + 1) x W)
+  std::vector<int16_t> left, right;  // horizontal arms of this disparity, R layout
+  std::vector<int16_t> up, down;     // vertical arms of this disparity, T layout
+  std::vector<double> prefix;      // one row's prefix sums (max(W, H) + 1)
   std::vector<int32_t> prefix_w;
-  std::vector<int32_t> index_a, index_b;  // one row's segment bounds as prefix indices
 
   SliceScratch(int w, int h)
       : value(static_cast<size_t>(w) * h), weight(value.size()), sum(value.size()),
         count(value.size()), left(value.size()), right(value.size()), up(value.size()),
-        down(value.size()), prefix(static_cast<size_t>(w) * (h + 1)), prefix_w(prefix.size()),
-        index_a(w), index_b(w) {}
+        down(value.size()), prefix(std::max(w, h) + 1), prefix_w(prefix.size()) {}
 };
 
-// Arms of slice k: the left image's arm, intersected with the right image's arm at x - d when
-// enabled and inside the image.
-void SliceArms(const CrossArms& la, const CrossArms& ra, bool use_right, int w, int h, int d,
+// Arms of disparity d: the left image's arm at (x, y), intersected with the right image's arm
+// at (x - d, y) when enabled and inside the image.
+void SliceArms(const ArmRows& la, const ArmRows& ra, bool use_right, int w, int h, int d,
                SliceScratch* s) {
-  const cv::Mat* lm[4] = {&la.left, &la.right, &la.up, &la.down};
-  const cv::Mat* rm[4] = {&ra.left, &ra.right, &ra.up, &ra.down};
-  int16_t* dst[4] = {s->left.data(), s->right.data(), s->up.data(), s->down.data()};
+  s->left = la.left;
+  s->right = la.right;
+  s->up = la.up;
+  s->down = la.down;
+  if (!use_right) return;
   // Columns x with 0 <= x - d < w take the intersection.
   const int xb = std::clamp(d, 0, w), xe = std::clamp(w + d, 0, w);
-  for (int a = 0; a < 4; ++a) {
-    for (int y = 0; y < h; ++y) {
-      const int16_t* l = lm[a]->ptr<int16_t>(y);
-      int16_t* o = dst[a] + static_cast<size_t>(y) * w;
-      std::copy(l, l + w, o);
-      if (!use_right) continue;
-      const int16_t* r = rm[a]->ptr<int16_t>(y);
-      for (int x = xb; x < xe; ++x) o[x] = std::min(o[x], r[x - d]);
-    }
-  }
-}
-
-// Writes one row of segment results from prefix differences at [a, b): stage 1 stores sums and
-// counts, stage 2 (normalise) means (FLT_MAX for empty) and 0/1 weights. `stride` scales the
-// prefix indices (1 along a row, W down a column).
-void WriteSegments(int n, const double* __restrict prefix, const int32_t* __restrict prefix_w,
-                   const int32_t* __restrict a, const int32_t* __restrict b, bool normalise,
-                   float* __restrict out, uint16_t* __restrict out_count, float* __restrict mean,
-                   uint8_t* __restrict mean_weight) {
-  if (normalise) {
-    for (int i = 0; i < n; ++i) {
-      // Branch-free so that the loop vectorises: divide by max(c, 1), then select.
-      const double sum = prefix[b[i]] - prefix[a[i]];
-      const int32_t c = prefix_w[b[i]] - prefix_w[a[i]];
-      const float q = static_cast<float>(sum / static_cast<double>(std::max(c, 1)));
-      mean[i] = c > 0 ? q : FLT_MAX;
-      mean_weight[i] = static_cast<uint8_t>(c > 0);
-    }
-  } else {
-    for (int i = 0; i < n; ++i) {
-      out[i] = static_cast<float>(prefix[b[i]] - prefix[a[i]]);
-      out_count[i] = static_cast<uint16_t>(prefix_w[b[i]] - prefix_w[a[i]]);
-    }
-  }
-}
-
-// Horizontal segment sums of (src, src_w) over each pixel's [x - left, x + right].
-template <typename W>
-void Horizontal(int w, int h, const float* __restrict src, const W* __restrict src_w,
-                SliceScratch* s, bool normalise) {
-  double* __restrict prefix = s->prefix.data();
-  int32_t* __restrict prefix_w = s->prefix_w.data();
-  int32_t* __restrict a = s->index_a.data();
-  int32_t* __restrict b = s->index_b.data();
   for (int y = 0; y < h; ++y) {
     const size_t row = static_cast<size_t>(y) * w;
-    // Running sums in registers: reloading prefix[x] would put a store-to-load round trip on
+    int16_t* l = s->left.data() + row;
+    int16_t* r = s->right.data() + row;
+    const int16_t* rl = ra.left.data() + row - d;
+    const int16_t* rr = ra.right.data() + row - d;
+    for (int x = xb; x < xe; ++x) {
+      l[x] = std::min(l[x], rl[x]);
+      r[x] = std::min(r[x], rr[x]);
+    }
+  }
+  for (int x = xb; x < xe; ++x) {  // T layout: row x of the left, row x - d of the right
+    int16_t* u = s->up.data() + static_cast<size_t>(x) * h;
+    int16_t* dn = s->down.data() + static_cast<size_t>(x) * h;
+    const int16_t* ru = ra.up.data() + static_cast<size_t>(x - d) * h;
+    const int16_t* rd = ra.down.data() + static_cast<size_t>(x - d) * h;
+    for (int y = 0; y < h; ++y) {
+      u[y] = std::min(u[y], ru[y]);
+      dn[y] = std::min(dn[y], rd[y]);
+    }
+  }
+}
+
+// Segment sums along the rows of a rows x len layout: element i of row r sums src over
+// [i - lo, i + hi] of its row (the arms of that element). Stage 1 (Normalise = false) writes
+// sums and counts into the other layout (out index i * rows + r); stage 2 writes means (FLT_MAX
+// for empty) and 0/1 weights in the same layout. Prefix sums run in double in index order, so
+// results do not depend on the layout or the thread count.
+template <bool Normalise, typename W>
+void RowStage(int rows, int len, const float* __restrict src, const W* __restrict src_w,
+              const int16_t* __restrict lo, const int16_t* __restrict hi, SliceScratch* s) {
+  double* __restrict prefix = s->prefix.data();
+  int32_t* __restrict prefix_w = s->prefix_w.data();
+  float* __restrict sum_out = s->sum.data();
+  uint16_t* __restrict count_out = s->count.data();
+  float* __restrict mean_out = s->value.data();
+  uint8_t* __restrict weight_out = s->weight.data();
+  for (int r = 0; r < rows; ++r) {
+    const size_t row = static_cast<size_t>(r) * len;
+    // Running sums in registers: reloading prefix[i] would put a store-to-load round trip on
     // the dependency chain of every element.
     double run = 0.0;
     int32_t run_w = 0;
     prefix[0] = 0.0;
     prefix_w[0] = 0;
-    for (int x = 0; x < w; ++x) {
-      const int wt = src_w[row + x];
-      run += wt ? static_cast<double>(src[row + x]) : 0.0;
+    for (int i = 0; i < len; ++i) {
+      const int wt = src_w[row + i];
+      run += wt ? static_cast<double>(src[row + i]) : 0.0;
       run_w += wt;
-      prefix[x + 1] = run;
-      prefix_w[x + 1] = run_w;
+      prefix[i + 1] = run;
+      prefix_w[i + 1] = run_w;
     }
-    const int16_t* __restrict al = s->left.data() + row;
-    const int16_t* __restrict ar = s->right.data() + row;
-    for (int x = 0; x < w; ++x) {
-      a[x] = x - al[x];
-      b[x] = x + ar[x] + 1;
+    for (int i = 0; i < len; ++i) {
+      const int a = i - lo[row + i], b = i + hi[row + i] + 1;
+      const double sum = prefix[b] - prefix[a];
+      const int32_t c = prefix_w[b] - prefix_w[a];
+      if (Normalise) {
+        mean_out[row + i] = c > 0 ? static_cast<float>(sum / c) : FLT_MAX;
+        weight_out[row + i] = c > 0;
+      } else {
+        const size_t o = static_cast<size_t>(i) * rows + r;
+        sum_out[o] = static_cast<float>(sum);
+        count_out[o] = static_cast<uint16_t>(c);
+      }
     }
-    WriteSegments(w, prefix, prefix_w, a, b, normalise, s->sum.data() + row, s->count.data() + row,
-                  s->value.data() + row, s->weight.data() + row);
-  }
-}
-
-// The same over each pixel's vertical segment [y - up, y + down], via column prefix sums built
-// row by row.
-template <typename W>
-void Vertical(int w, int h, const float* __restrict src, const W* __restrict src_w,
-              SliceScratch* s, bool normalise) {
-  double* __restrict prefix = s->prefix.data();
-  int32_t* __restrict prefix_w = s->prefix_w.data();
-  int32_t* __restrict a = s->index_a.data();
-  int32_t* __restrict b = s->index_b.data();
-  std::fill(prefix, prefix + w, 0.0);
-  std::fill(prefix_w, prefix_w + w, 0);
-  for (int y = 0; y < h; ++y) {
-    const size_t row = static_cast<size_t>(y) * w;
-    const double* __restrict p0 = prefix + row;
-    double* __restrict p1 = prefix + row + w;
-    const int32_t* __restrict q0 = prefix_w + row;
-    int32_t* __restrict q1 = prefix_w + row + w;
-    const float* __restrict v = src + row;
-    const W* __restrict vw = src_w + row;
-    for (int x = 0; x < w; ++x) {
-      p1[x] = p0[x] + (vw[x] ? static_cast<double>(v[x]) : 0.0);
-      q1[x] = q0[x] + vw[x];
-    }
-  }
-  for (int y = 0; y < h; ++y) {
-    const size_t row = static_cast<size_t>(y) * w;
-    const int16_t* __restrict au = s->up.data() + row;
-    const int16_t* __restrict ad = s->down.data() + row;
-    for (int x = 0; x < w; ++x) {
-      a[x] = (y - au[x]) * w + x;
-      b[x] = (y + ad[x] + 1) * w + x;
-    }
-    WriteSegments(w, prefix, prefix_w, a, b, normalise, s->sum.data() + row, s->count.data() + row,
-                  s->value.data() + row, s->weight.data() + row);
   }
 }
 
@@ -205,9 +194,9 @@ void AggregateCbca(const Context& context, const CostVolume& in, const Image& le
   CheckMemoryBudget(context, pixels * nd * sizeof(float) + workers * per_worker,
                     "cbca output " + std::to_string(w) + "x" + std::to_string(h) + "x" +
                         std::to_string(nd) + " float32 plus per-thread slice scratch");
-  CrossArms left_arms = ComputeCrossArms(left, options.arms());
-  CrossArms right_arms;
-  if (options.use_right) right_arms = ComputeCrossArms(right, options.arms());
+  const ArmRows left_arms(ComputeCrossArms(left, options.arms()), w, h);
+  ArmRows right_arms;
+  if (options.use_right) right_arms = ArmRows(ComputeCrossArms(right, options.arms()), w, h);
   const int dmin = in.min_disparity();
   const bool similarity = in.polarity() == Polarity::kSimilarity;
 
@@ -236,21 +225,28 @@ void AggregateCbca(const Context& context, const CostVolume& in, const Image& le
           SliceArms(left_arms, right_arms, options.use_right, w, h, dmin + k0 + j, &s);
           std::copy(block.begin() + j * pixels, block.begin() + (j + 1) * pixels, s.value.begin());
           std::copy(block_w.begin() + j * pixels, block_w.begin() + (j + 1) * pixels, s.weight.begin());
+          // Iterations alternate layouts: horizontal-first passes start in R and end in T,
+          // vertical-first ones the reverse.
           for (int it = 0; it < options.iterations; ++it) {
             // Stage 1 adds values of weight 0/1; stage 2 adds stage-1 sums and their counts, so
             // the quotient is the mean over all computable cells of the cross-shaped support.
             if (it % 2 == 0) {
-              Horizontal(w, h, s.value.data(), s.weight.data(), &s, false);
-              Vertical(w, h, s.sum.data(), s.count.data(), &s, true);
+              RowStage<false>(h, w, s.value.data(), s.weight.data(), s.left.data(), s.right.data(), &s);
+              RowStage<true>(w, h, s.sum.data(), s.count.data(), s.up.data(), s.down.data(), &s);
             } else {
-              Vertical(w, h, s.value.data(), s.weight.data(), &s, false);
-              Horizontal(w, h, s.sum.data(), s.count.data(), &s, true);
+              RowStage<false>(w, h, s.value.data(), s.weight.data(), s.up.data(), s.down.data(), &s);
+              RowStage<true>(h, w, s.sum.data(), s.count.data(), s.left.data(), s.right.data(), &s);
             }
           }
+          const bool transposed = options.iterations % 2 == 1;
           float* slice = block.data() + j * pixels;
-          for (size_t p = 0; p < pixels; ++p) {
-            // FLT_MAX marks empty supports; the float similarity worst value is lowest().
-            slice[p] = similarity && !s.weight[p] ? -FLT_MAX : s.value[p];
+          for (int y = 0; y < h; ++y) {
+            for (int x = 0; x < w; ++x) {
+              const size_t p = static_cast<size_t>(y) * w + x;
+              const size_t q = transposed ? static_cast<size_t>(x) * h + y : p;
+              // FLT_MAX marks empty supports; the float similarity worst value is lowest().
+              slice[p] = similarity && !s.weight[q] ? -FLT_MAX : s.value[q];
+            }
           }
         }
         for (size_t p = 0; p < pixels; ++p) {
