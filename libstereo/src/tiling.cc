@@ -5,6 +5,10 @@
 
 #include "stereo/core/error.h"
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
 namespace stereo {
 namespace {
 
@@ -84,6 +88,13 @@ void RunBands(Pipeline& pipeline, const Context& context, StereoFrame* frame, co
               &disparity_right.confidence);
     PasteRows(band.outliers, from, b.center_begin, count, height, &outliers);
     last_cost = std::move(band.cost);
+    band = StereoFrame();
+#ifdef __GLIBC__
+    // Band buffers are freed here, but glibc keeps them in its heap (its mmap threshold grows
+    // after the first big free), where bands of slightly different sizes fragment it: without
+    // trimming, peak RSS grew with the number of bands beyond the untiled run's.
+    malloc_trim(0);
+#endif
   }
   frame->disparity = std::move(disparity);
   frame->disparity_right = std::move(disparity_right);
