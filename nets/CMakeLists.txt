@@ -1,27 +1,31 @@
 # stereo::nn — from-scratch CNN engine: tensors, autograd, ops, modules, safetensors, optimisers.
+# The fast convolution kernels live in kernels/ (stereo::nn_kernels, another owner); without that
+# folder the convolutions run on the direct loops of src/conv_kernels.cc.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/CMakeLists.txt)
   add_subdirectory(kernels)
 endif()
 
-set(STEREO_NN_SOURCES
-  src/autograd.cc
-  src/buffer_pool.cc
-  src/conv_kernels.cc
-  src/op_util.cc
-  src/ops_conv.cc
-  src/ops_elementwise.cc
-  src/ops_reduce.cc
-  src/ops_shape.cc
-  src/tensor.cc)
-set(STEREO_NN_EXTRA_SOURCES "")
-foreach(src ops_norm ops_resample ops_stereo ops_loss grad_check json safetensors module layers optim checkpoint)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${src}.cc)
-    list(APPEND STEREO_NN_EXTRA_SOURCES src/${src}.cc)
-  endif()
-endforeach()
-
 stereo_add_library(NAME stereo_nn ALIAS nn
-  SOURCES ${STEREO_NN_SOURCES} ${STEREO_NN_EXTRA_SOURCES}
+  SOURCES
+    src/autograd.cc
+    src/buffer_pool.cc
+    src/conv_kernels.cc
+    src/grad_check.cc
+    src/json.cc
+    src/layers.cc
+    src/module.cc
+    src/op_util.cc
+    src/ops_conv.cc
+    src/ops_elementwise.cc
+    src/ops_loss.cc
+    src/ops_norm.cc
+    src/ops_reduce.cc
+    src/ops_resample.cc
+    src/ops_shape.cc
+    src/ops_stereo.cc
+    src/optim.cc
+    src/safetensors.cc
+    src/tensor.cc
   DEPS stereo::core Eigen3::Eigen)
 if(TARGET stereo_nn_kernels)
   target_link_libraries(stereo_nn PUBLIC stereo::nn_kernels)
