@@ -64,6 +64,16 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
   }
   std::vector<uint16_t> zero(p.stride, 0xFFFF);
   std::fill(zero.begin() + kPad, zero.begin() + kPad + p.ndp, uint16_t{0});
+  // Local copies for the pixel loop (the compiler reloads vector members after every store).
+  Direction dirs[kDirs];
+  uint16_t* ring_data[kDirs];
+  uint16_t* ring_min_data[kDirs];
+  for (int t = 0; t < kDirs; ++t) {
+    dirs[t] = p.dirs[t];
+    ring_data[t] = rings[t].data();
+    ring_min_data[t] = ring_mins[t].data();
+  }
+  const uint16_t* zero_costs = zero.data() + kPad;
   alignas(32) uint16_t c[1024 + 16];
   alignas(32) SumT sums[1024 + 16];
   const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
@@ -96,20 +106,22 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       prev_mins[t] = ring_mins[t].data() + prev_slot * p.width;
       cur_mins[t] = ring_mins[t].data() + cur_slot * p.width;
     }
+    // Raw row pointers: the typed accessors check the type on every call (not inlined).
+    const char* in_row = static_cast<const char*>(p.in->raw()) + static_cast<size_t>(y) * p.width * in_bytes;
+    char* out_row = static_cast<char*>(out->raw()) + static_cast<size_t>(y) * p.width * out_bytes;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward ? p.width - 1 - j : j;
       // uint8 volumes with whole chunks are widened in the chunk loop, others staged in c.
-      const uint8_t* c8 = direct_u8 ? p.in->pixel<uint8_t>(y, x) : nullptr;
+      const uint8_t* c8 = direct_u8 ? reinterpret_cast<const uint8_t*>(in_row) + static_cast<size_t>(x) * p.nd : nullptr;
       if (!direct_u8) LoadPixelCosts16(p, y, x, c);
       // The input and (for the sweep that arrives second) the output row come from DRAM, far
       // from where the hardware prefetcher expects them at a row start: fetch a few pixels ahead.
       if (j + kPrefetchPixels < p.width) {
         const int xa = backward ? x - kPrefetchPixels : x + kPrefetchPixels;
-        const char* in_ahead = static_cast<const char*>(p.in->raw()) +
-                               (static_cast<size_t>(y) * p.width + xa) * in_bytes;
+        const char* in_ahead = in_row + static_cast<size_t>(xa) * in_bytes;
         for (int b = 0; b < in_bytes; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
         if (add && direct) {
-          const char* out_ahead = reinterpret_cast<const char*>(out->pixel<uint16_t>(y, xa));
+          const char* out_ahead = out_row + static_cast<size_t>(xa) * out_bytes;
           for (int b = 0; b < out_bytes; b += 64) _mm_prefetch(out_ahead + b, _MM_HINT_T0);
         }
       }
@@ -120,19 +132,19 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       const __m256i vp1 = _mm256_set1_epi16(static_cast<short>(p.p1));
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
-        const Direction& r = p.dirs[t];
+        const Direction& r = dirs[t];
         const int pi = i - r.di, pj = j - r.dj;
         uint16_t minp;
         bool starts;
         if (r.di == 0) {
           starts = pj < 0;
-          lp[t] = starts ? zero.data() + kPad : rings[t].data() + (pj & 1) * p.stride + kPad;
-          minp = starts ? 0 : ring_mins[t][pj & 1];
-          l[t] = rings[t].data() + (j & 1) * p.stride + kPad;
-          minl[t] = &ring_mins[t][j & 1];
+          lp[t] = starts ? zero_costs : ring_data[t] + (pj & 1) * p.stride + kPad;
+          minp = starts ? 0 : ring_min_data[t][pj & 1];
+          l[t] = ring_data[t] + (j & 1) * p.stride + kPad;
+          minl[t] = &ring_min_data[t][j & 1];
         } else {
           starts = row_starts[t] || pj < 0 || pj >= p.width;
-          lp[t] = starts ? zero.data() + kPad : prev_row[t] + static_cast<size_t>(pj) * p.stride;
+          lp[t] = starts ? zero_costs : prev_row[t] + static_cast<size_t>(pj) * p.stride;
           minp = starts ? 0 : prev_mins[t][pj];
           l[t] = cur_row[t] + static_cast<size_t>(j) * p.stride;
           minl[t] = &cur_mins[t][j];
@@ -147,7 +159,7 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
         vminp[t] = _mm256_set1_epi16(static_cast<short>(minp));
         vmin[t] = _mm256_set1_epi16(-1);
       }
-      uint16_t* dst16 = direct ? out->pixel<uint16_t>(y, x) : nullptr;
+      uint16_t* dst16 = direct ? reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd : nullptr;
       for (int k = 0; k < p.ndp; k += 16) {
         const __m256i cv =
             direct_u8 ? _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c8 + k)))
