@@ -88,6 +88,27 @@ void WriteOutputs(const std::vector<OutputWrite>& writes) {
   }
 }
 
+void CheckCreatableDirectory(const std::string& path, const std::string& flag) {
+  std::string current = path;
+  while (current.size() > 1 && current.back() == '/') current.pop_back();
+  for (;;) {
+    struct stat info {};
+    if (stat(current.c_str(), &info) == 0) {
+      if (!S_ISDIR(info.st_mode)) throw IoError(flag + " '" + path + "': '" + current + "' is not a directory");
+      if (access(current.c_str(), W_OK) != 0) {
+        throw IoError(flag + " '" + path + "': directory '" + current + "' is not writable");
+      }
+      return;
+    }
+    const size_t slash = current.find_last_of('/');
+    if (slash == std::string::npos) {
+      current = ".";
+    } else {
+      current = slash == 0 ? "/" : current.substr(0, slash);
+    }
+  }
+}
+
 void MakeDirectories(const std::string& path) {
   std::string current;
   size_t start = 0;

@@ -31,6 +31,10 @@ struct OutputWrite {
   std::function<void()> write;
 };
 void WriteOutputs(const std::vector<OutputWrite>& writes);
+// Throws IoError (naming `flag` and the folder at fault) unless `path` is a writable folder or
+// could be created: its nearest existing ancestor is a writable folder. Creates nothing, so a
+// command that fails later leaves no empty folder behind.
+void CheckCreatableDirectory(const std::string& path, const std::string& flag);
 // Creates `path` and its parents (like mkdir -p); throws IoError naming the path.
 void MakeDirectories(const std::string& path);
 

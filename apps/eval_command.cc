@@ -113,8 +113,9 @@ int RunEval(int argc, char** argv) {
   options.weights_path = weights;
   if (!weights.empty()) CheckWeightsFile(weights);
   if (!out_dir.empty()) {
-    MakeDirectories(out_dir);
-    if (access(out_dir.c_str(), W_OK) != 0) throw IoError("--out '" + out_dir + "' is not writable");
+    // Checked, not created: the engine creates it with the first submission file, so a run
+    // that fails before writing anything leaves no empty folder behind.
+    CheckCreatableDirectory(out_dir, "--out");
     options.out_dir = out_dir;
   }
   if (!results_path.empty() && FileExists(results_path)) options.previous = eval::ReadResultsFile(results_path);

@@ -221,6 +221,9 @@ TEST_F(BadInput, Table) {
       {{"eval", "--data", "no_such_data", "-p", "sad"}, "no_such_data"},
       {{"eval", "--data", "scene_badgt", "-p", "sad"}, "disp0GT.pfm"},
       {{"eval", "--data", "scene_badgt", "-p", "sad", "--results", "/dev/null/r.json"}, "/dev/null"},
+      {{"eval", "--data", "scene_badgt", "-p", "sad", "--results", "r.json"}, "disp0GT.pfm"},
+      {{"eval", "--data", "scene_badgt", "-p", "sad", "--out", "submission"}, "disp0GT.pfm"},
+      {{"eval", "--data", "scene_badgt", "-p", "sad", "--out", "/dev/null/submission"}, "/dev/null"},
       {{"eval", "--data", "scene_badgt", "-p", "sad", "--weights", "not_weights.safetensors"}, "not a safetensors"},
   };
   for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
