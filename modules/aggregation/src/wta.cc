@@ -149,10 +149,13 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
               DisparityMap* right) {
   const int width = cost.width(), height = cost.height(), nd = cost.num_disparities();
   const int dmin = cost.min_disparity();
+  const T* data = cost.data<T>();
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<T> best;
     std::vector<I> index;
     for (int y = y0; y < y1; ++y) {
+      // Plain pointer arithmetic: the typed accessors check the type on every call.
+      const T* row = data + static_cast<size_t>(y) * width * nd;
       float* out = left->values.ptr<float>(y);
       for (int x = 0; x < width; ++x) {
         // Disparities whose match x - d lies inside the right image.
@@ -161,7 +164,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
           out[x] = DisparityMap::kInvalid;
           continue;
         }
-        const T* curve = cost.pixel<T>(y, x);
+        const T* curve = row + static_cast<size_t>(x) * nd;
         const int k = BestIndex<T, kSimilarity>(curve, lo, hi);
         const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
         if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
@@ -175,7 +178,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
         out[x] = static_cast<float>(dmin + k + offset);
       }
       if (right == nullptr) continue;
-      RightRowBest<T, kSimilarity, I>(cost.pixel<T>(y, 0), width, nd, &best, &index);
+      RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
       float* rout = right->values.ptr<float>(y);
       for (int xr = 0; xr < width; ++xr) {
         const int q = width - 1 - dmin - xr;  // see the file comment
@@ -188,7 +191,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
         // No strict improvement over the initial extreme value: all candidates tie, take lo.
         const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
         const auto get = [&](int t) {
-          return AsCost<T, kSimilarity>(cost.pixel<T>(y, xr + dmin + t)[t]);
+          return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * nd + t]);
         };
         if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
           rout[xr] = DisparityMap::kInvalid;
