@@ -121,8 +121,10 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
 #endif
   ReversedDescriptorRow(right, y, pad, kSplit, rrev);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
+  // Plain pointer arithmetic: the typed accessor checks the type on every call.
+  uint8_t* out_row = cost->data<uint8_t>() + static_cast<size_t>(y) * width * num_disparities;
   for (int x = 0; x < width; ++x) {
-    uint8_t* out = cost->pixel<uint8_t>(y, x);
+    uint8_t* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
     ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
     const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
