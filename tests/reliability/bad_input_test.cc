@@ -108,14 +108,20 @@ class BadInput : public ::testing::Test {
     WriteBytes(d / "wrong_schema.json", "{\"stages\": 42}");
     std::filesystem::create_directories(d / "empty_dataset");
     std::filesystem::create_directories(d / "dir.pfm");
-    // A Middlebury-2014 scene whose ground truth is truncated.
-    std::filesystem::create_directories(d / "scene_badgt/Scene");
-    io::WriteImage(d / "scene_badgt/Scene/im0.png", pair.left.ToU8());
-    io::WriteImage(d / "scene_badgt/Scene/im1.png", pair.right.ToU8());
-    WriteBytes(d / "scene_badgt/Scene/disp0GT.pfm", pfm.substr(0, pfm.size() / 2));
-    WriteBytes(d / "scene_badgt/Scene/calib.txt",
-               "cam0=[100 0 48; 0 100 32; 0 0 1]\ncam1=[100 0 48; 0 100 32; 0 0 1]\ndoffs=0\nbaseline=100\n"
-               "width=96\nheight=64\nndisp=16\nisint=0\nvmin=1\nvmax=15\n");
+    // Middlebury-2014 scenes whose ground truth is truncated / claims a huge size.
+    const std::pair<const char*, std::string> bad_gts[] = {
+        {"scene_badgt", pfm.substr(0, pfm.size() / 2)},
+        {"scene_hugegt", "Pf\n1000000 1000000\n-1\n" + std::string(64, '\0')}};
+    for (const auto& [name, gt] : bad_gts) {
+      const std::string scene = d / (std::string(name) + "/Scene");
+      std::filesystem::create_directories(scene);
+      io::WriteImage(scene + "/im0.png", pair.left.ToU8());
+      io::WriteImage(scene + "/im1.png", pair.right.ToU8());
+      WriteBytes(scene + "/disp0GT.pfm", gt);
+      WriteBytes(scene + "/calib.txt",
+                 "cam0=[100 0 48; 0 100 32; 0 0 1]\ncam1=[100 0 48; 0 100 32; 0 0 1]\ndoffs=0\nbaseline=100\n"
+                 "width=96\nheight=64\nndisp=16\nisint=0\nvmin=1\nvmax=15\n");
+    }
   }
   static void TearDownTestSuite() {
     delete dir_;
@@ -219,6 +225,7 @@ TEST_F(BadInput, Table) {
       // eval: empty or missing data, broken ground truth, unwritable results.
       {{"eval", "--data", "empty_dataset", "-p", "sad"}, "empty_dataset"},
       {{"eval", "--data", "no_such_data", "-p", "sad"}, "no_such_data"},
+      {{"eval", "--data", "scene_hugegt", "-p", "sad"}, "1000000x1000000"},
       {{"eval", "--data", "scene_badgt", "-p", "sad"}, "disp0GT.pfm"},
       {{"eval", "--data", "scene_badgt", "-p", "sad", "--results", "/dev/null/r.json"}, "/dev/null"},
       {{"eval", "--data", "scene_badgt", "-p", "sad", "--results", "r.json"}, "disp0GT.pfm"},

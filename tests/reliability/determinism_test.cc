@@ -2,6 +2,7 @@
 // runs of the same pipeline object (scratch buffers reused) on a small synthetic pair.
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <string>
 
@@ -80,6 +81,8 @@ TEST(Determinism, EveryPresetIsBitIdenticalForOneAndTwoThreads) {
     Pipeline fresh = BuildPipeline(ParsePipelineSpec(preset.spec), StageRegistry::Global());
     ExpectSame(first, RunOnce(fresh, 2), "fresh pipeline");
     ++checked;
+    std::printf("%s: bit-identical (1/2 threads, repeated, fresh pipeline), %.2f s per run\n",
+                preset.name.c_str(), seconds);
   }
   EXPECT_GT(checked, 0);
 }
