@@ -154,12 +154,14 @@ struct Row {
   std::string needle;  // a substring of the error message
 };
 
-TEST_F(BadInput, Table) {
-  auto M = [](std::vector<std::string> rest) {
-    std::vector<std::string> args = {"match"};
-    args.insert(args.end(), rest.begin(), rest.end());
-    return args;
-  };
+// match LEFT RIGHT ARGS...
+std::vector<std::string> M(std::vector<std::string> rest) {
+  std::vector<std::string> args = {"match"};
+  args.insert(args.end(), rest.begin(), rest.end());
+  return args;
+}
+
+TEST_F(BadInput, Images) {
   const std::vector<Row> rows = {
       // Broken images as the left input.
       {M({"trunc.png", "right.png", "-o", "out.pfm"}), "trunc.png"},
@@ -170,9 +172,21 @@ TEST_F(BadInput, Table) {
       {M({"huge.pfm", "right.png", "-o", "out.pfm"}), "huge.pfm"},
       {M({"missing.png", "right.png", "-o", "out.pfm"}), "missing.png"},
       {M({"left.png", "trunc.png", "-o", "out.pfm"}), "trunc.png"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, NonFiniteImages) {
+  const std::vector<Row> rows = {
       // NaN / INF pixels.
       {M({"nan.pfm", "nan.pfm", "-o", "out.pfm"}), "NaN"},
       {M({"inf.tiff", "inf.tiff", "-o", "out.pfm"}), "inf.tiff"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, Geometry) {
+  const std::vector<Row> rows = {
       // Geometry.
       {M({"left.png", "right80.png", "-o", "out.pfm"}), "80x64"},
       {M({"one.png", "one.png", "-o", "out.pfm"}), "wider than the image (1 px)"},
@@ -181,6 +195,12 @@ TEST_F(BadInput, Table) {
       {M({"left.png", "right.png", "--max-disp", "1000", "-o", "out.pfm"}), "1000 levels"},
       {M({"left.png", "right.png", "--min-disp", "10", "--max-disp", "5", "-o", "out.pfm"}), "[10, 5)"},
       {M({"left.png", "right.png", "--min-disp", "-5", "-o", "out.png"}), "write a .pfm"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, OutputPaths) {
+  const std::vector<Row> rows = {
       // Unwritable outputs (tests may run as root: paths below a regular file or a missing folder).
       {M({"left.png", "right.png", "-o", "/dev/null/out.pfm"}), "'/dev/null' is not a directory"},
       {M({"left.png", "right.png", "-o", "no_such_dir/out.pfm"}), "no_such_dir"},
@@ -190,11 +210,23 @@ TEST_F(BadInput, Table) {
       {M({"left.png", "right.png", "--color", "/dev/null/c.png"}), "/dev/null"},
       // /proc passes the up-front check for root but refuses the file: -o must be removed again.
       {M({"left.png", "right.png", "-p", "sad", "-o", "out.pfm", "--color", "/proc/c.png"}), "/proc/c.png"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, Weights) {
+  const std::vector<Row> rows = {
       // Weights.
       {M({"left.png", "right.png", "-p", "sad", "--weights", "none.safetensors"}), "none.safetensors"},
       {M({"left.png", "right.png", "-p", "sad", "--weights", "not_weights.safetensors"}), "not a safetensors"},
       {M({"left.png", "right.png", "-p", "sad", "--weights", "short_header.safetensors"}), "short_header"},
       {M({"left.png", "right.png", "-p", "sad", "--weights", "empty_dataset"}), "not a regular file"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, PipelineSpecs) {
+  const std::vector<Row> rows = {
       // Pipeline specs.
       {M({"left.png", "right.png", "-p", "census >", "-o", "out.pfm"}), "^"},
       {M({"left.png", "right.png", "-p", "census(w=9 > wta", "-o", "out.pfm"}), "^"},
@@ -207,12 +239,24 @@ TEST_F(BadInput, Table) {
       {M({"left.png", "right.png", "-p", "bad.yaml", "-o", "out.pfm"}), "bad.yaml"},
       {M({"left.png", "right.png", "-p", "wrong_schema.json", "-o", "out.pfm"}), "wrong_schema.json"},
       {M({"left.png", "right.png", "-p", "missing.yaml", "-o", "out.pfm"}), "missing.yaml"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, Flags) {
+  const std::vector<Row> rows = {
       // Flags.
       {M({"left.png", "right.png", "--threads", "0"}), "--threads"},
       {M({"left.png", "right.png", "--max-memory", "12q"}), "--max-memory"},
       {M({"left.png", "right.png", "--tile", "-3"}), "--tile"},
       {M({"left.png", "right.png", "--tile-overlap", "-1"}), "--tile-overlap"},
       {M({"left.png"}), "RIGHT"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, Viz) {
+  const std::vector<Row> rows = {
       // viz: broken disparity and ground truth, unwritable output.
       {{"viz", "trunc.pfm", "-o", "v.png"}, "trunc.pfm"},
       {{"viz", "garbage.pfm", "-o", "v.png"}, "garbage.pfm"},
@@ -222,6 +266,12 @@ TEST_F(BadInput, Table) {
       {{"viz", "gt.pfm", "--gt", "garbage.png", "--error-map", "e.png"}, "garbage.png"},
       {{"viz", "gt.pfm", "--gt", "right80.png", "--png-scale", "1", "--error-map", "e.png"}, "80"},
       {{"viz", "gt.pfm", "-o", "/dev/null/v.png"}, "/dev/null"},
+  };
+  for (const Row& row : rows) ExpectCleanFailure(row.args, row.needle);
+}
+
+TEST_F(BadInput, Eval) {
+  const std::vector<Row> rows = {
       // eval: empty or missing data, broken ground truth, unwritable results.
       {{"eval", "--data", "empty_dataset", "-p", "sad"}, "empty_dataset"},
       {{"eval", "--data", "no_such_data", "-p", "sad"}, "no_such_data"},
