@@ -121,17 +121,17 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
     int k = 0;
 #ifdef __AVX2__
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
-      // Strictly smaller (unsigned compare via the sign-bias trick) takes the new index.
-      const __m256i bias = _mm256_set1_epi16(static_cast<short>(0x8000));
+      // Strictly smaller takes the new index: v < o exactly where min(v, o) != o.
       const __m256i lanes = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
       for (; k + 16 <= nd; k += 16) {
         const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + k));
         const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + k));
-        const __m256i lt = _mm256_cmpgt_epi16(_mm256_xor_si256(o, bias), _mm256_xor_si256(v, bias));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(b + k), _mm256_min_epu16(v, o));
+        const __m256i m = _mm256_min_epu16(v, o);
+        const __m256i kept = _mm256_cmpeq_epi16(m, o);
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(b + k), m);
         const __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k)), lanes);
         __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
-        _mm256_storeu_si256(i0, _mm256_blendv_epi8(_mm256_loadu_si256(i0), kv, lt));
+        _mm256_storeu_si256(i0, _mm256_blendv_epi8(kv, _mm256_loadu_si256(i0), kept));
       }
     }
 #endif
