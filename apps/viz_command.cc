@@ -1,6 +1,8 @@
 // stereo viz DISP: colour map, and with --gt an error map plus EPE / bad-2.0.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 #include "cli_util.h"
 #include "commands.h"
@@ -64,15 +66,30 @@ int RunViz(int argc, char** argv) {
   // When only one bound is given, the other comes from the map's valid values.
   float lo = min_d, hi = max_d;
   if (min_text.empty() || max_text.empty()) {
-    double vmin = 0, vmax = 0;
-    cv::Mat valid = disparity.values == disparity.values;  // false for NaN
-    if (cv::countNonZero(valid) > 0) cv::minMaxLoc(disparity.values, &vmin, &vmax, nullptr, nullptr, valid);
-    if (min_text.empty()) lo = static_cast<float>(vmin);
-    if (max_text.empty()) hi = static_cast<float>(vmax);
+    // An explicit loop: cv::compare-based NaN masks proved unreliable in this OpenCV build.
+    float vmin = 0.0f, vmax = 0.0f;
+    bool any = false;
+    for (int y = 0; y < disparity.height(); ++y) {
+      for (int x = 0; x < disparity.width(); ++x) {
+        const float d = disparity.at(y, x);
+        if (!DisparityMap::IsValid(d)) continue;
+        vmin = any ? std::min(vmin, d) : d;
+        vmax = any ? std::max(vmax, d) : d;
+        any = true;
+      }
+    }
+    if (min_text.empty()) lo = vmin;
+    if (max_text.empty()) hi = vmax;
   }
-  if (!output.empty()) io::WriteImage(output, io::ColorizeDisparity(disparity, lo, hi));
+  // Render first, then write all outputs together, so a failure leaves no file behind.
+  cv::Mat colored, error_map;
+  if (!output.empty()) colored = io::ColorizeDisparity(disparity, lo, hi);
+  if (!gt.empty() && !error_output.empty()) error_map = io::ErrorMap(disparity, gt, 2.0f);
+  std::vector<OutputWrite> writes;
+  if (!colored.empty()) writes.push_back({output, [&] { io::WriteImage(output, colored); }});
+  if (!error_map.empty()) writes.push_back({error_output, [&] { io::WriteImage(error_output, error_map); }});
+  WriteOutputs(writes);
   if (!gt.empty()) {
-    if (!error_output.empty()) io::WriteImage(error_output, io::ErrorMap(disparity, gt, 2.0f));
     double sum = 0.0;
     size_t with_gt = 0, with_both = 0, bad = 0;
     for (int y = 0; y < gt.height(); ++y) {

@@ -33,5 +33,5 @@ mkdir -p out
 ./build/bin/stereo match datasets/sample/tsukuba/imL.png datasets/sample/tsukuba/imR.png \
   --max-disp 16 -o out/tsukuba_disparity.pfm --color out/tsukuba_color.png
 ./build/bin/stereo viz out/tsukuba_disparity.pfm --gt datasets/sample/tsukuba/groundtruth.png \
-  --gt-scale 16 -o out/tsukuba_error.png || true
+  --png-scale 16 -o out/tsukuba_viz.png --error-map out/tsukuba_error.png
 echo "== done: see out/tsukuba_color.png"
