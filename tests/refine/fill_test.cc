@@ -7,6 +7,7 @@
 #include "stereo/core/frame.h"
 #include "stereo/core/parallel.h"
 #include "stereo/refine/fill.h"
+#include "refine_reference.h"
 #include "test_util.h"
 
 namespace stereo::refine {
@@ -14,47 +15,8 @@ namespace {
 
 using testing::RandomDisparity;
 using testing::RandomImage;
+using testing::ReferenceFill;
 using testing::SameMap;
-
-float L1(const cv::Mat& g, int y, int x0, int x1) {
-  float s = 0;
-  for (int c = 0; c < g.channels(); ++c) {
-    s += std::fabs(g.ptr<float>(y)[x0 * g.channels() + c] - g.ptr<float>(y)[x1 * g.channels() + c]);
-  }
-  return s;
-}
-
-// Plain transcription of the rule in fill.h.
-cv::Mat ReferenceFill(const FillOptions& o, const cv::Mat& guide, const cv::Mat& classes,
-                      const cv::Mat& in) {
-  cv::Mat out = in.clone();
-  for (int y = 0; y < in.rows; ++y) {
-    for (int x = 0; x < in.cols; ++x) {
-      if (!std::isnan(in.at<float>(y, x))) continue;
-      const int cls = classes.empty() ? static_cast<int>(kOcclusion) : classes.at<unsigned char>(y, x);
-      if (o.only_classified && cls == kConsistent) continue;
-      int l = x - 1, r = x + 1;
-      while (l >= 0 && std::isnan(in.at<float>(y, l))) --l;
-      while (r < in.cols && std::isnan(in.at<float>(y, r))) ++r;
-      const bool has_l = l >= 0, has_r = r < in.cols;
-      if (!has_l && !has_r) continue;
-      if (!has_l) { out.at<float>(y, x) = in.at<float>(y, r); continue; }
-      if (!has_r) { out.at<float>(y, x) = in.at<float>(y, l); continue; }
-      const float dl = in.at<float>(y, l), dr = in.at<float>(y, r);
-      float v;
-      if (cls != kMismatch) {
-        v = std::min(dl, dr);
-      } else if (o.mismatch == MismatchFill::kColor) {
-        const float cl = L1(guide, y, x, l), cr = L1(guide, y, x, r);
-        v = cl < cr ? dl : (cr < cl ? dr : std::min(dl, dr));
-      } else {
-        v = dl + (dr - dl) * static_cast<float>(x - l) / static_cast<float>(r - l);
-      }
-      out.at<float>(y, x) = v;
-    }
-  }
-  return out;
-}
 
 cv::Mat Row(std::initializer_list<float> values) {
   cv::Mat m(1, static_cast<int>(values.size()), CV_32FC1);

@@ -6,43 +6,15 @@
 #include "stereo/core/frame.h"
 #include "stereo/core/parallel.h"
 #include "stereo/refine/lr_check.h"
+#include "refine_reference.h"
 #include "test_util.h"
 
 namespace stereo::refine {
 namespace {
 
 using testing::RandomDisparity;
+using testing::ReferenceLrCheck;
 using testing::SameMap;
-
-// Plain transcription of the rule in lr_check.h.
-void ReferenceLrCheck(float max_diff, const cv::Mat& right, int min_d, int max_d, cv::Mat* left,
-                      cv::Mat* classes) {
-  const int w = left->cols;
-  *classes = cv::Mat(left->rows, w, CV_8UC1, cv::Scalar(0));
-  for (int y = 0; y < left->rows; ++y) {
-    for (int x = 0; x < w; ++x) {
-      const float d = left->at<float>(y, x);
-      bool ok = false;
-      if (!std::isnan(d)) {
-        const float xr = std::round(x - d);
-        if (xr >= 0 && xr < w) {
-          const float dr = right.at<float>(y, static_cast<int>(xr));
-          ok = !std::isnan(dr) && std::fabs(d - dr) <= max_diff;
-        }
-      }
-      if (ok) continue;
-      left->at<float>(y, x) = NAN;
-      bool mismatch = false;
-      for (int c = min_d; c < max_d; ++c) {
-        const int xr = x - c;
-        if (xr < 0 || xr >= w) continue;
-        const float dr = right.at<float>(y, xr);
-        if (!std::isnan(dr) && std::fabs(static_cast<float>(c) - dr) <= max_diff) mismatch = true;
-      }
-      classes->at<unsigned char>(y, x) = mismatch ? kMismatch : kOcclusion;
-    }
-  }
-}
 
 TEST(LrCheck, HandMadeOcclusionAndMismatch) {
   // Background d=2, a foreground object d=4 at left x=6..9 (right x=2..5). Left x=4,5 are hidden

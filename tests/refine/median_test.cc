@@ -8,6 +8,7 @@
 #include "stereo/core/parallel.h"
 #include "stereo/refine/median.h"
 #include "stereo/refine/weighted_median.h"
+#include "refine_reference.h"
 #include "test_util.h"
 
 namespace stereo::refine {
@@ -15,25 +16,8 @@ namespace {
 
 using testing::BlockyDisparity;
 using testing::RandomImage;
+using testing::ReferenceMedian;
 using testing::SameMap;
-
-cv::Mat ReferenceMedian(int k, bool fill_holes, const cv::Mat& in) {
-  cv::Mat out(in.size(), CV_32FC1);
-  for (int y = 0; y < in.rows; ++y) {
-    for (int x = 0; x < in.cols; ++x) {
-      std::vector<float> v;
-      for (int yy = y - k / 2; yy <= y + k / 2; ++yy)
-        for (int xx = x - k / 2; xx <= x + k / 2; ++xx)
-          if (yy >= 0 && yy < in.rows && xx >= 0 && xx < in.cols && !std::isnan(in.at<float>(yy, xx)))
-            v.push_back(in.at<float>(yy, xx));
-      std::sort(v.begin(), v.end());
-      float m = NAN;
-      if (!v.empty()) m = v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
-      out.at<float>(y, x) = (!fill_holes && std::isnan(in.at<float>(y, x))) ? NAN : m;
-    }
-  }
-  return out;
-}
 
 // Same definition as weighted_median.h, written as plainly as possible (insertion sort).
 cv::Mat ReferenceWeightedMedian(const WeightedMedianOptions& o, const cv::Mat& g, const cv::Mat& in) {
