@@ -51,7 +51,7 @@ inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
 // together per 16-disparity chunk: the cost chunk is loaded once, the direction sum stays in a
 // register and goes straight to the output row, which the sweep holds locked while it works on
 // it (the other sweep, arriving second, adds to it).
-template <int kDirs, typename SumT>
+template <int kDirs, typename SumT, bool kAdaptive>
 void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                   std::vector<uint8_t>* done) {
   const size_t row_elems = static_cast<size_t>(p.width) * p.stride;
@@ -128,8 +128,12 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       const uint16_t* lp[kDirs];
       uint16_t* l[kDirs];
       uint16_t* minl[kDirs];
-      __m256i vjump[kDirs], vminp[kDirs], vmin[kDirs];
+      // The penalty term min(m, minp + P2) - minp is computed as min(m - minp, P2): equal because
+      // every path cost is >= minp, and it cannot wrap. Without adaptive P2 one register holds P2
+      // for all directions (fewer spills in the chunk loop: sgm 105 -> 100 ms measured).
+      __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
       const __m256i vp1 = _mm256_set1_epi16(static_cast<short>(p.p1));
+      const __m256i vp2 = _mm256_set1_epi16(static_cast<short>(p.p2));
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
         const Direction& r = dirs[t];
@@ -149,13 +153,17 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
           l[t] = cur_row[t] + static_cast<size_t>(j) * p.stride;
           minl[t] = &cur_mins[t][j];
         }
-        uint32_t p2 = p.p2;
-        if (p.adaptive && !starts) {
-          const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
-          p2 = p.p2_table[std::abs(static_cast<int>(p.gray[static_cast<size_t>(y) * p.width + x]) -
-                                   static_cast<int>(p.gray[static_cast<size_t>(yp) * p.width + xp]))];
+        if constexpr (kAdaptive) {
+          uint32_t p2 = p.p2;
+          if (!starts) {
+            const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
+            p2 = p.p2_table[std::abs(static_cast<int>(p.gray[static_cast<size_t>(y) * p.width + x]) -
+                                     static_cast<int>(p.gray[static_cast<size_t>(yp) * p.width + xp]))];
+          }
+          vp2_dir[t] = _mm256_set1_epi16(static_cast<short>(p2));
+        } else {
+          (void)pi;
         }
-        vjump[t] = _mm256_set1_epi16(static_cast<short>(minp + p2));
         vminp[t] = _mm256_set1_epi16(static_cast<short>(minp));
         vmin[t] = _mm256_set1_epi16(-1);
       }
@@ -172,7 +180,7 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
           const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k - 1));
           const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k + 1));
           __m256i m = _mm256_min_epu16(_mm256_adds_epu16(_mm256_min_epu16(b, e), vp1), a);
-          m = _mm256_sub_epi16(_mm256_min_epu16(m, vjump[t]), vminp[t]);
+          m = _mm256_min_epu16(_mm256_sub_epi16(m, vminp[t]), kAdaptive ? vp2_dir[t] : vp2);
           const __m256i v = _mm256_adds_epu16(cv, m);
           _mm256_storeu_si256(reinterpret_cast<__m256i*>(l[t] + k), v);
           vmin[t] = _mm256_min_epu16(vmin[t], v);
@@ -220,6 +228,16 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
   }
 }
 
+template <typename SumT, bool kAdaptive>
+void RunSweep(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
+              std::vector<uint8_t>* done) {
+  switch (p.dirs.size()) {
+    case 2: FusedSweep16<2, SumT, kAdaptive>(p, backward, out, locks, done); break;
+    case 4: FusedSweep16<4, SumT, kAdaptive>(p, backward, out, locks, done); break;
+    default: FusedSweep16<8, SumT, kAdaptive>(p, backward, out, locks, done); break;
+  }
+}
+
 template <typename SumT>
 void RunFusedSweeps(const Problem& p, CostVolume* out) {
   std::vector<std::mutex> locks(p.height);
@@ -227,10 +245,10 @@ void RunFusedSweeps(const Problem& p, CostVolume* out) {
   ParallelFor(0, 2, 1, [&](int b, int e) {
     for (int s = b; s < e; ++s) {
       const bool backward = s == 1;
-      switch (p.dirs.size()) {
-        case 2: FusedSweep16<2, SumT>(p, backward, out, &locks, &done); break;
-        case 4: FusedSweep16<4, SumT>(p, backward, out, &locks, &done); break;
-        default: FusedSweep16<8, SumT>(p, backward, out, &locks, &done); break;
+      if (p.adaptive) {
+        RunSweep<SumT, true>(p, backward, out, &locks, &done);
+      } else {
+        RunSweep<SumT, false>(p, backward, out, &locks, &done);
       }
     }
   });
