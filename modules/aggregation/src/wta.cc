@@ -31,6 +31,7 @@ bool WtaOptions::IsValid(std::string* error) const {
 namespace {
 
 constexpr int kRowGrain = 4;
+constexpr int kChunkedMaxDisparities = 32000;  // disparity indices + 16 lanes fit in int16
 
 // Sub-pixel offset for costs (lower is better) around the winner.
 double SubpixelOffset(Subpixel mode, double cm, double c0, double cp) {
@@ -144,12 +145,68 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
   }
 }
 
+#ifdef __AVX2__
+// Right view of a uint16 cost row, by output chunk: for 16 consecutive q the candidates of pixel x
+// are the 16 contiguous values at k0 = q0 - (W-1-x) of its curve, so a register keeps the running
+// minimum and index over all x and nothing is stored until the chunk is done (the per-pixel update
+// of RightRowBest re-loads what the previous pixel just stored, misaligned by one element, which
+// stalls store forwarding). Same result: x ascending visits each q's k ascending and only a strict
+// improvement takes the index. `data`, `data_end`: the whole volume, for the edge reads.
+void RightRowBestChunked16(const uint16_t* row, const uint16_t* data, const uint16_t* data_end,
+                           int width, int nd, std::vector<uint16_t>* index) {
+  const int span = width + nd - 1;
+  const int chunks = (span + 15) / 16;
+  index->resize(static_cast<size_t>(chunks) * 16);
+  const __m256i lanes = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m256i ones = _mm256_set1_epi16(1);
+  const __m256i below = _mm256_set1_epi16(-1);
+  const __m256i vnd = _mm256_set1_epi16(static_cast<short>(nd));
+  for (int chunk = 0; chunk < chunks; ++chunk) {
+    const int q0 = 16 * chunk;
+    // Pixels with a valid k = q - (W-1-x) in [0, nd) for some lane q in [q0, q0 + 16).
+    const int x_begin = std::max(0, width - 1 - q0 - 15), x_end = std::min(width - 1, width - 1 - q0 + nd - 1);
+    __m256i vmin = _mm256_set1_epi16(-1);
+    __m256i vidx = _mm256_set1_epi16(-1);  // kNoIndex
+    int k0 = q0 - (width - 1 - x_begin);
+    __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k0)), lanes);
+    for (int x = x_begin; x <= x_end; ++x, ++k0, kv = _mm256_add_epi16(kv, ones)) {
+      const uint16_t* src = row + static_cast<size_t>(x) * nd + k0;
+      __m256i v;
+      if (k0 >= 0 && k0 + 16 <= nd) {
+        v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src));
+      } else {
+        // Lanes with k outside [0, nd) read a neighbour's curve or nothing: forced to the
+        // maximum, which never strictly improves.
+        if (src >= data && src + 16 <= data_end) {
+          v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src));
+        } else {
+          alignas(32) uint16_t tmp[16];
+          for (int i = 0; i < 16; ++i) {
+            const int k = k0 + i;
+            tmp[i] = k >= 0 && k < nd ? row[static_cast<size_t>(x) * nd + k] : uint16_t{0xFFFF};
+          }
+          v = _mm256_load_si256(reinterpret_cast<const __m256i*>(tmp));
+        }
+        const __m256i valid = _mm256_and_si256(_mm256_cmpgt_epi16(kv, below), _mm256_cmpgt_epi16(vnd, kv));
+        v = _mm256_or_si256(v, _mm256_xor_si256(valid, below));
+      }
+      const __m256i m = _mm256_min_epu16(v, vmin);
+      const __m256i kept = _mm256_cmpeq_epi16(m, vmin);
+      vidx = _mm256_blendv_epi8(kv, vidx, kept);
+      vmin = m;
+    }
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(index->data() + q0), vidx);
+  }
+}
+#endif
+
 template <typename T, bool kSimilarity, typename I>
 void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* left,
               DisparityMap* right) {
   const int width = cost.width(), height = cost.height(), nd = cost.num_disparities();
   const int dmin = cost.min_disparity();
   const T* data = cost.data<T>();
+  const T* data_end = data + cost.num_elements();
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<T> best;
     std::vector<I> index;
@@ -178,7 +235,19 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
         out[x] = static_cast<float>(dmin + k + offset);
       }
       if (right == nullptr) continue;
+#ifdef __AVX2__
+      if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
+        if (nd < kChunkedMaxDisparities) {
+          RightRowBestChunked16(row, data, data_end, width, nd, &index);
+        } else {
+          RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
+        }
+      } else {
+        RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
+      }
+#else
       RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
+#endif
       float* rout = right->values.ptr<float>(y);
       for (int xr = 0; xr < width; ++xr) {
         const int q = width - 1 - dmin - xr;  // see the file comment
