@@ -565,7 +565,7 @@ class YamlReader : Reader {
       case '?': Fail(pos_, "explicit keys (?) are not supported");
       case ':': Fail(pos_, "expected a key before ':'");
       case ',': case ']': case '}': case '[': case '{': case '#': case '%': case '@': case '`':
-        Fail(pos_, "unexpected " + CharName(c) + "; expected a value");
+        Fail(pos_, "unexpected " + CharName(c) + " (quote text that starts with it)");
       default: break;
     }
     size_t end = pos_;
