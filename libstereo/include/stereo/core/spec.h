@@ -14,7 +14,8 @@
 //
 // A spec that is exactly the name of a preset (see PresetRegistry) expands to the preset's text.
 //
-// File form, read with cv::FileStorage (".yaml"/".yml" or ".json"): a top-level map with
+// File form (".yaml"/".yml": the YAML subset below; ".json": strict JSON, RFC 8259): a top-level
+// map with
 //
 //   stages:                  # required: a sequence; each element is either
 //     - census: {w: 9, h: 7} #   a one-key map  stage-name: {option: value, ...}
@@ -24,9 +25,26 @@
 //   max_disp: 64             # optional; the CLI's --min-disp/--max-disp override both
 //
 // `stages` may also be a single string holding a text spec (stages: "census > sgm > wta").
-// JSON: {"stages": [{"census": {"w": 9, "h": 7}}, "wta"], "max_disp": 64}. Option values may be
-// numbers, strings or true/false. OpenCV's YAML reader needs a "%YAML:1.0" first line; the loader
-// adds it when missing (so YAML line numbers in OpenCV's messages are then one too high).
+// JSON: {"stages": [{"census": {"w": 9, "h": 7}}, "wta"], "max_disp": 64}. Stage names and option
+// keys are identifiers; option values are numbers, strings or true/false (read as 1/0); a stage
+// with no options may be written `- wta`, `- wta:`, `- wta: {}` or `- wta: []`. min_disp/max_disp
+// are unquoted integers (or null / absent).
+//
+// The YAML subset (the files are read by our own small reader, never by a general YAML library):
+//   - an optional first line `%YAML:1.0` / `%YAML 1.2` and an optional `---` line; one document;
+//   - `# comments` (after a space or at a line start) and blank lines anywhere;
+//   - block maps `key: value` and block sequences `- item`, nested by indentation with spaces
+//     only (a tab in indentation is an error); a sequence may sit at its key's indentation;
+//   - flow maps `{k: v, ...}` and flow sequences `[a, b]`, which may span lines (so JSON is also
+//     accepted); in flow maps a plain key needs a space after its ':';
+//   - plain scalars, "double-quoted" (escapes \" \\ \/ \n \t \r) and 'single-quoted' ('' is a
+//     quote) scalars, each on one line; true/false/True/FALSE..., null/~ or nothing for null.
+// Not supported (an error naming the construct): anchors/aliases, tags, block scalars (| >),
+// explicit keys (?), multi-line plain or quoted scalars, several documents. Duplicate keys are
+// errors in both formats, as are trailing commas in JSON.
+// Limits: 1 MiB per file, 32 levels of nesting; control characters other than tab, CR and LF are
+// rejected, and CR only as part of CRLF. Every syntax error is a FormatError
+// "'path':LINE:COL: what was expected" (columns count bytes from 1).
 //
 // Every mistake throws SpecError, whose what() shows the spec with carets under the offending
 // token, e.g.
@@ -94,9 +112,9 @@ class SpecError : public InvalidArgument {
 PipelineSpec ParsePipelineSpec(const std::string& text);
 
 // Reads a YAML/JSON spec file (schema above). Throws IoError when the file cannot be read,
-// InvalidArgument for another extension, FormatError (naming the file and the element, e.g.
-// "'p.yaml': stages[2] must be a stage name or ...") when the content is not valid YAML/JSON or
-// does not follow the schema, and SpecError (prefixed with the file) for a text-form `stages`
+// InvalidArgument for another extension, FormatError (naming the file, line, column and element,
+// e.g. "'p.yaml':4:5: stages[2] must be a stage name or ...") when the content is not valid
+// YAML/JSON, is over the limits or does not follow the schema, and SpecError (prefixed with the file) for a text-form `stages`
 // string with a syntax error. Stage/option mistakes surface later, in BuildPipeline.
 PipelineSpec LoadPipelineSpecFile(const std::string& path);
 
