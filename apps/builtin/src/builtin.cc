@@ -30,7 +30,12 @@ struct PresetDefinition {
 const PresetDefinition kPresets[] = {
     {"sad", "ad > box(r=3) > wta(subpixel=parabola,right=true) > lr_check > fill > median(k=3)",
      "absolute differences, 7x7 box aggregation, winner-takes-all with left-right check and fill"},
-    {"sgm", "census > sgm(paths=8) > wta(subpixel=parabola,right=true) > lr_check > fill > median(k=3)",
+    // sgm: P1/P2, the left-right tolerance and the 5x5 median were chosen on the developer set
+    // (../shared/data: every dataset's error went down against P1/P2 = 7/86, max_diff 1, 3x3;
+    // adaptive P2 helped Middlebury/ETH3D but hurt KITTI, so it stays off).
+    {"sgm",
+     "census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > "
+     "fill > median(k=5)",
      "Census cost + 8-path semi-global matching (Hirschmueller 2008) with left-right check and fill"},
     {"adcensus",
      "adcensus > cbca > scanline > wta(right=true) > lr_check > region_voting > interpolate > "
