@@ -308,6 +308,24 @@ TEST_F(SpecFileTest, NestingIsCappedWithoutDeepRecursion) {
   }
 }
 
+// Duplicate-key detection is O(n log n): a flow map with 60000 keys (about 0.6 MB) and a duplicate
+// at the end fails within a second instead of comparing every pair (1.8e9 string compares).
+TEST_F(SpecFileTest, ManyKeysStayFast) {
+  std::string content = "{";
+  for (int i = 0; i < 60000; ++i) content += "k" + std::to_string(i) + ": 0, ";
+  const size_t duplicate = content.size();
+  content += "k7: 1}\n";
+  const std::string path = Write("many.yaml", content);
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    LoadPipelineSpecFile(path);
+    FAIL();
+  } catch (const FormatError& e) {
+    EXPECT_EQ(std::string(e.what()), "'" + path + "':1:" + std::to_string(duplicate + 1) + ": duplicate key 'k7' (first at 1:51)");
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 1.0);
+}
+
 TEST_F(SpecFileTest, RejectsFilesOverOneMebibyte) {
   const std::string big = "stages: [wta]\n" + std::string((1 << 20), '#') + "\n";
   try {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <map>
 
 #include "stereo/core/error.h"
 
@@ -67,11 +68,12 @@ class Reader {
     }
   }
 
-  static void AddEntry(Node* map, Node key, Node value, const Reader& reader) {
-    for (const Node& k : map->keys) {
-      if (k.scalar == key.scalar) {
-        reader.Fail(key.offset, "duplicate key " + Quoted(key.scalar) + " (first at " + reader.Here(k.offset) + ")");
-      }
+  // Adds key: value to `map`, failing on a duplicate key. `seen` maps each key of this map to its
+  // offset, so that a map with many keys costs O(n log n), not O(n^2).
+  void AddEntry(Node* map, std::map<std::string, size_t>* seen, Node key, Node value) const {
+    const auto [it, inserted] = seen->emplace(key.scalar, key.offset);
+    if (!inserted) {
+      Fail(key.offset, "duplicate key " + Quoted(key.scalar) + " (first at " + Here(it->second) + ")");
     }
     map->keys.push_back(std::move(key));
     map->items.push_back(std::move(value));
@@ -140,6 +142,7 @@ class JsonReader : Reader {
     Node node;
     node.kind = Kind::kMap;
     node.offset = pos_++;
+    std::map<std::string, size_t> seen;
     SkipSpace();
     if (Peek() == '}') { ++pos_; return node; }
     for (;;) {
@@ -159,7 +162,7 @@ class JsonReader : Reader {
       ++pos_;
       SkipSpace();
       Node value = Value(depth + 1);
-      AddEntry(&node, std::move(key), std::move(value), *this);
+      AddEntry(&node, &seen, std::move(key), std::move(value));
       SkipSpace();
       if (Peek() == ',') { ++pos_; continue; }
       if (Peek() == '}') { ++pos_; return node; }
@@ -392,7 +395,7 @@ class YamlReader : Reader {
   // Moves to the ':' that makes the scalar just read a key (spaces before it are allowed).
   bool AtMappingColon() {
     size_t p = pos_;
-    while (p < text_.size() && text_[p] == ' ') ++p;
+    while (p < text_.size() && (text_[p] == ' ' || text_[p] == '\t')) ++p;
     if (p < text_.size() && text_[p] == ':' && Separated(p + 1)) {
       pos_ = p;
       return true;
@@ -435,6 +438,7 @@ class YamlReader : Reader {
     Node map;
     map.kind = Kind::kMap;
     map.offset = key.offset;
+    std::map<std::string, size_t> seen;
     for (;;) {
       ++pos_;  // ':'
       while (Peek() == ' ' || Peek() == '\t') ++pos_;
@@ -462,7 +466,7 @@ class YamlReader : Reader {
         EndLine();
         SkipToContent();
       }
-      AddEntry(&map, std::move(key), std::move(value), *this);
+      AddEntry(&map, &seen, std::move(key), std::move(value));
       const int next = Indent();
       if (next < column) return map;  // also the end of file (-1)
       if (next > column) Fail(pos_, "bad indentation: expected a key at column " + std::to_string(column + 1) + " or less indentation");
@@ -505,6 +509,7 @@ class YamlReader : Reader {
     Node map;
     map.kind = Kind::kMap;
     map.offset = pos_++;
+    std::map<std::string, size_t> seen;
     for (;;) {
       SkipFlowSpace();
       if (Peek() == '}') { ++pos_; return map; }  // empty, or after a trailing comma (YAML allows it)
@@ -521,7 +526,7 @@ class YamlReader : Reader {
       Node value;
       value.offset = pos_;
       if (Peek() != ',' && Peek() != '}') value = FlowNode(depth + 1);
-      AddEntry(&map, std::move(key), std::move(value), *this);
+      AddEntry(&map, &seen, std::move(key), std::move(value));
       SkipFlowSpace();
       if (Peek() == ',') { ++pos_; continue; }
       if (Peek() == '}') { ++pos_; return map; }
