@@ -37,9 +37,14 @@ const PresetDefinition kPresets[] = {
      "census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > "
      "fill > median(k=5)",
      "Census cost + 8-path semi-global matching (Hirschmueller 2008) with left-right check and fill"},
+    // adcensus: Mei et al. 2011's chain with subpixel_enhance before the median. Mei's lambda_AD
+    // = 10 and Pi1/Pi2 = 1/3 lost to sgbm on KITTI and ETH3D (gray pairs with exposure changes,
+    // where the AD term misleads); on the developer set a weak AD term (lambda_ad 300), stronger
+    // scanline penalties and max_diff 2 cut KITTI D1 by 40-50 % and ETH3D bad-1 by 75 %, at
+    // some cost on tsukuba, Cloth3 and SceneFlow (see the commit message for the figures).
     {"adcensus",
-     "adcensus > cbca > scanline > wta(right=true) > lr_check > region_voting > interpolate > "
-     "discontinuity > median",
+     "adcensus(lambda_ad=300) > cbca > scanline(pi1=1.5,pi2=6) > wta(right=true) > "
+     "lr_check(max_diff=2) > region_voting > interpolate > discontinuity > subpixel_enhance > median",
      "AD-Census (Mei et al. 2011): cross-based aggregation, scanline optimisation, full refinement"},
     {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
 };
