@@ -260,6 +260,9 @@ TEST_F(SpecFileTest, MalformedFilesReportLineAndColumn) {
       {"two.yaml", "stages:\n  - {a: 1, b: 2}\n", "2:5", "stages[0] must be a stage name or a one-key map"},
       {"map.yaml", "stages: {wta: 1}\n", "1:9", "'stages' must be a list of stages or a text spec, not a map"},
       {"empty.json", "{\"stages\": []}", "1:12", "'stages' is empty"},
+      {"nostages.yaml", "# range only\nmax_disp: 10\n", "2:1", "missing 'stages' (a list of stages or a text spec)"},
+      {"nullstages.yaml", "stages:\nmax_disp: 10\n", "1:8", "missing 'stages'"},
+      {"range.yaml", "stages: [wta]\nmin_disp: 10\nmax_disp: 10\n", "3:11", "max_disp (10) must be greater than min_disp (10)"},
   };
   for (const Case& c : cases) {
     const std::string path = Write(c.name, c.content);

@@ -183,7 +183,7 @@ PipelineSpec LoadPipelineSpecFile(const std::string& path) {
     } else if (stages != nullptr && stages->kind == Kind::kMap) {
       schema.Fail(*stages, "'stages' must be a list of stages or a text spec, not a map");
     } else {
-      throw FormatError("'" + path + "': missing 'stages' (a list of stages or a text spec)");
+      schema.Fail(stages != nullptr ? *stages : root, "missing 'stages' (a list of stages or a text spec)");
     }
   } catch (const SpecError& e) {
     throw SpecError(e.message(), e.text(), e.span(), path);
@@ -193,9 +193,9 @@ PipelineSpec LoadPipelineSpecFile(const std::string& path) {
   parsed.min_disparity = schema.RangeKey(root, "min_disp");
   parsed.max_disparity = schema.RangeKey(root, "max_disp");
   if (parsed.min_disparity && parsed.max_disparity && *parsed.max_disparity <= *parsed.min_disparity) {
-    throw FormatError("'" + path + "': max_disp (" + std::to_string(*parsed.max_disparity) +
-                      ") must be greater than min_disp (" + std::to_string(*parsed.min_disparity) +
-                      "); the range is [min_disp, max_disp)");
+    schema.Fail(*root.Find("max_disp"), "max_disp (" + std::to_string(*parsed.max_disparity) +
+                                             ") must be greater than min_disp (" +
+                                             std::to_string(*parsed.min_disparity) + "); the range is [min_disp, max_disp)");
   }
   return parsed;
 }
