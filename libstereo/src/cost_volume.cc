@@ -4,6 +4,10 @@
 #include <cstring>
 #include <limits>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include "stereo/core/error.h"
 
 namespace stereo {
@@ -27,6 +31,26 @@ size_t CostTypeSize(CostType type) {
 }
 
 void CostVolume::FreeAligned::operator()(unsigned char* p) const { std::free(p); }
+
+namespace {
+
+// Asks the kernel to back a fresh big buffer with transparent huge pages. A new 60-120 MB volume
+// otherwise costs ~15k-30k 4 KiB page faults, measured at ~10-15% of the CPU time of
+// census > sgm > wta on the build machine (THP in "madvise" mode). Advice only: contents are
+// unaffected and failure (or no THP support) is harmless.
+void AdviseHugePages(void* data, size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr uintptr_t kPage = 4096;
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kPage - 1) & ~(kPage - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kPage - 1);
+  if (end > begin + (uintptr_t{2} << 20)) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)data;
+  (void)bytes;
+#endif
+}
+
+}  // namespace
 
 CostVolume::CostVolume(int width, int height, int min_disparity, int num_disparities,
                        CostType type, Polarity polarity) {
@@ -60,6 +84,7 @@ void CostVolume::Reset(int width, int height, int min_disparity, int num_dispari
     if (p == nullptr) {
       throw ResourceError("CostVolume: cannot allocate " + std::to_string(bytes) + " bytes");
     }
+    AdviseHugePages(p, rounded);  // before the first write, so the first touch gets huge pages
     buffer_.reset(p);
     capacity_bytes_ = rounded;
   }
@@ -108,11 +133,9 @@ double CostVolume::Get(int y, int x, int k) const {
   return 0.0;
 }
 
-void CostVolume::CheckType(CostType wanted) const {
-  if (wanted != type_) {
-    throw InvalidArgument(std::string("CostVolume holds ") + CostTypeName(type_) +
-                          " elements, accessed as " + CostTypeName(wanted));
-  }
+void CostVolume::ThrowTypeMismatch(CostType wanted) const {
+  throw InvalidArgument(std::string("CostVolume holds ") + CostTypeName(type_) +
+                        " elements, accessed as " + CostTypeName(wanted));
 }
 
 }  // namespace stereo

@@ -8,7 +8,6 @@
 #include <cmath>
 #include <cstdint>
 
-#include "huge_pages.h"
 #include "sgm_internal.h"
 #include "stereo/core/error.h"
 
@@ -97,7 +96,6 @@ void AggregateSgm(const Context& context, const CostVolume& in, const Image& lef
                     "sgm output volume " + std::to_string(p.width) + "x" + std::to_string(p.height) +
                         "x" + std::to_string(p.nd) + " " + CostTypeName(out_type) + " + path buffers");
   out->Reset(p.width, p.height, in.min_disparity(), p.nd, out_type, Polarity::kCost);
-  internal::AdviseHugePages(out->raw(), out->size_bytes());
   if (path16 && !g_force_scalar_sweeps && RunFusedSweeps16(p, out)) return;
   RunScalarSweeps(p, path16, out);
 }

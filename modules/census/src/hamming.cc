@@ -14,7 +14,6 @@
 #endif
 
 #include "cost_common.h"
-#include "huge_pages.h"
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
@@ -173,7 +172,6 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
   }
   PrepareVolume(context, left.width, left.height, min_disparity, num_disparities, CostType::kU8,
                 "census", cost);
-  internal::AdviseHugePages(cost->raw(), cost->size_bytes());
   const uint8_t worst = static_cast<uint8_t>(cost->WorstValue());
   ParallelFor(0, left.height, kRowGrain, [&](int y0, int y1) {
     std::vector<uint64_t> rrev;

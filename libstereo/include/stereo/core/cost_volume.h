@@ -78,7 +78,11 @@ class CostVolume {
   const void* raw() const { return buffer_.get(); }
 
  private:
-  void CheckType(CostType wanted) const;
+  // Inline so that hot loops calling data<T>()/pixel<T>() pay one compare, not a call.
+  void CheckType(CostType wanted) const {
+    if (wanted != type_) ThrowTypeMismatch(wanted);
+  }
+  [[noreturn]] void ThrowTypeMismatch(CostType wanted) const;
   struct FreeAligned { void operator()(unsigned char* p) const; };
 
   std::unique_ptr<unsigned char[], FreeAligned> buffer_;
