@@ -44,7 +44,7 @@ const PresetDefinition kPresets[] = {
     // some cost on tsukuba, Cloth3 and SceneFlow (see the commit message for the figures).
     {"adcensus",
      "adcensus(lambda_ad=300) > cbca > scanline(pi1=1.5,pi2=6) > wta(right=true) > "
-     "lr_check(max_diff=2) > region_voting > interpolate > discontinuity > subpixel_enhance > median",
+     "lr_check(max_diff=2) > region_voting > interpolate > discontinuity > subpixel_enhance > median(k=5)",
      "AD-Census (Mei et al. 2011): cross-based aggregation, scanline optimisation, full refinement"},
     {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
 };
