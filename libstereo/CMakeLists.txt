@@ -1,6 +1,7 @@
 # stereo::core — core types, stage interface, registry, pipeline, I/O, metrics, pipeline specs.
 set(STEREO_CORE_SOURCES
   src/cost_volume.cc
+  src/did_you_mean.cc
   src/disparity_map.cc
   src/image.cc
   src/options.cc

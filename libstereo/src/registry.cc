@@ -2,24 +2,9 @@
 
 #include <algorithm>
 
+#include "did_you_mean.h"
+
 namespace stereo {
-namespace {
-
-// Levenshtein distance, for "did you mean" suggestions.
-size_t EditDistance(const std::string& a, const std::string& b) {
-  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (size_t j = 1; j <= b.size(); ++j) {
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-    }
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
-
-}  // namespace
 
 StageRegistry& StageRegistry::Global() {
   static StageRegistry registry;
@@ -53,12 +38,9 @@ std::unique_ptr<Stage> StageRegistry::Create(const std::string& name,
   const StageInfo* info = Find(name);
   if (info == nullptr) {
     std::string message = "unknown stage '" + name + "'";
-    std::string best;
-    size_t best_distance = 3;  // suggest only close names
-    for (const auto& [candidate, unused] : stages_) {
-      const size_t d = EditDistance(name, candidate);
-      if (d < best_distance) { best_distance = d; best = candidate; }
-    }
+    std::vector<std::string> names;
+    for (const auto& [candidate, unused] : stages_) names.push_back(candidate);
+    const std::string best = internal::ClosestName(name, names);
     if (!best.empty()) message += " (did you mean '" + best + "'?)";
     message += "; `stereo stages` lists them all";
     throw InvalidArgument(message);
