@@ -3,7 +3,7 @@
 # libFuzzer binaries fuzz_<name> are built too:
 #   CXX=clang++ cmake -S . -B build-fuzz -DSTEREO_FUZZ=ON && cmake --build build-fuzz --target fuzz_pfm
 #   build-fuzz/bin/fuzz_pfm -max_total_time=300 tests/fuzz/corpus/pfm
-option(STEREO_FUZZ "Build libFuzzer targets (clang only)" OFF)
+# (STEREO_FUZZ is defined in the top-level CMakeLists.txt: it instruments all libraries too.)
 
 function(stereo_add_fuzz_target NAME)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
@@ -13,8 +13,8 @@ function(stereo_add_fuzz_target NAME)
            COMMAND fuzz_replay_${NAME} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${NAME})
   if(STEREO_FUZZ)
     add_executable(fuzz_${NAME} fuzz_${NAME}.cc)
-    target_compile_options(fuzz_${NAME} PRIVATE -fsanitize=fuzzer,address,undefined)
-    target_link_options(fuzz_${NAME} PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_compile_options(fuzz_${NAME} PRIVATE -fsanitize=fuzzer)
+    target_link_options(fuzz_${NAME} PRIVATE -fsanitize=fuzzer)
     target_link_libraries(fuzz_${NAME} PRIVATE ${ARG_LIBS})
   endif()
 endfunction()
