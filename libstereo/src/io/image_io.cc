@@ -1,6 +1,8 @@
 // Image files through OpenCV's codecs, with the toolkit's error contract: cv::imread returns an
 // empty matrix for both "missing" and "corrupt", so existence and permissions are checked first
 // and an empty result afterwards means the content could not be decoded.
+#include <cstring>
+#include <fstream>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
@@ -13,8 +15,35 @@ namespace stereo::io {
 
 using internal::Quote;
 
+namespace {
+
+// cv::imread picks a decoder by content, and some of the decoders compiled into Debian's OpenCV
+// abort() on garbage (fuzz_png16 found an assert() in GDCM, the DICOM reader, on a file of
+// zeros). So only the formats a stereo user feeds are handed to OpenCV, recognised by their
+// signatures: PNG, JPEG, TIFF, BMP and the PNM family (PBM/PGM/PPM, PFM).
+bool HasSupportedSignature(const std::string& path) {
+  unsigned char head[8] = {0};
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(head), sizeof(head));
+  const std::streamsize n = in.gcount();
+  auto starts = [&](const char* magic, std::streamsize len) {
+    return n >= len && std::memcmp(head, magic, static_cast<size_t>(len)) == 0;
+  };
+  if (starts("\x89PNG\r\n\x1a\n", 8)) return true;
+  if (starts("\xff\xd8\xff", 3)) return true;                     // JPEG
+  if (starts("II*\0", 4) || starts("MM\0*", 4)) return true;       // TIFF
+  if (starts("BM", 2)) return true;                                // BMP
+  return n >= 2 && head[0] == 'P' && std::strchr("123456Ff", head[1]) != nullptr && head[1] != 0;
+}
+
+}  // namespace
+
 cv::Mat ReadImageRaw(const std::string& path) {
   internal::CheckReadable(path);
+  if (!HasSupportedSignature(path)) {
+    throw FormatError("cannot decode " + Quote(path) +
+                      ": not a PNG, JPEG, TIFF, BMP or PNM/PFM image (unrecognised file signature)");
+  }
   cv::Mat raw;
   try {
     // IMREAD_UNCHANGED keeps 16-bit depth and alpha; palette PNGs come back expanded to BGR(A).
