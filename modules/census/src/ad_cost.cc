@@ -17,39 +17,26 @@ void ComputeAdCost(const Context& context, const Image& left, const Image& right
                    int min_disparity, int num_disparities, const AdOptions& options,
                    CostVolume* cost) {
   CheckPair(left, right, num_disparities, "ad");
-  const int width = left.width(), height = left.height(), channels = left.channels();
-  PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "ad", cost);
+  const int width = left.width(), channels = left.channels();
+  PrepareVolume(context, width, left.height(), min_disparity, num_disparities, CostType::kF32, "ad", cost);
   const std::vector<cv::Mat> lp = Planes(left), rp = Planes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc = options.trunc > 0.0f ? options.trunc : worst;
   const float channel_count = static_cast<float>(channels);
 
-  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
-    std::vector<float> rrev;
-    for (int y = y0; y < y1; ++y) {
-      ReversedRows(rp, y, &rrev);
-      for (int x = 0; x < width; ++x) {
-        float* out = cost->pixel<float>(y, x);
-        int kb, ke;
-        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-        FillOutside(out, kb, ke, num_disparities, worst);
-        const int base = width - 1 - x + min_disparity;
-        if (channels == 1) {
-          const float l = lp[0].ptr<float>(y)[x];
-          const float* r = rrev.data() + base;
-          for (int k = kb; k < ke; ++k) out[k] = std::min(std::fabs(l - r[k]), trunc);
-        } else {
-          const float l0 = lp[0].ptr<float>(y)[x], l1 = lp[1].ptr<float>(y)[x],
-                      l2 = lp[2].ptr<float>(y)[x];
-          const float* r0 = rrev.data() + base;
-          const float* r1 = r0 + width;
-          const float* r2 = r1 + width;
-          for (int k = kb; k < ke; ++k) {
-            const float sum = std::fabs(l0 - r0[k]) + std::fabs(l1 - r1[k]) + std::fabs(l2 - r2[k]);
-            out[k] = std::min(sum / channel_count, trunc);
-          }
-        }
-      }
+  ForEachCostCurve(rp, min_disparity, worst, cost,
+                   [&](int y, int x, float* out, int kb, int ke, const float* r0) {
+    if (channels == 1) {
+      const float l = lp[0].ptr<float>(y)[x];
+      for (int k = kb; k < ke; ++k) out[k] = std::min(std::fabs(l - r0[k]), trunc);
+      return;
+    }
+    const float l0 = lp[0].ptr<float>(y)[x], l1 = lp[1].ptr<float>(y)[x], l2 = lp[2].ptr<float>(y)[x];
+    const float* r1 = r0 + width;
+    const float* r2 = r1 + width;
+    for (int k = kb; k < ke; ++k) {
+      const float sum = std::fabs(l0 - r0[k]) + std::fabs(l1 - r1[k]) + std::fabs(l2 - r2[k]);
+      out[k] = std::min(sum / channel_count, trunc);
     }
   });
 }

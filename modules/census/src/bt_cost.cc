@@ -44,40 +44,30 @@ void ComputeBtCost(const Context& context, const Image& left, const Image& right
                    int min_disparity, int num_disparities, const BtOptions& options,
                    CostVolume* cost) {
   CheckPair(left, right, num_disparities, "bt");
-  const int width = left.width(), height = left.height(), channels = left.channels();
-  PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "bt", cost);
+  const int width = left.width(), channels = left.channels();
+  PrepareVolume(context, width, left.height(), min_disparity, num_disparities, CostType::kF32, "bt", cost);
   const std::vector<cv::Mat> lp = BtPlanes(left), rp = BtPlanes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc = options.trunc > 0.0f ? options.trunc : worst;
   const float channel_count = static_cast<float>(channels);
 
-  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
-    std::vector<float> rrev;
-    for (int y = y0; y < y1; ++y) {
-      ReversedRows(rp, y, &rrev);
-      for (int x = 0; x < width; ++x) {
-        float* out = cost->pixel<float>(y, x);
-        int kb, ke;
-        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-        FillOutside(out, kb, ke, num_disparities, worst);
-        const int base = width - 1 - x + min_disparity;
-        for (int k = kb; k < ke; ++k) out[k] = 0.0f;
-        for (int c = 0; c < channels; ++c) {
-          const float l = lp[c].ptr<float>(y)[x];
-          const float l_lo = lp[channels + c].ptr<float>(y)[x];
-          const float l_hi = lp[2 * channels + c].ptr<float>(y)[x];
-          const float* r = rrev.data() + static_cast<size_t>(c) * width + base;
-          const float* r_lo = rrev.data() + static_cast<size_t>(channels + c) * width + base;
-          const float* r_hi = rrev.data() + static_cast<size_t>(2 * channels + c) * width + base;
-          for (int k = kb; k < ke; ++k) {
-            const float d_lr = std::max(0.0f, std::max(l - r_hi[k], r_lo[k] - l));
-            const float d_rl = std::max(0.0f, std::max(r[k] - l_hi, l_lo - r[k]));
-            out[k] += std::min(d_lr, d_rl);
-          }
-        }
-        for (int k = kb; k < ke; ++k) out[k] = std::min(out[k] / channel_count, trunc);
+  ForEachCostCurve(rp, min_disparity, worst, cost,
+                   [&](int y, int x, float* out, int kb, int ke, const float* rrow) {
+    for (int k = kb; k < ke; ++k) out[k] = 0.0f;
+    for (int c = 0; c < channels; ++c) {
+      const float l = lp[c].ptr<float>(y)[x];
+      const float l_lo = lp[channels + c].ptr<float>(y)[x];
+      const float l_hi = lp[2 * channels + c].ptr<float>(y)[x];
+      const float* r = rrow + static_cast<size_t>(c) * width;
+      const float* r_lo = rrow + static_cast<size_t>(channels + c) * width;
+      const float* r_hi = rrow + static_cast<size_t>(2 * channels + c) * width;
+      for (int k = kb; k < ke; ++k) {
+        const float d_lr = std::max(0.0f, std::max(l - r_hi[k], r_lo[k] - l));
+        const float d_rl = std::max(0.0f, std::max(r[k] - l_hi, l_lo - r[k]));
+        out[k] += std::min(d_lr, d_rl);
       }
     }
+    for (int k = kb; k < ke; ++k) out[k] = std::min(out[k] / channel_count, trunc);
   });
 }
 

@@ -10,6 +10,7 @@
 #include "stereo/core/context.h"
 #include "stereo/core/cost_volume.h"
 #include "stereo/core/image.h"
+#include "stereo/core/parallel.h"
 
 namespace stereo::census {
 
@@ -53,6 +54,30 @@ template <typename T>
 inline void FillOutside(T* out, int k_begin, int k_end, int n, T value) {
   std::fill(out, out + k_begin, value);
   std::fill(out + k_end, out + n, value);
+}
+
+// Visits every pixel's cost curve of a float volume shaped by PrepareVolume: rows in chunks of
+// kRowGrain (ParallelFor), each row's right planes reversed once (ReversedRows), and per pixel
+// the cells whose match x - d falls outside the right image set to `worst`. Then
+//   curve(y, x, out, k_begin, k_end, r)
+// fills out[k_begin, k_end), where r[p * width + k] is right plane p at x - (min_disparity + k).
+template <typename Curve>
+void ForEachCostCurve(const std::vector<cv::Mat>& right_planes, int min_disparity, float worst,
+                      CostVolume* cost, Curve curve) {
+  const int width = cost->width(), num_disparities = cost->num_disparities();
+  ParallelFor(0, cost->height(), kRowGrain, [&](int y0, int y1) {
+    std::vector<float> rrev;
+    for (int y = y0; y < y1; ++y) {
+      ReversedRows(right_planes, y, &rrev);
+      for (int x = 0; x < width; ++x) {
+        float* out = cost->pixel<float>(y, x);
+        int kb, ke;
+        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+        FillOutside(out, kb, ke, num_disparities, worst);
+        curve(y, x, out, kb, ke, rrev.data() + (width - 1 - x + min_disparity));
+      }
+    }
+  });
 }
 
 }  // namespace stereo::census
