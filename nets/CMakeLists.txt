@@ -31,3 +31,8 @@ if(TARGET stereo_nn_kernels)
   target_link_libraries(stereo_nn PUBLIC stereo::nn_kernels)
   target_compile_definitions(stereo_nn PRIVATE STEREO_NN_HAVE_KERNELS)
 endif()
+
+# bench-nn needs both the kernels and the ops.
+if(TARGET stereo_nn_kernels AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()

@@ -13,6 +13,11 @@ gradients, computed with torch.autograd.grad so both run (as in our backward-dat
 backward-weight). GFLOP/s and peak_fraction are for the forward pass; the peak is taken from our
 binary's FMA micro-benchmark (median over its per-op runs) when --ours is given (PyTorch has
 none), else reported as null.
+Non-convolution ops (lsp_k3_d*, gwc_volume_g40, concat_volume_c12, trilinear_up4, softmax_d192,
+log_softmax_d192, grid_sample_disp, relu_3d, add_3d, mul_bcast_3d) are written the way LaC/GwcNet's
+PyTorch code computes them (LSP: F.normalize + shifted products; the volumes: GwcNet's
+build_gwc_volume / build_concat_volume loops); their gflops/peak_fraction are 0 and
+fwd_gbps/bwd_gbps give the minimal bytes moved per second. --only OP runs one op.
 """
 import argparse
 import json
@@ -84,6 +89,135 @@ def bench_op(name, runs, x_shape, w_shape, out_channels, forward, flops_fn, shap
     }
 
 
+def bench_generic(name, runs, inputs, forward, shape):
+    """A non-convolution op: fwd_ms under no_grad; bwd_ms = (forward + autograd.grad of every input)
+    minus the no-grad forward, as for the convolutions. gflops / peak_fraction are 0 (as ours);
+    fwd_gbps / bwd_gbps = minimal bytes moved (inputs once + output once; dy + inputs + grads) per s."""
+    leaves = [t.detach().requires_grad_(True) for t in inputs]
+    with torch.no_grad():
+        y = forward(leaves)
+    dy = torch.rand(y.shape) * 2 - 1
+    in_bytes = sum(t.numel() * t.element_size() for t in inputs)
+    out_bytes = y.numel() * y.element_size()
+    del y
+
+    def fwd():
+        with torch.no_grad():
+            forward(leaves)
+
+    def bwd():
+        out = forward(leaves)
+        torch.autograd.grad(out, leaves, dy)
+
+    fwd_ms, fwd_cpu_ms = median_ms(runs, fwd)
+    fwd_bwd_ms, fwd_bwd_cpu_ms = median_ms(runs, bwd)
+    bwd_ms = max(fwd_bwd_ms - fwd_ms, 0.0)
+    return {
+        "fwd_cpu_ms": round(fwd_cpu_ms, 3),
+        "bwd_cpu_ms": round(max(fwd_bwd_cpu_ms - fwd_cpu_ms, 0.0), 3),
+        "name": name,
+        "shape": shape,
+        "fwd_ms": round(fwd_ms, 3),
+        "bwd_ms": round(bwd_ms, 3),
+        "gflops": 0.0,
+        "bwd_gflops": 0.0,
+        "fwd_gbps": round((in_bytes + out_bytes) / (fwd_ms * 1e6), 2),
+        "bwd_gbps": round((out_bytes + 2 * in_bytes) / (max(bwd_ms, 1e-6) * 1e6), 2),
+    }
+
+
+def lsp(x, dilation):
+    """LaC's LSP as PyTorch code would write it: F.normalize over channels, then for each of the
+    8 neighbours of the 3x3 window at `dilation` the channel sum of the shifted product (zero
+    padding outside the image), stacked in row-major order without the centre."""
+    n = F.normalize(x, dim=1)
+    h, w = x.shape[2], x.shape[3]
+    padded = F.pad(n, (dilation, dilation, dilation, dilation))
+    out = []
+    for i in range(3):
+        for j in range(3):
+            if i == 1 and j == 1:
+                continue
+            shifted = padded[:, :, i * dilation:i * dilation + h, j * dilation:j * dilation + w]
+            out.append((n * shifted).sum(1))
+    return torch.stack(out, 1)
+
+
+def gwc_volume(left, right, maxdisp, groups):
+    """GwcNet's build_gwc_volume (models/submodule.py)."""
+    b, c, h, w = left.shape
+    cpg = c // groups
+    volume = left.new_zeros([b, groups, maxdisp, h, w])
+    for i in range(maxdisp):
+        if i > 0:
+            volume[:, :, i, :, i:] = (left[:, :, :, i:] * right[:, :, :, :-i]).view(b, groups, cpg, h, w - i).mean(2)
+        else:
+            volume[:, :, i, :, :] = (left * right).view(b, groups, cpg, h, w).mean(2)
+    return volume.contiguous()
+
+
+def concat_volume(left, right, maxdisp):
+    """GwcNet's build_concat_volume."""
+    b, c, h, w = left.shape
+    volume = left.new_zeros([b, 2 * c, maxdisp, h, w])
+    for i in range(maxdisp):
+        if i > 0:
+            volume[:, :c, i, :, i:] = left[:, :, :, i:]
+            volume[:, c:, i, :, i:] = right[:, :, :, :-i]
+        else:
+            volume[:, :c, i, :, :] = left
+            volume[:, c:, i, :, :] = right
+    return volume.contiguous()
+
+
+def other_ops_table(quick, runs):
+    """The non-convolution ops, same names/shapes as bench_ops.cc."""
+    scale = 4 if quick else 1
+    fh, fw, ih, iw, disp = 64 // scale, 128 // scale, 256 // scale, 512 // scale, 48 // scale
+    torch.manual_seed(0)
+
+    def rand(shape, lo=-1.0, hi=1.0):
+        return torch.rand(shape) * (hi - lo) + lo
+
+    table = []
+    for dil in (1, 2, 4, 8):
+        name = "lsp_k3_d%d" % dil
+        table.append((name, lambda dil=dil, name=name: bench_generic(
+            name, runs, [rand((1, 64, fh, fw))], lambda t, dil=dil: lsp(t[0], dil),
+            "%s -> %s k3 d%d" % (dims((1, 64, fh, fw)), dims((1, 8, fh, fw)), dil))))
+    table.append(("gwc_volume_g40", lambda: bench_generic(
+        "gwc_volume_g40", runs, [rand((1, 320, fh, fw)), rand((1, 320, fh, fw))],
+        lambda t: gwc_volume(t[0], t[1], disp, 40),
+        "2x %s -> %s" % (dims((1, 320, fh, fw)), dims((1, 40, disp, fh, fw))))))
+    table.append(("concat_volume_c12", lambda: bench_generic(
+        "concat_volume_c12", runs, [rand((1, 12, fh, fw)), rand((1, 12, fh, fw))],
+        lambda t: concat_volume(t[0], t[1], disp),
+        "2x %s -> %s" % (dims((1, 12, fh, fw)), dims((1, 24, disp, fh, fw))))))
+    table.append(("trilinear_up4", lambda: bench_generic(
+        "trilinear_up4", runs, [rand((1, 1, disp, fh, fw))],
+        lambda t: F.interpolate(t[0], size=(4 * disp, ih, iw), mode="trilinear", align_corners=False),
+        "%s -> %s align_corners=0" % (dims((1, 1, disp, fh, fw)), dims((1, 1, 4 * disp, ih, iw))))))
+    table.append(("softmax_d192", lambda: bench_generic(
+        "softmax_d192", runs, [rand((1, 4 * disp, ih, iw), -5, 5)], lambda t: F.softmax(t[0], dim=1),
+        "%s dim 1" % dims((1, 4 * disp, ih, iw)))))
+    table.append(("log_softmax_d192", lambda: bench_generic(
+        "log_softmax_d192", runs, [rand((1, 4 * disp, ih, iw), -5, 5)], lambda t: F.log_softmax(t[0], dim=1),
+        "%s dim 1" % dims((1, 4 * disp, ih, iw)))))
+    table.append(("grid_sample_disp", lambda: bench_generic(
+        "grid_sample_disp", runs, [rand((1, 1, ih, iw), 0, 48), rand((1, ih, 2 * iw, 2), -1.05, 1.05)],
+        lambda t: F.grid_sample(t[0], t[1], mode="bilinear", padding_mode="zeros", align_corners=True),
+        "%s grid %s align_corners=1" % (dims((1, 1, ih, iw)), dims((1, ih, 2 * iw, 2))))))
+    act = (1, 32, disp, fh, fw)
+    table.append(("relu_3d", lambda: bench_generic(
+        "relu_3d", runs, [rand(act)], lambda t: F.relu(t[0]), dims(act))))
+    table.append(("add_3d", lambda: bench_generic(
+        "add_3d", runs, [rand(act), rand(act)], lambda t: t[0] + t[1], "2x " + dims(act))))
+    table.append(("mul_bcast_3d", lambda: bench_generic(
+        "mul_bcast_3d", runs, [rand(act), rand((1, 32, 1, 1, 1))], lambda t: t[0] * t[1],
+        "%s * %s" % (dims(act), dims((1, 32, 1, 1, 1))))))
+    return table
+
+
 def op_table(quick, runs):
     """(name, thunk) per op; each thunk benchmarks that op and returns its result dict."""
     scale = 4 if quick else 1
@@ -107,7 +241,7 @@ def op_table(quick, runs):
         lambda x, wt, b: F.conv2d(x, wt, b, padding=1),
         lambda y_shape: conv_flops(1, 32, 32, (3, 3), y_shape[2:]),
         " k3x3 s1 p1")))
-    return table
+    return table + other_ops_table(quick, runs)
 
 
 def run_ours(binary, args, only=None):
@@ -126,6 +260,7 @@ def main():
     parser.add_argument("--threads", type=int, default=2, help="torch.set_num_threads")
     parser.add_argument("--json", action="store_true", help="print JSON only")
     parser.add_argument("--ours", metavar="BIN", help="also run our stereo_bench_nn and print ratios")
+    parser.add_argument("--only", metavar="OP", help="run only the op of this name")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -133,6 +268,8 @@ def main():
     # load (on a shared machine the load drifts over a whole run); our peak is measured per op too.
     ops, ours_ops, peaks = [], [], []
     for name, thunk in op_table(args.quick, args.runs):
+        if args.only and name != args.only:
+            continue
         if args.ours:
             mine = run_ours(args.ours, args, only=name)
             ours_ops += mine["ops"]
@@ -140,7 +277,7 @@ def main():
         ops.append(thunk())
     peak = statistics.median(peaks) if peaks else None
     for op in ops:
-        op["peak_fraction"] = round(op["gflops"] / peak, 4) if peak else None
+        op["peak_fraction"] = round(op["gflops"] / peak, 4) if peak and op["gflops"] else (0.0 if peak else None)
     result = {"peak_gflops": peak, "threads": args.threads, "torch": torch.__version__,
               "mkldnn": torch.backends.mkldnn.is_available(), "ops": ops}
     if args.ours:

@@ -1,5 +1,6 @@
 #include "buffer_pool.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <map>
 #include <mutex>
@@ -20,6 +21,10 @@ struct Pool {
   std::mutex mutex;
   std::map<size_t, std::vector<void*>> free_lists;
   BufferPoolStats stats;
+  PoolUsage usage;
+  // High-water mark of live bytes since the last ResetPoolPeaks: the footprint bound of the cache.
+  int64_t live_high_water = 0;
+  bool footprint_bound = true;
 };
 
 Pool& GetPool() {
@@ -38,11 +43,36 @@ size_t SizeClass(size_t bytes) {
   return (bytes + quarter - 1) / quarter * quarter;
 }
 
+void NoteLive(Pool& pool, int64_t delta) {
+  PoolUsage& u = pool.usage;
+  u.live_bytes += delta;
+  u.peak_live_bytes = std::max(u.peak_live_bytes, u.live_bytes);
+  u.peak_total_bytes = std::max(u.peak_total_bytes, u.live_bytes + u.cached_bytes);
+  pool.live_high_water = std::max(pool.live_high_water, u.live_bytes);
+}
+
+// Frees cached buffers, largest class first, until live + cached <= live_high_water (called with
+// the new request already counted as live). Appends the pointers to *to_free (freed unlocked).
+void TrimToHighWater(Pool& pool, std::vector<void*>* to_free) {
+  auto it = pool.free_lists.end();
+  while (pool.usage.live_bytes + pool.usage.cached_bytes > pool.live_high_water && it != pool.free_lists.begin()) {
+    --it;
+    std::vector<void*>& list = it->second;
+    while (!list.empty() && pool.usage.live_bytes + pool.usage.cached_bytes > pool.live_high_water) {
+      to_free->push_back(list.back());
+      list.pop_back();
+      pool.usage.cached_bytes -= static_cast<int64_t>(it->first);
+    }
+  }
+  pool.stats.cached_bytes = pool.usage.cached_bytes;
+}
+
 }  // namespace
 
 void* PoolAllocate(size_t bytes) {
   const size_t size = SizeClass(bytes);
   Pool& pool = GetPool();
+  std::vector<void*> to_free;
   {
     std::lock_guard<std::mutex> lock(pool.mutex);
     auto it = pool.free_lists.find(size);
@@ -50,13 +80,25 @@ void* PoolAllocate(size_t bytes) {
       void* data = it->second.back();
       it->second.pop_back();
       pool.stats.reuses++;
-      pool.stats.cached_bytes -= static_cast<int64_t>(size);
+      pool.usage.cached_bytes -= static_cast<int64_t>(size);
+      pool.stats.cached_bytes = pool.usage.cached_bytes;
+      NoteLive(pool, static_cast<int64_t>(size));
       return data;
     }
     pool.stats.allocations++;
+    pool.usage.live_bytes += static_cast<int64_t>(size);
+    pool.live_high_water = std::max(pool.live_high_water, pool.usage.live_bytes);
+    if (pool.footprint_bound) TrimToHighWater(pool, &to_free);
+    pool.usage.live_bytes -= static_cast<int64_t>(size);
+    NoteLive(pool, static_cast<int64_t>(size));
   }
+  for (void* p : to_free) std::free(p);
   void* data = std::aligned_alloc(kAlignment, size);
-  if (data == nullptr) throw std::bad_alloc();
+  if (data == nullptr) {
+    std::lock_guard<std::mutex> lock(GetPool().mutex);
+    pool.usage.live_bytes -= static_cast<int64_t>(size);
+    throw std::bad_alloc();
+  }
   return data;
 }
 
@@ -66,9 +108,11 @@ void PoolRelease(void* data, size_t bytes) {
   Pool& pool = GetPool();
   {
     std::lock_guard<std::mutex> lock(pool.mutex);
-    if (static_cast<size_t>(pool.stats.cached_bytes) + size <= kMaxCachedBytes) {
+    pool.usage.live_bytes -= static_cast<int64_t>(size);
+    if (static_cast<size_t>(pool.usage.cached_bytes) + size <= kMaxCachedBytes) {
       pool.free_lists[size].push_back(data);
-      pool.stats.cached_bytes += static_cast<int64_t>(size);
+      pool.usage.cached_bytes += static_cast<int64_t>(size);
+      pool.stats.cached_bytes = pool.usage.cached_bytes;
       return;
     }
   }
@@ -81,6 +125,26 @@ BufferPoolStats GetBufferPoolStats() {
   return pool.stats;
 }
 
+PoolUsage GetPoolUsage() {
+  Pool& pool = GetPool();
+  std::lock_guard<std::mutex> lock(pool.mutex);
+  return pool.usage;
+}
+
+void ResetPoolPeaks() {
+  Pool& pool = GetPool();
+  std::lock_guard<std::mutex> lock(pool.mutex);
+  pool.usage.peak_live_bytes = pool.usage.live_bytes;
+  pool.usage.peak_total_bytes = pool.usage.live_bytes + pool.usage.cached_bytes;
+  pool.live_high_water = pool.usage.live_bytes;
+}
+
+void SetPoolFootprintBound(bool on) {
+  Pool& pool = GetPool();
+  std::lock_guard<std::mutex> lock(pool.mutex);
+  pool.footprint_bound = on;
+}
+
 void ClearBufferPool() {
   Pool& pool = GetPool();
   std::lock_guard<std::mutex> lock(pool.mutex);
@@ -88,6 +152,7 @@ void ClearBufferPool() {
     for (void* data : list) std::free(data);
     list.clear();
   }
+  pool.usage.cached_bytes = 0;
   pool.stats.cached_bytes = 0;
 }
 

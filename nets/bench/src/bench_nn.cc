@@ -12,27 +12,13 @@
 #include <string>
 #include <vector>
 
+#include "bench_internal.h"
 #include "fma_peak.h"
 #include "stereo/core/parallel.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {
-namespace {
-
-struct BenchOptions {
-  bool json = false;   // machine-readable output
-  bool quick = false;  // shapes divided by 4 per spatial dim
-  int runs = 3;        // timed runs per pass, >= 1
-  int threads = 2;     // worker threads, >= 1
-  std::string only;    // run only the op of this name; empty = all
-};
-
-struct OpResult {
-  std::string name, shape;
-  double fwd_ms = 0, bwd_ms = 0, gflops = 0, bwd_gflops = 0, peak_fraction = 0;
-  double fwd_cpu_ms = 0, bwd_cpu_ms = 0;  // process CPU time, all threads (robust to a loaded machine)
-  double cpu_peak_fraction = 0;           // forward GFLOP per CPU-second / the FMA loop's
-};
+namespace internal {
 
 double ProcessCpuMs() {
   timespec t;
@@ -40,7 +26,6 @@ double ProcessCpuMs() {
   return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
 }
 
-// Median wall time (ms) of `runs` calls after a warm-up; *cpu_ms gets the median CPU time.
 double MedianMs(int runs, const std::function<void()>& fn, double* cpu_ms) {
   fn();  // warm-up: page faults, scratch growth
   std::vector<double> ms, cpu;
@@ -57,6 +42,18 @@ double MedianMs(int runs, const std::function<void()>& fn, double* cpu_ms) {
   return ms[ms.size() / 2];
 }
 
+std::string Dims(const std::vector<long>& dims) {
+  std::string s;
+  for (long d : dims) s += (s.empty() ? "" : "x") + std::to_string(d);
+  return s;
+}
+
+}  // namespace internal
+namespace {
+using internal::BenchOptions;
+using internal::MedianMs;
+using internal::OpResult;
+
 std::vector<float> Random(size_t size, uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
@@ -66,9 +63,7 @@ std::vector<float> Random(size_t size, uint32_t seed) {
 }
 
 std::string Dims(std::initializer_list<int> dims) {
-  std::string s;
-  for (int d : dims) s += (s.empty() ? "" : "x") + std::to_string(d);
-  return s;
+  return internal::Dims(std::vector<long>(dims.begin(), dims.end()));
 }
 
 OpResult BenchConv3d(const std::string& name, const Conv3dShape& s, int runs) {
@@ -169,6 +164,7 @@ std::vector<OpResult> RunAll(const BenchOptions& options) {
     s2.pad_h = s2.pad_w = 1;
     results.push_back(BenchConv2d("conv2d_3x3_32to32", s2, options.runs));
   }
+  internal::RunOpBenches(options, &results);
   return results;
 }
 
@@ -190,6 +186,8 @@ int RunBenchNn(int argc, char** argv) {
       options.json = true;
     } else if (arg == "--quick") {
       options.quick = true;
+    } else if (arg == "--memory") {
+      options.memory = true;
     } else if ((arg == "--runs" || arg == "--threads") && i + 1 < argc) {
       int* target = arg == "--runs" ? &options.runs : &options.threads;
       if (!ParseInt(argv[++i], target)) {
@@ -199,10 +197,22 @@ int RunBenchNn(int argc, char** argv) {
     } else if (arg == "--only" && i + 1 < argc) {
       options.only = argv[++i];
     } else if (arg == "--help" || arg == "-h") {
-      std::printf("usage: bench-nn [--json] [--quick] [--runs N] [--threads N] [--only OP]\n");
+      std::printf(
+          "usage: bench-nn [--json] [--quick] [--memory] [--runs N] [--threads N] [--only OP]\n"
+          "Times forward and backward of every op on LaC-GwcNet's shapes at 256x512 input.\n"
+          "  convolutions: gflops / peak_fraction of the forward pass against an FMA loop measured in the\n"
+          "    same run; bwd_ms = backward-data + backward-weight.\n"
+          "  other ops (lsp_*, *_volume, trilinear_*, softmax_*, log_softmax_*, grid_sample_*, add/mul/relu\n"
+          "    on a 3-D activation): gflops = peak_fraction = 0; fwd_gbps / bwd_gbps = the minimal bytes the\n"
+          "    pass must move (inputs read once + outputs written once) per second. bwd_ms times the op's\n"
+          "    backward rule alone (output gradient -> input gradients).\n"
+          "  --memory  also run a NoGrad LaC-sized inference chain and report the buffer pool's peak\n"
+          "    (live + cached) and the process's peak-RSS growth next to the largest live activations\n"
+          "    + conv workspace.\n"
+          "  --only OP runs one op (or 'memory' for the probe alone); --quick uses shapes / 4 per dim.\n");
       return 0;
     } else {
-      std::fprintf(stderr, "bench-nn: unknown argument '%s' (expected --json, --quick, --runs N, --threads N, --only OP)\n",
+      std::fprintf(stderr, "bench-nn: unknown argument '%s' (expected --json, --quick, --memory, --runs N, --threads N, --only OP)\n",
                    arg.c_str());
       return 2;
     }
@@ -212,9 +222,13 @@ int RunBenchNn(int argc, char** argv) {
   double peak_per_cpu_second = 0.0;
   const double peak =
       internal::MeasureFmaPeakGflops(options.threads, options.quick ? 0.1 : 0.5, &peak_per_cpu_second);
-  std::vector<OpResult> results = RunAll(options);
+  std::vector<OpResult> results;
+  internal::MemoryReport memory;
+  const bool memory_only = options.only == "memory";
+  if (!memory_only) results = RunAll(options);
+  if (options.memory || memory_only) memory = internal::RunMemoryProbe(options);
   SetNumThreads(previous_threads);
-  if (results.empty()) {
+  if (results.empty() && !memory_only) {
     std::fprintf(stderr, "bench-nn: --only '%s' names no op\n", options.only.c_str());
     return 2;
   }
@@ -233,19 +247,39 @@ int RunBenchNn(int argc, char** argv) {
       const OpResult& r = results[i];
       std::printf("%s\n  {\"name\": \"%s\", \"shape\": \"%s\", \"fwd_ms\": %.3f, \"bwd_ms\": %.3f, "
                   "\"gflops\": %.2f, \"bwd_gflops\": %.2f, \"peak_fraction\": %.4f, \"fwd_cpu_ms\": %.3f, "
-                  "\"bwd_cpu_ms\": %.3f, \"cpu_peak_fraction\": %.4f}",
+                  "\"bwd_cpu_ms\": %.3f, \"cpu_peak_fraction\": %.4f, \"fwd_gbps\": %.2f, \"bwd_gbps\": %.2f}",
                   i ? "," : "", r.name.c_str(), r.shape.c_str(), r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops,
-                  r.peak_fraction, r.fwd_cpu_ms, r.bwd_cpu_ms, r.cpu_peak_fraction);
+                  r.peak_fraction, r.fwd_cpu_ms, r.bwd_cpu_ms, r.cpu_peak_fraction, r.fwd_gbps, r.bwd_gbps);
     }
-    std::printf("\n]}\n");
+    std::printf("\n]");
+    if (options.memory || memory_only) {
+      std::printf(",\n\"memory\": {\"chain\": \"%s\", \"largest_live_mib\": %.1f, \"workspace_mib\": %.1f, "
+                  "\"pool_peak_mib\": %.1f, \"pool_peak_live_mib\": %.1f, \"vm_hwm_delta_mib\": %.1f, \"ms\": %.1f, "
+                  "\"unbounded_pool_peak_mib\": %.1f, \"unbounded_vm_hwm_delta_mib\": %.1f}",
+                  memory.chain.c_str(), memory.largest_live_mib, memory.workspace_mib, memory.pool_peak_mib,
+                  memory.pool_peak_live_mib, memory.vm_hwm_delta_mib, memory.ms, memory.unbounded_pool_peak_mib,
+                  memory.unbounded_vm_hwm_delta_mib);
+    }
+    std::printf("}\n");
   } else {
     std::printf("measured fp32 FMA peak: %.1f GFLOP/s on %d threads (%.1f per CPU-second)\n", peak,
                 options.threads, peak_per_cpu_second);
-    std::printf("%-34s %-52s %10s %10s %8s %8s %6s %6s\n", "op", "shape", "fwd ms", "bwd ms", "fwd GF/s",
-                "bwd GF/s", "peak", "cpu");
+    std::printf("%-34s %-52s %10s %10s %8s %8s %6s %6s %8s %8s\n", "op", "shape", "fwd ms", "bwd ms", "fwd GF/s",
+                "bwd GF/s", "peak", "cpu", "fwd GB/s", "bwd GB/s");
     for (const OpResult& r : results) {
-      std::printf("%-34s %-52s %10.2f %10.2f %8.1f %8.1f %5.1f%% %5.1f%%\n", r.name.c_str(), r.shape.c_str(),
-                  r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops, 100 * r.peak_fraction, 100 * r.cpu_peak_fraction);
+      std::printf("%-34s %-52s %10.2f %10.2f %8.1f %8.1f %5.1f%% %5.1f%% %8.1f %8.1f\n", r.name.c_str(),
+                  r.shape.c_str(), r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops, 100 * r.peak_fraction,
+                  100 * r.cpu_peak_fraction, r.fwd_gbps, r.bwd_gbps);
+    }
+    if (options.memory || memory_only) {
+      std::printf("NoGrad memory probe: %s\n  largest live activations %.1f MiB + conv workspace %.1f MiB = %.1f MiB;"
+                  " buffer pool peak %.1f MiB (live %.1f MiB); process peak RSS growth %.1f MiB; %.1f ms\n"
+                  "  without the pool's footprint bound (every dead buffer cached): pool peak %.1f MiB,"
+                  " peak RSS growth %.1f MiB\n",
+                  memory.chain.c_str(), memory.largest_live_mib, memory.workspace_mib,
+                  memory.largest_live_mib + memory.workspace_mib, memory.pool_peak_mib, memory.pool_peak_live_mib,
+                  memory.vm_hwm_delta_mib, memory.ms, memory.unbounded_pool_peak_mib,
+                  memory.unbounded_vm_hwm_delta_mib);
     }
   }
   std::fflush(stdout);

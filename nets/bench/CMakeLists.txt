@@ -1,0 +1,17 @@
+# stereo::nn_bench — `stereo bench-nn`: the convolution kernels (stereo::nn_kernels) and the other
+# ops of stereo::nn (LSP, cost volumes, interpolation, softmax, ...) on LaC-GwcNet's shapes, plus an
+# inference peak-memory probe. A separate target because nn_kernels must not depend on nn.
+stereo_add_library(NAME stereo_nn_bench ALIAS nn_bench
+  SOURCES
+    src/bench_nn.cc
+    src/bench_ops.cc
+    src/bench_memory.cc
+    src/fma_peak.cc
+  DEPS stereo::core stereo::nn stereo::nn_kernels)
+# The op benchmarks call a recorded op's backward rule directly and read the pool's peak counters.
+target_include_directories(stereo_nn_bench PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
+target_compile_options(stereo_nn_bench PRIVATE -O3)
+
+# Standalone benchmark (the CLI's `stereo bench-nn` calls the same RunBenchNn).
+add_executable(stereo_bench_nn src/main.cc)
+target_link_libraries(stereo_bench_nn PRIVATE stereo_nn_bench)

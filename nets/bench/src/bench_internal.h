@@ -1,0 +1,54 @@
+// Shared pieces of bench-nn: options, one result row, the timing rule.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace stereo::nn::kernels::internal {
+
+struct BenchOptions {
+  bool json = false;    // machine-readable output
+  bool quick = false;   // shapes divided by 4 per spatial dim
+  bool memory = false;  // also run the NoGrad peak-memory probe
+  int runs = 3;         // timed runs per pass, >= 1
+  int threads = 2;      // worker threads, >= 1
+  std::string only;     // run only the op of this name; empty = all
+};
+
+struct OpResult {
+  std::string name, shape;
+  double fwd_ms = 0, bwd_ms = 0, gflops = 0, bwd_gflops = 0, peak_fraction = 0;
+  double fwd_cpu_ms = 0, bwd_cpu_ms = 0;  // process CPU time, all threads (robust to a loaded machine)
+  double cpu_peak_fraction = 0;           // forward GFLOP per CPU-second / the FMA loop's
+  // Memory-bound ops: the minimal bytes a pass must move (inputs read once + outputs written once)
+  // over its time; 0 for the convolutions (their figure is gflops).
+  double fwd_gbps = 0, bwd_gbps = 0;
+};
+
+// Median wall time (ms) of `runs` calls after a warm-up; *cpu_ms gets the median CPU time.
+double MedianMs(int runs, const std::function<void()>& fn, double* cpu_ms);
+
+// "1x3x5" from dims.
+std::string Dims(const std::vector<long>& dims);
+
+// The non-convolution ops of stereo::nn (bench_ops.cc), appended to *results.
+void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results);
+
+// The NoGrad peak-memory probe (bench_memory.cc): a LaC-sized inference chain; prints its report
+// (JSON object members when json, else a table) to stdout.
+struct MemoryReport {
+  std::string chain;               // what ran
+  double largest_live_mib = 0;     // largest set of simultaneously live activations (by hand)
+  double workspace_mib = 0;        // the conv scratch the chain needs (by hand)
+  double pool_peak_mib = 0;        // peak bytes held by the buffer pool (live + cached)
+  double pool_peak_live_mib = 0;   // peak bytes of live pool buffers
+  double vm_hwm_delta_mib = 0;     // growth of the process's peak RSS during the chain
+  double ms = 0;                   // wall time of the chain
+  // The same chain with the pool's footprint bound off (every dead buffer cached): the "before".
+  double unbounded_pool_peak_mib = 0;
+  double unbounded_vm_hwm_delta_mib = 0;
+};
+MemoryReport RunMemoryProbe(const BenchOptions& options);
+
+}  // namespace stereo::nn::kernels::internal
