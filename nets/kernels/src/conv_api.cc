@@ -1,8 +1,10 @@
 // Public conv2d / conv3d / conv_transpose3d entry points: validate, then map onto the generic
 // 3-D kernels (conv2d = depth 1; a transposed conv is the backward-data pass of its adjoint conv).
 #include <string>
+#include <type_traits>
 
 #include "conv_internal.h"
+#include "conv_slab.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/nn/kernels.h"
@@ -66,6 +68,15 @@ template <typename T>
 void ConvTranspose3dForward(const ConvTranspose3dShape& shape, const T* x, const T* w, const T* bias, T* y) {
   CheckTransposed(shape, "ConvTranspose3dForward");
   const Conv3dShape adjoint = shape.AdjointConv();
+  if constexpr (std::is_same_v<T, float>) {
+    if (internal::SlabAvailable()) {
+      // Stride-phase decomposition with the bias added while each output tile is in cache.
+      internal::Epilogue<float> epilogue;
+      epilogue.bias = bias;
+      internal::SlabConvBackwardData(adjoint, x, w, epilogue, y);
+      return;
+    }
+  }
   internal::ConvBackwardData(adjoint, x, w, y);
   if (bias) {
     internal::Epilogue<T> epilogue;

@@ -1,0 +1,44 @@
+// Float convolutions on AVX2+FMA without im2col: implicit GEMM over a bounded, zero-padded input
+// slab.
+//
+// A convolution (any stride, padding, dilation, groups) is computed tile by tile. Each parallel
+// work item owns a tile of output rows x columns and a run of output planes; it copies the input
+// region the tile reads into a per-thread slab (zero padding included, strided dimensions split into
+// their `stride` residue classes so that every tap of consecutive outputs reads consecutive slab
+// floats), and keeps the input planes of the depth taps in a ring so each plane is copied once per
+// run. The GEMM micro-kernel (sgemm_avx2.h) then reads its B rows straight from the slab through a
+// per-tap offset table.
+//
+// Backward-data (and hence the transposed conv) uses the same engine through the stride-phase
+// ("sub-pixel") decomposition: the outputs of each residue class o mod stride of a transposed conv
+// form a stride-1 convolution of the input with the subset of taps t for which
+// (o + pad - t*dilation) is divisible by stride, so no zeros are inserted and nothing is scattered.
+//
+// Workspace: per thread, a slab of at most kSlabBytes (2 MiB) — unless a single tile row of 32
+// outputs needs more, i.e. 4 * cg * span_d * (span_h) * (32 + span_w) bytes for cg input channels
+// per group and kernel extents span = dilation*(kernel-1)+1 — plus an output tile of at most
+// 256 KiB and an offset table of 8 bytes per (input channel, tap); reused across calls. Packed
+// weights: one copy of the weight tensor per call.
+#pragma once
+
+#include <cstdint>
+
+#include "conv_internal.h"
+
+namespace stereo::nn::kernels::internal {
+
+// Bytes of the per-thread input slab the tiling aims for.
+constexpr int64_t kSlabBytes = int64_t(2) << 20;
+
+// True when the slab kernels can run (the CPU has AVX2 and FMA).
+bool SlabAvailable();
+
+// y = conv(x, w) with the epilogue applied; shape must be valid.
+void SlabConvForward(const Conv3dShape& shape, const float* x, const float* w, const Epilogue<float>& epilogue,
+                     float* y);
+
+// dx = (d conv / d x)^T dy, with the epilogue applied to dx (a transposed conv's bias).
+void SlabConvBackwardData(const Conv3dShape& shape, const float* dy, const float* w,
+                          const Epilogue<float>& epilogue, float* dx);
+
+}  // namespace stereo::nn::kernels::internal
