@@ -1,23 +1,27 @@
-// Cross-based aggregation, one disparity slice at a time. Every disparity is independent (its
-// support regions depend on d only through the right image's arms), so all passes of a slice run
-// on H x W scratch that stays in cache instead of on whole-volume temporaries:
-//   the volume is read in blocks of kDisparityBlock disparities into a D-major copy (one strided
-//   read per block, not per disparity), each slice is aggregated and written back into the block,
-//   and the block is scattered into the output.
-// One pass = two stages on a slice:
-//   stage 1 sums every cell's own segment (horizontal or vertical) into float sums plus uint16
-//           summed weights;
-//   stage 2 sums those over the other direction's segment of the pixel and normalises.
-// Vertical segments are rows of the transposed slice: stage 1 writes its output transposed, so
-// every stage runs along contiguous rows with one row of prefix sums in L1 (column prefix sums
-// over the whole slice would miss the cache at every segment end).
-// Segment sums are differences of prefix sums accumulated in double in a fixed order (x along
-// rows, y down columns), so results do not depend on the thread count.
+// Cross-based aggregation in place, line by line on the pixel-major volume (disparity innermost).
+//
+// One pass = two stages, each along lines of one direction (rows for horizontal segments, columns
+// for vertical ones):
+//   stage 1 sums every cell's own segment of values (weight 1 when computable) into a float sum,
+//           written back into the cell, plus the summed weight in a small count volume;
+//   stage 2 sums those sums and counts over the other direction's segment and writes the mean.
+// A line is handled by one worker: first the prefix sums of all its cells for all D disparities
+// at once (D innermost, so the adds vectorise), then every cell's segment sum as the difference
+// of two prefix entries. Each line is read completely before it is written, so the stages run in
+// place and the only volume-sized temporary is the count volume (1 or 2 bytes per cell).
+// Prefix entries pair (sum, count) in doubles, so one 16-byte load gives both. The sums are
+// accumulated in double in a fixed order (x along rows, y down columns) exactly as the earlier
+// slice-wise implementation did, so the results are bit-identical to it and independent of the
+// thread count (each line is independent; the split is by fixed grains).
 #include "stereo/aggregation/cbca.h"
+
+#include <immintrin.h>
 
 #include <algorithm>
 #include <cfloat>
 #include <cstdint>
+#include <cstring>
+#include <memory>
 #include <vector>
 
 #include "stereo/core/error.h"
@@ -46,219 +50,380 @@ CrossArmOptions CbcaOptions::arms() const {
 
 namespace {
 
-// 16 floats = one cache line of a pixel's disparity vector.
-constexpr int kDisparityBlock = 16;
+constexpr int kRowGrain = 4;     // rows per ParallelFor chunk
+constexpr int kColumnGrain = 8;  // columns per ParallelFor chunk
+constexpr int16_t kNoArm = INT16_MAX;  // right-image arm where x - d leaves the image
 
-// Arms of one image in both layouts: row-major (left, right: y-major) for horizontal segments and
-// transposed (up, down: x-major) for vertical ones, so that both kinds of segment are rows.
-struct ArmRows {
-  std::vector<int16_t> left, right;  // H x W
-  std::vector<int16_t> up, down;     // W x H (transposed)
-  ArmRows() = default;
-  ArmRows(const CrossArms& arms, int w, int h)
-      : left(static_cast<size_t>(w) * h), right(left.size()), up(left.size()), down(left.size()) {
+// Arms of both images for one direction pair (left/right or up/down), as seen from a left pixel:
+//   near(y, x): the left image's arms at (x, y);
+//   far(y, j): the right image's arms at (y, x - d) for j = W - 1 - x + d + offset (reversed, so
+//   consecutive disparities of one pixel are consecutive in memory), kNoArm outside the image or
+//   when the right image is not used.
+struct ArmPair {
+  int w = 0, stride = 0, offset = 0;
+  std::vector<int16_t> near_lo, near_hi;  // H x W
+  std::vector<int16_t> far_lo, far_hi;    // H x stride
+
+  ArmPair(const cv::Mat& left_lo, const cv::Mat& left_hi, const cv::Mat* right_lo,
+          const cv::Mat* right_hi, int dmin, int nd) {
+    const int h = left_lo.rows;
+    w = left_lo.cols;
+    // j = W - 1 - x + dmin + k over x in [0, W), k in [0, nd).
+    const int j_min = std::min(0, dmin), j_max = std::max(w - 1, w - 2 + dmin + nd);
+    offset = -j_min;
+    stride = j_max - j_min + 1;
+    near_lo.resize(static_cast<size_t>(w) * h);
+    near_hi.resize(near_lo.size());
+    far_lo.assign(static_cast<size_t>(stride) * h, kNoArm);
+    far_hi.assign(far_lo.size(), kNoArm);
     for (int y = 0; y < h; ++y) {
-      const int16_t* l = arms.left.ptr<int16_t>(y);
-      const int16_t* r = arms.right.ptr<int16_t>(y);
-      const int16_t* u = arms.up.ptr<int16_t>(y);
-      const int16_t* d = arms.down.ptr<int16_t>(y);
-      std::copy(l, l + w, left.begin() + static_cast<size_t>(y) * w);
-      std::copy(r, r + w, right.begin() + static_cast<size_t>(y) * w);
-      for (int x = 0; x < w; ++x) {
-        up[static_cast<size_t>(x) * h + y] = u[x];
-        down[static_cast<size_t>(x) * h + y] = d[x];
+      std::memcpy(&near_lo[static_cast<size_t>(y) * w], left_lo.ptr<int16_t>(y), w * sizeof(int16_t));
+      std::memcpy(&near_hi[static_cast<size_t>(y) * w], left_hi.ptr<int16_t>(y), w * sizeof(int16_t));
+      if (right_lo == nullptr) continue;
+      const int16_t* rl = right_lo->ptr<int16_t>(y);
+      const int16_t* rh = right_hi->ptr<int16_t>(y);
+      int16_t* fl = &far_lo[static_cast<size_t>(y) * stride + offset + w - 1];
+      int16_t* fh = &far_hi[static_cast<size_t>(y) * stride + offset + w - 1];
+      for (int xr = 0; xr < w; ++xr) {
+        fl[-xr] = rl[xr];
+        fh[-xr] = rh[xr];
       }
     }
   }
+  // Far arms of left pixel (x, y) at disparity index k are at FarLo(y, x, dmin)[k].
+  const int16_t* FarLo(int y, int x, int dmin) const {
+    return &far_lo[static_cast<size_t>(y) * stride + offset + w - 1 - x + dmin];
+  }
+  const int16_t* FarHi(int y, int x, int dmin) const {
+    return &far_hi[static_cast<size_t>(y) * stride + offset + w - 1 - x + dmin];
+  }
 };
 
-// Per-worker scratch for one slice. A slice is held row-major (R, H x W) or transposed
-// (T, W x H); every stage reads rows of one layout and, in stage 1, writes the other.
-struct SliceScratch {
-  std::vector<float> value;        // current values (FLT_MAX where weight is 0)
-  std::vector<uint8_t> weight;     // 0/1 weights of `value`
-  std::vector<float> sum;          // stage-1 sums
-  std::vector<uint16_t> count;     // stage-1 summed weights
-  std::vector<int16_t> left, right;  // horizontal arms of this disparity, R layout
-  std::vector<int16_t> up, down;     // vertical arms of this disparity, T layout
-  std::vector<double> prefix;      // one row's prefix sums (max(W, H) + 1)
-  std::vector<int32_t> prefix_w;
-
-  SliceScratch(int w, int h)
-      : value(static_cast<size_t>(w) * h), weight(value.size()), sum(value.size()),
-        count(value.size()), left(value.size()), right(value.size()), up(value.size()),
-        down(value.size()), prefix(std::max(w, h) + 1), prefix_w(prefix.size()) {}
+// Per-thread buffers of one line. Prefix entry p (the sums of cells [0, p)) lives in ring slot
+// p & mask: a cell's segment reaches at most `reach` cells either way, so 2 * reach + 2 entries
+// are live at a time and the ring stays in L2 however long the line is.
+struct LineScratch {
+  std::vector<double> ring;      // [(slot * nd + k) * 2] = sum, [+ 1] = count
+  std::vector<double> seg;       // one cell's segment (sum, count) pairs, k-major
+  std::vector<int32_t> off_lo, off_hi;  // ring offsets (doubles) of a cell's two entries per k
+  int mask = 0;
+  void Resize(int reach, int nd) {
+    int slots = 1;
+    while (slots < 2 * reach + 2) slots *= 2;
+    mask = slots - 1;
+    ring.resize(static_cast<size_t>(slots) * nd * 2);
+    seg.resize(static_cast<size_t>(nd) * 2 + 8);
+    off_lo.resize(nd + 8);
+    off_hi.resize(nd + 8);
+  }
 };
 
-// Arms of disparity d: the left image's arm at (x, y), intersected with the right image's arm
-// at (x - d, y) when enabled and inside the image.
-void SliceArms(const ArmRows& la, const ArmRows& ra, bool use_right, int w, int h, int d,
-               SliceScratch* s) {
-  s->left = la.left;
-  s->right = la.right;
-  s->up = la.up;
-  s->down = la.down;
-  if (!use_right) return;
-  // Columns x with 0 <= x - d < w take the intersection.
-  const int xb = std::clamp(d, 0, w), xe = std::clamp(w + d, 0, w);
-  for (int y = 0; y < h; ++y) {
-    const size_t row = static_cast<size_t>(y) * w;
-    int16_t* l = s->left.data() + row;
-    int16_t* r = s->right.data() + row;
-    const int16_t* rl = ra.left.data() + row - d;
-    const int16_t* rr = ra.right.data() + row - d;
-    for (int x = xb; x < xe; ++x) {
-      l[x] = std::min(l[x], rl[x]);
-      r[x] = std::min(r[x], rr[x]);
+LineScratch& ThreadScratch() {
+  static thread_local LineScratch scratch;
+  return scratch;
+}
+
+// Prefix entry `next` = entry `prev` + cell c (nd values; weight 1 when computable).
+inline void AddValues(const float* __restrict c, const double* __restrict prev,
+                      double* __restrict next, int nd) {
+  const __m128 hi = _mm_set1_ps(FLT_MAX), lo = _mm_set1_ps(-FLT_MAX), one = _mm_set1_ps(1.0f);
+  int k = 0;
+  for (; k + 2 <= nd; k += 2) {
+    __m128 v = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(c + k)));
+    // NaN, +-FLT_MAX and +-inf weigh 0 and add +0.0, as the scalar rule does.
+    const __m128 ok = _mm_and_ps(_mm_cmplt_ps(v, hi), _mm_cmpgt_ps(v, lo));
+    const __m128d vd = _mm_cvtps_pd(_mm_and_ps(v, ok)), wd = _mm_cvtps_pd(_mm_and_ps(ok, one));
+    _mm_storeu_pd(next + 2 * k, _mm_add_pd(_mm_loadu_pd(prev + 2 * k), _mm_unpacklo_pd(vd, wd)));
+    _mm_storeu_pd(next + 2 * k + 2,
+                  _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 2), _mm_unpackhi_pd(vd, wd)));
+  }
+  for (; k < nd; ++k) {
+    const float v = c[k];
+    const bool ok = v < FLT_MAX && v > -FLT_MAX;
+    next[2 * k] = prev[2 * k] + (ok ? static_cast<double>(v) : 0.0);
+    next[2 * k + 1] = prev[2 * k + 1] + (ok ? 1.0 : 0.0);
+  }
+}
+
+// Prefix entry `next` = entry `prev` + stage-1 sums c and counts n. A stage-1 sum of an empty
+// segment is +0.0, so adding it unconditionally is exact.
+template <typename CountT>
+inline void AddSums(const float* __restrict c, const CountT* __restrict n,
+                    const double* __restrict prev, double* __restrict next, int nd) {
+  for (int k = 0; k < nd; ++k) {
+    next[2 * k] = prev[2 * k] + static_cast<double>(c[k]);
+    next[2 * k + 1] = prev[2 * k + 1] + static_cast<double>(n[k]);
+  }
+}
+
+// Ring offsets of entries (i - lo) and (i + hi + 1) for every k, where lo = min(lo0, far_lo[k]),
+// hi = min(hi0, far_hi[k]).
+inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict far_lo,
+                           const int16_t* __restrict far_hi, int nd, LineScratch* s) {
+  const int row = 2 * nd;
+  int32_t* __restrict off_lo = s->off_lo.data();
+  int32_t* __restrict off_hi = s->off_hi.data();
+  int k = 0;
+  const __m128i lo0v = _mm_set1_epi16(static_cast<int16_t>(lo0));
+  const __m128i hi0v = _mm_set1_epi16(static_cast<int16_t>(hi0));
+  const __m128i iv = _mm_set1_epi32(i), i1v = _mm_set1_epi32(i + 1);
+  const __m128i maskv = _mm_set1_epi32(s->mask), rowv = _mm_set1_epi32(row);
+  __m128i col = _mm_setr_epi32(0, 2, 4, 6);
+  const __m128i col_step = _mm_set1_epi32(8);
+  for (; k + 8 <= nd; k += 8) {
+    const __m128i lo8 = _mm_min_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(far_lo + k)), lo0v);
+    const __m128i hi8 = _mm_min_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(far_hi + k)), hi0v);
+    for (int half = 0; half < 2; ++half) {
+      const __m128i lo4 = _mm_cvtepi16_epi32(half ? _mm_srli_si128(lo8, 8) : lo8);
+      const __m128i hi4 = _mm_cvtepi16_epi32(half ? _mm_srli_si128(hi8, 8) : hi8);
+      const __m128i a = _mm_and_si128(_mm_sub_epi32(iv, lo4), maskv);
+      const __m128i b = _mm_and_si128(_mm_add_epi32(i1v, hi4), maskv);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(off_lo + k + 4 * half),
+                       _mm_add_epi32(_mm_mullo_epi32(a, rowv), col));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(off_hi + k + 4 * half),
+                       _mm_add_epi32(_mm_mullo_epi32(b, rowv), col));
+      col = _mm_add_epi32(col, col_step);
     }
   }
-  for (int x = xb; x < xe; ++x) {  // T layout: row x of the left, row x - d of the right
-    int16_t* u = s->up.data() + static_cast<size_t>(x) * h;
-    int16_t* dn = s->down.data() + static_cast<size_t>(x) * h;
-    const int16_t* ru = ra.up.data() + static_cast<size_t>(x - d) * h;
-    const int16_t* rd = ra.down.data() + static_cast<size_t>(x - d) * h;
-    for (int y = 0; y < h; ++y) {
-      u[y] = std::min(u[y], ru[y]);
-      dn[y] = std::min(dn[y], rd[y]);
+  for (; k < nd; ++k) {
+    const int lo = std::min<int>(lo0, far_lo[k]), hi = std::min<int>(hi0, far_hi[k]);
+    off_lo[k] = ((i - lo) & s->mask) * row + 2 * k;
+    off_hi[k] = ((i + hi + 1) & s->mask) * row + 2 * k;
+  }
+}
+
+// seg[2k, 2k + 1] = ring entry pair at off_hi[k] minus the one at off_lo[k]. Kept out of line
+// so that its few pointers stay in registers.
+__attribute__((noinline)) void GatherSegments(const double* __restrict ring,
+                                              const int32_t* __restrict off_lo,
+                                              const int32_t* __restrict off_hi, int nd,
+                                              double* __restrict seg) {
+  int k = 0;
+  for (; k + 2 <= nd; k += 2) {
+    const __m128d a0 = _mm_loadu_pd(ring + off_lo[k]), b0 = _mm_loadu_pd(ring + off_hi[k]);
+    const __m128d a1 = _mm_loadu_pd(ring + off_lo[k + 1]), b1 = _mm_loadu_pd(ring + off_hi[k + 1]);
+    _mm_storeu_pd(seg + 2 * k, _mm_sub_pd(b0, a0));
+    _mm_storeu_pd(seg + 2 * k + 2, _mm_sub_pd(b1, a1));
+  }
+  for (; k < nd; ++k) {
+    _mm_storeu_pd(seg + 2 * k, _mm_sub_pd(_mm_loadu_pd(ring + off_hi[k]), _mm_loadu_pd(ring + off_lo[k])));
+  }
+}
+
+// Stage-1 output of one cell from its segment pairs: float sums and counts.
+template <typename CountT>
+inline void StoreSums(const double* __restrict seg, int nd, float* __restrict c,
+                      CountT* __restrict n) {
+  int k = 0;
+  for (; k + 4 <= nd; k += 4) {
+    const __m256d p0 = _mm256_loadu_pd(seg + 2 * k), p1 = _mm256_loadu_pd(seg + 2 * k + 4);
+    // unpack gives lanes in the order k, k+2, k+1, k+3; the 32-bit shuffles restore it.
+    const __m128 sf = _mm256_cvtpd_ps(_mm256_unpacklo_pd(p0, p1));
+    _mm_storeu_ps(c + k, _mm_shuffle_ps(sf, sf, _MM_SHUFFLE(3, 1, 2, 0)));
+    __m128i ni = _mm256_cvttpd_epi32(_mm256_unpackhi_pd(p0, p1));
+    ni = _mm_shuffle_epi32(ni, _MM_SHUFFLE(3, 1, 2, 0));
+    if constexpr (sizeof(CountT) == 1) {
+      const int32_t packed = _mm_cvtsi128_si32(_mm_packus_epi16(_mm_packs_epi32(ni, ni), ni));
+      std::memcpy(n + k, &packed, 4);
+    } else {
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(n + k), _mm_packus_epi32(ni, ni));
+    }
+  }
+  for (; k < nd; ++k) {
+    c[k] = static_cast<float>(seg[2 * k]);
+    n[k] = static_cast<CountT>(seg[2 * k + 1]);
+  }
+}
+
+// Stage-2 output of one cell: means, `empty` where the count is 0.
+inline void StoreMeans(const double* __restrict seg, int nd, float empty, float* __restrict c) {
+  int k = 0;
+  const __m128 emptyv = _mm_set1_ps(empty), zero = _mm_setzero_ps();
+  for (; k + 4 <= nd; k += 4) {
+    const __m256d p0 = _mm256_loadu_pd(seg + 2 * k), p1 = _mm256_loadu_pd(seg + 2 * k + 4);
+    const __m256d sum = _mm256_unpacklo_pd(p0, p1), count = _mm256_unpackhi_pd(p0, p1);
+    // Double quotient rounded once to float, as static_cast<float>(sum / count); 0 / 0 lanes
+    // are replaced by `empty`.
+    const __m128 q = _mm256_cvtpd_ps(_mm256_div_pd(sum, count));
+    const __m128 nonempty = _mm_cmpgt_ps(_mm256_cvtpd_ps(count), zero);
+    const __m128 r = _mm_blendv_ps(emptyv, q, nonempty);
+    _mm_storeu_ps(c + k, _mm_shuffle_ps(r, r, _MM_SHUFFLE(3, 1, 2, 0)));
+  }
+  for (; k < nd; ++k) {
+    const double count = seg[2 * k + 1];
+    c[k] = count > 0.0 ? static_cast<float>(seg[2 * k] / count) : empty;
+  }
+}
+
+// One stage along one line of `len` cells: cell i holds nd floats at cells + i * step, its count
+// at counts + i * step. Segment of cell i at disparity index k: [i - lo, i + hi] with
+//   lo = min(near_lo[i * arm_step], (far_lo + i * far_step)[k]), hi likewise (far: the right
+//   image's arms, reversed along k), all arms <= reach.
+// Stage 1 (Final = false): cells hold values (weight = computable); writes float sums and counts.
+// Stage 2 (Final = true): cells hold stage-1 sums, counts their counts; writes means, or `empty`
+// where the support holds no computable cell.
+// In place: cell i is written after the last prefix entry that reads it (entry i + 1) was made.
+template <bool Final, typename CountT>
+void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const int16_t* near_lo,
+               const int16_t* near_hi, size_t arm_step, const int16_t* far_lo,
+               const int16_t* far_hi, std::ptrdiff_t far_step, int reach, float empty,
+               LineScratch* s) {
+  double* __restrict ring = s->ring.data();
+  double* __restrict seg = s->seg.data();
+  const int32_t* __restrict off_lo = s->off_lo.data();
+  const int32_t* __restrict off_hi = s->off_hi.data();
+  const size_t row = static_cast<size_t>(nd) * 2;
+  const int mask = s->mask;
+  std::fill(ring, ring + row, 0.0);
+  int made = 1;  // prefix entries [0, made) exist
+  for (int i = 0; i < len; ++i) {
+    for (const int need = std::min(len, i + reach + 1); made <= need; ++made) {
+      const size_t cell = static_cast<size_t>(made - 1) * step;
+      const double* prev = ring + ((made - 1) & mask) * row;
+      double* next = ring + (made & mask) * row;
+      if (Final) AddSums(cells + cell, counts + cell, prev, next, nd);
+      else AddValues(cells + cell, prev, next, nd);
+    }
+    SegmentOffsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
+                   far_hi + i * far_step, nd, s);
+    GatherSegments(ring, off_lo, off_hi, nd, seg);
+    const size_t cell = static_cast<size_t>(i) * step;
+    if (Final) StoreMeans(seg, nd, empty, cells + cell);
+    else StoreSums(seg, nd, cells + cell, counts + cell);
+  }
+}
+
+template <typename CountT>
+void RunPasses(const CbcaOptions& options, const ArmPair& horizontal, const ArmPair& vertical,
+               int dmin, bool similarity, CostVolume* volume, CountT* counts) {
+  const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
+  float* cells = volume->data<float>();
+  const size_t cell = static_cast<size_t>(nd);
+  auto rows = [&](bool final_stage, float empty) {
+    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+      LineScratch& s = ThreadScratch();
+      s.Resize(options.l1, nd);
+      for (int y = y0; y < y1; ++y) {
+        const size_t first = static_cast<size_t>(y) * w * cell;
+        const size_t arms = static_cast<size_t>(y) * w;
+        auto run = [&](auto stage) {
+          stage(w, nd, cells + first, counts + first, cell, &horizontal.near_lo[arms],
+                &horizontal.near_hi[arms], 1, horizontal.FarLo(y, 0, dmin),
+                horizontal.FarHi(y, 0, dmin), -1, options.l1, empty, &s);
+        };
+        if (final_stage) run(LineStage<true, CountT>); else run(LineStage<false, CountT>);
+      }
+    });
+  };
+  auto columns = [&](bool final_stage, float empty) {
+    ParallelFor(0, w, kColumnGrain, [&](int x0, int x1) {
+      LineScratch& s = ThreadScratch();
+      s.Resize(options.l1, nd);
+      for (int x = x0; x < x1; ++x) {
+        const size_t first = static_cast<size_t>(x) * cell;
+        auto run = [&](auto stage) {
+          stage(h, nd, cells + first, counts + first, static_cast<size_t>(w) * cell,
+                &vertical.near_lo[x], &vertical.near_hi[x], static_cast<size_t>(w),
+                vertical.FarLo(0, x, dmin), vertical.FarHi(0, x, dmin), vertical.stride, options.l1, empty,
+                &s);
+        };
+        if (final_stage) run(LineStage<true, CountT>); else run(LineStage<false, CountT>);
+      }
+    });
+  };
+  for (int it = 0; it < options.iterations; ++it) {
+    // FLT_MAX marks empty supports between passes; the float similarity worst value is lowest().
+    const float empty = similarity && it + 1 == options.iterations ? -FLT_MAX : FLT_MAX;
+    if (it % 2 == 0) {
+      rows(false, empty);
+      columns(true, empty);
+    } else {
+      columns(false, empty);
+      rows(true, empty);
     }
   }
 }
 
-// Segment sums along the rows of a rows x len layout: element i of row r sums src over
-// [i - lo, i + hi] of its row (the arms of that element). Stage 1 (Normalise = false) writes
-// sums and counts into the other layout (out index i * rows + r); stage 2 writes means (FLT_MAX
-// for empty) and 0/1 weights in the same layout. Prefix sums run in double in index order, so
-// results do not depend on the layout or the thread count.
-template <bool Normalise, typename W>
-void RowStage(int rows, int len, const float* __restrict src, const W* __restrict src_w,
-              const int16_t* __restrict lo, const int16_t* __restrict hi, SliceScratch* s) {
-  double* __restrict prefix = s->prefix.data();
-  int32_t* __restrict prefix_w = s->prefix_w.data();
-  float* __restrict sum_out = s->sum.data();
-  uint16_t* __restrict count_out = s->count.data();
-  float* __restrict mean_out = s->value.data();
-  uint8_t* __restrict weight_out = s->weight.data();
-  for (int r = 0; r < rows; ++r) {
-    const size_t row = static_cast<size_t>(r) * len;
-    // Running sums in registers: reloading prefix[i] would put a store-to-load round trip on
-    // the dependency chain of every element.
-    double run = 0.0;
-    int32_t run_w = 0;
-    prefix[0] = 0.0;
-    prefix_w[0] = 0;
-    for (int i = 0; i < len; ++i) {
-      const int wt = src_w[row + i];
-      run += wt ? static_cast<double>(src[row + i]) : 0.0;
-      run_w += wt;
-      prefix[i + 1] = run;
-      prefix_w[i + 1] = run_w;
-    }
-    for (int i = 0; i < len; ++i) {
-      const int a = i - lo[row + i], b = i + hi[row + i] + 1;
-      const double sum = prefix[b] - prefix[a];
-      const int32_t c = prefix_w[b] - prefix_w[a];
-      if (Normalise) {
-        mean_out[row + i] = c > 0 ? static_cast<float>(sum / c) : FLT_MAX;
-        weight_out[row + i] = c > 0;
-      } else {
-        const size_t o = static_cast<size_t>(i) * rows + r;
-        sum_out[o] = static_cast<float>(sum);
-        count_out[o] = static_cast<uint16_t>(c);
-      }
-    }
-  }
-}
-
-}  // namespace
-
-void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
-                   const Image& right, const CbcaOptions& options, CostVolume* out) {
+void CheckSizes(const CostVolume& volume, const Image& left, const Image& right,
+                const CbcaOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("cbca: " + error);
-  if (in.empty()) throw InvalidArgument("cbca: the input cost volume is empty");
-  if (out == &in) throw InvalidArgument("cbca: the output volume must not be the input volume");
-  const int w = in.width(), h = in.height(), nd = in.num_disparities();
+  if (volume.empty()) throw InvalidArgument("cbca: the input cost volume is empty");
+  const int w = volume.width(), h = volume.height();
   if (left.width() != w || left.height() != h ||
       (options.use_right && (right.width() != w || right.height() != h))) {
     throw InvalidArgument("cbca: the images must have the volume's size " + std::to_string(w) +
                           "x" + std::to_string(h));
   }
-  if (2 * options.l1 + 1 > 65535) throw InvalidArgument("cbca: l1 too large");
-  const size_t pixels = static_cast<size_t>(w) * h;
-  const int num_blocks = (nd + kDisparityBlock - 1) / kDisparityBlock;
-  // Per worker: the block copy, the slice scratch (values, weights, sums, counts, 4 arms) and
-  // the column prefix sums.
-  const size_t per_worker = pixels * (kDisparityBlock * sizeof(float) + 4 + 1 + 4 + 2 + 4 * 2) +
-                            static_cast<size_t>(w) * (h + 1) * (sizeof(double) + sizeof(int32_t));
-  const size_t workers = static_cast<size_t>(std::min(NumThreads(), num_blocks));
-  CheckMemoryBudget(context, pixels * nd * sizeof(float) + workers * per_worker,
-                    "cbca output " + std::to_string(w) + "x" + std::to_string(h) + "x" +
-                        std::to_string(nd) + " float32 plus per-thread slice scratch");
-  const ArmRows left_arms(ComputeCrossArms(left, options.arms()), w, h);
-  ArmRows right_arms;
-  if (options.use_right) right_arms = ArmRows(ComputeCrossArms(right, options.arms()), w, h);
-  const int dmin = in.min_disparity();
-  const bool similarity = in.polarity() == Polarity::kSimilarity;
+}
 
-  out->Reset(w, h, dmin, nd, CostType::kF32, in.polarity());
+}  // namespace
+
+void AggregateCbcaInPlace(const Context& context, const Image& left, const Image& right,
+                          const CbcaOptions& options, CostVolume* volume) {
+  CheckSizes(*volume, left, right, options);
+  if (volume->type() != CostType::kF32) {
+    throw InvalidArgument(std::string("cbca: in-place aggregation needs a float32 volume, got ") +
+                          CostTypeName(volume->type()));
+  }
+  const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
+  const int dmin = volume->min_disparity();
+  const bool small_counts = 2 * options.l1 + 1 <= 255;  // stage-1 counts fit in a byte
+  const size_t cells = volume->num_elements();
+  const size_t count_bytes = cells * (small_counts ? 1 : 2);
+  const size_t line_bytes = static_cast<size_t>(4 * options.l1 + 4) * nd * 2 * sizeof(double);
+  CheckMemoryBudget(context, count_bytes + static_cast<size_t>(NumThreads()) * line_bytes,
+                    "cbca count volume " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+                        std::to_string(nd) + " plus per-thread line prefix sums");
+  const CrossArms la = ComputeCrossArms(left, options.arms());
+  CrossArms ra;
+  if (options.use_right) ra = ComputeCrossArms(right, options.arms());
+  const bool use_right = options.use_right;
+  const ArmPair horizontal(la.left, la.right, use_right ? &ra.left : nullptr,
+                           use_right ? &ra.right : nullptr, dmin, nd);
+  const ArmPair vertical(la.up, la.down, use_right ? &ra.up : nullptr,
+                         use_right ? &ra.down : nullptr, dmin, nd);
+  const bool similarity = volume->polarity() == Polarity::kSimilarity;
+  if (small_counts) {
+    std::unique_ptr<uint8_t[]> counts(new uint8_t[cells]);
+    RunPasses(options, horizontal, vertical, dmin, similarity, volume, counts.get());
+  } else {
+    std::unique_ptr<uint16_t[]> counts(new uint16_t[cells]);
+    RunPasses(options, horizontal, vertical, dmin, similarity, volume, counts.get());
+  }
+}
+
+void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
+                   const Image& right, const CbcaOptions& options, CostVolume* out) {
+  if (out == &in) throw InvalidArgument("cbca: the output volume must not be the input volume");
+  CheckSizes(in, left, right, options);
+  const int w = in.width(), h = in.height(), nd = in.num_disparities();
+  CheckMemoryBudget(context, in.num_elements() * sizeof(float),
+                    "cbca output " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+                        std::to_string(nd) + " float32");
+  out->Reset(w, h, in.min_disparity(), nd, CostType::kF32, in.polarity());
   float* dst = out->data<float>();
   internal::DispatchType(in, [&](auto tag) {
     using T = decltype(tag);
     const T* src = in.data<T>();
     const T worst = static_cast<T>(in.WorstValue());
-    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-      SliceScratch s(w, h);
-      std::vector<float> block(pixels * kDisparityBlock);
-      std::vector<uint8_t> block_w(block.size());
-      for (int blk = b0; blk < b1; ++blk) {
-        const int k0 = blk * kDisparityBlock, nk = std::min(nd, k0 + kDisparityBlock) - k0;
-        // Gather: block[j][p] = volume(p, k0 + j); non-computable cells weigh 0.
-        for (size_t p = 0; p < pixels; ++p) {
-          const T* cell = src + p * nd + k0;
-          for (int j = 0; j < nk; ++j) {
-            const bool ok = internal::Computable(cell[j], worst);
-            block[j * pixels + p] = ok ? static_cast<float>(cell[j]) : FLT_MAX;
-            block_w[j * pixels + p] = ok;
-          }
-        }
-        for (int j = 0; j < nk; ++j) {
-          SliceArms(left_arms, right_arms, options.use_right, w, h, dmin + k0 + j, &s);
-          std::copy(block.begin() + j * pixels, block.begin() + (j + 1) * pixels, s.value.begin());
-          std::copy(block_w.begin() + j * pixels, block_w.begin() + (j + 1) * pixels, s.weight.begin());
-          // Iterations alternate layouts: horizontal-first passes start in R and end in T,
-          // vertical-first ones the reverse.
-          for (int it = 0; it < options.iterations; ++it) {
-            // Stage 1 adds values of weight 0/1; stage 2 adds stage-1 sums and their counts, so
-            // the quotient is the mean over all computable cells of the cross-shaped support.
-            if (it % 2 == 0) {
-              RowStage<false>(h, w, s.value.data(), s.weight.data(), s.left.data(), s.right.data(), &s);
-              RowStage<true>(w, h, s.sum.data(), s.count.data(), s.up.data(), s.down.data(), &s);
-            } else {
-              RowStage<false>(w, h, s.value.data(), s.weight.data(), s.up.data(), s.down.data(), &s);
-              RowStage<true>(h, w, s.sum.data(), s.count.data(), s.left.data(), s.right.data(), &s);
-            }
-          }
-          const bool transposed = options.iterations % 2 == 1;
-          float* slice = block.data() + j * pixels;
-          for (int y = 0; y < h; ++y) {
-            for (int x = 0; x < w; ++x) {
-              const size_t p = static_cast<size_t>(y) * w + x;
-              const size_t q = transposed ? static_cast<size_t>(x) * h + y : p;
-              // FLT_MAX marks empty supports; the float similarity worst value is lowest().
-              slice[p] = similarity && !s.weight[q] ? -FLT_MAX : s.value[q];
-            }
-          }
-        }
-        for (size_t p = 0; p < pixels; ++p) {
-          float* cell = dst + p * nd + k0;
-          for (int j = 0; j < nk; ++j) cell[j] = block[j * pixels + p];
-        }
+    const size_t n = in.num_elements();
+    // Non-computable cells become FLT_MAX, which the passes weigh 0 like every non-finite value.
+    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+      const size_t b = static_cast<size_t>(y0) * w * nd, e = std::min(n, static_cast<size_t>(y1) * w * nd);
+      for (size_t i = b; i < e; ++i) {
+        dst[i] = internal::Computable(src[i], worst) ? static_cast<float>(src[i]) : FLT_MAX;
       }
     });
   });
+  AggregateCbcaInPlace(context, left, right, options, out);
 }
 
 void CbcaStage::Run(const Context& context, StereoFrame* frame) const {
+  if (frame->cost.type() == CostType::kF32) {
+    AggregateCbcaInPlace(context, frame->left, frame->right, options_, &frame->cost);
+    return;
+  }
   std::lock_guard<std::mutex> lock(mutex_);
   AggregateCbca(context, frame->cost, frame->left, frame->right, options_, &scratch_);
   std::swap(frame->cost, scratch_);

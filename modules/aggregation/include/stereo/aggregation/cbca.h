@@ -10,7 +10,8 @@
 // non-computable input cells (WorstValue) weigh 0 and all others 1, so the result is the mean cost
 // over the support region; a region without computable cells gives FLT_MAX.
 // Passes alternate: iteration 1, 3, ... horizontal-first; 2, 4, ... vertical-first.
-// Sums use prefix sums in double. Output: float32, polarity kept.
+// Sums use prefix sums in double (x along rows, y down columns), stage-1 sums rounded to float.
+// Output: float32, polarity kept.
 #pragma once
 
 #include <mutex>
@@ -51,6 +52,13 @@ struct CbcaOptions {
 void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
                    const Image& right, const CbcaOptions& options, CostVolume* out);
 
+// The same on a float32 volume, overwriting it (no second volume; the extra memory is one byte
+// per cell for l1 <= 127, else two, plus one line of prefix sums per thread). Identical results.
+// Throws InvalidArgument as AggregateCbca, and for a volume that is not float32.
+void AggregateCbcaInPlace(const Context& context, const Image& left, const Image& right,
+                          const CbcaOptions& options, CostVolume* volume);
+
+// Aggregates float32 volumes in place, others into a float32 copy.
 class CbcaStage : public Stage {
  public:
   explicit CbcaStage(const CbcaOptions& options) : options_(options) {}
