@@ -4,10 +4,14 @@
 // (left->right + right->left, + top->bottom, + bottom->top, * 1/4) for any thread count.
 #include "stereo/aggregation/scanline.h"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <type_traits>
 #include <limits>
 #include <vector>
 
@@ -66,95 +70,145 @@ struct EdgeFlags {
   }
 };
 
+// Right-image edge flags seen from a left pixel, reversed so that the flags of consecutive
+// disparities are consecutive: Row(y, hi)[k] is the flag at column hi - dmin - k of row y, 0
+// where that column is outside the image (the pair is then "no edge" by definition).
+struct ReversedFlags {
+  int w = 0, stride = 0, offset = 0;
+  std::vector<uint8_t> flags;
+  ReversedFlags(const std::vector<uint8_t>& src, int width, int height, int dmin, int nd) {
+    w = width;
+    const int j_min = std::min(0, dmin), j_max = std::max(w - 1, w - 2 + dmin + nd);
+    offset = -j_min;
+    stride = j_max - j_min + 8;  // + 8: whole 8-byte loads at the tail
+    flags.assign(static_cast<size_t>(stride) * height, 0);
+    for (int y = 0; y < height; ++y) {
+      uint8_t* row = &flags[static_cast<size_t>(y) * stride + offset + w - 1];
+      for (int x = 0; x < w; ++x) row[-x] = src[static_cast<size_t>(y) * w + x];
+    }
+  }
+  const uint8_t* Row(int y, int hi, int dmin) const {
+    return &flags[static_cast<size_t>(y) * stride + offset + w - 1 - hi + dmin];
+  }
+};
+
 struct Context2 {
-  const float* cost = nullptr;  // W x H x D floats, non-computable cells already replaced
   const EdgeFlags* left = nullptr;
-  const EdgeFlags* right = nullptr;
+  const ReversedFlags* right_x = nullptr;  // right-image ex, reversed
+  const ReversedFlags* right_y = nullptr;  // right-image ey, reversed
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
 };
 
-// Per-worker buffers of one step.
-struct StepScratch {
-  std::vector<float> p1, p2;
-  explicit StepScratch(int nd) : p1(nd), p2(nd) {}
-};
-
-// Minimum of n floats; eight independent lanes so the loop vectorises (min is exact, so the
-// order does not matter).
+// Minimum of n floats (min is exact, so the order does not matter).
 float MinOf(const float* v, int n) {
-  float lanes[8];
   int k = 0;
+  float m = v[0];
   if (n >= 8) {
-    for (int i = 0; i < 8; ++i) lanes[i] = v[i];
-    for (k = 8; k + 8 <= n; k += 8)
-      for (int i = 0; i < 8; ++i) lanes[i] = std::min(lanes[i], v[k + i]);
-  } else {
-    for (int i = 0; i < 8; ++i) lanes[i] = v[0];
+    __m256 lanes = _mm256_loadu_ps(v);
+    for (k = 8; k + 8 <= n; k += 8) lanes = _mm256_min_ps(lanes, _mm256_loadu_ps(v + k));
+    const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lanes), _mm256_extractf128_ps(lanes, 1));
+    const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
+    m = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
   }
-  float m = lanes[0];
-  for (int i = 1; i < 8; ++i) m = std::min(m, lanes[i]);
   for (; k < n; ++k) m = std::min(m, v[k]);
   return m;
 }
 
-// One step of the recursion at p = (y, x) coming from q = p - r = (qy, qx); writes l (D values).
+// One step of the recursion at p = (y, x) coming from q = p - r = (qy, qx): writes l (D values)
+// from the path costs lq of q and the costs cp of p; returns min_k l[k] for the next step.
 // lq and l point at element 0 of buffers padded with +inf at [-1] and [nd], so the +-1 neighbours
-// need no bounds tests (min with +inf is a no-op).
-void Step(const Context2& c, int y, int x, int qy, int qx, const float* __restrict lq,
-          float* __restrict l,
-          StepScratch* s) {
-  const float* cp = c.cost + (static_cast<size_t>(y) * c.w + x) * c.nd;
-  const float minq = MinOf(lq, c.nd);
-  // The right-image pair of disparity index k is (x - dmin - k, qx - dmin - k); its edge flag is
-  // at column hi - dmin - k of row `er`, defined when both pixels are inside the image.
+// need no bounds tests (min with +inf is a no-op). Arithmetic as in the reference order:
+// l = (cp + min(lq, lq-+1 + P1, minq + P2)) - minq.
+float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restrict cp,
+           const float* __restrict lq, float minq, float* __restrict l) {
   const uint8_t* er;
-  int d1, hi, lo;
+  int d1;
   if (qy == y) {
-    hi = std::max(x, qx);
-    lo = std::min(x, qx);
+    const int hi = std::max(x, qx);
     d1 = c.left->ex[static_cast<size_t>(y) * c.w + hi];
-    er = c.right->ex.data() + static_cast<size_t>(y) * c.w;
+    er = c.right_x->Row(y, hi, c.dmin);
   } else {
-    hi = lo = x;
     const int ye = std::max(y, qy);
     d1 = c.left->ey[static_cast<size_t>(ye) * c.w + x];
-    er = c.right->ey.data() + static_cast<size_t>(ye) * c.w;
+    er = c.right_y->Row(ye, x, c.dmin);
   }
-  // k with lo - dmin - k >= 0 and hi - dmin - k < w.
-  const int kb = std::clamp(hi - c.dmin - c.w + 1, 0, c.nd);
-  const int ke = std::clamp(lo - c.dmin + 1, kb, c.nd);
-  float* __restrict p1 = s->p1.data();
-  float* __restrict p2 = s->p2.data();
-  for (int k = 0; k < kb; ++k) {
-    p1[k] = c.p1[d1];
-    p2[k] = c.p2[d1];
+  const int nd = c.nd;
+  const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
+  const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
+  const __m256 p1a = _mm256_set1_ps(p1_off), p1b = _mm256_set1_ps(p1_on);
+  const __m256 p2a = _mm256_set1_ps(p2_off), p2b = _mm256_set1_ps(p2_on);
+  const __m256 mq = _mm256_set1_ps(minq);
+  __m256 lmin = _mm256_set1_ps(std::numeric_limits<float>::infinity());
+  int k = 0;
+  for (; k + 8 <= nd; k += 8) {
+    int64_t bytes;
+    std::memcpy(&bytes, er + k, 8);
+    const __m256 edge = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
+        _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes)), _mm256_setzero_si256()));
+    const __m256 p1 = _mm256_blendv_ps(p1a, p1b, edge), p2 = _mm256_blendv_ps(p2a, p2b, edge);
+    __m256 m = _mm256_loadu_ps(lq + k);
+    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k - 1), p1));
+    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k + 1), p1));
+    m = _mm256_min_ps(m, _mm256_add_ps(mq, p2));
+    const __m256 v = _mm256_sub_ps(_mm256_add_ps(_mm256_loadu_ps(cp + k), m), mq);
+    _mm256_storeu_ps(l + k, v);
+    lmin = _mm256_min_ps(lmin, v);
   }
-  const int e0 = hi - c.dmin;
-  for (int k = kb; k < ke; ++k) {
-    const int n = d1 + er[e0 - k];
-    p1[k] = c.p1[n];
-    p2[k] = c.p2[n];
+  float out_min = std::numeric_limits<float>::infinity();
+  if (k > 0) {
+    const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lmin), _mm256_extractf128_ps(lmin, 1));
+    const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
+    out_min = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
   }
-  for (int k = ke; k < c.nd; ++k) {
-    p1[k] = c.p1[d1];
-    p2[k] = c.p2[d1];
-  }
-  for (int k = 0; k < c.nd; ++k) {
+  for (; k < nd; ++k) {
+    const bool on = er[k] != 0;
+    const float p1 = on ? p1_on : p1_off, p2 = on ? p2_on : p2_off;
     float m = lq[k];
-    m = std::min(m, lq[k - 1] + p1[k]);
-    m = std::min(m, lq[k + 1] + p1[k]);
-    m = std::min(m, minq + p2[k]);
+    m = std::min(m, lq[k - 1] + p1);
+    m = std::min(m, lq[k + 1] + p1);
+    m = std::min(m, minq + p2);
     l[k] = cp[k] + m - minq;
+    out_min = std::min(out_min, l[k]);
   }
+  return out_min;
 }
 
 // A path buffer of nd values padded with +inf on both sides; Data() is element 0.
 struct PathBuffer {
   std::vector<float> v;
+  float min = 0.0f;  // min over the nd values
   explicit PathBuffer(int nd) : v(nd + 2, std::numeric_limits<float>::infinity()) {}
   float* Data() { return v.data() + 1; }
+  void Start(const float* cost, int nd) {
+    float* d = Data();
+    for (int k = 0; k < nd; ++k) d[k] = cost[k];
+    min = MinOf(Data(), nd);
+  }
 };
+
+// Float costs of one cell: non-computable cells (and non-finite values) become `cmax`.
+template <typename T>
+inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* buf) {
+  if constexpr (std::is_same_v<T, float>) {
+    int k = 0;
+    const __m256 hi = _mm256_set1_ps(FLT_MAX), lo = _mm256_set1_ps(-FLT_MAX);
+    const __m256 w = _mm256_set1_ps(worst), m = _mm256_set1_ps(cmax);
+    for (; k + 8 <= nd; k += 8) {
+      const __m256 v = _mm256_loadu_ps(src + k);
+      const __m256 ok = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(v, hi, _CMP_LT_OQ),
+                                                    _mm256_cmp_ps(v, lo, _CMP_GT_OQ)),
+                                      _mm256_cmp_ps(v, w, _CMP_NEQ_OQ));
+      _mm256_storeu_ps(buf + k, _mm256_blendv_ps(m, v, ok));
+    }
+    for (; k < nd; ++k) buf[k] = internal::Computable(src[k], worst) ? src[k] : cmax;
+  } else {
+    for (int k = 0; k < nd; ++k) {
+      buf[k] = internal::Computable(src[k], worst) ? static_cast<float>(src[k]) : cmax;
+    }
+  }
+  return buf;
+}
 
 }  // namespace
 
@@ -174,28 +228,16 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
                           "x" + std::to_string(h) + " and the same channel count");
   }
   const size_t cells = in.num_elements();
-  CheckMemoryBudget(context, cells * sizeof(float) * 2,
-                    "scanline float volumes " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+  CheckMemoryBudget(context, cells * sizeof(float),
+                    "scanline float volume " + std::to_string(w) + "x" + std::to_string(h) + "x" +
                         std::to_string(nd));
-  // Float costs with non-computable cells replaced by the largest computable cost.
-  std::vector<float> cost(cells);
-  float cmax = 0.0f;
-  internal::DispatchType(in, [&](auto tag) {
-    using T = decltype(tag);
-    const T* src = in.data<T>();
-    const T worst = static_cast<T>(in.WorstValue());
-    for (size_t i = 0; i < cells; ++i) {
-      if (internal::Computable(src[i], worst)) cmax = std::max(cmax, static_cast<float>(src[i]));
-    }
-    for (size_t i = 0; i < cells; ++i) {
-      cost[i] = internal::Computable(src[i], worst) ? static_cast<float>(src[i]) : cmax;
-    }
-  });
   Context2 c;
-  c.cost = cost.data();
   const EdgeFlags left_edges(left.pixels, options.tau), right_edges(right.pixels, options.tau);
+  const ReversedFlags right_x(right_edges.ex, w, h, in.min_disparity(), nd);
+  const ReversedFlags right_y(right_edges.ey, w, h, in.min_disparity(), nd);
   c.left = &left_edges;
-  c.right = &right_edges;
+  c.right_x = &right_x;
+  c.right_y = &right_y;
   c.w = w;
   c.h = h;
   c.nd = nd;
@@ -209,62 +251,89 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
   float* o = out->data<float>();
   auto at = [&](int y, int x) { return (static_cast<size_t>(y) * w + x) * nd; };
 
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    PathBuffer pa(nd), pb(nd);
-    StepScratch scratch(nd);
-    for (int y = y0; y < y1; ++y) {
-      float* a = pa.Data();
-      float* b = pb.Data();
-      for (int x = 0; x < w; ++x) {  // left -> right
-        if (x == 0) {
-          std::copy(c.cost + at(y, 0), c.cost + at(y, 0) + nd, a);
-        } else {
-          Step(c, y, x, y, x - 1, a, b, &scratch);
-          std::swap(a, b);
+  internal::DispatchType(in, [&](auto tag) {
+    using T = decltype(tag);
+    const T* src = in.data<T>();
+    const T worst = static_cast<T>(in.WorstValue());
+    // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
+    // per-row maxima combine in any order).
+    std::vector<float> row_max(h, 0.0f);
+    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        float m = 0.0f;
+        const T* p = src + at(y, 0);
+        for (size_t i = 0; i < static_cast<size_t>(w) * nd; ++i) {
+          if (internal::Computable(p[i], worst)) m = std::max(m, static_cast<float>(p[i]));
         }
-        std::copy(a, a + nd, o + at(y, x));
+        row_max[y] = m;
       }
-      for (int x = w - 1; x >= 0; --x) {  // right -> left
-        if (x == w - 1) {
-          std::copy(c.cost + at(y, x), c.cost + at(y, x) + nd, a);
-        } else {
-          Step(c, y, x, y, x + 1, a, b, &scratch);
-          std::swap(a, b);
+    });
+    const float cmax = *std::max_element(row_max.begin(), row_max.end());
+
+    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+      PathBuffer pa(nd), pb(nd);
+      std::vector<float> buf(nd);
+      for (int y = y0; y < y1; ++y) {
+        PathBuffer* a = &pa;
+        PathBuffer* b = &pb;
+        for (int x = 0; x < w; ++x) {  // left -> right
+          const float* cp = LoadCell(src + at(y, x), nd, worst, cmax, buf.data());
+          if (x == 0) {
+            a->Start(cp, nd);
+          } else {
+            b->min = Step(c, y, x, y, x - 1, cp, a->Data(), a->min, b->Data());
+            std::swap(a, b);
+          }
+          float* dst = o + at(y, x);
+          const float* la = a->Data();
+          for (int k = 0; k < nd; ++k) dst[k] = la[k];
         }
-        float* dst = o + at(y, x);
-        for (int k = 0; k < nd; ++k) dst[k] += a[k];
+        for (int x = w - 1; x >= 0; --x) {  // right -> left
+          const float* cp = LoadCell(src + at(y, x), nd, worst, cmax, buf.data());
+          if (x == w - 1) {
+            a->Start(cp, nd);
+          } else {
+            b->min = Step(c, y, x, y, x + 1, cp, a->Data(), a->min, b->Data());
+            std::swap(a, b);
+          }
+          float* dst = o + at(y, x);
+          const float* la = a->Data();
+          for (int k = 0; k < nd; ++k) dst[k] += la[k];
+        }
       }
-    }
-  });
-  const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
-  ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-    // One padded path buffer pair per column of the block.
-    std::vector<PathBuffer> pa(kColumnBlock, PathBuffer(nd)), pb(kColumnBlock, PathBuffer(nd));
-    StepScratch scratch(nd);
-    for (int block = b0; block < b1; ++block) {
-      const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-      for (int pass = 0; pass < 2; ++pass) {  // top -> bottom, then bottom -> top
-        for (int i = 0; i < h; ++i) {
-          const int y = pass == 0 ? i : h - 1 - i, qy = pass == 0 ? y - 1 : y + 1;
-          for (int x = x0; x < x1; ++x) {
-            float* la = pa[x - x0].Data();
-            if (i == 0) {
-              std::copy(c.cost + at(y, x), c.cost + at(y, x) + nd, la);
-            } else {
-              Step(c, y, x, qy, x, la, pb[x - x0].Data(), &scratch);
-              std::swap(pa[x - x0], pb[x - x0]);
-              la = pa[x - x0].Data();
-            }
-            float* dst = o + at(y, x);
-            if (pass == 0) {
-              for (int k = 0; k < nd; ++k) dst[k] += la[k];
-            } else {
-              for (int k = 0; k < nd; ++k) dst[k] = (dst[k] + la[k]) * 0.25f;
+    });
+    const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
+    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
+      // One padded path buffer pair per column of the block.
+      std::vector<PathBuffer> pa(kColumnBlock, PathBuffer(nd)), pb(kColumnBlock, PathBuffer(nd));
+      std::vector<float> buf(nd);
+      for (int block = b0; block < b1; ++block) {
+        const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
+        for (int pass = 0; pass < 2; ++pass) {  // top -> bottom, then bottom -> top
+          for (int i = 0; i < h; ++i) {
+            const int y = pass == 0 ? i : h - 1 - i, qy = pass == 0 ? y - 1 : y + 1;
+            for (int x = x0; x < x1; ++x) {
+              PathBuffer& a = pa[x - x0];
+              PathBuffer& b = pb[x - x0];
+              const float* cp = LoadCell(src + at(y, x), nd, worst, cmax, buf.data());
+              if (i == 0) {
+                a.Start(cp, nd);
+              } else {
+                b.min = Step(c, y, x, qy, x, cp, a.Data(), a.min, b.Data());
+                std::swap(a, b);
+              }
+              float* dst = o + at(y, x);
+              const float* la = a.Data();
+              if (pass == 0) {
+                for (int k = 0; k < nd; ++k) dst[k] += la[k];
+              } else {
+                for (int k = 0; k < nd; ++k) dst[k] = (dst[k] + la[k]) * 0.25f;
+              }
             }
           }
         }
       }
-    }
+    });
   });
 }
 
