@@ -1,9 +1,11 @@
 // Reductions and softmax, each with its backward rule. Sums accumulate in double in a fixed
 // order (fixed chunks, combined sequentially), so results do not depend on the thread count.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "op_util.h"
+#include "simd_math.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::nn {
@@ -85,16 +87,12 @@ Tensor SumDim(const Tensor& a, int dim, bool keep_dim, bool mean, const char* na
   return out;
 }
 
-Tensor SoftmaxImpl(const Tensor& a, int dim, bool log, const char* name) {
-  detail::CheckFloatTensor(a, name, "input");
-  dim = detail::NormalizeDim(dim, a.dim(), name);
-  const DimSplit s = detail::SplitAt(a.shape(), dim);
-  Tensor out = Tensor::Empty(a.shape(), a.dtype());
-  const int rows = detail::ToInt(s.outer * s.inner, name);
+// Float64 softmax / log-softmax (gradient checks, golden tests): double accumulation per column.
+void SoftmaxReference(const Tensor& a, Tensor* out, const DimSplit& s, int rows, bool log, const char* name) {
   DispatchFloat(a.dtype(), name, [&](auto zero) {
     using T = decltype(zero);
     const T* x = a.data<T>();
-    T* y = out.data<T>();
+    T* y = out->data<T>();
     ParallelFor(0, rows, 256, [&](int b, int e) {
       for (int idx = b; idx < e; ++idx) {
         const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
@@ -110,36 +108,172 @@ Tensor SoftmaxImpl(const Tensor& a, int dim, bool log, const char* name) {
       }
     });
   });
+}
+
+void SoftmaxBackwardReference(const Tensor& g, const Tensor& y_saved, Tensor* gx, const DimSplit& s, int rows,
+                              bool log, const char* name) {
+  DispatchFloat(g.dtype(), name, [&](auto zero) {
+    using T = decltype(zero);
+    const T* pg = g.data<T>();
+    const T* y = y_saved.data<T>();
+    T* o = gx->data<T>();
+    ParallelFor(0, rows, 256, [&](int b, int e) {
+      for (int idx = b; idx < e; ++idx) {
+        const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
+        double acc = 0.0;
+        for (int64_t k = 0; k < s.size; ++k) {
+          const int64_t p = base + k * s.inner;
+          acc += log ? pg[p] : pg[p] * y[p];
+        }
+        for (int64_t k = 0; k < s.size; ++k) {
+          const int64_t p = base + k * s.inner;
+          // softmax: y (g - <g, y>); log_softmax: g - softmax * sum(g)
+          o[p] = static_cast<T>(log ? pg[p] - std::exp(static_cast<double>(y[p])) * acc
+                                    : y[p] * (pg[p] - acc));
+        }
+      }
+    });
+  });
+}
+
+// Float32 softmax / log-softmax: vectorised along the contiguous inner dimension in blocks of
+// kSoftmaxBlock columns (a block of all `size` rows stays in L2 between the passes), or along the
+// row itself when the softmax dim is the last one. Float accumulation; fixed block split, so the
+// result does not depend on the thread count.
+constexpr int64_t kSoftmaxBlock = 128;
+
+void SoftmaxForwardF32(const float* x, float* y, const DimSplit& s, bool log) {
+  const int64_t size = s.size, inner = s.inner;
+  if (inner == 1) {
+    ParallelFor(0, detail::ToInt(s.outer, "Softmax"), 16, [&](int b, int e) {
+      for (int64_t i = b; i < e; ++i) {
+        const float* xr = x + i * size;
+        float* yr = y + i * size;
+        float m = -std::numeric_limits<float>::infinity();
+        for (int64_t k = 0; k < size; ++k) m = std::max(m, xr[k]);
+        const float z = detail::ExpSubRow(xr, m, log ? nullptr : yr, static_cast<int>(size));
+        if (log) {
+          const float log_z = m + std::log(z);
+          for (int64_t k = 0; k < size; ++k) yr[k] = xr[k] - log_z;
+        } else {
+          const float inv = 1.0f / z;
+          for (int64_t k = 0; k < size; ++k) yr[k] *= inv;
+        }
+      }
+    });
+    return;
+  }
+  const int64_t blocks = (inner + kSoftmaxBlock - 1) / kSoftmaxBlock;
+  ParallelFor(0, detail::ToInt(s.outer * blocks, "Softmax"), 1, [&](int b, int e) {
+    alignas(64) float m[kSoftmaxBlock], z[kSoftmaxBlock];
+    for (int job = b; job < e; ++job) {
+      const int64_t i = job / blocks, j0 = (job % blocks) * kSoftmaxBlock;
+      const int n = static_cast<int>(std::min(kSoftmaxBlock, inner - j0));
+      const float* xb = x + i * size * inner + j0;
+      float* yb = y + i * size * inner + j0;
+      for (int j = 0; j < n; ++j) m[j] = xb[j], z[j] = 0.0f;
+      for (int64_t k = 1; k < size; ++k) {
+        const float* xr = xb + k * inner;
+        for (int j = 0; j < n; ++j) m[j] = std::max(m[j], xr[j]);
+      }
+      for (int64_t k = 0; k < size; ++k) {
+        detail::ExpSubAccumulate(xb + k * inner, m, log ? nullptr : yb + k * inner, z, n);
+      }
+      if (log) {
+        for (int j = 0; j < n; ++j) m[j] += std::log(z[j]);  // m becomes log-sum-exp
+        for (int64_t k = 0; k < size; ++k) {
+          const float* xr = xb + k * inner;
+          float* yr = yb + k * inner;
+          for (int j = 0; j < n; ++j) yr[j] = xr[j] - m[j];
+        }
+      } else {
+        for (int j = 0; j < n; ++j) z[j] = 1.0f / z[j];
+        for (int64_t k = 0; k < size; ++k) {
+          float* yr = yb + k * inner;
+          for (int j = 0; j < n; ++j) yr[j] *= z[j];
+        }
+      }
+    }
+  });
+}
+
+// softmax: gx = y (g - <g, y>); log_softmax: gx = g - exp(y) sum(g); same blocking as forward.
+void SoftmaxBackwardF32(const float* g, const float* y, float* o, const DimSplit& s, bool log) {
+  const int64_t size = s.size, inner = s.inner;
+  if (inner == 1) {
+    ParallelFor(0, detail::ToInt(s.outer, "Softmax"), 16, [&](int b, int e) {
+      for (int64_t i = b; i < e; ++i) {
+        const float* gr = g + i * size;
+        const float* yr = y + i * size;
+        float* orow = o + i * size;
+        float acc = 0.0f;
+        if (log) {
+          for (int64_t k = 0; k < size; ++k) acc += gr[k];
+          detail::ExpArray(yr, orow, static_cast<int>(size));
+          for (int64_t k = 0; k < size; ++k) orow[k] = gr[k] - orow[k] * acc;
+        } else {
+          for (int64_t k = 0; k < size; ++k) acc += gr[k] * yr[k];
+          for (int64_t k = 0; k < size; ++k) orow[k] = yr[k] * (gr[k] - acc);
+        }
+      }
+    });
+    return;
+  }
+  const int64_t blocks = (inner + kSoftmaxBlock - 1) / kSoftmaxBlock;
+  ParallelFor(0, detail::ToInt(s.outer * blocks, "Softmax"), 1, [&](int b, int e) {
+    alignas(64) float acc[kSoftmaxBlock];
+    for (int job = b; job < e; ++job) {
+      const int64_t i = job / blocks, j0 = (job % blocks) * kSoftmaxBlock;
+      const int n = static_cast<int>(std::min(kSoftmaxBlock, inner - j0));
+      const int64_t base = i * size * inner + j0;
+      for (int j = 0; j < n; ++j) acc[j] = 0.0f;
+      for (int64_t k = 0; k < size; ++k) {
+        const float* gr = g + base + k * inner;
+        const float* yr = y + base + k * inner;
+        if (log) {
+          for (int j = 0; j < n; ++j) acc[j] += gr[j];
+        } else {
+          for (int j = 0; j < n; ++j) acc[j] += gr[j] * yr[j];
+        }
+      }
+      for (int64_t k = 0; k < size; ++k) {
+        const float* gr = g + base + k * inner;
+        const float* yr = y + base + k * inner;
+        float* orow = o + base + k * inner;
+        if (log) {
+          detail::ExpArray(yr, orow, n);
+          for (int j = 0; j < n; ++j) orow[j] = gr[j] - orow[j] * acc[j];
+        } else {
+          for (int j = 0; j < n; ++j) orow[j] = yr[j] * (gr[j] - acc[j]);
+        }
+      }
+    }
+  });
+}
+
+Tensor SoftmaxImpl(const Tensor& a, int dim, bool log, const char* name) {
+  detail::CheckFloatTensor(a, name, "input");
+  dim = detail::NormalizeDim(dim, a.dim(), name);
+  const DimSplit s = detail::SplitAt(a.shape(), dim);
+  Tensor out = Tensor::Empty(a.shape(), a.dtype());
+  const int rows = detail::ToInt(s.outer * s.inner, name);
+  if (a.dtype() == DType::kF32) {
+    SoftmaxForwardF32(a.data<float>(), out.data<float>(), s, log);
+  } else {
+    SoftmaxReference(a, &out, s, rows, log, name);
+  }
   const Tensor y_saved = out.Detach();
   RecordOp(name, {a}, &out, [y_saved, s, rows, log, name](const Tensor& g) {
     Tensor gx = Tensor::Empty(g.shape(), g.dtype());
-    DispatchFloat(g.dtype(), name, [&](auto zero) {
-      using T = decltype(zero);
-      const T* pg = g.data<T>();
-      const T* y = y_saved.data<T>();
-      T* o = gx.data<T>();
-      ParallelFor(0, rows, 256, [&](int b, int e) {
-        for (int idx = b; idx < e; ++idx) {
-          const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
-          double acc = 0.0;
-          for (int64_t k = 0; k < s.size; ++k) {
-            const int64_t p = base + k * s.inner;
-            acc += log ? pg[p] : pg[p] * y[p];
-          }
-          for (int64_t k = 0; k < s.size; ++k) {
-            const int64_t p = base + k * s.inner;
-            // softmax: y (g - <g, y>); log_softmax: g - softmax * sum(g)
-            o[p] = static_cast<T>(log ? pg[p] - std::exp(static_cast<double>(y[p])) * acc
-                                      : y[p] * (pg[p] - acc));
-          }
-        }
-      });
-    });
+    if (g.dtype() == DType::kF32) {
+      SoftmaxBackwardF32(g.data<float>(), y_saved.data<float>(), gx.data<float>(), s, log);
+    } else {
+      SoftmaxBackwardReference(g, y_saved, &gx, s, rows, log, name);
+    }
     return std::vector<Tensor>{gx};
   });
   return out;
 }
-
 }  // namespace
 
 Tensor Sum(const Tensor& a) { return SumAll(a, 1.0, "Sum"); }

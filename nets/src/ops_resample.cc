@@ -1,8 +1,11 @@
 // Max pooling, nearest 2x upsampling, bilinear/trilinear interpolation and grid_sample, with
 // their backward rules. Interpolation follows PyTorch's index arithmetic exactly.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
+#include <vector>
 
 #include "op_util.h"
 #include "stereo/nn/ops.h"
@@ -39,61 +42,118 @@ AxisWeights LinearAxis(int64_t in, int64_t out, bool align_corners) {
   return a;
 }
 
+// The axis weights as T: source rows/columns and the weight of each tap.
+template <typename T>
+struct AxisTaps {
+  std::vector<int64_t> i0, i1;
+  std::vector<T> w0, w1;
+  explicit AxisTaps(const AxisWeights& a) : i0(a.i0), i1(a.i1) {
+    for (double l : a.lambda) {
+      w0.push_back(static_cast<T>(1.0 - l));
+      w1.push_back(static_cast<T>(l));
+    }
+  }
+};
+
+// Output rows per forward chunk: the W-interpolated input rows a chunk needs stay in L1/L2.
+constexpr int64_t kRowsPerChunk = 32;
+
 // Separable linear interpolation of planes (nc) x in[0] x in[1] x in[2] to out sizes.
+// Forward: a chunk is (plane, output depth, block of output rows); it interpolates along W the
+// input rows its block touches at the two source depths, then each output row is two contiguous
+// lerps (H, then D). Backward is the transpose: a chunk per (plane, input depth) gathers the
+// output-gradient rows whose depth taps hit it, scatters them along H into W-sized rows, then
+// along W into its input slice, so every input-gradient element has one writer.
 Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, const int64_t* in, const int64_t* out,
                    bool align_corners) {
   const AxisWeights ad = LinearAxis(in[0], out[0], align_corners);
   const AxisWeights ah = LinearAxis(in[1], out[1], align_corners);
   const AxisWeights aw = LinearAxis(in[2], out[2], align_corners);
   const int64_t planes = x.shape()[0] * x.shape()[1];
-  const int64_t in_plane = in[0] * in[1] * in[2], out_plane = out[0] * out[1] * out[2];
+  const std::array<int64_t, 3> ins{in[0], in[1], in[2]}, outs{out[0], out[1], out[2]};
+  const int64_t in_plane = ins[0] * ins[1] * ins[2], out_plane = outs[0] * outs[1] * outs[2];
+  const int64_t blocks = (outs[1] + kRowsPerChunk - 1) / kRowsPerChunk;
   Tensor y = Tensor::Empty(out_shape, x.dtype());
-  const std::array<int64_t, 3> ins{in[0], in[1], in[2]};  // by value: the rule outlives `in`
-  // Visits the 8 (or fewer distinct) taps of every output element: f(out_index, in_index, weight).
-  auto for_taps = [=](int64_t od, int64_t oh, int64_t ow, auto f) {
-    const int64_t ds[2] = {ad.i0[od], ad.i1[od]}, hs[2] = {ah.i0[oh], ah.i1[oh]}, ws[2] = {aw.i0[ow], aw.i1[ow]};
-    const double dl[2] = {1.0 - ad.lambda[od], ad.lambda[od]}, hl[2] = {1.0 - ah.lambda[oh], ah.lambda[oh]},
-                 wl[2] = {1.0 - aw.lambda[ow], aw.lambda[ow]};
-    for (int a = 0; a < 2; ++a)
-      for (int b = 0; b < 2; ++b)
-        for (int c = 0; c < 2; ++c) f((ds[a] * ins[1] + hs[b]) * ins[2] + ws[c], dl[a] * hl[b] * wl[c]);
-  };
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
+    const AxisTaps<T> td(ad), th(ah), tw(aw);
     const T* px = x.data<T>();
     T* py = y.data<T>();
-    ParallelFor(0, detail::ToInt(planes, op), 1, [&](int b, int e) {
-      for (int p = b; p < e; ++p) {
-        const T* src = px + p * in_plane;
-        T* dst = py + p * out_plane;
-        for (int64_t od = 0; od < out[0]; ++od)
-          for (int64_t oh = 0; oh < out[1]; ++oh)
-            for (int64_t ow = 0; ow < out[2]; ++ow) {
-              double acc = 0.0;
-              for_taps(od, oh, ow, [&](int64_t i, double w) { acc += w * src[i]; });
-              dst[(od * out[1] + oh) * out[2] + ow] = static_cast<T>(acc);
-            }
+    ParallelFor(0, detail::ToInt(planes * outs[0] * blocks, op), 1, [&](int b, int e) {
+      // W-interpolated input rows [h_lo, h_hi] at the two source depths.
+      std::vector<T> rows;
+      for (int job = b; job < e; ++job) {
+        const int64_t blk = job % blocks, od = (job / blocks) % outs[0], p = job / (blocks * outs[0]);
+        const int64_t oh_lo = blk * kRowsPerChunk, oh_hi = std::min(outs[1], oh_lo + kRowsPerChunk);
+        const int64_t h_lo = th.i0[oh_lo], h_hi = th.i1[oh_hi - 1];
+        const int64_t nh = h_hi - h_lo + 1, ow_n = outs[2];
+        rows.resize(static_cast<size_t>(2 * nh * ow_n));
+        const int64_t depth[2] = {td.i0[od], td.i1[od]};
+        for (int s = 0; s < 2; ++s) {
+          for (int64_t hh = 0; hh < nh; ++hh) {
+            const T* src = px + p * in_plane + (depth[s] * ins[1] + h_lo + hh) * ins[2];
+            T* dst = rows.data() + (s * nh + hh) * ow_n;
+            for (int64_t ow = 0; ow < ow_n; ++ow) dst[ow] = tw.w0[ow] * src[tw.i0[ow]] + tw.w1[ow] * src[tw.i1[ow]];
+          }
+        }
+        const T wd0 = td.w0[od], wd1 = td.w1[od];
+        for (int64_t oh = oh_lo; oh < oh_hi; ++oh) {
+          const T* a0 = rows.data() + (th.i0[oh] - h_lo) * ow_n;
+          const T* a1 = rows.data() + (th.i1[oh] - h_lo) * ow_n;
+          const T* b0 = a0 + nh * ow_n;
+          const T* b1 = a1 + nh * ow_n;
+          const T wh0 = th.w0[oh], wh1 = th.w1[oh];
+          T* dst = py + p * out_plane + (od * outs[1] + oh) * ow_n;
+          for (int64_t ow = 0; ow < ow_n; ++ow) {
+            dst[ow] = wd0 * (wh0 * a0[ow] + wh1 * a1[ow]) + wd1 * (wh0 * b0[ow] + wh1 * b1[ow]);
+          }
+        }
       }
     });
   });
   const Shape x_shape = x.shape();
-  std::array<int64_t, 3> outs{out[0], out[1], out[2]};
   RecordOp(op, {x}, &y, [=](const Tensor& g) {
-    Tensor gx = Tensor::Zeros(x_shape, g.dtype());
+    Tensor gx = Tensor::Empty(x_shape, g.dtype());
     DispatchFloat(g.dtype(), op, [&](auto zero) {
       using T = decltype(zero);
+      const AxisTaps<T> td(ad), th(ah), tw(aw);
+      // For each input depth: the output depths that tap it and with which weight.
+      std::vector<std::vector<std::pair<int64_t, T>>> depth_taps(static_cast<size_t>(ins[0]));
+      for (int64_t od = 0; od < outs[0]; ++od) {
+        depth_taps[td.i0[od]].push_back({od, td.w0[od]});
+        depth_taps[td.i1[od]].push_back({od, td.w1[od]});
+      }
       const T* pg = g.data<T>();
       T* o = gx.data<T>();
-      ParallelFor(0, detail::ToInt(planes, op), 1, [&](int b, int e) {
-        for (int p = b; p < e; ++p) {
-          const T* src = pg + p * out_plane;
-          T* dst = o + p * in_plane;
-          for (int64_t od = 0; od < outs[0]; ++od)
-            for (int64_t oh = 0; oh < outs[1]; ++oh)
-              for (int64_t ow = 0; ow < outs[2]; ++ow) {
-                const T gv = src[(od * outs[1] + oh) * outs[2] + ow];
-                for_taps(od, oh, ow, [&](int64_t i, double w) { dst[i] += static_cast<T>(w * gv); });
-              }
+      ParallelFor(0, detail::ToInt(planes * ins[0], op), 1, [&](int b, int e) {
+        const int64_t ow_n = outs[2];
+        std::vector<T> row(static_cast<size_t>(ow_n)), hrows(static_cast<size_t>(ins[1] * ow_n));
+        for (int job = b; job < e; ++job) {
+          const int64_t d = job % ins[0], p = job / ins[0];
+          const auto& taps = depth_taps[d];
+          std::fill(hrows.begin(), hrows.end(), T(0));
+          for (int64_t oh = 0; oh < outs[1]; ++oh) {
+            // The D-transpose of output row oh into this depth.
+            std::fill(row.begin(), row.end(), T(0));
+            for (const auto& [od, wd] : taps) {
+              const T* grow = pg + p * out_plane + (od * outs[1] + oh) * ow_n;
+              for (int64_t ow = 0; ow < ow_n; ++ow) row[ow] += wd * grow[ow];
+            }
+            T* h0 = hrows.data() + th.i0[oh] * ow_n;
+            T* h1 = hrows.data() + th.i1[oh] * ow_n;
+            const T wh0 = th.w0[oh], wh1 = th.w1[oh];
+            for (int64_t ow = 0; ow < ow_n; ++ow) h0[ow] += wh0 * row[ow];
+            for (int64_t ow = 0; ow < ow_n; ++ow) h1[ow] += wh1 * row[ow];
+          }
+          for (int64_t hh = 0; hh < ins[1]; ++hh) {
+            T* dst = o + p * in_plane + (d * ins[1] + hh) * ins[2];
+            std::fill(dst, dst + ins[2], T(0));
+            const T* src = hrows.data() + hh * ow_n;
+            for (int64_t ow = 0; ow < ow_n; ++ow) {
+              dst[tw.i0[ow]] += tw.w0[ow] * src[ow];
+              dst[tw.i1[ow]] += tw.w1[ow] * src[ow];
+            }
+          }
         }
       });
     });
