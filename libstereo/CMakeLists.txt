@@ -8,7 +8,8 @@ set(STEREO_CORE_SOURCES
   src/parallel.cc
   src/pipeline.cc
   src/registry.cc
-  src/tiling.cc)
+  src/tiling.cc
+  src/volume_buffer_cache.cc)
 # Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).
 foreach(area io metrics spec)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${area}/sources.cmake)

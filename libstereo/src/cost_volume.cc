@@ -4,11 +4,8 @@
 #include <cstring>
 #include <limits>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
 #include "stereo/core/error.h"
+#include "volume_buffer_cache.h"
 
 namespace stereo {
 
@@ -30,27 +27,8 @@ size_t CostTypeSize(CostType type) {
   return 0;
 }
 
-void CostVolume::FreeAligned::operator()(unsigned char* p) const { std::free(p); }
+void CostVolume::FreeAligned::operator()(unsigned char* p) const { volume_cache::Release(p, capacity); }
 
-namespace {
-
-// Asks the kernel to back a fresh big buffer with transparent huge pages. A new 60-120 MB volume
-// otherwise costs ~15k-30k 4 KiB page faults, measured at ~10-15% of the CPU time of
-// census > sgm > wta on the build machine (THP in "madvise" mode). Advice only: contents are
-// unaffected and failure (or no THP support) is harmless.
-void AdviseHugePages(void* data, size_t bytes) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  constexpr uintptr_t kPage = 4096;
-  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kPage - 1) & ~(kPage - 1);
-  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kPage - 1);
-  if (end > begin + (uintptr_t{2} << 20)) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#else
-  (void)data;
-  (void)bytes;
-#endif
-}
-
-}  // namespace
 
 CostVolume::CostVolume(int width, int height, int min_disparity, int num_disparities,
                        CostType type, Polarity polarity) {
@@ -68,6 +46,7 @@ CostVolume& CostVolume::operator=(const CostVolume& other) {
   Reset(other.width_, other.height_, other.min_disparity_, other.num_disparities_, other.type_,
         other.polarity_);
   std::memcpy(buffer_.get(), other.buffer_.get(), size_bytes());
+  cost_bound_ = other.cost_bound_;
   return *this;
 }
 
@@ -79,14 +58,15 @@ void CostVolume::Reset(int width, int height, int min_disparity, int num_dispari
   }
   const size_t bytes = static_cast<size_t>(width) * height * num_disparities * CostTypeSize(type);
   if (bytes > capacity_bytes_) {
-    const size_t rounded = (bytes + 63) / 64 * 64;  // aligned_alloc needs a multiple of 64
-    auto* p = static_cast<unsigned char*>(std::aligned_alloc(64, rounded));
+    buffer_.reset();  // the too-small buffer goes back to the cache for other volumes
+    capacity_bytes_ = 0;
+    size_t capacity = 0;
+    unsigned char* p = volume_cache::Acquire(bytes, &capacity);
     if (p == nullptr) {
       throw ResourceError("CostVolume: cannot allocate " + std::to_string(bytes) + " bytes");
     }
-    AdviseHugePages(p, rounded);  // before the first write, so the first touch gets huge pages
-    buffer_.reset(p);
-    capacity_bytes_ = rounded;
+    buffer_ = std::unique_ptr<unsigned char[], FreeAligned>(p, FreeAligned{capacity});
+    capacity_bytes_ = capacity;
   }
   width_ = width;
   height_ = height;
@@ -94,6 +74,7 @@ void CostVolume::Reset(int width, int height, int min_disparity, int num_dispari
   num_disparities_ = num_disparities;
   type_ = type;
   polarity_ = polarity;
+  cost_bound_ = 0.0;
 }
 
 double CostVolume::WorstValue() const {

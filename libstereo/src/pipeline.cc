@@ -1,5 +1,7 @@
 #include "stereo/core/pipeline.h"
 
+#include <sys/resource.h>
+
 #include <chrono>
 #include <fstream>
 #include <sstream>
@@ -29,6 +31,13 @@ size_t ReadStatusKb(const char* key) {
 
 size_t CurrentRssBytes() { return ReadStatusKb("VmRSS"); }
 size_t PeakRssBytes() { return ReadStatusKb("VmHWM"); }
+
+double ProcessCpuMs() {
+  rusage usage{};
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0.0;
+  auto ms = [](const timeval& t) { return t.tv_sec * 1e3 + t.tv_usec * 1e-3; };
+  return ms(usage.ru_utime) + ms(usage.ru_stime);
+}
 
 const char* StageKindName(StageKind kind) {
   switch (kind) {
@@ -106,12 +115,14 @@ void Pipeline::Run(const Context& context, StereoFrame* frame) {
   SetNumThreads(context.num_threads);
   timings_.clear();
   for (const auto& stage : stages_) {
+    const double cpu_start = ProcessCpuMs();
     const auto start = std::chrono::steady_clock::now();
     stage->Run(context, frame);
     const auto stop = std::chrono::steady_clock::now();
     StageTiming t;
     t.name = std::string(stage->name());
     t.wall_ms = std::chrono::duration<double, std::milli>(stop - start).count();
+    t.cpu_ms = ProcessCpuMs() - cpu_start;
     t.peak_rss_bytes = PeakRssBytes();
     timings_.push_back(std::move(t));
   }

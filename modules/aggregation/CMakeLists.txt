@@ -8,6 +8,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/scanline.cc
     src/sgm.cc
     src/sgm_avx2.cc
+    src/sgm_avx2_u8.cc
     src/sgm_scalar.cc
     src/wta.cc
   DEPS stereo::core)

@@ -36,24 +36,22 @@ inline std::vector<int64_t> IntegerCosts(const CostVolume& in, float scale) {
     const int x = static_cast<int>(i / in.num_disparities() % in.width());
     const int k = static_cast<int>(i % in.num_disparities());
     const double v = in.Get(y, x, k);
-    if (in.type() == CostType::kU8) {
-      c[i] = static_cast<int64_t>(v);
-      cmax = 255;
-    } else if (in.type() == CostType::kU16) {
-      computable[i] = v != 65535.0;
-      c[i] = static_cast<int64_t>(v);
-      if (computable[i]) cmax = std::max(cmax, c[i]);
-    } else {
+    if (in.type() == CostType::kF32) {
       computable[i] = v < FLT_MAX;
-      if (computable[i]) {
-        c[i] = std::min<int64_t>(65535, std::llround(std::max(v, 0.0) * scale));
-        cmax = std::max(cmax, c[i]);
-      }
+      if (computable[i]) c[i] = std::min<int64_t>(65535, std::llround(std::max(v, 0.0) * scale));
+    } else {
+      computable[i] = v != in.WorstValue();
+      c[i] = static_cast<int64_t>(v);
     }
+    if (computable[i]) cmax = std::max(cmax, c[i]);
   }
-  for (size_t i = 0; i < c.size(); ++i) {
-    if (!computable[i]) c[i] = cmax;
+  if (in.cost_bound() > 0) {  // a declared bound replaces the scanned maximum
+    const double type_max = in.type() == CostType::kU8 ? 255.0 : 65535.0;
+    cmax = static_cast<int64_t>(std::min(type_max, in.type() == CostType::kF32
+                                                       ? std::nearbyint(in.cost_bound() * scale)
+                                                       : std::floor(in.cost_bound())));
   }
+  for (size_t i = 0; i < c.size(); ++i) c[i] = computable[i] ? std::min(c[i], cmax) : cmax;
   return c;
 }
 

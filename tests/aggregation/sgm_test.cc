@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "sgm_internal.h"  // g_force_scalar_sweeps: test both sweep implementations
+#include "sgm_internal.h"  // g_sweep_choice: test every sweep implementation
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "sgm_reference.h"
@@ -63,16 +63,19 @@ void ExpectEqualsNaiveOnce(const CostVolume& in, const Image& left, const SgmOpt
   EXPECT_GT(max_ref, 0.0);
 }
 
-// Both the AVX2 sweeps (where they apply) and the scalar ones must equal the reference.
+// Every sweep implementation that applies (8-bit and 16-bit AVX2 paths, scalar) must equal the
+// reference.
 void ExpectEqualsNaive(const CostVolume& in, const Image& left, const SgmOptions& o,
                        CostType expected_type) {
+  using sgm_internal::SweepChoice;
   const std::vector<int64_t> ref = NaiveSgm(in, left.pixels, o);
-  for (bool scalar : {false, true}) {
-    SCOPED_TRACE(scalar ? "scalar sweeps" : "default sweeps");
-    sgm_internal::g_force_scalar_sweeps = scalar;
+  for (SweepChoice choice : {SweepChoice::kAuto, SweepChoice::kNoPath8, SweepChoice::kScalar}) {
+    SCOPED_TRACE(choice == SweepChoice::kAuto ? "default sweeps"
+                 : choice == SweepChoice::kNoPath8 ? "no 8-bit paths" : "scalar sweeps");
+    sgm_internal::g_sweep_choice = choice;
     ExpectEqualsNaiveOnce(in, left, o, expected_type, ref);
   }
-  sgm_internal::g_force_scalar_sweeps = false;
+  sgm_internal::g_sweep_choice = SweepChoice::kAuto;
 }
 
 TEST(Sgm, MatchesTextbookRecursionOnOddSizesU8) {
@@ -88,6 +91,52 @@ TEST(Sgm, MatchesTextbookRecursionOnOddSizesU8) {
       ExpectEqualsNaive(in, left, o, CostType::kU16);
     }
   }
+}
+
+// Census-like volumes (uint8, small Cmax) take the 8-bit paths: whole 32-disparity chunks read
+// straight from the volume, other counts staged; a declared bound replaces the scanned maximum.
+TEST(Sgm, EightBitPathsMatchTheReference) {
+  const Image left = GrayImage(67, 29, 21);
+  for (int nd : {64, 96, 33}) {
+    for (int paths : {4, 8, 16}) {
+      SCOPED_TRACE("nd=" + std::to_string(nd) + " paths=" + std::to_string(paths));
+      CostVolume in = RandomVolume<uint8_t>(67, 29, nd == 33 ? -4 : 0, nd, 62, 30 + nd, 0.1);
+      in.set_cost_bound(62);
+      SgmOptions o;
+      o.num_paths = paths;
+      o.p1 = 8;
+      o.p2 = 193;  // the largest P2 with 8-bit paths: 62 + 193 = 255
+      o.adaptive_p2 = paths == 8;
+      ExpectEqualsNaive(in, left, o, CostType::kU16);
+      sgm_internal::g_sweep_choice = sgm_internal::SweepChoice::kAuto;
+      CostVolume out;
+      AggregateSgm(Context{}, in, left, o, &out);
+      EXPECT_STREQ(sgm_internal::g_last_sweeps, "path8");
+      o.p2 = 194;  // one more and 8 bits could overflow: 16-bit paths
+      AggregateSgm(Context{}, in, left, o, &out);
+      EXPECT_STREQ(sgm_internal::g_last_sweeps, "path16");
+    }
+  }
+}
+
+// Worst cells (255) cost Cmax, the declared bound when there is one, else the scanned maximum.
+TEST(Sgm, WorstCellsCostTheDeclaredBoundOrTheLargestComputableCost) {
+  CostVolume in(5, 1, 0, 2, CostType::kU8, Polarity::kCost);
+  const uint8_t values[] = {10, 255, 3, 4, 255, 255, 7, 1, 2, 40};
+  std::memcpy(in.data<uint8_t>(), values, sizeof(values));
+  SgmOptions o;
+  o.num_paths = 4;
+  o.p1 = 1;
+  o.p2 = 2;
+  CostVolume out;
+  const Image left = GrayImage(5, 1, 1);
+  ExpectEqualsNaive(in, left, o, CostType::kU16);
+  AggregateSgm(Context{}, in, left, o, &out);
+  const double scanned = out.Get(0, 0, 1);  // pixel 0, d = 1 holds 255 -> Cmax = 40
+  in.set_cost_bound(50);
+  ExpectEqualsNaive(in, left, o, CostType::kU16);
+  AggregateSgm(Context{}, in, left, o, &out);
+  EXPECT_EQ(out.Get(0, 0, 1) - scanned, 4 * (50 - 40)) << "each of the 4 paths sees C = 50";
 }
 
 TEST(Sgm, WideSumsGoToFloatOutputAndLargeCostsToWidePaths) {

@@ -143,6 +143,10 @@ TEST(SgmPresetChain, EveryIntermediateMatchesTheChainedReference) {
     census_diff += frame.cost.data<uint8_t>()[i] != ref_census[i];
   }
   EXPECT_EQ(census_diff, 0u) << "census volume";
+  // No Hamming distance exceeds the descriptor length, and census says so (sgm's Cmax).
+  const int census_bits = census_o.window_w * census_o.window_h - 1;
+  EXPECT_EQ(frame.cost.cost_bound(), census_bits);
+  ref_cost.set_cost_bound(census_bits);
 
   // 2. sgm on the reference census volume: exact integer sums (uint16 for uint8 input, 8 paths
   // and P2 <= 7936, by the rules of sgm.h).

@@ -1,4 +1,5 @@
-// SGM entry point: validates, builds the integer problem (sgm_internal.h) and runs two sweeps
+// SGM entry point: validates, builds the integer problem (sgm_internal.h), picks the narrowest
+// exact path-cost width (8-bit AVX2, 16-bit AVX2, scalar 16/32-bit) and runs two sweeps
 // (top-left -> bottom-right with the "forward" half of the directions, then the mirrored sweep
 // with the other half) concurrently on two workers. Both add their direction sums into the
 // output; integer addition makes the result independent of which sweep comes first.
@@ -34,7 +35,8 @@ bool SgmOptions::IsValid(std::string* error) const {
 }
 
 namespace sgm_internal {
-bool g_force_scalar_sweeps = false;
+SweepChoice g_sweep_choice = SweepChoice::kAuto;
+const char* g_last_sweeps = "";
 }  // namespace sgm_internal
 
 using namespace sgm_internal;
@@ -96,14 +98,25 @@ void AggregateSgm(const Context& context, const CostVolume& in, const Image& lef
                     "sgm output volume " + std::to_string(p.width) + "x" + std::to_string(p.height) +
                         "x" + std::to_string(p.nd) + " " + CostTypeName(out_type) + " + path buffers");
   out->Reset(p.width, p.height, in.min_disparity(), p.nd, out_type, Polarity::kCost);
-  if (path16 && !g_force_scalar_sweeps && RunFusedSweeps16(p, out)) return;
+  if (g_sweep_choice == SweepChoice::kAuto && RunFusedSweeps8(p, out)) {
+    g_last_sweeps = "path8";
+    return;
+  }
+  if (path16 && g_sweep_choice != SweepChoice::kScalar && RunFusedSweeps16(p, out)) {
+    g_last_sweeps = "path16";
+    return;
+  }
+  g_last_sweeps = "scalar";
   RunScalarSweeps(p, path16, out);
 }
 
 void SgmStage::Run(const Context& context, StereoFrame* frame) const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  AggregateSgm(context, frame->cost, frame->left, options_, &scratch_);
-  std::swap(frame->cost, scratch_);
+  // A new volume (its buffer recycled from earlier frames, see cost_volume.h); the input's
+  // buffer goes back for the next frame's cost stage. (Keeping the input as this stage's scratch
+  // would pin a third buffer, since input and output differ in type and size.)
+  CostVolume out;
+  AggregateSgm(context, frame->cost, frame->left, options_, &out);
+  frame->cost = std::move(out);
 }
 
 }  // namespace stereo::aggregation

@@ -26,11 +26,12 @@ inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
   switch (p.in->type()) {
     case CostType::kU8: {
       const uint8_t* src = p.in->pixel<uint8_t>(y, x);
+      const __m128i cmax = _mm_set1_epi8(static_cast<char>(p.cmax));
       for (; k + 16 <= p.nd; k += 16) {
-        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + k));
+        const __m128i b = _mm_min_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(src + k)), cmax);
         _mm256_store_si256(reinterpret_cast<__m256i*>(c + k), _mm256_cvtepu8_epi16(b));
       }
-      for (; k < p.nd; ++k) c[k] = src[k];
+      for (; k < p.nd; ++k) c[k] = ConvertCost<uint16_t>(src[k], p);
       break;
     }
     case CostType::kU16: {
@@ -78,6 +79,7 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
   alignas(32) SumT sums[1024 + 16];
   const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
   const bool direct_u8 = p.in->type() == CostType::kU8 && p.nd % 16 == 0;
+  const __m128i vcmax8 = _mm_set1_epi8(static_cast<char>(std::min<uint32_t>(p.cmax, 255)));
   const int in_bytes = p.nd * static_cast<int>(CostTypeSize(p.in->type()));
   const int out_bytes = p.nd * static_cast<int>(CostTypeSize(out->type()));
 
@@ -170,7 +172,8 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       uint16_t* dst16 = direct ? reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd : nullptr;
       for (int k = 0; k < p.ndp; k += 16) {
         const __m256i cv =
-            direct_u8 ? _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c8 + k)))
+            direct_u8 ? _mm256_cvtepu8_epi16(_mm_min_epu8(
+                            _mm_loadu_si128(reinterpret_cast<const __m128i*>(c8 + k)), vcmax8))
                       : _mm256_load_si256(reinterpret_cast<const __m256i*>(c + k));
         __m256i sum = _mm256_setzero_si256();
         __m256i sum_lo = _mm256_setzero_si256(), sum_hi = _mm256_setzero_si256();

@@ -37,14 +37,14 @@ struct Problem {
 // Forward half of the directions for 4, 8 or 16 paths (the backward sweep mirrors the image).
 std::vector<Direction> ForwardDirections(int num_paths);
 
-// Largest computable integer cost of the volume (see sgm.h).
+// Cmax of sgm.h: the volume's declared cost bound, else its largest computable cost.
 uint32_t MaxCost(const CostVolume& in, float scale);
 
-// Input element -> integer cost (sgm.h: worst values -> cmax, floats scaled and clamped).
+// Input element -> integer cost (sgm.h: min(value, Cmax); floats scaled and clamped).
 template <typename T>
-inline T ConvertCost(uint8_t v, const Problem&) { return v; }
+inline T ConvertCost(uint8_t v, const Problem& p) { return static_cast<T>(std::min<uint32_t>(v, p.cmax)); }
 template <typename T>
-inline T ConvertCost(uint16_t v, const Problem& p) { return v == 65535u ? p.cmax : v; }
+inline T ConvertCost(uint16_t v, const Problem& p) { return static_cast<T>(std::min<uint32_t>(v, p.cmax)); }
 template <typename T>
 inline T ConvertCost(float v, const Problem& p) {
   if (!(v < FLT_MAX)) return static_cast<T>(p.cmax);
@@ -60,8 +60,15 @@ void RunScalarSweeps(const Problem& p, bool path16, CostVolume* out);
 // apply (no AVX2 build, more than 1024 disparities). `out` as above.
 bool RunFusedSweeps16(const Problem& p, CostVolume* out);
 
-// Tests only: when true, AggregateSgm runs the scalar sweeps even where the AVX2 ones apply, so
-// that both implementations are compared with the reference.
-extern bool g_force_scalar_sweeps;
+// The AVX2 fused sweeps for 8-bit path costs (uint8 input, uint16 output, Cmax + P2 <= 255);
+// returns false (and does nothing) when they do not apply.
+bool RunFusedSweeps8(const Problem& p, CostVolume* out);
+
+// Tests only: which sweeps AggregateSgm runs. kAuto picks the fastest that applies; the others
+// force a slower implementation so that every one is compared with the reference.
+enum class SweepChoice { kAuto, kNoPath8, kScalar };
+extern SweepChoice g_sweep_choice;
+// Tests only: which sweeps the last AggregateSgm call ran ("path8", "path16" or "scalar").
+extern const char* g_last_sweeps;
 
 }  // namespace stereo::aggregation::sgm_internal

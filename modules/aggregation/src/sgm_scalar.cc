@@ -3,6 +3,8 @@
 // sums merged into the output (RowMerger). Used for uint32 path costs, for builds without AVX2
 // and for more than 1024 disparities.
 #include <algorithm>
+#include <cfloat>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <mutex>
@@ -20,16 +22,29 @@ std::vector<Direction> ForwardDirections(int num_paths) {
   return dirs;
 }
 
-// Largest computable integer cost (see sgm.h).
+// Cmax of sgm.h: the declared bound when there is one, else the largest computable cost.
 uint32_t MaxCost(const CostVolume& in, float scale) {
-  if (in.type() == CostType::kU8) return 255;
+  const double bound = in.cost_bound();
+  if (bound > 0.0) {
+    const double units = in.type() == CostType::kF32 ? std::nearbyint(bound * scale) : std::floor(bound);
+    const double type_max = in.type() == CostType::kU8 ? 255.0 : 65535.0;
+    return static_cast<uint32_t>(std::min(units, type_max));
+  }
   const int h = in.height();
   const size_t row = static_cast<size_t>(in.width()) * in.num_disparities();
   std::vector<uint32_t> row_max(h, 0);
   ParallelFor(0, h, 8, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       uint32_t m = 0;
-      if (in.type() == CostType::kU16) {
+      if (in.type() == CostType::kU8) {
+        const uint8_t* p = in.pixel<uint8_t>(y, 0);
+        uint8_t m8 = 0;
+        for (size_t i = 0; i < row; ++i) {
+          const uint8_t v = p[i];
+          m8 = std::max<uint8_t>(m8, v == 255 ? 0 : v);
+        }
+        m = m8;
+      } else if (in.type() == CostType::kU16) {
         const uint16_t* p = in.pixel<uint16_t>(y, 0);
         for (size_t i = 0; i < row; ++i) {
           const uint32_t v = p[i];

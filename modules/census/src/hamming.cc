@@ -172,6 +172,8 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
   }
   PrepareVolume(context, left.width, left.height, min_disparity, num_disparities, CostType::kU8,
                 "census", cost);
+  // No Hamming distance exceeds the descriptor length: consumers (SGM) need not scan for it.
+  cost->set_cost_bound(left.num_bits);
   const uint8_t worst = static_cast<uint8_t>(cost->WorstValue());
   ParallelFor(0, left.height, kRowGrain, [&](int y0, int y1) {
     std::vector<uint64_t> rrev;

@@ -41,7 +41,8 @@ class CostVolume {
   CostVolume(CostVolume&&) noexcept = default;
   CostVolume& operator=(CostVolume&&) noexcept = default;
 
-  // Re-shapes the volume, reusing the buffer when it is large enough (no allocation then).
+  // Re-shapes the volume, reusing the buffer when it is large enough (no allocation then; else
+  // a recycled buffer, see "Buffer reuse" below).
   // Contents are unspecified afterwards. Throws InvalidArgument for non-positive sizes.
   void Reset(int width, int height, int min_disparity, int num_disparities, CostType type,
              Polarity polarity);
@@ -62,6 +63,11 @@ class CostVolume {
   size_t size_bytes() const { return num_elements() * CostTypeSize(type_); }
   // "worst" value for this type and polarity (see the file comment).
   double WorstValue() const;
+  // Upper bound on every computable (non-worst) element, declared by a producer that knows one
+  // (census: the number of descriptor bits); 0 = none declared. Consumers may use it instead of
+  // scanning the volume (SGM picks its path-cost width from it). Reset() clears it.
+  double cost_bound() const { return cost_bound_; }
+  void set_cost_bound(double bound) { cost_bound_ = bound; }
 
   // Typed access; T must match type() (checked, throws InvalidArgument).
   template <typename T> T* data() { CheckType(CostTypeOf<T>::value); return reinterpret_cast<T*>(buffer_.get()); }
@@ -83,13 +89,28 @@ class CostVolume {
     if (wanted != type_) ThrowTypeMismatch(wanted);
   }
   [[noreturn]] void ThrowTypeMismatch(CostType wanted) const;
-  struct FreeAligned { void operator()(unsigned char* p) const; };
+  struct FreeAligned {
+    FreeAligned() noexcept : capacity(0) {}
+    explicit FreeAligned(size_t bytes) noexcept : capacity(bytes) {}
+    size_t capacity;  // bytes, for the buffer cache
+    void operator()(unsigned char* p) const;
+  };
 
   std::unique_ptr<unsigned char[], FreeAligned> buffer_;
   size_t capacity_bytes_ = 0;
   int width_ = 0, height_ = 0, min_disparity_ = 0, num_disparities_ = 0;
   CostType type_ = CostType::kF32;
   Polarity polarity_ = Polarity::kCost;
+  double cost_bound_ = 0.0;
 };
+
+// Buffer reuse. Buffers of 1 MiB and more that volumes free are kept, up to a byte limit, and
+// handed (best fit) to the next volume that needs one: fresh pages cost the kernel a zeroing
+// pass on first touch (~20 % of the CPU time of a KITTI census > sgm > wta frame), recycled ones
+// don't. The retained bytes are resident memory of the process like any other.
+constexpr size_t kDefaultVolumeCacheLimit = size_t{1} << 30;  // 1 GiB
+size_t CachedVolumeBytes();               // bytes held for reuse right now
+void SetVolumeCacheLimit(size_t bytes);   // 0 disables reuse; frees what exceeds the new limit
+void ReleaseCachedVolumeBuffers();        // frees every retained buffer (limit unchanged)
 
 }  // namespace stereo

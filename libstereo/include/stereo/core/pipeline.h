@@ -14,6 +14,7 @@ namespace stereo {
 struct StageTiming {
   std::string name;
   double wall_ms = 0.0;
+  double cpu_ms = 0.0;        // CPU time of the whole process (all threads) during the stage
   size_t peak_rss_bytes = 0;  // process peak resident memory after the stage (VmHWM)
 };
 
@@ -52,5 +53,8 @@ void ValidateFrame(const StereoFrame& frame);
 // Current and peak resident set size of this process (Linux /proc/self/status), 0 if unknown.
 size_t CurrentRssBytes();
 size_t PeakRssBytes();
+// CPU time (user + system, all threads) this process has used so far, in milliseconds. On a
+// shared machine it is a steadier speed figure than wall time for single-threaded runs.
+double ProcessCpuMs();
 
 }  // namespace stereo

@@ -10,28 +10,29 @@
 // adaptive_p2: P2(p, r) = max(P1, floor(P2 / (|I(p) - I(p-r)| + 1))), I = left gray image
 // rounded to integers on the 8-bit scale; otherwise P2(p, r) = P2.
 //
-// Integer cost C:
-//   uint8  input: used as stored (the worst value 255 is an ordinary bounded cost);
-//   uint16 input: as stored, non-computable cells (65535) replaced by the largest computable cost;
-//   float  input: round(max(c, 0) * float_scale); non-computable cells (FLT_MAX, NaN) and
-//                 values above the largest scaled computable cost (itself clamped to 65535)
-//                 become that largest cost.
+// Integer cost C, with Cmax = the volume's declared cost_bound() (integer units; times
+// float_scale and rounded for float input) when its producer set one (census: the number of
+// descriptor bits), else the largest computable cost found in the volume (cells holding the
+// worst value excluded):
+//   uint8 / uint16 input: min(stored value, Cmax), so non-computable cells (255 / 65535) cost Cmax;
+//   float input: min(round(max(c, 0) * float_scale), Cmax); non-computable cells (FLT_MAX, NaN)
+//                cost Cmax (Cmax itself is clamped to 65535).
 //   P1 and P2 are given in input cost units and rounded after multiplying by float_scale for
 //   float inputs (so p1/p2 keep their meaning for every type).
 //
-// Range and types (Cmax = largest C, P2max = largest P2 used):
+// Range and types (P2max = largest P2 used):
 //   0 <= L_r <= Cmax + P2max: L_r >= C since the min term is >= min_k L_r(p-r, k); and at
 //   k* = argmin L_r(p-r, .) the min term is <= min_k L_r(p-r,k) + P2 so L_r <= C + P2max.
-//   Hence path costs are held in uint16 whenever Cmax + P2max <= 65535 (always for uint8
-//   input; saturating adds of P1 cannot change the minimum because min_k L + P2 <= 65535 is a
-//   candidate), otherwise in uint32.
+//   Hence path costs are held in uint8 when Cmax + P2max <= 255 (uint8 input only: census
+//   9x7 has Cmax = 62, so any P2 <= 193), else in uint16 whenever Cmax + P2max <= 65535 (always
+//   for uint8 input; saturating adds of P1 cannot change the minimum because min_k L + P2 is a
+//   candidate that does not saturate), otherwise in uint32. All three give identical results.
 //   The sum S <= num_paths * (Cmax + P2max). If that is <= 65535 the output is uint16 (exact, no
 //   saturation); otherwise float32 holding the exact integer sums (< 2^24 for all valid options).
 //   E.g. census (uint8) with 8 paths and P2 <= 7936 gives uint16 output.
 // Output polarity: kCost, same size and disparity range as the input.
 #pragma once
 
-#include <mutex>
 #include <string>
 
 #include "stereo/core/context.h"
@@ -78,10 +79,6 @@ class SgmStage : public Stage {
 
  private:
   SgmOptions options_;
-  // Output buffer, swapped with frame->cost after each run so that the volumes of consecutive
-  // frames reuse their memory; guarded because Run() is const and may be called concurrently.
-  mutable std::mutex mutex_;
-  mutable CostVolume scratch_;
 };
 
 }  // namespace stereo::aggregation

@@ -1,0 +1,73 @@
+// The recycling allocator behind CostVolume (cost_volume.h, "Buffer reuse").
+#include <cstdint>
+#include <cstring>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/cost_volume.h"
+
+namespace stereo {
+namespace {
+
+class VolumeCacheTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ReleaseCachedVolumeBuffers();
+    SetVolumeCacheLimit(kDefaultVolumeCacheLimit);
+  }
+  void TearDown() override { SetUp(); }
+};
+
+TEST_F(VolumeCacheTest, FreedBigBuffersAreReusedBestFit) {
+  const void* small_buffer;
+  const void* big_buffer;
+  {
+    CostVolume small(256, 64, 0, 64, CostType::kU8, Polarity::kCost);   // 1 MiB
+    CostVolume big(256, 64, 0, 64, CostType::kU16, Polarity::kCost);    // 2 MiB
+    small_buffer = small.raw();
+    big_buffer = big.raw();
+  }
+  EXPECT_EQ(CachedVolumeBytes(), 3u << 20);
+  // A 1.5 MiB volume fits only the big buffer; then a 1 MiB one gets the small buffer.
+  CostVolume a(256, 96, 0, 64, CostType::kU8, Polarity::kCost);
+  EXPECT_EQ(a.raw(), big_buffer);
+  EXPECT_EQ(CachedVolumeBytes(), 1u << 20);
+  CostVolume b(256, 64, 0, 16, CostType::kF32, Polarity::kCost);
+  EXPECT_EQ(b.raw(), small_buffer);
+  EXPECT_EQ(CachedVolumeBytes(), 0u);
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(b.raw()) % 64, 0u);
+}
+
+TEST_F(VolumeCacheTest, LimitEvictsOldestAndZeroDisablesReuse) {
+  SetVolumeCacheLimit(3u << 20);
+  { CostVolume v1(1024, 1024, 0, 1, CostType::kU8, Polarity::kCost); }  // 1 MiB
+  { CostVolume v2(1024, 1024, 0, 2, CostType::kU8, Polarity::kCost); }  // 2 MiB
+  EXPECT_EQ(CachedVolumeBytes(), 3u << 20);
+  { CostVolume v3(1024, 1024, 0, 2, CostType::kU16, Polarity::kCost); }  // 4 MiB: over the limit
+  EXPECT_EQ(CachedVolumeBytes(), 3u << 20) << "a buffer larger than the limit is freed at once";
+  CostVolume keep(1024, 1024, 0, 1, CostType::kU16, Polarity::kCost);    // takes the 2 MiB one
+  EXPECT_EQ(CachedVolumeBytes(), 1u << 20);
+  SetVolumeCacheLimit(0);
+  EXPECT_EQ(CachedVolumeBytes(), 0u);
+  { CostVolume v4(1024, 1024, 0, 1, CostType::kU8, Polarity::kCost); }
+  EXPECT_EQ(CachedVolumeBytes(), 0u);
+}
+
+TEST_F(VolumeCacheTest, SmallBuffersAreNotCachedAndReusedVolumesStayUsable) {
+  { CostVolume tiny(31, 7, -3, 5, CostType::kF32, Polarity::kCost); }
+  EXPECT_EQ(CachedVolumeBytes(), 0u);
+  CostVolume v(512, 512, 0, 8, CostType::kU8, Polarity::kCost);
+  v.Fill(7);
+  const void* buffer = v.raw();
+  v = CostVolume();  // releases the buffer
+  CostVolume w(512, 512, 0, 8, CostType::kU8, Polarity::kCost);
+  ASSERT_EQ(w.raw(), buffer);
+  w.Fill(3);
+  EXPECT_EQ(w.at<uint8_t>(511, 511, 7), 3);
+  CostVolume copy(w);
+  EXPECT_NE(copy.raw(), w.raw());
+  EXPECT_EQ(std::memcmp(copy.raw(), w.raw(), w.size_bytes()), 0);
+}
+
+}  // namespace
+}  // namespace stereo
