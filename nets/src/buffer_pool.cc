@@ -7,6 +7,7 @@
 #include <new>
 #include <vector>
 
+#include "stereo/nn/autograd.h"
 #include "stereo/nn/tensor.h"
 
 namespace stereo::nn {
@@ -88,7 +89,9 @@ void* PoolAllocate(size_t bytes) {
     pool.stats.allocations++;
     pool.usage.live_bytes += static_cast<int64_t>(size);
     pool.live_high_water = std::max(pool.live_high_water, pool.usage.live_bytes);
-    if (pool.footprint_bound) TrimToHighWater(pool, &to_free);
+    // Inference only: a training step re-runs the same allocation sequence every iteration and
+    // must keep hitting the cache (trimming there would re-allocate, and re-fault, big buffers).
+    if (pool.footprint_bound && !GradEnabled()) TrimToHighWater(pool, &to_free);
     pool.usage.live_bytes -= static_cast<int64_t>(size);
     NoteLive(pool, static_cast<int64_t>(size));
   }

@@ -1,0 +1,351 @@
+// The fast paths of the memory-bound ops (fused LSP, cost volumes, separable interpolation,
+// float32 softmax, AVX2 exp) against naive double-precision references on odd shapes, their
+// float32 gradients against the float64 ones (which the finite-difference checks validate), extra
+// gradient checks on border cases, and bit-identity for 1 vs 2 threads.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <vector>
+
+#include "simd_math.h"
+#include "stereo/core/parallel.h"
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/grad_check.h"
+#include "stereo/nn/ops.h"
+
+namespace stereo::nn {
+namespace {
+
+using Inputs = std::vector<Tensor>;
+using Op = std::function<Tensor(const Inputs&)>;
+
+Tensor R(const Shape& shape, uint64_t seed, double lo = -1.0, double hi = 1.0, DType dtype = DType::kF64) {
+  Rng rng(seed);
+  return Tensor::Rand(shape, lo, hi, &rng, dtype);
+}
+
+// Index helpers for the naive references (row-major).
+int64_t At4(const Shape& s, int64_t a, int64_t b, int64_t c, int64_t d) { return ((a * s[1] + b) * s[2] + c) * s[3] + d; }
+
+void ExpectClose(const std::vector<double>& got, const std::vector<double>& want, double tol, const char* what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  double worst = 0;
+  size_t at = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    const double err = std::abs(got[i] - want[i]) / (1.0 + std::abs(want[i]));
+    if (!(err <= worst)) worst = err, at = i;
+  }
+  EXPECT_LE(worst, tol) << what << ": element " << at << " is " << got[at] << ", expected " << want[at];
+}
+
+// Output and input gradients (for a fixed output gradient) of op on the inputs, in their dtype.
+struct Pass {
+  std::vector<double> out;
+  std::vector<std::vector<double>> grads;
+  std::vector<std::vector<unsigned char>> bytes;  // raw output + gradients, for bit comparisons
+};
+
+std::vector<unsigned char> Raw(const Tensor& t) {
+  const auto* p = static_cast<const unsigned char*>(t.raw());
+  return std::vector<unsigned char>(p, p + t.nbytes());
+}
+
+Pass Run(const Op& op, const Inputs& inputs, DType dtype) {
+  Inputs leaves;
+  for (const Tensor& t : inputs) leaves.push_back(t.To(dtype).Detach().Clone().set_requires_grad(true));
+  Tensor y = op(leaves);
+  Tensor probe = R(y.shape(), 99, -1, 1, dtype);
+  Dot(y, probe).Backward();
+  Pass p;
+  p.out = y.ToDoubleVector();
+  p.bytes.push_back(Raw(y));
+  for (const Tensor& t : leaves) {
+    p.grads.push_back(t.grad().ToDoubleVector());
+    p.bytes.push_back(Raw(t.grad()));
+  }
+  return p;
+}
+
+// float32 vs float64 of the same op (outputs and gradients), and float32 1 vs 2 threads bit-exact.
+void ExpectFastPathsAgree(const Op& op, const Inputs& inputs, double tol = 2e-5) {
+  SetNumThreads(1);
+  const Pass f64 = Run(op, inputs, DType::kF64);
+  const Pass f32_one = Run(op, inputs, DType::kF32);
+  SetNumThreads(2);
+  const Pass f32_two = Run(op, inputs, DType::kF32);
+  const Pass f64_two = Run(op, inputs, DType::kF64);
+  ExpectClose(f32_one.out, f64.out, tol, "float32 output");
+  for (size_t i = 0; i < f64.grads.size(); ++i) ExpectClose(f32_one.grads[i], f64.grads[i], tol, "float32 gradient");
+  for (size_t i = 0; i < f32_one.bytes.size(); ++i) {
+    EXPECT_TRUE(f32_one.bytes[i] == f32_two.bytes[i]) << "float32 tensor " << i << " differs for 1 vs 2 threads";
+    EXPECT_TRUE(f64.bytes[i] == f64_two.bytes[i]) << "float64 tensor " << i << " differs for 1 vs 2 threads";
+  }
+}
+
+void ExpectGrad(const Op& f, const Inputs& in, double tol = 1e-6) {
+  SetNumThreads(1);
+  Inputs leaves;
+  for (const Tensor& t : in) leaves.push_back(t.Detach().Clone().set_requires_grad(true));
+  GradCheckOptions o;
+  o.abs_tolerance = tol;
+  o.rel_tolerance = tol;
+  const GradCheckResult r = CheckGradients(f, leaves, o);
+  EXPECT_TRUE(r.ok) << r.message;
+  EXPECT_GT(r.checked, 0);
+}
+
+// --- LSP ---------------------------------------------------------------------------------------
+
+std::vector<double> NaiveLsp(const Tensor& x, int kernel, int dilation) {
+  const Shape& s = x.shape();
+  const std::vector<double> v = x.ToDoubleVector();
+  const int64_t n = s[0], c = s[1], h = s[2], w = s[3], r = kernel / 2;
+  std::vector<double> norm(static_cast<size_t>(n * h * w));
+  for (int64_t b = 0; b < n; ++b)
+    for (int64_t y = 0; y < h; ++y)
+      for (int64_t xx = 0; xx < w; ++xx) {
+        double sq = 0;
+        for (int64_t ch = 0; ch < c; ++ch) sq += v[At4(s, b, ch, y, xx)] * v[At4(s, b, ch, y, xx)];
+        norm[(b * h + y) * w + xx] = std::max(std::sqrt(sq), 1e-12);
+      }
+  const int64_t k = kernel * kernel - 1;
+  std::vector<double> out(static_cast<size_t>(n * k * h * w), 0.0);
+  for (int64_t b = 0; b < n; ++b) {
+    int64_t j = 0;
+    for (int64_t i = 0; i < kernel; ++i)
+      for (int64_t jj = 0; jj < kernel; ++jj) {
+        if (i == r && jj == r) continue;
+        const int64_t dy = (i - r) * dilation, dx = (jj - r) * dilation;
+        for (int64_t y = 0; y < h; ++y)
+          for (int64_t xx = 0; xx < w; ++xx) {
+            const int64_t qy = y + dy, qx = xx + dx;
+            if (qy < 0 || qy >= h || qx < 0 || qx >= w) continue;
+            double dot = 0;
+            for (int64_t ch = 0; ch < c; ++ch) {
+              dot += v[At4(s, b, ch, y, xx)] / norm[(b * h + y) * w + xx] * v[At4(s, b, ch, qy, qx)] /
+                     norm[(b * h + qy) * w + qx];
+            }
+            out[((b * k + j) * h + y) * w + xx] = dot;
+          }
+        ++j;
+      }
+  }
+  return out;
+}
+
+TEST(OpsFast, LspMatchesNaive) {
+  for (int kernel : {3, 5}) {
+    for (int dilation : {1, 2, 3, 8}) {
+      const Tensor x = R({2, 5, 7, 9}, 10 + dilation);
+      ExpectClose(LspAffinity(x, kernel, dilation).ToDoubleVector(), NaiveLsp(x, kernel, dilation), 1e-12, "lsp f64");
+      ExpectClose(LspAffinity(x.To(DType::kF32), kernel, dilation).ToDoubleVector(), NaiveLsp(x, kernel, dilation),
+                  2e-6, "lsp f32");
+    }
+  }
+  // A zero feature (norm clamped to eps): affinities are 0, never NaN.
+  Tensor z = Tensor::Zeros({1, 3, 4, 5}, DType::kF32);
+  for (double v : LspAffinity(z, 3, 1).ToDoubleVector()) EXPECT_EQ(v, 0.0);
+}
+
+TEST(OpsFast, LspGradientsAndThreads) {
+  for (int dilation : {1, 2, 5}) {
+    ExpectFastPathsAgree([dilation](const Inputs& v) { return LspAffinity(v[0], 3, dilation); }, {R({2, 6, 7, 9}, 20)});
+  }
+  ExpectFastPathsAgree([](const Inputs& v) { return LspAffinity(v[0], 5, 2); }, {R({1, 4, 9, 11}, 21)});
+  // Dilation beyond the image: most neighbours are outside.
+  ExpectGrad([](const Inputs& v) { return LspAffinity(v[0], 3, 4); }, {R({1, 3, 5, 6}, 22)});
+  ExpectGrad([](const Inputs& v) { return LspAffinity(v[0], 5, 2); }, {R({1, 2, 5, 7}, 23)});
+}
+
+// --- Cost volumes --------------------------------------------------------------------------------
+
+std::vector<double> NaiveGwc(const Tensor& l, const Tensor& r, int64_t dn, int64_t groups) {
+  const Shape& s = l.shape();
+  const std::vector<double> a = l.ToDoubleVector(), b = r.ToDoubleVector();
+  const int64_t n = s[0], c = s[1], h = s[2], w = s[3], cpg = c / groups;
+  std::vector<double> out(static_cast<size_t>(n * groups * dn * h * w), 0.0);
+  for (int64_t bn = 0; bn < n; ++bn)
+    for (int64_t g = 0; g < groups; ++g)
+      for (int64_t d = 0; d < dn; ++d)
+        for (int64_t y = 0; y < h; ++y)
+          for (int64_t x = d; x < w; ++x) {
+            double acc = 0;
+            for (int64_t k = 0; k < cpg; ++k) acc += a[At4(s, bn, g * cpg + k, y, x)] * b[At4(s, bn, g * cpg + k, y, x - d)];
+            out[(((bn * groups + g) * dn + d) * h + y) * w + x] = acc / static_cast<double>(cpg);
+          }
+  return out;
+}
+
+std::vector<double> NaiveConcatVolume(const Tensor& l, const Tensor& r, int64_t dn) {
+  const Shape& s = l.shape();
+  const std::vector<double> a = l.ToDoubleVector(), b = r.ToDoubleVector();
+  const int64_t n = s[0], c = s[1], h = s[2], w = s[3];
+  std::vector<double> out(static_cast<size_t>(n * 2 * c * dn * h * w), 0.0);
+  for (int64_t bn = 0; bn < n; ++bn)
+    for (int64_t ch = 0; ch < 2 * c; ++ch)
+      for (int64_t d = 0; d < dn; ++d)
+        for (int64_t y = 0; y < h; ++y)
+          for (int64_t x = d; x < w; ++x) {
+            out[(((bn * 2 * c + ch) * dn + d) * h + y) * w + x] =
+                ch < c ? a[At4(s, bn, ch, y, x)] : b[At4(s, bn, ch - c, y, x - d)];
+          }
+  return out;
+}
+
+TEST(OpsFast, CostVolumesMatchNaive) {
+  for (int dn : {1, 4, 12}) {  // 12 > width 9: the far disparities are all zero
+    const Tensor l = R({2, 6, 5, 9}, 30), r = R({2, 6, 5, 9}, 31);
+    ExpectClose(GroupCorrelationVolume(l, r, dn, 3).ToDoubleVector(), NaiveGwc(l, r, dn, 3), 1e-14, "gwc f64");
+    ExpectClose(GroupCorrelationVolume(l.To(DType::kF32), r.To(DType::kF32), dn, 3).ToDoubleVector(),
+                NaiveGwc(l, r, dn, 3), 1e-6, "gwc f32");
+    ExpectClose(ConcatCostVolume(l, r, dn).ToDoubleVector(), NaiveConcatVolume(l, r, dn), 0.0, "concat f64");
+    ExpectClose(ConcatCostVolume(l.To(DType::kF32), r.To(DType::kF32), dn).ToDoubleVector(),
+                NaiveConcatVolume(l, r, dn), 1e-7, "concat f32");
+  }
+}
+
+TEST(OpsFast, CostVolumeGradientsAndThreads) {
+  for (int dn : {3, 11}) {
+    ExpectFastPathsAgree([dn](const Inputs& v) { return GroupCorrelationVolume(v[0], v[1], dn, 2); },
+                         {R({2, 4, 5, 9}, 40), R({2, 4, 5, 9}, 41)});
+    ExpectFastPathsAgree([dn](const Inputs& v) { return ConcatCostVolume(v[0], v[1], dn); },
+                         {R({2, 3, 5, 9}, 42), R({2, 3, 5, 9}, 43)});
+  }
+  ExpectGrad([](const Inputs& v) { return GroupCorrelationVolume(v[0], v[1], 9, 3); }, {R({1, 3, 2, 7}, 44), R({1, 3, 2, 7}, 45)});
+  ExpectGrad([](const Inputs& v) { return ConcatCostVolume(v[0], v[1], 9); }, {R({1, 2, 2, 7}, 46), R({1, 2, 2, 7}, 47)});
+  // Only one side differentiated.
+  Tensor l = R({1, 4, 3, 6}, 48).set_requires_grad(true), r = R({1, 4, 3, 6}, 49);
+  Sum(GroupCorrelationVolume(l, r, 3, 2)).Backward();
+  EXPECT_TRUE(l.grad().defined());
+}
+
+// --- Interpolation -------------------------------------------------------------------------------
+
+// PyTorch's source index for one output index along an axis.
+void NaiveAxis(int64_t in, int64_t out, bool ac, int64_t o, int64_t* i0, int64_t* i1, double* l) {
+  double src = ac ? (out > 1 ? static_cast<double>(o) * (in - 1) / (out - 1) : 0.0)
+                  : std::max((o + 0.5) * in / out - 0.5, 0.0);
+  *i0 = std::min(static_cast<int64_t>(src), in - 1);
+  *i1 = std::min(*i0 + 1, in - 1);
+  *l = src - static_cast<double>(*i0);
+}
+
+std::vector<double> NaiveTrilinear(const Tensor& x, int64_t od, int64_t oh, int64_t ow, bool ac) {
+  const Shape& s = x.shape();
+  const std::vector<double> v = x.ToDoubleVector();
+  const int64_t planes = s[0] * s[1], d = s[2], h = s[3], w = s[4];
+  std::vector<double> out;
+  for (int64_t p = 0; p < planes; ++p)
+    for (int64_t a = 0; a < od; ++a)
+      for (int64_t b = 0; b < oh; ++b)
+        for (int64_t c = 0; c < ow; ++c) {
+          int64_t d0, d1, h0, h1, w0, w1;
+          double ld, lh, lw;
+          NaiveAxis(d, od, ac, a, &d0, &d1, &ld);
+          NaiveAxis(h, oh, ac, b, &h0, &h1, &lh);
+          NaiveAxis(w, ow, ac, c, &w0, &w1, &lw);
+          auto at = [&](int64_t i, int64_t j, int64_t k) { return v[((p * d + i) * h + j) * w + k]; };
+          double acc = 0;
+          for (int di = 0; di < 2; ++di)
+            for (int hi = 0; hi < 2; ++hi)
+              for (int wi = 0; wi < 2; ++wi) {
+                acc += (di ? ld : 1 - ld) * (hi ? lh : 1 - lh) * (wi ? lw : 1 - lw) *
+                       at(di ? d1 : d0, hi ? h1 : h0, wi ? w1 : w0);
+              }
+          out.push_back(acc);
+        }
+  return out;
+}
+
+TEST(OpsFast, InterpolationMatchesNaive) {
+  const Tensor x = R({1, 3, 5, 7, 9}, 50);
+  for (bool ac : {false, true}) {
+    for (const auto& o : std::vector<std::array<int64_t, 3>>{{19, 29, 37}, {3, 4, 5}, {1, 1, 1}, {5, 70, 9}}) {
+      ExpectClose(InterpolateTrilinear(x, o[0], o[1], o[2], ac).ToDoubleVector(), NaiveTrilinear(x, o[0], o[1], o[2], ac),
+                  1e-13, "trilinear f64");
+      ExpectClose(InterpolateTrilinear(x.To(DType::kF32), o[0], o[1], o[2], ac).ToDoubleVector(),
+                  NaiveTrilinear(x, o[0], o[1], o[2], ac), 1e-6, "trilinear f32");
+    }
+    const Tensor x2 = R({2, 3, 7, 9}, 51);
+    ExpectClose(InterpolateBilinear(x2, 29, 37, ac).ToDoubleVector(),
+                NaiveTrilinear(x2.Reshape({2, 3, 1, 7, 9}), 1, 29, 37, ac), 1e-13, "bilinear f64");
+  }
+}
+
+TEST(OpsFast, InterpolationGradientsAndThreads) {
+  for (bool ac : {false, true}) {
+    ExpectFastPathsAgree([ac](const Inputs& v) { return InterpolateTrilinear(v[0], 13, 29, 37, ac); },
+                         {R({1, 2, 3, 7, 9}, 60)});
+    ExpectFastPathsAgree([ac](const Inputs& v) { return InterpolateBilinear(v[0], 70, 5, ac); }, {R({2, 3, 7, 9}, 61)});
+    // Downsampling and single-output axes.
+    ExpectGrad([ac](const Inputs& v) { return InterpolateTrilinear(v[0], 2, 1, 3, ac); }, {R({1, 2, 5, 3, 7}, 62)});
+    ExpectGrad([ac](const Inputs& v) { return InterpolateBilinear(v[0], 9, 2, ac); }, {R({1, 2, 3, 5}, 63)});
+  }
+}
+
+// --- Softmax and exp ----------------------------------------------------------------------------
+
+std::vector<double> NaiveSoftmax(const Tensor& x, int dim, bool log) {
+  const Shape& s = x.shape();
+  int64_t outer = 1, inner = 1;
+  for (int i = 0; i < dim; ++i) outer *= s[i];
+  for (size_t i = dim + 1; i < s.size(); ++i) inner *= s[i];
+  const int64_t size = s[dim];
+  const std::vector<double> v = x.ToDoubleVector();
+  std::vector<double> out(v.size());
+  for (int64_t o = 0; o < outer; ++o)
+    for (int64_t i = 0; i < inner; ++i) {
+      double m = -INFINITY, z = 0;
+      for (int64_t k = 0; k < size; ++k) m = std::max(m, v[(o * size + k) * inner + i]);
+      for (int64_t k = 0; k < size; ++k) z += std::exp(v[(o * size + k) * inner + i] - m);
+      for (int64_t k = 0; k < size; ++k) {
+        const double e = v[(o * size + k) * inner + i] - m;
+        out[(o * size + k) * inner + i] = log ? e - std::log(z) : std::exp(e) / z;
+      }
+    }
+  return out;
+}
+
+TEST(OpsFast, SoftmaxMatchesNaive) {
+  // inner 143 (> one 128-column block, not a multiple of 8), inner 1 (last dim, 37 long), inner 3.
+  const std::vector<std::pair<Shape, int>> cases{{{2, 7, 13, 11}, 1}, {{3, 5, 37}, 2}, {{2, 19, 3}, 1}};
+  for (const auto& [shape, dim] : cases) {
+    for (bool log : {false, true}) {
+      const Tensor x = R(shape, 70, -30, 30);
+      const std::vector<double> want = NaiveSoftmax(x, dim, log);
+      const Tensor y = log ? LogSoftmax(x.To(DType::kF32), dim) : Softmax(x.To(DType::kF32), dim);
+      ExpectClose(y.ToDoubleVector(), want, log ? 3e-6 : 1e-6, "softmax f32");
+      ExpectFastPathsAgree([dim = dim, log = log](const Inputs& v) { return log ? LogSoftmax(v[0], dim) : Softmax(v[0], dim); },
+                           {R(shape, 71, -5, 5)}, 1e-5);
+    }
+  }
+  // Very large and very negative logits: no overflow, probabilities sum to 1, underflow to 0.
+  Tensor x = Tensor::FromVector(std::vector<float>{1000.0f, 0.0f, -1000.0f, 999.0f}, {1, 4});
+  const std::vector<double> p = Softmax(x, 1).ToDoubleVector();
+  EXPECT_NEAR(p[0], 1.0 / (1.0 + std::exp(-1.0)), 1e-6);
+  EXPECT_EQ(p[1], 0.0);
+  EXPECT_EQ(p[2], 0.0);
+  EXPECT_NEAR(p[0] + p[3], 1.0, 1e-6);
+}
+
+TEST(OpsFast, VectorExpMatchesStdExpAndItsScalarTail) {
+  std::vector<float> x;
+  for (float v = -87.0f; v <= 88.0f; v += 0.0137f) x.push_back(v);
+  std::vector<float> y(x.size());
+  detail::ExpArray(x.data(), y.data(), static_cast<int>(x.size()));
+  double worst = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    EXPECT_EQ(y[i], detail::ExpScalar(x[i])) << "x = " << x[i];  // vector body == scalar tail, bit for bit
+    worst = std::max(worst, std::abs(static_cast<double>(y[i]) - std::exp(static_cast<double>(x[i]))) /
+                                std::exp(static_cast<double>(x[i])));
+  }
+  EXPECT_LT(worst, 3e-7);
+  EXPECT_EQ(detail::ExpScalar(-1000.0f), 0.0f);
+  EXPECT_EQ(detail::ExpScalar(0.0f), 1.0f);
+}
+
+}  // namespace
+}  // namespace stereo::nn
