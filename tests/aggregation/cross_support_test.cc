@@ -81,6 +81,35 @@ TEST(CrossArms, MatchesNaiveRulesOnOddSizes) {
   }
 }
 
+// Widths below 8 (scalar path), 8 and odd widths just above (8-pixel blocks, the last one
+// overlapping its neighbour), gray and colour; l1 longer than the image and l2 = 0 (the tau2
+// rule from the first step).
+TEST(CrossArms, MatchesNaiveRulesOnNarrowAndBlockEdgeWidths) {
+  for (int width : {1, 5, 7, 8, 9, 15, 17, 23}) {
+    for (int channels : {1, 3}) {
+      const Image image = MakeImage(width, 13, channels, 100 + width * channels);
+      for (int l2 : {0, 3}) {
+        CrossArmOptions o;
+        o.l1 = 30;
+        o.l2 = l2;
+        o.tau1 = 25.0f;
+        o.tau2 = 6.0f;
+        const CrossArms arms = ComputeCrossArms(image, o);
+        int mismatches = 0;
+        for (int y = 0; y < 13; ++y) {
+          for (int x = 0; x < width; ++x) {
+            mismatches += arms.left.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, 0, -1, o);
+            mismatches += arms.right.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, 0, 1, o);
+            mismatches += arms.up.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, -1, 0, o);
+            mismatches += arms.down.at<int16_t>(y, x) != NaiveArm(image.pixels, y, x, 1, 0, o);
+          }
+        }
+        EXPECT_EQ(mismatches, 0) << "width " << width << " channels " << channels << " l2 " << l2;
+      }
+    }
+  }
+}
+
 TEST(CrossArms, UniformImageGivesMaximumArmsClippedByBorders) {
   Image image;
   image.pixels = cv::Mat(40, 50, CV_32FC1, cv::Scalar(100.0f));
