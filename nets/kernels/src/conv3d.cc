@@ -153,6 +153,13 @@ void ConvBackwardData(const Conv3dShape& shape, const T* dy, const T* w, T* dx) 
 
 template <typename T>
 void ConvBackwardWeight(const Conv3dShape& shape, const T* dy, const T* x, T* dw, T* dbias) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (SlabAvailable()) {
+      SlabConvBackwardWeight(shape, dy, x, dw);
+      if (dbias) BiasGradient(shape.n, shape.k, int64_t(shape.out_d()) * shape.out_h() * shape.out_w(), dy, dbias);
+      return;
+    }
+  }
   const ConvGeometry g(shape);
   const int groups = shape.groups;
   const int cg = shape.c / groups, kg = shape.k / groups;

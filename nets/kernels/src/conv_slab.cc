@@ -1,6 +1,8 @@
 // Implicit-GEMM float convolutions over bounded input slabs (see conv_slab.h).
 #include "conv_slab.h"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <climits>
 #include <cstring>
@@ -120,57 +122,235 @@ T* ThreadBuffer(std::vector<T>* buffer, size_t size) {
 
 int64_t Mod(int64_t a, int64_t m) { return ((a % m) + m) % m; }
 
+// The fixed split of a problem into work items: (image, group, depth chunk, row block, column
+// block) tiles of the output index space m, sized so one item's slab is about kSlabBytes.
+struct Tiling {
+  int tile_w = 1, tile_h = 1, chunk_d = 1;
+  int blocks_w = 1, blocks_h = 1, d_chunks = 1;
+  int64_t items = 1;
+};
+
+Tiling MakeTiling(const Problem& pb) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
+  Tiling t;
+  const int64_t budget = kSlabBytes / int64_t(sizeof(float));
+  const int64_t per_cell = int64_t(pb.cg) * D.span * H.rcount * W.rcount;  // floats per (row, column)
+  t.tile_w = W.m_count;
+  if (per_cell * (1 + H.qmax) * (t.tile_w + W.qmax) > budget) {
+    t.tile_h = 1;
+    const int64_t fit = budget / (per_cell * (1 + H.qmax)) - W.qmax;
+    t.tile_w = int(std::max<int64_t>(std::min(W.m_count, kMinTileWidth), std::min<int64_t>(W.m_count, fit)));
+  } else {
+    const int64_t fit = budget / (per_cell * (t.tile_w + W.qmax)) - H.qmax;
+    t.tile_h = int(std::max<int64_t>(1, std::min<int64_t>(H.m_count, fit)));
+  }
+  t.blocks_w = (W.m_count + t.tile_w - 1) / t.tile_w;
+  t.tile_w = (W.m_count + t.blocks_w - 1) / t.blocks_w;
+  t.blocks_h = (H.m_count + t.tile_h - 1) / t.tile_h;
+  t.tile_h = (H.m_count + t.blocks_h - 1) / t.blocks_h;
+  // Enough items: split depth first (each chunk re-reads span_d - 1 planes), then rows (each block
+  // re-reads span_h - 1 rows).
+  int64_t base_items = int64_t(pb.n) * pb.groups * t.blocks_h * t.blocks_w;
+  const int d_chunks_wanted = int(std::min<int64_t>(D.m_count, (kMinItems + base_items - 1) / base_items));
+  t.chunk_d = (D.m_count + d_chunks_wanted - 1) / d_chunks_wanted;
+  t.d_chunks = (D.m_count + t.chunk_d - 1) / t.chunk_d;
+  if (base_items * t.d_chunks < kMinItems && t.blocks_h < H.m_count) {
+    const int64_t per_row_block = int64_t(pb.n) * pb.groups * t.blocks_w * t.d_chunks;
+    t.blocks_h = int(std::min<int64_t>(H.m_count, (kMinItems + per_row_block - 1) / per_row_block));
+    t.tile_h = (H.m_count + t.blocks_h - 1) / t.blocks_h;
+    t.blocks_h = (H.m_count + t.tile_h - 1) / t.tile_h;
+    base_items = int64_t(pb.n) * pb.groups * t.blocks_h * t.blocks_w;
+  }
+  t.items = base_items * t.d_chunks;
+  if (t.items > INT32_MAX) throw InvalidArgument("conv: too many tiles (" + std::to_string(t.items) + ")");
+  return t;
+}
+
+// One group-and-phase sub-convolution: taps of each dimension's phase, K = cg * taps rows.
+struct PhaseRef {
+  int a, b, e;             // phase index in dims d, h, w
+  int64_t k_rows;          // cg * taps of this phase
+  int64_t packed_offset;   // of its packed weights within one group's block
+};
+
+std::vector<PhaseRef> Phases(const Problem& pb, int64_t* packed_total) {
+  std::vector<PhaseRef> phases;
+  *packed_total = 0;
+  const Dim* dm = pb.dims;
+  for (int a = 0; a < int(dm[0].phases.size()); ++a) {
+    for (int b = 0; b < int(dm[1].phases.size()); ++b) {
+      for (int e = 0; e < int(dm[2].phases.size()); ++e) {
+        const int64_t k_rows = int64_t(pb.cg) * dm[0].phases[a].taps.size() * dm[1].phases[b].taps.size() *
+                               dm[2].phases[e].taps.size();
+        phases.push_back({a, b, e, k_rows, *packed_total});
+        *packed_total += PackedASize(pb.kg, int(k_rows));
+      }
+    }
+  }
+  return phases;
+}
+
+// Per-thread state of one work item: its output ranges, the slab with the ring of input planes,
+// and the B-row offset table of a phase.
+class SlabItem {
+ public:
+  SlabItem(const Problem& pb, const Tiling& tiling, const float* x) : pb_(pb), tiling_(tiling), x_(x) {
+    const Dim& D = pb.dims[0];
+    d_used_.assign(size_t(D.span), 0);
+    for (const DimPhase& p : D.phases) {
+      for (int off : p.offs) d_used_[size_t(off - D.min_off)] = 1;
+    }
+  }
+
+  void Begin(int item) {
+    const Dim& D = pb_.dims[0];
+    const Dim& H = pb_.dims[1];
+    const Dim& W = pb_.dims[2];
+    int64_t rest = item;
+    const int bw = int(rest % tiling_.blocks_w);
+    rest /= tiling_.blocks_w;
+    const int bh = int(rest % tiling_.blocks_h);
+    rest /= tiling_.blocks_h;
+    const int bd = int(rest % tiling_.d_chunks);
+    rest /= tiling_.d_chunks;
+    gi = int(rest % pb_.groups);
+    ni = int(rest / pb_.groups);
+    m0_w = bw * tiling_.tile_w, m1_w = std::min(W.m_count, m0_w + tiling_.tile_w);
+    m0_h = bh * tiling_.tile_h, m1_h = std::min(H.m_count, m0_h + tiling_.tile_h);
+    m0_d = bd * tiling_.chunk_d, m1_d = std::min(D.m_count, m0_d + tiling_.chunk_d);
+    // Slab layout: [c][ring slot][residue h][residue w][eh][ew].
+    eh = (m1_h - m0_h) + H.qmax, ew = (m1_w - m0_w) + W.qmax;
+    grid_ = int64_t(eh) * ew;
+    plane_stride_ = int64_t(H.rcount) * W.rcount * grid_;
+    c_stride_ = int64_t(D.span) * plane_stride_;
+    slab = ThreadBuffer(&SlabBuffer(), size_t(pb_.cg * c_stride_));
+    held_.assign(size_t(D.span), INT_MIN);
+    base_h_ = m0_h * H.in_stride + H.min_off, base_w_ = m0_w * W.in_stride + W.min_off;
+    const int64_t in_volume = int64_t(D.in) * H.in * W.in;
+    x_group_ = x_ + (int64_t(ni) * pb_.cg * pb_.groups + int64_t(gi) * pb_.cg) * in_volume;
+  }
+
+  // Makes the ring hold every input plane that output plane md reads.
+  void LoadPlanes(int md) {
+    const Dim& D = pb_.dims[0];
+    for (int j = 0; j < D.span; ++j) {
+      if (!d_used_[size_t(j)]) continue;
+      const int id = md * D.in_stride + D.min_off + j;
+      const int slot = int(Mod(id, D.span));
+      if (held_[size_t(slot)] != id) {
+        FillPlane(slot, id);
+        held_[size_t(slot)] = id;
+      }
+    }
+  }
+
+  // Offset table (k_rows entries, order (c, td, th, tw)) of one phase at output plane md.
+  const int64_t* Offsets(const PhaseRef& ph, int md) {
+    const Dim& D = pb_.dims[0];
+    const Dim& H = pb_.dims[1];
+    const Dim& W = pb_.dims[2];
+    int64_t* offsets = ThreadBuffer(&OffsetBuffer(), size_t(std::max<int64_t>(1, ph.k_rows)));
+    int64_t p = 0;
+    for (int c = 0; c < pb_.cg; ++c) {
+      for (int od : D.phases[ph.a].offs) {
+        const int64_t base_c = c * c_stride_ + Mod(int64_t(md) * D.in_stride + od, D.span) * plane_stride_;
+        for (int oh : H.phases[ph.b].offs) {
+          const int64_t base_hh = base_c + int64_t(H.Residue(oh) * W.rcount) * grid_ + int64_t(H.Quotient(oh)) * ew;
+          for (int ow : W.phases[ph.e].offs) offsets[p++] = base_hh + int64_t(W.Residue(ow)) * grid_ + W.Quotient(ow);
+        }
+      }
+    }
+    return offsets;
+  }
+
+  int ni = 0, gi = 0, m0_d = 0, m1_d = 0, m0_h = 0, m1_h = 0, m0_w = 0, m1_w = 0, eh = 1, ew = 1;
+  float* slab = nullptr;
+
+ private:
+  static std::vector<float>& SlabBuffer() {
+    thread_local std::vector<float> buffer;
+    return buffer;
+  }
+  static std::vector<int64_t>& OffsetBuffer() {
+    thread_local std::vector<int64_t> buffer;
+    return buffer;
+  }
+
+  // Copies input plane id (all channels of the group) into ring slot `slot`, zeros outside.
+  void FillPlane(int slot, int id) {
+    const Dim& D = pb_.dims[0];
+    const Dim& H = pb_.dims[1];
+    const Dim& W = pb_.dims[2];
+    const int64_t in_plane = int64_t(H.in) * W.in, in_volume = int64_t(D.in) * in_plane;
+    for (int c = 0; c < pb_.cg; ++c) {
+      float* dst = slab + c * c_stride_ + slot * plane_stride_;
+      if (id < 0 || id >= D.in) {
+        std::fill(dst, dst + plane_stride_, 0.0f);
+        continue;
+      }
+      const float* src_plane = x_group_ + c * in_volume + id * in_plane;
+      for (int rh = 0; rh < H.rcount; ++rh) {
+        for (int rw = 0; rw < W.rcount; ++rw) {
+          float* sub = dst + (rh * W.rcount + rw) * grid_;
+          // Columns uw with 0 <= first + uw*stride < W.in.
+          const int first = base_w_ + rw;
+          const int lo = std::min(ew, first >= 0 ? 0 : (-first + W.in_stride - 1) / W.in_stride);
+          const int hi = std::max(lo, std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / W.in_stride + 1));
+          for (int uh = 0; uh < eh; ++uh) {
+            float* row = sub + int64_t(uh) * ew;
+            const int ih = base_h_ + uh * H.in_stride + rh;
+            if (ih < 0 || ih >= H.in) {
+              std::fill(row, row + ew, 0.0f);
+              continue;
+            }
+            const float* src = src_plane + int64_t(ih) * W.in + first;
+            std::fill(row, row + lo, 0.0f);
+            if (W.in_stride == 1) {
+              std::memcpy(row + lo, src + lo, sizeof(float) * size_t(hi - lo));
+            } else {
+              for (int uw = lo; uw < hi; ++uw) row[uw] = src[int64_t(uw) * W.in_stride];
+            }
+            std::fill(row + hi, row + ew, 0.0f);
+          }
+        }
+      }
+    }
+  }
+
+  const Problem& pb_;
+  const Tiling& tiling_;
+  const float* x_;
+  std::vector<char> d_used_;
+  std::vector<int> held_;
+  int64_t grid_ = 1, plane_stride_ = 1, c_stride_ = 1;
+  int base_h_ = 0, base_w_ = 0;
+  const float* x_group_ = nullptr;
+};
+
+// Weight of output kk, input c, taps (td, th, tw) of group gi.
+float WeightAt(const Problem& pb, const float* w, int gi, int kk, int c, int td, int th, int tw) {
+  const int64_t row = pb.input_major ? (int64_t(gi) * pb.cg + c) * pb.kg + kk : (int64_t(gi) * pb.kg + kk) * pb.cg + c;
+  return w[row * (pb.kt * pb.kr * pb.ks) + (td * pb.kr + th) * pb.ks + tw];
+}
+
+int64_t TilePositions(int kg) {
+  return std::max<int64_t>(kSgemmNr,
+                           std::min(kMaxTilePositions, kTileBytes / int64_t(sizeof(float)) / kg) / kSgemmNr * kSgemmNr);
+}
+
 void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float>& epilogue, float* y) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];
   const Dim& W = pb.dims[2];
   const int cg = pb.cg, kg = pb.kg;
-  const int taps_total = pb.kt * pb.kr * pb.ks;
+  const Tiling tiling = MakeTiling(pb);
+  const int64_t tile_positions = TilePositions(kg);
 
-  // ---- tiling (depends on the shape only) ----
-  const int64_t budget = kSlabBytes / int64_t(sizeof(float));
-  const int64_t per_cell = int64_t(cg) * D.span * H.rcount * W.rcount;  // floats per (row, column)
-  int tile_w = W.m_count, tile_h = H.m_count;
-  if (per_cell * (1 + H.qmax) * (tile_w + W.qmax) > budget) {
-    tile_h = 1;
-    const int64_t fit = budget / (per_cell * (1 + H.qmax)) - W.qmax;
-    tile_w = int(std::max<int64_t>(std::min(W.m_count, kMinTileWidth), std::min<int64_t>(W.m_count, fit)));
-  } else {
-    const int64_t fit = budget / (per_cell * (tile_w + W.qmax)) - H.qmax;
-    tile_h = int(std::max<int64_t>(1, std::min<int64_t>(H.m_count, fit)));
-  }
-  const int blocks_w = (W.m_count + tile_w - 1) / tile_w;
-  tile_w = (W.m_count + blocks_w - 1) / blocks_w;
-  const int blocks_h = (H.m_count + tile_h - 1) / tile_h;
-  tile_h = (H.m_count + blocks_h - 1) / blocks_h;
-  const int64_t base_items = int64_t(pb.n) * pb.groups * blocks_h * blocks_w;
-  const int d_chunks_wanted = int(std::min<int64_t>(D.m_count, (kMinItems + base_items - 1) / base_items));
-  const int chunk_d = (D.m_count + d_chunks_wanted - 1) / d_chunks_wanted;
-  const int d_chunks = (D.m_count + chunk_d - 1) / chunk_d;
-  const int64_t items = base_items * d_chunks;
-  if (items > INT32_MAX) throw InvalidArgument("conv: too many tiles (" + std::to_string(items) + ")");
-  const int64_t tile_positions =
-      std::max<int64_t>(kSgemmNr, std::min(kMaxTilePositions, kTileBytes / int64_t(sizeof(float)) / kg) /
-                                      kSgemmNr * kSgemmNr);
-
-  // ---- weights: one packed A (kg x K) per group and phase, K ordered (c, td, th, tw) ----
-  struct PhaseRef {
-    int a, b, e;
-    int64_t k_rows;
-    int64_t packed_offset;
-  };
-  std::vector<PhaseRef> phases;
+  // Weights: one packed A (kg x K) per group and phase, K ordered (c, td, th, tw).
   int64_t packed_total = 0;
-  for (int a = 0; a < int(D.phases.size()); ++a) {
-    for (int b = 0; b < int(H.phases.size()); ++b) {
-      for (int e = 0; e < int(W.phases.size()); ++e) {
-        const int64_t k_rows = int64_t(cg) * D.phases[a].taps.size() * H.phases[b].taps.size() *
-                               W.phases[e].taps.size();
-        phases.push_back({a, b, e, k_rows, packed_total});
-        packed_total += PackedASize(kg, int(k_rows));
-      }
-    }
-  }
+  const std::vector<PhaseRef> phases = Phases(pb, &packed_total);
   std::vector<float> packed(size_t(packed_total * pb.groups));
   {
     std::vector<float> dense;
@@ -183,11 +363,9 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
         for (int kk = 0; kk < kg; ++kk) {
           int64_t p = 0;
           for (int c = 0; c < cg; ++c) {
-            const int64_t row = pb.input_major ? (int64_t(gi) * cg + c) * kg + kk : (int64_t(gi) * kg + kk) * cg + c;
-            const float* wr = w + row * taps_total;
             for (int td : pd.taps) {
               for (int th : phh.taps) {
-                for (int tw : pw.taps) dense[size_t(kk * ph.k_rows + p++)] = wr[(td * pb.kr + th) * pb.ks + tw];
+                for (int tw : pw.taps) dense[size_t(kk * ph.k_rows + p++)] = WeightAt(pb, w, gi, kk, c, td, th, tw);
               }
             }
           }
@@ -197,134 +375,46 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
       }
     }
   }
-  // Depth offsets any phase uses (planes to keep in the ring).
-  std::vector<char> d_used(size_t(D.span), 0);
-  for (const DimPhase& p : D.phases) {
-    for (int off : p.offs) d_used[size_t(off - D.min_off)] = 1;
-  }
-
-  const int64_t in_plane = int64_t(H.in) * W.in;
-  const int64_t in_volume = int64_t(D.in) * in_plane;
   const int64_t y_plane = int64_t(H.y_extent) * W.y_extent;
   const int64_t y_volume = int64_t(D.y_extent) * y_plane;
-  const int c_total = cg * pb.groups, k_total = kg * pb.groups;
+  const int k_total = kg * pb.groups;
 
-  ParallelFor(0, int(items), 1, [&](int item_begin, int item_end) {
-    thread_local std::vector<float> slab_buffer, c_buffer;
-    thread_local std::vector<int64_t> offsets_buffer;
-    thread_local std::vector<int> held_buffer;
+  ParallelFor(0, int(tiling.items), 1, [&](int item_begin, int item_end) {
+    thread_local std::vector<float> c_buffer;
+    float* c_tile = ThreadBuffer(&c_buffer, size_t(int64_t(kg) * tile_positions));
+    SlabItem it(pb, tiling, x);
     for (int item = item_begin; item < item_end; ++item) {
-      int64_t rest = item;
-      const int bw = int(rest % blocks_w);
-      rest /= blocks_w;
-      const int bh = int(rest % blocks_h);
-      rest /= blocks_h;
-      const int bd = int(rest % d_chunks);
-      rest /= d_chunks;
-      const int gi = int(rest % pb.groups);
-      const int ni = int(rest / pb.groups);
-      const int m0_w = bw * tile_w, m1_w = std::min(W.m_count, m0_w + tile_w);
-      const int m0_h = bh * tile_h, m1_h = std::min(H.m_count, m0_h + tile_h);
-      const int m0_d = bd * chunk_d, m1_d = std::min(D.m_count, m0_d + chunk_d);
-      // Slab layout: [c][ring slot][residue h][residue w][Eh][Ew].
-      const int eh = (m1_h - m0_h) + H.qmax, ew = (m1_w - m0_w) + W.qmax;
-      const int64_t grid = int64_t(eh) * ew;
-      const int64_t plane_stride = int64_t(H.rcount) * W.rcount * grid;
-      const int64_t c_stride = int64_t(D.span) * plane_stride;
-      float* slab = ThreadBuffer(&slab_buffer, size_t(cg * c_stride));
-      float* c_tile = ThreadBuffer(&c_buffer, size_t(int64_t(kg) * tile_positions));
-      int* held = ThreadBuffer(&held_buffer, size_t(D.span));
-      std::fill(held, held + D.span, INT_MIN);
-      const int base_h = m0_h * H.in_stride + H.min_off, base_w = m0_w * W.in_stride + W.min_off;
-      const float* x_group = x + (int64_t(ni) * c_total + int64_t(gi) * cg) * in_volume;
-
-      // Copies input plane id (all channels of the group) into ring slot `slot`.
-      auto fill_plane = [&](int slot, int id) {
-        for (int c = 0; c < cg; ++c) {
-          float* dst = slab + c * c_stride + slot * plane_stride;
-          if (id < 0 || id >= D.in) {
-            std::fill(dst, dst + plane_stride, 0.0f);
-            continue;
-          }
-          const float* src_plane = x_group + c * in_volume + id * in_plane;
-          for (int rh = 0; rh < H.rcount; ++rh) {
-            for (int rw = 0; rw < W.rcount; ++rw) {
-              float* sub = dst + (rh * W.rcount + rw) * grid;
-              for (int uh = 0; uh < eh; ++uh) {
-                float* row = sub + int64_t(uh) * ew;
-                const int ih = base_h + uh * H.in_stride + rh;
-                if (ih < 0 || ih >= H.in) {
-                  std::fill(row, row + ew, 0.0f);
-                  continue;
-                }
-                const float* src = src_plane + int64_t(ih) * W.in;
-                // Columns uw with 0 <= base_w + uw*stride + rw < W.in.
-                const int first = base_w + rw;
-                const int lo = std::min(ew, first >= 0 ? 0 : (-first + W.in_stride - 1) / W.in_stride);
-                const int hi = std::max(lo, std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / W.in_stride + 1));
-                std::fill(row, row + lo, 0.0f);
-                if (W.in_stride == 1) {
-                  std::memcpy(row + lo, src + first + lo, sizeof(float) * size_t(hi - lo));
-                } else {
-                  for (int uw = lo; uw < hi; ++uw) row[uw] = src[first + uw * W.in_stride];
-                }
-                std::fill(row + hi, row + ew, 0.0f);
-              }
-            }
-          }
-        }
-      };
-
-      for (int md = m0_d; md < m1_d; ++md) {
-        for (int j = 0; j < D.span; ++j) {
-          if (!d_used[size_t(j)]) continue;
-          const int id = md * D.in_stride + D.min_off + j;
-          const int slot = int(Mod(id, D.span));
-          if (held[slot] != id) {
-            fill_plane(slot, id);
-            held[slot] = id;
-          }
-        }
+      it.Begin(item);
+      for (int md = it.m0_d; md < it.m1_d; ++md) {
+        it.LoadPlanes(md);
         for (const PhaseRef& ph : phases) {
           const DimPhase& pd = D.phases[ph.a];
           const DimPhase& phh = H.phases[ph.b];
           const DimPhase& pw = W.phases[ph.e];
           if (md >= pd.count) continue;
-          const int vh = std::min(m1_h, phh.count) - m0_h, vw = std::min(m1_w, pw.count) - m0_w;
+          const int vh = std::min(it.m1_h, phh.count) - it.m0_h, vw = std::min(it.m1_w, pw.count) - it.m0_w;
           if (vh <= 0 || vw <= 0) continue;
-          // B row of (c, td, th, tw): where its first output's input sits in the slab.
-          int64_t* offsets = ThreadBuffer(&offsets_buffer, size_t(std::max<int64_t>(1, ph.k_rows)));
-          {
-            int64_t p = 0;
-            for (int c = 0; c < cg; ++c) {
-              for (int od : pd.offs) {
-                const int64_t base_c = c * c_stride + Mod(int64_t(md) * D.in_stride + od, D.span) * plane_stride;
-                for (int oh : phh.offs) {
-                  const int64_t base_h_off =
-                      base_c + int64_t(H.Residue(oh) * W.rcount) * grid + int64_t(H.Quotient(oh)) * ew;
-                  for (int ow : pw.offs) {
-                    offsets[p++] = base_h_off + int64_t(W.Residue(ow)) * grid + W.Quotient(ow);
-                  }
-                }
-              }
-            }
-          }
-          const float* a_packed = packed.data() + gi * packed_total + ph.packed_offset;
+          const int64_t* offsets = it.Offsets(ph, md);
+          const float* a_packed = packed.data() + it.gi * packed_total + ph.packed_offset;
+          const int ew = it.ew;
           const int64_t total = int64_t(vh - 1) * ew + vw;
-          float* y_base = y + (int64_t(ni) * k_total + int64_t(gi) * kg) * y_volume +
+          // Equal GEMM lengths (multiples of the register block) rather than a short last one.
+          const int64_t pieces = (total + tile_positions - 1) / tile_positions;
+          const int64_t step = (total / pieces + kSgemmNr - 1) / kSgemmNr * kSgemmNr;
+          float* y_base = y + (int64_t(it.ni) * k_total + int64_t(it.gi) * kg) * y_volume +
                           int64_t(pd.y_first + md * pd.y_step) * y_plane;
-          for (int64_t q0 = 0; q0 < total; q0 += tile_positions) {
-            const int64_t len = std::min(tile_positions, total - q0);
-            SgemmOffsetB(kg, int(len), int(ph.k_rows), a_packed, slab + q0, offsets, false, c_tile, len);
-            epilogue.Apply(gi * kg, kg, int(len), len, c_tile);
+          for (int64_t q0 = 0; q0 < total; q0 += step) {
+            const int64_t len = std::min(step, total - q0);
+            SgemmOffsetB(kg, int(len), int(ph.k_rows), a_packed, it.slab + q0, offsets, false, c_tile, len);
+            epilogue.Apply(it.gi * kg, kg, int(len), len, c_tile);
             // Scatter the valid positions (column < vw) of each slab row of the tile.
             for (int64_t q = q0; q < q0 + len;) {
               const int lh = int(q / ew), lw = int(q % ew);
               const int64_t row_end = std::min(q0 + len, int64_t(lh) * ew + ew);
               const int valid = int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + vw) - q));
               if (valid > 0) {
-                const int yh = phh.y_first + (m0_h + lh) * phh.y_step;
-                const int yw0 = pw.y_first + (m0_w + lw) * pw.y_step;
+                const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;
+                const int yw0 = pw.y_first + (it.m0_w + lw) * pw.y_step;
                 for (int kk = 0; kk < kg; ++kk) {
                   const float* src = c_tile + kk * len + (q - q0);
                   float* dst = y_base + kk * y_volume + int64_t(yh) * W.y_extent + yw0;
@@ -344,12 +434,140 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   });
 }
 
+// Backward-weight: dw^T (K x kg) = slab rows (K x positions) * dy^T (positions x kg), positions
+// in tiles of kWeightTile so a 16-column block of dy^T (16 KB) stays in L1 while every K row
+// streams past it.
+constexpr int64_t kWeightTile = 256;
+constexpr int kWeightNr = 16;  // columns (output channels) per micro-kernel call: 2 AVX registers
+constexpr int kWeightMr = 6;   // K rows per call: 6 x 2 accumulators + 2 B + 1 broadcast registers
+// Items are reduced in this many fixed chunks (partial dw each), then summed in chunk order.
+constexpr int kWeightChunks = 8;
+
+// out[i][0..16) += sum_p rows[i][p] * bt[p][0..16) for i < MR; rows[i] = slab + offsets[i].
+template <int MR>
+__attribute__((target("avx2,fma"))) void WeightKernel(int len, const float* slab, const int64_t* offsets,
+                                                      const float* bt, int64_t ldb, float* out, int64_t ldo) {
+  const float* rows[MR];
+  __m256 acc[MR][2];
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i) {
+    rows[i] = slab + offsets[i];
+    acc[i][0] = _mm256_setzero_ps();
+    acc[i][1] = _mm256_setzero_ps();
+  }
+  for (int p = 0; p < len; ++p) {
+    const __m256 b0 = _mm256_loadu_ps(bt + p * ldb);
+    const __m256 b1 = _mm256_loadu_ps(bt + p * ldb + 8);
+#pragma GCC unroll 6
+    for (int i = 0; i < MR; ++i) {
+      const __m256 a = _mm256_broadcast_ss(rows[i] + p);
+      acc[i][0] = _mm256_fmadd_ps(a, b0, acc[i][0]);
+      acc[i][1] = _mm256_fmadd_ps(a, b1, acc[i][1]);
+    }
+  }
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i) {
+    float* o = out + i * ldo;
+    _mm256_storeu_ps(o, _mm256_add_ps(acc[i][0], _mm256_loadu_ps(o)));
+    _mm256_storeu_ps(o + 8, _mm256_add_ps(acc[i][1], _mm256_loadu_ps(o + 8)));
+  }
+}
+
+void WeightRows(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
+                float* out, int64_t ldo) {
+  int r = 0;
+  for (; r + kWeightMr <= rows; r += kWeightMr) {
+    WeightKernel<kWeightMr>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo);
+  }
+  switch (rows - r) {
+    case 5: WeightKernel<5>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 4: WeightKernel<4>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 3: WeightKernel<3>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 2: WeightKernel<2>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 1: WeightKernel<1>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    default: break;
+  }
+}
+
+void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
+  const int kg = pb.kg;
+  const int kg_pad = (kg + kWeightNr - 1) / kWeightNr * kWeightNr;
+  const Tiling tiling = MakeTiling(pb);
+  int64_t packed_total = 0;
+  const std::vector<PhaseRef> phases = Phases(pb, &packed_total);  // one phase: every tap
+  const PhaseRef& ph = phases.front();
+  const int64_t k_rows = ph.k_rows;
+  const int chunks = int(std::min<int64_t>(kWeightChunks, tiling.items));
+  const int64_t part_size = k_rows * kg_pad;
+  std::vector<float> partial(size_t(int64_t(chunks) * pb.groups * part_size), 0.0f);
+  const int64_t y_plane = int64_t(H.y_extent) * W.y_extent;
+  const int64_t y_volume = int64_t(D.y_extent) * y_plane;
+  const int k_total = kg * pb.groups;
+
+  ParallelFor(0, chunks, 1, [&](int chunk_begin, int chunk_end) {
+    thread_local std::vector<float> bt_buffer;
+    float* bt = ThreadBuffer(&bt_buffer, size_t(kWeightTile * kg_pad));
+    SlabItem it(pb, tiling, x);
+    for (int chunk = chunk_begin; chunk < chunk_end; ++chunk) {
+      const int64_t item_begin = tiling.items * chunk / chunks, item_end = tiling.items * (chunk + 1) / chunks;
+      for (int64_t item = item_begin; item < item_end; ++item) {
+        it.Begin(int(item));
+        float* part = partial.data() + (int64_t(chunk) * pb.groups + it.gi) * part_size;
+        const int vh = it.m1_h - it.m0_h, vw = it.m1_w - it.m0_w, ew = it.ew;
+        const int64_t total = int64_t(vh - 1) * ew + vw;
+        for (int md = it.m0_d; md < it.m1_d; ++md) {
+          it.LoadPlanes(md);
+          const int64_t* offsets = it.Offsets(ph, md);
+          const float* dy_plane = dy + (int64_t(it.ni) * k_total + int64_t(it.gi) * kg) * y_volume + md * y_plane;
+          for (int64_t q0 = 0; q0 < total; q0 += kWeightTile) {
+            const int64_t len = std::min(kWeightTile, total - q0);
+            // dy^T of the tile; junk positions (slab columns >= vw) and padded channels are zero.
+            std::fill(bt, bt + len * kg_pad, 0.0f);
+            for (int64_t q = q0; q < q0 + len;) {
+              const int lh = int(q / ew), lw = int(q % ew);
+              const int64_t row_end = std::min(q0 + len, int64_t(lh) * ew + ew);
+              const int valid = int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + vw) - q));
+              const float* src = dy_plane + int64_t(it.m0_h + lh) * W.y_extent + it.m0_w + lw;
+              float* dst = bt + (q - q0) * kg_pad;
+              for (int kk = 0; kk < kg; ++kk) {
+                const float* s = src + kk * y_volume;
+                for (int j = 0; j < valid; ++j) dst[j * kg_pad + kk] = s[j];
+              }
+              q = row_end;
+            }
+            for (int cb = 0; cb < kg_pad; cb += kWeightNr) {
+              WeightRows(int(k_rows), int(len), it.slab + q0, offsets, bt + cb, kg_pad, part + cb, kg_pad);
+            }
+          }
+        }
+      }
+    }
+  });
+  // dw[g][kk][row] = sum of the chunks' partials in chunk order.
+  ParallelFor(0, k_total, 1, [&](int k_begin, int k_end) {
+    for (int k = k_begin; k < k_end; ++k) {
+      const int gi = k / kg, kk = k % kg;
+      float* out = dw + int64_t(k) * k_rows;
+      for (int64_t row = 0; row < k_rows; ++row) {
+        float sum = 0.0f;
+        for (int chunk = 0; chunk < chunks; ++chunk) {
+          sum += partial[size_t((int64_t(chunk) * pb.groups + gi) * part_size + row * kg_pad + kk)];
+        }
+        out[row] = sum;
+      }
+    }
+  });
+}
+
 }  // namespace
 
 bool SlabAvailable() { return HasAvx2Fma(); }
 
-void SlabConvForward(const Conv3dShape& s, const float* x, const float* w, const Epilogue<float>& epilogue,
-                     float* y) {
+namespace {
+Problem ForwardProblem(const Conv3dShape& s) {
   Problem pb;
   pb.n = s.n;
   pb.groups = s.groups;
@@ -360,7 +578,17 @@ void SlabConvForward(const Conv3dShape& s, const float* x, const float* w, const
   pb.dims[2] = ConvDim(s.w, s.out_w(), s.s, s.stride_w, s.pad_w, s.dilation_w);
   pb.kt = s.t, pb.kr = s.r, pb.ks = s.s;
   pb.input_major = false;
-  Run(pb, x, w, epilogue, y);
+  return pb;
+}
+}  // namespace
+
+void SlabConvForward(const Conv3dShape& s, const float* x, const float* w, const Epilogue<float>& epilogue,
+                     float* y) {
+  Run(ForwardProblem(s), x, w, epilogue, y);
+}
+
+void SlabConvBackwardWeight(const Conv3dShape& s, const float* dy, const float* x, float* dw) {
+  RunWeight(ForwardProblem(s), dy, x, dw);
 }
 
 void SlabConvBackwardData(const Conv3dShape& s, const float* dy, const float* w, const Epilogue<float>& epilogue,

@@ -41,4 +41,9 @@ void SlabConvForward(const Conv3dShape& shape, const float* x, const float* w, c
 void SlabConvBackwardData(const Conv3dShape& shape, const float* dy, const float* w,
                           const Epilogue<float>& epilogue, float* dx);
 
+// dw = d loss / d w from dy and the forward input x (dw in the conv weight layout, overwritten).
+// Deterministic: items are summed into kWeightChunks fixed partials (8 copies of dw), then reduced
+// in a fixed order.
+void SlabConvBackwardWeight(const Conv3dShape& shape, const float* dy, const float* x, float* dw);
+
 }  // namespace stereo::nn::kernels::internal
