@@ -75,24 +75,44 @@ Tensor SumToShape(const Tensor& grad, const Shape& shape) {
     strides[i + offset] = shape[i] == 1 ? 0 : stride;
     stride *= shape[i];
   }
+  const Shape& gs = grad.shape();
+  if (rank == 0) return grad.Reshape(shape);
+  // Runs: the longest suffix of dims over which the target is either constant (a reduction into
+  // one element) or contiguous (an elementwise add).
+  const bool reduce_run = strides[rank - 1] == 0;
+  int64_t run = gs[rank - 1];
+  int first = rank - 1;
+  while (first > 0 && (reduce_run ? strides[first - 1] == 0 : strides[first - 1] == run)) {
+    run *= gs[first - 1];
+    --first;
+  }
+  const int64_t runs = run > 0 ? grad.numel() / run : 0;
   DispatchFloat(grad.dtype(), "SumToShape", [&](auto zero) {
     using T = decltype(zero);
     const T* g = grad.data<T>();
     T* o = out.data<T>();
-    int64_t index[kMaxDims] = {0, 0, 0, 0, 0};
-    const Shape& gs = grad.shape();
-    int64_t target = 0;
-    const int64_t n = grad.numel();
-    // Sequential on purpose: a fixed summation order keeps results thread-count independent.
-    for (int64_t i = 0; i < n; ++i) {
-      o[target] += g[i];
-      for (int d = rank - 1; d >= 0; --d) {
-        if (++index[d] < gs[d]) {
-          target += strides[d];
-          break;
+    // Sequential over runs on purpose: a fixed summation order keeps results thread-count
+    // independent. A reduced run is summed with 8 interleaved double partial sums.
+    for (int64_t r = 0; r < runs; ++r) {
+      int64_t rem = r, target = 0;
+      for (int d = first - 1; d >= 0; --d) {
+        target += (rem % gs[d]) * strides[d];
+        rem /= gs[d];
+      }
+      const T* gr = g + r * run;
+      if (reduce_run) {
+        double partial[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+        int64_t i = 0;
+        for (; i + 8 <= run; i += 8) {
+          for (int j = 0; j < 8; ++j) partial[j] += static_cast<double>(gr[i + j]);
         }
-        target -= strides[d] * (gs[d] - 1);
-        index[d] = 0;
+        double total = 0.0;
+        for (; i < run; ++i) total += static_cast<double>(gr[i]);
+        for (double p : partial) total += p;
+        o[target] = static_cast<T>(static_cast<double>(o[target]) + total);
+      } else {
+        T* orow = o + target;
+        for (int64_t i = 0; i < run; ++i) orow[i] += gr[i];
       }
     }
   });

@@ -1,4 +1,5 @@
 // Elementwise arithmetic with broadcasting and activations, each with its backward rule.
+#include <algorithm>
 #include <cmath>
 
 #include "op_util.h"
@@ -54,31 +55,50 @@ void BinaryKernel(const Tensor& a, const Tensor& b, Tensor* out, F f) {
     });
     return;
   }
+  // Broadcast: the output is walked in runs (the longest suffix of dims over which each operand
+  // is either contiguous or constant), so the inner loop is a plain vectorisable loop and the
+  // index arithmetic happens once per run.
   const Shape& os = out->shape();
   const int rank = static_cast<int>(os.size());
   int64_t sa[kMaxDims], sb[kMaxDims];
   BroadcastStrides(a.shape(), os, sa);
   BroadcastStrides(b.shape(), os, sb);
-  ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
-    int64_t index[kMaxDims];
-    int64_t rem = s, ia = 0, ib = 0;
-    for (int d = rank - 1; d >= 0; --d) {
-      index[d] = rem % os[d];
-      rem /= os[d];
-      ia += index[d] * sa[d];
-      ib += index[d] * sb[d];
-    }
-    for (int i = s; i < e; ++i) {
-      po[i] = f(pa[ia], pb[ib]);
-      for (int d = rank - 1; d >= 0; --d) {
-        if (++index[d] < os[d]) {
-          ia += sa[d];
-          ib += sb[d];
-          break;
-        }
-        ia -= sa[d] * (os[d] - 1);
-        ib -= sb[d] * (os[d] - 1);
-        index[d] = 0;
+  const bool a_const = sa[rank - 1] == 0, b_const = sb[rank - 1] == 0;
+  int64_t run = os[rank - 1];
+  int first = rank - 1;  // first dim of the run
+  while (first > 0) {
+    const int d = first - 1;
+    const bool a_ok = a_const ? sa[d] == 0 : sa[d] == run;
+    const bool b_ok = b_const ? sb[d] == 0 : sb[d] == run;
+    if (!a_ok || !b_ok) break;
+    run *= os[d];
+    first = d;
+  }
+  const int64_t runs = out->numel() / std::max<int64_t>(run, 1);
+  const int grain = static_cast<int>(std::max<int64_t>(1, kElementwiseGrain / std::max<int64_t>(run, 1)));
+  ParallelFor(0, detail::ToInt(runs, "elementwise"), grain, [&](int s, int e) {
+    for (int r = s; r < e; ++r) {
+      int64_t rem = r, ia = 0, ib = 0;
+      for (int d = first - 1; d >= 0; --d) {
+        const int64_t index = rem % os[d];
+        rem /= os[d];
+        ia += index * sa[d];
+        ib += index * sb[d];
+      }
+      const T* ra = pa + ia;
+      const T* rb = pb + ib;
+      T* ro = po + static_cast<int64_t>(r) * run;
+      if (a_const && !b_const) {
+        const T va = ra[0];
+        for (int64_t i = 0; i < run; ++i) ro[i] = f(va, rb[i]);
+      } else if (b_const && !a_const) {
+        const T vb = rb[0];
+        for (int64_t i = 0; i < run; ++i) ro[i] = f(ra[i], vb);
+      } else if (a_const && b_const) {
+        const T v = f(ra[0], rb[0]);
+        for (int64_t i = 0; i < run; ++i) ro[i] = v;
+      } else {
+        for (int64_t i = 0; i < run; ++i) ro[i] = f(ra[i], rb[i]);
       }
     }
   });
@@ -130,7 +150,8 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
   return out;
 }
 
-// y = f(x); the backward rule is g * df(x, y) elementwise.
+// y = f(x); the backward rule is g * df(x, y) elementwise. f and df are generic lambdas evaluated
+// in the tensor's own type, so the float32 loops vectorise (no round trip through double).
 template <typename F, typename DF>
 Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
   detail::CheckFloatTensor(a, name, "input");
@@ -141,7 +162,7 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
     const T* x = a.data<T>();
     T* y = out.data<T>();
     ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
-      for (int i = s; i < e; ++i) y[i] = static_cast<T>(f(static_cast<double>(x[i])));
+      for (int i = s; i < e; ++i) y[i] = f(x[i]);
     });
   });
   if (!AnyRequiresGrad({a})) return out;
@@ -157,7 +178,7 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
       T* o = gx.data<T>();
       ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
         for (int i = s; i < e; ++i) {
-          o[i] = static_cast<T>(pg[i] * df(static_cast<double>(x[i]), static_cast<double>(y[i])));
+          o[i] = pg[i] * df(x[i], y[i]);
         }
       });
     });
@@ -173,43 +194,49 @@ Tensor Sub(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kSu
 Tensor Mul(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kMul, "Mul"); }
 Tensor Div(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kDiv, "Div"); }
 
+// The lambdas below run in T = float or double, the tensor's own type.
 Tensor AddScalar(const Tensor& a, double s) {
-  return Unary(a, "AddScalar", [s](double x) { return x + s; }, [](double, double) { return 1.0; });
+  return Unary(a, "AddScalar", [s](auto x) { using T = decltype(x); return x + static_cast<T>(s); },
+               [](auto x, auto) { using T = decltype(x); return T(1); });
 }
 Tensor MulScalar(const Tensor& a, double s) {
-  return Unary(a, "MulScalar", [s](double x) { return x * s; }, [s](double, double) { return s; });
+  return Unary(a, "MulScalar", [s](auto x) { using T = decltype(x); return x * static_cast<T>(s); },
+               [s](auto x, auto) { using T = decltype(x); return static_cast<T>(s); });
 }
 Tensor Neg(const Tensor& a) {
-  return Unary(a, "Neg", [](double x) { return -x; }, [](double, double) { return -1.0; });
+  return Unary(a, "Neg", [](auto x) { return -x; }, [](auto x, auto) { using T = decltype(x); return T(-1); });
 }
 Tensor Relu(const Tensor& a) {
-  return Unary(a, "Relu", [](double x) { return x > 0.0 ? x : 0.0; },
-               [](double x, double) { return x > 0.0 ? 1.0 : 0.0; });
+  return Unary(a, "Relu", [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
+               [](auto x, auto) { using T = decltype(x); return x > T(0) ? T(1) : T(0); });
 }
 Tensor LeakyRelu(const Tensor& a, double slope) {
-  return Unary(a, "LeakyRelu", [slope](double x) { return x > 0.0 ? x : slope * x; },
-               [slope](double x, double) { return x > 0.0 ? 1.0 : slope; });
+  return Unary(a, "LeakyRelu", [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },
+               [slope](auto x, auto) { using T = decltype(x); return x > T(0) ? T(1) : static_cast<T>(slope); });
 }
 Tensor Sigmoid(const Tensor& a) {
   return Unary(a, "Sigmoid",
-               [](double x) { return x >= 0.0 ? 1.0 / (1.0 + std::exp(-x)) : std::exp(x) / (1.0 + std::exp(x)); },
-               [](double, double y) { return y * (1.0 - y); });
+               [](auto x) {
+                 using T = decltype(x);
+                 return x >= T(0) ? T(1) / (T(1) + std::exp(-x)) : std::exp(x) / (T(1) + std::exp(x));
+               },
+               [](auto x, auto y) { using T = decltype(x); return y * (T(1) - y); });
 }
 Tensor Exp(const Tensor& a) {
-  return Unary(a, "Exp", [](double x) { return std::exp(x); }, [](double, double y) { return y; });
+  return Unary(a, "Exp", [](auto x) { return std::exp(x); }, [](auto, auto y) { return y; });
 }
 Tensor Log(const Tensor& a) {
-  return Unary(a, "Log", [](double x) { return std::log(x); }, [](double x, double) { return 1.0 / x; });
+  return Unary(a, "Log", [](auto x) { return std::log(x); }, [](auto x, auto) { using T = decltype(x); return T(1) / x; });
 }
 Tensor Abs(const Tensor& a) {
-  return Unary(a, "Abs", [](double x) { return std::fabs(x); },
-               [](double x, double) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); });
+  return Unary(a, "Abs", [](auto x) { return std::fabs(x); },
+               [](auto x, auto) { using T = decltype(x); return x > T(0) ? T(1) : (x < T(0) ? T(-1) : T(0)); });
 }
 Tensor Square(const Tensor& a) {
-  return Unary(a, "Square", [](double x) { return x * x; }, [](double x, double) { return 2.0 * x; });
+  return Unary(a, "Square", [](auto x) { return x * x; }, [](auto x, auto) { using T = decltype(x); return T(2) * x; });
 }
 Tensor Sqrt(const Tensor& a) {
-  return Unary(a, "Sqrt", [](double x) { return std::sqrt(x); }, [](double, double y) { return 0.5 / y; });
+  return Unary(a, "Sqrt", [](auto x) { return std::sqrt(x); }, [](auto, auto y) { return decltype(y)(0.5) / y; });
 }
 
 }  // namespace stereo::nn

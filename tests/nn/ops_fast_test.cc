@@ -347,5 +347,69 @@ TEST(OpsFast, VectorExpMatchesStdExpAndItsScalarTail) {
   EXPECT_EQ(detail::ExpScalar(0.0f), 1.0f);
 }
 
+// --- Elementwise with broadcasting --------------------------------------------------------------
+
+// out[i] = f(a[bcast i], b[bcast i]) by explicit multi-index arithmetic.
+std::vector<double> NaiveBroadcast(const Tensor& a, const Tensor& b, const std::function<double(double, double)>& f) {
+  const Shape& sa = a.shape();
+  const Shape& sb = b.shape();
+  const size_t rank = std::max(sa.size(), sb.size());
+  Shape os(rank), pa(rank, 1), pb(rank, 1);
+  for (size_t i = 0; i < sa.size(); ++i) pa[rank - sa.size() + i] = sa[i];
+  for (size_t i = 0; i < sb.size(); ++i) pb[rank - sb.size() + i] = sb[i];
+  int64_t total = 1;
+  for (size_t i = 0; i < rank; ++i) total *= (os[i] = std::max(pa[i], pb[i]));
+  const std::vector<double> va = a.ToDoubleVector(), vb = b.ToDoubleVector();
+  std::vector<double> out;
+  for (int64_t flat = 0; flat < total; ++flat) {
+    int64_t rem = flat, ia = 0, ib = 0, ma = 1, mb = 1;
+    for (int d = static_cast<int>(rank) - 1; d >= 0; --d) {
+      const int64_t idx = rem % os[d];
+      rem /= os[d];
+      ia += (pa[d] == 1 ? 0 : idx) * ma;
+      ib += (pb[d] == 1 ? 0 : idx) * mb;
+      ma *= pa[d];
+      mb *= pb[d];
+    }
+    out.push_back(f(va[ia], vb[ib]));
+  }
+  return out;
+}
+
+TEST(OpsFast, BroadcastArithmeticMatchesNaive) {
+  const std::vector<std::pair<Shape, Shape>> cases{
+      {{2, 3, 5, 7, 9}, {1, 3, 1, 1, 1}},  // per-channel (a bias or BN scale)
+      {{2, 3, 5, 7, 9}, {9}},              // last dim only
+      {{3, 1, 5}, {2, 1, 4, 1}},           // both sides broadcast
+      {{1}, {2, 3, 5}},                    // scalar-like first operand
+      {{2, 3, 40, 50, 11}, {2, 3, 1, 1, 1}},  // several chunks
+      {{4, 1, 1}, {4, 6, 1}},              // constant runs on both sides
+  };
+  for (const auto& [sa, sb] : cases) {
+    const Tensor a = R(sa, 80), b = R(sb, 81, 0.5, 2.0);
+    ExpectClose(Add(a, b).ToDoubleVector(), NaiveBroadcast(a, b, [](double x, double y) { return x + y; }), 0, "add");
+    ExpectClose(Mul(a, b).ToDoubleVector(), NaiveBroadcast(a, b, [](double x, double y) { return x * y; }), 0, "mul");
+    ExpectClose(Div(b, a).ToDoubleVector(), NaiveBroadcast(b, a, [](double x, double y) { return x / y; }), 0, "div");
+    ExpectClose(Sub(a.To(DType::kF32), b.To(DType::kF32)).ToDoubleVector(),
+                NaiveBroadcast(a, b, [](double x, double y) { return x - y; }), 1e-7, "sub f32");
+    ExpectFastPathsAgree([](const Inputs& v) { return Mul(v[0], v[1]); }, {a, b}, 1e-5);
+    ExpectFastPathsAgree([](const Inputs& v) { return Sub(v[0], v[1]); }, {a, b}, 1e-5);
+  }
+}
+
+TEST(OpsFast, UnaryOpsInFloat32) {
+  const Tensor x = R({2, 3, 40, 50, 11}, 90, -3, 3);
+  const std::vector<double> v = x.ToDoubleVector();
+  const std::vector<double> relu = Relu(x.To(DType::kF32)).ToDoubleVector();
+  const std::vector<double> sig = Sigmoid(x.To(DType::kF32)).ToDoubleVector();
+  for (size_t i = 0; i < v.size(); ++i) {
+    ASSERT_EQ(relu[i], std::max(static_cast<double>(static_cast<float>(v[i])), 0.0));
+    ASSERT_NEAR(sig[i], 1.0 / (1.0 + std::exp(-v[i])), 2e-7);
+  }
+  ExpectFastPathsAgree([](const Inputs& in) { return Relu(in[0]); }, {x});
+  ExpectFastPathsAgree([](const Inputs& in) { return LeakyRelu(in[0], 0.2); }, {x});
+  ExpectFastPathsAgree([](const Inputs& in) { return Sigmoid(in[0]); }, {x});
+}
+
 }  // namespace
 }  // namespace stereo::nn
