@@ -282,6 +282,146 @@ TEST(ConvTranspose3d, OutputSizeFollowsPyTorch) {
   EXPECT_EQ(s.WeightSize(), size_t(64) * 32 * 27);
 }
 
+// ---- sweeps over the float slab paths (conv_slab.cc on AVX2 CPUs) ----
+
+// Every stride x padding x dilation combination, kernels (3,2,3), groups 1 and 2, odd sizes.
+TEST(ConvSweep, Conv3dStridePadDilationGroups) {
+  int checked = 0;
+  for (int stride : {1, 2}) {
+    for (int pad : {0, 1, 2}) {
+      for (int dil : {1, 2}) {
+        Conv3dShape s = Shape3d(2, 4, 5, 6, 9, 6, 3, 2, 3);
+        s.stride_d = s.stride_h = s.stride_w = stride;
+        s.pad_d = s.pad_h = s.pad_w = pad;
+        s.dilation_d = s.dilation_h = s.dilation_w = dil;
+        s.groups = (pad + dil) % 2 + 1;
+        if (!s.IsValid(nullptr)) continue;
+        CheckConv3d<float>(s, "conv3d s" + std::to_string(stride) + " p" + std::to_string(pad) + " d" +
+                                  std::to_string(dil) + " g" + std::to_string(s.groups));
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 12);
+}
+
+TEST(ConvSweep, Conv2dStridePadDilationGroups) {
+  int checked = 0;
+  for (int stride : {1, 2, 3}) {
+    for (int pad : {0, 1, 2}) {
+      for (int dil : {1, 2}) {
+        Conv2dShape s = Shape2d(2, 6, 13, 11, 9, 3, 2);
+        s.stride_h = stride, s.stride_w = stride == 1 ? 2 : 1;  // mixed strides too
+        s.pad_h = pad, s.pad_w = 2 - pad;
+        s.dilation_h = dil, s.dilation_w = 3 - dil;
+        s.groups = pad == 1 ? 3 : 1;
+        if (!s.IsValid(nullptr)) continue;
+        CheckConv2d<float>(s, "conv2d s" + std::to_string(stride) + " p" + std::to_string(pad) + " d" +
+                                  std::to_string(dil) + " g" + std::to_string(s.groups));
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 18);
+}
+
+// One output row of these exceeds the 2 MiB slab budget, so rows are tiled in width (forward with
+// 64 input channels; backward-data with 64 dy channels).
+TEST(ConvSweep, WidthTiledWideRows) {
+  Conv2dShape s = Shape2d(1, 64, 3, 2801, 4, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  CheckConv2d<float>(s, "64ch x 2801 wide");
+  s = Shape2d(1, 4, 3, 2801, 64, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  CheckConv2d<float>(s, "4ch -> 64ch x 2801 wide");
+}
+
+// Transposed convs: strides 1-3 with every output_padding, paddings 0-2, dilations 1-2, kernels 2
+// and 3 (stride 3 with kernel 2 leaves one output phase without any tap: bias only).
+TEST(ConvSweep, TransposedStridePadOutputPaddingDilation) {
+  int checked = 0;
+  for (int stride : {1, 2, 3}) {
+    for (int pad : {0, 1, 2}) {
+      for (int dil : {1, 2}) {
+        for (int op = 0; op < stride; ++op) {
+          ConvTranspose3dShape s = ShapeT(2, 4, 3, 4, 5, 6, 3);
+          s.s = 2;
+          s.stride_d = s.stride_h = s.stride_w = stride;
+          s.pad_d = s.pad_h = s.pad_w = pad;
+          s.dilation_d = s.dilation_h = s.dilation_w = dil;
+          s.output_padding_d = s.output_padding_h = s.output_padding_w = op;
+          s.groups = (pad + op) % 2 + 1;
+          if (!s.IsValid(nullptr)) continue;
+          CheckTransposed<float>(s, "transposed s" + std::to_string(stride) + " p" + std::to_string(pad) + " d" +
+                                        std::to_string(dil) + " op" + std::to_string(op) + " g" +
+                                        std::to_string(s.groups));
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GE(checked, 30);
+}
+
+// Every float path with several work items, weight chunks and ring reloads: 1 vs 2 threads.
+std::vector<float> SweepOutputs() {
+  std::vector<float> all;
+  auto append = [&](const std::vector<float>& v) { all.insert(all.end(), v.begin(), v.end()); };
+  {
+    Conv3dShape s = Shape3d(2, 8, 11, 9, 17, 6, 3, 3, 3);
+    s.stride_d = s.stride_h = s.stride_w = 2;
+    s.pad_d = s.pad_h = s.pad_w = 1;
+    s.groups = 2;
+    const auto x = ToFloat(RandomVector(s.InputSize(), 51));
+    const auto w = ToFloat(RandomVector(s.WeightSize(), 52));
+    const auto dy = ToFloat(RandomVector(s.OutputSize(), 53));
+    std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize());
+    Conv3dForward(s, x.data(), w.data(), static_cast<const float*>(nullptr), y.data());
+    Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
+    Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), static_cast<float*>(nullptr));
+    append(y), append(dx), append(dw);
+  }
+  {
+    Conv2dShape s = Shape2d(1, 16, 41, 37, 8, 3, 3);
+    s.pad_h = s.pad_w = 2;
+    s.dilation_h = s.dilation_w = 2;
+    const auto x = ToFloat(RandomVector(s.InputSize(), 54));
+    const auto w = ToFloat(RandomVector(s.WeightSize(), 55));
+    const auto dy = ToFloat(RandomVector(s.OutputSize(), 56));
+    std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize());
+    Conv2dForward(s, x.data(), w.data(), static_cast<const float*>(nullptr), y.data());
+    Conv2dBackwardData(s, dy.data(), w.data(), dx.data());
+    Conv2dBackwardWeight(s, dy.data(), x.data(), dw.data(), static_cast<float*>(nullptr));
+    append(y), append(dx), append(dw);
+  }
+  {
+    ConvTranspose3dShape s = ShapeT(1, 8, 6, 7, 9, 6, 3);
+    s.stride_d = s.stride_h = s.stride_w = 2;
+    s.pad_d = s.pad_h = s.pad_w = 1;
+    s.output_padding_d = s.output_padding_h = s.output_padding_w = 1;
+    const auto x = ToFloat(RandomVector(s.InputSize(), 57));
+    const auto w = ToFloat(RandomVector(s.WeightSize(), 58));
+    const auto b = ToFloat(RandomVector(size_t(s.k), 59));
+    const auto dy = ToFloat(RandomVector(s.OutputSize(), 60));
+    std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
+    ConvTranspose3dForward(s, x.data(), w.data(), b.data(), y.data());
+    ConvTranspose3dBackwardData(s, dy.data(), w.data(), dx.data());
+    ConvTranspose3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+    append(y), append(dx), append(dw), append(db);
+  }
+  return all;
+}
+
+TEST(ConvSweep, OneAndTwoThreadsBitIdentical) {
+  SetNumThreads(1);
+  const std::vector<float> one = SweepOutputs();
+  SetNumThreads(2);
+  const std::vector<float> two = SweepOutputs();
+  SetNumThreads(0);
+  ASSERT_EQ(one.size(), two.size());
+  EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(float)), 0);
+}
+
 // ---- fused inference ----
 
 TEST(ConvFused, MatchesConvThenScaleShiftRelu) {
