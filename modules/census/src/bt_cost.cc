@@ -1,4 +1,8 @@
 // bt: Birchfield-Tomasi sampling-insensitive dissimilarity, averaged over colour channels.
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -9,6 +13,8 @@
 
 namespace stereo::census {
 namespace {
+
+constexpr int kMaxChannels = 3;  // CheckPair admits 1 or 3
 
 // Minimum / maximum of I(x) and the half-way values to its neighbours, for every pixel of a row.
 void HalfSampleRange(const float* row, int width, float* lo, float* hi) {
@@ -53,21 +59,52 @@ void ComputeBtCost(const Context& context, const Image& left, const Image& right
 
   ForEachCostCurve(rp, min_disparity, worst, cost,
                    [&](int y, int x, float* out, int kb, int ke, const float* rrow) {
-    for (int k = kb; k < ke; ++k) out[k] = 0.0f;
+    float l[kMaxChannels], l_lo[kMaxChannels], l_hi[kMaxChannels];
+    const float* r[kMaxChannels];
+    const float* r_lo[kMaxChannels];
+    const float* r_hi[kMaxChannels];
     for (int c = 0; c < channels; ++c) {
-      const float l = lp[c].ptr<float>(y)[x];
-      const float l_lo = lp[channels + c].ptr<float>(y)[x];
-      const float l_hi = lp[2 * channels + c].ptr<float>(y)[x];
-      const float* r = rrow + static_cast<size_t>(c) * width;
-      const float* r_lo = rrow + static_cast<size_t>(channels + c) * width;
-      const float* r_hi = rrow + static_cast<size_t>(2 * channels + c) * width;
-      for (int k = kb; k < ke; ++k) {
-        const float d_lr = std::max(0.0f, std::max(l - r_hi[k], r_lo[k] - l));
-        const float d_rl = std::max(0.0f, std::max(r[k] - l_hi, l_lo - r[k]));
-        out[k] += std::min(d_lr, d_rl);
-      }
+      l[c] = lp[c].ptr<float>(y)[x];
+      l_lo[c] = lp[channels + c].ptr<float>(y)[x];
+      l_hi[c] = lp[2 * channels + c].ptr<float>(y)[x];
+      r[c] = rrow + static_cast<size_t>(c) * width;
+      r_lo[c] = rrow + static_cast<size_t>(channels + c) * width;
+      r_hi[c] = rrow + static_cast<size_t>(2 * channels + c) * width;
     }
-    for (int k = kb; k < ke; ++k) out[k] = std::min(out[k] / channel_count, trunc);
+    int k = kb;
+#if defined(__AVX2__)
+    // Eight disparities at a time, each lane computing exactly the scalar expression below:
+    // std::max(a, b) is _mm256_max_ps(b, a) and std::min(a, b) is _mm256_min_ps(b, a), also for
+    // equal or signed-zero operands, and the channel sum starts at 0 and adds in channel order.
+    const __m256 zero = _mm256_setzero_ps(), count = _mm256_set1_ps(channel_count);
+    const __m256 limit = _mm256_set1_ps(trunc);
+    for (; k + 8 <= ke; k += 8) {
+      __m256 sum = zero;
+      for (int c = 0; c < channels; ++c) {
+        const __m256 lv = _mm256_set1_ps(l[c]);
+        const __m256 rv = _mm256_loadu_ps(r[c] + k);
+        const __m256 d_lr = _mm256_max_ps(
+            _mm256_max_ps(_mm256_sub_ps(_mm256_loadu_ps(r_lo[c] + k), lv),
+                          _mm256_sub_ps(lv, _mm256_loadu_ps(r_hi[c] + k))),
+            zero);
+        const __m256 d_rl = _mm256_max_ps(
+            _mm256_max_ps(_mm256_sub_ps(_mm256_set1_ps(l_lo[c]), rv),
+                          _mm256_sub_ps(rv, _mm256_set1_ps(l_hi[c]))),
+            zero);
+        sum = _mm256_add_ps(sum, _mm256_min_ps(d_rl, d_lr));
+      }
+      _mm256_storeu_ps(out + k, _mm256_min_ps(limit, _mm256_div_ps(sum, count)));
+    }
+#endif
+    for (; k < ke; ++k) {
+      float sum = 0.0f;
+      for (int c = 0; c < channels; ++c) {
+        const float d_lr = std::max(0.0f, std::max(l[c] - r_hi[c][k], r_lo[c][k] - l[c]));
+        const float d_rl = std::max(0.0f, std::max(r[c][k] - l_hi[c], l_lo[c] - r[c][k]));
+        sum += std::min(d_lr, d_rl);
+      }
+      out[k] = std::min(sum / channel_count, trunc);
+    }
   });
 }
 
