@@ -46,43 +46,37 @@ void ComputeGradCost(const Context& context, const Image& left, const Image& rig
   const std::vector<cv::Mat> lg = Gradients(left), rg = Gradients(right);
   const bool use_ad = options.ad_weight > 0.0f;
   const std::vector<cv::Mat> lp = use_ad ? Planes(left) : std::vector<cv::Mat>();
-  const std::vector<cv::Mat> rp = use_ad ? Planes(right) : std::vector<cv::Mat>();
+  // Right planes walked together: 0 = x gradient, 1 = y gradient, 2.. = colour (with AD only).
+  std::vector<cv::Mat> rplanes = rg;
+  if (use_ad) {
+    for (const cv::Mat& plane : Planes(right)) rplanes.push_back(plane);
+  }
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc_grad = options.trunc_grad > 0.0f ? options.trunc_grad : worst;
   const float trunc_ad = options.trunc_ad > 0.0f ? options.trunc_ad : worst;
   const float w_ad = options.ad_weight, w_grad = 1.0f - options.ad_weight;
   const float channel_count = static_cast<float>(channels);
 
-  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
-    std::vector<float> grev, crev;
-    for (int y = y0; y < y1; ++y) {
-      ReversedRows(rg, y, &grev);
-      if (use_ad) ReversedRows(rp, y, &crev);
-      for (int x = 0; x < width; ++x) {
-        float* out = cost->pixel<float>(y, x);
-        int kb, ke;
-        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-        FillOutside(out, kb, ke, num_disparities, worst);
-        const int base = width - 1 - x + min_disparity;
-        const float lx = lg[0].ptr<float>(y)[x], ly = lg[1].ptr<float>(y)[x];
-        const float* rx = grev.data() + base;
-        const float* ry = rx + width;
-        if (options.vertical) {
-          for (int k = kb; k < ke; ++k) {
-            out[k] = w_grad * std::min(std::fabs(lx - rx[k]) + std::fabs(ly - ry[k]), trunc_grad);
-          }
-        } else {
-          for (int k = kb; k < ke; ++k) out[k] = w_grad * std::min(std::fabs(lx - rx[k]), trunc_grad);
-        }
-        if (!use_ad) continue;
-        for (int k = kb; k < ke; ++k) {
-          float sum = 0.0f;
-          for (int c = 0; c < channels; ++c) {
-            sum += std::fabs(lp[c].ptr<float>(y)[x] - crev[static_cast<size_t>(c) * width + base + k]);
-          }
-          out[k] += w_ad * std::min(sum / channel_count, trunc_ad);
-        }
+  ForEachCostCurve(rplanes, min_disparity, worst, cost,
+                   [&](int y, int x, float* out, int kb, int ke, const float* r) {
+    const float lx = lg[0].ptr<float>(y)[x], ly = lg[1].ptr<float>(y)[x];
+    const float* rx = r;
+    const float* ry = r + width;
+    if (options.vertical) {
+      for (int k = kb; k < ke; ++k) {
+        out[k] = w_grad * std::min(std::fabs(lx - rx[k]) + std::fabs(ly - ry[k]), trunc_grad);
       }
+    } else {
+      for (int k = kb; k < ke; ++k) out[k] = w_grad * std::min(std::fabs(lx - rx[k]), trunc_grad);
+    }
+    if (!use_ad) return;
+    const float* colour = r + 2 * static_cast<size_t>(width);
+    for (int k = kb; k < ke; ++k) {
+      float sum = 0.0f;
+      for (int c = 0; c < channels; ++c) {
+        sum += std::fabs(lp[c].ptr<float>(y)[x] - colour[static_cast<size_t>(c) * width + k]);
+      }
+      out[k] += w_ad * std::min(sum / channel_count, trunc_ad);
     }
   });
 }
