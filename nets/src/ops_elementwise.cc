@@ -150,8 +150,8 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
   return out;
 }
 
-// y = f(x); the backward rule is g * df(x, y) elementwise. f and df are generic lambdas evaluated
-// in the tensor's own type, so the float32 loops vectorise (no round trip through double).
+// y = f(x); the backward rule is gx = df(g, x, y) elementwise. f and df are generic lambdas
+// evaluated in the tensor's own type and written as selects, so the float32 loops vectorise.
 template <typename F, typename DF>
 Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
   detail::CheckFloatTensor(a, name, "input");
@@ -161,8 +161,10 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
     using T = decltype(zero);
     const T* x = a.data<T>();
     T* y = out.data<T>();
-    ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
-      for (int i = s; i < e; ++i) y[i] = f(x[i]);
+    ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
+      const T* __restrict xs = x;
+      T* __restrict ys = y;
+      for (int i = s; i < e; ++i) ys[i] = f(xs[i]);
     });
   });
   if (!AnyRequiresGrad({a})) return out;
@@ -176,10 +178,12 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
       const T* x = x_saved.data<T>();
       const T* y = y_saved.data<T>();
       T* o = gx.data<T>();
-      ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
-        for (int i = s; i < e; ++i) {
-          o[i] = pg[i] * df(x[i], y[i]);
-        }
+      ParallelFor(0, n, kElementwiseGrain, [&, pg, x, y, o](int s, int e) {
+        const T* __restrict gs = pg;
+        const T* __restrict xs = x;
+        const T* __restrict ys = y;
+        T* __restrict os = o;
+        for (int i = s; i < e; ++i) os[i] = df(gs[i], xs[i], ys[i]);
       });
     });
     return std::vector<Tensor>{gx};
@@ -197,22 +201,22 @@ Tensor Div(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kDi
 // The lambdas below run in T = float or double, the tensor's own type.
 Tensor AddScalar(const Tensor& a, double s) {
   return Unary(a, "AddScalar", [s](auto x) { using T = decltype(x); return x + static_cast<T>(s); },
-               [](auto x, auto) { using T = decltype(x); return T(1); });
+               [](auto g, auto, auto) { return g; });
 }
 Tensor MulScalar(const Tensor& a, double s) {
   return Unary(a, "MulScalar", [s](auto x) { using T = decltype(x); return x * static_cast<T>(s); },
-               [s](auto x, auto) { using T = decltype(x); return static_cast<T>(s); });
+               [s](auto g, auto, auto) { using T = decltype(g); return g * static_cast<T>(s); });
 }
 Tensor Neg(const Tensor& a) {
-  return Unary(a, "Neg", [](auto x) { return -x; }, [](auto x, auto) { using T = decltype(x); return T(-1); });
+  return Unary(a, "Neg", [](auto x) { return -x; }, [](auto g, auto, auto) { return -g; });
 }
 Tensor Relu(const Tensor& a) {
   return Unary(a, "Relu", [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
-               [](auto x, auto) { using T = decltype(x); return x > T(0) ? T(1) : T(0); });
+               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : T(0); });
 }
 Tensor LeakyRelu(const Tensor& a, double slope) {
   return Unary(a, "LeakyRelu", [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },
-               [slope](auto x, auto) { using T = decltype(x); return x > T(0) ? T(1) : static_cast<T>(slope); });
+               [slope](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : static_cast<T>(slope) * g; });
 }
 Tensor Sigmoid(const Tensor& a) {
   return Unary(a, "Sigmoid",
@@ -220,23 +224,25 @@ Tensor Sigmoid(const Tensor& a) {
                  using T = decltype(x);
                  return x >= T(0) ? T(1) / (T(1) + std::exp(-x)) : std::exp(x) / (T(1) + std::exp(x));
                },
-               [](auto x, auto y) { using T = decltype(x); return y * (T(1) - y); });
+               [](auto g, auto, auto y) { using T = decltype(y); return g * (y * (T(1) - y)); });
 }
 Tensor Exp(const Tensor& a) {
-  return Unary(a, "Exp", [](auto x) { return std::exp(x); }, [](auto, auto y) { return y; });
+  return Unary(a, "Exp", [](auto x) { return std::exp(x); }, [](auto g, auto, auto y) { return g * y; });
 }
 Tensor Log(const Tensor& a) {
-  return Unary(a, "Log", [](auto x) { return std::log(x); }, [](auto x, auto) { using T = decltype(x); return T(1) / x; });
+  return Unary(a, "Log", [](auto x) { return std::log(x); }, [](auto g, auto x, auto) { return g / x; });
 }
 Tensor Abs(const Tensor& a) {
   return Unary(a, "Abs", [](auto x) { return std::fabs(x); },
-               [](auto x, auto) { using T = decltype(x); return x > T(0) ? T(1) : (x < T(0) ? T(-1) : T(0)); });
+               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : (x < T(0) ? -g : T(0)); });
 }
 Tensor Square(const Tensor& a) {
-  return Unary(a, "Square", [](auto x) { return x * x; }, [](auto x, auto) { using T = decltype(x); return T(2) * x; });
+  return Unary(a, "Square", [](auto x) { return x * x; },
+               [](auto g, auto x, auto) { using T = decltype(x); return g * (T(2) * x); });
 }
 Tensor Sqrt(const Tensor& a) {
-  return Unary(a, "Sqrt", [](auto x) { return std::sqrt(x); }, [](auto, auto y) { return decltype(y)(0.5) / y; });
+  return Unary(a, "Sqrt", [](auto x) { return std::sqrt(x); },
+               [](auto g, auto, auto y) { using T = decltype(y); return g * (T(0.5) / y); });
 }
 
 }  // namespace stereo::nn
