@@ -288,12 +288,44 @@ Tensor UpsampleNearest2x(const Tensor& x) {
 }
 
 namespace {
-double Unnormalize(double g, int64_t size, bool align_corners) {
-  return align_corners ? (g + 1.0) / 2.0 * static_cast<double>(size - 1)
-                       : ((g + 1.0) * static_cast<double>(size) - 1.0) / 2.0;
+// The bilinear taps of one grid point: corner (x0, y0), fractions, and which of the 4 corners
+// (00, 01, 10, 11 as dy, dx) are inside the image (zeros padding outside).
+template <typename T>
+struct Taps {
+  int64_t x0 = 0, y0 = 0;
+  T tx = 0, ty = 0;
+  bool in[4] = {false, false, false, false};
+  bool any = false;
+};
+
+template <typename T>
+Taps<T> GridTaps(T gx, T gy, int64_t h, int64_t w, bool align_corners) {
+  const T sx = align_corners ? (gx + T(1)) / T(2) * static_cast<T>(w - 1) : ((gx + T(1)) * static_cast<T>(w) - T(1)) / T(2);
+  const T sy = align_corners ? (gy + T(1)) / T(2) * static_cast<T>(h - 1) : ((gy + T(1)) * static_cast<T>(h) - T(1)) / T(2);
+  Taps<T> t;
+  // Far outside (or NaN): every tap is padding. Also keeps the integer casts below defined.
+  if (!(sx > T(-2) && sx < static_cast<T>(w) + T(1) && sy > T(-2) && sy < static_cast<T>(h) + T(1))) return t;
+  const T fx = std::floor(sx), fy = std::floor(sy);
+  t.x0 = static_cast<int64_t>(fx);
+  t.y0 = static_cast<int64_t>(fy);
+  t.tx = sx - fx;
+  t.ty = sy - fy;
+  for (int dy = 0; dy < 2; ++dy)
+    for (int dx = 0; dx < 2; ++dx) {
+      const int64_t yy = t.y0 + dy, xx = t.x0 + dx;
+      t.in[dy * 2 + dx] = yy >= 0 && yy < h && xx >= 0 && xx < w;
+      t.any = t.any || t.in[dy * 2 + dx];
+    }
+  return t;
 }
+
+// Output pixels per chunk of the pixel-parallel passes.
+constexpr int kGridGrain = 2048;
 }  // namespace
 
+// Bilinear grid_sample. Taps are computed once per output pixel and shared by all channels.
+// Forward and the grid gradient run in pixel chunks; the input gradient (a scatter) runs one chunk
+// per (batch, channel) plane in pixel order, so its sums have a fixed order.
 Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
   const char* op = "GridSample";
   detail::CheckFloatTensor(x, op, "input");
@@ -307,39 +339,32 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
   }
   const int64_t n = x.shape()[0], c = x.shape()[1], h = x.shape()[2], w = x.shape()[3];
   const int64_t oh = grid.shape()[1], ow = grid.shape()[2];
-  const int64_t pixels = oh * ow;
+  const int64_t pixels = oh * ow, plane = h * w;
   Tensor y = Tensor::Empty({n, c, oh, ow}, x.dtype());
-  // Visits the 4 bilinear taps of output pixel k of batch b: f(tap_y, tap_x, weight, dwdx, dwdy),
-  // where the derivatives are with respect to the unnormalised source coordinates.
-  auto for_taps = [=](const auto* pgrid, int64_t b, int64_t k, auto f) {
-    const double sx = Unnormalize(pgrid[(b * pixels + k) * 2], w, align_corners);
-    const double sy = Unnormalize(pgrid[(b * pixels + k) * 2 + 1], h, align_corners);
-    // Far outside (or NaN): every tap is padding. Also keeps the integer casts below defined.
-    if (!(sx > -2.0 && sx < static_cast<double>(w) + 1.0 && sy > -2.0 && sy < static_cast<double>(h) + 1.0)) return;
-    const double fx = std::floor(sx), fy = std::floor(sy);
-    const int64_t x0 = static_cast<int64_t>(fx), y0 = static_cast<int64_t>(fy);
-    const double tx = sx - fx, ty = sy - fy;
-    for (int dy = 0; dy < 2; ++dy)
-      for (int dx = 0; dx < 2; ++dx) {
-        const int64_t yy = y0 + dy, xx = x0 + dx;
-        if (yy < 0 || yy >= h || xx < 0 || xx >= w) continue;  // zeros padding
-        const double wx = dx ? tx : 1.0 - tx, wy = dy ? ty : 1.0 - ty;
-        f(yy, xx, wx * wy, (dx ? 1.0 : -1.0) * wy, (dy ? 1.0 : -1.0) * wx);
-      }
-  };
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     const T* px = x.data<T>();
     const T* pgrid = grid.data<T>();
     T* py = y.data<T>();
-    ParallelFor(0, detail::ToInt(n * c, op), 1, [&](int bgn, int end) {
+    ParallelFor(0, detail::ToInt(n * pixels, op), kGridGrain, [&](int bgn, int end) {
       for (int job = bgn; job < end; ++job) {
-        const int64_t b = job / c;
-        const T* src = px + job * h * w;
-        for (int64_t k = 0; k < pixels; ++k) {
-          double acc = 0.0;
-          for_taps(pgrid, b, k, [&](int64_t yy, int64_t xx, double wt, double, double) { acc += wt * src[yy * w + xx]; });
-          py[job * pixels + k] = static_cast<T>(acc);
+        const int64_t b = job / pixels, k = job % pixels;
+        const Taps<T> t = GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners);
+        T* out = py + b * c * pixels + k;
+        if (!t.any) {
+          for (int64_t ch = 0; ch < c; ++ch) out[ch * pixels] = T(0);
+          continue;
+        }
+        const T w00 = t.in[0] ? (T(1) - t.tx) * (T(1) - t.ty) : T(0), w01 = t.in[1] ? t.tx * (T(1) - t.ty) : T(0);
+        const T w10 = t.in[2] ? (T(1) - t.tx) * t.ty : T(0), w11 = t.in[3] ? t.tx * t.ty : T(0);
+        // Clamped corner offsets: a corner outside has weight 0 but must still be addressable.
+        const int64_t xa = std::clamp<int64_t>(t.x0, 0, w - 1), xb = std::clamp<int64_t>(t.x0 + 1, 0, w - 1);
+        const int64_t ya = std::clamp<int64_t>(t.y0, 0, h - 1), yb = std::clamp<int64_t>(t.y0 + 1, 0, h - 1);
+        const int64_t o00 = ya * w + xa, o01 = ya * w + xb, o10 = yb * w + xa, o11 = yb * w + xb;
+        const T* src = px + b * c * plane;
+        for (int64_t ch = 0; ch < c; ++ch) {
+          const T* s = src + ch * plane;
+          out[ch * pixels] = w00 * s[o00] + w01 * s[o01] + w10 * s[o10] + w11 * s[o11];
         }
       }
     });
@@ -359,11 +384,17 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
         ParallelFor(0, detail::ToInt(n * c, op), 1, [&](int bgn, int end) {
           for (int job = bgn; job < end; ++job) {
             const int64_t b = job / c;
+            const T* gp = pg + static_cast<int64_t>(job) * pixels;
+            T* dst = o + static_cast<int64_t>(job) * plane;
             for (int64_t k = 0; k < pixels; ++k) {
-              const T gv = pg[job * pixels + k];
-              for_taps(pgrid, b, k, [&](int64_t yy, int64_t xx, double wt, double, double) {
-                o[job * h * w + yy * w + xx] += static_cast<T>(wt * gv);
-              });
+              const Taps<T> t = GridTaps<T>(pgrid[2 * (b * pixels + k)], pgrid[2 * (b * pixels + k) + 1], h, w, align_corners);
+              if (!t.any) continue;
+              const T gv = gp[k];
+              const int64_t base = t.y0 * w + t.x0;
+              if (t.in[0]) dst[base] += (T(1) - t.tx) * (T(1) - t.ty) * gv;
+              if (t.in[1]) dst[base + 1] += t.tx * (T(1) - t.ty) * gv;
+              if (t.in[2]) dst[base + w] += (T(1) - t.tx) * t.ty * gv;
+              if (t.in[3]) dst[base + w + 1] += t.tx * t.ty * gv;
             }
           }
         });
@@ -371,22 +402,30 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
       if (need_grid) {
         ggrid = Tensor::Empty(gs.shape(), g.dtype());
         T* o = ggrid.data<T>();
-        const double scale_x = align_corners ? (w - 1) / 2.0 : w / 2.0;
-        const double scale_y = align_corners ? (h - 1) / 2.0 : h / 2.0;
-        ParallelFor(0, detail::ToInt(n * pixels, op), 256, [&](int bgn, int end) {
+        const T scale_x = static_cast<T>(align_corners ? (w - 1) / 2.0 : w / 2.0);
+        const T scale_y = static_cast<T>(align_corners ? (h - 1) / 2.0 : h / 2.0);
+        ParallelFor(0, detail::ToInt(n * pixels, op), kGridGrain, [&](int bgn, int end) {
           for (int job = bgn; job < end; ++job) {
             const int64_t b = job / pixels, k = job % pixels;
-            double gxs = 0.0, gys = 0.0;
-            for (int64_t ch = 0; ch < c; ++ch) {
-              const T* src = px + (b * c + ch) * h * w;
-              const double gv = pg[(b * c + ch) * pixels + k];
-              for_taps(pgrid, b, k, [&](int64_t yy, int64_t xx, double, double dwx, double dwy) {
-                gxs += gv * dwx * src[yy * w + xx];
-                gys += gv * dwy * src[yy * w + xx];
-              });
+            const Taps<T> t = GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners);
+            T gxs = 0, gys = 0;
+            if (t.any) {
+              const int64_t xa = std::clamp<int64_t>(t.x0, 0, w - 1), xb = std::clamp<int64_t>(t.x0 + 1, 0, w - 1);
+              const int64_t ya = std::clamp<int64_t>(t.y0, 0, h - 1), yb = std::clamp<int64_t>(t.y0 + 1, 0, h - 1);
+              const int64_t o00 = ya * w + xa, o01 = ya * w + xb, o10 = yb * w + xa, o11 = yb * w + xb;
+              const T m00 = t.in[0] ? T(1) : T(0), m01 = t.in[1] ? T(1) : T(0);
+              const T m10 = t.in[2] ? T(1) : T(0), m11 = t.in[3] ? T(1) : T(0);
+              for (int64_t ch = 0; ch < c; ++ch) {
+                const T* s = px + (b * c + ch) * plane;
+                const T gv = pg[(b * c + ch) * pixels + k];
+                const T v00 = m00 * s[o00], v01 = m01 * s[o01], v10 = m10 * s[o10], v11 = m11 * s[o11];
+                // d/dx: (v01 - v00)(1 - ty) + (v11 - v10) ty; d/dy: (v10 - v00)(1 - tx) + (v11 - v01) tx.
+                gxs += gv * ((v01 - v00) * (T(1) - t.ty) + (v11 - v10) * t.ty);
+                gys += gv * ((v10 - v00) * (T(1) - t.tx) + (v11 - v01) * t.tx);
+              }
             }
-            o[job * 2] = static_cast<T>(gxs * scale_x);
-            o[job * 2 + 1] = static_cast<T>(gys * scale_y);
+            o[job * 2] = gxs * scale_x;
+            o[job * 2 + 1] = gys * scale_y;
           }
         });
       }

@@ -411,5 +411,15 @@ TEST(OpsFast, UnaryOpsInFloat32) {
   ExpectFastPathsAgree([](const Inputs& in) { return Sigmoid(in[0]); }, {x});
 }
 
+TEST(OpsFast, GridSampleGradientsAndThreads) {
+  // Grid points partly outside [-1, 1] (zeros padding), several pixel chunks per batch.
+  for (bool ac : {false, true}) {
+    ExpectFastPathsAgree([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+                         {R({2, 3, 7, 9}, 95), R({2, 40, 60, 2}, 96, -1.2, 1.2)}, 1e-4);
+    ExpectGrad([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+               {R({1, 2, 4, 5}, 97), R({1, 3, 4, 2}, 98, -1.1, 1.1)}, 1e-5);
+  }
+}
+
 }  // namespace
 }  // namespace stereo::nn
