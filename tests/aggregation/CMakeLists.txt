@@ -7,3 +7,19 @@ stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregatio
 stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_scanline_test SOURCES scanline_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_stages_test SOURCES stages_test.cc LIBS stereo::aggregation)
+
+# The library's sources built again without AVX2, so the scalar fallbacks of cbca, the cross
+# arms and scanline (used on CPUs without AVX2) are checked against the same naive references.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  get_target_property(aggregation_sources stereo_aggregation SOURCES)
+  list(TRANSFORM aggregation_sources PREPEND ${PROJECT_SOURCE_DIR}/modules/aggregation/)
+  add_library(aggregation_scalar_for_test STATIC ${aggregation_sources})
+  target_compile_options(aggregation_scalar_for_test PRIVATE -mno-avx2)
+  target_include_directories(aggregation_scalar_for_test
+    PUBLIC ${PROJECT_SOURCE_DIR}/modules/aggregation/include
+    PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
+  target_link_libraries(aggregation_scalar_for_test PUBLIC stereo::core)
+  stereo_add_test(aggregation_scalar_fallback_test
+    SOURCES cbca_test.cc cross_support_test.cc scanline_test.cc
+    LIBS aggregation_scalar_for_test)
+endif()

@@ -15,7 +15,9 @@
 // thread count (each line is independent; the split is by fixed grains).
 #include "stereo/aggregation/cbca.h"
 
+#if defined(__AVX2__)
 #include <immintrin.h>
+#endif
 
 #include <algorithm>
 #include <cfloat>
@@ -126,8 +128,9 @@ LineScratch& ThreadScratch() {
 // Prefix entry `next` = entry `prev` + cell c (nd values; weight 1 when computable).
 inline void AddValues(const float* __restrict c, const double* __restrict prev,
                       double* __restrict next, int nd) {
-  const __m128 hi = _mm_set1_ps(FLT_MAX), lo = _mm_set1_ps(-FLT_MAX), one = _mm_set1_ps(1.0f);
   int k = 0;
+#if defined(__AVX2__)
+  const __m128 hi = _mm_set1_ps(FLT_MAX), lo = _mm_set1_ps(-FLT_MAX), one = _mm_set1_ps(1.0f);
   for (; k + 2 <= nd; k += 2) {
     __m128 v = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(c + k)));
     // NaN, +-FLT_MAX and +-inf weigh 0 and add +0.0, as the scalar rule does.
@@ -137,6 +140,7 @@ inline void AddValues(const float* __restrict c, const double* __restrict prev,
     _mm_storeu_pd(next + 2 * k + 2,
                   _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 2), _mm_unpackhi_pd(vd, wd)));
   }
+#endif
   for (; k < nd; ++k) {
     const float v = c[k];
     const bool ok = v < FLT_MAX && v > -FLT_MAX;
@@ -150,7 +154,29 @@ inline void AddValues(const float* __restrict c, const double* __restrict prev,
 template <typename CountT>
 inline void AddSums(const float* __restrict c, const CountT* __restrict n,
                     const double* __restrict prev, double* __restrict next, int nd) {
-  for (int k = 0; k < nd; ++k) {
+  int k = 0;
+#if defined(__AVX2__)
+  for (; k + 4 <= nd; k += 4) {
+    __m128i n4;
+    if constexpr (sizeof(CountT) == 1) {
+      int32_t bytes;
+      std::memcpy(&bytes, n + k, 4);
+      n4 = _mm_cvtepu8_epi32(_mm_cvtsi32_si128(bytes));
+    } else {
+      n4 = _mm_cvtepu16_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(n + k)));
+    }
+    const __m256d v = _mm256_cvtps_pd(_mm_loadu_ps(c + k)), w = _mm256_cvtepi32_pd(n4);
+    // unpack pairs lanes as (k, k+2 | k+1, k+3); the 128-bit halves are stored where they belong.
+    const __m256d lo = _mm256_unpacklo_pd(v, w), hi = _mm256_unpackhi_pd(v, w);
+    const __m128d p0 = _mm256_castpd256_pd128(lo), p1 = _mm256_castpd256_pd128(hi);
+    const __m128d p2 = _mm256_extractf128_pd(lo, 1), p3 = _mm256_extractf128_pd(hi, 1);
+    _mm_storeu_pd(next + 2 * k, _mm_add_pd(_mm_loadu_pd(prev + 2 * k), p0));
+    _mm_storeu_pd(next + 2 * k + 2, _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 2), p1));
+    _mm_storeu_pd(next + 2 * k + 4, _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 4), p2));
+    _mm_storeu_pd(next + 2 * k + 6, _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 6), p3));
+  }
+#endif
+  for (; k < nd; ++k) {
     next[2 * k] = prev[2 * k] + static_cast<double>(c[k]);
     next[2 * k + 1] = prev[2 * k + 1] + static_cast<double>(n[k]);
   }
@@ -164,6 +190,7 @@ inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict fa
   int32_t* __restrict off_lo = s->off_lo.data();
   int32_t* __restrict off_hi = s->off_hi.data();
   int k = 0;
+#if defined(__AVX2__)
   const __m128i lo0v = _mm_set1_epi16(static_cast<int16_t>(lo0));
   const __m128i hi0v = _mm_set1_epi16(static_cast<int16_t>(hi0));
   const __m128i iv = _mm_set1_epi32(i), i1v = _mm_set1_epi32(i + 1);
@@ -185,6 +212,7 @@ inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict fa
       col = _mm_add_epi32(col, col_step);
     }
   }
+#endif
   for (; k < nd; ++k) {
     const int lo = std::min<int>(lo0, far_lo[k]), hi = std::min<int>(hi0, far_hi[k]);
     off_lo[k] = ((i - lo) & s->mask) * row + 2 * k;
@@ -199,14 +227,17 @@ __attribute__((noinline)) void GatherSegments(const double* __restrict ring,
                                               const int32_t* __restrict off_hi, int nd,
                                               double* __restrict seg) {
   int k = 0;
+#if defined(__AVX2__)
   for (; k + 2 <= nd; k += 2) {
     const __m128d a0 = _mm_loadu_pd(ring + off_lo[k]), b0 = _mm_loadu_pd(ring + off_hi[k]);
     const __m128d a1 = _mm_loadu_pd(ring + off_lo[k + 1]), b1 = _mm_loadu_pd(ring + off_hi[k + 1]);
     _mm_storeu_pd(seg + 2 * k, _mm_sub_pd(b0, a0));
     _mm_storeu_pd(seg + 2 * k + 2, _mm_sub_pd(b1, a1));
   }
+#endif
   for (; k < nd; ++k) {
-    _mm_storeu_pd(seg + 2 * k, _mm_sub_pd(_mm_loadu_pd(ring + off_hi[k]), _mm_loadu_pd(ring + off_lo[k])));
+    seg[2 * k] = ring[off_hi[k]] - ring[off_lo[k]];
+    seg[2 * k + 1] = ring[off_hi[k] + 1] - ring[off_lo[k] + 1];
   }
 }
 
@@ -215,6 +246,7 @@ template <typename CountT>
 inline void StoreSums(const double* __restrict seg, int nd, float* __restrict c,
                       CountT* __restrict n) {
   int k = 0;
+#if defined(__AVX2__)
   for (; k + 4 <= nd; k += 4) {
     const __m256d p0 = _mm256_loadu_pd(seg + 2 * k), p1 = _mm256_loadu_pd(seg + 2 * k + 4);
     // unpack gives lanes in the order k, k+2, k+1, k+3; the 32-bit shuffles restore it.
@@ -229,6 +261,7 @@ inline void StoreSums(const double* __restrict seg, int nd, float* __restrict c,
       _mm_storel_epi64(reinterpret_cast<__m128i*>(n + k), _mm_packus_epi32(ni, ni));
     }
   }
+#endif
   for (; k < nd; ++k) {
     c[k] = static_cast<float>(seg[2 * k]);
     n[k] = static_cast<CountT>(seg[2 * k + 1]);
@@ -238,6 +271,7 @@ inline void StoreSums(const double* __restrict seg, int nd, float* __restrict c,
 // Stage-2 output of one cell: means, `empty` where the count is 0.
 inline void StoreMeans(const double* __restrict seg, int nd, float empty, float* __restrict c) {
   int k = 0;
+#if defined(__AVX2__)
   const __m128 emptyv = _mm_set1_ps(empty), zero = _mm_setzero_ps();
   for (; k + 4 <= nd; k += 4) {
     const __m256d p0 = _mm256_loadu_pd(seg + 2 * k), p1 = _mm256_loadu_pd(seg + 2 * k + 4);
@@ -249,6 +283,7 @@ inline void StoreMeans(const double* __restrict seg, int nd, float empty, float*
     const __m128 r = _mm_blendv_ps(emptyv, q, nonempty);
     _mm_storeu_ps(c + k, _mm_shuffle_ps(r, r, _MM_SHUFFLE(3, 1, 2, 0)));
   }
+#endif
   for (; k < nd; ++k) {
     const double count = seg[2 * k + 1];
     c[k] = count > 0.0 ? static_cast<float>(seg[2 * k] / count) : empty;

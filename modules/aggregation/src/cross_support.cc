@@ -1,6 +1,8 @@
 #include "stereo/aggregation/cross_support.h"
 
+#if defined(__AVX2__)
 #include <immintrin.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -78,6 +80,7 @@ struct PaddedPlanes {
   }
 };
 
+#if defined(__AVX2__)
 constexpr int kMaxChannels = 3;
 
 // Arms of the 8 pixels (x0..x0+7, y) in direction (dx, dy): the same rules as ArmLength, lane by
@@ -122,6 +125,8 @@ __m128i ArmLengths8(const PaddedPlanes& planes, int x0, int y, int dx, int dy, _
   return _mm_packs_epi32(_mm256_castsi256_si128(length), _mm256_extracti128_si256(length, 1));
 }
 
+#endif  // __AVX2__
+
 }  // namespace
 
 CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
@@ -138,8 +143,10 @@ CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
   arms.up.create(height, width, CV_16SC1);
   arms.down.create(height, width, CV_16SC1);
   const std::ptrdiff_t row_step = static_cast<std::ptrdiff_t>(width) * channels;
+#if defined(__AVX2__)
   const bool simd = width >= 8 && channels <= kMaxChannels;
   const PaddedPlanes planes(simd ? pixels : cv::Mat());
+#endif
   ParallelFor(0, height, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const float* row = pixels.ptr<float>(y);
@@ -147,6 +154,7 @@ CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
       int16_t* right = arms.right.ptr<int16_t>(y);
       int16_t* up = arms.up.ptr<int16_t>(y);
       int16_t* down = arms.down.ptr<int16_t>(y);
+#if defined(__AVX2__)
       if (simd) {
         const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         const __m256i l1 = _mm256_set1_epi32(options.l1);
@@ -165,6 +173,7 @@ CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
         }
         continue;
       }
+#endif
       for (int x = 0; x < width; ++x) {
         const float* p = row + x * channels;
         left[x] = static_cast<int16_t>(ArmLength(p, -channels, std::min(options.l1, x), channels, options));

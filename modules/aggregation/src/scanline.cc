@@ -4,7 +4,9 @@
 // (left->right + right->left, + top->bottom, + bottom->top, * 1/4) for any thread count.
 #include "stereo/aggregation/scanline.h"
 
+#if defined(__AVX2__)
 #include <immintrin.h>
+#endif
 
 #include <algorithm>
 #include <cfloat>
@@ -104,6 +106,7 @@ struct Context2 {
 float MinOf(const float* v, int n) {
   int k = 0;
   float m = v[0];
+#if defined(__AVX2__)
   if (n >= 8) {
     __m256 lanes = _mm256_loadu_ps(v);
     for (k = 8; k + 8 <= n; k += 8) lanes = _mm256_min_ps(lanes, _mm256_loadu_ps(v + k));
@@ -111,6 +114,7 @@ float MinOf(const float* v, int n) {
     const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
     m = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
   }
+#endif
   for (; k < n; ++k) m = std::min(m, v[k]);
   return m;
 }
@@ -136,11 +140,13 @@ float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restr
   const int nd = c.nd;
   const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
   const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
+  float out_min = std::numeric_limits<float>::infinity();
+  int k = 0;
+#if defined(__AVX2__)
   const __m256 p1a = _mm256_set1_ps(p1_off), p1b = _mm256_set1_ps(p1_on);
   const __m256 p2a = _mm256_set1_ps(p2_off), p2b = _mm256_set1_ps(p2_on);
   const __m256 mq = _mm256_set1_ps(minq);
   __m256 lmin = _mm256_set1_ps(std::numeric_limits<float>::infinity());
-  int k = 0;
   for (; k + 8 <= nd; k += 8) {
     int64_t bytes;
     std::memcpy(&bytes, er + k, 8);
@@ -155,12 +161,12 @@ float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restr
     _mm256_storeu_ps(l + k, v);
     lmin = _mm256_min_ps(lmin, v);
   }
-  float out_min = std::numeric_limits<float>::infinity();
   if (k > 0) {
     const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lmin), _mm256_extractf128_ps(lmin, 1));
     const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
     out_min = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
   }
+#endif
   for (; k < nd; ++k) {
     const bool on = er[k] != 0;
     const float p1 = on ? p1_on : p1_off, p2 = on ? p2_on : p2_off;
@@ -192,6 +198,7 @@ template <typename T>
 inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* buf) {
   if constexpr (std::is_same_v<T, float>) {
     int k = 0;
+#if defined(__AVX2__)
     const __m256 hi = _mm256_set1_ps(FLT_MAX), lo = _mm256_set1_ps(-FLT_MAX);
     const __m256 w = _mm256_set1_ps(worst), m = _mm256_set1_ps(cmax);
     for (; k + 8 <= nd; k += 8) {
@@ -201,6 +208,7 @@ inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* b
                                       _mm256_cmp_ps(v, w, _CMP_NEQ_OQ));
       _mm256_storeu_ps(buf + k, _mm256_blendv_ps(m, v, ok));
     }
+#endif
     for (; k < nd; ++k) buf[k] = internal::Computable(src[k], worst) ? src[k] : cmax;
   } else {
     for (int k = 0; k < nd; ++k) {
