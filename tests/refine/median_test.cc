@@ -90,6 +90,26 @@ TEST(Median, MatchesReferenceOnOddSizes) {
   EXPECT_LT(testing::CountNan(MedianFilter({3, true}, d)), testing::CountNan(d) / 20);
 }
 
+// Dense maps take the 8-pixel selection networks; a few NaN values (those blocks then go pixel
+// by pixel) and widths around the block size check the seams.
+TEST(Median, DenseMapsMatchReferenceAcrossBlockSeams) {
+  for (int width : {9, 12, 13, 21, 131}) {
+    cv::Mat d = testing::RandomDisparity(width, 23, -4.0f, 60.0f, 0.0, false, 40 + width);
+    cv::Mat sparse = d.clone();
+    sparse.at<float>(5, width / 2) = NAN;
+    sparse.at<float>(11, width - 1) = NAN;
+    sparse.at<float>(17, 0) = NAN;
+    for (int k : {3, 5}) {
+      for (bool fill : {false, true}) {
+        EXPECT_TRUE(SameMap(MedianFilter({k, fill}, d), ReferenceMedian(k, fill, d)))
+            << "dense width " << width << " k " << k << " fill " << fill;
+        EXPECT_TRUE(SameMap(MedianFilter({k, fill}, sparse), ReferenceMedian(k, fill, sparse)))
+            << "sparse width " << width << " k " << k << " fill " << fill;
+      }
+    }
+  }
+}
+
 TEST(Median, RejectsBadOptions) {
   std::string error;
   for (int k : {-3, 0, 1, 2, 4, 7}) {
