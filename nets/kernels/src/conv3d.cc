@@ -1,5 +1,5 @@
-// Convolution kernels: tiled im2col + serial GEMM per parallel chunk (double, backward-weight and
-// CPUs without AVX2; float forward / backward-data on AVX2 go to conv_slab.h).
+// Convolution kernels: tiled im2col + serial GEMM per parallel chunk, for double and for CPUs
+// without AVX2 (float on AVX2 CPUs goes to conv_slab.h for all three passes).
 //
 // Work split (fixed by the shape alone, so bit-identical for any thread count):
 //   forward          chunks = (image, group, tile of output pixels); each writes its own y tile.

@@ -22,24 +22,25 @@
 //   std::vector<float> y(s.OutputSize());
 //   Conv3dForward(s, x.data(), w.data(), bias.data(), y.data());
 //
-// Implementation. Float on AVX2+FMA CPUs (forward, backward-data, transposed forward): implicit
-// GEMM without im2col — each work item copies the input region its output tile reads into a
-// per-thread zero-padded slab (strided dimensions split into residue classes, depth taps kept in a
-// ring of planes) and a 4x24 register-blocked micro-kernel reads the taps straight from it;
-// backward-data and the transposed conv run as stride-phase (sub-pixel) sub-convolutions of the
-// same engine (no zero insertion, no col2im). Otherwise (double, backward-weight, older CPUs):
-// im2col of a bounded tile of output pixels followed by Eigen's GEMM, serial per chunk. Float
-// results therefore differ in rounding between CPUs with and without AVX2, never between thread
-// counts.
-// Workspace bound (no call allocates anything proportional to the activations): per thread, an
-// input slab of at most 2 MiB — more only when one 32-output-wide tile row needs more, i.e. about
+// Implementation. Float on AVX2+FMA CPUs (every pass): implicit GEMM without im2col — each work
+// item copies the input region its output tile reads into a per-thread zero-padded slab (strided
+// dimensions split into residue classes, depth taps kept in a ring of planes) and register-blocked
+// micro-kernels read the taps straight from it: 4x24 (output channels x pixels) for forward, 6x16
+// (weight rows x output channels) for backward-weight. Backward-data and the transposed conv run
+// as stride-phase (sub-pixel) sub-convolutions of the same engine (no zero insertion, no col2im).
+// Double and CPUs without AVX2: im2col of a bounded tile of output pixels followed by Eigen's
+// GEMM, serial per chunk. Float results therefore differ in rounding between CPUs with and without
+// AVX2, never between thread counts.
+// Workspace bound (nothing is allocated in proportion to the activations): per thread, an input
+// slab of at most 2 MiB — more only when one 32-output-wide tile row needs more, i.e. about
 // 4 * (c/groups) * kext_d * (kext_h + stride_h) * (32*stride_w + kext_w) bytes (kext =
-// dilation*(kernel-1)+1; for backward-data the roles of c and k swap and strides are 1) — plus
-// a 256 KiB output tile and 8 bytes per (input channel, tap); the im2col paths use tiles of 1-2 MB
-// per thread; plus one packed copy of the weights per call. Buffers are reused across calls.
-// Work is split by stereo::ParallelFor into chunks that depend only on the shape (output tiles for
-// forward and backward-data, input-channel chunks for backward-weight), and no reduction is split
-// across chunks, so results are bit-identical for any thread count.
+// dilation*(kernel-1)+1; for backward-data the roles of c and k swap and strides are 1) — plus a
+// 256 KiB output tile and 8 bytes per (input channel, tap); per call, one packed copy of the
+// weights, and for backward-weight 8 partial copies of dw (the fixed reduction split). The im2col
+// paths use tiles of 1-2 MB per thread. Buffers are reused across calls.
+// Work is split by stereo::ParallelFor into chunks that depend only on the shape (output tiles;
+// for backward-weight 8 fixed runs of tiles whose partial sums are added in a fixed order; input-
+// channel chunks on the im2col paths), so results are bit-identical for any thread count.
 //
 // Errors: invalid shapes (non-positive sizes, channels not divisible by groups, empty output,
 // output_padding >= stride) throw stereo::InvalidArgument naming the field and value.
