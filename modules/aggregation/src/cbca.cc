@@ -106,7 +106,6 @@ struct ArmPair {
 // are live at a time and the ring stays in L2 however long the line is.
 struct LineScratch {
   std::vector<double> ring;      // [(slot * nd + k) * 2] = sum, [+ 1] = count
-  std::vector<double> seg;       // one cell's segment (sum, count) pairs, k-major
   std::vector<int32_t> off_lo, off_hi;  // ring offsets (doubles) of a cell's two entries per k
   int mask = 0;
   void Resize(int reach, int nd) {
@@ -114,7 +113,6 @@ struct LineScratch {
     while (slots < 2 * reach + 2) slots *= 2;
     mask = slots - 1;
     ring.resize(static_cast<size_t>(slots) * nd * 2);
-    seg.resize(static_cast<size_t>(nd) * 2 + 8);
     off_lo.resize(nd + 8);
     off_hi.resize(nd + 8);
   }
@@ -220,35 +218,29 @@ inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict fa
   }
 }
 
-// seg[2k, 2k + 1] = ring entry pair at off_hi[k] minus the one at off_lo[k]. Kept out of line
-// so that its few pointers stay in registers.
-__attribute__((noinline)) void GatherSegments(const double* __restrict ring,
-                                              const int32_t* __restrict off_lo,
-                                              const int32_t* __restrict off_hi, int nd,
-                                              double* __restrict seg) {
-  int k = 0;
 #if defined(__AVX2__)
-  for (; k + 2 <= nd; k += 2) {
-    const __m128d a0 = _mm_loadu_pd(ring + off_lo[k]), b0 = _mm_loadu_pd(ring + off_hi[k]);
-    const __m128d a1 = _mm_loadu_pd(ring + off_lo[k + 1]), b1 = _mm_loadu_pd(ring + off_hi[k + 1]);
-    _mm_storeu_pd(seg + 2 * k, _mm_sub_pd(b0, a0));
-    _mm_storeu_pd(seg + 2 * k + 2, _mm_sub_pd(b1, a1));
-  }
-#endif
-  for (; k < nd; ++k) {
-    seg[2 * k] = ring[off_hi[k]] - ring[off_lo[k]];
-    seg[2 * k + 1] = ring[off_hi[k] + 1] - ring[off_lo[k] + 1];
-  }
+// Segment pairs (sum, count) of disparities k..k+3 as ring entry pair at off_hi minus the one at
+// off_lo: p0 = (s_k, n_k, s_k+1, n_k+1), p1 = (s_k+2, n_k+2, s_k+3, n_k+3).
+inline void Segments4(const double* __restrict ring, const int32_t* __restrict off_lo,
+                      const int32_t* __restrict off_hi, int k, __m256d* p0, __m256d* p1) {
+  auto pair = [&](int j) {
+    return _mm_sub_pd(_mm_loadu_pd(ring + off_hi[j]), _mm_loadu_pd(ring + off_lo[j]));
+  };
+  *p0 = _mm256_insertf128_pd(_mm256_castpd128_pd256(pair(k)), pair(k + 1), 1);
+  *p1 = _mm256_insertf128_pd(_mm256_castpd128_pd256(pair(k + 2)), pair(k + 3), 1);
 }
+#endif
 
-// Stage-1 output of one cell from its segment pairs: float sums and counts.
+// Stage-1 output of one cell from its segments: float sums and counts.
 template <typename CountT>
-inline void StoreSums(const double* __restrict seg, int nd, float* __restrict c,
-                      CountT* __restrict n) {
+void StoreSums(const double* __restrict ring, const int32_t* __restrict off_lo,
+               const int32_t* __restrict off_hi, int nd, float* __restrict c,
+               CountT* __restrict n) {
   int k = 0;
 #if defined(__AVX2__)
   for (; k + 4 <= nd; k += 4) {
-    const __m256d p0 = _mm256_loadu_pd(seg + 2 * k), p1 = _mm256_loadu_pd(seg + 2 * k + 4);
+    __m256d p0, p1;
+    Segments4(ring, off_lo, off_hi, k, &p0, &p1);
     // unpack gives lanes in the order k, k+2, k+1, k+3; the 32-bit shuffles restore it.
     const __m128 sf = _mm256_cvtpd_ps(_mm256_unpacklo_pd(p0, p1));
     _mm_storeu_ps(c + k, _mm_shuffle_ps(sf, sf, _MM_SHUFFLE(3, 1, 2, 0)));
@@ -263,18 +255,20 @@ inline void StoreSums(const double* __restrict seg, int nd, float* __restrict c,
   }
 #endif
   for (; k < nd; ++k) {
-    c[k] = static_cast<float>(seg[2 * k]);
-    n[k] = static_cast<CountT>(seg[2 * k + 1]);
+    c[k] = static_cast<float>(ring[off_hi[k]] - ring[off_lo[k]]);
+    n[k] = static_cast<CountT>(ring[off_hi[k] + 1] - ring[off_lo[k] + 1]);
   }
 }
 
 // Stage-2 output of one cell: means, `empty` where the count is 0.
-inline void StoreMeans(const double* __restrict seg, int nd, float empty, float* __restrict c) {
+void StoreMeans(const double* __restrict ring, const int32_t* __restrict off_lo,
+                const int32_t* __restrict off_hi, int nd, float empty, float* __restrict c) {
   int k = 0;
 #if defined(__AVX2__)
   const __m128 emptyv = _mm_set1_ps(empty), zero = _mm_setzero_ps();
   for (; k + 4 <= nd; k += 4) {
-    const __m256d p0 = _mm256_loadu_pd(seg + 2 * k), p1 = _mm256_loadu_pd(seg + 2 * k + 4);
+    __m256d p0, p1;
+    Segments4(ring, off_lo, off_hi, k, &p0, &p1);
     const __m256d sum = _mm256_unpacklo_pd(p0, p1), count = _mm256_unpackhi_pd(p0, p1);
     // Double quotient rounded once to float, as static_cast<float>(sum / count); 0 / 0 lanes
     // are replaced by `empty`.
@@ -285,8 +279,9 @@ inline void StoreMeans(const double* __restrict seg, int nd, float empty, float*
   }
 #endif
   for (; k < nd; ++k) {
-    const double count = seg[2 * k + 1];
-    c[k] = count > 0.0 ? static_cast<float>(seg[2 * k] / count) : empty;
+    const double sum = ring[off_hi[k]] - ring[off_lo[k]];
+    const double count = ring[off_hi[k] + 1] - ring[off_lo[k] + 1];
+    c[k] = count > 0.0 ? static_cast<float>(sum / count) : empty;
   }
 }
 
@@ -304,7 +299,6 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
                const int16_t* far_hi, std::ptrdiff_t far_step, int reach, float empty,
                LineScratch* s) {
   double* __restrict ring = s->ring.data();
-  double* __restrict seg = s->seg.data();
   const int32_t* __restrict off_lo = s->off_lo.data();
   const int32_t* __restrict off_hi = s->off_hi.data();
   const size_t row = static_cast<size_t>(nd) * 2;
@@ -321,10 +315,9 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
     }
     SegmentOffsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
                    far_hi + i * far_step, nd, s);
-    GatherSegments(ring, off_lo, off_hi, nd, seg);
     const size_t cell = static_cast<size_t>(i) * step;
-    if (Final) StoreMeans(seg, nd, empty, cells + cell);
-    else StoreSums(seg, nd, cells + cell, counts + cell);
+    if (Final) StoreMeans(ring, off_lo, off_hi, nd, empty, cells + cell);
+    else StoreSums(ring, off_lo, off_hi, nd, cells + cell, counts + cell);
   }
 }
 
