@@ -31,13 +31,7 @@ constexpr const char* kUsage =
 int Dispatch(const std::string& command, int argc, char** argv) {
   using namespace stereo::cli;
   if (command == "match") return RunMatch(argc, argv);
-  if (command == "eval") {
-#ifdef STEREO_HAVE_EVAL
-    return RunEval(argc, argv);
-#else
-    throw stereo::Error("eval is not available: this build lacks stereo::datasets or the metrics");
-#endif
-  }
+  if (command == "eval") return RunEval(argc, argv);
   if (command == "stages") return RunStages(argc, argv);
   if (command == "presets") return RunPresets(argc, argv);
   if (command == "viz") return RunViz(argc, argv);

@@ -6,19 +6,11 @@
 #include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
 
-// The modules are declared here rather than through their headers so that this file builds with
-// whichever modules exist (apps/CMakeLists.txt defines STEREO_HAVE_<MODULE> for each).
-namespace stereo {
-#ifdef STEREO_HAVE_CENSUS
-namespace census { void RegisterCensusStages(StageRegistry* registry); }
-#endif
-#ifdef STEREO_HAVE_AGGREGATION
-namespace aggregation { void RegisterAggregationStages(StageRegistry* registry); }
-#endif
-#ifdef STEREO_HAVE_REFINE
-namespace refine { void RegisterRefineStages(StageRegistry* registry); }
-#endif
+#include "stereo/aggregation/aggregation.h"
+#include "stereo/census/census.h"
+#include "stereo/refine/refine.h"
 
+namespace stereo {
 namespace {
 
 struct PresetDefinition {
@@ -61,19 +53,7 @@ std::vector<UnavailablePreset>& Unavailable() {
 
 }  // namespace
 
-std::vector<std::string> BuiltinModules() {
-  std::vector<std::string> modules;
-#ifdef STEREO_HAVE_CENSUS
-  modules.push_back("census");
-#endif
-#ifdef STEREO_HAVE_AGGREGATION
-  modules.push_back("aggregation");
-#endif
-#ifdef STEREO_HAVE_REFINE
-  modules.push_back("refine");
-#endif
-  return modules;
-}
+std::vector<std::string> BuiltinModules() { return {"census", "aggregation", "refine"}; }
 
 void RegisterBuiltinStages() {
   std::lock_guard<std::mutex> lock(Mutex());
@@ -81,18 +61,13 @@ void RegisterBuiltinStages() {
   if (done) return;
   done = true;
   StageRegistry& registry = StageRegistry::Global();
-#ifdef STEREO_HAVE_CENSUS
   census::RegisterCensusStages(&registry);
-#endif
-#ifdef STEREO_HAVE_AGGREGATION
   aggregation::RegisterAggregationStages(&registry);
-#endif
-#ifdef STEREO_HAVE_REFINE
   refine::RegisterRefineStages(&registry);
-#endif
   PresetRegistry& presets = PresetRegistry::Global();
   for (const PresetDefinition& p : kPresets) {
-    // A preset is offered only when it builds: every stage exists and accepts its options.
+    // A preset is offered only when it builds (every stage exists and accepts its options), so
+    // a broken preset definition shows up in `stereo presets` instead of failing every command.
     try {
       BuildPipeline(ParsePipelineSpec(p.spec), registry);
       presets.Add(p.name, p.spec, p.description);

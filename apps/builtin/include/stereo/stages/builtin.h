@@ -4,8 +4,8 @@
 //   stereo::Pipeline p = stereo::BuildPipeline(stereo::ResolvePipelineSpec("sgm"),
 //                                              stereo::StageRegistry::Global());
 //
-// The stereo::stages target links whichever stage modules the build has (census, aggregation,
-// refine); presets whose stages are missing are not registered but listed by UnavailablePresets().
+// The stereo::stages target links the stage modules (census, aggregation, refine). A preset whose
+// spec does not build (a definition error) is not registered but listed by UnavailablePresets().
 #pragma once
 
 #include <string>
@@ -20,7 +20,7 @@ void RegisterBuiltinStages();
 // Modules compiled into this build, e.g. {"census", "aggregation", "refine"}.
 std::vector<std::string> BuiltinModules();
 
-// Presets known to the toolkit but not registered because this build lacks a stage they use.
+// Presets known to the toolkit but not registered because their spec does not build.
 struct UnavailablePreset {
   std::string name, spec, reason;
 };
