@@ -14,7 +14,7 @@ backward-weight). GFLOP/s and peak_fraction are for the forward pass; the peak i
 binary's FMA micro-benchmark (median over its per-op runs) when --ours is given (PyTorch has
 none), else reported as null.
 Non-convolution ops (lsp_k3_d*, gwc_volume_g40, concat_volume_c12, trilinear_up4, softmax_d192,
-log_softmax_d192, grid_sample_disp, relu_3d, add_3d, mul_bcast_3d) are written the way LaC/GwcNet's
+log_softmax_d192, sum_d192, grid_sample_disp, relu_3d, add_3d, mul_bcast_3d) are written the way LaC/GwcNet's
 PyTorch code computes them (LSP: F.normalize + shifted products; the volumes: GwcNet's
 build_gwc_volume / build_concat_volume loops); their gflops/peak_fraction are 0 and
 fwd_gbps/bwd_gbps give the minimal bytes moved per second. --only OP runs one op.
@@ -203,10 +203,22 @@ def other_ops_table(quick, runs):
     table.append(("log_softmax_d192", lambda: bench_generic(
         "log_softmax_d192", runs, [rand((1, 4 * disp, ih, iw), -5, 5)], lambda t: F.log_softmax(t[0], dim=1),
         "%s dim 1" % dims((1, 4 * disp, ih, iw)))))
+    table.append(("sum_d192", lambda: bench_generic(
+        "sum_d192", runs, [rand((1, 4 * disp, ih, iw))], lambda t: t[0].sum(1),
+        "%s dim 1" % dims((1, 4 * disp, ih, iw)))))
+    def disparity_grid():
+        """Each pixel's own position (2 samples per pixel) plus a uniform +-3 px offset, as LaC's
+        refinement samples the disparity at learned offsets (align_corners=True coordinates)."""
+        ys = torch.arange(ih, dtype=torch.float32).view(ih, 1).expand(ih, 2 * iw)
+        xs = (torch.arange(2 * iw) // 2).to(torch.float32).view(1, 2 * iw).expand(ih, 2 * iw)
+        sx = xs + rand((ih, 2 * iw), -3, 3)
+        sy = ys + rand((ih, 2 * iw), -3, 3)
+        return torch.stack([sx / (iw - 1) * 2 - 1, sy / (ih - 1) * 2 - 1], -1).unsqueeze(0).contiguous()
+
     table.append(("grid_sample_disp", lambda: bench_generic(
-        "grid_sample_disp", runs, [rand((1, 1, ih, iw), 0, 48), rand((1, ih, 2 * iw, 2), -1.05, 1.05)],
+        "grid_sample_disp", runs, [rand((1, 1, ih, iw), 0, 48), disparity_grid()],
         lambda t: F.grid_sample(t[0], t[1], mode="bilinear", padding_mode="zeros", align_corners=True),
-        "%s grid %s align_corners=1" % (dims((1, 1, ih, iw)), dims((1, ih, 2 * iw, 2))))))
+        "%s grid %s (own pixel +-3 px) align_corners=1" % (dims((1, 1, ih, iw)), dims((1, ih, 2 * iw, 2))))))
     act = (1, 32, disp, fh, fw)
     table.append(("relu_3d", lambda: bench_generic(
         "relu_3d", runs, [rand(act)], lambda t: F.relu(t[0]), dims(act))))

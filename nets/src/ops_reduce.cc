@@ -43,8 +43,15 @@ Tensor SumAll(const Tensor& a, double scale, const char* name) {
     const T* x = a.data<T>();
     std::vector<double> partial((n + kGrain - 1) / kGrain + 1, 0.0);
     ParallelFor(0, n, kGrain, [&](int b, int e) {
+      // 8 interleaved partial sums (a fixed order) instead of one long dependency chain.
+      double lanes[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      int i = b;
+      for (; i + 8 <= e; i += 8) {
+        for (int j = 0; j < 8; ++j) lanes[j] += static_cast<double>(x[i + j]);
+      }
       double s = 0.0;
-      for (int i = b; i < e; ++i) s += x[i];
+      for (; i < e; ++i) s += x[i];
+      for (double v : lanes) s += v;
       partial[b / kGrain] = s;
     });
     double total = 0.0;
@@ -71,12 +78,32 @@ Tensor SumDim(const Tensor& a, int dim, bool keep_dim, bool mean, const char* na
     using T = decltype(zero);
     const T* x = a.data<T>();
     T* o = out.data<T>();
-    ParallelFor(0, detail::ToInt(s.outer * s.inner, name), 256, [&](int b, int e) {
-      for (int idx = b; idx < e; ++idx) {
-        const int64_t i = idx / s.inner, j = idx % s.inner;
-        double acc = 0.0;
-        for (int64_t k = 0; k < s.size; ++k) acc += x[(i * s.size + k) * s.inner + j];
-        o[idx] = static_cast<T>(acc * scale);
+    if (s.inner == 1) {
+      ParallelFor(0, detail::ToInt(s.outer, name), 256, [&](int b, int e) {
+        for (int64_t i = b; i < e; ++i) {
+          double acc = 0.0;
+          for (int64_t k = 0; k < s.size; ++k) acc += x[i * s.size + k];
+          o[i] = static_cast<T>(acc * scale);
+        }
+      });
+      return;
+    }
+    // Blocks of contiguous output columns: each column still sums its k values in order (so the
+    // result is that of the per-column loop), but the rows are read contiguously.
+    constexpr int64_t kBlock = 256;
+    const int64_t blocks = (s.inner + kBlock - 1) / kBlock;
+    ParallelFor(0, detail::ToInt(s.outer * blocks, name), 1, [&](int b, int e) {
+      double acc[kBlock];
+      for (int job = b; job < e; ++job) {
+        const int64_t i = job / blocks, j0 = (job % blocks) * kBlock;
+        const int64_t n = std::min(kBlock, s.inner - j0);
+        for (int64_t j = 0; j < n; ++j) acc[j] = 0.0;
+        for (int64_t k = 0; k < s.size; ++k) {
+          const T* row = x + (i * s.size + k) * s.inner + j0;
+          for (int64_t j = 0; j < n; ++j) acc[j] += static_cast<double>(row[j]);
+        }
+        T* orow = o + i * s.inner + j0;
+        for (int64_t j = 0; j < n; ++j) orow[j] = static_cast<T>(acc[j] * scale);
       }
     });
   });

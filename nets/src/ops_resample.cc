@@ -299,7 +299,7 @@ struct Taps {
 };
 
 template <typename T>
-Taps<T> GridTaps(T gx, T gy, int64_t h, int64_t w, bool align_corners) {
+[[gnu::always_inline]] inline Taps<T> GridTaps(T gx, T gy, int64_t h, int64_t w, bool align_corners) {
   const T sx = align_corners ? (gx + T(1)) / T(2) * static_cast<T>(w - 1) : ((gx + T(1)) * static_cast<T>(w) - T(1)) / T(2);
   const T sy = align_corners ? (gy + T(1)) / T(2) * static_cast<T>(h - 1) : ((gy + T(1)) * static_cast<T>(h) - T(1)) / T(2);
   Taps<T> t;
@@ -347,8 +347,9 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
     const T* pgrid = grid.data<T>();
     T* py = y.data<T>();
     ParallelFor(0, detail::ToInt(n * pixels, op), kGridGrain, [&](int bgn, int end) {
-      for (int job = bgn; job < end; ++job) {
-        const int64_t b = job / pixels, k = job % pixels;
+      int64_t b = bgn / pixels, k = bgn % pixels;  // advanced incrementally: no division per pixel
+      for (int job = bgn; job < end; ++job, ++k) {
+        if (k == pixels) k = 0, ++b;
         const Taps<T> t = GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners);
         T* out = py + b * c * pixels + k;
         if (!t.any) {
@@ -405,8 +406,9 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
         const T scale_x = static_cast<T>(align_corners ? (w - 1) / 2.0 : w / 2.0);
         const T scale_y = static_cast<T>(align_corners ? (h - 1) / 2.0 : h / 2.0);
         ParallelFor(0, detail::ToInt(n * pixels, op), kGridGrain, [&](int bgn, int end) {
-          for (int job = bgn; job < end; ++job) {
-            const int64_t b = job / pixels, k = job % pixels;
+          int64_t b = bgn / pixels, k = bgn % pixels;
+          for (int job = bgn; job < end; ++job, ++k) {
+            if (k == pixels) k = 0, ++b;
             const Taps<T> t = GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners);
             T gxs = 0, gys = 0;
             if (t.any) {

@@ -421,5 +421,32 @@ TEST(OpsFast, GridSampleGradientsAndThreads) {
   }
 }
 
+TEST(OpsFast, SumOverDimMatchesNaive) {
+  // inner 300 (> one 256-column block), inner 1 (last dim), and a middle dim.
+  const std::vector<std::pair<Shape, int>> cases{{{2, 7, 300}, 1}, {{3, 5, 37}, 2}, {{2, 3, 4, 5, 6}, 2}};
+  for (const auto& [shape, dim] : cases) {
+    const Tensor x = R(shape, 100);
+    int64_t outer = 1, inner = 1;
+    for (int i = 0; i < dim; ++i) outer *= shape[i];
+    for (size_t i = dim + 1; i < shape.size(); ++i) inner *= shape[i];
+    const std::vector<double> v = x.ToDoubleVector();
+    std::vector<double> want(static_cast<size_t>(outer * inner), 0.0);
+    for (int64_t o = 0; o < outer; ++o)
+      for (int64_t k = 0; k < shape[dim]; ++k)
+        for (int64_t i = 0; i < inner; ++i) want[o * inner + i] += v[(o * shape[dim] + k) * inner + i];
+    ExpectClose(Sum(x, dim).ToDoubleVector(), want, 1e-15, "sum f64");
+    ExpectClose(Sum(x.To(DType::kF32), dim).ToDoubleVector(), want, 1e-6, "sum f32");
+    std::vector<double> mean = want;
+    for (double& m : mean) m /= static_cast<double>(shape[dim]);
+    ExpectClose(Mean(x, dim, true).ToDoubleVector(), mean, 1e-15, "mean f64");
+    ExpectFastPathsAgree([dim = dim](const Inputs& in) { return Sum(in[0], dim); }, {x});
+  }
+  const Tensor big = R({3, 70001}, 101);
+  double total = 0;
+  for (double e : big.ToDoubleVector()) total += e;
+  EXPECT_NEAR(Sum(big).item(), total, 1e-9);
+  ExpectFastPathsAgree([](const Inputs& in) { return Sum(in[0]); }, {big});
+}
+
 }  // namespace
 }  // namespace stereo::nn

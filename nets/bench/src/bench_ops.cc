@@ -112,11 +112,26 @@ void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results) {
                      {rand({1, 4 * disp, ih, iw}, -5, 5)},
                      [](const std::vector<Tensor>& in) { return LogSoftmax(in[0], 1); }});
   }
-  // LaC's refinement samples the full-resolution disparity at 2 learned offsets per pixel.
+  // GwcNet's disparity regression reduces the probabilities over the disparity dim.
+  if (wanted("sum_d192")) {
+    cases.push_back({"sum_d192", Dims({1, 4 * disp, ih, iw}) + " dim 1", {rand({1, 4 * disp, ih, iw})},
+                     [](const std::vector<Tensor>& in) { return Sum(in[0], 1); }});
+  }
+  // LaC's refinement samples the full-resolution disparity at 2 learned offsets per pixel: grid
+  // points at each pixel's own position plus a uniform offset of up to +-3 pixels (align_corners).
   if (wanted("grid_sample_disp")) {
+    Tensor grid = Tensor::Empty({1, ih, 2 * iw, 2});
+    float* pg = grid.data<float>();
+    for (long y = 0; y < ih; ++y)
+      for (long x = 0; x < 2 * iw; ++x) {
+        const double sx = static_cast<double>(x / 2) + rng.Uniform(-3.0, 3.0);
+        const double sy = static_cast<double>(y) + rng.Uniform(-3.0, 3.0);
+        pg[(y * 2 * iw + x) * 2] = static_cast<float>(sx / static_cast<double>(iw - 1) * 2.0 - 1.0);
+        pg[(y * 2 * iw + x) * 2 + 1] = static_cast<float>(sy / static_cast<double>(ih - 1) * 2.0 - 1.0);
+      }
     cases.push_back({"grid_sample_disp", Dims({1, 1, ih, iw}) + " grid " + Dims({1, ih, 2 * iw, 2}) +
-                                             " align_corners=1",
-                     {rand({1, 1, ih, iw}, 0, 48), rand({1, ih, 2 * iw, 2}, -1.05, 1.05)},
+                                             " (own pixel +-3 px) align_corners=1",
+                     {rand({1, 1, ih, iw}, 0, 48), grid},
                      [](const std::vector<Tensor>& in) { return GridSample(in[0], in[1], true); }});
   }
   // Elementwise ops on a 3-D hourglass activation (they dominate training at full resolution).

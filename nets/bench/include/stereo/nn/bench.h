@@ -17,7 +17,7 @@ namespace stereo::nn::kernels {
 // The peak is measured in the same run by an AVX2 FMA micro-benchmark on the same threads.
 // Convolutions: gflops/peak_fraction are for the forward pass; bwd_ms is backward-data +
 // backward-weight. Other ops (lsp_k3_d*, gwc_volume_g40, concat_volume_c12, trilinear_up4,
-// softmax_d192, log_softmax_d192, grid_sample_disp, relu_3d, add_3d, mul_bcast_3d): gflops and
+// softmax_d192, log_softmax_d192, sum_d192, grid_sample_disp, relu_3d, add_3d, mul_bcast_3d): gflops and
 // peak_fraction are 0, fwd_gbps/bwd_gbps are the minimal bytes moved per second, and bwd_ms times the
 // op's recorded backward rule alone.
 // *_cpu_ms are process CPU times and cpu_peak_fraction the forward's GFLOP per CPU-second over the
