@@ -63,7 +63,9 @@ int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArm
     return count;
   };
   cv::Mat changed(height, width + 1, CV_32SC1, cv::Scalar(0)), voters(height, width + 1, CV_32SC1);
-  cv::Mat bins(height, width, CV_32SC1);  // bin of each pixel of the previous map, -1 = none
+  // Bin of each pixel of the previous map; num_bins (a dummy bin that never wins) = none, so the
+  // vote loop needs no test.
+  cv::Mat bins(height, width, CV_32SC1);
   int filled = 0;
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     const cv::Mat previous = disparity->clone();
@@ -74,55 +76,61 @@ int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArm
       voters_row[0] = 0;
       for (int x = 0; x < width; ++x) {
         const double bin = std::round(static_cast<double>(row[x])) - min_disparity;
-        bin_row[x] = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins ? static_cast<int>(bin) : -1;
-        voters_row[x + 1] = voters_row[x] + (bin_row[x] >= 0 ? 1 : 0);
+        const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
+        bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
+        voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
       }
     }
     std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
-      std::vector<int> votes(num_bins, 0);
-      std::vector<double> sums(num_bins, 0.0);
-      std::vector<int> touched;
+      std::vector<int> votes(num_bins + 1, 0);
       int count = 0;
       for (int y = y_begin; y < y_end; ++y) {
         for (int x = 0; x < width; ++x) {
           if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
-          if (region_count(voters, y, x) <= options.tau_s) continue;
+          // Voters in the region: the vote total S.
+          const int total = region_count(voters, y, x);
+          if (total <= options.tau_s) continue;
           if (iteration > 0 && region_count(changed, y, x) == 0) continue;
-          int total = 0;
-          touched.clear();
           const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
           const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
+          auto segment = [&](int yy, int* x0, int* x1) {
+            *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
+            *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
+          };
           for (int yy = y0; yy <= y1; ++yy) {
-            const float* row = previous.ptr<float>(yy);
             const int* bin_row = bins.ptr<int>(yy);
-            const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
-            const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
-            for (int xx = x0; xx <= x1; ++xx) {
-              const int b = bin_row[xx];
-              if (b < 0) continue;
-              if (votes[b] == 0) touched.push_back(b);
-              ++votes[b];
-              sums[b] += row[xx];
-              ++total;
+            int x0, x1;
+            segment(yy, &x0, &x1);
+            for (int xx = x0; xx <= x1; ++xx) ++votes[bin_row[xx]];
+                current = b;
+                run = 0;
+              }
+              ++run;
             }
+            votes[current] += run;
           }
-          int winner = -1;
-          for (int b : touched) {
-            if (winner < 0 || votes[b] > votes[winner] || (votes[b] == votes[winner] && b < winner)) {
-              winner = b;
+          int winner = 0;  // most votes, ties: the lower bin
+          for (int b = 1; b < num_bins; ++b) {
+            if (votes[b] > votes[winner]) winner = b;
+          }
+          if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
+            // The winner's values summed in region order, as a per-bin running sum would.
+            double sum = 0.0;
+            for (int yy = y0; yy <= y1; ++yy) {
+              const float* row = previous.ptr<float>(yy);
+              const int* bin_row = bins.ptr<int>(yy);
+              int x0, x1;
+              segment(yy, &x0, &x1);
+              for (int xx = x0; xx <= x1; ++xx) {
+                if (bin_row[xx] == winner) sum += row[xx];
+              }
             }
-          }
-          if (total > options.tau_s &&
-              static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
-            disparity->ptr<float>(y)[x] = static_cast<float>(sums[winner] / votes[winner]);
+            disparity->ptr<float>(y)[x] = static_cast<float>(sum / votes[winner]);
             if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
             ++count;
           }
-          for (int b : touched) {
-            votes[b] = 0;
-            sums[b] = 0.0;
-          }
+          std::fill(votes.begin(), votes.end(), 0);
         }
       }
       filled_per_chunk[y_begin / internal::kRowGrain] = count;
