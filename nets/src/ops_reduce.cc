@@ -20,12 +20,18 @@ Tensor ExpandAlong(const Tensor& g, const Shape& shape, const DimSplit& s, doubl
     using T = decltype(zero);
     const T* pg = g.data<T>();
     T* o = out.data<T>();
-    ParallelFor(0, detail::ToInt(s.outer, "Sum"), detail::kRowGrain, [&](int b, int e) {
-      for (int64_t i = b; i < e; ++i) {
-        for (int64_t k = 0; k < s.size; ++k) {
-          for (int64_t j = 0; j < s.inner; ++j) {
-            o[(i * s.size + k) * s.inner + j] = static_cast<T>(pg[i * s.inner + j] * scale);
-          }
+    // One chunk per group of (outer, k) rows, so a single outer index still spreads over threads.
+    const T tscale = static_cast<T>(scale);
+    const int64_t rows = s.outer * s.size;
+    const int grain = static_cast<int>(std::max<int64_t>(1, detail::kElementwiseGrain / std::max<int64_t>(s.inner, 1)));
+    ParallelFor(0, detail::ToInt(rows, "Sum"), grain, [&](int b, int e) {
+      for (int64_t r = b; r < e; ++r) {
+        const T* src = pg + (r / s.size) * s.inner;
+        T* dst = o + r * s.inner;
+        if (scale == 1.0) {
+          std::copy(src, src + s.inner, dst);
+        } else {
+          for (int64_t j = 0; j < s.inner; ++j) dst[j] = src[j] * tscale;
         }
       }
     });
