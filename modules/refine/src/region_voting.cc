@@ -103,12 +103,6 @@ int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArm
             int x0, x1;
             segment(yy, &x0, &x1);
             for (int xx = x0; xx <= x1; ++xx) ++votes[bin_row[xx]];
-                current = b;
-                run = 0;
-              }
-              ++run;
-            }
-            votes[current] += run;
           }
           int winner = 0;  // most votes, ties: the lower bin
           for (int b = 1; b < num_bins; ++b) {
