@@ -11,6 +11,7 @@
 #endif
 
 #include "sgm_internal.h"
+#include "sgm_rings.h"
 #include "stereo/core/parallel.h"
 
 namespace stereo::aggregation::sgm_internal {
@@ -55,26 +56,7 @@ inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
 template <int kDirs, typename SumT, bool kAdaptive>
 void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                   std::vector<uint8_t>* done) {
-  const size_t row_elems = static_cast<size_t>(p.width) * p.stride;
-  std::vector<std::vector<uint16_t>> rings(kDirs);
-  std::vector<std::vector<uint16_t>> ring_mins(kDirs);
-  for (int t = 0; t < kDirs; ++t) {
-    const int slots = p.dirs[t].di + 1;
-    rings[t].assign(p.dirs[t].di == 0 ? 2 * p.stride : slots * row_elems, 0xFFFF);
-    ring_mins[t].assign(p.dirs[t].di == 0 ? 2 : static_cast<size_t>(slots) * p.width, 0);
-  }
-  std::vector<uint16_t> zero(p.stride, 0xFFFF);
-  std::fill(zero.begin() + kPad, zero.begin() + kPad + p.ndp, uint16_t{0});
-  // Local copies for the pixel loop (the compiler reloads vector members after every store).
-  Direction dirs[kDirs];
-  uint16_t* ring_data[kDirs];
-  uint16_t* ring_min_data[kDirs];
-  for (int t = 0; t < kDirs; ++t) {
-    dirs[t] = p.dirs[t];
-    ring_data[t] = rings[t].data();
-    ring_min_data[t] = ring_mins[t].data();
-  }
-  const uint16_t* zero_costs = zero.data() + kPad;
+  PathRings<uint16_t, kDirs> rings(p, p.ndp, kPad);
   alignas(32) uint16_t c[1024 + 16];
   alignas(32) SumT sums[1024 + 16];
   const bool direct = std::is_same_v<SumT, uint16_t> && p.nd % 16 == 0;
@@ -90,24 +72,7 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
     (*done)[y] = 1;
     // Streamed stores are weakly ordered: fence them before the row lock is released.
     struct Fence { ~Fence() { _mm_sfence(); } } fence;
-    // Row pointers of every direction's ring for this row (no divisions in the pixel loop).
-    uint16_t* prev_row[kDirs];
-    uint16_t* cur_row[kDirs];
-    uint16_t* prev_mins[kDirs];
-    uint16_t* cur_mins[kDirs];
-    bool row_starts[kDirs];
-    for (int t = 0; t < kDirs; ++t) {
-      const Direction& r = p.dirs[t];
-      if (r.di == 0) continue;
-      const int slots = r.di + 1;
-      row_starts[t] = i - r.di < 0;
-      const size_t prev_slot = static_cast<size_t>(row_starts[t] ? 0 : (i - r.di) % slots);
-      const size_t cur_slot = static_cast<size_t>(i % slots);
-      prev_row[t] = rings[t].data() + prev_slot * row_elems + kPad;
-      cur_row[t] = rings[t].data() + cur_slot * row_elems + kPad;
-      prev_mins[t] = ring_mins[t].data() + prev_slot * p.width;
-      cur_mins[t] = ring_mins[t].data() + cur_slot * p.width;
-    }
+    rings.BeginRow(i);
     // Raw row pointers: the typed accessors check the type on every call (not inlined).
     const char* in_row = static_cast<const char*>(p.in->raw()) + static_cast<size_t>(y) * p.width * in_bytes;
     char* out_row = static_cast<char*>(out->raw()) + static_cast<size_t>(y) * p.width * out_bytes;
@@ -138,35 +103,15 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
       const __m256i vp2 = _mm256_set1_epi16(static_cast<short>(p.p2));
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
-        const Direction& r = dirs[t];
-        const int pi = i - r.di, pj = j - r.dj;
-        uint16_t minp;
-        bool starts;
-        if (r.di == 0) {
-          starts = pj < 0;
-          lp[t] = starts ? zero_costs : ring_data[t] + (pj & 1) * p.stride + kPad;
-          minp = starts ? 0 : ring_min_data[t][pj & 1];
-          l[t] = ring_data[t] + (j & 1) * p.stride + kPad;
-          minl[t] = &ring_min_data[t][j & 1];
-        } else {
-          starts = row_starts[t] || pj < 0 || pj >= p.width;
-          lp[t] = starts ? zero_costs : prev_row[t] + static_cast<size_t>(pj) * p.stride;
-          minp = starts ? 0 : prev_mins[t][pj];
-          l[t] = cur_row[t] + static_cast<size_t>(j) * p.stride;
-          minl[t] = &cur_mins[t][j];
-        }
+        const auto step = rings.At(t, j);
+        lp[t] = step.prev;
+        l[t] = step.cur;
+        minl[t] = step.cur_min;
         if constexpr (kAdaptive) {
-          uint32_t p2 = p.p2;
-          if (!starts) {
-            const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
-            p2 = p.p2_table[std::abs(static_cast<int>(p.gray[static_cast<size_t>(y) * p.width + x]) -
-                                     static_cast<int>(p.gray[static_cast<size_t>(yp) * p.width + xp]))];
-          }
+          const uint32_t p2 = step.starts ? p.p2 : AdaptiveP2(p, backward, y, x, step.pi, step.pj);
           vp2_dir[t] = _mm256_set1_epi16(static_cast<short>(p2));
-        } else {
-          (void)pi;
         }
-        vminp[t] = _mm256_set1_epi16(static_cast<short>(minp));
+        vminp[t] = _mm256_set1_epi16(static_cast<short>(step.prev_min));
         vmin[t] = _mm256_set1_epi16(-1);
       }
       uint16_t* dst16 = direct ? reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd : nullptr;

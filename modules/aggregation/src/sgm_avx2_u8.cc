@@ -14,6 +14,7 @@
 #endif
 
 #include "sgm_internal.h"
+#include "sgm_rings.h"
 #include "stereo/core/parallel.h"
 
 namespace stereo::aggregation::sgm_internal {
@@ -23,19 +24,6 @@ namespace {
 
 constexpr int kPrefetchPixels = 12;
 constexpr int kPad8 = 32;  // guard bytes before and after each pixel's path costs (0xFF)
-
-// A 64-byte aligned byte buffer (the chunk loads and stores are then never split).
-struct AlignedBytes {
-  struct Free { void operator()(uint8_t* p) const { std::free(p); } };
-  std::unique_ptr<uint8_t, Free> data;
-  explicit AlignedBytes(size_t n, uint8_t fill) {
-    const size_t rounded = (n + 63) / 64 * 64;
-    data.reset(static_cast<uint8_t*>(std::aligned_alloc(64, rounded)));
-    if (!data) throw std::bad_alloc();
-    std::memset(data.get(), fill, rounded);
-  }
-  uint8_t* get() const { return data.get(); }
-};
 
 // Horizontal minimum of 32 unsigned bytes.
 inline uint8_t MinEpu8(__m256i v) {
@@ -49,29 +37,10 @@ template <int kDirs, bool kAdaptive>
 void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                  std::vector<uint8_t>* done) {
   const int ndp = (p.nd + 31) / 32 * 32;
-  const int stride = ndp + 2 * kPad8;
-  const size_t row_elems = static_cast<size_t>(p.width) * stride;
-  // Per direction: a ring of (di + 1) rows of path costs (horizontal: 2 pixels) and minima.
-  std::vector<AlignedBytes> rings;
-  std::vector<std::vector<uint8_t>> ring_mins(kDirs);
-  uint8_t* ring_data[kDirs];
-  uint8_t* ring_min_data[kDirs];
-  Direction dirs[kDirs];
-  for (int t = 0; t < kDirs; ++t) {
-    dirs[t] = p.dirs[t];
-    const int slots = dirs[t].di + 1;
-    rings.emplace_back(dirs[t].di == 0 ? 2 * static_cast<size_t>(stride) : slots * row_elems, 0xFF);
-    ring_mins[t].assign(dirs[t].di == 0 ? 2 : static_cast<size_t>(slots) * p.width, 0);
-    ring_data[t] = rings[t].get();
-    ring_min_data[t] = ring_mins[t].data();
-  }
-  // L before a path starts: 0 on every lane, guards 0xFF.
-  AlignedBytes zero(stride, 0xFF);
-  std::memset(zero.get() + kPad8, 0, ndp);
-  const uint8_t* zero_costs = zero.get() + kPad8;
+  PathRings<uint8_t, kDirs> rings(p, ndp, kPad8);
   // Staging for pixels whose curve is not a whole number of chunks: min(c, Cmax), pad lanes 0xFF
   // (they then stay 0xFF in L and act as the upper guard of the last disparity).
-  AlignedBytes staged(ndp, 0xFF);
+  AlignedArray<uint8_t> staged(ndp, 0xFF);
   alignas(32) uint16_t sums[1024 + 32];
   const bool direct = p.nd % 32 == 0;
   const __m256i vcmax = _mm256_set1_epi8(static_cast<char>(p.cmax));
@@ -87,22 +56,7 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
     const bool add = (*done)[y] != 0;
     (*done)[y] = 1;
     struct Fence { ~Fence() { _mm_sfence(); } } fence;  // streamed stores before the unlock
-    uint8_t* prev_row[kDirs];
-    uint8_t* cur_row[kDirs];
-    uint8_t* prev_mins[kDirs];
-    uint8_t* cur_mins[kDirs];
-    bool row_starts[kDirs];
-    for (int t = 0; t < kDirs; ++t) {
-      if (dirs[t].di == 0) continue;
-      const int slots = dirs[t].di + 1;
-      row_starts[t] = i - dirs[t].di < 0;
-      const size_t prev_slot = static_cast<size_t>(row_starts[t] ? 0 : (i - dirs[t].di) % slots);
-      const size_t cur_slot = static_cast<size_t>(i % slots);
-      prev_row[t] = ring_data[t] + prev_slot * row_elems + kPad8;
-      cur_row[t] = ring_data[t] + cur_slot * row_elems + kPad8;
-      prev_mins[t] = ring_min_data[t] + prev_slot * p.width;
-      cur_mins[t] = ring_min_data[t] + cur_slot * p.width;
-    }
+    rings.BeginRow(i);
     const uint8_t* in_row = static_cast<const uint8_t*>(p.in->raw()) + static_cast<size_t>(y) * p.width * in_bytes;
     char* out_row = static_cast<char*>(out->raw()) + static_cast<size_t>(y) * p.width * out_bytes;
     for (int j = 0; j < p.width; ++j) {
@@ -128,35 +82,15 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
       __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
-        const Direction& r = dirs[t];
-        const int pi = i - r.di, pj = j - r.dj;
-        uint8_t minp;
-        bool starts;
-        if (r.di == 0) {
-          starts = pj < 0;
-          lp[t] = starts ? zero_costs : ring_data[t] + (pj & 1) * stride + kPad8;
-          minp = starts ? 0 : ring_min_data[t][pj & 1];
-          l[t] = ring_data[t] + (j & 1) * stride + kPad8;
-          minl[t] = &ring_min_data[t][j & 1];
-        } else {
-          starts = row_starts[t] || pj < 0 || pj >= p.width;
-          lp[t] = starts ? zero_costs : prev_row[t] + static_cast<size_t>(pj) * stride;
-          minp = starts ? 0 : prev_mins[t][pj];
-          l[t] = cur_row[t] + static_cast<size_t>(j) * stride;
-          minl[t] = &cur_mins[t][j];
-        }
+        const auto step = rings.At(t, j);
+        lp[t] = step.prev;
+        l[t] = step.cur;
+        minl[t] = step.cur_min;
         if constexpr (kAdaptive) {
-          uint32_t p2 = p.p2;
-          if (!starts) {
-            const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
-            p2 = p.p2_table[std::abs(static_cast<int>(p.gray[static_cast<size_t>(y) * p.width + x]) -
-                                     static_cast<int>(p.gray[static_cast<size_t>(yp) * p.width + xp]))];
-          }
+          const uint32_t p2 = step.starts ? p.p2 : AdaptiveP2(p, backward, y, x, step.pi, step.pj);
           vp2_dir[t] = _mm256_set1_epi8(static_cast<char>(p2));
-        } else {
-          (void)pi;
         }
-        vminp[t] = _mm256_set1_epi8(static_cast<char>(minp));
+        vminp[t] = _mm256_set1_epi8(static_cast<char>(step.prev_min));
         vmin[t] = _mm256_set1_epi8(-1);
       }
       uint16_t* dst16 = direct ? reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd : sums;

@@ -1,0 +1,134 @@
+// Private to the AVX2 SGM sweeps (sgm_avx2.cc: 16-bit path costs, sgm_avx2_u8.cc: 8-bit): the
+// path costs a sweep keeps per direction, and the per-pixel lookup of "the previous pixel on the
+// path" that both kernels do before their chunk loops.
+//
+// Direction t with step (di, dj) keeps a ring of di + 1 rows of path costs and minima (the
+// horizontal direction, di == 0, only 2 pixels). Each pixel's costs sit between `pad` guard
+// elements holding the type's maximum, so a kernel may read one element before and after them.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <new>
+#include <vector>
+
+#include "sgm_internal.h"
+
+namespace stereo::aggregation::sgm_internal {
+
+// A `fill`-initialised, 64-byte aligned array (whole-chunk loads and stores never split a cache
+// line).
+template <typename T>
+class AlignedArray {
+ public:
+  AlignedArray(size_t n, T fill) {
+    const size_t bytes = (n * sizeof(T) + 63) / 64 * 64;
+    data_.reset(static_cast<T*>(std::aligned_alloc(64, bytes)));
+    if (!data_) throw std::bad_alloc();
+    std::fill(data_.get(), data_.get() + bytes / sizeof(T), fill);
+  }
+  T* get() const { return data_.get(); }
+
+ private:
+  struct Free { void operator()(T* p) const { std::free(p); } };
+  std::unique_ptr<T, Free> data_;
+};
+
+template <typename T, int kDirs>
+class PathRings {
+ public:
+  static constexpr T kGuard = std::numeric_limits<T>::max();
+
+  // What a kernel needs for direction t at one pixel.
+  struct Step {
+    const T* prev;  // L(p - r, .) (or the start costs, all 0, where the path starts here)
+    T prev_min;     // min_k L(p - r, k) (0 where the path starts)
+    T* cur;         // where L(p, .) goes
+    T* cur_min;     // where min_k L(p, k) goes
+    bool starts;    // p - r is outside the image
+    int pi, pj;     // p - r in sweep coordinates
+  };
+
+  // `lanes`: the padded number of disparities; `pad`: guard elements on each side.
+  PathRings(const Problem& p, int lanes, int pad)
+      : width_(p.width), pad_(pad), stride_(lanes + 2 * pad),
+        start_(static_cast<size_t>(stride_), kGuard) {
+    std::fill(start_.get() + pad, start_.get() + pad + lanes, T{0});
+    const size_t row = static_cast<size_t>(width_) * stride_;
+    for (int t = 0; t < kDirs; ++t) {
+      dirs_[t] = p.dirs[t];
+      const int slots = dirs_[t].di + 1;
+      rings_.emplace_back(dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * row, kGuard);
+      mins_.emplace_back(dirs_[t].di == 0 ? 2 : static_cast<size_t>(slots) * width_, T{0});
+    }
+  }
+
+  // Row pointers of every direction for sweep row i (no divisions in the pixel loop).
+  void BeginRow(int i) {
+    i_ = i;
+    const size_t row = static_cast<size_t>(width_) * stride_;
+    for (int t = 0; t < kDirs; ++t) {
+      if (dirs_[t].di == 0) continue;
+      const int slots = dirs_[t].di + 1;
+      row_starts_[t] = i - dirs_[t].di < 0;
+      const size_t prev_slot = static_cast<size_t>(row_starts_[t] ? 0 : (i - dirs_[t].di) % slots);
+      const size_t cur_slot = static_cast<size_t>(i % slots);
+      prev_row_[t] = rings_[t].get() + prev_slot * row + pad_;
+      cur_row_[t] = rings_[t].get() + cur_slot * row + pad_;
+      prev_mins_[t] = mins_[t].data() + prev_slot * width_;
+      cur_mins_[t] = mins_[t].data() + cur_slot * width_;
+    }
+  }
+
+  // Direction t at sweep pixel j of the current row.
+  Step At(int t, int j) {
+    const Direction& r = dirs_[t];
+    Step s;
+    s.pi = i_ - r.di;
+    s.pj = j - r.dj;
+    const T* start = start_.get() + pad_;
+    if (r.di == 0) {
+      T* ring = rings_[t].get() + pad_;
+      s.starts = s.pj < 0;
+      s.prev = s.starts ? start : ring + (s.pj & 1) * stride_;
+      s.prev_min = s.starts ? T{0} : mins_[t][s.pj & 1];
+      s.cur = ring + (j & 1) * stride_;
+      s.cur_min = &mins_[t][j & 1];
+    } else {
+      s.starts = row_starts_[t] || s.pj < 0 || s.pj >= width_;
+      s.prev = s.starts ? start : prev_row_[t] + static_cast<size_t>(s.pj) * stride_;
+      s.prev_min = s.starts ? T{0} : prev_mins_[t][s.pj];
+      s.cur = cur_row_[t] + static_cast<size_t>(j) * stride_;
+      s.cur_min = &cur_mins_[t][j];
+    }
+    return s;
+  }
+
+ private:
+  int width_, pad_, stride_;
+  int i_ = 0;
+  AlignedArray<T> start_;  // L before a path starts: 0 on every lane, guards max
+  Direction dirs_[kDirs];
+  std::vector<AlignedArray<T>> rings_;
+  std::vector<std::vector<T>> mins_;
+  T* prev_row_[kDirs] = {};
+  T* cur_row_[kDirs] = {};
+  T* prev_mins_[kDirs] = {};
+  T* cur_mins_[kDirs] = {};
+  bool row_starts_[kDirs] = {};
+};
+
+// P2(p, r) of sgm.h for adaptive_p2 at image pixel (y, x) of a sweep; (pi, pj) = p - r in sweep
+// coordinates, inside the image.
+inline uint32_t AdaptiveP2(const Problem& p, bool backward, int y, int x, int pi, int pj) {
+  const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
+  const int g = p.gray[static_cast<size_t>(y) * p.width + x];
+  const int gp = p.gray[static_cast<size_t>(yp) * p.width + xp];
+  return p.p2_table[std::abs(g - gp)];
+}
+
+}  // namespace stereo::aggregation::sgm_internal
