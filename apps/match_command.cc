@@ -120,13 +120,15 @@ int RunMatch(int argc, char** argv) {
       std::printf("tiling    %d band(s) of up to %d rows, %d overlap rows\n", tiled.num_bands, tiled.band_rows,
                   tiled.overlap_rows);
     }
-    std::printf("%-18s %10s %14s\n", "stage", "wall ms", "peak RSS");
-    double total = 0.0;
+    std::printf("%-18s %10s %10s %14s\n", "stage", "wall ms", "cpu ms", "peak RSS");
+    double total = 0.0, total_cpu = 0.0;  // cpu: all threads of the process
     for (const StageTiming& t : tiled.timings) {
-      std::printf("%-18s %10.1f %14s\n", t.name.c_str(), t.wall_ms, FormatBytes(t.peak_rss_bytes).c_str());
+      std::printf("%-18s %10.1f %10.1f %14s\n", t.name.c_str(), t.wall_ms, t.cpu_ms,
+                  FormatBytes(t.peak_rss_bytes).c_str());
       total += t.wall_ms;
+      total_cpu += t.cpu_ms;
     }
-    std::printf("%-18s %10.1f %14s\n", "total", total, FormatBytes(PeakRssBytes()).c_str());
+    std::printf("%-18s %10.1f %10.1f %14s\n", "total", total, total_cpu, FormatBytes(PeakRssBytes()).c_str());
     std::printf("density   %.1f%% valid\n", 100.0 * frame.disparity.Density());
     if (!output.empty()) std::printf("wrote     %s\n", output.c_str());
     if (!color.empty()) std::printf("wrote     %s\n", color.c_str());

@@ -58,6 +58,7 @@ void AddTimings(const std::vector<StageTiming>& band, std::vector<StageTiming>* 
   }
   for (size_t i = 0; i < band.size() && i < total->size(); ++i) {
     (*total)[i].wall_ms += band[i].wall_ms;
+    (*total)[i].cpu_ms += band[i].cpu_ms;
     (*total)[i].peak_rss_bytes = band[i].peak_rss_bytes;
   }
 }
