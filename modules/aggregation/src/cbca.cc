@@ -106,16 +106,26 @@ struct ArmPair {
 // are live at a time and the ring stays in L2 however long the line is.
 struct LineScratch {
   std::vector<double> ring;      // [(slot * nd + k) * 2] = sum, [+ 1] = count
-  std::vector<int32_t> off_lo, off_hi;  // ring offsets (doubles) of a cell's two entries per k
-  int mask = 0;
+  std::vector<double> ring2;     // the second stage's ring of a fused pass
+  std::vector<float> mean;       // one cell's stage-2 means in a fused pass
+  // Ring offsets (doubles) of a cell's two entries per k, for the last reach + 1 cells (a fused
+  // pass reuses a cell's offsets reach cells later), each block off_stride long.
+  std::vector<int32_t> off_lo, off_hi;
+  int mask = 0, off_stride = 0, off_cells = 0;
   void Resize(int reach, int nd) {
     int slots = 1;
     while (slots < 2 * reach + 2) slots *= 2;
     mask = slots - 1;
     ring.resize(static_cast<size_t>(slots) * nd * 2);
-    off_lo.resize(nd + 8);
-    off_hi.resize(nd + 8);
+    ring2.resize(ring.size());
+    mean.resize(nd);
+    off_stride = nd + 8;
+    off_cells = reach + 1;
+    off_lo.resize(static_cast<size_t>(off_stride) * off_cells);
+    off_hi.resize(off_lo.size());
   }
+  int32_t* OffLo(int i) { return &off_lo[static_cast<size_t>(i % off_cells) * off_stride]; }
+  int32_t* OffHi(int i) { return &off_hi[static_cast<size_t>(i % off_cells) * off_stride]; }
 };
 
 LineScratch& ThreadScratch() {
@@ -183,16 +193,15 @@ inline void AddSums(const float* __restrict c, const CountT* __restrict n,
 // Ring offsets of entries (i - lo) and (i + hi + 1) for every k, where lo = min(lo0, far_lo[k]),
 // hi = min(hi0, far_hi[k]).
 inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict far_lo,
-                           const int16_t* __restrict far_hi, int nd, LineScratch* s) {
+                           const int16_t* __restrict far_hi, int nd, int ring_mask,
+                           int32_t* __restrict off_lo, int32_t* __restrict off_hi) {
   const int row = 2 * nd;
-  int32_t* __restrict off_lo = s->off_lo.data();
-  int32_t* __restrict off_hi = s->off_hi.data();
   int k = 0;
 #if defined(__AVX2__)
   const __m128i lo0v = _mm_set1_epi16(static_cast<int16_t>(lo0));
   const __m128i hi0v = _mm_set1_epi16(static_cast<int16_t>(hi0));
   const __m128i iv = _mm_set1_epi32(i), i1v = _mm_set1_epi32(i + 1);
-  const __m128i maskv = _mm_set1_epi32(s->mask), rowv = _mm_set1_epi32(row);
+  const __m128i maskv = _mm_set1_epi32(ring_mask), rowv = _mm_set1_epi32(row);
   __m128i col = _mm_setr_epi32(0, 2, 4, 6);
   const __m128i col_step = _mm_set1_epi32(8);
   for (; k + 8 <= nd; k += 8) {
@@ -213,8 +222,8 @@ inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict fa
 #endif
   for (; k < nd; ++k) {
     const int lo = std::min<int>(lo0, far_lo[k]), hi = std::min<int>(hi0, far_hi[k]);
-    off_lo[k] = ((i - lo) & s->mask) * row + 2 * k;
-    off_hi[k] = ((i + hi + 1) & s->mask) * row + 2 * k;
+    off_lo[k] = ((i - lo) & ring_mask) * row + 2 * k;
+    off_hi[k] = ((i + hi + 1) & ring_mask) * row + 2 * k;
   }
 }
 
@@ -299,8 +308,8 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
                const int16_t* far_hi, std::ptrdiff_t far_step, int reach, float empty,
                LineScratch* s) {
   double* __restrict ring = s->ring.data();
-  const int32_t* __restrict off_lo = s->off_lo.data();
-  const int32_t* __restrict off_hi = s->off_hi.data();
+  int32_t* __restrict off_lo = s->OffLo(0);
+  int32_t* __restrict off_hi = s->OffHi(0);
   const size_t row = static_cast<size_t>(nd) * 2;
   const int mask = s->mask;
   std::fill(ring, ring + row, 0.0);
@@ -314,11 +323,52 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
       else AddValues(cells + cell, prev, next, nd);
     }
     SegmentOffsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
-                   far_hi + i * far_step, nd, s);
+                   far_hi + i * far_step, nd, mask, off_lo, off_hi);
     const size_t cell = static_cast<size_t>(i) * step;
     if (Final) StoreMeans(ring, off_lo, off_hi, nd, empty, cells + cell);
     else StoreSums(ring, off_lo, off_hi, nd, cells + cell, counts + cell);
   }
+}
+
+// Stage 2 of one pass followed by stage 1 of the next along the same line (both use this
+// direction's segments): cells hold stage-1 sums with their counts and end up holding the next
+// pass's stage-1 sums and counts, as LineStage<true> then LineStage<false> would leave them.
+// The means go straight into the second ring; cell j gets its new sums `reach` cells later,
+// once the second ring reaches j + reach + 1, reusing the segment offsets computed for it (both
+// rings map prefix entries to the same slots). In place: cell j is written after entry j + 1 of
+// the first ring (the last to read it) was made.
+template <typename CountT>
+void FusedLineStage(int len, int nd, float* cells, CountT* counts, size_t step,
+                    const int16_t* near_lo, const int16_t* near_hi, size_t arm_step,
+                    const int16_t* far_lo, const int16_t* far_hi, std::ptrdiff_t far_step,
+                    int reach, LineScratch* s) {
+  double* __restrict ring = s->ring.data();
+  double* __restrict ring2 = s->ring2.data();
+  float* __restrict mean = s->mean.data();
+  const size_t row = static_cast<size_t>(nd) * 2;
+  const int mask = s->mask;
+  std::fill(ring, ring + row, 0.0);
+  std::fill(ring2, ring2 + row, 0.0);
+  int made = 1;  // entries [0, made) of the first ring exist
+  auto emit = [&](int j) {
+    const size_t cell = static_cast<size_t>(j) * step;
+    StoreSums(ring2, s->OffLo(j), s->OffHi(j), nd, cells + cell, counts + cell);
+  };
+  for (int i = 0; i < len; ++i) {
+    for (const int need = std::min(len, i + reach + 1); made <= need; ++made) {
+      const size_t cell = static_cast<size_t>(made - 1) * step;
+      AddSums(cells + cell, counts + cell, ring + ((made - 1) & mask) * row,
+              ring + (made & mask) * row, nd);
+    }
+    int32_t* off_lo = s->OffLo(i);
+    int32_t* off_hi = s->OffHi(i);
+    SegmentOffsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
+                   far_hi + i * far_step, nd, mask, off_lo, off_hi);
+    StoreMeans(ring, off_lo, off_hi, nd, FLT_MAX, mean);
+    AddValues(mean, ring2 + (i & mask) * row, ring2 + ((i + 1) & mask) * row, nd);
+    if (i >= reach) emit(i - reach);
+  }
+  for (int j = std::max(0, len - reach); j < len; ++j) emit(j);
 }
 
 template <typename CountT>
@@ -327,49 +377,67 @@ void RunPasses(const CbcaOptions& options, const ArmPair& horizontal, const ArmP
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
   float* cells = volume->data<float>();
   const size_t cell = static_cast<size_t>(nd);
-  auto rows = [&](bool final_stage, float empty) {
+  // kind 0: stage 1, 1: stage 2, 2: stage 2 fused with the next pass's stage 1.
+  auto rows = [&](int kind, float empty) {
     ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
       LineScratch& s = ThreadScratch();
       s.Resize(options.l1, nd);
       for (int y = y0; y < y1; ++y) {
         const size_t first = static_cast<size_t>(y) * w * cell;
         const size_t arms = static_cast<size_t>(y) * w;
-        auto run = [&](auto stage) {
-          stage(w, nd, cells + first, counts + first, cell, &horizontal.near_lo[arms],
-                &horizontal.near_hi[arms], 1, horizontal.FarLo(y, 0, dmin),
-                horizontal.FarHi(y, 0, dmin), -1, options.l1, empty, &s);
-        };
-        if (final_stage) run(LineStage<true, CountT>); else run(LineStage<false, CountT>);
+        const int16_t* near_lo = &horizontal.near_lo[arms];
+        const int16_t* near_hi = &horizontal.near_hi[arms];
+        const int16_t* far_lo = horizontal.FarLo(y, 0, dmin);
+        const int16_t* far_hi = horizontal.FarHi(y, 0, dmin);
+        if (kind == 2) {
+          FusedLineStage(w, nd, cells + first, counts + first, cell, near_lo, near_hi, 1, far_lo,
+                         far_hi, -1, options.l1, &s);
+        } else if (kind == 1) {
+          LineStage<true>(w, nd, cells + first, counts + first, cell, near_lo, near_hi, 1, far_lo,
+                          far_hi, -1, options.l1, empty, &s);
+        } else {
+          LineStage<false>(w, nd, cells + first, counts + first, cell, near_lo, near_hi, 1, far_lo,
+                           far_hi, -1, options.l1, empty, &s);
+        }
       }
     });
   };
-  auto columns = [&](bool final_stage, float empty) {
+  auto columns = [&](int kind, float empty) {
     ParallelFor(0, w, kColumnGrain, [&](int x0, int x1) {
       LineScratch& s = ThreadScratch();
       s.Resize(options.l1, nd);
+      const size_t step = static_cast<size_t>(w) * cell;
+      const std::ptrdiff_t far_step = vertical.stride;
       for (int x = x0; x < x1; ++x) {
         const size_t first = static_cast<size_t>(x) * cell;
-        auto run = [&](auto stage) {
-          stage(h, nd, cells + first, counts + first, static_cast<size_t>(w) * cell,
-                &vertical.near_lo[x], &vertical.near_hi[x], static_cast<size_t>(w),
-                vertical.FarLo(0, x, dmin), vertical.FarHi(0, x, dmin), vertical.stride, options.l1, empty,
-                &s);
-        };
-        if (final_stage) run(LineStage<true, CountT>); else run(LineStage<false, CountT>);
+        const int16_t* near_lo = &vertical.near_lo[x];
+        const int16_t* near_hi = &vertical.near_hi[x];
+        const int16_t* far_lo = vertical.FarLo(0, x, dmin);
+        const int16_t* far_hi = vertical.FarHi(0, x, dmin);
+        const size_t arm_step = static_cast<size_t>(w);
+        if (kind == 2) {
+          FusedLineStage(h, nd, cells + first, counts + first, step, near_lo, near_hi, arm_step,
+                         far_lo, far_hi, far_step, options.l1, &s);
+        } else if (kind == 1) {
+          LineStage<true>(h, nd, cells + first, counts + first, step, near_lo, near_hi, arm_step,
+                          far_lo, far_hi, far_step, options.l1, empty, &s);
+        } else {
+          LineStage<false>(h, nd, cells + first, counts + first, step, near_lo, near_hi, arm_step,
+                           far_lo, far_hi, far_step, options.l1, empty, &s);
+        }
       }
     });
   };
-  for (int it = 0; it < options.iterations; ++it) {
-    // FLT_MAX marks empty supports between passes; the float similarity worst value is lowest().
-    const float empty = similarity && it + 1 == options.iterations ? -FLT_MAX : FLT_MAX;
-    if (it % 2 == 0) {
-      rows(false, empty);
-      columns(true, empty);
-    } else {
-      columns(false, empty);
-      rows(true, empty);
-    }
-  }
+  // Pass t runs stage 1 along rows (t even) or columns (t odd) and stage 2 along the other
+  // direction, which is the direction of pass t + 1's stage 1: those two are fused.
+  auto along = [&](bool use_rows, int kind, float empty) {
+    if (use_rows) rows(kind, empty); else columns(kind, empty);
+  };
+  along(true, 0, FLT_MAX);
+  for (int it = 0; it + 1 < options.iterations; ++it) along(it % 2 == 1, 2, FLT_MAX);
+  // FLT_MAX marks empty supports between passes; the float similarity worst value is lowest().
+  const int last = options.iterations - 1;
+  along(last % 2 == 1, 1, similarity ? -FLT_MAX : FLT_MAX);
 }
 
 void CheckSizes(const CostVolume& volume, const Image& left, const Image& right,
