@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "stereo/core/error.h"
+#include "stereo/core/frame.h"
 #include "stereo/core/parallel.h"
 #include "test_volumes.h"
 
@@ -93,6 +94,36 @@ TEST(Scanline, MatchesMeiRecursionOnOddSizes) {
     }
     // float accumulation along paths of up to 131 steps vs double
     EXPECT_LT(err, 1e-5) << CostTypeName(in.type());
+  }
+}
+
+// The in-place schedule works in bands of 16 rows with bottom -> top checkpoints: heights below,
+// at and around band multiples, a float volume with non-computable cells, against the naive
+// recursion; the in-place call and the stage give the out-of-place result bit for bit.
+TEST(Scanline, InPlaceBandsMatchReferenceForAnyHeight) {
+  ScanlineOptions o;
+  o.pi1 = 1.5f;
+  o.pi2 = 6.0f;
+  for (int height : {1, 2, 15, 16, 17, 32, 33, 50}) {
+    const Image left = BlockyImage(29, height, 3, 7, 10.0f), right = BlockyImage(29, height, 3, 8, 10.0f);
+    const CostVolume in = RandomVolume<float>(29, height, -2, 9, 2.0, 11 + height, 0.1);
+    CostVolume out;
+    AggregateScanline(Context{}, in, left, right, o, &out);
+    const std::vector<double> ref = NaiveScanline(in, left, right, o);
+    double err = 0;
+    for (size_t i = 0; i < ref.size(); ++i) {
+      err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+    }
+    EXPECT_LT(err, 1e-5) << "height " << height;
+    CostVolume inplace = in;
+    AggregateScanlineInPlace(Context{}, left, right, o, &inplace);
+    EXPECT_EQ(std::memcmp(inplace.raw(), out.raw(), out.size_bytes()), 0) << "height " << height;
+    StereoFrame frame;
+    frame.left = left;
+    frame.right = right;
+    frame.cost = in;
+    ScanlineStage(o).Run(Context{}, &frame);
+    EXPECT_EQ(std::memcmp(frame.cost.raw(), out.raw(), out.size_bytes()), 0) << "height " << height;
   }
 }
 

@@ -1,6 +1,7 @@
-// Scanline optimisation: horizontal directions per row (parallel over rows), vertical ones per
-// block of columns (parallel over blocks), each direction's path costs kept for one pixel (rows)
-// or one row of the block (columns). Additions into the output happen in a fixed order
+// Scanline optimisation in place: the four directions' path costs are combined row by row and
+// written over the costs, with the bottom -> top paths recomputed per band of rows from sparse
+// checkpoints (see AggregateScanlineInPlace), so no second volume is needed. Work is split by
+// fixed column blocks and row chunks; additions into the output happen in a fixed order
 // (left->right + right->left, + top->bottom, + bottom->top, * 1/4) for any thread count.
 #include "stereo/aggregation/scanline.h"
 
@@ -218,134 +219,240 @@ inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* b
   return buf;
 }
 
-}  // namespace
+// Rows per band of the in-place schedule: the bottom -> top paths are recomputed band by band
+// from checkpoints every kBand rows, so the extra memory is ~(2 * kBand + H / kBand) image rows
+// of path costs instead of a second volume.
+constexpr int kBand = 16;
 
-void AggregateScanline(const Context& context, const CostVolume& in, const Image& left,
-                       const Image& right, const ScanlineOptions& options, CostVolume* out) {
+void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
+                         const ScanlineOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("scanline: " + error);
-  if (in.empty()) throw InvalidArgument("scanline: the input cost volume is empty");
-  if (in.polarity() != Polarity::kCost) {
+  if (volume.empty()) throw InvalidArgument("scanline: the input cost volume is empty");
+  if (volume.polarity() != Polarity::kCost) {
     throw InvalidArgument("scanline: needs a cost volume (lower is better), got a similarity volume");
   }
-  if (out == &in) throw InvalidArgument("scanline: the output volume must not be the input volume");
-  const int w = in.width(), h = in.height(), nd = in.num_disparities();
+  const int w = volume.width(), h = volume.height();
   if (left.width() != w || left.height() != h || right.width() != w || right.height() != h ||
       left.channels() != right.channels()) {
     throw InvalidArgument("scanline: the images must have the volume's size " + std::to_string(w) +
                           "x" + std::to_string(h) + " and the same channel count");
   }
-  const size_t cells = in.num_elements();
-  CheckMemoryBudget(context, cells * sizeof(float),
-                    "scanline float volume " + std::to_string(w) + "x" + std::to_string(h) + "x" +
-                        std::to_string(nd));
+}
+
+}  // namespace
+
+// Schedule (every value as the four-volume definition computes it, additions in its order
+// ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4):
+//   1. bottom -> top over all rows, parallel over column blocks, keeping the path costs of rows
+//      kBand, 2 kBand, ... as checkpoints;
+//   2. bands of kBand rows from the top: per column block, the band's bottom -> top costs again
+//      from the checkpoint below it and its top -> bottom costs (carried from the band above);
+//      then per row both horizontal directions and the sum, written over the row's costs, which
+//      no later step reads.
+void AggregateScanlineInPlace(const Context& context, const Image& left, const Image& right,
+                              const ScanlineOptions& options, CostVolume* volume) {
+  CheckScanlineInputs(*volume, left, right, options);
+  if (volume->type() != CostType::kF32) {
+    throw InvalidArgument(std::string("scanline: in-place optimisation needs a float32 volume, got ") +
+                          CostTypeName(volume->type()));
+  }
+  const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
+  const int num_bands = (h + kBand - 1) / kBand;
+  const size_t path = static_cast<size_t>(nd) + 2;  // padded path costs of one pixel
+  const size_t image_paths = path * w;
+  CheckMemoryBudget(context, (2 * kBand + num_bands) * image_paths * sizeof(float),
+                    "scanline path costs of " + std::to_string(2 * kBand + num_bands) + " rows of " +
+                        std::to_string(w) + "x" + std::to_string(nd));
   Context2 c;
   const EdgeFlags left_edges(left.pixels, options.tau), right_edges(right.pixels, options.tau);
-  const ReversedFlags right_x(right_edges.ex, w, h, in.min_disparity(), nd);
-  const ReversedFlags right_y(right_edges.ey, w, h, in.min_disparity(), nd);
+  const ReversedFlags right_x(right_edges.ex, w, h, volume->min_disparity(), nd);
+  const ReversedFlags right_y(right_edges.ey, w, h, volume->min_disparity(), nd);
   c.left = &left_edges;
   c.right_x = &right_x;
   c.right_y = &right_y;
   c.w = w;
   c.h = h;
   c.nd = nd;
-  c.dmin = in.min_disparity();
+  c.dmin = volume->min_disparity();
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
     c.p1[i] = options.pi1 / divisors[i];
     c.p2[i] = options.pi2 / divisors[i];
   }
-  out->Reset(w, h, in.min_disparity(), nd, CostType::kF32, Polarity::kCost);
-  float* o = out->data<float>();
-  auto at = [&](int y, int x) { return (static_cast<size_t>(y) * w + x) * nd; };
+  float* vol = volume->data<float>();
+  const float worst = FLT_MAX;
+  auto at = [&](int y, int x) { return vol + (static_cast<size_t>(y) * w + x) * nd; };
 
-  internal::DispatchType(in, [&](auto tag) {
-    using T = decltype(tag);
-    const T* src = in.data<T>();
-    const T worst = static_cast<T>(in.WorstValue());
-    // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
-    // per-row maxima combine in any order).
-    std::vector<float> row_max(h, 0.0f);
-    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y) {
-        float m = 0.0f;
-        const T* p = src + at(y, 0);
-        for (size_t i = 0; i < static_cast<size_t>(w) * nd; ++i) {
-          if (internal::Computable(p[i], worst)) m = std::max(m, static_cast<float>(p[i]));
+  // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
+  // per-row maxima combine in any order).
+  std::vector<float> row_max(h, 0.0f);
+  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      float m = 0.0f;
+      const float* p = at(y, 0);
+      for (size_t i = 0; i < static_cast<size_t>(w) * nd; ++i) {
+        if (internal::Computable(p[i], worst)) m = std::max(m, p[i]);
+      }
+      row_max[y] = m;
+    }
+  });
+  const float cmax = *std::max_element(row_max.begin(), row_max.end());
+
+  // Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
+  // minimum of every pixel's costs. Slot s of a set holds one image row.
+  struct PathRows {
+    std::vector<float> v, mins;
+    size_t path = 0;
+    PathRows(int rows, int w, size_t path_size)
+        : v(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity()),
+          mins(static_cast<size_t>(rows) * w), path(path_size) {}
+    float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
+    float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
+  };
+  PathRows checkpoints(std::max(1, num_bands - 1), w, path);  // slot b: row (b + 1) * kBand
+  PathRows bottom_up(kBand, w, path), top_down(kBand, w, path);  // slot y % kBand
+  const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
+
+  // 1. Checkpoints of the bottom -> top paths.
+  ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
+    PathBuffer pa(nd), pb(nd);
+    std::vector<float> buf(nd);
+    for (int block = b0; block < b1; ++block) {
+      const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
+      for (int x = x0; x < x1; ++x) {
+        PathBuffer* a = &pa;
+        PathBuffer* b = &pb;
+        for (int y = h - 1; y >= kBand; --y) {
+          const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+          if (y == h - 1) {
+            a->Start(cp, nd);
+          } else {
+            b->min = Step(c, y, x, y + 1, x, cp, a->Data(), a->min, b->Data());
+            std::swap(a, b);
+          }
+          if (y % kBand == 0) {
+            float* dst = checkpoints.Costs(y / kBand - 1, w, x);
+            const float* src = a->Data();
+            for (int k = 0; k < nd; ++k) dst[k] = src[k];
+            checkpoints.Min(y / kBand - 1, w, x) = a->min;
+          }
         }
-        row_max[y] = m;
+      }
+    }
+  });
+
+  // 2. Bands from the top.
+  for (int band = 0; band < num_bands; ++band) {
+    const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
+    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
+      std::vector<float> buf(nd);
+      for (int block = b0; block < b1; ++block) {
+        const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
+        for (int x = x0; x < x1; ++x) {
+          // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
+          for (int y = y_end - 1; y >= y_begin; --y) {
+            const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+            const int slot = y % kBand;
+            float* l = bottom_up.Costs(slot, w, x);
+            if (y == h - 1) {
+              for (int k = 0; k < nd; ++k) l[k] = cp[k];
+              bottom_up.Min(slot, w, x) = MinOf(l, nd);
+              continue;
+            }
+            const bool from_checkpoint = y == y_end - 1;
+            const float* lq = from_checkpoint ? checkpoints.Costs(band, w, x)
+                                              : bottom_up.Costs((y + 1) % kBand, w, x);
+            const float minq = from_checkpoint ? checkpoints.Min(band, w, x)
+                                               : bottom_up.Min((y + 1) % kBand, w, x);
+            bottom_up.Min(slot, w, x) = Step(c, y, x, y + 1, x, cp, lq, minq, l);
+          }
+          // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
+          for (int y = y_begin; y < y_end; ++y) {
+            const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+            const int slot = y % kBand;
+            float* l = top_down.Costs(slot, w, x);
+            if (y == 0) {
+              for (int k = 0; k < nd; ++k) l[k] = cp[k];
+              top_down.Min(slot, w, x) = MinOf(l, nd);
+              continue;
+            }
+            const int q = (y - 1) % kBand;
+            top_down.Min(slot, w, x) =
+                Step(c, y, x, y - 1, x, cp, top_down.Costs(q, w, x), top_down.Min(q, w, x), l);
+          }
+        }
       }
     });
-    const float cmax = *std::max_element(row_max.begin(), row_max.end());
-
-    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+    ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
       PathBuffer pa(nd), pb(nd);
-      std::vector<float> buf(nd);
+      std::vector<float> buf(nd), left_right(static_cast<size_t>(w) * nd);
       for (int y = y0; y < y1; ++y) {
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
-        for (int x = 0; x < w; ++x) {  // left -> right
-          const float* cp = LoadCell(src + at(y, x), nd, worst, cmax, buf.data());
+        for (int x = 0; x < w; ++x) {  // left -> right, kept for the row
+          const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
           if (x == 0) {
             a->Start(cp, nd);
           } else {
             b->min = Step(c, y, x, y, x - 1, cp, a->Data(), a->min, b->Data());
             std::swap(a, b);
           }
-          float* dst = o + at(y, x);
+          float* dst = &left_right[static_cast<size_t>(x) * nd];
           const float* la = a->Data();
           for (int k = 0; k < nd; ++k) dst[k] = la[k];
         }
-        for (int x = w - 1; x >= 0; --x) {  // right -> left
-          const float* cp = LoadCell(src + at(y, x), nd, worst, cmax, buf.data());
+        const int slot = y % kBand;
+        for (int x = w - 1; x >= 0; --x) {  // right -> left, then the four-way mean
+          float* cell = at(y, x);
+          const float* cp = LoadCell(cell, nd, worst, cmax, buf.data());
           if (x == w - 1) {
             a->Start(cp, nd);
           } else {
             b->min = Step(c, y, x, y, x + 1, cp, a->Data(), a->min, b->Data());
             std::swap(a, b);
           }
-          float* dst = o + at(y, x);
-          const float* la = a->Data();
-          for (int k = 0; k < nd; ++k) dst[k] += la[k];
+          const float* lr = &left_right[static_cast<size_t>(x) * nd];
+          const float* rl = a->Data();
+          const float* tb = top_down.Costs(slot, w, x);
+          const float* bt = bottom_up.Costs(slot, w, x);
+          for (int k = 0; k < nd; ++k) cell[k] = (((lr[k] + rl[k]) + tb[k]) + bt[k]) * 0.25f;
         }
       }
     });
-    const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
-    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-      // One padded path buffer pair per column of the block.
-      std::vector<PathBuffer> pa(kColumnBlock, PathBuffer(nd)), pb(kColumnBlock, PathBuffer(nd));
-      std::vector<float> buf(nd);
-      for (int block = b0; block < b1; ++block) {
-        const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-        for (int pass = 0; pass < 2; ++pass) {  // top -> bottom, then bottom -> top
-          for (int i = 0; i < h; ++i) {
-            const int y = pass == 0 ? i : h - 1 - i, qy = pass == 0 ? y - 1 : y + 1;
-            for (int x = x0; x < x1; ++x) {
-              PathBuffer& a = pa[x - x0];
-              PathBuffer& b = pb[x - x0];
-              const float* cp = LoadCell(src + at(y, x), nd, worst, cmax, buf.data());
-              if (i == 0) {
-                a.Start(cp, nd);
-              } else {
-                b.min = Step(c, y, x, qy, x, cp, a.Data(), a.min, b.Data());
-                std::swap(a, b);
-              }
-              float* dst = o + at(y, x);
-              const float* la = a.Data();
-              if (pass == 0) {
-                for (int k = 0; k < nd; ++k) dst[k] += la[k];
-              } else {
-                for (int k = 0; k < nd; ++k) dst[k] = (dst[k] + la[k]) * 0.25f;
-              }
-            }
-          }
-        }
+  }
+}
+
+void AggregateScanline(const Context& context, const CostVolume& in, const Image& left,
+                       const Image& right, const ScanlineOptions& options, CostVolume* out) {
+  if (out == &in) throw InvalidArgument("scanline: the output volume must not be the input volume");
+  CheckScanlineInputs(in, left, right, options);
+  const int w = in.width(), h = in.height(), nd = in.num_disparities();
+  CheckMemoryBudget(context, in.num_elements() * sizeof(float),
+                    "scanline float volume " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+                        std::to_string(nd));
+  out->Reset(w, h, in.min_disparity(), nd, CostType::kF32, Polarity::kCost);
+  float* dst = out->data<float>();
+  internal::DispatchType(in, [&](auto tag) {
+    using T = decltype(tag);
+    const T* src = in.data<T>();
+    const T worst = static_cast<T>(in.WorstValue());
+    // Non-computable cells become FLT_MAX, which the in-place pass treats as non-computable too.
+    ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+      const size_t b = static_cast<size_t>(y0) * w * nd, e = static_cast<size_t>(y1) * w * nd;
+      for (size_t i = b; i < e; ++i) {
+        dst[i] = internal::Computable(src[i], worst) ? static_cast<float>(src[i]) : FLT_MAX;
       }
     });
   });
+  AggregateScanlineInPlace(context, left, right, options, out);
 }
 
 void ScanlineStage::Run(const Context& context, StereoFrame* frame) const {
+  if (frame->cost.type() == CostType::kF32) {
+    AggregateScanlineInPlace(context, frame->left, frame->right, options_, &frame->cost);
+    return;
+  }
   std::lock_guard<std::mutex> lock(mutex_);
   AggregateScanline(context, frame->cost, frame->left, frame->right, options_, &scratch_);
   std::swap(frame->cost, scratch_);
