@@ -455,8 +455,13 @@ void CheckSizes(const CostVolume& volume, const Image& left, const Image& right,
 
 }  // namespace
 
-void AggregateCbcaInPlace(const Context& context, const Image& left, const Image& right,
-                          const CbcaOptions& options, CostVolume* volume) {
+namespace {
+
+// AggregateCbcaInPlace with the count volume in `count_buffer` (grown as needed and kept, so that
+// a stage reuses its pages from frame to frame).
+void CbcaInPlace(const Context& context, const Image& left, const Image& right,
+                 const CbcaOptions& options, CostVolume* volume,
+                 std::vector<uint8_t>* count_buffer) {
   CheckSizes(*volume, left, right, options);
   if (volume->type() != CostType::kF32) {
     throw InvalidArgument(std::string("cbca: in-place aggregation needs a float32 volume, got ") +
@@ -480,13 +485,24 @@ void AggregateCbcaInPlace(const Context& context, const Image& left, const Image
   const ArmPair vertical(la.up, la.down, use_right ? &ra.up : nullptr,
                          use_right ? &ra.down : nullptr, dmin, nd);
   const bool similarity = volume->polarity() == Polarity::kSimilarity;
+  // Every count is written by a stage 1 before a stage 2 reads it: no initialisation needed.
+  if (count_buffer->size() < count_bytes + sizeof(uint16_t)) count_buffer->resize(count_bytes + sizeof(uint16_t));
+  void* raw = count_buffer->data();
+  size_t space = count_buffer->size();
+  void* aligned = std::align(alignof(uint16_t), count_bytes, raw, space);
   if (small_counts) {
-    std::unique_ptr<uint8_t[]> counts(new uint8_t[cells]);
-    RunPasses(options, horizontal, vertical, dmin, similarity, volume, counts.get());
+    RunPasses(options, horizontal, vertical, dmin, similarity, volume, static_cast<uint8_t*>(aligned));
   } else {
-    std::unique_ptr<uint16_t[]> counts(new uint16_t[cells]);
-    RunPasses(options, horizontal, vertical, dmin, similarity, volume, counts.get());
+    RunPasses(options, horizontal, vertical, dmin, similarity, volume, static_cast<uint16_t*>(aligned));
   }
+}
+
+}  // namespace
+
+void AggregateCbcaInPlace(const Context& context, const Image& left, const Image& right,
+                          const CbcaOptions& options, CostVolume* volume) {
+  std::vector<uint8_t> count_buffer;
+  CbcaInPlace(context, left, right, options, volume, &count_buffer);
 }
 
 void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
@@ -512,15 +528,16 @@ void AggregateCbca(const Context& context, const CostVolume& in, const Image& le
       }
     });
   });
-  AggregateCbcaInPlace(context, left, right, options, out);
+  std::vector<uint8_t> count_buffer;
+  CbcaInPlace(context, left, right, options, out, &count_buffer);
 }
 
 void CbcaStage::Run(const Context& context, StereoFrame* frame) const {
+  std::lock_guard<std::mutex> lock(mutex_);
   if (frame->cost.type() == CostType::kF32) {
-    AggregateCbcaInPlace(context, frame->left, frame->right, options_, &frame->cost);
+    CbcaInPlace(context, frame->left, frame->right, options_, &frame->cost, &counts_);
     return;
   }
-  std::lock_guard<std::mutex> lock(mutex_);
   AggregateCbca(context, frame->cost, frame->left, frame->right, options_, &scratch_);
   std::swap(frame->cost, scratch_);
 }

@@ -14,8 +14,10 @@
 // Output: float32, polarity kept.
 #pragma once
 
+#include <cstdint>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "stereo/aggregation/cross_support.h"
 #include "stereo/core/context.h"
@@ -74,6 +76,7 @@ class CbcaStage : public Stage {
   // frames reuse their memory; guarded because Run() is const and may be called concurrently.
   mutable std::mutex mutex_;
   mutable CostVolume scratch_;
+  mutable std::vector<uint8_t> counts_;  // count volume of in-place runs, reused across frames
 };
 
 }  // namespace stereo::aggregation
