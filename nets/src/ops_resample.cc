@@ -321,6 +321,9 @@ template <typename T>
 
 // Output pixels per chunk of the pixel-parallel passes.
 constexpr int kGridGrain = 2048;
+// Below this many (batch, channel) planes the input-gradient scatter is split into this many
+// pixel slices per plane (private buffers, summed in order).
+constexpr int64_t kGridScatterSlices = 8;
 }  // namespace
 
 // Bilinear grid_sample. Taps are computed once per output pixel and shared by all channels.
@@ -348,24 +351,33 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
     T* py = y.data<T>();
     ParallelFor(0, detail::ToInt(n * pixels, op), kGridGrain, [&](int bgn, int end) {
       int64_t b = bgn / pixels, k = bgn % pixels;  // advanced incrementally: no division per pixel
+      const T fw = static_cast<T>(w), fh = static_cast<T>(h);
       for (int job = bgn; job < end; ++job, ++k) {
         if (k == pixels) k = 0, ++b;
-        const Taps<T> t = GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners);
+        const T gxv = pgrid[2 * job], gyv = pgrid[2 * job + 1];
+        const T sx = align_corners ? (gxv + T(1)) / T(2) * (fw - T(1)) : ((gxv + T(1)) * fw - T(1)) / T(2);
+        const T sy = align_corners ? (gyv + T(1)) / T(2) * (fh - T(1)) : ((gyv + T(1)) * fh - T(1)) / T(2);
         T* out = py + b * c * pixels + k;
-        if (!t.any) {
+        // Far outside (or NaN): every tap is padding (as GridTaps).
+        if (!(sx > T(-2) && sx < fw + T(1) && sy > T(-2) && sy < fh + T(1))) {
           for (int64_t ch = 0; ch < c; ++ch) out[ch * pixels] = T(0);
           continue;
         }
-        const T w00 = t.in[0] ? (T(1) - t.tx) * (T(1) - t.ty) : T(0), w01 = t.in[1] ? t.tx * (T(1) - t.ty) : T(0);
-        const T w10 = t.in[2] ? (T(1) - t.tx) * t.ty : T(0), w11 = t.in[3] ? t.tx * t.ty : T(0);
-        // Clamped corner offsets: a corner outside has weight 0 but must still be addressable.
-        const int64_t xa = std::clamp<int64_t>(t.x0, 0, w - 1), xb = std::clamp<int64_t>(t.x0 + 1, 0, w - 1);
-        const int64_t ya = std::clamp<int64_t>(t.y0, 0, h - 1), yb = std::clamp<int64_t>(t.y0 + 1, 0, h - 1);
+        const T fx = std::floor(sx), fy = std::floor(sy);
+        const int64_t x0 = static_cast<int64_t>(fx), y0 = static_cast<int64_t>(fy);
+        const T tx = sx - fx, ty = sy - fy;
+        const bool vx0 = x0 >= 0 && x0 < w, vx1 = x0 + 1 >= 0 && x0 + 1 < w;
+        const bool vy0 = y0 >= 0 && y0 < h, vy1 = y0 + 1 >= 0 && y0 + 1 < h;
+        const T wx0 = vx0 ? T(1) - tx : T(0), wx1 = vx1 ? tx : T(0);
+        const T wy0 = vy0 ? T(1) - ty : T(0), wy1 = vy1 ? ty : T(0);
+        // A corner outside has weight 0 but must still be addressable: clamp its index.
+        const int64_t xa = vx0 ? x0 : 0, xb = vx1 ? x0 + 1 : 0, ya = vy0 ? y0 : 0, yb = vy1 ? y0 + 1 : 0;
         const int64_t o00 = ya * w + xa, o01 = ya * w + xb, o10 = yb * w + xa, o11 = yb * w + xb;
+        const T w00 = wy0 * wx0, w01 = wy0 * wx1, w10 = wy1 * wx0, w11 = wy1 * wx1;
         const T* src = px + b * c * plane;
         for (int64_t ch = 0; ch < c; ++ch) {
-          const T* s = src + ch * plane;
-          out[ch * pixels] = w00 * s[o00] + w01 * s[o01] + w10 * s[o10] + w11 * s[o11];
+          const T* sp = src + ch * plane;
+          out[ch * pixels] = w00 * sp[o00] + w01 * sp[o01] + w10 * sp[o10] + w11 * sp[o11];
         }
       }
     });
@@ -380,25 +392,52 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
       const T* pgrid = gs.data<T>();
       const T* px = xs.data<T>();
       if (need_x) {
-        gx = Tensor::Zeros(xs.shape(), g.dtype());
+        gx = Tensor::Empty(xs.shape(), g.dtype());
         T* o = gx.data<T>();
-        ParallelFor(0, detail::ToInt(n * c, op), 1, [&](int bgn, int end) {
-          for (int job = bgn; job < end; ++job) {
-            const int64_t b = job / c;
-            const T* gp = pg + static_cast<int64_t>(job) * pixels;
-            T* dst = o + static_cast<int64_t>(job) * plane;
-            for (int64_t k = 0; k < pixels; ++k) {
-              const Taps<T> t = GridTaps<T>(pgrid[2 * (b * pixels + k)], pgrid[2 * (b * pixels + k) + 1], h, w, align_corners);
-              if (!t.any) continue;
-              const T gv = gp[k];
-              const int64_t base = t.y0 * w + t.x0;
-              if (t.in[0]) dst[base] += (T(1) - t.tx) * (T(1) - t.ty) * gv;
-              if (t.in[1]) dst[base + 1] += t.tx * (T(1) - t.ty) * gv;
-              if (t.in[2]) dst[base + w] += (T(1) - t.tx) * t.ty * gv;
-              if (t.in[3]) dst[base + w + 1] += t.tx * t.ty * gv;
-            }
+        // Scatter of output slice [k0, k1) of plane `job` into dst (zeroed here), in pixel order.
+        auto scatter = [&](int64_t job, int64_t k0, int64_t k1, T* dst) {
+          const int64_t b = job / c;
+          const T* gp = pg + job * pixels;
+          std::fill(dst, dst + plane, T(0));
+          for (int64_t k = k0; k < k1; ++k) {
+            const Taps<T> t = GridTaps<T>(pgrid[2 * (b * pixels + k)], pgrid[2 * (b * pixels + k) + 1], h, w, align_corners);
+            if (!t.any) continue;
+            const T gv = gp[k];
+            const int64_t base = t.y0 * w + t.x0;
+            if (t.in[0]) dst[base] += (T(1) - t.tx) * (T(1) - t.ty) * gv;
+            if (t.in[1]) dst[base + 1] += t.tx * (T(1) - t.ty) * gv;
+            if (t.in[2]) dst[base + w] += (T(1) - t.tx) * t.ty * gv;
+            if (t.in[3]) dst[base + w + 1] += t.tx * t.ty * gv;
           }
-        });
+        };
+        const int64_t planes = n * c;
+        if (planes >= kGridScatterSlices) {
+          ParallelFor(0, detail::ToInt(planes, op), 1, [&](int bgn, int end) {
+            for (int job = bgn; job < end; ++job) scatter(job, 0, pixels, o + job * plane);
+          });
+        } else {
+          // Few planes (LaC samples a 1-channel disparity): each plane's pixels go in a fixed number
+          // of slices, each scattered into its own buffer, then summed in slice order. The split
+          // depends on the shape only, so the result is the same for any thread count.
+          const int64_t slices = kGridScatterSlices, per = (pixels + slices - 1) / slices;
+          Tensor partial = Tensor::Empty({planes, slices, plane}, g.dtype());
+          T* pp = partial.data<T>();
+          ParallelFor(0, detail::ToInt(planes * slices, op), 1, [&](int bgn, int end) {
+            for (int job = bgn; job < end; ++job) {
+              const int64_t pl = job / slices, sl = job % slices;
+              scatter(pl, std::min(pixels, sl * per), std::min(pixels, (sl + 1) * per), pp + job * plane);
+            }
+          });
+          ParallelFor(0, detail::ToInt(planes * plane, op), detail::kElementwiseGrain, [&](int bgn, int end) {
+            for (int i = bgn; i < end; ++i) {
+              const int64_t pl = i / plane, q = i % plane;
+              const T* src = pp + pl * slices * plane + q;
+              T acc = src[0];
+              for (int64_t sl = 1; sl < slices; ++sl) acc += src[sl * plane];
+              o[i] = acc;
+            }
+          });
+        }
       }
       if (need_grid) {
         ggrid = Tensor::Empty(gs.shape(), g.dtype());

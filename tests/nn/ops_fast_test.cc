@@ -414,10 +414,15 @@ TEST(OpsFast, UnaryOpsInFloat32) {
 TEST(OpsFast, GridSampleGradientsAndThreads) {
   // Grid points partly outside [-1, 1] (zeros padding), several pixel chunks per batch.
   for (bool ac : {false, true}) {
+    // 6 planes: the sliced input-gradient scatter; 10 planes: one chunk per plane.
     ExpectFastPathsAgree([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
                          {R({2, 3, 7, 9}, 95), R({2, 40, 60, 2}, 96, -1.2, 1.2)}, 1e-4);
+    ExpectFastPathsAgree([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+                         {R({2, 5, 7, 9}, 93), R({2, 11, 13, 2}, 94, -1.2, 1.2)}, 1e-4);
     ExpectGrad([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
                {R({1, 2, 4, 5}, 97), R({1, 3, 4, 2}, 98, -1.1, 1.1)}, 1e-5);
+    ExpectGrad([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+               {R({2, 5, 3, 4}, 91), R({2, 3, 2, 2}, 92, -1.1, 1.1)}, 1e-5);
   }
 }
 
