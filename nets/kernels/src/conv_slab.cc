@@ -309,6 +309,9 @@ class SlabItem {
             std::fill(row, row + lo, 0.0f);
             if (W.in_stride == 1) {
               std::memcpy(row + lo, src + lo, sizeof(float) * size_t(hi - lo));
+            } else if (W.in_stride == 2) {
+              // Constant stride: the compiler turns this into vector loads and shuffles.
+              for (int uw = lo; uw < hi; ++uw) row[uw] = src[2 * int64_t(uw)];
             } else {
               for (int uw = lo; uw < hi; ++uw) row[uw] = src[int64_t(uw) * W.in_stride];
             }
@@ -333,6 +336,31 @@ class SlabItem {
 float WeightAt(const Problem& pb, const float* w, int gi, int kk, int c, int td, int th, int tw) {
   const int64_t row = pb.input_major ? (int64_t(gi) * pb.cg + c) * pb.kg + kk : (int64_t(gi) * pb.kg + kk) * pb.cg + c;
   return w[row * (pb.kt * pb.kr * pb.ks) + (td * pb.kr + th) * pb.ks + tw];
+}
+
+// dst[2*j + phase] = src[j] for j < count, phase 0 or 1: the outputs of one of two stride-2
+// phases, interleaved into a row of y. Whole 16-float windows starting at dst (even y) are
+// read, blended and written back; the other phase's lanes in them are preserved (they belong to
+// the same work item, so no other thread writes them). `limit` = floats of the row from dst on.
+__attribute__((target("avx2"))) void StoreStride2(const float* src, int count, int phase, int64_t limit,
+                                                  float* dst) {
+  int j = 0;
+  const __m256i lo_idx = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
+  const __m256i hi_idx = _mm256_setr_epi32(4, 4, 5, 5, 6, 6, 7, 7);
+  for (; j + 8 <= count && 2 * int64_t(j) + 16 <= limit; j += 8) {
+    const __m256 v = _mm256_loadu_ps(src + j);
+    const __m256 lo = _mm256_permutevar8x32_ps(v, lo_idx), hi = _mm256_permutevar8x32_ps(v, hi_idx);
+    float* d = dst + 2 * int64_t(j);
+    const __m256 d0 = _mm256_loadu_ps(d), d1 = _mm256_loadu_ps(d + 8);
+    if (phase == 0) {
+      _mm256_storeu_ps(d, _mm256_blend_ps(d0, lo, 0x55));
+      _mm256_storeu_ps(d + 8, _mm256_blend_ps(d1, hi, 0x55));
+    } else {
+      _mm256_storeu_ps(d, _mm256_blend_ps(d0, lo, 0xAA));
+      _mm256_storeu_ps(d + 8, _mm256_blend_ps(d1, hi, 0xAA));
+    }
+  }
+  for (; j < count; ++j) dst[2 * int64_t(j) + phase] = src[j];
 }
 
 int64_t TilePositions(int kg) {
@@ -420,6 +448,9 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
                   float* dst = y_base + kk * y_volume + int64_t(yh) * W.y_extent + yw0;
                   if (pw.y_step == 1) {
                     std::memcpy(dst, src, sizeof(float) * size_t(valid));
+                  } else if (pw.y_step == 2 && W.phases.size() == 2) {
+                    // Windows cover outputs [m, m + 8) of both phases, all inside this item.
+                    StoreStride2(src, valid, pw.y_first, W.y_extent - (yw0 - pw.y_first), dst - pw.y_first);
                   } else {
                     for (int j = 0; j < valid; ++j) dst[int64_t(j) * pw.y_step] = src[j];
                   }
