@@ -1,4 +1,8 @@
 // adcensus: Mei et al. 2011 combination of colour AD and Census Hamming distance.
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -43,7 +47,32 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
     for (int c = 0; c < C; ++c) lv[c] = lrow[c * width + x];
     uint64_t ld[Words];
     for (int w = 0; w < Words; ++w) ld[w] = ldesc[w * width + x];
-    for (int k = kb; k < ke; ++k) {
+    int k = kb;
+#if defined(__AVX2__)
+    // Eight disparities at a time: the AD sums in int32 lanes and both terms from their tables
+    // (gathers), added as the scalar loop adds them; the Hamming distances stay scalar popcounts.
+    __m256i lv8[C];
+    for (int c = 0; c < C; ++c) lv8[c] = _mm256_set1_epi32(lv[c]);
+    for (; k + 8 <= ke; k += 8) {
+      const int j = base + k;
+      __m256i sum = _mm256_setzero_si256();
+      for (int c = 0; c < C; ++c) {
+        const __m256i r = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rrev + c * width + j));
+        sum = _mm256_add_epi32(sum, _mm256_abs_epi32(_mm256_sub_epi32(lv8[c], r)));
+      }
+      alignas(32) int32_t hamming[8];
+      for (int i = 0; i < 8; ++i) {
+        int h = 0;
+        for (int w = 0; w < Words; ++w) h += __builtin_popcountll(ld[w] ^ rdesc[w * width + j + i]);
+        hamming[i] = h;
+      }
+      const __m256 ad = _mm256_i32gather_ps(ad_term, sum, 4);
+      const __m256 census = _mm256_i32gather_ps(
+          census_term, _mm256_load_si256(reinterpret_cast<const __m256i*>(hamming)), 4);
+      _mm256_storeu_ps(out + k, _mm256_add_ps(ad, census));
+    }
+#endif
+    for (; k < ke; ++k) {
       const int j = base + k;
       int sum = 0;
       for (int c = 0; c < C; ++c) sum += std::abs(lv[c] - rrev[c * width + j]);
