@@ -298,6 +298,13 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     }
   });
   const float cmax = *std::max_element(row_max.begin(), row_max.end());
+  // The replacement once, in place (the volume is overwritten anyway), so that the five path
+  // sweeps below read the costs straight from the volume.
+  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      for (int x = 0; x < w; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
+    }
+  });
 
   // Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
   // minimum of every pixel's costs. Slot s of a set holds one image row.
@@ -317,14 +324,13 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
   // 1. Checkpoints of the bottom -> top paths.
   ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
     PathBuffer pa(nd), pb(nd);
-    std::vector<float> buf(nd);
     for (int block = b0; block < b1; ++block) {
       const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
       for (int x = x0; x < x1; ++x) {
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
         for (int y = h - 1; y >= kBand; --y) {
-          const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+          const float* cp = at(y, x);
           if (y == h - 1) {
             a->Start(cp, nd);
           } else {
@@ -346,13 +352,12 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
   for (int band = 0; band < num_bands; ++band) {
     const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
     ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-      std::vector<float> buf(nd);
       for (int block = b0; block < b1; ++block) {
         const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
         for (int x = x0; x < x1; ++x) {
           // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
           for (int y = y_end - 1; y >= y_begin; --y) {
-            const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+            const float* cp = at(y, x);
             const int slot = y % kBand;
             float* l = bottom_up.Costs(slot, w, x);
             if (y == h - 1) {
@@ -369,7 +374,7 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
           }
           // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
           for (int y = y_begin; y < y_end; ++y) {
-            const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+            const float* cp = at(y, x);
             const int slot = y % kBand;
             float* l = top_down.Costs(slot, w, x);
             if (y == 0) {
@@ -386,12 +391,12 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     });
     ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
       PathBuffer pa(nd), pb(nd);
-      std::vector<float> buf(nd), left_right(static_cast<size_t>(w) * nd);
+      std::vector<float> left_right(static_cast<size_t>(w) * nd);
       for (int y = y0; y < y1; ++y) {
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
         for (int x = 0; x < w; ++x) {  // left -> right, kept for the row
-          const float* cp = LoadCell(at(y, x), nd, worst, cmax, buf.data());
+          const float* cp = at(y, x);
           if (x == 0) {
             a->Start(cp, nd);
           } else {
@@ -405,7 +410,7 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
         const int slot = y % kBand;
         for (int x = w - 1; x >= 0; --x) {  // right -> left, then the four-way mean
           float* cell = at(y, x);
-          const float* cp = LoadCell(cell, nd, worst, cmax, buf.data());
+          const float* cp = cell;
           if (x == w - 1) {
             a->Start(cp, nd);
           } else {
