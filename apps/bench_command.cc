@@ -189,7 +189,7 @@ int RunBench(int argc, char** argv) {
     }
     std::printf("ratio = pipeline ms / baseline ms (> 1: the pipeline is slower); SGBM searched %d disparities\n"
                 "cpu ms = process CPU time (user + system, all threads) of the run: steadier than wall time\n"
-                "on a loaded machine, but it counts OpenMP workers spin-waiting between parallel loops\n"
+                "on a loaded machine (it includes worker threads briefly spinning between parallel loops)\n"
                 "peak RSS = process VmHWM after the run (includes what earlier runs left resident);\n"
                 "peak extra = that peak minus the RSS just before the run (for the pipeline: minus that RSS\n"
                 "without the volume buffers it keeps for reuse, which count as its own)\n",

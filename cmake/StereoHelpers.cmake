@@ -29,8 +29,5 @@ function(stereo_add_test NAME)
   target_compile_definitions(${NAME} PRIVATE
     STEREO_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
     STEREO_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-  # Passive OpenMP waiting: ctest -j runs several binaries at once on few cores, where libgomp's
-  # default spin-waiting turns every ParallelFor barrier into a long stall (seen: 16x slower).
-  gtest_discover_tests(${NAME} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  gtest_discover_tests(${NAME} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60)
 endfunction()

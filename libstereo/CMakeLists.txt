@@ -18,5 +18,5 @@ foreach(area io metrics spec)
 endforeach()
 stereo_add_library(NAME stereo_core ALIAS core
   SOURCES ${STEREO_CORE_SOURCES}
-  DEPS ${OpenCV_LIBS} OpenMP::OpenMP_CXX Threads::Threads)
+  DEPS ${OpenCV_LIBS} TBB::tbb Threads::Threads)
 target_include_directories(stereo_core PUBLIC ${OpenCV_INCLUDE_DIRS})

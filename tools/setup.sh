@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake ccache pkg-config libopencv-dev libeigen3-dev libtbb-dev
-          libgtest-dev libomp-dev)
+          libgtest-dev)
 
 if [[ "${1:-}" != "--no-install" ]]; then
   missing=()

@@ -2,7 +2,7 @@
 //
 // ParallelFor splits [begin, end) into chunks whose boundaries depend only on the range and the
 // grain, never on the number of threads, so any per-chunk reduction or write pattern gives
-// bit-identical results for 1 or N threads. Chunks run on OpenMP threads.
+// bit-identical results for 1 or N threads. Chunks run as TBB tasks (the caller takes part).
 #pragma once
 
 #include <functional>
