@@ -27,14 +27,18 @@ TEST(BenchNn, QuickJsonListsEveryOpWithPositiveFigures) {
   const std::string out = ::testing::internal::GetCapturedStdout();
   ASSERT_EQ(rc, 0);
   EXPECT_NE(out.find("\"peak_gflops\": "), std::string::npos) << out;
+  // Every convolution is listed with a positive forward rate (other ops report gflops 0).
   for (const char* name : {"conv3d_3x3x3_64to32", "conv3d_3x3x3_32to32", "conv3d_3x3x3_32to64_s2",
                            "convtranspose3d_3x3x3_64to32_s2", "conv2d_3x3_32to32"}) {
-    EXPECT_NE(out.find(std::string("\"name\": \"") + name + "\""), std::string::npos) << name;
+    const size_t entry = out.find(std::string("\"name\": \"") + name + "\"");
+    ASSERT_NE(entry, std::string::npos) << name;
+    const size_t gflops = out.find("\"gflops\": ", entry);
+    ASSERT_NE(gflops, std::string::npos) << name;
+    EXPECT_GT(std::stod(out.substr(gflops + 10)), 0.0) << name;
   }
   // The peak is measured, so it must be a positive number on any x86-64 with AVX2.
   const size_t at = out.find("\"peak_gflops\": ") + 15;
   EXPECT_GT(std::stod(out.substr(at)), 0.0);
-  EXPECT_EQ(out.find("\"gflops\": 0.00"), std::string::npos) << out;
 }
 
 }  // namespace
