@@ -26,9 +26,11 @@ inline float NaivePick(const CostVolume& v, int y, int x_of_k_offset, bool right
     const int match = right_view ? x_of_k_offset : x - dmin - k;
     return x >= 0 && x < w && match >= 0 && match < w;
   };
+  // NaN loses to every number; among numbers the first strict minimum wins.
+  auto better = [](double c, double b) { return !std::isnan(c) && (std::isnan(b) || c < b); };
   int best = -1;
   for (int k = 0; k < nd; ++k) {
-    if (valid(k) && (best < 0 || CostOf(v, y, x_at(k), k) < CostOf(v, y, x_at(best), best))) best = k;
+    if (valid(k) && (best < 0 || better(CostOf(v, y, x_at(k), k), CostOf(v, y, x_at(best), best)))) best = k;
   }
   if (best < 0) return NAN;
   const double b = CostOf(v, y, x_at(best), best);

@@ -55,6 +55,31 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
   }
 }
 
+// Float curves with NaN (also at the first candidate), signed zeros, ties and infinities take the
+// same winner as the scalar rule (first strict improvement), in both views and both polarities.
+TEST(Wta, FloatSpecialValuesMatchNaive) {
+  for (Polarity polarity : {Polarity::kCost, Polarity::kSimilarity}) {
+    CostVolume v = RandomVolume<float>(61, 9, -2, 40, 4.0, 7, 0.05, polarity);
+    float* data = v.data<float>();
+    for (size_t i = 0; i < v.num_elements(); ++i) {
+      switch (i % 23) {
+        case 0: data[i] = NAN; break;
+        case 5: data[i] = -0.0f; break;
+        case 9: data[i] = 0.0f; break;
+        case 13: data[i] = polarity == Polarity::kCost ? -INFINITY : INFINITY; break;
+        case 17: data[i] = 1.0f; break;  // many exact ties
+        default: break;
+      }
+    }
+    WtaOptions o;
+    o.right = true;
+    o.subpixel = Subpixel::kNone;  // offsets from NaN neighbours are not the point here
+    o.uniqueness = 0;
+    SCOPED_TRACE(polarity == Polarity::kCost ? "cost" : "similarity");
+    ExpectMatchesNaive(v, o);
+  }
+}
+
 // One pixel row of width 40 with a hand-made curve at pixel x = 30 (min_disparity 0).
 CostVolume Curve(const std::vector<float>& values) {
   CostVolume v(40, 1, 0, static_cast<int>(values.size()), CostType::kF32, Polarity::kCost);

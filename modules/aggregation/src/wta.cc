@@ -67,6 +67,34 @@ inline double AsCost(T v) {
   return kSimilarity ? -static_cast<double>(v) : static_cast<double>(v);
 }
 
+// BestIndex for float curves: the extreme value first (8 lanes at a time), then its first index.
+// NaN values lose to every number (wta.h); a curve of NaNs only gives `lo`.
+template <bool kSimilarity>
+int BestIndexFloat(const float* curve, int lo, int hi) {
+  while (lo < hi && curve[lo] != curve[lo]) ++lo;
+  float best_value = curve[lo];
+  int k = lo;
+#ifdef __AVX2__
+  __m256 vbest = _mm256_set1_ps(best_value);
+  for (; k + 8 <= hi + 1; k += 8) {
+    const __m256 v = _mm256_loadu_ps(curve + k);
+    // min/max_ps return the second operand when either is NaN: vbest stays.
+    vbest = kSimilarity ? _mm256_max_ps(v, vbest) : _mm256_min_ps(v, vbest);
+  }
+  alignas(32) float lanes[8];
+  _mm256_store_ps(lanes, vbest);
+  for (float v : lanes) best_value = kSimilarity ? std::max(best_value, v) : std::min(best_value, v);
+#endif
+  for (; k <= hi; ++k) {
+    const float v = curve[k];
+    if (kSimilarity ? v > best_value : v < best_value) best_value = v;
+  }
+  for (k = lo; k <= hi; ++k) {
+    if (curve[k] == best_value) return k;
+  }
+  return lo;  // only when every value is NaN
+}
+
 // Index of the best value in curve[lo..hi] (first one on ties).
 template <typename T, bool kSimilarity>
 inline int BestIndex(const T* curve, int lo, int hi) {
@@ -94,6 +122,7 @@ inline int BestIndex(const T* curve, int lo, int hi) {
     }
   }
 #endif
+  if constexpr (std::is_same_v<T, float>) return BestIndexFloat<kSimilarity>(curve, lo, hi);
   int best = lo;
   for (int k = lo + 1; k <= hi; ++k) {
     if (kSimilarity ? curve[k] > curve[best] : curve[k] < curve[best]) best = k;
@@ -111,7 +140,11 @@ constexpr I kNoIndex = static_cast<I>(-1);
 template <typename T, bool kSimilarity, typename I>
 void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<I>* index) {
   const int span = width + nd - 1;
-  best->assign(span, kSimilarity ? std::numeric_limits<T>::lowest() : std::numeric_limits<T>::max());
+  // Start beyond every number (infinity for float), so that even the worst value improves on it.
+  constexpr T kStart = std::numeric_limits<T>::has_infinity
+                           ? (kSimilarity ? -std::numeric_limits<T>::infinity() : std::numeric_limits<T>::infinity())
+                           : (kSimilarity ? std::numeric_limits<T>::lowest() : std::numeric_limits<T>::max());
+  best->assign(span, kStart);
   index->assign(span, kNoIndex<I>);
   T* bv = best->data();
   I* bi = index->data();
@@ -133,6 +166,21 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
         const __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k)), lanes);
         __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
         _mm256_storeu_si256(i0, _mm256_blendv_epi8(kv, _mm256_loadu_si256(i0), kept));
+      }
+    }
+#endif
+#ifdef __AVX2__
+    if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
+      // 8 candidates per step; ordered comparisons are false for NaN, as in the scalar loop.
+      const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+      for (; k + 8 <= nd; k += 8) {
+        const __m256 v = _mm256_loadu_ps(c + k);
+        const __m256 o = _mm256_loadu_ps(b + k);
+        const __m256 better = _mm256_cmp_ps(v, o, kSimilarity ? _CMP_GT_OQ : _CMP_LT_OQ);
+        _mm256_storeu_ps(b + k, _mm256_blendv_ps(o, v, better));
+        const __m256 kv = _mm256_castsi256_ps(_mm256_add_epi32(_mm256_set1_epi32(k), lanes));
+        float* i0 = reinterpret_cast<float*>(ix + k);
+        _mm256_storeu_ps(i0, _mm256_blendv_ps(_mm256_loadu_ps(i0), kv, better));
       }
     }
 #endif

@@ -1,7 +1,8 @@
 // wta: winner-takes-all disparity selection (kOptimization: cost -> disparity [, disparity_right]).
 //
 // Left view: d(x, y) = the best disparity among those whose match x - d lies inside the right
-// image (lowest cost for Polarity::kCost, highest value for kSimilarity; ties -> the smallest d).
+// image (lowest cost for Polarity::kCost, highest value for kSimilarity; ties -> the smallest d;
+// NaN values lose to every number, and a pixel whose candidates are all NaN gets the smallest d).
 // Pixels without any such disparity are invalid (NaN).
 // Right view (right = true): for right pixel xr, the best over d of cost(y, xr + d, d) among d
 // with xr + d inside the image, from the same (left-referenced) volume.
