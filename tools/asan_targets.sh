@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 build="${1:-build-asan}"
 # (The classical stage suites ran clean under ASan/UBSan in their authors' builds; CI keeps to
 # these so that the second build stays within the CI time budget.)
-candidates=(core_types_test io_test metrics_test spec_test datasets_synthetic_test
+candidates=(core_types_test core_volume_buffer_cache_test aggregation_sgm_test io_test metrics_test spec_test datasets_synthetic_test
   datasets_discover_test
   nn_tensor_test nn_grad_check_test nn_ops_grad_test nn_ops_forward_test nn_safetensors_test
   nn_module_test nn_optim_test nn_golden_test nn_kernels_conv_test nn_kernels_gemm_test
