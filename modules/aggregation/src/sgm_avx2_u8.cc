@@ -38,11 +38,14 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
                  std::vector<uint8_t>* done) {
   const int ndp = (p.nd + 31) / 32 * 32;
   PathRings<uint8_t, kDirs> rings(p, ndp, kPad8);
-  // Staging for pixels whose curve is not a whole number of chunks: min(c, Cmax), pad lanes 0xFF
-  // (they then stay 0xFF in L and act as the upper guard of the last disparity).
-  AlignedArray<uint8_t> staged(ndp, 0xFF);
-  alignas(32) uint16_t sums[1024 + 32];
-  const bool direct = p.nd % 32 == 0;
+  // Whole chunks are read from and written to the volume directly (aligned, and streamed on the
+  // first visit of a row, when D % 32 == 0). A last partial chunk goes through `tail_costs`:
+  // min(c, Cmax) and pad lanes 0xFF, which then stay 0xFF in L as the upper guard of the last
+  // disparity; its sums through `tail_sums`.
+  const int full = p.nd / 32 * 32;
+  const bool aligned = full == p.nd;
+  AlignedArray<uint8_t> tail_costs(32, 0xFF);
+  alignas(32) uint16_t tail_sums[32];
   const __m256i vcmax = _mm256_set1_epi8(static_cast<char>(p.cmax));
   const __m256i vp1 = _mm256_set1_epi8(static_cast<char>(std::min<uint32_t>(p.p1, 255)));
   const __m256i vp2 = _mm256_set1_epi8(static_cast<char>(p.p2));
@@ -62,16 +65,14 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
     for (int j = 0; j < p.width; ++j) {
       const int x = backward ? p.width - 1 - j : j;
       const uint8_t* c8 = in_row + static_cast<size_t>(x) * p.nd;
-      if (!direct) {
-        uint8_t* s = staged.get();
-        for (int k = 0; k < p.nd; ++k) s[k] = static_cast<uint8_t>(std::min<uint32_t>(c8[k], p.cmax));
-        c8 = s;
+      for (int k = full; k < p.nd; ++k) {
+        tail_costs.get()[k - full] = static_cast<uint8_t>(std::min<uint32_t>(c8[k], p.cmax));
       }
       if (j + kPrefetchPixels < p.width) {
         const int xa = backward ? x - kPrefetchPixels : x + kPrefetchPixels;
         const char* in_ahead = reinterpret_cast<const char*>(in_row) + static_cast<size_t>(xa) * in_bytes;
         for (int b = 0; b < in_bytes; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
-        if (add && direct) {
+        if (add) {
           const char* out_ahead = out_row + static_cast<size_t>(xa) * out_bytes;
           for (int b = 0; b < out_bytes; b += 64) _mm_prefetch(out_ahead + b, _MM_HINT_T0);
         }
@@ -93,10 +94,12 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
         vminp[t] = _mm256_set1_epi8(static_cast<char>(step.prev_min));
         vmin[t] = _mm256_set1_epi8(-1);
       }
-      uint16_t* dst16 = direct ? reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd : sums;
+      uint16_t* dst16 = reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd;
       for (int k = 0; k < ndp; k += 32) {
-        __m256i cv = _mm256_load_si256(reinterpret_cast<const __m256i*>(c8 + k));
-        if (direct) cv = _mm256_min_epu8(cv, vcmax);
+        const bool tail = k == full;  // the partial last chunk, if any
+        const __m256i cv =
+            tail ? _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_costs.get()))
+                 : _mm256_min_epu8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c8 + k)), vcmax);
         // Direction sums in uint16, lanes interleaved as unpacklo/unpackhi leave them.
         __m256i sum_lo = vzero, sum_hi = vzero;
 #pragma GCC unroll 8
@@ -117,23 +120,28 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
         // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
         const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
         const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
+        if (tail) {
+          _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), s0);
+          _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums + 16), s1);
+          for (int d = 0; d < p.nd - full; ++d) {
+            dst16[k + d] = static_cast<uint16_t>((add ? dst16[k + d] : 0) + tail_sums[d]);
+          }
+          continue;
+        }
         __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
-        if (!direct) {
-          _mm256_store_si256(o, s0);
-          _mm256_store_si256(o + 1, s1);
-        } else if (add) {
-          _mm256_store_si256(o, _mm256_add_epi16(_mm256_load_si256(o), s0));
-          _mm256_store_si256(o + 1, _mm256_add_epi16(_mm256_load_si256(o + 1), s1));
-        } else {
+        if (add) {
+          _mm256_storeu_si256(o, _mm256_add_epi16(_mm256_loadu_si256(o), s0));
+          _mm256_storeu_si256(o + 1, _mm256_add_epi16(_mm256_loadu_si256(o + 1), s1));
+        } else if (aligned) {
           _mm256_stream_si256(o, s0);  // not read again soon: no read-for-ownership
           _mm256_stream_si256(o + 1, s1);
+        } else {
+          _mm256_storeu_si256(o, s0);
+          _mm256_storeu_si256(o + 1, s1);
         }
       }
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) *minl[t] = MinEpu8(vmin[t]);
-      if (direct) continue;
-      uint16_t* dst = out->pixel<uint16_t>(y, x);
-      for (int k = 0; k < p.nd; ++k) dst[k] = static_cast<uint16_t>((add ? dst[k] : 0) + sums[k]);
     }
   }
 }
