@@ -97,6 +97,16 @@ float Pick(const CostVolume& v, Subpixel sp, int u = 0) {
   return d.at(0, 30);
 }
 
+TEST(Wta, AllNaNCandidatesGiveTheSmallestDisparity) {
+  EXPECT_EQ(Pick(Curve({NAN, NAN, NAN}), Subpixel::kNone), 0.0f);
+  EXPECT_EQ(Pick(Curve({NAN, NAN, 3.0f, NAN, 1.0f, NAN}), Subpixel::kNone), 4.0f);
+  std::vector<float> many(40, NAN);
+  many[37] = 5.0f;  // past the vector loop's blocks
+  EXPECT_EQ(Pick(Curve(many), Subpixel::kNone), 0.0f) << "x = 30 allows d <= 30 only: all NaN";
+  many[12] = 7.0f;
+  EXPECT_EQ(Pick(Curve(many), Subpixel::kNone), 12.0f);
+}
+
 TEST(Wta, SubpixelFormulasOnHandMadeCurves) {
   const CostVolume v = Curve({9, 9, 4, 1, 2, 9, 9});  // best at d = 3
   EXPECT_FLOAT_EQ(Pick(v, Subpixel::kNone), 3.0f);

@@ -71,9 +71,11 @@ inline double AsCost(T v) {
 // NaN values lose to every number (wta.h); a curve of NaNs only gives `lo`.
 template <bool kSimilarity>
 int BestIndexFloat(const float* curve, int lo, int hi) {
-  while (lo < hi && curve[lo] != curve[lo]) ++lo;
-  float best_value = curve[lo];
-  int k = lo;
+  int first = lo;  // the first number
+  while (first <= hi && curve[first] != curve[first]) ++first;
+  if (first > hi) return lo;
+  float best_value = curve[first];
+  int k = first;
 #ifdef __AVX2__
   __m256 vbest = _mm256_set1_ps(best_value);
   for (; k + 8 <= hi + 1; k += 8) {
@@ -89,10 +91,10 @@ int BestIndexFloat(const float* curve, int lo, int hi) {
     const float v = curve[k];
     if (kSimilarity ? v > best_value : v < best_value) best_value = v;
   }
-  for (k = lo; k <= hi; ++k) {
+  for (k = first; k <= hi; ++k) {
     if (curve[k] == best_value) return k;
   }
-  return lo;  // only when every value is NaN
+  return first;  // not reached: best_value is one of the values
 }
 
 // Index of the best value in curve[lo..hi] (first one on ties).
