@@ -140,7 +140,9 @@ inline void AddValues(const float* __restrict c, const double* __restrict prev,
 #if defined(__AVX2__)
   const __m128 hi = _mm_set1_ps(FLT_MAX), lo = _mm_set1_ps(-FLT_MAX), one = _mm_set1_ps(1.0f);
   for (; k + 2 <= nd; k += 2) {
-    __m128 v = _mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(c + k)));
+    // Two floats via movq (an unaligned 64-bit load; _mm_load_sd would read them as a double
+    // that need not be 8-byte aligned, which UBSan rightly flags).
+    __m128 v = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(c + k)));
     // NaN, +-FLT_MAX and +-inf weigh 0 and add +0.0, as the scalar rule does.
     const __m128 ok = _mm_and_ps(_mm_cmplt_ps(v, hi), _mm_cmpgt_ps(v, lo));
     const __m128d vd = _mm_cvtps_pd(_mm_and_ps(v, ok)), wd = _mm_cvtps_pd(_mm_and_ps(ok, one));
