@@ -66,63 +66,50 @@ std::string Dims(std::initializer_list<int> dims) {
   return internal::Dims(std::vector<long>(dims.begin(), dims.end()));
 }
 
-OpResult BenchConv3d(const std::string& name, const Conv3dShape& s, int runs) {
+// One convolution-like op: forward = fwd(x, w, b, y); backward = data then weight gradients.
+// `flops` counts the forward multiply-adds x2; the backward does twice the forward's work.
+template <typename Shape, typename Fwd, typename BwdData, typename BwdWeight>
+OpResult BenchConvLike(const std::string& name, const std::string& shape_text, const Shape& s,
+                       double flops, int runs, Fwd fwd, BwdData bwd_data, BwdWeight bwd_weight) {
   const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
   const auto dy = Random(s.OutputSize(), 4);
   std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
   OpResult r;
   r.name = name;
-  r.shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) +
-            " k" + Dims({s.t, s.r, s.s}) + " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d);
-  r.fwd_ms = MedianMs(runs, [&] { Conv3dForward(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
+  r.shape = shape_text;
+  r.fwd_ms = MedianMs(runs, [&] { fwd(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
   r.bwd_ms = MedianMs(runs, [&] {
-    Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
-    Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+    bwd_data(s, dy.data(), w.data(), dx.data());
+    bwd_weight(s, dy.data(), x.data(), dw.data(), db.data());
   }, &r.bwd_cpu_ms);
-  const double flops = Conv3dFlops(s);
   r.gflops = flops / (r.fwd_ms * 1e6);
   r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
   return r;
+}
+
+OpResult BenchConv3d(const std::string& name, const Conv3dShape& s, int runs) {
+  const std::string shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " +
+                            Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) + " k" + Dims({s.t, s.r, s.s}) +
+                            " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d);
+  return BenchConvLike(name, shape, s, Conv3dFlops(s), runs, Conv3dForward<float>,
+                       Conv3dBackwardData<float>, Conv3dBackwardWeight<float>);
 }
 
 OpResult BenchTransposed(const std::string& name, const ConvTranspose3dShape& s, int runs) {
-  const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
-  const auto dy = Random(s.OutputSize(), 4);
-  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
-  OpResult r;
-  r.name = name;
-  r.shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) +
-            " k" + Dims({s.t, s.r, s.s}) + " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d) +
-            " op" + std::to_string(s.output_padding_d);
-  r.fwd_ms = MedianMs(
-      runs, [&] { ConvTranspose3dForward(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
-  r.bwd_ms = MedianMs(runs, [&] {
-    ConvTranspose3dBackwardData(s, dy.data(), w.data(), dx.data());
-    ConvTranspose3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
-  }, &r.bwd_cpu_ms);
-  const double flops = ConvTranspose3dFlops(s);
-  r.gflops = flops / (r.fwd_ms * 1e6);
-  r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
-  return r;
+  const std::string shape = Dims({s.n, s.c, s.d, s.h, s.w}) + " -> " +
+                            Dims({s.n, s.k, s.out_d(), s.out_h(), s.out_w()}) + " k" + Dims({s.t, s.r, s.s}) +
+                            " s" + std::to_string(s.stride_d) + " p" + std::to_string(s.pad_d) + " op" +
+                            std::to_string(s.output_padding_d);
+  return BenchConvLike(name, shape, s, ConvTranspose3dFlops(s), runs, ConvTranspose3dForward<float>,
+                       ConvTranspose3dBackwardData<float>, ConvTranspose3dBackwardWeight<float>);
 }
 
 OpResult BenchConv2d(const std::string& name, const Conv2dShape& s, int runs) {
-  const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
-  const auto dy = Random(s.OutputSize(), 4);
-  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
-  OpResult r;
-  r.name = name;
-  r.shape = Dims({s.n, s.c, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_h(), s.out_w()}) + " k" +
-            Dims({s.r, s.s}) + " s" + std::to_string(s.stride_h) + " p" + std::to_string(s.pad_h);
-  r.fwd_ms = MedianMs(runs, [&] { Conv2dForward(s, x.data(), w.data(), b.data(), y.data()); }, &r.fwd_cpu_ms);
-  r.bwd_ms = MedianMs(runs, [&] {
-    Conv2dBackwardData(s, dy.data(), w.data(), dx.data());
-    Conv2dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
-  }, &r.bwd_cpu_ms);
-  const double flops = Conv2dFlops(s);
-  r.gflops = flops / (r.fwd_ms * 1e6);
-  r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
-  return r;
+  const std::string shape = Dims({s.n, s.c, s.h, s.w}) + " -> " + Dims({s.n, s.k, s.out_h(), s.out_w()}) +
+                            " k" + Dims({s.r, s.s}) + " s" + std::to_string(s.stride_h) + " p" +
+                            std::to_string(s.pad_h);
+  return BenchConvLike(name, shape, s, Conv2dFlops(s), runs, Conv2dForward<float>, Conv2dBackwardData<float>,
+                       Conv2dBackwardWeight<float>);
 }
 
 Conv3dShape Conv3x3x3(int c, int d, int h, int w, int k, int stride) {
