@@ -92,26 +92,20 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
           for (int b = 0; b < out_bytes; b += 64) _mm_prefetch(out_ahead + b, _MM_HINT_T0);
         }
       }
-      const uint16_t* lp[kDirs];
-      uint16_t* l[kDirs];
-      uint16_t* minl[kDirs];
+      typename PathRings<uint16_t, kDirs>::PixelSteps steps;
+      rings.template Gather<kAdaptive>(p, backward, y, x, j, &steps);
+      const uint16_t* const* lp = steps.prev;
+      uint16_t* const* l = steps.cur;
       // The penalty term min(m, minp + P2) - minp is computed as min(m - minp, P2): equal because
       // every path cost is >= minp, and it cannot wrap. Without adaptive P2 one register holds P2
       // for all directions (fewer spills in the chunk loop: sgm 105 -> 100 ms measured).
-      __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
       const __m256i vp1 = _mm256_set1_epi16(static_cast<short>(p.p1));
       const __m256i vp2 = _mm256_set1_epi16(static_cast<short>(p.p2));
+      __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
-        const auto step = rings.At(t, j);
-        lp[t] = step.prev;
-        l[t] = step.cur;
-        minl[t] = step.cur_min;
-        if constexpr (kAdaptive) {
-          const uint32_t p2 = step.starts ? p.p2 : AdaptiveP2(p, backward, y, x, step.pi, step.pj);
-          vp2_dir[t] = _mm256_set1_epi16(static_cast<short>(p2));
-        }
-        vminp[t] = _mm256_set1_epi16(static_cast<short>(step.prev_min));
+        if constexpr (kAdaptive) vp2_dir[t] = _mm256_set1_epi16(static_cast<short>(steps.p2[t]));
+        vminp[t] = _mm256_set1_epi16(static_cast<short>(steps.prev_min[t]));
         vmin[t] = _mm256_set1_epi16(-1);
       }
       uint16_t* dst16 = direct ? reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd : nullptr;
@@ -160,7 +154,7 @@ void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
         const __m128i m8 = _mm_min_epu16(_mm256_castsi256_si128(vmin[t]), _mm256_extracti128_si256(vmin[t], 1));
-        *minl[t] = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
+        *steps.cur_min[t] = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
       }
       if (direct) continue;
       if (out->type() == CostType::kU16) {

@@ -77,21 +77,15 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
           for (int b = 0; b < out_bytes; b += 64) _mm_prefetch(out_ahead + b, _MM_HINT_T0);
         }
       }
-      const uint8_t* lp[kDirs];
-      uint8_t* l[kDirs];
-      uint8_t* minl[kDirs];
+      typename PathRings<uint8_t, kDirs>::PixelSteps steps;
+      rings.template Gather<kAdaptive>(p, backward, y, x, j, &steps);
+      const uint8_t* const* lp = steps.prev;
+      uint8_t* const* l = steps.cur;
       __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
-        const auto step = rings.At(t, j);
-        lp[t] = step.prev;
-        l[t] = step.cur;
-        minl[t] = step.cur_min;
-        if constexpr (kAdaptive) {
-          const uint32_t p2 = step.starts ? p.p2 : AdaptiveP2(p, backward, y, x, step.pi, step.pj);
-          vp2_dir[t] = _mm256_set1_epi8(static_cast<char>(p2));
-        }
-        vminp[t] = _mm256_set1_epi8(static_cast<char>(step.prev_min));
+        if constexpr (kAdaptive) vp2_dir[t] = _mm256_set1_epi8(static_cast<char>(steps.p2[t]));
+        vminp[t] = _mm256_set1_epi8(static_cast<char>(steps.prev_min[t]));
         vmin[t] = _mm256_set1_epi8(-1);
       }
       uint16_t* dst16 = reinterpret_cast<uint16_t*>(out_row) + static_cast<size_t>(x) * p.nd;
@@ -141,7 +135,7 @@ void FusedSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<s
         }
       }
 #pragma GCC unroll 8
-      for (int t = 0; t < kDirs; ++t) *minl[t] = MinEpu8(vmin[t]);
+      for (int t = 0; t < kDirs; ++t) *steps.cur_min[t] = MinEpu8(vmin[t]);
     }
   }
 }

@@ -1,6 +1,6 @@
 // Private to the AVX2 SGM sweeps (sgm_avx2.cc: 16-bit path costs, sgm_avx2_u8.cc: 8-bit): the
 // path costs a sweep keeps per direction, and the per-pixel lookup of "the previous pixel on the
-// path" that both kernels do before their chunk loops.
+// path" (pointers, its minimum, P2) that both kernels do before their chunk loops.
 //
 // Direction t with step (di, dj) keeps a ring of di + 1 rows of path costs and minima (the
 // horizontal direction, di == 0, only 2 pixels). Each pixel's costs sit between `pad` guard
@@ -37,6 +37,15 @@ class AlignedArray {
   struct Free { void operator()(T* p) const { std::free(p); } };
   std::unique_ptr<T, Free> data_;
 };
+
+// P2(p, r) of sgm.h for adaptive_p2 at image pixel (y, x) of a sweep; (pi, pj) = p - r in sweep
+// coordinates, inside the image.
+inline uint32_t AdaptiveP2(const Problem& p, bool backward, int y, int x, int pi, int pj) {
+  const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
+  const int g = p.gray[static_cast<size_t>(y) * p.width + x];
+  const int gp = p.gray[static_cast<size_t>(yp) * p.width + xp];
+  return p.p2_table[std::abs(g - gp)];
+}
 
 template <typename T, int kDirs>
 class PathRings {
@@ -84,6 +93,30 @@ class PathRings {
     }
   }
 
+  // Every direction at one pixel, as the chunk loops of both kernels want them.
+  struct PixelSteps {
+    const T* prev[kDirs];
+    T* cur[kDirs];
+    T* cur_min[kDirs];
+    T prev_min[kDirs];
+    uint32_t p2[kDirs];  // P2(p, r) (sgm.h): the table's value for adaptive P2, else p.p2
+  };
+
+  // Sweep pixel j of the current row, image pixel (y, x).
+  template <bool kAdaptive>
+  void Gather(const Problem& p, bool backward, int y, int x, int j, PixelSteps* s) {
+#pragma GCC unroll 8
+    for (int t = 0; t < kDirs; ++t) {
+      const Step step = At(t, j);
+      s->prev[t] = step.prev;
+      s->cur[t] = step.cur;
+      s->cur_min[t] = step.cur_min;
+      s->prev_min[t] = step.prev_min;
+      s->p2[t] = kAdaptive && !step.starts ? AdaptiveP2(p, backward, y, x, step.pi, step.pj) : p.p2;
+    }
+  }
+
+ private:
   // Direction t at sweep pixel j of the current row.
   Step At(int t, int j) {
     const Direction& r = dirs_[t];
@@ -108,7 +141,6 @@ class PathRings {
     return s;
   }
 
- private:
   int width_, pad_, stride_;
   int i_ = 0;
   AlignedArray<T> start_;  // L before a path starts: 0 on every lane, guards max
@@ -121,14 +153,5 @@ class PathRings {
   T* cur_mins_[kDirs] = {};
   bool row_starts_[kDirs] = {};
 };
-
-// P2(p, r) of sgm.h for adaptive_p2 at image pixel (y, x) of a sweep; (pi, pj) = p - r in sweep
-// coordinates, inside the image.
-inline uint32_t AdaptiveP2(const Problem& p, bool backward, int y, int x, int pi, int pj) {
-  const int yp = backward ? p.height - 1 - pi : pi, xp = backward ? p.width - 1 - pj : pj;
-  const int g = p.gray[static_cast<size_t>(y) * p.width + x];
-  const int gp = p.gray[static_cast<size_t>(yp) * p.width + xp];
-  return p.p2_table[std::abs(g - gp)];
-}
 
 }  // namespace stereo::aggregation::sgm_internal
