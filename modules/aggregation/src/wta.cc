@@ -169,10 +169,7 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
         __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
         _mm256_storeu_si256(i0, _mm256_blendv_epi8(kv, _mm256_loadu_si256(i0), kept));
       }
-    }
-#endif
-#ifdef __AVX2__
-    if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
+    } else if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
       // 8 candidates per step; ordered comparisons are false for NaN, as in the scalar loop.
       const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
       for (; k + 8 <= nd; k += 8) {
