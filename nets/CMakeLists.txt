@@ -26,6 +26,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/optim.cc
     src/safetensors.cc
     src/tensor.cc
+    src/tensor_expand.cc
   DEPS stereo::core Eigen3::Eigen)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.

@@ -4,6 +4,7 @@
 
 #include "op_util.h"
 #include "stereo/nn/ops.h"
+#include "tensor_impl.h"
 
 namespace stereo::nn {
 namespace {
@@ -43,13 +44,21 @@ void BroadcastStrides(const Shape& shape, const Shape& out, int64_t* strides) {
   }
 }
 
+// The tensor an operand's elements are read from: the compact source of a broadcast view
+// (Tensor::Expand), which broadcasts to the output just as the view does, or the operand itself.
+Tensor Readable(const Tensor& t) {
+  std::shared_ptr<TensorImpl> source = ExpandSource(*t.impl());
+  return source ? Tensor(std::move(source)) : t;
+}
+
 template <typename T, typename F>
-void BinaryKernel(const Tensor& a, const Tensor& b, Tensor* out, F f) {
+void BinaryKernel(const Tensor& a_operand, const Tensor& b_operand, Tensor* out, F f) {
+  const Tensor a = Readable(a_operand), b = Readable(b_operand);
   const T* pa = a.data<T>();
   const T* pb = b.data<T>();
   T* po = out->data<T>();
   const int n = detail::ToInt(out->numel(), "elementwise");
-  if (a.shape() == b.shape()) {
+  if (a.shape() == out->shape() && b.shape() == out->shape()) {
     ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
       for (int i = s; i < e; ++i) po[i] = f(pa[i], pb[i]);
     });

@@ -13,30 +13,24 @@ namespace {
 using detail::DispatchFloat;
 using detail::DimSplit;
 
-// Repeats g (shape with `dim` removed or kept as 1) along dim to full shape (outer, size, inner).
-Tensor ExpandAlong(const Tensor& g, const Shape& shape, const DimSplit& s, double scale) {
-  Tensor out = Tensor::Empty(shape, g.dtype());
-  DispatchFloat(g.dtype(), "Sum", [&](auto zero) {
-    using T = decltype(zero);
-    const T* pg = g.data<T>();
-    T* o = out.data<T>();
-    // One chunk per group of (outer, k) rows, so a single outer index still spreads over threads.
-    const T tscale = static_cast<T>(scale);
-    const int64_t rows = s.outer * s.size;
-    const int grain = static_cast<int>(std::max<int64_t>(1, detail::kElementwiseGrain / std::max<int64_t>(s.inner, 1)));
-    ParallelFor(0, detail::ToInt(rows, "Sum"), grain, [&](int b, int e) {
-      for (int64_t r = b; r < e; ++r) {
-        const T* src = pg + (r / s.size) * s.inner;
-        T* dst = o + r * s.inner;
-        if (scale == 1.0) {
-          std::copy(src, src + s.inner, dst);
-        } else {
-          for (int64_t j = 0; j < s.inner; ++j) dst[j] = src[j] * tscale;
-        }
-      }
+// The gradient of a sum along `dim`: g (that dim removed or kept as 1), times scale, repeated
+// along dim as a broadcast view (no full-size buffer; see Tensor::Expand).
+Tensor ExpandAlong(const Tensor& g, const Shape& shape, int dim, double scale) {
+  Shape kept = shape;
+  kept[dim] = 1;
+  Tensor small = g.Reshape(kept);
+  if (scale != 1.0) {
+    Tensor scaled = Tensor::Empty(kept, g.dtype());
+    DispatchFloat(g.dtype(), "Mean", [&](auto zero) {
+      using T = decltype(zero);
+      const T* src = small.data<T>();
+      T* dst = scaled.data<T>();
+      const T tscale = static_cast<T>(scale);
+      for (int64_t j = 0; j < scaled.numel(); ++j) dst[j] = src[j] * tscale;
     });
-  });
-  return out;
+    small = scaled;
+  }
+  return small.Expand(shape);
 }
 
 Tensor SumAll(const Tensor& a, double scale, const char* name) {
@@ -66,7 +60,7 @@ Tensor SumAll(const Tensor& a, double scale, const char* name) {
   });
   const Shape shape = a.shape();
   RecordOp(name, {a}, &out, [shape, scale](const Tensor& g) {
-    return std::vector<Tensor>{Tensor::Full(shape, g.item() * scale, g.dtype())};
+    return std::vector<Tensor>{Tensor::Scalar(g.item() * scale, g.dtype()).Expand(shape)};
   });
   return out;
 }
@@ -114,8 +108,8 @@ Tensor SumDim(const Tensor& a, int dim, bool keep_dim, bool mean, const char* na
     });
   });
   const Shape shape = a.shape();
-  RecordOp(name, {a}, &out, [shape, s, scale](const Tensor& g) {
-    return std::vector<Tensor>{ExpandAlong(g, shape, s, scale)};
+  RecordOp(name, {a}, &out, [shape, dim, scale](const Tensor& g) {
+    return std::vector<Tensor>{ExpandAlong(g, shape, dim, scale)};
   });
   return out;
 }

@@ -157,6 +157,7 @@ DType Tensor::dtype() const { return Checked(impl_).dtype; }
 
 const void* Tensor::raw() const {
   const TensorImpl& impl = Checked(impl_);
+  MaterializeExpanded(impl_.get());  // a broadcast view gets its full buffer on first access
   return static_cast<const char*>(impl.storage->data) + impl.offset * DTypeSize(impl.dtype);
 }
 void* Tensor::raw() { return const_cast<void*>(static_cast<const Tensor*>(this)->raw()); }
@@ -205,7 +206,11 @@ std::vector<double> Tensor::ToDoubleVector() const {
   return v;
 }
 
-const void* Tensor::storage_id() const { return Checked(impl_).storage.get(); }
+const void* Tensor::storage_id() const {
+  Checked(impl_);
+  MaterializeExpanded(impl_.get());
+  return impl_->storage.get();
+}
 
 void Tensor::Fill(double value) {
   const int64_t n = numel();
@@ -222,7 +227,11 @@ void Tensor::CopyFrom(const Tensor& source) {
                           " differs from " + ShapeString(shape()));
   }
   if (source.dtype() == dtype()) {
-    std::memmove(raw(), source.raw(), nbytes());
+    if (source.is_expanded()) {
+      CopyElementsTo(*source.impl(), raw());  // reads a broadcast view without materialising it
+    } else {
+      std::memmove(raw(), source.raw(), nbytes());  // memmove: source may alias this tensor
+    }
     return;
   }
   for (int64_t i = 0; i < numel(); ++i) {
@@ -268,6 +277,11 @@ Tensor Tensor::Detach() const {
   auto impl = std::make_shared<TensorImpl>();
   impl->shape = src.shape;
   impl->dtype = src.dtype;
+  if (std::shared_ptr<TensorImpl> source = ExpandSource(src)) {  // stays a broadcast view
+    impl->expand_source = std::move(source);
+    impl->expanded.store(true, std::memory_order_release);
+    return Tensor(std::move(impl));
+  }
   impl->storage = src.storage;
   impl->offset = src.offset;
   return Tensor(std::move(impl));
@@ -275,7 +289,7 @@ Tensor Tensor::Detach() const {
 
 Tensor Tensor::Clone() const {
   Tensor out = Empty(shape(), dtype());
-  std::memcpy(out.raw(), raw(), nbytes());
+  CopyElementsTo(*impl_, out.raw());
   RecordOp("Clone", {*this}, &out, [](const Tensor& g) { return std::vector<Tensor>{g}; });
   return out;
 }
@@ -310,6 +324,7 @@ Tensor Tensor::Reshape(const Shape& new_shape) const {
   if (ShapeNumel(resolved) != numel() || resolved.size() > static_cast<size_t>(kMaxDims)) {
     throw InvalidArgument("Reshape: cannot view " + ShapeString(shape()) + " as " + ShapeString(new_shape));
   }
+  MaterializeExpanded(impl_.get());  // a view needs a buffer to share
   Tensor out = Detach();
   out.impl()->shape = resolved;
   const Shape original = shape();
@@ -331,6 +346,7 @@ Tensor Tensor::Narrow(int d, int64_t start, int64_t length) const {
   out_shape[d] = length;
   Tensor out;
   if (split.outer == 1) {
+    MaterializeExpanded(impl_.get());
     out = Detach();
     out.impl()->shape = out_shape;
     out.impl()->offset += start * split.inner;

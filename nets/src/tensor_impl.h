@@ -1,6 +1,7 @@
 // Private tensor internals shared by the op implementations.
 #pragma once
 
+#include <atomic>
 #include <cstddef>
 #include <functional>
 #include <memory>
@@ -26,8 +27,15 @@ struct Node;
 struct TensorImpl {
   Shape shape;
   DType dtype = DType::kF32;
-  std::shared_ptr<Storage> storage;
+  std::shared_ptr<Storage> storage;  // null while `expanded` (see below)
   int64_t offset = 0;  // in elements
+  // A broadcast view made by Tensor::Expand holds no buffer of its own: its elements are those of
+  // `expand_source` (a plain tensor whose shape, right-aligned, has 1 wherever `shape` repeats
+  // it). Broadcasting ops read the source directly (ExpandSource); any other access materialises
+  // the full buffer once (MaterializeExpanded), after which the impl is a plain tensor. Guarded by
+  // a global mutex, so concurrent first reads are safe.
+  std::atomic<bool> expanded{false};
+  std::shared_ptr<TensorImpl> expand_source;
   bool requires_grad = false;
   std::shared_ptr<TensorImpl> grad;  // leaves only
   std::shared_ptr<Node> grad_fn;     // set for recorded op outputs
@@ -40,5 +48,13 @@ struct Node {
   std::function<std::vector<Tensor>(const Tensor&)> backward;
   bool consumed = false;
 };
+
+// The compact source of an unmaterialised broadcast view, or null for a plain tensor.
+std::shared_ptr<TensorImpl> ExpandSource(const TensorImpl& impl);
+// Gives an unmaterialised broadcast view its own full buffer (no-op for a plain tensor).
+void MaterializeExpanded(TensorImpl* impl);
+// Writes the elements of `impl` (plain or broadcast view) contiguously to dst, without
+// materialising a broadcast view.
+void CopyElementsTo(const TensorImpl& impl, void* dst);
 
 }  // namespace stereo::nn

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "simd_math.h"
+#include "tensor_impl.h"
 #include "stereo/core/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/grad_check.h"
@@ -451,6 +452,38 @@ TEST(OpsFast, SumOverDimMatchesNaive) {
   for (double e : big.ToDoubleVector()) total += e;
   EXPECT_NEAR(Sum(big).item(), total, 1e-9);
   ExpectFastPathsAgree([](const Inputs& in) { return Sum(in[0]); }, {big});
+}
+
+// The reductions' backward rules return broadcast views: no full-size gradient is written until
+// something other than a broadcasting op reads it (PyTorch returns an expand view as well).
+TEST(OpsFast, ReductionBackwardReturnsABroadcastView) {
+  Tensor x = R({2, 7, 3, 5}, 60, -1, 1, DType::kF32).set_requires_grad(true);
+  Tensor g = R({2, 3, 5}, 61, -1, 1, DType::kF32);
+  for (bool mean : {false, true}) {
+    Tensor y = mean ? Mean(x, 1) : Sum(x, 1);
+    const std::vector<Tensor> grads = y.impl()->grad_fn->backward(g);
+    ASSERT_EQ(grads.size(), 1u);
+    EXPECT_TRUE(grads[0].is_expanded());
+    EXPECT_EQ(grads[0].shape(), x.shape());
+    const std::vector<double> gv = g.ToDoubleVector();
+    const std::vector<double> got = grads[0].ToDoubleVector();  // materialises
+    const float scale = mean ? 1.0f / 7.0f : 1.0f;
+    for (int64_t n = 0; n < 2; ++n)
+      for (int64_t k = 0; k < 7; ++k)
+        for (int64_t p = 0; p < 15; ++p) {
+          const float want = static_cast<float>(gv[n * 15 + p]) * scale;
+          ASSERT_EQ(got[(n * 7 + k) * 15 + p], static_cast<double>(want)) << n << " " << k << " " << p;
+        }
+  }
+  Tensor total = Sum(x);
+  const std::vector<Tensor> grads = total.impl()->grad_fn->backward(Tensor::Scalar(3.0));
+  EXPECT_TRUE(grads[0].is_expanded());
+  EXPECT_EQ(grads[0].Get(x.numel() - 1), 3.0);
+  // The full pass still gives the leaf an ordinary gradient of the right values.
+  Tensor loss = Sum(Mul(Sum(x, 1, true), g.Reshape({2, 1, 3, 5})));
+  loss.Backward();
+  EXPECT_FALSE(x.grad().is_expanded());
+  EXPECT_EQ(x.grad().Get((1 * 7 + 4) * 15 + 9), g.Get(1 * 15 + 9));
 }
 
 }  // namespace

@@ -35,6 +35,16 @@ TEST(OpsGrad, BroadcastArithmetic) {
   ExpectGrad([](const Inputs& v) { return MulScalar(AddScalar(v[0], 0.3), -2.0); }, {R({7}, 9)});
 }
 
+TEST(OpsGrad, ExpandAndArithmeticOnExpandedOperands) {
+  ExpectGrad([](const Inputs& v) { return v[0].Expand({2, 3, 4, 5}); }, {R({3, 1, 5}, 40)});
+  ExpectGrad([](const Inputs& v) { return Mul(v[0].Expand({3, 4, 5}), v[1]); }, {R({4, 1}, 41), R({3, 1, 5}, 42)});
+  // Reduction backward rules return broadcast views; the next rule reads them compactly.
+  ExpectGrad([](const Inputs& v) { return Mul(Sum(v[0], 1, true), v[1]); }, {R({2, 5, 3}, 43), R({1, 4, 1}, 44)});
+  ExpectGrad([](const Inputs& v) { return Mul(Mean(v[0], 0), v[1]); }, {R({3, 5, 7}, 45), R({5, 7}, 46)});
+  ExpectGrad([](const Inputs& v) { return Sum(Mul(Softmax(v[0], 1), v[1]), 1); },
+             {R({1, 7, 3, 5}, 47, -2, 2), R({1, 7, 1, 1}, 48)});
+}
+
 TEST(OpsGrad, Activations) {
   ExpectGrad([](const Inputs& v) { return Relu(v[0]); }, {R({1, 3, 5, 7, 9}, 10)});
   ExpectGrad([](const Inputs& v) { return LeakyRelu(v[0], 0.1); }, {R({3, 5, 7}, 11)});

@@ -51,6 +51,85 @@ TEST(Tensor, ReshapeAndNarrowShareStorageWhenContiguous) {
   EXPECT_THROW(t.Narrow(2, 3, 2), InvalidArgument);
 }
 
+// Naive broadcast of `src` (shape s, right-aligned) to shape t, for the Expand tests.
+std::vector<double> NaiveBroadcast(const std::vector<double>& src, const Shape& s, const Shape& t) {
+  std::vector<double> out(static_cast<size_t>(ShapeNumel(t)));
+  const size_t off = t.size() - s.size();
+  for (int64_t i = 0; i < ShapeNumel(t); ++i) {
+    int64_t rem = i, src_index = 0, src_stride = 1;
+    for (int d = static_cast<int>(t.size()) - 1; d >= 0; --d) {
+      const int64_t index = rem % t[d];
+      rem /= t[d];
+      if (d >= static_cast<int>(off)) {
+        const int64_t extent = s[d - off];
+        src_index += (extent == 1 ? 0 : index) * src_stride;
+        src_stride *= extent;
+      }
+    }
+    out[i] = src[src_index];
+  }
+  return out;
+}
+
+TEST(Tensor, ExpandIsALazyBroadcastViewWithExactValues) {
+  Rng rng(8);
+  const std::vector<std::pair<Shape, Shape>> cases = {
+      {{3, 1, 5}, {2, 3, 4, 5}}, {{1}, {4, 3}}, {{}, {3, 5, 7}}, {{7, 1}, {1, 3, 7, 9}}, {{2, 1, 1, 3}, {2, 5, 4, 3}}};
+  for (const auto& [from, to] : cases) {
+    for (DType dtype : {DType::kF32, DType::kF64}) {
+      Tensor src = Tensor::Rand(from, -1, 1, &rng, dtype);
+      const std::vector<double> expected = NaiveBroadcast(src.ToDoubleVector(), from, to);
+      Tensor e = src.Expand(to);
+      EXPECT_TRUE(e.is_expanded());
+      EXPECT_EQ(e.shape(), to);
+      Tensor d = e.Detach();  // a view of a view stays lazy
+      EXPECT_TRUE(d.is_expanded());
+      Tensor copy = Tensor::Empty(to, dtype);
+      copy.CopyFrom(e);  // reads through without materialising
+      EXPECT_TRUE(e.is_expanded());
+      EXPECT_EQ(copy.ToDoubleVector(), expected) << ShapeString(from) << " -> " << ShapeString(to);
+      EXPECT_EQ(e.Clone().ToDoubleVector(), expected);
+      EXPECT_TRUE(e.is_expanded());
+      EXPECT_EQ(e.ToDoubleVector(), expected);  // element access materialises
+      EXPECT_FALSE(e.is_expanded());
+      EXPECT_EQ(d.Reshape({-1}).ToDoubleVector(), expected);
+    }
+  }
+  Tensor ints = Tensor::FromVector(std::vector<int64_t>{5, -7}, {2, 1});
+  EXPECT_EQ(ints.Expand({2, 3}).ToDoubleVector(), (std::vector<double>{5, 5, 5, -7, -7, -7}));
+  // Broadcasting composes: a view of an expanded tensor reads the original source.
+  Tensor base = Tensor::FromVector(std::vector<float>{1, 2, 3}, {3, 1});
+  Tensor twice = base.Expand({3, 4}).Expand({2, 3, 4});
+  EXPECT_EQ(twice.ToDoubleVector(), NaiveBroadcast({1, 2, 3}, {3, 1}, {2, 3, 4}));
+  // Writing through a materialised view never changes the source.
+  Tensor w = base.Expand({3, 2});
+  w.data<float>()[0] = 100.0f;
+  EXPECT_EQ(base.Get(0), 1.0);
+  EXPECT_EQ(w.Get(0), 100.0);
+  EXPECT_EQ(w.Get(1), 1.0);
+  EXPECT_THROW(base.Expand({3, 2, 2}), InvalidArgument);  // 3 does not broadcast to 2
+  EXPECT_THROW(base.Expand({4}), InvalidArgument);        // fewer dims
+  EXPECT_THROW(base.Expand({1, 1, 1, 1, 3, 1}), InvalidArgument);
+}
+
+TEST(Tensor, ExpandedOperandsAreReadCompactlyByArithmetic) {
+  Rng rng(9);
+  Tensor src = Tensor::Rand({1, 1, 5, 7}, -1, 1, &rng);
+  Tensor other = Tensor::Rand({1, 9, 1, 1}, -1, 1, &rng);
+  Tensor full = Tensor::Rand({1, 9, 5, 7}, -1, 1, &rng);
+  Tensor e = src.Expand({1, 9, 5, 7});
+  Tensor plain = e.Clone();
+  EXPECT_EQ(Mul(e, other).ToDoubleVector(), Mul(plain, other).ToDoubleVector());
+  EXPECT_EQ(Add(full, e).ToDoubleVector(), Add(full, plain).ToDoubleVector());
+  EXPECT_EQ(Div(e, full).ToDoubleVector(), Div(plain, full).ToDoubleVector());
+  EXPECT_EQ(Sub(e, e).ToDoubleVector(), Sub(plain, plain).ToDoubleVector());
+  EXPECT_TRUE(e.is_expanded());  // none of them needed the full buffer
+  // A scalar expanded to a big shape, against a plain tensor of the same shape.
+  Tensor s = Tensor::Scalar(0.25).Expand({1, 9, 5, 7});
+  EXPECT_EQ(Mul(s, full).ToDoubleVector(), Mul(Tensor::Full({1, 9, 5, 7}, 0.25), full).ToDoubleVector());
+  EXPECT_TRUE(s.is_expanded());
+}
+
 TEST(Tensor, BufferPoolReusesFreedBuffers) {
   { Tensor warm = Tensor::Empty({1000, 37}); }
   const BufferPoolStats before = GetBufferPoolStats();

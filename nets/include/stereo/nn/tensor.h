@@ -3,7 +3,8 @@
 // A Tensor is a cheap handle (shared_ptr) to a contiguous row-major buffer of float32, float64
 // (for gradient checks) or int64 (indices, num_batches_tracked), with up to 5 dimensions
 // (N C D H W). Copying a Tensor copies the handle, not the data. Views (Reshape, Narrow along the
-// outermost non-trivial dimension, Detach) share storage; everything else allocates from a buffer
+// outermost non-trivial dimension, Detach) share storage; Expand makes a broadcast view with no
+// buffer of its own (materialised on first raw access). Everything else allocates from a buffer
 // pool, so a forward/backward pass does not hit malloc per op after the first iteration.
 //
 // Autograd in five lines:
@@ -115,6 +116,15 @@ class Tensor {
   // Elements [start, start + length) along dim. Shares storage when every dimension before dim
   // has size 1 (the slice is then contiguous); otherwise copies. Differentiable.
   Tensor Narrow(int dim, int64_t start, int64_t length) const;
+  // Broadcast view: `shape` must have at least this tensor's rank and match it (right-aligned)
+  // wherever this tensor's size is not 1; those dims are repeated without copying (PyTorch's
+  // expand). Differentiable. Broadcasting ops (Add, Sub, Mul, Div) read the compact source;
+  // every other access (data(), raw(), a Reshape/Narrow view) first materialises the full
+  // buffer once, so a broadcast view behaves exactly like a plain tensor. Like PyTorch's expand
+  // it aliases this tensor's storage until it is materialised.
+  Tensor Expand(const Shape& shape) const;
+  // True for a broadcast view that has not been materialised yet (no buffer of its own).
+  bool is_expanded() const;
   // In-place copy of values from a tensor of the same shape (and any float dtype); no autograd.
   void CopyFrom(const Tensor& source);
   // In-place fill; no autograd.
