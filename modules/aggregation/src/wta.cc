@@ -253,7 +253,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
   const int width = cost.width(), height = cost.height(), nd = cost.num_disparities();
   const int dmin = cost.min_disparity();
   const T* data = cost.data<T>();
-  const T* data_end = data + cost.num_elements();
+  [[maybe_unused]] const T* data_end = data + cost.num_elements();
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<T> best;
     std::vector<I> index;
