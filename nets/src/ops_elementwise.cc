@@ -1,9 +1,11 @@
 // Elementwise arithmetic with broadcasting and activations, each with its backward rule.
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "op_util.h"
 #include "stereo/nn/ops.h"
+#include "streaming_store.h"
 #include "tensor_impl.h"
 
 namespace stereo::nn {
@@ -51,6 +53,62 @@ Tensor Readable(const Tensor& t) {
   return source ? Tensor(std::move(source)) : t;
 }
 
+// The four binary operations; each also has an AVX2 form for the streaming path.
+struct AddFn {
+  template <typename T> T operator()(T x, T y) const { return x + y; }
+#if defined(__AVX2__)
+  __m256 operator()(__m256 x, __m256 y) const { return _mm256_add_ps(x, y); }
+#endif
+};
+struct SubFn {
+  template <typename T> T operator()(T x, T y) const { return x - y; }
+#if defined(__AVX2__)
+  __m256 operator()(__m256 x, __m256 y) const { return _mm256_sub_ps(x, y); }
+#endif
+};
+struct MulFn {
+  template <typename T> T operator()(T x, T y) const { return x * y; }
+#if defined(__AVX2__)
+  __m256 operator()(__m256 x, __m256 y) const { return _mm256_mul_ps(x, y); }
+#endif
+};
+struct DivFn {
+  template <typename T> T operator()(T x, T y) const { return x / y; }
+#if defined(__AVX2__)
+  __m256 operator()(__m256 x, __m256 y) const { return _mm256_div_ps(x, y); }
+#endif
+};
+
+// ro[i] = f(ra[i], rb[i]) over one run, where a constant operand repeats its first element.
+template <typename T, typename F>
+void BinaryRun(const T* ra, bool a_const, const T* rb, bool b_const, T* ro, int64_t run, bool stream, F f) {
+#if defined(__AVX2__)
+  if constexpr (std::is_same_v<T, float>) {
+    if (stream) {
+      const __m256 va = _mm256_set1_ps(ra[0]), vb = _mm256_set1_ps(rb[0]);
+      detail::MapStreamed(
+          ro, run,
+          [&](int64_t i) { return f(a_const ? va : _mm256_loadu_ps(ra + i), b_const ? vb : _mm256_loadu_ps(rb + i)); },
+          [&](int64_t i) { return f(a_const ? ra[0] : ra[i], b_const ? rb[0] : rb[i]); });
+      return;
+    }
+  }
+#endif
+  (void)stream;
+  if (a_const && !b_const) {
+    const T va = ra[0];
+    for (int64_t i = 0; i < run; ++i) ro[i] = f(va, rb[i]);
+  } else if (b_const && !a_const) {
+    const T vb = rb[0];
+    for (int64_t i = 0; i < run; ++i) ro[i] = f(ra[i], vb);
+  } else if (a_const && b_const) {
+    const T v = f(ra[0], rb[0]);
+    for (int64_t i = 0; i < run; ++i) ro[i] = v;
+  } else {
+    for (int64_t i = 0; i < run; ++i) ro[i] = f(ra[i], rb[i]);
+  }
+}
+
 template <typename T, typename F>
 void BinaryKernel(const Tensor& a_operand, const Tensor& b_operand, Tensor* out, F f) {
   const Tensor a = Readable(a_operand), b = Readable(b_operand);
@@ -58,9 +116,10 @@ void BinaryKernel(const Tensor& a_operand, const Tensor& b_operand, Tensor* out,
   const T* pb = b.data<T>();
   T* po = out->data<T>();
   const int n = detail::ToInt(out->numel(), "elementwise");
+  const bool stream = static_cast<int64_t>(out->nbytes()) >= detail::kStreamMinBytes;
   if (a.shape() == out->shape() && b.shape() == out->shape()) {
     ParallelFor(0, n, kElementwiseGrain, [&](int s, int e) {
-      for (int i = s; i < e; ++i) po[i] = f(pa[i], pb[i]);
+      BinaryRun(pa + s, false, pb + s, false, po + s, e - s, stream, f);
     });
     return;
   }
@@ -97,18 +156,7 @@ void BinaryKernel(const Tensor& a_operand, const Tensor& b_operand, Tensor* out,
       const T* ra = pa + ia;
       const T* rb = pb + ib;
       T* ro = po + static_cast<int64_t>(r) * run;
-      if (a_const && !b_const) {
-        const T va = ra[0];
-        for (int64_t i = 0; i < run; ++i) ro[i] = f(va, rb[i]);
-      } else if (b_const && !a_const) {
-        const T vb = rb[0];
-        for (int64_t i = 0; i < run; ++i) ro[i] = f(ra[i], vb);
-      } else if (a_const && b_const) {
-        const T v = f(ra[0], rb[0]);
-        for (int64_t i = 0; i < run; ++i) ro[i] = v;
-      } else {
-        for (int64_t i = 0; i < run; ++i) ro[i] = f(ra[i], rb[i]);
-      }
+      BinaryRun(ra, a_const, rb, b_const, ro, run, stream, f);
     }
   });
 }
@@ -123,10 +171,10 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
   DispatchFloat(a.dtype(), name, [&](auto zero) {
     using T = decltype(zero);
     switch (op) {
-      case BinaryOp::kAdd: BinaryKernel<T>(a, b, &out, [](T x, T y) { return x + y; }); break;
-      case BinaryOp::kSub: BinaryKernel<T>(a, b, &out, [](T x, T y) { return x - y; }); break;
-      case BinaryOp::kMul: BinaryKernel<T>(a, b, &out, [](T x, T y) { return x * y; }); break;
-      case BinaryOp::kDiv: BinaryKernel<T>(a, b, &out, [](T x, T y) { return x / y; }); break;
+      case BinaryOp::kAdd: BinaryKernel<T>(a, b, &out, AddFn{}); break;
+      case BinaryOp::kSub: BinaryKernel<T>(a, b, &out, SubFn{}); break;
+      case BinaryOp::kMul: BinaryKernel<T>(a, b, &out, MulFn{}); break;
+      case BinaryOp::kDiv: BinaryKernel<T>(a, b, &out, DivFn{}); break;
     }
   });
   const Shape sa = a.shape(), sb = b.shape();
@@ -159,17 +207,35 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
   return out;
 }
 
+// An op without an AVX2 form: its large outputs use plain stores.
+struct NoVector {};
+
 // y = f(x); the backward rule is gx = df(g, x, y) elementwise. f and df are generic lambdas
 // evaluated in the tensor's own type and written as selects, so the float32 loops vectorise.
-template <typename F, typename DF>
-Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
+// `vec`, when not NoVector, computes the same on 8 floats (vec(x) forward, vec(g, x, y)
+// backward) and lets large float32 outputs be written with streaming stores.
+template <typename F, typename DF, typename V = NoVector>
+Tensor Unary(const Tensor& a, const char* name, F f, DF df, V vec = {}) {
   detail::CheckFloatTensor(a, name, "input");
   Tensor out = Tensor::Empty(a.shape(), a.dtype());
   const int n = detail::ToInt(a.numel(), name);
+  constexpr bool kVector = !std::is_same_v<V, NoVector> && detail::kHaveStreamingStores;
+  const bool stream = kVector && static_cast<int64_t>(out.nbytes()) >= detail::kStreamMinBytes;
   DispatchFloat(a.dtype(), name, [&](auto zero) {
     using T = decltype(zero);
     const T* x = a.data<T>();
     T* y = out.data<T>();
+#if defined(__AVX2__)
+    if constexpr (kVector && std::is_same_v<T, float>) {
+      if (stream) {
+        ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
+          detail::MapStreamed(y + s, e - s, [&](int64_t i) { return vec(_mm256_loadu_ps(x + s + i)); },
+                              [&](int64_t i) { return f(x[s + i]); });
+        });
+        return;
+      }
+    }
+#endif
     ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
       const T* __restrict xs = x;
       T* __restrict ys = y;
@@ -187,6 +253,21 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df) {
       const T* x = x_saved.data<T>();
       const T* y = y_saved.data<T>();
       T* o = gx.data<T>();
+#if defined(__AVX2__)
+      if constexpr (kVector && std::is_same_v<T, float>) {
+        if (stream) {
+          ParallelFor(0, n, kElementwiseGrain, [&, pg, x, y, o](int s, int e) {
+            detail::MapStreamed(
+                o + s, e - s,
+                [&](int64_t i) {
+                  return vec(_mm256_loadu_ps(pg + s + i), _mm256_loadu_ps(x + s + i), _mm256_loadu_ps(y + s + i));
+                },
+                [&](int64_t i) { return df(pg[s + i], x[s + i], y[s + i]); });
+          });
+          return;
+        }
+      }
+#endif
       ParallelFor(0, n, kElementwiseGrain, [&, pg, x, y, o](int s, int e) {
         const T* __restrict gs = pg;
         const T* __restrict xs = x;
@@ -207,25 +288,63 @@ Tensor Sub(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kSu
 Tensor Mul(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kMul, "Mul"); }
 Tensor Div(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kDiv, "Div"); }
 
+namespace {
+// AVX2 forms of the cheap activations (streaming path): vec(x) forward, vec(g, x, y) backward,
+// lane for lane what the scalar lambdas below compute (including NaN and -0 inputs: max_ps
+// returns its second operand, +0, for them, as `x > 0 ? x : 0` does).
+#if defined(__AVX2__)
+struct ReluVector {
+  __m256 operator()(__m256 x) const { return _mm256_max_ps(x, _mm256_setzero_ps()); }
+  __m256 operator()(__m256 g, __m256 x, __m256) const {
+    return _mm256_and_ps(_mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ), g);
+  }
+};
+struct LeakyReluVector {
+  __m256 slope;
+  __m256 operator()(__m256 x) const {
+    return _mm256_blendv_ps(_mm256_mul_ps(slope, x), x, _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ));
+  }
+  __m256 operator()(__m256 g, __m256 x, __m256) const {
+    return _mm256_blendv_ps(_mm256_mul_ps(slope, g), g, _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ));
+  }
+};
+struct AffineVector {  // x * scale + shift with one of them neutral (AddScalar, MulScalar, Neg)
+  __m256 scale, shift;
+  bool add;  // true: x + shift; false: x * scale
+  __m256 operator()(__m256 x) const { return add ? _mm256_add_ps(x, shift) : _mm256_mul_ps(x, scale); }
+  __m256 operator()(__m256 g, __m256, __m256) const { return add ? g : _mm256_mul_ps(g, scale); }
+};
+LeakyReluVector LeakyVec(double slope) { return {_mm256_set1_ps(static_cast<float>(slope))}; }
+AffineVector AddVec(double s) { return {_mm256_setzero_ps(), _mm256_set1_ps(static_cast<float>(s)), true}; }
+AffineVector MulVec(double s) { return {_mm256_set1_ps(static_cast<float>(s)), _mm256_setzero_ps(), false}; }
+#else
+using ReluVector = NoVector;
+NoVector LeakyVec(double) { return {}; }
+NoVector AddVec(double) { return {}; }
+NoVector MulVec(double) { return {}; }
+#endif
+}  // namespace
+
 // The lambdas below run in T = float or double, the tensor's own type.
 Tensor AddScalar(const Tensor& a, double s) {
   return Unary(a, "AddScalar", [s](auto x) { using T = decltype(x); return x + static_cast<T>(s); },
-               [](auto g, auto, auto) { return g; });
+               [](auto g, auto, auto) { return g; }, AddVec(s));
 }
 Tensor MulScalar(const Tensor& a, double s) {
   return Unary(a, "MulScalar", [s](auto x) { using T = decltype(x); return x * static_cast<T>(s); },
-               [s](auto g, auto, auto) { using T = decltype(g); return g * static_cast<T>(s); });
+               [s](auto g, auto, auto) { using T = decltype(g); return g * static_cast<T>(s); }, MulVec(s));
 }
 Tensor Neg(const Tensor& a) {
   return Unary(a, "Neg", [](auto x) { return -x; }, [](auto g, auto, auto) { return -g; });
 }
 Tensor Relu(const Tensor& a) {
   return Unary(a, "Relu", [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
-               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : T(0); });
+               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : T(0); }, ReluVector{});
 }
 Tensor LeakyRelu(const Tensor& a, double slope) {
   return Unary(a, "LeakyRelu", [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },
-               [slope](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : static_cast<T>(slope) * g; });
+               [slope](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : static_cast<T>(slope) * g; },
+               LeakyVec(slope));
 }
 Tensor Sigmoid(const Tensor& a) {
   return Unary(a, "Sigmoid",

@@ -486,5 +486,55 @@ TEST(OpsFast, ReductionBackwardReturnsABroadcastView) {
   EXPECT_EQ(x.grad().Get((1 * 7 + 4) * 15 + 9), g.Get(1 * 15 + 9));
 }
 
+// Outputs of 4 MiB or more are written with streaming stores through AVX2 forms of the ops; they
+// must give exactly what the scalar definitions give, NaN, infinities and signed zeros included,
+// also where broadcast runs start unaligned (odd run length).
+TEST(OpsFast, StreamedElementwiseOutputsAreExact) {
+  const int64_t len = (int64_t{1} << 20) / 3 + 37;  // 3 * len floats > 4 MiB, odd
+  Rng rng(70);
+  Tensor a = Tensor::Rand({1, 3, len}, -2, 2, &rng, DType::kF32);
+  Tensor b = Tensor::Rand({1, 3, len}, 0.5, 2, &rng, DType::kF32);
+  float* pa = a.data<float>();
+  const float specials[] = {std::nanf(""), -0.0f, 0.0f, INFINITY, -INFINITY, 1e-40f, -1e-40f};
+  for (int i = 0; i < 7; ++i) pa[i * 1001 + 3] = specials[i];
+  const std::vector<double> av = a.ToDoubleVector(), bv = b.ToDoubleVector();
+  auto expect_map = [&](const Tensor& got, const std::function<float(int64_t)>& want, const char* what) {
+    ASSERT_EQ(got.numel(), a.numel()) << what;
+    const float* g = got.data<float>();
+    for (int64_t i = 0; i < got.numel(); ++i) {
+      const float w = want(i);
+      // Bitwise equality (NaN == NaN, -0 != +0).
+      uint32_t gb, wb;
+      std::memcpy(&gb, &g[i], 4);
+      std::memcpy(&wb, &w, 4);
+      ASSERT_EQ(gb, wb) << what << " at " << i << ": " << g[i] << " vs " << w;
+    }
+  };
+  const auto x = [&](int64_t i) { return static_cast<float>(av[i]); };
+  const auto y = [&](int64_t i) { return static_cast<float>(bv[i]); };
+  expect_map(Relu(a), [&](int64_t i) { return x(i) > 0.f ? x(i) : 0.f; }, "relu");
+  expect_map(LeakyRelu(a, 0.1), [&](int64_t i) { return x(i) > 0.f ? x(i) : 0.1f * x(i); }, "leaky_relu");
+  expect_map(AddScalar(a, 0.3), [&](int64_t i) { return x(i) + 0.3f; }, "add_scalar");
+  expect_map(MulScalar(a, -1.7), [&](int64_t i) { return x(i) * -1.7f; }, "mul_scalar");
+  expect_map(Add(a, b), [&](int64_t i) { return x(i) + y(i); }, "add");
+  expect_map(Sub(a, b), [&](int64_t i) { return x(i) - y(i); }, "sub");
+  expect_map(Mul(a, b), [&](int64_t i) { return x(i) * y(i); }, "mul");
+  expect_map(Div(a, b), [&](int64_t i) { return x(i) / y(i); }, "div");
+  // Broadcast: a per-channel factor (constant runs) and a row repeated over channels.
+  Tensor c = Tensor::FromVector(std::vector<float>{0.5f, -3.0f, 1.25f}, {1, 3, 1});
+  expect_map(Mul(a, c), [&](int64_t i) { return x(i) * (i / len == 0 ? 0.5f : i / len == 1 ? -3.0f : 1.25f); }, "mul_bcast");
+  Tensor row = b.Narrow(1, 1, 1);
+  expect_map(Sub(row, a), [&](int64_t i) { return y(len + i % len) - x(i); }, "sub_bcast_row");
+  // Backward rules (relu, leaky relu) from a fixed output gradient.
+  Tensor leaf = a.Detach().set_requires_grad(true);
+  for (double slope : {0.0, 0.2}) {
+    Tensor out = slope == 0.0 ? Relu(leaf) : LeakyRelu(leaf, slope);
+    const std::vector<Tensor> grads = out.impl()->grad_fn->backward(b);
+    const float fs = static_cast<float>(slope);
+    expect_map(grads[0], [&](int64_t i) { return x(i) > 0.f ? y(i) : (slope == 0.0 ? 0.f : fs * y(i)); },
+               slope == 0.0 ? "relu_backward" : "leaky_relu_backward");
+  }
+}
+
 }  // namespace
 }  // namespace stereo::nn
