@@ -26,12 +26,15 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/optim.cc
     src/safetensors.cc
     src/tensor.cc
+    src/sum_to_shape.cc
     src/tensor_expand.cc
   DEPS stereo::core Eigen3::Eigen)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc
   src/ops_stereo.cc src/op_util.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# The fused product-sum must round each product as Mul does: no contraction into FMAs.
+set_source_files_properties(src/sum_to_shape.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 if(TARGET stereo_nn_kernels)
   target_link_libraries(stereo_nn PUBLIC stereo::nn_kernels)
   target_compile_definitions(stereo_nn PRIVATE STEREO_NN_HAVE_KERNELS)

@@ -48,5 +48,8 @@ DimSplit SplitAt(const Shape& shape, int dim);
 
 // Sums a broadcast gradient down to `shape` (the inverse of broadcasting).
 Tensor SumToShape(const Tensor& grad, const Shape& shape);
+// SumToShape(Mul(grad, factor), shape), bit for bit, without materialising the product when
+// factor has grad's shape (Mul's backward for a broadcast operand: a per-channel scale's gradient).
+Tensor SumProductToShape(const Tensor& grad, const Tensor& factor, const Shape& shape);
 
 }  // namespace stereo::nn::detail

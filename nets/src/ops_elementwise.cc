@@ -194,8 +194,8 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
         if (need_b) gb = SumToShape(Neg(g), sb);
         break;
       case BinaryOp::kMul:
-        if (need_a) ga = SumToShape(Mul(g, sb_t), sa);
-        if (need_b) gb = SumToShape(Mul(g, sa_t), sb);
+        if (need_a) ga = detail::SumProductToShape(g, sb_t, sa);
+        if (need_b) gb = detail::SumProductToShape(g, sa_t, sb);
         break;
       case BinaryOp::kDiv:
         if (need_a) ga = SumToShape(Div(g, sb_t), sa);

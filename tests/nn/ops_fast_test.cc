@@ -10,6 +10,7 @@
 #include <functional>
 #include <vector>
 
+#include "op_util.h"
 #include "simd_math.h"
 #include "tensor_impl.h"
 #include "stereo/core/parallel.h"
@@ -533,6 +534,52 @@ TEST(OpsFast, StreamedElementwiseOutputsAreExact) {
     const float fs = static_cast<float>(slope);
     expect_map(grads[0], [&](int64_t i) { return x(i) > 0.f ? y(i) : (slope == 0.0 ? 0.f : fs * y(i)); },
                slope == 0.0 ? "relu_backward" : "leaky_relu_backward");
+  }
+}
+
+// SumToShape (parallel: per-run totals, or run positions split across threads) against a naive
+// double-precision reduction, bit-identical for 1 and 2 threads, and the fused product version
+// bit-identical to SumToShape(Mul(...)).
+TEST(OpsFast, SumToShapeMatchesNaiveAndIsThreadIndependent) {
+  const std::vector<std::pair<Shape, Shape>> cases = {
+      {{3, 5, 7001}, {5, 1}},     // reduce runs, one target each
+      {{6, 2, 9001}, {2, 1}},     // reduce runs, six runs per target
+      {{4, 3, 20001}, {3, 20001}},  // elementwise runs longer than a chunk
+      {{7, 33, 5}, {7, 1, 5}},    // short elementwise runs
+      {{2, 3, 5, 7}, {1, 1, 1}},  // everything into one element
+      {{5, 1, 9}, {1, 9}}};
+  for (const auto& [from, to] : cases) {
+    for (DType dtype : {DType::kF32, DType::kF64}) {
+      Tensor g = R(from, 80, -1, 1, dtype);
+      Tensor h = R(from, 81, -1, 1, dtype);
+      // Naive: every element added in double to its target.
+      const std::vector<double> gv = g.ToDoubleVector();
+      std::vector<double> want(static_cast<size_t>(ShapeNumel(to)), 0.0);
+      const size_t off = from.size() - to.size();
+      for (int64_t i = 0; i < g.numel(); ++i) {
+        int64_t rem = i, target = 0, stride = 1;
+        for (int d = static_cast<int>(from.size()) - 1; d >= 0; --d) {
+          const int64_t index = rem % from[d];
+          rem /= from[d];
+          if (d >= static_cast<int>(off)) {
+            if (to[d - off] != 1) target += index * stride;
+            stride *= to[d - off];
+          }
+        }
+        want[target] += gv[i];
+      }
+      SetNumThreads(1);
+      const Tensor one = detail::SumToShape(g, to);
+      const Tensor product_one = detail::SumProductToShape(g, h, to);
+      SetNumThreads(2);
+      const Tensor two = detail::SumToShape(g, to);
+      const Tensor product_two = detail::SumProductToShape(g, h, to);
+      const Tensor unfused = detail::SumToShape(Mul(g, h), to);
+      ExpectClose(one.ToDoubleVector(), want, dtype == DType::kF32 ? 1e-6 : 1e-13, "SumToShape");
+      EXPECT_EQ(one.ToDoubleVector(), two.ToDoubleVector()) << ShapeString(from) << " -> " << ShapeString(to);
+      EXPECT_EQ(product_one.ToDoubleVector(), unfused.ToDoubleVector()) << ShapeString(from);
+      EXPECT_EQ(product_two.ToDoubleVector(), unfused.ToDoubleVector()) << ShapeString(from);
+    }
   }
 }
 
