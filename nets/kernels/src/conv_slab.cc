@@ -225,7 +225,11 @@ class SlabItem {
     grid_ = int64_t(eh) * ew;
     plane_stride_ = int64_t(H.rcount) * W.rcount * grid_;
     c_stride_ = int64_t(D.span) * plane_stride_;
-    slab = ThreadBuffer(&SlabBuffer(), size_t(pb_.cg * c_stride_));
+    // kSgemmNr floats of zeroed tail: GEMMs run over whole register blocks (see Run), so the last
+    // block of a tile may read up to kSgemmNr - 1 floats past the last slab plane.
+    const int64_t slab_floats = pb_.cg * c_stride_;
+    slab = ThreadBuffer(&SlabBuffer(), size_t(slab_floats + kSgemmNr));
+    std::fill(slab + slab_floats, slab + slab_floats + kSgemmNr, 0.0f);
     held_.assign(size_t(D.span), INT_MIN);
     base_h_ = m0_h * H.in_stride + H.min_off, base_w_ = m0_w * W.in_stride + W.min_off;
     const int64_t in_volume = int64_t(D.in) * H.in * W.in;
@@ -426,19 +430,23 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
           const float* a_packed = packed.data() + it.gi * packed_total + ph.packed_offset;
           const int ew = it.ew;
           const int64_t total = int64_t(vh - 1) * ew + vw;
-          // Equal GEMM lengths (multiples of the register block) rather than a short last one.
-          const int64_t pieces = (total + tile_positions - 1) / tile_positions;
-          const int64_t step = (total / pieces + kSgemmNr - 1) / kSgemmNr * kSgemmNr;
+          // The GEMMs cover total rounded up to whole 24-wide register blocks (the extra positions
+          // read the slab's junk columns or its zeroed tail and are never stored), so no block
+          // takes the slow edge path; equal lengths rather than a short last one.
+          const int64_t gemm_total = (total + kSgemmNr - 1) / kSgemmNr * kSgemmNr;
+          const int64_t pieces = (gemm_total + tile_positions - 1) / tile_positions;
+          const int64_t step = (gemm_total / pieces + kSgemmNr - 1) / kSgemmNr * kSgemmNr;
           float* y_base = y + (int64_t(it.ni) * k_total + int64_t(it.gi) * kg) * y_volume +
                           int64_t(pd.y_first + md * pd.y_step) * y_plane;
           for (int64_t q0 = 0; q0 < total; q0 += step) {
-            const int64_t len = std::min(step, total - q0);
+            const int64_t len = std::min(step, gemm_total - q0);
+            const int64_t stored_end = std::min(q0 + len, total);
             SgemmOffsetB(kg, int(len), int(ph.k_rows), a_packed, it.slab + q0, offsets, false, c_tile, len);
-            epilogue.Apply(it.gi * kg, kg, int(len), len, c_tile);
+            epilogue.Apply(it.gi * kg, kg, int(stored_end - q0), len, c_tile);
             // Scatter the valid positions (column < vw) of each slab row of the tile.
-            for (int64_t q = q0; q < q0 + len;) {
+            for (int64_t q = q0; q < stored_end;) {
               const int lh = int(q / ew), lw = int(q % ew);
-              const int64_t row_end = std::min(q0 + len, int64_t(lh) * ew + ew);
+              const int64_t row_end = std::min(stored_end, int64_t(lh) * ew + ew);
               const int valid = int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + vw) - q));
               if (valid > 0) {
                 const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;
