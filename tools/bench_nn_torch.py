@@ -227,6 +227,11 @@ def other_ops_table(quick, runs):
     table.append(("mul_bcast_3d", lambda: bench_generic(
         "mul_bcast_3d", runs, [rand(act), rand((1, 32, 1, 1, 1))], lambda t: t[0] * t[1],
         "%s * %s" % (dims(act), dims((1, 32, 1, 1, 1))))))
+    running_mean, running_var = torch.zeros(32), torch.ones(32)
+    table.append(("batchnorm3d_train", lambda: bench_generic(
+        "batchnorm3d_train", runs, [rand(act), rand((32,), 0.5, 1.5), rand((32,))],
+        lambda t: F.batch_norm(t[0], running_mean, running_var, t[1], t[2], training=True, momentum=0.1, eps=1e-5),
+        dims(act) + " affine, batch statistics")))
     return table
 
 

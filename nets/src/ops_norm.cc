@@ -1,8 +1,10 @@
 // Batch normalisation and channel L2 normalisation, with their backward rules.
 #include <cmath>
 
+#include "batchnorm_kernels.h"
 #include "op_util.h"
 #include "stereo/nn/ops.h"
+#include "streaming_store.h"
 
 namespace stereo::nn {
 namespace {
@@ -42,31 +44,28 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
     throw InvalidArgument(std::string(op) + ": training needs more than 1 value per channel, input " +
                           ShapeString(x.shape()));
   }
-  // Per-channel scale a and shift b with y = a * x + b; xhat = (x - mean) * invstd.
+  // y = (x - mean) * (invstd * w) + b per channel; xhat = (x - mean) * invstd.
   std::vector<double> mean(channels), invstd(channels);
   Tensor y = Tensor::Empty(x.shape(), x.dtype());
+  detail::ChannelLayout layout;
+  layout.outer = s.outer;
+  layout.inner = s.inner;
+  layout.stride = channels * s.inner;
+  layout.stream = static_cast<int64_t>(y.nbytes()) >= detail::kStreamMinBytes;
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     const T* px = x.data<T>();
+    T* py = y.data<T>();
     ParallelFor(0, static_cast<int>(channels), 1, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
         if (training) {
-          double sum = 0.0;
-          for (int64_t n = 0; n < s.outer; ++n) {
-            const T* p = px + (n * channels + c) * s.inner;
-            for (int64_t i = 0; i < s.inner; ++i) sum += p[i];
-          }
-          const double m = sum / count;
-          double sq = 0.0;
-          for (int64_t n = 0; n < s.outer; ++n) {
-            const T* p = px + (n * channels + c) * s.inner;
-            for (int64_t i = 0; i < s.inner; ++i) sq += (p[i] - m) * (p[i] - m);
-          }
+          double m = 0.0, var = 0.0;
+          detail::ChannelMoments(px + c * s.inner, layout, &m, &var);
           mean[c] = m;
-          invstd[c] = 1.0 / std::sqrt(sq / count + eps);
+          invstd[c] = 1.0 / std::sqrt(var + eps);
           if (running_mean.defined()) {
             const double rm = running_mean.Get(c), rv = running_var.Get(c);
-            const double unbiased = sq / (count - 1);
+            const double unbiased = var * static_cast<double>(count) / static_cast<double>(count - 1);
             const double new_rm = (1.0 - momentum) * rm + momentum * m;
             const double new_rv = (1.0 - momentum) * rv + momentum * unbiased;
             if (running_mean.dtype() == DType::kF32) {
@@ -83,12 +82,8 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
         }
         const double w = weight.defined() ? weight.Get(c) : 1.0;
         const double sh = bias.defined() ? bias.Get(c) : 0.0;
-        T* py = y.data<T>();
-        for (int64_t n = 0; n < s.outer; ++n) {
-          const T* p = px + (n * channels + c) * s.inner;
-          T* q = py + (n * channels + c) * s.inner;
-          for (int64_t i = 0; i < s.inner; ++i) q[i] = static_cast<T>((p[i] - mean[c]) * invstd[c] * w + sh);
-        }
+        detail::ChannelAffine(px + c * s.inner, py + c * s.inner, layout, mean[c], static_cast<T>(invstd[c] * w),
+                              static_cast<T>(sh));
       }
     });
   });
@@ -106,31 +101,26 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
       using T = decltype(zero);
       const T* pg = g.data<T>();
       const T* px = xs.data<T>();
+      T* o = need_x ? gx.data<T>() : nullptr;
       ParallelFor(0, static_cast<int>(channels), 1, [&](int b, int e) {
         for (int c = b; c < e; ++c) {
-          double sum_g = 0.0, sum_gx = 0.0;  // sum g, sum g * xhat
-          for (int64_t n = 0; n < s.outer; ++n) {
-            const int64_t base = (n * channels + c) * s.inner;
-            for (int64_t i = 0; i < s.inner; ++i) {
-              sum_g += pg[base + i];
-              sum_gx += pg[base + i] * (px[base + i] - mean[c]) * invstd[c];
-            }
-          }
+          const int64_t at = c * s.inner;
+          const bool need_sums = need_w || need_b || (need_x && training);
+          double sum_g = 0.0, sum_gc = 0.0;  // sum g, sum g * (x - mean)
+          if (need_sums) detail::ChannelGradSums(pg + at, px + at, layout, mean[c], &sum_g, &sum_gc);
+          const double sum_gx = sum_gc * invstd[c];  // sum g * xhat
           if (need_w) gw.data<T>()[c] = static_cast<T>(sum_gx);
           if (need_b) gb.data<T>()[c] = static_cast<T>(sum_g);
           if (!need_x) continue;
           const double w = ws.defined() ? ws.Get(c) : 1.0;
-          T* o = gx.data<T>();
-          for (int64_t n = 0; n < s.outer; ++n) {
-            const int64_t base = (n * channels + c) * s.inner;
-            for (int64_t i = 0; i < s.inner; ++i) {
-              if (training) {
-                const double xhat = (px[base + i] - mean[c]) * invstd[c];
-                o[base + i] = static_cast<T>(w * invstd[c] / count * (count * pg[base + i] - sum_g - xhat * sum_gx));
-              } else {
-                o[base + i] = static_cast<T>(w * invstd[c] * pg[base + i]);
-              }
-            }
+          const double scale = w * invstd[c];
+          if (training) {
+            // gx = w invstd (g - mean(g) - xhat mean(g xhat))
+            const double n = static_cast<double>(count);
+            detail::ChannelGradInput(pg + at, px + at, o + at, layout, mean[c], static_cast<T>(scale),
+                                     static_cast<T>(sum_g / n), static_cast<T>(invstd[c] * sum_gx / n));
+          } else {
+            detail::ChannelGradInput<T>(pg + at, nullptr, o + at, layout, 0.0, static_cast<T>(scale), T(0), T(0));
           }
         }
       });

@@ -583,5 +583,36 @@ TEST(OpsFast, SumToShapeMatchesNaiveAndIsThreadIndependent) {
   }
 }
 
+// Batch norm's channel loops (AVX2 float32 with double sums, streamed when large) against the
+// float64 path, 1 vs 2 threads, on odd spatial sizes, N > 1 and an output above the streaming
+// threshold; and the shifted moments keep the variance of values far from zero.
+TEST(OpsFast, BatchNormFastPathsAgree) {
+  for (bool training : {true, false}) {
+    Tensor rm = Tensor::FromVector(std::vector<double>{0.1, -0.2, 0.3}, {3});
+    Tensor rv = Tensor::FromVector(std::vector<double>{0.5, 1.5, 0.9}, {3});
+    const Op op = [&, training](const Inputs& v) {
+      Tensor m = rm.To(v[0].dtype()).Clone(), var = rv.To(v[0].dtype()).Clone();  // fresh each pass
+      return BatchNorm(v[0], v[1], v[2], m, var, training, 0.1, 1e-5);
+    };
+    ExpectFastPathsAgree(op, {R({2, 3, 5, 7, 9}, 90), R({3}, 91, 0.5, 1.5), R({3}, 92)}, 1e-4);
+    ExpectFastPathsAgree(op, {R({2, 3, 3, 331, 367}, 93), R({3}, 94, 0.5, 1.5), R({3}, 95)}, 1e-4);
+  }
+  // Values around 1000 with spread 0.01: a naive E[x^2] - E[x]^2 in float would lose every digit,
+  // and x - mean with the mean rounded to float would be off by ~0.5% of the spread.
+  Tensor x = R({1, 2, 7, 1001}, 96, 999.99, 1000.01, DType::kF32);
+  const std::vector<double> xv = x.ToDoubleVector();
+  Tensor y = BatchNorm(x, Tensor(), Tensor(), Tensor(), Tensor(), true, 0.1, 0.0);
+  for (int c = 0; c < 2; ++c) {
+    double sum = 0, sq = 0;
+    for (int i = 0; i < 7007; ++i) sum += xv[c * 7007 + i];
+    const double mean = sum / 7007;
+    for (int i = 0; i < 7007; ++i) sq += (xv[c * 7007 + i] - mean) * (xv[c * 7007 + i] - mean);
+    const double invstd = 1.0 / std::sqrt(sq / 7007);
+    for (int i : {0, 1234, 7006}) {
+      EXPECT_NEAR(y.Get(c * 7007 + i), (xv[c * 7007 + i] - mean) * invstd, 1e-4) << c << " " << i;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace stereo::nn

@@ -149,6 +149,15 @@ void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results) {
                      {rand(act), rand({1, 32, 1, 1, 1})},
                      [](const std::vector<Tensor>& in) { return Mul(in[0], in[1]); }});
   }
+  // Batch norm in training mode (batch statistics, running-stat update) after every 3-D conv.
+  if (wanted("batchnorm3d_train")) {
+    Tensor running_mean = Tensor::Zeros({32}), running_var = Tensor::Ones({32});
+    cases.push_back({"batchnorm3d_train", Dims({1, 32, disp, fh, fw}) + " affine, batch statistics",
+                     {rand(act), rand({32}, 0.5, 1.5), rand({32})},
+                     [running_mean, running_var](const std::vector<Tensor>& in) {
+                       return BatchNorm(in[0], in[1], in[2], running_mean, running_var, true, 0.1, 1e-5);
+                     }});
+  }
   for (const OpCase& c : cases) {
     results->push_back(Run(c, options.runs));
     ClearBufferPool();  // each op starts from the same empty pool
