@@ -458,6 +458,35 @@ TEST(ConvFused, MatchesConvThenScaleShiftRelu) {
   }
 }
 
+// An output larger than kStreamOutputBytes (16 MiB) is written with non-temporal stores and the
+// epilogue fused into the copy-out; y starts one float past an aligned address so that every row
+// has an unaligned head.
+TEST(ConvFused, LargeStreamedOutputMatchesReference) {
+  Conv3dShape s = Shape3d(1, 1, 9, 67, 131, 56, 1, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  ASSERT_GT(s.OutputSize() * sizeof(float), size_t(16) << 20);
+  const auto x = RandomVector(s.InputSize(), 51), w = RandomVector(s.WeightSize(), 52);
+  const auto b = RandomVector(size_t(s.k), 53), scale = RandomVector(size_t(s.k), 54);
+  const auto xf = ToFloat(x), wf = ToFloat(w), bf = ToFloat(b), scalef = ToFloat(scale);
+  const std::vector<double> ref = testing::RefConvForward(s, x, w, &b);
+  std::vector<float> buffer(s.OutputSize() + 1, std::numeric_limits<float>::quiet_NaN());
+  std::vector<float> y(s.OutputSize());
+  Conv3dForward(s, xf.data(), wf.data(), bf.data(), buffer.data() + 1);
+  std::copy(buffer.begin() + 1, buffer.end(), y.begin());
+  ExpectClose(y, ref, "streamed forward with bias");
+  // Fused: relu(scale * conv + shift) with shift = the bias, i.e. relu(scale * (ref - b) + b).
+  std::fill(buffer.begin(), buffer.end(), std::numeric_limits<float>::quiet_NaN());
+  Conv3dForwardFused(s, xf.data(), wf.data(), scalef.data(), bf.data(), true, buffer.data() + 1);
+  std::copy(buffer.begin() + 1, buffer.end(), y.begin());
+  const size_t pixels = s.OutputSize() / s.k;
+  std::vector<double> fused_ref(ref.size());
+  for (size_t i = 0; i < ref.size(); ++i) {
+    const size_t k = i / pixels;
+    fused_ref[i] = std::max(0.0, double(scalef[k]) * (ref[i] - b[k]) + b[k]);
+  }
+  ExpectClose(y, fused_ref, "streamed fused scale/shift/relu");
+}
+
 // ---- determinism and errors ----
 
 // Runs all passes of a multi-chunk conv3d and a transposed conv, returns every output.

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <climits>
+#include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -367,6 +369,42 @@ __attribute__((target("avx2"))) void StoreStride2(const float* src, int count, i
   for (; j < count; ++j) dst[2 * int64_t(j) + phase] = src[j];
 }
 
+// Outputs at least this large (beyond the last-level cache) are written with non-temporal stores:
+// no read-for-ownership of y's lines, and the slab and tiles are not evicted by them.
+constexpr int64_t kStreamOutputBytes = int64_t(16) << 20;
+
+// dst[j] = max(0, a*src[j] + b) (without the max unless relu; just a copy unless affine) for
+// j < count; stream: non-temporal stores for the 16-byte-aligned part (visible to other threads
+// after an sfence).
+__attribute__((target("avx2,fma"))) void StoreRow(const float* src, int count, bool affine, float a, float b,
+                                                  bool relu, bool stream, float* dst) {
+  if (!affine && !relu && !stream) {
+    std::memcpy(dst, src, sizeof(float) * size_t(count));
+    return;
+  }
+  const auto f = [&](float v) {
+    if (affine) v = std::fma(a, v, b);
+    return relu ? std::max(0.0f, v) : v;
+  };
+  int j = 0;
+  if (stream) {
+    for (; j < count && (reinterpret_cast<uintptr_t>(dst + j) & 15) != 0; ++j) dst[j] = f(src[j]);
+  }
+  const __m256 va = _mm256_set1_ps(a), vb = _mm256_set1_ps(b), zero = _mm256_setzero_ps();
+  for (; j + 8 <= count; j += 8) {
+    __m256 v = _mm256_loadu_ps(src + j);
+    if (affine) v = _mm256_fmadd_ps(va, v, vb);
+    if (relu) v = _mm256_max_ps(zero, v);
+    if (stream) {
+      _mm_stream_ps(dst + j, _mm256_castps256_ps128(v));
+      _mm_stream_ps(dst + j + 4, _mm256_extractf128_ps(v, 1));
+    } else {
+      _mm256_storeu_ps(dst + j, v);
+    }
+  }
+  for (; j < count; ++j) dst[j] = f(src[j]);
+}
+
 int64_t TilePositions(int kg) {
   return std::max<int64_t>(kSgemmNr,
                            std::min(kMaxTilePositions, kTileBytes / int64_t(sizeof(float)) / kg) / kSgemmNr * kSgemmNr);
@@ -410,6 +448,8 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   const int64_t y_plane = int64_t(H.y_extent) * W.y_extent;
   const int64_t y_volume = int64_t(D.y_extent) * y_plane;
   const int k_total = kg * pb.groups;
+  const bool stream = int64_t(pb.n) * k_total * y_volume * int64_t(sizeof(float)) >= kStreamOutputBytes;
+  const bool affine = epilogue.bias || epilogue.scale || epilogue.shift;
 
   ParallelFor(0, int(tiling.items), 1, [&](int item_begin, int item_end) {
     thread_local std::vector<float> c_buffer;
@@ -442,7 +482,9 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
             const int64_t len = std::min(step, gemm_total - q0);
             const int64_t stored_end = std::min(q0 + len, total);
             SgemmOffsetB(kg, int(len), int(ph.k_rows), a_packed, it.slab + q0, offsets, false, c_tile, len);
-            epilogue.Apply(it.gi * kg, kg, int(stored_end - q0), len, c_tile);
+            // Contiguous output rows get the epilogue while they are copied out (one pass less).
+            const bool fused = pw.y_step == 1;
+            if (!fused) epilogue.Apply(it.gi * kg, kg, int(stored_end - q0), len, c_tile);
             // Scatter the valid positions (column < vw) of each slab row of the tile.
             for (int64_t q = q0; q < stored_end;) {
               const int lh = int(q / ew), lw = int(q % ew);
@@ -454,8 +496,11 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
                 for (int kk = 0; kk < kg; ++kk) {
                   const float* src = c_tile + kk * len + (q - q0);
                   float* dst = y_base + kk * y_volume + int64_t(yh) * W.y_extent + yw0;
-                  if (pw.y_step == 1) {
-                    std::memcpy(dst, src, sizeof(float) * size_t(valid));
+                  if (fused) {
+                    const int k = it.gi * kg + kk;
+                    const float a = epilogue.scale ? epilogue.scale[k] : 1.0f;
+                    const float b = (epilogue.bias ? epilogue.bias[k] : 0.0f) + (epilogue.shift ? epilogue.shift[k] : 0.0f);
+                    StoreRow(src, valid, affine, a, b, epilogue.relu, stream, dst);
                   } else if (pw.y_step == 2 && W.phases.size() == 2) {
                     // Windows cover outputs [m, m + 8) of both phases, all inside this item.
                     StoreStride2(src, valid, pw.y_first, W.y_extent - (yw0 - pw.y_first), dst - pw.y_first);
@@ -470,6 +515,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
         }
       }
     }
+    if (stream) _mm_sfence();  // the streamed rows are visible once the chunk is done
   });
 }
 
