@@ -9,6 +9,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
   SOURCES
     src/autograd.cc
     src/batchnorm_kernels.cc
+    src/block_copy.cc
     src/buffer_pool.cc
     src/conv_kernels.cc
     src/grad_check.cc

@@ -89,11 +89,13 @@ def bench_op(name, runs, x_shape, w_shape, out_channels, forward, flops_fn, shap
     }
 
 
-def bench_generic(name, runs, inputs, forward, shape):
+def bench_generic(name, runs, inputs, forward, shape, grad_inputs=None):
     """A non-convolution op: fwd_ms under no_grad; bwd_ms = (forward + autograd.grad of every input)
     minus the no-grad forward, as for the convolutions. gflops / peak_fraction are 0 (as ours);
     fwd_gbps / bwd_gbps = minimal bytes moved (inputs once + output once; dy + inputs + grads) per s."""
-    leaves = [t.detach().requires_grad_(True) for t in inputs]
+    count = len(inputs) if grad_inputs is None else grad_inputs
+    leaves = [t.detach().requires_grad_(i < count) for i, t in enumerate(inputs)]
+    grad_leaves = leaves[:count]
     with torch.no_grad():
         y = forward(leaves)
     dy = torch.rand(y.shape) * 2 - 1
@@ -107,7 +109,7 @@ def bench_generic(name, runs, inputs, forward, shape):
 
     def bwd():
         out = forward(leaves)
-        torch.autograd.grad(out, leaves, dy)
+        torch.autograd.grad(out, grad_leaves, dy)
 
     fwd_ms, fwd_cpu_ms = median_ms(runs, fwd)
     fwd_bwd_ms, fwd_bwd_cpu_ms = median_ms(runs, bwd)
@@ -232,6 +234,31 @@ def other_ops_table(quick, runs):
         "batchnorm3d_train", runs, [rand(act), rand((32,), 0.5, 1.5), rand((32,))],
         lambda t: F.batch_norm(t[0], running_mean, running_var, t[1], t[2], training=True, momentum=0.1, eps=1e-5),
         dims(act) + " affine, batch statistics")))
+    table.append(("concat_features", lambda: bench_generic(
+        "concat_features", runs, [rand((1, 64, fh, fw)), rand((1, 128, fh, fw)), rand((1, 128, fh, fw))],
+        lambda t: torch.cat(t, 1), "%s + 2x %s dim 1" % (dims((1, 64, fh, fw)), dims((1, 128, fh, fw))))))
+    table.append(("l2norm_features", lambda: bench_generic(
+        "l2norm_features", runs, [rand((1, 64, fh, fw))], lambda t: F.normalize(t[0], dim=1, eps=1e-12),
+        dims((1, 64, fh, fw)) + " over channels")))
+    table.append(("bilinear_up4", lambda: bench_generic(
+        "bilinear_up4", runs, [rand((1, 8, fh, fw))],
+        lambda t: F.interpolate(t[0], size=(ih, iw), mode="bilinear", align_corners=False),
+        "%s -> %s align_corners=0" % (dims((1, 8, fh, fw)), dims((1, 8, ih, iw))))))
+    # GwcNet's loss: smooth-L1 over the pixels with 0 < gt < maxdisp (boolean-mask indexing).
+    gt = rand((1, ih, iw), -20, 4 * disp + 20)
+    mask = (gt > 0) & (gt < 4 * disp)
+    table.append(("smooth_l1_masked", lambda: bench_generic(
+        "smooth_l1_masked", runs, [rand((1, ih, iw), 0, 4 * disp), gt],
+        lambda t: F.smooth_l1_loss(t[0][mask], t[1][mask], reduction="mean"),
+        "%s mask 0<gt<%d" % (dims((1, ih, iw)), 4 * disp), grad_inputs=1)))
+
+    def laplacian_ce(t):
+        d = torch.arange(4 * disp, dtype=torch.float32).view(1, -1, 1, 1)
+        q = F.softmax(-(d - t[1].unsqueeze(1)).abs() / 2.0, dim=1)
+        return -(q * t[0]).sum(1)[mask].mean()
+    table.append(("laplacian_ce_d192", lambda: bench_generic(
+        "laplacian_ce_d192", runs, [F.log_softmax(rand((1, 4 * disp, ih, iw), -5, 5), 1), gt], laplacian_ce,
+        "%s log-probabilities, b=2" % dims((1, 4 * disp, ih, iw)), grad_inputs=1)))
     return table
 
 

@@ -1,6 +1,7 @@
 // Concat, pad, permute, squeeze/unsqueeze and gather, each with its backward rule.
 #include <cstring>
 
+#include "block_copy.h"
 #include "op_util.h"
 #include "stereo/nn/ops.h"
 
@@ -32,18 +33,20 @@ Tensor Concat(const std::vector<Tensor>& tensors, int dim) {
   const DimSplit so = detail::SplitAt(out_shape, dim);
   const size_t es = DTypeSize(first.dtype());
   std::vector<int64_t> starts;
+  std::vector<detail::CopyRange> copies;
   int64_t start = 0;
+  char* dst = static_cast<char*>(out.raw());
   for (const Tensor& x : tensors) {
     const int64_t len = x.shape()[dim];
     const char* src = static_cast<const char*>(x.raw());
-    char* dst = static_cast<char*>(out.raw());
     for (int64_t o = 0; o < so.outer; ++o) {
-      std::memcpy(dst + (o * so.size + start) * so.inner * es, src + o * len * so.inner * es,
-                  len * so.inner * es);
+      copies.push_back({dst + (o * so.size + start) * so.inner * es, src + o * len * so.inner * es,
+                        static_cast<size_t>(len * so.inner) * es});
     }
     starts.push_back(start);
     start += len;
   }
+  detail::CopyRanges(copies);
   std::vector<int64_t> lengths;
   for (const Tensor& x : tensors) lengths.push_back(x.shape()[dim]);
   RecordOp("Concat", tensors, &out, [dim, starts, lengths](const Tensor& g) {

@@ -27,9 +27,10 @@ inline constexpr bool kHaveStreamingStores = true;
 
 // out[i] = vec(i) for 8 lanes at a time (i a multiple of 8 from the first aligned element),
 // scalar(i) at the unaligned head and the tail. Fences its stores, so the data is visible to
-// other threads when this returns (ParallelFor's join then orders it for the caller).
+// other threads when this returns (ParallelFor's join then orders it for the caller); callers
+// that stream many short rows pass fence = false and call StreamFence() once at the end.
 template <typename Vec, typename Scalar>
-inline void MapStreamed(float* out, int64_t n, Vec vec, Scalar scalar) {
+inline void MapStreamed(float* out, int64_t n, Vec vec, Scalar scalar, bool fence = true) {
   int64_t i = 0;
   while (i < n && (reinterpret_cast<uintptr_t>(out + i) & 31) != 0) {
     out[i] = scalar(i);
@@ -37,10 +38,12 @@ inline void MapStreamed(float* out, int64_t n, Vec vec, Scalar scalar) {
   }
   for (; i + 8 <= n; i += 8) _mm256_stream_ps(out + i, vec(i));
   for (; i < n; ++i) out[i] = scalar(i);
-  _mm_sfence();
+  if (fence) _mm_sfence();
 }
+inline void StreamFence() { _mm_sfence(); }
 #else
 inline constexpr bool kHaveStreamingStores = false;
+inline void StreamFence() {}
 #endif
 
 }  // namespace stereo::nn::detail

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "block_copy.h"
 #include "buffer_pool.h"
 #include "op_util.h"
 #include "tensor_impl.h"
@@ -355,10 +356,12 @@ Tensor Tensor::Narrow(int d, int64_t start, int64_t length) const {
     const size_t es = DTypeSize(dtype());
     const char* src = static_cast<const char*>(raw());
     char* dst = static_cast<char*>(out.raw());
+    std::vector<detail::CopyRange> copies;
     for (int64_t o = 0; o < split.outer; ++o) {
-      std::memcpy(dst + o * length * split.inner * es,
-                  src + (o * extent + start) * split.inner * es, length * split.inner * es);
+      copies.push_back({dst + o * length * split.inner * es, src + (o * extent + start) * split.inner * es,
+                        static_cast<size_t>(length * split.inner) * es});
     }
+    detail::CopyRanges(copies);
   }
   const Shape original = shape();
   RecordOp("Narrow", {*this}, &out, [original, d, start, length, split](const Tensor& g) {
@@ -366,10 +369,12 @@ Tensor Tensor::Narrow(int d, int64_t start, int64_t length) const {
     const size_t es = DTypeSize(g.dtype());
     const char* src = static_cast<const char*>(g.raw());
     char* dst = static_cast<char*>(gx.raw());
+    std::vector<detail::CopyRange> copies;
     for (int64_t o = 0; o < split.outer; ++o) {
-      std::memcpy(dst + (o * split.size + start) * split.inner * es,
-                  src + o * length * split.inner * es, length * split.inner * es);
+      copies.push_back({dst + (o * split.size + start) * split.inner * es, src + o * length * split.inner * es,
+                        static_cast<size_t>(length * split.inner) * es});
     }
+    detail::CopyRanges(copies);
     (void)d;
     return std::vector<Tensor>{gx};
   });

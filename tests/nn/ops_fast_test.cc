@@ -595,7 +595,7 @@ TEST(OpsFast, BatchNormFastPathsAgree) {
       return BatchNorm(v[0], v[1], v[2], m, var, training, 0.1, 1e-5);
     };
     ExpectFastPathsAgree(op, {R({2, 3, 5, 7, 9}, 90), R({3}, 91, 0.5, 1.5), R({3}, 92)}, 1e-4);
-    ExpectFastPathsAgree(op, {R({2, 3, 3, 331, 367}, 93), R({3}, 94, 0.5, 1.5), R({3}, 95)}, 1e-4);
+    ExpectFastPathsAgree(op, {R({2, 3, 1, 181, 977}, 93), R({3}, 94, 0.5, 1.5), R({3}, 95)}, 1e-4);
   }
   // Values around 1000 with spread 0.01: a naive E[x^2] - E[x]^2 in float would lose every digit,
   // and x - mean with the mean rounded to float would be off by ~0.5% of the spread.
@@ -610,6 +610,35 @@ TEST(OpsFast, BatchNormFastPathsAgree) {
     const double invstd = 1.0 / std::sqrt(sq / 7007);
     for (int i : {0, 1234, 7006}) {
       EXPECT_NEAR(y.Get(c * 7007 + i), (xv[c * 7007 + i] - mean) * invstd, 1e-4) << c << " " << i;
+    }
+  }
+}
+
+// Concat and strided Narrow copy through parallel pieces (streamed above 4 MiB): against naive
+// index arithmetic, on odd sizes whose ranges start unaligned, small and large, 1 and 2 threads.
+TEST(OpsFast, ConcatAndNarrowCopiesAreExact) {
+  for (int64_t w : {int64_t{5}, int64_t{20011}}) {  // 20011: the output exceeds 4 MiB
+    Tensor a = R({3, 7, w}, 100, -1, 1, DType::kF32), b = R({3, 2, w}, 101, -1, 1, DType::kF32),
+           c = R({3, 9, w}, 102, -1, 1, DType::kF32);
+    const std::vector<double> av = a.ToDoubleVector(), bv = b.ToDoubleVector(), cv = c.ToDoubleVector();
+    for (int threads : {1, 2}) {
+      SetNumThreads(threads);
+      const std::vector<double> got = Concat({a, b, c}, 1).ToDoubleVector();
+      ASSERT_EQ(got.size(), static_cast<size_t>(3 * 18 * w));
+      for (int64_t o = 0; o < 3; ++o)
+        for (int64_t ch = 0; ch < 18; ++ch)
+          for (int64_t i = 0; i < w; i += (w > 100 ? 97 : 1)) {
+            const double want = ch < 7 ? av[(o * 7 + ch) * w + i]
+                                : ch < 9 ? bv[(o * 2 + ch - 7) * w + i]
+                                         : cv[(o * 9 + ch - 9) * w + i];
+            ASSERT_EQ(got[(o * 18 + ch) * w + i], want) << o << " " << ch << " " << i;
+          }
+      const std::vector<double> narrow = c.Narrow(1, 3, 5).ToDoubleVector();
+      for (int64_t o = 0; o < 3; ++o)
+        for (int64_t ch = 0; ch < 5; ++ch)
+          for (int64_t i = 0; i < w; i += (w > 100 ? 89 : 1)) {
+            ASSERT_EQ(narrow[(o * 5 + ch) * w + i], cv[(o * 9 + ch + 3) * w + i]);
+          }
     }
   }
 }

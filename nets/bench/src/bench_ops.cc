@@ -19,8 +19,9 @@ using Forward = std::function<Tensor(const std::vector<Tensor>&)>;
 
 struct OpCase {
   std::string name, shape;
-  std::vector<Tensor> inputs;  // all differentiated in the backward pass
+  std::vector<Tensor> inputs;
   Forward forward;
+  int grad_inputs = -1;  // the first this many inputs are differentiated; -1: all
 };
 
 double Bytes(const Tensor& t) { return static_cast<double>(t.nbytes()); }
@@ -42,7 +43,10 @@ OpResult Run(const OpCase& c, int runs) {
   y = Tensor();
   // Backward: the recorded rule alone, from a fixed output gradient to the input gradients.
   std::vector<Tensor> leaves;
-  for (const Tensor& t : c.inputs) leaves.push_back(t.Detach().set_requires_grad(true));
+  for (const Tensor& t : c.inputs) {
+    const bool differentiate = c.grad_inputs < 0 || static_cast<int>(leaves.size()) < c.grad_inputs;
+    leaves.push_back(t.Detach().set_requires_grad(differentiate));
+  }
   Rng rng(7);
   Tensor dy = Tensor::Rand(out_shape, -1.0, 1.0, &rng);
   {
@@ -157,6 +161,41 @@ void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results) {
                      [running_mean, running_var](const std::vector<Tensor>& in) {
                        return BatchNorm(in[0], in[1], in[2], running_mean, running_var, true, 0.1, 1e-5);
                      }});
+  }
+  // Feature concatenation (GwcNet's 320-channel gwc features from three stages).
+  if (wanted("concat_features")) {
+    cases.push_back({"concat_features", Dims({1, 64, fh, fw}) + " + 2x " + Dims({1, 128, fh, fw}) + " dim 1",
+                     {rand({1, 64, fh, fw}), rand({1, 128, fh, fw}), rand({1, 128, fh, fw})},
+                     [](const std::vector<Tensor>& in) { return Concat({in[0], in[1], in[2]}, 1); }});
+  }
+  if (wanted("l2norm_features")) {
+    cases.push_back({"l2norm_features", Dims({1, 64, fh, fw}) + " over channels", {rand({1, 64, fh, fw})},
+                     [](const std::vector<Tensor>& in) { return L2NormalizeChannels(in[0]); }});
+  }
+  if (wanted("bilinear_up4")) {
+    cases.push_back({"bilinear_up4", Dims({1, 8, fh, fw}) + " -> " + Dims({1, 8, ih, iw}) + " align_corners=0",
+                     {rand({1, 8, fh, fw})},
+                     [ih, iw](const std::vector<Tensor>& in) { return InterpolateBilinear(in[0], ih, iw, false); }});
+  }
+  // Losses at full resolution: GwcNet's masked smooth-L1 (valid where 0 < gt < 192) and the
+  // Laplacian cross-entropy over 192 disparities; only the prediction is differentiated.
+  if (wanted("smooth_l1_masked") || wanted("laplacian_ce_d192")) {
+    Tensor gt = rand({1, ih, iw}, -20, 4 * disp + 20);
+    Tensor mask = Tensor::Empty({1, ih, iw});
+    for (long i = 0; i < ih * iw; ++i) {
+      const float g = gt.data<float>()[i];
+      mask.data<float>()[i] = g > 0 && g < 4 * disp ? 1.0f : 0.0f;
+    }
+    if (wanted("smooth_l1_masked")) {
+      cases.push_back({"smooth_l1_masked", Dims({1, ih, iw}) + " mask 0<gt<" + std::to_string(4 * disp),
+                       {rand({1, ih, iw}, 0, 4 * disp), gt, mask},
+                       [](const std::vector<Tensor>& in) { return MaskedSmoothL1(in[0], in[1], in[2]); }, 1});
+    }
+    if (wanted("laplacian_ce_d192")) {
+      cases.push_back({"laplacian_ce_d192", Dims({1, 4 * disp, ih, iw}) + " log-probabilities, b=2",
+                       {LogSoftmax(rand({1, 4 * disp, ih, iw}, -5, 5), 1), gt, mask},
+                       [](const std::vector<Tensor>& in) { return LaplacianCrossEntropy(in[0], in[1], in[2], 2.0); }, 1});
+    }
   }
   for (const OpCase& c : cases) {
     results->push_back(Run(c, options.runs));
