@@ -643,5 +643,24 @@ TEST(OpsFast, ConcatAndNarrowCopiesAreExact) {
   }
 }
 
+// The fused losses: float32 (AVX2 exp, blocks of pixels, streamed gradient above 4 MiB) against
+// float64, 1 vs 2 threads, with ground truth outside [0, D) and masked pixels; a float64 mask
+// on a float32 loss.
+TEST(OpsFast, FusedLossesAgree) {
+  for (const Shape& shape : {Shape{2, 7, 5, 9}, Shape{1, 33, 181, 181}}) {
+    const Shape pixels{shape[0], shape[2], shape[3]};
+    Tensor gt = R(pixels, 110, -5, static_cast<double>(shape[1]) + 5);
+    Tensor mask = R(pixels, 111, 0, 1);
+    for (int64_t i = 0; i < mask.numel(); ++i) mask.data<double>()[i] = mask.data<double>()[i] < 0.3 ? 0.0 : 1.0;
+    ExpectFastPathsAgree(
+        [&](const Inputs& v) { return LaplacianCrossEntropy(v[0], gt.To(v[0].dtype()), mask, 2.0); },
+        {R(shape, 112, -6, 0)}, 1e-4);
+  }
+  Tensor target = R({3, 1001}, 113, -3, 3);
+  Tensor mask = R({3, 1001}, 114, 0, 1);  // float64 mask for both dtypes
+  ExpectFastPathsAgree([&](const Inputs& v) { return MaskedSmoothL1(v[0], target.To(v[0].dtype()), mask); },
+                       {R({3, 1001}, 115, -3, 3)});
+}
+
 }  // namespace
 }  // namespace stereo::nn
