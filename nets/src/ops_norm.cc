@@ -1,4 +1,5 @@
 // Batch normalisation and channel L2 normalisation, with their backward rules.
+#include <algorithm>
 #include <cmath>
 
 #include "batchnorm_kernels.h"
@@ -130,6 +131,11 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
   return y;
 }
 
+// Pixels are processed in blocks of kPixelBlock along the contiguous inner dims, channel loop
+// outside, so every inner loop runs over contiguous pixels and vectorises; each pixel's sums still
+// add its channels in order (double), as the per-pixel loop would.
+constexpr int64_t kPixelBlock = 256;
+
 Tensor L2NormalizeChannels(const Tensor& x, double eps) {
   const char* op = "L2NormalizeChannels";
   detail::CheckFloatTensor(x, op, "input");
@@ -137,20 +143,32 @@ Tensor L2NormalizeChannels(const Tensor& x, double eps) {
   const DimSplit s = detail::SplitAt(x.shape(), 1);
   Tensor y = Tensor::Empty(x.shape(), x.dtype());
   Tensor norm = Tensor::Empty({s.outer, s.inner}, DType::kF64);  // max(||x||, eps) per pixel
-  const int rows = detail::ToInt(s.outer * s.inner, op);
+  const int64_t blocks_per_image = (s.inner + kPixelBlock - 1) / kPixelBlock;
+  const int blocks = detail::ToInt(s.outer * blocks_per_image, op);
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     const T* px = x.data<T>();
     T* py = y.data<T>();
     double* pn = norm.data<double>();
-    ParallelFor(0, rows, 1024, [&](int b, int e) {
-      for (int idx = b; idx < e; ++idx) {
-        const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
-        double sq = 0.0;
-        for (int64_t c = 0; c < s.size; ++c) sq += static_cast<double>(px[base + c * s.inner]) * px[base + c * s.inner];
-        const double nrm = std::max(std::sqrt(sq), eps);
-        pn[idx] = nrm;
-        for (int64_t c = 0; c < s.size; ++c) py[base + c * s.inner] = static_cast<T>(px[base + c * s.inner] / nrm);
+    ParallelFor(0, blocks, 1, [&](int b, int e) {
+      double sq[kPixelBlock];
+      for (int blk = b; blk < e; ++blk) {
+        const int64_t image = blk / blocks_per_image, p0 = (blk % blocks_per_image) * kPixelBlock;
+        const int64_t count = std::min(kPixelBlock, s.inner - p0);
+        const T* xi = px + image * s.size * s.inner + p0;
+        T* yi = py + image * s.size * s.inner + p0;
+        double* ni = pn + image * s.inner + p0;
+        for (int64_t j = 0; j < count; ++j) sq[j] = 0.0;
+        for (int64_t c = 0; c < s.size; ++c) {
+          const T* row = xi + c * s.inner;
+          for (int64_t j = 0; j < count; ++j) sq[j] += static_cast<double>(row[j]) * row[j];
+        }
+        for (int64_t j = 0; j < count; ++j) ni[j] = std::max(std::sqrt(sq[j]), eps);
+        for (int64_t c = 0; c < s.size; ++c) {
+          const T* row = xi + c * s.inner;
+          T* out = yi + c * s.inner;
+          for (int64_t j = 0; j < count; ++j) out[j] = static_cast<T>(row[j] / ni[j]);
+        }
       }
     });
   });
@@ -163,17 +181,26 @@ Tensor L2NormalizeChannels(const Tensor& x, double eps) {
       const T* py = ys.data<T>();
       const double* pn = norm.data<double>();
       T* o = gx.data<T>();
-      ParallelFor(0, rows, 1024, [&](int b, int e) {
-        for (int idx = b; idx < e; ++idx) {
-          const int64_t base = (idx / s.inner) * s.size * s.inner + idx % s.inner;
-          const bool clamped = pn[idx] <= eps;  // then y = x / eps, a linear map
-          double dot = 0.0;
-          if (!clamped) {
-            for (int64_t c = 0; c < s.size; ++c) dot += static_cast<double>(pg[base + c * s.inner]) * py[base + c * s.inner];
-          }
+      ParallelFor(0, blocks, 1, [&](int b, int e) {
+        double dot[kPixelBlock];
+        for (int blk = b; blk < e; ++blk) {
+          const int64_t image = blk / blocks_per_image, p0 = (blk % blocks_per_image) * kPixelBlock;
+          const int64_t count = std::min(kPixelBlock, s.inner - p0);
+          const int64_t base = image * s.size * s.inner + p0;
+          const double* ni = pn + image * s.inner + p0;
+          // Where the norm was clamped, y = x / eps is a linear map: no projection term.
+          for (int64_t j = 0; j < count; ++j) dot[j] = 0.0;
           for (int64_t c = 0; c < s.size; ++c) {
-            const int64_t p = base + c * s.inner;
-            o[p] = static_cast<T>((pg[p] - dot * py[p]) / pn[idx]);
+            const T* grow = pg + base + c * s.inner;
+            const T* yrow = py + base + c * s.inner;
+            for (int64_t j = 0; j < count; ++j) dot[j] += static_cast<double>(grow[j]) * yrow[j];
+          }
+          for (int64_t j = 0; j < count; ++j) dot[j] = ni[j] <= eps ? 0.0 : dot[j];
+          for (int64_t c = 0; c < s.size; ++c) {
+            const T* grow = pg + base + c * s.inner;
+            const T* yrow = py + base + c * s.inner;
+            T* out = o + base + c * s.inner;
+            for (int64_t j = 0; j < count; ++j) out[j] = static_cast<T>((grow[j] - dot[j] * yrow[j]) / ni[j]);
           }
         }
       });

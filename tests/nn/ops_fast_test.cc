@@ -662,5 +662,19 @@ TEST(OpsFast, FusedLossesAgree) {
                        {R({3, 1001}, 115, -3, 3)});
 }
 
+// Channel L2 normalisation in pixel blocks: float32 vs float64 and 1 vs 2 threads over several
+// blocks with a partial last one, N > 1, and all-zero pixels (the clamped, linear branch).
+TEST(OpsFast, L2NormalizeBlocksAgree) {
+  Tensor x = R({2, 5, 3, 301}, 120);
+  for (int64_t c = 0; c < 5; ++c)
+    for (int64_t p : {0, 257, 902}) x.data<double>()[(1 * 5 + c) * 903 + p] = 0.0;
+  ExpectFastPathsAgree([](const Inputs& v) { return L2NormalizeChannels(v[0]); }, {x});
+  // Half the pixels far below eps (clamped), half far above: no finite difference crosses the kink.
+  Tensor mixed = R({1, 3, 2, 300}, 121);
+  for (int64_t c = 0; c < 3; ++c)
+    for (int64_t p = 0; p < 300; ++p) mixed.data<double>()[c * 600 + p] *= 1e-4;
+  ExpectGrad([](const Inputs& v) { return L2NormalizeChannels(v[0], 1e-3); }, {mixed});
+}
+
 }  // namespace
 }  // namespace stereo::nn
