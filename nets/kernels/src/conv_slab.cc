@@ -223,17 +223,33 @@ class SlabItem {
     m0_h = bh * tiling_.tile_h, m1_h = std::min(H.m_count, m0_h + tiling_.tile_h);
     m0_d = bd * tiling_.chunk_d, m1_d = std::min(D.m_count, m0_d + tiling_.chunk_d);
     // Slab layout: [c][ring slot][residue h][residue w][eh][ew].
+    base_h_ = m0_h * H.in_stride + H.min_off, base_w_ = m0_w * W.in_stride + W.min_off;
     eh = (m1_h - m0_h) + H.qmax, ew = (m1_w - m0_w) + W.qmax;
+    // Shared padding columns: when every slab row starts with z zero (left-padding) columns and
+    // would end with z zero (right-padding) ones, the row stride drops by z and a tap that runs
+    // off the right end reads the next row's leading zeros instead (3x3, pad 1: 129 columns per
+    // row for 128 outputs instead of 130, so 1 junk GEMM position per row instead of 2). Only for
+    // unstrided, untiled width: there every row has the same zero columns.
+    int z = 0;
+    if (W.in_stride == 1 && tiling_.blocks_w == 1) {
+      const int lead = std::clamp(-base_w_, 0, ew), data_end = std::clamp(W.in - base_w_, lead, ew);
+      z = std::min({lead, ew - data_end, W.qmax});  // ew stays >= the valid columns
+    }
+    ew -= z;
     grid_ = int64_t(eh) * ew;
     plane_stride_ = int64_t(H.rcount) * W.rcount * grid_;
     c_stride_ = int64_t(D.span) * plane_stride_;
-    // kSgemmNr floats of zeroed tail: GEMMs run over whole register blocks (see Run), so the last
-    // block of a tile may read up to kSgemmNr - 1 floats past the last slab plane.
-    const int64_t slab_floats = pb_.cg * c_stride_;
-    slab = ThreadBuffer(&SlabBuffer(), size_t(slab_floats + kSgemmNr));
-    std::fill(slab + slab_floats, slab + slab_floats + kSgemmNr, 0.0f);
+    // Zeroed tail: GEMMs run over whole register blocks (see Run), so the last block of a tile may
+    // read up to kSgemmNr - 1 floats past the last slab plane, plus the z wrapped columns.
+    const int64_t slab_floats = pb_.cg * c_stride_, tail = kSgemmNr + z;
+    slab = ThreadBuffer(&SlabBuffer(), size_t(slab_floats + tail));
+    std::fill(slab + slab_floats, slab + slab_floats + tail, 0.0f);
+    // The wrap from a plane's last row reads the next ring slot's first z floats, and with dilated
+    // depth a slot may stay unfilled (holding another call's layout) while its neighbour is read.
+    for (int64_t slot = 0; z > 0 && slot < int64_t(pb_.cg) * D.span; ++slot) {
+      std::fill_n(slab + slot * plane_stride_, z, 0.0f);
+    }
     held_.assign(size_t(D.span), INT_MIN);
-    base_h_ = m0_h * H.in_stride + H.min_off, base_w_ = m0_w * W.in_stride + W.min_off;
     const int64_t in_volume = int64_t(D.in) * H.in * W.in;
     x_group_ = x_ + (int64_t(ni) * pb_.cg * pb_.groups + int64_t(gi) * pb_.cg) * in_volume;
   }
