@@ -224,6 +224,8 @@ def other_ops_table(quick, runs):
     act = (1, 32, disp, fh, fw)
     table.append(("relu_3d", lambda: bench_generic(
         "relu_3d", runs, [rand(act)], lambda t: F.relu(t[0]), dims(act))))
+    table.append(("sigmoid_3d", lambda: bench_generic(
+        "sigmoid_3d", runs, [rand(act, -6, 6)], lambda t: torch.sigmoid(t[0]), dims(act))))
     table.append(("add_3d", lambda: bench_generic(
         "add_3d", runs, [rand(act), rand(act)], lambda t: t[0] + t[1], "2x " + dims(act))))
     table.append(("mul_bcast_3d", lambda: bench_generic(

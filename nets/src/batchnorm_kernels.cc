@@ -82,7 +82,7 @@ void GradInputGeneric(const T* g, const T* x, T* gx, const ChannelLayout& l, dou
   }
 }
 
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
 // The 8 floats at p as two vectors of 4 doubles.
 inline void Widen(const float* p, __m256d* lo, __m256d* hi) {
   const __m256 v = _mm256_loadu_ps(p);
@@ -96,17 +96,6 @@ inline double HorizontalSum(__m256d a, __m256d b) {
   return (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
 }
 
-// Runs body(i) -> __m256 over one block, streamed or plain; scalar(i) for the tail.
-template <typename Vec, typename Scalar>
-inline void MapBlock(float* out, int64_t n, bool stream, Vec vec, Scalar scalar) {
-  if (stream) {
-    MapStreamed(out, n, vec, scalar);
-    return;
-  }
-  int64_t i = 0;
-  for (; i + 8 <= n; i += 8) _mm256_storeu_ps(out + i, vec(i));
-  for (; i < n; ++i) out[i] = scalar(i);
-}
 #endif
 
 }  // namespace
@@ -129,7 +118,7 @@ void ChannelGradInput(const T* g, const T* x, T* gx, const ChannelLayout& l, dou
   GradInputGeneric(g, x, gx, l, mean, scale, g_shift, x_factor);
 }
 
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
 template <>
 void ChannelMoments<float>(const float* x, const ChannelLayout& l, double* mean, double* var) {
   const double k = x[0];
@@ -165,7 +154,7 @@ void ChannelAffine<float>(const float* x, float* y, const ChannelLayout& l, doub
                vb = _mm256_set1_ps(shift);
   for (int64_t n = 0; n < l.outer; ++n) {
     const float* p = x + n * l.stride;
-    MapBlock(
+    MapFloats(
         y + n * l.stride, l.inner, l.stream,
         [&](int64_t i) {
           const __m256 centred = _mm256_sub_ps(_mm256_sub_ps(_mm256_loadu_ps(p + i), vhi), vlo);
@@ -213,12 +202,12 @@ void ChannelGradInput<float>(const float* g, const float* x, float* gx, const Ch
     const float* pg = g + n * l.stride;
     float* o = gx + n * l.stride;
     if (x == nullptr) {
-      MapBlock(o, l.inner, l.stream, [&](int64_t i) { return _mm256_mul_ps(vs, _mm256_loadu_ps(pg + i)); },
+      MapFloats(o, l.inner, l.stream, [&](int64_t i) { return _mm256_mul_ps(vs, _mm256_loadu_ps(pg + i)); },
                [&](int64_t i) { return scale * pg[i]; });
       continue;
     }
     const float* px = x + n * l.stride;
-    MapBlock(
+    MapFloats(
         o, l.inner, l.stream,
         [&](int64_t i) {
           const __m256 centred = _mm256_sub_ps(_mm256_sub_ps(_mm256_loadu_ps(px + i), vhi), vlo);
@@ -235,7 +224,7 @@ template void ChannelAffine<double>(const double*, double*, const ChannelLayout&
 template void ChannelGradSums<double>(const double*, const double*, const ChannelLayout&, double, double*, double*);
 template void ChannelGradInput<double>(const double*, const double*, double*, const ChannelLayout&, double, double,
                                        double, double);
-#if !defined(__AVX2__)
+#if !(defined(__AVX2__) && defined(__FMA__))
 template void ChannelMoments<float>(const float*, const ChannelLayout&, double*, double*);
 template void ChannelAffine<float>(const float*, float*, const ChannelLayout&, double, float, float);
 template void ChannelGradSums<float>(const float*, const float*, const ChannelLayout&, double, double*, double*);

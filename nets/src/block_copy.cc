@@ -13,7 +13,7 @@ namespace {
 constexpr size_t kPieceBytes = size_t{128} << 10;  // one parallel work item
 
 void StreamCopy(char* dst, const char* src, size_t bytes) {
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   const size_t head = std::min(bytes, (32 - reinterpret_cast<uintptr_t>(dst) % 32) % 32);
   std::memcpy(dst, src, head);
   size_t i = head;

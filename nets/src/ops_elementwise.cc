@@ -4,6 +4,7 @@
 #include <type_traits>
 
 #include "op_util.h"
+#include "simd_math.h"
 #include "stereo/nn/ops.h"
 #include "streaming_store.h"
 #include "tensor_impl.h"
@@ -56,25 +57,25 @@ Tensor Readable(const Tensor& t) {
 // The four binary operations; each also has an AVX2 form for the streaming path.
 struct AddFn {
   template <typename T> T operator()(T x, T y) const { return x + y; }
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   __m256 operator()(__m256 x, __m256 y) const { return _mm256_add_ps(x, y); }
 #endif
 };
 struct SubFn {
   template <typename T> T operator()(T x, T y) const { return x - y; }
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   __m256 operator()(__m256 x, __m256 y) const { return _mm256_sub_ps(x, y); }
 #endif
 };
 struct MulFn {
   template <typename T> T operator()(T x, T y) const { return x * y; }
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   __m256 operator()(__m256 x, __m256 y) const { return _mm256_mul_ps(x, y); }
 #endif
 };
 struct DivFn {
   template <typename T> T operator()(T x, T y) const { return x / y; }
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   __m256 operator()(__m256 x, __m256 y) const { return _mm256_div_ps(x, y); }
 #endif
 };
@@ -82,7 +83,7 @@ struct DivFn {
 // ro[i] = f(ra[i], rb[i]) over one run, where a constant operand repeats its first element.
 template <typename T, typename F>
 void BinaryRun(const T* ra, bool a_const, const T* rb, bool b_const, T* ro, int64_t run, bool stream, F f) {
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   if constexpr (std::is_same_v<T, float>) {
     if (stream) {
       const __m256 va = _mm256_set1_ps(ra[0]), vb = _mm256_set1_ps(rb[0]);
@@ -213,7 +214,7 @@ struct NoVector {};
 // y = f(x); the backward rule is gx = df(g, x, y) elementwise. f and df are generic lambdas
 // evaluated in the tensor's own type and written as selects, so the float32 loops vectorise.
 // `vec`, when not NoVector, computes the same on 8 floats (vec(x) forward, vec(g, x, y)
-// backward) and lets large float32 outputs be written with streaming stores.
+// backward); float32 then always runs it, and large outputs are written with streaming stores.
 template <typename F, typename DF, typename V = NoVector>
 Tensor Unary(const Tensor& a, const char* name, F f, DF df, V vec = {}) {
   detail::CheckFloatTensor(a, name, "input");
@@ -225,15 +226,13 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df, V vec = {}) {
     using T = decltype(zero);
     const T* x = a.data<T>();
     T* y = out.data<T>();
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
     if constexpr (kVector && std::is_same_v<T, float>) {
-      if (stream) {
-        ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
-          detail::MapStreamed(y + s, e - s, [&](int64_t i) { return vec(_mm256_loadu_ps(x + s + i)); },
-                              [&](int64_t i) { return f(x[s + i]); });
-        });
-        return;
-      }
+      ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
+        detail::MapFloats(y + s, e - s, stream, [&](int64_t i) { return vec(_mm256_loadu_ps(x + s + i)); },
+                          [&](int64_t i) { return f(x[s + i]); });
+      });
+      return;
     }
 #endif
     ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
@@ -253,19 +252,17 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df, V vec = {}) {
       const T* x = x_saved.data<T>();
       const T* y = y_saved.data<T>();
       T* o = gx.data<T>();
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
       if constexpr (kVector && std::is_same_v<T, float>) {
-        if (stream) {
-          ParallelFor(0, n, kElementwiseGrain, [&, pg, x, y, o](int s, int e) {
-            detail::MapStreamed(
-                o + s, e - s,
-                [&](int64_t i) {
-                  return vec(_mm256_loadu_ps(pg + s + i), _mm256_loadu_ps(x + s + i), _mm256_loadu_ps(y + s + i));
-                },
-                [&](int64_t i) { return df(pg[s + i], x[s + i], y[s + i]); });
-          });
-          return;
-        }
+        ParallelFor(0, n, kElementwiseGrain, [&, pg, x, y, o](int s, int e) {
+          detail::MapFloats(
+              o + s, e - s, stream,
+              [&](int64_t i) {
+                return vec(_mm256_loadu_ps(pg + s + i), _mm256_loadu_ps(x + s + i), _mm256_loadu_ps(y + s + i));
+              },
+              [&](int64_t i) { return df(pg[s + i], x[s + i], y[s + i]); });
+        });
+        return;
       }
 #endif
       ParallelFor(0, n, kElementwiseGrain, [&, pg, x, y, o](int s, int e) {
@@ -292,7 +289,7 @@ namespace {
 // AVX2 forms of the cheap activations (streaming path): vec(x) forward, vec(g, x, y) backward,
 // lane for lane what the scalar lambdas below compute (including NaN and -0 inputs: max_ps
 // returns its second operand, +0, for them, as `x > 0 ? x : 0` does).
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
 struct ReluVector {
   __m256 operator()(__m256 x) const { return _mm256_max_ps(x, _mm256_setzero_ps()); }
   __m256 operator()(__m256 g, __m256 x, __m256) const {
@@ -317,8 +314,24 @@ struct AffineVector {  // x * scale + shift with one of them neutral (AddScalar,
 LeakyReluVector LeakyVec(double slope) { return {_mm256_set1_ps(static_cast<float>(slope))}; }
 AffineVector AddVec(double s) { return {_mm256_setzero_ps(), _mm256_set1_ps(static_cast<float>(s)), true}; }
 AffineVector MulVec(double s) { return {_mm256_set1_ps(static_cast<float>(s)), _mm256_setzero_ps(), false}; }
+// Sigmoid through the vectorised exp of simd_math.h; the float32 scalar form below uses the
+// matching ExpScalar, so every lane and tail gives the same value. NaN stays NaN.
+struct SigmoidVector {
+  __m256 operator()(__m256 x) const {
+    const __m256 one = _mm256_set1_ps(1.0f);
+    const __m256 e = detail::Exp8(_mm256_or_ps(x, _mm256_set1_ps(-0.0f)));  // exp(-|x|)
+    const __m256 denominator = _mm256_add_ps(one, e);
+    const __m256 r = _mm256_blendv_ps(_mm256_div_ps(e, denominator), _mm256_div_ps(one, denominator),
+                                      _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GE_OQ));
+    return _mm256_blendv_ps(r, x, _mm256_cmp_ps(x, x, _CMP_UNORD_Q));
+  }
+  __m256 operator()(__m256 g, __m256, __m256 y) const {
+    return _mm256_mul_ps(g, _mm256_mul_ps(y, _mm256_sub_ps(_mm256_set1_ps(1.0f), y)));
+  }
+};
 #else
 using ReluVector = NoVector;
+using SigmoidVector = NoVector;
 NoVector LeakyVec(double) { return {}; }
 NoVector AddVec(double) { return {}; }
 NoVector MulVec(double) { return {}; }
@@ -350,9 +363,15 @@ Tensor Sigmoid(const Tensor& a) {
   return Unary(a, "Sigmoid",
                [](auto x) {
                  using T = decltype(x);
-                 return x >= T(0) ? T(1) / (T(1) + std::exp(-x)) : std::exp(x) / (T(1) + std::exp(x));
+                 if constexpr (std::is_same_v<T, float>) {  // as SigmoidVector
+                   const float e = detail::ExpScalar(-std::fabs(x));
+                   const float r = x >= 0.0f ? 1.0f / (1.0f + e) : e / (1.0f + e);
+                   return std::isnan(x) ? x : r;
+                 } else {
+                   return x >= T(0) ? T(1) / (T(1) + std::exp(-x)) : std::exp(x) / (T(1) + std::exp(x));
+                 }
                },
-               [](auto g, auto, auto y) { using T = decltype(y); return g * (y * (T(1) - y)); });
+               [](auto g, auto, auto y) { using T = decltype(y); return g * (y * (T(1) - y)); }, SigmoidVector{});
 }
 Tensor Exp(const Tensor& a) {
   return Unary(a, "Exp", [](auto x) { return std::exp(x); }, [](auto g, auto, auto y) { return g * y; });

@@ -12,7 +12,7 @@
 
 #include <cstdint>
 
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
 #include <immintrin.h>
 #endif
 
@@ -22,7 +22,7 @@ namespace stereo::nn::detail {
 // same size the pass cannot stay in cache).
 inline constexpr int64_t kStreamMinBytes = int64_t{4} << 20;
 
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
 inline constexpr bool kHaveStreamingStores = true;
 
 // out[i] = vec(i) for 8 lanes at a time (i a multiple of 8 from the first aligned element),
@@ -41,6 +41,18 @@ inline void MapStreamed(float* out, int64_t n, Vec vec, Scalar scalar, bool fenc
   if (fence) _mm_sfence();
 }
 inline void StreamFence() { _mm_sfence(); }
+
+// The same map, streamed or with plain stores.
+template <typename Vec, typename Scalar>
+inline void MapFloats(float* out, int64_t n, bool stream, Vec vec, Scalar scalar) {
+  if (stream) {
+    MapStreamed(out, n, vec, scalar);
+    return;
+  }
+  int64_t i = 0;
+  for (; i + 8 <= n; i += 8) _mm256_storeu_ps(out + i, vec(i));
+  for (; i < n; ++i) out[i] = scalar(i);
+}
 #else
 inline constexpr bool kHaveStreamingStores = false;
 inline void StreamFence() {}

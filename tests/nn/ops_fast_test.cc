@@ -676,5 +676,32 @@ TEST(OpsFast, L2NormalizeBlocksAgree) {
   ExpectGrad([](const Inputs& v) { return L2NormalizeChannels(v[0], 1e-3); }, {mixed});
 }
 
+// Sigmoid's float32 vector form (AVX2 exp) against double precision, NaN and infinities, and the
+// same value for an element whatever lane or tail position it falls into.
+TEST(OpsFast, SigmoidVectorFormIsAccurateAndPositionIndependent) {
+  Tensor x = R({1, 1001}, 130, -30, 30, DType::kF32);
+  float* px = x.data<float>();
+  const float specials[] = {std::nanf(""), INFINITY, -INFINITY, 0.0f, -0.0f, 88.0f, -88.0f, -100.0f, 1e-30f};
+  for (int i = 0; i < 9; ++i) px[i * 97 + 5] = specials[i];
+  const std::vector<double> xv = x.ToDoubleVector();
+  const std::vector<double> y = Sigmoid(x).ToDoubleVector();
+  for (size_t i = 0; i < xv.size(); ++i) {
+    if (std::isnan(xv[i])) {
+      EXPECT_TRUE(std::isnan(y[i])) << i;
+      continue;
+    }
+    const double want = 1.0 / (1.0 + std::exp(-xv[i]));
+    EXPECT_NEAR(y[i], want, 1e-6 * want + 1e-37) << "x = " << xv[i];
+  }
+  for (int64_t shift : {1, 3, 7}) {
+    const std::vector<double> shifted = Sigmoid(x.Narrow(1, shift, 1001 - shift)).ToDoubleVector();
+    for (size_t i = 0; i < shifted.size(); ++i) {
+      if (std::isnan(y[i + shift])) continue;
+      ASSERT_EQ(shifted[i], y[i + shift]) << "shift " << shift << " at " << i;
+    }
+  }
+  ExpectFastPathsAgree([](const Inputs& v) { return Sigmoid(v[0]); }, {R({3, 5, 77}, 131, -8, 8)});
+}
+
 }  // namespace
 }  // namespace stereo::nn

@@ -144,6 +144,11 @@ void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results) {
     cases.push_back({"relu_3d", Dims({1, 32, disp, fh, fw}), {rand(act)},
                      [](const std::vector<Tensor>& in) { return Relu(in[0]); }});
   }
+  // CSR/DSR's modulation: a sigmoid on learned scores.
+  if (wanted("sigmoid_3d")) {
+    cases.push_back({"sigmoid_3d", Dims({1, 32, disp, fh, fw}), {rand(act, -6, 6)},
+                     [](const std::vector<Tensor>& in) { return Sigmoid(in[0]); }});
+  }
   if (wanted("add_3d")) {
     cases.push_back({"add_3d", "2x " + Dims({1, 32, disp, fh, fw}), {rand(act), rand(act)},
                      [](const std::vector<Tensor>& in) { return Add(in[0], in[1]); }});
