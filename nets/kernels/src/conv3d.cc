@@ -201,6 +201,26 @@ void ConvBackwardWeight(const Conv3dShape& shape, const T* dy, const T* x, T* dw
   if (dbias) BiasGradient(shape.n, shape.k, out_pixels, dy, dbias);
 }
 
+int64_t Im2ColWorkspaceBytes(const Conv3dShape& shape, ConvPass pass, int threads) {
+  const ConvGeometry g(shape);
+  const int groups = shape.groups, cg = shape.c / groups;
+  const int64_t out_pixels = g.OutPixels();
+  int64_t floats = 0, chunks = 1;
+  if (pass == ConvPass::kForward) {
+    if (IsPointwise(g)) return 0;  // x is read in place
+    const int64_t rows = int64_t(cg) * g.Taps(), tile = PixelTile<float>(rows, out_pixels);
+    floats = rows * tile;
+    chunks = int64_t(shape.n) * groups * ((out_pixels + tile - 1) / tile);
+  } else {
+    if (pass == ConvPass::kBackwardWeight && IsPointwise(g)) return 0;
+    const int block = ChannelBlock(cg);
+    const int64_t rows = int64_t(block) * g.Taps();  // the first (largest) channel block
+    floats = rows * PixelTile<float>(rows, out_pixels);
+    chunks = int64_t(groups) * ((cg + block - 1) / block);
+  }
+  return std::min<int64_t>(std::max(1, threads), chunks) * floats * int64_t(sizeof(float));
+}
+
 template <typename T>
 void BiasGradient(int n, int k, int64_t pixels, const T* dy, T* dbias) {
   ParallelFor(0, k, 1, [&](int k_begin, int k_end) {

@@ -129,6 +129,33 @@ void Conv3dForwardFused(const Conv3dShape& shape, const float* x, const float* w
   internal::ConvForward(shape, x, w, epilogue, y);
 }
 
+namespace {
+size_t WorkspaceBytes(const Conv3dShape& shape, ConvPass pass, int threads) {
+  if (threads <= 0) threads = NumThreads();
+  return size_t(internal::SlabAvailable() ? internal::SlabWorkspaceBytes(shape, pass, threads)
+                                          : internal::Im2ColWorkspaceBytes(shape, pass, threads));
+}
+}  // namespace
+
+size_t Conv3dWorkspaceBytes(const Conv3dShape& shape, int threads, ConvPass pass) {
+  internal::CheckShape(shape, "Conv3dWorkspaceBytes");
+  return WorkspaceBytes(shape, pass, threads);
+}
+
+size_t Conv2dWorkspaceBytes(const Conv2dShape& shape, int threads, ConvPass pass) {
+  Check2d(shape, "Conv2dWorkspaceBytes");
+  return WorkspaceBytes(Conv3dShape::From2d(shape), pass, threads);
+}
+
+size_t ConvTranspose3dWorkspaceBytes(const ConvTranspose3dShape& shape, int threads, ConvPass pass) {
+  CheckTransposed(shape, "ConvTranspose3dWorkspaceBytes");
+  // Forward runs the adjoint's backward-data pass and backward-data its forward pass.
+  const ConvPass adjoint_pass = pass == ConvPass::kForward        ? ConvPass::kBackwardData
+                                : pass == ConvPass::kBackwardData ? ConvPass::kForward
+                                                                  : ConvPass::kBackwardWeight;
+  return WorkspaceBytes(shape.AdjointConv(), adjoint_pass, threads);
+}
+
 #define STEREO_NN_INSTANTIATE(T)                                                                           \
   template void Conv2dForward<T>(const Conv2dShape&, const T*, const T*, const T*, T*);                   \
   template void Conv2dBackwardData<T>(const Conv2dShape&, const T*, const T*, T*);                        \

@@ -43,6 +43,9 @@ void ConvBackwardData(const Conv3dShape& shape, const T* dy, const T* w, T* dx);
 // dbias may be null.
 template <typename T>
 void ConvBackwardWeight(const Conv3dShape& shape, const T* dy, const T* x, T* dw, T* dbias);
+// Float im2col tiles (CPUs without AVX2) of one call of the pass with `threads` workers; Eigen's
+// own GEMM packing buffers are not counted.
+int64_t Im2ColWorkspaceBytes(const Conv3dShape& shape, ConvPass pass, int threads);
 // dbias[k] = sum over images and pixels of dy (n x k x pixels), accumulated in double.
 template <typename T>
 void BiasGradient(int n, int k, int64_t pixels, const T* dy, T* dbias);

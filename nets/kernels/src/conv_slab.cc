@@ -116,9 +116,15 @@ struct Problem {
   bool input_major = false;
 };
 
+// A per-thread buffer of at least `size` elements. It grows to exactly `size` (the old one freed
+// first, its contents are not kept), so the workspace is what SlabWorkspaceBytes says.
 template <typename T>
 T* ThreadBuffer(std::vector<T>* buffer, size_t size) {
-  if (buffer->size() < size) buffer->resize(size);
+  if (buffer->size() < size) {
+    buffer->clear();
+    buffer->shrink_to_fit();
+    buffer->resize(size);
+  }
   return buffer->data();
 }
 
@@ -194,6 +200,60 @@ std::vector<PhaseRef> Phases(const Problem& pb, int64_t* packed_total) {
   return phases;
 }
 
+// Slab geometry of a tile whose output index ranges start at m0_w / m0_h and are len_w / len_h
+// long. Layout: [c][ring slot][residue h][residue w][eh][ew], then a zeroed tail.
+struct SlabLayout {
+  int eh = 1, ew = 1;
+  int z = 0;  // padding columns shared by consecutive rows (see Make)
+  int base_h = 0, base_w = 0;  // input row / column of slab row / column 0
+  int64_t grid = 1, plane_stride = 1, c_stride = 1;
+  int64_t floats = 0;  // cg planes of the ring
+  int64_t tail = 0;    // zeroed floats after them
+
+  static SlabLayout Make(const Problem& pb, const Tiling& tiling, int m0_h, int len_h, int m0_w, int len_w) {
+    const Dim& D = pb.dims[0];
+    const Dim& H = pb.dims[1];
+    const Dim& W = pb.dims[2];
+    SlabLayout l;
+    l.base_h = m0_h * H.in_stride + H.min_off, l.base_w = m0_w * W.in_stride + W.min_off;
+    l.eh = len_h + H.qmax, l.ew = len_w + W.qmax;
+    // Shared padding columns: when every slab row starts with z zero (left-padding) columns and
+    // would end with z zero (right-padding) ones, the row stride drops by z and a tap that runs
+    // off the right end reads the next row's leading zeros instead (3x3, pad 1: 129 columns per
+    // row for 128 outputs instead of 130, so 1 junk GEMM position per row instead of 2). Only for
+    // unstrided, untiled width: there every row has the same zero columns.
+    if (W.in_stride == 1 && tiling.blocks_w == 1) {
+      const int lead = std::clamp(-l.base_w, 0, l.ew), data_end = std::clamp(W.in - l.base_w, lead, l.ew);
+      l.z = std::min({lead, l.ew - data_end, W.qmax});  // ew stays >= the valid columns
+    }
+    l.ew -= l.z;
+    l.grid = int64_t(l.eh) * l.ew;
+    l.plane_stride = int64_t(H.rcount) * W.rcount * l.grid;
+    l.c_stride = int64_t(D.span) * l.plane_stride;
+    l.floats = pb.cg * l.c_stride;
+    // GEMMs run over whole register blocks (see Run), so the last block of a tile may read up to
+    // kSgemmNr - 1 floats past the last slab plane, plus the z wrapped columns.
+    l.tail = kSgemmNr + l.z;
+    return l;
+  }
+
+  // The largest slab of any tile: the tile shapes are the full one and the short last row / column
+  // blocks.
+  static int64_t MaxFloats(const Problem& pb, const Tiling& tiling) {
+    const int last_h = pb.dims[1].m_count - (tiling.blocks_h - 1) * tiling.tile_h;
+    const int last_w = pb.dims[2].m_count - (tiling.blocks_w - 1) * tiling.tile_w;
+    int64_t most = 0;
+    for (int bh : {0, tiling.blocks_h - 1}) {
+      for (int bw : {0, tiling.blocks_w - 1}) {
+        const SlabLayout l = Make(pb, tiling, bh * tiling.tile_h, bh + 1 < tiling.blocks_h ? tiling.tile_h : last_h,
+                                  bw * tiling.tile_w, bw + 1 < tiling.blocks_w ? tiling.tile_w : last_w);
+        most = std::max(most, l.floats + l.tail);
+      }
+    }
+    return most;
+  }
+};
+
 // Per-thread state of one work item: its output ranges, the slab with the ring of input planes,
 // and the B-row offset table of a phase.
 class SlabItem {
@@ -222,32 +282,15 @@ class SlabItem {
     m0_w = bw * tiling_.tile_w, m1_w = std::min(W.m_count, m0_w + tiling_.tile_w);
     m0_h = bh * tiling_.tile_h, m1_h = std::min(H.m_count, m0_h + tiling_.tile_h);
     m0_d = bd * tiling_.chunk_d, m1_d = std::min(D.m_count, m0_d + tiling_.chunk_d);
-    // Slab layout: [c][ring slot][residue h][residue w][eh][ew].
-    base_h_ = m0_h * H.in_stride + H.min_off, base_w_ = m0_w * W.in_stride + W.min_off;
-    eh = (m1_h - m0_h) + H.qmax, ew = (m1_w - m0_w) + W.qmax;
-    // Shared padding columns: when every slab row starts with z zero (left-padding) columns and
-    // would end with z zero (right-padding) ones, the row stride drops by z and a tap that runs
-    // off the right end reads the next row's leading zeros instead (3x3, pad 1: 129 columns per
-    // row for 128 outputs instead of 130, so 1 junk GEMM position per row instead of 2). Only for
-    // unstrided, untiled width: there every row has the same zero columns.
-    int z = 0;
-    if (W.in_stride == 1 && tiling_.blocks_w == 1) {
-      const int lead = std::clamp(-base_w_, 0, ew), data_end = std::clamp(W.in - base_w_, lead, ew);
-      z = std::min({lead, ew - data_end, W.qmax});  // ew stays >= the valid columns
-    }
-    ew -= z;
-    grid_ = int64_t(eh) * ew;
-    plane_stride_ = int64_t(H.rcount) * W.rcount * grid_;
-    c_stride_ = int64_t(D.span) * plane_stride_;
-    // Zeroed tail: GEMMs run over whole register blocks (see Run), so the last block of a tile may
-    // read up to kSgemmNr - 1 floats past the last slab plane, plus the z wrapped columns.
-    const int64_t slab_floats = pb_.cg * c_stride_, tail = kSgemmNr + z;
-    slab = ThreadBuffer(&SlabBuffer(), size_t(slab_floats + tail));
-    std::fill(slab + slab_floats, slab + slab_floats + tail, 0.0f);
+    const SlabLayout l = SlabLayout::Make(pb_, tiling_, m0_h, m1_h - m0_h, m0_w, m1_w - m0_w);
+    base_h_ = l.base_h, base_w_ = l.base_w, eh = l.eh, ew = l.ew;
+    grid_ = l.grid, plane_stride_ = l.plane_stride, c_stride_ = l.c_stride;
+    slab = ThreadBuffer(&SlabBuffer(), size_t(l.floats + l.tail));
+    std::fill(slab + l.floats, slab + l.floats + l.tail, 0.0f);
     // The wrap from a plane's last row reads the next ring slot's first z floats, and with dilated
     // depth a slot may stay unfilled (holding another call's layout) while its neighbour is read.
-    for (int64_t slot = 0; z > 0 && slot < int64_t(pb_.cg) * D.span; ++slot) {
-      std::fill_n(slab + slot * plane_stride_, z, 0.0f);
+    for (int64_t slot = 0; l.z > 0 && slot < int64_t(pb_.cg) * D.span; ++slot) {
+      std::fill_n(slab + slot * plane_stride_, l.z, 0.0f);
     }
     held_.assign(size_t(D.span), INT_MIN);
     const int64_t in_volume = int64_t(D.in) * H.in * W.in;
@@ -285,6 +328,12 @@ class SlabItem {
       }
     }
     return offsets;
+  }
+
+  // Grows this thread's slab and offset table once to what every item of the call needs.
+  static void Reserve(int64_t slab_floats, int64_t offsets) {
+    ThreadBuffer(&SlabBuffer(), size_t(slab_floats));
+    ThreadBuffer(&OffsetBuffer(), size_t(offsets));
   }
 
   int ni = 0, gi = 0, m0_d = 0, m1_d = 0, m0_h = 0, m1_h = 0, m0_w = 0, m1_w = 0, eh = 1, ew = 1;
@@ -426,6 +475,31 @@ int64_t TilePositions(int kg) {
                            std::min(kMaxTilePositions, kTileBytes / int64_t(sizeof(float)) / kg) / kSgemmNr * kSgemmNr);
 }
 
+// What one call allocates, from the shape alone: per taking-part thread a slab, an offset table
+// and a tile (the C tile of Run, the dy^T tile of RunWeight); per call the packed weights (Run)
+// or the partial dw copies (RunWeight). The kernels grow their buffers to exactly these sizes.
+struct Workspace {
+  int64_t slab_floats = 0, offsets = 0, tile_floats = 0;  // per thread
+  int64_t call_floats = 0;                                // per call
+  int64_t chunks = 1;                                     // parallel chunks: at most this many threads
+
+  int64_t Bytes(int threads) const {
+    const int64_t per_thread = int64_t(sizeof(float)) * (slab_floats + tile_floats) + int64_t(sizeof(int64_t)) * offsets;
+    return int64_t(sizeof(float)) * call_floats + std::min<int64_t>(std::max(1, threads), chunks) * per_thread;
+  }
+};
+
+Workspace RunWorkspace(const Problem& pb, const Tiling& tiling) {
+  int64_t packed_total = 0;
+  Workspace ws;
+  for (const PhaseRef& ph : Phases(pb, &packed_total)) ws.offsets = std::max(ws.offsets, std::max<int64_t>(1, ph.k_rows));
+  ws.slab_floats = SlabLayout::MaxFloats(pb, tiling);
+  ws.tile_floats = int64_t(pb.kg) * TilePositions(pb.kg);
+  ws.call_floats = packed_total * pb.groups;
+  ws.chunks = tiling.items;
+  return ws;
+}
+
 void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float>& epilogue, float* y) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];
@@ -437,27 +511,25 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   // Weights: one packed A (kg x K) per group and phase, K ordered (c, td, th, tw).
   int64_t packed_total = 0;
   const std::vector<PhaseRef> phases = Phases(pb, &packed_total);
-  std::vector<float> packed(size_t(packed_total * pb.groups));
-  {
-    std::vector<float> dense;
-    for (int gi = 0; gi < pb.groups; ++gi) {
-      for (const PhaseRef& ph : phases) {
-        const DimPhase& pd = D.phases[ph.a];
-        const DimPhase& phh = H.phases[ph.b];
-        const DimPhase& pw = W.phases[ph.e];
-        dense.assign(size_t(kg * ph.k_rows), 0.0f);
-        for (int kk = 0; kk < kg; ++kk) {
-          int64_t p = 0;
-          for (int c = 0; c < cg; ++c) {
-            for (int td : pd.taps) {
-              for (int th : phh.taps) {
-                for (int tw : pw.taps) dense[size_t(kk * ph.k_rows + p++)] = WeightAt(pb, w, gi, kk, c, td, th, tw);
-              }
+  // Written straight in the micro-kernel's panel layout (sgemm_avx2.h: panels of 4 rows
+  // interleaved per k, rows past kg zero), no dense copy.
+  std::vector<float> packed(size_t(packed_total * pb.groups), 0.0f);
+  for (int gi = 0; gi < pb.groups; ++gi) {
+    for (const PhaseRef& ph : phases) {
+      const DimPhase& pd = D.phases[ph.a];
+      const DimPhase& phh = H.phases[ph.b];
+      const DimPhase& pw = W.phases[ph.e];
+      float* a = packed.data() + gi * packed_total + ph.packed_offset;
+      for (int kk = 0; kk < kg; ++kk) {
+        float* panel = a + int64_t(kk / kSgemmMr) * kSgemmMr * ph.k_rows + kk % kSgemmMr;
+        int64_t p = 0;
+        for (int c = 0; c < cg; ++c) {
+          for (int td : pd.taps) {
+            for (int th : phh.taps) {
+              for (int tw : pw.taps) panel[kSgemmMr * p++] = WeightAt(pb, w, gi, kk, c, td, th, tw);
             }
           }
         }
-        PackA(kg, int(ph.k_rows), dense.data(), ph.k_rows, false,
-              packed.data() + gi * packed_total + ph.packed_offset);
       }
     }
   }
@@ -467,9 +539,11 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   const bool stream = int64_t(pb.n) * k_total * y_volume * int64_t(sizeof(float)) >= kStreamOutputBytes;
   const bool affine = epilogue.bias || epilogue.scale || epilogue.shift;
 
+  const Workspace ws = RunWorkspace(pb, tiling);
   ParallelFor(0, int(tiling.items), 1, [&](int item_begin, int item_end) {
     thread_local std::vector<float> c_buffer;
-    float* c_tile = ThreadBuffer(&c_buffer, size_t(int64_t(kg) * tile_positions));
+    float* c_tile = ThreadBuffer(&c_buffer, size_t(ws.tile_floats));
+    SlabItem::Reserve(ws.slab_floats, ws.offsets);
     SlabItem it(pb, tiling, x);
     for (int item = item_begin; item < item_end; ++item) {
       it.Begin(item);
@@ -590,6 +664,19 @@ void WeightRows(int rows, int len, const float* slab, const int64_t* offsets, co
   }
 }
 
+Workspace WeightWorkspace(const Problem& pb, const Tiling& tiling) {
+  int64_t packed_total = 0;
+  const int64_t k_rows = Phases(pb, &packed_total).front().k_rows;  // one phase: every tap
+  const int64_t kg_pad = (pb.kg + kWeightNr - 1) / kWeightNr * kWeightNr;
+  Workspace ws;
+  ws.slab_floats = SlabLayout::MaxFloats(pb, tiling);
+  ws.offsets = std::max<int64_t>(1, k_rows);
+  ws.tile_floats = kWeightTile * kg_pad;
+  ws.chunks = std::min<int64_t>(kWeightChunks, tiling.items);
+  ws.call_floats = ws.chunks * pb.groups * k_rows * kg_pad;
+  return ws;
+}
+
 void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];
@@ -608,9 +695,11 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
   const int64_t y_volume = int64_t(D.y_extent) * y_plane;
   const int k_total = kg * pb.groups;
 
+  const Workspace ws = WeightWorkspace(pb, tiling);
   ParallelFor(0, chunks, 1, [&](int chunk_begin, int chunk_end) {
     thread_local std::vector<float> bt_buffer;
-    float* bt = ThreadBuffer(&bt_buffer, size_t(kWeightTile * kg_pad));
+    float* bt = ThreadBuffer(&bt_buffer, size_t(ws.tile_floats));
+    SlabItem::Reserve(ws.slab_floats, ws.offsets);
     SlabItem it(pb, tiling, x);
     for (int chunk = chunk_begin; chunk < chunk_end; ++chunk) {
       const int64_t item_begin = tiling.items * chunk / chunks, item_end = tiling.items * (chunk + 1) / chunks;
@@ -692,8 +781,8 @@ void SlabConvBackwardWeight(const Conv3dShape& s, const float* dy, const float* 
   RunWeight(ForwardProblem(s), dy, x, dw);
 }
 
-void SlabConvBackwardData(const Conv3dShape& s, const float* dy, const float* w, const Epilogue<float>& epilogue,
-                          float* dx) {
+namespace {
+Problem AdjointProblem(const Conv3dShape& s) {
   Problem pb;
   pb.n = s.n;
   pb.groups = s.groups;
@@ -704,7 +793,19 @@ void SlabConvBackwardData(const Conv3dShape& s, const float* dy, const float* w,
   pb.dims[2] = AdjointDim(s.w, s.out_w(), s.s, s.stride_w, s.pad_w, s.dilation_w);
   pb.kt = s.t, pb.kr = s.r, pb.ks = s.s;
   pb.input_major = true;  // conv weight [k][c/groups][taps]: dy channel k is the "input"
-  Run(pb, dy, w, epilogue, dx);
+  return pb;
+}
+}  // namespace
+
+void SlabConvBackwardData(const Conv3dShape& s, const float* dy, const float* w, const Epilogue<float>& epilogue,
+                          float* dx) {
+  Run(AdjointProblem(s), dy, w, epilogue, dx);
+}
+
+int64_t SlabWorkspaceBytes(const Conv3dShape& s, ConvPass pass, int threads) {
+  const Problem pb = pass == ConvPass::kBackwardData ? AdjointProblem(s) : ForwardProblem(s);
+  const Tiling tiling = MakeTiling(pb);
+  return (pass == ConvPass::kBackwardWeight ? WeightWorkspace(pb, tiling) : RunWorkspace(pb, tiling)).Bytes(threads);
 }
 
 }  // namespace stereo::nn::kernels::internal

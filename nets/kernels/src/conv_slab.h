@@ -17,8 +17,9 @@
 // Workspace: per thread, a slab of at most kSlabBytes (2 MiB) — unless a single tile row of 32
 // outputs needs more, i.e. 4 * cg * span_d * (span_h) * (32 + span_w) bytes for cg input channels
 // per group and kernel extents span = dilation*(kernel-1)+1 — plus an output tile of at most
-// 256 KiB and an offset table of 8 bytes per (input channel, tap); reused across calls. Packed
-// weights: one copy of the weight tensor per call.
+// 256 KiB and an offset table of 8 bytes per (input channel, tap); reused across calls, grown once
+// per call to exactly what its largest tile needs. Packed weights: one copy of the weight tensor
+// per call. SlabWorkspaceBytes computes the total from the same tiling.
 #pragma once
 
 #include <cstdint>
@@ -45,5 +46,11 @@ void SlabConvBackwardData(const Conv3dShape& shape, const float* dy, const float
 // Deterministic: items are summed into kWeightChunks fixed partials (8 copies of dw), then reduced
 // in a fixed order.
 void SlabConvBackwardWeight(const Conv3dShape& shape, const float* dy, const float* x, float* dw);
+
+// Bytes one call of the pass allocates with `threads` workers (see Workspace in conv_slab.cc):
+// the per-thread buffers (at their size for this call) of min(threads, work chunks) threads plus
+// the per-call packed weights or partial dw copies. Exact for one thread, an upper bound for more
+// (a thread that takes only short edge tiles needs less).
+int64_t SlabWorkspaceBytes(const Conv3dShape& shape, ConvPass pass, int threads);
 
 }  // namespace stereo::nn::kernels::internal

@@ -37,7 +37,8 @@
 // dilation*(kernel-1)+1; for backward-data the roles of c and k swap and strides are 1) — plus a
 // 256 KiB output tile and 8 bytes per (input channel, tap); per call, one packed copy of the
 // weights, and for backward-weight 8 partial copies of dw (the fixed reduction split). The im2col
-// paths use tiles of 1-2 MB per thread. Buffers are reused across calls.
+// paths use tiles of 1-2 MB per thread. Buffers are reused across calls. Conv3dWorkspaceBytes and
+// friends (below) give the figure for one call.
 // Work is split by stereo::ParallelFor into chunks that depend only on the shape (output tiles;
 // for backward-weight 8 fixed runs of tiles whose partial sums are added in a fixed order; input-
 // channel chunks on the im2col paths), so results are bit-identical for any thread count.
@@ -170,6 +171,22 @@ void Conv2dForwardFused(const Conv2dShape& shape, const float* x, const float* w
                         const float* shift, bool relu, float* y);
 void Conv3dForwardFused(const Conv3dShape& shape, const float* x, const float* w, const float* scale,
                         const float* shift, bool relu, float* y);
+
+// ---- workspace (float) ----
+// Scratch bytes one float call of `pass` needs with `threads` workers (<= 0: NumThreads()), i.e.
+// what the kernels allocate for it on top of x, w and y: on AVX2+FMA CPUs, per taking-part thread
+// (at most one per work chunk) the input slab, the output (forward, backward-data) or dy^T
+// (backward-weight) tile and the tap offset table, plus per call the packed weights (forward,
+// backward-data) or the 8 partial dw copies (backward-weight); on other CPUs the im2col tiles
+// (Eigen's own GEMM buffers not counted). Exact for one thread; for more an upper bound (a thread
+// that only takes short edge tiles needs less). The per-thread buffers are kept and reused, so a
+// process holds the largest of these over its calls. Throws InvalidArgument for invalid shapes.
+enum class ConvPass { kForward, kBackwardData, kBackwardWeight };
+size_t Conv3dWorkspaceBytes(const Conv3dShape& shape, int threads, ConvPass pass = ConvPass::kForward);
+size_t Conv2dWorkspaceBytes(const Conv2dShape& shape, int threads, ConvPass pass = ConvPass::kForward);
+// Forward = the backward-data pass of AdjointConv(), and so on.
+size_t ConvTranspose3dWorkspaceBytes(const ConvTranspose3dShape& shape, int threads,
+                                     ConvPass pass = ConvPass::kForward);
 
 // ---- GEMM (T = float or double) ----
 // Row-major BLAS-style: C (m x n) = alpha * op(A) * op(B) + beta * C, op(X) = X or X^T.
