@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "stereo/nn/bench.h"
+#include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {
 namespace {
@@ -39,6 +40,24 @@ TEST(BenchNn, QuickJsonListsEveryOpWithPositiveFigures) {
   // The peak is measured, so it must be a positive number on any x86-64 with AVX2.
   const size_t at = out.find("\"peak_gflops\": ") + 15;
   EXPECT_GT(std::stod(out.substr(at)), 0.0);
+}
+
+// The memory probe's workspace figure is the kernels' own for the chain's largest conv (64 -> 32
+// channels on the quick 12x16x32 volume), not an estimate.
+TEST(BenchNn, MemoryProbeReportsTheLargestConvsWorkspace) {
+  ::testing::internal::CaptureStdout();
+  const int rc = RunBench({"bench-nn", "--only", "memory", "--quick", "--json", "--threads", "1"});
+  const std::string out = ::testing::internal::GetCapturedStdout();
+  ASSERT_EQ(rc, 0);
+  const size_t at = out.find("\"workspace_mib\": ");
+  ASSERT_NE(at, std::string::npos) << out;
+  Conv3dShape conv;
+  conv.c = 64, conv.k = 32, conv.d = 12, conv.h = 16, conv.w = 32;
+  conv.t = conv.r = conv.s = 3;
+  conv.pad_d = conv.pad_h = conv.pad_w = 1;
+  const double expected = double(Conv3dWorkspaceBytes(conv, 1)) / (1024.0 * 1024.0);
+  EXPECT_GT(expected, 0.1);
+  EXPECT_NEAR(std::stod(out.substr(at + 17)), expected, 0.051) << out;  // printed with one decimal
 }
 
 }  // namespace

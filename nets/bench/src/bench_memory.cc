@@ -1,16 +1,18 @@
 // bench-nn --memory: peak memory of a NoGrad pass through GwcNet's cost-volume tail at 256x512
 // input (volumes -> 3-D convs -> trilinear upsampling -> softmax -> disparity regression), next to
-// the largest set of simultaneously live activations and the conv workspace.
+// the largest set of simultaneously live activations and the workspace of its largest conv.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "bench_internal.h"
 #include "buffer_pool.h"
 #include "stereo/nn/autograd.h"
+#include "stereo/nn/kernels.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/tensor.h"
 
@@ -134,9 +136,18 @@ MemoryReport RunMemoryProbe(const BenchOptions& options) {
   SetPoolFootprintBound(true);
   const ChainFigures after = RunChain(scale);
   report.largest_live_mib = after.largest_live / kMiB;
-  // The kernels' conv scratch: today a zero-padded copy of the largest conv input (64 channels).
-  const double padded = 64.0 * (48 / scale + 2) * (64 / scale + 2) * (128 / scale + 2) * sizeof(float);
-  report.workspace_mib = padded / kMiB;
+  // The conv scratch, as the kernels allocate it (Conv3dWorkspaceBytes: per worker thread an input
+  // slab, an output tile and a tap table, per call the packed weights), for the chain's convs at
+  // the threads the probe ran with; the largest (64 -> 32) is what the process must hold.
+  size_t workspace = 0;
+  for (const auto& [c, k] : {std::pair<int, int>{64, 32}, {32, 32}, {32, 1}}) {
+    Conv3dShape conv;
+    conv.c = c, conv.k = k, conv.d = 48 / scale, conv.h = 64 / scale, conv.w = 128 / scale;
+    conv.t = conv.r = conv.s = 3;
+    conv.pad_d = conv.pad_h = conv.pad_w = 1;
+    workspace = std::max(workspace, Conv3dWorkspaceBytes(conv, options.threads));
+  }
+  report.workspace_mib = static_cast<double>(workspace) / kMiB;
   report.pool_peak_mib = after.pool_peak / kMiB;
   report.pool_peak_live_mib = after.pool_peak_live / kMiB;
   report.vm_hwm_delta_mib = after.rss_delta / kMiB;

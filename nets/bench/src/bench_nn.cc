@@ -195,7 +195,7 @@ int RunBenchNn(int argc, char** argv) {
           "    backward rule alone (output gradient -> input gradients).\n"
           "  --memory  also run a NoGrad LaC-sized inference chain and report the buffer pool's peak\n"
           "    (live + cached) and the process's peak-RSS growth next to the largest live activations\n"
-          "    + conv workspace.\n"
+          "    + the scratch the kernels allocate for the chain's largest conv (Conv3dWorkspaceBytes).\n"
           "  --only OP runs one op (or 'memory' for the probe alone); --quick uses shapes / 4 per dim.\n");
       return 0;
     } else {
@@ -259,11 +259,12 @@ int RunBenchNn(int argc, char** argv) {
                   100 * r.cpu_peak_fraction, r.fwd_gbps, r.bwd_gbps);
     }
     if (options.memory || memory_only) {
-      std::printf("NoGrad memory probe: %s\n  largest live activations %.1f MiB + conv workspace %.1f MiB = %.1f MiB;"
+      std::printf("NoGrad memory probe: %s\n  largest live activations %.1f MiB + largest conv's kernel workspace"
+                  " (Conv3dWorkspaceBytes, %d threads) %.1f MiB = %.1f MiB;"
                   " buffer pool peak %.1f MiB (live %.1f MiB); process peak RSS growth %.1f MiB; %.1f ms\n"
                   "  without the pool's footprint bound (every dead buffer cached): pool peak %.1f MiB,"
                   " peak RSS growth %.1f MiB\n",
-                  memory.chain.c_str(), memory.largest_live_mib, memory.workspace_mib,
+                  memory.chain.c_str(), memory.largest_live_mib, options.threads, memory.workspace_mib,
                   memory.largest_live_mib + memory.workspace_mib, memory.pool_peak_mib, memory.pool_peak_live_mib,
                   memory.vm_hwm_delta_mib, memory.ms, memory.unbounded_pool_peak_mib,
                   memory.unbounded_vm_hwm_delta_mib);
