@@ -298,10 +298,16 @@ struct Taps {
   bool any = false;
 };
 
+// A normalised grid coordinate in [-1, 1] as a pixel coordinate along a dimension of `size`.
+template <typename T>
+[[gnu::always_inline]] inline T GridCoord(T g, int64_t size, bool align_corners) {
+  return align_corners ? (g + T(1)) / T(2) * static_cast<T>(size - 1) : ((g + T(1)) * static_cast<T>(size) - T(1)) / T(2);
+}
+
 template <typename T>
 [[gnu::always_inline]] inline Taps<T> GridTaps(T gx, T gy, int64_t h, int64_t w, bool align_corners) {
-  const T sx = align_corners ? (gx + T(1)) / T(2) * static_cast<T>(w - 1) : ((gx + T(1)) * static_cast<T>(w) - T(1)) / T(2);
-  const T sy = align_corners ? (gy + T(1)) / T(2) * static_cast<T>(h - 1) : ((gy + T(1)) * static_cast<T>(h) - T(1)) / T(2);
+  const T sx = GridCoord(gx, w, align_corners);
+  const T sy = GridCoord(gy, h, align_corners);
   Taps<T> t;
   // Far outside (or NaN): every tap is padding. Also keeps the integer casts below defined.
   if (!(sx > T(-2) && sx < static_cast<T>(w) + T(1) && sy > T(-2) && sy < static_cast<T>(h) + T(1))) return t;
@@ -391,16 +397,49 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
       const T* pg = g.data<T>();
       const T* pgrid = gs.data<T>();
       const T* px = xs.data<T>();
+      const T scale_x = static_cast<T>(align_corners ? (w - 1) / 2.0 : w / 2.0);
+      const T scale_y = static_cast<T>(align_corners ? (h - 1) / 2.0 : h / 2.0);
+      T* grid_out = nullptr;
+      if (need_grid) {
+        ggrid = Tensor::Empty(gs.shape(), g.dtype());
+        grid_out = ggrid.data<T>();
+      }
+      // The grid gradient of output pixel `job` (batch b, pixel k) from its taps: a sum over channels.
+      auto grid_gradient = [&](int64_t job, int64_t b, int64_t k, const Taps<T>& t) {
+        T gxs = 0, gys = 0;
+        if (t.any) {
+          const int64_t xa = std::clamp<int64_t>(t.x0, 0, w - 1), xb = std::clamp<int64_t>(t.x0 + 1, 0, w - 1);
+          const int64_t ya = std::clamp<int64_t>(t.y0, 0, h - 1), yb = std::clamp<int64_t>(t.y0 + 1, 0, h - 1);
+          const int64_t o00 = ya * w + xa, o01 = ya * w + xb, o10 = yb * w + xa, o11 = yb * w + xb;
+          const T m00 = t.in[0] ? T(1) : T(0), m01 = t.in[1] ? T(1) : T(0);
+          const T m10 = t.in[2] ? T(1) : T(0), m11 = t.in[3] ? T(1) : T(0);
+          for (int64_t ch = 0; ch < c; ++ch) {
+            const T* s = px + (b * c + ch) * plane;
+            const T gv = pg[(b * c + ch) * pixels + k];
+            const T v00 = m00 * s[o00], v01 = m01 * s[o01], v10 = m10 * s[o10], v11 = m11 * s[o11];
+            // d/dx: (v01 - v00)(1 - ty) + (v11 - v10) ty; d/dy: (v10 - v00)(1 - tx) + (v11 - v01) tx.
+            gxs += gv * ((v01 - v00) * (T(1) - t.ty) + (v11 - v10) * t.ty);
+            gys += gv * ((v10 - v00) * (T(1) - t.tx) + (v11 - v01) * t.tx);
+          }
+        }
+        grid_out[job * 2] = gxs * scale_x;
+        grid_out[job * 2 + 1] = gys * scale_y;
+      };
+      // With one channel the scatter visits every output pixel once, so it also writes the grid
+      // gradient from the same taps (one pass over the grid instead of two).
+      const bool fused_grid = need_grid && c == 1;
       if (need_x) {
         gx = Tensor::Empty(xs.shape(), g.dtype());
         T* o = gx.data<T>();
-        // Scatter of output slice [k0, k1) of plane `job` into dst (zeroed here), in pixel order.
-        auto scatter = [&](int64_t job, int64_t k0, int64_t k1, T* dst) {
+        // Scatter of output slice [k0, k1) of plane `job` into dst, in pixel order. Only input rows
+        // [row0, row1) can receive taps; they are zeroed here.
+        auto scatter = [&](int64_t job, int64_t k0, int64_t k1, T* dst, int64_t row0, int64_t row1) {
           const int64_t b = job / c;
           const T* gp = pg + job * pixels;
-          std::fill(dst, dst + plane, T(0));
+          std::fill(dst + row0 * w, dst + row1 * w, T(0));
           for (int64_t k = k0; k < k1; ++k) {
             const Taps<T> t = GridTaps<T>(pgrid[2 * (b * pixels + k)], pgrid[2 * (b * pixels + k) + 1], h, w, align_corners);
+            if (fused_grid) grid_gradient(b * pixels + k, b, k, t);
             if (!t.any) continue;
             const T gv = gp[k];
             const int64_t base = t.y0 * w + t.x0;
@@ -413,60 +452,62 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
         const int64_t planes = n * c;
         if (planes >= kGridScatterSlices) {
           ParallelFor(0, detail::ToInt(planes, op), 1, [&](int bgn, int end) {
-            for (int job = bgn; job < end; ++job) scatter(job, 0, pixels, o + job * plane);
+            for (int job = bgn; job < end; ++job) scatter(job, 0, pixels, o + job * plane, 0, h);
           });
         } else {
           // Few planes (LaC samples a 1-channel disparity): each plane's pixels go in a fixed number
           // of slices, each scattered into its own buffer, then summed in slice order. The split
-          // depends on the shape only, so the result is the same for any thread count.
+          // depends on the shape only, so the result is the same for any thread count. A slice
+          // only zeroes and contributes the band of input rows its grid points can reach (for a
+          // local grid, about 1/slices of the plane), bounded from the grid's y range.
           const int64_t slices = kGridScatterSlices, per = (pixels + slices - 1) / slices;
           Tensor partial = Tensor::Empty({planes, slices, plane}, g.dtype());
           T* pp = partial.data<T>();
+          std::vector<int64_t> row0(planes * slices), row1(planes * slices);  // [row0, row1) per slice
           ParallelFor(0, detail::ToInt(planes * slices, op), 1, [&](int bgn, int end) {
             for (int job = bgn; job < end; ++job) {
-              const int64_t pl = job / slices, sl = job % slices;
-              scatter(pl, std::min(pixels, sl * per), std::min(pixels, (sl + 1) * per), pp + job * plane);
+              const int64_t pl = job / slices, sl = job % slices, b = pl / c;
+              const int64_t k0 = std::min(pixels, sl * per), k1 = std::min(pixels, (sl + 1) * per);
+              T lo = std::numeric_limits<T>::infinity(), hi = -lo;  // NaN coordinates are ignored
+              for (int64_t k = k0; k < k1; ++k) {
+                const T sy = GridCoord(pgrid[2 * (b * pixels + k) + 1], h, align_corners);
+                lo = std::fmin(lo, sy);
+                hi = std::fmax(hi, sy);
+              }
+              // Taps land on rows floor(sy) and floor(sy) + 1, and only inside [0, h).
+              row0[job] = lo <= hi ? std::clamp<int64_t>(static_cast<int64_t>(std::floor(std::fmax(lo, T(-2)))), 0, h) : 0;
+              row1[job] = lo <= hi ? std::clamp<int64_t>(static_cast<int64_t>(std::floor(std::fmin(hi, static_cast<T>(h)))) + 2, 0, h) : 0;
+              if (row1[job] < row0[job]) row1[job] = row0[job];
+              scatter(pl, k0, k1, pp + job * plane, row0[job], row1[job]);
             }
           });
-          ParallelFor(0, detail::ToInt(planes * plane, op), detail::kElementwiseGrain, [&](int bgn, int end) {
-            for (int i = bgn; i < end; ++i) {
-              const int64_t pl = i / plane, q = i % plane;
-              const T* src = pp + pl * slices * plane + q;
-              T acc = src[0];
-              for (int64_t sl = 1; sl < slices; ++sl) acc += src[sl * plane];
-              o[i] = acc;
+          ParallelFor(0, detail::ToInt(planes * h, op), 8, [&](int bgn, int end) {
+            for (int r = bgn; r < end; ++r) {
+              const int64_t pl = r / h, y = r % h;
+              T* out = o + pl * plane + y * w;
+              bool first = true;
+              for (int64_t sl = 0; sl < slices; ++sl) {
+                const int64_t job = pl * slices + sl;
+                if (y < row0[job] || y >= row1[job]) continue;  // this slice wrote nothing here
+                const T* src = pp + job * plane + y * w;
+                if (first) {
+                  std::copy(src, src + w, out);
+                  first = false;
+                } else {
+                  for (int64_t i = 0; i < w; ++i) out[i] += src[i];
+                }
+              }
+              if (first) std::fill(out, out + w, T(0));
             }
           });
         }
       }
-      if (need_grid) {
-        ggrid = Tensor::Empty(gs.shape(), g.dtype());
-        T* o = ggrid.data<T>();
-        const T scale_x = static_cast<T>(align_corners ? (w - 1) / 2.0 : w / 2.0);
-        const T scale_y = static_cast<T>(align_corners ? (h - 1) / 2.0 : h / 2.0);
+      if (need_grid && !(fused_grid && need_x)) {
         ParallelFor(0, detail::ToInt(n * pixels, op), kGridGrain, [&](int bgn, int end) {
           int64_t b = bgn / pixels, k = bgn % pixels;
           for (int job = bgn; job < end; ++job, ++k) {
             if (k == pixels) k = 0, ++b;
-            const Taps<T> t = GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners);
-            T gxs = 0, gys = 0;
-            if (t.any) {
-              const int64_t xa = std::clamp<int64_t>(t.x0, 0, w - 1), xb = std::clamp<int64_t>(t.x0 + 1, 0, w - 1);
-              const int64_t ya = std::clamp<int64_t>(t.y0, 0, h - 1), yb = std::clamp<int64_t>(t.y0 + 1, 0, h - 1);
-              const int64_t o00 = ya * w + xa, o01 = ya * w + xb, o10 = yb * w + xa, o11 = yb * w + xb;
-              const T m00 = t.in[0] ? T(1) : T(0), m01 = t.in[1] ? T(1) : T(0);
-              const T m10 = t.in[2] ? T(1) : T(0), m11 = t.in[3] ? T(1) : T(0);
-              for (int64_t ch = 0; ch < c; ++ch) {
-                const T* s = px + (b * c + ch) * plane;
-                const T gv = pg[(b * c + ch) * pixels + k];
-                const T v00 = m00 * s[o00], v01 = m01 * s[o01], v10 = m10 * s[o10], v11 = m11 * s[o11];
-                // d/dx: (v01 - v00)(1 - ty) + (v11 - v10) ty; d/dy: (v10 - v00)(1 - tx) + (v11 - v01) tx.
-                gxs += gv * ((v01 - v00) * (T(1) - t.ty) + (v11 - v10) * t.ty);
-                gys += gv * ((v10 - v00) * (T(1) - t.tx) + (v11 - v01) * t.tx);
-              }
-            }
-            o[job * 2] = gxs * scale_x;
-            o[job * 2 + 1] = gys * scale_y;
+            grid_gradient(job, b, k, GridTaps<T>(pgrid[2 * job], pgrid[2 * job + 1], h, w, align_corners));
           }
         });
       }

@@ -428,6 +428,54 @@ TEST(OpsFast, GridSampleGradientsAndThreads) {
   }
 }
 
+// One channel, few planes and a local grid (each pixel's own position +-1.5 px, as LaC's
+// refinement samples): the sliced scatter then only zeroes and sums each slice's band of rows,
+// and the grid gradient is computed in the same pass. Finite differences check both; a NaN or
+// infinite grid point contributes nothing, exactly like a point far outside.
+Tensor LocalGrid(int64_t n, int64_t oh, int64_t ow, int64_t h, int64_t w, uint64_t seed) {
+  Rng rng(seed);
+  Tensor grid = Tensor::Empty({n, oh, ow, 2}, DType::kF64);
+  double* p = grid.data<double>();
+  for (int64_t b = 0; b < n; ++b)
+    for (int64_t y = 0; y < oh; ++y)
+      for (int64_t x = 0; x < ow; ++x) {
+        const double sx = static_cast<double>(x) * (w - 1) / (ow - 1) + rng.Uniform(-1.5, 1.5);
+        const double sy = static_cast<double>(y) * (h - 1) / (oh - 1) + rng.Uniform(-1.5, 1.5);
+        *p++ = sx / (w - 1) * 2 - 1;
+        *p++ = sy / (h - 1) * 2 - 1;
+      }
+  return grid;
+}
+
+TEST(OpsFast, GridSampleBandedScatterAndFusedGridGradient) {
+  for (bool ac : {false, true}) {
+    ExpectGrad([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+               {R({1, 1, 9, 7}, 140), LocalGrid(1, 12, 14, 9, 7, 141)}, 1e-5);
+    ExpectGrad([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+               {R({2, 1, 11, 5}, 142), LocalGrid(2, 23, 4, 11, 5, 143)}, 1e-5);
+    // float32 grid coordinates carry ~1e-6 px of rounding at this size, which the grid gradient
+    // (scaled by (size - 1) / 2) shows at the 1e-4 level: a looser bound than the small cases.
+    ExpectFastPathsAgree([ac](const Inputs& v) { return GridSample(v[0], v[1], ac); },
+                         {R({1, 1, 64, 48}, 144), LocalGrid(1, 64, 96, 64, 48, 145)}, 1e-3);
+  }
+  Tensor x = R({1, 1, 9, 7}, 146, -1, 1, DType::kF32);
+  Tensor grid = LocalGrid(1, 12, 14, 9, 7, 147).To(DType::kF32);
+  Tensor far = grid.Clone();
+  const float specials[] = {std::nanf(""), INFINITY, -INFINITY};
+  for (int i = 0; i < 3; ++i) {
+    grid.data<float>()[2 * (i * 50 + 7) + 1] = specials[i];
+    far.data<float>()[2 * (i * 50 + 7) + 1] = 100.0f;
+  }
+  std::vector<std::vector<double>> grads;
+  for (const Tensor& gr : {grid, far}) {
+    Tensor leaf = x.Detach().set_requires_grad(true);
+    Tensor g_leaf = gr.Detach().set_requires_grad(true);
+    Dot(GridSample(leaf, g_leaf, false), R({1, 1, 12, 14}, 148, -1, 1, DType::kF32)).Backward();
+    grads.push_back(leaf.grad().ToDoubleVector());
+  }
+  EXPECT_EQ(grads[0], grads[1]);
+}
+
 TEST(OpsFast, SumOverDimMatchesNaive) {
   // inner 300 (> one 256-column block), inner 1 (last dim), and a middle dim.
   const std::vector<std::pair<Shape, int>> cases{{{2, 7, 300}, 1}, {{3, 5, 37}, 2}, {{2, 3, 4, 5, 6}, 2}};
