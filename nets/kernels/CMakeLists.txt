@@ -5,7 +5,9 @@ stereo_add_library(NAME stereo_nn_kernels ALIAS nn_kernels
     src/shapes.cc
     src/gemm.cc
     src/conv3d.cc
+    src/slab_problem.cc
     src/conv_slab.cc
+    src/conv_slab_weight.cc
     src/sgemm_avx2.cc
     src/conv_api.cc
   DEPS stereo::core Eigen3::Eigen)

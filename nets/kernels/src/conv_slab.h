@@ -20,6 +20,10 @@
 // 256 KiB and an offset table of 8 bytes per (input channel, tap); reused across calls, grown once
 // per call to exactly what its largest tile needs. Packed weights: one copy of the weight tensor
 // per call. SlabWorkspaceBytes computes the total from the same tiling.
+//
+// Files: slab_problem.h/.cc (per-dimension phases, tiling, slab layout and filling), conv_slab.cc
+// (forward and backward-data: packed weights, GEMMs, output scatter), conv_slab_weight.cc
+// (backward-weight).
 #pragma once
 
 #include <cstdint>

@@ -1,0 +1,168 @@
+// Backward-weight float convolutions on the slab engine (see conv_slab.h): dw from the slab rows
+// and dy, summed over fixed chunks of work items so the result never depends on the thread count.
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <vector>
+
+#include "conv_slab.h"
+#include "slab_problem.h"
+#include "stereo/core/parallel.h"
+
+namespace stereo::nn::kernels::internal {
+namespace slab {
+namespace {
+
+// Backward-weight: dw^T (K x kg) = slab rows (K x positions) * dy^T (positions x kg), positions
+// in tiles of kWeightTile so a 16-column block of dy^T (16 KB) stays in L1 while every K row
+// streams past it.
+constexpr int64_t kWeightTile = 256;
+constexpr int kWeightNr = 16;  // columns (output channels) per micro-kernel call: 2 AVX registers
+constexpr int kWeightMr = 6;   // K rows per call: 6 x 2 accumulators + 2 B + 1 broadcast registers
+// Items are reduced in this many fixed chunks (partial dw each), then summed in chunk order.
+constexpr int kWeightChunks = 8;
+
+// out[i][0..16) += sum_p rows[i][p] * bt[p][0..16) for i < MR; rows[i] = slab + offsets[i].
+template <int MR>
+__attribute__((target("avx2,fma"))) void WeightKernel(int len, const float* slab, const int64_t* offsets,
+                                                      const float* bt, int64_t ldb, float* out, int64_t ldo) {
+  const float* rows[MR];
+  __m256 acc[MR][2];
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i) {
+    rows[i] = slab + offsets[i];
+    acc[i][0] = _mm256_setzero_ps();
+    acc[i][1] = _mm256_setzero_ps();
+  }
+  for (int p = 0; p < len; ++p) {
+    const __m256 b0 = _mm256_loadu_ps(bt + p * ldb);
+    const __m256 b1 = _mm256_loadu_ps(bt + p * ldb + 8);
+#pragma GCC unroll 6
+    for (int i = 0; i < MR; ++i) {
+      const __m256 a = _mm256_broadcast_ss(rows[i] + p);
+      acc[i][0] = _mm256_fmadd_ps(a, b0, acc[i][0]);
+      acc[i][1] = _mm256_fmadd_ps(a, b1, acc[i][1]);
+    }
+  }
+#pragma GCC unroll 6
+  for (int i = 0; i < MR; ++i) {
+    float* o = out + i * ldo;
+    _mm256_storeu_ps(o, _mm256_add_ps(acc[i][0], _mm256_loadu_ps(o)));
+    _mm256_storeu_ps(o + 8, _mm256_add_ps(acc[i][1], _mm256_loadu_ps(o + 8)));
+  }
+}
+
+void WeightRows(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
+                float* out, int64_t ldo) {
+  int r = 0;
+  for (; r + kWeightMr <= rows; r += kWeightMr) {
+    WeightKernel<kWeightMr>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo);
+  }
+  switch (rows - r) {
+    case 5: WeightKernel<5>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 4: WeightKernel<4>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 3: WeightKernel<3>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 2: WeightKernel<2>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 1: WeightKernel<1>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    default: break;
+  }
+}
+
+void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
+  const int kg = pb.kg;
+  const int kg_pad = (kg + kWeightNr - 1) / kWeightNr * kWeightNr;
+  const Tiling tiling = MakeTiling(pb);
+  int64_t packed_total = 0;
+  const std::vector<PhaseRef> phases = Phases(pb, &packed_total);  // one phase: every tap
+  const PhaseRef& ph = phases.front();
+  const int64_t k_rows = ph.k_rows;
+  const int chunks = int(std::min<int64_t>(kWeightChunks, tiling.items));
+  const int64_t part_size = k_rows * kg_pad;
+  std::vector<float> partial(size_t(int64_t(chunks) * pb.groups * part_size), 0.0f);
+  const int64_t y_plane = int64_t(H.y_extent) * W.y_extent;
+  const int64_t y_volume = int64_t(D.y_extent) * y_plane;
+  const int k_total = kg * pb.groups;
+
+  const Workspace ws = WeightWorkspace(pb, tiling);
+  ParallelFor(0, chunks, 1, [&](int chunk_begin, int chunk_end) {
+    thread_local std::vector<float> bt_buffer;
+    float* bt = ThreadBuffer(&bt_buffer, size_t(ws.tile_floats));
+    SlabItem::Reserve(ws.slab_floats, ws.offsets);
+    SlabItem it(pb, tiling, x);
+    for (int chunk = chunk_begin; chunk < chunk_end; ++chunk) {
+      const int64_t item_begin = tiling.items * chunk / chunks, item_end = tiling.items * (chunk + 1) / chunks;
+      for (int64_t item = item_begin; item < item_end; ++item) {
+        it.Begin(int(item));
+        float* part = partial.data() + (int64_t(chunk) * pb.groups + it.gi) * part_size;
+        const int vh = it.m1_h - it.m0_h, vw = it.m1_w - it.m0_w, ew = it.ew;
+        const int64_t total = int64_t(vh - 1) * ew + vw;
+        for (int md = it.m0_d; md < it.m1_d; ++md) {
+          it.LoadPlanes(md);
+          const int64_t* offsets = it.Offsets(ph, md);
+          const float* dy_plane = dy + (int64_t(it.ni) * k_total + int64_t(it.gi) * kg) * y_volume + md * y_plane;
+          for (int64_t q0 = 0; q0 < total; q0 += kWeightTile) {
+            const int64_t len = std::min(kWeightTile, total - q0);
+            // dy^T of the tile; junk positions (slab columns >= vw) and padded channels are zero.
+            std::fill(bt, bt + len * kg_pad, 0.0f);
+            for (int64_t q = q0; q < q0 + len;) {
+              const int lh = int(q / ew), lw = int(q % ew);
+              const int64_t row_end = std::min(q0 + len, int64_t(lh) * ew + ew);
+              const int valid = int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + vw) - q));
+              const float* src = dy_plane + int64_t(it.m0_h + lh) * W.y_extent + it.m0_w + lw;
+              float* dst = bt + (q - q0) * kg_pad;
+              for (int kk = 0; kk < kg; ++kk) {
+                const float* s = src + kk * y_volume;
+                for (int j = 0; j < valid; ++j) dst[j * kg_pad + kk] = s[j];
+              }
+              q = row_end;
+            }
+            for (int cb = 0; cb < kg_pad; cb += kWeightNr) {
+              WeightRows(int(k_rows), int(len), it.slab + q0, offsets, bt + cb, kg_pad, part + cb, kg_pad);
+            }
+          }
+        }
+      }
+    }
+  });
+  // dw[g][kk][row] = sum of the chunks' partials in chunk order.
+  ParallelFor(0, k_total, 1, [&](int k_begin, int k_end) {
+    for (int k = k_begin; k < k_end; ++k) {
+      const int gi = k / kg, kk = k % kg;
+      float* out = dw + int64_t(k) * k_rows;
+      for (int64_t row = 0; row < k_rows; ++row) {
+        float sum = 0.0f;
+        for (int chunk = 0; chunk < chunks; ++chunk) {
+          sum += partial[size_t((int64_t(chunk) * pb.groups + gi) * part_size + row * kg_pad + kk)];
+        }
+        out[row] = sum;
+      }
+    }
+  });
+}
+
+}  // namespace
+
+Workspace WeightWorkspace(const Problem& pb, const Tiling& tiling) {
+  int64_t packed_total = 0;
+  const int64_t k_rows = Phases(pb, &packed_total).front().k_rows;  // one phase: every tap
+  const int64_t kg_pad = (pb.kg + kWeightNr - 1) / kWeightNr * kWeightNr;
+  Workspace ws;
+  ws.slab_floats = SlabLayout::MaxFloats(pb, tiling);
+  ws.offsets = std::max<int64_t>(1, k_rows);
+  ws.tile_floats = kWeightTile * kg_pad;
+  ws.chunks = std::min<int64_t>(kWeightChunks, tiling.items);
+  ws.call_floats = ws.chunks * pb.groups * k_rows * kg_pad;
+  return ws;
+}
+
+}  // namespace slab
+
+void SlabConvBackwardWeight(const Conv3dShape& s, const float* dy, const float* x, float* dw) {
+  slab::RunWeight(slab::ForwardProblem(s), dy, x, dw);
+}
+
+}  // namespace stereo::nn::kernels::internal

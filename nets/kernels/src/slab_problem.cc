@@ -1,0 +1,325 @@
+// Problem description, tiling and slab filling of the slab engine (see slab_problem.h).
+#include "slab_problem.h"
+
+#include <algorithm>
+#include <climits>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "conv_slab.h"
+#include "sgemm_avx2.h"
+#include "stereo/core/error.h"
+
+namespace stereo::nn::kernels::internal::slab {
+namespace {
+
+// Enough work items that both cores stay busy on a loaded machine (the split never depends on the
+// thread count).
+constexpr int kMinItems = 16;
+// Narrowest tile the width is cut to when even one row of the full width exceeds kSlabBytes.
+constexpr int kMinTileWidth = 32;
+
+}  // namespace
+
+Dim ConvDim(int in, int out, int kernel, int stride, int pad, int dilation) {
+  Dim d;
+  d.in = in;
+  d.in_stride = stride;
+  d.y_extent = out;
+  DimPhase p;
+  for (int t = 0; t < kernel; ++t) {
+    p.taps.push_back(t);
+    p.offs.push_back(t * dilation - pad);
+  }
+  p.count = out;
+  d.phases.push_back(p);
+  d.Finish();
+  return d;
+}
+
+// Outputs i = ph + m*stride read dy[m + (ph + pad - t*dilation) / stride] for the taps where that
+// division is exact.
+Dim AdjointDim(int conv_in, int conv_out, int kernel, int stride, int pad, int dilation) {
+  Dim d;
+  d.in = conv_out;
+  d.in_stride = 1;
+  d.y_extent = conv_in;
+  for (int ph = 0; ph < std::min(stride, conv_in); ++ph) {
+    DimPhase p;
+    p.y_first = ph;
+    p.y_step = stride;
+    p.count = (conv_in - ph + stride - 1) / stride;
+    for (int t = 0; t < kernel; ++t) {
+      const int v = ph + pad - t * dilation;
+      if (((v % stride) + stride) % stride != 0) continue;
+      p.taps.push_back(t);
+      p.offs.push_back(v / stride);  // exact
+    }
+    d.phases.push_back(p);
+  }
+  d.Finish();
+  return d;
+}
+
+Problem ForwardProblem(const Conv3dShape& s) {
+  Problem pb;
+  pb.n = s.n;
+  pb.groups = s.groups;
+  pb.cg = s.c / s.groups;
+  pb.kg = s.k / s.groups;
+  pb.dims[0] = ConvDim(s.d, s.out_d(), s.t, s.stride_d, s.pad_d, s.dilation_d);
+  pb.dims[1] = ConvDim(s.h, s.out_h(), s.r, s.stride_h, s.pad_h, s.dilation_h);
+  pb.dims[2] = ConvDim(s.w, s.out_w(), s.s, s.stride_w, s.pad_w, s.dilation_w);
+  pb.kt = s.t, pb.kr = s.r, pb.ks = s.s;
+  pb.input_major = false;
+  return pb;
+}
+
+Problem AdjointProblem(const Conv3dShape& s) {
+  Problem pb;
+  pb.n = s.n;
+  pb.groups = s.groups;
+  pb.cg = s.k / s.groups;  // dy channels feed ...
+  pb.kg = s.c / s.groups;  // ... dx channels
+  pb.dims[0] = AdjointDim(s.d, s.out_d(), s.t, s.stride_d, s.pad_d, s.dilation_d);
+  pb.dims[1] = AdjointDim(s.h, s.out_h(), s.r, s.stride_h, s.pad_h, s.dilation_h);
+  pb.dims[2] = AdjointDim(s.w, s.out_w(), s.s, s.stride_w, s.pad_w, s.dilation_w);
+  pb.kt = s.t, pb.kr = s.r, pb.ks = s.s;
+  pb.input_major = true;  // conv weight [k][c/groups][taps]: dy channel k is the "input"
+  return pb;
+}
+
+Tiling MakeTiling(const Problem& pb) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
+  Tiling t;
+  const int64_t budget = kSlabBytes / int64_t(sizeof(float));
+  const int64_t per_cell = int64_t(pb.cg) * D.span * H.rcount * W.rcount;  // floats per (row, column)
+  t.tile_w = W.m_count;
+  if (per_cell * (1 + H.qmax) * (t.tile_w + W.qmax) > budget) {
+    t.tile_h = 1;
+    const int64_t fit = budget / (per_cell * (1 + H.qmax)) - W.qmax;
+    t.tile_w = int(std::max<int64_t>(std::min(W.m_count, kMinTileWidth), std::min<int64_t>(W.m_count, fit)));
+  } else {
+    const int64_t fit = budget / (per_cell * (t.tile_w + W.qmax)) - H.qmax;
+    t.tile_h = int(std::max<int64_t>(1, std::min<int64_t>(H.m_count, fit)));
+  }
+  t.blocks_w = (W.m_count + t.tile_w - 1) / t.tile_w;
+  t.tile_w = (W.m_count + t.blocks_w - 1) / t.blocks_w;
+  t.blocks_h = (H.m_count + t.tile_h - 1) / t.tile_h;
+  t.tile_h = (H.m_count + t.blocks_h - 1) / t.blocks_h;
+  // Enough items: split depth first (each chunk re-reads span_d - 1 planes), then rows (each block
+  // re-reads span_h - 1 rows).
+  int64_t base_items = int64_t(pb.n) * pb.groups * t.blocks_h * t.blocks_w;
+  const int d_chunks_wanted = int(std::min<int64_t>(D.m_count, (kMinItems + base_items - 1) / base_items));
+  t.chunk_d = (D.m_count + d_chunks_wanted - 1) / d_chunks_wanted;
+  t.d_chunks = (D.m_count + t.chunk_d - 1) / t.chunk_d;
+  if (base_items * t.d_chunks < kMinItems && t.blocks_h < H.m_count) {
+    const int64_t per_row_block = int64_t(pb.n) * pb.groups * t.blocks_w * t.d_chunks;
+    t.blocks_h = int(std::min<int64_t>(H.m_count, (kMinItems + per_row_block - 1) / per_row_block));
+    t.tile_h = (H.m_count + t.blocks_h - 1) / t.blocks_h;
+    t.blocks_h = (H.m_count + t.tile_h - 1) / t.tile_h;
+    base_items = int64_t(pb.n) * pb.groups * t.blocks_h * t.blocks_w;
+  }
+  t.items = base_items * t.d_chunks;
+  if (t.items > INT32_MAX) throw InvalidArgument("conv: too many tiles (" + std::to_string(t.items) + ")");
+  return t;
+}
+
+std::vector<PhaseRef> Phases(const Problem& pb, int64_t* packed_total) {
+  std::vector<PhaseRef> phases;
+  *packed_total = 0;
+  const Dim* dm = pb.dims;
+  for (int a = 0; a < int(dm[0].phases.size()); ++a) {
+    for (int b = 0; b < int(dm[1].phases.size()); ++b) {
+      for (int e = 0; e < int(dm[2].phases.size()); ++e) {
+        const int64_t k_rows = int64_t(pb.cg) * dm[0].phases[a].taps.size() * dm[1].phases[b].taps.size() *
+                               dm[2].phases[e].taps.size();
+        phases.push_back({a, b, e, k_rows, *packed_total});
+        *packed_total += PackedASize(pb.kg, int(k_rows));
+      }
+    }
+  }
+  return phases;
+}
+
+float WeightAt(const Problem& pb, const float* w, int gi, int kk, int c, int td, int th, int tw) {
+  const int64_t row = pb.input_major ? (int64_t(gi) * pb.cg + c) * pb.kg + kk : (int64_t(gi) * pb.kg + kk) * pb.cg + c;
+  return w[row * (pb.kt * pb.kr * pb.ks) + (td * pb.kr + th) * pb.ks + tw];
+}
+
+SlabLayout SlabLayout::Make(const Problem& pb, const Tiling& tiling, int m0_h, int len_h, int m0_w, int len_w) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
+  SlabLayout l;
+  l.base_h = m0_h * H.in_stride + H.min_off, l.base_w = m0_w * W.in_stride + W.min_off;
+  l.eh = len_h + H.qmax, l.ew = len_w + W.qmax;
+  // Shared padding columns: when every slab row starts with z zero (left-padding) columns and
+  // would end with z zero (right-padding) ones, the row stride drops by z and a tap that runs
+  // off the right end reads the next row's leading zeros instead (3x3, pad 1: 129 columns per
+  // row for 128 outputs instead of 130, so 1 junk GEMM position per row instead of 2). Only for
+  // unstrided, untiled width: there every row has the same zero columns.
+  if (W.in_stride == 1 && tiling.blocks_w == 1) {
+    const int lead = std::clamp(-l.base_w, 0, l.ew), data_end = std::clamp(W.in - l.base_w, lead, l.ew);
+    l.z = std::min({lead, l.ew - data_end, W.qmax});  // ew stays >= the valid columns
+  }
+  l.ew -= l.z;
+  l.grid = int64_t(l.eh) * l.ew;
+  l.plane_stride = int64_t(H.rcount) * W.rcount * l.grid;
+  l.c_stride = int64_t(D.span) * l.plane_stride;
+  l.floats = pb.cg * l.c_stride;
+  // GEMMs run over whole register blocks (see Run), so the last block of a tile may read up to
+  // kSgemmNr - 1 floats past the last slab plane, plus the z wrapped columns.
+  l.tail = kSgemmNr + l.z;
+  return l;
+}
+
+int64_t SlabLayout::MaxFloats(const Problem& pb, const Tiling& tiling) {
+  const int last_h = pb.dims[1].m_count - (tiling.blocks_h - 1) * tiling.tile_h;
+  const int last_w = pb.dims[2].m_count - (tiling.blocks_w - 1) * tiling.tile_w;
+  int64_t most = 0;
+  for (int bh : {0, tiling.blocks_h - 1}) {
+    for (int bw : {0, tiling.blocks_w - 1}) {
+      const SlabLayout l = Make(pb, tiling, bh * tiling.tile_h, bh + 1 < tiling.blocks_h ? tiling.tile_h : last_h,
+                                bw * tiling.tile_w, bw + 1 < tiling.blocks_w ? tiling.tile_w : last_w);
+      most = std::max(most, l.floats + l.tail);
+    }
+  }
+  return most;
+}
+
+SlabItem::SlabItem(const Problem& pb, const Tiling& tiling, const float* x) : pb_(pb), tiling_(tiling), x_(x) {
+  const Dim& D = pb.dims[0];
+  d_used_.assign(size_t(D.span), 0);
+  for (const DimPhase& p : D.phases) {
+    for (int off : p.offs) d_used_[size_t(off - D.min_off)] = 1;
+  }
+}
+
+void SlabItem::Begin(int item) {
+  const Dim& D = pb_.dims[0];
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  int64_t rest = item;
+  const int bw = int(rest % tiling_.blocks_w);
+  rest /= tiling_.blocks_w;
+  const int bh = int(rest % tiling_.blocks_h);
+  rest /= tiling_.blocks_h;
+  const int bd = int(rest % tiling_.d_chunks);
+  rest /= tiling_.d_chunks;
+  gi = int(rest % pb_.groups);
+  ni = int(rest / pb_.groups);
+  m0_w = bw * tiling_.tile_w, m1_w = std::min(W.m_count, m0_w + tiling_.tile_w);
+  m0_h = bh * tiling_.tile_h, m1_h = std::min(H.m_count, m0_h + tiling_.tile_h);
+  m0_d = bd * tiling_.chunk_d, m1_d = std::min(D.m_count, m0_d + tiling_.chunk_d);
+  const SlabLayout l = SlabLayout::Make(pb_, tiling_, m0_h, m1_h - m0_h, m0_w, m1_w - m0_w);
+  base_h_ = l.base_h, base_w_ = l.base_w, eh = l.eh, ew = l.ew;
+  grid_ = l.grid, plane_stride_ = l.plane_stride, c_stride_ = l.c_stride;
+  slab = ThreadBuffer(&SlabBuffer(), size_t(l.floats + l.tail));
+  std::fill(slab + l.floats, slab + l.floats + l.tail, 0.0f);
+  // The wrap from a plane's last row reads the next ring slot's first z floats, and with dilated
+  // depth a slot may stay unfilled (holding another call's layout) while its neighbour is read.
+  for (int64_t slot = 0; l.z > 0 && slot < int64_t(pb_.cg) * D.span; ++slot) {
+    std::fill_n(slab + slot * plane_stride_, l.z, 0.0f);
+  }
+  held_.assign(size_t(D.span), INT_MIN);
+  const int64_t in_volume = int64_t(D.in) * H.in * W.in;
+  x_group_ = x_ + (int64_t(ni) * pb_.cg * pb_.groups + int64_t(gi) * pb_.cg) * in_volume;
+}
+
+// Makes the ring hold every input plane that output plane md reads.
+void SlabItem::LoadPlanes(int md) {
+  const Dim& D = pb_.dims[0];
+  for (int j = 0; j < D.span; ++j) {
+    if (!d_used_[size_t(j)]) continue;
+    const int id = md * D.in_stride + D.min_off + j;
+    const int slot = int(Mod(id, D.span));
+    if (held_[size_t(slot)] != id) {
+      FillPlane(slot, id);
+      held_[size_t(slot)] = id;
+    }
+  }
+}
+
+// Offset table (k_rows entries, order (c, td, th, tw)) of one phase at output plane md.
+const int64_t* SlabItem::Offsets(const PhaseRef& ph, int md) {
+  const Dim& D = pb_.dims[0];
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  int64_t* offsets = ThreadBuffer(&OffsetBuffer(), size_t(std::max<int64_t>(1, ph.k_rows)));
+  int64_t p = 0;
+  for (int c = 0; c < pb_.cg; ++c) {
+    for (int od : D.phases[ph.a].offs) {
+      const int64_t base_c = c * c_stride_ + Mod(int64_t(md) * D.in_stride + od, D.span) * plane_stride_;
+      for (int oh : H.phases[ph.b].offs) {
+        const int64_t base_hh = base_c + int64_t(H.Residue(oh) * W.rcount) * grid_ + int64_t(H.Quotient(oh)) * ew;
+        for (int ow : W.phases[ph.e].offs) offsets[p++] = base_hh + int64_t(W.Residue(ow)) * grid_ + W.Quotient(ow);
+      }
+    }
+  }
+  return offsets;
+}
+
+// Copies input plane id (all channels of the group) into ring slot `slot`, zeros outside.
+void SlabItem::FillPlane(int slot, int id) {
+  const Dim& D = pb_.dims[0];
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  const int64_t in_plane = int64_t(H.in) * W.in, in_volume = int64_t(D.in) * in_plane;
+  for (int c = 0; c < pb_.cg; ++c) {
+    float* dst = slab + c * c_stride_ + slot * plane_stride_;
+    if (id < 0 || id >= D.in) {
+      std::fill(dst, dst + plane_stride_, 0.0f);
+      continue;
+    }
+    const float* src_plane = x_group_ + c * in_volume + id * in_plane;
+    for (int rh = 0; rh < H.rcount; ++rh) {
+      for (int rw = 0; rw < W.rcount; ++rw) {
+        float* sub = dst + (rh * W.rcount + rw) * grid_;
+        // Columns uw with 0 <= first + uw*stride < W.in.
+        const int first = base_w_ + rw;
+        const int lo = std::min(ew, first >= 0 ? 0 : (-first + W.in_stride - 1) / W.in_stride);
+        const int hi = std::max(lo, std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / W.in_stride + 1));
+        for (int uh = 0; uh < eh; ++uh) {
+          float* row = sub + int64_t(uh) * ew;
+          const int ih = base_h_ + uh * H.in_stride + rh;
+          if (ih < 0 || ih >= H.in) {
+            std::fill(row, row + ew, 0.0f);
+            continue;
+          }
+          const float* src = src_plane + int64_t(ih) * W.in + first;
+          std::fill(row, row + lo, 0.0f);
+          if (W.in_stride == 1) {
+            std::memcpy(row + lo, src + lo, sizeof(float) * size_t(hi - lo));
+          } else if (W.in_stride == 2) {
+            // Constant stride: the compiler turns this into vector loads and shuffles.
+            for (int uw = lo; uw < hi; ++uw) row[uw] = src[2 * int64_t(uw)];
+          } else {
+            for (int uw = lo; uw < hi; ++uw) row[uw] = src[int64_t(uw) * W.in_stride];
+          }
+          std::fill(row + hi, row + ew, 0.0f);
+        }
+      }
+    }
+  }
+}
+
+void SlabItem::Reserve(int64_t slab_floats, int64_t offsets) {
+  ThreadBuffer(&SlabBuffer(), size_t(slab_floats));
+  ThreadBuffer(&OffsetBuffer(), size_t(offsets));
+}
+
+std::vector<float>& SlabItem::SlabBuffer() {
+  thread_local std::vector<float> buffer;
+  return buffer;
+}
+
+std::vector<int64_t>& SlabItem::OffsetBuffer() {
+  thread_local std::vector<int64_t> buffer;
+  return buffer;
+}
+
+}  // namespace stereo::nn::kernels::internal::slab
