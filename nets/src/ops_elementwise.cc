@@ -6,12 +6,18 @@
 #include "op_util.h"
 #include "simd_math.h"
 #include "stereo/nn/ops.h"
+#include "elementwise_simd.h"
 #include "streaming_store.h"
 #include "tensor_impl.h"
 
 namespace stereo::nn {
 namespace {
+using detail::AddFn;
+using detail::DivFn;
 using detail::DispatchFloat;
+using detail::MulFn;
+using detail::NoVector;
+using detail::SubFn;
 using detail::kElementwiseGrain;
 using detail::SumToShape;
 
@@ -53,32 +59,6 @@ Tensor Readable(const Tensor& t) {
   std::shared_ptr<TensorImpl> source = ExpandSource(*t.impl());
   return source ? Tensor(std::move(source)) : t;
 }
-
-// The four binary operations; each also has an AVX2 form for the streaming path.
-struct AddFn {
-  template <typename T> T operator()(T x, T y) const { return x + y; }
-#if defined(__AVX2__) && defined(__FMA__)
-  __m256 operator()(__m256 x, __m256 y) const { return _mm256_add_ps(x, y); }
-#endif
-};
-struct SubFn {
-  template <typename T> T operator()(T x, T y) const { return x - y; }
-#if defined(__AVX2__) && defined(__FMA__)
-  __m256 operator()(__m256 x, __m256 y) const { return _mm256_sub_ps(x, y); }
-#endif
-};
-struct MulFn {
-  template <typename T> T operator()(T x, T y) const { return x * y; }
-#if defined(__AVX2__) && defined(__FMA__)
-  __m256 operator()(__m256 x, __m256 y) const { return _mm256_mul_ps(x, y); }
-#endif
-};
-struct DivFn {
-  template <typename T> T operator()(T x, T y) const { return x / y; }
-#if defined(__AVX2__) && defined(__FMA__)
-  __m256 operator()(__m256 x, __m256 y) const { return _mm256_div_ps(x, y); }
-#endif
-};
 
 // ro[i] = f(ra[i], rb[i]) over one run, where a constant operand repeats its first element.
 template <typename T, typename F>
@@ -208,9 +188,6 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
   return out;
 }
 
-// An op without an AVX2 form: its large outputs use plain stores.
-struct NoVector {};
-
 // y = f(x); the backward rule is gx = df(g, x, y) elementwise. f and df are generic lambdas
 // evaluated in the tensor's own type and written as selects, so the float32 loops vectorise.
 // `vec`, when not NoVector, computes the same on 8 floats (vec(x) forward, vec(g, x, y)
@@ -285,79 +262,27 @@ Tensor Sub(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kSu
 Tensor Mul(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kMul, "Mul"); }
 Tensor Div(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kDiv, "Div"); }
 
-namespace {
-// AVX2 forms of the cheap activations (streaming path): vec(x) forward, vec(g, x, y) backward,
-// lane for lane what the scalar lambdas below compute (including NaN and -0 inputs: max_ps
-// returns its second operand, +0, for them, as `x > 0 ? x : 0` does).
-#if defined(__AVX2__) && defined(__FMA__)
-struct ReluVector {
-  __m256 operator()(__m256 x) const { return _mm256_max_ps(x, _mm256_setzero_ps()); }
-  __m256 operator()(__m256 g, __m256 x, __m256) const {
-    return _mm256_and_ps(_mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ), g);
-  }
-};
-struct LeakyReluVector {
-  __m256 slope;
-  __m256 operator()(__m256 x) const {
-    return _mm256_blendv_ps(_mm256_mul_ps(slope, x), x, _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ));
-  }
-  __m256 operator()(__m256 g, __m256 x, __m256) const {
-    return _mm256_blendv_ps(_mm256_mul_ps(slope, g), g, _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ));
-  }
-};
-struct AffineVector {  // x * scale + shift with one of them neutral (AddScalar, MulScalar, Neg)
-  __m256 scale, shift;
-  bool add;  // true: x + shift; false: x * scale
-  __m256 operator()(__m256 x) const { return add ? _mm256_add_ps(x, shift) : _mm256_mul_ps(x, scale); }
-  __m256 operator()(__m256 g, __m256, __m256) const { return add ? g : _mm256_mul_ps(g, scale); }
-};
-LeakyReluVector LeakyVec(double slope) { return {_mm256_set1_ps(static_cast<float>(slope))}; }
-AffineVector AddVec(double s) { return {_mm256_setzero_ps(), _mm256_set1_ps(static_cast<float>(s)), true}; }
-AffineVector MulVec(double s) { return {_mm256_set1_ps(static_cast<float>(s)), _mm256_setzero_ps(), false}; }
-// Sigmoid through the vectorised exp of simd_math.h; the float32 scalar form below uses the
-// matching ExpScalar, so every lane and tail gives the same value. NaN stays NaN.
-struct SigmoidVector {
-  __m256 operator()(__m256 x) const {
-    const __m256 one = _mm256_set1_ps(1.0f);
-    const __m256 e = detail::Exp8(_mm256_or_ps(x, _mm256_set1_ps(-0.0f)));  // exp(-|x|)
-    const __m256 denominator = _mm256_add_ps(one, e);
-    const __m256 r = _mm256_blendv_ps(_mm256_div_ps(e, denominator), _mm256_div_ps(one, denominator),
-                                      _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GE_OQ));
-    return _mm256_blendv_ps(r, x, _mm256_cmp_ps(x, x, _CMP_UNORD_Q));
-  }
-  __m256 operator()(__m256 g, __m256, __m256 y) const {
-    return _mm256_mul_ps(g, _mm256_mul_ps(y, _mm256_sub_ps(_mm256_set1_ps(1.0f), y)));
-  }
-};
-#else
-using ReluVector = NoVector;
-using SigmoidVector = NoVector;
-NoVector LeakyVec(double) { return {}; }
-NoVector AddVec(double) { return {}; }
-NoVector MulVec(double) { return {}; }
-#endif
-}  // namespace
 
 // The lambdas below run in T = float or double, the tensor's own type.
 Tensor AddScalar(const Tensor& a, double s) {
   return Unary(a, "AddScalar", [s](auto x) { using T = decltype(x); return x + static_cast<T>(s); },
-               [](auto g, auto, auto) { return g; }, AddVec(s));
+               [](auto g, auto, auto) { return g; }, detail::AddVec(s));
 }
 Tensor MulScalar(const Tensor& a, double s) {
   return Unary(a, "MulScalar", [s](auto x) { using T = decltype(x); return x * static_cast<T>(s); },
-               [s](auto g, auto, auto) { using T = decltype(g); return g * static_cast<T>(s); }, MulVec(s));
+               [s](auto g, auto, auto) { using T = decltype(g); return g * static_cast<T>(s); }, detail::MulVec(s));
 }
 Tensor Neg(const Tensor& a) {
   return Unary(a, "Neg", [](auto x) { return -x; }, [](auto g, auto, auto) { return -g; });
 }
 Tensor Relu(const Tensor& a) {
   return Unary(a, "Relu", [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
-               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : T(0); }, ReluVector{});
+               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : T(0); }, detail::ReluVector{});
 }
 Tensor LeakyRelu(const Tensor& a, double slope) {
   return Unary(a, "LeakyRelu", [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },
                [slope](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : static_cast<T>(slope) * g; },
-               LeakyVec(slope));
+               detail::LeakyVec(slope));
 }
 Tensor Sigmoid(const Tensor& a) {
   return Unary(a, "Sigmoid",
@@ -371,7 +296,7 @@ Tensor Sigmoid(const Tensor& a) {
                    return x >= T(0) ? T(1) / (T(1) + std::exp(-x)) : std::exp(x) / (T(1) + std::exp(x));
                  }
                },
-               [](auto g, auto, auto y) { using T = decltype(y); return g * (y * (T(1) - y)); }, SigmoidVector{});
+               [](auto g, auto, auto y) { using T = decltype(y); return g * (y * (T(1) - y)); }, detail::SigmoidVector{});
 }
 Tensor Exp(const Tensor& a) {
   return Unary(a, "Exp", [](auto x) { return std::exp(x); }, [](auto g, auto, auto y) { return g * y; });
