@@ -39,8 +39,8 @@ void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results);
 // (JSON object members when json, else a table) to stdout.
 struct MemoryReport {
   std::string chain;               // what ran
-  double largest_live_mib = 0;     // largest set of simultaneously live activations (by hand)
-  double workspace_mib = 0;        // the conv scratch the chain needs (by hand)
+  double largest_live_mib = 0;     // largest sum of the activations the chain holds at once (counted per step)
+  double workspace_mib = 0;        // Conv3dWorkspaceBytes of the chain's largest conv
   double pool_peak_mib = 0;        // peak bytes held by the buffer pool (live + cached)
   double pool_peak_live_mib = 0;   // peak bytes of live pool buffers
   double vm_hwm_delta_mib = 0;     // growth of the process's peak RSS during the chain
