@@ -73,8 +73,8 @@ struct SigmoidVector {
   __m256 operator()(__m256 x) const {
     const __m256 one = _mm256_set1_ps(1.0f);
     const __m256 e = Exp8(_mm256_or_ps(x, _mm256_set1_ps(-0.0f)));  // exp(-|x|)
-    const __m256 denominator = _mm256_add_ps(one, e);
-    const __m256 r = _mm256_blendv_ps(_mm256_div_ps(e, denominator), _mm256_div_ps(one, denominator),
+    const __m256 inverse = _mm256_div_ps(one, _mm256_add_ps(one, e));  // one division: e/(1+e) = e * that
+    const __m256 r = _mm256_blendv_ps(_mm256_mul_ps(e, inverse), inverse,
                                       _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GE_OQ));
     return _mm256_blendv_ps(r, x, _mm256_cmp_ps(x, x, _CMP_UNORD_Q));
   }

@@ -290,7 +290,8 @@ Tensor Sigmoid(const Tensor& a) {
                  using T = decltype(x);
                  if constexpr (std::is_same_v<T, float>) {  // as SigmoidVector
                    const float e = detail::ExpScalar(-std::fabs(x));
-                   const float r = x >= 0.0f ? 1.0f / (1.0f + e) : e / (1.0f + e);
+                   const float inverse = 1.0f / (1.0f + e);
+                   const float r = x >= 0.0f ? inverse : e * inverse;
                    return std::isnan(x) ? x : r;
                  } else {
                    return x >= T(0) ? T(1) / (T(1) + std::exp(-x)) : std::exp(x) / (T(1) + std::exp(x));
