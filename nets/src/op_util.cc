@@ -63,4 +63,40 @@ DimSplit SplitAt(const Shape& shape, int dim) {
   return s;
 }
 
+void BroadcastStrides(const Shape& shape, const Shape& full, int64_t* strides) {
+  const int offset = static_cast<int>(full.size() - shape.size());
+  int64_t stride = 1;
+  for (int i = static_cast<int>(full.size()) - 1; i >= 0; --i) {
+    const int j = i - offset;
+    if (j < 0) {
+      strides[i] = 0;
+      continue;
+    }
+    strides[i] = shape[j] == 1 ? 0 : stride;
+    stride *= shape[j];
+  }
+}
+
+BroadcastRuns::BroadcastRuns(const Shape& part, const Shape& full_shape) : full(full_shape) {
+  const int rank = static_cast<int>(full.size());
+  BroadcastStrides(part, full, strides);
+  constant = strides[rank - 1] == 0;
+  run = full[rank - 1];
+  first = rank - 1;
+  while (first > 0 && (constant ? strides[first - 1] == 0 : strides[first - 1] == run)) {
+    run *= full[first - 1];
+    --first;
+  }
+  runs = run > 0 ? ShapeNumel(full) / run : 0;
+}
+
+int64_t BroadcastRuns::Offset(int64_t r) const {
+  int64_t offset = 0;
+  for (int d = first - 1; d >= 0; --d) {
+    offset += (r % full[d]) * strides[d];
+    r /= full[d];
+  }
+  return offset;
+}
+
 }  // namespace stereo::nn::detail

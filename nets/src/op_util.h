@@ -46,6 +46,26 @@ struct DimSplit {
 };
 DimSplit SplitAt(const Shape& shape, int dim);
 
+// Element strides of `shape` when broadcast (right-aligned) to `full`: 0 along the dims where
+// `shape` has size 1 or is absent.
+void BroadcastStrides(const Shape& shape, const Shape& full, int64_t* strides);
+
+// A tensor of shape `full` (rank >= 1) walked in runs against one operand of shape `part` that
+// broadcasts to it: a run is the longest suffix of dims over which the operand is either one
+// repeated element (`constant`) or contiguous, so a run is one plain loop and the index
+// arithmetic happens once per run. Run r covers full-tensor elements [r * run, (r + 1) * run)
+// and starts at operand element Offset(r).
+struct BroadcastRuns {
+  BroadcastRuns(const Shape& part, const Shape& full);
+  int64_t Offset(int64_t r) const;
+
+  Shape full;
+  int64_t strides[kMaxDims] = {0, 0, 0, 0, 0};  // BroadcastStrides(part, full)
+  int first = 0;                                 // first dim of a run
+  int64_t run = 0, runs = 0;
+  bool constant = false;
+};
+
 // Sums a broadcast gradient down to `shape` (the inverse of broadcasting).
 Tensor SumToShape(const Tensor& grad, const Shape& shape);
 // SumToShape(Mul(grad, factor), shape), bit for bit, without materialising the product when

@@ -13,6 +13,7 @@
 namespace stereo::nn {
 namespace {
 using detail::AddFn;
+using detail::BroadcastStrides;
 using detail::DivFn;
 using detail::DispatchFloat;
 using detail::MulFn;
@@ -36,21 +37,6 @@ Shape BroadcastShape(const Tensor& a, const Tensor& b, const char* op) {
     out[i] = da == 1 ? db : da;
   }
   return out;
-}
-
-// Element strides of `shape` when broadcast to `out` (0 along broadcast dims).
-void BroadcastStrides(const Shape& shape, const Shape& out, int64_t* strides) {
-  const int offset = static_cast<int>(out.size() - shape.size());
-  int64_t stride = 1;
-  for (int i = static_cast<int>(out.size()) - 1; i >= 0; --i) {
-    const int j = i - offset;
-    if (j < 0) {
-      strides[i] = 0;
-      continue;
-    }
-    strides[i] = shape[j] == 1 ? 0 : stride;
-    stride *= shape[j];
-  }
 }
 
 // The tensor an operand's elements are read from: the compact source of a broadcast view

@@ -9,43 +9,6 @@
 namespace stereo::nn::detail {
 namespace {
 
-// How the gradient's elements map onto the target: the gradient is walked in runs (the longest
-// suffix of dims over which the target is either one element, a reduction, or contiguous, an
-// elementwise add); run r lands at target offset Target(r).
-struct RunLayout {
-  int64_t strides[kMaxDims] = {0, 0, 0, 0, 0};  // target strides seen through the broadcast
-  int first = 0;                                 // first dim of a run
-  int64_t run = 0, runs = 0;
-  bool reduce = false;
-
-  RunLayout(const Shape& gs, const Shape& shape) {
-    const int rank = static_cast<int>(gs.size());
-    const int offset = rank - static_cast<int>(shape.size());
-    int64_t stride = 1;
-    for (int i = static_cast<int>(shape.size()) - 1; i >= 0; --i) {
-      strides[i + offset] = shape[i] == 1 ? 0 : stride;
-      stride *= shape[i];
-    }
-    reduce = strides[rank - 1] == 0;
-    run = gs[rank - 1];
-    first = rank - 1;
-    while (first > 0 && (reduce ? strides[first - 1] == 0 : strides[first - 1] == run)) {
-      run *= gs[first - 1];
-      --first;
-    }
-    runs = run > 0 ? ShapeNumel(gs) / run : 0;
-  }
-
-  int64_t Target(int64_t r, const Shape& gs) const {
-    int64_t target = 0;
-    for (int d = first - 1; d >= 0; --d) {
-      target += (r % gs[d]) * strides[d];
-      r /= gs[d];
-    }
-    return target;
-  }
-};
-
 // Element i of the summed quantity: g[i], or g[i] * h[i] rounded to T exactly as Mul rounds it.
 template <typename T, bool kProduct>
 struct Elements {
@@ -57,10 +20,12 @@ struct Elements {
   }
 };
 
+// The gradient (layout.full) is walked in runs against the target (the broadcast operand):
+// a constant run is a reduction into one target element, any other run an elementwise add.
 template <typename T, bool kProduct>
-void SumRuns(const Elements<T, kProduct>& x, const Shape& gs, const RunLayout& layout, T* o) {
+void SumRuns(const Elements<T, kProduct>& x, const BroadcastRuns& layout, T* o) {
   const int64_t run = layout.run;
-  if (layout.reduce) {
+  if (layout.constant) {
     // Each run's total in parallel (8 interleaved double partial sums, a fixed order), then the
     // totals are added to their targets in run order: the result of the sequential loop.
     std::vector<double> totals(static_cast<size_t>(layout.runs));
@@ -80,7 +45,7 @@ void SumRuns(const Elements<T, kProduct>& x, const Shape& gs, const RunLayout& l
       }
     });
     for (int64_t r = 0; r < layout.runs; ++r) {
-      T& target = o[layout.Target(r, gs)];
+      T& target = o[layout.Offset(r)];
       target = static_cast<T>(static_cast<double>(target) + totals[r]);
     }
     return;
@@ -89,7 +54,7 @@ void SumRuns(const Elements<T, kProduct>& x, const Shape& gs, const RunLayout& l
   // receives its runs in run order.
   ParallelFor(0, ToInt(run, "SumToShape"), kElementwiseGrain, [&](int b, int e) {
     for (int64_t r = 0; r < layout.runs; ++r) {
-      T* orow = o + layout.Target(r, gs);
+      T* orow = o + layout.Offset(r);
       const int64_t base = r * run;
       for (int64_t i = b; i < e; ++i) orow[i] += x(base + i);
     }
@@ -99,13 +64,13 @@ void SumRuns(const Elements<T, kProduct>& x, const Shape& gs, const RunLayout& l
 Tensor SumElementsToShape(const Tensor& grad, const Tensor& factor, const Shape& shape) {
   Tensor out = Tensor::Zeros(shape, grad.dtype());
   if (grad.numel() == 0) return out;
-  const RunLayout layout(grad.shape(), shape);
+  const BroadcastRuns layout(shape, grad.shape());
   DispatchFloat(grad.dtype(), "SumToShape", [&](auto zero) {
     using T = decltype(zero);
     if (factor.defined()) {
-      SumRuns(Elements<T, true>{grad.data<T>(), factor.data<T>()}, grad.shape(), layout, out.data<T>());
+      SumRuns(Elements<T, true>{grad.data<T>(), factor.data<T>()}, layout, out.data<T>());
     } else {
-      SumRuns(Elements<T, false>{grad.data<T>(), nullptr}, grad.shape(), layout, out.data<T>());
+      SumRuns(Elements<T, false>{grad.data<T>(), nullptr}, layout, out.data<T>());
     }
   });
   return out;

@@ -29,41 +29,20 @@ bool BroadcastsTo(const Shape& source, const Shape& target) {
 }
 
 // dst (contiguous, `shape`) = src (contiguous, `src_shape`) repeated; elements of `es` bytes.
-// Walked in runs: the longest suffix over which the source is either contiguous or constant.
 void BroadcastCopy(const char* src, const Shape& src_shape, char* dst, const Shape& shape, size_t es) {
-  const int64_t total = ShapeNumel(shape);
-  if (total == 0) return;
-  const int rank = static_cast<int>(shape.size());
-  if (rank == 0) {
+  if (ShapeNumel(shape) == 0) return;
+  if (shape.empty()) {
     std::memcpy(dst, src, es);
     return;
   }
-  int64_t strides[kMaxDims] = {0, 0, 0, 0, 0};
-  const int offset = rank - static_cast<int>(src_shape.size());
-  int64_t stride = 1;
-  for (int i = rank - 1; i >= offset; --i) {
-    strides[i] = src_shape[i - offset] == 1 ? 0 : stride;
-    stride *= src_shape[i - offset];
-  }
-  const bool constant_run = strides[rank - 1] == 0;
-  int64_t run = shape[rank - 1];
-  int first = rank - 1;
-  while (first > 0 && (constant_run ? strides[first - 1] == 0 : strides[first - 1] == run)) {
-    run *= shape[first - 1];
-    --first;
-  }
-  const int64_t runs = total / run;
+  const detail::BroadcastRuns runs(src_shape, shape);
+  const int64_t run = runs.run;
   const int grain = static_cast<int>(std::max<int64_t>(1, detail::kElementwiseGrain / run));
-  ParallelFor(0, detail::ToInt(runs, "Expand"), grain, [&](int b, int e) {
+  ParallelFor(0, detail::ToInt(runs.runs, "Expand"), grain, [&](int b, int e) {
     for (int64_t r = b; r < e; ++r) {
-      int64_t rem = r, source_index = 0;
-      for (int d = first - 1; d >= 0; --d) {
-        source_index += (rem % shape[d]) * strides[d];
-        rem /= shape[d];
-      }
-      const char* s = src + source_index * es;
+      const char* s = src + runs.Offset(r) * es;
       char* o = dst + r * run * es;
-      if (!constant_run) {
+      if (!runs.constant) {
         std::memcpy(o, s, static_cast<size_t>(run) * es);
       } else if (es == 4) {
         float v;
