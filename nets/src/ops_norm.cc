@@ -103,10 +103,10 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
       const T* pg = g.data<T>();
       const T* px = xs.data<T>();
       T* o = need_x ? gx.data<T>() : nullptr;
+      const bool need_sums = need_w || need_b || (need_x && training);
       ParallelFor(0, static_cast<int>(channels), 1, [&](int b, int e) {
         for (int c = b; c < e; ++c) {
           const int64_t at = c * s.inner;
-          const bool need_sums = need_w || need_b || (need_x && training);
           double sum_g = 0.0, sum_gc = 0.0;  // sum g, sum g * (x - mean)
           if (need_sums) detail::ChannelGradSums(pg + at, px + at, layout, mean[c], &sum_g, &sum_gc);
           const double sum_gx = sum_gc * invstd[c];  // sum g * xhat

@@ -18,19 +18,8 @@ using detail::DimSplit;
 Tensor ExpandAlong(const Tensor& g, const Shape& shape, int dim, double scale) {
   Shape kept = shape;
   kept[dim] = 1;
-  Tensor small = g.Reshape(kept);
-  if (scale != 1.0) {
-    Tensor scaled = Tensor::Empty(kept, g.dtype());
-    DispatchFloat(g.dtype(), "Mean", [&](auto zero) {
-      using T = decltype(zero);
-      const T* src = small.data<T>();
-      T* dst = scaled.data<T>();
-      const T tscale = static_cast<T>(scale);
-      for (int64_t j = 0; j < scaled.numel(); ++j) dst[j] = src[j] * tscale;
-    });
-    small = scaled;
-  }
-  return small.Expand(shape);
+  const Tensor small = g.Reshape(kept);
+  return (scale == 1.0 ? small : MulScalar(small, scale)).Expand(shape);
 }
 
 Tensor SumAll(const Tensor& a, double scale, const char* name) {

@@ -360,9 +360,8 @@ Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners) {
       const T fw = static_cast<T>(w), fh = static_cast<T>(h);
       for (int job = bgn; job < end; ++job, ++k) {
         if (k == pixels) k = 0, ++b;
-        const T gxv = pgrid[2 * job], gyv = pgrid[2 * job + 1];
-        const T sx = align_corners ? (gxv + T(1)) / T(2) * (fw - T(1)) : ((gxv + T(1)) * fw - T(1)) / T(2);
-        const T sy = align_corners ? (gyv + T(1)) / T(2) * (fh - T(1)) : ((gyv + T(1)) * fh - T(1)) / T(2);
+        const T sx = GridCoord(pgrid[2 * job], w, align_corners);
+        const T sy = GridCoord(pgrid[2 * job + 1], h, align_corners);
         T* out = py + b * c * pixels + k;
         // Far outside (or NaN): every tap is padding (as GridTaps).
         if (!(sx > T(-2) && sx < fw + T(1) && sy > T(-2) && sy < fh + T(1))) {
