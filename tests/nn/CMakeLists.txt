@@ -5,7 +5,7 @@ foreach(t tensor_test grad_check_test ops_grad_test ops_forward_test safetensors
 endforeach()
 
 # Fast paths of the memory-bound ops and the buffer pool's footprint rule (reach into nets/src).
-foreach(t ops_fast_test buffer_pool_test)
+foreach(t ops_fast_test ops_fast_elementwise_test buffer_pool_test)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cc)
     stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
     target_include_directories(nn_${t} PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
