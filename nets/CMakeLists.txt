@@ -10,6 +10,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/autograd.cc
     src/batchnorm_kernels.cc
     src/block_copy.cc
+    src/blocks.cc
     src/buffer_pool.cc
     src/conv_kernels.cc
     src/grad_check.cc
@@ -19,6 +20,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/op_util.cc
     src/ops_conv.cc
     src/ops_elementwise.cc
+    src/ops_lac.cc
     src/ops_loss.cc
     src/ops_norm.cc
     src/ops_reduce.cc
@@ -34,7 +36,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc
-  src/ops_stereo.cc src/op_util.cc src/ops_norm.cc PROPERTIES COMPILE_OPTIONS "-O3")
+  src/ops_stereo.cc src/ops_lac.cc src/op_util.cc src/ops_norm.cc PROPERTIES COMPILE_OPTIONS "-O3")
 # The fused product-sum must round each product as Mul does: no contraction into FMAs.
 set_source_files_properties(src/sum_to_shape.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 if(TARGET stereo_nn_kernels)

@@ -12,6 +12,8 @@
 //   ops_resample.cc     max pool, nearest 2x, bilinear / trilinear, grid_sample
 //   ops_stereo.cc       concat and group-wise correlation cost volumes, LSP affinities
 //   ops_loss.cc         masked smooth-L1, Laplacian cross-entropy
+//   ops_lac.cc          LaC: disparity regression (full / unimodal window), fused cost
+//                       re-assembly (CSR / DSR sampling), gradient scaling
 #pragma once
 
 #include <array>
@@ -147,5 +149,28 @@ Tensor MaskedSmoothL1(const Tensor& pred, const Tensor& target, const Tensor& ma
 // (non-zero = valid) or undefined (all valid).
 Tensor LaplacianCrossEntropy(const Tensor& log_prob, const Tensor& gt, const Tensor& mask,
                              double b = 2.0);
+
+// --- LaC (Local similarity pattern and Cost self-reassembling) --------------------------------
+// Disparity regression of a probability volume prob: N x D x H x W -> N x H x W.
+// window = 0: the soft-argmin sum_d p_d * d. window = w > 0 (the unimodal constraint): only the
+// 2w + 1 bins argmax + k, k = -w..w, indices clamped to [0, D - 1] (a clamped bin repeats), their
+// probabilities divided by (their sum + 1e-8), then sum p * index; argmax takes the first maximum.
+// Differentiable in prob (the argmax choice is piecewise constant).
+Tensor DisparityRegression(const Tensor& prob, int window);
+
+// Cost / disparity self-reassembling (LaC Eqs. 2-4), one fused op that never materialises the
+// sampled copies. value: N x C x H x W (C = D cost levels for CSR, 1 for DSR); offset:
+// N x 2K x H x W in pixels, channels [dy_0 .. dy_{K-1}, dx_0 .. dx_{K-1}]; modulation: N x K x H x W.
+// For node k at pixel (y, x) the official sampling convention is used: p_y = clamp(y + 1 + dy,
+// 0, H - 1), p_x = clamp(x + 1 + dx, 0, W - 1), sampled bilinearly with zero padding at
+// u = p * size / (size - 1) - 0.5 (grid_sample, align_corners = false, of p / (size - 1) * 2 - 1;
+// a size of 1 samples its one pixel). out[c] = sum_k m_k v_k[c] / (sum_k m_k + 1e-8).
+// K >= 1. Differentiable in all three inputs (clamp passes the gradient on [0, size - 1]).
+Tensor CostReassemble(const Tensor& value, const Tensor& offset, const Tensor& modulation);
+
+// Identity in the forward pass; the backward pass multiplies the gradient by `scale`. Used for
+// the official LaC offset convolutions, whose backward hooks scale their input / weight / bias
+// gradients by 0.01.
+Tensor ScaleGradient(const Tensor& x, double scale);
 
 }  // namespace stereo::nn

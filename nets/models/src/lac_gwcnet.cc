@@ -1,0 +1,250 @@
+#include "stereo/nn/models/lac_gwcnet.h"
+
+#include "stereo/core/error.h"
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/ops.h"
+
+namespace stereo::nn::models {
+namespace {
+
+std::shared_ptr<Sequential> ConvBnRelu3d(int in, int out, int stride, Rng* rng) {
+  auto seq = std::make_shared<Sequential>();
+  seq->Add(ConvBn3d(in, out, 3, stride, 1, rng));
+  seq->Add(MakeRelu());
+  return seq;
+}
+
+std::shared_ptr<Sequential> DeconvBn3d(int in, int out, Rng* rng) {
+  ConvTranspose3dOptions o;
+  o.in_channels = in;
+  o.out_channels = out;
+  o.kernel = {3, 3, 3};
+  o.stride = {2, 2, 2};
+  o.padding = {1, 1, 1};
+  o.output_padding = {1, 1, 1};
+  o.bias = false;
+  auto seq = std::make_shared<Sequential>();
+  seq->Add(std::make_shared<layers::ConvTranspose3d>(o, rng));
+  BatchNormOptions bn;
+  bn.num_features = out;
+  seq->Add(std::make_shared<layers::BatchNorm3d>(bn));
+  return seq;
+}
+
+// GwcNet's hourglass (official hourglass_gwcnet): two stride-2 stages down, two transposed
+// convolutions up, 1x1 "redir" skips. Input depth, height and width must be multiples of 4.
+class Hourglass : public Module {
+ public:
+  Hourglass(int c, Rng* rng) {
+    conv1_ = RegisterModule("conv1", ConvBnRelu3d(c, 2 * c, 2, rng));
+    conv2_ = RegisterModule("conv2", ConvBnRelu3d(2 * c, 2 * c, 1, rng));
+    conv3_ = RegisterModule("conv3", ConvBnRelu3d(2 * c, 4 * c, 2, rng));
+    conv4_ = RegisterModule("conv4", ConvBnRelu3d(4 * c, 4 * c, 1, rng));
+    conv5_ = RegisterModule("conv5", DeconvBn3d(4 * c, 2 * c, rng));
+    conv6_ = RegisterModule("conv6", DeconvBn3d(2 * c, c, rng));
+    redir1_ = RegisterModule("redir1", ConvBn3d(c, c, 1, 1, 0, rng));
+    redir2_ = RegisterModule("redir2", ConvBn3d(2 * c, 2 * c, 1, 1, 0, rng));
+  }
+  Tensor Forward(const Tensor& x) override {
+    Tensor c2 = conv2_->Forward(conv1_->Forward(x));
+    Tensor c4 = conv4_->Forward(conv3_->Forward(c2));
+    Tensor c5 = Relu(Add(conv5_->Forward(c4), redir2_->Forward(c2)));
+    c2 = c4 = Tensor();
+    return Relu(Add(conv6_->Forward(c5), redir1_->Forward(x)));
+  }
+
+ private:
+  std::shared_ptr<Module> conv1_, conv2_, conv3_, conv4_, conv5_, conv6_, redir1_, redir2_;
+};
+
+std::shared_ptr<Sequential> Classifier(Rng* rng) {
+  auto seq = std::make_shared<Sequential>();
+  seq->Add(ConvBn3d(32, 32, 3, 1, 1, rng));
+  seq->Add(MakeRelu());
+  Conv3dOptions o;
+  o.in_channels = 32;
+  o.out_channels = 1;
+  o.kernel = {3, 3, 3};
+  o.padding = {1, 1, 1};
+  o.bias = false;
+  seq->Add(std::make_shared<layers::Conv3d>(o, rng));
+  return seq;
+}
+
+}  // namespace
+
+const char* RefineModeName(RefineMode mode) {
+  switch (mode) {
+    case RefineMode::kNone: return "none";
+    case RefineMode::kConvNet: return "convnet";
+    case RefineMode::kDsr: return "dsr";
+    case RefineMode::kCsr: return "csr";
+  }
+  return "?";
+}
+
+bool LacGwcNetOptions::IsValid(std::string* error) const {
+  std::string e;
+  if (max_disparity < 4 || max_disparity > 1024 || max_disparity % 4 != 0) {
+    e = "maxdisp must be a multiple of 4 in 4..1024 (got " + std::to_string(max_disparity) + ")";
+  } else if ((refine == RefineMode::kCsr || refine == RefineMode::kDsr) && (nodes < 1 || nodes > 16)) {
+    e = "n (CSR / DSR neighbours) must be in 1..16 (got " + std::to_string(nodes) + ")";
+  }
+  if (!e.empty()) {
+    if (error != nullptr) *error = e;
+    return false;
+  }
+  return features.IsValid(error);
+}
+
+LacGwcNet::LacGwcNet(const LacGwcNetOptions& options, Rng* rng) : options_(options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("LacGwcNet: " + error);
+  features_ = RegisterModule("feature_extraction", std::make_shared<FeatureExtraction>(options.features, rng));
+  auto d0 = std::make_shared<Sequential>();
+  d0->Add(ConvBn3d(64, 32, 3, 1, 1, rng));
+  d0->Add(MakeRelu());
+  d0->Add(ConvBn3d(32, 32, 3, 1, 1, rng));
+  d0->Add(MakeRelu());
+  dres0_ = RegisterModule("dres0", d0);
+  auto d1 = std::make_shared<Sequential>();
+  d1->Add(ConvBn3d(32, 32, 3, 1, 1, rng));
+  d1->Add(MakeRelu());
+  d1->Add(ConvBn3d(32, 32, 3, 1, 1, rng));
+  dres1_ = RegisterModule("dres1", d1);
+  dres2_ = RegisterModule("dres2", std::make_shared<Hourglass>(32, rng));
+  dres3_ = RegisterModule("dres3", std::make_shared<Hourglass>(32, rng));
+  dres4_ = RegisterModule("dres4", std::make_shared<Hourglass>(32, rng));
+  for (int k = 0; k < 3; ++k) classif_[k] = RegisterModule("classif" + std::to_string(k + 1), Classifier(rng));
+  if (options.refine == RefineMode::kCsr || options.refine == RefineMode::kDsr) {
+    refine::SelfReassemblyOptions r;
+    r.nodes = options.nodes;
+    reassembly_ = RegisterModule("refine_module", std::make_shared<refine::SelfReassembly>(r, rng));
+  } else if (options.refine == RefineMode::kConvNet) {
+    convnet_ = RegisterModule("refine_module", std::make_shared<refine::ConvNetRefinement>(rng));
+  }
+  InitializeLikePsmNet(this, rng);
+}
+
+Tensor LacGwcNet::Head(int k, const Tensor& aggregated, int64_t h, int64_t w, LacGwcNetOutput* out) {
+  Tensor low = classif_[k]->Forward(aggregated);  // N x 1 x D/4 x H/4 x W/4
+  const int64_t n = low.size(0), d = options_.max_disparity;
+  if (k == 2 && keep_intermediates_) out->head3_low = low.Reshape({n, low.size(2), low.size(3), low.size(4)});
+  Tensor logits = InterpolateTrilinear(low, d, h, w, true).Reshape({n, d, h, w});
+  low = Tensor();
+  Tensor prob = Softmax(logits, 1);
+  Tensor disparity = DisparityRegression(prob, options_.window());
+  out->logits.push_back(logits);
+  out->probabilities.push_back(prob);
+  out->disparities.push_back(disparity);
+  return disparity;
+}
+
+LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
+  if (left.dim() != 4 || left.size(1) != 3 || left.shape() != right.shape() || left.size(2) % 16 != 0 ||
+      left.size(3) % 16 != 0) {
+    throw InvalidArgument("LacGwcNet: left " + ShapeString(left.shape()) + " and right " + ShapeString(right.shape()) +
+                          " must both be N x 3 x H x W with H and W multiples of 16");
+  }
+  const int64_t h = left.size(2), w = left.size(3);
+  LacGwcNetOutput out;
+  Tensor cost0;
+  {
+    FeatureOutput fl = features_->Extract(left);
+    FeatureOutput fr = features_->Extract(right);
+    if (keep_intermediates_) {
+      out.left_feature = fl.feature;
+      out.right_feature = fr.feature;
+      out.left_lsp = fl.lsp_parts;
+    }
+    Tensor volume = ConcatCostVolume(fl.feature, fr.feature, options_.max_disparity / 4);
+    fl = FeatureOutput();
+    fr = FeatureOutput();
+    cost0 = dres0_->Forward(volume);
+  }
+  cost0 = Add(dres1_->Forward(cost0), cost0);
+  Tensor out1 = dres2_->Forward(cost0);
+  cost0 = Tensor();
+  Tensor out2 = dres3_->Forward(out1);
+  if (training()) Head(0, out1, h, w, &out);
+  out1 = Tensor();
+  Tensor out3 = dres4_->Forward(out2);
+  if (training()) Head(1, out2, h, w, &out);
+  out2 = Tensor();
+  Tensor pred3 = Head(2, out3, h, w, &out);
+  out3 = Tensor();
+  out.disparity = pred3;
+  switch (options_.refine) {
+    case RefineMode::kNone:
+      break;
+    case RefineMode::kCsr: {
+      refine::Reassembled r = reassembly_->Forward(left, out.logits.back());
+      if (!keep_volumes_) {
+        out.logits.back() = Tensor();
+        out.probabilities.back() = Tensor();
+      }
+      out.refined_logits = r.value;
+      out.refined_probability = Softmax(r.value, 1);
+      out.refined = DisparityRegression(out.refined_probability, options_.window());
+      out.offset = r.offset;
+      out.modulation = r.modulation;
+      break;
+    }
+    case RefineMode::kDsr: {
+      if (!keep_volumes_) {
+        out.logits.back() = Tensor();
+        out.probabilities.back() = Tensor();
+      }
+      refine::Reassembled r = reassembly_->Forward(left, pred3.Reshape({pred3.size(0), 1, h, w}));
+      out.refined = r.value.Reshape({pred3.size(0), h, w});
+      out.offset = r.offset;
+      out.modulation = r.modulation;
+      break;
+    }
+    case RefineMode::kConvNet:
+      if (!keep_volumes_) {
+        out.logits.back() = Tensor();
+        out.probabilities.back() = Tensor();
+      }
+      out.refined = convnet_->Forward(left, right, pred3.Reshape({pred3.size(0), 1, h, w}))
+                        .Reshape({pred3.size(0), h, w});
+      break;
+  }
+  if (out.refined.defined()) out.disparity = out.refined;
+  return out;
+}
+
+Tensor LacGwcNet::Infer(const Tensor& left, const Tensor& right) {
+  if (left.dim() != 4 || left.shape() != right.shape()) {
+    throw InvalidArgument("LacGwcNet::Infer: left " + ShapeString(left.shape()) + " and right " +
+                          ShapeString(right.shape()) + " must be N x 3 x H x W of the same size");
+  }
+  const int64_t h = left.size(2), w = left.size(3);
+  const int64_t ph = (16 - h % 16) % 16, pw = (16 - w % 16) % 16;
+  Tensor l = left, r = right;
+  if (ph != 0 || pw != 0) {
+    l = Pad(left, {0, pw, 0, ph});
+    r = Pad(right, {0, pw, 0, ph});
+  }
+  Tensor disparity = Run(l, r).disparity;
+  if (ph == 0 && pw == 0) return disparity;
+  return disparity.Narrow(1, 0, h).Narrow(2, 0, w);
+}
+
+Tensor PreprocessRgb8(const uint8_t* rgb, int64_t height, int64_t width, int64_t row_stride_bytes) {
+  static const float kMean[3] = {0.485f, 0.456f, 0.406f};
+  static const float kStd[3] = {0.229f, 0.224f, 0.225f};
+  Tensor out = Tensor::Empty({1, 3, height, width});
+  float* p = out.data<float>();
+  for (int64_t y = 0; y < height; ++y) {
+    const uint8_t* row = rgb + y * row_stride_bytes;
+    for (int64_t x = 0; x < width; ++x) {
+      for (int c = 0; c < 3; ++c) {
+        p[(c * height + y) * width + x] = (static_cast<float>(row[3 * x + c]) / 255.0f - kMean[c]) / kStd[c];
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace stereo::nn::models

@@ -1,0 +1,7 @@
+# The learned half of LaC: its ops, the LSP block, CSR / DSR / ConvNet refinement, the
+# LaC-GwcNet network and its parity with the official implementation.
+stereo_add_test(lac_ops_test SOURCES lac_ops_test.cc LIBS stereo::nn)
+target_include_directories(lac_ops_test PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
+stereo_add_test(lac_model_test SOURCES lac_model_test.cc LIBS stereo::nn_models)
+target_compile_definitions(lac_model_test PRIVATE
+  STEREO_LAC_REFERENCE_DIR="${PROJECT_SOURCE_DIR}/../shared/lac_reference")
