@@ -110,8 +110,17 @@ int RunEval(int argc, char** argv) {
   if (!shard_text.empty()) ParseShard(shard_text, &options.shard_index, &options.shard_count);
   options.num_threads = threads;
   options.max_memory_bytes = max_memory;
-  options.weights_path = weights;
-  if (!weights.empty()) CheckWeightsFile(weights);
+  if (!weights.empty()) {
+    CheckWeightsFile(weights);
+    // --weights goes to every pipeline with a learned stage; classical ones are left alone.
+    int filled = 0;
+    for (PipelineSpec& spec : options.pipelines) {
+      if (CountLearnedStages(spec, StageRegistry::Global()) == 0) continue;
+      spec = ApplyWeightsOption(spec, weights, StageRegistry::Global());
+      ++filled;
+    }
+    if (filled == 0) throw UsageError("--weights: none of the pipelines has a learned stage (e.g. lac_gwcnet)");
+  }
   if (!out_dir.empty()) {
     // Checked, not created: the engine creates it with the first submission file, so a run
     // that fails before writing anything leaves no empty folder behind.

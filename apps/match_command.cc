@@ -49,7 +49,8 @@ int RunMatch(int argc, char** argv) {
   if (!flags.Parse(argc, argv)) return 0;
 
   // 1. The pipeline and the range (no file touched yet).
-  const PipelineSpec spec = ResolveSpecArgument(spec_argument);
+  if (!weights.empty()) CheckWeightsFile(weights);
+  const PipelineSpec spec = ApplyWeightsOption(ResolveSpecArgument(spec_argument), weights, StageRegistry::Global());
   Pipeline pipeline = BuildPipeline(spec, StageRegistry::Global());
   StereoFrame frame;
   ResolveRange(spec, min_disp, max_disp, &frame.min_disparity, &frame.max_disparity);
@@ -64,7 +65,6 @@ int RunMatch(int argc, char** argv) {
     }
   }
   if (!color.empty()) CheckOutputPath(color, {".png"}, "--color");
-  if (!weights.empty()) CheckWeightsFile(weights);
   if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count, got " + std::to_string(threads));
   TilingOptions tiling;
   tiling.overlap_rows = tile_overlap;
@@ -85,7 +85,6 @@ int RunMatch(int argc, char** argv) {
   Context context;
   context.num_threads = threads;
   context.max_memory_bytes = max_memory;
-  context.weights_path = weights;
   TilingReport tiled;
   if (tile.empty()) {
     try {

@@ -8,6 +8,7 @@
 
 #include "stereo/aggregation/aggregation.h"
 #include "stereo/census/census.h"
+#include "stereo/nn/stages/register.h"
 #include "stereo/refine/refine.h"
 
 namespace stereo {
@@ -39,6 +40,10 @@ const PresetDefinition kPresets[] = {
      "lr_check(max_diff=2) > region_voting > interpolate > discontinuity > subpixel_enhance > median(k=5)",
      "AD-Census (Mei et al. 2011): cross-based aggregation, scanline optimisation, full refinement"},
     {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
+    // The paper's final model: LSP (full multi-level setting), CSR with N = 2, unimodal
+    // regression. Its network is built on first run; it needs --weights (or weights=FILE).
+    {"lac_gwcnet", "lac_gwcnet",
+     "LaC + GwcNet (AAAI 2022): LSP + cost self-reassembling network; needs --weights FILE"},
 };
 
 std::mutex& Mutex() {
@@ -53,7 +58,7 @@ std::vector<UnavailablePreset>& Unavailable() {
 
 }  // namespace
 
-std::vector<std::string> BuiltinModules() { return {"census", "aggregation", "refine"}; }
+std::vector<std::string> BuiltinModules() { return {"census", "aggregation", "refine", "nn_stages"}; }
 
 void RegisterBuiltinStages() {
   std::lock_guard<std::mutex> lock(Mutex());
@@ -64,6 +69,7 @@ void RegisterBuiltinStages() {
   census::RegisterCensusStages(&registry);
   aggregation::RegisterAggregationStages(&registry);
   refine::RegisterRefineStages(&registry);
+  nn::RegisterLearnedStages(&registry);
   PresetRegistry& presets = PresetRegistry::Global();
   for (const PresetDefinition& p : kPresets) {
     // A preset is offered only when it builds (every stage exists and accepts its options), so

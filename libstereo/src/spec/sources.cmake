@@ -6,4 +6,5 @@ list(APPEND STEREO_CORE_SOURCES
   src/spec/mini_json.cc
   src/spec/mini_yaml.cc
   src/spec/spec_build.cc
-  src/spec/presets.cc)
+  src/spec/presets.cc
+  src/spec/spec_weights.cc)

@@ -1,4 +1,5 @@
-// Context: run-wide settings that are not stage options (threads, memory budget, weights).
+// Context: run-wide settings that are not stage options (threads, memory budget, progress).
+// Weights files are stage options (e.g. lac_gwcnet(weights=FILE)); see ApplyWeightsOption.
 #pragma once
 
 #include <cstddef>
@@ -13,8 +14,6 @@ struct Context {
   // Upper bound on one stage's big buffers (cost volumes, activations) in bytes; 0 = no limit.
   // Stages that would exceed it throw ResourceError stating needed and allowed bytes.
   size_t max_memory_bytes = 0;
-  // Weights file for learned stages (safetensors); empty = the stage's default or an error.
-  std::string weights_path;
   // Optional progress report in [0, 1] for long stages; may be empty.
   std::function<void(double fraction)> progress;
 };

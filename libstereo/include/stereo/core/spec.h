@@ -147,6 +147,13 @@ class PresetRegistry {
 PipelineSpec ResolvePipelineSpec(const std::string& argument,
                                  const PresetRegistry& presets = PresetRegistry::Global());
 
+// The CLI's --weights FILE: sets weights=FILE on the spec's one learned stage (a registered stage
+// with a `weights` option). No-op for an empty path. Throws InvalidArgument when the spec has no
+// learned stage, more than one, or one whose spec already names a different file.
+PipelineSpec ApplyWeightsOption(PipelineSpec spec, const std::string& weights, const StageRegistry& registry);
+// Stages of `spec` that take a weights file.
+int CountLearnedStages(const PipelineSpec& spec, const StageRegistry& registry);
+
 // Splits on `separator` only outside parentheses and quotes, trimming whitespace around each
 // piece: "census(w=9,h=7) > wta, sad" -> {"census(w=9,h=7) > wta", "sad"}.
 std::vector<std::string> SplitTopLevel(const std::string& text, char separator);

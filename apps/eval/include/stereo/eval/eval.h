@@ -59,7 +59,6 @@ struct EvalOptions {
   std::string out_dir;                    // submission-format disparities; empty = none
   int num_threads = -1;
   size_t max_memory_bytes = 0;
-  std::string weights_path;
   // Results of an earlier run: (pipeline, scene) pairs found here are not run again.
   EvalRun previous;
   bool IsValid(std::string* error) const;

@@ -1,0 +1,20 @@
+// Frame <-> tensor conversions at the boundary between the pipeline (cv::Mat, H x W, BGR on the
+// 8-bit scale) and the networks (N x C x H x W float32).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include "stereo/core/image.h"
+#include "stereo/nn/tensor.h"
+
+namespace stereo::nn {
+
+// The official test preprocessing on a pipeline image: RGB order, value / 255, ImageNet mean /
+// std; gray images are replicated to 3 channels. Returns 1 x 3 x H x W float32. For 8-bit
+// sources this is bit-identical to torchvision's ToTensor + Normalize on the decoded PNG.
+Tensor ImageToNetworkInput(const Image& image);
+
+// A 1 x H x W (or H x W) float tensor as a CV_32FC1 matrix (copied).
+cv::Mat TensorToMat(const Tensor& map);
+
+}  // namespace stereo::nn

@@ -1,0 +1,66 @@
+// Stage "lac_gwcnet": the LaC + GwcNet network (nets/models/lac_gwcnet.h) as an ordinary
+// pipeline stage: reads the images, writes the disparity (and, with cost=true, the final
+// distribution as a probability volume).
+//
+// The network is built and its weights are loaded on the first Run, not when the stage is
+// created, so listing presets or validating a spec never allocates the 9.4M parameters. Every
+// option combination of the paper's Table 3 is a spec, e.g.
+//   lac_gwcnet(weights=w.safetensors)                       LSP full + CSR (N = 2) + unimodal
+//   lac_gwcnet(lsp=none,refine=none,unimodal=false,weights=b.safetensors)   the GwcNet baseline
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "stereo/core/options.h"
+#include "stereo/core/stage.h"
+#include "stereo/nn/models/lac_gwcnet.h"
+
+namespace stereo::nn {
+
+struct LacGwcNetStageOptions {
+  models::LspMode lsp = models::LspMode::kFull;          // none | ss | sl | full
+  models::RefineMode refine = models::RefineMode::kCsr;  // none | convnet | dsr | csr
+  int nodes = 2;                   // CSR / DSR neighbours N, 1..16
+  bool unimodal = true;            // regress over argmax +-5 (true) or all bins (false)
+  int max_disparity = 192;         // network range [0, maxdisp), a multiple of 4 in 4..1024
+  int lsp_window = 3;              // LSP window k (odd, >= 3)
+  std::string dilations = "1,2,4,8";  // LSP dilations (ss uses 1 only)
+  int lsp_channels = 4;            // LSP maps per dilation, >= 1
+  std::string weights;             // safetensors file with official key names (required to run)
+  bool cost = false;               // also write the final distribution to frame.cost
+  bool IsValid(std::string* error) const;
+  models::LacGwcNetOptions ToModelOptions() const;  // throws InvalidArgument (bad dilations)
+  static OptionsSchema<LacGwcNetStageOptions> Schema();
+};
+
+class LacGwcNetStage : public Stage {
+ public:
+  explicit LacGwcNetStage(const LacGwcNetStageOptions& options) : options_(options) {}
+  std::string_view name() const override { return "lac_gwcnet"; }
+  StageKind kind() const override { return StageKind::kCost; }
+  FieldSet inputs() const override { return kFieldImages; }
+  FieldSet outputs() const override {
+    return kFieldDisparity | kFieldConfidence | (options_.cost ? kFieldCost : 0u);
+  }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+  // Bytes of the largest activations one inference at width x height holds at once (an
+  // estimate from the model's shapes, used for --max-memory).
+  size_t EstimatePeakBytes(int width, int height) const;
+
+ private:
+  models::LacGwcNet& Network() const;  // builds and loads on first use (thread-safe)
+
+  LacGwcNetStageOptions options_;
+  mutable std::mutex mutex_;
+  mutable std::unique_ptr<models::LacGwcNet> network_;
+};
+
+// Loads `path` into `net`, accepting DataParallel's "module." prefix; a model without refinement
+// ignores the file's refine_module.* entries. Throws IoError / FormatError for the file and
+// InvalidArgument listing every missing, unexpected and wrong-shaped key.
+void LoadLacWeights(const std::string& path, models::LacGwcNet* net);
+
+}  // namespace stereo::nn

@@ -1,0 +1,171 @@
+#include "stereo/nn/stages/lac_gwcnet_stage.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "stereo/core/error.h"
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/ops.h"
+#include "stereo/nn/safetensors.h"
+#include "stereo/nn/stages/frame_bridge.h"
+
+namespace stereo::nn {
+
+OptionsSchema<LacGwcNetStageOptions> LacGwcNetStageOptions::Schema() {
+  using O = LacGwcNetStageOptions;
+  using models::LspMode;
+  using models::RefineMode;
+  return OptionsSchema<O>()
+      .Choice("lsp", &O::lsp,
+              {{"none", LspMode::kNone}, {"ss", LspMode::kSingle}, {"sl", LspMode::kFused}, {"full", LspMode::kFull}},
+              "LSP setting: none, ss (dilation 1), sl (one fused embedding), full (layer2/3/4, the paper's F)")
+      .Choice("refine", &O::refine,
+              {{"none", RefineMode::kNone}, {"convnet", RefineMode::kConvNet}, {"dsr", RefineMode::kDsr},
+               {"csr", RefineMode::kCsr}},
+              "refinement: none, convnet (StereoDRNet-style), dsr (disparity) or csr (cost) self-reassembling")
+      .Int("n", &O::nodes, "CSR / DSR neighbours per pixel, 1..16")
+      .Bool("unimodal", &O::unimodal, "regress over argmax +-5 bins (true) or the full soft-argmin (false)")
+      .Int("maxdisp", &O::max_disparity, "network disparity range [0, maxdisp), a multiple of 4 in 4..1024")
+      .Int("lsp_window", &O::lsp_window, "LSP window size k (odd, >= 3)")
+      .String("dilations", &O::dilations, "LSP dilations, e.g. \"1,2,4,8\" (quote commas in a text spec)")
+      .Int("lsp_channels", &O::lsp_channels, "LSP maps per dilation, >= 1")
+      .String("weights", &O::weights, "safetensors weights with the official key names (required; --weights fills it)")
+      .Bool("cost", &O::cost, "also write the final disparity distribution to the cost volume");
+}
+
+models::LacGwcNetOptions LacGwcNetStageOptions::ToModelOptions() const {
+  models::LacGwcNetOptions o;
+  o.max_disparity = max_disparity;
+  o.features.lsp = lsp;
+  o.features.lsp_options.kernel = lsp_window;
+  o.features.lsp_options.dilations = lsp::ParseDilations(dilations);
+  o.features.lsp_options.channels = lsp_channels;
+  o.refine = refine;
+  o.nodes = nodes;
+  o.unimodal = unimodal;
+  return o;
+}
+
+bool LacGwcNetStageOptions::IsValid(std::string* error) const {
+  try {
+    return ToModelOptions().IsValid(error);
+  } catch (const InvalidArgument& e) {
+    if (error != nullptr) *error = e.what();
+    return false;
+  }
+}
+
+void LoadLacWeights(const std::string& path, models::LacGwcNet* net) {
+  SafetensorsContent content = ReadSafetensors(path);
+  TensorMap state;
+  int ignored = 0;
+  for (auto& [key, t] : content.tensors) {
+    const std::string bare = key.rfind("module.", 0) == 0 ? key.substr(7) : key;
+    if (net->options().refine == models::RefineMode::kNone && bare.rfind("refine_module.", 0) == 0) {
+      ++ignored;
+      continue;
+    }
+    state[bare] = t;
+  }
+  const std::string config = std::string("lac_gwcnet(lsp=") + models::LspModeName(net->options().features.lsp) +
+                             ",refine=" + models::RefineModeName(net->options().refine) + ")";
+  LoadStateDictOptions options;
+  options.strict = false;
+  LoadStateDictReport report;
+  try {
+    report = net->LoadStateDict(state, options);  // throws on wrong shapes, listing every problem
+  } catch (const InvalidArgument& e) {
+    throw InvalidArgument("weights file '" + path + "' does not fit " + config + ": " + e.what());
+  }
+  if (!report.ok()) throw InvalidArgument("weights file '" + path + "' does not fit " + config + ": " + report.ToString());
+  (void)ignored;
+}
+
+models::LacGwcNet& LacGwcNetStage::Network() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (network_ == nullptr) {
+    if (options_.weights.empty()) {
+      throw InvalidArgument(
+          "stage 'lac_gwcnet' needs weights: pass --weights FILE or lac_gwcnet(weights=FILE) with a safetensors "
+          "file (train one with `stereo train`, or convert an official checkpoint with "
+          "tools/convert_torch_checkpoint.py)");
+    }
+    Rng rng(0);
+    auto net = std::make_unique<models::LacGwcNet>(options_.ToModelOptions(), &rng);
+    LoadLacWeights(options_.weights, net.get());
+    net->Eval();
+    net->set_keep_volumes(options_.cost);
+    network_ = std::move(net);
+  }
+  return *network_;
+}
+
+size_t LacGwcNetStage::EstimatePeakBytes(int width, int height) const {
+  const size_t h = static_cast<size_t>((height + 15) / 16 * 16), w = static_cast<size_t>((width + 15) / 16 * 16);
+  const size_t d = static_cast<size_t>(options_.max_disparity);
+  // Two full-resolution D x H x W float volumes (logits and their softmax, or the CSR output)
+  // plus the 3-D stack at 1/4: the 64-channel volume and a few 32-channel activations.
+  const size_t full = 2 * d * h * w * sizeof(float);
+  const size_t quarter = (64 + 3 * 32) * (d / 4) * (h / 4) * (w / 4) * sizeof(float);
+  return full + quarter;
+}
+
+void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
+  const int width = frame->left.width(), height = frame->left.height();
+  CheckMemoryBudget(context, EstimatePeakBytes(width, height),
+                    "lac_gwcnet activations at " + std::to_string(width) + "x" + std::to_string(height) +
+                        ", maxdisp " + std::to_string(options_.max_disparity));
+  models::LacGwcNet& net = Network();
+  NoGradGuard no_grad;
+  Tensor left = ImageToNetworkInput(frame->left);
+  Tensor right = ImageToNetworkInput(frame->right);
+  if (context.progress) context.progress(0.05);
+  std::lock_guard<std::mutex> lock(mutex_);  // one inference at a time per stage
+  const int64_t ph = (16 - height % 16) % 16, pw = (16 - width % 16) % 16;
+  if (ph != 0 || pw != 0) {
+    left = Pad(left, {0, pw, 0, ph});
+    right = Pad(right, {0, pw, 0, ph});
+  }
+  models::LacGwcNetOutput out = net.Run(left, right);
+  left = right = Tensor();
+  auto crop = [&](const Tensor& t) { return (ph || pw) ? t.Narrow(1, 0, height).Narrow(2, 0, width) : t; };
+  frame->disparity.values = TensorToMat(crop(out.disparity));
+  // Confidence: the probability mass of the +-5 window around the final distribution's peak
+  // (the whole mass, 1, without the unimodal constraint), from the last distribution computed.
+  const Tensor& prob = out.refined_probability.defined() ? out.refined_probability : out.probabilities.back();
+  if (prob.defined()) {
+    const int64_t d = prob.size(1), ph_full = prob.size(2), pw_full = prob.size(3);
+    cv::Mat confidence(height, width, CV_32FC1);
+    const float* p = prob.data<float>();
+    const int window = options_.unimodal ? 5 : static_cast<int>(d);
+    for (int y = 0; y < height; ++y) {
+      float* row = confidence.ptr<float>(y);
+      for (int x = 0; x < width; ++x) {
+        const float* base = p + static_cast<int64_t>(y) * pw_full + x;
+        const int64_t plane = ph_full * pw_full;
+        int64_t arg = 0;
+        for (int64_t k = 1; k < d; ++k) if (base[k * plane] > base[arg * plane]) arg = k;
+        float mass = 0;
+        for (int64_t k = std::max<int64_t>(0, arg - window); k <= std::min<int64_t>(d - 1, arg + window); ++k) {
+          mass += base[k * plane];
+        }
+        row[x] = std::min(mass, 1.0f);
+      }
+    }
+    frame->disparity.confidence = confidence;
+    if (options_.cost) {
+      frame->cost.Reset(width, height, 0, static_cast<int>(d), CostType::kF32, Polarity::kSimilarity);
+      for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
+          float* dst = frame->cost.pixel<float>(y, x);
+          const float* base = p + static_cast<int64_t>(y) * pw_full + x;
+          for (int64_t k = 0; k < d; ++k) dst[k] = base[k * ph_full * pw_full];
+        }
+      frame->min_disparity = 0;
+      frame->max_disparity = static_cast<int>(d);
+    }
+  }
+  if (context.progress) context.progress(1.0);
+}
+
+}  // namespace stereo::nn

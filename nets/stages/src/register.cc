@@ -1,0 +1,13 @@
+#include "stereo/nn/stages/register.h"
+
+#include "stereo/nn/stages/lac_gwcnet_stage.h"
+
+namespace stereo::nn {
+
+void RegisterLearnedStages(StageRegistry* registry) {
+  registry->Register<LacGwcNetStage, LacGwcNetStageOptions>(
+      "lac_gwcnet", StageKind::kCost,
+      "LaC + GwcNet network (LSP + cost self-reassembling, AAAI 2022); needs weights=FILE");
+}
+
+}  // namespace stereo::nn

@@ -1,0 +1,167 @@
+// The network as a pipeline stage: lazy construction, weights as a stage option filled by
+// --weights (ApplyWeightsOption), clear errors for missing / mismatching weights, the frame
+// bridge, and that the stage's disparity is the model's own Infer on the same images.
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/error.h"
+#include "stereo/core/spec.h"
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/safetensors.h"
+#include "stereo/nn/stages/frame_bridge.h"
+#include "stereo/nn/stages/lac_gwcnet_stage.h"
+#include "stereo/nn/stages/register.h"
+#include "stereo/stages/builtin.h"
+
+namespace stereo::nn {
+namespace {
+
+std::string TempPath(const std::string& name) {
+  return (std::filesystem::temp_directory_path() / ("stereo_lac_stage_" + name)).string();
+}
+
+// A small random model (maxdisp 16) saved with official names, and the options that load it.
+LacGwcNetStageOptions SmallModel(models::RefineMode refine, const std::string& path) {
+  LacGwcNetStageOptions o;
+  o.max_disparity = 16;
+  o.refine = refine;
+  o.weights = path;
+  Rng rng(3);
+  models::LacGwcNet net(o.ToModelOptions(), &rng);
+  net.SaveSafetensors(path);
+  return o;
+}
+
+Image RandomImage(int w, int h, uint64_t seed) {
+  cv::Mat m(h, w, CV_8UC3);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
+  return Image::FromMat(m, "test image");
+}
+
+TEST(LacGwcNetStage, WritesTheModelsDisparityOnAnOddSizedPair) {
+  const std::string path = TempPath("csr.safetensors");
+  LacGwcNetStageOptions o = SmallModel(models::RefineMode::kCsr, path);
+  LacGwcNetStage stage(o);
+  StereoFrame frame;
+  frame.left = RandomImage(37, 21, 1);
+  frame.right = RandomImage(37, 21, 2);
+  stage.Run(Context{}, &frame);
+  ASSERT_EQ(frame.disparity.width(), 37);
+  ASSERT_EQ(frame.disparity.height(), 21);
+  ASSERT_EQ(frame.disparity.confidence.size(), frame.disparity.values.size());
+
+  Rng rng(0);
+  models::LacGwcNet net(o.ToModelOptions(), &rng);
+  LoadLacWeights(path, &net);
+  net.Eval();
+  NoGradGuard no_grad;
+  Tensor expected = net.Infer(ImageToNetworkInput(frame.left), ImageToNetworkInput(frame.right));
+  double worst = 0;
+  for (int y = 0; y < 21; ++y)
+    for (int x = 0; x < 37; ++x) {
+      const float d = frame.disparity.at(y, x);
+      EXPECT_TRUE(d >= 0.0f && d <= 15.0f) << d;
+      worst = std::max(worst, std::fabs(d - expected.Get(y * 37 + x)));
+      const float c = frame.disparity.confidence.at<float>(y, x);
+      EXPECT_TRUE(c > 0.0f && c <= 1.0f) << c;
+    }
+  EXPECT_EQ(worst, 0.0);
+  std::filesystem::remove(path);
+}
+
+TEST(LacGwcNetStage, CostOptionWritesTheFinalDistribution) {
+  const std::string path = TempPath("dsr.safetensors");
+  LacGwcNetStageOptions o = SmallModel(models::RefineMode::kNone, path);
+  o.cost = true;
+  LacGwcNetStage stage(o);
+  StereoFrame frame;
+  frame.left = RandomImage(32, 16, 3);
+  frame.right = RandomImage(32, 16, 4);
+  stage.Run(Context{}, &frame);
+  ASSERT_EQ(frame.cost.num_disparities(), 16);
+  ASSERT_EQ(frame.cost.polarity(), Polarity::kSimilarity);
+  double sum = 0;
+  for (int k = 0; k < 16; ++k) sum += frame.cost.Get(5, 7, k);
+  EXPECT_NEAR(sum, 1.0, 1e-5);
+  std::filesystem::remove(path);
+}
+
+TEST(LacGwcNetStage, ConstructionIsCheapAndMissingWeightsFailOnRun) {
+  LacGwcNetStageOptions o;  // the full 9.4M-parameter model, never built here
+  LacGwcNetStage stage(o);
+  StereoFrame frame;
+  frame.left = RandomImage(32, 16, 5);
+  frame.right = RandomImage(32, 16, 6);
+  try {
+    stage.Run(Context{}, &frame);
+    FAIL() << "expected an error";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("needs weights"), std::string::npos) << e.what();
+  }
+}
+
+TEST(LacGwcNetStage, MismatchingWeightsNameTheFileAndTheKeys) {
+  const std::string path = TempPath("none.safetensors");
+  LacGwcNetStageOptions saved = SmallModel(models::RefineMode::kNone, path);
+  LacGwcNetStageOptions o = saved;
+  o.lsp = models::LspMode::kNone;  // the file has LSP weights and a 368-channel lastconv
+  LacGwcNetStage stage(o);
+  StereoFrame frame;
+  frame.left = RandomImage(32, 16, 7);
+  frame.right = RandomImage(32, 16, 8);
+  try {
+    stage.Run(Context{}, &frame);
+    FAIL() << "expected an error";
+  } catch (const InvalidArgument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(path), std::string::npos) << m;
+    EXPECT_NE(m.find("lastconv.0.0.weight"), std::string::npos) << m;
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(LacGwcNetStage, MemoryBudgetIsCheckedBeforeAnythingIsBuilt) {
+  LacGwcNetStageOptions o;
+  o.weights = "/nonexistent.safetensors";
+  LacGwcNetStage stage(o);
+  StereoFrame frame;
+  frame.left = RandomImage(64, 32, 9);
+  frame.right = RandomImage(64, 32, 10);
+  Context context;
+  context.max_memory_bytes = 1 << 20;
+  EXPECT_THROW(stage.Run(context, &frame), ResourceError);
+}
+
+TEST(ApplyWeightsOption, FillsTheOneLearnedStageAndRejectsAmbiguity) {
+  RegisterBuiltinStages();
+  const StageRegistry& registry = StageRegistry::Global();
+  PipelineSpec spec = ApplyWeightsOption(ParsePipelineSpec("lac_gwcnet(n=2) > median"), "w.safetensors", registry);
+  EXPECT_EQ(spec.ToString(), "lac_gwcnet(n=2,weights=w.safetensors) > median");
+  EXPECT_EQ(ApplyWeightsOption(ParsePipelineSpec("census > wta"), "", registry).ToString(), "census > wta");
+  EXPECT_THROW(ApplyWeightsOption(ParsePipelineSpec("census > wta"), "w.safetensors", registry), InvalidArgument);
+  EXPECT_THROW(ApplyWeightsOption(ParsePipelineSpec("lac_gwcnet > lac_gwcnet"), "w.safetensors", registry),
+               InvalidArgument);
+  EXPECT_THROW(ApplyWeightsOption(ParsePipelineSpec("lac_gwcnet(weights=a.safetensors)"), "b.safetensors", registry),
+               InvalidArgument);
+  EXPECT_EQ(CountLearnedStages(ParsePipelineSpec("lac_gwcnet > median"), registry), 1);
+}
+
+TEST(LacGwcNetStage, PresetAndEveryTableThreeSpecBuildWithoutAllocatingTheNetwork) {
+  RegisterBuiltinStages();
+  ASSERT_NE(PresetRegistry::Global().Find("lac_gwcnet"), nullptr);
+  for (const char* spec : {"lac_gwcnet", "lac_gwcnet(lsp=none,refine=none,unimodal=false)",
+                           "lac_gwcnet(lsp=ss,refine=none)", "lac_gwcnet(lsp=sl,refine=none)",
+                           "lac_gwcnet(refine=convnet)", "lac_gwcnet(refine=dsr,n=4)",
+                           "lac_gwcnet(lsp_window=5,dilations=\"1,3\",lsp_channels=2)"}) {
+    EXPECT_NO_THROW(BuildPipeline(ResolvePipelineSpec(spec), StageRegistry::Global())) << spec;
+  }
+  EXPECT_THROW(BuildPipeline(ParsePipelineSpec("lac_gwcnet(maxdisp=190)"), StageRegistry::Global()), InvalidArgument);
+  EXPECT_THROW(BuildPipeline(ParsePipelineSpec("lac_gwcnet(dilations=\"1,x\")"), StageRegistry::Global()),
+               InvalidArgument);
+}
+
+}  // namespace
+}  // namespace stereo::nn
