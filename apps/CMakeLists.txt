@@ -16,10 +16,11 @@ target_include_directories(stereo_eval PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_
 install(DIRECTORY eval/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 set(STEREO_CLI_SOURCES
-  main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc eval_command.cc)
+  main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc eval_command.cc
+  bench_model_command.cc)
 add_executable(stereo ${STEREO_CLI_SOURCES})
 target_include_directories(stereo PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(stereo PRIVATE stereo::stages stereo::eval stereo::core ${OpenCV_LIBS})
+target_link_libraries(stereo PRIVATE stereo::stages stereo::eval stereo::core stereo::nn_stages ${OpenCV_LIBS})
 option(STEREO_CLI_BENCH_NN "Link stereo::nn_bench into the stereo CLI for `stereo bench-nn`" ON)
 if(STEREO_CLI_BENCH_NN AND TARGET stereo::nn_bench)
   target_link_libraries(stereo PRIVATE stereo::nn_bench)

@@ -24,7 +24,7 @@ constexpr const char* kUsage =
     "  presets   list the named pipelines\n"
     "  viz       DISP: colour map (and error map against ground truth)\n"
     "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
-    "  bench-nn  time the CNN kernels\n"
+    "  bench-nn  time the CNN kernels (--model SPEC: a whole network, see bench-nn --model --help)\n"
     "\n"
     "exit status: 0 success, 1 error (bad input file, option or spec), 2 command-line mistake\n";
 
@@ -37,6 +37,9 @@ int Dispatch(const std::string& command, int argc, char** argv) {
   if (command == "viz") return RunViz(argc, argv);
   if (command == "bench") return RunBench(argc, argv);
   if (command == "bench-nn") {
+    for (int i = 1; i < argc; ++i) {
+      if (std::string(argv[i]) == "--model") return RunBenchModel(argc, argv);
+    }
 #ifdef STEREO_HAVE_NN_KERNELS
     return stereo::nn::kernels::RunBenchNn(argc, argv);
 #else

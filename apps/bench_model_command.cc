@@ -1,0 +1,119 @@
+// `stereo bench-nn --model SPEC`: one network's inference (or training iteration) timed on random
+// inputs of a given size, with the process's peak RSS, in a fresh process per model so the peak
+// is the model's own. tools/bench_lac_torch.py runs the official PyTorch model the same way and
+// prints both side by side.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "cli_util.h"
+#include "commands.h"
+#include "flags.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+#include "stereo/core/pipeline.h"
+#include "stereo/core/registry.h"
+#include "stereo/core/spec.h"
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/models/lac_loss.h"
+#include "stereo/nn/optim.h"
+#include "stereo/nn/stages/lac_gwcnet_stage.h"
+#include "stereo/stages/builtin.h"
+
+namespace stereo::cli {
+namespace {
+
+void ParseSize(const std::string& text, int* width, int* height) {
+  const size_t x = text.find('x');
+  std::string error;
+  if (x == std::string::npos || !ParseIntOption(text.substr(0, x), width, &error) ||
+      !ParseIntOption(text.substr(x + 1), height, &error) || *width < 16 || *height < 16) {
+    throw UsageError("--size: expected WxH with both >= 16, e.g. 512x256, got '" + text + "'");
+  }
+}
+
+nn::LacGwcNetStageOptions ModelOptions(const std::string& spec_text) {
+  RegisterBuiltinStages();
+  const PipelineSpec spec = ResolvePipelineSpec(spec_text);
+  if (spec.stages.size() != 1 || spec.stages[0].name != "lac_gwcnet") {
+    throw UsageError("--model: expected one network stage such as 'lac_gwcnet(refine=dsr)', got '" + spec_text + "'");
+  }
+  return StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>("lac_gwcnet", spec.stages[0].options);
+}
+
+}  // namespace
+
+int RunBenchModel(int argc, char** argv) {
+  std::string model = "lac_gwcnet", size = "512x256";
+  int runs = 3, threads = 2;
+  bool json = false, train = false;
+  FlagParser flags("bench-nn", "stereo bench-nn --model SPEC [--size WxH] [--train] [--runs N] [--json]",
+                   "Times one network on random inputs: the median of --runs inference passes (eval mode,\n"
+                   "no autograd) or, with --train, of training iterations (forward, the official loss\n"
+                   "against a random ground truth, backward, Adam step), and the process's peak RSS.\n"
+                   "Weights are random (timing does not depend on them). Compare with the official PyTorch\n"
+                   "model in the same run: tools/bench_lac_torch.py --ours build/bin/stereo.");
+  flags.String("", "--model", &model, "SPEC", "network spec, e.g. lac_gwcnet, 'lac_gwcnet(refine=dsr)' (default lac_gwcnet)");
+  flags.String("", "--size", &size, "WxH", "input width x height (default 512x256)");
+  flags.Int("", "--runs", &runs, "timed runs after one warm-up run, 1..100 (default 3)");
+  flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (default 2)");
+  flags.Bool("--train", &train, "time a training iteration instead of inference");
+  flags.Bool("--json", &json, "print one JSON object (median_ms, peak_rss_mb, ...)");
+  if (!flags.Parse(argc, argv)) return 0;
+  if (runs < 1 || runs > 100) throw UsageError("--runs: expected 1..100, got " + std::to_string(runs));
+  if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count");
+  int width = 0, height = 0;
+  ParseSize(size, &width, &height);
+  const nn::LacGwcNetStageOptions stage = ModelOptions(model);
+  SetNumThreads(threads);
+
+  nn::Rng rng(1);
+  nn::models::LacGwcNet net(stage.ToModelOptions(), &rng);
+  const int64_t h = (height + 15) / 16 * 16, w = (width + 15) / 16 * 16;
+  const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
+  const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, stage.max_disparity - 1.0, &rng);
+  std::unique_ptr<nn::Adam> adam;
+  if (train) {
+    net.Train();
+    adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{net.Parameters()}}, nn::AdamOptions{});
+  } else {
+    net.Eval();
+    net.set_keep_volumes(false);
+  }
+  std::vector<double> times;
+  for (int run = 0; run <= runs; ++run) {
+    const auto start = std::chrono::steady_clock::now();
+    if (train) {
+      adam->ZeroGrad();
+      nn::models::LacGwcNetOutput out = net.Run(left, right);
+      nn::models::LacLoss loss = nn::models::ComputeLacLoss(out, gt, net.options());
+      out = nn::models::LacGwcNetOutput();
+      loss.total.Backward();
+      adam->Step();
+    } else {
+      nn::NoGradGuard no_grad;
+      nn::Tensor d = net.Run(left, right).disparity;
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    if (run > 0) times.push_back(ms);  // run 0 warms the buffer pool and the caches
+  }
+  const double median = Median(times), peak_mb = static_cast<double>(PeakRssBytes()) / (1024.0 * 1024.0);
+  const double params = static_cast<double>(net.NumParameters());
+  if (json) {
+    std::printf("{\"model\": \"%s\", \"width\": %d, \"height\": %d, \"mode\": \"%s\", \"threads\": %d, \"runs\": %d, "
+                "\"median_ms\": %.1f, \"min_ms\": %.1f, \"peak_rss_mb\": %.1f, \"parameters\": %.0f}\n",
+                model.c_str(), width, height, train ? "train" : "inference", NumThreads(), runs, median,
+                *std::min_element(times.begin(), times.end()), peak_mb, params);
+  } else {
+    std::printf("model     %s (%.0f parameters)\n", model.c_str(), params);
+    std::printf("input     %dx%d, %s, %d thread(s), %d run(s) after a warm-up\n", width, height,
+                train ? "training iteration" : "inference", NumThreads(), runs);
+    std::printf("median    %.1f ms (min %.1f)\n", median, *std::min_element(times.begin(), times.end()));
+    std::printf("peak RSS  %.1f MiB\n", peak_mb);
+  }
+  return 0;
+}
+
+}  // namespace stereo::cli
