@@ -11,5 +11,6 @@ int RunPresets(int argc, char** argv);
 int RunViz(int argc, char** argv);
 int RunBench(int argc, char** argv);
 int RunBenchModel(int argc, char** argv);  // bench-nn --model
+int RunComplexity(int argc, char** argv);
 
 }  // namespace stereo::cli

@@ -114,10 +114,21 @@ Tensor BiasGrad(const Tensor& g) {  // sum over all dims but 1
   return gb;
 }
 
+// The live MacCounters of this thread, innermost last.
+thread_local std::vector<MacCounter*> mac_counters;
+
+void CountMacs(const ConvGeometry& g) {
+  if (mac_counters.empty()) return;
+  const int64_t macs = g.n * g.c_out * g.out[0] * g.out[1] * g.out[2] * (g.c_in / g.groups) * g.kernel[0] *
+                       g.kernel[1] * g.kernel[2];
+  for (MacCounter* c : mac_counters) c->Add(macs);
+}
+
 // x: n x c_in x (in), weight: c_out x c_in/groups x (kernel). Shapes already in 5-D form.
 Tensor ConvImpl(const char* op, const Tensor& x, const Tensor& w, const Tensor& bias, ConvGeometry g,
                 const Shape& out_shape_user) {
   Tensor y = Tensor::Empty({g.n, g.c_out, g.out[0], g.out[1], g.out[2]}, x.dtype());
+  CountMacs(g);
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     Forward<T>(g, x.data<T>(), w.data<T>(), bias.defined() ? bias.data<T>() : nullptr, y.data<T>());
@@ -193,6 +204,16 @@ Tensor ConvNd(const char* op, const Tensor& x, const Tensor& w, const Tensor& bi
 
 void UseReferenceConvKernels(bool reference) { g_reference_kernels = reference; }
 
+MacCounter::MacCounter() { mac_counters.push_back(this); }
+MacCounter::~MacCounter() {
+  for (size_t i = mac_counters.size(); i-- > 0;) {
+    if (mac_counters[i] == this) {
+      mac_counters.erase(mac_counters.begin() + static_cast<std::ptrdiff_t>(i));
+      break;
+    }
+  }
+}
+
 Tensor Conv2d(const Tensor& x, const Tensor& weight, const Tensor& bias, const Conv2dParams& p) {
   return ConvNd("Conv2d", x, weight, bias, 2, p.stride.data(), p.padding.data(), p.dilation.data(), p.groups);
 }
@@ -238,6 +259,7 @@ Tensor ConvTranspose3d(const Tensor& x, const Tensor& w, const Tensor& bias, con
     if (g.in[i] < 1) throw InvalidArgument(std::string(op) + ": empty output for input " + ShapeString(x.shape()));
   }
   Tensor y = Tensor::Empty({g.n, g.c_in, g.in[0], g.in[1], g.in[2]}, x.dtype());
+  CountMacs(g);
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     BackwardData<T>(g, x.data<T>(), w.data<T>(), y.data<T>());

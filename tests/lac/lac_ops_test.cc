@@ -253,3 +253,32 @@ TEST(ScaleGradient, IsIdentityForwardAndScalesBackward) {
 
 }  // namespace
 }  // namespace stereo::nn
+
+namespace stereo::nn {
+namespace {
+
+TEST(MacCounter, CountsConvolutionForwardMacsInNestedScopes) {
+  Tensor x = Tensor::Zeros({2, 3, 9, 7});
+  Tensor w = Tensor::Zeros({5, 3, 3, 3});
+  Tensor x3 = Tensor::Zeros({1, 4, 6, 5, 7});
+  Tensor w3 = Tensor::Zeros({4, 2, 3, 3, 3});  // transposed: Cin 4 -> Cout 2
+  MacCounter outer;
+  int64_t inner_count = 0;
+  {
+    MacCounter inner;
+    Conv2dParams p;
+    p.padding = {1, 1};
+    Conv2d(x, w, Tensor(), p);
+    inner_count = inner.macs();
+  }
+  EXPECT_EQ(inner_count, 2 * 5 * 9 * 7 * 3 * 9);
+  ConvTranspose3dParams t;
+  t.stride = {2, 2, 2};
+  t.padding = {1, 1, 1};
+  t.output_padding = {1, 1, 1};
+  ConvTranspose3d(x3, w3, Tensor(), t);  // each input element meets Cout x 27 weights
+  EXPECT_EQ(outer.macs(), inner_count + 4 * 6 * 5 * 7 * 2 * 27);
+}
+
+}  // namespace
+}  // namespace stereo::nn

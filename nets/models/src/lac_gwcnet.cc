@@ -150,6 +150,7 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
   LacGwcNetOutput out;
   Tensor cost0;
   {
+    MacCounter macs;
     FeatureOutput fl = features_->Extract(left);
     FeatureOutput fr = features_->Extract(right);
     if (keep_intermediates_) {
@@ -157,23 +158,41 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
       out.right_feature = fr.feature;
       out.left_lsp = fl.lsp_parts;
     }
+    out.macs.emplace_back("feature extraction (both views)", macs.macs());
+    MacCounter aggregation;
     Tensor volume = ConcatCostVolume(fl.feature, fr.feature, options_.max_disparity / 4);
     fl = FeatureOutput();
     fr = FeatureOutput();
     cost0 = dres0_->Forward(volume);
+    volume = Tensor();
+    cost0 = Add(dres1_->Forward(cost0), cost0);
+    out.macs.emplace_back("cost volume, dres0 + dres1", aggregation.macs());
   }
-  cost0 = Add(dres1_->Forward(cost0), cost0);
-  Tensor out1 = dres2_->Forward(cost0);
-  cost0 = Tensor();
-  Tensor out2 = dres3_->Forward(out1);
-  if (training()) Head(0, out1, h, w, &out);
-  out1 = Tensor();
-  Tensor out3 = dres4_->Forward(out2);
-  if (training()) Head(1, out2, h, w, &out);
-  out2 = Tensor();
-  Tensor pred3 = Head(2, out3, h, w, &out);
-  out3 = Tensor();
+  Tensor pred3;
+  {
+    MacCounter hourglasses, heads_total;
+    int64_t heads = 0;
+    auto head = [&](int k, const Tensor& agg) {
+      const int64_t before = heads_total.macs();
+      Tensor d = Head(k, agg, h, w, &out);
+      heads += heads_total.macs() - before;
+      return d;
+    };
+    Tensor out1 = dres2_->Forward(cost0);
+    cost0 = Tensor();
+    Tensor out2 = dres3_->Forward(out1);
+    if (training()) head(0, out1);
+    out1 = Tensor();
+    Tensor out3 = dres4_->Forward(out2);
+    if (training()) head(1, out2);
+    out2 = Tensor();
+    pred3 = head(2, out3);
+    out3 = Tensor();
+    out.macs.emplace_back("hourglasses (3)", hourglasses.macs() - heads);
+    out.macs.emplace_back(training() ? "classifiers (3)" : "classifier 3", heads);
+  }
   out.disparity = pred3;
+  MacCounter refinement;
   switch (options_.refine) {
     case RefineMode::kNone:
       break;
@@ -209,6 +228,9 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
       out.refined = convnet_->Forward(left, right, pred3.Reshape({pred3.size(0), 1, h, w}))
                         .Reshape({pred3.size(0), h, w});
       break;
+  }
+  if (options_.refine != RefineMode::kNone) {
+    out.macs.emplace_back(std::string("refinement (") + RefineModeName(options_.refine) + ")", refinement.macs());
   }
   if (out.refined.defined()) out.disparity = out.refined;
   return out;

@@ -96,6 +96,22 @@ Tensor Conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, const C
 Tensor ConvTranspose3d(const Tensor& x, const Tensor& weight, const Tensor& bias,
                        const ConvTranspose3dParams& params = {});
 
+// Counts the multiply-accumulates of the convolution forward passes (Conv2d, Conv3d,
+// ConvTranspose3d) that the constructing thread runs while the counter lives: a profiling aid for
+// `stereo complexity`. Counters nest; each sees every convolution inside its lifetime.
+class MacCounter {
+ public:
+  MacCounter();
+  ~MacCounter();
+  MacCounter(const MacCounter&) = delete;
+  MacCounter& operator=(const MacCounter&) = delete;
+  int64_t macs() const { return macs_; }
+  void Add(int64_t macs) { macs_ += macs; }
+
+ private:
+  int64_t macs_ = 0;
+};
+
 // The convolutions run on stereo::nn_kernels (im2col + GEMM) when that target is built. true
 // switches every convolution to simple direct loops (the reference the tests compare against).
 void UseReferenceConvKernels(bool reference);

@@ -52,6 +52,8 @@ struct LacGwcNetOutput {
   Tensor left_feature, right_feature;  // N x 32 x H/4 x W/4
   std::vector<Tensor> left_lsp;        // the LSP maps of the left image per level
   Tensor head3_low;                    // classif3 output at 1/4: N x D/4 x H/4 x W/4
+  // Convolution multiply-accumulates per part of the network, in forward order.
+  std::vector<std::pair<std::string, int64_t>> macs;
 };
 
 class LacGwcNet : public Module {
