@@ -3,6 +3,7 @@
 stereo_add_library(NAME stereo_refine ALIAS refine
   SOURCES
     src/discontinuity.cc
+    src/distribution.cc
     src/fill.cc
     src/interpolate.cc
     src/lr_check.cc

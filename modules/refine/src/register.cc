@@ -19,6 +19,11 @@ void RegisterRefineStages(StageRegistry* registry) {
   registry->Register<SubpixelEnhanceStage, SubpixelEnhanceOptions>(
       "subpixel_enhance", kind, "parabola fit on the matching cost around each disparity (Mei et al.)");
   registry->Register<MedianStage, MedianOptions>("median", kind, "NaN-aware 3x3 or 5x5 median filter");
+  registry->Register<ToLogitsStage, ToLogitsOptions>(
+      "to_logits", StageKind::kAggregation, "cost volume -> logits (-cost / T), for regress or learned stages");
+  registry->Register<RegressStage, RegressOptions>(
+      "regress", StageKind::kOptimization,
+      "softmax over the disparities + regression (LaC unimodal window, or soft-argmin with window=0)");
   registry->Register<WeightedMedianStage, WeightedMedianOptions>(
       "weighted_median", kind, "weighted median guided by colour similarity and distance");
 }

@@ -10,6 +10,7 @@
 //   subpixel_enhance parabola fit on the cost around each (integer) disparity
 //   median          NaN-aware 3x3 / 5x5 median
 //   weighted_median colour- and distance-weighted median guided by the left image
+//   to_logits / regress  cost -> logits -> softmax regression (the bridge to the learned stages)
 //
 // A typical Mei et al. chain:
 //   "... > lr_check > region_voting > interpolate > discontinuity > subpixel_enhance > median".
@@ -18,6 +19,7 @@
 
 #include "stereo/core/registry.h"
 #include "stereo/refine/discontinuity.h"
+#include "stereo/refine/distribution.h"
 #include "stereo/refine/fill.h"
 #include "stereo/refine/interpolate.h"
 #include "stereo/refine/lr_check.h"
