@@ -148,6 +148,14 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
   }
   const int64_t h = left.size(2), w = left.size(3);
   LacGwcNetOutput out;
+  // The CSR / DSR offsets depend on the left image alone: predicting them first runs the U-Net
+  // while no cost volume is alive, so its activations do not add to the peak.
+  refine::Reassembled sampling;
+  if (reassembly_ != nullptr) {
+    MacCounter macs;
+    sampling = reassembly_->Predict(left);
+    out.macs.emplace_back("refinement U-Net + offset convs", macs.macs());
+  }
   Tensor cost0;
   {
     MacCounter macs;
@@ -197,16 +205,17 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     case RefineMode::kNone:
       break;
     case RefineMode::kCsr: {
-      refine::Reassembled r = reassembly_->Forward(left, out.logits.back());
-      if (!keep_volumes_) {
-        out.logits.back() = Tensor();
-        out.probabilities.back() = Tensor();
-      }
-      out.refined_logits = r.value;
-      out.refined_probability = Softmax(r.value, 1);
+      // Inference keeps at most two full-resolution volumes alive: the logits and the
+      // re-assembled logits, then the re-assembled logits and their softmax.
+      if (!keep_volumes_) out.probabilities.back() = Tensor();
+      Tensor reassembled = CostReassemble(out.logits.back(), sampling.offset, sampling.modulation);
+      if (!keep_volumes_) out.logits.back() = Tensor();
+      out.refined_probability = Softmax(reassembled, 1);
+      out.refined_logits = keep_volumes_ ? reassembled : Tensor();
+      reassembled = Tensor();
       out.refined = DisparityRegression(out.refined_probability, options_.window());
-      out.offset = r.offset;
-      out.modulation = r.modulation;
+      out.offset = sampling.offset;
+      out.modulation = sampling.modulation;
       break;
     }
     case RefineMode::kDsr: {
@@ -214,10 +223,10 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
         out.logits.back() = Tensor();
         out.probabilities.back() = Tensor();
       }
-      refine::Reassembled r = reassembly_->Forward(left, pred3.Reshape({pred3.size(0), 1, h, w}));
-      out.refined = r.value.Reshape({pred3.size(0), h, w});
-      out.offset = r.offset;
-      out.modulation = r.modulation;
+      out.refined = CostReassemble(pred3.Reshape({pred3.size(0), 1, h, w}), sampling.offset, sampling.modulation)
+                        .Reshape({pred3.size(0), h, w});
+      out.offset = sampling.offset;
+      out.modulation = sampling.modulation;
       break;
     }
     case RefineMode::kConvNet:
@@ -229,9 +238,7 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
                         .Reshape({pred3.size(0), h, w});
       break;
   }
-  if (options_.refine != RefineMode::kNone) {
-    out.macs.emplace_back(std::string("refinement (") + RefineModeName(options_.refine) + ")", refinement.macs());
-  }
+  if (options_.refine == RefineMode::kConvNet) out.macs.emplace_back("refinement (convnet)", refinement.macs());
   if (out.refined.defined()) out.disparity = out.refined;
   return out;
 }
