@@ -17,7 +17,7 @@ install(DIRECTORY eval/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 set(STEREO_CLI_SOURCES
   main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc eval_command.cc
-  bench_model_command.cc complexity_command.cc)
+  bench_model_command.cc complexity_command.cc network_flags.cc)
 add_executable(stereo ${STEREO_CLI_SOURCES})
 target_include_directories(stereo PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stereo PRIVATE stereo::stages stereo::eval stereo::core stereo::nn_stages ${OpenCV_LIBS})

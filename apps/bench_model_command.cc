@@ -11,6 +11,7 @@
 #include "cli_util.h"
 #include "commands.h"
 #include "flags.h"
+#include "network_flags.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/core/pipeline.h"
@@ -23,27 +24,6 @@
 #include "stereo/stages/builtin.h"
 
 namespace stereo::cli {
-namespace {
-
-void ParseSize(const std::string& text, int* width, int* height) {
-  const size_t x = text.find('x');
-  std::string error;
-  if (x == std::string::npos || !ParseIntOption(text.substr(0, x), width, &error) ||
-      !ParseIntOption(text.substr(x + 1), height, &error) || *width < 16 || *height < 16) {
-    throw UsageError("--size: expected WxH with both >= 16, e.g. 512x256, got '" + text + "'");
-  }
-}
-
-nn::LacGwcNetStageOptions ModelOptions(const std::string& spec_text) {
-  RegisterBuiltinStages();
-  const PipelineSpec spec = ResolvePipelineSpec(spec_text);
-  if (spec.stages.size() != 1 || spec.stages[0].name != "lac_gwcnet") {
-    throw UsageError("--model: expected one network stage such as 'lac_gwcnet(refine=dsr)', got '" + spec_text + "'");
-  }
-  return StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>("lac_gwcnet", spec.stages[0].options);
-}
-
-}  // namespace
 
 int RunBenchModel(int argc, char** argv) {
   std::string model = "lac_gwcnet", size = "512x256";
@@ -65,8 +45,8 @@ int RunBenchModel(int argc, char** argv) {
   if (runs < 1 || runs > 100) throw UsageError("--runs: expected 1..100, got " + std::to_string(runs));
   if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count");
   int width = 0, height = 0;
-  ParseSize(size, &width, &height);
-  const nn::LacGwcNetStageOptions stage = ModelOptions(model);
+  ParseSizeFlag(size, "--size", &width, &height);
+  const nn::LacGwcNetStageOptions stage = NetworkStageOptions(model, "--model");
   SetNumThreads(threads);
 
   nn::Rng rng(1);

@@ -9,6 +9,7 @@
 #include "cli_util.h"
 #include "commands.h"
 #include "flags.h"
+#include "network_flags.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/core/pipeline.h"
@@ -59,19 +60,9 @@ int RunComplexity(int argc, char** argv) {
   flags.Bool("--json", &json, "print one JSON object");
   if (!flags.Parse(argc, argv)) return 0;
   if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count");
-  const size_t x = size.find('x');
   int width = 0, height = 0;
-  std::string error;
-  if (x == std::string::npos || !ParseIntOption(size.substr(0, x), &width, &error) ||
-      !ParseIntOption(size.substr(x + 1), &height, &error) || width < 16 || height < 16) {
-    throw UsageError("--size: expected WxH with both >= 16, got '" + size + "'");
-  }
-  RegisterBuiltinStages();
-  const PipelineSpec spec = ResolvePipelineSpec(spec_text);
-  if (spec.stages.size() != 1 || spec.stages[0].name != "lac_gwcnet") {
-    throw UsageError("-p: expected one network stage such as 'lac_gwcnet(lsp=none)', got '" + spec_text + "'");
-  }
-  const auto options = StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>("lac_gwcnet", spec.stages[0].options);
+  ParseSizeFlag(size, "--size", &width, &height);
+  const auto options = NetworkStageOptions(spec_text, "-p");
   SetNumThreads(threads);
   nn::Rng rng(1);
   nn::models::LacGwcNet net(options.ToModelOptions(), &rng);
@@ -91,7 +82,7 @@ int RunComplexity(int argc, char** argv) {
   if (json) {
     std::printf("{\"model\": \"%s\", \"width\": %d, \"height\": %d, \"parameters\": %lld, \"macs\": %lld, "
                 "\"peak_rss_gb\": %.3f, \"parameter_groups\": {",
-                spec.ToString().c_str(), width, height, static_cast<long long>(net.NumParameters()),
+                spec_text.c_str(), width, height, static_cast<long long>(net.NumParameters()),
                 static_cast<long long>(total_macs), peak_gb);
     for (size_t i = 0; i < params.size(); ++i) {
       std::printf("%s\"%s\": %lld", i ? ", " : "", params[i].first.c_str(), static_cast<long long>(params[i].second));
@@ -103,7 +94,7 @@ int RunComplexity(int argc, char** argv) {
     std::printf("}}\n");
     return 0;
   }
-  std::printf("model   %s at %dx%d (network input %lldx%lld), %d thread(s)\n", spec.ToString().c_str(), width, height,
+  std::printf("model   %s at %dx%d (network input %lldx%lld), %d thread(s)\n", spec_text.c_str(), width, height,
               static_cast<long long>(w), static_cast<long long>(h), NumThreads());
   std::printf("\n%-34s %12s\n", "parameters", "M");
   for (const auto& [name, n] : params) {

@@ -16,6 +16,33 @@ import sys
 import tempfile
 
 
+def write_safetensors(path, tensors):
+    """Writes {name: float32 / float64 / int64 torch tensor} atomically; returns the data size."""
+    import torch
+    header, blobs, offset = {}, [], 0
+    for name in sorted(tensors):
+        t = tensors[name].detach().cpu().contiguous()
+        dtype = {torch.float32: "F32", torch.float64: "F64", torch.int64: "I64"}[t.dtype]
+        data = t.numpy().tobytes()
+        header[name] = {"dtype": dtype, "shape": list(t.shape), "data_offsets": [offset, offset + len(data)]}
+        blobs.append(data)
+        offset += len(data)
+    text = json.dumps(header, separators=(",", ":")).encode()
+    text += b" " * ((8 - len(text) % 8) % 8)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".safetensors_")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(struct.pack("<Q", len(text)) + text)
+            for b in blobs:
+                f.write(b)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return offset
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("checkpoint")
@@ -35,33 +62,17 @@ def main():
                 break
     if not isinstance(obj, dict) or not obj or not all(torch.is_tensor(v) for v in obj.values()):
         sys.exit("error: '%s' holds no state_dict (a dict of tensors)" % args.checkpoint)
-    header, blobs, offset = {}, [], 0
-    for name in sorted(obj):
-        t = obj[name].detach().cpu().contiguous()
+    tensors = {}
+    for name, t in obj.items():
         key = name[len(args.strip_prefix):] if args.strip_prefix and name.startswith(args.strip_prefix) else name
+        t = t.detach().cpu()
         if t.is_floating_point():
             t = t.double() if (args.keep_f64 and t.dtype == torch.float64) else t.float()
-            dtype = "F64" if t.dtype == torch.float64 else "F32"
         else:
-            t, dtype = t.long(), "I64"
-        data = t.numpy().tobytes()
-        header[key] = {"dtype": dtype, "shape": list(t.shape), "data_offsets": [offset, offset + len(data)]}
-        blobs.append(data)
-        offset += len(data)
-    text = json.dumps(header, separators=(",", ":")).encode()
-    text += b" " * ((8 - len(text) % 8) % 8)
-    directory = os.path.dirname(os.path.abspath(args.output))
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".convert_")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(struct.pack("<Q", len(text)) + text)
-            for b in blobs:
-                f.write(b)
-        os.replace(tmp, args.output)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    print("wrote %s: %d tensors, %d bytes of data" % (args.output, len(header), offset))
+            t = t.long()
+        tensors[key] = t
+    offset = write_safetensors(args.output, tensors)
+    print("wrote %s: %d tensors, %d bytes of data" % (args.output, len(tensors), offset))
 
 
 if __name__ == "__main__":

@@ -15,13 +15,12 @@ and modulation, pred3), and one training step (the four training disparities, th
 the gradients of the README's twelve parameters). Single thread, float32, CPU.
 """
 import argparse
-import json
 import os
-import struct
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_lac_torch import extract_official, stub_modules  # noqa: E402
+from convert_torch_checkpoint import write_safetensors  # noqa: E402
 
 GRAD_PARAMS = [
     "feature_extraction.firstconv.0.0.weight", "feature_extraction.layer2.0.conv1.0.0.weight",
@@ -29,23 +28,6 @@ GRAD_PARAMS = [
     "dres2.conv1.0.0.weight", "dres2.conv6.0.weight", "classif3.2.weight",
     "refine_module.feature_net.Conv1.conv.0.weight", "refine_module.feature_net.Conv_1x1.weight",
     "refine_module.offset_conv.p_conv.weight", "refine_module.offset_conv.m_conv.weight"]
-
-
-def write_safetensors(path, tensors):
-    import torch
-    header, blobs, offset = {}, [], 0
-    for name in sorted(tensors):
-        t = tensors[name].detach().cpu().contiguous()
-        dtype = {torch.float32: "F32", torch.float64: "F64", torch.int64: "I64"}[t.dtype]
-        data = t.numpy().tobytes()
-        header[name] = {"dtype": dtype, "shape": list(t.shape), "data_offsets": [offset, offset + len(data)]}
-        blobs.append(data)
-        offset += len(data)
-    text = json.dumps(header, separators=(",", ":")).encode()
-    text += b" " * ((8 - len(text) % 8) % 8)
-    with open(path + ".tmp", "wb") as f:
-        f.write(struct.pack("<Q", len(text)) + text + b"".join(blobs))
-    os.replace(path + ".tmp", path)
 
 
 def main():
@@ -123,25 +105,32 @@ def main():
                     return self.m(img, disp.squeeze(1))[0]
             m.refine = "dsr"
             m.refine_module = FixedDsr(inner)
-        if refine == "none":
+        if refine == "none":  # the forward then returns pred3; the refine branch is skipped
+            class Skip(nn.Module):
+                def forward(self, img, disp):
+                    return disp
             m.refine = None
+            m.refine_module = Skip()
         return m.eval()
 
     inter = {}
     with torch.no_grad():
         csr = build("csr")
-        hooks = [csr.feature_extraction.to_sf_l2.register_forward_hook(
-                     lambda mod, i, o: inter.setdefault("inter.lsp_l2", o[0])),
-                 csr.feature_extraction.to_sf_l3.register_forward_hook(
-                     lambda mod, i, o: inter.setdefault("inter.lsp_l3", o[0])),
-                 csr.feature_extraction.to_sf_l4.register_forward_hook(
-                     lambda mod, i, o: inter.setdefault("inter.lsp_l4", o[0])),
-                 csr.feature_extraction.register_forward_hook(
-                     lambda mod, i, o: inter.setdefault("inter.targetimg_fea" if "inter.refimg_fea" in inter
-                                                        else "inter.refimg_fea", o)),
-                 csr.refine_module.offset_conv.register_forward_hook(
-                     lambda mod, i, o: (inter.setdefault("inter.csr_offset", o[0]),
-                                        inter.setdefault("inter.csr_modulation", o[1])))]
+        def keep(key, pick):  # a forward hook that records and returns None (keeps the output)
+            def hook(mod, inputs, output):
+                inter.setdefault(key, pick(output).detach().clone())
+            return hook
+
+        def features(mod, inputs, output):  # called for the left image first, then the right
+            inter.setdefault("inter.targetimg_fea" if "inter.refimg_fea" in inter else "inter.refimg_fea",
+                             output.detach().clone())
+        fe = csr.feature_extraction
+        hooks = [fe.to_sf_l2.register_forward_hook(keep("inter.lsp_l2", lambda o: o[0])),
+                 fe.to_sf_l3.register_forward_hook(keep("inter.lsp_l3", lambda o: o[0])),
+                 fe.to_sf_l4.register_forward_hook(keep("inter.lsp_l4", lambda o: o[0])),
+                 fe.register_forward_hook(features),
+                 csr.refine_module.offset_conv.register_forward_hook(keep("inter.csr_offset", lambda o: o[0])),
+                 csr.refine_module.offset_conv.register_forward_hook(keep("inter.csr_modulation", lambda o: o[1]))]
         out["output.disp_lsp_csr"] = csr(left, right, None)
         for hk in hooks:
             hk.remove()
