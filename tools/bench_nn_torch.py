@@ -287,6 +287,16 @@ def op_table(quick, runs):
         lambda x, wt, b: F.conv2d(x, wt, b, padding=1),
         lambda y_shape: conv_flops(1, 32, 32, (3, 3), y_shape[2:]),
         " k3x3 s1 p1")))
+    # The 2-D backbone of LaC-GwcNet at 256x512 (as bench_nn.cc): firstconv, layer2/3/4, lastconv.
+    for name, c, h, w, k, stride, dil in (("conv2d_3x3_3to32_s2", 3, 256, 512, 32, 2, 1),
+                                          ("conv2d_3x3_64to64_q", 64, 64, 128, 64, 1, 1),
+                                          ("conv2d_3x3_128to128_d2_q", 128, 64, 128, 128, 1, 2),
+                                          ("conv2d_3x3_368to128_q", 368, 64, 128, 128, 1, 1)):
+        table.append((name, (lambda name, c, h, w, k, stride, dil: lambda: bench_op(
+            name, runs, (1, c, h // scale, w // scale), (k, c, 3, 3), k,
+            lambda x, wt, b: F.conv2d(x, wt, b, stride=stride, padding=dil, dilation=dil),
+            lambda y_shape: conv_flops(1, c, k, (3, 3), y_shape[2:]),
+            " k3x3 s%d p%d d%d" % (stride, dil, dil)))(name, c, h, w, k, stride, dil)))
     return table + other_ops_table(quick, runs)
 
 

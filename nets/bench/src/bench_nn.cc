@@ -151,6 +151,25 @@ std::vector<OpResult> RunAll(const BenchOptions& options) {
     s2.pad_h = s2.pad_w = 1;
     results.push_back(BenchConv2d("conv2d_3x3_32to32", s2, options.runs));
   }
+  // The 2-D backbone of LaC-GwcNet at a 256x512 input: firstconv (stride 2, 1/2), and the 3x3
+  // convolutions of layer2 / layer3 / layer4 (dilation 2) and lastconv (368 channels) at 1/4.
+  struct Backbone {
+    const char* name;
+    int c, h, w, k, stride, dilation;
+  };
+  for (const Backbone& b : {Backbone{"conv2d_3x3_3to32_s2", 3, 256, 512, 32, 2, 1},
+                            Backbone{"conv2d_3x3_64to64_q", 64, 64, 128, 64, 1, 1},
+                            Backbone{"conv2d_3x3_128to128_d2_q", 128, 64, 128, 128, 1, 2},
+                            Backbone{"conv2d_3x3_368to128_q", 368, 64, 128, 128, 1, 1}}) {
+    if (!wanted(b.name)) continue;
+    Conv2dShape s2;
+    s2.n = 1, s2.c = b.c, s2.h = b.h / scale, s2.w = b.w / scale, s2.k = b.k;
+    s2.r = s2.s = 3;
+    s2.stride_h = s2.stride_w = b.stride;
+    s2.pad_h = s2.pad_w = b.dilation;
+    s2.dilation_h = s2.dilation_w = b.dilation;
+    results.push_back(BenchConv2d(b.name, s2, options.runs));
+  }
   internal::RunOpBenches(options, &results);
   return results;
 }
