@@ -20,7 +20,9 @@ struct Pixel {
   bool estimated;  // original estimate valid
 };
 
-RegionMetrics Reference(const std::vector<Pixel>& pixels, Semantics semantics, const std::vector<float>& taus) {
+// `scale`: MetricsOptions::error_scale (errors and GT in the figures' pixels).
+RegionMetrics Reference(const std::vector<Pixel>& pixels, Semantics semantics, const std::vector<float>& taus,
+                        float scale = 1.0f) {
   RegionMetrics m;
   m.num_pixels = pixels.size();
   std::vector<double> errors;  // scored pixels (INF for Middlebury invalid)
@@ -31,14 +33,14 @@ RegionMetrics Reference(const std::vector<Pixel>& pixels, Semantics semantics, c
     m.num_estimated += p.estimated;
     const bool scorable = p.estimated || semantics == Semantics::kKitti;
     if (scorable) {
-      const float e = std::fabs(p.est - p.gt);
+      const float e = scale * std::fabs(p.est - p.gt);
       sum += e;
       sum_sq += double(e) * e;
       ++scored;
       ++rate;
       errors.push_back(e);
       for (size_t k = 0; k < taus.size(); ++k) bad[k] += e > taus[k];
-      d1 += e > 3.0f && e / std::fabs(p.gt) > 0.05f;
+      d1 += e > 3.0f && e / std::fabs(scale * p.gt) > 0.05f;
     } else if (semantics == Semantics::kMiddlebury) {
       ++rate;
       errors.push_back(INFINITY);
@@ -77,11 +79,19 @@ void ExpectSame(const RegionMetrics& a, const RegionMetrics& b, const char* what
   for (size_t k = 0; k < a.bad.size(); ++k) EXPECT_TRUE(near(a.bad[k], b.bad[k])) << k;
 }
 
-TEST(EvaluateReference, RandomOddMapsAllSemanticsAllRegions) {
+struct Variant {
+  float error_scale;
+  bool round_estimates;
+  bool noc_ground_truth = false;  // a separate GT for the nonoccluded region (KITTI disp_noc)
+};
+
+void CompareWithReference(const Variant& variant) {
+  SCOPED_TRACE("error_scale " + std::to_string(variant.error_scale) + ", round " +
+               std::to_string(variant.round_estimates));
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> coin(0.0f, 1.0f), disparity(0.0f, 80.0f), noise(-6.0f, 6.0f);
   const int width = 131, height = 97;
-  DisparityMap gt(width, height), est(width, height);
+  DisparityMap gt(width, height), est(width, height), noc_gt(width, height);
   EvaluationMasks masks;
   masks.nonoccluded = cv::Mat(height, width, CV_8UC1);
   masks.object_map = cv::Mat(height, width, CV_8UC1);
@@ -89,19 +99,27 @@ TEST(EvaluateReference, RandomOddMapsAllSemanticsAllRegions) {
     for (int x = 0; x < width; ++x) {
       const float g = disparity(rng);
       gt.at(y, x) = coin(rng) < 0.2f ? kNaN : g;
-      // Quarter-pixel noise makes exact threshold hits (error == tau) common.
-      const float e = g + std::round(noise(rng) * 4.0f) / 4.0f;
+      // Quarter-pixel noise makes exact threshold hits (error == tau) common; with rounding,
+      // some estimates sit exactly on .5 (rounded away from zero).
+      const float e = variant.round_estimates && coin(rng) < 0.2f ? std::floor(g) + 0.5f
+                                                                   : g + std::round(noise(rng) * 4.0f) / 4.0f;
       est.at(y, x) = coin(rng) < 0.15f ? kNaN : e;
       masks.nonoccluded.at<uchar>(y, x) = coin(rng) < 0.8f ? 255 : (coin(rng) < 0.5f ? 128 : 0);
       masks.object_map.at<uchar>(y, x) = coin(rng) < 0.3f ? 1 + (x % 200) : 0;
+      // Like disp_noc vs disp_occ: mostly equal, some values shifted, some missing.
+      const float shift = coin(rng) < 0.2f ? std::round(noise(rng)) / 8.0f : 0.0f;
+      noc_gt.at(y, x) = coin(rng) < 0.1f ? kNaN : gt.at(y, x) + shift;
     }
   }
+  if (variant.noc_ground_truth) masks.nonoccluded_ground_truth = noc_gt;
   for (Semantics semantics : {Semantics::kMiddlebury, Semantics::kKitti, Semantics::kPlain}) {
     SCOPED_TRACE(SemanticsName(semantics));
     MetricsOptions options;
     options.semantics = semantics;
     options.bad_thresholds = {0.5f, 1.0f, 2.0f, 3.0f, 4.25f};
     options.max_disparity = 70.0f;
+    options.error_scale = variant.error_scale;
+    options.round_estimates = variant.round_estimates;
     const DisparityMap filled = InterpolateBackground(est);
     std::vector<Pixel> all, noc, occ, fg, bg, sparse_all, sparse_noc;
     for (int y = 0; y < height; ++y) {
@@ -109,24 +127,47 @@ TEST(EvaluateReference, RandomOddMapsAllSemanticsAllRegions) {
         if (std::isnan(gt.at(y, x))) continue;
         Pixel p{gt.at(y, x), est.at(y, x), !std::isnan(est.at(y, x))};
         if (semantics == Semantics::kKitti) p.est = filled.at(y, x);
-        if (semantics == Semantics::kMiddlebury && p.estimated) p.est = std::clamp(p.est, 0.0f, 70.0f);
+        if (semantics == Semantics::kMiddlebury && p.estimated) {
+          p.est = std::clamp(p.est, 0.0f, 70.0f);
+          // Rounding is Middlebury's (evaldisp rounddisp); halves go away from zero.
+          if (variant.round_estimates) p.est = static_cast<float>(std::floor(double(p.est) + 0.5));
+        }
         all.push_back(p);
-        (masks.nonoccluded.at<uchar>(y, x) == 255 ? noc : occ).push_back(p);
         (masks.object_map.at<uchar>(y, x) ? fg : bg).push_back(p);
         if (p.estimated) sparse_all.push_back(p);
-        if (p.estimated && masks.nonoccluded.at<uchar>(y, x) == 255) sparse_noc.push_back(p);
+        const bool is_noc = masks.nonoccluded.at<uchar>(y, x) == 255;
+        // The nonoccluded region is scored against its own GT where that is known.
+        if (is_noc && variant.noc_ground_truth && !std::isnan(noc_gt.at(y, x))) p.gt = noc_gt.at(y, x);
+        (is_noc ? noc : occ).push_back(p);
+        if (p.estimated && is_noc) sparse_noc.push_back(p);
       }
     }
     const SceneMetrics m = Evaluate(est, gt, masks, options);
     const auto& t = options.bad_thresholds;
-    ExpectSame(m.all, Reference(all, semantics, t), "all");
-    ExpectSame(m.nonoccluded, Reference(noc, semantics, t), "noc");
-    ExpectSame(m.occluded, Reference(occ, semantics, t), "occ");
-    ExpectSame(m.foreground, Reference(fg, semantics, t), "fg");
-    ExpectSame(m.background, Reference(bg, semantics, t), "bg");
-    ExpectSame(m.sparse_all, Reference(sparse_all, Semantics::kPlain, t), "sparse_all");
-    ExpectSame(m.sparse_nonoccluded, Reference(sparse_noc, Semantics::kPlain, t), "sparse_noc");
+    const float s = variant.error_scale;
+    ExpectSame(m.all, Reference(all, semantics, t, s), "all");
+    ExpectSame(m.nonoccluded, Reference(noc, semantics, t, s), "noc");
+    ExpectSame(m.occluded, Reference(occ, semantics, t, s), "occ");
+    ExpectSame(m.foreground, Reference(fg, semantics, t, s), "fg");
+    ExpectSame(m.background, Reference(bg, semantics, t, s), "bg");
+    ExpectSame(m.sparse_all, Reference(sparse_all, Semantics::kPlain, t, s), "sparse_all");
+    ExpectSame(m.sparse_nonoccluded, Reference(sparse_noc, Semantics::kPlain, t, s), "sparse_noc");
   }
+}
+
+TEST(EvaluateReference, RandomOddMapsAllSemanticsAllRegions) { CompareWithReference({1.0f, false}); }
+
+// MiddEval3 conventions: figures in full-resolution pixels (Q: x4, H: x2) and calib isint=1.
+TEST(EvaluateReference, RandomOddMapsScaledErrorsAndRoundedEstimates) {
+  CompareWithReference({4.0f, false});
+  CompareWithReference({2.0f, true});
+  CompareWithReference({1.0f, true});
+}
+
+// KITTI: Out-Noc / D1-noc against disp_noc's own values.
+TEST(EvaluateReference, RandomOddMapsSeparateNonoccludedGroundTruth) {
+  CompareWithReference({1.0f, false, true});
+  CompareWithReference({4.0f, true, true});
 }
 
 }  // namespace

@@ -104,6 +104,56 @@ TEST(EvaluateMiddlebury, ClipsToZeroAndMaxDisparity) {
   EXPECT_NEAR(Evaluate(est, gt, {}, options).all.epe, 3.0, kTol);
 }
 
+TEST(EvaluateMiddlebury, ErrorScaleGivesFullResolutionPixels) {
+  // A quarter-size (Q) map scored as the MiddEval3 website does: errors x4.
+  //  GT  10   10    10   20     est  10.4  10.6  NaN  19
+  // Q-pixel errors 0.4, 0.6, -, 1 -> full-resolution errors 1.6, 2.4, -, 4.
+  const DisparityMap gt = MapOf({{10, 10, 10, 20}});
+  const DisparityMap est = MapOf({{10.4f, 10.6f, kNaN, 19}});
+  MetricsOptions options;
+  options.semantics = Semantics::kMiddlebury;
+  options.bad_thresholds = {2.0f, 4.0f};
+  options.error_scale = 4.0f;
+  const RegionMetrics a = Evaluate(est, gt, {}, options).all;
+  EXPECT_NEAR(a.bad[0], 100.0 * 3 / 4, 1e-4);  // 2.4 and 4 are > 2, plus the invalid pixel
+  EXPECT_NEAR(a.bad[1], 100.0 * 1 / 4, 1e-4);  // 4 is not > 4: only the invalid pixel
+  EXPECT_NEAR(a.epe, (1.6 + 2.4 + 4.0) / 3, 1e-5);
+  EXPECT_NEAR(a.rms, std::sqrt((1.6 * 1.6 + 2.4 * 2.4 + 16.0) / 3), 1e-5);
+  // At the evaluated resolution (scale 1) nothing is > 2.
+  options.error_scale = 1.0f;
+  EXPECT_NEAR(Evaluate(est, gt, {}, options).all.bad[0], 100.0 * 1 / 4, 1e-4);
+  // D1's 5% test is scale-free: GT 40 vs 37.5 is 2.5 Q px = 10 full px, 6.25% -> an outlier at
+  // x4, not at x1 (2.5 <= 3).
+  options.semantics = Semantics::kKitti;
+  EXPECT_NEAR(Evaluate(MapOf({{37.5f}}), MapOf({{40}}), {}, options).all.d1, 0.0, kTol);
+  options.error_scale = 4.0f;
+  EXPECT_NEAR(Evaluate(MapOf({{37.5f}}), MapOf({{40}}), {}, options).all.d1, 100.0, kTol);
+}
+
+TEST(EvaluateMiddlebury, RoundsEstimatesAfterClippingWhenIsint) {
+  //  GT   3    3    3    7     est  2.6  2.5  3.4  9.7   (max_disparity 8)
+  // rounded (after clipping 9.7 -> 8): 3, 3 (half away from zero), 3, 8 -> errors 0, 0, 0, 1.
+  // Unrounded errors: 0.4, 0.5, 0.4, 1 (9.7 clipped to 8).
+  const DisparityMap gt = MapOf({{3, 3, 3, 7}});
+  const DisparityMap est = MapOf({{2.6f, 2.5f, 3.4f, 9.7f}});
+  MetricsOptions options;
+  options.semantics = Semantics::kMiddlebury;
+  options.bad_thresholds = {0.45f};
+  options.max_disparity = 8.0f;
+  options.round_estimates = true;
+  const RegionMetrics a = Evaluate(est, gt, {}, options).all;
+  EXPECT_NEAR(a.epe, 1.0 / 4, kTol);
+  EXPECT_NEAR(a.bad[0], 100.0 * 1 / 4, kTol);
+  options.round_estimates = false;
+  const RegionMetrics b = Evaluate(est, gt, {}, options).all;
+  EXPECT_NEAR(b.epe, (0.4 + 0.5 + 0.4 + 1.0) / 4, 1e-6);
+  EXPECT_NEAR(b.bad[0], 100.0 * 2 / 4, kTol);  // 0.5 and 1
+  // Rounding is Middlebury's rule only: plain ignores it.
+  options.semantics = Semantics::kPlain;
+  options.round_estimates = true;
+  EXPECT_NEAR(Evaluate(est, gt, {}, options).all.epe, (0.4 + 0.5 + 0.4 + 2.7) / 4, 1e-6);
+}
+
 TEST(EvaluateA90, QuantileIsTheCeilNinetyPercentElement) {
   // 10 errors 0..9: k = 9 -> 8. 11 errors 0..10: k = ceil(9.9) = 10 -> 9.
   DisparityMap gt10(10, 1), est10(10, 1), gt11(11, 1), est11(11, 1);
@@ -265,6 +315,13 @@ TEST(EvaluateValidation, RejectsBadInputs) {
   options.max_disparity = -1.0f;
   EXPECT_FALSE(options.IsValid(&error));
   EXPECT_NE(error.find("max_disparity"), std::string::npos);
+  options.max_disparity = 0.0f;
+  for (float bad_scale : {0.0f, -4.0f, INFINITY, NAN}) {
+    options.error_scale = bad_scale;
+    EXPECT_FALSE(options.IsValid(&error)) << bad_scale;
+    EXPECT_NE(error.find("error_scale"), std::string::npos);
+  }
+  EXPECT_THROW(Evaluate(est, gt, {}, options), InvalidArgument);
 }
 
 TEST(Semantics, NamesRoundTrip) {

@@ -148,6 +148,13 @@ MiddleburyCalib ReadMiddleburyCalib(const std::string& path) {
     calib.vmax = static_cast<int>(std::ceil(parser.Number("vmax")));
     calib.has_vmin_vmax = true;
   }
+  if (parser.Has("isint")) {
+    const int isint = parser.Integer("isint");
+    if (isint != 0 && isint != 1) {
+      throw FormatError(Quote(path) + ": isint must be 0 or 1, got " + std::to_string(isint));
+    }
+    calib.isint = isint == 1;
+  }
   return calib;
 }
 

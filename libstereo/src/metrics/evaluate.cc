@@ -51,6 +51,12 @@ bool MetricsOptions::IsValid(std::string* error) const {
     *error = message.str();
     return false;
   }
+  if (!(error_scale > 0.0f) || !std::isfinite(error_scale)) {
+    std::ostringstream message;
+    message << "error_scale " << error_scale << " must be a finite number > 0 (1 = evaluated pixels)";
+    *error = message.str();
+    return false;
+  }
   return true;
 }
 
@@ -68,11 +74,26 @@ SceneMetrics Evaluate(const DisparityMap& estimate, const DisparityMap& ground_t
   }
   CheckMask(masks.nonoccluded, size, "nonoccluded mask");
   CheckMask(masks.object_map, size, "object map");
+  const bool has_noc_gt = !masks.nonoccluded_ground_truth.empty();
+  if (has_noc_gt) {
+    CheckMap(masks.nonoccluded_ground_truth, "nonoccluded ground truth");
+    if (masks.nonoccluded_ground_truth.values.size() != size) {
+      throw InvalidArgument("Evaluate: nonoccluded ground truth is " +
+                            std::to_string(masks.nonoccluded_ground_truth.width()) + "x" +
+                            std::to_string(masks.nonoccluded_ground_truth.height()) + " but the ground truth is " +
+                            std::to_string(size.width) + "x" + std::to_string(size.height));
+    }
+    if (masks.nonoccluded.empty()) {
+      throw InvalidArgument("Evaluate: a nonoccluded ground truth needs the nonoccluded mask");
+    }
+  }
 
   const bool has_occ = !masks.nonoccluded.empty();
   const bool has_obj = !masks.object_map.empty();
   const Semantics semantics = options.semantics;
   const bool clip = semantics == Semantics::kMiddlebury && options.max_disparity > 0.0f;
+  const bool round = semantics == Semantics::kMiddlebury && options.round_estimates;
+  const float scale = options.error_scale;
   const DisparityMap filled = semantics == Semantics::kKitti ? InterpolateBackground(estimate) : DisparityMap();
 
   enum { kAll, kNoc, kOcc, kFg, kBg, kSparseAll, kSparseNoc, kNumRegions };
@@ -85,6 +106,7 @@ SceneMetrics Evaluate(const DisparityMap& estimate, const DisparityMap& ground_t
     const float* filled_row = semantics == Semantics::kKitti ? filled.values.ptr<float>(y) : nullptr;
     const uchar* noc_row = has_occ ? masks.nonoccluded.ptr<uchar>(y) : nullptr;
     const uchar* obj_row = has_obj ? masks.object_map.ptr<uchar>(y) : nullptr;
+    const float* noc_gt_row = has_noc_gt ? masks.nonoccluded_ground_truth.values.ptr<float>(y) : nullptr;
     for (int x = 0; x < size.width; ++x) {
       const float gt = gt_row[x];
       if (!DisparityMap::IsValid(gt)) continue;
@@ -95,18 +117,28 @@ SceneMetrics Evaluate(const DisparityMap& estimate, const DisparityMap& ground_t
         d = filled_row[x];
       } else if (!estimated) {
         role = semantics == Semantics::kMiddlebury ? PixelRole::kBadEverywhere : PixelRole::kCountedOnly;
-      } else if (clip) {
-        d = std::max(0.0f, std::min(options.max_disparity, d));
+      } else {
+        if (clip) d = std::max(0.0f, std::min(options.max_disparity, d));
+        if (round) d = std::round(d);
       }
-      const float err = std::fabs(d - gt);
-      acc[kAll].Add(err, gt, role, estimated);
-      if (estimated) acc[kSparseAll].Add(err, gt, PixelRole::kScored, true);
+      // Error and GT in the pixels the figures are given in (D1's relative test is unchanged).
+      const float err = scale * std::fabs(d - gt);
+      const float gt_scaled = scale * gt;
+      acc[kAll].Add(err, gt_scaled, role, estimated);
+      if (estimated) acc[kSparseAll].Add(err, gt_scaled, PixelRole::kScored, true);
       if (has_occ) {
         const bool noc = noc_row[x] == 255;
-        acc[noc ? kNoc : kOcc].Add(err, gt, role, estimated);
-        if (noc && estimated) acc[kSparseNoc].Add(err, gt, PixelRole::kScored, true);
+        if (noc && has_noc_gt && DisparityMap::IsValid(noc_gt_row[x])) {
+          const float noc_err = scale * std::fabs(d - noc_gt_row[x]);
+          const float noc_gt = scale * noc_gt_row[x];
+          acc[kNoc].Add(noc_err, noc_gt, role, estimated);
+          if (estimated) acc[kSparseNoc].Add(noc_err, noc_gt, PixelRole::kScored, true);
+        } else {
+          acc[noc ? kNoc : kOcc].Add(err, gt_scaled, role, estimated);
+          if (noc && estimated) acc[kSparseNoc].Add(err, gt_scaled, PixelRole::kScored, true);
+        }
       }
-      if (has_obj) acc[obj_row[x] != 0 ? kFg : kBg].Add(err, gt, role, estimated);
+      if (has_obj) acc[obj_row[x] != 0 ? kFg : kBg].Add(err, gt_scaled, role, estimated);
     }
   }
 

@@ -54,6 +54,9 @@ struct MiddleburyCalib {
   int ndisp = 0;          // conservative bound on the number of disparity levels; 0 if absent
   int vmin = 0, vmax = 0; // tight bounds on the GT disparities; 0 if absent
   bool has_vmin_vmax = false;
+  // isint=1: the GT has integer precision and MiddEval3's evaldisp rounds estimates before
+  // scoring (metrics::MetricsOptions::round_estimates). false when absent or 0.
+  bool isint = false;
 };
 // Throws FormatError for missing cam0/baseline or unparsable values (names the key and line).
 MiddleburyCalib ReadMiddleburyCalib(const std::string& path);

@@ -20,8 +20,13 @@
 //     sparse_all / sparse_nonoccluded = the pixels of all / nonoccluded whose ORIGINAL estimate is
 //     valid (KITTI's "estimated pixels only" figures; identical for every semantics since no
 //     pixel there is invalid, but Middlebury clipping still applies).
+//   * Resolution: every error is multiplied by MetricsOptions::error_scale (1 by default) before
+//     it is compared, averaged or reported, so that figures can be given in the pixels of another
+//     resolution (the MiddEval3 website scores H and Q results in full-resolution pixels: scale 2
+//     and 4, so Q's "bad 2.0" is an error > 0.5 Q pixels and its avgerr is 4x the Q-pixel mean).
 //   * bad-t: error > t (an error equal to t is not bad). D1 (KITTI outlier): error > 3 px AND
-//     error > 5% of |gt| (both strict). Both in percent.
+//     error > 5% of |gt| (both strict; the 5% test is scale-free). Both in percent. KITTI 2012's
+//     Out-Noc / Out-All at t px are bad-t of the nonoccluded / all regions under kKitti.
 //   * a90: the 90% quantile of the pixel errors: with the errors sorted ascending e_1..e_n, it is
 //     e_k with k = ceil(0.9 n), i.e. the smallest e such that at least 90% of the pixels have an
 //     error <= e.
@@ -32,7 +37,8 @@
 //
 // Semantics:
 //   kMiddlebury (MiddEval3 evaldisp): when max_disparity > 0 every valid estimate is first
-//     clipped to [0, max_disparity]. Invalid estimates are excluded from epe ("avgerr") and rms
+//     clipped to [0, max_disparity]; with round_estimates (calib.txt isint=1) it is then rounded
+//     to the nearest integer (halves away from zero, evaldisp's round()). Invalid estimates are excluded from epe ("avgerr") and rms
 //     (both averaged over the valid estimates) but count as bad in every bad-t and in D1
 //     ("total bad", percent of all known pixels); for a90 they count as infinitely wrong, so a90
 //     is +INF when more than 10% of the region is invalid.
@@ -64,6 +70,11 @@ struct EvaluationMasks {
   // CV_8UC1, same size as the GT (KITTI obj_map): non-zero = foreground object.
   // Empty = none: no foreground / background figures.
   cv::Mat object_map;
+  // Optional, with `nonoccluded` only (KITTI disp_noc / disp_noc_0): the nonoccluded and
+  // sparse_nonoccluded regions are scored against these values instead of the GT's, as the KITTI
+  // devkits score Out-Noc / D1-noc against disp_noc (whose values differ from disp_occ on ~0.3% of
+  // the pixels, by up to ~0.5 px). CV_32FC1 of the GT's size; where it is invalid the GT is used.
+  DisparityMap nonoccluded_ground_truth;
 };
 
 enum class Semantics { kMiddlebury, kKitti, kPlain };
@@ -80,6 +91,13 @@ struct MetricsOptions {
   // kMiddlebury only: clip valid estimates to [0, max_disparity] (Middlebury: calib ndisp,
   // pixels, >= 0). 0 = no clipping at all.
   float max_disparity = 0.0f;
+  // kMiddlebury only: round valid estimates (after clipping) to integers, as evaldisp does for
+  // scenes whose calib.txt says isint=1. Rounding happens at the evaluated resolution, i.e.
+  // against the GT given (evaldisp run on that resolution's GT does the same).
+  bool round_estimates = false;
+  // Factor applied to every error (see "Resolution" above), finite and > 0; 1 = the evaluated
+  // resolution's pixels. MiddEval3: 1 / 2 / 4 for F / H / Q (datasets::MetricsOptionsOf).
+  float error_scale = 1.0f;
   bool IsValid(std::string* error) const;
 };
 
