@@ -1,4 +1,5 @@
 // Middlebury 2014/2021 scene folders and ETH3D two-view scenes (the same file names).
+#include <cstdlib>
 #include <regex>
 
 #include "layouts.h"
@@ -12,6 +13,23 @@ namespace {
 bool IsMiddEvalSplit(const std::string& name) {
   static const std::regex kSplit("(training|test|additional)[QHF]");
   return std::regex_match(name, kSplit);
+}
+
+// Full-resolution pixels per image pixel: the MiddEval3 split's letter, else the ratio of the
+// calib width to the image width when it is 2 or 4 (a downsampled copy with the full calib.txt).
+int FullResolutionScale(const std::string& split, const fs::path& im0, const io::MiddleburyCalib& calib) {
+  if (IsMiddEvalSplit(split)) {
+    const char letter = split.back();
+    return letter == 'Q' ? 4 : letter == 'H' ? 2 : 1;
+  }
+  if (calib.width <= 0) return 1;
+  int width = 0, height = 0;
+  PngSize(im0, &width, &height);
+  for (int scale : {2, 4}) {
+    // MiddEval3 sizes are the full size divided and rounded down or to nearest.
+    if (width > 0 && std::abs(calib.width - scale * width) < scale) return scale;
+  }
+  return 1;
 }
 
 // ETH3D: the scene sits in two_view_<split>/ (GT in two_view_<split>_gt/<scene>/), or, copied
@@ -78,7 +96,12 @@ bool DetectMiddlebury2014(const fs::path& dir, const DiscoverOptions& options, s
     throw FormatError(Quote(calib) + ": ndisp must be a positive number of disparity levels, got " +
                       std::to_string(c.ndisp));
   }
-  ref.max_disparity = c.ndisp;
+  ref.full_resolution_scale = FullResolutionScale(split, im0, c);
+  // A MiddEval3 split's calib.txt is at its resolution; a full-size one (found by the width
+  // ratio) gives ndisp in full-resolution pixels.
+  const int calib_scale = IsMiddEvalSplit(split) ? 1 : ref.full_resolution_scale;
+  ref.max_disparity = (c.ndisp + calib_scale - 1) / calib_scale;
+  ref.round_estimates = c.isint;
   scenes->push_back(ref);
   return true;
 }

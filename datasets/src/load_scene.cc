@@ -50,7 +50,7 @@ cv::Mat DecodeNonOccluded(const SceneRef& ref) {
     case MaskEncoding::kMiddlebury2014: return ReadMask(ref.nonoccluded_mask) == 255;
     case MaskEncoding::kWhiteNonOccluded: return ReadMask(ref.nonoccluded_mask) >= 128;
     case MaskEncoding::kNonZeroOccluded: return ReadMask(ref.nonoccluded_mask) == 0;
-    case MaskEncoding::kValidDisparity: return ValidMask(io::ReadDisparity(ref.nonoccluded_mask));
+    case MaskEncoding::kValidDisparity: break;  // LoadScene keeps the values too
     case MaskEncoding::kNone: break;
   }
   throw InvalidArgument("scene '" + ref.name + "': nonoccluded_mask " + Quote(ref.nonoccluded_mask) +
@@ -90,7 +90,13 @@ Scene LoadScene(const SceneRef& ref) {
     scene.ground_truth.values.setTo(DisparityMap::kInvalid, evaluated < 128);
   }
   if (!ref.nonoccluded_mask.empty()) {
-    scene.nonoccluded = DecodeNonOccluded(ref);
+    if (ref.mask_encoding == MaskEncoding::kValidDisparity) {
+      scene.ground_truth_nonoccluded = io::ReadDisparity(ref.nonoccluded_mask);
+      CheckSize(scene.ground_truth_nonoccluded.values, ref.nonoccluded_mask, ref, left);
+      scene.nonoccluded = ValidMask(scene.ground_truth_nonoccluded);
+    } else {
+      scene.nonoccluded = DecodeNonOccluded(ref);
+    }
     CheckSize(scene.nonoccluded, ref.nonoccluded_mask, ref, left);
     if (!scene.ground_truth.empty()) {
       scene.nonoccluded.setTo(0, ValidMask(scene.ground_truth) == 0);  // no GT: not non-occluded
@@ -129,6 +135,7 @@ metrics::EvaluationMasks EvaluationMasksOf(const Scene& scene) {
   metrics::EvaluationMasks masks;
   masks.nonoccluded = scene.nonoccluded;
   masks.object_map = scene.object_map;
+  masks.nonoccluded_ground_truth = scene.ground_truth_nonoccluded;
   return masks;
 }
 
@@ -138,6 +145,8 @@ metrics::MetricsOptions MetricsOptionsOf(const Scene& scene) {
   if (scene.semantics == metrics::Semantics::kMiddlebury) {
     options.max_disparity = static_cast<float>(scene.max_disparity);
   }
+  options.error_scale = static_cast<float>(scene.ref.full_resolution_scale);
+  options.round_estimates = scene.ref.round_estimates;
   return options;
 }
 

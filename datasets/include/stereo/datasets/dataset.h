@@ -11,6 +11,11 @@
 //   Middlebury 2014/2021  <scene>/im0.png im1.png calib.txt [disp0GT.pfm|disp0.pfm]
 //                         [disp1GT.pfm|disp1.pfm] [mask0nocc.png]. Range: [0, calib ndisp).
 //                         The MiddEval3 split folder (trainingQ, testH, ...) is part of the name.
+//                         Resolution (full_resolution_scale): the split's letter (F 1, H 2, Q 4);
+//                         outside a split folder, calib width / image width when that is 2 or 4
+//                         (images downsampled next to a full-size calib.txt; the range is then
+//                         ndisp / that, rounded up), else 1.
+//                         calib isint=1 sets round_estimates.
 //   Middlebury 2005/2006  <scene>/view1.png view5.png [disp1.png] [disp5.png] [dmin.txt]
 //                         [drange.txt]. GT is 8-bit, value / scale with the scale told by the
 //                         image width: >= 1000 px full size (1), >= 550 half (2), else third (3).
@@ -115,6 +120,11 @@ struct SceneRef {
   int min_disparity = 0;           // search range [min, max), from calib/info/defaults (see top)
   int max_disparity = 0;
   float dmin_offset = 0.0f;        // Middlebury 2005/2006 dmin.txt (not applied), else 0
+  // Middlebury 2014: full-resolution pixels per pixel of these images (MiddEval3 F 1, H 2, Q 4);
+  // the website scores errors in full-resolution pixels, so figures are multiplied by it. 1 else.
+  int full_resolution_scale = 1;
+  // Middlebury 2014 calib.txt isint=1: GT of integer precision, estimates rounded before scoring.
+  bool round_estimates = false;
 };
 
 // A loaded scene in canonical form.
@@ -126,6 +136,9 @@ struct Scene {
   cv::Mat nonoccluded;      // CV_8UC1: 255 = non-occluded, 0 = occluded (or no GT); empty = unknown
   cv::Mat discontinuities;  // CV_8UC1: 255 = near a depth discontinuity; empty = unknown
   cv::Mat object_map;       // KITTI 2015 obj_map as stored (CV_8UC1, 0 = background); empty if none
+  // KITTI disp_noc / disp_noc_0 values (the devkits score the nonoccluded figures against them);
+  // empty for other encodings.
+  DisparityMap ground_truth_nonoccluded;
   // Search range [min, max); max is clamped to the image width so the frame always validates.
   int min_disparity = 0, max_disparity = 0;
   metrics::Semantics semantics = metrics::Semantics::kMiddlebury;
@@ -159,9 +172,11 @@ StereoFrame MakeFrame(const Scene& scene);
 // What metrics::Evaluate needs to score an estimate of this scene by its benchmark's rules:
 //   metrics::Evaluate(frame.disparity, scene.ground_truth, EvaluationMasksOf(scene),
 //                     MetricsOptionsOf(scene));
-// Masks: the scene's nonoccluded mask and KITTI object map (empty when unknown). Options: the
+// Masks: the scene's nonoccluded mask, KITTI object map and KITTI disp_noc values (empty when
+// unknown). Options: the
 // scene's semantics; for kMiddlebury the estimate clipping bound is the scene's max_disparity
-// (calib ndisp for Middlebury 2014). Bad-pixel thresholds keep metrics' defaults.
+// (calib ndisp for Middlebury 2014); error_scale = ref.full_resolution_scale and
+// round_estimates = ref.round_estimates (MiddEval3). Bad-pixel thresholds keep metrics' defaults.
 metrics::EvaluationMasks EvaluationMasksOf(const Scene& scene);
 metrics::MetricsOptions MetricsOptionsOf(const Scene& scene);
 
