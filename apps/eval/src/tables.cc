@@ -17,13 +17,18 @@ std::string Cell(double v) {
   return buffer;
 }
 
-// Metric columns of one dataset, in first-seen order.
+// Metric columns of one dataset in the scenes' order: a column first seen in a later scene
+// goes right after the column that precedes it there (e.g. KITTI 2012's Out2_noc before
+// Out2_all even when the first frame has no disp_noc).
 std::vector<std::string> Columns(const EvalRun& run, const std::string& dataset) {
   std::vector<std::string> columns;
   for (const SceneResult& r : run.results) {
     if (r.dataset != dataset) continue;
+    auto insert_at = columns.begin();
     for (const auto& m : r.metrics) {
-      if (std::find(columns.begin(), columns.end(), m.first) == columns.end()) columns.push_back(m.first);
+      auto found = std::find(columns.begin(), columns.end(), m.first);
+      if (found == columns.end()) found = columns.insert(insert_at, m.first);
+      insert_at = found + 1;
     }
   }
   columns.push_back("time_s");
@@ -33,6 +38,23 @@ std::vector<std::string> Columns(const EvalRun& run, const std::string& dataset)
 std::string Lookup(const std::vector<std::pair<std::string, double>>& metrics, const std::string& name) {
   for (const auto& m : metrics) if (m.first == name) return Cell(m.second);
   return "-";
+}
+
+// The benchmark's own conventions, printed under a dataset's heading ("" = none to state).
+std::string DatasetNote(const std::string& dataset) {
+  if (dataset == "middlebury2014") {
+    return "bad-t, avgerr and rms in full-resolution pixels, as on the MiddEval3 website: errors at H are "
+           "x2, at Q x4 (trainingQ bad2.0 = error > 0.5 Q px); invalid estimates count as bad, not in avgerr/rms.";
+  }
+  if (dataset == "kitti2012") {
+    return "KITTI 2012 devkit: OutN = % of GT pixels with error > N px (no 5% rule), Avg = mean error (px), "
+           "after the devkit's background interpolation; _noc = disp_noc pixels; D1_all = the KITTI 2015 rule.";
+  }
+  if (dataset == "kitti2015") {
+    return "KITTI 2015 devkit: D1 = % of GT pixels with error > 3 px and > 5% of the GT, after the devkit's "
+           "background interpolation; _noc = disp_noc_0 pixels; bg/fg by obj_map.";
+  }
+  return "";
 }
 
 std::string MarkdownRow(const std::vector<std::string>& cells) {
@@ -52,7 +74,8 @@ std::string Markdown(const EvalRun& run) {
     const std::vector<std::string> columns = Columns(run, dataset);
     std::vector<std::string> header = {"pipeline", "scene"};
     header.insert(header.end(), columns.begin(), columns.end());
-    out += "### " + dataset + ": per scene\n\n" + MarkdownRow(header);
+    const std::string note = DatasetNote(dataset);
+    out += "### " + dataset + ": per scene\n\n" + (note.empty() ? "" : note + "\n\n") + MarkdownRow(header);
     out += MarkdownRow(std::vector<std::string>(header.size(), "---"));
     for (const SceneResult& r : run.results) {
       if (r.dataset != dataset) continue;
