@@ -6,4 +6,11 @@ if(TARGET stereo AND TARGET stereo::eval)
   target_compile_definitions(apps_cli_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>")
   add_dependencies(apps_cli_test stereo)
   stereo_add_test(apps_eval_test SOURCES eval_test.cc LIBS stereo::eval stereo::core)
+  stereo_add_test(apps_eval_score_test SOURCES eval_score_test.cc LIBS stereo::eval stereo::datasets stereo::core)
+  # stereo eval on ../shared/data vs the figures audited against the official devkits.
+  stereo_add_test(apps_eval_golden_test SOURCES eval_golden_test.cc cli_test_util.cc
+                  LIBS stereo::stages stereo::datasets stereo::core)
+  target_compile_definitions(apps_eval_golden_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>"
+                             STEREO_EVAL_GOLDEN="${PROJECT_SOURCE_DIR}/tests/data/metrics/eval_golden.json")
+  add_dependencies(apps_eval_golden_test stereo)
 endif()

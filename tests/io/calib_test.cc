@@ -48,6 +48,25 @@ TEST_F(CalibTest, DoffsFollowsFromCam1WhenAbsent) {
   EXPECT_FALSE(c.has_vmin_vmax);
 }
 
+TEST_F(CalibTest, IsintIsABooleanDefaultingToFalse) {
+  const std::string base = "cam0=[1 0 0; 0 1 0; 0 0 1]\nbaseline=1\n";
+  WriteRaw(Path("calib.txt"), base);
+  EXPECT_FALSE(ReadMiddleburyCalib(Path("calib.txt")).isint);
+  WriteRaw(Path("calib.txt"), base + "isint=0\n");
+  EXPECT_FALSE(ReadMiddleburyCalib(Path("calib.txt")).isint);
+  WriteRaw(Path("calib.txt"), base + "isint=1\n");
+  EXPECT_TRUE(ReadMiddleburyCalib(Path("calib.txt")).isint);
+  for (const char* bad : {"isint=2\n", "isint=-1\n", "isint=yes\n"}) {
+    WriteRaw(Path("calib.txt"), base + bad);
+    try {
+      ReadMiddleburyCalib(Path("calib.txt"));
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find("isint"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST_F(CalibTest, ErrorsNameTheKeyAndLine) {
   struct Case { std::string text; std::string needle; };
   const std::vector<Case> cases = {
