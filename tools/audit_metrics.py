@@ -252,13 +252,13 @@ def main():
     rows, failures, explained = [], 0, 0
     worst = {spec: 0.0 for spec in specs}  # largest |difference| per pipeline
     golden = {"format": "stereo-eval-golden", "version": 1, "pipeline": specs[0],
-              "data": ["kitti2012", "kitti2015", "middlebury2014"], "tolerance": 0.005, "scenes": {}}
+              "data": ["kitti2012", "kitti2015", "middlebury2014"], "tolerance": 0.005, "scenes": []}
     for result in doc["results"]:
         scene, dataset, pipeline = result["scene"], result["dataset"], result["pipeline"]
         label = safe_label(pipeline)
         ours = {k: float(v) for k, v in result["metrics"].items()}
         if pipeline == specs[0]:
-            golden["scenes"][scene] = ours
+            golden["scenes"].append({"scene": scene, "metrics": ours})
         if dataset in ("kitti2012", "kitti2015"):
             frame = scene.split("/")[-1]
             est = os.path.join(out_dir, label, "kitti2012" if dataset == "kitti2012" else "", "disp_0", frame + ".png")
@@ -324,7 +324,10 @@ def main():
             f.write(table)
     if args.golden:
         with open(args.golden, "w") as f:
-            json.dump(golden, f, indent=1, sort_keys=True)
+            # NaN / INF as the strings stereo eval writes (OpenCV's JSON reader has no NaN).
+            text = json.dumps(golden, indent=1, sort_keys=True)
+            text = text.replace("NaN", '"nan"').replace("-Infinity", '"-inf"').replace("Infinity", '"inf"')
+            f.write(text)
             f.write("\n")
     return 1 if failures else 0
 
