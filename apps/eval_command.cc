@@ -50,7 +50,9 @@ int RunEval(int argc, char** argv) {
                    "Runs every pipeline on every scene found under the data folders (a scene, a dataset or a tree\n"
                    "such as a whole data folder), scores each with the metrics of its benchmark and prints a\n"
                    "per-scene table and a per-dataset summary (mean over scenes):\n"
-                   "  Middlebury: bad2.0_noc, bad2.0_all, avgerr, rms, invalid   KITTI: D1_all, D1_noc, EPE, density\n"
+                   "  Middlebury: bad2.0_noc, bad2.0_all, avgerr, rms, invalid (2014: full-resolution pixels)\n"
+                   "  KITTI 2012: Out2..Out5 _noc/_all, Avg_noc, Avg_all, density, D1_all\n"
+                   "  KITTI 2015: D1_all, D1_noc, D1_bg, D1_fg, EPE, density\n"
                    "  ETH3D: bad1.0_noc, bad1.0_all, EPE                         SceneFlow: EPE, bad1, bad3, invalid\n"
                    "plus time_s per scene. Progress goes to stderr (a bar on a terminal, else one line per scene).");
   flags.String("", "--data", &data, "DIR[,DIR...]", "data folders, comma-separated");

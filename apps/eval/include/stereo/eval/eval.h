@@ -10,9 +10,15 @@
 // Metrics per dataset (stereo::metrics semantics in parentheses; all in percent except errors):
 //   Middlebury 2001-2014 (kMiddlebury, estimates clipped to the search range):
 //       bad2.0_noc, bad2.0_all (error > 2 px or no estimate), avgerr, rms (over valid estimates,
-//       all pixels), invalid (% of GT pixels without estimate)
-//   KITTI 2012/2015 (kKitti, devkit background interpolation): D1_all, D1_noc, EPE (all),
-//       density (% of GT pixels with an original estimate)
+//       all pixels), invalid (% of GT pixels without estimate). Middlebury 2014: errors and
+//       thresholds in full-resolution pixels like the MiddEval3 website (SceneRef::
+//       full_resolution_scale: H x2, Q x4), estimates rounded when calib.txt says isint=1.
+//   KITTI 2012 (kKitti, devkit background interpolation; the devkit's names): Out2..Out5_noc /
+//       _all (error > 2..5 px, no 5% rule), Avg_noc, Avg_all (mean error), density (% of GT
+//       pixels with an original estimate), D1_all (the 2015 rule, for comparison)
+//   KITTI 2015 (kKitti): D1_all, D1_noc, D1_bg, D1_fg (background / foreground by obj_map),
+//       EPE (all), density
+//   _noc figures of both KITTIs are scored against disp_noc's own values, as the devkits do.
 //   ETH3D (kMiddlebury, no clipping): bad1.0_noc, bad1.0_all, EPE (all, valid estimates)
 //   SceneFlow (kPlain: valid estimates only): EPE, bad1, bad3 (all pixels), invalid
 // `_noc` figures appear only when the scene has a non-occlusion mask. Scenes without ground truth
