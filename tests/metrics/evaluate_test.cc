@@ -307,6 +307,13 @@ TEST(EvaluateValidation, RejectsBadInputs) {
   EvaluationMasks wrong_type;
   wrong_type.object_map = cv::Mat(3, 4, CV_32FC1, cv::Scalar(1));
   EXPECT_THROW(Evaluate(est, gt, wrong_type, options), InvalidArgument);
+  EvaluationMasks noc_gt_without_mask;  // a nonoccluded GT needs the mask it belongs to
+  noc_gt_without_mask.nonoccluded_ground_truth = gt;
+  EXPECT_THROW(Evaluate(est, gt, noc_gt_without_mask, options), InvalidArgument);
+  EvaluationMasks noc_gt_wrong_size;
+  noc_gt_wrong_size.nonoccluded = cv::Mat(3, 4, CV_8UC1, cv::Scalar(255));
+  noc_gt_wrong_size.nonoccluded_ground_truth = MapOf({{1, 2}});
+  EXPECT_THROW(Evaluate(est, gt, noc_gt_wrong_size, options), InvalidArgument);
   options.bad_thresholds = {1.0f, 0.0f};
   EXPECT_FALSE(options.IsValid(&error));
   EXPECT_NE(error.find("0"), std::string::npos);
