@@ -22,7 +22,9 @@ which #include the devkits' own scoring functions unchanged):
               Avg_all/_noc, density. D1_all from the 2015 devkit's D1 rule on the same frame.
   KITTI 2015  disparityErrorsOutlier of evaluate_scene_flow.cpp: D1_all, D1_noc (disp_noc_0),
               D1_bg / D1_fg (obj_map; without one every pixel is background), density. EPE from
-              the 2012 devkit's disparityErrorsAverage (the 2015 devkit reports no EPE).
+              the 2012 devkit's disparityErrorsAverage (the 2015 devkit reports no EPE). The
+              shared frames have neither disp_noc_0 nor obj_map, so the audit also scores a copy
+              ("kitti2015/generated/...") with generated ones (make_generated_kitti2015).
   Middlebury  evaldisp (MiddEval3 SDK) with the scene's calib ndisp and isint, as runeval calls
    2014       it: bad2.0_all/_noc = its "totbad" (bad + invalid) without / with mask0nocc.png,
               avgerr = its avgErr, invalid = its "invalid". The MiddEval3 website reports H and Q
@@ -163,6 +165,32 @@ def middlebury_official(tools, scene_dir, est_path, scale):
     return figures, sources
 
 
+def make_generated_kitti2015(data, work):
+    """A KITTI 2015 split "generated" with the shared frames plus what the shared data lacks: an
+    obj_map (foreground = GT nearer than the frame's median GT disparity) and a disp_noc_0 (disp_occ_0
+    without its left eighth, and every 7th pixel 1/256 px further, since the real disp_noc values
+    differ slightly from disp_occ), so that D1_noc / D1_bg / D1_fg are audited too."""
+    src = os.path.join(data, "kitti2015", "training")
+    dst = os.path.join(work, "generated", "kitti2015", "generated")
+    for sub in ("image_2", "image_3", "disp_occ_0", "disp_noc_0", "obj_map"):
+        os.makedirs(os.path.join(dst, sub), exist_ok=True)
+    for name in sorted(os.listdir(os.path.join(src, "disp_occ_0"))):
+        for sub in ("image_2", "image_3", "disp_occ_0"):
+            link = os.path.join(dst, sub, name)
+            if not os.path.exists(link):
+                os.symlink(os.path.join(src, sub, name), link)
+        occ = np.asarray(Image.open(os.path.join(src, "disp_occ_0", name))).astype(np.int64)
+        valid = occ > 0
+        obj = (valid & (occ > np.median(occ[valid]))).astype(np.uint8)
+        Image.fromarray(obj).save(os.path.join(dst, "obj_map", name))
+        noc = occ.copy()
+        noc[:, : occ.shape[1] // 8] = 0
+        rows, cols = np.indices(occ.shape)
+        noc[(noc > 0) & ((rows * occ.shape[1] + cols) % 7 == 0)] += 1
+        Image.fromarray(noc.astype(np.uint16)).save(os.path.join(dst, "disp_noc_0", name))
+    return os.path.dirname(dst)
+
+
 def kitti_frame_files(data_root, scene, kind):
     split, frame = scene.split("/")[1], scene.split("/")[2]
     base = os.path.join(data_root, kind, split)
@@ -247,7 +275,8 @@ def main():
     tools = build_tools(args, work)
     out_dir = os.path.join(work, "out")
     specs = args.pipeline or DEFAULT_SPECS
-    doc = json.loads(run([args.stereo, "eval", "--data", ",".join(roots), "-p", ",".join(specs),
+    generated = make_generated_kitti2015(data, work)
+    doc = json.loads(run([args.stereo, "eval", "--data", ",".join(roots + [generated]), "-p", ",".join(specs),
                           "--threads", "2", "--json", "--out", out_dir]))
     rows, failures, explained = [], 0, 0
     worst = {spec: 0.0 for spec in specs}  # largest |difference| per pipeline
@@ -257,12 +286,14 @@ def main():
         scene, dataset, pipeline = result["scene"], result["dataset"], result["pipeline"]
         label = safe_label(pipeline)
         ours = {k: float(v) for k, v in result["metrics"].items()}
-        if pipeline == specs[0]:
+        is_generated = scene.split("/")[1] == "generated"
+        if pipeline == specs[0] and not is_generated:  # the CI test sees ../shared/data only
             golden["scenes"].append({"scene": scene, "metrics": ours})
         if dataset in ("kitti2012", "kitti2015"):
             frame = scene.split("/")[-1]
+            # (generated/<frame> and training/<frame> share this file: same images, same output)
             est = os.path.join(out_dir, label, "kitti2012" if dataset == "kitti2012" else "", "disp_0", frame + ".png")
-            files = kitti_frame_files(data, scene, dataset)
+            files = kitti_frame_files(os.path.join(work, "generated") if is_generated else data, scene, dataset)
             ipol = os.path.join(work, f"ipol_{label}_{dataset}_{frame}.png")
             official, sources = kitti_official(tools, files, est, dataset, ipol)
         elif dataset == "middlebury2014":
