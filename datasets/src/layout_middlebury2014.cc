@@ -24,7 +24,11 @@ int FullResolutionScale(const std::string& split, const fs::path& im0, const io:
   }
   if (calib.width <= 0) return 1;
   int width = 0, height = 0;
-  PngSize(im0, &width, &height);
+  try {
+    PngSize(im0, &width, &height);
+  } catch (const Error&) {
+    return 1;  // a damaged im0.png is reported by LoadScene, with the file's name
+  }
   for (int scale : {2, 4}) {
     // MiddEval3 sizes are the full size divided and rounded down or to nearest.
     if (width > 0 && std::abs(calib.width - scale * width) < scale) return scale;
