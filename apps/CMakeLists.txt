@@ -2,7 +2,7 @@
 # (stereo::eval) and the `stereo` binary.
 
 stereo_add_library(NAME stereo_stages ALIAS stages
-  SOURCES builtin/src/builtin.cc
+  SOURCES builtin/src/builtin.cc builtin/src/match.cc
   DEPS stereo::core stereo::census stereo::aggregation stereo::refine)
 target_include_directories(stereo_stages PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/builtin/include>)
@@ -19,6 +19,7 @@ set(STEREO_CLI_SOURCES
   main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc eval_command.cc)
 add_executable(stereo ${STEREO_CLI_SOURCES})
 target_include_directories(stereo PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(stereo PRIVATE STEREO_VERSION="${PROJECT_VERSION}")
 target_link_libraries(stereo PRIVATE stereo::stages stereo::eval stereo::core ${OpenCV_LIBS})
 option(STEREO_CLI_BENCH_NN "Link stereo::nn_bench into the stereo CLI for `stereo bench-nn`" ON)
 if(STEREO_CLI_BENCH_NN AND TARGET stereo::nn_bench)

@@ -8,6 +8,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "cli_util.h"
+#include "stereo/stages/builtin.h"
 #include "commands.h"
 #include "flags.h"
 #include "stereo/core/cost_volume.h"
@@ -44,7 +45,7 @@ int RunBench(int argc, char** argv) {
   std::optional<int> min_disp, max_disp;
   int runs = 5, threads = -1;
   bool json = false, no_baseline = false;
-  FlagParser flags("bench", "LEFT RIGHT -p SPEC [flags]",
+  FlagParser flags("bench", "LEFT RIGHT [-p SPEC] [flags]",
                    "Times a pipeline and OpenCV's cv::StereoSGBM (MODE_SGBM_3WAY and MODE_HH, block 5, P1/P2 =\n"
                    "8/32 * channels * 25, same range rounded up to a multiple of 16 as SGBM requires) on the same\n"
                    "pair, alternating runs. Prints median wall ms, ms per megapixel-disparity, peak RSS per\n"
@@ -62,6 +63,10 @@ int RunBench(int argc, char** argv) {
   flags.Bool("--no-baseline", &no_baseline, "time only the pipeline");
   if (!flags.Parse(argc, argv)) return 0;
   if (runs < 1 || runs > 1000) throw UsageError("--runs: expected 1..1000, got " + std::to_string(runs));
+  if (flags.Given("--pipeline") && spec_argument.empty()) {
+    throw UsageError("-p: empty pipeline; omit -p for the default (" + DefaultPresetName() + ") or see `stereo presets`");
+  }
+  threads = CheckThreads(threads, json);
 
   const PipelineSpec spec = ResolveSpecArgument(spec_argument);
   Pipeline pipeline = BuildPipeline(spec, StageRegistry::Global());

@@ -1,6 +1,7 @@
 #include "cli_util.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cctype>
 #include <cerrno>
 #include <cstdio>
@@ -10,6 +11,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <tbb/info.h>
+
+#include "flags.h"
 #include "stereo/core/error.h"
 #include "stereo/stages/builtin.h"
 
@@ -130,6 +134,113 @@ void MakeDirectories(const std::string& path) {
     start = slash + 1;
   }
 }
+
+namespace {
+
+// "a/./b//c" -> "a/b/c"; relative paths are made absolute against the working directory.
+std::string NormalPath(const std::string& path) {
+  std::string full = path;
+  if (full.empty() || full[0] != '/') {
+    char cwd[4096];
+    if (getcwd(cwd, sizeof(cwd)) != nullptr) full = std::string(cwd) + "/" + full;
+  }
+  std::vector<std::string> parts;
+  size_t start = 0;
+  while (start <= full.size()) {
+    size_t slash = full.find('/', start);
+    if (slash == std::string::npos) slash = full.size();
+    const std::string part = full.substr(start, slash - start);
+    if (part == "..") {
+      if (!parts.empty()) parts.pop_back();
+    } else if (!part.empty() && part != ".") {
+      parts.push_back(part);
+    }
+    start = slash + 1;
+  }
+  std::string out;
+  for (const std::string& part : parts) out += "/" + part;
+  return out.empty() ? "/" : out;
+}
+
+bool SameFile(const std::string& a, const std::string& b) {
+  if (NormalPath(a) == NormalPath(b)) return true;
+  struct stat sa {}, sb {};
+  return stat(a.c_str(), &sa) == 0 && stat(b.c_str(), &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+}
+
+}  // namespace
+
+void CheckDistinctPaths(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs) {
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    if (outputs[i].second.empty()) continue;
+    for (const NamedPath& input : inputs) {
+      if (!input.second.empty() && SameFile(outputs[i].second, input.second)) {
+        throw UsageError(outputs[i].first + " '" + outputs[i].second + "' is the " + input.first +
+                         " input: writing it would overwrite that file; choose another output path");
+      }
+    }
+    for (size_t j = 0; j < i; ++j) {
+      if (!outputs[j].second.empty() && SameFile(outputs[i].second, outputs[j].second)) {
+        throw UsageError(outputs[j].first + " and " + outputs[i].first + " both name '" + outputs[i].second +
+                         "': one output would overwrite the other; give them different paths");
+      }
+    }
+  }
+}
+
+int CheckThreads(int requested, bool quiet) {
+  const int cores = tbb::info::default_concurrency();
+  if (requested == 0 || requested < -1) {
+    throw UsageError("--threads: expected -1 (all cores) or a count from 1 (this machine has " + std::to_string(cores) +
+                     " cores), got " + std::to_string(requested));
+  }
+  if (requested > cores) {
+    if (!quiet) {
+      std::fprintf(stderr, "note: --threads %d is more than the %d cores available; using %d\n", requested, cores,
+                   cores);
+    }
+    return cores;
+  }
+  return requested;
+}
+
+namespace {
+double NowSeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+ProgressBar::ProgressBar(std::string label, bool enabled)
+    : label_(std::move(label)), active_(enabled && isatty(fileno(stderr)) != 0), start_s_(NowSeconds()) {}
+
+ProgressBar::~ProgressBar() { Finish(); }
+
+std::function<void(double)> ProgressBar::callback() {
+  if (!active_) return {};
+  return [this](double fraction) { Draw(fraction); };
+}
+
+void ProgressBar::Draw(double fraction) {
+  const double now = NowSeconds();
+  if (now - last_draw_s_ < 0.1 && fraction < 1.0) return;
+  last_draw_s_ = now;
+  const int width = 30;
+  const double f = std::min(1.0, std::max(0.0, fraction));
+  const int filled = static_cast<int>(width * f);
+  std::fprintf(stderr, "\r%s [%s%s] %3d%%  %.1f s", label_.c_str(), std::string(filled, '#').c_str(),
+               std::string(width - filled, ' ').c_str(), static_cast<int>(100.0 * f + 0.5), now - start_s_);
+  std::fflush(stderr);
+  drawn_ = true;
+}
+
+void ProgressBar::Finish() {
+  if (!drawn_) return;
+  std::fprintf(stderr, "\r%s\r", std::string(label_.size() + 50, ' ').c_str());
+  std::fflush(stderr);
+  drawn_ = false;
+}
+
+int EffectiveThreads(int checked) { return checked > 0 ? checked : tbb::info::default_concurrency(); }
 
 PipelineSpec ResolveSpecArgument(const std::string& argument) {
   RegisterBuiltinStages();

@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <functional>
 #include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,36 @@ void WriteOutputs(const std::vector<OutputWrite>& writes);
 void CheckCreatableDirectory(const std::string& path, const std::string& flag);
 // Creates `path` and its parents (like mkdir -p); throws IoError naming the path.
 void MakeDirectories(const std::string& path);
+
+// Throws UsageError when two of `outputs`, or an output and one of `inputs`, name the same file
+// (same path after normalisation, or the same existing file through another path), e.g.
+// "-o 'left.png' is the LEFT input: writing it would overwrite the image". Entries are
+// (flag or argument name, path); empty paths are skipped.
+using NamedPath = std::pair<std::string, std::string>;
+void CheckDistinctPaths(const std::vector<NamedPath>& outputs, const std::vector<NamedPath>& inputs);
+
+// The one --threads rule of every command: -1 = all cores, else 1..; 0 and other negatives are a
+// UsageError. A count above the cores available is lowered to them, with a note on stderr unless
+// `quiet`. Returns the count to use (-1 stays -1); EffectiveThreads() is what runs.
+int CheckThreads(int requested, bool quiet);
+int EffectiveThreads(int checked);
+
+// A progress bar on stderr for Context::progress, drawn only when stderr is a terminal and
+// `enabled` (so nothing appears with --quiet or when piped), at most every 100 ms. Finish()
+// clears the line.
+class ProgressBar {
+ public:
+  ProgressBar(std::string label, bool enabled);
+  ~ProgressBar();
+  std::function<void(double fraction)> callback();  // empty when the bar is off
+  void Finish();
+
+ private:
+  void Draw(double fraction);
+  std::string label_;
+  bool active_ = false, drawn_ = false;
+  double last_draw_s_ = -1.0, start_s_ = 0.0;
+};
 
 // Lower-case extension with the dot ("" if none).
 std::string FileExtension(const std::string& path);

@@ -61,9 +61,10 @@ int RunEval(int argc, char** argv) {
   flags.Bool("--csv", &csv, "print CSV (table,dataset,pipeline,scene,metric,value) instead of markdown");
   flags.Bool("--json", &json, "print JSON (the results document plus a summary) instead of markdown");
   flags.String("", "--out", &out_dir, "DIR",
-               "save disparities in submission layouts: Middlebury DIR/<pipeline>/<scene>/disp0<pipeline>.pfm +\n"
-               "                          time<pipeline>.txt, KITTI DIR/<pipeline>/disp_0/<frame>.png, ETH3D\n"
-               "                          DIR/<pipeline>/low_res_two_view/<scene>.pfm + .txt");
+               "save disparities in submission layouts under DIR/<pipeline>/: Middlebury\n"
+               "                          <scene>/disp0<pipeline>.pfm + time<pipeline>.txt, KITTI 2015 disp_0/<frame>.png,\n"
+               "                          KITTI 2012 kitti2012/disp_0/<frame>.png, ETH3D low_res_two_view/<scene>.pfm + .txt,\n"
+               "                          SceneFlow sceneflow/<scene>.pfm");
   flags.String("", "--shard", &shard_text, "i/n", "evaluate only the scenes whose index (in sorted order) % n == i");
   flags.String("", "--merge", &merge_text, "FILE[,FILE...]", "combine results files (from --results) into one table; no run");
   flags.String("", "--results", &results_path, "FILE.json",
@@ -72,6 +73,10 @@ int RunEval(int argc, char** argv) {
   flags.Bytes("--max-memory", &max_memory, "per-stage buffer budget (k/M/G suffixes); 0 = no limit");
   flags.String("", "--weights", &weights, "FILE", "weights file for learned stages");
   if (!flags.Parse(argc, argv)) return 0;
+  if (flags.Given("--pipeline") && specs_text.empty()) {
+    throw UsageError("-p: empty pipeline; omit -p for the default (" + DefaultPresetName() + ") or see `stereo presets`");
+  }
+  threads = CheckThreads(threads, false);
   if (csv && json) throw UsageError("--csv and --json exclude each other");
   const eval::TableFormat format = csv ? eval::TableFormat::kCsv : json ? eval::TableFormat::kJson
                                                                        : eval::TableFormat::kMarkdown;
@@ -118,12 +123,23 @@ int RunEval(int argc, char** argv) {
     CheckCreatableDirectory(out_dir, "--out");
     options.out_dir = out_dir;
   }
-  if (!results_path.empty() && FileExists(results_path)) options.previous = eval::ReadResultsFile(results_path);
+  if (!results_path.empty() && FileExists(results_path)) {
+    options.previous = eval::ReadResultsFile(results_path);
+    const eval::PreviousResults previous = eval::CheckPrevious(options);
+    if (previous.stale > 0) {
+      std::fprintf(stderr,
+                   "note: %zu result(s) in '%s' were made with another spec, other weights or another range; "
+                   "running them again\n",
+                   previous.stale, results_path.c_str());
+    }
+    options.previous = previous.usable;
+  }
 
   // Progress and partial results after every scene.
   const bool tty = isatty(fileno(stderr)) != 0;
   const auto start = std::chrono::steady_clock::now();
   eval::EvalRun so_far;
+  so_far.weights_hash = eval::WeightsHash(weights);
   for (const PipelineSpec& p : options.pipelines) {
     so_far.pipelines.push_back(p.name);
     so_far.specs.push_back(p.ToString());

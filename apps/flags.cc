@@ -87,7 +87,10 @@ const FlagParser::Flag* FlagParser::FindFlag(const std::string& name) const {
   return nullptr;
 }
 
+bool FlagParser::Given(const std::string& long_name) const { return given_.count(long_name) > 0; }
+
 bool FlagParser::Parse(int argc, char** argv) {
+  given_.clear();
   size_t next_positional = 0;
   bool only_positionals = false;
   for (int i = 1; i < argc; ++i) {
@@ -121,6 +124,7 @@ bool FlagParser::Parse(int argc, char** argv) {
     }
     if (!flag->takes_value) {
       if (has_inline_value) throw UsageError("stereo " + command_ + ": " + arg + " takes no value");
+      given_[flag->long_name] = "";
       flag->set(arg, "");
       continue;
     }
@@ -130,6 +134,16 @@ bool FlagParser::Parse(int argc, char** argv) {
       }
       value = argv[++i];
     }
+    // A repeated flag would silently keep only its last value: refuse it (lists are one value).
+    const auto earlier = given_.find(flag->long_name);
+    if (earlier != given_.end()) {
+      throw UsageError("stereo " + command_ + ": " + flag->long_name + " given twice ('" + earlier->second +
+                       "', then '" + value + "'); give it once" +
+                       (flag->metavar.find("[,") != std::string::npos
+                            ? " with a comma-separated list, e.g. " + flag->long_name + " " + earlier->second + "," + value
+                            : std::string()));
+    }
+    given_[flag->long_name] = value;
     flag->set(arg, value);
   }
   for (size_t p = next_positional; p < positionals_.size(); ++p) {

@@ -16,6 +16,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -52,7 +53,11 @@ class FlagParser {
   void Positional(const std::string& name, std::string* value, const std::string& help, bool required = true);
 
   // argv[0] is the subcommand name. Returns false after printing --help to stdout.
+  // A flag that takes a value may be given once: a repeat is a UsageError naming both values.
   bool Parse(int argc, char** argv);
+  // Whether the flag (by long name, e.g. "--pipeline") was on the command line, even with an
+  // empty value.
+  bool Given(const std::string& long_name) const;
   std::string Help() const;
 
  private:
@@ -72,6 +77,7 @@ class FlagParser {
   std::string command_, usage_, description_;
   std::vector<Flag> flags_;
   std::vector<Arg> positionals_;
+  std::map<std::string, std::string> given_;  // long name -> value as given
 };
 
 }  // namespace stereo::cli

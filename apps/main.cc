@@ -25,6 +25,9 @@ constexpr const char* kUsage =
     "  viz       DISP: colour map (and error map against ground truth)\n"
     "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
     "  bench-nn  time the CNN kernels\n"
+    "  help      COMMAND: the flags of one command (= stereo COMMAND --help)\n"
+    "\n"
+    "stereo --version prints the version.\n"
     "\n"
     "exit status: 0 success, 1 error (bad input file, option or spec), 2 command-line mistake\n";
 
@@ -54,11 +57,23 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string command = argv[1];
-  if (command == "--help" || command == "-h" || command == "help") {
-    std::fputs(kUsage, stdout);
+  if (command == "--version" || command == "version") {
+    std::printf("stereo %s\n", STEREO_VERSION);
     return 0;
   }
+  if (command == "--help" || command == "-h" || command == "help") {
+    if (argc < 3) {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+  }
   try {
+    if (command == "help" || command == "--help" || command == "-h") {
+      // `stereo help match` = `stereo match --help`.
+      char help_flag[] = "--help";
+      char* help_argv[] = {argv[2], help_flag, nullptr};
+      return Dispatch(argv[2], 2, help_argv);
+    }
     return Dispatch(command, argc - 1, argv + 1);
   } catch (const stereo::cli::UsageError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

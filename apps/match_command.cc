@@ -11,6 +11,8 @@
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/tiling.h"
+#include "stereo/stages/builtin.h"
+#include "stereo/stages/match.h"
 
 namespace stereo::cli {
 
@@ -47,6 +49,13 @@ int RunMatch(int argc, char** argv) {
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (results do not depend on it)");
   flags.Bool("--quiet", &quiet, "print nothing but errors");
   if (!flags.Parse(argc, argv)) return 0;
+  if (flags.Given("--pipeline") && spec_argument.empty()) {
+    throw UsageError("-p: empty pipeline; omit -p for the default (" + DefaultPresetName() + ") or see `stereo presets`");
+  }
+  if (flags.Given("--tile-overlap") && tile.empty()) {
+    throw UsageError("--tile-overlap applies only with --tile (auto or a row count); add --tile or drop it");
+  }
+  threads = CheckThreads(threads, quiet);
 
   // 1. The pipeline and the range (no file touched yet).
   const PipelineSpec spec = ResolveSpecArgument(spec_argument);
@@ -64,8 +73,9 @@ int RunMatch(int argc, char** argv) {
     }
   }
   if (!color.empty()) CheckOutputPath(color, {".png"}, "--color");
+  CheckDistinctPaths({{"-o", output}, {"--color", color}},
+                     {{"LEFT", left_path}, {"RIGHT", right_path}, {"--weights", weights}});
   if (!weights.empty()) CheckWeightsFile(weights);
-  if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count, got " + std::to_string(threads));
   TilingOptions tiling;
   tiling.overlap_rows = tile_overlap;
   if (tile_overlap < 0) throw UsageError("--tile-overlap: expected rows >= 0, got " + std::to_string(tile_overlap));
@@ -79,13 +89,27 @@ int RunMatch(int argc, char** argv) {
   // 3. Inputs.
   frame.left = io::ReadImage(left_path);
   frame.right = io::ReadImage(right_path);
+  const int channels_before[2] = {frame.left.channels(), frame.right.channels()};
+  if (MatchChannels(&frame.left, &frame.right) && !quiet) {
+    std::fprintf(stderr, "note: %s is gray and %s is colour; matching both in gray\n",
+                 channels_before[0] == 1 ? "LEFT" : "RIGHT", channels_before[0] == 1 ? "RIGHT" : "LEFT");
+  }
   ValidateFrame(frame);
+  const bool default_range = !min_disp && !max_disp && !spec.min_disparity && !spec.max_disparity;
+  if (default_range && !quiet && frame.left.width() > 4 * frame.max_disparity) {
+    std::fprintf(stderr,
+                 "note: searching the default range [0, %d) on a %d px wide image; pass --max-disp for wider "
+                 "baselines (e.g. 192 for KITTI)\n",
+                 frame.max_disparity, frame.left.width());
+  }
 
   // 4. Run.
   Context context;
   context.num_threads = threads;
   context.max_memory_bytes = max_memory;
   context.weights_path = weights;
+  ProgressBar bar("match", !quiet);
+  context.progress = bar.callback();
   TilingReport tiled;
   if (tile.empty()) {
     try {
@@ -99,6 +123,7 @@ int RunMatch(int argc, char** argv) {
   } else {
     tiled = RunTiled(pipeline, context, &frame, tiling);
   }
+  bar.Finish();
   if (frame.disparity.empty()) throw Error("pipeline '" + spec.ToString() + "' left no disparity map");
 
   // 5. Outputs: render everything first, then write, so a failing encoder writes nothing.
@@ -115,7 +140,7 @@ int RunMatch(int argc, char** argv) {
   if (!quiet) {
     std::printf("pipeline  %s\n", spec.ToString().c_str());
     std::printf("image     %dx%d, %d channel(s); disparity range [%d, %d); %d thread(s)\n", frame.left.width(),
-                frame.left.height(), frame.left.channels(), frame.min_disparity, frame.max_disparity, NumThreads());
+                frame.left.height(), frame.left.channels(), frame.min_disparity, frame.max_disparity, EffectiveThreads(threads));
     if (!tile.empty()) {
       std::printf("tiling    %d band(s) of up to %d rows, %d overlap rows\n", tiled.num_bands, tiled.band_rows,
                   tiled.overlap_rows);
@@ -132,6 +157,7 @@ int RunMatch(int argc, char** argv) {
     std::printf("density   %.1f%% valid\n", 100.0 * frame.disparity.Density());
     if (!output.empty()) std::printf("wrote     %s\n", output.c_str());
     if (!color.empty()) std::printf("wrote     %s\n", color.c_str());
+    if (output.empty() && color.empty()) std::printf("wrote     nothing (no -o or --color given)\n");
   }
   return 0;
 }

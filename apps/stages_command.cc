@@ -1,4 +1,5 @@
 // stereo stages / stereo presets: listings generated from the registries.
+#include <algorithm>
 #include <cstdio>
 
 #include "commands.h"
@@ -19,17 +20,30 @@ int RunStages(int argc, char** argv) {
   RegisterBuiltinStages();
   const StageRegistry& registry = StageRegistry::Global();
   if (!only.empty() && registry.Find(only) == nullptr) registry.Create(only, {});  // throws with did-you-mean
+  auto type_text = [](const OptionInfo& o) {
+    std::string type = OptionTypeName(o.type);
+    if (o.type == OptionType::kChoice) {
+      type.clear();
+      for (const auto& c : o.choices) type += (type.empty() ? "" : "|") + c;
+    }
+    return type;
+  };
+  // Column widths from the longest entry of the listing, so long option names stay aligned.
+  int key_width = 14, type_width = 22, default_width = 10;
+  for (const StageInfo* info : registry.List()) {
+    if (!only.empty() && info->name != only) continue;
+    for (const OptionInfo& o : info->options) {
+      key_width = std::max(key_width, static_cast<int>(o.key.size()));
+      type_width = std::max(type_width, static_cast<int>(type_text(o).size()));
+      default_width = std::max(default_width, static_cast<int>(o.default_value.size()));
+    }
+  }
   for (const StageInfo* info : registry.List()) {
     if (!only.empty() && info->name != only) continue;
     std::printf("%s  [%s]  %s\n", info->name.c_str(), StageKindName(info->kind), info->help.c_str());
     for (const OptionInfo& o : info->options) {
-      std::string type = OptionTypeName(o.type);
-      if (o.type == OptionType::kChoice) {
-        type.clear();
-        for (const auto& c : o.choices) type += (type.empty() ? "" : "|") + c;
-      }
-      std::printf("    %-14s %-22s default %-10s %s\n", o.key.c_str(), type.c_str(), o.default_value.c_str(),
-                  o.help.c_str());
+      std::printf("    %-*s %-*s default %-*s %s\n", key_width, o.key.c_str(), type_width, type_text(o).c_str(),
+                  default_width, o.default_value.c_str(), o.help.c_str());
     }
   }
   return 0;

@@ -13,7 +13,7 @@ namespace stereo::cli {
 
 int RunViz(int argc, char** argv) {
   std::string disparity_path, gt_path, output, error_output;
-  std::string min_text, max_text, png_scale_text;
+  std::string min_text, max_text, png_scale_text, range_text = "map";
   FlagParser flags("viz", "DISP [flags]",
                    "Writes a colour-coded disparity map (jet-like from --min to --max, invalid = black). With\n"
                    "--gt it also writes an error map (|d - gt| from blue = good to red = bad, 2 px in the middle;\n"
@@ -26,6 +26,10 @@ int RunViz(int argc, char** argv) {
                "error map output (default with --gt and -o: OUT_error.png next to -o)");
   flags.String("", "--min", &min_text, "D", "disparity shown as the coldest colour (default: the map's minimum)");
   flags.String("", "--max", &max_text, "D", "disparity shown as the hottest colour (default: the map's maximum)");
+  flags.String("", "--range", &range_text, "map|gt|pN",
+               "colour range when --min/--max are not given: the map's min..max, the GT's min..max (needs\n"
+               "                          --gt), or the map's N-th..(100-N)-th percentiles (e.g. p2) so outliers do not\n"
+               "                          wash out the map");
   flags.String("", "--png-scale", &png_scale_text, "S", "divisor for 8-bit PNG disparities (Middlebury: 1..16)");
   if (!flags.Parse(argc, argv)) return 0;
 
@@ -43,6 +47,17 @@ int RunViz(int argc, char** argv) {
     throw UsageError("--max (" + max_text + ") must be greater than --min (" + min_text + ")");
   }
   if (output.empty() && gt_path.empty()) throw UsageError("nothing to do: give -o OUT.png and/or --gt GT");
+  float percentile = -1.0f;
+  if (range_text == "gt") {
+    if (gt_path.empty()) throw UsageError("--range gt needs --gt");
+  } else if (range_text.size() > 1 && range_text[0] == 'p') {
+    std::string error;
+    if (!ParseFloatOption(range_text.substr(1), &percentile, &error) || percentile < 0.0f || percentile >= 50.0f) {
+      throw UsageError("--range: expected map, gt or pN with 0 <= N < 50 (e.g. p2), got '" + range_text + "'");
+    }
+  } else if (range_text != "map") {
+    throw UsageError("--range: expected map, gt or pN with 0 <= N < 50 (e.g. p2), got '" + range_text + "'");
+  }
   if (!output.empty()) CheckOutputPath(output, {".png"}, "-o");
   if (error_output.empty() && !gt_path.empty() && !output.empty()) {
     error_output = output.substr(0, output.size() - 4) + "_error.png";
@@ -52,6 +67,7 @@ int RunViz(int argc, char** argv) {
     CheckOutputPath(error_output, {".png"}, "--error-map");
   }
 
+  CheckDistinctPaths({{"-o", output}, {"--error-map", error_output}}, {{"DISP", disparity_path}, {"--gt", gt_path}});
   const DisparityMap disparity = io::ReadDisparity(disparity_path, png_scale);
   DisparityMap gt;
   if (!gt_path.empty()) {
@@ -67,16 +83,22 @@ int RunViz(int argc, char** argv) {
   float lo = min_d, hi = max_d;
   if (min_text.empty() || max_text.empty()) {
     // An explicit loop: cv::compare-based NaN masks proved unreliable in this OpenCV build.
-    float vmin = 0.0f, vmax = 0.0f;
-    bool any = false;
-    for (int y = 0; y < disparity.height(); ++y) {
-      for (int x = 0; x < disparity.width(); ++x) {
-        const float d = disparity.at(y, x);
-        if (!DisparityMap::IsValid(d)) continue;
-        vmin = any ? std::min(vmin, d) : d;
-        vmax = any ? std::max(vmax, d) : d;
-        any = true;
+    const DisparityMap& source = range_text == "gt" ? gt : disparity;
+    std::vector<float> valid;
+    valid.reserve(static_cast<size_t>(source.width()) * source.height());
+    for (int y = 0; y < source.height(); ++y) {
+      for (int x = 0; x < source.width(); ++x) {
+        const float d = source.at(y, x);
+        if (DisparityMap::IsValid(d)) valid.push_back(d);
       }
+    }
+    float vmin = 0.0f, vmax = 0.0f;
+    if (!valid.empty()) {
+      std::sort(valid.begin(), valid.end());
+      const double p = percentile > 0.0f ? percentile / 100.0 : 0.0;
+      const size_t last = valid.size() - 1;
+      vmin = valid[static_cast<size_t>(p * last + 0.5)];
+      vmax = valid[last - static_cast<size_t>(p * last + 0.5)];
     }
     if (min_text.empty()) lo = vmin;
     if (max_text.empty()) hi = vmax;

@@ -139,6 +139,11 @@ bool DetectIm2Im6(const fs::path& dir, std::vector<SceneRef>* scenes) {
   ref.right = right.string();
   ref.ground_truth = gt.string();
   ref.ground_truth_right = FirstExisting(dir, {"disp6.png", "disp6.pgm"}).string();
+  // The v2 evaluation masks apply to the original names too (they describe the left view).
+  SetMask(dir, "nonocc.png", &ref.nonoccluded_mask);
+  if (!ref.nonoccluded_mask.empty()) ref.mask_encoding = MaskEncoding::kWhiteNonOccluded;
+  SetMask(dir, "all.png", &ref.evaluation_mask);
+  SetMask(dir, "disc.png", &ref.discontinuity_mask);
   scenes->push_back(ref);
   return true;
 }

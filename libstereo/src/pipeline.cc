@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <sstream>
@@ -105,7 +106,7 @@ void ValidateFrame(const StereoFrame& frame) {
   if (frame.num_disparities() > frame.left.width()) {
     throw InvalidArgument("disparity range of " + std::to_string(frame.num_disparities()) +
                           " levels is wider than the image (" + std::to_string(frame.left.width()) +
-                          " px); use a smaller --max-disp");
+                          " px); narrow the range (a smaller maximum disparity)");
   }
 }
 
@@ -114,10 +115,20 @@ void Pipeline::Run(const Context& context, StereoFrame* frame) {
   ValidateFrame(*frame);
   SetNumThreads(context.num_threads);
   timings_.clear();
-  for (const auto& stage : stages_) {
+  // Progress: stage i of n covers [i/n, (i+1)/n]; a stage's own reports are mapped into its share.
+  Context stage_context = context;
+  const double n = static_cast<double>(stages_.size());
+  for (size_t i = 0; i < stages_.size(); ++i) {
+    const auto& stage = stages_[i];
+    if (context.progress) {
+      stage_context.progress = [&context, i, n](double f) {
+        context.progress((static_cast<double>(i) + std::min(1.0, std::max(0.0, f))) / n);
+      };
+      context.progress(static_cast<double>(i) / n);
+    }
     const double cpu_start = ProcessCpuMs();
     const auto start = std::chrono::steady_clock::now();
-    stage->Run(context, frame);
+    stage->Run(stage_context, frame);
     const auto stop = std::chrono::steady_clock::now();
     StageTiming t;
     t.name = std::string(stage->name());
@@ -126,6 +137,7 @@ void Pipeline::Run(const Context& context, StereoFrame* frame) {
     t.peak_rss_bytes = PeakRssBytes();
     timings_.push_back(std::move(t));
   }
+  if (context.progress) context.progress(1.0);
 }
 
 std::string Pipeline::Describe() const {
@@ -138,7 +150,7 @@ void CheckMemoryBudget(const Context& context, size_t bytes, const std::string& 
   if (context.max_memory_bytes == 0 || bytes <= context.max_memory_bytes) return;
   throw ResourceError(what + " needs " + std::to_string(bytes) + " bytes but the memory budget is " +
                       std::to_string(context.max_memory_bytes) +
-                      " bytes (--max-memory); use a smaller disparity range or a smaller image/tile");
+                      " bytes; raise the budget, or use a smaller disparity range or a smaller image/tile");
 }
 
 }  // namespace stereo

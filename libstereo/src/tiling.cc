@@ -132,7 +132,7 @@ int AutoBandRows(int width, int height, int num_disparities, size_t max_memory_b
                         std::to_string(fit) + " rows of " + std::to_string(width) + "x" +
                         std::to_string(num_disparities) + " cost volume (" + std::to_string(per_row) +
                         " bytes per row), not even one band row plus 2 x " + std::to_string(overlap_rows) +
-                        " overlap rows; raise --max-memory or lower --tile-overlap");
+                        " overlap rows; raise the memory budget or lower the overlap");
   }
   return static_cast<int>(fit - overlap);
 }

@@ -6,4 +6,10 @@ if(TARGET stereo AND TARGET stereo::eval)
   target_compile_definitions(apps_cli_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>")
   add_dependencies(apps_cli_test stereo)
   stereo_add_test(apps_eval_test SOURCES eval_test.cc LIBS stereo::eval stereo::core)
+  stereo_add_test(apps_cli_fixes_test SOURCES cli_fixes_test.cc cli_test_util.cc
+                  LIBS stereo::stages stereo::datasets stereo::core)
+  target_compile_definitions(apps_cli_fixes_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>"
+                             STEREO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(apps_cli_fixes_test stereo)
+  stereo_add_test(apps_match_api_test SOURCES match_api_test.cc LIBS stereo::stages stereo::datasets stereo::core)
 endif()

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "fixture_tree.h"
 #include "stereo/core/error.h"
@@ -259,6 +260,33 @@ TEST_F(FixtureTree, OriginalMiddlebury2001And2003Names) {
     EXPECT_EQ(Differences(s.ground_truth, p.ground_truth), 0);
     EXPECT_EQ(Differences(s.ground_truth_right, p.ground_truth_right), 0);
   }
+}
+
+// Issue 16: the v2 masks next to the original im2/im6/disp2 names were ignored, so only the
+// all-pixels figures could be reported for such scenes.
+TEST(Discover, OriginalMiddlebury2003NamesReadTheV2MasksNextToThem) {
+  TempDir dir;
+  const SyntheticPair p = MakePair(57, 29, 3, 4, 50, 7);
+  const fs::path scene = WriteIm2Im6(dir.path(), p);
+  cv::imwrite((scene / "nonocc.png").string(), p.nonoccluded);
+  cv::Mat all(p.nonoccluded.size(), CV_8UC1, cv::Scalar(0));
+  all(cv::Rect(2, 2, all.cols - 4, all.rows - 4)).setTo(255);
+  cv::imwrite((scene / "all.png").string(), all);
+  cv::Mat disc(p.nonoccluded.size(), CV_8UC1, cv::Scalar(0));
+  disc.rowRange(0, 3).setTo(255);
+  cv::imwrite((scene / "disc.png").string(), disc);
+  const std::vector<SceneRef> refs = DiscoverScenes(dir.path().string());
+  ASSERT_EQ(refs.size(), 1u);
+  EXPECT_EQ(refs[0].mask_encoding, MaskEncoding::kWhiteNonOccluded);
+  const Scene s = LoadScene(refs[0]);
+  DisparityMap expected;
+  expected.values = cv::Mat(p.ground_truth.values.size(), CV_32FC1, cv::Scalar(DisparityMap::kInvalid));
+  const cv::Rect inner(2, 2, p.left.width() - 4, p.left.height() - 4);
+  p.ground_truth.values(inner).copyTo(expected.values(inner));
+  EXPECT_EQ(Differences(s.ground_truth, expected), 0);
+  ASSERT_FALSE(s.nonoccluded.empty());
+  EXPECT_EQ(MaskDifferences(s.nonoccluded, ExpectedNoc(p, expected)), 0);
+  EXPECT_EQ(cv::countNonZero(s.discontinuities), 3 * p.left.width());
 }
 
 TEST_F(FixtureTree, Kitti2012PrefersColourAndDerivesOcclusionFromNoc) {

@@ -90,7 +90,7 @@ std::string ResultsJsonBody(const EvalRun& run) {
   for (size_t i = 0; i < run.pipelines.size(); ++i) out += (i ? ", " : "") + JsonString(run.pipelines[i]);
   out += "],\n \"specs\": [";
   for (size_t i = 0; i < run.specs.size(); ++i) out += (i ? ", " : "") + JsonString(run.specs[i]);
-  out += "],\n \"results\": [";
+  out += "],\n \"weights_hash\": " + JsonString(run.weights_hash) + ",\n \"results\": [";
   for (size_t i = 0; i < run.results.size(); ++i) {
     const SceneResult& r = run.results[i];
     out += std::string(i ? "," : "") + "\n  {\"pipeline\": " + JsonString(r.pipeline) + ", \"dataset\": " +
@@ -115,10 +115,22 @@ EvalRun ReadResultsFile(const std::string& path) {
   std::stringstream buffer;
   buffer << in.rdbuf();
   cv::FileStorage storage;
+  // OpenCV's own messages ("Unsupported file storage format", parser internals) say nothing to a
+  // user; the check below names the file and what was expected instead.
+  const std::string text = buffer.str();
+  const size_t first = text.find_first_not_of(" \t\r\n");
+  if (first == std::string::npos || text[first] != '{') {
+    throw FormatError("'" + path + "' is not a stereo eval results file: expected a JSON object (written by "
+                      "`stereo eval --results`), got " + (first == std::string::npos ? std::string("an empty file")
+                                                                                       : "text starting '" + text.substr(first, 20) + "'"));
+  }
   try {
-    storage.open(buffer.str(), cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_JSON);
+    storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_JSON);
   } catch (const cv::Exception& e) {
-    throw FormatError("'" + path + "' is not valid JSON: " + e.err);
+    std::string reason = e.err;
+    if (reason.find("Unsupported file storage format") != std::string::npos) reason = "the JSON does not parse";
+    throw FormatError("'" + path + "' is not valid JSON (" + reason + "); expected a results file written by "
+                      "`stereo eval --results`");
   }
   const cv::FileNode root = storage.root();
   if (!root.isMap() || !root["format"].isString() || static_cast<std::string>(root["format"]) != "stereo-eval-results") {
@@ -130,6 +142,7 @@ EvalRun ReadResultsFile(const std::string& path) {
   for (const auto& p : pipelines) run.pipelines.push_back(ReadString(p, "pipelines[]", path));
   if (specs.isSeq()) for (const auto& s : specs) run.specs.push_back(ReadString(s, "specs[]", path));
   run.specs.resize(run.pipelines.size());
+  if (!root["weights_hash"].empty()) run.weights_hash = ReadString(root["weights_hash"], "weights_hash", path);
   int index = 0;
   for (const auto& node : results) {
     const std::string where = "results[" + std::to_string(index++) + "]";
@@ -158,6 +171,7 @@ EvalRun MergeRuns(const std::vector<EvalRun>& runs) {
   EvalRun merged;
   std::map<std::pair<std::string, std::string>, size_t> where;
   for (const EvalRun& run : runs) {
+    if (merged.weights_hash.empty()) merged.weights_hash = run.weights_hash;
     for (size_t i = 0; i < run.pipelines.size(); ++i) {
       if (IndexOf(merged.pipelines, run.pipelines[i]) == merged.pipelines.size()) {
         merged.pipelines.push_back(run.pipelines[i]);

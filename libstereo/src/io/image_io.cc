@@ -1,7 +1,9 @@
 // Image files through OpenCV's codecs, with the toolkit's error contract: cv::imread returns an
 // empty matrix for both "missing" and "corrupt", so existence and permissions are checked first
 // and an empty result afterwards means the content could not be decoded.
+#include <algorithm>
 #include <cstring>
+#include <iterator>
 #include <fstream>
 #include <vector>
 
@@ -36,6 +38,34 @@ bool HasSupportedSignature(const std::string& path) {
   return n >= 2 && head[0] == 'P' && std::strchr("123456Ff", head[1]) != nullptr && head[1] != 0;
 }
 
+bool IsPng(const std::string& path) {
+  unsigned char head[8] = {0};
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(head), sizeof(head));
+  return in.gcount() == 8 && std::memcmp(head, "\x89PNG\r\n\x1a\n", 8) == 0;
+}
+
+// The PNG file without its iCCP chunks. They only carry a colour profile, which OpenCV ignores
+// anyway, and libpng prints "libpng warning: iCCP: known incorrect sRGB profile" to stderr for
+// many real files (Middlebury's among them), through --quiet and into Python sessions. A chunk
+// list that does not parse is left as it is for the decoder to reject.
+std::vector<uchar> PngWithoutIccp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::vector<uchar> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<uchar> out(bytes.begin(), bytes.begin() + std::min<size_t>(8, bytes.size()));
+  size_t at = 8;
+  while (at + 12 <= bytes.size()) {
+    const size_t length = (static_cast<size_t>(bytes[at]) << 24) | (static_cast<size_t>(bytes[at + 1]) << 16) |
+                          (static_cast<size_t>(bytes[at + 2]) << 8) | bytes[at + 3];
+    if (length > bytes.size() - at - 12) return bytes;  // truncated or corrupt: decoder's business
+    const bool iccp = std::memcmp(&bytes[at + 4], "iCCP", 4) == 0;
+    if (!iccp) out.insert(out.end(), bytes.begin() + at, bytes.begin() + at + 12 + length);
+    at += 12 + length;
+  }
+  out.insert(out.end(), bytes.begin() + std::min(at, bytes.size()), bytes.end());
+  return out;
+}
+
 }  // namespace
 
 cv::Mat ReadImageRaw(const std::string& path) {
@@ -47,7 +77,7 @@ cv::Mat ReadImageRaw(const std::string& path) {
   cv::Mat raw;
   try {
     // IMREAD_UNCHANGED keeps 16-bit depth and alpha; palette PNGs come back expanded to BGR(A).
-    raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+    raw = IsPng(path) ? cv::imdecode(PngWithoutIccp(path), cv::IMREAD_UNCHANGED) : cv::imread(path, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     throw FormatError("cannot decode " + Quote(path) + " as an image: " + e.what());
   }

@@ -26,7 +26,8 @@
 //                         (white = evaluated) invalidates the GT outside it; disc.png 255 marks
 //                         discontinuity regions. Original names: tsukuba
 //                         scene1.row3.col3.ppm/scene1.row3.col4.ppm/truedisp.row3.col3.pgm (scale
-//                         16, range 16); im2/im6 with disp2 [disp6] (.png or .ppm/.pgm): venus,
+//                         16, range 16); im2/im6 with disp2 [disp6] [nonocc.png] [all.png]
+//                         [disc.png] (.png or .ppm/.pgm; the masks as in the v2 layout): venus,
 //                         sawtooth, bull, poster, barn1, barn2 are 2001 (scale 8, range 20), any
 //                         other folder name is taken as 2003 (teddy, cones: scale 4, range 60 at
 //                         the 450 px quarter size; scale and range follow the width like 2005).

@@ -49,6 +49,7 @@ struct EvalRun {
   std::vector<std::string> pipelines;  // labels, in -p order
   std::vector<std::string> specs;      // canonical spec text per pipeline
   std::vector<SceneResult> results;
+  std::string weights_hash;            // WeightsHash(EvalOptions::weights_path); "" = no weights
 };
 
 struct EvalOptions {
@@ -60,10 +61,25 @@ struct EvalOptions {
   int num_threads = -1;
   size_t max_memory_bytes = 0;
   std::string weights_path;
-  // Results of an earlier run: (pipeline, scene) pairs found here are not run again.
+  // Results of an earlier run (resume). A result is reused only when it was made with the same
+  // canonical spec (EvalRun::specs of its pipeline label), the same weights content
+  // (EvalRun::weights_hash) and the range this run would search on that scene; every other one
+  // is run again (see CheckPrevious).
   EvalRun previous;
   bool IsValid(std::string* error) const;
 };
+
+// "fnv1a64:<16 hex digits>" of the file's bytes; "" for an empty path. Throws IoError.
+std::string WeightsHash(const std::string& path);
+
+// Splits options.previous into the results RunEvaluation will reuse and the count of stale ones
+// (made with another spec text, other weights or another range, or for a pipeline label not in
+// options.pipelines), discovering the scenes of options.data_roots to know each one's range.
+struct PreviousResults {
+  EvalRun usable;
+  size_t stale = 0;
+};
+PreviousResults CheckPrevious(const EvalOptions& options);
 
 // Progress after each (scene, pipeline): done / total and the finished result.
 using ProgressFn = std::function<void(size_t done, size_t total, const SceneResult& result)>;

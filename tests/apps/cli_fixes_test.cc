@@ -1,0 +1,254 @@
+// The CLI fixes of issue 16 (a new user's trial): stale resume, one --threads rule, repeated
+// flags, overwrites, help texts that match behaviour, friendlier defaults. Each test failed
+// before its fix.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "cli_test_util.h"
+#include "stereo/core/io.h"
+#include "stereo/core/registry.h"
+#include "stereo/core/spec.h"
+#include "stereo/stages/builtin.h"
+
+namespace stereo::cli_test {
+namespace {
+
+bool Has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+// The cells of the first markdown row starting with `prefix`.
+std::vector<std::string> Row(const std::string& table, const std::string& prefix) {
+  const size_t start = table.find(prefix);
+  if (start == std::string::npos) return {};
+  const std::string line = table.substr(start, table.find('\n', start) - start);
+  std::vector<std::string> cells;
+  std::stringstream in(line);
+  std::string cell;
+  while (std::getline(in, cell, '|')) {
+    cell.erase(0, cell.find_first_not_of(' '));
+    cell.erase(cell.find_last_not_of(' ') + 1);
+    if (!cell.empty()) cells.push_back(cell);
+  }
+  return cells;
+}
+
+TEST(CliFixes, ResumeRerunsResultsWhoseSpecFileChanged) {
+  TempDir dir;
+  WriteMiddlebury2014Scene(dir / "data", 41, 24);
+  WriteText(dir / "p.yaml", "stages:\n  - ad\n  - wta\n");
+  const RunResult first = RunStereo("eval --data data -p p.yaml --results r.json --threads 1", dir.path());
+  ASSERT_EQ(first.exit_code, 0) << first.output;
+  // Same label (the file name), other content.
+  WriteText(dir / "p.yaml", "stages:\n  - census\n  - sgm\n  - wta\n");
+  const RunResult resumed = RunStereo("eval --data data -p p.yaml --results r.json --threads 1", dir.path());
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_TRUE(Has(resumed.err, "note: 1 result(s) in 'r.json' were made with another spec")) << resumed.err;
+  const RunResult fresh = RunStereo("eval --data data -p p.yaml --threads 1", dir.path());
+  const std::vector<std::string> a = Row(first.out, "| p | middlebury2014/data |");
+  const std::vector<std::string> b = Row(resumed.out, "| p | middlebury2014/data |");
+  const std::vector<std::string> c = Row(fresh.out, "| p | middlebury2014/data |");
+  ASSERT_GE(a.size(), 4u) << first.out;
+  ASSERT_GE(b.size(), 4u) << resumed.out;
+  ASSERT_GE(c.size(), 4u) << fresh.out;
+  EXPECT_NE(a[3], b[3]) << "stale figures were reused";
+  EXPECT_EQ(b[3], c[3]);
+  // A run with the same spec and range reuses the result; another range does not.
+  const RunResult same = RunStereo("eval --data data -p p.yaml --results r.json", dir.path());
+  EXPECT_FALSE(Has(same.err, "[1/1]")) << same.err;
+  const RunResult range = RunStereo("eval --data data -p p.yaml --results r.json --max-disp 16", dir.path());
+  EXPECT_TRUE(Has(range.err, "[1/1]")) << range.err;
+}
+
+TEST(CliFixes, OneThreadsRuleForEveryCommand) {
+  TempDir dir;
+  WritePair(dir.path(), 3);
+  WriteMiddlebury2014Scene(dir / "data", 42, 24);
+  for (const std::string& command :
+       {std::string("match left.png right.png -p sad --max-disp 16"), std::string("eval --data data -p sad"),
+        std::string("bench left.png right.png -p sad --max-disp 16 --runs 1 --no-baseline")}) {
+    for (const char* bad : {"0", "-2"}) {
+      const RunResult r = RunStereo(command + " --threads " + bad, dir.path());
+      EXPECT_EQ(r.exit_code, 2) << command << " --threads " << bad << "\n" << r.output;
+      EXPECT_TRUE(Has(r.err, "--threads: expected -1 (all cores) or a count from 1")) << r.err;
+    }
+  }
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const RunResult quiet = RunStereo("match left.png right.png -p sad --max-disp 16 --threads 999 --quiet", dir.path());
+  EXPECT_EQ(quiet.exit_code, 0) << quiet.output;
+  EXPECT_EQ(quiet.output, "");  // no TBB warning through --quiet
+  const RunResult loud = RunStereo("match left.png right.png -p sad --max-disp 16 --threads 999", dir.path());
+  EXPECT_EQ(loud.exit_code, 0) << loud.output;
+  EXPECT_TRUE(Has(loud.err, "note: --threads 999 is more than the")) << loud.err;
+  EXPECT_TRUE(Has(loud.out, "; " + std::to_string(cores) + " thread(s)")) << loud.out;
+  EXPECT_FALSE(Has(loud.output, "TBB")) << loud.output;
+}
+
+TEST(CliFixes, RepeatedFlagsAreRefused) {
+  TempDir dir;
+  WritePair(dir.path(), 4);
+  RunResult r = RunStereo("match left.png right.png -p sad -p sgm --max-disp 16", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(Has(r.err, "--pipeline given twice ('sad', then 'sgm')")) << r.err;
+  r = RunStereo("eval --data a --data b", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(Has(r.err, "--data given twice ('a', then 'b'); give it once with a comma-separated list, e.g. --data a,b"))
+      << r.err;
+  r = RunStereo("match left.png right.png --max-disp 16 --max-disp=24", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+}
+
+TEST(CliFixes, OutputsMayNotOverwriteInputsOrEachOther) {
+  TempDir dir;
+  WritePair(dir.path(), 5);
+  const std::string before = ReadText(dir / "left.png");
+  RunResult r = RunStereo("match left.png right.png -p sad --max-disp 16 -o ./left.png", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(Has(r.err, "-o './left.png' is the LEFT input")) << r.err;
+  EXPECT_TRUE(ReadText(dir / "left.png") == before);
+  r = RunStereo("match left.png right.png -p sad --max-disp 16 -o x.png --color x.png", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(Has(r.err, "-o and --color both name 'x.png'")) << r.err;
+  EXPECT_FALSE(Exists(dir / "x.png"));
+  ASSERT_EQ(RunStereo("match left.png right.png -p sad --max-disp 16 -o d.pfm", dir.path()).exit_code, 0);
+  r = RunStereo("viz d.pfm -o d.png --error-map d.png --gt d.pfm", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+}
+
+TEST(CliFixes, HelpAndDocsMatchBehaviour) {
+  TempDir dir;
+  WritePair(dir.path(), 6);
+  RunResult r = RunStereo("help match", dir.path());
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.out.rfind("usage: stereo match LEFT RIGHT", 0), 0u) << r.out;
+  r = RunStereo("--version", dir.path());
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.out.rfind("stereo 0.", 0), 0u) << r.out;
+  r = RunStereo("eval --help", dir.path());
+  EXPECT_TRUE(Has(r.out, "KITTI 2012 kitti2012/disp_0/<frame>.png")) << r.out;
+  EXPECT_TRUE(Has(r.out, "SceneFlow sceneflow/<scene>.pfm")) << r.out;
+  r = RunStereo("bench --help", dir.path());
+  EXPECT_EQ(r.out.rfind("usage: stereo bench LEFT RIGHT [-p SPEC] [flags]", 0), 0u) << r.out;
+  r = RunStereo("match left.png right.png --max-disp 16 --tile-overlap 4", dir.path());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_TRUE(Has(r.err, "--tile-overlap applies only with --tile")) << r.err;
+  r = RunStereo("match left.png right.png --max-disp 16 -p ''", dir.path());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_TRUE(Has(r.err, "-p: empty pipeline")) << r.err;
+  // A bad results file names itself, not OpenCV's storage formats.
+  WriteText(dir / "bad.json", "results: [1, 2]\n");
+  r = RunStereo("eval --merge bad.json", dir.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "'bad.json' is not a stereo eval results file")) << r.err;
+  EXPECT_FALSE(Has(r.err, "Unsupported file storage format")) << r.err;
+  WriteText(dir / "broken.json", "{\"format\": ");
+  r = RunStereo("eval --merge broken.json", dir.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_FALSE(Has(r.err, "Unsupported file storage format")) << r.err;
+  EXPECT_TRUE(Has(r.err, "broken.json")) << r.err;
+}
+
+TEST(CliFixes, StagesListingKeepsColumnsAligned) {
+  TempDir dir;
+  const RunResult r = RunStereo("stages", dir.path());
+  ASSERT_EQ(r.exit_code, 0);
+  std::stringstream in(r.out);
+  std::string line;
+  size_t column = std::string::npos;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("    ", 0) != 0) continue;
+    const size_t at = line.find(" default ");
+    ASSERT_NE(at, std::string::npos) << line;
+    if (column == std::string::npos) column = at;
+    EXPECT_EQ(at, column) << line;
+    ++rows;
+  }
+  EXPECT_GT(rows, 20);
+}
+
+TEST(CliFixes, ReadmePresetTableMatchesTheRegistry) {
+  const std::string readme = ReadText(std::string(STEREO_SOURCE_DIR) + "/README.md");
+  ASSERT_FALSE(readme.empty());
+  RegisterBuiltinStages();
+  for (const char* name : {"sgm", "adcensus", "sad"}) {
+    const Preset* preset = PresetRegistry::Global().Find(name);
+    ASSERT_NE(preset, nullptr);
+    const std::string canonical = ParsePipelineSpec(preset->spec).ToString();
+    EXPECT_TRUE(Has(readme, "| `" + canonical + "` |")) << name << ": README should show `" << canonical << "`";
+  }
+}
+
+TEST(CliFixes, FriendlierDefaults) {
+  TempDir dir;
+  WritePair(dir.path(), 8, 301, 41);
+  RunResult r = RunStereo("match left.png right.png -p sad", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.out, "wrote     nothing (no -o or --color given)")) << r.out;
+  EXPECT_TRUE(Has(r.err, "note: searching the default range [0, 64) on a 301 px wide image")) << r.err;
+  EXPECT_EQ(r.err.find('\r'), std::string::npos) << "no progress bar when piped";
+  // A gray left image with a colour right one is matched in gray.
+  const cv::Mat colour = io::ReadImageRaw(dir / "right.png");
+  ASSERT_EQ(colour.channels(), 1);
+  cv::Mat bgr;
+  cv::merge(std::vector<cv::Mat>{colour, colour, colour}, bgr);
+  cv::imwrite(dir / "right_bgr.png", bgr);
+  r = RunStereo("match left.png right_bgr.png -p sad --max-disp 16 -o a.pfm", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.err, "note: LEFT is gray and RIGHT is colour; matching both in gray")) << r.err;
+  ASSERT_EQ(RunStereo("match left.png right.png -p sad --max-disp 16 -o b.pfm", dir.path()).exit_code, 0);
+  // Same result as the gray pair, up to float rounding of the colour-to-gray weights.
+  const DisparityMap a = io::ReadDisparity(dir / "a.pfm"), b = io::ReadDisparity(dir / "b.pfm");
+  int differ = 0;
+  for (int y = 0; y < a.height(); ++y) {
+    for (int x = 0; x < a.width(); ++x) {
+      const float u = a.at(y, x), v = b.at(y, x);
+      differ += (DisparityMap::IsValid(u) != DisparityMap::IsValid(v)) ||
+                (DisparityMap::IsValid(u) && std::fabs(u - v) > 0.5f);
+    }
+  }
+  EXPECT_LT(differ, a.width() * a.height() / 100);
+}
+
+TEST(CliFixes, PngColourProfilesRaiseNoLibpngWarnings) {
+  // The bundled tsukuba all.png carries an iCCP chunk that libpng warns about.
+  TempDir dir;
+  const std::string sample = std::string(STEREO_SOURCE_DIR) + "/datasets/sample/tsukuba";
+  ASSERT_TRUE(ReadText(sample + "/all.png").find("iCCP") != std::string::npos);
+  const RunResult r = RunStereo("eval --data '" + sample + "' -p sad", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_FALSE(Has(r.err, "libpng")) << r.err;
+  EXPECT_TRUE(Has(r.out, "| sad | middlebury2001/tsukuba |")) << r.out;
+}
+
+TEST(CliFixes, VizTakesItsColourRangeFromTheGroundTruthOrAPercentile) {
+  TempDir dir;
+  DisparityMap gt(40, 20), estimate(40, 20);
+  for (int y = 0; y < 20; ++y) {
+    for (int x = 0; x < 40; ++x) {
+      gt.at(y, x) = 2.0f + 0.25f * x;
+      estimate.at(y, x) = gt.at(y, x);
+    }
+  }
+  estimate.at(3, 3) = 900.0f;  // one outlier would wash out a min..max map
+  io::WriteDisparity(dir / "gt.pfm", gt);
+  io::WriteDisparity(dir / "d.pfm", estimate);
+  ASSERT_EQ(RunStereo("viz d.pfm --gt gt.pfm --range gt -o a.png", dir.path()).exit_code, 0);
+  ASSERT_EQ(RunStereo("viz d.pfm --min 2 --max 11.75 -o b.png", dir.path()).exit_code, 0);
+  EXPECT_TRUE(ReadText(dir / "a.png") == ReadText(dir / "b.png"));
+  ASSERT_EQ(RunStereo("viz d.pfm --range map -o c.png", dir.path()).exit_code, 0);
+  EXPECT_TRUE(ReadText(dir / "a.png") != ReadText(dir / "c.png"));
+  ASSERT_EQ(RunStereo("viz d.pfm --range p1 -o p.png", dir.path()).exit_code, 0);
+  EXPECT_TRUE(ReadText(dir / "p.png") != ReadText(dir / "c.png"));
+  RunResult r = RunStereo("viz d.pfm --range gt -o e.png", dir.path());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_TRUE(Has(r.err, "--range gt needs --gt")) << r.err;
+  r = RunStereo("viz d.pfm --range p60 -o e.png", dir.path());
+  EXPECT_EQ(r.exit_code, 2);
+}
+
+}  // namespace
+}  // namespace stereo::cli_test
