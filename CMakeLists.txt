@@ -64,6 +64,10 @@ if(STEREO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+option(STEREO_BUILD_PYTHON "Build the Python bindings (python/; needs python3-dev and pybind11-dev)" ON)
+if(STEREO_BUILD_PYTHON AND STEREO_BUILD_APPS)
+  add_subdirectory(python)
+endif()
 
 # Installed package: find_package(stereo) gives the imported stereo::* targets.
 include(CMakePackageConfigHelpers)

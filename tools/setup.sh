@@ -8,7 +8,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake ccache pkg-config libopencv-dev libeigen3-dev libtbb-dev
-          libgtest-dev)
+          libgtest-dev
+          python3-dev pybind11-dev python3-numpy python3-matplotlib)  # the Python bindings (optional)
 
 if [[ "${1:-}" != "--no-install" ]]; then
   missing=()
