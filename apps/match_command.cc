@@ -115,13 +115,17 @@ int RunMatch(int argc, char** argv) {
     try {
       pipeline.Run(context, &frame);
     } catch (const ResourceError& e) {
-      throw ResourceError(std::string(e.what()) + "; rerun with --tile auto to process the image in bands of rows");
+      throw ResourceError(std::string(e.what()) + "; raise --max-memory, or rerun with --tile auto to process the image in bands of rows");
     }
     tiled.num_bands = 1;
     tiled.band_rows = frame.left.height();
     tiled.timings = pipeline.timings();
   } else {
-    tiled = RunTiled(pipeline, context, &frame, tiling);
+    try {
+      tiled = RunTiled(pipeline, context, &frame, tiling);
+    } catch (const ResourceError& e) {
+      throw ResourceError(std::string(e.what()) + " (--max-memory, --tile-overlap)");
+    }
   }
   bar.Finish();
   if (frame.disparity.empty()) throw Error("pipeline '" + spec.ToString() + "' left no disparity map");

@@ -91,7 +91,9 @@ TEST(AutoBandRows, FollowsTheBudget) {
     AutoBandRows(100, 50, 16, per_row * 16, 8);
     FAIL() << "expected ResourceError";
   } catch (const ResourceError& e) {
-    EXPECT_NE(std::string(e.what()).find("--tile-overlap"), std::string::npos) << e.what();
+    // A library message: it names the overlap, not a command-line flag (the CLI adds those).
+    EXPECT_NE(std::string(e.what()).find("lower the overlap"), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()).find("--"), std::string::npos) << e.what();
   }
 }
 
