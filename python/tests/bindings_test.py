@@ -9,6 +9,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 import unittest
 
 try:
@@ -87,6 +88,31 @@ class MatchTest(unittest.TestCase):
             t.join()
         for r in results:
             np.testing.assert_array_equal(np.nan_to_num(r, nan=-1), np.nan_to_num(expected, nan=-1))
+
+    def test_the_gil_is_released_while_a_pipeline_runs(self):
+        scene = read_pair()
+        p = stereo.Pipeline("adcensus")
+        window = {}
+
+        def work():
+            p(scene.left, scene.right, max_disp=16, threads=1)  # warm-up: buffers, registry
+            window["start"] = time.perf_counter()
+            p(scene.left, scene.right, max_disp=16, threads=1)
+            window["end"] = time.perf_counter()
+
+        ticks = []
+        t = threading.Thread(target=work)
+        t.start()
+        while t.is_alive():
+            ticks.append(time.perf_counter())
+        t.join()
+        inner = sum(t_["wall_ms"] for t_ in p.timings) / 1000.0
+        self.assertGreater(inner, 0.01, "the run is too short to tell")
+        # Ticks of this thread while the C++ stages ran (a margin for the Python parts at both ends):
+        # with the GIL held there would be none.
+        lo, hi = window["start"] + 0.25 * inner, window["start"] + 0.75 * inner
+        during = sum(1 for x in ticks if lo <= x <= hi)
+        self.assertGreater(during, 100, "the main thread did not run while the pipeline ran")
 
     def test_gray_paired_with_colour_is_converted(self):
         scene = read_pair()
