@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <string>
 
@@ -152,6 +153,29 @@ TEST_F(SharedData, EverySceneIsFoundWithItsKindSizeAndRange) {
     EXPECT_EQ(m.all.epe, 0.0) << ref.name;
     EXPECT_EQ(m.has_occlusion_mask, !s.nonoccluded.empty()) << ref.name;
   }
+}
+
+// The preset-tuning split (datasets/splits/preset_tuning.txt) names every scene once.
+TEST_F(SharedData, PresetTuningSplitCoversEveryScene) {
+  std::ifstream in(std::string(STEREO_SOURCE_DIR) + "/datasets/splits/preset_tuning.txt");
+  ASSERT_TRUE(in.good());
+  std::map<std::string, std::string> split;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const size_t space = line.find(' ');
+    ASSERT_NE(space, std::string::npos) << line;
+    const std::string part = line.substr(0, space), scene = line.substr(space + 1);
+    ASSERT_TRUE(part == "train" || part == "held_out") << line;
+    EXPECT_TRUE(split.emplace(scene, part).second) << scene << " listed twice";
+  }
+  std::map<std::string, int> count;
+  for (const SceneRef& ref : DiscoverScenes(kShared)) {
+    ASSERT_TRUE(split.count(ref.name)) << ref.name << " is in neither split";
+    ++count[split[ref.name]];
+  }
+  EXPECT_EQ(count["train"] + count["held_out"], static_cast<int>(split.size())) << "split names a missing scene";
+  EXPECT_EQ(count["train"], 11);
 }
 
 SceneRef Find(const std::string& name) {
