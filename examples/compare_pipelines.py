@@ -63,10 +63,11 @@ for row, (name, disparity, figures, seconds) in enumerate(results, start=1):
     axes[row, 0].set_title("%s: %s %.2f, %.2f s" % (name, first_metric, figures[first_metric], seconds))
     error = np.abs(disparity - gt)
     image = axes[row, 1].imshow(error, cmap="magma", vmin=0, vmax=4)
-    axes[row, 1].set_title("%s: |error| px (blank: no GT or no estimate)" % name)
+    axes[row, 1].set_title("%s: |error| px" % name)  # blank: no GT or no estimate
 fig.colorbar(image, ax=axes[:, 1].tolist(), shrink=0.6, label="|error| px")
 for ax in axes.flat:
     ax.axis("off")
+fig.suptitle("%s (white: no ground truth or no estimate)" % scene.name)
 fig.savefig(args.output, dpi=80)
 print("wrote", args.output)
 if args.show:
