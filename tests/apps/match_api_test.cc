@@ -134,6 +134,21 @@ TEST(MatchApi, ProgressRisesToOneAcrossTheStages) {
   EXPECT_NE(std::find(seen.begin(), seen.end(), 0.5), seen.end());  // stage 3 of 4 starts at 1/2
 }
 
+TEST(MatchApi, LongStagesReportProgressWithinTheirShare) {
+  const datasets::SyntheticPair pair = Pair();
+  std::vector<double> seen;
+  MatchOptions options;
+  options.max_disparity = 24;
+  options.progress = [&](double f) { seen.push_back(f); };
+  Match(pair.left.pixels, pair.right.pixels, "ad > cbca(iterations=4) > wta", options);
+  // cbca is stage 2 of 3: its 5 passes report inside [1/3, 2/3].
+  const size_t inside = std::count_if(seen.begin(), seen.end(), [](double f) {
+    return f > 1.0 / 3.0 + 1e-9 && f < 2.0 / 3.0 - 1e-9;
+  });
+  EXPECT_EQ(inside, 4u);
+  EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
+}
+
 TEST(MatchApi, LibraryErrorsNameNoCommandLineFlag) {
   const datasets::SyntheticPair pair = Pair();
   MatchOptions options;

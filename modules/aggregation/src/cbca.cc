@@ -374,8 +374,8 @@ void FusedLineStage(int len, int nd, float* cells, CountT* counts, size_t step,
 }
 
 template <typename CountT>
-void RunPasses(const CbcaOptions& options, const ArmPair& horizontal, const ArmPair& vertical,
-               int dmin, bool similarity, CostVolume* volume, CountT* counts) {
+void RunPasses(const Context& context, const CbcaOptions& options, const ArmPair& horizontal,
+               const ArmPair& vertical, int dmin, bool similarity, CostVolume* volume, CountT* counts) {
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
   float* cells = volume->data<float>();
   const size_t cell = static_cast<size_t>(nd);
@@ -432,8 +432,12 @@ void RunPasses(const CbcaOptions& options, const ArmPair& horizontal, const ArmP
   };
   // Pass t runs stage 1 along rows (t even) or columns (t odd) and stage 2 along the other
   // direction, which is the direction of pass t + 1's stage 1: those two are fused.
+  // Progress (from this thread, between passes): iterations + 1 passes of equal cost.
+  int passes_done = 0;
   auto along = [&](bool use_rows, int kind, float empty) {
     if (use_rows) rows(kind, empty); else columns(kind, empty);
+    ++passes_done;
+    if (context.progress) context.progress(static_cast<double>(passes_done) / (options.iterations + 1));
   };
   along(true, 0, FLT_MAX);
   for (int it = 0; it + 1 < options.iterations; ++it) along(it % 2 == 1, 2, FLT_MAX);
@@ -493,9 +497,9 @@ void CbcaInPlace(const Context& context, const Image& left, const Image& right,
   size_t space = count_buffer->size();
   void* aligned = std::align(alignof(uint16_t), count_bytes, raw, space);
   if (small_counts) {
-    RunPasses(options, horizontal, vertical, dmin, similarity, volume, static_cast<uint8_t*>(aligned));
+    RunPasses(context, options, horizontal, vertical, dmin, similarity, volume, static_cast<uint8_t*>(aligned));
   } else {
-    RunPasses(options, horizontal, vertical, dmin, similarity, volume, static_cast<uint16_t*>(aligned));
+    RunPasses(context, options, horizontal, vertical, dmin, similarity, volume, static_cast<uint16_t*>(aligned));
   }
 }
 
