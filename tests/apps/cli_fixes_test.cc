@@ -2,6 +2,7 @@
 // flags, overwrites, help texts that match behaviour, friendlier defaults. Each test failed
 // before its fix.
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <sstream>
 #include <thread>
@@ -211,6 +212,34 @@ TEST(CliFixes, FriendlierDefaults) {
     }
   }
   EXPECT_LT(differ, a.width() * a.height() / 100);
+}
+
+// Runs `stereo <arguments>` on a pseudo-terminal (util-linux `script`); returns what it printed.
+std::string RunOnTerminal(const std::string& arguments, const std::string& dir) {
+  const std::string command = "cd '" + dir + "' && script -qec \"'" STEREO_CLI_PATH "' " + arguments +
+                              "\" /dev/null 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return "";
+  std::string out;
+  char buffer[4096];
+  size_t n = 0;
+  while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) out.append(buffer, n);
+  pclose(pipe);
+  return out;
+}
+
+TEST(CliFixes, MatchDrawsAProgressBarOnATerminalOnly) {
+  if (!Exists("/usr/bin/script")) GTEST_SKIP() << "util-linux `script` is not installed";
+  TempDir dir;
+  WritePair(dir.path(), 9);
+  const std::string shown = RunOnTerminal("match left.png right.png -p sad --max-disp 16", dir.path());
+  EXPECT_TRUE(Has(shown, "match [##############################] 100%")) << shown;
+  EXPECT_TRUE(Has(shown, "pipeline  ad > box")) << shown;
+  const std::string quiet = RunOnTerminal("match left.png right.png -p sad --max-disp 16 --quiet", dir.path());
+  EXPECT_FALSE(Has(quiet, "%")) << quiet;
+  // Piped (RunStereo): no bar either.
+  const RunResult piped = RunStereo("match left.png right.png -p sad --max-disp 16", dir.path());
+  EXPECT_FALSE(Has(piped.err, "100%")) << piped.err;
 }
 
 TEST(CliFixes, PngColourProfilesRaiseNoLibpngWarnings) {
