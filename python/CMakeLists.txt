@@ -24,7 +24,7 @@ add_custom_command(TARGET stereo_python POST_BUILD
           ${STEREO_PYTHON_PACKAGE_DIR}/__init__.py)
 
 set(STEREO_PYTHON_INSTALL_DIR
-  "${CMAKE_INSTALL_LIBDIR}/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages"
+  "lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages"
   CACHE STRING "where `cmake --install` puts the stereo Python package (relative to the prefix)")
 install(TARGETS stereo_python LIBRARY DESTINATION ${STEREO_PYTHON_INSTALL_DIR}/stereo)
 install(FILES stereo/__init__.py DESTINATION ${STEREO_PYTHON_INSTALL_DIR}/stereo)
