@@ -1,6 +1,11 @@
 # Python bindings (pybind11): the `stereo` package, built into <build>/python/stereo so that
 # PYTHONPATH=<build>/python makes `import stereo` work; `cmake --install` puts it under
 # STEREO_PYTHON_INSTALL_DIR. Optional: without python3-dev or pybind11-dev the rest still builds.
+# Debian's interpreter, where python3-numpy lives, unless one is chosen with -DPython3_EXECUTABLE
+# (a pyenv or venv python3 earlier on PATH would otherwise win).
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
 find_package(Python3 3.7 COMPONENTS Interpreter Development.Module QUIET)
 if(NOT Python3_FOUND)
   message(STATUS "stereo: Python bindings disabled (no python3 development files; apt-get install python3-dev)")
