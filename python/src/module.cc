@@ -2,6 +2,7 @@
 // benchmark scoring and dataset loading for NumPy users. python/stereo/__init__.py is the
 // documented surface; this file only binds. Every pipeline run releases the GIL.
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 
@@ -103,6 +104,9 @@ class PyPipeline {
     DisparityMap disparity;
     {
       py::gil_scoped_release release;
+      // A Matcher runs one frame at a time: calls from several Python threads on one Pipeline
+      // object wait for each other (separate Pipeline objects run side by side).
+      std::lock_guard<std::mutex> lock(*mutex_);
       disparity = matcher_.Run(std::move(left_image), std::move(right_image), options, &report_);
     }
     return ArrayFromMat(disparity.values);
@@ -114,6 +118,7 @@ class PyPipeline {
  private:
   Matcher matcher_;
   MatchReport report_;
+  std::unique_ptr<std::mutex> mutex_ = std::make_unique<std::mutex>();
 };
 
 py::list Timings(const MatchReport& report) {

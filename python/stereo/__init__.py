@@ -12,7 +12,7 @@
 Images are NumPy arrays (uint8, uint16 or float32; H x W gray or H x W x 3/4 BGR as cv2.imread
 gives them) or paths. C-contiguous float32 arrays are used without a copy, and the returned
 disparity shares its buffer with the C++ result. Every pipeline run releases the GIL, so threads
-can run pipelines side by side (one run at a time per Pipeline object). Errors are raised as
+can run pipelines side by side (calls on one Pipeline object wait for each other). Errors are raised as
 stereo.Error subclasses with the toolkit's messages: IoError (also an OSError), FormatError and
 InvalidArgument (also ValueError), ResourceError (also MemoryError).
 """

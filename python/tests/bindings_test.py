@@ -114,6 +114,21 @@ class MatchTest(unittest.TestCase):
         during = sum(1 for x in ticks if lo <= x <= hi)
         self.assertGreater(during, 100, "the main thread did not run while the pipeline ran")
 
+    def test_one_pipeline_shared_by_threads_serialises_its_runs(self):
+        scene = read_pair()
+        p = stereo.Pipeline("census > sgm(paths=4) > wta")
+        expected = p(scene.left, scene.right, max_disp=16)
+        results = []
+        threads = [threading.Thread(target=lambda: results.append(p(scene.left, scene.right, max_disp=16)))
+                   for _ in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        self.assertEqual(len(results), 3)
+        for r in results:
+            np.testing.assert_array_equal(r, expected)
+
     def test_gray_paired_with_colour_is_converted(self):
         scene = read_pair()
         gray = np.ascontiguousarray(scene.left.mean(axis=2, dtype=np.float32))
