@@ -13,4 +13,10 @@ if(TARGET stereo AND TARGET stereo::eval)
   target_compile_definitions(apps_eval_golden_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>"
                              STEREO_EVAL_GOLDEN="${PROJECT_SOURCE_DIR}/tests/data/metrics/eval_golden.json")
   add_dependencies(apps_eval_golden_test stereo)
+  stereo_add_test(apps_cli_fixes_test SOURCES cli_fixes_test.cc cli_test_util.cc
+                  LIBS stereo::stages stereo::datasets stereo::core)
+  target_compile_definitions(apps_cli_fixes_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>"
+                             STEREO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(apps_cli_fixes_test stereo)
+  stereo_add_test(apps_match_api_test SOURCES match_api_test.cc LIBS stereo::stages stereo::datasets stereo::core)
 endif()
