@@ -34,10 +34,16 @@ bool MatchChannels(Image* left, Image* right) {
   return false;
 }
 
-Matcher::Matcher(const std::string& spec) {
+Matcher::Matcher(const std::string& spec, const std::string& weights_path) {
   RegisterBuiltinStages();
-  spec_ = ResolvePipelineSpec(spec.empty() ? DefaultPresetName() : spec);
+  resolved_ = ResolvePipelineSpec(spec.empty() ? DefaultPresetName() : spec);
+  Build(weights_path);
+}
+
+void Matcher::Build(const std::string& weights_path) {
+  spec_ = ApplyWeightsOption(resolved_, weights_path, StageRegistry::Global());
   pipeline_ = BuildPipeline(spec_, StageRegistry::Global());
+  weights_path_ = weights_path;
 }
 
 DisparityMap Matcher::Run(Image left, Image right, const MatchOptions& options, MatchReport* report) {
@@ -51,13 +57,13 @@ DisparityMap Matcher::Run(Image left, Image right, const MatchOptions& options, 
                           std::to_string(frame.max_disparity) +
                           ") is empty: max_disparity (exclusive) must be greater than min_disparity");
   }
+  if (!options.weights_path.empty() && options.weights_path != weights_path_) Build(options.weights_path);
   const bool converted = options.convert_mixed_channels && MatchChannels(&left, &right);
   frame.left = std::move(left);
   frame.right = std::move(right);
   Context context;
   context.num_threads = options.num_threads;
   context.max_memory_bytes = options.max_memory_bytes;
-  context.weights_path = options.weights_path;
   context.progress = options.progress;
   pipeline_.Run(context, &frame);
   if (frame.disparity.empty()) throw Error("pipeline '" + spec_.ToString() + "' left no disparity map");
@@ -80,7 +86,7 @@ DisparityMap Matcher::Run(const cv::Mat& left, const cv::Mat& right, const Match
 
 DisparityMap Match(const cv::Mat& left, const cv::Mat& right, const std::string& spec,
                    const MatchOptions& options) {
-  return Matcher(spec).Run(left, right, options);
+  return Matcher(spec, options.weights_path).Run(left, right, options);
 }
 
 }  // namespace stereo

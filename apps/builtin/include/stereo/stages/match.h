@@ -37,7 +37,8 @@ struct MatchOptions {
   int num_threads = -1;
   // Budget for one stage's big buffers in bytes; 0 = no limit (see Context::max_memory_bytes).
   size_t max_memory_bytes = 0;
-  // Safetensors weights for learned stages; empty = none.
+  // Safetensors weights for the spec's one learned stage (ApplyWeightsOption); empty = none or
+  // the spec's own weights=FILE. A Matcher rebuilds its pipeline only when this file changes.
   std::string weights_path;
   // Called with the fraction done in [0, 1] while the pipeline runs (from the calling thread);
   // may be empty.
@@ -60,7 +61,7 @@ struct MatchReport {
 class Matcher {
  public:
   // Throws SpecError / InvalidArgument for a bad spec (with the caret under the mistake).
-  explicit Matcher(const std::string& spec = "");
+  explicit Matcher(const std::string& spec = "", const std::string& weights_path = "");
   Matcher(Matcher&&) = default;
   Matcher& operator=(Matcher&&) = default;
 
@@ -74,7 +75,11 @@ class Matcher {
                    MatchReport* report = nullptr);
 
  private:
-  PipelineSpec spec_;
+  void Build(const std::string& weights_path);
+
+  PipelineSpec resolved_;  // the spec as given (a preset expanded)
+  PipelineSpec spec_;      // with the weights applied
+  std::string weights_path_;
   Pipeline pipeline_;
 };
 
