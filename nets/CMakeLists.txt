@@ -19,6 +19,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/op_util.cc
     src/ops_conv.cc
     src/ops_elementwise.cc
+    src/ops_guided.cc
     src/ops_loss.cc
     src/ops_norm.cc
     src/ops_reduce.cc
@@ -37,6 +38,9 @@ set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_res
   src/ops_stereo.cc src/op_util.cc src/ops_norm.cc PROPERTIES COMPILE_OPTIONS "-O3")
 # The fused product-sum must round each product as Mul does: no contraction into FMAs.
 set_source_files_properties(src/sum_to_shape.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
+# GA-Net's SGA/LGA sum their terms in the official kernel's order (tools/make_ganet_reference.py
+# mirrors it): no FMA contraction either.
+set_source_files_properties(src/ops_guided.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 if(TARGET stereo_nn_kernels)
   target_link_libraries(stereo_nn PUBLIC stereo::nn_kernels)
   target_compile_definitions(stereo_nn PRIVATE STEREO_NN_HAVE_KERNELS)
