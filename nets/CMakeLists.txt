@@ -32,6 +32,9 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/sum_to_shape.cc
     src/tensor_expand.cc
   DEPS stereo::core Eigen3::Eigen)
+# GA-Net-deep (models/ganet_deep.h, namespace stereo::nn::models).
+target_sources(stereo_nn PRIVATE models/ganet_deep.cc)
+target_include_directories(stereo_nn PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/models>)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc
