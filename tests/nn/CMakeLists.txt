@@ -1,5 +1,5 @@
 foreach(t tensor_test grad_check_test ops_grad_test ops_forward_test safetensors_test module_test optim_test golden_test
-    ops_guided_test ganet_deep_test)
+    ops_guided_test ganet_deep_test ganet_parity_test)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cc)
     stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
   endif()
