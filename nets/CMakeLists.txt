@@ -53,3 +53,8 @@ endif()
 if(TARGET stereo_nn_kernels AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
+
+# GANet-deep timing (not a test): tools/bench_ganet_torch.py runs it next to PyTorch.
+add_executable(stereo_bench_ganet models/ganet_bench.cc)
+target_link_libraries(stereo_bench_ganet PRIVATE stereo::nn)
+set_target_properties(stereo_bench_ganet PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
