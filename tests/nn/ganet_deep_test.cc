@@ -105,7 +105,7 @@ TEST(GanetDeep, TrainsOnATinySyntheticPair) {
   Adam adam({{net.Parameters()}}, ao);
   net.Train();
   double first = 0.0, last = 0.0;
-  for (int step = 0; step < 12; ++step) {
+  for (int step = 0; step < 6; ++step) {
     adam.ZeroGrad();
     const Tensor loss = net.Loss(net.Forward(left, right), gt);
     loss.Backward();
@@ -114,7 +114,8 @@ TEST(GanetDeep, TrainsOnATinySyntheticPair) {
     last = loss.item();
   }
   EXPECT_TRUE(std::isfinite(last));
-  EXPECT_LT(last, 0.5 * first) << "first " << first << ", last " << last;
+  std::printf("tiny overfit: loss %.4f -> %.4f in 6 Adam steps\n", first, last);
+  EXPECT_LT(last, 0.25 * first) << "first " << first << ", last " << last;
 }
 
 TEST(GanetDeep, NormalisesPerImageAndPadsBottomRight) {
