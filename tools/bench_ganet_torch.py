@@ -35,7 +35,7 @@ def torch_side(args):
     if args.train:
         model.train()
         opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-        for r in range(args.runs + 1):
+        for r in range(args.warmup + args.runs):
             t0, c0 = time.perf_counter(), time.process_time()
             opt.zero_grad()
             outs = model(left, right)
@@ -43,16 +43,16 @@ def torch_side(args):
             loss = sum(wt * F.smooth_l1_loss(o[mask], gt[mask]) for wt, o in zip((0.2, 0.6, 1.0), outs))
             loss.backward()
             opt.step()
-            if r > 0:
+            if r >= args.warmup:
                 times.append((time.perf_counter() - t0) * 1e3)
                 cpu.append((time.process_time() - c0) * 1e3)
     else:
         model.eval()
         with torch.no_grad():
-            for r in range(args.runs + 1):
+            for r in range(args.warmup + args.runs):
                 t0, c0 = time.perf_counter(), time.process_time()
                 model(left, right)
-                if r > 0:
+                if r >= args.warmup:
                     times.append((time.perf_counter() - t0) * 1e3)
                     cpu.append((time.process_time() - c0) * 1e3)
     times.sort()
@@ -71,13 +71,15 @@ def main():
     ap.add_argument("--maxdisp", type=int, default=192)
     ap.add_argument("--train", action="store_true")
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--warmup", type=int, default=1, help="untimed runs first")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--torch-side", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.torch_side:
         torch_side(args)
         return
-    common = ["--size", args.size, "--maxdisp", str(args.maxdisp), "--runs", str(args.runs)]
+    common = ["--size", args.size, "--maxdisp", str(args.maxdisp), "--runs", str(args.runs), "--warmup",
+              str(args.warmup)]
     if args.train:
         common.append("--train")
     ours = json.loads(subprocess.run([args.ours, "--json", "--threads", str(args.threads)] + common, check=True,

@@ -185,7 +185,7 @@ class DisparityRegression(nn.Module):
         self.maxdisp = maxdisp + 1
 
     def forward(self, x):
-        disp = torch.arange(self.maxdisp, dtype=x.dtype).reshape(1, self.maxdisp, 1, 1)
+        disp = torch.arange(self.maxdisp, dtype=x.dtype, device=x.device).reshape(1, self.maxdisp, 1, 1)
         return torch.sum(x * disp, 1)
 
 

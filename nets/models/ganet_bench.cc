@@ -3,11 +3,11 @@
 // and the official model (PyTorch re-implementation of its CUDA ops) in the same run and prints
 // both with the ratios.
 //
-//   stereo_bench_ganet [--size 528x240] [--maxdisp 192] [--train] [--runs 3] [--threads 0] [--json]
+//   stereo_bench_ganet [--size 528x240] [--maxdisp 192] [--train] [--runs 3] [--warmup 1] [--threads 0] [--json]
 //
 // Inference: eval mode under NoGradGuard. Training iteration: train mode, forward of the three
-// outputs, the 0.2/0.6/1.0 loss, backward and one Adam step. Times are medians of --runs after one
-// warm-up (wall and process CPU time); peak memory is the process's peak RSS (getrusage) after everything ran. Exit code 2 on
+// outputs, the 0.2/0.6/1.0 loss, backward and one Adam step. Times are medians of --runs after --warmup
+// untimed runs (wall and process CPU time); peak memory is the process's peak RSS (getrusage) after everything ran. Exit code 2 on
 // bad arguments, 1 on errors.
 #include <sys/resource.h>
 
@@ -57,7 +57,7 @@ double PeakRssMiB() {
 
 int Usage(const std::string& message) {
   std::fprintf(stderr, "stereo_bench_ganet: %s\nusage: stereo_bench_ganet [--model ganet_deep] [--size WxH] "
-               "[--maxdisp N] [--train] [--runs N] [--threads N] [--json]\n", message.c_str());
+               "[--maxdisp N] [--train] [--runs N] [--warmup N] [--threads N] [--json]\n", message.c_str());
   return 2;
 }
 
@@ -65,7 +65,7 @@ int Usage(const std::string& message) {
 
 int main(int argc, char** argv) {
   int64_t w = 528, h = 240;
-  int maxdisp = 192, runs = 3, threads = 0;
+  int maxdisp = 192, runs = 3, threads = 0, warmup = 1;
   bool train = false, json = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -92,6 +92,9 @@ int main(int argc, char** argv) {
     } else if (a == "--runs") {
       const char* v = value("--runs");
       if (!v || (runs = std::atoi(v)) < 1 || runs > 100) return Usage("--runs: expected 1..100");
+    } else if (a == "--warmup") {
+      const char* v = value("--warmup");
+      if (!v || (warmup = std::atoi(v)) < 0 || warmup > 10) return Usage("--warmup: expected 0..10");
     } else if (a == "--threads") {
       const char* v = value("--threads");
       if (!v) return Usage("--threads needs a value");
@@ -113,7 +116,7 @@ int main(int argc, char** argv) {
     if (!train) {
       net.Eval();
       NoGradGuard guard;
-      for (int r = 0; r <= runs; ++r) {
+      for (int r = 1 - warmup; r <= runs; ++r) {
         const double t0 = Now(), c0 = CpuMs();
         const GanetOutputs out = net.Forward(left, right);
         (void)out.disp2.data<float>();
@@ -123,7 +126,7 @@ int main(int argc, char** argv) {
     } else {
       net.Train();
       Adam adam({{net.Parameters()}}, AdamOptions{});
-      for (int r = 0; r <= runs; ++r) {
+      for (int r = 1 - warmup; r <= runs; ++r) {
         const double t0 = Now(), c0 = CpuMs();
         adam.ZeroGrad();
         const Tensor loss = net.Loss(net.Forward(left, right), gt);
