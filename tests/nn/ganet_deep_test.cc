@@ -118,6 +118,28 @@ TEST(GanetDeep, TrainsOnATinySyntheticPair) {
   EXPECT_LT(last, 0.25 * first) << "first " << first << ", last " << last;
 }
 
+// The LaC hook: extra per-view features widen the volume (and cost_agg.conv_start) and change the output.
+TEST(GanetDeep, ExtraVolumeChannelsEnterTheCostVolume) {
+  SetNumThreads(0);
+  GanetDeepOptions o;
+  o.max_disparity = 12;
+  o.extra_volume_channels = 4;
+  GanetDeep net(o);
+  EXPECT_EQ(net.StateDictMap().at("cost_agg.conv_start.conv.weight").shape(), (Shape{32, 72, 3, 3, 3}));
+  net.Eval();
+  NoGradGuard guard;
+  Rng rng(9);
+  const Tensor l = Image(48, 96, 1), r = Image(48, 96, 2);
+  const Tensor el = Tensor::Randn({1, 4, 16, 32}, &rng), er = Tensor::Randn({1, 4, 16, 32}, &rng);
+  const Tensor a = net.Forward(l, r, el, er).disp2;
+  const Tensor b = net.Forward(l, r, el, Tensor::Zeros({1, 4, 16, 32})).disp2;
+  double diff = 0.0;
+  for (int64_t i = 0; i < a.numel(); ++i) diff = std::max(diff, std::fabs(a.Get(i) - b.Get(i)));
+  EXPECT_GT(diff, 1e-4);
+  EXPECT_THROW(net.Forward(l, r), InvalidArgument);
+  EXPECT_THROW(net.Forward(l, r, el, Tensor::Zeros({1, 4, 16, 16})), InvalidArgument);
+}
+
 TEST(GanetDeep, NormalisesPerImageAndPadsBottomRight) {
   Tensor img = Tensor::Zeros({1, 3, 2, 3});
   for (int64_t i = 0; i < 18; ++i) img.data<float>()[i] = static_cast<float>(i % 6) * (1.0f + i / 6);
