@@ -320,10 +320,10 @@ void LgaForwardKernel(const LgaShape& s, const T* x, const T* f, T* out) {
           for (int64_t xx = 0; xx < w; ++xx) o[xx] += fr[xx] * ctr[xx];
           continue;
         }
-        const T* src = x + ((bn * s.d + sd) * s.h + sy) * w + j;  // src[xx] = X(.., xx + j)
+        const T* src = x + ((bn * s.d + sd) * s.h + sy) * w;
         const int64_t lo = std::clamp<int64_t>(-j, 0, w), hi = std::clamp<int64_t>(w - j, lo, w);
         for (int64_t xx = 0; xx < lo; ++xx) o[xx] += fr[xx] * ctr[xx];
-        for (int64_t xx = lo; xx < hi; ++xx) o[xx] += fr[xx] * src[xx];
+        for (int64_t xx = lo; xx < hi; ++xx) o[xx] += fr[xx] * src[xx + j];
         for (int64_t xx = hi; xx < w; ++xx) o[xx] += fr[xx] * ctr[xx];
       }
     }
@@ -352,9 +352,9 @@ void LgaFilterBackward(const LgaShape& s, const T* x, const T* g, T* gf) {
             for (int64_t xx = 0; xx < w; ++xx) o[xx] += gr[xx] * ctr[xx];
             continue;
           }
-          const T* src = x + ((bn * s.d + sd) * s.h + sy) * w + j;
+          const T* src = x + ((bn * s.d + sd) * s.h + sy) * w;
           for (int64_t xx = 0; xx < lo; ++xx) o[xx] += gr[xx] * ctr[xx];
-          for (int64_t xx = lo; xx < hi; ++xx) o[xx] += gr[xx] * src[xx];
+          for (int64_t xx = lo; xx < hi; ++xx) o[xx] += gr[xx] * src[xx + j];
           for (int64_t xx = hi; xx < w; ++xx) o[xx] += gr[xx] * ctr[xx];
         }
       }
@@ -380,10 +380,10 @@ void LgaDataBackward(const LgaShape& s, const T* f, const T* g, T* gx) {
         // This pixel as the shifted neighbour of p = q - o.
         const int64_t pd = d - dd, py = y - i;
         if (pd >= 0 && pd < s.d && py >= 0 && py < s.h) {
-          const T* gp = g + ((bn * s.d + pd) * s.h + py) * w - j;  // gp[xx] = g(.., xx - j)
-          const T* fp = f + (bn * kLgaTaps + tap) * hw + py * w - j;
+          const T* gp = g + ((bn * s.d + pd) * s.h + py) * w;
+          const T* fp = f + (bn * kLgaTaps + tap) * hw + py * w;
           const int64_t lo = std::clamp<int64_t>(j, 0, w), hi = std::clamp<int64_t>(w + j, lo, w);
-          for (int64_t xx = lo; xx < hi; ++xx) o[xx] += gp[xx] * fp[xx];
+          for (int64_t xx = lo; xx < hi; ++xx) o[xx] += gp[xx - j] * fp[xx - j];
         }
         // This pixel as the centre that replaces an out-of-range neighbour.
         const int64_t sd = d + dd, sy = y + i;
