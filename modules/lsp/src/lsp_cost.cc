@@ -1,0 +1,334 @@
+// LSP cost, part 2: the cost volume between descriptors (l1, l2, hamming) and the stages lsp,
+// lsp_ad and lsp_census.
+//
+// For a fixed left pixel x the right descriptors at x - d of consecutive disparities are
+// consecutive in a reversed copy of the right row (rrev[W-1-xr] = R[xr]), so the float metrics
+// accumulate entry by entry into the pixel's D costs with contiguous loads and stores (the
+// compiler vectorises the inner loop along D; -ffp-contract=off keeps every element's sum in the
+// naive order, so the results are exact against the reference). The hamming metric packs the
+// sign bits into Census descriptors and reuses the SIMD-popcount Hamming volume of
+// stereo::census, so it runs exactly as fast per pixel-disparity as the census cost.
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "stereo/census/census_costs.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+#include "stereo/lsp/lsp_cost.h"
+
+namespace stereo::lsp {
+namespace {
+
+constexpr int kRowGrain = 4;
+
+void CheckPair(const Image& left, const Image& right, int num_disparities, const std::string& stage) {
+  if (left.empty() || right.empty()) throw InvalidArgument(stage + ": left or right image is empty");
+  if (left.width() != right.width() || left.height() != right.height() ||
+      left.channels() != right.channels()) {
+    throw InvalidArgument(stage + ": left image is " + std::to_string(left.width()) + "x" +
+                          std::to_string(left.height()) + "x" + std::to_string(left.channels()) +
+                          " but right image is " + std::to_string(right.width()) + "x" +
+                          std::to_string(right.height()) + "x" + std::to_string(right.channels()) +
+                          "; expected the same size and channels");
+  }
+  if (num_disparities <= 0) {
+    throw InvalidArgument(stage + ": disparity range must hold at least one level, got " +
+                          std::to_string(num_disparities));
+  }
+}
+
+inline void ValidIndexRange(int x, int width, int min_disparity, int num_disparities, int* kb, int* ke) {
+  *kb = std::clamp(x - min_disparity - width + 1, 0, num_disparities);
+  *ke = std::clamp(x - min_disparity + 1, 0, num_disparities);
+  if (*ke < *kb) *ke = *kb;
+}
+
+template <bool kSquared>
+void FloatRow(const LspDescriptors& left, const LspDescriptors& right, int y, int min_disparity,
+              int num_disparities, std::vector<float>* rrev, float* out_row) {
+  const int width = left.width, m_total = static_cast<int>(left.planes.size());
+  rrev->resize(static_cast<size_t>(m_total) * width);
+  for (int m = 0; m < m_total; ++m) {
+    const float* src = right.planes[m].ptr<float>(y);
+    float* dst = rrev->data() + static_cast<size_t>(m) * width;
+    for (int j = 0; j < width; ++j) dst[j] = src[width - 1 - j];
+  }
+  const float scale = kSquared ? 0.25f : 0.5f;
+  for (int x = 0; x < width; ++x) {
+    float* __restrict out = out_row + static_cast<size_t>(x) * num_disparities;
+    int kb, ke;
+    ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    std::fill(out, out + kb, FLT_MAX);
+    std::fill(out + ke, out + num_disparities, FLT_MAX);
+    std::fill(out + kb, out + ke, 0.0f);
+    const int base = width - 1 - x + min_disparity;
+    for (int m = 0; m < m_total; ++m) {
+      const float a = left.planes[m].ptr<float>(y)[x];
+      const float* __restrict r = rrev->data() + static_cast<size_t>(m) * width + base;
+      for (int k = kb; k < ke; ++k) {
+        const float d = a - r[k];
+        out[k] += kSquared ? d * d : std::fabs(d);
+      }
+    }
+    for (int k = kb; k < ke; ++k) out[k] *= scale;
+  }
+}
+
+void CheckDescriptors(const LspDescriptors& left, const LspDescriptors& right, int num_disparities) {
+  bool ok = left.width > 0 && left.height > 0 && left.width == right.width && left.height == right.height &&
+            !left.planes.empty() && left.planes.size() == right.planes.size();
+  for (size_t m = 0; ok && m < left.planes.size(); ++m) {
+    for (const cv::Mat* p : {&left.planes[m], &right.planes[m]}) {
+      ok = ok && p->type() == CV_32FC1 && p->cols == left.width && p->rows == left.height;
+    }
+  }
+  if (!ok) {
+    throw InvalidArgument("lsp cost: left descriptors " + std::to_string(left.width) + "x" +
+                          std::to_string(left.height) + "x" + std::to_string(left.planes.size()) +
+                          " and right " + std::to_string(right.width) + "x" + std::to_string(right.height) +
+                          "x" + std::to_string(right.planes.size()) +
+                          "; expected equal, non-empty CV_32FC1 planes");
+  }
+  if (num_disparities <= 0) {
+    throw InvalidArgument("lsp cost: disparity range must hold at least one level, got " +
+                          std::to_string(num_disparities));
+  }
+}
+
+// Sign bits of the descriptor entries (entry m -> bit m % 64 of word m / 64).
+void PackBits(const LspDescriptors& d, float tau, census::CensusDescriptors* out) {
+  const int m_total = static_cast<int>(d.planes.size());
+  out->width = d.width;
+  out->height = d.height;
+  out->num_bits = m_total;
+  out->num_words = (m_total + 63) / 64;
+  out->bits.assign(static_cast<size_t>(out->num_words) * d.width * d.height, 0);
+  ParallelFor(0, d.height, kRowGrain, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      for (int m = 0; m < m_total; ++m) {
+        const float* s = d.planes[m].ptr<float>(y);
+        uint64_t* row = out->row(m / 64, y);
+        const uint64_t bit = uint64_t{1} << (m % 64);
+        for (int x = 0; x < d.width; ++x) {
+          if (s[x] > tau) row[x] |= bit;
+        }
+      }
+    }
+  });
+}
+
+}  // namespace
+
+void LspCostVolume(const Context& context, const LspDescriptors& left, const LspDescriptors& right,
+                   int min_disparity, int num_disparities, const LspCostOptions& options,
+                   CostVolume* cost) {
+  CheckDescriptors(left, right, num_disparities);
+  const int width = left.width, height = left.height;
+  const int m_total = static_cast<int>(left.planes.size());
+  if (options.metric == LspMetric::kHamming) {
+    if (m_total > 128) {
+      throw InvalidArgument("lsp cost: metric=hamming needs at most 128 descriptor entries, got " +
+                            std::to_string(m_total));
+    }
+    census::CensusDescriptors lb, rb;
+    PackBits(left, options.tau, &lb);
+    PackBits(right, options.tau, &rb);
+    census::HammingCostVolume(context, lb, rb, min_disparity, num_disparities, cost);
+    return;
+  }
+  const size_t bytes = static_cast<size_t>(width) * height * num_disparities * sizeof(float);
+  CheckMemoryBudget(context, bytes,
+                    "lsp cost volume " + std::to_string(width) + "x" + std::to_string(height) + "x" +
+                        std::to_string(num_disparities) + " float32");
+  cost->Reset(width, height, min_disparity, num_disparities, CostType::kF32, Polarity::kCost);
+  cost->set_cost_bound(m_total);
+  const bool squared = options.metric == LspMetric::kL2;
+  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+    std::vector<float> rrev;
+    for (int y = y0; y < y1; ++y) {
+      float* out_row = cost->data<float>() + static_cast<size_t>(y) * width * num_disparities;
+      if (squared) {
+        FloatRow<true>(left, right, y, min_disparity, num_disparities, &rrev, out_row);
+      } else {
+        FloatRow<false>(left, right, y, min_disparity, num_disparities, &rrev, out_row);
+      }
+    }
+  });
+}
+
+void ComputeLspCost(const Context& context, const Image& left, const Image& right, int min_disparity,
+                    int num_disparities, const LspCostOptions& options, CostVolume* cost) {
+  CheckPair(left, right, num_disparities, "lsp");
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("lsp: " + error);
+  LspDescriptors ld, rd;
+  ComputeLspDescriptors(context, FeatureMaps(left, options.features, options.mean_r), options, &ld);
+  ComputeLspDescriptors(context, FeatureMaps(right, options.features, options.mean_r), options, &rd);
+  LspCostVolume(context, ld, rd, min_disparity, num_disparities, options, cost);
+}
+
+void LspCostStage::Run(const Context& context, StereoFrame* frame) const {
+  ComputeLspCost(context, frame->left, frame->right, frame->min_disparity, frame->num_disparities(),
+                 options_, &frame->cost);
+}
+
+// --- combinations ---------------------------------------------------------------------------
+
+void ComputeLspAdCost(const Context& context, const Image& left, const Image& right, int min_disparity,
+                      int num_disparities, const LspAdOptions& options, CostVolume* cost) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("lsp_ad: " + error);
+  CheckPair(left, right, num_disparities, "lsp_ad");
+  ComputeLspCost(context, left, right, min_disparity, num_disparities, options, cost);
+  const int width = left.width(), channels = left.channels();
+  std::vector<cv::Mat> lp, rp;
+  cv::split(left.pixels, lp);
+  cv::split(right.pixels, rp);
+  const float channel_count = static_cast<float>(channels);
+  ParallelFor(0, left.height(), kRowGrain, [&](int y0, int y1) {
+    std::vector<float> rrev(static_cast<size_t>(channels) * width);
+    for (int y = y0; y < y1; ++y) {
+      for (int c = 0; c < channels; ++c) {
+        const float* src = rp[c].ptr<float>(y);
+        for (int j = 0; j < width; ++j) rrev[static_cast<size_t>(c) * width + j] = src[width - 1 - j];
+      }
+      for (int x = 0; x < width; ++x) {
+        float* out = cost->pixel<float>(y, x);
+        int kb, ke;
+        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+        const int base = width - 1 - x + min_disparity;
+        for (int k = kb; k < ke; ++k) {
+          float sum = 0.0f;
+          for (int c = 0; c < channels; ++c) {
+            sum += std::fabs(lp[c].ptr<float>(y)[x] - rrev[static_cast<size_t>(c) * width + base + k]);
+          }
+          out[k] += options.ad_weight * std::min(sum / channel_count, options.ad_trunc);
+        }
+      }
+    }
+  });
+  cost->set_cost_bound(options.descriptor_length() + options.ad_weight * options.ad_trunc);
+}
+
+void ComputeLspCensusCost(const Context& context, const Image& left, const Image& right,
+                          int min_disparity, int num_disparities, const LspCensusOptions& options,
+                          CostVolume* cost) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("lsp_census: " + error);
+  CheckPair(left, right, num_disparities, "lsp_census");
+  if (left.width() < options.window_w || left.height() < options.window_h) {
+    throw InvalidArgument("lsp_census: image of " + std::to_string(left.width()) + "x" +
+                          std::to_string(left.height()) + " is smaller than the " +
+                          std::to_string(options.window_w) + "x" + std::to_string(options.window_h) +
+                          " Census window");
+  }
+  ComputeLspCost(context, left, right, min_disparity, num_disparities, options, cost);
+  census::CensusDescriptors lc, rc;
+  census::CensusTransform(context, left.Gray(), options.window_w, options.window_h, &lc);
+  census::CensusTransform(context, right.Gray(), options.window_w, options.window_h, &rc);
+  CostVolume hamming;
+  census::HammingCostVolume(context, lc, rc, min_disparity, num_disparities, &hamming);
+  const size_t n = cost->num_elements();
+  float* c = cost->data<float>();
+  const uint8_t* h = hamming.data<uint8_t>();
+  const float weight = options.census_weight;
+  ParallelFor(0, left.height(), kRowGrain, [&](int y0, int y1) {
+    const size_t per_row = n / left.height();
+    for (size_t i = y0 * per_row; i < y1 * per_row; ++i) {
+      if (c[i] != FLT_MAX) c[i] += weight * static_cast<float>(h[i]);
+    }
+  });
+  cost->set_cost_bound(options.descriptor_length() + weight * lc.num_bits);
+}
+
+bool LspAdOptions::IsValid(std::string* error) const {
+  if (!LspCostOptions::IsValid(error)) return false;
+  if (metric == LspMetric::kHamming) {
+    *error = "metric must be l1 or l2 (lsp_ad is float32)";
+    return false;
+  }
+  if (!(ad_weight >= 0.0f) || !std::isfinite(ad_weight)) {
+    *error = "ad_weight must be a finite value >= 0, got " + std::to_string(ad_weight);
+    return false;
+  }
+  if (!(ad_trunc > 0.0f) || !std::isfinite(ad_trunc)) {
+    *error = "ad_trunc must be a finite value > 0, got " + std::to_string(ad_trunc);
+    return false;
+  }
+  return true;
+}
+
+bool LspCensusOptions::IsValid(std::string* error) const {
+  if (!LspCostOptions::IsValid(error)) return false;
+  if (metric == LspMetric::kHamming) {
+    *error = "metric must be l1 or l2 (lsp_census is float32)";
+    return false;
+  }
+  if (!(census_weight >= 0.0f) || !std::isfinite(census_weight)) {
+    *error = "census_weight must be a finite value >= 0, got " + std::to_string(census_weight);
+    return false;
+  }
+  census::CensusOptions c;
+  c.window_w = window_w;
+  c.window_h = window_h;
+  return c.IsValid(error);
+}
+
+namespace {
+
+// The lsp keys on a derived options struct (LspAdOptions, LspCensusOptions).
+template <typename O>
+OptionsSchema<O> LspKeys() {
+  return OptionsSchema<O>()
+      .template Choice<LspFeatures>("features", &O::features,
+                                    {{"gray", LspFeatures::kGray}, {"color", LspFeatures::kColor}, {"raw", LspFeatures::kRaw}},
+                                    "LSP feature vector: gray, color or raw (see lsp)")
+      .Int("k", &O::kernel, "LSP window side, odd, 3..7")
+      .String("dilations", &O::dilations, "LSP dilations separated by ':' or '/', each 1..32")
+      .template Choice<LspMetric>("metric", &O::metric, {{"l1", LspMetric::kL1}, {"l2", LspMetric::kL2}},
+                                  "LSP descriptor distance: l1 or l2")
+      .Int("mean_r", &O::mean_r, "box radius of the local mean, 1..15")
+      .Float("eps", &O::eps, "norm floor in 8-bit intensity units, > 0");
+}
+
+}  // namespace
+
+OptionsSchema<LspAdOptions> LspAdOptions::Schema() {
+  return LspKeys<LspAdOptions>()
+      .Float("ad_weight", &LspAdOptions::ad_weight, "weight of the AD term, >= 0")
+      .Float("ad_trunc", &LspAdOptions::ad_trunc, "truncation of the AD term, 8-bit intensity units, > 0");
+}
+
+OptionsSchema<LspCensusOptions> LspCensusOptions::Schema() {
+  return LspKeys<LspCensusOptions>()
+      .Float("census_weight", &LspCensusOptions::census_weight, "weight of the Census Hamming distance, >= 0")
+      .Int("w", &LspCensusOptions::window_w, "Census window width, odd, 1..9")
+      .Int("h", &LspCensusOptions::window_h, "Census window height, odd, 1..9");
+}
+
+void LspAdCostStage::Run(const Context& context, StereoFrame* frame) const {
+  ComputeLspAdCost(context, frame->left, frame->right, frame->min_disparity, frame->num_disparities(),
+                   options_, &frame->cost);
+}
+
+void LspCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
+  ComputeLspCensusCost(context, frame->left, frame->right, frame->min_disparity,
+                       frame->num_disparities(), options_, &frame->cost);
+}
+
+void RegisterLspCostStages(StageRegistry* registry) {
+  registry->Register<LspCostStage, LspCostOptions>(
+      "lsp", StageKind::kCost,
+      "Local Similarity Pattern (LaC) on image features: cosine similarities to dilated neighbours, "
+      "l1/l2 (float32) or sign-quantised hamming (uint8)");
+  registry->Register<LspAdCostStage, LspAdOptions>(
+      "lsp_ad", StageKind::kCost, "lsp + weighted truncated colour AD (the lsp+ad combination); float32");
+  registry->Register<LspCensusCostStage, LspCensusOptions>(
+      "lsp_census", StageKind::kCost, "lsp + weighted Census Hamming distance (the lsp+census combination); float32");
+}
+
+}  // namespace stereo::lsp
