@@ -3,7 +3,7 @@
 
 stereo_add_library(NAME stereo_stages ALIAS stages
   SOURCES builtin/src/builtin.cc
-  DEPS stereo::core stereo::census stereo::aggregation stereo::refine stereo::nn_stages)
+  DEPS stereo::core stereo::census stereo::lsp_cost stereo::aggregation stereo::refine stereo::nn_stages)
 target_include_directories(stereo_stages PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/builtin/include>)
 install(DIRECTORY builtin/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -8,6 +8,7 @@
 
 #include "stereo/aggregation/aggregation.h"
 #include "stereo/census/census.h"
+#include "stereo/lsp/lsp_cost.h"
 #include "stereo/nn/stages/register.h"
 #include "stereo/refine/refine.h"
 
@@ -39,6 +40,17 @@ const PresetDefinition kPresets[] = {
      "adcensus(lambda_ad=300) > cbca > scanline(pi1=1.5,pi2=6) > wta(right=true) > "
      "lr_check(max_diff=2) > region_voting > interpolate > discontinuity > subpixel_enhance > median(k=5)",
      "AD-Census (Mei et al. 2011): cross-based aggregation, scanline optimisation, full refinement"},
+    // lsp / lsp_census: the classical LSP cost (modules/lsp) in the sgm chain. The LSP distance
+    // is on a 32-bit scale (census 9x7: 62), so lsp halves the sgm penalties (8/77 lost on
+    // every dataset of ../shared/data but ETH3D); lsp_census adds 0.5 x census to it.
+    {"lsp",
+     "lsp > sgm(paths=8,p1=4,p2=40) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > fill > "
+     "median(k=5)",
+     "LSP cost (cosine similarities to dilated neighbours, L1) + 8-path SGM, left-right check and fill"},
+    {"lsp_census",
+     "lsp_census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > "
+     "fill > median(k=5)",
+     "LSP + 0.5 x Census (the lsp+census combination) + 8-path SGM, left-right check and fill"},
     {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
     // The paper's final model: LSP (full multi-level setting), CSR with N = 2, unimodal
     // regression. Its network is built on first run; it needs --weights (or weights=FILE).
@@ -58,7 +70,7 @@ std::vector<UnavailablePreset>& Unavailable() {
 
 }  // namespace
 
-std::vector<std::string> BuiltinModules() { return {"census", "aggregation", "refine", "nn_stages"}; }
+std::vector<std::string> BuiltinModules() { return {"census", "lsp_cost", "aggregation", "refine", "nn_stages"}; }
 
 void RegisterBuiltinStages() {
   std::lock_guard<std::mutex> lock(Mutex());
@@ -67,6 +79,7 @@ void RegisterBuiltinStages() {
   done = true;
   StageRegistry& registry = StageRegistry::Global();
   census::RegisterCensusStages(&registry);
+  lsp::RegisterLspCostStages(&registry);
   aggregation::RegisterAggregationStages(&registry);
   refine::RegisterRefineStages(&registry);
   nn::RegisterLearnedStages(&registry);

@@ -213,7 +213,6 @@ void ComputeLspDescriptors(const Context& context, const std::vector<cv::Mat>& f
   const float eps2 = options.eps * options.eps;
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     std::vector<float> dot(w);
-    std::vector<int> xq(w);
     for (int y = y0; y < y1; ++y) {
       const float* np = norm.ptr<float>(y);
       for (size_t di = 0; di < dilations.size(); ++di) {
@@ -224,16 +223,24 @@ void ComputeLspDescriptors(const Context& context, const std::vector<cv::Mat>& f
             if (i == half && j == half) continue;
             const int qy = Clamp(y + r * (i - half), h - 1);
             const int dx = r * (j - half);
-            for (int x = 0; x < w; ++x) xq[x] = Clamp(x + dx, w - 1);
+            // Columns whose neighbour x + dx is inside the image: plain shifted loads that
+            // vectorise; the few border columns use the clamped index.
+            const int x0 = std::min(w, std::max(0, -dx)), x1 = std::max(x0, std::min(w, w - dx));
             std::fill(dot.begin(), dot.end(), 0.0f);
             for (int c = 0; c < num_f; ++c) {
-              const float* fp = features[c].ptr<float>(y);
-              const float* fq = features[c].ptr<float>(qy);
-              for (int x = 0; x < w; ++x) dot[x] += fp[x] * fq[xq[x]];
+              const float* __restrict fp = features[c].ptr<float>(y);
+              const float* __restrict fq = features[c].ptr<float>(qy);
+              float* __restrict acc = dot.data();
+              for (int x = 0; x < x0; ++x) acc[x] += fp[x] * fq[Clamp(x + dx, w - 1)];
+              for (int x = x0; x < x1; ++x) acc[x] += fp[x] * fq[x + dx];
+              for (int x = x1; x < w; ++x) acc[x] += fp[x] * fq[Clamp(x + dx, w - 1)];
             }
-            const float* nq = norm.ptr<float>(qy);
-            float* dst = out->planes[di * per_dilation + n].ptr<float>(y);
-            for (int x = 0; x < w; ++x) dst[x] = dot[x] / std::max(np[x] * nq[xq[x]], eps2);
+            const float* __restrict nq = norm.ptr<float>(qy);
+            float* __restrict dst = out->planes[di * per_dilation + n].ptr<float>(y);
+            const float* __restrict acc = dot.data();
+            for (int x = 0; x < x0; ++x) dst[x] = acc[x] / std::max(np[x] * nq[Clamp(x + dx, w - 1)], eps2);
+            for (int x = x0; x < x1; ++x) dst[x] = acc[x] / std::max(np[x] * nq[x + dx], eps2);
+            for (int x = x1; x < w; ++x) dst[x] = acc[x] / std::max(np[x] * nq[Clamp(x + dx, w - 1)], eps2);
             ++n;
           }
         }
