@@ -199,7 +199,14 @@ TEST(LspCost, FeaturesDescriptorsAndVolumeMatchNaiveReferenceExactly) {
     EXPECT_EQ(v.type(), c.metric == LspMetric::kHamming ? CostType::kU8 : CostType::kF32) << what;
     EXPECT_EQ(v.min_disparity(), c.min_d);
     EXPECT_EQ(v.polarity(), Polarity::kCost);
-    ExpectSame(VolumeValues(v), NaiveVolume(nl, nr, c.width, c.height, c.min_d, c.num_d, o), what + " volume");
+    const std::vector<float> want = NaiveVolume(nl, nr, c.width, c.height, c.min_d, c.num_d, o);
+    ExpectSame(VolumeValues(v), want, what + " volume");
+    // The stage's fused path (descriptors row by row, never stored as planes) gives the same.
+    CostVolume fused;
+    ComputeLspCost(Context{}, l, r, c.min_d, c.num_d, o, &fused);
+    EXPECT_EQ(fused.type(), v.type()) << what;
+    EXPECT_EQ(fused.cost_bound(), o.descriptor_length()) << what;
+    ExpectSame(VolumeValues(fused), want, what + " fused stage volume");
   }
 }
 

@@ -19,11 +19,12 @@
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/lsp/lsp_cost.h"
+#include "lsp_internal.h"
 
 namespace stereo::lsp {
 namespace {
 
-constexpr int kRowGrain = 4;
+using internal::kRowGrain;
 
 void CheckPair(const Image& left, const Image& right, int num_disparities, const std::string& stage) {
   if (left.empty() || right.empty()) throw InvalidArgument(stage + ": left or right image is empty");
@@ -47,13 +48,15 @@ inline void ValidIndexRange(int x, int width, int min_disparity, int num_dispari
   if (*ke < *kb) *ke = *kb;
 }
 
+// One row of a float volume from the row's descriptors: entry m of left pixel x is
+// left[m][x], of right pixel x right[m][x] (M = left.size() pointers each).
 template <bool kSquared>
-void FloatRow(const LspDescriptors& left, const LspDescriptors& right, int y, int min_disparity,
-              int num_disparities, std::vector<float>* rrev, float* out_row) {
-  const int width = left.width, m_total = static_cast<int>(left.planes.size());
+void FloatRow(const std::vector<const float*>& left, const std::vector<const float*>& right, int width,
+              int min_disparity, int num_disparities, std::vector<float>* rrev, float* out_row) {
+  const int m_total = static_cast<int>(left.size());
   rrev->resize(static_cast<size_t>(m_total) * width);
   for (int m = 0; m < m_total; ++m) {
-    const float* src = right.planes[m].ptr<float>(y);
+    const float* src = right[m];
     float* dst = rrev->data() + static_cast<size_t>(m) * width;
     for (int j = 0; j < width; ++j) dst[j] = src[width - 1 - j];
   }
@@ -67,7 +70,7 @@ void FloatRow(const LspDescriptors& left, const LspDescriptors& right, int y, in
     std::fill(out + kb, out + ke, 0.0f);
     const int base = width - 1 - x + min_disparity;
     for (int m = 0; m < m_total; ++m) {
-      const float a = left.planes[m].ptr<float>(y)[x];
+      const float a = left[m][x];
       const float* __restrict r = rrev->data() + static_cast<size_t>(m) * width + base;
       for (int k = kb; k < ke; ++k) {
         const float d = a - r[k];
@@ -76,6 +79,59 @@ void FloatRow(const LspDescriptors& left, const LspDescriptors& right, int y, in
     }
     for (int k = kb; k < ke; ++k) out[k] *= scale;
   }
+}
+
+void FloatRowAny(bool squared, const std::vector<const float*>& left, const std::vector<const float*>& right,
+                 int width, int min_disparity, int num_disparities, std::vector<float>* rrev, float* out_row) {
+  if (squared) {
+    FloatRow<true>(left, right, width, min_disparity, num_disparities, rrev, out_row);
+  } else {
+    FloatRow<false>(left, right, width, min_disparity, num_disparities, rrev, out_row);
+  }
+}
+
+void PrepareFloatVolume(const Context& context, int width, int height, int min_disparity, int num_disparities,
+                        int m_total, CostVolume* cost) {
+  const size_t bytes = static_cast<size_t>(width) * height * num_disparities * sizeof(float);
+  CheckMemoryBudget(context, bytes,
+                    "lsp cost volume " + std::to_string(width) + "x" + std::to_string(height) + "x" +
+                        std::to_string(num_disparities) + " float32");
+  cost->Reset(width, height, min_disparity, num_disparities, CostType::kF32, Polarity::kCost);
+  cost->set_cost_bound(m_total);
+}
+
+// Sign bits (entry m -> bit m % 64 of word m / 64) of one row's descriptors.
+void PackRow(const std::vector<const float*>& entries, int width, float tau, int y,
+             census::CensusDescriptors* out) {
+  for (int w = 0; w < out->num_words; ++w) std::fill(out->row(w, y), out->row(w, y) + width, 0);
+  for (size_t m = 0; m < entries.size(); ++m) {
+    const float* s = entries[m];
+    uint64_t* row = out->row(static_cast<int>(m / 64), y);
+    const uint64_t bit = uint64_t{1} << (m % 64);
+    for (int x = 0; x < width; ++x) {
+      if (s[x] > tau) row[x] |= bit;
+    }
+  }
+}
+
+void InitBits(int width, int height, int m_total, census::CensusDescriptors* out) {
+  out->width = width;
+  out->height = height;
+  out->num_bits = m_total;
+  out->num_words = (m_total + 63) / 64;
+  out->bits.assign(static_cast<size_t>(out->num_words) * width * height, 0);
+}
+
+std::vector<const float*> PlaneRows(const LspDescriptors& d, int y) {
+  std::vector<const float*> rows;
+  for (const cv::Mat& p : d.planes) rows.push_back(p.ptr<float>(y));
+  return rows;
+}
+
+std::vector<const float*> BufferRows(const std::vector<float>& buffer, int m_total, int width) {
+  std::vector<const float*> rows;
+  for (int m = 0; m < m_total; ++m) rows.push_back(buffer.data() + static_cast<size_t>(m) * width);
+  return rows;
 }
 
 void CheckDescriptors(const LspDescriptors& left, const LspDescriptors& right, int num_disparities) {
@@ -99,28 +155,6 @@ void CheckDescriptors(const LspDescriptors& left, const LspDescriptors& right, i
   }
 }
 
-// Sign bits of the descriptor entries (entry m -> bit m % 64 of word m / 64).
-void PackBits(const LspDescriptors& d, float tau, census::CensusDescriptors* out) {
-  const int m_total = static_cast<int>(d.planes.size());
-  out->width = d.width;
-  out->height = d.height;
-  out->num_bits = m_total;
-  out->num_words = (m_total + 63) / 64;
-  out->bits.assign(static_cast<size_t>(out->num_words) * d.width * d.height, 0);
-  ParallelFor(0, d.height, kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      for (int m = 0; m < m_total; ++m) {
-        const float* s = d.planes[m].ptr<float>(y);
-        uint64_t* row = out->row(m / 64, y);
-        const uint64_t bit = uint64_t{1} << (m % 64);
-        for (int x = 0; x < d.width; ++x) {
-          if (s[x] > tau) row[x] |= bit;
-        }
-      }
-    }
-  });
-}
-
 }  // namespace
 
 void LspCostVolume(const Context& context, const LspDescriptors& left, const LspDescriptors& right,
@@ -135,40 +169,70 @@ void LspCostVolume(const Context& context, const LspDescriptors& left, const Lsp
                             std::to_string(m_total));
     }
     census::CensusDescriptors lb, rb;
-    PackBits(left, options.tau, &lb);
-    PackBits(right, options.tau, &rb);
+    InitBits(width, height, m_total, &lb);
+    InitBits(width, height, m_total, &rb);
+    ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        PackRow(PlaneRows(left, y), width, options.tau, y, &lb);
+        PackRow(PlaneRows(right, y), width, options.tau, y, &rb);
+      }
+    });
     census::HammingCostVolume(context, lb, rb, min_disparity, num_disparities, cost);
     return;
   }
-  const size_t bytes = static_cast<size_t>(width) * height * num_disparities * sizeof(float);
-  CheckMemoryBudget(context, bytes,
-                    "lsp cost volume " + std::to_string(width) + "x" + std::to_string(height) + "x" +
-                        std::to_string(num_disparities) + " float32");
-  cost->Reset(width, height, min_disparity, num_disparities, CostType::kF32, Polarity::kCost);
-  cost->set_cost_bound(m_total);
-  const bool squared = options.metric == LspMetric::kL2;
+  PrepareFloatVolume(context, width, height, min_disparity, num_disparities, m_total, cost);
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<float> rrev;
     for (int y = y0; y < y1; ++y) {
-      float* out_row = cost->data<float>() + static_cast<size_t>(y) * width * num_disparities;
-      if (squared) {
-        FloatRow<true>(left, right, y, min_disparity, num_disparities, &rrev, out_row);
-      } else {
-        FloatRow<false>(left, right, y, min_disparity, num_disparities, &rrev, out_row);
-      }
+      FloatRowAny(options.metric == LspMetric::kL2, PlaneRows(left, y), PlaneRows(right, y), width,
+                  min_disparity, num_disparities, &rrev,
+                  cost->data<float>() + static_cast<size_t>(y) * width * num_disparities);
     }
   });
 }
 
+// Fused: descriptors are made row by row in per-chunk buffers and consumed at once (the volume
+// row y needs only row y of both descriptor images), so no M-plane descriptor images are
+// allocated. Same operations per element as ComputeLspDescriptors + LspCostVolume.
 void ComputeLspCost(const Context& context, const Image& left, const Image& right, int min_disparity,
                     int num_disparities, const LspCostOptions& options, CostVolume* cost) {
   CheckPair(left, right, num_disparities, "lsp");
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("lsp: " + error);
-  LspDescriptors ld, rd;
-  ComputeLspDescriptors(context, FeatureMaps(left, options.features, options.mean_r), options, &ld);
-  ComputeLspDescriptors(context, FeatureMaps(right, options.features, options.mean_r), options, &rd);
-  LspCostVolume(context, ld, rd, min_disparity, num_disparities, options, cost);
+  const std::vector<cv::Mat> lf = FeatureMaps(left, options.features, options.mean_r);
+  const std::vector<cv::Mat> rf = FeatureMaps(right, options.features, options.mean_r);
+  const cv::Mat ln = internal::FeatureNorms(lf), rn = internal::FeatureNorms(rf);
+  const std::vector<int> dilations = options.DilationList();
+  const int width = left.width(), height = left.height(), m_total = options.descriptor_length();
+  const float eps2 = options.eps * options.eps;
+  if (options.metric == LspMetric::kHamming) {
+    census::CensusDescriptors lb, rb;
+    InitBits(width, height, m_total, &lb);
+    InitBits(width, height, m_total, &rb);
+    ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+      std::vector<float> buffer(static_cast<size_t>(m_total) * width);
+      const std::vector<const float*> rows = BufferRows(buffer, m_total, width);
+      for (int y = y0; y < y1; ++y) {
+        internal::DescriptorRow(lf, ln, dilations, options.kernel, eps2, y, buffer.data());
+        PackRow(rows, width, options.tau, y, &lb);
+        internal::DescriptorRow(rf, rn, dilations, options.kernel, eps2, y, buffer.data());
+        PackRow(rows, width, options.tau, y, &rb);
+      }
+    });
+    census::HammingCostVolume(context, lb, rb, min_disparity, num_disparities, cost);
+    return;
+  }
+  PrepareFloatVolume(context, width, height, min_disparity, num_disparities, m_total, cost);
+  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+    std::vector<float> lbuf(static_cast<size_t>(m_total) * width), rbuf(lbuf.size()), rrev;
+    const std::vector<const float*> lrows = BufferRows(lbuf, m_total, width), rrows = BufferRows(rbuf, m_total, width);
+    for (int y = y0; y < y1; ++y) {
+      internal::DescriptorRow(lf, ln, dilations, options.kernel, eps2, y, lbuf.data());
+      internal::DescriptorRow(rf, rn, dilations, options.kernel, eps2, y, rbuf.data());
+      FloatRowAny(options.metric == LspMetric::kL2, lrows, rrows, width, min_disparity, num_disparities,
+                  &rrev, cost->data<float>() + static_cast<size_t>(y) * width * num_disparities);
+    }
+  });
 }
 
 void LspCostStage::Run(const Context& context, StereoFrame* frame) const {

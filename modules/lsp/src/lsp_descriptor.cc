@@ -7,12 +7,12 @@
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/lsp/lsp_cost.h"
+#include "lsp_internal.h"
 
 namespace stereo::lsp {
 namespace {
 
-// Rows per ParallelFor chunk; fixed so the split never depends on the thread count.
-constexpr int kRowGrain = 4;
+using internal::kRowGrain;
 
 inline int Clamp(int v, int hi) { return v < 0 ? 0 : (v > hi ? hi : v); }
 
@@ -186,18 +186,35 @@ void ComputeLspDescriptors(const Context& context, const std::vector<cv::Mat>& f
     }
   }
   const std::vector<int> dilations = options.DilationList();
-  const int k = options.kernel, half = k / 2, num_f = static_cast<int>(features.size());
+  const int k = options.kernel;
   const int per_dilation = k * k - 1;
   const int m_total = per_dilation * static_cast<int>(dilations.size());
   const size_t pixels = static_cast<size_t>(w) * h;
-  CheckMemoryBudget(context, pixels * sizeof(float) * (m_total + 1),
+  CheckMemoryBudget(context, pixels * sizeof(float) * m_total,
                     "lsp descriptors " + std::to_string(w) + "x" + std::to_string(h) + "x" +
                         std::to_string(m_total) + " float32");
   out->width = w;
   out->height = h;
   out->planes.resize(m_total);
   for (cv::Mat& p : out->planes) p.create(h, w, CV_32FC1);
-  // Feature norms |f(p)|, summed over channels in order.
+  const cv::Mat norm = internal::FeatureNorms(features);
+  const float eps2 = options.eps * options.eps;
+  ParallelFor(0, h, internal::kRowGrain, [&](int y0, int y1) {
+    std::vector<float> row(static_cast<size_t>(m_total) * w);
+    for (int y = y0; y < y1; ++y) {
+      internal::DescriptorRow(features, norm, dilations, k, eps2, y, row.data());
+      for (int m = 0; m < m_total; ++m) {
+        std::copy(row.data() + static_cast<size_t>(m) * w, row.data() + static_cast<size_t>(m + 1) * w,
+                  out->planes[m].ptr<float>(y));
+      }
+    }
+  });
+}
+
+namespace internal {
+
+cv::Mat FeatureNorms(const std::vector<cv::Mat>& features) {
+  const int w = features[0].cols, h = features[0].rows, num_f = static_cast<int>(features.size());
   cv::Mat norm(h, w, CV_32FC1);
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
@@ -210,43 +227,45 @@ void ComputeLspDescriptors(const Context& context, const std::vector<cv::Mat>& f
       for (int x = 0; x < w; ++x) n[x] = std::sqrt(n[x]);
     }
   });
-  const float eps2 = options.eps * options.eps;
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    std::vector<float> dot(w);
-    for (int y = y0; y < y1; ++y) {
-      const float* np = norm.ptr<float>(y);
-      for (size_t di = 0; di < dilations.size(); ++di) {
-        const int r = dilations[di];
-        int n = 0;
-        for (int i = 0; i < k; ++i) {
-          for (int j = 0; j < k; ++j) {
-            if (i == half && j == half) continue;
-            const int qy = Clamp(y + r * (i - half), h - 1);
-            const int dx = r * (j - half);
-            // Columns whose neighbour x + dx is inside the image: plain shifted loads that
-            // vectorise; the few border columns use the clamped index.
-            const int x0 = std::min(w, std::max(0, -dx)), x1 = std::max(x0, std::min(w, w - dx));
-            std::fill(dot.begin(), dot.end(), 0.0f);
-            for (int c = 0; c < num_f; ++c) {
-              const float* __restrict fp = features[c].ptr<float>(y);
-              const float* __restrict fq = features[c].ptr<float>(qy);
-              float* __restrict acc = dot.data();
-              for (int x = 0; x < x0; ++x) acc[x] += fp[x] * fq[Clamp(x + dx, w - 1)];
-              for (int x = x0; x < x1; ++x) acc[x] += fp[x] * fq[x + dx];
-              for (int x = x1; x < w; ++x) acc[x] += fp[x] * fq[Clamp(x + dx, w - 1)];
-            }
-            const float* __restrict nq = norm.ptr<float>(qy);
-            float* __restrict dst = out->planes[di * per_dilation + n].ptr<float>(y);
-            const float* __restrict acc = dot.data();
-            for (int x = 0; x < x0; ++x) dst[x] = acc[x] / std::max(np[x] * nq[Clamp(x + dx, w - 1)], eps2);
-            for (int x = x0; x < x1; ++x) dst[x] = acc[x] / std::max(np[x] * nq[x + dx], eps2);
-            for (int x = x1; x < w; ++x) dst[x] = acc[x] / std::max(np[x] * nq[Clamp(x + dx, w - 1)], eps2);
-            ++n;
-          }
-        }
-      }
-    }
-  });
+  return norm;
 }
 
+void DescriptorRow(const std::vector<cv::Mat>& features, const cv::Mat& norm,
+                   const std::vector<int>& dilations, int k, float eps2, int y, float* out) {
+  const int w = features[0].cols, h = features[0].rows, num_f = static_cast<int>(features.size());
+  const int half = k / 2;
+  std::vector<float> dot(w);
+  const float* np = norm.ptr<float>(y);
+  int m = 0;
+  for (int r : dilations) {
+    for (int i = 0; i < k; ++i) {
+      for (int j = 0; j < k; ++j) {
+        if (i == half && j == half) continue;
+        const int qy = Clamp(y + r * (i - half), h - 1);
+        const int dx = r * (j - half);
+        // Columns whose neighbour x + dx is inside the image: plain shifted loads that
+        // vectorise; the few border columns use the clamped index.
+        const int x0 = std::min(w, std::max(0, -dx)), x1 = std::max(x0, std::min(w, w - dx));
+        std::fill(dot.begin(), dot.end(), 0.0f);
+        for (int c = 0; c < num_f; ++c) {
+          const float* __restrict fp = features[c].ptr<float>(y);
+          const float* __restrict fq = features[c].ptr<float>(qy);
+          float* __restrict acc = dot.data();
+          for (int x = 0; x < x0; ++x) acc[x] += fp[x] * fq[Clamp(x + dx, w - 1)];
+          for (int x = x0; x < x1; ++x) acc[x] += fp[x] * fq[x + dx];
+          for (int x = x1; x < w; ++x) acc[x] += fp[x] * fq[Clamp(x + dx, w - 1)];
+        }
+        const float* __restrict nq = norm.ptr<float>(qy);
+        float* __restrict dst = out + static_cast<size_t>(m) * w;
+        const float* __restrict acc = dot.data();
+        for (int x = 0; x < x0; ++x) dst[x] = acc[x] / std::max(np[x] * nq[Clamp(x + dx, w - 1)], eps2);
+        for (int x = x0; x < x1; ++x) dst[x] = acc[x] / std::max(np[x] * nq[x + dx], eps2);
+        for (int x = x1; x < w; ++x) dst[x] = acc[x] / std::max(np[x] * nq[Clamp(x + dx, w - 1)], eps2);
+        ++m;
+      }
+    }
+  }
+}
+
+}  // namespace internal
 }  // namespace stereo::lsp
