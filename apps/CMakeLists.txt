@@ -15,11 +15,22 @@ target_include_directories(stereo_eval PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_
                                        PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/eval/src)
 install(DIRECTORY eval/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
+# The ablation harness (stereo ablate): grid, cell cache, tables. Reads configs with the core's
+# private mini YAML/JSON reader (libstereo/src/spec/mini_yaml.h) rather than a second parser.
+stereo_add_library(NAME stereo_ablate ALIAS ablate
+  SOURCES ablate/src/config.cc ablate/src/perturb.cc ablate/src/run.cc ablate/src/tables.cc
+  DEPS stereo::core stereo::datasets)
+target_include_directories(stereo_ablate PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/ablate/include>
+                                         PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ablate/src
+                                                 ${PROJECT_SOURCE_DIR}/libstereo/src/spec)
+install(DIRECTORY ablate/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
 set(STEREO_CLI_SOURCES
-  main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc eval_command.cc)
+  main.cc flags.cc cli_util.cc match_command.cc stages_command.cc viz_command.cc bench_command.cc eval_command.cc
+  ablate_command.cc)
 add_executable(stereo ${STEREO_CLI_SOURCES})
 target_include_directories(stereo PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(stereo PRIVATE stereo::stages stereo::eval stereo::core ${OpenCV_LIBS})
+target_link_libraries(stereo PRIVATE stereo::stages stereo::eval stereo::ablate stereo::core ${OpenCV_LIBS})
 option(STEREO_CLI_BENCH_NN "Link stereo::nn_bench into the stereo CLI for `stereo bench-nn`" ON)
 if(STEREO_CLI_BENCH_NN AND TARGET stereo::nn_bench)
   target_link_libraries(stereo PRIVATE stereo::nn_bench)

@@ -10,5 +10,6 @@ int RunStages(int argc, char** argv);
 int RunPresets(int argc, char** argv);
 int RunViz(int argc, char** argv);
 int RunBench(int argc, char** argv);
+int RunAblate(int argc, char** argv);
 
 }  // namespace stereo::cli

@@ -25,6 +25,7 @@ constexpr const char* kUsage =
     "  viz       DISP: colour map (and error map against ground truth)\n"
     "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
     "  bench-nn  time the CNN kernels\n"
+    "  ablate    CONFIG.yaml: ablation grid (variants x perturbations x scenes) -> paper-style tables\n"
     "\n"
     "exit status: 0 success, 1 error (bad input file, option or spec), 2 command-line mistake\n";
 
@@ -36,6 +37,7 @@ int Dispatch(const std::string& command, int argc, char** argv) {
   if (command == "presets") return RunPresets(argc, argv);
   if (command == "viz") return RunViz(argc, argv);
   if (command == "bench") return RunBench(argc, argv);
+  if (command == "ablate") return RunAblate(argc, argv);
   if (command == "bench-nn") {
 #ifdef STEREO_HAVE_NN_KERNELS
     return stereo::nn::kernels::RunBenchNn(argc, argv);
@@ -43,7 +45,7 @@ int Dispatch(const std::string& command, int argc, char** argv) {
     throw stereo::Error("bench-nn is not available: this build has no stereo::nn_kernels target");
 #endif
   }
-  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn");
+  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn ablate");
 }
 
 }  // namespace
