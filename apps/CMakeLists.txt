@@ -18,7 +18,7 @@ install(DIRECTORY eval/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 # The ablation harness (stereo ablate): grid, cell cache, tables. Reads configs with the core's
 # private mini YAML/JSON reader (libstereo/src/spec/mini_yaml.h) rather than a second parser.
 stereo_add_library(NAME stereo_ablate ALIAS ablate
-  SOURCES ablate/src/config.cc ablate/src/perturb.cc ablate/src/run.cc ablate/src/tables.cc
+  SOURCES ablate/src/config.cc ablate/src/perturb.cc ablate/src/run.cc ablate/src/tables.cc ablate/src/report.cc
   DEPS stereo::core stereo::datasets)
 target_include_directories(stereo_ablate PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/ablate/include>
                                          PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ablate/src

@@ -27,7 +27,7 @@ void ParseShardText(const std::string& text, int* index, int* count) {
 }  // namespace
 
 int RunAblate(int argc, char** argv) {
-  std::string config_path, cache_dir = ".stereo-ablate-cache", shard_text, merge_text, results_path;
+  std::string config_path, cache_dir = ".stereo-ablate-cache", shard_text, merge_text, results_path, report_dir;
   bool csv = false, json = false, no_cache = false, no_timing = false;
   int threads = -1;
   size_t max_memory = 0;
@@ -47,6 +47,8 @@ int RunAblate(int argc, char** argv) {
   flags.String("", "--shard", &shard_text, "i/n", "run only the cells whose grid index % n == i");
   flags.String("", "--results", &results_path, "FILE.json", "also write the results (JSON) here, for --merge");
   flags.String("", "--merge", &merge_text, "FILE[,FILE...]", "combine results files of shards into one table; no run");
+  flags.String("", "--report", &report_dir, "DIR",
+               "write DIR/index.html: the tables and per scene every row's disparity and error map");
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores");
   flags.Bytes("--max-memory", &max_memory, "per-stage buffer budget (k/M/G suffixes); 0 = no limit");
   if (!flags.Parse(argc, argv)) return 0;
@@ -57,6 +59,7 @@ int RunAblate(int argc, char** argv) {
   ablate::AblateRun run;
   if (!merge_text.empty()) {
     if (!config_path.empty() || !shard_text.empty()) throw UsageError("--merge takes no CONFIG and no --shard");
+    if (!report_dir.empty()) throw UsageError("--report needs a run (the images are not in results files)");
     std::vector<ablate::AblateRun> runs;
     for (const std::string& file : SplitTopLevel(merge_text, ',')) {
       if (file.empty()) throw UsageError("--merge: empty file name in '" + merge_text + "'");
@@ -72,6 +75,7 @@ int RunAblate(int argc, char** argv) {
     if (!shard_text.empty()) ParseShardText(shard_text, &options.shard_index, &options.shard_count);
     options.num_threads = threads;
     options.max_memory_bytes = max_memory;
+    options.keep_images = !report_dir.empty();
     const bool tty = isatty(fileno(stderr)) != 0;
     size_t hits = 0;
     options.progress = [&](size_t done, size_t total, const ablate::CellResult& cell) {
@@ -89,6 +93,7 @@ int RunAblate(int argc, char** argv) {
       std::fflush(stderr);
     };
     run = ablate::RunAblation(config, options);
+    if (!report_dir.empty()) ablate::WriteReport(run, report_dir);
   }
   if (!results_path.empty()) io::WriteFileAtomic(results_path, ablate::RenderAblation(run, ablate::TableFormat::kJson, !no_timing));
   std::fputs(ablate::RenderAblation(run, format, !no_timing).c_str(), stdout);

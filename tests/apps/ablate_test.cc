@@ -195,3 +195,37 @@ TEST(AblateCli, SecondRunIsByteIdenticalAndNoCacheMatchesWithoutTiming) {
 
 }  // namespace
 }  // namespace stereo::ablate
+
+namespace stereo::ablate {
+namespace {
+
+// The report loads in headless Chromium and every image decodes (skipped without chromium).
+TEST(AblateReport, RendersInHeadlessChromiumWithEveryImageDecoded) {
+  TempDir dir;
+  WriteSetup(dir, "max_disp: 32\n");
+  const auto run = cli_test::RunStereo("ablate grid.yaml --no-cache --report rep", dir.path());
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const std::string html = cli_test::ReadText(dir / "rep/index.html");
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);  // self-contained
+  EXPECT_EQ(html.find("src=\"file"), std::string::npos);
+  EXPECT_NE(html.find("<th>bad-2</th>"), std::string::npos);
+  const size_t expected = 2 * (1 + 2 * 3);  // per scene: left + (disparity, error) per row
+  size_t images = 0;
+  for (size_t at = html.find("<img "); at != std::string::npos; at = html.find("<img ", at + 1)) ++images;
+  EXPECT_EQ(images, expected);
+  const char* chromium = nullptr;
+  for (const char* path : {"/usr/bin/chromium", "/usr/bin/chromium-browser"}) {
+    if (cli_test::Exists(path)) chromium = path;
+  }
+  if (chromium == nullptr) GTEST_SKIP() << "chromium not installed";
+  const std::string command = "timeout 120 " + std::string(chromium) +
+                              " --headless --no-sandbox --disable-gpu --dump-dom 'file://" + dir / "rep/index.html" +
+                              "' 2>/dev/null > '" + dir / "dom.html" + "'";
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  const std::string dom = cli_test::ReadText(dir / "dom.html");
+  EXPECT_NE(dom.find("images: " + std::to_string(expected) + " decoded, 0 failed"), std::string::npos)
+      << dom.substr(0, 400);
+}
+
+}  // namespace
+}  // namespace stereo::ablate

@@ -19,6 +19,9 @@
 #include "stereo/core/registry.h"
 #include "stereo/datasets/dataset.h"
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 namespace stereo::ablate {
 namespace {
 
@@ -108,6 +111,25 @@ void Score(const datasets::Scene& scene, const DisparityMap& estimate, CellResul
   cell->d1 = m.all.d1;
 }
 
+std::string Png(const cv::Mat& image) {
+  cv::Mat small = image;
+  if (image.cols > 400) {
+    cv::resize(image, small, cv::Size(400, std::max(1, image.rows * 400 / image.cols)), 0, 0, cv::INTER_AREA);
+  }
+  std::vector<uchar> bytes;
+  cv::imencode(".png", small, bytes);
+  return std::string(bytes.begin(), bytes.end());
+}
+
+void MakeImages(const datasets::Scene& scene, const StereoFrame& frame, CellResult* cell) {
+  cell->disparity_png = Png(io::ColorizeDisparity(frame.disparity, static_cast<float>(frame.min_disparity),
+                                                  static_cast<float>(frame.max_disparity)));
+  cell->error_png = Png(io::ErrorMap(frame.disparity, scene.ground_truth, 2.0f));
+  cv::Mat left8;
+  scene.left.pixels.convertTo(left8, scene.left.channels() == 3 ? CV_8UC3 : CV_8UC1);
+  cell->left_png = Png(left8);
+}
+
 }  // namespace
 
 std::string HashHex(const std::string& bytes) {
@@ -187,10 +209,19 @@ AblateRun RunAblation(const AblateConfig& config, const AblateOptions& options) 
       cell.key = HashHex(std::string(kCacheVersion) + "\n" + spec_hashes[vi] + "\n" + scene_hash + "\n" +
                          perturbation.label + "\n" + range);
       const std::string cache_file = options.cache_dir.empty() ? "" : options.cache_dir + "/" + cell.key + ".json";
-      if (!cache_file.empty() && FileExists(cache_file)) {
+      const std::string image_base = cache_file.empty() ? "" : options.cache_dir + "/" + cell.key;
+      const bool images_cached = !options.keep_images ||
+                                 (FileExists(image_base + ".disp.png") && FileExists(image_base + ".err.png") &&
+                                  FileExists(image_base + ".left.png"));
+      if (!cache_file.empty() && FileExists(cache_file) && images_cached) {
         CellResult cached = internal::ReadCellFile(cache_file);
         cached.row = cell.row;  // the label is not part of the key
         cached.from_cache = true;
+        if (options.keep_images) {
+          cached.disparity_png = ReadBytes(image_base + ".disp.png");
+          cached.error_png = ReadBytes(image_base + ".err.png");
+          cached.left_png = ReadBytes(image_base + ".left.png");
+        }
         cell = cached;
       } else {
         if (!scene) scene = datasets::LoadScene(ref);
@@ -214,7 +245,15 @@ AblateRun RunAblation(const AblateConfig& config, const AblateOptions& options) 
         } catch (const Error& e) {
           throw Error("scene '" + ref.name + "', variant '" + cell.row + "': " + e.what());
         }
-        if (!cache_file.empty()) io::WriteFileAtomic(cache_file, internal::CellJson(cell, true) + "\n");
+        if (options.keep_images) MakeImages(*scene, frame, &cell);
+        if (!cache_file.empty()) {
+          if (options.keep_images) {
+            io::WriteFileAtomic(image_base + ".disp.png", cell.disparity_png);
+            io::WriteFileAtomic(image_base + ".err.png", cell.error_png);
+            io::WriteFileAtomic(image_base + ".left.png", cell.left_png);
+          }
+          io::WriteFileAtomic(cache_file, internal::CellJson(cell, true) + "\n");
+        }
       }
       run.cells.push_back(cell);
       ++done;

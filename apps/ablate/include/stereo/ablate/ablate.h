@@ -83,6 +83,10 @@ struct CellResult {
   double epe = 0, bad1 = 0, bad2 = 0, bad3 = 0, d1 = 0;  // NaN = undefined
   double seconds = 0, peak_mib = 0;
   bool from_cache = false;  // not serialised
+  // With AblateOptions::keep_images: PNG bytes of the colourised disparity and of the error map
+  // (io::ColorizeDisparity over the searched range, io::ErrorMap at 2 px), at most 400 px wide.
+  // Not in the JSON; the cache keeps them as <key>.disp.png / <key>.err.png.
+  std::string disparity_png, error_png, left_png;
 };
 
 struct AblateRun {
@@ -97,6 +101,7 @@ struct AblateOptions {
   size_t max_memory_bytes = 0;
   // After every cell: done / total and the result (from the cache or just computed).
   std::function<void(size_t done, size_t total, const CellResult& cell)> progress;
+  bool keep_images = false;  // fill CellResult's PNGs (for WriteReport)
   bool IsValid(std::string* error) const;
 };
 
@@ -118,6 +123,13 @@ enum class TableFormat { kMarkdown, kCsv, kJson };
 std::string RenderAblation(const AblateRun& run, TableFormat format, bool timing);
 // Reads the JSON form (RenderAblation kJson, timing or not) back; FormatError naming the file.
 AblateRun ReadAblationResults(const std::string& path);
+
+// One self-contained HTML page, DIR/index.html (written atomically; DIR is created): the
+// tables, then per scene the left image and, side by side, every row's colourised disparity and
+// error map (base64 PNGs, so the page has no external references). A script on the page checks
+// on load that every image decoded and writes "images: N decoded, M failed" into #check.
+// The run must come from RunAblation with keep_images (InvalidArgument otherwise).
+void WriteReport(const AblateRun& run, const std::string& dir);
 
 // FNV-1a 64 of `bytes`, as 16 lower-case hex digits (the cache key function).
 std::string HashHex(const std::string& bytes);
