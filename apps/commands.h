@@ -12,5 +12,6 @@ int RunViz(int argc, char** argv);
 int RunBench(int argc, char** argv);
 int RunBenchModel(int argc, char** argv);  // bench-nn --model
 int RunComplexity(int argc, char** argv);
+int RunAblate(int argc, char** argv);
 
 }  // namespace stereo::cli

@@ -26,6 +26,7 @@ constexpr const char* kUsage =
     "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
     "  bench-nn  time the CNN kernels (--model SPEC: a whole network, see bench-nn --model --help)\n"
     "  complexity parameters, MACs per part and peak memory of a network (-p SPEC --size WxH)\n"
+    "  ablate    CONFIG.yaml: ablation grid (variants x perturbations x scenes) -> paper-style tables\n"
     "  help      COMMAND: the flags of one command (= stereo COMMAND --help)\n"
     "\n"
     "stereo --version prints the version.\n"
@@ -41,6 +42,7 @@ int Dispatch(const std::string& command, int argc, char** argv) {
   if (command == "viz") return RunViz(argc, argv);
   if (command == "bench") return RunBench(argc, argv);
   if (command == "complexity") return RunComplexity(argc, argv);
+  if (command == "ablate") return RunAblate(argc, argv);
   if (command == "bench-nn") {
     for (int i = 1; i < argc; ++i) {
       if (std::string(argv[i]) == "--model") return RunBenchModel(argc, argv);
@@ -51,7 +53,7 @@ int Dispatch(const std::string& command, int argc, char** argv) {
     throw stereo::Error("bench-nn is not available: this build has no stereo::nn_kernels target");
 #endif
   }
-  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn complexity");
+  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn complexity ablate");
 }
 
 }  // namespace
