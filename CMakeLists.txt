@@ -53,7 +53,7 @@ include(cmake/StereoHelpers.cmake)
 
 add_subdirectory(libstereo)
 foreach(dir datasets modules/census modules/aggregation modules/refine modules/lsp nets
-            modules/refine/learned nets/models nets/stages)
+            modules/refine/learned nets/models nets/stages nets/train)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -10,5 +10,7 @@ int RunStages(int argc, char** argv);
 int RunPresets(int argc, char** argv);
 int RunViz(int argc, char** argv);
 int RunBench(int argc, char** argv);
+int RunTrain(int argc, char** argv);   // train_command.cc (built with nets/train)
+int RunExport(int argc, char** argv);
 
 }  // namespace stereo::cli

@@ -24,7 +24,9 @@ constexpr const char* kUsage =
     "  presets   list the named pipelines\n"
     "  viz       DISP: colour map (and error map against ground truth)\n"
     "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
-    "  bench-nn  time the CNN kernels\n"
+    "  bench-nn  time the CNN kernels (--train: one training iteration vs PyTorch)\n"
+    "  train     --config CFG.yaml: train a learned stage (MPI data-parallel under mpirun)\n"
+    "  export    CKPT -o W.safetensors: the weights of a training checkpoint\n"
     "\n"
     "exit status: 0 success, 1 error (bad input file, option or spec), 2 command-line mistake\n";
 
@@ -36,6 +38,13 @@ int Dispatch(const std::string& command, int argc, char** argv) {
   if (command == "presets") return RunPresets(argc, argv);
   if (command == "viz") return RunViz(argc, argv);
   if (command == "bench") return RunBench(argc, argv);
+  if (command == "train" || command == "export") {
+#ifdef STEREO_HAVE_NN_TRAIN
+    return command == "train" ? RunTrain(argc, argv) : RunExport(argc, argv);
+#else
+    throw stereo::Error(command + " is not available: this build has no stereo::nn_train target");
+#endif
+  }
   if (command == "bench-nn") {
 #ifdef STEREO_HAVE_NN_KERNELS
     return stereo::nn::kernels::RunBenchNn(argc, argv);
@@ -43,7 +52,7 @@ int Dispatch(const std::string& command, int argc, char** argv) {
     throw stereo::Error("bench-nn is not available: this build has no stereo::nn_kernels target");
 #endif
   }
-  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn");
+  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn train export");
 }
 
 }  // namespace

@@ -1,0 +1,124 @@
+#include "stereo/nn/train/trainable.h"
+
+#include <cstring>
+
+#include "stereo/core/error.h"
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/models/lac_loss.h"
+#include "stereo/nn/stages/lac_gwcnet_stage.h"
+
+namespace stereo::nn::train {
+namespace {
+
+// lac_gwcnet: every option combination of the stage; the official loss (models/lac_loss.h).
+class LacTrainable : public Trainable {
+ public:
+  LacTrainable(const StageSpec& spec, const TrainConfig& config, uint64_t seed) {
+    options_ = StageRegistry::BuildOptions<LacGwcNetStageOptions>("lac_gwcnet", spec.options);
+    if (config.max_disp != 0) {
+      for (const auto& [key, value] : spec.options) {
+        if (key == "maxdisp" && value != std::to_string(config.max_disp)) {
+          throw InvalidArgument("the config's max_disp " + std::to_string(config.max_disp) +
+                                " contradicts the model spec's maxdisp=" + value);
+        }
+      }
+      options_.max_disparity = config.max_disp;
+    }
+    std::string error;
+    if (!options_.IsValid(&error)) throw InvalidArgument("lac_gwcnet: " + error);
+    loss_options_.head_weights = config.head_weights;
+    loss_options_.refined_weight = config.refined_weight;
+    loss_options_.mu = config.mu;
+    loss_options_.laplace_scale = config.laplace_scale;
+    if (!loss_options_.IsValid(&error)) throw InvalidArgument("loss: " + error);
+    Rng rng(seed);
+    net_ = std::make_unique<models::LacGwcNet>(options_.ToModelOptions(), &rng);  // official init
+    if (!options_.weights.empty()) LoadLacWeights(options_.weights, net_.get());
+    net_->set_keep_volumes(true);
+    // Canonical spec without the weights file (a checkpoint carries its own weights).
+    const auto schema = LacGwcNetStageOptions::Schema();
+    spec_ = "lac_gwcnet(";
+    bool first = true;
+    for (const auto& entry : schema.entries()) {
+      if (entry.info.key == "weights" || entry.info.key == "cost") continue;
+      std::string value = entry.get(options_);
+      if (value.find(',') != std::string::npos) value = "\"" + value + "\"";
+      spec_ += (first ? "" : ",") + entry.info.key + "=" + value;
+      first = false;
+    }
+    spec_ += ")";
+  }
+
+  Module& module() override { return *net_; }
+  int max_disparity() const override { return options_.max_disparity; }
+  std::string spec() const override { return spec_; }
+
+  LossTerms Loss(const Batch& batch) override {
+    const models::LacGwcNetOutput out = net_->Run(batch.left, batch.right);
+    const models::LacLoss loss = models::ComputeLacLoss(out, batch.gt, net_->options(), loss_options_);
+    LossTerms terms;
+    terms.total = loss.total;
+    const char* names[4] = {"1", "2", "3", "r"};
+    for (size_t k = 0; k < loss.smooth_l1.size(); ++k) terms.parts.emplace_back(std::string("sl1_") + names[k], loss.smooth_l1[k].item());
+    for (size_t k = 0; k < loss.cross_entropy.size(); ++k) terms.parts.emplace_back(std::string("ce_") + names[k], loss.cross_entropy[k].item());
+    terms.disparity = out.disparity.Detach();
+    return terms;
+  }
+
+  Tensor Predict(const Batch& batch) override { return net_->Run(batch.left, batch.right).disparity; }
+
+ private:
+  LacGwcNetStageOptions options_;
+  models::LacLossOptions loss_options_;
+  std::unique_ptr<models::LacGwcNet> net_;
+  std::string spec_;
+};
+
+}  // namespace
+
+TrainableRegistry& TrainableRegistry::Global() {
+  static TrainableRegistry* registry = [] {
+    auto* r = new TrainableRegistry;
+    r->Register("lac_gwcnet", [](const StageSpec& spec, const TrainConfig& config, uint64_t seed) {
+      return std::unique_ptr<Trainable>(new LacTrainable(spec, config, seed));
+    });
+    return r;
+  }();
+  return *registry;
+}
+
+void TrainableRegistry::Register(const std::string& stage, TrainableFactory factory) {
+  if (factories_.count(stage)) throw InvalidArgument("trainable '" + stage + "' is already registered");
+  factories_[stage] = std::move(factory);
+}
+
+std::vector<std::string> TrainableRegistry::Names() const {
+  std::vector<std::string> names;
+  for (const auto& [name, f] : factories_) names.push_back(name);
+  return names;
+}
+
+std::unique_ptr<Trainable> TrainableRegistry::Create(const std::string& spec_text, const TrainConfig& config,
+                                                     uint64_t seed) const {
+  const PipelineSpec spec = ResolvePipelineSpec(spec_text);
+  std::string names;
+  for (const auto& n : Names()) names += (names.empty() ? "" : ", ") + n;
+  if (spec.stages.size() != 1) {
+    throw SpecError("a training model is one learned stage (trainable: " + names + "), got " +
+                        std::to_string(spec.stages.size()) + " stages",
+                    spec.text, SpecSpan{0, spec.text.size()});
+  }
+  const StageSpec& stage = spec.stages[0];
+  auto it = factories_.find(stage.name);
+  if (it == factories_.end()) {
+    throw SpecError("stage '" + stage.name + "' cannot be trained (trainable: " + names + ")", spec.text,
+                    stage.name_span);
+  }
+  try {
+    return it->second(stage, config, seed);
+  } catch (const OptionError& e) {
+    throw SpecError(e.what(), spec.text, stage.span);
+  }
+}
+
+}  // namespace stereo::nn::train
