@@ -78,8 +78,8 @@ void WriteCurvesPng(const std::string& csv_path, const std::string& png_path) {
     while (std::getline(s, cell, ',')) f.push_back(cell);
     if (f.size() < 6) continue;
     const double it = std::atof(f[0].c_str());
-    loss.x.push_back(it), loss.y.push_back(std::atof(f[3].c_str()));
-    epe.x.push_back(it), epe.y.push_back(std::atof(f[4].c_str()));
+    if (!f[3].empty()) loss.x.push_back(it), loss.y.push_back(std::atof(f[3].c_str()));
+    if (!f[4].empty()) epe.x.push_back(it), epe.y.push_back(std::atof(f[4].c_str()));
     if (f.size() >= 8 && !f[7].empty()) val.x.push_back(it), val.y.push_back(std::atof(f[7].c_str()));
   }
   cv::Mat image(360, 960, CV_8UC3, cv::Scalar(255, 255, 255));

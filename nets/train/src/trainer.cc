@@ -114,7 +114,7 @@ std::vector<std::string> KeptRows(const std::string& csv, int64_t upto) {
   if (!std::getline(in, line) || line != kCsvHeader) return rows;
   while (std::getline(in, line)) {
     const long long it = std::atoll(line.c_str());
-    if (it > 0 && it <= upto) rows.push_back(line);
+    if (!line.empty() && it >= 0 && it <= upto) rows.push_back(line);
   }
   return rows;
 }
@@ -231,6 +231,13 @@ TrainResult RunTraining(const TrainConfig& config, const TrainOptions& options, 
   std::vector<float> local, all;
   int64_t checkpointed = -1;
   std::vector<double> stats_local, stats_all;
+  if (start == 0 && val_pairs && config.val_interval > 0 && main) {
+    // The untrained model's figures, the baseline of the validation curve.
+    ValidationMetrics vm = Validate(model.get(), val_pairs.get(), config.val_crop_width, config.val_crop_height);
+    result.validations.push_back(vm);
+    rows.push_back("0,0," + Num(LrAt(config, 0)) + ",,,,," + Num(vm.epe) + "," + Num(vm.bad1) + "," + Num(vm.bad3) + "," +
+                   Num(vm.d1));
+  }
   for (int64_t t = start; t < stop; ++t) {
     const int64_t epoch = t * G / N;
     adam.set_lr(LrAt(config, epoch));
