@@ -12,8 +12,11 @@ if(STEREO_MPI)
   find_package(MPI COMPONENTS CXX QUIET)  # the project enables CXX only; the C API is used
 endif()
 if(STEREO_MPI AND MPI_CXX_FOUND)
-  target_link_libraries(stereo_nn_train PRIVATE MPI::MPI_CXX)
-  target_compile_definitions(stereo_nn_train PRIVATE STEREO_HAVE_MPI)
+  # Plain paths rather than the MPI::MPI_CXX imported target, so that the installed package needs
+  # no find_dependency(MPI) in its config.
+  target_include_directories(stereo_nn_train SYSTEM PRIVATE ${MPI_CXX_INCLUDE_DIRS})
+  target_link_libraries(stereo_nn_train PRIVATE ${MPI_CXX_LIBRARIES})
+  target_compile_definitions(stereo_nn_train PRIVATE STEREO_HAVE_MPI OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
   message(STATUS "stereo train: MPI data parallelism enabled (${MPI_CXX_LIBRARIES})")
   set(STEREO_HAVE_MPI ON CACHE INTERNAL "")
   set(STEREO_MPIEXEC "${MPIEXEC_EXECUTABLE}" CACHE INTERNAL "")

@@ -72,7 +72,7 @@ TEST_F(TrainCli, UsageAndConfigErrors) {
   const std::string bad = Write("bad.yaml", Config(1, 1) + "learning_rate: 0.1\n");
   const ShellResult r = Shell(cli + " train --config " + bad + " --out " + Path("out"));
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.output.find("bad.yaml':9:1: unknown key 'learning_rate'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("bad.yaml':11:1: unknown key 'learning_rate'"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(Path("out")));
   EXPECT_EQ(Shell(cli + " export " + Path("none.safetensors") + " -o " + Path("w.safetensors")).status, 1);
   EXPECT_FALSE(fs::exists(Path("w.safetensors")));
