@@ -5,7 +5,7 @@
 model: "lac_gwcnet(lsp=full,refine=csr)"
 max_disp: 32
 seed: 1
-iterations: 150
+iterations: 100
 batch_size: 2
 crop: [128, 64]
 augment: {color_jitter: 0.1, asymmetric_gain: 0.05}

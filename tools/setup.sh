@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake ccache pkg-config libopencv-dev libeigen3-dev libtbb-dev
-          libgtest-dev)
+          libgtest-dev libopenmpi-dev openmpi-bin)
 
 if [[ "${1:-}" != "--no-install" ]]; then
   missing=()
