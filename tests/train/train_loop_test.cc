@@ -9,6 +9,7 @@
 #include <numeric>
 
 #include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
 #include "stereo/nn/models/lac_gwcnet.h"
 #include "stereo/nn/safetensors.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
@@ -106,6 +107,24 @@ TEST_F(TrainLoop, ResumeContinuesBitIdentically) {
   } catch (const InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("the seed was 5, now 6"), std::string::npos) << e.what();
   }
+}
+
+TEST_F(TrainLoop, ResultsDoNotDependOnTheThreadCount) {
+  TrainConfig config = Tiny("lac_gwcnet(refine=dsr)", 2);
+  config.val_data.clear();
+  Communicator single;
+  TrainOptions options;
+  options.progress = false;
+  const int before = NumThreads();
+  SetNumThreads(1);
+  options.out_dir = Out("t1");
+  const TrainResult one = RunTraining(config, options, &single);
+  SetNumThreads(2);
+  options.out_dir = Out("t2");
+  const TrainResult two = RunTraining(config, options, &single);
+  SetNumThreads(before);
+  EXPECT_EQ(one.losses, two.losses);
+  ExpectSameCheckpoint(one.last_checkpoint, two.last_checkpoint);
 }
 
 TEST_F(TrainLoop, LossAndValidationEpeFall) {

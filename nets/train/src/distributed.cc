@@ -47,11 +47,6 @@ class MpiCommunicator : public Communicator {
     Check(MPI_Bcast(data, static_cast<int>(bytes), MPI_BYTE, 0, MPI_COMM_WORLD), "MPI_Bcast");
   }
   void Barrier() override { Check(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier"); }
-  bool AnyTrue(bool value) override {
-    int in = value ? 1 : 0, out = 0;
-    Check(MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD), "MPI_Allreduce");
-    return out != 0;
-  }
 
  private:
   int rank_ = 0, size_ = 1;

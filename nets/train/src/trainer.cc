@@ -355,7 +355,6 @@ TrainResult RunTraining(const TrainConfig& config, const TrainOptions& options, 
       result.last_checkpoint = checkpoint(it, "checkpoint_" + std::to_string(it) + ".safetensors");
       checkpointed = it;
     }
-    if (comm->AnyTrue(false)) break;
   }
   if (result.last_iteration == T) {
     result.last_checkpoint = checkpoint(T, "checkpoint_final.safetensors");

@@ -22,8 +22,6 @@ class Communicator {
   // Rank 0's `bytes` bytes at `data` to every rank.
   virtual void Broadcast(void* /*data*/, size_t /*bytes*/) {}
   virtual void Barrier() {}
-  // Every rank stops when any rank passes true (used to stop all ranks on an error in one).
-  virtual bool AnyTrue(bool value) { return value; }
 };
 
 // True when this binary was built with MPI (CMake found it).
