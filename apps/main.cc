@@ -24,7 +24,7 @@ constexpr const char* kUsage =
     "  presets   list the named pipelines\n"
     "  viz       DISP: colour map (and error map against ground truth)\n"
     "  bench     LEFT RIGHT: time a pipeline against OpenCV's StereoSGBM\n"
-    "  bench-nn  time the CNN kernels (--train: one training iteration vs PyTorch)\n"
+    "  bench-nn  time the CNN kernels\n"
     "  train     --config CFG.yaml: train a learned stage (MPI data-parallel under mpirun)\n"
     "  export    CKPT -o W.safetensors: the weights of a training checkpoint\n"
     "\n"
