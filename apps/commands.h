@@ -13,5 +13,7 @@ int RunBench(int argc, char** argv);
 int RunBenchModel(int argc, char** argv);  // bench-nn --model
 int RunComplexity(int argc, char** argv);
 int RunAblate(int argc, char** argv);
+int RunTrain(int argc, char** argv);   // train_command.cc (built with nets/train)
+int RunExport(int argc, char** argv);
 
 }  // namespace stereo::cli

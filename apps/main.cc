@@ -27,6 +27,8 @@ constexpr const char* kUsage =
     "  bench-nn  time the CNN kernels (--model SPEC: a whole network, see bench-nn --model --help)\n"
     "  complexity parameters, MACs per part and peak memory of a network (-p SPEC --size WxH)\n"
     "  ablate    CONFIG.yaml: ablation grid (variants x perturbations x scenes) -> paper-style tables\n"
+    "  train     --config CFG.yaml: train a learned stage (MPI data-parallel under mpirun)\n"
+    "  export    CKPT -o W.safetensors: the weights of a training checkpoint\n"
     "  help      COMMAND: the flags of one command (= stereo COMMAND --help)\n"
     "\n"
     "stereo --version prints the version.\n"
@@ -43,6 +45,13 @@ int Dispatch(const std::string& command, int argc, char** argv) {
   if (command == "bench") return RunBench(argc, argv);
   if (command == "complexity") return RunComplexity(argc, argv);
   if (command == "ablate") return RunAblate(argc, argv);
+  if (command == "train" || command == "export") {
+#ifdef STEREO_HAVE_NN_TRAIN
+    return command == "train" ? RunTrain(argc, argv) : RunExport(argc, argv);
+#else
+    throw stereo::Error(command + " is not available: this build has no stereo::nn_train target");
+#endif
+  }
   if (command == "bench-nn") {
     for (int i = 1; i < argc; ++i) {
       if (std::string(argv[i]) == "--model") return RunBenchModel(argc, argv);
@@ -53,7 +62,7 @@ int Dispatch(const std::string& command, int argc, char** argv) {
     throw stereo::Error("bench-nn is not available: this build has no stereo::nn_kernels target");
 #endif
   }
-  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn complexity ablate");
+  throw UsageError("unknown command '" + command + "'; commands: match eval stages presets viz bench bench-nn complexity ablate train export");
 }
 
 }  // namespace
