@@ -8,8 +8,11 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "stereo/core/spec.h"
 #include "stereo/datasets/synthetic.h"
+#include "stereo/nn/stages/lac_gwcnet_stage.h"
 #include "stereo/stages/builtin.h"
 
 namespace stereo {
@@ -56,6 +59,25 @@ void ExpectSame(const StereoFrame& a, const StereoFrame& b, const std::string& w
   EXPECT_TRUE(BitIdentical(a.outliers, b.outliers)) << what << ": outliers";
 }
 
+// A preset with a learned stage gets random weights of its own architecture (none ship), so the
+// network's determinism is checked like every classical stage's. Returns the spec to build.
+PipelineSpec WithRandomWeights(const Preset& preset) {
+  PipelineSpec spec = ParsePipelineSpec(preset.spec);
+  if (CountLearnedStages(spec, StageRegistry::Global()) == 0) return spec;
+  for (const StageSpec& stage : spec.stages) {
+    if (stage.name != "lac_gwcnet") continue;
+    const auto options = StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>(stage.name, stage.options);
+    nn::Rng rng(5);
+    nn::models::LacGwcNet net(options.ToModelOptions(), &rng);
+    const std::string path =
+        (std::filesystem::temp_directory_path() / ("stereo_determinism_" + preset.name + ".safetensors")).string();
+    net.SaveSafetensors(path);
+    return ApplyWeightsOption(spec, path, StageRegistry::Global());
+  }
+  ADD_FAILURE() << "preset " << preset.name << " has a learned stage this test cannot give weights to";
+  return spec;
+}
+
 TEST(Determinism, EveryPresetIsBitIdenticalForOneAndTwoThreads) {
   RegisterBuiltinStages();
   const std::vector<Preset> presets = PresetRegistry::Global().List();
@@ -63,7 +85,8 @@ TEST(Determinism, EveryPresetIsBitIdenticalForOneAndTwoThreads) {
   int checked = 0;
   for (const Preset& preset : presets) {
     SCOPED_TRACE(preset.name + ": " + preset.spec);
-    Pipeline pipeline = BuildPipeline(ParsePipelineSpec(preset.spec), StageRegistry::Global());
+    const PipelineSpec spec = WithRandomWeights(preset);
+    Pipeline pipeline = BuildPipeline(spec, StageRegistry::Global());
     const auto start = std::chrono::steady_clock::now();
     const StereoFrame first = RunOnce(pipeline, 1);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -78,7 +101,7 @@ TEST(Determinism, EveryPresetIsBitIdenticalForOneAndTwoThreads) {
     ExpectSame(first, RunOnce(pipeline, 1), "second run, 1 thread");
     ExpectSame(first, RunOnce(pipeline, 2), "second run, 2 threads");
     // A fresh pipeline object must agree too (no state carried across Run calls).
-    Pipeline fresh = BuildPipeline(ParsePipelineSpec(preset.spec), StageRegistry::Global());
+    Pipeline fresh = BuildPipeline(spec, StageRegistry::Global());
     ExpectSame(first, RunOnce(fresh, 2), "fresh pipeline");
     ++checked;
     std::printf("%s: bit-identical (1/2 threads, repeated, fresh pipeline), %.2f s per run\n",
