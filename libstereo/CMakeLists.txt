@@ -3,11 +3,13 @@ set(STEREO_CORE_SOURCES
   src/cost_volume.cc
   src/did_you_mean.cc
   src/disparity_map.cc
+  src/fusion.cc
   src/image.cc
   src/options.cc
   src/parallel.cc
   src/pipeline.cc
   src/registry.cc
+  src/simd.cc
   src/tiling.cc
   src/volume_buffer_cache.cc)
 # Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).

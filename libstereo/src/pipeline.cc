@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "stereo/core/error.h"
+#include "stereo/core/fusion.h"
 #include "stereo/core/parallel.h"
 
 namespace stereo {
@@ -65,7 +66,54 @@ std::string FieldNames(FieldSet fields) {
   return out;
 }
 
-void Pipeline::Add(std::unique_ptr<Stage> stage) { stages_.push_back(std::move(stage)); }
+void Pipeline::Add(std::unique_ptr<Stage> stage) {
+  stages_.push_back(std::move(stage));
+  planned_ = false;
+}
+
+const std::vector<Pipeline::Step>& Pipeline::FusedPlan() {
+  if (planned_) return fused_plan_;
+  fused_plan_.clear();
+  fused_stages_.clear();
+  const std::vector<FusedKernel> kernels = FusionRegistry::Global().Kernels();
+  const size_t n = stages_.size();
+  for (size_t i = 0; i < n;) {
+    bool fused = false;
+    for (const FusedKernel& kernel : kernels) {
+      const size_t m = kernel.stages.size();
+      if (i + m > n) continue;
+      bool match = true;
+      for (size_t k = 0; k < m && match; ++k) match = stages_[i + k]->name() == kernel.stages[k];
+      if (!match) continue;
+      // A later stage that reads a dropped field before anything rewrites it keeps the chain staged.
+      FieldSet dropped = kernel.drops;
+      for (size_t j = i + m; j < n && match; ++j) {
+        match = (stages_[j]->inputs() & dropped) == 0;
+        dropped &= ~stages_[j]->outputs();
+      }
+      if (!match) continue;
+      std::vector<const Stage*> group;
+      std::string name;
+      for (size_t k = 0; k < m; ++k) {
+        group.push_back(stages_[i + k].get());
+        name += (k ? ">" : "") + std::string(stages_[i + k]->name());
+      }
+      std::unique_ptr<Stage> stage = kernel.make(group);
+      if (stage == nullptr) continue;
+      fused_plan_.push_back({stage.get(), name, true});
+      fused_stages_.push_back(std::move(stage));
+      i += m;
+      fused = true;
+      break;
+    }
+    if (!fused) {
+      fused_plan_.push_back({stages_[i].get(), std::string(stages_[i]->name()), false});
+      ++i;
+    }
+  }
+  planned_ = true;
+  return fused_plan_;
+}
 
 void Pipeline::Validate() const {
   if (stages_.empty()) throw InvalidArgument("pipeline is empty");
@@ -114,13 +162,18 @@ void Pipeline::Run(const Context& context, StereoFrame* frame) {
   ValidateFrame(*frame);
   SetNumThreads(context.num_threads);
   timings_.clear();
-  for (const auto& stage : stages_) {
+  std::vector<Step> staged;
+  if (!context.fuse) {
+    for (const auto& stage : stages_) staged.push_back({stage.get(), std::string(stage->name()), false});
+  }
+  for (const Step& step : context.fuse ? FusedPlan() : staged) {
     const double cpu_start = ProcessCpuMs();
     const auto start = std::chrono::steady_clock::now();
-    stage->Run(context, frame);
+    step.stage->Run(context, frame);
     const auto stop = std::chrono::steady_clock::now();
     StageTiming t;
-    t.name = std::string(stage->name());
+    t.name = step.name;
+    t.fused = step.fused;
     t.wall_ms = std::chrono::duration<double, std::milli>(stop - start).count();
     t.cpu_ms = ProcessCpuMs() - cpu_start;
     t.peak_rss_bytes = PeakRssBytes();

@@ -2,6 +2,7 @@ stereo_add_test(aggregation_cross_support_test SOURCES cross_support_test.cc LIB
 stereo_add_test(aggregation_sgm_test SOURCES sgm_test.cc LIBS stereo::aggregation)
 # The SGM test switches between the AVX2 and scalar sweeps through a private header.
 target_include_directories(aggregation_sgm_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
+stereo_add_test(aggregation_fused_test SOURCES fused_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_box_test SOURCES box_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)
@@ -18,8 +19,18 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   target_include_directories(aggregation_scalar_for_test
     PUBLIC ${PROJECT_SOURCE_DIR}/modules/aggregation/include
     PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
-  target_link_libraries(aggregation_scalar_for_test PUBLIC stereo::core)
+  target_link_libraries(aggregation_scalar_for_test PUBLIC stereo::core stereo::census)
   stereo_add_test(aggregation_scalar_fallback_test
     SOURCES cbca_test.cc cross_support_test.cc scanline_test.cc
     LIBS aggregation_scalar_for_test)
 endif()
+
+# Every SIMD path against the same references on this machine: the kernel suites again with
+# STEREO_SIMD forcing the narrower paths (stereo/core/simd.h). A level the CPU lacks is capped to
+# what it has; the fused test's SimdLevel case says so and skips.
+foreach(level scalar avx2)
+  foreach(suite aggregation_sgm_test aggregation_wta_test aggregation_fused_test)
+    gtest_discover_tests(${suite} TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+      PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
+  endforeach()
+endforeach()

@@ -9,9 +9,10 @@
 
 #include <gtest/gtest.h>
 
-#include "sgm_internal.h"  // g_sweep_choice: test every sweep implementation
+#include "sgm_internal.h"  // AggregateSgmWith: test every sweep implementation
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/simd.h"
 #include "sgm_reference.h"
 
 namespace stereo::aggregation {
@@ -45,9 +46,10 @@ CostVolume RandomVolume(int w, int h, int dmin, int nd, int max_value, unsigned 
 }
 
 void ExpectEqualsNaiveOnce(const CostVolume& in, const Image& left, const SgmOptions& o,
-                           CostType expected_type, const std::vector<int64_t>& ref) {
+                           sgm_internal::SweepChoice choice, CostType expected_type,
+                           const std::vector<int64_t>& ref) {
   CostVolume out;
-  AggregateSgm(Context{}, in, left, o, &out);
+  sgm_internal::AggregateSgmWith(Context{}, in, left, o, choice, &out);
   ASSERT_EQ(out.type(), expected_type);
   ASSERT_EQ(out.min_disparity(), in.min_disparity());
   size_t mismatches = 0;
@@ -72,10 +74,8 @@ void ExpectEqualsNaive(const CostVolume& in, const Image& left, const SgmOptions
   for (SweepChoice choice : {SweepChoice::kAuto, SweepChoice::kNoPath8, SweepChoice::kScalar}) {
     SCOPED_TRACE(choice == SweepChoice::kAuto ? "default sweeps"
                  : choice == SweepChoice::kNoPath8 ? "no 8-bit paths" : "scalar sweeps");
-    sgm_internal::g_sweep_choice = choice;
-    ExpectEqualsNaiveOnce(in, left, o, expected_type, ref);
+    ExpectEqualsNaiveOnce(in, left, o, choice, expected_type, ref);
   }
-  sgm_internal::g_sweep_choice = SweepChoice::kAuto;
 }
 
 TEST(Sgm, MatchesTextbookRecursionOnOddSizesU8) {
@@ -108,13 +108,15 @@ TEST(Sgm, EightBitPathsMatchTheReference) {
       o.p2 = 193;  // the largest P2 with 8-bit paths: 62 + 193 = 255
       o.adaptive_p2 = paths == 8;
       ExpectEqualsNaive(in, left, o, CostType::kU16);
-      sgm_internal::g_sweep_choice = sgm_internal::SweepChoice::kAuto;
+      using sgm_internal::SweepChoice;
       CostVolume out;
-      AggregateSgm(Context{}, in, left, o, &out);
-      EXPECT_STREQ(sgm_internal::g_last_sweeps, "path8");
+      // STEREO_SIMD=scalar (or a CPU without AVX2) leaves only the scalar sweeps.
+      const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
+      EXPECT_STREQ(sgm_internal::AggregateSgmWith(Context{}, in, left, o, SweepChoice::kAuto, &out),
+                   simd ? "path8" : "scalar");
       o.p2 = 194;  // one more and 8 bits could overflow: 16-bit paths
-      AggregateSgm(Context{}, in, left, o, &out);
-      EXPECT_STREQ(sgm_internal::g_last_sweeps, "path16");
+      EXPECT_STREQ(sgm_internal::AggregateSgmWith(Context{}, in, left, o, SweepChoice::kAuto, &out),
+                   simd ? "path16" : "scalar");
     }
   }
 }

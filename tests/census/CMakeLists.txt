@@ -17,3 +17,9 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   stereo_add_test(census_scalar_fallback_test SOURCES census_costs_test.cc pixel_costs_test.cc
     LIBS census_scalar_for_test)
 endif()
+
+# The Hamming and transform kernels with STEREO_SIMD forcing each narrower path (simd.h).
+foreach(level scalar avx2)
+  gtest_discover_tests(census_census_costs_test TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
+endforeach()

@@ -7,6 +7,7 @@
 #include "stereo/core/spec.h"
 
 #include "stereo/aggregation/aggregation.h"
+#include "stereo/aggregation/fused.h"
 #include "stereo/census/census.h"
 #include "stereo/refine/refine.h"
 
@@ -64,6 +65,7 @@ void RegisterBuiltinStages() {
   census::RegisterCensusStages(&registry);
   aggregation::RegisterAggregationStages(&registry);
   refine::RegisterRefineStages(&registry);
+  aggregation::RegisterFusedKernels(&FusionRegistry::Global());
   PresetRegistry& presets = PresetRegistry::Global();
   for (const PresetDefinition& p : kPresets) {
     // A preset is offered only when it builds (every stage exists and accepts its options), so

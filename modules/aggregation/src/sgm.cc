@@ -11,6 +11,7 @@
 
 #include "sgm_internal.h"
 #include "stereo/core/error.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::aggregation {
 
@@ -35,14 +36,47 @@ bool SgmOptions::IsValid(std::string* error) const {
 }
 
 namespace sgm_internal {
-SweepChoice g_sweep_choice = SweepChoice::kAuto;
-const char* g_last_sweeps = "";
-}  // namespace sgm_internal
 
-using namespace sgm_internal;
+void BuildProblem(const SgmOptions& options, int width, int height, int nd, float unit,
+                  const Image& left, Problem* p) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("sgm: " + error);
+  p->width = width;
+  p->height = height;
+  p->nd = nd;
+  p->ndp = (nd + 15) / 16 * 16;
+  p->stride = p->ndp + 2 * kPad;
+  p->dirs = ForwardDirections(options.num_paths);
+  p->scale = options.float_scale;
+  const double p1 = std::nearbyint(static_cast<double>(options.p1) * unit);
+  const double p2 = std::nearbyint(static_cast<double>(options.p2) * unit);
+  if (p2 > kMaxPenalty) {
+    throw InvalidArgument("sgm: p2 = " + std::to_string(options.p2) + " gives " +
+                          std::to_string(p2) + " integer cost units; at most " +
+                          std::to_string(kMaxPenalty) + " are supported (lower p2 or float_scale)");
+  }
+  p->p1 = static_cast<uint32_t>(p1);
+  p->p2 = static_cast<uint32_t>(p2);
+  p->adaptive = options.adaptive_p2;
+  if (!p->adaptive) return;
+  if (left.empty() || left.width() != width || left.height() != height) {
+    throw InvalidArgument("sgm: adaptive_p2 needs the left image of the volume's size " +
+                          std::to_string(width) + "x" + std::to_string(height));
+  }
+  for (int g = 0; g < 256; ++g) p->p2_table[g] = std::max(p->p1, p->p2 / static_cast<uint32_t>(g + 1));
+  cv::Mat gray = left.Gray();
+  p->gray.resize(static_cast<size_t>(width) * height);
+  for (int y = 0; y < height; ++y) {
+    const float* row = gray.ptr<float>(y);
+    for (int x = 0; x < width; ++x) {
+      p->gray[static_cast<size_t>(y) * width + x] =
+          static_cast<uint8_t>(std::clamp(std::nearbyint(row[x]), 0.0f, 255.0f));
+    }
+  }
+}
 
-void AggregateSgm(const Context& context, const CostVolume& in, const Image& left,
-                  const SgmOptions& options, CostVolume* out) {
+const char* AggregateSgmWith(const Context& context, const CostVolume& in, const Image& left,
+                             const SgmOptions& options, SweepChoice choice, CostVolume* out) {
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("sgm: " + error);
   if (in.empty()) throw InvalidArgument("sgm: the input cost volume is empty");
@@ -52,41 +86,9 @@ void AggregateSgm(const Context& context, const CostVolume& in, const Image& lef
   }
   if (out == &in) throw InvalidArgument("sgm: the output volume must not be the input volume");
   Problem p;
-  p.in = &in;
-  p.width = in.width();
-  p.height = in.height();
-  p.nd = in.num_disparities();
-  p.ndp = (p.nd + 15) / 16 * 16;
-  p.stride = p.ndp + 2 * kPad;
-  p.dirs = ForwardDirections(options.num_paths);
   const float unit = in.type() == CostType::kF32 ? options.float_scale : 1.0f;
-  p.scale = options.float_scale;
-  const double p1 = std::nearbyint(static_cast<double>(options.p1) * unit);
-  const double p2 = std::nearbyint(static_cast<double>(options.p2) * unit);
-  if (p2 > kMaxPenalty) {
-    throw InvalidArgument("sgm: p2 = " + std::to_string(options.p2) + " gives " +
-                          std::to_string(p2) + " integer cost units; at most " +
-                          std::to_string(kMaxPenalty) + " are supported (lower p2 or float_scale)");
-  }
-  p.p1 = static_cast<uint32_t>(p1);
-  p.p2 = static_cast<uint32_t>(p2);
-  p.adaptive = options.adaptive_p2;
-  if (p.adaptive) {
-    if (left.empty() || left.width() != p.width || left.height() != p.height) {
-      throw InvalidArgument("sgm: adaptive_p2 needs the left image of the volume's size " +
-                            std::to_string(p.width) + "x" + std::to_string(p.height));
-    }
-    for (int g = 0; g < 256; ++g) p.p2_table[g] = std::max(p.p1, p.p2 / static_cast<uint32_t>(g + 1));
-    cv::Mat gray = left.Gray();
-    p.gray.resize(static_cast<size_t>(p.width) * p.height);
-    for (int y = 0; y < p.height; ++y) {
-      const float* row = gray.ptr<float>(y);
-      for (int x = 0; x < p.width; ++x) {
-        p.gray[static_cast<size_t>(y) * p.width + x] =
-            static_cast<uint8_t>(std::clamp(std::nearbyint(row[x]), 0.0f, 255.0f));
-      }
-    }
-  }
+  BuildProblem(options, in.width(), in.height(), in.num_disparities(), unit, left, &p);
+  p.in = &in;
   p.cmax = MaxCost(in, p.scale);
 
   const uint64_t path_bound = static_cast<uint64_t>(p.cmax) + p.p2;
@@ -98,16 +100,19 @@ void AggregateSgm(const Context& context, const CostVolume& in, const Image& lef
                     "sgm output volume " + std::to_string(p.width) + "x" + std::to_string(p.height) +
                         "x" + std::to_string(p.nd) + " " + CostTypeName(out_type) + " + path buffers");
   out->Reset(p.width, p.height, in.min_disparity(), p.nd, out_type, Polarity::kCost);
-  if (g_sweep_choice == SweepChoice::kAuto && RunFusedSweeps8(p, out)) {
-    g_last_sweeps = "path8";
-    return;
-  }
-  if (path16 && g_sweep_choice != SweepChoice::kScalar && RunFusedSweeps16(p, out)) {
-    g_last_sweeps = "path16";
-    return;
-  }
-  g_last_sweeps = "scalar";
+  // The AVX2 sweeps only where STEREO_SIMD and the CPU allow them (simd.h).
+  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) choice = SweepChoice::kScalar;
+  if (choice == SweepChoice::kAuto && RunFusedSweeps8(p, out)) return "path8";
+  if (path16 && choice != SweepChoice::kScalar && RunFusedSweeps16(p, out)) return "path16";
   RunScalarSweeps(p, path16, out);
+  return "scalar";
+}
+
+}  // namespace sgm_internal
+
+void AggregateSgm(const Context& context, const CostVolume& in, const Image& left,
+                  const SgmOptions& options, CostVolume* out) {
+  sgm_internal::AggregateSgmWith(context, in, left, options, sgm_internal::SweepChoice::kAuto, out);
 }
 
 void SgmStage::Run(const Context& context, StereoFrame* frame) const {

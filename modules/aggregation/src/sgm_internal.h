@@ -8,7 +8,9 @@
 #include <cstdint>
 #include <vector>
 
+#include "stereo/aggregation/sgm.h"
 #include "stereo/core/cost_volume.h"
+#include "stereo/core/image.h"
 
 namespace stereo::aggregation::sgm_internal {
 
@@ -19,7 +21,8 @@ struct Direction {
   int di, dj;  // p - r = (i - di, j - dj) in sweep coordinates; di == 0 only for the horizontal
 };
 
-// Everything a sweep needs; built once by AggregateSgm.
+// Everything a sweep needs; built once by AggregateSgm (or the fused kernel, which has no input
+// volume: in == nullptr).
 struct Problem {
   const CostVolume* in = nullptr;
   int width = 0, height = 0, nd = 0;
@@ -64,11 +67,20 @@ bool RunFusedSweeps16(const Problem& p, CostVolume* out);
 // returns false (and does nothing) when they do not apply.
 bool RunFusedSweeps8(const Problem& p, CostVolume* out);
 
-// Tests only: which sweeps AggregateSgm runs. kAuto picks the fastest that applies; the others
-// force a slower implementation so that every one is compared with the reference.
+// Validates `options` and fills every field of *p but `in` and `cmax` for a width x height x nd
+// problem; `unit` = float_scale for float volumes, else 1 (sgm.h). Throws InvalidArgument as
+// AggregateSgm documents (penalties above kMaxPenalty, adaptive_p2 without a left image of the
+// right size).
+void BuildProblem(const SgmOptions& options, int width, int height, int nd, float unit,
+                  const Image& left, Problem* p);
+
+// Which sweeps AggregateSgmWith runs. kAuto picks the fastest that applies; the others force a
+// slower implementation (tests compare every one with the reference).
 enum class SweepChoice { kAuto, kNoPath8, kScalar };
-extern SweepChoice g_sweep_choice;
-// Tests only: which sweeps the last AggregateSgm call ran ("path8", "path16" or "scalar").
-extern const char* g_last_sweeps;
+
+// AggregateSgm with an explicit sweep choice; returns which sweeps ran ("path8", "path16" or
+// "scalar").
+const char* AggregateSgmWith(const Context& context, const CostVolume& in, const Image& left,
+                             const SgmOptions& options, SweepChoice choice, CostVolume* out);
 
 }  // namespace stereo::aggregation::sgm_internal

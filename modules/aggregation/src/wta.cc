@@ -16,7 +16,9 @@
 #endif
 
 #include "stereo/core/error.h"
+#include "wta_row.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::aggregation {
 
@@ -70,7 +72,7 @@ inline double AsCost(T v) {
 // BestIndex for float curves: the extreme value first (8 lanes at a time), then its first index.
 // NaN values lose to every number (wta.h); a curve of NaNs only gives `lo`.
 template <bool kSimilarity>
-int BestIndexFloat(const float* curve, int lo, int hi) {
+int BestIndexFloat(const float* curve, int lo, int hi, [[maybe_unused]] bool simd) {
   int first = lo;  // the first number
   while (first <= hi && curve[first] != curve[first]) ++first;
   if (first > hi) return lo;
@@ -78,7 +80,7 @@ int BestIndexFloat(const float* curve, int lo, int hi) {
   int k = first;
 #ifdef __AVX2__
   __m256 vbest = _mm256_set1_ps(best_value);
-  for (; k + 8 <= hi + 1; k += 8) {
+  for (; simd && k + 8 <= hi + 1; k += 8) {
     const __m256 v = _mm256_loadu_ps(curve + k);
     // min/max_ps return the second operand when either is NaN: vbest stays.
     vbest = kSimilarity ? _mm256_max_ps(v, vbest) : _mm256_min_ps(v, vbest);
@@ -98,11 +100,12 @@ int BestIndexFloat(const float* curve, int lo, int hi) {
 }
 
 // Index of the best value in curve[lo..hi] (first one on ties).
+// `simd`: the AVX2 forms may run (ActiveSimd, simd.h); same result either way.
 template <typename T, bool kSimilarity>
-inline int BestIndex(const T* curve, int lo, int hi) {
+inline int BestIndex(const T* curve, int lo, int hi, [[maybe_unused]] bool simd) {
 #ifdef __AVX2__
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
-    if (hi - lo + 1 >= 16) {
+    if (simd && hi - lo + 1 >= 16) {
       __m256i vmin = _mm256_set1_epi16(-1);
       int k = lo;
       for (; k + 16 <= hi + 1; k += 16) {
@@ -124,7 +127,7 @@ inline int BestIndex(const T* curve, int lo, int hi) {
     }
   }
 #endif
-  if constexpr (std::is_same_v<T, float>) return BestIndexFloat<kSimilarity>(curve, lo, hi);
+  if constexpr (std::is_same_v<T, float>) return BestIndexFloat<kSimilarity>(curve, lo, hi, simd);
   int best = lo;
   for (int k = lo + 1; k <= hi; ++k) {
     if (kSimilarity ? curve[k] > curve[best] : curve[k] < curve[best]) best = k;
@@ -140,7 +143,8 @@ template <typename I>
 constexpr I kNoIndex = static_cast<I>(-1);
 
 template <typename T, bool kSimilarity, typename I>
-void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<I>* index) {
+void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<I>* index,
+                  [[maybe_unused]] bool simd) {
   const int span = width + nd - 1;
   // Start beyond every number (infinity for float), so that even the worst value improves on it.
   constexpr T kStart = std::numeric_limits<T>::has_infinity
@@ -159,7 +163,7 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
       // Strictly smaller takes the new index: v < o exactly where min(v, o) != o.
       const __m256i lanes = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-      for (; k + 16 <= nd; k += 16) {
+      for (; simd && k + 16 <= nd; k += 16) {
         const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + k));
         const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + k));
         const __m256i m = _mm256_min_epu16(v, o);
@@ -172,7 +176,7 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
     } else if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
       // 8 candidates per step; ordered comparisons are false for NaN, as in the scalar loop.
       const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-      for (; k + 8 <= nd; k += 8) {
+      for (; simd && k + 8 <= nd; k += 8) {
         const __m256 v = _mm256_loadu_ps(c + k);
         const __m256 o = _mm256_loadu_ps(b + k);
         const __m256 better = _mm256_cmp_ps(v, o, kSimilarity ? _CMP_GT_OQ : _CMP_LT_OQ);
@@ -247,78 +251,90 @@ void RightRowBestChunked16(const uint16_t* row, const uint16_t* data, const uint
 }
 #endif
 
+// One row of the volume (W x nd values, disparity innermost): left disparities to out, and the
+// right view to rout when it is not null. `data`, `data_end`: readable memory around `row` (the
+// whole volume, or just the row), for the vector edge reads of the right view.
+template <typename T, bool kSimilarity, typename I>
+void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const T* data_end,
+            int width, int nd, int dmin, const WtaOptions& options, float* out, float* rout,
+            std::vector<T>* best, std::vector<I>* index_buffer) {
+  std::vector<I>& index = *index_buffer;
+  static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
+  for (int x = 0; x < width; ++x) {
+    // Disparities whose match x - d lies inside the right image.
+    const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
+    if (lo > hi) {
+      out[x] = DisparityMap::kInvalid;
+      continue;
+    }
+    const T* curve = row + static_cast<size_t>(x) * nd;
+    const int k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
+    if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
+      out[x] = DisparityMap::kInvalid;
+      continue;
+    }
+    double offset = 0.0;
+    if (options.subpixel != Subpixel::kNone && k > lo && k < hi) {
+      offset = SubpixelOffset(options.subpixel, get(k - 1), get(k), get(k + 1));
+    }
+    out[x] = static_cast<float>(dmin + k + offset);
+  }
+  if (rout == nullptr) return;
+#ifdef __AVX2__
+  if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
+    if (simd && nd < kChunkedMaxDisparities) {
+      RightRowBestChunked16(row, data, data_end, width, nd, &index);
+    } else {
+      RightRowBest<T, kSimilarity, I>(row, width, nd, best, &index, simd);
+    }
+  } else {
+    RightRowBest<T, kSimilarity, I>(row, width, nd, best, &index, simd);
+  }
+#else
+  RightRowBest<T, kSimilarity, I>(row, width, nd, best, &index, simd);
+#endif
+  for (int xr = 0; xr < width; ++xr) {
+    const int q = width - 1 - dmin - xr;  // see the file comment
+    // Candidates: d with xr + d inside the image.
+    const int lo = std::max(0, -xr - dmin), hi = std::min(nd - 1, width - 1 - xr - dmin);
+    if (lo > hi) {
+      rout[xr] = DisparityMap::kInvalid;
+      continue;
+    }
+    // No strict improvement over the initial extreme value: all candidates tie, take lo.
+    const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
+    const auto get = [&](int t) {
+      return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * nd + t]);
+    };
+    if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
+      rout[xr] = DisparityMap::kInvalid;
+      continue;
+    }
+    double offset = 0.0;
+    if (options.subpixel != Subpixel::kNone && k > lo && k < hi) {
+      offset = SubpixelOffset(options.subpixel, get(k - 1), get(k), get(k + 1));
+    }
+    rout[xr] = static_cast<float>(dmin + k + offset);
+  }
+}
+
 template <typename T, bool kSimilarity, typename I>
 void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* left,
               DisparityMap* right) {
   const int width = cost.width(), height = cost.height(), nd = cost.num_disparities();
   const int dmin = cost.min_disparity();
   const T* data = cost.data<T>();
-  [[maybe_unused]] const T* data_end = data + cost.num_elements();
+  const T* data_end = data + cost.num_elements();
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<T> best;
     std::vector<I> index;
     for (int y = y0; y < y1; ++y) {
       // Plain pointer arithmetic: the typed accessors check the type on every call.
       const T* row = data + static_cast<size_t>(y) * width * nd;
-      float* out = left->values.ptr<float>(y);
-      for (int x = 0; x < width; ++x) {
-        // Disparities whose match x - d lies inside the right image.
-        const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
-        if (lo > hi) {
-          out[x] = DisparityMap::kInvalid;
-          continue;
-        }
-        const T* curve = row + static_cast<size_t>(x) * nd;
-        const int k = BestIndex<T, kSimilarity>(curve, lo, hi);
-        const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
-        if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
-          out[x] = DisparityMap::kInvalid;
-          continue;
-        }
-        double offset = 0.0;
-        if (options.subpixel != Subpixel::kNone && k > lo && k < hi) {
-          offset = SubpixelOffset(options.subpixel, get(k - 1), get(k), get(k + 1));
-        }
-        out[x] = static_cast<float>(dmin + k + offset);
-      }
-      if (right == nullptr) continue;
-#ifdef __AVX2__
-      if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
-        if (nd < kChunkedMaxDisparities) {
-          RightRowBestChunked16(row, data, data_end, width, nd, &index);
-        } else {
-          RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
-        }
-      } else {
-        RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
-      }
-#else
-      RightRowBest<T, kSimilarity, I>(row, width, nd, &best, &index);
-#endif
-      float* rout = right->values.ptr<float>(y);
-      for (int xr = 0; xr < width; ++xr) {
-        const int q = width - 1 - dmin - xr;  // see the file comment
-        // Candidates: d with xr + d inside the image.
-        const int lo = std::max(0, -xr - dmin), hi = std::min(nd - 1, width - 1 - xr - dmin);
-        if (lo > hi) {
-          rout[xr] = DisparityMap::kInvalid;
-          continue;
-        }
-        // No strict improvement over the initial extreme value: all candidates tie, take lo.
-        const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
-        const auto get = [&](int t) {
-          return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * nd + t]);
-        };
-        if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
-          rout[xr] = DisparityMap::kInvalid;
-          continue;
-        }
-        double offset = 0.0;
-        if (options.subpixel != Subpixel::kNone && k > lo && k < hi) {
-          offset = SubpixelOffset(options.subpixel, get(k - 1), get(k), get(k + 1));
-        }
-        rout[xr] = static_cast<float>(dmin + k + offset);
-      }
+      WtaRow<T, kSimilarity, I>(row, data, data_end, width, nd, dmin, options,
+                                left->values.ptr<float>(y),
+                                right == nullptr ? nullptr : right->values.ptr<float>(y), &best, &index);
     }
   });
 }
@@ -338,6 +354,21 @@ void WtaDispatch(const CostVolume& cost, const WtaOptions& options, DisparityMap
 }
 
 }  // namespace
+
+namespace wta_internal {
+
+void WtaRowU16(const uint16_t* row, int width, int nd, int dmin, const WtaOptions& options,
+               float* left, float* right, RowScratch* scratch) {
+  if (nd < 65535) {
+    WtaRow<uint16_t, false, uint16_t>(row, row, row + static_cast<size_t>(width) * nd, width, nd, dmin,
+                                      options, left, right, &scratch->best, &scratch->index16);
+  } else {
+    WtaRow<uint16_t, false, int32_t>(row, row, row + static_cast<size_t>(width) * nd, width, nd, dmin,
+                                     options, left, right, &scratch->best, &scratch->index32);
+  }
+}
+
+}  // namespace wta_internal
 
 void ComputeWta(const Context&, const CostVolume& cost, const WtaOptions& options,
                 DisparityMap* left, DisparityMap* right) {

@@ -15,6 +15,7 @@
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::census {
 namespace {
@@ -108,6 +109,7 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
     b.push_back(p.by * stride + p.bx);
   }
   const int width = out->width;
+  [[maybe_unused]] const bool use_avx2 = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   bool centre_only = true;
   for (long offset : b) centre_only = centre_only && offset == 0;
   ParallelFor(0, out->height, kRowGrain, [&](int y0, int y1) {
@@ -116,7 +118,7 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
       uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
       int done = 0;
 #ifdef __AVX2__
-      done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
+      if (use_avx2) done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
                          : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
 #endif
       TransformScalar(centre, a, b, done, width, out->num_words, dst);

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#ifdef __AVX2__
+#if defined(__AVX2__) || defined(__AVX512F__)
 #include <immintrin.h>
 #endif
 
@@ -17,6 +17,7 @@
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::census {
 namespace {
@@ -106,29 +107,78 @@ void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_block
 }
 #endif
 
+#if defined(__AVX512BW__) && defined(__AVX512VPOPCNTDQ__)
+#define STEREO_HAMMING_AVX512 1
+// 16 disparities at a time with VPOPCNTQ on the unsplit reversed row; all nd / 16 whole blocks
+// (the padding of the reversed row makes every block readable; cells outside the valid range are
+// overwritten afterwards).
+template <int kWords>
+void Avx512Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
+  __m512i va[kWords];
+  for (int w = 0; w < kWords; ++w) va[w] = _mm512_set1_epi64(static_cast<long long>(a[w]));
+  for (int block = 0; block < num_blocks; ++block) {
+    const int k = 16 * block;
+    __m512i c0 = _mm512_popcnt_epi64(_mm512_xor_si512(va[0], _mm512_loadu_si512(r + k)));
+    __m512i c1 = _mm512_popcnt_epi64(_mm512_xor_si512(va[0], _mm512_loadu_si512(r + k + 8)));
+    if (kWords == 2) {
+      c0 = _mm512_add_epi64(c0, _mm512_popcnt_epi64(_mm512_xor_si512(va[1], _mm512_loadu_si512(r + plane + k))));
+      c1 = _mm512_add_epi64(c1, _mm512_popcnt_epi64(_mm512_xor_si512(va[1], _mm512_loadu_si512(r + plane + k + 8))));
+    }
+    // (The masked form with a zero source: GCC 12 warns that the unmasked one reads an
+    // uninitialised register.)
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i bytes = _mm_unpacklo_epi64(_mm512_mask_cvtepi64_epi8(zero, 0xFF, c0),
+                                             _mm512_mask_cvtepi64_epi8(zero, 0xFF, c1));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), bytes);
+  }
+}
+#endif
+
+// Which kernel the rows use: the widest this file was compiled with that ActiveSimd allows.
+enum class HammingPath { kScalar, kAvx2, kAvx512 };
+HammingPath ChooseHammingPath() {
+  const SimdLevel level = ActiveSimd();
+#ifdef STEREO_HAMMING_AVX512
+  if (level == SimdLevel::kAvx512) return HammingPath::kAvx512;
+#endif
+#ifdef __AVX2__
+  if (static_cast<int>(level) >= static_cast<int>(SimdLevel::kAvx2)) return HammingPath::kAvx2;
+#endif
+  (void)level;
+  return HammingPath::kScalar;
+}
+
 template <int kWords>
 void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
                 int min_disparity, int num_disparities, uint8_t worst, std::vector<uint64_t>* rrev,
-                CostVolume* cost) {
+                uint8_t* out_row) {
   const int width = left.width;
   const int pad = num_disparities + std::abs(min_disparity);
-#ifdef __AVX2__
-  constexpr bool kSplit = true;
-  const int num_blocks = num_disparities / 32;
-#else
-  constexpr bool kSplit = false;
-#endif
-  ReversedDescriptorRow(right, y, pad, kSplit, rrev);
+  static const HammingPath path = ChooseHammingPath();
+  ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, rrev);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
-  // Plain pointer arithmetic: the typed accessor checks the type on every call.
-  uint8_t* out_row = cost->data<uint8_t>() + static_cast<size_t>(y) * width * num_disparities;
   for (int x = 0; x < width; ++x) {
     uint8_t* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
     ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
     const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
     uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
+#ifdef STEREO_HAMMING_AVX512
+    if (path == HammingPath::kAvx512) {
+      const int num_blocks = num_disparities / 16;
+      if (kb < ke) Avx512Pixel<kWords>(a, r, plane, num_blocks, out);
+      ScalarPixel<kWords>(a, r, plane, std::max(kb, kb < ke ? 16 * num_blocks : 0), ke, out);
+      FillOutside(out, kb, ke, num_disparities, worst);
+      continue;
+    }
+#endif
 #ifdef __AVX2__
+    if (path == HammingPath::kScalar) {
+      ScalarPixel<kWords>(a, r, plane, kb, ke, out);
+      FillOutside(out, kb, ke, num_disparities, worst);
+      continue;
+    }
+    const int num_blocks = num_disparities / 32;
     int vector_end = 32 * num_blocks;
     if (kb < ke && ke - kb >= 32) {
       Avx2Pixel<kWords>(a, r, plane, num_blocks, out);
@@ -153,6 +203,17 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
 
 }  // namespace
 
+void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
+                    int min_disparity, int num_disparities, uint8_t* out_row,
+                    std::vector<uint64_t>* scratch) {
+  constexpr uint8_t kWorst = 255;  // CostVolume::WorstValue() of a uint8 volume
+  if (left.num_words == 1) {
+    HammingRow<1>(left, right, y, min_disparity, num_disparities, kWorst, scratch, out_row);
+  } else {
+    HammingRow<2>(left, right, y, min_disparity, num_disparities, kWorst, scratch, out_row);
+  }
+}
+
 void HammingCostVolume(const Context& context, const CensusDescriptors& left,
                        const CensusDescriptors& right, int min_disparity, int num_disparities,
                        CostVolume* cost) {
@@ -174,15 +235,12 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
                 "census", cost);
   // No Hamming distance exceeds the descriptor length: consumers (SGM) need not scan for it.
   cost->set_cost_bound(left.num_bits);
-  const uint8_t worst = static_cast<uint8_t>(cost->WorstValue());
+  uint8_t* data = cost->data<uint8_t>();
+  const size_t row = static_cast<size_t>(left.width) * num_disparities;
   ParallelFor(0, left.height, kRowGrain, [&](int y0, int y1) {
     std::vector<uint64_t> rrev;
     for (int y = y0; y < y1; ++y) {
-      if (left.num_words == 1) {
-        HammingRow<1>(left, right, y, min_disparity, num_disparities, worst, &rrev, cost);
-      } else {
-        HammingRow<2>(left, right, y, min_disparity, num_disparities, worst, &rrev, cost);
-      }
+      HammingCostRow(left, right, y, min_disparity, num_disparities, data + y * row, &rrev);
     }
   });
 }

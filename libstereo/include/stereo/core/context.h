@@ -15,6 +15,9 @@ struct Context {
   size_t max_memory_bytes = 0;
   // Weights file for learned stages (safetensors); empty = the stage's default or an error.
   std::string weights_path;
+  // Run registered fused kernels in place of adjacent stages (fusion.h; results are identical,
+  // frame->cost is then not kept). false = every stage on its own (the CLI's --no-fuse).
+  bool fuse = true;
   // Optional progress report in [0, 1] for long stages; may be empty.
   std::function<void(double fraction)> progress;
 };

@@ -16,6 +16,7 @@ struct StageTiming {
   double wall_ms = 0.0;
   double cpu_ms = 0.0;        // CPU time of the whole process (all threads) during the stage
   size_t peak_rss_bytes = 0;  // process peak resident memory after the stage (VmHWM)
+  bool fused = false;         // several stages run as one fused kernel; name = "census>sgm>wta"
 };
 
 class Pipeline {
@@ -35,6 +36,9 @@ class Pipeline {
 
   // Checks the frame (images non-empty, same size and channels, range non-empty and not wider
   // than the image), then runs every stage in order. Timings of this run are in timings().
+  // With context.fuse, runs of adjacent stages that have a registered fused kernel (fusion.h)
+  // run as that kernel instead: same results, one timing entry (StageTiming::fused), and the
+  // fields the kernel drops (frame->cost) are left empty.
   void Run(const Context& context, StereoFrame* frame);
   const std::vector<StageTiming>& timings() const { return timings_; }
 
@@ -42,8 +46,19 @@ class Pipeline {
   std::string Describe() const;
 
  private:
+  struct Step {
+    const Stage* stage;
+    std::string name;  // the stage's name, or the fused stages' names joined by '>'
+    bool fused;
+  };
+  // The steps of a fused run: built at the first fused Run after the last Add.
+  const std::vector<Step>& FusedPlan();
+
   std::vector<std::unique_ptr<Stage>> stages_;
   std::vector<StageTiming> timings_;
+  std::vector<std::unique_ptr<Stage>> fused_stages_;
+  std::vector<Step> fused_plan_;
+  bool planned_ = false;
 };
 
 // Checks that a frame can be processed: non-empty same-size images, a non-empty disparity range

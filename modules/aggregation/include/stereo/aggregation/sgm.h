@@ -77,6 +77,8 @@ class SgmStage : public Stage {
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
 
+  const SgmOptions& options() const { return options_; }
+
  private:
   SgmOptions options_;
 };

@@ -63,6 +63,8 @@ class WtaStage : public Stage {
   }
   void Run(const Context& context, StereoFrame* frame) const override;
 
+  const WtaOptions& options() const { return options_; }
+
  private:
   WtaOptions options_;
 };

@@ -59,6 +59,14 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
                        const CensusDescriptors& right, int min_disparity, int num_disparities,
                        CostVolume* cost);
 
+// Row y of HammingCostVolume (its W x D costs, disparity innermost, out-of-image matches 255)
+// written to out_row, for kernels that consume costs a row at a time instead of a volume (the
+// fused census > sgm > wta kernel). The descriptors must pass HammingCostVolume's checks;
+// `scratch` is reused between calls.
+void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
+                    int min_disparity, int num_disparities, uint8_t* out_row,
+                    std::vector<uint64_t>* scratch);
+
 // --- census ---------------------------------------------------------------------------------
 struct CensusOptions {
   int window_w = 9;  // window width in pixels, odd, 1..9
@@ -79,6 +87,8 @@ class CensusCostStage : public Stage {
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
+
+  const CensusOptions& options() const { return options_; }
 
  private:
   CensusOptions options_;

@@ -1,0 +1,67 @@
+// Fused kernels of the classical chain, registered with the Pipeline (stereo/core/fusion.h).
+//
+// census > sgm > wta: one pass that gives the staged chain's disparities (left and, with
+// wta(right=true), right view; every uniqueness and subpixel mode) bit for bit, without the
+// census or SGM volumes:
+//   - both SGM sweeps (forward and mirrored half of the directions, concurrently on two workers
+//     like AggregateSgm) compute each row's census costs on the fly from the bit-packed
+//     descriptors (census::HammingCostRow), so the H x W x D uint8 cost volume never exists;
+//   - path costs are 8-bit (the kernel applies when Cmax + P2 <= 255, Cmax = the descriptor
+//     length: census 9x7 takes any p2 <= 193);
+//   - the sweep that reaches a row first leaves its direction sums (uint16, H x W x D: the only
+//     full-size state, written once and read once, streamed past the cache); the second adds its
+//     own and runs WTA on that row while it is in cache.
+// DRAM traffic per frame is then about 4 * W * H * D bytes (the state written and read) against
+// about 11 * W * H * D for the staged chain (StagedDramBytes below).
+// Where the kernel does not apply (p2 too large, more than 1024 disparities, a CPU without AVX2
+// or STEREO_SIMD=scalar) the fused stage runs the three stages one after another, so results and
+// errors never depend on it.
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "stereo/aggregation/sgm.h"
+#include "stereo/aggregation/wta.h"
+#include "stereo/census/census_costs.h"
+#include "stereo/core/fusion.h"
+
+namespace stereo::aggregation {
+
+// Whether the one-pass kernel runs for these options and this frame (else: the staged fallback).
+bool FusedCensusSgmWtaApplies(const census::CensusOptions& census, const SgmOptions& sgm,
+                              int num_disparities);
+
+// Estimated DRAM bytes per frame of a W x H x D census > sgm > wta run, fused and staged: the
+// full-size buffers each writes and reads (images, descriptors and row buffers that stay in cache
+// are ignored): fused 2 * 2WHD (uint16 state written, read); staged WHD * (1 + 2) for the uint8
+// census volume (written, read by both sweeps) plus 2WHD * 4 for the uint16 SGM volume (written
+// by the first sweep, read and written by the second, read by WTA).
+double FusedDramBytes(int width, int height, int num_disparities);
+double StagedDramBytes(int width, int height, int num_disparities);
+
+// census > sgm > wta as one stage (see above); the three stages stay owned by the pipeline.
+class FusedCensusSgmWtaStage : public Stage {
+ public:
+  FusedCensusSgmWtaStage(const census::CensusCostStage* census, const SgmStage* sgm, const WtaStage* wta);
+  ~FusedCensusSgmWtaStage() override;
+  std::string_view name() const override { return "census>sgm>wta"; }
+  StageKind kind() const override { return StageKind::kOptimization; }
+  FieldSet inputs() const override { return kFieldImages; }
+  FieldSet outputs() const override { return wta_->outputs(); }
+  void Run(const Context& context, StereoFrame* frame) const override;
+
+ private:
+  struct Buffers;
+  const census::CensusCostStage* census_;
+  const SgmStage* sgm_;
+  const WtaStage* wta_;
+  std::unique_ptr<Buffers> buffers_;  // reused across frames, guarded by its mutex
+};
+
+// Adds census > sgm > wta to `registry`.
+void RegisterFusedKernels(FusionRegistry* registry);
+
+}  // namespace stereo::aggregation

@@ -1,0 +1,215 @@
+// The fused census > sgm > wta kernel (fused.h): census descriptors once, then the two SGM
+// sweeps of sgm_sweep8.h over Hamming rows computed on the fly, the first sweep at a row leaving
+// its sums in the state buffer, the second adding its own into a row buffer and running the WTA
+// row code of wta.cc on it.
+#include "stereo/aggregation/fused.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdlib>
+#include <mutex>
+#include <new>
+#include <vector>
+
+#include "sgm_internal.h"
+#include "sgm_sweep8.h"
+#include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
+#include "stereo/core/pipeline.h"
+#include "stereo/core/simd.h"
+#include "wta_row.h"
+
+namespace stereo::aggregation {
+
+using namespace sgm_internal;
+
+namespace {
+
+// A 64-byte aligned, uninitialised uint16 buffer that only grows.
+class StateBuffer {
+ public:
+  uint16_t* Get(size_t n) {
+    if (n > size_) {
+      data_.reset(static_cast<uint16_t*>(std::aligned_alloc(64, (n * 2 + 63) / 64 * 64)));
+      if (!data_) throw std::bad_alloc();
+      size_ = n;
+    }
+    return data_.get();
+  }
+
+ private:
+  struct Free { void operator()(uint16_t* p) const { std::free(p); } };
+  std::unique_ptr<uint16_t, Free> data_;
+  size_t size_ = 0;
+};
+
+uint32_t CensusBits(const census::CensusOptions& o) {
+  return static_cast<uint32_t>(o.window_w * o.window_h - 1);
+}
+
+}  // namespace
+
+bool FusedCensusSgmWtaApplies(const census::CensusOptions& census, const SgmOptions& sgm,
+                              int num_disparities) {
+#ifdef __AVX2__
+  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) return false;
+  std::string error;
+  if (!census.IsValid(&error) || !sgm.IsValid(&error)) return false;
+  const double p2 = std::nearbyint(static_cast<double>(sgm.p2));
+  return num_disparities >= 1 && num_disparities <= 1024 && CensusBits(census) + p2 <= 255.0;
+#else
+  (void)census, (void)sgm, (void)num_disparities;
+  return false;
+#endif
+}
+
+double FusedDramBytes(int width, int height, int num_disparities) {
+  return 4.0 * width * height * num_disparities;
+}
+
+double StagedDramBytes(int width, int height, int num_disparities) {
+  return 11.0 * width * height * num_disparities;
+}
+
+struct FusedCensusSgmWtaStage::Buffers {
+  std::mutex mutex;
+  census::CensusDescriptors left, right;
+  StateBuffer state;
+};
+
+FusedCensusSgmWtaStage::FusedCensusSgmWtaStage(const census::CensusCostStage* census,
+                                               const SgmStage* sgm, const WtaStage* wta)
+    : census_(census), sgm_(sgm), wta_(wta), buffers_(std::make_unique<Buffers>()) {}
+
+FusedCensusSgmWtaStage::~FusedCensusSgmWtaStage() = default;
+
+#ifdef __AVX2__
+namespace {
+
+struct FusedRun {
+  const Problem* p;
+  const census::CensusDescriptors* left;
+  const census::CensusDescriptors* right;
+  int dmin;
+  const WtaOptions* wta;
+  uint16_t* state;
+  std::vector<std::mutex>* locks;
+  std::vector<uint8_t>* done;
+  DisparityMap* disparity;
+  DisparityMap* disparity_right;  // null unless wta(right=true)
+};
+
+template <int kDirs, bool kAdaptive>
+void FusedSweep(const FusedRun& run, bool backward) {
+  const Problem& p = *run.p;
+  Sweep8<kDirs, kAdaptive> sweep(p, backward);
+  const size_t row_elems = static_cast<size_t>(p.width) * p.nd;
+  std::vector<uint8_t> costs(row_elems + 64);
+  std::vector<uint64_t> scratch;
+  StateBuffer total_buffer;
+  uint16_t* total = total_buffer.Get(row_elems + 32);
+  wta_internal::RowScratch wta_scratch;
+  const bool stream = p.nd % 32 == 0;
+  for (int i = 0; i < p.height; ++i) {
+    const int y = backward ? p.height - 1 - i : i;
+    census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch);
+    uint16_t* state_row = run.state + y * row_elems;
+    std::lock_guard<std::mutex> lock((*run.locks)[y]);
+    const bool second = (*run.done)[y] != 0;
+    (*run.done)[y] = 1;
+    if (!second) {
+      sweep.Row(i, costs.data(), nullptr, state_row, stream);
+      _mm_sfence();  // streamed stores visible before the other sweep takes the lock
+      continue;
+    }
+    sweep.Row(i, costs.data(), state_row, total, false);
+    wta_internal::WtaRowU16(total, p.width, p.nd, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
+                            run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
+                            &wta_scratch);
+  }
+}
+
+template <bool kAdaptive>
+void FusedSweepDirs(const FusedRun& run, bool backward) {
+  switch (run.p->dirs.size()) {
+    case 2: FusedSweep<2, kAdaptive>(run, backward); break;
+    case 4: FusedSweep<4, kAdaptive>(run, backward); break;
+    default: FusedSweep<8, kAdaptive>(run, backward); break;
+  }
+}
+
+DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
+  if (map->values.rows != height || map->values.cols != width || map->values.type() != CV_32FC1) {
+    *map = DisparityMap(width, height);
+  }
+  map->confidence.release();
+  return map;
+}
+
+}  // namespace
+#endif
+
+void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) const {
+  const census::CensusOptions& co = census_->options();
+  const SgmOptions& so = sgm_->options();
+  const WtaOptions& wo = wta_->options();
+  const int nd = frame->num_disparities();
+#ifdef __AVX2__
+  if (FusedCensusSgmWtaApplies(co, so, nd)) {
+    std::string error;
+    if (!wo.IsValid(&error)) throw InvalidArgument("wta: " + error);
+    ValidateFrame(*frame);
+    const int width = frame->left.width(), height = frame->left.height();
+    std::lock_guard<std::mutex> guard(buffers_->mutex);
+    const size_t pixels = static_cast<size_t>(width) * height;
+    const size_t words = (CensusBits(co) + 63) / 64;
+    const size_t state_elems = pixels * nd;
+    CheckMemoryBudget(context, state_elems * 2 + 2 * pixels * sizeof(uint64_t) * words,
+                      "fused census>sgm>wta state " + std::to_string(width) + "x" + std::to_string(height) +
+                          "x" + std::to_string(nd) + " uint16 plus descriptors");
+    census::CensusTransform(context, frame->left.Gray(), co.window_w, co.window_h, &buffers_->left);
+    census::CensusTransform(context, frame->right.Gray(), co.window_w, co.window_h, &buffers_->right);
+    Problem p;
+    BuildProblem(so, width, height, nd, 1.0f, frame->left, &p);
+    p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
+    std::vector<std::mutex> locks(height);
+    std::vector<uint8_t> done(height, 0);
+    FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, &wo,
+                 buffers_->state.Get(state_elems), &locks, &done,
+                 PrepareMap(width, height, &frame->disparity),
+                 wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr};
+    ParallelFor(0, 2, 1, [&](int b, int e) {
+      for (int s = b; s < e; ++s) {
+        if (p.adaptive) {
+          FusedSweepDirs<true>(run, s == 1);
+        } else {
+          FusedSweepDirs<false>(run, s == 1);
+        }
+      }
+    });
+    return;
+  }
+#endif
+  // The staged chain, for what the kernel does not cover.
+  census_->Run(context, frame);
+  sgm_->Run(context, frame);
+  wta_->Run(context, frame);
+}
+
+void RegisterFusedKernels(FusionRegistry* registry) {
+  FusedKernel kernel;
+  kernel.stages = {"census", "sgm", "wta"};
+  kernel.drops = kFieldCost;
+  kernel.make = [](const std::vector<const Stage*>& stages) -> std::unique_ptr<Stage> {
+    const auto* census = dynamic_cast<const census::CensusCostStage*>(stages[0]);
+    const auto* sgm = dynamic_cast<const SgmStage*>(stages[1]);
+    const auto* wta = dynamic_cast<const WtaStage*>(stages[2]);
+    if (census == nullptr || sgm == nullptr || wta == nullptr) return nullptr;
+    // Options the kernel never covers keep the chain staged (visible in the timings).
+    if (!FusedCensusSgmWtaApplies(census->options(), sgm->options(), 1)) return nullptr;
+    return std::make_unique<FusedCensusSgmWtaStage>(census, sgm, wta);
+  };
+  registry->Add(std::move(kernel));
+}
+
+}  // namespace stereo::aggregation

@@ -1,0 +1,149 @@
+// Private to the SGM kernels: one sweep of the AVX2 8-bit path-cost recursion (sgm.h), a row at a
+// time, for callers that own where the costs come from and where the sums go: the volume sweeps
+// (sgm_avx2_u8.cc: rows of the input and output volumes) and the fused census > sgm > wta kernel
+// (fused_census_sgm_wta.cc: Hamming rows computed on the fly, sums into a row buffer).
+//
+// Used when Cmax + P2 <= 255 (uint8 costs): 32 disparities per instruction; all directions of a
+// pixel per chunk; the direction sums widened to uint16 in registers and written once per row.
+#pragma once
+
+#ifdef __AVX2__
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstdint>
+
+#include "sgm_internal.h"
+#include "sgm_rings.h"
+
+namespace stereo::aggregation::sgm_internal {
+
+constexpr int kSweep8Pad = 32;  // guard bytes before and after each pixel's path costs (0xFF)
+
+// Horizontal minimum of 32 unsigned bytes.
+inline uint8_t MinEpu8(__m256i v) {
+  const __m128i m16 = _mm_min_epu8(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  // Each 16-bit lane's low byte becomes the minimum of its two bytes, its high byte 0.
+  const __m128i m8 = _mm_min_epu8(m16, _mm_srli_epi16(m16, 8));
+  return static_cast<uint8_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
+}
+
+// Whether Sweep8 applies to `p` (uint8 costs with Cmax + P2 <= 255, at most 1024 disparities).
+inline bool Sweep8Applies(const Problem& p) { return p.cmax + p.p2 <= 255 && p.nd <= 1024; }
+
+// The forward (backward = false: rows top to bottom, pixels left to right, p.dirs) or backward
+// (mirrored) half of the directions. Row(i, ...) must be called for i = 0, 1, ..., height - 1.
+template <int kDirs, bool kAdaptive>
+class Sweep8 {
+ public:
+  Sweep8(const Problem& p, bool backward)
+      : p_(p), backward_(backward), ndp_((p.nd + 31) / 32 * 32), full_(p.nd / 32 * 32),
+        rings_(p, ndp_, kSweep8Pad), tail_costs_(32, 0xFF) {}
+
+  // Sweep row i (image row y = i, or height - 1 - i backward). `costs`: the image row's W x nd
+  // uint8 costs (disparity innermost; values above Cmax count as Cmax). Writes
+  // dst[x * nd + k] = (add ? add[x * nd + k] : 0) + sum over this sweep's directions of L(x, k)
+  // (uint16, exact: sgm.h). `stream`: store dst with non-temporal stores (only when add is null,
+  // nd % 32 == 0 and dst is 32-byte aligned); the caller fences (_mm_sfence) before publishing.
+  void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream) {
+    const Problem& p = p_;
+    const int y = backward_ ? p.height - 1 - i : i;
+    rings_.BeginRow(i);
+    const __m256i vcmax = _mm256_set1_epi8(static_cast<char>(p.cmax));
+    const __m256i vp1 = _mm256_set1_epi8(static_cast<char>(std::min<uint32_t>(p.p1, 255)));
+    const __m256i vp2 = _mm256_set1_epi8(static_cast<char>(p.p2));
+    const __m256i vzero = _mm256_setzero_si256();
+    alignas(32) uint16_t tail_sums[32];
+    const int nd = p.nd, full = full_, ndp = ndp_;
+    for (int j = 0; j < p.width; ++j) {
+      const int x = backward_ ? p.width - 1 - j : j;
+      const uint8_t* c8 = costs + static_cast<size_t>(x) * nd;
+      // A last partial chunk goes through tail_costs_: min(c, Cmax) and pad lanes 0xFF, which
+      // then stay 0xFF in L as the upper guard of the last disparity.
+      for (int k = full; k < nd; ++k) {
+        tail_costs_.get()[k - full] = static_cast<uint8_t>(std::min<uint32_t>(c8[k], p.cmax));
+      }
+      if (j + kPrefetchPixels < p.width) {
+        const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
+        const char* in_ahead = reinterpret_cast<const char*>(costs) + static_cast<size_t>(xa) * nd;
+        for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        if (add != nullptr) {
+          const char* add_ahead = reinterpret_cast<const char*>(add + static_cast<size_t>(xa) * nd);
+          for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
+        }
+      }
+      typename PathRings<uint8_t, kDirs>::PixelSteps steps;
+      rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
+      const uint8_t* const* lp = steps.prev;
+      uint8_t* const* l = steps.cur;
+      __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        if constexpr (kAdaptive) vp2_dir[t] = _mm256_set1_epi8(static_cast<char>(steps.p2[t]));
+        vminp[t] = _mm256_set1_epi8(static_cast<char>(steps.prev_min[t]));
+        vmin[t] = _mm256_set1_epi8(-1);
+      }
+      uint16_t* dst16 = dst + static_cast<size_t>(x) * nd;
+      const uint16_t* add16 = add == nullptr ? nullptr : add + static_cast<size_t>(x) * nd;
+      for (int k = 0; k < ndp; k += 32) {
+        const bool tail = k == full;  // the partial last chunk, if any
+        const __m256i cv =
+            tail ? _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_costs_.get()))
+                 : _mm256_min_epu8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c8 + k)), vcmax);
+        // Direction sums in uint16, lanes interleaved as unpacklo/unpackhi leave them.
+        __m256i sum_lo = vzero, sum_hi = vzero;
+#pragma GCC unroll 8
+        for (int t = 0; t < kDirs; ++t) {
+          const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k));
+          const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k - 1));
+          const __m256i e = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k + 1));
+          // Exact in 8 bits: a saturated L(d±1) + P1 = 255 never beats a (<= 255); every
+          // candidate is >= minp; the result is <= Cmax + P2 <= 255 (sgm.h).
+          __m256i m = _mm256_min_epu8(_mm256_adds_epu8(_mm256_min_epu8(b, e), vp1), a);
+          m = _mm256_min_epu8(_mm256_sub_epi8(m, vminp[t]), kAdaptive ? vp2_dir[t] : vp2);
+          const __m256i v = _mm256_adds_epu8(cv, m);
+          _mm256_store_si256(reinterpret_cast<__m256i*>(l[t] + k), v);
+          vmin[t] = _mm256_min_epu8(vmin[t], v);
+          sum_lo = _mm256_add_epi16(sum_lo, _mm256_unpacklo_epi8(v, vzero));
+          sum_hi = _mm256_add_epi16(sum_hi, _mm256_unpackhi_epi8(v, vzero));
+        }
+        // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
+        const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
+        const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
+        if (tail) {
+          _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), s0);
+          _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums + 16), s1);
+          for (int d = 0; d < nd - full; ++d) {
+            dst16[k + d] = static_cast<uint16_t>((add16 ? add16[k + d] : 0) + tail_sums[d]);
+          }
+          continue;
+        }
+        __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
+        if (add16 != nullptr) {
+          const __m256i* a = reinterpret_cast<const __m256i*>(add16 + k);
+          _mm256_storeu_si256(o, _mm256_add_epi16(_mm256_loadu_si256(a), s0));
+          _mm256_storeu_si256(o + 1, _mm256_add_epi16(_mm256_loadu_si256(a + 1), s1));
+        } else if (stream) {
+          _mm256_stream_si256(o, s0);  // not read again soon: no read-for-ownership
+          _mm256_stream_si256(o + 1, s1);
+        } else {
+          _mm256_storeu_si256(o, s0);
+          _mm256_storeu_si256(o + 1, s1);
+        }
+      }
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) *steps.cur_min[t] = MinEpu8(vmin[t]);
+    }
+  }
+
+ private:
+  static constexpr int kPrefetchPixels = 12;
+  const Problem& p_;
+  bool backward_;
+  int ndp_, full_;
+  PathRings<uint8_t, kDirs> rings_;
+  AlignedArray<uint8_t> tail_costs_;
+};
+
+}  // namespace stereo::aggregation::sgm_internal
+#endif  // __AVX2__
