@@ -1,6 +1,7 @@
 // stereo bench LEFT RIGHT -p SPEC: the pipeline against cv::StereoSGBM (3-way and full-DP "hh"),
 // alternating runs in one process on the same pair and range.
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -10,10 +11,12 @@
 #include "cli_util.h"
 #include "commands.h"
 #include "flags.h"
+#include "stereo/aggregation/fused.h"
 #include "stereo/core/cost_volume.h"
 #include "stereo/core/io.h"
 #include "stereo/core/parallel.h"
 #include "stereo/core/registry.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::cli {
 namespace {
@@ -37,20 +40,42 @@ std::string JsonNumber(double v) {
   return buffer;
 }
 
+// Copy bandwidth of this machine with `threads` workers: GB/s counted as bytes read + written,
+// best of 3 copies of a 128 MiB buffer (far beyond any cache).
+double CopyBandwidthGbs() {
+  const size_t bytes = size_t{128} << 20;
+  std::vector<char> src(bytes, 1), dst(bytes, 0);
+  const int pieces = 64;
+  double best = 0.0;
+  for (int rep = 0; rep < 3; ++rep) {
+    const auto start = std::chrono::steady_clock::now();
+    ParallelFor(0, pieces, 1, [&](int b, int e) {
+      for (int i = b; i < e; ++i) {
+        std::memcpy(dst.data() + bytes / pieces * i, src.data() + bytes / pieces * i, bytes / pieces);
+      }
+    });
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    best = std::max(best, 2.0 * bytes / s / 1e9);
+  }
+  return best;
+}
+
 }  // namespace
 
 int RunBench(int argc, char** argv) {
   std::string left_path, right_path, spec_argument;
   std::optional<int> min_disp, max_disp;
   int runs = 5, threads = -1;
-  bool json = false, no_baseline = false;
+  bool json = false, no_baseline = false, no_fuse = false;
   FlagParser flags("bench", "LEFT RIGHT -p SPEC [flags]",
                    "Times a pipeline and OpenCV's cv::StereoSGBM (MODE_SGBM_3WAY and MODE_HH, block 5, P1/P2 =\n"
                    "8/32 * channels * 25, same range rounded up to a multiple of 16 as SGBM requires) on the same\n"
                    "pair, alternating runs. Prints median wall ms, ms per megapixel-disparity, peak RSS per\n"
                    "method (VmHWM, reset before each run via /proc/self/clear_refs), pipeline/baseline ratios,\n"
                    "and the median process CPU time of each method and stage with its ratio (compare those on\n"
-                   "a busy machine, where wall times mostly measure the other load).");
+                   "a busy machine, where wall times mostly measure the other load). When stages of the pipeline\n"
+                   "run fused (census>sgm>wta), the staged chain is timed too, in the same alternation, with the\n"
+                   "estimated DRAM traffic of both next to this machine's measured copy bandwidth.");
   flags.Positional("LEFT", &left_path, "left image");
   flags.Positional("RIGHT", &right_path, "right image");
   flags.String("-p", "--pipeline", &spec_argument, "SPEC", "pipeline spec, preset or file (default: sgm, else sad)");
@@ -60,6 +85,7 @@ int RunBench(int argc, char** argv) {
   flags.Int("", "--threads", &threads, "worker threads for the pipeline and for OpenCV, -1 = all cores");
   flags.Bool("--json", &json, "print one JSON object instead of a table");
   flags.Bool("--no-baseline", &no_baseline, "time only the pipeline");
+  flags.Bool("--no-fuse", &no_fuse, "time only the staged pipeline (no fused kernels)");
   if (!flags.Parse(argc, argv)) return 0;
   if (runs < 1 || runs > 1000) throw UsageError("--runs: expected 1..1000, got " + std::to_string(runs));
 
@@ -72,6 +98,7 @@ int RunBench(int argc, char** argv) {
   ValidateFrame(frame);
   Context context;
   context.num_threads = threads;
+  context.fuse = !no_fuse;
   // The same number of threads for OpenCV's SGBM, so that ratios compare like with like.
   if (threads > 0) cv::setNumThreads(threads);
 
@@ -85,7 +112,11 @@ int RunBench(int argc, char** argv) {
   const cv::Ptr<cv::StereoSGBM> sgbm_3way = make_sgbm(cv::StereoSGBM::MODE_SGBM_3WAY);
   const cv::Ptr<cv::StereoSGBM> sgbm_hh = make_sgbm(cv::StereoSGBM::MODE_HH);
 
-  Series pipeline_series, three_way, hh;
+  Series pipeline_series, staged_series, three_way, hh;
+  bool fused = false;  // whether the pipeline ran a fused kernel (then the staged chain is timed too)
+  bool fused_census_sgm = false;
+  Context staged_context = context;
+  staged_context.fuse = false;
   std::map<std::string, std::vector<double>> stage_ms, stage_cpu_ms;
   std::vector<std::string> stage_order;
   // `retained`: the pipeline's volume buffers kept for reuse from the previous run are its memory
@@ -105,16 +136,42 @@ int RunBench(int argc, char** argv) {
     series->peak_rss = std::max(series->peak_rss, peak);
     series->peak_extra = std::max(series->peak_extra, peak > before ? peak - before : size_t{0});
   };
+  auto run_pipeline = [&](const Context& c) {
+    StereoFrame f;
+    f.left = frame.left;
+    f.right = frame.right;
+    f.min_disparity = frame.min_disparity;
+    f.max_disparity = frame.max_disparity;
+    pipeline.Run(c, &f);
+  };
+  // Run 0 warms caches and allocates the reused buffers. The pipeline goes first, in a process that
+  // holds no buffer of it yet: the peak it adds then is its whole memory, the fused kernel's state
+  // included (later runs would count the staged chain's cached volumes against it).
+  {
+    ResetPeakRss();
+    const size_t rss = CurrentRssBytes();
+    run_pipeline(context);
+    const size_t peak = PeakRssBytes();
+    pipeline_series.peak_rss = peak;
+    pipeline_series.peak_extra = peak > rss ? peak - rss : 0;
+    for (const StageTiming& t : pipeline.timings()) {
+      fused = fused || t.fused;
+      fused_census_sgm = fused_census_sgm || t.name == "census>sgm>wta";
+    }
+    if (fused) time_it(&staged_series, false, [&] { run_pipeline(staged_context); }, /*retained=*/true);
+  }
   for (int run = 0; run <= runs; ++run) {
-    const bool record = run > 0;  // run 0 warms caches and allocates reused buffers
-    time_it(&pipeline_series, record, [&] {
-      StereoFrame f;
-      f.left = frame.left;
-      f.right = frame.right;
-      f.min_disparity = frame.min_disparity;
-      f.max_disparity = frame.max_disparity;
-      pipeline.Run(context, &f);
-    }, /*retained=*/true);
+    const bool record = run > 0;
+    if (run > 0) {
+      if (fused) time_it(&staged_series, record, [&] { run_pipeline(staged_context); }, /*retained=*/true);
+      // The fused run's memory is the first run's (above); without fusion the reuse-aware figure.
+      Series memory = pipeline_series;
+      time_it(&pipeline_series, record, [&] { run_pipeline(context); }, /*retained=*/true);
+      if (fused) {
+        pipeline_series.peak_rss = memory.peak_rss;
+        pipeline_series.peak_extra = memory.peak_extra;
+      }
+    }
     if (record) {
       std::map<std::string, int> seen;
       for (const StageTiming& t : pipeline.timings()) {
@@ -131,6 +188,9 @@ int RunBench(int argc, char** argv) {
     time_it(&hh, record, [&] { sgbm_hh->compute(left8, right8, out); });
   }
 
+  const double copy_gbs = fused_census_sgm ? CopyBandwidthGbs() : 0.0;
+  const double fused_bytes = aggregation::FusedDramBytes(frame.left.width(), frame.left.height(), frame.num_disparities());
+  const double staged_bytes = aggregation::StagedDramBytes(frame.left.width(), frame.left.height(), frame.num_disparities());
   const double mpix_disp = frame.left.width() * static_cast<double>(frame.left.height()) / 1e6 * frame.num_disparities();
   const double p_ms = Median(pipeline_series.ms);
   if (json) {
@@ -150,7 +210,17 @@ int RunBench(int argc, char** argv) {
     for (size_t i = 0; i < stage_order.size(); ++i) {
       out += (i ? ", " : "") + std::string("\"") + stage_order[i] + "\": " + JsonNumber(Median(stage_cpu_ms[stage_order[i]]));
     }
-    out += "}";
+    out += "}, \"fused\": " + std::string(fused ? "true" : "false") + ", \"simd\": \"" +
+           SimdLevelName(ActiveSimd()) + "\"";
+    if (fused) {
+      out += ", \"staged\": {\"median_ms\": " + JsonNumber(Median(staged_series.ms)) +
+             ", \"median_cpu_ms\": " + JsonNumber(Median(staged_series.cpu_ms)) +
+             ", \"peak_extra_bytes\": " + std::to_string(staged_series.peak_extra) + "}";
+    }
+    if (fused_census_sgm) {
+      out += ", \"dram\": {\"fused_bytes\": " + JsonNumber(fused_bytes) + ", \"staged_bytes\": " +
+             JsonNumber(staged_bytes) + ", \"copy_gbs\": " + JsonNumber(copy_gbs) + "}";
+    }
     if (!no_baseline) {
       auto entry = [&](const char* name, const Series& s) {
         const double ms = Median(s.ms);
@@ -165,18 +235,31 @@ int RunBench(int argc, char** argv) {
     std::printf("%s}\n", out.c_str());
     return 0;
   }
-  std::printf("pair      %dx%d, %d disparities [%d, %d), %d run(s), %d thread(s)\n", frame.left.width(),
+  std::printf("pair      %dx%d, %d disparities [%d, %d), %d run(s), %d thread(s), kernels %s\n", frame.left.width(),
               frame.left.height(), frame.num_disparities(), frame.min_disparity, frame.max_disparity, runs,
-              NumThreads());
+              NumThreads(), SimdLevelName(ActiveSimd()));
   const double p_cpu = Median(pipeline_series.cpu_ms);
   std::printf("%-28s %12s %16s %14s %14s %10s %10s %10s\n", "method", "median ms", "ms/(MP*disp)", "peak RSS",
               "peak extra", "ratio", "cpu ms", "cpu ratio");
-  std::printf("%-28s %12.2f %16.4f %14s %14s %10s %10.2f %10s\n", "pipeline", p_ms, p_ms / mpix_disp,
-              FormatBytes(pipeline_series.peak_rss).c_str(), FormatBytes(pipeline_series.peak_extra).c_str(), "1.00",
-              p_cpu, "1.00");
+  std::printf("%-28s %12.2f %16.4f %14s %14s %10s %10.2f %10s\n", fused ? "pipeline (fused)" : "pipeline", p_ms,
+              p_ms / mpix_disp, FormatBytes(pipeline_series.peak_rss).c_str(),
+              FormatBytes(pipeline_series.peak_extra).c_str(), "1.00", p_cpu, "1.00");
   for (const std::string& key : stage_order) {
     std::printf("  %-26s %12.2f %16s %14s %14s %10s %10.2f\n", key.c_str(), Median(stage_ms[key]), "", "", "", "",
                 Median(stage_cpu_ms[key]));
+  }
+  if (fused) {
+    const double ms = Median(staged_series.ms), cpu = Median(staged_series.cpu_ms);
+    std::printf("%-28s %12.2f %16.4f %14s %14s %10.2f %10.2f %10.2f\n", "pipeline (staged, --no-fuse)", ms,
+                ms / mpix_disp, FormatBytes(staged_series.peak_rss).c_str(),
+                FormatBytes(staged_series.peak_extra).c_str(), p_ms / ms, cpu, cpu > 0.0 ? p_cpu / cpu : 0.0);
+  }
+  if (fused_census_sgm) {
+    const double staged_ms = Median(staged_series.ms);
+    std::printf("DRAM      census>sgm>wta moves ~%.0f MB fused (%.1f GB/s achieved over the whole pipeline), ~%.0f MB\n"
+                "          staged (%.1f GB/s); this machine copies at %.1f GB/s (read + write, %d thread(s))\n",
+                fused_bytes / 1e6, fused_bytes / (p_ms * 1e6), staged_bytes / 1e6, staged_bytes / (staged_ms * 1e6),
+                copy_gbs, NumThreads());
   }
   if (!no_baseline) {
     for (const auto& [name, series] : {std::pair<const char*, const Series*>{"cv::StereoSGBM 3way", &three_way},
@@ -186,6 +269,10 @@ int RunBench(int argc, char** argv) {
       std::printf("%-28s %12.2f %16.4f %14s %14s %10.2f %10.2f %10.2f\n", name, ms, ms / mpix_disp,
                   FormatBytes(series->peak_rss).c_str(), FormatBytes(series->peak_extra).c_str(), p_ms / ms, cpu,
                   cpu > 0.0 ? p_cpu / cpu : 0.0);
+      if (fused) {
+        std::printf("  %-26s %12s fused %.2fx faster, staged %.2fx faster\n", "speed-up vs this", "",
+                    ms / p_ms, ms / Median(staged_series.ms));
+      }
     }
     std::printf("ratio = pipeline ms / baseline ms (> 1: the pipeline is slower); SGBM searched %d disparities\n"
                 "cpu ms = process CPU time (user + system, all threads) of the run: steadier than wall time\n"

@@ -45,6 +45,7 @@ int RunEval(int argc, char** argv) {
   std::optional<int> min_disp, max_disp;
   bool csv = false, json = false;
   int threads = -1;
+  bool no_fuse = false;
   size_t max_memory = 0;
   FlagParser flags("eval", "--data DIR[,DIR...] [-p SPEC[,SPEC...]] [flags]",
                    "Runs every pipeline on every scene found under the data folders (a scene, a dataset or a tree\n"
@@ -71,6 +72,7 @@ int RunEval(int argc, char** argv) {
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores");
   flags.Bytes("--max-memory", &max_memory, "per-stage buffer budget (k/M/G suffixes); 0 = no limit");
   flags.String("", "--weights", &weights, "FILE", "weights file for learned stages");
+  flags.Bool("--no-fuse", &no_fuse, "run every stage on its own (no fused kernels; same results, slower)");
   if (!flags.Parse(argc, argv)) return 0;
   if (csv && json) throw UsageError("--csv and --json exclude each other");
   const eval::TableFormat format = csv ? eval::TableFormat::kCsv : json ? eval::TableFormat::kJson
@@ -111,6 +113,7 @@ int RunEval(int argc, char** argv) {
   options.num_threads = threads;
   options.max_memory_bytes = max_memory;
   options.weights_path = weights;
+  options.fuse = !no_fuse;
   if (!weights.empty()) CheckWeightsFile(weights);
   if (!out_dir.empty()) {
     // Checked, not created: the engine creates it with the first submission file, so a run

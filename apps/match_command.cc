@@ -21,6 +21,7 @@ int RunMatch(int argc, char** argv) {
   int threads = -1;
   int tile_overlap = TilingOptions().overlap_rows;
   bool quiet = false;
+  bool no_fuse = false;
   FlagParser flags("match", "LEFT RIGHT [flags]",
                    "Computes the left-view disparity of a rectified stereo pair and prints per-stage wall time\n"
                    "and peak memory. Nothing is written unless every input, option and output path checks out;\n"
@@ -46,6 +47,8 @@ int RunMatch(int argc, char** argv) {
   flags.Int("", "--tile-overlap", &tile_overlap, "rows run above and below each band and then dropped, >= 0");
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (results do not depend on it)");
   flags.Bool("--quiet", &quiet, "print nothing but errors");
+  flags.Bool("--no-fuse", &no_fuse,
+             "run every stage on its own: no fused kernels (e.g. census>sgm>wta), same results");
   if (!flags.Parse(argc, argv)) return 0;
 
   // 1. The pipeline and the range (no file touched yet).
@@ -86,6 +89,7 @@ int RunMatch(int argc, char** argv) {
   context.num_threads = threads;
   context.max_memory_bytes = max_memory;
   context.weights_path = weights;
+  context.fuse = !no_fuse;
   TilingReport tiled;
   if (tile.empty()) {
     try {
@@ -121,14 +125,17 @@ int RunMatch(int argc, char** argv) {
                   tiled.overlap_rows);
     }
     std::printf("%-18s %10s %10s %14s\n", "stage", "wall ms", "cpu ms", "peak RSS");
+    int fused_steps = 0;
     double total = 0.0, total_cpu = 0.0;  // cpu: all threads of the process
     for (const StageTiming& t : tiled.timings) {
-      std::printf("%-18s %10.1f %10.1f %14s\n", t.name.c_str(), t.wall_ms, t.cpu_ms,
-                  FormatBytes(t.peak_rss_bytes).c_str());
+      std::printf("%-18s %10.1f %10.1f %14s%s\n", t.name.c_str(), t.wall_ms, t.cpu_ms,
+                  FormatBytes(t.peak_rss_bytes).c_str(), t.fused ? "  (fused)" : "");
+      fused_steps += t.fused;
       total += t.wall_ms;
       total_cpu += t.cpu_ms;
     }
     std::printf("%-18s %10.1f %10.1f %14s\n", "total", total, total_cpu, FormatBytes(PeakRssBytes()).c_str());
+    if (fused_steps > 0) std::printf("fused     stages joined by '>' ran as one kernel (--no-fuse: one by one)\n");
     std::printf("density   %.1f%% valid\n", 100.0 * frame.disparity.Density());
     if (!output.empty()) std::printf("wrote     %s\n", output.c_str());
     if (!color.empty()) std::printf("wrote     %s\n", color.c_str());

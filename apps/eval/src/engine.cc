@@ -77,6 +77,7 @@ EvalRun RunEvaluation(const EvalOptions& options, const ProgressFn& on_result) {
   context.num_threads = options.num_threads;
   context.max_memory_bytes = options.max_memory_bytes;
   context.weights_path = options.weights_path;
+  context.fuse = options.fuse;
   for (const datasets::SceneRef& ref : mine) {
     bool needed = false;
     for (const PipelineSpec& spec : options.pipelines) needed |= done_before.count({spec.name, ref.name}) == 0;

@@ -60,6 +60,7 @@ struct EvalOptions {
   int num_threads = -1;
   size_t max_memory_bytes = 0;
   std::string weights_path;
+  bool fuse = true;  // Context::fuse: fused kernels for adjacent stages (--no-fuse: false)
   // Results of an earlier run: (pipeline, scene) pairs found here are not run again.
   EvalRun previous;
   bool IsValid(std::string* error) const;
