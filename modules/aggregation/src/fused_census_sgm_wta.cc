@@ -13,6 +13,7 @@
 
 #include "sgm_internal.h"
 #include "sgm_sweep8.h"
+#include "sgm_sweep8_avx512.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/core/pipeline.h"
@@ -99,10 +100,10 @@ struct FusedRun {
   DisparityMap* disparity_right;  // null unless wta(right=true)
 };
 
-template <int kDirs, bool kAdaptive>
+template <typename SweepT>
 void FusedSweep(const FusedRun& run, bool backward) {
   const Problem& p = *run.p;
-  Sweep8<kDirs, kAdaptive> sweep(p, backward);
+  SweepT sweep(p, backward);
   const size_t row_elems = static_cast<size_t>(p.width) * p.nd;
   std::vector<uint8_t> costs(row_elems + 64);
   std::vector<uint64_t> scratch;
@@ -129,12 +130,23 @@ void FusedSweep(const FusedRun& run, bool backward) {
   }
 }
 
+template <int kDirs, bool kAdaptive>
+void FusedSweepWidth(const FusedRun& run, bool backward) {
+#ifdef STEREO_SGM_AVX512
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    FusedSweep<Sweep8x64<kDirs, kAdaptive>>(run, backward);
+    return;
+  }
+#endif
+  FusedSweep<Sweep8<kDirs, kAdaptive>>(run, backward);
+}
+
 template <bool kAdaptive>
 void FusedSweepDirs(const FusedRun& run, bool backward) {
   switch (run.p->dirs.size()) {
-    case 2: FusedSweep<2, kAdaptive>(run, backward); break;
-    case 4: FusedSweep<4, kAdaptive>(run, backward); break;
-    default: FusedSweep<8, kAdaptive>(run, backward); break;
+    case 2: FusedSweepWidth<2, kAdaptive>(run, backward); break;
+    case 4: FusedSweepWidth<4, kAdaptive>(run, backward); break;
+    default: FusedSweepWidth<8, kAdaptive>(run, backward); break;
   }
 }
 

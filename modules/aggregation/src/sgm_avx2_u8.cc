@@ -7,6 +7,8 @@
 
 #include "sgm_internal.h"
 #include "sgm_sweep8.h"
+#include "sgm_sweep8_avx512.h"
+#include "stereo/core/simd.h"
 #include "stereo/core/parallel.h"
 
 namespace stereo::aggregation::sgm_internal {
@@ -14,10 +16,10 @@ namespace stereo::aggregation::sgm_internal {
 #ifdef __AVX2__
 namespace {
 
-template <int kDirs, bool kAdaptive>
+template <typename SweepT>
 void VolumeSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                   std::vector<uint8_t>* done) {
-  Sweep8<kDirs, kAdaptive> sweep(p, backward);
+  SweepT sweep(p, backward);
   // Whole rows are streamed on the first visit when D % 32 == 0 (aligned: 64-byte aligned volume).
   const bool aligned = p.nd % 32 == 0;
   const size_t in_row = static_cast<size_t>(p.width) * p.nd;
@@ -34,13 +36,25 @@ void VolumeSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<
   }
 }
 
+template <int kDirs, bool kAdaptive>
+void RunSweep8Dirs(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
+                   std::vector<uint8_t>* done) {
+#ifdef STEREO_SGM_AVX512
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    VolumeSweep8<Sweep8x64<kDirs, kAdaptive>>(p, backward, out, locks, done);
+    return;
+  }
+#endif
+  VolumeSweep8<Sweep8<kDirs, kAdaptive>>(p, backward, out, locks, done);
+}
+
 template <bool kAdaptive>
 void RunSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                std::vector<uint8_t>* done) {
   switch (p.dirs.size()) {
-    case 2: VolumeSweep8<2, kAdaptive>(p, backward, out, locks, done); break;
-    case 4: VolumeSweep8<4, kAdaptive>(p, backward, out, locks, done); break;
-    default: VolumeSweep8<8, kAdaptive>(p, backward, out, locks, done); break;
+    case 2: RunSweep8Dirs<2, kAdaptive>(p, backward, out, locks, done); break;
+    case 4: RunSweep8Dirs<4, kAdaptive>(p, backward, out, locks, done); break;
+    default: RunSweep8Dirs<8, kAdaptive>(p, backward, out, locks, done); break;
   }
 }
 

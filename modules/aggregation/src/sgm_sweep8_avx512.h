@@ -1,0 +1,135 @@
+// Private to the SGM kernels: the AVX-512BW form of Sweep8 (sgm_sweep8.h), same recursion and
+// interface, 64 disparities per instruction; a last partial chunk goes through masked loads and
+// stores instead of staging buffers. Chosen at run time when ActiveSimd() is avx512 (simd.h).
+#pragma once
+
+#if defined(__AVX512BW__) && defined(__AVX2__)
+#define STEREO_SGM_AVX512 1
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstdint>
+
+#include "sgm_internal.h"
+#include "sgm_rings.h"
+#include "sgm_sweep8.h"
+
+// GCC 12 warns that the 512 -> 256-bit cast intrinsic reads an unset pass-through operand
+// (GCC bug 105593); the cast itself is well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+namespace stereo::aggregation::sgm_internal {
+
+constexpr int kSweep8x64Pad = 64;  // guard bytes before and after each pixel's path costs (0xFF)
+
+template <int kDirs, bool kAdaptive>
+class Sweep8x64 {
+ public:
+  Sweep8x64(const Problem& p, bool backward)
+      : p_(p), backward_(backward), ndp_((p.nd + 63) / 64 * 64), full_(p.nd / 64 * 64),
+        rings_(p, ndp_, kSweep8x64Pad) {}
+
+  // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst.
+  void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream) {
+    const Problem& p = p_;
+    const int y = backward_ ? p.height - 1 - i : i;
+    rings_.BeginRow(i);
+    const __m512i vcmax = _mm512_set1_epi8(static_cast<char>(p.cmax));
+    const __m512i vp1 = _mm512_set1_epi8(static_cast<char>(std::min<uint32_t>(p.p1, 255)));
+    const __m512i vp2 = _mm512_set1_epi8(static_cast<char>(p.p2));
+    const __m512i vzero = _mm512_setzero_si512();
+    const __m512i vff = _mm512_set1_epi8(-1);
+    // Sums leave unpacklo/unpackhi per 128-bit lane: these put them back in disparity order.
+    const __m512i order0 = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
+    const __m512i order1 = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+    const int nd = p.nd, full = full_, ndp = ndp_;
+    const int rest = nd - full;  // lanes of the partial last chunk (0: none)
+    const __mmask64 tail_mask = rest == 0 ? 0 : (~0ull >> (64 - rest));
+    const __mmask32 tail_lo = static_cast<__mmask32>(tail_mask), tail_hi = static_cast<__mmask32>(tail_mask >> 32);
+    for (int j = 0; j < p.width; ++j) {
+      const int x = backward_ ? p.width - 1 - j : j;
+      const uint8_t* c8 = costs + static_cast<size_t>(x) * nd;
+      if (j + kPrefetchPixels < p.width) {
+        const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
+        const char* in_ahead = reinterpret_cast<const char*>(costs) + static_cast<size_t>(xa) * nd;
+        for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        if (add != nullptr) {
+          const char* add_ahead = reinterpret_cast<const char*>(add + static_cast<size_t>(xa) * nd);
+          for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
+        }
+      }
+      typename PathRings<uint8_t, kDirs>::PixelSteps steps;
+      rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
+      const uint8_t* const* lp = steps.prev;
+      uint8_t* const* l = steps.cur;
+      __m512i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        if constexpr (kAdaptive) vp2_dir[t] = _mm512_set1_epi8(static_cast<char>(steps.p2[t]));
+        vminp[t] = _mm512_set1_epi8(static_cast<char>(steps.prev_min[t]));
+        vmin[t] = vff;
+      }
+      uint16_t* dst16 = dst + static_cast<size_t>(x) * nd;
+      const uint16_t* add16 = add == nullptr ? nullptr : add + static_cast<size_t>(x) * nd;
+      for (int k = 0; k < ndp; k += 64) {
+        const bool tail = k == full;
+        // Tail: lanes past nd cost 0xFF, so L keeps 0xFF there (the upper guard, as in Sweep8).
+        const __m512i cv =
+            tail ? _mm512_mask_min_epu8(vff, tail_mask, _mm512_maskz_loadu_epi8(tail_mask, c8 + k), vcmax)
+                 : _mm512_min_epu8(_mm512_loadu_si512(c8 + k), vcmax);
+        __m512i sum_lo = vzero, sum_hi = vzero;
+#pragma GCC unroll 8
+        for (int t = 0; t < kDirs; ++t) {
+          const __m512i a = _mm512_loadu_si512(lp[t] + k);
+          const __m512i b = _mm512_loadu_si512(lp[t] + k - 1);
+          const __m512i e = _mm512_loadu_si512(lp[t] + k + 1);
+          __m512i m = _mm512_min_epu8(_mm512_adds_epu8(_mm512_min_epu8(b, e), vp1), a);
+          m = _mm512_min_epu8(_mm512_sub_epi8(m, vminp[t]), kAdaptive ? vp2_dir[t] : vp2);
+          const __m512i v = _mm512_adds_epu8(cv, m);
+          _mm512_store_si512(l[t] + k, v);
+          vmin[t] = _mm512_min_epu8(vmin[t], v);
+          sum_lo = _mm512_add_epi16(sum_lo, _mm512_unpacklo_epi8(v, vzero));
+          sum_hi = _mm512_add_epi16(sum_hi, _mm512_unpackhi_epi8(v, vzero));
+        }
+        const __m512i s0 = _mm512_permutex2var_epi64(sum_lo, order0, sum_hi);  // disparities k .. k+31
+        const __m512i s1 = _mm512_permutex2var_epi64(sum_lo, order1, sum_hi);  // k+32 .. k+63
+        uint16_t* o = dst16 + k;
+        if (tail) {
+          const __m512i a0 = add16 ? _mm512_maskz_loadu_epi16(tail_lo, add16 + k) : vzero;
+          const __m512i a1 = add16 && tail_hi ? _mm512_maskz_loadu_epi16(tail_hi, add16 + k + 32) : vzero;
+          _mm512_mask_storeu_epi16(o, tail_lo, _mm512_add_epi16(a0, s0));
+          if (tail_hi) _mm512_mask_storeu_epi16(o + 32, tail_hi, _mm512_add_epi16(a1, s1));
+          continue;
+        }
+        if (add16 != nullptr) {
+          _mm512_storeu_si512(o, _mm512_add_epi16(_mm512_loadu_si512(add16 + k), s0));
+          _mm512_storeu_si512(o + 32, _mm512_add_epi16(_mm512_loadu_si512(add16 + k + 32), s1));
+        } else if (stream) {
+          _mm512_stream_si512(reinterpret_cast<__m512i*>(o), s0);
+          _mm512_stream_si512(reinterpret_cast<__m512i*>(o + 32), s1);
+        } else {
+          _mm512_storeu_si512(o, s0);
+          _mm512_storeu_si512(o + 32, s1);
+        }
+      }
+#pragma GCC unroll 8
+      for (int t = 0; t < kDirs; ++t) {
+        const __m512i folded = _mm512_min_epu8(vmin[t], _mm512_shuffle_i64x2(vmin[t], vmin[t], 0xEE));
+        *steps.cur_min[t] = MinEpu8(_mm512_castsi512_si256(folded));
+      }
+    }
+  }
+
+ private:
+  static constexpr int kPrefetchPixels = 12;
+  const Problem& p_;
+  bool backward_;
+  int ndp_, full_;
+  PathRings<uint8_t, kDirs> rings_;
+};
+
+}  // namespace stereo::aggregation::sgm_internal
+
+#pragma GCC diagnostic pop
+#endif
