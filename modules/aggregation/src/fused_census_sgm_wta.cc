@@ -44,7 +44,7 @@ class StateBuffer {
   size_t size_ = 0;
 };
 
-uint32_t CensusBits(const census::CensusOptions& o) {
+[[maybe_unused]] uint32_t CensusBits(const census::CensusOptions& o) {
   return static_cast<uint32_t>(o.window_w * o.window_h - 1);
 }
 
@@ -162,11 +162,11 @@ DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
 #endif
 
 void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) const {
+#ifdef __AVX2__
   const census::CensusOptions& co = census_->options();
   const SgmOptions& so = sgm_->options();
   const WtaOptions& wo = wta_->options();
   const int nd = frame->num_disparities();
-#ifdef __AVX2__
   if (FusedCensusSgmWtaApplies(co, so, nd)) {
     std::string error;
     if (!wo.IsValid(&error)) throw InvalidArgument("wta: " + error);
