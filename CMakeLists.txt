@@ -52,7 +52,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 include(cmake/StereoHelpers.cmake)
 
 add_subdirectory(libstereo)
-foreach(dir datasets modules/census modules/aggregation modules/refine modules/lsp nets)
+foreach(dir datasets modules/support modules/census modules/aggregation modules/refine modules/lsp nets)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -3,7 +3,6 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
   SOURCES
     src/box.cc
     src/cbca.cc
-    src/cross_support.cc
     src/fused_census_sgm_wta.cc
     src/register.cc
     src/scanline.cc
@@ -12,7 +11,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/sgm_avx2_u8.cc
     src/sgm_scalar.cc
     src/wta.cc
-  DEPS stereo::core stereo::census)
+  DEPS stereo::core stereo::support stereo::census)
 # GCC's generic/Zen tuning splits unaligned 256-bit loads and stores into two 128-bit halves; the
 # SGM and WTA kernels do mostly unaligned 256-bit accesses, so keep them whole.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")

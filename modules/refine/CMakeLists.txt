@@ -13,4 +13,4 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/speckle.cc
     src/subpixel_enhance.cc
     src/weighted_median.cc
-  DEPS stereo::core stereo::aggregation)
+  DEPS stereo::core stereo::support)

@@ -14,10 +14,12 @@ stereo_add_test(aggregation_stages_test SOURCES stages_test.cc LIBS stereo::aggr
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   get_target_property(aggregation_sources stereo_aggregation SOURCES)
   list(TRANSFORM aggregation_sources PREPEND ${PROJECT_SOURCE_DIR}/modules/aggregation/)
-  add_library(aggregation_scalar_for_test STATIC ${aggregation_sources})
+  # The cross arms (stereo::support) too: cbca and the arms' own fallbacks.
+  add_library(aggregation_scalar_for_test STATIC ${aggregation_sources}
+    ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arms.cc)
   target_compile_options(aggregation_scalar_for_test PRIVATE -mno-avx2)
   target_include_directories(aggregation_scalar_for_test
-    PUBLIC ${PROJECT_SOURCE_DIR}/modules/aggregation/include
+    PUBLIC ${PROJECT_SOURCE_DIR}/modules/aggregation/include ${PROJECT_SOURCE_DIR}/modules/support/include
     PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
   target_link_libraries(aggregation_scalar_for_test PUBLIC stereo::core stereo::census)
   stereo_add_test(aggregation_scalar_fallback_test

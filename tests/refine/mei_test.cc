@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/aggregation/cross_support.h"
+#include "stereo/support/cross_arms.h"
 #include "stereo/core/error.h"
 #include "stereo/core/frame.h"
 #include "stereo/core/parallel.h"
@@ -24,7 +24,7 @@ using testing::SameMap;
 
 // ---- region voting ---------------------------------------------------------------------------
 
-cv::Mat ReferenceVoting(const RegionVotingOptions& o, const aggregation::CrossArms& arms, int min_d,
+cv::Mat ReferenceVoting(const RegionVotingOptions& o, const support::CrossArms& arms, int min_d,
                         int max_d, const cv::Mat& in, cv::Mat* classes) {
   cv::Mat cur = in.clone();
   for (int it = 0; it < o.iterations; ++it) {
@@ -60,7 +60,7 @@ cv::Mat ReferenceVoting(const RegionVotingOptions& o, const aggregation::CrossAr
 TEST(RegionVoting, FillsHoleInsideAUniformRegion) {
   // Uniform image: the arms cover the whole 15x15 map, so every hole sees all valid pixels.
   const Image image = Image::FromMat(cv::Mat(15, 15, CV_8UC1, cv::Scalar(100)), "flat");
-  const auto arms = aggregation::ComputeCrossArms(image, {});
+  const auto arms = support::ComputeCrossArms(image, {});
   cv::Mat d(15, 15, CV_32FC1, cv::Scalar(5.0f));
   d(cv::Rect(0, 0, 15, 5)).setTo(9.0f);  // 75 votes for 9, 149 for 5 (the hole does not vote)
   d.at<float>(7, 7) = NAN;
@@ -88,7 +88,7 @@ TEST(RegionVoting, MatchesReferenceOnOddSizes) {
   for (int y = 0; y < 97; ++y)
     for (int x = 0; x < 131; ++x) gray.at<unsigned char>(y, x) = static_cast<unsigned char>(((x / 13) * 37 + (y / 11) * 71) % 256);
   const Image image = Image::FromMat(gray, "blocks");
-  const auto arms = aggregation::ComputeCrossArms(image, {});
+  const auto arms = support::ComputeCrossArms(image, {});
   for (bool integer : {true, false}) {
     const cv::Mat in = RandomDisparity(131, 97, -3.0f, 9.0f, 0.4, integer, 51);
     RegionVotingOptions o;
@@ -106,7 +106,7 @@ TEST(RegionVoting, MatchesReferenceOnOddSizes) {
   {
     // Mei's voting thresholds, a uniform guide with arms of 8 and a 30x30 hole: it takes
     // several rounds to reach the hole's centre.
-    const auto wide = aggregation::ComputeCrossArms(
+    const auto wide = support::ComputeCrossArms(
         Image::FromMat(cv::Mat(97, 131, CV_8UC1, cv::Scalar(90)), "flat"), {8, 4, 20.0f, 6.0f});
     cv::Mat in = RandomDisparity(131, 97, 6.0f, 7.9f, 0.2, true, 53);
     in(cv::Rect(20, 10, 30, 30)).setTo(NAN);
@@ -144,7 +144,7 @@ TEST(RegionVoting, RejectsBadOptions) {
   o = {};
   o.l2 = 40;  // > l1: rejected by the cross-arm rules
   EXPECT_FALSE(o.IsValid(&error));
-  aggregation::CrossArms arms;
+  support::CrossArms arms;
   cv::Mat d(4, 4, CV_32FC1, cv::Scalar(1));
   EXPECT_THROW(RegionVoting({}, arms, 0, 4, &d, nullptr), InvalidArgument);
 }

@@ -28,7 +28,7 @@ bool RegionVotingOptions::IsValid(std::string* error) const {
   return ArmOptions().IsValid(error);
 }
 
-int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArms& arms,
+int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
   const std::string stage = "region_voting";
   std::string error;
@@ -150,7 +150,7 @@ void RegionVotingStage::Run(const Context&, StereoFrame* frame) const {
   internal::CheckDisparityMat(frame->disparity.values, "region_voting", "disparity");
   internal::CheckSize(frame->disparity.values, frame->left.width(), frame->left.height(),
                       "region_voting", "disparity");
-  const aggregation::CrossArms arms = aggregation::ComputeCrossArms(frame->left, options_.ArmOptions());
+  const support::CrossArms arms = support::ComputeCrossArms(frame->left, options_.ArmOptions());
   RegionVoting(options_, arms, frame->min_disparity, frame->max_disparity, &frame->disparity.values,
                &frame->outliers);
 }

@@ -1,7 +1,7 @@
 // Iterative region voting (Mei et al. 2011, section 2.4) over cross-based support regions.
 //
 // The support region of p is the union of the horizontal arms of the pixels on p's vertical arm
-// (arms from stereo::aggregation::ComputeCrossArms on the left image). Each iteration reads the
+// (arms from stereo::support::ComputeCrossArms on the left image). Each iteration reads the
 // map left by the previous one (so the result does not depend on the visiting order). For every
 // NaN pixel p, the valid pixels of its region whose rounded disparity r = round(d) lies in
 // [min_disparity, max_disparity) vote for bin r (others are ignored); S = number of votes,
@@ -14,7 +14,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "stereo/aggregation/cross_support.h"
+#include "stereo/support/cross_arms.h"
 #include "stereo/core/options.h"
 #include "stereo/core/stage.h"
 
@@ -24,12 +24,12 @@ struct RegionVotingOptions {
   int tau_s = 20;       // a region needs more than tau_s votes, >= 0
   float tau_h = 0.4f;   // the winning bin needs more than this fraction of the votes, [0, 1)
   int iterations = 5;   // voting rounds, 1..100
-  // Cross arms of the support region (see cross_support.h; Mei et al.'s values).
+  // Cross arms of the support region (see stereo/support/cross_arms.h; Mei et al.'s values).
   int l1 = 34;          // maximum arm length in pixels, 1..1000
   int l2 = 17;          // arm length beyond which tau2 applies, 0..l1
   float tau1 = 20.0f;   // colour threshold (max channel difference, 8-bit scale), > 0
   float tau2 = 6.0f;    // colour threshold beyond l2, > 0
-  aggregation::CrossArmOptions ArmOptions() const { return {l1, l2, tau1, tau2}; }
+  support::CrossArmOptions ArmOptions() const { return {l1, l2, tau1, tau2}; }
   bool IsValid(std::string* error) const;
   static OptionsSchema<RegionVotingOptions> Schema() {
     return OptionsSchema<RegionVotingOptions>()
@@ -46,7 +46,7 @@ struct RegionVotingOptions {
 
 // Votes in place. `arms` must match the disparity size; `outliers` may be null or empty.
 // Returns the number of pixels filled.
-int RegionVoting(const RegionVotingOptions& options, const aggregation::CrossArms& arms,
+int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
 // Stage "region_voting": reads disparity (and outliers when present), writes both.

@@ -1,4 +1,4 @@
-#include "stereo/aggregation/cross_support.h"
+#include "stereo/support/cross_arms.h"
 
 #if defined(__AVX2__)
 #include <immintrin.h>
@@ -12,7 +12,7 @@
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 
-namespace stereo::aggregation {
+namespace stereo::support {
 
 bool CrossArmOptions::IsValid(std::string* error) const {
   if (l1 < 1 || l1 > 1000) {
@@ -188,4 +188,4 @@ CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
   return arms;
 }
 
-}  // namespace stereo::aggregation
+}  // namespace stereo::support
