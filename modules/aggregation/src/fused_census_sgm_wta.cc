@@ -52,7 +52,7 @@ class StateBuffer {
 
 bool FusedCensusSgmWtaApplies(const census::CensusOptions& census, const SgmOptions& sgm,
                               int num_disparities) {
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
   if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) return false;
   std::string error;
   if (!census.IsValid(&error) || !sgm.IsValid(&error)) return false;
@@ -84,7 +84,7 @@ FusedCensusSgmWtaStage::FusedCensusSgmWtaStage(const census::CensusCostStage* ce
 
 FusedCensusSgmWtaStage::~FusedCensusSgmWtaStage() = default;
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 namespace {
 
 struct FusedRun {
@@ -162,7 +162,7 @@ DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
 #endif
 
 void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) const {
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
   const census::CensusOptions& co = census_->options();
   const SgmOptions& so = sgm_->options();
   const WtaOptions& wo = wta_->options();

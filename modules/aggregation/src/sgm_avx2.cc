@@ -6,7 +6,8 @@
 #include <mutex>
 #include <type_traits>
 
-#ifdef __AVX2__
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
@@ -16,13 +17,13 @@
 
 namespace stereo::aggregation::sgm_internal {
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 namespace {
 
 constexpr int kPrefetchPixels = 12;  // prefetch distance along the row (6 and 12 measured equal)
 
 // Costs of pixel (y, x) as uint16 with padded lanes = max, for the fused sweep.
-inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
+STEREO_TARGET_AVX2 inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
   int k = 0;
   switch (p.in->type()) {
     case CostType::kU8: {
@@ -54,7 +55,7 @@ inline void LoadPixelCosts16(const Problem& p, int y, int x, uint16_t* c) {
 // register and goes straight to the output row, which the sweep holds locked while it works on
 // it (the other sweep, arriving second, adds to it).
 template <int kDirs, typename SumT, bool kAdaptive>
-void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
+STEREO_TARGET_AVX2 void FusedSweep16(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                   std::vector<uint8_t>* done) {
   PathRings<uint16_t, kDirs> rings(p, p.ndp, kPad);
   alignas(32) uint16_t c[1024 + 16];

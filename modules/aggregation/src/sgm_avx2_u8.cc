@@ -13,7 +13,7 @@
 
 namespace stereo::aggregation::sgm_internal {
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 namespace {
 
 template <typename SweepT>

@@ -7,7 +7,8 @@
 // pixel per chunk; the direction sums widened to uint16 in registers and written once per row.
 #pragma once
 
-#ifdef __AVX2__
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
 #include <algorithm>
@@ -21,7 +22,7 @@ namespace stereo::aggregation::sgm_internal {
 constexpr int kSweep8Pad = 32;  // guard bytes before and after each pixel's path costs (0xFF)
 
 // Horizontal minimum of 32 unsigned bytes.
-inline uint8_t MinEpu8(__m256i v) {
+STEREO_TARGET_AVX2 inline uint8_t MinEpu8(__m256i v) {
   const __m128i m16 = _mm_min_epu8(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
   // Each 16-bit lane's low byte becomes the minimum of its two bytes, its high byte 0.
   const __m128i m8 = _mm_min_epu8(m16, _mm_srli_epi16(m16, 8));
@@ -45,7 +46,7 @@ class Sweep8 {
   // dst[x * nd + k] = (add ? add[x * nd + k] : 0) + sum over this sweep's directions of L(x, k)
   // (uint16, exact: sgm.h). `stream`: store dst with non-temporal stores (only when add is null,
   // nd % 32 == 0 and dst is 32-byte aligned); the caller fences (_mm_sfence) before publishing.
-  void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream) {
+  STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -146,4 +147,4 @@ class Sweep8 {
 };
 
 }  // namespace stereo::aggregation::sgm_internal
-#endif  // __AVX2__
+#endif  // STEREO_SIMD_X86

@@ -3,7 +3,8 @@
 // stores instead of staging buffers. Chosen at run time when ActiveSimd() is avx512 (simd.h).
 #pragma once
 
-#if defined(__AVX512BW__) && defined(__AVX2__)
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #define STEREO_SGM_AVX512 1
 #include <immintrin.h>
 
@@ -31,7 +32,8 @@ class Sweep8x64 {
         rings_(p, ndp_, kSweep8x64Pad) {}
 
   // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst.
-  void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream) {
+  STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
+                                bool stream) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);

@@ -11,7 +11,8 @@
 #include <type_traits>
 #include <vector>
 
-#ifdef __AVX2__
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
@@ -71,16 +72,13 @@ inline double AsCost(T v) {
 
 // BestIndex for float curves: the extreme value first (8 lanes at a time), then its first index.
 // NaN values lose to every number (wta.h); a curve of NaNs only gives `lo`.
+#ifdef STEREO_SIMD_X86
+// The extreme of curve[*k .. hi] and best_value, 8 lanes at a time; *k ends at the scalar tail.
 template <bool kSimilarity>
-int BestIndexFloat(const float* curve, int lo, int hi, [[maybe_unused]] bool simd) {
-  int first = lo;  // the first number
-  while (first <= hi && curve[first] != curve[first]) ++first;
-  if (first > hi) return lo;
-  float best_value = curve[first];
-  int k = first;
-#ifdef __AVX2__
+STEREO_TARGET_AVX2 float ExtremeFloatAvx2(const float* curve, int* k_inout, int hi, float best_value) {
+  int k = *k_inout;
   __m256 vbest = _mm256_set1_ps(best_value);
-  for (; simd && k + 8 <= hi + 1; k += 8) {
+  for (; k + 8 <= hi + 1; k += 8) {
     const __m256 v = _mm256_loadu_ps(curve + k);
     // min/max_ps return the second operand when either is NaN: vbest stays.
     vbest = kSimilarity ? _mm256_max_ps(v, vbest) : _mm256_min_ps(v, vbest);
@@ -88,6 +86,43 @@ int BestIndexFloat(const float* curve, int lo, int hi, [[maybe_unused]] bool sim
   alignas(32) float lanes[8];
   _mm256_store_ps(lanes, vbest);
   for (float v : lanes) best_value = kSimilarity ? std::max(best_value, v) : std::min(best_value, v);
+  *k_inout = k;
+  return best_value;
+}
+
+// BestIndex for uint16 costs with at least 16 candidates: the minimum 16 lanes at a time, then
+// its first index.
+STEREO_TARGET_AVX2 int BestIndexU16Avx2(const uint16_t* curve, int lo, int hi) {
+  __m256i vmin = _mm256_set1_epi16(-1);
+  int k = lo;
+  for (; k + 16 <= hi + 1; k += 16) {
+    vmin = _mm256_min_epu16(vmin, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(curve + k)));
+  }
+  const __m128i m8 = _mm_min_epu16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
+  uint16_t best = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
+  for (int t = k; t <= hi; ++t) best = std::min(best, curve[t]);
+  const __m256i vb = _mm256_set1_epi16(static_cast<short>(best));
+  for (k = lo; k + 16 <= hi + 1; k += 16) {
+    const __m256i eq = _mm256_cmpeq_epi16(vb, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(curve + k)));
+    const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(eq));
+    if (mask != 0) return k + __builtin_ctz(mask) / 2;
+  }
+  for (; k <= hi; ++k) {
+    if (curve[k] == best) return k;
+  }
+  return lo;  // not reached: best is one of the values
+}
+#endif
+
+template <bool kSimilarity>
+int BestIndexFloat(const float* curve, int lo, int hi, [[maybe_unused]] bool simd) {
+  int first = lo;  // the first number
+  while (first <= hi && curve[first] != curve[first]) ++first;
+  if (first > hi) return lo;
+  float best_value = curve[first];
+  int k = first;
+#ifdef STEREO_SIMD_X86
+  if (simd) best_value = ExtremeFloatAvx2<kSimilarity>(curve, &k, hi, best_value);
 #endif
   for (; k <= hi; ++k) {
     const float v = curve[k];
@@ -103,28 +138,9 @@ int BestIndexFloat(const float* curve, int lo, int hi, [[maybe_unused]] bool sim
 // `simd`: the AVX2 forms may run (ActiveSimd, simd.h); same result either way.
 template <typename T, bool kSimilarity>
 inline int BestIndex(const T* curve, int lo, int hi, [[maybe_unused]] bool simd) {
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
-    if (simd && hi - lo + 1 >= 16) {
-      __m256i vmin = _mm256_set1_epi16(-1);
-      int k = lo;
-      for (; k + 16 <= hi + 1; k += 16) {
-        vmin = _mm256_min_epu16(vmin, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(curve + k)));
-      }
-      const __m128i m8 = _mm_min_epu16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
-      uint16_t best = static_cast<uint16_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
-      for (int t = k; t <= hi; ++t) best = std::min(best, curve[t]);
-      const __m256i vb = _mm256_set1_epi16(static_cast<short>(best));
-      for (k = lo; k + 16 <= hi + 1; k += 16) {
-        const __m256i eq = _mm256_cmpeq_epi16(
-            vb, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(curve + k)));
-        const unsigned mask = static_cast<unsigned>(_mm256_movemask_epi8(eq));
-        if (mask != 0) return k + __builtin_ctz(mask) / 2;
-      }
-      for (; k <= hi; ++k) {
-        if (curve[k] == best) return k;
-      }
-    }
+    if (simd && hi - lo + 1 >= 16) return BestIndexU16Avx2(curve, lo, hi);
   }
 #endif
   if constexpr (std::is_same_v<T, float>) return BestIndexFloat<kSimilarity>(curve, lo, hi, simd);
@@ -141,6 +157,44 @@ inline int BestIndex(const T* curve, int lo, int hi, [[maybe_unused]] bool simd)
 // instead of 8 (measured: the right view's share of wta ~1.6x faster).
 template <typename I>
 constexpr I kNoIndex = static_cast<I>(-1);
+
+#ifdef STEREO_SIMD_X86
+// One pixel's update of RightRowBest for whole 16-lane (uint16) or 8-lane (float) blocks; returns
+// where the scalar tail starts.
+STEREO_TARGET_AVX2 int RightStepU16Avx2(const uint16_t* c, uint16_t* b, uint16_t* ix, int nd) {
+  // Strictly smaller takes the new index: v < o exactly where min(v, o) != o.
+  const __m256i lanes = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  int k = 0;
+  for (; k + 16 <= nd; k += 16) {
+    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + k));
+    const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + k));
+    const __m256i m = _mm256_min_epu16(v, o);
+    const __m256i kept = _mm256_cmpeq_epi16(m, o);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(b + k), m);
+    const __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k)), lanes);
+    __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
+    _mm256_storeu_si256(i0, _mm256_blendv_epi8(kv, _mm256_loadu_si256(i0), kept));
+  }
+  return k;
+}
+
+template <bool kSimilarity>
+STEREO_TARGET_AVX2 int RightStepFloatAvx2(const float* c, float* b, int32_t* ix, int nd) {
+  // 8 candidates per step; ordered comparisons are false for NaN, as in the scalar loop.
+  const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  int k = 0;
+  for (; k + 8 <= nd; k += 8) {
+    const __m256 v = _mm256_loadu_ps(c + k);
+    const __m256 o = _mm256_loadu_ps(b + k);
+    const __m256 better = _mm256_cmp_ps(v, o, kSimilarity ? _CMP_GT_OQ : _CMP_LT_OQ);
+    _mm256_storeu_ps(b + k, _mm256_blendv_ps(o, v, better));
+    const __m256 kv = _mm256_castsi256_ps(_mm256_add_epi32(_mm256_set1_epi32(k), lanes));
+    float* i0 = reinterpret_cast<float*>(ix + k);
+    _mm256_storeu_ps(i0, _mm256_blendv_ps(_mm256_loadu_ps(i0), kv, better));
+  }
+  return k;
+}
+#endif
 
 template <typename T, bool kSimilarity, typename I>
 void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<I>* index,
@@ -159,32 +213,11 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
     T* b = bv + (width - 1 - x);
     I* ix = bi + (width - 1 - x);
     int k = 0;
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
-      // Strictly smaller takes the new index: v < o exactly where min(v, o) != o.
-      const __m256i lanes = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-      for (; simd && k + 16 <= nd; k += 16) {
-        const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + k));
-        const __m256i o = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + k));
-        const __m256i m = _mm256_min_epu16(v, o);
-        const __m256i kept = _mm256_cmpeq_epi16(m, o);
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(b + k), m);
-        const __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k)), lanes);
-        __m256i* i0 = reinterpret_cast<__m256i*>(ix + k);
-        _mm256_storeu_si256(i0, _mm256_blendv_epi8(kv, _mm256_loadu_si256(i0), kept));
-      }
+      if (simd) k = RightStepU16Avx2(c, b, ix, nd);
     } else if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
-      // 8 candidates per step; ordered comparisons are false for NaN, as in the scalar loop.
-      const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-      for (; simd && k + 8 <= nd; k += 8) {
-        const __m256 v = _mm256_loadu_ps(c + k);
-        const __m256 o = _mm256_loadu_ps(b + k);
-        const __m256 better = _mm256_cmp_ps(v, o, kSimilarity ? _CMP_GT_OQ : _CMP_LT_OQ);
-        _mm256_storeu_ps(b + k, _mm256_blendv_ps(o, v, better));
-        const __m256 kv = _mm256_castsi256_ps(_mm256_add_epi32(_mm256_set1_epi32(k), lanes));
-        float* i0 = reinterpret_cast<float*>(ix + k);
-        _mm256_storeu_ps(i0, _mm256_blendv_ps(_mm256_loadu_ps(i0), kv, better));
-      }
+      if (simd) k = RightStepFloatAvx2<kSimilarity>(c, b, ix, nd);
     }
 #endif
     for (; k < nd; ++k) {
@@ -196,14 +229,14 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
   }
 }
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 // Right view of a uint16 cost row, by output chunk: for 16 consecutive q the candidates of pixel x
 // are the 16 contiguous values at k0 = q0 - (W-1-x) of its curve, so a register keeps the running
 // minimum and index over all x and nothing is stored until the chunk is done (the per-pixel update
 // of RightRowBest re-loads what the previous pixel just stored, misaligned by one element, which
 // stalls store forwarding). Same result: x ascending visits each q's k ascending and only a strict
 // improvement takes the index. `data`, `data_end`: the whole volume, for the edge reads.
-void RightRowBestChunked16(const uint16_t* row, const uint16_t* data, const uint16_t* data_end,
+STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_t* data, const uint16_t* data_end,
                            int width, int nd, std::vector<uint16_t>* index) {
   const int span = width + nd - 1;
   const int chunks = (span + 15) / 16;
@@ -281,7 +314,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     out[x] = static_cast<float>(dmin + k + offset);
   }
   if (rout == nullptr) return;
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
     if (simd && nd < kChunkedMaxDisparities) {
       RightRowBestChunked16(row, data, data_end, width, nd, &index);

@@ -7,7 +7,8 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
-#ifdef __AVX2__
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
@@ -49,14 +50,14 @@ void TransformScalar(const float* centre, const std::vector<long>& a, const std:
   }
 }
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 // Eight pixels at a time. Bits are shifted in from the top: acc = 2 * acc - mask adds a 1 where
 // the comparison holds (mask = -1), so walking the bits of a 32-bit part from last to first
 // leaves bit i at position i % 32 with two cheap ops per comparison. The 32-bit parts (bits 0-31,
 // 32-63, 64-79) are then interleaved into the 64-bit words of the eight pixels. When every
 // comparison is against the centre (plain Census) the centre stays in a register.
 template <bool kCentreOnly>
-int TransformAvx2(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
+STEREO_TARGET_AVX2 int TransformAvx2(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
                   int width, int num_words, uint64_t* const* dst) {
   const int num_bits = static_cast<int>(a.size());
   int x = 0;
@@ -117,7 +118,7 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
       const float* centre = padded.ptr<float>(y + ry) + rx;
       uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
       int done = 0;
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
       if (use_avx2) done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
                          : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
 #endif

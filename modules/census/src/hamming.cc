@@ -9,7 +9,8 @@
 #include <string>
 #include <vector>
 
-#if defined(__AVX2__) || defined(__AVX512F__)
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
@@ -62,14 +63,14 @@ void ScalarPixel(const uint64_t* a, const uint64_t* r, size_t plane, int k_begin
   }
 }
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 // 32 disparities at a time with the nibble-LUT popcount. The right row is stored nibble-split
 // (low and high nibbles of every byte in separate planes) so that XOR with the equally split
 // left descriptor directly yields pshufb indices. vpsadbw sums the 8 byte counts of each 64-bit
 // lane; three packs and one permute + shuffle put the 32 counts in disparity order.
 // Measured on the 2-core Zen 1 build machine: ~1.45x faster than a scalar POPCNT loop.
 template <int kWords>
-void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
+STEREO_TARGET_AVX2 void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
   const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
                                        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
   const __m256i zero = _mm256_setzero_si256();
@@ -107,13 +108,13 @@ void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_block
 }
 #endif
 
-#if defined(__AVX512BW__) && defined(__AVX512VPOPCNTDQ__)
+#ifdef STEREO_SIMD_X86
 #define STEREO_HAMMING_AVX512 1
 // 16 disparities at a time with VPOPCNTQ on the unsplit reversed row; all nd / 16 whole blocks
 // (the padding of the reversed row makes every block readable; cells outside the valid range are
 // overwritten afterwards).
 template <int kWords>
-void Avx512Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
+STEREO_TARGET_AVX512 void Avx512Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
   __m512i va[kWords];
   for (int w = 0; w < kWords; ++w) va[w] = _mm512_set1_epi64(static_cast<long long>(a[w]));
   for (int block = 0; block < num_blocks; ++block) {
@@ -141,7 +142,7 @@ HammingPath ChooseHammingPath() {
 #ifdef STEREO_HAMMING_AVX512
   if (level == SimdLevel::kAvx512) return HammingPath::kAvx512;
 #endif
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
   if (static_cast<int>(level) >= static_cast<int>(SimdLevel::kAvx2)) return HammingPath::kAvx2;
 #endif
   (void)level;
@@ -172,7 +173,7 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
       continue;
     }
 #endif
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
     if (path == HammingPath::kScalar) {
       ScalarPixel<kWords>(a, r, plane, kb, ke, out);
       FillOutside(out, kb, ke, num_disparities, worst);

@@ -7,6 +7,18 @@
 //   avx512 = avx2 + AVX-512 F/BW/DQ/VL + VPOPCNTDQ (Ice Lake, Zen 4 and later)
 #pragma once
 
+// The SIMD kernels are compiled with function target attributes rather than the build's -march,
+// so that a portable build (-DSTEREO_NATIVE=OFF: baseline x86-64) still carries the AVX2 and
+// AVX-512 paths and picks one at run time. A kernel function is marked STEREO_TARGET_AVX2 or
+// STEREO_TARGET_AVX512 and called only when ActiveSimd() allows it; helpers it calls must be
+// plain inline code (inlined into it) or carry the same or a narrower target.
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#define STEREO_SIMD_X86 1
+#define STEREO_TARGET_AVX2 __attribute__((target("avx2,fma,bmi,bmi2,popcnt")))
+#define STEREO_TARGET_AVX512 \
+  __attribute__((target("avx2,fma,bmi,bmi2,popcnt,avx512f,avx512bw,avx512dq,avx512vl,avx512vpopcntdq")))
+#endif
+
 namespace stereo {
 
 enum class SimdLevel { kScalar = 0, kAvx2 = 1, kAvx512 = 2 };
