@@ -240,6 +240,48 @@ TEST(StereoBench, JsonHasPipelineStagesAndBothBaselines) {
   }
 }
 
+// census > sgm > wta runs fused unless --no-fuse; bench then times the staged chain too and
+// prints the DRAM estimate, match marks the fused step. Both runs give the same file.
+TEST(StereoBench, FusedChainReportsStagedFiguresAndNoFuseTurnsItOff) {
+  TempDir dir;
+  WritePair(dir.path(), 17, 96, 64);
+  const std::string chain = " left.png right.png -p 'census > sgm > wta(right=true)' --max-disp 16";
+  const RunResult fused = RunStereo("bench" + chain + " --runs 1 --json --no-baseline", dir.path());
+  ASSERT_EQ(fused.exit_code, 0) << fused.output;
+  const bool ran_fused = fused.out.find("\"fused\": true") != std::string::npos;
+  if (ran_fused) {
+    EXPECT_NE(fused.out.find("\"census>sgm>wta\": "), std::string::npos) << fused.out;
+    EXPECT_NE(fused.out.find("\"staged\": {\"median_ms\": "), std::string::npos) << fused.out;
+    EXPECT_NE(fused.out.find("\"dram\": {\"fused_bytes\": "), std::string::npos) << fused.out;
+  } else {
+    EXPECT_NE(fused.out.find("\"fused\": false"), std::string::npos) << fused.out;  // CPU without AVX2
+  }
+  const RunResult staged = RunStereo("bench" + chain + " --runs 1 --json --no-baseline --no-fuse", dir.path());
+  ASSERT_EQ(staged.exit_code, 0) << staged.output;
+  EXPECT_NE(staged.out.find("\"fused\": false"), std::string::npos) << staged.out;
+  EXPECT_NE(staged.out.find("\"stages\": {\"census\": "), std::string::npos) << staged.out;
+
+  const RunResult m1 = RunStereo("match" + chain + " -o f.pfm", dir.path());
+  const RunResult m2 = RunStereo("match" + chain + " -o s.pfm --no-fuse", dir.path());
+  ASSERT_EQ(m1.exit_code, 0) << m1.output;
+  ASSERT_EQ(m2.exit_code, 0) << m2.output;
+  EXPECT_EQ(m1.out.find("(fused)") != std::string::npos, ran_fused) << m1.out;
+  EXPECT_EQ(m2.out.find("(fused)"), std::string::npos) << m2.out;
+  const DisparityMap a = io::ReadDisparity(dir / "f.pfm");
+  const DisparityMap b = io::ReadDisparity(dir / "s.pfm");
+  ASSERT_EQ(a.values.size(), b.values.size());
+  int differ = 0, valid = 0;
+  for (int y = 0; y < a.values.rows; ++y) {
+    for (int x = 0; x < a.values.cols; ++x) {
+      const float u = a.at(y, x), v = b.at(y, x);
+      valid += DisparityMap::IsValid(v);
+      differ += DisparityMap::IsValid(u) != DisparityMap::IsValid(v) || (DisparityMap::IsValid(v) && u != v);
+    }
+  }
+  EXPECT_EQ(differ, 0) << "fused and staged outputs differ";
+  EXPECT_GT(valid, a.values.rows * a.values.cols / 2);
+}
+
 // Middlebury-style figures computed here from the estimate `stereo match` writes with the same
 // pipeline: bad2.0_all (error > 2 or no estimate), avgerr over valid estimates (clipped to
 // [0, ndisp]), invalid.

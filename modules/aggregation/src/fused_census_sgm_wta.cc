@@ -133,7 +133,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
 template <int kDirs, bool kAdaptive>
 void FusedSweepWidth(const FusedRun& run, bool backward) {
 #ifdef STEREO_SGM_AVX512
-  if (ActiveSimd() == SimdLevel::kAvx512) {
+  if (UseSweep8x64(*run.p)) {
     FusedSweep<Sweep8x64<kDirs, kAdaptive>>(run, backward);
     return;
   }

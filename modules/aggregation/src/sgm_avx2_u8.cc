@@ -40,7 +40,7 @@ template <int kDirs, bool kAdaptive>
 void RunSweep8Dirs(const Problem& p, bool backward, CostVolume* out, std::vector<std::mutex>* locks,
                    std::vector<uint8_t>* done) {
 #ifdef STEREO_SGM_AVX512
-  if (ActiveSimd() == SimdLevel::kAvx512) {
+  if (UseSweep8x64(p)) {
     VolumeSweep8<Sweep8x64<kDirs, kAdaptive>>(p, backward, out, locks, done);
     return;
   }

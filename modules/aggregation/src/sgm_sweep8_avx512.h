@@ -24,6 +24,14 @@ namespace stereo::aggregation::sgm_internal {
 
 constexpr int kSweep8x64Pad = 64;  // guard bytes before and after each pixel's path costs (0xFF)
 
+// Whether to run Sweep8x64 rather than the 32-lane Sweep8: only where it is allowed and pads no
+// more lanes (D rounded up to 64 equals D rounded up to 32), so it does the same work in half the
+// instructions. Measured on Zen 4 (KITTI, 1 thread): D = 128 62 vs 75 ms, but D = 16 71 vs 48 ms
+// with the 64-lane sweep (four times the lanes, masked stores).
+inline bool UseSweep8x64(const Problem& p) {
+  return ActiveSimd() == SimdLevel::kAvx512 && (p.nd + 63) / 64 * 64 == (p.nd + 31) / 32 * 32;
+}
+
 template <int kDirs, bool kAdaptive>
 class Sweep8x64 {
  public:
