@@ -92,6 +92,7 @@ struct FusedRun {
   const census::CensusDescriptors* left;
   const census::CensusDescriptors* right;
   int dmin;
+  int stride;  // elements per pixel in the cost, state and sum rows: D rounded up to 32 (aligned)
   const WtaOptions* wta;
   uint16_t* state;
   std::vector<std::mutex>* locks;
@@ -104,27 +105,27 @@ template <typename SweepT>
 void FusedSweep(const FusedRun& run, bool backward) {
   const Problem& p = *run.p;
   SweepT sweep(p, backward);
-  const size_t row_elems = static_cast<size_t>(p.width) * p.nd;
+  const size_t row_elems = static_cast<size_t>(p.width) * run.stride;
   std::vector<uint8_t> costs(row_elems + 64);
   std::vector<uint64_t> scratch;
   StateBuffer total_buffer;
   uint16_t* total = total_buffer.Get(row_elems + 32);
   wta_internal::RowScratch wta_scratch;
-  const bool stream = p.nd % 32 == 0;
+  const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
     const int y = backward ? p.height - 1 - i : i;
-    census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch);
+    census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch, run.stride);
     uint16_t* state_row = run.state + y * row_elems;
     std::lock_guard<std::mutex> lock((*run.locks)[y]);
     const bool second = (*run.done)[y] != 0;
     (*run.done)[y] = 1;
     if (!second) {
-      sweep.Row(i, costs.data(), nullptr, state_row, stream);
+      sweep.Row(i, costs.data(), nullptr, state_row, stream, run.stride);
       _mm_sfence();  // streamed stores visible before the other sweep takes the lock
       continue;
     }
-    sweep.Row(i, costs.data(), state_row, total, false);
-    wta_internal::WtaRowU16(total, p.width, p.nd, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
+    sweep.Row(i, costs.data(), state_row, total, false, run.stride);
+    wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
                             &wta_scratch);
   }
@@ -175,7 +176,8 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     std::lock_guard<std::mutex> guard(buffers_->mutex);
     const size_t pixels = static_cast<size_t>(width) * height;
     const size_t words = (CensusBits(co) + 63) / 64;
-    const size_t state_elems = pixels * nd;
+    const int stride = (nd + 31) / 32 * 32;
+    const size_t state_elems = pixels * stride;
     CheckMemoryBudget(context, state_elems * 2 + 2 * pixels * sizeof(uint64_t) * words,
                       "fused census>sgm>wta state " + std::to_string(width) + "x" + std::to_string(height) +
                           "x" + std::to_string(nd) + " uint16 plus descriptors");
@@ -186,7 +188,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
-    FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, &wo,
+    FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
                  buffers_->state.Get(state_elems), &locks, &done,
                  PrepareMap(width, height, &frame->disparity),
                  wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr};

@@ -32,7 +32,7 @@ void VolumeSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<
     (*done)[y] = 1;
     struct Fence { ~Fence() { _mm_sfence(); } } fence;  // streamed stores before the unlock
     uint16_t* dst = sums + y * in_row;
-    sweep.Row(i, in + y * in_row, add ? dst : nullptr, dst, !add && aligned);
+    sweep.Row(i, in + y * in_row, add ? dst : nullptr, dst, !add && aligned, p.nd);
   }
 }
 

@@ -44,9 +44,11 @@ class Sweep8 {
   // Sweep row i (image row y = i, or height - 1 - i backward). `costs`: the image row's W x nd
   // uint8 costs (disparity innermost; values above Cmax count as Cmax). Writes
   // dst[x * nd + k] = (add ? add[x * nd + k] : 0) + sum over this sweep's directions of L(x, k)
-  // (uint16, exact: sgm.h). `stream`: store dst with non-temporal stores (only when add is null,
-  // nd % 32 == 0 and dst is 32-byte aligned); the caller fences (_mm_sfence) before publishing.
-  STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream) {
+  // (uint16, exact: sgm.h). Pixel x's costs, add and dst values start at x * stride (>= nd).
+  // `stream`: store whole chunks of dst with non-temporal stores (only when add is null, stride %
+  // 32 == 0 and dst is 64-byte aligned); the caller fences (_mm_sfence) before publishing.
+  STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
+                              size_t stride) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -58,7 +60,7 @@ class Sweep8 {
     const int nd = p.nd, full = full_, ndp = ndp_;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
-      const uint8_t* c8 = costs + static_cast<size_t>(x) * nd;
+      const uint8_t* c8 = costs + x * stride;
       // A last partial chunk goes through tail_costs_: min(c, Cmax) and pad lanes 0xFF, which
       // then stay 0xFF in L as the upper guard of the last disparity.
       for (int k = full; k < nd; ++k) {
@@ -66,10 +68,10 @@ class Sweep8 {
       }
       if (j + kPrefetchPixels < p.width) {
         const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
-        const char* in_ahead = reinterpret_cast<const char*>(costs) + static_cast<size_t>(xa) * nd;
+        const char* in_ahead = reinterpret_cast<const char*>(costs + xa * stride);
         for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
         if (add != nullptr) {
-          const char* add_ahead = reinterpret_cast<const char*>(add + static_cast<size_t>(xa) * nd);
+          const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
         }
       }
@@ -84,8 +86,8 @@ class Sweep8 {
         vminp[t] = _mm256_set1_epi8(static_cast<char>(steps.prev_min[t]));
         vmin[t] = _mm256_set1_epi8(-1);
       }
-      uint16_t* dst16 = dst + static_cast<size_t>(x) * nd;
-      const uint16_t* add16 = add == nullptr ? nullptr : add + static_cast<size_t>(x) * nd;
+      uint16_t* dst16 = dst + x * stride;
+      const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
       for (int k = 0; k < ndp; k += 32) {
         const bool tail = k == full;  // the partial last chunk, if any
         const __m256i cv =

@@ -41,7 +41,7 @@ class Sweep8x64 {
 
   // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst.
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
-                                bool stream) {
+                                bool stream, size_t stride) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -59,13 +59,13 @@ class Sweep8x64 {
     const __mmask32 tail_lo = static_cast<__mmask32>(tail_mask), tail_hi = static_cast<__mmask32>(tail_mask >> 32);
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
-      const uint8_t* c8 = costs + static_cast<size_t>(x) * nd;
+      const uint8_t* c8 = costs + x * stride;
       if (j + kPrefetchPixels < p.width) {
         const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
-        const char* in_ahead = reinterpret_cast<const char*>(costs) + static_cast<size_t>(xa) * nd;
+        const char* in_ahead = reinterpret_cast<const char*>(costs + xa * stride);
         for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
         if (add != nullptr) {
-          const char* add_ahead = reinterpret_cast<const char*>(add + static_cast<size_t>(xa) * nd);
+          const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
         }
       }
@@ -80,8 +80,8 @@ class Sweep8x64 {
         vminp[t] = _mm512_set1_epi8(static_cast<char>(steps.prev_min[t]));
         vmin[t] = vff;
       }
-      uint16_t* dst16 = dst + static_cast<size_t>(x) * nd;
-      const uint16_t* add16 = add == nullptr ? nullptr : add + static_cast<size_t>(x) * nd;
+      uint16_t* dst16 = dst + x * stride;
+      const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
       for (int k = 0; k < ndp; k += 64) {
         const bool tail = k == full;
         // Tail: lanes past nd cost 0xFF, so L keeps 0xFF there (the upper guard, as in Sweep8).

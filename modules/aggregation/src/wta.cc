@@ -197,8 +197,8 @@ STEREO_TARGET_AVX2 int RightStepFloatAvx2(const float* c, float* b, int32_t* ix,
 #endif
 
 template <typename T, bool kSimilarity, typename I>
-void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::vector<I>* index,
-                  [[maybe_unused]] bool simd) {
+void RightRowBest(const T* row, int width, int nd, size_t stride, std::vector<T>* best,
+                  std::vector<I>* index, [[maybe_unused]] bool simd) {
   const int span = width + nd - 1;
   // Start beyond every number (infinity for float), so that even the worst value improves on it.
   constexpr T kStart = std::numeric_limits<T>::has_infinity
@@ -209,7 +209,7 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
   T* bv = best->data();
   I* bi = index->data();
   for (int x = 0; x < width; ++x) {
-    const T* c = row + static_cast<size_t>(x) * nd;
+    const T* c = row + static_cast<size_t>(x) * stride;
     T* b = bv + (width - 1 - x);
     I* ix = bi + (width - 1 - x);
     int k = 0;
@@ -237,7 +237,7 @@ void RightRowBest(const T* row, int width, int nd, std::vector<T>* best, std::ve
 // stalls store forwarding). Same result: x ascending visits each q's k ascending and only a strict
 // improvement takes the index. `data`, `data_end`: the whole volume, for the edge reads.
 STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_t* data, const uint16_t* data_end,
-                           int width, int nd, std::vector<uint16_t>* index) {
+                           int width, int nd, size_t stride, std::vector<uint16_t>* index) {
   const int span = width + nd - 1;
   const int chunks = (span + 15) / 16;
   index->resize(static_cast<size_t>(chunks) * 16);
@@ -254,7 +254,7 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
     int k0 = q0 - (width - 1 - x_begin);
     __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k0)), lanes);
     for (int x = x_begin; x <= x_end; ++x, ++k0, kv = _mm256_add_epi16(kv, ones)) {
-      const uint16_t* src = row + static_cast<size_t>(x) * nd + k0;
+      const uint16_t* src = row + static_cast<size_t>(x) * stride + k0;
       __m256i v;
       if (k0 >= 0 && k0 + 16 <= nd) {
         v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src));
@@ -267,7 +267,7 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
           alignas(32) uint16_t tmp[16];
           for (int i = 0; i < 16; ++i) {
             const int k = k0 + i;
-            tmp[i] = k >= 0 && k < nd ? row[static_cast<size_t>(x) * nd + k] : uint16_t{0xFFFF};
+            tmp[i] = k >= 0 && k < nd ? row[static_cast<size_t>(x) * stride + k] : uint16_t{0xFFFF};
           }
           v = _mm256_load_si256(reinterpret_cast<const __m256i*>(tmp));
         }
@@ -289,7 +289,7 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
 // whole volume, or just the row), for the vector edge reads of the right view.
 template <typename T, bool kSimilarity, typename I>
 void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const T* data_end,
-            int width, int nd, int dmin, const WtaOptions& options, float* out, float* rout,
+            int width, int nd, size_t stride, int dmin, const WtaOptions& options, float* out, float* rout,
             std::vector<T>* best, std::vector<I>* index_buffer) {
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
@@ -300,7 +300,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
       out[x] = DisparityMap::kInvalid;
       continue;
     }
-    const T* curve = row + static_cast<size_t>(x) * nd;
+    const T* curve = row + static_cast<size_t>(x) * stride;
     const int k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
@@ -317,15 +317,15 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
 #ifdef STEREO_SIMD_X86
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
     if (simd && nd < kChunkedMaxDisparities) {
-      RightRowBestChunked16(row, data, data_end, width, nd, &index);
+      RightRowBestChunked16(row, data, data_end, width, nd, stride, &index);
     } else {
-      RightRowBest<T, kSimilarity, I>(row, width, nd, best, &index, simd);
+      RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
     }
   } else {
-    RightRowBest<T, kSimilarity, I>(row, width, nd, best, &index, simd);
+    RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
   }
 #else
-  RightRowBest<T, kSimilarity, I>(row, width, nd, best, &index, simd);
+  RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
 #endif
   for (int xr = 0; xr < width; ++xr) {
     const int q = width - 1 - dmin - xr;  // see the file comment
@@ -338,7 +338,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     // No strict improvement over the initial extreme value: all candidates tie, take lo.
     const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
     const auto get = [&](int t) {
-      return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * nd + t]);
+      return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * stride + t]);
     };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
       rout[xr] = DisparityMap::kInvalid;
@@ -365,7 +365,7 @@ void WtaTyped(const CostVolume& cost, const WtaOptions& options, DisparityMap* l
     for (int y = y0; y < y1; ++y) {
       // Plain pointer arithmetic: the typed accessors check the type on every call.
       const T* row = data + static_cast<size_t>(y) * width * nd;
-      WtaRow<T, kSimilarity, I>(row, data, data_end, width, nd, dmin, options,
+      WtaRow<T, kSimilarity, I>(row, data, data_end, width, nd, nd, dmin, options,
                                 left->values.ptr<float>(y),
                                 right == nullptr ? nullptr : right->values.ptr<float>(y), &best, &index);
     }
@@ -390,13 +390,14 @@ void WtaDispatch(const CostVolume& cost, const WtaOptions& options, DisparityMap
 
 namespace wta_internal {
 
-void WtaRowU16(const uint16_t* row, int width, int nd, int dmin, const WtaOptions& options,
+void WtaRowU16(const uint16_t* row, int width, int nd, int stride, int dmin, const WtaOptions& options,
                float* left, float* right, RowScratch* scratch) {
+  const uint16_t* end = row + static_cast<size_t>(width) * stride;
   if (nd < 65535) {
-    WtaRow<uint16_t, false, uint16_t>(row, row, row + static_cast<size_t>(width) * nd, width, nd, dmin,
+    WtaRow<uint16_t, false, uint16_t>(row, row, end, width, nd, stride, dmin,
                                       options, left, right, &scratch->best, &scratch->index16);
   } else {
-    WtaRow<uint16_t, false, int32_t>(row, row, row + static_cast<size_t>(width) * nd, width, nd, dmin,
+    WtaRow<uint16_t, false, int32_t>(row, row, end, width, nd, stride, dmin,
                                      options, left, right, &scratch->best, &scratch->index32);
   }
 }

@@ -15,10 +15,10 @@ struct RowScratch {
   std::vector<int32_t> index32;
 };
 
-// Row `row` (width x nd uint16 costs, disparity innermost, minimum disparity dmin) of a cost
-// volume: left-view disparities to left[0, width) and, when right is not null, the right view to
+// Row `row` (width pixels of nd uint16 costs each, disparity innermost, pixel x's costs at
+// row + x * stride, stride >= nd; minimum disparity dmin) of a cost volume: left-view disparities to left[0, width) and, when right is not null, the right view to
 // right[0, width), exactly as ComputeWta writes that row. Options must be valid.
-void WtaRowU16(const uint16_t* row, int width, int nd, int dmin, const WtaOptions& options,
+void WtaRowU16(const uint16_t* row, int width, int nd, int stride, int dmin, const WtaOptions& options,
                float* left, float* right, RowScratch* scratch);
 
 }  // namespace stereo::aggregation::wta_internal

@@ -152,14 +152,14 @@ HammingPath ChooseHammingPath() {
 template <int kWords>
 void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
                 int min_disparity, int num_disparities, uint8_t worst, std::vector<uint64_t>* rrev,
-                uint8_t* out_row) {
+                uint8_t* out_row, size_t stride) {
   const int width = left.width;
   const int pad = num_disparities + std::abs(min_disparity);
   static const HammingPath path = ChooseHammingPath();
   ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, rrev);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
   for (int x = 0; x < width; ++x) {
-    uint8_t* out = out_row + static_cast<size_t>(x) * num_disparities;
+    uint8_t* out = out_row + x * stride;
     int kb, ke;
     ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
     const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
@@ -206,12 +206,13 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
 
 void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
                     int min_disparity, int num_disparities, uint8_t* out_row,
-                    std::vector<uint64_t>* scratch) {
+                    std::vector<uint64_t>* scratch, int stride) {
   constexpr uint8_t kWorst = 255;  // CostVolume::WorstValue() of a uint8 volume
+  const size_t pitch = stride > 0 ? static_cast<size_t>(stride) : static_cast<size_t>(num_disparities);
   if (left.num_words == 1) {
-    HammingRow<1>(left, right, y, min_disparity, num_disparities, kWorst, scratch, out_row);
+    HammingRow<1>(left, right, y, min_disparity, num_disparities, kWorst, scratch, out_row, pitch);
   } else {
-    HammingRow<2>(left, right, y, min_disparity, num_disparities, kWorst, scratch, out_row);
+    HammingRow<2>(left, right, y, min_disparity, num_disparities, kWorst, scratch, out_row, pitch);
   }
 }
 

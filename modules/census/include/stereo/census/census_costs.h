@@ -62,10 +62,12 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
 // Row y of HammingCostVolume (its W x D costs, disparity innermost, out-of-image matches 255)
 // written to out_row, for kernels that consume costs a row at a time instead of a volume (the
 // fused census > sgm > wta kernel). The descriptors must pass HammingCostVolume's checks;
-// `scratch` is reused between calls.
+// `scratch` is reused between calls. Pixel x's costs go to out_row + x * stride (stride >=
+// num_disparities; 0 = num_disparities); the elements between num_disparities and stride are
+// left as they were.
 void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
                     int min_disparity, int num_disparities, uint8_t* out_row,
-                    std::vector<uint64_t>* scratch);
+                    std::vector<uint64_t>* scratch, int stride = 0);
 
 // --- census ---------------------------------------------------------------------------------
 struct CensusOptions {
