@@ -7,7 +7,8 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
-#ifdef __AVX2__
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
@@ -15,6 +16,7 @@
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::census {
 namespace {
@@ -48,14 +50,14 @@ void TransformScalar(const float* centre, const std::vector<long>& a, const std:
   }
 }
 
-#ifdef __AVX2__
+#ifdef STEREO_SIMD_X86
 // Eight pixels at a time. Bits are shifted in from the top: acc = 2 * acc - mask adds a 1 where
 // the comparison holds (mask = -1), so walking the bits of a 32-bit part from last to first
 // leaves bit i at position i % 32 with two cheap ops per comparison. The 32-bit parts (bits 0-31,
 // 32-63, 64-79) are then interleaved into the 64-bit words of the eight pixels. When every
 // comparison is against the centre (plain Census) the centre stays in a register.
 template <bool kCentreOnly>
-int TransformAvx2(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
+STEREO_TARGET_AVX2 int TransformAvx2(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
                   int width, int num_words, uint64_t* const* dst) {
   const int num_bits = static_cast<int>(a.size());
   int x = 0;
@@ -108,6 +110,7 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
     b.push_back(p.by * stride + p.bx);
   }
   const int width = out->width;
+  [[maybe_unused]] const bool use_avx2 = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   bool centre_only = true;
   for (long offset : b) centre_only = centre_only && offset == 0;
   ParallelFor(0, out->height, kRowGrain, [&](int y0, int y1) {
@@ -115,8 +118,8 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
       const float* centre = padded.ptr<float>(y + ry) + rx;
       uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
       int done = 0;
-#ifdef __AVX2__
-      done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
+#ifdef STEREO_SIMD_X86
+      if (use_avx2) done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
                          : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
 #endif
       TransformScalar(centre, a, b, done, width, out->num_words, dst);

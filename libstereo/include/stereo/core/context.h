@@ -14,6 +14,9 @@ struct Context {
   // Upper bound on one stage's big buffers (cost volumes, activations) in bytes; 0 = no limit.
   // Stages that would exceed it throw ResourceError stating needed and allowed bytes.
   size_t max_memory_bytes = 0;
+  // Run registered fused kernels in place of adjacent stages (fusion.h; results are identical,
+  // frame->cost is then not kept). false = every stage on its own (the CLI's --no-fuse).
+  bool fuse = true;
   // Optional progress report in [0, 1] for long stages; may be empty.
   std::function<void(double fraction)> progress;
 };

@@ -69,6 +69,7 @@ struct EvalOptions {
   // The --weights file (already applied to the specs' learned stages by ApplyWeightsOption); it
   // and every weights=FILE of the specs are hashed into EvalRun::weights_hash.
   std::string weights_path;
+  bool fuse = true;  // Context::fuse: fused kernels for adjacent stages (--no-fuse: false)
   // Results of an earlier run (resume). A result is reused only when it was made with the same
   // canonical spec (EvalRun::specs of its pipeline label), the same weights content
   // (EvalRun::weights_hash) and the range this run would search on that scene; every other one
