@@ -5,5 +5,8 @@ target_include_directories(lac_ops_test PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
 stereo_add_test(lac_model_test SOURCES lac_model_test.cc LIBS stereo::nn_models)
 target_compile_definitions(lac_model_test PRIVATE
   STEREO_LAC_REFERENCE_DIR="${PROJECT_SOURCE_DIR}/../shared/lac_reference")
-stereo_add_test(lac_stage_test SOURCES lac_stage_test.cc LIBS stereo::nn_stages stereo::stages)
-stereo_add_test(lac_distribution_test SOURCES distribution_test.cc LIBS stereo::refine stereo::nn stereo::stages)
+# The stage, the preset and the bridge stages need the built-in registration (apps/).
+if(TARGET stereo::stages)
+  stereo_add_test(lac_stage_test SOURCES lac_stage_test.cc LIBS stereo::nn_stages stereo::stages)
+  stereo_add_test(lac_distribution_test SOURCES distribution_test.cc LIBS stereo::refine stereo::nn stereo::stages)
+endif()

@@ -2,7 +2,9 @@
 # (loss decrease, bit-identical resume, export), and MPI data parallelism through the CLI.
 if(TARGET stereo::nn_train)
   stereo_add_test(train_config_test SOURCES config_test.cc data_test.cc LIBS stereo::nn_train)
-  stereo_add_test(train_loop_test SOURCES train_loop_test.cc LIBS stereo::nn_train stereo::stages)
+  if(TARGET stereo::stages)
+    stereo_add_test(train_loop_test SOURCES train_loop_test.cc LIBS stereo::nn_train stereo::stages)
+  endif()
   if(TARGET stereo)
     stereo_add_test(train_cli_test SOURCES train_cli_test.cc LIBS stereo::nn_train)
     target_compile_definitions(train_cli_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>"
