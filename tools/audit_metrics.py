@@ -30,7 +30,9 @@ which #include the devkits' own scoring functions unchanged):
               avgerr = its avgErr, invalid = its "invalid". The MiddEval3 website reports H and Q
               results in full-resolution pixels, so evaldisp runs on the split's GT with the
               threshold divided by the scale (2 / 4 for H / Q) and its avgErr is multiplied by it.
-              evaldisp has no rms: rms is recomputed here with numpy from the same files.
+              evaldisp has no rms: rms is recomputed here with numpy from the same files. No
+              shared scene has isint=1: a copy of Motorcycle with it ("Motorcycle-isint") is
+              scored too (make_generated_isint).
   evaldisp prints "%6.2f"; tools/audit_metrics/precise_printf.h (force-included) prints the
   same float arguments with 9 digits so that 0.01 pp can be checked.
 
@@ -191,6 +193,22 @@ def make_generated_kitti2015(data, work):
     return os.path.dirname(dst)
 
 
+def make_generated_isint(data, work, scene="Motorcycle"):
+    """A copy of one MiddEval3 trainingQ scene whose calib.txt says isint=1 (no shared scene does),
+    so that the rounding of estimates is audited against evaldisp's rounddisp."""
+    src = os.path.join(data, "middlebury2014", "trainingQ", scene)
+    dst = os.path.join(work, "generated", "middlebury2014", "trainingQ", scene + "-isint")
+    os.makedirs(dst, exist_ok=True)
+    for name in ("im0.png", "im1.png", "disp0GT.pfm", "mask0nocc.png"):
+        link = os.path.join(dst, name)
+        if not os.path.exists(link):
+            os.symlink(os.path.join(src, name), link)
+    calib = [line for line in open(os.path.join(src, "calib.txt")) if not line.startswith("isint=")]
+    with open(os.path.join(dst, "calib.txt"), "w") as f:
+        f.write("".join(calib) + "isint=1\n")
+    return os.path.dirname(os.path.dirname(dst))
+
+
 def kitti_frame_files(data_root, scene, kind):
     split, frame = scene.split("/")[1], scene.split("/")[2]
     base = os.path.join(data_root, kind, split)
@@ -275,8 +293,8 @@ def main():
     tools = build_tools(args, work)
     out_dir = os.path.join(work, "out")
     specs = args.pipeline or DEFAULT_SPECS
-    generated = make_generated_kitti2015(data, work)
-    doc = json.loads(run([args.stereo, "eval", "--data", ",".join(roots + [generated]), "-p", ",".join(specs),
+    generated = [make_generated_kitti2015(data, work), make_generated_isint(data, work)]
+    doc = json.loads(run([args.stereo, "eval", "--data", ",".join(roots + generated), "-p", ",".join(specs),
                           "--threads", "2", "--json", "--out", out_dir]))
     rows, failures, explained = [], 0, 0
     worst = {spec: 0.0 for spec in specs}  # largest |difference| per pipeline
@@ -286,7 +304,7 @@ def main():
         scene, dataset, pipeline = result["scene"], result["dataset"], result["pipeline"]
         label = safe_label(pipeline)
         ours = {k: float(v) for k, v in result["metrics"].items()}
-        is_generated = scene.split("/")[1] == "generated"
+        is_generated = scene.split("/")[1] == "generated" or scene.endswith("-isint")
         if pipeline == specs[0] and not is_generated:  # the CI test sees ../shared/data only
             golden["scenes"].append({"scene": scene, "metrics": ours})
         if dataset in ("kitti2012", "kitti2015"):
@@ -298,7 +316,7 @@ def main():
             official, sources = kitti_official(tools, files, est, dataset, ipol)
         elif dataset == "middlebury2014":
             tail = scene.split("/", 1)[1]
-            scene_dir = os.path.join(data, "middlebury2014", tail)
+            scene_dir = os.path.join(os.path.join(work, "generated") if is_generated else data, "middlebury2014", tail)
             est = os.path.join(out_dir, label, tail, f"disp0{label}.pfm")
             split = tail.split("/")[0]
             scale = {"Q": 4, "H": 2}.get(split[-1], 1) if split.startswith(("training", "test")) else 1
