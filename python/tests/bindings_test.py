@@ -70,7 +70,8 @@ class MatchTest(unittest.TestCase):
         self.assertEqual(p.last_range, (scene.min_disp, scene.max_disp))
         b = p(scene.left, scene.right, max_disp=scene.max_disp, threads=1)
         np.testing.assert_array_equal(a, b)
-        self.assertEqual([t["stage"] for t in p.timings], ["census", "sgm", "wta"])
+        # census > sgm > wta runs as one fused kernel: one timing entry named after the chain.
+        self.assertEqual([t["stage"] for t in p.timings], ["census>sgm>wta"])
         self.assertIn("sgm", repr(p))
 
     def test_threads_run_side_by_side(self):

@@ -74,8 +74,10 @@ TEST(MatchApi, MatcherIsReusableAndThreadCountIndependent) {
   EXPECT_TRUE(SameMap(a.values, b.values));
   EXPECT_EQ(report.spec, "census > sgm(paths=4) > wta");
   EXPECT_EQ(report.max_disparity, pair.max_disparity);
-  ASSERT_EQ(report.timings.size(), 3u);
-  EXPECT_EQ(report.timings[1].name, "sgm");
+  // census > sgm > wta runs as one fused kernel (fusion.h): one timing entry, marked fused.
+  ASSERT_EQ(report.timings.size(), 1u);
+  EXPECT_EQ(report.timings[0].name, "census>sgm>wta");
+  EXPECT_TRUE(report.timings[0].fused);
 }
 
 TEST(MatchApi, EmptySpecIsTheDefaultPresetAndTheSpecRangeApplies) {
@@ -127,11 +129,12 @@ TEST(MatchApi, ProgressRisesToOneAcrossTheStages) {
   options.max_disparity = 24;
   options.progress = [&](double f) { seen.push_back(f); };
   Match(pair.left.pixels, pair.right.pixels, "census > sgm(paths=4) > wta > median(k=3)", options);
-  ASSERT_GE(seen.size(), 5u);  // at least each stage's start and the end
+  // census > sgm > wta runs fused (one step), then median: two steps.
+  ASSERT_GE(seen.size(), 3u);  // at least each step's start and the end
   EXPECT_EQ(seen.front(), 0.0);
   EXPECT_EQ(seen.back(), 1.0);
   EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
-  EXPECT_NE(std::find(seen.begin(), seen.end(), 0.5), seen.end());  // stage 3 of 4 starts at 1/2
+  EXPECT_NE(std::find(seen.begin(), seen.end(), 0.5), seen.end());  // step 2 of 2 (median) starts at 1/2
 }
 
 TEST(MatchApi, LongStagesReportProgressWithinTheirShare) {
