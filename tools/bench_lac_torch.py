@@ -140,8 +140,14 @@ def main():
                    str(args.runs), "--threads", str(args.threads), "--torch-only", variant, str(w), str(h)]
             if args.train:
                 cmd.insert(-4, "--train")
-            theirs = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+            done = subprocess.run(cmd, capture_output=True, text=True)
             ours = run_ours(args, variant, w, h)
+            if done.returncode != 0:  # e.g. the official DSR training branch (it has no distribution)
+                reason = (done.stderr.strip().splitlines() or ["no output"])[-1]
+                print("PyTorch failed for %s %s: %s" % (variant, size, reason), file=sys.stderr)
+                theirs = {"median_ms": float("nan"), "min_ms": float("nan"), "peak_rss_mb": float("nan")}
+            else:
+                theirs = json.loads(done.stdout)
             rows.append({"variant": variant, "size": size, "mode": "train" if args.train else "inference",
                          "torch": theirs, "ours": ours,
                          "speedup": theirs["median_ms"] / ours["median_ms"],
