@@ -48,7 +48,7 @@ def extract_official(path):
     return out
 
 
-def stub_modules():
+def provide_unused_imports():
     for name in ("torchvision", "torchvision.models", "torchvision.transforms", "cv2", "matplotlib",
                  "matplotlib.pyplot"):
         if name not in sys.modules:
@@ -66,7 +66,7 @@ def run_torch(args, variant, width, height):
     torch.set_num_threads(args.threads)
     torch.Tensor.cuda = lambda self, *a, **k: self
     sys.path.insert(0, extract_official(args.official))
-    stub_modules()
+    provide_unused_imports()
     from networks.stackhourglass import PSMNet
     settings = {"win_w": 3, "win_h": 3, "dilation": [1, 2, 4, 8]}
     model = PSMNet(192, 4, "separate", settings, True, variant)

@@ -19,7 +19,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_lac_torch import extract_official, stub_modules  # noqa: E402
+from bench_lac_torch import extract_official, provide_unused_imports  # noqa: E402
 from convert_torch_checkpoint import write_safetensors  # noqa: E402
 
 GRAD_PARAMS = [
@@ -49,7 +49,7 @@ def main():
     torch.set_num_threads(1)
     torch.Tensor.cuda = lambda self, *a, **k: self
     sys.path.insert(0, extract_official(args.official))
-    stub_modules()
+    provide_unused_imports()
     from networks.stackhourglass import PSMNet
 
     r, c, h, w = (int(v) for v in args.crop.split(","))
