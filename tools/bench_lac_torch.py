@@ -9,7 +9,7 @@ Usage (Debian's python3-torch; OpenMP OpenBLAS as bench_nn_torch.py):
 --official is a checkout of SpadeLiu/Lac-GwcNet (a work tree, or a bare git directory such as the one
 the toolkit's `fetch` tool gives: its networks/ and loss_functions.py are then read with `git show`). The
 official code is imported unmodified; only what a CPU run lacks is patched at run time (Tensor.cuda ->
-no-op; torchvision / cv2 / matplotlib stubs where they are imported but unused by the forward). The
+no-op; empty torchvision / cv2 / matplotlib modules where they are imported but unused by the forward). The
 fixed DSR call (see ../shared/lac_reference/README.md) is applied by wrapping the model's refine
 module call for refine='dsr'.
 
