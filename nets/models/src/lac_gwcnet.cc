@@ -248,16 +248,23 @@ Tensor LacGwcNet::Infer(const Tensor& left, const Tensor& right) {
     throw InvalidArgument("LacGwcNet::Infer: left " + ShapeString(left.shape()) + " and right " +
                           ShapeString(right.shape()) + " must be N x 3 x H x W of the same size");
   }
-  const int64_t h = left.size(2), w = left.size(3);
-  const int64_t ph = (16 - h % 16) % 16, pw = (16 - w % 16) % 16;
-  Tensor l = left, r = right;
-  if (ph != 0 || pw != 0) {
-    l = Pad(left, {0, pw, 0, ph});
-    r = Pad(right, {0, pw, 0, ph});
-  }
-  Tensor disparity = Run(l, r).disparity;
-  if (ph == 0 && pw == 0) return disparity;
-  return disparity.Narrow(1, 0, h).Narrow(2, 0, w);
+  const PaddedPair padded = PadToMultipleOf16(left, right);
+  return padded.Crop(Run(padded.left, padded.right).disparity);
+}
+
+PaddedPair PadToMultipleOf16(const Tensor& left, const Tensor& right) {
+  PaddedPair p;
+  p.height = left.size(2);
+  p.width = left.size(3);
+  const int64_t ph = (16 - p.height % 16) % 16, pw = (16 - p.width % 16) % 16;
+  p.left = ph || pw ? Pad(left, {0, pw, 0, ph}) : left;
+  p.right = ph || pw ? Pad(right, {0, pw, 0, ph}) : right;
+  return p;
+}
+
+Tensor PaddedPair::Crop(const Tensor& map) const {
+  if (map.size(1) == height && map.size(2) == width) return map;
+  return map.Narrow(1, 0, height).Narrow(2, 0, width);
 }
 
 Tensor PreprocessRgb8(const uint8_t* rgb, int64_t height, int64_t width, int64_t row_stride_bytes) {

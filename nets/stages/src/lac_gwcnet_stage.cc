@@ -117,19 +117,13 @@ void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
                         ", maxdisp " + std::to_string(options_.max_disparity));
   models::LacGwcNet& net = Network();
   NoGradGuard no_grad;
-  Tensor left = ImageToNetworkInput(frame->left);
-  Tensor right = ImageToNetworkInput(frame->right);
+  models::PaddedPair padded =
+      models::PadToMultipleOf16(ImageToNetworkInput(frame->left), ImageToNetworkInput(frame->right));
   if (context.progress) context.progress(0.05);
   std::lock_guard<std::mutex> lock(mutex_);  // one inference at a time per stage
-  const int64_t ph = (16 - height % 16) % 16, pw = (16 - width % 16) % 16;
-  if (ph != 0 || pw != 0) {
-    left = Pad(left, {0, pw, 0, ph});
-    right = Pad(right, {0, pw, 0, ph});
-  }
-  models::LacGwcNetOutput out = net.Run(left, right);
-  left = right = Tensor();
-  auto crop = [&](const Tensor& t) { return (ph || pw) ? t.Narrow(1, 0, height).Narrow(2, 0, width) : t; };
-  frame->disparity.values = TensorToMat(crop(out.disparity));
+  models::LacGwcNetOutput out = net.Run(padded.left, padded.right);
+  padded.left = padded.right = Tensor();
+  frame->disparity.values = TensorToMat(padded.Crop(out.disparity));
   // Confidence: the probability mass of the +-5 window around the final distribution's peak
   // (the whole mass, 1, without the unimodal constraint), from the last distribution computed.
   const Tensor& prob = out.refined_probability.defined() ? out.refined_probability : out.probabilities.back();

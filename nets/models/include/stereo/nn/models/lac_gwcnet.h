@@ -84,6 +84,15 @@ class LacGwcNet : public Module {
   std::shared_ptr<refine::ConvNetRefinement> convnet_;
 };
 
+// A left / right pair zero-padded at the bottom and right to multiples of 16 (what
+// LacGwcNet::Run needs), and the crop of an N x H x W map back to the original size.
+struct PaddedPair {
+  Tensor left, right;
+  int64_t height = 0, width = 0;  // the original size
+  Tensor Crop(const Tensor& map) const;
+};
+PaddedPair PadToMultipleOf16(const Tensor& left, const Tensor& right);
+
 // Preprocessing of the official test scripts: 8-bit RGB (interleaved, row-major, H x W x 3)
 // -> [0, 1] -> (x - ImageNet mean) / std, planar 1 x 3 x H x W float32.
 Tensor PreprocessRgb8(const uint8_t* rgb, int64_t height, int64_t width, int64_t row_stride_bytes);
