@@ -2,9 +2,9 @@ cmake_minimum_required(VERSION 3.20)
 project(stereo VERSION 0.1.0 LANGUAGES CXX)
 
 # A classical-plus-learned hybrid stereo toolkit. One library target per folder:
-#   stereo::core (libstereo/), stereo::census, stereo::aggregation, stereo::refine,
-#   stereo::lsp (modules/), stereo::nn (nets/), stereo::datasets (datasets/),
-#   the `stereo` CLI (apps/), tests (tests/).
+#   stereo::core (libstereo/), stereo::support, stereo::census, stereo::costs, stereo::baselines,
+#   stereo::aggregation, stereo::refine, stereo::lsp, stereo::stages (modules/), stereo::nn (nets/),
+#   stereo::datasets, stereo::eval (datasets/), the `stereo` CLI (apps/), tests (tests/).
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -52,8 +52,9 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 include(cmake/StereoHelpers.cmake)
 
 add_subdirectory(libstereo)
-foreach(dir datasets modules/support modules/census modules/aggregation modules/refine modules/lsp nets
-            modules/refine/learned nets/models nets/stages nets/train)
+foreach(dir datasets modules/support modules/census modules/costs modules/baselines modules/aggregation
+            modules/refine modules/lsp nets modules/refine/learned nets/models nets/stages nets/train
+            modules/stages datasets/eval)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -1,19 +1,5 @@
-# stereo CLI (apps/): the built-in stage/preset registration (stereo::stages), the eval engine
-# (stereo::eval) and the `stereo` binary.
-
-stereo_add_library(NAME stereo_stages ALIAS stages
-  SOURCES builtin/src/builtin.cc builtin/src/match.cc
-  DEPS stereo::core stereo::census stereo::lsp_cost stereo::aggregation stereo::refine stereo::nn_stages)
-target_include_directories(stereo_stages PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/builtin/include>)
-install(DIRECTORY builtin/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-# The eval engine: dataset loaders + metrics (part of stereo::core).
-stereo_add_library(NAME stereo_eval ALIAS eval
-  SOURCES eval/src/engine.cc eval/src/score.cc eval/src/submission.cc eval/src/results.cc eval/src/tables.cc
-  DEPS stereo::core stereo::datasets)
-target_include_directories(stereo_eval PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/eval/include>
-                                       PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/eval/src)
-install(DIRECTORY eval/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# stereo CLI (apps/): the `stereo` binary and the ablation harness. The libraries it drives live
+# with the library code: stereo::stages in modules/stages, stereo::eval in datasets/eval.
 
 # The ablation harness (stereo ablate): grid, cell cache, tables. Reads configs with the core's
 # private mini YAML/JSON reader (libstereo/src/spec/mini_yaml.h) rather than a second parser.

@@ -10,7 +10,7 @@ build="${1:-build-asan}"
 candidates=(core_types_test core_volume_buffer_cache_test io_test metrics_test spec_test
   datasets_synthetic_test datasets_discover_test
   aggregation_sgm_test aggregation_wta_test aggregation_cbca_test aggregation_scanline_test
-  aggregation_cross_support_test census_pixel_costs_test census_census_costs_test refine_test
+  aggregation_cross_support_test costs_pixel_costs_test census_census_costs_test refine_test
   nn_tensor_test nn_grad_check_test nn_ops_grad_test nn_ops_forward_test nn_ops_fast_test nn_ops_fast_elementwise_test
   nn_buffer_pool_test nn_safetensors_test nn_module_test nn_optim_test nn_golden_test nn_ops_guided_test
   nn_op_table_test lac_ops_test

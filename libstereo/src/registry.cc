@@ -11,10 +11,16 @@ StageRegistry& StageRegistry::Global() {
   return registry;
 }
 
+void StageRegistry::BeginModule(const std::string& name) {
+  current_module_ = name;
+  if (std::find(modules_.begin(), modules_.end(), name) == modules_.end()) modules_.push_back(name);
+}
+
 void StageRegistry::Add(StageInfo info) {
   if (stages_.count(info.name) != 0) {
     throw InvalidArgument("stage '" + info.name + "' is registered twice");
   }
+  if (info.module.empty()) info.module = current_module_;
   const std::string name = info.name;
   stages_.emplace(name, std::move(info));
 }

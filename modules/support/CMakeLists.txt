@@ -1,5 +1,6 @@
 # stereo::support -- pieces shared by several stage libraries: the cross-based support arms
-# (used by aggregation's cbca and refine's region voting).
+# (used by aggregation's cbca and refine's region voting) and the cost stages' input checks and
+# row helpers (used by census, costs and the baselines).
 stereo_add_library(NAME stereo_support ALIAS support
-  SOURCES src/cross_arms.cc
+  SOURCES src/cross_arms.cc src/cost_common.cc
   DEPS stereo::core)

@@ -2,6 +2,8 @@
 // Pipeline API, and rejects bad options and inputs with clear errors.
 #include <algorithm>
 #include <cmath>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -59,6 +61,31 @@ TEST(MatchApi, RegistersTheBuiltinStagesItselfAndAgreesWithThePipelineApi) {
     }
   }
   EXPECT_GT(good, static_cast<size_t>(0.85 * 101 * 67));
+}
+
+// BuiltinModules() is what registered itself: every built-in stage belongs to a listed module,
+// every listed module registered a stage, and the presets' stages come from the modules they name.
+TEST(MatchApi, BuiltinModulesAreTheModulesThatRegisteredThemselves) {
+  const std::vector<std::string> modules = BuiltinModules();
+  EXPECT_EQ(modules, (std::vector<std::string>{"census", "costs", "baselines", "lsp_cost", "aggregation",
+                                               "refine", "nn_stages"}));
+  std::vector<std::string> used;
+  for (const StageInfo* info : StageRegistry::Global().List()) {
+    EXPECT_NE(std::find(modules.begin(), modules.end(), info->module), modules.end())
+        << info->name << " is in module '" << info->module << "'";
+    used.push_back(info->module);
+  }
+  for (const std::string& module : modules) {
+    EXPECT_NE(std::find(used.begin(), used.end(), module), used.end()) << module << " registered no stage";
+  }
+  const std::pair<const char*, const char*> kStageModules[] = {
+      {"census", "census"}, {"ad", "costs"},  {"adcensus", "costs"}, {"opencv_sgbm", "baselines"},
+      {"lsp", "lsp_cost"},  {"sgm", "aggregation"}, {"median", "refine"}, {"lac_gwcnet", "nn_stages"}};
+  for (const auto& [stage, module] : kStageModules) {
+    const StageInfo* info = StageRegistry::Global().Find(stage);
+    ASSERT_NE(info, nullptr) << stage;
+    EXPECT_EQ(info->module, module) << stage;
+  }
 }
 
 TEST(MatchApi, MatcherIsReusableAndThreadCountIndependent) {

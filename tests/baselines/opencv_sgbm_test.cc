@@ -4,14 +4,14 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/census/census.h"
+#include "stereo/baselines/baselines.h"
 #include "stereo/core/error.h"
-#include "test_images.h"
+#include "../census/test_images.h"
 
-namespace stereo::census {
+namespace stereo::baselines {
 namespace {
 
-using testing::ShiftedPair;
+using census::testing::ShiftedPair;
 
 struct Result {
   int valid = 0, correct = 0, total = 0, out_of_range = 0;
@@ -20,7 +20,7 @@ struct Result {
 Result RunSgbm(const OptionList& options, int channels, int shift, int min_d, int max_d,
                StereoFrame* f) {
   StageRegistry registry;
-  RegisterCensusStages(&registry);
+  RegisterBaselineStages(&registry);
   auto stage = registry.Create("opencv_sgbm", options);
   ShiftedPair(161, 83, channels, shift, 17, &f->left, &f->right);
   f->min_disparity = min_d;
@@ -91,7 +91,7 @@ TEST(OpenCvSgbm, InvalidPixelsAreNaNAndRangeIsNotExceeded) {
   flat.right = flat.left;
   flat.max_disparity = 16;
   StageRegistry registry;
-  RegisterCensusStages(&registry);
+  RegisterBaselineStages(&registry);
   registry.Create("opencv_sgbm", {})->Run(Context{}, &flat);
   int finite_outside = 0;
   for (int y = 0; y < 40; ++y)
@@ -112,7 +112,7 @@ TEST(OpenCvSgbm, RoundsTheSearchUpToSixteen) {
 
 TEST(OpenCvSgbm, RejectsBadOptionsAndInputs) {
   StageRegistry registry;
-  RegisterCensusStages(&registry);
+  RegisterBaselineStages(&registry);
   EXPECT_EQ(registry.Find("opencv_sgbm")->kind, StageKind::kOptimization);
   for (const OptionList& bad : std::vector<OptionList>{{{"bs", "4"}},
                                                        {{"bs", "53"}},
@@ -143,5 +143,15 @@ TEST(OpenCvSgbm, RejectsBadOptionsAndInputs) {
   EXPECT_THROW(registry.Create("opencv_sgbm", {})->Run(small, &f), ResourceError);
 }
 
+TEST(Registration, RegistersOpenCvSgbmAsAnOptimisationStage) {
+  StageRegistry registry;
+  RegisterBaselineStages(&registry);
+  const StageInfo* sgbm = registry.Find("opencv_sgbm");
+  ASSERT_NE(sgbm, nullptr);
+  EXPECT_EQ(sgbm->kind, StageKind::kOptimization);
+  EXPECT_EQ(registry.Create("opencv_sgbm", {})->outputs(), kFieldDisparity);
+  EXPECT_EQ(registry.Modules(), std::vector<std::string>{"baselines"});
+}
+
 }  // namespace
-}  // namespace stereo::census
+}  // namespace stereo::baselines

@@ -1,20 +1,26 @@
-stereo_add_test(census_pixel_costs_test SOURCES pixel_costs_test.cc LIBS stereo::census)
-stereo_add_test(census_census_costs_test SOURCES census_costs_test.cc LIBS stereo::census)
-stereo_add_test(census_opencv_sgbm_test SOURCES opencv_sgbm_test.cc LIBS stereo::census)
-stereo_add_test(census_real_data_test SOURCES real_data_test.cc LIBS stereo::census)
+# census_costs_test also covers adcensus (stereo::costs), the Census-based combination cost.
+stereo_add_test(census_census_costs_test SOURCES census_costs_test.cc LIBS stereo::census stereo::costs)
+# Raw costs of both cost libraries and the OpenCV baseline on a real pair.
+stereo_add_test(census_real_data_test SOURCES real_data_test.cc
+  LIBS stereo::census stereo::costs stereo::baselines)
 
-# The library's sources built again without AVX2, so the scalar fallbacks (used on CPUs without
-# AVX2) are checked against the same naive references on this machine too.
+# The cost libraries' sources (census and costs) built again without AVX2, so the scalar
+# fallbacks (used on CPUs without AVX2) are checked against the same naive references on this
+# machine too.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
-  get_target_property(census_sources stereo_census SOURCES)
-  list(TRANSFORM census_sources PREPEND ${PROJECT_SOURCE_DIR}/modules/census/)
-  add_library(census_scalar_for_test STATIC ${census_sources})
+  set(cost_scalar_sources)
+  foreach(module census costs)
+    get_target_property(module_sources stereo_${module} SOURCES)
+    list(TRANSFORM module_sources PREPEND ${PROJECT_SOURCE_DIR}/modules/${module}/)
+    list(APPEND cost_scalar_sources ${module_sources})
+  endforeach()
+  add_library(census_scalar_for_test STATIC ${cost_scalar_sources})
   target_compile_options(census_scalar_for_test PRIVATE -mno-avx2)
   target_include_directories(census_scalar_for_test
-    PUBLIC ${PROJECT_SOURCE_DIR}/modules/census/include
-    PRIVATE ${PROJECT_SOURCE_DIR}/modules/census/src)
-  target_link_libraries(census_scalar_for_test PUBLIC stereo::core)
-  stereo_add_test(census_scalar_fallback_test SOURCES census_costs_test.cc pixel_costs_test.cc
+    PUBLIC ${PROJECT_SOURCE_DIR}/modules/census/include ${PROJECT_SOURCE_DIR}/modules/costs/include)
+  target_link_libraries(census_scalar_for_test PUBLIC stereo::core stereo::support)
+  stereo_add_test(census_scalar_fallback_test
+    SOURCES census_costs_test.cc ${PROJECT_SOURCE_DIR}/tests/costs/pixel_costs_test.cc
     LIBS census_scalar_for_test)
 endif()
 

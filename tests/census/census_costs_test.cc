@@ -1,4 +1,5 @@
-// census / cs_census / adcensus against naive references (exact for the integer costs).
+// census / cs_census and the Census-based adcensus (stereo::costs) against naive references (exact
+// for the integer costs).
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -10,6 +11,7 @@
 
 #include "stereo/census/census.h"
 #include "stereo/core/error.h"
+#include "stereo/costs/costs.h"
 #include "stereo/core/parallel.h"
 #include "census_reference.h"
 #include "test_images.h"
@@ -17,6 +19,8 @@
 namespace stereo::census {
 namespace {
 
+using costs::AdCensusOptions;
+using costs::ComputeAdCensusCost;
 using testing::NaiveHamming;
 using testing::RandomImage;
 
@@ -34,6 +38,7 @@ void RunStage(const char* name, const OptionList& options, const Image& l, const
               int min_d, int num_d, CostVolume* out) {
   StageRegistry registry;
   RegisterCensusStages(&registry);
+  costs::RegisterCostStages(&registry);
   auto stage = registry.Create(name, options);
   StereoFrame f;
   f.left = l;
@@ -207,6 +212,25 @@ TEST(CensusCosts, RejectsBadWindowsAndSmallImages) {
   EXPECT_THROW(stage->Run(small, &f), ResourceError);
   small.max_memory_bytes += 1;
   EXPECT_NO_THROW(stage->Run(small, &f));
+}
+
+TEST(Registration, RegistersTheCensusFamilyWithItsDefaults) {
+  StageRegistry registry;
+  RegisterCensusStages(&registry);
+  for (const char* name : {"census", "cs_census"}) {
+    const StageInfo* info = registry.Find(name);
+    ASSERT_NE(info, nullptr) << name;
+    EXPECT_EQ(info->kind, StageKind::kCost) << name;
+    EXPECT_EQ(registry.Create(name, {})->outputs(), kFieldCost);
+  }
+  EXPECT_EQ(registry.Find("ad"), nullptr);  // the pixel-wise costs are stereo::costs
+  EXPECT_EQ(registry.Modules(), std::vector<std::string>{"census"});
+  const StageInfo* census = registry.Find("census");
+  ASSERT_EQ(census->options.size(), 2u);
+  EXPECT_EQ(census->options[0].key, "w");
+  EXPECT_EQ(census->options[0].default_value, "9");
+  EXPECT_EQ(census->options[1].default_value, "7");
+  EXPECT_THROW(RegisterCensusStages(&registry), InvalidArgument);  // names are taken
 }
 
 }  // namespace

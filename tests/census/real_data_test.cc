@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include "stereo/baselines/baselines.h"
 #include "stereo/census/census.h"
+#include "stereo/costs/costs.h"
 #include "stereo/core/io.h"
 
 namespace stereo::census {
@@ -69,6 +71,8 @@ TEST(RealData, TeddyRawCostsAndOpenCvSgbmReachGoldenAccuracy) {
   if (!LoadTeddy(&t)) GTEST_SKIP() << "shared data not found at " << kTeddy;
   StageRegistry registry;
   RegisterCensusStages(&registry);
+  costs::RegisterCostStages(&registry);
+  baselines::RegisterBaselineStages(&registry);
   // Non-occluded bad-1 of a raw (unaggregated) WTA, measured with default options:
   // census 0.3425, adcensus 0.4002, cs_census 0.3905, ad 0.7516, bt 0.7986, grad 0.7404.
   // Thresholds add about 0.025 of margin; a broken cost lands far above them.

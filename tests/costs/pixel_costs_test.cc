@@ -8,15 +8,15 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/census/census.h"
+#include "stereo/costs/costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
-#include "test_images.h"
+#include "../census/test_images.h"
 
-namespace stereo::census {
+namespace stereo::costs {
 namespace {
 
-using testing::RandomImage;
+using census::testing::RandomImage;
 
 // Relative tolerance for float costs: the fast kernels may order float operations differently.
 constexpr float kTolerance = 1e-4f;
@@ -88,7 +88,7 @@ TEST(AdCost, MatchesNaiveReference) {
 
 TEST(AdCost, StageReadsFrameAndRejectsBadInput) {
   StageRegistry registry;
-  RegisterCensusStages(&registry);
+  RegisterCostStages(&registry);
   auto stage = registry.Create("ad", {{"trunc", "30"}});
   StereoFrame f;
   f.left = RandomImage(40, 20, 1, 8, 7);
@@ -234,7 +234,7 @@ TEST(PixelCosts, OneAndTwoThreadsAreBitIdentical) {
   const Image l = RandomImage(131, 97, 3, 8, 300), r = RandomImage(131, 97, 3, 8, 301);
   for (const char* name : {"ad", "bt", "grad"}) {
     StageRegistry registry;
-    RegisterCensusStages(&registry);
+    RegisterCostStages(&registry);
     auto stage = registry.Create(name, {});
     StereoFrame f1, f2;
     f1.left = f2.left = l;
@@ -272,10 +272,10 @@ TEST(PixelCosts, IsValidRejectsBadOptions) {
   EXPECT_TRUE(GradOptions{}.IsValid(&error));
 }
 
-TEST(Registration, RegistersEveryStageWithItsKindAndDefaults) {
+TEST(Registration, RegistersEveryCostStageWithItsKind) {
   StageRegistry registry;
-  RegisterCensusStages(&registry);
-  for (const char* name : {"ad", "bt", "grad", "census", "cs_census", "adcensus"}) {
+  RegisterCostStages(&registry);
+  for (const char* name : {"ad", "bt", "grad", "adcensus"}) {
     const StageInfo* info = registry.Find(name);
     ASSERT_NE(info, nullptr) << name;
     EXPECT_EQ(info->kind, StageKind::kCost) << name;
@@ -283,17 +283,10 @@ TEST(Registration, RegistersEveryStageWithItsKindAndDefaults) {
     EXPECT_EQ(stage->name(), name);
     EXPECT_EQ(stage->outputs(), kFieldCost);
   }
-  const StageInfo* sgbm = registry.Find("opencv_sgbm");
-  ASSERT_NE(sgbm, nullptr);
-  EXPECT_EQ(sgbm->kind, StageKind::kOptimization);
-  EXPECT_EQ(registry.Create("opencv_sgbm", {})->outputs(), kFieldDisparity);
-  const StageInfo* census = registry.Find("census");
-  ASSERT_EQ(census->options.size(), 2u);
-  EXPECT_EQ(census->options[0].key, "w");
-  EXPECT_EQ(census->options[0].default_value, "9");
-  EXPECT_EQ(census->options[1].default_value, "7");
-  EXPECT_THROW(RegisterCensusStages(&registry), InvalidArgument);  // names are taken
+  EXPECT_EQ(registry.Find("census"), nullptr);  // stereo::census registers its own
+  EXPECT_EQ(registry.Modules(), std::vector<std::string>{"costs"});
+  EXPECT_THROW(RegisterCostStages(&registry), InvalidArgument);  // names are taken
 }
 
 }  // namespace
-}  // namespace stereo::census
+}  // namespace stereo::costs

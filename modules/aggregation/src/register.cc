@@ -3,6 +3,7 @@
 namespace stereo::aggregation {
 
 void RegisterAggregationStages(StageRegistry* registry) {
+  registry->BeginModule("aggregation");
   registry->Register<BoxStage, BoxOptions>(
       "box", StageKind::kAggregation, "mean cost over a (2r+1)^2 window per disparity (SAD with ad)");
   registry->Register<CbcaStage, CbcaOptions>(

@@ -1,5 +1,5 @@
 // opencv_sgbm: cv::StereoSGBM wrapped as an optimisation stage.
-#include "stereo/census/opencv_sgbm.h"
+#include "stereo/baselines/opencv_sgbm.h"
 
 #include <cmath>
 #include <cstdint>
@@ -7,10 +7,10 @@
 
 #include <opencv2/calib3d.hpp>
 
-#include "cost_common.h"
+#include "stereo/support/cost_common.h"
 #include "stereo/core/error.h"
 
-namespace stereo::census {
+namespace stereo::baselines {
 namespace {
 
 int CvMode(OpenCvSgbmOptions::Mode mode) {
@@ -58,8 +58,8 @@ bool OpenCvSgbmOptions::IsValid(std::string* error) const {
 }
 
 void OpenCvSgbmStage::Run(const Context& context, StereoFrame* frame) const {
-  CheckPair(frame->left, frame->right, frame->num_disparities(), "opencv_sgbm");
-  CheckWindow(frame->left, options_.block_size, options_.block_size, "opencv_sgbm");
+  support::CheckPair(frame->left, frame->right, frame->num_disparities(), "opencv_sgbm");
+  support::CheckWindow(frame->left, options_.block_size, options_.block_size, "opencv_sgbm");
   std::string error;
   if (!options_.IsValid(&error)) throw InvalidArgument("opencv_sgbm: " + error);
   const int width = frame->left.width(), height = frame->left.height();
@@ -108,4 +108,4 @@ void OpenCvSgbmStage::Run(const Context& context, StereoFrame* frame) const {
   frame->disparity = std::move(out);
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::baselines

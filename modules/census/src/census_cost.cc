@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <string>
 
-#include "cost_common.h"
+#include "stereo/support/cost_common.h"
 
 namespace stereo::census {
 namespace {
@@ -13,8 +13,8 @@ template <typename TransformFn>
 void RunCensusFamily(const Context& context, const char* stage, int w, int h, int num_bits,
                      TransformFn transform, CensusDescriptors* left, CensusDescriptors* right,
                      StereoFrame* frame) {
-  CheckPair(frame->left, frame->right, frame->num_disparities(), stage);
-  CheckWindow(frame->left, w, h, stage);
+  support::CheckPair(frame->left, frame->right, frame->num_disparities(), stage);
+  support::CheckWindow(frame->left, w, h, stage);
   // The stage's big buffers together: the uint8 volume and both descriptor images.
   const size_t pixels = static_cast<size_t>(frame->left.width()) * frame->left.height();
   const size_t bytes = pixels * frame->num_disparities() + 2 * pixels * sizeof(uint64_t) * ((num_bits + 63) / 64);

@@ -12,7 +12,7 @@
 #include <immintrin.h>
 #endif
 
-#include "cost_common.h"
+#include "stereo/support/cost_common.h"
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
@@ -113,7 +113,7 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
   [[maybe_unused]] const bool use_avx2 = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   bool centre_only = true;
   for (long offset : b) centre_only = centre_only && offset == 0;
-  ParallelFor(0, out->height, kRowGrain, [&](int y0, int y1) {
+  ParallelFor(0, out->height, support::kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const float* centre = padded.ptr<float>(y + ry) + rx;
       uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
@@ -168,42 +168,22 @@ void CenterSymmetricCensusTransform(const Context& context, const cv::Mat& gray,
   Transform(g, window_w, window_h, pairs, out);
 }
 
-bool CensusOptions::IsValid(std::string* error) const {
+bool CensusWindowIsValid(int window_w, int window_h, const char* stage, std::string* error) {
   try {
-    CheckCensusWindow(window_w, window_h, "census");
+    CheckCensusWindow(window_w, window_h, stage);
   } catch (const InvalidArgument& e) {
     *error = std::string(e.what()) + " (options w, h)";
     return false;
   }
   return true;
+}
+
+bool CensusOptions::IsValid(std::string* error) const {
+  return CensusWindowIsValid(window_w, window_h, "census", error);
 }
 
 bool CsCensusOptions::IsValid(std::string* error) const {
-  try {
-    CheckCensusWindow(window_w, window_h, "cs_census");
-  } catch (const InvalidArgument& e) {
-    *error = std::string(e.what()) + " (options w, h)";
-    return false;
-  }
-  return true;
-}
-
-bool AdCensusOptions::IsValid(std::string* error) const {
-  if (!(lambda_ad > 0.0f) || !std::isfinite(lambda_ad)) {
-    *error = "lambda_ad must be a finite value > 0, got " + std::to_string(lambda_ad);
-    return false;
-  }
-  if (!(lambda_census > 0.0f) || !std::isfinite(lambda_census)) {
-    *error = "lambda_census must be a finite value > 0, got " + std::to_string(lambda_census);
-    return false;
-  }
-  try {
-    CheckCensusWindow(window_w, window_h, "adcensus");
-  } catch (const InvalidArgument& e) {
-    *error = std::string(e.what()) + " (options w, h)";
-    return false;
-  }
-  return true;
+  return CensusWindowIsValid(window_w, window_h, "cs_census", error);
 }
 
 }  // namespace stereo::census

@@ -14,7 +14,7 @@
 #include <immintrin.h>
 #endif
 
-#include "cost_common.h"
+#include "stereo/support/cost_common.h"
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
@@ -161,7 +161,7 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
   for (int x = 0; x < width; ++x) {
     uint8_t* out = out_row + x * stride;
     int kb, ke;
-    ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
     const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
     uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
 #ifdef STEREO_HAMMING_AVX512
@@ -169,14 +169,14 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
       const int num_blocks = num_disparities / 16;
       if (kb < ke) Avx512Pixel<kWords>(a, r, plane, num_blocks, out);
       ScalarPixel<kWords>(a, r, plane, std::max(kb, kb < ke ? 16 * num_blocks : 0), ke, out);
-      FillOutside(out, kb, ke, num_disparities, worst);
+      support::FillOutside(out, kb, ke, num_disparities, worst);
       continue;
     }
 #endif
 #ifdef STEREO_SIMD_X86
     if (path == HammingPath::kScalar) {
       ScalarPixel<kWords>(a, r, plane, kb, ke, out);
-      FillOutside(out, kb, ke, num_disparities, worst);
+      support::FillOutside(out, kb, ke, num_disparities, worst);
       continue;
     }
     const int num_blocks = num_disparities / 32;
@@ -198,7 +198,7 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
 #else
     ScalarPixel<kWords>(a, r, plane, kb, ke, out);
 #endif
-    FillOutside(out, kb, ke, num_disparities, worst);
+    support::FillOutside(out, kb, ke, num_disparities, worst);
   }
 }
 
@@ -233,13 +233,13 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
     throw InvalidArgument("Hamming cost: disparity range must hold at least one level, got " +
                           std::to_string(num_disparities));
   }
-  PrepareVolume(context, left.width, left.height, min_disparity, num_disparities, CostType::kU8,
+  support::PrepareVolume(context, left.width, left.height, min_disparity, num_disparities, CostType::kU8,
                 "census", cost);
   // No Hamming distance exceeds the descriptor length: consumers (SGM) need not scan for it.
   cost->set_cost_bound(left.num_bits);
   uint8_t* data = cost->data<uint8_t>();
   const size_t row = static_cast<size_t>(left.width) * num_disparities;
-  ParallelFor(0, left.height, kRowGrain, [&](int y0, int y1) {
+  ParallelFor(0, left.height, support::kRowGrain, [&](int y0, int y1) {
     std::vector<uint64_t> rrev;
     for (int y = y0; y < y1; ++y) {
       HammingCostRow(left, right, y, min_disparity, num_disparities, data + y * row, &rrev);

@@ -2,29 +2,29 @@
 #include <cmath>
 #include <vector>
 
-#include "cost_common.h"
-#include "stereo/census/pixel_costs.h"
+#include "stereo/support/cost_common.h"
+#include "stereo/costs/pixel_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 
-namespace stereo::census {
+namespace stereo::costs {
 
 bool AdOptions::IsValid(std::string* error) const {
-  return CheckTrunc("trunc", trunc, error);
+  return support::CheckTrunc("trunc", trunc, error);
 }
 
 void ComputeAdCost(const Context& context, const Image& left, const Image& right,
                    int min_disparity, int num_disparities, const AdOptions& options,
                    CostVolume* cost) {
-  CheckPair(left, right, num_disparities, "ad");
+  support::CheckPair(left, right, num_disparities, "ad");
   const int width = left.width(), channels = left.channels();
-  PrepareVolume(context, width, left.height(), min_disparity, num_disparities, CostType::kF32, "ad", cost);
-  const std::vector<cv::Mat> lp = Planes(left), rp = Planes(right);
+  support::PrepareVolume(context, width, left.height(), min_disparity, num_disparities, CostType::kF32, "ad", cost);
+  const std::vector<cv::Mat> lp = support::Planes(left), rp = support::Planes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc = options.trunc > 0.0f ? options.trunc : worst;
   const float channel_count = static_cast<float>(channels);
 
-  ForEachCostCurve(rp, min_disparity, worst, cost,
+  support::ForEachCostCurve(rp, min_disparity, worst, cost,
                    [&](int y, int x, float* out, int kb, int ke, const float* r0) {
     if (channels == 1) {
       const float l = lp[0].ptr<float>(y)[x];
@@ -46,4 +46,4 @@ void AdCostStage::Run(const Context& context, StereoFrame* frame) const {
                 options_, &frame->cost);
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::costs

@@ -8,12 +8,13 @@
 #include <cstdlib>
 #include <vector>
 
-#include "cost_common.h"
+#include "stereo/support/cost_common.h"
 #include "stereo/census/census_costs.h"
+#include "stereo/costs/adcensus.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 
-namespace stereo::census {
+namespace stereo::costs {
 namespace {
 
 // True when every intensity is a whole number (8-bit sources): then the colour AD sum is an
@@ -40,8 +41,8 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
   for (int x = 0; x < width; ++x) {
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
-    ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    FillOutside(out, kb, ke, num_disparities, worst);
+    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    support::FillOutside(out, kb, ke, num_disparities, worst);
     const int base = width - 1 - x + min_disparity;
     int lv[C];
     for (int c = 0; c < C; ++c) lv[c] = lrow[c * width + x];
@@ -93,11 +94,23 @@ IntegralRowFn PickIntegralRow(int channels, int words) {
 
 }  // namespace
 
+bool AdCensusOptions::IsValid(std::string* error) const {
+  if (!(lambda_ad > 0.0f) || !std::isfinite(lambda_ad)) {
+    *error = "lambda_ad must be a finite value > 0, got " + std::to_string(lambda_ad);
+    return false;
+  }
+  if (!(lambda_census > 0.0f) || !std::isfinite(lambda_census)) {
+    *error = "lambda_census must be a finite value > 0, got " + std::to_string(lambda_census);
+    return false;
+  }
+  return census::CensusWindowIsValid(window_w, window_h, "adcensus", error);
+}
+
 void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
                          CostVolume* cost) {
-  CheckPair(left, right, num_disparities, "adcensus");
-  CheckWindow(left, options.window_w, options.window_h, "adcensus");
+  support::CheckPair(left, right, num_disparities, "adcensus");
+  support::CheckWindow(left, options.window_w, options.window_h, "adcensus");
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("adcensus: " + error);
   const int width = left.width(), height = left.height(), channels = left.channels();
@@ -106,11 +119,11 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
   CheckMemoryBudget(context, pixels * num_disparities * sizeof(float) + 2 * pixels * sizeof(uint64_t) * words,
                     "adcensus cost volume " + std::to_string(width) + "x" + std::to_string(height) + "x" +
                         std::to_string(num_disparities) + " float32 plus descriptors");
-  CensusDescriptors ld, rd;
-  CensusTransform(context, left.Gray(), options.window_w, options.window_h, &ld);
-  CensusTransform(context, right.Gray(), options.window_w, options.window_h, &rd);
-  PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "adcensus", cost);
-  const std::vector<cv::Mat> lp = Planes(left), rp = Planes(right);
+  census::CensusDescriptors ld, rd;
+  census::CensusTransform(context, left.Gray(), options.window_w, options.window_h, &ld);
+  census::CensusTransform(context, right.Gray(), options.window_w, options.window_h, &rd);
+  support::PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "adcensus", cost);
+  const std::vector<cv::Mat> lp = support::Planes(left), rp = support::Planes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float channel_count = static_cast<float>(channels);
   // The AD term of integral images takes at most 766 values: tabulate it, computed exactly as
@@ -130,7 +143,7 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
 
   if (tabulate_ad && (channels == 1 || channels == 3) && (words == 1 || words == 2)) {
     const IntegralRowFn row_fn = PickIntegralRow(channels, words);
-    ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+    ParallelFor(0, height, support::kRowGrain, [&](int y0, int y1) {
       std::vector<int32_t> lrow(static_cast<size_t>(channels) * width), rrev(lrow.size());
       std::vector<uint64_t> ldesc(static_cast<size_t>(words) * width), rdesc(ldesc.size());
       for (int y = y0; y < y1; ++y) {
@@ -156,19 +169,19 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
     });
     return;
   }
-  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+  ParallelFor(0, height, support::kRowGrain, [&](int y0, int y1) {
     std::vector<float> crev;
     std::vector<uint64_t> drev(static_cast<size_t>(words) * width);
     for (int y = y0; y < y1; ++y) {
-      ReversedRows(rp, y, &crev);
+      support::ReversedRows(rp, y, &crev);
       for (int w = 0; w < words; ++w) {
         for (int j = 0; j < width; ++j) drev[static_cast<size_t>(w) * width + j] = rd.row(w, y)[width - 1 - j];
       }
       for (int x = 0; x < width; ++x) {
         float* out = cost->pixel<float>(y, x);
         int kb, ke;
-        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-        FillOutside(out, kb, ke, num_disparities, worst);
+        support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+        support::FillOutside(out, kb, ke, num_disparities, worst);
         const int base = width - 1 - x + min_disparity;
         for (int k = kb; k < ke; ++k) {
           float sum = 0.0f;
@@ -193,4 +206,4 @@ void AdCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
                       frame->num_disparities(), options_, &frame->cost);
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::costs

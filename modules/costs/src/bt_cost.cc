@@ -7,11 +7,11 @@
 #include <cmath>
 #include <vector>
 
-#include "cost_common.h"
-#include "stereo/census/pixel_costs.h"
+#include "stereo/support/cost_common.h"
+#include "stereo/costs/pixel_costs.h"
 #include "stereo/core/parallel.h"
 
-namespace stereo::census {
+namespace stereo::costs {
 namespace {
 
 constexpr int kMaxChannels = 3;  // CheckPair admits 1 or 3
@@ -29,7 +29,7 @@ void HalfSampleRange(const float* row, int width, float* lo, float* hi) {
 
 // Planes 0..C-1: intensity, C..2C-1: lower bound, 2C..3C-1: upper bound of one row.
 std::vector<cv::Mat> BtPlanes(const Image& image) {
-  std::vector<cv::Mat> planes = Planes(image);
+  std::vector<cv::Mat> planes = support::Planes(image);
   const int channels = static_cast<int>(planes.size());
   for (int c = 0; c < channels; ++c) planes.push_back(cv::Mat(planes[c].size(), CV_32FC1));
   for (int c = 0; c < channels; ++c) planes.push_back(cv::Mat(planes[c].size(), CV_32FC1));
@@ -44,20 +44,20 @@ std::vector<cv::Mat> BtPlanes(const Image& image) {
 
 }  // namespace
 
-bool BtOptions::IsValid(std::string* error) const { return CheckTrunc("trunc", trunc, error); }
+bool BtOptions::IsValid(std::string* error) const { return support::CheckTrunc("trunc", trunc, error); }
 
 void ComputeBtCost(const Context& context, const Image& left, const Image& right,
                    int min_disparity, int num_disparities, const BtOptions& options,
                    CostVolume* cost) {
-  CheckPair(left, right, num_disparities, "bt");
+  support::CheckPair(left, right, num_disparities, "bt");
   const int width = left.width(), channels = left.channels();
-  PrepareVolume(context, width, left.height(), min_disparity, num_disparities, CostType::kF32, "bt", cost);
+  support::PrepareVolume(context, width, left.height(), min_disparity, num_disparities, CostType::kF32, "bt", cost);
   const std::vector<cv::Mat> lp = BtPlanes(left), rp = BtPlanes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc = options.trunc > 0.0f ? options.trunc : worst;
   const float channel_count = static_cast<float>(channels);
 
-  ForEachCostCurve(rp, min_disparity, worst, cost,
+  support::ForEachCostCurve(rp, min_disparity, worst, cost,
                    [&](int y, int x, float* out, int kb, int ke, const float* rrow) {
     float l[kMaxChannels], l_lo[kMaxChannels], l_hi[kMaxChannels];
     const float* r[kMaxChannels];
@@ -113,4 +113,4 @@ void BtCostStage::Run(const Context& context, StereoFrame* frame) const {
                 options_, &frame->cost);
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::costs

@@ -3,11 +3,11 @@
 #include <cmath>
 #include <vector>
 
-#include "cost_common.h"
-#include "stereo/census/pixel_costs.h"
+#include "stereo/support/cost_common.h"
+#include "stereo/costs/pixel_costs.h"
 #include "stereo/core/parallel.h"
 
-namespace stereo::census {
+namespace stereo::costs {
 namespace {
 
 // Plane 0: horizontal, plane 1: vertical central-difference gradient of the gray image.
@@ -34,22 +34,22 @@ bool GradOptions::IsValid(std::string* error) const {
     *error = "ad_weight must be in 0..1, got " + std::to_string(ad_weight);
     return false;
   }
-  return CheckTrunc("trunc_grad", trunc_grad, error) && CheckTrunc("trunc_ad", trunc_ad, error);
+  return support::CheckTrunc("trunc_grad", trunc_grad, error) && support::CheckTrunc("trunc_ad", trunc_ad, error);
 }
 
 void ComputeGradCost(const Context& context, const Image& left, const Image& right,
                      int min_disparity, int num_disparities, const GradOptions& options,
                      CostVolume* cost) {
-  CheckPair(left, right, num_disparities, "grad");
+  support::CheckPair(left, right, num_disparities, "grad");
   const int width = left.width(), height = left.height(), channels = left.channels();
-  PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "grad", cost);
+  support::PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "grad", cost);
   const std::vector<cv::Mat> lg = Gradients(left), rg = Gradients(right);
   const bool use_ad = options.ad_weight > 0.0f;
-  const std::vector<cv::Mat> lp = use_ad ? Planes(left) : std::vector<cv::Mat>();
+  const std::vector<cv::Mat> lp = use_ad ? support::Planes(left) : std::vector<cv::Mat>();
   // Right planes walked together: 0 = x gradient, 1 = y gradient, 2.. = colour (with AD only).
   std::vector<cv::Mat> rplanes = rg;
   if (use_ad) {
-    for (const cv::Mat& plane : Planes(right)) rplanes.push_back(plane);
+    for (const cv::Mat& plane : support::Planes(right)) rplanes.push_back(plane);
   }
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc_grad = options.trunc_grad > 0.0f ? options.trunc_grad : worst;
@@ -57,7 +57,7 @@ void ComputeGradCost(const Context& context, const Image& left, const Image& rig
   const float w_ad = options.ad_weight, w_grad = 1.0f - options.ad_weight;
   const float channel_count = static_cast<float>(channels);
 
-  ForEachCostCurve(rplanes, min_disparity, worst, cost,
+  support::ForEachCostCurve(rplanes, min_disparity, worst, cost,
                    [&](int y, int x, float* out, int kb, int ke, const float* r) {
     const float lx = lg[0].ptr<float>(y)[x], ly = lg[1].ptr<float>(y)[x];
     const float* rx = r;
@@ -86,4 +86,4 @@ void GradCostStage::Run(const Context& context, StereoFrame* frame) const {
                   options_, &frame->cost);
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::costs

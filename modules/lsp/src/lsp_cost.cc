@@ -385,6 +385,7 @@ void LspCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
 }
 
 void RegisterLspCostStages(StageRegistry* registry) {
+  registry->BeginModule("lsp_cost");
   registry->Register<LspCostStage, LspCostOptions>(
       "lsp", StageKind::kCost,
       "Local Similarity Pattern (LaC) on image features: cosine similarities to dilated neighbours, "

@@ -3,6 +3,7 @@
 namespace stereo::refine {
 
 void RegisterRefineStages(StageRegistry* registry) {
+  registry->BeginModule("refine");
   const StageKind kind = StageKind::kRefinement;
   registry->Register<LrCheckStage, LrCheckOptions>(
       "lr_check", kind, "left-right consistency check; classifies rejects as occlusion/mismatch");

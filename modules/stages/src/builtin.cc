@@ -8,7 +8,9 @@
 
 #include "stereo/aggregation/aggregation.h"
 #include "stereo/aggregation/fused.h"
+#include "stereo/baselines/baselines.h"
 #include "stereo/census/census.h"
+#include "stereo/costs/costs.h"
 #include "stereo/lsp/lsp_cost.h"
 #include "stereo/nn/stages/register.h"
 #include "stereo/refine/refine.h"
@@ -69,9 +71,20 @@ std::vector<UnavailablePreset>& Unavailable() {
   return list;
 }
 
+// The modules that named themselves while RegisterBuiltinStages ran (not those of other code that
+// registers into the global registry too).
+std::vector<std::string>& Modules() {
+  static std::vector<std::string> list;
+  return list;
+}
+
 }  // namespace
 
-std::vector<std::string> BuiltinModules() { return {"census", "lsp_cost", "aggregation", "refine", "nn_stages"}; }
+std::vector<std::string> BuiltinModules() {
+  RegisterBuiltinStages();
+  std::lock_guard<std::mutex> lock(Mutex());
+  return Modules();
+}
 
 void RegisterBuiltinStages() {
   std::lock_guard<std::mutex> lock(Mutex());
@@ -79,11 +92,15 @@ void RegisterBuiltinStages() {
   if (done) return;
   done = true;
   StageRegistry& registry = StageRegistry::Global();
+  const size_t modules_before = registry.Modules().size();
   census::RegisterCensusStages(&registry);
+  costs::RegisterCostStages(&registry);
+  baselines::RegisterBaselineStages(&registry);
   lsp::RegisterLspCostStages(&registry);
   aggregation::RegisterAggregationStages(&registry);
   refine::RegisterRefineStages(&registry);
   nn::RegisterLearnedStages(&registry);
+  Modules().assign(registry.Modules().begin() + modules_before, registry.Modules().end());
   aggregation::RegisterFusedKernels(&FusionRegistry::Global());
   PresetRegistry& presets = PresetRegistry::Global();
   for (const PresetDefinition& p : kPresets) {

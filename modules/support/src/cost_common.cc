@@ -1,10 +1,10 @@
-#include "cost_common.h"
+#include "stereo/support/cost_common.h"
 
 #include <cmath>
 
 #include "stereo/core/error.h"
 
-namespace stereo::census {
+namespace stereo::support {
 
 void CheckPair(const Image& left, const Image& right, int num_disparities, const std::string& stage) {
   if (left.empty() || right.empty()) {
@@ -70,4 +70,4 @@ bool CheckTrunc(const char* key, float value, std::string* error) {
   return true;
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::support

@@ -5,6 +5,7 @@
 namespace stereo::nn {
 
 void RegisterLearnedStages(StageRegistry* registry) {
+  registry->BeginModule("nn_stages");
   registry->Register<LacGwcNetStage, LacGwcNetStageOptions>(
       "lac_gwcnet", StageKind::kCost,
       "LaC + GwcNet network (LSP + cost self-reassembling, AAAI 2022); needs weights=FILE");

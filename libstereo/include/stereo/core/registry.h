@@ -4,6 +4,7 @@
 // by linkers from static libraries):
 //
 //   void RegisterCensusStages(StageRegistry* registry) {
+//     registry->BeginModule("census");  // the stages below belong to module "census"
 //     registry->Register<CensusCostStage, CensusOptions>(
 //         "census", StageKind::kCost, "Census transform + Hamming distance cost");
 //   }
@@ -52,6 +53,7 @@ struct StageInfo {
   StageKind kind = StageKind::kCost;
   std::string help;
   std::vector<OptionInfo> options;  // with defaults
+  std::string module;               // the module that registered it (BeginModule); may be empty
   // Builds the stage; throws OptionError.
   std::function<std::unique_ptr<Stage>(const OptionList&)> create;
 };
@@ -101,7 +103,15 @@ class StageRegistry {
     return options;
   }
 
-  // Adds a stage; throws InvalidArgument if the name is taken.
+  // Stages added from now on belong to module `name` (their StageInfo::module), and the module is
+  // listed by Modules() even if it adds none. Each module's Register...Stages function calls it
+  // first, so the list of modules in a build is whatever registered itself.
+  void BeginModule(const std::string& name);
+  // Modules in the order they began registering (each once).
+  const std::vector<std::string>& Modules() const { return modules_; }
+
+  // Adds a stage (to the current module, unless info.module is set); throws InvalidArgument if
+  // the name is taken.
   void Add(StageInfo info);
   const StageInfo* Find(const std::string& name) const;  // nullptr if unknown
   std::vector<const StageInfo*> List() const;           // sorted by kind, then name
@@ -110,6 +120,8 @@ class StageRegistry {
 
  private:
   std::map<std::string, StageInfo> stages_;
+  std::vector<std::string> modules_;
+  std::string current_module_;
 };
 
 }  // namespace stereo

@@ -20,7 +20,7 @@
 #include "stereo/core/options.h"
 #include "stereo/core/stage.h"
 
-namespace stereo::census {
+namespace stereo::baselines {
 
 struct OpenCvSgbmOptions {
   enum class Mode { kSgbm, kHh, kThreeWay, kHh4 };
@@ -69,4 +69,4 @@ class OpenCvSgbmStage : public Stage {
   OpenCvSgbmOptions options_;
 };
 
-}  // namespace stereo::census
+}  // namespace stereo::baselines

@@ -1,21 +1,20 @@
-// stereo::census — matching-cost stages and the OpenCV StereoSGBM baseline.
+// stereo::census -- the Census family of matching costs.
 //
-// Every cost stage reads frame->left / frame->right (canonical float images, 1 or 3 channels,
-// 8-bit intensity scale) and the range [frame->min_disparity, frame->max_disparity), and writes
-// frame->cost (H x W x D, disparity innermost, Polarity::kCost: lower is better). Its buffer is
-// reused across frames (CostVolume::Reset) and checked against Context::max_memory_bytes first.
+// Each stage reads frame->left / frame->right (canonical float images, 1 or 3 channels, 8-bit
+// intensity scale; the transforms use the gray image) and the range [frame->min_disparity,
+// frame->max_disparity), and writes frame->cost (H x W x D, disparity innermost,
+// Polarity::kCost: lower is better) as a uint8 volume of Hamming distances. Its buffer is reused
+// across frames (CostVolume::Reset) and checked against Context::max_memory_bytes first.
 //
-// Pixels whose match x - d falls outside the right image hold cost.WorstValue() (255 for uint8
-// volumes, FLT_MAX for float volumes), as cost_volume.h prescribes.
+// Pixels whose match x - d falls outside the right image hold cost.WorstValue() (255), as
+// cost_volume.h prescribes.
 //
-//   stage        cost type  range of real costs          header
-//   ad           float32    [0, 255] or [0, trunc]        pixel_costs.h
-//   bt           float32    [0, 255] or [0, trunc]        pixel_costs.h
-//   grad         float32    see GradOptions               pixel_costs.h
-//   census       uint8      [0, w*h - 1] (<= 80)          census_costs.h
-//   cs_census    uint8      [0, (w*h - 1) / 2] (<= 40)    census_costs.h
-//   adcensus     float32    [0, 2)                        census_costs.h
-//   opencv_sgbm  (optimisation: images -> disparity)      opencv_sgbm.h
+//   stage        range of real costs          header
+//   census       [0, w*h - 1] (<= 80)          census_costs.h
+//   cs_census    [0, (w*h - 1) / 2] (<= 40)    census_costs.h
+//
+// The pixel-wise costs (ad, bt, grad) and adcensus are stereo::costs; the OpenCV StereoSGBM
+// baseline is stereo::baselines.
 //
 // Usage from code (besides the registry / spec strings):
 //   stereo::StageRegistry registry;
@@ -26,12 +25,10 @@
 
 #include "stereo/core/registry.h"
 #include "stereo/census/census_costs.h"
-#include "stereo/census/opencv_sgbm.h"
-#include "stereo/census/pixel_costs.h"
 
 namespace stereo::census {
 
-// Registers ad, bt, grad, census, cs_census, adcensus (kCost) and opencv_sgbm (kOptimization).
+// Registers census and cs_census (kCost; module "census").
 void RegisterCensusStages(StageRegistry* registry);
 
 }  // namespace stereo::census

@@ -1,4 +1,5 @@
-// Census-family costs: census, cs_census (center-symmetric Census), adcensus (Mei et al. 2011).
+// Census-family costs: census, cs_census (center-symmetric Census); the transforms and the Hamming
+// volume are also the building blocks of adcensus (stereo::costs), lsp_census and the fused kernel.
 //
 // Transforms work on the gray image (Image::Gray(); colour inputs are converted first). Window
 // pixels outside the image are replaced by the nearest edge pixel (replicate border), so every
@@ -6,7 +7,7 @@
 // two (65..80 bits, i.e. 9x9), and the matching cost is the Hamming distance (popcount of XOR).
 //
 // census / cs_census write uint8 volumes (Hamming distance, at most 80 / 40; out-of-image
-// matches hold 255 = WorstValue()); adcensus writes float32 in [0, 2) (out-of-image: FLT_MAX).
+// matches hold 255 = WorstValue()).
 #pragma once
 
 #include <cstdint>
@@ -69,6 +70,10 @@ void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& righ
                     int min_disparity, int num_disparities, uint8_t* out_row,
                     std::vector<uint64_t>* scratch, int stride = 0);
 
+// The window rule of the transforms (odd, 1..9 per side, not 1x1) as an IsValid() answer: false
+// with a message naming `stage` and the options w, h otherwise.
+bool CensusWindowIsValid(int window_w, int window_h, const char* stage, std::string* error);
+
 // --- census ---------------------------------------------------------------------------------
 struct CensusOptions {
   int window_w = 9;  // window width in pixels, odd, 1..9
@@ -125,42 +130,6 @@ class CsCensusCostStage : public Stage {
   // Descriptor buffers reused across Run() calls (no per-frame allocation), guarded by mutex_.
   mutable std::mutex mutex_;
   mutable CensusDescriptors left_, right_;
-};
-
-// --- adcensus -------------------------------------------------------------------------------
-// Mei et al., "On building an accurate stereo matching system on graphics hardware" (2011):
-//   C = (1 - exp(-C_AD / lambda_ad)) + (1 - exp(-C_census / lambda_census)),
-// C_AD = mean over colour channels of |L - R|, C_census = Hamming distance of the gray Census.
-struct AdCensusOptions {
-  float lambda_ad = 10.0f;      // AD scale, intensity units (8-bit scale), > 0
-  float lambda_census = 30.0f;  // Census scale, bits, > 0
-  int window_w = 9;             // Census window width, odd, 1..9
-  int window_h = 7;             // Census window height, odd, 1..9
-  bool IsValid(std::string* error) const;
-  static OptionsSchema<AdCensusOptions> Schema() {
-    return OptionsSchema<AdCensusOptions>()
-        .Float("lambda_ad", &AdCensusOptions::lambda_ad, "AD scale in 8-bit intensity units, > 0")
-        .Float("lambda_census", &AdCensusOptions::lambda_census, "Census scale in bits, > 0")
-        .Int("w", &AdCensusOptions::window_w, "Census window width, odd, 1..9")
-        .Int("h", &AdCensusOptions::window_h, "Census window height, odd, 1..9");
-  }
-};
-
-void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
-                         int min_disparity, int num_disparities, const AdCensusOptions& options,
-                         CostVolume* cost);
-
-class AdCensusCostStage : public Stage {
- public:
-  explicit AdCensusCostStage(const AdCensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "adcensus"; }
-  StageKind kind() const override { return StageKind::kCost; }
-  FieldSet inputs() const override { return kFieldImages; }
-  FieldSet outputs() const override { return kFieldCost; }
-  void Run(const Context& context, StereoFrame* frame) const override;
-
- private:
-  AdCensusOptions options_;
 };
 
 }  // namespace stereo::census

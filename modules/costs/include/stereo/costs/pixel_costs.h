@@ -13,7 +13,7 @@
 #include "stereo/core/options.h"
 #include "stereo/core/stage.h"
 
-namespace stereo::census {
+namespace stereo::costs {
 
 // --- ad -------------------------------------------------------------------------------------
 // C(x, y, d) = min(mean_c |L_c(x, y) - R_c(x - d, y)|, trunc). With a box aggregation this is SAD.
@@ -116,4 +116,4 @@ class GradCostStage : public Stage {
   GradOptions options_;
 };
 
-}  // namespace stereo::census
+}  // namespace stereo::costs

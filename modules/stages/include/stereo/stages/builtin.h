@@ -4,8 +4,9 @@
 //   stereo::Pipeline p = stereo::BuildPipeline(stereo::ResolvePipelineSpec("sgm"),
 //                                              stereo::StageRegistry::Global());
 //
-// The stereo::stages target links the stage modules (census, aggregation, refine). A preset whose
-// spec does not build (a definition error) is not registered but listed by UnavailablePresets().
+// The stereo::stages target links the stage modules (census, costs, baselines, lsp_cost,
+// aggregation, refine) and the networks' stages (nn_stages). A preset whose spec does not build (a
+// definition error) is not registered but listed by UnavailablePresets().
 #pragma once
 
 #include <string>
@@ -17,7 +18,8 @@ namespace stereo {
 // PresetRegistry::Global(). Idempotent and thread-safe.
 void RegisterBuiltinStages();
 
-// Modules compiled into this build, e.g. {"census", "aggregation", "refine"}.
+// The modules whose stages RegisterBuiltinStages() registered, in registration order, as each
+// named itself (StageRegistry::BeginModule), e.g. {"census", "costs", "baselines", ...}.
 std::vector<std::string> BuiltinModules();
 
 // Presets known to the toolkit but not registered because their spec does not build.

@@ -1,4 +1,5 @@
-// Shared checks and helpers of the cost stages (private to stereo::census).
+// Shared checks and row helpers of the cost stages (stereo::census, stereo::costs, and the
+// baselines' input checks); they live here, below those modules, so none depends on another for them.
 #pragma once
 
 #include <algorithm>
@@ -12,7 +13,7 @@
 #include "stereo/core/image.h"
 #include "stereo/core/parallel.h"
 
-namespace stereo::census {
+namespace stereo::support {
 
 // Rows per ParallelFor chunk. Fixed, so the work split never depends on the thread count.
 constexpr int kRowGrain = 4;
@@ -80,4 +81,4 @@ void ForEachCostCurve(const std::vector<cv::Mat>& right_planes, int min_disparit
   });
 }
 
-}  // namespace stereo::census
+}  // namespace stereo::support
