@@ -8,8 +8,8 @@ stereo_add_library(NAME stereo_nn_bench ALIAS nn_bench
     src/bench_memory.cc
     src/fma_peak.cc
   DEPS stereo::core stereo::nn stereo::nn_kernels)
-# The op benchmarks call a recorded op's backward rule directly and read the pool's peak counters.
-target_include_directories(stereo_nn_bench PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
+# Only public headers of stereo::nn: the op benchmarks reach a recorded op's backward rule through
+# RecordedBackward (autograd.h) and the pool's peak counters through tensor.h.
 target_compile_options(stereo_nn_bench PRIVATE -O3)
 
 # Standalone benchmark (the CLI's `stereo bench-nn` calls the same RunBenchNn).

@@ -58,6 +58,11 @@ void RecordOp(const char* op_name, const std::vector<Tensor>& inputs, Tensor* ou
   output->impl()->requires_grad = true;
 }
 
+BackwardFn RecordedBackward(const Tensor& output) {
+  if (!output.defined() || output.impl()->grad_fn == nullptr) return {};
+  return output.impl()->grad_fn->backward;
+}
+
 void Tensor::Backward() const {
   if (!defined()) throw InvalidArgument("Backward: undefined tensor");
   if (!requires_grad()) {

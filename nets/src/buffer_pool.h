@@ -10,23 +10,14 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "stereo/nn/tensor.h"
+
 namespace stereo::nn {
 
 void* PoolAllocate(size_t bytes);
 void PoolRelease(void* data, size_t bytes);
 
-// Byte counters of the pool (size-class bytes), for benchmarks and tests.
-struct PoolUsage {
-  int64_t live_bytes = 0;        // handed out, not yet released
-  int64_t cached_bytes = 0;      // held for reuse
-  int64_t peak_live_bytes = 0;   // max of live_bytes since the last ResetPoolPeaks
-  int64_t peak_total_bytes = 0;  // max of live_bytes + cached_bytes since the last ResetPoolPeaks
-};
-PoolUsage GetPoolUsage();
-// Restarts both peaks, and the live high-water mark of the footprint rule, at the current values.
-void ResetPoolPeaks();
-// true (default): the footprint rule above. false: cache every released buffer up to 1 GiB (the
-// earlier behaviour; kept so bench-nn --memory can show both).
-void SetPoolFootprintBound(bool on);
+// The pool's byte counters and the footprint switch (PoolUsage, GetPoolUsage, ResetPoolPeaks,
+// SetPoolFootprintBound) are public, in stereo/nn/tensor.h.
 
 }  // namespace stereo::nn

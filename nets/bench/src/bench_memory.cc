@@ -10,7 +10,6 @@
 #include <vector>
 
 #include "bench_internal.h"
-#include "buffer_pool.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/kernels.h"
 #include "stereo/nn/ops.h"

@@ -10,7 +10,6 @@
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/tensor.h"
-#include "tensor_impl.h"
 
 namespace stereo::nn::kernels::internal {
 namespace {
@@ -51,12 +50,12 @@ OpResult Run(const OpCase& c, int runs) {
   Tensor dy = Tensor::Rand(out_shape, -1.0, 1.0, &rng);
   {
     Tensor out = c.forward(leaves);
-    std::shared_ptr<Node> node = out.impl()->grad_fn;
+    const BackwardFn backward = RecordedBackward(out);
     out = Tensor();
     std::vector<Tensor> grads;
     r.bwd_ms = MedianMs(runs, [&] {
       grads.clear();
-      grads = node->backward(dy);
+      grads = backward(dy);
     }, &r.bwd_cpu_ms);
   }
   // Reads dy and the saved inputs, writes one gradient per input.

@@ -43,4 +43,9 @@ using BackwardFn = std::function<std::vector<Tensor>(const Tensor& grad_output)>
 void RecordOp(const char* op_name, const std::vector<Tensor>& inputs, Tensor* output,
               BackwardFn backward);
 
+// The backward rule RecordOp attached to `output`, or an empty function when none was recorded
+// (grad mode off, no input requiring grad, or a leaf). For benchmarks that time one op's rule on
+// its own; the rule keeps what it saved alive after `output` is gone.
+BackwardFn RecordedBackward(const Tensor& output);
+
 }  // namespace stereo::nn

@@ -148,4 +148,19 @@ BufferPoolStats GetBufferPoolStats();
 // Returns every cached buffer to the system.
 void ClearBufferPool();
 
+// Byte counters of the pool (size-class bytes), for benchmarks and tests.
+struct PoolUsage {
+  int64_t live_bytes = 0;        // handed out, not yet released
+  int64_t cached_bytes = 0;      // held for reuse
+  int64_t peak_live_bytes = 0;   // max of live_bytes since the last ResetPoolPeaks
+  int64_t peak_total_bytes = 0;  // max of live_bytes + cached_bytes since the last ResetPoolPeaks
+};
+PoolUsage GetPoolUsage();
+// Restarts both peaks, and the live high-water mark of the footprint rule, at the current values.
+void ResetPoolPeaks();
+// true (default): the pool holds no more than the live high-water mark (the footprint rule of
+// nets/src/buffer_pool.h). false: cache every released buffer up to 1 GiB (the
+// earlier behaviour; kept so bench-nn --memory can show both).
+void SetPoolFootprintBound(bool on);
+
 }  // namespace stereo::nn
