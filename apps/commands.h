@@ -10,6 +10,7 @@ int RunStages(int argc, char** argv);
 int RunPresets(int argc, char** argv);
 int RunViz(int argc, char** argv);
 int RunBench(int argc, char** argv);
+int RunBenchNn(int argc, char** argv);     // bench_nn_command.cc (built with nets/bench)
 int RunBenchModel(int argc, char** argv);  // bench-nn --model
 int RunComplexity(int argc, char** argv);
 int RunAblate(int argc, char** argv);

@@ -8,10 +8,6 @@
 #include "flags.h"
 #include "stereo/core/error.h"
 
-#ifdef STEREO_HAVE_NN_KERNELS
-#include "stereo/nn/bench.h"
-#endif
-
 namespace {
 
 constexpr const char* kUsage =
@@ -53,12 +49,12 @@ int Dispatch(const std::string& command, int argc, char** argv) {
 #endif
   }
   if (command == "bench-nn") {
+#ifdef STEREO_HAVE_NN_KERNELS
+    return RunBenchNn(argc, argv);
+#else
     for (int i = 1; i < argc; ++i) {
       if (std::string(argv[i]) == "--model") return RunBenchModel(argc, argv);
     }
-#ifdef STEREO_HAVE_NN_KERNELS
-    return stereo::nn::kernels::RunBenchNn(argc, argv);
-#else
     throw stereo::Error("bench-nn is not available: this build has no stereo::nn_kernels target");
 #endif
   }

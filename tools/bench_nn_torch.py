@@ -3,9 +3,9 @@
 
 Run with Debian's PyTorch and the OpenMP OpenBLAS:
   LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-openmp /usr/bin/python3 tools/bench_nn_torch.py \
-      [--quick] [--runs N] [--threads N] [--json] [--ours build/.../stereo_bench_nn]
+      [--quick] [--runs N] [--threads N] [--json] [--ours build/bin/stereo]
 
---ours BIN also runs our benchmark binary (same --quick/--runs/--threads, one op at a time,
+--ours BIN also runs our benchmark, `BIN bench-nn` (same --quick/--runs/--threads, one op at a time,
 interleaved with PyTorch's run of the same op) and prints, per op, our time / PyTorch time
 ratios (< 1 means we are faster) and both GFLOP/s, in one report.
 fwd_ms is the median forward time (fwd_cpu_ms: process CPU time, all threads); bwd_ms the median time of the input + weight (+ bias)
@@ -301,7 +301,7 @@ def op_table(quick, runs):
 
 
 def run_ours(binary, args, only=None):
-    cmd = [binary, "--json", "--runs", str(args.runs), "--threads", str(args.threads)]
+    cmd = [binary, "bench-nn", "--json", "--runs", str(args.runs), "--threads", str(args.threads)]
     if args.quick:
         cmd.append("--quick")
     if only:
@@ -315,7 +315,7 @@ def main():
     parser.add_argument("--runs", type=int, default=3, help="timed runs per pass (median)")
     parser.add_argument("--threads", type=int, default=2, help="torch.set_num_threads")
     parser.add_argument("--json", action="store_true", help="print JSON only")
-    parser.add_argument("--ours", metavar="BIN", help="also run our stereo_bench_nn and print ratios")
+    parser.add_argument("--ours", metavar="BIN", help="our stereo CLI: also run `stereo bench-nn` and print ratios")
     parser.add_argument("--only", metavar="OP", help="run only the op of this name")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)

@@ -11,7 +11,4 @@ stereo_add_library(NAME stereo_nn_bench ALIAS nn_bench
 # Only public headers of stereo::nn: the op benchmarks reach a recorded op's backward rule through
 # RecordedBackward (autograd.h) and the pool's peak counters through tensor.h.
 target_compile_options(stereo_nn_bench PRIVATE -O3)
-
-# Standalone benchmark (the CLI's `stereo bench-nn` calls the same RunBenchNn).
-add_executable(stereo_bench_nn src/main.cc)
-target_link_libraries(stereo_bench_nn PRIVATE stereo_nn_bench)
+# The command line is the CLI's: `stereo bench-nn` (apps/bench_nn_command.cc).

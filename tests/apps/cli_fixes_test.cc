@@ -102,6 +102,31 @@ TEST(CliFixes, RepeatedFlagsAreRefused) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
 
+// bench-nn reads its flags with the shared parser: unknown, repeated and malformed flags are
+// command-line mistakes (exit 2) like everywhere else, and --help lists every flag with its default.
+TEST(CliFixes, BenchNnUsesTheSharedFlagParser) {
+  TempDir dir;
+  RunResult r = RunStereo("bench-nn --help", dir.path());
+  if (Has(r.output, "bench-nn is not available")) GTEST_SKIP() << "no stereo::nn_bench in this build";
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  for (const char* flag : {"--json", "--quick", "--memory", "--runs", "--threads", "--only"}) {
+    EXPECT_TRUE(Has(r.out, flag)) << flag << "\n" << r.out;
+  }
+  EXPECT_TRUE(Has(r.out, "(default: 3)")) << r.out;
+  EXPECT_TRUE(Has(r.out, "backward rule alone")) << r.out;
+  for (const char* bad : {"bench-nn --bogus", "bench-nn --runs 0", "bench-nn --threads x",
+                          "bench-nn --runs 1 --runs 2", "bench-nn --only a --only b"}) {
+    r = RunStereo(bad, dir.path());
+    EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.output;
+    EXPECT_TRUE(Has(r.err, "error: ")) << bad << ": " << r.err;
+  }
+  r = RunStereo("bench-nn --runs 1 --runs 2", dir.path());
+  EXPECT_TRUE(Has(r.err, "--runs given twice")) << r.err;
+  r = RunStereo("bench-nn --quick --runs 1 --threads 1 --only no_such_op", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(Has(r.err, "--only 'no_such_op' names no op")) << r.err;
+}
+
 TEST(CliFixes, OutputsMayNotOverwriteInputsOrEachOther) {
   TempDir dir;
   WritePair(dir.path(), 5);

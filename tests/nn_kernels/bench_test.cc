@@ -1,32 +1,48 @@
-// bench-nn smoke test: argument handling and the JSON report of a --quick run.
+// bench-nn smoke test: option checks and the JSON report of a quick run. The command line
+// (`stereo bench-nn`, the CLI's flag parser) is tested in tests/apps/cli_fixes_test.cc.
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "stereo/core/error.h"
 #include "stereo/nn/bench.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {
 namespace {
 
-int RunBench(std::vector<std::string> args) {
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  return RunBenchNn(int(argv.size()), argv.data());
+BenchNnOptions Quick(int threads) {
+  BenchNnOptions options;
+  options.quick = options.json = true;
+  options.runs = 1;
+  options.threads = threads;
+  return options;
 }
 
-TEST(BenchNn, RejectsUnknownArgumentsAndBadCounts) {
-  EXPECT_EQ(RunBench({"bench-nn", "--bogus"}), 2);
-  EXPECT_EQ(RunBench({"bench-nn", "--runs", "0"}), 2);
-  EXPECT_EQ(RunBench({"bench-nn", "--threads", "x"}), 2);
+TEST(BenchNn, RejectsBadCountsAndUnknownOps) {
+  std::string error;
+  EXPECT_TRUE(BenchNnOptions{}.IsValid(&error));
+  BenchNnOptions bad;
+  bad.runs = 0;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("runs"), std::string::npos) << error;
+  bad = {};
+  bad.threads = 1001;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("threads"), std::string::npos) << error;
+  EXPECT_THROW(RunBenchNn(bad), InvalidArgument);
+  BenchNnOptions unknown = Quick(1);
+  unknown.only = "no_such_op";
+  ::testing::internal::CaptureStdout();
+  EXPECT_THROW(RunBenchNn(unknown), InvalidArgument);
+  ::testing::internal::GetCapturedStdout();
 }
 
 TEST(BenchNn, QuickJsonListsEveryOpWithPositiveFigures) {
   ::testing::internal::CaptureStdout();
-  const int rc = RunBench({"bench-nn", "--quick", "--json", "--runs", "1", "--threads", "1"});
+  RunBenchNn(Quick(1));
   const std::string out = ::testing::internal::GetCapturedStdout();
-  ASSERT_EQ(rc, 0);
   EXPECT_NE(out.find("\"peak_gflops\": "), std::string::npos) << out;
   // Every convolution is listed with a positive forward rate (other ops report gflops 0).
   for (const char* name : {"conv3d_3x3x3_64to32", "conv3d_3x3x3_32to32", "conv3d_3x3x3_32to64_s2",
@@ -45,10 +61,12 @@ TEST(BenchNn, QuickJsonListsEveryOpWithPositiveFigures) {
 // The memory probe's workspace figure is the kernels' own for the chain's largest conv (64 -> 32
 // channels on the quick 12x16x32 volume), not an estimate.
 TEST(BenchNn, MemoryProbeReportsTheLargestConvsWorkspace) {
+  BenchNnOptions options = Quick(1);
+  options.only = "memory";
+  options.runs = 3;
   ::testing::internal::CaptureStdout();
-  const int rc = RunBench({"bench-nn", "--only", "memory", "--quick", "--json", "--threads", "1"});
+  RunBenchNn(options);
   const std::string out = ::testing::internal::GetCapturedStdout();
-  ASSERT_EQ(rc, 0);
   const size_t at = out.find("\"workspace_mib\": ");
   ASSERT_NE(at, std::string::npos) << out;
   Conv3dShape conv;

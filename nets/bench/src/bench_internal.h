@@ -1,20 +1,15 @@
-// Shared pieces of bench-nn: options, one result row, the timing rule.
+// Shared pieces of bench-nn: one result row, the timing rule.
 #pragma once
 
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "stereo/nn/bench.h"
+
 namespace stereo::nn::kernels::internal {
 
-struct BenchOptions {
-  bool json = false;    // machine-readable output
-  bool quick = false;   // shapes divided by 4 per spatial dim
-  bool memory = false;  // also run the NoGrad peak-memory probe
-  int runs = 3;         // timed runs per pass, >= 1
-  int threads = 2;      // worker threads, >= 1
-  std::string only;     // run only the op of this name; empty = all
-};
+using BenchOptions = BenchNnOptions;
 
 struct OpResult {
   std::string name, shape;

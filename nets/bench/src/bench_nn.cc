@@ -10,10 +10,12 @@
 #include <functional>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "bench_internal.h"
 #include "fma_peak.h"
+#include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
 #include "stereo/nn/kernels.h"
 
@@ -174,55 +176,36 @@ std::vector<OpResult> RunAll(const BenchOptions& options) {
   return results;
 }
 
-bool ParseInt(const char* text, int* value) {
-  char* end = nullptr;
-  const long v = std::strtol(text, &end, 10);
-  if (end == text || *end != '\0' || v < 1 || v > 1000) return false;
-  *value = int(v);
+}  // namespace
+
+bool BenchNnOptions::IsValid(std::string* error) const {
+  for (const auto& [name, value] : {std::pair<const char*, int>{"runs", runs}, {"threads", threads}}) {
+    if (value < 1 || value > 1000) {
+      *error = std::string(name) + " must be in 1..1000, got " + std::to_string(value);
+      return false;
+    }
+  }
   return true;
 }
 
-}  // namespace
+const char* BenchNnDescription() {
+  return "Times forward and backward of every op on LaC-GwcNet's shapes at 256x512 input.\n"
+         "  convolutions: gflops / peak_fraction of the forward pass against an FMA loop measured in the\n"
+         "    same run; bwd_ms = backward-data + backward-weight.\n"
+         "  other ops (lsp_*, *_volume, trilinear_*, softmax_*, log_softmax_*, sum_*, grid_sample_*,\n"
+         "    add/mul/relu on a 3-D activation): gflops = peak_fraction = 0; fwd_gbps / bwd_gbps = the minimal bytes the\n"
+         "    pass must move (inputs read once + outputs written once) per second. bwd_ms times the op's\n"
+         "    backward rule alone (output gradient -> input gradients).\n"
+         "  --memory  also run a NoGrad LaC-sized inference chain and report the buffer pool's peak\n"
+         "    (live + cached) and the process's peak-RSS growth next to the largest live activations\n"
+         "    + the scratch the kernels allocate for the chain's largest conv (Conv3dWorkspaceBytes).\n"
+         "  --only OP runs one op (or 'memory' for the probe alone); --quick uses shapes / 4 per dim.\n"
+         "  --model SPEC times a whole network instead (see `stereo bench-nn --model --help`).";
+}
 
-int RunBenchNn(int argc, char** argv) {
-  BenchOptions options;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "--json") {
-      options.json = true;
-    } else if (arg == "--quick") {
-      options.quick = true;
-    } else if (arg == "--memory") {
-      options.memory = true;
-    } else if ((arg == "--runs" || arg == "--threads") && i + 1 < argc) {
-      int* target = arg == "--runs" ? &options.runs : &options.threads;
-      if (!ParseInt(argv[++i], target)) {
-        std::fprintf(stderr, "bench-nn: %s '%s' is not an integer in 1..1000\n", arg.c_str(), argv[i]);
-        return 2;
-      }
-    } else if (arg == "--only" && i + 1 < argc) {
-      options.only = argv[++i];
-    } else if (arg == "--help" || arg == "-h") {
-      std::printf(
-          "usage: bench-nn [--json] [--quick] [--memory] [--runs N] [--threads N] [--only OP]\n"
-          "Times forward and backward of every op on LaC-GwcNet's shapes at 256x512 input.\n"
-          "  convolutions: gflops / peak_fraction of the forward pass against an FMA loop measured in the\n"
-          "    same run; bwd_ms = backward-data + backward-weight.\n"
-          "  other ops (lsp_*, *_volume, trilinear_*, softmax_*, log_softmax_*, sum_*, grid_sample_*,\n"
-          "    add/mul/relu on a 3-D activation): gflops = peak_fraction = 0; fwd_gbps / bwd_gbps = the minimal bytes the\n"
-          "    pass must move (inputs read once + outputs written once) per second. bwd_ms times the op's\n"
-          "    backward rule alone (output gradient -> input gradients).\n"
-          "  --memory  also run a NoGrad LaC-sized inference chain and report the buffer pool's peak\n"
-          "    (live + cached) and the process's peak-RSS growth next to the largest live activations\n"
-          "    + the scratch the kernels allocate for the chain's largest conv (Conv3dWorkspaceBytes).\n"
-          "  --only OP runs one op (or 'memory' for the probe alone); --quick uses shapes / 4 per dim.\n");
-      return 0;
-    } else {
-      std::fprintf(stderr, "bench-nn: unknown argument '%s' (expected --json, --quick, --memory, --runs N, --threads N, --only OP)\n",
-                   arg.c_str());
-      return 2;
-    }
-  }
+void RunBenchNn(const BenchNnOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InvalidArgument("bench-nn: " + error);
   const int previous_threads = NumThreads();
   SetNumThreads(options.threads);
   double peak_per_cpu_second = 0.0;
@@ -234,10 +217,7 @@ int RunBenchNn(int argc, char** argv) {
   if (!memory_only) results = RunAll(options);
   if (options.memory || memory_only) memory = internal::RunMemoryProbe(options);
   SetNumThreads(previous_threads);
-  if (results.empty() && !memory_only) {
-    std::fprintf(stderr, "bench-nn: --only '%s' names no op\n", options.only.c_str());
-    return 2;
-  }
+  if (results.empty() && !memory_only) throw InvalidArgument("bench-nn: --only '" + options.only + "' names no op");
   for (OpResult& r : results) {
     r.peak_fraction = peak > 0 ? r.gflops / peak : 0.0;
     // Same ratio in CPU-time terms: flops per CPU-second of the op over those of the FMA loop.
@@ -290,7 +270,6 @@ int RunBenchNn(int argc, char** argv) {
     }
   }
   std::fflush(stdout);
-  return 0;
 }
 
 }  // namespace stereo::nn::kernels
