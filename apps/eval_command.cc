@@ -1,4 +1,4 @@
-// stereo eval: pipelines x scenes -> metric tables; shards, merging and resume (apps/eval/).
+// stereo eval: pipelines x scenes -> metric tables; shards, merging and resume (the engine: stereo::eval, datasets/eval/).
 #include <chrono>
 #include <cstdio>
 #include <iostream>
