@@ -178,6 +178,7 @@ TEST(CensusCosts, OneAndTwoThreadsAreBitIdentical) {
 TEST(CensusCosts, RejectsBadWindowsAndSmallImages) {
   StageRegistry registry;
   RegisterCensusStages(&registry);
+  costs::RegisterCostStages(&registry);  // adcensus
   for (const char* name : {"census", "cs_census", "adcensus"}) {
     for (const OptionList& bad : std::vector<OptionList>{
              {{"w", "8"}}, {{"h", "4"}}, {{"w", "11"}}, {{"h", "0"}}, {{"w", "1"}, {"h", "1"}}, {{"w", "-3"}}}) {
