@@ -15,7 +15,7 @@ int RunBenchNn(int argc, char** argv) {
     if (std::string(argv[i]) == "--model") return RunBenchModel(argc, argv);
   }
   nn::kernels::BenchNnOptions options;
-  FlagParser flags("bench-nn", "stereo bench-nn [--json] [--quick] [--memory] [--runs N] [--threads N] [--only OP]",
+  FlagParser flags("bench-nn", "[--json] [--quick] [--memory] [--runs N] [--threads N] [--only OP]",
                    nn::kernels::BenchNnDescription());
   flags.Bool("--json", &options.json, "print a JSON report instead of a table");
   flags.Bool("--quick", &options.quick, "smaller shapes (/ 4 per spatial dim), for a smoke run of a few seconds");

@@ -112,6 +112,7 @@ TEST(CliFixes, BenchNnUsesTheSharedFlagParser) {
   for (const char* flag : {"--json", "--quick", "--memory", "--runs", "--threads", "--only"}) {
     EXPECT_TRUE(Has(r.out, flag)) << flag << "\n" << r.out;
   }
+  EXPECT_TRUE(Has(r.out, "usage: stereo bench-nn [--json] [--quick]")) << r.out;
   EXPECT_TRUE(Has(r.out, "(default: 3)")) << r.out;
   EXPECT_TRUE(Has(r.out, "backward rule alone")) << r.out;
   for (const char* bad : {"bench-nn --bogus", "bench-nn --runs 0", "bench-nn --threads x",
