@@ -45,8 +45,9 @@ struct NoVector {};
 #if defined(__AVX2__) && defined(__FMA__)
 struct ReluVector {
   __m256 operator()(__m256 x) const { return _mm256_max_ps(x, _mm256_setzero_ps()); }
-  __m256 operator()(__m256 g, __m256 x, __m256) const {
-    return _mm256_and_ps(_mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_GT_OQ), g);
+  // Backward from the output: y > 0 exactly where x > 0 (NaN inputs give y = 0 and no gradient).
+  __m256 operator()(__m256 g, __m256, __m256 y) const {
+    return _mm256_and_ps(_mm256_cmp_ps(y, _mm256_setzero_ps(), _CMP_GT_OQ), g);
   }
 };
 struct LeakyReluVector {

@@ -149,7 +149,8 @@ Tensor BatchNorm::Forward(const Tensor& x) {
                           (x.defined() ? ShapeString(x.shape()) : std::string("undefined")));
   }
   const bool use_batch_stats = training() || !options_.track_running_stats;
-  if (training() && options_.track_running_stats) num_batches_tracked_.data<int64_t>()[0] += 1;
+  // A Recompute replay runs this forward a second time for the same batch: count it once.
+  if (training() && options_.track_running_stats && !InRecompute()) num_batches_tracked_.data<int64_t>()[0] += 1;
   // Eval without tracked statistics normalises with the batch statistics, as PyTorch does.
   return nn::BatchNorm(x, weight_, bias_, running_mean_, running_var_, use_batch_stats, options_.momentum,
                        options_.eps);

@@ -174,12 +174,19 @@ Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
   return out;
 }
 
+// What a unary op's backward rule reads besides the incoming gradient. The tape keeps only that
+// tensor alive until the backward sweep reaches the op: saving both x and y would hold one more
+// activation per ReLU for a whole training step (a BatchNorm output per conv-BN-ReLU layer).
+enum class Saves { kNothing, kInput, kOutput };
+
 // y = f(x); the backward rule is gx = df(g, x, y) elementwise. f and df are generic lambdas
 // evaluated in the tensor's own type and written as selects, so the float32 loops vectorise.
 // `vec`, when not NoVector, computes the same on 8 floats (vec(x) forward, vec(g, x, y)
 // backward); float32 then always runs it, and large outputs are written with streaming stores.
+// df must read only what `saves` names: the argument it does not save is another tensor of the
+// same size (so every load stays in bounds), not x or y.
 template <typename F, typename DF, typename V = NoVector>
-Tensor Unary(const Tensor& a, const char* name, F f, DF df, V vec = {}) {
+Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, V vec = {}) {
   detail::CheckFloatTensor(a, name, "input");
   Tensor out = Tensor::Empty(a.shape(), a.dtype());
   const int n = detail::ToInt(a.numel(), name);
@@ -205,15 +212,15 @@ Tensor Unary(const Tensor& a, const char* name, F f, DF df, V vec = {}) {
     });
   });
   if (!AnyRequiresGrad({a})) return out;
-  const Tensor x_saved = a.Detach();
-  const Tensor y_saved = out.Detach();
+  const Tensor saved = saves == Saves::kInput ? a.Detach() : saves == Saves::kOutput ? out.Detach() : Tensor();
   RecordOp(name, {a}, &out, [=](const Tensor& g) {
     Tensor gx = Tensor::Empty(g.shape(), g.dtype());
     DispatchFloat(g.dtype(), name, [&](auto zero) {
       using T = decltype(zero);
       const T* pg = g.data<T>();
-      const T* x = x_saved.data<T>();
-      const T* y = y_saved.data<T>();
+      const T* kept = saved.defined() ? saved.data<T>() : pg;
+      const T* x = kept;  // the real x only when saves == kInput
+      const T* y = kept;  // the real y only when saves == kOutput
       T* o = gx.data<T>();
 #if defined(__AVX2__) && defined(__FMA__)
       if constexpr (kVector && std::is_same_v<T, float>) {
@@ -251,27 +258,27 @@ Tensor Div(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kDi
 
 // The lambdas below run in T = float or double, the tensor's own type.
 Tensor AddScalar(const Tensor& a, double s) {
-  return Unary(a, "AddScalar", [s](auto x) { using T = decltype(x); return x + static_cast<T>(s); },
+  return Unary(a, "AddScalar", Saves::kNothing, [s](auto x) { using T = decltype(x); return x + static_cast<T>(s); },
                [](auto g, auto, auto) { return g; }, detail::AddVec(s));
 }
 Tensor MulScalar(const Tensor& a, double s) {
-  return Unary(a, "MulScalar", [s](auto x) { using T = decltype(x); return x * static_cast<T>(s); },
+  return Unary(a, "MulScalar", Saves::kNothing, [s](auto x) { using T = decltype(x); return x * static_cast<T>(s); },
                [s](auto g, auto, auto) { using T = decltype(g); return g * static_cast<T>(s); }, detail::MulVec(s));
 }
 Tensor Neg(const Tensor& a) {
-  return Unary(a, "Neg", [](auto x) { return -x; }, [](auto g, auto, auto) { return -g; });
+  return Unary(a, "Neg", Saves::kNothing, [](auto x) { return -x; }, [](auto g, auto, auto) { return -g; });
 }
 Tensor Relu(const Tensor& a) {
-  return Unary(a, "Relu", [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
-               [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : T(0); }, detail::ReluVector{});
+  return Unary(a, "Relu", Saves::kOutput, [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
+               [](auto g, auto, auto y) { using T = decltype(y); return y > T(0) ? g : T(0); }, detail::ReluVector{});
 }
 Tensor LeakyRelu(const Tensor& a, double slope) {
-  return Unary(a, "LeakyRelu", [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },
+  return Unary(a, "LeakyRelu", Saves::kInput, [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },
                [slope](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : static_cast<T>(slope) * g; },
                detail::LeakyVec(slope));
 }
 Tensor Sigmoid(const Tensor& a) {
-  return Unary(a, "Sigmoid",
+  return Unary(a, "Sigmoid", Saves::kOutput,
                [](auto x) {
                  using T = decltype(x);
                  if constexpr (std::is_same_v<T, float>) {  // as SigmoidVector
@@ -286,21 +293,26 @@ Tensor Sigmoid(const Tensor& a) {
                [](auto g, auto, auto y) { using T = decltype(y); return g * (y * (T(1) - y)); }, detail::SigmoidVector{});
 }
 Tensor Exp(const Tensor& a) {
-  return Unary(a, "Exp", [](auto x) { return std::exp(x); }, [](auto g, auto, auto y) { return g * y; });
+  return Unary(a, "Exp", Saves::kOutput, [](auto x) { return std::exp(x); }, [](auto g, auto, auto y) { return g * y; });
 }
 Tensor Log(const Tensor& a) {
-  return Unary(a, "Log", [](auto x) { return std::log(x); }, [](auto g, auto x, auto) { return g / x; });
+  return Unary(a, "Log", Saves::kInput, [](auto x) { return std::log(x); }, [](auto g, auto x, auto) { return g / x; });
+}
+Tensor LogShifted(const Tensor& a, double shift) {
+  return Unary(a, "LogShifted", Saves::kInput,
+               [shift](auto x) { using T = decltype(x); return std::log(x + static_cast<T>(shift)); },
+               [shift](auto g, auto x, auto) { using T = decltype(x); return g / (x + static_cast<T>(shift)); });
 }
 Tensor Abs(const Tensor& a) {
-  return Unary(a, "Abs", [](auto x) { return std::fabs(x); },
+  return Unary(a, "Abs", Saves::kInput, [](auto x) { return std::fabs(x); },
                [](auto g, auto x, auto) { using T = decltype(x); return x > T(0) ? g : (x < T(0) ? -g : T(0)); });
 }
 Tensor Square(const Tensor& a) {
-  return Unary(a, "Square", [](auto x) { return x * x; },
+  return Unary(a, "Square", Saves::kInput, [](auto x) { return x * x; },
                [](auto g, auto x, auto) { using T = decltype(x); return g * (T(2) * x); });
 }
 Tensor Sqrt(const Tensor& a) {
-  return Unary(a, "Sqrt", [](auto x) { return std::sqrt(x); },
+  return Unary(a, "Sqrt", Saves::kOutput, [](auto x) { return std::sqrt(x); },
                [](auto g, auto, auto y) { using T = decltype(y); return g * (T(0.5) / y); });
 }
 

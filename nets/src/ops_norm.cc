@@ -4,6 +4,7 @@
 
 #include "batchnorm_kernels.h"
 #include "op_util.h"
+#include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "streaming_store.h"
 
@@ -57,6 +58,8 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
     using T = decltype(zero);
     const T* px = x.data<T>();
     T* py = y.data<T>();
+    // Read on this thread: the flag is thread-local and the channel loop runs on workers.
+    const bool update_running = !InRecompute();  // a replay must not count the batch twice
     ParallelFor(0, static_cast<int>(channels), 1, [&](int b, int e) {
       for (int c = b; c < e; ++c) {
         if (training) {
@@ -64,7 +67,7 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
           detail::ChannelMoments(px + c * s.inner, layout, &m, &var);
           mean[c] = m;
           invstd[c] = 1.0 / std::sqrt(var + eps);
-          if (running_mean.defined()) {
+          if (running_mean.defined() && update_running) {
             const double rm = running_mean.Get(c), rv = running_var.Get(c);
             const double unbiased = var * static_cast<double>(count) / static_cast<double>(count - 1);
             const double new_rm = (1.0 - momentum) * rm + momentum * m;

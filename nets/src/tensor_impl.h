@@ -41,10 +41,22 @@ struct TensorImpl {
   std::shared_ptr<Node> grad_fn;     // set for recorded op outputs
 };
 
+// One input of a recorded op as the backward sweep needs it: where its gradient goes (the node of
+// the op that produced it, or a leaf that accumulates .grad) and its shape and dtype for checks.
+// An edge holds no reference to an intermediate tensor's data: an activation stays alive between
+// forward and backward only if a backward rule saved it (or the caller still holds it).
+struct Edge {
+  std::shared_ptr<Node> producer;    // set for the output of a recorded op
+  std::shared_ptr<TensorImpl> leaf;  // set for a leaf that requires grad
+  Shape shape;
+  DType dtype = DType::kF32;
+  bool needs_grad() const { return producer != nullptr || leaf != nullptr; }
+};
+
 // One recorded op: its inputs (the edges of the tape) and the backward rule.
 struct Node {
   const char* op_name = "";
-  std::vector<std::shared_ptr<TensorImpl>> inputs;  // entries may be null (undefined input)
+  std::vector<Edge> inputs;  // an edge that needs no gradient: undefined input or no grad required
   std::function<std::vector<Tensor>(const Tensor&)> backward;
   bool consumed = false;
 };

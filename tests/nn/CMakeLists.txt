@@ -5,8 +5,9 @@ foreach(t tensor_test grad_check_test ops_grad_test ops_forward_test safetensors
   endif()
 endforeach()
 
-# Fast paths of the memory-bound ops and the buffer pool's footprint rule (reach into nets/src).
-foreach(t ops_fast_test ops_fast_elementwise_test buffer_pool_test)
+# Fast paths of the memory-bound ops, the buffer pool's footprint rule and what the tape keeps
+# alive (reach into nets/src).
+foreach(t ops_fast_test ops_fast_elementwise_test buffer_pool_test tape_memory_test)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cc)
     stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
     target_include_directories(nn_${t} PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)

@@ -81,6 +81,7 @@ std::vector<OpCase> Cases() {
       {"leaky_relu", {{{3, 5, 7}}}, [](const V& v) { return LeakyRelu(v[0], 0.2); }},
       {"sigmoid", {{{3, 5, 7}, -4, 4}}, [](const V& v) { return Sigmoid(v[0]); }},
       {"exp_log", {{{3, 5}, 0.5, 2}}, [](const V& v) { return Log(Exp(v[0])); }},
+      {"log_shifted", {{{3, 5}, 0.0, 1.0}}, [](const V& v) { return LogShifted(v[0], 1e-2); }},
       {"sum_dim", {{{3, 5, 7}}}, [](const V& v) { return Sum(v[0], 1); }},
       {"mean_dim", {{{3, 5, 7}}}, [](const V& v) { return Mean(v[0], 2, true); }},
       {"softmax", {{{2, 7, 3, 5}, -3, 3}}, [](const V& v) { return Softmax(v[0], 1); }},

@@ -52,7 +52,7 @@ LacLoss ComputeLacLoss(const LacGwcNetOutput& out, const Tensor& gt, const LacGw
     return loss;
   }
   auto ce = [&](const Tensor& prob) {
-    return LaplacianCrossEntropy(Log(AddScalar(prob, 1e-8)), gt, mask, options.laplace_scale);
+    return LaplacianCrossEntropy(LogShifted(prob, 1e-8), gt, mask, options.laplace_scale);
   };
   for (int k = 0; k < 3; ++k) {
     loss.cross_entropy.push_back(ce(out.probabilities[k]));

@@ -43,4 +43,18 @@ using BackwardFn = std::function<std::vector<Tensor>(const Tensor& grad_output)>
 void RecordOp(const char* op_name, const std::vector<Tensor>& inputs, Tensor* output,
               BackwardFn backward);
 
+// Gradient checkpointing. Runs `segment(inputs)` without recording its internals and records one
+// node that keeps only `inputs`; when the backward sweep reaches it, the segment runs again with
+// the tape on and is back-propagated, so its activations are alive only during its own backward
+// (a second forward of the segment is the price). Gradients, values and BatchNorm running
+// statistics are bit-identical to running the segment directly: the segment must be
+// deterministic, and InRecompute() tells ops that the replay must not update state. Parameters
+// the segment uses receive their gradients during the replay. Without grad mode it just runs.
+using Segment = std::function<Tensor(const std::vector<Tensor>& inputs)>;
+Tensor Recompute(const char* name, const Segment& segment, const std::vector<Tensor>& inputs);
+
+// True while a Recompute replay runs on this thread (BatchNorm then leaves its running
+// statistics alone: the first run already updated them).
+bool InRecompute();
+
 }  // namespace stereo::nn

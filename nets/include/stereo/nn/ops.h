@@ -36,6 +36,9 @@ Tensor LeakyRelu(const Tensor& a, double negative_slope = 0.01);
 Tensor Sigmoid(const Tensor& a);
 Tensor Exp(const Tensor& a);
 Tensor Log(const Tensor& a);    // natural log; no clamping
+// log(a + shift), the same bits as Log(AddScalar(a, shift)), but the tape keeps only `a` (often
+// already kept by the op that made it, e.g. a softmax) instead of a second tensor a + shift.
+Tensor LogShifted(const Tensor& a, double shift);
 Tensor Abs(const Tensor& a);
 Tensor Square(const Tensor& a);
 Tensor Sqrt(const Tensor& a);

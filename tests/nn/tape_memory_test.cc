@@ -1,0 +1,57 @@
+// What the autograd tape keeps alive between forward and backward: each op holds only the
+// tensors its backward rule reads. A training step's peak is the sum of those, so one extra
+// tensor per conv-BN-ReLU layer or per loss head is a large share of it.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "buffer_pool.h"
+#include "stereo/nn/ops.h"
+#include "stereo/nn/tensor.h"
+
+namespace stereo::nn {
+namespace {
+
+constexpr int64_t kElements = int64_t{1} << 20;  // 4 MiB of float32
+constexpr double kTensorBytes = 4.0 * kElements;
+
+// Live pool bytes beyond `base`, in tensors of kElements floats.
+double LiveTensors(int64_t base) { return static_cast<double>(GetPoolUsage().live_bytes - base) / kTensorBytes; }
+
+Tensor Leaf() {
+  Tensor leaf = Tensor::Full({kElements}, 0.25f);
+  leaf.set_requires_grad(true);
+  return leaf;
+}
+
+TEST(TapeMemory, ReluKeepsItsOutputOnly) {
+  Tensor leaf = Leaf();
+  const int64_t base = GetPoolUsage().live_bytes;
+  Tensor y;
+  {
+    Tensor pre = MulScalar(leaf, -2.0);  // saves nothing
+    y = Relu(AddScalar(pre, 1.0));       // saves y; its input dies with this scope
+  }
+  EXPECT_NEAR(LiveTensors(base), 1.0, 0.01);  // y only
+  Sum(y).Backward();
+  EXPECT_FLOAT_EQ(leaf.grad().data<float>()[0], -2.0f);  // 1 - 2 * 0.25 > 0: the ReLU passes
+}
+
+TEST(TapeMemory, LogShiftedKeepsOnlyItsInputAndMatchesLogOfAddScalar) {
+  Tensor a = Leaf(), b = Leaf();
+  const int64_t base = GetPoolUsage().live_bytes;
+  Tensor fused = Sum(LogShifted(Sigmoid(a), 1e-8));
+  // Sigmoid's output (kept by Sigmoid and LogShifted alike) is all that stays: the log itself
+  // is not needed by Sum's backward.
+  EXPECT_NEAR(LiveTensors(base), 1.0, 0.01);
+  const int64_t between = GetPoolUsage().live_bytes;
+  Tensor staged = Sum(Log(AddScalar(Sigmoid(b), 1e-8)));
+  EXPECT_NEAR(LiveTensors(between), 2.0, 0.01);  // the sigmoid and its shifted copy
+  EXPECT_EQ(fused.item(), staged.item());
+  fused.Backward();
+  staged.Backward();
+  EXPECT_EQ(std::memcmp(a.grad().raw(), b.grad().raw(), a.grad().nbytes()), 0);
+}
+
+}  // namespace
+}  // namespace stereo::nn
