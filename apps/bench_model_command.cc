@@ -40,6 +40,8 @@ int RunBenchModel(int argc, char** argv) {
   flags.Int("", "--runs", &runs, "timed runs after one warm-up run, 1..100 (default 3)");
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (default 2)");
   flags.Bool("--train", &train, "time a training iteration instead of inference");
+  bool no_recompute = false;
+  flags.Bool("--no-recompute", &no_recompute, "--train: keep every activation instead of recomputing segments");
   flags.Bool("--json", &json, "print one JSON object (median_ms, peak_rss_mb, ...)");
   if (!flags.Parse(argc, argv)) return 0;
   if (runs < 1 || runs > 100) throw UsageError("--runs: expected 1..100, got " + std::to_string(runs));
@@ -60,8 +62,9 @@ int RunBenchModel(int argc, char** argv) {
     adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{net.Parameters()}}, nn::AdamOptions{});
   } else {
     net.Eval();
-    net.set_keep_volumes(false);
   }
+  net.set_keep_volumes(false);  // as the stage and the trainer run it
+  net.set_recompute(!no_recompute);
   std::vector<double> times;
   for (int run = 0; run <= runs; ++run) {
     const auto start = std::chrono::steady_clock::now();
@@ -83,13 +86,15 @@ int RunBenchModel(int argc, char** argv) {
   const double params = static_cast<double>(net.NumParameters());
   if (json) {
     std::printf("{\"model\": \"%s\", \"width\": %d, \"height\": %d, \"mode\": \"%s\", \"threads\": %d, \"runs\": %d, "
-                "\"median_ms\": %.1f, \"min_ms\": %.1f, \"peak_rss_mb\": %.1f, \"parameters\": %.0f}\n",
+                "\"median_ms\": %.1f, \"min_ms\": %.1f, \"peak_rss_mb\": %.1f, \"parameters\": %.0f, \"recompute\": %s}\n",
                 model.c_str(), width, height, train ? "train" : "inference", NumThreads(), runs, median,
-                *std::min_element(times.begin(), times.end()), peak_mb, params);
+                *std::min_element(times.begin(), times.end()), peak_mb, params, train && !no_recompute ? "true" : "false");
   } else {
     std::printf("model     %s (%.0f parameters)\n", model.c_str(), params);
     std::printf("input     %dx%d, %s, %d thread(s), %d run(s) after a warm-up\n", width, height,
-                train ? "training iteration" : "inference", NumThreads(), runs);
+                train ? (no_recompute ? "training iteration (every activation kept)" : "training iteration (segments recomputed)")
+                      : "inference",
+                NumThreads(), runs);
     std::printf("median    %.1f ms (min %.1f)\n", median, *std::min_element(times.begin(), times.end()));
     std::printf("peak RSS  %.1f MiB\n", peak_mb);
   }

@@ -126,15 +126,26 @@ LacGwcNet::LacGwcNet(const LacGwcNetOptions& options, Rng* rng) : options_(optio
   InitializeLikePsmNet(this, rng);
 }
 
+Tensor LacGwcNet::Segment(const char* name, const Tensor& input, const std::function<Tensor(const Tensor&)>& f) const {
+  if (!recompute_ || !training() || !GradEnabled()) return f(input);
+  return Recompute(name, [f](const std::vector<Tensor>& v) { return f(v[0]); }, {input});
+}
+
 Tensor LacGwcNet::Head(int k, const Tensor& aggregated, int64_t h, int64_t w, LacGwcNetOutput* out) {
-  Tensor low = classif_[k]->Forward(aggregated);  // N x 1 x D/4 x H/4 x W/4
+  Module* classif = classif_[k].get();
+  Tensor low = Segment("classif", aggregated, [classif](const Tensor& x) { return classif->Forward(x); });
+  // low: N x 1 x D/4 x H/4 x W/4
   const int64_t n = low.size(0), d = options_.max_disparity;
   if (k == 2 && keep_intermediates_) out->head3_low = low.Reshape({n, low.size(2), low.size(3), low.size(4)});
   Tensor logits = InterpolateTrilinear(low, d, h, w, true).Reshape({n, d, h, w});
   low = Tensor();
   Tensor prob = Softmax(logits, 1);
   Tensor disparity = DisparityRegression(prob, options_.window());
-  out->logits.push_back(logits);
+  // A training forward without kept volumes drops the logits of heads 1 and 2 here (only CSR
+  // reads logits, those of head 3): the loss reads the probabilities, and each dropped volume is
+  // a full-resolution D x H x W tensor less at the peak.
+  const bool logits_needed = keep_volumes_ || k == 2 || !training();
+  out->logits.push_back(logits_needed ? logits : Tensor());
   out->probabilities.push_back(prob);
   out->disparities.push_back(disparity);
   return disparity;
@@ -159,8 +170,16 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
   Tensor cost0;
   {
     MacCounter macs;
-    FeatureOutput fl = features_->Extract(left);
-    FeatureOutput fr = features_->Extract(right);
+    FeatureOutput fl, fr;
+    if (keep_intermediates_) {
+      fl = features_->Extract(left);
+      fr = features_->Extract(right);
+    } else {
+      FeatureExtraction* features = features_.get();
+      auto extract = [features](const Tensor& image) { return features->Extract(image).feature; };
+      fl.feature = Segment("feature_extraction", left, extract);
+      fr.feature = Segment("feature_extraction", right, extract);
+    }
     if (keep_intermediates_) {
       out.left_feature = fl.feature;
       out.right_feature = fr.feature;
@@ -171,9 +190,11 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     Tensor volume = ConcatCostVolume(fl.feature, fr.feature, options_.max_disparity / 4);
     fl = FeatureOutput();
     fr = FeatureOutput();
-    cost0 = dres0_->Forward(volume);
+    Module* dres0 = dres0_.get();
+    Module* dres1 = dres1_.get();
+    cost0 = Segment("dres0", volume, [dres0](const Tensor& x) { return dres0->Forward(x); });
     volume = Tensor();
-    cost0 = Add(dres1_->Forward(cost0), cost0);
+    cost0 = Segment("dres1", cost0, [dres1](const Tensor& x) { return Add(dres1->Forward(x), x); });
     out.macs.emplace_back("cost volume, dres0 + dres1", aggregation.macs());
   }
   Tensor pred3;
@@ -186,12 +207,15 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
       heads += heads_total.macs() - before;
       return d;
     };
-    Tensor out1 = dres2_->Forward(cost0);
+    auto hourglass = [this](Module* m, const Tensor& x) {
+      return Segment("hourglass", x, [m](const Tensor& v) { return m->Forward(v); });
+    };
+    Tensor out1 = hourglass(dres2_.get(), cost0);
     cost0 = Tensor();
-    Tensor out2 = dres3_->Forward(out1);
+    Tensor out2 = hourglass(dres3_.get(), out1);
     if (training()) head(0, out1);
     out1 = Tensor();
-    Tensor out3 = dres4_->Forward(out2);
+    Tensor out3 = hourglass(dres4_.get(), out2);
     if (training()) head(1, out2);
     out2 = Tensor();
     pred3 = head(2, out3);
@@ -207,7 +231,7 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     case RefineMode::kCsr: {
       // Inference keeps at most two full-resolution volumes alive: the logits and the
       // re-assembled logits, then the re-assembled logits and their softmax.
-      if (!keep_volumes_) out.probabilities.back() = Tensor();
+      if (!keep_volumes_ && !training()) out.probabilities.back() = Tensor();  // the loss reads it
       Tensor reassembled = CostReassemble(out.logits.back(), sampling.offset, sampling.modulation);
       if (!keep_volumes_) out.logits.back() = Tensor();
       out.refined_probability = Softmax(reassembled, 1);
@@ -221,7 +245,7 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     case RefineMode::kDsr: {
       if (!keep_volumes_) {
         out.logits.back() = Tensor();
-        out.probabilities.back() = Tensor();
+        if (!training()) out.probabilities.back() = Tensor();
       }
       out.refined = CostReassemble(pred3.Reshape({pred3.size(0), 1, h, w}), sampling.offset, sampling.modulation)
                         .Reshape({pred3.size(0), h, w});
@@ -232,7 +256,7 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     case RefineMode::kConvNet:
       if (!keep_volumes_) {
         out.logits.back() = Tensor();
-        out.probabilities.back() = Tensor();
+        if (!training()) out.probabilities.back() = Tensor();
       }
       out.refined = convnet_->Forward(left, right, pred3.Reshape({pred3.size(0), 1, h, w}))
                         .Reshape({pred3.size(0), h, w});

@@ -194,8 +194,9 @@ TrainConfig ParseTrainConfig(const std::string& text, const std::string& path) {
   r.ForEach(root, "the config",
             {"model", "max_disp", "seed", "iterations", "epochs", "batch_size", "accumulation", "crop",
              "augment", "optimizer", "schedule", "loss", "train_data", "val_data", "val_crop", "val_interval",
-             "checkpoint_interval", "log_interval"},
+             "checkpoint_interval", "log_interval", "recompute"},
             [&](const std::string& k, const Node& v) {
+              if (k == "recompute") c.recompute = r.Bool(v, k);
               if (k == "model") c.model = r.String(v, k);
               if (k == "max_disp") c.max_disp = static_cast<int>(r.Integer(v, k, 4, 1024));
               if (k == "seed") c.seed = static_cast<uint64_t>(r.Integer(v, k, 0, int64_t{1} << 52));

@@ -34,7 +34,8 @@ class LacTrainable : public Trainable {
     Rng rng(seed);
     net_ = std::make_unique<models::LacGwcNet>(options_.ToModelOptions(), &rng);  // official init
     if (!options_.weights.empty()) LoadLacWeights(options_.weights, net_.get());
-    net_->set_keep_volumes(true);
+    net_->set_keep_volumes(false);  // the loss reads probabilities, not logits
+    net_->set_recompute(config.recompute);
     // Canonical spec without the weights file (a checkpoint carries its own weights).
     const auto schema = LacGwcNetStageOptions::Schema();
     spec_ = "lac_gwcnet(";

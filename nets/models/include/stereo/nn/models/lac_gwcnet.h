@@ -15,6 +15,7 @@
 // multiples of 16 (LacGwcNet::Infer pads and crops any size).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -70,13 +71,21 @@ class LacGwcNet : public Module {
   void set_keep_intermediates(bool keep) { keep_intermediates_ = keep; }
   // Drop the full-resolution volumes from the output once the disparity is known (inference).
   void set_keep_volumes(bool keep) { keep_volumes_ = keep; }
+  // Training forward: run the feature extraction, dres0 / dres1, the hourglasses and the
+  // classifiers through Recompute (gradient checkpointing), keeping only each segment's input
+  // until its backward. Same values and gradients, bit for bit; about one more forward of those
+  // parts per step, for a far lower peak. Off: every activation stays until the backward sweep.
+  void set_recompute(bool on) { recompute_ = on; }
 
  private:
   Tensor Head(int k, const Tensor& aggregated, int64_t h, int64_t w, LacGwcNetOutput* out);
+  // f(input), through Recompute when set_recompute(true) and this is a recorded training forward.
+  Tensor Segment(const char* name, const Tensor& input, const std::function<Tensor(const Tensor&)>& f) const;
 
   LacGwcNetOptions options_;
   bool keep_intermediates_ = false;
   bool keep_volumes_ = true;
+  bool recompute_ = false;
   std::shared_ptr<FeatureExtraction> features_;
   std::shared_ptr<Module> dres0_, dres1_, dres2_, dres3_, dres4_;
   std::shared_ptr<Module> classif_[3];

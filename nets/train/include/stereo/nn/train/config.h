@@ -22,6 +22,8 @@
 //   val_interval: 0                    # iterations between validations (0: never)
 //   checkpoint_interval: 0             # iterations between checkpoints (0: only the final one)
 //   log_interval: 1                    # iterations between CSV rows
+//   recompute: true                    # gradient checkpointing: same results, far lower peak
+//                                      # memory, about a third more time per step
 //
 // The global batch of one step is batch_size * accumulation * (number of processes). Its sample
 // j is micro-batch j / batch_size; process r computes micro-batches [r * accumulation,
@@ -88,6 +90,9 @@ struct TrainConfig {
   std::vector<DataSourceConfig> train_data, val_data;
   int val_crop_width = 512, val_crop_height = 256;
   int64_t val_interval = 0, checkpoint_interval = 0, log_interval = 1;
+  // Recompute the network's segments in the backward sweep instead of keeping their activations
+  // (LacGwcNet::set_recompute): bit-identical weights either way.
+  bool recompute = true;
 
   bool IsValid(std::string* error) const;
 };
