@@ -1,6 +1,10 @@
 // stereo train --config CFG.yaml [--resume CKPT] [--out DIR], and stereo export CKPT -o W.safetensors.
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <string>
+
+#include <unistd.h>
 
 #include "cli_util.h"
 #include "commands.h"
@@ -12,6 +16,44 @@
 #include "stereo/stages/builtin.h"
 
 namespace stereo::cli {
+namespace {
+std::atomic<bool> g_interrupted{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "the SIGINT handler needs a lock-free flag");
+
+// First Ctrl-C (or SIGTERM, as a batch scheduler sends before killing a job): finish the current
+// iteration, write a checkpoint, exit 130. A second one ends the process at once.
+extern "C" void OnInterrupt(int signal_number) {
+  if (g_interrupted.exchange(true)) {
+    std::signal(signal_number, SIG_DFL);
+    std::raise(signal_number);
+    return;
+  }
+  const char message[] = "\ninterrupted: finishing this iteration and writing a checkpoint (again to abort)\n";
+  ssize_t ignored = write(2, message, sizeof(message) - 1);
+  (void)ignored;
+}
+
+// Installs OnInterrupt for SIGINT and SIGTERM while alive, restoring the previous handlers.
+class InterruptScope {
+ public:
+  InterruptScope() {
+    struct sigaction action {};
+    action.sa_handler = OnInterrupt;
+    sigemptyset(&action.sa_mask);
+    sigaction(SIGINT, &action, &previous_int_);
+    sigaction(SIGTERM, &action, &previous_term_);
+  }
+  ~InterruptScope() {
+    sigaction(SIGINT, &previous_int_, nullptr);
+    sigaction(SIGTERM, &previous_term_, nullptr);
+  }
+  InterruptScope(const InterruptScope&) = delete;
+  InterruptScope& operator=(const InterruptScope&) = delete;
+
+ private:
+  struct sigaction previous_int_ {}, previous_term_ {};
+};
+}  // namespace
 
 int RunTrain(int argc, char** argv) {
   std::string config_path, resume, out = "train_out";
@@ -22,7 +64,9 @@ int RunTrain(int argc, char** argv) {
                    "Trains a learned stage (e.g. lac_gwcnet(refine=dsr)) from a YAML / JSON config (see\n"
                    "configs/ and nets/train/include/stereo/nn/train/config.h). Writes checkpoints, log.csv and\n"
                    "curves.png to --out. Under mpirun / srun every rank takes its shard of each batch and the\n"
-                   "gradients are summed in a fixed order: results do not depend on timing.");
+                   "gradients are summed in a fixed order: results do not depend on timing.\n"
+                   "Ctrl-C (SIGINT) or SIGTERM ends the run after the current iteration with a checkpoint to\n"
+                   "--resume from (exit code 130); a second one aborts at once.");
   flags.String("-c", "--config", &config_path, "CFG", "training config (.yaml, .yml or .json), required");
   flags.String("", "--resume", &resume, "CKPT", "continue bit-identically from a checkpoint of this config");
   flags.String("-o", "--out", &out, "DIR", "output folder (created if missing)");
@@ -42,6 +86,8 @@ int RunTrain(int argc, char** argv) {
   options.resume = resume;
   options.progress = !quiet;
   options.stop_after = stop_after;
+  options.interrupt = &g_interrupted;
+  InterruptScope interrupt_scope;
   const nn::train::TrainResult result = nn::train::RunTraining(config, options, comm.get());
   if (comm->rank() == 0) {
     std::printf("trained iterations %lld..%lld in %.1f s (%d process%s); checkpoint %s\n",
@@ -55,8 +101,12 @@ int RunTrain(int argc, char** argv) {
       std::printf("validation @%lld: EPE %.4g, bad-1 %.2f %%, bad-3 %.2f %%, D1 %.2f %% (%lld px)\n",
                   static_cast<long long>(v.iteration), v.epe, v.bad1, v.bad3, v.d1, static_cast<long long>(v.pixels));
     }
+    if (result.interrupted) {
+      std::printf("interrupted after iteration %lld: continue with --resume %s\n",
+                  static_cast<long long>(result.last_iteration), result.last_checkpoint.c_str());
+    }
   }
-  return 0;
+  return result.interrupted ? 130 : 0;
 }
 
 int RunExport(int argc, char** argv) {

@@ -92,6 +92,27 @@ TEST_F(TrainCli, TrainAndExport) {
   for (const auto& [key, t] : w.tensors) EXPECT_NE(key.rfind("optimizer.", 0), 0u) << key;
 }
 
+TEST_F(TrainCli, CtrlCEndsTheRunWithACheckpointAndExitCode130) {
+  const std::string cli = STEREO_CLI_PATH;
+  // Far more iterations than can finish before the signal; SIGINT after 3 s (the handler is
+  // installed before the data and the model are prepared, so an early signal works too).
+  const std::string config = Write("long.yaml", Config(1, 100000));
+  const ShellResult r =
+      Shell("timeout --preserve-status -s INT 3 " + cli + " train --quiet --config " + config + " --out " + Path("out"));
+  ASSERT_EQ(r.status, 130) << r.output;
+  const size_t at = r.output.find("interrupted after iteration ");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  const int iteration = std::atoi(r.output.c_str() + at + std::strlen("interrupted after iteration "));
+  ASSERT_GE(iteration, 1) << r.output;
+  const std::string checkpoint = Path("out") + "/checkpoint_" + std::to_string(iteration) + ".safetensors";
+  ASSERT_TRUE(fs::exists(checkpoint)) << r.output;
+  EXPECT_NE(r.output.find("--resume " + checkpoint), std::string::npos) << r.output;
+  const ShellResult resumed = Shell(cli + " train --quiet --config " + config + " --out " + Path("out") + " --resume " +
+                                    checkpoint + " --stop-after " + std::to_string(iteration + 1));
+  EXPECT_EQ(resumed.status, 0) << resumed.output;
+  EXPECT_TRUE(fs::exists(Path("out") + "/checkpoint_" + std::to_string(iteration + 1) + ".safetensors")) << resumed.output;
+}
+
 TEST_F(TrainCli, MpiTwoRanksEqualOneProcessWithAccumulation) {
 #if !STEREO_TRAIN_HAVE_MPI
   GTEST_SKIP() << "built without MPI (install libopenmpi-dev and re-run cmake)";

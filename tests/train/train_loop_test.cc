@@ -3,6 +3,8 @@
 // lac_gwcnet stage.
 #include <gtest/gtest.h>
 
+#include <atomic>
+
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -107,6 +109,33 @@ TEST_F(TrainLoop, ResumeContinuesBitIdentically) {
   } catch (const InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("the seed was 5, now 6"), std::string::npos) << e.what();
   }
+}
+
+TEST_F(TrainLoop, AnInterruptStopsAfterTheIterationWithACheckpointToResumeFrom) {
+  TrainConfig config = Tiny("lac_gwcnet(refine=csr)", 3);
+  Communicator single;
+  TrainOptions straight;
+  straight.out_dir = Out("straight");
+  straight.progress = false;
+  const TrainResult full = RunTraining(config, straight, &single);
+  ASSERT_FALSE(full.interrupted);
+
+  std::atomic<bool> flag{true};  // as if Ctrl-C came during the first iteration
+  TrainOptions interrupted = straight;
+  interrupted.out_dir = Out("interrupted");
+  interrupted.interrupt = &flag;
+  const TrainResult part1 = RunTraining(config, interrupted, &single);
+  EXPECT_TRUE(part1.interrupted);
+  ASSERT_EQ(part1.last_iteration, 1);
+  ASSERT_EQ(part1.last_checkpoint, Out("interrupted") + "/checkpoint_1.safetensors");
+  TrainOptions second = straight;
+  second.out_dir = Out("interrupted");
+  second.resume = part1.last_checkpoint;
+  const TrainResult part2 = RunTraining(config, second, &single);
+  EXPECT_FALSE(part2.interrupted);
+  ASSERT_EQ(part2.losses.size(), 2u);
+  EXPECT_EQ(part2.losses[1], full.losses[2]);
+  ExpectSameCheckpoint(part2.last_checkpoint, full.last_checkpoint);
 }
 
 TEST_F(TrainLoop, ResultsDoNotDependOnTheThreadCount) {

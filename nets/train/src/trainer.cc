@@ -21,6 +21,14 @@
 
 namespace stereo::nn::train {
 namespace {
+// True on every rank when any rank's flag is set (one gathered value per rank and step).
+bool AnyRankInterrupted(const std::atomic<bool>& flag, Communicator* comm) {
+  std::vector<double> all;
+  comm->AllGather(std::vector<double>{flag.load() ? 1.0 : 0.0}, &all);
+  for (double v : all) if (v != 0.0) return true;
+  return false;
+}
+
 
 constexpr const char* kCheckpointFormat = "stereo-train-1";
 constexpr const char* kCsvHeader = "iteration,epoch,lr,loss,epe,d1,iter_per_s,val_epe,val_bad1,val_bad3,val_d1";
@@ -354,6 +362,10 @@ TrainResult RunTraining(const TrainConfig& config, const TrainOptions& options, 
     if (config.checkpoint_interval > 0 && it % config.checkpoint_interval == 0) {
       result.last_checkpoint = checkpoint(it, "checkpoint_" + std::to_string(it) + ".safetensors");
       checkpointed = it;
+    }
+    if (options.interrupt != nullptr && !last && AnyRankInterrupted(*options.interrupt, comm)) {
+      result.interrupted = true;
+      break;
     }
   }
   if (result.last_iteration == T) {

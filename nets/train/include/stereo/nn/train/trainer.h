@@ -22,6 +22,7 @@
 // uninterrupted run.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -36,6 +37,10 @@ struct TrainOptions {
   std::string resume;                 // checkpoint to continue from, or empty
   bool progress = true;               // progress bar on stderr (rank 0)
   int64_t stop_after = 0;             // > 0: stop (with a checkpoint) after this iteration, as if interrupted
+  // When set and true at the end of an iteration on any rank (e.g. set by a SIGINT handler),
+  // every rank stops after that iteration and rank 0 writes a checkpoint to resume from; the
+  // ranks agree through the communicator, so none is left waiting in a collective.
+  const std::atomic<bool>* interrupt = nullptr;
 };
 
 struct ValidationMetrics {
@@ -50,6 +55,7 @@ struct TrainResult {
   std::vector<double> epes;                         // training EPE of every step
   std::vector<ValidationMetrics> validations;
   std::string last_checkpoint;
+  bool interrupted = false;  // stopped early through TrainOptions::interrupt
   double seconds = 0;
 };
 
