@@ -45,6 +45,13 @@ class TrainLoop : public ::testing::Test {
     return ParseTrainConfig(text, "tiny.yaml");
   }
   std::string Out(const std::string& name) const { return (dir_ / name).string(); }
+  // Options writing to Out(name), without a progress bar.
+  TrainOptions Quiet(const std::string& name) const {
+    TrainOptions options;
+    options.out_dir = Out(name);
+    options.progress = false;
+    return options;
+  }
 
   fs::path dir_;
 };
@@ -69,9 +76,7 @@ TEST_F(TrainLoop, ResumeContinuesBitIdentically) {
   TrainConfig config = Tiny("lac_gwcnet(refine=csr)", 3);
   config.checkpoint_interval = 1;
   Communicator single;
-  TrainOptions straight;
-  straight.out_dir = Out("straight");
-  straight.progress = false;
+  TrainOptions straight = Quiet("straight");
   const TrainResult full = RunTraining(config, straight, &single);
   ASSERT_EQ(full.losses.size(), 3u);
 
@@ -81,6 +86,16 @@ TEST_F(TrainLoop, ResumeContinuesBitIdentically) {
   const TrainResult part1 = RunTraining(config, first, &single);
   ASSERT_EQ(part1.last_iteration, 1);
   ExpectSameCheckpoint(part1.last_checkpoint, Out("straight") + "/checkpoint_1.safetensors");
+  // An interrupt (Ctrl-C sets the flag) during iteration 1 stops there with the same checkpoint.
+  std::atomic<bool> flag{true};
+  TrainOptions interrupted = straight;
+  interrupted.out_dir = Out("interrupted");
+  interrupted.interrupt = &flag;
+  const TrainResult stopped = RunTraining(config, interrupted, &single);
+  EXPECT_TRUE(stopped.interrupted);
+  EXPECT_FALSE(full.interrupted || part1.interrupted);
+  ASSERT_EQ(stopped.last_iteration, 1);
+  ExpectSameCheckpoint(stopped.last_checkpoint, part1.last_checkpoint);
   TrainOptions second = straight;
   second.out_dir = Out("resumed");
   second.resume = part1.last_checkpoint;
@@ -111,33 +126,6 @@ TEST_F(TrainLoop, ResumeContinuesBitIdentically) {
   }
 }
 
-TEST_F(TrainLoop, AnInterruptStopsAfterTheIterationWithACheckpointToResumeFrom) {
-  TrainConfig config = Tiny("lac_gwcnet(refine=csr)", 3);
-  Communicator single;
-  TrainOptions straight;
-  straight.out_dir = Out("straight");
-  straight.progress = false;
-  const TrainResult full = RunTraining(config, straight, &single);
-  ASSERT_FALSE(full.interrupted);
-
-  std::atomic<bool> flag{true};  // as if Ctrl-C came during the first iteration
-  TrainOptions interrupted = straight;
-  interrupted.out_dir = Out("interrupted");
-  interrupted.interrupt = &flag;
-  const TrainResult part1 = RunTraining(config, interrupted, &single);
-  EXPECT_TRUE(part1.interrupted);
-  ASSERT_EQ(part1.last_iteration, 1);
-  ASSERT_EQ(part1.last_checkpoint, Out("interrupted") + "/checkpoint_1.safetensors");
-  TrainOptions second = straight;
-  second.out_dir = Out("interrupted");
-  second.resume = part1.last_checkpoint;
-  const TrainResult part2 = RunTraining(config, second, &single);
-  EXPECT_FALSE(part2.interrupted);
-  ASSERT_EQ(part2.losses.size(), 2u);
-  EXPECT_EQ(part2.losses[1], full.losses[2]);
-  ExpectSameCheckpoint(part2.last_checkpoint, full.last_checkpoint);
-}
-
 TEST_F(TrainLoop, ResultsDoNotDependOnTheThreadCount) {
   TrainConfig config = Tiny("lac_gwcnet(refine=dsr)", 2);
   config.val_data.clear();
@@ -161,9 +149,7 @@ TEST_F(TrainLoop, LossAndValidationEpeFall) {
   TrainConfig config = Tiny("lac_gwcnet", 14);
   config.val_interval = 14;
   Communicator single;
-  TrainOptions options;
-  options.out_dir = Out("run");
-  options.progress = false;
+  TrainOptions options = Quiet("run");
   const TrainResult r = RunTraining(config, options, &single);
   ASSERT_EQ(r.losses.size(), 14u);
   const double first = (r.losses[0] + r.losses[1] + r.losses[2]) / 3.0;
@@ -178,9 +164,7 @@ TEST_F(TrainLoop, LossAndValidationEpeFall) {
 TEST_F(TrainLoop, ExportedWeightsLoadIntoTheStage) {
   TrainConfig config = Tiny("lac_gwcnet(refine=dsr,lsp=ss)", 1);
   Communicator single;
-  TrainOptions options;
-  options.out_dir = Out("run");
-  options.progress = false;
+  TrainOptions options = Quiet("run");
   const TrainResult r = RunTraining(config, options, &single);
   const std::string weights = Out("w.safetensors");
   EXPECT_GT(ExportCheckpointWeights(r.last_checkpoint, weights), 100u);
