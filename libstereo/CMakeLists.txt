@@ -8,6 +8,7 @@ set(STEREO_CORE_SOURCES
   src/options.cc
   src/parallel.cc
   src/pipeline.cc
+  src/progress.cc
   src/registry.cc
   src/simd.cc
   src/tiling.cc

@@ -49,7 +49,16 @@ void ExpectEqualsNaiveOnce(const CostVolume& in, const Image& left, const SgmOpt
                            sgm_internal::SweepChoice choice, CostType expected_type,
                            const std::vector<int64_t>& ref) {
   CostVolume out;
-  sgm_internal::AggregateSgmWith(Context{}, in, left, o, choice, &out);
+  // With a progress callback (which must not change the result): the rows of both sweeps,
+  // never decreasing, ending at 1.
+  std::vector<double> seen;
+  Context context;
+  context.progress = [&](double f) { seen.push_back(f); };
+  sgm_internal::AggregateSgmWith(context, in, left, o, choice, &out);
+  ASSERT_FALSE(seen.empty());
+  EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
+  EXPECT_EQ(seen.back(), 1.0);
+  EXPECT_GE(seen.size(), std::min<size_t>(10, in.height()));
   ASSERT_EQ(out.type(), expected_type);
   ASSERT_EQ(out.min_disparity(), in.min_disparity());
   size_t mismatches = 0;

@@ -19,6 +19,7 @@ if(TARGET stereo AND TARGET stereo::eval)
                              STEREO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(apps_cli_fixes_test stereo)
   stereo_add_test(apps_match_api_test SOURCES match_api_test.cc LIBS stereo::stages stereo::datasets stereo::core)
+  stereo_add_test(apps_stage_progress_test SOURCES stage_progress_test.cc LIBS stereo::stages stereo::datasets stereo::core)
 endif()
 if(TARGET stereo AND TARGET stereo::ablate)
   stereo_add_test(apps_ablate_test SOURCES ablate_test.cc cli_test_util.cc

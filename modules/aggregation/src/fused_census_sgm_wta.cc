@@ -113,6 +113,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
   wta_internal::RowScratch wta_scratch;
   const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
+    if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
     census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch, run.stride);
     uint16_t* state_row = run.state + y * row_elems;
@@ -129,6 +130,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
                             &wta_scratch);
   }
+  RowSwept(p);
 }
 
 template <int kDirs, bool kAdaptive>
@@ -186,6 +188,8 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     Problem p;
     BuildProblem(so, width, height, nd, 1.0f, frame->left, &p);
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
+    ProgressCounter progress(context, 2 * static_cast<int64_t>(height));  // rows of both sweeps
+    p.progress = &progress;
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
@@ -201,6 +205,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
         }
       }
     });
+    progress.Finish();
     return;
   }
 #endif

@@ -348,8 +348,13 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     }
   });
 
+  // Progress (from this thread, between parallel passes): the checkpoint pass sweeps one of the
+  // four directions over the whole image, so it counts as 1/4 and the bands share the rest.
+  if (context.progress) context.progress(0.25);
+
   // 2. Bands from the top.
   for (int band = 0; band < num_bands; ++band) {
+    if (band > 0 && context.progress) context.progress(0.25 + 0.75 * band / num_bands);
     const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
     ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
       for (int block = b0; block < b1; ++block) {
@@ -426,6 +431,7 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
       }
     });
   }
+  if (context.progress) context.progress(1.0);
 }
 
 void AggregateScanline(const Context& context, const CostVolume& in, const Image& left,

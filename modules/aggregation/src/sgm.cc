@@ -100,12 +100,20 @@ const char* AggregateSgmWith(const Context& context, const CostVolume& in, const
                     "sgm output volume " + std::to_string(p.width) + "x" + std::to_string(p.height) +
                         "x" + std::to_string(p.nd) + " " + CostTypeName(out_type) + " + path buffers");
   out->Reset(p.width, p.height, in.min_disparity(), p.nd, out_type, Polarity::kCost);
+  ProgressCounter progress(context, 2 * static_cast<int64_t>(p.height));  // rows of both sweeps
+  p.progress = &progress;
   // The AVX2 sweeps only where STEREO_SIMD and the CPU allow them (simd.h).
   if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) choice = SweepChoice::kScalar;
-  if (choice == SweepChoice::kAuto && RunFusedSweeps8(p, out)) return "path8";
-  if (path16 && choice != SweepChoice::kScalar && RunFusedSweeps16(p, out)) return "path16";
-  RunScalarSweeps(p, path16, out);
-  return "scalar";
+  const char* ran = "scalar";
+  if (choice == SweepChoice::kAuto && RunFusedSweeps8(p, out)) {
+    ran = "path8";
+  } else if (path16 && choice != SweepChoice::kScalar && RunFusedSweeps16(p, out)) {
+    ran = "path16";
+  } else {
+    RunScalarSweeps(p, path16, out);
+  }
+  progress.Finish();
+  return ran;
 }
 
 }  // namespace sgm_internal

@@ -67,6 +67,7 @@ STEREO_TARGET_AVX2 void FusedSweep16(const Problem& p, bool backward, CostVolume
   const int out_bytes = p.nd * static_cast<int>(CostTypeSize(out->type()));
 
   for (int i = 0; i < p.height; ++i) {
+    if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
     std::lock_guard<std::mutex> lock((*locks)[y]);
     const bool add = (*done)[y] != 0;
@@ -169,6 +170,7 @@ STEREO_TARGET_AVX2 void FusedSweep16(const Problem& p, bool backward, CostVolume
       }
     }
   }
+  RowSwept(p);
 }
 
 template <typename SumT, bool kAdaptive>

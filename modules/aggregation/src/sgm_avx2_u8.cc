@@ -26,6 +26,7 @@ void VolumeSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<
   const uint8_t* in = static_cast<const uint8_t*>(p.in->raw());
   uint16_t* sums = static_cast<uint16_t*>(out->raw());
   for (int i = 0; i < p.height; ++i) {
+    if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
     std::lock_guard<std::mutex> lock((*locks)[y]);
     const bool add = (*done)[y] != 0;
@@ -34,6 +35,7 @@ void VolumeSweep8(const Problem& p, bool backward, CostVolume* out, std::vector<
     uint16_t* dst = sums + y * in_row;
     sweep.Row(i, in + y * in_row, add ? dst : nullptr, dst, !add && aligned, p.nd);
   }
+  RowSwept(p);
 }
 
 template <int kDirs, bool kAdaptive>

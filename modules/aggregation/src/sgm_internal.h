@@ -11,6 +11,7 @@
 #include "stereo/aggregation/sgm.h"
 #include "stereo/core/cost_volume.h"
 #include "stereo/core/image.h"
+#include "stereo/core/progress.h"
 
 namespace stereo::aggregation::sgm_internal {
 
@@ -35,7 +36,15 @@ struct Problem {
   std::array<uint32_t, 256> p2_table{};
   std::vector<uint8_t> gray;  // rounded gray image, only for adaptive P2
   std::vector<Direction> dirs;
+  // Rows swept so far, for Context::progress (2 x height in all); may be null.
+  ProgressCounter* progress = nullptr;
 };
+
+// Called by every sweep before row i > 0 and after its last row: counts the finished row without
+// holding a row lock (the progress callback may write to a terminal).
+inline void RowSwept(const Problem& p) {
+  if (p.progress != nullptr) p.progress->Add(1);
+}
 
 // Forward half of the directions for 4, 8 or 16 paths (the backward sweep mirrors the image).
 std::vector<Direction> ForwardDirections(int num_paths);

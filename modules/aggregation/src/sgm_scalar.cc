@@ -173,6 +173,7 @@ void Sweep(const Problem& p, bool backward, RowMerger* merger) {
   };
 
   for (int i = 0; i < p.height; ++i) {
+    if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
     FillCostRow<PathT>(p, y, backward, cost_row.data());
     for (int j = 0; j < p.width; ++j) {
@@ -208,6 +209,7 @@ void Sweep(const Problem& p, bool backward, RowMerger* merger) {
     }
     merger->Merge<SumT>(y, backward, sum_row.data());
   }
+  RowSwept(p);
 }
 
 template <typename PathT, typename SumT>

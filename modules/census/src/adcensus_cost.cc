@@ -12,6 +12,7 @@
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/progress.h"
 
 namespace stereo::census {
 namespace {
@@ -128,6 +129,7 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
     census_term[h] = 1.0f - std::exp(-static_cast<float>(h) / options.lambda_census);
   }
 
+  ProgressCounter progress(context, height);  // rows of the volume (both paths below)
   if (tabulate_ad && (channels == 1 || channels == 3) && (words == 1 || words == 2)) {
     const IntegralRowFn row_fn = PickIntegralRow(channels, words);
     ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
@@ -153,7 +155,9 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
         row_fn(width, min_disparity, num_disparities, lrow.data(), rrev.data(), ldesc.data(),
                rdesc.data(), ad_term_of_sum.data(), census_term.data(), worst, cost->pixel<float>(y, 0));
       }
+      progress.Add(y1 - y0);
     });
+    progress.Finish();
     return;
   }
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
@@ -185,7 +189,9 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
         }
       }
     }
+    progress.Add(y1 - y0);
   });
+  progress.Finish();
 }
 
 void AdCensusCostStage::Run(const Context& context, StereoFrame* frame) const {

@@ -18,6 +18,7 @@
 #include "stereo/census/census_costs.h"
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/progress.h"
 #include "stereo/lsp/lsp_cost.h"
 #include "lsp_internal.h"
 
@@ -223,6 +224,7 @@ void ComputeLspCost(const Context& context, const Image& left, const Image& righ
     return;
   }
   PrepareFloatVolume(context, width, height, min_disparity, num_disparities, m_total, cost);
+  ProgressCounter progress(context, height);  // volume rows; lsp_ad / lsp_census add a short pass
   ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
     std::vector<float> lbuf(static_cast<size_t>(m_total) * width), rbuf(lbuf.size()), rrev;
     const std::vector<const float*> lrows = BufferRows(lbuf, m_total, width), rrows = BufferRows(rbuf, m_total, width);
@@ -232,7 +234,9 @@ void ComputeLspCost(const Context& context, const Image& left, const Image& righ
       FloatRowAny(options.metric == LspMetric::kL2, lrows, rrows, width, min_disparity, num_disparities,
                   &rrev, cost->data<float>() + static_cast<size_t>(y) * width * num_disparities);
     }
+    progress.Add(y1 - y0);
   });
+  progress.Finish();
 }
 
 void LspCostStage::Run(const Context& context, StereoFrame* frame) const {
