@@ -258,6 +258,11 @@ void ResolveRange(const PipelineSpec& spec, const std::optional<int>& min_flag,
   }
 }
 
+int DefaultMaxDisparity(int image_width) {
+  const int multiple_of_16 = (image_width / 8 + 15) / 16 * 16;
+  return std::min(image_width, std::clamp(multiple_of_16, 16, 256));
+}
+
 std::string FormatBytes(size_t bytes) {
   char buffer[64];
   const double mib = static_cast<double>(bytes) / (1024.0 * 1024.0);

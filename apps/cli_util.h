@@ -79,6 +79,11 @@ PipelineSpec ResolveSpecArgument(const std::string& argument);
 void ResolveRange(const PipelineSpec& spec, const std::optional<int>& min_flag,
                   const std::optional<int>& max_flag, int* min_disparity, int* max_disparity);
 
+// match's range bound when neither --max-disp nor the spec sets one: width / 8 rounded up to a
+// multiple of 16, within [16, 256] (256: what a KITTI PNG holds) and at most the width. E.g.
+// 1242 px (KITTI) -> 160, 741 px (Middlebury 2014 Q) -> 96, 384 px (tsukuba) -> 48.
+int DefaultMaxDisparity(int image_width);
+
 // "12.3 MiB"
 std::string FormatBytes(size_t bytes);
 

@@ -1,4 +1,5 @@
 // stereo match LEFT RIGHT: one pair through one pipeline; every check happens before any output.
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 
@@ -35,7 +36,8 @@ int RunMatch(int argc, char** argv) {
                "                          'census(w=9,h=7) > sgm(paths=8) > wta' (default: sgm, else sad)");
   flags.OptionalInt("", "--min-disp", &min_disp, "smallest disparity searched (default: the spec's min_disp, else 0)");
   flags.OptionalInt("", "--max-disp", &max_disp,
-                    "disparity search bound, exclusive: range [min, max) (default: the spec's max_disp, else 64)");
+                    "disparity search bound, exclusive: range [min, max) (default: the spec's max_disp, else\n"
+                    "                          the image width / 8 rounded up to a multiple of 16, within 16..256)");
   flags.String("-o", "--output", &output, "OUT",
                "left disparity: .pfm (float, INF = invalid, Middlebury) or .png (KITTI 16-bit, d*256, 0 = invalid)");
   flags.String("", "--color", &color, "OUT.png", "colour-coded disparity image (invalid = black)");
@@ -65,17 +67,23 @@ int RunMatch(int argc, char** argv) {
   const PipelineSpec spec = ApplyWeightsOption(ResolveSpecArgument(spec_argument), weights, StageRegistry::Global());
   Pipeline pipeline = BuildPipeline(spec, StageRegistry::Global());
   StereoFrame frame;
-  ResolveRange(spec, min_disp, max_disp, &frame.min_disparity, &frame.max_disparity);
+  // Without a bound from the flags or the spec, it comes from the image width (step 3); until
+  // then a placeholder just above the minimum keeps the range checks meaningful.
+  const bool derive_max = !max_disp && !spec.max_disparity;
+  const std::optional<int> placeholder_max = min_disp.value_or(spec.min_disparity.value_or(0)) + 16;
+  ResolveRange(spec, min_disp, derive_max ? placeholder_max : max_disp, &frame.min_disparity, &frame.max_disparity);
 
   // 2. Output paths.
-  if (!output.empty()) {
-    CheckOutputPath(output, {".pfm", ".png"}, "-o");
-    if (FileExtension(output) == ".png" && (frame.min_disparity < 0 || frame.max_disparity > 256)) {
+  // Checked again once a default bound comes from the image width.
+  auto check_png_range = [&] {
+    if (!output.empty() && FileExtension(output) == ".png" && (frame.min_disparity < 0 || frame.max_disparity > 256)) {
       throw InvalidArgument("-o '" + output + "': KITTI 16-bit PNGs hold disparities in [0, 256) but the range is [" +
                             std::to_string(frame.min_disparity) + ", " + std::to_string(frame.max_disparity) +
                             "); write a .pfm instead");
     }
-  }
+  };
+  if (!output.empty()) CheckOutputPath(output, {".pfm", ".png"}, "-o");
+  check_png_range();
   if (!color.empty()) CheckOutputPath(color, {".png"}, "--color");
   CheckDistinctPaths({{"-o", output}, {"--color", color}},
                      {{"LEFT", left_path}, {"RIGHT", right_path}, {"--weights", weights}});
@@ -97,14 +105,19 @@ int RunMatch(int argc, char** argv) {
     std::fprintf(stderr, "note: %s is gray and %s is colour; matching both in gray\n",
                  channels_before[0] == 1 ? "LEFT" : "RIGHT", channels_before[0] == 1 ? "RIGHT" : "LEFT");
   }
-  ValidateFrame(frame);
-  const bool default_range = !min_disp && !max_disp && !spec.min_disparity && !spec.max_disparity;
-  if (default_range && !quiet && frame.left.width() > 4 * frame.max_disparity) {
-    std::fprintf(stderr,
-                 "note: searching the default range [0, %d) on a %d px wide image; pass --max-disp for wider "
-                 "baselines (e.g. 192 for KITTI)\n",
-                 frame.max_disparity, frame.left.width());
+  if (derive_max) {
+    // No bound given: one from the image width (DefaultMaxDisparity), above the range's minimum.
+    const int width = frame.left.width();
+    frame.max_disparity = std::max(DefaultMaxDisparity(width), frame.min_disparity + 16);
+    if (!quiet) {
+      std::fprintf(stderr,
+                   "note: no --max-disp given: searching [%d, %d) for the %d px wide image (width / 8 rounded "
+                   "up to a multiple of 16, 16..256); pass --max-disp to change it\n",
+                   frame.min_disparity, frame.max_disparity, width);
+    }
+    check_png_range();
   }
+  ValidateFrame(frame);
 
   // 4. Run.
   Context context;

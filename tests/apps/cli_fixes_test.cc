@@ -183,13 +183,46 @@ TEST(CliFixes, ReadmePresetTableMatchesTheRegistry) {
   }
 }
 
+TEST(CliFixes, DefaultRangeFollowsTheImageWidth) {
+  TempDir dir;
+  WritePair(dir.path(), 8, 1242, 24);  // KITTI's width: 1242 / 8 = 155.25 -> 160
+  RunResult r = RunStereo("match left.png right.png -p sad -o d.png", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.err, "searching [0, 160) for the 1242 px wide image")) << r.err;
+  EXPECT_TRUE(Has(r.out, "disparity range [0, 160)")) << r.out;
+  // A minimum above the derived bound keeps 16 levels; flags and spec ranges win, without a note.
+  r = RunStereo("match left.png right.png -p sad --min-disp 200 -o e.pfm", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.out, "disparity range [200, 216)")) << r.out;
+  r = RunStereo("match left.png right.png -p sad --max-disp 32 -o f.pfm", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.out, "disparity range [0, 32)")) << r.out;
+  EXPECT_FALSE(Has(r.err, "--max-disp given")) << r.err;
+  WriteText(dir / "p.yaml", "stages:\n  - ad\n  - box: {r: 2}\n  - wta\nmax_disp: 22\n");
+  r = RunStereo("match left.png right.png -p p.yaml -o g.pfm", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.out, "disparity range [0, 22)")) << r.out;
+  EXPECT_FALSE(Has(r.err, "--max-disp given")) << r.err;
+  // Wide and narrow images: the cap (a KITTI PNG holds < 256) and the floor.
+  WritePair(dir.path(), 3, 2500, 20);
+  r = RunStereo("match left.png right.png -p sad -o h.png", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.out, "disparity range [0, 256)")) << r.out;
+  WritePair(dir.path(), 3, 61, 20);
+  r = RunStereo("match left.png right.png -p sad -o i.pfm", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Has(r.out, "disparity range [0, 16)")) << r.out;
+}
+
 TEST(CliFixes, FriendlierDefaults) {
   TempDir dir;
   WritePair(dir.path(), 8, 301, 41);
   RunResult r = RunStereo("match left.png right.png -p sad", dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_TRUE(Has(r.out, "wrote     nothing (no -o or --color given)")) << r.out;
-  EXPECT_TRUE(Has(r.err, "note: searching the default range [0, 64) on a 301 px wide image")) << r.err;
+  // No --max-disp: the bound comes from the width (301 / 8 = 37 -> 48), with a note.
+  EXPECT_TRUE(Has(r.err, "note: no --max-disp given: searching [0, 48) for the 301 px wide image")) << r.err;
+  EXPECT_TRUE(Has(r.out, "disparity range [0, 48)")) << r.out;
   EXPECT_EQ(r.err.find('\r'), std::string::npos) << "no progress bar when piped";
   // A gray left image with a colour right one is matched in gray.
   const cv::Mat colour = io::ReadImageRaw(dir / "right.png");
