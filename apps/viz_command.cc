@@ -68,10 +68,19 @@ int RunViz(int argc, char** argv) {
   }
 
   CheckDistinctPaths({{"-o", output}, {"--error-map", error_output}}, {{"DISP", disparity_path}, {"--gt", gt_path}});
-  const DisparityMap disparity = io::ReadDisparity(disparity_path, png_scale);
+  // The library asks for an 8-bit PNG's scale by its option name; here it is a flag.
+  auto read = [&](const std::string& path) {
+    try {
+      return io::ReadDisparity(path, png_scale);
+    } catch (const InvalidArgument& e) {
+      if (png_scale > 0.0f || FileExtension(path) != ".png") throw;
+      throw InvalidArgument(std::string(e.what()) + "; give it with --png-scale S");
+    }
+  };
+  const DisparityMap disparity = read(disparity_path);
   DisparityMap gt;
   if (!gt_path.empty()) {
-    gt = io::ReadDisparity(gt_path, png_scale);
+    gt = read(gt_path);
     if (gt.width() != disparity.width() || gt.height() != disparity.height()) {
       throw InvalidArgument("'" + gt_path + "' is " + std::to_string(gt.width()) + "x" + std::to_string(gt.height()) +
                             " but '" + disparity_path + "' is " + std::to_string(disparity.width()) + "x" +

@@ -310,6 +310,17 @@ TEST(CliFixes, VizTakesItsColourRangeFromTheGroundTruthOrAPercentile) {
   EXPECT_TRUE(Has(r.err, "--range gt needs --gt")) << r.err;
   r = RunStereo("viz d.pfm --range p60 -o e.png", dir.path());
   EXPECT_EQ(r.exit_code, 2);
+  // An 8-bit PNG ground truth (Middlebury 2001-2006) without its scale: the error names the flag.
+  cv::Mat gt8(20, 40, CV_8UC1, cv::Scalar(40));
+  cv::imwrite(dir / "gt8.png", gt8);
+  r = RunStereo("viz d.pfm --gt gt8.png -o f.png", dir.path());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(Has(r.err, "is an 8-bit disparity image")) << r.err;
+  EXPECT_TRUE(Has(r.err, "give it with --png-scale S")) << r.err;
+  EXPECT_FALSE(Exists(dir / "f.png"));
+  r = RunStereo("viz d.pfm --gt gt8.png --png-scale 4 -o f.png", dir.path());
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(Has(r.out, "EPE")) << r.out;
 }
 
 }  // namespace
