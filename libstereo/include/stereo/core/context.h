@@ -17,7 +17,8 @@ struct Context {
   // Run registered fused kernels in place of adjacent stages (fusion.h; results are identical,
   // frame->cost is then not kept). false = every stage on its own (the CLI's --no-fuse).
   bool fuse = true;
-  // Optional progress report in [0, 1] for long stages; may be empty.
+  // Optional progress report in [0, 1] for long stages; may be empty. Stages call it from the
+  // thread that runs them, never concurrently (ProgressCounter, progress.h, for parallel work).
   std::function<void(double fraction)> progress;
 };
 
