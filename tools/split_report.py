@@ -5,6 +5,7 @@ each figure over the split's scenes (the benchmarks' table average), as a markdo
 
     build/bin/stereo eval --data ../shared/data -p sgm,adcensus,sgbm --results r.json
     python3 tools/split_report.py r.json [--split datasets/splits/preset_tuning.txt] [--metric D1_all]
+    python3 tools/split_report.py r.json --per-scene train     # one row per train scene, with seconds
 
 Without --metric each dataset family's headline figure is shown: Middlebury bad2.0_noc (else
 bad2.0_all), KITTI D1_all, ETH3D bad1.0_noc (else bad1.0_all), SceneFlow bad3.
@@ -30,12 +31,46 @@ def family(dataset):
     return dataset
 
 
+def headline(dataset, metrics, metric):
+    """(name, value) of the figure shown for one result, or None."""
+    names = [metric] if metric else HEADLINE.get(family(dataset), sorted(metrics)[:1])
+    name = next((n for n in names if n in metrics and not math.isnan(float(metrics[n]))), None)
+    return None if name is None else (name, float(metrics[name]))
+
+
+def print_per_scene(run, split, part, metric):
+    pipelines = run["pipelines"]
+    cells = {}  # scene -> pipeline -> (figure name, value, seconds)
+    for r in run["results"]:
+        if split.get(r["scene"]) != part:
+            continue
+        shown = headline(r["dataset"], r["metrics"], metric)
+        if shown is not None:
+            cells.setdefault(r["scene"], {})[r["pipeline"]] = shown + (float(r.get("seconds", float("nan"))),)
+    print("| scene | figure | " + " | ".join("`%s`" % p for p in pipelines) + " |")
+    print("|---" * (2 + len(pipelines)) + "|")
+    for scene in sorted(cells):
+        row = cells[scene]
+        best = min(v[1] for v in row.values())
+        names = sorted({v[0] for v in row.values()})
+        texts = []
+        for p in pipelines:
+            if p not in row:
+                texts.append("-")
+                continue
+            value = "%.2f" % row[p][1]
+            texts.append("%s (%.2f s)" % ("**%s**" % value if row[p][1] == best else value, row[p][2]))
+        print("| %s | %s | %s |" % (scene, "/".join(names), " | ".join(texts)))
+
+
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("results", help="a results file written by `stereo eval --results`")
     parser.add_argument("--split", default=os.path.join(here, "..", "datasets", "splits", "preset_tuning.txt"))
     parser.add_argument("--metric", default="", help="one figure for every dataset instead of the headline ones")
+    parser.add_argument("--per-scene", default="", metavar="SPLIT",
+                        help="instead of the means: one row per scene of SPLIT (train or held_out), figure (seconds)")
     args = parser.parse_args()
 
     split = {}
@@ -50,6 +85,9 @@ def main():
     if run.get("format") != "stereo-eval-results":
         sys.exit("error: '%s' is not a stereo eval results file" % args.results)
     pipelines = run["pipelines"]
+    if args.per_scene:
+        print_per_scene(run, split, args.per_scene, args.metric)
+        return
     # (split, family) -> pipeline -> list of values of the chosen figure
     table = {}
     metric_of = {}
@@ -60,13 +98,11 @@ def main():
             missing.add(r["scene"])
             continue
         fam = family(r["dataset"])
-        metrics = {k: float(v) for k, v in r["metrics"].items()}
-        names = [args.metric] if args.metric else HEADLINE.get(fam, sorted(metrics)[:1])
-        name = next((n for n in names if n in metrics and not math.isnan(metrics[n])), None)
-        if name is None:
+        shown = headline(r["dataset"], r["metrics"], args.metric)
+        if shown is None:
             continue
-        metric_of.setdefault((part, fam), set()).add(name)
-        table.setdefault((part, fam), {}).setdefault(r["pipeline"], []).append(metrics[name])
+        metric_of.setdefault((part, fam), set()).add(shown[0])
+        table.setdefault((part, fam), {}).setdefault(r["pipeline"], []).append(shown[1])
     print("| split | datasets | figure (mean over scenes) | scenes | " + " | ".join("`%s`" % p for p in pipelines) + " |")
     print("|---" * (4 + len(pipelines)) + "|")
     for part in ("train", "held_out"):

@@ -1,13 +1,13 @@
 // Long stages report Context::progress: from the calling thread only, never decreasing, inside
 // their own share of the pipeline, ending at 1; and a progress callback changes no output.
 #include <algorithm>
-#include <cmath>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "../refine/test_util.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
@@ -58,16 +58,7 @@ Outcome RunSpec(const Case& c, int threads, bool with_progress) {
   return run;
 }
 
-bool SameMap(const cv::Mat& a, const cv::Mat& b) {
-  if (a.size() != b.size()) return false;
-  for (int y = 0; y < a.rows; ++y) {
-    for (int x = 0; x < a.cols; ++x) {
-      const float u = a.at<float>(y, x), v = b.at<float>(y, x);
-      if (std::isnan(u) != std::isnan(v) || (!std::isnan(u) && u != v)) return false;
-    }
-  }
-  return true;
-}
+using refine::testing::SameMap;  // NaN-aware exact equality
 
 class StageProgress : public ::testing::TestWithParam<Case> {};
 
