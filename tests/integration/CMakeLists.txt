@@ -8,3 +8,7 @@ if(TARGET stereo_census AND TARGET stereo_aggregation AND TARGET stereo_refine A
     ${PROJECT_SOURCE_DIR}/tests/aggregation
     ${PROJECT_SOURCE_DIR}/tests/refine)
 endif()
+if(TARGET stereo_stages AND TARGET stereo_datasets)
+  stereo_add_test(integration_preset_generalisation_test SOURCES preset_generalisation_test.cc
+    LIBS stereo::stages stereo::datasets)
+endif()

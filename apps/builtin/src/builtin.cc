@@ -34,11 +34,18 @@ const PresetDefinition kPresets[] = {
      "Census cost + 8-path semi-global matching (Hirschmueller 2008) with left-right check and fill"},
     // adcensus: Mei et al. 2011's chain with subpixel_enhance before the median. Mei's lambda_AD
     // = 10 and Pi1/Pi2 = 1/3 lost to sgbm on KITTI and ETH3D (gray pairs with exposure changes,
-    // where the AD term misleads); on the developer set a weak AD term (lambda_ad 300), stronger
-    // scanline penalties and max_diff 2 cut KITTI D1 by 40-50 % and ETH3D bad-1 by 75 %, at
-    // some cost on tsukuba, Cloth3 and SceneFlow (see the commit message for the figures).
+    // where the AD term misleads), hence the weak AD term (lambda_ad 300) and max_diff 2. Mei's
+    // 34-pixel arms (cbca l1) average the cost over up to 69 rows, so slanted surfaces (KITTI's
+    // road) came out as horizontal bands of one disparity and the preset lost to sgm there
+    // (Out3_noc 12.9 vs 6.7 on the train split's KITTI 2012 scenes). Chosen on the train split
+    // of datasets/splits/preset_tuning.txt only (stereo eval): a KITTI sweep over arms 34/17,
+    // 24/12, 17/8, 10/5, 2 or 4 iterations, tau1 10 or 20 and Pi1/Pi2 0.3..1.5 / 3..6, then the
+    // 6 best and the old defaults on all 11 scenes; arms l1/l2 = 7/3 with Pi1/Pi2 = 0.5/6 had the lowest mean of each
+    // scene's figure relative to sgm's (0.85; old defaults 1.28): KITTI 2012 12.9 -> 6.8, KITTI
+    // 2015 4.2 -> 3.9, Middlebury 10.3 -> 6.1, ETH3D 7.1 -> 6.0, SceneFlow 39.7 -> 37.3. The
+    // README reports the held-out scenes.
     {"adcensus",
-     "adcensus(lambda_ad=300) > cbca > scanline(pi1=1.5,pi2=6) > wta(right=true) > "
+     "adcensus(lambda_ad=300) > cbca(l1=7,l2=3) > scanline(pi1=0.5,pi2=6) > wta(right=true) > "
      "lr_check(max_diff=2) > region_voting > interpolate > discontinuity > subpixel_enhance > median(k=5)",
      "AD-Census (Mei et al. 2011): cross-based aggregation, scanline optimisation, full refinement"},
     // lsp / lsp_census: the classical LSP cost (modules/lsp) in the sgm chain. The LSP distance

@@ -1,0 +1,65 @@
+// The adcensus preset on a KITTI road scene of the train split (datasets/splits/
+// preset_tuning.txt): with Mei's 34-pixel arms it left horizontal streaks on the road and lost to
+// sgm by a wide margin (D1 19.9 against 11.5 on 000138); its defaults must keep it level with sgm.
+// Shared data; skipped when absent.
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "stereo/core/pipeline.h"
+#include "stereo/core/registry.h"
+#include "stereo/core/spec.h"
+#include "stereo/datasets/dataset.h"
+#include "stereo/stages/builtin.h"
+
+namespace stereo {
+namespace {
+
+// KITTI's D1: percent of GT pixels whose estimate is missing or off by > 3 px and > 5 %.
+double D1(const DisparityMap& estimate, const DisparityMap& gt) {
+  int counted = 0, bad = 0;
+  for (int y = 0; y < gt.height(); ++y) {
+    for (int x = 0; x < gt.width(); ++x) {
+      const float g = gt.at(y, x);
+      if (!DisparityMap::IsValid(g)) continue;
+      ++counted;
+      const float d = estimate.at(y, x);
+      const float e = std::fabs(d - g);
+      bad += !DisparityMap::IsValid(d) || (e > 3.0f && e > 0.05f * g);
+    }
+  }
+  return 100.0 * bad / counted;
+}
+
+double PresetD1(const std::string& preset, const datasets::Scene& scene) {
+  Pipeline pipeline = BuildPipeline(ResolvePipelineSpec(preset), StageRegistry::Global());
+  StereoFrame frame;
+  frame.left = scene.left;
+  frame.right = scene.right;
+  frame.min_disparity = scene.min_disparity;
+  frame.max_disparity = scene.max_disparity;
+  pipeline.Run(Context{}, &frame);
+  return D1(frame.disparity, scene.ground_truth);
+}
+
+TEST(PresetGeneralisation, AdcensusKeepsLevelWithSgmOnAKittiRoadScene) {
+  const std::string root = std::string(STEREO_SHARED_DATA_DIR) + "/kitti2012";
+  if (!std::filesystem::exists(root)) GTEST_SKIP() << root << " is absent";
+  RegisterBuiltinStages();
+  const datasets::SceneRef* ref = nullptr;
+  const std::vector<datasets::SceneRef> refs = datasets::DiscoverScenes(root);
+  for (const datasets::SceneRef& r : refs) {
+    if (r.name == "kitti2012/training/000138_10") ref = &r;
+  }
+  if (ref == nullptr) GTEST_SKIP() << "kitti2012/training/000138_10 is absent";
+  const datasets::Scene scene = datasets::LoadScene(*ref);
+  const double sgm = PresetD1("sgm", scene), adcensus = PresetD1("adcensus", scene);
+  // Measured: sgm 11.5, adcensus 10.5 (the old defaults: 19.9).
+  EXPECT_LT(adcensus, sgm + 1.0) << "sgm " << sgm;
+  EXPECT_LT(adcensus, 12.0);
+}
+
+}  // namespace
+}  // namespace stereo
