@@ -68,6 +68,13 @@ std::string FieldNames(FieldSet fields) {
 }
 
 void Pipeline::Add(std::unique_ptr<Stage> stage) {
+  const FieldSet missing = stage->inputs() & ~produced_;
+  if (missing != 0 && !missing_input_) {
+    missing_input_ = Problem{stages_.size(), "stage " + std::to_string(stages_.size() + 1) + " '" +
+                                                 std::string(stage->name()) + "' needs " + FieldNames(missing) +
+                                                 ", which no earlier stage produces"};
+  }
+  produced_ |= stage->outputs();
   stages_.push_back(std::move(stage));
   planned_ = false;
 }
@@ -116,23 +123,18 @@ const std::vector<Pipeline::Step>& Pipeline::FusedPlan() {
   return fused_plan_;
 }
 
+std::optional<Pipeline::Problem> Pipeline::FindProblem() const {
+  if (stages_.empty()) return Problem{0, "pipeline is empty"};
+  if (missing_input_) return missing_input_;
+  if ((produced_ & kFieldDisparity) == 0) {
+    return Problem{stages_.size() - 1, "pipeline '" + Describe() +
+                                           "' produces no disparity; end it with an optimisation stage such as wta"};
+  }
+  return std::nullopt;
+}
+
 void Pipeline::Validate() const {
-  if (stages_.empty()) throw InvalidArgument("pipeline is empty");
-  FieldSet produced = kFieldImages;
-  for (size_t i = 0; i < stages_.size(); ++i) {
-    const Stage& s = *stages_[i];
-    const FieldSet missing = s.inputs() & ~produced;
-    if (missing != 0) {
-      throw InvalidArgument("stage " + std::to_string(i + 1) + " '" + std::string(s.name()) +
-                            "' needs " + FieldNames(missing) +
-                            ", which no earlier stage produces");
-    }
-    produced |= s.outputs();
-  }
-  if ((produced & kFieldDisparity) == 0) {
-    throw InvalidArgument("pipeline '" + Describe() +
-                          "' produces no disparity; end it with an optimisation stage such as wta");
-  }
+  if (const std::optional<Problem> problem = FindProblem()) throw InvalidArgument(problem->message);
 }
 
 void ValidateFrame(const StereoFrame& frame) {

@@ -22,8 +22,6 @@ std::string DidYouMean(const std::string& word, const std::vector<std::string>& 
 Pipeline BuildPipeline(const PipelineSpec& spec, const StageRegistry& registry) {
   if (spec.stages.empty()) Fail(spec, "pipeline spec has no stages", {0, spec.text.size()});
   Pipeline pipeline;
-  FieldSet produced = kFieldImages;
-  std::optional<size_t> first_missing;  // the stage Pipeline::Validate will complain about
   for (const StageSpec& stage : spec.stages) {
     const StageInfo* info = registry.Find(stage.name);
     if (info == nullptr) {
@@ -62,15 +60,10 @@ Pipeline BuildPipeline(const PipelineSpec& spec, const StageRegistry& registry) 
       // A stage constructor that rejects its options with a plain error.
       Fail(spec, std::string("stage '") + stage.name + "': " + e.what(), stage.name_span);
     }
-    if (!first_missing && (created->inputs() & ~produced) != 0) first_missing = pipeline.size();
-    produced |= created->outputs();
     pipeline.Add(std::move(created));
   }
-  try {
-    pipeline.Validate();
-  } catch (const InvalidArgument& e) {
-    const size_t index = first_missing.value_or(spec.stages.size() - 1);
-    Fail(spec, e.what(), spec.stages[index].name_span);
+  if (const std::optional<Pipeline::Problem> problem = pipeline.FindProblem()) {
+    Fail(spec, problem->message, spec.stages[problem->stage].name_span);
   }
   return pipeline;
 }

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,9 +30,17 @@ class Pipeline {
   size_t size() const { return stages_.size(); }
   const Stage& stage(size_t i) const { return *stages_[i]; }
 
-  // Throws InvalidArgument naming the first stage whose inputs no earlier stage produces, e.g.
-  // "stage 3 'lr_check' needs disparity_right, which no earlier stage produces". Also fails if
-  // the pipeline produces no disparity at all.
+  // Why the stages cannot run in this order, or nothing: the first stage whose inputs no earlier
+  // stage produces ("stage 3 'lr_check' needs disparity_right, which no earlier stage produces"),
+  // an empty pipeline, or one that produces no disparity (then `stage` is the last one). Add()
+  // keeps the fields produced so far, so this reads the one walk over the stages that Add made;
+  // Validate, Run and BuildPipeline (spec.h) all rely on it.
+  struct Problem {
+    size_t stage = 0;  // index of the stage at fault
+    std::string message;
+  };
+  std::optional<Problem> FindProblem() const;
+  // Throws InvalidArgument with FindProblem()'s message.
   void Validate() const;
 
   // Checks the frame (images non-empty, same size and channels, range non-empty and not wider
@@ -55,6 +64,8 @@ class Pipeline {
   const std::vector<Step>& FusedPlan();
 
   std::vector<std::unique_ptr<Stage>> stages_;
+  FieldSet produced_ = kFieldImages;         // by all stages so far
+  std::optional<Problem> missing_input_;     // the first stage that lacks an input
   std::vector<StageTiming> timings_;
   std::vector<std::unique_ptr<Stage>> fused_stages_;
   std::vector<Step> fused_plan_;

@@ -4,12 +4,13 @@
 // by linkers from static libraries):
 //
 //   void RegisterCensusStages(StageRegistry* registry) {
-//     registry->Register<CensusCostStage, CensusOptions>(
-//         "census", StageKind::kCost, "Census transform + Hamming distance cost");
+//     registry->Register<CensusCostStage, CensusOptions>();
 //   }
 //
-// where CensusCostStage has a constructor `explicit CensusCostStage(const CensusOptions&)` and
-// CensusOptions has IsValid() and Schema() (see options.h). RegisterBuiltinStages() (in the
+// where CensusCostStage derives from RegisteredStage<CensusCostStage> (its name, kind and help in
+// kRegistration, stage.h), has a constructor `explicit CensusCostStage(const CensusOptions&)`, and
+// CensusOptions has IsValid() and Schema() (see options.h). A stage that implements name() and
+// kind() itself registers with Register<StageT, OptionsT>(name, kind, help). RegisterBuiltinStages() (in the
 // stereo::stages target) registers every stage shipped with the toolkit.
 #pragma once
 
@@ -60,6 +61,12 @@ class StageRegistry {
  public:
   // The process-wide registry used by the CLI and by Pipeline::FromSpec.
   static StageRegistry& Global();
+
+  // A RegisteredStage: name, kind and help from StageT::kRegistration.
+  template <typename StageT, typename OptionsT>
+  void Register() {
+    Register<StageT, OptionsT>(StageT::kRegistration.name, StageT::kRegistration.kind, StageT::kRegistration.help);
+  }
 
   template <typename StageT, typename OptionsT>
   void Register(const std::string& name, StageKind kind, const std::string& help) {

@@ -5,7 +5,18 @@
 // A stage is built from its options struct (see registry.h), declares which StereoFrame fields it
 // reads and writes, and transforms a frame in Run(). Subclasses override exactly:
 //   name(), kind(), inputs(), outputs(), Run().
-// Run() must be const and thread-safe with respect to other stages: scratch buffers that are
+// A registered stage derives from RegisteredStage<Self> and states its name, kind and help once,
+// in `static constexpr StageRegistration kRegistration`; name(), kind() and
+// StageRegistry::Register<Self, Options>() read them from there:
+//
+//   class BoxStage : public RegisteredStage<BoxStage> {
+//    public:
+//     static constexpr StageRegistration kRegistration{"box", StageKind::kAggregation, "mean cost ..."};
+//     ...
+//   };
+//
+// Run() must be const and thread-safe: it may not change the stage or any process-wide state
+// (settings such as a choice of kernels travel in the options or the Context); scratch buffers
 // reused across calls are `mutable` members guarded by the stage itself.
 #pragma once
 
@@ -32,6 +43,21 @@ class Stage {
   virtual FieldSet outputs() const = 0;
   // Throws stereo::Error subclasses on bad input (sizes, ranges, budgets).
   virtual void Run(const Context& context, StereoFrame* frame) const = 0;
+};
+
+// A stage's registry entry: its name in specs, its kind and the one-line help `stereo stages` shows.
+struct StageRegistration {
+  const char* name;
+  StageKind kind;
+  const char* help;
+};
+
+// Implements name() and kind() from Derived::kRegistration (see the top of this file).
+template <typename Derived>
+class RegisteredStage : public Stage {
+ public:
+  std::string_view name() const final { return Derived::kRegistration.name; }
+  StageKind kind() const final { return Derived::kRegistration.kind; }
 };
 
 }  // namespace stereo
