@@ -13,7 +13,7 @@ namespace stereo::cli {
 int RunStages(int argc, char** argv) {
   std::string only;
   FlagParser flags("stages", "[NAME] [flags]",
-                   "Lists every registered stage: kind, help, and each option with its type, default and help.\n"
+                   "Lists every registered stage: kind, help, and each option with its type, default, help and range.\n"
                    "Use the names and options in pipeline specs: name(key=value, ...) > name > ...");
   flags.Positional("NAME", &only, "show only this stage", false);
   if (!flags.Parse(argc, argv)) return 0;
@@ -42,8 +42,10 @@ int RunStages(int argc, char** argv) {
     if (!only.empty() && info->name != only) continue;
     std::printf("%s  [%s]  %s\n", info->name.c_str(), StageKindName(info->kind), info->help.c_str());
     for (const OptionInfo& o : info->options) {
+      // The allowed values come from the schema that also checks them (options.h).
+      const std::string help = o.range.empty() ? o.help : o.help + "; must be " + o.range.Describe();
       std::printf("    %-*s %-*s default %-*s %s\n", key_width, o.key.c_str(), type_width, type_text(o).c_str(),
-                  default_width, o.default_value.c_str(), o.help.c_str());
+                  default_width, o.default_value.c_str(), help.c_str());
     }
   }
   return 0;

@@ -150,6 +150,7 @@ py::list Stages() {
       option["default"] = o.default_value;
       option["help"] = o.help;
       option["choices"] = o.choices;
+      option["range"] = o.range.Describe();
       options.append(option);
     }
     stage["options"] = options;

@@ -92,7 +92,7 @@ TEST(AggregationStages, InvalidOptionsAreRejectedThroughTheRegistry) {
   };
   expect_invalid("sgm", {{"paths", "6"}}, "4, 8 or 16");
   expect_invalid("sgm", {{"p1", "20"}, {"p2", "10"}}, "p2 must be >= p1");
-  expect_invalid("box", {{"r", "-1"}}, "radius");
+  expect_invalid("box", {{"r", "-1"}}, "stage 'box': r must be in 0..50, got -1");
   expect_invalid("cbca", {{"l2", "40"}}, "l2");
   expect_invalid("scanline", {{"pi2", "0.5"}}, "pi2");
   expect_invalid("wta", {{"uniqueness", "200"}}, "uniqueness");

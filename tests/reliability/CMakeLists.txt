@@ -2,12 +2,10 @@
 if(TARGET stereo::stages AND TARGET stereo::datasets)
   stereo_add_test(reliability_determinism_test SOURCES determinism_test.cc
                   LIBS stereo::stages stereo::datasets stereo::core)
+  stereo_add_test(reliability_stage_ranges_test SOURCES stage_ranges_test.cc LIBS stereo::stages stereo::core)
 endif()
 if(TARGET stereo AND TARGET stereo::stages AND TARGET stereo::datasets)
   foreach(name tiling bad_input)
-    if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}_test.cc)
-      continue()
-    endif()
     stereo_add_test(reliability_${name}_test SOURCES ${name}_test.cc run_cli.cc
                     LIBS stereo::stages stereo::datasets stereo::core)
     target_compile_definitions(reliability_${name}_test PRIVATE STEREO_CLI_PATH="$<TARGET_FILE:stereo>")

@@ -15,14 +15,6 @@
 
 namespace stereo::aggregation {
 
-bool BoxOptions::IsValid(std::string* error) const {
-  if (radius < 0 || radius > 50) {
-    *error = "r (radius) must be in 0..50, got " + std::to_string(radius);
-    return false;
-  }
-  return true;
-}
-
 namespace {
 
 constexpr int kRowGrain = 16;
@@ -84,8 +76,7 @@ void BoxTyped(const CostVolume& in, int r, CostVolume* out) {
 
 void AggregateBox(const Context& context, const CostVolume& in, const BoxOptions& options,
                   CostVolume* out) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("box: " + error);
+  ThrowIfInvalid(options, "box");
   if (in.empty()) throw InvalidArgument("box: the input cost volume is empty");
   if (out == &in) throw InvalidArgument("box: the output volume must not be the input volume");
   CheckMemoryBudget(context, in.num_elements() * sizeof(float),

@@ -33,12 +33,7 @@
 namespace stereo::aggregation {
 
 bool CbcaOptions::IsValid(std::string* error) const {
-  if (!arms().IsValid(error)) return false;
-  if (iterations < 1 || iterations > 16) {
-    *error = "iterations must be in 1..16, got " + std::to_string(iterations);
-    return false;
-  }
-  return true;
+  return Schema().Check(*this, error) && arms().IsValid(error);
 }
 
 CrossArmOptions CbcaOptions::arms() const {
@@ -448,8 +443,7 @@ void RunPasses(const Context& context, const CbcaOptions& options, const ArmPair
 
 void CheckSizes(const CostVolume& volume, const Image& left, const Image& right,
                 const CbcaOptions& options) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("cbca: " + error);
+  ThrowIfInvalid(options, "cbca");
   if (volume.empty()) throw InvalidArgument("cbca: the input cost volume is empty");
   const int w = volume.width(), h = volume.height();
   if (left.width() != w || left.height() != h ||

@@ -169,8 +169,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
   const WtaOptions& wo = wta_->options();
   const int nd = frame->num_disparities();
   if (FusedCensusSgmWtaApplies(co, so, nd)) {
-    std::string error;
-    if (!wo.IsValid(&error)) throw InvalidArgument("wta: " + error);
+    ThrowIfInvalid(wo, "wta");
     ValidateFrame(*frame);
     const int width = frame->left.width(), height = frame->left.height();
     std::lock_guard<std::mutex> guard(buffers_->mutex);

@@ -25,16 +25,9 @@
 namespace stereo::aggregation {
 
 bool ScanlineOptions::IsValid(std::string* error) const {
-  if (!(pi1 >= 0.0f) || !std::isfinite(pi1)) {
-    *error = "pi1 must be a finite number >= 0, got " + std::to_string(pi1);
-    return false;
-  }
-  if (!(pi2 >= pi1) || !std::isfinite(pi2)) {
+  if (!Schema().Check(*this, error)) return false;
+  if (!(pi2 >= pi1)) {
     *error = "pi2 must be >= pi1 (" + std::to_string(pi1) + "), got " + std::to_string(pi2);
-    return false;
-  }
-  if (!(tau > 0.0f)) {
-    *error = "tau must be > 0, got " + std::to_string(tau);
     return false;
   }
   return true;
@@ -226,8 +219,7 @@ constexpr int kBand = 16;
 
 void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
                          const ScanlineOptions& options) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("scanline: " + error);
+  ThrowIfInvalid(options, "scanline");
   if (volume.empty()) throw InvalidArgument("scanline: the input cost volume is empty");
   if (volume.polarity() != Polarity::kCost) {
     throw InvalidArgument("scanline: needs a cost volume (lower is better), got a similarity volume");

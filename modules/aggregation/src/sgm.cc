@@ -16,20 +16,9 @@
 namespace stereo::aggregation {
 
 bool SgmOptions::IsValid(std::string* error) const {
-  if (num_paths != 4 && num_paths != 8 && num_paths != 16) {
-    *error = "paths must be 4, 8 or 16, got " + std::to_string(num_paths);
-    return false;
-  }
-  if (!(p1 >= 0.0f)) {
-    *error = "p1 must be >= 0, got " + std::to_string(p1);
-    return false;
-  }
+  if (!Schema().Check(*this, error)) return false;
   if (!(p2 >= p1)) {
     *error = "p2 must be >= p1 (" + std::to_string(p1) + "), got " + std::to_string(p2);
-    return false;
-  }
-  if (!(float_scale > 0.0f) || !std::isfinite(float_scale)) {
-    *error = "float_scale must be a finite number > 0, got " + std::to_string(float_scale);
     return false;
   }
   return true;
@@ -39,8 +28,7 @@ namespace sgm_internal {
 
 void BuildProblem(const SgmOptions& options, int width, int height, int nd, float unit,
                   const Image& left, Problem* p) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("sgm: " + error);
+  ThrowIfInvalid(options, "sgm");
   p->width = width;
   p->height = height;
   p->nd = nd;
@@ -77,8 +65,7 @@ void BuildProblem(const SgmOptions& options, int width, int height, int nd, floa
 
 const char* AggregateSgmWith(const Context& context, const CostVolume& in, const Image& left,
                              const SgmOptions& options, SweepChoice choice, CostVolume* out) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("sgm: " + error);
+  ThrowIfInvalid(options, "sgm");
   if (in.empty()) throw InvalidArgument("sgm: the input cost volume is empty");
   if (in.polarity() != Polarity::kCost) {
     throw InvalidArgument("sgm: needs a cost volume (lower is better), got a similarity volume; "

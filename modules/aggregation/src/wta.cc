@@ -23,14 +23,6 @@
 
 namespace stereo::aggregation {
 
-bool WtaOptions::IsValid(std::string* error) const {
-  if (uniqueness < 0 || uniqueness > 100) {
-    *error = "uniqueness must be in 0..100 (percent), got " + std::to_string(uniqueness);
-    return false;
-  }
-  return true;
-}
-
 namespace {
 
 constexpr int kRowGrain = 4;
@@ -406,8 +398,7 @@ void WtaRowU16(const uint16_t* row, int width, int nd, int stride, int dmin, con
 
 void ComputeWta(const Context&, const CostVolume& cost, const WtaOptions& options,
                 DisparityMap* left, DisparityMap* right) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("wta: " + error);
+  ThrowIfInvalid(options, "wta");
   if (cost.empty()) throw InvalidArgument("wta: the cost volume is empty (run a cost stage first)");
   if (left->values.rows != cost.height() || left->values.cols != cost.width() ||
       left->values.type() != CV_32FC1) {

@@ -9,9 +9,6 @@
 
 namespace stereo::census {
 
-bool AdOptions::IsValid(std::string* error) const {
-  return CheckTrunc("trunc", trunc, error);
-}
 
 void ComputeAdCost(const Context& context, const Image& left, const Image& right,
                    int min_disparity, int num_disparities, const AdOptions& options,

@@ -98,8 +98,7 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
                          CostVolume* cost) {
   CheckPair(left, right, num_disparities, "adcensus");
   CheckWindow(left, options.window_w, options.window_h, "adcensus");
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("adcensus: " + error);
+  ThrowIfInvalid(options, "adcensus");
   const int width = left.width(), height = left.height(), channels = left.channels();
   const size_t pixels = static_cast<size_t>(width) * height;
   const int words = (options.window_w * options.window_h - 1 + 63) / 64;

@@ -44,7 +44,6 @@ std::vector<cv::Mat> BtPlanes(const Image& image) {
 
 }  // namespace
 
-bool BtOptions::IsValid(std::string* error) const { return CheckTrunc("trunc", trunc, error); }
 
 void ComputeBtCost(const Context& context, const Image& left, const Image& right,
                    int min_disparity, int num_disparities, const BtOptions& options,

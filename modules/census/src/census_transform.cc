@@ -168,42 +168,27 @@ void CenterSymmetricCensusTransform(const Context& context, const cv::Mat& gray,
   Transform(g, window_w, window_h, pairs, out);
 }
 
+namespace {
+
+// The cross-field rule of every census window (sides checked by the schemas): not 1x1.
+bool CheckWindowNotSinglePixel(int w, int h, std::string* error) {
+  if (w * h != 1) return true;
+  if (error != nullptr) *error = "window must be odd, 1..9 on each side and not 1x1, got 1x1 (options w, h)";
+  return false;
+}
+
+}  // namespace
+
 bool CensusOptions::IsValid(std::string* error) const {
-  try {
-    CheckCensusWindow(window_w, window_h, "census");
-  } catch (const InvalidArgument& e) {
-    *error = std::string(e.what()) + " (options w, h)";
-    return false;
-  }
-  return true;
+  return Schema().Check(*this, error) && CheckWindowNotSinglePixel(window_w, window_h, error);
 }
 
 bool CsCensusOptions::IsValid(std::string* error) const {
-  try {
-    CheckCensusWindow(window_w, window_h, "cs_census");
-  } catch (const InvalidArgument& e) {
-    *error = std::string(e.what()) + " (options w, h)";
-    return false;
-  }
-  return true;
+  return Schema().Check(*this, error) && CheckWindowNotSinglePixel(window_w, window_h, error);
 }
 
 bool AdCensusOptions::IsValid(std::string* error) const {
-  if (!(lambda_ad > 0.0f) || !std::isfinite(lambda_ad)) {
-    *error = "lambda_ad must be a finite value > 0, got " + std::to_string(lambda_ad);
-    return false;
-  }
-  if (!(lambda_census > 0.0f) || !std::isfinite(lambda_census)) {
-    *error = "lambda_census must be a finite value > 0, got " + std::to_string(lambda_census);
-    return false;
-  }
-  try {
-    CheckCensusWindow(window_w, window_h, "adcensus");
-  } catch (const InvalidArgument& e) {
-    *error = std::string(e.what()) + " (options w, h)";
-    return false;
-  }
-  return true;
+  return Schema().Check(*this, error) && CheckWindowNotSinglePixel(window_w, window_h, error);
 }
 
 }  // namespace stereo::census

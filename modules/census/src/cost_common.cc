@@ -61,13 +61,4 @@ void ReversedRows(const std::vector<cv::Mat>& planes, int y, std::vector<float>*
   }
 }
 
-bool CheckTrunc(const char* key, float value, std::string* error) {
-  if (!(value >= 0.0f) || !std::isfinite(value)) {
-    *error = std::string(key) + " must be a finite value >= 0 (0 = no truncation), got " +
-             std::to_string(value);
-    return false;
-  }
-  return true;
-}
-
 }  // namespace stereo::census

@@ -46,9 +46,6 @@ std::vector<cv::Mat> Planes(const Image& image);
 // memory (index W-1-x+d), so the per-disparity inner loops vectorise with contiguous writes.
 void ReversedRows(const std::vector<cv::Mat>& planes, int y, std::vector<float>* out);
 
-// Validates a truncation option (finite, >= 0; 0 = none) for IsValid() messages.
-bool CheckTrunc(const char* key, float value, std::string* error);
-
 // Writes `value` to out[0, k_begin) and out[k_end, n).
 template <typename T>
 inline void FillOutside(T* out, int k_begin, int k_end, int n, T value) {

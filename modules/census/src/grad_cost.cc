@@ -29,14 +29,6 @@ std::vector<cv::Mat> Gradients(const Image& image) {
 
 }  // namespace
 
-bool GradOptions::IsValid(std::string* error) const {
-  if (!(ad_weight >= 0.0f && ad_weight <= 1.0f)) {
-    *error = "ad_weight must be in 0..1, got " + std::to_string(ad_weight);
-    return false;
-  }
-  return CheckTrunc("trunc_grad", trunc_grad, error) && CheckTrunc("trunc_ad", trunc_ad, error);
-}
-
 void ComputeGradCost(const Context& context, const Image& left, const Image& right,
                      int min_disparity, int num_disparities, const GradOptions& options,
                      CostVolume* cost) {

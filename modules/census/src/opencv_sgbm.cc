@@ -23,33 +23,12 @@ int CvMode(OpenCvSgbmOptions::Mode mode) {
   return cv::StereoSGBM::MODE_SGBM;
 }
 
-bool InRange(const char* key, int value, int lo, int hi, std::string* error) {
-  if (value < lo || value > hi) {
-    *error = std::string(key) + " must be in " + std::to_string(lo) + ".." + std::to_string(hi) +
-             ", got " + std::to_string(value);
-    return false;
-  }
-  return true;
-}
-
 }  // namespace
 
 int OpenCvNumDisparities(int num_disparities) { return (num_disparities + 15) / 16 * 16; }
 
 bool OpenCvSgbmOptions::IsValid(std::string* error) const {
-  if (block_size % 2 == 0) {
-    *error = "bs (block size) must be odd, got " + std::to_string(block_size);
-    return false;
-  }
-  if (!InRange("bs", block_size, 1, 51, error) || !InRange("p1", p1, 0, 1 << 24, error) ||
-      !InRange("p2", p2, 0, 1 << 24, error) ||
-      !InRange("disp12_max_diff", disp12_max_diff, -1, 1 << 20, error) ||
-      !InRange("pre_filter_cap", pre_filter_cap, 1, 63, error) ||
-      !InRange("uniqueness", uniqueness_ratio, 0, 100, error) ||
-      !InRange("speckle_window", speckle_window_size, 0, 1 << 24, error) ||
-      !InRange("speckle_range", speckle_range, 0, 1 << 20, error)) {
-    return false;
-  }
+  if (!Schema().Check(*this, error)) return false;
   if (p1 > 0 && p2 > 0 && p2 <= p1) {
     *error = "p2 must be greater than p1, got p1=" + std::to_string(p1) + " p2=" + std::to_string(p2);
     return false;
@@ -60,8 +39,7 @@ bool OpenCvSgbmOptions::IsValid(std::string* error) const {
 void OpenCvSgbmStage::Run(const Context& context, StereoFrame* frame) const {
   CheckPair(frame->left, frame->right, frame->num_disparities(), "opencv_sgbm");
   CheckWindow(frame->left, options_.block_size, options_.block_size, "opencv_sgbm");
-  std::string error;
-  if (!options_.IsValid(&error)) throw InvalidArgument("opencv_sgbm: " + error);
+  ThrowIfInvalid(options_, "opencv_sgbm");
   const int width = frame->left.width(), height = frame->left.height();
   const int cn = frame->left.channels();
   const int min_d = frame->min_disparity, max_d = frame->max_disparity;

@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "stereo/core/error.h"
+#include "stereo/core/options.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::lsp {
@@ -57,8 +58,7 @@ std::string FormatDilations(const std::vector<int>& dilations) {
 }
 
 StructureFeature::StructureFeature(const LspOptions& options, nn::Rng* rng) : options_(options) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("StructureFeature: " + error);
+  ThrowIfInvalid(options, "StructureFeature");
   const int neighbours = options.kernel * options.kernel - 1;
   for (size_t i = 0; i < options.dilations.size(); ++i) {
     auto seq = std::make_shared<nn::Sequential>();

@@ -197,8 +197,7 @@ void LspCostVolume(const Context& context, const LspDescriptors& left, const Lsp
 void ComputeLspCost(const Context& context, const Image& left, const Image& right, int min_disparity,
                     int num_disparities, const LspCostOptions& options, CostVolume* cost) {
   CheckPair(left, right, num_disparities, "lsp");
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("lsp: " + error);
+  ThrowIfInvalid(options, "lsp");
   const std::vector<cv::Mat> lf = FeatureMaps(left, options.features, options.mean_r);
   const std::vector<cv::Mat> rf = FeatureMaps(right, options.features, options.mean_r);
   const cv::Mat ln = internal::FeatureNorms(lf), rn = internal::FeatureNorms(rf);
@@ -244,8 +243,7 @@ void LspCostStage::Run(const Context& context, StereoFrame* frame) const {
 
 void ComputeLspAdCost(const Context& context, const Image& left, const Image& right, int min_disparity,
                       int num_disparities, const LspAdOptions& options, CostVolume* cost) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("lsp_ad: " + error);
+  ThrowIfInvalid(options, "lsp_ad");
   CheckPair(left, right, num_disparities, "lsp_ad");
   ComputeLspCost(context, left, right, min_disparity, num_disparities, options, cost);
   const int width = left.width(), channels = left.channels();
@@ -281,8 +279,7 @@ void ComputeLspAdCost(const Context& context, const Image& left, const Image& ri
 void ComputeLspCensusCost(const Context& context, const Image& left, const Image& right,
                           int min_disparity, int num_disparities, const LspCensusOptions& options,
                           CostVolume* cost) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("lsp_census: " + error);
+  ThrowIfInvalid(options, "lsp_census");
   CheckPair(left, right, num_disparities, "lsp_census");
   if (left.width() < options.window_w || left.height() < options.window_h) {
     throw InvalidArgument("lsp_census: image of " + std::to_string(left.width()) + "x" +
@@ -309,33 +306,12 @@ void ComputeLspCensusCost(const Context& context, const Image& left, const Image
   cost->set_cost_bound(options.descriptor_length() + weight * lc.num_bits);
 }
 
-bool LspAdOptions::IsValid(std::string* error) const {
-  if (!LspCostOptions::IsValid(error)) return false;
-  if (metric == LspMetric::kHamming) {
-    *error = "metric must be l1 or l2 (lsp_ad is float32)";
-    return false;
-  }
-  if (!(ad_weight >= 0.0f) || !std::isfinite(ad_weight)) {
-    *error = "ad_weight must be a finite value >= 0, got " + std::to_string(ad_weight);
-    return false;
-  }
-  if (!(ad_trunc > 0.0f) || !std::isfinite(ad_trunc)) {
-    *error = "ad_trunc must be a finite value > 0, got " + std::to_string(ad_trunc);
-    return false;
-  }
-  return true;
-}
+// The metric's l1/l2 restriction is the schema's choice list (LspKeys); the Census window's
+// 1x1 rule is CensusOptions'.
+bool LspAdOptions::IsValid(std::string* error) const { return Schema().Check(*this, error) && ListRulesHold(error); }
 
 bool LspCensusOptions::IsValid(std::string* error) const {
-  if (!LspCostOptions::IsValid(error)) return false;
-  if (metric == LspMetric::kHamming) {
-    *error = "metric must be l1 or l2 (lsp_census is float32)";
-    return false;
-  }
-  if (!(census_weight >= 0.0f) || !std::isfinite(census_weight)) {
-    *error = "census_weight must be a finite value >= 0, got " + std::to_string(census_weight);
-    return false;
-  }
+  if (!Schema().Check(*this, error) || !ListRulesHold(error)) return false;
   census::CensusOptions c;
   c.window_w = window_w;
   c.window_h = window_h;
@@ -351,27 +327,27 @@ OptionsSchema<O> LspKeys() {
       .template Choice<LspFeatures>("features", &O::features,
                                     {{"gray", LspFeatures::kGray}, {"color", LspFeatures::kColor}, {"raw", LspFeatures::kRaw}},
                                     "LSP feature vector: gray, color or raw (see lsp)")
-      .Int("k", &O::kernel, "LSP window side, odd, 3..7")
+      .Int("k", &O::kernel, "LSP window side").Range(3, 7).Odd()
       .String("dilations", &O::dilations, "LSP dilations separated by ':' or '/', each 1..32")
       .template Choice<LspMetric>("metric", &O::metric, {{"l1", LspMetric::kL1}, {"l2", LspMetric::kL2}},
                                   "LSP descriptor distance: l1 or l2")
-      .Int("mean_r", &O::mean_r, "box radius of the local mean, 1..15")
-      .Float("eps", &O::eps, "norm floor in 8-bit intensity units, > 0");
+      .Int("mean_r", &O::mean_r, "box radius of the local mean").Range(1, 15)
+      .Float("eps", &O::eps, "norm floor in 8-bit intensity units").Above(0);
 }
 
 }  // namespace
 
 OptionsSchema<LspAdOptions> LspAdOptions::Schema() {
   return LspKeys<LspAdOptions>()
-      .Float("ad_weight", &LspAdOptions::ad_weight, "weight of the AD term, >= 0")
-      .Float("ad_trunc", &LspAdOptions::ad_trunc, "truncation of the AD term, 8-bit intensity units, > 0");
+      .Float("ad_weight", &LspAdOptions::ad_weight, "weight of the AD term (per 8-bit intensity unit)").Min(0)
+      .Float("ad_trunc", &LspAdOptions::ad_trunc, "truncation of the AD term, 8-bit intensity units").Above(0);
 }
 
 OptionsSchema<LspCensusOptions> LspCensusOptions::Schema() {
   return LspKeys<LspCensusOptions>()
-      .Float("census_weight", &LspCensusOptions::census_weight, "weight of the Census Hamming distance, >= 0")
-      .Int("w", &LspCensusOptions::window_w, "Census window width, odd, 1..9")
-      .Int("h", &LspCensusOptions::window_h, "Census window height, odd, 1..9");
+      .Float("census_weight", &LspCensusOptions::census_weight, "weight of the Census Hamming distance").Min(0)
+      .Int("w", &LspCensusOptions::window_w, "Census window width").Range(1, 9).Odd()
+      .Int("h", &LspCensusOptions::window_h, "Census window height").Range(1, 9).Odd();
 }
 
 void LspAdCostStage::Run(const Context& context, StereoFrame* frame) const {
@@ -385,14 +361,9 @@ void LspCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
 }
 
 void RegisterLspCostStages(StageRegistry* registry) {
-  registry->Register<LspCostStage, LspCostOptions>(
-      "lsp", StageKind::kCost,
-      "Local Similarity Pattern (LaC) on image features: cosine similarities to dilated neighbours, "
-      "l1/l2 (float32) or sign-quantised hamming (uint8)");
-  registry->Register<LspAdCostStage, LspAdOptions>(
-      "lsp_ad", StageKind::kCost, "lsp + weighted truncated colour AD (the lsp+ad combination); float32");
-  registry->Register<LspCensusCostStage, LspCensusOptions>(
-      "lsp_census", StageKind::kCost, "lsp + weighted Census Hamming distance (the lsp+census combination); float32");
+  registry->Register<LspCostStage, LspCostOptions>();
+  registry->Register<LspAdCostStage, LspAdOptions>();
+  registry->Register<LspCensusCostStage, LspCensusOptions>();
 }
 
 }  // namespace stereo::lsp

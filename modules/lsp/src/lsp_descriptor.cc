@@ -74,11 +74,9 @@ int LspCostOptions::descriptor_length() const {
   return (kernel * kernel - 1) * static_cast<int>(DilationList().size());
 }
 
-bool LspCostOptions::IsValid(std::string* error) const {
-  if (kernel < 3 || kernel > 7 || kernel % 2 == 0) {
-    *error = "k must be odd in 3..7, got " + std::to_string(kernel);
-    return false;
-  }
+bool LspCostOptions::IsValid(std::string* error) const { return Schema().Check(*this, error) && ListRulesHold(error); }
+
+bool LspCostOptions::ListRulesHold(std::string* error) const {
   std::vector<int> list;
   try {
     list = DilationList();
@@ -101,18 +99,6 @@ bool LspCostOptions::IsValid(std::string* error) const {
              std::to_string(descriptor_length());
     return false;
   }
-  if (!(tau >= -1.0f && tau < 1.0f)) {
-    *error = "tau must be in [-1, 1), got " + std::to_string(tau);
-    return false;
-  }
-  if (mean_r < 1 || mean_r > 15) {
-    *error = "mean_r must be in 1..15, got " + std::to_string(mean_r);
-    return false;
-  }
-  if (!(eps > 0.0f) || !std::isfinite(eps)) {
-    *error = "eps must be a finite value > 0, got " + std::to_string(eps);
-    return false;
-  }
   return true;
 }
 
@@ -121,14 +107,15 @@ OptionsSchema<LspCostOptions> LspCostOptions::Schema() {
       .Choice<LspFeatures>("features", &LspCostOptions::features,
                            {{"gray", LspFeatures::kGray}, {"color", LspFeatures::kColor}, {"raw", LspFeatures::kRaw}},
                            "feature vector: gray = [I-mean, gx, gy], color = centred channels + gx, gy, raw = channels")
-      .Int("k", &LspCostOptions::kernel, "window side, odd, 3..7 (k*k-1 neighbours per dilation)")
+      .Int("k", &LspCostOptions::kernel, "window side (k*k-1 neighbours per dilation)").Range(3, 7).Odd()
       .String("dilations", &LspCostOptions::dilations, "dilations separated by ':' or '/', each 1..32")
       .Choice<LspMetric>("metric", &LspCostOptions::metric,
                          {{"l1", LspMetric::kL1}, {"l2", LspMetric::kL2}, {"hamming", LspMetric::kHamming}},
                          "descriptor distance: l1, l2 (float32) or sign-quantised hamming (uint8)")
-      .Float("tau", &LspCostOptions::tau, "hamming: bit = similarity > tau, in [-1, 1)")
-      .Int("mean_r", &LspCostOptions::mean_r, "box radius of the local mean removed from gray/color features, 1..15")
-      .Float("eps", &LspCostOptions::eps, "norm floor in 8-bit intensity units, > 0");
+      .Float("tau", &LspCostOptions::tau, "hamming: bit = similarity > tau").Min(-1).Below(1)
+      .Int("mean_r", &LspCostOptions::mean_r, "box radius of the local mean removed from gray/color features")
+      .Range(1, 15)
+      .Float("eps", &LspCostOptions::eps, "norm floor in 8-bit intensity units").Above(0);
 }
 
 std::vector<cv::Mat> FeatureMaps(const Image& image, LspFeatures features, int mean_r) {
@@ -174,8 +161,7 @@ std::vector<cv::Mat> FeatureMaps(const Image& image, LspFeatures features, int m
 
 void ComputeLspDescriptors(const Context& context, const std::vector<cv::Mat>& features,
                            const LspCostOptions& options, LspDescriptors* out) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("lsp: " + error);
+  ThrowIfInvalid(options, "lsp");
   if (features.empty()) throw InvalidArgument("lsp: feature map has no channels");
   const int w = features[0].cols, h = features[0].rows;
   for (size_t c = 0; c < features.size(); ++c) {

@@ -55,19 +55,10 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
 
 }  // namespace
 
-bool DiscontinuityOptions::IsValid(std::string* error) const {
-  if (!(edge_threshold >= 0.0f) || !std::isfinite(edge_threshold)) {
-    *error = "edge_threshold must be a finite number >= 0, got " + FormatFloatOption(edge_threshold);
-    return false;
-  }
-  return true;
-}
-
 void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume& cost,
                            cv::Mat* disparity) {
   const std::string stage = "discontinuity";
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
   if (cost.empty()) throw InvalidArgument(stage + ": the cost volume is empty; a cost stage must run first");
   if (cost.width() != disparity->cols || cost.height() != disparity->rows) {

@@ -9,18 +9,6 @@
 
 namespace stereo::refine {
 
-bool ToLogitsOptions::IsValid(std::string* error) const {
-  if (temperature > 0.0f && std::isfinite(temperature)) return true;
-  if (error != nullptr) *error = "t must be a finite temperature > 0";
-  return false;
-}
-
-bool RegressOptions::IsValid(std::string* error) const {
-  if (window >= 0 && window <= 64) return true;
-  if (error != nullptr) *error = "window must be in 0..64 (got " + std::to_string(window) + ")";
-  return false;
-}
-
 CostVolume ToLogits(const CostVolume& cost, float temperature) {
   if (cost.empty()) throw InvalidArgument("to_logits: the frame has no cost volume");
   CostVolume out(cost.width(), cost.height(), cost.min_disparity(), cost.num_disparities(), CostType::kF32,

@@ -11,19 +11,10 @@
 
 namespace stereo::refine {
 
-bool FillOptions::IsValid(std::string* error) const {
-  if (mismatch != MismatchFill::kColor && mismatch != MismatchFill::kLinear) {
-    *error = "mismatch must be color or linear";
-    return false;
-  }
-  return true;
-}
-
 void FillHoles(const FillOptions& options, const cv::Mat& guide, const cv::Mat& outliers,
                cv::Mat* disparity) {
   const std::string stage = "fill";
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
   const int width = disparity->cols, height = disparity->rows;
   internal::CheckOutliers(outliers, width, height, stage);

@@ -16,19 +16,10 @@ constexpr int kDirections[16][2] = {{1, 0},  {2, 1},   {1, 1},   {1, 2},   {0, 1
 
 }  // namespace
 
-bool InterpolateOptions::IsValid(std::string* error) const {
-  if (max_steps < 1 || max_steps > 100000) {
-    *error = "max_steps must be in 1..100000, got " + std::to_string(max_steps);
-    return false;
-  }
-  return true;
-}
-
 void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide,
                          const cv::Mat& outliers, cv::Mat* disparity) {
   const std::string stage = "interpolate";
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
   const int width = disparity->cols, height = disparity->rows;
   internal::CheckOutliers(outliers, width, height, stage);

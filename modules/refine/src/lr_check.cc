@@ -11,19 +11,10 @@
 
 namespace stereo::refine {
 
-bool LrCheckOptions::IsValid(std::string* error) const {
-  if (!(max_diff >= 0.0f) || !std::isfinite(max_diff)) {
-    *error = "max_diff must be a finite number >= 0, got " + FormatFloatOption(max_diff);
-    return false;
-  }
-  return true;
-}
-
 void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
                     int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
   const std::string stage = "lr_check";
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
   internal::CheckDisparityMat(disparity_right, stage, "disparity_right");
   const int width = disparity->cols, height = disparity->rows;

@@ -15,14 +15,6 @@
 
 namespace stereo::refine {
 
-bool MedianOptions::IsValid(std::string* error) const {
-  if (kernel != 3 && kernel != 5) {
-    *error = "k must be 3 or 5, got " + std::to_string(kernel);
-    return false;
-  }
-  return true;
-}
-
 namespace {
 
 #if defined(__AVX2__)
@@ -117,8 +109,7 @@ bool MedianBlock8(const cv::Mat& disparity, int x0, int y, float* out) {
 }  // namespace
 
 cv::Mat MedianFilter(const MedianOptions& options, const cv::Mat& disparity) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("median: " + error);
+  ThrowIfInvalid(options, "median");
   internal::CheckDisparityMat(disparity, "median", "disparity");
   const int width = disparity.cols, height = disparity.rows, r = options.kernel / 2;
   cv::Mat out(height, width, CV_32FC1);

@@ -13,26 +13,13 @@
 namespace stereo::refine {
 
 bool RegionVotingOptions::IsValid(std::string* error) const {
-  if (tau_s < 0) {
-    *error = "tau_s must be >= 0 votes, got " + std::to_string(tau_s);
-    return false;
-  }
-  if (!(tau_h >= 0.0f && tau_h < 1.0f)) {
-    *error = "tau_h must be in [0, 1), got " + FormatFloatOption(tau_h);
-    return false;
-  }
-  if (iterations < 1 || iterations > 100) {
-    *error = "iterations must be in 1..100, got " + std::to_string(iterations);
-    return false;
-  }
-  return ArmOptions().IsValid(error);
+  return Schema().Check(*this, error) && ArmOptions().IsValid(error);
 }
 
 int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
   const std::string stage = "region_voting";
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
   const int width = disparity->cols, height = disparity->rows;
   for (const cv::Mat* arm : {&arms.left, &arms.right, &arms.up, &arms.down}) {

@@ -10,21 +10,8 @@
 
 namespace stereo::refine {
 
-bool SpeckleOptions::IsValid(std::string* error) const {
-  if (size < 0) {
-    *error = "size must be >= 0 pixels, got " + std::to_string(size);
-    return false;
-  }
-  if (!(range >= 0.0f) || !std::isfinite(range)) {
-    *error = "range must be a finite number >= 0, got " + FormatFloatOption(range);
-    return false;
-  }
-  return true;
-}
-
 int FilterSpeckles(const SpeckleOptions& options, cv::Mat* disparity, cv::Mat* outliers) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("speckle: " + error);
+  ThrowIfInvalid(options, "speckle");
   internal::CheckDisparityMat(*disparity, "speckle", "disparity");
   const int width = disparity->cols, height = disparity->rows;
   const bool classify = outliers != nullptr && !outliers->empty();

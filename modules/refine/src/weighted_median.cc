@@ -12,27 +12,10 @@
 
 namespace stereo::refine {
 
-bool WeightedMedianOptions::IsValid(std::string* error) const {
-  if (radius < 1 || radius > 20) {
-    *error = "r must be in 1..20 pixels, got " + std::to_string(radius);
-    return false;
-  }
-  if (!(sigma_color > 0.0f) || !std::isfinite(sigma_color)) {
-    *error = "sigma_color must be a finite number > 0, got " + FormatFloatOption(sigma_color);
-    return false;
-  }
-  if (!(sigma_space > 0.0f) || !std::isfinite(sigma_space)) {
-    *error = "sigma_space must be a finite number > 0, got " + FormatFloatOption(sigma_space);
-    return false;
-  }
-  return true;
-}
-
 cv::Mat WeightedMedianFilter(const WeightedMedianOptions& options, const cv::Mat& guide,
                              const cv::Mat& disparity) {
   const std::string stage = "weighted_median";
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument(stage + ": " + error);
+  ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(disparity, stage, "disparity");
   const int width = disparity.cols, height = disparity.rows, r = options.radius;
   internal::CheckGuide(guide, width, height, stage);

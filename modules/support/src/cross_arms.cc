@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "stereo/core/error.h"
+#include "stereo/core/options.h"
 #include "stereo/core/parallel.h"
 
 namespace stereo::support {
@@ -130,8 +131,7 @@ __m128i ArmLengths8(const PaddedPlanes& planes, int x0, int y, int dx, int dy, _
 }  // namespace
 
 CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("cross arms: " + error);
+  ThrowIfInvalid(options, "cross arms");
   if (image.empty()) throw InvalidArgument("cross arms: the image is empty");
   cv::Mat pixels = image.pixels;
   if (pixels.depth() != CV_32F) throw InvalidArgument("cross arms: expected a CV_32F image");

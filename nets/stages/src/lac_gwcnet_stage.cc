@@ -23,12 +23,12 @@ OptionsSchema<LacGwcNetStageOptions> LacGwcNetStageOptions::Schema() {
               {{"none", RefineMode::kNone}, {"convnet", RefineMode::kConvNet}, {"dsr", RefineMode::kDsr},
                {"csr", RefineMode::kCsr}},
               "refinement: none, convnet (StereoDRNet-style), dsr (disparity) or csr (cost) self-reassembling")
-      .Int("n", &O::nodes, "CSR / DSR neighbours per pixel, 1..16")
+      .Int("n", &O::nodes, "CSR / DSR neighbours per pixel N").Range(1, 16)
       .Bool("unimodal", &O::unimodal, "regress over argmax +-5 bins (true) or the full soft-argmin (false)")
-      .Int("maxdisp", &O::max_disparity, "network disparity range [0, maxdisp), a multiple of 4 in 4..1024")
-      .Int("lsp_window", &O::lsp_window, "LSP window size k (odd, >= 3)")
+      .Int("maxdisp", &O::max_disparity, "network disparity range [0, maxdisp), a multiple of 4").Range(4, 1024)
+      .Int("lsp_window", &O::lsp_window, "LSP window size k").Min(3).Odd()
       .String("dilations", &O::dilations, "LSP dilations, e.g. \"1,2,4,8\" (quote commas in a text spec)")
-      .Int("lsp_channels", &O::lsp_channels, "LSP maps per dilation, >= 1")
+      .Int("lsp_channels", &O::lsp_channels, "LSP maps per dilation").Min(1)
       .String("weights", &O::weights, "safetensors weights with the official key names (required; --weights fills it)")
       .Bool("cost", &O::cost, "also write the final disparity distribution to the cost volume");
 }
@@ -47,6 +47,7 @@ models::LacGwcNetOptions LacGwcNetStageOptions::ToModelOptions() const {
 }
 
 bool LacGwcNetStageOptions::IsValid(std::string* error) const {
+  if (!Schema().Check(*this, error)) return false;
   try {
     return ToModelOptions().IsValid(error);
   } catch (const InvalidArgument& e) {

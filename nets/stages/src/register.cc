@@ -5,9 +5,7 @@
 namespace stereo::nn {
 
 void RegisterLearnedStages(StageRegistry* registry) {
-  registry->Register<LacGwcNetStage, LacGwcNetStageOptions>(
-      "lac_gwcnet", StageKind::kCost,
-      "LaC + GwcNet network (LSP + cost self-reassembling, AAAI 2022); needs weights=FILE");
+  registry->Register<LacGwcNetStage, LacGwcNetStageOptions>();
 }
 
 }  // namespace stereo::nn

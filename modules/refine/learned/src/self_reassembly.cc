@@ -1,6 +1,7 @@
 #include "stereo/refine/learned/self_reassembly.h"
 
 #include "stereo/core/error.h"
+#include "stereo/core/options.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::refine {
@@ -32,8 +33,7 @@ bool SelfReassemblyOptions::IsValid(std::string* error) const {
 }
 
 SelfReassembly::SelfReassembly(const SelfReassemblyOptions& options, nn::Rng* rng) : options_(options) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("SelfReassembly: " + error);
+  ThrowIfInvalid(options, "SelfReassembly");
   feature_net_ = RegisterModule("feature_net", std::make_shared<UNet>(3, options.feature_channels, rng));
   auto offset_conv = std::make_shared<OffsetConv>(options.feature_channels, options.nodes, rng);
   p_conv_ = offset_conv->p_conv;

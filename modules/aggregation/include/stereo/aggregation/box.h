@@ -19,23 +19,24 @@
 namespace stereo::aggregation {
 
 struct BoxOptions {
-  int radius = 2;  // half window size in pixels, 0..50 (window 2r+1)
-  bool IsValid(std::string* error) const;
+  int radius = 2;  // see Schema()
   static OptionsSchema<BoxOptions> Schema() {
-    return OptionsSchema<BoxOptions>().Int("r", &BoxOptions::radius,
-                                           "half window size in pixels, 0..50 (window 2r+1)");
+    return OptionsSchema<BoxOptions>()
+        .Int("r", &BoxOptions::radius, "half window size in pixels (window 2r+1)").Range(0, 50);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // `out` must not alias `in`; its buffer is reused.
 void AggregateBox(const Context& context, const CostVolume& in, const BoxOptions& options,
                   CostVolume* out);
 
-class BoxStage : public Stage {
+class BoxStage : public RegisteredStage<BoxStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "box", StageKind::kAggregation,
+      "mean cost over a (2r+1)^2 window per disparity (SAD with ad)"};
   explicit BoxStage(const BoxOptions& options) : options_(options) {}
-  std::string_view name() const override { return "box"; }
-  StageKind kind() const override { return StageKind::kAggregation; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -29,24 +29,26 @@
 namespace stereo::aggregation {
 
 struct CbcaOptions {
-  int l1 = 34;            // maximum arm length in pixels, 1..1000 (CrossArmOptions::l1)
-  int l2 = 17;            // arm length beyond which tau2 applies, 0..l1
-  float tau1 = 20.0f;     // colour threshold up to l2 (max channel difference, 8-bit scale), > 0
-  float tau2 = 6.0f;      // colour threshold beyond l2, > 0
-  int iterations = 4;     // aggregation passes, 1..16
-  bool use_right = true;  // intersect with the right image's arms (Zhang 2009); false: left only
-  bool IsValid(std::string* error) const;
+  // Units, ranges and meaning of each field: Schema(). IsValid adds l2 <= l1.
+  int l1 = 34;
+  int l2 = 17;
+  float tau1 = 20.0f;
+  float tau2 = 6.0f;
+  int iterations = 4;
+  bool use_right = true;
   CrossArmOptions arms() const;  // l1, l2, tau1, tau2 as CrossArmOptions
   static OptionsSchema<CbcaOptions> Schema() {
     return OptionsSchema<CbcaOptions>()
-        .Int("l1", &CbcaOptions::l1, "maximum arm length in pixels, 1..1000")
-        .Int("l2", &CbcaOptions::l2, "arm length beyond which tau2 applies, 0..l1")
-        .Float("tau1", &CbcaOptions::tau1, "colour threshold up to l2 (8-bit scale), > 0")
-        .Float("tau2", &CbcaOptions::tau2, "colour threshold beyond l2 (8-bit scale), > 0")
-        .Int("iterations", &CbcaOptions::iterations, "aggregation passes, 1..16")
+        .Int("l1", &CbcaOptions::l1, "maximum arm length in pixels").Range(1, 1000)
+        .Int("l2", &CbcaOptions::l2, "arm length beyond which tau2 applies, <= l1").Min(0)
+        .Float("tau1", &CbcaOptions::tau1, "colour threshold up to l2 (max channel difference, 8-bit scale)")
+        .Above(0)
+        .Float("tau2", &CbcaOptions::tau2, "colour threshold beyond l2 (8-bit scale)").Above(0)
+        .Int("iterations", &CbcaOptions::iterations, "aggregation passes").Range(1, 16)
         .Bool("use_right", &CbcaOptions::use_right,
-              "intersect the support with the right image's arms (Zhang 2009)");
+              "intersect the support with the right image's arms (Zhang 2009); false: left only");
   }
+  bool IsValid(std::string* error) const;
 };
 
 // Throws InvalidArgument (bad options, image size differing from the volume). `out` must not
@@ -61,11 +63,12 @@ void AggregateCbcaInPlace(const Context& context, const Image& left, const Image
                           const CbcaOptions& options, CostVolume* volume);
 
 // Aggregates float32 volumes in place, others into a float32 copy.
-class CbcaStage : public Stage {
+class CbcaStage : public RegisteredStage<CbcaStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "cbca", StageKind::kAggregation,
+      "cross-based cost aggregation (Zhang 2009 / Mei 2011), iterated, mean over the support"};
   explicit CbcaStage(const CbcaOptions& options) : options_(options) {}
-  std::string_view name() const override { return "cbca"; }
-  StageKind kind() const override { return StageKind::kAggregation; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -27,16 +27,17 @@
 namespace stereo::aggregation {
 
 struct ScanlineOptions {
-  float pi1 = 1.0f;   // base penalty for a ±1 disparity change, cost units, >= 0
-  float pi2 = 3.0f;   // base penalty for larger jumps, cost units, >= pi1
-  float tau = 15.0f;  // colour-difference threshold tau_SO, 8-bit scale, > 0
-  bool IsValid(std::string* error) const;
+  // Units, ranges and meaning of each field: Schema(). IsValid adds pi2 >= pi1.
+  float pi1 = 1.0f;
+  float pi2 = 3.0f;
+  float tau = 15.0f;
   static OptionsSchema<ScanlineOptions> Schema() {
     return OptionsSchema<ScanlineOptions>()
-        .Float("pi1", &ScanlineOptions::pi1, "base penalty for a +-1 disparity change, >= 0")
-        .Float("pi2", &ScanlineOptions::pi2, "base penalty for larger jumps, >= pi1")
-        .Float("tau", &ScanlineOptions::tau, "colour threshold tau_SO (8-bit scale), > 0");
+        .Float("pi1", &ScanlineOptions::pi1, "base penalty for a +-1 disparity change, cost units").Min(0)
+        .Float("pi2", &ScanlineOptions::pi2, "base penalty for larger jumps, cost units, >= pi1").Min(0)
+        .Float("tau", &ScanlineOptions::tau, "colour-difference threshold tau_SO (8-bit scale)").Above(0);
   }
+  bool IsValid(std::string* error) const;
 };
 
 // Throws InvalidArgument (similarity volume, bad options, images not matching the volume).
@@ -50,11 +51,12 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
                               const ScanlineOptions& options, CostVolume* volume);
 
 // Optimises float32 volumes in place, others into a float32 copy.
-class ScanlineStage : public Stage {
+class ScanlineStage : public RegisteredStage<ScanlineStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "scanline", StageKind::kAggregation,
+      "AD-Census scanline optimisation (Mei 2011), 4 directions, colour-adaptive penalties"};
   explicit ScanlineStage(const ScanlineOptions& options) : options_(options) {}
-  std::string_view name() const override { return "scanline"; }
-  StageKind kind() const override { return StageKind::kAggregation; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -44,22 +44,24 @@
 namespace stereo::aggregation {
 
 struct SgmOptions {
-  int num_paths = 8;           // 4, 8 or 16
-  float p1 = 7.0f;             // penalty for a ±1 disparity change, input cost units, >= 0
-  float p2 = 86.0f;            // penalty for larger jumps, input cost units, >= p1
-  bool adaptive_p2 = false;    // P2 / (|I(p) - I(p-r)| + 1), never below P1 (see above)
-  float float_scale = 64.0f;   // float input only: integer cost = round(cost * scale), > 0
-  bool IsValid(std::string* error) const;
+  // Units, ranges and meaning of each field: Schema(). IsValid adds p2 >= p1.
+  int num_paths = 8;
+  float p1 = 7.0f;
+  float p2 = 86.0f;
+  bool adaptive_p2 = false;  // see above
+  float float_scale = 64.0f;
   static OptionsSchema<SgmOptions> Schema() {
     return OptionsSchema<SgmOptions>()
-        .Int("paths", &SgmOptions::num_paths, "number of path directions: 4, 8 or 16")
-        .Float("p1", &SgmOptions::p1, "penalty for a +-1 disparity change, input cost units, >= 0")
-        .Float("p2", &SgmOptions::p2, "penalty for larger disparity jumps, input cost units, >= p1")
+        .Int("paths", &SgmOptions::num_paths, "number of path directions").OneOf({4, 8, 16})
+        .Float("p1", &SgmOptions::p1, "penalty for a +-1 disparity change, input cost units").Min(0)
+        .Float("p2", &SgmOptions::p2, "penalty for larger disparity jumps, input cost units, >= p1").Min(0)
         .Bool("adaptive_p2", &SgmOptions::adaptive_p2,
               "P2 / (|I(p)-I(p-r)| + 1), never below P1 (I = left gray image)")
         .Float("float_scale", &SgmOptions::float_scale,
-               "float volumes: integer cost = round(cost * float_scale), > 0");
+               "float volumes only: integer cost = round(cost * float_scale)")
+        .Above(0);
   }
+  bool IsValid(std::string* error) const;
 };
 
 // `left` is needed only for adaptive_p2 (may be empty otherwise); it must have the volume's size.
@@ -68,11 +70,12 @@ struct SgmOptions {
 void AggregateSgm(const Context& context, const CostVolume& in, const Image& left,
                   const SgmOptions& options, CostVolume* out);
 
-class SgmStage : public Stage {
+class SgmStage : public RegisteredStage<SgmStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "sgm", StageKind::kAggregation,
+      "semi-global matching path costs, 4/8/16 paths, summed"};
   explicit SgmStage(const SgmOptions& options) : options_(options) {}
-  std::string_view name() const override { return "sgm"; }
-  StageKind kind() const override { return StageKind::kAggregation; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

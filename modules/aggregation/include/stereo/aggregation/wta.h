@@ -32,19 +32,19 @@ namespace stereo::aggregation {
 enum class Subpixel { kNone, kParabola, kEquiangular };
 
 struct WtaOptions {
-  int uniqueness = 0;                  // percent, 0..100; 0 = off
-  Subpixel subpixel = Subpixel::kNone;  // none | parabola | equiangular
-  bool right = false;                   // also compute frame->disparity_right
-  bool IsValid(std::string* error) const;
+  int uniqueness = 0;                   // see Schema()
+  Subpixel subpixel = Subpixel::kNone;
+  bool right = false;
   static OptionsSchema<WtaOptions> Schema() {
     return OptionsSchema<WtaOptions>()
-        .Int("uniqueness", &WtaOptions::uniqueness, "uniqueness ratio in percent, 0..100; 0 = off")
+        .Int("uniqueness", &WtaOptions::uniqueness, "uniqueness ratio in percent; 0 = off").Range(0, 100)
         .Choice("subpixel", &WtaOptions::subpixel,
                 {{"none", Subpixel::kNone}, {"parabola", Subpixel::kParabola},
                  {"equiangular", Subpixel::kEquiangular}},
                 "sub-pixel fit of the cost curve around the winner")
-        .Bool("right", &WtaOptions::right, "also compute the right-view disparity");
+        .Bool("right", &WtaOptions::right, "also compute frame->disparity_right");
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Writes the left-view disparity to *left and, when right != nullptr, the right view to *right.
@@ -52,11 +52,12 @@ struct WtaOptions {
 void ComputeWta(const Context& context, const CostVolume& cost, const WtaOptions& options,
                 DisparityMap* left, DisparityMap* right);
 
-class WtaStage : public Stage {
+class WtaStage : public RegisteredStage<WtaStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "wta", StageKind::kOptimization,
+      "winner-takes-all disparity with uniqueness, sub-pixel fit and optional right view"};
   explicit WtaStage(const WtaOptions& options) : options_(options) {}
-  std::string_view name() const override { return "wta"; }
-  StageKind kind() const override { return StageKind::kOptimization; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override {
     return options_.right ? (kFieldDisparity | kFieldDisparityRight) : kFieldDisparity;

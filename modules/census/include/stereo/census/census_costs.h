@@ -70,22 +70,25 @@ void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& righ
                     std::vector<uint64_t>* scratch, int stride = 0);
 
 // --- census ---------------------------------------------------------------------------------
+// Options of the stages here: units, ranges and meaning in Schema() (see options.h). IsValid adds
+// the rule that relates the two sides: the window is not 1x1.
 struct CensusOptions {
-  int window_w = 9;  // window width in pixels, odd, 1..9
-  int window_h = 7;  // window height in pixels, odd, 1..9 (9x7: 62 bits, one word)
-  bool IsValid(std::string* error) const;
+  int window_w = 9;
+  int window_h = 7;  // 9x7: 62 bits, one word
   static OptionsSchema<CensusOptions> Schema() {
     return OptionsSchema<CensusOptions>()
-        .Int("w", &CensusOptions::window_w, "window width, odd, 1..9")
-        .Int("h", &CensusOptions::window_h, "window height, odd, 1..9");
+        .Int("w", &CensusOptions::window_w, "window width in pixels").Range(1, 9).Odd()
+        .Int("h", &CensusOptions::window_h, "window height in pixels").Range(1, 9).Odd();
   }
+  bool IsValid(std::string* error) const;
 };
 
-class CensusCostStage : public Stage {
+class CensusCostStage : public RegisteredStage<CensusCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "census", StageKind::kCost,
+      "Census transform (odd window up to 9x9) + Hamming distance; uint8"};
   explicit CensusCostStage(const CensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "census"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -101,21 +104,22 @@ class CensusCostStage : public Stage {
 
 // --- cs_census ------------------------------------------------------------------------------
 struct CsCensusOptions {
-  int window_w = 9;  // window width in pixels, odd, 1..9
-  int window_h = 7;  // window height in pixels, odd, 1..9 (9x7: 31 bits)
-  bool IsValid(std::string* error) const;
+  int window_w = 9;
+  int window_h = 7;  // 9x7: 31 bits
   static OptionsSchema<CsCensusOptions> Schema() {
     return OptionsSchema<CsCensusOptions>()
-        .Int("w", &CsCensusOptions::window_w, "window width, odd, 1..9")
-        .Int("h", &CsCensusOptions::window_h, "window height, odd, 1..9");
+        .Int("w", &CsCensusOptions::window_w, "window width in pixels").Range(1, 9).Odd()
+        .Int("h", &CsCensusOptions::window_h, "window height in pixels").Range(1, 9).Odd();
   }
+  bool IsValid(std::string* error) const;
 };
 
-class CsCensusCostStage : public Stage {
+class CsCensusCostStage : public RegisteredStage<CsCensusCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "cs_census", StageKind::kCost,
+      "center-symmetric Census + Hamming distance; uint8"};
   explicit CsCensusCostStage(const CsCensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "cs_census"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -132,29 +136,30 @@ class CsCensusCostStage : public Stage {
 //   C = (1 - exp(-C_AD / lambda_ad)) + (1 - exp(-C_census / lambda_census)),
 // C_AD = mean over colour channels of |L - R|, C_census = Hamming distance of the gray Census.
 struct AdCensusOptions {
-  float lambda_ad = 10.0f;      // AD scale, intensity units (8-bit scale), > 0
-  float lambda_census = 30.0f;  // Census scale, bits, > 0
-  int window_w = 9;             // Census window width, odd, 1..9
-  int window_h = 7;             // Census window height, odd, 1..9
-  bool IsValid(std::string* error) const;
+  float lambda_ad = 10.0f;
+  float lambda_census = 30.0f;
+  int window_w = 9;
+  int window_h = 7;
   static OptionsSchema<AdCensusOptions> Schema() {
     return OptionsSchema<AdCensusOptions>()
-        .Float("lambda_ad", &AdCensusOptions::lambda_ad, "AD scale in 8-bit intensity units, > 0")
-        .Float("lambda_census", &AdCensusOptions::lambda_census, "Census scale in bits, > 0")
-        .Int("w", &AdCensusOptions::window_w, "Census window width, odd, 1..9")
-        .Int("h", &AdCensusOptions::window_h, "Census window height, odd, 1..9");
+        .Float("lambda_ad", &AdCensusOptions::lambda_ad, "AD scale in 8-bit intensity units").Above(0)
+        .Float("lambda_census", &AdCensusOptions::lambda_census, "Census scale in bits").Above(0)
+        .Int("w", &AdCensusOptions::window_w, "Census window width in pixels").Range(1, 9).Odd()
+        .Int("h", &AdCensusOptions::window_h, "Census window height in pixels").Range(1, 9).Odd();
   }
+  bool IsValid(std::string* error) const;
 };
 
 void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
                          CostVolume* cost);
 
-class AdCensusCostStage : public Stage {
+class AdCensusCostStage : public RegisteredStage<AdCensusCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "adcensus", StageKind::kCost,
+      "AD-Census (Mei et al. 2011): exp-normalised AD + Census; float32"};
   explicit AdCensusCostStage(const AdCensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "adcensus"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

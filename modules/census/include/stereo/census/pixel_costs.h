@@ -17,13 +17,14 @@ namespace stereo::census {
 
 // --- ad -------------------------------------------------------------------------------------
 // C(x, y, d) = min(mean_c |L_c(x, y) - R_c(x - d, y)|, trunc). With a box aggregation this is SAD.
+// Options of every stage here: units, ranges and meaning in Schema() (see options.h).
 struct AdOptions {
-  float trunc = 0.0f;  // truncation of the per-pixel cost, intensity units (8-bit scale); 0 = none, >= 0
-  bool IsValid(std::string* error) const;
+  float trunc = 0.0f;
   static OptionsSchema<AdOptions> Schema() {
-    return OptionsSchema<AdOptions>().Float(
-        "trunc", &AdOptions::trunc, "truncation of |L-R| in 8-bit intensity units; 0 = none");
+    return OptionsSchema<AdOptions>()
+        .Float("trunc", &AdOptions::trunc, "truncation of |L-R| in 8-bit intensity units; 0 = none").Min(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Fills `cost` (reusing its buffer) for the range [min_disparity, min_disparity + num_disparities).
@@ -33,11 +34,12 @@ void ComputeAdCost(const Context& context, const Image& left, const Image& right
                    int min_disparity, int num_disparities, const AdOptions& options,
                    CostVolume* cost);
 
-class AdCostStage : public Stage {
+class AdCostStage : public RegisteredStage<AdCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "ad", StageKind::kCost,
+      "absolute intensity difference (mean over colour channels), optionally truncated; float32"};
   explicit AdCostStage(const AdOptions& options) : options_(options) {}
-  std::string_view name() const override { return "ad"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -52,23 +54,25 @@ class AdCostStage : public Stage {
 //   C = min(d_LR, d_RL), where Imin/Imax span I(x) and the half-way values to I(x-1), I(x+1)
 //   (at the image edges the missing neighbour is replaced by the pixel itself).
 struct BtOptions {
-  float trunc = 0.0f;  // truncation of the per-pixel cost, intensity units (8-bit scale); 0 = none, >= 0
-  bool IsValid(std::string* error) const;
+  float trunc = 0.0f;
   static OptionsSchema<BtOptions> Schema() {
-    return OptionsSchema<BtOptions>().Float(
-        "trunc", &BtOptions::trunc, "truncation of the BT dissimilarity in 8-bit intensity units; 0 = none");
+    return OptionsSchema<BtOptions>()
+        .Float("trunc", &BtOptions::trunc, "truncation of the BT dissimilarity in 8-bit intensity units; 0 = none")
+        .Min(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 void ComputeBtCost(const Context& context, const Image& left, const Image& right,
                    int min_disparity, int num_disparities, const BtOptions& options,
                    CostVolume* cost);
 
-class BtCostStage : public Stage {
+class BtCostStage : public RegisteredStage<BtCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "bt", StageKind::kCost,
+      "Birchfield-Tomasi sampling-insensitive dissimilarity (mean over channels); float32"};
   explicit BtCostStage(const BtOptions& options) : options_(options) {}
-  std::string_view name() const override { return "bt"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -85,29 +89,31 @@ class BtCostStage : public Stage {
 // neighbour at an image edge replaced by the pixel itself. Gradients are illumination-offset
 // invariant, which is why they complement AD on real pairs.
 struct GradOptions {
-  bool vertical = true;     // also compare vertical gradients
-  float ad_weight = 0.0f;   // weight of the AD term, 0..1 (0 = pure gradient cost)
-  float trunc_grad = 0.0f;  // truncation of G, intensity units per pixel; 0 = none, >= 0
-  float trunc_ad = 0.0f;    // truncation of AD, intensity units; 0 = none, >= 0
-  bool IsValid(std::string* error) const;
+  bool vertical = true;
+  float ad_weight = 0.0f;
+  float trunc_grad = 0.0f;
+  float trunc_ad = 0.0f;
   static OptionsSchema<GradOptions> Schema() {
     return OptionsSchema<GradOptions>()
         .Bool("vertical", &GradOptions::vertical, "also compare vertical gradients")
-        .Float("ad_weight", &GradOptions::ad_weight, "weight of the AD term in 0..1; 0 = gradient only")
-        .Float("trunc_grad", &GradOptions::trunc_grad, "truncation of the gradient term; 0 = none")
-        .Float("trunc_ad", &GradOptions::trunc_ad, "truncation of the AD term; 0 = none");
+        .Float("ad_weight", &GradOptions::ad_weight, "weight of the AD term; 0 = gradient only").Range(0, 1)
+        .Float("trunc_grad", &GradOptions::trunc_grad, "truncation of G, intensity units per pixel; 0 = none")
+        .Min(0)
+        .Float("trunc_ad", &GradOptions::trunc_ad, "truncation of AD, intensity units; 0 = none").Min(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 void ComputeGradCost(const Context& context, const Image& left, const Image& right,
                      int min_disparity, int num_disparities, const GradOptions& options,
                      CostVolume* cost);
 
-class GradCostStage : public Stage {
+class GradCostStage : public RegisteredStage<GradCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "grad", StageKind::kCost,
+      "gradient difference cost, optionally mixed with AD; float32"};
   explicit GradCostStage(const GradOptions& options) : options_(options) {}
-  std::string_view name() const override { return "grad"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

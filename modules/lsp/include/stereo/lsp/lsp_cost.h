@@ -49,14 +49,18 @@ enum class LspFeatures { kGray, kColor, kRaw };
 enum class LspMetric { kL1, kL2, kHamming };
 
 struct LspCostOptions {
-  LspFeatures features = LspFeatures::kGray;  // feature vector per pixel (see above)
-  int kernel = 3;                             // window side k, odd, 3..7
-  std::string dilations = "1:2:4:8";          // dilations, ':' (or '/') separated, each 1..32, 1..8 of them
-  LspMetric metric = LspMetric::kL1;          // descriptor distance
-  float tau = 0.0f;                           // hamming: bit = similarity > tau, in [-1, 1)
-  int mean_r = 4;                             // gray/color: box radius of the local mean, 1..15
-  float eps = 1e-3f;                          // norm floor (8-bit intensity units), > 0
+  // Units, ranges and meaning of each field: Schema() (lsp_descriptor.cc), also printed by
+  // `stereo stages lsp`. IsValid adds the rules ranges cannot state (ListRulesHold()).
+  LspFeatures features = LspFeatures::kGray;  // see above
+  int kernel = 3;
+  std::string dilations = "1:2:4:8";
+  LspMetric metric = LspMetric::kL1;
+  float tau = 0.0f;
+  int mean_r = 4;
+  float eps = 1e-3f;
   bool IsValid(std::string* error) const;
+  // The dilation list parses, has 1..8 entries each in 1..32, and hamming fits 128 entries.
+  bool ListRulesHold(std::string* error) const;
   // The dilations as numbers; throws InvalidArgument when the text is malformed.
   std::vector<int> DilationList() const;
   int descriptor_length() const;  // M = (k * k - 1) * number of dilations
@@ -87,11 +91,13 @@ void LspCostVolume(const Context& context, const LspDescriptors& left, const Lsp
 void ComputeLspCost(const Context& context, const Image& left, const Image& right, int min_disparity,
                     int num_disparities, const LspCostOptions& options, CostVolume* cost);
 
-class LspCostStage : public Stage {
+class LspCostStage : public RegisteredStage<LspCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "lsp", StageKind::kCost,
+      "Local Similarity Pattern (LaC) on image features: cosine similarities to dilated neighbours, "
+      "l1/l2 (float32) or sign-quantised hamming (uint8)"};
   explicit LspCostStage(const LspCostOptions& options) : options_(options) {}
-  std::string_view name() const override { return "lsp"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -103,16 +109,16 @@ class LspCostStage : public Stage {
 // --- lsp_ad / lsp_census --------------------------------------------------------------------
 // Both take every lsp option (the LSP part; its metric must be l1 or l2) plus their own.
 struct LspAdOptions : LspCostOptions {
-  float ad_weight = 0.1f;   // weight of the AD term, >= 0 (per 8-bit intensity unit)
-  float ad_trunc = 20.0f;   // truncation of the AD term, 8-bit intensity units, > 0
+  float ad_weight = 0.1f;  // see Schema()
+  float ad_trunc = 20.0f;
   bool IsValid(std::string* error) const;
   static OptionsSchema<LspAdOptions> Schema();
 };
 
 struct LspCensusOptions : LspCostOptions {
-  float census_weight = 0.5f;  // weight of the Census Hamming distance, >= 0
-  int window_w = 9;            // Census window width, odd, 1..9
-  int window_h = 7;            // Census window height, odd, 1..9
+  float census_weight = 0.5f;  // see Schema()
+  int window_w = 9;
+  int window_h = 7;
   bool IsValid(std::string* error) const;
   static OptionsSchema<LspCensusOptions> Schema();
 };
@@ -123,11 +129,12 @@ void ComputeLspCensusCost(const Context& context, const Image& left, const Image
                           int min_disparity, int num_disparities, const LspCensusOptions& options,
                           CostVolume* cost);
 
-class LspAdCostStage : public Stage {
+class LspAdCostStage : public RegisteredStage<LspAdCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "lsp_ad", StageKind::kCost,
+      "lsp + weighted truncated colour AD (the lsp+ad combination); float32"};
   explicit LspAdCostStage(const LspAdOptions& options) : options_(options) {}
-  std::string_view name() const override { return "lsp_ad"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -136,11 +143,12 @@ class LspAdCostStage : public Stage {
   LspAdOptions options_;
 };
 
-class LspCensusCostStage : public Stage {
+class LspCensusCostStage : public RegisteredStage<LspCensusCostStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "lsp_census", StageKind::kCost,
+      "lsp + weighted Census Hamming distance (the lsp+census combination); float32"};
   explicit LspCensusCostStage(const LspCensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "lsp_census"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -24,13 +24,14 @@
 namespace stereo::refine {
 
 struct DiscontinuityOptions {
-  float edge_threshold = 1.0f;  // |disparity jump| in pixels above which neighbours form an edge, >= 0
-  bool IsValid(std::string* error) const;
+  float edge_threshold = 1.0f;  // see Schema()
   static OptionsSchema<DiscontinuityOptions> Schema() {
-    return OptionsSchema<DiscontinuityOptions>().Float(
-        "edge_threshold", &DiscontinuityOptions::edge_threshold,
-        "disparity jump in pixels above which neighbours form an edge, >= 0");
+    return OptionsSchema<DiscontinuityOptions>()
+        .Float("edge_threshold", &DiscontinuityOptions::edge_threshold,
+               "|disparity jump| in pixels above which neighbours form an edge")
+        .Min(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Adjusts `disparity` in place using `cost` (same width and height).
@@ -38,11 +39,12 @@ void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume
                            cv::Mat* disparity);
 
 // Stage "discontinuity": reads disparity and cost, writes disparity.
-class DiscontinuityStage : public Stage {
+class DiscontinuityStage : public RegisteredStage<DiscontinuityStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "discontinuity", StageKind::kRefinement,
+      "moves disparity edges to the neighbour with the better matching cost"};
   explicit DiscontinuityStage(const DiscontinuityOptions& options) : options_(options) {}
-  std::string_view name() const override { return "discontinuity"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity | kFieldCost; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

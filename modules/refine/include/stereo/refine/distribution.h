@@ -21,21 +21,23 @@
 namespace stereo::refine {
 
 struct ToLogitsOptions {
-  float temperature = 1.0f;  // T > 0: logits = -cost / T (cost) or similarity / T
-  bool IsValid(std::string* error) const;
+  float temperature = 1.0f;  // see Schema()
   static OptionsSchema<ToLogitsOptions> Schema() {
-    return OptionsSchema<ToLogitsOptions>().Float("t", &ToLogitsOptions::temperature,
-                                                  "temperature T > 0: logits = -cost / T");
+    return OptionsSchema<ToLogitsOptions>()
+        .Float("t", &ToLogitsOptions::temperature, "temperature T: logits = -cost / T (or similarity / T)")
+        .Above(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 struct RegressOptions {
-  int window = 5;  // bins on each side of the argmax, 0..64; 0 = full soft-argmin
-  bool IsValid(std::string* error) const;
+  int window = 5;  // see Schema()
   static OptionsSchema<RegressOptions> Schema() {
-    return OptionsSchema<RegressOptions>().Int(
-        "window", &RegressOptions::window, "bins on each side of the argmax, 0..64 (0 = soft-argmin over all)");
+    return OptionsSchema<RegressOptions>()
+        .Int("window", &RegressOptions::window, "bins on each side of the argmax; 0 = soft-argmin over all")
+        .Range(0, 64);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Returns the logits volume (F32, kSimilarity, same size and range).
@@ -44,11 +46,12 @@ CostVolume ToLogits(const CostVolume& cost, float temperature);
 // 1 for window = 0) from a logits volume.
 DisparityMap RegressDistribution(const CostVolume& logits, int window);
 
-class ToLogitsStage : public Stage {
+class ToLogitsStage : public RegisteredStage<ToLogitsStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "to_logits", StageKind::kAggregation,
+      "cost volume -> logits (-cost / T), for regress or learned stages"};
   explicit ToLogitsStage(const ToLogitsOptions& options) : options_(options) {}
-  std::string_view name() const override { return "to_logits"; }
-  StageKind kind() const override { return StageKind::kAggregation; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -57,11 +60,12 @@ class ToLogitsStage : public Stage {
   ToLogitsOptions options_;
 };
 
-class RegressStage : public Stage {
+class RegressStage : public RegisteredStage<RegressStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "regress", StageKind::kOptimization,
+      "softmax over the disparities + regression (LaC unimodal window, or soft-argmin with window=0)"};
   explicit RegressStage(const RegressOptions& options) : options_(options) {}
-  std::string_view name() const override { return "regress"; }
-  StageKind kind() const override { return StageKind::kOptimization; }
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldDisparity | kFieldConfidence; }
   void Run(const Context& context, StereoFrame* frame) const override;

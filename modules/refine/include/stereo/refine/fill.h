@@ -26,9 +26,8 @@ namespace stereo::refine {
 enum class MismatchFill { kColor, kLinear };
 
 struct FillOptions {
-  MismatchFill mismatch = MismatchFill::kColor;  // how mismatches are filled: color | linear
-  bool only_classified = false;  // fill only pixels that outliers marks occlusion / mismatch
-  bool IsValid(std::string* error) const;
+  MismatchFill mismatch = MismatchFill::kColor;  // see Schema()
+  bool only_classified = false;
   static OptionsSchema<FillOptions> Schema() {
     return OptionsSchema<FillOptions>()
         .Choice("mismatch", &FillOptions::mismatch,
@@ -37,6 +36,7 @@ struct FillOptions {
         .Bool("only_classified", &FillOptions::only_classified,
               "fill only pixels classified occlusion/mismatch by lr_check (needs outliers)");
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Fills `disparity` (CV_32FC1) in place. `outliers` may be empty (every hole is an occlusion);
@@ -46,11 +46,12 @@ void FillHoles(const FillOptions& options, const cv::Mat& guide, const cv::Mat& 
                cv::Mat* disparity);
 
 // Stage "fill": reads disparity (and outliers when present), writes disparity.
-class FillStage : public Stage {
+class FillStage : public RegisteredStage<FillStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "fill", StageKind::kRefinement,
+      "scanline hole filling: background for occlusions, colour/linear for mismatches"};
   explicit FillStage(const FillOptions& options) : options_(options) {}
-  std::string_view name() const override { return "fill"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

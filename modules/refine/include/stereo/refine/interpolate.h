@@ -22,15 +22,15 @@
 namespace stereo::refine {
 
 struct InterpolateOptions {
-  int max_steps = 1000;          // steps searched per direction, 1..100000
-  bool only_classified = false;  // fill only pixels that outliers marks occlusion / mismatch
-  bool IsValid(std::string* error) const;
+  int max_steps = 1000;  // see Schema()
+  bool only_classified = false;
   static OptionsSchema<InterpolateOptions> Schema() {
     return OptionsSchema<InterpolateOptions>()
-        .Int("max_steps", &InterpolateOptions::max_steps, "steps searched per direction, 1..100000")
+        .Int("max_steps", &InterpolateOptions::max_steps, "steps searched per direction").Range(1, 100000)
         .Bool("only_classified", &InterpolateOptions::only_classified,
               "fill only pixels classified occlusion/mismatch by lr_check (needs outliers)");
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Fills `disparity` in place. `outliers` may be empty; `guide` (left image) is needed when
@@ -39,11 +39,12 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
                          const cv::Mat& outliers, cv::Mat* disparity);
 
 // Stage "interpolate": reads disparity (and outliers when present), writes disparity.
-class InterpolateStage : public Stage {
+class InterpolateStage : public RegisteredStage<InterpolateStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "interpolate", StageKind::kRefinement,
+      "fills outliers from the nearest valid pixels in 16 directions (Mei et al.)"};
   explicit InterpolateStage(const InterpolateOptions& options) : options_(options) {}
-  std::string_view name() const override { return "interpolate"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

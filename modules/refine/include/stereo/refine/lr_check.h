@@ -23,12 +23,12 @@
 namespace stereo::refine {
 
 struct LrCheckOptions {
-  float max_diff = 1.0f;  // largest allowed |d - dR| in pixels, >= 0
-  bool IsValid(std::string* error) const;
+  float max_diff = 1.0f;  // see Schema()
   static OptionsSchema<LrCheckOptions> Schema() {
-    return OptionsSchema<LrCheckOptions>().Float(
-        "max_diff", &LrCheckOptions::max_diff, "largest allowed |d - dR| in pixels, >= 0");
+    return OptionsSchema<LrCheckOptions>()
+        .Float("max_diff", &LrCheckOptions::max_diff, "largest allowed |d - dR| in pixels").Min(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Applies the check in place to `disparity` (CV_32FC1) against `disparity_right` (same size) and
@@ -38,11 +38,12 @@ void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_righ
                     int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
 // Stage "lr_check": reads disparity and disparity_right, writes disparity and outliers.
-class LrCheckStage : public Stage {
+class LrCheckStage : public RegisteredStage<LrCheckStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "lr_check", StageKind::kRefinement,
+      "left-right consistency check; classifies rejects as occlusion/mismatch"};
   explicit LrCheckStage(const LrCheckOptions& options) : options_(options) {}
-  std::string_view name() const override { return "lr_check"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity | kFieldDisparityRight; }
   FieldSet outputs() const override { return kFieldDisparity | kFieldOutliers; }
   void Run(const Context& context, StereoFrame* frame) const override;

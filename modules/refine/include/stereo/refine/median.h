@@ -18,26 +18,27 @@
 namespace stereo::refine {
 
 struct MedianOptions {
-  int kernel = 3;           // window size in pixels: 3 or 5
-  bool fill_holes = false;  // give NaN pixels the median of their valid neighbours
-  bool IsValid(std::string* error) const;
+  int kernel = 3;  // see Schema()
+  bool fill_holes = false;
   static OptionsSchema<MedianOptions> Schema() {
     return OptionsSchema<MedianOptions>()
-        .Int("k", &MedianOptions::kernel, "window size in pixels: 3 or 5")
+        .Int("k", &MedianOptions::kernel, "window size in pixels").OneOf({3, 5})
         .Bool("fill_holes", &MedianOptions::fill_holes,
               "give NaN pixels the median of their valid neighbours");
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Returns the filtered map (CV_32FC1, same size as `disparity`).
 cv::Mat MedianFilter(const MedianOptions& options, const cv::Mat& disparity);
 
 // Stage "median": reads and writes disparity.
-class MedianStage : public Stage {
+class MedianStage : public RegisteredStage<MedianStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "median", StageKind::kRefinement,
+      "NaN-aware 3x3 or 5x5 median filter"};
   explicit MedianStage(const MedianOptions& options) : options_(options) {}
-  std::string_view name() const override { return "median"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -21,27 +21,30 @@
 namespace stereo::refine {
 
 struct RegionVotingOptions {
-  int tau_s = 20;       // a region needs more than tau_s votes, >= 0
-  float tau_h = 0.4f;   // the winning bin needs more than this fraction of the votes, [0, 1)
-  int iterations = 5;   // voting rounds, 1..100
+  // Units, ranges and meaning of each field: Schema(). IsValid adds l2 <= l1 (the arms' rule).
+  int tau_s = 20;
+  float tau_h = 0.4f;
+  int iterations = 5;
   // Cross arms of the support region (see stereo/support/cross_arms.h; Mei et al.'s values).
-  int l1 = 34;          // maximum arm length in pixels, 1..1000
-  int l2 = 17;          // arm length beyond which tau2 applies, 0..l1
-  float tau1 = 20.0f;   // colour threshold (max channel difference, 8-bit scale), > 0
-  float tau2 = 6.0f;    // colour threshold beyond l2, > 0
+  int l1 = 34;
+  int l2 = 17;
+  float tau1 = 20.0f;
+  float tau2 = 6.0f;
   support::CrossArmOptions ArmOptions() const { return {l1, l2, tau1, tau2}; }
-  bool IsValid(std::string* error) const;
   static OptionsSchema<RegionVotingOptions> Schema() {
     return OptionsSchema<RegionVotingOptions>()
-        .Int("tau_s", &RegionVotingOptions::tau_s, "a region needs more than tau_s votes, >= 0")
-        .Float("tau_h", &RegionVotingOptions::tau_h,
-               "the winning bin needs more than this fraction of the votes, [0, 1)")
-        .Int("iterations", &RegionVotingOptions::iterations, "voting rounds, 1..100")
-        .Int("l1", &RegionVotingOptions::l1, "maximum cross arm length in pixels, 1..1000")
-        .Int("l2", &RegionVotingOptions::l2, "arm length beyond which tau2 applies, 0..l1")
-        .Float("tau1", &RegionVotingOptions::tau1, "arm colour threshold (8-bit scale), > 0")
-        .Float("tau2", &RegionVotingOptions::tau2, "arm colour threshold beyond l2, > 0");
+        .Int("tau_s", &RegionVotingOptions::tau_s, "a region needs more than tau_s votes").Min(0)
+        .Float("tau_h", &RegionVotingOptions::tau_h, "the winning bin needs more than this fraction of the votes")
+        .Min(0)
+        .Below(1)
+        .Int("iterations", &RegionVotingOptions::iterations, "voting rounds").Range(1, 100)
+        .Int("l1", &RegionVotingOptions::l1, "maximum cross arm length in pixels").Range(1, 1000)
+        .Int("l2", &RegionVotingOptions::l2, "arm length beyond which tau2 applies, <= l1").Min(0)
+        .Float("tau1", &RegionVotingOptions::tau1, "arm colour threshold (max channel difference, 8-bit scale)")
+        .Above(0)
+        .Float("tau2", &RegionVotingOptions::tau2, "arm colour threshold beyond l2 (8-bit scale)").Above(0);
   }
+  bool IsValid(std::string* error) const;
 };
 
 // Votes in place. `arms` must match the disparity size; `outliers` may be null or empty.
@@ -50,11 +53,12 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
 // Stage "region_voting": reads disparity (and outliers when present), writes both.
-class RegionVotingStage : public Stage {
+class RegionVotingStage : public RegisteredStage<RegionVotingStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "region_voting", StageKind::kRefinement,
+      "fills outliers by voting in cross-based support regions (Mei et al.)"};
   explicit RegionVotingStage(const RegionVotingOptions& options) : options_(options) {}
-  std::string_view name() const override { return "region_voting"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

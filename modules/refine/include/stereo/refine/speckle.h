@@ -18,15 +18,15 @@
 namespace stereo::refine {
 
 struct SpeckleOptions {
-  int size = 50;        // regions with fewer pixels than this are removed, >= 0 (0, 1: no-op)
-  float range = 1.0f;   // max |difference| in pixels between 4-neighbours of one region, >= 0
-  bool IsValid(std::string* error) const;
+  int size = 50;       // see Schema(); 0 and 1 are no-ops
+  float range = 1.0f;
   static OptionsSchema<SpeckleOptions> Schema() {
     return OptionsSchema<SpeckleOptions>()
-        .Int("size", &SpeckleOptions::size, "regions with fewer pixels are removed, >= 0")
-        .Float("range", &SpeckleOptions::range,
-               "max |difference| in pixels between neighbours of one region, >= 0");
+        .Int("size", &SpeckleOptions::size, "regions with fewer pixels than this are removed").Min(0)
+        .Float("range", &SpeckleOptions::range, "max |difference| in pixels between 4-neighbours of one region")
+        .Min(0);
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Filters `disparity` (CV_32FC1) in place; marks removed pixels kMismatch in `outliers` when that
@@ -34,11 +34,12 @@ struct SpeckleOptions {
 int FilterSpeckles(const SpeckleOptions& options, cv::Mat* disparity, cv::Mat* outliers = nullptr);
 
 // Stage "speckle": reads and writes disparity (and outliers when present).
-class SpeckleStage : public Stage {
+class SpeckleStage : public RegisteredStage<SpeckleStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "speckle", StageKind::kRefinement,
+      "invalidates connected regions of similar disparity smaller than size"};
   explicit SpeckleStage(const SpeckleOptions& options) : options_(options) {}
-  std::string_view name() const override { return "speckle"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

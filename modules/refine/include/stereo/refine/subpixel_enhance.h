@@ -30,11 +30,12 @@ struct SubpixelEnhanceOptions {
 int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity);
 
 // Stage "subpixel_enhance": reads disparity and cost, writes disparity.
-class SubpixelEnhanceStage : public Stage {
+class SubpixelEnhanceStage : public RegisteredStage<SubpixelEnhanceStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "subpixel_enhance", StageKind::kRefinement,
+      "parabola fit on the matching cost around each disparity (Mei et al.)"};
   explicit SubpixelEnhanceStage(const SubpixelEnhanceOptions&) {}
-  std::string_view name() const override { return "subpixel_enhance"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity | kFieldCost; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

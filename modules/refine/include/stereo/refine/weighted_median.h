@@ -20,20 +20,20 @@
 namespace stereo::refine {
 
 struct WeightedMedianOptions {
-  int radius = 4;             // half window in pixels, 1..20
-  float sigma_color = 10.0f;  // colour-similarity scale, 8-bit units, > 0
-  float sigma_space = 4.0f;   // spatial scale in pixels, > 0
-  bool fill_holes = false;    // give NaN pixels the weighted median of their valid neighbours
-  bool IsValid(std::string* error) const;
+  int radius = 4;  // see Schema()
+  float sigma_color = 10.0f;
+  float sigma_space = 4.0f;
+  bool fill_holes = false;
   static OptionsSchema<WeightedMedianOptions> Schema() {
     return OptionsSchema<WeightedMedianOptions>()
-        .Int("r", &WeightedMedianOptions::radius, "half window in pixels, 1..20")
-        .Float("sigma_color", &WeightedMedianOptions::sigma_color,
-               "colour-similarity scale, 8-bit units, > 0")
-        .Float("sigma_space", &WeightedMedianOptions::sigma_space, "spatial scale in pixels, > 0")
+        .Int("r", &WeightedMedianOptions::radius, "half window in pixels").Range(1, 20)
+        .Float("sigma_color", &WeightedMedianOptions::sigma_color, "colour-similarity scale, 8-bit units")
+        .Above(0)
+        .Float("sigma_space", &WeightedMedianOptions::sigma_space, "spatial scale in pixels").Above(0)
         .Bool("fill_holes", &WeightedMedianOptions::fill_holes,
               "give NaN pixels the weighted median of their valid neighbours");
   }
+  bool IsValid(std::string* error) const { return Schema().Check(*this, error); }
 };
 
 // Returns the filtered map. `guide` is CV_32FC1 or CV_32FC3 of the disparity's size.
@@ -41,11 +41,12 @@ cv::Mat WeightedMedianFilter(const WeightedMedianOptions& options, const cv::Mat
                              const cv::Mat& disparity);
 
 // Stage "weighted_median": reads and writes disparity, guided by the left image.
-class WeightedMedianStage : public Stage {
+class WeightedMedianStage : public RegisteredStage<WeightedMedianStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "weighted_median", StageKind::kRefinement,
+      "weighted median guided by colour similarity and distance"};
   explicit WeightedMedianStage(const WeightedMedianOptions& options) : options_(options) {}
-  std::string_view name() const override { return "weighted_median"; }
-  StageKind kind() const override { return StageKind::kRefinement; }
   FieldSet inputs() const override { return kFieldDisparity; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -20,26 +20,30 @@
 namespace stereo::nn {
 
 struct LacGwcNetStageOptions {
-  models::LspMode lsp = models::LspMode::kFull;          // none | ss | sl | full
-  models::RefineMode refine = models::RefineMode::kCsr;  // none | convnet | dsr | csr
-  int nodes = 2;                   // CSR / DSR neighbours N, 1..16
-  bool unimodal = true;            // regress over argmax +-5 (true) or all bins (false)
-  int max_disparity = 192;         // network range [0, maxdisp), a multiple of 4 in 4..1024
-  int lsp_window = 3;              // LSP window k (odd, >= 3)
-  std::string dilations = "1,2,4,8";  // LSP dilations (ss uses 1 only)
-  int lsp_channels = 4;            // LSP maps per dilation, >= 1
-  std::string weights;             // safetensors file with official key names (required to run)
-  bool cost = false;               // also write the final distribution to frame.cost
+  // Units, ranges and meaning of each field: Schema() (lac_gwcnet_stage.cc), printed by
+  // `stereo stages lac_gwcnet`. IsValid adds the network's own rules (maxdisp a multiple of 4,
+  // parseable dilations).
+  models::LspMode lsp = models::LspMode::kFull;
+  models::RefineMode refine = models::RefineMode::kCsr;
+  int nodes = 2;
+  bool unimodal = true;
+  int max_disparity = 192;
+  int lsp_window = 3;
+  std::string dilations = "1,2,4,8";  // ss uses 1 only
+  int lsp_channels = 4;
+  std::string weights;  // required to run
+  bool cost = false;
   bool IsValid(std::string* error) const;
   models::LacGwcNetOptions ToModelOptions() const;  // throws InvalidArgument (bad dilations)
   static OptionsSchema<LacGwcNetStageOptions> Schema();
 };
 
-class LacGwcNetStage : public Stage {
+class LacGwcNetStage : public RegisteredStage<LacGwcNetStage> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "lac_gwcnet", StageKind::kCost,
+      "LaC + GwcNet network (LSP + cost self-reassembling, AAAI 2022); needs weights=FILE"};
   explicit LacGwcNetStage(const LacGwcNetStageOptions& options) : options_(options) {}
-  std::string_view name() const override { return "lac_gwcnet"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override {
     return kFieldDisparity | kFieldConfidence | (options_.cost ? kFieldCost : 0u);
