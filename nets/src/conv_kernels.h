@@ -13,6 +13,7 @@ struct ConvGeometry {
   int64_t n = 1, c_in = 1, c_out = 1, groups = 1;
   int64_t in[3] = {1, 1, 1}, kernel[3] = {1, 1, 1}, out[3] = {1, 1, 1};
   int64_t stride[3] = {1, 1, 1}, padding[3] = {0, 0, 0}, dilation[3] = {1, 1, 1};
+  bool reference = false;  // ConvKernels::kReference: the direct loops below even when nn_kernels is built
 };
 
 // y = conv(x, w) + bias (bias may be null).

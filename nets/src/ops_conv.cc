@@ -1,22 +1,15 @@
 // Conv2d / Conv3d / ConvTranspose3d as autograd ops over the direct kernels in conv_kernels.cc.
 // One geometry covers all three: Conv2d is the depth-1 case, and a transposed convolution is the
 // data-gradient of the convolution that maps its output back to its input.
-#include <atomic>
-
 #include "conv_kernels.h"
 #include "op_util.h"
-#include "stereo/nn/ops.h"
-#ifdef STEREO_NN_HAVE_KERNELS
 #include "stereo/nn/kernels.h"
-#endif
+#include "stereo/nn/ops.h"
 
 namespace stereo::nn {
 namespace {
 using detail::ConvGeometry;
 
-std::atomic<bool> g_reference_kernels{false};
-
-#ifdef STEREO_NN_HAVE_KERNELS
 kernels::Conv3dShape ToShape(const ConvGeometry& g) {
   kernels::Conv3dShape s;
   s.n = static_cast<int>(g.n);
@@ -40,29 +33,22 @@ kernels::Conv3dShape ToShape(const ConvGeometry& g) {
   s.groups = static_cast<int>(g.groups);
   return s;
 }
-#endif
 
-// The three passes of one convolution geometry: stereo::nn_kernels when built (im2col + GEMM),
-// else (or when the reference is selected) the direct loops of conv_kernels.cc.
+// The three passes of one convolution geometry: stereo::nn_kernels (im2col + GEMM), or the direct
+// loops of conv_kernels.cc when g.reference selects them (ConvKernels::kReference).
 template <typename T>
 void Forward(const ConvGeometry& g, const T* x, const T* w, const T* bias, T* y) {
-#ifdef STEREO_NN_HAVE_KERNELS
-  if (!g_reference_kernels) return kernels::Conv3dForward<T>(ToShape(g), x, w, bias, y);
-#endif
+  if (!g.reference) return kernels::Conv3dForward<T>(ToShape(g), x, w, bias, y);
   detail::ConvForward<T>(g, x, w, bias, y);
 }
 template <typename T>
 void BackwardData(const ConvGeometry& g, const T* gy, const T* w, T* gx) {
-#ifdef STEREO_NN_HAVE_KERNELS
-  if (!g_reference_kernels) return kernels::Conv3dBackwardData<T>(ToShape(g), gy, w, gx);
-#endif
+  if (!g.reference) return kernels::Conv3dBackwardData<T>(ToShape(g), gy, w, gx);
   detail::ConvBackwardData<T>(g, gy, w, gx);
 }
 template <typename T>
 void BackwardWeight(const ConvGeometry& g, const T* x, const T* gy, T* gw) {
-#ifdef STEREO_NN_HAVE_KERNELS
-  if (!g_reference_kernels) return kernels::Conv3dBackwardWeight<T>(ToShape(g), gy, x, gw, nullptr);
-#endif
+  if (!g.reference) return kernels::Conv3dBackwardWeight<T>(ToShape(g), gy, x, gw, nullptr);
   detail::ConvBackwardWeight<T>(g, x, gy, gw);
 }
 
@@ -162,7 +148,7 @@ int64_t ConvOut(int64_t in, int64_t k, int64_t s, int64_t p, int64_t d) {
 }
 
 Tensor ConvNd(const char* op, const Tensor& x, const Tensor& w, const Tensor& bias, int spatial,
-              const int* stride, const int* padding, const int* dilation, int groups) {
+              const int* stride, const int* padding, const int* dilation, int groups, ConvKernels kernels) {
   detail::CheckFloatTensor(x, op, "input");
   detail::CheckFloatTensor(w, op, "weight");
   detail::CheckSameDType(x, w, op);
@@ -173,6 +159,7 @@ Tensor ConvNd(const char* op, const Tensor& x, const Tensor& w, const Tensor& bi
   g.c_in = x.shape()[1];
   g.c_out = w.shape()[0];
   g.groups = groups;
+  g.reference = kernels == ConvKernels::kReference;
   const int first = 3 - spatial;  // 2-D convs use depth 1
   for (int i = 0; i < spatial; ++i) {
     g.in[first + i] = x.shape()[2 + i];
@@ -202,8 +189,6 @@ Tensor ConvNd(const char* op, const Tensor& x, const Tensor& w, const Tensor& bi
 
 }  // namespace
 
-void UseReferenceConvKernels(bool reference) { g_reference_kernels = reference; }
-
 MacCounter::MacCounter() { mac_counters.push_back(this); }
 MacCounter::~MacCounter() {
   for (size_t i = mac_counters.size(); i-- > 0;) {
@@ -215,11 +200,13 @@ MacCounter::~MacCounter() {
 }
 
 Tensor Conv2d(const Tensor& x, const Tensor& weight, const Tensor& bias, const Conv2dParams& p) {
-  return ConvNd("Conv2d", x, weight, bias, 2, p.stride.data(), p.padding.data(), p.dilation.data(), p.groups);
+  return ConvNd("Conv2d", x, weight, bias, 2, p.stride.data(), p.padding.data(), p.dilation.data(), p.groups,
+                p.kernels);
 }
 
 Tensor Conv3d(const Tensor& x, const Tensor& weight, const Tensor& bias, const Conv3dParams& p) {
-  return ConvNd("Conv3d", x, weight, bias, 3, p.stride.data(), p.padding.data(), p.dilation.data(), p.groups);
+  return ConvNd("Conv3d", x, weight, bias, 3, p.stride.data(), p.padding.data(), p.dilation.data(), p.groups,
+                p.kernels);
 }
 
 Tensor ConvTranspose3d(const Tensor& x, const Tensor& w, const Tensor& bias, const ConvTranspose3dParams& p) {
@@ -240,6 +227,7 @@ Tensor ConvTranspose3d(const Tensor& x, const Tensor& w, const Tensor& bias, con
   g.c_out = x.shape()[1];
   g.c_in = w.shape()[1] * p.groups;
   g.groups = p.groups;
+  g.reference = p.kernels == ConvKernels::kReference;
   for (int i = 0; i < 3; ++i) {
     g.out[i] = x.shape()[2 + i];
     g.kernel[i] = w.shape()[2 + i];

@@ -70,45 +70,45 @@ class Golden : public ::testing::Test {
 SafetensorsContent* Golden::content_ = nullptr;
 
 TEST_F(Golden, Conv2d) {
-  for (bool reference : {false, true}) {
-    UseReferenceConvKernels(reference);
-    Check("conv2d", 3, [](std::vector<Tensor>& v) {
+  for (ConvKernels kernels : {ConvKernels::kFast, ConvKernels::kReference}) {
+    Check("conv2d", 3, [kernels](std::vector<Tensor>& v) {
       Conv2dParams p;
+      p.kernels = kernels;
       p.stride = {2, 1};
       p.padding = {1, 2};
       p.dilation = {1, 2};
       return Conv2d(v[0], v[1], v[2], p);
     });
-    Check("conv2d_groups", 2, [](std::vector<Tensor>& v) {
+    Check("conv2d_groups", 2, [kernels](std::vector<Tensor>& v) {
       Conv2dParams p;
+      p.kernels = kernels;
       p.stride = {1, 2};
       p.padding = {1, 1};
       p.groups = 2;
       return Conv2d(v[0], v[1], Tensor(), p);
     });
   }
-  UseReferenceConvKernels(false);
 }
 
 TEST_F(Golden, Conv3dAndTransposed) {
-  for (bool reference : {false, true}) {
-    UseReferenceConvKernels(reference);
-    Check("conv3d", 3, [](std::vector<Tensor>& v) {
+  for (ConvKernels kernels : {ConvKernels::kFast, ConvKernels::kReference}) {
+    Check("conv3d", 3, [kernels](std::vector<Tensor>& v) {
       Conv3dParams p;
+      p.kernels = kernels;
       p.stride = {1, 2, 1};
       p.padding = {1, 0, 1};
       p.dilation = {2, 1, 1};
       return Conv3d(v[0], v[1], v[2], p);
     });
-    Check("conv_transpose3d", 3, [](std::vector<Tensor>& v) {
+    Check("conv_transpose3d", 3, [kernels](std::vector<Tensor>& v) {
       ConvTranspose3dParams p;
+      p.kernels = kernels;
       p.stride = {2, 2, 2};
       p.padding = {1, 1, 1};
       p.output_padding = {1, 1, 1};
       return ConvTranspose3d(v[0], v[1], v[2], p);
     });
   }
-  UseReferenceConvKernels(false);
 }
 
 TEST_F(Golden, BatchNorm) {

@@ -38,10 +38,9 @@ TEST(OpsForward, FastConvMatchesReferenceOnOddSizes) {
   p.padding = {1, 2};
   p.dilation = {1, 2};
   p.stride = {2, 1};
-  UseReferenceConvKernels(true);
-  const Tensor ref = Conv2d(x, w, b, p);
-  UseReferenceConvKernels(false);
   const Tensor fast = Conv2d(x, w, b, p);
+  p.kernels = ConvKernels::kReference;
+  const Tensor ref = Conv2d(x, w, b, p);
   EXPECT_LT(MaxAbsDiff(ref, fast), 1e-4);  // float32 sums of 27 terms in a different order
   Tensor v = Tensor::Randn({1, 4, 7, 13, 11}, &rng);
   Tensor wt = Tensor::Randn({4, 3, 3, 3, 3}, &rng);
@@ -49,10 +48,9 @@ TEST(OpsForward, FastConvMatchesReferenceOnOddSizes) {
   tp.stride = {2, 2, 2};
   tp.padding = {1, 1, 1};
   tp.output_padding = {1, 1, 1};
-  UseReferenceConvKernels(true);
-  const Tensor tref = ConvTranspose3d(v, wt, Tensor(), tp);
-  UseReferenceConvKernels(false);
   const Tensor tfast = ConvTranspose3d(v, wt, Tensor(), tp);
+  tp.kernels = ConvKernels::kReference;
+  const Tensor tref = ConvTranspose3d(v, wt, Tensor(), tp);
   EXPECT_EQ(tref.shape(), (Shape{1, 3, 14, 26, 22}));
   EXPECT_LT(MaxAbsDiff(tref, tfast), 1e-4);
 }

@@ -68,17 +68,25 @@ Tensor Squeeze(const Tensor& a, int dim);
 Tensor Gather(const Tensor& a, int dim, const Tensor& index);
 
 // --- Convolution (weights in PyTorch layout) ---------------------------------------------------
+// Which code runs a convolution's forward and backward passes. kFast: stereo::nn_kernels
+// (im2col + GEMM) when that target is built, else the direct loops; kReference: always the simple
+// direct loops, the reference the tests compare against. Both give the same values up to float
+// rounding. The choice is recorded with the op, so its backward pass uses the same code.
+enum class ConvKernels { kFast, kReference };
+
 struct Conv2dParams {
   std::array<int, 2> stride{1, 1};    // (h, w), >= 1
   std::array<int, 2> padding{0, 0};   // zero padding, >= 0
   std::array<int, 2> dilation{1, 1};  // >= 1
   int groups = 1;                     // divides in and out channels
+  ConvKernels kernels = ConvKernels::kFast;
 };
 struct Conv3dParams {
   std::array<int, 3> stride{1, 1, 1};  // (d, h, w)
   std::array<int, 3> padding{0, 0, 0};
   std::array<int, 3> dilation{1, 1, 1};
   int groups = 1;
+  ConvKernels kernels = ConvKernels::kFast;
 };
 struct ConvTranspose3dParams {
   std::array<int, 3> stride{1, 1, 1};
@@ -86,6 +94,7 @@ struct ConvTranspose3dParams {
   std::array<int, 3> output_padding{0, 0, 0};  // < stride (or < dilation), added at the far end
   std::array<int, 3> dilation{1, 1, 1};
   int groups = 1;
+  ConvKernels kernels = ConvKernels::kFast;
 };
 // x: N x Cin x H x W, weight: Cout x Cin/groups x kH x kW, bias: Cout or undefined.
 Tensor Conv2d(const Tensor& x, const Tensor& weight, const Tensor& bias, const Conv2dParams& params = {});
@@ -111,10 +120,6 @@ class MacCounter {
  private:
   int64_t macs_ = 0;
 };
-
-// The convolutions run on stereo::nn_kernels (im2col + GEMM) when that target is built. true
-// switches every convolution to simple direct loops (the reference the tests compare against).
-void UseReferenceConvKernels(bool reference);
 
 // --- Normalisation ------------------------------------------------------------------------------
 // Batch norm over dim 1 of a 4-D or 5-D input. training: normalise with the batch statistics
