@@ -13,11 +13,9 @@ set(STEREO_CORE_SOURCES
   src/tiling.cc
   src/volume_buffer_cache.cc)
 # Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).
-foreach(area io metrics spec)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${area}/sources.cmake)
-    include(${CMAKE_CURRENT_SOURCE_DIR}/src/${area}/sources.cmake)
-  endif()
-endforeach()
+include(${CMAKE_CURRENT_SOURCE_DIR}/src/io/sources.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/src/metrics/sources.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/src/spec/sources.cmake)
 stereo_add_library(NAME stereo_core ALIAS core
   SOURCES ${STEREO_CORE_SOURCES}
   DEPS ${OpenCV_LIBS} TBB::tbb Threads::Threads)

@@ -1,9 +1,7 @@
 # stereo::nn — from-scratch CNN engine: tensors, autograd, ops, modules, safetensors, optimisers.
-# The fast convolution kernels live in kernels/ (stereo::nn_kernels, another owner); without that
-# folder the convolutions run on the direct loops of src/conv_kernels.cc.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/CMakeLists.txt)
-  add_subdirectory(kernels)
-endif()
+# The convolutions run on the fast kernels of kernels/ (stereo::nn_kernels); the direct loops of
+# src/conv_kernels.cc are their reference (ConvKernels::kReference).
+add_subdirectory(kernels)
 
 stereo_add_library(NAME stereo_nn ALIAS nn
   SOURCES
@@ -33,7 +31,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/tensor.cc
     src/sum_to_shape.cc
     src/tensor_expand.cc
-  DEPS stereo::core Eigen3::Eigen)
+  DEPS stereo::core stereo::nn_kernels Eigen3::Eigen)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc
@@ -43,13 +41,7 @@ set_source_files_properties(src/sum_to_shape.cc PROPERTIES COMPILE_OPTIONS "-O3;
 # GA-Net's SGA/LGA sum their terms in the official kernel's order (tools/make_ganet_reference.py
 # mirrors it): no FMA contraction either.
 set_source_files_properties(src/ops_guided.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
-if(TARGET stereo_nn_kernels)
-  target_link_libraries(stereo_nn PUBLIC stereo::nn_kernels)
-  target_compile_definitions(stereo_nn PRIVATE STEREO_NN_HAVE_KERNELS)
-endif()
 
 # bench-nn needs both the kernels and the ops.
-if(TARGET stereo_nn_kernels AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
-  add_subdirectory(bench)
-endif()
+add_subdirectory(bench)
 

@@ -1,6 +1,6 @@
 # Integration tests: whole presets run stage by stage against the chained naive references that
 # live next to each area's own tests (tests/<area>/*_reference.h).
-if(TARGET stereo_census AND TARGET stereo_aggregation AND TARGET stereo_refine AND TARGET stereo_stages)
+if(TARGET stereo::stages)  # built with the apps (STEREO_BUILD_APPS)
   stereo_add_test(integration_sgm_chain_test SOURCES sgm_chain_test.cc
     LIBS stereo::stages stereo::datasets stereo::census stereo::aggregation stereo::refine)
   target_include_directories(integration_sgm_chain_test PRIVATE

@@ -1,16 +1,12 @@
 foreach(t tensor_test grad_check_test ops_grad_test ops_forward_test safetensors_test module_test optim_test golden_test
         op_table_test ops_guided_test)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cc)
-    stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
-  endif()
+  stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
 endforeach()
 
 # Fast paths of the memory-bound ops and the buffer pool's footprint rule (reach into nets/src).
 foreach(t ops_fast_test ops_fast_elementwise_test buffer_pool_test)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cc)
-    stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
-    target_include_directories(nn_${t} PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
-  endif()
+  stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
+  target_include_directories(nn_${t} PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
 endforeach()
 
 # GANet-deep (nets/models).
