@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <string>
 
@@ -15,11 +16,8 @@ namespace stereo {
 namespace {
 
 struct RangedOptions {
-  int window = 5;
-  float weight = 0.5f;
-  float scale = 1.0f;
-  int paths = 8;
-  float fraction = 0.25f;
+  int window = 5, paths = 8;
+  float weight = 0.5f, scale = 1.0f, fraction = 0.25f;
   enum class Mode { kA, kB } mode = Mode::kA;
   int low = 1, high = 3;  // cross-field rule: low <= high
   static OptionsSchema<RangedOptions> Schema() {
@@ -43,7 +41,10 @@ struct RangedOptions {
   }
 };
 
-std::string ErrorOf(const RangedOptions& o) {
+// IsValid's message for the defaults changed by `change`.
+std::string ErrorOf(const std::function<void(RangedOptions*)>& change) {
+  RangedOptions o;
+  change(&o);
   std::string error;
   EXPECT_FALSE(o.IsValid(&error));
   return error;
@@ -79,37 +80,18 @@ TEST(OptionRange, DescribesAndChecksEveryKindOfBound) {
 TEST(OptionsSchema, RangeErrorsNameTheKeyTheRangeAndTheValue) {
   std::string error;
   EXPECT_TRUE(RangedOptions{}.IsValid(&error)) << error;
-  RangedOptions o;
-  o.window = 8;
-  EXPECT_EQ(ErrorOf(o), "w must be odd and in 1..9, got 8");
-  o = {};
-  o.window = 11;
-  EXPECT_EQ(ErrorOf(o), "w must be odd and in 1..9, got 11");
-  o = {};
-  o.weight = 1.5f;
-  EXPECT_EQ(ErrorOf(o), "weight must be in 0..1, got 1.5");
-  o = {};
-  o.scale = 0.0f;
-  EXPECT_EQ(ErrorOf(o), "scale must be > 0, got 0");
-  o = {};
-  o.scale = std::nanf("");
-  EXPECT_NE(ErrorOf(o).find("scale must be > 0"), std::string::npos);
-  o = {};
-  o.paths = 6;
-  EXPECT_EQ(ErrorOf(o), "paths must be 4, 8 or 16, got 6");
-  o = {};
-  o.fraction = 1.0f;
-  EXPECT_EQ(ErrorOf(o), "fraction must be in [0, 1), got 1");
-  o = {};
-  o.mode = static_cast<RangedOptions::Mode>(7);
-  EXPECT_EQ(ErrorOf(o), "mode must be one of {a, b}");
-  o = {};
-  o.high = 101;
-  EXPECT_EQ(ErrorOf(o), "high must be <= 100, got 101");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->window = 8; }), "w must be odd and in 1..9, got 8");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->window = 11; }), "w must be odd and in 1..9, got 11");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->weight = 1.5f; }), "weight must be in 0..1, got 1.5");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->scale = 0.0f; }), "scale must be > 0, got 0");
+  EXPECT_NE(ErrorOf([](RangedOptions* o) { o->scale = std::nanf(""); }).find("scale must be > 0"), std::string::npos);
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->paths = 6; }), "paths must be 4, 8 or 16, got 6");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->fraction = 1.0f; }), "fraction must be in [0, 1), got 1");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->mode = static_cast<RangedOptions::Mode>(7); }),
+            "mode must be one of {a, b}");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->high = 101; }), "high must be <= 100, got 101");
   // Ranges hold, the cross-field rule in IsValid does not.
-  o = {};
-  o.low = 5;
-  EXPECT_EQ(ErrorOf(o), "high must be >= low (5), got 3");
+  EXPECT_EQ(ErrorOf([](RangedOptions* o) { o->low = 5; }), "high must be >= low (5), got 3");
 }
 
 TEST(OptionsSchema, ThrowIfInvalidPrefixesTheStageAndRegistryErrorsNameIt) {
@@ -131,28 +113,27 @@ TEST(OptionsSchema, ThrowIfInvalidPrefixesTheStageAndRegistryErrorsNameIt) {
   }
 }
 
-// A stage that states its name, kind and help once.
-class OnceStage : public RegisteredStage<OnceStage> {
+// Stages that state their name, kind and help once: "makes" reads the images, "once" refines the
+// disparity; both write a disparity.
+template <Field kReads>
+class FlowStage : public RegisteredStage<FlowStage<kReads>, RangedOptions> {
  public:
-  static constexpr StageRegistration kRegistration{"once", StageKind::kRefinement, "named once"};
-  explicit OnceStage(const RangedOptions&) {}
-  FieldSet inputs() const override { return kFieldDisparity; }
+  static constexpr bool kMakes = kReads == kFieldImages;
+  static constexpr StageRegistration kRegistration{kMakes ? "makes" : "once",
+                                                   kMakes ? StageKind::kOptimization : StageKind::kRefinement,
+                                                   kMakes ? "writes a disparity" : "named once"};
+  explicit FlowStage(const RangedOptions&) {}
+  FieldSet inputs() const override { return kReads; }
   FieldSet outputs() const override { return kFieldDisparity; }
   void Run(const Context&, StereoFrame*) const override {}
 };
-
-class MakesDisparity : public RegisteredStage<MakesDisparity> {
- public:
-  static constexpr StageRegistration kRegistration{"makes", StageKind::kOptimization, "writes a disparity"};
-  explicit MakesDisparity(const RangedOptions&) {}
-  FieldSet inputs() const override { return kFieldImages; }
-  FieldSet outputs() const override { return kFieldDisparity; }
-  void Run(const Context&, StereoFrame*) const override {}
-};
+using MakesDisparity = FlowStage<kFieldImages>;
+using OnceStage = FlowStage<kFieldDisparity>;
 
 TEST(RegisteredStage, NameKindAndHelpComeFromTheRegistration) {
   StageRegistry registry;
-  registry.Register<OnceStage, RangedOptions>();
+  registry.Register<OnceStage, MakesDisparity>();
+  EXPECT_NE(registry.Find("makes"), nullptr);
   const StageInfo* info = registry.Find("once");
   ASSERT_NE(info, nullptr);
   EXPECT_EQ(info->kind, StageKind::kRefinement);

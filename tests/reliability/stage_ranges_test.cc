@@ -32,6 +32,17 @@ std::string SpecValue(OptionType type, double v) {
   return type == OptionType::kInt ? std::to_string(static_cast<int>(v)) : FormatFloatOption(static_cast<float>(v));
 }
 
+// The SpecError that building `text` throws; fails the test when it builds.
+SpecError BuildError(const std::string& text) {
+  try {
+    BuildPipeline(ParsePipelineSpec(text), StageRegistry::Global());
+  } catch (const SpecError& e) {
+    return e;
+  }
+  ADD_FAILURE() << text << " was accepted";
+  return SpecError("", text, {});
+}
+
 TEST(StageRanges, EveryDeclaredRangeIsEnforcedWithOneMessage) {
   RegisterBuiltinStages();
   int ranged = 0, rejected = 0;
@@ -44,16 +55,11 @@ TEST(StageRanges, EveryDeclaredRangeIsEnforcedWithOneMessage) {
       for (double v : OutsideValues(option.range)) {
         ASSERT_FALSE(option.range.Contains(v)) << stage->name << "." << option.key << " = " << v;
         const std::string value = SpecValue(option.type, v);
-        const std::string text = stage->name + "(" + option.key + "=" + value + ")";
-        SCOPED_TRACE(text);
-        try {
-          BuildPipeline(ParsePipelineSpec(text), StageRegistry::Global());
-          ADD_FAILURE() << "accepted";
-        } catch (const SpecError& e) {
-          EXPECT_EQ(e.message(), "stage '" + stage->name + "': " + option.key + " must be " + range + ", got " + value);
-          EXPECT_EQ(e.span().position, 0u);  // the caret sits under the stage name
-          ++rejected;
-        }
+        const SpecError e = BuildError(stage->name + "(" + option.key + "=" + value + ")");
+        EXPECT_EQ(e.message(), "stage '" + stage->name + "': " + option.key + " must be " + range + ", got " + value);
+        EXPECT_EQ(e.span().position, 0u);  // the caret sits under the stage name
+        EXPECT_EQ(e.span().length, stage->name.size());
+        rejected += e.message().empty() ? 0 : 1;
       }
     }
     // The defaults satisfy every range (and every cross-field rule).

@@ -3,11 +3,7 @@
 namespace stereo::aggregation {
 
 void RegisterAggregationStages(StageRegistry* registry) {
-  registry->Register<BoxStage, BoxOptions>();
-  registry->Register<CbcaStage, CbcaOptions>();
-  registry->Register<SgmStage, SgmOptions>();
-  registry->Register<ScanlineStage, ScanlineOptions>();
-  registry->Register<WtaStage, WtaOptions>();
+  registry->Register<BoxStage, CbcaStage, SgmStage, ScanlineStage, WtaStage>();
 }
 
 }  // namespace stereo::aggregation

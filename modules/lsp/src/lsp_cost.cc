@@ -361,9 +361,7 @@ void LspCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
 }
 
 void RegisterLspCostStages(StageRegistry* registry) {
-  registry->Register<LspCostStage, LspCostOptions>();
-  registry->Register<LspAdCostStage, LspAdOptions>();
-  registry->Register<LspCensusCostStage, LspCensusOptions>();
+  registry->Register<LspCostStage, LspAdCostStage, LspCensusCostStage>();
 }
 
 }  // namespace stereo::lsp

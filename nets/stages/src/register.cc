@@ -5,7 +5,7 @@
 namespace stereo::nn {
 
 void RegisterLearnedStages(StageRegistry* registry) {
-  registry->Register<LacGwcNetStage, LacGwcNetStageOptions>();
+  registry->Register<LacGwcNetStage>();
 }
 
 }  // namespace stereo::nn

@@ -4,12 +4,13 @@
 // by linkers from static libraries):
 //
 //   void RegisterCensusStages(StageRegistry* registry) {
-//     registry->Register<CensusCostStage, CensusOptions>();
+//     registry->Register<CensusCostStage, CsCensusCostStage>();
 //   }
 //
-// where CensusCostStage derives from RegisteredStage<CensusCostStage> (its name, kind and help in
-// kRegistration, stage.h), has a constructor `explicit CensusCostStage(const CensusOptions&)`, and
-// CensusOptions has IsValid() and Schema() (see options.h). A stage that implements name() and
+// where CensusCostStage derives from RegisteredStage<CensusCostStage, CensusOptions> (its name,
+// kind and help in kRegistration, stage.h), has a constructor
+// `explicit CensusCostStage(const CensusOptions&)`, and CensusOptions has IsValid() and Schema()
+// (see options.h). A stage that implements name() and
 // kind() itself registers with Register<StageT, OptionsT>(name, kind, help). RegisterBuiltinStages() (in the
 // stereo::stages target) registers every stage shipped with the toolkit.
 #pragma once
@@ -62,10 +63,13 @@ class StageRegistry {
   // The process-wide registry used by the CLI and by Pipeline::FromSpec.
   static StageRegistry& Global();
 
-  // A RegisteredStage: name, kind and help from StageT::kRegistration.
-  template <typename StageT, typename OptionsT>
+  // RegisteredStages (stage.h): name, kind and help from each one's kRegistration, options from
+  // its Options type.
+  template <typename... StageTs>
   void Register() {
-    Register<StageT, OptionsT>(StageT::kRegistration.name, StageT::kRegistration.kind, StageT::kRegistration.help);
+    (Register<StageTs, typename StageTs::Options>(StageTs::kRegistration.name, StageTs::kRegistration.kind,
+                                                  StageTs::kRegistration.help),
+     ...);
   }
 
   template <typename StageT, typename OptionsT>

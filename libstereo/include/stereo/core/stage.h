@@ -5,11 +5,11 @@
 // A stage is built from its options struct (see registry.h), declares which StereoFrame fields it
 // reads and writes, and transforms a frame in Run(). Subclasses override exactly:
 //   name(), kind(), inputs(), outputs(), Run().
-// A registered stage derives from RegisteredStage<Self> and states its name, kind and help once,
-// in `static constexpr StageRegistration kRegistration`; name(), kind() and
-// StageRegistry::Register<Self, Options>() read them from there:
+// A registered stage derives from RegisteredStage<Self, SelfOptions> and states its name, kind and
+// help once, in `static constexpr StageRegistration kRegistration`; name(), kind() and
+// StageRegistry::Register<Self>() read them (and the options type) from there:
 //
-//   class BoxStage : public RegisteredStage<BoxStage> {
+//   class BoxStage : public RegisteredStage<BoxStage, BoxOptions> {
 //    public:
 //     static constexpr StageRegistration kRegistration{"box", StageKind::kAggregation, "mean cost ..."};
 //     ...
@@ -52,10 +52,12 @@ struct StageRegistration {
   const char* help;
 };
 
-// Implements name() and kind() from Derived::kRegistration (see the top of this file).
-template <typename Derived>
+// Implements name() and kind() from Derived::kRegistration (see the top of this file); Options is
+// the struct the registry parses a spec's key=value pairs into (Derived's constructor argument).
+template <typename Derived, typename OptionsT>
 class RegisteredStage : public Stage {
  public:
+  using Options = OptionsT;
   std::string_view name() const final { return Derived::kRegistration.name; }
   StageKind kind() const final { return Derived::kRegistration.kind; }
 };

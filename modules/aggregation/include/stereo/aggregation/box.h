@@ -31,7 +31,7 @@ struct BoxOptions {
 void AggregateBox(const Context& context, const CostVolume& in, const BoxOptions& options,
                   CostVolume* out);
 
-class BoxStage : public RegisteredStage<BoxStage> {
+class BoxStage : public RegisteredStage<BoxStage, BoxOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "box", StageKind::kAggregation,

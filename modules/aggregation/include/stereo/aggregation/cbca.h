@@ -30,10 +30,8 @@ namespace stereo::aggregation {
 
 struct CbcaOptions {
   // Units, ranges and meaning of each field: Schema(). IsValid adds l2 <= l1.
-  int l1 = 34;
-  int l2 = 17;
-  float tau1 = 20.0f;
-  float tau2 = 6.0f;
+  int l1 = 34, l2 = 17;          // cross arms (stereo/support/cross_arms.h)
+  float tau1 = 20.0f, tau2 = 6.0f;
   int iterations = 4;
   bool use_right = true;
   CrossArmOptions arms() const;  // l1, l2, tau1, tau2 as CrossArmOptions
@@ -63,7 +61,7 @@ void AggregateCbcaInPlace(const Context& context, const Image& left, const Image
                           const CbcaOptions& options, CostVolume* volume);
 
 // Aggregates float32 volumes in place, others into a float32 copy.
-class CbcaStage : public RegisteredStage<CbcaStage> {
+class CbcaStage : public RegisteredStage<CbcaStage, CbcaOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "cbca", StageKind::kAggregation,

@@ -51,7 +51,7 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
                               const ScanlineOptions& options, CostVolume* volume);
 
 // Optimises float32 volumes in place, others into a float32 copy.
-class ScanlineStage : public RegisteredStage<ScanlineStage> {
+class ScanlineStage : public RegisteredStage<ScanlineStage, ScanlineOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "scanline", StageKind::kAggregation,

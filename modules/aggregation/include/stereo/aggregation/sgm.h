@@ -70,7 +70,7 @@ struct SgmOptions {
 void AggregateSgm(const Context& context, const CostVolume& in, const Image& left,
                   const SgmOptions& options, CostVolume* out);
 
-class SgmStage : public RegisteredStage<SgmStage> {
+class SgmStage : public RegisteredStage<SgmStage, SgmOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "sgm", StageKind::kAggregation,

@@ -52,7 +52,7 @@ struct WtaOptions {
 void ComputeWta(const Context& context, const CostVolume& cost, const WtaOptions& options,
                 DisparityMap* left, DisparityMap* right);
 
-class WtaStage : public RegisteredStage<WtaStage> {
+class WtaStage : public RegisteredStage<WtaStage, WtaOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "wta", StageKind::kOptimization,

@@ -83,7 +83,7 @@ struct CensusOptions {
   bool IsValid(std::string* error) const;
 };
 
-class CensusCostStage : public RegisteredStage<CensusCostStage> {
+class CensusCostStage : public RegisteredStage<CensusCostStage, CensusOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "census", StageKind::kCost,
@@ -114,7 +114,7 @@ struct CsCensusOptions {
   bool IsValid(std::string* error) const;
 };
 
-class CsCensusCostStage : public RegisteredStage<CsCensusCostStage> {
+class CsCensusCostStage : public RegisteredStage<CsCensusCostStage, CsCensusOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "cs_census", StageKind::kCost,
@@ -154,7 +154,7 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
                          CostVolume* cost);
 
-class AdCensusCostStage : public RegisteredStage<AdCensusCostStage> {
+class AdCensusCostStage : public RegisteredStage<AdCensusCostStage, AdCensusOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "adcensus", StageKind::kCost,

@@ -27,13 +27,11 @@ struct OpenCvSgbmOptions {
   // Units, ranges and meaning of each field: Schema(). IsValid adds p2 > p1 when both are set.
   Mode mode = Mode::kSgbm;
   int block_size = 5;
-  int p1 = 0;
-  int p2 = 0;
+  int p1 = 0, p2 = 0;  // 0 = OpenCV's usual values for the block size
   int disp12_max_diff = 1;
   int pre_filter_cap = 63;
   int uniqueness_ratio = 10;
-  int speckle_window_size = 100;
-  int speckle_range = 2;
+  int speckle_window_size = 100, speckle_range = 2;
   static OptionsSchema<OpenCvSgbmOptions> Schema() {
     return OptionsSchema<OpenCvSgbmOptions>()
         .Choice("mode", &OpenCvSgbmOptions::mode,
@@ -63,7 +61,7 @@ struct OpenCvSgbmOptions {
 // Number of disparities OpenCV searches for a requested count: rounded up to a multiple of 16.
 int OpenCvNumDisparities(int num_disparities);
 
-class OpenCvSgbmStage : public RegisteredStage<OpenCvSgbmStage> {
+class OpenCvSgbmStage : public RegisteredStage<OpenCvSgbmStage, OpenCvSgbmOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "opencv_sgbm", StageKind::kOptimization,

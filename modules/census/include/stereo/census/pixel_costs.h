@@ -34,7 +34,7 @@ void ComputeAdCost(const Context& context, const Image& left, const Image& right
                    int min_disparity, int num_disparities, const AdOptions& options,
                    CostVolume* cost);
 
-class AdCostStage : public RegisteredStage<AdCostStage> {
+class AdCostStage : public RegisteredStage<AdCostStage, AdOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "ad", StageKind::kCost,
@@ -67,7 +67,7 @@ void ComputeBtCost(const Context& context, const Image& left, const Image& right
                    int min_disparity, int num_disparities, const BtOptions& options,
                    CostVolume* cost);
 
-class BtCostStage : public RegisteredStage<BtCostStage> {
+class BtCostStage : public RegisteredStage<BtCostStage, BtOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "bt", StageKind::kCost,
@@ -108,7 +108,7 @@ void ComputeGradCost(const Context& context, const Image& left, const Image& rig
                      int min_disparity, int num_disparities, const GradOptions& options,
                      CostVolume* cost);
 
-class GradCostStage : public RegisteredStage<GradCostStage> {
+class GradCostStage : public RegisteredStage<GradCostStage, GradOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "grad", StageKind::kCost,

@@ -91,7 +91,7 @@ void LspCostVolume(const Context& context, const LspDescriptors& left, const Lsp
 void ComputeLspCost(const Context& context, const Image& left, const Image& right, int min_disparity,
                     int num_disparities, const LspCostOptions& options, CostVolume* cost);
 
-class LspCostStage : public RegisteredStage<LspCostStage> {
+class LspCostStage : public RegisteredStage<LspCostStage, LspCostOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "lsp", StageKind::kCost,
@@ -129,7 +129,7 @@ void ComputeLspCensusCost(const Context& context, const Image& left, const Image
                           int min_disparity, int num_disparities, const LspCensusOptions& options,
                           CostVolume* cost);
 
-class LspAdCostStage : public RegisteredStage<LspAdCostStage> {
+class LspAdCostStage : public RegisteredStage<LspAdCostStage, LspAdOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "lsp_ad", StageKind::kCost,
@@ -143,7 +143,7 @@ class LspAdCostStage : public RegisteredStage<LspAdCostStage> {
   LspAdOptions options_;
 };
 
-class LspCensusCostStage : public RegisteredStage<LspCensusCostStage> {
+class LspCensusCostStage : public RegisteredStage<LspCensusCostStage, LspCensusOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "lsp_census", StageKind::kCost,

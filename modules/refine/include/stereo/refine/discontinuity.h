@@ -39,7 +39,7 @@ void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume
                            cv::Mat* disparity);
 
 // Stage "discontinuity": reads disparity and cost, writes disparity.
-class DiscontinuityStage : public RegisteredStage<DiscontinuityStage> {
+class DiscontinuityStage : public RegisteredStage<DiscontinuityStage, DiscontinuityOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "discontinuity", StageKind::kRefinement,

@@ -46,7 +46,7 @@ CostVolume ToLogits(const CostVolume& cost, float temperature);
 // 1 for window = 0) from a logits volume.
 DisparityMap RegressDistribution(const CostVolume& logits, int window);
 
-class ToLogitsStage : public RegisteredStage<ToLogitsStage> {
+class ToLogitsStage : public RegisteredStage<ToLogitsStage, ToLogitsOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "to_logits", StageKind::kAggregation,
@@ -60,7 +60,7 @@ class ToLogitsStage : public RegisteredStage<ToLogitsStage> {
   ToLogitsOptions options_;
 };
 
-class RegressStage : public RegisteredStage<RegressStage> {
+class RegressStage : public RegisteredStage<RegressStage, RegressOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "regress", StageKind::kOptimization,

@@ -46,7 +46,7 @@ void FillHoles(const FillOptions& options, const cv::Mat& guide, const cv::Mat& 
                cv::Mat* disparity);
 
 // Stage "fill": reads disparity (and outliers when present), writes disparity.
-class FillStage : public RegisteredStage<FillStage> {
+class FillStage : public RegisteredStage<FillStage, FillOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "fill", StageKind::kRefinement,

@@ -39,7 +39,7 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
                          const cv::Mat& outliers, cv::Mat* disparity);
 
 // Stage "interpolate": reads disparity (and outliers when present), writes disparity.
-class InterpolateStage : public RegisteredStage<InterpolateStage> {
+class InterpolateStage : public RegisteredStage<InterpolateStage, InterpolateOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "interpolate", StageKind::kRefinement,

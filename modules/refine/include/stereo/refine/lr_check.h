@@ -38,7 +38,7 @@ void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_righ
                     int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
 // Stage "lr_check": reads disparity and disparity_right, writes disparity and outliers.
-class LrCheckStage : public RegisteredStage<LrCheckStage> {
+class LrCheckStage : public RegisteredStage<LrCheckStage, LrCheckOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "lr_check", StageKind::kRefinement,

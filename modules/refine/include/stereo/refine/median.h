@@ -33,7 +33,7 @@ struct MedianOptions {
 cv::Mat MedianFilter(const MedianOptions& options, const cv::Mat& disparity);
 
 // Stage "median": reads and writes disparity.
-class MedianStage : public RegisteredStage<MedianStage> {
+class MedianStage : public RegisteredStage<MedianStage, MedianOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "median", StageKind::kRefinement,

@@ -26,10 +26,8 @@ struct RegionVotingOptions {
   float tau_h = 0.4f;
   int iterations = 5;
   // Cross arms of the support region (see stereo/support/cross_arms.h; Mei et al.'s values).
-  int l1 = 34;
-  int l2 = 17;
-  float tau1 = 20.0f;
-  float tau2 = 6.0f;
+  int l1 = 34, l2 = 17;
+  float tau1 = 20.0f, tau2 = 6.0f;
   support::CrossArmOptions ArmOptions() const { return {l1, l2, tau1, tau2}; }
   static OptionsSchema<RegionVotingOptions> Schema() {
     return OptionsSchema<RegionVotingOptions>()
@@ -53,7 +51,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
 // Stage "region_voting": reads disparity (and outliers when present), writes both.
-class RegionVotingStage : public RegisteredStage<RegionVotingStage> {
+class RegionVotingStage : public RegisteredStage<RegionVotingStage, RegionVotingOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "region_voting", StageKind::kRefinement,

@@ -34,7 +34,7 @@ struct SpeckleOptions {
 int FilterSpeckles(const SpeckleOptions& options, cv::Mat* disparity, cv::Mat* outliers = nullptr);
 
 // Stage "speckle": reads and writes disparity (and outliers when present).
-class SpeckleStage : public RegisteredStage<SpeckleStage> {
+class SpeckleStage : public RegisteredStage<SpeckleStage, SpeckleOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "speckle", StageKind::kRefinement,

@@ -30,7 +30,7 @@ struct SubpixelEnhanceOptions {
 int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity);
 
 // Stage "subpixel_enhance": reads disparity and cost, writes disparity.
-class SubpixelEnhanceStage : public RegisteredStage<SubpixelEnhanceStage> {
+class SubpixelEnhanceStage : public RegisteredStage<SubpixelEnhanceStage, SubpixelEnhanceOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "subpixel_enhance", StageKind::kRefinement,

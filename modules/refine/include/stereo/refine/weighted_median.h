@@ -41,7 +41,7 @@ cv::Mat WeightedMedianFilter(const WeightedMedianOptions& options, const cv::Mat
                              const cv::Mat& disparity);
 
 // Stage "weighted_median": reads and writes disparity, guided by the left image.
-class WeightedMedianStage : public RegisteredStage<WeightedMedianStage> {
+class WeightedMedianStage : public RegisteredStage<WeightedMedianStage, WeightedMedianOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "weighted_median", StageKind::kRefinement,

@@ -38,7 +38,7 @@ struct LacGwcNetStageOptions {
   static OptionsSchema<LacGwcNetStageOptions> Schema();
 };
 
-class LacGwcNetStage : public RegisteredStage<LacGwcNetStage> {
+class LacGwcNetStage : public RegisteredStage<LacGwcNetStage, LacGwcNetStageOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "lac_gwcnet", StageKind::kCost,
