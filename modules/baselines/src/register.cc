@@ -4,9 +4,7 @@ namespace stereo::baselines {
 
 void RegisterBaselineStages(StageRegistry* registry) {
   registry->BeginModule("baselines");
-  registry->Register<OpenCvSgbmStage, OpenCvSgbmOptions>(
-      "opencv_sgbm", StageKind::kOptimization,
-      "cv::StereoSGBM baseline (images -> disparity); range rounded up to a multiple of 16 internally");
+  registry->Register<OpenCvSgbmStage>();
 }
 
 }  // namespace stereo::baselines

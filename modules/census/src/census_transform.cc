@@ -168,22 +168,18 @@ void CenterSymmetricCensusTransform(const Context& context, const cv::Mat& gray,
   Transform(g, window_w, window_h, pairs, out);
 }
 
-bool CensusWindowIsValid(int window_w, int window_h, const char* stage, std::string* error) {
-  try {
-    CheckCensusWindow(window_w, window_h, stage);
-  } catch (const InvalidArgument& e) {
-    *error = std::string(e.what()) + " (options w, h)";
-    return false;
-  }
-  return true;
+bool WindowIsNotSinglePixel(int window_w, int window_h, std::string* error) {
+  if (window_w * window_h != 1) return true;
+  if (error != nullptr) *error = "window must be odd, 1..9 on each side and not 1x1, got 1x1 (options w, h)";
+  return false;
 }
 
 bool CensusOptions::IsValid(std::string* error) const {
-  return CensusWindowIsValid(window_w, window_h, "census", error);
+  return Schema().Check(*this, error) && WindowIsNotSinglePixel(window_w, window_h, error);
 }
 
 bool CsCensusOptions::IsValid(std::string* error) const {
-  return CensusWindowIsValid(window_w, window_h, "cs_census", error);
+  return Schema().Check(*this, error) && WindowIsNotSinglePixel(window_w, window_h, error);
 }
 
 }  // namespace stereo::census

@@ -104,7 +104,7 @@ bool AdCensusOptions::IsValid(std::string* error) const {
     *error = "lambda_census must be a finite value > 0, got " + std::to_string(lambda_census);
     return false;
   }
-  return census::CensusWindowIsValid(window_w, window_h, "adcensus", error);
+  return Schema().Check(*this, error) && census::WindowIsNotSinglePixel(window_w, window_h, error);
 }
 
 void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
@@ -112,8 +112,7 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
                          CostVolume* cost) {
   support::CheckPair(left, right, num_disparities, "adcensus");
   support::CheckWindow(left, options.window_w, options.window_h, "adcensus");
-  std::string error;
-  if (!options.IsValid(&error)) throw InvalidArgument("adcensus: " + error);
+  ThrowIfInvalid(options, "adcensus");
   const int width = left.width(), height = left.height(), channels = left.channels();
   const size_t pixels = static_cast<size_t>(width) * height;
   const int words = (options.window_w * options.window_h - 1 + 63) / 64;

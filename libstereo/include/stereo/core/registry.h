@@ -5,12 +5,14 @@
 //
 //   void RegisterCensusStages(StageRegistry* registry) {
 //     registry->BeginModule("census");  // the stages below belong to module "census"
-//     registry->Register<CensusCostStage, CensusOptions>(
-//         "census", StageKind::kCost, "Census transform + Hamming distance cost");
+//     registry->Register<CensusCostStage, CsCensusCostStage>();
 //   }
 //
-// where CensusCostStage has a constructor `explicit CensusCostStage(const CensusOptions&)` and
-// CensusOptions has IsValid() and Schema() (see options.h). RegisterBuiltinStages() (in the
+// where CensusCostStage derives from RegisteredStage<CensusCostStage, CensusOptions> (its name,
+// kind and help in kRegistration, stage.h), has a constructor
+// `explicit CensusCostStage(const CensusOptions&)`, and CensusOptions has IsValid() and Schema()
+// (see options.h). A stage that implements name() and
+// kind() itself registers with Register<StageT, OptionsT>(name, kind, help). RegisterBuiltinStages() (in the
 // stereo::stages target) registers every stage shipped with the toolkit.
 #pragma once
 
@@ -62,6 +64,15 @@ class StageRegistry {
  public:
   // The process-wide registry used by the CLI and by Pipeline::FromSpec.
   static StageRegistry& Global();
+
+  // RegisteredStages (stage.h): name, kind and help from each one's kRegistration, options from
+  // its Options type.
+  template <typename... StageTs>
+  void Register() {
+    (Register<StageTs, typename StageTs::Options>(StageTs::kRegistration.name, StageTs::kRegistration.kind,
+                                                  StageTs::kRegistration.help),
+     ...);
+  }
 
   template <typename StageT, typename OptionsT>
   void Register(const std::string& name, StageKind kind, const std::string& help) {

@@ -70,27 +70,30 @@ void HammingCostRow(const CensusDescriptors& left, const CensusDescriptors& righ
                     int min_disparity, int num_disparities, uint8_t* out_row,
                     std::vector<uint64_t>* scratch, int stride = 0);
 
-// The window rule of the transforms (odd, 1..9 per side, not 1x1) as an IsValid() answer: false
-// with a message naming `stage` and the options w, h otherwise.
-bool CensusWindowIsValid(int window_w, int window_h, const char* stage, std::string* error);
+// The cross-field rule of every Census window (each side's range is in the options schemas): not
+// 1x1. Shared by the options of census, cs_census and the costs that embed a Census (adcensus).
+bool WindowIsNotSinglePixel(int window_w, int window_h, std::string* error);
 
 // --- census ---------------------------------------------------------------------------------
+// Options of the stages here: units, ranges and meaning in Schema() (see options.h). IsValid adds
+// the rule that relates the two sides: the window is not 1x1.
 struct CensusOptions {
-  int window_w = 9;  // window width in pixels, odd, 1..9
-  int window_h = 7;  // window height in pixels, odd, 1..9 (9x7: 62 bits, one word)
-  bool IsValid(std::string* error) const;
+  int window_w = 9;
+  int window_h = 7;  // 9x7: 62 bits, one word
   static OptionsSchema<CensusOptions> Schema() {
     return OptionsSchema<CensusOptions>()
-        .Int("w", &CensusOptions::window_w, "window width, odd, 1..9")
-        .Int("h", &CensusOptions::window_h, "window height, odd, 1..9");
+        .Int("w", &CensusOptions::window_w, "window width in pixels").Range(1, 9).Odd()
+        .Int("h", &CensusOptions::window_h, "window height in pixels").Range(1, 9).Odd();
   }
+  bool IsValid(std::string* error) const;
 };
 
-class CensusCostStage : public Stage {
+class CensusCostStage : public RegisteredStage<CensusCostStage, CensusOptions> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "census", StageKind::kCost,
+      "Census transform (odd window up to 9x9) + Hamming distance; uint8"};
   explicit CensusCostStage(const CensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "census"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -106,21 +109,22 @@ class CensusCostStage : public Stage {
 
 // --- cs_census ------------------------------------------------------------------------------
 struct CsCensusOptions {
-  int window_w = 9;  // window width in pixels, odd, 1..9
-  int window_h = 7;  // window height in pixels, odd, 1..9 (9x7: 31 bits)
-  bool IsValid(std::string* error) const;
+  int window_w = 9;
+  int window_h = 7;  // 9x7: 31 bits
   static OptionsSchema<CsCensusOptions> Schema() {
     return OptionsSchema<CsCensusOptions>()
-        .Int("w", &CsCensusOptions::window_w, "window width, odd, 1..9")
-        .Int("h", &CsCensusOptions::window_h, "window height, odd, 1..9");
+        .Int("w", &CsCensusOptions::window_w, "window width in pixels").Range(1, 9).Odd()
+        .Int("h", &CsCensusOptions::window_h, "window height in pixels").Range(1, 9).Odd();
   }
+  bool IsValid(std::string* error) const;
 };
 
-class CsCensusCostStage : public Stage {
+class CsCensusCostStage : public RegisteredStage<CsCensusCostStage, CsCensusOptions> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "cs_census", StageKind::kCost,
+      "center-symmetric Census + Hamming distance; uint8"};
   explicit CsCensusCostStage(const CsCensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "cs_census"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;

@@ -16,29 +16,30 @@ namespace stereo::costs {
 //   C = (1 - exp(-C_AD / lambda_ad)) + (1 - exp(-C_census / lambda_census)),
 // C_AD = mean over colour channels of |L - R|, C_census = Hamming distance of the gray Census.
 struct AdCensusOptions {
-  float lambda_ad = 10.0f;      // AD scale, intensity units (8-bit scale), > 0
-  float lambda_census = 30.0f;  // Census scale, bits, > 0
-  int window_w = 9;             // Census window width, odd, 1..9
-  int window_h = 7;             // Census window height, odd, 1..9
-  bool IsValid(std::string* error) const;
+  float lambda_ad = 10.0f;
+  float lambda_census = 30.0f;
+  int window_w = 9;
+  int window_h = 7;
   static OptionsSchema<AdCensusOptions> Schema() {
     return OptionsSchema<AdCensusOptions>()
-        .Float("lambda_ad", &AdCensusOptions::lambda_ad, "AD scale in 8-bit intensity units, > 0")
-        .Float("lambda_census", &AdCensusOptions::lambda_census, "Census scale in bits, > 0")
-        .Int("w", &AdCensusOptions::window_w, "Census window width, odd, 1..9")
-        .Int("h", &AdCensusOptions::window_h, "Census window height, odd, 1..9");
+        .Float("lambda_ad", &AdCensusOptions::lambda_ad, "AD scale in 8-bit intensity units").Above(0)
+        .Float("lambda_census", &AdCensusOptions::lambda_census, "Census scale in bits").Above(0)
+        .Int("w", &AdCensusOptions::window_w, "Census window width in pixels").Range(1, 9).Odd()
+        .Int("h", &AdCensusOptions::window_h, "Census window height in pixels").Range(1, 9).Odd();
   }
+  bool IsValid(std::string* error) const;  // the schema, and the window is not 1x1
 };
 
 void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
                          CostVolume* cost);
 
-class AdCensusCostStage : public Stage {
+class AdCensusCostStage : public RegisteredStage<AdCensusCostStage, AdCensusOptions> {
  public:
+  static constexpr StageRegistration kRegistration{
+      "adcensus", StageKind::kCost,
+      "AD-Census (Mei et al. 2011): exp-normalised AD + Census; float32"};
   explicit AdCensusCostStage(const AdCensusOptions& options) : options_(options) {}
-  std::string_view name() const override { return "adcensus"; }
-  StageKind kind() const override { return StageKind::kCost; }
   FieldSet inputs() const override { return kFieldImages; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
