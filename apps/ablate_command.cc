@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "flags.h"
 #include "stereo/ablate/ablate.h"
+#include "stereo/base/atomic_write.h"
 #include "stereo/core/io.h"
 #include "stereo/stages/builtin.h"
 

@@ -9,13 +9,14 @@
 #include <opencv2/calib3d.hpp>
 
 #include "cli_util.h"
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/stages/builtin.h"
 #include "commands.h"
 #include "flags.h"
 #include "stereo/aggregation/fused.h"
 #include "stereo/core/cost_volume.h"
 #include "stereo/core/io.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/simd.h"
 
@@ -125,10 +126,10 @@ int RunBench(int argc, char** argv) {
   std::map<std::string, std::vector<double>> stage_ms, stage_cpu_ms;
   std::vector<std::string> stage_order;
   // `retained`: the pipeline's volume buffers kept for reuse from the previous run are its memory
-  // too, so they do not count as "before" (cost_volume.h, Buffer reuse).
+  // too, so they do not count as "before" (stereo/base/buffer_allocator.h).
   auto time_it = [](Series* series, bool record, const std::function<void()>& body, bool retained = false) {
     ResetPeakRss();
-    const size_t rss = CurrentRssBytes(), cached = retained ? CachedVolumeBytes() : 0;
+    const size_t rss = CurrentRssBytes(), cached = retained ? static_cast<size_t>(GetBufferUsage().cached_bytes) : 0;
     const size_t before = rss > cached ? rss - cached : 0;
     const double cpu_start = ProcessCpuMs();
     const auto start = std::chrono::steady_clock::now();

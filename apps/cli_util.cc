@@ -14,7 +14,8 @@
 #include <tbb/info.h>
 
 #include "flags.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
+#include "stereo/nn/safetensors.h"
 #include "stereo/stages/builtin.h"
 
 namespace stereo::cli {
@@ -62,18 +63,10 @@ void CheckInputFile(const std::string& path, const std::string& what) {
 
 void CheckWeightsFile(const std::string& path) {
   CheckInputFile(path, "weights file");
-  FILE* file = std::fopen(path.c_str(), "rb");
-  if (file == nullptr) throw IoError("cannot open weights file '" + path + "': " + std::strerror(errno));
-  unsigned char prefix[9] = {};
-  const size_t got = std::fread(prefix, 1, sizeof(prefix), file);
-  std::fseek(file, 0, SEEK_END);
-  const long size = std::ftell(file);
-  std::fclose(file);
-  uint64_t header = 0;
-  for (int i = 7; i >= 0; --i) header = (header << 8) | prefix[i];
-  if (got < sizeof(prefix) || prefix[8] != '{' || size < 8 || header > static_cast<uint64_t>(size) - 8) {
-    throw FormatError("weights file '" + path + "' is not a safetensors file (expected an 8-byte header length " +
-                      "followed by a JSON header of that many bytes)");
+  try {
+    nn::ReadSafetensorsIndex(path);  // the loader's own checks, without reading the tensors
+  } catch (const FormatError& e) {
+    throw FormatError("weights file '" + path + "' is not a safetensors file the loader accepts: " + e.what());
   }
 }
 

@@ -19,9 +19,9 @@ void CheckOutputPath(const std::string& path, const std::vector<std::string>& ex
                      const std::string& flag);
 // Throws IoError unless `path` is an existing readable file.
 void CheckInputFile(const std::string& path, const std::string& what);
-// CheckInputFile, then a cheap look at the safetensors framing (8-byte little-endian header
-// length, a JSON header starting with '{' that fits the file), so that a wrong --weights fails
-// before any work instead of deep inside a learned stage. Throws FormatError naming the file.
+// CheckInputFile, then the nn loader's checks of the safetensors length field and header
+// (nn::ReadSafetensorsIndex, no tensor data read), so that a wrong --weights fails before any
+// work instead of deep inside a learned stage. Throws FormatError naming the file.
 void CheckWeightsFile(const std::string& path);
 // Output files of one command: each `write` creates its `path` (atomically, see io.h). Runs them in
 // order; when one throws (a failure CheckOutputPath could not foresee, e.g. a read-only file

@@ -9,6 +9,7 @@
 #include "cli_util.h"
 #include "commands.h"
 #include "flags.h"
+#include "stereo/base/atomic_write.h"
 #include "stereo/core/io.h"
 #include "stereo/eval/eval.h"
 #include "stereo/stages/builtin.h"

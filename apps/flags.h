@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::cli {
 

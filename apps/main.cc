@@ -6,7 +6,7 @@
 
 #include "commands.h"
 #include "flags.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 #ifdef STEREO_HAVE_NN_KERNELS
 #include "stereo/nn/bench.h"

@@ -7,7 +7,7 @@
 #include "flags.h"
 #include "stereo/core/io.h"
 #include "stereo/core/options.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/tiling.h"

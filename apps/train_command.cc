@@ -5,7 +5,7 @@
 #include "cli_util.h"
 #include "commands.h"
 #include "flags.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/train/config.h"
 #include "stereo/nn/train/distributed.h"
 #include "stereo/nn/train/trainer.h"

@@ -1,3 +1,5 @@
+add_subdirectory(base)
+
 # stereo::core — core types, stage interface, registry, pipeline, I/O, metrics, pipeline specs.
 set(STEREO_CORE_SOURCES
   src/cost_volume.cc
@@ -6,12 +8,10 @@ set(STEREO_CORE_SOURCES
   src/fusion.cc
   src/image.cc
   src/options.cc
-  src/parallel.cc
   src/pipeline.cc
   src/registry.cc
   src/simd.cc
-  src/tiling.cc
-  src/volume_buffer_cache.cc)
+  src/tiling.cc)
 # Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).
 foreach(area io metrics spec)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${area}/sources.cmake)
@@ -20,5 +20,5 @@ foreach(area io metrics spec)
 endforeach()
 stereo_add_library(NAME stereo_core ALIAS core
   SOURCES ${STEREO_CORE_SOURCES}
-  DEPS ${OpenCV_LIBS} TBB::tbb Threads::Threads)
+  DEPS stereo::base ${OpenCV_LIBS})
 target_include_directories(stereo_core PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -11,10 +11,8 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/batchnorm_kernels.cc
     src/block_copy.cc
     src/blocks.cc
-    src/buffer_pool.cc
     src/conv_kernels.cc
     src/grad_check.cc
-    src/json.cc
     src/layers.cc
     src/module.cc
     src/op_util.cc
@@ -33,7 +31,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/tensor.cc
     src/sum_to_shape.cc
     src/tensor_expand.cc
-  DEPS stereo::core Eigen3::Eigen)
+  DEPS stereo::base Eigen3::Eigen)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc

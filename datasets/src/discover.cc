@@ -4,7 +4,7 @@
 #include <system_error>
 
 #include "layouts.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::datasets {
 namespace {

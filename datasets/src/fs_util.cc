@@ -6,7 +6,7 @@
 #include <sstream>
 #include <system_error>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::datasets::internal {
 

@@ -3,7 +3,7 @@
 #include <set>
 
 #include "layouts.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::datasets::internal {
 namespace {

@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "layouts.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::datasets::internal {
 namespace {

@@ -3,7 +3,7 @@
 #include <regex>
 
 #include "layouts.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::datasets::internal {

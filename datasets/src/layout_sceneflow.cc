@@ -2,7 +2,7 @@
 #include <functional>
 
 #include "layouts.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::datasets::internal {
 namespace {

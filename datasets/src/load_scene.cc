@@ -4,7 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "fs_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/datasets/dataset.h"
 

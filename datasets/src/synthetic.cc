@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "random.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::datasets {
 namespace {

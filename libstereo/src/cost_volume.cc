@@ -4,8 +4,8 @@
 #include <cstring>
 #include <limits>
 
-#include "stereo/core/error.h"
-#include "volume_buffer_cache.h"
+#include "stereo/base/buffer_allocator.h"
+#include "stereo/base/error.h"
 
 namespace stereo {
 
@@ -27,7 +27,7 @@ size_t CostTypeSize(CostType type) {
   return 0;
 }
 
-void CostVolume::FreeAligned::operator()(unsigned char* p) const { volume_cache::Release(p, capacity); }
+void CostVolume::FreeAligned::operator()(unsigned char* p) const { ReleaseBuffer(p, capacity); }
 
 
 CostVolume::CostVolume(int width, int height, int min_disparity, int num_disparities,
@@ -61,7 +61,7 @@ void CostVolume::Reset(int width, int height, int min_disparity, int num_dispari
     buffer_.reset();  // the too-small buffer goes back to the cache for other volumes
     capacity_bytes_ = 0;
     size_t capacity = 0;
-    unsigned char* p = volume_cache::Acquire(bytes, &capacity);
+    auto* p = static_cast<unsigned char*>(AcquireBuffer(bytes, &capacity));
     if (p == nullptr) {
       throw ResourceError("CostVolume: cannot allocate " + std::to_string(bytes) + " bytes");
     }

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo {
 

@@ -2,7 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo {
 

@@ -7,9 +7,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/fusion.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo {
 namespace {

@@ -3,7 +3,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo {
 

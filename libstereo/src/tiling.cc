@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cstdint>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 #ifdef __GLIBC__
 #include <malloc.h>

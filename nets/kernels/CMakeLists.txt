@@ -10,7 +10,7 @@ stereo_add_library(NAME stereo_nn_kernels ALIAS nn_kernels
     src/conv_slab_weight.cc
     src/sgemm_avx2.cc
     src/conv_api.cc
-  DEPS stereo::core Eigen3::Eigen)
+  DEPS stereo::base Eigen3::Eigen)
 # Parallelism comes only from stereo::ParallelFor (fixed work split); Eigen must stay serial.
 # -O3: the GEMM inner kernels are Eigen templates instantiated here, worth the extra inlining.
 target_compile_definitions(stereo_nn_kernels PRIVATE EIGEN_DONT_PARALLELIZE)

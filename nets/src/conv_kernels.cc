@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cstring>
 
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::nn::detail {
 namespace {

@@ -2,7 +2,7 @@
 
 #include <set>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 
 namespace stereo::nn {

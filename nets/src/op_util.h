@@ -5,8 +5,8 @@
 #include <utility>
 #include <vector>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/tensor.h"
 

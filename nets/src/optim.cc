@@ -5,7 +5,7 @@
 #include <cstdio>
 
 #include "op_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 
 namespace stereo::nn {

@@ -5,9 +5,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "json.h"
-#include "stereo/core/error.h"
-#include "stereo/core/io.h"
+#include "stereo/base/atomic_write.h"
+#include "stereo/base/error.h"
+#include "stereo/base/json.h"
 
 namespace stereo::nn {
 namespace {
@@ -23,11 +23,12 @@ bool ParseDType(const std::string& name, DType* dtype) {
   return true;
 }
 
-const json::Value* Field(const json::Value& object, const std::string& key) {
-  for (const auto& [k, v] : object.object) {
-    if (k == key) return &v;
+json::Value ParseHeader(const std::string& header, const std::string& source) {
+  try {
+    return json::Parse(header);
+  } catch (const json::SyntaxError& e) {
+    throw FormatError(source + ": JSON header: " + e.detail() + " at byte " + std::to_string(e.offset()));
   }
-  return nullptr;
 }
 
 uint64_t ReadLe64(const char* p) {
@@ -36,26 +37,38 @@ uint64_t ReadLe64(const char* p) {
   return v;
 }
 
-}  // namespace
+// One tensor's place in the data section, as the header states it (validated).
+struct Entry {
+  std::string name;
+  DType dtype;
+  Shape shape;
+  uint64_t begin = 0, end = 0;  // relative to the data section
+};
 
-SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string& source) {
-  if (bytes.size() < 8) {
-    throw FormatError(source + ": " + std::to_string(bytes.size()) + " bytes, too short for a safetensors header");
+struct Layout {
+  std::vector<Entry> entries;  // header order
+  Metadata metadata;
+};
+
+// The 8-byte length field: the header's length, checked against the bytes that follow it.
+uint64_t HeaderLength(const std::string& prefix, uint64_t file_size, const std::string& source) {
+  if (file_size < 8 || prefix.size() < 8) {
+    throw FormatError(source + ": " + std::to_string(file_size) + " bytes, too short for a safetensors header");
   }
-  const uint64_t header_len = ReadLe64(bytes.data());
-  if (header_len > bytes.size() - 8 || header_len > kMaxHeaderBytes) {
+  const uint64_t header_len = ReadLe64(prefix.data());
+  if (header_len > file_size - 8 || header_len > kMaxHeaderBytes) {
     throw FormatError(source + ": header length " + std::to_string(header_len) + " exceeds the " +
-                      std::to_string(bytes.size() - 8) + " bytes after the length field (truncated or not safetensors)");
+                      std::to_string(file_size - 8) + " bytes after the length field (truncated or not safetensors)");
   }
-  const std::string header = bytes.substr(8, header_len);
-  const json::Value root = json::Parse(header, source);
-  if (root.kind != json::Value::Kind::kObject) throw FormatError(source + ": header is not a JSON object");
-  const uint64_t data_start = 8 + header_len;
-  const uint64_t data_size = bytes.size() - data_start;
+  return header_len;
+}
 
-  SafetensorsContent content;
+// Everything the header says, checked against a data section of `data_size` bytes.
+Layout ParseLayout(const std::string& header, uint64_t data_size, const std::string& source) {
+  const json::Value root = ParseHeader(header, source);
+  if (root.kind != json::Value::Kind::kObject) throw FormatError(source + ": header is not a JSON object");
+  Layout layout;
   std::vector<std::pair<uint64_t, uint64_t>> ranges;
-  std::vector<std::string> range_names;
   for (const auto& [name, entry] : root.object) {
     if (name == "__metadata__") {
       if (entry.kind != json::Value::Kind::kObject) throw FormatError(source + ": __metadata__ is not an object");
@@ -63,7 +76,7 @@ SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string&
         if (v.kind != json::Value::Kind::kString) {
           throw FormatError(source + ": __metadata__ value for \"" + k + "\" is not a string");
         }
-        content.metadata[k] = v.string;
+        layout.metadata[k] = v.string;
       }
       continue;
     }
@@ -72,9 +85,9 @@ SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string&
     for (const auto& [k, v] : entry.object) {
       if (k != "dtype" && k != "shape" && k != "data_offsets") throw FormatError(where + ": unknown field \"" + k + "\"");
     }
-    const json::Value* dtype_v = Field(entry, "dtype");
-    const json::Value* shape_v = Field(entry, "shape");
-    const json::Value* off_v = Field(entry, "data_offsets");
+    const json::Value* dtype_v = entry.Find("dtype");
+    const json::Value* shape_v = entry.Find("shape");
+    const json::Value* off_v = entry.Find("data_offsets");
     if (!dtype_v || dtype_v->kind != json::Value::Kind::kString) throw FormatError(where + ": missing string \"dtype\"");
     DType dtype;
     if (!ParseDType(dtype_v->string, &dtype)) {
@@ -114,11 +127,8 @@ SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string&
       throw FormatError(where + ": shape " + ShapeString(shape) + " " + dtype_v->string + " needs " +
                         std::to_string(expected) + " bytes, data_offsets span " + std::to_string(end - begin));
     }
-    Tensor t = Tensor::Empty(shape, dtype);
-    if (expected > 0) std::memcpy(t.raw(), bytes.data() + data_start + begin, expected);
-    content.tensors[name] = t;
+    layout.entries.push_back(Entry{name, dtype, shape, begin, end});
     ranges.push_back({begin, end});
-    range_names.push_back(name);
   }
   // Ranges must not overlap (and, per the format, leave no holes).
   std::vector<size_t> order(ranges.size());
@@ -128,19 +138,55 @@ SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string&
   for (size_t k = 0; k < order.size(); ++k) {
     const auto [b, e] = ranges[order[k]];
     if (b < covered) {
-      throw FormatError(source + ": tensor \"" + range_names[order[k]] + "\" data [" + std::to_string(b) + ", " +
-                        std::to_string(e) + ") overlaps tensor \"" + range_names[order[k - 1]] + "\"");
+      throw FormatError(source + ": tensor \"" + layout.entries[order[k]].name + "\" data [" + std::to_string(b) + ", " +
+                        std::to_string(e) + ") overlaps tensor \"" + layout.entries[order[k - 1]].name + "\"");
     }
     if (b > covered) {
       throw FormatError(source + ": " + std::to_string(b - covered) + " unused data bytes before tensor \"" +
-                        range_names[order[k]] + "\"");
+                        layout.entries[order[k]].name + "\"");
     }
     covered = e;
   }
   if (covered != data_size) {
     throw FormatError(source + ": " + std::to_string(data_size - covered) + " trailing data bytes not owned by any tensor");
   }
+  return layout;
+}
+
+}  // namespace
+
+SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string& source) {
+  const uint64_t header_len = HeaderLength(bytes, bytes.size(), source);
+  const uint64_t data_start = 8 + header_len;
+  Layout layout = ParseLayout(bytes.substr(8, header_len), bytes.size() - data_start, source);
+  SafetensorsContent content;
+  content.metadata = std::move(layout.metadata);
+  for (const Entry& e : layout.entries) {
+    Tensor t = Tensor::Empty(e.shape, e.dtype);
+    if (e.end > e.begin) std::memcpy(t.raw(), bytes.data() + data_start + e.begin, e.end - e.begin);
+    content.tensors[e.name] = t;
+  }
   return content;
+}
+
+SafetensorsIndex ReadSafetensorsIndex(const std::string& path) {
+  const std::string source = "'" + path + "'";
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) throw IoError("cannot open " + source + " for reading");
+  const uint64_t file_size = static_cast<uint64_t>(in.tellg());
+  in.seekg(0);
+  std::string prefix(8, '\0');
+  in.read(prefix.data(), 8);
+  prefix.resize(static_cast<size_t>(in.gcount()));
+  const uint64_t header_len = HeaderLength(prefix, file_size, source);
+  std::string header(header_len, '\0');
+  in.read(header.data(), static_cast<std::streamsize>(header_len));
+  if (static_cast<uint64_t>(in.gcount()) != header_len) throw IoError("cannot read " + source);
+  const Layout layout = ParseLayout(header, file_size - 8 - header_len, source);
+  SafetensorsIndex index;
+  index.metadata = layout.metadata;
+  for (const Entry& e : layout.entries) index.tensors[e.name] = {e.dtype, e.shape};
+  return index;
 }
 
 SafetensorsContent ReadSafetensors(const std::string& path) {

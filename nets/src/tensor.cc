@@ -2,16 +2,23 @@
 
 #include <cmath>
 #include <cstring>
+#include <new>
 
 #include "block_copy.h"
-#include "buffer_pool.h"
 #include "op_util.h"
+#include "stereo/base/buffer_allocator.h"
+#include "stereo/nn/autograd.h"
 #include "tensor_impl.h"
 
 namespace stereo::nn {
 
-Storage::Storage(size_t size) : data(PoolAllocate(size)), bytes(size) {}
-Storage::~Storage() { PoolRelease(data, bytes); }
+// Inference passes (no autograd tape) may trim the cache to the live peak; a training step
+// repeats its allocation sequence every iteration and must keep hitting the cache instead.
+Storage::Storage(size_t size) : bytes(size) {
+  data = AcquireBuffer(size, &capacity, !GradEnabled());
+  if (data == nullptr) throw std::bad_alloc();
+}
+Storage::~Storage() { ReleaseBuffer(data, capacity); }
 
 const char* DTypeName(DType dtype) {
   switch (dtype) {

@@ -12,10 +12,13 @@
 
 namespace stereo::nn {
 
-// A pooled buffer; returns itself to the pool when the last tensor/view lets go.
+// A buffer of the toolkit's recycling allocator (stereo/base/buffer_allocator.h); goes back to it
+// when the last tensor/view lets go. Throws ResourceError beyond an open ScopedMemoryBudget and
+// std::bad_alloc when the system has no memory left.
 struct Storage {
   void* data = nullptr;
-  size_t bytes = 0;
+  size_t bytes = 0;     // requested
+  size_t capacity = 0;  // handed out by the allocator
   explicit Storage(size_t bytes);
   ~Storage();
   Storage(const Storage&) = delete;

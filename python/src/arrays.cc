@@ -2,7 +2,7 @@
 
 #include <memory>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::python {

@@ -11,7 +11,7 @@
 #include <pybind11/stl.h>
 
 #include "arrays.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/core/options.h"
 #include "stereo/core/registry.h"

@@ -6,8 +6,8 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "test_volumes.h"
 
 namespace stereo::aggregation {

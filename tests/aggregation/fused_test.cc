@@ -12,7 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "stereo/aggregation/fused.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/fusion.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/simd.h"

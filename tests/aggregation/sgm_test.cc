@@ -10,8 +10,8 @@
 #include <gtest/gtest.h>
 
 #include "sgm_internal.h"  // AggregateSgmWith: test every sweep implementation
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 #include "sgm_reference.h"
 

@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "stereo/aggregation/aggregation.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/core/pipeline.h"
 #include "test_volumes.h"

@@ -5,8 +5,8 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "test_volumes.h"
 #include "wta_reference.h"
 

@@ -10,7 +10,7 @@
 
 #include "cli_test_util.h"
 #include "stereo/ablate/ablate.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/stages/builtin.h"
 
 namespace stereo::ablate {

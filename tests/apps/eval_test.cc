@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/eval/eval.h"
 
 namespace stereo::eval {

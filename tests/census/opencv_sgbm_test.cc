@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "stereo/census/census.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "test_images.h"
 
 namespace stereo::census {

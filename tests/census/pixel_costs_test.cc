@@ -9,8 +9,8 @@
 #include <gtest/gtest.h>
 
 #include "stereo/census/census.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "test_images.h"
 
 namespace stereo::census {

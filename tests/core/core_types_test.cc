@@ -3,9 +3,9 @@
 #include <gtest/gtest.h>
 
 #include "stereo/core/cost_volume.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/image.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 

@@ -1,19 +1,22 @@
-// The recycling allocator behind CostVolume (cost_volume.h, "Buffer reuse").
+// CostVolume buffers in the toolkit's one recycling allocator (stereo/base/buffer_allocator.h).
 #include <cstdint>
 #include <cstring>
 
 #include <gtest/gtest.h>
 
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/core/cost_volume.h"
 
 namespace stereo {
 namespace {
 
+size_t CachedVolumeBytes() { return static_cast<size_t>(GetBufferUsage().cached_bytes); }
+
 class VolumeCacheTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    ReleaseCachedVolumeBuffers();
-    SetVolumeCacheLimit(kDefaultVolumeCacheLimit);
+    ReleaseCachedBuffers();
+    SetBufferCacheLimit(kDefaultBufferCacheLimit);
   }
   void TearDown() override { SetUp(); }
 };
@@ -39,7 +42,7 @@ TEST_F(VolumeCacheTest, FreedBigBuffersAreReusedBestFit) {
 }
 
 TEST_F(VolumeCacheTest, LimitEvictsOldestAndZeroDisablesReuse) {
-  SetVolumeCacheLimit(3u << 20);
+  SetBufferCacheLimit(3u << 20);
   { CostVolume v1(1024, 1024, 0, 1, CostType::kU8, Polarity::kCost); }  // 1 MiB
   { CostVolume v2(1024, 1024, 0, 2, CostType::kU8, Polarity::kCost); }  // 2 MiB
   EXPECT_EQ(CachedVolumeBytes(), 3u << 20);
@@ -47,15 +50,16 @@ TEST_F(VolumeCacheTest, LimitEvictsOldestAndZeroDisablesReuse) {
   EXPECT_EQ(CachedVolumeBytes(), 3u << 20) << "a buffer larger than the limit is freed at once";
   CostVolume keep(1024, 1024, 0, 1, CostType::kU16, Polarity::kCost);    // takes the 2 MiB one
   EXPECT_EQ(CachedVolumeBytes(), 1u << 20);
-  SetVolumeCacheLimit(0);
+  SetBufferCacheLimit(0);
   EXPECT_EQ(CachedVolumeBytes(), 0u);
   { CostVolume v4(1024, 1024, 0, 1, CostType::kU8, Polarity::kCost); }
   EXPECT_EQ(CachedVolumeBytes(), 0u);
 }
 
-TEST_F(VolumeCacheTest, SmallBuffersAreNotCachedAndReusedVolumesStayUsable) {
-  { CostVolume tiny(31, 7, -3, 5, CostType::kF32, Polarity::kCost); }
-  EXPECT_EQ(CachedVolumeBytes(), 0u);
+TEST_F(VolumeCacheTest, SmallBuffersKeepTheirSizeClassAndReusedVolumesStayUsable) {
+  { CostVolume tiny(31, 7, -3, 5, CostType::kF32, Polarity::kCost); }  // 4340 bytes
+  EXPECT_EQ(CachedVolumeBytes(), 5120u) << "below 1 MiB: size class 4096 + 1024";
+  ReleaseCachedBuffers();
   CostVolume v(512, 512, 0, 8, CostType::kU8, Polarity::kCost);
   v.Fill(7);
   const void* buffer = v.raw();

@@ -9,7 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "fixture_tree.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/datasets/dataset.h"
 

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "fixture_tree.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/datasets/dataset.h"
 
 namespace stereo::datasets {

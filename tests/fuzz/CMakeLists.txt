@@ -19,6 +19,7 @@ function(stereo_add_fuzz_target NAME)
   endif()
 endfunction()
 
+stereo_add_fuzz_target(json LIBS stereo::base)
 stereo_add_fuzz_target(pfm LIBS stereo::core)
 stereo_add_fuzz_target(png16 LIBS stereo::core)
 stereo_add_fuzz_target(calib LIBS stereo::core)

@@ -1,6 +1,6 @@
 // Fuzz target: Middlebury / ETH3D calib.txt parsing.
 #include "fuzz_input_file.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

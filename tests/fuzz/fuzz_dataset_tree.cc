@@ -11,7 +11,7 @@
 
 #include <unistd.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/datasets/dataset.h"
 
 namespace fs = std::filesystem;

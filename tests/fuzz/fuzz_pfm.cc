@@ -1,6 +1,6 @@
 // Fuzz target: the PFM reader must either return a well-formed matrix or throw stereo::Error.
 #include "fuzz_input_file.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

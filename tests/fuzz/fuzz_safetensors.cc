@@ -1,7 +1,7 @@
 // Fuzz target: the safetensors parser (header length, strict JSON header, offsets, dtypes).
 #include <string>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/safetensors.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

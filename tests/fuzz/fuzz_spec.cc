@@ -2,7 +2,7 @@
 // rest is the spec. Parsing and building against the built-in registry must either succeed or
 // throw stereo::Error — never crash, hang or throw anything else.
 #include "fuzz_input_file.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/spec.h"
 #include "stereo/stages/builtin.h"
 

@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::io {

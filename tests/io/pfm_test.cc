@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "io_test_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::io {

@@ -4,7 +4,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/spec.h"
 #include "stereo/nn/ops.h"
 #include "stereo/refine/distribution.h"

@@ -12,7 +12,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_gwcnet.h"
 #include "stereo/nn/models/lac_loss.h"

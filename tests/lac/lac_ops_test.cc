@@ -8,12 +8,12 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/buffer_allocator.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/grad_check.h"
 #include "stereo/nn/ops.h"
-#include "buffer_pool.h"
 
 namespace stereo::nn {
 namespace {
@@ -224,10 +224,10 @@ int64_t PeakBytes(int k_nodes, bool fused = true) {
   Tensor o = Rand({1, 2 * k_nodes, 24, 32}, -3, 3, 2, DType::kF32).set_requires_grad(true);
   Tensor m = Rand({1, k_nodes, 24, 32}, 0.1, 1, 3, DType::kF32).set_requires_grad(true);
   Tensor probe = Rand({1, 48, 24, 32}, -1, 1, 4, DType::kF32);
-  ResetPoolPeaks();
-  const int64_t before = GetPoolUsage().live_bytes;
+  ResetBufferPeaks();
+  const int64_t before = GetBufferUsage().live_bytes;
   Dot(fused ? CostReassemble(v, o, m) : StackedReassemble(v, o, m), probe).Backward();
-  return GetPoolUsage().peak_live_bytes - before;
+  return GetBufferUsage().peak_live_bytes - before;
 }
 
 TEST(CostReassemble, MemoryIsFlatInTheNodeCount) {

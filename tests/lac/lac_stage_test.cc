@@ -6,7 +6,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/spec.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/safetensors.h"

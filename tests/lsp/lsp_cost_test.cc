@@ -13,8 +13,8 @@
 
 #include "../census/census_reference.h"
 #include "../census/test_images.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/registry.h"
 #include "stereo/lsp/lsp_cost.h"
 

@@ -3,7 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "metrics_test_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/metrics.h"
 
 namespace stereo::metrics {

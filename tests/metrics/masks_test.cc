@@ -10,7 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "metrics_test_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/core/metrics.h"
 

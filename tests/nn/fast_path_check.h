@@ -8,7 +8,7 @@
 #include <functional>
 #include <vector>
 
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/grad_check.h"
 #include "stereo/nn/ops.h"

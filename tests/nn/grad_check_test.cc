@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/grad_check.h"
 #include "stereo/nn/ops.h"

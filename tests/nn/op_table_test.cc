@@ -13,7 +13,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/grad_check.h"
 #include "stereo/nn/ops.h"
 

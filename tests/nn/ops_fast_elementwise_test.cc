@@ -12,7 +12,7 @@
 
 #include "fast_path_check.h"
 #include "op_util.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/ops.h"
 #include "tensor_impl.h"
 

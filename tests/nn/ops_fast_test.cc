@@ -13,7 +13,7 @@
 
 #include "fast_path_check.h"
 #include "simd_math.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::nn {

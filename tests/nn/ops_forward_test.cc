@@ -5,8 +5,9 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/buffer_allocator.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 
@@ -195,7 +196,7 @@ TEST(OpsForward, NoGradInferenceKeepsNoHistory) {
   Rng rng(12);
   Tensor w = Tensor::Randn({4, 3, 3, 3}, &rng).set_requires_grad(true);
   Tensor x = Tensor::Randn({1, 3, 16, 16}, &rng);
-  const BufferPoolStats before = GetBufferPoolStats();
+  const BufferUsage before = GetBufferUsage();
   for (int i = 0; i < 5; ++i) {
     NoGradGuard guard;
     Tensor y = Relu(Conv2d(Relu(Conv2d(x, w, Tensor(), {})), Tensor::Randn({2, 4, 3, 3}, &rng), Tensor(), {}));
@@ -203,8 +204,8 @@ TEST(OpsForward, NoGradInferenceKeepsNoHistory) {
   }
   // After the first pass every intermediate buffer comes from the pool: at most the first
   // iteration's buffers were new.
-  EXPECT_LE(GetBufferPoolStats().allocations - before.allocations, 6);
-  EXPECT_GE(GetBufferPoolStats().reuses - before.reuses, 16);
+  EXPECT_LE(GetBufferUsage().allocations - before.allocations, 6);
+  EXPECT_GE(GetBufferUsage().reuses - before.reuses, 16);
 }
 
 }  // namespace

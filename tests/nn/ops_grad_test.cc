@@ -1,7 +1,7 @@
 // Finite-difference gradient checks (float64) for every differentiable op, on odd shapes.
 #include <gtest/gtest.h>
 
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/grad_check.h"
 #include "stereo/nn/ops.h"
 

@@ -9,8 +9,8 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/grad_check.h"
 #include "stereo/nn/ops.h"

@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/safetensors.h"
 
 namespace stereo::nn {

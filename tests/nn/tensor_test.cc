@@ -1,7 +1,8 @@
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/buffer_allocator.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/tensor.h"
@@ -132,9 +133,9 @@ TEST(Tensor, ExpandedOperandsAreReadCompactlyByArithmetic) {
 
 TEST(Tensor, BufferPoolReusesFreedBuffers) {
   { Tensor warm = Tensor::Empty({1000, 37}); }
-  const BufferPoolStats before = GetBufferPoolStats();
+  const BufferUsage before = GetBufferUsage();
   for (int i = 0; i < 5; ++i) Tensor t = Tensor::Empty({1000, 37});
-  const BufferPoolStats after = GetBufferPoolStats();
+  const BufferUsage after = GetBufferUsage();
   EXPECT_EQ(after.allocations, before.allocations);
   EXPECT_EQ(after.reuses, before.reuses + 5);
 }

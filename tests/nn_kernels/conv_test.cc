@@ -12,8 +12,8 @@
 #include <gtest/gtest.h>
 
 #include "reference.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {

@@ -2,9 +2,9 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/frame.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/refine/lr_check.h"
 #include "refine_reference.h"
 #include "test_util.h"

@@ -6,9 +6,9 @@
 #include <gtest/gtest.h>
 
 #include "stereo/support/cross_arms.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/frame.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/refine/discontinuity.h"
 #include "stereo/refine/interpolate.h"
 #include "stereo/refine/region_voting.h"

@@ -3,7 +3,7 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/frame.h"
 #include "stereo/refine/speckle.h"
 #include "test_util.h"

@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/refine/subpixel_enhance.h"
 #include "test_util.h"
 

@@ -7,7 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "run_cli.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/core/spec.h"
 #include "stereo/core/tiling.h"

@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/train/config.h"
 
 namespace stereo::nn::train {

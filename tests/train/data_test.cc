@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <set>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/train/data.h"
 
 namespace stereo::nn::train {

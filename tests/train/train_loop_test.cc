@@ -8,8 +8,8 @@
 #include <fstream>
 #include <numeric>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/models/lac_gwcnet.h"
 #include "stereo/nn/safetensors.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"

@@ -7,7 +7,7 @@
 
 #include "mini_yaml.h"
 #include "stereo/ablate/ablate.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/registry.h"
 
 namespace stereo::ablate {

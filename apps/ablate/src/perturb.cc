@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "stereo/ablate/ablate.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::ablate {
 namespace {

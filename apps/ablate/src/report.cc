@@ -9,7 +9,8 @@
 #include <vector>
 
 #include "stereo/ablate/ablate.h"
-#include "stereo/core/error.h"
+#include "stereo/base/atomic_write.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::ablate {

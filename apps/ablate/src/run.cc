@@ -12,7 +12,8 @@
 
 #include "ablate_internal.h"
 #include "stereo/ablate/ablate.h"
-#include "stereo/core/error.h"
+#include "stereo/base/atomic_write.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/core/metrics.h"
 #include "stereo/core/pipeline.h"

@@ -9,7 +9,7 @@
 #include "ablate_internal.h"
 #include "mini_yaml.h"
 #include "stereo/ablate/ablate.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::ablate {
 namespace {

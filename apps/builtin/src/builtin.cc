@@ -2,7 +2,7 @@
 
 #include <mutex>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
 

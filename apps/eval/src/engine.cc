@@ -7,7 +7,7 @@
 #include <map>
 #include <set>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 #include "stereo/eval/eval.h"

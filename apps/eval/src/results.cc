@@ -6,10 +6,9 @@
 #include <map>
 #include <sstream>
 
-#include <opencv2/core.hpp>
-
-#include "json_text.h"
-#include "stereo/core/error.h"
+#include "results_json.h"
+#include "stereo/base/error.h"
+#include "stereo/base/json.h"
 #include "stereo/eval/eval.h"
 
 namespace stereo::eval {
@@ -19,21 +18,17 @@ size_t IndexOf(const std::vector<std::string>& list, const std::string& value) {
   return static_cast<size_t>(std::find(list.begin(), list.end(), value) - list.begin());
 }
 
-double ReadNumber(const cv::FileNode& node, const std::string& what, const std::string& path) {
-  if (node.isInt()) return static_cast<int>(node);
-  if (node.isReal()) return static_cast<double>(node);
-  if (node.isString()) {
-    const std::string s = node;
-    if (s == "nan") return std::nan("");
-    if (s == "inf") return HUGE_VAL;
-    if (s == "-inf") return -HUGE_VAL;
+double ReadNumber(const json::Value* node, const std::string& what, const std::string& path) {
+  double value = 0.0;
+  if (node == nullptr || !json::ReadNumber(*node, &value)) {
+    throw FormatError("'" + path + "': " + what + " must be a number (or \"nan\"/\"inf\")");
   }
-  throw FormatError("'" + path + "': " + what + " must be a number (or \"nan\"/\"inf\")");
+  return value;
 }
 
-std::string ReadString(const cv::FileNode& node, const std::string& what, const std::string& path) {
-  if (!node.isString()) throw FormatError("'" + path + "': " + what + " must be a string");
-  return node;
+std::string ReadString(const json::Value* node, const std::string& what, const std::string& path) {
+  if (node == nullptr || !node->IsString()) throw FormatError("'" + path + "': " + what + " must be a string");
+  return node->string;
 }
 
 bool SameNumber(double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; }
@@ -87,19 +82,19 @@ std::vector<SummaryRow> Summarize(const EvalRun& run) {
 
 std::string ResultsJsonBody(const EvalRun& run) {
   std::string out = "{\"format\": \"stereo-eval-results\", \"version\": 1,\n \"pipelines\": [";
-  for (size_t i = 0; i < run.pipelines.size(); ++i) out += (i ? ", " : "") + JsonString(run.pipelines[i]);
+  for (size_t i = 0; i < run.pipelines.size(); ++i) out += (i ? ", " : "") + json::Quote(run.pipelines[i]);
   out += "],\n \"specs\": [";
-  for (size_t i = 0; i < run.specs.size(); ++i) out += (i ? ", " : "") + JsonString(run.specs[i]);
-  out += "],\n \"weights_hash\": " + JsonString(run.weights_hash) + ",\n \"results\": [";
+  for (size_t i = 0; i < run.specs.size(); ++i) out += (i ? ", " : "") + json::Quote(run.specs[i]);
+  out += "],\n \"weights_hash\": " + json::Quote(run.weights_hash) + ",\n \"results\": [";
   for (size_t i = 0; i < run.results.size(); ++i) {
     const SceneResult& r = run.results[i];
-    out += std::string(i ? "," : "") + "\n  {\"pipeline\": " + JsonString(r.pipeline) + ", \"dataset\": " +
-           JsonString(r.dataset) + ", \"scene\": " + JsonString(r.scene) + ", \"width\": " + std::to_string(r.width) +
+    out += std::string(i ? "," : "") + "\n  {\"pipeline\": " + json::Quote(r.pipeline) + ", \"dataset\": " +
+           json::Quote(r.dataset) + ", \"scene\": " + json::Quote(r.scene) + ", \"width\": " + std::to_string(r.width) +
            ", \"height\": " + std::to_string(r.height) + ", \"min_disp\": " + std::to_string(r.min_disparity) +
-           ", \"max_disp\": " + std::to_string(r.max_disparity) + ", \"seconds\": " + JsonNumber(r.seconds) +
+           ", \"max_disp\": " + std::to_string(r.max_disparity) + ", \"seconds\": " + json::Number(r.seconds) +
            ", \"metrics\": {";
     for (size_t m = 0; m < r.metrics.size(); ++m) {
-      out += (m ? ", " : "") + JsonString(r.metrics[m].first) + ": " + JsonNumber(r.metrics[m].second);
+      out += (m ? ", " : "") + json::Quote(r.metrics[m].first) + ": " + json::Number(r.metrics[m].second);
     }
     out += "}}";
   }
@@ -114,9 +109,7 @@ EvalRun ReadResultsFile(const std::string& path) {
   if (!in) throw IoError("cannot open results file '" + path + "'");
   std::stringstream buffer;
   buffer << in.rdbuf();
-  cv::FileStorage storage;
-  // OpenCV's own messages ("Unsupported file storage format", parser internals) say nothing to a
-  // user; the check below names the file and what was expected instead.
+  // A results file is ours; anything else gets a message naming the file and what was expected.
   const std::string text = buffer.str();
   const size_t first = text.find_first_not_of(" \t\r\n");
   if (first == std::string::npos || text[first] != '{') {
@@ -124,41 +117,46 @@ EvalRun ReadResultsFile(const std::string& path) {
                       "`stereo eval --results`), got " + (first == std::string::npos ? std::string("an empty file")
                                                                                        : "text starting '" + text.substr(first, 20) + "'"));
   }
+  json::Value root;
   try {
-    storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_JSON);
-  } catch (const cv::Exception& e) {
-    std::string reason = e.err;
-    if (reason.find("Unsupported file storage format") != std::string::npos) reason = "the JSON does not parse";
-    throw FormatError("'" + path + "' is not valid JSON (" + reason + "); expected a results file written by "
-                      "`stereo eval --results`");
+    root = json::Parse(text);
+  } catch (const json::SyntaxError& e) {
+    throw FormatError("'" + path + "' is not valid JSON (" + e.detail() + " at byte " + std::to_string(e.offset()) +
+                      "); expected a results file written by `stereo eval --results`");
   }
-  const cv::FileNode root = storage.root();
-  if (!root.isMap() || !root["format"].isString() || static_cast<std::string>(root["format"]) != "stereo-eval-results") {
+  const json::Value* format = root.Find("format");
+  if (format == nullptr || !format->IsString() || format->string != "stereo-eval-results") {
     throw FormatError("'" + path + "' is not a stereo eval results file (written by `stereo eval --results`)");
   }
   EvalRun run;
-  const cv::FileNode pipelines = root["pipelines"], specs = root["specs"], results = root["results"];
-  if (!pipelines.isSeq() || !results.isSeq()) throw FormatError("'" + path + "': missing 'pipelines' or 'results'");
-  for (const auto& p : pipelines) run.pipelines.push_back(ReadString(p, "pipelines[]", path));
-  if (specs.isSeq()) for (const auto& s : specs) run.specs.push_back(ReadString(s, "specs[]", path));
+  const json::Value *pipelines = root.Find("pipelines"), *specs = root.Find("specs"), *results = root.Find("results");
+  if (pipelines == nullptr || !pipelines->IsArray() || results == nullptr || !results->IsArray()) {
+    throw FormatError("'" + path + "': missing 'pipelines' or 'results'");
+  }
+  for (const json::Value& p : pipelines->array) run.pipelines.push_back(ReadString(&p, "pipelines[]", path));
+  if (specs != nullptr && specs->IsArray()) {
+    for (const json::Value& s : specs->array) run.specs.push_back(ReadString(&s, "specs[]", path));
+  }
   run.specs.resize(run.pipelines.size());
-  if (!root["weights_hash"].empty()) run.weights_hash = ReadString(root["weights_hash"], "weights_hash", path);
+  if (const json::Value* hash = root.Find("weights_hash")) run.weights_hash = ReadString(hash, "weights_hash", path);
   int index = 0;
-  for (const auto& node : results) {
+  for (const json::Value& node : results->array) {
     const std::string where = "results[" + std::to_string(index++) + "]";
-    if (!node.isMap()) throw FormatError("'" + path + "': " + where + " must be an object");
+    if (!node.IsObject()) throw FormatError("'" + path + "': " + where + " must be an object");
     SceneResult r;
-    r.pipeline = ReadString(node["pipeline"], where + ".pipeline", path);
-    r.dataset = ReadString(node["dataset"], where + ".dataset", path);
-    r.scene = ReadString(node["scene"], where + ".scene", path);
-    r.width = static_cast<int>(ReadNumber(node["width"], where + ".width", path));
-    r.height = static_cast<int>(ReadNumber(node["height"], where + ".height", path));
-    r.min_disparity = static_cast<int>(ReadNumber(node["min_disp"], where + ".min_disp", path));
-    r.max_disparity = static_cast<int>(ReadNumber(node["max_disp"], where + ".max_disp", path));
-    r.seconds = ReadNumber(node["seconds"], where + ".seconds", path);
-    const cv::FileNode metrics = node["metrics"];
-    if (!metrics.isMap()) throw FormatError("'" + path + "': " + where + ".metrics must be an object");
-    for (const auto& m : metrics) r.metrics.emplace_back(m.name(), ReadNumber(m, where + ".metrics." + m.name(), path));
+    r.pipeline = ReadString(node.Find("pipeline"), where + ".pipeline", path);
+    r.dataset = ReadString(node.Find("dataset"), where + ".dataset", path);
+    r.scene = ReadString(node.Find("scene"), where + ".scene", path);
+    r.width = static_cast<int>(ReadNumber(node.Find("width"), where + ".width", path));
+    r.height = static_cast<int>(ReadNumber(node.Find("height"), where + ".height", path));
+    r.min_disparity = static_cast<int>(ReadNumber(node.Find("min_disp"), where + ".min_disp", path));
+    r.max_disparity = static_cast<int>(ReadNumber(node.Find("max_disp"), where + ".max_disp", path));
+    r.seconds = ReadNumber(node.Find("seconds"), where + ".seconds", path);
+    const json::Value* metrics = node.Find("metrics");
+    if (metrics == nullptr || !metrics->IsObject()) throw FormatError("'" + path + "': " + where + ".metrics must be an object");
+    for (const auto& [name, value] : metrics->object) {
+      r.metrics.emplace_back(name, ReadNumber(&value, where + ".metrics." + name, path));
+    }
     if (IndexOf(run.pipelines, r.pipeline) == run.pipelines.size()) {
       throw FormatError("'" + path + "': " + where + " names pipeline '" + r.pipeline + "' not listed in 'pipelines'");
     }

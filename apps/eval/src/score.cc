@@ -1,7 +1,7 @@
 // Which metrics each benchmark reports, computed with stereo::metrics.
 #include <cmath>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/metrics.h"
 #include "stereo/eval/eval.h"
 

@@ -6,7 +6,8 @@
 
 #include <sys/stat.h>
 
-#include "stereo/core/error.h"
+#include "stereo/base/atomic_write.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/eval/eval.h"
 

@@ -3,7 +3,8 @@
 #include <cmath>
 #include <cstdio>
 
-#include "json_text.h"
+#include "results_json.h"
+#include "stereo/base/json.h"
 #include "stereo/eval/eval.h"
 
 namespace stereo::eval {
@@ -136,10 +137,10 @@ std::string Json(const EvalRun& run) {
   const std::vector<SummaryRow> summary = Summarize(run);
   for (size_t i = 0; i < summary.size(); ++i) {
     const SummaryRow& row = summary[i];
-    out += std::string(i ? "," : "") + "\n  {\"dataset\": " + JsonString(row.dataset) + ", \"pipeline\": " +
-           JsonString(row.pipeline) + ", \"scenes\": " + std::to_string(row.num_scenes) + ", \"metrics\": {";
+    out += std::string(i ? "," : "") + "\n  {\"dataset\": " + json::Quote(row.dataset) + ", \"pipeline\": " +
+           json::Quote(row.pipeline) + ", \"scenes\": " + std::to_string(row.num_scenes) + ", \"metrics\": {";
     for (size_t m = 0; m < row.metrics.size(); ++m) {
-      out += (m ? ", " : "") + JsonString(row.metrics[m].first) + ": " + JsonNumber(row.metrics[m].second);
+      out += (m ? ", " : "") + json::Quote(row.metrics[m].first) + ": " + json::Number(row.metrics[m].second);
     }
     out += "}}";
   }

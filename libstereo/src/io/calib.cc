@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "io/file_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::io {

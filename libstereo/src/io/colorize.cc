@@ -6,7 +6,7 @@
 #include <cmath>
 #include <limits>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::io {

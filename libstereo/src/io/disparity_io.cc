@@ -9,7 +9,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "io/file_util.h"
-#include "stereo/core/error.h"
+#include "stereo/base/atomic_write.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 
 namespace stereo::io {

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <memory>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::io::internal {
 

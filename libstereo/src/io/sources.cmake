@@ -1,6 +1,5 @@
 # Official file formats (PFM, KITTI/Middlebury PNG, calib.txt), viewing aids, atomic writes.
 list(APPEND STEREO_CORE_SOURCES
-  src/io/atomic_write.cc
   src/io/calib.cc
   src/io/colorize.cc
   src/io/disparity_io.cc

@@ -3,7 +3,7 @@
 #include <cstdio>
 #include <functional>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/metrics.h"
 
 namespace stereo::metrics {

@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "metrics/region_accumulator.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/metrics.h"
 
 namespace stereo::metrics {

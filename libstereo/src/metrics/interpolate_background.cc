@@ -2,7 +2,7 @@
 // NaN = invalid until the end, where leftovers become the devkit's -1.
 #include <algorithm>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/metrics.h"
 
 namespace stereo::metrics {

@@ -1,7 +1,7 @@
 // Evaluation masks in the one form Evaluate takes: CV_8UC1, 255 = non-occluded.
 #include <vector>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/core/metrics.h"
 

@@ -2,31 +2,20 @@
 // text, a cursor, positioned errors, the byte and depth checks and duplicate-key detection.
 #pragma once
 
-#include <cstdio>
 #include <map>
 #include <string>
 
 #include "spec/mini_yaml.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
+#include "stereo/base/json.h"
 
 namespace stereo::spec_file::internal {
 
 using Kind = Node::Kind;
 
-// A value quoted for a message, cut short so that a hostile file cannot make huge messages.
-inline std::string Quoted(const std::string& s) {
-  return "'" + (s.size() <= 40 ? s : s.substr(0, 40) + "...") + "'";
-}
-
-inline std::string CharName(char c) {
-  if (c == '\n' || c == '\r') return "end of line";
-  if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
-    char buffer[16];
-    std::snprintf(buffer, sizeof(buffer), "0x%02X", static_cast<unsigned>(static_cast<unsigned char>(c)));
-    return buffer;
-  }
-  return std::string("'") + c + "'";
-}
+// For messages (the JSON reader's rules, so both formats word them alike).
+using json::CharName;
+inline std::string Quoted(const std::string& s) { return json::QuotedForMessage(s); }
 
 // What both readers share: the text, a cursor, and positioned errors.
 class Reader {

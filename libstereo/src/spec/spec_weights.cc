@@ -1,7 +1,7 @@
 // --weights: fills the `weights` option of the one learned stage of a spec.
 #include <string>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
 

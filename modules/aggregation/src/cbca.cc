@@ -26,8 +26,8 @@
 #include <memory>
 #include <vector>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "volume_access.h"
 
 namespace stereo::aggregation {

@@ -10,7 +10,7 @@
 #include <cstdint>
 
 #include "sgm_internal.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/simd.h"
 
 namespace stereo::aggregation {

@@ -13,7 +13,7 @@
 
 #include "sgm_internal.h"
 #include "sgm_rings.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::aggregation::sgm_internal {
 

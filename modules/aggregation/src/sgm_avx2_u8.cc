@@ -9,7 +9,7 @@
 #include "sgm_sweep8.h"
 #include "sgm_sweep8_avx512.h"
 #include "stereo/core/simd.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::aggregation::sgm_internal {
 

@@ -11,7 +11,7 @@
 #include <type_traits>
 
 #include "sgm_internal.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::aggregation::sgm_internal {
 

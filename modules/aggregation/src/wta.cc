@@ -16,9 +16,9 @@
 #include <immintrin.h>
 #endif
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "wta_row.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
 namespace stereo::aggregation {

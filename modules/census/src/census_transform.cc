@@ -14,8 +14,8 @@
 
 #include "cost_common.h"
 #include "stereo/census/census_costs.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
 namespace stereo::census {

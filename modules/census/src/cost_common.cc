@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::census {
 

@@ -10,7 +10,7 @@
 #include "stereo/core/context.h"
 #include "stereo/core/cost_volume.h"
 #include "stereo/core/image.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::census {
 

@@ -5,7 +5,7 @@
 
 #include "cost_common.h"
 #include "stereo/census/pixel_costs.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::census {
 namespace {

@@ -8,7 +8,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "cost_common.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::census {
 namespace {

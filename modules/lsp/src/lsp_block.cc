@@ -2,7 +2,7 @@
 
 #include <sstream>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::lsp {

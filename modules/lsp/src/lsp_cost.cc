@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "stereo/census/census_costs.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/lsp/lsp_cost.h"
 #include "lsp_internal.h"
 

@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/lsp/lsp_cost.h"
 #include "lsp_internal.h"
 

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <vector>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::refine {
 

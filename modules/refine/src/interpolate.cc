@@ -4,7 +4,7 @@
 
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/frame.h"
 
 namespace stereo::refine {

@@ -1,6 +1,6 @@
 #include "refine_util.h"
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::refine::internal {
 namespace {

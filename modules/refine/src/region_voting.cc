@@ -6,9 +6,9 @@
 
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/frame.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::refine {
 

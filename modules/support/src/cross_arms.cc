@@ -9,8 +9,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::support {
 

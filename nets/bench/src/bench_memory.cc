@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "bench_internal.h"
-#include "buffer_pool.h"
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/kernels.h"
 #include "stereo/nn/ops.h"
@@ -69,8 +69,8 @@ ChainFigures RunChain(int scale) {
   };
   Conv3dParams same;
   same.padding = {1, 1, 1};
-  ClearBufferPool();
-  ResetPoolPeaks();
+  ReleaseCachedBuffers();
+  ResetBufferPeaks();
   const double rss_before = ProcStatusBytes("VmRSS:");
   const bool rss_reset = ResetPeakRss();
   const auto start = std::chrono::steady_clock::now();
@@ -115,11 +115,11 @@ ChainFigures RunChain(int scale) {
     note();
   }
   fig.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  const PoolUsage usage = GetPoolUsage();
+  const BufferUsage usage = GetBufferUsage();
   fig.pool_peak = static_cast<double>(usage.peak_total_bytes);
   fig.pool_peak_live = static_cast<double>(usage.peak_live_bytes);
   fig.rss_delta = rss_reset ? ProcStatusBytes("VmHWM:") - rss_before : 0.0;
-  ClearBufferPool();
+  ReleaseCachedBuffers();
   return fig;
 }
 
@@ -131,9 +131,14 @@ MemoryReport RunMemoryProbe(const BenchOptions& options) {
   report.chain = "NoGrad: gwc(40g)+concat(12c) volumes 1x64x" + Dims({48 / scale, 64 / scale, 128 / scale}) +
                  " -> 2x (conv3d 3x3x3 + BN + ReLU, 32ch) -> conv3d 32->1 -> trilinear x4 -> softmax over " +
                  std::to_string(192 / scale) + " -> disparity regression";
-  SetPoolFootprintBound(false);
-  const ChainFigures before = RunChain(scale);
-  SetPoolFootprintBound(true);
+  ChainFigures before;
+  {
+    MemoryBudgetOptions unbounded;  // no budget, and every released buffer stays cached
+    unbounded.what = "bench-nn memory chain";
+    unbounded.bound_cache_to_live_peak = false;
+    ScopedMemoryBudget scope(unbounded);
+    before = RunChain(scale);
+  }
   const ChainFigures after = RunChain(scale);
   report.largest_live_mib = after.largest_live / kMiB;
   // The conv scratch, as the kernels allocate it (Conv3dWorkspaceBytes: per worker thread an input

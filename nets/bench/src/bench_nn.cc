@@ -14,7 +14,7 @@
 
 #include "bench_internal.h"
 #include "fma_peak.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {

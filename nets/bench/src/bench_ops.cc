@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "bench_internal.h"
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/tensor.h"
@@ -204,7 +205,7 @@ void RunOpBenches(const BenchOptions& options, std::vector<OpResult>* results) {
   }
   for (const OpCase& c : cases) {
     results->push_back(Run(c, options.runs));
-    ClearBufferPool();  // each op starts from the same empty pool
+    ReleaseCachedBuffers();  // each op starts from the same empty pool
   }
 }
 

@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <ctime>
 
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::nn::kernels::internal {
 namespace {

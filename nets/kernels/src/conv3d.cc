@@ -19,8 +19,8 @@
 #include "gemm_serial.h"
 #include "im2col.h"
 #include "sgemm_avx2.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::nn::kernels {
 namespace internal {

@@ -5,8 +5,8 @@
 
 #include "conv_internal.h"
 #include "conv_slab.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {

@@ -12,7 +12,7 @@
 
 #include "sgemm_avx2.h"
 #include "slab_problem.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::nn::kernels::internal {
 namespace slab {

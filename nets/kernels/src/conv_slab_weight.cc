@@ -8,7 +8,7 @@
 
 #include "conv_slab.h"
 #include "slab_problem.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::nn::kernels::internal {
 namespace slab {

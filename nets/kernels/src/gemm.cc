@@ -2,8 +2,8 @@
 #include <string>
 
 #include "gemm_serial.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels {

@@ -9,7 +9,7 @@
 
 #include "conv_slab.h"
 #include "sgemm_avx2.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::nn::kernels::internal::slab {
 namespace {

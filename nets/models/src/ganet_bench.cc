@@ -21,8 +21,8 @@
 #include <vector>
 
 #include "stereo/nn/models/ganet_deep.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/optim.h"

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <utility>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/layers.h"
 #include "stereo/nn/ops.h"

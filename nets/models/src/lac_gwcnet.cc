@@ -1,6 +1,6 @@
 #include "stereo/nn/models/lac_gwcnet.h"
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 

@@ -3,7 +3,8 @@
 #include <algorithm>
 #include <cstring>
 
-#include "stereo/core/error.h"
+#include "stereo/base/buffer_allocator.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/safetensors.h"
@@ -117,10 +118,17 @@ void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
                         ", maxdisp " + std::to_string(options_.max_disparity));
   models::LacGwcNet& net = Network();
   NoGradGuard no_grad;
+  std::lock_guard<std::mutex> lock(mutex_);  // one inference at a time per stage
+  // The estimate above refuses hopeless sizes before the weights load; this scope holds every
+  // activation (and the padded inputs) to the same budget as they are allocated.
+  MemoryBudgetOptions budget;
+  budget.max_bytes = context.max_memory_bytes;
+  budget.what = "lac_gwcnet activations at " + std::to_string(width) + "x" + std::to_string(height) +
+                ", maxdisp " + std::to_string(options_.max_disparity);
+  ScopedMemoryBudget scope(budget);
   models::PaddedPair padded =
       models::PadToMultipleOf16(ImageToNetworkInput(frame->left), ImageToNetworkInput(frame->right));
   if (context.progress) context.progress(0.05);
-  std::lock_guard<std::mutex> lock(mutex_);  // one inference at a time per stage
   models::LacGwcNetOutput out = net.Run(padded.left, padded.right);
   padded.left = padded.right = Tensor();
   frame->disparity.values = TensorToMat(padded.Crop(out.disparity));

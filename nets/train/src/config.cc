@@ -9,7 +9,7 @@
 #include <sstream>
 
 #include "spec/mini_yaml.h"  // the strict YAML / JSON reader of stereo::core (private header)
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo::nn::train {
 namespace {

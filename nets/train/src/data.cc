@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/datasets/dataset.h"
 #include "stereo/datasets/synthetic.h"
 

@@ -2,7 +2,7 @@
 
 #include <cstdlib>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 #ifdef STEREO_HAVE_MPI
 #include <mpi.h>

@@ -2,7 +2,7 @@
 
 #include <cstring>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_loss.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"

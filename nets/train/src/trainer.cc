@@ -1,3 +1,4 @@
+#include "stereo/base/atomic_write.h"
 #include "stereo/nn/train/trainer.h"
 
 #include <unistd.h>
@@ -11,7 +12,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/io.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/optim.h"

@@ -104,13 +104,9 @@ class CostVolume {
   double cost_bound_ = 0.0;
 };
 
-// Buffer reuse. Buffers of 1 MiB and more that volumes free are kept, up to a byte limit, and
-// handed (best fit) to the next volume that needs one: fresh pages cost the kernel a zeroing
-// pass on first touch (~20 % of the CPU time of a KITTI census > sgm > wta frame), recycled ones
-// don't. The retained bytes are resident memory of the process like any other.
-constexpr size_t kDefaultVolumeCacheLimit = size_t{1} << 30;  // 1 GiB
-size_t CachedVolumeBytes();               // bytes held for reuse right now
-void SetVolumeCacheLimit(size_t bytes);   // 0 disables reuse; frees what exceeds the new limit
-void ReleaseCachedVolumeBuffers();        // frees every retained buffer (limit unchanged)
+// Buffer reuse: volume buffers come from the toolkit's one recycling allocator
+// (stereo/base/buffer_allocator.h, shared with tensor storage): freed buffers of 1 MiB and more
+// are handed (best fit) to the next volume that needs one, because fresh pages cost the kernel a
+// zeroing pass on first touch (~20 % of the CPU time of a KITTI census > sgm > wta frame).
 
 }  // namespace stereo

@@ -73,11 +73,4 @@ cv::Mat ColorizeDisparity(const DisparityMap& disparity, float min_disparity = 0
 cv::Mat ErrorMap(const DisparityMap& estimate, const DisparityMap& ground_truth,
                  float bad_threshold = 2.0f);
 
-// --- Atomic writes --------------------------------------------------------------------------
-// Calls write(tmp_path) then renames tmp_path to path. On any exception from write, or a failed
-// rename, the temporary file is removed and IoError (or the original exception) propagates.
-void AtomicWrite(const std::string& path, const std::function<void(const std::string& tmp_path)>& write);
-// Atomically writes a text / binary blob.
-void WriteFileAtomic(const std::string& path, const std::string& content);
-
 }  // namespace stereo::io

@@ -20,7 +20,7 @@
 #include <utility>
 #include <vector>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/options.h"
 #include "stereo/core/stage.h"
 

@@ -62,7 +62,7 @@
 #include <string>
 #include <vector>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 

@@ -1,6 +1,6 @@
 #include "stereo/refine/learned/unet.h"
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::refine {

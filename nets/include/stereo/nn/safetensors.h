@@ -24,6 +24,17 @@ struct SafetensorsContent {
 };
 
 SafetensorsContent ReadSafetensors(const std::string& path);
+// What a file holds, with every check ReadSafetensors makes, reading only the length field and
+// the header (so a wrong --weights fails before any work, at the cost of one small read).
+struct TensorInfo {
+  DType dtype = DType::kF32;
+  Shape shape;
+};
+struct SafetensorsIndex {
+  std::map<std::string, TensorInfo> tensors;
+  Metadata metadata;
+};
+SafetensorsIndex ReadSafetensorsIndex(const std::string& path);
 // Parses an in-memory file; `source` names it in error messages.
 SafetensorsContent ParseSafetensors(const std::string& bytes, const std::string& source);
 

@@ -138,14 +138,4 @@ class Tensor {
   std::shared_ptr<TensorImpl> impl_;
 };
 
-// Buffer pool statistics, for tests and profiling.
-struct BufferPoolStats {
-  int64_t allocations = 0;  // buffers obtained from the system
-  int64_t reuses = 0;       // buffers served from the pool
-  int64_t cached_bytes = 0; // bytes currently held for reuse
-};
-BufferPoolStats GetBufferPoolStats();
-// Returns every cached buffer to the system.
-void ClearBufferPool();
-
 }  // namespace stereo::nn

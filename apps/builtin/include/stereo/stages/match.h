@@ -21,7 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include "stereo/core/disparity_map.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/frame.h"
 #include "stereo/core/image.h"
 #include "stereo/core/pipeline.h"

@@ -1,4 +1,4 @@
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 #include <exception>
 #include <map>

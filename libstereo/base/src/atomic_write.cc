@@ -9,14 +9,13 @@
 #include <filesystem>
 #include <memory>
 
-#include "io/file_util.h"
-#include "stereo/core/error.h"
-#include "stereo/core/io.h"
+#include "stereo/base/atomic_write.h"
+#include "stereo/base/error.h"
 
 namespace stereo::io {
 namespace {
 
-using internal::Quote;
+std::string Quote(const std::string& path) { return "'" + path + "'"; }
 
 void CheckWritableDirectory(const std::string& path) {
   if (path.empty()) throw IoError("cannot write '': empty path");
