@@ -2,14 +2,29 @@
 // at that point, so that a spec-file user reading 'p.json':3:7 knows what to type.
 #include "stereo/base/json.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 #include <map>
+#include <utility>
 
 namespace stereo::json {
 namespace {
+
+// The two-character escapes of RFC 8259: the letter after '\\' and the character it stands for.
+constexpr std::pair<char, char> kEscapes[] = {{'"', '"'}, {'\\', '\\'}, {'/', '/'},  {'b', '\b'},
+                                              {'f', '\f'}, {'n', '\n'},   {'r', '\r'}, {'t', '\t'}};
+
+// The character `letter` stands for after a backslash, or nullptr ('u' and unknown letters).
+const char* Unescape(char letter) {
+  for (const auto& e : kEscapes) {
+    if (e.first == letter) return &e.second;
+  }
+  return nullptr;
+}
 
 class Parser {
  public:
@@ -179,15 +194,11 @@ class Parser {
       const size_t escape = pos_++;
       const char e = Peek();
       ++pos_;
+      if (const char* decoded = Unescape(e)) {
+        out += *decoded;
+        continue;
+      }
       switch (e) {
-        case '"': out += '"'; break;
-        case '\\': out += '\\'; break;
-        case '/': out += '/'; break;
-        case 'b': out += '\b'; break;
-        case 'f': out += '\f'; break;
-        case 'n': out += '\n'; break;
-        case 'r': out += '\r'; break;
-        case 't': out += '\t'; break;
         case 'u': {
           unsigned cp = Hex4();
           if (cp >= 0xDC00 && cp <= 0xDFFF) Fail(escape, "unpaired low surrogate in \\u escape");
@@ -278,21 +289,19 @@ std::string QuotedForMessage(const std::string& s) {
 std::string Quote(const std::string& s) {
   std::string out = "\"";
   for (unsigned char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (c < 0x20 || c == 0x7f) {
-          static const char* kHex = "0123456789abcdef";
-          out += "\\u00";
-          out.push_back(kHex[c >> 4]);
-          out.push_back(kHex[c & 15]);
-        } else {
-          out.push_back(static_cast<char>(c));
-        }
+    const auto escape = std::find_if(std::begin(kEscapes), std::end(kEscapes), [c](const auto& e) {
+      return e.second == static_cast<char>(c) && e.first != '/';  // '/' needs no escape
+    });
+    if (escape != std::end(kEscapes)) {
+      out += '\\';
+      out += escape->first;
+    } else if (c < 0x20 || c == 0x7f) {
+      static const char* kHex = "0123456789abcdef";
+      out += "\\u00";
+      out.push_back(kHex[c >> 4]);
+      out.push_back(kHex[c & 15]);
+    } else {
+      out.push_back(static_cast<char>(c));
     }
   }
   return out + "\"";
