@@ -1,10 +1,12 @@
 // CostVolume buffers in the toolkit's one recycling allocator (stereo/base/buffer_allocator.h).
 #include <cstdint>
 #include <cstring>
+#include <string>
 
 #include <gtest/gtest.h>
 
 #include "stereo/base/buffer_allocator.h"
+#include "stereo/base/error.h"
 #include "stereo/core/cost_volume.h"
 
 namespace stereo {
@@ -71,6 +73,24 @@ TEST_F(VolumeCacheTest, SmallBuffersKeepTheirSizeClassAndReusedVolumesStayUsable
   CostVolume copy(w);
   EXPECT_NE(copy.raw(), w.raw());
   EXPECT_EQ(std::memcmp(copy.raw(), w.raw(), w.size_bytes()), 0);
+}
+
+TEST_F(VolumeCacheTest, AVolumeBeyondAnOpenBudgetIsRefusedNamingTheBytes) {
+  MemoryBudgetOptions options;
+  options.max_bytes = 3u << 20;
+  options.what = "test volumes";
+  ScopedMemoryBudget budget(options);
+  CostVolume a(1024, 1024, 0, 2, CostType::kU8, Polarity::kCost);  // 2 MiB: fits
+  try {
+    CostVolume b(1024, 1024, 0, 2, CostType::kU8, Polarity::kCost);  // 4 MiB in all
+    FAIL() << "expected a ResourceError";
+  } catch (const ResourceError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("test volumes needs at least 4194304 bytes but the memory budget is 3145728 bytes", 0),
+              0u) << e.what();
+  }
+  a = CostVolume();
+  CostVolume c(1024, 1024, 0, 3, CostType::kU8, Polarity::kCost);  // 3 MiB once a is freed
+  EXPECT_EQ(c.size_bytes(), 3u << 20);
 }
 
 }  // namespace

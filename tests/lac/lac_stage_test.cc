@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/base/error.h"
+#include "stereo/core/cost_volume.h"
 #include "stereo/core/spec.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/safetensors.h"
@@ -133,6 +135,60 @@ TEST(LacGwcNetStage, MemoryBudgetIsCheckedBeforeAnythingIsBuilt) {
   Context context;
   context.max_memory_bytes = 1 << 20;
   EXPECT_THROW(stage.Run(context, &frame), ResourceError);
+}
+
+// The estimate lets this size through; the activations themselves outgrow the budget. The run
+// stops with the needed and allowed bytes (no OOM kill), holds nothing afterwards and leaves the
+// frame as it was; the same run under a big budget succeeds.
+TEST(LacGwcNetStage, ActivationsRunInsideTheContextsMemoryBudget) {
+  const std::string path = TempPath("budget.safetensors");
+  LacGwcNetStage stage(SmallModel(models::RefineMode::kCsr, path));
+  StereoFrame frame;
+  frame.left = RandomImage(37, 21, 1);
+  frame.right = RandomImage(37, 21, 2);
+  stage.Run(Context{}, &frame);  // builds the network: its weights are not activations
+  ResetBufferPeaks();
+  const int64_t live_before = GetBufferUsage().live_bytes;
+  stage.Run(Context{}, &frame);
+  const int64_t peak = GetBufferUsage().peak_live_bytes - live_before;
+  const size_t estimate = stage.EstimatePeakBytes(37, 21);
+  ASSERT_GT(peak, static_cast<int64_t>(estimate)) << "choose a size whose activations exceed the estimate";
+
+  Context big;
+  big.max_memory_bytes = static_cast<size_t>(peak) + 4096;
+  StereoFrame ok;
+  ok.left = frame.left;
+  ok.right = frame.right;
+  stage.Run(big, &ok);
+  EXPECT_EQ(ok.disparity.width(), 37);
+
+  Context small;
+  small.max_memory_bytes = estimate;
+  StereoFrame failed;
+  failed.left = frame.left;
+  failed.right = frame.right;
+  try {
+    stage.Run(small, &failed);
+    FAIL() << "expected a ResourceError";
+  } catch (const ResourceError& e) {
+    const std::string m = e.what();
+    EXPECT_EQ(m.find("lac_gwcnet activations at 37x21, maxdisp 16 needs at least "), 0u) << m;
+    EXPECT_NE(m.find("the memory budget is " + std::to_string(estimate) + " bytes"), std::string::npos) << m;
+  }
+  EXPECT_EQ(GetBufferUsage().live_bytes, live_before);
+  EXPECT_TRUE(failed.disparity.values.empty());
+  std::filesystem::remove(path);
+}
+
+TEST(BufferAllocator, TensorsAndCostVolumesShareOneCache) {
+  ReleaseCachedBuffers();
+  const void* tensor_buffer = nullptr;
+  {
+    Tensor t = Tensor::Empty({1 << 20});  // 4 MiB of float32
+    tensor_buffer = t.raw();
+  }
+  CostVolume volume(256, 256, 0, 16, CostType::kF32, Polarity::kCost);  // 4 MiB
+  EXPECT_EQ(static_cast<const void*>(volume.raw()), tensor_buffer);
 }
 
 TEST(ApplyWeightsOption, FillsTheOneLearnedStageAndRejectsAmbiguity) {
