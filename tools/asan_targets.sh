@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 build="${1:-build-asan}"
 # The classical suites included are those whose SIMD kernels read guard lanes or use
 # reinterpreting loads (UBSan found a misaligned double load in cbca this way).
-candidates=(core_types_test core_volume_buffer_cache_test io_test metrics_test spec_test
+candidates=(core_types_test core_volume_buffer_cache_test core_json_test io_test metrics_test spec_test
   datasets_synthetic_test datasets_discover_test
   aggregation_sgm_test aggregation_wta_test aggregation_cbca_test aggregation_scanline_test
   aggregation_cross_support_test census_pixel_costs_test census_census_costs_test refine_test
@@ -15,7 +15,7 @@ candidates=(core_types_test core_volume_buffer_cache_test io_test metrics_test s
   nn_buffer_pool_test nn_safetensors_test nn_module_test nn_optim_test nn_golden_test nn_ops_guided_test
   nn_op_table_test lac_ops_test
   nn_kernels_conv_test nn_kernels_gemm_test nn_kernels_workspace_test
-  fuzz_replay_pfm fuzz_replay_png16 fuzz_replay_calib fuzz_replay_safetensors
+  fuzz_replay_json fuzz_replay_pfm fuzz_replay_png16 fuzz_replay_calib fuzz_replay_safetensors
   fuzz_replay_dataset_tree)
 available=$(cmake --build "$build" --target help | sed -n 's/^\.\.\. \([A-Za-z0-9_]*\).*/\1/p')
 targets=()

@@ -12,7 +12,10 @@ struct Context {
   // Worker threads; -1 = all cores. Results never depend on it (fixed work split, see parallel.h).
   int num_threads = -1;
   // Upper bound on one stage's big buffers (cost volumes, activations) in bytes; 0 = no limit.
-  // Stages that would exceed it throw ResourceError stating needed and allowed bytes.
+  // Stages that would exceed it throw ResourceError stating needed and allowed bytes: classical
+  // stages check their volumes up front (CheckMemoryBudget); learned stages also run inside a
+  // ScopedMemoryBudget of this size (stereo/base/buffer_allocator.h), which holds every tensor
+  // and volume they allocate to it.
   size_t max_memory_bytes = 0;
   // Run registered fused kernels in place of adjacent stages (fusion.h; results are identical,
   // frame->cost is then not kept). false = every stage on its own (the CLI's --no-fuse).

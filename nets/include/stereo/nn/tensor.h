@@ -4,8 +4,10 @@
 // (for gradient checks) or int64 (indices, num_batches_tracked), with up to 5 dimensions
 // (N C D H W). Copying a Tensor copies the handle, not the data. Views (Reshape, Narrow along the
 // outermost non-trivial dimension, Detach) share storage; Expand makes a broadcast view with no
-// buffer of its own (materialised on first raw access). Everything else allocates from a buffer
-// pool, so a forward/backward pass does not hit malloc per op after the first iteration.
+// buffer of its own (materialised on first raw access). Everything else allocates from the
+// toolkit's one recycling allocator (stereo/base/buffer_allocator.h, shared with cost volumes), so
+// a forward/backward pass does not hit malloc per op after the first iteration, and an open
+// ScopedMemoryBudget bounds the activations (ResourceError naming needed and allowed bytes).
 //
 // Autograd in five lines:
 //   Tensor w = Tensor::Randn({3, 4}, &rng).set_requires_grad(true);
@@ -52,7 +54,7 @@ class Tensor {
  public:
   Tensor() = default;  // undefined tensor (e.g. an absent bias); defined() is false
 
-  // --- Creation (contiguous, from the buffer pool) ------------------------------------------
+  // --- Creation (contiguous, from the recycling allocator) ----------------------------------
   static Tensor Empty(const Shape& shape, DType dtype = DType::kF32);  // uninitialised
   static Tensor Zeros(const Shape& shape, DType dtype = DType::kF32);
   static Tensor Ones(const Shape& shape, DType dtype = DType::kF32);
