@@ -5,7 +5,7 @@
 
 #include "commands.h"
 #include "flags.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/bench.h"
 
 namespace stereo::cli {

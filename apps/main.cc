@@ -6,7 +6,7 @@
 
 #include "commands.h"
 #include "flags.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace {
 

@@ -1,3 +1,5 @@
+add_subdirectory(base)
+
 # stereo::core — core types, stage interface, registry, pipeline, I/O, metrics, pipeline specs.
 set(STEREO_CORE_SOURCES
   src/cost_volume.cc
@@ -6,18 +8,16 @@ set(STEREO_CORE_SOURCES
   src/fusion.cc
   src/image.cc
   src/options.cc
-  src/parallel.cc
   src/pipeline.cc
   src/progress.cc
   src/registry.cc
   src/simd.cc
-  src/tiling.cc
-  src/volume_buffer_cache.cc)
+  src/tiling.cc)
 # Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).
 include(${CMAKE_CURRENT_SOURCE_DIR}/src/io/sources.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/src/metrics/sources.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/src/spec/sources.cmake)
 stereo_add_library(NAME stereo_core ALIAS core
   SOURCES ${STEREO_CORE_SOURCES}
-  DEPS ${OpenCV_LIBS} TBB::tbb Threads::Threads)
+  DEPS stereo::base ${OpenCV_LIBS})
 target_include_directories(stereo_core PUBLIC ${OpenCV_INCLUDE_DIRS})

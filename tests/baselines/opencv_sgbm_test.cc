@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "stereo/baselines/baselines.h"
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "../census/test_images.h"
 
 namespace stereo::baselines {

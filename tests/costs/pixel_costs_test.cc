@@ -9,8 +9,8 @@
 #include <gtest/gtest.h>
 
 #include "stereo/costs/costs.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "../census/test_images.h"
 
 namespace stereo::costs {

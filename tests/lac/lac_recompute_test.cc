@@ -6,7 +6,7 @@
 #include <cstring>
 #include <string>
 
-#include "buffer_pool.h"
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/nn/models/lac_gwcnet.h"
 #include "stereo/nn/models/lac_loss.h"
 
@@ -31,15 +31,15 @@ Step TrainingStep(RefineMode refine, bool recompute, int64_t w, int64_t h) {
   Rng data(11);
   const Tensor left = Tensor::Randn({1, 3, h, w}, &data), right = Tensor::Randn({1, 3, h, w}, &data);
   const Tensor gt = Tensor::Rand({1, h, w}, 1.0, 40.0, &data);
-  ResetPoolPeaks();
-  const int64_t base = GetPoolUsage().live_bytes;
+  ResetBufferPeaks();
+  const int64_t base = GetBufferUsage().live_bytes;
   Step step;
   {
     LacLoss loss = ComputeLacLoss(net.Run(left, right), gt, net.options());
     step.loss = loss.total.data<float>()[0];
     loss.total.Backward();
   }
-  step.peak_live_bytes = GetPoolUsage().peak_live_bytes - base;
+  step.peak_live_bytes = GetBufferUsage().peak_live_bytes - base;
   for (const auto& [name, p] : net.NamedParameters()) step.grads.emplace_back(name, p.grad());
   for (const auto& [name, b] : net.NamedBuffers()) step.buffers.emplace_back(name, b);
   return step;

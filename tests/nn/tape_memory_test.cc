@@ -5,7 +5,7 @@
 
 #include <cstring>
 
-#include "buffer_pool.h"
+#include "stereo/base/buffer_allocator.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/tensor.h"
 
@@ -16,7 +16,7 @@ constexpr int64_t kElements = int64_t{1} << 20;  // 4 MiB of float32
 constexpr double kTensorBytes = 4.0 * kElements;
 
 // Live pool bytes beyond `base`, in tensors of kElements floats.
-double LiveTensors(int64_t base) { return static_cast<double>(GetPoolUsage().live_bytes - base) / kTensorBytes; }
+double LiveTensors(int64_t base) { return static_cast<double>(GetBufferUsage().live_bytes - base) / kTensorBytes; }
 
 Tensor Leaf() {
   Tensor leaf = Tensor::Full({kElements}, 0.25f);
@@ -26,7 +26,7 @@ Tensor Leaf() {
 
 TEST(TapeMemory, ReluKeepsItsOutputOnly) {
   Tensor leaf = Leaf();
-  const int64_t base = GetPoolUsage().live_bytes;
+  const int64_t base = GetBufferUsage().live_bytes;
   Tensor y;
   {
     Tensor pre = MulScalar(leaf, -2.0);  // saves nothing
@@ -39,12 +39,12 @@ TEST(TapeMemory, ReluKeepsItsOutputOnly) {
 
 TEST(TapeMemory, LogShiftedKeepsOnlyItsInputAndMatchesLogOfAddScalar) {
   Tensor a = Leaf(), b = Leaf();
-  const int64_t base = GetPoolUsage().live_bytes;
+  const int64_t base = GetBufferUsage().live_bytes;
   Tensor fused = Sum(LogShifted(Sigmoid(a), 1e-8));
   // Sigmoid's output (kept by Sigmoid and LogShifted alike) is all that stays: the log itself
   // is not needed by Sum's backward.
   EXPECT_NEAR(LiveTensors(base), 1.0, 0.01);
-  const int64_t between = GetPoolUsage().live_bytes;
+  const int64_t between = GetBufferUsage().live_bytes;
   Tensor staged = Sum(Log(AddScalar(Sigmoid(b), 1e-8)));
   EXPECT_NEAR(LiveTensors(between), 2.0, 0.01);  // the sigmoid and its shifted copy
   EXPECT_EQ(fused.item(), staged.item());

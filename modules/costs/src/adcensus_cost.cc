@@ -11,8 +11,8 @@
 #include "stereo/support/cost_common.h"
 #include "stereo/census/census_costs.h"
 #include "stereo/costs/adcensus.h"
-#include "stereo/core/error.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/progress.h"
 
 namespace stereo::costs {

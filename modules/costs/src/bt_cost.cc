@@ -9,7 +9,7 @@
 
 #include "stereo/support/cost_common.h"
 #include "stereo/costs/pixel_costs.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::costs {
 namespace {

@@ -2,7 +2,7 @@
 
 #include <sstream>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/options.h"
 #include "stereo/nn/ops.h"
 

@@ -9,9 +9,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/core/options.h"
-#include "stereo/core/parallel.h"
+#include "stereo/base/parallel.h"
 
 namespace stereo::support {
 

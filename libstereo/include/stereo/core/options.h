@@ -29,7 +29,7 @@
 #include <utility>
 #include <vector>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 
 namespace stereo {
 

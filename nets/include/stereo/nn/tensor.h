@@ -4,8 +4,10 @@
 // (for gradient checks) or int64 (indices, num_batches_tracked), with up to 5 dimensions
 // (N C D H W). Copying a Tensor copies the handle, not the data. Views (Reshape, Narrow along the
 // outermost non-trivial dimension, Detach) share storage; Expand makes a broadcast view with no
-// buffer of its own (materialised on first raw access). Everything else allocates from a buffer
-// pool, so a forward/backward pass does not hit malloc per op after the first iteration.
+// buffer of its own (materialised on first raw access). Everything else allocates from the
+// toolkit's one recycling allocator (stereo/base/buffer_allocator.h, shared with cost volumes), so
+// a forward/backward pass does not hit malloc per op after the first iteration, and an open
+// ScopedMemoryBudget bounds the activations (ResourceError naming needed and allowed bytes).
 //
 // Autograd in five lines:
 //   Tensor w = Tensor::Randn({3, 4}, &rng).set_requires_grad(true);
@@ -52,7 +54,7 @@ class Tensor {
  public:
   Tensor() = default;  // undefined tensor (e.g. an absent bias); defined() is false
 
-  // --- Creation (contiguous, from the buffer pool) ------------------------------------------
+  // --- Creation (contiguous, from the recycling allocator) ----------------------------------
   static Tensor Empty(const Shape& shape, DType dtype = DType::kF32);  // uninitialised
   static Tensor Zeros(const Shape& shape, DType dtype = DType::kF32);
   static Tensor Ones(const Shape& shape, DType dtype = DType::kF32);
@@ -137,30 +139,5 @@ class Tensor {
  private:
   std::shared_ptr<TensorImpl> impl_;
 };
-
-// Buffer pool statistics, for tests and profiling.
-struct BufferPoolStats {
-  int64_t allocations = 0;  // buffers obtained from the system
-  int64_t reuses = 0;       // buffers served from the pool
-  int64_t cached_bytes = 0; // bytes currently held for reuse
-};
-BufferPoolStats GetBufferPoolStats();
-// Returns every cached buffer to the system.
-void ClearBufferPool();
-
-// Byte counters of the pool (size-class bytes), for benchmarks and tests.
-struct PoolUsage {
-  int64_t live_bytes = 0;        // handed out, not yet released
-  int64_t cached_bytes = 0;      // held for reuse
-  int64_t peak_live_bytes = 0;   // max of live_bytes since the last ResetPoolPeaks
-  int64_t peak_total_bytes = 0;  // max of live_bytes + cached_bytes since the last ResetPoolPeaks
-};
-PoolUsage GetPoolUsage();
-// Restarts both peaks, and the live high-water mark of the footprint rule, at the current values.
-void ResetPoolPeaks();
-// true (default): the pool holds no more than the live high-water mark (the footprint rule of
-// nets/src/buffer_pool.h). false: cache every released buffer up to 1 GiB (the
-// earlier behaviour; kept so bench-nn --memory can show both).
-void SetPoolFootprintBound(bool on);
 
 }  // namespace stereo::nn
