@@ -10,3 +10,8 @@ if(TARGET stereo::stages)
   stereo_add_test(lac_stage_test SOURCES lac_stage_test.cc LIBS stereo::nn_stages stereo::stages)
   stereo_add_test(lac_distribution_test SOURCES distribution_test.cc LIBS stereo::refine stereo::nn stereo::stages)
 endif()
+# LaC + GA-Net-deep (model) and the ganet_deep / lac_ganet stages.
+stereo_add_test(lac_ganet_test SOURCES lac_ganet_test.cc LIBS stereo::nn_models)
+if(TARGET stereo::stages)
+  stereo_add_test(ganet_stage_test SOURCES ganet_stage_test.cc LIBS stereo::nn_stages stereo::stages)
+endif()

@@ -213,17 +213,23 @@ class Feature : public Module {
     }
   }
 
-  Tensor Forward(const Tensor& image) override {
+  Tensor Forward(const Tensor& image) override { return Extract(image, nullptr); }
+
+  // The final feature; *levels (when given) also receives the 1/3-resolution maps of the way.
+  Tensor Extract(const Tensor& image, GanetFeatureLevels* levels) {
     Tensor rem[5];
     Tensor x = conv_start_->Forward(image);
     rem[0] = x;
+    if (levels != nullptr) (*levels)[0] = x;
     for (int i = 0; i < 4; ++i) rem[i + 1] = x = down_[i]->Forward(x);
     for (int i = 3; i >= 0; --i) rem[i] = x = deconv_a_[i]->Forward(x, rem[i]);
+    if (levels != nullptr) (*levels)[1] = x;
     for (int i = 0; i < 4; ++i) {
       x = conv_b_[i]->Forward(x, rem[i + 1]);
       if (i < 3) rem[i + 1] = x;
     }
     for (int i = 3; i >= 0; --i) x = deconv_b_[i]->Forward(x, rem[i]);
+    if (levels != nullptr) (*levels)[2] = x;
     return x;
   }
 
@@ -241,7 +247,7 @@ struct GuidanceMaps {
 // filters at full resolution (lg1, lg2, 75 ch).
 class Guidance : public Module {
  public:
-  explicit Guidance(const Ctx& ctx) {
+  Guidance(const Ctx& ctx, bool lga) {
     conv0_ = RegisterModule("conv0", Conv2D(ctx, 64, 16, 3, 1, 1));
     conv1_ = RegisterModule("conv1", std::make_shared<Sequential>());
     conv1_->Add(Conv2D(ctx, 16, 32, 5, 3, 2));
@@ -259,7 +265,7 @@ class Guidance : public Module {
     };
     for (int i = 0; i < 3; ++i) sg_[i] = RegisterModule("weight_sg" + std::to_string(i + 1), head(32, 640));
     for (int i = 0; i < 4; ++i) sg_[3 + i] = RegisterModule("weight_sg1" + std::to_string(i + 1), head(48, 960));
-    for (int i = 0; i < 2; ++i) {
+    for (int i = 0; i < (lga ? 2 : 0); ++i) {
       lg_[i] = RegisterModule("weight_lg" + std::to_string(i + 1), std::make_shared<Sequential>());
       lg_[i]->Add(Conv2D(ctx, 16, 16, 3, 1, 1));
       lg_[i]->Add(head(16, 75));
@@ -284,8 +290,10 @@ class Guidance : public Module {
     g.sg13 = sg_[5]->Forward(x);
     x = conv14_->Forward(x);
     g.sg14 = sg_[6]->Forward(x);
-    g.lg1 = lg_[0]->Forward(rem);
-    g.lg2 = lg_[1]->Forward(rem);
+    if (lg_[0] != nullptr) {
+      g.lg1 = lg_[0]->Forward(rem);
+      g.lg2 = lg_[1]->Forward(rem);
+    }
     return g;
   }
 
@@ -343,13 +351,14 @@ class DispHead : public Module {
     const Tensor c = conv32x1_->Forward(x);
     return Squeeze(InterpolateTrilinear(c, max_disparity_ + 1, 3 * x.size(3), 3 * x.size(4), false), 1);
   }
-  Tensor Disparity(const Tensor& cost) { return Regression(Softmax(Neg(cost), 1)); }
-  Tensor Aggregated(const Tensor& cost, const Tensor& lg1, const Tensor& lg2) {
+  static Tensor Softmin(const Tensor& cost) { return Softmax(Neg(cost), 1); }
+  // The distribution DispAgg regresses (signed in general: the filters are signed).
+  static Tensor Aggregated(const Tensor& cost, const Tensor& lg1, const Tensor& lg2) {
     const Tensor f1 = L1Normalize(lg1, 1), f2 = L1Normalize(lg2, 1);
     Tensor x = Lga(Lga(cost, f1), f1);
-    x = Softmax(Neg(x), 1);
+    x = Softmin(x);
     x = Lga(Lga(x, f2), f2);
-    return Regression(L1Normalize(x, 1));
+    return L1Normalize(x, 1);
   }
 
  private:
@@ -386,7 +395,7 @@ class CostAggregation : public Module {
     Tensor x = conv_start_->Forward(volume);
     x = sga_[0]->Forward(x, g.sg1);
     Tensor rem0 = x;
-    if (training()) out.disp0 = disp_[0]->Disparity(disp_[0]->Cost(x));
+    if (training()) out.disp0 = Regression(out.prob0 = DispHead::Softmin(disp_[0]->Cost(x)));
     x = conv1a_->Forward(x);
     x = sga_[3]->Forward(x, g.sg11);
     Tensor rem1 = x;
@@ -396,7 +405,7 @@ class CostAggregation : public Module {
     rem1 = x = sga_[4]->Forward(x, g.sg12);
     x = deconv1a_->Forward(x, rem0);
     rem0 = x = sga_[1]->Forward(x, g.sg2);
-    if (training()) out.disp1 = disp_[1]->Disparity(disp_[1]->Cost(x));
+    if (training()) out.disp1 = Regression(out.prob1 = DispHead::Softmin(disp_[1]->Cost(x)));
     x = conv1b_->Forward(x, rem1);
     rem1 = x = sga_[5]->Forward(x, g.sg13);
     x = conv2b_->Forward(x, rem2);
@@ -405,7 +414,8 @@ class CostAggregation : public Module {
     x = deconv1b_->Forward(x, rem0);
     x = sga_[2]->Forward(x, g.sg3);
     out.cost = disp_[2]->Cost(x);
-    out.disp2 = disp_[2]->Aggregated(out.cost, g.lg1, g.lg2);
+    out.distribution = g.lg1.defined() ? DispHead::Aggregated(out.cost, g.lg1, g.lg2) : DispHead::Softmin(out.cost);
+    out.disp2 = Regression(out.distribution);
     return out;
   }
 
@@ -457,12 +467,11 @@ GanetDeep::GanetDeep(const GanetDeepOptions& options) : options_(options), parts
   p.bn_relu->Add(std::make_shared<GanetBatchNorm>(32, 4, options.dtype));
   p.bn_relu->Add(std::make_shared<layers::ReLU>());
   p.feature = RegisterModule("feature", std::make_shared<Feature>(ctx));
-  p.guidance = RegisterModule("guidance", std::make_shared<Guidance>(ctx));
+  p.guidance = RegisterModule("guidance", std::make_shared<Guidance>(ctx, options.lga));
   p.cost_agg = RegisterModule("cost_agg", std::make_shared<CostAggregation>(ctx, options));
 }
 
-GanetOutputs GanetDeep::Forward(const Tensor& left, const Tensor& right, const Tensor& extra_left,
-                                const Tensor& extra_right) {
+void GanetDeep::CheckInputs(const Tensor& left, const Tensor& right) const {
   if (!left.defined() || !right.defined() || left.dim() != 4 || left.shape() != right.shape() || left.size(1) != 3) {
     throw InvalidArgument("GanetDeep: left and right must be N x 3 x H x W of the same shape, got " +
                           (left.defined() ? ShapeString(left.shape()) : "undefined") + " and " +
@@ -477,29 +486,78 @@ GanetOutputs GanetDeep::Forward(const Tensor& left, const Tensor& right, const T
     throw InvalidArgument(std::string("GanetDeep: images must be ") + DTypeName(options_.dtype) + ", got " +
                           DTypeName(left.dtype()));
   }
-  const int extra = options_.extra_volume_channels;
-  const Shape extra_shape{left.size(0), extra, h / 3, w / 3};
-  if (extra > 0 ? (!extra_left.defined() || !extra_right.defined() || extra_left.shape() != extra_shape ||
-                   extra_right.shape() != extra_shape)
-                : (extra_left.defined() || extra_right.defined())) {
+}
+
+void GanetDeep::CheckExtra(const Tensor& extra, const Tensor& left) const {
+  const int channels = options_.extra_volume_channels;
+  const Shape expected{left.size(0), channels, left.size(2) / 3, left.size(3) / 3};
+  if (channels > 0 ? (!extra.defined() || extra.shape() != expected) : extra.defined()) {
     throw InvalidArgument("GanetDeep: extra volume features must be " +
-                          (extra > 0 ? ShapeString(extra_shape) : std::string("absent")) +
-                          " (extra_volume_channels = " + std::to_string(extra) + ")");
+                          (channels > 0 ? ShapeString(expected) : std::string("absent")) + ", got " +
+                          (extra.defined() ? ShapeString(extra.shape()) : std::string("none")) +
+                          " (extra_volume_channels = " + std::to_string(channels) + ")");
   }
+}
+
+GanetOutputs GanetDeep::Forward(const Tensor& left, const Tensor& right, const Tensor& extra_left,
+                                const Tensor& extra_right) {
+  return Run(left, right, &extra_left, &extra_right, nullptr);
+}
+
+GanetOutputs GanetDeep::Forward(const Tensor& left, const Tensor& right, const VolumeFeatureHook& hook) {
+  if (!hook) throw InvalidArgument("GanetDeep: empty volume feature hook");
+  return Run(left, right, nullptr, nullptr, &hook);
+}
+
+GanetOutputs GanetDeep::Run(const Tensor& left, const Tensor& right, const Tensor* extra_left,
+                            const Tensor* extra_right, const VolumeFeatureHook* hook) {
+  CheckInputs(left, right);
+  if (hook == nullptr) {
+    CheckExtra(*extra_left, left);
+    CheckExtra(*extra_right, left);
+  }
+  const int64_t h = left.size(2), w = left.size(3);
   Parts& p = *parts_;
-  const Tensor g0 = p.conv_start->Forward(left);
-  const Tensor fl = p.feature->Forward(left);
-  Tensor x = p.conv_x->Forward(fl);
-  Tensor y = p.conv_y->Forward(p.feature->Forward(right));
-  if (extra > 0) {
-    x = Concat({x, extra_left}, 1);
-    y = Concat({y, extra_right}, 1);
+  std::vector<std::pair<std::string, int64_t>> macs;
+  Tensor x, y, fl;
+  {
+    MacCounter features;
+    GanetFeatureLevels levels_l, levels_r;
+    fl = p.feature->Extract(left, hook ? &levels_l : nullptr);
+    x = p.conv_x->Forward(fl);
+    y = p.conv_y->Forward(p.feature->Extract(right, hook ? &levels_r : nullptr));
+    macs.emplace_back("feature net + conv_x / conv_y (both views)", features.macs());
+    Tensor el = hook ? Tensor() : *extra_left, er = hook ? Tensor() : *extra_right;
+    if (hook != nullptr) {
+      MacCounter extra;
+      el = (*hook)(levels_l);
+      er = (*hook)(levels_r);
+      CheckExtra(el, left);
+      CheckExtra(er, left);
+      macs.emplace_back("extra volume features (both views)", extra.macs());
+    }
+    if (el.defined()) {
+      x = Concat({x, el}, 1);
+      y = Concat({y, er}, 1);
+    }
   }
   const Tensor volume = ConcatCostVolume(x, y, options_.max_disparity / 3 + 1);
-  Tensor x1 = InterpolateBilinear(p.conv_refine->Forward(fl), h, w, false);
-  x1 = p.bn_relu->Forward(x1);
-  const GuidanceMaps g = p.guidance->Run(Concat({g0, x1}, 1));
-  return p.cost_agg->Run(volume, g);
+  x = y = Tensor();
+  GuidanceMaps g;
+  {
+    MacCounter guidance;
+    const Tensor g0 = p.conv_start->Forward(left);
+    Tensor x1 = InterpolateBilinear(p.conv_refine->Forward(fl), h, w, false);
+    x1 = p.bn_relu->Forward(x1);
+    g = p.guidance->Run(Concat({g0, x1}, 1));
+    macs.emplace_back("guidance (SGA weights, LGA filters)", guidance.macs());
+  }
+  fl = Tensor();
+  MacCounter aggregation;
+  GanetOutputs out = p.cost_agg->Run(volume, g);
+  macs.emplace_back("cost aggregation (3-D hourglass, SGA, heads)", aggregation.macs());
+  out.macs = std::move(macs);
+  return out;
 }
 
 Tensor GanetDeep::Loss(const GanetOutputs& out, const Tensor& gt) const {

@@ -1,5 +1,6 @@
 #include "stereo/nn/stages/frame_bridge.h"
 
+#include <algorithm>
 #include <cstring>
 
 #include "stereo/core/error.h"
@@ -37,6 +38,44 @@ cv::Mat TensorToMat(const Tensor& map) {
   cv::Mat out(static_cast<int>(map.size(-2)), static_cast<int>(map.size(-1)), CV_32FC1);
   std::memcpy(out.data, map.data<float>(), map.nbytes());
   return out;
+}
+
+void WriteDistribution(const Tensor& prob, int64_t top, int64_t left, int window, bool write_cost,
+                       StereoFrame* frame) {
+  const int width = frame->left.width(), height = frame->left.height();
+  if (prob.dtype() != DType::kF32 || prob.dim() != 4 || prob.size(0) != 1 || top < 0 || left < 0 ||
+      prob.size(2) < top + height || prob.size(3) < left + width) {
+    throw InvalidArgument("WriteDistribution: a 1 x D x H x W float32 distribution covering the " +
+                          std::to_string(width) + "x" + std::to_string(height) + " frame is needed, got " +
+                          ShapeString(prob.shape()));
+  }
+  const int64_t d = prob.size(1), plane = prob.size(2) * prob.size(3);
+  const int64_t reach = window > 0 ? window : d;
+  const float* p = prob.data<float>();
+  cv::Mat confidence(height, width, CV_32FC1);
+  if (write_cost) frame->cost.Reset(width, height, 0, static_cast<int>(d), CostType::kF32, Polarity::kSimilarity);
+  for (int y = 0; y < height; ++y) {
+    float* row = confidence.ptr<float>(y);
+    for (int x = 0; x < width; ++x) {
+      const float* base = p + (top + y) * prob.size(3) + left + x;
+      int64_t arg = 0;
+      for (int64_t k = 1; k < d; ++k) if (base[k * plane] > base[arg * plane]) arg = k;
+      float mass = 0;
+      for (int64_t k = std::max<int64_t>(0, arg - reach); k <= std::min<int64_t>(d - 1, arg + reach); ++k) {
+        mass += base[k * plane];
+      }
+      row[x] = std::clamp(mass, 0.0f, 1.0f);
+      if (write_cost) {
+        float* dst = frame->cost.pixel<float>(y, x);
+        for (int64_t k = 0; k < d; ++k) dst[k] = base[k * plane];
+      }
+    }
+  }
+  frame->disparity.confidence = confidence;
+  if (write_cost) {
+    frame->min_disparity = 0;
+    frame->max_disparity = static_cast<int>(d);
+  }
 }
 
 }  // namespace stereo::nn

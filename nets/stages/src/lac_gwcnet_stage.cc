@@ -127,38 +127,7 @@ void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
   // Confidence: the probability mass of the +-5 window around the final distribution's peak
   // (the whole mass, 1, without the unimodal constraint), from the last distribution computed.
   const Tensor& prob = out.refined_probability.defined() ? out.refined_probability : out.probabilities.back();
-  if (prob.defined()) {
-    const int64_t d = prob.size(1), ph_full = prob.size(2), pw_full = prob.size(3);
-    cv::Mat confidence(height, width, CV_32FC1);
-    const float* p = prob.data<float>();
-    const int window = options_.unimodal ? 5 : static_cast<int>(d);
-    for (int y = 0; y < height; ++y) {
-      float* row = confidence.ptr<float>(y);
-      for (int x = 0; x < width; ++x) {
-        const float* base = p + static_cast<int64_t>(y) * pw_full + x;
-        const int64_t plane = ph_full * pw_full;
-        int64_t arg = 0;
-        for (int64_t k = 1; k < d; ++k) if (base[k * plane] > base[arg * plane]) arg = k;
-        float mass = 0;
-        for (int64_t k = std::max<int64_t>(0, arg - window); k <= std::min<int64_t>(d - 1, arg + window); ++k) {
-          mass += base[k * plane];
-        }
-        row[x] = std::min(mass, 1.0f);
-      }
-    }
-    frame->disparity.confidence = confidence;
-    if (options_.cost) {
-      frame->cost.Reset(width, height, 0, static_cast<int>(d), CostType::kF32, Polarity::kSimilarity);
-      for (int y = 0; y < height; ++y)
-        for (int x = 0; x < width; ++x) {
-          float* dst = frame->cost.pixel<float>(y, x);
-          const float* base = p + static_cast<int64_t>(y) * pw_full + x;
-          for (int64_t k = 0; k < d; ++k) dst[k] = base[k * ph_full * pw_full];
-        }
-      frame->min_disparity = 0;
-      frame->max_disparity = static_cast<int>(d);
-    }
-  }
+  if (prob.defined()) WriteDistribution(prob, 0, 0, options_.unimodal ? 5 : 0, options_.cost, frame);
   if (context.progress) context.progress(1.0);
 }
 

@@ -1,5 +1,6 @@
 #include "stereo/nn/stages/register.h"
 
+#include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
 
 namespace stereo::nn {
@@ -8,6 +9,10 @@ void RegisterLearnedStages(StageRegistry* registry) {
   registry->Register<LacGwcNetStage, LacGwcNetStageOptions>(
       "lac_gwcnet", StageKind::kCost,
       "LaC + GwcNet network (LSP + cost self-reassembling, AAAI 2022); needs weights=FILE");
+  registry->Register<GanetStage, GanetDeepStageOptions>(
+      "ganet_deep", StageKind::kCost, "GA-Net-deep (CVPR 2019, official module names); needs weights=FILE");
+  registry->Register<GanetStage, LacGanetStageOptions>(
+      "lac_ganet", StageKind::kCost, "LaC + GA-Net-deep (LSP in the cost volume, CSR instead of LGA); needs weights=FILE");
 }
 
 }  // namespace stereo::nn

@@ -4,6 +4,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "stereo/core/frame.h"
 #include "stereo/core/image.h"
 #include "stereo/nn/tensor.h"
 
@@ -16,5 +17,12 @@ Tensor ImageToNetworkInput(const Image& image);
 
 // A 1 x H x W (or H x W) float tensor as a CV_32FC1 matrix (copied).
 cv::Mat TensorToMat(const Tensor& map);
+
+// From a network's final distribution (1 x D x Hp x Wp float32, the frame's pixels at rows
+// top..top+H-1 and columns left..left+W-1) writes frame->disparity.confidence: the probability
+// mass within +-window bins of each pixel's peak (all bins when window <= 0), clamped to [0, 1];
+// and, when write_cost, frame->cost as a D-level similarity volume with disparities 0..D-1.
+void WriteDistribution(const Tensor& prob, int64_t top, int64_t left, int window, bool write_cost,
+                       StereoFrame* frame);
 
 }  // namespace stereo::nn
