@@ -4,6 +4,8 @@
 // prints both side by side.
 #include <algorithm>
 #include <chrono>
+#include <functional>
+#include <memory>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -34,8 +36,9 @@ int RunBenchModel(int argc, char** argv) {
                    "no autograd) or, with --train, of training iterations (forward, the official loss\n"
                    "against a random ground truth, backward, Adam step), and the process's peak RSS.\n"
                    "Weights are random (timing does not depend on them). Compare with the official PyTorch\n"
-                   "model in the same run: tools/bench_lac_torch.py --ours build/bin/stereo.");
-  flags.String("", "--model", &model, "SPEC", "network spec, e.g. lac_gwcnet, 'lac_gwcnet(refine=dsr)' (default lac_gwcnet)");
+                   "model in the same run: tools/bench_lac_torch.py --ours build/bin/stereo (GA-Net:\n"
+                   "tools/bench_ganet_torch.py).");
+  flags.String("", "--model", &model, "SPEC", "network spec, e.g. lac_gwcnet, 'lac_gwcnet(refine=dsr)', ganet_deep, lac_ganet (default lac_gwcnet)");
   flags.String("", "--size", &size, "WxH", "input width x height (default 512x256)");
   flags.Int("", "--runs", &runs, "timed runs after one warm-up run, 1..100 (default 3)");
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (default 2)");
@@ -46,41 +49,73 @@ int RunBenchModel(int argc, char** argv) {
   if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count");
   int width = 0, height = 0;
   ParseSizeFlag(size, "--size", &width, &height);
-  const nn::LacGwcNetStageOptions stage = NetworkStageOptions(model, "--model");
+  const NetworkSpec network = ParseNetworkSpec(model, "--model");
   SetNumThreads(threads);
 
+  // One timed step of the chosen network (a training iteration or an inference) and its size.
   nn::Rng rng(1);
-  nn::models::LacGwcNet net(stage.ToModelOptions(), &rng);
-  const int64_t h = (height + 15) / 16 * 16, w = (width + 15) / 16 * 16;
-  const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
-  const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, stage.max_disparity - 1.0, &rng);
+  std::function<void()> step;
+  std::shared_ptr<nn::Module> net;
   std::unique_ptr<nn::Adam> adam;
-  if (train) {
-    net.Train();
-    adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{net.Parameters()}}, nn::AdamOptions{});
+  if (network.is_ganet()) {
+    const nn::GanetStageOptions stage = network.GanetOptions();
+    auto ganet = std::make_shared<nn::models::LacGanet>(stage.ToModelOptions());
+    const int64_t h = (height + 47) / 48 * 48, w = (width + 47) / 48 * 48;
+    const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
+    const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, stage.max_disparity - 1.0, &rng);
+    if (train) {
+      ganet->Train();
+      adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{ganet->Parameters()}}, nn::AdamOptions{});
+      step = [ganet, left, right, gt, &adam] {
+        adam->ZeroGrad();
+        nn::Tensor loss = ganet->Loss(ganet->Run(left, right), gt).total;
+        loss.Backward();
+        adam->Step();
+      };
+    } else {
+      ganet->Eval();
+      step = [ganet, left, right] {
+        nn::NoGradGuard no_grad;
+        nn::Tensor d = ganet->Run(left, right).disparity;
+      };
+    }
+    net = ganet;
   } else {
-    net.Eval();
-    net.set_keep_volumes(false);
+    const nn::LacGwcNetStageOptions stage = network.LacGwcNetOptions();
+    auto lac = std::make_shared<nn::models::LacGwcNet>(stage.ToModelOptions(), &rng);
+    const int64_t h = (height + 15) / 16 * 16, w = (width + 15) / 16 * 16;
+    const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
+    const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, stage.max_disparity - 1.0, &rng);
+    if (train) {
+      lac->Train();
+      adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{lac->Parameters()}}, nn::AdamOptions{});
+      step = [lac, left, right, gt, &adam] {
+        adam->ZeroGrad();
+        nn::models::LacGwcNetOutput out = lac->Run(left, right);
+        nn::models::LacLoss loss = nn::models::ComputeLacLoss(out, gt, lac->options());
+        out = nn::models::LacGwcNetOutput();
+        loss.total.Backward();
+        adam->Step();
+      };
+    } else {
+      lac->Eval();
+      lac->set_keep_volumes(false);
+      step = [lac, left, right] {
+        nn::NoGradGuard no_grad;
+        nn::Tensor d = lac->Run(left, right).disparity;
+      };
+    }
+    net = lac;
   }
   std::vector<double> times;
   for (int run = 0; run <= runs; ++run) {
     const auto start = std::chrono::steady_clock::now();
-    if (train) {
-      adam->ZeroGrad();
-      nn::models::LacGwcNetOutput out = net.Run(left, right);
-      nn::models::LacLoss loss = nn::models::ComputeLacLoss(out, gt, net.options());
-      out = nn::models::LacGwcNetOutput();
-      loss.total.Backward();
-      adam->Step();
-    } else {
-      nn::NoGradGuard no_grad;
-      nn::Tensor d = net.Run(left, right).disparity;
-    }
+    step();
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     if (run > 0) times.push_back(ms);  // run 0 warms the buffer pool and the caches
   }
   const double median = Median(times), peak_mb = static_cast<double>(PeakRssBytes()) / (1024.0 * 1024.0);
-  const double params = static_cast<double>(net.NumParameters());
+  const double params = static_cast<double>(net->NumParameters());
   if (json) {
     std::printf("{\"model\": \"%s\", \"width\": %d, \"height\": %d, \"mode\": \"%s\", \"threads\": %d, \"runs\": %d, "
                 "\"median_ms\": %.1f, \"min_ms\": %.1f, \"peak_rss_mb\": %.1f, \"parameters\": %.0f}\n",

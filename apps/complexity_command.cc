@@ -1,6 +1,7 @@
 // `stereo complexity -p SPEC --size WxH`: parameters and convolution MACs per part of a network
 // and the measured peak memory of one inference, laid out as the complexity table of the LaC
 // paper (parameters in M, MACs in G, memory in GB).
+#include <chrono>
 #include <cstdio>
 #include <map>
 #include <string>
@@ -22,26 +23,84 @@
 namespace stereo::cli {
 namespace {
 
-// Parameter groups by key prefix, in the network's order.
-std::vector<std::pair<std::string, int64_t>> ParameterGroups(const nn::Module& net) {
-  std::vector<std::pair<std::string, int64_t>> groups = {
-      {"feature extraction (CF)", 0}, {"LSP branch", 0}, {"dres0 + dres1", 0}, {"hourglasses (3)", 0},
-      {"classifiers (3)", 0},         {"refinement", 0}};
-  for (const auto& [key, t] : net.NamedParameters()) {
-    size_t g = 5;
-    if (key.rfind("feature_extraction.", 0) == 0) {
-      const bool lsp = key.find(".embedding") != std::string::npos || key.find(".to_sf") != std::string::npos;
-      g = lsp ? 1 : 0;
-    } else if (key.rfind("dres0.", 0) == 0 || key.rfind("dres1.", 0) == 0) {
-      g = 2;
-    } else if (key.rfind("dres", 0) == 0) {
-      g = 3;
-    } else if (key.rfind("classif", 0) == 0) {
-      g = 4;
-    }
-    groups[g].second += t.numel();
-  }
+// What the table prints for one network.
+struct Complexity {
+  std::vector<std::pair<std::string, int64_t>> parameters;  // groups, in the network's order
+  int64_t total_parameters = 0;
+  std::vector<std::pair<std::string, int64_t>> macs;        // convolution MACs per part
+  int64_t input_width = 0, input_height = 0;                // the padded network input
+  double seconds = 0.0;                                     // the one inference, wall clock
+};
+
+// Sums the parameters of `net` into groups; group_of(key) returns the group's index.
+template <typename GroupOf>
+std::vector<std::pair<std::string, int64_t>> GroupParameters(const nn::Module& net, std::vector<std::string> names,
+                                                             GroupOf group_of) {
+  std::vector<std::pair<std::string, int64_t>> groups;
+  for (auto& n : names) groups.emplace_back(std::move(n), 0);
+  for (const auto& [key, t] : net.NamedParameters()) groups[group_of(key)].second += t.numel();
   return groups;
+}
+
+bool StartsWith(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
+
+Complexity MeasureLacGwcNet(const nn::LacGwcNetStageOptions& options, int width, int height, nn::Rng* rng) {
+  nn::models::LacGwcNet net(options.ToModelOptions(), rng);
+  net.Eval();
+  net.set_keep_volumes(false);
+  Complexity c;
+  c.input_height = (height + 15) / 16 * 16;
+  c.input_width = (width + 15) / 16 * 16;
+  const auto start = std::chrono::steady_clock::now();
+  {
+    nn::NoGradGuard no_grad;
+    const nn::Tensor left = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
+    const nn::Tensor right = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
+    c.macs = net.Run(left, right).macs;
+  }
+  c.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  c.parameters = GroupParameters(
+      net, {"feature extraction (CF)", "LSP branch", "dres0 + dres1", "hourglasses (3)", "classifiers (3)", "refinement"},
+      [](const std::string& key) -> size_t {
+        if (StartsWith(key, "feature_extraction.")) {
+          return key.find(".embedding") != std::string::npos || key.find(".to_sf") != std::string::npos ? 1 : 0;
+        }
+        if (StartsWith(key, "dres0.") || StartsWith(key, "dres1.")) return 2;
+        if (StartsWith(key, "dres")) return 3;
+        if (StartsWith(key, "classif")) return 4;
+        return 5;
+      });
+  c.total_parameters = net.NumParameters();
+  return c;
+}
+
+Complexity MeasureGanet(const nn::GanetStageOptions& options, int width, int height, nn::Rng* rng) {
+  nn::models::LacGanet net(options.ToModelOptions());
+  net.Eval();
+  Complexity c;
+  c.input_height = (height + 47) / 48 * 48;
+  c.input_width = (width + 47) / 48 * 48;
+  const auto start = std::chrono::steady_clock::now();
+  {
+    nn::NoGradGuard no_grad;
+    const nn::Tensor left = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
+    const nn::Tensor right = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
+    c.macs = net.Run(left, right).macs;
+  }
+  c.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  c.parameters = GroupParameters(
+      net, {"feature net (shared)", "conv_x + conv_y", "guidance (+ conv_start, conv_refine)", "LSP branch",
+            "cost aggregation (3-D, SGA, heads)", "refinement (CSR)"},
+      [](const std::string& key) -> size_t {
+        if (StartsWith(key, "feature.")) return 0;
+        if (StartsWith(key, "conv_x.") || StartsWith(key, "conv_y.")) return 1;
+        if (StartsWith(key, "embedding_l") || StartsWith(key, "to_sf_l") || StartsWith(key, "lsp_fuse.")) return 3;
+        if (StartsWith(key, "cost_agg.")) return 4;
+        if (StartsWith(key, "refine_module.")) return 5;
+        return 2;
+      });
+  c.total_parameters = net.NumParameters();
+  return c;
 }
 
 }  // namespace
@@ -51,10 +110,12 @@ int RunComplexity(int argc, char** argv) {
   int threads = 2;
   bool json = false;
   FlagParser flags("complexity", "stereo complexity [-p SPEC] [--size WxH] [--threads N] [--json]",
-                   "Parameters and convolution multiply-accumulates per part of a network, and the peak\n"
-                   "resident memory of one inference (eval mode, no autograd, random weights and inputs)\n"
+                   "Parameters and convolution multiply-accumulates per part of a network, and the time and\n"
+                   "peak resident memory of one inference (eval mode, no autograd, random weights and inputs)\n"
                    "at the given size, as in the LaC paper's complexity table.");
-  flags.String("-p", "--pipeline", &spec_text, "SPEC", "a network stage, e.g. 'lac_gwcnet(refine=dsr)' (default lac_gwcnet)");
+  flags.String("-p", "--pipeline", &spec_text, "SPEC",
+               "a network stage: lac_gwcnet, ganet_deep, lac_ganet or a spec such as 'lac_gwcnet(refine=dsr)' "
+               "(default lac_gwcnet)");
   flags.String("", "--size", &size, "WxH", "input width x height (default 960x540)");
   flags.Int("", "--threads", &threads, "worker threads, -1 = all cores (default 2)");
   flags.Bool("--json", &json, "print one JSON object");
@@ -62,50 +123,43 @@ int RunComplexity(int argc, char** argv) {
   if (threads == 0 || threads < -1) throw UsageError("--threads: expected -1 or a positive count");
   int width = 0, height = 0;
   ParseSizeFlag(size, "--size", &width, &height);
-  const auto options = NetworkStageOptions(spec_text, "-p");
+  const NetworkSpec network = ParseNetworkSpec(spec_text, "-p");
   SetNumThreads(threads);
   nn::Rng rng(1);
-  nn::models::LacGwcNet net(options.ToModelOptions(), &rng);
-  net.Eval();
-  net.set_keep_volumes(false);
-  const int64_t h = (height + 15) / 16 * 16, w = (width + 15) / 16 * 16;
-  nn::models::LacGwcNetOutput out;
-  {
-    nn::NoGradGuard no_grad;
-    const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
-    out = net.Run(left, right);
-  }
+  const Complexity c = network.is_ganet() ? MeasureGanet(network.GanetOptions(), width, height, &rng)
+                                          : MeasureLacGwcNet(network.LacGwcNetOptions(), width, height, &rng);
   const double peak_gb = static_cast<double>(PeakRssBytes()) / (1024.0 * 1024.0 * 1024.0);
-  const auto params = ParameterGroups(net);
   int64_t total_macs = 0;
-  for (const auto& [name, m] : out.macs) total_macs += m;
+  for (const auto& [name, m] : c.macs) total_macs += m;
   if (json) {
     std::printf("{\"model\": \"%s\", \"width\": %d, \"height\": %d, \"parameters\": %lld, \"macs\": %lld, "
-                "\"peak_rss_gb\": %.3f, \"parameter_groups\": {",
-                spec_text.c_str(), width, height, static_cast<long long>(net.NumParameters()),
-                static_cast<long long>(total_macs), peak_gb);
-    for (size_t i = 0; i < params.size(); ++i) {
-      std::printf("%s\"%s\": %lld", i ? ", " : "", params[i].first.c_str(), static_cast<long long>(params[i].second));
+                "\"seconds\": %.2f, \"peak_rss_gb\": %.3f, \"parameter_groups\": {",
+                spec_text.c_str(), width, height, static_cast<long long>(c.total_parameters),
+                static_cast<long long>(total_macs), c.seconds, peak_gb);
+    for (size_t i = 0; i < c.parameters.size(); ++i) {
+      std::printf("%s\"%s\": %lld", i ? ", " : "", c.parameters[i].first.c_str(),
+                  static_cast<long long>(c.parameters[i].second));
     }
     std::printf("}, \"mac_groups\": {");
-    for (size_t i = 0; i < out.macs.size(); ++i) {
-      std::printf("%s\"%s\": %lld", i ? ", " : "", out.macs[i].first.c_str(), static_cast<long long>(out.macs[i].second));
+    for (size_t i = 0; i < c.macs.size(); ++i) {
+      std::printf("%s\"%s\": %lld", i ? ", " : "", c.macs[i].first.c_str(), static_cast<long long>(c.macs[i].second));
     }
     std::printf("}}\n");
     return 0;
   }
   std::printf("model   %s at %dx%d (network input %lldx%lld), %d thread(s)\n", spec_text.c_str(), width, height,
-              static_cast<long long>(w), static_cast<long long>(h), NumThreads());
+              static_cast<long long>(c.input_width), static_cast<long long>(c.input_height), NumThreads());
   std::printf("\n%-34s %12s\n", "parameters", "M");
-  for (const auto& [name, n] : params) {
+  for (const auto& [name, n] : c.parameters) {
     if (n > 0) std::printf("  %-32s %12.3f\n", name.c_str(), static_cast<double>(n) / 1e6);
   }
-  std::printf("  %-32s %12.3f  (%lld)\n", "total", static_cast<double>(net.NumParameters()) / 1e6,
-              static_cast<long long>(net.NumParameters()));
+  std::printf("  %-32s %12.3f  (%lld)\n", "total", static_cast<double>(c.total_parameters) / 1e6,
+              static_cast<long long>(c.total_parameters));
   std::printf("\n%-34s %12s\n", "convolution MACs (inference)", "G");
-  for (const auto& [name, m] : out.macs) std::printf("  %-32s %12.2f\n", name.c_str(), static_cast<double>(m) / 1e9);
+  for (const auto& [name, m] : c.macs) std::printf("  %-32s %12.2f\n", name.c_str(), static_cast<double>(m) / 1e9);
   std::printf("  %-32s %12.2f\n", "total", static_cast<double>(total_macs) / 1e9);
-  std::printf("\npeak memory (process peak RSS)   %12.2f GB\n", peak_gb);
+  std::printf("\ninference time (one run)          %12.2f s\n", c.seconds);
+  std::printf("peak memory (process peak RSS)   %12.2f GB\n", peak_gb);
   return 0;
 }
 

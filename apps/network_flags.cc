@@ -1,7 +1,6 @@
 #include "network_flags.h"
 
 #include "flags.h"
-#include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
 #include "stereo/stages/builtin.h"
 
@@ -16,13 +15,28 @@ void ParseSizeFlag(const std::string& text, const std::string& flag, int* width,
   }
 }
 
-nn::LacGwcNetStageOptions NetworkStageOptions(const std::string& spec_text, const std::string& flag) {
+NetworkSpec ParseNetworkSpec(const std::string& spec_text, const std::string& flag) {
   RegisterBuiltinStages();
   const PipelineSpec spec = ResolvePipelineSpec(spec_text);
-  if (spec.stages.size() != 1 || spec.stages[0].name != "lac_gwcnet") {
-    throw UsageError(flag + ": expected one network stage such as 'lac_gwcnet(refine=dsr)', got '" + spec_text + "'");
+  const std::string name = spec.stages.size() == 1 ? spec.stages[0].name : "";
+  if (name != "lac_gwcnet" && name != "ganet_deep" && name != "lac_ganet") {
+    throw UsageError(flag + ": expected one network stage (lac_gwcnet, ganet_deep or lac_ganet, e.g. "
+                            "'lac_gwcnet(refine=dsr)'), got '" + spec_text + "'");
   }
-  return StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>("lac_gwcnet", spec.stages[0].options);
+  NetworkSpec network{name, spec.stages[0].options};
+  // Validate now, so that a bad option is reported before anything is built.
+  if (network.is_ganet()) (void)network.GanetOptions();
+  else (void)network.LacGwcNetOptions();
+  return network;
+}
+
+nn::LacGwcNetStageOptions NetworkSpec::LacGwcNetOptions() const {
+  return StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>(stage, options);
+}
+
+nn::GanetStageOptions NetworkSpec::GanetOptions() const {
+  if (stage == "lac_ganet") return StageRegistry::BuildOptions<nn::LacGanetStageOptions>(stage, options);
+  return StageRegistry::BuildOptions<nn::GanetDeepStageOptions>(stage, options);
 }
 
 }  // namespace stereo::cli

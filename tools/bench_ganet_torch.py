@@ -6,6 +6,13 @@ run: inference and training-iteration median wall and process CPU time and peak 
 
     /usr/bin/python3 tools/bench_ganet_torch.py --ganet-git /path/to/GANet/.git \
         --ours build/bin/stereo_bench_ganet [--size 528x240] [--train] [--runs 3] [--threads 2]
+    /usr/bin/python3 tools/bench_ganet_torch.py --ganet-git /path/to/GANet/.git \
+        --ours build/bin/stereo --model lac_ganet [--size 528x240] [--train]
+
+With --ours pointing at the `stereo` CLI, our side is `stereo bench-nn --model MODEL(maxdisp=..)`
+(MODEL ganet_deep or lac_ganet; one warm-up run; no CPU time of its own, so the process CPU time of
+the whole child is shown); the PyTorch side is always the official GANet-deep (no LaC + GANet
+exists in PyTorch).
 
 Each side runs in its own process (so peak RSS is per side); the two alternate, ours first.
 Ratio = ours / PyTorch (below 1 = we are faster / smaller).
@@ -73,6 +80,7 @@ def main():
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--warmup", type=int, default=1, help="untimed runs first")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--model", default="ganet_deep", help="our network when --ours is the stereo CLI")
     ap.add_argument("--torch-side", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.torch_side:
@@ -82,13 +90,24 @@ def main():
               str(args.warmup)]
     if args.train:
         common.append("--train")
-    ours = json.loads(subprocess.run([args.ours, "--json", "--threads", str(args.threads)] + common, check=True,
-                                     capture_output=True, text=True).stdout)
+    if os.path.basename(args.ours) == "stereo":
+        cmd = [args.ours, "bench-nn", "--model", f"{args.model}(maxdisp={args.maxdisp})", "--json", "--threads",
+               str(args.threads), "--size", args.size, "--runs", str(args.runs)] + (["--train"] if args.train else [])
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        ours = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu_ms = ((after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)) * 1e3
+        ours.update(max_ms=ours["median_ms"], cpu_ms=cpu_ms, peak_rss_mib=ours["peak_rss_mb"])
+    else:
+        ours = json.loads(subprocess.run([args.ours, "--json", "--threads", str(args.threads)] + common, check=True,
+                                         capture_output=True, text=True).stdout)
     theirs = json.loads(subprocess.run([sys.executable, os.path.abspath(__file__), "--torch-side", "--ganet-git",
                                         args.ganet_git, "--threads", str(args.threads)] + common, check=True,
                                        capture_output=True, text=True).stdout.strip().splitlines()[-1])
     mode = "training iteration" if args.train else "inference"
-    print(f"GANet-deep {args.size}, maxdisp {args.maxdisp}, {mode}, {args.threads} threads, median of {args.runs}")
+    ours_name = args.model if os.path.basename(args.ours) == "stereo" else "ganet_deep"
+    print(f"ours: {ours_name}, PyTorch: GANet-deep; {args.size}, maxdisp {args.maxdisp}, {mode}, "
+          f"{args.threads} threads, median of {args.runs}")
     print(f"{'':10s} {'median ms':>10s} {'min..max ms':>18s} {'CPU ms':>10s} {'peak RSS MiB':>13s}")
     for name, r in (("ours", ours), ("PyTorch", theirs)):
         print(f"{name:10s} {r['median_ms']:10.1f} {r['min_ms']:8.1f}..{r['max_ms']:<8.1f} {r['cpu_ms']:10.1f} "

@@ -1,12 +1,15 @@
 // ganet_deep / lac_ganet as pipeline stages: the stage's disparity is the model's own on the
 // official preprocessing (per-image normalisation, bottom-right zero canvas of multiples of 48,
 // crop back), clear errors for missing / mismatching weights, official "module." keys, presets.
+#include <cstring>
 #include <filesystem>
+#include <memory>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "stereo/core/error.h"
+#include "stereo/core/parallel.h"
 #include "stereo/core/spec.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/safetensors.h"
@@ -139,6 +142,33 @@ TEST(GanetStage, MissingAndMismatchingWeightsAreNamed) {
   EXPECT_NO_THROW(from_official.Run(Context{}, &frame));
   std::filesystem::remove(path);
   std::filesystem::remove(official);
+}
+
+// The determinism suite (tests/reliability) covers the presets at maxdisp 192 but skips any that
+// takes over 5 s on a loaded machine; this checks both networks at maxdisp 12 always.
+TEST(GanetStage, OutputsAreBitIdenticalForOneAndTwoThreads) {
+  for (const bool lac : {false, true}) {
+    const std::string path = TempPath(lac ? "threads_lac.safetensors" : "threads_deep.safetensors");
+    std::unique_ptr<GanetStage> stage;
+    if (lac) stage = std::make_unique<GanetStage>(SmallModel(LacGanetStageOptions{}, path));
+    else stage = std::make_unique<GanetStage>(SmallModel(GanetDeepStageOptions{}, path));
+    StereoFrame frames[2];
+    for (int t = 0; t < 2; ++t) {
+      frames[t].left = RandomImage(50, 30, 11);
+      frames[t].right = RandomImage(50, 30, 12);
+      SetNumThreads(t + 1);  // what Pipeline::Run does with Context::num_threads
+      stage->Run(Context{}, &frames[t]);
+    }
+    const cv::Mat& a = frames[0].disparity.values;
+    const cv::Mat& b = frames[1].disparity.values;
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(std::memcmp(a.data, b.data, a.total() * a.elemSize()), 0) << stage->name();
+    const cv::Mat& ca = frames[0].disparity.confidence;
+    const cv::Mat& cb = frames[1].disparity.confidence;
+    EXPECT_EQ(std::memcmp(ca.data, cb.data, ca.total() * ca.elemSize()), 0) << stage->name();
+    std::filesystem::remove(path);
+  }
+  SetNumThreads(0);
 }
 
 TEST(GanetStage, PresetsAndSpecsBuildWithoutAllocatingTheNetwork) {

@@ -12,6 +12,7 @@
 
 #include "stereo/core/spec.h"
 #include "stereo/datasets/synthetic.h"
+#include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
 #include "stereo/stages/builtin.h"
 
@@ -64,13 +65,22 @@ void ExpectSame(const StereoFrame& a, const StereoFrame& b, const std::string& w
 PipelineSpec WithRandomWeights(const Preset& preset) {
   PipelineSpec spec = ParsePipelineSpec(preset.spec);
   if (CountLearnedStages(spec, StageRegistry::Global()) == 0) return spec;
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("stereo_determinism_" + preset.name + ".safetensors")).string();
   for (const StageSpec& stage : spec.stages) {
+    if (stage.name == "ganet_deep" || stage.name == "lac_ganet") {
+      const nn::GanetStageOptions options =
+          stage.name == "ganet_deep"
+              ? nn::GanetStageOptions(StageRegistry::BuildOptions<nn::GanetDeepStageOptions>(stage.name, stage.options))
+              : nn::GanetStageOptions(StageRegistry::BuildOptions<nn::LacGanetStageOptions>(stage.name, stage.options));
+      nn::models::LacGanet net(options.ToModelOptions());
+      net.SaveSafetensors(path);
+      return ApplyWeightsOption(spec, path, StageRegistry::Global());
+    }
     if (stage.name != "lac_gwcnet") continue;
     const auto options = StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>(stage.name, stage.options);
     nn::Rng rng(5);
     nn::models::LacGwcNet net(options.ToModelOptions(), &rng);
-    const std::string path =
-        (std::filesystem::temp_directory_path() / ("stereo_determinism_" + preset.name + ".safetensors")).string();
     net.SaveSafetensors(path);
     return ApplyWeightsOption(spec, path, StageRegistry::Global());
   }

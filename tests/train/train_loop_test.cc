@@ -178,6 +178,44 @@ TEST_F(TrainLoop, ExportedWeightsLoadIntoTheStage) {
   EXPECT_FALSE(fs::exists(Out("again.safetensors")));
 }
 
+// configs/tiny_lac_ganet.yaml: LaC + GA-Net-deep (and GA-Net-deep alone) overfit its one
+// synthetic pair in 12 iterations (fixed seed): the validation EPE on that pair halves, and the
+// mean of the last three losses falls below 0.6x (LaC, whose loss is mostly a cross-entropy with
+// the target's entropy, about 3.9 here, as its floor) or 0.25x (GA-Net's smooth-L1) the first three's.
+TEST_F(TrainLoop, GanetModelsOverfitTheTinyConfigsPair) {
+  for (const auto& [model, factor] : {std::pair<const char*, double>{"lac_ganet", 0.6}, {"ganet_deep", 0.25}}) {
+    SCOPED_TRACE(model);
+    TrainConfig config = LoadTrainConfig(std::string(STEREO_CONFIGS_DIR) + "/tiny_lac_ganet.yaml");
+    config.model = model;
+    config.iterations = 12;
+    config.val_interval = 12;
+    Communicator single;
+    TrainOptions options;
+    options.out_dir = Out(model);
+    options.progress = false;
+    const TrainResult r = RunTraining(config, options, &single);
+    ASSERT_EQ(r.losses.size(), 12u);
+    const double first = (r.losses[0] + r.losses[1] + r.losses[2]) / 3.0;
+    const double last = (r.losses[9] + r.losses[10] + r.losses[11]) / 3.0;
+    std::printf("%s: loss %.3f -> %.3f, val EPE %.3f -> %.3f\n", model, first, last, r.validations.front().epe,
+                r.validations.back().epe);
+    EXPECT_LT(last, factor * first);
+    EXPECT_LT(r.validations.back().epe, 0.5 * r.validations.front().epe);
+  }
+  // GA-Net needs crops that are multiples of 48; the message says so.
+  TrainConfig config = Tiny("lac_ganet", 1);
+  config.max_disp = 12;
+  Communicator single;
+  TrainOptions options;
+  options.out_dir = Out("bad");
+  try {
+    RunTraining(config, options, &single);
+    ADD_FAILURE() << "trained on 64x32 crops";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("multiples of 48"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(TrainLoop, BadModelSpecsAreNamed) {
   Communicator single;
   TrainOptions options;
@@ -190,7 +228,7 @@ TEST_F(TrainLoop, BadModelSpecsAreNamed) {
     }
     return std::string();
   };
-  EXPECT_NE(error("census").find("stage 'census' cannot be trained (trainable: lac_gwcnet"), std::string::npos) << error("census");
+  EXPECT_NE(error("census").find("stage 'census' cannot be trained (trainable: ganet_deep, lac_ganet, lac_gwcnet"), std::string::npos) << error("census");
   EXPECT_NE(error("lac_gwcnet(refine=fancy)").find("refine"), std::string::npos);
   EXPECT_NE(error("lac_gwcnet(maxdisp=32)").find("contradicts"), std::string::npos);
   EXPECT_NE(error("lac_gwcnet > wta").find("one learned stage"), std::string::npos);

@@ -57,6 +57,10 @@ const PresetDefinition kPresets[] = {
     // regression. Its network is built on first run; it needs --weights (or weights=FILE).
     {"lac_gwcnet", "lac_gwcnet",
      "LaC + GwcNet (AAAI 2022): LSP + cost self-reassembling network; needs --weights FILE"},
+    // GA-Net-deep as the official code, and LaC on it: LSP (full) in the cost volume, CSR (N = 2,
+    // unimodal) in place of the final LGA head.
+    {"ganet_deep", "ganet_deep", "GA-Net-deep (CVPR 2019): SGA / LGA guided aggregation network; needs --weights FILE"},
+    {"lac_ganet", "lac_ganet", "LaC + GA-Net-deep: LSP in the cost volume, CSR instead of LGA; needs --weights FILE"},
 };
 
 std::mutex& Mutex() {

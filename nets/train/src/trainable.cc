@@ -1,10 +1,12 @@
 #include "stereo/nn/train/trainable.h"
 
 #include <cstring>
+#include <tuple>
 
 #include "stereo/core/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_loss.h"
+#include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
 
 namespace stereo::nn::train {
@@ -74,6 +76,74 @@ class LacTrainable : public Trainable {
   std::string spec_;
 };
 
+// ganet_deep / lac_ganet: GANet's 0.2 / 0.6 / 1.0 head weights (the config's head_weights are
+// LaC-GwcNet's and do not apply); with unimodal, LaC's mu * smooth-L1 + cross-entropy (config mu,
+// laplace_scale). Inputs are normalised per image (invariant to the data's ImageNet mapping).
+template <typename StageOptions>
+class GanetTrainable : public Trainable {
+ public:
+  GanetTrainable(const StageSpec& spec, const TrainConfig& config, uint64_t seed) : config_(config) {
+    const char* name = StageOptions::StageName();
+    StageOptions options = StageRegistry::BuildOptions<StageOptions>(name, spec.options);
+    if (config.max_disp != 0) {
+      for (const auto& [key, value] : spec.options) {
+        if (key == "maxdisp" && value != std::to_string(config.max_disp)) {
+          throw InvalidArgument("the config's max_disp " + std::to_string(config.max_disp) +
+                                " contradicts the model spec's maxdisp=" + value);
+        }
+      }
+      options.max_disparity = config.max_disp;
+    }
+    std::string error;
+    if (!options.IsValid(&error)) throw InvalidArgument(std::string(name) + ": " + error);
+    for (const auto& [w, h, what] : {std::tuple<int, int, const char*>{config.crop_width, config.crop_height, "crop"},
+                                     {config.val_crop_width, config.val_crop_height, "val_crop"}}) {
+      if (w % 48 != 0 || h % 48 != 0) {
+        throw InvalidArgument(std::string(name) + " needs image sizes that are multiples of 48: the config's " + what +
+                              " is [" + std::to_string(w) + ", " + std::to_string(h) + "]");
+      }
+    }
+    models::LacGanetOptions model = options.ToModelOptions();
+    model.seed = seed;
+    net_ = std::make_unique<models::LacGanet>(model);
+    if (!options.weights.empty()) LoadGanetWeights(options.weights, name, net_.get());
+    options_ = options;
+    spec_ = CanonicalGanetSpec(name, options);
+  }
+
+  Module& module() override { return *net_; }
+  int max_disparity() const override { return options_.max_disparity; }
+  std::string spec() const override { return spec_; }
+
+  LossTerms Loss(const Batch& batch) override {
+    const models::LacGanetOutput out = net_->Run(models::GanetNormalize(batch.left), models::GanetNormalize(batch.right));
+    const models::LacGanetLoss loss = net_->Loss(out, batch.gt, config_.mu, config_.laplace_scale);
+    LossTerms terms;
+    terms.total = loss.total;
+    for (size_t k = 0; k < loss.smooth_l1.size(); ++k) terms.parts.emplace_back("sl1_" + std::to_string(k), loss.smooth_l1[k].item());
+    for (size_t k = 0; k < loss.cross_entropy.size(); ++k) terms.parts.emplace_back("ce_" + std::to_string(k), loss.cross_entropy[k].item());
+    terms.disparity = out.disparity.Detach();
+    return terms;
+  }
+
+  Tensor Predict(const Batch& batch) override {
+    return net_->Run(models::GanetNormalize(batch.left), models::GanetNormalize(batch.right)).disparity;
+  }
+
+ private:
+  TrainConfig config_;
+  StageOptions options_;
+  std::unique_ptr<models::LacGanet> net_;
+  std::string spec_;
+};
+
+template <typename StageOptions>
+void RegisterGanet(TrainableRegistry* registry) {
+  registry->Register(StageOptions::StageName(), [](const StageSpec& spec, const TrainConfig& config, uint64_t seed) {
+    return std::unique_ptr<Trainable>(new GanetTrainable<StageOptions>(spec, config, seed));
+  });
+}
+
 }  // namespace
 
 TrainableRegistry& TrainableRegistry::Global() {
@@ -82,6 +152,8 @@ TrainableRegistry& TrainableRegistry::Global() {
     r->Register("lac_gwcnet", [](const StageSpec& spec, const TrainConfig& config, uint64_t seed) {
       return std::unique_ptr<Trainable>(new LacTrainable(spec, config, seed));
     });
+    RegisterGanet<GanetDeepStageOptions>(r);
+    RegisterGanet<LacGanetStageOptions>(r);
     return r;
   }();
   return *registry;
