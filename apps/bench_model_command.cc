@@ -27,6 +27,36 @@
 
 namespace stereo::cli {
 
+namespace {
+
+// One timed step of `net` on random inputs (sides padded up to `multiple`): an eval-mode
+// inference, or with `train` a training iteration (forward, loss(net, left, right, gt) against a
+// random ground truth, backward, Adam step; the outputs are freed before the backward pass).
+template <typename Net, typename LossFn>
+std::function<void()> MakeStep(std::shared_ptr<Net> net, int multiple, int max_disparity, int width, int height,
+                               bool train, nn::Rng* rng, LossFn loss) {
+  const int64_t h = (height + multiple - 1) / multiple * multiple, w = (width + multiple - 1) / multiple * multiple;
+  const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, rng), right = nn::Tensor::Randn({1, 3, h, w}, rng);
+  const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, max_disparity - 1.0, rng);
+  if (!train) {
+    net->Eval();
+    return [net, left, right] {
+      nn::NoGradGuard no_grad;
+      nn::Tensor d = net->Run(left, right).disparity;
+    };
+  }
+  net->Train();
+  auto adam = std::make_shared<nn::Adam>(std::vector<nn::ParamGroup>{{net->Parameters()}}, nn::AdamOptions{});
+  return [net, left, right, gt, adam, loss] {
+    adam->ZeroGrad();
+    nn::Tensor total = loss(*net, left, right, gt);
+    total.Backward();
+    adam->Step();
+  };
+}
+
+}  // namespace
+
 int RunBenchModel(int argc, char** argv) {
   std::string model = "lac_gwcnet", size = "512x256";
   int runs = 3, threads = 2;
@@ -52,59 +82,25 @@ int RunBenchModel(int argc, char** argv) {
   const NetworkSpec network = ParseNetworkSpec(model, "--model");
   SetNumThreads(threads);
 
-  // One timed step of the chosen network (a training iteration or an inference) and its size.
   nn::Rng rng(1);
   std::function<void()> step;
   std::shared_ptr<nn::Module> net;
-  std::unique_ptr<nn::Adam> adam;
   if (network.is_ganet()) {
     const nn::GanetStageOptions stage = network.GanetOptions();
     auto ganet = std::make_shared<nn::models::LacGanet>(stage.ToModelOptions());
-    const int64_t h = (height + 47) / 48 * 48, w = (width + 47) / 48 * 48;
-    const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
-    const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, stage.max_disparity - 1.0, &rng);
-    if (train) {
-      ganet->Train();
-      adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{ganet->Parameters()}}, nn::AdamOptions{});
-      step = [ganet, left, right, gt, &adam] {
-        adam->ZeroGrad();
-        nn::Tensor loss = ganet->Loss(ganet->Run(left, right), gt).total;
-        loss.Backward();
-        adam->Step();
-      };
-    } else {
-      ganet->Eval();
-      step = [ganet, left, right] {
-        nn::NoGradGuard no_grad;
-        nn::Tensor d = ganet->Run(left, right).disparity;
-      };
-    }
+    step = MakeStep(ganet, 48, stage.max_disparity, width, height, train, &rng,
+                    [](nn::models::LacGanet& n, const nn::Tensor& l, const nn::Tensor& r, const nn::Tensor& gt) {
+                      return n.Loss(n.Run(l, r), gt).total;
+                    });
     net = ganet;
   } else {
     const nn::LacGwcNetStageOptions stage = network.LacGwcNetOptions();
     auto lac = std::make_shared<nn::models::LacGwcNet>(stage.ToModelOptions(), &rng);
-    const int64_t h = (height + 15) / 16 * 16, w = (width + 15) / 16 * 16;
-    const nn::Tensor left = nn::Tensor::Randn({1, 3, h, w}, &rng), right = nn::Tensor::Randn({1, 3, h, w}, &rng);
-    const nn::Tensor gt = nn::Tensor::Rand({1, h, w}, 1.0, stage.max_disparity - 1.0, &rng);
-    if (train) {
-      lac->Train();
-      adam = std::make_unique<nn::Adam>(std::vector<nn::ParamGroup>{{lac->Parameters()}}, nn::AdamOptions{});
-      step = [lac, left, right, gt, &adam] {
-        adam->ZeroGrad();
-        nn::models::LacGwcNetOutput out = lac->Run(left, right);
-        nn::models::LacLoss loss = nn::models::ComputeLacLoss(out, gt, lac->options());
-        out = nn::models::LacGwcNetOutput();
-        loss.total.Backward();
-        adam->Step();
-      };
-    } else {
-      lac->Eval();
-      lac->set_keep_volumes(false);
-      step = [lac, left, right] {
-        nn::NoGradGuard no_grad;
-        nn::Tensor d = lac->Run(left, right).disparity;
-      };
-    }
+    lac->set_keep_volumes(train);  // inference drops the full-resolution volumes early
+    step = MakeStep(lac, 16, stage.max_disparity, width, height, train, &rng,
+                    [](nn::models::LacGwcNet& n, const nn::Tensor& l, const nn::Tensor& r, const nn::Tensor& gt) {
+                      return nn::models::ComputeLacLoss(n.Run(l, r), gt, n.options()).total;
+                    });
     net = lac;
   }
   std::vector<double> times;

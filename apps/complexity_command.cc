@@ -44,21 +44,29 @@ std::vector<std::pair<std::string, int64_t>> GroupParameters(const nn::Module& n
 
 bool StartsWith(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
 
+// One eval-mode inference of `net` (anything with Run(left, right).macs) on random images of
+// the network input size: its MACs and wall time.
+template <typename Net>
+Complexity TimeOneInference(Net* net, int64_t width, int64_t height, nn::Rng* rng) {
+  Complexity c;
+  c.input_width = width;
+  c.input_height = height;
+  const auto start = std::chrono::steady_clock::now();
+  {
+    nn::NoGradGuard no_grad;
+    const nn::Tensor left = nn::Tensor::Randn({1, 3, height, width}, rng);
+    const nn::Tensor right = nn::Tensor::Randn({1, 3, height, width}, rng);
+    c.macs = net->Run(left, right).macs;
+  }
+  c.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return c;
+}
+
 Complexity MeasureLacGwcNet(const nn::LacGwcNetStageOptions& options, int width, int height, nn::Rng* rng) {
   nn::models::LacGwcNet net(options.ToModelOptions(), rng);
   net.Eval();
   net.set_keep_volumes(false);
-  Complexity c;
-  c.input_height = (height + 15) / 16 * 16;
-  c.input_width = (width + 15) / 16 * 16;
-  const auto start = std::chrono::steady_clock::now();
-  {
-    nn::NoGradGuard no_grad;
-    const nn::Tensor left = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
-    const nn::Tensor right = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
-    c.macs = net.Run(left, right).macs;
-  }
-  c.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  Complexity c = TimeOneInference(&net, (width + 15) / 16 * 16, (height + 15) / 16 * 16, rng);
   c.parameters = GroupParameters(
       net, {"feature extraction (CF)", "LSP branch", "dres0 + dres1", "hourglasses (3)", "classifiers (3)", "refinement"},
       [](const std::string& key) -> size_t {
@@ -77,17 +85,7 @@ Complexity MeasureLacGwcNet(const nn::LacGwcNetStageOptions& options, int width,
 Complexity MeasureGanet(const nn::GanetStageOptions& options, int width, int height, nn::Rng* rng) {
   nn::models::LacGanet net(options.ToModelOptions());
   net.Eval();
-  Complexity c;
-  c.input_height = (height + 47) / 48 * 48;
-  c.input_width = (width + 47) / 48 * 48;
-  const auto start = std::chrono::steady_clock::now();
-  {
-    nn::NoGradGuard no_grad;
-    const nn::Tensor left = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
-    const nn::Tensor right = nn::Tensor::Randn({1, 3, c.input_height, c.input_width}, rng);
-    c.macs = net.Run(left, right).macs;
-  }
-  c.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  Complexity c = TimeOneInference(&net, (width + 47) / 48 * 48, (height + 47) / 48 * 48, rng);
   c.parameters = GroupParameters(
       net, {"feature net (shared)", "conv_x + conv_y", "guidance (+ conv_start, conv_refine)", "LSP branch",
             "cost aggregation (3-D, SGA, heads)", "refinement (CSR)"},
@@ -149,17 +147,17 @@ int RunComplexity(int argc, char** argv) {
   }
   std::printf("model   %s at %dx%d (network input %lldx%lld), %d thread(s)\n", spec_text.c_str(), width, height,
               static_cast<long long>(c.input_width), static_cast<long long>(c.input_height), NumThreads());
-  std::printf("\n%-34s %12s\n", "parameters", "M");
+  std::printf("\n%-46s %10s\n", "parameters", "M");
   for (const auto& [name, n] : c.parameters) {
-    if (n > 0) std::printf("  %-32s %12.3f\n", name.c_str(), static_cast<double>(n) / 1e6);
+    if (n > 0) std::printf("  %-44s %10.3f\n", name.c_str(), static_cast<double>(n) / 1e6);
   }
-  std::printf("  %-32s %12.3f  (%lld)\n", "total", static_cast<double>(c.total_parameters) / 1e6,
+  std::printf("  %-44s %10.3f  (%lld)\n", "total", static_cast<double>(c.total_parameters) / 1e6,
               static_cast<long long>(c.total_parameters));
-  std::printf("\n%-34s %12s\n", "convolution MACs (inference)", "G");
-  for (const auto& [name, m] : c.macs) std::printf("  %-32s %12.2f\n", name.c_str(), static_cast<double>(m) / 1e9);
-  std::printf("  %-32s %12.2f\n", "total", static_cast<double>(total_macs) / 1e9);
-  std::printf("\ninference time (one run)          %12.2f s\n", c.seconds);
-  std::printf("peak memory (process peak RSS)   %12.2f GB\n", peak_gb);
+  std::printf("\n%-46s %10s\n", "convolution MACs (inference)", "G");
+  for (const auto& [name, m] : c.macs) std::printf("  %-44s %10.2f\n", name.c_str(), static_cast<double>(m) / 1e9);
+  std::printf("  %-44s %10.2f\n", "total", static_cast<double>(total_macs) / 1e9);
+  std::printf("\n%-46s %10.2f s\n", "inference time (one run)", c.seconds);
+  std::printf("%-46s %10.2f GB\n", "peak memory (process peak RSS)", peak_gb);
   return 0;
 }
 
