@@ -119,22 +119,28 @@ class ConfigReader {
                 });
       } else if (kind == "scenes") {
         s.kind = DataSourceConfig::Kind::kScenes;
-        ForEach(b, name + ".scenes", {"path", "include", "exclude", "split", "val_every"},
+        const Node* split_node = nullptr;
+        ForEach(b, name + ".scenes", {"path", "include", "exclude", "split", "val_every", "split_file"},
                 [&](const std::string& k, const Node& v) {
                   const std::string w = name + ".scenes." + k;
                   if (k == "path") s.path = String(v, w);
                   if (k == "include") s.include = Strings(v, w);
                   if (k == "exclude") s.exclude = Strings(v, w);
                   if (k == "val_every") s.val_every = static_cast<int>(Integer(v, w, 0, 1000000));
-                  if (k == "split") {
-                    s.split = String(v, w);
-                    if (s.split != "all" && s.split != "train" && s.split != "val") {
-                      Fail(v, w + " must be all, train or val, got '" + s.split + "'");
-                    }
-                  }
+                  if (k == "split_file") s.split_file = String(v, w);
+                  if (k == "split") split_node = &v;
                 });
+        if (split_node != nullptr) {
+          s.split = String(*split_node, name + ".scenes.split");
+          // With a split file the split is one of its labels (checked when the file is read).
+          if (s.split_file.empty() && s.split != "all" && s.split != "train" && s.split != "val") {
+            Fail(*split_node, name + ".scenes.split must be all, train or val, got '" + s.split + "'");
+          }
+        }
         if (s.path.empty()) Fail(item, name + ".scenes needs a path");
-        if (s.split != "all" && s.val_every == 0) Fail(item, name + ".scenes: split " + s.split + " needs val_every > 0");
+        if (!s.split_file.empty() && s.val_every > 0) Fail(item, name + ".scenes: split_file and val_every exclude each other");
+        if (!s.split_file.empty() && s.split == "all") Fail(item, name + ".scenes: split_file needs a split (a label of the file)");
+        if (s.split_file.empty() && s.split != "all" && s.val_every == 0) Fail(item, name + ".scenes: split " + s.split + " needs val_every > 0");
       } else {
         Fail(item.keys[0], name + ": unknown data source '" + kind + "' (sources: synthetic, scenes)");
       }
@@ -243,8 +249,9 @@ TrainConfig ParseTrainConfig(const std::string& text, const std::string& path) {
                 });
               }
               if (k == "loss") {
-                r.ForEach(v, k, {"head_weights", "refined_weight", "mu", "laplace_scale"}, [&](const std::string& a, const Node& x) {
+                r.ForEach(v, k, {"head_weights", "refined_weight", "mu", "laplace_scale", "margin"}, [&](const std::string& a, const Node& x) {
                   const std::string w = k + "." + a;
+                  if (a == "margin") c.margin = r.Number(x, w, 0, 2);
                   if (a == "refined_weight") c.refined_weight = r.Number(x, w, 0, 1e6);
                   if (a == "mu") c.mu = r.Number(x, w, 0, 1e6);
                   if (a == "laplace_scale") c.laplace_scale = r.Number(x, w, 1e-6, 1e6);

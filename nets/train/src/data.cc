@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
 
 #include "stereo/core/error.h"
 #include "stereo/datasets/dataset.h"
@@ -41,6 +44,34 @@ std::vector<float> ToGt(const DisparityMap& gt) {
     }
   }
   return out;
+}
+
+// The scenes labelled `label` in a split file of "LABEL SCENE" lines ('#' starts a comment).
+std::set<std::string> ReadSplitFile(const std::string& path, const std::string& label) {
+  std::ifstream in(path);
+  if (!in) throw IoError("cannot open split file '" + path + "'");
+  std::set<std::string> scenes, labels;
+  std::string line;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const size_t hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    std::istringstream words(line);
+    std::string tag, scene, extra;
+    if (!(words >> tag)) continue;
+    if (!(words >> scene) || (words >> extra)) {
+      throw FormatError("'" + path + "':" + std::to_string(number) + ": expected \"LABEL SCENE\"");
+    }
+    labels.insert(tag);
+    if (tag == label) scenes.insert(scene);
+  }
+  if (scenes.empty()) {
+    std::string known;
+    for (const auto& l : labels) known += (known.empty() ? "" : ", ") + l;
+    throw InvalidArgument("split file '" + path + "' has no scene labelled '" + label + "' (labels: " + known + ")");
+  }
+  return scenes;
 }
 
 bool Contains(const std::string& s, const std::vector<std::string>& words) {
@@ -143,14 +174,20 @@ PairSet::PairSet(const std::vector<DataSourceConfig>& sources, int min_width, in
       }
     } else {
       const std::vector<datasets::SceneRef> refs = datasets::DiscoverScenes(src.path);
+      const std::set<std::string> listed =
+          src.split_file.empty() ? std::set<std::string>() : ReadSplitFile(src.split_file, src.split);
       int k = 0;
       for (const auto& ref : refs) {
         if (ref.ground_truth.empty()) continue;
         if (!src.include.empty() && !Contains(ref.name, src.include)) continue;
         if (Contains(ref.name, src.exclude)) continue;
-        const bool is_val = src.val_every > 0 && k % src.val_every == 0;
-        ++k;
-        if ((src.split == "train" && is_val) || (src.split == "val" && !is_val)) continue;
+        if (!src.split_file.empty()) {
+          if (!listed.count(ref.name)) continue;
+        } else {
+          const bool is_val = src.val_every > 0 && k % src.val_every == 0;
+          ++k;
+          if ((src.split == "train" && is_val) || (src.split == "val" && !is_val)) continue;
+        }
         Entry e;
         e.name = ref.name;
         e.source = src;

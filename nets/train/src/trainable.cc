@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "stereo/core/error.h"
+#include "learned_cost_trainable.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_loss.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
@@ -82,6 +83,7 @@ TrainableRegistry& TrainableRegistry::Global() {
     r->Register("lac_gwcnet", [](const StageSpec& spec, const TrainConfig& config, uint64_t seed) {
       return std::unique_ptr<Trainable>(new LacTrainable(spec, config, seed));
     });
+    r->Register("learned_cost", MakeLearnedCostTrainable);
     return r;
   }();
   return *registry;

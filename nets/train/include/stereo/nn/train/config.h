@@ -13,10 +13,11 @@
 //   augment: {color_jitter: 0.0, asymmetric_gain: 0.0, vertical_flip: false}
 //   optimizer: {lr: 0.001, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0}
 //   schedule: {type: multistep, milestones: [200], gamma: 0.1}   # constant | step | multistep, in epochs
-//   loss: {head_weights: [0.5, 0.7, 1.0], refined_weight: 1.0, mu: 0.1, laplace_scale: 2.0}
+//   loss: {head_weights: [0.5, 0.7, 1.0], refined_weight: 1.0, mu: 0.1, laplace_scale: 2.0, margin: 0.2}
 //   train_data:                        # a list of sources, concatenated in order
 //     - synthetic: {count: 64, width: 128, height: 64, max_disparity: 12, seed: 1}
 //     - scenes: {path: ../shared/data, include: [sceneflow], exclude: [], split: all, val_every: 0}
+//     - scenes: {path: ../shared/data, split_file: datasets/splits/preset_tuning.txt, split: train}
 //   val_data: [...]                    # same form; validated on centre crops of val_crop
 //   val_crop: [512, 256]
 //   val_interval: 0                    # iterations between validations (0: never)
@@ -56,6 +57,10 @@ struct DataSourceConfig {
   std::vector<std::string> include, exclude;
   std::string split = "all";
   int val_every = 0;
+  // split_file: a file of "LABEL SCENE" lines (datasets/splits/preset_tuning.txt); the source
+  // then keeps the scenes labelled `split` (e.g. train), matched by exact name. Relative paths
+  // are taken from the working directory, like `path`.
+  std::string split_file;
 };
 
 struct TrainConfig {
@@ -85,6 +90,7 @@ struct TrainConfig {
   // Loss (models/lac_loss.h).
   std::vector<double> head_weights{0.5, 0.7, 1.0};
   double refined_weight = 1.0, mu = 0.1, laplace_scale = 2.0;
+  double margin = 0.2;         // learned_cost hinge margin on cosine similarities, 0..2
   std::vector<DataSourceConfig> train_data, val_data;
   int val_crop_width = 512, val_crop_height = 256;
   int64_t val_interval = 0, checkpoint_interval = 0, log_interval = 1;

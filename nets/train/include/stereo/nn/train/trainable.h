@@ -48,7 +48,7 @@ using TrainableFactory =
 
 class TrainableRegistry {
  public:
-  static TrainableRegistry& Global();  // holds lac_gwcnet from the start
+  static TrainableRegistry& Global();  // holds lac_gwcnet and learned_cost from the start
   void Register(const std::string& stage, TrainableFactory factory);
   std::vector<std::string> Names() const;
   // Resolves `spec_text` (a preset name or a one-stage text spec), finds its stage's factory and
