@@ -10,7 +10,7 @@
 model: "learned_cost(layers=4,channels=64,dilations=\"1,2\")"
 max_disp: 64
 seed: 1
-iterations: 600
+iterations: 300
 batch_size: 2
 crop: [192, 96]
 augment: {color_jitter: 0.2, asymmetric_gain: 0.1}

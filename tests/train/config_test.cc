@@ -121,6 +121,11 @@ TEST(TrainConfig, MistakesNameFileLineAndColumn) {
   EXPECT_NE(ErrorOf(base + "schedule: {type: multistep, milestones: [5, 3]}\n").find("milestones must increase"),
             std::string::npos);
   EXPECT_NE(ErrorOf(base + "  - scenes: {path: x, split: val}\n").find("split val needs val_every > 0"), std::string::npos);
+  EXPECT_NE(ErrorOf(base + "  - scenes: {path: x, split_file: s.txt}\n").find("split_file needs a split"), std::string::npos);
+  EXPECT_NE(ErrorOf(base + "  - scenes: {path: x, split_file: s.txt, split: train, val_every: 2}\n")
+                .find("split_file and val_every exclude each other"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(base + "loss: {margin: 3}\n").find("margin"), std::string::npos);
   EXPECT_NE(ErrorOf(base, "c.txt").find("must be .yaml, .yml or .json"), std::string::npos);
   EXPECT_NE(ErrorOf("{\"model\": 1,}", "c.json").find("'c.json':1:"), std::string::npos);
 }

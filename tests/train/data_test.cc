@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <set>
 
 #include "stereo/core/error.h"
@@ -147,6 +148,41 @@ TEST(TrainData, SceneFiltersAndSplitsOnSharedData) {
     EXPECT_EQ(train + val, all);
   }
   EXPECT_EQ(val, (all + 1) / 2);
+}
+
+// A split file keeps exactly the scenes of its label (datasets/splits/preset_tuning.txt: the
+// learned_cost training data) and names a missing label.
+TEST(TrainData, SplitFileKeepsTheLabelledScenes) {
+  const std::string root = STEREO_SHARED_DATA_DIR;
+  if (!std::filesystem::exists(root + "/sceneflow")) GTEST_SKIP() << "no " << root;
+  DataSourceConfig s;
+  s.kind = DataSourceConfig::Kind::kScenes;
+  s.path = root;
+  s.split_file = std::string(STEREO_SHARED_DATA_DIR) + "/../../wt_split_test_nonexistent.txt";
+  s.split = "train";
+  EXPECT_THROW(PairSet({s}, 64, 32), IoError);
+  const std::string file = (std::filesystem::temp_directory_path() / "stereo_split_test.txt").string();
+  {
+    std::ofstream out(file);
+    out << "# two scenes\ntrain sceneflow/RGB_cleanpass/A-0032-0006\nheld_out sceneflow/RGB_cleanpass/A-0000-0006\n";
+  }
+  s.split_file = file;
+  PairSet train({s}, 64, 32);
+  ASSERT_EQ(train.size(), 1u);
+  EXPECT_EQ(train.name(0), "sceneflow/RGB_cleanpass/A-0032-0006");
+  s.split = "held_out";
+  PairSet held({s}, 64, 32);
+  ASSERT_EQ(held.size(), 1u);
+  EXPECT_EQ(held.name(0), "sceneflow/RGB_cleanpass/A-0000-0006");
+  s.split = "val";
+  try {
+    PairSet({s}, 64, 32);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("no scene labelled 'val' (labels: held_out, train)"), std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove(file);
 }
 
 }  // namespace
