@@ -3,6 +3,7 @@
 // patch hinge loss against a naive evaluation and its gradient by finite differences, options
 // and weight-loading errors, and the embedded weights in the `hybrid` preset.
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 
 #include "stereo/core/error.h"
 #include "stereo/core/parallel.h"
+#include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
 #include "stereo/nn/autograd.h"
@@ -214,6 +216,40 @@ TEST(LearnedCost, SimilarityWtaPicksTheBestBinInsideTheImage) {
   EXPECT_EQ(disp.Get(1), 1.0);
   EXPECT_EQ(disp.Get(3), 2.0);
   EXPECT_EQ(disp.Get(0), 0.0);
+}
+
+// The weights compiled into the library are the committed file, byte for byte, and the `hybrid`
+// preset runs from them with no weights option.
+TEST(LearnedCost, EmbeddedWeightsAreTheCommittedFileAndDriveTheHybridPreset) {
+  const std::string file = std::string(STEREO_SOURCE_DIR) + "/nets/stages/weights/learned_cost.safetensors";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file;
+  ASSERT_FALSE(EmbeddedLearnedCostWeights().empty());
+  ASSERT_EQ(EmbeddedLearnedCostWeights().size(), std::filesystem::file_size(file));
+  StereoFrame embedded, from_file;
+  for (StereoFrame* f : {&embedded, &from_file}) {
+    f->left = RandomImage(45, 31, 7);
+    f->right = RandomImage(45, 31, 8);
+    f->min_disparity = 0;
+    f->max_disparity = 12;
+  }
+  LearnedCostStage(LearnedCostOptions()).Run(Context{}, &embedded);
+  LearnedCostOptions with_file;
+  with_file.weights = file;
+  LearnedCostStage(with_file).Run(Context{}, &from_file);
+  ASSERT_EQ(embedded.cost.num_elements(), from_file.cost.num_elements());
+  EXPECT_EQ(0, std::memcmp(embedded.cost.data<float>(), from_file.cost.data<float>(),
+                           embedded.cost.num_elements() * sizeof(float)));
+
+  RegisterBuiltinStages();
+  Pipeline hybrid = BuildPipeline(ResolvePipelineSpec("hybrid"), StageRegistry::Global());
+  StereoFrame frame;
+  frame.left = RandomImage(45, 31, 7);
+  frame.right = RandomImage(45, 31, 8);
+  frame.min_disparity = 0;
+  frame.max_disparity = 12;
+  hybrid.Run(Context{}, &frame);
+  EXPECT_EQ(frame.disparity.width(), 45);
+  EXPECT_EQ(frame.disparity.height(), 31);
 }
 
 }  // namespace
