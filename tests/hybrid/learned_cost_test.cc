@@ -38,6 +38,16 @@ Image RandomImage(int w, int h, uint64_t seed) {
   return Image::FromMat(m, "test image");
 }
 
+// A random pair with the disparity range [0, max_disparity).
+StereoFrame RandomFrame(int w, int h, uint64_t seed, int max_disparity) {
+  StereoFrame frame;
+  frame.left = RandomImage(w, h, seed);
+  frame.right = RandomImage(w, h, seed + 1);
+  frame.min_disparity = 0;
+  frame.max_disparity = max_disparity;
+  return frame;
+}
+
 // A small random network (3 layers, 8 channels, LSP at 1 and 3) saved to a file, and the options that load it.
 LearnedCostOptions SmallModel(const std::string& path) {
   LearnedCostOptions o;
@@ -120,11 +130,7 @@ TEST(LearnedCost, StageOutputDoesNotDependOnTheThreadCount) {
   for (int threads : {1, 2, 3}) {
     SetNumThreads(threads);
     LearnedCostStage stage(o);
-    StereoFrame frame;
-    frame.left = RandomImage(41, 27, 5);
-    frame.right = RandomImage(41, 27, 6);
-    frame.min_disparity = 0;
-    frame.max_disparity = 13;
+    StereoFrame frame = RandomFrame(41, 27, 5, 13);
     stage.Run(Context{}, &frame);
     const char* p = static_cast<const char*>(static_cast<const void*>(frame.cost.data<float>()));
     volumes.emplace_back(p, p + frame.cost.num_elements() * sizeof(float));
@@ -225,13 +231,7 @@ TEST(LearnedCost, EmbeddedWeightsAreTheCommittedFileAndDriveTheHybridPreset) {
   if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file;
   ASSERT_FALSE(EmbeddedLearnedCostWeights().empty());
   ASSERT_EQ(EmbeddedLearnedCostWeights().size(), std::filesystem::file_size(file));
-  StereoFrame embedded, from_file;
-  for (StereoFrame* f : {&embedded, &from_file}) {
-    f->left = RandomImage(45, 31, 7);
-    f->right = RandomImage(45, 31, 8);
-    f->min_disparity = 0;
-    f->max_disparity = 12;
-  }
+  StereoFrame embedded = RandomFrame(45, 31, 7, 12), from_file = RandomFrame(45, 31, 7, 12);
   LearnedCostStage(LearnedCostOptions()).Run(Context{}, &embedded);
   LearnedCostOptions with_file;
   with_file.weights = file;
@@ -242,11 +242,7 @@ TEST(LearnedCost, EmbeddedWeightsAreTheCommittedFileAndDriveTheHybridPreset) {
 
   RegisterBuiltinStages();
   Pipeline hybrid = BuildPipeline(ResolvePipelineSpec("hybrid"), StageRegistry::Global());
-  StereoFrame frame;
-  frame.left = RandomImage(45, 31, 7);
-  frame.right = RandomImage(45, 31, 8);
-  frame.min_disparity = 0;
-  frame.max_disparity = 12;
+  StereoFrame frame = RandomFrame(45, 31, 7, 12);
   hybrid.Run(Context{}, &frame);
   EXPECT_EQ(frame.disparity.width(), 45);
   EXPECT_EQ(frame.disparity.height(), 31);

@@ -2,6 +2,8 @@
 // (models/learned_cost_loss.h) on the cosine similarity volume of each training crop.
 #include "learned_cost_trainable.h"
 
+#include "canonical_spec.h"
+
 #include "stereo/core/error.h"
 #include "stereo/core/registry.h"
 #include "stereo/nn/models/learned_cost_loss.h"
@@ -26,18 +28,7 @@ class LearnedCostTrainable : public Trainable {
     } else {
       net_ = LoadLearnedCostNet(options_);  // fine-tuning from a file
     }
-    // Canonical spec without the weights file (a checkpoint carries its own weights).
-    spec_ = "learned_cost(";
-    bool first = true;
-    const auto schema = LearnedCostOptions::Schema();  // entries() refers into it
-    for (const auto& entry : schema.entries()) {
-      if (entry.info.key == "weights") continue;
-      std::string value = entry.get(options_);
-      if (value.find(',') != std::string::npos) value = "\"" + value + "\"";
-      spec_ += (first ? "" : ",") + entry.info.key + "=" + value;
-      first = false;
-    }
-    spec_ += ")";
+    spec_ = CanonicalSpec("learned_cost", options_, {"weights"});
   }
 
   Module& module() override { return *net_; }

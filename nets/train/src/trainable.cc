@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "stereo/core/error.h"
+#include "canonical_spec.h"
 #include "learned_cost_trainable.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_loss.h"
@@ -36,18 +37,7 @@ class LacTrainable : public Trainable {
     net_ = std::make_unique<models::LacGwcNet>(options_.ToModelOptions(), &rng);  // official init
     if (!options_.weights.empty()) LoadLacWeights(options_.weights, net_.get());
     net_->set_keep_volumes(true);
-    // Canonical spec without the weights file (a checkpoint carries its own weights).
-    const auto schema = LacGwcNetStageOptions::Schema();
-    spec_ = "lac_gwcnet(";
-    bool first = true;
-    for (const auto& entry : schema.entries()) {
-      if (entry.info.key == "weights" || entry.info.key == "cost") continue;
-      std::string value = entry.get(options_);
-      if (value.find(',') != std::string::npos) value = "\"" + value + "\"";
-      spec_ += (first ? "" : ",") + entry.info.key + "=" + value;
-      first = false;
-    }
-    spec_ += ")";
+    spec_ = CanonicalSpec("lac_gwcnet", options_, {"weights", "cost"});
   }
 
   Module& module() override { return *net_; }
