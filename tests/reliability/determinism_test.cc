@@ -13,6 +13,7 @@
 #include "stereo/core/spec.h"
 #include "stereo/datasets/synthetic.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
+#include "stereo/nn/stages/learned_cost_stage.h"
 #include "stereo/stages/builtin.h"
 
 namespace stereo {
@@ -59,12 +60,14 @@ void ExpectSame(const StereoFrame& a, const StereoFrame& b, const std::string& w
   EXPECT_TRUE(BitIdentical(a.outliers, b.outliers)) << what << ": outliers";
 }
 
-// A preset with a learned stage gets random weights of its own architecture (none ship), so the
-// network's determinism is checked like every classical stage's. Returns the spec to build.
+// A preset with a learned stage gets random weights of its own architecture where none ship, so
+// the network's determinism is checked like every classical stage's; learned_cost runs on the
+// weights compiled into the library. Returns the spec to build.
 PipelineSpec WithRandomWeights(const Preset& preset) {
   PipelineSpec spec = ParsePipelineSpec(preset.spec);
   if (CountLearnedStages(spec, StageRegistry::Global()) == 0) return spec;
   for (const StageSpec& stage : spec.stages) {
+    if (stage.name == "learned_cost" && !nn::EmbeddedLearnedCostWeights().empty()) return spec;
     if (stage.name != "lac_gwcnet") continue;
     const auto options = StageRegistry::BuildOptions<nn::LacGwcNetStageOptions>(stage.name, stage.options);
     nn::Rng rng(5);
