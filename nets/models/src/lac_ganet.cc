@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::nn::models {

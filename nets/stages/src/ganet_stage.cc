@@ -1,6 +1,6 @@
 #include "stereo/nn/stages/ganet_stage.h"
 
-#include "stereo/core/error.h"
+#include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 #include "stereo/nn/safetensors.h"
@@ -72,17 +72,7 @@ bool GanetStageOptions::IsValid(std::string* error) const {
 std::string CanonicalGanetSpec(const std::string& stage_name, const GanetStageOptions& options) {
   auto render = [&](auto typed) {
     static_cast<GanetStageOptions&>(typed) = options;
-    std::string spec = stage_name + "(";
-    bool first = true;
-    const auto schema = decltype(typed)::Schema();  // outlives the loop over its entries
-    for (const auto& entry : schema.entries()) {
-      if (entry.info.key == "weights" || entry.info.key == "cost") continue;
-      std::string value = entry.get(typed);
-      if (value.find(',') != std::string::npos) value = "\"" + value + "\"";
-      spec += (first ? "" : ",") + entry.info.key + "=" + value;
-      first = false;
-    }
-    return spec + ")";
+    return CanonicalSpec(stage_name, typed, {"weights", "cost"});
   };
   return stage_name == "lac_ganet" ? render(LacGanetStageOptions()) : render(GanetDeepStageOptions());
 }

@@ -2,6 +2,7 @@
 
 #include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
+#include "stereo/nn/stages/learned_cost_stage.h"
 
 namespace stereo::nn {
 
@@ -13,6 +14,9 @@ void RegisterLearnedStages(StageRegistry* registry) {
       "ganet_deep", StageKind::kCost, "GA-Net-deep (CVPR 2019, official module names); needs weights=FILE");
   registry->Register<GanetStage, LacGanetStageOptions>(
       "lac_ganet", StageKind::kCost, "LaC + GA-Net-deep (LSP in the cost volume, CSR instead of LGA); needs weights=FILE");
+  registry->Register<LearnedCostStage, LearnedCostOptions>(
+      "learned_cost", StageKind::kCost,
+      "learned descriptor cost (MC-CNN idea: 4 conv layers + LSP, 1 - cosine); embedded weights or weights=FILE");
 }
 
 }  // namespace stereo::nn

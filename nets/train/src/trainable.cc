@@ -4,6 +4,7 @@
 #include <tuple>
 
 #include "stereo/base/error.h"
+#include "learned_cost_trainable.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_loss.h"
 #include "stereo/nn/stages/ganet_stage.h"
@@ -38,18 +39,7 @@ class LacTrainable : public Trainable {
     if (!options_.weights.empty()) LoadLacWeights(options_.weights, net_.get());
     net_->set_keep_volumes(false);  // the loss reads probabilities, not logits
     net_->set_recompute(config.recompute);
-    // Canonical spec without the weights file (a checkpoint carries its own weights).
-    const auto schema = LacGwcNetStageOptions::Schema();
-    spec_ = "lac_gwcnet(";
-    bool first = true;
-    for (const auto& entry : schema.entries()) {
-      if (entry.info.key == "weights" || entry.info.key == "cost") continue;
-      std::string value = entry.get(options_);
-      if (value.find(',') != std::string::npos) value = "\"" + value + "\"";
-      spec_ += (first ? "" : ",") + entry.info.key + "=" + value;
-      first = false;
-    }
-    spec_ += ")";
+    spec_ = CanonicalSpec("lac_gwcnet", options_, {"weights", "cost"});
   }
 
   Module& module() override { return *net_; }
@@ -155,6 +145,7 @@ TrainableRegistry& TrainableRegistry::Global() {
     });
     RegisterGanet<GanetDeepStageOptions>(r);
     RegisterGanet<LacGanetStageOptions>(r);
+    r->Register("learned_cost", MakeLearnedCostTrainable);
     return r;
   }();
   return *registry;

@@ -24,6 +24,7 @@
 #include <cassert>
 #include <functional>
 #include <optional>
+#include <set>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -206,6 +207,24 @@ template <typename Options>
 void ThrowIfInvalid(const Options& options, std::string_view what) {
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument(std::string(what) + ": " + error);
+}
+
+// The canonical text spec of a stage's options, "stage(key=value,...)": every schema option in
+// schema order except `skipped` ones, values with commas quoted. What a trainable logs and
+// stores in its checkpoints (without the weights file: a checkpoint carries its own weights).
+template <typename Options>
+std::string CanonicalSpec(const std::string& stage, const Options& options, const std::set<std::string>& skipped) {
+  const auto schema = Options::Schema();  // entries() refers into it
+  std::string spec = stage + "(";
+  bool first = true;
+  for (const auto& entry : schema.entries()) {
+    if (skipped.count(entry.info.key)) continue;
+    std::string value = entry.get(options);
+    if (value.find(',') != std::string::npos) value = "\"" + value + "\"";
+    spec += (first ? "" : ",") + entry.info.key + "=" + value;
+    first = false;
+  }
+  return spec + ")";
 }
 
 }  // namespace stereo
