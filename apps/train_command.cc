@@ -1,9 +1,11 @@
 // stereo train --config CFG.yaml [--resume CKPT] [--out DIR], and stereo export CKPT -o W.safetensors.
 #include <atomic>
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <string>
 
+#include <time.h>
 #include <unistd.h>
 
 #include "cli_util.h"
@@ -18,16 +20,29 @@
 namespace stereo::cli {
 namespace {
 std::atomic<bool> g_interrupted{false};
-static_assert(std::atomic<bool>::is_always_lock_free, "the SIGINT handler needs a lock-free flag");
+std::atomic<int64_t> g_first_interrupt_ns{0};
+static_assert(std::atomic<bool>::is_always_lock_free && std::atomic<int64_t>::is_always_lock_free,
+              "the SIGINT handler needs lock-free atomics");
+
+int64_t MonotonicNs() {  // clock_gettime is async-signal-safe
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<int64_t>(t.tv_sec) * 1000000000 + t.tv_nsec;
+}
 
 // First Ctrl-C (or SIGTERM, as a batch scheduler sends before killing a job): finish the current
-// iteration, write a checkpoint, exit 130. A second one ends the process at once.
+// iteration, write a checkpoint, exit 130. Another one at least a second later ends the process at
+// once; copies within that second are the same request arriving twice (a terminal signals the
+// whole process group, and launchers such as mpirun or timeout forward it to their children too).
 extern "C" void OnInterrupt(int signal_number) {
+  const int64_t now = MonotonicNs();
   if (g_interrupted.exchange(true)) {
+    if (now - g_first_interrupt_ns.load() < 1000000000) return;
     std::signal(signal_number, SIG_DFL);
     std::raise(signal_number);
     return;
   }
+  g_first_interrupt_ns.store(now);
   const char message[] = "\ninterrupted: finishing this iteration and writing a checkpoint (again to abort)\n";
   ssize_t ignored = write(2, message, sizeof(message) - 1);
   (void)ignored;
@@ -39,7 +54,9 @@ class InterruptScope {
   InterruptScope() {
     struct sigaction action {};
     action.sa_handler = OnInterrupt;
-    sigemptyset(&action.sa_mask);
+    sigemptyset(&action.sa_mask);  // the handlers never nest: each blocks both signals
+    sigaddset(&action.sa_mask, SIGINT);
+    sigaddset(&action.sa_mask, SIGTERM);
     sigaction(SIGINT, &action, &previous_int_);
     sigaction(SIGTERM, &action, &previous_term_);
   }

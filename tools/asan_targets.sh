@@ -13,7 +13,7 @@ candidates=(core_types_test core_volume_buffer_cache_test core_json_test io_test
   aggregation_cross_support_test costs_pixel_costs_test census_census_costs_test refine_test
   nn_tensor_test nn_grad_check_test nn_ops_grad_test nn_ops_forward_test nn_ops_fast_test nn_ops_fast_elementwise_test
   nn_buffer_pool_test nn_safetensors_test nn_module_test nn_optim_test nn_golden_test nn_ops_guided_test
-  nn_op_table_test lac_ops_test
+  nn_op_table_test nn_tape_memory_test lac_ops_test
   nn_kernels_conv_test nn_kernels_gemm_test nn_kernels_workspace_test
   fuzz_replay_json fuzz_replay_pfm fuzz_replay_png16 fuzz_replay_calib fuzz_replay_safetensors
   fuzz_replay_dataset_tree)

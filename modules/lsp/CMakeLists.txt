@@ -1,7 +1,7 @@
 # stereo::lsp -- Local Similarity Patterns (LaC Eq. 1): the network's LSP block on stereo::nn.
 stereo_add_library(NAME stereo_lsp ALIAS lsp
   SOURCES src/lsp_block.cc
-  DEPS stereo::nn)
+  DEPS stereo::core stereo::nn)  # core: the options schema
 
 # stereo::lsp_cost -- the classical LSP matching cost (lsp, lsp_ad, lsp_census stages) computed
 # directly on image features; no CNN engine. -O3 vectorises the per-disparity loops;

@@ -96,14 +96,6 @@ IntegralRowFn PickIntegralRow(int channels, int words) {
 }  // namespace
 
 bool AdCensusOptions::IsValid(std::string* error) const {
-  if (!(lambda_ad > 0.0f) || !std::isfinite(lambda_ad)) {
-    *error = "lambda_ad must be a finite value > 0, got " + std::to_string(lambda_ad);
-    return false;
-  }
-  if (!(lambda_census > 0.0f) || !std::isfinite(lambda_census)) {
-    *error = "lambda_census must be a finite value > 0, got " + std::to_string(lambda_census);
-    return false;
-  }
   return Schema().Check(*this, error) && census::WindowIsNotSinglePixel(window_w, window_h, error);
 }
 

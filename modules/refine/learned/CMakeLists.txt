@@ -3,4 +3,4 @@
 # never link the CNN engine.
 stereo_add_library(NAME stereo_refine_learned ALIAS refine_learned
   SOURCES src/unet.cc src/self_reassembly.cc src/convnet_refine.cc
-  DEPS stereo::nn)
+  DEPS stereo::core stereo::nn)  # core: the options schema
