@@ -68,10 +68,10 @@ int RunMatch(int argc, char** argv) {
   Pipeline pipeline = BuildPipeline(spec, StageRegistry::Global());
   StereoFrame frame;
   // Without a bound from the flags or the spec, it comes from the image width (step 3); until
-  // then a placeholder just above the minimum keeps the range checks meaningful.
+  // then a provisional bound 16 above the minimum keeps the range checks meaningful.
   const bool derive_max = !max_disp && !spec.max_disparity;
-  const std::optional<int> placeholder_max = min_disp.value_or(spec.min_disparity.value_or(0)) + 16;
-  ResolveRange(spec, min_disp, derive_max ? placeholder_max : max_disp, &frame.min_disparity, &frame.max_disparity);
+  const std::optional<int> provisional_max = min_disp.value_or(spec.min_disparity.value_or(0)) + 16;
+  ResolveRange(spec, min_disp, derive_max ? provisional_max : max_disp, &frame.min_disparity, &frame.max_disparity);
 
   // 2. Output paths.
   // Checked again once a default bound comes from the image width.
