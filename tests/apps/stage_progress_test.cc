@@ -79,7 +79,10 @@ TEST_P(StageProgress, ReportsMonotoneFromTheCallerInsideItsShareAndChangesNoOutp
     const double lo = static_cast<double>(c.step) / c.num_steps, hi = static_cast<double>(c.step + 1) / c.num_steps;
     const auto inside = std::count_if(run.seen.begin(), run.seen.end(),
                                       [&](double f) { return f > lo + 1e-9 && f < hi - 1e-9; });
-    EXPECT_GE(inside, c.min_inside);
+    // One thread: every chunk ends on the caller, so the count is fixed. With more, only the
+    // caller reports and how many chunks it takes depends on scheduling (under load a worker may
+    // take nearly all), so only the ordering and the caller-only rule above hold.
+    if (threads == 1) EXPECT_GE(inside, c.min_inside);
   }
 }
 
