@@ -23,6 +23,7 @@
 #include "stereo/nn/stages/frame_bridge.h"
 #include "stereo/nn/stages/learned_cost_stage.h"
 #include "stereo/stages/builtin.h"
+#include "../lac/random_rgb_image.h"
 
 namespace stereo::nn {
 namespace {
@@ -31,18 +32,13 @@ std::string TempPath(const std::string& name) {
   return (std::filesystem::temp_directory_path() / ("stereo_learned_cost_" + name)).string();
 }
 
-Image RandomImage(int w, int h, uint64_t seed) {
-  cv::Mat m(h, w, CV_8UC3);
-  cv::RNG rng(seed);
-  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
-  return Image::FromMat(m, "test image");
-}
+using testing::RandomRgbImage;
 
 // A random pair with the disparity range [0, max_disparity).
 StereoFrame RandomFrame(int w, int h, uint64_t seed, int max_disparity) {
   StereoFrame frame;
-  frame.left = RandomImage(w, h, seed);
-  frame.right = RandomImage(w, h, seed + 1);
+  frame.left = RandomRgbImage(w, h, seed);
+  frame.right = RandomRgbImage(w, h, seed + 1);
   frame.min_disparity = 0;
   frame.max_disparity = max_disparity;
   return frame;
@@ -64,7 +60,7 @@ LearnedCostOptions SmallModel(const std::string& path) {
 TEST(LearnedCost, VolumeMatchesNaiveCosineDistanceOnOddSizes) {
   const LearnedCostOptions o = SmallModel(TempPath("naive.safetensors"));
   auto net = LoadLearnedCostNet(o);
-  const Image left = RandomImage(37, 23, 1), right = RandomImage(37, 23, 2);
+  const Image left = RandomRgbImage(37, 23, 1), right = RandomRgbImage(37, 23, 2);
   CostVolume cost;
   LearnedCostVolume(Context{}, ComputeLearnedDescriptors(*net, left), ComputeLearnedDescriptors(*net, right), -3, 11,
                     &cost);
@@ -108,7 +104,7 @@ TEST(LearnedCost, VolumeMatchesNaiveCosineDistanceOnOddSizes) {
 TEST(LearnedCost, TrainingVolumeIsOneMinusTheStageVolume) {
   const LearnedCostOptions o = SmallModel(TempPath("train_volume.safetensors"));
   auto net = LoadLearnedCostNet(o);
-  const Image left = RandomImage(29, 17, 3), right = RandomImage(29, 17, 4);
+  const Image left = RandomRgbImage(29, 17, 3), right = RandomRgbImage(29, 17, 4);
   CostVolume cost;
   LearnedCostVolume(Context{}, ComputeLearnedDescriptors(*net, left), ComputeLearnedDescriptors(*net, right), 0, 9,
                     &cost);

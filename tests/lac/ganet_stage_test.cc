@@ -16,6 +16,7 @@
 #include "stereo/nn/stages/frame_bridge.h"
 #include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/stages/builtin.h"
+#include "random_rgb_image.h"
 
 namespace stereo::nn {
 namespace {
@@ -24,12 +25,7 @@ std::string TempPath(const std::string& name) {
   return (std::filesystem::temp_directory_path() / ("stereo_ganet_stage_" + name)).string();
 }
 
-Image RandomImage(int w, int h, uint64_t seed) {
-  cv::Mat m(h, w, CV_8UC3);
-  cv::RNG rng(seed);
-  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
-  return Image::FromMat(m, "test image");
-}
+using testing::RandomRgbImage;
 
 // Saves a small random model of `options` (maxdisp 12) and points the options at it.
 template <typename O>
@@ -47,8 +43,8 @@ void ExpectStageIsTheModel(O options, const std::string& name) {
   GanetStage stage(options);
   EXPECT_EQ(stage.name(), name);
   StereoFrame frame;
-  frame.left = RandomImage(37, 21, 1);
-  frame.right = RandomImage(37, 21, 2);
+  frame.left = RandomRgbImage(37, 21, 1);
+  frame.right = RandomRgbImage(37, 21, 2);
   stage.Run(Context{}, &frame);
   ASSERT_EQ(frame.disparity.width(), 37);
   ASSERT_EQ(frame.disparity.height(), 21);
@@ -92,8 +88,8 @@ TEST(GanetStage, CostOptionWritesTheCsrDistribution) {
   o.cost = true;
   GanetStage stage(o);
   StereoFrame frame;
-  frame.left = RandomImage(40, 20, 3);
-  frame.right = RandomImage(40, 20, 4);
+  frame.left = RandomRgbImage(40, 20, 3);
+  frame.right = RandomRgbImage(40, 20, 4);
   stage.Run(Context{}, &frame);
   ASSERT_EQ(frame.cost.num_disparities(), 13);
   double sum = 0;
@@ -105,8 +101,8 @@ TEST(GanetStage, CostOptionWritesTheCsrDistribution) {
 TEST(GanetStage, MissingAndMismatchingWeightsAreNamed) {
   GanetStage unloaded{LacGanetStageOptions{}};
   StereoFrame frame;
-  frame.left = RandomImage(32, 16, 5);
-  frame.right = RandomImage(32, 16, 6);
+  frame.left = RandomRgbImage(32, 16, 5);
+  frame.right = RandomRgbImage(32, 16, 6);
   try {
     unloaded.Run(Context{}, &frame);
     FAIL() << "expected an error";
@@ -154,8 +150,8 @@ TEST(GanetStage, OutputsAreBitIdenticalForOneAndTwoThreads) {
     else stage = std::make_unique<GanetStage>(SmallModel(GanetDeepStageOptions{}, path));
     StereoFrame frames[2];
     for (int t = 0; t < 2; ++t) {
-      frames[t].left = RandomImage(50, 30, 11);
-      frames[t].right = RandomImage(50, 30, 12);
+      frames[t].left = RandomRgbImage(50, 30, 11);
+      frames[t].right = RandomRgbImage(50, 30, 12);
       SetNumThreads(t + 1);  // what Pipeline::Run does with Context::num_threads
       stage->Run(Context{}, &frames[t]);
     }

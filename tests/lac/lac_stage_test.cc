@@ -16,6 +16,7 @@
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
 #include "stereo/nn/stages/register.h"
 #include "stereo/stages/builtin.h"
+#include "random_rgb_image.h"
 
 namespace stereo::nn {
 namespace {
@@ -36,20 +37,15 @@ LacGwcNetStageOptions SmallModel(models::RefineMode refine, const std::string& p
   return o;
 }
 
-Image RandomImage(int w, int h, uint64_t seed) {
-  cv::Mat m(h, w, CV_8UC3);
-  cv::RNG rng(seed);
-  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
-  return Image::FromMat(m, "test image");
-}
+using testing::RandomRgbImage;
 
 TEST(LacGwcNetStage, WritesTheModelsDisparityOnAnOddSizedPair) {
   const std::string path = TempPath("csr.safetensors");
   LacGwcNetStageOptions o = SmallModel(models::RefineMode::kCsr, path);
   LacGwcNetStage stage(o);
   StereoFrame frame;
-  frame.left = RandomImage(37, 21, 1);
-  frame.right = RandomImage(37, 21, 2);
+  frame.left = RandomRgbImage(37, 21, 1);
+  frame.right = RandomRgbImage(37, 21, 2);
   stage.Run(Context{}, &frame);
   ASSERT_EQ(frame.disparity.width(), 37);
   ASSERT_EQ(frame.disparity.height(), 21);
@@ -80,8 +76,8 @@ TEST(LacGwcNetStage, CostOptionWritesTheFinalDistribution) {
   o.cost = true;
   LacGwcNetStage stage(o);
   StereoFrame frame;
-  frame.left = RandomImage(32, 16, 3);
-  frame.right = RandomImage(32, 16, 4);
+  frame.left = RandomRgbImage(32, 16, 3);
+  frame.right = RandomRgbImage(32, 16, 4);
   stage.Run(Context{}, &frame);
   ASSERT_EQ(frame.cost.num_disparities(), 16);
   ASSERT_EQ(frame.cost.polarity(), Polarity::kSimilarity);
@@ -95,8 +91,8 @@ TEST(LacGwcNetStage, ConstructionIsCheapAndMissingWeightsFailOnRun) {
   LacGwcNetStageOptions o;  // the full 9.4M-parameter model, never built here
   LacGwcNetStage stage(o);
   StereoFrame frame;
-  frame.left = RandomImage(32, 16, 5);
-  frame.right = RandomImage(32, 16, 6);
+  frame.left = RandomRgbImage(32, 16, 5);
+  frame.right = RandomRgbImage(32, 16, 6);
   try {
     stage.Run(Context{}, &frame);
     FAIL() << "expected an error";
@@ -112,8 +108,8 @@ TEST(LacGwcNetStage, MismatchingWeightsNameTheFileAndTheKeys) {
   o.lsp = models::LspMode::kNone;  // the file has LSP weights and a 368-channel lastconv
   LacGwcNetStage stage(o);
   StereoFrame frame;
-  frame.left = RandomImage(32, 16, 7);
-  frame.right = RandomImage(32, 16, 8);
+  frame.left = RandomRgbImage(32, 16, 7);
+  frame.right = RandomRgbImage(32, 16, 8);
   try {
     stage.Run(Context{}, &frame);
     FAIL() << "expected an error";
@@ -130,8 +126,8 @@ TEST(LacGwcNetStage, MemoryBudgetIsCheckedBeforeAnythingIsBuilt) {
   o.weights = "/nonexistent.safetensors";
   LacGwcNetStage stage(o);
   StereoFrame frame;
-  frame.left = RandomImage(64, 32, 9);
-  frame.right = RandomImage(64, 32, 10);
+  frame.left = RandomRgbImage(64, 32, 9);
+  frame.right = RandomRgbImage(64, 32, 10);
   Context context;
   context.max_memory_bytes = 1 << 20;
   EXPECT_THROW(stage.Run(context, &frame), ResourceError);
@@ -144,8 +140,8 @@ TEST(LacGwcNetStage, ActivationsRunInsideTheContextsMemoryBudget) {
   const std::string path = TempPath("budget.safetensors");
   LacGwcNetStage stage(SmallModel(models::RefineMode::kCsr, path));
   StereoFrame frame;
-  frame.left = RandomImage(37, 21, 1);
-  frame.right = RandomImage(37, 21, 2);
+  frame.left = RandomRgbImage(37, 21, 1);
+  frame.right = RandomRgbImage(37, 21, 2);
   stage.Run(Context{}, &frame);  // builds the network: its weights are not activations
   ResetBufferPeaks();
   const int64_t live_before = GetBufferUsage().live_bytes;
