@@ -61,7 +61,7 @@ int RunBenchModel(int argc, char** argv) {
   std::string model = "lac_gwcnet", size = "512x256";
   int runs = 3, threads = 2;
   bool json = false, train = false;
-  FlagParser flags("bench-nn", "stereo bench-nn --model SPEC [--size WxH] [--train] [--runs N] [--json]",
+  FlagParser flags("bench-nn", "--model SPEC [--size WxH] [--train] [--runs N] [--json]",
                    "Times one network on random inputs: the median of --runs inference passes (eval mode,\n"
                    "no autograd) or, with --train, of training iterations (forward, the official loss\n"
                    "against a random ground truth, backward, Adam step), and the process's peak RSS.\n"

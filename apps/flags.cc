@@ -132,6 +132,12 @@ bool FlagParser::Parse(int argc, char** argv) {
       if (i + 1 >= argc) {
         throw UsageError("stereo " + command_ + ": " + arg + " needs a value (" + flag->metavar + ")");
       }
+      // `stereo bench-nn --model --help`: a help request is never taken as a flag's value.
+      const std::string next = argv[i + 1];
+      if (next == "--help" || next == "-h") {
+        std::cout << Help();
+        return false;
+      }
       value = argv[++i];
     }
     // A repeated flag would silently keep only its last value: refuse it (lists are one value).

@@ -159,6 +159,10 @@ TEST(CliFixes, HelpAndDocsMatchBehaviour) {
   EXPECT_TRUE(Has(r.out, "SceneFlow sceneflow/<scene>.pfm")) << r.out;
   r = RunStereo("bench --help", dir.path());
   EXPECT_EQ(r.out.rfind("usage: stereo bench LEFT RIGHT [-p SPEC] [flags]", 0), 0u) << r.out;
+  // The top-level help points at `bench-nn --model --help`: a help request is never a flag's value.
+  r = RunStereo("bench-nn --model --help", dir.path());
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.out.rfind("usage: stereo bench-nn --model SPEC", 0), 0u) << r.out;
   r = RunStereo("match left.png right.png --max-disp 16 --tile-overlap 4", dir.path());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_TRUE(Has(r.err, "--tile-overlap applies only with --tile")) << r.err;
