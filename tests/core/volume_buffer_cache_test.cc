@@ -33,14 +33,31 @@ TEST_F(VolumeCacheTest, FreedBigBuffersAreReusedBestFit) {
     big_buffer = big.raw();
   }
   EXPECT_EQ(CachedVolumeBytes(), 3u << 20);
-  // A 1.5 MiB volume fits only the big buffer; then a 1 MiB one gets the small buffer.
-  CostVolume a(256, 96, 0, 64, CostType::kU8, Polarity::kCost);
+  // A 1.75 MiB volume fits only the big buffer (0.25 MiB to spare: under a quarter of the
+  // request); then a 1 MiB one gets the small buffer.
+  CostVolume a(256, 112, 0, 64, CostType::kU8, Polarity::kCost);
   EXPECT_EQ(a.raw(), big_buffer);
   EXPECT_EQ(CachedVolumeBytes(), 1u << 20);
   CostVolume b(256, 64, 0, 16, CostType::kF32, Polarity::kCost);
   EXPECT_EQ(b.raw(), small_buffer);
   EXPECT_EQ(CachedVolumeBytes(), 0u);
   EXPECT_EQ(reinterpret_cast<uintptr_t>(b.raw()) % 64, 0u);
+}
+
+TEST_F(VolumeCacheTest, AMuchSmallerRequestDoesNotPinABigCachedBuffer) {
+  const void* big_buffer;
+  {
+    CostVolume big(1024, 1024, 0, 4, CostType::kU8, Polarity::kCost);  // 4 MiB
+    big_buffer = big.raw();
+  }
+  ASSERT_EQ(CachedVolumeBytes(), 4u << 20);
+  // 1.5 MiB would leave 2.5 MiB of the cached buffer unused (and counted live): a new buffer.
+  CostVolume small(1024, 1024, 0, 3, CostType::kU8, Polarity::kCost);
+  small.Reset(1024, 512, 0, 3, CostType::kU8, Polarity::kCost);  // 1.5 MiB
+  EXPECT_NE(small.raw(), big_buffer);
+  // 3.5 MiB leaves 0.5 MiB (under a quarter): the cached buffer is reused.
+  CostVolume large(1024, 512, 0, 7, CostType::kU8, Polarity::kCost);
+  EXPECT_EQ(large.raw(), big_buffer);
 }
 
 TEST_F(VolumeCacheTest, LimitEvictsOldestAndZeroDisablesReuse) {

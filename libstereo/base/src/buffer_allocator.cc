@@ -59,12 +59,42 @@ void NoteLive(Allocator& a, int64_t delta) {
   a.live_high_water = std::max(a.live_high_water, u.live_bytes);
 }
 
+// Buffers of at least kBestFitBytes come straight from mmap and go back with munmap. Through
+// malloc they would raise glibc's dynamic mmap threshold (to the largest block freed, up to
+// 32 MiB), after which blocks below it come from the heap, whose freed pages stay resident: a
+// LaC-GwcNet inference at 480x272 peaked at 553 MiB RSS that way against 343 MiB with mmap.
+struct SystemBuffer {
+  void* data;
+  size_t capacity;
+};
+
+void* SystemAllocate(size_t size) {
+#if defined(__linux__)
+  if (size >= kBestFitBytes) {
+    void* data = mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    return data == MAP_FAILED ? nullptr : data;
+  }
+#endif
+  return std::aligned_alloc(kAlignment, size);
+}
+
+void SystemFree(void* data, size_t capacity) {
+  if (data == nullptr) return;
+#if defined(__linux__)
+  if (capacity >= kBestFitBytes) {
+    munmap(data, capacity);
+    return;
+  }
+#endif
+  std::free(data);
+}
+
 // Moves cached buffers, largest first, to *to_free until the cached bytes are at most `keep`.
-void TrimCacheLocked(Allocator& a, int64_t keep, std::vector<void*>* to_free) {
+void TrimCacheLocked(Allocator& a, int64_t keep, std::vector<SystemBuffer>* to_free) {
   while (a.usage.cached_bytes > keep && !a.cached.empty()) {
     auto last = std::prev(a.cached.end());
     a.usage.cached_bytes -= static_cast<int64_t>(last->first);
-    to_free->push_back(last->second);
+    to_free->push_back({last->second, last->first});
     a.cached.erase(last);
   }
 }
@@ -98,8 +128,8 @@ void AdviseHugePages(void* data, size_t bytes) {
 #endif
 }
 
-void FreeAll(const std::vector<void*>& buffers) {
-  for (void* p : buffers) std::free(p);
+void FreeAll(const std::vector<SystemBuffer>& buffers) {
+  for (const SystemBuffer& b : buffers) SystemFree(b.data, b.capacity);
 }
 
 }  // namespace
@@ -107,12 +137,15 @@ void FreeAll(const std::vector<void*>& buffers) {
 void* AcquireBuffer(size_t bytes, size_t* capacity, bool may_trim_cache) {
   const size_t size = Capacity(bytes);
   Allocator& a = TheAllocator();
-  std::vector<void*> to_free;
+  std::vector<SystemBuffer> to_free;
   {
     std::lock_guard<std::mutex> lock(a.mutex);
     CheckBudgetsLocked(a, size);
     auto it = a.cached.lower_bound(size);
-    if (it != a.cached.end() && (it->first == size || size >= kBestFitBytes)) {
+    // A large request takes the smallest cached buffer that fits, if it wastes under a quarter of
+    // the request (as the size classes below 1 MiB): a 12 MiB activation must not pin a cached
+    // 48 MiB volume, which would count (and stay resident) as 48 MiB until it is released.
+    if (it != a.cached.end() && (it->first == size || (size >= kBestFitBytes && it->first - size <= size / 4))) {
       void* data = it->second;
       *capacity = it->first;
       a.usage.cached_bytes -= static_cast<int64_t>(it->first);
@@ -132,10 +165,10 @@ void* AcquireBuffer(size_t bytes, size_t* capacity, bool may_trim_cache) {
     NoteLive(a, static_cast<int64_t>(size));
   }
   FreeAll(to_free);
-  void* data = std::aligned_alloc(kAlignment, size);
+  void* data = SystemAllocate(size);
   if (data == nullptr) {
     ReleaseCachedBuffers();  // cached buffers may be what is missing
-    data = std::aligned_alloc(kAlignment, size);
+    data = SystemAllocate(size);
   }
   if (data == nullptr) {
     std::lock_guard<std::mutex> lock(a.mutex);
@@ -150,7 +183,7 @@ void* AcquireBuffer(size_t bytes, size_t* capacity, bool may_trim_cache) {
 void ReleaseBuffer(void* data, size_t capacity) {
   if (data == nullptr) return;
   Allocator& a = TheAllocator();
-  std::vector<void*> to_free;
+  std::vector<SystemBuffer> to_free;
   {
     std::lock_guard<std::mutex> lock(a.mutex);
     a.usage.live_bytes -= static_cast<int64_t>(capacity);
@@ -162,7 +195,7 @@ void ReleaseBuffer(void* data, size_t capacity) {
     }
   }
   FreeAll(to_free);
-  std::free(data);
+  SystemFree(data, capacity);
 }
 
 BufferUsage GetBufferUsage() {
@@ -181,7 +214,7 @@ void ResetBufferPeaks() {
 
 void ReleaseCachedBuffers() {
   Allocator& a = TheAllocator();
-  std::vector<void*> to_free;
+  std::vector<SystemBuffer> to_free;
   {
     std::lock_guard<std::mutex> lock(a.mutex);
     TrimCacheLocked(a, 0, &to_free);
@@ -191,7 +224,7 @@ void ReleaseCachedBuffers() {
 
 void SetBufferCacheLimit(size_t bytes) {
   Allocator& a = TheAllocator();
-  std::vector<void*> to_free;
+  std::vector<SystemBuffer> to_free;
   {
     std::lock_guard<std::mutex> lock(a.mutex);
     a.cache_limit = bytes;

@@ -10,7 +10,8 @@
 //  - Buffers are 64-byte aligned. Below 1 MiB requests are rounded to a size class (multiples of
 //    64 bytes up to 4 KiB, then powers of two split into quarters: < 25 % waste) and reuse only
 //    their own class; from 1 MiB they are rounded to 64 bytes and take the smallest cached buffer
-//    that fits (best fit), so a volume of a similar size reuses the pages of the last one.
+//    that fits with less than a quarter of the request to spare (best fit), so a volume of a
+//    similar size reuses the pages of the last one but a small activation never pins a big one.
 //  - Cache limit: released buffers are kept while the cached bytes stay within the limit
 //    (default kDefaultBufferCacheLimit); the largest cached ones are freed to make room, and a
 //    buffer larger than the limit is freed at once.
