@@ -142,7 +142,9 @@ BatchNorm::BatchNorm(const BatchNormOptions& o, int input_dims) : options_(o), i
   }
 }
 
-Tensor BatchNorm::Forward(const Tensor& x) {
+Tensor BatchNorm::Forward(const Tensor& x) { return ForwardConsuming(x); }
+
+Tensor BatchNorm::ForwardConsuming(Tensor x) {
   const char* name = input_dims_ == 4 ? "BatchNorm2d" : "BatchNorm3d";
   if (!x.defined() || x.dim() != input_dims_) {
     throw InvalidArgument(std::string(name) + ": expected a " + std::to_string(input_dims_) + "-D input, got " +
@@ -152,7 +154,7 @@ Tensor BatchNorm::Forward(const Tensor& x) {
   // A Recompute replay runs this forward a second time for the same batch: count it once.
   if (training() && options_.track_running_stats && !InRecompute()) num_batches_tracked_.data<int64_t>()[0] += 1;
   // Eval without tracked statistics normalises with the batch statistics, as PyTorch does.
-  return nn::BatchNorm(x, weight_, bias_, running_mean_, running_var_, use_batch_stats, options_.momentum,
+  return nn::BatchNorm(std::move(x), weight_, bias_, running_mean_, running_var_, use_batch_stats, options_.momentum,
                        options_.eps);
 }
 

@@ -160,10 +160,11 @@ LoadStateDictReport Module::LoadSafetensors(const std::string& path, const LoadS
   return LoadStateDict(ReadSafetensors(path).tensors, options);
 }
 
-Tensor Sequential::Forward(const Tensor& x) {
-  Tensor y = x;
-  for (const auto& [name, child] : children()) y = child->Forward(y);
-  return y;
+Tensor Sequential::Forward(const Tensor& x) { return ForwardConsuming(x); }
+
+Tensor Sequential::ForwardConsuming(Tensor x) {
+  for (const auto& [name, child] : children()) x = child->ForwardConsuming(std::move(x));
+  return x;
 }
 
 }  // namespace stereo::nn

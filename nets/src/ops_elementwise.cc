@@ -130,11 +130,17 @@ void BinaryKernel(const Tensor& a_operand, const Tensor& b_operand, Tensor* out,
 
 enum class BinaryOp { kAdd, kSub, kMul, kDiv };
 
-Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name) {
+// reuse_a: the caller handed `a` over; its buffer becomes the output when nothing else can see it
+// (see Relu(Tensor&&)). The kernels read each element before they write it, so aliasing is safe.
+Tensor Binary(const Tensor& a, const Tensor& b, BinaryOp op, const char* name, bool reuse_a = false) {
   detail::CheckFloatTensor(a, name, "first operand");
   detail::CheckFloatTensor(b, name, "second operand");
   detail::CheckSameDType(a, b, name);
-  Tensor out = Tensor::Empty(BroadcastShape(a, b, name), a.dtype());
+  const Shape out_shape = BroadcastShape(a, b, name);
+  // (AnyRequiresGrad's argument list copies the handles: it must be gone before IsSoleOwner.)
+  const bool records = AnyRequiresGrad({a, b});
+  const bool in_place = reuse_a && !records && a.shape() == out_shape && a.IsSoleOwner();
+  Tensor out = in_place ? a : Tensor::Empty(out_shape, a.dtype());
   DispatchFloat(a.dtype(), name, [&](auto zero) {
     using T = decltype(zero);
     switch (op) {
@@ -185,12 +191,16 @@ enum class Saves { kNothing, kInput, kOutput };
 // backward); float32 then always runs it, and large outputs are written with streaming stores.
 // df must read only what `saves` names: the argument it does not save is another tensor of the
 // same size (so every load stays in bounds), not x or y.
+// reuse_a: the caller handed `a` over (see Relu(Tensor&&)); only the float32 vector path writes
+// over its input (the scalar loops are written with __restrict).
 template <typename F, typename DF, typename V = NoVector>
-Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, V vec = {}) {
+Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, V vec = {}, bool reuse_a = false) {
   detail::CheckFloatTensor(a, name, "input");
-  Tensor out = Tensor::Empty(a.shape(), a.dtype());
-  const int n = detail::ToInt(a.numel(), name);
   constexpr bool kVector = !std::is_same_v<V, NoVector> && detail::kHaveStreamingStores;
+  const bool records = AnyRequiresGrad({a});  // its argument list must be gone before IsSoleOwner
+  const bool in_place = kVector && reuse_a && !records && a.dtype() == DType::kF32 && a.IsSoleOwner();
+  Tensor out = in_place ? a : Tensor::Empty(a.shape(), a.dtype());
+  const int n = detail::ToInt(a.numel(), name);
   const bool stream = kVector && static_cast<int64_t>(out.nbytes()) >= detail::kStreamMinBytes;
   DispatchFloat(a.dtype(), name, [&](auto zero) {
     using T = decltype(zero);
@@ -251,6 +261,10 @@ Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, V vec =
 }  // namespace
 
 Tensor Add(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kAdd, "Add"); }
+Tensor Add(Tensor&& a, const Tensor& b) {
+  const Tensor owned = std::move(a);  // the caller's handle lets go, so the result can be the only one
+  return Binary(owned, b, BinaryOp::kAdd, "Add", true);
+}
 Tensor Sub(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kSub, "Sub"); }
 Tensor Mul(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kMul, "Mul"); }
 Tensor Div(const Tensor& a, const Tensor& b) { return Binary(a, b, BinaryOp::kDiv, "Div"); }
@@ -268,9 +282,17 @@ Tensor MulScalar(const Tensor& a, double s) {
 Tensor Neg(const Tensor& a) {
   return Unary(a, "Neg", Saves::kNothing, [](auto x) { return -x; }, [](auto g, auto, auto) { return -g; });
 }
-Tensor Relu(const Tensor& a) {
+namespace {
+Tensor ReluImpl(const Tensor& a, bool reuse_a) {
   return Unary(a, "Relu", Saves::kOutput, [](auto x) { using T = decltype(x); return x > T(0) ? x : T(0); },
-               [](auto g, auto, auto y) { using T = decltype(y); return y > T(0) ? g : T(0); }, detail::ReluVector{});
+               [](auto g, auto, auto y) { using T = decltype(y); return y > T(0) ? g : T(0); }, detail::ReluVector{},
+               reuse_a);
+}
+}  // namespace
+Tensor Relu(const Tensor& a) { return ReluImpl(a, false); }
+Tensor Relu(Tensor&& a) {
+  const Tensor owned = std::move(a);
+  return ReluImpl(owned, true);
 }
 Tensor LeakyRelu(const Tensor& a, double slope) {
   return Unary(a, "LeakyRelu", Saves::kInput, [slope](auto x) { using T = decltype(x); return x > T(0) ? x : static_cast<T>(slope) * x; },

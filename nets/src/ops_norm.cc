@@ -23,8 +23,30 @@ void CheckChannelVector(const char* op, const char* what, const Tensor& t, int64
 }
 }  // namespace
 
+namespace {
+Tensor BatchNormImpl(const Tensor& x, const Tensor& weight, const Tensor& bias, Tensor running_mean,
+                     Tensor running_var, bool training, double momentum, double eps, bool reuse_x);
+}  // namespace
+
 Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tensor running_mean,
                  Tensor running_var, bool training, double momentum, double eps) {
+  return BatchNormImpl(x, weight, bias, std::move(running_mean), std::move(running_var), training, momentum, eps,
+                       false);
+}
+
+Tensor BatchNorm(Tensor&& x, const Tensor& weight, const Tensor& bias, Tensor running_mean, Tensor running_var,
+                 bool training, double momentum, double eps) {
+  const Tensor owned = std::move(x);  // the caller's handle lets go, so the result can be the only one
+  return BatchNormImpl(owned, weight, bias, std::move(running_mean), std::move(running_var), training, momentum, eps,
+                       true);
+}
+
+namespace {
+// reuse_x: x was handed over; in eval mode (training needs x for the moments, then writes y) its
+// buffer becomes the output when nothing else can see it. ChannelAffine reads each element
+// before it writes it.
+Tensor BatchNormImpl(const Tensor& x, const Tensor& weight, const Tensor& bias, Tensor running_mean,
+                     Tensor running_var, bool training, double momentum, double eps, bool reuse_x) {
   const char* op = "BatchNorm";
   detail::CheckFloatTensor(x, op, "input");
   if (x.dim() != 4 && x.dim() != 5) {
@@ -48,7 +70,9 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
   }
   // y = (x - mean) * (invstd * w) + b per channel; xhat = (x - mean) * invstd.
   std::vector<double> mean(channels), invstd(channels);
-  Tensor y = Tensor::Empty(x.shape(), x.dtype());
+  const bool records = AnyRequiresGrad({x, weight, bias});  // its argument list must be gone before IsSoleOwner
+  const bool in_place = reuse_x && !training && !records && x.IsSoleOwner();
+  Tensor y = in_place ? x : Tensor::Empty(x.shape(), x.dtype());
   detail::ChannelLayout layout;
   layout.outer = s.outer;
   layout.inner = s.inner;
@@ -133,6 +157,7 @@ Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tens
   });
   return y;
 }
+}  // namespace
 
 // Pixels are processed in blocks of kPixelBlock along the contiguous inner dims, channel loop
 // outside, so every inner loop runs over contiguous pixels and vectorises; each pixel's sums still

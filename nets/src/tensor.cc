@@ -214,6 +214,13 @@ std::vector<double> Tensor::ToDoubleVector() const {
   return v;
 }
 
+bool Tensor::IsSoleOwner() const {
+  return impl_ != nullptr && impl_.use_count() == 1 && !impl_->expanded.load() && impl_->storage != nullptr &&
+         impl_->storage.use_count() == 1 && impl_->offset == 0 && impl_->grad_fn == nullptr && !impl_->requires_grad &&
+         impl_->grad == nullptr &&
+         impl_->storage->bytes == static_cast<size_t>(numel()) * DTypeSize(impl_->dtype);
+}
+
 const void* Tensor::storage_id() const {
   Checked(impl_);
   MaterializeExpanded(impl_.get());

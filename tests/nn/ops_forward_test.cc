@@ -1,6 +1,7 @@
 // Forward passes against naive references on odd sizes, float32 vs float64 agreement,
 // thread-count independence and bad-input errors.
 #include <cmath>
+#include <cstring>
 #include <functional>
 
 #include <gtest/gtest.h>
@@ -200,10 +201,50 @@ TEST(OpsForward, NoGradInferenceKeepsNoHistory) {
     Tensor y = Relu(Conv2d(Relu(Conv2d(x, w, Tensor(), {})), Tensor::Randn({2, 4, 3, 3}, &rng), Tensor(), {}));
     EXPECT_FALSE(y.requires_grad());
   }
-  // After the first pass every intermediate buffer comes from the pool: at most the first
-  // iteration's buffers were new.
-  EXPECT_LE(GetBufferUsage().allocations - before.allocations, 6);
-  EXPECT_GE(GetBufferUsage().reuses - before.reuses, 16);
+  // After the first pass every intermediate buffer comes from the pool: only the first
+  // iteration's three buffers (two conv outputs and the random weights) were new; each ReLU writes
+  // over the conv output it was handed.
+  EXPECT_LE(GetBufferUsage().allocations - before.allocations, 3);
+  EXPECT_GE(GetBufferUsage().reuses - before.reuses, 12);
+}
+
+TEST(OpsForward, HandedOverActivationsAreOverwrittenOnlyWhenNothingElseSeesThem) {
+  Rng rng(13);
+  NoGradGuard guard;
+  const Tensor x = Tensor::Randn({2, 3, 5, 7}, &rng), b = Tensor::Randn({2, 3, 5, 7}, &rng);
+  const Tensor relu = Relu(x), sum = Add(x, b);
+  Tensor t = x.Clone();
+  const void* buffer = t.raw();
+  Tensor r = Relu(std::move(t));  // the only handle: written in place
+  EXPECT_EQ(r.raw(), buffer);
+  EXPECT_EQ(std::memcmp(r.raw(), relu.raw(), r.nbytes()), 0);
+  Tensor s = Add(std::move(r), b);
+  EXPECT_EQ(s.raw(), buffer);
+  Tensor expected_sum = Add(relu, b);
+  EXPECT_EQ(std::memcmp(s.raw(), expected_sum.raw(), s.nbytes()), 0);
+  // A second handle (or a view) keeps its values: a new buffer.
+  Tensor u = x.Clone();
+  const Tensor other = u;
+  const Tensor v = Relu(std::move(u));
+  EXPECT_NE(v.raw(), other.raw());
+  EXPECT_EQ(std::memcmp(other.raw(), x.raw(), x.nbytes()), 0);
+  Tensor w = x.Clone();
+  const Tensor view = w.Reshape({6, 35});
+  EXPECT_NE(Add(std::move(w), b).raw(), view.raw());
+  EXPECT_EQ(std::memcmp(view.raw(), x.raw(), x.nbytes()), 0);
+  EXPECT_EQ(std::memcmp(sum.raw(), Add(x, b).raw(), sum.nbytes()), 0);
+}
+
+TEST(OpsForward, HandedOverInputsAreNotOverwrittenWhileAutogradRecords) {
+  Rng rng(14);
+  Tensor x = Tensor::Randn({1, 4, 3, 3}, &rng).set_requires_grad(true);
+  Tensor y = MulScalar(x, 2.0);  // recorded: has history, so never overwritten
+  const void* buffer = y.raw();
+  const Tensor saved = y;
+  Tensor r = Relu(std::move(y));
+  EXPECT_NE(r.raw(), buffer);
+  Sum(r).Backward();
+  for (int64_t i = 0; i < x.numel(); ++i) EXPECT_EQ(x.grad().Get(i), x.Get(i) > 0 ? 2.0 : 0.0);
 }
 
 }  // namespace

@@ -96,6 +96,7 @@ class BatchNorm : public Module {
  public:
   BatchNorm(const BatchNormOptions& options, int input_dims);
   Tensor Forward(const Tensor& x) override;
+  Tensor ForwardConsuming(Tensor x) override;  // in place in NoGrad eval (nn::BatchNorm(Tensor&&))
 
  private:
   BatchNormOptions options_;
@@ -116,6 +117,7 @@ class BatchNorm3d : public BatchNorm {
 class ReLU : public Module {
  public:
   Tensor Forward(const Tensor& x) override { return Relu(x); }
+  Tensor ForwardConsuming(Tensor x) override { return Relu(std::move(x)); }
 };
 
 class LeakyReLU : public Module {

@@ -48,6 +48,10 @@ class Module {
   // Single-input forward; modules with other signatures add their own methods and keep this
   // default, which throws InvalidArgument.
   virtual Tensor Forward(const Tensor& x);
+  // Forward on an input the caller gives up: elementwise layers (BatchNorm in eval mode, ReLU)
+  // may then write over it in NoGrad inference (see Relu(Tensor&&)), and the input is released
+  // as soon as this returns. Same values as Forward. Default: Forward(x).
+  virtual Tensor ForwardConsuming(Tensor x) { return Forward(x); }
 
   void Train(bool training = true);  // recursive
   void Eval() { Train(false); }
@@ -104,6 +108,8 @@ class Sequential : public Module {
     return RegisterModule(std::to_string(children().size()), std::move(module));
   }
   Tensor Forward(const Tensor& x) override;
+  // Hands each child's output over to the next child.
+  Tensor ForwardConsuming(Tensor x) override;
   size_t size() const { return children().size(); }
 };
 

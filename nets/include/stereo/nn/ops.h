@@ -32,6 +32,12 @@ Tensor AddScalar(const Tensor& a, double s);
 Tensor MulScalar(const Tensor& a, double s);
 Tensor Neg(const Tensor& a);
 Tensor Relu(const Tensor& a);
+// In-place forms for inference: the first operand is handed over (an rvalue, e.g. another op's
+// result; the argument is left empty); when no gradient is recorded and it IsSoleOwner(), the
+// result is written over its buffer. The values are those of the const& form, bit for bit.
+// One activation less at a time in `Relu(Add(conv(x), skip))` and conv > BN > ReLU chains.
+Tensor Relu(Tensor&& a);
+Tensor Add(Tensor&& a, const Tensor& b);
 Tensor LeakyRelu(const Tensor& a, double negative_slope = 0.01);
 Tensor Sigmoid(const Tensor& a);
 Tensor Exp(const Tensor& a);
@@ -132,6 +138,9 @@ class MacCounter {
 // Running statistics are F32 or match x's dtype; they are never differentiated.
 Tensor BatchNorm(const Tensor& x, const Tensor& weight, const Tensor& bias, Tensor running_mean,
                  Tensor running_var, bool training, double momentum = 0.1, double eps = 1e-5);
+// The same, in place when x is handed over under the rule of Relu(Tensor&&).
+Tensor BatchNorm(Tensor&& x, const Tensor& weight, const Tensor& bias, Tensor running_mean, Tensor running_var,
+                 bool training, double momentum = 0.1, double eps = 1e-5);
 // x / max(||x||_2 over dim 1, eps), as torch.nn.functional.normalize(x, dim=1).
 Tensor L2NormalizeChannels(const Tensor& x, double eps = 1e-12);
 
@@ -145,6 +154,11 @@ Tensor InterpolateBilinear(const Tensor& x, int64_t out_h, int64_t out_w, bool a
 // Trilinear resize of N x C x D x H x W (mode='trilinear').
 Tensor InterpolateTrilinear(const Tensor& x, int64_t out_d, int64_t out_h, int64_t out_w,
                             bool align_corners);
+// Rows [row_begin, row_end) of InterpolateTrilinear's output (N x C x D x rows x W), bit for bit
+// the same values as those rows of the whole output: inference computes a full-resolution volume
+// a slab at a time. No backward: refuses an input that requires a gradient while autograd records.
+Tensor InterpolateTrilinearRows(const Tensor& x, int64_t out_d, int64_t out_h, int64_t out_w, bool align_corners,
+                                int64_t row_begin, int64_t row_end);
 // F.grid_sample(x, grid, mode='bilinear', padding_mode='zeros'): x N x C x H x W, grid
 // N x Ho x Wo x 2 holding (x, y) in [-1, 1]; output N x C x Ho x Wo. Differentiable in both.
 Tensor GridSample(const Tensor& x, const Tensor& grid, bool align_corners);
@@ -191,6 +205,15 @@ Tensor DisparityRegression(const Tensor& prob, int window);
 // a size of 1 samples its one pixel). out[c] = sum_k m_k v_k[c] / (sum_k m_k + 1e-8).
 // K >= 1. Differentiable in all three inputs (clamp passes the gradient on [0, size - 1]).
 Tensor CostReassemble(const Tensor& value, const Tensor& offset, const Tensor& modulation);
+// Rows [row_begin, row_end) of CostReassemble's output (N x C x rows x W), bit for bit those rows
+// of the whole output (the offsets and modulations are the whole maps; samples may come from any
+// row of value). Inference only: refuses inputs that require a gradient while autograd records.
+Tensor CostReassembleRows(const Tensor& value, const Tensor& offset, const Tensor& modulation, int64_t row_begin,
+                          int64_t row_end);
+// The mass of a distribution prob (N x D x H x W) around its first maximum: sum of prob[k] for k
+// in [arg - reach, arg + reach] clipped to [0, D - 1] (reach = window, or D for window = 0: the
+// whole mass), summed in increasing k, clamped to [0, 1]. N x H x W; no backward (a confidence).
+Tensor WindowMass(const Tensor& prob, int window);
 
 // Identity in the forward pass; the backward pass multiplies the gradient by `scale`. Used for
 // the official LaC offset convolutions, whose backward hooks scale their input / weight / bias

@@ -92,6 +92,10 @@ class Tensor {
   std::vector<double> ToDoubleVector() const;
   // Identity of the underlying buffer: equal for views of the same storage.
   const void* storage_id() const;
+  // True when this handle is the only one on its tensor and buffer (no copy of the handle, no
+  // view, no broadcast source, no autograd history or grad): an op that was handed the tensor as
+  // an rvalue may then write its output over it (NoGrad inference, see Relu(Tensor&&)).
+  bool IsSoleOwner() const;
 
   // --- Autograd -----------------------------------------------------------------------------
   bool requires_grad() const;
