@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "op_util.h"
+#include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::nn {
@@ -236,13 +237,46 @@ Tensor DisparityRegression(const Tensor& prob, int window) {
   return out;
 }
 
-Tensor CostReassemble(const Tensor& value, const Tensor& offset, const Tensor& modulation) {
-  const char* op = "CostReassemble";
-  CheckReassembleInputs(value, offset, modulation);
+Tensor WindowMass(const Tensor& prob, int window) {
+  const char* op = "WindowMass";
+  detail::CheckFloatTensor(prob, op, "prob");
+  detail::CheckDim(prob, 4, op, "prob");
+  if (window < 0) throw InvalidArgument(std::string(op) + ": window = " + std::to_string(window) + ", expected >= 0");
+  const int64_t n = prob.shape()[0], depth = prob.shape()[1], h = prob.shape()[2], w = prob.shape()[3];
+  const int64_t plane = h * w, reach = window > 0 ? window : depth;
+  Tensor out = Tensor::Empty({n, h, w}, prob.dtype());
+  DispatchFloat(prob.dtype(), op, [&](auto zero) {
+    using T = decltype(zero);
+    const T* pp = prob.data<T>();
+    T* po = out.data<T>();
+    ParallelFor(0, detail::ToInt(n * h, op), detail::kRowGrain, [&](int b, int e) {
+      std::vector<int32_t> arg(static_cast<size_t>(w));
+      for (int row = b; row < e; ++row) {
+        const int64_t bn = row / h, y = row % h;
+        const T* base = pp + bn * depth * plane + y * w;
+        ArgmaxRow(base, depth, plane, w, arg.data());
+        for (int64_t x = 0; x < w; ++x) {
+          T mass = 0;
+          const int64_t lo = std::max<int64_t>(0, arg[x] - reach), hi = std::min<int64_t>(depth - 1, arg[x] + reach);
+          for (int64_t k = lo; k <= hi; ++k) mass += base[k * plane + x];
+          po[bn * plane + y * w + x] = std::clamp(mass, T(0), T(1));
+        }
+      }
+    });
+  });
+  return out;
+}
+
+namespace {
+
+// Output rows [y0, y1) of CostReassemble (N x C x (y1 - y0) x W); every row's values do not
+// depend on which other rows are computed.
+Tensor ReassembleRows(const char* op, const Tensor& value, const Tensor& offset, const Tensor& modulation, int64_t y0,
+                      int64_t y1) {
   const int64_t n = value.shape()[0], c = value.shape()[1], h = value.shape()[2], w = value.shape()[3];
-  const int64_t k_nodes = modulation.shape()[1], plane = h * w;
-  Tensor out = Tensor::Empty(value.shape(), value.dtype());
-  const int rows = detail::ToInt(n * h, op);
+  const int64_t k_nodes = modulation.shape()[1], plane = h * w, out_h = y1 - y0, out_plane = out_h * w;
+  Tensor out = Tensor::Empty({n, c, out_h, w}, value.dtype());
+  const int rows = detail::ToInt(n * out_h, op);
   DispatchFloat(value.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     const T* pv = value.data<T>();
@@ -252,11 +286,11 @@ Tensor CostReassemble(const Tensor& value, const Tensor& offset, const Tensor& m
     ParallelFor(0, rows, detail::kRowGrain, [&](int b, int e) {
       RowTaps<T> row_taps;
       for (int row = b; row < e; ++row) {
-        const int64_t bn = row / h, y = row % h;
+        const int64_t bn = row / out_h, y = y0 + row % out_h;
         row_taps.Build(po + bn * 2 * k_nodes * plane, pm + bn * k_nodes * plane, k_nodes, y, h, w);
         for (int64_t ch = 0; ch < c; ++ch) {
           const T* src = pv + (bn * c + ch) * plane;
-          T* dst = pout + (bn * c + ch) * plane + y * w;
+          T* dst = pout + (bn * c + ch) * out_plane + (y - y0) * w;
           for (int64_t x = 0; x < w; ++x) {
             T acc = 0;
             for (int64_t k = 0; k < k_nodes; ++k) {
@@ -268,6 +302,33 @@ Tensor CostReassemble(const Tensor& value, const Tensor& offset, const Tensor& m
       }
     });
   });
+  return out;
+}
+
+}  // namespace
+
+Tensor CostReassembleRows(const Tensor& value, const Tensor& offset, const Tensor& modulation, int64_t row_begin,
+                          int64_t row_end) {
+  const char* op = "CostReassembleRows";
+  CheckReassembleInputs(value, offset, modulation);
+  const int64_t h = value.shape()[2];
+  if (row_begin < 0 || row_end > h || row_begin >= row_end) {
+    throw InvalidArgument(std::string(op) + ": rows [" + std::to_string(row_begin) + ", " + std::to_string(row_end) +
+                          ") are not a non-empty part of 0.." + std::to_string(h));
+  }
+  if (GradEnabled() && (value.requires_grad() || offset.requires_grad() || modulation.requires_grad())) {
+    throw InvalidArgument(std::string(op) + ": inference only (no backward); an input requires a gradient");
+  }
+  return ReassembleRows(op, value, offset, modulation, row_begin, row_end);
+}
+
+Tensor CostReassemble(const Tensor& value, const Tensor& offset, const Tensor& modulation) {
+  const char* op = "CostReassemble";
+  CheckReassembleInputs(value, offset, modulation);
+  const int64_t n = value.shape()[0], c = value.shape()[1], h = value.shape()[2], w = value.shape()[3];
+  const int64_t k_nodes = modulation.shape()[1], plane = h * w;
+  const int rows = detail::ToInt(n * h, op);
+  Tensor out = ReassembleRows(op, value, offset, modulation, 0, h);
   const Tensor vs = value.Detach(), os = offset.Detach(), ms = modulation.Detach();
   const bool need_v = value.requires_grad(), need_o = offset.requires_grad(), need_m = modulation.requires_grad();
   RecordOp(op, {value, offset, modulation}, &out, [=](const Tensor& g) {

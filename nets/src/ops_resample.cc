@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "op_util.h"
+#include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::nn {
@@ -64,16 +65,21 @@ constexpr int64_t kRowsPerChunk = 32;
 // lerps (H, then D). Backward is the transpose: a chunk per (plane, input depth) gathers the
 // output-gradient rows whose depth taps hit it, scatters them along H into W-sized rows, then
 // along W into its input slice, so every input-gradient element has one writer.
+// row_range = [row_begin, row_end) of the output's H axis (the whole axis: {0, out[1]}); a part
+// computes exactly the values of those rows of the whole output, and records no backward.
 Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, const int64_t* in, const int64_t* out,
-                   bool align_corners) {
+                   bool align_corners, std::pair<int64_t, int64_t> row_range) {
   const AxisWeights ad = LinearAxis(in[0], out[0], align_corners);
   const AxisWeights ah = LinearAxis(in[1], out[1], align_corners);
   const AxisWeights aw = LinearAxis(in[2], out[2], align_corners);
   const int64_t planes = x.shape()[0] * x.shape()[1];
   const std::array<int64_t, 3> ins{in[0], in[1], in[2]}, outs{out[0], out[1], out[2]};
-  const int64_t in_plane = ins[0] * ins[1] * ins[2], out_plane = outs[0] * outs[1] * outs[2];
-  const int64_t blocks = (outs[1] + kRowsPerChunk - 1) / kRowsPerChunk;
-  Tensor y = Tensor::Empty(out_shape, x.dtype());
+  const int64_t in_plane = ins[0] * ins[1] * ins[2];
+  const int64_t out_rows = row_range.second - row_range.first, out_plane = outs[0] * out_rows * outs[2];
+  const int64_t blocks = (out_rows + kRowsPerChunk - 1) / kRowsPerChunk;
+  Shape y_shape = out_shape;
+  y_shape[y_shape.size() - 2] = out_rows;
+  Tensor y = Tensor::Empty(y_shape, x.dtype());
   DispatchFloat(x.dtype(), op, [&](auto zero) {
     using T = decltype(zero);
     const AxisTaps<T> td(ad), th(ah), tw(aw);
@@ -84,7 +90,8 @@ Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, cons
       std::vector<T> rows;
       for (int job = b; job < e; ++job) {
         const int64_t blk = job % blocks, od = (job / blocks) % outs[0], p = job / (blocks * outs[0]);
-        const int64_t oh_lo = blk * kRowsPerChunk, oh_hi = std::min(outs[1], oh_lo + kRowsPerChunk);
+        const int64_t oh_lo = row_range.first + blk * kRowsPerChunk;
+        const int64_t oh_hi = std::min(row_range.second, oh_lo + kRowsPerChunk);
         const int64_t h_lo = th.i0[oh_lo], h_hi = th.i1[oh_hi - 1];
         const int64_t nh = h_hi - h_lo + 1, ow_n = outs[2];
         rows.resize(static_cast<size_t>(2 * nh * ow_n));
@@ -103,7 +110,7 @@ Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, cons
           const T* b0 = a0 + nh * ow_n;
           const T* b1 = a1 + nh * ow_n;
           const T wh0 = th.w0[oh], wh1 = th.w1[oh];
-          T* dst = py + p * out_plane + (od * outs[1] + oh) * ow_n;
+          T* dst = py + p * out_plane + (od * out_rows + oh - row_range.first) * ow_n;
           for (int64_t ow = 0; ow < ow_n; ++ow) {
             dst[ow] = wd0 * (wh0 * a0[ow] + wh1 * a1[ow]) + wd1 * (wh0 * b0[ow] + wh1 * b1[ow]);
           }
@@ -111,6 +118,7 @@ Tensor Interpolate(const char* op, const Tensor& x, const Shape& out_shape, cons
       }
     });
   });
+  if (out_rows != outs[1]) return y;  // a part of the rows: inference only (checked by the caller)
   const Shape x_shape = x.shape();
   RecordOp(op, {x}, &y, [=](const Tensor& g) {
     Tensor gx = Tensor::Empty(x_shape, g.dtype());
@@ -172,7 +180,8 @@ Tensor InterpolateBilinear(const Tensor& x, int64_t out_h, int64_t out_w, bool a
                           " must be positive");
   }
   const int64_t in[3] = {1, x.shape()[2], x.shape()[3]}, out[3] = {1, out_h, out_w};
-  return Interpolate("InterpolateBilinear", x, {x.shape()[0], x.shape()[1], out_h, out_w}, in, out, align_corners);
+  return Interpolate("InterpolateBilinear", x, {x.shape()[0], x.shape()[1], out_h, out_w}, in, out, align_corners,
+                     {0, out_h});
 }
 
 Tensor InterpolateTrilinear(const Tensor& x, int64_t out_d, int64_t out_h, int64_t out_w, bool align_corners) {
@@ -183,7 +192,25 @@ Tensor InterpolateTrilinear(const Tensor& x, int64_t out_d, int64_t out_h, int64
   }
   const int64_t in[3] = {x.shape()[2], x.shape()[3], x.shape()[4]}, out[3] = {out_d, out_h, out_w};
   return Interpolate("InterpolateTrilinear", x, {x.shape()[0], x.shape()[1], out_d, out_h, out_w}, in, out,
-                     align_corners);
+                     align_corners, {0, out_h});
+}
+
+Tensor InterpolateTrilinearRows(const Tensor& x, int64_t out_d, int64_t out_h, int64_t out_w, bool align_corners,
+                                int64_t row_begin, int64_t row_end) {
+  const char* op = "InterpolateTrilinearRows";
+  detail::CheckFloatTensor(x, op, "input");
+  detail::CheckDim(x, 5, op, "input");
+  if (out_d < 1 || out_h < 1 || out_w < 1) throw InvalidArgument("InterpolateTrilinearRows: output size must be positive");
+  if (row_begin < 0 || row_end > out_h || row_begin >= row_end) {
+    throw InvalidArgument("InterpolateTrilinearRows: rows [" + std::to_string(row_begin) + ", " +
+                          std::to_string(row_end) + ") are not a non-empty part of 0.." + std::to_string(out_h));
+  }
+  if (GradEnabled() && x.requires_grad()) {
+    throw InvalidArgument("InterpolateTrilinearRows: inference only (no backward); the input requires a gradient");
+  }
+  const int64_t in[3] = {x.shape()[2], x.shape()[3], x.shape()[4]}, out[3] = {out_d, out_h, out_w};
+  return Interpolate(op, x, {x.shape()[0], x.shape()[1], out_d, out_h, out_w}, in, out, align_corners,
+                     {row_begin, row_end});
 }
 
 Tensor MaxPool2d(const Tensor& x, int kernel, int stride, int padding) {

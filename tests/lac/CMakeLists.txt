@@ -6,6 +6,7 @@ stereo_add_test(lac_model_test SOURCES lac_model_test.cc LIBS stereo::nn_models)
 target_compile_definitions(lac_model_test PRIVATE
   STEREO_LAC_REFERENCE_DIR="${PROJECT_SOURCE_DIR}/../shared/lac_reference")
 stereo_add_test(lac_recompute_test SOURCES lac_recompute_test.cc LIBS stereo::nn_models)
+stereo_add_test(lac_slab_inference_test SOURCES lac_slab_inference_test.cc LIBS stereo::nn_models)
 # The stage, the preset and the bridge stages need the built-in registration (apps/).
 if(TARGET stereo::stages)
   stereo_add_test(lac_stage_test SOURCES lac_stage_test.cc LIBS stereo::nn_stages stereo::stages)

@@ -1,5 +1,7 @@
 #include "stereo/nn/models/lac_gwcnet.h"
 
+#include <algorithm>
+
 #include "stereo/base/error.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/ops.h"
@@ -131,12 +133,59 @@ Tensor LacGwcNet::Segment(const char* name, const Tensor& input, const std::func
   return Recompute(name, [f](const std::vector<Tensor>& v) { return f(v[0]); }, {input});
 }
 
+bool LacGwcNet::LeanInference() const {
+  return !training() && !keep_volumes_ && !keep_intermediates_ && !GradEnabled();
+}
+
+void LacGwcNet::RegressInSlabs(int64_t n, int64_t h, int64_t w,
+                               const std::function<Tensor(int64_t, int64_t)>& logits_rows, Tensor* out_disparity,
+                               Tensor* out_confidence) const {
+  const int64_t d = options_.max_disparity;
+  const int64_t auto_rows = std::max<int64_t>(1, (int64_t{32} << 20) / (n * d * w * int64_t{sizeof(float)}));
+  const int64_t rows = slab_rows_ > 0 ? slab_rows_ : auto_rows;
+  *out_disparity = Tensor::Empty({n, h, w});
+  *out_confidence = Tensor::Empty({n, h, w});
+  float* disparity = out_disparity->data<float>();
+  float* confidence = out_confidence->data<float>();
+  for (int64_t y0 = 0; y0 < h; y0 += rows) {
+    const int64_t y1 = std::min(h, y0 + rows);
+    // Softmax, regression and the window mass act per pixel: a slab's values are those rows of
+    // the whole-volume path, bit for bit.
+    Tensor prob = Softmax(logits_rows(y0, y1), 1);
+    const Tensor slab_disparity = DisparityRegression(prob, options_.window());
+    const Tensor slab_confidence = WindowMass(prob, options_.window());
+    prob = Tensor();
+    const int64_t slab = (y1 - y0) * w;
+    for (int64_t b = 0; b < n; ++b) {
+      std::copy_n(slab_disparity.data<float>() + b * slab, slab, disparity + b * h * w + y0 * w);
+      std::copy_n(slab_confidence.data<float>() + b * slab, slab, confidence + b * h * w + y0 * w);
+    }
+  }
+}
+
 Tensor LacGwcNet::Head(int k, const Tensor& aggregated, int64_t h, int64_t w, LacGwcNetOutput* out) {
   Module* classif = classif_[k].get();
   Tensor low = Segment("classif", aggregated, [classif](const Tensor& x) { return classif->Forward(x); });
   // low: N x 1 x D/4 x H/4 x W/4
   const int64_t n = low.size(0), d = options_.max_disparity;
   if (k == 2 && keep_intermediates_) out->head3_low = low.Reshape({n, low.size(2), low.size(3), low.size(4)});
+  if (LeanInference()) {
+    out->probabilities.push_back(Tensor());
+    if (options_.refine == RefineMode::kCsr) {
+      // CSR samples the logits anywhere in the image: they are kept whole; the head's own
+      // distribution is not needed (the refined one replaces it).
+      out->logits.push_back(InterpolateTrilinear(low, d, h, w, true).Reshape({n, d, h, w}));
+      out->disparities.push_back(Tensor());
+      return Tensor();
+    }
+    out->logits.push_back(Tensor());
+    Tensor disparity;
+    RegressInSlabs(n, h, w, [&](int64_t y0, int64_t y1) {
+      return InterpolateTrilinearRows(low, d, h, w, true, y0, y1).Reshape({n, d, y1 - y0, w});
+    }, &disparity, &out->confidence);
+    out->disparities.push_back(disparity);
+    return disparity;
+  }
   Tensor logits = InterpolateTrilinear(low, d, h, w, true).Reshape({n, d, h, w});
   low = Tensor();
   Tensor prob = Softmax(logits, 1);
@@ -192,8 +241,12 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     fr = FeatureOutput();
     Module* dres0 = dres0_.get();
     Module* dres1 = dres1_.get();
-    cost0 = Segment("dres0", volume, [dres0](const Tensor& x) { return dres0->Forward(x); });
-    volume = Tensor();
+    if (LeanInference()) {
+      cost0 = dres0->ForwardConsuming(std::move(volume));  // the volume goes after dres0's first conv
+    } else {
+      cost0 = Segment("dres0", volume, [dres0](const Tensor& x) { return dres0->Forward(x); });
+      volume = Tensor();
+    }
     cost0 = Segment("dres1", cost0, [dres1](const Tensor& x) { return Add(dres1->Forward(x), x); });
     out.macs.emplace_back("cost volume, dres0 + dres1", aggregation.macs());
   }
@@ -231,6 +284,15 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     case RefineMode::kCsr: {
       // Inference keeps at most two full-resolution volumes alive: the logits and the
       // re-assembled logits, then the re-assembled logits and their softmax.
+      if (LeanInference()) {
+        RegressInSlabs(left.size(0), h, w, [&](int64_t y0, int64_t y1) {
+          return CostReassembleRows(out.logits.back(), sampling.offset, sampling.modulation, y0, y1);
+        }, &out.refined, &out.confidence);
+        out.logits.back() = Tensor();
+        out.offset = sampling.offset;
+        out.modulation = sampling.modulation;
+        break;
+      }
       if (!keep_volumes_ && !training()) out.probabilities.back() = Tensor();  // the loss reads it
       Tensor reassembled = CostReassemble(out.logits.back(), sampling.offset, sampling.modulation);
       if (!keep_volumes_) out.logits.back() = Tensor();

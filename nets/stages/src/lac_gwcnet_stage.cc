@@ -105,9 +105,11 @@ models::LacGwcNet& LacGwcNetStage::Network() const {
 size_t LacGwcNetStage::EstimatePeakBytes(int width, int height) const {
   const size_t h = static_cast<size_t>((height + 15) / 16 * 16), w = static_cast<size_t>((width + 15) / 16 * 16);
   const size_t d = static_cast<size_t>(options_.max_disparity);
-  // Two full-resolution D x H x W float volumes (logits and their softmax, or the CSR output)
-  // plus the 3-D stack at 1/4: the 64-channel volume and a few 32-channel activations.
-  const size_t full = 2 * d * h * w * sizeof(float);
+  // Full-resolution D x H x W float volumes: two when they are kept (cost=true: logits and their
+  // softmax, or the CSR output), else CSR's logits (the rest runs in slabs); plus the 3-D stack at
+  // 1/4: the 64-channel volume and a few 32-channel activations.
+  const size_t full_volumes = options_.cost ? 2 : (options_.refine == models::RefineMode::kCsr ? 1 : 0);
+  const size_t full = full_volumes * d * h * w * sizeof(float);
   const size_t quarter = (64 + 3 * 32) * (d / 4) * (h / 4) * (w / 4) * sizeof(float);
   return full + quarter;
 }
@@ -135,8 +137,13 @@ void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
   frame->disparity.values = TensorToMat(padded.Crop(out.disparity));
   // Confidence: the probability mass of the +-5 window around the final distribution's peak
   // (the whole mass, 1, without the unimodal constraint), from the last distribution computed.
+  // Without cost=true the network computed that mass a slab at a time (LacGwcNetOutput::confidence).
   const Tensor& prob = out.refined_probability.defined() ? out.refined_probability : out.probabilities.back();
-  if (prob.defined()) WriteDistribution(prob, 0, 0, options_.unimodal ? 5 : 0, options_.cost, frame);
+  if (out.confidence.defined()) {
+    frame->disparity.confidence = TensorToMat(padded.Crop(out.confidence));
+  } else if (prob.defined()) {
+    WriteDistribution(prob, 0, 0, options_.unimodal ? 5 : 0, options_.cost, frame);
+  }
   if (context.progress) context.progress(1.0);
 }
 

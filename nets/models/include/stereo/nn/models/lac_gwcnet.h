@@ -49,6 +49,10 @@ struct LacGwcNetOutput {
   Tensor refined;                     // refined disparity (CSR / DSR / ConvNet), N x H x W
   Tensor offset, modulation;          // CSR / DSR sampling positions and weights
   Tensor disparity;                   // the final prediction: refined if any, else head 3
+  // Inference without kept volumes (no logits or probabilities are returned then): the mass of
+  // the last distribution's +-window around its peak (WindowMass): CSR's re-assembled one, else
+  // head 3's (the one DSR / ConvNet refine).
+  Tensor confidence;
   // Probed intermediates (filled when LacGwcNet::set_keep_intermediates(true)).
   Tensor left_feature, right_feature;  // N x 32 x H/4 x W/4
   std::vector<Tensor> left_lsp;        // the LSP maps of the left image per level
@@ -70,7 +74,12 @@ class LacGwcNet : public Module {
   const LacGwcNetOptions& options() const { return options_; }
   void set_keep_intermediates(bool keep) { keep_intermediates_ = keep; }
   // Drop the full-resolution volumes from the output once the disparity is known (inference).
+  // Without kept volumes an eval-mode NoGrad run never holds a whole full-resolution D x H x W
+  // volume it can avoid: the head's upsampling, softmax and regression (and CSR's re-assembly,
+  // softmax and regression) run a slab of output rows at a time, with the same values bit for bit.
   void set_keep_volumes(bool keep) { keep_volumes_ = keep; }
+  // Rows per slab of that path; 0 (default) sizes slabs to about 32 MiB. For tests.
+  void set_slab_rows(int64_t rows) { slab_rows_ = rows; }
   // Training forward: run the feature extraction, dres0 / dres1, the hourglasses and the
   // classifiers through Recompute (gradient checkpointing), keeping only each segment's input
   // until its backward. Same values and gradients, bit for bit; about one more forward of those
@@ -79,6 +88,13 @@ class LacGwcNet : public Module {
 
  private:
   Tensor Head(int k, const Tensor& aggregated, int64_t h, int64_t w, LacGwcNetOutput* out);
+  // True for an eval-mode NoGrad forward without kept volumes or intermediates: the slab path
+  // (see set_keep_volumes) and activations handed over to in-place layers.
+  bool LeanInference() const;
+  // logits_rows(y0, y1): N x D x (y1 - y0) x W logits; softmax, regression and window mass of
+  // each slab, assembled into out_disparity / out_confidence (N x H x W).
+  void RegressInSlabs(int64_t n, int64_t h, int64_t w, const std::function<Tensor(int64_t, int64_t)>& logits_rows,
+                      Tensor* out_disparity, Tensor* out_confidence) const;
   // f(input), through Recompute when set_recompute(true) and this is a recorded training forward.
   Tensor Segment(const char* name, const Tensor& input, const std::function<Tensor(const Tensor&)>& f) const;
 
@@ -86,6 +102,7 @@ class LacGwcNet : public Module {
   bool keep_intermediates_ = false;
   bool keep_volumes_ = true;
   bool recompute_ = false;
+  int64_t slab_rows_ = 0;
   std::shared_ptr<FeatureExtraction> features_;
   std::shared_ptr<Module> dres0_, dres1_, dres2_, dres3_, dres4_;
   std::shared_ptr<Module> classif_[3];
