@@ -3,7 +3,7 @@
 stereo_add_library(NAME stereo_nn_stages ALIAS nn_stages
   SOURCES src/frame_bridge.cc src/ganet_stage.cc src/lac_gwcnet_stage.cc src/learned_cost_stage.cc src/register.cc
           ${CMAKE_CURRENT_BINARY_DIR}/learned_cost_weights.cc
-  DEPS stereo::core stereo::nn_models)
+  DEPS stereo::core stereo::nn_models stereo::census)
 
 # The learned_cost default weights (weights/learned_cost.safetensors, trained by
 # configs/learned_cost.yaml) compiled in as a byte array, so the `hybrid` preset runs without

@@ -12,6 +12,7 @@
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "stereo/census/census_costs.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/registry.h"
 #include "stereo/core/spec.h"
@@ -99,6 +100,46 @@ TEST(LearnedCost, VolumeMatchesNaiveCosineDistanceOnOddSizes) {
   EXPECT_LT(worst_error, 2e-6);
   // Disparity d leaves |d| columns without a match: (3 + 2 + 1) + (1 + ... + 7) = 34 per row.
   EXPECT_EQ(outside, 23 * 34);
+}
+
+// census_weight mixes a Census into the volume: cost = (1 - cos) + w * Hamming / bits; the
+// references are the pure learned volume and the census module's own Hamming volume.
+TEST(LearnedCost, CensusMixAddsWeightedNormalisedHamming) {
+  LearnedCostOptions o = SmallModel(TempPath("census_mix.safetensors"));
+  StereoFrame pure = RandomFrame(33, 21, 8, 10), mixed = RandomFrame(33, 21, 8, 10);
+  LearnedCostStage(o).Run(Context{}, &pure);
+  o.census_weight = 2.5f;
+  o.census_w = 7;
+  o.census_h = 5;
+  LearnedCostStage(o).Run(Context{}, &mixed);
+  CostVolume hamming;
+  {
+    census::CensusDescriptors lc, rc;
+    census::CensusTransform(Context{}, pure.left.Gray(), 7, 5, &lc);
+    census::CensusTransform(Context{}, pure.right.Gray(), 7, 5, &rc);
+    ASSERT_EQ(lc.num_bits, 34);
+    census::HammingCostVolume(Context{}, lc, rc, 0, 10, &hamming);
+  }
+  EXPECT_EQ(mixed.cost.cost_bound(), 2.0 + 2.5);
+  int compared = 0;
+  for (int y = 0; y < 21; ++y)
+    for (int x = 0; x < 33; ++x)
+      for (int k = 0; k < 10; ++k) {
+        const float p = pure.cost.at<float>(y, x, k), m = mixed.cost.at<float>(y, x, k);
+        if (x - k < 0) {
+          EXPECT_EQ(m, static_cast<float>(mixed.cost.WorstValue()));
+          continue;
+        }
+        const float expected = p + 2.5f / 34.0f * static_cast<float>(hamming.at<uint8_t>(y, x, k));
+        ASSERT_NEAR(m, expected, 1e-6) << y << " " << x << " " << k;
+        compared += hamming.at<uint8_t>(y, x, k) > 0;
+      }
+  EXPECT_GT(compared, 1000);  // the Census part is not all zero
+  o.census_w = 1;
+  o.census_h = 1;
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("1x1"), std::string::npos) << error;
 }
 
 TEST(LearnedCost, TrainingVolumeIsOneMinusTheStageVolume) {

@@ -1,9 +1,11 @@
 // The adcensus preset on a KITTI road scene of the train split (datasets/splits/
 // preset_tuning.txt): with Mei's 34-pixel arms it left horizontal streaks on the road and lost to
 // sgm by a wide margin (D1 19.9 against 11.5 on 000138); its defaults must keep it level with sgm.
-// Shared data; skipped when absent.
+// The hybrid preset (learned descriptors + Census) on a held-out ETH3D scene must beat sgm, as it
+// does on the held-out mean (README "Hybrid pipelines"). Shared data; skipped when absent.
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -33,7 +35,22 @@ double D1(const DisparityMap& estimate, const DisparityMap& gt) {
   return 100.0 * bad / counted;
 }
 
-double PresetD1(const std::string& preset, const datasets::Scene& scene) {
+// ETH3D's bad-1.0 over every ground-truth pixel: missing or off by more than 1 px.
+double Bad1(const DisparityMap& estimate, const DisparityMap& gt) {
+  int counted = 0, bad = 0;
+  for (int y = 0; y < gt.height(); ++y) {
+    for (int x = 0; x < gt.width(); ++x) {
+      const float g = gt.at(y, x);
+      if (!DisparityMap::IsValid(g)) continue;
+      ++counted;
+      const float d = estimate.at(y, x);
+      bad += !DisparityMap::IsValid(d) || std::fabs(d - g) > 1.0f;
+    }
+  }
+  return 100.0 * bad / counted;
+}
+
+DisparityMap RunPreset(const std::string& preset, const datasets::Scene& scene) {
   Pipeline pipeline = BuildPipeline(ResolvePipelineSpec(preset), StageRegistry::Global());
   StereoFrame frame;
   frame.left = scene.left;
@@ -41,7 +58,21 @@ double PresetD1(const std::string& preset, const datasets::Scene& scene) {
   frame.min_disparity = scene.min_disparity;
   frame.max_disparity = scene.max_disparity;
   pipeline.Run(Context{}, &frame);
-  return D1(frame.disparity, scene.ground_truth);
+  return frame.disparity;
+}
+
+double PresetD1(const std::string& preset, const datasets::Scene& scene) {
+  return D1(RunPreset(preset, scene), scene.ground_truth);
+}
+
+// The scene named `name` under the shared data folder `dataset`, or nullopt when absent.
+std::optional<datasets::Scene> SharedScene(const std::string& dataset, const std::string& name) {
+  const std::string root = std::string(STEREO_SHARED_DATA_DIR) + "/" + dataset;
+  if (!std::filesystem::exists(root)) return std::nullopt;
+  for (const datasets::SceneRef& r : datasets::DiscoverScenes(root)) {
+    if (r.name == name) return datasets::LoadScene(r);
+  }
+  return std::nullopt;
 }
 
 TEST(PresetGeneralisation, AdcensusKeepsLevelWithSgmOnAKittiRoadScene) {
@@ -59,6 +90,16 @@ TEST(PresetGeneralisation, AdcensusKeepsLevelWithSgmOnAKittiRoadScene) {
   // Measured: sgm 11.5, adcensus 10.5 (the old defaults: 19.9).
   EXPECT_LT(adcensus, sgm + 1.0) << "sgm " << sgm;
   EXPECT_LT(adcensus, 12.0);
+}
+
+TEST(PresetGeneralisation, HybridBeatsSgmOnAHeldOutEth3dScene) {
+  const std::optional<datasets::Scene> scene = SharedScene("eth3d", "eth3d/delivery_area_3s");
+  if (!scene) GTEST_SKIP() << "eth3d/delivery_area_3s is absent";
+  RegisterBuiltinStages();
+  const double sgm = Bad1(RunPreset("sgm", *scene), scene->ground_truth);
+  const double hybrid = Bad1(RunPreset("hybrid", *scene), scene->ground_truth);
+  // stereo eval on this scene: bad-1.0 all 15.11 (sgm) / 11.77 (hybrid); noc 13.66 / 10.14.
+  EXPECT_LT(hybrid, sgm - 2.0) << "sgm " << sgm;
 }
 
 }  // namespace

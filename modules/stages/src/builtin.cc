@@ -61,13 +61,14 @@ const PresetDefinition kPresets[] = {
      "lsp_census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > "
      "fill > median(k=5)",
      "LSP + 0.5 x Census (the lsp+census combination) + 8-path SGM, left-right check and fill"},
-    // hybrid: the learned_cost descriptors (embedded weights, configs/learned_cost.yaml) in the
-    // sgm chain. Its cost 1 - cosine lies in [0, 2]; P1/P2 and float_scale were chosen on the
-    // train split of datasets/splits/preset_tuning.txt (README "Hybrid pipelines").
+    // hybrid: the learned_cost descriptors (embedded weights, configs/learned_cost.yaml) mixed with
+    // a 9x7 Census in the sgm chain: cost = (1 - cosine) + 2 x Hamming / 62, in [0, 4]. The mix
+    // weight, P1/P2 and float_scale were chosen on the train split of
+    // datasets/splits/preset_tuning.txt only (README "Hybrid pipelines").
     {"hybrid",
-     "learned_cost > sgm(paths=8,p1=0.05,p2=0.5,float_scale=256) > wta(subpixel=parabola,right=true) > "
-     "lr_check(max_diff=2) > fill > median(k=5)",
-     "learned CNN + LSP descriptor cost (embedded weights, 1 - cosine) + 8-path SGM, left-right check and fill"},
+     "learned_cost(census_weight=2) > sgm(paths=8,p1=0.5,p2=5,float_scale=256) > "
+     "wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > fill > median(k=5)",
+     "learned CNN + LSP descriptors (embedded weights, 1 - cosine) + 2 x Census, 8-path SGM, left-right check and fill"},
     {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
     // The paper's final model: LSP (full multi-level setting), CSR with N = 2, unimodal
     // regression. Its network is built on first run; it needs --weights (or weights=FILE).

@@ -4,6 +4,7 @@
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "stereo/census/census_costs.h"
 #include "stereo/lsp/lsp_block.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/safetensors.h"
@@ -18,6 +19,17 @@ OptionsSchema<LearnedCostOptions> LearnedCostOptions::Schema() {
       .Int("channels", &O::channels, "feature channels per layer, 4..256 (must match the weights)")
       .String("dilations", &O::dilations, "LSP dilations on the features, e.g. \"1,2\" (quote commas), or none")
       .Float("lsp_weight", &O::lsp_weight, "weight of the LSP part of the descriptor, >= 0")
+      .Float("census_weight", &O::census_weight, "weight of Hamming / bits of a Census mixed into the cost (0: none)")
+      .Min(0)
+      .Max(100)
+      .Int("census_w", &O::census_w, "Census window width (odd)")
+      .Min(1)
+      .Max(9)
+      .Odd()
+      .Int("census_h", &O::census_h, "Census window height (odd)")
+      .Min(1)
+      .Max(9)
+      .Odd()
       .String("weights", &O::weights, "safetensors weights (empty: the embedded default; --weights fills it)");
 }
 
@@ -31,6 +43,11 @@ models::LearnedCostNetOptions LearnedCostOptions::ToModelOptions() const {
 }
 
 bool LearnedCostOptions::IsValid(std::string* error) const {
+  if (!Schema().Check(*this, error)) return false;
+  if (census_weight > 0 && census_w == 1 && census_h == 1) {
+    if (error != nullptr) *error = "census_w, census_h: a 1x1 Census window compares no neighbours (use e.g. 9x7)";
+    return false;
+  }
   try {
     return ToModelOptions().IsValid(error);
   } catch (const InvalidArgument& e) {
@@ -103,6 +120,31 @@ void LearnedCostVolume(const Context& context, const LearnedDescriptors& left, c
   });
 }
 
+void AddCensusToLearnedCost(const Context& context, const Image& left, const Image& right, float weight,
+                            int census_w, int census_h, CostVolume* cost) {
+  if (left.width() < census_w || left.height() < census_h) {
+    throw InvalidArgument("learned_cost: image of " + std::to_string(left.width()) + "x" +
+                          std::to_string(left.height()) + " is smaller than the " + std::to_string(census_w) + "x" +
+                          std::to_string(census_h) + " Census window");
+  }
+  census::CensusDescriptors lc, rc;
+  census::CensusTransform(context, left.Gray(), census_w, census_h, &lc);
+  census::CensusTransform(context, right.Gray(), census_w, census_h, &rc);
+  CostVolume hamming;
+  census::HammingCostVolume(context, lc, rc, cost->min_disparity(), cost->num_disparities(), &hamming);
+  const float worst = static_cast<float>(cost->WorstValue());
+  const float scale = weight / static_cast<float>(lc.num_bits);
+  const size_t per_row = cost->num_elements() / cost->height();
+  float* c = cost->data<float>();
+  const uint8_t* h = hamming.data<uint8_t>();
+  ParallelFor(0, cost->height(), 8, [&](int y0, int y1) {
+    for (size_t i = y0 * per_row; i < y1 * per_row; ++i) {
+      if (c[i] != worst) c[i] += scale * static_cast<float>(h[i]);
+    }
+  });
+  cost->set_cost_bound(cost->cost_bound() + weight);
+}
+
 std::unique_ptr<models::LearnedCostNet> LoadLearnedCostNet(const LearnedCostOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InvalidArgument("learned_cost: " + error);
@@ -162,6 +204,10 @@ void LearnedCostStage::Run(const Context& context, StereoFrame* frame) const {
   }
   if (context.progress) context.progress(0.8);
   LearnedCostVolume(context, dl, dr, frame->min_disparity, frame->num_disparities(), &frame->cost);
+  if (options_.census_weight > 0) {
+    AddCensusToLearnedCost(context, left, right, options_.census_weight, options_.census_w, options_.census_h,
+                           &frame->cost);
+  }
   if (context.progress) context.progress(1.0);
 }
 

@@ -32,6 +32,11 @@ struct LearnedCostOptions {
   int channels = 64;              // channels per layer, 4..256 (must match the weights)
   std::string dilations = "1,2";  // LSP dilations on the features, "none" for none (each 1..16)
   float lsp_weight = 1.0f;        // weight of the LSP part of the descriptor, >= 0
+  // Mix with Census: cost = (1 - cos) + census_weight * Hamming / bits, on the gray images with a
+  // census_w x census_h window. 0 (the default) is the pure learned cost. Census keeps the exact
+  // local order where the 9x9 learned descriptors are weak (large textureless areas, wide ranges).
+  float census_weight = 0.0f;
+  int census_w = 9, census_h = 7;
   std::string weights;            // safetensors file; empty = the embedded default weights
   bool IsValid(std::string* error) const;
   models::LearnedCostNetOptions ToModelOptions() const;  // throws InvalidArgument (bad dilations)
@@ -52,6 +57,11 @@ LearnedDescriptors ComputeLearnedDescriptors(models::LearnedCostNet& net, const 
 // mismatched descriptors or an empty range, ResourceError over the memory budget.
 void LearnedCostVolume(const Context& context, const LearnedDescriptors& left, const LearnedDescriptors& right,
                        int min_disparity, int num_disparities, CostVolume* cost);
+
+// Adds weight * Hamming / bits of the census_w x census_h Census of the gray images to a learned
+// volume (out-of-image cells keep the worst value); the cost bound grows by weight.
+void AddCensusToLearnedCost(const Context& context, const Image& left, const Image& right, float weight,
+                            int census_w, int census_h, CostVolume* cost);
 
 // The embedded default weights (empty in a build without them).
 const std::string& EmbeddedLearnedCostWeights();
