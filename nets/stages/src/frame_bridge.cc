@@ -78,4 +78,42 @@ void WriteDistribution(const Tensor& prob, int64_t top, int64_t left, int window
   }
 }
 
+void WriteSampling(const Tensor& offset, const Tensor& modulation, StereoFrame* frame) {
+  const int width = frame->left.width(), height = frame->left.height();
+  if (offset.dtype() != DType::kF32 || modulation.dtype() != DType::kF32 || offset.dim() != 4 ||
+      modulation.dim() != 4 || offset.size(0) != 1 || modulation.size(0) != 1 ||
+      offset.size(1) != 2 * modulation.size(1) || offset.size(2) != modulation.size(2) ||
+      offset.size(3) != modulation.size(3) || offset.size(2) < height || offset.size(3) < width ||
+      3 * modulation.size(1) > CV_CN_MAX) {
+    throw InvalidArgument("WriteSampling: offset " + ShapeString(offset.shape()) + " and modulation " +
+                          ShapeString(modulation.shape()) + " must be 1 x 2K x H x W and 1 x K x H x W covering the " +
+                          std::to_string(width) + "x" + std::to_string(height) + " frame");
+  }
+  const int nodes = static_cast<int>(modulation.size(1));
+  const int64_t hp = offset.size(2), wp = offset.size(3), plane = hp * wp;
+  const float* po = offset.data<float>();
+  const float* pm = modulation.data<float>();
+  // CostReassemble samples p = clamp(q + 1 + delta, 0, size - 1) at u = p * size / (size - 1) - 0.5.
+  auto sampled = [](int64_t q, float delta, int64_t size) {
+    if (size == 1) return 0.0;
+    const double p = std::clamp(static_cast<double>(q) + 1.0 + delta, 0.0, static_cast<double>(size - 1));
+    return p * static_cast<double>(size) / static_cast<double>(size - 1) - 0.5;
+  };
+  frame->sampling.create(height, width, CV_32FC(3 * nodes));
+  for (int y = 0; y < height; ++y) {
+    float* row = frame->sampling.ptr<float>(y);
+    for (int x = 0; x < width; ++x) {
+      const int64_t p = static_cast<int64_t>(y) * wp + x;
+      double sum = 1e-8;
+      for (int k = 0; k < nodes; ++k) sum += pm[k * plane + p];
+      float* out = row + static_cast<size_t>(x) * 3 * nodes;
+      for (int k = 0; k < nodes; ++k) {
+        out[3 * k] = static_cast<float>(sampled(x, po[(nodes + k) * plane + p], wp) - x);
+        out[3 * k + 1] = static_cast<float>(sampled(y, po[k * plane + p], hp) - y);
+        out[3 * k + 2] = static_cast<float>(pm[k * plane + p] / sum);
+      }
+    }
+  }
+}
+
 }  // namespace stereo::nn

@@ -137,6 +137,7 @@ void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
   // (the whole mass, 1, without the unimodal constraint), from the last distribution computed.
   const Tensor& prob = out.refined_probability.defined() ? out.refined_probability : out.probabilities.back();
   if (prob.defined()) WriteDistribution(prob, 0, 0, options_.unimodal ? 5 : 0, options_.cost, frame);
+  if (context.keep_sampling && out.offset.defined()) WriteSampling(out.offset, out.modulation, frame);
   if (context.progress) context.progress(1.0);
 }
 

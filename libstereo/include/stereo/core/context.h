@@ -20,6 +20,9 @@ struct Context {
   // Run registered fused kernels in place of adjacent stages (fusion.h; results are identical,
   // frame->cost is then not kept). false = every stage on its own (the CLI's --no-fuse).
   bool fuse = true;
+  // Learned refinements also write StereoFrame::sampling (their neighbour positions). Off by
+  // default: the copy is for pictures only and stays out of the normal run.
+  bool keep_sampling = false;
   // Optional progress report in [0, 1] for long stages; may be empty. Stages call it from the
   // thread that runs them, never concurrently (ProgressCounter, progress.h, for parallel work).
   std::function<void(double fraction)> progress;

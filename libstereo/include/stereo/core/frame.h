@@ -40,6 +40,12 @@ struct StereoFrame {
   // Outlier classes of the left disparity, CV_8UC1, set by a left-right check (Mei et al. 2011):
   // 0 = consistent, 1 = occlusion, 2 = mismatch. Empty until a stage produces it.
   cv::Mat outliers;
+  // Where a learned self-reassembling refinement (csr, dsr, lac_gwcnet with refine=csr|dsr)
+  // sampled each pixel's K neighbours, filled only when Context::keep_sampling is set (pictures
+  // such as the paper's Figure 5 in `stereo ablate --report`; no stage reads it): H x W,
+  // CV_32FC(3K), node k in channels 3k..3k+2 = (dx, dy) of the sampled point relative to the
+  // pixel, in pixels, and the node's weight (its modulation over the sum of the K modulations).
+  cv::Mat sampling;
 
   int num_disparities() const { return max_disparity - min_disparity; }
 };

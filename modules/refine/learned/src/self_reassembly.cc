@@ -27,6 +27,7 @@ bool SelfReassemblyOptions::IsValid(std::string* error) const {
   std::string e;
   if (nodes < 1 || nodes > 16) e = "nodes must be in 1..16 (got " + std::to_string(nodes) + ")";
   else if (feature_channels < 1) e = "feature_channels must be >= 1";
+  else if (unet_channels < 1 || unet_channels > 64) e = "unet_channels must be in 1..64 (got " + std::to_string(unet_channels) + ")";
   else if (!(grad_scale >= 0.0)) e = "grad_scale must be >= 0";
   if (!e.empty() && error != nullptr) *error = e;
   return e.empty();
@@ -34,7 +35,7 @@ bool SelfReassemblyOptions::IsValid(std::string* error) const {
 
 SelfReassembly::SelfReassembly(const SelfReassemblyOptions& options, nn::Rng* rng) : options_(options) {
   ThrowIfInvalid(options, "SelfReassembly");
-  feature_net_ = RegisterModule("feature_net", std::make_shared<UNet>(3, options.feature_channels, rng));
+  feature_net_ = RegisterModule("feature_net", std::make_shared<UNet>(3, options.feature_channels, rng, options.unet_channels));
   auto offset_conv = std::make_shared<OffsetConv>(options.feature_channels, options.nodes, rng);
   p_conv_ = offset_conv->p_conv;
   m_conv_ = offset_conv->m_conv;

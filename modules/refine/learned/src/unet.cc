@@ -42,21 +42,23 @@ std::shared_ptr<nn::Module> UpConv(int in, int out, nn::Rng* rng) {
 
 }  // namespace
 
-UNet::UNet(int in_channels, int out_channels, nn::Rng* rng) {
-  conv1_ = RegisterModule("Conv1", ConvBlock(in_channels, 32, rng));
-  conv2_ = RegisterModule("Conv2", ConvBlock(32, 64, rng));
-  conv3_ = RegisterModule("Conv3", ConvBlock(64, 128, rng));
-  conv4_ = RegisterModule("Conv4", ConvBlock(128, 128, rng));
-  conv5_ = RegisterModule("Conv5", ConvBlock(128, 128, rng));
-  up5_ = RegisterModule("Up5", UpConv(128, 128, rng));
-  up_conv5_ = RegisterModule("Up_conv5", ConvBlock(256, 128, rng));
-  up4_ = RegisterModule("Up4", UpConv(128, 128, rng));
-  up_conv4_ = RegisterModule("Up_conv4", ConvBlock(256, 128, rng));
-  up3_ = RegisterModule("Up3", UpConv(128, 64, rng));
-  up_conv3_ = RegisterModule("Up_conv3", ConvBlock(128, 64, rng));
-  up2_ = RegisterModule("Up2", UpConv(64, 32, rng));
-  up_conv2_ = RegisterModule("Up_conv2", ConvBlock(64, 32, rng));
-  conv_1x1_ = RegisterModule("Conv_1x1", nn::MakeConv2d(32, out_channels, 1, 1, 0, true, rng));
+UNet::UNet(int in_channels, int out_channels, nn::Rng* rng, int base_channels) {
+  if (base_channels < 1) throw InvalidArgument("UNet: base_channels must be >= 1, got " + std::to_string(base_channels));
+  const int b1 = base_channels, b2 = 2 * base_channels, b4 = 4 * base_channels;
+  conv1_ = RegisterModule("Conv1", ConvBlock(in_channels, b1, rng));
+  conv2_ = RegisterModule("Conv2", ConvBlock(b1, b2, rng));
+  conv3_ = RegisterModule("Conv3", ConvBlock(b2, b4, rng));
+  conv4_ = RegisterModule("Conv4", ConvBlock(b4, b4, rng));
+  conv5_ = RegisterModule("Conv5", ConvBlock(b4, b4, rng));
+  up5_ = RegisterModule("Up5", UpConv(b4, b4, rng));
+  up_conv5_ = RegisterModule("Up_conv5", ConvBlock(2 * b4, b4, rng));
+  up4_ = RegisterModule("Up4", UpConv(b4, b4, rng));
+  up_conv4_ = RegisterModule("Up_conv4", ConvBlock(2 * b4, b4, rng));
+  up3_ = RegisterModule("Up3", UpConv(b4, b2, rng));
+  up_conv3_ = RegisterModule("Up_conv3", ConvBlock(2 * b2, b2, rng));
+  up2_ = RegisterModule("Up2", UpConv(b2, b1, rng));
+  up_conv2_ = RegisterModule("Up_conv2", ConvBlock(2 * b1, b1, rng));
+  conv_1x1_ = RegisterModule("Conv_1x1", nn::MakeConv2d(b1, out_channels, 1, 1, 0, true, rng));
 }
 
 nn::Tensor UNet::Forward(const nn::Tensor& x) {

@@ -25,4 +25,10 @@ cv::Mat TensorToMat(const Tensor& map);
 void WriteDistribution(const Tensor& prob, int64_t top, int64_t left, int window, bool write_cost,
                        StereoFrame* frame);
 
+// From a self-reassembling refinement's offset (1 x 2K x Hp x Wp, rows dy_0..dy_{K-1} then
+// dx_*) and modulation (1 x K x Hp x Wp) over a padded copy of the frame (its pixels at the top
+// left) writes frame->sampling (StereoFrame): each node's sampled point relative to the pixel,
+// by nn::CostReassemble's convention (clamped, scaled to the padded size), and its normalised weight.
+void WriteSampling(const Tensor& offset, const Tensor& modulation, StereoFrame* frame);
+
 }  // namespace stereo::nn

@@ -23,6 +23,7 @@ namespace stereo::refine {
 struct SelfReassemblyOptions {
   int nodes = 2;             // K, neighbours per pixel, 1..16
   int feature_channels = 64; // U-Net output channels, >= 1
+  int unet_channels = 32;    // U-Net base width b (UNet), 1..64; official 32
   double grad_scale = 0.01;  // gradient factor of the offset / modulation convs (official 0.01)
   bool IsValid(std::string* error) const;
 };
