@@ -2,7 +2,7 @@
 # augmentation), the trainable-model interface (lac_gwcnet, learned_cost), the training loop with
 # checkpoints / resume / validation / CSV log / PNG curves, and MPI data parallelism (optional).
 stereo_add_library(NAME stereo_nn_train ALIAS nn_train
-  SOURCES src/config.cc src/data.cc src/trainable.cc src/learned_cost_trainable.cc src/trainer.cc src/plot.cc src/distributed.cc
+  SOURCES src/config.cc src/data.cc src/trainable.cc src/learned_cost_trainable.cc src/self_reassembly_trainable.cc src/trainer.cc src/plot.cc src/distributed.cc
   DEPS stereo::core stereo::datasets stereo::nn_models stereo::nn_stages)
 # The config is read by stereo::core's strict YAML / JSON reader (a private header there).
 target_include_directories(stereo_nn_train PRIVATE ${PROJECT_SOURCE_DIR}/libstereo/src)

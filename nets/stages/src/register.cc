@@ -3,6 +3,7 @@
 #include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
 #include "stereo/nn/stages/learned_cost_stage.h"
+#include "stereo/nn/stages/self_reassembly_stage.h"
 
 namespace stereo::nn {
 
@@ -17,6 +18,13 @@ void RegisterLearnedStages(StageRegistry* registry) {
   registry->Register<LearnedCostStage, LearnedCostOptions>(
       "learned_cost", StageKind::kCost,
       "learned descriptor cost (MC-CNN idea: 4 conv layers + LSP, 1 - cosine); embedded weights or weights=FILE");
+  registry->Register<DsrStage, SelfReassemblyStageOptions>(
+      "dsr", StageKind::kRefinement,
+      "LaC disparity self-reassembling: U-Net neighbours from the left image re-assemble the disparity; embedded "
+      "weights or weights=FILE");
+  registry->Register<CsrStage, SelfReassemblyStageOptions>(
+      "csr", StageKind::kAggregation,
+      "LaC cost self-reassembling of a to_logits volume (then regress); embedded weights or weights=FILE");
 }
 
 }  // namespace stereo::nn

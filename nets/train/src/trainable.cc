@@ -1,10 +1,12 @@
 #include "stereo/nn/train/trainable.h"
 
+#include <algorithm>
 #include <cstring>
 #include <tuple>
 
 #include "stereo/base/error.h"
 #include "learned_cost_trainable.h"
+#include "self_reassembly_trainable.h"
 #include "stereo/nn/autograd.h"
 #include "stereo/nn/models/lac_loss.h"
 #include "stereo/nn/stages/ganet_stage.h"
@@ -146,6 +148,8 @@ TrainableRegistry& TrainableRegistry::Global() {
     RegisterGanet<GanetDeepStageOptions>(r);
     RegisterGanet<LacGanetStageOptions>(r);
     r->Register("learned_cost", MakeLearnedCostTrainable);
+    r->RegisterRefinement("dsr", MakeDsrTrainable);
+    r->RegisterRefinement("csr", MakeCsrTrainable);
     return r;
   }();
   return *registry;
@@ -156,9 +160,18 @@ void TrainableRegistry::Register(const std::string& stage, TrainableFactory fact
   factories_[stage] = std::move(factory);
 }
 
+void TrainableRegistry::RegisterRefinement(const std::string& stage, RefinementFactory factory) {
+  if (factories_.count(stage) || refinements_.count(stage)) {
+    throw InvalidArgument("trainable '" + stage + "' is already registered");
+  }
+  refinements_[stage] = std::move(factory);
+}
+
 std::vector<std::string> TrainableRegistry::Names() const {
   std::vector<std::string> names;
   for (const auto& [name, f] : factories_) names.push_back(name);
+  for (const auto& [name, f] : refinements_) names.push_back(name);
+  std::sort(names.begin(), names.end());
   return names;
 }
 
@@ -167,6 +180,27 @@ std::unique_ptr<Trainable> TrainableRegistry::Create(const std::string& spec_tex
   const PipelineSpec spec = ResolvePipelineSpec(spec_text);
   std::string names;
   for (const auto& n : Names()) names += (names.empty() ? "" : ", ") + n;
+  const StageSpec& last = spec.stages.back();
+  if (auto refinement = refinements_.find(last.name); refinement != refinements_.end()) {
+    PipelineSpec input = spec;
+    input.stages.pop_back();
+    if (input.stages.empty()) {
+      throw SpecError("stage '" + last.name + "' refines the output of classical stages: name them before it (e.g. " +
+                          (last.name == "dsr" ? "\"census > sgm > wta > fill > dsr\"" : "\"census > sgm > to_logits > csr\"") + ")",
+                      spec.text, last.name_span);
+    }
+    for (const StageSpec& s : input.stages) {
+      if (factories_.count(s.name) || refinements_.count(s.name)) {
+        throw SpecError("only the last stage of a training model is learned; '" + s.name + "' is one too", spec.text,
+                        s.name_span);
+      }
+    }
+    try {
+      return refinement->second(last, input, config, seed);
+    } catch (const OptionError& e) {
+      throw SpecError(e.what(), spec.text, last.span);
+    }
+  }
   if (spec.stages.size() != 1) {
     throw SpecError("a training model is one learned stage (trainable: " + names + "), got " +
                         std::to_string(spec.stages.size()) + " stages",

@@ -45,19 +45,27 @@ class Trainable {
 
 using TrainableFactory =
     std::function<std::unique_ptr<Trainable>(const StageSpec& spec, const TrainConfig& config, uint64_t seed)>;
+// A learned stage that refines the output of classical stages (dsr, csr): `input` is the spec
+// of the stages before it (their outputs are computed on the fly for every batch).
+using RefinementFactory = std::function<std::unique_ptr<Trainable>(
+    const StageSpec& spec, const PipelineSpec& input, const TrainConfig& config, uint64_t seed)>;
 
 class TrainableRegistry {
  public:
   static TrainableRegistry& Global();  // holds lac_gwcnet and learned_cost from the start
   void Register(const std::string& stage, TrainableFactory factory);
+  void RegisterRefinement(const std::string& stage, RefinementFactory factory);
   std::vector<std::string> Names() const;
-  // Resolves `spec_text` (a preset name or a one-stage text spec), finds its stage's factory and
-  // builds the model with `seed`. Throws SpecError / InvalidArgument naming the problem (unknown
-  // or non-learned stage, several stages, bad options).
+  // Resolves `spec_text` (a preset name or a text spec), finds its stage's factory and builds the
+  // model with `seed`. The spec is one learned stage, or for a refinement (dsr, csr) classical
+  // stages followed by it ("census > sgm > wta > fill > dsr"; the stages must be registered in
+  // StageRegistry::Global()). Throws SpecError / InvalidArgument naming the problem (unknown or
+  // non-learned stage, several stages where one is needed, bad options).
   std::unique_ptr<Trainable> Create(const std::string& spec_text, const TrainConfig& config, uint64_t seed) const;
 
  private:
   std::map<std::string, TrainableFactory> factories_;
+  std::map<std::string, RefinementFactory> refinements_;
 };
 
 }  // namespace stereo::nn::train
