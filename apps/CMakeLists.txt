@@ -5,6 +5,7 @@
 # private mini YAML/JSON reader (libstereo/src/spec/mini_yaml.h) rather than a second parser.
 stereo_add_library(NAME stereo_ablate ALIAS ablate
   SOURCES ablate/src/config.cc ablate/src/perturb.cc ablate/src/run.cc ablate/src/tables.cc ablate/src/report.cc
+          ablate/src/sampling_figure.cc
   DEPS stereo::core stereo::datasets)
 target_include_directories(stereo_ablate PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/ablate/include>
                                          PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ablate/src

@@ -199,20 +199,26 @@ TEST(AblateCli, SecondRunIsByteIdenticalAndNoCacheMatchesWithoutTiming) {
 namespace stereo::ablate {
 namespace {
 
-// The report loads in headless Chromium and every image decodes (skipped without chromium).
+// The report loads in headless Chromium and every image decodes (skipped without chromium),
+// including the neighbour pictures (Figure 5) of the two learned refinement presets.
 TEST(AblateReport, RendersInHeadlessChromiumWithEveryImageDecoded) {
   TempDir dir;
-  WriteSetup(dir, "max_disp: 32\n");
+  WriteSetup(dir, "  - {label: dsr, spec: sgm+dsr}\n  - {label: csr, spec: sgm+csr}\nmax_disp: 32\n");
   const auto run = cli_test::RunStereo("ablate grid.yaml --no-cache --report rep", dir.path());
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const std::string html = cli_test::ReadText(dir / "rep/index.html");
   EXPECT_EQ(html.find("src=\"http"), std::string::npos);  // self-contained
   EXPECT_EQ(html.find("src=\"file"), std::string::npos);
   EXPECT_NE(html.find("<th>bad-2</th>"), std::string::npos);
-  const size_t expected = 2 * (1 + 2 * 3);  // per scene: left + (disparity, error) per row
+  // Per scene: left + (disparity, error) per row + one neighbour picture per CSR / DSR row.
+  const size_t expected = 2 * (1 + 2 * 5 + 2);
   size_t images = 0;
   for (size_t at = html.find("<img "); at != std::string::npos; at = html.find("<img ", at + 1)) ++images;
   EXPECT_EQ(images, expected);
+  for (const char* alt : {"alt=\"dsr neighbours\"", "alt=\"csr neighbours\""}) {
+    EXPECT_NE(html.find(alt), std::string::npos) << alt;
+  }
+  EXPECT_EQ(html.find("alt=\"ad neighbours\""), std::string::npos);  // classical rows have none
   const char* chromium = nullptr;
   for (const char* path : {"/usr/bin/chromium", "/usr/bin/chromium-browser"}) {
     if (cli_test::Exists(path)) chromium = path;

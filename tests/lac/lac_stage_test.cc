@@ -1,6 +1,7 @@
 // The network as a pipeline stage: lazy construction, weights as a stage option filled by
 // --weights (ApplyWeightsOption), clear errors for missing / mismatching weights, the frame
 // bridge, and that the stage's disparity is the model's own Infer on the same images.
+#include <algorithm>
 #include <filesystem>
 #include <string>
 
@@ -84,6 +85,50 @@ TEST(LacGwcNetStage, CostOptionWritesTheFinalDistribution) {
   double sum = 0;
   for (int k = 0; k < 16; ++k) sum += frame.cost.Get(5, 7, k);
   EXPECT_NEAR(sum, 1.0, 1e-5);
+  std::filesystem::remove(path);
+}
+
+// With Context::keep_sampling the stage reports its DSR neighbours (Figure 5 of the report):
+// each node's point by CostReassemble's convention on the padded size, and normalised weights.
+TEST(LacGwcNetStage, KeepSamplingWritesTheNeighboursOfTheRefinement) {
+  const std::string path = TempPath("sampling.safetensors");
+  LacGwcNetStageOptions o = SmallModel(models::RefineMode::kDsr, path);
+  o.nodes = 2;
+  StereoFrame frame;
+  frame.left = RandomRgbImage(35, 19, 5);
+  frame.right = RandomRgbImage(35, 19, 6);
+  StereoFrame plain = frame;
+  LacGwcNetStage(o).Run(Context{}, &plain);
+  EXPECT_TRUE(plain.sampling.empty());
+  Context context;
+  context.keep_sampling = true;
+  LacGwcNetStage(o).Run(context, &frame);
+  ASSERT_EQ(frame.sampling.rows, 19);
+  ASSERT_EQ(frame.sampling.cols, 35);
+  ASSERT_EQ(frame.sampling.channels(), 6);
+
+  Rng rng(0);
+  models::LacGwcNet net(o.ToModelOptions(), &rng);
+  LoadLacWeights(path, &net);
+  net.Eval();
+  NoGradGuard no_grad;
+  const models::PaddedPair padded =
+      models::PadToMultipleOf16(ImageToNetworkInput(frame.left), ImageToNetworkInput(frame.right));
+  const models::LacGwcNetOutput out = net.Run(padded.left, padded.right);
+  const int64_t hp = 32, wp = 48;
+  for (auto [x, y] : {std::pair{0, 0}, std::pair{17, 9}, std::pair{34, 18}}) {
+    const float* s = frame.sampling.ptr<float>(y) + x * 6;
+    double m[2], sum = 0;
+    for (int k = 0; k < 2; ++k) sum += m[k] = out.modulation.Get((k * hp + y) * wp + x);
+    for (int k = 0; k < 2; ++k) {
+      const double dy = out.offset.Get((k * hp + y) * wp + x), dx = out.offset.Get(((2 + k) * hp + y) * wp + x);
+      const double px = std::clamp(x + 1 + dx, 0.0, wp - 1.0) * wp / (wp - 1.0) - 0.5;
+      const double py = std::clamp(y + 1 + dy, 0.0, hp - 1.0) * hp / (hp - 1.0) - 0.5;
+      EXPECT_NEAR(s[3 * k], px - x, 1e-4);
+      EXPECT_NEAR(s[3 * k + 1], py - y, 1e-4);
+      EXPECT_NEAR(s[3 * k + 2], m[k] / sum, 1e-6);
+    }
+  }
   std::filesystem::remove(path);
 }
 

@@ -131,6 +131,12 @@ void WriteReport(const AblateRun& run, const std::string& dir) {
               Img(c->error_png, c->row + " error") + Escape(c->row) + "<br>" + figures + "</div>\n";
     }
     html += "</div>\n";
+    for (const CellResult* c : cells) {
+      if (c->sampling_png.empty()) continue;
+      html += "<div class=\"cell sampling\">" + Img(c->sampling_png, c->row + " neighbours") + Escape(c->row) +
+              ": learned neighbours of four pixels, per quadrant the one they reach farthest from (lines in the "
+              "image; insets magnified, disc area = weight), as the paper's Figure 5</div>\n";
+    }
   }
   html +=
       "<script>\nwindow.addEventListener('load', function () {\n"

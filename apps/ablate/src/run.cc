@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "ablate_internal.h"
+#include "sampling_figure.h"
 #include "stereo/ablate/ablate.h"
 #include "stereo/base/atomic_write.h"
 #include "stereo/base/error.h"
@@ -129,6 +130,7 @@ void MakeImages(const datasets::Scene& scene, const StereoFrame& frame, CellResu
   cv::Mat left8;
   scene.left.pixels.convertTo(left8, scene.left.channels() == 3 ? CV_8UC3 : CV_8UC1);
   cell->left_png = Png(left8);
+  if (!frame.sampling.empty()) cell->sampling_png = Png(internal::DrawSamplingFigure(scene.left, frame.sampling));
 }
 
 }  // namespace
@@ -190,6 +192,7 @@ AblateRun RunAblation(const AblateConfig& config, const AblateOptions& options) 
   Context context;
   context.num_threads = options.num_threads;
   context.max_memory_bytes = options.max_memory_bytes;
+  context.keep_sampling = options.keep_images;  // CSR / DSR neighbours for the report's Figure 5
   size_t done = 0;
   for (size_t s = 0; s < scenes.size(); ++s) {
     const datasets::SceneRef& ref = scenes[s];
@@ -222,6 +225,7 @@ AblateRun RunAblation(const AblateConfig& config, const AblateOptions& options) 
           cached.disparity_png = ReadBytes(image_base + ".disp.png");
           cached.error_png = ReadBytes(image_base + ".err.png");
           cached.left_png = ReadBytes(image_base + ".left.png");
+          if (FileExists(image_base + ".nbr.png")) cached.sampling_png = ReadBytes(image_base + ".nbr.png");
         }
         cell = cached;
       } else {
@@ -252,6 +256,7 @@ AblateRun RunAblation(const AblateConfig& config, const AblateOptions& options) 
             io::WriteFileAtomic(image_base + ".disp.png", cell.disparity_png);
             io::WriteFileAtomic(image_base + ".err.png", cell.error_png);
             io::WriteFileAtomic(image_base + ".left.png", cell.left_png);
+            if (!cell.sampling_png.empty()) io::WriteFileAtomic(image_base + ".nbr.png", cell.sampling_png);
           }
           io::WriteFileAtomic(cache_file, internal::CellJson(cell, true) + "\n");
         }

@@ -87,6 +87,10 @@ struct CellResult {
   // (io::ColorizeDisparity over the searched range, io::ErrorMap at 2 px), at most 400 px wide.
   // Not in the JSON; the cache keeps them as <key>.disp.png / <key>.err.png.
   std::string disparity_png, error_png, left_png;
+  // With keep_images, for variants with a learned self-reassembling refinement (csr, dsr,
+  // lac_gwcnet with refine=csr|dsr): the paper's Figure 5, the K neighbours of four pixels drawn
+  // over the left image (StereoFrame::sampling); empty for other variants. Cached as <key>.nbr.png.
+  std::string sampling_png;
 };
 
 struct AblateRun {
@@ -126,7 +130,8 @@ AblateRun ReadAblationResults(const std::string& path);
 
 // One self-contained HTML page, DIR/index.html (written atomically; DIR is created): the
 // tables, then per scene the left image and, side by side, every row's colourised disparity and
-// error map (base64 PNGs, so the page has no external references). A script on the page checks
+// error map (base64 PNGs, so the page has no external references), and for variants with CSR /
+// DSR their neighbour picture (Figure 5). A script on the page checks
 // on load that every image decoded and writes "images: N decoded, M failed" into #check.
 // The run must come from RunAblation with keep_images (InvalidArgument otherwise).
 void WriteReport(const AblateRun& run, const std::string& dir);
