@@ -6,8 +6,9 @@
 # after classical stages" has the timing and the export step):
 #   build/bin/stereo train --config configs/sgm_dsr.yaml --out out/sgm_dsr --threads 2
 #   build/bin/stereo export out/sgm_dsr/checkpoint_final.safetensors -o nets/stages/weights/dsr.safetensors
+# The preset appends `> median(k=5)` (chosen on the train split, README).
 # tests/hybrid/self_reassembly_train_test.cc reruns its first iterations and checks the loss.
-model: "sgm+dsr"
+model: "census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > fill > dsr(nodes=4,width=8)"
 max_disp: 64
 seed: 1
 iterations: 1500

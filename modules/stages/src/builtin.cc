@@ -69,14 +69,17 @@ const PresetDefinition kPresets[] = {
      "lr_check(max_diff=2) > fill > median(k=5)",
      "learned CNN + LSP descriptor cost (embedded weights, 1 - cosine) + 8-path SGM, left-right check and fill"},
     // sgm+dsr / sgm+csr: LaC's self-reassembling refinements after the sgm chain, with the
-    // weights compiled into the library (configs/sgm_dsr.yaml, configs/sgm_csr.yaml; README
-    // "Learned refinement after classical stages"). sgm+dsr ends with dsr, so `model: sgm+dsr`
-    // trains exactly this chain; csr's T was chosen on two train scenes (README).
+    // weights compiled into the library (configs/sgm_dsr.yaml, configs/sgm_csr.yaml train the
+    // chains up to dsr / csr; README "Learned refinement after classical stages"). The median
+    // after dsr won on the train split (mean headline figure 15.05 against 15.66 without it);
+    // csr's T = 128: regress alone is as good at 16..256 on two train scenes, and at 16 the SGM
+    // distribution is so peaked that training flattened it by blending neighbours (README).
     {"sgm+dsr",
-     "census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > fill > dsr",
-     "the sgm chain, then DSR: learned neighbours re-assemble the disparity (embedded weights)"},
-    {"sgm+csr", "census > sgm(paths=8,p1=8,p2=77) > to_logits(t=16) > csr > regress",
-     "Census + 8-path SGM as a distribution (softmax of -cost / 16), CSR re-assembles it, regression (embedded "
+     "census > sgm(paths=8,p1=8,p2=77) > wta(subpixel=parabola,right=true) > lr_check(max_diff=2) > fill > dsr > "
+     "median(k=5)",
+     "the sgm chain, then DSR (learned neighbours re-assemble the disparity; embedded weights) and a median"},
+    {"sgm+csr", "census > sgm(paths=8,p1=8,p2=77) > to_logits(t=128) > csr > regress",
+     "Census + 8-path SGM as a distribution (softmax of -cost / 128), CSR re-assembles it, regression (embedded "
      "weights)"},
     {"sgbm", "opencv_sgbm", "OpenCV's cv::StereoSGBM, the reference baseline"},
     // The paper's final model: LSP (full multi-level setting), CSR with N = 2, unimodal

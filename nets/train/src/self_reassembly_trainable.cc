@@ -3,9 +3,12 @@
 // images, without gradient, at [0, max_disp); the module re-assembles their output and the loss
 // compares it with the ground truth over the valid pixels M = (0 < gt < max_disp):
 //   dsr   smooth-L1 (beta 1) of the re-assembled disparity, mean over M
-//   csr   LaC's refined terms: mu * smooth-L1 of the unimodal regression (argmax +- 5) of the
-//         softmax of the re-assembled logits + the cross-entropy against the Laplacian around gt
-//         (scale laplace_scale); config mu, laplace_scale
+//   csr   smooth-L1 of the unimodal regression (argmax +- 5) of the softmax of the re-assembled
+//         logits. Not LaC's added cross-entropy to a Laplacian around gt: the logits here are
+//         fixed (a classical volume), the module can only blend them, and with that term it
+//         learned to blend distant neighbours to flatten the peaked SGM distribution towards the
+//         broad target, which raised the validation EPE from 1.04 to 1.74 px in 200 iterations
+//         (README). The cross-entropy is logged (config laplace_scale) but not trained on.
 #include "self_reassembly_trainable.h"
 
 #include "stereo/base/error.h"
@@ -41,7 +44,7 @@ class SelfReassemblyTrainable : public Trainable {
  public:
   SelfReassemblyTrainable(ReassemblyTarget target, const StageSpec& spec, const PipelineSpec& input,
                           const TrainConfig& config, uint64_t seed)
-      : target_(target), mu_(config.mu), laplace_scale_(config.laplace_scale) {
+      : target_(target), laplace_scale_(config.laplace_scale) {
     const char* name = ReassemblyStageName(target);
     options_ = StageRegistry::BuildOptions<SelfReassemblyStageOptions>(name, spec.options);
     std::string error;
@@ -84,7 +87,7 @@ class SelfReassemblyTrainable : public Trainable {
     const Tensor disparity = DisparityRegression(prob, kRegressionWindow);
     const Tensor sl1 = MaskedSmoothL1(disparity, batch.gt, mask);
     const Tensor ce = LaplacianCrossEntropy(LogShifted(prob, 1e-8), batch.gt, mask, laplace_scale_);
-    terms.total = Add(MulScalar(sl1, mu_), ce);
+    terms.total = sl1;
     terms.parts = {{"sl1", sl1.item()}, {"ce", ce.item()}};
     terms.disparity = disparity.Detach();
     return terms;
@@ -135,7 +138,7 @@ class SelfReassemblyTrainable : public Trainable {
 
   ReassemblyTarget target_;
   SelfReassemblyStageOptions options_;
-  double mu_, laplace_scale_;
+  double laplace_scale_;
   int max_disparity_ = kDefaultMaxDisparity;
   std::vector<std::unique_ptr<Stage>> input_;
   std::unique_ptr<refine::SelfReassembly> module_;
