@@ -15,6 +15,7 @@
 #include "stereo/nn/stages/ganet_stage.h"
 #include "stereo/nn/stages/lac_gwcnet_stage.h"
 #include "stereo/nn/stages/learned_cost_stage.h"
+#include "stereo/nn/stages/self_reassembly_stage.h"
 #include "stereo/stages/builtin.h"
 
 namespace stereo {
@@ -62,8 +63,8 @@ void ExpectSame(const StereoFrame& a, const StereoFrame& b, const std::string& w
 }
 
 // A preset with a learned stage gets random weights of its own architecture where none ship, so
-// the network's determinism is checked like every classical stage's; learned_cost runs on the
-// weights compiled into the library. Returns the spec to build.
+// the network's determinism is checked like every classical stage's; learned_cost, dsr and csr
+// run on the weights compiled into the library. Returns the spec to build.
 PipelineSpec WithRandomWeights(const Preset& preset) {
   PipelineSpec spec = ParsePipelineSpec(preset.spec);
   if (CountLearnedStages(spec, StageRegistry::Global()) == 0) return spec;
@@ -71,6 +72,8 @@ PipelineSpec WithRandomWeights(const Preset& preset) {
       (std::filesystem::temp_directory_path() / ("stereo_determinism_" + preset.name + ".safetensors")).string();
   for (const StageSpec& stage : spec.stages) {
     if (stage.name == "learned_cost" && !nn::EmbeddedLearnedCostWeights().empty()) return spec;
+    if (stage.name == "dsr" && !nn::EmbeddedDsrWeights().empty()) return spec;
+    if (stage.name == "csr" && !nn::EmbeddedCsrWeights().empty()) return spec;
     if (stage.name == "ganet_deep" || stage.name == "lac_ganet") {
       const nn::GanetStageOptions options =
           stage.name == "ganet_deep"
