@@ -241,7 +241,9 @@ TEST_F(TrainLoop, BadModelSpecsAreNamed) {
     }
     return std::string();
   };
-  EXPECT_NE(error("census").find("stage 'census' cannot be trained (trainable: ganet_deep, lac_ganet, lac_gwcnet"), std::string::npos) << error("census");
+  EXPECT_NE(error("census").find("stage 'census' cannot be trained (trainable: csr, dsr, ganet_deep, lac_ganet, lac_gwcnet, learned_cost)"), std::string::npos) << error("census");
+  EXPECT_NE(error("dsr").find("refines the output of classical stages"), std::string::npos) << error("dsr");
+  EXPECT_NE(error("census > sgm > wta > lac_gwcnet").find("one learned stage"), std::string::npos);
   EXPECT_NE(error("lac_gwcnet(refine=fancy)").find("refine"), std::string::npos);
   EXPECT_NE(error("lac_gwcnet(maxdisp=32)").find("contradicts"), std::string::npos);
   EXPECT_NE(error("lac_gwcnet > wta").find("one learned stage"), std::string::npos);

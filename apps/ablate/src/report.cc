@@ -103,7 +103,7 @@ void WriteReport(const AblateRun& run, const std::string& dir) {
       "<style>body{font-family:sans-serif;margin:1em}table{border-collapse:collapse;margin-bottom:1em}"
       "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}td:first-child,th:first-child{text-align:left}"
       ".row{display:flex;flex-wrap:wrap;gap:8px}.cell{font-size:12px;text-align:center}"
-      ".cell img{display:block;max-width:400px}</style></head><body>\n"
+      ".cell img{display:block;max-width:400px}.sampling{max-width:400px}</style></head><body>\n"
       "<h1>stereo ablate report</h1>\n<p id=\"check\">images: not checked</p>\n<h2>Tables</h2>\n";
   html += TablesHtml(RenderAblation(run, TableFormat::kMarkdown, true));
   html += "<h2>Scenes</h2>\n<p>Per scene: the left image, then for every row the colourised disparity "
