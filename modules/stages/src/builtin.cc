@@ -71,7 +71,7 @@ const PresetDefinition kPresets[] = {
     // sgm+dsr / sgm+csr: LaC's self-reassembling refinements after the sgm chain, with the
     // weights compiled into the library (configs/sgm_dsr.yaml, configs/sgm_csr.yaml train the
     // chains up to dsr / csr; README "Learned refinement after classical stages"). The median
-    // after dsr won on the train split (mean headline figure 15.05 against 15.66 without it);
+    // after dsr won on the train split (mean headline figure 15.05 against 16.14 without it);
     // csr's T = 128: regress alone is as good at 16..256 on two train scenes, and at 16 the SGM
     // distribution is so peaked that training flattened it by blending neighbours (README).
     {"sgm+dsr",
