@@ -144,6 +144,7 @@ void LacGwcNetStage::Run(const Context& context, StereoFrame* frame) const {
   } else if (prob.defined()) {
     WriteDistribution(prob, 0, 0, options_.unimodal ? 5 : 0, options_.cost, frame);
   }
+  if (context.keep_sampling && out.offset.defined()) WriteSampling(out.offset, out.modulation, frame);
   if (context.progress) context.progress(1.0);
 }
 
