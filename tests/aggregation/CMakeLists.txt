@@ -3,6 +3,9 @@ stereo_add_test(aggregation_sgm_test SOURCES sgm_test.cc LIBS stereo::aggregatio
 # The SGM test switches between the AVX2 and scalar sweeps through a private header.
 target_include_directories(aggregation_sgm_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
 stereo_add_test(aggregation_fused_test SOURCES fused_test.cc LIBS stereo::aggregation)
+stereo_add_test(aggregation_packed_state_test SOURCES packed_state_test.cc LIBS stereo::aggregation)
+# The fused kernel's state packing is a private header.
+target_include_directories(aggregation_packed_state_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
 stereo_add_test(aggregation_box_test SOURCES box_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)
@@ -31,7 +34,7 @@ endif()
 # STEREO_SIMD forcing the narrower paths (stereo/core/simd.h). A level the CPU lacks is capped to
 # what it has; the fused test's SimdLevel case says so and skips.
 foreach(level scalar avx2)
-  foreach(suite aggregation_sgm_test aggregation_wta_test aggregation_fused_test)
+  foreach(suite aggregation_sgm_test aggregation_wta_test aggregation_fused_test aggregation_packed_state_test)
     gtest_discover_tests(${suite} TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
       PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
   endforeach()

@@ -246,8 +246,10 @@ TEST(SimdLevel, TheRequestedPathRuns) {
 }
 
 TEST(FusedDram, EstimatesCountTheFullSizeBuffers) {
-  // KITTI 1242x375, D = 128: 238 MB fused (uint16 state written and read), 656 MB staged.
-  EXPECT_NEAR(FusedDramBytes(1242, 375, 128) / 1e6, 238.5, 0.1);
+  // KITTI 1242x375, D = 128: 149 MB fused (10-bit state written and read; 238 MB for 16 paths'
+  // uint16 state), 656 MB staged.
+  EXPECT_NEAR(FusedDramBytes(1242, 375, 128) / 1e6, 149.0, 0.1);
+  EXPECT_NEAR(FusedDramBytes(1242, 375, 128, 16) / 1e6, 238.5, 0.1);
   EXPECT_NEAR(StagedDramBytes(1242, 375, 128) / 1e6, 655.8, 0.1);
 }
 

@@ -1,10 +1,11 @@
 // The fused census > sgm > wta kernel (fused.h): census descriptors once, then the two SGM
 // sweeps of sgm_sweep8.h over Hamming rows computed on the fly, the first sweep at a row leaving
-// its sums in the state buffer, the second adding its own into a row buffer and running the WTA
-// row code of wta.cc on it.
+// its sums in the state buffer (10-bit packed, sgm_packed_state.h, for 4 and 8 paths), the second
+// adding its own into a row buffer and running the WTA row code of wta.cc on it.
 #include "stereo/aggregation/fused.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <mutex>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "sgm_internal.h"
+#include "sgm_packed_state.h"
 #include "sgm_sweep8.h"
 #include "sgm_sweep8_avx512.h"
 #include "stereo/base/error.h"
@@ -64,8 +66,8 @@ bool FusedCensusSgmWtaApplies(const census::CensusOptions& census, const SgmOpti
 #endif
 }
 
-double FusedDramBytes(int width, int height, int num_disparities) {
-  return 4.0 * width * height * num_disparities;
+double FusedDramBytes(int width, int height, int num_disparities, int num_paths) {
+  return (num_paths <= 8 ? 2.5 : 4.0) * width * height * num_disparities;
 }
 
 double StagedDramBytes(int width, int height, int num_disparities) {
@@ -94,7 +96,10 @@ struct FusedRun {
   int dmin;
   int stride;  // elements per pixel in the cost, state and sum rows: D rounded up to 32 (aligned)
   const WtaOptions* wta;
-  uint16_t* state;
+  uint16_t* state;        // the first sweep's sums as uint16, or null when packed
+  uint8_t* packed_state;  // the same in 10 bits (sgm_packed_state.h), or null
+  size_t packed_row_bytes;
+  bool avx512;            // pack with the AVX-512 form
   std::vector<std::mutex>* locks;
   std::vector<uint8_t>* done;
   DisparityMap* disparity;
@@ -116,16 +121,35 @@ void FusedSweep(const FusedRun& run, bool backward) {
     if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
     census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch, run.stride);
-    uint16_t* state_row = run.state + y * row_elems;
+    uint16_t* state_row = run.state ? run.state + y * row_elems : nullptr;
+    uint8_t* packed_row = run.packed_state ? run.packed_state + y * run.packed_row_bytes : nullptr;
     std::lock_guard<std::mutex> lock((*run.locks)[y]);
     const bool second = (*run.done)[y] != 0;
     (*run.done)[y] = 1;
+    if (!second && packed_row != nullptr) {
+      sweep.Row(i, costs.data(), nullptr, total, false, run.stride);
+      if (run.avx512) {
+        PackStateAvx512(total, row_elems, packed_row);
+      } else {
+        PackStateAvx2(total, row_elems, packed_row);
+      }
+      _mm_sfence();  // streamed stores visible before the other sweep takes the lock
+      continue;
+    }
     if (!second) {
       sweep.Row(i, costs.data(), nullptr, state_row, stream, run.stride);
       _mm_sfence();  // streamed stores visible before the other sweep takes the lock
       continue;
     }
-    sweep.Row(i, costs.data(), state_row, total, false, run.stride);
+    if (packed_row != nullptr) {
+      // Unpacked into the sum row itself: Row reads each add value before it stores that value.
+      if (run.avx512) {
+        UnpackStateAvx512(packed_row, row_elems, total);
+      } else {
+        UnpackStateAvx2(packed_row, row_elems, total);
+      }
+    }
+    sweep.Row(i, costs.data(), packed_row ? total : state_row, total, false, run.stride);
     wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
                             &wta_scratch);
@@ -179,9 +203,14 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     const size_t words = (CensusBits(co) + 63) / 64;
     const int stride = (nd + 31) / 32 * 32;
     const size_t state_elems = pixels * stride;
-    CheckMemoryBudget(context, state_elems * 2 + 2 * pixels * sizeof(uint64_t) * words,
+    // The first sweep's sums in 10 bits where they always fit (8 and 4 paths), else uint16.
+    const uint32_t max_path_cost = CensusBits(co) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(so.p2)));
+    const bool packed = PackedStateFits(so.num_paths / 2, max_path_cost);
+    const size_t packed_row_bytes = PackedStateBytes(static_cast<size_t>(width) * stride);
+    const size_t state_bytes = packed ? packed_row_bytes * height : state_elems * 2;
+    CheckMemoryBudget(context, state_bytes + 2 * pixels * sizeof(uint64_t) * words,
                       "fused census>sgm>wta state " + std::to_string(width) + "x" + std::to_string(height) +
-                          "x" + std::to_string(nd) + " uint16 plus descriptors");
+                          "x" + std::to_string(nd) + (packed ? " in 10 bits" : " uint16") + " plus descriptors");
     census::CensusTransform(context, frame->left.Gray(), co.window_w, co.window_h, &buffers_->left);
     census::CensusTransform(context, frame->right.Gray(), co.window_w, co.window_h, &buffers_->right);
     Problem p;
@@ -192,9 +221,15 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
-                 buffers_->state.Get(state_elems), &locks, &done,
+                 nullptr, nullptr, packed_row_bytes, ActiveSimd() == SimdLevel::kAvx512, &locks, &done,
                  PrepareMap(width, height, &frame->disparity),
                  wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr};
+    uint16_t* state = buffers_->state.Get((state_bytes + 1) / 2);
+    if (packed) {
+      run.packed_state = reinterpret_cast<uint8_t*>(state);
+    } else {
+      run.state = state;
+    }
     ParallelFor(0, 2, 1, [&](int b, int e) {
       for (int s = b; s < e; ++s) {
         if (p.adaptive) {

@@ -17,6 +17,7 @@
 #endif
 
 #include "stereo/base/error.h"
+#include "wta_avx512.h"
 #include "wta_row.h"
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
@@ -285,6 +286,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
             std::vector<T>* best, std::vector<I>* index_buffer) {
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
+  [[maybe_unused]] static const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
   for (int x = 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
@@ -293,7 +295,16 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
       continue;
     }
     const T* curve = row + static_cast<size_t>(x) * stride;
-    const int k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    int k;
+#ifdef STEREO_SIMD_X86
+    if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
+      k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    } else {
+      k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    }
+#else
+    k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+#endif
     const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
       out[x] = DisparityMap::kInvalid;
@@ -308,7 +319,9 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   if (rout == nullptr) return;
 #ifdef STEREO_SIMD_X86
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
-    if (simd && nd < kChunkedMaxDisparities) {
+    if (avx512 && nd < kChunkedMaxDisparities) {
+      RightRowBestChunked32(row, width, nd, stride, &index);
+    } else if (simd && nd < kChunkedMaxDisparities) {
       RightRowBestChunked16(row, data, data_end, width, nd, stride, &index);
     } else {
       RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);

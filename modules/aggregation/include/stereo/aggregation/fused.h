@@ -8,10 +8,11 @@
 //     descriptors (census::HammingCostRow), so the H x W x D uint8 cost volume never exists;
 //   - path costs are 8-bit (the kernel applies when Cmax + P2 <= 255, Cmax = the descriptor
 //     length: census 9x7 takes any p2 <= 193);
-//   - the sweep that reaches a row first leaves its direction sums (uint16, H x W x D: the only
+//   - the sweep that reaches a row first leaves its direction sums (H x W x D: the only
 //     full-size state, written once and read once, streamed past the cache); the second adds its
-//     own and runs WTA on that row while it is in cache.
-// DRAM traffic per frame is then about 4 * W * H * D bytes (the state written and read) against
+//     own and runs WTA on that row while it is in cache. With 4 or 8 paths the sums are < 1024
+//     and the state keeps them losslessly in 10 bits (1.25 bytes per value); 16 paths: uint16.
+// DRAM traffic per frame is then about 2.5 * W * H * D bytes (the state written and read) against
 // about 11 * W * H * D for the staged chain (StagedDramBytes below).
 // Where the kernel does not apply (p2 too large, more than 1024 disparities, a CPU without AVX2
 // or STEREO_SIMD=scalar) the fused stage runs the three stages one after another, so results and
@@ -36,10 +37,11 @@ bool FusedCensusSgmWtaApplies(const census::CensusOptions& census, const SgmOpti
 
 // Estimated DRAM bytes per frame of a W x H x D census > sgm > wta run, fused and staged: the
 // full-size buffers each writes and reads (images, descriptors and row buffers that stay in cache
-// are ignored): fused 2 * 2WHD (uint16 state written, read); staged WHD * (1 + 2) for the uint8
+// are ignored): fused 2 * 1.25WHD (10-bit state written, read; 2 * 2WHD for 16 paths' uint16
+// state); staged WHD * (1 + 2) for the uint8
 // census volume (written, read by both sweeps) plus 2WHD * 4 for the uint16 SGM volume (written
 // by the first sweep, read and written by the second, read by WTA).
-double FusedDramBytes(int width, int height, int num_disparities);
+double FusedDramBytes(int width, int height, int num_disparities, int num_paths = 8);
 double StagedDramBytes(int width, int height, int num_disparities);
 
 // census > sgm > wta as one stage (see above); the three stages stay owned by the pipeline.
