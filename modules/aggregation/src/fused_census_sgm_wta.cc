@@ -99,7 +99,6 @@ struct FusedRun {
   uint16_t* state;        // the first sweep's sums as uint16, or null when packed
   uint8_t* packed_state;  // the same in 10 bits (sgm_packed_state.h), or null
   size_t packed_row_bytes;
-  bool avx512;            // pack with the AVX-512 form
   std::vector<std::mutex>* locks;
   std::vector<uint8_t>* done;
   DisparityMap* disparity;
@@ -126,30 +125,20 @@ void FusedSweep(const FusedRun& run, bool backward) {
     std::lock_guard<std::mutex> lock((*run.locks)[y]);
     const bool second = (*run.done)[y] != 0;
     (*run.done)[y] = 1;
-    if (!second && packed_row != nullptr) {
-      sweep.Row(i, costs.data(), nullptr, total, false, run.stride);
-      if (run.avx512) {
-        PackStateAvx512(total, row_elems, packed_row);
-      } else {
-        PackStateAvx2(total, row_elems, packed_row);
-      }
-      _mm_sfence();  // streamed stores visible before the other sweep takes the lock
-      continue;
-    }
     if (!second) {
-      sweep.Row(i, costs.data(), nullptr, state_row, stream, run.stride);
+      if (packed_row != nullptr) {
+        sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {packed_row, nullptr, row_elems});
+      } else {
+        sweep.Row(i, costs.data(), nullptr, state_row, stream, run.stride);
+      }
       _mm_sfence();  // streamed stores visible before the other sweep takes the lock
       continue;
     }
     if (packed_row != nullptr) {
-      // Unpacked into the sum row itself: Row reads each add value before it stores that value.
-      if (run.avx512) {
-        UnpackStateAvx512(packed_row, row_elems, total);
-      } else {
-        UnpackStateAvx2(packed_row, row_elems, total);
-      }
+      sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {nullptr, packed_row, row_elems});
+    } else {
+      sweep.Row(i, costs.data(), state_row, total, false, run.stride);
     }
-    sweep.Row(i, costs.data(), packed_row ? total : state_row, total, false, run.stride);
     wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
                             &wta_scratch);
@@ -221,7 +210,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
-                 nullptr, nullptr, packed_row_bytes, ActiveSimd() == SimdLevel::kAvx512, &locks, &done,
+                 nullptr, nullptr, packed_row_bytes, &locks, &done,
                  PrepareMap(width, height, &frame->disparity),
                  wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr};
     uint16_t* state = buffers_->state.Get((state_bytes + 1) / 2);

@@ -32,6 +32,21 @@ constexpr bool PackedStateFits(int dirs_per_sweep, uint32_t max_path_cost) {
   return static_cast<uint64_t>(dirs_per_sweep) * max_path_cost <= 1023;
 }
 
+// Bits 8 and 9 of 32 uint16 values as the layout's high word.
+STEREO_TARGET_AVX512 inline uint64_t PackHigh(__m512i v, __m512i bit8, __m512i bit9) {
+  return static_cast<uint64_t>(_mm512_test_epi16_mask(v, bit8)) |
+         static_cast<uint64_t>(_mm512_test_epi16_mask(v, bit9)) << 32;
+}
+
+// 32 packed values (low bytes, high word) back to uint16.
+STEREO_TARGET_AVX512 inline __m512i UnpackGroup(__m256i low, uint64_t high, __m512i bit8, __m512i bit9) {
+  __m512i v = _mm512_cvtepu8_epi16(low);
+  v = _mm512_mask_add_epi16(v, static_cast<__mmask32>(high), v, bit8);
+  return _mm512_mask_add_epi16(v, static_cast<__mmask32>(high >> 32), v, bit9);
+}
+
+// Whole-row forms of the layout (the sweeps of sgm_sweep8.h / sgm_sweep8_avx512.h pack and
+// unpack chunk by chunk with the helpers here; tests check these against each other).
 // src[0, n) (each < 1024) -> dst (PackedStateBytes(n) bytes, 32-byte aligned): the low bytes with
 // streamed stores (the other sweep reads them much later); the caller fences (_mm_sfence).
 STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t n, uint8_t* dst) {
@@ -40,8 +55,7 @@ STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t n, 
   for (size_t g = 0; g < n / 32; ++g) {
     const __m512i v = _mm512_loadu_si512(src + 32 * g);
     _mm256_stream_si256(reinterpret_cast<__m256i*>(dst + 32 * g), _mm512_cvtepi16_epi8(v));
-    high[g] = static_cast<uint64_t>(_mm512_test_epi16_mask(v, bit8)) |
-              static_cast<uint64_t>(_mm512_test_epi16_mask(v, bit9)) << 32;
+    high[g] = PackHigh(v, bit8, bit9);
   }
 }
 
@@ -49,15 +63,22 @@ STEREO_TARGET_AVX512 inline void UnpackStateAvx512(const uint8_t* src, size_t n,
   const uint64_t* high = reinterpret_cast<const uint64_t*>(src + n);
   const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
   for (size_t g = 0; g < n / 32; ++g) {
-    __m512i v = _mm512_cvtepu8_epi16(_mm256_load_si256(reinterpret_cast<const __m256i*>(src + 32 * g)));
-    const uint64_t h = high[g];
-    v = _mm512_mask_add_epi16(v, static_cast<__mmask32>(h), v, bit8);
-    v = _mm512_mask_add_epi16(v, static_cast<__mmask32>(h >> 32), v, bit9);
-    _mm512_storeu_si512(dst + 32 * g, v);
+    const __m256i low = _mm256_load_si256(reinterpret_cast<const __m256i*>(src + 32 * g));
+    _mm512_storeu_si512(dst + 32 * g, UnpackGroup(low, high[g], bit8, bit9));
   }
 }
 
 // The same layout with AVX2: 32 values per step as two 16-lane halves.
+// Bits 8 and 9 of 32 uint16 values (a: values 0-15, b: 16-31) as the layout's high word.
+STEREO_TARGET_AVX2 inline uint64_t PackHighAvx2(__m256i a, __m256i b) {
+  // Bit 8 (resp. 9) shifted into each word's sign; signed saturation keeps the sign per byte;
+  // packs interleaves 128-bit lanes and permute4x64(0xD8) puts the 32 bytes back in order.
+  const __m256i s8 = _mm256_permute4x64_epi64(_mm256_packs_epi16(_mm256_slli_epi16(a, 7), _mm256_slli_epi16(b, 7)), 0xD8);
+  const __m256i s9 = _mm256_permute4x64_epi64(_mm256_packs_epi16(_mm256_slli_epi16(a, 6), _mm256_slli_epi16(b, 6)), 0xD8);
+  return static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s8))) |
+         static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s9))) << 32;
+}
+
 STEREO_TARGET_AVX2 inline void PackStateAvx2(const uint16_t* src, size_t n, uint8_t* dst) {
   uint64_t* high = reinterpret_cast<uint64_t*>(dst + n);
   const __m256i low_byte = _mm256_set1_epi16(0xFF);
@@ -68,13 +89,7 @@ STEREO_TARGET_AVX2 inline void PackStateAvx2(const uint16_t* src, size_t n, uint
     const __m256i lo = _mm256_permute4x64_epi64(
         _mm256_packus_epi16(_mm256_and_si256(a, low_byte), _mm256_and_si256(b, low_byte)), 0xD8);
     _mm256_stream_si256(reinterpret_cast<__m256i*>(dst + 32 * g), lo);
-    // Bit 8 (resp. 9) shifted into each word's sign; signed saturation keeps the sign per byte.
-    const __m256i s8 = _mm256_permute4x64_epi64(
-        _mm256_packs_epi16(_mm256_slli_epi16(a, 7), _mm256_slli_epi16(b, 7)), 0xD8);
-    const __m256i s9 = _mm256_permute4x64_epi64(
-        _mm256_packs_epi16(_mm256_slli_epi16(a, 6), _mm256_slli_epi16(b, 6)), 0xD8);
-    high[g] = static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s8))) |
-              static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s9))) << 32;
+    high[g] = PackHighAvx2(a, b);
   }
 }
 

@@ -15,6 +15,7 @@
 #include <cstdint>
 
 #include "sgm_internal.h"
+#include "sgm_packed_state.h"
 #include "sgm_rings.h"
 
 namespace stereo::aggregation::sgm_internal {
@@ -28,6 +29,14 @@ STEREO_TARGET_AVX2 inline uint8_t MinEpu8(__m256i v) {
   const __m128i m8 = _mm_min_epu8(m16, _mm_srli_epi16(m16, 8));
   return static_cast<uint8_t>(_mm_extract_epi16(_mm_minpos_epu16(m8), 0));
 }
+
+// The fused kernel's 10-bit state row (sgm_packed_state.h) in place of a uint16 dst or add row:
+// n = the row's values (width * stride), dst/add = its PackedStateBytes(n) bytes, 64-byte aligned.
+struct PackedRow {
+  uint8_t* dst = nullptr;        // write the sums here, packed and streamed (dst row unused)
+  const uint8_t* add = nullptr;  // add these packed values (the add row unused)
+  size_t n = 0;
+};
 
 // Whether Sweep8 applies to `p` (uint8 costs with Cmax + P2 <= 255, at most 1024 disparities).
 inline bool Sweep8Applies(const Problem& p) { return p.cmax + p.p2 <= 255 && p.nd <= 1024; }
@@ -47,8 +56,10 @@ class Sweep8 {
   // (uint16, exact: sgm.h). Pixel x's costs, add and dst values start at x * stride (>= nd).
   // `stream`: store whole chunks of dst with non-temporal stores (only when add is null, stride %
   // 32 == 0 and dst is 64-byte aligned); the caller fences (_mm_sfence) before publishing.
+  // `packed` (stride a multiple of 32): read the add values from, or write the sums to, a packed
+  // state row instead (whole chunks: lanes past nd hold guard sums, never read back as results).
   STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
-                              size_t stride) {
+                              size_t stride, const PackedRow& packed = {}) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -57,6 +68,12 @@ class Sweep8 {
     const __m256i vp2 = _mm256_set1_epi8(static_cast<char>(p.p2));
     const __m256i vzero = _mm256_setzero_si256();
     alignas(32) uint16_t tail_sums[32];
+    const __m256i low_byte = _mm256_set1_epi16(0xFF);
+    const __m256i bits = _mm256_setr_epi16(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192,
+                                           16384, static_cast<short>(32768));
+    const __m256i bit8 = _mm256_set1_epi16(0x100), bit9 = _mm256_set1_epi16(0x200);
+    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed.n) : nullptr;
+    const uint64_t* add_high = packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed.n) : nullptr;
     const int nd = p.nd, full = full_, ndp = ndp_;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
@@ -73,6 +90,11 @@ class Sweep8 {
         if (add != nullptr) {
           const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
+        }
+        if (add_high != nullptr) {
+          const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * stride);
+          for (int b = 0; b < nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
+          _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * stride / 32), _MM_HINT_T0);
         }
       }
       typename PathRings<uint8_t, kDirs>::PixelSteps steps;
@@ -113,6 +135,36 @@ class Sweep8 {
         // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
         const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
         const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
+        const size_t e = static_cast<size_t>(x) * stride + k;  // element index in the row
+        if (packed_high != nullptr) {  // packed state out (sgm_packed_state.h's AVX2 packing)
+          const __m256i lo = _mm256_permute4x64_epi64(
+              _mm256_packus_epi16(_mm256_and_si256(s0, low_byte), _mm256_and_si256(s1, low_byte)), 0xD8);
+          _mm256_stream_si256(reinterpret_cast<__m256i*>(packed.dst + e), lo);
+          _mm_stream_si64(reinterpret_cast<long long*>(packed_high + e / 32),
+                          static_cast<long long>(PackHighAvx2(s0, s1)));
+          continue;
+        }
+        if (add_high != nullptr) {  // packed state in
+          const uint64_t h = add_high[e / 32];
+          const uint32_t m8 = static_cast<uint32_t>(h), m9 = static_cast<uint32_t>(h >> 32);
+          const __m128i* lo = reinterpret_cast<const __m128i*>(packed.add + e);
+          const __m256i a0 = _mm256_or_si256(_mm256_cvtepu8_epi16(_mm_load_si128(lo)),
+                                             _mm256_or_si256(ExpandMask16(m8 & 0xFFFF, bits, bit8),
+                                                             ExpandMask16(m9 & 0xFFFF, bits, bit9)));
+          const __m256i a1 = _mm256_or_si256(_mm256_cvtepu8_epi16(_mm_load_si128(lo + 1)),
+                                             _mm256_or_si256(ExpandMask16(m8 >> 16, bits, bit8),
+                                                             ExpandMask16(m9 >> 16, bits, bit9)));
+          __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
+          if (tail) {
+            _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), _mm256_add_epi16(a0, s0));
+            _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums + 16), _mm256_add_epi16(a1, s1));
+            for (int d = 0; d < nd - full; ++d) dst16[k + d] = tail_sums[d];
+          } else {
+            _mm256_storeu_si256(o, _mm256_add_epi16(a0, s0));
+            _mm256_storeu_si256(o + 1, _mm256_add_epi16(a1, s1));
+          }
+          continue;
+        }
         if (tail) {
           _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), s0);
           _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums + 16), s1);

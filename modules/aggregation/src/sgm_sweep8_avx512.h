@@ -39,9 +39,10 @@ class Sweep8x64 {
       : p_(p), backward_(backward), ndp_((p.nd + 63) / 64 * 64), full_(p.nd / 64 * 64),
         rings_(p, ndp_, kSweep8x64Pad) {}
 
-  // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst.
+  // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst. `packed`: as there,
+  // with whole 64-lane chunks packed (stride must then be the padded D, a multiple of 64).
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
-                                bool stream, size_t stride) {
+                                bool stream, size_t stride, const PackedRow& packed = {}) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -57,6 +58,9 @@ class Sweep8x64 {
     const int rest = nd - full;  // lanes of the partial last chunk (0: none)
     const __mmask64 tail_mask = rest == 0 ? 0 : (~0ull >> (64 - rest));
     const __mmask32 tail_lo = static_cast<__mmask32>(tail_mask), tail_hi = static_cast<__mmask32>(tail_mask >> 32);
+    const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
+    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed.n) : nullptr;
+    const uint64_t* add_high = packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed.n) : nullptr;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
       const uint8_t* c8 = costs + x * stride;
@@ -67,6 +71,11 @@ class Sweep8x64 {
         if (add != nullptr) {
           const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
+        }
+        if (add_high != nullptr) {
+          const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * stride);
+          for (int b = 0; b < nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
+          _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * stride / 32), _MM_HINT_T0);
         }
       }
       typename PathRings<uint8_t, kDirs>::PixelSteps steps;
@@ -104,7 +113,29 @@ class Sweep8x64 {
         }
         const __m512i s0 = _mm512_permutex2var_epi64(sum_lo, order0, sum_hi);  // disparities k .. k+31
         const __m512i s1 = _mm512_permutex2var_epi64(sum_lo, order1, sum_hi);  // k+32 .. k+63
+        const size_t e = static_cast<size_t>(x) * stride + k;  // element index in the row
+        if (packed_high != nullptr) {  // packed state out: the chunk's 64 values, streamed
+          const __m512i lo = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi16_epi8(s0)),
+                                                _mm512_cvtepi16_epi8(s1), 1);
+          _mm512_stream_si512(reinterpret_cast<__m512i*>(packed.dst + e), lo);
+          packed_high[e / 32] = PackHigh(s0, bit8, bit9);
+          packed_high[e / 32 + 1] = PackHigh(s1, bit8, bit9);
+          continue;
+        }
         uint16_t* o = dst16 + k;
+        if (add_high != nullptr) {  // packed state in: the chunk's 64 values unpacked in registers
+          const __m512i lo = _mm512_load_si512(packed.add + e);
+          const __m512i a0 = UnpackGroup(_mm512_castsi512_si256(lo), add_high[e / 32], bit8, bit9);
+          const __m512i a1 = UnpackGroup(_mm512_extracti64x4_epi64(lo, 1), add_high[e / 32 + 1], bit8, bit9);
+          if (tail) {
+            _mm512_mask_storeu_epi16(o, tail_lo, _mm512_add_epi16(a0, s0));
+            if (tail_hi) _mm512_mask_storeu_epi16(o + 32, tail_hi, _mm512_add_epi16(a1, s1));
+          } else {
+            _mm512_storeu_si512(o, _mm512_add_epi16(a0, s0));
+            _mm512_storeu_si512(o + 32, _mm512_add_epi16(a1, s1));
+          }
+          continue;
+        }
         if (tail) {
           const __m512i a0 = add16 ? _mm512_maskz_loadu_epi16(tail_lo, add16 + k) : vzero;
           const __m512i a1 = add16 && tail_hi ? _mm512_maskz_loadu_epi16(tail_hi, add16 + k + 32) : vzero;
