@@ -68,7 +68,7 @@ int RunBench(int argc, char** argv) {
   std::string left_path, right_path, spec_argument;
   std::optional<int> min_disp, max_disp;
   int runs = 5, threads = -1;
-  bool json = false, no_baseline = false, no_fuse = false;
+  bool json = false, no_baseline = false, no_fuse = false, no_staged = false;
   FlagParser flags("bench", "LEFT RIGHT [-p SPEC] [flags]",
                    "Times a pipeline and OpenCV's cv::StereoSGBM (MODE_SGBM_3WAY and MODE_HH, block 5, P1/P2 =\n"
                    "8/32 * channels * 25, same range rounded up to a multiple of 16 as SGBM requires) on the same\n"
@@ -88,6 +88,8 @@ int RunBench(int argc, char** argv) {
   flags.Bool("--json", &json, "print one JSON object instead of a table");
   flags.Bool("--no-baseline", &no_baseline, "time only the pipeline");
   flags.Bool("--no-fuse", &no_fuse, "time only the staged pipeline (no fused kernels)");
+  flags.Bool("--no-staged", &no_staged,
+             "with fused kernels, skip the staged comparison (large inputs: its volumes may not fit)");
   if (!flags.Parse(argc, argv)) return 0;
   if (runs < 1 || runs > 1000) throw UsageError("--runs: expected 1..1000, got " + std::to_string(runs));
   if (flags.Given("--pipeline") && spec_argument.empty()) {
@@ -119,7 +121,8 @@ int RunBench(int argc, char** argv) {
   const cv::Ptr<cv::StereoSGBM> sgbm_hh = make_sgbm(cv::StereoSGBM::MODE_HH);
 
   Series pipeline_series, staged_series, three_way, hh;
-  bool fused = false;  // whether the pipeline ran a fused kernel (then the staged chain is timed too)
+  bool fused = false;   // whether the pipeline ran a fused kernel
+  bool staged = false;  // whether the staged chain is timed too (fused, unless --no-staged)
   bool fused_census_sgm = false;
   Context staged_context = context;
   staged_context.fuse = false;
@@ -164,12 +167,13 @@ int RunBench(int argc, char** argv) {
       fused = fused || t.fused;
       fused_census_sgm = fused_census_sgm || t.name == "census>sgm>wta";
     }
-    if (fused) time_it(&staged_series, false, [&] { run_pipeline(staged_context); }, /*retained=*/true);
+    staged = fused && !no_staged;
+    if (staged) time_it(&staged_series, false, [&] { run_pipeline(staged_context); }, /*retained=*/true);
   }
   for (int run = 0; run <= runs; ++run) {
     const bool record = run > 0;
     if (run > 0) {
-      if (fused) time_it(&staged_series, record, [&] { run_pipeline(staged_context); }, /*retained=*/true);
+      if (staged) time_it(&staged_series, record, [&] { run_pipeline(staged_context); }, /*retained=*/true);
       // The fused run's memory is the first run's (above); without fusion the reuse-aware figure.
       Series memory = pipeline_series;
       time_it(&pipeline_series, record, [&] { run_pipeline(context); }, /*retained=*/true);
@@ -218,7 +222,7 @@ int RunBench(int argc, char** argv) {
     }
     out += "}, \"fused\": " + std::string(fused ? "true" : "false") + ", \"simd\": \"" +
            SimdLevelName(ActiveSimd()) + "\"";
-    if (fused) {
+    if (staged) {
       out += ", \"staged\": {\"median_ms\": " + JsonNumber(Median(staged_series.ms)) +
              ", \"median_cpu_ms\": " + JsonNumber(Median(staged_series.cpu_ms)) +
              ", \"peak_extra_bytes\": " + std::to_string(staged_series.peak_extra) + "}";
@@ -254,18 +258,21 @@ int RunBench(int argc, char** argv) {
     std::printf("  %-26s %12.2f %16s %14s %14s %10s %10.2f\n", key.c_str(), Median(stage_ms[key]), "", "", "", "",
                 Median(stage_cpu_ms[key]));
   }
-  if (fused) {
+  if (staged) {
     const double ms = Median(staged_series.ms), cpu = Median(staged_series.cpu_ms);
     std::printf("%-28s %12.2f %16.4f %14s %14s %10.2f %10.2f %10.2f\n", "pipeline (staged, --no-fuse)", ms,
                 ms / mpix_disp, FormatBytes(staged_series.peak_rss).c_str(),
                 FormatBytes(staged_series.peak_extra).c_str(), p_ms / ms, cpu, cpu > 0.0 ? p_cpu / cpu : 0.0);
   }
   if (fused_census_sgm) {
-    const double staged_ms = Median(staged_series.ms);
-    std::printf("DRAM      census>sgm>wta moves ~%.0f MB fused (%.1f GB/s achieved over the whole pipeline), ~%.0f MB\n"
-                "          staged (%.1f GB/s); this machine copies at %.1f GB/s (read + write, %d thread(s))\n",
-                fused_bytes / 1e6, fused_bytes / (p_ms * 1e6), staged_bytes / 1e6, staged_bytes / (staged_ms * 1e6),
-                copy_gbs, NumThreads());
+    std::printf("DRAM      census>sgm>wta moves ~%.0f MB fused (%.1f GB/s achieved over the whole pipeline), ~%.0f MB\n",
+                fused_bytes / 1e6, fused_bytes / (p_ms * 1e6), staged_bytes / 1e6);
+    if (staged) {
+      std::printf("          staged (%.1f GB/s)", staged_bytes / (Median(staged_series.ms) * 1e6));
+    } else {
+      std::printf("          staged (not timed)");
+    }
+    std::printf("; this machine copies at %.1f GB/s (read + write, %d thread(s))\n", copy_gbs, NumThreads());
   }
   if (!no_baseline) {
     for (const auto& [name, series] : {std::pair<const char*, const Series*>{"cv::StereoSGBM 3way", &three_way},
@@ -275,10 +282,18 @@ int RunBench(int argc, char** argv) {
       std::printf("%-28s %12.2f %16.4f %14s %14s %10.2f %10.2f %10.2f\n", name, ms, ms / mpix_disp,
                   FormatBytes(series->peak_rss).c_str(), FormatBytes(series->peak_extra).c_str(), p_ms / ms, cpu,
                   cpu > 0.0 ? p_cpu / cpu : 0.0);
-      if (fused) {
+      if (staged) {
         std::printf("  %-26s %12s fused %.2fx faster, staged %.2fx faster\n", "speed-up vs this", "",
                     ms / p_ms, ms / Median(staged_series.ms));
+      } else if (fused) {
+        std::printf("  %-26s %12s fused %.2fx faster\n", "speed-up vs this", "", ms / p_ms);
       }
+    }
+    if (fused && hh.peak_extra > 0) {
+      std::printf("memory    pipeline peak extra %s = %.0f %% of MODE_HH's %s\n",
+                  FormatBytes(pipeline_series.peak_extra).c_str(),
+                  100.0 * static_cast<double>(pipeline_series.peak_extra) / static_cast<double>(hh.peak_extra),
+                  FormatBytes(hh.peak_extra).c_str());
     }
     std::printf("ratio = pipeline ms / baseline ms (> 1: the pipeline is slower); SGBM searched %d disparities\n"
                 "cpu ms = process CPU time (user + system, all threads) of the run: steadier than wall time\n"

@@ -256,6 +256,11 @@ TEST(StereoBench, FusedChainReportsStagedFiguresAndNoFuseTurnsItOff) {
   } else {
     EXPECT_NE(fused.out.find("\"fused\": false"), std::string::npos) << fused.out;  // CPU without AVX2
   }
+  // --no-staged keeps fusion and drops only the staged comparison.
+  const RunResult fused_only = RunStereo("bench" + chain + " --runs 1 --json --no-baseline --no-staged", dir.path());
+  ASSERT_EQ(fused_only.exit_code, 0) << fused_only.output;
+  EXPECT_EQ(fused_only.out.find("\"staged\": {"), std::string::npos) << fused_only.out;
+  EXPECT_EQ(fused_only.out.find("\"fused\": true") != std::string::npos, ran_fused) << fused_only.out;
   const RunResult staged = RunStereo("bench" + chain + " --runs 1 --json --no-baseline --no-fuse", dir.path());
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_NE(staged.out.find("\"fused\": false"), std::string::npos) << staged.out;
