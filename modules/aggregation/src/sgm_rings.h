@@ -4,7 +4,9 @@
 //
 // Direction t with step (di, dj) keeps a ring of di + 1 rows of path costs and minima (the
 // horizontal direction, di == 0, only 2 pixels). Each pixel's costs sit between `pad` guard
-// elements holding the type's maximum, so a kernel may read one element before and after them.
+// elements holding the type's maximum, so a kernel may read one element before and after them;
+// neighbouring pixels share the guard between them (lanes + pad per pixel, not lanes + 2 pad:
+// at KITTI D = 128 with AVX-512 a quarter less ring memory for the caches to hold).
 #pragma once
 
 #include <algorithm>
@@ -64,14 +66,15 @@ class PathRings {
 
   // `lanes`: the padded number of disparities; `pad`: guard elements on each side.
   PathRings(const Problem& p, int lanes, int pad)
-      : width_(p.width), pad_(pad), stride_(lanes + 2 * pad),
-        start_(static_cast<size_t>(stride_), kGuard) {
+      : width_(p.width), pad_(pad), stride_(lanes + pad),
+        start_(static_cast<size_t>(stride_ + pad), kGuard) {
     std::fill(start_.get() + pad, start_.get() + pad + lanes, T{0});
     const size_t row = static_cast<size_t>(width_) * stride_;
     for (int t = 0; t < kDirs; ++t) {
       dirs_[t] = p.dirs[t];
       const int slots = dirs_[t].di + 1;
-      rings_.emplace_back(dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * row, kGuard);
+      // The trailing pad: the last pixel's upper guard.
+      rings_.emplace_back((dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * row) + pad, kGuard);
       mins_.emplace_back(dirs_[t].di == 0 ? 2 : static_cast<size_t>(slots) * width_, T{0});
     }
   }
