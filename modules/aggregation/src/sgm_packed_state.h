@@ -21,6 +21,7 @@
 // 105593); the conversion itself is well defined.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace stereo::aggregation::sgm_internal {
 

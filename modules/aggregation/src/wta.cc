@@ -240,13 +240,12 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
   const __m256i vnd = _mm256_set1_epi16(static_cast<short>(nd));
   for (int chunk = 0; chunk < chunks; ++chunk) {
     const int q0 = 16 * chunk;
-    // Pixels with a valid k = q - (W-1-x) in [0, nd) for some lane q in [q0, q0 + 16).
-    const int x_begin = std::max(0, width - 1 - q0 - 15), x_end = std::min(width - 1, width - 1 - q0 + nd - 1);
+    const RightChunk c = RightChunkPixels(width, nd, q0, 16);  // wta_avx512.h
     __m256i vmin = _mm256_set1_epi16(-1);
     __m256i vidx = _mm256_set1_epi16(-1);  // kNoIndex
-    int k0 = q0 - (width - 1 - x_begin);
+    int k0 = c.k0;
     __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k0)), lanes);
-    for (int x = x_begin; x <= x_end; ++x, ++k0, kv = _mm256_add_epi16(kv, ones)) {
+    for (int x = c.x_begin; x <= c.x_end; ++x, ++k0, kv = _mm256_add_epi16(kv, ones)) {
       const uint16_t* src = row + static_cast<size_t>(x) * stride + k0;
       __m256i v;
       if (k0 >= 0 && k0 + 16 <= nd) {

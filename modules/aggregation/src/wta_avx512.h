@@ -17,6 +17,7 @@
 // 105593); the extract itself is well defined.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace stereo::aggregation {
 namespace {
@@ -44,6 +45,20 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   return lo;  // not reached: the minimum is one of the values
 }
 
+// The right view by output chunk (RightRowBestChunked16 in wta.cc and the form below): output
+// positions q in [q0, q0 + lanes) take candidates k = q - (W-1-x) in [0, nd) from the pixels
+// x in [x_begin, x_end]; k0 is the first pixel's k in lane 0.
+struct RightChunk {
+  int x_begin, x_end, k0;
+};
+inline RightChunk RightChunkPixels(int width, int nd, int q0, int lanes) {
+  RightChunk c;
+  c.x_begin = std::max(0, width - 1 - q0 - (lanes - 1));
+  c.x_end = std::min(width - 1, width - 1 - q0 + nd - 1);
+  c.k0 = q0 - (width - 1 - c.x_begin);
+  return c;
+}
+
 // The right view's indices of one row, as RightRowBestChunked16 (wta.cc) computes them, 32
 // output positions q per register. Candidate lanes with k outside [0, nd) are masked out of the
 // load and count as the maximum, which never strictly improves.
@@ -59,13 +74,11 @@ STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int 
   const __m512i vnd = _mm512_set1_epi16(static_cast<short>(nd));
   for (int chunk = 0; chunk < chunks; ++chunk) {
     const int q0 = 32 * chunk;
-    // Pixels with a valid k = q - (W-1-x) in [0, nd) for some lane q in [q0, q0 + 32).
-    const int x_begin = std::max(0, width - 1 - q0 - 31), x_end = std::min(width - 1, width - 1 - q0 + nd - 1);
-    __m512i vmin = vff;
-    __m512i vidx = vff;  // kNoIndex
-    int k0 = q0 - (width - 1 - x_begin);
+    const RightChunk c = RightChunkPixels(width, nd, q0, 32);
+    __m512i vmin = vff, vidx = vff;  // vidx: kNoIndex
+    int k0 = c.k0;
     __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(k0)), lanes);
-    for (int x = x_begin; x <= x_end; ++x, ++k0, kv = _mm512_add_epi16(kv, ones)) {
+    for (int x = c.x_begin; x <= c.x_end; ++x, ++k0, kv = _mm512_add_epi16(kv, ones)) {
       const uint16_t* src = row + static_cast<size_t>(x) * stride + k0;
       __m512i v;
       if (k0 >= 0 && k0 + 32 <= nd) {
