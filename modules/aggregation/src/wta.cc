@@ -17,6 +17,7 @@
 #endif
 
 #include "stereo/base/error.h"
+#include "wta_avx512.h"
 #include "wta_row.h"
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
@@ -239,13 +240,12 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
   const __m256i vnd = _mm256_set1_epi16(static_cast<short>(nd));
   for (int chunk = 0; chunk < chunks; ++chunk) {
     const int q0 = 16 * chunk;
-    // Pixels with a valid k = q - (W-1-x) in [0, nd) for some lane q in [q0, q0 + 16).
-    const int x_begin = std::max(0, width - 1 - q0 - 15), x_end = std::min(width - 1, width - 1 - q0 + nd - 1);
+    const RightChunk c = RightChunkPixels(width, nd, q0, 16);  // wta_avx512.h
     __m256i vmin = _mm256_set1_epi16(-1);
     __m256i vidx = _mm256_set1_epi16(-1);  // kNoIndex
-    int k0 = q0 - (width - 1 - x_begin);
+    int k0 = c.k0;
     __m256i kv = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(k0)), lanes);
-    for (int x = x_begin; x <= x_end; ++x, ++k0, kv = _mm256_add_epi16(kv, ones)) {
+    for (int x = c.x_begin; x <= c.x_end; ++x, ++k0, kv = _mm256_add_epi16(kv, ones)) {
       const uint16_t* src = row + static_cast<size_t>(x) * stride + k0;
       __m256i v;
       if (k0 >= 0 && k0 + 16 <= nd) {
@@ -285,6 +285,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
             std::vector<T>* best, std::vector<I>* index_buffer) {
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
+  [[maybe_unused]] static const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
   for (int x = 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
@@ -293,7 +294,16 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
       continue;
     }
     const T* curve = row + static_cast<size_t>(x) * stride;
-    const int k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    int k;
+#ifdef STEREO_SIMD_X86
+    if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
+      k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    } else {
+      k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    }
+#else
+    k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+#endif
     const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
       out[x] = DisparityMap::kInvalid;
@@ -308,7 +318,9 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   if (rout == nullptr) return;
 #ifdef STEREO_SIMD_X86
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
-    if (simd && nd < kChunkedMaxDisparities) {
+    if (avx512 && nd < kChunkedMaxDisparities) {
+      RightRowBestChunked32(row, width, nd, stride, &index);
+    } else if (simd && nd < kChunkedMaxDisparities) {
       RightRowBestChunked16(row, data, data_end, width, nd, stride, &index);
     } else {
       RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
