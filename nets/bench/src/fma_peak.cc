@@ -8,6 +8,7 @@
 #include <ctime>
 
 #include "stereo/base/parallel.h"
+#include "stereo/nn/kernels.h"
 
 namespace stereo::nn::kernels::internal {
 namespace {
@@ -45,6 +46,38 @@ __attribute__((target("avx2,fma"))) float FmaChains(int64_t iterations, float se
   return lanes[0] + lanes[7];
 }
 
+// The same with 16-lane FMAs, for CPUs whose GEMMs run AVX-512 (kernels::GemmFmaLanes() == 16).
+__attribute__((target("avx512f"))) float FmaChains512(int64_t iterations, float seed) {
+  __m512 c0 = _mm512_set1_ps(seed), c1 = _mm512_set1_ps(seed + 0.01f), c2 = _mm512_set1_ps(seed + 0.02f);
+  __m512 c3 = _mm512_set1_ps(seed + 0.03f), c4 = _mm512_set1_ps(seed + 0.04f), c5 = _mm512_set1_ps(seed + 0.05f);
+  __m512 c6 = _mm512_set1_ps(seed + 0.06f), c7 = _mm512_set1_ps(seed + 0.07f), c8 = _mm512_set1_ps(seed + 0.08f);
+  __m512 c9 = _mm512_set1_ps(seed + 0.09f), c10 = _mm512_set1_ps(seed + 0.1f), c11 = _mm512_set1_ps(seed + 0.11f);
+  const __m512 a = _mm512_set1_ps(0.999999f), b = _mm512_set1_ps(1e-7f);
+  for (int64_t i = 0; i < iterations; ++i) {
+    c0 = _mm512_fmadd_ps(c0, a, b);
+    c1 = _mm512_fmadd_ps(c1, a, b);
+    c2 = _mm512_fmadd_ps(c2, a, b);
+    c3 = _mm512_fmadd_ps(c3, a, b);
+    c4 = _mm512_fmadd_ps(c4, a, b);
+    c5 = _mm512_fmadd_ps(c5, a, b);
+    c6 = _mm512_fmadd_ps(c6, a, b);
+    c7 = _mm512_fmadd_ps(c7, a, b);
+    c8 = _mm512_fmadd_ps(c8, a, b);
+    c9 = _mm512_fmadd_ps(c9, a, b);
+    c10 = _mm512_fmadd_ps(c10, a, b);
+    c11 = _mm512_fmadd_ps(c11, a, b);
+  }
+  __m512 sum = _mm512_add_ps(_mm512_add_ps(_mm512_add_ps(c0, c1), _mm512_add_ps(c2, c3)),
+                             _mm512_add_ps(_mm512_add_ps(c4, c5), _mm512_add_ps(c6, c7)));
+  sum = _mm512_add_ps(sum, _mm512_add_ps(_mm512_add_ps(c8, c9), _mm512_add_ps(c10, c11)));
+  return _mm512_reduce_add_ps(sum);
+}
+
+// The FMA width the conv kernels use decides which loop is the peak.
+float FmaChainsAtGemmWidth(int64_t iterations, float seed) {
+  return kernels::GemmFmaLanes() == 16 ? FmaChains512(iterations, seed) : FmaChains(iterations, seed);
+}
+
 }  // namespace
 
 double ProcessCpuSeconds() {
@@ -60,7 +93,7 @@ double MeasureFmaPeakGflops(int threads, double seconds, double* per_cpu_second)
   int64_t iterations = 1 << 16;
   for (;;) {
     const auto start = std::chrono::steady_clock::now();
-    volatile float sink = FmaChains(iterations, 1.0f);
+    volatile float sink = FmaChainsAtGemmWidth(iterations, 1.0f);
     (void)sink;
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (elapsed > seconds / 4 || iterations > (int64_t(1) << 40)) {
@@ -76,13 +109,13 @@ double MeasureFmaPeakGflops(int threads, double seconds, double* per_cpu_second)
     const double cpu_start = ProcessCpuSeconds();
     const auto start = std::chrono::steady_clock::now();
     ParallelFor(0, threads, 1, [&](int begin, int end) {
-      for (int t = begin; t < end; ++t) sinks[t % 64] = FmaChains(iterations, 1.0f + t);
+      for (int t = begin; t < end; ++t) sinks[t % 64] = FmaChainsAtGemmWidth(iterations, 1.0f + t);
     });
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double cpu = ProcessCpuSeconds() - cpu_start;
     volatile float sink = sinks[0];
     (void)sink;
-    const double flops = double(threads) * double(iterations) * kChains * 8 * 2;
+    const double flops = double(threads) * double(iterations) * kChains * (kernels::GemmFmaLanes() == 16 ? 16 : 8) * 2;
     best = std::max(best, flops / elapsed * 1e-9);
     best_cpu = std::max(best_cpu, flops / std::max(cpu, 1e-9) * 1e-9);
   }

@@ -1,9 +1,13 @@
 #include "sgemm_avx2.h"
 
+#include "stereo/nn/kernels.h"
+
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
+#include <string>
 
 namespace stereo::nn::kernels::internal {
 namespace {
@@ -96,7 +100,82 @@ __attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const
   }
 }
 
+// --- AVX-512 ---------------------------------------------------------------------------------
+// On CPUs with full-width AVX-512 FMA (e.g. Zen 5) 16-lane FMAs double the 8-lane peak. The
+// 8x48 micro-kernel computes every element of C exactly as the 4x24 one does (the same FMAs over
+// p in the same order, then the one add of C when accumulating), so which kernel runs never
+// changes a result. Rows 0-3 and 4-7 come from two consecutive packed A panels.
+constexpr int kNr512 = 48;
+
+// C[0..MR) x [0..48) (+)= A (two 4-row panels, kc deep) * B (kc x 48). MR x 3 accumulators + 3 B
+// registers + 1 broadcast <= 28 zmm registers.
+template <int MR, typename Rows>
+__attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKernel512(
+    int kc, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, float* c, int64_t ldc) {
+  __m512 acc[MR][3];
+#pragma GCC unroll 8
+  for (int i = 0; i < MR; ++i) {
+    acc[i][0] = _mm512_setzero_ps();
+    acc[i][1] = _mm512_setzero_ps();
+    acc[i][2] = _mm512_setzero_ps();
+  }
+  for (int p = 0; p < kc; ++p) {
+    const float* b = rows.Row(p);
+    const __m512 b0 = _mm512_loadu_ps(b);
+    const __m512 b1 = _mm512_loadu_ps(b + 16);
+    const __m512 b2 = _mm512_loadu_ps(b + 32);
+#pragma GCC unroll 8
+    for (int i = 0; i < MR; ++i) {
+      const __m512 ai = _mm512_set1_ps(i < kSgemmMr ? a_lo[i] : a_hi[i - kSgemmMr]);
+      acc[i][0] = _mm512_fmadd_ps(ai, b0, acc[i][0]);
+      acc[i][1] = _mm512_fmadd_ps(ai, b1, acc[i][1]);
+      acc[i][2] = _mm512_fmadd_ps(ai, b2, acc[i][2]);
+    }
+    a_lo += kSgemmMr;
+    a_hi += kSgemmMr;
+  }
+#pragma GCC unroll 8
+  for (int i = 0; i < MR; ++i) {
+    float* row = c + i * ldc;
+    if (accumulate) {
+      acc[i][0] = _mm512_add_ps(acc[i][0], _mm512_loadu_ps(row));
+      acc[i][1] = _mm512_add_ps(acc[i][1], _mm512_loadu_ps(row + 16));
+      acc[i][2] = _mm512_add_ps(acc[i][2], _mm512_loadu_ps(row + 32));
+    }
+    _mm512_storeu_ps(row, acc[i][0]);
+    _mm512_storeu_ps(row + 16, acc[i][1]);
+    _mm512_storeu_ps(row + 32, acc[i][2]);
+  }
+}
+
+// Rows [0, rows) (rows <= 8) of a full 48-column block.
+template <typename Rows>
+__attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int kc, const float* a_lo, const float* a_hi,
+                                                          Rows b_rows, bool accumulate, float* c, int64_t ldc) {
+  switch (rows) {
+    case 8: MicroKernel512<8>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 7: MicroKernel512<7>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 6: MicroKernel512<6>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 5: MicroKernel512<5>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 4: MicroKernel512<4>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 3: MicroKernel512<3>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 2: MicroKernel512<2>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    default: MicroKernel512<1>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+  }
+}
+
 }  // namespace
+
+bool UseAvx512Sgemm() {
+  static const bool use = [] {
+    if (!__builtin_cpu_supports("avx512f")) return false;
+    // STEREO_SIMD=avx2 or scalar caps every SIMD path (stereo/core/simd.h), these kernels too.
+    const char* env = std::getenv("STEREO_SIMD");
+    const std::string cap = env == nullptr ? "" : env;
+    return cap != "avx2" && cap != "scalar";
+  }();
+  return use;
+}
 
 bool HasAvx2Fma() {
   static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
@@ -134,7 +213,18 @@ void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bo
   for (int k0 = 0; k0 < k; k0 += k_step) {
     const int kc = std::min(k_step, k - k0);
     const bool acc = accumulate || k0 > 0;
-    for (int j0 = 0; j0 < n; j0 += kSgemmNr) {
+    int j0 = 0;
+    if (UseAvx512Sgemm()) {
+      for (; j0 + kNr512 <= n; j0 += kNr512) {
+        const auto b_rows = rows_at(k0, j0);
+        for (int i0 = 0; i0 < m; i0 += 2 * kSgemmMr) {
+          const float* a_lo = a_packed + int64_t(i0) * k + int64_t(k0) * kSgemmMr;
+          const float* a_hi = a_lo + int64_t(kSgemmMr) * k;  // the next panel (read only if rows > 4)
+          Block512(std::min(2 * kSgemmMr, m - i0), kc, a_lo, a_hi, b_rows, acc, c + i0 * ldc + j0, ldc);
+        }
+      }
+    }
+    for (; j0 < n; j0 += kSgemmNr) {
       const auto b_rows = rows_at(k0, j0);
       const int cols = std::min(kSgemmNr, n - j0);
       for (int i0 = 0; i0 < m; i0 += kSgemmMr) {
@@ -160,3 +250,9 @@ void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, co
 }
 
 }  // namespace stereo::nn::kernels::internal
+
+namespace stereo::nn::kernels {
+
+int GemmFmaLanes() { return internal::UseAvx512Sgemm() ? 16 : internal::HasAvx2Fma() ? 8 : 0; }
+
+}  // namespace stereo::nn::kernels

@@ -1,4 +1,5 @@
-// Single-precision GEMM with an AVX2+FMA 4x24 register-blocked micro-kernel, for the float
+// Single-precision GEMM with an AVX2+FMA 4x24 register-blocked micro-kernel (and an AVX-512 8x48
+// one where the CPU has it), for the float
 // convolution forward pass (Y = W * im2col): A (the weights) is packed once per call, B (the
 // im2col tile) is read in place, so the tile is never copied a second time. Layouts:
 //   packed A: ceil(m/4) panels, each k x 4 (the 4 rows of a panel interleaved per k), zero-padded
@@ -16,6 +17,9 @@ constexpr int kSgemmNr = 24;  // columns of C per micro-kernel call (pixels): 3 
 
 // True when the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();
+// True when the GEMMs also run an AVX-512 8x48 micro-kernel on full 48-column blocks: the CPU has
+// AVX-512F and STEREO_SIMD does not cap it at avx2 / scalar (read once). Same results bit for bit.
+bool UseAvx512Sgemm();
 
 // Packs op(A) (m x k; A row-major with row stride lda, transposed if trans) into `packed`, which
 // must hold PackedASize(m, k) floats.

@@ -133,6 +133,11 @@ struct ConvTranspose3dShape {
 
 // ---- conv2d (T = float or double) ----
 // y = conv(x, w) + bias; bias has k entries or is null.
+// Lanes of the widest FMA the float convolution GEMMs run on this CPU: 16 with AVX-512F (unless
+// STEREO_SIMD=avx2 or scalar caps it), 8 with AVX2 + FMA, 0 without (the portable fallbacks).
+// `stereo bench-nn` measures its FMA peak at this width.
+int GemmFmaLanes();
+
 template <typename T>
 void Conv2dForward(const Conv2dShape& shape, const T* x, const T* w, const T* bias, T* y);
 // dx (n x c x h x w) from dy (n x k x out_h x out_w).
