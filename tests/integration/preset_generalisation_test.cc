@@ -19,35 +19,30 @@
 namespace stereo {
 namespace {
 
-// KITTI's D1: percent of GT pixels whose estimate is missing or off by > 3 px and > 5 %.
-double D1(const DisparityMap& estimate, const DisparityMap& gt) {
-  int counted = 0, bad = 0;
+// Percent of ground-truth pixels whose estimate is missing or `bad(error, gt)`.
+template <typename Bad>
+double ErrorRate(const DisparityMap& estimate, const DisparityMap& gt, Bad bad) {
+  int counted = 0, wrong = 0;
   for (int y = 0; y < gt.height(); ++y) {
     for (int x = 0; x < gt.width(); ++x) {
       const float g = gt.at(y, x);
       if (!DisparityMap::IsValid(g)) continue;
       ++counted;
       const float d = estimate.at(y, x);
-      const float e = std::fabs(d - g);
-      bad += !DisparityMap::IsValid(d) || (e > 3.0f && e > 0.05f * g);
+      wrong += !DisparityMap::IsValid(d) || bad(std::fabs(d - g), g);
     }
   }
-  return 100.0 * bad / counted;
+  return 100.0 * wrong / counted;
 }
 
-// ETH3D's bad-1.0 over every ground-truth pixel: missing or off by more than 1 px.
+// KITTI's D1: off by > 3 px and > 5 %.
+double D1(const DisparityMap& estimate, const DisparityMap& gt) {
+  return ErrorRate(estimate, gt, [](float e, float g) { return e > 3.0f && e > 0.05f * g; });
+}
+
+// ETH3D's bad-1.0 over every ground-truth pixel: off by more than 1 px.
 double Bad1(const DisparityMap& estimate, const DisparityMap& gt) {
-  int counted = 0, bad = 0;
-  for (int y = 0; y < gt.height(); ++y) {
-    for (int x = 0; x < gt.width(); ++x) {
-      const float g = gt.at(y, x);
-      if (!DisparityMap::IsValid(g)) continue;
-      ++counted;
-      const float d = estimate.at(y, x);
-      bad += !DisparityMap::IsValid(d) || std::fabs(d - g) > 1.0f;
-    }
-  }
-  return 100.0 * bad / counted;
+  return ErrorRate(estimate, gt, [](float e, float) { return e > 1.0f; });
 }
 
 DisparityMap RunPreset(const std::string& preset, const datasets::Scene& scene) {
