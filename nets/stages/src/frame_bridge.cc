@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "stereo/base/error.h"
+#include "stereo/nn/ops.h"
 
 namespace stereo::nn {
 
@@ -50,21 +51,17 @@ void WriteDistribution(const Tensor& prob, int64_t top, int64_t left, int window
                           ShapeString(prob.shape()));
   }
   const int64_t d = prob.size(1), plane = prob.size(2) * prob.size(3);
-  const int64_t reach = window > 0 ? window : d;
   const float* p = prob.data<float>();
+  const Tensor mass = WindowMass(prob, window);  // 1 x H x W, the rule LacGwcNet's slab path uses
+  const float* m = mass.data<float>();
   cv::Mat confidence(height, width, CV_32FC1);
   if (write_cost) frame->cost.Reset(width, height, 0, static_cast<int>(d), CostType::kF32, Polarity::kSimilarity);
   for (int y = 0; y < height; ++y) {
     float* row = confidence.ptr<float>(y);
     for (int x = 0; x < width; ++x) {
-      const float* base = p + (top + y) * prob.size(3) + left + x;
-      int64_t arg = 0;
-      for (int64_t k = 1; k < d; ++k) if (base[k * plane] > base[arg * plane]) arg = k;
-      float mass = 0;
-      for (int64_t k = std::max<int64_t>(0, arg - reach); k <= std::min<int64_t>(d - 1, arg + reach); ++k) {
-        mass += base[k * plane];
-      }
-      row[x] = std::clamp(mass, 0.0f, 1.0f);
+      const int64_t at = (top + y) * prob.size(3) + left + x;
+      const float* base = p + at;
+      row[x] = m[at];
       if (write_cost) {
         float* dst = frame->cost.pixel<float>(y, x);
         for (int64_t k = 0; k < d; ++k) dst[k] = base[k * plane];
