@@ -282,8 +282,9 @@ LacGwcNetOutput LacGwcNet::Run(const Tensor& left, const Tensor& right) {
     case RefineMode::kNone:
       break;
     case RefineMode::kCsr: {
-      // Inference keeps at most two full-resolution volumes alive: the logits and the
-      // re-assembled logits, then the re-assembled logits and their softmax.
+      // Lean inference holds only the logits whole; the whole-volume path (kept volumes,
+      // training) holds two full-resolution volumes at a time: the logits and the re-assembled
+      // logits, then the re-assembled logits and their softmax.
       if (LeanInference()) {
         RegressInSlabs(left.size(0), h, w, [&](int64_t y0, int64_t y1) {
           return CostReassembleRows(out.logits.back(), sampling.offset, sampling.modulation, y0, y1);
