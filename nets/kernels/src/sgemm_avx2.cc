@@ -104,14 +104,22 @@ __attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const
 // On CPUs with full-width AVX-512 FMA (e.g. Zen 5) 16-lane FMAs double the 8-lane peak. The
 // 8x48 micro-kernel computes every element of C exactly as the 4x24 one does (the same FMAs over
 // p in the same order, then the one add of C when accumulating), so which kernel runs never
-// changes a result. Rows 0-3 and 4-7 come from two consecutive packed A panels.
+// changes a result. Rows 0-3 and 4-7 come from two consecutive packed A panels; edge blocks
+// (fewer than 48 columns) are masked instead of copied.
 constexpr int kNr512 = 48;
 
-// C[0..MR) x [0..48) (+)= A (two 4-row panels, kc deep) * B (kc x 48). MR x 3 accumulators + 3 B
-// registers + 1 broadcast <= 28 zmm registers.
+// C[0..MR) x [0..cols) (+)= A (two 4-row panels, kc deep) * B (kc x cols), cols <= 48: the
+// columns past `cols` are masked off in every load and store (no copy of an edge block, and
+// nothing outside it is read or written). MR x 3 accumulators + 3 B registers + 1 broadcast <= 28
+// zmm registers.
 template <int MR, typename Rows>
 __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKernel512(
-    int kc, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, float* c, int64_t ldc) {
+    int kc, int cols, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, float* c, int64_t ldc) {
+  const auto lanes = [cols](int part) {
+    const int n = std::clamp(cols - 16 * part, 0, 16);
+    return static_cast<__mmask16>(n == 16 ? 0xFFFF : (1u << n) - 1u);
+  };
+  const __mmask16 m0 = lanes(0), m1 = lanes(1), m2 = lanes(2);
   __m512 acc[MR][3];
 #pragma GCC unroll 8
   for (int i = 0; i < MR; ++i) {
@@ -121,9 +129,9 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
   }
   for (int p = 0; p < kc; ++p) {
     const float* b = rows.Row(p);
-    const __m512 b0 = _mm512_loadu_ps(b);
-    const __m512 b1 = _mm512_loadu_ps(b + 16);
-    const __m512 b2 = _mm512_loadu_ps(b + 32);
+    const __m512 b0 = _mm512_maskz_loadu_ps(m0, b);
+    const __m512 b1 = _mm512_maskz_loadu_ps(m1, b + 16);
+    const __m512 b2 = _mm512_maskz_loadu_ps(m2, b + 32);
 #pragma GCC unroll 8
     for (int i = 0; i < MR; ++i) {
       const __m512 ai = _mm512_set1_ps(i < kSgemmMr ? a_lo[i] : a_hi[i - kSgemmMr]);
@@ -138,29 +146,30 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
   for (int i = 0; i < MR; ++i) {
     float* row = c + i * ldc;
     if (accumulate) {
-      acc[i][0] = _mm512_add_ps(acc[i][0], _mm512_loadu_ps(row));
-      acc[i][1] = _mm512_add_ps(acc[i][1], _mm512_loadu_ps(row + 16));
-      acc[i][2] = _mm512_add_ps(acc[i][2], _mm512_loadu_ps(row + 32));
+      acc[i][0] = _mm512_add_ps(acc[i][0], _mm512_maskz_loadu_ps(m0, row));
+      acc[i][1] = _mm512_add_ps(acc[i][1], _mm512_maskz_loadu_ps(m1, row + 16));
+      acc[i][2] = _mm512_add_ps(acc[i][2], _mm512_maskz_loadu_ps(m2, row + 32));
     }
-    _mm512_storeu_ps(row, acc[i][0]);
-    _mm512_storeu_ps(row + 16, acc[i][1]);
-    _mm512_storeu_ps(row + 32, acc[i][2]);
+    _mm512_mask_storeu_ps(row, m0, acc[i][0]);
+    _mm512_mask_storeu_ps(row + 16, m1, acc[i][1]);
+    _mm512_mask_storeu_ps(row + 32, m2, acc[i][2]);
   }
 }
 
-// Rows [0, rows) (rows <= 8) of a full 48-column block.
+// Rows [0, rows) (rows <= 8) and columns [0, cols) (cols <= 48) of a block.
 template <typename Rows>
-__attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int kc, const float* a_lo, const float* a_hi,
-                                                          Rows b_rows, bool accumulate, float* c, int64_t ldc) {
+__attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, int kc, const float* a_lo,
+                                                          const float* a_hi, Rows b_rows, bool accumulate, float* c,
+                                                          int64_t ldc) {
   switch (rows) {
-    case 8: MicroKernel512<8>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 7: MicroKernel512<7>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 6: MicroKernel512<6>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 5: MicroKernel512<5>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 4: MicroKernel512<4>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 3: MicroKernel512<3>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 2: MicroKernel512<2>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    default: MicroKernel512<1>(kc, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 8: MicroKernel512<8>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 7: MicroKernel512<7>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 6: MicroKernel512<6>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 5: MicroKernel512<5>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 4: MicroKernel512<4>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 3: MicroKernel512<3>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 2: MicroKernel512<2>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    default: MicroKernel512<1>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
   }
 }
 
@@ -213,18 +222,19 @@ void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bo
   for (int k0 = 0; k0 < k; k0 += k_step) {
     const int kc = std::min(k_step, k - k0);
     const bool acc = accumulate || k0 > 0;
-    int j0 = 0;
     if (UseAvx512Sgemm()) {
-      for (; j0 + kNr512 <= n; j0 += kNr512) {
+      for (int j0 = 0; j0 < n; j0 += kNr512) {
         const auto b_rows = rows_at(k0, j0);
+        const int cols = std::min(kNr512, n - j0);
         for (int i0 = 0; i0 < m; i0 += 2 * kSgemmMr) {
           const float* a_lo = a_packed + int64_t(i0) * k + int64_t(k0) * kSgemmMr;
           const float* a_hi = a_lo + int64_t(kSgemmMr) * k;  // the next panel (read only if rows > 4)
-          Block512(std::min(2 * kSgemmMr, m - i0), kc, a_lo, a_hi, b_rows, acc, c + i0 * ldc + j0, ldc);
+          Block512(std::min(2 * kSgemmMr, m - i0), cols, kc, a_lo, a_hi, b_rows, acc, c + i0 * ldc + j0, ldc);
         }
       }
+      continue;
     }
-    for (; j0 < n; j0 += kSgemmNr) {
+    for (int j0 = 0; j0 < n; j0 += kSgemmNr) {
       const auto b_rows = rows_at(k0, j0);
       const int cols = std::min(kSgemmNr, n - j0);
       for (int i0 = 0; i0 < m; i0 += kSgemmMr) {

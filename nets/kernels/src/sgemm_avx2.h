@@ -17,7 +17,7 @@ constexpr int kSgemmNr = 24;  // columns of C per micro-kernel call (pixels): 3 
 
 // True when the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();
-// True when the GEMMs also run an AVX-512 8x48 micro-kernel on full 48-column blocks: the CPU has
+// True when the GEMMs run an AVX-512 8x48 micro-kernel (edge blocks masked) instead: the CPU has
 // AVX-512F and STEREO_SIMD does not cap it at avx2 / scalar (read once). Same results bit for bit.
 bool UseAvx512Sgemm();
 
