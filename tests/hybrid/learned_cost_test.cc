@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "stereo/base/error.h"
@@ -30,7 +32,7 @@ namespace stereo::nn {
 namespace {
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("stereo_learned_cost_" + name)).string();
+  return (std::filesystem::temp_directory_path() / ("stereo_learned_cost_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
 using testing::RandomRgbImage;

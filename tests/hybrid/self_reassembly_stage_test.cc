@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "stereo/base/error.h"
@@ -31,7 +33,7 @@ namespace {
 using testing::RandomRgbImage;
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("stereo_self_reassembly_" + name)).string();
+  return (std::filesystem::temp_directory_path() / ("stereo_self_reassembly_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
 // A random narrow module (K = 3, width 4) saved to a file, and the options that load it.

@@ -6,6 +6,8 @@
 #include <memory>
 #include <string>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "stereo/base/error.h"
@@ -22,7 +24,7 @@ namespace stereo::nn {
 namespace {
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("stereo_ganet_stage_" + name)).string();
+  return (std::filesystem::temp_directory_path() / ("stereo_ganet_stage_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
 using testing::RandomRgbImage;

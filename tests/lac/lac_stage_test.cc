@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <string>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "stereo/base/buffer_allocator.h"
@@ -23,7 +25,7 @@ namespace stereo::nn {
 namespace {
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("stereo_lac_stage_" + name)).string();
+  return (std::filesystem::temp_directory_path() / ("stereo_lac_stage_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
 // A small random model (maxdisp 16) saved with official names, and the options that load it.

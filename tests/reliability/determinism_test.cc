@@ -6,6 +6,8 @@
 #include <cstring>
 #include <string>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -69,7 +71,8 @@ PipelineSpec WithRandomWeights(const Preset& preset) {
   PipelineSpec spec = ParsePipelineSpec(preset.spec);
   if (CountLearnedStages(spec, StageRegistry::Global()) == 0) return spec;
   const std::string path =
-      (std::filesystem::temp_directory_path() / ("stereo_determinism_" + preset.name + ".safetensors")).string();
+      (std::filesystem::temp_directory_path() /
+       ("stereo_determinism_" + std::to_string(::getpid()) + "_" + preset.name + ".safetensors")).string();
   for (const StageSpec& stage : spec.stages) {
     if (stage.name == "learned_cost" && !nn::EmbeddedLearnedCostWeights().empty()) return spec;
     if (stage.name == "dsr" && !nn::EmbeddedDsrWeights().empty()) return spec;
