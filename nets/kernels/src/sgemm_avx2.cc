@@ -108,36 +108,34 @@ __attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const
 // (fewer than 48 columns) are masked instead of copied.
 constexpr int kNr512 = 48;
 
-// C[0..MR) x [0..cols) (+)= A (two 4-row panels, kc deep) * B (kc x cols), cols <= 48: the
-// columns past `cols` are masked off in every load and store (no copy of an edge block, and
-// nothing outside it is read or written). MR x 3 accumulators + 3 B registers + 1 broadcast <= 28
-// zmm registers.
-template <int MR, typename Rows>
+// C[0..MR) x [0..cols) (+)= A (two 4-row panels, kc deep) * B (kc x cols), cols <= 16 * NV: NV
+// 16-lane vectors per row, the columns past `cols` masked off in every load and store (no copy of
+// an edge block, nothing outside it read or written, no FMAs on vectors that are all padding).
+// MR x NV accumulators + NV B registers + 1 broadcast <= 28 zmm registers.
+template <int MR, int NV, typename Rows>
 __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKernel512(
     int kc, int cols, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, float* c, int64_t ldc) {
-  const auto lanes = [cols](int part) {
-    const int n = std::clamp(cols - 16 * part, 0, 16);
-    return static_cast<__mmask16>(n == 16 ? 0xFFFF : (1u << n) - 1u);
-  };
-  const __mmask16 m0 = lanes(0), m1 = lanes(1), m2 = lanes(2);
-  __m512 acc[MR][3];
+  __mmask16 mask[NV];
+  for (int v = 0; v < NV; ++v) {
+    const int n = std::clamp(cols - 16 * v, 0, 16);
+    mask[v] = static_cast<__mmask16>(n == 16 ? 0xFFFF : (1u << n) - 1u);
+  }
+  __m512 acc[MR][NV];
 #pragma GCC unroll 8
   for (int i = 0; i < MR; ++i) {
-    acc[i][0] = _mm512_setzero_ps();
-    acc[i][1] = _mm512_setzero_ps();
-    acc[i][2] = _mm512_setzero_ps();
+#pragma GCC unroll 3
+    for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_setzero_ps();
   }
   for (int p = 0; p < kc; ++p) {
     const float* b = rows.Row(p);
-    const __m512 b0 = _mm512_maskz_loadu_ps(m0, b);
-    const __m512 b1 = _mm512_maskz_loadu_ps(m1, b + 16);
-    const __m512 b2 = _mm512_maskz_loadu_ps(m2, b + 32);
+    __m512 bv[NV];
+#pragma GCC unroll 3
+    for (int v = 0; v < NV; ++v) bv[v] = _mm512_maskz_loadu_ps(mask[v], b + 16 * v);
 #pragma GCC unroll 8
     for (int i = 0; i < MR; ++i) {
       const __m512 ai = _mm512_set1_ps(i < kSgemmMr ? a_lo[i] : a_hi[i - kSgemmMr]);
-      acc[i][0] = _mm512_fmadd_ps(ai, b0, acc[i][0]);
-      acc[i][1] = _mm512_fmadd_ps(ai, b1, acc[i][1]);
-      acc[i][2] = _mm512_fmadd_ps(ai, b2, acc[i][2]);
+#pragma GCC unroll 3
+      for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(ai, bv[v], acc[i][v]);
     }
     a_lo += kSgemmMr;
     a_hi += kSgemmMr;
@@ -145,14 +143,27 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
 #pragma GCC unroll 8
   for (int i = 0; i < MR; ++i) {
     float* row = c + i * ldc;
-    if (accumulate) {
-      acc[i][0] = _mm512_add_ps(acc[i][0], _mm512_maskz_loadu_ps(m0, row));
-      acc[i][1] = _mm512_add_ps(acc[i][1], _mm512_maskz_loadu_ps(m1, row + 16));
-      acc[i][2] = _mm512_add_ps(acc[i][2], _mm512_maskz_loadu_ps(m2, row + 32));
+#pragma GCC unroll 3
+    for (int v = 0; v < NV; ++v) {
+      if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], _mm512_maskz_loadu_ps(mask[v], row + 16 * v));
+      _mm512_mask_storeu_ps(row + 16 * v, mask[v], acc[i][v]);
     }
-    _mm512_mask_storeu_ps(row, m0, acc[i][0]);
-    _mm512_mask_storeu_ps(row + 16, m1, acc[i][1]);
-    _mm512_mask_storeu_ps(row + 32, m2, acc[i][2]);
+  }
+}
+
+template <int NV, typename Rows>
+__attribute__((target("avx512f,avx2,fma"))) void Block512Rows(int rows, int cols, int kc, const float* a_lo,
+                                                              const float* a_hi, Rows b_rows, bool accumulate,
+                                                              float* c, int64_t ldc) {
+  switch (rows) {
+    case 8: MicroKernel512<8, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 7: MicroKernel512<7, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 6: MicroKernel512<6, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 5: MicroKernel512<5, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 4: MicroKernel512<4, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 3: MicroKernel512<3, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 2: MicroKernel512<2, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    default: MicroKernel512<1, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
   }
 }
 
@@ -161,15 +172,12 @@ template <typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, int kc, const float* a_lo,
                                                           const float* a_hi, Rows b_rows, bool accumulate, float* c,
                                                           int64_t ldc) {
-  switch (rows) {
-    case 8: MicroKernel512<8>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 7: MicroKernel512<7>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 6: MicroKernel512<6>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 5: MicroKernel512<5>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 4: MicroKernel512<4>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 3: MicroKernel512<3>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 2: MicroKernel512<2>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    default: MicroKernel512<1>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+  if (cols > 32) {
+    Block512Rows<3>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, c, ldc);
+  } else if (cols > 16) {
+    Block512Rows<2>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, c, ldc);
+  } else {
+    Block512Rows<1>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, c, ldc);
   }
 }
 
