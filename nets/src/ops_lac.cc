@@ -160,13 +160,18 @@ void CheckReassembleInputs(const Tensor& value, const Tensor& offset, const Tens
   if (v[2] * v[3] > INT32_MAX) throw InvalidArgument(std::string(op) + ": plane too large");
 }
 
+// A probability volume N x D x H x W (float) and a window >= 0 (0: the whole range).
+void CheckDistribution(const Tensor& prob, int window, const char* op) {
+  detail::CheckFloatTensor(prob, op, "prob");
+  detail::CheckDim(prob, 4, op, "prob");
+  if (window < 0) throw InvalidArgument(std::string(op) + ": window = " + std::to_string(window) + ", expected >= 0");
+}
+
 }  // namespace
 
 Tensor DisparityRegression(const Tensor& prob, int window) {
   const char* op = "DisparityRegression";
-  detail::CheckFloatTensor(prob, op, "prob");
-  detail::CheckDim(prob, 4, op, "prob");
-  if (window < 0) throw InvalidArgument(std::string(op) + ": window = " + std::to_string(window) + ", expected >= 0");
+  CheckDistribution(prob, window, op);
   const int64_t n = prob.shape()[0], depth = prob.shape()[1], h = prob.shape()[2], w = prob.shape()[3];
   const int64_t plane = h * w;
   Tensor out = Tensor::Empty({n, h, w}, prob.dtype());
@@ -239,9 +244,7 @@ Tensor DisparityRegression(const Tensor& prob, int window) {
 
 Tensor WindowMass(const Tensor& prob, int window) {
   const char* op = "WindowMass";
-  detail::CheckFloatTensor(prob, op, "prob");
-  detail::CheckDim(prob, 4, op, "prob");
-  if (window < 0) throw InvalidArgument(std::string(op) + ": window = " + std::to_string(window) + ", expected >= 0");
+  CheckDistribution(prob, window, op);
   const int64_t n = prob.shape()[0], depth = prob.shape()[1], h = prob.shape()[2], w = prob.shape()[3];
   const int64_t plane = h * w, reach = window > 0 ? window : depth;
   Tensor out = Tensor::Empty({n, h, w}, prob.dtype());
