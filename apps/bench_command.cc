@@ -69,6 +69,7 @@ int RunBench(int argc, char** argv) {
   std::optional<int> min_disp, max_disp;
   int runs = 5, threads = -1;
   bool json = false, no_baseline = false, no_fuse = false, no_staged = false;
+  size_t max_memory = 0;
   FlagParser flags("bench", "LEFT RIGHT [-p SPEC] [flags]",
                    "Times a pipeline and OpenCV's cv::StereoSGBM (MODE_SGBM_3WAY and MODE_HH, block 5, P1/P2 =\n"
                    "8/32 * channels * 25, same range rounded up to a multiple of 16 as SGBM requires) on the same\n"
@@ -88,6 +89,10 @@ int RunBench(int argc, char** argv) {
   flags.Bool("--json", &json, "print one JSON object instead of a table");
   flags.Bool("--no-baseline", &no_baseline, "time only the pipeline");
   flags.Bool("--no-fuse", &no_fuse, "time only the staged pipeline (no fused kernels)");
+  flags.Bytes("--max-memory", &max_memory,
+              "the pipeline's per-stage buffer budget (k/M/G suffixes, 0 = none); where the fused\n"
+              "                          census>sgm>wta's one-pass state would exceed it, the kernel runs in bounded\n"
+              "                          memory (same results). The staged comparison runs without it");
   flags.Bool("--no-staged", &no_staged,
              "with fused kernels, skip the staged comparison (large inputs: its volumes may not fit)");
   if (!flags.Parse(argc, argv)) return 0;
@@ -107,6 +112,7 @@ int RunBench(int argc, char** argv) {
   Context context;
   context.num_threads = threads;
   context.fuse = !no_fuse;
+  context.max_memory_bytes = max_memory;
   // The same number of threads for OpenCV's SGBM, so that ratios compare like with like.
   if (threads > 0) cv::setNumThreads(threads);
 
@@ -126,6 +132,7 @@ int RunBench(int argc, char** argv) {
   bool fused_census_sgm = false;
   Context staged_context = context;
   staged_context.fuse = false;
+  staged_context.max_memory_bytes = 0;
   std::map<std::string, std::vector<double>> stage_ms, stage_cpu_ms;
   std::vector<std::string> stage_order;
   // `retained`: the pipeline's volume buffers kept for reuse from the previous run are its memory

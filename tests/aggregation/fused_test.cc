@@ -6,7 +6,9 @@
 #include <cstdlib>
 #include <cstdint>
 #include <memory>
+#include <algorithm>
 #include <random>
+#include <set>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -102,8 +104,9 @@ class FusedCensusSgmWta : public ::testing::Test {
 
   // Runs the chain staged and fused; expects identical outputs and that the fused run really
   // ran the fused kernel (`expect_fused`).
-  static void ExpectIdentical(const Case& c, bool expect_fused = true) {
-    SCOPED_TRACE(Describe(c));
+  // max_memory: Context::max_memory_bytes of the fused runs (the staged run has none).
+  static void ExpectIdentical(const Case& c, bool expect_fused = true, size_t max_memory = 0) {
+    SCOPED_TRACE(Describe(c) + " max_memory=" + std::to_string(max_memory));
     const StereoFrame input = Pair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w * 31 + c.nd));
     Pipeline pipeline = Chain(c);
     StereoFrame staged = input, fused = input;
@@ -115,6 +118,7 @@ class FusedCensusSgmWta : public ::testing::Test {
     for (int threads : {1, 2}) {
       context.fuse = true;
       context.num_threads = threads;
+      context.max_memory_bytes = max_memory;
       fused = input;
       pipeline.Run(context, &fused);
       ASSERT_EQ(pipeline.timings().size(), expect_fused ? 1u : 3u);
@@ -147,6 +151,51 @@ TEST_F(FusedCensusSgmWta, IdenticalToTheStagedChainOnOddSizesAndRanges) {
       Case c = base;
       c.paths = paths;
       ExpectIdentical(c);
+    }
+  }
+}
+
+// The bounded-memory form (checkpointed sweeps over blocks of rows) under budgets from the
+// tightest it can meet to just under the one-pass state: tall and short blocks, blocks that do not
+// divide the height, a last block of one row.
+TEST_F(FusedCensusSgmWta, BoundedMemoryRunsAreIdenticalForEveryBlockHeight) {
+  if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  // Tall and narrow: the checkpoints and block buffers undercut the one-pass state (H x W x D)
+  // only once the image is much taller than a block.
+  const Case cases[] = {{97, 301, -5, 37}, {83, 257, 3, 64}, {131, 211, 0, 96}, {61, 263, -3, 23}};
+  for (const Case& base : cases) {
+    for (int paths : {4, 8, 16}) {
+      Case c = base;
+      c.paths = paths;
+      c.adaptive = paths == 8;
+      census::CensusOptions co;
+      SgmOptions so;
+      so.num_paths = paths;
+      so.p1 = c.p1;
+      so.p2 = c.p2;
+      so.adaptive_p2 = c.adaptive;
+      std::set<int> heights;
+      Context context;
+      for (double budget = 1 << 12; budget < 1e9; budget *= 1.05) {
+        context.max_memory_bytes = static_cast<size_t>(budget);
+        const int rows = FusedBlockRows(context, co, so, c.w, c.h, c.nd);
+        if (rows == 0) break;  // the one-pass state fits from here on
+        if (heights.count(rows) != 0) continue;
+        SCOPED_TRACE("blocks of " + std::to_string(rows) + " rows");
+        try {
+          StereoFrame probe = Pair(c.w, c.h, c.dmin, c.nd, 1);
+          Pipeline pipeline = Chain(c);
+          pipeline.Run(context, &probe);
+        } catch (const ResourceError& e) {
+          EXPECT_NE(std::string(e.what()).find("in blocks of " + std::to_string(rows) + " rows"), std::string::npos)
+              << e.what();
+          continue;  // below the smallest plan: refused up front, with the plan named
+        }
+        heights.insert(rows);
+        ExpectIdentical(c, true, context.max_memory_bytes);
+      }
+      EXPECT_GE(heights.size(), 3u) << Describe(c);
+      EXPECT_TRUE(std::any_of(heights.begin(), heights.end(), [&](int b) { return c.h % b != 0; }));
     }
   }
 }

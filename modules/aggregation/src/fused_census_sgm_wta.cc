@@ -10,8 +10,12 @@
 #include <cstdlib>
 #include <mutex>
 #include <new>
+#include <optional>
 #include <vector>
 
+#include <unistd.h>
+
+#include "fused_bounded.h"
 #include "sgm_internal.h"
 #include "sgm_packed_state.h"
 #include "sgm_sweep8.h"
@@ -78,6 +82,7 @@ struct FusedCensusSgmWtaStage::Buffers {
   std::mutex mutex;
   census::CensusDescriptors left, right;
   StateBuffer state;
+  fused_internal::BoundedBuffers bounded;
 };
 
 FusedCensusSgmWtaStage::FusedCensusSgmWtaStage(const census::CensusCostStage* census,
@@ -177,6 +182,63 @@ DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
 }  // namespace
 #endif
 
+#ifdef STEREO_SIMD_X86
+namespace {
+
+size_t PhysicalMemoryBytes() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+  return pages > 0 && page > 0 ? static_cast<size_t>(pages) * static_cast<size_t>(page) : 0;
+}
+
+// The bounded-memory plan a frame needs (fused_bounded.h), or none when the one-pass kernel's
+// `one_pass_bytes` fit: within context's budget, or (no budget) within half the physical memory.
+std::optional<fused_internal::BoundedPlan> ChooseBounded(const Context& context, const Problem& p, int stride,
+                                                         bool packed, size_t one_pass_bytes, size_t descriptor_bytes) {
+  const size_t budget = context.max_memory_bytes;
+  const size_t ram = PhysicalMemoryBytes();
+  if (budget > 0 ? one_pass_bytes <= budget : (ram == 0 || one_pass_bytes <= ram / 2)) return std::nullopt;
+  // Under a budget: the tallest blocks that fit (fewest checkpoints); else the smallest plan.
+  const size_t for_plan = budget == 0 ? 0 : budget > descriptor_bytes ? budget - descriptor_bytes : 1;
+  return fused_internal::PlanBounded(p, stride, packed, NumThreads(), for_plan);
+}
+
+// The problem PlanBounded needs (sizes and directions) without an image.
+Problem PlanningProblem(const SgmOptions& sgm, int width, int height, int nd) {
+  Problem p;
+  p.width = width;
+  p.height = height;
+  p.nd = nd;
+  p.dirs = ForwardDirections(sgm.num_paths);
+  return p;
+}
+
+size_t DescriptorBytes(const census::CensusOptions& co, size_t pixels) {
+  return 2 * pixels * sizeof(uint64_t) * ((CensusBits(co) + 63) / 64);
+}
+
+}  // namespace
+#endif
+
+int FusedBlockRows(const Context& context, const census::CensusOptions& census, const SgmOptions& sgm, int width,
+                   int height, int num_disparities) {
+#ifdef STEREO_SIMD_X86
+  if (!FusedCensusSgmWtaApplies(census, sgm, num_disparities) || width < 1 || height < 1) return 0;
+  const int stride = (num_disparities + 31) / 32 * 32;
+  const size_t pixels = static_cast<size_t>(width) * height;
+  const uint32_t max_path_cost = CensusBits(census) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(sgm.p2)));
+  const bool packed = PackedStateFits(sgm.num_paths / 2, max_path_cost);
+  const size_t state_bytes = packed ? PackedStateBytes(static_cast<size_t>(width) * stride) * height
+                                    : pixels * stride * 2;
+  const size_t descriptors = DescriptorBytes(census, pixels);
+  const auto plan = ChooseBounded(context, PlanningProblem(sgm, width, height, num_disparities), stride, packed,
+                                  state_bytes + descriptors, descriptors);
+  return plan ? plan->block_rows : 0;
+#else
+  (void)context, (void)census, (void)sgm, (void)width, (void)height, (void)num_disparities;
+  return 0;
+#endif
+}
+
 void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) const {
 #ifdef STEREO_SIMD_X86
   const census::CensusOptions& co = census_->options();
@@ -189,7 +251,6 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     const int width = frame->left.width(), height = frame->left.height();
     std::lock_guard<std::mutex> guard(buffers_->mutex);
     const size_t pixels = static_cast<size_t>(width) * height;
-    const size_t words = (CensusBits(co) + 63) / 64;
     const int stride = (nd + 31) / 32 * 32;
     const size_t state_elems = pixels * stride;
     // The first sweep's sums in 10 bits where they always fit (8 and 4 paths), else uint16.
@@ -197,22 +258,41 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     const bool packed = PackedStateFits(so.num_paths / 2, max_path_cost);
     const size_t packed_row_bytes = PackedStateBytes(static_cast<size_t>(width) * stride);
     const size_t state_bytes = packed ? packed_row_bytes * height : state_elems * 2;
-    CheckMemoryBudget(context, state_bytes + 2 * pixels * sizeof(uint64_t) * words,
-                      "fused census>sgm>wta state " + std::to_string(width) + "x" + std::to_string(height) +
-                          "x" + std::to_string(nd) + (packed ? " in 10 bits" : " uint16") + " plus descriptors");
-    census::CensusTransform(context, frame->left.Gray(), co.window_w, co.window_h, &buffers_->left);
-    census::CensusTransform(context, frame->right.Gray(), co.window_w, co.window_h, &buffers_->right);
+    const size_t descriptor_bytes = DescriptorBytes(co, pixels);
     Problem p;
     BuildProblem(so, width, height, nd, 1.0f, frame->left, &p);
+    const std::optional<fused_internal::BoundedPlan> bounded =
+        ChooseBounded(context, p, stride, packed, state_bytes + descriptor_bytes, descriptor_bytes);
+    const std::string size = std::to_string(width) + "x" + std::to_string(height) + "x" + std::to_string(nd);
+    if (bounded) {
+      CheckMemoryBudget(context, bounded->bytes + descriptor_bytes,
+                        "fused census>sgm>wta " + size + " in blocks of " + std::to_string(bounded->block_rows) +
+                            " rows (checkpointed sweeps) plus descriptors");
+    } else {
+      CheckMemoryBudget(context, state_bytes + descriptor_bytes,
+                        "fused census>sgm>wta state " + size + (packed ? " in 10 bits" : " uint16") +
+                            " plus descriptors");
+    }
+    census::CensusTransform(context, frame->left.Gray(), co.window_w, co.window_h, &buffers_->left);
+    census::CensusTransform(context, frame->right.Gray(), co.window_w, co.window_h, &buffers_->right);
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
+    DisparityMap* left_map = PrepareMap(width, height, &frame->disparity);
+    DisparityMap* right_map = wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr;
+    if (bounded) {
+      ProgressCounter progress(context, fused_internal::BoundedRowsSwept(p, *bounded));
+      p.progress = &progress;
+      fused_internal::RunBounded({&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo, left_map,
+                                  right_map},
+                                 *bounded, &buffers_->bounded);
+      progress.Finish();
+      return;
+    }
     ProgressCounter progress(context, 2 * static_cast<int64_t>(height));  // rows of both sweeps
     p.progress = &progress;
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
-                 nullptr, nullptr, packed_row_bytes, &locks, &done,
-                 PrepareMap(width, height, &frame->disparity),
-                 wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr};
+                 nullptr, nullptr, packed_row_bytes, &locks, &done, left_map, right_map};
     uint16_t* state = buffers_->state.Get((state_bytes + 1) / 2);
     if (packed) {
       run.packed_state = reinterpret_cast<uint8_t*>(state);

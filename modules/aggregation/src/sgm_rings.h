@@ -96,6 +96,39 @@ class PathRings {
     }
   }
 
+  // What a sweep carries into its row i: for every direction that looks back di >= 1 rows, the
+  // path costs and minima of rows i - di .. i - 1 (the horizontal direction restarts each row).
+  // For checkpoints: SaveState(i) before row i, later RestoreState(i) into a sweep of the same
+  // problem and direction, and Row(i), Row(i + 1), ... continue exactly as the first did.
+  // Bytes of the rings and minima (what one sweep object holds).
+  size_t Bytes() const {
+    size_t elems = 0;
+    for (int t = 0; t < kDirs; ++t) {
+      const size_t slots = static_cast<size_t>(dirs_[t].di) + 1;
+      elems += (dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * RowElems()) + pad_ + mins_[t].size();
+    }
+    return elems * sizeof(T);
+  }
+  size_t StateBytes() const {
+    size_t elems = 0;
+    for (int t = 0; t < kDirs; ++t) elems += static_cast<size_t>(dirs_[t].di) * (RowElems() + width_);
+    return elems * sizeof(T);
+  }
+  void SaveState(int i, uint8_t* out) const {
+    ForEachCarriedRow(i, [&](T* costs, T* mins) {
+      out = CopyBytes(costs, RowElems(), out);
+      out = CopyBytes(mins, width_, out);
+    });
+  }
+  void RestoreState(int i, const uint8_t* in) {
+    ForEachCarriedRow(i, [&](T* costs, T* mins) {
+      std::memcpy(costs, in, RowElems() * sizeof(T));
+      in += RowElems() * sizeof(T);
+      std::memcpy(mins, in, width_ * sizeof(T));
+      in += width_ * sizeof(T);
+    });
+  }
+
   // Every direction at one pixel, as the chunk loops of both kernels want them.
   struct PixelSteps {
     const T* prev[kDirs];
@@ -142,6 +175,23 @@ class PathRings {
       s.cur_min = &cur_mins_[t][j];
     }
     return s;
+  }
+
+  size_t RowElems() const { return static_cast<size_t>(width_) * stride_; }
+  // f(path costs, minima) of each ring slot that row i reads (rows i - di .. i - 1 that exist).
+  template <typename F>
+  void ForEachCarriedRow(int i, F f) const {
+    for (int t = 0; t < kDirs; ++t) {
+      const int slots = dirs_[t].di + 1;
+      for (int back = 1; back <= dirs_[t].di; ++back) {
+        const size_t slot = static_cast<size_t>(i - back < 0 ? 0 : (i - back) % slots);
+        f(rings_[t].get() + pad_ + slot * RowElems(), const_cast<T*>(mins_[t].data()) + slot * width_);
+      }
+    }
+  }
+  static uint8_t* CopyBytes(const T* from, size_t n, uint8_t* to) {
+    std::memcpy(to, from, n * sizeof(T));
+    return to + n * sizeof(T);
   }
 
   int width_, pad_, stride_;

@@ -191,6 +191,11 @@ class Sweep8 {
     }
   }
 
+  // The state carried between rows (PathRings::SaveState / RestoreState), for checkpoints; a
+  // sweep may change direction between them (the rings have the same shape both ways).
+  PathRings<uint8_t, kDirs>& rings() { return rings_; }
+  void set_backward(bool backward) { backward_ = backward; }
+
  private:
   static constexpr int kPrefetchPixels = 12;
   const Problem& p_;

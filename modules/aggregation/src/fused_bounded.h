@@ -1,0 +1,84 @@
+// Private to the fused census > sgm > wta kernel: the same result in memory that does not grow
+// with the image height, for inputs whose full first-sweep state (W x H x D sums) would not fit.
+//
+// Method (checkpointed sweeps, exact): the rows are cut into blocks of B rows.
+//   1. Both sweeps run over the image once without keeping any sums; before each block they save
+//      what they carry into its first row (PathRings::SaveState: the previous row's path costs and
+//      minima of each non-horizontal direction, about 3 x W x D bytes for 8 paths).
+//   2. Each block is then finished on its own, blocks spread over the workers: the forward sweep,
+//      restored from its checkpoint, runs the block's rows and keeps their sums; the backward
+//      sweep, restored from its checkpoint, runs them bottom-up, adds its sums and runs WTA on each
+//      row, exactly as the one-pass kernel's second sweep does.
+// Every path cost and sum is the one-pass kernel's (integer arithmetic, same recursion), so the
+// disparities are bit-identical to it and to the staged chain. The price is a second run of both
+// sweeps and two more of the Hamming rows; memory is about 2 (H / B) checkpoints plus, per worker,
+// a sweep's rings and 2 B W D bytes of block sums, smallest near B = sqrt(3 H / workers).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <vector>
+
+#include "sgm_internal.h"
+#include "stereo/aggregation/wta.h"
+#include "stereo/census/census_costs.h"
+#include "stereo/core/disparity_map.h"
+
+namespace stereo::aggregation::fused_internal {
+
+// 64-byte aligned bytes that only grow; contents are neither kept nor initialised.
+class GrowingBuffer {
+ public:
+  uint8_t* Get(size_t bytes);
+
+ private:
+  struct Free {
+    void operator()(uint8_t* p) const { std::free(p); }
+  };
+  std::unique_ptr<uint8_t, Free> data_;
+  size_t size_ = 0;
+};
+
+// What bounded runs reuse from frame to frame (no allocation, no page faults once grown).
+struct BoundedBuffers {
+  GrowingBuffer forward_checkpoints, backward_checkpoints;
+  std::vector<GrowingBuffer> block_state;  // per pass-2 worker
+};
+
+// Blocks and bytes of one bounded run.
+struct BoundedPlan {
+  int block_rows = 1, blocks = 1, workers = 1;
+  size_t checkpoint_bytes = 0;  // one sweep's carried state
+  bool packed = false;          // block sums in 10 bits (sgm_packed_state.h), else uint16
+  size_t row_state_bytes = 0;   // one row of block sums
+  size_t bytes = 0;             // everything the run allocates: checkpoints, sweeps, block buffers
+};
+
+// A plan for problem p with `stride` elements per pixel (D rounded up to 32) and up to `workers`
+// workers in pass 2: budget 0 = the one with the fewest bytes; else the tallest blocks whose plan
+// fits the budget (fewer checkpoints), or the fewest bytes when none fits.
+// `packed`: the sums fit 10 bits (4 and 8 paths, as in the one-pass kernel).
+BoundedPlan PlanBounded(const sgm_internal::Problem& p, int stride, bool packed, int workers, size_t budget);
+
+// What a bounded run reads and writes.
+struct BoundedRun {
+  const sgm_internal::Problem* p;
+  const census::CensusDescriptors* left;
+  const census::CensusDescriptors* right;
+  int dmin;
+  int stride;
+  const WtaOptions* wta;
+  DisparityMap* disparity;
+  DisparityMap* disparity_right;  // null unless wta(right=true)
+};
+
+// Rows the run sweeps in all (for the progress counter): both sweeps twice, less the blocks the
+// first pass need not reach.
+long long BoundedRowsSwept(const sgm_internal::Problem& p, const BoundedPlan& plan);
+
+// Runs the method above; p.progress counts the rows.
+void RunBounded(const BoundedRun& run, const BoundedPlan& plan, BoundedBuffers* buffers);
+
+}  // namespace stereo::aggregation::fused_internal
