@@ -1,14 +1,12 @@
 // The bounded-memory form of the fused census > sgm > wta kernel (fused_bounded.h).
 #include "fused_bounded.h"
 
-#include <immintrin.h>
-
 #include <algorithm>
 #include <cstdint>
 #include <new>
 #include <vector>
 
-#include "fused_sweep_type.h"
+#include "fused_sweep_type.h"  // includes <immintrin.h> on x86
 #include "sgm_packed_state.h"
 #include "stereo/base/parallel.h"
 #include "wta_row.h"
