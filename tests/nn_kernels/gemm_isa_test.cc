@@ -1,7 +1,7 @@
 // The float convolutions give the same bits whether their GEMMs run the AVX-512 8x48 micro-kernel
 // or only the AVX2 4x24 one (STEREO_SIMD=avx2): the test runs itself again as a child process
 // with the AVX2 cap and compares the hashes of the outputs of a few conv shapes (odd sizes,
-// strides, a transposed conv, edges narrower than a 48-column block).
+// strides, a transposed conv, edges narrower than a 48-column block, the fused epilogue).
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -36,7 +36,10 @@ uint64_t Fnv1a(const std::vector<float>& v, uint64_t h) {
 uint64_t ConvOutputsHash() {
   uint64_t h = 1469598103934665603ull;
   struct Case { int c, k, d, hh, w, stride; };
-  for (const Case& cs : {Case{3, 32, 1, 37, 101, 2}, Case{16, 12, 5, 9, 61, 1}, Case{32, 20, 7, 11, 53, 2}}) {
+  // The last two: 3-channel stride-2 convs whose output rows (96 and 128 wide) the AVX-512 path
+  // writes straight into y, with and without a multiple of 48 columns.
+  for (const Case& cs : {Case{3, 32, 1, 37, 101, 2}, Case{16, 12, 5, 9, 61, 1}, Case{32, 20, 7, 11, 53, 2},
+                         Case{3, 32, 1, 21, 191, 2}, Case{3, 17, 1, 9, 255, 2}}) {
     Conv3dShape s;
     s.c = cs.c;
     s.k = cs.k;
@@ -52,6 +55,9 @@ uint64_t ConvOutputsHash() {
     const std::vector<float> x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(s.k, 3);
     std::vector<float> y(s.OutputSize());
     Conv3dForward(s, x.data(), w.data(), b.data(), y.data());
+    h = Fnv1a(y, h);
+    // The folded batch norm + ReLU epilogue, applied where the output rows are stored.
+    Conv3dForwardFused(s, x.data(), w.data(), Random(s.k, 5).data(), b.data(), true, y.data());
     h = Fnv1a(y, h);
     std::vector<float> dx(s.InputSize());
     Conv3dBackwardData(s, Random(s.OutputSize(), 4).data(), w.data(), dx.data());

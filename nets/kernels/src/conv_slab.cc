@@ -84,6 +84,15 @@ __attribute__((target("avx2,fma"))) void StoreRow(const float* src, int count, b
   for (; j < count; ++j) dst[j] = f(src[j]);
 }
 
+// True when a phase's output rows (vw valid of ew slab columns) are better computed one GEMM per
+// row straight into y (SgemmOffsetBStore) than as a C tile over whole slab rows that is copied out:
+// the rows are contiguous in y, not streamed (non-temporal stores stay with StoreRow), the AVX-512
+// kernel runs, and rounding each row up to whole 16-lane vectors wastes at most ~1/8 more lanes
+// than the tile's junk columns do.
+bool DirectRows(int y_step, int vw, int ew, bool stream) {
+  return y_step == 1 && !stream && UseAvx512Sgemm() && (vw + 15) / 16 * 16 <= ew + ew / 8;
+}
+
 int64_t TilePositions(int kg) {
   return std::max<int64_t>(kSgemmNr,
                            std::min(kMaxTilePositions, kTileBytes / int64_t(sizeof(float)) / kg) / kSgemmNr * kSgemmNr);
@@ -139,6 +148,14 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   const bool stream = int64_t(pb.n) * k_total * y_volume * int64_t(sizeof(float)) >= kStreamOutputBytes;
   const bool affine = epilogue.bias || epilogue.scale || epilogue.shift;
 
+  // Per output channel, the factors StoreRow applies (as it computes them), for the GEMMs that
+  // store straight into y.
+  std::vector<float> row_scale(static_cast<size_t>(k_total)), row_shift(static_cast<size_t>(k_total));
+  for (int k = 0; k < k_total; ++k) {
+    row_scale[size_t(k)] = epilogue.scale ? epilogue.scale[k] : 1.0f;
+    row_shift[size_t(k)] = (epilogue.bias ? epilogue.bias[k] : 0.0f) + (epilogue.shift ? epilogue.shift[k] : 0.0f);
+  }
+
   const Workspace ws = RunWorkspace(pb, tiling);
   ParallelFor(0, int(tiling.items), 1, [&](int item_begin, int item_end) {
     thread_local std::vector<float> c_buffer;
@@ -168,6 +185,19 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
           const int64_t step = (gemm_total / pieces + kSgemmNr - 1) / kSgemmNr * kSgemmNr;
           float* y_base = y + (int64_t(it.ni) * k_total + int64_t(it.gi) * kg) * y_volume +
                           int64_t(pd.y_first + md * pd.y_step) * y_plane;
+          if (DirectRows(pw.y_step, vw, ew, stream)) {
+            // One GEMM per output row, written into y with the epilogue applied in the registers:
+            // no C tile, no copy pass (what dominates when K is small, e.g. 27 for a 3-channel 3x3).
+            StoreEpilogue store;
+            if (affine) store.scale = row_scale.data() + it.gi * kg, store.shift = row_shift.data() + it.gi * kg;
+            store.relu = epilogue.relu;
+            for (int lh = 0; lh < vh; ++lh) {
+              const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;
+              SgemmOffsetBStore(kg, vw, int(ph.k_rows), a_packed, it.slab + int64_t(lh) * ew, offsets, store,
+                                y_base + int64_t(yh) * W.y_extent + pw.y_first + it.m0_w, y_volume);
+            }
+            continue;
+          }
           for (int64_t q0 = 0; q0 < total; q0 += step) {
             const int64_t len = std::min(step, gemm_total - q0);
             const int64_t stored_end = std::min(q0 + len, total);

@@ -5,6 +5,7 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -114,7 +115,8 @@ constexpr int kNr512 = 48;
 // MR x NV accumulators + NV B registers + 1 broadcast <= 28 zmm registers.
 template <int MR, int NV, typename Rows>
 __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKernel512(
-    int kc, int cols, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, float* c, int64_t ldc) {
+    int kc, int cols, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, const StoreEpilogue* epi,
+    float* c, int64_t ldc) {
   __mmask16 mask[NV];
   for (int v = 0; v < NV; ++v) {
     const int n = std::clamp(cols - 16 * v, 0, 16);
@@ -146,38 +148,53 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
 #pragma GCC unroll 3
     for (int v = 0; v < NV; ++v) {
       if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], _mm512_maskz_loadu_ps(mask[v], row + 16 * v));
+      if (epi != nullptr) {
+        // The same operations, in the same order, as the conv's row store (StoreRow in conv_slab.cc).
+        if (epi->scale != nullptr) {
+          acc[i][v] = _mm512_fmadd_ps(_mm512_set1_ps(epi->scale[i]), acc[i][v], _mm512_set1_ps(epi->shift[i]));
+        }
+        if (epi->relu) acc[i][v] = _mm512_max_ps(_mm512_setzero_ps(), acc[i][v]);
+      }
       _mm512_mask_storeu_ps(row + 16 * v, mask[v], acc[i][v]);
     }
   }
 }
 
+// Width of the next column block when `rest` columns are left: 48, except that a last block of
+// 1-16 columns (one vector per row: 8 broadcasts per 8 FMAs, the latency barely covered) is
+// avoided by splitting the last 49-64 columns into two blocks of 2 vectors per row.
+inline int ColumnBlock(int rest) {
+  if (rest > kNr512 && rest <= kNr512 + 16) return 32;
+  return std::min(kNr512, rest);
+}
+
 template <int NV, typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512Rows(int rows, int cols, int kc, const float* a_lo,
                                                               const float* a_hi, Rows b_rows, bool accumulate,
-                                                              float* c, int64_t ldc) {
+                                                              const StoreEpilogue* epi, float* c, int64_t ldc) {
   switch (rows) {
-    case 8: MicroKernel512<8, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 7: MicroKernel512<7, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 6: MicroKernel512<6, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 5: MicroKernel512<5, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 4: MicroKernel512<4, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 3: MicroKernel512<3, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    case 2: MicroKernel512<2, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
-    default: MicroKernel512<1, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, c, ldc); return;
+    case 8: MicroKernel512<8, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 7: MicroKernel512<7, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 6: MicroKernel512<6, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 5: MicroKernel512<5, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 4: MicroKernel512<4, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 3: MicroKernel512<3, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 2: MicroKernel512<2, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    default: MicroKernel512<1, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
   }
 }
 
 // Rows [0, rows) (rows <= 8) and columns [0, cols) (cols <= 48) of a block.
 template <typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, int kc, const float* a_lo,
-                                                          const float* a_hi, Rows b_rows, bool accumulate, float* c,
-                                                          int64_t ldc) {
+                                                          const float* a_hi, Rows b_rows, bool accumulate,
+                                                          const StoreEpilogue* epi, float* c, int64_t ldc) {
   if (cols > 32) {
-    Block512Rows<3>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, c, ldc);
+    Block512Rows<3>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   } else if (cols > 16) {
-    Block512Rows<2>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, c, ldc);
+    Block512Rows<2>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   } else {
-    Block512Rows<1>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, c, ldc);
+    Block512Rows<1>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   }
 }
 
@@ -215,9 +232,11 @@ void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed)
 // starts at row k0, column j0.
 namespace {
 
+// epi (AVX-512 only, not with accumulate): applied to C as the last k block stores it.
 template <typename RowsAt>
-void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bool accumulate, float* c,
-                  int64_t ldc) {
+void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bool accumulate,
+                  const StoreEpilogue* epi, float* c, int64_t ldc) {
+  assert(epi == nullptr || (UseAvx512Sgemm() && !accumulate && k > 0));
   if (k == 0) {
     if (!accumulate) {
       for (int i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
@@ -231,13 +250,20 @@ void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bo
     const int kc = std::min(k_step, k - k0);
     const bool acc = accumulate || k0 > 0;
     if (UseAvx512Sgemm()) {
-      for (int j0 = 0; j0 < n; j0 += kNr512) {
+      const bool last = k0 + kc == k;
+      for (int j0 = 0, cols = 0; j0 < n; j0 += cols) {
         const auto b_rows = rows_at(k0, j0);
-        const int cols = std::min(kNr512, n - j0);
+        cols = ColumnBlock(n - j0);
         for (int i0 = 0; i0 < m; i0 += 2 * kSgemmMr) {
           const float* a_lo = a_packed + int64_t(i0) * k + int64_t(k0) * kSgemmMr;
           const float* a_hi = a_lo + int64_t(kSgemmMr) * k;  // the next panel (read only if rows > 4)
-          Block512(std::min(2 * kSgemmMr, m - i0), cols, kc, a_lo, a_hi, b_rows, acc, c + i0 * ldc + j0, ldc);
+          StoreEpilogue rows_epi;  // the epilogue of rows i0.. of this block
+          if (epi != nullptr && last) {
+            rows_epi = *epi;
+            if (epi->scale != nullptr) rows_epi.scale += i0, rows_epi.shift += i0;
+          }
+          Block512(std::min(2 * kSgemmMr, m - i0), cols, kc, a_lo, a_hi, b_rows, acc,
+                   epi != nullptr && last ? &rows_epi : nullptr, c + i0 * ldc + j0, ldc);
         }
       }
       continue;
@@ -258,13 +284,19 @@ void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bo
 void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, int64_t ldb, bool accumulate,
                     float* c, int64_t ldc) {
   SgemmBlocked(m, n, k, a_packed, [&](int k0, int j0) { return StridedRows{b + int64_t(k0) * ldb + j0, ldb}; },
-               accumulate, c, ldc);
+               accumulate, nullptr, c, ldc);
 }
 
 void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
                   bool accumulate, float* c, int64_t ldc) {
   SgemmBlocked(m, n, k, a_packed, [&](int k0, int j0) { return OffsetRows{b + j0, row_offsets + k0}; },
-               accumulate, c, ldc);
+               accumulate, nullptr, c, ldc);
+}
+
+void SgemmOffsetBStore(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
+                       const StoreEpilogue& epilogue, float* c, int64_t ldc) {
+  SgemmBlocked(m, n, k, a_packed, [&](int k0, int j0) { return OffsetRows{b + j0, row_offsets + k0}; }, false,
+               &epilogue, c, ldc);
 }
 
 }  // namespace stereo::nn::kernels::internal

@@ -36,4 +36,17 @@ void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, 
 void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
                   bool accumulate, float* c, int64_t ldc);
 
+// What SgemmOffsetBStore applies to each element of row i of C as it stores it: v = fma(scale[i], v,
+// shift[i]) when scale is non-null (shift then too), then max(0, v) when relu.
+struct StoreEpilogue {
+  const float* scale = nullptr;
+  const float* shift = nullptr;
+  bool relu = false;
+};
+
+// SgemmOffsetB (not accumulating) with the epilogue applied in the registers before the store, so
+// C can be the final output (a conv writing its rows straight into y). Only where UseAvx512Sgemm().
+void SgemmOffsetBStore(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
+                       const StoreEpilogue& epilogue, float* c, int64_t ldc);
+
 }  // namespace stereo::nn::kernels::internal
