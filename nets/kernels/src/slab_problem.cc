@@ -276,6 +276,10 @@ void SlabItem::FillPlane(int slot, int id) {
       continue;
     }
     const float* src_plane = x_group_ + c * in_volume + id * in_plane;
+    if (W.in_stride == 2 && W.rcount == 2) {
+      FillStride2Columns(src_plane, dst);
+      continue;
+    }
     for (int rh = 0; rh < H.rcount; ++rh) {
       for (int rw = 0; rw < W.rcount; ++rw) {
         float* sub = dst + (rh * W.rcount + rw) * grid_;
@@ -303,6 +307,50 @@ void SlabItem::FillPlane(int slot, int id) {
           std::fill(row + hi, row + ew, 0.0f);
         }
       }
+    }
+  }
+}
+
+// FillPlane's rows for a width stride of 2 with both residue classes stored: each input row is
+// read once and split into its even and odd columns in one pass (the general loop reads it once
+// per class).
+void SlabItem::FillStride2Columns(const float* src_plane, float* dst) {
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  // Columns uw of class rw with 0 <= base_w_ + rw + 2*uw < W.in: [lo[rw], hi[rw]).
+  int lo[2], hi[2];
+  for (int rw = 0; rw < 2; ++rw) {
+    const int first = base_w_ + rw;
+    lo[rw] = std::min(ew, first >= 0 ? 0 : (-first + 1) / 2);
+    hi[rw] = std::max(lo[rw], std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / 2 + 1));
+  }
+  const int both_lo = std::max(lo[0], lo[1]), both_hi = std::max(both_lo, std::min(hi[0], hi[1]));
+  // Rows in input order (uh outer, height residue inner), so the reads run through the plane
+  // sequentially, as the hardware prefetchers like it.
+  for (int uh = 0; uh < eh; ++uh) {
+    for (int rh = 0; rh < H.rcount; ++rh) {
+      float* even = dst + (rh * 2) * grid_ + int64_t(uh) * ew;
+      float* odd = even + grid_;
+      const int ih = base_h_ + uh * H.in_stride + rh;
+      if (ih < 0 || ih >= H.in) {
+        std::fill(even, even + ew, 0.0f);
+        std::fill(odd, odd + ew, 0.0f);
+        continue;
+      }
+      const float* src = src_plane + int64_t(ih) * W.in + base_w_;  // column 2*uw + rw at src[2*uw + rw]
+      std::fill(even, even + lo[0], 0.0f);
+      std::fill(odd, odd + lo[1], 0.0f);
+      for (int uw = lo[0]; uw < both_lo; ++uw) even[uw] = src[2 * int64_t(uw)];
+      for (int uw = lo[1]; uw < both_lo; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
+      // Both classes at once: the compiler turns this into pairs of vector loads and permutes.
+      for (int uw = both_lo; uw < both_hi; ++uw) {
+        even[uw] = src[2 * int64_t(uw)];
+        odd[uw] = src[2 * int64_t(uw) + 1];
+      }
+      for (int uw = both_hi; uw < hi[0]; ++uw) even[uw] = src[2 * int64_t(uw)];
+      for (int uw = both_hi; uw < hi[1]; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
+      std::fill(even + hi[0], even + ew, 0.0f);
+      std::fill(odd + hi[1], odd + ew, 0.0f);
     }
   }
 }
