@@ -487,6 +487,30 @@ TEST(ConvFused, LargeStreamedOutputMatchesReference) {
   ExpectClose(y, fused_ref, "streamed fused scale/shift/relu");
 }
 
+// A stride-2 transposed conv whose output exceeds kStreamOutputBytes: on AVX-512 its two width
+// phases are computed side by side and stored interleaved with non-temporal stores (StorePair).
+// Odd output extents (phase 1 one column short of phase 0), y aligned and one float past aligned.
+TEST(ConvTranspose3d, LargeStreamedStride2OutputMatchesReference) {
+  ConvTranspose3dShape s = ShapeT(1, 3, 9, 33, 65, 32, 3);
+  s.stride_d = s.stride_h = s.stride_w = 2;
+  s.pad_d = s.pad_h = s.pad_w = 1;
+  ASSERT_EQ(s.out_w(), 129);
+  ASSERT_GT(s.OutputSize() * sizeof(float), size_t(16) << 20);
+  const auto x = RandomVector(s.InputSize(), 61), w = RandomVector(s.WeightSize(), 62);
+  const auto b = RandomVector(size_t(s.k), 63);
+  std::vector<double> ref(s.OutputSize(), 0.0);
+  testing::ForEachTransposedTerm(s, [&](size_t xi, size_t wi, size_t yi) { ref[yi] += x[xi] * w[wi]; });
+  const size_t pixels = s.OutputSize() / s.k;
+  for (size_t i = 0; i < ref.size(); ++i) ref[i] += b[i / pixels];
+  const auto xf = ToFloat(x), wf = ToFloat(w), bf = ToFloat(b);
+  for (int shift : {0, 1}) {
+    std::vector<float> buffer(s.OutputSize() + 1, std::numeric_limits<float>::quiet_NaN());
+    ConvTranspose3dForward(s, xf.data(), wf.data(), bf.data(), buffer.data() + shift);
+    const std::vector<float> y(buffer.begin() + shift, buffer.begin() + shift + long(s.OutputSize()));
+    ExpectClose(y, ref, "streamed transposed forward, y shifted by " + std::to_string(shift));
+  }
+}
+
 // ---- determinism and errors ----
 
 // Runs all passes of a multi-chunk conv3d and a transposed conv, returns every output.

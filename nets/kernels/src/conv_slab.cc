@@ -84,13 +84,53 @@ __attribute__((target("avx2,fma"))) void StoreRow(const float* src, int count, b
   for (; j < count; ++j) dst[j] = f(src[j]);
 }
 
-// True when a phase's output rows (vw valid of ew slab columns) are better computed one GEMM per
-// row straight into y (SgemmOffsetBStore) than as a C tile over whole slab rows that is copied out:
-// the rows are contiguous in y, not streamed (non-temporal stores stay with StoreRow), the AVX-512
-// kernel runs, and rounding each row up to whole 16-lane vectors wastes at most ~1/8 more lanes
-// than the tile's junk columns do.
-bool DirectRows(int y_step, int vw, int ew, bool stream) {
-  return y_step == 1 && !stream && UseAvx512Sgemm() && (vw + 15) / 16 * 16 <= ew + ew / 8;
+// True when a phase's output rows (vw valid of ew slab columns, K = k_rows) are better computed one
+// GEMM per row straight into y (SgemmOffsetBStore) than as a C tile over whole slab rows that is
+// copied out: the rows are contiguous in y, not streamed (non-temporal stores stay with StoreRow),
+// the AVX-512 kernel runs, rounding each row up to whole 16-lane vectors wastes at most ~1/8 more
+// lanes than the tile's junk columns do, and either K is one k block (the copy costs as much as a
+// sizeable part of the GEMM) or the row is wide enough that few of its column blocks are narrower
+// than 48 (measured: 64-wide rows of a K = 864 conv run ~2 % slower per row than as a tile).
+bool DirectRows(int y_step, int vw, int ew, int64_t k_rows, bool stream) {
+  return y_step == 1 && !stream && UseAvx512Sgemm() && (vw + 15) / 16 * 16 <= ew + ew / 8 &&
+         (k_rows <= kSgemmKc || vw >= 96);
+}
+
+// True when the two residue classes of a stride-2 output width (backward-data / transposed conv)
+// are computed side by side, tile by tile, and written into y interleaved by StorePair: every
+// 64-byte line of y is written once with whole-vector (streamed, for large outputs) stores,
+// instead of twice by StoreStride2 reading it back. AVX-512 kernels only.
+bool PairedWidthPhases(const Problem& pb) {
+  const Dim& W = pb.dims[2];
+  return UseAvx512Sgemm() && W.phases.size() == 2 && W.phases[0].y_step == 2 && W.phases[0].y_first == 0 &&
+         W.phases[1].y_first == 1;
+}
+
+// dst[2j] = even[j] for j < n_even and dst[2j + 1] = odd[j] for j < n_odd (n_odd <= n_even <=
+// n_odd + 1): two stride-2 phases of an output row interleaved. stream: non-temporal stores for
+// the 64-byte-aligned whole vectors (visible to other threads after an sfence).
+__attribute__((target("avx512f"))) void StorePair(const float* even, const float* odd, int n_even, int n_odd,
+                                                  bool stream, float* dst) {
+  int j = 0;
+  stream = stream && (reinterpret_cast<uintptr_t>(dst) & 7) == 0;  // else no pair is ever aligned
+  for (; stream && j < n_odd && (reinterpret_cast<uintptr_t>(dst + 2 * j) & 63) != 0; ++j) {
+    dst[2 * j] = even[j], dst[2 * j + 1] = odd[j];
+  }
+  const __m512i lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+  const __m512i hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+  for (; j + 16 <= n_odd; j += 16) {
+    const __m512 e = _mm512_loadu_ps(even + j), o = _mm512_loadu_ps(odd + j);
+    const __m512 first = _mm512_permutex2var_ps(e, lo, o), second = _mm512_permutex2var_ps(e, hi, o);
+    if (stream) {
+      _mm512_stream_ps(dst + 2 * j, first);
+      _mm512_stream_ps(dst + 2 * j + 16, second);
+    } else {
+      _mm512_storeu_ps(dst + 2 * j, first);
+      _mm512_storeu_ps(dst + 2 * j + 16, second);
+    }
+  }
+  for (; j < n_odd; ++j) dst[2 * j] = even[j], dst[2 * j + 1] = odd[j];
+  for (; j < n_even; ++j) dst[2 * j] = even[j];
 }
 
 int64_t TilePositions(int kg) {
@@ -104,7 +144,8 @@ Workspace RunWorkspace(const Problem& pb, const Tiling& tiling) {
   for (const PhaseRef& ph : Phases(pb, &packed_total)) ws.offsets = std::max(ws.offsets, std::max<int64_t>(1, ph.k_rows));
   ws.slab_floats = SlabLayout::MaxFloats(pb, tiling);
   ws.tile_floats = int64_t(pb.kg) * TilePositions(pb.kg);
-  ws.call_floats = packed_total * pb.groups;
+  if (PairedWidthPhases(pb)) ws.offsets *= 2, ws.tile_floats *= 2;  // a second table and C tile
+  ws.call_floats = packed_total * pb.groups + 2 * int64_t(pb.kg) * pb.groups;  // + Run's row_scale, row_shift
   ws.chunks = tiling.items;
   return ws;
 }
@@ -157,22 +198,29 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   }
 
   const Workspace ws = RunWorkspace(pb, tiling);
+  const bool paired = PairedWidthPhases(pb);
   ParallelFor(0, int(tiling.items), 1, [&](int item_begin, int item_end) {
     thread_local std::vector<float> c_buffer;
     float* c_tile = ThreadBuffer(&c_buffer, size_t(ws.tile_floats));
-    SlabItem::Reserve(ws.slab_floats, ws.offsets);
+    SlabItem::Reserve(ws.slab_floats, paired ? ws.offsets / 2 : ws.offsets, paired ? ws.offsets / 2 : 0);
     SlabItem it(pb, tiling, x);
     for (int item = item_begin; item < item_end; ++item) {
       it.Begin(item);
       for (int md = it.m0_d; md < it.m1_d; ++md) {
         it.LoadPlanes(md);
-        for (const PhaseRef& ph : phases) {
+        for (size_t pi = 0; pi < phases.size(); ++pi) {
+          const PhaseRef& ph = phases[pi];
           const DimPhase& pd = D.phases[ph.a];
           const DimPhase& phh = H.phases[ph.b];
           const DimPhase& pw = W.phases[ph.e];
           if (md >= pd.count) continue;
           const int vh = std::min(it.m1_h, phh.count) - it.m0_h, vw = std::min(it.m1_w, pw.count) - it.m0_w;
           if (vh <= 0 || vw <= 0) continue;
+          // Paired: phase e = 1 is computed with its e = 0 partner (the next phase in the list),
+          // unless it has columns here that the partner has not (it never has: count_1 <= count_0).
+          if (paired && ph.e == 1) continue;
+          const PhaseRef* odd_ph = paired ? &phases[pi + 1] : nullptr;
+          const int odd_vw = paired ? std::min(it.m1_w, W.phases[1].count) - it.m0_w : 0;
           const int64_t* offsets = it.Offsets(ph, md);
           const float* a_packed = packed.data() + it.gi * packed_total + ph.packed_offset;
           const int ew = it.ew;
@@ -185,7 +233,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
           const int64_t step = (gemm_total / pieces + kSgemmNr - 1) / kSgemmNr * kSgemmNr;
           float* y_base = y + (int64_t(it.ni) * k_total + int64_t(it.gi) * kg) * y_volume +
                           int64_t(pd.y_first + md * pd.y_step) * y_plane;
-          if (DirectRows(pw.y_step, vw, ew, stream)) {
+          if (DirectRows(pw.y_step, vw, ew, ph.k_rows, stream)) {
             // One GEMM per output row, written into y with the epilogue applied in the registers:
             // no C tile, no copy pass (what dominates when K is small, e.g. 27 for a 3-channel 3x3).
             StoreEpilogue store;
@@ -195,6 +243,40 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
               const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;
               SgemmOffsetBStore(kg, vw, int(ph.k_rows), a_packed, it.slab + int64_t(lh) * ew, offsets, store,
                                 y_base + int64_t(yh) * W.y_extent + pw.y_first + it.m0_w, y_volume);
+            }
+            continue;
+          }
+          if (odd_ph != nullptr && odd_vw > 0) {
+            // Both width phases over the same tile positions (the odd one reads its own taps of
+            // the same slab; positions past its last column are junk, never stored), then one
+            // interleaved store.
+            const int64_t* odd_offsets = it.Offsets(*odd_ph, md, 1);
+            const float* odd_packed = packed.data() + it.gi * packed_total + odd_ph->packed_offset;
+            float* odd_tile = c_tile + ws.tile_floats / 2;
+            for (int64_t q0 = 0; q0 < total; q0 += step) {
+              const int64_t len = std::min(step, gemm_total - q0);
+              const int64_t stored_end = std::min(q0 + len, total);
+              SgemmOffsetB(kg, int(len), int(ph.k_rows), a_packed, it.slab + q0, offsets, false, c_tile, len);
+              SgemmOffsetB(kg, int(len), int(odd_ph->k_rows), odd_packed, it.slab + q0, odd_offsets, false, odd_tile,
+                           len);
+              epilogue.Apply(it.gi * kg, kg, int(stored_end - q0), len, c_tile);
+              epilogue.Apply(it.gi * kg, kg, int(stored_end - q0), len, odd_tile);
+              for (int64_t q = q0; q < stored_end;) {
+                const int lh = int(q / ew), lw = int(q % ew);
+                const int64_t row_end = std::min(stored_end, int64_t(lh) * ew + ew);
+                const auto valid = [&](int cols) {
+                  return int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + cols) - q));
+                };
+                const int n_even = valid(vw), n_odd = valid(odd_vw);
+                if (n_even > 0) {
+                  const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;
+                  for (int kk = 0; kk < kg; ++kk) {
+                    StorePair(c_tile + kk * len + (q - q0), odd_tile + kk * len + (q - q0), n_even, n_odd, stream,
+                              y_base + kk * y_volume + int64_t(yh) * W.y_extent + 2 * int64_t(it.m0_w + lw));
+                  }
+                }
+                q = row_end;
+              }
             }
             continue;
           }

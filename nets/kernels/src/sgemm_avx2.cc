@@ -15,7 +15,7 @@ namespace {
 
 // Depth of one k block: a 24-wide B micro-panel of kKc rows (24 KB) stays in L1 while every row
 // panel of A streams past it.
-constexpr int kKc = 160;
+constexpr int kKc = kSgemmKc;
 
 // Where row p of a B block starts: a fixed stride (a row-major matrix) or a per-row offset table
 // (the taps of a stride-1 convolution over a padded input: no im2col at all).

@@ -14,6 +14,7 @@ namespace stereo::nn::kernels::internal {
 
 constexpr int kSgemmMr = 4;   // rows of C per micro-kernel call (output channels)
 constexpr int kSgemmNr = 24;  // columns of C per micro-kernel call (pixels): 3 AVX registers
+constexpr int kSgemmKc = 160;  // deepest k block (a longer k runs in equal blocks of at most this)
 
 // True when the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();

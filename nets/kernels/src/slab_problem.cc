@@ -245,11 +245,11 @@ void SlabItem::LoadPlanes(int md) {
 }
 
 // Offset table (k_rows entries, order (c, td, th, tw)) of one phase at output plane md.
-const int64_t* SlabItem::Offsets(const PhaseRef& ph, int md) {
+const int64_t* SlabItem::Offsets(const PhaseRef& ph, int md, int table) {
   const Dim& D = pb_.dims[0];
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
-  int64_t* offsets = ThreadBuffer(&OffsetBuffer(), size_t(std::max<int64_t>(1, ph.k_rows)));
+  int64_t* offsets = ThreadBuffer(&OffsetBuffer(table), size_t(std::max<int64_t>(1, ph.k_rows)));
   int64_t p = 0;
   for (int c = 0; c < pb_.cg; ++c) {
     for (int od : D.phases[ph.a].offs) {
@@ -355,9 +355,10 @@ void SlabItem::FillStride2Columns(const float* src_plane, float* dst) {
   }
 }
 
-void SlabItem::Reserve(int64_t slab_floats, int64_t offsets) {
+void SlabItem::Reserve(int64_t slab_floats, int64_t offsets, int64_t second_offsets) {
   ThreadBuffer(&SlabBuffer(), size_t(slab_floats));
-  ThreadBuffer(&OffsetBuffer(), size_t(offsets));
+  ThreadBuffer(&OffsetBuffer(0), size_t(offsets));
+  if (second_offsets > 0) ThreadBuffer(&OffsetBuffer(1), size_t(second_offsets));
 }
 
 std::vector<float>& SlabItem::SlabBuffer() {
@@ -365,9 +366,9 @@ std::vector<float>& SlabItem::SlabBuffer() {
   return buffer;
 }
 
-std::vector<int64_t>& SlabItem::OffsetBuffer() {
-  thread_local std::vector<int64_t> buffer;
-  return buffer;
+std::vector<int64_t>& SlabItem::OffsetBuffer(int table) {
+  thread_local std::vector<int64_t> buffers[2];
+  return buffers[table];
 }
 
 }  // namespace stereo::nn::kernels::internal::slab

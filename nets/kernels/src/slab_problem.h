@@ -132,17 +132,19 @@ class SlabItem {
   void Begin(int item);
   // Makes the ring hold every input plane that output plane md reads.
   void LoadPlanes(int md);
-  // Offset table (k_rows entries, order (c, td, th, tw)) of one phase at output plane md.
-  const int64_t* Offsets(const PhaseRef& ph, int md);
-  // Grows this thread's slab and offset table once to what every item of the call needs.
-  static void Reserve(int64_t slab_floats, int64_t offsets);
+  // Offset table (k_rows entries, order (c, td, th, tw)) of one phase at output plane md, in
+  // table 0 or 1 (two phases computed side by side need one each).
+  const int64_t* Offsets(const PhaseRef& ph, int md, int table = 0);
+  // Grows this thread's slab and offset tables once to what every item of the call needs (the
+  // second table only where a pass uses it).
+  static void Reserve(int64_t slab_floats, int64_t offsets, int64_t second_offsets = 0);
 
   int ni = 0, gi = 0, m0_d = 0, m1_d = 0, m0_h = 0, m1_h = 0, m0_w = 0, m1_w = 0, eh = 1, ew = 1;
   float* slab = nullptr;
 
  private:
   static std::vector<float>& SlabBuffer();
-  static std::vector<int64_t>& OffsetBuffer();
+  static std::vector<int64_t>& OffsetBuffer(int table);
   // Copies input plane id (all channels of the group) into ring slot `slot`, zeros outside.
   void FillPlane(int slot, int id);
   // FillPlane's rows of one channel when the width stride is 2 and both residue classes are kept.
@@ -162,7 +164,7 @@ class SlabItem {
 // and a tile (the C tile of Run, the dy^T tile of RunWeight); per call the packed weights (Run)
 // or the partial dw copies (RunWeight). The kernels grow their buffers to exactly these sizes.
 struct Workspace {
-  int64_t slab_floats = 0, offsets = 0, tile_floats = 0;  // per thread
+  int64_t slab_floats = 0, offsets = 0, tile_floats = 0;  // per thread (offsets: both tables)
   int64_t call_floats = 0;                                // per call
   int64_t chunks = 1;                                     // parallel chunks: at most this many threads
 
