@@ -1,7 +1,8 @@
-// The float convolutions give the same bits whether their GEMMs run the AVX-512 8x48 micro-kernel
-// or only the AVX2 4x24 one (STEREO_SIMD=avx2): the test runs itself again as a child process
-// with the AVX2 cap and compares the hashes of the outputs of a few conv shapes (odd sizes,
-// strides, a transposed conv, edges narrower than a 48-column block, the fused epilogue).
+// The float convolutions give the same bits whether their GEMMs run the AVX-512 kernels (8x48
+// forward / backward-data, 12x32 backward-weight) or only the AVX2 ones (4x24, 6x16;
+// STEREO_SIMD=avx2): the test runs itself again as a child process with the AVX2 cap and compares
+// the hashes of the outputs of a few conv shapes (odd sizes, strides, a transposed conv, edges
+// narrower than a 48-column block, the fused epilogue, all three passes).
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -60,8 +61,14 @@ uint64_t ConvOutputsHash() {
     Conv3dForwardFused(s, x.data(), w.data(), Random(s.k, 5).data(), b.data(), true, y.data());
     h = Fnv1a(y, h);
     std::vector<float> dx(s.InputSize());
-    Conv3dBackwardData(s, Random(s.OutputSize(), 4).data(), w.data(), dx.data());
+    const std::vector<float> dy = Random(s.OutputSize(), 4);
+    Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
     h = Fnv1a(dx, h);
+    // Backward-weight: 16 and 32 output channels per AVX-512 call (k = 12 pads to 16), row
+    // remainders of the 12-row kernel.
+    std::vector<float> dw(s.WeightSize()), db(size_t(s.k));
+    Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+    h = Fnv1a(dw, h);
   }
   return h;
 }

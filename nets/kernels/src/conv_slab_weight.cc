@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "conv_slab.h"
+#include "sgemm_avx2.h"
 #include "slab_problem.h"
 #include "stereo/base/parallel.h"
 
@@ -24,8 +25,10 @@ constexpr int kWeightMr = 6;   // K rows per call: 6 x 2 accumulators + 2 B + 1 
 constexpr int kWeightChunks = 8;
 
 // out[i][0..16) += sum_p rows[i][p] * bt[p][0..16) for i < MR; rows[i] = slab + offsets[i].
+// noinline: inlined into RunWeight's loop nest GCC ran out of registers and kept the p counter in
+// a vector register, a dependency chain longer than the FMAs of one step.
 template <int MR>
-__attribute__((target("avx2,fma"))) void WeightKernel(int len, const float* slab, const int64_t* offsets,
+__attribute__((target("avx2,fma"), noinline)) void WeightKernel(int len, const float* slab, const int64_t* offsets,
                                                       const float* bt, int64_t ldb, float* out, int64_t ldo) {
   const float* rows[MR];
   __m256 acc[MR][2];
@@ -67,6 +70,87 @@ void WeightRows(int rows, int len, const float* slab, const int64_t* offsets, co
     case 1: WeightKernel<1>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
     default: break;
   }
+}
+
+// --- AVX-512 ---------------------------------------------------------------------------------
+// The same sums with 16-lane vectors, 16 * NV columns per call and up to 12 rows: every element of
+// out gets the FMAs of WeightKernel in the same order (over p, from zero, then one add to out),
+// so which kernel runs never changes a result (gemm_isa_test compares them).
+constexpr int kWeightMr512 = 12;  // 12 x 2 accumulators + 2 B + 1 broadcast of 32 zmm registers
+
+template <int MR, int NV>
+__attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const float* slab, const int64_t* offsets,
+                                                                  const float* bt, int64_t ldb, float* out,
+                                                                  int64_t ldo) {
+  const float* rows[MR];
+  __m512 acc[MR][NV];
+#pragma GCC unroll 12
+  for (int i = 0; i < MR; ++i) {
+    rows[i] = slab + offsets[i];
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_setzero_ps();
+  }
+  for (int p = 0; p < len; ++p) {
+    __m512 b[NV];
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_ps(bt + p * ldb + 16 * v);
+#pragma GCC unroll 12
+    for (int i = 0; i < MR; ++i) {
+      const __m512 a = _mm512_set1_ps(rows[i][p]);
+#pragma GCC unroll 2
+      for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(a, b[v], acc[i][v]);
+    }
+  }
+#pragma GCC unroll 12
+  for (int i = 0; i < MR; ++i) {
+#pragma GCC unroll 2
+    for (int v = 0; v < NV; ++v) {
+      float* o = out + i * ldo + 16 * v;
+      _mm512_storeu_ps(o, _mm512_add_ps(acc[i][v], _mm512_loadu_ps(o)));
+    }
+  }
+}
+
+template <int NV>
+void WeightRows512(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
+                   float* out, int64_t ldo) {
+  int r = 0;
+  for (; r + kWeightMr512 <= rows; r += kWeightMr512) {
+    WeightKernel512<kWeightMr512, NV>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo);
+  }
+  const int64_t* o = offsets + r;
+  float* d = out + r * ldo;
+  switch (rows - r) {
+    case 11: WeightKernel512<11, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 10: WeightKernel512<10, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 9: WeightKernel512<9, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 8: WeightKernel512<8, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 7: WeightKernel512<7, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 6: WeightKernel512<6, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 5: WeightKernel512<5, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 4: WeightKernel512<4, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 3: WeightKernel512<3, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 2: WeightKernel512<2, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    case 1: WeightKernel512<1, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    default: break;
+  }
+}
+
+// Columns [cb, cb + cols) of dw^T += slab rows * dy^T: 32 (or the last 16) per AVX-512 call, 16 per
+// AVX2 call.
+void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
+                   int kg_pad, float* out) {
+  if (UseAvx512Sgemm()) {
+    for (int cb = 0; cb < kg_pad; cb += 2 * kWeightNr) {
+      if (cb + 2 * kWeightNr <= kg_pad) {
+        WeightRows512<2>(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
+      } else {
+        WeightRows512<1>(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
+      }
+    }
+    return;
+  }
+  for (int cb = 0; cb < kg_pad; cb += kWeightNr) WeightRows(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
 }
 
 void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
@@ -120,9 +204,7 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
               }
               q = row_end;
             }
-            for (int cb = 0; cb < kg_pad; cb += kWeightNr) {
-              WeightRows(int(k_rows), int(len), it.slab + q0, offsets, bt + cb, kg_pad, part + cb, kg_pad);
-            }
+            WeightColumns(int(k_rows), int(len), it.slab + q0, offsets, bt, kg_pad, kg_pad, part);
           }
         }
       }

@@ -26,8 +26,10 @@
 // item copies the input region its output tile reads into a per-thread zero-padded slab (strided
 // dimensions split into residue classes, depth taps kept in a ring of planes) and register-blocked
 // micro-kernels read the taps straight from it: 4x24 (output channels x pixels) for forward, 6x16
-// (weight rows x output channels) for backward-weight. Backward-data and the transposed conv run
-// as stride-phase (sub-pixel) sub-convolutions of the same engine (no zero insertion, no col2im).
+// (weight rows x output channels) for backward-weight; 8x48 and 12x32 with AVX-512 (same bits).
+// Contiguous output rows are stored straight from the registers with the epilogue applied.
+// Backward-data and the transposed conv run as stride-phase (sub-pixel) sub-convolutions of the
+// same engine (no zero insertion, no col2im); two stride-2 width phases are stored interleaved.
 // Double and CPUs without AVX2: im2col of a bounded tile of output pixels followed by Eigen's
 // GEMM, serial per chunk. Float results therefore differ in rounding between CPUs with and without
 // AVX2, never between thread counts.
