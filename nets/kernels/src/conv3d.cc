@@ -223,14 +223,27 @@ int64_t Im2ColWorkspaceBytes(const Conv3dShape& shape, ConvPass pass, int thread
 
 template <typename T>
 void BiasGradient(int n, int k, int64_t pixels, const T* dy, T* dbias) {
-  ParallelFor(0, k, 1, [&](int k_begin, int k_end) {
-    for (int kk = k_begin; kk < k_end; ++kk) {
-      double sum = 0.0;  // double even for float: sums over ~10^6 pixels
+  // Each channel's sum runs over its pixels in order (double even for float: ~10^6 terms); eight
+  // channels at a time so that eight independent add chains hide the add latency.
+  constexpr int kLanes = 8;
+  ParallelFor(0, k, kLanes, [&](int k_begin, int k_end) {
+    for (int k0 = k_begin; k0 < k_end; k0 += kLanes) {
+      const int lanes = std::min(kLanes, k_end - k0);
+      double sum[kLanes] = {};
       for (int ni = 0; ni < n; ++ni) {
-        const T* row = dy + (int64_t(ni) * k + kk) * pixels;
-        for (int64_t p = 0; p < pixels; ++p) sum += row[p];
+        const T* rows[kLanes];
+        for (int j = 0; j < lanes; ++j) rows[j] = dy + (int64_t(ni) * k + k0 + j) * pixels;
+        if (lanes == kLanes) {
+          for (int64_t p = 0; p < pixels; ++p) {
+            for (int j = 0; j < kLanes; ++j) sum[j] += rows[j][p];
+          }
+        } else {
+          for (int j = 0; j < lanes; ++j) {
+            for (int64_t p = 0; p < pixels; ++p) sum[j] += rows[j][p];
+          }
+        }
       }
-      dbias[kk] = T(sum);
+      for (int j = 0; j < lanes; ++j) dbias[k0 + j] = T(sum[j]);
     }
   });
 }
