@@ -167,7 +167,9 @@ TEST(Workspace, ThreadsAddPerThreadBuffersOnly) {
   s.n = 1, s.c = 32, s.d = 12, s.h = 40, s.w = 64, s.k = 30, s.t = s.r = s.s = 3;
   s.pad_d = s.pad_h = s.pad_w = 1;
   const size_t one = Conv3dWorkspaceBytes(s, 1), two = Conv3dWorkspaceBytes(s, 2), three = Conv3dWorkspaceBytes(s, 3);
-  const size_t packed = size_t(32) * (32 * 27) * sizeof(float);  // k = 30 padded to 32 rows
+  // Per call: the packed weights (k = 30 padded to 32 rows) and the epilogue's scale and shift
+  // per output channel.
+  const size_t packed = size_t(32) * (32 * 27) * sizeof(float) + 2 * 30 * sizeof(float);
   EXPECT_EQ(2 * one - two, packed);
   EXPECT_EQ(three - two, two - one);
   // Never more threads than work chunks: a huge count saturates.

@@ -216,8 +216,8 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
           if (md >= pd.count) continue;
           const int vh = std::min(it.m1_h, phh.count) - it.m0_h, vw = std::min(it.m1_w, pw.count) - it.m0_w;
           if (vh <= 0 || vw <= 0) continue;
-          // Paired: phase e = 1 is computed with its e = 0 partner (the next phase in the list),
-          // unless it has columns here that the partner has not (it never has: count_1 <= count_0).
+          // Paired: phase e = 1 (the next one in the list, e varies fastest) is computed together
+          // with its e = 0 partner; it has no columns the partner lacks (count_1 <= count_0).
           if (paired && ph.e == 1) continue;
           const PhaseRef* odd_ph = paired ? &phases[pi + 1] : nullptr;
           const int odd_vw = paired ? std::min(it.m1_w, W.phases[1].count) - it.m0_w : 0;
