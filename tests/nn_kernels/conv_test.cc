@@ -334,6 +334,16 @@ TEST(ConvSweep, WidthTiledWideRows) {
   s = Shape2d(1, 4, 3, 2801, 64, 3, 3);
   s.pad_h = s.pad_w = 1;
   CheckConv2d<float>(s, "4ch -> 64ch x 2801 wide");
+  // Stride 2: width tiles of the even/odd column split (forward) and of the two width phases
+  // stored interleaved (backward-data, 96 dy channels x 4101).
+  s = Shape2d(1, 64, 3, 2801, 4, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  CheckConv2d<float>(s, "64ch x 2801 wide, stride 2");
+  s = Shape2d(1, 4, 3, 8201, 96, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  CheckConv2d<float>(s, "4ch -> 96ch x 8201 wide, stride 2");
 }
 
 // Transposed convs: strides 1-3 with every output_padding, paddings 0-2, dilations 1-2, kernels 2
