@@ -14,6 +14,7 @@ namespace stereo::nn::kernels::internal {
 
 constexpr int kSgemmMr = 4;   // rows of C per micro-kernel call (output channels)
 constexpr int kSgemmNr = 24;  // columns of C per micro-kernel call (pixels): 3 AVX registers
+constexpr int kSgemmKc = 160;  // deepest k block (a longer k runs in equal blocks of at most this)
 
 // True when the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();
@@ -35,5 +36,18 @@ void SgemmRowMajorB(int m, int n, int k, const float* a_packed, const float* b, 
 // a stride-1 convolution read straight from a zero-padded input, with no im2col copy.
 void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
                   bool accumulate, float* c, int64_t ldc);
+
+// What SgemmOffsetBStore applies to each element of row i of C as it stores it: v = fma(scale[i], v,
+// shift[i]) when scale is non-null (shift then too), then max(0, v) when relu.
+struct StoreEpilogue {
+  const float* scale = nullptr;
+  const float* shift = nullptr;
+  bool relu = false;
+};
+
+// SgemmOffsetB (not accumulating) with the epilogue applied in the registers before the store, so
+// C can be the final output (a conv writing its rows straight into y). Only where UseAvx512Sgemm().
+void SgemmOffsetBStore(int m, int n, int k, const float* a_packed, const float* b, const int64_t* row_offsets,
+                       const StoreEpilogue& epilogue, float* c, int64_t ldc);
 
 }  // namespace stereo::nn::kernels::internal
