@@ -39,3 +39,12 @@ foreach(level scalar avx2)
       PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
   endforeach()
 endforeach()
+
+# cbca and scanline with STEREO_SIMD forcing the narrower paths (their golden digests and naive
+# references must hold on every path).
+foreach(level scalar avx2)
+  foreach(suite aggregation_cbca_test aggregation_scanline_test)
+    gtest_discover_tests(${suite} TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+      PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
+  endforeach()
+endforeach()

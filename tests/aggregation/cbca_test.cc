@@ -10,12 +10,14 @@
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
 #include "test_volumes.h"
+#include "volume_digest.h"
 
 namespace stereo::aggregation {
 namespace {
 
 using testing::BlockyImage;
 using testing::RandomVolume;
+using testing::VolumeDigest;
 
 // Direct sums over the explicit support of every pixel, in double.
 std::vector<double> NaiveCbca(const CostVolume& in, const Image& left, const Image& right,
@@ -125,6 +127,37 @@ TEST(Cbca, UniformImageOnePassIsTheBoxFilterOfRadiusL1) {
     err = std::max(err, e);
   }
   EXPECT_LT(err, 1e-5);
+}
+
+// The exact floats of the double prefix-sum implementation the SIMD kernels replaced (digests
+// recorded from it): every path (STEREO_SIMD reruns) must reproduce them bit for bit. The
+// widths of D cover whole 16-lane blocks, tails and a negative minimum disparity; l1 = 130 takes
+// the 16-bit count path.
+TEST(Cbca, ReproducesTheEarlierFloatsBitForBit) {
+  struct Case {
+    int w, h, dmin, nd, l1, iterations;
+    bool use_right;
+    uint64_t digest;
+  };
+  const Case cases[] = {
+      {61, 29, -3, 70, 7, 4, true, 17645420944185719425ull},
+      {61, 29, 0, 37, 7, 3, false, 2508685357263391628ull},
+      {45, 33, 2, 16, 5, 2, true, 13088101782132366034ull},
+      {140, 9, 0, 21, 130, 2, true, 1102592693929537489ull},
+  };
+  for (const Case& c : cases) {
+    const Image left = BlockyImage(c.w, c.h, 3, 11), right = BlockyImage(c.w, c.h, 3, 12);
+    CbcaOptions o;
+    o.l1 = c.l1;
+    o.l2 = 3;
+    o.iterations = c.iterations;
+    o.use_right = c.use_right;
+    CostVolume out;
+    AggregateCbca(Context{}, RandomVolume<float>(c.w, c.h, c.dmin, c.nd, 2.0, 21, 0.05), left,
+                  right, o, &out);
+    EXPECT_EQ(VolumeDigest(out), c.digest) << c.w << "x" << c.h << " dmin " << c.dmin << " nd "
+                                           << c.nd << " l1 " << c.l1;
+  }
 }
 
 TEST(Cbca, ThreadCountDoesNotChangeResult) {

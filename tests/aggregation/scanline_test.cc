@@ -10,12 +10,14 @@
 #include "stereo/core/frame.h"
 #include "stereo/base/parallel.h"
 #include "test_volumes.h"
+#include "volume_digest.h"
 
 namespace stereo::aggregation {
 namespace {
 
 using testing::BlockyImage;
 using testing::RandomVolume;
+using testing::VolumeDigest;
 
 double Dc(const cv::Mat& m, int y0, int x0, int y1, int x1) {
   double d = 0;
@@ -148,6 +150,31 @@ TEST(Scanline, PenaltiesDropAtColourEdges) {
   EXPECT_LT(b.at<float>(0, 4, 1), a.at<float>(0, 4, 1));
   const std::vector<double> ref = NaiveScanline(in, edge, edge, o);
   EXPECT_NEAR(b.at<float>(0, 4, 1), ref[4 * 2 + 1], 1e-6);
+}
+
+// The exact floats of the implementation the SIMD kernels replaced (digests recorded from it):
+// every path (STEREO_SIMD reruns) must reproduce them bit for bit; D covers whole 16-lane
+// blocks, tails and a negative minimum disparity, heights cover partial bands.
+TEST(Scanline, ReproducesTheEarlierFloatsBitForBit) {
+  struct Case {
+    int w, h, dmin, nd, channels;
+    uint64_t digest;
+  };
+  const Case cases[] = {
+      {61, 37, -3, 70, 3, 10047842795756742254ull},
+      {53, 17, 0, 37, 1, 7543266824742006567ull},
+      {29, 40, 4, 16, 3, 9147926946404684870ull},
+  };
+  for (const Case& c : cases) {
+    const Image left = BlockyImage(c.w, c.h, c.channels, 13), right = BlockyImage(c.w, c.h, c.channels, 14);
+    ScanlineOptions o;
+    o.pi1 = 0.5f;
+    o.pi2 = 6.0f;
+    CostVolume out;
+    AggregateScanline(Context{}, RandomVolume<float>(c.w, c.h, c.dmin, c.nd, 2.0, 23, 0.05), left,
+                      right, o, &out);
+    EXPECT_EQ(VolumeDigest(out), c.digest) << c.w << "x" << c.h << " dmin " << c.dmin << " nd " << c.nd;
+  }
 }
 
 TEST(Scanline, ThreadCountDoesNotChangeResult) {
