@@ -20,6 +20,8 @@
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "scanline_step.h"
+#include "stereo/core/simd.h"
 #include "volume_access.h"
 
 namespace stereo::aggregation {
@@ -55,8 +57,10 @@ float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
 struct EdgeFlags {
   int w = 0;
   std::vector<uint8_t> ex, ey;  // H x W
-  EdgeFlags(const cv::Mat& m, float tau)
-      : w(m.cols), ex(static_cast<size_t>(m.rows) * m.cols, 0), ey(ex.size(), 0) {
+  void Build(const cv::Mat& m, float tau) {
+    w = m.cols;
+    ex.assign(static_cast<size_t>(m.rows) * m.cols, 0);
+    ey.assign(ex.size(), 0);
     for (int y = 0; y < m.rows; ++y)
       for (int x = 0; x < m.cols; ++x) {
         const size_t i = static_cast<size_t>(y) * w + x;
@@ -72,7 +76,7 @@ struct EdgeFlags {
 struct ReversedFlags {
   int w = 0, stride = 0, offset = 0;
   std::vector<uint8_t> flags;
-  ReversedFlags(const std::vector<uint8_t>& src, int width, int height, int dmin, int nd) {
+  void Build(const std::vector<uint8_t>& src, int width, int height, int dmin, int nd) {
     w = width;
     const int j_min = std::min(0, dmin), j_max = std::max(w - 1, w - 2 + dmin + nd);
     offset = -j_min;
@@ -88,12 +92,28 @@ struct ReversedFlags {
   }
 };
 
+// Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
+// minimum of every pixel's costs. Slot s of a set holds one image row.
+struct PathRows {
+  std::vector<float> v, mins;
+  size_t path = 0;
+  // Keeps the vectors' capacity, so a stage's next frame touches no fresh pages.
+  void Reset(int rows, int w, size_t path_size) {
+    v.assign(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity());
+    mins.assign(static_cast<size_t>(rows) * w, 0.0f);
+    path = path_size;
+  }
+  float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
+  float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
+};
+
 struct Context2 {
   const EdgeFlags* left = nullptr;
   const ReversedFlags* right_x = nullptr;  // right-image ex, reversed
   const ReversedFlags* right_y = nullptr;  // right-image ey, reversed
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
+  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).
@@ -134,6 +154,7 @@ float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restr
   const int nd = c.nd;
   const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
   const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
+  if (c.step_simd != nullptr) return c.step_simd(cp, lq, minq, er, nd, {p1_off, p1_on, p2_off, p2_on}, l);
   float out_min = std::numeric_limits<float>::infinity();
   int k = 0;
 #if defined(__AVX2__)
@@ -234,6 +255,23 @@ void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Imag
 
 }  // namespace
 
+// Everything AggregateScanlineInPlace allocates, kept by a stage between frames: fresh pages cost
+// a zeroing fault on first touch, which on the shared build machine made up about a fifth of the
+// stage's time (~35 MB per KITTI frame).
+struct ScanlineBuffers {
+  EdgeFlags left_edges, right_edges;
+  ReversedFlags right_x, right_y;
+  std::vector<float> row_max;
+  PathRows checkpoints, bottom_up, top_down;
+};
+
+namespace {
+
+void ScanlineInPlace(const Context& context, const Image& left, const Image& right,
+                     const ScanlineOptions& options, CostVolume* volume, ScanlineBuffers* buffers);
+
+}  // namespace
+
 // Schedule (every value as the four-volume definition computes it, additions in its order
 // ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4):
 //   1. bottom -> top over all rows, parallel over column blocks, keeping the path costs of rows
@@ -244,6 +282,14 @@ void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Imag
 //      no later step reads.
 void AggregateScanlineInPlace(const Context& context, const Image& left, const Image& right,
                               const ScanlineOptions& options, CostVolume* volume) {
+  ScanlineBuffers buffers;
+  ScanlineInPlace(context, left, right, options, volume, &buffers);
+}
+
+namespace {
+
+void ScanlineInPlace(const Context& context, const Image& left, const Image& right,
+                     const ScanlineOptions& options, CostVolume* volume, ScanlineBuffers* buffers) {
   CheckScanlineInputs(*volume, left, right, options);
   if (volume->type() != CostType::kF32) {
     throw InvalidArgument(std::string("scanline: in-place optimisation needs a float32 volume, got ") +
@@ -257,16 +303,18 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
                     "scanline path costs of " + std::to_string(2 * kBand + num_bands) + " rows of " +
                         std::to_string(w) + "x" + std::to_string(nd));
   Context2 c;
-  const EdgeFlags left_edges(left.pixels, options.tau), right_edges(right.pixels, options.tau);
-  const ReversedFlags right_x(right_edges.ex, w, h, volume->min_disparity(), nd);
-  const ReversedFlags right_y(right_edges.ey, w, h, volume->min_disparity(), nd);
-  c.left = &left_edges;
-  c.right_x = &right_x;
-  c.right_y = &right_y;
+  buffers->left_edges.Build(left.pixels, options.tau);
+  buffers->right_edges.Build(right.pixels, options.tau);
+  buffers->right_x.Build(buffers->right_edges.ex, w, h, volume->min_disparity(), nd);
+  buffers->right_y.Build(buffers->right_edges.ey, w, h, volume->min_disparity(), nd);
+  c.left = &buffers->left_edges;
+  c.right_x = &buffers->right_x;
+  c.right_y = &buffers->right_y;
   c.w = w;
   c.h = h;
   c.nd = nd;
   c.dmin = volume->min_disparity();
+  if (ActiveSimd() == SimdLevel::kAvx512) c.step_simd = scanline_internal::StepAvx512();
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
     c.p1[i] = options.pi1 / divisors[i];
@@ -278,7 +326,8 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
 
   // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
   // per-row maxima combine in any order).
-  std::vector<float> row_max(h, 0.0f);
+  std::vector<float>& row_max = buffers->row_max;
+  row_max.assign(h, 0.0f);
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float m = 0.0f;
@@ -298,19 +347,12 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     }
   });
 
-  // Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
-  // minimum of every pixel's costs. Slot s of a set holds one image row.
-  struct PathRows {
-    std::vector<float> v, mins;
-    size_t path = 0;
-    PathRows(int rows, int w, size_t path_size)
-        : v(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity()),
-          mins(static_cast<size_t>(rows) * w), path(path_size) {}
-    float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
-    float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
-  };
-  PathRows checkpoints(std::max(1, num_bands - 1), w, path);  // slot b: row (b + 1) * kBand
-  PathRows bottom_up(kBand, w, path), top_down(kBand, w, path);  // slot y % kBand
+  PathRows& checkpoints = buffers->checkpoints;  // slot b: row (b + 1) * kBand
+  PathRows& bottom_up = buffers->bottom_up;      // slot y % kBand
+  PathRows& top_down = buffers->top_down;
+  checkpoints.Reset(std::max(1, num_bands - 1), w, path);
+  bottom_up.Reset(kBand, w, path);
+  top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
 
   // 1. Checkpoints of the bottom -> top paths.
@@ -388,7 +430,9 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     });
     ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
       PathBuffer pa(nd), pb(nd);
-      std::vector<float> left_right(static_cast<size_t>(w) * nd);
+      // One row of left -> right costs per thread, kept between calls (no fresh pages).
+      static thread_local std::vector<float> left_right;
+      left_right.resize(static_cast<size_t>(w) * nd);
       for (int y = y0; y < y1; ++y) {
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
@@ -426,6 +470,8 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
   if (context.progress) context.progress(1.0);
 }
 
+}  // namespace
+
 void AggregateScanline(const Context& context, const CostVolume& in, const Image& left,
                        const Image& right, const ScanlineOptions& options, CostVolume* out) {
   if (out == &in) throw InvalidArgument("scanline: the output volume must not be the input volume");
@@ -451,12 +497,16 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
   AggregateScanlineInPlace(context, left, right, options, out);
 }
 
+ScanlineStage::ScanlineStage(const ScanlineOptions& options) : options_(options) {}
+ScanlineStage::~ScanlineStage() = default;
+
 void ScanlineStage::Run(const Context& context, StereoFrame* frame) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!buffers_) buffers_ = std::make_unique<ScanlineBuffers>();
   if (frame->cost.type() == CostType::kF32) {
-    AggregateScanlineInPlace(context, frame->left, frame->right, options_, &frame->cost);
+    ScanlineInPlace(context, frame->left, frame->right, options_, &frame->cost, buffers_.get());
     return;
   }
-  std::lock_guard<std::mutex> lock(mutex_);
   AggregateScanline(context, frame->cost, frame->left, frame->right, options_, &scratch_);
   std::swap(frame->cost, scratch_);
 }

@@ -15,6 +15,7 @@
 // Needs Polarity::kCost. Output: float32, kCost.
 #pragma once
 
+#include <memory>
 #include <mutex>
 #include <string>
 
@@ -50,13 +51,17 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
 void AggregateScanlineInPlace(const Context& context, const Image& left, const Image& right,
                               const ScanlineOptions& options, CostVolume* volume);
 
+// The work buffers of the in-place optimisation (private), kept by a stage between frames.
+struct ScanlineBuffers;
+
 // Optimises float32 volumes in place, others into a float32 copy.
 class ScanlineStage : public RegisteredStage<ScanlineStage, ScanlineOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "scanline", StageKind::kAggregation,
       "AD-Census scanline optimisation (Mei 2011), 4 directions, colour-adaptive penalties"};
-  explicit ScanlineStage(const ScanlineOptions& options) : options_(options) {}
+  explicit ScanlineStage(const ScanlineOptions& options);  // out of line: ScanlineBuffers is private
+  ~ScanlineStage() override;
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -67,6 +72,7 @@ class ScanlineStage : public RegisteredStage<ScanlineStage, ScanlineOptions> {
   // frames reuse their memory; guarded because Run() is const and may be called concurrently.
   mutable std::mutex mutex_;
   mutable CostVolume scratch_;
+  mutable std::unique_ptr<ScanlineBuffers> buffers_;
 };
 
 }  // namespace stereo::aggregation
