@@ -61,8 +61,9 @@ struct ArmPair {
   std::vector<int16_t> near_lo, near_hi;  // H x W
   std::vector<int16_t> far_lo, far_hi;    // H x stride
 
-  ArmPair(const cv::Mat& left_lo, const cv::Mat& left_hi, const cv::Mat* right_lo,
-          const cv::Mat* right_hi, int dmin, int nd) {
+  // Fills the vectors, keeping their capacity (a stage reuses one ArmPair from frame to frame).
+  void Build(const cv::Mat& left_lo, const cv::Mat& left_hi, const cv::Mat* right_lo,
+             const cv::Mat* right_hi, int dmin, int nd) {
     const int h = left_lo.rows;
     w = left_lo.cols;
     // j = W - 1 - x + dmin + k over x in [0, W), k in [0, nd).
@@ -455,13 +456,20 @@ void CheckSizes(const CostVolume& volume, const Image& left, const Image& right,
 
 }  // namespace
 
+// Everything CbcaInPlace allocates, kept by a stage between frames: the count volume and the
+// cross arms (fresh pages cost a zeroing fault on first touch, ~16 us per 4 KiB page on the
+// shared build machine).
+struct CbcaBuffers {
+  std::vector<uint8_t> counts;  // the count volume, grown as needed
+  CrossArms left_arms, right_arms;
+  ArmPair horizontal, vertical;
+};
+
 namespace {
 
-// AggregateCbcaInPlace with the count volume in `count_buffer` (grown as needed and kept, so that
-// a stage reuses its pages from frame to frame).
 void CbcaInPlace(const Context& context, const Image& left, const Image& right,
-                 const CbcaOptions& options, CostVolume* volume,
-                 std::vector<uint8_t>* count_buffer) {
+                 const CbcaOptions& options, CostVolume* volume, CbcaBuffers* buffers) {
+  std::vector<uint8_t>* count_buffer = &buffers->counts;
   CheckSizes(*volume, left, right, options);
   if (volume->type() != CostType::kF32) {
     throw InvalidArgument(std::string("cbca: in-place aggregation needs a float32 volume, got ") +
@@ -476,14 +484,17 @@ void CbcaInPlace(const Context& context, const Image& left, const Image& right,
   CheckMemoryBudget(context, count_bytes + static_cast<size_t>(NumThreads()) * line_bytes,
                     "cbca count volume " + std::to_string(w) + "x" + std::to_string(h) + "x" +
                         std::to_string(nd) + " plus per-thread line prefix sums");
-  const CrossArms la = ComputeCrossArms(left, options.arms());
-  CrossArms ra;
-  if (options.use_right) ra = ComputeCrossArms(right, options.arms());
+  CrossArms& la = buffers->left_arms;
+  CrossArms& ra = buffers->right_arms;
+  ComputeCrossArms(left, options.arms(), &la);
+  if (options.use_right) ComputeCrossArms(right, options.arms(), &ra);
   const bool use_right = options.use_right;
-  const ArmPair horizontal(la.left, la.right, use_right ? &ra.left : nullptr,
-                           use_right ? &ra.right : nullptr, dmin, nd);
-  const ArmPair vertical(la.up, la.down, use_right ? &ra.up : nullptr,
-                         use_right ? &ra.down : nullptr, dmin, nd);
+  ArmPair& horizontal = buffers->horizontal;
+  ArmPair& vertical = buffers->vertical;
+  horizontal.Build(la.left, la.right, use_right ? &ra.left : nullptr, use_right ? &ra.right : nullptr,
+                   dmin, nd);
+  vertical.Build(la.up, la.down, use_right ? &ra.up : nullptr, use_right ? &ra.down : nullptr, dmin,
+                 nd);
   const bool similarity = volume->polarity() == Polarity::kSimilarity;
   // Every count is written by a stage 1 before a stage 2 reads it: no initialisation needed.
   if (count_buffer->size() < count_bytes + sizeof(uint16_t)) count_buffer->resize(count_bytes + sizeof(uint16_t));
@@ -501,8 +512,8 @@ void CbcaInPlace(const Context& context, const Image& left, const Image& right,
 
 void AggregateCbcaInPlace(const Context& context, const Image& left, const Image& right,
                           const CbcaOptions& options, CostVolume* volume) {
-  std::vector<uint8_t> count_buffer;
-  CbcaInPlace(context, left, right, options, volume, &count_buffer);
+  CbcaBuffers buffers;
+  CbcaInPlace(context, left, right, options, volume, &buffers);
 }
 
 void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
@@ -528,14 +539,18 @@ void AggregateCbca(const Context& context, const CostVolume& in, const Image& le
       }
     });
   });
-  std::vector<uint8_t> count_buffer;
-  CbcaInPlace(context, left, right, options, out, &count_buffer);
+  CbcaBuffers buffers;
+  CbcaInPlace(context, left, right, options, out, &buffers);
 }
+
+CbcaStage::CbcaStage(const CbcaOptions& options) : options_(options) {}
+CbcaStage::~CbcaStage() = default;
 
 void CbcaStage::Run(const Context& context, StereoFrame* frame) const {
   std::lock_guard<std::mutex> lock(mutex_);
+  if (!buffers_) buffers_ = std::make_unique<CbcaBuffers>();
   if (frame->cost.type() == CostType::kF32) {
-    CbcaInPlace(context, frame->left, frame->right, options_, &frame->cost, &counts_);
+    CbcaInPlace(context, frame->left, frame->right, options_, &frame->cost, buffers_.get());
     return;
   }
   AggregateCbca(context, frame->cost, frame->left, frame->right, options_, &scratch_);

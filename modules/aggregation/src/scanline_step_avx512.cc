@@ -12,6 +12,7 @@
 // GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace stereo::aggregation::scanline_internal {
 namespace {

@@ -102,6 +102,13 @@ bool AdCensusOptions::IsValid(std::string* error) const {
 void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
                          CostVolume* cost) {
+  AdCensusBuffers buffers;
+  ComputeAdCensusCost(context, left, right, min_disparity, num_disparities, options, cost, &buffers);
+}
+
+void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
+                         int min_disparity, int num_disparities, const AdCensusOptions& options,
+                         CostVolume* cost, AdCensusBuffers* buffers) {
   support::CheckPair(left, right, num_disparities, "adcensus");
   support::CheckWindow(left, options.window_w, options.window_h, "adcensus");
   ThrowIfInvalid(options, "adcensus");
@@ -111,11 +118,16 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
   CheckMemoryBudget(context, pixels * num_disparities * sizeof(float) + 2 * pixels * sizeof(uint64_t) * words,
                     "adcensus cost volume " + std::to_string(width) + "x" + std::to_string(height) + "x" +
                         std::to_string(num_disparities) + " float32 plus descriptors");
-  census::CensusDescriptors ld, rd;
+  census::CensusDescriptors& ld = buffers->left_descriptors;
+  census::CensusDescriptors& rd = buffers->right_descriptors;
   census::CensusTransform(context, left.Gray(), options.window_w, options.window_h, &ld);
   census::CensusTransform(context, right.Gray(), options.window_w, options.window_h, &rd);
   support::PrepareVolume(context, width, height, min_disparity, num_disparities, CostType::kF32, "adcensus", cost);
-  const std::vector<cv::Mat> lp = support::Planes(left), rp = support::Planes(right);
+  // cv::split reuses the planes' buffers when their size and type match.
+  cv::split(left.pixels, buffers->left_planes);
+  cv::split(right.pixels, buffers->right_planes);
+  const std::vector<cv::Mat>& lp = buffers->left_planes;
+  const std::vector<cv::Mat>& rp = buffers->right_planes;
   const float worst = static_cast<float>(cost->WorstValue());
   const float channel_count = static_cast<float>(channels);
   // The AD term of integral images takes at most 766 values: tabulate it, computed exactly as
@@ -199,8 +211,9 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
 }
 
 void AdCensusCostStage::Run(const Context& context, StereoFrame* frame) const {
+  std::lock_guard<std::mutex> lock(mutex_);
   ComputeAdCensusCost(context, frame->left, frame->right, frame->min_disparity,
-                      frame->num_disparities(), options_, &frame->cost);
+                      frame->num_disparities(), options_, &frame->cost, &buffers_);
 }
 
 }  // namespace stereo::costs

@@ -60,12 +60,14 @@ inline int ArmLength(const float* p, std::ptrdiff_t step, int limit, int channel
 // Channel planes of a row-major image, each row padded by 8 floats on both sides so that the
 // 8-wide loads of horizontal arms never leave the buffer (a block's steps stop at its lanes'
 // largest limit, so loads reach at most 7 pixels beyond the image; those lanes are dead).
+// The planes live in `storage`, which a caller keeps between calls: a fresh buffer of that size
+// costs page faults on first touch (several MB per colour image).
 struct PaddedPlanes {
   int width = 0, height = 0, channels = 0, pad = 0, stride = 0;
-  std::vector<float> data;  // [(c * height + y) * stride + pad + x]
-  explicit PaddedPlanes(const cv::Mat& pixels)
+  std::vector<float>& data;  // [(c * height + y) * stride + pad + x]
+  PaddedPlanes(const cv::Mat& pixels, std::vector<float>* storage)
       : width(pixels.cols), height(pixels.rows), channels(pixels.channels()), pad(8),
-        stride(pixels.cols + 16) {
+        stride(pixels.cols + 16), data(*storage) {
     data.assign(static_cast<size_t>(channels) * height * stride, 0.0f);
     for (int y = 0; y < height; ++y) {
       const float* row = pixels.ptr<float>(y);
@@ -131,13 +133,19 @@ __m128i ArmLengths8(const PaddedPlanes& planes, int x0, int y, int dx, int dy, _
 }  // namespace
 
 CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
+  CrossArms arms;
+  ComputeCrossArms(image, options, &arms);
+  return arms;
+}
+
+void ComputeCrossArms(const Image& image, const CrossArmOptions& options, CrossArms* out) {
   ThrowIfInvalid(options, "cross arms");
   if (image.empty()) throw InvalidArgument("cross arms: the image is empty");
   cv::Mat pixels = image.pixels;
   if (pixels.depth() != CV_32F) throw InvalidArgument("cross arms: expected a CV_32F image");
   if (!pixels.isContinuous()) pixels = pixels.clone();
   const int width = pixels.cols, height = pixels.rows, channels = pixels.channels();
-  CrossArms arms;
+  CrossArms& arms = *out;
   arms.left.create(height, width, CV_16SC1);
   arms.right.create(height, width, CV_16SC1);
   arms.up.create(height, width, CV_16SC1);
@@ -145,7 +153,8 @@ CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
   const std::ptrdiff_t row_step = static_cast<std::ptrdiff_t>(width) * channels;
 #if defined(__AVX2__)
   const bool simd = width >= 8 && channels <= kMaxChannels;
-  const PaddedPlanes planes(simd ? pixels : cv::Mat());
+  static thread_local std::vector<float> padded_storage;  // kept: see PaddedPlanes
+  const PaddedPlanes planes(simd ? pixels : cv::Mat(), &padded_storage);
 #endif
   ParallelFor(0, height, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
@@ -185,7 +194,6 @@ CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options) {
       }
     }
   });
-  return arms;
 }
 
 }  // namespace stereo::support

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -61,12 +62,16 @@ void AggregateCbcaInPlace(const Context& context, const Image& left, const Image
                           const CbcaOptions& options, CostVolume* volume);
 
 // Aggregates float32 volumes in place, others into a float32 copy.
+// The work buffers of the in-place aggregation (private), kept by a stage between frames.
+struct CbcaBuffers;
+
 class CbcaStage : public RegisteredStage<CbcaStage, CbcaOptions> {
  public:
   static constexpr StageRegistration kRegistration{
       "cbca", StageKind::kAggregation,
       "cross-based cost aggregation (Zhang 2009 / Mei 2011), iterated, mean over the support"};
-  explicit CbcaStage(const CbcaOptions& options) : options_(options) {}
+  explicit CbcaStage(const CbcaOptions& options);  // out of line: CbcaBuffers is private
+  ~CbcaStage() override;
   FieldSet inputs() const override { return kFieldCost; }
   FieldSet outputs() const override { return kFieldCost; }
   void Run(const Context& context, StereoFrame* frame) const override;
@@ -77,7 +82,7 @@ class CbcaStage : public RegisteredStage<CbcaStage, CbcaOptions> {
   // frames reuse their memory; guarded because Run() is const and may be called concurrently.
   mutable std::mutex mutex_;
   mutable CostVolume scratch_;
-  mutable std::vector<uint8_t> counts_;  // count volume of in-place runs, reused across frames
+  mutable std::unique_ptr<CbcaBuffers> buffers_;  // count volume and arms, reused across frames
 };
 
 }  // namespace stereo::aggregation

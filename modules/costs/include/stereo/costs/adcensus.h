@@ -2,13 +2,18 @@
 // Its Census term is stereo::census's transform and Hamming distance on the gray image.
 #pragma once
 
+#include <mutex>
 #include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
 
 #include "stereo/core/context.h"
 #include "stereo/core/cost_volume.h"
 #include "stereo/core/image.h"
 #include "stereo/core/options.h"
 #include "stereo/core/stage.h"
+#include "stereo/census/census_costs.h"
 
 namespace stereo::costs {
 
@@ -34,6 +39,18 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
                          int min_disparity, int num_disparities, const AdCensusOptions& options,
                          CostVolume* cost);
 
+// The per-call buffers of ComputeAdCensusCost (descriptors and colour planes), kept by a stage so
+// that consecutive frames reuse their pages (a fresh page costs a zeroing fault on first touch).
+struct AdCensusBuffers {
+  census::CensusDescriptors left_descriptors, right_descriptors;
+  std::vector<cv::Mat> left_planes, right_planes;
+};
+
+// The same, with its buffers in *buffers (reused when the sizes match). Identical results.
+void ComputeAdCensusCost(const Context& context, const Image& left, const Image& right,
+                         int min_disparity, int num_disparities, const AdCensusOptions& options,
+                         CostVolume* cost, AdCensusBuffers* buffers);
+
 class AdCensusCostStage : public RegisteredStage<AdCensusCostStage, AdCensusOptions> {
  public:
   static constexpr StageRegistration kRegistration{
@@ -46,6 +63,9 @@ class AdCensusCostStage : public RegisteredStage<AdCensusCostStage, AdCensusOpti
 
  private:
   AdCensusOptions options_;
+  // Guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable AdCensusBuffers buffers_;
 };
 
 }  // namespace stereo::costs

@@ -33,5 +33,8 @@ struct CrossArms {
 
 // Throws InvalidArgument for invalid options or an empty image. Works on gray or colour images.
 CrossArms ComputeCrossArms(const Image& image, const CrossArmOptions& options);
+// The same into *arms, reusing its matrices when they have the image's size (a caller that keeps
+// them between frames then touches no fresh pages). Identical results.
+void ComputeCrossArms(const Image& image, const CrossArmOptions& options, CrossArms* arms);
 
 }  // namespace stereo::support
