@@ -18,6 +18,13 @@ bool RegionVotingOptions::IsValid(std::string* error) const {
 
 int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
+  RegionVotingBuffers buffers;
+  return RegionVoting(options, arms, min_disparity, max_disparity, disparity, outliers, &buffers);
+}
+
+int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
+                 int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers,
+                 RegionVotingBuffers* buffers) {
   const std::string stage = "region_voting";
   ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
@@ -49,13 +56,19 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     }
     return count;
   };
-  cv::Mat changed(height, width + 1, CV_32SC1, cv::Scalar(0)), voters(height, width + 1, CV_32SC1);
+  cv::Mat& changed = buffers->changed;
+  cv::Mat& voters = buffers->voters;
+  changed.create(height, width + 1, CV_32SC1);
+  changed.setTo(cv::Scalar(0));
+  voters.create(height, width + 1, CV_32SC1);
   // Bin of each pixel of the previous map; num_bins (a dummy bin that never wins) = none, so the
   // vote loop needs no test.
-  cv::Mat bins(height, width, CV_32SC1);
+  cv::Mat& bins = buffers->bins;
+  bins.create(height, width, CV_32SC1);
+  cv::Mat& previous = buffers->previous;
   int filled = 0;
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
-    const cv::Mat previous = disparity->clone();
+    disparity->copyTo(previous);
     for (int y = 0; y < height; ++y) {
       const float* row = previous.ptr<float>(y);
       int* bin_row = bins.ptr<int>(y);
@@ -71,6 +84,10 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
       std::vector<int> votes(num_bins + 1, 0);
+      // Bins with votes in the current region, in first-vote order: the winner search and the
+      // reset visit only them (a region holds a few distinct disparities, the range up to 256).
+      std::vector<int> touched;
+      touched.reserve(num_bins + 1);
       int count = 0;
       for (int y = y_begin; y < y_end; ++y) {
         for (int x = 0; x < width; ++x) {
@@ -89,11 +106,19 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
             const int* bin_row = bins.ptr<int>(yy);
             int x0, x1;
             segment(yy, &x0, &x1);
-            for (int xx = x0; xx <= x1; ++xx) ++votes[bin_row[xx]];
+            for (int xx = x0; xx <= x1; ++xx) {
+              const int b = bin_row[xx];
+              if (votes[b]++ == 0) touched.push_back(b);
+            }
           }
-          int winner = 0;  // most votes, ties: the lower bin
-          for (int b = 1; b < num_bins; ++b) {
-            if (votes[b] > votes[winner]) winner = b;
+          // Most votes, ties: the lower bin (the dummy bin never wins). total > tau_s >= 0, so
+          // some real bin has votes and the winner is the one a scan of every bin would pick.
+          int winner = num_bins;
+          for (int b : touched) {
+            if (b == num_bins) continue;
+            if (winner == num_bins || votes[b] > votes[winner] || (votes[b] == votes[winner] && b < winner)) {
+              winner = b;
+            }
           }
           if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
             // The winner's values summed in region order, as a per-bin running sum would.
@@ -111,7 +136,8 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
             if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
             ++count;
           }
-          std::fill(votes.begin(), votes.end(), 0);
+          for (int b : touched) votes[b] = 0;
+          touched.clear();
         }
       }
       filled_per_chunk[y_begin / internal::kRowGrain] = count;
@@ -137,9 +163,10 @@ void RegionVotingStage::Run(const Context&, StereoFrame* frame) const {
   internal::CheckDisparityMat(frame->disparity.values, "region_voting", "disparity");
   internal::CheckSize(frame->disparity.values, frame->left.width(), frame->left.height(),
                       "region_voting", "disparity");
-  const support::CrossArms arms = support::ComputeCrossArms(frame->left, options_.ArmOptions());
-  RegionVoting(options_, arms, frame->min_disparity, frame->max_disparity, &frame->disparity.values,
-               &frame->outliers);
+  std::lock_guard<std::mutex> lock(mutex_);
+  support::ComputeCrossArms(frame->left, options_.ArmOptions(), &buffers_.arms);
+  RegionVoting(options_, buffers_.arms, frame->min_disparity, frame->max_disparity,
+               &frame->disparity.values, &frame->outliers, &buffers_);
 }
 
 }  // namespace stereo::refine

@@ -10,6 +10,7 @@
 // and, when outliers exist, becomes kConsistent. Stops after `iterations` or when nothing changes.
 #pragma once
 
+#include <mutex>
 #include <string>
 
 #include <opencv2/core.hpp>
@@ -50,6 +51,18 @@ struct RegionVotingOptions {
 int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
                  int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
+// The per-call matrices of RegionVoting (and the stage's cross arms), kept by a stage so that
+// consecutive frames reuse their pages (a fresh page costs a zeroing fault on first touch).
+struct RegionVotingBuffers {
+  support::CrossArms arms;
+  cv::Mat previous, changed, voters, bins;
+};
+
+// The same, with its matrices in *buffers (reused when the sizes match; buffers->arms unused).
+int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& arms,
+                 int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers,
+                 RegionVotingBuffers* buffers);
+
 // Stage "region_voting": reads disparity (and outliers when present), writes both.
 class RegionVotingStage : public RegisteredStage<RegionVotingStage, RegionVotingOptions> {
  public:
@@ -63,6 +76,9 @@ class RegionVotingStage : public RegisteredStage<RegionVotingStage, RegionVoting
 
  private:
   RegionVotingOptions options_;
+  // Guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable RegionVotingBuffers buffers_;
 };
 
 }  // namespace stereo::refine
