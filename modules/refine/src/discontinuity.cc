@@ -57,6 +57,12 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
 
 void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume& cost,
                            cv::Mat* disparity) {
+  DiscontinuityBuffers buffers;
+  AdjustDiscontinuities(options, cost, disparity, &buffers);
+}
+
+void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume& cost,
+                           cv::Mat* disparity, DiscontinuityBuffers* buffers) {
   const std::string stage = "discontinuity";
   ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
@@ -66,15 +72,18 @@ void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume
                           std::to_string(cost.height()) + ", disparity is " +
                           std::to_string(disparity->cols) + "x" + std::to_string(disparity->rows));
   }
-  cv::Mat horizontal = disparity->clone();
+  cv::Mat& horizontal = buffers->horizontal;
+  cv::Mat& vertical = buffers->vertical;
+  disparity->copyTo(horizontal);
   AdjustPass(options.edge_threshold, cost, 1, 0, *disparity, &horizontal);
-  cv::Mat vertical = horizontal.clone();
+  horizontal.copyTo(vertical);
   AdjustPass(options.edge_threshold, cost, 0, 1, horizontal, &vertical);
-  *disparity = vertical;
+  vertical.copyTo(*disparity);
 }
 
 void DiscontinuityStage::Run(const Context&, StereoFrame* frame) const {
-  AdjustDiscontinuities(options_, frame->cost, &frame->disparity.values);
+  std::lock_guard<std::mutex> lock(mutex_);
+  AdjustDiscontinuities(options_, frame->cost, &frame->disparity.values, &buffers_);
 }
 
 }  // namespace stereo::refine

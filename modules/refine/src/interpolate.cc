@@ -18,6 +18,12 @@ constexpr int kDirections[16][2] = {{1, 0},  {2, 1},   {1, 1},   {1, 2},   {0, 1
 
 void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide,
                          const cv::Mat& outliers, cv::Mat* disparity) {
+  InterpolateBuffers buffers;
+  InterpolateOutliers(options, guide, outliers, disparity, &buffers);
+}
+
+void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide,
+                         const cv::Mat& outliers, cv::Mat* disparity, InterpolateBuffers* buffers) {
   const std::string stage = "interpolate";
   ThrowIfInvalid(options, stage);
   internal::CheckDisparityMat(*disparity, stage, "disparity");
@@ -34,11 +40,16 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   // (min d) and the mismatch rule (min (colour, d)) are order-free, so directions can be
   // processed one after the other. Single-threaded: each pass is a few simple operations per
   // pixel, cheaper than waking threads 16 times.
-  const cv::Mat input = disparity->clone();  // sources are never pixels filled by this pass
+  cv::Mat& input = buffers->input;  // sources are never pixels filled by this pass
+  disparity->copyTo(input);
   const float* in = input.ptr<float>(0);
   const int n = width * height;
-  std::vector<int> nearest(n);
-  std::vector<float> best(n, DisparityMap::kInvalid), best_color(n, 0.0f);
+  std::vector<int>& nearest = buffers->nearest;
+  std::vector<float>& best = buffers->best;
+  std::vector<float>& best_color = buffers->best_color;
+  nearest.resize(n);
+  best.assign(n, DisparityMap::kInvalid);
+  best_color.assign(n, 0.0f);
   for (const auto& dir : kDirections) {
     const int dx = dir[0], dy = dir[1];
     // Visit order: p + dir before p.
@@ -95,7 +106,9 @@ void InterpolateStage::Run(const Context&, StereoFrame* frame) const {
   internal::CheckDisparityMat(frame->disparity.values, "interpolate", "disparity");
   internal::CheckSize(frame->disparity.values, frame->left.width(), frame->left.height(),
                       "interpolate", "disparity");
-  InterpolateOutliers(options_, frame->left.pixels, frame->outliers, &frame->disparity.values);
+  std::lock_guard<std::mutex> lock(mutex_);
+  InterpolateOutliers(options_, frame->left.pixels, frame->outliers, &frame->disparity.values,
+                      &buffers_);
 }
 
 }  // namespace stereo::refine

@@ -13,6 +13,7 @@
 // NaN pixels are neither changed nor used.
 #pragma once
 
+#include <mutex>
 #include <string>
 
 #include <opencv2/core.hpp>
@@ -38,6 +39,17 @@ struct DiscontinuityOptions {
 void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume& cost,
                            cv::Mat* disparity);
 
+// The two intermediate maps of AdjustDiscontinuities, kept by a stage so that consecutive frames
+// reuse their pages (a fresh page costs a zeroing fault on first touch).
+struct DiscontinuityBuffers {
+  cv::Mat horizontal, vertical;
+};
+
+// The same, with its maps in *buffers (reused when the sizes match); the result is copied into
+// *disparity, which keeps its own buffer. Identical results.
+void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume& cost,
+                           cv::Mat* disparity, DiscontinuityBuffers* buffers);
+
 // Stage "discontinuity": reads disparity and cost, writes disparity.
 class DiscontinuityStage : public RegisteredStage<DiscontinuityStage, DiscontinuityOptions> {
  public:
@@ -51,6 +63,9 @@ class DiscontinuityStage : public RegisteredStage<DiscontinuityStage, Discontinu
 
  private:
   DiscontinuityOptions options_;
+  // Guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable DiscontinuityBuffers buffers_;
 };
 
 }  // namespace stereo::refine

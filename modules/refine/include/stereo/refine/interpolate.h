@@ -12,7 +12,9 @@
 // pixels classified kOcclusion / kMismatch are filled (needs outliers). Outliers stay unchanged.
 #pragma once
 
+#include <mutex>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -38,6 +40,18 @@ struct InterpolateOptions {
 void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide,
                          const cv::Mat& outliers, cv::Mat* disparity);
 
+// The per-call arrays of InterpolateOutliers, kept by a stage so that consecutive frames reuse
+// their pages (a fresh page costs a zeroing fault on first touch).
+struct InterpolateBuffers {
+  cv::Mat input;
+  std::vector<int> nearest;
+  std::vector<float> best, best_color;
+};
+
+// The same, with its arrays in *buffers (reused when the sizes match). Identical results.
+void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide,
+                         const cv::Mat& outliers, cv::Mat* disparity, InterpolateBuffers* buffers);
+
 // Stage "interpolate": reads disparity (and outliers when present), writes disparity.
 class InterpolateStage : public RegisteredStage<InterpolateStage, InterpolateOptions> {
  public:
@@ -51,6 +65,9 @@ class InterpolateStage : public RegisteredStage<InterpolateStage, InterpolateOpt
 
  private:
   InterpolateOptions options_;
+  // Guarded because Run() is const and may be called concurrently.
+  mutable std::mutex mutex_;
+  mutable InterpolateBuffers buffers_;
 };
 
 }  // namespace stereo::refine
