@@ -262,6 +262,7 @@ struct ScanlineBuffers {
   EdgeFlags left_edges, right_edges;
   ReversedFlags right_x, right_y;
   std::vector<float> row_max;
+  std::vector<int> bad_first, bad_last;
   PathRows checkpoints, bottom_up, top_down;
 };
 
@@ -326,24 +327,39 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
 
   // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
   // per-row maxima combine in any order).
+  // The same scan notes, per row, the first and last pixel holding a non-computable cell: the
+  // replacement below visits only those spans (for a matching cost, the few columns where x - d
+  // leaves the right image), not the whole volume again.
   std::vector<float>& row_max = buffers->row_max;
+  std::vector<int>& bad_first = buffers->bad_first;
+  std::vector<int>& bad_last = buffers->bad_last;
   row_max.assign(h, 0.0f);
+  bad_first.assign(h, w);
+  bad_last.assign(h, -1);
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float m = 0.0f;
-      const float* p = at(y, 0);
-      for (size_t i = 0; i < static_cast<size_t>(w) * nd; ++i) {
-        if (internal::Computable(p[i], worst)) m = std::max(m, p[i]);
+      for (int x = 0; x < w; ++x) {
+        const float* p = at(y, x);
+        bool bad = false;
+        for (int k = 0; k < nd; ++k) {
+          if (internal::Computable(p[k], worst)) m = std::max(m, p[k]);
+          else bad = true;
+        }
+        if (bad) {
+          bad_first[y] = std::min(bad_first[y], x);
+          bad_last[y] = x;
+        }
       }
       row_max[y] = m;
     }
   });
   const float cmax = *std::max_element(row_max.begin(), row_max.end());
   // The replacement once, in place (the volume is overwritten anyway), so that the five path
-  // sweeps below read the costs straight from the volume.
+  // sweeps below read the costs straight from the volume; computable cells are left as they are.
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
-      for (int x = 0; x < w; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
+      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
     }
   });
 
@@ -355,27 +371,34 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
 
-  // 1. Checkpoints of the bottom -> top paths.
+  // 1. Checkpoints of the bottom -> top paths. The columns of a block advance together row by
+  // row, so each step reads one contiguous run of the block's cells instead of one cell a row
+  // apart per column (each column is still its own recursion: same values).
   ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-    PathBuffer pa(nd), pb(nd);
+    std::vector<PathBuffer> buffers_a(kColumnBlock, PathBuffer(nd)), buffers_b(kColumnBlock, PathBuffer(nd));
+    PathBuffer* a[kColumnBlock];
+    PathBuffer* b[kColumnBlock];
     for (int block = b0; block < b1; ++block) {
       const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-      for (int x = x0; x < x1; ++x) {
-        PathBuffer* a = &pa;
-        PathBuffer* b = &pb;
-        for (int y = h - 1; y >= kBand; --y) {
+      for (int j = 0; j < kColumnBlock; ++j) {
+        a[j] = &buffers_a[j];
+        b[j] = &buffers_b[j];
+      }
+      for (int y = h - 1; y >= kBand; --y) {
+        for (int x = x0; x < x1; ++x) {
+          const int j = x - x0;
           const float* cp = at(y, x);
           if (y == h - 1) {
-            a->Start(cp, nd);
+            a[j]->Start(cp, nd);
           } else {
-            b->min = Step(c, y, x, y + 1, x, cp, a->Data(), a->min, b->Data());
-            std::swap(a, b);
+            b[j]->min = Step(c, y, x, y + 1, x, cp, a[j]->Data(), a[j]->min, b[j]->Data());
+            std::swap(a[j], b[j]);
           }
           if (y % kBand == 0) {
             float* dst = checkpoints.Costs(y / kBand - 1, w, x);
-            const float* src = a->Data();
+            const float* src = a[j]->Data();
             for (int k = 0; k < nd; ++k) dst[k] = src[k];
-            checkpoints.Min(y / kBand - 1, w, x) = a->min;
+            checkpoints.Min(y / kBand - 1, w, x) = a[j]->min;
           }
         }
       }
@@ -393,9 +416,10 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
       for (int block = b0; block < b1; ++block) {
         const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-        for (int x = x0; x < x1; ++x) {
-          // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
-          for (int y = y_end - 1; y >= y_begin; --y) {
+        // Row by row across the block's columns, as in the checkpoint pass.
+        // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
+        for (int y = y_end - 1; y >= y_begin; --y) {
+          for (int x = x0; x < x1; ++x) {
             const float* cp = at(y, x);
             const int slot = y % kBand;
             float* l = bottom_up.Costs(slot, w, x);
@@ -411,8 +435,10 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
                                                : bottom_up.Min((y + 1) % kBand, w, x);
             bottom_up.Min(slot, w, x) = Step(c, y, x, y + 1, x, cp, lq, minq, l);
           }
-          // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
-          for (int y = y_begin; y < y_end; ++y) {
+        }
+        // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
+        for (int y = y_begin; y < y_end; ++y) {
+          for (int x = x0; x < x1; ++x) {
             const float* cp = at(y, x);
             const int slot = y % kBand;
             float* l = top_down.Costs(slot, w, x);
