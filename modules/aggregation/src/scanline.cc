@@ -20,6 +20,8 @@
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "scanline_step.h"
+#include "stereo/core/simd.h"
 #include "volume_access.h"
 
 namespace stereo::aggregation {
@@ -55,8 +57,10 @@ float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
 struct EdgeFlags {
   int w = 0;
   std::vector<uint8_t> ex, ey;  // H x W
-  EdgeFlags(const cv::Mat& m, float tau)
-      : w(m.cols), ex(static_cast<size_t>(m.rows) * m.cols, 0), ey(ex.size(), 0) {
+  void Build(const cv::Mat& m, float tau) {
+    w = m.cols;
+    ex.assign(static_cast<size_t>(m.rows) * m.cols, 0);
+    ey.assign(ex.size(), 0);
     for (int y = 0; y < m.rows; ++y)
       for (int x = 0; x < m.cols; ++x) {
         const size_t i = static_cast<size_t>(y) * w + x;
@@ -72,7 +76,7 @@ struct EdgeFlags {
 struct ReversedFlags {
   int w = 0, stride = 0, offset = 0;
   std::vector<uint8_t> flags;
-  ReversedFlags(const std::vector<uint8_t>& src, int width, int height, int dmin, int nd) {
+  void Build(const std::vector<uint8_t>& src, int width, int height, int dmin, int nd) {
     w = width;
     const int j_min = std::min(0, dmin), j_max = std::max(w - 1, w - 2 + dmin + nd);
     offset = -j_min;
@@ -88,12 +92,28 @@ struct ReversedFlags {
   }
 };
 
+// Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
+// minimum of every pixel's costs. Slot s of a set holds one image row.
+struct PathRows {
+  std::vector<float> v, mins;
+  size_t path = 0;
+  // Keeps the vectors' capacity, so a stage's next frame touches no fresh pages.
+  void Reset(int rows, int w, size_t path_size) {
+    v.assign(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity());
+    mins.assign(static_cast<size_t>(rows) * w, 0.0f);
+    path = path_size;
+  }
+  float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
+  float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
+};
+
 struct Context2 {
   const EdgeFlags* left = nullptr;
   const ReversedFlags* right_x = nullptr;  // right-image ex, reversed
   const ReversedFlags* right_y = nullptr;  // right-image ey, reversed
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
+  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).
@@ -134,6 +154,7 @@ float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restr
   const int nd = c.nd;
   const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
   const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
+  if (c.step_simd != nullptr) return c.step_simd(cp, lq, minq, er, nd, {p1_off, p1_on, p2_off, p2_on}, l);
   float out_min = std::numeric_limits<float>::infinity();
   int k = 0;
 #if defined(__AVX2__)
@@ -234,6 +255,24 @@ void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Imag
 
 }  // namespace
 
+// Everything AggregateScanlineInPlace allocates, kept by a stage between frames: fresh pages cost
+// a zeroing fault on first touch, which on the shared build machine made up about a fifth of the
+// stage's time (~35 MB per KITTI frame).
+struct ScanlineBuffers {
+  EdgeFlags left_edges, right_edges;
+  ReversedFlags right_x, right_y;
+  std::vector<float> row_max;
+  std::vector<int> bad_first, bad_last;
+  PathRows checkpoints, bottom_up, top_down;
+};
+
+namespace {
+
+void ScanlineInPlace(const Context& context, const Image& left, const Image& right,
+                     const ScanlineOptions& options, CostVolume* volume, ScanlineBuffers* buffers);
+
+}  // namespace
+
 // Schedule (every value as the four-volume definition computes it, additions in its order
 // ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4):
 //   1. bottom -> top over all rows, parallel over column blocks, keeping the path costs of rows
@@ -244,6 +283,14 @@ void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Imag
 //      no later step reads.
 void AggregateScanlineInPlace(const Context& context, const Image& left, const Image& right,
                               const ScanlineOptions& options, CostVolume* volume) {
+  ScanlineBuffers buffers;
+  ScanlineInPlace(context, left, right, options, volume, &buffers);
+}
+
+namespace {
+
+void ScanlineInPlace(const Context& context, const Image& left, const Image& right,
+                     const ScanlineOptions& options, CostVolume* volume, ScanlineBuffers* buffers) {
   CheckScanlineInputs(*volume, left, right, options);
   if (volume->type() != CostType::kF32) {
     throw InvalidArgument(std::string("scanline: in-place optimisation needs a float32 volume, got ") +
@@ -257,16 +304,18 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
                     "scanline path costs of " + std::to_string(2 * kBand + num_bands) + " rows of " +
                         std::to_string(w) + "x" + std::to_string(nd));
   Context2 c;
-  const EdgeFlags left_edges(left.pixels, options.tau), right_edges(right.pixels, options.tau);
-  const ReversedFlags right_x(right_edges.ex, w, h, volume->min_disparity(), nd);
-  const ReversedFlags right_y(right_edges.ey, w, h, volume->min_disparity(), nd);
-  c.left = &left_edges;
-  c.right_x = &right_x;
-  c.right_y = &right_y;
+  buffers->left_edges.Build(left.pixels, options.tau);
+  buffers->right_edges.Build(right.pixels, options.tau);
+  buffers->right_x.Build(buffers->right_edges.ex, w, h, volume->min_disparity(), nd);
+  buffers->right_y.Build(buffers->right_edges.ey, w, h, volume->min_disparity(), nd);
+  c.left = &buffers->left_edges;
+  c.right_x = &buffers->right_x;
+  c.right_y = &buffers->right_y;
   c.w = w;
   c.h = h;
   c.nd = nd;
   c.dmin = volume->min_disparity();
+  if (ActiveSimd() == SimdLevel::kAvx512) c.step_simd = scanline_internal::StepAvx512();
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
     c.p1[i] = options.pi1 / divisors[i];
@@ -278,62 +327,78 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
 
   // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
   // per-row maxima combine in any order).
-  std::vector<float> row_max(h, 0.0f);
+  // The same scan notes, per row, the first and last pixel holding a non-computable cell: the
+  // replacement below visits only those spans (for a matching cost, the few columns where x - d
+  // leaves the right image), not the whole volume again.
+  std::vector<float>& row_max = buffers->row_max;
+  std::vector<int>& bad_first = buffers->bad_first;
+  std::vector<int>& bad_last = buffers->bad_last;
+  row_max.assign(h, 0.0f);
+  bad_first.assign(h, w);
+  bad_last.assign(h, -1);
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float m = 0.0f;
-      const float* p = at(y, 0);
-      for (size_t i = 0; i < static_cast<size_t>(w) * nd; ++i) {
-        if (internal::Computable(p[i], worst)) m = std::max(m, p[i]);
+      for (int x = 0; x < w; ++x) {
+        const float* p = at(y, x);
+        bool bad = false;
+        for (int k = 0; k < nd; ++k) {
+          if (internal::Computable(p[k], worst)) m = std::max(m, p[k]);
+          else bad = true;
+        }
+        if (bad) {
+          bad_first[y] = std::min(bad_first[y], x);
+          bad_last[y] = x;
+        }
       }
       row_max[y] = m;
     }
   });
   const float cmax = *std::max_element(row_max.begin(), row_max.end());
   // The replacement once, in place (the volume is overwritten anyway), so that the five path
-  // sweeps below read the costs straight from the volume.
+  // sweeps below read the costs straight from the volume; computable cells are left as they are.
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
-      for (int x = 0; x < w; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
+      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
     }
   });
 
-  // Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
-  // minimum of every pixel's costs. Slot s of a set holds one image row.
-  struct PathRows {
-    std::vector<float> v, mins;
-    size_t path = 0;
-    PathRows(int rows, int w, size_t path_size)
-        : v(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity()),
-          mins(static_cast<size_t>(rows) * w), path(path_size) {}
-    float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
-    float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
-  };
-  PathRows checkpoints(std::max(1, num_bands - 1), w, path);  // slot b: row (b + 1) * kBand
-  PathRows bottom_up(kBand, w, path), top_down(kBand, w, path);  // slot y % kBand
+  PathRows& checkpoints = buffers->checkpoints;  // slot b: row (b + 1) * kBand
+  PathRows& bottom_up = buffers->bottom_up;      // slot y % kBand
+  PathRows& top_down = buffers->top_down;
+  checkpoints.Reset(std::max(1, num_bands - 1), w, path);
+  bottom_up.Reset(kBand, w, path);
+  top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
 
-  // 1. Checkpoints of the bottom -> top paths.
+  // 1. Checkpoints of the bottom -> top paths. The columns of a block advance together row by
+  // row, so each step reads one contiguous run of the block's cells instead of one cell a row
+  // apart per column (each column is still its own recursion: same values).
   ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-    PathBuffer pa(nd), pb(nd);
+    std::vector<PathBuffer> buffers_a(kColumnBlock, PathBuffer(nd)), buffers_b(kColumnBlock, PathBuffer(nd));
+    PathBuffer* a[kColumnBlock];
+    PathBuffer* b[kColumnBlock];
     for (int block = b0; block < b1; ++block) {
       const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-      for (int x = x0; x < x1; ++x) {
-        PathBuffer* a = &pa;
-        PathBuffer* b = &pb;
-        for (int y = h - 1; y >= kBand; --y) {
+      for (int j = 0; j < kColumnBlock; ++j) {
+        a[j] = &buffers_a[j];
+        b[j] = &buffers_b[j];
+      }
+      for (int y = h - 1; y >= kBand; --y) {
+        for (int x = x0; x < x1; ++x) {
+          const int j = x - x0;
           const float* cp = at(y, x);
           if (y == h - 1) {
-            a->Start(cp, nd);
+            a[j]->Start(cp, nd);
           } else {
-            b->min = Step(c, y, x, y + 1, x, cp, a->Data(), a->min, b->Data());
-            std::swap(a, b);
+            b[j]->min = Step(c, y, x, y + 1, x, cp, a[j]->Data(), a[j]->min, b[j]->Data());
+            std::swap(a[j], b[j]);
           }
           if (y % kBand == 0) {
             float* dst = checkpoints.Costs(y / kBand - 1, w, x);
-            const float* src = a->Data();
+            const float* src = a[j]->Data();
             for (int k = 0; k < nd; ++k) dst[k] = src[k];
-            checkpoints.Min(y / kBand - 1, w, x) = a->min;
+            checkpoints.Min(y / kBand - 1, w, x) = a[j]->min;
           }
         }
       }
@@ -351,9 +416,10 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
       for (int block = b0; block < b1; ++block) {
         const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-        for (int x = x0; x < x1; ++x) {
-          // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
-          for (int y = y_end - 1; y >= y_begin; --y) {
+        // Row by row across the block's columns, as in the checkpoint pass.
+        // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
+        for (int y = y_end - 1; y >= y_begin; --y) {
+          for (int x = x0; x < x1; ++x) {
             const float* cp = at(y, x);
             const int slot = y % kBand;
             float* l = bottom_up.Costs(slot, w, x);
@@ -369,8 +435,10 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
                                                : bottom_up.Min((y + 1) % kBand, w, x);
             bottom_up.Min(slot, w, x) = Step(c, y, x, y + 1, x, cp, lq, minq, l);
           }
-          // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
-          for (int y = y_begin; y < y_end; ++y) {
+        }
+        // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
+        for (int y = y_begin; y < y_end; ++y) {
+          for (int x = x0; x < x1; ++x) {
             const float* cp = at(y, x);
             const int slot = y % kBand;
             float* l = top_down.Costs(slot, w, x);
@@ -388,7 +456,9 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
     });
     ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
       PathBuffer pa(nd), pb(nd);
-      std::vector<float> left_right(static_cast<size_t>(w) * nd);
+      // One row of left -> right costs per thread, kept between calls (no fresh pages).
+      static thread_local std::vector<float> left_right;
+      left_right.resize(static_cast<size_t>(w) * nd);
       for (int y = y0; y < y1; ++y) {
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
@@ -426,6 +496,8 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
   if (context.progress) context.progress(1.0);
 }
 
+}  // namespace
+
 void AggregateScanline(const Context& context, const CostVolume& in, const Image& left,
                        const Image& right, const ScanlineOptions& options, CostVolume* out) {
   if (out == &in) throw InvalidArgument("scanline: the output volume must not be the input volume");
@@ -451,12 +523,16 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
   AggregateScanlineInPlace(context, left, right, options, out);
 }
 
+ScanlineStage::ScanlineStage(const ScanlineOptions& options) : options_(options) {}
+ScanlineStage::~ScanlineStage() = default;
+
 void ScanlineStage::Run(const Context& context, StereoFrame* frame) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!buffers_) buffers_ = std::make_unique<ScanlineBuffers>();
   if (frame->cost.type() == CostType::kF32) {
-    AggregateScanlineInPlace(context, frame->left, frame->right, options_, &frame->cost);
+    ScanlineInPlace(context, frame->left, frame->right, options_, &frame->cost, buffers_.get());
     return;
   }
-  std::lock_guard<std::mutex> lock(mutex_);
   AggregateScanline(context, frame->cost, frame->left, frame->right, options_, &scratch_);
   std::swap(frame->cost, scratch_);
 }
