@@ -7,6 +7,7 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/fill.cc
     src/interpolate.cc
     src/lr_check.cc
+    src/lr_check_avx512.cc
     src/median.cc
     src/refine_util.cc
     src/region_voting.cc

@@ -9,3 +9,8 @@ stereo_add_test(refine_test
     stages_test.cc
     subpixel_enhance_test.cc
   LIBS stereo::refine)
+
+# The lr_check cases again with the scalar row loops forced (STEREO_SIMD, stereo/core/simd.h),
+# so that both forms meet the reference on a machine with AVX-512.
+gtest_discover_tests(refine_test TEST_PREFIX "simd_scalar." TEST_FILTER "LrCheck*" DISCOVERY_MODE PRE_TEST
+  DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=scalar")

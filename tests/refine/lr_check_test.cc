@@ -71,6 +71,44 @@ TEST(LrCheck, MatchesReferenceOnOddSizesAndNegativeRange) {
   }
 }
 
+// Every row tail of the 16-lane form (widths around multiples of 16), a range wider than the
+// images, a max_diff from 0 to 40 (up to 83 candidates per right pixel), NaN and +-Inf.
+TEST(LrCheck, MatchesReferenceOnRowTailsAndWideRanges) {
+  for (int width : {1, 15, 16, 17, 31, 33, 250}) {
+    for (bool integer : {true, false}) {
+      for (float max_diff : {0.0f, 0.5f, 1.0f, 3.5f, 40.0f}) {
+        const int height = 3;
+        const cv::Mat left = RandomDisparity(width, height, -5.0f, 70.0f, 0.05, integer, 11 + width);
+        // The right view of the same scene where left pixels land inside it, plus noise.
+        cv::Mat right = RandomDisparity(width, height, -5.0f, 70.0f, 0.05, integer, 12 + width);
+        for (int y = 0; y < height; ++y) {
+          for (int x = 0; x < width; ++x) {
+            const float d = left.at<float>(y, x);
+            const float xr = std::round(x - d);
+            if (!std::isnan(d) && xr >= 0 && xr < width && (x % 3) != 0) right.at<float>(y, static_cast<int>(xr)) = d;
+          }
+        }
+        right.at<float>(0, 0) = INFINITY;
+        right.at<float>(height - 1, width - 1) = -INFINITY;
+        cv::Mat fast = left.clone(), slow = left.clone(), fast_classes, slow_classes;
+        fast.at<float>(1, width / 2) = slow.at<float>(1, width / 2) = INFINITY;
+        LrCheckOptions options;
+        options.max_diff = max_diff;
+        LeftRightCheck(options, right, -5, 70, &fast, &fast_classes);
+        ReferenceLrCheck(max_diff, right, -5, 70, &slow, &slow_classes);
+        const std::string where = "width " + std::to_string(width) + " max_diff " + std::to_string(max_diff) +
+                                  " integer " + std::to_string(integer);
+        EXPECT_TRUE(SameMap(fast, slow)) << where;
+        EXPECT_EQ(cv::countNonZero(fast_classes != slow_classes), 0) << where;
+        if (width >= 31) {
+          EXPECT_GT(cv::countNonZero(fast_classes == kConsistent), width / 3) << where;
+          EXPECT_GT(cv::countNonZero(fast_classes != kConsistent), 0) << where;
+        }
+      }
+    }
+  }
+}
+
 TEST(LrCheck, SameResultForOneAndTwoThreads) {
   const cv::Mat left = RandomDisparity(131, 97, 0.0f, 20.0f, 0.05, true, 3);
   const cv::Mat right = RandomDisparity(131, 97, 0.0f, 20.0f, 0.05, true, 4);

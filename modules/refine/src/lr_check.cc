@@ -4,12 +4,64 @@
 #include <cmath>
 #include <vector>
 
+#include "lr_check_rows.h"
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "stereo/core/simd.h"
 
 namespace stereo::refine {
+
+using internal::LrRow;
+
+namespace internal {
+
+void RowHitsScalar(const LrRow& row, unsigned char* hit) {
+  const int width = row.width;
+  const float max_diff = row.max_diff;
+  std::fill(hit, hit + width, 0);
+  for (int xr = 0; xr < width; ++xr) {
+    const float dr = row.right[xr];
+    if (!DisparityMap::IsValid(dr)) continue;
+    // Candidates c = x - xr with |c - dr| <= max_diff: a superset of whole numbers around dr,
+    // clamped (in float, before any int cast, so huge learned values cannot overflow) to the
+    // disparity range and to x inside the image; the exact test below decides. No branch in
+    // the loop: the hit flags are or-ed (measured 9.5 -> 3 ms per KITTI frame).
+    const float lo = std::max({std::ceil(dr - max_diff) - 1.0f, static_cast<float>(row.min_disparity),
+                               static_cast<float>(-xr)});
+    const float hi = std::min({std::floor(dr + max_diff) + 1.0f, static_cast<float>(row.max_disparity - 1),
+                               static_cast<float>(width - 1 - xr)});
+    if (!(lo <= hi)) continue;
+    const int c_end = static_cast<int>(hi);
+    for (int c = static_cast<int>(lo); c <= c_end; ++c) {
+      hit[xr + c] |= static_cast<unsigned char>(std::fabs(static_cast<float>(c) - dr) <= max_diff);
+    }
+  }
+}
+
+void RowClassifyScalar(const LrRow& row, const unsigned char* hit) {
+  const int width = row.width;
+  for (int x = 0; x < width; ++x) {
+    const float d = row.left[x];
+    bool consistent = false;
+    if (DisparityMap::IsValid(d)) {
+      const float xr = std::round(static_cast<float>(x) - d);
+      if (xr >= 0.0f && xr < static_cast<float>(width)) {
+        const float dr = row.right[static_cast<int>(xr)];
+        consistent = DisparityMap::IsValid(dr) && std::fabs(d - dr) <= row.max_diff;
+      }
+    }
+    if (consistent) {
+      row.classes[x] = kConsistent;
+    } else {
+      row.left[x] = DisparityMap::kInvalid;
+      row.classes[x] = hit[x] ? kMismatch : kOcclusion;
+    }
+  }
+}
+
+}  // namespace internal
 
 void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
                     int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
@@ -24,49 +76,21 @@ void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_righ
                           std::to_string(max_disparity) + ")");
   }
   outliers->create(height, width, CV_8UC1);
-  const float max_diff = options.max_diff;
-
+  const LrRow base{nullptr, nullptr, nullptr, width, min_disparity, max_disparity, options.max_diff};
+  const bool wide = ActiveSimd() == SimdLevel::kAvx512 && internal::HaveLrRowsAvx512();
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
-    // hit[x]: some right pixel maps back onto left x within max_diff (the mismatch test).
-    std::vector<unsigned char> hit(width);
+    std::vector<unsigned char> hit(width + 1);
     for (int y = y_begin; y < y_end; ++y) {
-      float* left = disparity->ptr<float>(y);
-      const float* right = disparity_right.ptr<float>(y);
-      unsigned char* classes = outliers->ptr<unsigned char>(y);
-      std::fill(hit.begin(), hit.end(), 0);
-      for (int xr = 0; xr < width; ++xr) {
-        const float dr = right[xr];
-        if (!DisparityMap::IsValid(dr)) continue;
-        // Candidates c = x - xr with |c - dr| <= max_diff: a superset of whole numbers around dr,
-        // clamped (in float, before any int cast, so huge learned values cannot overflow) to the
-        // disparity range and to x inside the image; the exact test below decides. No branch in
-        // the loop: the hit flags are or-ed (measured 9.5 -> 3 ms per KITTI frame).
-        const float lo = std::max({std::ceil(dr - max_diff) - 1.0f, static_cast<float>(min_disparity),
-                                   static_cast<float>(-xr)});
-        const float hi = std::min({std::floor(dr + max_diff) + 1.0f, static_cast<float>(max_disparity - 1),
-                                   static_cast<float>(width - 1 - xr)});
-        if (!(lo <= hi)) continue;
-        const int c_end = static_cast<int>(hi);
-        for (int c = static_cast<int>(lo); c <= c_end; ++c) {
-          hit[xr + c] |= static_cast<unsigned char>(std::fabs(static_cast<float>(c) - dr) <= max_diff);
-        }
-      }
-      for (int x = 0; x < width; ++x) {
-        const float d = left[x];
-        bool consistent = false;
-        if (DisparityMap::IsValid(d)) {
-          const float xr = std::round(static_cast<float>(x) - d);
-          if (xr >= 0.0f && xr < static_cast<float>(width)) {
-            const float dr = right[static_cast<int>(xr)];
-            consistent = DisparityMap::IsValid(dr) && std::fabs(d - dr) <= max_diff;
-          }
-        }
-        if (consistent) {
-          classes[x] = kConsistent;
-        } else {
-          left[x] = DisparityMap::kInvalid;
-          classes[x] = hit[x] ? kMismatch : kOcclusion;
-        }
+      LrRow row = base;
+      row.right = disparity_right.ptr<float>(y);
+      row.left = disparity->ptr<float>(y);
+      row.classes = outliers->ptr<unsigned char>(y);
+      if (wide) {
+        internal::RowHitsAvx512(row, hit.data());
+        internal::RowClassifyAvx512(row, hit.data());
+      } else {
+        internal::RowHitsScalar(row, hit.data());
+        internal::RowClassifyScalar(row, hit.data());
       }
     }
   });

@@ -1,0 +1,34 @@
+// Private to lr_check.cc: the two row loops of the left-right check (lr_check.h), in a scalar
+// form and an AVX-512 form with the same results bit for bit (lr_check_test compares both with
+// the naive reference; simd_scalar.* reruns force the scalar form).
+//   RowHits:     hit[x] = 1 iff some valid right pixel xr has an integer candidate c = x - xr in
+//                [min_d, max_d) with |c - right[xr]| <= max_diff (the mismatch test), else 0.
+//   RowClassify: the consistency test of every left pixel; rejects become NaN with the class
+//                kMismatch where hit[x], else kOcclusion.
+#pragma once
+
+
+namespace stereo::refine::internal {
+
+// One row's inputs and outputs; `hit` holds width bytes.
+struct LrRow {
+  const float* right = nullptr;
+  float* left = nullptr;
+  unsigned char* classes = nullptr;
+  int width = 0;
+  int min_disparity = 0, max_disparity = 0;  // [min, max), max exclusive
+  float max_diff = 0.0f;
+};
+
+void RowHitsScalar(const LrRow& row, unsigned char* hit);
+void RowClassifyScalar(const LrRow& row, const unsigned char* hit);
+
+// AVX-512 forms; call only when ActiveSimd() is avx512 (stereo/core/simd.h). RowHitsAvx512's
+// `hit` holds width + 1 bytes (the last one is scratch).
+void RowHitsAvx512(const LrRow& row, unsigned char* hit);
+void RowClassifyAvx512(const LrRow& row, const unsigned char* hit);
+
+// Whether this build carries the AVX-512 forms (x86 with GCC or Clang).
+bool HaveLrRowsAvx512();
+
+}  // namespace stereo::refine::internal
