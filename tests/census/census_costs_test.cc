@@ -32,6 +32,8 @@ const Case kCases[] = {
     {131, 97, 1, 8, -3, 37, 9, 7},  {131, 97, 3, 8, -3, 37, 9, 9},  {131, 97, 1, 16, 0, 64, 5, 5},
     {67, 33, 3, 16, 5, 21, 3, 9},   {331, 11, 1, 8, -20, 300, 9, 9}, {61, 13, 1, 8, 2, 17, 7, 1},
     {9, 9, 1, 8, -4, 9, 9, 9},      {23, 5, 3, 8, -1, 19, 1, 3},
+    // 64-disparity blocks of the AVX-512 kernel: whole, one past, and a range starting far left.
+    {201, 9, 1, 8, 3, 128, 9, 7},   {77, 8, 1, 8, -70, 129, 9, 7},  {95, 11, 1, 8, 0, 65, 9, 9},
 };
 
 void RunStage(const char* name, const OptionList& options, const Image& l, const Image& r,

@@ -110,27 +110,83 @@ STEREO_TARGET_AVX2 void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t p
 
 #ifdef STEREO_SIMD_X86
 #define STEREO_HAMMING_AVX512 1
-// 16 disparities at a time with VPOPCNTQ on the unsplit reversed row; all nd / 16 whole blocks
-// (the padding of the reversed row makes every block readable; cells outside the valid range are
-// overwritten afterwards).
+// The AVX-512 form reads the reversed right row r of each word as "combs": comb[m] holds the 8
+// words r[m], r[m + 8], ..., r[m + 56] (lane q = r[m + 8q]). Then the 8 combs m0 .. m0 + 7 hold
+// the 64 words r[m0 .. m0 + 63], each comb's popcounts (VPOPCNTQ, <= 128) fit a byte, and
+// shifting comb j's counts to byte j of its lane puts all 64 counts in disparity order (byte
+// 8q + j = disparity k + 8q + j): one 64-byte store per 64 disparities, no narrowing
+// conversions (VPMOVQB is two uops on Zen 4/5 and was the old kernel's limit: 8 of them per 64
+// disparities).
+constexpr int kCombLanes = 8;
+
+// comb[m] for m in [0, count): r must hold count + 56 readable words. comb[m + 8] is comb[m]
+// moved down one lane with r[m + 64] appended, so the row takes one VALIGNQ per comb.
+STEREO_TARGET_AVX512 void BuildCombs(const uint64_t* r, size_t count, uint64_t* comb) {
+  const size_t first = std::min<size_t>(kCombLanes, count);
+  for (size_t m = 0; m < first; ++m) {
+    for (int q = 0; q < kCombLanes; ++q) comb[m * kCombLanes + q] = r[m + kCombLanes * q];
+  }
+  for (size_t m = kCombLanes; m < count; ++m) {
+    const __m512i before = _mm512_load_si512(comb + (m - kCombLanes) * kCombLanes);
+    const __m512i next = _mm512_set1_epi64(static_cast<long long>(r[m + 56]));
+    _mm512_store_si512(comb + m * kCombLanes, _mm512_alignr_epi64(next, before, 1));
+  }
+}
+
+// All disparities [0, nd) of one pixel from the combs of each word (comb + base the pixel's
+// first); the last partial block of 64 through a masked store.
 template <int kWords>
-STEREO_TARGET_AVX512 void Avx512Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
+STEREO_TARGET_AVX512 void Avx512Pixel(const uint64_t* a, const uint64_t* const* comb, size_t base, int nd,
+                                      uint8_t* out) {
   __m512i va[kWords];
   for (int w = 0; w < kWords; ++w) va[w] = _mm512_set1_epi64(static_cast<long long>(a[w]));
-  for (int block = 0; block < num_blocks; ++block) {
-    const int k = 16 * block;
-    __m512i c0 = _mm512_popcnt_epi64(_mm512_xor_si512(va[0], _mm512_loadu_si512(r + k)));
-    __m512i c1 = _mm512_popcnt_epi64(_mm512_xor_si512(va[0], _mm512_loadu_si512(r + k + 8)));
-    if (kWords == 2) {
-      c0 = _mm512_add_epi64(c0, _mm512_popcnt_epi64(_mm512_xor_si512(va[1], _mm512_loadu_si512(r + plane + k))));
-      c1 = _mm512_add_epi64(c1, _mm512_popcnt_epi64(_mm512_xor_si512(va[1], _mm512_loadu_si512(r + plane + k + 8))));
+  for (int k = 0; k < nd; k += 64) {
+    __m512i bytes = _mm512_setzero_si512();
+#pragma GCC unroll 8
+    for (int j = 0; j < kCombLanes; ++j) {
+      __m512i count = _mm512_setzero_si512();
+      for (int w = 0; w < kWords; ++w) {
+        const __m512i v = _mm512_load_si512(comb[w] + (base + k + j) * kCombLanes);
+        count = _mm512_add_epi64(count, _mm512_popcnt_epi64(_mm512_xor_si512(va[w], v)));
+      }
+      bytes = _mm512_or_si512(bytes, _mm512_slli_epi64(count, 8 * j));
     }
-    // (The masked form with a zero source: GCC 12 warns that the unmasked one reads an
-    // uninitialised register.)
-    const __m128i zero = _mm_setzero_si128();
-    const __m128i bytes = _mm_unpacklo_epi64(_mm512_mask_cvtepi64_epi8(zero, 0xFF, c0),
-                                             _mm512_mask_cvtepi64_epi8(zero, 0xFF, c1));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), bytes);
+    if (k + 64 <= nd) {
+      _mm512_storeu_si512(out + k, bytes);
+    } else {
+      _mm512_mask_storeu_epi8(out + k, ~0ull >> (64 - (nd - k)), bytes);
+    }
+  }
+}
+
+template <int kWords>
+STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusDescriptors& right, int y,
+                                    int min_disparity, int num_disparities, uint8_t worst,
+                                    std::vector<uint64_t>* scratch, uint8_t* out_row, size_t stride) {
+  const int width = left.width;
+  // Every comb a pixel reads (m up to the last block's + 7, lanes up to + 56) inside the row.
+  const int pad = (num_disparities + 63) / 64 * 64 + std::abs(min_disparity);
+  ReversedDescriptorRow(right, y, pad, false, scratch);
+  const size_t plane = static_cast<size_t>(width) + 2 * pad;
+  const size_t count = plane - 56;
+  // The combs after the reversed rows, 64-byte aligned (the vector's storage is 16-aligned).
+  const size_t reversed = plane * kWords;
+  scratch->resize(reversed + kWords * count * kCombLanes + kCombLanes);
+  uint64_t* comb_base = scratch->data() + reversed;
+  comb_base += (64 - reinterpret_cast<uintptr_t>(comb_base) % 64) % 64 / sizeof(uint64_t);
+  const uint64_t* comb[2];
+  for (int w = 0; w < kWords; ++w) {
+    uint64_t* c = comb_base + w * count * kCombLanes;
+    BuildCombs(scratch->data() + w * plane, count, c);
+    comb[w] = c;
+  }
+  for (int x = 0; x < width; ++x) {
+    uint8_t* out = out_row + x * stride;
+    int kb, ke;
+    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    const uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
+    if (kb < ke) Avx512Pixel<kWords>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities, out);
+    support::FillOutside(out, kb, ke, num_disparities, worst);
   }
 }
 #endif
@@ -153,9 +209,15 @@ template <int kWords>
 void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
                 int min_disparity, int num_disparities, uint8_t worst, std::vector<uint64_t>* rrev,
                 uint8_t* out_row, size_t stride) {
+  static const HammingPath path = ChooseHammingPath();
+#ifdef STEREO_HAMMING_AVX512
+  if (path == HammingPath::kAvx512) {
+    Avx512Row<kWords>(left, right, y, min_disparity, num_disparities, worst, rrev, out_row, stride);
+    return;
+  }
+#endif
   const int width = left.width;
   const int pad = num_disparities + std::abs(min_disparity);
-  static const HammingPath path = ChooseHammingPath();
   ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, rrev);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
   for (int x = 0; x < width; ++x) {
@@ -164,15 +226,6 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
     support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
     const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
     uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
-#ifdef STEREO_HAMMING_AVX512
-    if (path == HammingPath::kAvx512) {
-      const int num_blocks = num_disparities / 16;
-      if (kb < ke) Avx512Pixel<kWords>(a, r, plane, num_blocks, out);
-      ScalarPixel<kWords>(a, r, plane, std::max(kb, kb < ke ? 16 * num_blocks : 0), ke, out);
-      support::FillOutside(out, kb, ke, num_disparities, worst);
-      continue;
-    }
-#endif
 #ifdef STEREO_SIMD_X86
     if (path == HammingPath::kScalar) {
       ScalarPixel<kWords>(a, r, plane, kb, ke, out);
