@@ -59,9 +59,28 @@ inline RightChunk RightChunkPixels(int width, int nd, int q0, int lanes) {
   return c;
 }
 
+// Lanes i of a 32-lane block at candidate k0 with 0 <= k0 + i < nd (nd < 32000, |k0| < 32768).
+inline __mmask32 RightLanes(int k0, int nd) {
+  uint32_t valid = k0 < 0 ? (k0 <= -32 ? 0u : ~0u << -k0) : ~0u;
+  if (nd - k0 < 32) valid &= nd - k0 <= 0 ? 0u : (~0u >> (32 - (nd - k0)));
+  return valid;
+}
+
+// One pixel's candidates v of a chunk: a strict improvement takes the lane's k (kv).
+STEREO_TARGET_AVX512 inline void RightStep32(__m512i v, __m512i ones, __m512i* vmin, __m512i* vidx, __m512i* kv) {
+  const __mmask32 better = _mm512_cmplt_epu16_mask(v, *vmin);
+  *vidx = _mm512_mask_mov_epi16(*vidx, better, *kv);
+  *vmin = _mm512_min_epu16(v, *vmin);
+  *kv = _mm512_add_epi16(*kv, ones);
+}
+
 // The right view's indices of one row, as RightRowBestChunked16 (wta.cc) computes them, 32
 // output positions q per register. Candidate lanes with k outside [0, nd) are masked out of the
-// load and count as the maximum, which never strictly improves.
+// load and count as the maximum, which never strictly improves. Each chunk's pixels split into
+// a head (lanes below k = 0), a body (all 32 lanes inside the curve) and a tail (lanes at k >= nd)
+// so that only head and tail pay for the mask and the body's loop has no branch (a mask for
+// every pixel and a branch between both kinds before; KITTI D = 128, 1 thread, loaded machine:
+// the fused kernel ~1 ms faster).
 STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int width, int nd, size_t stride,
                                                        std::vector<uint16_t>* index) {
   const int span = width + nd - 1;
@@ -71,26 +90,28 @@ STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int 
                                          13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
   const __m512i ones = _mm512_set1_epi16(1);
   const __m512i vff = _mm512_set1_epi16(-1);
-  const __m512i vnd = _mm512_set1_epi16(static_cast<short>(nd));
   for (int chunk = 0; chunk < chunks; ++chunk) {
     const int q0 = 32 * chunk;
     const RightChunk c = RightChunkPixels(width, nd, q0, 32);
     __m512i vmin = vff, vidx = vff;  // vidx: kNoIndex
-    int k0 = c.k0;
-    __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(k0)), lanes);
-    for (int x = c.x_begin; x <= c.x_end; ++x, ++k0, kv = _mm512_add_epi16(kv, ones)) {
-      const uint16_t* src = row + static_cast<size_t>(x) * stride + k0;
-      __m512i v;
-      if (k0 >= 0 && k0 + 32 <= nd) {
-        v = _mm512_loadu_si512(src);
-      } else {
-        // k in [0, nd) as signed 16-bit lanes (nd < 32000, |k| below 32768).
-        const __mmask32 valid = _mm512_cmpge_epi16_mask(kv, _mm512_setzero_si512()) & _mm512_cmplt_epi16_mask(kv, vnd);
-        v = _mm512_mask_loadu_epi16(vff, valid, src);
-      }
-      const __mmask32 better = _mm512_cmplt_epu16_mask(v, vmin);
-      vidx = _mm512_mask_mov_epi16(vidx, better, kv);
-      vmin = _mm512_min_epu16(v, vmin);
+    __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(c.k0)), lanes);
+    // Pixel x reads k0 = c.k0 + (x - x_begin); the body is 0 <= k0 <= nd - 32.
+    const int body_begin = std::clamp(c.x_begin - c.k0, c.x_begin, c.x_end + 1);
+    const int body_end = std::clamp(c.x_begin - c.k0 + nd - 32, body_begin - 1, c.x_end);  // inclusive
+    int x = c.x_begin;
+    for (; x < body_begin; ++x) {
+      const int k0 = c.k0 + (x - c.x_begin);
+      RightStep32(_mm512_mask_loadu_epi16(vff, RightLanes(k0, nd), row + static_cast<size_t>(x) * stride + k0),
+                  ones, &vmin, &vidx, &kv);
+    }
+    for (; x <= body_end; ++x) {
+      const int k0 = c.k0 + (x - c.x_begin);
+      RightStep32(_mm512_loadu_si512(row + static_cast<size_t>(x) * stride + k0), ones, &vmin, &vidx, &kv);
+    }
+    for (; x <= c.x_end; ++x) {
+      const int k0 = c.k0 + (x - c.x_begin);
+      RightStep32(_mm512_mask_loadu_epi16(vff, RightLanes(k0, nd), row + static_cast<size_t>(x) * stride + k0),
+                  ones, &vmin, &vidx, &kv);
     }
     _mm512_storeu_si512(index->data() + q0, vidx);
   }
