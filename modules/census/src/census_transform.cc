@@ -92,6 +92,47 @@ STEREO_TARGET_AVX2 int TransformAvx2(const float* centre, const std::vector<long
 }
 #endif
 
+#ifdef STEREO_SIMD_X86
+// TransformAvx2 with 16 pixels per register: the comparison lands in a mask register and a
+// masked add puts its bit in (acc = 2 * acc, + 1 where it holds), the same bits.
+template <bool kCentreOnly>
+STEREO_TARGET_AVX512 int TransformAvx512(const float* centre, const std::vector<long>& a, const std::vector<long>& b,
+                                         int width, int num_words, uint64_t* const* dst) {
+  const int num_bits = static_cast<int>(a.size());
+  const __m512i one = _mm512_set1_epi32(1);
+  // unpacklo/hi_epi32 leave pixel pairs {0,1}, {4,5}, .. and {2,3}, {6,7}, ..: back in order.
+  const __m512i order0 = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
+  const __m512i order1 = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+  int x = 0;
+  for (; x + 16 <= width; x += 16) {
+    const float* p = centre + x;
+    const __m512 c = _mm512_loadu_ps(p);
+    __m512i acc[3] = {_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
+    for (int part = 0; part * 32 < num_bits; ++part) {
+      __m512i sum = _mm512_setzero_si512();
+#pragma GCC unroll 4
+      for (int i = std::min(num_bits, 32 * (part + 1)) - 1; i >= 32 * part; --i) {
+        const __m512 va = _mm512_loadu_ps(p + a[i]);
+        const __m512 vb = kCentreOnly ? c : _mm512_loadu_ps(p + b[i]);
+        const __mmask16 holds = _mm512_cmp_ps_mask(va, vb, _CMP_LT_OQ);
+        sum = _mm512_add_epi32(sum, sum);
+        sum = _mm512_mask_add_epi32(sum, holds, sum, one);
+      }
+      acc[part] = sum;
+    }
+    const __m512i lo = _mm512_unpacklo_epi32(acc[0], acc[1]);
+    const __m512i hi = _mm512_unpackhi_epi32(acc[0], acc[1]);
+    _mm512_storeu_si512(dst[0] + x, _mm512_permutex2var_epi64(lo, order0, hi));
+    _mm512_storeu_si512(dst[0] + x + 8, _mm512_permutex2var_epi64(lo, order1, hi));
+    if (num_words == 2) {
+      _mm512_storeu_si512(dst[1] + x, _mm512_cvtepu32_epi64(_mm512_castsi512_si256(acc[2])));
+      _mm512_storeu_si512(dst[1] + x + 8, _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(acc[2], 1)));
+    }
+  }
+  return x;
+}
+#endif
+
 // Runs the comparisons on a replicate-padded copy of the image, row-parallel.
 void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pairs,
                CensusDescriptors* out) {
@@ -111,6 +152,7 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
   }
   const int width = out->width;
   [[maybe_unused]] const bool use_avx2 = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
+  [[maybe_unused]] const bool use_avx512 = ActiveSimd() == SimdLevel::kAvx512;
   bool centre_only = true;
   for (long offset : b) centre_only = centre_only && offset == 0;
   ParallelFor(0, out->height, support::kRowGrain, [&](int y0, int y1) {
@@ -119,8 +161,13 @@ void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pa
       uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
       int done = 0;
 #ifdef STEREO_SIMD_X86
-      if (use_avx2) done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
-                         : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
+      if (use_avx512) {
+        done = centre_only ? TransformAvx512<true>(centre, a, b, width, out->num_words, dst)
+                           : TransformAvx512<false>(centre, a, b, width, out->num_words, dst);
+      } else if (use_avx2) {
+        done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
+                           : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
+      }
 #endif
       TransformScalar(centre, a, b, done, width, out->num_words, dst);
     }
