@@ -145,6 +145,8 @@ TEST_F(FusedCensusSgmWta, IdenticalToTheStagedChainOnOddSizesAndRanges) {
       {200, 45, 3, 96},   // D a multiple of 32, not 64
       {93, 41, -3, 23},   // fewer disparities than one 32-lane chunk
       {150, 33, -20, 100},
+      {141, 53, 0, 70},   // Middlebury-Q's D: the packed state's pixels 72 bytes apart (not aligned)
+      {181, 23, -1, 129},  // a last group of one value
   };
   for (const Case& base : cases) {
     for (int paths : {4, 8, 16}) {

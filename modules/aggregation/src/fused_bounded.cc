@@ -103,7 +103,7 @@ void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, co
     for (int y = begin; y < end; ++y) {
       hamming(y);
       if (plan.packed) {
-        sweep.Row(y, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride, {state_row(y), nullptr, row_elems});
+        sweep.Row(y, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride, {state_row(y), nullptr});
       } else {
         sweep.Row(y, rows.costs.data(), nullptr, reinterpret_cast<uint16_t*>(state_row(y)), false, run.stride);
       }
@@ -117,7 +117,7 @@ void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, co
       hamming(y);
       if (plan.packed) {
         sweep.Row(p.height - 1 - y, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride,
-                  {nullptr, state_row(y), row_elems});
+                  {nullptr, state_row(y)});
       } else {
         sweep.Row(p.height - 1 - y, rows.costs.data(), reinterpret_cast<const uint16_t*>(state_row(y)),
                   rows.sums.data(), false, run.stride);
@@ -136,7 +136,7 @@ void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, co
 BoundedPlan PlanBounded(const Problem& p, int stride, bool packed, int workers, size_t budget) {
   const SweepSizes sizes = SizesOf(p);
   const size_t row_elems = static_cast<size_t>(p.width) * stride;
-  const size_t row_state_bytes = packed ? PackedStateBytes(row_elems) : (row_elems * 2 + 63) / 64 * 64;
+  const size_t row_state_bytes = packed ? PackedStateBytes(p.width, p.nd) : (row_elems * 2 + 63) / 64 * 64;
   const size_t row_buffers = row_elems * 3 + 96 + static_cast<size_t>(p.width) * 16;  // costs, sums, scratch
   const auto plan_for = [&](int b) {
     BoundedPlan plan;

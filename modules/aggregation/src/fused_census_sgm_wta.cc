@@ -99,7 +99,7 @@ struct FusedRun {
   const census::CensusDescriptors* left;
   const census::CensusDescriptors* right;
   int dmin;
-  int stride;  // elements per pixel in the cost, state and sum rows: D rounded up to 32 (aligned)
+  int stride;  // elements per pixel in the cost, uint16 state and sum rows: D rounded up to 32 (aligned)
   const WtaOptions* wta;
   uint16_t* state;        // the first sweep's sums as uint16, or null when packed
   uint8_t* packed_state;  // the same in 10 bits (sgm_packed_state.h), or null
@@ -132,7 +132,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
     (*run.done)[y] = 1;
     if (!second) {
       if (packed_row != nullptr) {
-        sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {packed_row, nullptr, row_elems});
+        sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {packed_row, nullptr});
       } else {
         sweep.Row(i, costs.data(), nullptr, state_row, stream, run.stride);
       }
@@ -140,7 +140,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
       continue;
     }
     if (packed_row != nullptr) {
-      sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {nullptr, packed_row, row_elems});
+      sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {nullptr, packed_row});
     } else {
       sweep.Row(i, costs.data(), state_row, total, false, run.stride);
     }
@@ -227,8 +227,7 @@ int FusedBlockRows(const Context& context, const census::CensusOptions& census, 
   const size_t pixels = static_cast<size_t>(width) * height;
   const uint32_t max_path_cost = CensusBits(census) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(sgm.p2)));
   const bool packed = PackedStateFits(sgm.num_paths / 2, max_path_cost);
-  const size_t state_bytes = packed ? PackedStateBytes(static_cast<size_t>(width) * stride) * height
-                                    : pixels * stride * 2;
+  const size_t state_bytes = packed ? PackedStateBytes(width, num_disparities) * height : pixels * stride * 2;
   const size_t descriptors = DescriptorBytes(census, pixels);
   const auto plan = ChooseBounded(context, PlanningProblem(sgm, width, height, num_disparities), stride, packed,
                                   state_bytes + descriptors, descriptors);
@@ -256,7 +255,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     // The first sweep's sums in 10 bits where they always fit (8 and 4 paths), else uint16.
     const uint32_t max_path_cost = CensusBits(co) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(so.p2)));
     const bool packed = PackedStateFits(so.num_paths / 2, max_path_cost);
-    const size_t packed_row_bytes = PackedStateBytes(static_cast<size_t>(width) * stride);
+    const size_t packed_row_bytes = PackedStateBytes(width, nd);
     const size_t state_bytes = packed ? packed_row_bytes * height : state_elems * 2;
     const size_t descriptor_bytes = DescriptorBytes(co, pixels);
     Problem p;

@@ -4,15 +4,22 @@
 // MODE_HH's (issue 15). The first sweep's sums never reach 1024: each of its kDirs <= 4 path
 // costs is <= Cmax + P2 <= 255 (sgm_sweep8.h), so 4 x 255 = 1020 (16 paths keep uint16).
 //
-// Layout of n values (n a multiple of 32): n low bytes, then n / 32 uint64 words; word g holds
-// bit 8 of values 32g .. 32g + 31 in its bits 0-31 and bit 9 in bits 32-63 (two mask registers,
-// so packing is two AVX-512 tests and unpacking two masked adds).
+// Layout of one row of `pixels` pixels with nd values each (PackedStateLayout): first every
+// pixel's low bytes, pixel x's at x * low_stride (nd rounded up to 8, so that a pixel pads at most
+// 7 bytes: D = 70 takes 96 bytes a pixel, not the 120 of a 32-lane stride), then the high words,
+// pixel x's group g (values 32g .. 32g + 31) at word x * groups + g; a word holds bit 8 of its
+// values in bits 0-31 and bit 9 in bits 32-63 (two mask registers, so packing is two AVX-512
+// tests and unpacking two masked adds). Values past nd in a pixel's last group are unspecified
+// (the writers store there what their lanes hold, or nothing); readers must not use them. When
+// nd rounded up to 8 is a multiple of 32 (e.g. D = 128) every pixel starts 32-byte aligned and the
+// sweeps stream their stores.
 #pragma once
 
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -25,8 +32,23 @@
 
 namespace stereo::aggregation::sgm_internal {
 
-// Bytes of n packed values (n % 32 == 0), rounded up to 64 so that consecutive rows stay aligned.
-constexpr size_t PackedStateBytes(size_t n) { return (n + n / 32 * 8 + 63) / 64 * 64; }
+// Where a row's values lie (see above).
+struct PackedStateLayout {
+  constexpr PackedStateLayout(size_t pixels_in, int nd_in)
+      : pixels(pixels_in), nd(nd_in), low_stride((static_cast<size_t>(nd_in) + 7) / 8 * 8),
+        groups((static_cast<size_t>(nd_in) + 31) / 32) {}
+  size_t pixels;
+  int nd;             // values per pixel, >= 1
+  size_t low_stride;  // low bytes per pixel: nd rounded up to 8
+  size_t groups;      // high words per pixel: nd rounded up to 32, / 32
+  // Byte offset of the high words (a multiple of 8).
+  constexpr size_t HighOffset() const { return pixels * low_stride; }
+  // The row's bytes, rounded up to 64 so that consecutive rows stay 64-byte aligned.
+  constexpr size_t Bytes() const { return (pixels * (low_stride + 8 * groups) + 63) / 64 * 64; }
+};
+
+// Bytes of one packed row of `pixels` pixels with nd values each.
+constexpr size_t PackedStateBytes(size_t pixels, int nd) { return PackedStateLayout(pixels, nd).Bytes(); }
 
 // Whether `dirs_per_sweep` path costs of at most `max_path_cost` each always sum below 1024.
 constexpr bool PackedStateFits(int dirs_per_sweep, uint32_t max_path_cost) {
@@ -46,30 +68,38 @@ STEREO_TARGET_AVX512 inline __m512i UnpackGroup(__m256i low, uint64_t high, __m5
   return _mm512_mask_add_epi16(v, static_cast<__mmask32>(high >> 32), v, bit9);
 }
 
-// Whole-row forms of the layout (the sweeps of sgm_sweep8.h / sgm_sweep8_avx512.h pack and
-// unpack chunk by chunk with the helpers here; tests check these against each other).
-// src[0, n) (each < 1024) -> dst (PackedStateBytes(n) bytes, 32-byte aligned): the low bytes with
-// streamed stores (the other sweep reads them much later); the caller fences (_mm_sfence).
-STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t n, uint8_t* dst) {
-  uint64_t* high = reinterpret_cast<uint64_t*>(dst + n);
+// 64 values of a pixel (s0: values k .. k + 31, s1: k + 32 .. k + 63, k a multiple of 64) into
+// the layout: `low` = where value k's low byte goes, `high` = the word of its group; low_bytes =
+// the pixel's low bytes from k on, capped at 64 (>= 1). `stream`: the 64 low bytes with a
+// streamed store (low 64-byte aligned; the caller fences), else a store masked to low_bytes, so
+// that the next pixel's bytes are never touched. The second group's word is written only where
+// the pixel has one (low_bytes > 32).
+STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* low, int low_bytes, bool stream,
+                                              uint64_t* high) {
   const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
-  for (size_t g = 0; g < n / 32; ++g) {
-    const __m512i v = _mm512_loadu_si512(src + 32 * g);
-    _mm256_stream_si256(reinterpret_cast<__m256i*>(dst + 32 * g), _mm512_cvtepi16_epi8(v));
-    high[g] = PackHigh(v, bit8, bit9);
+  const __m512i lo = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi16_epi8(s0)), _mm512_cvtepi16_epi8(s1), 1);
+  if (stream) {
+    _mm512_stream_si512(reinterpret_cast<__m512i*>(low), lo);
+  } else if (low_bytes >= 64) {
+    _mm512_storeu_si512(low, lo);
+  } else {
+    _mm512_mask_storeu_epi8(low, ~0ull >> (64 - low_bytes), lo);
   }
+  high[0] = PackHigh(s0, bit8, bit9);
+  if (low_bytes > 32) high[1] = PackHigh(s1, bit8, bit9);
 }
 
-STEREO_TARGET_AVX512 inline void UnpackStateAvx512(const uint8_t* src, size_t n, uint16_t* dst) {
-  const uint64_t* high = reinterpret_cast<const uint64_t*>(src + n);
+// StoreChunk64 read back: the values of its lanes < low_bytes (a1 = 0 when low_bytes <= 32). Reads
+// no byte of `low` past low_bytes, no word past the pixel's groups.
+STEREO_TARGET_AVX512 inline void LoadChunk64(const uint8_t* low, int low_bytes, const uint64_t* high, __m512i* a0,
+                                             __m512i* a1) {
   const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
-  for (size_t g = 0; g < n / 32; ++g) {
-    const __m256i low = _mm256_load_si256(reinterpret_cast<const __m256i*>(src + 32 * g));
-    _mm512_storeu_si512(dst + 32 * g, UnpackGroup(low, high[g], bit8, bit9));
-  }
+  const __m512i lo = low_bytes >= 64 ? _mm512_loadu_si512(low) : _mm512_maskz_loadu_epi8(~0ull >> (64 - low_bytes), low);
+  *a0 = UnpackGroup(_mm512_castsi512_si256(lo), high[0], bit8, bit9);
+  *a1 = low_bytes > 32 ? UnpackGroup(_mm512_extracti64x4_epi64(lo, 1), high[1], bit8, bit9) : _mm512_setzero_si512();
 }
 
-// The same layout with AVX2: 32 values per step as two 16-lane halves.
+// The same layout with AVX2: one 32-value group per step as two 16-lane halves.
 // Bits 8 and 9 of 32 uint16 values (a: values 0-15, b: 16-31) as the layout's high word.
 STEREO_TARGET_AVX2 inline uint64_t PackHighAvx2(__m256i a, __m256i b) {
   // Bit 8 (resp. 9) shifted into each word's sign; signed saturation keeps the sign per byte;
@@ -80,18 +110,29 @@ STEREO_TARGET_AVX2 inline uint64_t PackHighAvx2(__m256i a, __m256i b) {
          static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s9))) << 32;
 }
 
-STEREO_TARGET_AVX2 inline void PackStateAvx2(const uint16_t* src, size_t n, uint8_t* dst) {
-  uint64_t* high = reinterpret_cast<uint64_t*>(dst + n);
+// The first `qwords` (0..4) 64-bit lanes set: AVX2's masked loads and stores work per 8 bytes,
+// the layout's granularity.
+STEREO_TARGET_AVX2 inline __m256i QwordMask(int qwords) {
+  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(qwords), _mm256_setr_epi64x(0, 1, 2, 3));
+}
+
+// A group's 32 values (a: 0-15, b: 16-31) into the layout: low bytes at `low` (streamed when
+// `stream`: 32 bytes, low 32-byte aligned; else the first low_bytes, a multiple of 8 in 8..32,
+// a masked store below 32), the high word streamed to *high; the caller fences (_mm_sfence).
+STEREO_TARGET_AVX2 inline void StoreGroupAvx2(__m256i a, __m256i b, uint8_t* low, int low_bytes, bool stream,
+                                              uint64_t* high) {
   const __m256i low_byte = _mm256_set1_epi16(0xFF);
-  for (size_t g = 0; g < n / 32; ++g) {
-    const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src + 32 * g));
-    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(src + 32 * g + 16));
-    // packus/packs interleave 128-bit lanes; permute4x64(0xD8) puts the 32 bytes back in order.
-    const __m256i lo = _mm256_permute4x64_epi64(
-        _mm256_packus_epi16(_mm256_and_si256(a, low_byte), _mm256_and_si256(b, low_byte)), 0xD8);
-    _mm256_stream_si256(reinterpret_cast<__m256i*>(dst + 32 * g), lo);
-    high[g] = PackHighAvx2(a, b);
+  // packus interleaves 128-bit lanes; permute4x64(0xD8) puts the 32 bytes back in order.
+  const __m256i lo = _mm256_permute4x64_epi64(
+      _mm256_packus_epi16(_mm256_and_si256(a, low_byte), _mm256_and_si256(b, low_byte)), 0xD8);
+  if (stream) {
+    _mm256_stream_si256(reinterpret_cast<__m256i*>(low), lo);
+  } else if (low_bytes >= 32) {
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(low), lo);
+  } else {
+    _mm256_maskstore_epi64(reinterpret_cast<long long*>(low), QwordMask(low_bytes / 8), lo);
   }
+  _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(PackHighAvx2(a, b)));
 }
 
 // `value` in the 16-bit lanes whose bit is set in the 16-bit mask m, 0 elsewhere.
@@ -100,21 +141,89 @@ STEREO_TARGET_AVX2 inline __m256i ExpandMask16(uint32_t m, __m256i bits, __m256i
   return _mm256_and_si256(set, value);
 }
 
-STEREO_TARGET_AVX2 inline void UnpackStateAvx2(const uint8_t* src, size_t n, uint16_t* dst) {
-  const uint64_t* high = reinterpret_cast<const uint64_t*>(src + n);
+// StoreGroupAvx2 read back: lanes < low_bytes exact; reads no byte of `low` past low_bytes.
+STEREO_TARGET_AVX2 inline void LoadGroupAvx2(const uint8_t* low, int low_bytes, uint64_t high, __m256i* a,
+                                             __m256i* b) {
   const __m256i bits = _mm256_setr_epi16(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192,
                                          16384, static_cast<short>(32768));
   const __m256i bit8 = _mm256_set1_epi16(0x100), bit9 = _mm256_set1_epi16(0x200);
-  for (size_t g = 0; g < n / 32; ++g) {
-    const uint64_t h = high[g];
-    const uint32_t m8 = static_cast<uint32_t>(h), m9 = static_cast<uint32_t>(h >> 32);
-    const __m128i* lo = reinterpret_cast<const __m128i*>(src + 32 * g);
-    __m256i a = _mm256_cvtepu8_epi16(_mm_load_si128(lo));
-    __m256i b = _mm256_cvtepu8_epi16(_mm_load_si128(lo + 1));
-    a = _mm256_or_si256(a, _mm256_or_si256(ExpandMask16(m8 & 0xFFFF, bits, bit8), ExpandMask16(m9 & 0xFFFF, bits, bit9)));
-    b = _mm256_or_si256(b, _mm256_or_si256(ExpandMask16(m8 >> 16, bits, bit8), ExpandMask16(m9 >> 16, bits, bit9)));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 32 * g), a);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + 32 * g + 16), b);
+  __m128i lo0, lo1;
+  if (low_bytes >= 32) {
+    lo0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(low));
+    lo1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(low) + 1);
+  } else {
+    const __m256i lo = _mm256_maskload_epi64(reinterpret_cast<const long long*>(low), QwordMask(low_bytes / 8));
+    lo0 = _mm256_castsi256_si128(lo);
+    lo1 = _mm256_extracti128_si256(lo, 1);
+  }
+  const uint32_t m8 = static_cast<uint32_t>(high), m9 = static_cast<uint32_t>(high >> 32);
+  *a = _mm256_or_si256(_mm256_cvtepu8_epi16(lo0),
+                       _mm256_or_si256(ExpandMask16(m8 & 0xFFFF, bits, bit8), ExpandMask16(m9 & 0xFFFF, bits, bit9)));
+  *b = _mm256_or_si256(_mm256_cvtepu8_epi16(lo1),
+                       _mm256_or_si256(ExpandMask16(m8 >> 16, bits, bit8), ExpandMask16(m9 >> 16, bits, bit9)));
+}
+
+// Whole-row forms of the layout, through the chunk helpers the sweeps (sgm_sweep8.h,
+// sgm_sweep8_avx512.h) use; tests check them against each other and the sweeps against them.
+// src: `layout.pixels` pixels of values < 1024, pixel x's at src + x * src_stride (src_stride >=
+// layout.groups * 32; lanes past nd are packed too, as the sweeps pack their guard lanes) ->
+// dst (layout.Bytes() bytes, 64-byte aligned). No streamed stores.
+STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t src_stride, const PackedStateLayout& layout,
+                                                 uint8_t* dst) {
+  uint64_t* high = reinterpret_cast<uint64_t*>(dst + layout.HighOffset());
+  for (size_t x = 0; x < layout.pixels; ++x) {
+    for (size_t k = 0; k < layout.groups * 32; k += 64) {
+      const uint16_t* v = src + x * src_stride + k;
+      const int low_bytes = static_cast<int>(std::min<size_t>(64, layout.low_stride - k));
+      const __m512i s1 = low_bytes > 32 ? _mm512_loadu_si512(v + 32) : _mm512_setzero_si512();
+      StoreChunk64(_mm512_loadu_si512(v), s1, dst + x * layout.low_stride + k, low_bytes, false,
+                   high + x * layout.groups + k / 32);
+    }
+  }
+}
+
+// dst: pixel x's values at dst + x * dst_stride (dst_stride >= layout.groups * 32); lanes < nd are
+// the packed values, lanes up to groups * 32 unspecified.
+STEREO_TARGET_AVX512 inline void UnpackStateAvx512(const uint8_t* src, const PackedStateLayout& layout, uint16_t* dst,
+                                                   size_t dst_stride) {
+  const uint64_t* high = reinterpret_cast<const uint64_t*>(src + layout.HighOffset());
+  for (size_t x = 0; x < layout.pixels; ++x) {
+    for (size_t k = 0; k < layout.groups * 32; k += 64) {
+      const int low_bytes = static_cast<int>(std::min<size_t>(64, layout.low_stride - k));
+      __m512i a0, a1;
+      LoadChunk64(src + x * layout.low_stride + k, low_bytes, high + x * layout.groups + k / 32, &a0, &a1);
+      _mm512_storeu_si512(dst + x * dst_stride + k, a0);
+      if (low_bytes > 32) _mm512_storeu_si512(dst + x * dst_stride + k + 32, a1);
+    }
+  }
+}
+
+STEREO_TARGET_AVX2 inline void PackStateAvx2(const uint16_t* src, size_t src_stride, const PackedStateLayout& layout,
+                                             uint8_t* dst) {
+  uint64_t* high = reinterpret_cast<uint64_t*>(dst + layout.HighOffset());
+  for (size_t x = 0; x < layout.pixels; ++x) {
+    for (size_t k = 0; k < layout.groups * 32; k += 32) {
+      const __m256i* v = reinterpret_cast<const __m256i*>(src + x * src_stride + k);
+      const int low_bytes = static_cast<int>(std::min<size_t>(32, layout.low_stride - k));
+      StoreGroupAvx2(_mm256_loadu_si256(v), _mm256_loadu_si256(v + 1), dst + x * layout.low_stride + k, low_bytes,
+                     false, high + x * layout.groups + k / 32);
+    }
+  }
+  _mm_sfence();  // the high words are streamed
+}
+
+STEREO_TARGET_AVX2 inline void UnpackStateAvx2(const uint8_t* src, const PackedStateLayout& layout, uint16_t* dst,
+                                               size_t dst_stride) {
+  const uint64_t* high = reinterpret_cast<const uint64_t*>(src + layout.HighOffset());
+  for (size_t x = 0; x < layout.pixels; ++x) {
+    for (size_t k = 0; k < layout.groups * 32; k += 32) {
+      const int low_bytes = static_cast<int>(std::min<size_t>(32, layout.low_stride - k));
+      __m256i a, b;
+      LoadGroupAvx2(src + x * layout.low_stride + k, low_bytes, high[x * layout.groups + k / 32], &a, &b);
+      __m256i* o = reinterpret_cast<__m256i*>(dst + x * dst_stride + k);
+      _mm256_storeu_si256(o, a);
+      _mm256_storeu_si256(o + 1, b);
+    }
   }
 }
 

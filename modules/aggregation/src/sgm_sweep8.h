@@ -31,11 +31,10 @@ STEREO_TARGET_AVX2 inline uint8_t MinEpu8(__m256i v) {
 }
 
 // The fused kernel's 10-bit state row (sgm_packed_state.h) in place of a uint16 dst or add row:
-// n = the row's values (width * stride), dst/add = its PackedStateBytes(n) bytes, 64-byte aligned.
+// PackedStateLayout(width, nd), PackedStateBytes(width, nd) bytes, 64-byte aligned.
 struct PackedRow {
-  uint8_t* dst = nullptr;        // write the sums here, packed and streamed (dst row unused)
+  uint8_t* dst = nullptr;        // write the sums here, packed (dst row unused)
   const uint8_t* add = nullptr;  // add these packed values (the add row unused)
-  size_t n = 0;
 };
 
 // Whether Sweep8 applies to `p` (uint8 costs with Cmax + P2 <= 255, at most 1024 disparities).
@@ -48,7 +47,7 @@ class Sweep8 {
  public:
   Sweep8(const Problem& p, bool backward)
       : p_(p), backward_(backward), ndp_((p.nd + 31) / 32 * 32), full_(p.nd / 32 * 32),
-        rings_(p, ndp_, kSweep8Pad), tail_costs_(32, 0xFF) {}
+        rings_(p, ndp_, kSweep8Pad), tail_costs_(32, 0xFF), packed_(static_cast<size_t>(p.width), p.nd) {}
 
   // Sweep row i (image row y = i, or height - 1 - i backward). `costs`: the image row's W x nd
   // uint8 costs (disparity innermost; values above Cmax count as Cmax). Writes
@@ -56,8 +55,9 @@ class Sweep8 {
   // (uint16, exact: sgm.h). Pixel x's costs, add and dst values start at x * stride (>= nd).
   // `stream`: store whole chunks of dst with non-temporal stores (only when add is null, stride %
   // 32 == 0 and dst is 64-byte aligned); the caller fences (_mm_sfence) before publishing.
-  // `packed` (stride a multiple of 32): read the add values from, or write the sums to, a packed
-  // state row instead (whole chunks: lanes past nd hold guard sums, never read back as results).
+  // `packed`: read the add values from, or write the sums to, a packed state row instead (the
+  // layout's low bytes streamed where every pixel is 32-byte aligned, else stored up to nd
+  // rounded up to 8: lanes past nd hold guard sums, never read back as results).
   STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
                               size_t stride, const PackedRow& packed = {}) {
     const Problem& p = p_;
@@ -68,12 +68,11 @@ class Sweep8 {
     const __m256i vp2 = _mm256_set1_epi8(static_cast<char>(p.p2));
     const __m256i vzero = _mm256_setzero_si256();
     alignas(32) uint16_t tail_sums[32];
-    const __m256i low_byte = _mm256_set1_epi16(0xFF);
-    const __m256i bits = _mm256_setr_epi16(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192,
-                                           16384, static_cast<short>(32768));
-    const __m256i bit8 = _mm256_set1_epi16(0x100), bit9 = _mm256_set1_epi16(0x200);
-    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed.n) : nullptr;
-    const uint64_t* add_high = packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed.n) : nullptr;
+    const size_t low_stride = packed_.low_stride, groups = packed_.groups;
+    const bool stream_packed = low_stride % 32 == 0;  // every pixel's low bytes 32-byte aligned
+    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
+    const uint64_t* add_high =
+        packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
     const int nd = p.nd, full = full_, ndp = ndp_;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
@@ -92,9 +91,9 @@ class Sweep8 {
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
         }
         if (add_high != nullptr) {
-          const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * stride);
+          const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * low_stride);
           for (int b = 0; b < nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
-          _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * stride / 32), _MM_HINT_T0);
+          _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * groups), _MM_HINT_T0);
         }
       }
       typename PathRings<uint8_t, kDirs>::PixelSteps steps;
@@ -135,25 +134,17 @@ class Sweep8 {
         // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
         const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
         const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
-        const size_t e = static_cast<size_t>(x) * stride + k;  // element index in the row
-        if (packed_high != nullptr) {  // packed state out (sgm_packed_state.h's AVX2 packing)
-          const __m256i lo = _mm256_permute4x64_epi64(
-              _mm256_packus_epi16(_mm256_and_si256(s0, low_byte), _mm256_and_si256(s1, low_byte)), 0xD8);
-          _mm256_stream_si256(reinterpret_cast<__m256i*>(packed.dst + e), lo);
-          _mm_stream_si64(reinterpret_cast<long long*>(packed_high + e / 32),
-                          static_cast<long long>(PackHighAvx2(s0, s1)));
+        // Packed state: this chunk's low bytes and high word, and how many low bytes the pixel
+        // has from k on (32 but in the last chunk).
+        const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
+        const int low_bytes = tail ? static_cast<int>(low_stride) - full : 32;
+        if (packed_high != nullptr) {  // packed state out
+          StoreGroupAvx2(s0, s1, packed.dst + low_at, low_bytes, stream_packed, packed_high + high_at);
           continue;
         }
         if (add_high != nullptr) {  // packed state in
-          const uint64_t h = add_high[e / 32];
-          const uint32_t m8 = static_cast<uint32_t>(h), m9 = static_cast<uint32_t>(h >> 32);
-          const __m128i* lo = reinterpret_cast<const __m128i*>(packed.add + e);
-          const __m256i a0 = _mm256_or_si256(_mm256_cvtepu8_epi16(_mm_load_si128(lo)),
-                                             _mm256_or_si256(ExpandMask16(m8 & 0xFFFF, bits, bit8),
-                                                             ExpandMask16(m9 & 0xFFFF, bits, bit9)));
-          const __m256i a1 = _mm256_or_si256(_mm256_cvtepu8_epi16(_mm_load_si128(lo + 1)),
-                                             _mm256_or_si256(ExpandMask16(m8 >> 16, bits, bit8),
-                                                             ExpandMask16(m9 >> 16, bits, bit9)));
+          __m256i a0, a1;
+          LoadGroupAvx2(packed.add + low_at, low_bytes, add_high[high_at], &a0, &a1);
           __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
           if (tail) {
             _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), _mm256_add_epi16(a0, s0));
@@ -203,6 +194,7 @@ class Sweep8 {
   int ndp_, full_;
   PathRings<uint8_t, kDirs> rings_;
   AlignedArray<uint8_t> tail_costs_;
+  PackedStateLayout packed_;  // of a packed state row
 };
 
 }  // namespace stereo::aggregation::sgm_internal

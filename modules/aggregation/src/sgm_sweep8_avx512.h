@@ -37,10 +37,10 @@ class Sweep8x64 {
  public:
   Sweep8x64(const Problem& p, bool backward)
       : p_(p), backward_(backward), ndp_((p.nd + 63) / 64 * 64), full_(p.nd / 64 * 64),
-        rings_(p, ndp_, kSweep8x64Pad) {}
+        rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd) {}
 
-  // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst. `packed`: as there,
-  // with whole 64-lane chunks packed (stride must then be the padded D, a multiple of 64).
+  // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst. `packed`: as there
+  // (streamed where every pixel's low bytes are 64-byte aligned, else masked stores).
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
                                 bool stream, size_t stride, const PackedRow& packed = {}) {
     const Problem& p = p_;
@@ -58,9 +58,11 @@ class Sweep8x64 {
     const int rest = nd - full;  // lanes of the partial last chunk (0: none)
     const __mmask64 tail_mask = rest == 0 ? 0 : (~0ull >> (64 - rest));
     const __mmask32 tail_lo = static_cast<__mmask32>(tail_mask), tail_hi = static_cast<__mmask32>(tail_mask >> 32);
-    const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
-    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed.n) : nullptr;
-    const uint64_t* add_high = packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed.n) : nullptr;
+    const size_t low_stride = packed_.low_stride, groups = packed_.groups;
+    const bool stream_packed = low_stride % 64 == 0;  // every pixel's low bytes 64-byte aligned
+    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
+    const uint64_t* add_high =
+        packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
       const uint8_t* c8 = costs + x * stride;
@@ -73,9 +75,9 @@ class Sweep8x64 {
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
         }
         if (add_high != nullptr) {
-          const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * stride);
+          const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * low_stride);
           for (int b = 0; b < nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
-          _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * stride / 32), _MM_HINT_T0);
+          _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * groups), _MM_HINT_T0);
         }
       }
       typename PathRings<uint8_t, kDirs>::PixelSteps steps;
@@ -113,20 +115,18 @@ class Sweep8x64 {
         }
         const __m512i s0 = _mm512_permutex2var_epi64(sum_lo, order0, sum_hi);  // disparities k .. k+31
         const __m512i s1 = _mm512_permutex2var_epi64(sum_lo, order1, sum_hi);  // k+32 .. k+63
-        const size_t e = static_cast<size_t>(x) * stride + k;  // element index in the row
-        if (packed_high != nullptr) {  // packed state out: the chunk's 64 values, streamed
-          const __m512i lo = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi16_epi8(s0)),
-                                                _mm512_cvtepi16_epi8(s1), 1);
-          _mm512_stream_si512(reinterpret_cast<__m512i*>(packed.dst + e), lo);
-          packed_high[e / 32] = PackHigh(s0, bit8, bit9);
-          packed_high[e / 32 + 1] = PackHigh(s1, bit8, bit9);
+        // Packed state: this chunk's low bytes and first high word, and how many low bytes the
+        // pixel has from k on (64 but in the last chunk).
+        const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
+        const int low_bytes = tail ? static_cast<int>(low_stride) - full : 64;
+        if (packed_high != nullptr) {  // packed state out: the chunk's values
+          StoreChunk64(s0, s1, packed.dst + low_at, low_bytes, stream_packed, packed_high + high_at);
           continue;
         }
         uint16_t* o = dst16 + k;
-        if (add_high != nullptr) {  // packed state in: the chunk's 64 values unpacked in registers
-          const __m512i lo = _mm512_load_si512(packed.add + e);
-          const __m512i a0 = UnpackGroup(_mm512_castsi512_si256(lo), add_high[e / 32], bit8, bit9);
-          const __m512i a1 = UnpackGroup(_mm512_extracti64x4_epi64(lo, 1), add_high[e / 32 + 1], bit8, bit9);
+        if (add_high != nullptr) {  // packed state in: the chunk's values unpacked in registers
+          __m512i a0, a1;
+          LoadChunk64(packed.add + low_at, low_bytes, add_high + high_at, &a0, &a1);
           if (tail) {
             _mm512_mask_storeu_epi16(o, tail_lo, _mm512_add_epi16(a0, s0));
             if (tail_hi) _mm512_mask_storeu_epi16(o + 32, tail_hi, _mm512_add_epi16(a1, s1));
@@ -173,6 +173,7 @@ class Sweep8x64 {
   bool backward_;
   int ndp_, full_;
   PathRings<uint8_t, kDirs> rings_;
+  PackedStateLayout packed_;  // of a packed state row
 };
 
 }  // namespace stereo::aggregation::sgm_internal
