@@ -134,17 +134,25 @@ class Sweep8 {
         // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
         const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
         const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
-        // Packed state: this chunk's low bytes and high word, and how many low bytes the pixel
-        // has from k on (32 but in the last chunk).
+        // Packed state: this chunk's low bytes and high word, and the pixel's low bytes from k on in
+        // its last chunk (whole chunks pass 32 as a constant: their inlined helpers keep no tail branch).
         const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
-        const int low_bytes = tail ? static_cast<int>(low_stride) - full : 32;
+        const int tail_bytes = static_cast<int>(low_stride) - full;
         if (packed_high != nullptr) {  // packed state out
-          StoreGroupAvx2(s0, s1, packed.dst + low_at, low_bytes, stream_packed, packed_high + high_at);
+          if (tail) {
+            StoreGroupAvx2(s0, s1, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
+          } else {
+            StoreGroupAvx2(s0, s1, packed.dst + low_at, 32, stream_packed, packed_high + high_at);
+          }
           continue;
         }
         if (add_high != nullptr) {  // packed state in
           __m256i a0, a1;
-          LoadGroupAvx2(packed.add + low_at, low_bytes, add_high[high_at], &a0, &a1);
+          if (tail) {
+            LoadGroupAvx2(packed.add + low_at, tail_bytes, add_high[high_at], &a0, &a1);
+          } else {
+            LoadGroupAvx2(packed.add + low_at, 32, add_high[high_at], &a0, &a1);
+          }
           __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
           if (tail) {
             _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), _mm256_add_epi16(a0, s0));

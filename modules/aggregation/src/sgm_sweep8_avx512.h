@@ -115,18 +115,27 @@ class Sweep8x64 {
         }
         const __m512i s0 = _mm512_permutex2var_epi64(sum_lo, order0, sum_hi);  // disparities k .. k+31
         const __m512i s1 = _mm512_permutex2var_epi64(sum_lo, order1, sum_hi);  // k+32 .. k+63
-        // Packed state: this chunk's low bytes and first high word, and how many low bytes the
-        // pixel has from k on (64 but in the last chunk).
+        // Packed state: this chunk's low bytes and first high word, and the pixel's low bytes from k
+        // on in its last chunk (whole chunks pass 64 as a constant: their inlined helpers keep no
+        // tail branch).
         const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
-        const int low_bytes = tail ? static_cast<int>(low_stride) - full : 64;
+        const int tail_bytes = static_cast<int>(low_stride) - full;
         if (packed_high != nullptr) {  // packed state out: the chunk's values
-          StoreChunk64(s0, s1, packed.dst + low_at, low_bytes, stream_packed, packed_high + high_at);
+          if (tail) {
+            StoreChunk64(s0, s1, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
+          } else {
+            StoreChunk64(s0, s1, packed.dst + low_at, 64, stream_packed, packed_high + high_at);
+          }
           continue;
         }
         uint16_t* o = dst16 + k;
         if (add_high != nullptr) {  // packed state in: the chunk's values unpacked in registers
           __m512i a0, a1;
-          LoadChunk64(packed.add + low_at, low_bytes, add_high + high_at, &a0, &a1);
+          if (tail) {
+            LoadChunk64(packed.add + low_at, tail_bytes, add_high + high_at, &a0, &a1);
+          } else {
+            LoadChunk64(packed.add + low_at, 64, add_high + high_at, &a0, &a1);
+          }
           if (tail) {
             _mm512_mask_storeu_epi16(o, tail_lo, _mm512_add_epi16(a0, s0));
             if (tail_hi) _mm512_mask_storeu_epi16(o + 32, tail_hi, _mm512_add_epi16(a1, s1));
