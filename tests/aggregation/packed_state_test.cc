@@ -38,7 +38,8 @@ struct AlignedBytes {
   uint8_t* data;
 };
 
-constexpr int kOddDisparities[] = {23, 37, 70, 100, 129};
+// Last chunks of 8, 16 and 24 low bytes (the tail stores), a pixel of less than one group.
+constexpr int kOddDisparities[] = {13, 23, 37, 45, 70, 100, 129};
 constexpr size_t kPixels = 41;
 
 bool HasAvx2() { return static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2); }
@@ -74,6 +75,14 @@ std::string FirstDifference(const uint16_t* a, const uint16_t* b, int nd, size_t
   return "";
 }
 
+// Value k of pixel x read from a packed row by the layout's definition (sgm_packed_state.h).
+int NaiveValue(const uint8_t* row, const PackedStateLayout& layout, size_t x, int k) {
+  uint64_t high;
+  std::memcpy(&high, row + layout.HighOffset() + 8 * (x * layout.groups + k / 32), 8);
+  return row[x * layout.low_stride + k] | static_cast<int>((high >> (k % 32)) & 1) << 8 |
+         static_cast<int>((high >> (32 + k % 32)) & 1) << 9;
+}
+
 TEST(PackedState, FitsOnlyBelow1024) {
   EXPECT_TRUE(PackedStateFits(4, 255));   // 8 paths, Cmax + P2 <= 255: 1020
   EXPECT_TRUE(PackedStateFits(2, 255));   // 4 paths
@@ -107,13 +116,12 @@ TEST(PackedState, Avx2FormRoundTripsEveryValue) {
     std::vector<uint16_t> back(values.size(), 0xFFFF);
     UnpackStateAvx2(packed.data, layout, back.data(), stride);
     EXPECT_EQ(FirstDifference(back.data(), values.data(), nd, stride), "");
-    // Pixel 3, value 20: its low byte at 3 x low_stride + 20, bits 8 and 9 in bits 20 and 52 of
-    // word 3 x groups (its first group).
-    const uint16_t v = values[3 * stride + 20];
-    const uint64_t high = reinterpret_cast<const uint64_t*>(packed.data + layout.HighOffset())[3 * layout.groups];
-    EXPECT_EQ(packed.data[3 * layout.low_stride + 20], v & 0xFF);
-    EXPECT_EQ((high >> 20) & 1, (v >> 8) & 1u);
-    EXPECT_EQ((high >> 52) & 1, (v >> 9) & 1u);
+    // The layout as documented, decoded naively: every value < nd of every pixel.
+    int wrong = 0;
+    for (size_t x = 0; x < kPixels; ++x) {
+      for (int k = 0; k < nd; ++k) wrong += NaiveValue(packed.data, layout, x, k) != values[x * stride + k];
+    }
+    EXPECT_EQ(wrong, 0);
     // Nothing written past the row's values (the masked tails stay inside their pixels).
     const size_t used = kPixels * (layout.low_stride + 8 * layout.groups);
     EXPECT_TRUE(std::all_of(packed.data + used, packed.data + packed.size, [](uint8_t b) { return b == 0xAB; }));

@@ -110,15 +110,10 @@ STEREO_TARGET_AVX2 inline uint64_t PackHighAvx2(__m256i a, __m256i b) {
          static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s9))) << 32;
 }
 
-// The first `qwords` (0..4) 64-bit lanes set: AVX2's masked loads and stores work per 8 bytes,
-// the layout's granularity.
-STEREO_TARGET_AVX2 inline __m256i QwordMask(int qwords) {
-  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(qwords), _mm256_setr_epi64x(0, 1, 2, 3));
-}
-
 // A group's 32 values (a: 0-15, b: 16-31) into the layout: low bytes at `low` (streamed when
-// `stream`: 32 bytes, low 32-byte aligned; else the first low_bytes, a multiple of 8 in 8..32,
-// a masked store below 32), the high word streamed to *high; the caller fences (_mm_sfence).
+// `stream`: 32 bytes, low 32-byte aligned; else the first low_bytes, a multiple of 8 in 8..32:
+// below 32 a 16- and/or an 8-byte store, cheaper than vpmaskmovq on some AMD cores), the high
+// word streamed to *high; the caller fences (_mm_sfence).
 STEREO_TARGET_AVX2 inline void StoreGroupAvx2(__m256i a, __m256i b, uint8_t* low, int low_bytes, bool stream,
                                               uint64_t* high) {
   const __m256i low_byte = _mm256_set1_epi16(0xFF);
@@ -130,7 +125,13 @@ STEREO_TARGET_AVX2 inline void StoreGroupAvx2(__m256i a, __m256i b, uint8_t* low
   } else if (low_bytes >= 32) {
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(low), lo);
   } else {
-    _mm256_maskstore_epi64(reinterpret_cast<long long*>(low), QwordMask(low_bytes / 8), lo);
+    __m128i* out = reinterpret_cast<__m128i*>(low);
+    if (low_bytes >= 16) {
+      _mm_storeu_si128(out, _mm256_castsi256_si128(lo));
+      if (low_bytes > 16) _mm_storel_epi64(out + 1, _mm256_extracti128_si256(lo, 1));
+    } else {
+      _mm_storel_epi64(out, _mm256_castsi256_si128(lo));
+    }
   }
   _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(PackHighAvx2(a, b)));
 }
@@ -147,14 +148,16 @@ STEREO_TARGET_AVX2 inline void LoadGroupAvx2(const uint8_t* low, int low_bytes, 
   const __m256i bits = _mm256_setr_epi16(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192,
                                          16384, static_cast<short>(32768));
   const __m256i bit8 = _mm256_set1_epi16(0x100), bit9 = _mm256_set1_epi16(0x200);
-  __m128i lo0, lo1;
+  const __m128i* in = reinterpret_cast<const __m128i*>(low);
+  __m128i lo0, lo1 = _mm_setzero_si128();
   if (low_bytes >= 32) {
-    lo0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(low));
-    lo1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(low) + 1);
+    lo0 = _mm_loadu_si128(in);
+    lo1 = _mm_loadu_si128(in + 1);
+  } else if (low_bytes >= 16) {
+    lo0 = _mm_loadu_si128(in);
+    if (low_bytes > 16) lo1 = _mm_loadl_epi64(in + 1);
   } else {
-    const __m256i lo = _mm256_maskload_epi64(reinterpret_cast<const long long*>(low), QwordMask(low_bytes / 8));
-    lo0 = _mm256_castsi256_si128(lo);
-    lo1 = _mm256_extracti128_si256(lo, 1);
+    lo0 = _mm_loadl_epi64(in);
   }
   const uint32_t m8 = static_cast<uint32_t>(high), m9 = static_cast<uint32_t>(high >> 32);
   *a = _mm256_or_si256(_mm256_cvtepu8_epi16(lo0),
