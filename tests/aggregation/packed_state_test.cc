@@ -1,9 +1,9 @@
 // The fused kernel's 10-bit state (modules/aggregation/src/sgm_packed_state.h): its per-pixel
-// layout (low bytes at D rounded up to 8, high words per pixel and group); every value that can
-// occur, in every lane position, comes back unchanged from the AVX2 and AVX-512 forms at odd D,
-// both forms write the same bytes (one layout, whichever path packed it), and the sweeps'
-// packed rows (written forward and backward, read back as the add row) give exactly the sums of
-// their uint16 rows.
+// layout (low bytes at D rounded up to 8, high words per pixel and group): every value that can
+// occur, in every lane position, comes back unchanged at odd D and decodes by the layout's
+// definition; the AVX2 and AVX-512 forms write the same bytes (one layout, whichever path packed
+// it); and the 32- and 64-lane sweeps' packed rows (written forward and backward, read back as
+// the add row) give exactly the sums of their uint16 rows.
 #include <algorithm>
 #include <cstdint>
 #include <cstdlib>
@@ -128,7 +128,7 @@ TEST(PackedState, Avx2FormRoundTripsEveryValue) {
   }
 }
 
-TEST(PackedState, Avx512FormWritesTheSameBytesAndRoundTrips) {
+TEST(PackedState, Avx512FormWritesTheSameBytes) {
   if (!HasAvx512()) GTEST_SKIP() << "active path " << SimdLevelName(ActiveSimd()) << ", not avx512";
   for (int nd : kOddDisparities) {
     SCOPED_TRACE("D = " + std::to_string(nd));
@@ -139,11 +139,9 @@ TEST(PackedState, Avx512FormWritesTheSameBytesAndRoundTrips) {
     PackStateAvx2(values.data(), stride, layout, by_avx2.data);
     PackStateAvx512(values.data(), stride, layout, by_avx512.data);
     EXPECT_EQ(by_avx512.Bytes(), by_avx2.Bytes());
-    std::vector<uint16_t> back(values.size(), 0xFFFF), back2(values.size(), 0xFFFF);
-    UnpackStateAvx512(by_avx512.data, layout, back.data(), stride);
+    std::vector<uint16_t> back(values.size(), 0xFFFF);
+    UnpackStateAvx2(by_avx512.data, layout, back.data(), stride);
     EXPECT_EQ(FirstDifference(back.data(), values.data(), nd, stride), "");
-    UnpackStateAvx2(by_avx512.data, layout, back2.data(), stride);
-    EXPECT_EQ(FirstDifference(back2.data(), values.data(), nd, stride), "");
   }
 }
 

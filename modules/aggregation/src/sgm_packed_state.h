@@ -32,6 +32,13 @@
 
 namespace stereo::aggregation::sgm_internal {
 
+// Where a chunk of a pixel's values lies in a packed row: its first low byte and high word, and
+// the pixel's low bytes from there on, capped at the chunk's lanes.
+struct PackedChunk {
+  size_t low, high;
+  int low_bytes;
+};
+
 // Where a row's values lie (see above).
 struct PackedStateLayout {
   constexpr PackedStateLayout(size_t pixels_in, int nd_in)
@@ -45,6 +52,11 @@ struct PackedStateLayout {
   constexpr size_t HighOffset() const { return pixels * low_stride; }
   // The row's bytes, rounded up to 64 so that consecutive rows stay 64-byte aligned.
   constexpr size_t Bytes() const { return (pixels * (low_stride + 8 * groups) + 63) / 64 * 64; }
+  // The chunk of `lanes` values (32 or 64) from value k (a multiple of 32) of pixel x; high is a
+  // word index from HighOffset().
+  constexpr PackedChunk Chunk(size_t x, size_t k, size_t lanes) const {
+    return {x * low_stride + k, x * groups + k / 32, static_cast<int>(std::min(lanes, low_stride - k))};
+  }
 };
 
 // Bytes of one packed row of `pixels` pixels with nd values each.
@@ -167,7 +179,8 @@ STEREO_TARGET_AVX2 inline void LoadGroupAvx2(const uint8_t* low, int low_bytes, 
 }
 
 // Whole-row forms of the layout, through the chunk helpers the sweeps (sgm_sweep8.h,
-// sgm_sweep8_avx512.h) use; tests check them against each other and the sweeps against them.
+// sgm_sweep8_avx512.h) use; tests check them against each other and the sweeps against them
+// (LoadChunk64 is checked through the 64-lane sweep's packed rows).
 // src: `layout.pixels` pixels of values < 1024, pixel x's at src + x * src_stride (src_stride >=
 // layout.groups * 32; lanes past nd are packed too, as the sweeps pack their guard lanes) ->
 // dst (layout.Bytes() bytes, 64-byte aligned). No streamed stores.
@@ -177,26 +190,9 @@ STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t src
   for (size_t x = 0; x < layout.pixels; ++x) {
     for (size_t k = 0; k < layout.groups * 32; k += 64) {
       const uint16_t* v = src + x * src_stride + k;
-      const int low_bytes = static_cast<int>(std::min<size_t>(64, layout.low_stride - k));
-      const __m512i s1 = low_bytes > 32 ? _mm512_loadu_si512(v + 32) : _mm512_setzero_si512();
-      StoreChunk64(_mm512_loadu_si512(v), s1, dst + x * layout.low_stride + k, low_bytes, false,
-                   high + x * layout.groups + k / 32);
-    }
-  }
-}
-
-// dst: pixel x's values at dst + x * dst_stride (dst_stride >= layout.groups * 32); lanes < nd are
-// the packed values, lanes up to groups * 32 unspecified.
-STEREO_TARGET_AVX512 inline void UnpackStateAvx512(const uint8_t* src, const PackedStateLayout& layout, uint16_t* dst,
-                                                   size_t dst_stride) {
-  const uint64_t* high = reinterpret_cast<const uint64_t*>(src + layout.HighOffset());
-  for (size_t x = 0; x < layout.pixels; ++x) {
-    for (size_t k = 0; k < layout.groups * 32; k += 64) {
-      const int low_bytes = static_cast<int>(std::min<size_t>(64, layout.low_stride - k));
-      __m512i a0, a1;
-      LoadChunk64(src + x * layout.low_stride + k, low_bytes, high + x * layout.groups + k / 32, &a0, &a1);
-      _mm512_storeu_si512(dst + x * dst_stride + k, a0);
-      if (low_bytes > 32) _mm512_storeu_si512(dst + x * dst_stride + k + 32, a1);
+      const PackedChunk c = layout.Chunk(x, k, 64);
+      const __m512i s1 = c.low_bytes > 32 ? _mm512_loadu_si512(v + 32) : _mm512_setzero_si512();
+      StoreChunk64(_mm512_loadu_si512(v), s1, dst + c.low, c.low_bytes, false, high + c.high);
     }
   }
 }
@@ -207,22 +203,23 @@ STEREO_TARGET_AVX2 inline void PackStateAvx2(const uint16_t* src, size_t src_str
   for (size_t x = 0; x < layout.pixels; ++x) {
     for (size_t k = 0; k < layout.groups * 32; k += 32) {
       const __m256i* v = reinterpret_cast<const __m256i*>(src + x * src_stride + k);
-      const int low_bytes = static_cast<int>(std::min<size_t>(32, layout.low_stride - k));
-      StoreGroupAvx2(_mm256_loadu_si256(v), _mm256_loadu_si256(v + 1), dst + x * layout.low_stride + k, low_bytes,
-                     false, high + x * layout.groups + k / 32);
+      const PackedChunk c = layout.Chunk(x, k, 32);
+      StoreGroupAvx2(_mm256_loadu_si256(v), _mm256_loadu_si256(v + 1), dst + c.low, c.low_bytes, false, high + c.high);
     }
   }
   _mm_sfence();  // the high words are streamed
 }
 
+// dst: pixel x's values at dst + x * dst_stride (dst_stride >= layout.groups * 32); lanes < nd are
+// the packed values, lanes up to groups * 32 unspecified.
 STEREO_TARGET_AVX2 inline void UnpackStateAvx2(const uint8_t* src, const PackedStateLayout& layout, uint16_t* dst,
                                                size_t dst_stride) {
   const uint64_t* high = reinterpret_cast<const uint64_t*>(src + layout.HighOffset());
   for (size_t x = 0; x < layout.pixels; ++x) {
     for (size_t k = 0; k < layout.groups * 32; k += 32) {
-      const int low_bytes = static_cast<int>(std::min<size_t>(32, layout.low_stride - k));
+      const PackedChunk c = layout.Chunk(x, k, 32);
       __m256i a, b;
-      LoadGroupAvx2(src + x * layout.low_stride + k, low_bytes, high[x * layout.groups + k / 32], &a, &b);
+      LoadGroupAvx2(src + c.low, c.low_bytes, high[c.high], &a, &b);
       __m256i* o = reinterpret_cast<__m256i*>(dst + x * dst_stride + k);
       _mm256_storeu_si256(o, a);
       _mm256_storeu_si256(o + 1, b);
