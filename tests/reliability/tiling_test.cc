@@ -170,7 +170,7 @@ TEST(RunTiled, AutoFitsABudgetTheFullVolumeExceeds) {
   const auto pair = Pair();
   Pipeline pipeline = Build("census > sgm(paths=8) > wta");
   Context context;
-  context.max_memory_bytes = 600 * 1024;
+  context.max_memory_bytes = 500 * 1024;  // below the fused one-pass state plus descriptors (599 KiB: 97 rows of 4224 packed bytes, 199 KiB of descriptors)
   StereoFrame full = Frame(pair);
   EXPECT_THROW(pipeline.Run(context, &full), ResourceError);
 
@@ -179,7 +179,7 @@ TEST(RunTiled, AutoFitsABudgetTheFullVolumeExceeds) {
   StereoFrame tiled = Frame(pair);
   const TilingReport report = RunTiled(pipeline, context, &tiled, options);
   EXPECT_GT(report.num_bands, 1);
-  std::printf("600 KiB budget: %d bands of %d rows after %d attempt(s)\n", report.num_bands, report.band_rows,
+  std::printf("500 KiB budget: %d bands of %d rows after %d attempt(s)\n", report.num_bands, report.band_rows,
               report.attempts);
   EXPECT_EQ(tiled.disparity.height(), 97);
   EXPECT_GT(tiled.disparity.Density(), 0.9);
@@ -212,7 +212,7 @@ TEST(MatchTile, BudgetErrorSuggestsTileAndAutoSucceeds) {
   io::WriteImage(dir / "left.png", pair.left.ToU8());
   io::WriteImage(dir / "right.png", pair.right.ToU8());
   const std::vector<std::string> base = {"match", "left.png", "right.png", "-p", "census > sgm > wta",
-                                         "--max-disp", "24", "--max-memory", "600k", "-o", "d.pfm"};
+                                         "--max-disp", "24", "--max-memory", "500k", "-o", "d.pfm"};
   auto r = reliability::RunCli(base, dir.path());
   EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_NE(r.err.find("--tile auto"), std::string::npos) << r.err;
