@@ -170,7 +170,9 @@ TEST(RunTiled, AutoFitsABudgetTheFullVolumeExceeds) {
   const auto pair = Pair();
   Pipeline pipeline = Build("census > sgm(paths=8) > wta");
   Context context;
-  context.max_memory_bytes = 500 * 1024;  // below the fused one-pass state plus descriptors (599 KiB: 97 rows of 4224 packed bytes, 199 KiB of descriptors)
+  // Below the fused one-pass state plus descriptors: 599 KiB (97 rows of 4224 packed bytes, 199 KiB
+  // of descriptors).
+  context.max_memory_bytes = 500 * 1024;
   StereoFrame full = Frame(pair);
   EXPECT_THROW(pipeline.Run(context, &full), ResourceError);
 
