@@ -134,12 +134,16 @@ TEST(AggregationStages, PipelinesOnSyntheticShiftAreExact) {
 TEST(AggregationStages, RepeatedRunsReuseBuffersAndGiveTheSameResult) {
   // The stages swap their output buffer with frame->cost: a second and third frame must not see
   // leftovers of the first, whatever their sizes.
+  // cbca and scanline after a float stage run in place with the work buffers they keep.
   const StageRegistry registry = MakeRegistry();
-  for (const char* name : {"sgm", "box", "cbca", "scanline"}) {
+  for (const std::vector<std::string>& names :
+       {std::vector<std::string>{"sgm"}, {"box"}, {"cbca"}, {"scanline"}, {"box", "cbca"},
+        {"box", "scanline"}, {"cbca", "scanline"}}) {
     Pipeline p;
     p.Add(registry.Create("test_census", {}));
-    p.Add(registry.Create(name, {}));
+    for (const std::string& n : names) p.Add(registry.Create(n, {}));
     p.Add(registry.Create("wta", {}));
+    const std::string name = names.back() + " after " + names.front();
     cv::Mat first;
     for (int run = 0; run < 3; ++run) {
       const int w = run == 1 ? 23 : 41;  // a different size in between

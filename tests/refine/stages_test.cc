@@ -94,6 +94,60 @@ double BadPixelRate(const cv::Mat& estimate, const cv::Mat& gt, float threshold)
   return static_cast<double>(bad) / gt.total();
 }
 
+// The Mei chain's stages keep their work buffers between frames: a stage that ran on frames of
+// other sizes must give exactly what a fresh stage gives.
+TEST(RefineStages, ReusedStagesGiveTheResultsOfFreshOnes) {
+  auto make_frame = [](int w, int h, unsigned seed) {
+    const Scene scene = MakeScene(w, h);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    StereoFrame frame;
+    frame.left = scene.left;
+    frame.right = scene.right;
+    frame.min_disparity = 0;
+    frame.max_disparity = 20;
+    frame.disparity.values = scene.left_gt.clone();
+    frame.outliers = cv::Mat(h, w, CV_8UC1, cv::Scalar(kConsistent));
+    frame.cost = CostVolume(w, h, 0, 20, CostType::kF32, Polarity::kCost);
+    float* c = frame.cost.data<float>();
+    for (size_t i = 0; i < frame.cost.num_elements(); ++i) c[i] = static_cast<float>(unit(rng));
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < w; ++x) {
+        const double u = unit(rng);
+        if (u < 0.15) {
+          frame.disparity.at(y, x) = DisparityMap::kInvalid;
+          frame.outliers.at<unsigned char>(y, x) = u < 0.07 ? kOcclusion : kMismatch;
+        } else if (u < 0.2) {
+          frame.disparity.at(y, x) += 3.0f;  // an edge for discontinuity to move
+        }
+      }
+    }
+    return frame;
+  };
+  StageRegistry registry;
+  RegisterRefineStages(&registry);
+  for (const char* name : {"region_voting", "interpolate", "discontinuity"}) {
+    auto reused = registry.Create(name, {});
+    for (const auto& [w, h] : {std::pair{97, 81}, std::pair{85, 74}, std::pair{97, 81}}) {
+      StereoFrame a = make_frame(w, h, 5), b = make_frame(w, h, 5);
+      const cv::Mat input = a.disparity.values.clone();
+      reused->Run(Context{}, &a);
+      int changed = 0;  // the stage did something (NaN = NaN)
+      for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+          const float before = input.at<float>(y, x), after = a.disparity.at(y, x);
+          changed += !(before == after || (std::isnan(before) && std::isnan(after)));
+        }
+      }
+      EXPECT_GT(changed, 10) << name;
+      registry.Create(name, {})->Run(Context{}, &b);
+      EXPECT_EQ(cv::norm(a.disparity.values, b.disparity.values, cv::NORM_INF), 0.0) << name;
+      EXPECT_EQ(testing::CountNan(a.disparity.values), testing::CountNan(b.disparity.values)) << name;
+      EXPECT_EQ(cv::norm(a.outliers, b.outliers, cv::NORM_INF), 0.0) << name;
+    }
+  }
+}
+
 TEST(RefineStages, LrCheckPlusFillLowersTheErrorOfANoisyDisparity) {
   const Scene scene = MakeScene(131, 97);
   // WTA-like estimate: right in most places, 8% random outliers, and occluded pixels "matched"
