@@ -83,6 +83,17 @@ Scene MakeScene(int width, int height) {
   return s;
 }
 
+// A frame of the scene's images with its ground truth as the disparity, range [0, 20).
+StereoFrame FrameOf(const Scene& scene) {
+  StereoFrame frame;
+  frame.left = scene.left;
+  frame.right = scene.right;
+  frame.min_disparity = 0;
+  frame.max_disparity = 20;
+  frame.disparity.values = scene.left_gt.clone();
+  return frame;
+}
+
 double BadPixelRate(const cv::Mat& estimate, const cv::Mat& gt, float threshold) {
   int bad = 0;
   for (int y = 0; y < gt.rows; ++y) {
@@ -98,15 +109,9 @@ double BadPixelRate(const cv::Mat& estimate, const cv::Mat& gt, float threshold)
 // other sizes must give exactly what a fresh stage gives.
 TEST(RefineStages, ReusedStagesGiveTheResultsOfFreshOnes) {
   auto make_frame = [](int w, int h, unsigned seed) {
-    const Scene scene = MakeScene(w, h);
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
-    StereoFrame frame;
-    frame.left = scene.left;
-    frame.right = scene.right;
-    frame.min_disparity = 0;
-    frame.max_disparity = 20;
-    frame.disparity.values = scene.left_gt.clone();
+    StereoFrame frame = FrameOf(MakeScene(w, h));
     frame.outliers = cv::Mat(h, w, CV_8UC1, cv::Scalar(kConsistent));
     frame.cost = CostVolume(w, h, 0, 20, CostType::kF32, Polarity::kCost);
     float* c = frame.cost.data<float>();
@@ -155,12 +160,7 @@ TEST(RefineStages, LrCheckPlusFillLowersTheErrorOfANoisyDisparity) {
   std::mt19937 rng(17);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::uniform_int_distribution<int> wrong(0, 19);
-  StereoFrame frame;
-  frame.left = scene.left;
-  frame.right = scene.right;
-  frame.min_disparity = 0;
-  frame.max_disparity = 20;
-  frame.disparity.values = scene.left_gt.clone();
+  StereoFrame frame = FrameOf(scene);
   frame.disparity_right.values = scene.right_gt.clone();
   for (int y = 0; y < 97; ++y) {
     for (int x = 0; x < 131; ++x) {
