@@ -6,5 +6,6 @@ stereo_add_library(NAME stereo_costs ALIAS costs
     src/bt_cost.cc
     src/grad_cost.cc
     src/adcensus_cost.cc
+    src/adcensus_row_avx512.cc
     src/register.cc
   DEPS stereo::core stereo::support stereo::census)

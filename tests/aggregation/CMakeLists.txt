@@ -48,3 +48,8 @@ foreach(level scalar avx2)
       PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
   endforeach()
 endforeach()
+# The scalar-fallback build (no AVX2) with the runtime-dispatched AVX-512 paths switched off too.
+if(TARGET aggregation_scalar_fallback_test)
+  gtest_discover_tests(aggregation_scalar_fallback_test TEST_PREFIX "simd_scalar_fallback." DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=scalar")
+endif()

@@ -86,6 +86,39 @@ TEST(AdCost, MatchesNaiveReference) {
   }
 }
 
+// The AD-Census volume's exact floats as the AVX2 integral-row path made them before its
+// AVX-512 form (digests recorded from it): every path (STEREO_SIMD reruns) must reproduce them.
+// D covers whole 16-lane blocks and tails, a negative minimum, 1 and 2 descriptor words, 1 and
+// 3 channels; the buffers a stage keeps are reused across the cases (sizes differ).
+TEST(AdCensusCost, ReproducesTheEarlierFloatsBitForBit) {
+  struct Case {
+    int width, height, channels, min_disparity, num_disparities, w, h;
+    uint64_t digest;
+  };
+  const Case cases[] = {
+      {61, 29, 3, -3, 70, 9, 7, 2369507546048694245ull},
+      {53, 17, 1, 0, 37, 9, 9, 16890165137792064663ull},
+      {40, 20, 3, 2, 16, 7, 7, 12434521973607260312ull},
+  };
+  AdCensusBuffers buffers;
+  uint32_t seed = 90;
+  for (const Case& c : cases) {
+    const Image l = RandomImage(c.width, c.height, c.channels, 8, seed++);
+    const Image r = RandomImage(c.width, c.height, c.channels, 8, seed++);
+    AdCensusOptions o;
+    o.window_w = c.w;
+    o.window_h = c.h;
+    o.lambda_ad = 300.0f;
+    CostVolume v;
+    ComputeAdCensusCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v, &buffers);
+    const unsigned char* p = static_cast<const unsigned char*>(v.raw());
+    uint64_t hash = 14695981039346656037ull;  // FNV-1a
+    for (size_t i = 0; i < v.size_bytes(); ++i) hash = (hash ^ p[i]) * 1099511628211ull;
+    EXPECT_EQ(hash, c.digest) << c.width << "x" << c.height << "x" << c.channels << " D "
+                              << c.num_disparities << " window " << c.w << "x" << c.h;
+  }
+}
+
 TEST(AdCost, StageReadsFrameAndRejectsBadInput) {
   StageRegistry registry;
   RegisterCostStages(&registry);

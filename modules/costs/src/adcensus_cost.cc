@@ -14,6 +14,8 @@
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
 #include "stereo/core/progress.h"
+#include "stereo/core/simd.h"
+#include "adcensus_row.h"
 
 namespace stereo::costs {
 namespace {
@@ -85,10 +87,12 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
   }
 }
 
-using IntegralRowFn = void (*)(int, int, int, const int32_t*, const int32_t*, const uint64_t*,
-                               const uint64_t*, const float*, const float*, float, float*);
+using adcensus_internal::IntegralRowFn;
 
 IntegralRowFn PickIntegralRow(int channels, int words) {
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    if (IntegralRowFn fn = adcensus_internal::IntegralRowAvx512(channels, words)) return fn;
+  }
   if (channels == 1) return words == 1 ? IntegralRow<1, 1> : IntegralRow<1, 2>;
   return words == 1 ? IntegralRow<3, 1> : IntegralRow<3, 2>;
 }

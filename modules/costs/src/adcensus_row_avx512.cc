@@ -1,0 +1,78 @@
+// The AVX-512 form of the AD-Census integral-image row (adcensus_row.h): 16 disparities per
+// step, the Hamming distances by VPOPCNTQ instead of one scalar popcount per disparity; both
+// terms come from the same tables and are added as the scalar loop adds them, so the same bits.
+#include "adcensus_row.h"
+
+#include "stereo/core/simd.h"
+#include "stereo/support/cost_common.h"
+
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+
+#include <cstdlib>
+
+namespace stereo::costs::adcensus_internal {
+namespace {
+
+template <int C, int Words>
+STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
+                              const int32_t* lrow, const int32_t* rrev, const uint64_t* ldesc,
+                              const uint64_t* rdesc, const float* ad_term,
+                              const float* census_term, float worst, float* out_row) {
+  for (int x = 0; x < width; ++x) {
+    float* out = out_row + static_cast<size_t>(x) * num_disparities;
+    int kb, ke;
+    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    support::FillOutside(out, kb, ke, num_disparities, worst);
+    const int base = width - 1 - x + min_disparity;
+    __m512i lv[C];
+    for (int c = 0; c < C; ++c) lv[c] = _mm512_set1_epi32(lrow[c * width + x]);
+    __m512i ld[Words];
+    for (int w = 0; w < Words; ++w) ld[w] = _mm512_set1_epi64(static_cast<long long>(ldesc[w * width + x]));
+    int k = kb;
+    for (; k + 16 <= ke; k += 16) {
+      const int j = base + k;
+      __m512i sum = _mm512_setzero_si512();
+      for (int c = 0; c < C; ++c) {
+        const __m512i r = _mm512_loadu_si512(rrev + c * width + j);
+        sum = _mm512_add_epi32(sum, _mm512_abs_epi32(_mm512_sub_epi32(lv[c], r)));
+      }
+      __m512i h0 = _mm512_setzero_si512(), h1 = _mm512_setzero_si512();
+      for (int w = 0; w < Words; ++w) {
+        const uint64_t* rd = rdesc + w * width + j;
+        h0 = _mm512_add_epi64(h0, _mm512_popcnt_epi64(_mm512_xor_si512(ld[w], _mm512_loadu_si512(rd))));
+        h1 = _mm512_add_epi64(h1, _mm512_popcnt_epi64(_mm512_xor_si512(ld[w], _mm512_loadu_si512(rd + 8))));
+      }
+      const __m512i hamming = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(h0)),
+                                                 _mm512_cvtepi64_epi32(h1), 1);
+      const __m512 ad = _mm512_i32gather_ps(sum, ad_term, 4);
+      const __m512 census = _mm512_i32gather_ps(hamming, census_term, 4);
+      _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
+    }
+    for (; k < ke; ++k) {
+      const int j = base + k;
+      int sum = 0;
+      for (int c = 0; c < C; ++c) sum += std::abs(lrow[c * width + x] - rrev[c * width + j]);
+      int hamming = 0;
+      for (int w = 0; w < Words; ++w) hamming += __builtin_popcountll(ldesc[w * width + x] ^ rdesc[w * width + j]);
+      out[k] = ad_term[sum] + census_term[hamming];
+    }
+  }
+}
+
+}  // namespace
+
+IntegralRowFn IntegralRowAvx512(int channels, int words) {
+  if (channels == 1) return words == 1 ? Row<1, 1> : Row<1, 2>;
+  return words == 1 ? Row<3, 1> : Row<3, 2>;
+}
+
+}  // namespace stereo::costs::adcensus_internal
+
+#else
+
+namespace stereo::costs::adcensus_internal {
+IntegralRowFn IntegralRowAvx512(int, int) { return nullptr; }
+}  // namespace stereo::costs::adcensus_internal
+
+#endif
