@@ -69,18 +69,21 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   int filled = 0;
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     disparity->copyTo(previous);
-    for (int y = 0; y < height; ++y) {
-      const float* row = previous.ptr<float>(y);
-      int* bin_row = bins.ptr<int>(y);
-      int* voters_row = voters.ptr<int>(y);
-      voters_row[0] = 0;
-      for (int x = 0; x < width; ++x) {
-        const double bin = std::round(static_cast<double>(row[x])) - min_disparity;
-        const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
-        bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
-        voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
+    // Rows are independent (row prefix sums): in parallel.
+    ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+      for (int y = y_begin; y < y_end; ++y) {
+        const float* row = previous.ptr<float>(y);
+        int* bin_row = bins.ptr<int>(y);
+        int* voters_row = voters.ptr<int>(y);
+        voters_row[0] = 0;
+        for (int x = 0; x < width; ++x) {
+          const double bin = std::round(static_cast<double>(row[x])) - min_disparity;
+          const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
+          bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
+          voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
+        }
       }
-    }
+    });
     std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
       std::vector<int> votes(num_bins + 1, 0);
@@ -146,15 +149,17 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     for (int c : filled_per_chunk) changed_pixels += c;
     filled += changed_pixels;
     if (changed_pixels == 0) break;
-    for (int y = 0; y < height; ++y) {
-      const float* before = previous.ptr<float>(y);
-      const float* after = disparity->ptr<float>(y);
-      int* changed_row = changed.ptr<int>(y);
-      for (int x = 0; x < width; ++x) {
-        const bool now_filled = !DisparityMap::IsValid(before[x]) && DisparityMap::IsValid(after[x]);
-        changed_row[x + 1] = changed_row[x] + (now_filled ? 1 : 0);
+    ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+      for (int y = y_begin; y < y_end; ++y) {
+        const float* before = previous.ptr<float>(y);
+        const float* after = disparity->ptr<float>(y);
+        int* changed_row = changed.ptr<int>(y);
+        for (int x = 0; x < width; ++x) {
+          const bool now_filled = !DisparityMap::IsValid(before[x]) && DisparityMap::IsValid(after[x]);
+          changed_row[x + 1] = changed_row[x] + (now_filled ? 1 : 0);
+        }
       }
-    }
+    });
   }
   return filled;
 }
