@@ -44,11 +44,8 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
 // their pages (a fresh page costs a zeroing fault on first touch).
 struct InterpolateBuffers {
   cv::Mat input;
-  struct Group {  // one fixed group of directions (run in parallel)
-    std::vector<int> nearest;
-    std::vector<float> best, best_color;
-  };
-  std::vector<Group> groups;
+  std::vector<int> nearest;
+  std::vector<float> best, best_color;
 };
 
 // The same, with its arrays in *buffers (reused when the sizes match). Identical results.
