@@ -44,9 +44,7 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
   for (int x = 0; x < width; ++x) {
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
-    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    support::FillOutside(out, kb, ke, num_disparities, worst);
-    const int base = width - 1 - x + min_disparity;
+    const int base = adcensus_internal::PreparePixel(x, width, min_disparity, num_disparities, worst, out, &kb, &ke);
     int lv[C];
     for (int c = 0; c < C; ++c) lv[c] = lrow[c * width + x];
     uint64_t ld[Words];
@@ -77,12 +75,8 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
     }
 #endif
     for (; k < ke; ++k) {
-      const int j = base + k;
-      int sum = 0;
-      for (int c = 0; c < C; ++c) sum += std::abs(lv[c] - rrev[c * width + j]);
-      int hamming = 0;
-      for (int w = 0; w < Words; ++w) hamming += __builtin_popcountll(ld[w] ^ rdesc[w * width + j]);
-      out[k] = ad_term[sum] + census_term[hamming];
+      out[k] = adcensus_internal::CellCost<C, Words>(width, x, base + k, lrow, rrev, ldesc, rdesc,
+                                                     ad_term, census_term);
     }
   }
 }

@@ -5,8 +5,33 @@
 #pragma once
 
 #include <cstdint>
+#include <cstdlib>
+
+#include "stereo/support/cost_common.h"
 
 namespace stereo::costs::adcensus_internal {
+
+// Left pixel x of a row: its computable disparity indices [*kb, *ke), the costs outside them set
+// to `worst`; returns the reversed right-row index of disparity index 0 (index k reads base + k).
+inline int PreparePixel(int x, int width, int min_disparity, int num_disparities, float worst,
+                        float* out, int* kb, int* ke) {
+  support::ValidIndexRange(x, width, min_disparity, num_disparities, kb, ke);
+  support::FillOutside(out, *kb, *ke, num_disparities, worst);
+  return width - 1 - x + min_disparity;
+}
+
+// The cost of left pixel x against reversed right index j, one disparity at a time (the tails of
+// the vector forms use it too): integer AD sum and Hamming distance, then both table terms.
+template <int C, int Words>
+inline float CellCost(int width, int x, int j, const int32_t* lrow, const int32_t* rrev,
+                      const uint64_t* ldesc, const uint64_t* rdesc, const float* ad_term,
+                      const float* census_term) {
+  int sum = 0;
+  for (int c = 0; c < C; ++c) sum += std::abs(lrow[c * width + x] - rrev[c * width + j]);
+  int hamming = 0;
+  for (int w = 0; w < Words; ++w) hamming += __builtin_popcountll(ldesc[w * width + x] ^ rdesc[w * width + j]);
+  return ad_term[sum] + census_term[hamming];
+}
 
 using IntegralRowFn = void (*)(int width, int min_disparity, int num_disparities,
                                const int32_t* lrow, const int32_t* rrev, const uint64_t* ldesc,

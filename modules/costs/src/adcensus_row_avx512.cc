@@ -4,12 +4,15 @@
 #include "adcensus_row.h"
 
 #include "stereo/core/simd.h"
-#include "stereo/support/cost_common.h"
 
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
-#include <cstdlib>
+// GCC 12 warns that the 512 -> 256-bit and masked intrinsics read an unset pass-through operand
+// (GCC bug 105593); the operations themselves are well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace stereo::costs::adcensus_internal {
 namespace {
@@ -22,9 +25,7 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
   for (int x = 0; x < width; ++x) {
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
-    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    support::FillOutside(out, kb, ke, num_disparities, worst);
-    const int base = width - 1 - x + min_disparity;
+    const int base = PreparePixel(x, width, min_disparity, num_disparities, worst, out, &kb, &ke);
     __m512i lv[C];
     for (int c = 0; c < C; ++c) lv[c] = _mm512_set1_epi32(lrow[c * width + x]);
     __m512i ld[Words];
@@ -50,12 +51,7 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
       _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
     }
     for (; k < ke; ++k) {
-      const int j = base + k;
-      int sum = 0;
-      for (int c = 0; c < C; ++c) sum += std::abs(lrow[c * width + x] - rrev[c * width + j]);
-      int hamming = 0;
-      for (int w = 0; w < Words; ++w) hamming += __builtin_popcountll(ldesc[w * width + x] ^ rdesc[w * width + j]);
-      out[k] = ad_term[sum] + census_term[hamming];
+      out[k] = CellCost<C, Words>(width, x, base + k, lrow, rrev, ldesc, rdesc, ad_term, census_term);
     }
   }
 }
@@ -68,6 +64,8 @@ IntegralRowFn IntegralRowAvx512(int channels, int words) {
 }
 
 }  // namespace stereo::costs::adcensus_internal
+
+#pragma GCC diagnostic pop
 
 #else
 
