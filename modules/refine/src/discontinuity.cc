@@ -17,11 +17,14 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
   const bool lower_is_better = cost.polarity() == Polarity::kCost;
   const double worst = cost.WorstValue();
   auto better = [&](double a, double b) { return lower_is_better ? a < b : a > b; };
+  const float* f32 = cost.type() == CostType::kF32 ? cost.data<float>() : nullptr;
   // Cost of pixel (x, y) at float disparity d; nullopt-like `false` when outside the volume.
   auto lookup = [&](int y, int x, float d, double* value) {
     const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
     if (!(k >= 0.0 && k < cost.num_disparities())) return false;
-    *value = cost.Get(y, x, static_cast<int>(k));
+    *value = f32 != nullptr  // the usual float volume: a direct read (Get converts per type)
+                 ? f32[(static_cast<size_t>(y) * cost.width() + x) * cost.num_disparities() + static_cast<size_t>(k)]
+                 : cost.Get(y, x, static_cast<int>(k));
     return true;
   };
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {

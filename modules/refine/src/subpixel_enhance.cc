@@ -23,6 +23,7 @@ int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity) {
   }
   const bool lower_is_better = cost.polarity() == Polarity::kCost;
   const int num = cost.num_disparities();
+  const float* f32 = cost.type() == CostType::kF32 ? cost.data<float>() : nullptr;
   std::vector<int> refined_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
     int refined = 0;
@@ -33,8 +34,17 @@ int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity) {
         const double kd = std::round(static_cast<double>(row[x])) - cost.min_disparity();
         if (!(kd >= 1.0 && kd <= num - 2)) continue;
         const int k = static_cast<int>(kd);
-        const double minus = cost.Get(y, x, k - 1), centre = cost.Get(y, x, k),
-                     plus = cost.Get(y, x, k + 1);
+        double minus, centre, plus;
+        if (f32 != nullptr) {  // the usual float volume: direct reads (Get converts per type)
+          const float* c = f32 + (static_cast<size_t>(y) * width + x) * num + k;
+          minus = c[-1];
+          centre = c[0];
+          plus = c[1];
+        } else {
+          minus = cost.Get(y, x, k - 1);
+          centre = cost.Get(y, x, k);
+          plus = cost.Get(y, x, k + 1);
+        }
         const double denom = minus + plus - 2.0 * centre;
         if (lower_is_better ? !(denom > 0.0) : !(denom < 0.0)) continue;
         const double offset = std::clamp((minus - plus) / (2.0 * denom), -0.5, 0.5);
