@@ -309,10 +309,17 @@ TEST(Discontinuity, MovesEdgeToTheBetterCostAndHonoursPolarity) {
 }
 
 TEST(Discontinuity, MatchesReferenceOnOddSizes) {
-  for (Polarity polarity : {Polarity::kCost, Polarity::kSimilarity}) {
-    CostVolume cost(131, 97, -2, 13, CostType::kU8, polarity);
+  // uint8 (generic reads) and float32 (the direct-read path) volumes.
+  for (const auto& [polarity, type] : {std::pair{Polarity::kCost, CostType::kU8},
+                                       std::pair{Polarity::kSimilarity, CostType::kU8},
+                                       std::pair{Polarity::kCost, CostType::kF32},
+                                       std::pair{Polarity::kSimilarity, CostType::kF32}}) {
+    CostVolume cost(131, 97, -2, 13, type, polarity);
     std::mt19937 rng(71);
-    for (size_t i = 0; i < cost.num_elements(); ++i) cost.data<uint8_t>()[i] = rng() % 64;
+    for (size_t i = 0; i < cost.num_elements(); ++i) {
+      if (type == CostType::kU8) cost.data<uint8_t>()[i] = rng() % 64;
+      else cost.data<float>()[i] = static_cast<float>(rng() % 64) * 0.37f;
+    }
     const cv::Mat in = RandomDisparity(131, 97, -4.0f, 13.0f, 0.1, false, 72);  // some out of range
     for (float t : {0.0f, 1.0f, 4.0f}) {
       cv::Mat fast = in.clone();

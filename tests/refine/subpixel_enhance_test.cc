@@ -57,10 +57,17 @@ TEST(SubpixelEnhance, RecoversTheVertexOfAParabola) {
 }
 
 TEST(SubpixelEnhance, MatchesReferenceOnOddSizes) {
-  for (Polarity polarity : {Polarity::kCost, Polarity::kSimilarity}) {
-    CostVolume cost(131, 97, -3, 15, CostType::kU16, polarity);
+  // uint16 (generic reads) and float32 (the direct-read path) volumes.
+  for (const auto& [polarity, type] : {std::pair{Polarity::kCost, CostType::kU16},
+                                       std::pair{Polarity::kSimilarity, CostType::kU16},
+                                       std::pair{Polarity::kCost, CostType::kF32},
+                                       std::pair{Polarity::kSimilarity, CostType::kF32}}) {
+    CostVolume cost(131, 97, -3, 15, type, polarity);
     std::mt19937 rng(81);
-    for (size_t i = 0; i < cost.num_elements(); ++i) cost.data<uint16_t>()[i] = rng() % 500;
+    for (size_t i = 0; i < cost.num_elements(); ++i) {
+      if (type == CostType::kU16) cost.data<uint16_t>()[i] = rng() % 500;
+      else cost.data<float>()[i] = static_cast<float>(rng() % 500) * 0.37f;
+    }
     const cv::Mat in = testing::RandomDisparity(131, 97, -4.0f, 13.0f, 0.1, true, 82);
     cv::Mat a = in.clone(), b = in.clone();
     SetNumThreads(1);
