@@ -17,9 +17,11 @@
 // Workspace: per thread, a slab of at most kSlabBytes (2 MiB) — unless a single tile row of 32
 // outputs needs more, i.e. 4 * cg * span_d * (span_h) * (32 + span_w) bytes for cg input channels
 // per group and kernel extents span = dilation*(kernel-1)+1 — plus an output tile of at most
-// 256 KiB and an offset table of 8 bytes per (input channel, tap); reused across calls, grown once
-// per call to exactly what its largest tile needs. Packed weights: one copy of the weight tensor
-// per call. SlabWorkspaceBytes computes the total from the same tiling.
+// 256 KiB and an offset table of 8 bytes per (input channel, tap) — two of each where the AVX-512
+// path computes two stride-2 width phases side by side; reused across calls, grown once per call
+// to exactly what its largest tile needs. Per call: one packed copy of the weight tensor and the
+// epilogue's scale and shift per output channel. SlabWorkspaceBytes computes the total from the
+// same tiling.
 //
 // Files: slab_problem.h/.cc (per-dimension phases, tiling, slab layout and filling), conv_slab.cc
 // (forward and backward-data: packed weights, GEMMs, output scatter), conv_slab_weight.cc

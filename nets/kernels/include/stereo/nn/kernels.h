@@ -37,10 +37,11 @@
 // slab of at most 2 MiB — more only when one 32-output-wide tile row needs more, i.e. about
 // 4 * (c/groups) * kext_d * (kext_h + stride_h) * (32*stride_w + kext_w) bytes (kext =
 // dilation*(kernel-1)+1; for backward-data the roles of c and k swap and strides are 1) — plus a
-// 256 KiB output tile and 8 bytes per (input channel, tap); per call, one packed copy of the
-// weights, and for backward-weight 8 partial copies of dw (the fixed reduction split). The im2col
-// paths use tiles of 1-2 MB per thread. Buffers are reused across calls. Conv3dWorkspaceBytes and
-// friends (below) give the figure for one call.
+// 256 KiB output tile and 8 bytes per (input channel, tap) (two tiles and tables where two
+// stride-2 width phases are computed side by side); per call, one packed copy of the weights
+// (+ 8 bytes per output channel), and for backward-weight 8 partial copies of dw (the fixed
+// reduction split). The im2col paths use tiles of 1-2 MB per thread. Buffers are reused across
+// calls. Conv3dWorkspaceBytes and friends (below) give the figure for one call.
 // Work is split by stereo::ParallelFor into chunks that depend only on the shape (output tiles;
 // for backward-weight 8 fixed runs of tiles whose partial sums are added in a fixed order; input-
 // channel chunks on the im2col paths), so results are bit-identical for any thread count.
