@@ -142,19 +142,21 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
     a_lo += kSgemmMr;
     a_hi += kSgemmMr;
   }
+  // The epilogue's pointers and flag read once (the stores to C could alias them otherwise).
+  const float* scale = epi != nullptr ? epi->scale : nullptr;
+  const float* shift = epi != nullptr ? epi->shift : nullptr;
+  const bool relu = epi != nullptr && epi->relu;
 #pragma GCC unroll 8
   for (int i = 0; i < MR; ++i) {
     float* row = c + i * ldc;
+    // The same operations, in the same order, as the conv's row store (StoreRow in conv_slab.cc).
+    const __m512 a = scale != nullptr ? _mm512_set1_ps(scale[i]) : _mm512_setzero_ps();
+    const __m512 b = scale != nullptr ? _mm512_set1_ps(shift[i]) : _mm512_setzero_ps();
 #pragma GCC unroll 3
     for (int v = 0; v < NV; ++v) {
       if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], _mm512_maskz_loadu_ps(mask[v], row + 16 * v));
-      if (epi != nullptr) {
-        // The same operations, in the same order, as the conv's row store (StoreRow in conv_slab.cc).
-        if (epi->scale != nullptr) {
-          acc[i][v] = _mm512_fmadd_ps(_mm512_set1_ps(epi->scale[i]), acc[i][v], _mm512_set1_ps(epi->shift[i]));
-        }
-        if (epi->relu) acc[i][v] = _mm512_max_ps(_mm512_setzero_ps(), acc[i][v]);
-      }
+      if (scale != nullptr) acc[i][v] = _mm512_fmadd_ps(a, acc[i][v], b);
+      if (relu) acc[i][v] = _mm512_max_ps(_mm512_setzero_ps(), acc[i][v]);
       _mm512_mask_storeu_ps(row + 16 * v, mask[v], acc[i][v]);
     }
   }
