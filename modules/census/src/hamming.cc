@@ -20,6 +20,11 @@
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
+// GCC 12 warns that the 512 -> 256-bit cast intrinsics read an unset pass-through operand (GCC
+// bug 105593); the casts themselves are well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 namespace stereo::census {
 namespace {
 
@@ -301,3 +306,5 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
 }
 
 }  // namespace stereo::census
+
+#pragma GCC diagnostic pop
