@@ -11,6 +11,10 @@ namespace stereo::nn::detail {
 namespace {
 
 constexpr size_t kPieceBytes = size_t{128} << 10;  // one parallel work item
+// Copies (concat, slices) stream only past the size of a last-level cache: their output is read
+// again at once by the next op (lastconv reads the concatenated features), which then finds it
+// in cache; measured on the Zen 5 VM, feature concat 10.5 MB: 0.26 ms streamed.
+constexpr int64_t kCopyStreamMinBytes = int64_t{32} << 20;
 
 void StreamCopy(char* dst, const char* src, size_t bytes) {
 #if defined(__AVX2__) && defined(__FMA__)
@@ -32,7 +36,7 @@ void StreamCopy(char* dst, const char* src, size_t bytes) {
 void CopyRanges(const std::vector<CopyRange>& ranges) {
   size_t total = 0;
   for (const CopyRange& r : ranges) total += r.bytes;
-  const bool stream = static_cast<int64_t>(total) >= kStreamMinBytes;
+  const bool stream = static_cast<int64_t>(total) >= kCopyStreamMinBytes;
   // Pieces of at most kPieceBytes; small ranges are one piece each.
   std::vector<CopyRange> pieces;
   for (const CopyRange& r : ranges) {
