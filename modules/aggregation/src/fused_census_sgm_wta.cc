@@ -9,7 +9,6 @@
 #include <cstdint>
 #include <cstdlib>
 #include <mutex>
-#include <new>
 #include <optional>
 #include <vector>
 
@@ -31,24 +30,6 @@ namespace stereo::aggregation {
 using namespace sgm_internal;
 
 namespace {
-
-// A 64-byte aligned, uninitialised uint16 buffer that only grows.
-class StateBuffer {
- public:
-  uint16_t* Get(size_t n) {
-    if (n > size_) {
-      data_.reset(static_cast<uint16_t*>(std::aligned_alloc(64, (n * 2 + 63) / 64 * 64)));
-      if (!data_) throw std::bad_alloc();
-      size_ = n;
-    }
-    return data_.get();
-  }
-
- private:
-  struct Free { void operator()(uint16_t* p) const { std::free(p); } };
-  std::unique_ptr<uint16_t, Free> data_;
-  size_t size_ = 0;
-};
 
 [[maybe_unused]] uint32_t CensusBits(const census::CensusOptions& o) {
   return static_cast<uint32_t>(o.window_w * o.window_h - 1);
@@ -81,7 +62,7 @@ double StagedDramBytes(int width, int height, int num_disparities) {
 struct FusedCensusSgmWtaStage::Buffers {
   std::mutex mutex;
   census::CensusDescriptors left, right;
-  StateBuffer state;
+  fused_internal::GrowingBuffer state;
   fused_internal::BoundedBuffers bounded;
 };
 
@@ -117,8 +98,8 @@ void FusedSweep(const FusedRun& run, bool backward) {
   const size_t row_elems = static_cast<size_t>(p.width) * run.stride;
   std::vector<uint8_t> costs(row_elems + 64);
   std::vector<uint64_t> scratch;
-  StateBuffer total_buffer;
-  uint16_t* total = total_buffer.Get(row_elems + 32);
+  fused_internal::GrowingBuffer total_buffer;
+  uint16_t* total = reinterpret_cast<uint16_t*>(total_buffer.Get((row_elems + 32) * sizeof(uint16_t)));
   wta_internal::RowScratch wta_scratch;
   const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
@@ -212,8 +193,27 @@ Problem PlanningProblem(const SgmOptions& sgm, int width, int height, int nd) {
   return p;
 }
 
+// The one-pass kernel's first-sweep state for a width x height x nd frame: 10 bits per value
+// where the sums always fit (4 and 8 paths), else uint16, plus the two views' descriptors.
+struct OnePassSizes {
+  bool packed = false;
+  size_t packed_row_bytes = 0, state_bytes = 0, descriptor_bytes = 0;
+};
+
 size_t DescriptorBytes(const census::CensusOptions& co, size_t pixels) {
   return 2 * pixels * sizeof(uint64_t) * ((CensusBits(co) + 63) / 64);
+}
+
+OnePassSizes OnePassSizesOf(const census::CensusOptions& co, const SgmOptions& so, int width, int height, int nd) {
+  const size_t pixels = static_cast<size_t>(width) * height;
+  const int stride = (nd + 31) / 32 * 32;
+  const uint32_t max_path_cost = CensusBits(co) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(so.p2)));
+  OnePassSizes sizes;
+  sizes.packed = PackedStateFits(so.num_paths / 2, max_path_cost);
+  sizes.packed_row_bytes = PackedStateBytes(width, nd);
+  sizes.state_bytes = sizes.packed ? sizes.packed_row_bytes * height : pixels * stride * 2;
+  sizes.descriptor_bytes = DescriptorBytes(co, pixels);
+  return sizes;
 }
 
 }  // namespace
@@ -224,13 +224,9 @@ int FusedBlockRows(const Context& context, const census::CensusOptions& census, 
 #ifdef STEREO_SIMD_X86
   if (!FusedCensusSgmWtaApplies(census, sgm, num_disparities) || width < 1 || height < 1) return 0;
   const int stride = (num_disparities + 31) / 32 * 32;
-  const size_t pixels = static_cast<size_t>(width) * height;
-  const uint32_t max_path_cost = CensusBits(census) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(sgm.p2)));
-  const bool packed = PackedStateFits(sgm.num_paths / 2, max_path_cost);
-  const size_t state_bytes = packed ? PackedStateBytes(width, num_disparities) * height : pixels * stride * 2;
-  const size_t descriptors = DescriptorBytes(census, pixels);
-  const auto plan = ChooseBounded(context, PlanningProblem(sgm, width, height, num_disparities), stride, packed,
-                                  state_bytes + descriptors, descriptors);
+  const OnePassSizes sizes = OnePassSizesOf(census, sgm, width, height, num_disparities);
+  const auto plan = ChooseBounded(context, PlanningProblem(sgm, width, height, num_disparities), stride, sizes.packed,
+                                  sizes.state_bytes + sizes.descriptor_bytes, sizes.descriptor_bytes);
   return plan ? plan->block_rows : 0;
 #else
   (void)context, (void)census, (void)sgm, (void)width, (void)height, (void)num_disparities;
@@ -249,15 +245,10 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     ValidateFrame(*frame);
     const int width = frame->left.width(), height = frame->left.height();
     std::lock_guard<std::mutex> guard(buffers_->mutex);
-    const size_t pixels = static_cast<size_t>(width) * height;
     const int stride = (nd + 31) / 32 * 32;
-    const size_t state_elems = pixels * stride;
-    // The first sweep's sums in 10 bits where they always fit (8 and 4 paths), else uint16.
-    const uint32_t max_path_cost = CensusBits(co) + static_cast<uint32_t>(std::nearbyint(static_cast<double>(so.p2)));
-    const bool packed = PackedStateFits(so.num_paths / 2, max_path_cost);
-    const size_t packed_row_bytes = PackedStateBytes(width, nd);
-    const size_t state_bytes = packed ? packed_row_bytes * height : state_elems * 2;
-    const size_t descriptor_bytes = DescriptorBytes(co, pixels);
+    const OnePassSizes sizes = OnePassSizesOf(co, so, width, height, nd);
+    const bool packed = sizes.packed;
+    const size_t state_bytes = sizes.state_bytes, descriptor_bytes = sizes.descriptor_bytes;
     Problem p;
     BuildProblem(so, width, height, nd, 1.0f, frame->left, &p);
     const std::optional<fused_internal::BoundedPlan> bounded =
@@ -291,12 +282,12 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
-                 nullptr, nullptr, packed_row_bytes, &locks, &done, left_map, right_map};
-    uint16_t* state = buffers_->state.Get((state_bytes + 1) / 2);
+                 nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map};
+    uint8_t* state = buffers_->state.Get(state_bytes);
     if (packed) {
-      run.packed_state = reinterpret_cast<uint8_t*>(state);
+      run.packed_state = state;
     } else {
-      run.state = state;
+      run.state = reinterpret_cast<uint16_t*>(state);
     }
     ParallelFor(0, 2, 1, [&](int b, int e) {
       for (int s = b; s < e; ++s) {
