@@ -74,8 +74,10 @@ class PathRings {
       dirs_[t] = p.dirs[t];
       const int slots = dirs_[t].di + 1;
       // The trailing pad: the last pixel's upper guard.
-      rings_.emplace_back((dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * row) + pad, kGuard);
+      const size_t ring_elems = (dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * row) + pad;
+      rings_.emplace_back(ring_elems, kGuard);
       mins_.emplace_back(dirs_[t].di == 0 ? 2 : static_cast<size_t>(slots) * width_, T{0});
+      bytes_ += (ring_elems + mins_.back().size()) * sizeof(T);
     }
   }
 
@@ -101,14 +103,7 @@ class PathRings {
   // For checkpoints: SaveState(i) before row i, later RestoreState(i) into a sweep of the same
   // problem and direction, and Row(i), Row(i + 1), ... continue exactly as the first did.
   // Bytes of the rings and minima (what one sweep object holds).
-  size_t Bytes() const {
-    size_t elems = 0;
-    for (int t = 0; t < kDirs; ++t) {
-      const size_t slots = static_cast<size_t>(dirs_[t].di) + 1;
-      elems += (dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * RowElems()) + pad_ + mins_[t].size();
-    }
-    return elems * sizeof(T);
-  }
+  size_t Bytes() const { return bytes_; }
   size_t StateBytes() const {
     size_t elems = 0;
     for (int t = 0; t < kDirs; ++t) elems += static_cast<size_t>(dirs_[t].di) * (RowElems() + width_);
@@ -195,6 +190,7 @@ class PathRings {
   }
 
   int width_, pad_, stride_;
+  size_t bytes_ = 0;  // Bytes(): summed as the constructor makes the rings
   int i_ = 0;
   AlignedArray<T> start_;  // L before a path starts: 0 on every lane, guards max
   Direction dirs_[kDirs];
