@@ -153,6 +153,65 @@ void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets,
   for (int cb = 0; cb < kg_pad; cb += kWeightNr) WeightRows(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
 }
 
+// GCC 12 warns about the self-initialised _mm512_undefined_ps() inside the unpack and shuffle
+// intrinsics when they are inlined into loops; nothing here reads an undefined lane.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// bt[j * ld + c] = src[c * src_stride + j] for j < n (n <= 16) and c < 16, where rows c >= channels
+// read as zero: a 16-position, 16-channel block of dy^T, transposed in registers (the scalar loop's
+// strided stores cost more than the GEMM where K is small, e.g. 27 for the 3-channel first conv).
+__attribute__((target("avx512f"))) void TransposeBlock16(const float* src, int64_t src_stride, int channels, int n,
+                                                         float* bt, int64_t ld) {
+  const __mmask16 mask = static_cast<__mmask16>(n >= 16 ? 0xFFFF : (1u << n) - 1u);
+  __m512 r[16], t[16];
+  for (int c = 0; c < 16; ++c) r[c] = c < channels ? _mm512_maskz_loadu_ps(mask, src + c * src_stride) : _mm512_setzero_ps();
+  // Within each 128-bit lane: pairs of rows interleaved, then pairs of pairs (4x4 transposes).
+  for (int c = 0; c < 16; c += 2) {
+    t[c] = _mm512_unpacklo_ps(r[c], r[c + 1]);
+    t[c + 1] = _mm512_unpackhi_ps(r[c], r[c + 1]);
+  }
+  for (int c = 0; c < 16; c += 4) {
+    const __m512d t0 = _mm512_castps_pd(t[c]), t1 = _mm512_castps_pd(t[c + 1]);
+    const __m512d t2 = _mm512_castps_pd(t[c + 2]), t3 = _mm512_castps_pd(t[c + 3]);
+    r[c] = _mm512_castpd_ps(_mm512_unpacklo_pd(t0, t2));
+    r[c + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(t0, t2));
+    r[c + 2] = _mm512_castpd_ps(_mm512_unpacklo_pd(t1, t3));
+    r[c + 3] = _mm512_castpd_ps(_mm512_unpackhi_pd(t1, t3));
+  }
+  // Then the 128-bit lanes: r[4q + i] holds positions i, 4 + i, 8 + i, 12 + i of rows 4q..4q+3.
+  for (int i = 0; i < 4; ++i) {
+    t[i] = _mm512_shuffle_f32x4(r[i], r[4 + i], 0x88);       // positions i, 8 + i of rows 0-7
+    t[4 + i] = _mm512_shuffle_f32x4(r[i], r[4 + i], 0xdd);   // 4 + i, 12 + i
+    t[8 + i] = _mm512_shuffle_f32x4(r[8 + i], r[12 + i], 0x88);
+    t[12 + i] = _mm512_shuffle_f32x4(r[8 + i], r[12 + i], 0xdd);
+  }
+  for (int i = 0; i < 8; ++i) {
+    r[i] = _mm512_shuffle_f32x4(t[i], t[8 + i], 0x88);      // position i (i < 4) or 4 + (i - 4)
+    r[8 + i] = _mm512_shuffle_f32x4(t[i], t[8 + i], 0xdd);  // position 8 + i or 12 + (i - 4)
+  }
+  for (int j = 0; j < n; ++j) _mm512_storeu_ps(bt + int64_t(j) * ld, r[j]);
+}
+#pragma GCC diagnostic pop
+
+// dst[j * kg_pad + kk] = src[kk * src_stride + j] for j < valid, kk < kg_pad (zero for kk >= kg):
+// one run of valid positions of the dy^T tile, all of its kg_pad columns written.
+void TransposeRun(const float* src, int64_t src_stride, int kg, int kg_pad, int valid, float* dst) {
+  if (UseAvx512Sgemm()) {
+    for (int j = 0; j < valid; j += 16) {
+      for (int kk = 0; kk < kg_pad; kk += 16) {
+        TransposeBlock16(src + kk * src_stride + j, src_stride, std::min(16, kg - kk), std::min(16, valid - j),
+                         dst + int64_t(j) * kg_pad + kk, kg_pad);
+      }
+    }
+    return;
+  }
+  for (int j = 0; j < valid; ++j) std::fill(dst + int64_t(j) * kg_pad + kg, dst + int64_t(j + 1) * kg_pad, 0.0f);
+  for (int kk = 0; kk < kg; ++kk) {
+    const float* s = src + kk * src_stride;
+    for (int j = 0; j < valid; ++j) dst[j * kg_pad + kk] = s[j];
+  }
+}
+
 void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];
@@ -191,17 +250,14 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
           for (int64_t q0 = 0; q0 < total; q0 += kWeightTile) {
             const int64_t len = std::min(kWeightTile, total - q0);
             // dy^T of the tile; junk positions (slab columns >= vw) and padded channels are zero.
-            std::fill(bt, bt + len * kg_pad, 0.0f);
             for (int64_t q = q0; q < q0 + len;) {
               const int lh = int(q / ew), lw = int(q % ew);
               const int64_t row_end = std::min(q0 + len, int64_t(lh) * ew + ew);
               const int valid = int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + vw) - q));
               const float* src = dy_plane + int64_t(it.m0_h + lh) * W.y_extent + it.m0_w + lw;
               float* dst = bt + (q - q0) * kg_pad;
-              for (int kk = 0; kk < kg; ++kk) {
-                const float* s = src + kk * y_volume;
-                for (int j = 0; j < valid; ++j) dst[j * kg_pad + kk] = s[j];
-              }
+              if (valid > 0) TransposeRun(src, y_volume, kg, kg_pad, valid, dst);
+              std::fill(dst + int64_t(valid) * kg_pad, dst + (row_end - q) * kg_pad, 0.0f);
               q = row_end;
             }
             WeightColumns(int(k_rows), int(len), it.slab + q0, offsets, bt, kg_pad, kg_pad, part);
