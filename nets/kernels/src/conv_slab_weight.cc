@@ -111,28 +111,31 @@ __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const
   }
 }
 
+// Rows in blocks of at most 12, as equal as possible (27 = 9 + 9 + 9, not 12 + 12 + 3: a block of
+// 3 rows has 6 accumulator chains, too few to cover the FMA latency).
 template <int NV>
 void WeightRows512(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
                    float* out, int64_t ldo) {
-  int r = 0;
-  for (; r + kWeightMr512 <= rows; r += kWeightMr512) {
-    WeightKernel512<kWeightMr512, NV>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo);
-  }
-  const int64_t* o = offsets + r;
-  float* d = out + r * ldo;
-  switch (rows - r) {
-    case 11: WeightKernel512<11, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 10: WeightKernel512<10, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 9: WeightKernel512<9, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 8: WeightKernel512<8, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 7: WeightKernel512<7, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 6: WeightKernel512<6, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 5: WeightKernel512<5, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 4: WeightKernel512<4, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 3: WeightKernel512<3, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 2: WeightKernel512<2, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    case 1: WeightKernel512<1, NV>(len, slab, o, bt, ldb, d, ldo); break;
-    default: break;
+  const int blocks = (rows + kWeightMr512 - 1) / kWeightMr512;
+  for (int b = 0, r = 0; b < blocks; ++b) {
+    const int n = (rows - r + (blocks - b) - 1) / (blocks - b);
+    const int64_t* o = offsets + r;
+    float* d = out + r * ldo;
+    switch (n) {
+      case 12: WeightKernel512<12, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 11: WeightKernel512<11, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 10: WeightKernel512<10, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 9: WeightKernel512<9, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 8: WeightKernel512<8, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 7: WeightKernel512<7, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 6: WeightKernel512<6, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 5: WeightKernel512<5, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 4: WeightKernel512<4, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 3: WeightKernel512<3, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 2: WeightKernel512<2, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      default: WeightKernel512<1, NV>(len, slab, o, bt, ldb, d, ldo); break;
+    }
+    r += n;
   }
 }
 
