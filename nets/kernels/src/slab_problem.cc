@@ -20,6 +20,14 @@ constexpr int kMinItems = 16;
 // Narrowest tile the width is cut to when even one row of the full width exceeds kSlabBytes.
 constexpr int kMinTileWidth = 32;
 
+// Prefetches the cache lines of floats [p, p + count).
+inline void PrefetchRow(const float* p, int64_t count) {
+  const char* begin = reinterpret_cast<const char*>(p);
+  const char* end = reinterpret_cast<const char*>(p + std::max<int64_t>(count, 1));
+  for (const char* line = begin; line < end; line += 64) __builtin_prefetch(line, 0, 3);
+  __builtin_prefetch(end - 1, 0, 3);  // the last line when p is not line-aligned
+}
+
 }  // namespace
 
 Dim ConvDim(int in, int out, int kernel, int stride, int pad, int dilation) {
@@ -276,8 +284,11 @@ void SlabItem::FillPlane(int slot, int id) {
       continue;
     }
     const float* src_plane = x_group_ + c * in_volume + id * in_plane;
+    // The next channel's rows are prefetched while this one's are copied: channels are planes
+    // apart, so each starts a new stream that the hardware prefetchers would only pick up late.
+    const float* next_plane = c + 1 < pb_.cg ? src_plane + in_volume : nullptr;
     if (W.in_stride == 2 && W.rcount == 2) {
-      FillStride2Columns(src_plane, dst);
+      FillStride2Columns(src_plane, next_plane, dst);
       continue;
     }
     for (int rh = 0; rh < H.rcount; ++rh) {
@@ -295,6 +306,8 @@ void SlabItem::FillPlane(int slot, int id) {
             continue;
           }
           const float* src = src_plane + int64_t(ih) * W.in + first;
+          if (next_plane != nullptr) PrefetchRow(next_plane + int64_t(ih) * W.in + first + int64_t(lo) * W.in_stride,
+                                                 int64_t(hi - lo) * W.in_stride);
           std::fill(row, row + lo, 0.0f);
           if (W.in_stride == 1) {
             std::memcpy(row + lo, src + lo, sizeof(float) * size_t(hi - lo));
@@ -314,7 +327,7 @@ void SlabItem::FillPlane(int slot, int id) {
 // FillPlane's rows for a width stride of 2 with both residue classes stored: each input row is
 // read once and split into its even and odd columns in one pass (the general loop reads it once
 // per class).
-void SlabItem::FillStride2Columns(const float* src_plane, float* dst) {
+void SlabItem::FillStride2Columns(const float* src_plane, const float* next_plane, float* dst) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
   // Columns uw of class rw with 0 <= base_w_ + rw + 2*uw < W.in: [lo[rw], hi[rw]).
@@ -338,6 +351,10 @@ void SlabItem::FillStride2Columns(const float* src_plane, float* dst) {
         continue;
       }
       const float* src = src_plane + int64_t(ih) * W.in + base_w_;  // column 2*uw + rw at src[2*uw + rw]
+      if (next_plane != nullptr) {
+        const int first = std::min(2 * lo[0], 2 * lo[1] + 1), last = std::max(2 * hi[0] - 1, 2 * hi[1]);
+        PrefetchRow(next_plane + int64_t(ih) * W.in + base_w_ + first, last - first);
+      }
       std::fill(even, even + lo[0], 0.0f);
       std::fill(odd, odd + lo[1], 0.0f);
       for (int uw = lo[0]; uw < both_lo; ++uw) even[uw] = src[2 * int64_t(uw)];

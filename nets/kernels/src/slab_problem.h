@@ -147,8 +147,9 @@ class SlabItem {
   static std::vector<int64_t>& OffsetBuffer(int table);
   // Copies input plane id (all channels of the group) into ring slot `slot`, zeros outside.
   void FillPlane(int slot, int id);
-  // FillPlane's rows of one channel when the width stride is 2 and both residue classes are kept.
-  void FillStride2Columns(const float* src_plane, float* dst);
+  // FillPlane's rows of one channel when the width stride is 2 and both residue classes are kept;
+  // the same rows of next_plane (the next channel; nullable) are prefetched.
+  void FillStride2Columns(const float* src_plane, const float* next_plane, float* dst);
 
   const Problem& pb_;
   const Tiling& tiling_;
