@@ -1,6 +1,8 @@
 // Problem description, tiling and slab filling of the slab engine (see slab_problem.h).
 #include "slab_problem.h"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <climits>
 #include <cstring>
@@ -26,6 +28,24 @@ inline void PrefetchRow(const float* p, int64_t count) {
   const char* end = reinterpret_cast<const char*>(p + std::max<int64_t>(count, 1));
   for (const char* line = begin; line < end; line += 64) __builtin_prefetch(line, 0, 3);
   __builtin_prefetch(end - 1, 0, 3);  // the last line when p is not line-aligned
+}
+
+// even[u] = src[2u], odd[u] = src[2u + 1] for u in [lo, hi): 16 of each per step, the last step
+// masked (the compiler's vector loop leaves up to 15 pairs to a scalar tail, which for the short
+// rows of strided layers, 64-256 pairs, cost as much as the vector part).
+__attribute__((target("avx512f"))) void Deinterleave512(const float* src, int lo, int hi, float* even, float* odd) {
+  const __m512i even_idx = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  const __m512i odd_idx = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  for (int u = lo; u < hi; u += 16) {
+    const int n = std::min(16, hi - u);
+    const __mmask16 out_mask = static_cast<__mmask16>(n == 16 ? 0xFFFF : (1u << n) - 1u);
+    const __mmask16 lo_mask = static_cast<__mmask16>(n >= 8 ? 0xFFFF : (1u << (2 * n)) - 1u);
+    const __mmask16 hi_mask = static_cast<__mmask16>(n == 16 ? 0xFFFF : n > 8 ? (1u << (2 * n - 16)) - 1u : 0u);
+    const float* s = src + 2 * int64_t(u);
+    const __m512 a = _mm512_maskz_loadu_ps(lo_mask, s), b = _mm512_maskz_loadu_ps(hi_mask, s + 16);
+    _mm512_mask_storeu_ps(even + u, out_mask, _mm512_permutex2var_ps(a, even_idx, b));
+    _mm512_mask_storeu_ps(odd + u, out_mask, _mm512_permutex2var_ps(a, odd_idx, b));
+  }
 }
 
 }  // namespace
@@ -359,10 +379,14 @@ void SlabItem::FillStride2Columns(const float* src_plane, const float* next_plan
       std::fill(odd, odd + lo[1], 0.0f);
       for (int uw = lo[0]; uw < both_lo; ++uw) even[uw] = src[2 * int64_t(uw)];
       for (int uw = lo[1]; uw < both_lo; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
-      // Both classes at once: the compiler turns this into pairs of vector loads and permutes.
-      for (int uw = both_lo; uw < both_hi; ++uw) {
-        even[uw] = src[2 * int64_t(uw)];
-        odd[uw] = src[2 * int64_t(uw) + 1];
+      if (UseAvx512Sgemm()) {
+        Deinterleave512(src, both_lo, both_hi, even, odd);
+      } else {
+        // Both classes at once: the compiler turns this into pairs of vector loads and permutes.
+        for (int uw = both_lo; uw < both_hi; ++uw) {
+          even[uw] = src[2 * int64_t(uw)];
+          odd[uw] = src[2 * int64_t(uw) + 1];
+        }
       }
       for (int uw = both_hi; uw < hi[0]; ++uw) even[uw] = src[2 * int64_t(uw)];
       for (int uw = both_hi; uw < hi[1]; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
