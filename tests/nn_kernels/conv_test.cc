@@ -183,6 +183,12 @@ std::vector<std::pair<std::string, Conv2dShape>> Conv2dCases() {
   s = Shape2d(1, 16, 97, 131, 5, 3, 3);
   s.pad_h = s.pad_w = 1;
   cases.push_back({"131x97 16ch", s});
+  // A first-conv-like stride-2 layer whose 58-wide output rows end in one 49-64 column block (4
+  // vectors per row on AVX-512, in passes of 4 and then 4 + 1 of the 13 output channels).
+  s = Shape2d(1, 3, 9, 115, 13, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"3x3 s2 p1 58 wide 13 outputs", s});
   return cases;
 }
 

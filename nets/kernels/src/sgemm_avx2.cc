@@ -109,7 +109,7 @@ __attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const
 // (fewer than 48 columns) are masked instead of copied.
 constexpr int kNr512 = 48;
 
-// C[0..MR) x [0..cols) (+)= A (two 4-row panels, kc deep) * B (kc x cols), cols <= 16 * NV: NV
+// C[0..MR) x [0..cols) (+)= A (two 4-row panels, kc deep; one for MR <= 4) * B (kc x cols), cols <= 16 * NV: NV
 // 16-lane vectors per row, the columns past `cols` masked off in every load and store (no copy of
 // an edge block, nothing outside it read or written, no FMAs on vectors that are all padding).
 // MR x NV accumulators + NV B registers + 1 broadcast <= 28 zmm registers.
@@ -125,18 +125,18 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
   __m512 acc[MR][NV];
 #pragma GCC unroll 8
   for (int i = 0; i < MR; ++i) {
-#pragma GCC unroll 3
+#pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_setzero_ps();
   }
   for (int p = 0; p < kc; ++p) {
     const float* b = rows.Row(p);
     __m512 bv[NV];
-#pragma GCC unroll 3
+#pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) bv[v] = _mm512_maskz_loadu_ps(mask[v], b + 16 * v);
 #pragma GCC unroll 8
     for (int i = 0; i < MR; ++i) {
       const __m512 ai = _mm512_set1_ps(i < kSgemmMr ? a_lo[i] : a_hi[i - kSgemmMr]);
-#pragma GCC unroll 3
+#pragma GCC unroll 4
       for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(ai, bv[v], acc[i][v]);
     }
     a_lo += kSgemmMr;
@@ -152,7 +152,7 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
     // The same operations, in the same order, as the conv's row store (StoreRow in conv_slab.cc).
     const __m512 a = scale != nullptr ? _mm512_set1_ps(scale[i]) : _mm512_setzero_ps();
     const __m512 b = scale != nullptr ? _mm512_set1_ps(shift[i]) : _mm512_setzero_ps();
-#pragma GCC unroll 3
+#pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) {
       if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], _mm512_maskz_loadu_ps(mask[v], row + 16 * v));
       if (scale != nullptr) acc[i][v] = _mm512_fmadd_ps(a, acc[i][v], b);
@@ -162,11 +162,12 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
   }
 }
 
-// Width of the next column block when `rest` columns are left: 48, except that a last block of
-// 1-16 columns (one vector per row: 8 broadcasts per 8 FMAs, the latency barely covered) is
-// avoided by splitting the last 49-64 columns into two blocks of 2 vectors per row.
+// Width of the next column block when `rest` columns are left: 48, except that the last 49-64
+// columns are one block of 4 vectors per row, computed 4 rows at a time (16 accumulators, 4 B
+// loads + 4 broadcasts per 16 FMAs), rather than 48 + a block of one vector per row (8 broadcasts
+// per 8 FMAs) or 32 + 32 (8 broadcasts per 16 FMAs twice).
 inline int ColumnBlock(int rest) {
-  if (rest > kNr512 && rest <= kNr512 + 16) return 32;
+  if (rest > kNr512 && rest <= kNr512 + 16) return rest;
   return std::min(kNr512, rest);
 }
 
@@ -186,12 +187,36 @@ __attribute__((target("avx512f,avx2,fma"))) void Block512Rows(int rows, int cols
   }
 }
 
-// Rows [0, rows) (rows <= 8) and columns [0, cols) (cols <= 48) of a block.
+// Rows [0, rows) (rows <= 4, A from one panel) and columns [0, cols) (cols <= 64) of a block.
+template <typename Rows>
+__attribute__((target("avx512f,avx2,fma"))) void Block512Wide(int rows, int cols, int kc, const float* a,
+                                                              Rows b_rows, bool accumulate, const StoreEpilogue* epi,
+                                                              float* c, int64_t ldc) {
+  switch (rows) {
+    case 4: MicroKernel512<4, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    case 3: MicroKernel512<3, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    case 2: MicroKernel512<2, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    default: MicroKernel512<1, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+  }
+}
+
+// Rows [0, rows) (rows <= 8) and columns [0, cols) (cols <= 64) of a block.
 template <typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, int kc, const float* a_lo,
                                                           const float* a_hi, Rows b_rows, bool accumulate,
                                                           const StoreEpilogue* epi, float* c, int64_t ldc) {
-  if (cols > 32) {
+  if (cols > kNr512) {  // two passes of at most 4 rows, one per A panel
+    Block512Wide(std::min(rows, kSgemmMr), cols, kc, a_lo, b_rows, accumulate, epi, c, ldc);
+    if (rows > kSgemmMr) {
+      StoreEpilogue hi;
+      if (epi != nullptr) {
+        hi = *epi;
+        if (hi.scale != nullptr) hi.scale += kSgemmMr, hi.shift += kSgemmMr;
+      }
+      Block512Wide(rows - kSgemmMr, cols, kc, a_hi, b_rows, accumulate, epi != nullptr ? &hi : nullptr,
+                   c + kSgemmMr * ldc, ldc);
+    }
+  } else if (cols > 32) {
     Block512Rows<3>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   } else if (cols > 16) {
     Block512Rows<2>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
