@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <vector>
 
 #include "sgemm_avx2.h"
@@ -162,14 +163,28 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
   int64_t packed_total = 0;
   const std::vector<PhaseRef> phases = Phases(pb, &packed_total);
   // Written straight in the micro-kernel's panel layout (sgemm_avx2.h: panels of 4 rows
-  // interleaved per k, rows past kg zero), no dense copy.
-  std::vector<float> packed(size_t(packed_total * pb.groups), 0.0f);
+  // interleaved per k, rows past kg zero), no dense copy. Zeroed first only where kg leaves
+  // padding rows (every other float is written below).
+  const size_t packed_size = size_t(packed_total * pb.groups);
+  std::unique_ptr<float[]> packed_buffer(packed_size > 0 ? new float[packed_size] : nullptr);
+  float* const packed = packed_buffer.get();
+  if (kg % kSgemmMr != 0) std::fill(packed, packed + packed_size, 0.0f);
   for (int gi = 0; gi < pb.groups; ++gi) {
     for (const PhaseRef& ph : phases) {
+      float* a = packed + gi * packed_total + ph.packed_offset;
+      if (!pb.input_major) {
+        // A forward problem has one phase with every tap in weight order, so K is a contiguous
+        // weight row: a strided copy instead of an index computation per weight.
+        for (int kk = 0; kk < kg; ++kk) {
+          float* panel = a + int64_t(kk / kSgemmMr) * kSgemmMr * ph.k_rows + kk % kSgemmMr;
+          const float* row = w + (int64_t(gi) * kg + kk) * ph.k_rows;
+          for (int64_t p = 0; p < ph.k_rows; ++p) panel[kSgemmMr * p] = row[p];
+        }
+        continue;
+      }
       const DimPhase& pd = D.phases[ph.a];
       const DimPhase& phh = H.phases[ph.b];
       const DimPhase& pw = W.phases[ph.e];
-      float* a = packed.data() + gi * packed_total + ph.packed_offset;
       for (int kk = 0; kk < kg; ++kk) {
         float* panel = a + int64_t(kk / kSgemmMr) * kSgemmMr * ph.k_rows + kk % kSgemmMr;
         int64_t p = 0;
@@ -222,7 +237,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
           const PhaseRef* odd_ph = paired ? &phases[pi + 1] : nullptr;
           const int odd_vw = paired ? std::min(it.m1_w, W.phases[1].count) - it.m0_w : 0;
           const int64_t* offsets = it.Offsets(ph, md);
-          const float* a_packed = packed.data() + it.gi * packed_total + ph.packed_offset;
+          const float* a_packed = packed + it.gi * packed_total + ph.packed_offset;
           const int ew = it.ew;
           const int64_t total = int64_t(vh - 1) * ew + vw;
           // The GEMMs cover total rounded up to whole 24-wide register blocks (the extra positions
@@ -251,7 +266,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
             // the same slab; positions past its last column are junk, never stored), then one
             // interleaved store.
             const int64_t* odd_offsets = it.Offsets(*odd_ph, md, 1);
-            const float* odd_packed = packed.data() + it.gi * packed_total + odd_ph->packed_offset;
+            const float* odd_packed = packed + it.gi * packed_total + odd_ph->packed_offset;
             float* odd_tile = c_tile + ws.tile_floats / 2;
             for (int64_t q0 = 0; q0 < total; q0 += step) {
               const int64_t len = std::min(step, gemm_total - q0);
