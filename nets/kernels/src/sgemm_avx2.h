@@ -18,8 +18,9 @@ constexpr int kSgemmKc = 160;  // deepest k block (a longer k runs in equal bloc
 
 // True when the CPU has AVX2 and FMA (checked once).
 bool HasAvx2Fma();
-// True when the GEMMs run an AVX-512 8x48 micro-kernel (edge blocks masked) instead: the CPU has
-// AVX-512F and STEREO_SIMD does not cap it at avx2 / scalar (read once). Same results bit for bit.
+// True when the GEMMs run an AVX-512 8x48 micro-kernel (4x64 for the last 49-64 columns, edge
+// blocks masked) instead: the CPU has AVX-512F and STEREO_SIMD does not cap it at avx2 / scalar
+// (read once). Same results bit for bit.
 bool UseAvx512Sgemm();
 
 // Packs op(A) (m x k; A row-major with row stride lda, transposed if trans) into `packed`, which
