@@ -53,5 +53,34 @@ TEST(TapeMemory, LogShiftedKeepsOnlyItsInputAndMatchesLogOfAddScalar) {
   EXPECT_EQ(std::memcmp(a.grad().raw(), b.grad().raw(), a.grad().nbytes()), 0);
 }
 
+// The first conv of a network reads the image, which needs no gradient: its backward computes
+// (and allocates) dw only, no image-sized dx (a backward-data pass as costly as the forward,
+// and for a 3-channel input the slowest of the three). With the image marked, dx is there.
+TEST(TapeMemory, ConvOnAnImageComputesNoInputGradient) {
+  Conv2dParams p;
+  p.stride = {2, 2};
+  p.padding = {1, 1};
+  for (bool image_needs_grad : {false, true}) {
+    Tensor image = Tensor::Full({1, 4, 512, 512}, 0.5f);  // kElements floats
+    if (image_needs_grad) image.set_requires_grad(true);
+    Tensor w = Tensor::Full({2, 4, 3, 3}, 0.1f);
+    w.set_requires_grad(true);
+    Tensor loss = Sum(Conv2d(image, w, Tensor(), p));  // 2 x 256 x 256 outputs
+    const int64_t before = GetBufferUsage().live_bytes;
+    ResetBufferPeaks();
+    loss.Backward();
+    const double peak = static_cast<double>(GetBufferUsage().peak_live_bytes - before) / kTensorBytes;
+    if (image_needs_grad) {
+      EXPECT_GE(peak, 1.0);  // dx: one image
+      EXPECT_TRUE(image.grad().defined());
+    } else {
+      EXPECT_LT(peak, 0.5);  // dy (1/8 of an image) and dw
+      EXPECT_FALSE(image.grad().defined());
+    }
+    // The centre tap reads a valid pixel for every one of the 256 x 256 outputs.
+    EXPECT_FLOAT_EQ(w.grad().data<float>()[4], 0.5f * 256 * 256);
+  }
+}
+
 }  // namespace
 }  // namespace stereo::nn
