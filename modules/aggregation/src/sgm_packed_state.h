@@ -67,10 +67,10 @@ constexpr bool PackedStateFits(int dirs_per_sweep, uint32_t max_path_cost) {
   return static_cast<uint64_t>(dirs_per_sweep) * max_path_cost <= 1023;
 }
 
-// Bits 8 and 9 of 32 uint16 values as the layout's high word.
+// Bits 8 and 9 of 32 uint16 values as the layout's high word (the two masks joined in a mask
+// register: one move to a general register).
 STEREO_TARGET_AVX512 inline uint64_t PackHigh(__m512i v, __m512i bit8, __m512i bit9) {
-  return static_cast<uint64_t>(_mm512_test_epi16_mask(v, bit8)) |
-         static_cast<uint64_t>(_mm512_test_epi16_mask(v, bit9)) << 32;
+  return _cvtmask64_u64(_mm512_kunpackd(_mm512_test_epi16_mask(v, bit9), _mm512_test_epi16_mask(v, bit8)));
 }
 
 // 32 packed values (low bytes, high word) back to uint16.
@@ -85,7 +85,8 @@ STEREO_TARGET_AVX512 inline __m512i UnpackGroup(__m256i low, uint64_t high, __m5
 // the pixel's low bytes from k on, capped at 64 (>= 1). `stream`: the 64 low bytes with a
 // streamed store (low 64-byte aligned; the caller fences), else a store masked to low_bytes, so
 // that the next pixel's bytes are never touched. The second group's word is written only where
-// the pixel has one (low_bytes > 32).
+// the pixel has one (low_bytes > 32). The high words are always streamed (the caller fences): a
+// plain store would first read their lines from DRAM.
 STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* low, int low_bytes, bool stream,
                                               uint64_t* high) {
   const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
@@ -97,8 +98,10 @@ STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* l
   } else {
     _mm512_mask_storeu_epi8(low, ~0ull >> (64 - low_bytes), lo);
   }
-  high[0] = PackHigh(s0, bit8, bit9);
-  if (low_bytes > 32) high[1] = PackHigh(s1, bit8, bit9);
+  _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(PackHigh(s0, bit8, bit9)));
+  if (low_bytes > 32) {
+    _mm_stream_si64(reinterpret_cast<long long*>(high + 1), static_cast<long long>(PackHigh(s1, bit8, bit9)));
+  }
 }
 
 // StoreChunk64 read back: the values of its lanes < low_bytes (a1 = 0 when low_bytes <= 32). Reads
@@ -183,7 +186,7 @@ STEREO_TARGET_AVX2 inline void LoadGroupAvx2(const uint8_t* low, int low_bytes, 
 // (LoadChunk64 is checked through the 64-lane sweep's packed rows).
 // src: `layout.pixels` pixels of values < 1024, pixel x's at src + x * src_stride (src_stride >=
 // layout.groups * 32; lanes past nd are packed too, as the sweeps pack their guard lanes) ->
-// dst (layout.Bytes() bytes, 64-byte aligned). No streamed stores.
+// dst (layout.Bytes() bytes, 64-byte aligned). Fenced before it returns.
 STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t src_stride, const PackedStateLayout& layout,
                                                  uint8_t* dst) {
   uint64_t* high = reinterpret_cast<uint64_t*>(dst + layout.HighOffset());
@@ -195,6 +198,7 @@ STEREO_TARGET_AVX512 inline void PackStateAvx512(const uint16_t* src, size_t src
       StoreChunk64(_mm512_loadu_si512(v), s1, dst + c.low, c.low_bytes, false, high + c.high);
     }
   }
+  _mm_sfence();  // the high words are streamed
 }
 
 STEREO_TARGET_AVX2 inline void PackStateAvx2(const uint16_t* src, size_t src_stride, const PackedStateLayout& layout,
