@@ -7,9 +7,21 @@
 // elements holding the type's maximum, so a kernel may read one element before and after them;
 // neighbouring pixels share the guard between them (lanes + pad per pixel, not lanes + 2 pad:
 // at KITTI D = 128 with AVX-512 a quarter less ring memory for the caches to hold).
+//
+// kInPlace: a direction with di == 1 keeps one row instead of two, in place: row i's pixel 0 sits
+// at slot o(i) = o(i - 1) - dj, so p = (i, j) finds L(p - r) = L(i - 1, j - dj) in the very slot
+// where L(p) goes (prev == cur), and a pixel whose path starts here writes one of the |dj| slots
+// the previous row leaves free. The rows slide by dj over W + |dj| (R + 1) slots; every R rows
+// (never at KITTI size: R >= H) BeginRow moves the previous row back to the far end, so the ring
+// never needs more than the two rows it replaces and the slots are a function of i alone (what
+// checkpoints need). Half the ring memory (at KITTI D = 128: ~0.7 instead of ~1.4 MB per sweep,
+// inside a 1 MB L2). A kernel using it must read all of a pixel's previous costs it needs before
+// overwriting them: chunk k + 1 reads the last element of chunk k (its d - 1 neighbour), so chunk
+// k is stored only after chunk k + 1 has been loaded.
 #pragma once
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -49,7 +61,7 @@ inline uint32_t AdaptiveP2(const Problem& p, bool backward, int y, int x, int pi
   return p.p2_table[std::abs(g - gp)];
 }
 
-template <typename T, int kDirs>
+template <typename T, int kDirs, bool kInPlace = false>
 class PathRings {
  public:
   static constexpr T kGuard = std::numeric_limits<T>::max();
@@ -69,14 +81,18 @@ class PathRings {
       : width_(p.width), pad_(pad), stride_(lanes + pad),
         start_(static_cast<size_t>(stride_ + pad), kGuard) {
     std::fill(start_.get() + pad, start_.get() + pad + lanes, T{0});
-    const size_t row = static_cast<size_t>(width_) * stride_;
     for (int t = 0; t < kDirs; ++t) {
       dirs_[t] = p.dirs[t];
-      const int slots = dirs_[t].di + 1;
+      const int shift = std::abs(dirs_[t].dj);
+      // In place: bands of R rows, as many as fit in the two rows' memory (at least 1).
+      band_[t] = shift == 0 ? 1 : std::max(1, std::min(p.height, width_ / shift - 1));
+      const size_t pixels = dirs_[t].di == 0 ? 2
+                            : InPlace(t)     ? static_cast<size_t>(width_) + static_cast<size_t>(shift) * (band_[t] + 1)
+                                             : static_cast<size_t>(dirs_[t].di + 1) * width_;
       // The trailing pad: the last pixel's upper guard.
-      const size_t ring_elems = (dirs_[t].di == 0 ? 2 * static_cast<size_t>(stride_) : slots * row) + pad;
+      const size_t ring_elems = pixels * stride_ + pad;
       rings_.emplace_back(ring_elems, kGuard);
-      mins_.emplace_back(dirs_[t].di == 0 ? 2 : static_cast<size_t>(slots) * width_, T{0});
+      mins_.emplace_back(pixels, T{0});
       bytes_ += (ring_elems + mins_.back().size()) * sizeof(T);
     }
   }
@@ -84,17 +100,25 @@ class PathRings {
   // Row pointers of every direction for sweep row i (no divisions in the pixel loop).
   void BeginRow(int i) {
     i_ = i;
-    const size_t row = static_cast<size_t>(width_) * stride_;
     for (int t = 0; t < kDirs; ++t) {
       if (dirs_[t].di == 0) continue;
-      const int slots = dirs_[t].di + 1;
       row_starts_[t] = i - dirs_[t].di < 0;
-      const size_t prev_slot = static_cast<size_t>(row_starts_[t] ? 0 : (i - dirs_[t].di) % slots);
-      const size_t cur_slot = static_cast<size_t>(i % slots);
-      prev_row_[t] = rings_[t].get() + prev_slot * row + pad_;
-      cur_row_[t] = rings_[t].get() + cur_slot * row + pad_;
-      prev_mins_[t] = mins_[t].data() + prev_slot * width_;
-      cur_mins_[t] = mins_[t].data() + cur_slot * width_;
+      // Pixel 0 of the row the path comes from, and of this row, as slots of the ring.
+      size_t prev_at, cur_at;
+      if (InPlace(t)) {
+        cur_at = InPlaceSlot(t, i);
+        prev_at = row_starts_[t] ? cur_at : cur_at + dirs_[t].dj;
+        // A band's first row: the previous row moves from the near end to where this row expects it.
+        if (!row_starts_[t] && InPlaceSlot(t, i - 1) != prev_at) MoveRow(t, InPlaceSlot(t, i - 1), prev_at);
+      } else {
+        const int slots = dirs_[t].di + 1;
+        prev_at = static_cast<size_t>(row_starts_[t] ? 0 : (i - dirs_[t].di) % slots) * width_;
+        cur_at = static_cast<size_t>(i % slots) * width_;
+      }
+      prev_row_[t] = rings_[t].get() + prev_at * stride_ + pad_;
+      cur_row_[t] = rings_[t].get() + cur_at * stride_ + pad_;
+      prev_mins_[t] = mins_[t].data() + prev_at;
+      cur_mins_[t] = mins_[t].data() + cur_at;
     }
   }
 
@@ -173,14 +197,28 @@ class PathRings {
   }
 
   size_t RowElems() const { return static_cast<size_t>(width_) * stride_; }
+  bool InPlace(int t) const { return kInPlace && dirs_[t].di == 1; }
+  // The slot of L(i, 0) of in-place direction t (as it stands when row i is swept): the rows of a
+  // band of R slide from the far end by dj each (dj > 0 towards slot 0, dj < 0 away from it).
+  size_t InPlaceSlot(int t, int i) const {
+    const int dj = dirs_[t].dj, shift = std::abs(dj), r = band_[t], in_band = i % r;
+    return static_cast<size_t>(dj > 0 ? shift * (r - in_band) : dj < 0 ? shift * (in_band + 1) : 0);
+  }
+  void MoveRow(int t, size_t from, size_t to) {
+    std::memmove(rings_[t].get() + pad_ + to * stride_, rings_[t].get() + pad_ + from * stride_,
+                 RowElems() * sizeof(T));
+    std::memmove(mins_[t].data() + to, mins_[t].data() + from, width_ * sizeof(T));
+  }
   // f(path costs, minima) of each ring slot that row i reads (rows i - di .. i - 1 that exist).
   template <typename F>
   void ForEachCarriedRow(int i, F f) const {
     for (int t = 0; t < kDirs; ++t) {
       const int slots = dirs_[t].di + 1;
       for (int back = 1; back <= dirs_[t].di; ++back) {
-        const size_t slot = static_cast<size_t>(i - back < 0 ? 0 : (i - back) % slots);
-        f(rings_[t].get() + pad_ + slot * RowElems(), const_cast<T*>(mins_[t].data()) + slot * width_);
+        const int row = std::max(i - back, 0);
+        // In place: where row i - 1 stands before BeginRow(i) (which may move it).
+        const size_t at = InPlace(t) ? InPlaceSlot(t, row) : static_cast<size_t>(row % slots) * width_;
+        f(rings_[t].get() + pad_ + at * stride_, const_cast<T*>(mins_[t].data()) + at);
       }
     }
   }
@@ -201,6 +239,7 @@ class PathRings {
   T* prev_mins_[kDirs] = {};
   T* cur_mins_[kDirs] = {};
   bool row_starts_[kDirs] = {};
+  int band_[kDirs] = {};  // in place: R, the rows between two moves
 };
 
 }  // namespace stereo::aggregation::sgm_internal

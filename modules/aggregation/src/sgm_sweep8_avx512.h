@@ -9,6 +9,7 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cstdint>
 
 #include "sgm_internal.h"
@@ -37,12 +38,44 @@ class Sweep8x64 {
  public:
   Sweep8x64(const Problem& p, bool backward)
       : p_(p), backward_(backward), ndp_((p.nd + 63) / 64 * 64), full_(p.nd / 64 * 64),
-        rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd) {}
+        rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd) {
+    assert(p.dirs[0].di == 0 && p.dirs[0].dj == 1);  // Row's t = 0 is the horizontal direction
+  }
 
   // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst. `packed`: as there
   // (streamed where every pixel's low bytes are 64-byte aligned, else masked stores).
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
                                 bool stream, size_t stride, const PackedRow& packed = {}) {
+    if (packed.dst != nullptr) {
+      RowChunks<RowMode::kPackedOut>(i, costs, add, dst, stream, stride, packed);
+    } else if (packed.add != nullptr) {
+      RowChunks<RowMode::kPackedIn>(i, costs, add, dst, stream, stride, packed);
+    } else {
+      RowChunks<RowMode::kRows>(i, costs, add, dst, stream, stride, packed);
+    }
+  }
+
+  // Where a row's sums go: uint16 rows (dst, add), or the packed state out or in.
+  enum class RowMode { kRows, kPackedOut, kPackedIn };
+
+  // The common chunk counts with no partial chunk get a body with a constant trip count (fully
+  // unrolled: no per-chunk branches, the delayed in-place stores resolved at compile time).
+  template <RowMode kMode>
+  STEREO_TARGET_AVX512 void RowChunks(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
+                                      size_t stride, const PackedRow& packed) {
+    if (p_.nd == 128) {
+      RowImpl<kMode, 2>(i, costs, add, dst, stream, stride, packed);
+    } else if (p_.nd == 256) {
+      RowImpl<kMode, 4>(i, costs, add, dst, stream, stride, packed);
+    } else {
+      RowImpl<kMode, 0>(i, costs, add, dst, stream, stride, packed);
+    }
+  }
+
+  // Row with kChunks chunks of 64 lanes and no partial one (nd == 64 kChunks), or any nd (0).
+  template <RowMode kMode, int kChunks>
+  STEREO_TARGET_AVX512 void RowImpl(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
+                                    size_t stride, const PackedRow& packed) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -54,15 +87,16 @@ class Sweep8x64 {
     // Sums leave unpacklo/unpackhi per 128-bit lane: these put them back in disparity order.
     const __m512i order0 = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
     const __m512i order1 = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
-    const int nd = p.nd, full = full_, ndp = ndp_;
+    const int nd = p.nd, full = kChunks > 0 ? 64 * kChunks : full_, ndp = kChunks > 0 ? 64 * kChunks : ndp_;
     const int rest = nd - full;  // lanes of the partial last chunk (0: none)
     const __mmask64 tail_mask = rest == 0 ? 0 : (~0ull >> (64 - rest));
     const __mmask32 tail_lo = static_cast<__mmask32>(tail_mask), tail_hi = static_cast<__mmask32>(tail_mask >> 32);
     const size_t low_stride = packed_.low_stride, groups = packed_.groups;
     const bool stream_packed = low_stride % 64 == 0;  // every pixel's low bytes 64-byte aligned
-    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
+    uint64_t* packed_high =
+        kMode == RowMode::kPackedOut ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
     const uint64_t* add_high =
-        packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
+        kMode == RowMode::kPackedIn ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
       const uint8_t* c8 = costs + x * stride;
@@ -70,21 +104,22 @@ class Sweep8x64 {
         const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
         const char* in_ahead = reinterpret_cast<const char*>(costs + xa * stride);
         for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
-        if (add != nullptr) {
+        if (kMode == RowMode::kRows && add != nullptr) {
           const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
         }
-        if (add_high != nullptr) {
+        if (kMode == RowMode::kPackedIn) {
           const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * low_stride);
           for (int b = 0; b < nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
           _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * groups), _MM_HINT_T0);
         }
       }
-      typename PathRings<uint8_t, kDirs>::PixelSteps steps;
+      typename PathRings<uint8_t, kDirs, true>::PixelSteps steps;
       rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
       const uint8_t* const* lp = steps.prev;
       uint8_t* const* l = steps.cur;
       __m512i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
+      __m512i vlast[kDirs];  // each direction's last chunk, stored once the next one is loaded (in place)
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
         if constexpr (kAdaptive) vp2_dir[t] = _mm512_set1_epi8(static_cast<char>(steps.p2[t]));
@@ -93,8 +128,13 @@ class Sweep8x64 {
       }
       uint16_t* dst16 = dst + x * stride;
       const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
+      // The horizontal direction (t = 0) reads what the previous pixel has just stored: its d - 1
+      // and d + 1 neighbours come from aligned chunks in registers, since a split load that
+      // overlaps recent stores cannot take their data from the store queue and waits for them.
+      __m512i h_prev = vff, h_cur = _mm512_load_si512(lp[0]);
+#pragma GCC unroll 4
       for (int k = 0; k < ndp; k += 64) {
-        const bool tail = k == full;
+        const bool tail = kChunks == 0 && k == full;
         // Tail: lanes past nd cost 0xFF, so L keeps 0xFF there (the upper guard, as in Sweep8).
         const __m512i cv =
             tail ? _mm512_mask_min_epu8(vff, tail_mask, _mm512_maskz_loadu_epi8(tail_mask, c8 + k), vcmax)
@@ -102,13 +142,24 @@ class Sweep8x64 {
         __m512i sum_lo = vzero, sum_hi = vzero;
 #pragma GCC unroll 8
         for (int t = 0; t < kDirs; ++t) {
-          const __m512i a = _mm512_loadu_si512(lp[t] + k);
-          const __m512i b = _mm512_loadu_si512(lp[t] + k - 1);
-          const __m512i e = _mm512_loadu_si512(lp[t] + k + 1);
+          __m512i a, b, e;
+          if (t == 0) {
+            const __m512i next = k + 64 < ndp ? _mm512_load_si512(lp[0] + k + 64) : vff;
+            a = h_cur;
+            b = _mm512_alignr_epi8(h_cur, _mm512_alignr_epi64(h_cur, h_prev, 6), 15);  // bytes k - 1 ..
+            e = _mm512_alignr_epi8(_mm512_alignr_epi64(next, h_cur, 2), h_cur, 1);     // bytes k + 1 ..
+            h_prev = h_cur;
+            h_cur = next;
+          } else {
+            a = _mm512_loadu_si512(lp[t] + k);
+            b = _mm512_loadu_si512(lp[t] + k - 1);
+            e = _mm512_loadu_si512(lp[t] + k + 1);
+          }
           __m512i m = _mm512_min_epu8(_mm512_adds_epu8(_mm512_min_epu8(b, e), vp1), a);
           m = _mm512_min_epu8(_mm512_sub_epi8(m, vminp[t]), kAdaptive ? vp2_dir[t] : vp2);
           const __m512i v = _mm512_adds_epu8(cv, m);
-          _mm512_store_si512(l[t] + k, v);
+          if (k > 0) _mm512_store_si512(l[t] + k - 64, vlast[t]);
+          vlast[t] = v;
           vmin[t] = _mm512_min_epu8(vmin[t], v);
           sum_lo = _mm512_add_epi16(sum_lo, _mm512_unpacklo_epi8(v, vzero));
           sum_hi = _mm512_add_epi16(sum_hi, _mm512_unpackhi_epi8(v, vzero));
@@ -120,7 +171,7 @@ class Sweep8x64 {
         // tail branch).
         const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
         const int tail_bytes = static_cast<int>(low_stride) - full;
-        if (packed_high != nullptr) {  // packed state out: the chunk's values
+        if constexpr (kMode == RowMode::kPackedOut) {  // packed state out: the chunk's values
           if (tail) {
             StoreChunk64(s0, s1, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
           } else {
@@ -129,7 +180,7 @@ class Sweep8x64 {
           continue;
         }
         uint16_t* o = dst16 + k;
-        if (add_high != nullptr) {  // packed state in: the chunk's values unpacked in registers
+        if constexpr (kMode == RowMode::kPackedIn) {  // packed state in: the chunk's values unpacked in registers
           __m512i a0, a1;
           if (tail) {
             LoadChunk64(packed.add + low_at, tail_bytes, add_high + high_at, &a0, &a1);
@@ -165,6 +216,7 @@ class Sweep8x64 {
       }
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
+        _mm512_store_si512(l[t] + ndp - 64, vlast[t]);
         const __m512i folded = _mm512_min_epu8(vmin[t], _mm512_shuffle_i64x2(vmin[t], vmin[t], 0xEE));
         *steps.cur_min[t] = MinEpu8(_mm512_castsi512_si256(folded));
       }
@@ -173,7 +225,7 @@ class Sweep8x64 {
 
   // The state carried between rows (PathRings::SaveState / RestoreState), for checkpoints; a
   // sweep may change direction between them (the rings have the same shape both ways).
-  PathRings<uint8_t, kDirs>& rings() { return rings_; }
+  PathRings<uint8_t, kDirs, true>& rings() { return rings_; }
   void set_backward(bool backward) { backward_ = backward; }
 
  private:
@@ -181,7 +233,7 @@ class Sweep8x64 {
   const Problem& p_;
   bool backward_;
   int ndp_, full_;
-  PathRings<uint8_t, kDirs> rings_;
+  PathRings<uint8_t, kDirs, true> rings_;
   PackedStateLayout packed_;  // of a packed state row
 };
 
