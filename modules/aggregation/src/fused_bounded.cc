@@ -74,7 +74,7 @@ void CheckpointPass(const BoundedRun& run, const BoundedPlan& plan, bool backwar
     for (int i = from; i < entry; ++i) {
       const int y = backward ? p.height - 1 - i : i;
       census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, rows.costs.data(), &rows.scratch, run.stride);
-      sweep.Row(i, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride);
+      sweep.Row(i, rows.costs.data(), nullptr, nullptr, false, run.stride);  // path costs only, no sums
       RowSwept(p);
     }
     sweep.rings().SaveState(entry, checkpoints + static_cast<size_t>(backward ? block : block - 1) * plan.checkpoint_bytes);

@@ -104,6 +104,25 @@ STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* l
   }
 }
 
+// StoreChunk64 for values given as their low bytes and bits 8 and 9 as masks (lane i = value
+// k + i), as the sweep adds them in 8 bits: the same bytes stored.
+STEREO_TARGET_AVX512 inline void StoreChunk64Bytes(__m512i low_bytes_of, __mmask64 bit8, __mmask64 bit9, uint8_t* low,
+                                                   int low_bytes, bool stream, uint64_t* high) {
+  if (stream) {
+    _mm512_stream_si512(reinterpret_cast<__m512i*>(low), low_bytes_of);
+  } else if (low_bytes >= 64) {
+    _mm512_storeu_si512(low, low_bytes_of);
+  } else {
+    _mm512_mask_storeu_epi8(low, ~0ull >> (64 - low_bytes), low_bytes_of);
+  }
+  // kunpackd keeps the low 32 bits of each mask: bit 8 in the word's bits 0-31, bit 9 in 32-63.
+  _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(_cvtmask64_u64(_mm512_kunpackd(bit9, bit8))));
+  if (low_bytes > 32) {
+    const uint64_t word = _cvtmask64_u64(_mm512_kunpackd(_kshiftri_mask64(bit9, 32), _kshiftri_mask64(bit8, 32)));
+    _mm_stream_si64(reinterpret_cast<long long*>(high + 1), static_cast<long long>(word));
+  }
+}
+
 // StoreChunk64 read back: the values of its lanes < low_bytes (a1 = 0 when low_bytes <= 32). Reads
 // no byte of `low` past low_bytes, no word past the pixel's groups.
 STEREO_TARGET_AVX512 inline void LoadChunk64(const uint8_t* low, int low_bytes, const uint64_t* high, __m512i* a0,

@@ -94,12 +94,29 @@ class PathRings {
       rings_.emplace_back(ring_elems, kGuard);
       mins_.emplace_back(pixels, T{0});
       bytes_ += (ring_elems + mins_.back().size()) * sizeof(T);
+      const Direction standard = ForwardDirections(2 * kDirs)[t];
+      standard_order_ = standard_order_ && dirs_[t].di == standard.di && dirs_[t].dj == standard.dj;
+      if (dirs_[t].di == 0) {
+        horizontal_ = rings_.back().get() + pad_;
+        horizontal_mins_ = mins_.back().data();
+      }
     }
+    standard_order_ = standard_order_ && horizontal_ != nullptr && static_cast<int>(p.dirs.size()) == kDirs;
   }
 
   // Row pointers of every direction for sweep row i (no divisions in the pixel loop).
   void BeginRow(int i) {
     i_ = i;
+    // Interior pixels: p - r inside the image for every direction.
+    int lo = 0, hi = width_;
+    bool interior = standard_order_;
+    for (int t = 0; t < kDirs; ++t) {
+      interior = interior && i - dirs_[t].di >= 0;
+      lo = std::max(lo, dirs_[t].dj);
+      hi = std::min(hi, width_ + dirs_[t].dj);
+    }
+    interior_begin_ = interior ? lo : 0;
+    interior_end_ = interior ? std::max(lo, hi) : 0;
     for (int t = 0; t < kDirs; ++t) {
       if (dirs_[t].di == 0) continue;
       row_starts_[t] = i - dirs_[t].di < 0;
@@ -156,6 +173,36 @@ class PathRings {
     T prev_min[kDirs];
     uint32_t p2[kDirs];  // P2(p, r) (sgm.h): the table's value for adaptive P2, else p.p2
   };
+
+  // Sweep pixels [InteriorBegin(), InteriorEnd()) of the current row: every path comes from inside
+  // the image (an empty range where one starts on the whole row, or for other directions than
+  // ForwardDirections' order).
+  int InteriorBegin() const { return interior_begin_; }
+  int InteriorEnd() const { return interior_end_; }
+
+  // Gather for an interior pixel: the same steps, without the checks (directions known at compile
+  // time: the per-pixel lookups were ~15 % of the 8-bit sweep's time at KITTI size).
+  template <bool kAdaptive>
+  void GatherInterior(const Problem& p, bool backward, int y, int x, int j, PixelSteps* s) const {
+    const size_t at = static_cast<size_t>(j) * stride_;
+#pragma GCC unroll 8
+    for (int t = 0; t < kDirs; ++t) {
+      constexpr Direction kOrder[8] = {{0, 1}, {1, 0}, {1, 1}, {1, -1}, {1, 2}, {1, -2}, {2, 1}, {2, -1}};
+      const Direction r = kOrder[t];
+      if (r.di == 0) {
+        s->prev[t] = horizontal_ + ((j - 1) & 1) * stride_;
+        s->cur[t] = horizontal_ + (j & 1) * stride_;
+        s->prev_min[t] = horizontal_mins_[(j - 1) & 1];
+        s->cur_min[t] = horizontal_mins_ + (j & 1);
+      } else {
+        s->prev[t] = prev_row_[t] + at - static_cast<ptrdiff_t>(r.dj) * stride_;
+        s->cur[t] = cur_row_[t] + at;
+        s->prev_min[t] = prev_mins_[t][j - r.dj];
+        s->cur_min[t] = cur_mins_[t] + j;
+      }
+      s->p2[t] = kAdaptive ? AdaptiveP2(p, backward, y, x, i_ - r.di, j - r.dj) : p.p2;
+    }
+  }
 
   // Sweep pixel j of the current row, image pixel (y, x).
   template <bool kAdaptive>
@@ -239,6 +286,10 @@ class PathRings {
   T* prev_mins_[kDirs] = {};
   T* cur_mins_[kDirs] = {};
   bool row_starts_[kDirs] = {};
+  bool standard_order_ = true;  // dirs_ in ForwardDirections' order (GatherInterior assumes it)
+  int interior_begin_ = 0, interior_end_ = 0;
+  T* horizontal_ = nullptr;  // the horizontal direction's two pixels and minima
+  T* horizontal_mins_ = nullptr;
   int band_[kDirs] = {};  // in place: R, the rows between two moves
 };
 

@@ -58,8 +58,25 @@ class Sweep8 {
   // `packed`: read the add values from, or write the sums to, a packed state row instead (the
   // layout's low bytes streamed where every pixel is 32-byte aligned, else stored up to nd
   // rounded up to 8: lanes past nd hold guard sums, never read back as results).
+  // With no dst and no packed row, only the path costs advance (a checkpoint pass: no sums).
   STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
                               size_t stride, const PackedRow& packed = {}) {
+    if (dst == nullptr && packed.dst == nullptr) {
+      RowImpl<false>(i, costs, add, dst, stream, stride, packed);
+    } else {
+      RowImpl<true>(i, costs, add, dst, stream, stride, packed);
+    }
+  }
+
+  // The state carried between rows (PathRings::SaveState / RestoreState), for checkpoints; a
+  // sweep may change direction between them (the rings have the same shape both ways).
+  PathRings<uint8_t, kDirs>& rings() { return rings_; }
+  void set_backward(bool backward) { backward_ = backward; }
+
+ private:
+  template <bool kSums>
+  STEREO_TARGET_AVX2 void RowImpl(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
+                                  size_t stride, const PackedRow& packed) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
     rings_.BeginRow(i);
@@ -128,9 +145,12 @@ class Sweep8 {
           const __m256i v = _mm256_adds_epu8(cv, m);
           _mm256_store_si256(reinterpret_cast<__m256i*>(l[t] + k), v);
           vmin[t] = _mm256_min_epu8(vmin[t], v);
-          sum_lo = _mm256_add_epi16(sum_lo, _mm256_unpacklo_epi8(v, vzero));
-          sum_hi = _mm256_add_epi16(sum_hi, _mm256_unpackhi_epi8(v, vzero));
+          if constexpr (kSums) {
+            sum_lo = _mm256_add_epi16(sum_lo, _mm256_unpacklo_epi8(v, vzero));
+            sum_hi = _mm256_add_epi16(sum_hi, _mm256_unpackhi_epi8(v, vzero));
+          }
         }
+        if constexpr (!kSums) continue;
         // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
         const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
         const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
@@ -190,12 +210,6 @@ class Sweep8 {
     }
   }
 
-  // The state carried between rows (PathRings::SaveState / RestoreState), for checkpoints; a
-  // sweep may change direction between them (the rings have the same shape both ways).
-  PathRings<uint8_t, kDirs>& rings() { return rings_; }
-  void set_backward(bool backward) { backward_ = backward; }
-
- private:
   static constexpr int kPrefetchPixels = 12;
   const Problem& p_;
   bool backward_;

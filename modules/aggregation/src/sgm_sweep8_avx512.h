@@ -43,10 +43,13 @@ class Sweep8x64 {
   }
 
   // As Sweep8::Row; `stream` needs nd % 32 == 0 and a 64-byte aligned dst. `packed`: as there
-  // (streamed where every pixel's low bytes are 64-byte aligned, else masked stores).
+  // (streamed where every pixel's low bytes are 64-byte aligned, else masked stores). With no dst
+  // and no packed row, only the path costs advance (a checkpoint pass: no sums at all).
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
                                 bool stream, size_t stride, const PackedRow& packed = {}) {
-    if (packed.dst != nullptr) {
+    if (dst == nullptr && packed.dst == nullptr) {
+      RowChunks<RowMode::kPathsOnly>(i, costs, add, dst, stream, stride, packed);
+    } else if (packed.dst != nullptr) {
       RowChunks<RowMode::kPackedOut>(i, costs, add, dst, stream, stride, packed);
     } else if (packed.add != nullptr) {
       RowChunks<RowMode::kPackedIn>(i, costs, add, dst, stream, stride, packed);
@@ -55,8 +58,8 @@ class Sweep8x64 {
     }
   }
 
-  // Where a row's sums go: uint16 rows (dst, add), or the packed state out or in.
-  enum class RowMode { kRows, kPackedOut, kPackedIn };
+  // Where a row's sums go: uint16 rows (dst, add), the packed state out or in, or nowhere.
+  enum class RowMode { kRows, kPackedOut, kPackedIn, kPathsOnly };
 
   // The common chunk counts with no partial chunk get a body with a constant trip count (fully
   // unrolled: no per-chunk branches, the delayed in-place stores resolved at compile time).
@@ -115,7 +118,11 @@ class Sweep8x64 {
         }
       }
       typename PathRings<uint8_t, kDirs, true>::PixelSteps steps;
-      rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
+      if (j >= rings_.InteriorBegin() && j < rings_.InteriorEnd()) {
+        rings_.template GatherInterior<kAdaptive>(p, backward_, y, x, j, &steps);
+      } else {
+        rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
+      }
       const uint8_t* const* lp = steps.prev;
       uint8_t* const* l = steps.cur;
       __m512i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
@@ -140,6 +147,10 @@ class Sweep8x64 {
             tail ? _mm512_mask_min_epu8(vff, tail_mask, _mm512_maskz_loadu_epi8(tail_mask, c8 + k), vcmax)
                  : _mm512_min_epu8(_mm512_loadu_si512(c8 + k), vcmax);
         __m512i sum_lo = vzero, sum_hi = vzero;
+        // Packed state out: the sum's low bytes added in 8 bits, its bits 8 and 9 counted from the
+        // carries (the sum of <= 4 path costs is < 1024: at most 3 carries), in mask registers.
+        __m512i sum8 = vzero;
+        __mmask64 bit8 = 0, bit9 = 0;
 #pragma GCC unroll 8
         for (int t = 0; t < kDirs; ++t) {
           __m512i a, b, e;
@@ -161,9 +172,21 @@ class Sweep8x64 {
           if (k > 0) _mm512_store_si512(l[t] + k - 64, vlast[t]);
           vlast[t] = v;
           vmin[t] = _mm512_min_epu8(vmin[t], v);
-          sum_lo = _mm512_add_epi16(sum_lo, _mm512_unpacklo_epi8(v, vzero));
-          sum_hi = _mm512_add_epi16(sum_hi, _mm512_unpackhi_epi8(v, vzero));
+          if constexpr (kMode == RowMode::kPackedOut) {
+            if (t == 0) {
+              sum8 = v;
+            } else {
+              sum8 = _mm512_add_epi8(sum8, v);
+              const __mmask64 carry = _mm512_cmplt_epu8_mask(sum8, v);
+              bit9 |= bit8 & carry;
+              bit8 ^= carry;
+            }
+          } else if constexpr (kMode != RowMode::kPathsOnly) {
+            sum_lo = _mm512_add_epi16(sum_lo, _mm512_unpacklo_epi8(v, vzero));
+            sum_hi = _mm512_add_epi16(sum_hi, _mm512_unpackhi_epi8(v, vzero));
+          }
         }
+        if constexpr (kMode == RowMode::kPathsOnly) continue;
         const __m512i s0 = _mm512_permutex2var_epi64(sum_lo, order0, sum_hi);  // disparities k .. k+31
         const __m512i s1 = _mm512_permutex2var_epi64(sum_lo, order1, sum_hi);  // k+32 .. k+63
         // Packed state: this chunk's low bytes and first high word, and the pixel's low bytes from k
@@ -173,9 +196,9 @@ class Sweep8x64 {
         const int tail_bytes = static_cast<int>(low_stride) - full;
         if constexpr (kMode == RowMode::kPackedOut) {  // packed state out: the chunk's values
           if (tail) {
-            StoreChunk64(s0, s1, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
+            StoreChunk64Bytes(sum8, bit8, bit9, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
           } else {
-            StoreChunk64(s0, s1, packed.dst + low_at, 64, stream_packed, packed_high + high_at);
+            StoreChunk64Bytes(sum8, bit8, bit9, packed.dst + low_at, 64, stream_packed, packed_high + high_at);
           }
           continue;
         }
