@@ -114,7 +114,11 @@ class Sweep8 {
         }
       }
       typename PathRings<uint8_t, kDirs>::PixelSteps steps;
-      rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
+      if (j >= rings_.InteriorBegin() && j < rings_.InteriorEnd()) {
+        rings_.template GatherInterior<kAdaptive>(p, backward_, y, x, j, &steps);
+      } else {
+        rings_.template Gather<kAdaptive>(p, backward_, y, x, j, &steps);
+      }
       const uint8_t* const* lp = steps.prev;
       uint8_t* const* l = steps.cur;
       __m256i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
