@@ -37,6 +37,20 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(vmin), _mm512_extracti64x4_epi64(vmin, 1));
   const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
   const __m512i vb = _mm512_set1_epi16(static_cast<short>(_mm_extract_epi16(_mm_minpos_epu16(m128), 0)));
+  if (n <= 128) {
+    // Up to four blocks: all compared, the first hit found without a data-dependent branch (where
+    // the minimum lies is what an early exit would have to predict).
+    __mmask32 eq[4];
+#pragma GCC unroll 4
+    for (int b = 0; b < 4; ++b) {
+      const __mmask32 lanes = FirstLanes(std::clamp(n - 32 * b, 0, 32));
+      eq[b] = _mm512_mask_cmpeq_epu16_mask(lanes, vb, _mm512_maskz_loadu_epi16(lanes, c + 32 * b));
+    }
+    const uint64_t low = _cvtmask64_u64(_mm512_kunpackd(eq[1], eq[0]));
+    const uint64_t high = _cvtmask64_u64(_mm512_kunpackd(eq[3], eq[2]));
+    const uint64_t first_low = _tzcnt_u64(low);  // 64 when the minimum is not in the low half
+    return lo + static_cast<int>(first_low < 64 ? first_low : 64 + _tzcnt_u64(high));
+  }
   for (k = 0; k < n; k += 32) {
     const __mmask32 lanes = FirstLanes(n - k);
     const __mmask32 eq = _mm512_mask_cmpeq_epu16_mask(lanes, vb, _mm512_maskz_loadu_epi16(lanes, c + k));
