@@ -147,6 +147,9 @@ TEST_F(FusedCensusSgmWta, IdenticalToTheStagedChainOnOddSizesAndRanges) {
       {150, 33, -20, 100},
       {141, 53, 0, 70},   // Middlebury-Q's D: the packed state's pixels 72 bytes apart (not aligned)
       {181, 23, -1, 129},  // a last group of one value
+      {133, 31, -2, 128},  // KITTI's D, 256 and 512: the 64-lane sweep's constant-chunk bodies
+      {263, 19, 0, 256},
+      {517, 9, 1, 512},
   };
   for (const Case& base : cases) {
     for (int paths : {4, 8, 16}) {
@@ -164,7 +167,7 @@ TEST_F(FusedCensusSgmWta, BoundedMemoryRunsAreIdenticalForEveryBlockHeight) {
   if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   // Tall and narrow: the checkpoints and block buffers undercut the one-pass state (H x W x D)
   // only once the image is much taller than a block.
-  const Case cases[] = {{97, 301, -5, 37}, {83, 257, 3, 64}, {131, 211, 0, 96}, {61, 263, -3, 23}};
+  const Case cases[] = {{97, 301, -5, 37}, {83, 257, 3, 64}, {131, 211, 0, 96}, {61, 263, -3, 23}, {131, 301, 0, 128}};
   for (const Case& base : cases) {
     for (int paths : {4, 8, 16}) {
       Case c = base;

@@ -106,7 +106,8 @@ TEST(Sgm, MatchesTextbookRecursionOnOddSizesU8) {
 // straight from the volume, other counts staged; a declared bound replaces the scanned maximum.
 TEST(Sgm, EightBitPathsMatchTheReference) {
   const Image left = GrayImage(67, 29, 21);
-  for (int nd : {64, 96, 33}) {
+  // 128, 256 and 512: the 64-lane sweep's bodies with a constant chunk count (sgm_sweep8_avx512.h).
+  for (int nd : {64, 96, 33, 128, 256, 512}) {
     for (int paths : {4, 8, 16}) {
       SCOPED_TRACE("nd=" + std::to_string(nd) + " paths=" + std::to_string(paths));
       CostVolume in = RandomVolume<uint8_t>(67, 29, nd == 33 ? -4 : 0, nd, 62, 30 + nd, 0.1);

@@ -180,8 +180,8 @@ class PathRings {
   int InteriorBegin() const { return interior_begin_; }
   int InteriorEnd() const { return interior_end_; }
 
-  // Gather for an interior pixel: the same steps, without the checks (directions known at compile
-  // time: the per-pixel lookups were ~15 % of the 8-bit sweep's time at KITTI size).
+  // Gather for an interior pixel: the same steps, without the start checks, the directions known
+  // at compile time (KITTI D = 128, one thread: ~1.5 of ~38 ms census>sgm>wta, loaded machine).
   template <bool kAdaptive>
   void GatherInterior(const Problem& p, bool backward, int y, int x, int j, PixelSteps* s) const {
     const size_t at = static_cast<size_t>(j) * stride_;

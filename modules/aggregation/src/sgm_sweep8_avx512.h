@@ -1,6 +1,10 @@
 // Private to the SGM kernels: the AVX-512BW form of Sweep8 (sgm_sweep8.h), same recursion and
 // interface, 64 disparities per instruction; a last partial chunk goes through masked loads and
 // stores instead of staging buffers. Chosen at run time when ActiveSimd() is avx512 (simd.h).
+// Unlike Sweep8 it keeps its di = 1 directions in place (PathRings kInPlace: half the ring
+// memory), takes the horizontal direction's d±1 neighbours from registers, and compiles one body
+// per sum destination and for D = 128 / 256 (constant chunk counts, no per-chunk branches). Each
+// of these measured faster on the KITTI fused kernel (one thread, same run as the previous build).
 #pragma once
 
 #include "stereo/core/simd.h"
@@ -70,6 +74,8 @@ class Sweep8x64 {
       RowImpl<kMode, 2>(i, costs, add, dst, stream, stride, packed);
     } else if (p_.nd == 256) {
       RowImpl<kMode, 4>(i, costs, add, dst, stream, stride, packed);
+    } else if (p_.nd == 512) {
+      RowImpl<kMode, 8>(i, costs, add, dst, stream, stride, packed);
     } else {
       RowImpl<kMode, 0>(i, costs, add, dst, stream, stride, packed);
     }
@@ -139,7 +145,7 @@ class Sweep8x64 {
       // and d + 1 neighbours come from aligned chunks in registers, since a split load that
       // overlaps recent stores cannot take their data from the store queue and waits for them.
       __m512i h_prev = vff, h_cur = _mm512_load_si512(lp[0]);
-#pragma GCC unroll 4
+#pragma GCC unroll 8
       for (int k = 0; k < ndp; k += 64) {
         const bool tail = kChunks == 0 && k == full;
         // Tail: lanes past nd cost 0xFF, so L keeps 0xFF there (the upper guard, as in Sweep8).
