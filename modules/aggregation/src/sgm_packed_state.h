@@ -67,12 +67,6 @@ constexpr bool PackedStateFits(int dirs_per_sweep, uint32_t max_path_cost) {
   return static_cast<uint64_t>(dirs_per_sweep) * max_path_cost <= 1023;
 }
 
-// Bits 8 and 9 of 32 uint16 values as the layout's high word (the two masks joined in a mask
-// register: one move to a general register).
-STEREO_TARGET_AVX512 inline uint64_t PackHigh(__m512i v, __m512i bit8, __m512i bit9) {
-  return _cvtmask64_u64(_mm512_kunpackd(_mm512_test_epi16_mask(v, bit9), _mm512_test_epi16_mask(v, bit8)));
-}
-
 // 32 packed values (low bytes, high word) back to uint16.
 STEREO_TARGET_AVX512 inline __m512i UnpackGroup(__m256i low, uint64_t high, __m512i bit8, __m512i bit9) {
   __m512i v = _mm512_cvtepu8_epi16(low);
@@ -87,25 +81,8 @@ STEREO_TARGET_AVX512 inline __m512i UnpackGroup(__m256i low, uint64_t high, __m5
 // that the next pixel's bytes are never touched. The second group's word is written only where
 // the pixel has one (low_bytes > 32). The high words are always streamed (the caller fences): a
 // plain store would first read their lines from DRAM.
-STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* low, int low_bytes, bool stream,
-                                              uint64_t* high) {
-  const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
-  const __m512i lo = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi16_epi8(s0)), _mm512_cvtepi16_epi8(s1), 1);
-  if (stream) {
-    _mm512_stream_si512(reinterpret_cast<__m512i*>(low), lo);
-  } else if (low_bytes >= 64) {
-    _mm512_storeu_si512(low, lo);
-  } else {
-    _mm512_mask_storeu_epi8(low, ~0ull >> (64 - low_bytes), lo);
-  }
-  _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(PackHigh(s0, bit8, bit9)));
-  if (low_bytes > 32) {
-    _mm_stream_si64(reinterpret_cast<long long*>(high + 1), static_cast<long long>(PackHigh(s1, bit8, bit9)));
-  }
-}
-
-// StoreChunk64 for values given as their low bytes and bits 8 and 9 as masks (lane i = value
-// k + i), as the sweep adds them in 8 bits: the same bytes stored.
+// This form takes the values as their low bytes and bits 8 and 9 as masks (lane i = value k + i),
+// as the 64-lane sweep adds them in 8 bits; StoreChunk64 below takes uint16 values.
 STEREO_TARGET_AVX512 inline void StoreChunk64Bytes(__m512i low_bytes_of, __mmask64 bit8, __mmask64 bit9, uint8_t* low,
                                                    int low_bytes, bool stream, uint64_t* high) {
   if (stream) {
@@ -121,6 +98,15 @@ STEREO_TARGET_AVX512 inline void StoreChunk64Bytes(__m512i low_bytes_of, __mmask
     const uint64_t word = _cvtmask64_u64(_mm512_kunpackd(_kshiftri_mask64(bit9, 32), _kshiftri_mask64(bit8, 32)));
     _mm_stream_si64(reinterpret_cast<long long*>(high + 1), static_cast<long long>(word));
   }
+}
+
+STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* low, int low_bytes, bool stream,
+                                              uint64_t* high) {
+  const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);
+  const __m512i lo = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi16_epi8(s0)), _mm512_cvtepi16_epi8(s1), 1);
+  const __mmask64 m8 = _mm512_kunpackd(_mm512_test_epi16_mask(s1, bit8), _mm512_test_epi16_mask(s0, bit8));
+  const __mmask64 m9 = _mm512_kunpackd(_mm512_test_epi16_mask(s1, bit9), _mm512_test_epi16_mask(s0, bit9));
+  StoreChunk64Bytes(lo, m8, m9, low, low_bytes, stream, high);
 }
 
 // StoreChunk64 read back: the values of its lanes < low_bytes (a1 = 0 when low_bytes <= 32). Reads
