@@ -40,7 +40,14 @@ void ReversedDescriptorRow(const CensusDescriptors& d, int y, int pad, bool spli
   const int width = d.width;
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
   const int planes = d.num_words * (split_nibbles ? 2 : 1);
-  out->assign(plane * planes, 0);
+  // Only grown, never shrunk, and only the pads zeroed: the caller may keep more after the planes
+  // (Avx512Row's combs), which a shrink and regrow would zero-fill on every row.
+  if (out->size() < plane * planes) out->resize(plane * planes);
+  for (int p = 0; p < planes; ++p) {
+    uint64_t* at = out->data() + p * plane;
+    std::fill(at, at + pad, uint64_t{0});
+    std::fill(at + pad + width, at + plane, uint64_t{0});
+  }
   for (int w = 0; w < d.num_words; ++w) {
     const uint64_t* src = d.row(w, y);
     if (split_nibbles) {
@@ -176,7 +183,9 @@ STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusD
   const size_t count = plane - 56;
   // The combs after the reversed rows, 64-byte aligned (the vector's storage is 16-aligned).
   const size_t reversed = plane * kWords;
-  scratch->resize(reversed + kWords * count * kCombLanes + kCombLanes);
+  if (scratch->size() < reversed + kWords * count * kCombLanes + kCombLanes) {
+    scratch->resize(reversed + kWords * count * kCombLanes + kCombLanes);
+  }
   uint64_t* comb_base = scratch->data() + reversed;
   comb_base += (64 - reinterpret_cast<uintptr_t>(comb_base) % 64) % 64 / sizeof(uint64_t);
   const uint64_t* comb[2];
