@@ -65,6 +65,10 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // vote loop needs no test.
   cv::Mat& bins = buffers->bins;
   bins.create(height, width, CV_32SC1);
+  // Runs of equal bins along each row: a region row votes run by run (KITTI-like maps hold long
+  // runs of one integer disparity), adding the overlap length at once.
+  cv::Mat& run_ends = buffers->run_ends;
+  run_ends.create(height, width, CV_32SC1);
   cv::Mat& previous = buffers->previous;
   int filled = 0;
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
@@ -81,6 +85,10 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
           bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
           voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
+        }
+        int* run_row = run_ends.ptr<int>(y);
+        for (int x = width - 1; x >= 0; --x) {
+          run_row[x] = x + 1 < width && bin_row[x + 1] == bin_row[x] ? run_row[x + 1] : x;
         }
       }
     });
@@ -107,11 +115,14 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           };
           for (int yy = y0; yy <= y1; ++yy) {
             const int* bin_row = bins.ptr<int>(yy);
+            const int* run_row = run_ends.ptr<int>(yy);
             int x0, x1;
             segment(yy, &x0, &x1);
-            for (int xx = x0; xx <= x1; ++xx) {
-              const int b = bin_row[xx];
-              if (votes[b]++ == 0) touched.push_back(b);
+            for (int xx = x0; xx <= x1;) {
+              const int b = bin_row[xx], last = std::min(run_row[xx], x1);
+              if (votes[b] == 0) touched.push_back(b);
+              votes[b] += last - xx + 1;
+              xx = last + 1;
             }
           }
           // Most votes, ties: the lower bin (the dummy bin never wins). total > tau_s >= 0, so

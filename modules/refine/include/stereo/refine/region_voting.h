@@ -56,6 +56,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 struct RegionVotingBuffers {
   support::CrossArms arms;
   cv::Mat previous, changed, voters, bins;
+  cv::Mat run_ends;  // per pixel: the last column of its row's run of equal bins
 };
 
 // The same, with its matrices in *buffers (reused when the sizes match; buffers->arms unused).
