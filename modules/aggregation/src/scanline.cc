@@ -208,6 +208,41 @@ struct PathBuffer {
   }
 };
 
+// *m = max(*m, the cell's computable values) for *m >= +0 (worst = FLT_MAX: computable means
+// |v| < FLT_MAX); returns whether the cell holds a non-computable value. A value replaces *m only
+// when it is larger (as std::max), so the result, its sign included, is the scalar loop's.
+inline bool CellMax(const float* p, int nd, float* m) {
+  int k = 0;
+  bool bad = false;
+  float best = *m;
+#if defined(__AVX2__)
+  if (nd >= 8) {
+    const __m256 limit = _mm256_set1_ps(FLT_MAX);
+    const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+    __m256 lanes = _mm256_set1_ps(best);
+    __m256 all_ok = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+    for (; k + 8 <= nd; k += 8) {
+      const __m256 v = _mm256_loadu_ps(p + k);
+      const __m256 ok = _mm256_cmp_ps(_mm256_and_ps(v, abs_mask), limit, _CMP_LT_OQ);
+      all_ok = _mm256_and_ps(all_ok, ok);
+      // max_ps(a, b) returns b unless a > b: non-computable lanes (a = 0 after the mask, or
+      // -0) never replace a lane value >= +0.
+      lanes = _mm256_max_ps(_mm256_and_ps(v, ok), lanes);
+    }
+    bad = _mm256_movemask_ps(all_ok) != 0xff;
+    alignas(32) float l[8];
+    _mm256_store_ps(l, lanes);
+    for (float v : l) best = std::max(best, v);
+  }
+#endif
+  for (; k < nd; ++k) {
+    if (internal::Computable(p[k], FLT_MAX)) best = std::max(best, p[k]);
+    else bad = true;
+  }
+  *m = best;
+  return bad;
+}
+
 // Float costs of one cell: non-computable cells (and non-finite values) become `cmax`.
 template <typename T>
 inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* buf) {
@@ -340,13 +375,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     for (int y = y0; y < y1; ++y) {
       float m = 0.0f;
       for (int x = 0; x < w; ++x) {
-        const float* p = at(y, x);
-        bool bad = false;
-        for (int k = 0; k < nd; ++k) {
-          if (internal::Computable(p[k], worst)) m = std::max(m, p[k]);
-          else bad = true;
-        }
-        if (bad) {
+        if (CellMax(at(y, x), nd, &m)) {
           bad_first[y] = std::min(bad_first[y], x);
           bad_last[y] = x;
         }
