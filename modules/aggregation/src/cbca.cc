@@ -129,6 +129,18 @@ LineScratch& ThreadScratch() {
   return scratch;
 }
 
+// A column's next cells lie a whole image row apart, beyond the hardware prefetchers, and each
+// prefix entry otherwise waits for its cell (and count) from memory: fetch them this many cells
+// ahead.
+constexpr int kPrefetchCells = 8;
+template <typename CountT>
+inline void PrefetchCell(const float* cells, const CountT* counts, size_t cell, int nd) {
+  const char* c = reinterpret_cast<const char*>(cells + cell);
+  for (size_t b = 0; b < nd * sizeof(float); b += 64) __builtin_prefetch(c + b);
+  const char* n = reinterpret_cast<const char*>(counts + cell);
+  for (size_t b = 0; b < nd * sizeof(CountT); b += 64) __builtin_prefetch(n + b);
+}
+
 // Prefix entry `next` = entry `prev` + cell c (nd values; weight 1 when computable).
 inline void AddValues(const float* __restrict c, const double* __restrict prev,
                       double* __restrict next, int nd) {
@@ -315,6 +327,7 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
   for (int i = 0; i < len; ++i) {
     for (const int need = std::min(len, i + reach + 1); made <= need; ++made) {
       const size_t cell = static_cast<size_t>(made - 1) * step;
+      if (made + kPrefetchCells <= len) PrefetchCell(cells, counts, cell + kPrefetchCells * step, nd);
       const double* prev = ring + ((made - 1) & mask) * row;
       double* next = ring + (made & mask) * row;
       if (Final) AddSums(cells + cell, counts + cell, prev, next, nd);
@@ -355,6 +368,7 @@ void FusedLineStage(int len, int nd, float* cells, CountT* counts, size_t step,
   for (int i = 0; i < len; ++i) {
     for (const int need = std::min(len, i + reach + 1); made <= need; ++made) {
       const size_t cell = static_cast<size_t>(made - 1) * step;
+      if (made + kPrefetchCells <= len) PrefetchCell(cells, counts, cell + kPrefetchCells * step, nd);
       AddSums(cells + cell, counts + cell, ring + ((made - 1) & mask) * row,
               ring + (made & mask) * row, nd);
     }
