@@ -3,6 +3,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
   SOURCES
     src/box.cc
     src/cbca.cc
+    src/cbca_line_avx512.cc
     src/fused_bounded.cc
     src/fused_census_sgm_wta.cc
     src/register.cc

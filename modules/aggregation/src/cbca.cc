@@ -12,7 +12,9 @@
 // Prefix entries pair (sum, count) in doubles, so one 16-byte load gives both. The sums are
 // accumulated in double in a fixed order (x along rows, y down columns) exactly as the earlier
 // slice-wise implementation did, so the results are bit-identical to it and independent of the
-// thread count (each line is independent; the split is by fixed grains).
+// thread count (each line is independent; the split is by fixed grains). Where ActiveSimd() is
+// avx512 the per-cell steps run in their AVX-512 forms (cbca_line.h): the same double operations
+// per disparity, so the same bits.
 #include "stereo/aggregation/cbca.h"
 
 #if defined(__AVX2__)
@@ -28,6 +30,8 @@
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "cbca_line.h"
+#include "stereo/core/simd.h"
 #include "volume_access.h"
 
 namespace stereo::aggregation {
@@ -108,6 +112,7 @@ struct LineScratch {
   // pass reuses a cell's offsets reach cells later), each block off_stride long.
   std::vector<int32_t> off_lo, off_hi;
   int mask = 0, off_stride = 0, off_cells = 0;
+  const cbca_internal::LineKernels* simd = nullptr;  // AVX-512 cell steps, null: the inline ones
   void Resize(int reach, int nd) {
     int slots = 1;
     while (slots < 2 * reach + 2) slots *= 2;
@@ -304,6 +309,39 @@ void StoreMeans(const double* __restrict ring, const int32_t* __restrict off_lo,
   }
 }
 
+// The per-cell steps through the AVX-512 forms where the line's scratch holds them (same bits).
+struct CellSteps {
+  const cbca_internal::LineKernels* simd = nullptr;  // null: the inline forms above
+
+  void Values(const float* c, const double* prev, double* next, int nd) const {
+    if (simd != nullptr) simd->add_values(c, prev, next, nd);
+    else AddValues(c, prev, next, nd);
+  }
+  template <typename CountT>
+  void Sums(const float* c, const CountT* n, const double* prev, double* next, int nd) const {
+    if (simd == nullptr) AddSums(c, n, prev, next, nd);
+    else if constexpr (sizeof(CountT) == 1) simd->add_sums_u8(c, n, prev, next, nd);
+    else simd->add_sums_u16(c, n, prev, next, nd);
+  }
+  void Offsets(int i, int lo0, int hi0, const int16_t* far_lo, const int16_t* far_hi, int nd,
+               int ring_mask, int32_t* off_lo, int32_t* off_hi) const {
+    if (simd != nullptr) simd->segment_offsets(i, lo0, hi0, far_lo, far_hi, nd, ring_mask, off_lo, off_hi);
+    else SegmentOffsets(i, lo0, hi0, far_lo, far_hi, nd, ring_mask, off_lo, off_hi);
+  }
+  template <typename CountT>
+  void StoreSegmentSums(const double* ring, const int32_t* off_lo, const int32_t* off_hi, int nd,
+                        float* c, CountT* n) const {
+    if (simd == nullptr) StoreSums(ring, off_lo, off_hi, nd, c, n);
+    else if constexpr (sizeof(CountT) == 1) simd->store_sums_u8(ring, off_lo, off_hi, nd, c, n);
+    else simd->store_sums_u16(ring, off_lo, off_hi, nd, c, n);
+  }
+  void StoreSegmentMeans(const double* ring, const int32_t* off_lo, const int32_t* off_hi, int nd,
+                         float empty, float* c) const {
+    if (simd != nullptr) simd->store_means(ring, off_lo, off_hi, nd, empty, c);
+    else StoreMeans(ring, off_lo, off_hi, nd, empty, c);
+  }
+};
+
 // One stage along one line of `len` cells: cell i holds nd floats at cells + i * step, its count
 // at counts + i * step. Segment of cell i at disparity index k: [i - lo, i + hi] with
 //   lo = min(near_lo[i * arm_step], (far_lo + i * far_step)[k]), hi likewise (far: the right
@@ -317,6 +355,7 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
                const int16_t* near_hi, size_t arm_step, const int16_t* far_lo,
                const int16_t* far_hi, std::ptrdiff_t far_step, int reach, float empty,
                LineScratch* s) {
+  const CellSteps steps{s->simd};
   double* __restrict ring = s->ring.data();
   int32_t* __restrict off_lo = s->OffLo(0);
   int32_t* __restrict off_hi = s->OffHi(0);
@@ -330,14 +369,14 @@ void LineStage(int len, int nd, float* cells, CountT* counts, size_t step, const
       if (made + kPrefetchCells <= len) PrefetchCell(cells, counts, cell + kPrefetchCells * step, nd);
       const double* prev = ring + ((made - 1) & mask) * row;
       double* next = ring + (made & mask) * row;
-      if (Final) AddSums(cells + cell, counts + cell, prev, next, nd);
-      else AddValues(cells + cell, prev, next, nd);
+      if (Final) steps.Sums(cells + cell, counts + cell, prev, next, nd);
+      else steps.Values(cells + cell, prev, next, nd);
     }
-    SegmentOffsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
+    steps.Offsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
                    far_hi + i * far_step, nd, mask, off_lo, off_hi);
     const size_t cell = static_cast<size_t>(i) * step;
-    if (Final) StoreMeans(ring, off_lo, off_hi, nd, empty, cells + cell);
-    else StoreSums(ring, off_lo, off_hi, nd, cells + cell, counts + cell);
+    if (Final) steps.StoreSegmentMeans(ring, off_lo, off_hi, nd, empty, cells + cell);
+    else steps.StoreSegmentSums(ring, off_lo, off_hi, nd, cells + cell, counts + cell);
   }
 }
 
@@ -353,6 +392,7 @@ void FusedLineStage(int len, int nd, float* cells, CountT* counts, size_t step,
                     const int16_t* near_lo, const int16_t* near_hi, size_t arm_step,
                     const int16_t* far_lo, const int16_t* far_hi, std::ptrdiff_t far_step,
                     int reach, LineScratch* s) {
+  const CellSteps steps{s->simd};
   double* __restrict ring = s->ring.data();
   double* __restrict ring2 = s->ring2.data();
   float* __restrict mean = s->mean.data();
@@ -363,21 +403,21 @@ void FusedLineStage(int len, int nd, float* cells, CountT* counts, size_t step,
   int made = 1;  // entries [0, made) of the first ring exist
   auto emit = [&](int j) {
     const size_t cell = static_cast<size_t>(j) * step;
-    StoreSums(ring2, s->OffLo(j), s->OffHi(j), nd, cells + cell, counts + cell);
+    steps.StoreSegmentSums(ring2, s->OffLo(j), s->OffHi(j), nd, cells + cell, counts + cell);
   };
   for (int i = 0; i < len; ++i) {
     for (const int need = std::min(len, i + reach + 1); made <= need; ++made) {
       const size_t cell = static_cast<size_t>(made - 1) * step;
       if (made + kPrefetchCells <= len) PrefetchCell(cells, counts, cell + kPrefetchCells * step, nd);
-      AddSums(cells + cell, counts + cell, ring + ((made - 1) & mask) * row,
+      steps.Sums(cells + cell, counts + cell, ring + ((made - 1) & mask) * row,
               ring + (made & mask) * row, nd);
     }
     int32_t* off_lo = s->OffLo(i);
     int32_t* off_hi = s->OffHi(i);
-    SegmentOffsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
+    steps.Offsets(i, near_lo[i * arm_step], near_hi[i * arm_step], far_lo + i * far_step,
                    far_hi + i * far_step, nd, mask, off_lo, off_hi);
-    StoreMeans(ring, off_lo, off_hi, nd, FLT_MAX, mean);
-    AddValues(mean, ring2 + (i & mask) * row, ring2 + ((i + 1) & mask) * row, nd);
+    steps.StoreSegmentMeans(ring, off_lo, off_hi, nd, FLT_MAX, mean);
+    steps.Values(mean, ring2 + (i & mask) * row, ring2 + ((i + 1) & mask) * row, nd);
     if (i >= reach) emit(i - reach);
   }
   for (int j = std::max(0, len - reach); j < len; ++j) emit(j);
@@ -389,11 +429,14 @@ void RunPasses(const Context& context, const CbcaOptions& options, const ArmPair
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
   float* cells = volume->data<float>();
   const size_t cell = static_cast<size_t>(nd);
+  const cbca_internal::LineKernels* simd =
+      ActiveSimd() == SimdLevel::kAvx512 ? cbca_internal::Avx512LineKernels() : nullptr;
   // kind 0: stage 1, 1: stage 2, 2: stage 2 fused with the next pass's stage 1.
   auto rows = [&](int kind, float empty) {
     ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
       LineScratch& s = ThreadScratch();
       s.Resize(options.l1, nd);
+      s.simd = simd;
       for (int y = y0; y < y1; ++y) {
         const size_t first = static_cast<size_t>(y) * w * cell;
         const size_t arms = static_cast<size_t>(y) * w;
@@ -418,6 +461,7 @@ void RunPasses(const Context& context, const CbcaOptions& options, const ArmPair
     ParallelFor(0, w, kColumnGrain, [&](int x0, int x1) {
       LineScratch& s = ThreadScratch();
       s.Resize(options.l1, nd);
+      s.simd = simd;
       const size_t step = static_cast<size_t>(w) * cell;
       const std::ptrdiff_t far_step = vertical.stride;
       for (int x = x0; x < x1; ++x) {

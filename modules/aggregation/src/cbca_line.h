@@ -1,0 +1,35 @@
+// Private to cbca.cc: the per-cell steps of its prefix-sum line stages in AVX-512 form, chosen at
+// run time (stereo/core/simd.h). Each does the same double operations per disparity as the
+// inline forms in cbca.cc (adds, differences and quotients of the same values, rounded the same
+// way), only eight or sixteen disparities per instruction, so the results are the same bits.
+#pragma once
+
+#include <cstdint>
+
+namespace stereo::aggregation::cbca_internal {
+
+struct LineKernels {
+  // Prefix entry `next` = `prev` + cell c: (value, 1) where computable, else (+0, +0).
+  void (*add_values)(const float* c, const double* prev, double* next, int nd);
+  // Prefix entry `next` = `prev` + (stage-1 sum, count) per disparity.
+  void (*add_sums_u8)(const float* c, const uint8_t* n, const double* prev, double* next, int nd);
+  void (*add_sums_u16)(const float* c, const uint16_t* n, const double* prev, double* next, int nd);
+  // Ring offsets (doubles) of prefix entries i - lo and i + hi + 1 per disparity k, where
+  // lo = min(lo0, far_lo[k]), hi = min(hi0, far_hi[k]); the ring has ring_mask + 1 slots of
+  // 2 * nd doubles.
+  void (*segment_offsets)(int i, int lo0, int hi0, const int16_t* far_lo, const int16_t* far_hi,
+                          int nd, int ring_mask, int32_t* off_lo, int32_t* off_hi);
+  // Stage-1 output: float(sum) and the count of each segment.
+  void (*store_sums_u8)(const double* ring, const int32_t* off_lo, const int32_t* off_hi, int nd,
+                        float* c, uint8_t* n);
+  void (*store_sums_u16)(const double* ring, const int32_t* off_lo, const int32_t* off_hi, int nd,
+                         float* c, uint16_t* n);
+  // Stage-2 output: float(sum / count), or `empty` where the count is 0.
+  void (*store_means)(const double* ring, const int32_t* off_lo, const int32_t* off_hi, int nd,
+                      float empty, float* c);
+};
+
+// Null when the build has no x86 SIMD paths; use only when ActiveSimd() is avx512.
+const LineKernels* Avx512LineKernels();
+
+}  // namespace stereo::aggregation::cbca_internal
