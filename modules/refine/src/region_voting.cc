@@ -71,6 +71,8 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   run_ends.create(height, width, CV_32SC1);
   cv::Mat& previous = buffers->previous;
   int filled = 0;
+  // Per row: every voter's value is an integer (then it equals its bin's disparity).
+  std::vector<char> integral_rows(height);
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     disparity->copyTo(previous);
     // Rows are independent (row prefix sums): in parallel.
@@ -80,18 +82,27 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         int* bin_row = bins.ptr<int>(y);
         int* voters_row = voters.ptr<int>(y);
         voters_row[0] = 0;
+        bool integral = true;
         for (int x = 0; x < width; ++x) {
-          const double bin = std::round(static_cast<double>(row[x])) - min_disparity;
+          const double rounded = std::round(static_cast<double>(row[x]));
+          const double bin = rounded - min_disparity;
           const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
           bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
           voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
+          integral = integral && (!valid || static_cast<double>(row[x]) == rounded);
         }
+        integral_rows[y] = integral;
         int* run_row = run_ends.ptr<int>(y);
         for (int x = width - 1; x >= 0; --x) {
           run_row[x] = x + 1 < width && bin_row[x + 1] == bin_row[x] ? run_row[x + 1] : x;
         }
       }
     });
+    // An integer map (WTA without subpixel, after the LR check): the winner's voters all hold
+    // the winner's disparity, so their mean is that integer exactly (the double sum of equal
+    // integers is exact) and the region need not be walked again.
+    const bool integral_map =
+        std::all_of(integral_rows.begin(), integral_rows.end(), [](char c) { return c != 0; });
     std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
       std::vector<int> votes(num_bins + 1, 0);
@@ -135,18 +146,22 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
             }
           }
           if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
-            // The winner's values summed in region order, as a per-bin running sum would.
-            double sum = 0.0;
-            for (int yy = y0; yy <= y1; ++yy) {
-              const float* row = previous.ptr<float>(yy);
-              const int* bin_row = bins.ptr<int>(yy);
-              int x0, x1;
-              segment(yy, &x0, &x1);
-              for (int xx = x0; xx <= x1; ++xx) {
-                if (bin_row[xx] == winner) sum += row[xx];
+            double mean = winner + min_disparity;
+            if (!integral_map) {
+              // The winner's values summed in region order, as a per-bin running sum would.
+              double sum = 0.0;
+              for (int yy = y0; yy <= y1; ++yy) {
+                const float* row = previous.ptr<float>(yy);
+                const int* bin_row = bins.ptr<int>(yy);
+                int x0, x1;
+                segment(yy, &x0, &x1);
+                for (int xx = x0; xx <= x1; ++xx) {
+                  if (bin_row[xx] == winner) sum += row[xx];
+                }
               }
+              mean = sum / votes[winner];
             }
-            disparity->ptr<float>(y)[x] = static_cast<float>(sum / votes[winner]);
+            disparity->ptr<float>(y)[x] = static_cast<float>(mean);
             if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
             ++count;
           }
