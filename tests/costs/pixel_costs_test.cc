@@ -99,6 +99,8 @@ TEST(AdCensusCost, ReproducesTheEarlierFloatsBitForBit) {
       {61, 29, 3, -3, 70, 9, 7, 2369507546048694245ull},
       {53, 17, 1, 0, 37, 9, 9, 16890165137792064663ull},
       {40, 20, 3, 2, 16, 7, 7, 12434521973607260312ull},
+      // 1 channel, 1 word: digest recorded from the AVX2 form (STEREO_SIMD=avx2).
+      {45, 19, 1, -2, 40, 7, 5, 400083381751680590ull},
   };
   AdCensusBuffers buffers;
   uint32_t seed = 90;

@@ -3,6 +3,7 @@
 #include <immintrin.h>
 #endif
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -83,9 +84,9 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
 
 using adcensus_internal::IntegralRowFn;
 
-IntegralRowFn PickIntegralRow(int channels, int words) {
+IntegralRowFn PickIntegralRow(int channels, int words, int census_bits) {
   if (ActiveSimd() == SimdLevel::kAvx512) {
-    if (IntegralRowFn fn = adcensus_internal::IntegralRowAvx512(channels, words)) return fn;
+    if (IntegralRowFn fn = adcensus_internal::IntegralRowAvx512(channels, words, census_bits)) return fn;
   }
   if (channels == 1) return words == 1 ? IntegralRow<1, 1> : IntegralRow<1, 2>;
   return words == 1 ? IntegralRow<3, 1> : IntegralRow<3, 2>;
@@ -137,15 +138,16 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
       ad_term_of_sum.push_back(1.0f - std::exp(-(static_cast<float>(sum) / channel_count) / options.lambda_ad));
     }
   }
-  // The Census term takes at most 81 values: tabulate it once.
-  std::vector<float> census_term(ld.num_bits + 1);
-  for (int h = 0; h <= ld.num_bits; ++h) {
+  // The Census term takes at most 81 values: tabulate it once (padded with the same formula
+  // past num_bits, entries no cell reads, for the vector forms' whole-register loads).
+  std::vector<float> census_term(std::max(ld.num_bits + 1, adcensus_internal::kCensusTableEntries));
+  for (int h = 0; h < static_cast<int>(census_term.size()); ++h) {
     census_term[h] = 1.0f - std::exp(-static_cast<float>(h) / options.lambda_census);
   }
 
   ProgressCounter progress(context, height);  // rows of the volume (both paths below)
   if (tabulate_ad && (channels == 1 || channels == 3) && (words == 1 || words == 2)) {
-    const IntegralRowFn row_fn = PickIntegralRow(channels, words);
+    const IntegralRowFn row_fn = PickIntegralRow(channels, words, ld.num_bits);
     ParallelFor(0, height, support::kRowGrain, [&](int y0, int y1) {
       std::vector<int32_t> lrow(static_cast<size_t>(channels) * width), rrev(lrow.size());
       std::vector<uint64_t> ldesc(static_cast<size_t>(words) * width), rdesc(ldesc.size());

@@ -38,8 +38,12 @@ using IntegralRowFn = void (*)(int width, int min_disparity, int num_disparities
                                const uint64_t* rdesc, const float* ad_term,
                                const float* census_term, float worst, float* out_row);
 
+// census_term holds at least this many entries (padded past the descriptor's bits), so that a
+// vector form may load its first 64 whole.
+constexpr int kCensusTableEntries = 64;
+
 // The AVX-512 form for 1 or 3 channels and 1 or 2 descriptor words (same bits as the scalar and
 // AVX2 forms); null when the build has no x86 SIMD paths. Call only when ActiveSimd() is avx512.
-IntegralRowFn IntegralRowAvx512(int channels, int words);
+IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits);
 
 }  // namespace stereo::costs::adcensus_internal

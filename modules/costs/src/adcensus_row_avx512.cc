@@ -17,11 +17,25 @@
 namespace stereo::costs::adcensus_internal {
 namespace {
 
-template <int C, int Words>
+// census_term[h] for 16 Hamming distances h < 64 from the table's first 64 entries held in
+// four registers: two 32-entry permutes and a select on bit 5 instead of a gather (the same
+// table entries, so the same bits).
+STEREO_TARGET_AVX512 inline __m512 Lookup64(__m512i h, const __m512 (&t)[4]) {
+  const __m512 lo = _mm512_permutex2var_ps(t[0], h, t[1]);
+  const __m512 hi = _mm512_permutex2var_ps(t[2], h, t[3]);
+  return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(32)), lo, hi);
+}
+
+// PermuteCensus: Words == 1 and fewer than 64 descriptor bits, the table padded to 64 entries.
+template <int C, int Words, bool PermuteCensus>
 STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
                               const int32_t* lrow, const int32_t* rrev, const uint64_t* ldesc,
                               const uint64_t* rdesc, const float* ad_term,
                               const float* census_term, float worst, float* out_row) {
+  __m512 table[4];
+  if (PermuteCensus) {
+    for (int i = 0; i < 4; ++i) table[i] = _mm512_loadu_ps(census_term + 16 * i);
+  }
   for (int x = 0; x < width; ++x) {
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
@@ -47,7 +61,7 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
       const __m512i hamming = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(h0)),
                                                  _mm512_cvtepi64_epi32(h1), 1);
       const __m512 ad = _mm512_i32gather_ps(sum, ad_term, 4);
-      const __m512 census = _mm512_i32gather_ps(hamming, census_term, 4);
+      const __m512 census = PermuteCensus ? Lookup64(hamming, table) : _mm512_i32gather_ps(hamming, census_term, 4);
       _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
     }
     for (; k < ke; ++k) {
@@ -58,9 +72,12 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
 
 }  // namespace
 
-IntegralRowFn IntegralRowAvx512(int channels, int words) {
-  if (channels == 1) return words == 1 ? Row<1, 1> : Row<1, 2>;
-  return words == 1 ? Row<3, 1> : Row<3, 2>;
+IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits) {
+  if (words == 1 && census_bits < kCensusTableEntries) {
+    return channels == 1 ? Row<1, 1, true> : Row<3, 1, true>;
+  }
+  if (channels == 1) return words == 1 ? Row<1, 1, false> : Row<1, 2, false>;
+  return words == 1 ? Row<3, 1, false> : Row<3, 2, false>;
 }
 
 }  // namespace stereo::costs::adcensus_internal
@@ -70,7 +87,7 @@ IntegralRowFn IntegralRowAvx512(int channels, int words) {
 #else
 
 namespace stereo::costs::adcensus_internal {
-IntegralRowFn IntegralRowAvx512(int, int) { return nullptr; }
+IntegralRowFn IntegralRowAvx512(int, int, int) { return nullptr; }
 }  // namespace stereo::costs::adcensus_internal
 
 #endif
