@@ -38,8 +38,11 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   // by dynamic programming: nearest[p] = p + dir if that is valid, else nearest[p + dir]. That is
   // O(16 N) whatever the hole sizes, and equal to walking step by step. Both the occlusion rule
   // (min d) and the mismatch rule (min (colour, d)) are order-free, so directions can be
-  // processed one after the other. Single-threaded: each pass is a few simple operations per
-  // pixel, cheaper than waking threads 16 times.
+  // processed one after the other. Only holes (invalid pixels) need nearest[] and a fill, and
+  // the recursion only reads nearest[] of holes, so each direction walks the list of holes:
+  // forwards or backwards so that p + dir comes before p (rows for dy != 0; within the row for
+  // dy = 0). Single-threaded: each pass is a few simple operations per hole, cheaper than
+  // waking threads 16 times.
   cv::Mat& input = buffers->input;  // sources are never pixels filled by this pass
   disparity->copyTo(input);
   const float* in = input.ptr<float>(0);
@@ -47,46 +50,45 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   std::vector<int>& nearest = buffers->nearest;
   std::vector<float>& best = buffers->best;
   std::vector<float>& best_color = buffers->best_color;
+  std::vector<int>& holes = buffers->holes;
   nearest.resize(n);
   best.assign(n, DisparityMap::kInvalid);
   best_color.assign(n, 0.0f);
+  holes.clear();
+  for (int p = 0; p < n; ++p) {
+    if (!DisparityMap::IsValid(in[p])) holes.push_back(p);
+  }
   for (const auto& dir : kDirections) {
     const int dx = dir[0], dy = dir[1];
-    // Visit order: p + dir before p.
-    const int y_first = dy > 0 ? height - 1 : 0, y_step = dy > 0 ? -1 : 1;
-    const int x_first = dx > 0 ? width - 1 : 0, x_step = dx > 0 ? -1 : 1;
-    for (int y = y_first; y >= 0 && y < height; y += y_step) {
-      for (int x = x_first; x >= 0 && x < width; x += x_step) {
-        const int xx = x + dx, yy = y + dy;
-        int found = -1;
-        if (xx >= 0 && xx < width && yy >= 0 && yy < height) {
-          const int q = yy * width + xx;
-          found = DisparityMap::IsValid(in[q]) ? q : nearest[q];
-        }
-        nearest[y * width + x] = found;
+    // p + dir must be visited before p: later rows first for dy > 0, later columns first for
+    // dy = 0 and dx > 0 (the list is in raster order).
+    const bool backwards = dy > 0 || (dy == 0 && dx > 0);
+    const int count = static_cast<int>(holes.size());
+    for (int i = 0; i < count; ++i) {
+      const int p = holes[backwards ? count - 1 - i : i];
+      const int x = p % width, y = p / width;
+      const int xx = x + dx, yy = y + dy;
+      int found = -1;
+      if (xx >= 0 && xx < width && yy >= 0 && yy < height) {
+        const int q = yy * width + xx;
+        found = DisparityMap::IsValid(in[q]) ? q : nearest[q];
       }
-    }
-    {
-      for (int y = 0; y < height; ++y) {
-        const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
-        for (int x = 0; x < width; ++x) {
-          const int p = y * width + x;
-          if (DisparityMap::IsValid(in[p]) || nearest[p] < 0) continue;
-          const int q = nearest[p], qx = q % width, qy = q / width;
-          const int steps = dx != 0 ? (qx - x) / dx : (qy - y) / dy;
-          if (steps > options.max_steps) continue;
-          const float d = in[q];
-          if (classes != nullptr && classes[x] == kMismatch) {
-            const float color = internal::ColorL1(guide, y, x, qy, qx);
-            if (!DisparityMap::IsValid(best[p]) || color < best_color[p] ||
-                (color == best_color[p] && d < best[p])) {
-              best[p] = d;
-              best_color[p] = color;
-            }
-          } else if (!DisparityMap::IsValid(best[p]) || d < best[p]) {
-            best[p] = d;
-          }
+      nearest[p] = found;
+      if (found < 0) continue;
+      const int q = found, qx = q % width, qy = q / width;
+      const int steps = dx != 0 ? (qx - x) / dx : (qy - y) / dy;
+      if (steps > options.max_steps) continue;
+      const float d = in[q];
+      const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
+      if (classes != nullptr && classes[x] == kMismatch) {
+        const float color = internal::ColorL1(guide, y, x, qy, qx);
+        if (!DisparityMap::IsValid(best[p]) || color < best_color[p] ||
+            (color == best_color[p] && d < best[p])) {
+          best[p] = d;
+          best_color[p] = color;
         }
+      } else if (!DisparityMap::IsValid(best[p]) || d < best[p]) {
+        best[p] = d;
       }
     }
   }

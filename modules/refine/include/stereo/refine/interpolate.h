@@ -46,6 +46,7 @@ struct InterpolateBuffers {
   cv::Mat input;
   std::vector<int> nearest;
   std::vector<float> best, best_color;
+  std::vector<int> holes;  // the invalid pixels, in raster order
 };
 
 // The same, with its arrays in *buffers (reused when the sizes match). Identical results.
