@@ -11,8 +11,6 @@ namespace stereo::refine {
 namespace {
 
 // One pass along (dx, dy): reads `in`, writes `out` (a copy of `in` on entry).
-constexpr int kPrefetchAhead = 8;  // pixels
-
 void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const cv::Mat& in,
                 cv::Mat* out) {
   const int width = in.cols, height = in.rows;
@@ -32,15 +30,8 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
     for (int y = y_begin; y < y_end; ++y) {
       for (int x = 0; x < width; ++x) {
-        // Each pixel reads its own cell at a disparity that varies: fetch a pixel's cost a few
-        // pixels ahead, or it waits for a cache miss in the large volume.
-        if (f32 != nullptr && x + kPrefetchAhead < width) {
-          const float ahead = in.ptr<float>(y)[x + kPrefetchAhead];
-          const double k = std::round(static_cast<double>(ahead)) - cost.min_disparity();
-          if (DisparityMap::IsValid(ahead) && k >= 0.0 && k < cost.num_disparities()) {
-            __builtin_prefetch(f32 + (static_cast<size_t>(y) * cost.width() + x + kPrefetchAhead) *
-                                         cost.num_disparities() + static_cast<size_t>(k));
-          }
+        if (f32 != nullptr && x + internal::kPrefetchAhead < width) {
+          internal::PrefetchCost(f32, cost, y, x + internal::kPrefetchAhead, in.ptr<float>(y)[x + internal::kPrefetchAhead]);
         }
         const float d = in.ptr<float>(y)[x];
         if (!DisparityMap::IsValid(d)) continue;

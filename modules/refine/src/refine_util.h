@@ -5,6 +5,10 @@
 
 #include <opencv2/core.hpp>
 
+#include <cmath>
+
+#include "stereo/core/cost_volume.h"
+#include "stereo/core/disparity_map.h"
 #include "stereo/core/image.h"
 
 namespace stereo::refine::internal {
@@ -30,6 +34,20 @@ inline float ColorL1(const cv::Mat& guide, int y0, int x0, int y1, int x1) {
   float sum = 0.0f;
   for (int k = 0; k < c; ++k) sum += a[k] > b[k] ? a[k] - b[k] : b[k] - a[k];
   return sum;
+}
+
+// Pixels ahead at which the stages that read one cost cell per pixel (at a disparity that
+// varies) prefetch it: the hardware prefetchers cannot predict those reads.
+constexpr int kPrefetchAhead = 8;
+
+// Prefetches the cost of pixel (y, x) at disparity d (rounded) of a float volume's data f32, when
+// d is valid and inside the range; no effect on any result.
+inline void PrefetchCost(const float* f32, const CostVolume& cost, int y, int x, float d) {
+  if (!DisparityMap::IsValid(d)) return;
+  const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
+  if (!(k >= 0.0 && k < cost.num_disparities())) return;
+  __builtin_prefetch(f32 + (static_cast<size_t>(y) * cost.width() + x) * cost.num_disparities() +
+                     static_cast<size_t>(k));
 }
 
 }  // namespace stereo::refine::internal

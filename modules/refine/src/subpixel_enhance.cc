@@ -30,6 +30,9 @@ int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity) {
     for (int y = y_begin; y < y_end; ++y) {
       float* row = disparity->ptr<float>(y);
       for (int x = 0; x < width; ++x) {
+        if (f32 != nullptr && x + internal::kPrefetchAhead < width) {
+          internal::PrefetchCost(f32, cost, y, x + internal::kPrefetchAhead, row[x + internal::kPrefetchAhead]);
+        }
         if (!DisparityMap::IsValid(row[x])) continue;
         const double kd = std::round(static_cast<double>(row[x])) - cost.min_disparity();
         if (!(kd >= 1.0 && kd <= num - 2)) continue;
