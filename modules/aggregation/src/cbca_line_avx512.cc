@@ -80,6 +80,11 @@ STEREO_TARGET_AVX512 void SegmentOffsets(int i, int lo0, int hi0, const int16_t*
   const __m512i maskv = _mm512_set1_epi32(ring_mask), rowv = _mm512_set1_epi32(row);
   __m512i col = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i col_step = _mm512_set1_epi32(32);
+  // Rings of at most 16 slots (arms <= 7): slot * row from a 16-entry table by one permute
+  // instead of a multiply per vector (the same integers).
+  const bool small_ring = ring_mask < 16;
+  const __m512i slot_rows = _mm512_mullo_epi32(
+      _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15), rowv);
   int k = 0;
   for (; k + 16 <= nd; k += 16) {
     const __m512i lo = _mm512_min_epi32(
@@ -88,8 +93,10 @@ STEREO_TARGET_AVX512 void SegmentOffsets(int i, int lo0, int hi0, const int16_t*
         _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(far_hi + k))), hi0v);
     const __m512i a = _mm512_and_si512(_mm512_sub_epi32(iv, lo), maskv);
     const __m512i b = _mm512_and_si512(_mm512_add_epi32(i1v, hi), maskv);
-    _mm512_storeu_si512(off_lo + k, _mm512_add_epi32(_mm512_mullo_epi32(a, rowv), col));
-    _mm512_storeu_si512(off_hi + k, _mm512_add_epi32(_mm512_mullo_epi32(b, rowv), col));
+    const __m512i a_row = small_ring ? _mm512_permutexvar_epi32(a, slot_rows) : _mm512_mullo_epi32(a, rowv);
+    const __m512i b_row = small_ring ? _mm512_permutexvar_epi32(b, slot_rows) : _mm512_mullo_epi32(b, rowv);
+    _mm512_storeu_si512(off_lo + k, _mm512_add_epi32(a_row, col));
+    _mm512_storeu_si512(off_hi + k, _mm512_add_epi32(b_row, col));
     col = _mm512_add_epi32(col, col_step);
   }
   for (; k < nd; ++k) {
