@@ -12,6 +12,10 @@
 
 namespace stereo::refine {
 
+namespace {
+constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+}  // namespace
+
 bool RegionVotingOptions::IsValid(std::string* error) const {
   return Schema().Check(*this, error) && ArmOptions().IsValid(error);
 }
@@ -103,16 +107,49 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     // integers is exact) and the region need not be walked again.
     const bool integral_map =
         std::all_of(integral_rows.begin(), integral_rows.end(), [](char c) { return c != 0; });
-    std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
-    ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+    // The row segments of a region depend only on the row and the column (each row's own
+    // horizontal arms at column x), so the pixels of one column share them: walking a column,
+    // the histogram keeps the rows of the last region and only adds and removes the rows by
+    // which the next region differs. Columns are independent (every region reads the previous
+    // map): in parallel.
+    std::vector<int> filled_per_chunk((width + kColumnGrain - 1) / kColumnGrain, 0);
+    ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
       std::vector<int> votes(num_bins + 1, 0);
-      // Bins with votes in the current region, in first-vote order: the winner search and the
-      // reset visit only them (a region holds a few distinct disparities, the range up to 256).
+      // Bins that had votes since the last reset (listed once each, in first-vote order): the
+      // winner search and the reset visit only them (a region holds a few distinct disparities,
+      // the range up to 256).
       std::vector<int> touched;
+      std::vector<char> listed(num_bins + 1, 0);
       touched.reserve(num_bins + 1);
       int count = 0;
-      for (int y = y_begin; y < y_end; ++y) {
-        for (int x = 0; x < width; ++x) {
+      for (int x = x_begin; x < x_end; ++x) {
+        auto segment = [&](int yy, int* x0, int* x1) {
+          *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
+          *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
+        };
+        // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run.
+        auto vote_row = [&](int yy, int sign) {
+          const int* bin_row = bins.ptr<int>(yy);
+          const int* run_row = run_ends.ptr<int>(yy);
+          int x0, x1;
+          segment(yy, &x0, &x1);
+          for (int xx = x0; xx <= x1;) {
+            const int b = bin_row[xx], last = std::min(run_row[xx], x1);
+            if (!listed[b]) {
+              listed[b] = 1;
+              touched.push_back(b);
+            }
+            votes[b] += sign * (last - xx + 1);
+            xx = last + 1;
+          }
+        };
+        auto reset = [&]() {
+          for (int b : touched) votes[b] = listed[b] = 0;
+          touched.clear();
+        };
+        int have0 = 0, have1 = -1;  // rows whose votes the histogram holds
+        reset();
+        for (int y = 0; y < height; ++y) {
           if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
           // Voters in the region: the vote total S.
           const int total = region_count(voters, y, x);
@@ -120,27 +157,22 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           if (iteration > 0 && region_count(changed, y, x) == 0) continue;
           const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
           const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-          auto segment = [&](int yy, int* x0, int* x1) {
-            *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
-            *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
-          };
-          for (int yy = y0; yy <= y1; ++yy) {
-            const int* bin_row = bins.ptr<int>(yy);
-            const int* run_row = run_ends.ptr<int>(yy);
-            int x0, x1;
-            segment(yy, &x0, &x1);
-            for (int xx = x0; xx <= x1;) {
-              const int b = bin_row[xx], last = std::min(run_row[xx], x1);
-              if (votes[b] == 0) touched.push_back(b);
-              votes[b] += last - xx + 1;
-              xx = last + 1;
-            }
+          if (y0 > have1 || y1 < have0) {  // disjoint: start again
+            reset();
+            for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
+          } else {
+            for (int yy = have0; yy < y0; ++yy) vote_row(yy, -1);
+            for (int yy = y0; yy < have0; ++yy) vote_row(yy, 1);
+            for (int yy = y1 + 1; yy <= have1; ++yy) vote_row(yy, -1);
+            for (int yy = have1 + 1; yy <= y1; ++yy) vote_row(yy, 1);
           }
+          have0 = y0;
+          have1 = y1;
           // Most votes, ties: the lower bin (the dummy bin never wins). total > tau_s >= 0, so
           // some real bin has votes and the winner is the one a scan of every bin would pick.
           int winner = num_bins;
           for (int b : touched) {
-            if (b == num_bins) continue;
+            if (b == num_bins || votes[b] == 0) continue;
             if (winner == num_bins || votes[b] > votes[winner] || (votes[b] == votes[winner] && b < winner)) {
               winner = b;
             }
@@ -165,11 +197,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
             if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
             ++count;
           }
-          for (int b : touched) votes[b] = 0;
-          touched.clear();
         }
       }
-      filled_per_chunk[y_begin / internal::kRowGrain] = count;
+      filled_per_chunk[x_begin / kColumnGrain] = count;
     });
     int changed_pixels = 0;
     for (int c : filled_per_chunk) changed_pixels += c;
