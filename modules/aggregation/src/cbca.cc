@@ -164,12 +164,7 @@ inline void AddValues(const float* __restrict c, const double* __restrict prev,
                   _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 2), _mm_unpackhi_pd(vd, wd)));
   }
 #endif
-  for (; k < nd; ++k) {
-    const float v = c[k];
-    const bool ok = v < FLT_MAX && v > -FLT_MAX;
-    next[2 * k] = prev[2 * k] + (ok ? static_cast<double>(v) : 0.0);
-    next[2 * k + 1] = prev[2 * k + 1] + (ok ? 1.0 : 0.0);
-  }
+  cbca_internal::AddValuesFrom(k, c, prev, next, nd);
 }
 
 // Prefix entry `next` = entry `prev` + stage-1 sums c and counts n. A stage-1 sum of an empty
@@ -199,10 +194,7 @@ inline void AddSums(const float* __restrict c, const CountT* __restrict n,
     _mm_storeu_pd(next + 2 * k + 6, _mm_add_pd(_mm_loadu_pd(prev + 2 * k + 6), p3));
   }
 #endif
-  for (; k < nd; ++k) {
-    next[2 * k] = prev[2 * k] + static_cast<double>(c[k]);
-    next[2 * k + 1] = prev[2 * k + 1] + static_cast<double>(n[k]);
-  }
+  cbca_internal::AddSumsFrom(k, c, n, prev, next, nd);
 }
 
 // Ring offsets of entries (i - lo) and (i + hi + 1) for every k, where lo = min(lo0, far_lo[k]),
@@ -210,9 +202,9 @@ inline void AddSums(const float* __restrict c, const CountT* __restrict n,
 inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict far_lo,
                            const int16_t* __restrict far_hi, int nd, int ring_mask,
                            int32_t* __restrict off_lo, int32_t* __restrict off_hi) {
-  const int row = 2 * nd;
   int k = 0;
 #if defined(__AVX2__)
+  const int row = 2 * nd;
   const __m128i lo0v = _mm_set1_epi16(static_cast<int16_t>(lo0));
   const __m128i hi0v = _mm_set1_epi16(static_cast<int16_t>(hi0));
   const __m128i iv = _mm_set1_epi32(i), i1v = _mm_set1_epi32(i + 1);
@@ -235,11 +227,7 @@ inline void SegmentOffsets(int i, int lo0, int hi0, const int16_t* __restrict fa
     }
   }
 #endif
-  for (; k < nd; ++k) {
-    const int lo = std::min<int>(lo0, far_lo[k]), hi = std::min<int>(hi0, far_hi[k]);
-    off_lo[k] = ((i - lo) & ring_mask) * row + 2 * k;
-    off_hi[k] = ((i + hi + 1) & ring_mask) * row + 2 * k;
-  }
+  cbca_internal::SegmentOffsetsFrom(k, i, lo0, hi0, far_lo, far_hi, nd, ring_mask, off_lo, off_hi);
 }
 
 #if defined(__AVX2__)
@@ -278,10 +266,7 @@ void StoreSums(const double* __restrict ring, const int32_t* __restrict off_lo,
     }
   }
 #endif
-  for (; k < nd; ++k) {
-    c[k] = static_cast<float>(ring[off_hi[k]] - ring[off_lo[k]]);
-    n[k] = static_cast<CountT>(ring[off_hi[k] + 1] - ring[off_lo[k] + 1]);
-  }
+  cbca_internal::StoreSumsFrom(k, ring, off_lo, off_hi, nd, c, n);
 }
 
 // Stage-2 output of one cell: means, `empty` where the count is 0.
@@ -302,11 +287,7 @@ void StoreMeans(const double* __restrict ring, const int32_t* __restrict off_lo,
     _mm_storeu_ps(c + k, _mm_shuffle_ps(r, r, _MM_SHUFFLE(3, 1, 2, 0)));
   }
 #endif
-  for (; k < nd; ++k) {
-    const double sum = ring[off_hi[k]] - ring[off_lo[k]];
-    const double count = ring[off_hi[k] + 1] - ring[off_lo[k] + 1];
-    c[k] = count > 0.0 ? static_cast<float>(sum / count) : empty;
-  }
+  cbca_internal::StoreMeansFrom(k, ring, off_lo, off_hi, nd, empty, c);
 }
 
 // The per-cell steps through the AVX-512 forms where the line's scratch holds them (same bits).

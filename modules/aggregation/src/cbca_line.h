@@ -4,9 +4,56 @@
 // way), only eight or sixteen disparities per instruction, so the results are the same bits.
 #pragma once
 
+#include <algorithm>
+#include <cfloat>
 #include <cstdint>
 
 namespace stereo::aggregation::cbca_internal {
+
+// The scalar forms of the steps below for disparities [k, nd): the whole step where there is no
+// vector form, else the tail the vectors leave.
+inline void AddValuesFrom(int k, const float* c, const double* prev, double* next, int nd) {
+  for (; k < nd; ++k) {
+    const float v = c[k];
+    const bool ok = v < FLT_MAX && v > -FLT_MAX;  // NaN too is not computable
+    next[2 * k] = prev[2 * k] + (ok ? static_cast<double>(v) : 0.0);
+    next[2 * k + 1] = prev[2 * k + 1] + (ok ? 1.0 : 0.0);
+  }
+}
+template <typename CountT>
+inline void AddSumsFrom(int k, const float* c, const CountT* n, const double* prev, double* next,
+                        int nd) {
+  for (; k < nd; ++k) {
+    next[2 * k] = prev[2 * k] + static_cast<double>(c[k]);
+    next[2 * k + 1] = prev[2 * k + 1] + static_cast<double>(n[k]);
+  }
+}
+inline void SegmentOffsetsFrom(int k, int i, int lo0, int hi0, const int16_t* far_lo,
+                               const int16_t* far_hi, int nd, int ring_mask, int32_t* off_lo,
+                               int32_t* off_hi) {
+  const int row = 2 * nd;
+  for (; k < nd; ++k) {
+    const int lo = std::min<int>(lo0, far_lo[k]), hi = std::min<int>(hi0, far_hi[k]);
+    off_lo[k] = ((i - lo) & ring_mask) * row + 2 * k;
+    off_hi[k] = ((i + hi + 1) & ring_mask) * row + 2 * k;
+  }
+}
+template <typename CountT>
+inline void StoreSumsFrom(int k, const double* ring, const int32_t* off_lo, const int32_t* off_hi,
+                          int nd, float* c, CountT* n) {
+  for (; k < nd; ++k) {
+    c[k] = static_cast<float>(ring[off_hi[k]] - ring[off_lo[k]]);
+    n[k] = static_cast<CountT>(ring[off_hi[k] + 1] - ring[off_lo[k] + 1]);
+  }
+}
+inline void StoreMeansFrom(int k, const double* ring, const int32_t* off_lo, const int32_t* off_hi,
+                           int nd, float empty, float* c) {
+  for (; k < nd; ++k) {
+    const double sum = ring[off_hi[k]] - ring[off_lo[k]];
+    const double count = ring[off_hi[k] + 1] - ring[off_lo[k] + 1];
+    c[k] = count > 0.0 ? static_cast<float>(sum / count) : empty;
+  }
+}
 
 struct LineKernels {
   // Prefix entry `next` = `prev` + cell c: (value, 1) where computable, else (+0, +0).

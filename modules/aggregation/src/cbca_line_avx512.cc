@@ -42,12 +42,7 @@ STEREO_TARGET_AVX512 void AddValues(const float* c, const double* prev, double* 
     Interleave(_mm512_cvtps_pd(_mm256_maskz_mov_ps(ok, v)), _mm512_maskz_mov_pd(ok, one), &lo, &hi);
     AddPairs(prev + 2 * k, next + 2 * k, lo, hi);
   }
-  for (; k < nd; ++k) {
-    const float v = c[k];
-    const bool ok = v < FLT_MAX && v > -FLT_MAX;
-    next[2 * k] = prev[2 * k] + (ok ? static_cast<double>(v) : 0.0);
-    next[2 * k + 1] = prev[2 * k + 1] + (ok ? 1.0 : 0.0);
-  }
+  AddValuesFrom(k, c, prev, next, nd);
 }
 
 template <typename CountT>
@@ -65,10 +60,7 @@ STEREO_TARGET_AVX512 void AddSums(const float* c, const CountT* n, const double*
     Interleave(_mm512_cvtps_pd(_mm256_loadu_ps(c + k)), _mm512_cvtepi32_pd(n8), &lo, &hi);
     AddPairs(prev + 2 * k, next + 2 * k, lo, hi);
   }
-  for (; k < nd; ++k) {
-    next[2 * k] = prev[2 * k] + static_cast<double>(c[k]);
-    next[2 * k + 1] = prev[2 * k + 1] + static_cast<double>(n[k]);
-  }
+  AddSumsFrom(k, c, n, prev, next, nd);
 }
 
 STEREO_TARGET_AVX512 void SegmentOffsets(int i, int lo0, int hi0, const int16_t* far_lo,
@@ -99,11 +91,7 @@ STEREO_TARGET_AVX512 void SegmentOffsets(int i, int lo0, int hi0, const int16_t*
     _mm512_storeu_si512(off_hi + k, _mm512_add_epi32(b_row, col));
     col = _mm512_add_epi32(col, col_step);
   }
-  for (; k < nd; ++k) {
-    const int lo = far_lo[k] < lo0 ? far_lo[k] : lo0, hi = far_hi[k] < hi0 ? far_hi[k] : hi0;
-    off_lo[k] = ((i - lo) & ring_mask) * row + 2 * k;
-    off_hi[k] = ((i + hi + 1) & ring_mask) * row + 2 * k;
-  }
+  SegmentOffsetsFrom(k, i, lo0, hi0, far_lo, far_hi, nd, ring_mask, off_lo, off_hi);
 }
 
 // The ring pairs at off[0..3], side by side (a lambda would lack the target attribute).
@@ -139,10 +127,7 @@ STEREO_TARGET_AVX512 void StoreSums(const double* ring, const int32_t* off_lo,
       _mm_storeu_si128(reinterpret_cast<__m128i*>(n + k), _mm256_cvtepi32_epi16(n8));
     }
   }
-  for (; k < nd; ++k) {
-    c[k] = static_cast<float>(ring[off_hi[k]] - ring[off_lo[k]]);
-    n[k] = static_cast<CountT>(ring[off_hi[k] + 1] - ring[off_lo[k] + 1]);
-  }
+  StoreSumsFrom(k, ring, off_lo, off_hi, nd, c, n);
 }
 
 STEREO_TARGET_AVX512 void StoreMeans(const double* ring, const int32_t* off_lo,
@@ -157,11 +142,7 @@ STEREO_TARGET_AVX512 void StoreMeans(const double* ring, const int32_t* off_lo,
     const __m256 q = _mm512_cvtpd_ps(_mm512_maskz_div_pd(nonempty, sums, counts));
     _mm256_storeu_ps(c + k, _mm256_mask_blend_ps(nonempty, emptyv, q));
   }
-  for (; k < nd; ++k) {
-    const double sum = ring[off_hi[k]] - ring[off_lo[k]];
-    const double count = ring[off_hi[k] + 1] - ring[off_lo[k] + 1];
-    c[k] = count > 0.0 ? static_cast<float>(sum / count) : empty;
-  }
+  StoreMeansFrom(k, ring, off_lo, off_hi, nd, empty, c);
 }
 
 }  // namespace
