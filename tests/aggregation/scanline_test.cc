@@ -129,6 +129,29 @@ TEST(Scanline, InPlaceBandsMatchReferenceForAnyHeight) {
   }
 }
 
+// A stage keeps its path rows between frames (filled once per shape): frames of repeated and
+// changing sizes through one stage give the out-of-place result each time.
+TEST(Scanline, StageReusesItsBuffersAcrossFrames) {
+  ScanlineOptions o;
+  o.pi1 = 1.5f;
+  o.pi2 = 6.0f;
+  const ScanlineStage stage(o);
+  int seed = 40;
+  for (int height : {17, 17, 33, 17, 17}) {
+    const Image left = BlockyImage(31, height, 3, seed, 10.0f), right = BlockyImage(31, height, 3, seed + 1, 10.0f);
+    const CostVolume in = RandomVolume<float>(31, height, -2, 11, 2.0, seed + 2, 0.1);
+    seed += 3;
+    CostVolume out;
+    AggregateScanline(Context{}, in, left, right, o, &out);
+    StereoFrame frame;
+    frame.left = left;
+    frame.right = right;
+    frame.cost = in;
+    stage.Run(Context{}, &frame);
+    EXPECT_EQ(std::memcmp(frame.cost.raw(), out.raw(), out.size_bytes()), 0) << "height " << height;
+  }
+}
+
 TEST(Scanline, PenaltiesDropAtColourEdges) {
   // One row, 2 disparities: cost prefers k=0 left of the edge and k=1 right of it. Across a
   // strong edge (both images) the jump costs pi2/10 instead of pi2.
