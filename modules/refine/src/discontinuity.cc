@@ -30,6 +30,9 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
     for (int y = y_begin; y < y_end; ++y) {
       for (int x = 0; x < width; ++x) {
+        if (f32 != nullptr && x + internal::kPrefetchAhead < width) {
+          internal::PrefetchCost(f32, cost, y, x + internal::kPrefetchAhead, in.ptr<float>(y)[x + internal::kPrefetchAhead]);
+        }
         const float d = in.ptr<float>(y)[x];
         if (!DisparityMap::IsValid(d)) continue;
         double own;

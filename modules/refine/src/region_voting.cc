@@ -12,6 +12,10 @@
 
 namespace stereo::refine {
 
+namespace {
+constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+}  // namespace
+
 bool RegionVotingOptions::IsValid(std::string* error) const {
   return Schema().Check(*this, error) && ArmOptions().IsValid(error);
 }
@@ -65,8 +69,14 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // vote loop needs no test.
   cv::Mat& bins = buffers->bins;
   bins.create(height, width, CV_32SC1);
+  // Runs of equal bins along each row: a region row votes run by run (KITTI-like maps hold long
+  // runs of one integer disparity), adding the overlap length at once.
+  cv::Mat& run_ends = buffers->run_ends;
+  run_ends.create(height, width, CV_32SC1);
   cv::Mat& previous = buffers->previous;
   int filled = 0;
+  // Per row: every voter's value is an integer (then it equals its bin's disparity).
+  std::vector<char> integral_rows(height);
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     disparity->copyTo(previous);
     // Rows are independent (row prefix sums): in parallel.
@@ -76,24 +86,70 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         int* bin_row = bins.ptr<int>(y);
         int* voters_row = voters.ptr<int>(y);
         voters_row[0] = 0;
+        bool integral = true;
         for (int x = 0; x < width; ++x) {
-          const double bin = std::round(static_cast<double>(row[x])) - min_disparity;
+          const double rounded = std::round(static_cast<double>(row[x]));
+          const double bin = rounded - min_disparity;
           const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
           bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
           voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
+          integral = integral && (!valid || static_cast<double>(row[x]) == rounded);
+        }
+        integral_rows[y] = integral;
+        int* run_row = run_ends.ptr<int>(y);
+        for (int x = width - 1; x >= 0; --x) {
+          run_row[x] = x + 1 < width && bin_row[x + 1] == bin_row[x] ? run_row[x + 1] : x;
         }
       }
     });
-    std::vector<int> filled_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
-    ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+    // An integer map (WTA without subpixel, after the LR check): the winner's voters all hold
+    // the winner's disparity, so their mean is that integer exactly (the double sum of equal
+    // integers is exact) and the region need not be walked again.
+    const bool integral_map =
+        std::all_of(integral_rows.begin(), integral_rows.end(), [](char c) { return c != 0; });
+    // The row segments of a region depend only on the row and the column (each row's own
+    // horizontal arms at column x), so the pixels of one column share them: walking a column,
+    // the histogram keeps the rows of the last region and only adds and removes the rows by
+    // which the next region differs. Columns are independent (every region reads the previous
+    // map): in parallel.
+    std::vector<int> filled_per_chunk((width + kColumnGrain - 1) / kColumnGrain, 0);
+    ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
       std::vector<int> votes(num_bins + 1, 0);
-      // Bins with votes in the current region, in first-vote order: the winner search and the
-      // reset visit only them (a region holds a few distinct disparities, the range up to 256).
+      // Bins that had votes since the last reset (listed once each, in first-vote order): the
+      // winner search and the reset visit only them (a region holds a few distinct disparities,
+      // the range up to 256).
       std::vector<int> touched;
+      std::vector<char> listed(num_bins + 1, 0);
       touched.reserve(num_bins + 1);
       int count = 0;
-      for (int y = y_begin; y < y_end; ++y) {
-        for (int x = 0; x < width; ++x) {
+      for (int x = x_begin; x < x_end; ++x) {
+        auto segment = [&](int yy, int* x0, int* x1) {
+          *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
+          *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
+        };
+        // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run.
+        auto vote_row = [&](int yy, int sign) {
+          const int* bin_row = bins.ptr<int>(yy);
+          const int* run_row = run_ends.ptr<int>(yy);
+          int x0, x1;
+          segment(yy, &x0, &x1);
+          for (int xx = x0; xx <= x1;) {
+            const int b = bin_row[xx], last = std::min(run_row[xx], x1);
+            if (!listed[b]) {
+              listed[b] = 1;
+              touched.push_back(b);
+            }
+            votes[b] += sign * (last - xx + 1);
+            xx = last + 1;
+          }
+        };
+        auto reset = [&]() {
+          for (int b : touched) votes[b] = listed[b] = 0;
+          touched.clear();
+        };
+        int have0 = 0, have1 = -1;  // rows whose votes the histogram holds
+        reset();
+        for (int y = 0; y < height; ++y) {
           if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
           // Voters in the region: the vote total S.
           const int total = region_count(voters, y, x);
@@ -101,49 +157,49 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           if (iteration > 0 && region_count(changed, y, x) == 0) continue;
           const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
           const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-          auto segment = [&](int yy, int* x0, int* x1) {
-            *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
-            *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
-          };
-          for (int yy = y0; yy <= y1; ++yy) {
-            const int* bin_row = bins.ptr<int>(yy);
-            int x0, x1;
-            segment(yy, &x0, &x1);
-            for (int xx = x0; xx <= x1; ++xx) {
-              const int b = bin_row[xx];
-              if (votes[b]++ == 0) touched.push_back(b);
-            }
+          if (y0 > have1 || y1 < have0) {  // disjoint: start again
+            reset();
+            for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
+          } else {
+            for (int yy = have0; yy < y0; ++yy) vote_row(yy, -1);
+            for (int yy = y0; yy < have0; ++yy) vote_row(yy, 1);
+            for (int yy = y1 + 1; yy <= have1; ++yy) vote_row(yy, -1);
+            for (int yy = have1 + 1; yy <= y1; ++yy) vote_row(yy, 1);
           }
+          have0 = y0;
+          have1 = y1;
           // Most votes, ties: the lower bin (the dummy bin never wins). total > tau_s >= 0, so
           // some real bin has votes and the winner is the one a scan of every bin would pick.
           int winner = num_bins;
           for (int b : touched) {
-            if (b == num_bins) continue;
+            if (b == num_bins || votes[b] == 0) continue;
             if (winner == num_bins || votes[b] > votes[winner] || (votes[b] == votes[winner] && b < winner)) {
               winner = b;
             }
           }
           if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
-            // The winner's values summed in region order, as a per-bin running sum would.
-            double sum = 0.0;
-            for (int yy = y0; yy <= y1; ++yy) {
-              const float* row = previous.ptr<float>(yy);
-              const int* bin_row = bins.ptr<int>(yy);
-              int x0, x1;
-              segment(yy, &x0, &x1);
-              for (int xx = x0; xx <= x1; ++xx) {
-                if (bin_row[xx] == winner) sum += row[xx];
+            double mean = winner + min_disparity;
+            if (!integral_map) {
+              // The winner's values summed in region order, as a per-bin running sum would.
+              double sum = 0.0;
+              for (int yy = y0; yy <= y1; ++yy) {
+                const float* row = previous.ptr<float>(yy);
+                const int* bin_row = bins.ptr<int>(yy);
+                int x0, x1;
+                segment(yy, &x0, &x1);
+                for (int xx = x0; xx <= x1; ++xx) {
+                  if (bin_row[xx] == winner) sum += row[xx];
+                }
               }
+              mean = sum / votes[winner];
             }
-            disparity->ptr<float>(y)[x] = static_cast<float>(sum / votes[winner]);
+            disparity->ptr<float>(y)[x] = static_cast<float>(mean);
             if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
             ++count;
           }
-          for (int b : touched) votes[b] = 0;
-          touched.clear();
         }
       }
-      filled_per_chunk[y_begin / internal::kRowGrain] = count;
+      filled_per_chunk[x_begin / kColumnGrain] = count;
     });
     int changed_pixels = 0;
     for (int c : filled_per_chunk) changed_pixels += c;
