@@ -46,12 +46,12 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
     const int base = adcensus_internal::PreparePixel(x, width, min_disparity, num_disparities, worst, out, &kb, &ke);
+    int k = kb;
+#if defined(__AVX2__)
     int lv[C];
     for (int c = 0; c < C; ++c) lv[c] = lrow[c * width + x];
     uint64_t ld[Words];
     for (int w = 0; w < Words; ++w) ld[w] = ldesc[w * width + x];
-    int k = kb;
-#if defined(__AVX2__)
     // Eight disparities at a time: the AD sums in int32 lanes and both terms from their tables
     // (gathers), added as the scalar loop adds them; the Hamming distances stay scalar popcounts.
     __m256i lv8[C];
