@@ -150,6 +150,7 @@ TEST_F(FusedCensusSgmWta, IdenticalToTheStagedChainOnOddSizesAndRanges) {
       {133, 31, -2, 128},  // KITTI's D, 256 and 512: the 64-lane sweep's constant-chunk bodies
       {263, 19, 0, 256},
       {517, 9, 1, 512},
+      {419, 13, -3, 128},  // wide: many pixels whose winner the backward sweep finds over all of D
   };
   for (const Case& base : cases) {
     for (int paths : {4, 8, 16}) {
