@@ -91,9 +91,6 @@ void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, co
   SweepT sweep(p, false);
   RowBuffers rows(row_elems);
   wta_internal::RowScratch wta_scratch;
-  // The backward pass's left-view winners, where the sweep finds them (as in the one-pass kernel).
-  std::vector<uint16_t> best(plan.packed && sweep.FindsBest() ? p.width : 0);
-  uint16_t* best_out = best.empty() ? nullptr : best.data();
   const auto hamming = [&](int y) {
     census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, rows.costs.data(), &rows.scratch, run.stride);
   };
@@ -120,7 +117,7 @@ void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, co
       hamming(y);
       if (plan.packed) {
         sweep.Row(p.height - 1 - y, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride,
-                  {nullptr, state_row(y), best_out});
+                  {nullptr, state_row(y)});
       } else {
         sweep.Row(p.height - 1 - y, rows.costs.data(), reinterpret_cast<const uint16_t*>(state_row(y)),
                   rows.sums.data(), false, run.stride);
@@ -129,7 +126,7 @@ void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, co
       wta_internal::WtaRowU16(rows.sums.data(), p.width, p.nd, run.stride, run.dmin, *run.wta,
                               run.disparity->values.ptr<float>(y),
                               run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
-                              &wta_scratch, best_out);
+                              &wta_scratch);
     }
   }
 }

@@ -101,9 +101,6 @@ void FusedSweep(const FusedRun& run, bool backward) {
   fused_internal::GrowingBuffer total_buffer;
   uint16_t* total = reinterpret_cast<uint16_t*>(total_buffer.Get((row_elems + 32) * sizeof(uint16_t)));
   wta_internal::RowScratch wta_scratch;
-  // The second sweep's left-view winners, where it finds them (Sweep8x64 at nd = 128 / 256 / 512).
-  std::vector<uint16_t> best(sweep.FindsBest() ? p.width : 0);
-  uint16_t* best_out = best.empty() ? nullptr : best.data();
   const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
     if (i > 0) RowSwept(p);
@@ -124,13 +121,13 @@ void FusedSweep(const FusedRun& run, bool backward) {
       continue;
     }
     if (packed_row != nullptr) {
-      sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {nullptr, packed_row, best_out});
+      sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {nullptr, packed_row});
     } else {
       sweep.Row(i, costs.data(), state_row, total, false, run.stride);
     }
     wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
-                            &wta_scratch, packed_row != nullptr ? best_out : nullptr);
+                            &wta_scratch);
   }
   RowSwept(p);
 }

@@ -35,9 +35,6 @@ STEREO_TARGET_AVX2 inline uint8_t MinEpu8(__m256i v) {
 struct PackedRow {
   uint8_t* dst = nullptr;        // write the sums here, packed (dst row unused)
   const uint8_t* add = nullptr;  // add these packed values (the add row unused)
-  // With add, where the sweep FindsBest(): pixel x's first minimum over all nd summed values
-  // (the left view's WTA winner where every disparity is a candidate) goes to best[x].
-  uint16_t* best = nullptr;
 };
 
 // Whether Sweep8 applies to `p` (uint8 costs with Cmax + P2 <= 255, at most 1024 disparities).
@@ -70,9 +67,6 @@ class Sweep8 {
       RowImpl<true>(i, costs, add, dst, stream, stride, packed);
     }
   }
-
-  // Whether Row writes PackedRow::best (never: only Sweep8x64 does).
-  bool FindsBest() const { return false; }
 
   // The state carried between rows (PathRings::SaveState / RestoreState), for checkpoints; a
   // sweep may change direction between them (the rings have the same shape both ways).

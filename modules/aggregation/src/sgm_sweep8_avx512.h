@@ -37,23 +37,6 @@ inline bool UseSweep8x64(const Problem& p) {
   return ActiveSimd() == SimdLevel::kAvx512 && (p.nd + 63) / 64 * 64 == (p.nd + 31) / 32 * 32;
 }
 
-// Index of the first minimum of curve[0, 32 kBlocks) (the values just stored, still in L1), given
-// their lane-wise minimum: the row's WTA then needs no pass of its own over them.
-template <int kBlocks>
-STEREO_TARGET_AVX512 inline uint16_t FirstMinimumU16(const uint16_t* curve, __m512i lane_min) {
-  const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(lane_min), _mm512_extracti64x4_epi64(lane_min, 1));
-  const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
-  const __m512i vb = _mm512_broadcastw_epi16(_mm_minpos_epu16(m128));
-#pragma GCC unroll 8
-  for (int b = 0; b < kBlocks; b += 2) {
-    const __mmask32 e0 = _mm512_cmpeq_epu16_mask(vb, _mm512_loadu_si512(curve + 32 * b));
-    const __mmask32 e1 = _mm512_cmpeq_epu16_mask(vb, _mm512_loadu_si512(curve + 32 * b + 32));
-    const uint64_t hits = _cvtmask64_u64(_mm512_kunpackd(e1, e0));
-    if (hits != 0) return static_cast<uint16_t>(32 * b + _tzcnt_u64(hits));
-  }
-  return 0;  // not reached: the minimum is one of the values
-}
-
 template <int kDirs, bool kAdaptive>
 class Sweep8x64 {
  public:
@@ -157,7 +140,6 @@ class Sweep8x64 {
         vmin[t] = vff;
       }
       uint16_t* dst16 = dst + x * stride;
-      __m512i vtotal_min = vff;  // packed in: the minimum of the pixel's summed values, per lane
       const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
       // The horizontal direction (t = 0) reads what the previous pixel has just stored: its d - 1
       // and d + 1 neighbours come from aligned chunks in registers, since a split load that
@@ -238,10 +220,8 @@ class Sweep8x64 {
             _mm512_mask_storeu_epi16(o, tail_lo, _mm512_add_epi16(a0, s0));
             if (tail_hi) _mm512_mask_storeu_epi16(o + 32, tail_hi, _mm512_add_epi16(a1, s1));
           } else {
-            const __m512i t0 = _mm512_add_epi16(a0, s0), t1 = _mm512_add_epi16(a1, s1);
-            _mm512_storeu_si512(o, t0);
-            _mm512_storeu_si512(o + 32, t1);
-            if constexpr (kChunks > 0) vtotal_min = _mm512_min_epu16(vtotal_min, _mm512_min_epu16(t0, t1));
+            _mm512_storeu_si512(o, _mm512_add_epi16(a0, s0));
+            _mm512_storeu_si512(o + 32, _mm512_add_epi16(a1, s1));
           }
           continue;
         }
@@ -269,14 +249,8 @@ class Sweep8x64 {
         const __m512i folded = _mm512_min_epu8(vmin[t], _mm512_shuffle_i64x2(vmin[t], vmin[t], 0xEE));
         *steps.cur_min[t] = MinEpu8(_mm512_castsi512_si256(folded));
       }
-      if constexpr (kMode == RowMode::kPackedIn && kChunks > 0) {
-        if (packed.best != nullptr) packed.best[x] = FirstMinimumU16<2 * kChunks>(dst16, vtotal_min);
-      }
     }
   }
-
-  // Whether Row writes PackedRow::best: for the constant chunk counts (every lane a disparity).
-  bool FindsBest() const { return p_.nd == 128 || p_.nd == 256 || p_.nd == 512; }
 
   // The state carried between rows (PathRings::SaveState / RestoreState), for checkpoints; a
   // sweep may change direction between them (the rings have the same shape both ways).

@@ -282,7 +282,7 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
 template <typename T, bool kSimilarity, typename I>
 void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const T* data_end,
             int width, int nd, size_t stride, int dmin, const WtaOptions& options, float* out, float* rout,
-            std::vector<T>* best, std::vector<I>* index_buffer, const uint16_t* left_best = nullptr) {
+            std::vector<T>* best, std::vector<I>* index_buffer) {
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   [[maybe_unused]] static const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
@@ -297,11 +297,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     int k;
 #ifdef STEREO_SIMD_X86
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
-      if (left_best != nullptr && lo == 0 && hi == nd - 1) {
-        k = left_best[x];
-      } else {
-        k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
-      }
+      k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else {
       k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     }
@@ -399,14 +395,14 @@ void WtaDispatch(const CostVolume& cost, const WtaOptions& options, DisparityMap
 namespace wta_internal {
 
 void WtaRowU16(const uint16_t* row, int width, int nd, int stride, int dmin, const WtaOptions& options,
-               float* left, float* right, RowScratch* scratch, const uint16_t* left_best) {
+               float* left, float* right, RowScratch* scratch) {
   const uint16_t* end = row + static_cast<size_t>(width) * stride;
   if (nd < 65535) {
     WtaRow<uint16_t, false, uint16_t>(row, row, end, width, nd, stride, dmin,
-                                      options, left, right, &scratch->best, &scratch->index16, left_best);
+                                      options, left, right, &scratch->best, &scratch->index16);
   } else {
     WtaRow<uint16_t, false, int32_t>(row, row, end, width, nd, stride, dmin,
-                                     options, left, right, &scratch->best, &scratch->index32, left_best);
+                                     options, left, right, &scratch->best, &scratch->index32);
   }
 }
 

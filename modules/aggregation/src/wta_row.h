@@ -17,10 +17,8 @@ struct RowScratch {
 
 // Row `row` (width pixels of nd uint16 costs each, disparity innermost, pixel x's costs at
 // row + x * stride, stride >= nd; minimum disparity dmin) of a cost volume: left-view disparities to left[0, width) and, when right is not null, the right view to
-// right[0, width), exactly as ComputeWta writes that row. Options must be valid. `left_best`:
-// null, or each pixel's index of the first minimum of its nd costs (as a sweep found them), used
-// where all nd disparities are candidates instead of searching the row again.
+// right[0, width), exactly as ComputeWta writes that row. Options must be valid.
 void WtaRowU16(const uint16_t* row, int width, int nd, int stride, int dmin, const WtaOptions& options,
-               float* left, float* right, RowScratch* scratch, const uint16_t* left_best = nullptr);
+               float* left, float* right, RowScratch* scratch);
 
 }  // namespace stereo::aggregation::wta_internal
