@@ -189,6 +189,15 @@ std::vector<std::pair<std::string, Conv2dShape>> Conv2dCases() {
   s.stride_h = s.stride_w = 2;
   s.pad_h = s.pad_w = 1;
   cases.push_back({"3x3 s2 p1 58 wide 13 outputs", s});
+  // K = 207 (two k blocks, so C is read back): 112-wide rows written straight into y as 48 + 64
+  // columns (the AVX-512 whole-block kernels, no masks), 80-wide ones through the C tile; 11
+  // output channels (a last pass of 3 rows).
+  s = Shape2d(1, 23, 5, 112, 11, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"3x3 p1 112 wide K 207", s});
+  s = Shape2d(1, 23, 5, 80, 11, 3, 3);
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"3x3 p1 80 wide K 207", s});
   return cases;
 }
 

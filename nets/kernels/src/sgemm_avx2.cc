@@ -109,11 +109,28 @@ __attribute__((target("avx2,fma"))) void Block(int rows, int cols, int kc, const
 // (fewer than 48 columns) are masked instead of copied.
 constexpr int kNr512 = 48;
 
+// 16 columns at p, the lanes outside `mask` zero (loaded) or untouched (stored); kFull: every
+// lane, as plain loads and stores (a block with no padding columns skips the masked forms).
+template <bool kFull>
+__attribute__((target("avx512f"), always_inline)) inline __m512 LoadColumns(__mmask16 mask, const float* p) {
+  if constexpr (kFull) return _mm512_loadu_ps(p);
+  return _mm512_maskz_loadu_ps(mask, p);
+}
+template <bool kFull>
+__attribute__((target("avx512f"), always_inline)) inline void StoreColumns(__mmask16 mask, __m512 v, float* p) {
+  if constexpr (kFull) {
+    _mm512_storeu_ps(p, v);
+  } else {
+    _mm512_mask_storeu_ps(p, mask, v);
+  }
+}
+
 // C[0..MR) x [0..cols) (+)= A (two 4-row panels, kc deep; one for MR <= 4) * B (kc x cols), cols <= 16 * NV: NV
 // 16-lane vectors per row, the columns past `cols` masked off in every load and store (no copy of
-// an edge block, nothing outside it read or written, no FMAs on vectors that are all padding).
+// an edge block, nothing outside it read or written, no FMAs on vectors that are all padding);
+// kFull (cols == 16 * NV): plain loads and stores (conv2d 368->128 forward ~1 % less CPU time).
 // MR x NV accumulators + NV B registers + 1 broadcast <= 28 zmm registers.
-template <int MR, int NV, typename Rows>
+template <int MR, int NV, bool kFull, typename Rows>
 __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKernel512(
     int kc, int cols, const float* a_lo, const float* a_hi, Rows rows, bool accumulate, const StoreEpilogue* epi,
     float* c, int64_t ldc) {
@@ -132,7 +149,7 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
     const float* b = rows.Row(p);
     __m512 bv[NV];
 #pragma GCC unroll 4
-    for (int v = 0; v < NV; ++v) bv[v] = _mm512_maskz_loadu_ps(mask[v], b + 16 * v);
+    for (int v = 0; v < NV; ++v) bv[v] = LoadColumns<kFull>(mask[v], b + 16 * v);
 #pragma GCC unroll 8
     for (int i = 0; i < MR; ++i) {
       const __m512 ai = _mm512_set1_ps(i < kSgemmMr ? a_lo[i] : a_hi[i - kSgemmMr]);
@@ -154,10 +171,10 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
     const __m512 b = scale != nullptr ? _mm512_set1_ps(shift[i]) : _mm512_setzero_ps();
 #pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) {
-      if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], _mm512_maskz_loadu_ps(mask[v], row + 16 * v));
+      if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], LoadColumns<kFull>(mask[v], row + 16 * v));
       if (scale != nullptr) acc[i][v] = _mm512_fmadd_ps(a, acc[i][v], b);
       if (relu) acc[i][v] = _mm512_max_ps(_mm512_setzero_ps(), acc[i][v]);
-      _mm512_mask_storeu_ps(row + 16 * v, mask[v], acc[i][v]);
+      StoreColumns<kFull>(mask[v], acc[i][v], row + 16 * v);
     }
   }
 }
@@ -171,32 +188,32 @@ inline int ColumnBlock(int rest) {
   return std::min(kNr512, rest);
 }
 
-template <int NV, typename Rows>
+template <int NV, bool kFull, typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512Rows(int rows, int cols, int kc, const float* a_lo,
                                                               const float* a_hi, Rows b_rows, bool accumulate,
                                                               const StoreEpilogue* epi, float* c, int64_t ldc) {
   switch (rows) {
-    case 8: MicroKernel512<8, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    case 7: MicroKernel512<7, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    case 6: MicroKernel512<6, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    case 5: MicroKernel512<5, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    case 4: MicroKernel512<4, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    case 3: MicroKernel512<3, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    case 2: MicroKernel512<2, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
-    default: MicroKernel512<1, NV>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 8: MicroKernel512<8, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 7: MicroKernel512<7, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 6: MicroKernel512<6, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 5: MicroKernel512<5, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 4: MicroKernel512<4, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 3: MicroKernel512<3, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    case 2: MicroKernel512<2, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
+    default: MicroKernel512<1, NV, kFull>(kc, cols, a_lo, a_hi, b_rows, accumulate, epi, c, ldc); return;
   }
 }
 
 // Rows [0, rows) (rows <= 4, A from one panel) and columns [0, cols) (cols <= 64) of a block.
-template <typename Rows>
+template <bool kFull, typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512Wide(int rows, int cols, int kc, const float* a,
                                                               Rows b_rows, bool accumulate, const StoreEpilogue* epi,
                                                               float* c, int64_t ldc) {
   switch (rows) {
-    case 4: MicroKernel512<4, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
-    case 3: MicroKernel512<3, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
-    case 2: MicroKernel512<2, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
-    default: MicroKernel512<1, 4>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    case 4: MicroKernel512<4, 4, kFull>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    case 3: MicroKernel512<3, 4, kFull>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    case 2: MicroKernel512<2, 4, kFull>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
+    default: MicroKernel512<1, 4, kFull>(kc, cols, a, a, b_rows, accumulate, epi, c, ldc); return;
   }
 }
 
@@ -205,23 +222,34 @@ template <typename Rows>
 __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, int kc, const float* a_lo,
                                                           const float* a_hi, Rows b_rows, bool accumulate,
                                                           const StoreEpilogue* epi, float* c, int64_t ldc) {
+  // A block without padding columns runs the kernel with plain loads and stores (no masks).
+  const auto wide = [&](int r, const float* a, const StoreEpilogue* e, float* cc) {
+    if (cols == 64) {
+      Block512Wide<true>(r, cols, kc, a, b_rows, accumulate, e, cc, ldc);
+    } else {
+      Block512Wide<false>(r, cols, kc, a, b_rows, accumulate, e, cc, ldc);
+    }
+  };
   if (cols > kNr512) {  // two passes of at most 4 rows, one per A panel
-    Block512Wide(std::min(rows, kSgemmMr), cols, kc, a_lo, b_rows, accumulate, epi, c, ldc);
+    wide(std::min(rows, kSgemmMr), a_lo, epi, c);
     if (rows > kSgemmMr) {
       StoreEpilogue hi;
       if (epi != nullptr) {
         hi = *epi;
         if (hi.scale != nullptr) hi.scale += kSgemmMr, hi.shift += kSgemmMr;
       }
-      Block512Wide(rows - kSgemmMr, cols, kc, a_hi, b_rows, accumulate, epi != nullptr ? &hi : nullptr,
-                   c + kSgemmMr * ldc, ldc);
+      wide(rows - kSgemmMr, a_hi, epi != nullptr ? &hi : nullptr, c + kSgemmMr * ldc);
     }
+  } else if (cols == 48) {
+    Block512Rows<3, true>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   } else if (cols > 32) {
-    Block512Rows<3>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
+    Block512Rows<3, false>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
+  } else if (cols == 32) {
+    Block512Rows<2, true>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   } else if (cols > 16) {
-    Block512Rows<2>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
+    Block512Rows<2, false>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   } else {
-    Block512Rows<1>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
+    Block512Rows<1, false>(rows, cols, kc, a_lo, a_hi, b_rows, accumulate, epi, c, ldc);
   }
 }
 
