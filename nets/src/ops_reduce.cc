@@ -6,6 +6,7 @@
 
 #include "op_util.h"
 #include "simd_math.h"
+#include "streaming_store.h"
 #include "stereo/nn/ops.h"
 
 namespace stereo::nn {
@@ -158,6 +159,18 @@ void SoftmaxBackwardReference(const Tensor& g, const Tensor& y_saved, Tensor* gx
 // result does not depend on the thread count.
 constexpr int64_t kSoftmaxBlock = 128;
 
+// y[j] = x[j] - m[j] with streaming stores (the caller fences); the same subtraction on every
+// path, so the result equals the plain loop's. Only called where kHaveStreamingStores.
+inline void StreamDifferenceRow(const float* x, const float* m, float* y, int n) {
+#if defined(__AVX2__) && defined(__FMA__)
+  detail::MapStreamed(
+      y, n, [&](int64_t j) { return _mm256_sub_ps(_mm256_loadu_ps(x + j), _mm256_loadu_ps(m + j)); },
+      [&](int64_t j) { return x[j] - m[j]; }, /*fence=*/false);
+#else
+  for (int j = 0; j < n; ++j) y[j] = x[j] - m[j];
+#endif
+}
+
 void SoftmaxForwardF32(const float* x, float* y, const DimSplit& s, bool log) {
   const int64_t size = s.size, inner = s.inner;
   if (inner == 1) {
@@ -180,6 +193,10 @@ void SoftmaxForwardF32(const float* x, float* y, const DimSplit& s, bool log) {
     return;
   }
   const int64_t blocks = (inner + kSoftmaxBlock - 1) / kSoftmaxBlock;
+  // log-softmax writes y once, in its last pass: stream it where it cannot stay in cache (it is
+  // then not read from DRAM before being overwritten). softmax re-reads y, so it keeps plain stores.
+  const bool stream = log && detail::kHaveStreamingStores &&
+                      s.outer * size * inner * static_cast<int64_t>(sizeof(float)) >= detail::kStreamMinBytes;
   ParallelFor(0, detail::ToInt(s.outer * blocks, "Softmax"), 1, [&](int b, int e) {
     alignas(64) float m[kSoftmaxBlock], z[kSoftmaxBlock];
     for (int job = b; job < e; ++job) {
@@ -200,7 +217,11 @@ void SoftmaxForwardF32(const float* x, float* y, const DimSplit& s, bool log) {
         for (int64_t k = 0; k < size; ++k) {
           const float* xr = xb + k * inner;
           float* yr = yb + k * inner;
-          for (int j = 0; j < n; ++j) yr[j] = xr[j] - m[j];
+          if (stream) {
+            StreamDifferenceRow(xr, m, yr, n);
+          } else {
+            for (int j = 0; j < n; ++j) yr[j] = xr[j] - m[j];
+          }
         }
       } else {
         for (int j = 0; j < n; ++j) z[j] = 1.0f / z[j];
@@ -210,6 +231,7 @@ void SoftmaxForwardF32(const float* x, float* y, const DimSplit& s, bool log) {
         }
       }
     }
+    if (stream) detail::StreamFence();
   });
 }
 

@@ -13,6 +13,11 @@
 #define STEREO_NN_AVX2 1
 #endif
 
+// GCC 12 warns that AVX-512 intrinsics read an unset pass-through operand (GCC bug 105593); the
+// intrinsics themselves are well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 namespace stereo::nn::detail {
 
 inline constexpr float kExpHi = 88.3762626647949f;
@@ -61,9 +66,38 @@ inline __m256 Exp8(__m256 x) {
 }
 #endif
 
-// y[i] = exp(x[i] - m[i]); s[i] += y[i] (y may be null: only the sums).
+#if defined(STEREO_NN_AVX2) && defined(__AVX512F__)
+// Exp8's operations on 16 lanes (floor as round-to-minus-infinity): the same value per lane.
+inline __m512 Exp16(__m512 x) {
+  x = _mm512_min_ps(_mm512_max_ps(x, _mm512_set1_ps(kExpLo)), _mm512_set1_ps(kExpHi));
+  const __m512 fx = _mm512_roundscale_ps(_mm512_fmadd_ps(x, _mm512_set1_ps(kLog2e), _mm512_set1_ps(0.5f)),
+                                         _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  __m512 r = _mm512_fmadd_ps(fx, _mm512_set1_ps(-kExpC1), x);
+  r = _mm512_fmadd_ps(fx, _mm512_set1_ps(-kExpC2), r);
+  __m512 p = _mm512_set1_ps(kExpP0);
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(kExpP1));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(kExpP2));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(kExpP3));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(kExpP4));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(kExpP5));
+  const __m512 r2 = _mm512_mul_ps(r, r);
+  p = _mm512_add_ps(_mm512_fmadd_ps(p, r2, r), _mm512_set1_ps(1.0f));
+  const __m512i bits = _mm512_slli_epi32(_mm512_add_epi32(_mm512_cvttps_epi32(fx), _mm512_set1_epi32(127)), 23);
+  return _mm512_mul_ps(p, _mm512_castsi512_ps(bits));
+}
+#endif
+
+// y[i] = exp(x[i] - m[i]); s[i] += y[i] (y may be null: only the sums). Every element gets the
+// same operations whichever body runs it.
 inline void ExpSubAccumulate(const float* x, const float* m, float* y, float* s, int n) {
   int i = 0;
+#if defined(STEREO_NN_AVX2) && defined(__AVX512F__)
+  for (; i + 16 <= n; i += 16) {
+    const __m512 e = Exp16(_mm512_sub_ps(_mm512_loadu_ps(x + i), _mm512_loadu_ps(m + i)));
+    if (y) _mm512_storeu_ps(y + i, e);
+    _mm512_storeu_ps(s + i, _mm512_add_ps(_mm512_loadu_ps(s + i), e));
+  }
+#endif
 #ifdef STEREO_NN_AVX2
   for (; i + 8 <= n; i += 8) {
     const __m256 e = Exp8(_mm256_sub_ps(_mm256_loadu_ps(x + i), _mm256_loadu_ps(m + i)));
@@ -113,3 +147,5 @@ inline void ExpArray(const float* x, float* y, int n) {
 }
 
 }  // namespace stereo::nn::detail
+
+#pragma GCC diagnostic pop

@@ -267,6 +267,18 @@ TEST(OpsFast, VectorExpMatchesStdExpAndItsScalarTail) {
                                 std::exp(static_cast<double>(x[i])));
   }
   EXPECT_LT(worst, 3e-7);
+  // The softmax pass (16-lane body where the build has AVX-512, then 8 lanes, then the tail):
+  // 29 elements reach every body; each must equal the scalar form of exp(x - m).
+  for (size_t start = 0; start + 29 <= x.size(); start += 977) {
+    std::vector<float> m(29), e(29), sum(29, 0.5f);
+    for (int i = 0; i < 29; ++i) m[i] = 0.25f * static_cast<float>(i % 5);
+    detail::ExpSubAccumulate(&x[start], m.data(), e.data(), sum.data(), 29);
+    for (int i = 0; i < 29; ++i) {
+      const float want = detail::ExpScalar(x[start + i] - m[i]);
+      ASSERT_EQ(e[i], want) << "x = " << x[start + i] << ", lane " << i;
+      ASSERT_EQ(sum[i], 0.5f + want) << "lane " << i;
+    }
+  }
   EXPECT_EQ(detail::ExpScalar(-1000.0f), 0.0f);
   EXPECT_EQ(detail::ExpScalar(0.0f), 1.0f);
 }
