@@ -46,7 +46,10 @@ inline void RowSwept(const Problem& p) {
   if (p.progress != nullptr) p.progress->Add(1);
 }
 
-// Forward half of the directions for 4, 8 or 16 paths (the backward sweep mirrors the image).
+// Forward half of the directions for 4, 8 or 16 paths (the backward sweep mirrors the image):
+// the first num_paths / 2 entries of kForwardDirectionOrder.
+inline constexpr Direction kForwardDirectionOrder[8] = {{0, 1}, {1, 0}, {1, 1},  {1, -1},
+                                                        {1, 2}, {1, -2}, {2, 1}, {2, -1}};
 std::vector<Direction> ForwardDirections(int num_paths);
 
 // Cmax of sgm.h: the volume's declared cost bound, else its largest computable cost.

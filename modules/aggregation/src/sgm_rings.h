@@ -94,7 +94,7 @@ class PathRings {
       rings_.emplace_back(ring_elems, kGuard);
       mins_.emplace_back(pixels, T{0});
       bytes_ += (ring_elems + mins_.back().size()) * sizeof(T);
-      const Direction standard = ForwardDirections(2 * kDirs)[t];
+      const Direction standard = kForwardDirectionOrder[t];
       standard_order_ = standard_order_ && dirs_[t].di == standard.di && dirs_[t].dj == standard.dj;
       if (dirs_[t].di == 0) {
         horizontal_ = rings_.back().get() + pad_;
@@ -187,8 +187,7 @@ class PathRings {
     const size_t at = static_cast<size_t>(j) * stride_;
 #pragma GCC unroll 8
     for (int t = 0; t < kDirs; ++t) {
-      constexpr Direction kOrder[8] = {{0, 1}, {1, 0}, {1, 1}, {1, -1}, {1, 2}, {1, -2}, {2, 1}, {2, -1}};
-      const Direction r = kOrder[t];
+      const Direction r = kForwardDirectionOrder[t];
       if (r.di == 0) {
         s->prev[t] = horizontal_ + ((j - 1) & 1) * stride_;
         s->cur[t] = horizontal_ + (j & 1) * stride_;

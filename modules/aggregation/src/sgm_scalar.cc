@@ -16,10 +16,8 @@
 namespace stereo::aggregation::sgm_internal {
 
 std::vector<Direction> ForwardDirections(int num_paths) {
-  std::vector<Direction> dirs = {{0, 1}, {1, 0}};
-  if (num_paths >= 8) dirs.insert(dirs.end(), {{1, 1}, {1, -1}});
-  if (num_paths >= 16) dirs.insert(dirs.end(), {{1, 2}, {1, -2}, {2, 1}, {2, -1}});
-  return dirs;
+  const int n = num_paths >= 16 ? 8 : num_paths >= 8 ? 4 : 2;
+  return std::vector<Direction>(kForwardDirectionOrder, kForwardDirectionOrder + n);
 }
 
 // Cmax of sgm.h: the declared bound when there is one, else the largest computable cost.
