@@ -252,7 +252,11 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
             // One GEMM per output row, written into y with the epilogue applied in the registers:
             // no C tile, no copy pass (what dominates when K is small, e.g. 27 for a 3-channel 3x3).
             StoreEpilogue store;
-            if (affine) store.scale = row_scale.data() + it.gi * kg, store.shift = row_shift.data() + it.gi * kg;
+            if (affine) {
+              // Without a scale the factors are 1: the kernel then adds the shift (same bits).
+              if (epilogue.scale != nullptr) store.scale = row_scale.data() + it.gi * kg;
+              store.shift = row_shift.data() + it.gi * kg;
+            }
             store.relu = epilogue.relu;
             for (int lh = 0; lh < vh; ++lh) {
               const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;

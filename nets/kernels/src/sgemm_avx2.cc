@@ -167,12 +167,18 @@ __attribute__((target("avx512f,avx2,fma"), always_inline)) inline void MicroKern
   for (int i = 0; i < MR; ++i) {
     float* row = c + i * ldc;
     // The same operations, in the same order, as the conv's row store (StoreRow in conv_slab.cc).
+    // A shift without a scale (a bias) is an add, as fma(1, v, b) = v + b: one FMA-pipe operation
+    // fewer per 27 in the first conv's 8x48 blocks.
     const __m512 a = scale != nullptr ? _mm512_set1_ps(scale[i]) : _mm512_setzero_ps();
-    const __m512 b = scale != nullptr ? _mm512_set1_ps(shift[i]) : _mm512_setzero_ps();
+    const __m512 b = shift != nullptr ? _mm512_set1_ps(shift[i]) : _mm512_setzero_ps();
 #pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) {
       if (accumulate) acc[i][v] = _mm512_add_ps(acc[i][v], LoadColumns<kFull>(mask[v], row + 16 * v));
-      if (scale != nullptr) acc[i][v] = _mm512_fmadd_ps(a, acc[i][v], b);
+      if (scale != nullptr) {
+        acc[i][v] = _mm512_fmadd_ps(a, acc[i][v], b);
+      } else if (shift != nullptr) {
+        acc[i][v] = _mm512_add_ps(acc[i][v], b);
+      }
       if (relu) acc[i][v] = _mm512_max_ps(_mm512_setzero_ps(), acc[i][v]);
       StoreColumns<kFull>(mask[v], acc[i][v], row + 16 * v);
     }
@@ -236,7 +242,8 @@ __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, in
       StoreEpilogue hi;
       if (epi != nullptr) {
         hi = *epi;
-        if (hi.scale != nullptr) hi.scale += kSgemmMr, hi.shift += kSgemmMr;
+        if (hi.scale != nullptr) hi.scale += kSgemmMr;
+        if (hi.shift != nullptr) hi.shift += kSgemmMr;
       }
       wide(rows - kSgemmMr, a_hi, epi != nullptr ? &hi : nullptr, c + kSgemmMr * ldc);
     }
@@ -315,7 +322,8 @@ void SgemmBlocked(int m, int n, int k, const float* a_packed, RowsAt rows_at, bo
           StoreEpilogue rows_epi;  // the epilogue of rows i0.. of this block
           if (epi != nullptr && last) {
             rows_epi = *epi;
-            if (epi->scale != nullptr) rows_epi.scale += i0, rows_epi.shift += i0;
+            if (epi->scale != nullptr) rows_epi.scale += i0;
+            if (epi->shift != nullptr) rows_epi.shift += i0;
           }
           Block512(std::min(2 * kSgemmMr, m - i0), cols, kc, a_lo, a_hi, b_rows, acc,
                    epi != nullptr && last ? &rows_epi : nullptr, c + i0 * ldc + j0, ldc);

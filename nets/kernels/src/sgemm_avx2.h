@@ -39,7 +39,8 @@ void SgemmOffsetB(int m, int n, int k, const float* a_packed, const float* b, co
                   bool accumulate, float* c, int64_t ldc);
 
 // What SgemmOffsetBStore applies to each element of row i of C as it stores it: v = fma(scale[i], v,
-// shift[i]) when scale is non-null (shift then too), then max(0, v) when relu.
+// shift[i]) when scale is non-null (shift then too), v = v + shift[i] (the same bits as with a
+// scale of 1) when only shift is, then max(0, v) when relu.
 struct StoreEpilogue {
   const float* scale = nullptr;
   const float* shift = nullptr;
