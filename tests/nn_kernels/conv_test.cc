@@ -158,6 +158,27 @@ Conv2dShape Shape2d(int n, int c, int h, int w, int k, int r, int s) {
   return shape;
 }
 
+// First-conv-like layers whose items (3-4 output rows, rows >= 93 wide) the AVX-512 path computes
+// over a ring of slab rows (SlabItem::BeginRing), the last short item over a whole slab: stride 2
+// with padding 1, stride (1, 2) (a ring of 4 rows, one height residue) and dilation 2 (span 5).
+std::vector<std::pair<std::string, Conv2dShape>> RingCases() {
+  std::vector<std::pair<std::string, Conv2dShape>> cases;
+  Conv2dShape s = Shape2d(1, 3, 97, 189, 13, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"ring 3x3 s2 p1 97x189", s});
+  s = Shape2d(1, 3, 61, 201, 7, 3, 3);
+  s.stride_h = 1, s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"ring 3x3 s(1,2) p1 61x201", s});
+  s = Shape2d(1, 2, 95, 193, 5, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 2;
+  s.dilation_h = s.dilation_w = 2;
+  cases.push_back({"ring 3x3 s2 p2 d2 95x193", s});
+  return cases;
+}
+
 std::vector<std::pair<std::string, Conv2dShape>> Conv2dCases() {
   std::vector<std::pair<std::string, Conv2dShape>> cases;
   Conv2dShape s = Shape2d(2, 3, 13, 11, 4, 3, 3);
@@ -198,6 +219,7 @@ std::vector<std::pair<std::string, Conv2dShape>> Conv2dCases() {
   s = Shape2d(1, 23, 5, 80, 11, 3, 3);
   s.pad_h = s.pad_w = 1;
   cases.push_back({"3x3 p1 80 wide K 207", s});
+  for (const auto& [name, shape] : RingCases()) cases.push_back({name, shape});
   return cases;
 }
 
@@ -445,6 +467,40 @@ TEST(ConvSweep, OneAndTwoThreadsBitIdentical) {
   SetNumThreads(0);
   ASSERT_EQ(one.size(), two.size());
   EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(float)), 0);
+}
+
+// The ring path's outputs (bias, and the folded batch norm + ReLU) do not depend on the thread
+// count, and the fused ones match the plain conv followed by the epilogue.
+TEST(ConvRing, FusedAndOneVsTwoThreadsBitIdentical) {
+  for (const auto& [name, s] : RingCases()) {
+    const auto x = ToFloat(RandomVector(s.InputSize(), 71));
+    const auto w = ToFloat(RandomVector(s.WeightSize(), 72));
+    const auto b = ToFloat(RandomVector(size_t(s.k), 73));
+    const auto scale = ToFloat(RandomVector(size_t(s.k), 74));
+    std::vector<float> plain[2], fused[2];
+    for (int threads : {1, 2}) {
+      SetNumThreads(threads);
+      std::vector<float>& p = plain[threads - 1];
+      std::vector<float>& f = fused[threads - 1];
+      p.assign(s.OutputSize(), std::numeric_limits<float>::quiet_NaN());
+      f.assign(s.OutputSize(), std::numeric_limits<float>::quiet_NaN());
+      Conv2dForward(s, x.data(), w.data(), b.data(), p.data());
+      Conv2dForwardFused(s, x.data(), w.data(), scale.data(), b.data(), true, f.data());
+    }
+    SetNumThreads(0);
+    EXPECT_EQ(std::memcmp(plain[0].data(), plain[1].data(), plain[0].size() * sizeof(float)), 0) << name;
+    EXPECT_EQ(std::memcmp(fused[0].data(), fused[1].data(), fused[0].size() * sizeof(float)), 0) << name;
+    // fused = max(0, scale * (conv + b - b) + b) up to rounding: check against the plain output.
+    const size_t pixels = s.OutputSize() / size_t(s.k);
+    int clamped = 0;
+    for (size_t i = 0; i < plain[0].size(); ++i) {
+      const size_t k = i / pixels;
+      const float expected = std::max(0.0f, scale[k] * (plain[0][i] - b[k]) + b[k]);
+      ASSERT_NEAR(fused[0][i], expected, 1e-4f * (1.0f + std::abs(expected))) << name << " at " << i;
+      clamped += fused[0][i] == 0.0f;
+    }
+    EXPECT_GT(clamped, 0) << name << ": the ReLU never clamped, the test would not see it";
+  }
 }
 
 // ---- fused inference ----

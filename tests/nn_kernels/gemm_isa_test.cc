@@ -41,10 +41,11 @@ uint64_t ConvOutputsHash() {
   // writes straight into y, with and without a multiple of 48 columns; the last one's 58-wide rows
   // end in a 49-64 column block (4 vectors per row, rows in passes of at most 4). The last two:
   // K = 207 (two k blocks): 112-wide rows straight into y (48 + 64, the unmasked kernels), 80-wide
-  // ones through the C tile.
+  // ones through the C tile. The last: 4-row items of 95-wide rows, computed over a ring of slab
+  // rows (SlabItem::BeginRing) on AVX-512.
   for (const Case& cs : {Case{3, 32, 1, 37, 101, 2}, Case{16, 12, 5, 9, 61, 1}, Case{32, 20, 7, 11, 53, 2},
                          Case{3, 32, 1, 21, 191, 2}, Case{3, 17, 1, 9, 255, 2}, Case{3, 13, 1, 9, 115, 2},
-                         Case{23, 11, 1, 5, 112, 1}, Case{23, 11, 1, 5, 80, 1}}) {
+                         Case{23, 11, 1, 5, 112, 1}, Case{23, 11, 1, 5, 80, 1}, Case{3, 13, 1, 97, 189, 2}}) {
     Conv3dShape s;
     s.c = cs.c;
     s.k = cs.k;

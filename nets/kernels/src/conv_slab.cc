@@ -221,8 +221,14 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
     SlabItem it(pb, tiling, x);
     for (int item = item_begin; item < item_end; ++item) {
       it.Begin(item);
+      // The first conv's layout: its one phase's rows go straight into y, in order, over a ring of
+      // slab rows that each row tops up first (see below).
+      const bool ring = !pb.input_major && phases.size() == 1 && it.CanRing() &&
+                        DirectRows(W.phases[0].y_step, std::min(it.m1_w, W.phases[0].count) - it.m0_w, it.ew,
+                                   phases[0].k_rows, stream) &&
+                        it.BeginRing();
       for (int md = it.m0_d; md < it.m1_d; ++md) {
-        it.LoadPlanes(md);
+        if (!ring) it.LoadPlanes(md);
         for (size_t pi = 0; pi < phases.size(); ++pi) {
           const PhaseRef& ph = phases[pi];
           const DimPhase& pd = D.phases[ph.a];
@@ -260,8 +266,19 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
             store.relu = epilogue.relu;
             for (int lh = 0; lh < vh; ++lh) {
               const int yh = phh.y_first + (it.m0_h + lh) * phh.y_step;
-              SgemmOffsetBStore(kg, vw, int(ph.k_rows), a_packed, it.slab + int64_t(lh) * ew, offsets, store,
-                                y_base + int64_t(yh) * W.y_extent + pw.y_first + it.m0_w, y_volume);
+              float* y_row = y_base + int64_t(yh) * W.y_extent + pw.y_first + it.m0_w;
+              if (ring) {
+                // The ring rows output row lh + 1 adds are written before row lh's GEMM (which does
+                // not read them), so that none of the fill's stores is still in flight when a GEMM
+                // loads its B rows.
+                if (lh == 0) it.FillRows(md, 0, it.RowsRead(0));
+                if (lh + 1 < vh) it.FillRows(md, it.RowsRead(lh), it.RowsRead(lh + 1));
+                SgemmOffsetBStore(kg, vw, int(ph.k_rows), a_packed, it.slab, it.RingOffsets(ph, lh), store, y_row,
+                                  y_volume);
+                continue;
+              }
+              SgemmOffsetBStore(kg, vw, int(ph.k_rows), a_packed, it.slab + int64_t(lh) * ew, offsets, store, y_row,
+                                y_volume);
             }
             continue;
           }

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <climits>
+#include <cstdint>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -45,6 +46,32 @@ __attribute__((target("avx512f"))) void Deinterleave512(const float* src, int lo
     const __m512 a = _mm512_maskz_loadu_ps(lo_mask, s), b = _mm512_maskz_loadu_ps(hi_mask, s + 16);
     _mm512_mask_storeu_ps(even + u, out_mask, _mm512_permutex2var_ps(a, even_idx, b));
     _mm512_mask_storeu_ps(odd + u, out_mask, _mm512_permutex2var_ps(a, odd_idx, b));
+  }
+}
+
+// even[u] = row[first + 2u], odd[u] = row[first + 2u + 1] for u in [0, count rounded up to 16),
+// zero where that column is outside [0, in): whole 16-float vectors with plain stores (even and
+// odd 64-byte aligned: no store splits a cache line), masked loads only at the row's ends. Writes
+// up to 15 floats past count.
+__attribute__((target("avx512f"))) void SplitPaddedRow512(const float* row, int first, int in, int count,
+                                                          float* even, float* odd) {
+  const __m512i even_idx = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  const __m512i odd_idx = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  for (int u = 0; u < count; u += 16) {
+    const int c0 = first + 2 * u;  // input column of lane 0 of the 32-column window
+    __m512 a, b;
+    if (c0 >= 0 && c0 + 32 <= in) {
+      a = _mm512_loadu_ps(row + c0), b = _mm512_loadu_ps(row + c0 + 16);
+    } else {
+      // Lanes j of the window with 0 <= c0 + j < in.
+      const int j_lo = std::clamp(-c0, 0, 32), j_hi = std::clamp(in - c0, j_lo, 32);
+      const uint32_t valid = uint32_t((uint64_t(1) << j_hi) - (uint64_t(1) << j_lo));
+      const uintptr_t base = reinterpret_cast<uintptr_t>(row) + sizeof(float) * uintptr_t(intptr_t(c0));
+      a = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid & 0xFFFF), reinterpret_cast<const float*>(base));
+      b = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid >> 16), reinterpret_cast<const float*>(base + 64));
+    }
+    _mm512_storeu_ps(even + u, _mm512_permutex2var_ps(a, even_idx, b));
+    _mm512_storeu_ps(odd + u, _mm512_permutex2var_ps(a, odd_idx, b));
   }
 }
 
@@ -247,6 +274,7 @@ void SlabItem::Begin(int item) {
   base_h_ = l.base_h, base_w_ = l.base_w, eh = l.eh, ew = l.ew;
   grid_ = l.grid, plane_stride_ = l.plane_stride, c_stride_ = l.c_stride;
   slab = ThreadBuffer(&SlabBuffer(), size_t(l.floats + l.tail));
+  slab_floats_ = l.floats + l.tail;
   std::fill(slab + l.floats, slab + l.floats + l.tail, 0.0f);
   // The wrap from a plane's last row reads the next ring slot's first z floats, and with dilated
   // depth a slot may stay unfilled (holding another call's layout) while its neighbour is read.
@@ -254,6 +282,7 @@ void SlabItem::Begin(int item) {
     std::fill_n(slab + slot * plane_stride_, l.z, 0.0f);
   }
   held_.assign(size_t(D.span), INT_MIN);
+  ring_ = 0;
   const int64_t in_volume = int64_t(D.in) * H.in * W.in;
   x_group_ = x_ + (int64_t(ni) * pb_.cg * pb_.groups + int64_t(gi) * pb_.cg) * in_volume;
 }
@@ -349,7 +378,17 @@ void SlabItem::FillPlane(int slot, int id) {
 // per class).
 void SlabItem::FillStride2Columns(const float* src_plane, const float* next_plane, float* dst) {
   const Dim& H = pb_.dims[1];
+  // Rows in input order (uh outer, height residue inner), so the reads run through the plane
+  // sequentially, as the hardware prefetchers like it.
+  for (int r = 0; r < eh * H.rcount; ++r) FillStride2Row(src_plane, next_plane, dst, r);
+}
+
+// Row r of one channel of FillStride2Columns, in input order: slab row uh = r / rcount (its ring
+// row uh mod ring_ when the slab is a ring) of height residue r % rcount.
+void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, float* dst, int r) {
+  const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
+  const int uh = r / H.rcount, rh = r % H.rcount;
   // Columns uw of class rw with 0 <= base_w_ + rw + 2*uw < W.in: [lo[rw], hi[rw]).
   int lo[2], hi[2];
   for (int rw = 0; rw < 2; ++rw) {
@@ -358,42 +397,111 @@ void SlabItem::FillStride2Columns(const float* src_plane, const float* next_plan
     hi[rw] = std::max(lo[rw], std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / 2 + 1));
   }
   const int both_lo = std::max(lo[0], lo[1]), both_hi = std::max(both_lo, std::min(hi[0], hi[1]));
-  // Rows in input order (uh outer, height residue inner), so the reads run through the plane
-  // sequentially, as the hardware prefetchers like it.
-  for (int uh = 0; uh < eh; ++uh) {
-    for (int rh = 0; rh < H.rcount; ++rh) {
-      float* even = dst + (rh * 2) * grid_ + int64_t(uh) * ew;
-      float* odd = even + grid_;
-      const int ih = base_h_ + uh * H.in_stride + rh;
-      if (ih < 0 || ih >= H.in) {
-        std::fill(even, even + ew, 0.0f);
-        std::fill(odd, odd + ew, 0.0f);
-        continue;
-      }
-      const float* src = src_plane + int64_t(ih) * W.in + base_w_;  // column 2*uw + rw at src[2*uw + rw]
-      if (next_plane != nullptr) {
-        const int first = std::min(2 * lo[0], 2 * lo[1] + 1), last = std::max(2 * hi[0] - 1, 2 * hi[1]);
-        PrefetchRow(next_plane + int64_t(ih) * W.in + base_w_ + first, last - first);
-      }
-      std::fill(even, even + lo[0], 0.0f);
-      std::fill(odd, odd + lo[1], 0.0f);
-      for (int uw = lo[0]; uw < both_lo; ++uw) even[uw] = src[2 * int64_t(uw)];
-      for (int uw = lo[1]; uw < both_lo; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
-      if (UseAvx512Sgemm()) {
-        Deinterleave512(src, both_lo, both_hi, even, odd);
-      } else {
-        // Both classes at once: the compiler turns this into pairs of vector loads and permutes.
-        for (int uw = both_lo; uw < both_hi; ++uw) {
-          even[uw] = src[2 * int64_t(uw)];
-          odd[uw] = src[2 * int64_t(uw) + 1];
-        }
-      }
-      for (int uw = both_hi; uw < hi[0]; ++uw) even[uw] = src[2 * int64_t(uw)];
-      for (int uw = both_hi; uw < hi[1]; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
-      std::fill(even + hi[0], even + ew, 0.0f);
-      std::fill(odd + hi[1], odd + ew, 0.0f);
+  float* even = dst + (rh * 2) * grid_ + (ring_ > 0 ? int64_t(uh % ring_) * ring_row_ : int64_t(uh) * ew);
+  float* odd = even + grid_;
+  const int ih = base_h_ + uh * H.in_stride + rh;
+  if (ih < 0 || ih >= H.in) {
+    std::fill(even, even + ew, 0.0f);
+    std::fill(odd, odd + ew, 0.0f);
+    return;
+  }
+  if (ring_ > 0) {
+    // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
+    if (next_plane != nullptr) PrefetchRow(next_plane + int64_t(ih) * W.in, W.in);
+    SplitPaddedRow512(src_plane + int64_t(ih) * W.in, base_w_, W.in, ew, even, odd);
+    return;
+  }
+  const float* src = src_plane + int64_t(ih) * W.in + base_w_;  // column 2*uw + rw at src[2*uw + rw]
+  if (next_plane != nullptr) {
+    const int first = std::min(2 * lo[0], 2 * lo[1] + 1), last = std::max(2 * hi[0] - 1, 2 * hi[1]);
+    PrefetchRow(next_plane + int64_t(ih) * W.in + base_w_ + first, last - first);
+  }
+  std::fill(even, even + lo[0], 0.0f);
+  std::fill(odd, odd + lo[1], 0.0f);
+  for (int uw = lo[0]; uw < both_lo; ++uw) even[uw] = src[2 * int64_t(uw)];
+  for (int uw = lo[1]; uw < both_lo; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
+  if (UseAvx512Sgemm()) {
+    Deinterleave512(src, both_lo, both_hi, even, odd);
+  } else {
+    // Both classes at once: the compiler turns this into pairs of vector loads and permutes.
+    for (int uw = both_lo; uw < both_hi; ++uw) {
+      even[uw] = src[2 * int64_t(uw)];
+      odd[uw] = src[2 * int64_t(uw) + 1];
     }
   }
+  for (int uw = both_hi; uw < hi[0]; ++uw) even[uw] = src[2 * int64_t(uw)];
+  for (int uw = both_hi; uw < hi[1]; ++uw) odd[uw] = src[2 * int64_t(uw) + 1];
+  std::fill(even + hi[0], even + ew, 0.0f);
+  std::fill(odd + hi[1], odd + ew, 0.0f);
+}
+
+bool SlabItem::CanRing() const {
+  const Dim& D = pb_.dims[0];
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  return D.span == 1 && W.in_stride == 2 && W.rcount == 2 && H.rcount == H.in_stride;
+}
+
+bool SlabItem::BeginRing() {
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  const int ring = std::min(eh, H.qmax + 2);
+  // Rows 64-byte aligned, an odd number of cache lines apart: consecutive rows start in different
+  // L1 sets (257-float rows 3 apart, as a plain ring of the first conv would have them, put up to
+  // 12 of the 27 B rows' lines into one 12-way set and the GEMM ran ~5 % slower).
+  int64_t row = (ew + 15) / 16 * 16;
+  if ((row / 16) % 2 == 0) row += 16;
+  const int64_t grid = ring * row, plane = int64_t(H.rcount) * W.rcount * grid;
+  const int64_t align = (64 - int64_t(reinterpret_cast<uintptr_t>(slab) % 64)) % 64 / int64_t(sizeof(float));
+  if (align + pb_.cg * plane > slab_floats_) return false;  // the buffer Begin sized holds no ring
+  ring_ = ring, ring_row_ = row;
+  slab += align;
+  grid_ = grid;
+  plane_stride_ = plane;
+  c_stride_ = plane;  // depth span 1: one ring slot
+  return true;
+}
+
+int SlabItem::RowsRead(int lh) const {
+  const Dim& H = pb_.dims[1];
+  return std::min(lh * H.in_stride + H.span, eh * H.rcount);
+}
+
+void SlabItem::FillRows(int md, int r_begin, int r_end) {
+  const Dim& D = pb_.dims[0];
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  const int id = md * D.in_stride + D.min_off;
+  const int64_t in_plane = int64_t(H.in) * W.in, in_volume = int64_t(D.in) * in_plane;
+  for (int c = 0; c < pb_.cg; ++c) {
+    float* dst = slab + c * c_stride_;
+    for (int r = r_begin; r < r_end; ++r) {
+      if (id < 0 || id >= D.in) {
+        const int uh = r / H.rcount, rh = r % H.rcount;
+        for (int rw = 0; rw < 2; ++rw) std::fill_n(dst + (rh * 2 + rw) * grid_ + int64_t(uh % ring_) * ring_row_, ew, 0.0f);
+        continue;
+      }
+      const float* src_plane = x_group_ + c * in_volume + id * in_plane;
+      FillStride2Row(src_plane, c + 1 < pb_.cg ? src_plane + in_volume : nullptr, dst, r);
+    }
+  }
+}
+
+const int64_t* SlabItem::RingOffsets(const PhaseRef& ph, int lh) {
+  const Dim& H = pb_.dims[1];
+  const Dim& W = pb_.dims[2];
+  int64_t* offsets = ThreadBuffer(&OffsetBuffer(0), size_t(std::max<int64_t>(1, ph.k_rows)));
+  int64_t p = 0;
+  for (int c = 0; c < pb_.cg; ++c) {
+    for (size_t td = 0; td < pb_.dims[0].phases[ph.a].offs.size(); ++td) {  // one depth tap (span 1)
+      for (int oh : H.phases[ph.b].offs) {
+        const int64_t row = (lh + H.Quotient(oh)) % ring_;
+        const int64_t base_hh = c * c_stride_ + int64_t(H.Residue(oh) * W.rcount) * grid_ + row * ring_row_;
+        for (int ow : W.phases[ph.e].offs) offsets[p++] = base_hh + int64_t(W.Residue(ow)) * grid_ + W.Quotient(ow);
+      }
+    }
+  }
+  return offsets;
 }
 
 void SlabItem::Reserve(int64_t slab_floats, int64_t offsets, int64_t second_offsets) {

@@ -139,6 +139,25 @@ class SlabItem {
   // second table only where a pass uses it).
   static void Reserve(int64_t slab_floats, int64_t offsets, int64_t second_offsets = 0);
 
+  // The slab as a ring of rows instead of LoadPlanes' whole planes, for a pass that computes the
+  // item's output rows in order: each residue keeps the qmax_h + 1 slab rows one output row reads
+  // and the next row's new one, so the ring (first conv: 3 channels x 4 residues x 3 rows x 272
+  // floats, 39 KB, instead of a 111 KB slab) stays in L1 and its 64-byte aligned rows are written
+  // with whole-line stores. Possible for a one-plane ring (depth span 1), a width stride of 2 with
+  // both residue classes kept (FillStride2Row) and every height residue kept (rows in input order
+  // r = uh * rcount + residue are input rows base + r).
+  bool CanRing() const;
+  // Switches the item (after Begin) to the ring layout; false (layout unchanged) where the slab
+  // buffer Begin sized cannot hold it (items of one or two output rows).
+  bool BeginRing();
+  // Rows (in input order) that output rows 0..lh of the item read: [0, RowsRead(lh)).
+  int RowsRead(int lh) const;
+  // Writes rows [r_begin, r_end) of every channel of the plane output plane md reads into their
+  // ring rows (which output rows before the first one reading them no longer need).
+  void FillRows(int md, int r_begin, int r_end);
+  // Offset table of output row lh in the ring (relative to slab).
+  const int64_t* RingOffsets(const PhaseRef& ph, int lh);
+
   int ni = 0, gi = 0, m0_d = 0, m1_d = 0, m0_h = 0, m1_h = 0, m0_w = 0, m1_w = 0, eh = 1, ew = 1;
   float* slab = nullptr;
 
@@ -150,6 +169,8 @@ class SlabItem {
   // FillPlane's rows of one channel when the width stride is 2 and both residue classes are kept;
   // the same rows of next_plane (the next channel; nullable) are prefetched.
   void FillStride2Columns(const float* src_plane, const float* next_plane, float* dst);
+  // Its row r (input order).
+  void FillStride2Row(const float* src_plane, const float* next_plane, float* dst, int r);
 
   const Problem& pb_;
   const Tiling& tiling_;
@@ -158,6 +179,9 @@ class SlabItem {
   std::vector<int> held_;
   int64_t grid_ = 1, plane_stride_ = 1, c_stride_ = 1;
   int base_h_ = 0, base_w_ = 0;
+  int ring_ = 0;  // slab rows per residue in the ring layout (BeginRing), 0: whole planes
+  int64_t ring_row_ = 0;  // floats from one ring row to the next
+  int64_t slab_floats_ = 0;  // of the slab buffer from slab on, as Begin sized it
   const float* x_group_ = nullptr;
 };
 
