@@ -5,6 +5,7 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -222,7 +223,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
     for (int item = item_begin; item < item_end; ++item) {
       it.Begin(item);
       // The first conv's layout: its one phase's rows go straight into y, in order, over a ring of
-      // slab rows that each row tops up first (see below).
+      // slab rows that each row tops up for the next one (see below).
       const bool ring = !pb.input_major && phases.size() == 1 && it.CanRing() &&
                         DirectRows(W.phases[0].y_step, std::min(it.m1_w, W.phases[0].count) - it.m0_w, it.ew,
                                    phases[0].k_rows, stream) &&
@@ -282,6 +283,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
             }
             continue;
           }
+          assert(!ring);  // the ring is filled only by the direct rows above
           if (odd_ph != nullptr && odd_vw > 0) {
             // Both width phases over the same tile positions (the odd one reads its own taps of
             // the same slab; positions past its last column are junk, never stored), then one
