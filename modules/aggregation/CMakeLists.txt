@@ -4,6 +4,9 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/box.cc
     src/cbca.cc
     src/cbca_line_avx512.cc
+    src/cbca_planes.cc
+    src/cbca_planes_avx512.cc
+    src/cbca_planes_scalar.cc
     src/fused_bounded.cc
     src/fused_census_sgm_wta.cc
     src/register.cc

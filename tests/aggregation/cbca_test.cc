@@ -80,35 +80,82 @@ CbcaOptions SmallArms() {
   return o;
 }
 
+// The short-arm form (l1 <= 7) rounds every iteration's input to 16-bit fixed point over the
+// volume's range (cbca.h): half a step, at most range / 65535, per iteration. The double path
+// (longer arms) keeps float precision.
+double Tolerance(const CostVolume& in, const CbcaOptions& o) {
+  if (o.l1 > 7) return 1e-5;
+  double lo = 0, hi = 0;
+  for (size_t i = 0; i < in.num_elements(); ++i) {
+    const double v = in.Get(i / (in.width() * in.num_disparities()),
+                            i / in.num_disparities() % in.width(), i % in.num_disparities());
+    if (v == in.WorstValue()) continue;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  return o.iterations * (hi - lo) / 65535.0;
+}
+
+// Largest error against the naive sums (absolute, relative above 1) and the number of empty
+// supports, which must come out as FLT_MAX exactly.
+double NaiveError(const CostVolume& out, const std::vector<double>& ref, int* empty) {
+  double err = 0;
+  *empty = 0;
+  for (size_t i = 0; i < ref.size(); ++i) {
+    const double got = out.data<float>()[i];
+    if (ref[i] == FLT_MAX) {
+      ++*empty;
+      err = std::max(err, got == static_cast<double>(FLT_MAX) ? 0.0 : 1e30);
+    } else {
+      err = std::max(err, std::fabs(got - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+    }
+  }
+  return err;
+}
+
+// l1 = 5 runs the fixed-point plane form, l1 = 9 the double prefix sums. An arm one pixel too
+// long or short moves a mean by about (cost - mean) / support size, ~0.5 / 100 here, far above
+// the tolerance (2 iterations over a range of 2: 6e-5).
 TEST(Cbca, MatchesExplicitSupportSumsOnOddSizes) {
   const Image left = BlockyImage(37, 23, 3, 1), right = BlockyImage(37, 23, 3, 2);
-  for (bool use_right : {true, false}) {
-    for (int iterations : {1, 3}) {
-      CbcaOptions o = SmallArms();
-      o.use_right = use_right;
-      o.iterations = iterations;
-      for (const CostVolume& in : {RandomVolume<float>(37, 23, -2, 7, 2.0, 3, 0.1),
-                                   RandomVolume<uint8_t>(37, 23, 3, 9, 80, 4, 0.3)}) {
-        CostVolume out;
-        AggregateCbca(Context{}, in, left, right, o, &out);
-        ASSERT_EQ(out.type(), CostType::kF32);
-        const std::vector<double> ref = NaiveCbca(in, left, right, o);
-        double err = 0;
-        int empty = 0;
-        for (size_t i = 0; i < ref.size(); ++i) {
-          const double got = out.data<float>()[i];
-          if (ref[i] == FLT_MAX) {
-            ++empty;
-            err = std::max(err, got == static_cast<double>(FLT_MAX) ? 0.0 : 1e30);
-          } else {
-            err = std::max(err, std::fabs(got - ref[i]) / std::max(1.0, std::fabs(ref[i])));
-          }
+  for (int l1 : {5, 9}) {
+    for (bool use_right : {true, false}) {
+      for (int iterations : {1, 2, 3}) {
+        CbcaOptions o = SmallArms();
+        o.l1 = l1;
+        o.use_right = use_right;
+        o.iterations = iterations;
+        for (const CostVolume& in : {RandomVolume<float>(37, 23, -2, 7, 2.0, 3, 0.1),
+                                     RandomVolume<uint8_t>(37, 23, 3, 9, 80, 4, 0.3)}) {
+          CostVolume out;
+          AggregateCbca(Context{}, in, left, right, o, &out);
+          ASSERT_EQ(out.type(), CostType::kF32);
+          int empty = 0;
+          const double err = NaiveError(out, NaiveCbca(in, left, right, o), &empty);
+          EXPECT_LT(err, Tolerance(in, o))
+              << "l1=" << l1 << " use_right=" << use_right << " iterations=" << iterations;
+          EXPECT_LT(empty, static_cast<int>(in.num_elements()));
         }
-        EXPECT_LT(err, 1e-5) << "use_right=" << use_right << " iterations=" << iterations;
-        EXPECT_LT(empty, static_cast<int>(ref.size()));
       }
     }
   }
+}
+
+// Negative costs (a similarity-like volume) shift the fixed-point range; the result is still
+// the mean within the stated rounding.
+TEST(Cbca, ShortArmsHandleNegativeCosts) {
+  const Image left = BlockyImage(45, 19, 1, 3), right = BlockyImage(45, 19, 1, 4);
+  CostVolume in = RandomVolume<float>(45, 19, 0, 20, 3.0, 5, 0.05);
+  for (size_t i = 0; i < in.num_elements(); ++i) {
+    float& v = in.data<float>()[i];
+    if (v != in.WorstValue()) v -= 1.5f;
+  }
+  CbcaOptions o = SmallArms();
+  o.iterations = 2;
+  CostVolume out;
+  AggregateCbca(Context{}, in, left, right, o, &out);
+  int empty = 0;
+  EXPECT_LT(NaiveError(out, NaiveCbca(in, left, right, o), &empty), Tolerance(in, o));
 }
 
 TEST(Cbca, UniformImageOnePassIsTheBoxFilterOfRadiusL1) {
@@ -126,23 +173,25 @@ TEST(Cbca, UniformImageOnePassIsTheBoxFilterOfRadiusL1) {
     const double e = std::fabs(cbca.data<float>()[i] - box.data<float>()[i]);
     err = std::max(err, e);
   }
-  EXPECT_LT(err, 1e-5);
+  EXPECT_LT(err, 10.0 / 65535);  // one fixed-point rounding over the range [0, 10)
 }
 
-// The exact floats of the double prefix-sum implementation the SIMD kernels replaced (digests
-// recorded from it): every path (STEREO_SIMD reruns) must reproduce them bit for bit. The
-// widths of D cover whole 16-lane blocks, tails and a negative minimum disparity; l1 = 130 takes
-// the 16-bit count path.
-TEST(Cbca, ReproducesTheEarlierFloatsBitForBit) {
+// The exact floats of both forms, recorded from their scalar paths: every path (STEREO_SIMD
+// reruns) must reproduce them bit for bit. l1 <= 7 is the fixed-point plane form (digests
+// recorded when it replaced the double prefix sums there); l1 = 8 and 130 the double prefix sums
+// (130 with 16-bit counts; both digests from before the plane form existed). The widths of D
+// cover whole 16-lane blocks, tails and a negative minimum disparity.
+TEST(Cbca, ReproducesTheRecordedFloatsBitForBit) {
   struct Case {
     int w, h, dmin, nd, l1, iterations;
     bool use_right;
     uint64_t digest;
   };
   const Case cases[] = {
-      {61, 29, -3, 70, 7, 4, true, 17645420944185719425ull},
-      {61, 29, 0, 37, 7, 3, false, 2508685357263391628ull},
-      {45, 33, 2, 16, 5, 2, true, 13088101782132366034ull},
+      {61, 29, -3, 70, 7, 4, true, 16298082266242004315ull},
+      {61, 29, 0, 37, 7, 3, false, 16231452706496255410ull},
+      {45, 33, 2, 16, 5, 2, true, 3647234569492611856ull},
+      {61, 29, -3, 70, 8, 4, true, 17645420944185719425ull},  // = the old l1 = 7 digest: no arm exceeds 7 here
       {140, 9, 0, 21, 130, 2, true, 1102592693929537489ull},
   };
   for (const Case& c : cases) {
@@ -163,13 +212,18 @@ TEST(Cbca, ReproducesTheEarlierFloatsBitForBit) {
 TEST(Cbca, ThreadCountDoesNotChangeResult) {
   const Image left = BlockyImage(131, 97, 3, 5), right = BlockyImage(131, 97, 3, 6);
   const CostVolume in = RandomVolume<float>(131, 97, -5, 13, 2.0, 7);
-  CostVolume a, b;
-  SetNumThreads(1);
-  AggregateCbca(Context{}, in, left, right, CbcaOptions{}, &a);
-  SetNumThreads(2);
-  AggregateCbca(Context{}, in, left, right, CbcaOptions{}, &b);
-  SetNumThreads(-1);
-  EXPECT_EQ(std::memcmp(a.raw(), b.raw(), a.size_bytes()), 0);
+  for (int l1 : {7, 34}) {  // the plane form and the double prefix sums
+    CbcaOptions o;
+    o.l1 = l1;
+    o.l2 = 3;
+    CostVolume a, b;
+    SetNumThreads(1);
+    AggregateCbca(Context{}, in, left, right, o, &a);
+    SetNumThreads(2);
+    AggregateCbca(Context{}, in, left, right, o, &b);
+    SetNumThreads(-1);
+    EXPECT_EQ(std::memcmp(a.raw(), b.raw(), a.size_bytes()), 0) << "l1 " << l1;
+  }
 }
 
 TEST(Cbca, RejectsBadOptionsAndSizes) {

@@ -31,6 +31,7 @@
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
 #include "cbca_line.h"
+#include "cbca_planes.h"
 #include "stereo/core/simd.h"
 #include "volume_access.h"
 
@@ -502,6 +503,7 @@ struct CbcaBuffers {
   std::vector<uint8_t> counts;  // the count volume, grown as needed
   CrossArms left_arms, right_arms;
   ArmPair horizontal, vertical;
+  cbca_planes::PlaneBuffers planes;  // the short-arm form's planes and arm words
 };
 
 namespace {
@@ -516,6 +518,15 @@ void CbcaInPlace(const Context& context, const Image& left, const Image& right,
   }
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
   const int dmin = volume->min_disparity();
+  CrossArms& la = buffers->left_arms;
+  CrossArms& ra = buffers->right_arms;
+  ComputeCrossArms(left, options.arms(), &la);
+  if (options.use_right) ComputeCrossArms(right, options.arms(), &ra);
+  if (options.l1 <= cbca_planes::kPlanesMaxArm &&
+      cbca_planes::AggregateShortArms(context, la, options.use_right ? &ra : nullptr, options, volume,
+                                      &buffers->planes)) {
+    return;
+  }
   const bool small_counts = 2 * options.l1 + 1 <= 255;  // stage-1 counts fit in a byte
   const size_t cells = volume->num_elements();
   const size_t count_bytes = cells * (small_counts ? 1 : 2);
@@ -523,10 +534,6 @@ void CbcaInPlace(const Context& context, const Image& left, const Image& right,
   CheckMemoryBudget(context, count_bytes + static_cast<size_t>(NumThreads()) * line_bytes,
                     "cbca count volume " + std::to_string(w) + "x" + std::to_string(h) + "x" +
                         std::to_string(nd) + " plus per-thread line prefix sums");
-  CrossArms& la = buffers->left_arms;
-  CrossArms& ra = buffers->right_arms;
-  ComputeCrossArms(left, options.arms(), &la);
-  if (options.use_right) ComputeCrossArms(right, options.arms(), &ra);
   const bool use_right = options.use_right;
   ArmPair& horizontal = buffers->horizontal;
   ArmPair& vertical = buffers->vertical;

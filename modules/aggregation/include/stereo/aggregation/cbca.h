@@ -10,7 +10,16 @@
 // non-computable input cells (WorstValue) weigh 0 and all others 1, so the result is the mean cost
 // over the support region; a region without computable cells gives FLT_MAX.
 // Passes alternate: iteration 1, 3, ... horizontal-first; 2, 4, ... vertical-first.
-// Sums use prefix sums in double (x along rows, y down columns), stage-1 sums rounded to float.
+// Rounding, by arm length:
+//   l1 <= 7 (fixed point, exact sums): computable costs v become integers
+//   q = round((v - o) * 2^s) in [0, 65535], o = min(0, smallest computable cost), s the largest
+//   integer with (largest - o) * 2^s <= 65535; sums and counts are exact integers; each
+//   iteration's mean is float(sum) / float(count), rounded to the nearest integer q again for
+//   the next iteration, and the last one is output as float(sum) / float(count) * 2^-s + o.
+//   So every iteration adds at most half a step, range / 65535, of rounding error. Costs whose
+//   range is not a finite float take the path below.
+//   l1 > 7: prefix sums in double (x along rows, y down columns), stage-1 sums rounded to float.
+// Either way the result is the same on every SIMD path and for any thread count.
 // Output: float32, polarity kept.
 #pragma once
 
@@ -55,8 +64,9 @@ struct CbcaOptions {
 void AggregateCbca(const Context& context, const CostVolume& in, const Image& left,
                    const Image& right, const CbcaOptions& options, CostVolume* out);
 
-// The same on a float32 volume, overwriting it (no second volume; the extra memory is one byte
-// per cell for l1 <= 127, else two, plus one line of prefix sums per thread). Identical results.
+// The same on a float32 volume, overwriting it (no second volume; the extra memory is four bytes
+// per cell, plus one volume row per thread, for l1 <= 7, else one byte per cell for l1 <= 127,
+// else two, plus one line of prefix sums per thread). Identical results.
 // Throws InvalidArgument as AggregateCbca, and for a volume that is not float32.
 void AggregateCbcaInPlace(const Context& context, const Image& left, const Image& right,
                           const CbcaOptions& options, CostVolume* volume);
@@ -82,7 +92,7 @@ class CbcaStage : public RegisteredStage<CbcaStage, CbcaOptions> {
   // frames reuse their memory; guarded because Run() is const and may be called concurrently.
   mutable std::mutex mutex_;
   mutable CostVolume scratch_;
-  mutable std::unique_ptr<CbcaBuffers> buffers_;  // count volume and arms, reused across frames
+  mutable std::unique_ptr<CbcaBuffers> buffers_;  // planes or count volume and arms, reused
 };
 
 }  // namespace stereo::aggregation

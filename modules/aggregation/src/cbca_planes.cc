@@ -1,0 +1,210 @@
+// cbca's short-arm form (cbca_planes.h): the order of the passes over the disparity planes.
+//
+// Pass 1 reads the volume row by row, quantises all its disparities into plane rows and sums
+// their horizontal segments. Then each plane on its own runs the remaining stages (stage 2 of an
+// iteration fused with stage 1 of the next along the same lines, rows or column strips, in
+// place), so that it stays in cache from stage to stage, and leaves its float means in place of
+// its words; a last pass writes the planes back into the H x W x D volume. Every line and plane
+// is one task fixed by the sizes, so the result does not depend on the thread count.
+#include "cbca_planes.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "stereo/base/parallel.h"
+#include "stereo/core/simd.h"
+
+namespace stereo::aggregation::cbca_planes {
+namespace {
+
+int RoundUp16(int n) { return (n + 15) / 16 * 16; }
+
+inline uint16_t ArmPair(const cv::Mat& lo, const cv::Mat& hi, int y, int x) {
+  return static_cast<uint16_t>(hi.at<int16_t>(y, x) | (lo.at<int16_t>(y, x) << 8));
+}
+
+// The geometry of one frame's planes and arm words.
+struct Layout {
+  int w = 0, h = 0, wp = 0, hp = 0, nd = 0, dmin = 0;
+  int far_offset = 0;    // far arms of cell x at disparity d: index far_offset + x - d
+  int far_count = 0;     // far rows (horizontal) or columns (vertical) entries
+  size_t plane = 0;      // hp * wp
+  const uint16_t* FarRow(const PlaneBuffers& b, int y, int d) const {
+    return &b.far_h[static_cast<size_t>(y) * far_count + far_offset - d];
+  }
+  const uint16_t* FarColumn(const PlaneBuffers& b, int x, int d) const {
+    return &b.far_v[static_cast<size_t>(far_offset + x - d) * hp];
+  }
+};
+
+void BuildArms(const CrossArms& la, const CrossArms* ra, const Layout& g, PlaneBuffers* b) {
+  b->near_h.assign(static_cast<size_t>(g.hp) * g.wp, 0);
+  b->near_v.assign(static_cast<size_t>(g.wp) * g.hp, 0);
+  b->far_h.assign(static_cast<size_t>(g.h) * g.far_count, kNoArmPair);
+  b->far_v.assign(static_cast<size_t>(g.far_count) * g.hp, kNoArmPair);
+  for (int y = 0; y < g.h; ++y) {
+    for (int x = 0; x < g.w; ++x) {
+      b->near_h[static_cast<size_t>(y) * g.wp + x] = ArmPair(la.left, la.right, y, x);
+      b->near_v[static_cast<size_t>(x) * g.hp + y] = ArmPair(la.up, la.down, y, x);
+      if (ra == nullptr) continue;
+      b->far_h[static_cast<size_t>(y) * g.far_count + g.far_offset + x] = ArmPair(ra->left, ra->right, y, x);
+      b->far_v[static_cast<size_t>(g.far_offset + x) * g.hp + y] = ArmPair(ra->up, ra->down, y, x);
+    }
+  }
+}
+
+// q = round((v - offset) * scale) with scale = 2^s, the largest power of two that maps the
+// computable range into [0, kQuantMax]. False where the range is not a finite float.
+bool ChooseQuant(const PlaneKernels& k, const CostVolume& volume, Quant* quant) {
+  const float* v = volume.data<float>();
+  const size_t row = static_cast<size_t>(volume.width()) * volume.num_disparities();
+  const int h = volume.height(), grain = 8;
+  std::vector<float> lo((h + grain - 1) / grain), hi(lo.size());
+  ParallelFor(0, h, grain, [&](int y0, int y1) {
+    k.value_range(v + y0 * row, (y1 - y0) * row, &lo[y0 / grain], &hi[y0 / grain]);
+  });
+  const float vmin = *std::min_element(lo.begin(), lo.end());
+  const float vmax = *std::max_element(hi.begin(), hi.end());
+  *quant = Quant{};
+  if (vmin > vmax) return true;  // nothing computable
+  quant->offset = std::min(0.0f, vmin);
+  const float range = vmax - quant->offset;
+  if (!(range < FLT_MAX)) return false;
+  int s = 0;
+  if (range > 0.0f) {
+    int e = 0;
+    std::frexp(static_cast<double>(range), &e);
+    s = 16 - e;
+    while (std::ldexp(static_cast<double>(range), s) > kQuantMax) --s;
+  }
+  s = std::clamp(s, -100, 100);
+  quant->scale = std::ldexp(1.0f, s);
+  quant->inv_scale = std::ldexp(1.0f, -s);
+  return true;
+}
+
+struct Scratch {
+  std::vector<uint32_t> rows, lines;
+  std::vector<float> means;
+};
+Scratch& ThreadScratch() {
+  static thread_local Scratch s;
+  return s;
+}
+
+}  // namespace
+
+bool AggregateShortArms(const Context& context, const CrossArms& la, const CrossArms* ra,
+                        const CbcaOptions& options, CostVolume* volume, PlaneBuffers* b) {
+  const PlaneKernels& k = ActiveSimd() == SimdLevel::kAvx512 && Avx512PlaneKernels() != nullptr
+                              ? *Avx512PlaneKernels()
+                              : ScalarPlaneKernels();
+  Quant quant;
+  if (!ChooseQuant(k, *volume, &quant)) return false;
+  Layout g;
+  g.w = volume->width();
+  g.h = volume->height();
+  g.nd = volume->num_disparities();
+  g.dmin = volume->min_disparity();
+  g.wp = RoundUp16(g.w);
+  g.hp = RoundUp16(g.h);
+  g.plane = static_cast<size_t>(g.hp) * g.wp;
+  const int dmax = g.dmin + g.nd - 1;
+  g.far_offset = std::max(0, dmax);
+  g.far_count = g.far_offset + std::max(0, -g.dmin) + g.wp;  // x - d over x < wp, every d
+  const size_t arm_words = 2 * g.plane + static_cast<size_t>(g.h + g.hp) * g.far_count;
+  const size_t row_scratch = static_cast<size_t>(NumThreads()) * g.nd * g.wp * sizeof(uint32_t);
+  CheckMemoryBudget(context, g.plane * g.nd * sizeof(uint32_t) + arm_words * sizeof(uint16_t) + row_scratch,
+                    "cbca planes " + std::to_string(g.nd) + "x" + std::to_string(g.hp) + "x" +
+                        std::to_string(g.wp) + " uint32 plus arm words and per-thread rows");
+  BuildArms(la, ra, g, b);
+  b->planes.resize(g.plane * g.nd);
+  uint32_t* planes = b->planes.data();
+  float* cells = volume->data<float>();
+  const size_t cell_row = static_cast<size_t>(g.w) * g.nd;
+  auto plane_row = [&](int kk, int y) { return planes + kk * g.plane + static_cast<size_t>(y) * g.wp; };
+  int passes_done = 0;
+  auto done = [&] {
+    ++passes_done;
+    if (context.progress) context.progress(static_cast<double>(passes_done) / (options.iterations + 1));
+  };
+
+  // Pass 1: quantise and sum the horizontal segments; the padding rows of every plane are 0.
+  ParallelFor(0, g.h, 2, [&](int y0, int y1) {
+    Scratch& s = ThreadScratch();
+    s.rows.resize(static_cast<size_t>(g.nd) * g.wp);
+    for (int y = y0; y < y1; ++y) {
+      k.quantize_row(cells + y * cell_row, g.nd, g.w, quant, s.rows.data(), g.wp);
+      for (int kk = 0; kk < g.nd; ++kk) {
+        k.line_sums(&s.rows[kk * static_cast<size_t>(g.wp)], &b->near_h[static_cast<size_t>(y) * g.wp],
+                    g.FarRow(*b, y, g.dmin + kk), g.wp, plane_row(kk, y));
+      }
+    }
+  });
+  if (g.hp > g.h) {
+    for (int kk = 0; kk < g.nd; ++kk) std::fill(plane_row(kk, g.h), plane_row(kk, g.hp), 0u);
+  }
+  done();
+
+  // Passes 2 .. iterations + 1 one plane at a time, so that a plane stays in cache from pass to
+  // pass; the last one leaves the plane's float means in place of its words.
+  const float empty = volume->polarity() == Polarity::kSimilarity ? -FLT_MAX : FLT_MAX;
+  auto rows = [&](int kk, bool final, Scratch& s) {
+    for (int y = 0; y < g.h; ++y) {
+      uint32_t* row = plane_row(kk, y);
+      const uint16_t* near = &b->near_h[static_cast<size_t>(y) * g.wp];
+      const uint16_t* far = g.FarRow(*b, y, g.dmin + kk);
+      if (!final) {
+        k.line_fused(row, near, far, g.wp, row);
+      } else {
+        k.line_means(row, near, far, g.wp, quant, empty, s.means.data());
+        std::memcpy(row, s.means.data(), g.wp * sizeof(float));
+      }
+    }
+  };
+  auto columns = [&](int kk, bool final, Scratch& s) {
+    for (int x0 = 0; x0 < g.wp; x0 += 16) {
+      uint32_t* strip = planes + kk * g.plane + x0;
+      k.strip_to_lines(strip, g.wp, g.hp, s.lines.data(), g.hp);
+      for (int c = 0; c < 16; ++c) {
+        uint32_t* line = &s.lines[c * static_cast<size_t>(g.hp)];
+        const uint16_t* near = &b->near_v[static_cast<size_t>(x0 + c) * g.hp];
+        const uint16_t* far = g.FarColumn(*b, x0 + c, g.dmin + kk);
+        if (!final) k.line_fused(line, near, far, g.hp, line);
+        else k.line_means(line, near, far, g.hp, quant, empty, &s.means[c * static_cast<size_t>(g.hp)]);
+      }
+      const uint32_t* out = s.lines.data();
+      if (final) out = reinterpret_cast<const uint32_t*>(s.means.data());  // float bits
+      k.lines_to_strip(out, g.hp, g.hp, strip, g.wp);
+    }
+  };
+  const int last = options.iterations - 1;
+  ParallelFor(0, g.nd, 1, [&](int k0, int k1) {
+    Scratch& s = ThreadScratch();
+    s.lines.resize(16 * static_cast<size_t>(g.hp));
+    s.means.resize(16 * static_cast<size_t>(std::max(g.hp, g.wp)));
+    for (int kk = k0; kk < k1; ++kk) {
+      // Stage 2 of iteration t and stage 1 of t + 1 along columns for even t (horizontal-first
+      // iterations end vertically), along rows for odd t.
+      for (int t = 0; t < last; ++t) {
+        if (t % 2 == 0) columns(kk, false, s); else rows(kk, false, s);
+      }
+      if (last % 2 == 0) columns(kk, true, s); else rows(kk, true, s);
+    }
+  });
+  for (int t = 0; t < options.iterations - 1; ++t) done();
+  // The planes' float means back into the volume.
+  ParallelFor(0, g.h, 2, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      k.rows_to_cells(reinterpret_cast<const float*>(plane_row(0, y)), g.plane, g.w, g.nd,
+                      cells + y * cell_row);
+    }
+  });
+  done();
+  return true;
+}
+
+}  // namespace stereo::aggregation::cbca_planes

@@ -1,0 +1,89 @@
+// Private to cbca: the short-arm form of the aggregation (l1 <= kPlanesMaxArm), one disparity
+// plane at a time on fixed-point cells (cbca.h states the rounding).
+//
+// Cells are uint32 words: (1 << 24) + q for a computable cost, q = round((v - offset) * scale)
+// in [0, 65535], and 0 for a non-computable one. A segment sum of such words is the count in the
+// top byte and the cost sum in the low 24 bits: with arms <= 7 a support holds at most 15 x 15 =
+// 225 cells, so neither field overflows and one uint32 subtraction of two wrapped prefix sums
+// gives both exactly, in any order, on any path.
+//
+// The planes live in cbca's private scratch as [k][y][x] (rows padded to a multiple of 16, so
+// are the plane heights). Horizontal segments run along a plane's rows with 16 consecutive x per
+// vector; vertical ones along its columns, read into a strip of 16 column-lines by 16 x 16
+// transposes and written back the same way. Along a line the two ends of a cell's segment lie
+// within 8 cells before and 23 after the start of its block of 16, so with the prefix sums of
+// three consecutive blocks in registers each end is one two-table permute (no gather).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "stereo/aggregation/cbca.h"
+
+namespace stereo::aggregation::cbca_planes {
+
+constexpr int kPlanesMaxArm = 7;   // arms above this take the double prefix-sum path
+constexpr uint32_t kOne = 1u << 24;  // the count unit of a cell word
+constexpr uint32_t kSumMask = kOne - 1;
+constexpr uint32_t kQuantMax = 65535;  // 225 * 65535 < 2^24
+// A cell's arms as one 16-bit word: hi (right / down) in the low byte, lo (left / up) in the high
+// byte; the arms of a pixel outside the right image are kNoArmPair, which never wins a min.
+constexpr uint16_t kNoArmPair = 0x7f7f;
+
+// The quantisation of one frame: q = round((v - offset) * scale), mean = m * inv_scale + offset.
+struct Quant {
+  float offset = 0.0f, scale = 1.0f, inv_scale = 1.0f;
+};
+
+// One line of `len` cells (a multiple of 16). near[i] is cell i's own arm pair, far[i] the right
+// image's arm pair seen at cell i for this plane; a cell's segment is [i - lo, i + hi] with
+// lo = min(near.lo, far.lo), hi = min(near.hi, far.hi), and must stay inside the line (arms are
+// clipped to the image and padding cells have zero arms). in and out may be the same line.
+struct PlaneKernels {
+  // Stage 1: out[i] = sum of in over i's segment.
+  void (*line_sums)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
+                    uint32_t* out);
+  // Stage 2 of a pass then stage 1 of the next along the same line: the segment totals of `in`
+  // become cells again (kOne + lrint(sum / count), or 0 where the count is 0), whose segment
+  // sums are written to out.
+  void (*line_fused)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
+                     uint32_t* out);
+  // The last stage 2: out[i] = float(sum) / float(count) * inv_scale + offset, or `empty`.
+  void (*line_means)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
+                     Quant quant, float empty, float* out);
+  // Quantises the w cells of one volume row (cells of nd floats) into nd rows of words
+  // (rows + k * row_stride, padded with 0 up to a multiple of 16).
+  void (*quantize_row)(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
+                       size_t row_stride);
+  // The inverse layout change: nd rows of w floats into the w cells of one volume row.
+  void (*rows_to_cells)(const float* rows, size_t row_stride, int w, int nd, float* cells);
+  // lines[c * line_stride + r] = strip[r * strip_stride + c], c < 16, r < rows (a multiple of 16).
+  void (*strip_to_lines)(const uint32_t* strip, size_t strip_stride, int rows, uint32_t* lines,
+                         size_t line_stride);
+  // The inverse: strip[r * strip_stride + c] = lines[c * line_stride + r].
+  void (*lines_to_strip)(const uint32_t* lines, size_t line_stride, int rows, uint32_t* strip,
+                         size_t strip_stride);
+  // Minimum and maximum of the computable values among n (|v| < FLT_MAX; NaN is not).
+  void (*value_range)(const float* v, size_t n, float* lo, float* hi);
+};
+
+const PlaneKernels& ScalarPlaneKernels();
+// Null when the build has no x86 SIMD paths; use only when ActiveSimd() is avx512.
+const PlaneKernels* Avx512PlaneKernels();
+
+// The planes and the arm words, kept by the stage between frames.
+struct PlaneBuffers {
+  std::vector<uint32_t> planes;        // nd x Hp x Wp cell words
+  std::vector<uint16_t> near_h, far_h;  // Hp x Wp; H x far_stride (the right image's rows)
+  std::vector<uint16_t> near_v, far_v;  // Wp x Hp; far columns x Hp (the right image's columns)
+};
+
+// Aggregates the float32 volume in place when options.l1 <= kPlanesMaxArm; right_arms is null
+// when the right image is not used. Returns false, touching nothing, where the computable values
+// span more than a float holds (the caller then takes the double path).
+bool AggregateShortArms(const Context& context, const CrossArms& left_arms,
+                        const CrossArms* right_arms, const CbcaOptions& options,
+                        CostVolume* volume, PlaneBuffers* buffers);
+
+}  // namespace stereo::aggregation::cbca_planes

@@ -1,0 +1,256 @@
+// The AVX-512 forms of cbca's plane kernels (cbca_planes.h), 16 cells of a line per vector:
+// the same integer sums and the same float operations per cell as the scalar forms, so the same
+// bits. A block's inclusive prefix sums come from a four-step in-register scan plus the previous
+// block's last sum; a segment is two VPERMT2D lookups into the prefix sums of three consecutive
+// blocks (an arm word's high byte is ignored by the index: only its low five bits count).
+#include "cbca_planes.h"
+
+#include "stereo/core/simd.h"
+
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+
+#include <cfloat>
+
+// GCC 12 warns that some intrinsics read an unset pass-through operand (GCC bug 105593).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+namespace stereo::aggregation::cbca_planes {
+namespace {
+
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Lanes() {
+  return _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+}
+
+// Inclusive prefix sums of v's lanes plus the last lane of the previous block's sums.
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Scan(__m512i v, __m512i previous) {
+  const __m512i z = _mm512_setzero_si512();
+  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 15));
+  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 14));
+  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 12));
+  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 8));
+  return _mm512_add_epi32(v, _mm512_permutexvar_epi32(_mm512_set1_epi32(15), previous));
+}
+
+// Segment sums of block b from the inclusive prefix sums of blocks b - 1, b and b + 1:
+// I[x + hi] - I[x - lo - 1].
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Segment(__m512i prev, __m512i cur, __m512i next, __m512i arms) {
+  const __m512i lane = Lanes();
+  const __m512i hi_index = _mm512_add_epi32(lane, arms);
+  const __m512i lo_index =
+      _mm512_sub_epi32(_mm512_add_epi32(lane, _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8));
+  return _mm512_sub_epi32(_mm512_permutex2var_epi32(cur, hi_index, next),
+                          _mm512_permutex2var_epi32(prev, lo_index, cur));
+}
+
+// Per cell hi | lo << 8 in a 32-bit lane.
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Arms(const uint16_t* near, const uint16_t* far) {
+  const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(near));
+  const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(far));
+  return _mm512_cvtepu16_epi32(_mm256_min_epu8(a, b));
+}
+
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Load(const uint32_t* p) { return _mm512_loadu_si512(p); }
+
+// kOne + round(sum / count), or 0 where the count is 0.
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Requantize(__m512i total) {
+  const __m512i count = _mm512_srli_epi32(total, 24);
+  const __mmask16 some = _mm512_test_epi32_mask(count, count);
+  const __m512 mean = _mm512_maskz_div_ps(
+      some, _mm512_cvtepi32_ps(_mm512_and_si512(total, _mm512_set1_epi32(kSumMask))),
+      _mm512_cvtepi32_ps(count));
+  return _mm512_maskz_add_epi32(some, _mm512_cvtps_epi32(mean), _mm512_set1_epi32(kOne));
+}
+
+STEREO_TARGET_AVX512 void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                   int len, uint32_t* out) {
+  const int blocks = len / 16;
+  __m512i prev = _mm512_setzero_si512(), cur = Scan(Load(in), prev);
+  for (int b = 0; b < blocks; ++b) {
+    const __m512i next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), cur) : cur;
+    const __m512i arms = Arms(near + 16 * b, far + 16 * b);
+    _mm512_storeu_si512(out + 16 * b, Segment(prev, cur, next, arms));
+    prev = cur;
+    cur = next;
+  }
+}
+
+// Stage 2 of block b needs the first sums of block b + 1; stage 1 of block b - 1 then has the
+// second sums of block b, so the output trails the input by two blocks (in place is safe).
+STEREO_TARGET_AVX512 void LineFused(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                    int len, uint32_t* out) {
+  const int blocks = len / 16;
+  const __m512i z = _mm512_setzero_si512();
+  __m512i p_prev = z, p_cur = Scan(Load(in), z);
+  __m512i q2 = z, q1 = z, arms_prev = z;
+  for (int b = 0; b < blocks; ++b) {
+    const __m512i p_next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), p_cur) : p_cur;
+    const __m512i arms = Arms(near + 16 * b, far + 16 * b);
+    const __m512i q0 = Scan(Requantize(Segment(p_prev, p_cur, p_next, arms)), q1);
+    if (b > 0) _mm512_storeu_si512(out + 16 * (b - 1), Segment(q2, q1, q0, arms_prev));
+    q2 = q1;
+    q1 = q0;
+    arms_prev = arms;
+    p_prev = p_cur;
+    p_cur = p_next;
+  }
+  _mm512_storeu_si512(out + 16 * (blocks - 1), Segment(q2, q1, q1, arms_prev));
+}
+
+STEREO_TARGET_AVX512 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                    int len, Quant quant, float empty, float* out) {
+  const int blocks = len / 16;
+  const __m512 inv = _mm512_set1_ps(quant.inv_scale), offset = _mm512_set1_ps(quant.offset);
+  const __m512 none = _mm512_set1_ps(empty);
+  __m512i prev = _mm512_setzero_si512(), cur = Scan(Load(in), prev);
+  for (int b = 0; b < blocks; ++b) {
+    const __m512i next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), cur) : cur;
+    const __m512i total = Segment(prev, cur, next, Arms(near + 16 * b, far + 16 * b));
+    const __m512i count = _mm512_srli_epi32(total, 24);
+    const __mmask16 some = _mm512_test_epi32_mask(count, count);
+    const __m512 mean = _mm512_maskz_div_ps(
+        some, _mm512_cvtepi32_ps(_mm512_and_si512(total, _mm512_set1_epi32(kSumMask))),
+        _mm512_cvtepi32_ps(count));
+    // The product is exact (inv_scale is a power of 2), so a fused multiply-add gives the same.
+    const __m512 value = _mm512_add_ps(_mm512_mul_ps(mean, inv), offset);
+    _mm512_storeu_ps(out + 16 * b, _mm512_mask_blend_ps(some, none, value));
+    prev = cur;
+    cur = next;
+  }
+}
+
+// r[i] lane j <- r[j] lane i.
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m512i r[16]) {
+  __m512i t[16], u[16];
+  for (int i = 0; i < 16; i += 2) {
+    t[i] = _mm512_unpacklo_epi32(r[i], r[i + 1]);
+    t[i + 1] = _mm512_unpackhi_epi32(r[i], r[i + 1]);
+  }
+  for (int g = 0; g < 16; g += 4) {
+    u[g] = _mm512_unpacklo_epi64(t[g], t[g + 2]);
+    u[g + 1] = _mm512_unpackhi_epi64(t[g], t[g + 2]);
+    u[g + 2] = _mm512_unpacklo_epi64(t[g + 1], t[g + 3]);
+    u[g + 3] = _mm512_unpackhi_epi64(t[g + 1], t[g + 3]);
+  }
+  // u[4g + m] holds, in 128-bit lane L, column 4L + m of rows 4g .. 4g + 3.
+  for (int m = 0; m < 4; ++m) {
+    const __m512i s_lo = _mm512_shuffle_i32x4(u[m], u[4 + m], 0x44);
+    const __m512i s_hi = _mm512_shuffle_i32x4(u[m], u[4 + m], 0xee);
+    const __m512i w_lo = _mm512_shuffle_i32x4(u[8 + m], u[12 + m], 0x44);
+    const __m512i w_hi = _mm512_shuffle_i32x4(u[8 + m], u[12 + m], 0xee);
+    r[m] = _mm512_shuffle_i32x4(s_lo, w_lo, 0x88);
+    r[4 + m] = _mm512_shuffle_i32x4(s_lo, w_lo, 0xdd);
+    r[8 + m] = _mm512_shuffle_i32x4(s_hi, w_hi, 0x88);
+    r[12 + m] = _mm512_shuffle_i32x4(s_hi, w_hi, 0xdd);
+  }
+}
+
+// x-blocks outside, disparities inside: the volume row is read and written in order.
+STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
+                                      size_t row_stride) {
+  const __m512 offset = _mm512_set1_ps(quant.offset), scale = _mm512_set1_ps(quant.scale);
+  const __m512 limit = _mm512_set1_ps(FLT_MAX);
+  const __m512i top = _mm512_set1_epi32(kQuantMax), one = _mm512_set1_epi32(kOne);
+  for (int x0 = 0; x0 < w; x0 += 16) {
+    for (int k0 = 0; k0 < nd; k0 += 16) {
+      const int n = nd - k0 < 16 ? nd - k0 : 16;
+      const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
+      __m512i r[16];
+      for (int i = 0; i < 16; ++i) {
+        if (x0 + i >= w) {
+          r[i] = _mm512_setzero_si512();
+          continue;
+        }
+        const __m512 v = _mm512_maskz_loadu_ps(lanes, cells + static_cast<size_t>(x0 + i) * nd + k0);
+        // |v| < FLT_MAX (ordered: NaN fails).
+        const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(v), limit, _CMP_LT_OQ);
+        __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_sub_ps(v, offset), scale));
+        q = _mm512_min_epi32(_mm512_max_epi32(q, _mm512_setzero_si512()), top);
+        r[i] = _mm512_maskz_add_epi32(ok, q, one);
+      }
+      Transpose16(r);
+      for (int j = 0; j < n; ++j) _mm512_storeu_si512(rows + (k0 + j) * row_stride + x0, r[j]);
+    }
+  }
+}
+
+STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int w, int nd,
+                                      float* cells) {
+  for (int x0 = 0; x0 < w; x0 += 16) {
+    for (int k0 = 0; k0 < nd; k0 += 16) {
+      const int n = nd - k0 < 16 ? nd - k0 : 16;
+      const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
+      __m512i r[16];
+      for (int j = 0; j < 16; ++j) {
+        r[j] = j < n ? _mm512_loadu_si512(rows + (k0 + j) * row_stride + x0) : _mm512_setzero_si512();
+      }
+      Transpose16(r);
+      for (int i = 0; i < 16 && x0 + i < w; ++i) {
+        _mm512_mask_storeu_epi32(cells + static_cast<size_t>(x0 + i) * nd + k0, lanes, r[i]);
+      }
+    }
+  }
+}
+
+STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
+                                       uint32_t* lines, size_t line_stride) {
+  for (int r0 = 0; r0 < rows; r0 += 16) {
+    __m512i r[16];
+    for (int i = 0; i < 16; ++i) r[i] = Load(strip + (r0 + i) * strip_stride);
+    Transpose16(r);
+    for (int c = 0; c < 16; ++c) _mm512_storeu_si512(lines + c * line_stride + r0, r[c]);
+  }
+}
+
+STEREO_TARGET_AVX512 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
+                                       uint32_t* strip, size_t strip_stride) {
+  for (int r0 = 0; r0 < rows; r0 += 16) {
+    __m512i r[16];
+    for (int c = 0; c < 16; ++c) r[c] = Load(lines + c * line_stride + r0);
+    Transpose16(r);
+    for (int i = 0; i < 16; ++i) _mm512_storeu_si512(strip + (r0 + i) * strip_stride, r[i]);
+  }
+}
+
+STEREO_TARGET_AVX512 void ValueRange(const float* v, size_t n, float* lo, float* hi) {
+  const __m512 limit = _mm512_set1_ps(FLT_MAX);
+  __m512 a = _mm512_set1_ps(FLT_MAX), b = _mm512_set1_ps(-FLT_MAX);
+  size_t i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const __m512 x = _mm512_loadu_ps(v + i);
+    const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(x), limit, _CMP_LT_OQ);
+    a = _mm512_mask_min_ps(a, ok, a, x);
+    b = _mm512_mask_max_ps(b, ok, b, x);
+  }
+  float lo_v = _mm512_reduce_min_ps(a), hi_v = _mm512_reduce_max_ps(b);
+  for (; i < n; ++i) {
+    if (v[i] < FLT_MAX && v[i] > -FLT_MAX) {
+      lo_v = v[i] < lo_v ? v[i] : lo_v;
+      hi_v = v[i] > hi_v ? v[i] : hi_v;
+    }
+  }
+  *lo = lo_v;
+  *hi = hi_v;
+}
+
+}  // namespace
+
+const PlaneKernels* Avx512PlaneKernels() {
+  static const PlaneKernels kernels{LineSums,    LineFused,    LineMeans,    QuantizeRow,
+                                    RowsToCells, StripToLines, LinesToStrip, ValueRange};
+  return &kernels;
+}
+
+}  // namespace stereo::aggregation::cbca_planes
+
+#pragma GCC diagnostic pop
+
+#else
+
+namespace stereo::aggregation::cbca_planes {
+const PlaneKernels* Avx512PlaneKernels() { return nullptr; }
+}  // namespace stereo::aggregation::cbca_planes
+
+#endif
