@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <string>
 
@@ -121,8 +122,10 @@ bool AggregateShortArms(const Context& context, const CrossArms& la, const Cross
                     "cbca planes " + std::to_string(g.nd) + "x" + std::to_string(g.hp) + "x" +
                         std::to_string(g.wp) + " uint32 plus arm words and per-thread rows");
   BuildArms(la, ra, g, b);
-  b->planes.resize(g.plane * g.nd);
+  // 64-byte aligned planes (rows too: wp is a multiple of 16), so that pass 1 can stream them.
+  b->planes.resize(g.plane * g.nd + 16);
   uint32_t* planes = b->planes.data();
+  planes += (64 - reinterpret_cast<uintptr_t>(planes) % 64) % 64 / sizeof(uint32_t);
   float* cells = volume->data<float>();
   const size_t cell_row = static_cast<size_t>(g.w) * g.nd;
   auto plane_row = [&](int kk, int y) { return planes + kk * g.plane + static_cast<size_t>(y) * g.wp; };

@@ -11,6 +11,7 @@
 #include <immintrin.h>
 
 #include <cfloat>
+#include <cstdint>
 
 // GCC 12 warns that some intrinsics read an unset pass-through operand (GCC bug 105593).
 #pragma GCC diagnostic push
@@ -64,17 +65,22 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Requantize(__
   return _mm512_maskz_add_epi32(some, _mm512_cvtps_epi32(mean), _mm512_set1_epi32(kOne));
 }
 
+// Pass 1 writes whole planes that are read again only after the whole volume: streamed stores
+// where the line is 64-byte aligned (no read for ownership, no cache pollution).
 STEREO_TARGET_AVX512 void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far,
                                    int len, uint32_t* out) {
   const int blocks = len / 16;
+  const bool stream = (reinterpret_cast<uintptr_t>(out) & 63) == 0 && out != in;
   __m512i prev = _mm512_setzero_si512(), cur = Scan(Load(in), prev);
   for (int b = 0; b < blocks; ++b) {
     const __m512i next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), cur) : cur;
-    const __m512i arms = Arms(near + 16 * b, far + 16 * b);
-    _mm512_storeu_si512(out + 16 * b, Segment(prev, cur, next, arms));
+    const __m512i sums = Segment(prev, cur, next, Arms(near + 16 * b, far + 16 * b));
+    if (stream) _mm512_stream_si512(reinterpret_cast<__m512i*>(out + 16 * b), sums);
+    else _mm512_storeu_si512(out + 16 * b, sums);
     prev = cur;
     cur = next;
   }
+  if (stream) _mm_sfence();
 }
 
 // Stage 2 of block b needs the first sums of block b + 1; stage 1 of block b - 1 then has the
@@ -163,7 +169,10 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
           r[i] = _mm512_setzero_si512();
           continue;
         }
-        const __m512 v = _mm512_maskz_loadu_ps(lanes, cells + static_cast<size_t>(x0 + i) * nd + k0);
+        const float* cell = cells + static_cast<size_t>(x0 + i) * nd + k0;
+        // The same line of the next block's cell: over the disparity blocks, its whole cells.
+        if (x0 + 16 + i < w) _mm_prefetch(reinterpret_cast<const char*>(cell + 16 * nd), _MM_HINT_T0);
+        const __m512 v = _mm512_maskz_loadu_ps(lanes, cell);
         // |v| < FLT_MAX (ordered: NaN fails).
         const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(v), limit, _CMP_LT_OQ);
         __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_sub_ps(v, offset), scale));
@@ -184,21 +193,39 @@ STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int 
       const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
       __m512i r[16];
       for (int j = 0; j < 16; ++j) {
-        r[j] = j < n ? _mm512_loadu_si512(rows + (k0 + j) * row_stride + x0) : _mm512_setzero_si512();
+        if (j >= n) {
+          r[j] = _mm512_setzero_si512();
+          continue;
+        }
+        // nd rows far apart (planes) are too many streams for the hardware prefetchers.
+        const float* row = rows + (k0 + j) * row_stride + x0;
+        if (x0 + 32 < w) _mm_prefetch(reinterpret_cast<const char*>(row + 32), _MM_HINT_T0);
+        r[j] = _mm512_loadu_si512(row);
       }
       Transpose16(r);
+      // Whole aligned lines are streamed: the volume is not read back by this stage.
       for (int i = 0; i < 16 && x0 + i < w; ++i) {
-        _mm512_mask_storeu_epi32(cells + static_cast<size_t>(x0 + i) * nd + k0, lanes, r[i]);
+        float* cell = cells + static_cast<size_t>(x0 + i) * nd + k0;
+        if (n == 16 && (reinterpret_cast<uintptr_t>(cell) & 63) == 0) {
+          _mm512_stream_si512(reinterpret_cast<__m512i*>(cell), r[i]);
+        } else {
+          _mm512_mask_storeu_epi32(cell, lanes, r[i]);
+        }
       }
     }
   }
+  _mm_sfence();
 }
 
 STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
                                        uint32_t* lines, size_t line_stride) {
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
-    for (int i = 0; i < 16; ++i) r[i] = Load(strip + (r0 + i) * strip_stride);
+    for (int i = 0; i < 16; ++i) {
+      // Rows a plane row apart: fetch the next block's rows while this one is transposed.
+      if (r0 + 16 < rows) _mm_prefetch(reinterpret_cast<const char*>(strip + (r0 + 16 + i) * strip_stride), _MM_HINT_T0);
+      r[i] = Load(strip + (r0 + i) * strip_stride);
+    }
     Transpose16(r);
     for (int c = 0; c < 16; ++c) _mm512_storeu_si512(lines + c * line_stride + r0, r[c]);
   }
