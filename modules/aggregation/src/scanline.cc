@@ -268,6 +268,16 @@ inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* b
   return buf;
 }
 
+// The vertical sweeps step a column block row by row: the block's next cells lie a volume row
+// away, beyond the hardware prefetchers, and each step would wait for its cell. Fetch the run of
+// cells `kPrefetchRows` rows ahead.
+constexpr int kPrefetchRows = 2;
+inline void PrefetchCells(const float* first, int cells, int nd) {
+  const char* p = reinterpret_cast<const char*>(first);
+  const size_t bytes = static_cast<size_t>(cells) * nd * sizeof(float);
+  for (size_t b = 0; b < bytes; b += 64) __builtin_prefetch(p + b);
+}
+
 // Rows per band of the in-place schedule: the bottom -> top paths are recomputed band by band
 // from checkpoints every kBand rows, so the extra memory is ~(2 * kBand + H / kBand) image rows
 // of path costs instead of a second volume.
@@ -414,6 +424,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
         b[j] = &buffers_b[j];
       }
       for (int y = h - 1; y >= kBand; --y) {
+        if (y - kPrefetchRows >= kBand) PrefetchCells(at(y - kPrefetchRows, x0), x1 - x0, nd);
         for (int x = x0; x < x1; ++x) {
           const int j = x - x0;
           const float* cp = at(y, x);
@@ -448,6 +459,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
         // Row by row across the block's columns, as in the checkpoint pass.
         // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
         for (int y = y_end - 1; y >= y_begin; --y) {
+          if (y - kPrefetchRows >= y_begin) PrefetchCells(at(y - kPrefetchRows, x0), x1 - x0, nd);
           for (int x = x0; x < x1; ++x) {
             const float* cp = at(y, x);
             const int slot = y % kBand;
