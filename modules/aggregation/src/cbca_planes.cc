@@ -46,15 +46,18 @@ void BuildArms(const CrossArms& la, const CrossArms* ra, const Layout& g, PlaneB
   b->near_v.assign(static_cast<size_t>(g.wp) * g.hp, 0);
   b->far_h.assign(static_cast<size_t>(g.h) * g.far_count, kNoArmPair);
   b->far_v.assign(static_cast<size_t>(g.far_count) * g.hp, kNoArmPair);
-  for (int y = 0; y < g.h; ++y) {
-    for (int x = 0; x < g.w; ++x) {
-      b->near_h[static_cast<size_t>(y) * g.wp + x] = ArmPair(la.left, la.right, y, x);
-      b->near_v[static_cast<size_t>(x) * g.hp + y] = ArmPair(la.up, la.down, y, x);
-      if (ra == nullptr) continue;
-      b->far_h[static_cast<size_t>(y) * g.far_count + g.far_offset + x] = ArmPair(ra->left, ra->right, y, x);
-      b->far_v[static_cast<size_t>(g.far_offset + x) * g.hp + y] = ArmPair(ra->up, ra->down, y, x);
+  // Rows in parallel: each row writes its own entries of every array.
+  ParallelFor(0, g.h, 16, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      for (int x = 0; x < g.w; ++x) {
+        b->near_h[static_cast<size_t>(y) * g.wp + x] = ArmPair(la.left, la.right, y, x);
+        b->near_v[static_cast<size_t>(x) * g.hp + y] = ArmPair(la.up, la.down, y, x);
+        if (ra == nullptr) continue;
+        b->far_h[static_cast<size_t>(y) * g.far_count + g.far_offset + x] = ArmPair(ra->left, ra->right, y, x);
+        b->far_v[static_cast<size_t>(g.far_offset + x) * g.hp + y] = ArmPair(ra->up, ra->down, y, x);
+      }
     }
-  }
+  });
 }
 
 // q = round((v - offset) * scale) with scale = 2^s, the largest power of two that maps the
