@@ -158,6 +158,37 @@ TEST(Cbca, ShortArmsHandleNegativeCosts) {
   EXPECT_LT(NaiveError(out, NaiveCbca(in, left, right, o), &empty), Tolerance(in, o));
 }
 
+// Costs spanning more than a float (here +-3e38: the range itself overflows a float) keep the
+// stated rounding, half a step of range / 65535 per iteration, and no overflow. A volume without a
+// computable cell gives FLT_MAX everywhere.
+TEST(Cbca, ShortArmsHandleHugeRangesAndEmptyVolumes) {
+  const Image left = BlockyImage(33, 17, 1, 8), right = BlockyImage(33, 17, 1, 9);
+  CostVolume in = RandomVolume<float>(33, 17, 0, 9, 1.0, 6, 0.05);
+  for (size_t i = 0; i < in.num_elements(); ++i) {
+    float& v = in.data<float>()[i];
+    if (v != in.WorstValue()) v = (v - 0.5f) * 3e38f * 2.0f;  // in [-3e38, 3e38]
+  }
+  CbcaOptions o = SmallArms();
+  o.iterations = 2;
+  CostVolume out;
+  AggregateCbca(Context{}, in, left, right, o, &out);
+  const std::vector<double> ref = NaiveCbca(in, left, right, o);
+  double err = 0;
+  int computable = 0;
+  for (size_t i = 0; i < ref.size(); ++i) {
+    if (ref[i] == FLT_MAX) continue;
+    ++computable;
+    err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]));
+  }
+  EXPECT_GT(computable, static_cast<int>(ref.size()) / 2);
+  EXPECT_LT(err, Tolerance(in, o));  // ~1e34 here
+  EXPECT_EQ(VolumeDigest(out), 5804217796767758256ull);  // recorded from the scalar path; every path
+
+  CostVolume none = RandomVolume<float>(33, 17, 0, 9, 1.0, 6, 1.0);  // every cell the worst value
+  AggregateCbca(Context{}, none, left, right, o, &out);
+  for (size_t i = 0; i < out.num_elements(); ++i) ASSERT_EQ(out.data<float>()[i], FLT_MAX) << i;
+}
+
 TEST(Cbca, UniformImageOnePassIsTheBoxFilterOfRadiusL1) {
   Image flat;
   flat.pixels = cv::Mat(29, 41, CV_32FC1, cv::Scalar(77.0f));

@@ -522,9 +522,9 @@ void CbcaInPlace(const Context& context, const Image& left, const Image& right,
   CrossArms& ra = buffers->right_arms;
   ComputeCrossArms(left, options.arms(), &la);
   if (options.use_right) ComputeCrossArms(right, options.arms(), &ra);
-  if (options.l1 <= cbca_planes::kPlanesMaxArm &&
-      cbca_planes::AggregateShortArms(context, la, options.use_right ? &ra : nullptr, options, volume,
-                                      &buffers->planes)) {
+  if (options.l1 <= cbca_planes::kPlanesMaxArm) {
+    cbca_planes::AggregateShortArms(context, la, options.use_right ? &ra : nullptr, options, volume,
+                                    &buffers->planes);
     return;
   }
   const bool small_counts = 2 * options.l1 + 1 <= 255;  // stage-1 counts fit in a byte

@@ -61,8 +61,8 @@ void BuildArms(const CrossArms& la, const CrossArms* ra, const Layout& g, PlaneB
 }
 
 // q = round((v - offset) * scale) with scale = 2^s, the largest power of two that maps the
-// computable range into [0, kQuantMax]. False where the range is not a finite float.
-bool ChooseQuant(const PlaneKernels& k, const CostVolume& volume, Quant* quant) {
+// computable range (in double: it may exceed FLT_MAX) into [0, kQuantMax].
+Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
   const float* v = volume.data<float>();
   const size_t row = static_cast<size_t>(volume.width()) * volume.num_disparities();
   const int h = volume.height(), grain = 8;
@@ -72,22 +72,23 @@ bool ChooseQuant(const PlaneKernels& k, const CostVolume& volume, Quant* quant) 
   });
   const float vmin = *std::min_element(lo.begin(), lo.end());
   const float vmax = *std::max_element(hi.begin(), hi.end());
-  *quant = Quant{};
-  if (vmin > vmax) return true;  // nothing computable
-  quant->offset = std::min(0.0f, vmin);
-  const float range = vmax - quant->offset;
-  if (!(range < FLT_MAX)) return false;
+  Quant quant;
+  if (vmin > vmax) return quant;  // nothing computable
+  quant.offset = std::min(0.0f, vmin);
+  const double range = static_cast<double>(vmax) - quant.offset;  // <= 2 FLT_MAX < 2^129
   int s = 0;
-  if (range > 0.0f) {
+  if (range > 0.0) {
     int e = 0;
-    std::frexp(static_cast<double>(range), &e);
+    std::frexp(range, &e);
     s = 16 - e;
-    while (std::ldexp(static_cast<double>(range), s) > kQuantMax) --s;
+    while (std::ldexp(range, s) > kQuantMax) --s;
   }
-  s = std::clamp(s, -100, 100);
-  quant->scale = std::ldexp(1.0f, s);
-  quant->inv_scale = std::ldexp(1.0f, -s);
-  return true;
+  s = std::clamp(s, -120, 100);  // 2^s and 2^-s stay normal floats
+  quant.scale = std::ldexp(1.0f, s);
+  quant.inv_scale = std::ldexp(1.0f, -s);
+  quant.offset_scaled = quant.offset * quant.scale;
+  quant.scale_first = s <= 0;
+  return quant;
 }
 
 struct Scratch {
@@ -101,13 +102,12 @@ Scratch& ThreadScratch() {
 
 }  // namespace
 
-bool AggregateShortArms(const Context& context, const CrossArms& la, const CrossArms* ra,
+void AggregateShortArms(const Context& context, const CrossArms& la, const CrossArms* ra,
                         const CbcaOptions& options, CostVolume* volume, PlaneBuffers* b) {
   const PlaneKernels& k = ActiveSimd() == SimdLevel::kAvx512 && Avx512PlaneKernels() != nullptr
                               ? *Avx512PlaneKernels()
                               : ScalarPlaneKernels();
-  Quant quant;
-  if (!ChooseQuant(k, *volume, &quant)) return false;
+  const Quant quant = ChooseQuant(k, *volume);
   Layout g;
   g.w = volume->width();
   g.h = volume->height();
@@ -210,7 +210,6 @@ bool AggregateShortArms(const Context& context, const CrossArms& la, const Cross
     }
   });
   done();
-  return true;
 }
 
 }  // namespace stereo::aggregation::cbca_planes

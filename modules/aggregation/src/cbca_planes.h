@@ -31,9 +31,14 @@ constexpr uint32_t kQuantMax = 65535;  // 225 * 65535 < 2^24
 // byte; the arms of a pixel outside the right image are kNoArmPair, which never wins a min.
 constexpr uint16_t kNoArmPair = 0x7f7f;
 
-// The quantisation of one frame: q = round((v - offset) * scale), mean = m * inv_scale + offset.
+// The quantisation of one frame, scale = 2^s: q = round((v - offset) * scale) and
+// mean = m * inv_scale + offset, evaluated so that no intermediate overflows whatever the range
+// (any finite costs): q from v * scale - offset_scaled where s <= 0, the output as
+// (m + offset_scaled) * inv_scale. Scaling by a power of two commutes with rounding, so these
+// are the same floats as the plain formulas wherever those do not overflow or underflow.
 struct Quant {
-  float offset = 0.0f, scale = 1.0f, inv_scale = 1.0f;
+  float offset = 0.0f, scale = 1.0f, inv_scale = 1.0f, offset_scaled = 0.0f;
+  bool scale_first = false;  // s <= 0
 };
 
 // One line of `len` cells (a multiple of 16). near[i] is cell i's own arm pair, far[i] the right
@@ -79,10 +84,9 @@ struct PlaneBuffers {
   std::vector<uint16_t> near_v, far_v;  // Wp x Hp; far columns x Hp (the right image's columns)
 };
 
-// Aggregates the float32 volume in place when options.l1 <= kPlanesMaxArm; right_arms is null
-// when the right image is not used. Returns false, touching nothing, where the computable values
-// span more than a float holds (the caller then takes the double path).
-bool AggregateShortArms(const Context& context, const CrossArms& left_arms,
+// Aggregates the float32 volume in place; for options.l1 <= kPlanesMaxArm. right_arms is null
+// when the right image is not used.
+void AggregateShortArms(const Context& context, const CrossArms& left_arms,
                         const CrossArms* right_arms, const CbcaOptions& options,
                         CostVolume* volume, PlaneBuffers* buffers);
 

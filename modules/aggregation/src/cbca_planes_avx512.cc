@@ -108,7 +108,7 @@ STEREO_TARGET_AVX512 void LineFused(const uint32_t* in, const uint16_t* near, co
 STEREO_TARGET_AVX512 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far,
                                     int len, Quant quant, float empty, float* out) {
   const int blocks = len / 16;
-  const __m512 inv = _mm512_set1_ps(quant.inv_scale), offset = _mm512_set1_ps(quant.offset);
+  const __m512 inv = _mm512_set1_ps(quant.inv_scale), offset = _mm512_set1_ps(quant.offset_scaled);
   const __m512 none = _mm512_set1_ps(empty);
   __m512i prev = _mm512_setzero_si512(), cur = Scan(Load(in), prev);
   for (int b = 0; b < blocks; ++b) {
@@ -119,8 +119,7 @@ STEREO_TARGET_AVX512 void LineMeans(const uint32_t* in, const uint16_t* near, co
     const __m512 mean = _mm512_maskz_div_ps(
         some, _mm512_cvtepi32_ps(_mm512_and_si512(total, _mm512_set1_epi32(kSumMask))),
         _mm512_cvtepi32_ps(count));
-    // The product is exact (inv_scale is a power of 2), so a fused multiply-add gives the same.
-    const __m512 value = _mm512_add_ps(_mm512_mul_ps(mean, inv), offset);
+    const __m512 value = _mm512_mul_ps(_mm512_add_ps(mean, offset), inv);
     _mm512_storeu_ps(out + 16 * b, _mm512_mask_blend_ps(some, none, value));
     prev = cur;
     cur = next;
@@ -157,6 +156,7 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m5
 STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
                                       size_t row_stride) {
   const __m512 offset = _mm512_set1_ps(quant.offset), scale = _mm512_set1_ps(quant.scale);
+  const __m512 offset_scaled = _mm512_set1_ps(quant.offset_scaled);
   const __m512 limit = _mm512_set1_ps(FLT_MAX);
   const __m512i top = _mm512_set1_epi32(kQuantMax), one = _mm512_set1_epi32(kOne);
   for (int x0 = 0; x0 < w; x0 += 16) {
@@ -175,7 +175,9 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
         const __m512 v = _mm512_maskz_loadu_ps(lanes, cell);
         // |v| < FLT_MAX (ordered: NaN fails).
         const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(v), limit, _CMP_LT_OQ);
-        __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_sub_ps(v, offset), scale));
+        const __m512 t = quant.scale_first ? _mm512_sub_ps(_mm512_mul_ps(v, scale), offset_scaled)
+                                           : _mm512_mul_ps(_mm512_sub_ps(v, offset), scale);
+        __m512i q = _mm512_cvtps_epi32(t);
         q = _mm512_min_epi32(_mm512_max_epi32(q, _mm512_setzero_si512()), top);
         r[i] = _mm512_maskz_add_epi32(ok, q, one);
       }

@@ -62,13 +62,14 @@ void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far, in
       continue;
     }
     const float mean = static_cast<float>(total & kSumMask) / static_cast<float>(count);
-    out[i] = mean * quant.inv_scale + quant.offset;  // exact product: inv_scale is a power of 2
+    out[i] = (mean + quant.offset_scaled) * quant.inv_scale;  // exact product: a power of 2
   }
 }
 
 inline uint32_t CellWord(float v, Quant quant) {
   if (!(v < FLT_MAX && v > -FLT_MAX)) return 0;
-  const long q = std::lrint((v - quant.offset) * quant.scale);
+  const float t = quant.scale_first ? v * quant.scale - quant.offset_scaled : (v - quant.offset) * quant.scale;
+  const long q = std::lrint(t);
   return kOne + static_cast<uint32_t>(std::clamp<long>(q, 0, kQuantMax));
 }
 

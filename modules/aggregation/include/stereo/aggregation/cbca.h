@@ -16,8 +16,7 @@
 //   integer with (largest - o) * 2^s <= 65535; sums and counts are exact integers; each
 //   iteration's mean is float(sum) / float(count), rounded to the nearest integer q again for
 //   the next iteration, and the last one is output as float(sum) / float(count) * 2^-s + o.
-//   So every iteration adds at most half a step, range / 65535, of rounding error. Costs whose
-//   range is not a finite float take the path below.
+//   So every iteration adds at most half a step, range / 65535, of rounding error.
 //   l1 > 7: prefix sums in double (x along rows, y down columns), stage-1 sums rounded to float.
 // Either way the result is the same on every SIMD path and for any thread count.
 // Output: float32, polarity kept.
