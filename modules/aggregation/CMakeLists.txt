@@ -5,6 +5,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/cbca.cc
     src/cbca_line_avx512.cc
     src/cbca_planes.cc
+    src/cbca_planes_avx2.cc
     src/cbca_planes_avx512.cc
     src/cbca_planes_scalar.cc
     src/fused_bounded.cc

@@ -104,9 +104,11 @@ Scratch& ThreadScratch() {
 
 void AggregateShortArms(const Context& context, const CrossArms& la, const CrossArms* ra,
                         const CbcaOptions& options, CostVolume* volume, PlaneBuffers* b) {
-  const PlaneKernels& k = ActiveSimd() == SimdLevel::kAvx512 && Avx512PlaneKernels() != nullptr
-                              ? *Avx512PlaneKernels()
-                              : ScalarPlaneKernels();
+  const SimdLevel simd = ActiveSimd();
+  const PlaneKernels* widest = simd == SimdLevel::kAvx512 ? Avx512PlaneKernels()
+                               : simd == SimdLevel::kAvx2 ? Avx2PlaneKernels()
+                                                          : nullptr;
+  const PlaneKernels& k = widest != nullptr ? *widest : ScalarPlaneKernels();
   const Quant quant = ChooseQuant(k, *volume);
   Layout g;
   g.w = volume->width();

@@ -74,8 +74,9 @@ struct PlaneKernels {
 };
 
 const PlaneKernels& ScalarPlaneKernels();
-// Null when the build has no x86 SIMD paths; use only when ActiveSimd() is avx512.
+// Null when the build has no x86 SIMD paths; use only when ActiveSimd() allows them.
 const PlaneKernels* Avx512PlaneKernels();
+const PlaneKernels* Avx2PlaneKernels();
 
 // The planes and the arm words, kept by the stage between frames.
 struct PlaneBuffers {

@@ -1,0 +1,286 @@
+// The AVX2 forms of cbca's plane kernels (cbca_planes.h), 8 cells of a line per vector: the same
+// integer sums and float operations per cell as the scalar forms, so the same bits. AVX2 has no
+// two-table permute, so a segment end is two VPERMD (one per block) and a blend on bit 3 of the
+// index; the in-register scan shifts lanes by VPERMD plus a zeroing blend.
+#include "cbca_planes.h"
+
+#include "stereo/core/simd.h"
+
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+
+#include <cfloat>
+#include <cstdint>
+
+namespace stereo::aggregation::cbca_planes {
+namespace {
+
+#define STEREO_AVX2_INLINE STEREO_TARGET_AVX2 __attribute__((always_inline)) inline
+
+STEREO_AVX2_INLINE __m256i Lanes() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }
+
+// v's lanes moved up by K, zeros in.
+template <int K>
+STEREO_AVX2_INLINE __m256i ShiftUp(__m256i v) {
+  const __m256i index = _mm256_setr_epi32((0 - K) & 7, (1 - K) & 7, (2 - K) & 7, (3 - K) & 7,
+                                          (4 - K) & 7, (5 - K) & 7, (6 - K) & 7, (7 - K) & 7);
+  return _mm256_blend_epi32(_mm256_permutevar8x32_epi32(v, index), _mm256_setzero_si256(), (1 << K) - 1);
+}
+
+// Inclusive prefix sums of v's lanes plus the last lane of the previous block's sums.
+STEREO_AVX2_INLINE __m256i Scan(__m256i v, __m256i previous) {
+  v = _mm256_add_epi32(v, ShiftUp<1>(v));
+  v = _mm256_add_epi32(v, ShiftUp<2>(v));
+  v = _mm256_add_epi32(v, ShiftUp<4>(v));
+  return _mm256_add_epi32(v, _mm256_permutevar8x32_epi32(previous, _mm256_set1_epi32(7)));
+}
+
+// Lane i of (a, b) seen as one 16-lane table, by the low four bits of index[i].
+STEREO_AVX2_INLINE __m256i Lookup(__m256i a, __m256i b, __m256i index) {
+  const __m256 lo = _mm256_castsi256_ps(_mm256_permutevar8x32_epi32(a, index));
+  const __m256 hi = _mm256_castsi256_ps(_mm256_permutevar8x32_epi32(b, index));
+  return _mm256_castps_si256(_mm256_blendv_ps(lo, hi, _mm256_castsi256_ps(_mm256_slli_epi32(index, 28))));
+}
+
+// Segment sums of block b from the inclusive prefix sums of blocks b - 1, b and b + 1.
+STEREO_AVX2_INLINE __m256i Segment(__m256i prev, __m256i cur, __m256i next, __m256i arms) {
+  const __m256i lane = Lanes();
+  const __m256i hi_index = _mm256_add_epi32(lane, arms);
+  const __m256i lo_index =
+      _mm256_sub_epi32(_mm256_add_epi32(lane, _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8));
+  return _mm256_sub_epi32(Lookup(cur, next, hi_index), Lookup(prev, cur, lo_index));
+}
+
+// Per cell hi | lo << 8 in a 32-bit lane.
+STEREO_AVX2_INLINE __m256i Arms(const uint16_t* near, const uint16_t* far) {
+  const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(near));
+  const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(far));
+  return _mm256_cvtepu16_epi32(_mm_min_epu8(a, b));
+}
+
+STEREO_AVX2_INLINE __m256i Load(const uint32_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+STEREO_AVX2_INLINE void Store(uint32_t* p, __m256i v) {
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
+}
+
+// float(sum) / float(count) where the count is not 0 (`some`), else 0.
+STEREO_AVX2_INLINE __m256 Mean(__m256i total, __m256i* some) {
+  const __m256i count = _mm256_srli_epi32(total, 24);
+  *some = _mm256_cmpgt_epi32(count, _mm256_setzero_si256());
+  const __m256 mean = _mm256_div_ps(
+      _mm256_cvtepi32_ps(_mm256_and_si256(total, _mm256_set1_epi32(kSumMask))),
+      _mm256_cvtepi32_ps(_mm256_max_epi32(count, _mm256_set1_epi32(1))));
+  return mean;
+}
+
+// kOne + round(sum / count), or 0 where the count is 0.
+STEREO_AVX2_INLINE __m256i Requantize(__m256i total) {
+  __m256i some;
+  const __m256 mean = Mean(total, &some);
+  return _mm256_and_si256(_mm256_add_epi32(_mm256_cvtps_epi32(mean), _mm256_set1_epi32(kOne)), some);
+}
+
+STEREO_TARGET_AVX2 void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                 int len, uint32_t* out) {
+  const int blocks = len / 8;
+  __m256i prev = _mm256_setzero_si256(), cur = Scan(Load(in), prev);
+  for (int b = 0; b < blocks; ++b) {
+    const __m256i next = b + 1 < blocks ? Scan(Load(in + 8 * (b + 1)), cur) : cur;
+    Store(out + 8 * b, Segment(prev, cur, next, Arms(near + 8 * b, far + 8 * b)));
+    prev = cur;
+    cur = next;
+  }
+}
+
+// As the AVX-512 form: the output trails the input by two blocks (in place is safe).
+STEREO_TARGET_AVX2 void LineFused(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                  int len, uint32_t* out) {
+  const int blocks = len / 8;
+  const __m256i z = _mm256_setzero_si256();
+  __m256i p_prev = z, p_cur = Scan(Load(in), z);
+  __m256i q2 = z, q1 = z, arms_prev = z;
+  for (int b = 0; b < blocks; ++b) {
+    const __m256i p_next = b + 1 < blocks ? Scan(Load(in + 8 * (b + 1)), p_cur) : p_cur;
+    const __m256i arms = Arms(near + 8 * b, far + 8 * b);
+    const __m256i q0 = Scan(Requantize(Segment(p_prev, p_cur, p_next, arms)), q1);
+    if (b > 0) Store(out + 8 * (b - 1), Segment(q2, q1, q0, arms_prev));
+    q2 = q1;
+    q1 = q0;
+    arms_prev = arms;
+    p_prev = p_cur;
+    p_cur = p_next;
+  }
+  Store(out + 8 * (blocks - 1), Segment(q2, q1, q1, arms_prev));
+}
+
+STEREO_TARGET_AVX2 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                  int len, Quant quant, float empty, float* out) {
+  const int blocks = len / 8;
+  const __m256 inv = _mm256_set1_ps(quant.inv_scale), offset = _mm256_set1_ps(quant.offset_scaled);
+  const __m256 none = _mm256_set1_ps(empty);
+  __m256i prev = _mm256_setzero_si256(), cur = Scan(Load(in), prev);
+  for (int b = 0; b < blocks; ++b) {
+    const __m256i next = b + 1 < blocks ? Scan(Load(in + 8 * (b + 1)), cur) : cur;
+    __m256i some;
+    const __m256 mean = Mean(Segment(prev, cur, next, Arms(near + 8 * b, far + 8 * b)), &some);
+    const __m256 value = _mm256_mul_ps(_mm256_add_ps(mean, offset), inv);
+    _mm256_storeu_ps(out + 8 * b, _mm256_blendv_ps(none, value, _mm256_castsi256_ps(some)));
+    prev = cur;
+    cur = next;
+  }
+}
+
+// r[i] lane j <- r[j] lane i.
+STEREO_AVX2_INLINE void Transpose8(__m256i r[8]) {
+  __m256i t[8], u[8];
+  for (int i = 0; i < 8; i += 2) {
+    t[i] = _mm256_unpacklo_epi32(r[i], r[i + 1]);
+    t[i + 1] = _mm256_unpackhi_epi32(r[i], r[i + 1]);
+  }
+  for (int g = 0; g < 8; g += 4) {
+    u[g] = _mm256_unpacklo_epi64(t[g], t[g + 2]);
+    u[g + 1] = _mm256_unpackhi_epi64(t[g], t[g + 2]);
+    u[g + 2] = _mm256_unpacklo_epi64(t[g + 1], t[g + 3]);
+    u[g + 3] = _mm256_unpackhi_epi64(t[g + 1], t[g + 3]);
+  }
+  // u[4g + m] holds, in 128-bit half L, column 4L + m of rows 4g .. 4g + 3.
+  for (int m = 0; m < 4; ++m) {
+    r[m] = _mm256_permute2x128_si256(u[m], u[4 + m], 0x20);
+    r[4 + m] = _mm256_permute2x128_si256(u[m], u[4 + m], 0x31);
+  }
+}
+
+STEREO_AVX2_INLINE __m256i LaneMask(int n) {
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(n), Lanes());
+}
+
+STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
+                                    size_t row_stride) {
+  const __m256 offset = _mm256_set1_ps(quant.offset), scale = _mm256_set1_ps(quant.scale);
+  const __m256 offset_scaled = _mm256_set1_ps(quant.offset_scaled);
+  const __m256 limit = _mm256_set1_ps(FLT_MAX), sign = _mm256_set1_ps(-0.0f);
+  const __m256i top = _mm256_set1_epi32(kQuantMax), one = _mm256_set1_epi32(kOne);
+  const int wp = (w + 15) / 16 * 16;
+  for (int x0 = 0; x0 < wp; x0 += 8) {
+    for (int k0 = 0; k0 < nd; k0 += 8) {
+      const int n = nd - k0 < 8 ? nd - k0 : 8;
+      const __m256i lanes = LaneMask(n);
+      __m256i r[8];
+      for (int i = 0; i < 8; ++i) {
+        if (x0 + i >= w) {
+          r[i] = _mm256_setzero_si256();
+          continue;
+        }
+        const float* cell = cells + static_cast<size_t>(x0 + i) * nd + k0;
+        if (x0 + 8 + i < w) _mm_prefetch(reinterpret_cast<const char*>(cell + 8 * nd), _MM_HINT_T0);
+        const __m256 v = _mm256_maskload_ps(cell, lanes);
+        // |v| < FLT_MAX (ordered: NaN fails).
+        const __m256 ok = _mm256_cmp_ps(_mm256_andnot_ps(sign, v), limit, _CMP_LT_OQ);
+        const __m256 t = quant.scale_first ? _mm256_sub_ps(_mm256_mul_ps(v, scale), offset_scaled)
+                                           : _mm256_mul_ps(_mm256_sub_ps(v, offset), scale);
+        __m256i q = _mm256_cvtps_epi32(t);
+        q = _mm256_min_epi32(_mm256_max_epi32(q, _mm256_setzero_si256()), top);
+        r[i] = _mm256_and_si256(_mm256_add_epi32(q, one), _mm256_castps_si256(ok));
+      }
+      Transpose8(r);
+      for (int j = 0; j < n; ++j) Store(rows + (k0 + j) * row_stride + x0, r[j]);
+    }
+  }
+}
+
+STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w, int nd,
+                                    float* cells) {
+  for (int x0 = 0; x0 < w; x0 += 8) {
+    for (int k0 = 0; k0 < nd; k0 += 8) {
+      const int n = nd - k0 < 8 ? nd - k0 : 8;
+      const __m256i lanes = LaneMask(n);
+      __m256i r[8];
+      for (int j = 0; j < 8; ++j) {
+        if (j >= n) {
+          r[j] = _mm256_setzero_si256();
+          continue;
+        }
+        const float* row = rows + (k0 + j) * row_stride + x0;
+        if (x0 + 16 < w) _mm_prefetch(reinterpret_cast<const char*>(row + 16), _MM_HINT_T0);
+        r[j] = _mm256_castps_si256(_mm256_loadu_ps(row));
+      }
+      Transpose8(r);
+      for (int i = 0; i < 8 && x0 + i < w; ++i) {
+        _mm256_maskstore_ps(cells + static_cast<size_t>(x0 + i) * nd + k0, lanes, _mm256_castsi256_ps(r[i]));
+      }
+    }
+  }
+}
+
+STEREO_TARGET_AVX2 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
+                                     uint32_t* lines, size_t line_stride) {
+  for (int r0 = 0; r0 < rows; r0 += 8) {
+    for (int half = 0; half < 16; half += 8) {
+      __m256i r[8];
+      for (int i = 0; i < 8; ++i) r[i] = Load(strip + (r0 + i) * strip_stride + half);
+      Transpose8(r);
+      for (int c = 0; c < 8; ++c) Store(lines + (half + c) * line_stride + r0, r[c]);
+    }
+  }
+}
+
+STEREO_TARGET_AVX2 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
+                                     uint32_t* strip, size_t strip_stride) {
+  for (int r0 = 0; r0 < rows; r0 += 8) {
+    for (int half = 0; half < 16; half += 8) {
+      __m256i r[8];
+      for (int c = 0; c < 8; ++c) r[c] = Load(lines + (half + c) * line_stride + r0);
+      Transpose8(r);
+      for (int i = 0; i < 8; ++i) Store(strip + (r0 + i) * strip_stride + half, r[i]);
+    }
+  }
+}
+
+STEREO_TARGET_AVX2 void ValueRange(const float* v, size_t n, float* lo, float* hi) {
+  const __m256 limit = _mm256_set1_ps(FLT_MAX), sign = _mm256_set1_ps(-0.0f);
+  const __m256 low = _mm256_set1_ps(-FLT_MAX);
+  __m256 a = limit, b = low;
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m256 x = _mm256_loadu_ps(v + i);
+    const __m256 ok = _mm256_cmp_ps(_mm256_andnot_ps(sign, x), limit, _CMP_LT_OQ);
+    a = _mm256_min_ps(a, _mm256_blendv_ps(limit, x, ok));
+    b = _mm256_max_ps(b, _mm256_blendv_ps(low, x, ok));
+  }
+  alignas(32) float av[8], bv[8];
+  _mm256_store_ps(av, a);
+  _mm256_store_ps(bv, b);
+  float lo_v = av[0], hi_v = bv[0];
+  for (int j = 1; j < 8; ++j) {
+    lo_v = av[j] < lo_v ? av[j] : lo_v;
+    hi_v = bv[j] > hi_v ? bv[j] : hi_v;
+  }
+  for (; i < n; ++i) {
+    if (v[i] < FLT_MAX && v[i] > -FLT_MAX) {
+      lo_v = v[i] < lo_v ? v[i] : lo_v;
+      hi_v = v[i] > hi_v ? v[i] : hi_v;
+    }
+  }
+  *lo = lo_v;
+  *hi = hi_v;
+}
+
+}  // namespace
+
+const PlaneKernels* Avx2PlaneKernels() {
+  static const PlaneKernels kernels{LineSums,    LineFused,    LineMeans,    QuantizeRow,
+                                    RowsToCells, StripToLines, LinesToStrip, ValueRange};
+  return &kernels;
+}
+
+}  // namespace stereo::aggregation::cbca_planes
+
+#else
+
+namespace stereo::aggregation::cbca_planes {
+const PlaneKernels* Avx2PlaneKernels() { return nullptr; }
+}  // namespace stereo::aggregation::cbca_planes
+
+#endif
