@@ -280,8 +280,11 @@ inline void PrefetchCells(const float* first, int cells, int nd) {
 
 // Rows per band of the in-place schedule: the bottom -> top paths are recomputed band by band
 // from checkpoints every kBand rows, so the extra memory is ~(2 * kBand + H / kBand) image rows
-// of path costs instead of a second volume.
-constexpr int kBand = 16;
+// of path costs instead of a second volume. 8 rather than the memory-optimal ~sqrt(H / 2) (14 at
+// KITTI size): the two band buffers (5 MB each there) then stay in the cache between the
+// vertical sweeps that write them and the horizontal pass that reads them (~18 % faster than 16
+// in alternated runs, for ~7 more rows of checkpoints). The schedule never changes a value.
+constexpr int kBand = 8;
 
 void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
                          const ScanlineOptions& options) {
