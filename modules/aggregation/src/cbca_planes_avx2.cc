@@ -1,7 +1,8 @@
 // The AVX2 forms of cbca's plane kernels (cbca_planes.h), 8 cells of a line per vector: the same
 // integer sums and float operations per cell as the scalar forms, so the same bits. AVX2 has no
 // two-table permute, so a segment end is two VPERMD (one per block) and a blend on bit 3 of the
-// index; the in-register scan shifts lanes by VPERMD plus a zeroing blend.
+// index; the in-register scan shifts lanes by VPERMD plus a zeroing blend. The line loops
+// themselves are cbca_planes_lines.h's, over Avx2Ops.
 #include "cbca_planes.h"
 
 #include "stereo/core/simd.h"
@@ -16,6 +17,7 @@ namespace stereo::aggregation::cbca_planes {
 namespace {
 
 #define STEREO_AVX2_INLINE STEREO_TARGET_AVX2 __attribute__((always_inline)) inline
+#define STEREO_AVX2_STATIC STEREO_TARGET_AVX2 __attribute__((always_inline)) static inline
 
 STEREO_AVX2_INLINE __m256i Lanes() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }
 
@@ -27,35 +29,11 @@ STEREO_AVX2_INLINE __m256i ShiftUp(__m256i v) {
   return _mm256_blend_epi32(_mm256_permutevar8x32_epi32(v, index), _mm256_setzero_si256(), (1 << K) - 1);
 }
 
-// Inclusive prefix sums of v's lanes plus the last lane of the previous block's sums.
-STEREO_AVX2_INLINE __m256i Scan(__m256i v, __m256i previous) {
-  v = _mm256_add_epi32(v, ShiftUp<1>(v));
-  v = _mm256_add_epi32(v, ShiftUp<2>(v));
-  v = _mm256_add_epi32(v, ShiftUp<4>(v));
-  return _mm256_add_epi32(v, _mm256_permutevar8x32_epi32(previous, _mm256_set1_epi32(7)));
-}
-
 // Lane i of (a, b) seen as one 16-lane table, by the low four bits of index[i].
 STEREO_AVX2_INLINE __m256i Lookup(__m256i a, __m256i b, __m256i index) {
   const __m256 lo = _mm256_castsi256_ps(_mm256_permutevar8x32_epi32(a, index));
   const __m256 hi = _mm256_castsi256_ps(_mm256_permutevar8x32_epi32(b, index));
   return _mm256_castps_si256(_mm256_blendv_ps(lo, hi, _mm256_castsi256_ps(_mm256_slli_epi32(index, 28))));
-}
-
-// Segment sums of block b from the inclusive prefix sums of blocks b - 1, b and b + 1.
-STEREO_AVX2_INLINE __m256i Segment(__m256i prev, __m256i cur, __m256i next, __m256i arms) {
-  const __m256i lane = Lanes();
-  const __m256i hi_index = _mm256_add_epi32(lane, arms);
-  const __m256i lo_index =
-      _mm256_sub_epi32(_mm256_add_epi32(lane, _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8));
-  return _mm256_sub_epi32(Lookup(cur, next, hi_index), Lookup(prev, cur, lo_index));
-}
-
-// Per cell hi | lo << 8 in a 32-bit lane.
-STEREO_AVX2_INLINE __m256i Arms(const uint16_t* near, const uint16_t* far) {
-  const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(near));
-  const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(far));
-  return _mm256_cvtepu16_epi32(_mm_min_epu8(a, b));
 }
 
 STEREO_AVX2_INLINE __m256i Load(const uint32_t* p) {
@@ -65,72 +43,70 @@ STEREO_AVX2_INLINE void Store(uint32_t* p, __m256i v) {
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
 }
 
-// float(sum) / float(count) where the count is not 0 (`some`), else 0.
-STEREO_AVX2_INLINE __m256 Mean(__m256i total, __m256i* some) {
-  const __m256i count = _mm256_srli_epi32(total, 24);
-  *some = _mm256_cmpgt_epi32(count, _mm256_setzero_si256());
-  const __m256 mean = _mm256_div_ps(
-      _mm256_cvtepi32_ps(_mm256_and_si256(total, _mm256_set1_epi32(kSumMask))),
-      _mm256_cvtepi32_ps(_mm256_max_epi32(count, _mm256_set1_epi32(1))));
-  return mean;
-}
-
-// kOne + round(sum / count), or 0 where the count is 0.
-STEREO_AVX2_INLINE __m256i Requantize(__m256i total) {
-  __m256i some;
-  const __m256 mean = Mean(total, &some);
-  return _mm256_and_si256(_mm256_add_epi32(_mm256_cvtps_epi32(mean), _mm256_set1_epi32(kOne)), some);
-}
-
-STEREO_TARGET_AVX2 void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                                 int len, uint32_t* out) {
-  const int blocks = len / 8;
-  __m256i prev = _mm256_setzero_si256(), cur = Scan(Load(in), prev);
-  for (int b = 0; b < blocks; ++b) {
-    const __m256i next = b + 1 < blocks ? Scan(Load(in + 8 * (b + 1)), cur) : cur;
-    Store(out + 8 * b, Segment(prev, cur, next, Arms(near + 8 * b, far + 8 * b)));
-    prev = cur;
-    cur = next;
+// The vector operations of the line loops (cbca_planes_lines.h), 8 cells per vector.
+struct Avx2Ops {
+  using V = __m256i;
+  static constexpr int kLanes = 8;
+  STEREO_AVX2_STATIC V Zero() { return _mm256_setzero_si256(); }
+  STEREO_AVX2_STATIC V Load(const uint32_t* p) { return cbca_planes::Load(p); }
+  STEREO_AVX2_STATIC void Store(uint32_t* p, V v) { cbca_planes::Store(p, v); }
+  STEREO_AVX2_STATIC void Stream(uint32_t* p, V v) { _mm256_stream_si256(reinterpret_cast<V*>(p), v); }
+  STEREO_AVX2_STATIC void Fence() { _mm_sfence(); }
+  // Three shift-and-add steps, then the previous block's last sum.
+  STEREO_AVX2_STATIC V Scan(V v, V previous) {
+    v = _mm256_add_epi32(v, ShiftUp<1>(v));
+    v = _mm256_add_epi32(v, ShiftUp<2>(v));
+    v = _mm256_add_epi32(v, ShiftUp<4>(v));
+    return _mm256_add_epi32(v, _mm256_permutevar8x32_epi32(previous, _mm256_set1_epi32(7)));
   }
-}
-
-// As the AVX-512 form: the output trails the input by two blocks (in place is safe).
-STEREO_TARGET_AVX2 void LineFused(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                                  int len, uint32_t* out) {
-  const int blocks = len / 8;
-  const __m256i z = _mm256_setzero_si256();
-  __m256i p_prev = z, p_cur = Scan(Load(in), z);
-  __m256i q2 = z, q1 = z, arms_prev = z;
-  for (int b = 0; b < blocks; ++b) {
-    const __m256i p_next = b + 1 < blocks ? Scan(Load(in + 8 * (b + 1)), p_cur) : p_cur;
-    const __m256i arms = Arms(near + 8 * b, far + 8 * b);
-    const __m256i q0 = Scan(Requantize(Segment(p_prev, p_cur, p_next, arms)), q1);
-    if (b > 0) Store(out + 8 * (b - 1), Segment(q2, q1, q0, arms_prev));
-    q2 = q1;
-    q1 = q0;
-    arms_prev = arms;
-    p_prev = p_cur;
-    p_cur = p_next;
+  // I[x + hi] - I[x - lo - 1].
+  STEREO_AVX2_STATIC V Segment(V prev, V cur, V next, V arms) {
+    const V lane = Lanes();
+    const V hi_index = _mm256_add_epi32(lane, arms);
+    const V lo_index =
+        _mm256_sub_epi32(_mm256_add_epi32(lane, _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8));
+    return _mm256_sub_epi32(Lookup(cur, next, hi_index), Lookup(prev, cur, lo_index));
   }
-  Store(out + 8 * (blocks - 1), Segment(q2, q1, q1, arms_prev));
-}
-
-STEREO_TARGET_AVX2 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                                  int len, Quant quant, float empty, float* out) {
-  const int blocks = len / 8;
-  const __m256 inv = _mm256_set1_ps(quant.inv_scale), offset = _mm256_set1_ps(quant.offset_scaled);
-  const __m256 none = _mm256_set1_ps(empty);
-  __m256i prev = _mm256_setzero_si256(), cur = Scan(Load(in), prev);
-  for (int b = 0; b < blocks; ++b) {
-    const __m256i next = b + 1 < blocks ? Scan(Load(in + 8 * (b + 1)), cur) : cur;
-    __m256i some;
-    const __m256 mean = Mean(Segment(prev, cur, next, Arms(near + 8 * b, far + 8 * b)), &some);
-    const __m256 value = _mm256_mul_ps(_mm256_add_ps(mean, offset), inv);
-    _mm256_storeu_ps(out + 8 * b, _mm256_blendv_ps(none, value, _mm256_castsi256_ps(some)));
-    prev = cur;
-    cur = next;
+  STEREO_AVX2_STATIC V Arms(const uint16_t* near, const uint16_t* far) {
+    const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(near));
+    const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(far));
+    return _mm256_cvtepu16_epi32(_mm_min_epu8(a, b));
   }
-}
+  // float(sum) / float(count) where the count is not 0 (`some`); the divisor is at least 1, so
+  // an empty segment (sum 0) gives 0 without a 0 / 0.
+  STEREO_AVX2_STATIC __m256 Mean(V total, V* some) {
+    const V count = _mm256_srli_epi32(total, 24);
+    *some = _mm256_cmpgt_epi32(count, _mm256_setzero_si256());
+    return _mm256_div_ps(_mm256_cvtepi32_ps(_mm256_and_si256(total, _mm256_set1_epi32(kSumMask))),
+                         _mm256_cvtepi32_ps(_mm256_max_epi32(count, _mm256_set1_epi32(1))));
+  }
+  STEREO_AVX2_STATIC V Requantize(V total) {
+    V some;
+    const __m256 mean = Mean(total, &some);
+    return _mm256_and_si256(_mm256_add_epi32(_mm256_cvtps_epi32(mean), _mm256_set1_epi32(kOne)), some);
+  }
+  struct Means {
+    __m256 offset_scaled, inv_scale, empty;
+  };
+  STEREO_AVX2_STATIC Means MeanConstants(Quant quant, float empty) {
+    return {_mm256_set1_ps(quant.offset_scaled), _mm256_set1_ps(quant.inv_scale), _mm256_set1_ps(empty)};
+  }
+  STEREO_AVX2_STATIC void StoreMeans(float* out, V total, const Means& c) {
+    V some;
+    const __m256 mean = Mean(total, &some);
+    const __m256 value = _mm256_mul_ps(_mm256_add_ps(mean, c.offset_scaled), c.inv_scale);
+    _mm256_storeu_ps(out, _mm256_blendv_ps(c.empty, value, _mm256_castsi256_ps(some)));
+  }
+};
+
+}  // namespace
+}  // namespace stereo::aggregation::cbca_planes
+
+#define STEREO_PLANES_TARGET STEREO_TARGET_AVX2
+#include "cbca_planes_lines.h"
+
+namespace stereo::aggregation::cbca_planes {
+namespace {
 
 // r[i] lane j <- r[j] lane i.
 STEREO_AVX2_INLINE void Transpose8(__m256i r[8]) {
@@ -270,8 +246,10 @@ STEREO_TARGET_AVX2 void ValueRange(const float* v, size_t n, float* lo, float* h
 }  // namespace
 
 const PlaneKernels* Avx2PlaneKernels() {
-  static const PlaneKernels kernels{LineSums,    LineFused,    LineMeans,    QuantizeRow,
-                                    RowsToCells, StripToLines, LinesToStrip, ValueRange};
+  static const PlaneKernels kernels{LineSumsOf<Avx2Ops>, LineFusedOf<Avx2Ops>,
+                                    LineMeansOf<Avx2Ops>, QuantizeRow,
+                                    RowsToCells,          StripToLines,
+                                    LinesToStrip,         ValueRange};
   return &kernels;
 }
 

@@ -2,7 +2,8 @@
 // the same integer sums and the same float operations per cell as the scalar forms, so the same
 // bits. A block's inclusive prefix sums come from a four-step in-register scan plus the previous
 // block's last sum; a segment is two VPERMT2D lookups into the prefix sums of three consecutive
-// blocks (an arm word's high byte is ignored by the index: only its low five bits count).
+// blocks (an arm word's high byte is ignored by the index: only its low five bits count). The
+// line loops themselves are cbca_planes_lines.h's, over Avx512Ops.
 #include "cbca_planes.h"
 
 #include "stereo/core/simd.h"
@@ -21,109 +22,80 @@
 namespace stereo::aggregation::cbca_planes {
 namespace {
 
-STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Lanes() {
-  return _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-}
+#define STEREO_AVX512_INLINE STEREO_TARGET_AVX512 __attribute__((always_inline)) static inline
 
-// Inclusive prefix sums of v's lanes plus the last lane of the previous block's sums.
-STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Scan(__m512i v, __m512i previous) {
-  const __m512i z = _mm512_setzero_si512();
-  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 15));
-  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 14));
-  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 12));
-  v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 8));
-  return _mm512_add_epi32(v, _mm512_permutexvar_epi32(_mm512_set1_epi32(15), previous));
-}
-
-// Segment sums of block b from the inclusive prefix sums of blocks b - 1, b and b + 1:
-// I[x + hi] - I[x - lo - 1].
-STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Segment(__m512i prev, __m512i cur, __m512i next, __m512i arms) {
-  const __m512i lane = Lanes();
-  const __m512i hi_index = _mm512_add_epi32(lane, arms);
-  const __m512i lo_index =
-      _mm512_sub_epi32(_mm512_add_epi32(lane, _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8));
-  return _mm512_sub_epi32(_mm512_permutex2var_epi32(cur, hi_index, next),
-                          _mm512_permutex2var_epi32(prev, lo_index, cur));
-}
-
-// Per cell hi | lo << 8 in a 32-bit lane.
-STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Arms(const uint16_t* near, const uint16_t* far) {
-  const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(near));
-  const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(far));
-  return _mm512_cvtepu16_epi32(_mm256_min_epu8(a, b));
-}
-
-STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Load(const uint32_t* p) { return _mm512_loadu_si512(p); }
-
-// kOne + round(sum / count), or 0 where the count is 0.
-STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Requantize(__m512i total) {
-  const __m512i count = _mm512_srli_epi32(total, 24);
-  const __mmask16 some = _mm512_test_epi32_mask(count, count);
-  const __m512 mean = _mm512_maskz_div_ps(
-      some, _mm512_cvtepi32_ps(_mm512_and_si512(total, _mm512_set1_epi32(kSumMask))),
-      _mm512_cvtepi32_ps(count));
-  return _mm512_maskz_add_epi32(some, _mm512_cvtps_epi32(mean), _mm512_set1_epi32(kOne));
-}
-
-// Pass 1 writes whole planes that are read again only after the whole volume: streamed stores
-// where the line is 64-byte aligned (no read for ownership, no cache pollution).
-STEREO_TARGET_AVX512 void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                                   int len, uint32_t* out) {
-  const int blocks = len / 16;
-  const bool stream = (reinterpret_cast<uintptr_t>(out) & 63) == 0 && out != in;
-  __m512i prev = _mm512_setzero_si512(), cur = Scan(Load(in), prev);
-  for (int b = 0; b < blocks; ++b) {
-    const __m512i next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), cur) : cur;
-    const __m512i sums = Segment(prev, cur, next, Arms(near + 16 * b, far + 16 * b));
-    if (stream) _mm512_stream_si512(reinterpret_cast<__m512i*>(out + 16 * b), sums);
-    else _mm512_storeu_si512(out + 16 * b, sums);
-    prev = cur;
-    cur = next;
+// The vector operations of the line loops (cbca_planes_lines.h), 16 cells per vector.
+struct Avx512Ops {
+  using V = __m512i;
+  static constexpr int kLanes = 16;
+  STEREO_AVX512_INLINE V Zero() { return _mm512_setzero_si512(); }
+  STEREO_AVX512_INLINE V Load(const uint32_t* p) { return _mm512_loadu_si512(p); }
+  STEREO_AVX512_INLINE void Store(uint32_t* p, V v) { _mm512_storeu_si512(p, v); }
+  STEREO_AVX512_INLINE void Stream(uint32_t* p, V v) { _mm512_stream_si512(reinterpret_cast<V*>(p), v); }
+  STEREO_AVX512_INLINE void Fence() { _mm_sfence(); }
+  STEREO_AVX512_INLINE V Lanes() {
+    return _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   }
-  if (stream) _mm_sfence();
-}
-
-// Stage 2 of block b needs the first sums of block b + 1; stage 1 of block b - 1 then has the
-// second sums of block b, so the output trails the input by two blocks (in place is safe).
-STEREO_TARGET_AVX512 void LineFused(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                                    int len, uint32_t* out) {
-  const int blocks = len / 16;
-  const __m512i z = _mm512_setzero_si512();
-  __m512i p_prev = z, p_cur = Scan(Load(in), z);
-  __m512i q2 = z, q1 = z, arms_prev = z;
-  for (int b = 0; b < blocks; ++b) {
-    const __m512i p_next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), p_cur) : p_cur;
-    const __m512i arms = Arms(near + 16 * b, far + 16 * b);
-    const __m512i q0 = Scan(Requantize(Segment(p_prev, p_cur, p_next, arms)), q1);
-    if (b > 0) _mm512_storeu_si512(out + 16 * (b - 1), Segment(q2, q1, q0, arms_prev));
-    q2 = q1;
-    q1 = q0;
-    arms_prev = arms;
-    p_prev = p_cur;
-    p_cur = p_next;
+  // Four shift-and-add steps, then the previous block's last sum.
+  STEREO_AVX512_INLINE V Scan(V v, V previous) {
+    const V z = Zero();
+    v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 15));
+    v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 14));
+    v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 12));
+    v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 8));
+    return _mm512_add_epi32(v, _mm512_permutexvar_epi32(_mm512_set1_epi32(15), previous));
   }
-  _mm512_storeu_si512(out + 16 * (blocks - 1), Segment(q2, q1, q1, arms_prev));
-}
-
-STEREO_TARGET_AVX512 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                                    int len, Quant quant, float empty, float* out) {
-  const int blocks = len / 16;
-  const __m512 inv = _mm512_set1_ps(quant.inv_scale), offset = _mm512_set1_ps(quant.offset_scaled);
-  const __m512 none = _mm512_set1_ps(empty);
-  __m512i prev = _mm512_setzero_si512(), cur = Scan(Load(in), prev);
-  for (int b = 0; b < blocks; ++b) {
-    const __m512i next = b + 1 < blocks ? Scan(Load(in + 16 * (b + 1)), cur) : cur;
-    const __m512i total = Segment(prev, cur, next, Arms(near + 16 * b, far + 16 * b));
-    const __m512i count = _mm512_srli_epi32(total, 24);
-    const __mmask16 some = _mm512_test_epi32_mask(count, count);
-    const __m512 mean = _mm512_maskz_div_ps(
-        some, _mm512_cvtepi32_ps(_mm512_and_si512(total, _mm512_set1_epi32(kSumMask))),
-        _mm512_cvtepi32_ps(count));
-    const __m512 value = _mm512_mul_ps(_mm512_add_ps(mean, offset), inv);
-    _mm512_storeu_ps(out + 16 * b, _mm512_mask_blend_ps(some, none, value));
-    prev = cur;
-    cur = next;
+  // I[x + hi] - I[x - lo - 1], each one two-table permute.
+  STEREO_AVX512_INLINE V Segment(V prev, V cur, V next, V arms) {
+    const V lane = Lanes();
+    const V hi_index = _mm512_add_epi32(lane, arms);
+    const V lo_index =
+        _mm512_sub_epi32(_mm512_add_epi32(lane, _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8));
+    return _mm512_sub_epi32(_mm512_permutex2var_epi32(cur, hi_index, next),
+                            _mm512_permutex2var_epi32(prev, lo_index, cur));
   }
+  STEREO_AVX512_INLINE V Arms(const uint16_t* near, const uint16_t* far) {
+    const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(near));
+    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(far));
+    return _mm512_cvtepu16_epi32(_mm256_min_epu8(a, b));
+  }
+  // float(sum) / float(count) in the lanes of `some` (count > 0), 0 elsewhere.
+  STEREO_AVX512_INLINE __m512 Mean(V total, __mmask16* some) {
+    const V count = _mm512_srli_epi32(total, 24);
+    *some = _mm512_test_epi32_mask(count, count);
+    return _mm512_maskz_div_ps(*some, _mm512_cvtepi32_ps(_mm512_and_si512(total, _mm512_set1_epi32(kSumMask))),
+                               _mm512_cvtepi32_ps(count));
+  }
+  STEREO_AVX512_INLINE V Requantize(V total) {
+    __mmask16 some;
+    const __m512 mean = Mean(total, &some);
+    return _mm512_maskz_add_epi32(some, _mm512_cvtps_epi32(mean), _mm512_set1_epi32(kOne));
+  }
+  struct Means {
+    __m512 offset_scaled, inv_scale, empty;
+  };
+  STEREO_AVX512_INLINE Means MeanConstants(Quant quant, float empty) {
+    return {_mm512_set1_ps(quant.offset_scaled), _mm512_set1_ps(quant.inv_scale), _mm512_set1_ps(empty)};
+  }
+  STEREO_AVX512_INLINE void StoreMeans(float* out, V total, const Means& c) {
+    __mmask16 some;
+    const __m512 mean = Mean(total, &some);
+    const __m512 value = _mm512_mul_ps(_mm512_add_ps(mean, c.offset_scaled), c.inv_scale);
+    _mm512_storeu_ps(out, _mm512_mask_blend_ps(some, c.empty, value));
+  }
+};
+
+}  // namespace
+}  // namespace stereo::aggregation::cbca_planes
+
+#define STEREO_PLANES_TARGET STEREO_TARGET_AVX512
+#include "cbca_planes_lines.h"
+
+namespace stereo::aggregation::cbca_planes {
+namespace {
+
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Load(const uint32_t* p) {
+  return _mm512_loadu_si512(p);
 }
 
 // r[i] lane j <- r[j] lane i.
@@ -267,8 +239,10 @@ STEREO_TARGET_AVX512 void ValueRange(const float* v, size_t n, float* lo, float*
 }  // namespace
 
 const PlaneKernels* Avx512PlaneKernels() {
-  static const PlaneKernels kernels{LineSums,    LineFused,    LineMeans,    QuantizeRow,
-                                    RowsToCells, StripToLines, LinesToStrip, ValueRange};
+  static const PlaneKernels kernels{LineSumsOf<Avx512Ops>, LineFusedOf<Avx512Ops>,
+                                    LineMeansOf<Avx512Ops>, QuantizeRow,
+                                    RowsToCells,            StripToLines,
+                                    LinesToStrip,           ValueRange};
   return &kernels;
 }
 

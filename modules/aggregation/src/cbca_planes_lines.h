@@ -1,0 +1,102 @@
+// Private to the SIMD plane kernels (cbca_planes_avx2.cc, cbca_planes_avx512.cc): the three line
+// loops of cbca_planes.h written once over a vector width's operations. Each translation unit
+// defines STEREO_PLANES_TARGET (its target attribute) and an Ops struct, then includes this
+// header, so the loops are compiled (with internal linkage) for that unit's instruction set:
+//   V                          a vector of kLanes uint32 cells
+//   Zero(), Load(p), Store(p, v), Stream(p, v) (aligned, non-temporal), Fence()
+//   Scan(v, previous)          inclusive prefix sums of v plus the last lane of `previous`
+//   Arms(near, far)            per cell hi | lo << 8
+//   Segment(prev, cur, next, arms)  segment sums of the middle block from three blocks' prefixes
+//   Requantize(total)          kOne + round(sum / count), or 0 where the count is 0
+//   MeanConstants(quant, empty), StoreMeans(out, total, constants)  the last stage 2's floats
+#pragma once
+
+#include <cstdint>
+
+#include "cbca_planes.h"
+
+#ifndef STEREO_PLANES_TARGET
+#error "define STEREO_PLANES_TARGET before including cbca_planes_lines.h"
+#endif
+
+namespace stereo::aggregation::cbca_planes {
+namespace {
+
+// One stage along a line: emit(b, segment sums of block b) for every block in order; block b is
+// read before block b - 1 is emitted, so in place is safe.
+template <class Ops, class Emit>
+STEREO_PLANES_TARGET inline void ForEachSegmentBlock(const uint32_t* in, const uint16_t* near,
+                                                     const uint16_t* far, int len, const Emit& emit) {
+  constexpr int kL = Ops::kLanes;
+  using V = typename Ops::V;
+  const int blocks = len / kL;
+  V prev = Ops::Zero(), cur = Ops::Scan(Ops::Load(in), prev);
+  for (int b = 0; b < blocks; ++b) {
+    const V next = b + 1 < blocks ? Ops::Scan(Ops::Load(in + kL * (b + 1)), cur) : cur;
+    emit(b, Ops::Segment(prev, cur, next, Ops::Arms(near + kL * b, far + kL * b)));
+    prev = cur;
+    cur = next;
+  }
+}
+
+// Pass 1 writes whole planes that are read again only after the whole volume: streamed stores
+// where the line is 64-byte aligned (no read for ownership, no cache pollution). (Emitters are
+// structs, not lambdas: a lambda would not carry the target attribute.)
+template <class Ops>
+struct EmitSums {
+  uint32_t* out;
+  bool stream;
+  STEREO_PLANES_TARGET void operator()(int b, typename Ops::V sums) const {
+    if (stream) Ops::Stream(out + Ops::kLanes * b, sums);
+    else Ops::Store(out + Ops::kLanes * b, sums);
+  }
+};
+template <class Ops>
+STEREO_PLANES_TARGET void LineSumsOf(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                     int len, uint32_t* out) {
+  const EmitSums<Ops> emit{out, (reinterpret_cast<uintptr_t>(out) & 63) == 0 && out != in};
+  ForEachSegmentBlock<Ops>(in, near, far, len, emit);
+  if (emit.stream) Ops::Fence();
+}
+
+template <class Ops>
+struct EmitMeans {
+  float* out;
+  typename Ops::Means constants;
+  STEREO_PLANES_TARGET void operator()(int b, typename Ops::V totals) const {
+    Ops::StoreMeans(out + Ops::kLanes * b, totals, constants);
+  }
+};
+template <class Ops>
+STEREO_PLANES_TARGET void LineMeansOf(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                      int len, Quant quant, float empty, float* out) {
+  ForEachSegmentBlock<Ops>(in, near, far, len, EmitMeans<Ops>{out, Ops::MeanConstants(quant, empty)});
+}
+
+// Stage 2 of block b needs the first sums of block b + 1; stage 1 of block b - 1 then has the
+// second sums of block b, so the output trails the input by two blocks (in place is safe).
+template <class Ops>
+STEREO_PLANES_TARGET void LineFusedOf(const uint32_t* in, const uint16_t* near, const uint16_t* far,
+                                      int len, uint32_t* out) {
+  constexpr int kL = Ops::kLanes;
+  using V = typename Ops::V;
+  const int blocks = len / kL;
+  const V z = Ops::Zero();
+  V p_prev = z, p_cur = Ops::Scan(Ops::Load(in), z);
+  V q2 = z, q1 = z, arms_prev = z;
+  for (int b = 0; b < blocks; ++b) {
+    const V p_next = b + 1 < blocks ? Ops::Scan(Ops::Load(in + kL * (b + 1)), p_cur) : p_cur;
+    const V arms = Ops::Arms(near + kL * b, far + kL * b);
+    const V q0 = Ops::Scan(Ops::Requantize(Ops::Segment(p_prev, p_cur, p_next, arms)), q1);
+    if (b > 0) Ops::Store(out + kL * (b - 1), Ops::Segment(q2, q1, q0, arms_prev));
+    q2 = q1;
+    q1 = q0;
+    arms_prev = arms;
+    p_prev = p_cur;
+    p_cur = p_next;
+  }
+  Ops::Store(out + kL * (blocks - 1), Ops::Segment(q2, q1, q1, arms_prev));
+}
+
+}  // namespace
+}  // namespace stereo::aggregation::cbca_planes
