@@ -141,6 +141,22 @@ TEST(Cbca, MatchesExplicitSupportSumsOnOddSizes) {
   }
 }
 
+// Planes narrower or lower than one 16-cell block, single rows and columns, a single pixel.
+TEST(Cbca, ShortArmsMatchTheNaiveSumsOnTinyVolumes) {
+  const int sizes[][2] = {{1, 1}, {5, 3}, {17, 1}, {1, 20}, {16, 16}, {33, 2}};
+  for (const auto& size : sizes) {
+    const int w = size[0], h = size[1];
+    const Image left = BlockyImage(w, h, 3, 21), right = BlockyImage(w, h, 3, 22);
+    CbcaOptions o = SmallArms();
+    o.iterations = 3;
+    const CostVolume in = RandomVolume<float>(w, h, -1, 5, 2.0, 23, 0.1);
+    CostVolume out;
+    AggregateCbca(Context{}, in, left, right, o, &out);
+    int empty = 0;
+    EXPECT_LT(NaiveError(out, NaiveCbca(in, left, right, o), &empty), Tolerance(in, o)) << w << "x" << h;
+  }
+}
+
 // Negative costs (a similarity-like volume) shift the fixed-point range; the result is still
 // the mean within the stated rounding.
 TEST(Cbca, ShortArmsHandleNegativeCosts) {
