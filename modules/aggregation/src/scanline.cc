@@ -38,7 +38,9 @@ bool ScanlineOptions::IsValid(std::string* error) const {
 namespace {
 
 constexpr int kRowGrain = 4;
-constexpr int kColumnBlock = 16;
+// Columns that the vertical sweeps advance together row by row: 32 (16 KB of a row's cells per
+// step at D = 128) measured ~8 % faster than 16 in five alternated runs. Values do not depend on it.
+constexpr int kColumnBlock = 32;
 
 // Max channel difference between (y0, x0) and (y1, x1).
 float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
