@@ -10,7 +10,8 @@ interleaved with PyTorch's run of the same op) and prints, per op, our time / Py
 ratios (< 1 means we are faster) and both GFLOP/s, in one report.
 fwd_ms is the median forward time (fwd_cpu_ms: process CPU time, all threads); bwd_ms the median time of the input + weight (+ bias)
 gradients, computed with torch.autograd.grad so both run (as in our backward-data +
-backward-weight). GFLOP/s and peak_fraction are for the forward pass; the peak is taken from our
+backward-weight); dx_ms / dw_ms time the two halves alone (grad of only x, or only w and b; printed
+as a split table beside ours with --ours). GFLOP/s and peak_fraction are for the forward pass; the peak is taken from our
 binary's FMA micro-benchmark (median over its per-op runs) when --ours is given (PyTorch has
 none), else reported as null.
 Non-convolution ops (lsp_k3_d*, gwc_volume_g40, concat_volume_c12, trilinear_up4, softmax_d192,
@@ -74,10 +75,24 @@ def bench_op(name, runs, x_shape, w_shape, out_channels, forward, flops_fn, shap
         out = forward(x, w, b)
         torch.autograd.grad(out, (x, w, b), dy)
 
+    def bwd_only(inputs):
+        # One half of the backward: autograd.grad of only these inputs makes the convolution's
+        # backward compute only their gradients (its output mask follows the requested edges).
+        def run():
+            out = forward(x, w, b)
+            torch.autograd.grad(out, inputs, dy)
+        return run
+
     fwd_ms, fwd_cpu_ms = median_ms(runs, fwd)
     fwd_bwd_ms, fwd_bwd_cpu_ms = median_ms(runs, bwd)
+    dx_ms, dx_cpu_ms = median_ms(runs, bwd_only((x,)))
+    dw_ms, dw_cpu_ms = median_ms(runs, bwd_only((w, b)))
     flops = flops_fn(y.shape)
     return {
+        "dx_ms": round(max(dx_ms - fwd_ms, 0.0), 3),
+        "dw_ms": round(max(dw_ms - fwd_ms, 0.0), 3),
+        "dx_cpu_ms": round(max(dx_cpu_ms - fwd_cpu_ms, 0.0), 3),
+        "dw_cpu_ms": round(max(dw_cpu_ms - fwd_cpu_ms, 0.0), 3),
         "fwd_cpu_ms": round(fwd_cpu_ms, 3),
         "bwd_cpu_ms": round(max(fwd_bwd_cpu_ms - fwd_cpu_ms, 0.0), 3),
         "name": name,
@@ -372,6 +387,20 @@ def main():
         print(line)
     if ours:
         print("ratio = our time / PyTorch time (< 1: we are faster); cpu r = same with process CPU time")
+        split = [op for op in ops if "dx_ms" in op and by_name[op["name"]].get("dx_ms")]
+        if split:
+            print("backward split (each half timed alone; PyTorch: forward + grad of only x, or only w and b,"
+                  " minus the forward)")
+            print("%-34s %9s %9s %9s %9s %9s %9s %9s %9s" % ("op", "dx ms", "ours dx", "dx ratio", "dx cpu r",
+                                                             "dw ms", "ours dw", "dw ratio", "dw cpu r"))
+            for op in split:
+                mine = by_name[op["name"]]
+                def r(a, b):
+                    return "%.2f" % (a / b) if b > 0 else "n/a"
+                print("%-34s %9.2f %9.2f %9s %9s %9.2f %9.2f %9s %9s" % (
+                    op["name"], op["dx_ms"], mine["dx_ms"], r(mine["dx_ms"], op["dx_ms"]),
+                    r(mine["dx_cpu_ms"], op["dx_cpu_ms"]), op["dw_ms"], mine["dw_ms"], r(mine["dw_ms"], op["dw_ms"]),
+                    r(mine["dw_cpu_ms"], op["dw_cpu_ms"])))
     return 0
 
 

@@ -19,6 +19,9 @@ struct OpResult {
   // Memory-bound ops: the minimal bytes a pass must move (inputs read once + outputs written once)
   // over its time; 0 for the convolutions (their figure is gflops).
   double fwd_gbps = 0, bwd_gbps = 0;
+  // Convolutions: the backward's two halves timed apart (medians of their own runs, so they need
+  // not add up to bwd_ms): backward-data (dx) and backward-weight (dw + bias); 0 for other ops.
+  double dx_ms = 0, dw_ms = 0, dx_cpu_ms = 0, dw_cpu_ms = 0;
 };
 
 // Median wall time (ms) of `runs` calls after a warm-up; *cpu_ms gets the median CPU time.

@@ -84,6 +84,8 @@ OpResult BenchConvLike(const std::string& name, const std::string& shape_text, c
     bwd_data(s, dy.data(), w.data(), dx.data());
     bwd_weight(s, dy.data(), x.data(), dw.data(), db.data());
   }, &r.bwd_cpu_ms);
+  r.dx_ms = MedianMs(runs, [&] { bwd_data(s, dy.data(), w.data(), dx.data()); }, &r.dx_cpu_ms);
+  r.dw_ms = MedianMs(runs, [&] { bwd_weight(s, dy.data(), x.data(), dw.data(), db.data()); }, &r.dw_cpu_ms);
   r.gflops = flops / (r.fwd_ms * 1e6);
   r.bwd_gflops = 2 * flops / (r.bwd_ms * 1e6);
   return r;
@@ -191,7 +193,8 @@ bool BenchNnOptions::IsValid(std::string* error) const {
 const char* BenchNnDescription() {
   return "Times forward and backward of every op on LaC-GwcNet's shapes at 256x512 input.\n"
          "  convolutions: gflops / peak_fraction of the forward pass against an FMA loop measured in the\n"
-         "    same run; bwd_ms = backward-data + backward-weight.\n"
+         "    same run; bwd_ms = backward-data + backward-weight; dx_ms / dw_ms time each alone (dw with the\n"
+         "    bias gradient), dx / dw peak = its flops (those of the forward) per second over the peak.\n"
          "  other ops (lsp_*, *_volume, trilinear_*, softmax_*, log_softmax_*, sum_*, grid_sample_*,\n"
          "    add/mul/relu on a 3-D activation): gflops = peak_fraction = 0; fwd_gbps / bwd_gbps = the minimal bytes the\n"
          "    pass must move (inputs read once + outputs written once) per second. bwd_ms times the op's\n"
@@ -233,9 +236,11 @@ void RunBenchNn(const BenchNnOptions& options) {
       const OpResult& r = results[i];
       std::printf("%s\n  {\"name\": \"%s\", \"shape\": \"%s\", \"fwd_ms\": %.3f, \"bwd_ms\": %.3f, "
                   "\"gflops\": %.2f, \"bwd_gflops\": %.2f, \"peak_fraction\": %.4f, \"fwd_cpu_ms\": %.3f, "
-                  "\"bwd_cpu_ms\": %.3f, \"cpu_peak_fraction\": %.4f, \"fwd_gbps\": %.2f, \"bwd_gbps\": %.2f}",
+                  "\"bwd_cpu_ms\": %.3f, \"cpu_peak_fraction\": %.4f, \"fwd_gbps\": %.2f, \"bwd_gbps\": %.2f, "
+                  "\"dx_ms\": %.3f, \"dw_ms\": %.3f, \"dx_cpu_ms\": %.3f, \"dw_cpu_ms\": %.3f}",
                   i ? "," : "", r.name.c_str(), r.shape.c_str(), r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops,
-                  r.peak_fraction, r.fwd_cpu_ms, r.bwd_cpu_ms, r.cpu_peak_fraction, r.fwd_gbps, r.bwd_gbps);
+                  r.peak_fraction, r.fwd_cpu_ms, r.bwd_cpu_ms, r.cpu_peak_fraction, r.fwd_gbps, r.bwd_gbps,
+                  r.dx_ms, r.dw_ms, r.dx_cpu_ms, r.dw_cpu_ms);
     }
     std::printf("\n]");
     if (options.memory || memory_only) {
@@ -256,6 +261,21 @@ void RunBenchNn(const BenchNnOptions& options) {
       std::printf("%-34s %-52s %10.2f %10.2f %8.1f %8.1f %5.1f%% %5.1f%% %8.1f %8.1f\n", r.name.c_str(),
                   r.shape.c_str(), r.fwd_ms, r.bwd_ms, r.gflops, r.bwd_gflops, 100 * r.peak_fraction,
                   100 * r.cpu_peak_fraction, r.fwd_gbps, r.bwd_gbps);
+    }
+    bool any_split = false;
+    for (const OpResult& r : results) any_split = any_split || r.dx_ms > 0;
+    if (any_split) {
+      std::printf("backward split (each half timed alone; dw includes the bias gradient):\n");
+      std::printf("%-34s %10s %10s %10s %10s %8s %8s\n", "op", "dx ms", "dx cpu", "dw ms", "dw cpu", "dx peak",
+                  "dw peak");
+      for (const OpResult& r : results) {
+        if (r.dx_ms <= 0) continue;
+        // Each half does the forward's multiply-adds: gflops * fwd_ms = its MFLOP, / ms = GFLOP/s.
+        const double mflop = r.gflops * r.fwd_ms;
+        std::printf("%-34s %10.2f %10.2f %10.2f %10.2f %7.1f%% %7.1f%%\n", r.name.c_str(), r.dx_ms, r.dx_cpu_ms,
+                    r.dw_ms, r.dw_cpu_ms, peak > 0 ? 100 * mflop / r.dx_ms / peak : 0.0,
+                    peak > 0 ? 100 * mflop / r.dw_ms / peak : 0.0);
+      }
     }
     if (options.memory || memory_only) {
       std::printf("NoGrad memory probe: %s\n  largest live activations %.1f MiB + largest conv's kernel workspace"
