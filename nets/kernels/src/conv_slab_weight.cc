@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "conv_slab.h"
@@ -24,12 +25,15 @@ constexpr int kWeightMr = 6;   // K rows per call: 6 x 2 accumulators + 2 B + 1 
 // Items are reduced in this many fixed chunks (partial dw each), then summed in chunk order.
 constexpr int kWeightChunks = 8;
 
-// out[i][0..16) += sum_p rows[i][p] * bt[p][0..16) for i < MR; rows[i] = slab + offsets[i].
+// out[i][0..16) += sum_p rows[i][p] * bt[p][0..16) for i < MR; rows[i] = slab + offsets[i]; with
+// `first` the sums are stored instead (out is uninitialised): acc instead of acc + 0, which differs
+// only in the sign of a zero, and that vanishes in the chunk reduction (it starts from +0).
 // noinline: inlined into RunWeight's loop nest GCC ran out of registers and kept the p counter in
 // a vector register, a dependency chain longer than the FMAs of one step.
 template <int MR>
 __attribute__((target("avx2,fma"), noinline)) void WeightKernel(int len, const float* slab, const int64_t* offsets,
-                                                      const float* bt, int64_t ldb, float* out, int64_t ldo) {
+                                                      const float* bt, int64_t ldb, bool first, float* out,
+                                                      int64_t ldo) {
   const float* rows[MR];
   __m256 acc[MR][2];
 #pragma GCC unroll 6
@@ -51,23 +55,23 @@ __attribute__((target("avx2,fma"), noinline)) void WeightKernel(int len, const f
 #pragma GCC unroll 6
   for (int i = 0; i < MR; ++i) {
     float* o = out + i * ldo;
-    _mm256_storeu_ps(o, _mm256_add_ps(acc[i][0], _mm256_loadu_ps(o)));
-    _mm256_storeu_ps(o + 8, _mm256_add_ps(acc[i][1], _mm256_loadu_ps(o + 8)));
+    _mm256_storeu_ps(o, first ? acc[i][0] : _mm256_add_ps(acc[i][0], _mm256_loadu_ps(o)));
+    _mm256_storeu_ps(o + 8, first ? acc[i][1] : _mm256_add_ps(acc[i][1], _mm256_loadu_ps(o + 8)));
   }
 }
 
 void WeightRows(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
-                float* out, int64_t ldo) {
+                bool first, float* out, int64_t ldo) {
   int r = 0;
   for (; r + kWeightMr <= rows; r += kWeightMr) {
-    WeightKernel<kWeightMr>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo);
+    WeightKernel<kWeightMr>(len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo);
   }
   switch (rows - r) {
-    case 5: WeightKernel<5>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
-    case 4: WeightKernel<4>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
-    case 3: WeightKernel<3>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
-    case 2: WeightKernel<2>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
-    case 1: WeightKernel<1>(len, slab, offsets + r, bt, ldb, out + r * ldo, ldo); break;
+    case 5: WeightKernel<5>(len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo); break;
+    case 4: WeightKernel<4>(len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo); break;
+    case 3: WeightKernel<3>(len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo); break;
+    case 2: WeightKernel<2>(len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo); break;
+    case 1: WeightKernel<1>(len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo); break;
     default: break;
   }
 }
@@ -80,8 +84,8 @@ constexpr int kWeightMr512 = 12;  // 12 x 2 accumulators + 2 B + 1 broadcast of 
 
 template <int MR, int NV>
 __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const float* slab, const int64_t* offsets,
-                                                                  const float* bt, int64_t ldb, float* out,
-                                                                  int64_t ldo) {
+                                                                  const float* bt, int64_t ldb, bool first,
+                                                                  float* out, int64_t ldo) {
   const float* rows[MR];
   __m512 acc[MR][NV];
 #pragma GCC unroll 12
@@ -106,7 +110,7 @@ __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const
 #pragma GCC unroll 2
     for (int v = 0; v < NV; ++v) {
       float* o = out + i * ldo + 16 * v;
-      _mm512_storeu_ps(o, _mm512_add_ps(acc[i][v], _mm512_loadu_ps(o)));
+      _mm512_storeu_ps(o, first ? acc[i][v] : _mm512_add_ps(acc[i][v], _mm512_loadu_ps(o)));
     }
   }
 }
@@ -115,45 +119,47 @@ __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const
 // 3 rows has 6 accumulator chains, too few to cover the FMA latency).
 template <int NV>
 void WeightRows512(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
-                   float* out, int64_t ldo) {
+                   bool first, float* out, int64_t ldo) {
   const int blocks = (rows + kWeightMr512 - 1) / kWeightMr512;
   for (int b = 0, r = 0; b < blocks; ++b) {
     const int n = (rows - r + (blocks - b) - 1) / (blocks - b);
     const int64_t* o = offsets + r;
     float* d = out + r * ldo;
     switch (n) {
-      case 12: WeightKernel512<12, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 11: WeightKernel512<11, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 10: WeightKernel512<10, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 9: WeightKernel512<9, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 8: WeightKernel512<8, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 7: WeightKernel512<7, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 6: WeightKernel512<6, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 5: WeightKernel512<5, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 4: WeightKernel512<4, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 3: WeightKernel512<3, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      case 2: WeightKernel512<2, NV>(len, slab, o, bt, ldb, d, ldo); break;
-      default: WeightKernel512<1, NV>(len, slab, o, bt, ldb, d, ldo); break;
+      case 12: WeightKernel512<12, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 11: WeightKernel512<11, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 10: WeightKernel512<10, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 9: WeightKernel512<9, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 8: WeightKernel512<8, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 7: WeightKernel512<7, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 6: WeightKernel512<6, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 5: WeightKernel512<5, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 4: WeightKernel512<4, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 3: WeightKernel512<3, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 2: WeightKernel512<2, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
+      default: WeightKernel512<1, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
     }
     r += n;
   }
 }
 
-// Columns [cb, cb + cols) of dw^T += slab rows * dy^T: 32 (or the last 16) per AVX-512 call, 16 per
-// AVX2 call.
+// All kg_pad columns of dw^T += slab rows * dy^T (= with `first`): 32 (or the last 16) per AVX-512
+// call, 16 per AVX2 call.
 void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
-                   int kg_pad, float* out) {
+                   int kg_pad, bool first, float* out) {
   if (UseAvx512Sgemm()) {
     for (int cb = 0; cb < kg_pad; cb += 2 * kWeightNr) {
       if (cb + 2 * kWeightNr <= kg_pad) {
-        WeightRows512<2>(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
+        WeightRows512<2>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
       } else {
-        WeightRows512<1>(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
+        WeightRows512<1>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
       }
     }
     return;
   }
-  for (int cb = 0; cb < kg_pad; cb += kWeightNr) WeightRows(rows, len, slab, offsets, bt + cb, ldb, out + cb, kg_pad);
+  for (int cb = 0; cb < kg_pad; cb += kWeightNr) {
+    WeightRows(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
+  }
 }
 
 // GCC 12 warns about the self-initialised _mm512_undefined_ps() inside the unpack and shuffle
@@ -215,6 +221,39 @@ void TransposeRun(const float* src, int64_t src_stride, int kg, int kg_pad, int 
   }
 }
 
+// dw[g][kk][row] = sum over chunks, in chunk order from +0, of partial[chunk][g][row][kk]: blocks of
+// 16 rows x 16 columns summed along the contiguous columns (16 independent lanes, each in the
+// same order as one scalar sum), then written out transposed.
+void ReduceChunks(const float* partial, int chunks, int groups, int kg, int kg_pad, int64_t k_rows, float* dw) {
+  constexpr int kBlock = 16;
+  const int64_t part_size = k_rows * kg_pad;
+  const int64_t row_blocks = (k_rows + kBlock - 1) / kBlock;
+  const int col_blocks = kg_pad / kBlock;  // kg_pad is a multiple of 16
+  const int64_t blocks = int64_t(groups) * col_blocks * row_blocks;
+  ParallelFor(0, int(blocks), 1, [&](int block_begin, int block_end) {
+    for (int block = block_begin; block < block_end; ++block) {
+      const int64_t rb = block % row_blocks;
+      const int cb = int((block / row_blocks) % col_blocks), gi = int(block / (row_blocks * col_blocks));
+      const int64_t r0 = rb * kBlock;
+      const int rows = int(std::min<int64_t>(kBlock, k_rows - r0));
+      const int cols = std::min(kBlock, kg - cb * kBlock);
+      if (cols <= 0) continue;  // only padding columns
+      float sum[kBlock][kBlock];
+      for (int i = 0; i < rows; ++i) {
+        for (int j = 0; j < kBlock; ++j) sum[i][j] = 0.0f;
+        for (int chunk = 0; chunk < chunks; ++chunk) {
+          const float* p = partial + (int64_t(chunk) * groups + gi) * part_size + (r0 + i) * kg_pad + cb * kBlock;
+          for (int j = 0; j < kBlock; ++j) sum[i][j] += p[j];
+        }
+      }
+      for (int j = 0; j < cols; ++j) {
+        float* out = dw + (int64_t(gi) * kg + cb * kBlock + j) * k_rows + r0;
+        for (int i = 0; i < rows; ++i) out[i] = sum[i][j];
+      }
+    }
+  });
+}
+
 void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];
@@ -228,7 +267,9 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
   const int64_t k_rows = ph.k_rows;
   const int chunks = int(std::min<int64_t>(kWeightChunks, tiling.items));
   const int64_t part_size = k_rows * kg_pad;
-  std::vector<float> partial(size_t(int64_t(chunks) * pb.groups * part_size), 0.0f);
+  // Not zeroed: each (chunk, group) partial is stored by its first GEMM (or zeroed if the chunk has
+  // no item of that group), so no pass over 8 copies of dw before the GEMMs.
+  std::unique_ptr<float[]> partial(new float[size_t(int64_t(chunks) * pb.groups * part_size)]);
   const int64_t y_plane = int64_t(H.y_extent) * W.y_extent;
   const int64_t y_volume = int64_t(D.y_extent) * y_plane;
   const int k_total = kg * pb.groups;
@@ -239,11 +280,13 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
     float* bt = ThreadBuffer(&bt_buffer, size_t(ws.tile_floats));
     SlabItem::Reserve(ws.slab_floats, ws.offsets);
     SlabItem it(pb, tiling, x);
+    std::vector<char> stored(size_t(pb.groups));
     for (int chunk = chunk_begin; chunk < chunk_end; ++chunk) {
       const int64_t item_begin = tiling.items * chunk / chunks, item_end = tiling.items * (chunk + 1) / chunks;
+      std::fill(stored.begin(), stored.end(), 0);
       for (int64_t item = item_begin; item < item_end; ++item) {
         it.Begin(int(item));
-        float* part = partial.data() + (int64_t(chunk) * pb.groups + it.gi) * part_size;
+        float* part = partial.get() + (int64_t(chunk) * pb.groups + it.gi) * part_size;
         const int vh = it.m1_h - it.m0_h, vw = it.m1_w - it.m0_w, ew = it.ew;
         const int64_t total = int64_t(vh - 1) * ew + vw;
         for (int md = it.m0_d; md < it.m1_d; ++md) {
@@ -263,26 +306,19 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
               std::fill(dst + int64_t(valid) * kg_pad, dst + (row_end - q) * kg_pad, 0.0f);
               q = row_end;
             }
-            WeightColumns(int(k_rows), int(len), it.slab + q0, offsets, bt, kg_pad, kg_pad, part);
+            WeightColumns(int(k_rows), int(len), it.slab + q0, offsets, bt, kg_pad, kg_pad, !stored[size_t(it.gi)],
+                          part);
+            stored[size_t(it.gi)] = 1;
           }
         }
       }
-    }
-  });
-  // dw[g][kk][row] = sum of the chunks' partials in chunk order.
-  ParallelFor(0, k_total, 1, [&](int k_begin, int k_end) {
-    for (int k = k_begin; k < k_end; ++k) {
-      const int gi = k / kg, kk = k % kg;
-      float* out = dw + int64_t(k) * k_rows;
-      for (int64_t row = 0; row < k_rows; ++row) {
-        float sum = 0.0f;
-        for (int chunk = 0; chunk < chunks; ++chunk) {
-          sum += partial[size_t((int64_t(chunk) * pb.groups + gi) * part_size + row * kg_pad + kk)];
-        }
-        out[row] = sum;
+      for (int gi = 0; gi < pb.groups; ++gi) {
+        float* part = partial.get() + (int64_t(chunk) * pb.groups + gi) * part_size;
+        if (!stored[size_t(gi)]) std::fill(part, part + part_size, 0.0f);
       }
     }
   });
+  ReduceChunks(partial.get(), chunks, pb.groups, kg, kg_pad, k_rows, dw);
 }
 
 }  // namespace
