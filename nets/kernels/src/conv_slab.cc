@@ -151,11 +151,39 @@ Workspace RunWorkspace(const Problem& pb, const Tiling& tiling) {
   return ws;
 }
 
+// The packed A of one phase of an input-major (backward-data / transposed) problem, in the
+// micro-kernel's panel layout: a[(kk / Mr) * Mr * K + p * Mr + kk % Mr] = weight of output kk at
+// K index p = (c, td, th, tw) of the phase's taps (WeightAt's value). The phase's taps as flat
+// indices once, then per input channel the Mr output rows of a panel, which are consecutive
+// weight rows in this layout; panel rows past kg are left as they are (zeroed by the caller).
+void PackInputMajorPhase(const Problem& pb, const float* w, int gi, const PhaseRef& ph, float* a) {
+  std::vector<int> taps;
+  for (int td : pb.dims[0].phases[ph.a].taps) {
+    for (int th : pb.dims[1].phases[ph.b].taps) {
+      for (int tw : pb.dims[2].phases[ph.e].taps) taps.push_back((td * pb.kr + th) * pb.ks + tw);
+    }
+  }
+  const int kg = pb.kg, nt = int(taps.size());
+  const int64_t taps_total = int64_t(pb.kt) * pb.kr * pb.ks;
+  for (int k0 = 0; k0 < kg; k0 += kSgemmMr) {
+    const int rows = std::min(kSgemmMr, kg - k0);
+    float* panel = a + int64_t(k0 / kSgemmMr) * kSgemmMr * ph.k_rows;
+    for (int c = 0; c < pb.cg; ++c) {
+      // Weight rows of (gi, c, k0 + r): [groups * cg][kg][taps].
+      const float* src = w + ((int64_t(gi) * pb.cg + c) * kg + k0) * taps_total;
+      float* dst = panel + int64_t(c) * nt * kSgemmMr;
+      for (int t = 0; t < nt; ++t) {
+        for (int r = 0; r < rows; ++r) dst[t * kSgemmMr + r] = src[r * taps_total + taps[size_t(t)]];
+      }
+    }
+  }
+}
+
 void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float>& epilogue, float* y) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];
   const Dim& W = pb.dims[2];
-  const int cg = pb.cg, kg = pb.kg;
+  const int kg = pb.kg;
   const Tiling tiling = MakeTiling(pb);
   const int64_t tile_positions = TilePositions(kg);
 
@@ -182,20 +210,7 @@ void Run(const Problem& pb, const float* x, const float* w, const Epilogue<float
         }
         continue;
       }
-      const DimPhase& pd = D.phases[ph.a];
-      const DimPhase& phh = H.phases[ph.b];
-      const DimPhase& pw = W.phases[ph.e];
-      for (int kk = 0; kk < kg; ++kk) {
-        float* panel = a + int64_t(kk / kSgemmMr) * kSgemmMr * ph.k_rows + kk % kSgemmMr;
-        int64_t p = 0;
-        for (int c = 0; c < cg; ++c) {
-          for (int td : pd.taps) {
-            for (int th : phh.taps) {
-              for (int tw : pw.taps) panel[kSgemmMr * p++] = WeightAt(pb, w, gi, kk, c, td, th, tw);
-            }
-          }
-        }
-      }
+      PackInputMajorPhase(pb, w, gi, ph, a);
     }
   }
   const int64_t y_plane = int64_t(H.y_extent) * W.y_extent;
