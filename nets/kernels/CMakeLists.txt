@@ -8,6 +8,7 @@ stereo_add_library(NAME stereo_nn_kernels ALIAS nn_kernels
     src/slab_problem.cc
     src/conv_slab.cc
     src/conv_slab_weight.cc
+    src/bias_gradient.cc
     src/sgemm_avx2.cc
     src/conv_api.cc
   DEPS stereo::base Eigen3::Eigen)

@@ -566,6 +566,28 @@ TEST(ConvDeterminism, OneAndTwoThreadsBitIdentical) {
   EXPECT_EQ(std::memcmp(one.data(), two.data(), one.size() * sizeof(float)), 0);
 }
 
+// The float bias gradient (an AVX-512 path of 16 channels per vector pair where the CPU has it,
+// else 8 scalar chains; the simd_avx2 run takes the second) is exactly each channel's double sum of
+// dy over images and pixels in order, rounded once: channels and pixels not multiples of 16, two
+// images.
+TEST(ConvBias, GradientIsTheInOrderDoubleSum) {
+  for (const int k : {5, 16, 37}) {
+    Conv2dShape s = Shape2d(2, 3, 7, 9, k, 3, 3);  // 2 x k x 5 x 7 outputs: 35 pixels
+    const auto x = ToFloat(RandomVector(s.InputSize(), 51));
+    const auto dy = ToFloat(RandomVector(s.OutputSize(), 52));
+    std::vector<float> dw(s.WeightSize()), db(size_t(k), std::numeric_limits<float>::quiet_NaN());
+    Conv2dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
+    const int64_t pixels = int64_t(s.out_h()) * s.out_w();
+    for (int c = 0; c < k; ++c) {
+      double sum = 0.0;
+      for (int ni = 0; ni < s.n; ++ni) {
+        for (int64_t p = 0; p < pixels; ++p) sum += dy[size_t((int64_t(ni) * k + c) * pixels + p)];
+      }
+      EXPECT_EQ(db[size_t(c)], float(sum)) << "k " << k << " channel " << c;
+    }
+  }
+}
+
 TEST(ConvErrors, InvalidShapesThrowNamingTheField) {
   Conv3dShape s = Shape3d(1, 6, 5, 5, 5, 4, 3, 3, 3);
   s.groups = 4;  // 6 channels not divisible by 4

@@ -2,7 +2,7 @@
 // forward / backward-data, 12x32 backward-weight) or only the AVX2 ones (4x24, 6x16;
 // STEREO_SIMD=avx2): the test runs itself again as a child process with the AVX2 cap and compares
 // the hashes of the outputs of a few conv shapes (odd sizes, strides, a transposed conv, edges
-// narrower than a 48-column block, the fused epilogue, all three passes).
+// narrower than a 48-column block, the fused epilogue, all three passes and the bias gradient).
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -73,6 +73,7 @@ uint64_t ConvOutputsHash() {
     std::vector<float> dw(s.WeightSize()), db(size_t(s.k));
     Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
     h = Fnv1a(dw, h);
+    h = Fnv1a(db, h);  // the bias gradient: 16 channels per AVX-512 vector pair or 8 scalar chains
   }
   return h;
 }

@@ -225,6 +225,12 @@ template <typename T>
 void BiasGradient(int n, int k, int64_t pixels, const T* dy, T* dbias) {
   // Each channel's sum runs over its pixels in order (double even for float: ~10^6 terms); eight
   // channels at a time so that eight independent add chains hide the add latency.
+  if constexpr (std::is_same_v<T, float>) {
+    if (UseAvx512Sgemm()) {
+      BiasGradientAvx512(n, k, pixels, dy, dbias);
+      return;
+    }
+  }
   constexpr int kLanes = 8;
   ParallelFor(0, k, kLanes, [&](int k_begin, int k_end) {
     for (int k0 = k_begin; k0 < k_end; k0 += kLanes) {

@@ -49,5 +49,8 @@ int64_t Im2ColWorkspaceBytes(const Conv3dShape& shape, ConvPass pass, int thread
 // dbias[k] = sum over images and pixels of dy (n x k x pixels), accumulated in double.
 template <typename T>
 void BiasGradient(int n, int k, int64_t pixels, const T* dy, T* dbias);
+// The same sums (same bits) for float with AVX-512 (bias_gradient.cc); BiasGradient calls it where
+// UseAvx512Sgemm().
+void BiasGradientAvx512(int n, int k, int64_t pixels, const float* dy, float* dbias);
 
 }  // namespace stereo::nn::kernels::internal
