@@ -198,6 +198,12 @@ std::vector<std::pair<std::string, Conv2dShape>> Conv2dCases() {
   s = Shape2d(1, 23, 5, 80, 11, 3, 3);
   s.pad_h = s.pad_w = 1;
   cases.push_back({"3x3 p1 80 wide K 207", s});
+  // Backward-weight's AVX-512 column blocks 64 + 32 + 16 (100 outputs pad to 112; K = 63 rows: 8
+  // blocks of 6 and 3 of 5 in the 64-column block, 3 of 11 and 3 of 10 in the others), dilated.
+  s = Shape2d(1, 7, 9, 13, 100, 3, 3);
+  s.pad_h = s.pad_w = 2;
+  s.dilation_h = s.dilation_w = 2;
+  cases.push_back({"3x3 p2 d2 100 outputs K 63", s});
   return cases;
 }
 

@@ -39,12 +39,12 @@ uint64_t ConvOutputsHash() {
   struct Case { int c, k, d, hh, w, stride; };
   // The next two: 3-channel stride-2 convs whose output rows (96 and 128 wide) the AVX-512 path
   // writes straight into y, with and without a multiple of 48 columns; the last one's 58-wide rows
-  // end in a 49-64 column block (4 vectors per row, rows in passes of at most 4). The last two:
+  // end in a 49-64 column block (4 vectors per row, rows in passes of at most 4). Then two with
   // K = 207 (two k blocks): 112-wide rows straight into y (48 + 64, the unmasked kernels), 80-wide
-  // ones through the C tile.
+  // ones through the C tile. The last: 100 outputs (backward-weight's 64 + 32 + 16 column blocks).
   for (const Case& cs : {Case{3, 32, 1, 37, 101, 2}, Case{16, 12, 5, 9, 61, 1}, Case{32, 20, 7, 11, 53, 2},
                          Case{3, 32, 1, 21, 191, 2}, Case{3, 17, 1, 9, 255, 2}, Case{3, 13, 1, 9, 115, 2},
-                         Case{23, 11, 1, 5, 112, 1}, Case{23, 11, 1, 5, 80, 1}}) {
+                         Case{23, 11, 1, 5, 112, 1}, Case{23, 11, 1, 5, 80, 1}, Case{7, 100, 1, 9, 13, 1}}) {
     Conv3dShape s;
     s.c = cs.c;
     s.k = cs.k;
@@ -68,8 +68,8 @@ uint64_t ConvOutputsHash() {
     const std::vector<float> dy = Random(s.OutputSize(), 4);
     Conv3dBackwardData(s, dy.data(), w.data(), dx.data());
     h = Fnv1a(dx, h);
-    // Backward-weight: 16 and 32 output channels per AVX-512 call (k = 12 pads to 16), row
-    // remainders of the 12-row kernel.
+    // Backward-weight: 16, 32 and 64 output channels per AVX-512 call (k = 12 pads to 16, k = 100
+    // to 64 + 32 + 16), row remainders of the 12-row and 6-row kernels.
     std::vector<float> dw(s.WeightSize()), db(size_t(s.k));
     Conv3dBackwardWeight(s, dy.data(), x.data(), dw.data(), db.data());
     h = Fnv1a(dw, h);

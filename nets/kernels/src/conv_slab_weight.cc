@@ -78,10 +78,11 @@ void WeightRows(int rows, int len, const float* slab, const int64_t* offsets, co
 }
 
 // --- AVX-512 ---------------------------------------------------------------------------------
-// The same sums with 16-lane vectors, 16 * NV columns per call and up to 12 rows: every element of
-// out gets the FMAs of WeightKernel in the same order (over p, from zero, then one add to out),
-// so which kernel runs never changes a result (gemm_isa_test compares them).
-constexpr int kWeightMr512 = 12;  // 12 x 2 accumulators + 2 B + 1 broadcast of 32 zmm registers
+// The same sums with 16-lane vectors, 16 * NV columns per call and up to 12 (NV <= 2) or 6 (NV = 4)
+// rows: every element of out gets the FMAs of WeightKernel in the same order (over p, from zero,
+// then one add to out), so which kernel runs never changes a result (gemm_isa_test compares them).
+constexpr int kWeightMr512 = 12;    // 12 x 2 accumulators + 2 B + 1 broadcast of 32 zmm registers
+constexpr int kWeightMr512x4 = 6;   // 6 x 4 accumulators + 4 B + 1 broadcast
 
 template <int MR, int NV>
 __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const float* slab, const int64_t* offsets,
@@ -92,23 +93,23 @@ __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const
 #pragma GCC unroll 12
   for (int i = 0; i < MR; ++i) {
     rows[i] = slab + offsets[i];
-#pragma GCC unroll 2
+#pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_setzero_ps();
   }
   for (int p = 0; p < len; ++p) {
     __m512 b[NV];
-#pragma GCC unroll 2
+#pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) b[v] = _mm512_loadu_ps(bt + p * ldb + 16 * v);
 #pragma GCC unroll 12
     for (int i = 0; i < MR; ++i) {
       const __m512 a = _mm512_set1_ps(rows[i][p]);
-#pragma GCC unroll 2
+#pragma GCC unroll 4
       for (int v = 0; v < NV; ++v) acc[i][v] = _mm512_fmadd_ps(a, b[v], acc[i][v]);
     }
   }
 #pragma GCC unroll 12
   for (int i = 0; i < MR; ++i) {
-#pragma GCC unroll 2
+#pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) {
       float* o = out + i * ldo + 16 * v;
       _mm512_storeu_ps(o, first ? acc[i][v] : _mm512_add_ps(acc[i][v], _mm512_loadu_ps(o)));
@@ -144,13 +145,37 @@ void WeightRows512(int rows, int len, const float* slab, const int64_t* offsets,
   }
 }
 
-// All kg_pad columns of dw^T += slab rows * dy^T (= with `first`): 32 (or the last 16) per AVX-512
-// call, 16 per AVX2 call.
+// 64 columns per call, rows in equal blocks of at most 6: 6 broadcasts and 4 B loads per 24 FMAs
+// instead of 12 and 2 (conv2d 128->128 and 64->64 backward-weight ~4 % faster than 32 columns).
+void WeightRows512x4(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
+                     bool first, float* out, int64_t ldo) {
+  const int blocks = (rows + kWeightMr512x4 - 1) / kWeightMr512x4;
+  for (int b = 0, r = 0; b < blocks; ++b) {
+    const int n = (rows - r + (blocks - b) - 1) / (blocks - b);
+    const int64_t* o = offsets + r;
+    float* d = out + r * ldo;
+    switch (n) {
+      case 6: WeightKernel512<6, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 5: WeightKernel512<5, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 4: WeightKernel512<4, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 3: WeightKernel512<3, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
+      case 2: WeightKernel512<2, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
+      default: WeightKernel512<1, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
+    }
+    r += n;
+  }
+}
+
+// All kg_pad columns of dw^T += slab rows * dy^T (= with `first`): 64 per AVX-512 call, then 32
+// and 16 for the rest; 16 per AVX2 call.
 void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
                    int kg_pad, bool first, float* out) {
   if (UseAvx512Sgemm()) {
     for (int cb = 0; cb < kg_pad; cb += 2 * kWeightNr) {
-      if (cb + 2 * kWeightNr <= kg_pad) {
+      if (cb + 4 * kWeightNr <= kg_pad) {
+        WeightRows512x4(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
+        cb += 2 * kWeightNr;
+      } else if (cb + 2 * kWeightNr <= kg_pad) {
         WeightRows512<2>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
       } else {
         WeightRows512<1>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
