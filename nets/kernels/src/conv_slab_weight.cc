@@ -117,51 +117,28 @@ __attribute__((target("avx512f"), noinline)) void WeightKernel512(int len, const
   }
 }
 
-// Rows in blocks of at most 12, as equal as possible (27 = 9 + 9 + 9, not 12 + 12 + 3: a block of
-// 3 rows has 6 accumulator chains, too few to cover the FMA latency).
+// WeightKernel512<n, NV> for a block of n <= MR rows (n is known only at run time).
+template <int NV, int MR>
+void WeightBlock512(int n, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
+                    bool first, float* out, int64_t ldo) {
+  if constexpr (MR > 1) {
+    if (n < MR) return WeightBlock512<NV, MR - 1>(n, len, slab, offsets, bt, ldb, first, out, ldo);
+  }
+  WeightKernel512<MR, NV>(len, slab, offsets, bt, ldb, first, out, ldo);
+}
+
+// Rows in blocks of at most 12 (6 for 64 columns), as equal as possible (27 = 9 + 9 + 9, not
+// 12 + 12 + 3: a block of 3 rows has 6 accumulator chains, too few to cover the FMA latency).
+// 64 columns per call (6 broadcasts and 4 B loads per 24 FMAs instead of 12 and 2) made conv2d
+// 128->128 and 64->64 backward-weight ~4 % faster than 32.
 template <int NV>
 void WeightRows512(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
                    bool first, float* out, int64_t ldo) {
-  const int blocks = (rows + kWeightMr512 - 1) / kWeightMr512;
+  constexpr int kMaxRows = NV == 4 ? kWeightMr512x4 : kWeightMr512;
+  const int blocks = (rows + kMaxRows - 1) / kMaxRows;
   for (int b = 0, r = 0; b < blocks; ++b) {
     const int n = (rows - r + (blocks - b) - 1) / (blocks - b);
-    const int64_t* o = offsets + r;
-    float* d = out + r * ldo;
-    switch (n) {
-      case 12: WeightKernel512<12, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 11: WeightKernel512<11, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 10: WeightKernel512<10, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 9: WeightKernel512<9, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 8: WeightKernel512<8, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 7: WeightKernel512<7, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 6: WeightKernel512<6, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 5: WeightKernel512<5, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 4: WeightKernel512<4, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 3: WeightKernel512<3, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 2: WeightKernel512<2, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-      default: WeightKernel512<1, NV>(len, slab, o, bt, ldb, first, d, ldo); break;
-    }
-    r += n;
-  }
-}
-
-// 64 columns per call, rows in equal blocks of at most 6: 6 broadcasts and 4 B loads per 24 FMAs
-// instead of 12 and 2 (conv2d 128->128 and 64->64 backward-weight ~4 % faster than 32 columns).
-void WeightRows512x4(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
-                     bool first, float* out, int64_t ldo) {
-  const int blocks = (rows + kWeightMr512x4 - 1) / kWeightMr512x4;
-  for (int b = 0, r = 0; b < blocks; ++b) {
-    const int n = (rows - r + (blocks - b) - 1) / (blocks - b);
-    const int64_t* o = offsets + r;
-    float* d = out + r * ldo;
-    switch (n) {
-      case 6: WeightKernel512<6, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 5: WeightKernel512<5, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 4: WeightKernel512<4, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 3: WeightKernel512<3, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
-      case 2: WeightKernel512<2, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
-      default: WeightKernel512<1, 4>(len, slab, o, bt, ldb, first, d, ldo); break;
-    }
+    WeightBlock512<NV, kMaxRows>(n, len, slab, offsets + r, bt, ldb, first, out + r * ldo, ldo);
     r += n;
   }
 }
@@ -173,7 +150,7 @@ void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets,
   if (UseAvx512Sgemm()) {
     for (int cb = 0; cb < kg_pad; cb += 2 * kWeightNr) {
       if (cb + 4 * kWeightNr <= kg_pad) {
-        WeightRows512x4(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
+        WeightRows512<4>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
         cb += 2 * kWeightNr;
       } else if (cb + 2 * kWeightNr <= kg_pad) {
         WeightRows512<2>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
