@@ -143,25 +143,35 @@ void WeightRows512(int rows, int len, const float* slab, const int64_t* offsets,
   }
 }
 
-// All kg_pad columns of dw^T += slab rows * dy^T (= with `first`): 64 per AVX-512 call, then 32
-// and 16 for the rest; 16 per AVX2 call.
-void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int64_t ldb,
-                   int kg_pad, bool first, float* out) {
+// Columns of the AVX-512 dy^T tile in panels of 64, then 32 and 16 (kg_pad is a multiple of 16):
+// the width of the panel that starts at column cb. A panel of width w starting at cb holds its
+// kWeightTile positions x w columns contiguously from float cb * kWeightTile on, so the kernel's
+// B rows (one position, w columns) are consecutive and one call's B block is one stream.
+int PanelWidth512(int cb, int kg_pad) {
+  return cb + 4 * kWeightNr <= kg_pad ? 4 * kWeightNr : cb + 2 * kWeightNr <= kg_pad ? 2 * kWeightNr : kWeightNr;
+}
+
+// All kg_pad columns of dw^T += slab rows * dy^T (= with `first`). AVX-512: one call per panel
+// (bt in panels, see PanelWidth512); AVX2: 16 columns per call of bt[p * kg_pad + column].
+void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets, const float* bt, int kg_pad,
+                   bool first, float* out) {
   if (UseAvx512Sgemm()) {
-    for (int cb = 0; cb < kg_pad; cb += 2 * kWeightNr) {
-      if (cb + 4 * kWeightNr <= kg_pad) {
-        WeightRows512<4>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
-        cb += 2 * kWeightNr;
-      } else if (cb + 2 * kWeightNr <= kg_pad) {
-        WeightRows512<2>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
+    for (int cb = 0; cb < kg_pad;) {
+      const int w = PanelWidth512(cb, kg_pad);
+      const float* panel = bt + int64_t(cb) * kWeightTile;
+      if (w == 4 * kWeightNr) {
+        WeightRows512<4>(rows, len, slab, offsets, panel, w, first, out + cb, kg_pad);
+      } else if (w == 2 * kWeightNr) {
+        WeightRows512<2>(rows, len, slab, offsets, panel, w, first, out + cb, kg_pad);
       } else {
-        WeightRows512<1>(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
+        WeightRows512<1>(rows, len, slab, offsets, panel, w, first, out + cb, kg_pad);
       }
+      cb += w;
     }
     return;
   }
   for (int cb = 0; cb < kg_pad; cb += kWeightNr) {
-    WeightRows(rows, len, slab, offsets, bt + cb, ldb, first, out + cb, kg_pad);
+    WeightRows(rows, len, slab, offsets, bt + cb, kg_pad, first, out + cb, kg_pad);
   }
 }
 
@@ -180,23 +190,33 @@ __attribute__((target("avx512f"))) void TransposeBlock16(const float* src, int64
 }
 #pragma GCC diagnostic pop
 
-// dst[j * kg_pad + kk] = src[kk * src_stride + j] for j < valid, kk < kg_pad (zero for kk >= kg):
-// one run of valid positions of the dy^T tile, all of its kg_pad columns written.
-void TransposeRun(const float* src, int64_t src_stride, int kg, int kg_pad, int valid, float* dst) {
+// Positions [pos, pos + valid) of the dy^T tile from src (column kk of position pos + j =
+// src[kk * src_stride + j], zero for kk >= kg) and zeros at the next `junk` positions, all kg_pad
+// columns, in the layout WeightColumns reads (AVX-512 panels, else bt[p * kg_pad + column]).
+void WriteTileRun(const float* src, int64_t src_stride, int kg, int kg_pad, int64_t pos, int valid, int64_t junk,
+                  float* bt) {
   if (UseAvx512Sgemm()) {
-    for (int j = 0; j < valid; j += 16) {
-      for (int kk = 0; kk < kg_pad; kk += 16) {
-        TransposeBlock16(src + kk * src_stride + j, src_stride, std::min(16, kg - kk), std::min(16, valid - j),
-                         dst + int64_t(j) * kg_pad + kk, kg_pad);
+    for (int cb = 0; cb < kg_pad;) {
+      const int w = PanelWidth512(cb, kg_pad);
+      float* panel = bt + int64_t(cb) * kWeightTile;
+      for (int kk = cb; kk < cb + w; kk += 16) {
+        for (int j = 0; j < valid; j += 16) {
+          TransposeBlock16(src + kk * src_stride + j, src_stride, std::min(16, kg - kk), std::min(16, valid - j),
+                           panel + (pos + j) * w + (kk - cb), w);
+        }
       }
+      std::fill(panel + (pos + valid) * w, panel + (pos + valid + junk) * w, 0.0f);
+      cb += w;
     }
     return;
   }
+  float* dst = bt + pos * kg_pad;
   for (int j = 0; j < valid; ++j) std::fill(dst + int64_t(j) * kg_pad + kg, dst + int64_t(j + 1) * kg_pad, 0.0f);
   for (int kk = 0; kk < kg; ++kk) {
     const float* s = src + kk * src_stride;
     for (int j = 0; j < valid; ++j) dst[j * kg_pad + kk] = s[j];
   }
+  std::fill(dst + int64_t(valid) * kg_pad, dst + (valid + junk) * kg_pad, 0.0f);
 }
 
 // dw[g][kk][row] = sum over chunks, in chunk order from +0, of partial[chunk][g][row][kk]: blocks of
@@ -279,13 +299,10 @@ void RunWeight(const Problem& pb, const float* dy, const float* x, float* dw) {
               const int64_t row_end = std::min(q0 + len, int64_t(lh) * ew + ew);
               const int valid = int(std::max<int64_t>(0, std::min<int64_t>(row_end, int64_t(lh) * ew + vw) - q));
               const float* src = dy_plane + int64_t(it.m0_h + lh) * W.y_extent + it.m0_w + lw;
-              float* dst = bt + (q - q0) * kg_pad;
-              if (valid > 0) TransposeRun(src, y_volume, kg, kg_pad, valid, dst);
-              std::fill(dst + int64_t(valid) * kg_pad, dst + (row_end - q) * kg_pad, 0.0f);
+              WriteTileRun(src, y_volume, kg, kg_pad, q - q0, valid, row_end - q - valid, bt);
               q = row_end;
             }
-            WeightColumns(int(k_rows), int(len), it.slab + q0, offsets, bt, kg_pad, kg_pad, !stored[size_t(it.gi)],
-                          part);
+            WeightColumns(int(k_rows), int(len), it.slab + q0, offsets, bt, kg_pad, !stored[size_t(it.gi)], part);
             stored[size_t(it.gi)] = 1;
           }
         }
