@@ -27,7 +27,7 @@
 // dimensions split into residue classes, depth taps kept in a ring of planes) and register-blocked
 // micro-kernels read the taps straight from it: 4x24 (output channels x pixels) for forward, 6x16
 // (weight rows x output channels) for backward-weight; 8x48 (4x64 for a row's last 49-64 pixels)
-// and 12x32 with AVX-512 (same bits).
+// and 6x64 / 12x32 with AVX-512 (same bits).
 // Contiguous output rows are stored straight from the registers with the epilogue applied.
 // Backward-data and the transposed conv run as stride-phase (sub-pixel) sub-convolutions of the
 // same engine (no zero insertion, no col2im); two stride-2 width phases are stored interleaved.
