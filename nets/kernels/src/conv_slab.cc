@@ -154,9 +154,10 @@ Workspace RunWorkspace(const Problem& pb, const Tiling& tiling) {
 
 // The packed A of one phase of an input-major (backward-data / transposed) problem, in the
 // micro-kernel's panel layout: a[(kk / Mr) * Mr * K + p * Mr + kk % Mr] = weight of output kk at
-// K index p = (c, td, th, tw) of the phase's taps (WeightAt's value). The phase's taps as flat
-// indices once, then per input channel the Mr output rows of a panel, which are consecutive
-// weight rows in this layout; panel rows past kg are left as they are (zeroed by the caller).
+// K index p = (c, td, th, tw) of the phase's taps, w[((gi * cg + c) * kg + kk) * taps + tap].
+// The phase's taps as flat indices once, then per input channel the Mr output rows of a panel,
+// which are consecutive weight rows in this layout; panel rows past kg are left as they are
+// (zeroed by the caller).
 void PackInputMajorPhase(const Problem& pb, const float* w, int gi, const PhaseRef& ph, float* a) {
   std::vector<int> taps;
   for (int td : pb.dims[0].phases[ph.a].taps) {

@@ -200,11 +200,6 @@ std::vector<PhaseRef> Phases(const Problem& pb, int64_t* packed_total) {
   return phases;
 }
 
-float WeightAt(const Problem& pb, const float* w, int gi, int kk, int c, int td, int th, int tw) {
-  const int64_t row = pb.input_major ? (int64_t(gi) * pb.cg + c) * pb.kg + kk : (int64_t(gi) * pb.kg + kk) * pb.cg + c;
-  return w[row * (pb.kt * pb.kr * pb.ks) + (td * pb.kr + th) * pb.ks + tw];
-}
-
 SlabLayout SlabLayout::Make(const Problem& pb, const Tiling& tiling, int m0_h, int len_h, int m0_w, int len_w) {
   const Dim& D = pb.dims[0];
   const Dim& H = pb.dims[1];

@@ -103,9 +103,6 @@ struct PhaseRef {
 // weights over all of them.
 std::vector<PhaseRef> Phases(const Problem& pb, int64_t* packed_total);
 
-// Weight of output kk, input c, taps (td, th, tw) of group gi.
-float WeightAt(const Problem& pb, const float* w, int gi, int kk, int c, int td, int th, int tw);
-
 // Slab geometry of a tile whose output index ranges start at m0_w / m0_h and are len_w / len_h
 // long. Layout: [c][ring slot][residue h][residue w][eh][ew], then a zeroed tail.
 struct SlabLayout {
