@@ -6,8 +6,10 @@
 #include <chrono>
 #include <ctime>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
+#include <new>
 #include <random>
 #include <string>
 #include <utility>
@@ -56,10 +58,32 @@ using internal::BenchOptions;
 using internal::MedianMs;
 using internal::OpResult;
 
-std::vector<float> Random(size_t size, uint32_t seed) {
+// Cache-line (64-byte) aligned, as the engine's tensor storage is (stereo/base/buffer_allocator.h).
+// malloc gives large vectors 16-byte alignment, so every vector store of a kernel would split a
+// cache line, a cost (~2-3 % of the first conv's forward) the networks never pay.
+template <typename T>
+struct CacheLineAllocator {
+  using value_type = T;
+  CacheLineAllocator() = default;
+  template <typename U>
+  CacheLineAllocator(const CacheLineAllocator<U>&) {}
+  T* allocate(size_t n) {
+    void* p = std::aligned_alloc(64, (n * sizeof(T) + 63) / 64 * 64);
+    if (p == nullptr) throw std::bad_alloc();
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, size_t) { std::free(p); }
+  template <typename U>
+  bool operator==(const CacheLineAllocator<U>&) const { return true; }
+  template <typename U>
+  bool operator!=(const CacheLineAllocator<U>&) const { return false; }
+};
+using Floats = std::vector<float, CacheLineAllocator<float>>;
+
+Floats Random(size_t size, uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-  std::vector<float> v(size);
+  Floats v(size);
   for (float& e : v) e = uniform(rng);
   return v;
 }
@@ -75,7 +99,7 @@ OpResult BenchConvLike(const std::string& name, const std::string& shape_text, c
                        double flops, int runs, Fwd fwd, BwdData bwd_data, BwdWeight bwd_weight) {
   const auto x = Random(s.InputSize(), 1), w = Random(s.WeightSize(), 2), b = Random(size_t(s.k), 3);
   const auto dy = Random(s.OutputSize(), 4);
-  std::vector<float> y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
+  Floats y(s.OutputSize()), dx(s.InputSize()), dw(s.WeightSize()), db(size_t(s.k));
   OpResult r;
   r.name = name;
   r.shape = shape_text;
