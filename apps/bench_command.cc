@@ -172,7 +172,7 @@ int RunBench(int argc, char** argv) {
     pipeline_series.peak_extra = peak > rss ? peak - rss : 0;
     for (const StageTiming& t : pipeline.timings()) {
       fused = fused || t.fused;
-      fused_census_sgm = fused_census_sgm || t.name == "census>sgm>wta";
+      fused_census_sgm = fused_census_sgm || t.name.rfind("census>sgm>wta", 0) == 0;  // also with a row stage (>lr_check)
     }
     staged = fused && !no_staged;
     if (staged) time_it(&staged_series, false, [&] { run_pipeline(staged_context); }, /*retained=*/true);

@@ -7,6 +7,11 @@ if(TARGET stereo::stages)  # built with the apps (STEREO_BUILD_APPS)
     ${PROJECT_SOURCE_DIR}/tests/census
     ${PROJECT_SOURCE_DIR}/tests/aggregation
     ${PROJECT_SOURCE_DIR}/tests/refine)
+  stereo_add_test(integration_fused_lr_check_test SOURCES fused_lr_check_test.cc
+    LIBS stereo::stages stereo::datasets)
+  # Again on the AVX2 sweeps (the scalar level skips: the kernel needs AVX2).
+  gtest_discover_tests(integration_fused_lr_check_test TEST_PREFIX "simd_avx2." DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=avx2")
 endif()
 if(TARGET stereo_stages AND TARGET stereo_datasets)
   stereo_add_test(integration_preset_generalisation_test SOURCES preset_generalisation_test.cc

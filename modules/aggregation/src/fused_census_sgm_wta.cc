@@ -67,8 +67,11 @@ struct FusedCensusSgmWtaStage::Buffers {
 };
 
 FusedCensusSgmWtaStage::FusedCensusSgmWtaStage(const census::CensusCostStage* census,
-                                               const SgmStage* sgm, const WtaStage* wta)
-    : census_(census), sgm_(sgm), wta_(wta), buffers_(std::make_unique<Buffers>()) {}
+                                               const SgmStage* sgm, const WtaStage* wta,
+                                               std::unique_ptr<const FusedRowStage> rows)
+    : census_(census), sgm_(sgm), wta_(wta), rows_(std::move(rows)),
+      name_("census>sgm>wta" + (rows_ ? ">" + std::string(rows_->stage().name()) : std::string())),
+      buffers_(std::make_unique<Buffers>()) {}
 
 FusedCensusSgmWtaStage::~FusedCensusSgmWtaStage() = default;
 
@@ -89,6 +92,8 @@ struct FusedRun {
   std::vector<uint8_t>* done;
   DisparityMap* disparity;
   DisparityMap* disparity_right;  // null unless wta(right=true)
+  const FusedRowStage* rows;      // run on each row after its WTA, or null
+  StereoFrame* frame;             // what `rows` works on
 };
 
 template <typename SweepT>
@@ -101,6 +106,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
   fused_internal::GrowingBuffer total_buffer;
   uint16_t* total = reinterpret_cast<uint16_t*>(total_buffer.Get((row_elems + 32) * sizeof(uint16_t)));
   wta_internal::RowScratch wta_scratch;
+  std::vector<unsigned char> rows_scratch;
   const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
     if (i > 0) RowSwept(p);
@@ -128,6 +134,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
     wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
                             &wta_scratch);
+    if (run.rows != nullptr) run.rows->Row(run.frame, y, &rows_scratch);
   }
   RowSwept(p);
 }
@@ -275,14 +282,17 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
                                   right_map},
                                  *bounded, &buffers_->bounded);
       progress.Finish();
+      if (rows_) rows_->stage().Run(context, frame);  // after the blocks, as its own pass
       return;
     }
     ProgressCounter progress(context, 2 * static_cast<int64_t>(height));  // rows of both sweeps
     p.progress = &progress;
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
+    if (rows_) rows_->Begin(frame);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
-                 nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map};
+                 nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map,
+                 rows_.get(), frame};
     uint8_t* state = buffers_->state.Get(state_bytes);
     if (packed) {
       run.packed_state = state;
@@ -299,6 +309,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
       }
     });
     progress.Finish();
+    if (rows_) rows_->End(frame);
     return;
   }
 #endif
@@ -306,21 +317,28 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
   census_->Run(context, frame);
   sgm_->Run(context, frame);
   wta_->Run(context, frame);
+  if (rows_) rows_->stage().Run(context, frame);
+}
+
+std::unique_ptr<Stage> MakeFusedCensusSgmWta(const std::vector<const Stage*>& stages,
+                                             std::unique_ptr<const FusedRowStage> rows) {
+  if (stages.size() < 3) return nullptr;
+  const auto* census = dynamic_cast<const census::CensusCostStage*>(stages[0]);
+  const auto* sgm = dynamic_cast<const SgmStage*>(stages[1]);
+  const auto* wta = dynamic_cast<const WtaStage*>(stages[2]);
+  if (census == nullptr || sgm == nullptr || wta == nullptr) return nullptr;
+  // Options the kernel never covers keep the chain staged (visible in the timings).
+  if (!FusedCensusSgmWtaApplies(census->options(), sgm->options(), 1)) return nullptr;
+  // A row stage reads the right view (lr_check): without it the staged stage reports that.
+  if (rows != nullptr && !wta->options().right) return nullptr;
+  return std::make_unique<FusedCensusSgmWtaStage>(census, sgm, wta, std::move(rows));
 }
 
 void RegisterFusedKernels(FusionRegistry* registry) {
   FusedKernel kernel;
   kernel.stages = {"census", "sgm", "wta"};
   kernel.drops = kFieldCost;
-  kernel.make = [](const std::vector<const Stage*>& stages) -> std::unique_ptr<Stage> {
-    const auto* census = dynamic_cast<const census::CensusCostStage*>(stages[0]);
-    const auto* sgm = dynamic_cast<const SgmStage*>(stages[1]);
-    const auto* wta = dynamic_cast<const WtaStage*>(stages[2]);
-    if (census == nullptr || sgm == nullptr || wta == nullptr) return nullptr;
-    // Options the kernel never covers keep the chain staged (visible in the timings).
-    if (!FusedCensusSgmWtaApplies(census->options(), sgm->options(), 1)) return nullptr;
-    return std::make_unique<FusedCensusSgmWtaStage>(census, sgm, wta);
-  };
+  kernel.make = [](const std::vector<const Stage*>& stages) { return MakeFusedCensusSgmWta(stages); };
   registry->Add(std::move(kernel));
 }
 

@@ -63,50 +63,76 @@ void RowClassifyScalar(const LrRow& row, const unsigned char* hit) {
 
 }  // namespace internal
 
-void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
-                    int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
+void BeginLeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right, int min_disparity,
+                         int max_disparity, const cv::Mat& disparity, cv::Mat* outliers) {
   const std::string stage = "lr_check";
   ThrowIfInvalid(options, stage);
-  internal::CheckDisparityMat(*disparity, stage, "disparity");
+  internal::CheckDisparityMat(disparity, stage, "disparity");
   internal::CheckDisparityMat(disparity_right, stage, "disparity_right");
-  const int width = disparity->cols, height = disparity->rows;
-  internal::CheckSize(disparity_right, width, height, stage, "disparity_right");
+  internal::CheckSize(disparity_right, disparity.cols, disparity.rows, stage, "disparity_right");
   if (max_disparity <= min_disparity) {
     throw InvalidArgument(stage + ": empty disparity range [" + std::to_string(min_disparity) + ", " +
                           std::to_string(max_disparity) + ")");
   }
-  outliers->create(height, width, CV_8UC1);
-  const LrRow base{nullptr, nullptr, nullptr, width, min_disparity, max_disparity, options.max_diff};
-  const bool wide = ActiveSimd() == SimdLevel::kAvx512 && internal::HaveLrRowsAvx512();
-  ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
-    std::vector<unsigned char> hit(width + 1);
+  outliers->create(disparity.rows, disparity.cols, CV_8UC1);
+}
+
+void LeftRightCheckRow(const LrCheckOptions& options, const cv::Mat& disparity_right, int min_disparity,
+                       int max_disparity, int y, cv::Mat* disparity, cv::Mat* outliers,
+                       std::vector<unsigned char>* hit) {
+  static const bool wide = ActiveSimd() == SimdLevel::kAvx512 && internal::HaveLrRowsAvx512();
+  const int width = disparity->cols;
+  hit->resize(static_cast<size_t>(width) + 1);
+  LrRow row{disparity_right.ptr<float>(y), disparity->ptr<float>(y), outliers->ptr<unsigned char>(y),
+            width,  min_disparity,           max_disparity,          options.max_diff};
+  if (wide) {
+    internal::RowHitsAvx512(row, hit->data());
+    internal::RowClassifyAvx512(row, hit->data());
+  } else {
+    internal::RowHitsScalar(row, hit->data());
+    internal::RowClassifyScalar(row, hit->data());
+  }
+}
+
+void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
+                    int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers) {
+  BeginLeftRightCheck(options, disparity_right, min_disparity, max_disparity, *disparity, outliers);
+  ParallelFor(0, disparity->rows, internal::kRowGrain, [&](int y_begin, int y_end) {
+    std::vector<unsigned char> hit;
     for (int y = y_begin; y < y_end; ++y) {
-      LrRow row = base;
-      row.right = disparity_right.ptr<float>(y);
-      row.left = disparity->ptr<float>(y);
-      row.classes = outliers->ptr<unsigned char>(y);
-      if (wide) {
-        internal::RowHitsAvx512(row, hit.data());
-        internal::RowClassifyAvx512(row, hit.data());
-      } else {
-        internal::RowHitsScalar(row, hit.data());
-        internal::RowClassifyScalar(row, hit.data());
-      }
+      LeftRightCheckRow(options, disparity_right, min_disparity, max_disparity, y, disparity, outliers, &hit);
     }
   });
 }
 
-void LrCheckStage::Run(const Context&, StereoFrame* frame) const {
+void LrCheckStage::Begin(StereoFrame* frame) const {
   internal::CheckDisparityMat(frame->disparity.values, "lr_check", "disparity");
   internal::CheckSize(frame->disparity.values, frame->left.width(), frame->left.height(), "lr_check",
                       "disparity");
-  LeftRightCheck(options_, frame->disparity_right.values, frame->min_disparity, frame->max_disparity,
-                 &frame->disparity.values, &frame->outliers);
+  BeginLeftRightCheck(options_, frame->disparity_right.values, frame->min_disparity, frame->max_disparity,
+                      frame->disparity.values, &frame->outliers);
+}
+
+void LrCheckStage::Row(StereoFrame* frame, int y, std::vector<unsigned char>* hit) const {
+  LeftRightCheckRow(options_, frame->disparity_right.values, frame->min_disparity, frame->max_disparity, y,
+                    &frame->disparity.values, &frame->outliers, hit);
+}
+
+void LrCheckStage::End(StereoFrame* frame) const {
   if (frame->disparity.confidence.size() == frame->outliers.size() &&
       frame->disparity.confidence.type() == CV_32FC1) {
     // Rejected pixels have no confidence left.
     frame->disparity.confidence.setTo(0.0f, frame->outliers != kConsistent);
   }
+}
+
+void LrCheckStage::Run(const Context&, StereoFrame* frame) const {
+  Begin(frame);
+  ParallelFor(0, frame->disparity.values.rows, internal::kRowGrain, [&](int y_begin, int y_end) {
+    std::vector<unsigned char> hit;
+    for (int y = y_begin; y < y_end; ++y) Row(frame, y, &hit);
+  });
+  End(frame);
 }
 
 }  // namespace stereo::refine

@@ -1,6 +1,8 @@
 #include "stereo/stages/builtin.h"
 
+#include <memory>
 #include <mutex>
+#include <vector>
 
 #include "stereo/base/error.h"
 #include "stereo/core/registry.h"
@@ -13,10 +15,41 @@
 #include "stereo/costs/costs.h"
 #include "stereo/lsp/lsp_cost.h"
 #include "stereo/nn/stages/register.h"
+#include "stereo/refine/lr_check.h"
 #include "stereo/refine/refine.h"
 
 namespace stereo {
 namespace {
+
+// lr_check as the fused census > sgm > wta kernel's row stage (stereo/aggregation/fused.h): the
+// check of a row runs right after its WTA row, in the kernel's parallel region.
+class FusedLrCheckRows : public aggregation::FusedRowStage {
+ public:
+  explicit FusedLrCheckRows(const refine::LrCheckStage* stage) : stage_(stage) {}
+  const Stage& stage() const override { return *stage_; }
+  void Begin(StereoFrame* frame) const override { stage_->Begin(frame); }
+  void Row(StereoFrame* frame, int y, std::vector<unsigned char>* scratch) const override {
+    stage_->Row(frame, y, scratch);
+  }
+  void End(StereoFrame* frame) const override { stage_->End(frame); }
+
+ private:
+  const refine::LrCheckStage* stage_;
+};
+
+// census > sgm > wta(right=true) > lr_check as one fused kernel (longer runs are preferred, so
+// the three-stage kernel remains for chains without lr_check).
+void RegisterFusedLrCheck(FusionRegistry* registry) {
+  FusedKernel kernel;
+  kernel.stages = {"census", "sgm", "wta", "lr_check"};
+  kernel.drops = kFieldCost;
+  kernel.make = [](const std::vector<const Stage*>& stages) -> std::unique_ptr<Stage> {
+    const auto* lr_check = stages.size() == 4 ? dynamic_cast<const refine::LrCheckStage*>(stages[3]) : nullptr;
+    if (lr_check == nullptr) return nullptr;
+    return aggregation::MakeFusedCensusSgmWta(stages, std::make_unique<FusedLrCheckRows>(lr_check));
+  };
+  registry->Add(std::move(kernel));
+}
 
 struct PresetDefinition {
   const char* name;
@@ -134,6 +167,7 @@ void RegisterBuiltinStages() {
   nn::RegisterLearnedStages(&registry);
   Modules().assign(registry.Modules().begin() + modules_before, registry.Modules().end());
   aggregation::RegisterFusedKernels(&FusionRegistry::Global());
+  RegisterFusedLrCheck(&FusionRegistry::Global());
   PresetRegistry& presets = PresetRegistry::Global();
   for (const PresetDefinition& p : kPresets) {
     // A preset is offered only when it builds (every stage exists and accepts its options), so

@@ -53,15 +53,32 @@ double StagedDramBytes(int width, int height, int num_disparities);
 int FusedBlockRows(const Context& context, const census::CensusOptions& census, const SgmOptions& sgm, int width,
                    int height, int num_disparities);
 
-// census > sgm > wta as one stage (see above); the three stages stay owned by the pipeline.
+// A stage after wta whose every output row depends on the same row of the two disparity maps
+// alone (lr_check), which the fused kernel runs on each row right after that row's WTA, in the
+// same parallel region and while the row is in cache, instead of as a pass of its own. Begin once
+// both maps are shaped (throws as the stage's Run would), Row once per row from any thread
+// (`scratch` belongs to the calling thread), End after the last row; together exactly the
+// stage's Run. Implemented where both modules are known (stereo::stages, builtin.cc).
+class FusedRowStage {
+ public:
+  virtual ~FusedRowStage() = default;
+  virtual const Stage& stage() const = 0;  // the staged form, where the kernel falls back
+  virtual void Begin(StereoFrame* frame) const = 0;
+  virtual void Row(StereoFrame* frame, int y, std::vector<unsigned char>* scratch) const = 0;
+  virtual void End(StereoFrame* frame) const = 0;
+};
+
+// census > sgm > wta as one stage (see above), optionally followed by a FusedRowStage (wta must
+// then have right = true); the stages stay owned by the pipeline.
 class FusedCensusSgmWtaStage : public Stage {
  public:
-  FusedCensusSgmWtaStage(const census::CensusCostStage* census, const SgmStage* sgm, const WtaStage* wta);
+  FusedCensusSgmWtaStage(const census::CensusCostStage* census, const SgmStage* sgm, const WtaStage* wta,
+                         std::unique_ptr<const FusedRowStage> rows = nullptr);
   ~FusedCensusSgmWtaStage() override;
-  std::string_view name() const override { return "census>sgm>wta"; }
+  std::string_view name() const override { return name_; }
   StageKind kind() const override { return StageKind::kOptimization; }
   FieldSet inputs() const override { return kFieldImages; }
-  FieldSet outputs() const override { return wta_->outputs(); }
+  FieldSet outputs() const override { return wta_->outputs() | (rows_ ? rows_->stage().outputs() : FieldSet{0}); }
   void Run(const Context& context, StereoFrame* frame) const override;
 
  private:
@@ -69,8 +86,16 @@ class FusedCensusSgmWtaStage : public Stage {
   const census::CensusCostStage* census_;
   const SgmStage* sgm_;
   const WtaStage* wta_;
+  std::unique_ptr<const FusedRowStage> rows_;
+  std::string name_;                  // the stages' names joined by '>'
   std::unique_ptr<Buffers> buffers_;  // reused across frames, guarded by its mutex
 };
+
+// The fused stage for the pipeline stages census, sgm, wta (FusedKernel::make's argument), with
+// `rows` after them, or nullptr where the kernel never applies to their options (also where rows
+// is given and wta does not compute the right view).
+std::unique_ptr<Stage> MakeFusedCensusSgmWta(const std::vector<const Stage*>& stages,
+                                             std::unique_ptr<const FusedRowStage> rows = nullptr);
 
 // Adds census > sgm > wta to `registry`.
 void RegisterFusedKernels(FusionRegistry* registry);

@@ -14,6 +14,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -37,6 +38,16 @@ struct LrCheckOptions {
 void LeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right,
                     int min_disparity, int max_disparity, cv::Mat* disparity, cv::Mat* outliers);
 
+// LeftRightCheck in parts, for kernels that finish the two maps a row at a time: Begin validates
+// (throwing as LeftRightCheck does) and shapes `outliers`; Row checks row y alone, once rows y of
+// both maps are final (each row once, in any order, from any thread; `hit` is scratch of the
+// calling thread). Begin and then Row on every row is LeftRightCheck.
+void BeginLeftRightCheck(const LrCheckOptions& options, const cv::Mat& disparity_right, int min_disparity,
+                         int max_disparity, const cv::Mat& disparity, cv::Mat* outliers);
+void LeftRightCheckRow(const LrCheckOptions& options, const cv::Mat& disparity_right, int min_disparity,
+                       int max_disparity, int y, cv::Mat* disparity, cv::Mat* outliers,
+                       std::vector<unsigned char>* hit);
+
 // Stage "lr_check": reads disparity and disparity_right, writes disparity and outliers.
 class LrCheckStage : public RegisteredStage<LrCheckStage, LrCheckOptions> {
  public:
@@ -47,6 +58,14 @@ class LrCheckStage : public RegisteredStage<LrCheckStage, LrCheckOptions> {
   FieldSet inputs() const override { return kFieldDisparity | kFieldDisparityRight; }
   FieldSet outputs() const override { return kFieldDisparity | kFieldOutliers; }
   void Run(const Context& context, StereoFrame* frame) const override;
+  const LrCheckOptions& options() const { return options_; }
+
+  // Run in parts, for a fused kernel that finishes the maps row by row (stereo/aggregation/fused.h):
+  // Begin once both maps are shaped (throws as Run does), Row for every row as above, End after
+  // the last (the confidence rule). Begin, every Row, End leave the frame exactly as Run does.
+  void Begin(StereoFrame* frame) const;
+  void Row(StereoFrame* frame, int y, std::vector<unsigned char>* hit) const;
+  void End(StereoFrame* frame) const;
 
  private:
   LrCheckOptions options_;
