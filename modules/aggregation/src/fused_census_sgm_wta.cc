@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "fused_bounded.h"
+#include "fused_census_blocks.h"
 #include "sgm_internal.h"
 #include "sgm_packed_state.h"
 #include "sgm_sweep8.h"
@@ -94,6 +95,7 @@ struct FusedRun {
   DisparityMap* disparity_right;  // null unless wta(right=true)
   const FusedRowStage* rows;      // run on each row after its WTA, or null
   StereoFrame* frame;             // what `rows` works on
+  fused_internal::CensusBlocks* census;  // left / right transformed as the sweeps reach their rows
 };
 
 template <typename SweepT>
@@ -111,6 +113,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
   for (int i = 0; i < p.height; ++i) {
     if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
+    run.census->Ensure(y);
     census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch, run.stride);
     uint16_t* state_row = run.state ? run.state + y * row_elems : nullptr;
     uint8_t* packed_row = run.packed_state ? run.packed_state + y * run.packed_row_bytes : nullptr;
@@ -159,10 +162,10 @@ void FusedSweepDirs(const FusedRun& run, bool backward) {
   }
 }
 
+// Shaped, not filled: the WTA rows write every pixel of both maps (a NaN fill of a new map was
+// ~0.1 ms per map on the main thread before the sweeps).
 DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
-  if (map->values.rows != height || map->values.cols != width || map->values.type() != CV_32FC1) {
-    *map = DisparityMap(width, height);
-  }
+  map->values.create(height, width, CV_32FC1);
   map->confidence.release();
   return map;
 }
@@ -270,12 +273,16 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
                         "fused census>sgm>wta state " + size + (packed ? " in 10 bits" : " uint16") +
                             " plus descriptors");
     }
-    census::CensusTransform(context, frame->left.Gray(), co.window_w, co.window_h, &buffers_->left);
-    census::CensusTransform(context, frame->right.Gray(), co.window_w, co.window_h, &buffers_->right);
+    const cv::Mat left_gray = frame->left.Gray(), right_gray = frame->right.Gray();
+    census::ShapeCensusDescriptors(context, left_gray, co.window_w, co.window_h, &buffers_->left);
+    census::ShapeCensusDescriptors(context, right_gray, co.window_w, co.window_h, &buffers_->right);
+    fused_internal::CensusBlocks census_blocks(&left_gray, &right_gray, co.window_w, co.window_h, &buffers_->left,
+                                               &buffers_->right);
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
     DisparityMap* left_map = PrepareMap(width, height, &frame->disparity);
     DisparityMap* right_map = wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr;
     if (bounded) {
+      census_blocks.EnsureAll();
       ProgressCounter progress(context, fused_internal::BoundedRowsSwept(p, *bounded));
       p.progress = &progress;
       fused_internal::RunBounded({&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo, left_map,
@@ -292,7 +299,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     if (rows_) rows_->Begin(frame);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
                  nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map,
-                 rows_.get(), frame};
+                 rows_.get(), frame, &census_blocks};
     uint8_t* state = buffers_->state.Get(state_bytes);
     if (packed) {
       run.packed_state = state;

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -231,65 +232,104 @@ WindowKernel WindowKernelFor(int w, int h) {
 }
 #endif
 
-// Runs the comparisons on a replicate-padded copy of the image, row-parallel.
-void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pairs, bool window_order,
-               CensusDescriptors* out) {
-  const int rx = w / 2, ry = h / 2;
-  [[maybe_unused]] const bool use_avx2 = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
-  [[maybe_unused]] const bool use_avx512 = ActiveSimd() == SimdLevel::kAvx512;
-  [[maybe_unused]] bool centre_only = true;
-  for (const BitPair& p : pairs) centre_only = centre_only && p.bx == 0 && p.by == 0;
+// How the rows of one image are padded and compared (the same for every range of rows).
+struct TransformSetup {
+  int ry = 0;
+  int left_pad = 0, cols = 0;  // a padded row: left_pad copies of pixel 0, the row, copies of its last pixel up to cols
+  int num_words = 1;
+  std::vector<long> a, b;      // the pairs' offsets in the padded rows (row stride cols)
+  bool centre_only = true, use_avx2 = false, use_avx512 = false;
 #ifdef STEREO_SIMD_X86
-  const WindowKernel window_kernel = use_avx512 && window_order ? WindowKernelFor(w, h) : nullptr;
-#else
-  const void* window_kernel = nullptr;
+  WindowKernel window_kernel = nullptr;  // plain Census windows it is compiled for, on AVX-512
 #endif
-  // The window kernel's padding: kAlignedPad columns each side, rows a multiple of 64 bytes, and
-  // pixel 0 of each row 64-byte aligned (a view into a wider matrix, at the aligned column).
-  cv::Mat padded;
-  if (window_kernel != nullptr) {
+};
+
+TransformSetup MakeSetup(int width, int w, int h, const std::vector<BitPair>& pairs, bool window_order) {
+  TransformSetup s;
+  s.ry = h / 2;
+  s.num_words = (static_cast<int>(pairs.size()) + 63) / 64;
+  s.use_avx2 = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
+  s.use_avx512 = ActiveSimd() == SimdLevel::kAvx512;
+  for (const BitPair& p : pairs) s.centre_only = s.centre_only && p.bx == 0 && p.by == 0;
+  s.left_pad = w / 2;
+  s.cols = width + 2 * (w / 2);
 #ifdef STEREO_SIMD_X86
-    const int cols = (gray.cols + 15) / 16 * 16 + 2 * kAlignedPad;
-    cv::Mat storage(gray.rows + 2 * ry, cols + 16, CV_32FC1);
-    const int skew = static_cast<int>(reinterpret_cast<uintptr_t>(storage.ptr<float>(0) + kAlignedPad) % 64) / 4;
-    padded = storage(cv::Rect((16 - skew) % 16, 0, cols, storage.rows));
-    cv::copyMakeBorder(gray, padded, ry, ry, kAlignedPad, cols - gray.cols - kAlignedPad, cv::BORDER_REPLICATE);
-#endif
-  } else {
-    cv::copyMakeBorder(gray, padded, ry, ry, rx, rx, cv::BORDER_REPLICATE);
+  s.window_kernel = s.use_avx512 && window_order ? WindowKernelFor(w, h) : nullptr;
+  if (s.window_kernel != nullptr) {
+    // kAlignedPad columns each side, rows a multiple of 64 bytes (pixel 0 aligned in each).
+    s.left_pad = kAlignedPad;
+    s.cols = (width + 15) / 16 * 16 + 2 * kAlignedPad;
   }
-  const int left_pad = window_kernel != nullptr ? kAlignedPad : rx;
+#else
+  (void)window_order;
+#endif
+  for (const BitPair& p : pairs) {
+    s.a.push_back(static_cast<long>(p.ay) * s.cols + p.ax);
+    s.b.push_back(static_cast<long>(p.by) * s.cols + p.bx);
+  }
+  return s;
+}
+
+// Rows [y0, y1) of `out` (already shaped) through a replicate-padded copy of gray rows
+// [y0 - ry, y1 + ry), 64-byte aligned.
+void TransformRows(const cv::Mat& gray, const TransformSetup& s, int y0, int y1, CensusDescriptors* out) {
+  const int width = gray.cols, rows = y1 - y0 + 2 * s.ry;
+  const std::unique_ptr<float[]> storage(new float[static_cast<size_t>(rows) * s.cols + 16]);
+  float* const padded = storage.get() + (16 - reinterpret_cast<uintptr_t>(storage.get()) % 64 / 4) % 16;
+  for (int r = 0; r < rows; ++r) {
+    const float* src = gray.ptr<float>(std::clamp(y0 - s.ry + r, 0, gray.rows - 1));
+    float* dst = padded + static_cast<size_t>(r) * s.cols;
+    std::fill(dst, dst + s.left_pad, src[0]);
+    std::copy(src, src + width, dst + s.left_pad);
+    std::fill(dst + s.left_pad + width, dst + s.cols, src[width - 1]);
+  }
+  for (int y = y0; y < y1; ++y) {
+    const float* centre = padded + static_cast<size_t>(y - y0 + s.ry) * s.cols + s.left_pad;
+    uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
+    int done = 0;
+#ifdef STEREO_SIMD_X86
+    if (s.window_kernel != nullptr) {
+      done = s.window_kernel(centre, s.cols, width, dst);
+    } else if (s.use_avx512) {
+      done = s.centre_only ? TransformAvx512<true>(centre, s.a, s.b, width, out->num_words, dst)
+                           : TransformAvx512<false>(centre, s.a, s.b, width, out->num_words, dst);
+    } else if (s.use_avx2) {
+      done = s.centre_only ? TransformAvx2<true>(centre, s.a, s.b, width, out->num_words, dst)
+                           : TransformAvx2<false>(centre, s.a, s.b, width, out->num_words, dst);
+    }
+#endif
+    TransformScalar(centre, s.a, s.b, done, width, out->num_words, dst);
+  }
+}
+
+void Shape(const cv::Mat& gray, const std::vector<BitPair>& pairs, CensusDescriptors* out) {
   out->width = gray.cols;
   out->height = gray.rows;
   out->num_bits = static_cast<int>(pairs.size());
   out->num_words = (out->num_bits + 63) / 64;
   out->bits.resize(static_cast<size_t>(out->num_words) * out->width * out->height);
-  const long stride = static_cast<long>(padded.step1());
-  std::vector<long> a, b;
-  for (const BitPair& p : pairs) {
-    a.push_back(p.ay * stride + p.ax);
-    b.push_back(p.by * stride + p.bx);
-  }
-  const int width = out->width;
-  ParallelFor(0, out->height, support::kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      const float* centre = padded.ptr<float>(y + ry) + left_pad;
-      uint64_t* dst[2] = {out->row(0, y), out->row(out->num_words - 1, y)};
-      int done = 0;
-#ifdef STEREO_SIMD_X86
-      if (window_kernel != nullptr) {
-        done = window_kernel(centre, stride, width, dst);
-      } else if (use_avx512) {
-        done = centre_only ? TransformAvx512<true>(centre, a, b, width, out->num_words, dst)
-                           : TransformAvx512<false>(centre, a, b, width, out->num_words, dst);
-      } else if (use_avx2) {
-        done = centre_only ? TransformAvx2<true>(centre, a, b, width, out->num_words, dst)
-                           : TransformAvx2<false>(centre, a, b, width, out->num_words, dst);
-      }
-#endif
-      TransformScalar(centre, a, b, done, width, out->num_words, dst);
+}
+
+// Rows per padded block of a whole-image transform (each block copies 2 * ry rows more).
+constexpr int kBlockRows = 16;
+
+// The whole image, in parallel blocks of rows.
+void Transform(const cv::Mat& gray, int w, int h, const std::vector<BitPair>& pairs, bool window_order,
+               CensusDescriptors* out) {
+  Shape(gray, pairs, out);
+  const TransformSetup setup = MakeSetup(gray.cols, w, h, pairs, window_order);
+  ParallelFor(0, out->height, kBlockRows, [&](int y0, int y1) { TransformRows(gray, setup, y0, y1, out); });
+}
+
+// The neighbours of plain Census, row-major over the window without the centre.
+std::vector<BitPair> CensusPairs(int window_w, int window_h) {
+  std::vector<BitPair> pairs;
+  for (int dy = -window_h / 2; dy <= window_h / 2; ++dy) {
+    for (int dx = -window_w / 2; dx <= window_w / 2; ++dx) {
+      if (dx != 0 || dy != 0) pairs.push_back({dx, dy, 0, 0});
     }
-  });
+  }
+  return pairs;
 }
 
 cv::Mat CheckedGray(const cv::Mat& gray, int w, int h, const std::string& what) {
@@ -310,14 +350,22 @@ cv::Mat CheckedGray(const cv::Mat& gray, int w, int h, const std::string& what) 
 void CensusTransform(const Context& context, const cv::Mat& gray, int window_w, int window_h,
                      CensusDescriptors* out) {
   const cv::Mat g = CheckedGray(gray, window_w, window_h, "census transform");
-  std::vector<BitPair> pairs;
-  for (int dy = -window_h / 2; dy <= window_h / 2; ++dy) {
-    for (int dx = -window_w / 2; dx <= window_w / 2; ++dx) {
-      if (dx != 0 || dy != 0) pairs.push_back({dx, dy, 0, 0});
-    }
-  }
+  const std::vector<BitPair> pairs = CensusPairs(window_w, window_h);
   CheckMemoryBudget(context, pairs.size() > 64 ? 16 * g.total() : 8 * g.total(), "census descriptors");
   Transform(g, window_w, window_h, pairs, /*window_order=*/true, out);
+}
+
+void ShapeCensusDescriptors(const Context& context, const cv::Mat& gray, int window_w, int window_h,
+                            CensusDescriptors* out) {
+  const cv::Mat g = CheckedGray(gray, window_w, window_h, "census transform");
+  const std::vector<BitPair> pairs = CensusPairs(window_w, window_h);
+  CheckMemoryBudget(context, pairs.size() > 64 ? 16 * g.total() : 8 * g.total(), "census descriptors");
+  Shape(g, pairs, out);
+}
+
+void CensusTransformRows(const cv::Mat& gray, int window_w, int window_h, int y0, int y1, CensusDescriptors* out) {
+  const std::vector<BitPair> pairs = CensusPairs(window_w, window_h);
+  TransformRows(gray, MakeSetup(gray.cols, window_w, window_h, pairs, /*window_order=*/true), y0, y1, out);
 }
 
 void CenterSymmetricCensusTransform(const Context& context, const cv::Mat& gray, int window_w,

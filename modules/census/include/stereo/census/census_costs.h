@@ -48,6 +48,14 @@ struct CensusDescriptors {
 void CensusTransform(const Context& context, const cv::Mat& gray, int window_w, int window_h,
                      CensusDescriptors* out);
 
+// CensusTransform in ranges of rows, for kernels that interleave it with their own row loop (the
+// fused census > sgm > wta kernel): ShapeCensusDescriptors validates (throwing as CensusTransform
+// does) and sizes `out`; CensusTransformRows then fills rows [y0, y1) of it (disjoint ranges, in
+// any order, from any thread). Shaping and then every row is CensusTransform, bit for bit.
+void ShapeCensusDescriptors(const Context& context, const cv::Mat& gray, int window_w, int window_h,
+                            CensusDescriptors* out);
+void CensusTransformRows(const cv::Mat& gray, int window_w, int window_h, int y0, int y1, CensusDescriptors* out);
+
 // Center-symmetric Census: for the (w*h - 1) / 2 offsets o before the centre (row-major), bit i is
 // 1 iff I(p + o_i) < I(p - o_i). Same window rules as CensusTransform.
 void CenterSymmetricCensusTransform(const Context& context, const cv::Mat& gray, int window_w,
