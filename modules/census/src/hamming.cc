@@ -32,10 +32,24 @@ constexpr uint64_t kLowNibbles = 0x0f0f0f0f0f0f0f0full;
 
 inline uint8_t Popcount(uint64_t v) { return static_cast<uint8_t>(__builtin_popcountll(v)); }
 
+#ifdef STEREO_SIMD_X86
+// dst[j] = src[width - 1 - j] for j in [0, width), 8 words per permute (the scalar loop was ~1 %
+// of the fused kernel's time: both sweeps reverse every row).
+STEREO_TARGET_AVX512 void ReverseWordsAvx512(const uint64_t* src, int width, uint64_t* dst) {
+  const __m512i reverse = _mm512_setr_epi64(7, 6, 5, 4, 3, 2, 1, 0);
+  int j = 0;
+  for (; j + 8 <= width; j += 8) {
+    _mm512_storeu_si512(dst + j, _mm512_permutexvar_epi64(reverse, _mm512_loadu_si512(src + width - 8 - j)));
+  }
+  for (; j < width; ++j) dst[j] = src[width - 1 - j];
+}
+#endif
+
 // Reversed right row of every word, with `pad` zero words on each side so that a vector kernel
 // may read whole blocks past the valid disparity range (those results are overwritten).
 // Plane p (p = word, or 2 * word + nibble half when split) starts at out[p * (width + 2 * pad) + pad].
-void ReversedDescriptorRow(const CensusDescriptors& d, int y, int pad, bool split_nibbles,
+// `avx512`: the AVX-512 form may run (same words).
+void ReversedDescriptorRow(const CensusDescriptors& d, int y, int pad, bool split_nibbles, bool avx512,
                            std::vector<uint64_t>* out) {
   const int width = d.width;
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
@@ -60,6 +74,14 @@ void ReversedDescriptorRow(const CensusDescriptors& d, int y, int pad, bool spli
       }
     } else {
       uint64_t* dst = out->data() + w * plane + pad;
+#ifdef STEREO_SIMD_X86
+      if (avx512) {
+        ReverseWordsAvx512(src, width, dst);
+        continue;
+      }
+#else
+      (void)avx512;
+#endif
       for (int j = 0; j < width; ++j) dst[j] = src[width - 1 - j];
     }
   }
@@ -178,7 +200,7 @@ STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusD
   const int width = left.width;
   // Every comb a pixel reads (m up to the last block's + 7, lanes up to + 56) inside the row.
   const int pad = (num_disparities + 63) / 64 * 64 + std::abs(min_disparity);
-  ReversedDescriptorRow(right, y, pad, false, scratch);
+  ReversedDescriptorRow(right, y, pad, false, /*avx512=*/true, scratch);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
   const size_t count = plane - 56;
   // The combs after the reversed rows, 64-byte aligned (the vector's storage is 16-aligned).
@@ -232,7 +254,7 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
 #endif
   const int width = left.width;
   const int pad = num_disparities + std::abs(min_disparity);
-  ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, rrev);
+  ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, /*avx512=*/false, rrev);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
   for (int x = 0; x < width; ++x) {
     uint8_t* out = out_row + x * stride;
