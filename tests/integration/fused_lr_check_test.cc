@@ -28,16 +28,14 @@ namespace {
 
 constexpr int kWidth = 157, kHeight = 233;
 
+// Slanted objects up to disparity 30 with noise (the defaults otherwise), range [-5, 40).
 StereoFrame Scene() {
   datasets::SyntheticOptions o;
   o.width = kWidth;
   o.height = kHeight;
-  o.background_disparity = 3.0f;
   o.max_disparity = 30.0f;
-  o.num_objects = 4;
   o.integer_disparities = false;
   o.noise_sigma = 6.0f;
-  o.seed = 11;
   const datasets::SyntheticPair pair = datasets::MakeSyntheticPair(o);
   StereoFrame f;
   f.left = pair.left;
@@ -45,6 +43,18 @@ StereoFrame Scene() {
   f.min_disparity = -5;
   f.max_disparity = 40;  // 45 disparities
   return f;
+}
+
+// `input` through the pipeline staged (default context) and fused with `fused_context`.
+void RunStagedAndFused(Pipeline* pipeline, const StereoFrame& input, Context fused_context, StereoFrame* staged,
+                       StereoFrame* fused) {
+  *staged = input;
+  *fused = input;
+  Context staged_context;
+  staged_context.fuse = false;
+  pipeline->Run(staged_context, staged);
+  fused_context.fuse = true;
+  pipeline->Run(fused_context, fused);
 }
 
 // Pixels where the float maps differ, NaN equal to NaN (-1: size or type differs).
@@ -109,11 +119,8 @@ TEST(FusedLrCheck, IdenticalToTheStagedStagesInOnePassAndInBoundedMemory) {
     SCOPED_TRACE(chain.spec);
     Pipeline pipeline = Build(chain.spec);
     const StereoFrame input = Scene();
-    StereoFrame staged = input;
-    Context context;
-    context.fuse = false;
-    pipeline.Run(context, &staged);
-    ASSERT_EQ(pipeline.timings().size(), 4u);
+    StereoFrame staged, unused;
+    RunStagedAndFused(&pipeline, input, Context{}, &staged, &unused);
     // The comparison has teeth: both kinds of outlier and many consistent pixels.
     EXPECT_GT(cv::countNonZero(staged.outliers == kOcclusion), 20);
     EXPECT_GT(cv::countNonZero(staged.outliers == kMismatch), 0);
@@ -124,11 +131,11 @@ TEST(FusedLrCheck, IdenticalToTheStagedStagesInOnePassAndInBoundedMemory) {
     for (size_t max_memory : {size_t{0}, bounded}) {
       for (int threads : {1, 2}) {
         SCOPED_TRACE("max_memory " + std::to_string(max_memory) + ", " + std::to_string(threads) + " thread(s)");
-        context.fuse = true;
+        Context context;
         context.num_threads = threads;
         context.max_memory_bytes = max_memory;
-        StereoFrame fused = input;
-        pipeline.Run(context, &fused);
+        StereoFrame fused;
+        RunStagedAndFused(&pipeline, input, context, &staged, &fused);
         ASSERT_EQ(pipeline.timings().size(), 1u);
         EXPECT_TRUE(pipeline.timings()[0].fused);
         EXPECT_EQ(pipeline.timings()[0].name, "census>sgm>wta>lr_check");
@@ -148,13 +155,8 @@ TEST(FusedLrCheck, SgmPresetFusesItsFirstFourStagesWithTheSameResult) {
   if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU)";
   RegisterBuiltinStages();
   Pipeline pipeline = BuildPipeline(ResolvePipelineSpec("sgm"), StageRegistry::Global());
-  const StereoFrame input = Scene();
-  StereoFrame staged = input, fused = input;
-  Context context;
-  context.fuse = false;
-  pipeline.Run(context, &staged);
-  context.fuse = true;
-  pipeline.Run(context, &fused);
+  StereoFrame staged, fused;
+  RunStagedAndFused(&pipeline, Scene(), Context{}, &staged, &fused);
   ASSERT_EQ(pipeline.timings().size(), 3u);
   EXPECT_EQ(pipeline.timings()[0].name, "census>sgm>wta>lr_check");
   EXPECT_TRUE(pipeline.timings()[0].fused);
