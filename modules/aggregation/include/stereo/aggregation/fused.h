@@ -12,6 +12,10 @@
 //     full-size state, written once and read once, streamed past the cache); the second adds its
 //     own and runs WTA on that row while it is in cache. With 4 or 8 paths the sums are < 1024
 //     and the state keeps them losslessly in 10 bits (1.25 bytes per value); 16 paths: uint16.
+//   - the census descriptors of both views are transformed in blocks of rows by the sweep that
+//     reaches a block first (no whole-image pass before the sweeps);
+//   - followed by lr_check (census > sgm > wta(right=true) > lr_check, registered by
+//     stereo::stages), the check of each row runs right after that row's WTA (FusedRowStage).
 // DRAM traffic per frame is then about 2.5 * W * H * D bytes (the state written and read) against
 // about 11 * W * H * D for the staged chain (StagedDramBytes below).
 // Where the kernel does not apply (p2 too large, more than 1024 disparities, a CPU without AVX2
