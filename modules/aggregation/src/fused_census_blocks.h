@@ -2,23 +2,21 @@
 // in blocks of rows by whichever sweep needs a block first, instead of a whole-image pass (and a
 // parallel loop with its closing barrier) before the sweeps. The top-down sweep transforms the
 // blocks it reaches first, the bottom-up one the others, so the work splits between the two
-// however fast each runs; a sweep that needs a block the other is transforming waits for it
-// (only near where the sweeps meet). Same descriptors as census::CensusTransform, bit for bit.
+// however fast each runs; a sweep that needs a block the other is transforming sleeps on that
+// block's mutex until it is done (only near where the sweeps meet; no spinning, which on a loaded
+// machine would burn the time slice the other thread needs). Same descriptors as
+// census::CensusTransform, bit for bit.
 #pragma once
 
 #include <algorithm>
 #include <atomic>
 #include <memory>
-#include <thread>
+#include <mutex>
 
 #include <opencv2/core.hpp>
 
 #include "stereo/base/parallel.h"
 #include "stereo/census/census_costs.h"
-#include "stereo/core/simd.h"
-#ifdef STEREO_SIMD_X86
-#include <immintrin.h>
-#endif
 
 namespace stereo::aggregation::fused_internal {
 
@@ -31,34 +29,20 @@ class CensusBlocks {
                census::CensusDescriptors* left, census::CensusDescriptors* right)
       : left_gray_(left_gray), right_gray_(right_gray), window_w_(window_w), window_h_(window_h),
         left_(left), right_(right), height_(left_gray->rows), blocks_((height_ + kRows - 1) / kRows),
-        state_(new std::atomic<int>[blocks_]) {
-    for (int b = 0; b < blocks_; ++b) state_[b].store(kFree, std::memory_order_relaxed);
+        done_(new std::atomic<bool>[blocks_]), locks_(new std::mutex[blocks_]) {
+    for (int b = 0; b < blocks_; ++b) done_[b].store(false, std::memory_order_relaxed);
   }
 
-  // Returns once both views' descriptors of row y are complete (transforming its block if no
-  // other thread is). Rethrows a failed transform's exception, leaving the block to the next caller.
+  // Returns once both views' descriptors of row y are complete, transforming its block unless
+  // another thread has (or is: then it waits for it). A failed transform's exception leaves the
+  // block to the next caller.
   void Ensure(int y) {
-    std::atomic<int>& state = state_[y / kRows];
-    if (state.load(std::memory_order_acquire) == kDone) return;
-    for (int spins = 0;; ++spins) {
-      int expected = kFree;
-      if (state.compare_exchange_strong(expected, kBusy, std::memory_order_acq_rel)) {
-        try {
-          Transform(y / kRows);
-        } catch (...) {
-          state.store(kFree, std::memory_order_release);
-          throw;
-        }
-        state.store(kDone, std::memory_order_release);
-        return;
-      }
-      if (expected == kDone) return;
-      // Another thread transforms it (~0.1 ms): pause, and give the core away on a loaded machine.
-#ifdef STEREO_SIMD_X86
-      _mm_pause();
-#endif
-      if (spins > 256) std::this_thread::yield();
-    }
+    const int block = y / kRows;
+    if (done_[block].load(std::memory_order_acquire)) return;
+    std::lock_guard<std::mutex> lock(locks_[block]);
+    if (done_[block].load(std::memory_order_relaxed)) return;
+    Transform(block);
+    done_[block].store(true, std::memory_order_release);
   }
 
   // Every block, in parallel (for kernels that read any row at any time: the bounded sweeps).
@@ -69,8 +53,6 @@ class CensusBlocks {
   }
 
  private:
-  static constexpr int kFree = 0, kBusy = 1, kDone = 2;
-
   void Transform(int block) {
     const int y0 = block * kRows, y1 = std::min(height_, y0 + kRows);
     census::CensusTransformRows(*left_gray_, window_w_, window_h_, y0, y1, left_);
@@ -83,7 +65,8 @@ class CensusBlocks {
   census::CensusDescriptors* left_;
   census::CensusDescriptors* right_;
   int height_, blocks_;
-  std::unique_ptr<std::atomic<int>[]> state_;
+  std::unique_ptr<std::atomic<bool>[]> done_;
+  std::unique_ptr<std::mutex[]> locks_;  // held while a block is transformed
 };
 
 }  // namespace stereo::aggregation::fused_internal
