@@ -183,8 +183,11 @@ TransformSetup MakeSetup(int width, int w, int h, const std::vector<BitPair>& pa
 // [y0 - ry, y1 + ry), 64-byte aligned.
 void TransformRows(const cv::Mat& gray, const TransformSetup& s, int y0, int y1, CensusDescriptors* out) {
   const int width = gray.cols, rows = y1 - y0 + 2 * s.ry;
-  const std::unique_ptr<float[]> storage(new float[static_cast<size_t>(rows) * s.cols + 16]);
-  float* const padded = storage.get() + (16 - reinterpret_cast<uintptr_t>(storage.get()) % 64 / 4) % 16;
+  // Kept per thread and only grown: a block's copy is ~0.1-0.3 MB, which glibc may map afresh on
+  // every call (1500x1000, one thread: ~2,500 page faults per frame, ~+30 % time, before).
+  thread_local std::vector<float> storage;
+  if (storage.size() < static_cast<size_t>(rows) * s.cols + 16) storage.resize(static_cast<size_t>(rows) * s.cols + 16);
+  float* const padded = storage.data() + (16 - reinterpret_cast<uintptr_t>(storage.data()) % 64 / 4) % 16;
   for (int r = 0; r < rows; ++r) {
     const float* src = gray.ptr<float>(std::clamp(y0 - s.ry + r, 0, gray.rows - 1));
     float* dst = padded + static_cast<size_t>(r) * s.cols;
