@@ -14,7 +14,6 @@
 #include <immintrin.h>
 #endif
 
-#include "census_window_avx512.h"
 #include "stereo/support/cost_common.h"
 #include "stereo/census/census_costs.h"
 #include "stereo/base/error.h"
@@ -25,6 +24,8 @@
 // bug 105593); the casts themselves are well defined.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+#include "census_window_avx512.h"
 
 namespace stereo::census {
 namespace {

@@ -1,20 +1,13 @@
-// Private to census_transform.cc: the AVX-512 plain Census transform for windows known at compile
-// time (the 9x7 default and 9x9), reading rows padded to an aligned layout.
+// Private to census_transform.cc, which includes it inside its GCC 105593 warning guard: the
+// AVX-512 plain Census transform for windows known at compile time (the 9x7 default and 9x9),
+// reading rows padded to an aligned layout.
 #pragma once
 
 #include <algorithm>
 #include <cstdint>
 #include <utility>
 
-#include "stereo/core/simd.h"
-#ifdef STEREO_SIMD_X86
-#include <immintrin.h>
-#endif
-
-// GCC 12 warns that the 512 -> 256-bit casts read an unset pass-through operand (GCC bug 105593);
-// the casts themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include "stereo/core/simd.h"  // STEREO_SIMD_X86 and the target attributes (the includer has <immintrin.h>)
 
 namespace stereo::census {
 namespace {
@@ -112,5 +105,3 @@ WindowKernel WindowKernelFor(int w, int h) {
 
 }  // namespace
 }  // namespace stereo::census
-
-#pragma GCC diagnostic pop
