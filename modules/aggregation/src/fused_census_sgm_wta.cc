@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "fused_bounded.h"
+#include "fused_census_blocks.h"
 #include "sgm_internal.h"
 #include "sgm_packed_state.h"
 #include "sgm_sweep8.h"
@@ -67,8 +68,11 @@ struct FusedCensusSgmWtaStage::Buffers {
 };
 
 FusedCensusSgmWtaStage::FusedCensusSgmWtaStage(const census::CensusCostStage* census,
-                                               const SgmStage* sgm, const WtaStage* wta)
-    : census_(census), sgm_(sgm), wta_(wta), buffers_(std::make_unique<Buffers>()) {}
+                                               const SgmStage* sgm, const WtaStage* wta,
+                                               std::unique_ptr<const FusedRowStage> rows)
+    : census_(census), sgm_(sgm), wta_(wta), rows_(std::move(rows)),
+      name_("census>sgm>wta" + (rows_ ? ">" + std::string(rows_->stage().name()) : std::string())),
+      buffers_(std::make_unique<Buffers>()) {}
 
 FusedCensusSgmWtaStage::~FusedCensusSgmWtaStage() = default;
 
@@ -89,6 +93,9 @@ struct FusedRun {
   std::vector<uint8_t>* done;
   DisparityMap* disparity;
   DisparityMap* disparity_right;  // null unless wta(right=true)
+  const FusedRowStage* rows;      // run on each row after its WTA, or null
+  StereoFrame* frame;             // what `rows` works on
+  fused_internal::CensusBlocks* census;  // left / right transformed as the sweeps reach their rows
 };
 
 template <typename SweepT>
@@ -101,10 +108,12 @@ void FusedSweep(const FusedRun& run, bool backward) {
   fused_internal::GrowingBuffer total_buffer;
   uint16_t* total = reinterpret_cast<uint16_t*>(total_buffer.Get((row_elems + 32) * sizeof(uint16_t)));
   wta_internal::RowScratch wta_scratch;
+  std::vector<unsigned char> rows_scratch;
   const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
     if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
+    run.census->Ensure(y);
     census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch, run.stride);
     uint16_t* state_row = run.state ? run.state + y * row_elems : nullptr;
     uint8_t* packed_row = run.packed_state ? run.packed_state + y * run.packed_row_bytes : nullptr;
@@ -128,6 +137,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
     wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
                             &wta_scratch);
+    if (run.rows != nullptr) run.rows->Row(run.frame, y, &rows_scratch);
   }
   RowSwept(p);
 }
@@ -152,10 +162,10 @@ void FusedSweepDirs(const FusedRun& run, bool backward) {
   }
 }
 
+// Shaped, not filled: the WTA rows write every pixel of both maps (a NaN fill of a new map was
+// ~0.1 ms per map on the main thread before the sweeps).
 DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
-  if (map->values.rows != height || map->values.cols != width || map->values.type() != CV_32FC1) {
-    *map = DisparityMap(width, height);
-  }
+  map->values.create(height, width, CV_32FC1);
   map->confidence.release();
   return map;
 }
@@ -263,26 +273,33 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
                         "fused census>sgm>wta state " + size + (packed ? " in 10 bits" : " uint16") +
                             " plus descriptors");
     }
-    census::CensusTransform(context, frame->left.Gray(), co.window_w, co.window_h, &buffers_->left);
-    census::CensusTransform(context, frame->right.Gray(), co.window_w, co.window_h, &buffers_->right);
+    const cv::Mat left_gray = frame->left.Gray(), right_gray = frame->right.Gray();
+    census::ShapeCensusDescriptors(context, left_gray, co.window_w, co.window_h, &buffers_->left);
+    census::ShapeCensusDescriptors(context, right_gray, co.window_w, co.window_h, &buffers_->right);
+    fused_internal::CensusBlocks census_blocks(&left_gray, &right_gray, co.window_w, co.window_h, &buffers_->left,
+                                               &buffers_->right);
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
     DisparityMap* left_map = PrepareMap(width, height, &frame->disparity);
     DisparityMap* right_map = wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr;
     if (bounded) {
+      census_blocks.EnsureAll();
       ProgressCounter progress(context, fused_internal::BoundedRowsSwept(p, *bounded));
       p.progress = &progress;
       fused_internal::RunBounded({&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo, left_map,
                                   right_map},
                                  *bounded, &buffers_->bounded);
       progress.Finish();
+      if (rows_) rows_->stage().Run(context, frame);  // after the blocks, as its own pass
       return;
     }
     ProgressCounter progress(context, 2 * static_cast<int64_t>(height));  // rows of both sweeps
     p.progress = &progress;
     std::vector<std::mutex> locks(height);
     std::vector<uint8_t> done(height, 0);
+    if (rows_) rows_->Begin(frame);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
-                 nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map};
+                 nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map,
+                 rows_.get(), frame, &census_blocks};
     uint8_t* state = buffers_->state.Get(state_bytes);
     if (packed) {
       run.packed_state = state;
@@ -299,6 +316,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
       }
     });
     progress.Finish();
+    if (rows_) rows_->End(frame);
     return;
   }
 #endif
@@ -306,21 +324,28 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
   census_->Run(context, frame);
   sgm_->Run(context, frame);
   wta_->Run(context, frame);
+  if (rows_) rows_->stage().Run(context, frame);
+}
+
+std::unique_ptr<Stage> MakeFusedCensusSgmWta(const std::vector<const Stage*>& stages,
+                                             std::unique_ptr<const FusedRowStage> rows) {
+  if (stages.size() < 3) return nullptr;
+  const auto* census = dynamic_cast<const census::CensusCostStage*>(stages[0]);
+  const auto* sgm = dynamic_cast<const SgmStage*>(stages[1]);
+  const auto* wta = dynamic_cast<const WtaStage*>(stages[2]);
+  if (census == nullptr || sgm == nullptr || wta == nullptr) return nullptr;
+  // Options the kernel never covers keep the chain staged (visible in the timings).
+  if (!FusedCensusSgmWtaApplies(census->options(), sgm->options(), 1)) return nullptr;
+  // A row stage reads the right view (lr_check): without it the staged stage reports that.
+  if (rows != nullptr && !wta->options().right) return nullptr;
+  return std::make_unique<FusedCensusSgmWtaStage>(census, sgm, wta, std::move(rows));
 }
 
 void RegisterFusedKernels(FusionRegistry* registry) {
   FusedKernel kernel;
   kernel.stages = {"census", "sgm", "wta"};
   kernel.drops = kFieldCost;
-  kernel.make = [](const std::vector<const Stage*>& stages) -> std::unique_ptr<Stage> {
-    const auto* census = dynamic_cast<const census::CensusCostStage*>(stages[0]);
-    const auto* sgm = dynamic_cast<const SgmStage*>(stages[1]);
-    const auto* wta = dynamic_cast<const WtaStage*>(stages[2]);
-    if (census == nullptr || sgm == nullptr || wta == nullptr) return nullptr;
-    // Options the kernel never covers keep the chain staged (visible in the timings).
-    if (!FusedCensusSgmWtaApplies(census->options(), sgm->options(), 1)) return nullptr;
-    return std::make_unique<FusedCensusSgmWtaStage>(census, sgm, wta);
-  };
+  kernel.make = [](const std::vector<const Stage*>& stages) { return MakeFusedCensusSgmWta(stages); };
   registry->Add(std::move(kernel));
 }
 

@@ -12,6 +12,10 @@
 //     full-size state, written once and read once, streamed past the cache); the second adds its
 //     own and runs WTA on that row while it is in cache. With 4 or 8 paths the sums are < 1024
 //     and the state keeps them losslessly in 10 bits (1.25 bytes per value); 16 paths: uint16.
+//   - the census descriptors of both views are transformed in blocks of rows by the sweep that
+//     reaches a block first (no whole-image pass before the sweeps);
+//   - followed by lr_check (census > sgm > wta(right=true) > lr_check, registered by
+//     stereo::stages), the check of each row runs right after that row's WTA (FusedRowStage).
 // DRAM traffic per frame is then about 2.5 * W * H * D bytes (the state written and read) against
 // about 11 * W * H * D for the staged chain (StagedDramBytes below).
 // Where the kernel does not apply (p2 too large, more than 1024 disparities, a CPU without AVX2
@@ -53,15 +57,32 @@ double StagedDramBytes(int width, int height, int num_disparities);
 int FusedBlockRows(const Context& context, const census::CensusOptions& census, const SgmOptions& sgm, int width,
                    int height, int num_disparities);
 
-// census > sgm > wta as one stage (see above); the three stages stay owned by the pipeline.
+// A stage after wta whose every output row depends on the same row of the two disparity maps
+// alone (lr_check), which the fused kernel runs on each row right after that row's WTA, in the
+// same parallel region and while the row is in cache, instead of as a pass of its own. Begin once
+// both maps are shaped (throws as the stage's Run would), Row once per row from any thread
+// (`scratch` belongs to the calling thread), End after the last row; together exactly the
+// stage's Run. Implemented where both modules are known (stereo::stages, builtin.cc).
+class FusedRowStage {
+ public:
+  virtual ~FusedRowStage() = default;
+  virtual const Stage& stage() const = 0;  // the staged form, where the kernel falls back
+  virtual void Begin(StereoFrame* frame) const = 0;
+  virtual void Row(StereoFrame* frame, int y, std::vector<unsigned char>* scratch) const = 0;
+  virtual void End(StereoFrame* frame) const = 0;
+};
+
+// census > sgm > wta as one stage (see above), optionally followed by a FusedRowStage (wta must
+// then have right = true); the stages stay owned by the pipeline.
 class FusedCensusSgmWtaStage : public Stage {
  public:
-  FusedCensusSgmWtaStage(const census::CensusCostStage* census, const SgmStage* sgm, const WtaStage* wta);
+  FusedCensusSgmWtaStage(const census::CensusCostStage* census, const SgmStage* sgm, const WtaStage* wta,
+                         std::unique_ptr<const FusedRowStage> rows = nullptr);
   ~FusedCensusSgmWtaStage() override;
-  std::string_view name() const override { return "census>sgm>wta"; }
+  std::string_view name() const override { return name_; }
   StageKind kind() const override { return StageKind::kOptimization; }
   FieldSet inputs() const override { return kFieldImages; }
-  FieldSet outputs() const override { return wta_->outputs(); }
+  FieldSet outputs() const override { return wta_->outputs() | (rows_ ? rows_->stage().outputs() : FieldSet{0}); }
   void Run(const Context& context, StereoFrame* frame) const override;
 
  private:
@@ -69,8 +90,16 @@ class FusedCensusSgmWtaStage : public Stage {
   const census::CensusCostStage* census_;
   const SgmStage* sgm_;
   const WtaStage* wta_;
+  std::unique_ptr<const FusedRowStage> rows_;
+  std::string name_;                  // the stages' names joined by '>'
   std::unique_ptr<Buffers> buffers_;  // reused across frames, guarded by its mutex
 };
+
+// The fused stage for the pipeline stages census, sgm, wta (FusedKernel::make's argument), with
+// `rows` after them, or nullptr where the kernel never applies to their options (also where rows
+// is given and wta does not compute the right view).
+std::unique_ptr<Stage> MakeFusedCensusSgmWta(const std::vector<const Stage*>& stages,
+                                             std::unique_ptr<const FusedRowStage> rows = nullptr);
 
 // Adds census > sgm > wta to `registry`.
 void RegisterFusedKernels(FusionRegistry* registry);
