@@ -6,8 +6,9 @@
 //
 // If a change to the pipeline's stages (not the metrics) moves these figures on purpose, rerun
 // the audit and commit both files again:
-//   tools/audit_metrics.py --middeval3 ... --kitti2012 ... --kitti2015 ... \
+//   tools/audit_metrics.py --middeval3 ... --kitti2012 ... --kitti2015 ...
 //       --golden tests/data/metrics/eval_golden.json --table tests/data/metrics/audit_table.md
+// (one command line).
 #include <cmath>
 #include <filesystem>
 #include <map>

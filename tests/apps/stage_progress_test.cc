@@ -82,7 +82,9 @@ TEST_P(StageProgress, ReportsMonotoneFromTheCallerInsideItsShareAndChangesNoOutp
     // One thread: every chunk ends on the caller, so the count is fixed. With more, only the
     // caller reports and how many chunks it takes depends on scheduling (under load a worker may
     // take nearly all), so only the ordering and the caller-only rule above hold.
-    if (threads == 1) EXPECT_GE(inside, c.min_inside);
+    if (threads == 1) {
+      EXPECT_GE(inside, c.min_inside);
+    }
   }
 }
 

@@ -39,7 +39,9 @@ TEST(Regress, EqualsSoftmaxAndDisparityRegressionOfTheNnEngine) {
         EXPECT_NEAR(ours.at(y, x), min_d + reference.Get(y * w + x), 1e-5) << window << " at " << x << "," << y;
         const float c = ours.confidence.at<float>(y, x);
         EXPECT_TRUE(c > 0.0f && c <= 1.0f);
-        if (window == 0) EXPECT_EQ(c, 1.0f);
+        if (window == 0) {
+          EXPECT_EQ(c, 1.0f);
+        }
       }
   }
 }

@@ -10,6 +10,12 @@
 #include <cstring>
 #include <string>
 
+// GCC 12 warns that some AVX-512 intrinsics read an
+// unset pass-through operand (GCC bug 105593); the operations themselves are well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
 namespace stereo::nn::kernels::internal {
 namespace {
 
@@ -369,3 +375,5 @@ namespace stereo::nn::kernels {
 int GemmFmaLanes() { return internal::UseAvx512Sgemm() ? 16 : internal::HasAvx2Fma() ? 8 : 0; }
 
 }  // namespace stereo::nn::kernels
+
+#pragma GCC diagnostic pop

@@ -54,7 +54,11 @@ class SelfReassemblyTrainable : public Trainable {
     // the input stages then run one by one (a pipeline must end with a disparity, csr's input does not).
     PipelineSpec chain = input;
     chain.stages.push_back(spec);
-    if (target == ReassemblyTarget::kLogits) chain.stages.push_back(StageSpec{"regress"});
+    if (target == ReassemblyTarget::kLogits) {
+      StageSpec regress;
+      regress.name = "regress";
+      chain.stages.push_back(regress);
+    }
     BuildPipeline(chain, StageRegistry::Global());
     for (const StageSpec& s : input.stages) input_.push_back(StageRegistry::Global().Create(s.name, s.options));
     if (options_.weights.empty()) {
