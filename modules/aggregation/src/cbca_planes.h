@@ -15,6 +15,7 @@
 // three consecutive blocks in registers each end is one two-table permute (no gather).
 #pragma once
 
+#include <cfloat>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -72,6 +73,20 @@ struct PlaneKernels {
   // Minimum and maximum of the computable values among n (|v| < FLT_MAX; NaN is not).
   void (*value_range)(const float* v, size_t n, float* lo, float* hi);
 };
+
+// Folds the computable values among v[0, n) into [*lo, *hi] (value_range's definition): the
+// scalar form, and the tail of the vector forms after their lanes are reduced.
+inline void ExtendComputableRange(const float* v, size_t n, float* lo, float* hi) {
+  float a = *lo, b = *hi;
+  for (size_t i = 0; i < n; ++i) {
+    if (v[i] < FLT_MAX && v[i] > -FLT_MAX) {
+      a = v[i] < a ? v[i] : a;
+      b = v[i] > b ? v[i] : b;
+    }
+  }
+  *lo = a;
+  *hi = b;
+}
 
 const PlaneKernels& ScalarPlaneKernels();
 // Null when the build has no x86 SIMD paths; use only when ActiveSimd() allows them.

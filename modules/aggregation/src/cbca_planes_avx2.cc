@@ -233,14 +233,9 @@ STEREO_TARGET_AVX2 void ValueRange(const float* v, size_t n, float* lo, float* h
     lo_v = av[j] < lo_v ? av[j] : lo_v;
     hi_v = bv[j] > hi_v ? bv[j] : hi_v;
   }
-  for (; i < n; ++i) {
-    if (v[i] < FLT_MAX && v[i] > -FLT_MAX) {
-      lo_v = v[i] < lo_v ? v[i] : lo_v;
-      hi_v = v[i] > hi_v ? v[i] : hi_v;
-    }
-  }
   *lo = lo_v;
   *hi = hi_v;
+  ExtendComputableRange(v + i, n - i, lo, hi);
 }
 
 }  // namespace

@@ -226,14 +226,9 @@ STEREO_TARGET_AVX512 void ValueRange(const float* v, size_t n, float* lo, float*
     b = _mm512_mask_max_ps(b, ok, b, x);
   }
   float lo_v = _mm512_reduce_min_ps(a), hi_v = _mm512_reduce_max_ps(b);
-  for (; i < n; ++i) {
-    if (v[i] < FLT_MAX && v[i] > -FLT_MAX) {
-      lo_v = v[i] < lo_v ? v[i] : lo_v;
-      hi_v = v[i] > hi_v ? v[i] : hi_v;
-    }
-  }
   *lo = lo_v;
   *hi = hi_v;
+  ExtendComputableRange(v + i, n - i, lo, hi);
 }
 
 }  // namespace

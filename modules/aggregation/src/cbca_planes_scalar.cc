@@ -105,15 +105,9 @@ void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows, uint32_t*
 }
 
 void ValueRange(const float* v, size_t n, float* lo, float* hi) {
-  float a = FLT_MAX, b = -FLT_MAX;
-  for (size_t i = 0; i < n; ++i) {
-    if (v[i] < FLT_MAX && v[i] > -FLT_MAX) {
-      a = std::min(a, v[i]);
-      b = std::max(b, v[i]);
-    }
-  }
-  *lo = a;
-  *hi = b;
+  *lo = FLT_MAX;
+  *hi = -FLT_MAX;
+  ExtendComputableRange(v, n, lo, hi);
 }
 
 }  // namespace
