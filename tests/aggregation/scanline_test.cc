@@ -175,7 +175,8 @@ TEST(Scanline, PenaltiesDropAtColourEdges) {
   EXPECT_NEAR(b.at<float>(0, 4, 1), ref[4 * 2 + 1], 1e-6);
 }
 
-// The exact floats of the implementation the SIMD kernels replaced (digests recorded from it):
+// The exact floats of the implementation the SIMD kernels replaced (digests recorded from it;
+// the last five from the general step, before the register-resident horizontal sweeps):
 // every path (STEREO_SIMD reruns) must reproduce them bit for bit; D covers whole 16-lane
 // blocks, tails and a negative minimum disparity, heights cover partial bands.
 TEST(Scanline, ReproducesTheEarlierFloatsBitForBit) {
@@ -187,6 +188,13 @@ TEST(Scanline, ReproducesTheEarlierFloatsBitForBit) {
       {61, 37, -3, 70, 3, 10047842795756742254ull},
       {53, 17, 0, 37, 1, 7543266824742006567ull},
       {29, 40, 4, 16, 3, 9147926946404684870ull},
+      // The register-resident horizontal sweeps (nd <= 256) at their extremes: one vector with
+      // and without a tail, the widest, the first depth above it (the general step), one column.
+      {23, 5, -7, 1, 3, 10678059259090322223ull},
+      {19, 6, 0, 15, 1, 4029595574225155414ull},
+      {21, 9, -2, 256, 3, 18139228419888534491ull},
+      {17, 4, 1, 257, 1, 6055146131565982848ull},
+      {1, 7, 0, 33, 3, 2350002913727175298ull},
   };
   for (const Case& c : cases) {
     const Image left = BlockyImage(c.w, c.h, c.channels, 13), right = BlockyImage(c.w, c.h, c.channels, 14);

@@ -99,11 +99,18 @@ struct ReversedFlags {
 struct PathRows {
   std::vector<float> v, mins;
   size_t path = 0;
-  // Keeps the vectors' capacity, so a stage's next frame touches no fresh pages.
+  int rows_ = 0, w_ = 0;
+  // Only the +inf padding must hold on entry: every cost and minimum is written before it is
+  // read. So a frame of the shape of the last one keeps the buffers as they are (refilling them,
+  // ~40 MB at KITTI size, took a fifth of the stage's time), and other shapes keep the vectors'
+  // capacity, so a stage's next frame touches no fresh pages.
   void Reset(int rows, int w, size_t path_size) {
+    if (rows == rows_ && w == w_ && path_size == path) return;
     v.assign(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity());
     mins.assign(static_cast<size_t>(rows) * w, 0.0f);
     path = path_size;
+    rows_ = rows;
+    w_ = w;
   }
   float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
   float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
@@ -116,6 +123,7 @@ struct Context2 {
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
   scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
+  scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).
@@ -365,7 +373,10 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   c.h = h;
   c.nd = nd;
   c.dmin = volume->min_disparity();
-  if (ActiveSimd() == SimdLevel::kAvx512) c.step_simd = scanline_internal::StepAvx512();
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    c.step_simd = scanline_internal::StepAvx512();
+    c.row_simd = scanline_internal::RowSweepAvx512(nd);
+  }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
     c.p1[i] = options.pi1 / divisors[i];
@@ -506,6 +517,15 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
       static thread_local std::vector<float> left_right;
       left_right.resize(static_cast<size_t>(w) * nd);
       for (int y = y0; y < y1; ++y) {
+        const int slot = y % kBand;
+        if (c.row_simd != nullptr) {
+          const scanline_internal::RowSweep row{
+              at(y, 0), w, nd, &c.left->ex[static_cast<size_t>(y) * w], c.right_x->Row(y, 0, c.dmin),
+              c.p1, c.p2, top_down.Costs(slot, w, 0), bottom_up.Costs(slot, w, 0), path,
+              left_right.data()};
+          c.row_simd(row);
+          continue;
+        }
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
         for (int x = 0; x < w; ++x) {  // left -> right, kept for the row
@@ -520,7 +540,6 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
           const float* la = a->Data();
           for (int k = 0; k < nd; ++k) dst[k] = la[k];
         }
-        const int slot = y % kBand;
         for (int x = w - 1; x >= 0; --x) {  // right -> left, then the four-way mean
           float* cell = at(y, x);
           const float* cp = cell;

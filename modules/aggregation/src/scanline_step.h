@@ -4,6 +4,7 @@
 // ones. lq and l are padded with +inf at [-1] and [nd]. Returns min_k l[k].
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 namespace stereo::aggregation::scanline_internal {
@@ -18,5 +19,28 @@ struct StepPenalties {
 using StepFn = float (*)(const float* cp, const float* lq, float minq, const uint8_t* er, int nd,
                          const StepPenalties& p, float* l);
 StepFn StepAvx512();
+
+// Both horizontal sweeps of one image row, then the four-way mean written over the row's cells:
+// left -> right into left_right, right -> left, and per cell
+//   out[k] = (((left_right[k] + right_left[k]) + top_down[k]) + bottom_up[k]) * 0.25f.
+// The step between x - 1 and x (either direction) uses the left flag left_ex[x] (d1: penalties
+// p1[d1] / p2[d1] without a right-image edge, p1[d1 + 1] / p2[d1 + 1] with one) and the right
+// flags (right_ex - x)[k] of disparity index k.
+struct RowSweep {
+  float* cells;               // w cells of nd floats (the row's costs, overwritten)
+  int w, nd;
+  const uint8_t* left_ex;     // w flags
+  const uint8_t* right_ex;    // reversed right-image flags, readable from right_ex - (w - 1)
+  const float* p1;            // [3]: no, one or two colour edges
+  const float* p2;            // [3]
+  const float* top_down;      // pixel x's path at top_down + x * path
+  const float* bottom_up;
+  size_t path;
+  float* left_right;          // w * nd scratch
+};
+using RowSweepFn = void (*)(const RowSweep& row);
+// The AVX-512 form with the path in registers, for nd <= 256 (else null, as when the build has
+// no x86 SIMD paths); the same bits as the general step. Call only when ActiveSimd() is avx512.
+RowSweepFn RowSweepAvx512(int nd);
 
 }  // namespace stereo::aggregation::scanline_internal
