@@ -42,14 +42,14 @@ constexpr int kRowGrain = 4;
 // step at D = 128) measured ~8 % faster than 16 in five alternated runs. Values do not depend on it.
 constexpr int kColumnBlock = 32;
 
-// Max channel difference between (y0, x0) and (y1, x1).
-float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
-  const int c = m.channels();
-  const float* a = m.ptr<float>(y0) + x0 * c;
-  const float* b = m.ptr<float>(y1) + x1 * c;
+// Whether the max channel difference of the c-channel pixels a and b is >= tau (C: c when known
+// at compile time, else 0).
+template <int C>
+inline uint8_t ColourEdge(const float* a, const float* b, int c, float tau) {
+  const int n = C > 0 ? C : c;
   float d = std::fabs(a[0] - b[0]);
-  for (int i = 1; i < c; ++i) d = std::max(d, std::fabs(a[i] - b[i]));
-  return d;
+  for (int i = 1; i < n; ++i) d = std::max(d, std::fabs(a[i] - b[i]));
+  return d >= tau;
 }
 
 // Colour edges: ex(y, x) = 1 when the max channel difference of (y, x) to its left neighbour is
@@ -61,14 +61,32 @@ struct EdgeFlags {
   std::vector<uint8_t> ex, ey;  // H x W
   void Build(const cv::Mat& m, float tau) {
     w = m.cols;
-    ex.assign(static_cast<size_t>(m.rows) * m.cols, 0);
-    ey.assign(ex.size(), 0);
-    for (int y = 0; y < m.rows; ++y)
-      for (int x = 0; x < m.cols; ++x) {
-        const size_t i = static_cast<size_t>(y) * w + x;
-        if (x > 0) ex[i] = ColourDiff(m, y, x, y, x - 1) >= tau;
-        if (y > 0) ey[i] = ColourDiff(m, y, x, y - 1, x) >= tau;
+    ex.resize(static_cast<size_t>(m.rows) * m.cols);
+    ey.resize(ex.size());
+    // Rows in parallel (each writes its own flags), one loop per channel count so that the
+    // compiler vectorises it (a flag does not depend on the order of the channel maxima).
+    ParallelFor(0, m.rows, 16, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        if (m.channels() == 3) BuildRow<3>(m, y, tau);
+        else if (m.channels() == 1) BuildRow<1>(m, y, tau);
+        else BuildRow<0>(m, y, tau);
       }
+    });
+  }
+  template <int C>
+  void BuildRow(const cv::Mat& m, int y, float tau) {
+    const int c = m.channels();
+    const float* row = m.ptr<float>(y);
+    const float* up = m.ptr<float>(y > 0 ? y - 1 : 0);
+    uint8_t* fx = &ex[static_cast<size_t>(y) * w];
+    uint8_t* fy = &ey[static_cast<size_t>(y) * w];
+    fx[0] = 0;
+    for (int x = 1; x < w; ++x) fx[x] = ColourEdge<C>(row + x * c, row + (x - 1) * c, c, tau);
+    if (y == 0) {
+      std::fill(fy, fy + w, uint8_t{0});
+      return;
+    }
+    for (int x = 0; x < w; ++x) fy[x] = ColourEdge<C>(row + x * c, up + x * c, c, tau);
   }
 };
 
