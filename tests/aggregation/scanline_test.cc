@@ -176,7 +176,7 @@ TEST(Scanline, PenaltiesDropAtColourEdges) {
 }
 
 // The exact floats of the implementation the SIMD kernels replaced (digests recorded from it;
-// the last five from the general step, before the register-resident horizontal sweeps):
+// the last six from the general step, before the register-resident sweeps):
 // every path (STEREO_SIMD reruns) must reproduce them bit for bit; D covers whole 16-lane
 // blocks, tails and a negative minimum disparity, heights cover partial bands.
 TEST(Scanline, ReproducesTheEarlierFloatsBitForBit) {
@@ -195,6 +195,8 @@ TEST(Scanline, ReproducesTheEarlierFloatsBitForBit) {
       {21, 9, -2, 256, 3, 18139228419888534491ull},
       {17, 4, 1, 257, 1, 6055146131565982848ull},
       {1, 7, 0, 33, 3, 2350002913727175298ull},
+      // Wider than the register steps' column chunks (128 and 64), with partial chunks.
+      {141, 19, -1, 40, 3, 13025283072730769896ull},
   };
   for (const Case& c : cases) {
     const Image left = BlockyImage(c.w, c.h, c.channels, 13), right = BlockyImage(c.w, c.h, c.channels, 14);

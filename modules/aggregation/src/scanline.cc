@@ -142,6 +142,7 @@ struct Context2 {
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
   scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
   scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
+  scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a row
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).
@@ -314,6 +315,88 @@ inline void PrefetchCells(const float* first, int cells, int nd) {
 // in alternated runs, for ~7 more rows of checkpoints). The schedule never changes a value.
 constexpr int kBand = 8;
 
+// The vertical sweeps with the AVX-512 column steps (path in registers): a task takes a chunk of
+// columns and steps it a whole chunk row at a time, in place in the destination path row, so each
+// step streams one contiguous run of kRegisterChunk cells. Same values as the blocks of Step.
+constexpr int kRegisterChunk = 128;       // checkpoint pass: 64 KB of cells per row at D = 128
+constexpr int kRegisterBandChunk = 64;    // bands: the band's cells stay in L2 for top -> bottom
+
+// Path costs of pixel x in slot s start at rows->Costs(s, w, 0) + x * rows->path.
+scanline_internal::ColumnSteps VerticalSteps(const Context2& c, const float* cells, int ye, int x0, int x1,
+                                             PathRows* src, int src_slot, PathRows* dst, int dst_slot) {
+  return {cells, x0, x1, c.nd, &c.left->ey[static_cast<size_t>(ye) * c.w], c.right_y->Row(ye, 0, c.dmin),
+          c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), dst->Costs(dst_slot, c.w, 0),
+          &dst->Min(dst_slot, c.w, 0), src->path};
+}
+
+// Path = costs (the first pixel of a path), for columns [x0, x1) of row `cells`.
+void StartPaths(const float* cells, int nd, int w, int x0, int x1, PathRows* dst, int slot) {
+  for (int x = x0; x < x1; ++x) {
+    float* l = dst->Costs(slot, w, x);
+    const float* cp = cells + static_cast<size_t>(x) * nd;
+    for (int k = 0; k < nd; ++k) l[k] = cp[k];
+    dst->Min(slot, w, x) = MinOf(l, nd);
+  }
+}
+
+template <typename At>
+void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints) {
+  const int w = c.w, h = c.h, nd = c.nd;
+  static thread_local PathRows state;  // the path row between checkpoint rows
+  ParallelFor(0, (w + kRegisterChunk - 1) / kRegisterChunk, 1, [&](int c0, int c1) {
+    state.Reset(1, w, static_cast<size_t>(nd) + 2);
+    for (int chunk = c0; chunk < c1; ++chunk) {
+      const int x0 = chunk * kRegisterChunk, x1 = std::min(w, x0 + kRegisterChunk);
+      // Row y's path lives in its checkpoint slot (rows kBand, 2 kBand, ...) or in `state`.
+      auto slot_of = [&](int y, PathRows** rows) {
+        const bool checkpoint = y >= kBand && y % kBand == 0;
+        *rows = checkpoint ? checkpoints : &state;
+        return checkpoint ? y / kBand - 1 : 0;
+      };
+      if (h - 1 < kBand) continue;
+      PathRows* dst = nullptr;
+      const int start_slot = slot_of(h - 1, &dst);
+      StartPaths(at(h - 1, 0), nd, w, x0, x1, dst, start_slot);
+      for (int y = h - 2; y >= kBand; --y) {
+        PathRows* src = nullptr;
+        const int src_slot = slot_of(y + 1, &src);
+        const int dst_slot = slot_of(y, &dst);
+        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot));
+      }
+    }
+  });
+}
+
+template <typename At>
+void RegisterBand(const Context2& c, const At& at, int band, PathRows& checkpoints, PathRows* bottom_up,
+                  PathRows* top_down) {
+  const int w = c.w, h = c.h, nd = c.nd;
+  const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
+  ParallelFor(0, (w + kRegisterBandChunk - 1) / kRegisterBandChunk, 1, [&](int c0, int c1) {
+    for (int chunk = c0; chunk < c1; ++chunk) {
+      const int x0 = chunk * kRegisterBandChunk, x1 = std::min(w, x0 + kRegisterBandChunk);
+      // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
+      for (int y = y_end - 1; y >= y_begin; --y) {
+        if (y == h - 1) {
+          StartPaths(at(y, 0), nd, w, x0, x1, bottom_up, y % kBand);
+          continue;
+        }
+        const bool from_checkpoint = y == y_end - 1;
+        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, from_checkpoint ? &checkpoints : bottom_up,
+                                     from_checkpoint ? band : (y + 1) % kBand, bottom_up, y % kBand));
+      }
+      // Top -> bottom, carried from the band above.
+      for (int y = y_begin; y < y_end; ++y) {
+        if (y == 0) {
+          StartPaths(at(y, 0), nd, w, x0, x1, top_down, 0);
+          continue;
+        }
+        c.columns_simd(VerticalSteps(c, at(y, 0), y, x0, x1, top_down, (y - 1) % kBand, top_down, y % kBand));
+      }
+    }
+  });
+}
+
 void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
                          const ScanlineOptions& options) {
   ThrowIfInvalid(options, "scanline");
@@ -394,6 +477,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   if (ActiveSimd() == SimdLevel::kAvx512) {
     c.step_simd = scanline_internal::StepAvx512();
     c.row_simd = scanline_internal::RowSweepAvx512(nd);
+    c.columns_simd = scanline_internal::ColumnStepsAvx512(nd);
   }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
@@ -444,9 +528,13 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
 
-  // 1. Checkpoints of the bottom -> top paths. The columns of a block advance together row by
-  // row, so each step reads one contiguous run of the block's cells instead of one cell a row
-  // apart per column (each column is still its own recursion: same values).
+  // 1. Checkpoints of the bottom -> top paths (each column is its own recursion, so any
+  // grouping of columns gives the same values).
+  if (c.columns_simd != nullptr) {
+    RegisterCheckpoints(c, at, &checkpoints);
+  } else {
+  // The columns of a block advance together row by row, so each step reads one contiguous run
+  // of the block's cells instead of one cell a row apart per column.
   ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
     std::vector<PathBuffer> buffers_a(kColumnBlock, PathBuffer(nd)), buffers_b(kColumnBlock, PathBuffer(nd));
     PathBuffer* a[kColumnBlock];
@@ -478,6 +566,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
       }
     }
   });
+  }
 
   // Progress (from this thread, between parallel passes): the checkpoint pass sweeps one of the
   // four directions over the whole image, so it counts as 1/4 and the bands share the rest.
@@ -487,7 +576,8 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   for (int band = 0; band < num_bands; ++band) {
     if (band > 0 && context.progress) context.progress(0.25 + 0.75 * band / num_bands);
     const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
-    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
+    if (c.columns_simd != nullptr) RegisterBand(c, at, band, checkpoints, &bottom_up, &top_down);
+    else ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
       for (int block = b0; block < b1; ++block) {
         const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
         // Row by row across the block's columns, as in the checkpoint pass.

@@ -1,4 +1,5 @@
-// The AVX-512 horizontal sweeps of one row (scanline_step.h). The horizontal recursion is serial
+// The AVX-512 horizontal sweeps of one row and vertical steps of a row of columns
+// (scanline_step.h). The horizontal recursion is serial
 // along the row: each pixel needs the previous pixel's path costs and their minimum. The general
 // step (scanline_step_avx512.cc) takes the path from memory, where its d -+ 1 loads straddle the
 // stores of the step before and cannot be forwarded from them; here the whole path stays in
@@ -133,6 +134,29 @@ STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
   }
 }
 
+template <int NV>
+STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
+  const int nd = s.nd;
+  const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
+                                      : static_cast<__mmask16>((1u << (nd % 16)) - 1);
+  // Columns are independent recursions: consecutive columns' steps overlap in the core.
+  for (int x = s.x0; x < s.x1; ++x) {
+    Path<NV> p;
+    LoadCell(s.src + static_cast<size_t>(x) * s.path, tail, &p);
+    const int d1 = s.left_ey[x];
+    const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
+    const __m512 m = StepRegisters(s.cells + static_cast<size_t>(x) * nd, s.right_ey - x, tail, pen,
+                                   _mm512_set1_ps(s.src_min[x]), &p);
+    StoreCell(p, tail, s.dst + static_cast<size_t>(x) * s.path);
+    s.dst_min[x] = _mm512_cvtss_f32(m);
+  }
+}
+
+constexpr ColumnStepsFn kColumnsByVectors[] = {
+    StepColumns<1>,  StepColumns<2>,  StepColumns<3>,  StepColumns<4>,  StepColumns<5>,  StepColumns<6>,
+    StepColumns<7>,  StepColumns<8>,  StepColumns<9>,  StepColumns<10>, StepColumns<11>, StepColumns<12>,
+    StepColumns<13>, StepColumns<14>, StepColumns<15>, StepColumns<16>};
+
 constexpr RowSweepFn kByVectors[] = {SweepRow<1>,  SweepRow<2>,  SweepRow<3>,  SweepRow<4>,
                                      SweepRow<5>,  SweepRow<6>,  SweepRow<7>,  SweepRow<8>,
                                      SweepRow<9>,  SweepRow<10>, SweepRow<11>, SweepRow<12>,
@@ -145,6 +169,11 @@ RowSweepFn RowSweepAvx512(int nd) {
   return kByVectors[(nd + 15) / 16 - 1];
 }
 
+ColumnStepsFn ColumnStepsAvx512(int nd) {
+  if (nd < 1 || nd > 16 * 16) return nullptr;
+  return kColumnsByVectors[(nd + 15) / 16 - 1];
+}
+
 }  // namespace stereo::aggregation::scanline_internal
 
 #pragma GCC diagnostic pop
@@ -153,6 +182,7 @@ RowSweepFn RowSweepAvx512(int nd) {
 
 namespace stereo::aggregation::scanline_internal {
 RowSweepFn RowSweepAvx512(int) { return nullptr; }
+ColumnStepsFn ColumnStepsAvx512(int) { return nullptr; }
 }  // namespace stereo::aggregation::scanline_internal
 
 #endif

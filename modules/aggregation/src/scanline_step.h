@@ -43,4 +43,25 @@ using RowSweepFn = void (*)(const RowSweep& row);
 // no x86 SIMD paths); the same bits as the general step. Call only when ActiveSimd() is avx512.
 RowSweepFn RowSweepAvx512(int nd);
 
+// One row of vertical steps over columns [x0, x1): pixel x's path src + x * path (minimum
+// src_min[x]) at the row before becomes its path at this row, dst + x * path (dst_min[x]), from
+// the row's costs cells + x * nd; the pair's left flag is left_ey[x], its right flags
+// (right_ey - x)[k]. dst may be src (each pixel's path is read whole before it is written).
+struct ColumnSteps {
+  const float* cells;
+  int x0, x1, nd;
+  const uint8_t* left_ey;
+  const uint8_t* right_ey;
+  const float* p1;  // [3] as RowSweep
+  const float* p2;
+  const float* src;
+  const float* src_min;
+  float* dst;
+  float* dst_min;
+  size_t path;
+};
+using ColumnStepsFn = void (*)(const ColumnSteps& steps);
+// The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits.
+ColumnStepsFn ColumnStepsAvx512(int nd);
+
 }  // namespace stereo::aggregation::scanline_internal
