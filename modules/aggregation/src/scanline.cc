@@ -619,7 +619,9 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
         }
       }
     });
-    ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
+    // One row per chunk: a band has only kBand rows, and rows are independent, so a thread
+    // that is held up leaves the others more than one chunk to take.
+    ParallelFor(y_begin, y_end, 1, [&](int y0, int y1) {
       PathBuffer pa(nd), pb(nd);
       // One row of left -> right costs per thread, kept between calls (no fresh pages).
       static thread_local std::vector<float> left_right;
