@@ -12,7 +12,6 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/fused_census_sgm_wta.cc
     src/register.cc
     src/scanline.cc
-    src/scanline_row_avx512.cc
     src/scanline_step_avx512.cc
     src/sgm.cc
     src/sgm_avx2.cc

@@ -1,5 +1,14 @@
-// The AVX-512 scanline step (scanline_step.h). A partial last block uses masked loads and
-// stores: its lanes past nd are neither stored nor part of the minimum.
+// The AVX-512 forms of scanline's steps (scanline_step.h).
+//
+// The general step takes a pixel's path from memory, 16 disparities per instruction; a partial
+// last block uses masked loads and stores, its lanes past nd neither stored nor part of the
+// minimum. The horizontal recursion is serial along the row: each pixel needs the previous
+// pixel's path costs and their minimum, and the general step's d -+ 1 loads straddle the stores
+// of the step before and cannot be forwarded from them. So the row sweeps and the column steps
+// keep a pixel's whole path in registers (nd <= 256: at most 16 vectors), take its d -+ 1
+// neighbours from VALIGND of adjacent vectors and reduce the minimum to all lanes without a
+// scalar round trip. Per disparity every form does the same float operations in the same order
+// (min is exact), so the bits are the same.
 #include "scanline_step.h"
 
 #include "stereo/core/simd.h"
@@ -7,6 +16,7 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include <cstddef>
 #include <limits>
 
 // GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593).
@@ -54,9 +64,157 @@ STEREO_TARGET_AVX512 float Step(const float* cp, const float* lq, float minq, co
   return _mm512_reduce_min_ps(lmin);
 }
 
+// The path of one pixel in NV vectors; lanes at or beyond nd hold +inf (the padding value of
+// the memory form, so the d + 1 neighbour of the last disparity is +inf there too).
+template <int NV>
+struct Path {
+  __m512 v[NV];
+};
+
+// min over all lanes of all vectors, in every lane.
+template <int NV>
+STEREO_TARGET_AVX512 inline __m512 BroadcastMin(const Path<NV>& p) {
+  __m512 m = p.v[0];
+  #pragma GCC unroll 16
+  for (int j = 1; j < NV; ++j) m = _mm512_min_ps(m, p.v[j]);
+  m = _mm512_min_ps(m, _mm512_shuffle_f32x4(m, m, 0x4e));
+  m = _mm512_min_ps(m, _mm512_shuffle_f32x4(m, m, 0xb1));
+  m = _mm512_min_ps(m, _mm512_permute_ps(m, 0x4e));
+  return _mm512_min_ps(m, _mm512_permute_ps(m, 0xb1));
+}
+
+template <int NV>
+STEREO_TARGET_AVX512 inline void LoadCell(const float* cp, __mmask16 tail, Path<NV>* p) {
+  const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+  #pragma GCC unroll 16
+  for (int j = 0; j < NV - 1; ++j) p->v[j] = _mm512_loadu_ps(cp + 16 * j);
+  p->v[NV - 1] = _mm512_mask_loadu_ps(inf, tail, cp + 16 * (NV - 1));
+}
+
+template <int NV>
+STEREO_TARGET_AVX512 inline void StoreCell(const Path<NV>& p, __mmask16 tail, float* dst) {
+  #pragma GCC unroll 16
+  for (int j = 0; j < NV - 1; ++j) _mm512_storeu_ps(dst + 16 * j, p.v[j]);
+  _mm512_mask_storeu_ps(dst + 16 * (NV - 1), tail, p.v[NV - 1]);
+}
+
+// One step: p (the previous pixel's path, minimum mq in every lane) becomes the path at the
+// pixel of costs cp, whose pair edge flags per disparity are er[k]; returns its minimum.
+template <int NV>
+STEREO_TARGET_AVX512 inline __m512 StepRegisters(const float* cp, const uint8_t* er, __mmask16 tail,
+                                                 const StepPenalties& pen, __m512 mq, Path<NV>* p) {
+  const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+  const __m512 p1a = _mm512_set1_ps(pen.p1_off), p1b = _mm512_set1_ps(pen.p1_on);
+  const __m512 p2a = _mm512_set1_ps(pen.p2_off), p2b = _mm512_set1_ps(pen.p2_on);
+  Path<NV> next;
+  #pragma GCC unroll 16
+  for (int j = 0; j < NV; ++j) {
+    const bool last = j == NV - 1;
+    const __m128i flags = last ? _mm_maskz_loadu_epi8(tail, er + 16 * j)
+                               : _mm_loadu_si128(reinterpret_cast<const __m128i*>(er + 16 * j));
+    const __mmask16 edge = _mm_test_epi8_mask(flags, flags);
+    const __m512 p1 = _mm512_mask_blend_ps(edge, p1a, p1b), p2 = _mm512_mask_blend_ps(edge, p2a, p2b);
+    const __m512i cur = _mm512_castps_si512(p->v[j]);
+    const __m512i before = _mm512_castps_si512(j > 0 ? p->v[j - 1] : inf);
+    const __m512i after = _mm512_castps_si512(last ? inf : p->v[j + 1]);
+    const __m512 down = _mm512_castsi512_ps(_mm512_alignr_epi32(cur, before, 15));  // lq[k - 1]
+    const __m512 up = _mm512_castsi512_ps(_mm512_alignr_epi32(after, cur, 1));      // lq[k + 1]
+    __m512 best = p->v[j];
+    best = _mm512_min_ps(best, _mm512_add_ps(down, p1));
+    best = _mm512_min_ps(best, _mm512_add_ps(up, p1));
+    best = _mm512_min_ps(best, _mm512_add_ps(mq, p2));
+    const __m512 c = last ? _mm512_maskz_loadu_ps(tail, cp + 16 * j) : _mm512_loadu_ps(cp + 16 * j);
+    const __m512 v = _mm512_sub_ps(_mm512_add_ps(c, best), mq);
+    next.v[j] = last ? _mm512_mask_mov_ps(inf, tail, v) : v;
+  }
+  *p = next;
+  return BroadcastMin(next);
+}
+
+template <int NV>
+STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
+  const int nd = r.nd, w = r.w;
+  const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
+                                      : static_cast<__mmask16>((1u << (nd % 16)) - 1);
+  auto cell = [&](int x) { return r.cells + static_cast<size_t>(x) * nd; };
+  auto penalties = [&](int hi) {  // the pair (hi - 1, hi)
+    const int d1 = r.left_ex[hi];
+    return StepPenalties{r.p1[d1], r.p1[d1 + 1], r.p2[d1], r.p2[d1 + 1]};
+  };
+  Path<NV> p;
+  // Left -> right, kept for the row.
+  LoadCell(cell(0), tail, &p);
+  __m512 mq = BroadcastMin(p);
+  StoreCell(p, tail, r.left_right);
+  for (int x = 1; x < w; ++x) {
+    mq = StepRegisters(cell(x), r.right_ex - x, tail, penalties(x), mq, &p);
+    StoreCell(p, tail, r.left_right + static_cast<size_t>(x) * nd);
+  }
+  // Right -> left, then the four-way mean over the cell (its costs are read first).
+  const __m512 quarter = _mm512_set1_ps(0.25f);
+  for (int x = w - 1; x >= 0; --x) {
+    if (x == w - 1) {
+      LoadCell(cell(x), tail, &p);
+      mq = BroadcastMin(p);
+    } else {
+      mq = StepRegisters(cell(x), r.right_ex - (x + 1), tail, penalties(x + 1), mq, &p);
+    }
+    const float* lr = r.left_right + static_cast<size_t>(x) * nd;
+    const float* tb = r.top_down + static_cast<size_t>(x) * r.path;
+    const float* bt = r.bottom_up + static_cast<size_t>(x) * r.path;
+    float* out = cell(x);
+    #pragma GCC unroll 16
+    for (int j = 0; j < NV; ++j) {
+      const __mmask16 m = j == NV - 1 ? tail : static_cast<__mmask16>(0xffff);
+      __m512 s = _mm512_add_ps(_mm512_maskz_loadu_ps(m, lr + 16 * j), p.v[j]);
+      s = _mm512_add_ps(s, _mm512_maskz_loadu_ps(m, tb + 16 * j));
+      s = _mm512_add_ps(s, _mm512_maskz_loadu_ps(m, bt + 16 * j));
+      _mm512_mask_storeu_ps(out + 16 * j, m, _mm512_mul_ps(s, quarter));
+    }
+  }
+}
+
+template <int NV>
+STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
+  const int nd = s.nd;
+  const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
+                                      : static_cast<__mmask16>((1u << (nd % 16)) - 1);
+  // Columns are independent recursions: consecutive columns' steps overlap in the core.
+  for (int x = s.x0; x < s.x1; ++x) {
+    Path<NV> p;
+    LoadCell(s.src + static_cast<size_t>(x) * s.path, tail, &p);
+    const int d1 = s.left_ey[x];
+    const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
+    const __m512 m = StepRegisters(s.cells + static_cast<size_t>(x) * nd, s.right_ey - x, tail, pen,
+                                   _mm512_set1_ps(s.src_min[x]), &p);
+    StoreCell(p, tail, s.dst + static_cast<size_t>(x) * s.path);
+    s.dst_min[x] = _mm512_cvtss_f32(m);
+  }
+}
+
+constexpr ColumnStepsFn kColumnsByVectors[] = {
+    StepColumns<1>,  StepColumns<2>,  StepColumns<3>,  StepColumns<4>,  StepColumns<5>,  StepColumns<6>,
+    StepColumns<7>,  StepColumns<8>,  StepColumns<9>,  StepColumns<10>, StepColumns<11>, StepColumns<12>,
+    StepColumns<13>, StepColumns<14>, StepColumns<15>, StepColumns<16>};
+
+constexpr RowSweepFn kByVectors[] = {SweepRow<1>,  SweepRow<2>,  SweepRow<3>,  SweepRow<4>,
+                                     SweepRow<5>,  SweepRow<6>,  SweepRow<7>,  SweepRow<8>,
+                                     SweepRow<9>,  SweepRow<10>, SweepRow<11>, SweepRow<12>,
+                                     SweepRow<13>, SweepRow<14>, SweepRow<15>, SweepRow<16>};
+
 }  // namespace
 
 StepFn StepAvx512() { return Step; }
+
+RowSweepFn RowSweepAvx512(int nd) {
+  if (nd < 1 || nd > 16 * 16) return nullptr;
+  return kByVectors[(nd + 15) / 16 - 1];
+}
+
+ColumnStepsFn ColumnStepsAvx512(int nd) {
+  if (nd < 1 || nd > 16 * 16) return nullptr;
+  return kColumnsByVectors[(nd + 15) / 16 - 1];
+}
 
 }  // namespace stereo::aggregation::scanline_internal
 
@@ -66,6 +224,8 @@ StepFn StepAvx512() { return Step; }
 
 namespace stereo::aggregation::scanline_internal {
 StepFn StepAvx512() { return nullptr; }
+RowSweepFn RowSweepAvx512(int) { return nullptr; }
+ColumnStepsFn ColumnStepsAvx512(int) { return nullptr; }
 }  // namespace stereo::aggregation::scanline_internal
 
 #endif
