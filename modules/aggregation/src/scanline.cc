@@ -459,8 +459,10 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   const int num_bands = (h + kBand - 1) / kBand;
   const size_t path = static_cast<size_t>(nd) + 2;  // padded path costs of one pixel
   const size_t image_paths = path * w;
-  CheckMemoryBudget(context, (2 * kBand + num_bands) * image_paths * sizeof(float),
-                    "scanline path costs of " + std::to_string(2 * kBand + num_bands) + " rows of " +
+  // + one row per thread: the register checkpoint pass's path row (RegisterCheckpoints).
+  const int path_rows = 2 * kBand + num_bands + NumThreads();
+  CheckMemoryBudget(context, path_rows * image_paths * sizeof(float),
+                    "scanline path costs of " + std::to_string(path_rows) + " rows of " +
                         std::to_string(w) + "x" + std::to_string(nd));
   Context2 c;
   buffers->left_edges.Build(left.pixels, options.tau);
