@@ -42,14 +42,14 @@ constexpr int kRowGrain = 4;
 // step at D = 128) measured ~8 % faster than 16 in five alternated runs. Values do not depend on it.
 constexpr int kColumnBlock = 32;
 
-// Max channel difference between (y0, x0) and (y1, x1).
-float ColourDiff(const cv::Mat& m, int y0, int x0, int y1, int x1) {
-  const int c = m.channels();
-  const float* a = m.ptr<float>(y0) + x0 * c;
-  const float* b = m.ptr<float>(y1) + x1 * c;
+// Whether the max channel difference of the c-channel pixels a and b is >= tau (C: c when known
+// at compile time, else 0).
+template <int C>
+inline uint8_t ColourEdge(const float* a, const float* b, int c, float tau) {
+  const int n = C > 0 ? C : c;
   float d = std::fabs(a[0] - b[0]);
-  for (int i = 1; i < c; ++i) d = std::max(d, std::fabs(a[i] - b[i]));
-  return d;
+  for (int i = 1; i < n; ++i) d = std::max(d, std::fabs(a[i] - b[i]));
+  return d >= tau;
 }
 
 // Colour edges: ex(y, x) = 1 when the max channel difference of (y, x) to its left neighbour is
@@ -61,14 +61,32 @@ struct EdgeFlags {
   std::vector<uint8_t> ex, ey;  // H x W
   void Build(const cv::Mat& m, float tau) {
     w = m.cols;
-    ex.assign(static_cast<size_t>(m.rows) * m.cols, 0);
-    ey.assign(ex.size(), 0);
-    for (int y = 0; y < m.rows; ++y)
-      for (int x = 0; x < m.cols; ++x) {
-        const size_t i = static_cast<size_t>(y) * w + x;
-        if (x > 0) ex[i] = ColourDiff(m, y, x, y, x - 1) >= tau;
-        if (y > 0) ey[i] = ColourDiff(m, y, x, y - 1, x) >= tau;
+    ex.resize(static_cast<size_t>(m.rows) * m.cols);
+    ey.resize(ex.size());
+    // Rows in parallel (each writes its own flags), one loop per channel count so that the
+    // compiler vectorises it (a flag does not depend on the order of the channel maxima).
+    ParallelFor(0, m.rows, 16, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        if (m.channels() == 3) BuildRow<3>(m, y, tau);
+        else if (m.channels() == 1) BuildRow<1>(m, y, tau);
+        else BuildRow<0>(m, y, tau);
       }
+    });
+  }
+  template <int C>
+  void BuildRow(const cv::Mat& m, int y, float tau) {
+    const int c = m.channels();
+    const float* row = m.ptr<float>(y);
+    const float* up = m.ptr<float>(y > 0 ? y - 1 : 0);
+    uint8_t* fx = &ex[static_cast<size_t>(y) * w];
+    uint8_t* fy = &ey[static_cast<size_t>(y) * w];
+    fx[0] = 0;
+    for (int x = 1; x < w; ++x) fx[x] = ColourEdge<C>(row + x * c, row + (x - 1) * c, c, tau);
+    if (y == 0) {
+      std::fill(fy, fy + w, uint8_t{0});
+      return;
+    }
+    for (int x = 0; x < w; ++x) fy[x] = ColourEdge<C>(row + x * c, up + x * c, c, tau);
   }
 };
 
@@ -99,11 +117,18 @@ struct ReversedFlags {
 struct PathRows {
   std::vector<float> v, mins;
   size_t path = 0;
-  // Keeps the vectors' capacity, so a stage's next frame touches no fresh pages.
+  int rows_ = 0, w_ = 0;
+  // Only the +inf padding must hold on entry: every cost and minimum is written before it is
+  // read. So a frame of the shape of the last one keeps the buffers as they are (refilling them,
+  // ~40 MB at KITTI size, took a fifth of the stage's time), and other shapes keep the vectors'
+  // capacity, so a stage's next frame touches no fresh pages.
   void Reset(int rows, int w, size_t path_size) {
+    if (rows == rows_ && w == w_ && path_size == path) return;
     v.assign(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity());
     mins.assign(static_cast<size_t>(rows) * w, 0.0f);
     path = path_size;
+    rows_ = rows;
+    w_ = w;
   }
   float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
   float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
@@ -116,6 +141,8 @@ struct Context2 {
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
   scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
+  scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
+  scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a row
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).
@@ -288,6 +315,88 @@ inline void PrefetchCells(const float* first, int cells, int nd) {
 // in alternated runs, for ~7 more rows of checkpoints). The schedule never changes a value.
 constexpr int kBand = 8;
 
+// The vertical sweeps with the AVX-512 column steps (path in registers): a task takes a chunk of
+// columns and steps it a whole chunk row at a time, in place in the destination path row, so each
+// step streams one contiguous run of kRegisterChunk cells. Same values as the blocks of Step.
+constexpr int kRegisterChunk = 128;       // checkpoint pass: 64 KB of cells per row at D = 128
+constexpr int kRegisterBandChunk = 64;    // bands: the band's cells stay in L2 for top -> bottom
+
+// Path costs of pixel x in slot s start at rows->Costs(s, w, 0) + x * rows->path.
+scanline_internal::ColumnSteps VerticalSteps(const Context2& c, const float* cells, int ye, int x0, int x1,
+                                             PathRows* src, int src_slot, PathRows* dst, int dst_slot) {
+  return {cells, x0, x1, c.nd, &c.left->ey[static_cast<size_t>(ye) * c.w], c.right_y->Row(ye, 0, c.dmin),
+          c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), dst->Costs(dst_slot, c.w, 0),
+          &dst->Min(dst_slot, c.w, 0), src->path};
+}
+
+// Path = costs (the first pixel of a path), for columns [x0, x1) of row `cells`.
+void StartPaths(const float* cells, int nd, int w, int x0, int x1, PathRows* dst, int slot) {
+  for (int x = x0; x < x1; ++x) {
+    float* l = dst->Costs(slot, w, x);
+    const float* cp = cells + static_cast<size_t>(x) * nd;
+    for (int k = 0; k < nd; ++k) l[k] = cp[k];
+    dst->Min(slot, w, x) = MinOf(l, nd);
+  }
+}
+
+template <typename At>
+void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints) {
+  const int w = c.w, h = c.h, nd = c.nd;
+  static thread_local PathRows state;  // the path row between checkpoint rows
+  ParallelFor(0, (w + kRegisterChunk - 1) / kRegisterChunk, 1, [&](int c0, int c1) {
+    state.Reset(1, w, static_cast<size_t>(nd) + 2);
+    for (int chunk = c0; chunk < c1; ++chunk) {
+      const int x0 = chunk * kRegisterChunk, x1 = std::min(w, x0 + kRegisterChunk);
+      // Row y's path lives in its checkpoint slot (rows kBand, 2 kBand, ...) or in `state`.
+      auto slot_of = [&](int y, PathRows** rows) {
+        const bool checkpoint = y >= kBand && y % kBand == 0;
+        *rows = checkpoint ? checkpoints : &state;
+        return checkpoint ? y / kBand - 1 : 0;
+      };
+      if (h - 1 < kBand) continue;
+      PathRows* dst = nullptr;
+      const int start_slot = slot_of(h - 1, &dst);
+      StartPaths(at(h - 1, 0), nd, w, x0, x1, dst, start_slot);
+      for (int y = h - 2; y >= kBand; --y) {
+        PathRows* src = nullptr;
+        const int src_slot = slot_of(y + 1, &src);
+        const int dst_slot = slot_of(y, &dst);
+        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot));
+      }
+    }
+  });
+}
+
+template <typename At>
+void RegisterBand(const Context2& c, const At& at, int band, PathRows& checkpoints, PathRows* bottom_up,
+                  PathRows* top_down) {
+  const int w = c.w, h = c.h, nd = c.nd;
+  const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
+  ParallelFor(0, (w + kRegisterBandChunk - 1) / kRegisterBandChunk, 1, [&](int c0, int c1) {
+    for (int chunk = c0; chunk < c1; ++chunk) {
+      const int x0 = chunk * kRegisterBandChunk, x1 = std::min(w, x0 + kRegisterBandChunk);
+      // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
+      for (int y = y_end - 1; y >= y_begin; --y) {
+        if (y == h - 1) {
+          StartPaths(at(y, 0), nd, w, x0, x1, bottom_up, y % kBand);
+          continue;
+        }
+        const bool from_checkpoint = y == y_end - 1;
+        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, from_checkpoint ? &checkpoints : bottom_up,
+                                     from_checkpoint ? band : (y + 1) % kBand, bottom_up, y % kBand));
+      }
+      // Top -> bottom, carried from the band above.
+      for (int y = y_begin; y < y_end; ++y) {
+        if (y == 0) {
+          StartPaths(at(y, 0), nd, w, x0, x1, top_down, 0);
+          continue;
+        }
+        c.columns_simd(VerticalSteps(c, at(y, 0), y, x0, x1, top_down, (y - 1) % kBand, top_down, y % kBand));
+      }
+    }
+  });
+}
+
 void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
                          const ScanlineOptions& options) {
   ThrowIfInvalid(options, "scanline");
@@ -350,8 +459,10 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   const int num_bands = (h + kBand - 1) / kBand;
   const size_t path = static_cast<size_t>(nd) + 2;  // padded path costs of one pixel
   const size_t image_paths = path * w;
-  CheckMemoryBudget(context, (2 * kBand + num_bands) * image_paths * sizeof(float),
-                    "scanline path costs of " + std::to_string(2 * kBand + num_bands) + " rows of " +
+  // + one row per thread: the register checkpoint pass's path row (RegisterCheckpoints).
+  const int path_rows = 2 * kBand + num_bands + NumThreads();
+  CheckMemoryBudget(context, path_rows * image_paths * sizeof(float),
+                    "scanline path costs of " + std::to_string(path_rows) + " rows of " +
                         std::to_string(w) + "x" + std::to_string(nd));
   Context2 c;
   buffers->left_edges.Build(left.pixels, options.tau);
@@ -365,7 +476,11 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   c.h = h;
   c.nd = nd;
   c.dmin = volume->min_disparity();
-  if (ActiveSimd() == SimdLevel::kAvx512) c.step_simd = scanline_internal::StepAvx512();
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    c.step_simd = scanline_internal::StepAvx512();
+    c.row_simd = scanline_internal::RowSweepAvx512(nd);
+    c.columns_simd = scanline_internal::ColumnStepsAvx512(nd);
+  }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
     c.p1[i] = options.pi1 / divisors[i];
@@ -415,9 +530,13 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
 
-  // 1. Checkpoints of the bottom -> top paths. The columns of a block advance together row by
-  // row, so each step reads one contiguous run of the block's cells instead of one cell a row
-  // apart per column (each column is still its own recursion: same values).
+  // 1. Checkpoints of the bottom -> top paths (each column is its own recursion, so any
+  // grouping of columns gives the same values).
+  if (c.columns_simd != nullptr) {
+    RegisterCheckpoints(c, at, &checkpoints);
+  } else {
+  // The columns of a block advance together row by row, so each step reads one contiguous run
+  // of the block's cells instead of one cell a row apart per column.
   ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
     std::vector<PathBuffer> buffers_a(kColumnBlock, PathBuffer(nd)), buffers_b(kColumnBlock, PathBuffer(nd));
     PathBuffer* a[kColumnBlock];
@@ -449,6 +568,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
       }
     }
   });
+  }
 
   // Progress (from this thread, between parallel passes): the checkpoint pass sweeps one of the
   // four directions over the whole image, so it counts as 1/4 and the bands share the rest.
@@ -458,7 +578,8 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   for (int band = 0; band < num_bands; ++band) {
     if (band > 0 && context.progress) context.progress(0.25 + 0.75 * band / num_bands);
     const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
-    ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
+    if (c.columns_simd != nullptr) RegisterBand(c, at, band, checkpoints, &bottom_up, &top_down);
+    else ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
       for (int block = b0; block < b1; ++block) {
         const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
         // Row by row across the block's columns, as in the checkpoint pass.
@@ -500,12 +621,23 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
         }
       }
     });
-    ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
+    // One row per chunk: a band has only kBand rows, and rows are independent, so a thread
+    // that is held up leaves the others more than one chunk to take.
+    ParallelFor(y_begin, y_end, 1, [&](int y0, int y1) {
       PathBuffer pa(nd), pb(nd);
       // One row of left -> right costs per thread, kept between calls (no fresh pages).
       static thread_local std::vector<float> left_right;
       left_right.resize(static_cast<size_t>(w) * nd);
       for (int y = y0; y < y1; ++y) {
+        const int slot = y % kBand;
+        if (c.row_simd != nullptr) {
+          const scanline_internal::RowSweep row{
+              at(y, 0), w, nd, &c.left->ex[static_cast<size_t>(y) * w], c.right_x->Row(y, 0, c.dmin),
+              c.p1, c.p2, top_down.Costs(slot, w, 0), bottom_up.Costs(slot, w, 0), path,
+              left_right.data()};
+          c.row_simd(row);
+          continue;
+        }
         PathBuffer* a = &pa;
         PathBuffer* b = &pb;
         for (int x = 0; x < w; ++x) {  // left -> right, kept for the row
@@ -520,7 +652,6 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
           const float* la = a->Data();
           for (int k = 0; k < nd; ++k) dst[k] = la[k];
         }
-        const int slot = y % kBand;
         for (int x = w - 1; x >= 0; --x) {  // right -> left, then the four-way mean
           float* cell = at(y, x);
           const float* cp = cell;
