@@ -1,6 +1,8 @@
 #include "stereo/refine/discontinuity.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
@@ -27,26 +29,64 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
                  : cost.Get(y, x, static_cast<int>(k));
     return true;
   };
+  // Whether neighbour value e makes p (value d) an edge pixel with e as a candidate.
+  auto is_candidate = [&](float d, float e) {
+    return DisparityMap::IsValid(e) && std::fabs(e - d) > threshold;
+  };
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
+    // Edge pixels of a row (a valid pixel with a candidate neighbour): only they read the cost
+    // volume, so they are listed first and their cells prefetched a few list entries ahead
+    // (most pixels are no edge, and a prefetch per pixel would fetch their cells for nothing).
+    std::vector<int> edges;
     for (int y = y_begin; y < y_end; ++y) {
-      for (int x = 0; x < width; ++x) {
-        if (f32 != nullptr && x + internal::kPrefetchAhead < width) {
-          internal::PrefetchCost(f32, cost, y, x + internal::kPrefetchAhead, in.ptr<float>(y)[x + internal::kPrefetchAhead]);
+      const float* row = in.ptr<float>(y);
+      const float* before = dy != 0 && y > 0 ? in.ptr<float>(y - 1) : nullptr;
+      const float* after = dy != 0 && y + 1 < height ? in.ptr<float>(y + 1) : nullptr;
+      // Neighbour values along the pass, NaN (never a candidate) outside the image.
+      auto neighbour = [&](int x, int side) {
+        if (dx != 0) {
+          const int nx = x + side;
+          return nx >= 0 && nx < width ? row[nx] : DisparityMap::kInvalid;
         }
-        const float d = in.ptr<float>(y)[x];
+        const float* r = side < 0 ? before : after;
+        return r != nullptr ? r[x] : DisparityMap::kInvalid;
+      };
+      edges.clear();
+      for (int x = 0; x < width; ++x) {
+        const float d = row[x];
         if (!DisparityMap::IsValid(d)) continue;
-        double own;
-        if (!lookup(y, x, d, &own)) own = worst;
+        if (is_candidate(d, neighbour(x, -1)) || is_candidate(d, neighbour(x, 1))) edges.push_back(x);
+      }
+      auto prefetch = [&](int x) {
+        const float d = row[x];
+        internal::PrefetchCost(f32, cost, y, x, d);
+        for (int side : {-1, 1}) {
+          const float e = neighbour(x, side);
+          if (is_candidate(d, e)) internal::PrefetchCost(f32, cost, y, x, e);
+        }
+      };
+      const int num_edges = static_cast<int>(edges.size());
+      if (f32 != nullptr) {
+        for (int i = 0; i < std::min(num_edges, internal::kPrefetchAhead); ++i) prefetch(edges[i]);
+      }
+      for (int i = 0; i < num_edges; ++i) {
+        if (f32 != nullptr && i + internal::kPrefetchAhead < num_edges) prefetch(edges[i + internal::kPrefetchAhead]);
+        const int x = edges[i];
+        const float d = row[x];
+        // p's own cost is needed only against a candidate inside the range: read then.
+        bool have_own = false;
         bool found = false;
-        double best = own;
+        double best = 0.0;
         float best_d = d;
         for (int side : {-1, 1}) {
-          const int nx = x + side * dx, ny = y + side * dy;
-          if (nx < 0 || nx >= width || ny < 0 || ny >= height) continue;
-          const float e = in.ptr<float>(ny)[nx];
-          if (!DisparityMap::IsValid(e) || !(std::fabs(e - d) > threshold)) continue;
+          const float e = neighbour(x, side);
+          if (!is_candidate(d, e)) continue;
           double c;
           if (!lookup(y, x, e, &c)) continue;
+          if (!have_own) {
+            if (!lookup(y, x, d, &best)) best = worst;
+            have_own = true;
+          }
           if (better(c, best)) {
             best = c;
             best_d = e;
