@@ -45,7 +45,10 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
       RandomVolume<uint16_t>(45, 7, -2, 7, 300, 6),      // fewer disparities than lanes
       RandomVolume<uint16_t>(161, 5, 3, 130, 5000, 7),   // AVX-512 right view: head, body, tail
       RandomVolume<float>(131, 23, -5, 37, 2.0, 4),
-      RandomVolume<float>(53, 17, -3, 21, 1.0, 5, 0.05, Polarity::kSimilarity)};
+      RandomVolume<float>(53, 17, -3, 21, 1.0, 5, 0.05, Polarity::kSimilarity),
+      RandomVolume<float>(45, 7, -2, 7, 3.0, 8),     // float: fewer disparities than lanes
+      RandomVolume<float>(161, 5, 3, 130, 50.0, 9),  // AVX-512 float: > 128 candidates, head, body, tail
+      RandomVolume<float>(149, 3, -7, 128, 1.0, 10, 0.0, Polarity::kSimilarity)};
   for (Subpixel sp : {Subpixel::kNone, Subpixel::kParabola, Subpixel::kEquiangular}) {
     for (int u : {0, 10}) {
       WtaOptions o;
@@ -60,8 +63,9 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
 // Float curves with NaN (also at the first candidate), signed zeros, ties and infinities take the
 // same winner as the scalar rule (first strict improvement), in both views and both polarities.
 TEST(Wta, FloatSpecialValuesMatchNaive) {
-  for (Polarity polarity : {Polarity::kCost, Polarity::kSimilarity}) {
-    CostVolume v = RandomVolume<float>(61, 9, -2, 40, 4.0, 7, 0.05, polarity);
+  for (const auto& [polarity, nd] : {std::pair{Polarity::kCost, 40}, std::pair{Polarity::kSimilarity, 40},
+                                     std::pair{Polarity::kCost, 150}, std::pair{Polarity::kSimilarity, 128}}) {
+    CostVolume v = RandomVolume<float>(61, 9, -2, nd, 4.0, 7, 0.05, polarity);
     float* data = v.data<float>();
     for (size_t i = 0; i < v.num_elements(); ++i) {
       switch (i % 23) {
@@ -77,7 +81,7 @@ TEST(Wta, FloatSpecialValuesMatchNaive) {
     o.right = true;
     o.subpixel = Subpixel::kNone;  // offsets from NaN neighbours are not the point here
     o.uniqueness = 0;
-    SCOPED_TRACE(polarity == Polarity::kCost ? "cost" : "similarity");
+    SCOPED_TRACE(std::string(polarity == Polarity::kCost ? "cost" : "similarity") + " D " + std::to_string(nd));
     ExpectMatchesNaive(v, o);
   }
 }

@@ -18,6 +18,7 @@
 
 #include "stereo/base/error.h"
 #include "wta_avx512.h"
+#include "wta_float_avx512.h"
 #include "wta_row.h"
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
@@ -298,6 +299,8 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
 #ifdef STEREO_SIMD_X86
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
       k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+    } else if constexpr (std::is_same_v<T, float>) {
+      k = avx512 ? BestIndexFloatAvx512<kSimilarity>(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else {
       k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     }
@@ -322,6 +325,12 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
       RightRowBestChunked32(row, width, nd, stride, &index);
     } else if (simd && nd < kChunkedMaxDisparities) {
       RightRowBestChunked16(row, data, data_end, width, nd, stride, &index);
+    } else {
+      RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
+    }
+  } else if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
+    if (avx512) {
+      RightRowBestFloatChunked16<kSimilarity>(row, width, nd, stride, &index);
     } else {
       RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
     }
