@@ -19,7 +19,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   list(TRANSFORM aggregation_sources PREPEND ${PROJECT_SOURCE_DIR}/modules/aggregation/)
   # The cross arms (stereo::support) too: cbca and the arms' own fallbacks.
   add_library(aggregation_scalar_for_test STATIC ${aggregation_sources}
-    ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arms.cc)
+    ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arms.cc ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arm_rows.cc)
   target_compile_options(aggregation_scalar_for_test PRIVATE -mno-avx2)
   target_include_directories(aggregation_scalar_for_test
     PUBLIC ${PROJECT_SOURCE_DIR}/modules/aggregation/include ${PROJECT_SOURCE_DIR}/modules/support/include
@@ -40,10 +40,10 @@ foreach(level scalar avx2)
   endforeach()
 endforeach()
 
-# cbca and scanline with STEREO_SIMD forcing the narrower paths (their golden digests and naive
-# references must hold on every path).
+# cbca, scanline and the cross arms with STEREO_SIMD forcing the narrower paths (their golden
+# digests and naive references must hold on every path).
 foreach(level scalar avx2)
-  foreach(suite aggregation_cbca_test aggregation_scanline_test)
+  foreach(suite aggregation_cbca_test aggregation_scanline_test aggregation_cross_support_test)
     gtest_discover_tests(${suite} TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
       PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
   endforeach()

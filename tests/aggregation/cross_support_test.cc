@@ -81,11 +81,11 @@ TEST(CrossArms, MatchesNaiveRulesOnOddSizes) {
   }
 }
 
-// Widths below 8 (scalar path), 8 and odd widths just above (8-pixel blocks, the last one
-// overlapping its neighbour), gray and colour; l1 longer than the image and l2 = 0 (the tau2
-// rule from the first step).
+// Widths below 8 (scalar path), 8 to 15 (8-pixel blocks, the last one overlapping its
+// neighbour), 16 and above (16-pixel blocks on AVX-512, likewise), gray and colour; l1 longer
+// than the image and l2 = 0 (the tau2 rule from the first step).
 TEST(CrossArms, MatchesNaiveRulesOnNarrowAndBlockEdgeWidths) {
-  for (int width : {1, 5, 7, 8, 9, 15, 17, 23}) {
+  for (int width : {1, 5, 7, 8, 9, 15, 16, 17, 23, 31, 33}) {
     for (int channels : {1, 3}) {
       const Image image = MakeImage(width, 13, channels, 100 + width * channels);
       for (int l2 : {0, 3}) {
