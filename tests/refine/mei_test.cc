@@ -90,7 +90,14 @@ TEST(RegionVoting, MatchesReferenceOnOddSizes) {
   const Image image = Image::FromMat(gray, "blocks");
   const auto arms = support::ComputeCrossArms(image, {});
   for (bool integer : {true, false}) {
-    const cv::Mat in = RandomDisparity(131, 97, -3.0f, 9.0f, 0.4, integer, 51);
+    cv::Mat in = RandomDisparity(131, 97, -3.0f, 9.0f, 0.4, integer, 51);
+    if (!integer) {
+      // Exact halves (also negative ones) round away from zero into their bin.
+      for (int i = 0; i < static_cast<int>(in.total()); i += 7) {
+        float& v = in.ptr<float>()[i];
+        if (!std::isnan(v)) v = std::floor(v) + 0.5f;
+      }
+    }
     RegionVotingOptions o;
     o.tau_s = 5;
     o.tau_h = 0.1f;

@@ -14,6 +14,14 @@ namespace stereo::refine {
 
 namespace {
 constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+
+// std::round(v) for a float v (half away from zero), inline: the difference to the truncated
+// value is exact (|v - trunc(v)| < 1, same sign), so the result is std::round's bit for bit,
+// NaN and infinities included (a library call per pixel before).
+inline float RoundHalfAway(float v) {
+  const float t = std::trunc(v);
+  return std::fabs(v - t) >= 0.5f ? t + std::copysign(1.0f, v) : t;
+}
 }  // namespace
 
 bool RegionVotingOptions::IsValid(std::string* error) const {
@@ -77,23 +85,31 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   int filled = 0;
   // Per row: every voter's value is an integer (then it equals its bin's disparity).
   std::vector<char> integral_rows(height);
+  // Rows whose values the last iteration changed (all before the first): only they need their
+  // copy in `previous`, bins, voter sums and runs rebuilt; the other rows' are still exact.
+  std::vector<char> row_changed(height, 1);
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
-    disparity->copyTo(previous);
+    if (iteration == 0) disparity->copyTo(previous);
     // Rows are independent (row prefix sums): in parallel.
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
       for (int y = y_begin; y < y_end; ++y) {
+        if (!row_changed[y]) continue;
+        if (iteration > 0) {
+          const float* src = disparity->ptr<float>(y);
+          std::copy(src, src + width, previous.ptr<float>(y));
+        }
         const float* row = previous.ptr<float>(y);
         int* bin_row = bins.ptr<int>(y);
         int* voters_row = voters.ptr<int>(y);
         voters_row[0] = 0;
         bool integral = true;
         for (int x = 0; x < width; ++x) {
-          const double rounded = std::round(static_cast<double>(row[x]));
-          const double bin = rounded - min_disparity;
+          const float rounded = RoundHalfAway(row[x]);
+          const double bin = static_cast<double>(rounded) - min_disparity;
           const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
           bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
           voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
-          integral = integral && (!valid || static_cast<double>(row[x]) == rounded);
+          integral = integral && (!valid || row[x] == rounded);
         }
         integral_rows[y] = integral;
         int* run_row = run_ends.ptr<int>(y);
@@ -151,10 +167,11 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         reset();
         for (int y = 0; y < height; ++y) {
           if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
+          // After the first iteration most regions saw no change: that test first.
+          if (iteration > 0 && region_count(changed, y, x) == 0) continue;
           // Voters in the region: the vote total S.
           const int total = region_count(voters, y, x);
           if (total <= options.tau_s) continue;
-          if (iteration > 0 && region_count(changed, y, x) == 0) continue;
           const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
           const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
           if (y0 > have1 || y1 < have0) {  // disjoint: start again
@@ -214,6 +231,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           const bool now_filled = !DisparityMap::IsValid(before[x]) && DisparityMap::IsValid(after[x]);
           changed_row[x + 1] = changed_row[x] + (now_filled ? 1 : 0);
         }
+        row_changed[y] = changed_row[width] > 0;
       }
     });
   }
