@@ -102,19 +102,27 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         int* bin_row = bins.ptr<int>(y);
         int* voters_row = voters.ptr<int>(y);
         voters_row[0] = 0;
+        // Branch-free (whether a pixel votes, and where runs end, follow the data): bitwise
+        // operators on the tests and selects instead of jumps.
         bool integral = true;
         for (int x = 0; x < width; ++x) {
           const float rounded = RoundHalfAway(row[x]);
           const double bin = static_cast<double>(rounded) - min_disparity;
-          const bool valid = DisparityMap::IsValid(row[x]) && bin >= 0.0 && bin < num_bins;
+          // NaN and infinities fail one of the two (DisparityMap::IsValid is isfinite).
+          const bool valid = (bin >= 0.0) & (bin < num_bins);
           bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
-          voters_row[x + 1] = voters_row[x] + (valid ? 1 : 0);
-          integral = integral && (!valid || row[x] == rounded);
+          voters_row[x + 1] = voters_row[x] + static_cast<int>(valid);
+          integral &= !valid | (row[x] == rounded);
         }
         integral_rows[y] = integral;
+        // run_row[x]: x where the bin changes after x (or x is the last column), else
+        // run_row[x + 1].
         int* run_row = run_ends.ptr<int>(y);
-        for (int x = width - 1; x >= 0; --x) {
-          run_row[x] = x + 1 < width && bin_row[x + 1] == bin_row[x] ? run_row[x + 1] : x;
+        int end = width - 1;
+        run_row[width - 1] = end;
+        for (int x = width - 2; x >= 0; --x) {
+          end = bin_row[x + 1] != bin_row[x] ? x : end;
+          run_row[x] = end;
         }
       }
     });
