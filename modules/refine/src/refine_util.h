@@ -40,14 +40,25 @@ inline float ColorL1(const cv::Mat& guide, int y0, int x0, int y1, int x1) {
 // varies) prefetch it: the hardware prefetchers cannot predict those reads.
 constexpr int kPrefetchAhead = 8;
 
+// Prefetches the cache line at p. GCC counts __builtin_prefetch as free of side effects, so a
+// helper whose only effect is one is found `const` and its calls are deleted (GCC 12 emitted
+// none of PrefetchCost's prefetches); an asm volatile prefetch is kept.
+inline void PrefetchLine(const void* p) {
+#if defined(__x86_64__) || defined(__i386__)
+  asm volatile("prefetcht0 %0" : : "m"(*static_cast<const char*>(p)));
+#else
+  __builtin_prefetch(p);
+#endif
+}
+
 // Prefetches the cost of pixel (y, x) at disparity d (rounded) of a float volume's data f32, when
 // d is valid and inside the range; no effect on any result.
 inline void PrefetchCost(const float* f32, const CostVolume& cost, int y, int x, float d) {
   if (!DisparityMap::IsValid(d)) return;
   const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
   if (!(k >= 0.0 && k < cost.num_disparities())) return;
-  __builtin_prefetch(f32 + (static_cast<size_t>(y) * cost.width() + x) * cost.num_disparities() +
-                     static_cast<size_t>(k));
+  PrefetchLine(f32 + (static_cast<size_t>(y) * cost.width() + x) * cost.num_disparities() +
+               static_cast<size_t>(k));
 }
 
 }  // namespace stereo::refine::internal
