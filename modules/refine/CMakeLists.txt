@@ -9,6 +9,7 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/lr_check.cc
     src/lr_check_avx512.cc
     src/median.cc
+    src/median_blocks.cc
     src/refine_util.cc
     src/region_voting.cc
     src/register.cc

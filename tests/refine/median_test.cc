@@ -90,10 +90,11 @@ TEST(Median, MatchesReferenceOnOddSizes) {
   EXPECT_LT(testing::CountNan(MedianFilter({3, true}, d)), testing::CountNan(d) / 20);
 }
 
-// Dense maps take the 8-pixel selection networks; a few NaN values (those blocks then go pixel
-// by pixel) and widths around the block size check the seams.
+// Dense maps take the selection networks (8 pixels per block with AVX2, 16 with AVX-512; the
+// suite reruns under STEREO_SIMD=avx2 and scalar); a few NaN values (those blocks then go pixel
+// by pixel) and widths around both block sizes check the seams.
 TEST(Median, DenseMapsMatchReferenceAcrossBlockSeams) {
-  for (int width : {9, 12, 13, 21, 131}) {
+  for (int width : {9, 12, 13, 20, 21, 23, 24, 37, 131}) {
     cv::Mat d = testing::RandomDisparity(width, 23, -4.0f, 60.0f, 0.0, false, 40 + width);
     cv::Mat sparse = d.clone();
     sparse.at<float>(5, width / 2) = NAN;

@@ -1,0 +1,144 @@
+// The selection networks of median_blocks.h: Batcher's odd-even merge sort pruned to the
+// comparators that can move a value into the median's position, applied to 8 (AVX2) or 16
+// (AVX-512) pixels at once.
+#include "median_blocks.h"
+
+#include <cstdint>
+
+#include "stereo/core/simd.h"
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+#endif
+
+// GCC 12 warns that the 512-bit min / max read an unset pass-through operand (GCC bug 105593);
+// the operations themselves are well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+namespace stereo::refine::median_internal {
+
+#ifdef STEREO_SIMD_X86
+namespace {
+
+// A selection network for the median of n <= 32 values: Batcher's odd-even merge sort of 32
+// inputs, with the inputs >= n taken as +inf (so comparators touching them are no-ops and
+// dropped), then pruned backwards to the comparators that can move a value into position n / 2.
+// Min and max are exact, so the median equals the one nth_element picks.
+struct Network {
+  int size = 0;
+  int8_t lo[256] = {}, hi[256] = {};
+};
+
+constexpr Network MedianNetwork(int n) {
+  Network all;
+  constexpr int kInputs = 32;
+  for (int p = 1; p < kInputs; p <<= 1) {
+    for (int k = p; k >= 1; k >>= 1) {
+      for (int j = k % p; j + k < kInputs; j += 2 * k) {
+        for (int i = 0; i < k && i + j + k < kInputs; ++i) {
+          if ((i + j) / (2 * p) == (i + j + k) / (2 * p) && i + j + k < n) {
+            all.lo[all.size] = static_cast<int8_t>(i + j);
+            all.hi[all.size] = static_cast<int8_t>(i + j + k);
+            ++all.size;
+          }
+        }
+      }
+    }
+  }
+  bool needed[kInputs] = {};
+  needed[n / 2] = true;
+  bool keep[256] = {};
+  for (int c = all.size - 1; c >= 0; --c) {
+    if (needed[all.lo[c]] || needed[all.hi[c]]) {
+      keep[c] = true;
+      needed[all.lo[c]] = needed[all.hi[c]] = true;
+    }
+  }
+  Network pruned;
+  for (int c = 0; c < all.size; ++c) {
+    if (!keep[c]) continue;
+    pruned.lo[pruned.size] = all.lo[c];
+    pruned.hi[pruned.size] = all.hi[c];
+    ++pruned.size;
+  }
+  return pruned;
+}
+
+template <int N>
+struct NetworkOf {
+  static constexpr Network kNet = MedianNetwork(N);
+};
+
+// The comparators run fully unrolled, so every index is a constant and the K * K values stay
+// in registers.
+template <int K>
+STEREO_TARGET_AVX2 bool MedianBlock8(const cv::Mat& disparity, int x0, int y, float* out) {
+  constexpr int r = K / 2, n = K * K;
+  constexpr const Network& net = NetworkOf<n>::kNet;
+  __m256 v[n];
+  __m256 finite = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  for (int dy = 0; dy < K; ++dy) {
+    const float* row = disparity.ptr<float>(y - r + dy) + x0 - r;
+    for (int dx = 0; dx < K; ++dx) {
+      const __m256 value = _mm256_loadu_ps(row + dx);
+      v[dy * K + dx] = value;
+      // value - value is 0 for finite values, NaN for NaN and +-inf.
+      finite = _mm256_and_ps(finite, _mm256_cmp_ps(_mm256_sub_ps(value, value), _mm256_setzero_ps(), _CMP_EQ_OQ));
+    }
+  }
+  if (_mm256_movemask_ps(finite) != 0xFF) return false;
+#pragma GCC unroll 256
+  for (int c = 0; c < net.size; ++c) {
+    const __m256 a = v[net.lo[c]], b = v[net.hi[c]];
+    v[net.lo[c]] = _mm256_min_ps(a, b);
+    v[net.hi[c]] = _mm256_max_ps(a, b);
+  }
+  _mm256_storeu_ps(out, v[n / 2]);
+  return true;
+}
+
+template <int K>
+STEREO_TARGET_AVX512 bool MedianBlock16(const cv::Mat& disparity, int x0, int y, float* out) {
+  constexpr int r = K / 2, n = K * K;
+  constexpr const Network& net = NetworkOf<n>::kNet;
+  __m512 v[n];
+  __mmask16 finite = 0xFFFF;
+  for (int dy = 0; dy < K; ++dy) {
+    const float* row = disparity.ptr<float>(y - r + dy) + x0 - r;
+    for (int dx = 0; dx < K; ++dx) {
+      const __m512 value = _mm512_loadu_ps(row + dx);
+      v[dy * K + dx] = value;
+      finite = _mm512_mask_cmp_ps_mask(finite, _mm512_sub_ps(value, value), _mm512_setzero_ps(), _CMP_EQ_OQ);
+    }
+  }
+  if (finite != 0xFFFF) return false;
+#pragma GCC unroll 256
+  for (int c = 0; c < net.size; ++c) {
+    const __m512 a = v[net.lo[c]], b = v[net.hi[c]];
+    v[net.lo[c]] = _mm512_min_ps(a, b);
+    v[net.hi[c]] = _mm512_max_ps(a, b);
+  }
+  _mm512_storeu_ps(out, v[n / 2]);
+  return true;
+}
+
+}  // namespace
+
+MedianBlock PickMedianBlock(int kernel) {
+  if (kernel != 3 && kernel != 5) return {};
+  const SimdLevel level = ActiveSimd();
+  if (level == SimdLevel::kAvx512) return {kernel == 3 ? MedianBlock16<3> : MedianBlock16<5>, 16};
+  if (level == SimdLevel::kAvx2) return {kernel == 3 ? MedianBlock8<3> : MedianBlock8<5>, 8};
+  return {};
+}
+
+#else
+
+MedianBlock PickMedianBlock(int) { return {}; }
+
+#endif  // STEREO_SIMD_X86
+
+}  // namespace stereo::refine::median_internal
+
+#pragma GCC diagnostic pop
