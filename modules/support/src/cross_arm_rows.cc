@@ -121,15 +121,18 @@ STEREO_TARGET_AVX2 void ArmRow8(const PaddedPlanes& planes, int y, const CrossAr
   const __m256i l1 = _mm256_set1_epi32(o.l1);
   const __m256i up_limit = _mm256_set1_epi32(std::min(o.l1, y));
   const __m256i down_limit = _mm256_set1_epi32(std::min(o.l1, height - 1 - y));
-  auto store = [](int16_t* dst, __m128i v) { _mm_storeu_si128(reinterpret_cast<__m128i*>(dst), v); };
   for (int xb = 0; xb < width; xb += 8) {
     const int x0 = std::min(xb, width - 8);  // the last block overlaps the previous one
     const __m256i x = _mm256_add_epi32(_mm256_set1_epi32(x0), lane);
     const __m256i to_right = _mm256_sub_epi32(_mm256_set1_epi32(width - 1), x);
-    store(left + x0, ArmLengths8<C>(planes, x0, y, -1, 0, _mm256_min_epi32(l1, x), o));
-    store(right + x0, ArmLengths8<C>(planes, x0, y, 1, 0, _mm256_min_epi32(l1, to_right), o));
-    store(up + x0, ArmLengths8<C>(planes, x0, y, 0, -1, up_limit, o));
-    store(down + x0, ArmLengths8<C>(planes, x0, y, 0, 1, down_limit, o));
+    // (Plain intrinsic calls, no helper lambda: a lambda has no target attribute, so a portable
+    // build could not inline the intrinsics into it.)
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(left + x0),
+                     ArmLengths8<C>(planes, x0, y, -1, 0, _mm256_min_epi32(l1, x), o));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(right + x0),
+                     ArmLengths8<C>(planes, x0, y, 1, 0, _mm256_min_epi32(l1, to_right), o));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(up + x0), ArmLengths8<C>(planes, x0, y, 0, -1, up_limit, o));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(down + x0), ArmLengths8<C>(planes, x0, y, 0, 1, down_limit, o));
   }
 }
 
@@ -170,17 +173,20 @@ STEREO_TARGET_AVX512 void ArmRow16(const PaddedPlanes& planes, int y, const Cros
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   const __m512i l1 = _mm512_set1_epi32(o.l1);
   const int up_limit = std::min(o.l1, y), down_limit = std::min(o.l1, height - 1 - y);
-  auto store = [](int16_t* dst, __m256i v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst), v); };
   for (int xb = 0; xb < width; xb += 16) {
     const int x0 = std::min(xb, width - 16);  // the last block overlaps the previous one
     const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
     const __m512i to_right = _mm512_sub_epi32(_mm512_set1_epi32(width - 1), x);
     // The lanes' largest horizontal limits: lane 15's left and lane 0's right.
     const int left_max = std::min(o.l1, x0 + 15), right_max = std::min(o.l1, width - 1 - x0);
-    store(left + x0, ArmLengths16<C>(planes, x0, y, -1, 0, _mm512_min_epi32(l1, x), left_max, o));
-    store(right + x0, ArmLengths16<C>(planes, x0, y, 1, 0, _mm512_min_epi32(l1, to_right), right_max, o));
-    store(up + x0, ArmLengths16<C>(planes, x0, y, 0, -1, _mm512_set1_epi32(up_limit), up_limit, o));
-    store(down + x0, ArmLengths16<C>(planes, x0, y, 0, 1, _mm512_set1_epi32(down_limit), down_limit, o));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(left + x0),
+                        ArmLengths16<C>(planes, x0, y, -1, 0, _mm512_min_epi32(l1, x), left_max, o));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(right + x0),
+                        ArmLengths16<C>(planes, x0, y, 1, 0, _mm512_min_epi32(l1, to_right), right_max, o));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(up + x0),
+                        ArmLengths16<C>(planes, x0, y, 0, -1, _mm512_set1_epi32(up_limit), up_limit, o));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(down + x0),
+                        ArmLengths16<C>(planes, x0, y, 0, 1, _mm512_set1_epi32(down_limit), down_limit, o));
   }
 }
 
