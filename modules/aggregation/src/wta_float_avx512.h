@@ -2,10 +2,10 @@
 // cbca, scanline and the other float aggregations), 16 lanes per instruction with mask registers.
 // Same results as the AVX2 and scalar forms: NaN costs lose to every number, the first extreme
 // value on ties, strict improvements only for the right view.
-// Include after wta_avx512.h (RightChunkPixels).
 #pragma once
 
 #include "stereo/core/simd.h"
+#include "wta_avx512.h"  // RightChunkPixels
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
