@@ -52,20 +52,23 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   std::vector<float>& best_color = buffers->best_color;
   std::vector<int>& holes = buffers->holes;
   nearest.resize(n);
-  best.assign(n, DisparityMap::kInvalid);
-  best_color.assign(n, 0.0f);
   holes.clear();
   for (int p = 0; p < n; ++p) {
     if (!DisparityMap::IsValid(in[p])) holes.push_back(p);
   }
+  // The winners are kept per hole (best[i] for holes[i]): only holes get one, so nothing of
+  // image size is cleared per frame.
+  best.assign(holes.size(), DisparityMap::kInvalid);
+  best_color.assign(holes.size(), 0.0f);
   for (const auto& dir : kDirections) {
     const int dx = dir[0], dy = dir[1];
     // p + dir must be visited before p: later rows first for dy > 0, later columns first for
     // dy = 0 and dx > 0 (the list is in raster order).
     const bool backwards = dy > 0 || (dy == 0 && dx > 0);
     const int count = static_cast<int>(holes.size());
-    for (int i = 0; i < count; ++i) {
-      const int p = holes[backwards ? count - 1 - i : i];
+    for (int step = 0; step < count; ++step) {
+      const int i = backwards ? count - 1 - step : step;
+      const int p = holes[i];
       const int x = p % width, y = p / width;
       const int xx = x + dx, yy = y + dy;
       int found = -1;
@@ -82,25 +85,22 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
       const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
       if (classes != nullptr && classes[x] == kMismatch) {
         const float color = internal::ColorL1(guide, y, x, qy, qx);
-        if (!DisparityMap::IsValid(best[p]) || color < best_color[p] ||
-            (color == best_color[p] && d < best[p])) {
-          best[p] = d;
-          best_color[p] = color;
+        if (!DisparityMap::IsValid(best[i]) || color < best_color[i] ||
+            (color == best_color[i] && d < best[i])) {
+          best[i] = d;
+          best_color[i] = color;
         }
-      } else if (!DisparityMap::IsValid(best[p]) || d < best[p]) {
-        best[p] = d;
+      } else if (!DisparityMap::IsValid(best[i]) || d < best[i]) {
+        best[i] = d;
       }
     }
   }
-  for (int y = 0; y < height; ++y) {
-    const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
-    float* out_row = disparity->ptr<float>(y);
-    for (int x = 0; x < width; ++x) {
-      if (DisparityMap::IsValid(in[y * width + x])) continue;
-      const int cls = classes ? classes[x] : static_cast<int>(kOcclusion);
-      if (options.only_classified && cls != kOcclusion && cls != kMismatch) continue;
-      out_row[x] = best[y * width + x];
-    }
+  const int count = static_cast<int>(holes.size());
+  for (int i = 0; i < count; ++i) {
+    const int p = holes[i], x = p % width, y = p / width;
+    const int cls = outliers.empty() ? static_cast<int>(kOcclusion) : outliers.ptr<unsigned char>(y)[x];
+    if (options.only_classified && cls != kOcclusion && cls != kMismatch) continue;
+    disparity->ptr<float>(y)[x] = best[i];
   }
 }
 

@@ -45,7 +45,7 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
 struct InterpolateBuffers {
   cv::Mat input;
   std::vector<int> nearest;
-  std::vector<float> best, best_color;
+  std::vector<float> best, best_color;  // per hole: entry i belongs to holes[i]
   std::vector<int> holes;  // the invalid pixels, in raster order
 };
 
