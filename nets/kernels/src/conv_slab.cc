@@ -143,7 +143,11 @@ int64_t TilePositions(int kg) {
 Workspace RunWorkspace(const Problem& pb, const Tiling& tiling) {
   int64_t packed_total = 0;
   Workspace ws;
-  for (const PhaseRef& ph : Phases(pb, &packed_total)) ws.offsets = std::max(ws.offsets, std::max<int64_t>(1, ph.k_rows));
+  const std::vector<PhaseRef> phases = Phases(pb, &packed_total);
+  for (const PhaseRef& ph : phases) ws.offsets = std::max(ws.offsets, std::max<int64_t>(1, ph.k_rows));
+  if (!pb.input_major && phases.size() == 1) {  // the ring layout's tables (see Run)
+    ws.offsets = std::max(ws.offsets, SlabItem::RingOffsetEntries(pb, phases[0].k_rows));
+  }
   ws.slab_floats = SlabLayout::MaxFloats(pb, tiling);
   ws.tile_floats = int64_t(pb.kg) * TilePositions(pb.kg);
   if (PairedWidthPhases(pb)) ws.offsets *= 2, ws.tile_floats *= 2;  // a second table and C tile

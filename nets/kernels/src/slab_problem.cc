@@ -378,8 +378,8 @@ void SlabItem::FillStride2Columns(const float* src_plane, const float* next_plan
   for (int r = 0; r < eh * H.rcount; ++r) FillStride2Row(src_plane, next_plane, dst, r);
 }
 
-// Row r of one channel of FillStride2Columns, in input order: slab row uh = r / rcount (its ring
-// row uh mod ring_ when the slab is a ring) of height residue r % rcount.
+// Row r of one channel of FillStride2Columns, in input order: slab row uh = r / rcount of height
+// residue r % rcount (a ring's rows are written by FillRows).
 void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, float* dst, int r) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
@@ -392,18 +392,12 @@ void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, f
     hi[rw] = std::max(lo[rw], std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / 2 + 1));
   }
   const int both_lo = std::max(lo[0], lo[1]), both_hi = std::max(both_lo, std::min(hi[0], hi[1]));
-  float* even = dst + (rh * 2) * grid_ + (ring_ > 0 ? int64_t(uh % ring_) * ring_row_ : int64_t(uh) * ew);
+  float* even = dst + (rh * 2) * grid_ + int64_t(uh) * ew;  // (the ring's rows: FillRows)
   float* odd = even + grid_;
   const int ih = base_h_ + uh * H.in_stride + rh;
   if (ih < 0 || ih >= H.in) {
     std::fill(even, even + ew, 0.0f);
     std::fill(odd, odd + ew, 0.0f);
-    return;
-  }
-  if (ring_ > 0) {
-    // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
-    if (next_plane != nullptr) PrefetchRow(next_plane + int64_t(ih) * W.in, W.in);
-    SplitPaddedRow512(src_plane + int64_t(ih) * W.in, base_w_, W.in, ew, even, odd);
     return;
   }
   const float* src = src_plane + int64_t(ih) * W.in + base_w_;  // column 2*uw + rw at src[2*uw + rw]
@@ -430,11 +424,15 @@ void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, f
   std::fill(odd + hi[1], odd + ew, 0.0f);
 }
 
-bool SlabItem::CanRing() const {
-  const Dim& D = pb_.dims[0];
-  const Dim& H = pb_.dims[1];
-  const Dim& W = pb_.dims[2];
+bool SlabItem::RingPossible(const Problem& pb) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
   return D.span == 1 && W.in_stride == 2 && W.rcount == 2 && H.rcount == H.in_stride;
+}
+
+int64_t SlabItem::RingOffsetEntries(const Problem& pb, int64_t k_rows) {
+  return RingPossible(pb) ? int64_t(pb.dims[1].qmax + 2) * k_rows : 0;  // the most rows BeginRing keeps
 }
 
 bool SlabItem::BeginRing() {
@@ -467,25 +465,40 @@ void SlabItem::FillRows(int md, int r_begin, int r_end) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
   const int id = md * D.in_stride + D.min_off;
+  const bool plane_in = id >= 0 && id < D.in;
   const int64_t in_plane = int64_t(H.in) * W.in, in_volume = int64_t(D.in) * in_plane;
-  for (int c = 0; c < pb_.cg; ++c) {
-    float* dst = slab + c * c_stride_;
-    for (int r = r_begin; r < r_end; ++r) {
-      if (id < 0 || id >= D.in) {
-        const int uh = r / H.rcount, rh = r % H.rcount;
-        for (int rw = 0; rw < 2; ++rw) std::fill_n(dst + (rh * 2 + rw) * grid_ + int64_t(uh % ring_) * ring_row_, ew, 0.0f);
+  // Row r (input order) is slab row uh = r / rcount of height residue rh = r % rcount, i.e. input
+  // row base_h_ + r (rcount == in_stride), kept in ring row uh mod ring_: all three stepped along
+  // r instead of divided per row and channel.
+  int uh = r_begin / H.rcount, rh = r_begin % H.rcount, slot = uh % ring_;
+  for (int r = r_begin; r < r_end; ++r) {
+    const int ih = base_h_ + r;
+    const int64_t at = int64_t(rh * 2) * grid_ + int64_t(slot) * ring_row_;  // the even row's offset
+    for (int c = 0; c < pb_.cg; ++c) {
+      float* even = slab + c * c_stride_ + at;
+      float* odd = even + grid_;
+      if (!plane_in || ih < 0 || ih >= H.in) {
+        std::fill_n(even, ew, 0.0f);
+        std::fill_n(odd, ew, 0.0f);
         continue;
       }
-      const float* src_plane = x_group_ + c * in_volume + id * in_plane;
-      FillStride2Row(src_plane, c + 1 < pb_.cg ? src_plane + in_volume : nullptr, dst, r);
+      const float* row = x_group_ + c * in_volume + id * in_plane + int64_t(ih) * W.in;
+      // The next channel's row, a plane away (a stream the hardware prefetchers would pick up late).
+      if (c + 1 < pb_.cg) PrefetchRow(row + in_volume, W.in);
+      // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
+      SplitPaddedRow512(row, base_w_, W.in, ew, even, odd);
     }
+    if (++rh == H.rcount) rh = 0, ++uh, slot = slot + 1 == ring_ ? 0 : slot + 1;
   }
 }
 
 const int64_t* SlabItem::RingOffsets(const PhaseRef& ph, int lh) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
-  int64_t* offsets = ThreadBuffer(&OffsetBuffer(0), size_t(std::max<int64_t>(1, ph.k_rows)));
+  // Sized for every table at once, so that it does not grow (and lose the kept tables) mid-item.
+  int64_t* const tables = ThreadBuffer(&OffsetBuffer(0), size_t(std::max<int64_t>(1, ring_ * ph.k_rows)));
+  int64_t* const offsets = tables + int64_t(lh % ring_) * ph.k_rows;
+  if (lh >= ring_) return offsets;  // computed at row lh % ring_ of this item
   int64_t p = 0;
   for (int c = 0; c < pb_.cg; ++c) {
     for (size_t td = 0; td < pb_.dims[0].phases[ph.a].offs.size(); ++td) {  // one depth tap (span 1)

@@ -141,9 +141,13 @@ class SlabItem {
   // and the next row's new one, so the ring (first conv: 3 channels x 4 residues x 3 rows x 272
   // floats, 39 KB, instead of a 111 KB slab) stays in L1 and its 64-byte aligned rows are written
   // with whole-line stores. Possible for a one-plane ring (depth span 1), a width stride of 2 with
-  // both residue classes kept (FillStride2Row) and every height residue kept (rows in input order
-  // r = uh * rcount + residue are input rows base + r).
-  bool CanRing() const;
+  // both residue classes kept (FillRows splits each row) and every height residue kept (rows in
+  // input order r = uh * rcount + residue are input rows base + r).
+  bool CanRing() const { return RingPossible(pb_); }
+  static bool RingPossible(const Problem& pb);
+  // Offset-table entries the ring layout of a phase with k_rows rows needs (RingOffsets keeps one
+  // table per ring row), 0 where the problem never runs over a ring.
+  static int64_t RingOffsetEntries(const Problem& pb, int64_t k_rows);
   // Switches the item (after Begin) to the ring layout; false (layout unchanged) where the slab
   // buffer Begin sized cannot hold it (items of one or two output rows).
   bool BeginRing();
@@ -152,7 +156,9 @@ class SlabItem {
   // Writes rows [r_begin, r_end) of every channel of the plane output plane md reads into their
   // ring rows (which output rows before the first one reading them no longer need).
   void FillRows(int md, int r_begin, int r_end);
-  // Offset table of output row lh in the ring (relative to slab).
+  // Offset table of output row lh in the ring (relative to slab). The tables repeat with the ring's
+  // period: those of the item's first rows are computed (rows 0..ring - 1, called in order) and
+  // kept for the later ones (their integer divisions cost ~2-3 % of the first conv's time).
   const int64_t* RingOffsets(const PhaseRef& ph, int lh);
 
   int ni = 0, gi = 0, m0_d = 0, m1_d = 0, m0_h = 0, m1_h = 0, m0_w = 0, m1_w = 0, eh = 1, ew = 1;
