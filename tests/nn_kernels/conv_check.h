@@ -137,6 +137,15 @@ inline std::vector<std::pair<std::string, Conv2dShape>> RingCases() {
   s.pad_h = s.pad_w = 2;
   s.dilation_h = s.dilation_w = 2;
   cases.push_back({"ring 3x3 s2 p2 d2 95x193", s});
+  // The ring's rows are split up to four channels in lockstep: 4 + 1 of five channels, two alone.
+  s = Shape2d(1, 5, 97, 125, 9, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"ring 3x3 s2 p1 5 channels 97x125", s});
+  s = Shape2d(1, 2, 67, 155, 3, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  s.pad_h = s.pad_w = 1;
+  cases.push_back({"ring 3x3 s2 p1 2 channels 67x155", s});
   return cases;
 }
 

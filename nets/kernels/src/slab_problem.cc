@@ -49,31 +49,42 @@ __attribute__((target("avx512f"))) void Deinterleave512(const float* src, int lo
   }
 }
 
-// even[u] = row[first + 2u], odd[u] = row[first + 2u + 1] for u in [0, count rounded up to 16),
-// zero where that column is outside [0, in): whole 16-float vectors with plain stores (even and
-// odd 64-byte aligned: no store splits a cache line), masked loads only at the row's ends. Writes
-// up to 15 floats past count.
-__attribute__((target("avx512f"))) void SplitPaddedRow512(const float* row, int first, int in, int count,
-                                                          float* even, float* odd) {
+// even[i][u] = rows[i][first + 2u], odd[i][u] = rows[i][first + 2u + 1] for the N rows i < N and
+// u in [0, count rounded up to 16), zero where that column is outside [0, in): whole 16-float
+// vectors with plain stores (even and odd 64-byte aligned: no store splits a cache line), masked
+// loads only at the rows' ends. Writes up to 15 floats past count. The rows are split in lockstep
+// (N channels of the same input row, each a plane apart): their loads are in flight together,
+// rather than one row streamed after another with the next one prefetched (~1 % of the first
+// conv's time).
+template <int N>
+__attribute__((target("avx512f"))) void SplitPaddedRows512(const float* const* rows, int first, int in, int count,
+                                                           float* const* even, float* const* odd) {
   const __m512i even_idx = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i odd_idx = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
   for (int u = 0; u < count; u += 16) {
     const int c0 = first + 2 * u;  // input column of lane 0 of the 32-column window
-    __m512 a, b;
-    if (c0 >= 0 && c0 + 32 <= in) {
-      a = _mm512_loadu_ps(row + c0), b = _mm512_loadu_ps(row + c0 + 16);
-    } else {
-      // Lanes j of the window with 0 <= c0 + j < in.
-      const int j_lo = std::clamp(-c0, 0, 32), j_hi = std::clamp(in - c0, j_lo, 32);
-      const uint32_t valid = uint32_t((uint64_t(1) << j_hi) - (uint64_t(1) << j_lo));
-      const uintptr_t base = reinterpret_cast<uintptr_t>(row) + sizeof(float) * uintptr_t(intptr_t(c0));
-      a = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid & 0xFFFF), reinterpret_cast<const float*>(base));
-      b = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid >> 16), reinterpret_cast<const float*>(base + 64));
+    const bool inside = c0 >= 0 && c0 + 32 <= in;
+    // Lanes j of the window with 0 <= c0 + j < in.
+    const int j_lo = std::clamp(-c0, 0, 32), j_hi = std::clamp(in - c0, j_lo, 32);
+    const uint32_t valid = uint32_t((uint64_t(1) << j_hi) - (uint64_t(1) << j_lo));
+#pragma GCC unroll 4
+    for (int i = 0; i < N; ++i) {
+      __m512 a, b;
+      if (inside) {
+        a = _mm512_loadu_ps(rows[i] + c0), b = _mm512_loadu_ps(rows[i] + c0 + 16);
+      } else {
+        const uintptr_t base = reinterpret_cast<uintptr_t>(rows[i]) + sizeof(float) * uintptr_t(intptr_t(c0));
+        a = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid & 0xFFFF), reinterpret_cast<const float*>(base));
+        b = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid >> 16), reinterpret_cast<const float*>(base + 64));
+      }
+      _mm512_storeu_ps(even[i] + u, _mm512_permutex2var_ps(a, even_idx, b));
+      _mm512_storeu_ps(odd[i] + u, _mm512_permutex2var_ps(a, odd_idx, b));
     }
-    _mm512_storeu_ps(even + u, _mm512_permutex2var_ps(a, even_idx, b));
-    _mm512_storeu_ps(odd + u, _mm512_permutex2var_ps(a, odd_idx, b));
   }
 }
+
+// The most rows SplitPaddedRows512 splits in lockstep.
+constexpr int kLockstepRows = 4;
 
 }  // namespace
 
@@ -474,21 +485,32 @@ void SlabItem::FillRows(int md, int r_begin, int r_end) {
   for (int r = r_begin; r < r_end; ++r) {
     const int ih = base_h_ + r;
     const int64_t at = int64_t(rh * 2) * grid_ + int64_t(slot) * ring_row_;  // the even row's offset
-    for (int c = 0; c < pb_.cg; ++c) {
-      float* even = slab + c * c_stride_ + at;
-      float* odd = even + grid_;
-      if (!plane_in || ih < 0 || ih >= H.in) {
-        std::fill_n(even, ew, 0.0f);
-        std::fill_n(odd, ew, 0.0f);
-        continue;
-      }
-      const float* row = x_group_ + c * in_volume + id * in_plane + int64_t(ih) * W.in;
-      // The next channel's row, a plane away (a stream the hardware prefetchers would pick up late).
-      if (c + 1 < pb_.cg) PrefetchRow(row + in_volume, W.in);
-      // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
-      SplitPaddedRow512(row, base_w_, W.in, ew, even, odd);
-    }
     if (++rh == H.rcount) rh = 0, ++uh, slot = slot + 1 == ring_ ? 0 : slot + 1;
+    if (!plane_in || ih < 0 || ih >= H.in) {
+      for (int c = 0; c < pb_.cg; ++c) {
+        std::fill_n(slab + c * c_stride_ + at, ew, 0.0f);  // even
+        std::fill_n(slab + c * c_stride_ + at + grid_, ew, 0.0f);  // odd
+      }
+      continue;
+    }
+    // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
+    for (int c0 = 0; c0 < pb_.cg; c0 += kLockstepRows) {
+      const int n = std::min(kLockstepRows, pb_.cg - c0);
+      const float* rows[kLockstepRows];
+      float* even[kLockstepRows];
+      float* odd[kLockstepRows];
+      for (int i = 0; i < n; ++i) {
+        rows[i] = x_group_ + (c0 + i) * in_volume + id * in_plane + int64_t(ih) * W.in;
+        even[i] = slab + (c0 + i) * c_stride_ + at;
+        odd[i] = even[i] + grid_;
+      }
+      switch (n) {
+        case 4: SplitPaddedRows512<4>(rows, base_w_, W.in, ew, even, odd); break;
+        case 3: SplitPaddedRows512<3>(rows, base_w_, W.in, ew, even, odd); break;
+        case 2: SplitPaddedRows512<2>(rows, base_w_, W.in, ew, even, odd); break;
+        default: SplitPaddedRows512<1>(rows, base_w_, W.in, ew, even, odd); break;
+      }
+    }
   }
 }
 
