@@ -146,6 +146,10 @@ inline std::vector<std::pair<std::string, Conv2dShape>> RingCases() {
   s.stride_h = s.stride_w = 2;
   s.pad_h = s.pad_w = 1;
   cases.push_back({"ring 3x3 s2 p1 2 channels 67x155", s});
+  // Rows split from an even first column (no padding; an odd padding's rows start at an odd one).
+  s = Shape2d(1, 3, 97, 191, 5, 3, 3);
+  s.stride_h = s.stride_w = 2;
+  cases.push_back({"ring 3x3 s2 p0 97x191", s});
   return cases;
 }
 

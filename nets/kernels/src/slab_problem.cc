@@ -55,14 +55,27 @@ __attribute__((target("avx512f"))) void Deinterleave512(const float* src, int lo
 // loads only at the rows' ends. Writes up to 15 floats past count. The rows are split in lockstep
 // (N channels of the same input row, each a plane apart): their loads are in flight together,
 // rather than one row streamed after another with the next one prefetched (~1 % of the first
-// conv's time).
-template <int N>
+// conv's time). kOddFirst (first odd, as an odd padding makes it): the 32-column windows start at
+// column first + 1 instead (64-byte aligned where the row is and first = -1, e.g. the first conv,
+// so no load splits a cache line: ~1 % less time for one permute more per window); their even
+// columns are odd's and their odd ones even's one position on, even's first lane coming from the
+// previous window (column first at the start).
+template <int N, bool kOddFirst>
 __attribute__((target("avx512f"))) void SplitPaddedRows512(const float* const* rows, int first, int in, int count,
                                                            float* const* even, float* const* odd) {
   const __m512i even_idx = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i odd_idx = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  // Lane 0 from the second operand's lane 15, lanes j >= 1 from the first operand's lane j - 1.
+  const __m512i shift_idx = _mm512_setr_epi32(31, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14);
+  __m512 carry[N];  // kOddFirst: lane 15 holds the column even[u] needs (first + 2u), zero outside
+  const __mmask16 first_in = static_cast<__mmask16>(kOddFirst && first >= 0 && first < in ? 0x8000 : 0);
+#pragma GCC unroll 4
+  for (int i = 0; i < N; ++i) {
+    const uintptr_t lane0 = reinterpret_cast<uintptr_t>(rows[i]) + sizeof(float) * uintptr_t(intptr_t(first - 15));
+    carry[i] = _mm512_maskz_loadu_ps(first_in, reinterpret_cast<const float*>(lane0));
+  }
   for (int u = 0; u < count; u += 16) {
-    const int c0 = first + 2 * u;  // input column of lane 0 of the 32-column window
+    const int c0 = first + (kOddFirst ? 1 : 0) + 2 * u;  // input column of lane 0 of the window
     const bool inside = c0 >= 0 && c0 + 32 <= in;
     // Lanes j of the window with 0 <= c0 + j < in.
     const int j_lo = std::clamp(-c0, 0, 32), j_hi = std::clamp(in - c0, j_lo, 32);
@@ -77,14 +90,32 @@ __attribute__((target("avx512f"))) void SplitPaddedRows512(const float* const* r
         a = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid & 0xFFFF), reinterpret_cast<const float*>(base));
         b = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid >> 16), reinterpret_cast<const float*>(base + 64));
       }
-      _mm512_storeu_ps(even[i] + u, _mm512_permutex2var_ps(a, even_idx, b));
-      _mm512_storeu_ps(odd[i] + u, _mm512_permutex2var_ps(a, odd_idx, b));
+      const __m512 window_even = _mm512_permutex2var_ps(a, even_idx, b);  // columns c0 + 2j
+      const __m512 window_odd = _mm512_permutex2var_ps(a, odd_idx, b);    // columns c0 + 2j + 1
+      if constexpr (kOddFirst) {
+        _mm512_storeu_ps(odd[i] + u, window_even);
+        _mm512_storeu_ps(even[i] + u, _mm512_permutex2var_ps(window_odd, shift_idx, carry[i]));
+        carry[i] = window_odd;
+      } else {
+        _mm512_storeu_ps(even[i] + u, window_even);
+        _mm512_storeu_ps(odd[i] + u, window_odd);
+      }
     }
   }
 }
 
-// The most rows SplitPaddedRows512 splits in lockstep.
+// SplitPaddedRows512 of n rows, 1 <= n <= kLockstepRows.
 constexpr int kLockstepRows = 4;
+template <bool kOddFirst>
+void SplitPaddedRows(int n, const float* const* rows, int first, int in, int count, float* const* even,
+                     float* const* odd) {
+  switch (n) {
+    case 4: SplitPaddedRows512<4, kOddFirst>(rows, first, in, count, even, odd); return;
+    case 3: SplitPaddedRows512<3, kOddFirst>(rows, first, in, count, even, odd); return;
+    case 2: SplitPaddedRows512<2, kOddFirst>(rows, first, in, count, even, odd); return;
+    default: SplitPaddedRows512<1, kOddFirst>(rows, first, in, count, even, odd); return;
+  }
+}
 
 }  // namespace
 
@@ -504,11 +535,10 @@ void SlabItem::FillRows(int md, int r_begin, int r_end) {
         even[i] = slab + (c0 + i) * c_stride_ + at;
         odd[i] = even[i] + grid_;
       }
-      switch (n) {
-        case 4: SplitPaddedRows512<4>(rows, base_w_, W.in, ew, even, odd); break;
-        case 3: SplitPaddedRows512<3>(rows, base_w_, W.in, ew, even, odd); break;
-        case 2: SplitPaddedRows512<2>(rows, base_w_, W.in, ew, even, odd); break;
-        default: SplitPaddedRows512<1>(rows, base_w_, W.in, ew, even, odd); break;
+      if ((base_w_ & 1) != 0) {
+        SplitPaddedRows<true>(n, rows, base_w_, W.in, ew, even, odd);
+      } else {
+        SplitPaddedRows<false>(n, rows, base_w_, W.in, ew, even, odd);
       }
     }
   }
