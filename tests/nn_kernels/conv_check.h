@@ -137,19 +137,17 @@ inline std::vector<std::pair<std::string, Conv2dShape>> RingCases() {
   s.pad_h = s.pad_w = 2;
   s.dilation_h = s.dilation_w = 2;
   cases.push_back({"ring 3x3 s2 p2 d2 95x193", s});
-  // The ring's rows are split up to four channels in lockstep: 4 + 1 of five channels, two alone.
-  s = Shape2d(1, 5, 97, 125, 9, 3, 3);
-  s.stride_h = s.stride_w = 2;
-  s.pad_h = s.pad_w = 1;
-  cases.push_back({"ring 3x3 s2 p1 5 channels 97x125", s});
-  s = Shape2d(1, 2, 67, 155, 3, 3, 3);
-  s.stride_h = s.stride_w = 2;
-  s.pad_h = s.pad_w = 1;
-  cases.push_back({"ring 3x3 s2 p1 2 channels 67x155", s});
-  // Rows split from an even first column (no padding; an odd padding's rows start at an odd one).
-  s = Shape2d(1, 3, 97, 191, 5, 3, 3);
-  s.stride_h = s.stride_w = 2;
-  cases.push_back({"ring 3x3 s2 p0 97x191", s});
+  // The ring's rows are split up to four channels in lockstep (4 + 1 of five channels, two alone),
+  // from an odd first column (odd padding) or an even one (none).
+  const auto stride2 = [](int c, int h, int w, int k, int pad) {
+    Conv2dShape t = Shape2d(1, c, h, w, k, 3, 3);
+    t.stride_h = t.stride_w = 2;
+    t.pad_h = t.pad_w = pad;
+    return t;
+  };
+  cases.push_back({"ring 3x3 s2 p1 5 channels 97x125", stride2(5, 97, 125, 9, 1)});
+  cases.push_back({"ring 3x3 s2 p1 2 channels 67x155", stride2(2, 67, 155, 3, 1)});
+  cases.push_back({"ring 3x3 s2 p0 97x191", stride2(3, 97, 191, 5, 0)});
   return cases;
 }
 
