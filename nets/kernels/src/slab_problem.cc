@@ -49,29 +49,71 @@ __attribute__((target("avx512f"))) void Deinterleave512(const float* src, int lo
   }
 }
 
-// even[u] = row[first + 2u], odd[u] = row[first + 2u + 1] for u in [0, count rounded up to 16),
-// zero where that column is outside [0, in): whole 16-float vectors with plain stores (even and
-// odd 64-byte aligned: no store splits a cache line), masked loads only at the row's ends. Writes
-// up to 15 floats past count.
-__attribute__((target("avx512f"))) void SplitPaddedRow512(const float* row, int first, int in, int count,
-                                                          float* even, float* odd) {
+// even[i][u] = rows[i][first + 2u], odd[i][u] = rows[i][first + 2u + 1] for the N rows i < N and
+// u in [0, count rounded up to 16), zero where that column is outside [0, in): whole 16-float
+// vectors with plain stores (even and odd 64-byte aligned: no store splits a cache line), masked
+// loads only at the rows' ends. Writes up to 15 floats past count. The rows are split in lockstep
+// (N channels of the same input row, each a plane apart): their loads are in flight together,
+// rather than one row streamed after another with the next one prefetched (~1 % of the first
+// conv's time). kOddFirst (first odd, as an odd padding makes it): the 32-column windows start at
+// column first + 1 instead (64-byte aligned where the row is and first = -1, e.g. the first conv,
+// so no load splits a cache line: ~1 % less time for one permute more per window); their even
+// columns are odd's and their odd ones even's one position on, even's first lane coming from the
+// previous window (column first at the start).
+template <int N, bool kOddFirst>
+__attribute__((target("avx512f"))) void SplitPaddedRows512(const float* const* rows, int first, int in, int count,
+                                                           float* const* even, float* const* odd) {
   const __m512i even_idx = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i odd_idx = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  // Lane 0 from the second operand's lane 15, lanes j >= 1 from the first operand's lane j - 1.
+  const __m512i shift_idx = _mm512_setr_epi32(31, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14);
+  __m512 carry[N];  // kOddFirst: lane 15 holds the column even[u] needs (first + 2u), zero outside
+  const __mmask16 first_in = static_cast<__mmask16>(kOddFirst && first >= 0 && first < in ? 0x8000 : 0);
+#pragma GCC unroll 4
+  for (int i = 0; i < N; ++i) {
+    const uintptr_t lane0 = reinterpret_cast<uintptr_t>(rows[i]) + sizeof(float) * uintptr_t(intptr_t(first - 15));
+    carry[i] = _mm512_maskz_loadu_ps(first_in, reinterpret_cast<const float*>(lane0));
+  }
   for (int u = 0; u < count; u += 16) {
-    const int c0 = first + 2 * u;  // input column of lane 0 of the 32-column window
-    __m512 a, b;
-    if (c0 >= 0 && c0 + 32 <= in) {
-      a = _mm512_loadu_ps(row + c0), b = _mm512_loadu_ps(row + c0 + 16);
-    } else {
-      // Lanes j of the window with 0 <= c0 + j < in.
-      const int j_lo = std::clamp(-c0, 0, 32), j_hi = std::clamp(in - c0, j_lo, 32);
-      const uint32_t valid = uint32_t((uint64_t(1) << j_hi) - (uint64_t(1) << j_lo));
-      const uintptr_t base = reinterpret_cast<uintptr_t>(row) + sizeof(float) * uintptr_t(intptr_t(c0));
-      a = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid & 0xFFFF), reinterpret_cast<const float*>(base));
-      b = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid >> 16), reinterpret_cast<const float*>(base + 64));
+    const int c0 = first + (kOddFirst ? 1 : 0) + 2 * u;  // input column of lane 0 of the window
+    const bool inside = c0 >= 0 && c0 + 32 <= in;
+    // Lanes j of the window with 0 <= c0 + j < in.
+    const int j_lo = std::clamp(-c0, 0, 32), j_hi = std::clamp(in - c0, j_lo, 32);
+    const uint32_t valid = uint32_t((uint64_t(1) << j_hi) - (uint64_t(1) << j_lo));
+#pragma GCC unroll 4
+    for (int i = 0; i < N; ++i) {
+      __m512 a, b;
+      if (inside) {
+        a = _mm512_loadu_ps(rows[i] + c0), b = _mm512_loadu_ps(rows[i] + c0 + 16);
+      } else {
+        const uintptr_t base = reinterpret_cast<uintptr_t>(rows[i]) + sizeof(float) * uintptr_t(intptr_t(c0));
+        a = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid & 0xFFFF), reinterpret_cast<const float*>(base));
+        b = _mm512_maskz_loadu_ps(static_cast<__mmask16>(valid >> 16), reinterpret_cast<const float*>(base + 64));
+      }
+      const __m512 window_even = _mm512_permutex2var_ps(a, even_idx, b);  // columns c0 + 2j
+      const __m512 window_odd = _mm512_permutex2var_ps(a, odd_idx, b);    // columns c0 + 2j + 1
+      if constexpr (kOddFirst) {
+        _mm512_storeu_ps(odd[i] + u, window_even);
+        _mm512_storeu_ps(even[i] + u, _mm512_permutex2var_ps(window_odd, shift_idx, carry[i]));
+        carry[i] = window_odd;
+      } else {
+        _mm512_storeu_ps(even[i] + u, window_even);
+        _mm512_storeu_ps(odd[i] + u, window_odd);
+      }
     }
-    _mm512_storeu_ps(even + u, _mm512_permutex2var_ps(a, even_idx, b));
-    _mm512_storeu_ps(odd + u, _mm512_permutex2var_ps(a, odd_idx, b));
+  }
+}
+
+// SplitPaddedRows512 of n rows, 1 <= n <= kLockstepRows.
+constexpr int kLockstepRows = 4;
+template <bool kOddFirst>
+void SplitPaddedRows(int n, const float* const* rows, int first, int in, int count, float* const* even,
+                     float* const* odd) {
+  switch (n) {
+    case 4: SplitPaddedRows512<4, kOddFirst>(rows, first, in, count, even, odd); return;
+    case 3: SplitPaddedRows512<3, kOddFirst>(rows, first, in, count, even, odd); return;
+    case 2: SplitPaddedRows512<2, kOddFirst>(rows, first, in, count, even, odd); return;
+    default: SplitPaddedRows512<1, kOddFirst>(rows, first, in, count, even, odd); return;
   }
 }
 
@@ -378,8 +420,8 @@ void SlabItem::FillStride2Columns(const float* src_plane, const float* next_plan
   for (int r = 0; r < eh * H.rcount; ++r) FillStride2Row(src_plane, next_plane, dst, r);
 }
 
-// Row r of one channel of FillStride2Columns, in input order: slab row uh = r / rcount (its ring
-// row uh mod ring_ when the slab is a ring) of height residue r % rcount.
+// Row r of one channel of FillStride2Columns, in input order: slab row uh = r / rcount of height
+// residue r % rcount (a ring's rows are written by FillRows).
 void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, float* dst, int r) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
@@ -392,18 +434,12 @@ void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, f
     hi[rw] = std::max(lo[rw], std::min(ew, first >= W.in ? 0 : (W.in - 1 - first) / 2 + 1));
   }
   const int both_lo = std::max(lo[0], lo[1]), both_hi = std::max(both_lo, std::min(hi[0], hi[1]));
-  float* even = dst + (rh * 2) * grid_ + (ring_ > 0 ? int64_t(uh % ring_) * ring_row_ : int64_t(uh) * ew);
+  float* even = dst + (rh * 2) * grid_ + int64_t(uh) * ew;  // (the ring's rows: FillRows)
   float* odd = even + grid_;
   const int ih = base_h_ + uh * H.in_stride + rh;
   if (ih < 0 || ih >= H.in) {
     std::fill(even, even + ew, 0.0f);
     std::fill(odd, odd + ew, 0.0f);
-    return;
-  }
-  if (ring_ > 0) {
-    // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
-    if (next_plane != nullptr) PrefetchRow(next_plane + int64_t(ih) * W.in, W.in);
-    SplitPaddedRow512(src_plane + int64_t(ih) * W.in, base_w_, W.in, ew, even, odd);
     return;
   }
   const float* src = src_plane + int64_t(ih) * W.in + base_w_;  // column 2*uw + rw at src[2*uw + rw]
@@ -430,11 +466,15 @@ void SlabItem::FillStride2Row(const float* src_plane, const float* next_plane, f
   std::fill(odd + hi[1], odd + ew, 0.0f);
 }
 
-bool SlabItem::CanRing() const {
-  const Dim& D = pb_.dims[0];
-  const Dim& H = pb_.dims[1];
-  const Dim& W = pb_.dims[2];
+bool SlabItem::RingPossible(const Problem& pb) {
+  const Dim& D = pb.dims[0];
+  const Dim& H = pb.dims[1];
+  const Dim& W = pb.dims[2];
   return D.span == 1 && W.in_stride == 2 && W.rcount == 2 && H.rcount == H.in_stride;
+}
+
+int64_t SlabItem::RingOffsetEntries(const Problem& pb, int64_t k_rows) {
+  return RingPossible(pb) ? int64_t(pb.dims[1].qmax + 2) * k_rows : 0;  // the most rows BeginRing keeps
 }
 
 bool SlabItem::BeginRing() {
@@ -467,17 +507,39 @@ void SlabItem::FillRows(int md, int r_begin, int r_end) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
   const int id = md * D.in_stride + D.min_off;
+  const bool plane_in = id >= 0 && id < D.in;
   const int64_t in_plane = int64_t(H.in) * W.in, in_volume = int64_t(D.in) * in_plane;
-  for (int c = 0; c < pb_.cg; ++c) {
-    float* dst = slab + c * c_stride_;
-    for (int r = r_begin; r < r_end; ++r) {
-      if (id < 0 || id >= D.in) {
-        const int uh = r / H.rcount, rh = r % H.rcount;
-        for (int rw = 0; rw < 2; ++rw) std::fill_n(dst + (rh * 2 + rw) * grid_ + int64_t(uh % ring_) * ring_row_, ew, 0.0f);
-        continue;
+  // Row r (input order) is slab row uh = r / rcount of height residue rh = r % rcount, i.e. input
+  // row base_h_ + r (rcount == in_stride), kept in ring row uh mod ring_: all three stepped along
+  // r instead of divided per row and channel.
+  int uh = r_begin / H.rcount, rh = r_begin % H.rcount, slot = uh % ring_;
+  for (int r = r_begin; r < r_end; ++r) {
+    const int ih = base_h_ + r;
+    const int64_t at = int64_t(rh * 2) * grid_ + int64_t(slot) * ring_row_;  // the even row's offset
+    if (++rh == H.rcount) rh = 0, ++uh, slot = slot + 1 == ring_ ? 0 : slot + 1;
+    if (!plane_in || ih < 0 || ih >= H.in) {
+      for (int c = 0; c < pb_.cg; ++c) {
+        std::fill_n(slab + c * c_stride_ + at, ew, 0.0f);  // even
+        std::fill_n(slab + c * c_stride_ + at + grid_, ew, 0.0f);  // odd
       }
-      const float* src_plane = x_group_ + c * in_volume + id * in_plane;
-      FillStride2Row(src_plane, c + 1 < pb_.cg ? src_plane + in_volume : nullptr, dst, r);
+      continue;
+    }
+    // The ring's rows are 64-byte aligned with room to a multiple of 16 floats (BeginRing).
+    for (int c0 = 0; c0 < pb_.cg; c0 += kLockstepRows) {
+      const int n = std::min(kLockstepRows, pb_.cg - c0);
+      const float* rows[kLockstepRows];
+      float* even[kLockstepRows];
+      float* odd[kLockstepRows];
+      for (int i = 0; i < n; ++i) {
+        rows[i] = x_group_ + (c0 + i) * in_volume + id * in_plane + int64_t(ih) * W.in;
+        even[i] = slab + (c0 + i) * c_stride_ + at;
+        odd[i] = even[i] + grid_;
+      }
+      if ((base_w_ & 1) != 0) {
+        SplitPaddedRows<true>(n, rows, base_w_, W.in, ew, even, odd);
+      } else {
+        SplitPaddedRows<false>(n, rows, base_w_, W.in, ew, even, odd);
+      }
     }
   }
 }
@@ -485,7 +547,10 @@ void SlabItem::FillRows(int md, int r_begin, int r_end) {
 const int64_t* SlabItem::RingOffsets(const PhaseRef& ph, int lh) {
   const Dim& H = pb_.dims[1];
   const Dim& W = pb_.dims[2];
-  int64_t* offsets = ThreadBuffer(&OffsetBuffer(0), size_t(std::max<int64_t>(1, ph.k_rows)));
+  // Sized for every table at once, so that it does not grow (and lose the kept tables) mid-item.
+  int64_t* const tables = ThreadBuffer(&OffsetBuffer(0), size_t(std::max<int64_t>(1, ring_ * ph.k_rows)));
+  int64_t* const offsets = tables + int64_t(lh % ring_) * ph.k_rows;
+  if (lh >= ring_) return offsets;  // computed at row lh % ring_ of this item
   int64_t p = 0;
   for (int c = 0; c < pb_.cg; ++c) {
     for (size_t td = 0; td < pb_.dims[0].phases[ph.a].offs.size(); ++td) {  // one depth tap (span 1)
