@@ -24,7 +24,8 @@ namespace {
 
 // A textured pair: blocky noise, the right view the left shifted by a disparity that varies
 // with the row and column (so WTA has real work), plus noise of its own.
-StereoFrame Pair(int w, int h, int dmin, int nd, unsigned seed) {
+// `colour`: BGR views (CV_32FC3), which the kernel converts to gray itself.
+StereoFrame Pair(int w, int h, int dmin, int nd, unsigned seed, bool colour = false) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> tex(0.0f, 255.0f), noise(-6.0f, 6.0f);
   const int pad = nd + std::abs(dmin) + 8;
@@ -41,6 +42,15 @@ StereoFrame Pair(int w, int h, int dmin, int nd, unsigned seed) {
   StereoFrame f;
   f.left.pixels = l;
   f.right.pixels = r;
+  if (colour) {  // three channels around the gray texture, each with noise of its own
+    for (cv::Mat* view : {&f.left.pixels, &f.right.pixels}) {
+      cv::Mat bgr(h, w, CV_32FC3);
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+          for (int c = 0; c < 3; ++c) bgr.at<cv::Vec3f>(y, x)[c] = std::clamp(view->at<float>(y, x) + noise(rng), 0.0f, 255.0f);
+      *view = bgr;
+    }
+  }
   f.min_disparity = dmin;
   f.max_disparity = dmin + nd;
   return f;
@@ -55,6 +65,7 @@ struct Case {
   Subpixel subpixel = Subpixel::kParabola;
   int uniqueness = 0;
   bool right = true;
+  bool colour = false;  // BGR views
 };
 
 std::string Describe(const Case& c) {
@@ -62,7 +73,8 @@ std::string Describe(const Case& c) {
          std::to_string(c.dmin + c.nd) + ") census " + std::to_string(c.cw) + "x" + std::to_string(c.ch) +
          " paths=" + std::to_string(c.paths) + " p2=" + std::to_string(c.p2) +
          " adaptive=" + std::to_string(c.adaptive) + " subpixel=" + std::to_string(static_cast<int>(c.subpixel)) +
-         " uniqueness=" + std::to_string(c.uniqueness) + " right=" + std::to_string(c.right);
+         " uniqueness=" + std::to_string(c.uniqueness) + " right=" + std::to_string(c.right) +
+         " colour=" + std::to_string(c.colour);
 }
 
 Pipeline Chain(const Case& c) {
@@ -107,7 +119,7 @@ class FusedCensusSgmWta : public ::testing::Test {
   // max_memory: Context::max_memory_bytes of the fused runs (the staged run has none).
   static void ExpectIdentical(const Case& c, bool expect_fused = true, size_t max_memory = 0) {
     SCOPED_TRACE(Describe(c) + " max_memory=" + std::to_string(max_memory));
-    const StereoFrame input = Pair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w * 31 + c.nd));
+    const StereoFrame input = Pair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w * 31 + c.nd), c.colour);
     Pipeline pipeline = Chain(c);
     StereoFrame staged = input, fused = input;
     Context context;
@@ -236,6 +248,26 @@ TEST_F(FusedCensusSgmWta, IdenticalForOtherCensusWindows) {
   two_words.ch = 9;
   two_words.p2 = 175;  // 80 + 175 = 255
   ExpectIdentical(two_words);
+}
+
+// BGR views: the kernel converts them to gray by blocks of rows as its census blocks need them
+// (heights that are not a multiple of the 16-row block, windows reaching into the next block),
+// one pass and bounded.
+TEST_F(FusedCensusSgmWta, IdenticalOnColourViews) {
+  if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  Case tall{97, 301, -5, 37};
+  tall.colour = true;
+  ExpectIdentical(tall);
+  ExpectIdentical(tall, /*expect_fused=*/true, /*max_memory=*/1600000);  // bounded: blocks of rows
+  Case nine{133, 47, 0, 128};
+  nine.colour = true;
+  nine.cw = 9;
+  nine.ch = 9;
+  nine.p2 = 175;
+  ExpectIdentical(nine);
+  Case short_one{85, 11, 2, 40};  // a single block, shorter than 16 rows
+  short_one.colour = true;
+  ExpectIdentical(short_one);
 }
 
 // Outside the kernel's range the chain runs staged: P2 too large for 8-bit paths at plan time,

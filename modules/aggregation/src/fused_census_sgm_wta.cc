@@ -63,6 +63,7 @@ double StagedDramBytes(int width, int height, int num_disparities) {
 struct FusedCensusSgmWtaStage::Buffers {
   std::mutex mutex;
   census::CensusDescriptors left, right;
+  cv::Mat left_gray, right_gray;  // CensusBlocks' conversions (kept: no new pages per frame)
   fused_internal::GrowingBuffer state;
   fused_internal::BoundedBuffers bounded;
 };
@@ -273,11 +274,12 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
                         "fused census>sgm>wta state " + size + (packed ? " in 10 bits" : " uint16") +
                             " plus descriptors");
     }
-    const cv::Mat left_gray = frame->left.Gray(), right_gray = frame->right.Gray();
-    census::ShapeCensusDescriptors(context, left_gray, co.window_w, co.window_h, &buffers_->left);
-    census::ShapeCensusDescriptors(context, right_gray, co.window_w, co.window_h, &buffers_->right);
-    fused_internal::CensusBlocks census_blocks(&left_gray, &right_gray, co.window_w, co.window_h, &buffers_->left,
+    // The gray views too are converted by the census blocks, inside the sweeps (fused_census_blocks.h).
+    fused_internal::CensusBlocks census_blocks(frame->left.pixels, frame->right.pixels, &buffers_->left_gray,
+                                               &buffers_->right_gray, co.window_w, co.window_h, &buffers_->left,
                                                &buffers_->right);
+    census::ShapeCensusDescriptors(context, census_blocks.left_gray(), co.window_w, co.window_h, &buffers_->left);
+    census::ShapeCensusDescriptors(context, census_blocks.right_gray(), co.window_w, co.window_h, &buffers_->right);
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
     DisparityMap* left_map = PrepareMap(width, height, &frame->disparity);
     DisparityMap* right_map = wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr;
