@@ -286,6 +286,18 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   [[maybe_unused]] static const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
+  // AVX-512, uint16 costs: the whole row's winners first (wta_avx512.h), then the loop below.
+  [[maybe_unused]] const uint16_t* left_best = nullptr;
+#ifdef STEREO_SIMD_X86
+  if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
+    if (avx512 && nd < 0xFFFF) {
+      thread_local std::vector<uint16_t> winners;
+      if (winners.size() < static_cast<size_t>(width)) winners.resize(width);
+      LeftRowBestU16Avx512(row, width, nd, stride, dmin, winners.data());
+      left_best = winners.data();
+    }
+  }
+#endif
   for (int x = 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
@@ -297,7 +309,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     int k;
 #ifdef STEREO_SIMD_X86
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
-      k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+      k = left_best != nullptr ? left_best[x] : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else {
       k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     }

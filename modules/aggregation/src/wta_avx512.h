@@ -59,6 +59,50 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   return lo;  // not reached: the minimum is one of the values
 }
 
+// Index of the first minimum of the 32 * kBlocks (1..4) values at c, without a branch: the form
+// above picks the half holding the first hit with a branch, which mispredicts wherever the
+// winners move between the halves, and is a call per pixel.
+template <int kBlocks>
+STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c) {
+  static_assert(kBlocks >= 1 && kBlocks <= 4, "up to 128 values");
+  __m512i v[kBlocks];
+#pragma GCC unroll 4
+  for (int b = 0; b < kBlocks; ++b) v[b] = _mm512_loadu_si512(c + 32 * b);
+  __m512i m = v[0];
+#pragma GCC unroll 4
+  for (int b = 1; b < kBlocks; ++b) m = _mm512_min_epu16(m, v[b]);
+  const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(m), _mm512_extracti64x4_epi64(m, 1));
+  const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
+  const __m512i vb = _mm512_broadcastw_epi16(_mm_minpos_epu16(m128));
+  __mmask32 eq[4] = {0, 0, 0, 0};
+#pragma GCC unroll 4
+  for (int b = 0; b < kBlocks; ++b) eq[b] = _mm512_cmpeq_epu16_mask(vb, v[b]);
+  const uint64_t low = _cvtmask64_u64(_mm512_kunpackd(eq[1], eq[0]));
+  const uint64_t high = _cvtmask64_u64(_mm512_kunpackd(eq[3], eq[2]));
+  const int first_low = static_cast<int>(_tzcnt_u64(low)), first_high = 64 + static_cast<int>(_tzcnt_u64(high));
+  return low != 0 ? first_low : first_high;  // a conditional move
+}
+
+// The left view's winners of one row as WtaRow finds them (the first minimum over the disparities
+// [lo, hi] whose match lies inside the right image): index[x] = k, or 0xFFFF where there is none.
+// One loop with the search inlined, so that the out-of-order core overlaps neighbouring pixels.
+STEREO_TARGET_AVX512 inline void LeftRowBestU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
+                                                      uint16_t* index) {
+  for (int x = 0; x < width; ++x) {
+    const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
+    const uint16_t* curve = row + static_cast<size_t>(x) * stride;
+    int k;
+    switch (hi - lo + 1) {
+      case 32: k = lo + BestIndexBlocksU16Avx512<1>(curve + lo); break;
+      case 64: k = lo + BestIndexBlocksU16Avx512<2>(curve + lo); break;
+      case 96: k = lo + BestIndexBlocksU16Avx512<3>(curve + lo); break;
+      case 128: k = lo + BestIndexBlocksU16Avx512<4>(curve + lo); break;
+      default: k = lo > hi ? 0xFFFF : BestIndexU16Avx512(curve, lo, hi); break;
+    }
+    index[x] = static_cast<uint16_t>(k);
+  }
+}
+
 // The right view by output chunk (RightRowBestChunked16 in wta.cc and the form below): output
 // positions q in [q0, q0 + lanes) take candidates k = q - (W-1-x) in [0, nd) from the pixels
 // x in [x_begin, x_end]; k0 is the first pixel's k in lane 0.
