@@ -286,6 +286,10 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   [[maybe_unused]] static const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
+  // uint16 costs without uniqueness or sub-pixel fit: the winner's index is the disparity (the
+  // loops below skip the checks' bookkeeping, ~20 scalar instructions per pixel and view).
+  [[maybe_unused]] const bool plain =
+      std::is_same_v<T, uint16_t> && options.uniqueness == 0 && options.subpixel == Subpixel::kNone;
   // AVX-512, uint16 costs: the whole row's winners first (wta_avx512.h), then the loop below.
   [[maybe_unused]] const uint16_t* left_best = nullptr;
 #ifdef STEREO_SIMD_X86
@@ -316,6 +320,12 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
 #else
     k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
 #endif
+    if constexpr (std::is_same_v<T, uint16_t>) {
+      if (plain) {
+        out[x] = static_cast<float>(dmin + k);
+        continue;
+      }
+    }
     const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
       out[x] = DisparityMap::kInvalid;
@@ -353,6 +363,12 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     }
     // No strict improvement over the initial extreme value: all candidates tie, take lo.
     const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
+    if constexpr (std::is_same_v<T, uint16_t>) {
+      if (plain) {
+        rout[xr] = static_cast<float>(dmin + k);
+        continue;
+      }
+    }
     const auto get = [&](int t) {
       return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * stride + t]);
     };

@@ -63,7 +63,7 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
 // above picks the half holding the first hit with a branch, which mispredicts wherever the
 // winners move between the halves, and is a call per pixel.
 template <int kBlocks>
-STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c) {
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c) {
   static_assert(kBlocks >= 1 && kBlocks <= 4, "up to 128 values");
   __m512i v[kBlocks];
 #pragma GCC unroll 4
