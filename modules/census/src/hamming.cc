@@ -169,11 +169,14 @@ STEREO_TARGET_AVX512 void BuildCombs(const uint64_t* r, size_t count, uint64_t* 
 
 // All disparities [0, nd) of one pixel from the combs of each word (comb + base the pixel's
 // first); the last partial block of 64 through a masked store.
-template <int kWords>
-STEREO_TARGET_AVX512 void Avx512Pixel(const uint64_t* a, const uint64_t* const* comb, size_t base, int nd,
-                                      uint8_t* out) {
+// kChunks > 0: nd == 64 * kChunks, known at compile time (no per-block branch).
+template <int kWords, int kChunks = 0>
+STEREO_TARGET_AVX512 inline void Avx512Pixel(const uint64_t* a, const uint64_t* const* comb, size_t base, int nd_in,
+                                             uint8_t* out) {
+  const int nd = kChunks > 0 ? 64 * kChunks : nd_in;
   __m512i va[kWords];
   for (int w = 0; w < kWords; ++w) va[w] = _mm512_set1_epi64(static_cast<long long>(a[w]));
+#pragma GCC unroll 8
   for (int k = 0; k < nd; k += 64) {
     __m512i bytes = _mm512_setzero_si512();
 #pragma GCC unroll 8
@@ -216,14 +219,34 @@ STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusD
     BuildCombs(scratch->data() + w * plane, count, c);
     comb[w] = c;
   }
-  for (int x = 0; x < width; ++x) {
+  const uint64_t* left0 = left.row(0, y);
+  const uint64_t* left1 = left.row(kWords - 1, y);
+  const auto border_pixel = [&](int x) {
     uint8_t* out = out_row + x * stride;
     int kb, ke;
     support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    const uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
+    const uint64_t a[2] = {left0[x], left1[x]};
     if (kb < ke) Avx512Pixel<kWords>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities, out);
     support::FillOutside(out, kb, ke, num_disparities, worst);
+  };
+  // Pixels whose every disparity matches inside the right row need no range or fill: their own
+  // loop (and for D = 128 a body without per-block branches).
+  const int interior_begin = std::clamp(num_disparities - 1 + min_disparity, 0, width);
+  const int interior_end = std::clamp(width + min_disparity, interior_begin, width);
+  int x = 0;
+  for (; x < interior_begin; ++x) border_pixel(x);
+  if (num_disparities == 128) {
+    for (; x < interior_end; ++x) {
+      const uint64_t a[2] = {left0[x], left1[x]};
+      Avx512Pixel<kWords, 2>(a, comb, pad + (width - 1 - x + min_disparity), 128, out_row + x * stride);
+    }
+  } else {
+    for (; x < interior_end; ++x) {
+      const uint64_t a[2] = {left0[x], left1[x]};
+      Avx512Pixel<kWords>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities, out_row + x * stride);
+    }
   }
+  for (; x < width; ++x) border_pixel(x);
 }
 #endif
 
