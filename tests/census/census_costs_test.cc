@@ -34,6 +34,8 @@ const Case kCases[] = {
     {9, 9, 1, 8, -4, 9, 9, 9},      {23, 5, 3, 8, -1, 19, 1, 3},
     // 64-disparity blocks of the AVX-512 kernel: whole, one past, and a range starting far left.
     {201, 9, 1, 8, 3, 128, 9, 7},   {77, 8, 1, 8, -70, 129, 9, 7},  {95, 11, 1, 8, 0, 65, 9, 9},
+    // D = 256 and 512: the interior pixels' constant-block bodies.
+    {301, 7, 1, 8, -2, 256, 9, 7},  {531, 7, 1, 8, 1, 512, 9, 7},
 };
 
 void RunStage(const char* name, const OptionList& options, const Image& l, const Image& r,

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "stereo/core/simd.h"
@@ -230,23 +231,25 @@ STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusD
     support::FillOutside(out, kb, ke, num_disparities, worst);
   };
   // Pixels whose every disparity matches inside the right row need no range or fill: their own
-  // loop (and for D = 128 a body without per-block branches).
+  // loop (and for D = 128, 256 and 512 a body without per-block branches).
   const int interior_begin = std::clamp(num_disparities - 1 + min_disparity, 0, width);
   const int interior_end = std::clamp(width + min_disparity, interior_begin, width);
-  int x = 0;
-  for (; x < interior_begin; ++x) border_pixel(x);
-  if (num_disparities == 128) {
-    for (; x < interior_end; ++x) {
+  const auto interior = [&](auto chunks) {
+    constexpr int kChunks = decltype(chunks)::value;
+    for (int x = interior_begin; x < interior_end; ++x) {
       const uint64_t a[2] = {left0[x], left1[x]};
-      Avx512Pixel<kWords, 2>(a, comb, pad + (width - 1 - x + min_disparity), 128, out_row + x * stride);
+      Avx512Pixel<kWords, kChunks>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities,
+                                   out_row + x * stride);
     }
-  } else {
-    for (; x < interior_end; ++x) {
-      const uint64_t a[2] = {left0[x], left1[x]};
-      Avx512Pixel<kWords>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities, out_row + x * stride);
-    }
+  };
+  for (int x = 0; x < interior_begin; ++x) border_pixel(x);
+  switch (num_disparities) {
+    case 128: interior(std::integral_constant<int, 2>{}); break;
+    case 256: interior(std::integral_constant<int, 4>{}); break;
+    case 512: interior(std::integral_constant<int, 8>{}); break;
+    default: interior(std::integral_constant<int, 0>{}); break;
   }
-  for (; x < width; ++x) border_pixel(x);
+  for (int x = interior_end; x < width; ++x) border_pixel(x);
 }
 #endif
 
