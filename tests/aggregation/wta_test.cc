@@ -44,6 +44,8 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
       RandomVolume<uint16_t>(67, 13, 4, 48, 9, 3),       // many ties
       RandomVolume<uint16_t>(45, 7, -2, 7, 300, 6),      // fewer disparities than lanes
       RandomVolume<uint16_t>(161, 5, 3, 130, 5000, 7),   // AVX-512 right view: head, body, tail
+      RandomVolume<uint16_t>(197, 5, -3, 128, 40, 8),    // AVX-512 left view: 128 candidates, ties
+      RandomVolume<uint16_t>(301, 3, 0, 256, 3000, 9),   // and 256
       RandomVolume<float>(131, 23, -5, 37, 2.0, 4),
       RandomVolume<float>(53, 17, -3, 21, 1.0, 5, 0.05, Polarity::kSimilarity)};
   for (Subpixel sp : {Subpixel::kNone, Subpixel::kParabola, Subpixel::kEquiangular}) {

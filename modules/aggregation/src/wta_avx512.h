@@ -59,28 +59,33 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   return lo;  // not reached: the minimum is one of the values
 }
 
-// Index of the first minimum of the 32 * kBlocks (1..4) values at c, without a branch: the form
+// Index of the first minimum of the 32 * kBlocks (1..8) values at c, without a branch: the form
 // above picks the half holding the first hit with a branch, which mispredicts wherever the
 // winners move between the halves, and is a call per pixel.
 template <int kBlocks>
 __attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c) {
-  static_assert(kBlocks >= 1 && kBlocks <= 4, "up to 128 values");
+  static_assert(kBlocks >= 1 && kBlocks <= 8, "up to 256 values");
   __m512i v[kBlocks];
-#pragma GCC unroll 4
+#pragma GCC unroll 8
   for (int b = 0; b < kBlocks; ++b) v[b] = _mm512_loadu_si512(c + 32 * b);
   __m512i m = v[0];
-#pragma GCC unroll 4
+#pragma GCC unroll 8
   for (int b = 1; b < kBlocks; ++b) m = _mm512_min_epu16(m, v[b]);
   const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(m), _mm512_extracti64x4_epi64(m, 1));
   const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
   const __m512i vb = _mm512_broadcastw_epi16(_mm_minpos_epu16(m128));
-  __mmask32 eq[4] = {0, 0, 0, 0};
-#pragma GCC unroll 4
+  __mmask32 eq[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+#pragma GCC unroll 8
   for (int b = 0; b < kBlocks; ++b) eq[b] = _mm512_cmpeq_epu16_mask(vb, v[b]);
-  const uint64_t low = _cvtmask64_u64(_mm512_kunpackd(eq[1], eq[0]));
-  const uint64_t high = _cvtmask64_u64(_mm512_kunpackd(eq[3], eq[2]));
-  const int first_low = static_cast<int>(_tzcnt_u64(low)), first_high = 64 + static_cast<int>(_tzcnt_u64(high));
-  return low != 0 ? first_low : first_high;  // a conditional move
+  // The first set bit of the words w[0..], from the last word back (conditional moves).
+  constexpr int kWords = (kBlocks + 1) / 2;
+  int first = 0;
+#pragma GCC unroll 4
+  for (int w = kWords - 1; w >= 0; --w) {
+    const uint64_t bits = _cvtmask64_u64(_mm512_kunpackd(eq[2 * w + 1], eq[2 * w]));
+    first = bits != 0 ? 64 * w + static_cast<int>(_tzcnt_u64(bits)) : first;
+  }
+  return first;
 }
 
 // The left view's winners of one row as WtaRow finds them (the first minimum over the disparities
@@ -97,6 +102,7 @@ STEREO_TARGET_AVX512 inline void LeftRowBestU16Avx512(const uint16_t* row, int w
       case 64: k = lo + BestIndexBlocksU16Avx512<2>(curve + lo); break;
       case 96: k = lo + BestIndexBlocksU16Avx512<3>(curve + lo); break;
       case 128: k = lo + BestIndexBlocksU16Avx512<4>(curve + lo); break;
+      case 256: k = lo + BestIndexBlocksU16Avx512<8>(curve + lo); break;
       default: k = lo > hi ? 0xFFFF : BestIndexU16Avx512(curve, lo, hi); break;
     }
     index[x] = static_cast<uint16_t>(k);
