@@ -21,10 +21,11 @@
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
-// GCC 12 warns that the 512 -> 256-bit cast intrinsics read an unset pass-through operand (GCC
-// bug 105593); the casts themselves are well defined.
+// GCC 12 warns that the 512 -> 256-bit cast and the shift intrinsics read an unset pass-through
+// operand (GCC bug 105593); the instructions themselves are well defined.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace stereo::census {
 namespace {
