@@ -7,7 +7,6 @@
 #include <cstdint>
 #include <cstdlib>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "stereo/core/simd.h"
@@ -198,6 +197,40 @@ STEREO_TARGET_AVX512 inline void Avx512Pixel(const uint64_t* a, const uint64_t* 
   }
 }
 
+// One row's pixels as Avx512Row hands them to the two loops below (functions, not lambdas, so
+// that they carry the AVX-512 target and inline the pixel kernel in a portable build too).
+struct PixelRun {
+  const uint64_t* left0;
+  const uint64_t* left1;  // the left row's words
+  const uint64_t* const* comb;
+  int pad, width, min_disparity, num_disparities;
+  uint8_t* out_row;
+  size_t stride;
+};
+
+// Pixels [x0, x1) with any valid range: cells outside it set to `worst`.
+template <int kWords>
+STEREO_TARGET_AVX512 void Avx512BorderPixels(const PixelRun& r, int x0, int x1, uint8_t worst) {
+  for (int x = x0; x < x1; ++x) {
+    uint8_t* out = r.out_row + x * r.stride;
+    int kb, ke;
+    support::ValidIndexRange(x, r.width, r.min_disparity, r.num_disparities, &kb, &ke);
+    const uint64_t a[2] = {r.left0[x], r.left1[x]};
+    if (kb < ke) Avx512Pixel<kWords>(a, r.comb, r.pad + (r.width - 1 - x + r.min_disparity), r.num_disparities, out);
+    support::FillOutside(out, kb, ke, r.num_disparities, worst);
+  }
+}
+
+// Pixels [x0, x1) whose every disparity is valid.
+template <int kWords, int kChunks>
+STEREO_TARGET_AVX512 void Avx512InteriorPixels(const PixelRun& r, int x0, int x1) {
+  for (int x = x0; x < x1; ++x) {
+    const uint64_t a[2] = {r.left0[x], r.left1[x]};
+    Avx512Pixel<kWords, kChunks>(a, r.comb, r.pad + (r.width - 1 - x + r.min_disparity), r.num_disparities,
+                                 r.out_row + x * r.stride);
+  }
+}
+
 template <int kWords>
 STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusDescriptors& right, int y,
                                     int min_disparity, int num_disparities, uint8_t worst,
@@ -223,34 +256,19 @@ STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusD
   }
   const uint64_t* left0 = left.row(0, y);
   const uint64_t* left1 = left.row(kWords - 1, y);
-  const auto border_pixel = [&](int x) {
-    uint8_t* out = out_row + x * stride;
-    int kb, ke;
-    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    const uint64_t a[2] = {left0[x], left1[x]};
-    if (kb < ke) Avx512Pixel<kWords>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities, out);
-    support::FillOutside(out, kb, ke, num_disparities, worst);
-  };
   // Pixels whose every disparity matches inside the right row need no range or fill: their own
   // loop (and for D = 128, 256 and 512 a body without per-block branches).
   const int interior_begin = std::clamp(num_disparities - 1 + min_disparity, 0, width);
   const int interior_end = std::clamp(width + min_disparity, interior_begin, width);
-  const auto interior = [&](auto chunks) {
-    constexpr int kChunks = decltype(chunks)::value;
-    for (int x = interior_begin; x < interior_end; ++x) {
-      const uint64_t a[2] = {left0[x], left1[x]};
-      Avx512Pixel<kWords, kChunks>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities,
-                                   out_row + x * stride);
-    }
-  };
-  for (int x = 0; x < interior_begin; ++x) border_pixel(x);
+  const PixelRun run{left0, left1, comb, pad, width, min_disparity, num_disparities, out_row, stride};
+  Avx512BorderPixels<kWords>(run, 0, interior_begin, worst);
   switch (num_disparities) {
-    case 128: interior(std::integral_constant<int, 2>{}); break;
-    case 256: interior(std::integral_constant<int, 4>{}); break;
-    case 512: interior(std::integral_constant<int, 8>{}); break;
-    default: interior(std::integral_constant<int, 0>{}); break;
+    case 128: Avx512InteriorPixels<kWords, 2>(run, interior_begin, interior_end); break;
+    case 256: Avx512InteriorPixels<kWords, 4>(run, interior_begin, interior_end); break;
+    case 512: Avx512InteriorPixels<kWords, 8>(run, interior_begin, interior_end); break;
+    default: Avx512InteriorPixels<kWords, 0>(run, interior_begin, interior_end); break;
   }
-  for (int x = interior_end; x < width; ++x) border_pixel(x);
+  Avx512BorderPixels<kWords>(run, interior_end, width, worst);
 }
 #endif
 
