@@ -287,6 +287,22 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   std::vector<I>& index = *index_buffer;
   static const bool simd = static_cast<int>(ActiveSimd()) >= static_cast<int>(SimdLevel::kAvx2);
   [[maybe_unused]] static const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
+  // uint16 costs without uniqueness or sub-pixel fit: the winner's index is the disparity (the
+  // loops below skip the checks' bookkeeping, ~20 scalar instructions per pixel and view).
+  [[maybe_unused]] const bool plain =
+      std::is_same_v<T, uint16_t> && options.uniqueness == 0 && options.subpixel == Subpixel::kNone;
+  // AVX-512, uint16 costs: the whole row's winners first (wta_avx512.h), then the loop below.
+  [[maybe_unused]] const uint16_t* left_best = nullptr;
+#ifdef STEREO_SIMD_X86
+  if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
+    if (avx512 && nd < 0xFFFF) {
+      thread_local std::vector<uint16_t> winners;
+      if (winners.size() < static_cast<size_t>(width)) winners.resize(width);
+      LeftRowBestU16Avx512(row, width, nd, stride, dmin, winners.data());
+      left_best = winners.data();
+    }
+  }
+#endif
   for (int x = 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
@@ -298,7 +314,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     int k;
 #ifdef STEREO_SIMD_X86
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
-      k = avx512 ? BestIndexU16Avx512(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+      k = left_best != nullptr ? left_best[x] : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else if constexpr (std::is_same_v<T, float>) {
       k = avx512 ? BestIndexFloatAvx512<kSimilarity>(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else {
@@ -307,6 +323,12 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
 #else
     k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
 #endif
+    if constexpr (std::is_same_v<T, uint16_t>) {
+      if (plain) {
+        out[x] = static_cast<float>(dmin + k);
+        continue;
+      }
+    }
     const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
       out[x] = DisparityMap::kInvalid;
@@ -350,6 +372,12 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     }
     // No strict improvement over the initial extreme value: all candidates tie, take lo.
     const int k = index[q] == kNoIndex<I> ? lo : static_cast<int>(index[q]);
+    if constexpr (std::is_same_v<T, uint16_t>) {
+      if (plain) {
+        rout[xr] = static_cast<float>(dmin + k);
+        continue;
+      }
+    }
     const auto get = [&](int t) {
       return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * stride + t]);
     };

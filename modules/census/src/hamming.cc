@@ -20,10 +20,11 @@
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
-// GCC 12 warns that the 512 -> 256-bit cast intrinsics read an unset pass-through operand (GCC
-// bug 105593); the casts themselves are well defined.
+// GCC 12 warns that the 512 -> 256-bit cast and the shift intrinsics read an unset pass-through
+// operand (GCC bug 105593); the instructions themselves are well defined.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 
 namespace stereo::census {
 namespace {
@@ -169,11 +170,14 @@ STEREO_TARGET_AVX512 void BuildCombs(const uint64_t* r, size_t count, uint64_t* 
 
 // All disparities [0, nd) of one pixel from the combs of each word (comb + base the pixel's
 // first); the last partial block of 64 through a masked store.
-template <int kWords>
-STEREO_TARGET_AVX512 void Avx512Pixel(const uint64_t* a, const uint64_t* const* comb, size_t base, int nd,
-                                      uint8_t* out) {
+// kChunks > 0: nd == 64 * kChunks, known at compile time (no per-block branch).
+template <int kWords, int kChunks = 0>
+STEREO_TARGET_AVX512 inline void Avx512Pixel(const uint64_t* a, const uint64_t* const* comb, size_t base, int nd_in,
+                                             uint8_t* out) {
+  const int nd = kChunks > 0 ? 64 * kChunks : nd_in;
   __m512i va[kWords];
   for (int w = 0; w < kWords; ++w) va[w] = _mm512_set1_epi64(static_cast<long long>(a[w]));
+#pragma GCC unroll 8
   for (int k = 0; k < nd; k += 64) {
     __m512i bytes = _mm512_setzero_si512();
 #pragma GCC unroll 8
@@ -190,6 +194,40 @@ STEREO_TARGET_AVX512 void Avx512Pixel(const uint64_t* a, const uint64_t* const* 
     } else {
       _mm512_mask_storeu_epi8(out + k, ~0ull >> (64 - (nd - k)), bytes);
     }
+  }
+}
+
+// One row's pixels as Avx512Row hands them to the two loops below (functions, not lambdas, so
+// that they carry the AVX-512 target and inline the pixel kernel in a portable build too).
+struct PixelRun {
+  const uint64_t* left0;
+  const uint64_t* left1;  // the left row's words
+  const uint64_t* const* comb;
+  int pad, width, min_disparity, num_disparities;
+  uint8_t* out_row;
+  size_t stride;
+};
+
+// Pixels [x0, x1) with any valid range: cells outside it set to `worst`.
+template <int kWords>
+STEREO_TARGET_AVX512 void Avx512BorderPixels(const PixelRun& r, int x0, int x1, uint8_t worst) {
+  for (int x = x0; x < x1; ++x) {
+    uint8_t* out = r.out_row + x * r.stride;
+    int kb, ke;
+    support::ValidIndexRange(x, r.width, r.min_disparity, r.num_disparities, &kb, &ke);
+    const uint64_t a[2] = {r.left0[x], r.left1[x]};
+    if (kb < ke) Avx512Pixel<kWords>(a, r.comb, r.pad + (r.width - 1 - x + r.min_disparity), r.num_disparities, out);
+    support::FillOutside(out, kb, ke, r.num_disparities, worst);
+  }
+}
+
+// Pixels [x0, x1) whose every disparity is valid.
+template <int kWords, int kChunks>
+STEREO_TARGET_AVX512 void Avx512InteriorPixels(const PixelRun& r, int x0, int x1) {
+  for (int x = x0; x < x1; ++x) {
+    const uint64_t a[2] = {r.left0[x], r.left1[x]};
+    Avx512Pixel<kWords, kChunks>(a, r.comb, r.pad + (r.width - 1 - x + r.min_disparity), r.num_disparities,
+                                 r.out_row + x * r.stride);
   }
 }
 
@@ -216,14 +254,21 @@ STEREO_TARGET_AVX512 void Avx512Row(const CensusDescriptors& left, const CensusD
     BuildCombs(scratch->data() + w * plane, count, c);
     comb[w] = c;
   }
-  for (int x = 0; x < width; ++x) {
-    uint8_t* out = out_row + x * stride;
-    int kb, ke;
-    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    const uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
-    if (kb < ke) Avx512Pixel<kWords>(a, comb, pad + (width - 1 - x + min_disparity), num_disparities, out);
-    support::FillOutside(out, kb, ke, num_disparities, worst);
+  const uint64_t* left0 = left.row(0, y);
+  const uint64_t* left1 = left.row(kWords - 1, y);
+  // Pixels whose every disparity matches inside the right row need no range or fill: their own
+  // loop (and for D = 128, 256 and 512 a body without per-block branches).
+  const int interior_begin = std::clamp(num_disparities - 1 + min_disparity, 0, width);
+  const int interior_end = std::clamp(width + min_disparity, interior_begin, width);
+  const PixelRun run{left0, left1, comb, pad, width, min_disparity, num_disparities, out_row, stride};
+  Avx512BorderPixels<kWords>(run, 0, interior_begin, worst);
+  switch (num_disparities) {
+    case 128: Avx512InteriorPixels<kWords, 2>(run, interior_begin, interior_end); break;
+    case 256: Avx512InteriorPixels<kWords, 4>(run, interior_begin, interior_end); break;
+    case 512: Avx512InteriorPixels<kWords, 8>(run, interior_begin, interior_end); break;
+    default: Avx512InteriorPixels<kWords, 0>(run, interior_begin, interior_end); break;
   }
+  Avx512BorderPixels<kWords>(run, interior_end, width, worst);
 }
 #endif
 
