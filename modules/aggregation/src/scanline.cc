@@ -20,6 +20,7 @@
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "scanline_recursion.h"
 #include "scanline_step.h"
 #include "stereo/core/simd.h"
 #include "volume_access.h"
@@ -42,200 +43,14 @@ constexpr int kRowGrain = 4;
 // step at D = 128) measured ~8 % faster than 16 in five alternated runs. Values do not depend on it.
 constexpr int kColumnBlock = 32;
 
-// Whether the max channel difference of the c-channel pixels a and b is >= tau (C: c when known
-// at compile time, else 0).
-template <int C>
-inline uint8_t ColourEdge(const float* a, const float* b, int c, float tau) {
-  const int n = C > 0 ? C : c;
-  float d = std::fabs(a[0] - b[0]);
-  for (int i = 1; i < n; ++i) d = std::max(d, std::fabs(a[i] - b[i]));
-  return d >= tau;
-}
+using scanline_internal::EdgeFlags;
+using scanline_internal::ReversedFlags;
 
-// Colour edges: ex(y, x) = 1 when the max channel difference of (y, x) to its left neighbour is
-// >= tau, ey(y, x) the same to its upper neighbour; 0 in the first column / row. A step along
-// r = (0, +-1) or (+-1, 0) between p and p - r looks up the pixel of the pair that lies to the
-// right / below.
-struct EdgeFlags {
-  int w = 0;
-  std::vector<uint8_t> ex, ey;  // H x W
-  void Build(const cv::Mat& m, float tau) {
-    w = m.cols;
-    ex.resize(static_cast<size_t>(m.rows) * m.cols);
-    ey.resize(ex.size());
-    // Rows in parallel (each writes its own flags), one loop per channel count so that the
-    // compiler vectorises it (a flag does not depend on the order of the channel maxima).
-    ParallelFor(0, m.rows, 16, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y) {
-        if (m.channels() == 3) BuildRow<3>(m, y, tau);
-        else if (m.channels() == 1) BuildRow<1>(m, y, tau);
-        else BuildRow<0>(m, y, tau);
-      }
-    });
-  }
-  template <int C>
-  void BuildRow(const cv::Mat& m, int y, float tau) {
-    const int c = m.channels();
-    const float* row = m.ptr<float>(y);
-    const float* up = m.ptr<float>(y > 0 ? y - 1 : 0);
-    uint8_t* fx = &ex[static_cast<size_t>(y) * w];
-    uint8_t* fy = &ey[static_cast<size_t>(y) * w];
-    fx[0] = 0;
-    for (int x = 1; x < w; ++x) fx[x] = ColourEdge<C>(row + x * c, row + (x - 1) * c, c, tau);
-    if (y == 0) {
-      std::fill(fy, fy + w, uint8_t{0});
-      return;
-    }
-    for (int x = 0; x < w; ++x) fy[x] = ColourEdge<C>(row + x * c, up + x * c, c, tau);
-  }
-};
-
-// Right-image edge flags seen from a left pixel, reversed so that the flags of consecutive
-// disparities are consecutive: Row(y, hi)[k] is the flag at column hi - dmin - k of row y, 0
-// where that column is outside the image (the pair is then "no edge" by definition).
-struct ReversedFlags {
-  int w = 0, stride = 0, offset = 0;
-  std::vector<uint8_t> flags;
-  void Build(const std::vector<uint8_t>& src, int width, int height, int dmin, int nd) {
-    w = width;
-    const int j_min = std::min(0, dmin), j_max = std::max(w - 1, w - 2 + dmin + nd);
-    offset = -j_min;
-    stride = j_max - j_min + 8;  // + 8: whole 8-byte loads at the tail
-    flags.assign(static_cast<size_t>(stride) * height, 0);
-    for (int y = 0; y < height; ++y) {
-      uint8_t* row = &flags[static_cast<size_t>(y) * stride + offset + w - 1];
-      for (int x = 0; x < w; ++x) row[-x] = src[static_cast<size_t>(y) * w + x];
-    }
-  }
-  const uint8_t* Row(int y, int hi, int dmin) const {
-    return &flags[static_cast<size_t>(y) * stride + offset + w - 1 - hi + dmin];
-  }
-};
-
-// Path-cost rows, each w pixels of `path` floats padded with +inf at both ends, plus the
-// minimum of every pixel's costs. Slot s of a set holds one image row.
-struct PathRows {
-  std::vector<float> v, mins;
-  size_t path = 0;
-  int rows_ = 0, w_ = 0;
-  // Only the +inf padding must hold on entry: every cost and minimum is written before it is
-  // read. So a frame of the shape of the last one keeps the buffers as they are (refilling them,
-  // ~40 MB at KITTI size, took a fifth of the stage's time), and other shapes keep the vectors'
-  // capacity, so a stage's next frame touches no fresh pages.
-  void Reset(int rows, int w, size_t path_size) {
-    if (rows == rows_ && w == w_ && path_size == path) return;
-    v.assign(static_cast<size_t>(rows) * w * path_size, std::numeric_limits<float>::infinity());
-    mins.assign(static_cast<size_t>(rows) * w, 0.0f);
-    path = path_size;
-    rows_ = rows;
-    w_ = w;
-  }
-  float* Costs(int slot, int w, int x) { return &v[(static_cast<size_t>(slot) * w + x) * path + 1]; }
-  float& Min(int slot, int w, int x) { return mins[static_cast<size_t>(slot) * w + x]; }
-};
-
-struct Context2 {
-  const EdgeFlags* left = nullptr;
-  const ReversedFlags* right_x = nullptr;  // right-image ex, reversed
-  const ReversedFlags* right_y = nullptr;  // right-image ey, reversed
-  int w = 0, h = 0, nd = 0, dmin = 0;
-  float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
-  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
-  scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
-  scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a row
-};
-
-// Minimum of n floats (min is exact, so the order does not matter).
-float MinOf(const float* v, int n) {
-  int k = 0;
-  float m = v[0];
-#if defined(__AVX2__)
-  if (n >= 8) {
-    __m256 lanes = _mm256_loadu_ps(v);
-    for (k = 8; k + 8 <= n; k += 8) lanes = _mm256_min_ps(lanes, _mm256_loadu_ps(v + k));
-    const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lanes), _mm256_extractf128_ps(lanes, 1));
-    const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
-    m = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
-  }
-#endif
-  for (; k < n; ++k) m = std::min(m, v[k]);
-  return m;
-}
-
-// One step of the recursion at p = (y, x) coming from q = p - r = (qy, qx): writes l (D values)
-// from the path costs lq of q and the costs cp of p; returns min_k l[k] for the next step.
-// lq and l point at element 0 of buffers padded with +inf at [-1] and [nd], so the +-1 neighbours
-// need no bounds tests (min with +inf is a no-op). Arithmetic as in the reference order:
-// l = (cp + min(lq, lq-+1 + P1, minq + P2)) - minq.
-float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restrict cp,
-           const float* __restrict lq, float minq, float* __restrict l) {
-  const uint8_t* er;
-  int d1;
-  if (qy == y) {
-    const int hi = std::max(x, qx);
-    d1 = c.left->ex[static_cast<size_t>(y) * c.w + hi];
-    er = c.right_x->Row(y, hi, c.dmin);
-  } else {
-    const int ye = std::max(y, qy);
-    d1 = c.left->ey[static_cast<size_t>(ye) * c.w + x];
-    er = c.right_y->Row(ye, x, c.dmin);
-  }
-  const int nd = c.nd;
-  const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
-  const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
-  if (c.step_simd != nullptr) return c.step_simd(cp, lq, minq, er, nd, {p1_off, p1_on, p2_off, p2_on}, l);
-  float out_min = std::numeric_limits<float>::infinity();
-  int k = 0;
-#if defined(__AVX2__)
-  const __m256 p1a = _mm256_set1_ps(p1_off), p1b = _mm256_set1_ps(p1_on);
-  const __m256 p2a = _mm256_set1_ps(p2_off), p2b = _mm256_set1_ps(p2_on);
-  const __m256 mq = _mm256_set1_ps(minq);
-  __m256 lmin = _mm256_set1_ps(std::numeric_limits<float>::infinity());
-  for (; k + 8 <= nd; k += 8) {
-    int64_t bytes;
-    std::memcpy(&bytes, er + k, 8);
-    const __m256 edge = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
-        _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes)), _mm256_setzero_si256()));
-    const __m256 p1 = _mm256_blendv_ps(p1a, p1b, edge), p2 = _mm256_blendv_ps(p2a, p2b, edge);
-    __m256 m = _mm256_loadu_ps(lq + k);
-    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k - 1), p1));
-    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k + 1), p1));
-    m = _mm256_min_ps(m, _mm256_add_ps(mq, p2));
-    const __m256 v = _mm256_sub_ps(_mm256_add_ps(_mm256_loadu_ps(cp + k), m), mq);
-    _mm256_storeu_ps(l + k, v);
-    lmin = _mm256_min_ps(lmin, v);
-  }
-  if (k > 0) {
-    const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lmin), _mm256_extractf128_ps(lmin, 1));
-    const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
-    out_min = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
-  }
-#endif
-  for (; k < nd; ++k) {
-    const bool on = er[k] != 0;
-    const float p1 = on ? p1_on : p1_off, p2 = on ? p2_on : p2_off;
-    float m = lq[k];
-    m = std::min(m, lq[k - 1] + p1);
-    m = std::min(m, lq[k + 1] + p1);
-    m = std::min(m, minq + p2);
-    l[k] = cp[k] + m - minq;
-    out_min = std::min(out_min, l[k]);
-  }
-  return out_min;
-}
-
-// A path buffer of nd values padded with +inf on both sides; Data() is element 0.
-struct PathBuffer {
-  std::vector<float> v;
-  float min = 0.0f;  // min over the nd values
-  explicit PathBuffer(int nd) : v(nd + 2, std::numeric_limits<float>::infinity()) {}
-  float* Data() { return v.data() + 1; }
-  void Start(const float* cost, int nd) {
-    float* d = Data();
-    for (int k = 0; k < nd; ++k) d[k] = cost[k];
-    min = MinOf(Data(), nd);
-  }
-};
+using scanline_internal::Context2;
+using scanline_internal::MinOf;
+using scanline_internal::PathBuffer;
+using scanline_internal::PathRows;
+using scanline_internal::Step;
 
 // *m = max(*m, the cell's computable values) for *m >= +0 (worst = FLT_MAX: computable means
 // |v| < FLT_MAX); returns whether the cell holds a non-computable value. A value replaces *m only
