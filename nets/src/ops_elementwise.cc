@@ -194,14 +194,17 @@ enum class Saves { kNothing, kInput, kOutput };
 // reuse_a: the caller handed `a` over (see Relu(Tensor&&)); only the float32 vector path writes
 // over its input (the scalar loops are written with __restrict).
 template <typename F, typename DF, typename V = NoVector>
-Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, V vec = {}, bool reuse_a = false) {
+Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, [[maybe_unused]] V vec = {},
+             bool reuse_a = false) {
   detail::CheckFloatTensor(a, name, "input");
   constexpr bool kVector = !std::is_same_v<V, NoVector> && detail::kHaveStreamingStores;
   const bool records = AnyRequiresGrad({a});  // its argument list must be gone before IsSoleOwner
   const bool in_place = kVector && reuse_a && !records && a.dtype() == DType::kF32 && a.IsSoleOwner();
   Tensor out = in_place ? a : Tensor::Empty(a.shape(), a.dtype());
   const int n = detail::ToInt(a.numel(), name);
-  const bool stream = kVector && static_cast<int64_t>(out.nbytes()) >= detail::kStreamMinBytes;
+  // Unused where the build has no AVX2 (the portable build's scalar loops).
+  [[maybe_unused]] const bool stream =
+      kVector && static_cast<int64_t>(out.nbytes()) >= detail::kStreamMinBytes;
   DispatchFloat(a.dtype(), name, [&](auto zero) {
     using T = decltype(zero);
     const T* x = a.data<T>();

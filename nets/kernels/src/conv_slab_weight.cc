@@ -13,6 +13,11 @@
 #include "stereo/base/parallel.h"
 #include "transpose16.h"
 
+// GCC 12 warns that some AVX-512 intrinsics (the 16x16 transposes) read an unset pass-through
+// operand (GCC bug 105593) where the build is not -march=native; the operations are well defined.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
 namespace stereo::nn::kernels::internal {
 namespace slab {
 namespace {
