@@ -5,7 +5,7 @@
 #pragma once
 
 #include "stereo/core/simd.h"
-#include "wta_avx512.h"  // RightChunkPixels
+#include "wta_avx512.h"  // FirstLanes, RightLanes, RightChunkPixels
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
@@ -23,10 +23,10 @@
 namespace stereo::aggregation {
 namespace {
 
-// Lanes [0, n) of a 16-lane block, n in [0, 16].
-inline __mmask16 FirstLanes16(int n) {
-  return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << n) - 1);
-}
+// The 16-lane masks are the low halves of wta_avx512.h's 32-lane ones: whether lane i is valid
+// does not depend on the block's width.
+// Lanes [0, n) of a 16-lane block (n >= 0; all 16 for n >= 16).
+inline __mmask16 FirstLanes16(int n) { return static_cast<__mmask16>(FirstLanes(n)); }
 
 // Index of the first extreme number of curve[lo..hi] (hi >= lo; the minimum for costs, the
 // maximum for similarities); `lo` when every value is NaN. As BestIndexFloat (wta.cc): the
@@ -75,11 +75,7 @@ STEREO_TARGET_AVX512 inline int BestIndexFloatAvx512(const float* curve, int lo,
 }
 
 // Lanes i of a 16-lane block at candidate k0 with 0 <= k0 + i < nd.
-inline __mmask16 RightLanes16(int k0, int nd) {
-  uint32_t valid = k0 < 0 ? (k0 <= -16 ? 0u : 0xFFFFu << -k0) : 0xFFFFu;
-  if (nd - k0 < 16) valid &= nd - k0 <= 0 ? 0u : (0xFFFFu >> (16 - (nd - k0)));
-  return static_cast<__mmask16>(valid);
-}
+inline __mmask16 RightLanes16(int k0, int nd) { return static_cast<__mmask16>(RightLanes(k0, nd)); }
 
 // One pixel's candidates v of a chunk: a strict improvement takes the lane's k (kv).
 template <bool kSimilarity>
