@@ -8,9 +8,18 @@ namespace stereo {
 
 cv::Mat Image::Gray() const {
   if (pixels.channels() == 1) return pixels;
-  cv::Mat gray;
-  cv::cvtColor(pixels, gray, cv::COLOR_BGR2GRAY);
+  cv::Mat gray(pixels.rows, pixels.cols, CV_32FC1);
+  ColourToGray(pixels, gray);
   return gray;
+}
+
+void Image::ColourToGray(const cv::Mat& colour, cv::Mat gray) {
+  // `gray` is a header sharing the caller's data: it must already have the output's shape, or
+  // cvtColor would write into a fresh buffer the caller never sees.
+  if (gray.rows != colour.rows || gray.cols != colour.cols || gray.type() != CV_32FC1) {
+    throw InvalidArgument("Image::ColourToGray: the output must be CV_32FC1 of the input's size");
+  }
+  cv::cvtColor(colour, gray, cv::COLOR_BGR2GRAY);
 }
 
 cv::Mat Image::ToU8() const {

@@ -42,6 +42,25 @@ TEST(Image, SixteenBitIsScaledToEightBitRange) {
   EXPECT_THROW(Image::FromMat(cv::Mat(), "empty"), InvalidArgument);
 }
 
+TEST(Image, ColourToGrayByRowsEqualsGray) {
+  cv::Mat bgr(5, 7, CV_32FC3);
+  for (int y = 0; y < bgr.rows; ++y)
+    for (int x = 0; x < bgr.cols; ++x) bgr.at<cv::Vec3f>(y, x) = cv::Vec3f(3.0f * x, 17.0f * y, 250.0f - x * y);
+  Image image;
+  image.pixels = bgr;
+  const cv::Mat whole = image.Gray();
+  // BGR order: 0.114 B + 0.587 G + 0.299 R.
+  EXPECT_NEAR(whole.at<float>(2, 3), 0.114f * 9.0f + 0.587f * 34.0f + 0.299f * 244.0f, 1e-3f);
+  cv::Mat by_rows(bgr.rows, bgr.cols, CV_32FC1, cv::Scalar(-1.0f));
+  Image::ColourToGray(bgr.rowRange(0, 2), by_rows.rowRange(0, 2));
+  Image::ColourToGray(bgr.rowRange(2, 5), by_rows.rowRange(2, 5));
+  EXPECT_EQ(cv::norm(whole, by_rows, cv::NORM_INF), 0.0);
+  // A wrongly shaped output would leave the caller's rows unwritten: refused.
+  cv::Mat small(2, 7, CV_32FC1);
+  EXPECT_THROW(Image::ColourToGray(bgr, small), InvalidArgument);
+  EXPECT_THROW(Image::ColourToGray(bgr, cv::Mat(5, 7, CV_8UC1)), InvalidArgument);
+}
+
 TEST(ParallelFor, ChunksDoNotDependOnThreadCount) {
   for (int threads : {1, 2, 3}) {
     SetNumThreads(threads);

@@ -17,10 +17,10 @@
 #include <mutex>
 
 #include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "stereo/base/parallel.h"
 #include "stereo/census/census_costs.h"
+#include "stereo/core/image.h"
 
 namespace stereo::aggregation::fused_internal {
 
@@ -29,8 +29,9 @@ class CensusBlocks {
   static constexpr int kRows = 16;  // rows per block (each block pads 2 * window_h / 2 rows more)
 
   // left / right: the views' pixels (Image::pixels: CV_32FC1 is used as is, CV_32FC3 converted
-  // as Image::Gray does into *left_gray / *right_gray, which it shapes). The descriptors must be
-  // shaped (census::ShapeCensusDescriptors, on Gray-shaped images). All must outlive it.
+  // by Image::ColourToGray, as Image::Gray does, into *left_gray / *right_gray, which it shapes).
+  // The descriptors must be shaped (census::ShapeCensusDescriptors, on Gray-shaped images). All
+  // must outlive it.
   CensusBlocks(const cv::Mat& left, const cv::Mat& right, cv::Mat* left_gray, cv::Mat* right_gray, int window_w,
                int window_h, census::CensusDescriptors* left_out, census::CensusDescriptors* right_out)
       : left_(left), right_(right), window_w_(window_w), window_h_(window_h), left_out_(left_out),
@@ -91,9 +92,8 @@ class CensusBlocks {
     std::lock_guard<std::mutex> lock(gray_locks_[block]);
     if (gray_done_[block].load(std::memory_order_relaxed)) return;
     const int y0 = block * kRows, y1 = std::min(height_, y0 + kRows);
-    cv::Mat left_rows = left_gray_.rowRange(y0, y1), right_rows = right_gray_.rowRange(y0, y1);
-    cv::cvtColor(left_.rowRange(y0, y1), left_rows, cv::COLOR_BGR2GRAY);
-    cv::cvtColor(right_.rowRange(y0, y1), right_rows, cv::COLOR_BGR2GRAY);
+    Image::ColourToGray(left_.rowRange(y0, y1), left_gray_.rowRange(y0, y1));
+    Image::ColourToGray(right_.rowRange(y0, y1), right_gray_.rowRange(y0, y1));
     gray_done_[block].store(true, std::memory_order_release);
   }
 

@@ -24,6 +24,9 @@ struct Image {
 
   // Gray version (CV_32FC1, same scale); shares data when already gray.
   cv::Mat Gray() const;
+  // The conversion Gray() applies to colour pixels, for callers that convert rows as they need
+  // them: `colour` (CV_32FC3) into `gray`, a CV_32FC1 matrix (or row range) of the same size.
+  static void ColourToGray(const cv::Mat& colour, cv::Mat gray);
   // 8-bit version (CV_8UC1 or CV_8UC3), rounded and saturated; for peers such as cv::StereoSGBM.
   cv::Mat ToU8() const;
 
