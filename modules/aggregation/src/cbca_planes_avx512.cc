@@ -196,8 +196,10 @@ STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_strid
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
     for (int i = 0; i < 16; ++i) {
-      // Rows a plane row apart: fetch the next block's rows while this one is transposed.
-      if (r0 + 16 < rows) _mm_prefetch(reinterpret_cast<const char*>(strip + (r0 + 16 + i) * strip_stride), _MM_HINT_T0);
+      // Rows a plane row apart, a prefetcher's blind spot: fetch the same rows of the next strip
+      // (16 lines of 16 rows later), far enough ahead for lines coming from L3 or DRAM. Past the
+      // last strip this touches the next row's start: harmless.
+      _mm_prefetch(reinterpret_cast<const char*>(strip + (r0 + i) * strip_stride + 16), _MM_HINT_T0);
       r[i] = Load(strip + (r0 + i) * strip_stride);
     }
     Transpose16(r);
