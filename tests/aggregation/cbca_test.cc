@@ -238,6 +238,10 @@ TEST(Cbca, ReproducesTheRecordedFloatsBitForBit) {
       {61, 29, -3, 70, 7, 4, true, 16298082266242004315ull},
       {61, 29, 0, 37, 7, 3, false, 16231452706496255410ull},
       {45, 33, 2, 16, 5, 2, true, 3647234569492611856ull},
+      // Several 16-row blocks and 16-column strips per plane, so every carry of the sums along a
+      // line (from block to block, strip to strip) counts; 3 iterations end with a column pass.
+      {141, 67, -2, 45, 7, 4, true, 10860184778265047901ull},
+      {141, 67, -2, 45, 6, 3, true, 1644701004593360734ull},
       {61, 29, -3, 70, 8, 4, true, 17645420944185719425ull},  // = the old l1 = 7 digest: no arm exceeds 7 here
       {140, 9, 0, 21, 130, 2, true, 1102592693929537489ull},
   };

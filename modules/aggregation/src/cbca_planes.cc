@@ -181,8 +181,8 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
         uint32_t* line = &s.lines[c * static_cast<size_t>(g.hp)];
         const uint16_t* near = &b->near_v[static_cast<size_t>(x0 + c) * g.hp];
         const uint16_t* far = g.FarColumn(*b, x0 + c, g.dmin + kk);
-        if (!final) k.line_fused(line, near, far, g.hp, line);
-        else k.line_means(line, near, far, g.hp, quant, empty, &s.means[c * static_cast<size_t>(g.hp)]);
+        if (!final) k.line_fused_prefixed(line, near, far, g.hp, line);
+        else k.line_means_prefixed(line, near, far, g.hp, quant, empty, &s.means[c * static_cast<size_t>(g.hp)]);
       }
       const uint32_t* out = s.lines.data();
       if (final) out = reinterpret_cast<const uint32_t*>(s.means.data());  // float bits

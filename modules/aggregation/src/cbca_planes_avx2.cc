@@ -12,6 +12,7 @@
 
 #include <cfloat>
 #include <cstdint>
+#include <vector>
 
 namespace stereo::aggregation::cbca_planes {
 namespace {
@@ -132,8 +133,12 @@ STEREO_AVX2_INLINE __m256i LaneMask(int n) {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(n), Lanes());
 }
 
+// As the AVX-512 form: the sums along x are added before the transpose, carried per group of 8
+// disparities.
 STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
                                     size_t row_stride) {
+  static thread_local std::vector<uint32_t> carries;
+  carries.assign(static_cast<size_t>(nd + 7) / 8 * 8, 0u);
   const __m256 offset = _mm256_set1_ps(quant.offset), scale = _mm256_set1_ps(quant.scale);
   const __m256 offset_scaled = _mm256_set1_ps(quant.offset_scaled);
   const __m256 limit = _mm256_set1_ps(FLT_MAX), sign = _mm256_set1_ps(-0.0f);
@@ -160,6 +165,9 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
         q = _mm256_min_epi32(_mm256_max_epi32(q, _mm256_setzero_si256()), top);
         r[i] = _mm256_and_si256(_mm256_add_epi32(q, one), _mm256_castps_si256(ok));
       }
+      r[0] = _mm256_add_epi32(r[0], Load(&carries[k0]));
+      for (int i = 1; i < 8; ++i) r[i] = _mm256_add_epi32(r[i], r[i - 1]);
+      Store(&carries[k0], r[7]);
       Transpose8(r);
       for (int j = 0; j < n; ++j) Store(rows + (k0 + j) * row_stride + x0, r[j]);
     }
@@ -190,12 +198,18 @@ STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w,
   }
 }
 
+// Lanes are the strip's columns, so the sums down them are one add per row.
 STEREO_TARGET_AVX2 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
                                      uint32_t* lines, size_t line_stride) {
+  __m256i sums[2] = {_mm256_setzero_si256(), _mm256_setzero_si256()};
   for (int r0 = 0; r0 < rows; r0 += 8) {
     for (int half = 0; half < 16; half += 8) {
       __m256i r[8];
-      for (int i = 0; i < 8; ++i) r[i] = Load(strip + (r0 + i) * strip_stride + half);
+      __m256i& sum = sums[half / 8];
+      for (int i = 0; i < 8; ++i) {
+        sum = _mm256_add_epi32(sum, Load(strip + (r0 + i) * strip_stride + half));
+        r[i] = sum;
+      }
       Transpose8(r);
       for (int c = 0; c < 8; ++c) Store(lines + (half + c) * line_stride + r0, r[c]);
     }
@@ -241,10 +255,11 @@ STEREO_TARGET_AVX2 void ValueRange(const float* v, size_t n, float* lo, float* h
 }  // namespace
 
 const PlaneKernels* Avx2PlaneKernels() {
-  static const PlaneKernels kernels{LineSumsOf<Avx2Ops>, LineFusedOf<Avx2Ops>,
-                                    LineMeansOf<Avx2Ops>, QuantizeRow,
-                                    RowsToCells,          StripToLines,
-                                    LinesToStrip,         ValueRange};
+  static const PlaneKernels kernels{LineSumsOf<Avx2Ops>,         LineFusedOf<Avx2Ops, false>,
+                                    LineMeansOf<Avx2Ops, false>, LineFusedOf<Avx2Ops, true>,
+                                    LineMeansOf<Avx2Ops, true>,  QuantizeRow,
+                                    RowsToCells,                 StripToLines,
+                                    LinesToStrip,                ValueRange};
   return &kernels;
 }
 

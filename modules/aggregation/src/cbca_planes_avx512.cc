@@ -13,6 +13,7 @@
 
 #include <cfloat>
 #include <cstdint>
+#include <vector>
 
 // GCC 12 warns that some intrinsics read an unset pass-through operand (GCC bug 105593).
 #pragma GCC diagnostic push
@@ -124,9 +125,13 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m5
   }
 }
 
-// x-blocks outside, disparities inside: the volume row is read and written in order.
+// x-blocks outside, disparities inside: the volume row is read and written in order. Before the
+// transpose a block's vectors are consecutive x (lanes: disparities), so the sums along x are
+// one add per vector, carried from block to block per group of 16 disparities.
 STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
                                       size_t row_stride) {
+  static thread_local std::vector<uint32_t> carries;
+  carries.assign(static_cast<size_t>(nd + 15) / 16 * 16, 0u);
   const __m512 offset = _mm512_set1_ps(quant.offset), scale = _mm512_set1_ps(quant.scale);
   const __m512 offset_scaled = _mm512_set1_ps(quant.offset_scaled);
   const __m512 limit = _mm512_set1_ps(FLT_MAX);
@@ -153,6 +158,9 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
         q = _mm512_min_epi32(_mm512_max_epi32(q, _mm512_setzero_si512()), top);
         r[i] = _mm512_maskz_add_epi32(ok, q, one);
       }
+      r[0] = _mm512_add_epi32(r[0], Load(&carries[k0]));
+      for (int i = 1; i < 16; ++i) r[i] = _mm512_add_epi32(r[i], r[i - 1]);
+      _mm512_storeu_si512(&carries[k0], r[15]);
       Transpose16(r);
       for (int j = 0; j < n; ++j) _mm512_storeu_si512(rows + (k0 + j) * row_stride + x0, r[j]);
     }
@@ -191,8 +199,10 @@ STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int 
   _mm_sfence();
 }
 
+// Lanes are the strip's columns, so the sums down them are one add per row.
 STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
                                        uint32_t* lines, size_t line_stride) {
+  __m512i sum = _mm512_setzero_si512();
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
     for (int i = 0; i < 16; ++i) {
@@ -200,7 +210,8 @@ STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_strid
       // (16 lines of 16 rows later), far enough ahead for lines coming from L3 or DRAM. Past the
       // last strip this touches the next row's start: harmless.
       _mm_prefetch(reinterpret_cast<const char*>(strip + (r0 + i) * strip_stride + 16), _MM_HINT_T0);
-      r[i] = Load(strip + (r0 + i) * strip_stride);
+      sum = _mm512_add_epi32(sum, Load(strip + (r0 + i) * strip_stride));
+      r[i] = sum;
     }
     Transpose16(r);
     for (int c = 0; c < 16; ++c) _mm512_storeu_si512(lines + c * line_stride + r0, r[c]);
@@ -236,10 +247,11 @@ STEREO_TARGET_AVX512 void ValueRange(const float* v, size_t n, float* lo, float*
 }  // namespace
 
 const PlaneKernels* Avx512PlaneKernels() {
-  static const PlaneKernels kernels{LineSumsOf<Avx512Ops>, LineFusedOf<Avx512Ops>,
-                                    LineMeansOf<Avx512Ops>, QuantizeRow,
-                                    RowsToCells,            StripToLines,
-                                    LinesToStrip,           ValueRange};
+  static const PlaneKernels kernels{LineSumsOf<Avx512Ops>,         LineFusedOf<Avx512Ops, false>,
+                                    LineMeansOf<Avx512Ops, false>, LineFusedOf<Avx512Ops, true>,
+                                    LineMeansOf<Avx512Ops, true>,  QuantizeRow,
+                                    RowsToCells,                   StripToLines,
+                                    LinesToStrip,                  ValueRange};
   return &kernels;
 }
 

@@ -11,13 +11,14 @@
 namespace stereo::aggregation::cbca_planes {
 namespace {
 
-// Inclusive prefix sums of one line, shifted by one: prefix[i] = in[0] + ... + in[i - 1] (wrapping).
-std::vector<uint32_t>& Prefix(const uint32_t* in, int len, int which) {
+// Inclusive prefix sums of one line, shifted by one: prefix[i] = in[0] + ... + in[i - 1] (wrapping);
+// of a prefixed line (cbca_planes.h), which holds them unshifted, a shifted copy.
+std::vector<uint32_t>& Prefix(const uint32_t* in, int len, int which, bool prefixed = false) {
   static thread_local std::vector<uint32_t> prefix[2];
   std::vector<uint32_t>& p = prefix[which];
   p.resize(static_cast<size_t>(len) + 1);
   p[0] = 0;
-  for (int i = 0; i < len; ++i) p[i + 1] = p[i] + in[i];
+  for (int i = 0; i < len; ++i) p[i + 1] = prefixed ? in[i] : p[i] + in[i];
   return p;
 }
 
@@ -38,22 +39,24 @@ inline uint32_t Requantize(uint32_t total) {
 }
 
 void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len, uint32_t* out) {
-  const std::vector<uint32_t>& p = Prefix(in, len, 0);
+  const std::vector<uint32_t>& p = Prefix(in, len, 0, true);
   for (int i = 0; i < len; ++i) out[i] = SegmentSum(p, i, MinPair(near[i], far[i]));
 }
 
+template <bool Prefixed>
 void LineFused(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len, uint32_t* out) {
   static thread_local std::vector<uint32_t> cells;
   cells.resize(len);
-  const std::vector<uint32_t>& p = Prefix(in, len, 0);
+  const std::vector<uint32_t>& p = Prefix(in, len, 0, Prefixed);
   for (int i = 0; i < len; ++i) cells[i] = Requantize(SegmentSum(p, i, MinPair(near[i], far[i])));
   const std::vector<uint32_t>& q = Prefix(cells.data(), len, 1);
   for (int i = 0; i < len; ++i) out[i] = SegmentSum(q, i, MinPair(near[i], far[i]));
 }
 
+template <bool Prefixed>
 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len, Quant quant,
                float empty, float* out) {
-  const std::vector<uint32_t>& p = Prefix(in, len, 0);
+  const std::vector<uint32_t>& p = Prefix(in, len, 0, Prefixed);
   for (int i = 0; i < len; ++i) {
     const uint32_t total = SegmentSum(p, i, MinPair(near[i], far[i]));
     const uint32_t count = total >> 24;
@@ -77,8 +80,9 @@ void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
   const int wp = (w + 15) / 16 * 16;
   for (int k = 0; k < nd; ++k) {
     uint32_t* row = rows + k * row_stride;
-    for (int x = 0; x < w; ++x) row[x] = CellWord(cells[static_cast<size_t>(x) * nd + k], quant);
-    std::fill(row + w, row + wp, 0u);
+    uint32_t sum = 0;  // prefixed: the padding words (0) keep the last sum
+    for (int x = 0; x < w; ++x) row[x] = sum += CellWord(cells[static_cast<size_t>(x) * nd + k], quant);
+    std::fill(row + w, row + wp, sum);
   }
 }
 
@@ -89,13 +93,15 @@ void RowsToCells(const float* rows, size_t row_stride, int w, int nd, float* cel
     }
 }
 
-// memcpy: the final vertical pass keeps float bits in the word planes.
 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows, uint32_t* lines,
                   size_t line_stride) {
-  for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < 16; ++c)
-      std::memcpy(&lines[c * line_stride + r], &strip[r * strip_stride + c], sizeof(uint32_t));
+  for (int c = 0; c < 16; ++c) {
+    uint32_t sum = 0;
+    for (int r = 0; r < rows; ++r) lines[c * line_stride + r] = sum += strip[r * strip_stride + c];
+  }
 }
+
+// memcpy: the final vertical pass keeps float bits in the word planes.
 
 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows, uint32_t* strip,
                   size_t strip_stride) {
@@ -113,8 +119,10 @@ void ValueRange(const float* v, size_t n, float* lo, float* hi) {
 }  // namespace
 
 const PlaneKernels& ScalarPlaneKernels() {
-  static const PlaneKernels kernels{LineSums,   LineFused,    LineMeans,    QuantizeRow,
-                                    RowsToCells, StripToLines, LinesToStrip, ValueRange};
+  static const PlaneKernels kernels{LineSums,         LineFused<false>, LineMeans<false>,
+                                    LineFused<true>,  LineMeans<true>,  QuantizeRow,
+                                    RowsToCells,      StripToLines,     LinesToStrip,
+                                    ValueRange};
   return kernels;
 }
 
