@@ -6,6 +6,9 @@
 // place), so that it stays in cache from stage to stage, and leaves its float means in place of
 // its words; a last pass writes the planes back into the H x W x D volume. Every line and plane
 // is one task fixed by the sizes, so the result does not depend on the thread count.
+// The line kernels read prefixed lines (cbca_planes.h): pass 1's quantised rows, the column
+// strips' lines and, written back by the column passes, the rows of the row passes all come
+// prefixed out of their transposes.
 #include "cbca_planes.h"
 
 #include <algorithm>
@@ -92,7 +95,7 @@ Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
 }
 
 struct Scratch {
-  std::vector<uint32_t> rows, lines;
+  std::vector<uint32_t> rows, lines, row_sums;
   std::vector<float> means;
 };
 Scratch& ThreadScratch() {
@@ -173,7 +176,10 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
       }
     }
   };
+  // A column pass writes prefixed rows (the next pass is always a row pass), their sums carried
+  // from strip to strip in s.row_sums; the final one writes float means.
   auto columns = [&](int kk, bool final, Scratch& s) {
+    std::fill(s.row_sums.begin(), s.row_sums.end(), 0u);
     for (int x0 = 0; x0 < g.wp; x0 += 16) {
       uint32_t* strip = planes + kk * g.plane + x0;
       k.strip_to_lines(strip, g.wp, g.hp, s.lines.data(), g.hp);
@@ -181,18 +187,19 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
         uint32_t* line = &s.lines[c * static_cast<size_t>(g.hp)];
         const uint16_t* near = &b->near_v[static_cast<size_t>(x0 + c) * g.hp];
         const uint16_t* far = g.FarColumn(*b, x0 + c, g.dmin + kk);
-        if (!final) k.line_fused_prefixed(line, near, far, g.hp, line);
-        else k.line_means_prefixed(line, near, far, g.hp, quant, empty, &s.means[c * static_cast<size_t>(g.hp)]);
+        if (!final) k.line_fused(line, near, far, g.hp, line);
+        else k.line_means(line, near, far, g.hp, quant, empty, &s.means[c * static_cast<size_t>(g.hp)]);
       }
       const uint32_t* out = s.lines.data();
       if (final) out = reinterpret_cast<const uint32_t*>(s.means.data());  // float bits
-      k.lines_to_strip(out, g.hp, g.hp, strip, g.wp);
+      k.lines_to_strip(out, g.hp, g.hp, strip, g.wp, final ? nullptr : s.row_sums.data());
     }
   };
   const int last = options.iterations - 1;
   ParallelFor(0, g.nd, 1, [&](int k0, int k1) {
     Scratch& s = ThreadScratch();
     s.lines.resize(16 * static_cast<size_t>(g.hp));
+    s.row_sums.resize(g.hp);
     s.means.resize(16 * static_cast<size_t>(std::max(g.hp, g.wp)));
     for (int kk = k0; kk < k1; ++kk) {
       // Stage 2 of iteration t and stage 1 of t + 1 along columns for even t (horizontal-first

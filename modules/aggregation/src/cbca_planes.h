@@ -46,11 +46,11 @@ struct Quant {
 // image's arm pair seen at cell i for this plane; a cell's segment is [i - lo, i + hi] with
 // lo = min(near.lo, far.lo), hi = min(near.hi, far.hi), and must stay inside the line (arms are
 // clipped to the image and padding cells have zero arms). in and out may be the same line.
-// A "prefixed" line holds the inclusive prefix sums of its cells (in[i] = cells 0 .. i, wrapping)
-// instead of the cells: the layout changes below produce them for one add per vector, which
-// saves the line kernel its in-register scan.
+// The line kernels read "prefixed" lines, which hold the inclusive prefix sums of their cells
+// (in[i] = cells 0 .. i, wrapping) instead of the cells: the layout changes below produce them
+// for one add per vector, which saves the line kernels an in-register scan. They write cells.
 struct PlaneKernels {
-  // Stage 1 on a prefixed line: out[i] = sum of the cells over i's segment.
+  // Stage 1: out[i] = sum of the cells over i's segment.
   void (*line_sums)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
                     uint32_t* out);
   // Stage 2 of a pass then stage 1 of the next along the same line: the segment totals of `in`
@@ -61,11 +61,6 @@ struct PlaneKernels {
   // The last stage 2: out[i] = float(sum) / float(count) * inv_scale + offset, or `empty`.
   void (*line_means)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
                      Quant quant, float empty, float* out);
-  // line_fused and line_means on a prefixed line.
-  void (*line_fused_prefixed)(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                              int len, uint32_t* out);
-  void (*line_means_prefixed)(const uint32_t* in, const uint16_t* near, const uint16_t* far,
-                              int len, Quant quant, float empty, float* out);
   // Quantises the w cells of one volume row (cells of nd floats) into nd prefixed rows
   // (rows + k * row_stride; the words are padded with 0 up to a multiple of 16).
   void (*quantize_row)(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
@@ -76,9 +71,11 @@ struct PlaneKernels {
   // strip[i * strip_stride + c] over i <= r, for c < 16, r < rows (a multiple of 16).
   void (*strip_to_lines)(const uint32_t* strip, size_t strip_stride, int rows, uint32_t* lines,
                          size_t line_stride);
-  // The inverse layout change, without sums: strip[r * strip_stride + c] = lines[c * line_stride + r].
+  // The inverse layout change, strip[r * strip_stride + c] = lines[c * line_stride + r] where
+  // row_sums is null (float bits), else prefixed rows for strips written left to right: row r
+  // gets row_sums[r] plus its sums over columns 0 .. c, and row_sums[r] ends as its last sum.
   void (*lines_to_strip)(const uint32_t* lines, size_t line_stride, int rows, uint32_t* strip,
-                         size_t strip_stride);
+                         size_t strip_stride, uint32_t* row_sums);
   // Minimum and maximum of the computable values among n (|v| < FLT_MAX; NaN is not).
   void (*value_range)(const float* v, size_t n, float* lo, float* hi);
 };

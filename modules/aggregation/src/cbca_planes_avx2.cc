@@ -216,12 +216,18 @@ STEREO_TARGET_AVX2 void StripToLines(const uint32_t* strip, size_t strip_stride,
   }
 }
 
+// As the AVX-512 form: the sums along the rows are added before the transpose.
 STEREO_TARGET_AVX2 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
-                                     uint32_t* strip, size_t strip_stride) {
+                                     uint32_t* strip, size_t strip_stride, uint32_t* row_sums) {
   for (int r0 = 0; r0 < rows; r0 += 8) {
     for (int half = 0; half < 16; half += 8) {
       __m256i r[8];
       for (int c = 0; c < 8; ++c) r[c] = Load(lines + (half + c) * line_stride + r0);
+      if (row_sums != nullptr) {
+        r[0] = _mm256_add_epi32(r[0], Load(row_sums + r0));
+        for (int c = 1; c < 8; ++c) r[c] = _mm256_add_epi32(r[c], r[c - 1]);
+        Store(row_sums + r0, r[7]);
+      }
       Transpose8(r);
       for (int i = 0; i < 8; ++i) Store(strip + (r0 + i) * strip_stride + half, r[i]);
     }
@@ -255,11 +261,10 @@ STEREO_TARGET_AVX2 void ValueRange(const float* v, size_t n, float* lo, float* h
 }  // namespace
 
 const PlaneKernels* Avx2PlaneKernels() {
-  static const PlaneKernels kernels{LineSumsOf<Avx2Ops>,         LineFusedOf<Avx2Ops, false>,
-                                    LineMeansOf<Avx2Ops, false>, LineFusedOf<Avx2Ops, true>,
-                                    LineMeansOf<Avx2Ops, true>,  QuantizeRow,
-                                    RowsToCells,                 StripToLines,
-                                    LinesToStrip,                ValueRange};
+  static const PlaneKernels kernels{LineSumsOf<Avx2Ops>, LineFusedOf<Avx2Ops>,
+                                    LineMeansOf<Avx2Ops>, QuantizeRow,
+                                    RowsToCells,          StripToLines,
+                                    LinesToStrip,         ValueRange};
   return &kernels;
 }
 

@@ -218,11 +218,18 @@ STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_strid
   }
 }
 
+// Before the transpose the vectors are columns (lanes: rows), so the sums along the rows are one
+// add per vector.
 STEREO_TARGET_AVX512 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
-                                       uint32_t* strip, size_t strip_stride) {
+                                       uint32_t* strip, size_t strip_stride, uint32_t* row_sums) {
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
     for (int c = 0; c < 16; ++c) r[c] = Load(lines + c * line_stride + r0);
+    if (row_sums != nullptr) {
+      r[0] = _mm512_add_epi32(r[0], Load(row_sums + r0));
+      for (int c = 1; c < 16; ++c) r[c] = _mm512_add_epi32(r[c], r[c - 1]);
+      _mm512_storeu_si512(row_sums + r0, r[15]);
+    }
     Transpose16(r);
     for (int i = 0; i < 16; ++i) _mm512_storeu_si512(strip + (r0 + i) * strip_stride, r[i]);
   }
@@ -247,11 +254,10 @@ STEREO_TARGET_AVX512 void ValueRange(const float* v, size_t n, float* lo, float*
 }  // namespace
 
 const PlaneKernels* Avx512PlaneKernels() {
-  static const PlaneKernels kernels{LineSumsOf<Avx512Ops>,         LineFusedOf<Avx512Ops, false>,
-                                    LineMeansOf<Avx512Ops, false>, LineFusedOf<Avx512Ops, true>,
-                                    LineMeansOf<Avx512Ops, true>,  QuantizeRow,
-                                    RowsToCells,                   StripToLines,
-                                    LinesToStrip,                  ValueRange};
+  static const PlaneKernels kernels{LineSumsOf<Avx512Ops>, LineFusedOf<Avx512Ops>,
+                                    LineMeansOf<Avx512Ops>, QuantizeRow,
+                                    RowsToCells,            StripToLines,
+                                    LinesToStrip,           ValueRange};
   return &kernels;
 }
 

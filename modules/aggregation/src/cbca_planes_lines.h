@@ -1,6 +1,5 @@
 // Private to the SIMD plane kernels (cbca_planes_avx2.cc, cbca_planes_avx512.cc): the three line
-// loops of cbca_planes.h written once over a vector width's operations (on plain or prefixed
-// lines). Each translation unit
+// loops of cbca_planes.h written once over a vector width's operations (on prefixed lines). Each translation unit
 // defines STEREO_PLANES_TARGET (its target attribute) and an Ops struct, then includes this
 // header, so the loops are compiled (with internal linkage) for that unit's instruction set:
 //   V                          a vector of kLanes uint32 cells
@@ -23,25 +22,17 @@
 namespace stereo::aggregation::cbca_planes {
 namespace {
 
-// The inclusive prefix sums of the block at p: loaded where the line holds them already
-// (Prefixed), else scanned from its cells and the previous block's sums.
-template <class Ops, bool Prefixed>
-STEREO_PLANES_TARGET inline typename Ops::V PrefixBlock(const uint32_t* p, typename Ops::V previous) {
-  if constexpr (Prefixed) return Ops::Load(p);
-  else return Ops::Scan(Ops::Load(p), previous);
-}
-
 // One stage along a line: emit(b, segment sums of block b) for every block in order; block b is
 // read before block b - 1 is emitted, so in place is safe.
-template <class Ops, bool Prefixed, class Emit>
+template <class Ops, class Emit>
 STEREO_PLANES_TARGET inline void ForEachSegmentBlock(const uint32_t* in, const uint16_t* near,
                                                      const uint16_t* far, int len, const Emit& emit) {
   constexpr int kL = Ops::kLanes;
   using V = typename Ops::V;
   const int blocks = len / kL;
-  V prev = Ops::Zero(), cur = PrefixBlock<Ops, Prefixed>(in, prev);
+  V prev = Ops::Zero(), cur = Ops::Load(in);
   for (int b = 0; b < blocks; ++b) {
-    const V next = b + 1 < blocks ? PrefixBlock<Ops, Prefixed>(in + kL * (b + 1), cur) : cur;
+    const V next = b + 1 < blocks ? Ops::Load(in + kL * (b + 1)) : cur;
     emit(b, Ops::Segment(prev, cur, next, Ops::Arms(near + kL * b, far + kL * b)));
     prev = cur;
     cur = next;
@@ -64,7 +55,7 @@ template <class Ops>
 STEREO_PLANES_TARGET void LineSumsOf(const uint32_t* in, const uint16_t* near, const uint16_t* far,
                                      int len, uint32_t* out) {
   const EmitSums<Ops> emit{out, (reinterpret_cast<uintptr_t>(out) & 63) == 0 && out != in};
-  ForEachSegmentBlock<Ops, true>(in, near, far, len, emit);
+  ForEachSegmentBlock<Ops>(in, near, far, len, emit);
   if (emit.stream) Ops::Fence();
 }
 
@@ -76,25 +67,25 @@ struct EmitMeans {
     Ops::StoreMeans(out + Ops::kLanes * b, totals, constants);
   }
 };
-template <class Ops, bool Prefixed>
+template <class Ops>
 STEREO_PLANES_TARGET void LineMeansOf(const uint32_t* in, const uint16_t* near, const uint16_t* far,
                                       int len, Quant quant, float empty, float* out) {
-  ForEachSegmentBlock<Ops, Prefixed>(in, near, far, len, EmitMeans<Ops>{out, Ops::MeanConstants(quant, empty)});
+  ForEachSegmentBlock<Ops>(in, near, far, len, EmitMeans<Ops>{out, Ops::MeanConstants(quant, empty)});
 }
 
 // Stage 2 of block b needs the first sums of block b + 1; stage 1 of block b - 1 then has the
 // second sums of block b, so the output trails the input by two blocks (in place is safe).
-template <class Ops, bool Prefixed>
+template <class Ops>
 STEREO_PLANES_TARGET void LineFusedOf(const uint32_t* in, const uint16_t* near, const uint16_t* far,
                                       int len, uint32_t* out) {
   constexpr int kL = Ops::kLanes;
   using V = typename Ops::V;
   const int blocks = len / kL;
   const V z = Ops::Zero();
-  V p_prev = z, p_cur = PrefixBlock<Ops, Prefixed>(in, z);
+  V p_prev = z, p_cur = Ops::Load(in);
   V q2 = z, q1 = z, arms_prev = z;
   for (int b = 0; b < blocks; ++b) {
-    const V p_next = b + 1 < blocks ? PrefixBlock<Ops, Prefixed>(in + kL * (b + 1), p_cur) : p_cur;
+    const V p_next = b + 1 < blocks ? Ops::Load(in + kL * (b + 1)) : p_cur;
     const V arms = Ops::Arms(near + kL * b, far + kL * b);
     const V q0 = Ops::Scan(Ops::Requantize(Ops::Segment(p_prev, p_cur, p_next, arms)), q1);
     if (b > 0) Ops::Store(out + kL * (b - 1), Ops::Segment(q2, q1, q0, arms_prev));

@@ -43,20 +43,18 @@ void LineSums(const uint32_t* in, const uint16_t* near, const uint16_t* far, int
   for (int i = 0; i < len; ++i) out[i] = SegmentSum(p, i, MinPair(near[i], far[i]));
 }
 
-template <bool Prefixed>
 void LineFused(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len, uint32_t* out) {
   static thread_local std::vector<uint32_t> cells;
   cells.resize(len);
-  const std::vector<uint32_t>& p = Prefix(in, len, 0, Prefixed);
+  const std::vector<uint32_t>& p = Prefix(in, len, 0, true);
   for (int i = 0; i < len; ++i) cells[i] = Requantize(SegmentSum(p, i, MinPair(near[i], far[i])));
   const std::vector<uint32_t>& q = Prefix(cells.data(), len, 1);
   for (int i = 0; i < len; ++i) out[i] = SegmentSum(q, i, MinPair(near[i], far[i]));
 }
 
-template <bool Prefixed>
 void LineMeans(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len, Quant quant,
                float empty, float* out) {
-  const std::vector<uint32_t>& p = Prefix(in, len, 0, Prefixed);
+  const std::vector<uint32_t>& p = Prefix(in, len, 0, true);
   for (int i = 0; i < len; ++i) {
     const uint32_t total = SegmentSum(p, i, MinPair(near[i], far[i]));
     const uint32_t count = total >> 24;
@@ -104,10 +102,14 @@ void StripToLines(const uint32_t* strip, size_t strip_stride, int rows, uint32_t
 // memcpy: the final vertical pass keeps float bits in the word planes.
 
 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows, uint32_t* strip,
-                  size_t strip_stride) {
+                  size_t strip_stride, uint32_t* row_sums) {
   for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < 16; ++c)
-      std::memcpy(&strip[r * strip_stride + c], &lines[c * line_stride + r], sizeof(uint32_t));
+    for (int c = 0; c < 16; ++c) {
+      uint32_t v;
+      std::memcpy(&v, &lines[c * line_stride + r], sizeof(uint32_t));
+      if (row_sums != nullptr) v = row_sums[r] += v;
+      strip[r * strip_stride + c] = v;
+    }
 }
 
 void ValueRange(const float* v, size_t n, float* lo, float* hi) {
@@ -119,10 +121,8 @@ void ValueRange(const float* v, size_t n, float* lo, float* hi) {
 }  // namespace
 
 const PlaneKernels& ScalarPlaneKernels() {
-  static const PlaneKernels kernels{LineSums,         LineFused<false>, LineMeans<false>,
-                                    LineFused<true>,  LineMeans<true>,  QuantizeRow,
-                                    RowsToCells,      StripToLines,     LinesToStrip,
-                                    ValueRange};
+  static const PlaneKernels kernels{LineSums,   LineFused,    LineMeans,    QuantizeRow,
+                                    RowsToCells, StripToLines, LinesToStrip, ValueRange};
   return kernels;
 }
 
