@@ -6,7 +6,8 @@
 //   Zero(), Load(p), Store(p, v), Stream(p, v) (aligned, non-temporal), Fence()
 //   Scan(v, previous)          inclusive prefix sums of v plus the last lane of `previous`
 //   Arms(near, far)            per cell hi | lo << 8
-//   Segment(prev, cur, next, arms)  segment sums of the middle block from three blocks' prefixes
+//   Ends(arms)                 the table indices of the segments' two ends (Ops::Ends)
+//   Segment(prev, cur, next, ends)  segment sums of the middle block from three blocks' prefixes
 //   Requantize(total)          kOne + round(sum / count), or 0 where the count is 0
 //   MeanConstants(quant, empty), StoreMeans(out, total, constants)  the last stage 2's floats
 #pragma once
@@ -33,7 +34,7 @@ STEREO_PLANES_TARGET inline void ForEachSegmentBlock(const uint32_t* in, const u
   V prev = Ops::Zero(), cur = Ops::Load(in);
   for (int b = 0; b < blocks; ++b) {
     const V next = b + 1 < blocks ? Ops::Load(in + kL * (b + 1)) : cur;
-    emit(b, Ops::Segment(prev, cur, next, Ops::Arms(near + kL * b, far + kL * b)));
+    emit(b, Ops::Segment(prev, cur, next, typename Ops::Ends(Ops::Arms(near + kL * b, far + kL * b))));
     prev = cur;
     cur = next;
   }
@@ -83,19 +84,21 @@ STEREO_PLANES_TARGET void LineFusedOf(const uint32_t* in, const uint16_t* near, 
   const int blocks = len / kL;
   const V z = Ops::Zero();
   V p_prev = z, p_cur = Ops::Load(in);
-  V q2 = z, q1 = z, arms_prev = z;
+  V q2 = z, q1 = z;
+  typename Ops::Ends ends_prev(z);
   for (int b = 0; b < blocks; ++b) {
     const V p_next = b + 1 < blocks ? Ops::Load(in + kL * (b + 1)) : p_cur;
-    const V arms = Ops::Arms(near + kL * b, far + kL * b);
-    const V q0 = Ops::Scan(Ops::Requantize(Ops::Segment(p_prev, p_cur, p_next, arms)), q1);
-    if (b > 0) Ops::Store(out + kL * (b - 1), Ops::Segment(q2, q1, q0, arms_prev));
+    // Both stages use the same segments: block b's ends serve its second stage one step later.
+    const typename Ops::Ends ends(Ops::Arms(near + kL * b, far + kL * b));
+    const V q0 = Ops::Scan(Ops::Requantize(Ops::Segment(p_prev, p_cur, p_next, ends)), q1);
+    if (b > 0) Ops::Store(out + kL * (b - 1), Ops::Segment(q2, q1, q0, ends_prev));
     q2 = q1;
     q1 = q0;
-    arms_prev = arms;
+    ends_prev = ends;
     p_prev = p_cur;
     p_cur = p_next;
   }
-  Ops::Store(out + kL * (blocks - 1), Ops::Segment(q2, q1, q1, arms_prev));
+  Ops::Store(out + kL * (blocks - 1), Ops::Segment(q2, q1, q1, ends_prev));
 }
 
 }  // namespace
