@@ -60,16 +60,13 @@ struct Avx2Ops {
     v = _mm256_add_epi32(v, ShiftUp<4>(v));
     return _mm256_add_epi32(v, _mm256_permutevar8x32_epi32(previous, _mm256_set1_epi32(7)));
   }
-  // The indices of I[x + hi] in (cur, next) and of I[x - lo - 1] in (prev, cur).
-  struct Ends {
-    V hi, lo;
-    STEREO_TARGET_AVX2 explicit Ends(V arms)
-        : hi(_mm256_add_epi32(Lanes(), arms)),
-          lo(_mm256_sub_epi32(_mm256_add_epi32(Lanes(), _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8))) {}
-  };
-  // I[x + hi] - I[x - lo - 1].
-  STEREO_AVX2_STATIC V Segment(V prev, V cur, V next, const Ends& ends) {
-    return _mm256_sub_epi32(Lookup(cur, next, ends.hi), Lookup(prev, cur, ends.lo));
+  // I[x + hi] in (cur, next) and I[x - lo - 1] in (prev, cur) as 16-entry table indices.
+  STEREO_AVX2_STATIC V HiIndex(V arms) { return _mm256_add_epi32(Lanes(), arms); }
+  STEREO_AVX2_STATIC V LoIndex(V arms) {
+    return _mm256_sub_epi32(_mm256_add_epi32(Lanes(), _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8));
+  }
+  STEREO_AVX2_STATIC V Segment(V prev, V cur, V next, V hi_index, V lo_index) {
+    return _mm256_sub_epi32(Lookup(cur, next, hi_index), Lookup(prev, cur, lo_index));
   }
   STEREO_AVX2_STATIC V Arms(const uint16_t* near, const uint16_t* far) {
     const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(near));

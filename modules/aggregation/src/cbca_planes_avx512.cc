@@ -46,17 +46,15 @@ struct Avx512Ops {
     v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 8));
     return _mm512_add_epi32(v, _mm512_permutexvar_epi32(_mm512_set1_epi32(15), previous));
   }
-  // The indices of I[x + hi] in (cur, next) and of I[x - lo - 1] in (prev, cur).
-  struct Ends {
-    V hi, lo;
-    STEREO_TARGET_AVX512 explicit Ends(V arms)
-        : hi(_mm512_add_epi32(Lanes(), arms)),
-          lo(_mm512_sub_epi32(_mm512_add_epi32(Lanes(), _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8))) {}
-  };
-  // I[x + hi] - I[x - lo - 1], each one two-table permute.
-  STEREO_AVX512_INLINE V Segment(V prev, V cur, V next, const Ends& ends) {
-    return _mm512_sub_epi32(_mm512_permutex2var_epi32(cur, ends.hi, next),
-                            _mm512_permutex2var_epi32(prev, ends.lo, cur));
+  // The table indices of I[x + hi] in (cur, next) and of I[x - lo - 1] in (prev, cur).
+  STEREO_AVX512_INLINE V HiIndex(V arms) { return _mm512_add_epi32(Lanes(), arms); }
+  STEREO_AVX512_INLINE V LoIndex(V arms) {
+    return _mm512_sub_epi32(_mm512_add_epi32(Lanes(), _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8));
+  }
+  // I[x + hi] - I[x - lo - 1] from those indices, each one two-table permute.
+  STEREO_AVX512_INLINE V Segment(V prev, V cur, V next, V hi_index, V lo_index) {
+    return _mm512_sub_epi32(_mm512_permutex2var_epi32(cur, hi_index, next),
+                            _mm512_permutex2var_epi32(prev, lo_index, cur));
   }
   STEREO_AVX512_INLINE V Arms(const uint16_t* near, const uint16_t* far) {
     const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(near));

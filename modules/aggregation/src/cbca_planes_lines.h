@@ -6,8 +6,9 @@
 //   Zero(), Load(p), Store(p, v), Stream(p, v) (aligned, non-temporal), Fence()
 //   Scan(v, previous)          inclusive prefix sums of v plus the last lane of `previous`
 //   Arms(near, far)            per cell hi | lo << 8
-//   Ends(arms)                 the table indices of the segments' two ends (Ops::Ends)
-//   Segment(prev, cur, next, ends)  segment sums of the middle block from three blocks' prefixes
+//   HiIndex(arms), LoIndex(arms)  the table indices of the segments' two ends
+//   Segment(prev, cur, next, hi_index, lo_index)  segment sums of the middle block from three
+//                              blocks' prefixes
 //   Requantize(total)          kOne + round(sum / count), or 0 where the count is 0
 //   MeanConstants(quant, empty), StoreMeans(out, total, constants)  the last stage 2's floats
 #pragma once
@@ -23,6 +24,18 @@
 namespace stereo::aggregation::cbca_planes {
 namespace {
 
+// A block's segment end indices, made once for both stages of a fused pass.
+template <class Ops>
+struct SegmentEnds {
+  typename Ops::V hi, lo;
+  STEREO_PLANES_TARGET explicit SegmentEnds(typename Ops::V arms) : hi(Ops::HiIndex(arms)), lo(Ops::LoIndex(arms)) {}
+};
+template <class Ops>
+STEREO_PLANES_TARGET inline typename Ops::V SegmentSums(typename Ops::V prev, typename Ops::V cur,
+                                                        typename Ops::V next, const SegmentEnds<Ops>& ends) {
+  return Ops::Segment(prev, cur, next, ends.hi, ends.lo);
+}
+
 // One stage along a line: emit(b, segment sums of block b) for every block in order; block b is
 // read before block b - 1 is emitted, so in place is safe.
 template <class Ops, class Emit>
@@ -34,7 +47,7 @@ STEREO_PLANES_TARGET inline void ForEachSegmentBlock(const uint32_t* in, const u
   V prev = Ops::Zero(), cur = Ops::Load(in);
   for (int b = 0; b < blocks; ++b) {
     const V next = b + 1 < blocks ? Ops::Load(in + kL * (b + 1)) : cur;
-    emit(b, Ops::Segment(prev, cur, next, typename Ops::Ends(Ops::Arms(near + kL * b, far + kL * b))));
+    emit(b, SegmentSums(prev, cur, next, SegmentEnds<Ops>(Ops::Arms(near + kL * b, far + kL * b))));
     prev = cur;
     cur = next;
   }
@@ -85,20 +98,20 @@ STEREO_PLANES_TARGET void LineFusedOf(const uint32_t* in, const uint16_t* near, 
   const V z = Ops::Zero();
   V p_prev = z, p_cur = Ops::Load(in);
   V q2 = z, q1 = z;
-  typename Ops::Ends ends_prev(z);
+  SegmentEnds<Ops> ends_prev(z);
   for (int b = 0; b < blocks; ++b) {
     const V p_next = b + 1 < blocks ? Ops::Load(in + kL * (b + 1)) : p_cur;
     // Both stages use the same segments: block b's ends serve its second stage one step later.
-    const typename Ops::Ends ends(Ops::Arms(near + kL * b, far + kL * b));
-    const V q0 = Ops::Scan(Ops::Requantize(Ops::Segment(p_prev, p_cur, p_next, ends)), q1);
-    if (b > 0) Ops::Store(out + kL * (b - 1), Ops::Segment(q2, q1, q0, ends_prev));
+    const SegmentEnds<Ops> ends(Ops::Arms(near + kL * b, far + kL * b));
+    const V q0 = Ops::Scan(Ops::Requantize(SegmentSums(p_prev, p_cur, p_next, ends)), q1);
+    if (b > 0) Ops::Store(out + kL * (b - 1), SegmentSums(q2, q1, q0, ends_prev));
     q2 = q1;
     q1 = q0;
     ends_prev = ends;
     p_prev = p_cur;
     p_cur = p_next;
   }
-  Ops::Store(out + kL * (blocks - 1), Ops::Segment(q2, q1, q1, ends_prev));
+  Ops::Store(out + kL * (blocks - 1), SegmentSums(q2, q1, q1, ends_prev));
 }
 
 }  // namespace
