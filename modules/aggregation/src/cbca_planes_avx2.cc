@@ -12,6 +12,7 @@
 
 #include <cfloat>
 #include <cstdint>
+#include <vector>
 
 namespace stereo::aggregation::cbca_planes {
 namespace {
@@ -59,12 +60,12 @@ struct Avx2Ops {
     v = _mm256_add_epi32(v, ShiftUp<4>(v));
     return _mm256_add_epi32(v, _mm256_permutevar8x32_epi32(previous, _mm256_set1_epi32(7)));
   }
-  // I[x + hi] - I[x - lo - 1].
-  STEREO_AVX2_STATIC V Segment(V prev, V cur, V next, V arms) {
-    const V lane = Lanes();
-    const V hi_index = _mm256_add_epi32(lane, arms);
-    const V lo_index =
-        _mm256_sub_epi32(_mm256_add_epi32(lane, _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8));
+  // I[x + hi] in (cur, next) and I[x - lo - 1] in (prev, cur) as 16-entry table indices.
+  STEREO_AVX2_STATIC V HiIndex(V arms) { return _mm256_add_epi32(Lanes(), arms); }
+  STEREO_AVX2_STATIC V LoIndex(V arms) {
+    return _mm256_sub_epi32(_mm256_add_epi32(Lanes(), _mm256_set1_epi32(7)), _mm256_srli_epi32(arms, 8));
+  }
+  STEREO_AVX2_STATIC V Segment(V prev, V cur, V next, V hi_index, V lo_index) {
     return _mm256_sub_epi32(Lookup(cur, next, hi_index), Lookup(prev, cur, lo_index));
   }
   STEREO_AVX2_STATIC V Arms(const uint16_t* near, const uint16_t* far) {
@@ -132,8 +133,12 @@ STEREO_AVX2_INLINE __m256i LaneMask(int n) {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(n), Lanes());
 }
 
+// As the AVX-512 form: the sums along x are added before the transpose, carried per group of 8
+// disparities.
 STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
                                     size_t row_stride) {
+  static thread_local std::vector<uint32_t> carries;
+  carries.assign(static_cast<size_t>(nd + 7) / 8 * 8, 0u);
   const __m256 offset = _mm256_set1_ps(quant.offset), scale = _mm256_set1_ps(quant.scale);
   const __m256 offset_scaled = _mm256_set1_ps(quant.offset_scaled);
   const __m256 limit = _mm256_set1_ps(FLT_MAX), sign = _mm256_set1_ps(-0.0f);
@@ -160,6 +165,9 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
         q = _mm256_min_epi32(_mm256_max_epi32(q, _mm256_setzero_si256()), top);
         r[i] = _mm256_and_si256(_mm256_add_epi32(q, one), _mm256_castps_si256(ok));
       }
+      r[0] = _mm256_add_epi32(r[0], Load(&carries[k0]));
+      for (int i = 1; i < 8; ++i) r[i] = _mm256_add_epi32(r[i], r[i - 1]);
+      Store(&carries[k0], r[7]);
       Transpose8(r);
       for (int j = 0; j < n; ++j) Store(rows + (k0 + j) * row_stride + x0, r[j]);
     }
@@ -190,24 +198,36 @@ STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w,
   }
 }
 
+// Lanes are the strip's columns, so the sums down them are one add per row.
 STEREO_TARGET_AVX2 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
                                      uint32_t* lines, size_t line_stride) {
+  __m256i sums[2] = {_mm256_setzero_si256(), _mm256_setzero_si256()};
   for (int r0 = 0; r0 < rows; r0 += 8) {
     for (int half = 0; half < 16; half += 8) {
       __m256i r[8];
-      for (int i = 0; i < 8; ++i) r[i] = Load(strip + (r0 + i) * strip_stride + half);
+      __m256i& sum = sums[half / 8];
+      for (int i = 0; i < 8; ++i) {
+        sum = _mm256_add_epi32(sum, Load(strip + (r0 + i) * strip_stride + half));
+        r[i] = sum;
+      }
       Transpose8(r);
       for (int c = 0; c < 8; ++c) Store(lines + (half + c) * line_stride + r0, r[c]);
     }
   }
 }
 
+// As the AVX-512 form: the sums along the rows are added before the transpose.
 STEREO_TARGET_AVX2 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
-                                     uint32_t* strip, size_t strip_stride) {
+                                     uint32_t* strip, size_t strip_stride, uint32_t* row_sums) {
   for (int r0 = 0; r0 < rows; r0 += 8) {
     for (int half = 0; half < 16; half += 8) {
       __m256i r[8];
       for (int c = 0; c < 8; ++c) r[c] = Load(lines + (half + c) * line_stride + r0);
+      if (row_sums != nullptr) {
+        r[0] = _mm256_add_epi32(r[0], Load(row_sums + r0));
+        for (int c = 1; c < 8; ++c) r[c] = _mm256_add_epi32(r[c], r[c - 1]);
+        Store(row_sums + r0, r[7]);
+      }
       Transpose8(r);
       for (int i = 0; i < 8; ++i) Store(strip + (r0 + i) * strip_stride + half, r[i]);
     }

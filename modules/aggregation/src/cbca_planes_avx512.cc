@@ -13,6 +13,7 @@
 
 #include <cfloat>
 #include <cstdint>
+#include <vector>
 
 // GCC 12 warns that some intrinsics read an unset pass-through operand (GCC bug 105593).
 #pragma GCC diagnostic push
@@ -45,12 +46,13 @@ struct Avx512Ops {
     v = _mm512_add_epi32(v, _mm512_alignr_epi32(v, z, 8));
     return _mm512_add_epi32(v, _mm512_permutexvar_epi32(_mm512_set1_epi32(15), previous));
   }
-  // I[x + hi] - I[x - lo - 1], each one two-table permute.
-  STEREO_AVX512_INLINE V Segment(V prev, V cur, V next, V arms) {
-    const V lane = Lanes();
-    const V hi_index = _mm512_add_epi32(lane, arms);
-    const V lo_index =
-        _mm512_sub_epi32(_mm512_add_epi32(lane, _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8));
+  // The table indices of I[x + hi] in (cur, next) and of I[x - lo - 1] in (prev, cur).
+  STEREO_AVX512_INLINE V HiIndex(V arms) { return _mm512_add_epi32(Lanes(), arms); }
+  STEREO_AVX512_INLINE V LoIndex(V arms) {
+    return _mm512_sub_epi32(_mm512_add_epi32(Lanes(), _mm512_set1_epi32(15)), _mm512_srli_epi32(arms, 8));
+  }
+  // I[x + hi] - I[x - lo - 1] from those indices, each one two-table permute.
+  STEREO_AVX512_INLINE V Segment(V prev, V cur, V next, V hi_index, V lo_index) {
     return _mm512_sub_epi32(_mm512_permutex2var_epi32(cur, hi_index, next),
                             _mm512_permutex2var_epi32(prev, lo_index, cur));
   }
@@ -124,9 +126,13 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m5
   }
 }
 
-// x-blocks outside, disparities inside: the volume row is read and written in order.
+// x-blocks outside, disparities inside: the volume row is read and written in order. Before the
+// transpose a block's vectors are consecutive x (lanes: disparities), so the sums along x are
+// one add per vector, carried from block to block per group of 16 disparities.
 STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
                                       size_t row_stride) {
+  static thread_local std::vector<uint32_t> carries;
+  carries.assign(static_cast<size_t>(nd + 15) / 16 * 16, 0u);
   const __m512 offset = _mm512_set1_ps(quant.offset), scale = _mm512_set1_ps(quant.scale);
   const __m512 offset_scaled = _mm512_set1_ps(quant.offset_scaled);
   const __m512 limit = _mm512_set1_ps(FLT_MAX);
@@ -153,6 +159,9 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
         q = _mm512_min_epi32(_mm512_max_epi32(q, _mm512_setzero_si512()), top);
         r[i] = _mm512_maskz_add_epi32(ok, q, one);
       }
+      r[0] = _mm512_add_epi32(r[0], Load(&carries[k0]));
+      for (int i = 1; i < 16; ++i) r[i] = _mm512_add_epi32(r[i], r[i - 1]);
+      _mm512_storeu_si512(&carries[k0], r[15]);
       Transpose16(r);
       for (int j = 0; j < n; ++j) _mm512_storeu_si512(rows + (k0 + j) * row_stride + x0, r[j]);
     }
@@ -191,25 +200,37 @@ STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int 
   _mm_sfence();
 }
 
+// Lanes are the strip's columns, so the sums down them are one add per row.
 STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_stride, int rows,
                                        uint32_t* lines, size_t line_stride) {
+  __m512i sum = _mm512_setzero_si512();
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
     for (int i = 0; i < 16; ++i) {
-      // Rows a plane row apart: fetch the next block's rows while this one is transposed.
-      if (r0 + 16 < rows) _mm_prefetch(reinterpret_cast<const char*>(strip + (r0 + 16 + i) * strip_stride), _MM_HINT_T0);
-      r[i] = Load(strip + (r0 + i) * strip_stride);
+      // Rows a plane row apart, a prefetcher's blind spot: fetch the same rows of the next strip
+      // (16 lines of 16 rows later), far enough ahead for lines coming from L3 or DRAM. Past the
+      // last strip this touches the next row's start: harmless.
+      _mm_prefetch(reinterpret_cast<const char*>(strip + (r0 + i) * strip_stride + 16), _MM_HINT_T0);
+      sum = _mm512_add_epi32(sum, Load(strip + (r0 + i) * strip_stride));
+      r[i] = sum;
     }
     Transpose16(r);
     for (int c = 0; c < 16; ++c) _mm512_storeu_si512(lines + c * line_stride + r0, r[c]);
   }
 }
 
+// Before the transpose the vectors are columns (lanes: rows), so the sums along the rows are one
+// add per vector.
 STEREO_TARGET_AVX512 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
-                                       uint32_t* strip, size_t strip_stride) {
+                                       uint32_t* strip, size_t strip_stride, uint32_t* row_sums) {
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
     for (int c = 0; c < 16; ++c) r[c] = Load(lines + c * line_stride + r0);
+    if (row_sums != nullptr) {
+      r[0] = _mm512_add_epi32(r[0], Load(row_sums + r0));
+      for (int c = 1; c < 16; ++c) r[c] = _mm512_add_epi32(r[c], r[c - 1]);
+      _mm512_storeu_si512(row_sums + r0, r[15]);
+    }
     Transpose16(r);
     for (int i = 0; i < 16; ++i) _mm512_storeu_si512(strip + (r0 + i) * strip_stride, r[i]);
   }
