@@ -210,6 +210,47 @@ TEST(Scanline, ReproducesTheEarlierFloatsBitForBit) {
   }
 }
 
+// A matching cost's layout: non-computable cells only where x - d leaves the right image (the
+// first columns), or none at all, on volumes wider than the sweeps' column chunks, so that some
+// chunks hold non-computable cells and others do not. Digests recorded from the schedule that
+// scanned the whole volume for them before the first sweep.
+TEST(Scanline, ReproducesTheEarlierFloatsWithBorderOnlyWorstCells) {
+  struct Case {
+    int w, h, dmin, nd;
+    bool border_worst;
+    uint64_t digest;
+  };
+  const Case cases[] = {
+      {301, 23, 0, 40, true, 2795196149481426920ull},
+      {263, 18, -3, 128, true, 7725699208347157680ull},
+      {257, 13, 2, 37, false, 3840866198236078266ull},
+  };
+  for (const Case& c : cases) {
+    const Image left = BlockyImage(c.w, c.h, 3, 31), right = BlockyImage(c.w, c.h, 3, 32);
+    CostVolume in = RandomVolume<float>(c.w, c.h, c.dmin, c.nd, 2.0, 29, 0.0);
+    const float worst = static_cast<float>(in.WorstValue());
+    for (int y = 0; y < c.h && c.border_worst; ++y)
+      for (int x = 0; x < c.w; ++x)
+        for (int k = 0; k < c.nd; ++k)
+          if (x - c.dmin - k < 0) in.at<float>(y, x, k) = worst;
+    ScanlineOptions o;
+    o.pi1 = 0.5f;
+    o.pi2 = 6.0f;
+    StereoFrame frame;
+    frame.left = left;
+    frame.right = right;
+    frame.cost = in;
+    ScanlineStage(o).Run(Context{}, &frame);
+    EXPECT_EQ(VolumeDigest(frame.cost), c.digest) << c.w << "x" << c.h << " dmin " << c.dmin << " nd " << c.nd;
+    const std::vector<double> ref = NaiveScanline(in, left, right, o);
+    double err = 0;
+    for (size_t i = 0; i < ref.size(); ++i) {
+      err = std::max(err, std::fabs(frame.cost.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+    }
+    EXPECT_LT(err, 1e-5) << c.w << "x" << c.h << " nd " << c.nd;
+  }
+}
+
 TEST(Scanline, ThreadCountDoesNotChangeResult) {
   const Image left = BlockyImage(131, 97, 3, 5), right = BlockyImage(131, 97, 3, 6);
   const CostVolume in = RandomVolume<float>(131, 97, -5, 13, 2.0, 7);
