@@ -176,7 +176,9 @@ void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints)
         PathRows* src = nullptr;
         const int src_slot = slot_of(y + 1, &src);
         const int dst_slot = slot_of(y, &dst);
-        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot));
+        scanline_internal::ColumnSteps steps = VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot);
+        if (y - kPrefetchRows >= kBand) steps.prefetch = at(y - kPrefetchRows, 0);
+        c.columns_simd(steps);
       }
     }
   });
@@ -197,8 +199,11 @@ void RegisterBand(const Context2& c, const At& at, int band, PathRows& checkpoin
           continue;
         }
         const bool from_checkpoint = y == y_end - 1;
-        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, from_checkpoint ? &checkpoints : bottom_up,
-                                     from_checkpoint ? band : (y + 1) % kBand, bottom_up, y % kBand));
+        scanline_internal::ColumnSteps steps =
+            VerticalSteps(c, at(y, 0), y + 1, x0, x1, from_checkpoint ? &checkpoints : bottom_up,
+                          from_checkpoint ? band : (y + 1) % kBand, bottom_up, y % kBand);
+        if (y - kPrefetchRows >= y_begin) steps.prefetch = at(y - kPrefetchRows, 0);
+        c.columns_simd(steps);
       }
       // Top -> bottom, carried from the band above.
       for (int y = y_begin; y < y_end; ++y) {
@@ -206,7 +211,13 @@ void RegisterBand(const Context2& c, const At& at, int band, PathRows& checkpoin
           StartPaths(at(y, 0), nd, w, x0, x1, top_down, 0);
           continue;
         }
-        c.columns_simd(VerticalSteps(c, at(y, 0), y, x0, x1, top_down, (y - 1) % kBand, top_down, y % kBand));
+        scanline_internal::ColumnSteps steps =
+            VerticalSteps(c, at(y, 0), y, x0, x1, top_down, (y - 1) % kBand, top_down, y % kBand);
+        // The band's cells are in the cache from the bottom -> top steps: fetch the bottom rows
+        // of the next chunk instead, which its first bottom -> top steps read.
+        const int ahead = y - y_begin - (y_end - y_begin - kPrefetchRows);
+        if (ahead >= 0 && x1 < w) steps.prefetch = at(y_end - 1 - ahead, kRegisterBandChunk);
+        c.columns_simd(steps);
       }
     }
   });

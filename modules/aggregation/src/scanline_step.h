@@ -20,9 +20,10 @@ using StepFn = float (*)(const float* cp, const float* lq, float minq, const uin
                          const StepPenalties& p, float* l);
 StepFn StepAvx512();
 
-// Both horizontal sweeps of one image row, then the four-way mean written over the row's cells:
-// left -> right into left_right, right -> left, and per cell
-//   out[k] = (((left_right[k] + right_left[k]) + top_down[k]) + bottom_up[k]) * 0.25f.
+// Both horizontal sweeps of one image row (left -> right and right -> left) and the four-way mean
+// written over the row's cells, per cell
+//   out[k] = (((left_right[k] + right_left[k]) + top_down[k]) + bottom_up[k]) * 0.25f
+// (left_right, right_left: the two directions' path costs at the cell).
 // The step between x - 1 and x (either direction) uses the left flag left_ex[x] (d1: penalties
 // p1[d1] / p2[d1] without a right-image edge, p1[d1 + 1] / p2[d1 + 1] with one) and the right
 // flags (right_ex - x)[k] of disparity index k.
@@ -36,7 +37,7 @@ struct RowSweep {
   const float* top_down;      // pixel x's path at top_down + x * path
   const float* bottom_up;
   size_t path;
-  float* left_right;          // w * nd scratch
+  float* left_right;          // w * nd scratch (the paths of one direction until the other reaches them)
 };
 using RowSweepFn = void (*)(const RowSweep& row);
 // The AVX-512 form with the path in registers, for nd <= 256 (else null, as when the build has
@@ -59,6 +60,10 @@ struct ColumnSteps {
   float* dst;
   float* dst_min;
   size_t path;
+  // Cells (same x indexing as `cells`) that a later row of the sweep will read, fetched into the
+  // cache while this row is stepped, or null: a chunk's next row lies a volume row away, where
+  // the hardware prefetchers do not look, and the steps would wait for it. Values do not depend on it.
+  const float* prefetch = nullptr;
 };
 using ColumnStepsFn = void (*)(const ColumnSteps& steps);
 // The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits.

@@ -71,12 +71,19 @@ struct Path {
   __m512 v[NV];
 };
 
-// min over all lanes of all vectors, in every lane.
+// min over all lanes of all vectors, in every lane. A pairwise tree rather than a chain: the
+// horizontal sweeps wait for this minimum at every step (min is exact: any order, same value).
 template <int NV>
 STEREO_TARGET_AVX512 inline __m512 BroadcastMin(const Path<NV>& p) {
-  __m512 m = p.v[0];
+  __m512 t[NV];
   #pragma GCC unroll 16
-  for (int j = 1; j < NV; ++j) m = _mm512_min_ps(m, p.v[j]);
+  for (int j = 0; j < NV; ++j) t[j] = p.v[j];
+  #pragma GCC unroll 4
+  for (int step = 1; step < NV; step *= 2) {
+    #pragma GCC unroll 16
+    for (int j = 0; j + step < NV; j += 2 * step) t[j] = _mm512_min_ps(t[j], t[j + step]);
+  }
+  __m512 m = t[0];
   m = _mm512_min_ps(m, _mm512_shuffle_f32x4(m, m, 0x4e));
   m = _mm512_min_ps(m, _mm512_shuffle_f32x4(m, m, 0xb1));
   m = _mm512_min_ps(m, _mm512_permute_ps(m, 0x4e));
@@ -101,7 +108,7 @@ STEREO_TARGET_AVX512 inline void StoreCell(const Path<NV>& p, __mmask16 tail, fl
 // One step: p (the previous pixel's path, minimum mq in every lane) becomes the path at the
 // pixel of costs cp, whose pair edge flags per disparity are er[k]; returns its minimum.
 template <int NV>
-STEREO_TARGET_AVX512 inline __m512 StepRegisters(const float* cp, const uint8_t* er, __mmask16 tail,
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(const float* cp, const uint8_t* er, __mmask16 tail,
                                                  const StepPenalties& pen, __m512 mq, Path<NV>* p) {
   const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
   const __m512 p1a = _mm512_set1_ps(pen.p1_off), p1b = _mm512_set1_ps(pen.p1_on);
@@ -131,45 +138,61 @@ STEREO_TARGET_AVX512 inline __m512 StepRegisters(const float* cp, const uint8_t*
   return BroadcastMin(next);
 }
 
+// out = (((lr + rl) + tb) + bt) * 1/4 over one cell, stored in its nd lanes.
+template <int NV>
+STEREO_TARGET_AVX512 inline void StoreMean(const Path<NV>& lr, const Path<NV>& rl, const float* tb,
+                                           const float* bt, __mmask16 tail, float* out) {
+  const __m512 quarter = _mm512_set1_ps(0.25f);
+  #pragma GCC unroll 16
+  for (int j = 0; j < NV; ++j) {
+    const __mmask16 m = j == NV - 1 ? tail : static_cast<__mmask16>(0xffff);
+    __m512 s = _mm512_add_ps(lr.v[j], rl.v[j]);
+    s = _mm512_add_ps(s, _mm512_maskz_loadu_ps(m, tb + 16 * j));
+    s = _mm512_add_ps(s, _mm512_maskz_loadu_ps(m, bt + 16 * j));
+    _mm512_mask_storeu_ps(out + 16 * j, m, _mm512_mul_ps(s, quarter));
+  }
+}
+
+// Both directions at once, as two independent chains (each step waits for its predecessor's
+// minimum, so one chain alone leaves the core idle): left -> right at x = i and right -> left at
+// x = w - 1 - i. Until they meet each stores its path in `left_right` (the left half holds
+// left -> right, the right half right -> left); after that each finds the other's path of its
+// pixel there and writes the mean. A cell is overwritten only after both have read its costs.
 template <int NV>
 STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
   const int nd = r.nd, w = r.w;
   const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
                                       : static_cast<__mmask16>((1u << (nd % 16)) - 1);
   auto cell = [&](int x) { return r.cells + static_cast<size_t>(x) * nd; };
+  auto saved = [&](int x) { return r.left_right + static_cast<size_t>(x) * nd; };
   auto penalties = [&](int hi) {  // the pair (hi - 1, hi)
     const int d1 = r.left_ex[hi];
     return StepPenalties{r.p1[d1], r.p1[d1 + 1], r.p2[d1], r.p2[d1 + 1]};
   };
-  Path<NV> p;
-  // Left -> right, kept for the row.
-  LoadCell(cell(0), tail, &p);
-  __m512 mq = BroadcastMin(p);
-  StoreCell(p, tail, r.left_right);
-  for (int x = 1; x < w; ++x) {
-    mq = StepRegisters(cell(x), r.right_ex - x, tail, penalties(x), mq, &p);
-    StoreCell(p, tail, r.left_right + static_cast<size_t>(x) * nd);
-  }
-  // Right -> left, then the four-way mean over the cell (its costs are read first).
-  const __m512 quarter = _mm512_set1_ps(0.25f);
-  for (int x = w - 1; x >= 0; --x) {
-    if (x == w - 1) {
-      LoadCell(cell(x), tail, &p);
-      mq = BroadcastMin(p);
-    } else {
-      mq = StepRegisters(cell(x), r.right_ex - (x + 1), tail, penalties(x + 1), mq, &p);
+  auto mean = [&](const Path<NV>& lr, const Path<NV>& rl, int x) {
+    StoreMean(lr, rl, r.top_down + static_cast<size_t>(x) * r.path, r.bottom_up + static_cast<size_t>(x) * r.path,
+              tail, cell(x));
+  };
+  Path<NV> lr, rl, other;
+  LoadCell(cell(0), tail, &lr);
+  LoadCell(cell(w - 1), tail, &rl);
+  __m512 lr_min = BroadcastMin(lr), rl_min = BroadcastMin(rl);
+  for (int i = 0; i < w; ++i) {
+    const int xl = i, xr = w - 1 - i;  // left -> right is at xl, right -> left at xr
+    if (i > 0) {
+      lr_min = StepRegisters(cell(xl), r.right_ex - xl, tail, penalties(xl), lr_min, &lr);
+      rl_min = StepRegisters(cell(xr), r.right_ex - (xr + 1), tail, penalties(xr + 1), rl_min, &rl);
     }
-    const float* lr = r.left_right + static_cast<size_t>(x) * nd;
-    const float* tb = r.top_down + static_cast<size_t>(x) * r.path;
-    const float* bt = r.bottom_up + static_cast<size_t>(x) * r.path;
-    float* out = cell(x);
-    #pragma GCC unroll 16
-    for (int j = 0; j < NV; ++j) {
-      const __mmask16 m = j == NV - 1 ? tail : static_cast<__mmask16>(0xffff);
-      __m512 s = _mm512_add_ps(_mm512_maskz_loadu_ps(m, lr + 16 * j), p.v[j]);
-      s = _mm512_add_ps(s, _mm512_maskz_loadu_ps(m, tb + 16 * j));
-      s = _mm512_add_ps(s, _mm512_maskz_loadu_ps(m, bt + 16 * j));
-      _mm512_mask_storeu_ps(out + 16 * j, m, _mm512_mul_ps(s, quarter));
+    if (xl < xr) {
+      StoreCell(lr, tail, saved(xl));
+      StoreCell(rl, tail, saved(xr));
+    } else if (xl == xr) {
+      mean(lr, rl, xl);
+    } else {
+      LoadCell(saved(xl), tail, &other);
+      mean(lr, other, xl);
+      LoadCell(saved(xr), tail, &other);
+      mean(other, rl, xr);
     }
   }
 }
@@ -189,6 +212,10 @@ STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
                                    _mm512_set1_ps(s.src_min[x]), &p);
     StoreCell(p, tail, s.dst + static_cast<size_t>(x) * s.path);
     s.dst_min[x] = _mm512_cvtss_f32(m);
+    if (s.prefetch != nullptr) {
+      const char* ahead = reinterpret_cast<const char*>(s.prefetch + static_cast<size_t>(x) * nd);
+      for (int b = 0; b < nd * static_cast<int>(sizeof(float)); b += 64) _mm_prefetch(ahead + b, _MM_HINT_T0);
+    }
   }
 }
 
