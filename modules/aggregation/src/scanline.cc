@@ -154,14 +154,59 @@ void StartPaths(const float* cells, int nd, int w, int x0, int x1, PathRows* dst
   }
 }
 
+// What the checkpoint pass notes about the cells it steps over (rows kBand .. h - 1), per column
+// chunk: the largest computable cost, whether any cell is non-computable, and per row the first
+// and last pixel holding one (w and -1 if none). Each chunk writes only its own entries.
+struct ChunkScan {
+  std::vector<float> max;
+  std::vector<uint8_t> bad;
+  std::vector<int> first, last;  // [chunk * h + y]
+  void Reset(int chunks, int h, int w) {
+    max.assign(chunks, 0.0f);
+    bad.assign(chunks, 0);
+    first.assign(static_cast<size_t>(chunks) * h, w);
+    last.assign(static_cast<size_t>(chunks) * h, -1);
+  }
+};
+
+// *m = max(*m, computable costs of row y's pixels [x0, x1)); notes the row's first and last pixel
+// with a non-computable cell in *first / *last (left as they are if there is none).
 template <typename At>
-void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints) {
+bool ScanCells(const At& at, int nd, int y, int x0, int x1, float* m, int* first, int* last) {
+  bool bad = false;
+  for (int x = x0; x < x1; ++x) {
+    if (CellMax(at(y, x), nd, m)) {
+      *first = std::min(*first, x);
+      *last = x;
+      bad = true;
+    }
+  }
+  return bad;
+}
+
+// The bottom -> top paths of every column, keeping rows kBand, 2 kBand, ... as checkpoints.
+// With `scan`, each chunk also scans the cells it steps over (ChunkScan): the scan rides on the
+// sweep's one read of the volume instead of a pass of its own, and a chunk whose cells turn out
+// to hold non-computable values is stepped again, after their replacement, with `redo` = the
+// chunks to step (scan.bad). Each column is its own recursion, so chunks are independent.
+template <typename At>
+void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints, ChunkScan* scan,
+                         const std::vector<uint8_t>* redo) {
   const int w = c.w, h = c.h, nd = c.nd;
   static thread_local PathRows state;  // the path row between checkpoint rows
   ParallelFor(0, (w + kRegisterChunk - 1) / kRegisterChunk, 1, [&](int c0, int c1) {
     state.Reset(1, w, static_cast<size_t>(nd) + 2);
     for (int chunk = c0; chunk < c1; ++chunk) {
+      if (redo != nullptr && !(*redo)[chunk]) continue;
       const int x0 = chunk * kRegisterChunk, x1 = std::min(w, x0 + kRegisterChunk);
+      float chunk_max = 0.0f;
+      bool chunk_bad = false;
+      // Before the row's steps, so that they find the cells in the cache.
+      auto scan_row = [&](int y) {
+        if (scan == nullptr) return;
+        const size_t i = static_cast<size_t>(chunk) * h + y;
+        chunk_bad |= ScanCells(at, nd, y, x0, x1, &chunk_max, &scan->first[i], &scan->last[i]);
+      };
       // Row y's path lives in its checkpoint slot (rows kBand, 2 kBand, ...) or in `state`.
       auto slot_of = [&](int y, PathRows** rows) {
         const bool checkpoint = y >= kBand && y % kBand == 0;
@@ -171,14 +216,20 @@ void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints)
       if (h - 1 < kBand) continue;
       PathRows* dst = nullptr;
       const int start_slot = slot_of(h - 1, &dst);
+      scan_row(h - 1);
       StartPaths(at(h - 1, 0), nd, w, x0, x1, dst, start_slot);
       for (int y = h - 2; y >= kBand; --y) {
+        scan_row(y);
         PathRows* src = nullptr;
         const int src_slot = slot_of(y + 1, &src);
         const int dst_slot = slot_of(y, &dst);
         scanline_internal::ColumnSteps steps = VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot);
         if (y - kPrefetchRows >= kBand) steps.prefetch = at(y - kPrefetchRows, 0);
         c.columns_simd(steps);
+      }
+      if (scan != nullptr) {
+        scan->max[chunk] = chunk_max;
+        scan->bad[chunk] = chunk_bad;
       }
     }
   });
@@ -248,6 +299,7 @@ struct ScanlineBuffers {
   ReversedFlags right_x, right_y;
   std::vector<float> row_max;
   std::vector<int> bad_first, bad_last;
+  ChunkScan chunk_scan;
   PathRows checkpoints, bottom_up, top_down;
 };
 
@@ -317,7 +369,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   auto at = [&](int y, int x) { return vol + (static_cast<size_t>(y) * w + x) * nd; };
 
   // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
-  // per-row maxima combine in any order).
+  // per-row and per-chunk maxima combine in any order).
   // The same scan notes, per row, the first and last pixel holding a non-computable cell: the
   // replacement below visits only those spans (for a matching cost, the few columns where x - d
   // leaves the right image), not the whole volume again.
@@ -327,27 +379,11 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   row_max.assign(h, 0.0f);
   bad_first.assign(h, w);
   bad_last.assign(h, -1);
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      float m = 0.0f;
-      for (int x = 0; x < w; ++x) {
-        if (CellMax(at(y, x), nd, &m)) {
-          bad_first[y] = std::min(bad_first[y], x);
-          bad_last[y] = x;
-        }
-      }
-      row_max[y] = m;
-    }
-  });
-  const float cmax = *std::max_element(row_max.begin(), row_max.end());
-  // The replacement once, in place (the volume is overwritten anyway), so that the five path
-  // sweeps below read the costs straight from the volume; computable cells are left as they are.
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
-    }
-  });
-
+  auto scan_rows = [&](int y_begin, int y_end) {
+    ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) ScanCells(at, nd, y, 0, w, &row_max[y], &bad_first[y], &bad_last[y]);
+    });
+  };
   PathRows& checkpoints = buffers->checkpoints;  // slot b: row (b + 1) * kBand
   PathRows& bottom_up = buffers->bottom_up;      // slot y % kBand
   PathRows& top_down = buffers->top_down;
@@ -355,11 +391,41 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   bottom_up.Reset(kBand, w, path);
   top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
+  // With the register steps, the checkpoint pass scans the rows it steps over (1. below); the
+  // rows above the first checkpoint are scanned on their own.
+  ChunkScan& chunk_scan = buffers->chunk_scan;
+  const int register_chunks = (w + kRegisterChunk - 1) / kRegisterChunk;
+  if (c.columns_simd != nullptr) {
+    scan_rows(0, std::min(h, kBand));
+    chunk_scan.Reset(register_chunks, h, w);
+    RegisterCheckpoints(c, at, &checkpoints, &chunk_scan, nullptr);
+    for (int chunk = 0; chunk < register_chunks; ++chunk) {
+      row_max[0] = std::max(row_max[0], chunk_scan.max[chunk]);
+      for (int y = kBand; y < h; ++y) {
+        const size_t i = static_cast<size_t>(chunk) * h + y;
+        bad_first[y] = std::min(bad_first[y], chunk_scan.first[i]);
+        bad_last[y] = std::max(bad_last[y], chunk_scan.last[i]);
+      }
+    }
+  } else {
+    scan_rows(0, h);
+  }
+  const float cmax = *std::max_element(row_max.begin(), row_max.end());
+  // The replacement once, in place (the volume is overwritten anyway), so that the path sweeps
+  // below read the costs straight from the volume; computable cells are left as they are.
+  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
+    }
+  });
 
   // 1. Checkpoints of the bottom -> top paths (each column is its own recursion, so any
   // grouping of columns gives the same values).
   if (c.columns_simd != nullptr) {
-    RegisterCheckpoints(c, at, &checkpoints);
+    // Chunks that stepped over non-computable cells again, now with their replacements.
+    if (std::find(chunk_scan.bad.begin(), chunk_scan.bad.end(), 1) != chunk_scan.bad.end()) {
+      RegisterCheckpoints(c, at, &checkpoints, nullptr, &chunk_scan.bad);
+    }
   } else {
   // The columns of a block advance together row by row, so each step reads one contiguous run
   // of the block's cells instead of one cell a row apart per column.
