@@ -107,12 +107,16 @@ STEREO_TARGET_AVX512 inline void StoreCell(const Path<NV>& p, __mmask16 tail, fl
 
 // One step: p (the previous pixel's path, minimum mq in every lane) becomes the path at the
 // pixel of costs cp, whose pair edge flags per disparity are er[k]; returns its minimum.
+// Two operations fewer per vector than the general step, same bits: min(a + P1, b + P1) is
+// min(a, b) + P1 (rounding is monotonic, so the smaller sum is the sum of the smaller term), and
+// mq + P2 takes one of two values per step, added once and chosen per lane.
 template <int NV>
-__attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(const float* cp, const uint8_t* er, __mmask16 tail,
-                                                 const StepPenalties& pen, __m512 mq, Path<NV>* p) {
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(
+    const float* cp, const uint8_t* er, __mmask16 tail, const StepPenalties& pen, __m512 mq, Path<NV>* p) {
   const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
   const __m512 p1a = _mm512_set1_ps(pen.p1_off), p1b = _mm512_set1_ps(pen.p1_on);
-  const __m512 p2a = _mm512_set1_ps(pen.p2_off), p2b = _mm512_set1_ps(pen.p2_on);
+  const __m512 jump_a = _mm512_add_ps(mq, _mm512_set1_ps(pen.p2_off));
+  const __m512 jump_b = _mm512_add_ps(mq, _mm512_set1_ps(pen.p2_on));
   Path<NV> next;
   #pragma GCC unroll 16
   for (int j = 0; j < NV; ++j) {
@@ -120,16 +124,15 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(
     const __m128i flags = last ? _mm_maskz_loadu_epi8(tail, er + 16 * j)
                                : _mm_loadu_si128(reinterpret_cast<const __m128i*>(er + 16 * j));
     const __mmask16 edge = _mm_test_epi8_mask(flags, flags);
-    const __m512 p1 = _mm512_mask_blend_ps(edge, p1a, p1b), p2 = _mm512_mask_blend_ps(edge, p2a, p2b);
+    const __m512 p1 = _mm512_mask_blend_ps(edge, p1a, p1b);
+    const __m512 jump = _mm512_mask_blend_ps(edge, jump_a, jump_b);
     const __m512i cur = _mm512_castps_si512(p->v[j]);
     const __m512i before = _mm512_castps_si512(j > 0 ? p->v[j - 1] : inf);
     const __m512i after = _mm512_castps_si512(last ? inf : p->v[j + 1]);
     const __m512 down = _mm512_castsi512_ps(_mm512_alignr_epi32(cur, before, 15));  // lq[k - 1]
     const __m512 up = _mm512_castsi512_ps(_mm512_alignr_epi32(after, cur, 1));      // lq[k + 1]
-    __m512 best = p->v[j];
-    best = _mm512_min_ps(best, _mm512_add_ps(down, p1));
-    best = _mm512_min_ps(best, _mm512_add_ps(up, p1));
-    best = _mm512_min_ps(best, _mm512_add_ps(mq, p2));
+    __m512 best = _mm512_min_ps(p->v[j], _mm512_add_ps(_mm512_min_ps(down, up), p1));
+    best = _mm512_min_ps(best, jump);
     const __m512 c = last ? _mm512_maskz_loadu_ps(tail, cp + 16 * j) : _mm512_loadu_ps(cp + 16 * j);
     const __m512 v = _mm512_sub_ps(_mm512_add_ps(c, best), mq);
     next.v[j] = last ? _mm512_mask_mov_ps(inf, tail, v) : v;
