@@ -131,18 +131,33 @@ inline void PrefetchCells(const float* first, int cells, int nd) {
 constexpr int kBand = 8;
 
 // The vertical sweeps with the AVX-512 column steps (path in registers): a task takes a chunk of
-// columns and steps it a whole chunk row at a time, in place in the destination path row, so each
-// step streams one contiguous run of kRegisterChunk cells. Same values as the blocks of Step.
-constexpr int kRegisterChunk = 128;       // checkpoint pass: 64 KB of cells per row at D = 128
+// columns and steps each column through a run of rows (up to kBand: from one checkpoint or band
+// edge to the next), keeping only the rows that later steps read. Same values as Step.
+constexpr int kRegisterChunk = 128;       // checkpoint pass
 constexpr int kRegisterBandChunk = 64;    // bands: the band's cells stay in L2 for top -> bottom
+static_assert(kBand <= scanline_internal::kMaxColumnRows, "a run of column steps spans at most a band");
 
-// Path costs of pixel x in slot s start at rows->Costs(s, w, 0) + x * rows->path.
-scanline_internal::ColumnSteps VerticalSteps(const Context2& c, const float* cells, int ye, int x0, int x1,
-                                             PathRows* src, int src_slot, PathRows* dst, int dst_slot) {
-  return {cells, x0, x1, c.nd, &c.left->ey[static_cast<size_t>(ye) * c.w], c.right_y->Row(ye, 0, c.dmin),
-          c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), dst->Costs(dst_slot, c.w, 0),
-          &dst->Min(dst_slot, c.w, 0), src->path};
-}
+// A run of vertical steps over columns [x0, x1) from the paths in `src`'s slot (pixel x's path
+// costs start at rows->Costs(slot, w, 0) + x * rows->path).
+struct VerticalRun {
+  scanline_internal::ColumnSteps steps;
+  VerticalRun(const Context2& c, int x0, int x1, PathRows* src, int src_slot)
+      : steps{x0, x1, c.nd, 0, c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), src->path,
+              {}, {}, {}, {}, {}} {}
+  // The next step: into the row of costs `cells`, across the pair of rows whose lower one is ye;
+  // its paths are kept in dst's slot, or not at all (dst null).
+  void Add(const Context2& c, const float* cells, int ye, PathRows* dst, int dst_slot) {
+    const int r = steps.rows++;
+    steps.cells[r] = cells;
+    steps.left_ey[r] = &c.left->ey[static_cast<size_t>(ye) * c.w];
+    steps.right_ey[r] = c.right_y->Row(ye, 0, c.dmin);
+    steps.dst[r] = dst != nullptr ? dst->Costs(dst_slot, c.w, 0) : nullptr;
+    steps.dst_min[r] = dst != nullptr ? &dst->Min(dst_slot, c.w, 0) : nullptr;
+  }
+  void Run(const Context2& c) const {
+    if (steps.rows > 0) c.columns_simd(steps);
+  }
+};
 
 // Path = costs (the first pixel of a path), for columns [x0, x1) of row `cells`.
 void StartPaths(const float* cells, int nd, int w, int x0, int x1, PathRows* dst, int slot) {
@@ -207,25 +222,25 @@ void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints,
         const size_t i = static_cast<size_t>(chunk) * h + y;
         chunk_bad |= ScanCells(at, nd, y, x0, x1, &chunk_max, &scan->first[i], &scan->last[i]);
       };
-      // Row y's path lives in its checkpoint slot (rows kBand, 2 kBand, ...) or in `state`.
-      auto slot_of = [&](int y, PathRows** rows) {
-        const bool checkpoint = y >= kBand && y % kBand == 0;
-        *rows = checkpoint ? checkpoints : &state;
-        return checkpoint ? y / kBand - 1 : 0;
-      };
+      // Row h - 1's path lives in its checkpoint slot if it is one, else in `state`; the runs
+      // step from one checkpoint to the next (rows kBand, 2 kBand, ...), keeping only those.
       if (h - 1 < kBand) continue;
-      PathRows* dst = nullptr;
-      const int start_slot = slot_of(h - 1, &dst);
+      const bool start_kept = (h - 1) % kBand == 0;
+      PathRows* src = start_kept ? checkpoints : &state;
+      int src_slot = start_kept ? (h - 1) / kBand - 1 : 0;
       scan_row(h - 1);
-      StartPaths(at(h - 1, 0), nd, w, x0, x1, dst, start_slot);
-      for (int y = h - 2; y >= kBand; --y) {
-        scan_row(y);
-        PathRows* src = nullptr;
-        const int src_slot = slot_of(y + 1, &src);
-        const int dst_slot = slot_of(y, &dst);
-        scanline_internal::ColumnSteps steps = VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot);
-        if (y - kPrefetchRows >= kBand) steps.prefetch = at(y - kPrefetchRows, 0);
-        c.columns_simd(steps);
+      StartPaths(at(h - 1, 0), nd, w, x0, x1, src, src_slot);
+      for (int y_top = h - 2; y_top >= kBand;) {
+        const int y_low = y_top / kBand * kBand;  // the run's checkpoint row
+        VerticalRun run(c, x0, x1, src, src_slot);
+        for (int y = y_top; y >= y_low; --y) {
+          scan_row(y);
+          run.Add(c, at(y, 0), y + 1, y == y_low ? checkpoints : nullptr, y_low / kBand - 1);
+        }
+        run.Run(c);
+        src = checkpoints;
+        src_slot = y_low / kBand - 1;
+        y_top = y_low - 1;
       }
       if (scan != nullptr) {
         scan->max[chunk] = chunk_max;
@@ -244,32 +259,23 @@ void RegisterBand(const Context2& c, const At& at, int band, PathRows& checkpoin
     for (int chunk = c0; chunk < c1; ++chunk) {
       const int x0 = chunk * kRegisterBandChunk, x1 = std::min(w, x0 + kRegisterBandChunk);
       // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
-      for (int y = y_end - 1; y >= y_begin; --y) {
-        if (y == h - 1) {
-          StartPaths(at(y, 0), nd, w, x0, x1, bottom_up, y % kBand);
-          continue;
-        }
-        const bool from_checkpoint = y == y_end - 1;
-        scanline_internal::ColumnSteps steps =
-            VerticalSteps(c, at(y, 0), y + 1, x0, x1, from_checkpoint ? &checkpoints : bottom_up,
-                          from_checkpoint ? band : (y + 1) % kBand, bottom_up, y % kBand);
-        if (y - kPrefetchRows >= y_begin) steps.prefetch = at(y - kPrefetchRows, 0);
-        c.columns_simd(steps);
+      int y_top = y_end - 1;
+      PathRows* src = &checkpoints;
+      int src_slot = band;
+      if (y_top == h - 1) {
+        StartPaths(at(y_top, 0), nd, w, x0, x1, bottom_up, y_top % kBand);
+        src = bottom_up;
+        src_slot = y_top-- % kBand;
       }
+      VerticalRun up(c, x0, x1, src, src_slot);
+      for (int y = y_top; y >= y_begin; --y) up.Add(c, at(y, 0), y + 1, bottom_up, y % kBand);
+      up.Run(c);
       // Top -> bottom, carried from the band above.
-      for (int y = y_begin; y < y_end; ++y) {
-        if (y == 0) {
-          StartPaths(at(y, 0), nd, w, x0, x1, top_down, 0);
-          continue;
-        }
-        scanline_internal::ColumnSteps steps =
-            VerticalSteps(c, at(y, 0), y, x0, x1, top_down, (y - 1) % kBand, top_down, y % kBand);
-        // The band's cells are in the cache from the bottom -> top steps: fetch the bottom rows
-        // of the next chunk instead, which its first bottom -> top steps read.
-        const int ahead = y - y_begin - (y_end - y_begin - kPrefetchRows);
-        if (ahead >= 0 && x1 < w) steps.prefetch = at(y_end - 1 - ahead, kRegisterBandChunk);
-        c.columns_simd(steps);
-      }
+      int y_first = y_begin;
+      if (y_first == 0) StartPaths(at(0, 0), nd, w, x0, x1, top_down, 0), ++y_first;
+      VerticalRun down(c, x0, x1, top_down, (y_first - 1) % kBand);
+      for (int y = y_first; y < y_end; ++y) down.Add(c, at(y, 0), y, top_down, y % kBand);
+      down.Run(c);
     }
   });
 }

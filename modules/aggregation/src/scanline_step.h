@@ -44,26 +44,25 @@ using RowSweepFn = void (*)(const RowSweep& row);
 // no x86 SIMD paths); the same bits as the general step. Call only when ActiveSimd() is avx512.
 RowSweepFn RowSweepAvx512(int nd);
 
-// One row of vertical steps over columns [x0, x1): pixel x's path src + x * path (minimum
-// src_min[x]) at the row before becomes its path at this row, dst + x * path (dst_min[x]), from
-// the row's costs cells + x * nd; the pair's left flag is left_ey[x], its right flags
-// (right_ey - x)[k]. dst may be src (each pixel's path is read whole before it is written).
+// A run of up to kMaxColumnRows rows of vertical steps over columns [x0, x1), each column's path
+// kept in registers from row to row: pixel x's path src + x * path (minimum src_min[x]) steps
+// through rows r = 0, 1, ..., rows - 1, with row r's costs cells[r] + x * nd, the pair's left
+// flag left_ey[r][x] and right flags (right_ey[r] - x)[k]; row r's path is stored at
+// dst[r] + x * path (minimum dst_min[r][x]) where dst[r] is not null, as it must be for the last
+// row. dst[r] may be src (each pixel's path is read whole before any is written).
+constexpr int kMaxColumnRows = 8;
 struct ColumnSteps {
-  const float* cells;
-  int x0, x1, nd;
-  const uint8_t* left_ey;
-  const uint8_t* right_ey;
+  int x0, x1, nd, rows;
   const float* p1;  // [3] as RowSweep
   const float* p2;
   const float* src;
   const float* src_min;
-  float* dst;
-  float* dst_min;
   size_t path;
-  // Cells (same x indexing as `cells`) that a later row of the sweep will read, fetched into the
-  // cache while this row is stepped, or null: a chunk's next row lies a volume row away, where
-  // the hardware prefetchers do not look, and the steps would wait for it. Values do not depend on it.
-  const float* prefetch = nullptr;
+  const float* cells[kMaxColumnRows];
+  const uint8_t* left_ey[kMaxColumnRows];
+  const uint8_t* right_ey[kMaxColumnRows];
+  float* dst[kMaxColumnRows];
+  float* dst_min[kMaxColumnRows];
 };
 using ColumnStepsFn = void (*)(const ColumnSteps& steps);
 // The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits.

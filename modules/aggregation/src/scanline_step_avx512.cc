@@ -205,19 +205,26 @@ STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
   const int nd = s.nd;
   const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
                                       : static_cast<__mmask16>((1u << (nd % 16)) - 1);
-  // Columns are independent recursions: consecutive columns' steps overlap in the core.
+  // Columns are independent recursions: consecutive columns' steps overlap in the core. A
+  // column's path stays in registers through the run's rows, so only the rows that are kept
+  // cost a store, and only the first a load.
   for (int x = s.x0; x < s.x1; ++x) {
     Path<NV> p;
     LoadCell(s.src + static_cast<size_t>(x) * s.path, tail, &p);
-    const int d1 = s.left_ey[x];
-    const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
-    const __m512 m = StepRegisters(s.cells + static_cast<size_t>(x) * nd, s.right_ey - x, tail, pen,
-                                   _mm512_set1_ps(s.src_min[x]), &p);
-    StoreCell(p, tail, s.dst + static_cast<size_t>(x) * s.path);
-    s.dst_min[x] = _mm512_cvtss_f32(m);
-    if (s.prefetch != nullptr) {
-      const char* ahead = reinterpret_cast<const char*>(s.prefetch + static_cast<size_t>(x) * nd);
-      for (int b = 0; b < nd * static_cast<int>(sizeof(float)); b += 64) _mm_prefetch(ahead + b, _MM_HINT_T0);
+    __m512 m = _mm512_set1_ps(s.src_min[x]);
+    for (int r = 0; r < s.rows; ++r) {
+      // The run's rows are a volume row apart, one stream each: fetch two columns ahead.
+      if (x + 2 < s.x1) {
+        const char* ahead = reinterpret_cast<const char*>(s.cells[r] + static_cast<size_t>(x + 2) * nd);
+        for (int b = 0; b < nd * static_cast<int>(sizeof(float)); b += 64) _mm_prefetch(ahead + b, _MM_HINT_T0);
+      }
+      const int d1 = s.left_ey[r][x];
+      const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
+      m = StepRegisters(s.cells[r] + static_cast<size_t>(x) * nd, s.right_ey[r] - x, tail, pen, m, &p);
+      if (s.dst[r] != nullptr) {
+        StoreCell(p, tail, s.dst[r] + static_cast<size_t>(x) * s.path);
+        s.dst_min[r][x] = _mm512_cvtss_f32(m);
+      }
     }
   }
 }
