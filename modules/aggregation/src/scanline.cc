@@ -187,7 +187,8 @@ struct ChunkScan {
 // *m = max(*m, computable costs of row y's pixels [x0, x1)); notes the row's first and last pixel
 // with a non-computable cell in *first / *last (left as they are if there is none).
 template <typename At>
-bool ScanCells(const At& at, int nd, int y, int x0, int x1, float* m, int* first, int* last) {
+bool ScanCells(const Context2& c, const At& at, int nd, int y, int x0, int x1, float* m, int* first, int* last) {
+  if (c.scan_simd != nullptr) return c.scan_simd(at(y, 0), nd, x0, x1, m, first, last);
   bool bad = false;
   for (int x = x0; x < x1; ++x) {
     if (CellMax(at(y, x), nd, m)) {
@@ -220,7 +221,7 @@ void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints,
       auto scan_row = [&](int y) {
         if (scan == nullptr) return;
         const size_t i = static_cast<size_t>(chunk) * h + y;
-        chunk_bad |= ScanCells(at, nd, y, x0, x1, &chunk_max, &scan->first[i], &scan->last[i]);
+        chunk_bad |= ScanCells(c, at, nd, y, x0, x1, &chunk_max, &scan->first[i], &scan->last[i]);
       };
       // Row h - 1's path lives in its checkpoint slot if it is one, else in `state`; the runs
       // step from one checkpoint to the next (rows kBand, 2 kBand, ...), keeping only those.
@@ -364,6 +365,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.step_simd = scanline_internal::StepAvx512();
     c.row_simd = scanline_internal::RowSweepAvx512(nd);
     c.columns_simd = scanline_internal::ColumnStepsAvx512(nd);
+    c.scan_simd = scanline_internal::ScanCellsAvx512(nd);
   }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
@@ -387,7 +389,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   bad_last.assign(h, -1);
   auto scan_rows = [&](int y_begin, int y_end) {
     ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y) ScanCells(at, nd, y, 0, w, &row_max[y], &bad_first[y], &bad_last[y]);
+      for (int y = y0; y < y1; ++y) ScanCells(c, at, nd, y, 0, w, &row_max[y], &bad_first[y], &bad_last[y]);
     });
   };
   PathRows& checkpoints = buffers->checkpoints;  // slot b: row (b + 1) * kBand

@@ -48,7 +48,8 @@ struct Context2 {
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
   scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
   scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
-  scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a row
+  scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a run of rows
+  scanline_internal::ScanCellsFn scan_simd = nullptr;  // and the scan for non-computable cells
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).

@@ -68,4 +68,13 @@ using ColumnStepsFn = void (*)(const ColumnSteps& steps);
 // The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits.
 ColumnStepsFn ColumnStepsAvx512(int nd);
 
+// The scan for non-computable cells over pixels [x0, x1) of a row whose pixel x has its nd costs
+// at cells + x * nd: *m = max(*m, the computable costs) for *m >= +0 (computable: |v| < FLT_MAX;
+// a value replaces *m only when it is larger, as std::max), and *first / *last = the first /
+// last such pixel holding a non-computable cost (left as they are if none does); returns whether
+// one does. The AVX-512 form for nd <= 256 (else null, as when the build has no x86 SIMD paths);
+// call only when ActiveSimd() is avx512.
+using ScanCellsFn = bool (*)(const float* cells, int nd, int x0, int x1, float* m, int* first, int* last);
+ScanCellsFn ScanCellsAvx512(int nd);
+
 }  // namespace stereo::aggregation::scanline_internal

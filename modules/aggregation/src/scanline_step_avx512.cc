@@ -16,6 +16,8 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include <algorithm>
+#include <cfloat>
 #include <cstddef>
 #include <limits>
 
@@ -229,6 +231,46 @@ STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
   }
 }
 
+// One running maximum per vector of the cell, so that consecutive vectors do not wait for each
+// other; max is exact, so how the lanes combine does not change the value. max(v, acc) keeps acc
+// unless v is larger.
+template <int NV>
+STEREO_TARGET_AVX512 bool ScanCells(const float* cells, int nd, int x0, int x1, float* m, int* first, int* last) {
+  const __m512 limit = _mm512_set1_ps(FLT_MAX);
+  const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
+                                      : static_cast<__mmask16>((1u << (nd % 16)) - 1);
+  __m512 acc[NV];
+  #pragma GCC unroll 16
+  for (int j = 0; j < NV; ++j) acc[j] = _mm512_set1_ps(*m);
+  bool bad = false;
+  for (int x = x0; x < x1; ++x) {
+    const float* p = cells + static_cast<size_t>(x) * nd;
+    __mmask16 all_ok = 0xffff;
+    #pragma GCC unroll 16
+    for (int j = 0; j < NV; ++j) {
+      const bool last_block = j == NV - 1;
+      const __m512 v = last_block ? _mm512_maskz_loadu_ps(tail, p + 16 * j) : _mm512_loadu_ps(p + 16 * j);
+      const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(v), limit, _CMP_LT_OQ);
+      all_ok &= last_block ? static_cast<__mmask16>(ok | ~tail) : ok;
+      acc[j] = _mm512_mask_max_ps(acc[j], ok, v, acc[j]);
+    }
+    if (all_ok != 0xffff) {
+      *first = std::min(*first, x);
+      *last = x;
+      bad = true;
+    }
+  }
+  #pragma GCC unroll 16
+  for (int j = 1; j < NV; ++j) acc[0] = _mm512_max_ps(acc[0], acc[j]);
+  *m = _mm512_reduce_max_ps(acc[0]);
+  return bad;
+}
+
+constexpr ScanCellsFn kScanByVectors[] = {
+    ScanCells<1>,  ScanCells<2>,  ScanCells<3>,  ScanCells<4>,  ScanCells<5>,  ScanCells<6>,
+    ScanCells<7>,  ScanCells<8>,  ScanCells<9>,  ScanCells<10>, ScanCells<11>, ScanCells<12>,
+    ScanCells<13>, ScanCells<14>, ScanCells<15>, ScanCells<16>};
+
 constexpr ColumnStepsFn kColumnsByVectors[] = {
     StepColumns<1>,  StepColumns<2>,  StepColumns<3>,  StepColumns<4>,  StepColumns<5>,  StepColumns<6>,
     StepColumns<7>,  StepColumns<8>,  StepColumns<9>,  StepColumns<10>, StepColumns<11>, StepColumns<12>,
@@ -242,6 +284,11 @@ constexpr RowSweepFn kByVectors[] = {SweepRow<1>,  SweepRow<2>,  SweepRow<3>,  S
 }  // namespace
 
 StepFn StepAvx512() { return Step; }
+
+ScanCellsFn ScanCellsAvx512(int nd) {
+  if (nd < 1 || nd > 16 * 16) return nullptr;
+  return kScanByVectors[(nd + 15) / 16 - 1];
+}
 
 RowSweepFn RowSweepAvx512(int nd) {
   if (nd < 1 || nd > 16 * 16) return nullptr;
@@ -263,6 +310,7 @@ namespace stereo::aggregation::scanline_internal {
 StepFn StepAvx512() { return nullptr; }
 RowSweepFn RowSweepAvx512(int) { return nullptr; }
 ColumnStepsFn ColumnStepsAvx512(int) { return nullptr; }
+ScanCellsFn ScanCellsAvx512(int) { return nullptr; }
 }  // namespace stereo::aggregation::scanline_internal
 
 #endif
