@@ -202,32 +202,52 @@ STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
   }
 }
 
+// One column's run: its path p (minimum m) through rows [0, s.rows).
+template <int NV>
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepColumnRow(const ColumnSteps& s, int r, int x,
+                                                                                __mmask16 tail, __m512 m, Path<NV>* p) {
+  const int d1 = s.left_ey[r][x];
+  const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
+  m = StepRegisters(s.cells[r] + static_cast<size_t>(x) * s.nd, s.right_ey[r] - x, tail, pen, m, p);
+  if (s.dst[r] != nullptr) {
+    StoreCell(*p, tail, s.dst[r] + static_cast<size_t>(x) * s.path);
+    s.dst_min[r][x] = _mm512_cvtss_f32(m);
+  }
+  return m;
+}
+
+template <int NV>
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline void PrefetchColumn(const ColumnSteps& s, int r, int x) {
+  const char* ahead = reinterpret_cast<const char*>(s.cells[r] + static_cast<size_t>(x) * s.nd);
+  for (int b = 0; b < s.nd * static_cast<int>(sizeof(float)); b += 64) _mm_prefetch(ahead + b, _MM_HINT_T0);
+}
+
 template <int NV>
 STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
   const int nd = s.nd;
   const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
                                       : static_cast<__mmask16>((1u << (nd % 16)) - 1);
-  // Columns are independent recursions: consecutive columns' steps overlap in the core. A
-  // column's path stays in registers through the run's rows, so only the rows that are kept
-  // cost a store, and only the first a load.
-  for (int x = s.x0; x < s.x1; ++x) {
+  // A column's path stays in registers through the run's rows, so only the rows that are kept
+  // cost a store, and only the first a load. Each row's step waits for the row before, so two
+  // columns (independent recursions) are stepped side by side to overlap their chains.
+  int x = s.x0;
+  for (; x + 1 < s.x1; x += 2) {
+    Path<NV> a, b;
+    LoadCell(s.src + static_cast<size_t>(x) * s.path, tail, &a);
+    LoadCell(s.src + static_cast<size_t>(x + 1) * s.path, tail, &b);
+    __m512 ma = _mm512_set1_ps(s.src_min[x]), mb = _mm512_set1_ps(s.src_min[x + 1]);
+    for (int r = 0; r < s.rows; ++r) {
+      // The run's rows are a volume row apart, one stream each: fetch two columns ahead.
+      if (x + 3 < s.x1) PrefetchColumn<NV>(s, r, x + 2), PrefetchColumn<NV>(s, r, x + 3);
+      ma = StepColumnRow(s, r, x, tail, ma, &a);
+      mb = StepColumnRow(s, r, x + 1, tail, mb, &b);
+    }
+  }
+  if (x < s.x1) {
     Path<NV> p;
     LoadCell(s.src + static_cast<size_t>(x) * s.path, tail, &p);
     __m512 m = _mm512_set1_ps(s.src_min[x]);
-    for (int r = 0; r < s.rows; ++r) {
-      // The run's rows are a volume row apart, one stream each: fetch two columns ahead.
-      if (x + 2 < s.x1) {
-        const char* ahead = reinterpret_cast<const char*>(s.cells[r] + static_cast<size_t>(x + 2) * nd);
-        for (int b = 0; b < nd * static_cast<int>(sizeof(float)); b += 64) _mm_prefetch(ahead + b, _MM_HINT_T0);
-      }
-      const int d1 = s.left_ey[r][x];
-      const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
-      m = StepRegisters(s.cells[r] + static_cast<size_t>(x) * nd, s.right_ey[r] - x, tail, pen, m, &p);
-      if (s.dst[r] != nullptr) {
-        StoreCell(p, tail, s.dst[r] + static_cast<size_t>(x) * s.path);
-        s.dst_min[r][x] = _mm512_cvtss_f32(m);
-      }
-    }
+    for (int r = 0; r < s.rows; ++r) m = StepColumnRow(s, r, x, tail, m, &p);
   }
 }
 
