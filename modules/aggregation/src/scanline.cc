@@ -319,6 +319,9 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
 
 // Schedule (every value as the four-volume definition computes it, additions in its order
 // ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4):
+//   0. the scan for non-computable cells and their replacement by the largest computable cost
+//      (with the AVX-512 steps, the scan rides on pass 1, whose chunks that met such cells are
+//      then stepped again);
 //   1. bottom -> top over all rows, parallel over column blocks, keeping the path costs of rows
 //      kBand, 2 kBand, ... as checkpoints;
 //   2. bands of kBand rows from the top: per column block, the band's bottom -> top costs again
@@ -403,12 +406,11 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   // rows above the first checkpoint are scanned on their own.
   ChunkScan& chunk_scan = buffers->chunk_scan;
   const int register_chunks = (w + kRegisterChunk - 1) / kRegisterChunk;
+  chunk_scan.Reset(c.columns_simd != nullptr ? register_chunks : 0, h, w);
   if (c.columns_simd != nullptr) {
     scan_rows(0, std::min(h, kBand));
-    chunk_scan.Reset(register_chunks, h, w);
     RegisterCheckpoints(c, at, &checkpoints, &chunk_scan, nullptr);
     for (int chunk = 0; chunk < register_chunks; ++chunk) {
-      row_max[0] = std::max(row_max[0], chunk_scan.max[chunk]);
       for (int y = kBand; y < h; ++y) {
         const size_t i = static_cast<size_t>(chunk) * h + y;
         bad_first[y] = std::min(bad_first[y], chunk_scan.first[i]);
@@ -418,7 +420,8 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   } else {
     scan_rows(0, h);
   }
-  const float cmax = *std::max_element(row_max.begin(), row_max.end());
+  float cmax = *std::max_element(row_max.begin(), row_max.end());
+  for (float m : chunk_scan.max) cmax = std::max(cmax, m);  // empty without the register steps
   // The replacement once, in place (the volume is overwritten anyway), so that the path sweeps
   // below read the costs straight from the volume; computable cells are left as they are.
   ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
