@@ -131,18 +131,33 @@ inline void PrefetchCells(const float* first, int cells, int nd) {
 constexpr int kBand = 8;
 
 // The vertical sweeps with the AVX-512 column steps (path in registers): a task takes a chunk of
-// columns and steps it a whole chunk row at a time, in place in the destination path row, so each
-// step streams one contiguous run of kRegisterChunk cells. Same values as the blocks of Step.
-constexpr int kRegisterChunk = 128;       // checkpoint pass: 64 KB of cells per row at D = 128
+// columns and steps each column through a run of rows (up to kBand: from one checkpoint or band
+// edge to the next), keeping only the rows that later steps read. Same values as Step.
+constexpr int kRegisterChunk = 128;       // checkpoint pass
 constexpr int kRegisterBandChunk = 64;    // bands: the band's cells stay in L2 for top -> bottom
+static_assert(kBand <= scanline_internal::kMaxColumnRows, "a run of column steps spans at most a band");
 
-// Path costs of pixel x in slot s start at rows->Costs(s, w, 0) + x * rows->path.
-scanline_internal::ColumnSteps VerticalSteps(const Context2& c, const float* cells, int ye, int x0, int x1,
-                                             PathRows* src, int src_slot, PathRows* dst, int dst_slot) {
-  return {cells, x0, x1, c.nd, &c.left->ey[static_cast<size_t>(ye) * c.w], c.right_y->Row(ye, 0, c.dmin),
-          c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), dst->Costs(dst_slot, c.w, 0),
-          &dst->Min(dst_slot, c.w, 0), src->path};
-}
+// A run of vertical steps over columns [x0, x1) from the paths in `src`'s slot (pixel x's path
+// costs start at rows->Costs(slot, w, 0) + x * rows->path).
+struct VerticalRun {
+  scanline_internal::ColumnSteps steps;
+  VerticalRun(const Context2& c, int x0, int x1, PathRows* src, int src_slot)
+      : steps{x0, x1, c.nd, 0, c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), src->path,
+              {}, {}, {}, {}, {}} {}
+  // The next step: into the row of costs `cells`, across the pair of rows whose lower one is ye;
+  // its paths are kept in dst's slot, or not at all (dst null).
+  void Add(const Context2& c, const float* cells, int ye, PathRows* dst, int dst_slot) {
+    const int r = steps.rows++;
+    steps.cells[r] = cells;
+    steps.left_ey[r] = &c.left->ey[static_cast<size_t>(ye) * c.w];
+    steps.right_ey[r] = c.right_y->Row(ye, 0, c.dmin);
+    steps.dst[r] = dst != nullptr ? dst->Costs(dst_slot, c.w, 0) : nullptr;
+    steps.dst_min[r] = dst != nullptr ? &dst->Min(dst_slot, c.w, 0) : nullptr;
+  }
+  void Run(const Context2& c) const {
+    if (steps.rows > 0) c.columns_simd(steps);
+  }
+};
 
 // Path = costs (the first pixel of a path), for columns [x0, x1) of row `cells`.
 void StartPaths(const float* cells, int nd, int w, int x0, int x1, PathRows* dst, int slot) {
@@ -154,29 +169,83 @@ void StartPaths(const float* cells, int nd, int w, int x0, int x1, PathRows* dst
   }
 }
 
+// What the checkpoint pass notes about the cells it steps over (rows kBand .. h - 1), per column
+// chunk: the largest computable cost, whether any cell is non-computable, and per row the first
+// and last pixel holding one (w and -1 if none). Each chunk writes only its own entries.
+struct ChunkScan {
+  std::vector<float> max;
+  std::vector<uint8_t> bad;
+  std::vector<int> first, last;  // [chunk * h + y]
+  void Reset(int chunks, int h, int w) {
+    max.assign(chunks, 0.0f);
+    bad.assign(chunks, 0);
+    first.assign(static_cast<size_t>(chunks) * h, w);
+    last.assign(static_cast<size_t>(chunks) * h, -1);
+  }
+};
+
+// *m = max(*m, computable costs of row y's pixels [x0, x1)); notes the row's first and last pixel
+// with a non-computable cell in *first / *last (left as they are if there is none).
 template <typename At>
-void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints) {
+bool ScanCells(const Context2& c, const At& at, int nd, int y, int x0, int x1, float* m, int* first, int* last) {
+  if (c.scan_simd != nullptr) return c.scan_simd(at(y, 0), nd, x0, x1, m, first, last);
+  bool bad = false;
+  for (int x = x0; x < x1; ++x) {
+    if (CellMax(at(y, x), nd, m)) {
+      *first = std::min(*first, x);
+      *last = x;
+      bad = true;
+    }
+  }
+  return bad;
+}
+
+// The bottom -> top paths of every column, keeping rows kBand, 2 kBand, ... as checkpoints.
+// With `scan`, each chunk also scans the cells it steps over (ChunkScan): the scan rides on the
+// sweep's one read of the volume instead of a pass of its own, and a chunk whose cells turn out
+// to hold non-computable values is stepped again, after their replacement, with `redo` = the
+// chunks to step (scan.bad). Each column is its own recursion, so chunks are independent.
+template <typename At>
+void RegisterCheckpoints(const Context2& c, const At& at, PathRows* checkpoints, ChunkScan* scan,
+                         const std::vector<uint8_t>* redo) {
   const int w = c.w, h = c.h, nd = c.nd;
   static thread_local PathRows state;  // the path row between checkpoint rows
   ParallelFor(0, (w + kRegisterChunk - 1) / kRegisterChunk, 1, [&](int c0, int c1) {
     state.Reset(1, w, static_cast<size_t>(nd) + 2);
     for (int chunk = c0; chunk < c1; ++chunk) {
+      if (redo != nullptr && !(*redo)[chunk]) continue;
       const int x0 = chunk * kRegisterChunk, x1 = std::min(w, x0 + kRegisterChunk);
-      // Row y's path lives in its checkpoint slot (rows kBand, 2 kBand, ...) or in `state`.
-      auto slot_of = [&](int y, PathRows** rows) {
-        const bool checkpoint = y >= kBand && y % kBand == 0;
-        *rows = checkpoint ? checkpoints : &state;
-        return checkpoint ? y / kBand - 1 : 0;
+      float chunk_max = 0.0f;
+      bool chunk_bad = false;
+      // Before the row's steps, so that they find the cells in the cache.
+      auto scan_row = [&](int y) {
+        if (scan == nullptr) return;
+        const size_t i = static_cast<size_t>(chunk) * h + y;
+        chunk_bad |= ScanCells(c, at, nd, y, x0, x1, &chunk_max, &scan->first[i], &scan->last[i]);
       };
+      // Row h - 1's path lives in its checkpoint slot if it is one, else in `state`; the runs
+      // step from one checkpoint to the next (rows kBand, 2 kBand, ...), keeping only those.
       if (h - 1 < kBand) continue;
-      PathRows* dst = nullptr;
-      const int start_slot = slot_of(h - 1, &dst);
-      StartPaths(at(h - 1, 0), nd, w, x0, x1, dst, start_slot);
-      for (int y = h - 2; y >= kBand; --y) {
-        PathRows* src = nullptr;
-        const int src_slot = slot_of(y + 1, &src);
-        const int dst_slot = slot_of(y, &dst);
-        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, src, src_slot, dst, dst_slot));
+      const bool start_kept = (h - 1) % kBand == 0;
+      PathRows* src = start_kept ? checkpoints : &state;
+      int src_slot = start_kept ? (h - 1) / kBand - 1 : 0;
+      scan_row(h - 1);
+      StartPaths(at(h - 1, 0), nd, w, x0, x1, src, src_slot);
+      for (int y_top = h - 2; y_top >= kBand;) {
+        const int y_low = y_top / kBand * kBand;  // the run's checkpoint row
+        VerticalRun run(c, x0, x1, src, src_slot);
+        for (int y = y_top; y >= y_low; --y) {
+          scan_row(y);
+          run.Add(c, at(y, 0), y + 1, y == y_low ? checkpoints : nullptr, y_low / kBand - 1);
+        }
+        run.Run(c);
+        src = checkpoints;
+        src_slot = y_low / kBand - 1;
+        y_top = y_low - 1;
+      }
+      if (scan != nullptr) {
+        scan->max[chunk] = chunk_max;
+        scan->bad[chunk] = chunk_bad;
       }
     }
   });
@@ -191,23 +260,23 @@ void RegisterBand(const Context2& c, const At& at, int band, PathRows& checkpoin
     for (int chunk = c0; chunk < c1; ++chunk) {
       const int x0 = chunk * kRegisterBandChunk, x1 = std::min(w, x0 + kRegisterBandChunk);
       // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
-      for (int y = y_end - 1; y >= y_begin; --y) {
-        if (y == h - 1) {
-          StartPaths(at(y, 0), nd, w, x0, x1, bottom_up, y % kBand);
-          continue;
-        }
-        const bool from_checkpoint = y == y_end - 1;
-        c.columns_simd(VerticalSteps(c, at(y, 0), y + 1, x0, x1, from_checkpoint ? &checkpoints : bottom_up,
-                                     from_checkpoint ? band : (y + 1) % kBand, bottom_up, y % kBand));
+      int y_top = y_end - 1;
+      PathRows* src = &checkpoints;
+      int src_slot = band;
+      if (y_top == h - 1) {
+        StartPaths(at(y_top, 0), nd, w, x0, x1, bottom_up, y_top % kBand);
+        src = bottom_up;
+        src_slot = y_top-- % kBand;
       }
+      VerticalRun up(c, x0, x1, src, src_slot);
+      for (int y = y_top; y >= y_begin; --y) up.Add(c, at(y, 0), y + 1, bottom_up, y % kBand);
+      up.Run(c);
       // Top -> bottom, carried from the band above.
-      for (int y = y_begin; y < y_end; ++y) {
-        if (y == 0) {
-          StartPaths(at(y, 0), nd, w, x0, x1, top_down, 0);
-          continue;
-        }
-        c.columns_simd(VerticalSteps(c, at(y, 0), y, x0, x1, top_down, (y - 1) % kBand, top_down, y % kBand));
-      }
+      int y_first = y_begin;
+      if (y_first == 0) StartPaths(at(0, 0), nd, w, x0, x1, top_down, 0), ++y_first;
+      VerticalRun down(c, x0, x1, top_down, (y_first - 1) % kBand);
+      for (int y = y_first; y < y_end; ++y) down.Add(c, at(y, 0), y, top_down, y % kBand);
+      down.Run(c);
     }
   });
 }
@@ -237,6 +306,7 @@ struct ScanlineBuffers {
   ReversedFlags right_x, right_y;
   std::vector<float> row_max;
   std::vector<int> bad_first, bad_last;
+  ChunkScan chunk_scan;
   PathRows checkpoints, bottom_up, top_down;
 };
 
@@ -249,6 +319,9 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
 
 // Schedule (every value as the four-volume definition computes it, additions in its order
 // ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4):
+//   0. the scan for non-computable cells and their replacement by the largest computable cost
+//      (with the AVX-512 steps, the scan rides on pass 1, whose chunks that met such cells are
+//      then stepped again);
 //   1. bottom -> top over all rows, parallel over column blocks, keeping the path costs of rows
 //      kBand, 2 kBand, ... as checkpoints;
 //   2. bands of kBand rows from the top: per column block, the band's bottom -> top costs again
@@ -295,6 +368,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.step_simd = scanline_internal::StepAvx512();
     c.row_simd = scanline_internal::RowSweepAvx512(nd);
     c.columns_simd = scanline_internal::ColumnStepsAvx512(nd);
+    c.scan_simd = scanline_internal::ScanCellsAvx512(nd);
   }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
@@ -306,7 +380,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   auto at = [&](int y, int x) { return vol + (static_cast<size_t>(y) * w + x) * nd; };
 
   // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
-  // per-row maxima combine in any order).
+  // per-row and per-chunk maxima combine in any order).
   // The same scan notes, per row, the first and last pixel holding a non-computable cell: the
   // replacement below visits only those spans (for a matching cost, the few columns where x - d
   // leaves the right image), not the whole volume again.
@@ -316,27 +390,11 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   row_max.assign(h, 0.0f);
   bad_first.assign(h, w);
   bad_last.assign(h, -1);
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      float m = 0.0f;
-      for (int x = 0; x < w; ++x) {
-        if (CellMax(at(y, x), nd, &m)) {
-          bad_first[y] = std::min(bad_first[y], x);
-          bad_last[y] = x;
-        }
-      }
-      row_max[y] = m;
-    }
-  });
-  const float cmax = *std::max_element(row_max.begin(), row_max.end());
-  // The replacement once, in place (the volume is overwritten anyway), so that the five path
-  // sweeps below read the costs straight from the volume; computable cells are left as they are.
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
-    }
-  });
-
+  auto scan_rows = [&](int y_begin, int y_end) {
+    ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) ScanCells(c, at, nd, y, 0, w, &row_max[y], &bad_first[y], &bad_last[y]);
+    });
+  };
   PathRows& checkpoints = buffers->checkpoints;  // slot b: row (b + 1) * kBand
   PathRows& bottom_up = buffers->bottom_up;      // slot y % kBand
   PathRows& top_down = buffers->top_down;
@@ -344,11 +402,41 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   bottom_up.Reset(kBand, w, path);
   top_down.Reset(kBand, w, path);
   const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
+  // With the register steps, the checkpoint pass scans the rows it steps over (1. below); the
+  // rows above the first checkpoint are scanned on their own.
+  ChunkScan& chunk_scan = buffers->chunk_scan;
+  const int register_chunks = (w + kRegisterChunk - 1) / kRegisterChunk;
+  chunk_scan.Reset(c.columns_simd != nullptr ? register_chunks : 0, h, w);
+  if (c.columns_simd != nullptr) {
+    scan_rows(0, std::min(h, kBand));
+    RegisterCheckpoints(c, at, &checkpoints, &chunk_scan, nullptr);
+    for (int chunk = 0; chunk < register_chunks; ++chunk) {
+      for (int y = kBand; y < h; ++y) {
+        const size_t i = static_cast<size_t>(chunk) * h + y;
+        bad_first[y] = std::min(bad_first[y], chunk_scan.first[i]);
+        bad_last[y] = std::max(bad_last[y], chunk_scan.last[i]);
+      }
+    }
+  } else {
+    scan_rows(0, h);
+  }
+  float cmax = *std::max_element(row_max.begin(), row_max.end());
+  for (float m : chunk_scan.max) cmax = std::max(cmax, m);  // empty without the register steps
+  // The replacement once, in place (the volume is overwritten anyway), so that the path sweeps
+  // below read the costs straight from the volume; computable cells are left as they are.
+  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
+    }
+  });
 
   // 1. Checkpoints of the bottom -> top paths (each column is its own recursion, so any
   // grouping of columns gives the same values).
   if (c.columns_simd != nullptr) {
-    RegisterCheckpoints(c, at, &checkpoints);
+    // Chunks that stepped over non-computable cells again, now with their replacements.
+    if (std::find(chunk_scan.bad.begin(), chunk_scan.bad.end(), 1) != chunk_scan.bad.end()) {
+      RegisterCheckpoints(c, at, &checkpoints, nullptr, &chunk_scan.bad);
+    }
   } else {
   // The columns of a block advance together row by row, so each step reads one contiguous run
   // of the block's cells instead of one cell a row apart per column.

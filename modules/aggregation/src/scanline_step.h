@@ -20,9 +20,10 @@ using StepFn = float (*)(const float* cp, const float* lq, float minq, const uin
                          const StepPenalties& p, float* l);
 StepFn StepAvx512();
 
-// Both horizontal sweeps of one image row, then the four-way mean written over the row's cells:
-// left -> right into left_right, right -> left, and per cell
-//   out[k] = (((left_right[k] + right_left[k]) + top_down[k]) + bottom_up[k]) * 0.25f.
+// Both horizontal sweeps of one image row (left -> right and right -> left) and the four-way mean
+// written over the row's cells, per cell
+//   out[k] = (((left_right[k] + right_left[k]) + top_down[k]) + bottom_up[k]) * 0.25f
+// (left_right, right_left: the two directions' path costs at the cell).
 // The step between x - 1 and x (either direction) uses the left flag left_ex[x] (d1: penalties
 // p1[d1] / p2[d1] without a right-image edge, p1[d1 + 1] / p2[d1 + 1] with one) and the right
 // flags (right_ex - x)[k] of disparity index k.
@@ -36,32 +37,44 @@ struct RowSweep {
   const float* top_down;      // pixel x's path at top_down + x * path
   const float* bottom_up;
   size_t path;
-  float* left_right;          // w * nd scratch
+  float* left_right;          // w * nd scratch (the paths of one direction until the other reaches them)
 };
 using RowSweepFn = void (*)(const RowSweep& row);
 // The AVX-512 form with the path in registers, for nd <= 256 (else null, as when the build has
 // no x86 SIMD paths); the same bits as the general step. Call only when ActiveSimd() is avx512.
 RowSweepFn RowSweepAvx512(int nd);
 
-// One row of vertical steps over columns [x0, x1): pixel x's path src + x * path (minimum
-// src_min[x]) at the row before becomes its path at this row, dst + x * path (dst_min[x]), from
-// the row's costs cells + x * nd; the pair's left flag is left_ey[x], its right flags
-// (right_ey - x)[k]. dst may be src (each pixel's path is read whole before it is written).
+// A run of up to kMaxColumnRows rows of vertical steps over columns [x0, x1), each column's path
+// kept in registers from row to row: pixel x's path src + x * path (minimum src_min[x]) steps
+// through rows r = 0, 1, ..., rows - 1, with row r's costs cells[r] + x * nd, the pair's left
+// flag left_ey[r][x] and right flags (right_ey[r] - x)[k]; row r's path is stored at
+// dst[r] + x * path (minimum dst_min[r][x]) where dst[r] is not null, as it must be for the last
+// row. dst[r] may be src (each pixel's path is read whole before any is written).
+constexpr int kMaxColumnRows = 8;
 struct ColumnSteps {
-  const float* cells;
-  int x0, x1, nd;
-  const uint8_t* left_ey;
-  const uint8_t* right_ey;
+  int x0, x1, nd, rows;
   const float* p1;  // [3] as RowSweep
   const float* p2;
   const float* src;
   const float* src_min;
-  float* dst;
-  float* dst_min;
   size_t path;
+  const float* cells[kMaxColumnRows];
+  const uint8_t* left_ey[kMaxColumnRows];
+  const uint8_t* right_ey[kMaxColumnRows];
+  float* dst[kMaxColumnRows];
+  float* dst_min[kMaxColumnRows];
 };
 using ColumnStepsFn = void (*)(const ColumnSteps& steps);
 // The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits.
 ColumnStepsFn ColumnStepsAvx512(int nd);
+
+// The scan for non-computable cells over pixels [x0, x1) of a row whose pixel x has its nd costs
+// at cells + x * nd: *m = max(*m, the computable costs) for *m >= +0 (computable: |v| < FLT_MAX;
+// a value replaces *m only when it is larger, as std::max), and *first / *last = the first /
+// last such pixel holding a non-computable cost (left as they are if none does); returns whether
+// one does. The AVX-512 form for nd <= 256 (else null, as when the build has no x86 SIMD paths);
+// call only when ActiveSimd() is avx512.
+using ScanCellsFn = bool (*)(const float* cells, int nd, int x0, int x1, float* m, int* first, int* last);
+ScanCellsFn ScanCellsAvx512(int nd);
 
 }  // namespace stereo::aggregation::scanline_internal
