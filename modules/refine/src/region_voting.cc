@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "refine_util.h"
+#include "region_voting_winner.h"
+#include "stereo/core/simd.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
 #include "stereo/core/frame.h"
@@ -16,11 +18,14 @@ namespace {
 constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
 
 // std::round(v) for a float v (half away from zero), inline: the difference to the truncated
-// value is exact (|v - trunc(v)| < 1, same sign), so the result is std::round's bit for bit,
-// NaN and infinities included (a library call per pixel before).
+// value is exact (|v - trunc(v)| < 1, same sign), so the result equals std::round's, NaN and
+// infinities included (a library call per pixel before); only a rounded -0 comes out as +0,
+// which compares equal (both uses below only compare it).
 inline float RoundHalfAway(float v) {
   const float t = std::trunc(v);
-  return std::fabs(v - t) >= 0.5f ? t + std::copysign(1.0f, v) : t;
+  // A select of the carry (0 or +-1), not of the result: compiled without a branch.
+  const float carry = std::fabs(v - t) >= 0.5f ? std::copysign(1.0f, v) : 0.0f;
+  return t + carry;
 }
 }  // namespace
 
@@ -68,6 +73,17 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     }
     return count;
   };
+  // Whether the region holds any counted pixel: the first row with one ends the walk.
+  auto region_has = [&](const cv::Mat& prefix, int y, int x) {
+    const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
+    const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
+    for (int yy = y0; yy <= y1; ++yy) {
+      const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
+      const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
+      if (prefix.ptr<int>(yy)[x1 + 1] != prefix.ptr<int>(yy)[x0]) return true;
+    }
+    return false;
+  };
   cv::Mat& changed = buffers->changed;
   cv::Mat& voters = buffers->voters;
   changed.create(height, width + 1, CV_32SC1);
@@ -78,9 +94,16 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   cv::Mat& bins = buffers->bins;
   bins.create(height, width, CV_32SC1);
   // Runs of equal bins along each row: a region row votes run by run (KITTI-like maps hold long
-  // runs of one integer disparity), adding the overlap length at once.
-  cv::Mat& run_ends = buffers->run_ends;
-  run_ends.create(height, width, CV_32SC1);
+  // runs of one integer disparity), adding the overlap length at once. Per row, run r holds the
+  // columns (run_last[r - 1], run_last[r]] (run_last[-1] = -1) of bin run_bin[r], and run_of[x]
+  // is the run of column x: a segment's runs are then known without walking it, and their
+  // lengths are independent loads (no chain through the run ends).
+  cv::Mat& run_of = buffers->run_of;
+  cv::Mat& run_last = buffers->run_last;
+  cv::Mat& run_bin = buffers->run_bin;
+  run_of.create(height, width, CV_32SC1);
+  run_last.create(height, width, CV_32SC1);
+  run_bin.create(height, width, CV_32SC1);
   cv::Mat& previous = buffers->previous;
   int filled = 0;
   // Per row: every voter's value is an integer (then it equals its bin's disparity).
@@ -88,6 +111,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // Rows whose values the last iteration changed (all before the first): only they need their
   // copy in `previous`, bins, voter sums and runs rebuilt; the other rows' are still exact.
   std::vector<char> row_changed(height, 1);
+#ifdef STEREO_SIMD_X86
+  const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
+#endif
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     if (iteration == 0) disparity->copyTo(previous);
     // Rows are independent (row prefix sums): in parallel.
@@ -103,26 +129,34 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         int* voters_row = voters.ptr<int>(y);
         voters_row[0] = 0;
         // Branch-free (whether a pixel votes, and where runs end, follow the data): bitwise
-        // operators on the tests and selects instead of jumps.
+        // operators on the tests and selects instead of jumps; the running sums in locals (a
+        // store reloaded at once would chain every column through store forwarding).
         bool integral = true;
+        int voters_so_far = 0;
         for (int x = 0; x < width; ++x) {
           const float rounded = RoundHalfAway(row[x]);
           const double bin = static_cast<double>(rounded) - min_disparity;
           // NaN and infinities fail one of the two (DisparityMap::IsValid is isfinite).
           const bool valid = (bin >= 0.0) & (bin < num_bins);
           bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
-          voters_row[x + 1] = voters_row[x] + static_cast<int>(valid);
+          voters_so_far += static_cast<int>(valid);
+          voters_row[x + 1] = voters_so_far;
           integral &= !valid | (row[x] == rounded);
         }
         integral_rows[y] = integral;
-        // run_row[x]: x where the bin changes after x (or x is the last column), else
-        // run_row[x + 1].
-        int* run_row = run_ends.ptr<int>(y);
-        int end = width - 1;
-        run_row[width - 1] = end;
-        for (int x = width - 2; x >= 0; --x) {
-          end = bin_row[x + 1] != bin_row[x] ? x : end;
-          run_row[x] = end;
+        // A new run starts where the bin changes; every column extends the current run (stored
+        // unconditionally, so no branch).
+        int* of_row = run_of.ptr<int>(y);
+        int* last_row = run_last.ptr<int>(y);
+        int* run_bin_row = run_bin.ptr<int>(y);
+        int r = 0, previous_bin = bin_row[0];
+        for (int x = 0; x < width; ++x) {
+          const int b = bin_row[x];
+          r += static_cast<int>(b != previous_bin);
+          previous_bin = b;
+          of_row[x] = r;
+          last_row[r] = x;
+          run_bin_row[r] = b;
         }
       }
     });
@@ -138,52 +172,45 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     // map): in parallel.
     std::vector<int> filled_per_chunk((width + kColumnGrain - 1) / kColumnGrain, 0);
     ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
+      // votes[num_bins]: the dummy bin of non-voters, never scanned for the winner.
       std::vector<int> votes(num_bins + 1, 0);
-      // Bins that had votes since the last reset (listed once each, in first-vote order): the
-      // winner search and the reset visit only them (a region holds a few distinct disparities,
-      // the range up to 256).
-      std::vector<int> touched;
-      std::vector<char> listed(num_bins + 1, 0);
-      touched.reserve(num_bins + 1);
       int count = 0;
       for (int x = x_begin; x < x_end; ++x) {
         auto segment = [&](int yy, int* x0, int* x1) {
           *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
           *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
         };
-        // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run.
+        // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run: the first
+        // and the last run clipped to the segment, the ones between whole.
         auto vote_row = [&](int yy, int sign) {
-          const int* bin_row = bins.ptr<int>(yy);
-          const int* run_row = run_ends.ptr<int>(yy);
+          const int* of_row = run_of.ptr<int>(yy);
+          const int* last_row = run_last.ptr<int>(yy);
+          const int* run_bin_row = run_bin.ptr<int>(yy);
+          int* v = votes.data();
           int x0, x1;
           segment(yy, &x0, &x1);
-          for (int xx = x0; xx <= x1;) {
-            const int b = bin_row[xx], last = std::min(run_row[xx], x1);
-            if (!listed[b]) {
-              listed[b] = 1;
-              touched.push_back(b);
-            }
-            votes[b] += sign * (last - xx + 1);
-            xx = last + 1;
+          const int r0 = of_row[x0], r1 = of_row[x1];
+          if (r0 == r1) {
+            v[run_bin_row[r0]] += sign * (x1 - x0 + 1);
+            return;
           }
-        };
-        auto reset = [&]() {
-          for (int b : touched) votes[b] = listed[b] = 0;
-          touched.clear();
+          v[run_bin_row[r0]] += sign * (last_row[r0] - x0 + 1);
+          for (int r = r0 + 1; r < r1; ++r) v[run_bin_row[r]] += sign * (last_row[r] - last_row[r - 1]);
+          v[run_bin_row[r1]] += sign * (x1 - last_row[r1 - 1]);
         };
         int have0 = 0, have1 = -1;  // rows whose votes the histogram holds
-        reset();
+        std::fill(votes.begin(), votes.end(), 0);
         for (int y = 0; y < height; ++y) {
           if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
           // After the first iteration most regions saw no change: that test first.
-          if (iteration > 0 && region_count(changed, y, x) == 0) continue;
+          if (iteration > 0 && !region_has(changed, y, x)) continue;
           // Voters in the region: the vote total S.
           const int total = region_count(voters, y, x);
           if (total <= options.tau_s) continue;
           const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
           const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
           if (y0 > have1 || y1 < have0) {  // disjoint: start again
-            reset();
+            std::fill(votes.begin(), votes.end(), 0);
             for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
           } else {
             for (int yy = have0; yy < y0; ++yy) vote_row(yy, -1);
@@ -193,15 +220,13 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           }
           have0 = y0;
           have1 = y1;
-          // Most votes, ties: the lower bin (the dummy bin never wins). total > tau_s >= 0, so
-          // some real bin has votes and the winner is the one a scan of every bin would pick.
-          int winner = num_bins;
-          for (int b : touched) {
-            if (b == num_bins || votes[b] == 0) continue;
-            if (winner == num_bins || votes[b] > votes[winner] || (votes[b] == votes[winner] && b < winner)) {
-              winner = b;
-            }
-          }
+          // Most votes, ties: the lower bin. total > tau_s >= 0, so some real bin has votes.
+#ifdef STEREO_SIMD_X86
+          const int winner = avx512 ? internal::FirstMaxBinAvx512(votes.data(), num_bins)
+                                    : internal::FirstMaxBinScalar(votes.data(), num_bins);
+#else
+          const int winner = internal::FirstMaxBinScalar(votes.data(), num_bins);
+#endif
           if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
             double mean = winner + min_disparity;
             if (!integral_map) {

@@ -56,7 +56,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 struct RegionVotingBuffers {
   support::CrossArms arms;
   cv::Mat previous, changed, voters, bins;
-  cv::Mat run_ends;  // per pixel: the last column of its row's run of equal bins
+  // Per row, runs of equal bins: run_of[x] = the run of column x, run_last[r] = its last column,
+  // run_bin[r] = its bin.
+  cv::Mat run_of, run_last, run_bin;
 };
 
 // The same, with its matrices in *buffers (reused when the sizes match; buffers->arms unused).
