@@ -12,6 +12,7 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/median_blocks.cc
     src/refine_util.cc
     src/region_voting.cc
+    src/region_voting_rows.cc
     src/register.cc
     src/speckle.cc
     src/subpixel_enhance.cc

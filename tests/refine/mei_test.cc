@@ -2,6 +2,8 @@
 #include <cmath>
 #include <map>
 #include <random>
+#include <tuple>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -134,6 +136,43 @@ TEST(RegionVoting, MatchesReferenceOnOddSizes) {
   RegionVoting({}, arms, 0, 9, &b, nullptr);
   SetNumThreads(-1);
   EXPECT_TRUE(SameMap(a, b));
+}
+
+// Wide ranges (130 and 300 bins: the winner scan's blocks and tails), rows narrower and wider
+// than a vector block, runs of equal bins and values outside the range.
+TEST(RegionVoting, MatchesReferenceWithWideRangesAndRuns) {
+  std::mt19937 rng(61);
+  for (const auto& [width, height, min_d, max_d] :
+       std::vector<std::tuple<int, int, int, int>>{{53, 29, -4, 126}, {7, 11, 0, 300}, {33, 17, 10, 140}}) {
+    cv::Mat gray(height, width, CV_8UC1);
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x) gray.at<unsigned char>(y, x) = static_cast<unsigned char>(((x / 9) * 53 + (y / 5) * 29) % 256);
+    const auto arms = support::ComputeCrossArms(Image::FromMat(gray, "blocks"), {12, 6, 20.0f, 6.0f});
+    for (bool integer : {true, false}) {
+      // Runs of 1-6 equal values along each row.
+      std::uniform_int_distribution<int> level(min_d - 6, max_d + 5), run(1, 6), kind(0, 19);
+      cv::Mat in(height, width, CV_32FC1);
+      for (int y = 0; y < height; ++y) {
+        for (int x = 0; x < width;) {
+          const int k = kind(rng);
+          float v = static_cast<float>(level(rng));
+          if (k < 6) v = NAN;
+          if (!integer && k >= 8 && k < 12) v += (k - 10) * 0.25f;  // -0.5, -0.25, 0, 0.25
+          for (int n = run(rng); n > 0 && x < width; --n, ++x) in.at<float>(y, x) = v;
+        }
+      }
+      RegionVotingOptions o;
+      o.tau_s = 3;
+      o.tau_h = 0.2f;
+      cv::Mat fast = in.clone(), fast_classes(height, width, CV_8UC1, cv::Scalar(kMismatch));
+      cv::Mat slow_classes = fast_classes.clone();
+      const int filled = RegionVoting(o, arms, min_d, max_d, &fast, &fast_classes);
+      const cv::Mat slow = ReferenceVoting(o, arms, min_d, max_d, in, &slow_classes);
+      EXPECT_TRUE(SameMap(fast, slow)) << width << "x" << height << " integer " << integer;
+      EXPECT_EQ(cv::countNonZero(fast_classes != slow_classes), 0);
+      EXPECT_GT(filled, width * height / 20);
+    }
+  }
 }
 
 TEST(RegionVoting, RejectsBadOptions) {

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "refine_util.h"
+#include "region_voting_rows.h"
 #include "region_voting_winner.h"
 #include "stereo/core/simd.h"
 #include "stereo/core/disparity_map.h"
@@ -15,18 +16,9 @@
 namespace stereo::refine {
 
 namespace {
-constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+constexpr int kColumnGrain = RegionVotingBuffers::kColumnGrain;
+using ChunkHoles = RegionVotingBuffers::ChunkHoles;
 
-// std::round(v) for a float v (half away from zero), inline: the difference to the truncated
-// value is exact (|v - trunc(v)| < 1, same sign), so the result equals std::round's, NaN and
-// infinities included (a library call per pixel before); only a rounded -0 comes out as +0,
-// which compares equal (both uses below only compare it).
-inline float RoundHalfAway(float v) {
-  const float t = std::trunc(v);
-  // A select of the carry (0 or +-1), not of the result: compiled without a branch.
-  const float carry = std::fabs(v - t) >= 0.5f ? std::copysign(1.0f, v) : 0.0f;
-  return t + carry;
-}
 }  // namespace
 
 bool RegionVotingOptions::IsValid(std::string* error) const {
@@ -58,10 +50,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   }
   const int num_bins = max_disparity - min_disparity;
 
-  // Row prefix sums count pixels in a region in O(vertical arm length): `voters` (pixels with a
-  // bin) skips regions with too few votes before any histogram is built, and `changed` (pixels
-  // filled by the previous iteration) skips pixels whose vote set is the same as last time (they
-  // failed then, so they would fail again).
+  // Row prefix sums of `voters` (pixels with a bin) and `changed` (pixels filled by the previous
+  // iteration) give a region's counts: the voters skip regions with too few votes before any
+  // histogram is built, and a region without changes has the vote set it failed with last time.
   auto region_count = [&](const cv::Mat& prefix, int y, int x) {
     const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
     const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
@@ -114,6 +105,10 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 #ifdef STEREO_SIMD_X86
   const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
 #endif
+  const bool vector_rows = ActiveSimd() == SimdLevel::kAvx512 && internal::VoteRowAvx512Fits(min_disparity, num_bins);
+  const int num_chunks = (width + kColumnGrain - 1) / kColumnGrain;
+  std::vector<ChunkHoles>& holes_per_chunk = buffers->holes_per_chunk;
+  holes_per_chunk.resize(num_chunks);
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     if (iteration == 0) disparity->copyTo(previous);
     // Rows are independent (row prefix sums): in parallel.
@@ -125,39 +120,14 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           std::copy(src, src + width, previous.ptr<float>(y));
         }
         const float* row = previous.ptr<float>(y);
-        int* bin_row = bins.ptr<int>(y);
-        int* voters_row = voters.ptr<int>(y);
-        voters_row[0] = 0;
-        // Branch-free (whether a pixel votes, and where runs end, follow the data): bitwise
-        // operators on the tests and selects instead of jumps; the running sums in locals (a
-        // store reloaded at once would chain every column through store forwarding).
-        bool integral = true;
-        int voters_so_far = 0;
-        for (int x = 0; x < width; ++x) {
-          const float rounded = RoundHalfAway(row[x]);
-          const double bin = static_cast<double>(rounded) - min_disparity;
-          // NaN and infinities fail one of the two (DisparityMap::IsValid is isfinite).
-          const bool valid = (bin >= 0.0) & (bin < num_bins);
-          bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
-          voters_so_far += static_cast<int>(valid);
-          voters_row[x + 1] = voters_so_far;
-          integral &= !valid | (row[x] == rounded);
-        }
-        integral_rows[y] = integral;
-        // A new run starts where the bin changes; every column extends the current run (stored
-        // unconditionally, so no branch).
-        int* of_row = run_of.ptr<int>(y);
-        int* last_row = run_last.ptr<int>(y);
-        int* run_bin_row = run_bin.ptr<int>(y);
-        int r = 0, previous_bin = bin_row[0];
-        for (int x = 0; x < width; ++x) {
-          const int b = bin_row[x];
-          r += static_cast<int>(b != previous_bin);
-          previous_bin = b;
-          of_row[x] = r;
-          last_row[r] = x;
-          run_bin_row[r] = b;
-        }
+        internal::VoteRow tables;
+        tables.bins = bins.ptr<int>(y);
+        tables.voters = voters.ptr<int>(y);
+        tables.run_of = run_of.ptr<int>(y);
+        tables.run_last = run_last.ptr<int>(y);
+        tables.run_bin = run_bin.ptr<int>(y);
+        integral_rows[y] = vector_rows ? internal::BuildVoteRowAvx512(row, width, min_disparity, num_bins, tables)
+                                       : internal::BuildVoteRowScalar(row, width, min_disparity, num_bins, tables);
       }
     });
     // An integer map (WTA without subpixel, after the LR check): the winner's voters all hold
@@ -170,12 +140,40 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     // the histogram keeps the rows of the last region and only adds and removes the rows by
     // which the next region differs. Columns are independent (every region reads the previous
     // map): in parallel.
-    std::vector<int> filled_per_chunk((width + kColumnGrain - 1) / kColumnGrain, 0);
+    std::vector<int> filled_per_chunk(num_chunks, 0);
     ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
+      const int chunk = x_begin / kColumnGrain, columns = x_end - x_begin;
+      // The chunk's holes, column by column (rows ascending); after the first iteration only
+      // those still open.
+      ChunkHoles& holes = holes_per_chunk[chunk];
+      if (iteration == 0) {
+        holes.start.assign(columns + 1, 0);
+        holes.rows.clear();
+        for (int i = 0; i < columns; ++i) {
+          for (int y = 0; y < height; ++y) {
+            if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes.rows.push_back(y);
+          }
+          holes.start[i + 1] = static_cast<int>(holes.rows.size());
+        }
+      } else {
+        int kept = 0;
+        for (int i = 0; i < columns; ++i) {
+          const int begin = holes.start[i], end = holes.start[i + 1];
+          holes.start[i] = kept;
+          for (int h = begin; h < end; ++h) {
+            const int y = holes.rows[h];
+            if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes.rows[kept++] = y;
+          }
+        }
+        holes.start[columns] = kept;
+      }
+      if (holes.rows.empty()) return;
+      const bool need_changed = iteration > 0;
       // votes[num_bins]: the dummy bin of non-voters, never scanned for the winner.
       std::vector<int> votes(num_bins + 1, 0);
       int count = 0;
-      for (int x = x_begin; x < x_end; ++x) {
+      for (int i = 0; i < columns; ++i) {
+        const int x = x_begin + i;
         auto segment = [&](int yy, int* x0, int* x1) {
           *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
           *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
@@ -200,15 +198,15 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         };
         int have0 = 0, have1 = -1;  // rows whose votes the histogram holds
         std::fill(votes.begin(), votes.end(), 0);
-        for (int y = 0; y < height; ++y) {
-          if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
+        for (int h = holes.start[i]; h < holes.start[i + 1]; ++h) {
+          const int y = holes.rows[h];
+          const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
+          const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
           // After the first iteration most regions saw no change: that test first.
-          if (iteration > 0 && !region_has(changed, y, x)) continue;
+          if (need_changed && !region_has(changed, y, x)) continue;
           // Voters in the region: the vote total S.
           const int total = region_count(voters, y, x);
           if (total <= options.tau_s) continue;
-          const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
-          const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
           if (y0 > have1 || y1 < have0) {  // disjoint: start again
             std::fill(votes.begin(), votes.end(), 0);
             for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
@@ -249,7 +247,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           }
         }
       }
-      filled_per_chunk[x_begin / kColumnGrain] = count;
+      filled_per_chunk[chunk] = count;
     });
     int changed_pixels = 0;
     for (int c : filled_per_chunk) changed_pixels += c;
@@ -260,11 +258,12 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         const float* before = previous.ptr<float>(y);
         const float* after = disparity->ptr<float>(y);
         int* changed_row = changed.ptr<int>(y);
+        int so_far = 0;  // a local: see BuildVoteRowScalar
         for (int x = 0; x < width; ++x) {
-          const bool now_filled = !DisparityMap::IsValid(before[x]) && DisparityMap::IsValid(after[x]);
-          changed_row[x + 1] = changed_row[x] + (now_filled ? 1 : 0);
+          so_far += static_cast<int>(!DisparityMap::IsValid(before[x]) & DisparityMap::IsValid(after[x]));
+          changed_row[x + 1] = so_far;
         }
-        row_changed[y] = changed_row[width] > 0;
+        row_changed[y] = so_far > 0;
       }
     });
   }

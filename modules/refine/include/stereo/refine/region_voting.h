@@ -12,6 +12,7 @@
 
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -54,6 +55,13 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 // The per-call matrices of RegionVoting (and the stage's cross arms), kept by a stage so that
 // consecutive frames reuse their pages (a fresh page costs a zeroing fault on first touch).
 struct RegionVotingBuffers {
+  static constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+  // Per chunk of kColumnGrain columns: its open holes (rows of column i: rows[start[i],
+  // start[i + 1])) and its columns' sums of region counts.
+  struct ChunkHoles {
+    std::vector<int> start, rows, voter_sums, changed_sums;
+  };
+  std::vector<ChunkHoles> holes_per_chunk;
   support::CrossArms arms;
   cv::Mat previous, changed, voters, bins;
   // Per row, runs of equal bins: run_of[x] = the run of column x, run_last[r] = its last column,
