@@ -34,12 +34,14 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   }
   if (!outliers.empty()) internal::CheckGuide(guide, width, height, stage);
 
-  // For each direction, nearest[p] = index of the first valid pixel met walking from p (or -1),
-  // by dynamic programming: nearest[p] = p + dir if that is valid, else nearest[p + dir]. That is
-  // O(16 N) whatever the hole sizes, and equal to walking step by step. Both the occlusion rule
-  // (min d) and the mismatch rule (min (colour, d)) are order-free, so directions can be
-  // processed one after the other. Only holes (invalid pixels) need nearest[] and a fill, and
-  // the recursion only reads nearest[] of holes, so each direction walks the list of holes:
+  // For each direction, nearest[p] = the number of steps from p to the first valid pixel met
+  // walking from p (or -1), by dynamic programming: nearest[p] = 1 if p + dir is valid, else
+  // nearest[p + dir] + 1 (-1 stays -1). That is O(16 N) whatever the hole sizes, and equal to
+  // walking step by step; the found pixel is p + steps * dir, so no pixel index is divided back
+  // into its coordinates (four integer divisions per hole and direction before). Both the
+  // occlusion rule (min d) and the mismatch rule (min (colour, d)) are order-free, so directions
+  // can be processed one after the other. Only holes (invalid pixels) need nearest[] and a fill,
+  // and the recursion only reads nearest[] of holes, so each direction walks the list of holes:
   // forwards or backwards so that p + dir comes before p (rows for dy != 0; within the row for
   // dy = 0). Single-threaded: each pass is a few simple operations per hole, cheaper than
   // waking threads 16 times.
@@ -51,40 +53,46 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   std::vector<float>& best = buffers->best;
   std::vector<float>& best_color = buffers->best_color;
   std::vector<int>& holes = buffers->holes;
+  std::vector<int>& hole_x = buffers->hole_x;
+  std::vector<int>& hole_y = buffers->hole_y;
   nearest.resize(n);
   holes.clear();
-  for (int p = 0; p < n; ++p) {
-    if (!DisparityMap::IsValid(in[p])) holes.push_back(p);
+  hole_x.clear();
+  hole_y.clear();
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      if (DisparityMap::IsValid(in[y * width + x])) continue;
+      holes.push_back(y * width + x);
+      hole_x.push_back(x);
+      hole_y.push_back(y);
+    }
   }
   // The winners are kept per hole (best[i] for holes[i]): only holes get one, so nothing of
   // image size is cleared per frame.
   best.assign(holes.size(), DisparityMap::kInvalid);
   best_color.assign(holes.size(), 0.0f);
+  const int count = static_cast<int>(holes.size());
   for (const auto& dir : kDirections) {
     const int dx = dir[0], dy = dir[1];
+    const int offset = dy * width + dx;  // p + dir as a pixel index
     // p + dir must be visited before p: later rows first for dy > 0, later columns first for
     // dy = 0 and dx > 0 (the list is in raster order).
     const bool backwards = dy > 0 || (dy == 0 && dx > 0);
-    const int count = static_cast<int>(holes.size());
     for (int step = 0; step < count; ++step) {
       const int i = backwards ? count - 1 - step : step;
-      const int p = holes[i];
-      const int x = p % width, y = p / width;
+      const int p = holes[i], x = hole_x[i], y = hole_y[i];
       const int xx = x + dx, yy = y + dy;
-      int found = -1;
+      int steps = -1;
       if (xx >= 0 && xx < width && yy >= 0 && yy < height) {
-        const int q = yy * width + xx;
-        found = DisparityMap::IsValid(in[q]) ? q : nearest[q];
+        const int next = p + offset;
+        steps = DisparityMap::IsValid(in[next]) ? 1 : (nearest[next] < 0 ? -1 : nearest[next] + 1);
       }
-      nearest[p] = found;
-      if (found < 0) continue;
-      const int q = found, qx = q % width, qy = q / width;
-      const int steps = dx != 0 ? (qx - x) / dx : (qy - y) / dy;
-      if (steps > options.max_steps) continue;
-      const float d = in[q];
+      nearest[p] = steps;
+      if (steps < 0 || steps > options.max_steps) continue;
+      const float d = in[p + steps * offset];
       const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
       if (classes != nullptr && classes[x] == kMismatch) {
-        const float color = internal::ColorL1(guide, y, x, qy, qx);
+        const float color = internal::ColorL1(guide, y, x, y + steps * dy, x + steps * dx);
         if (!DisparityMap::IsValid(best[i]) || color < best_color[i] ||
             (color == best_color[i] && d < best[i])) {
           best[i] = d;
@@ -95,9 +103,8 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
       }
     }
   }
-  const int count = static_cast<int>(holes.size());
   for (int i = 0; i < count; ++i) {
-    const int p = holes[i], x = p % width, y = p / width;
+    const int x = hole_x[i], y = hole_y[i];
     const int cls = outliers.empty() ? static_cast<int>(kOcclusion) : outliers.ptr<unsigned char>(y)[x];
     if (options.only_classified && cls != kOcclusion && cls != kMismatch) continue;
     disparity->ptr<float>(y)[x] = best[i];

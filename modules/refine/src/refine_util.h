@@ -26,13 +26,17 @@ void CheckOutliers(const cv::Mat& outliers, int width, int height, const std::st
 // Throws InvalidArgument unless `guide` is a CV_32FC1 / CV_32FC3 matrix of width x height.
 void CheckGuide(const cv::Mat& guide, int width, int height, const std::string& stage);
 
-// Sum over channels of |a - b| between guide pixels (y0, x0) and (y1, x1) (8-bit scale).
+// Sum over channels of |a - b| between guide pixels (y0, x0) and (y1, x1) (8-bit scale), in
+// channel order. std::fabs(a - b) is the same float as (a > b ? a - b : b - a) (b - a is
+// exactly -(a - b)), without the branch that the data would mispredict; colour guides get the
+// three channels unrolled.
 inline float ColorL1(const cv::Mat& guide, int y0, int x0, int y1, int x1) {
   const int c = guide.channels();
   const float* a = guide.ptr<float>(y0) + x0 * c;
   const float* b = guide.ptr<float>(y1) + x1 * c;
+  if (c == 3) return std::fabs(a[0] - b[0]) + std::fabs(a[1] - b[1]) + std::fabs(a[2] - b[2]);
   float sum = 0.0f;
-  for (int k = 0; k < c; ++k) sum += a[k] > b[k] ? a[k] - b[k] : b[k] - a[k];
+  for (int k = 0; k < c; ++k) sum += std::fabs(a[k] - b[k]);
   return sum;
 }
 

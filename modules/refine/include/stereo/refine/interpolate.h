@@ -44,9 +44,10 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
 // their pages (a fresh page costs a zeroing fault on first touch).
 struct InterpolateBuffers {
   cv::Mat input;
-  std::vector<int> nearest;
+  std::vector<int> nearest;  // per pixel: steps to the nearest valid pixel of the current direction
   std::vector<float> best, best_color;  // per hole: entry i belongs to holes[i]
-  std::vector<int> holes;  // the invalid pixels, in raster order
+  std::vector<int> holes;  // the invalid pixels' indices y * width + x, in raster order
+  std::vector<int> hole_x, hole_y;  // their coordinates
 };
 
 // The same, with its arrays in *buffers (reused when the sizes match). Identical results.
