@@ -303,6 +303,18 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     }
   }
 #endif
+#ifdef STEREO_SIMD_X86
+  // AVX-512, float costs, both views: the left winners and the right indices from one read.
+  [[maybe_unused]] const int32_t* left_float = nullptr;
+  if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
+    if (avx512 && rout != nullptr) {
+      thread_local std::vector<int32_t> winners;
+      if (winners.size() < static_cast<size_t>(width)) winners.resize(width);
+      BothViewsFloatAvx512<kSimilarity>(row, width, nd, stride, dmin, winners.data(), &index);
+      left_float = winners.data();
+    }
+  }
+#endif
   for (int x = 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
@@ -316,7 +328,9 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity) {
       k = left_best != nullptr ? left_best[x] : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else if constexpr (std::is_same_v<T, float>) {
-      k = avx512 ? BestIndexFloatAvx512<kSimilarity>(curve, lo, hi) : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
+      k = left_float != nullptr ? left_float[x]
+          : avx512              ? BestIndexFloatAvx512<kSimilarity>(curve, lo, hi)
+                                : BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     } else {
       k = BestIndex<T, kSimilarity>(curve, lo, hi, simd);
     }
@@ -351,9 +365,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
       RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
     }
   } else if constexpr (std::is_same_v<T, float> && std::is_same_v<I, int32_t>) {
-    if (avx512) {
-      RightRowBestFloatChunked16<kSimilarity>(row, width, nd, stride, &index);
-    } else {
+    if (left_float == nullptr) {  // else BothViewsFloatAvx512 filled index
       RightRowBest<T, kSimilarity, I>(row, width, nd, stride, best, &index, simd);
     }
   } else {

@@ -1,5 +1,6 @@
-// Private to wta.cc: the AVX-512 forms of the two float winner-takes-all loops (the volumes of
-// cbca, scanline and the other float aggregations), 16 lanes per instruction with mask registers.
+// Private to wta.cc: the AVX-512 forms of the float winner-takes-all loops (the volumes of cbca,
+// scanline and the other float aggregations): one pixel's winner, and both views of a row from
+// one read of it; 16 lanes per instruction with mask registers.
 // Same results as the AVX2 and scalar forms: NaN costs lose to every number, the first extreme
 // value on ties, strict improvements only for the right view.
 #pragma once
@@ -77,58 +78,74 @@ STEREO_TARGET_AVX512 inline int BestIndexFloatAvx512(const float* curve, int lo,
 // Lanes i of a 16-lane block at candidate k0 with 0 <= k0 + i < nd.
 inline __mmask16 RightLanes16(int k0, int nd) { return static_cast<__mmask16>(RightLanes(k0, nd)); }
 
-// One pixel's candidates v of a chunk: a strict improvement takes the lane's k (kv).
+// One pixel's candidates v of a chunk: a strict improvement takes the lane's k (kv). The
+// running extreme is min / max(v, best), which keeps best for a NaN v and equals best on ties,
+// as the strict test does: the chain from pixel to pixel is that one instruction (a masked move
+// behind the compare took both latencies).
 template <bool kSimilarity>
-STEREO_TARGET_AVX512 inline void RightStepFloat16(__m512 v, __m512i ones, __m512* vbest, __m512i* vidx, __m512i* kv) {
+STEREO_TARGET_AVX512 inline void RightStepFloat16(__m512 v, __m512i kv, __m512* vbest, __m512i* vidx) {
   const __mmask16 better = _mm512_cmp_ps_mask(v, *vbest, kSimilarity ? _CMP_GT_OQ : _CMP_LT_OQ);
-  *vidx = _mm512_mask_mov_epi32(*vidx, better, *kv);
-  *vbest = _mm512_mask_mov_ps(*vbest, better, v);
-  *kv = _mm512_add_epi32(*kv, ones);
+  *vidx = _mm512_mask_mov_epi32(*vidx, better, kv);
+  *vbest = kSimilarity ? _mm512_max_ps(v, *vbest) : _mm512_min_ps(v, *vbest);
 }
 
-// The right view's indices of one float row, as RightRowBest (wta.cc) computes them, 16 output
-// positions q per register (RightChunkPixels): x ascending visits each q's candidates k
-// ascending, and only a strict (ordered, so never NaN) improvement takes the lane's k. Nothing
-// is stored until a chunk is done (the per-pixel update re-loads what the previous pixel stored,
-// one element off, which stalls store forwarding). Lanes outside [0, nd) are masked out of the
-// load and hold the start value (infinity), which never strictly improves. kNoIndex = -1.
+// Both views of one float row from one read of it: the row is walked in blocks of 16 pixels;
+// each block's left winners come first (BestIndexFloatAvx512, written to left[x]; -1 where x
+// has no candidate), then the block's pixels step every right-view chunk they feed while the
+// block is still in L1 (chunk states kept between blocks, a chunk's index stored once its last
+// pixel is done). Each chunk sees its pixels in ascending x, as in RightRowBestFloatChunked16,
+// so the same indices as RightRowBest (wta.cc): only a strict (ordered, so never NaN)
+// improvement takes the lane's k, and lanes outside [0, nd) are masked out of the load and hold
+// the start value (infinity), which never strictly improves; kNoIndex = -1. A separate right
+// pass re-read the row (W x D floats, often more than L2 holds) in an order the prefetchers do
+// not follow: the right view cost about twice the left one.
 template <bool kSimilarity>
-STEREO_TARGET_AVX512 inline void RightRowBestFloatChunked16(const float* row, int width, int nd, size_t stride,
-                                                            std::vector<int32_t>* index) {
+STEREO_TARGET_AVX512 inline void BothViewsFloatAvx512(const float* row, int width, int nd, size_t stride, int dmin,
+                                                      int32_t* left, std::vector<int32_t>* index) {
   const int span = width + nd - 1;
   const int chunks = (span + 15) / 16;
   index->resize(static_cast<size_t>(chunks) * 16);
-  const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i ones = _mm512_set1_epi32(1);
+  thread_local std::vector<float> best_state;  // 16 lanes per chunk
+  thread_local std::vector<int32_t> index_state;
+  best_state.resize(static_cast<size_t>(chunks) * 16);
+  index_state.resize(best_state.size());
   const float start = kSimilarity ? -std::numeric_limits<float>::infinity() : std::numeric_limits<float>::infinity();
   const __m512 vstart = _mm512_set1_ps(start);
-  for (int chunk = 0; chunk < chunks; ++chunk) {
-    const int q0 = 16 * chunk;
-    const RightChunk c = RightChunkPixels(width, nd, q0, 16);
-    __m512 vbest = vstart;
-    __m512i vidx = _mm512_set1_epi32(-1);
-    __m512i kv = _mm512_add_epi32(_mm512_set1_epi32(c.k0), lanes);
-    // Pixel x reads k0 = c.k0 + (x - x_begin); the body (all lanes inside the curve) is
-    // 0 <= k0 <= nd - 16, head and tail pay for the mask.
-    const int body_begin = std::clamp(c.x_begin - c.k0, c.x_begin, c.x_end + 1);
-    const int body_end = std::clamp(c.x_begin - c.k0 + nd - 16, body_begin - 1, c.x_end);  // inclusive
-    int x = c.x_begin;
-    for (; x < body_begin; ++x) {
-      const int k0 = c.k0 + (x - c.x_begin);
-      const float* src = row + static_cast<size_t>(x) * stride + k0;
-      RightStepFloat16<kSimilarity>(_mm512_mask_loadu_ps(vstart, RightLanes16(k0, nd), src), ones, &vbest, &vidx, &kv);
+  const __m512i none = _mm512_set1_epi32(-1);
+  const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  for (int c = 0; c < chunks; ++c) {
+    _mm512_storeu_ps(&best_state[16 * c], vstart);
+    _mm512_storeu_si512(&index_state[16 * c], none);
+  }
+  for (int xb = 0; xb < width; xb += 16) {
+    const int xe = std::min(xb + 16, width) - 1;  // inclusive
+    for (int x = xb; x <= xe; ++x) {
+      const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
+      left[x] = lo > hi ? -1 : BestIndexFloatAvx512<kSimilarity>(row + static_cast<size_t>(x) * stride, lo, hi);
     }
-    for (; x <= body_end; ++x) {
-      const int k0 = c.k0 + (x - c.x_begin);
-      const float* src = row + static_cast<size_t>(x) * stride + k0;
-      RightStepFloat16<kSimilarity>(_mm512_loadu_ps(src), ones, &vbest, &vidx, &kv);
+    // Chunk c (q0 = 16 c) takes pixels x with W-1-x in [q0 - (nd - 1), q0 + 15].
+    const int c_first = std::max(0, (width - 16 - xe + 15) / 16);
+    const int c_last = std::min(chunks - 1, (width - 2 - xb + nd) / 16);
+    for (int c = c_first; c <= c_last; ++c) {
+      const int q0 = 16 * c;
+      const RightChunk rc = RightChunkPixels(width, nd, q0, 16);
+      const int x_begin = std::max(xb, rc.x_begin), x_end = std::min(xe, rc.x_end);
+      __m512 vbest = _mm512_loadu_ps(&best_state[16 * c]);
+      __m512i vidx = _mm512_loadu_si512(&index_state[16 * c]);
+      for (int x = x_begin; x <= x_end; ++x) {
+        const int k0 = q0 - (width - 1 - x);
+        const float* src = row + static_cast<size_t>(x) * stride + k0;
+        const __m512 v = k0 >= 0 && k0 <= nd - 16 ? _mm512_loadu_ps(src)
+                                                  : _mm512_mask_loadu_ps(vstart, RightLanes16(k0, nd), src);
+        RightStepFloat16<kSimilarity>(v, _mm512_add_epi32(_mm512_set1_epi32(k0), lanes), &vbest, &vidx);
+      }
+      if (rc.x_end <= xe) {
+        _mm512_storeu_si512(index->data() + q0, vidx);
+      } else {
+        _mm512_storeu_ps(&best_state[16 * c], vbest);
+        _mm512_storeu_si512(&index_state[16 * c], vidx);
+      }
     }
-    for (; x <= c.x_end; ++x) {
-      const int k0 = c.k0 + (x - c.x_begin);
-      const float* src = row + static_cast<size_t>(x) * stride + k0;
-      RightStepFloat16<kSimilarity>(_mm512_mask_loadu_ps(vstart, RightLanes16(k0, nd), src), ones, &vbest, &vidx, &kv);
-    }
-    _mm512_storeu_si512(index->data() + q0, vidx);
   }
 }
 
