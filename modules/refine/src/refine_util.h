@@ -42,7 +42,7 @@ inline float ColorL1(const cv::Mat& guide, int y0, int x0, int y1, int x1) {
 
 // Pixels ahead at which the stages that read one cost cell per pixel (at a disparity that
 // varies) prefetch it: the hardware prefetchers cannot predict those reads.
-constexpr int kPrefetchAhead = 8;
+constexpr int kPrefetchAhead = 24;
 
 // Prefetches the cache line at p. GCC counts __builtin_prefetch as free of side effects, so a
 // helper whose only effect is one is found `const` and its calls are deleted (GCC 12 emitted

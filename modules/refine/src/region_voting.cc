@@ -17,7 +17,6 @@ namespace stereo::refine {
 
 namespace {
 constexpr int kColumnGrain = RegionVotingBuffers::kColumnGrain;
-using ChunkHoles = RegionVotingBuffers::ChunkHoles;
 
 }  // namespace
 
@@ -107,7 +106,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 #endif
   const bool vector_rows = ActiveSimd() == SimdLevel::kAvx512 && internal::VoteRowAvx512Fits(min_disparity, num_bins);
   const int num_chunks = (width + kColumnGrain - 1) / kColumnGrain;
-  std::vector<ChunkHoles>& holes_per_chunk = buffers->holes_per_chunk;
+  std::vector<std::vector<int>>& holes_per_chunk = buffers->holes_per_chunk;
   holes_per_chunk.resize(num_chunks);
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     if (iteration == 0) disparity->copyTo(previous);
@@ -137,43 +136,45 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         std::all_of(integral_rows.begin(), integral_rows.end(), [](char c) { return c != 0; });
     // The row segments of a region depend only on the row and the column (each row's own
     // horizontal arms at column x), so the pixels of one column share them: walking a column,
-    // the histogram keeps the rows of the last region and only adds and removes the rows by
+    // its histogram keeps the rows of the last region and only adds and removes the rows by
     // which the next region differs. Columns are independent (every region reads the previous
-    // map): in parallel.
+    // map): chunks of them in parallel. A chunk visits its holes row by row, each column with
+    // its own histogram, so that its columns' regions read the same rows while they are in L1
+    // (column by column, each walk fetched every row's lines of the arms and tables again).
     std::vector<int> filled_per_chunk(num_chunks, 0);
     ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
       const int chunk = x_begin / kColumnGrain, columns = x_end - x_begin;
-      // The chunk's holes, column by column (rows ascending); after the first iteration only
-      // those still open.
-      ChunkHoles& holes = holes_per_chunk[chunk];
+      // The chunk's holes in raster order; after the first iteration only those still open.
+      std::vector<int>& holes = holes_per_chunk[chunk];
       if (iteration == 0) {
-        holes.start.assign(columns + 1, 0);
-        holes.rows.clear();
-        for (int i = 0; i < columns; ++i) {
-          for (int y = 0; y < height; ++y) {
-            if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes.rows.push_back(y);
+        holes.clear();
+        for (int y = 0; y < height; ++y) {
+          const float* row = previous.ptr<float>(y) + x_begin;
+          for (int i = 0; i < columns; ++i) {
+            if (!DisparityMap::IsValid(row[i])) holes.push_back(y * kColumnGrain + i);
           }
-          holes.start[i + 1] = static_cast<int>(holes.rows.size());
         }
       } else {
-        int kept = 0;
-        for (int i = 0; i < columns; ++i) {
-          const int begin = holes.start[i], end = holes.start[i + 1];
-          holes.start[i] = kept;
-          for (int h = begin; h < end; ++h) {
-            const int y = holes.rows[h];
-            if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes.rows[kept++] = y;
-          }
+        size_t kept = 0;
+        for (const int hole : holes) {
+          const int y = hole / kColumnGrain, i = hole % kColumnGrain;
+          if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes[kept++] = hole;
         }
-        holes.start[columns] = kept;
+        holes.resize(kept);
       }
-      if (holes.rows.empty()) return;
+      if (holes.empty()) return;
       const bool need_changed = iteration > 0;
-      // votes[num_bins]: the dummy bin of non-voters, never scanned for the winner.
-      std::vector<int> votes(num_bins + 1, 0);
+      // Per column: its histogram (votes[num_bins] is the dummy bin of non-voters, never
+      // scanned for the winner) and the rows whose votes it holds.
+      const int stride = num_bins + 1;
+      std::vector<int> all_votes(static_cast<size_t>(columns) * stride, 0);
+      int have0[kColumnGrain], have1[kColumnGrain];
+      std::fill(have0, have0 + kColumnGrain, 0);
+      std::fill(have1, have1 + kColumnGrain, -1);
       int count = 0;
-      for (int i = 0; i < columns; ++i) {
-        const int x = x_begin + i;
+      for (const int hole : holes) {
+        const int y = hole / kColumnGrain, i = hole % kColumnGrain, x = x_begin + i;
+        int* votes = &all_votes[static_cast<size_t>(i) * stride];
         auto segment = [&](int yy, int* x0, int* x1) {
           *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
           *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
@@ -184,67 +185,61 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           const int* of_row = run_of.ptr<int>(yy);
           const int* last_row = run_last.ptr<int>(yy);
           const int* run_bin_row = run_bin.ptr<int>(yy);
-          int* v = votes.data();
           int x0, x1;
           segment(yy, &x0, &x1);
           const int r0 = of_row[x0], r1 = of_row[x1];
           if (r0 == r1) {
-            v[run_bin_row[r0]] += sign * (x1 - x0 + 1);
+            votes[run_bin_row[r0]] += sign * (x1 - x0 + 1);
             return;
           }
-          v[run_bin_row[r0]] += sign * (last_row[r0] - x0 + 1);
-          for (int r = r0 + 1; r < r1; ++r) v[run_bin_row[r]] += sign * (last_row[r] - last_row[r - 1]);
-          v[run_bin_row[r1]] += sign * (x1 - last_row[r1 - 1]);
+          votes[run_bin_row[r0]] += sign * (last_row[r0] - x0 + 1);
+          for (int r = r0 + 1; r < r1; ++r) votes[run_bin_row[r]] += sign * (last_row[r] - last_row[r - 1]);
+          votes[run_bin_row[r1]] += sign * (x1 - last_row[r1 - 1]);
         };
-        int have0 = 0, have1 = -1;  // rows whose votes the histogram holds
-        std::fill(votes.begin(), votes.end(), 0);
-        for (int h = holes.start[i]; h < holes.start[i + 1]; ++h) {
-          const int y = holes.rows[h];
-          const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
-          const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-          // After the first iteration most regions saw no change: that test first.
-          if (need_changed && !region_has(changed, y, x)) continue;
-          // Voters in the region: the vote total S.
-          const int total = region_count(voters, y, x);
-          if (total <= options.tau_s) continue;
-          if (y0 > have1 || y1 < have0) {  // disjoint: start again
-            std::fill(votes.begin(), votes.end(), 0);
-            for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
-          } else {
-            for (int yy = have0; yy < y0; ++yy) vote_row(yy, -1);
-            for (int yy = y0; yy < have0; ++yy) vote_row(yy, 1);
-            for (int yy = y1 + 1; yy <= have1; ++yy) vote_row(yy, -1);
-            for (int yy = have1 + 1; yy <= y1; ++yy) vote_row(yy, 1);
-          }
-          have0 = y0;
-          have1 = y1;
-          // Most votes, ties: the lower bin. total > tau_s >= 0, so some real bin has votes.
+        const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
+        const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
+        // After the first iteration most regions saw no change: that test first.
+        if (need_changed && !region_has(changed, y, x)) continue;
+        // Voters in the region: the vote total S.
+        const int total = region_count(voters, y, x);
+        if (total <= options.tau_s) continue;
+        if (y0 > have1[i] || y1 < have0[i]) {  // disjoint: start again
+          std::fill(votes, votes + stride, 0);
+          for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
+        } else {
+          for (int yy = have0[i]; yy < y0; ++yy) vote_row(yy, -1);
+          for (int yy = y0; yy < have0[i]; ++yy) vote_row(yy, 1);
+          for (int yy = y1 + 1; yy <= have1[i]; ++yy) vote_row(yy, -1);
+          for (int yy = have1[i] + 1; yy <= y1; ++yy) vote_row(yy, 1);
+        }
+        have0[i] = y0;
+        have1[i] = y1;
+        // Most votes, ties: the lower bin. total > tau_s >= 0, so some real bin has votes.
 #ifdef STEREO_SIMD_X86
-          const int winner = avx512 ? internal::FirstMaxBinAvx512(votes.data(), num_bins)
-                                    : internal::FirstMaxBinScalar(votes.data(), num_bins);
+        const int winner = avx512 ? internal::FirstMaxBinAvx512(votes, num_bins)
+                                  : internal::FirstMaxBinScalar(votes, num_bins);
 #else
-          const int winner = internal::FirstMaxBinScalar(votes.data(), num_bins);
+        const int winner = internal::FirstMaxBinScalar(votes, num_bins);
 #endif
-          if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
-            double mean = winner + min_disparity;
-            if (!integral_map) {
-              // The winner's values summed in region order, as a per-bin running sum would.
-              double sum = 0.0;
-              for (int yy = y0; yy <= y1; ++yy) {
-                const float* row = previous.ptr<float>(yy);
-                const int* bin_row = bins.ptr<int>(yy);
-                int x0, x1;
-                segment(yy, &x0, &x1);
-                for (int xx = x0; xx <= x1; ++xx) {
-                  if (bin_row[xx] == winner) sum += row[xx];
-                }
+        if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
+          double mean = winner + min_disparity;
+          if (!integral_map) {
+            // The winner's values summed in region order, as a per-bin running sum would.
+            double sum = 0.0;
+            for (int yy = y0; yy <= y1; ++yy) {
+              const float* row = previous.ptr<float>(yy);
+              const int* bin_row = bins.ptr<int>(yy);
+              int x0, x1;
+              segment(yy, &x0, &x1);
+              for (int xx = x0; xx <= x1; ++xx) {
+                if (bin_row[xx] == winner) sum += row[xx];
               }
-              mean = sum / votes[winner];
             }
-            disparity->ptr<float>(y)[x] = static_cast<float>(mean);
-            if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
-            ++count;
+            mean = sum / votes[winner];
           }
+          disparity->ptr<float>(y)[x] = static_cast<float>(mean);
+          if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
+          ++count;
         }
       }
       filled_per_chunk[chunk] = count;

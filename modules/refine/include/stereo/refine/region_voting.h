@@ -56,12 +56,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 // consecutive frames reuse their pages (a fresh page costs a zeroing fault on first touch).
 struct RegionVotingBuffers {
   static constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
-  // Per chunk of kColumnGrain columns: its open holes (rows of column i: rows[start[i],
-  // start[i + 1])) and its columns' sums of region counts.
-  struct ChunkHoles {
-    std::vector<int> start, rows, voter_sums, changed_sums;
-  };
-  std::vector<ChunkHoles> holes_per_chunk;
+  // Per chunk of kColumnGrain columns: its open holes y * kColumnGrain + i (column x_begin + i),
+  // in raster order.
+  std::vector<std::vector<int>> holes_per_chunk;
   support::CrossArms arms;
   cv::Mat previous, changed, voters, bins;
   // Per row, runs of equal bins: run_of[x] = the run of column x, run_last[r] = its last column,
