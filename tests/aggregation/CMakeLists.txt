@@ -19,7 +19,8 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   list(TRANSFORM aggregation_sources PREPEND ${PROJECT_SOURCE_DIR}/modules/aggregation/)
   # The cross arms (stereo::support) too: cbca and the arms' own fallbacks.
   add_library(aggregation_scalar_for_test STATIC ${aggregation_sources}
-    ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arms.cc ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arm_rows.cc)
+    ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arms.cc ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arm_rows.cc
+    ${PROJECT_SOURCE_DIR}/modules/support/src/cross_arm_bytes.cc)
   target_compile_options(aggregation_scalar_for_test PRIVATE -mno-avx2)
   target_include_directories(aggregation_scalar_for_test
     PUBLIC ${PROJECT_SOURCE_DIR}/modules/aggregation/include ${PROJECT_SOURCE_DIR}/modules/support/include

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -105,6 +106,52 @@ TEST(CrossArms, MatchesNaiveRulesOnNarrowAndBlockEdgeWidths) {
           }
         }
         EXPECT_EQ(mismatches, 0) << "width " << width << " channels " << channels << " l2 " << l2;
+      }
+    }
+  }
+}
+
+// Whole-number images (8-bit sources; the AVX-512 byte kernel for widths >= 64): widths around
+// its 64-pixel blocks, integer and fractional thresholds, tau2 above tau1, l2 = 0, and arms longer
+// than 255 (l1 = 400 on a smooth ramp); one fractional value sends the image to the float kernel.
+TEST(CrossArms, MatchesNaiveRulesOnWholeNumberImages) {
+  struct Case {
+    int width, height, channels, l1, l2;
+    float tau1, tau2;
+  };
+  for (const Case& t : std::vector<Case>{{64, 21, 3, 34, 17, 20.0f, 6.0f}, {65, 19, 1, 21, 0, 20.5f, 6.5f},
+                                         {131, 23, 3, 30, 9, 10.0f, 30.0f}, {200, 9, 3, 7, 3, 20.0f, 6.0f},
+                                         {127, 70, 1, 60, 5, 255.5f, 0.5f}, {450, 6, 3, 400, 300, 9.0f, 8.0f}}) {
+    for (bool fractional : {false, true}) {
+      Image image = MakeImage(t.width, t.height, t.channels, 11 + t.width);
+      cv::Mat& m = image.pixels;
+      for (int y = 0; y < m.rows; ++y) {
+        float* row = m.ptr<float>(y);
+        for (int i = 0; i < m.cols * t.channels; ++i) {
+          // The long-arm case: a ramp of one level per 50 pixels, so arms pass 255 pixels.
+          row[i] = t.l1 > 255 ? static_cast<float>((i / t.channels) / 50 + y) : std::round(row[i]);
+        }
+      }
+      if (fractional) m.ptr<float>(t.height / 2)[t.channels * (t.width / 2)] += 0.5f;
+      CrossArmOptions o;
+      o.l1 = t.l1;
+      o.l2 = t.l2;
+      o.tau1 = t.tau1;
+      o.tau2 = t.tau2;
+      const CrossArms arms = ComputeCrossArms(image, o);
+      int mismatches = 0, longest = 0;
+      for (int y = 0; y < t.height; ++y) {
+        for (int x = 0; x < t.width; ++x) {
+          mismatches += arms.left.at<int16_t>(y, x) != NaiveArm(m, y, x, 0, -1, o);
+          mismatches += arms.right.at<int16_t>(y, x) != NaiveArm(m, y, x, 0, 1, o);
+          mismatches += arms.up.at<int16_t>(y, x) != NaiveArm(m, y, x, -1, 0, o);
+          mismatches += arms.down.at<int16_t>(y, x) != NaiveArm(m, y, x, 1, 0, o);
+          longest = std::max<int>(longest, arms.right.at<int16_t>(y, x));
+        }
+      }
+      EXPECT_EQ(mismatches, 0) << "width " << t.width << " channels " << t.channels << " fractional " << fractional;
+      if (t.l1 > 255) {
+        EXPECT_GT(longest, 255);
       }
     }
   }

@@ -51,4 +51,35 @@ ArmRowFn ArmRowAvx2(int channels);
 // 16 pixels per vector (width >= 16); null as above. Call only when ActiveSimd() is avx512.
 ArmRowFn ArmRowAvx512(int channels);
 
+// The same rules on 8-bit planes, for images whose every value is an integer in [0, 255] (8-bit
+// sources): then each colour distance is an integer and d < tau is d < Bound(tau), with
+// Bound(tau) the number of integers in [0, 255] below tau, so byte compares give the float
+// kernels' lengths. 64 pixels per AVX-512 vector: a quarter of the instructions and of the
+// bytes the float planes move. Planes as in PaddedPlanes (colour planes, then the horizontal and
+// vertical neighbour distances), rows padded by kPad bytes on both sides for the 64-wide loads.
+struct BytePlanes {
+  static constexpr int kPad = 64;
+  int width = 0, height = 0, channels = 0, stride = 0;
+  std::vector<uint8_t>& data;  // [(c * height + y) * stride + kPad + x], c < channels + 2
+  explicit BytePlanes(std::vector<uint8_t>* storage) : data(*storage) {}
+  const uint8_t* Row(int c, int y) const {
+    return &data[(static_cast<size_t>(c) * height + y) * stride + kPad];
+  }
+  const uint8_t* Horizontal(int y) const { return Row(channels, y); }
+  const uint8_t* Vertical(int y) const { return Row(channels + 1, y); }
+};
+
+// Number of integers d in [0, 255] with d < tau (0..256).
+int Bound(float tau);
+
+using ByteArmRowFn = void (*)(const BytePlanes& planes, int y, const CrossArmOptions& options,
+                              int16_t* left, int16_t* right, int16_t* up, int16_t* down);
+// Fills *planes from a CV_32F image with at most kMaxSimdChannels channels; false (planes
+// unusable) when some value is not an integer in [0, 255], or without x86 SIMD paths. Call only
+// when ActiveSimd() is avx512.
+bool BuildBytePlanesAvx512(const cv::Mat& pixels, BytePlanes* planes);
+// 64 pixels per vector (images of width >= 64, at most kMaxSimdChannels channels); null when the
+// build has no x86 SIMD paths. Call only when ActiveSimd() is avx512.
+ByteArmRowFn ArmRowBytesAvx512(int channels);
+
 }  // namespace stereo::support::arms_internal
