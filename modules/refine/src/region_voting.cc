@@ -52,28 +52,6 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // Row prefix sums of `voters` (pixels with a bin) and `changed` (pixels filled by the previous
   // iteration) give a region's counts: the voters skip regions with too few votes before any
   // histogram is built, and a region without changes has the vote set it failed with last time.
-  auto region_count = [&](const cv::Mat& prefix, int y, int x) {
-    const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
-    const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-    int count = 0;
-    for (int yy = y0; yy <= y1; ++yy) {
-      const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
-      const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
-      count += prefix.ptr<int>(yy)[x1 + 1] - prefix.ptr<int>(yy)[x0];
-    }
-    return count;
-  };
-  // Whether the region holds any counted pixel: the first row with one ends the walk.
-  auto region_has = [&](const cv::Mat& prefix, int y, int x) {
-    const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
-    const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-    for (int yy = y0; yy <= y1; ++yy) {
-      const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
-      const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
-      if (prefix.ptr<int>(yy)[x1 + 1] != prefix.ptr<int>(yy)[x0]) return true;
-    }
-    return false;
-  };
   cv::Mat& changed = buffers->changed;
   cv::Mat& voters = buffers->voters;
   changed.create(height, width + 1, CV_32SC1);
@@ -171,6 +149,14 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
       int have0[kColumnGrain], have1[kColumnGrain];
       std::fill(have0, have0 + kColumnGrain, 0);
       std::fill(have1, have1 + kColumnGrain, -1);
+      // Per column the same sliding window for the region's counts of voters and changes
+      // (rows [count0, count1]): one step to the next hole adds and removes the few rows by
+      // which the regions differ, where a count from scratch walked every row of the region.
+      int count0[kColumnGrain], count1[kColumnGrain], voters_in[kColumnGrain], changed_in[kColumnGrain];
+      std::fill(count0, count0 + kColumnGrain, 0);
+      std::fill(count1, count1 + kColumnGrain, -1);
+      std::fill(voters_in, voters_in + kColumnGrain, 0);
+      std::fill(changed_in, changed_in + kColumnGrain, 0);
       int count = 0;
       for (const int hole : holes) {
         const int y = hole / kColumnGrain, i = hole % kColumnGrain, x = x_begin + i;
@@ -198,10 +184,32 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         };
         const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
         const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
+        // Adds (sign 1) or removes (-1) row yy's segment to the counts.
+        auto count_row = [&](int yy, int sign) {
+          int x0, x1;
+          segment(yy, &x0, &x1);
+          const int* v = voters.ptr<int>(yy);
+          voters_in[i] += sign * (v[x1 + 1] - v[x0]);
+          if (need_changed) {
+            const int* c = changed.ptr<int>(yy);
+            changed_in[i] += sign * (c[x1 + 1] - c[x0]);
+          }
+        };
+        if (y0 > count1[i] || y1 < count0[i]) {  // disjoint: start again
+          voters_in[i] = changed_in[i] = 0;
+          for (int yy = y0; yy <= y1; ++yy) count_row(yy, 1);
+        } else {
+          for (int yy = count0[i]; yy < y0; ++yy) count_row(yy, -1);
+          for (int yy = y0; yy < count0[i]; ++yy) count_row(yy, 1);
+          for (int yy = y1 + 1; yy <= count1[i]; ++yy) count_row(yy, -1);
+          for (int yy = count1[i] + 1; yy <= y1; ++yy) count_row(yy, 1);
+        }
+        count0[i] = y0;
+        count1[i] = y1;
         // After the first iteration most regions saw no change: that test first.
-        if (need_changed && !region_has(changed, y, x)) continue;
+        if (need_changed && changed_in[i] == 0) continue;
         // Voters in the region: the vote total S.
-        const int total = region_count(voters, y, x);
+        const int total = voters_in[i];
         if (total <= options.tau_s) continue;
         if (y0 > have1[i] || y1 < have0[i]) {  // disjoint: start again
           std::fill(votes, votes + stride, 0);
