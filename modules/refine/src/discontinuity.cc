@@ -12,20 +12,26 @@
 namespace stereo::refine {
 namespace {
 
-// One pass along (dx, dy): reads `in`, writes `out` (a copy of `in` on entry).
-void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const cv::Mat& in,
-                cv::Mat* out) {
-  const int width = in.cols, height = in.rows;
+// Rows per ParallelFor chunk of the two passes (fixed, so results never depend on threads): each
+// chunk also runs the horizontal pass of the row above and below it, so larger chunks repeat less.
+constexpr int kPassRows = 32;
+
+// One row of one pass: out = row with its edge pixels moved (see discontinuity.h). Along x
+// (dx != 0) the neighbours are row[x -+ 1]; along y `before` / `after` hold the rows above and
+// below (null outside the image). `edges` is scratch.
+void AdjustRow(float threshold, const CostVolume& cost, int dx, int y, const float* row, const float* before,
+               const float* after, float* out, std::vector<int>* edges_buffer) {
+  const int width = cost.width();
   const bool lower_is_better = cost.polarity() == Polarity::kCost;
   const double worst = cost.WorstValue();
   auto better = [&](double a, double b) { return lower_is_better ? a < b : a > b; };
   const float* f32 = cost.type() == CostType::kF32 ? cost.data<float>() : nullptr;
   // Cost of pixel (x, y) at float disparity d; nullopt-like `false` when outside the volume.
-  auto lookup = [&](int y, int x, float d, double* value) {
+  auto lookup = [&](int x, float d, double* value) {
     const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
     if (!(k >= 0.0 && k < cost.num_disparities())) return false;
     *value = f32 != nullptr  // the usual float volume: a direct read (Get converts per type)
-                 ? f32[(static_cast<size_t>(y) * cost.width() + x) * cost.num_disparities() + static_cast<size_t>(k)]
+                 ? f32[(static_cast<size_t>(y) * width + x) * cost.num_disparities() + static_cast<size_t>(k)]
                  : cost.Get(y, x, static_cast<int>(k));
     return true;
   };
@@ -33,70 +39,64 @@ void AdjustPass(float threshold, const CostVolume& cost, int dx, int dy, const c
   auto is_candidate = [&](float d, float e) {
     return DisparityMap::IsValid(e) && std::fabs(e - d) > threshold;
   };
-  ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
-    // Edge pixels of a row (a valid pixel with a candidate neighbour): only they read the cost
-    // volume, so they are listed first and their cells prefetched a few list entries ahead
-    // (most pixels are no edge, and a prefetch per pixel would fetch their cells for nothing).
-    std::vector<int> edges;
-    for (int y = y_begin; y < y_end; ++y) {
-      const float* row = in.ptr<float>(y);
-      const float* before = dy != 0 && y > 0 ? in.ptr<float>(y - 1) : nullptr;
-      const float* after = dy != 0 && y + 1 < height ? in.ptr<float>(y + 1) : nullptr;
-      // Neighbour values along the pass, NaN (never a candidate) outside the image.
-      auto neighbour = [&](int x, int side) {
-        if (dx != 0) {
-          const int nx = x + side;
-          return nx >= 0 && nx < width ? row[nx] : DisparityMap::kInvalid;
-        }
-        const float* r = side < 0 ? before : after;
-        return r != nullptr ? r[x] : DisparityMap::kInvalid;
-      };
-      edges.clear();
-      for (int x = 0; x < width; ++x) {
-        const float d = row[x];
-        if (!DisparityMap::IsValid(d)) continue;
-        if (is_candidate(d, neighbour(x, -1)) || is_candidate(d, neighbour(x, 1))) edges.push_back(x);
+  // Neighbour values along the pass, NaN (never a candidate) outside the image.
+  auto neighbour = [&](int x, int side) {
+    if (dx != 0) {
+      const int nx = x + side;
+      return nx >= 0 && nx < width ? row[nx] : DisparityMap::kInvalid;
+    }
+    const float* r = side < 0 ? before : after;
+    return r != nullptr ? r[x] : DisparityMap::kInvalid;
+  };
+  std::copy(row, row + width, out);
+  // Edge pixels of the row (a valid pixel with a candidate neighbour): only they read the cost
+  // volume, so they are listed first and their cells prefetched a few list entries ahead
+  // (most pixels are no edge, and a prefetch per pixel would fetch their cells for nothing).
+  std::vector<int>& edges = *edges_buffer;
+  edges.clear();
+  for (int x = 0; x < width; ++x) {
+    const float d = row[x];
+    if (!DisparityMap::IsValid(d)) continue;
+    if (is_candidate(d, neighbour(x, -1)) || is_candidate(d, neighbour(x, 1))) edges.push_back(x);
+  }
+  auto prefetch = [&](int x) {
+    const float d = row[x];
+    internal::PrefetchCost(f32, cost, y, x, d);
+    for (int side : {-1, 1}) {
+      const float e = neighbour(x, side);
+      if (is_candidate(d, e)) internal::PrefetchCost(f32, cost, y, x, e);
+    }
+  };
+  const int num_edges = static_cast<int>(edges.size());
+  if (f32 != nullptr) {
+    for (int i = 0; i < std::min(num_edges, internal::kPrefetchAhead); ++i) prefetch(edges[i]);
+  }
+  for (int i = 0; i < num_edges; ++i) {
+    if (f32 != nullptr && i + internal::kPrefetchAhead < num_edges) prefetch(edges[i + internal::kPrefetchAhead]);
+    const int x = edges[i];
+    const float d = row[x];
+    // p's own cost is needed only against a candidate inside the range: read then.
+    bool have_own = false;
+    bool found = false;
+    double best = 0.0;
+    float best_d = d;
+    for (int side : {-1, 1}) {
+      const float e = neighbour(x, side);
+      if (!is_candidate(d, e)) continue;
+      double c;
+      if (!lookup(x, e, &c)) continue;
+      if (!have_own) {
+        if (!lookup(x, d, &best)) best = worst;
+        have_own = true;
       }
-      auto prefetch = [&](int x) {
-        const float d = row[x];
-        internal::PrefetchCost(f32, cost, y, x, d);
-        for (int side : {-1, 1}) {
-          const float e = neighbour(x, side);
-          if (is_candidate(d, e)) internal::PrefetchCost(f32, cost, y, x, e);
-        }
-      };
-      const int num_edges = static_cast<int>(edges.size());
-      if (f32 != nullptr) {
-        for (int i = 0; i < std::min(num_edges, internal::kPrefetchAhead); ++i) prefetch(edges[i]);
-      }
-      for (int i = 0; i < num_edges; ++i) {
-        if (f32 != nullptr && i + internal::kPrefetchAhead < num_edges) prefetch(edges[i + internal::kPrefetchAhead]);
-        const int x = edges[i];
-        const float d = row[x];
-        // p's own cost is needed only against a candidate inside the range: read then.
-        bool have_own = false;
-        bool found = false;
-        double best = 0.0;
-        float best_d = d;
-        for (int side : {-1, 1}) {
-          const float e = neighbour(x, side);
-          if (!is_candidate(d, e)) continue;
-          double c;
-          if (!lookup(y, x, e, &c)) continue;
-          if (!have_own) {
-            if (!lookup(y, x, d, &best)) best = worst;
-            have_own = true;
-          }
-          if (better(c, best)) {
-            best = c;
-            best_d = e;
-            found = true;
-          }
-        }
-        if (found) out->ptr<float>(y)[x] = best_d;
+      if (better(c, best)) {
+        best = c;
+        best_d = e;
+        found = true;
       }
     }
-  });
+    if (found) out[x] = best_d;
+  }
 }
 
 }  // namespace
@@ -118,12 +118,32 @@ void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume
                           std::to_string(cost.height()) + ", disparity is " +
                           std::to_string(disparity->cols) + "x" + std::to_string(disparity->rows));
   }
-  cv::Mat& horizontal = buffers->horizontal;
+  // Both passes in one sweep per chunk of rows: the horizontal pass of row y, then the vertical
+  // pass of row y - 1 (it needs the horizontal rows y - 2 .. y), so the vertical pass reads the
+  // cost cells of pixels whose curves the horizontal pass touched a row earlier (in cache; as a
+  // second whole-image pass it fetched them from memory again). A chunk runs the horizontal pass
+  // of its neighbour rows itself (row by row the same result as the whole-image pass).
   cv::Mat& vertical = buffers->vertical;
-  disparity->copyTo(horizontal);
-  AdjustPass(options.edge_threshold, cost, 1, 0, *disparity, &horizontal);
-  horizontal.copyTo(vertical);
-  AdjustPass(options.edge_threshold, cost, 0, 1, horizontal, &vertical);
+  vertical.create(disparity->rows, disparity->cols, CV_32FC1);
+  const int width = disparity->cols, height = disparity->rows;
+  const float threshold = options.edge_threshold;
+  ParallelFor(0, height, kPassRows, [&](int y_begin, int y_end) {
+    const int first = std::max(0, y_begin - 1), last = std::min(height - 1, y_end);  // horizontal rows
+    // Kept per thread: a fresh buffer of this size per chunk would be mapped and zeroed anew.
+    thread_local std::vector<float> horizontal;
+    thread_local std::vector<int> edges;
+    horizontal.resize(static_cast<size_t>(last - first + 1) * width);
+    auto h = [&](int y) { return horizontal.data() + static_cast<size_t>(y - first) * width; };
+    auto vertical_row = [&](int y) {
+      AdjustRow(threshold, cost, 0, y, h(y), y > 0 ? h(y - 1) : nullptr, y + 1 < height ? h(y + 1) : nullptr,
+                vertical.ptr<float>(y), &edges);
+    };
+    for (int y = first; y <= last; ++y) {
+      AdjustRow(threshold, cost, 1, y, disparity->ptr<float>(y), nullptr, nullptr, h(y), &edges);
+      if (y - 1 >= y_begin) vertical_row(y - 1);
+    }
+    if (last == y_end - 1) vertical_row(last);  // the image's last row: no row below
+  });
   vertical.copyTo(*disparity);
 }
 

@@ -42,7 +42,7 @@ void AdjustDiscontinuities(const DiscontinuityOptions& options, const CostVolume
 // The two intermediate maps of AdjustDiscontinuities, kept by a stage so that consecutive frames
 // reuse their pages (a fresh page costs a zeroing fault on first touch).
 struct DiscontinuityBuffers {
-  cv::Mat horizontal, vertical;
+  cv::Mat vertical;  // the result, before it is copied into the caller's map
 };
 
 // The same, with its maps in *buffers (reused when the sizes match); the result is copied into
