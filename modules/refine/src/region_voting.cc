@@ -18,6 +18,23 @@ namespace stereo::refine {
 namespace {
 constexpr int kColumnGrain = RegionVotingBuffers::kColumnGrain;
 
+// Moves a window of rows [*w0, *w1] onto [y0, y1]: step(yy, 1) for each row that enters it,
+// step(yy, -1) for each that leaves; a window disjoint from the new one starts again (reset(),
+// then every row of the new one).
+template <typename Reset, typename Step>
+void SlideRows(int y0, int y1, int* w0, int* w1, Reset reset, Step step) {
+  if (y0 > *w1 || y1 < *w0) {
+    reset();
+    for (int yy = y0; yy <= y1; ++yy) step(yy, 1);
+  } else {
+    for (int yy = *w0; yy < y0; ++yy) step(yy, -1);
+    for (int yy = y0; yy < *w0; ++yy) step(yy, 1);
+    for (int yy = y1 + 1; yy <= *w1; ++yy) step(yy, -1);
+    for (int yy = *w1 + 1; yy <= y1; ++yy) step(yy, 1);
+  }
+  *w0 = y0;
+  *w1 = y1;
+}
 }  // namespace
 
 bool RegionVotingOptions::IsValid(std::string* error) const {
@@ -195,33 +212,13 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
             changed_in[i] += sign * (c[x1 + 1] - c[x0]);
           }
         };
-        if (y0 > count1[i] || y1 < count0[i]) {  // disjoint: start again
-          voters_in[i] = changed_in[i] = 0;
-          for (int yy = y0; yy <= y1; ++yy) count_row(yy, 1);
-        } else {
-          for (int yy = count0[i]; yy < y0; ++yy) count_row(yy, -1);
-          for (int yy = y0; yy < count0[i]; ++yy) count_row(yy, 1);
-          for (int yy = y1 + 1; yy <= count1[i]; ++yy) count_row(yy, -1);
-          for (int yy = count1[i] + 1; yy <= y1; ++yy) count_row(yy, 1);
-        }
-        count0[i] = y0;
-        count1[i] = y1;
+        SlideRows(y0, y1, &count0[i], &count1[i], [&]() { voters_in[i] = changed_in[i] = 0; }, count_row);
         // After the first iteration most regions saw no change: that test first.
         if (need_changed && changed_in[i] == 0) continue;
         // Voters in the region: the vote total S.
         const int total = voters_in[i];
         if (total <= options.tau_s) continue;
-        if (y0 > have1[i] || y1 < have0[i]) {  // disjoint: start again
-          std::fill(votes, votes + stride, 0);
-          for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
-        } else {
-          for (int yy = have0[i]; yy < y0; ++yy) vote_row(yy, -1);
-          for (int yy = y0; yy < have0[i]; ++yy) vote_row(yy, 1);
-          for (int yy = y1 + 1; yy <= have1[i]; ++yy) vote_row(yy, -1);
-          for (int yy = have1[i] + 1; yy <= y1; ++yy) vote_row(yy, 1);
-        }
-        have0[i] = y0;
-        have1[i] = y1;
+        SlideRows(y0, y1, &have0[i], &have1[i], [&]() { std::fill(votes, votes + stride, 0); }, vote_row);
         // Most votes, ties: the lower bin. total > tau_s >= 0, so some real bin has votes.
 #ifdef STEREO_SIMD_X86
         const int winner = avx512 ? internal::FirstMaxBinAvx512(votes, num_bins)
