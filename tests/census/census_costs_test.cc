@@ -157,6 +157,28 @@ TEST(AdCensusCost, MatchesNaiveReference) {
   }
 }
 
+// One fractional value in an 8-bit pair sends the volume to the exact (exp) path: at the last
+// lane of a full 16-value block and in a row's tail block of the whole-number test. Were it
+// missed, the tabulated AD term of the truncated sum would be off by ~0.5 / 3 / lambda_ad.
+TEST(AdCensusCost, OneFractionalValueTakesTheExactPath) {
+  for (const auto& [x, c] : {std::pair{42, 1}, std::pair{44, 2}}) {  // row values 127 and 134
+    const Image l0 = RandomImage(45, 19, 3, 8, 86);
+    const Image r = RandomImage(45, 19, 3, 8, 87);
+    Image l = l0;
+    l.pixels = l0.pixels.clone();
+    float& v = l.pixels.ptr<float>(11)[x * 3 + c];
+    v += v < 255.0f ? 0.5f : -0.5f;
+    AdCensusOptions o;
+    o.lambda_ad = 12.5f;
+    CostVolume volume;
+    ComputeAdCensusCost(Context{}, l, r, -2, 30, o, &volume);
+    const std::vector<float> want = NaiveAdCensus(l, r, -2, 30, o);
+    size_t bad = 0;
+    for (size_t i = 0; i < want.size(); ++i) bad += !(std::fabs(volume.data<float>()[i] - want[i]) <= 1e-5f);
+    EXPECT_EQ(bad, 0u) << "fractional value at x " << x << " channel " << c;
+  }
+}
+
 TEST(AdCensusCost, DefaultsAreMeiEtAl) {
   const AdCensusOptions o;
   EXPECT_EQ(o.lambda_ad, 10.0f);

@@ -24,8 +24,13 @@ namespace {
 // True when every intensity is a whole number (8-bit sources): then the colour AD sum is an
 // integer in [0, 255 * channels] and its exp term can be tabulated exactly.
 bool IsIntegral(const cv::Mat& pixels) {
+  const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
   for (int y = 0; y < pixels.rows; ++y) {
     const float* row = pixels.ptr<float>(y);
+    if (avx512) {
+      if (!adcensus_internal::WholeNumbersAvx512(row, pixels.cols * pixels.channels())) return false;
+      continue;
+    }
     for (int i = 0; i < pixels.cols * pixels.channels(); ++i) {
       if (row[i] != std::floor(row[i]) || row[i] < 0.0f || row[i] > 255.0f) return false;
     }

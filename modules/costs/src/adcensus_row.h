@@ -46,4 +46,9 @@ constexpr int kCensusTableEntries = 64;
 // AVX2 forms); null when the build has no x86 SIMD paths. Call only when ActiveSimd() is avx512.
 IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits);
 
+// Whether every one of the n values is a whole number in [0, 255] (IsIntegral in
+// adcensus_cost.cc, one row at a time), 16 values per step; false for NaN. Call only when
+// ActiveSimd() is avx512 (without x86 SIMD paths: the scalar test).
+bool WholeNumbersAvx512(const float* values, int n);
+
 }  // namespace stereo::costs::adcensus_internal

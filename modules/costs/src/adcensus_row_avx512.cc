@@ -72,6 +72,19 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
 
 }  // namespace
 
+STEREO_TARGET_AVX512 bool WholeNumbersAvx512(const float* values, int n) {
+  for (int i = 0; i < n; i += 16) {
+    const __mmask16 lanes = n - i >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << (n - i)) - 1);
+    const __m512 v = _mm512_maskz_loadu_ps(lanes, values + i);
+    // Ordered compares: a NaN fails them all, as it fails the scalar test v == floor(v).
+    const __mmask16 whole = _mm512_cmp_ps_mask(v, _mm512_roundscale_ps(v, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC), _CMP_EQ_OQ) &
+                            _mm512_cmp_ps_mask(v, _mm512_setzero_ps(), _CMP_GE_OQ) &
+                            _mm512_cmp_ps_mask(v, _mm512_set1_ps(255.0f), _CMP_LE_OQ);
+    if ((whole & lanes) != lanes) return false;
+  }
+  return true;
+}
+
 IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits) {
   if (words == 1 && census_bits < kCensusTableEntries) {
     return channels == 1 ? Row<1, 1, true> : Row<3, 1, true>;
@@ -86,8 +99,16 @@ IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits) {
 
 #else
 
+#include <cmath>
+
 namespace stereo::costs::adcensus_internal {
 IntegralRowFn IntegralRowAvx512(int, int, int) { return nullptr; }
+bool WholeNumbersAvx512(const float* values, int n) {
+  for (int i = 0; i < n; ++i) {
+    if (values[i] != std::floor(values[i]) || values[i] < 0.0f || values[i] > 255.0f) return false;
+  }
+  return true;
+}
 }  // namespace stereo::costs::adcensus_internal
 
 #endif
