@@ -5,6 +5,9 @@
 #include <vector>
 
 #include "refine_util.h"
+#include "region_voting_rows.h"
+#include "region_voting_winner.h"
+#include "stereo/core/simd.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
 #include "stereo/core/frame.h"
@@ -13,14 +16,24 @@
 namespace stereo::refine {
 
 namespace {
-constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+constexpr int kColumnGrain = RegionVotingBuffers::kColumnGrain;
 
-// std::round(v) for a float v (half away from zero), inline: the difference to the truncated
-// value is exact (|v - trunc(v)| < 1, same sign), so the result is std::round's bit for bit,
-// NaN and infinities included (a library call per pixel before).
-inline float RoundHalfAway(float v) {
-  const float t = std::trunc(v);
-  return std::fabs(v - t) >= 0.5f ? t + std::copysign(1.0f, v) : t;
+// Moves a window of rows [*w0, *w1] onto [y0, y1]: step(yy, 1) for each row that enters it,
+// step(yy, -1) for each that leaves; a window disjoint from the new one starts again (reset(),
+// then every row of the new one).
+template <typename Reset, typename Step>
+void SlideRows(int y0, int y1, int* w0, int* w1, Reset reset, Step step) {
+  if (y0 > *w1 || y1 < *w0) {
+    reset();
+    for (int yy = y0; yy <= y1; ++yy) step(yy, 1);
+  } else {
+    for (int yy = *w0; yy < y0; ++yy) step(yy, -1);
+    for (int yy = y0; yy < *w0; ++yy) step(yy, 1);
+    for (int yy = y1 + 1; yy <= *w1; ++yy) step(yy, -1);
+    for (int yy = *w1 + 1; yy <= y1; ++yy) step(yy, 1);
+  }
+  *w0 = y0;
+  *w1 = y1;
 }
 }  // namespace
 
@@ -53,21 +66,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   }
   const int num_bins = max_disparity - min_disparity;
 
-  // Row prefix sums count pixels in a region in O(vertical arm length): `voters` (pixels with a
-  // bin) skips regions with too few votes before any histogram is built, and `changed` (pixels
-  // filled by the previous iteration) skips pixels whose vote set is the same as last time (they
-  // failed then, so they would fail again).
-  auto region_count = [&](const cv::Mat& prefix, int y, int x) {
-    const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
-    const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-    int count = 0;
-    for (int yy = y0; yy <= y1; ++yy) {
-      const int x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
-      const int x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
-      count += prefix.ptr<int>(yy)[x1 + 1] - prefix.ptr<int>(yy)[x0];
-    }
-    return count;
-  };
+  // Row prefix sums of `voters` (pixels with a bin) and `changed` (pixels filled by the previous
+  // iteration) give a region's counts: the voters skip regions with too few votes before any
+  // histogram is built, and a region without changes has the vote set it failed with last time.
   cv::Mat& changed = buffers->changed;
   cv::Mat& voters = buffers->voters;
   changed.create(height, width + 1, CV_32SC1);
@@ -78,9 +79,16 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   cv::Mat& bins = buffers->bins;
   bins.create(height, width, CV_32SC1);
   // Runs of equal bins along each row: a region row votes run by run (KITTI-like maps hold long
-  // runs of one integer disparity), adding the overlap length at once.
-  cv::Mat& run_ends = buffers->run_ends;
-  run_ends.create(height, width, CV_32SC1);
+  // runs of one integer disparity), adding the overlap length at once. Per row, run r holds the
+  // columns (run_last[r - 1], run_last[r]] (run_last[-1] = -1) of bin run_bin[r], and run_of[x]
+  // is the run of column x: a segment's runs are then known without walking it, and their
+  // lengths are independent loads (no chain through the run ends).
+  cv::Mat& run_of = buffers->run_of;
+  cv::Mat& run_last = buffers->run_last;
+  cv::Mat& run_bin = buffers->run_bin;
+  run_of.create(height, width, CV_32SC1);
+  run_last.create(height, width, CV_32SC1);
+  run_bin.create(height, width, CV_32SC1);
   cv::Mat& previous = buffers->previous;
   int filled = 0;
   // Per row: every voter's value is an integer (then it equals its bin's disparity).
@@ -88,6 +96,13 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // Rows whose values the last iteration changed (all before the first): only they need their
   // copy in `previous`, bins, voter sums and runs rebuilt; the other rows' are still exact.
   std::vector<char> row_changed(height, 1);
+#ifdef STEREO_SIMD_X86
+  const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
+#endif
+  const bool vector_rows = ActiveSimd() == SimdLevel::kAvx512 && internal::VoteRowAvx512Fits(min_disparity, num_bins);
+  const int num_chunks = (width + kColumnGrain - 1) / kColumnGrain;
+  std::vector<std::vector<int>>& holes_per_chunk = buffers->holes_per_chunk;
+  holes_per_chunk.resize(num_chunks);
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     if (iteration == 0) disparity->copyTo(previous);
     // Rows are independent (row prefix sums): in parallel.
@@ -99,31 +114,14 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           std::copy(src, src + width, previous.ptr<float>(y));
         }
         const float* row = previous.ptr<float>(y);
-        int* bin_row = bins.ptr<int>(y);
-        int* voters_row = voters.ptr<int>(y);
-        voters_row[0] = 0;
-        // Branch-free (whether a pixel votes, and where runs end, follow the data): bitwise
-        // operators on the tests and selects instead of jumps.
-        bool integral = true;
-        for (int x = 0; x < width; ++x) {
-          const float rounded = RoundHalfAway(row[x]);
-          const double bin = static_cast<double>(rounded) - min_disparity;
-          // NaN and infinities fail one of the two (DisparityMap::IsValid is isfinite).
-          const bool valid = (bin >= 0.0) & (bin < num_bins);
-          bin_row[x] = valid ? static_cast<int>(bin) : num_bins;
-          voters_row[x + 1] = voters_row[x] + static_cast<int>(valid);
-          integral &= !valid | (row[x] == rounded);
-        }
-        integral_rows[y] = integral;
-        // run_row[x]: x where the bin changes after x (or x is the last column), else
-        // run_row[x + 1].
-        int* run_row = run_ends.ptr<int>(y);
-        int end = width - 1;
-        run_row[width - 1] = end;
-        for (int x = width - 2; x >= 0; --x) {
-          end = bin_row[x + 1] != bin_row[x] ? x : end;
-          run_row[x] = end;
-        }
+        internal::VoteRow tables;
+        tables.bins = bins.ptr<int>(y);
+        tables.voters = voters.ptr<int>(y);
+        tables.run_of = run_of.ptr<int>(y);
+        tables.run_last = run_last.ptr<int>(y);
+        tables.run_bin = run_bin.ptr<int>(y);
+        integral_rows[y] = vector_rows ? internal::BuildVoteRowAvx512(row, width, min_disparity, num_bins, tables)
+                                       : internal::BuildVoteRowScalar(row, width, min_disparity, num_bins, tables);
       }
     });
     // An integer map (WTA without subpixel, after the LR check): the winner's voters all hold
@@ -133,98 +131,123 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         std::all_of(integral_rows.begin(), integral_rows.end(), [](char c) { return c != 0; });
     // The row segments of a region depend only on the row and the column (each row's own
     // horizontal arms at column x), so the pixels of one column share them: walking a column,
-    // the histogram keeps the rows of the last region and only adds and removes the rows by
+    // its histogram keeps the rows of the last region and only adds and removes the rows by
     // which the next region differs. Columns are independent (every region reads the previous
-    // map): in parallel.
-    std::vector<int> filled_per_chunk((width + kColumnGrain - 1) / kColumnGrain, 0);
+    // map): chunks of them in parallel. A chunk visits its holes row by row, each column with
+    // its own histogram, so that its columns' regions read the same rows while they are in L1
+    // (column by column, each walk fetched every row's lines of the arms and tables again).
+    std::vector<int> filled_per_chunk(num_chunks, 0);
     ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
-      std::vector<int> votes(num_bins + 1, 0);
-      // Bins that had votes since the last reset (listed once each, in first-vote order): the
-      // winner search and the reset visit only them (a region holds a few distinct disparities,
-      // the range up to 256).
-      std::vector<int> touched;
-      std::vector<char> listed(num_bins + 1, 0);
-      touched.reserve(num_bins + 1);
+      const int chunk = x_begin / kColumnGrain, columns = x_end - x_begin;
+      // The chunk's holes in raster order; after the first iteration only those still open.
+      std::vector<int>& holes = holes_per_chunk[chunk];
+      if (iteration == 0) {
+        holes.clear();
+        for (int y = 0; y < height; ++y) {
+          const float* row = previous.ptr<float>(y) + x_begin;
+          for (int i = 0; i < columns; ++i) {
+            if (!DisparityMap::IsValid(row[i])) holes.push_back(y * kColumnGrain + i);
+          }
+        }
+      } else {
+        size_t kept = 0;
+        for (const int hole : holes) {
+          const int y = hole / kColumnGrain, i = hole % kColumnGrain;
+          if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes[kept++] = hole;
+        }
+        holes.resize(kept);
+      }
+      if (holes.empty()) return;
+      const bool need_changed = iteration > 0;
+      // Per column: its histogram (votes[num_bins] is the dummy bin of non-voters, never
+      // scanned for the winner) and the rows whose votes it holds.
+      const int stride = num_bins + 1;
+      std::vector<int> all_votes(static_cast<size_t>(columns) * stride, 0);
+      int have0[kColumnGrain], have1[kColumnGrain];
+      std::fill(have0, have0 + kColumnGrain, 0);
+      std::fill(have1, have1 + kColumnGrain, -1);
+      // Per column the same sliding window for the region's counts of voters and changes
+      // (rows [count0, count1]): one step to the next hole adds and removes the few rows by
+      // which the regions differ, where a count from scratch walked every row of the region.
+      int count0[kColumnGrain], count1[kColumnGrain], voters_in[kColumnGrain], changed_in[kColumnGrain];
+      std::fill(count0, count0 + kColumnGrain, 0);
+      std::fill(count1, count1 + kColumnGrain, -1);
+      std::fill(voters_in, voters_in + kColumnGrain, 0);
+      std::fill(changed_in, changed_in + kColumnGrain, 0);
       int count = 0;
-      for (int x = x_begin; x < x_end; ++x) {
+      for (const int hole : holes) {
+        const int y = hole / kColumnGrain, i = hole % kColumnGrain, x = x_begin + i;
+        int* votes = &all_votes[static_cast<size_t>(i) * stride];
         auto segment = [&](int yy, int* x0, int* x1) {
           *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
           *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
         };
-        // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run.
+        // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run: the first
+        // and the last run clipped to the segment, the ones between whole.
         auto vote_row = [&](int yy, int sign) {
-          const int* bin_row = bins.ptr<int>(yy);
-          const int* run_row = run_ends.ptr<int>(yy);
+          const int* of_row = run_of.ptr<int>(yy);
+          const int* last_row = run_last.ptr<int>(yy);
+          const int* run_bin_row = run_bin.ptr<int>(yy);
           int x0, x1;
           segment(yy, &x0, &x1);
-          for (int xx = x0; xx <= x1;) {
-            const int b = bin_row[xx], last = std::min(run_row[xx], x1);
-            if (!listed[b]) {
-              listed[b] = 1;
-              touched.push_back(b);
-            }
-            votes[b] += sign * (last - xx + 1);
-            xx = last + 1;
+          const int r0 = of_row[x0], r1 = of_row[x1];
+          if (r0 == r1) {
+            votes[run_bin_row[r0]] += sign * (x1 - x0 + 1);
+            return;
+          }
+          votes[run_bin_row[r0]] += sign * (last_row[r0] - x0 + 1);
+          for (int r = r0 + 1; r < r1; ++r) votes[run_bin_row[r]] += sign * (last_row[r] - last_row[r - 1]);
+          votes[run_bin_row[r1]] += sign * (x1 - last_row[r1 - 1]);
+        };
+        const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
+        const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
+        // Adds (sign 1) or removes (-1) row yy's segment to the counts.
+        auto count_row = [&](int yy, int sign) {
+          int x0, x1;
+          segment(yy, &x0, &x1);
+          const int* v = voters.ptr<int>(yy);
+          voters_in[i] += sign * (v[x1 + 1] - v[x0]);
+          if (need_changed) {
+            const int* c = changed.ptr<int>(yy);
+            changed_in[i] += sign * (c[x1 + 1] - c[x0]);
           }
         };
-        auto reset = [&]() {
-          for (int b : touched) votes[b] = listed[b] = 0;
-          touched.clear();
-        };
-        int have0 = 0, have1 = -1;  // rows whose votes the histogram holds
-        reset();
-        for (int y = 0; y < height; ++y) {
-          if (DisparityMap::IsValid(previous.ptr<float>(y)[x])) continue;
-          // After the first iteration most regions saw no change: that test first.
-          if (iteration > 0 && region_count(changed, y, x) == 0) continue;
-          // Voters in the region: the vote total S.
-          const int total = region_count(voters, y, x);
-          if (total <= options.tau_s) continue;
-          const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
-          const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
-          if (y0 > have1 || y1 < have0) {  // disjoint: start again
-            reset();
-            for (int yy = y0; yy <= y1; ++yy) vote_row(yy, 1);
-          } else {
-            for (int yy = have0; yy < y0; ++yy) vote_row(yy, -1);
-            for (int yy = y0; yy < have0; ++yy) vote_row(yy, 1);
-            for (int yy = y1 + 1; yy <= have1; ++yy) vote_row(yy, -1);
-            for (int yy = have1 + 1; yy <= y1; ++yy) vote_row(yy, 1);
-          }
-          have0 = y0;
-          have1 = y1;
-          // Most votes, ties: the lower bin (the dummy bin never wins). total > tau_s >= 0, so
-          // some real bin has votes and the winner is the one a scan of every bin would pick.
-          int winner = num_bins;
-          for (int b : touched) {
-            if (b == num_bins || votes[b] == 0) continue;
-            if (winner == num_bins || votes[b] > votes[winner] || (votes[b] == votes[winner] && b < winner)) {
-              winner = b;
-            }
-          }
-          if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
-            double mean = winner + min_disparity;
-            if (!integral_map) {
-              // The winner's values summed in region order, as a per-bin running sum would.
-              double sum = 0.0;
-              for (int yy = y0; yy <= y1; ++yy) {
-                const float* row = previous.ptr<float>(yy);
-                const int* bin_row = bins.ptr<int>(yy);
-                int x0, x1;
-                segment(yy, &x0, &x1);
-                for (int xx = x0; xx <= x1; ++xx) {
-                  if (bin_row[xx] == winner) sum += row[xx];
-                }
+        SlideRows(y0, y1, &count0[i], &count1[i], [&]() { voters_in[i] = changed_in[i] = 0; }, count_row);
+        // After the first iteration most regions saw no change: that test first.
+        if (need_changed && changed_in[i] == 0) continue;
+        // Voters in the region: the vote total S.
+        const int total = voters_in[i];
+        if (total <= options.tau_s) continue;
+        SlideRows(y0, y1, &have0[i], &have1[i], [&]() { std::fill(votes, votes + stride, 0); }, vote_row);
+        // Most votes, ties: the lower bin. total > tau_s >= 0, so some real bin has votes.
+#ifdef STEREO_SIMD_X86
+        const int winner = avx512 ? internal::FirstMaxBinAvx512(votes, num_bins)
+                                  : internal::FirstMaxBinScalar(votes, num_bins);
+#else
+        const int winner = internal::FirstMaxBinScalar(votes, num_bins);
+#endif
+        if (static_cast<double>(votes[winner]) > options.tau_h * static_cast<double>(total)) {
+          double mean = winner + min_disparity;
+          if (!integral_map) {
+            // The winner's values summed in region order, as a per-bin running sum would.
+            double sum = 0.0;
+            for (int yy = y0; yy <= y1; ++yy) {
+              const float* row = previous.ptr<float>(yy);
+              const int* bin_row = bins.ptr<int>(yy);
+              int x0, x1;
+              segment(yy, &x0, &x1);
+              for (int xx = x0; xx <= x1; ++xx) {
+                if (bin_row[xx] == winner) sum += row[xx];
               }
-              mean = sum / votes[winner];
             }
-            disparity->ptr<float>(y)[x] = static_cast<float>(mean);
-            if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
-            ++count;
+            mean = sum / votes[winner];
           }
+          disparity->ptr<float>(y)[x] = static_cast<float>(mean);
+          if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
+          ++count;
         }
       }
-      filled_per_chunk[x_begin / kColumnGrain] = count;
+      filled_per_chunk[chunk] = count;
     });
     int changed_pixels = 0;
     for (int c : filled_per_chunk) changed_pixels += c;
@@ -235,11 +258,12 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         const float* before = previous.ptr<float>(y);
         const float* after = disparity->ptr<float>(y);
         int* changed_row = changed.ptr<int>(y);
+        int so_far = 0;  // a local: see BuildVoteRowScalar
         for (int x = 0; x < width; ++x) {
-          const bool now_filled = !DisparityMap::IsValid(before[x]) && DisparityMap::IsValid(after[x]);
-          changed_row[x + 1] = changed_row[x] + (now_filled ? 1 : 0);
+          so_far += static_cast<int>(!DisparityMap::IsValid(before[x]) & DisparityMap::IsValid(after[x]));
+          changed_row[x + 1] = so_far;
         }
-        row_changed[y] = changed_row[width] > 0;
+        row_changed[y] = so_far > 0;
       }
     });
   }

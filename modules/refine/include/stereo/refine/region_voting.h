@@ -12,6 +12,7 @@
 
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -54,9 +55,15 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 // The per-call matrices of RegionVoting (and the stage's cross arms), kept by a stage so that
 // consecutive frames reuse their pages (a fresh page costs a zeroing fault on first touch).
 struct RegionVotingBuffers {
+  static constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
+  // Per chunk of kColumnGrain columns: its open holes y * kColumnGrain + i (column x_begin + i),
+  // in raster order.
+  std::vector<std::vector<int>> holes_per_chunk;
   support::CrossArms arms;
   cv::Mat previous, changed, voters, bins;
-  cv::Mat run_ends;  // per pixel: the last column of its row's run of equal bins
+  // Per row, runs of equal bins: run_of[x] = the run of column x, run_last[r] = its last column,
+  // run_bin[r] = its bin.
+  cv::Mat run_of, run_last, run_bin;
 };
 
 // The same, with its matrices in *buffers (reused when the sizes match; buffers->arms unused).
