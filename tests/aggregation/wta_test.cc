@@ -62,6 +62,45 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
   }
 }
 
+// uint16 costs with a sub-pixel fit and no uniqueness (the AVX-512 rows fit 16 pixels at a time
+// in vectors): the naive reference's double arithmetic bit for bit, not just within 1e-5, in both
+// views, on widths that are not a multiple of 16, ranges with negative and positive minima, the
+// fixed-count winner loops (128, 256) and ties (fits at the range ends and flat neighbours).
+TEST(Wta, Uint16SubpixelIsTheReferenceBitForBit) {
+  const std::vector<CostVolume> volumes = {
+      RandomVolume<uint16_t>(131, 9, -5, 37, 2000, 21), RandomVolume<uint16_t>(67, 7, 4, 48, 9, 22),
+      RandomVolume<uint16_t>(197, 5, -3, 128, 40, 23),  RandomVolume<uint16_t>(301, 3, 0, 256, 3000, 24),
+      RandomVolume<uint16_t>(45, 7, -2, 7, 300, 25),    RandomVolume<uint16_t>(161, 5, 3, 130, 5000, 26),
+      RandomVolume<uint16_t>(17, 4, 20, 3, 50, 27)};  // no candidate at all for most pixels
+  for (Subpixel sp : {Subpixel::kParabola, Subpixel::kEquiangular}) {
+    WtaOptions o;
+    o.subpixel = sp;
+    o.right = true;
+    for (const CostVolume& v : volumes) {
+      DisparityMap left, right;
+      ComputeWta(Context{}, v, o, &left, &right);
+      int mismatches = 0, fractional = 0;
+      for (int y = 0; y < v.height(); ++y) {
+        for (int x = 0; x < v.width(); ++x) {
+          for (bool right_view : {false, true}) {
+            const float ref = NaivePick(v, y, x, right_view, 0, sp);
+            const float got = right_view ? right.at(y, x) : left.at(y, x);
+            uint32_t ref_bits, got_bits;
+            std::memcpy(&ref_bits, &ref, 4);
+            std::memcpy(&got_bits, &got, 4);
+            if (std::isnan(ref) ? !std::isnan(got) : ref_bits != got_bits) ++mismatches;
+            if (!std::isnan(ref) && ref != std::floor(ref)) ++fractional;
+          }
+        }
+      }
+      EXPECT_EQ(mismatches, 0) << v.width() << " x " << v.num_disparities() << " from " << v.min_disparity();
+      if (v.width() > 20) {
+        EXPECT_GT(fractional, 0) << "the fit never moved a disparity";
+      }
+    }
+  }
+}
+
 // Float curves with NaN (also at the first candidate), signed zeros, ties and infinities take the
 // same winner as the scalar rule (first strict improvement), in both views and both polarities.
 TEST(Wta, FloatSpecialValuesMatchNaive) {

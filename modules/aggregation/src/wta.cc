@@ -303,7 +303,21 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     }
   }
 #endif
-  for (int x = 0; x < width; ++x) {
+  // AVX-512, uint16, a sub-pixel fit and no uniqueness: the offsets 16 pixels at a time.
+  [[maybe_unused]] const bool parabola = options.subpixel == Subpixel::kParabola;
+#ifdef STEREO_SIMD_X86
+  const bool vector_fit = options.uniqueness == 0 && options.subpixel != Subpixel::kNone &&
+                          SubpixelRowFits(width, nd, stride);
+#else
+  const bool vector_fit = false;
+#endif
+#ifdef STEREO_SIMD_X86
+  if (left_best != nullptr && vector_fit) {
+    LeftRowSubpixelU16Avx512(reinterpret_cast<const uint16_t*>(row), width, nd, stride, dmin, parabola, left_best,
+                             out);
+  }
+#endif
+  for (int x = left_best != nullptr && vector_fit ? width : 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
     if (lo > hi) {
@@ -345,6 +359,11 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
     if (avx512 && nd < kChunkedMaxDisparities) {
       RightRowBestChunked32(row, width, nd, stride, &index);
+      if (vector_fit) {
+        RightRowSubpixelU16Avx512(row, width, nd, stride, dmin, parabola, index.data(), static_cast<int>(index.size()),
+                                  rout);
+        return;
+      }
     } else if (simd && nd < kChunkedMaxDisparities) {
       RightRowBestChunked16(row, data, data_end, width, nd, stride, &index);
     } else {

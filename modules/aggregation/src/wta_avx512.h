@@ -10,7 +10,9 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 // GCC 12 warns that the 512 -> 256-bit extract reads an unset pass-through operand (GCC bug
@@ -106,6 +108,113 @@ STEREO_TARGET_AVX512 inline void LeftRowBestU16Avx512(const uint16_t* row, int w
       default: k = lo > hi ? 0xFFFF : BestIndexU16Avx512(curve, lo, hi); break;
     }
     index[x] = static_cast<uint16_t>(k);
+  }
+}
+
+// The sub-pixel disparities of 16 pixels (lanes [0, n) stored) as WtaRow's scalar loop writes them
+// without uniqueness: dmin + k + the fit's offset, in double, rounded to float once; lanes outside
+// `valid` get DisparityMap::kInvalid (NaN). kd = dmin + k; cm / c0 / cp the costs at k - 1, k,
+// k + 1 in the lanes `fits` (k strictly inside the pixel's range; elsewhere offset 0, as the scalar
+// loop's k == lo or k == hi). Integer costs make the fit's sums exact in int32 (as in the scalar
+// doubles), leaving one division and one addition in double: the scalar result bit for bit.
+// (KITTI D = 128: the scalar offsets and their division were ~40 % of the WTA rows' time.)
+STEREO_TARGET_AVX512 inline void SubpixelBlock16(__m512i kd, __m512i cm, __m512i c0, __m512i cp, __mmask16 fits,
+                                                 __mmask16 valid, bool parabola, int n, float* out) {
+  const __m512i den = parabola ? _mm512_add_epi32(_mm512_sub_epi32(cm, _mm512_add_epi32(c0, c0)), cp)
+                               : _mm512_max_epi32(_mm512_sub_epi32(cm, c0), _mm512_sub_epi32(cp, c0));
+  const __mmask16 fit = fits & _mm512_cmpgt_epi32_mask(den, _mm512_setzero_si512());
+  const __m512i num = _mm512_sub_epi32(cm, cp), twice = _mm512_add_epi32(den, den);
+  __m256 half[2];
+#pragma GCC unroll 2
+  for (int h = 0; h < 2; ++h) {
+    const __m256i n32 = h == 0 ? _mm512_castsi512_si256(num) : _mm512_extracti64x4_epi64(num, 1);
+    const __m256i d32 = h == 0 ? _mm512_castsi512_si256(twice) : _mm512_extracti64x4_epi64(twice, 1);
+    const __m256i k32 = h == 0 ? _mm512_castsi512_si256(kd) : _mm512_extracti64x4_epi64(kd, 1);
+    const __mmask8 m = static_cast<__mmask8>(fit >> (8 * h));
+    // maskz: +0.0 where there is no fit, the scalar loop's `offset = 0.0`.
+    const __m512d offset = _mm512_maskz_div_pd(m, _mm512_cvtepi32_pd(n32), _mm512_cvtepi32_pd(d32));
+    half[h] = _mm512_cvtpd_ps(_mm512_add_pd(_mm512_cvtepi32_pd(k32), offset));
+  }
+  const __m512 both = _mm512_insertf32x8(_mm512_castps256_ps512(half[0]), half[1], 1);
+  const __m512 result = _mm512_mask_mov_ps(_mm512_set1_ps(std::numeric_limits<float>::quiet_NaN()), valid, both);
+  _mm512_mask_storeu_ps(out, static_cast<__mmask16>(FirstLanes(n)), result);
+}
+
+// Whether the vector fits below may index a row: every element offset of the row (and one past
+// it) in int32, as their gathers take them.
+inline bool SubpixelRowFits(int width, int nd, size_t stride) {
+  return static_cast<int64_t>(width) * static_cast<int64_t>(stride) + nd < (int64_t{1} << 30);
+}
+
+// 16 costs at element offsets `at` of row (lanes `m`, others 0): the low half of a 32-bit gather,
+// or (`high`) its high half, the cost at at + 1. Reads the two costs at `at` and `at + 1` only.
+STEREO_TARGET_AVX512 inline __m512i GatherCosts(const uint16_t* row, __m512i at, __mmask16 m, bool high) {
+  const __m512i pairs = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, at, row, 2);
+  return high ? _mm512_srli_epi32(pairs, 16) : _mm512_and_si512(pairs, _mm512_set1_epi32(0xFFFF));
+}
+
+// The left view's disparities of one row from LeftRowBestU16Avx512's winners, with a sub-pixel fit
+// and no uniqueness (WtaRow's scalar loop otherwise). SubpixelRowFits must hold.
+STEREO_TARGET_AVX512 inline void LeftRowSubpixelU16Avx512(const uint16_t* row, int width, int nd, size_t stride,
+                                                          int dmin, bool parabola, const uint16_t* winners,
+                                                          float* out) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i lane_at = _mm512_mullo_epi32(lane, _mm512_set1_epi32(static_cast<int>(stride)));
+  const __m512i zero = _mm512_setzero_si512(), one = _mm512_set1_epi32(1);
+  for (int x0 = 0; x0 < width; x0 += 16) {
+    const int n = std::min(16, width - x0);
+    const __mmask16 stored = static_cast<__mmask16>(FirstLanes(n));
+    const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+    // lo = max(0, x - width + 1 - dmin), hi = min(nd - 1, x - dmin): candidates with x - d inside.
+    const __m512i lo = _mm512_max_epi32(zero, _mm512_add_epi32(x, _mm512_set1_epi32(1 - width - dmin)));
+    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(x, _mm512_set1_epi32(dmin)));
+    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
+    const __m512i k = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(valid, winners + x0));
+    const __mmask16 fits = valid & _mm512_cmpgt_epi32_mask(k, lo) & _mm512_cmplt_epi32_mask(k, hi);
+    // Costs k - 1 and k as one pair, k + 1 as the high half of the pair at k (k < hi: inside).
+    const __m512i at = _mm512_add_epi32(_mm512_add_epi32(_mm512_set1_epi32(x0 * static_cast<int>(stride)), lane_at), k);
+    const __m512i at_m = _mm512_sub_epi32(at, one);
+    const __m512i pair_m = _mm512_mask_i32gather_epi32(zero, fits, at_m, row, 2);
+    const __m512i cm = _mm512_and_si512(pair_m, _mm512_set1_epi32(0xFFFF)), c0 = _mm512_srli_epi32(pair_m, 16);
+    const __m512i cp = GatherCosts(row, at, fits, true);
+    SubpixelBlock16(_mm512_add_epi32(k, _mm512_set1_epi32(dmin)), cm, c0, cp, fits, valid, parabola, n, out + x0);
+  }
+}
+
+// The right view's disparities of one row from its chunked winners index[q] (0xFFFF: no strict
+// improvement, the range's first; `index_size` entries), as LeftRowSubpixelU16Avx512: candidate k
+// of right pixel xr is left pixel xr + dmin + k's value k, at (xr + dmin + k) * stride + k.
+STEREO_TARGET_AVX512 inline void RightRowSubpixelU16Avx512(const uint16_t* row, int width, int nd, size_t stride,
+                                                           int dmin, bool parabola, const uint16_t* index,
+                                                           int index_size, float* out) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i reverse = _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  const int s = static_cast<int>(stride);
+  const __m512i zero = _mm512_setzero_si512(), vs = _mm512_set1_epi32(s), step = _mm512_set1_epi32(s + 1);
+  for (int x0 = 0; x0 < width; x0 += 16) {
+    const int n = std::min(16, width - x0);
+    const __mmask16 stored = static_cast<__mmask16>(FirstLanes(n));
+    const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+    // lo = max(0, -xr - dmin), hi = min(nd - 1, width - 1 - xr - dmin): candidates with xr + d inside.
+    const __m512i lo = _mm512_max_epi32(zero, _mm512_sub_epi32(_mm512_set1_epi32(-dmin), xr));
+    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(_mm512_set1_epi32(width - 1 - dmin), xr));
+    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
+    // Lane i reads index[q0 - i]: the 16 entries from q0 - 15, reversed (those inside the array).
+    const int q0 = width - 1 - dmin - x0, first = q0 - 15;
+    const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
+    const __mmask16 inside = static_cast<__mmask16>(FirstLanes(in_hi) & ~FirstLanes(in_lo));
+    const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
+    const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
+    const __m512i k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, lo);
+    const __mmask16 fits = valid & _mm512_cmpgt_epi32_mask(k, lo) & _mm512_cmplt_epi32_mask(k, hi);
+    // Cost t at (xr + dmin) * stride + t * (stride + 1): k - 1 and k as low halves (the next
+    // element is inside, before candidate k + 1), k + 1 as the high half of the element before it.
+    const __m512i at = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_add_epi32(xr, _mm512_set1_epi32(dmin)), vs),
+                                        _mm512_mullo_epi32(k, step));
+    const __m512i cm = GatherCosts(row, _mm512_sub_epi32(at, step), fits, false);
+    const __m512i c0 = GatherCosts(row, at, fits, false);
+    const __m512i cp = GatherCosts(row, _mm512_add_epi32(at, vs), fits, true);
+    SubpixelBlock16(_mm512_add_epi32(k, _mm512_set1_epi32(dmin)), cm, c0, cp, fits, valid, parabola, n, out + x0);
   }
 }
 
