@@ -27,7 +27,9 @@
 
 namespace stereo::aggregation::sgm_internal {
 
-constexpr int kSweep8x64Pad = 64;  // guard bytes before and after each pixel's path costs (0xFF)
+// Guard bytes between the pixels' path costs: none, the neighbours outside [0, ndp) are 0xFF in
+// registers (rings of 64-byte aligned pixels, ndp bytes each).
+constexpr int kSweep8x64Pad = 0;
 
 // Whether to run Sweep8x64 rather than the 32-lane Sweep8: only where it is allowed and pads no
 // more lanes (D rounded up to 64 equals D rounded up to 32), so it does the same work in half the
@@ -132,19 +134,23 @@ class Sweep8x64 {
       const uint8_t* const* lp = steps.prev;
       uint8_t* const* l = steps.cur;
       __m512i vminp[kDirs], vmin[kDirs], vp2_dir[kAdaptive ? kDirs : 1];
-      __m512i vlast[kDirs];  // each direction's last chunk, stored once the next one is loaded (in place)
+      // Each direction's previous costs: chunk k - 1 (0xFF before the first: the lower guard)
+      // and chunk k, as loaded before this pixel's stores (in place they share the slot).
+      __m512i prev_chunk[kDirs], cur_chunk[kDirs];
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
         if constexpr (kAdaptive) vp2_dir[t] = _mm512_set1_epi8(static_cast<char>(steps.p2[t]));
         vminp[t] = _mm512_set1_epi8(static_cast<char>(steps.prev_min[t]));
         vmin[t] = vff;
+        prev_chunk[t] = vff;
+        cur_chunk[t] = _mm512_load_si512(lp[t]);
       }
       uint16_t* dst16 = dst + x * stride;
       const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
-      // The horizontal direction (t = 0) reads what the previous pixel has just stored: its d - 1
-      // and d + 1 neighbours come from aligned chunks in registers, since a split load that
-      // overlaps recent stores cannot take their data from the store queue and waits for them.
-      __m512i h_prev = vff, h_cur = _mm512_load_si512(lp[0]);
+      // Every direction's d - 1 and d + 1 neighbours come from aligned chunks in registers: no
+      // split loads (the horizontal direction reads what the previous pixel has just stored, and a
+      // split load overlapping recent stores cannot take their data from the store queue), and no
+      // guard bytes between the pixels' costs (the rings a third smaller at D = 128).
 #pragma GCC unroll 8
       for (int k = 0; k < ndp; k += 64) {
         const bool tail = kChunks == 0 && k == full;
@@ -159,24 +165,17 @@ class Sweep8x64 {
         __mmask64 bit8 = 0, bit9 = 0;
 #pragma GCC unroll 8
         for (int t = 0; t < kDirs; ++t) {
-          __m512i a, b, e;
-          if (t == 0) {
-            const __m512i next = k + 64 < ndp ? _mm512_load_si512(lp[0] + k + 64) : vff;
-            a = h_cur;
-            b = _mm512_alignr_epi8(h_cur, _mm512_alignr_epi64(h_cur, h_prev, 6), 15);  // bytes k - 1 ..
-            e = _mm512_alignr_epi8(_mm512_alignr_epi64(next, h_cur, 2), h_cur, 1);     // bytes k + 1 ..
-            h_prev = h_cur;
-            h_cur = next;
-          } else {
-            a = _mm512_loadu_si512(lp[t] + k);
-            b = _mm512_loadu_si512(lp[t] + k - 1);
-            e = _mm512_loadu_si512(lp[t] + k + 1);
-          }
+          // Chunk k + 1 (0xFF past the last: the upper guard) is loaded before chunk k is stored.
+          const __m512i next = k + 64 < ndp ? _mm512_load_si512(lp[t] + k + 64) : vff;
+          const __m512i a = cur_chunk[t];
+          const __m512i b = _mm512_alignr_epi8(a, _mm512_alignr_epi64(a, prev_chunk[t], 6), 15);  // bytes k - 1 ..
+          const __m512i e = _mm512_alignr_epi8(_mm512_alignr_epi64(next, a, 2), a, 1);            // bytes k + 1 ..
+          prev_chunk[t] = a;
+          cur_chunk[t] = next;
           __m512i m = _mm512_min_epu8(_mm512_adds_epu8(_mm512_min_epu8(b, e), vp1), a);
           m = _mm512_min_epu8(_mm512_sub_epi8(m, vminp[t]), kAdaptive ? vp2_dir[t] : vp2);
           const __m512i v = _mm512_adds_epu8(cv, m);
-          if (k > 0) _mm512_store_si512(l[t] + k - 64, vlast[t]);
-          vlast[t] = v;
+          _mm512_store_si512(l[t] + k, v);
           vmin[t] = _mm512_min_epu8(vmin[t], v);
           if constexpr (kMode == RowMode::kPackedOut) {
             if (t == 0) {
@@ -245,7 +244,6 @@ class Sweep8x64 {
       }
 #pragma GCC unroll 8
       for (int t = 0; t < kDirs; ++t) {
-        _mm512_store_si512(l[t] + ndp - 64, vlast[t]);
         const __m512i folded = _mm512_min_epu8(vmin[t], _mm512_shuffle_i64x2(vmin[t], vmin[t], 0xEE));
         *steps.cur_min[t] = MinEpu8(_mm512_castsi512_si256(folded));
       }
