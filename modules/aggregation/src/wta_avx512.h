@@ -263,6 +263,8 @@ STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int 
                                          13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
   const __m512i ones = _mm512_set1_epi16(1);
   const __m512i vff = _mm512_set1_epi16(-1);
+  const __m512i vnd = _mm512_set1_epi16(static_cast<short>(nd));
+  const ptrdiff_t sstride = static_cast<ptrdiff_t>(stride);
   for (int chunk = 0; chunk < chunks; ++chunk) {
     const int q0 = 32 * chunk;
     const RightChunk c = RightChunkPixels(width, nd, q0, 32);
@@ -271,10 +273,13 @@ STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int 
     // Pixel x reads k0 = c.k0 + (x - x_begin); the body is 0 <= k0 <= nd - 32.
     const int body_begin = std::clamp(c.x_begin - c.k0, c.x_begin, c.x_end + 1);
     const int body_end = std::clamp(c.x_begin - c.k0 + nd - 32, body_begin - 1, c.x_end);  // inclusive
+    // Head and tail: the lanes inside the curve are those with kv < nd as unsigned (k < 0 wraps
+    // to >= 0x8000), one compare on the register that holds each lane's k (RightLanes' scalar
+    // bounds per pixel were most of these steps' cost).
     int x = c.x_begin;
     for (; x < body_begin; ++x) {
       const int k0 = c.k0 + (x - c.x_begin);
-      RightStep32(_mm512_mask_loadu_epi16(vff, RightLanes(k0, nd), row + static_cast<size_t>(x) * stride + k0),
+      RightStep32(_mm512_mask_loadu_epi16(vff, _mm512_cmplt_epu16_mask(kv, vnd), row + (static_cast<ptrdiff_t>(x) * sstride + k0)),
                   ones, &vmin, &vidx, &kv);
     }
     for (; x <= body_end; ++x) {
@@ -283,7 +288,7 @@ STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int 
     }
     for (; x <= c.x_end; ++x) {
       const int k0 = c.k0 + (x - c.x_begin);
-      RightStep32(_mm512_mask_loadu_epi16(vff, RightLanes(k0, nd), row + static_cast<size_t>(x) * stride + k0),
+      RightStep32(_mm512_mask_loadu_epi16(vff, _mm512_cmplt_epu16_mask(kv, vnd), row + (static_cast<ptrdiff_t>(x) * sstride + k0)),
                   ones, &vmin, &vidx, &kv);
     }
     _mm512_storeu_si512(index->data() + q0, vidx);
