@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <new>
+#include <optional>
 #include <vector>
 
 #include "fused_sweep_type.h"  // includes <immintrin.h> on x86
@@ -43,12 +44,27 @@ SweepSizes SizesOf(const Problem& p) {
   return sizes;
 }
 
-// Block k covers rows [k B, min(H, (k + 1) B)). The forward sweep enters it at its row k B, the
-// backward sweep (which runs image row H - 1 - i as its row i) at row H - min(H, (k + 1) B).
-int BlockBegin(const BoundedPlan& plan, int k) { return k * plan.block_rows; }
-int BlockEnd(const Problem& p, const BoundedPlan& plan, int k) {
-  return std::min(p.height, (k + 1) * plan.block_rows);
-}
+// The rows split at M = H / 2 (where the one-pass kernel's sweeps meet) into blocks of B rows
+// counted outwards from M: top block t covers [max(0, M - (t + 1) B), M - t B), bottom block u
+// covers [M + u B, min(H, M + (u + 1) B)).
+struct Blocks {
+  Blocks(const Problem& p, int block_rows)
+      : height(p.height), middle(p.height / 2), rows(block_rows), top((middle + rows - 1) / rows),
+        bottom((height - middle + rows - 1) / rows) {}
+  int TopBegin(int t) const { return std::max(0, middle - (t + 1) * rows); }
+  int TopEnd(int t) const { return middle - t * rows; }
+  int BottomBegin(int u) const { return middle + u * rows; }
+  int BottomEnd(int u) const { return std::min(height, middle + (u + 1) * rows); }
+  // Rows the blocks past the first on each side hold (swept again in pass 2).
+  long long RecomputedRows() const {
+    return static_cast<long long>(top > 0 ? TopBegin(0) : 0) + (bottom > 0 ? height - BottomEnd(0) : 0);
+  }
+  // Checkpoint slot of top block t >= 1 (or bottom block u >= 1), and the slots of each side.
+  static size_t Slot(int block) { return static_cast<size_t>(block - 1); }
+  int TopSlots() const { return std::max(0, top - 1); }
+  int BottomSlots() const { return std::max(0, bottom - 1); }
+  int height, middle, rows, top, bottom;
+};
 
 // The row buffers of one sweep: a Hamming row, sums, and the Hamming scratch.
 struct RowBuffers {
@@ -58,98 +74,156 @@ struct RowBuffers {
   std::vector<uint64_t> scratch;
 };
 
-// Pass 1: sweep `backward` over the image, saving the checkpoint of every block it enters but
-// the one it starts in; checkpoints[k] belongs to block k + 1 (forward) or block k (backward).
+// One sweep's rows with what the plan keeps of them: sums into a block buffer (packed or
+// uint16), sums added from one and the WTA run on the total, or path costs only.
 template <typename SweepT>
-void CheckpointPass(const BoundedRun& run, const BoundedPlan& plan, bool backward, uint8_t* checkpoints) {
-  const Problem& p = *run.p;
-  const size_t row_elems = static_cast<size_t>(p.width) * run.stride;
-  SweepT sweep(p, backward);
-  RowBuffers rows(row_elems);
-  for (int k = 1; k < plan.blocks; ++k) {
-    // The block this sweep enters k-th, and the sweep row where it does.
-    const int block = backward ? plan.blocks - 1 - k : k;
-    const int entry = backward ? p.height - BlockEnd(p, plan, block) : BlockBegin(plan, block);
-    const int from = backward ? p.height - BlockEnd(p, plan, block + 1) : BlockBegin(plan, block - 1);
-    for (int i = from; i < entry; ++i) {
-      const int y = backward ? p.height - 1 - i : i;
-      census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, rows.costs.data(), &rows.scratch, run.stride);
-      sweep.Row(i, rows.costs.data(), nullptr, nullptr, false, run.stride);  // path costs only, no sums
-      RowSwept(p);
+class BlockRows {
+ public:
+  BlockRows(const BoundedRun& run, const BoundedPlan& plan)
+      : run_(run), plan_(plan), rows_(static_cast<size_t>(run.p->width) * run.stride) {}
+
+  // Image row y as sweep row i, path costs only.
+  void PathsOnly(SweepT* sweep, int i, int y) {
+    Hamming(y);
+    sweep->Row(i, rows_.costs.data(), nullptr, nullptr, false, run_.stride);
+    RowSwept(*run_.p);
+  }
+  // Image row y as sweep row i, its sums to `state` (one row of the block buffer).
+  void Store(SweepT* sweep, int i, int y, uint8_t* state) {
+    Hamming(y);
+    if (plan_.packed) {
+      sweep->Row(i, rows_.costs.data(), nullptr, rows_.sums.data(), false, run_.stride, {state, nullptr});
+    } else {
+      sweep->Row(i, rows_.costs.data(), nullptr, reinterpret_cast<uint16_t*>(state), false, run_.stride);
     }
-    sweep.rings().SaveState(entry, checkpoints + static_cast<size_t>(backward ? block : block - 1) * plan.checkpoint_bytes);
+    RowSwept(*run_.p);
+  }
+  // Image row y as sweep row i, its sums added to `state`'s, then the row's WTA.
+  void Finish(SweepT* sweep, int i, int y, const uint8_t* state) {
+    Hamming(y);
+    if (plan_.packed) {
+      sweep->Row(i, rows_.costs.data(), nullptr, rows_.sums.data(), false, run_.stride, {nullptr, state});
+    } else {
+      sweep->Row(i, rows_.costs.data(), reinterpret_cast<const uint16_t*>(state), rows_.sums.data(), false,
+                 run_.stride);
+    }
+    RowSwept(*run_.p);
+    wta_internal::WtaRowU16(rows_.sums.data(), run_.p->width, run_.p->nd, run_.stride, run_.dmin, *run_.wta,
+                            run_.disparity->values.ptr<float>(y),
+                            run_.disparity_right ? run_.disparity_right->values.ptr<float>(y) : nullptr,
+                            &wta_scratch_);
+  }
+
+ private:
+  void Hamming(int y) {
+    census::HammingCostRow(*run_.left, *run_.right, y, run_.dmin, run_.p->nd, rows_.costs.data(), &rows_.scratch,
+                           run_.stride);
+  }
+  const BoundedRun& run_;
+  const BoundedPlan& plan_;
+  RowBuffers rows_;
+  wta_internal::RowScratch wta_scratch_;
+};
+
+// Pass 1 of the forward sweep: rows [0, M), saving its state before each top block t >= 1 that
+// does not start at row 0 (checkpoints[t]) and the sums of top block 0 (the first that pass 2
+// needs) into `state`.
+template <typename SweepT>
+void ForwardPass1(const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows, uint8_t* checkpoints,
+                  uint8_t* state, const BoundedPlan& plan) {
+  for (int t = blocks.top - 1; t >= 0; --t) {
+    const int begin = blocks.TopBegin(t), end = blocks.TopEnd(t);
+    if (t > 0 && begin > 0) sweep->rings().SaveState(begin, checkpoints + Blocks::Slot(t) * plan.checkpoint_bytes);
+    for (int y = begin; y < end; ++y) {
+      if (t == 0) {
+        rows->Store(sweep, y, y, state + static_cast<size_t>(y - begin) * plan.row_state_bytes);
+      } else {
+        rows->PathsOnly(sweep, y, y);
+      }
+    }
   }
 }
 
-// Pass 2 for one worker: blocks worker, worker + workers, ... from their checkpoints, with one
-// sweep object that runs each block forward, then backward.
+// Pass 1 of the backward sweep, mirrored: rows [M, H) bottom-up, checkpoints before each bottom
+// block u >= 1 that does not end at row H, the sums of bottom block 0 into `state`.
 template <typename SweepT>
-void FinishBlocks(const BoundedRun& run, const BoundedPlan& plan, int worker, const uint8_t* forward_checkpoints,
-                  const uint8_t* backward_checkpoints, uint8_t* block_state) {
-  const Problem& p = *run.p;
-  const size_t row_elems = static_cast<size_t>(p.width) * run.stride;
-  SweepT sweep(p, false);
-  RowBuffers rows(row_elems);
-  wta_internal::RowScratch wta_scratch;
-  const auto hamming = [&](int y) {
-    census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, rows.costs.data(), &rows.scratch, run.stride);
-  };
-  for (int k = worker; k < plan.blocks; k += plan.workers) {
-    const int begin = BlockBegin(plan, k), end = BlockEnd(p, plan, k);
-    const auto state_row = [&](int y) { return block_state + static_cast<size_t>(y - begin) * plan.row_state_bytes; };
-    // A sweep at its row 0 reads no carried state: the first block of each needs no restore.
-    sweep.set_backward(false);
-    if (k > 0) sweep.rings().RestoreState(begin, forward_checkpoints + (k - 1) * plan.checkpoint_bytes);
-    for (int y = begin; y < end; ++y) {
-      hamming(y);
-      if (plan.packed) {
-        sweep.Row(y, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride, {state_row(y), nullptr});
-      } else {
-        sweep.Row(y, rows.costs.data(), nullptr, reinterpret_cast<uint16_t*>(state_row(y)), false, run.stride);
-      }
-      RowSwept(p);
-    }
-    _mm_sfence();  // the packed rows are streamed
-    const int entry = p.height - end;
-    sweep.set_backward(true);
-    if (k < plan.blocks - 1) sweep.rings().RestoreState(entry, backward_checkpoints + k * plan.checkpoint_bytes);
+void BackwardPass1(const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows, uint8_t* checkpoints,
+                   uint8_t* state, const BoundedPlan& plan) {
+  const int h = blocks.height;
+  for (int u = blocks.bottom - 1; u >= 0; --u) {
+    const int begin = blocks.BottomBegin(u), end = blocks.BottomEnd(u);
+    if (u > 0 && end < h) sweep->rings().SaveState(h - end, checkpoints + Blocks::Slot(u) * plan.checkpoint_bytes);
     for (int y = end - 1; y >= begin; --y) {
-      hamming(y);
-      if (plan.packed) {
-        sweep.Row(p.height - 1 - y, rows.costs.data(), nullptr, rows.sums.data(), false, run.stride,
-                  {nullptr, state_row(y)});
+      if (u == 0) {
+        rows->Store(sweep, h - 1 - y, y, state + static_cast<size_t>(y - begin) * plan.row_state_bytes);
       } else {
-        sweep.Row(p.height - 1 - y, rows.costs.data(), reinterpret_cast<const uint16_t*>(state_row(y)),
-                  rows.sums.data(), false, run.stride);
+        rows->PathsOnly(sweep, h - 1 - y, y);
       }
-      RowSwept(p);
-      wta_internal::WtaRowU16(rows.sums.data(), p.width, p.nd, run.stride, run.dmin, *run.wta,
-                              run.disparity->values.ptr<float>(y),
-                              run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
-                              &wta_scratch);
     }
+  }
+}
+
+// Pass 2 of the forward sweep: it goes on from row M through the bottom blocks; before each block
+// u >= 1 a second backward sweep, restored from its checkpoint, puts the block's sums in `state`
+// (block 0's are there from pass 1), which the forward rows then add and finish.
+template <typename SweepT>
+void ForwardPass2(const Problem& p, const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows,
+                  const uint8_t* checkpoints, uint8_t* state, const BoundedPlan& plan) {
+  const int h = blocks.height;
+  std::optional<SweepT> backward;
+  for (int u = 0; u < blocks.bottom; ++u) {
+    const int begin = blocks.BottomBegin(u), end = blocks.BottomEnd(u);
+    const auto state_row = [&](int y) { return state + static_cast<size_t>(y - begin) * plan.row_state_bytes; };
+    if (u > 0) {
+      if (!backward) backward.emplace(p, true);
+      // A sweep at its row 0 reads no carried state: the block that ends at row H needs no restore.
+      if (end < h) backward->rings().RestoreState(h - end, checkpoints + Blocks::Slot(u) * plan.checkpoint_bytes);
+      for (int y = end - 1; y >= begin; --y) rows->Store(&*backward, h - 1 - y, y, state_row(y));
+      _mm_sfence();  // the packed rows are streamed
+    }
+    for (int y = begin; y < end; ++y) rows->Finish(sweep, y, y, state_row(y));
+  }
+}
+
+// Pass 2 of the backward sweep, mirrored: on from row M - 1 up through the top blocks, a second
+// forward sweep filling `state` for blocks t >= 1.
+template <typename SweepT>
+void BackwardPass2(const Problem& p, const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows,
+                   const uint8_t* checkpoints, uint8_t* state, const BoundedPlan& plan) {
+  const int h = blocks.height;
+  std::optional<SweepT> forward;
+  for (int t = 0; t < blocks.top; ++t) {
+    const int begin = blocks.TopBegin(t), end = blocks.TopEnd(t);
+    const auto state_row = [&](int y) { return state + static_cast<size_t>(y - begin) * plan.row_state_bytes; };
+    if (t > 0) {
+      if (!forward) forward.emplace(p, false);
+      if (begin > 0) forward->rings().RestoreState(begin, checkpoints + Blocks::Slot(t) * plan.checkpoint_bytes);
+      for (int y = begin; y < end; ++y) rows->Store(&*forward, y, y, state_row(y));
+      _mm_sfence();
+    }
+    for (int y = end - 1; y >= begin; --y) rows->Finish(sweep, h - 1 - y, y, state_row(y));
   }
 }
 
 }  // namespace
 
-BoundedPlan PlanBounded(const Problem& p, int stride, bool packed, int workers, size_t budget) {
+BoundedPlan PlanBounded(const Problem& p, int stride, bool packed, size_t budget) {
   const SweepSizes sizes = SizesOf(p);
   const size_t row_elems = static_cast<size_t>(p.width) * stride;
   const size_t row_state_bytes = packed ? PackedStateBytes(p.width, p.nd) : (row_elems * 2 + 63) / 64 * 64;
   const size_t row_buffers = row_elems * 3 + 96 + static_cast<size_t>(p.width) * 16;  // costs, sums, scratch
   const auto plan_for = [&](int b) {
+    const Blocks blocks(p, b);
     BoundedPlan plan;
     plan.block_rows = b;
-    plan.blocks = (p.height + b - 1) / b;
-    plan.workers = std::max(1, std::min(workers, plan.blocks));
+    plan.blocks = blocks.top + blocks.bottom;
     plan.checkpoint_bytes = sizes.checkpoint_bytes;
     plan.packed = packed;
     plan.row_state_bytes = row_state_bytes;
-    const size_t checkpoints = 2 * static_cast<size_t>(plan.blocks - 1) * sizes.checkpoint_bytes;
-    const size_t pass1 = 2 * (sizes.sweep_bytes + row_buffers);
-    const size_t pass2 = plan.workers * (sizes.sweep_bytes + row_buffers + static_cast<size_t>(b) * row_state_bytes);
-    plan.bytes = checkpoints + std::max(pass1, pass2);
+    // Checkpoint slots for blocks 1.. on each side; at most four sweeps (two in pass 1, a second
+    // one beside each in pass 2), each with its row buffers; two blocks of sums.
+    const size_t checkpoints = static_cast<size_t>(blocks.TopSlots() + blocks.BottomSlots()) * sizes.checkpoint_bytes;
+    plan.bytes = checkpoints + 4 * (sizes.sweep_bytes + row_buffers) + 2 * static_cast<size_t>(b) * row_state_bytes;
     return plan;
   };
   BoundedPlan smallest = plan_for(p.height);
@@ -166,31 +240,45 @@ BoundedPlan PlanBounded(const Problem& p, int stride, bool packed, int workers, 
 }
 
 long long BoundedRowsSwept(const Problem& p, const BoundedPlan& plan) {
-  // Pass 1: forward up to the last block, backward up to the first; pass 2: every row twice.
-  const long long forward = BlockBegin(plan, plan.blocks - 1), backward = p.height - BlockEnd(p, plan, 0);
-  return forward + backward + 2LL * p.height;
+  // Both sweeps over their halves in pass 1 and over the other halves in pass 2; the blocks past
+  // the first on each side once more.
+  return 2LL * p.height + Blocks(p, plan.block_rows).RecomputedRows();
 }
 
+// Method (fused_bounded.h): pass 1 is the one-pass kernel's first half, each sweep over its half
+// of the rows, keeping only the sums of the block next to the middle plus checkpoints; pass 2 is
+// its second half, each sweep finishing the other half's rows, with the sums of each block after
+// the first recomputed from a checkpoint just before the sweep reaches it.
 void RunBounded(const BoundedRun& run, const BoundedPlan& plan, BoundedBuffers* buffers) {
   const Problem& p = *run.p;
   WithSweepType(p, [&](auto tag) {
     using SweepT = typename decltype(tag)::type;
-    const size_t checkpoint_total = static_cast<size_t>(std::max(0, plan.blocks - 1)) * plan.checkpoint_bytes;
-    uint8_t* forward_checkpoints = buffers->forward_checkpoints.Get(checkpoint_total);
-    uint8_t* backward_checkpoints = buffers->backward_checkpoints.Get(checkpoint_total);
-    if (buffers->block_state.size() < static_cast<size_t>(plan.workers)) buffers->block_state.resize(plan.workers);
-    std::vector<uint8_t*> block_state(plan.workers);
-    for (int w = 0; w < plan.workers; ++w) {
-      block_state[w] = buffers->block_state[w].Get(static_cast<size_t>(plan.block_rows) * plan.row_state_bytes);
-    }
+    const Blocks blocks(p, plan.block_rows);
+    uint8_t* forward_checkpoints = buffers->forward_checkpoints.Get(blocks.TopSlots() * plan.checkpoint_bytes);
+    uint8_t* backward_checkpoints = buffers->backward_checkpoints.Get(blocks.BottomSlots() * plan.checkpoint_bytes);
+    if (buffers->block_state.size() < 2) buffers->block_state.resize(2);
+    // Top blocks' sums (the forward sweep's, finished by the backward one) and bottom blocks'.
+    uint8_t* top_state = buffers->block_state[0].Get(static_cast<size_t>(plan.block_rows) * plan.row_state_bytes);
+    uint8_t* bottom_state = buffers->block_state[1].Get(static_cast<size_t>(plan.block_rows) * plan.row_state_bytes);
+    SweepT forward(p, false), backward(p, true);
+    BlockRows<SweepT> forward_rows(run, plan), backward_rows(run, plan);
     ParallelFor(0, 2, 1, [&](int b, int e) {
       for (int s = b; s < e; ++s) {
-        CheckpointPass<SweepT>(run, plan, s == 1, s == 1 ? backward_checkpoints : forward_checkpoints);
+        if (s == 0) {
+          ForwardPass1(blocks, &forward, &forward_rows, forward_checkpoints, top_state, plan);
+        } else {
+          BackwardPass1(blocks, &backward, &backward_rows, backward_checkpoints, bottom_state, plan);
+        }
+        _mm_sfence();  // the packed rows are streamed
       }
     });
-    ParallelFor(0, plan.workers, 1, [&](int b, int e) {
-      for (int worker = b; worker < e; ++worker) {
-        FinishBlocks<SweepT>(run, plan, worker, forward_checkpoints, backward_checkpoints, block_state[worker]);
+    ParallelFor(0, 2, 1, [&](int b, int e) {
+      for (int s = b; s < e; ++s) {
+        if (s == 0) {
+          ForwardPass2(p, blocks, &forward, &forward_rows, backward_checkpoints, bottom_state, plan);
+        } else {
+          BackwardPass2(p, blocks, &backward, &backward_rows, forward_checkpoints, top_state, plan);
+        }
       }
     });
   });

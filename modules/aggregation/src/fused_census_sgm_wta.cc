@@ -191,7 +191,7 @@ std::optional<fused_internal::BoundedPlan> ChooseBounded(const Context& context,
   if (budget > 0 ? one_pass_bytes <= budget : (ram == 0 || one_pass_bytes <= ram / 2)) return std::nullopt;
   // Under a budget: the tallest blocks that fit (fewest checkpoints); else the smallest plan.
   const size_t for_plan = budget == 0 ? 0 : budget > descriptor_bytes ? budget - descriptor_bytes : 1;
-  return fused_internal::PlanBounded(p, stride, packed, NumThreads(), for_plan);
+  return fused_internal::PlanBounded(p, stride, packed, for_plan);
 }
 
 // The problem PlanBounded needs (sizes and directions) without an image.

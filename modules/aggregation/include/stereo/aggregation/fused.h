@@ -51,9 +51,10 @@ double StagedDramBytes(int width, int height, int num_disparities);
 // Bounded memory: where the one-pass state (plus the descriptors) would exceed
 // Context::max_memory_bytes, or half the physical memory when no budget is set, the kernel runs
 // checkpointed sweeps over blocks of rows instead (modules/aggregation/src/fused_bounded.h): the
-// same disparities bit for bit in memory that does not grow with the height (about 2 checkpoints
-// of 3 W D bytes per block plus 2 B W D bytes of block sums per worker), for a second run of
-// both sweeps. FusedBlockRows gives the block height it would use for a frame, 0 for one pass.
+// same disparities bit for bit in memory that does not grow with the height (a checkpoint of
+// 3 W D bytes per block plus two blocks of 2 B W D bytes of sums), for a second run of the
+// blocks away from the middle row. FusedBlockRows gives the block height it would use for a
+// frame, 0 for one pass.
 int FusedBlockRows(const Context& context, const census::CensusOptions& census, const SgmOptions& sgm, int width,
                    int height, int num_disparities);
 
