@@ -55,6 +55,10 @@ struct Blocks {
   int TopEnd(int t) const { return middle - t * rows; }
   int BottomBegin(int u) const { return middle + u * rows; }
   int BottomEnd(int u) const { return std::min(height, middle + (u + 1) * rows); }
+  // The same for the top (bottom = false) or the bottom half.
+  int Count(bool bottom_half) const { return bottom_half ? bottom : top; }
+  int Begin(bool bottom_half, int n) const { return bottom_half ? BottomBegin(n) : TopBegin(n); }
+  int End(bool bottom_half, int n) const { return bottom_half ? BottomEnd(n) : TopEnd(n); }
   // Rows the blocks past the first on each side hold (swept again in pass 2).
   long long RecomputedRows() const {
     return static_cast<long long>(top > 0 ? TopBegin(0) : 0) + (bottom > 0 ? height - BottomEnd(0) : 0);
@@ -125,83 +129,61 @@ class BlockRows {
   wta_internal::RowScratch wta_scratch_;
 };
 
-// Pass 1 of the forward sweep: rows [0, M), saving its state before each top block t >= 1 that
-// does not start at row 0 (checkpoints[t]) and the sums of top block 0 (the first that pass 2
-// needs) into `state`.
-template <typename SweepT>
-void ForwardPass1(const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows, uint8_t* checkpoints,
-                  uint8_t* state, const BoundedPlan& plan) {
-  for (int t = blocks.top - 1; t >= 0; --t) {
-    const int begin = blocks.TopBegin(t), end = blocks.TopEnd(t);
-    if (t > 0 && begin > 0) sweep->rings().SaveState(begin, checkpoints + Blocks::Slot(t) * plan.checkpoint_bytes);
-    for (int y = begin; y < end; ++y) {
-      if (t == 0) {
-        rows->Store(sweep, y, y, state + static_cast<size_t>(y - begin) * plan.row_state_bytes);
-      } else {
-        rows->PathsOnly(sweep, y, y);
-      }
-    }
+// Rows [begin, end) in the order a sweep runs them (top-down forward, bottom-up backward):
+// f(sweep row, image row).
+template <typename F>
+void InSweepOrder(bool backward, int height, int begin, int end, const F& f) {
+  for (int n = 0; n < end - begin; ++n) {
+    const int y = backward ? end - 1 - n : begin + n;
+    f(backward ? height - 1 - y : y, y);
   }
 }
 
-// Pass 1 of the backward sweep, mirrored: rows [M, H) bottom-up, checkpoints before each bottom
-// block u >= 1 that does not end at row H, the sums of bottom block 0 into `state`.
+// The sweep row where a sweep enters image rows [begin, end) (0: it starts there, no state).
+int EntryRow(bool backward, int height, int begin, int end) { return backward ? height - end : begin; }
+
+// Pass 1 of one sweep: its own half (the forward sweep the top, the backward one the bottom), from
+// the far block to the middle, saving its state before each block n >= 1 it does not start in
+// (checkpoint slot n) and keeping the sums of block 0 (the first that pass 2 needs) in `state`.
 template <typename SweepT>
-void BackwardPass1(const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows, uint8_t* checkpoints,
-                   uint8_t* state, const BoundedPlan& plan) {
+void Pass1(const Blocks& blocks, bool backward, SweepT* sweep, BlockRows<SweepT>* rows, uint8_t* checkpoints,
+           uint8_t* state, const BoundedPlan& plan) {
   const int h = blocks.height;
-  for (int u = blocks.bottom - 1; u >= 0; --u) {
-    const int begin = blocks.BottomBegin(u), end = blocks.BottomEnd(u);
-    if (u > 0 && end < h) sweep->rings().SaveState(h - end, checkpoints + Blocks::Slot(u) * plan.checkpoint_bytes);
-    for (int y = end - 1; y >= begin; --y) {
-      if (u == 0) {
-        rows->Store(sweep, h - 1 - y, y, state + static_cast<size_t>(y - begin) * plan.row_state_bytes);
+  for (int n = blocks.Count(backward) - 1; n >= 0; --n) {
+    const int begin = blocks.Begin(backward, n), end = blocks.End(backward, n);
+    const int entry = EntryRow(backward, h, begin, end);
+    if (n > 0 && entry > 0) sweep->rings().SaveState(entry, checkpoints + Blocks::Slot(n) * plan.checkpoint_bytes);
+    InSweepOrder(backward, h, begin, end, [&](int i, int y) {
+      if (n == 0) {
+        rows->Store(sweep, i, y, state + static_cast<size_t>(y - begin) * plan.row_state_bytes);
       } else {
-        rows->PathsOnly(sweep, h - 1 - y, y);
+        rows->PathsOnly(sweep, i, y);
       }
-    }
+    });
   }
 }
 
-// Pass 2 of the forward sweep: it goes on from row M through the bottom blocks; before each block
-// u >= 1 a second backward sweep, restored from its checkpoint, puts the block's sums in `state`
-// (block 0's are there from pass 1), which the forward rows then add and finish.
+// Pass 2 of one sweep: on through the other half from the middle; before each block n >= 1 a
+// second sweep of the other direction, restored from the block's checkpoint, puts the block's
+// sums in `state` (block 0's are there from pass 1), which this sweep's rows then add and finish.
 template <typename SweepT>
-void ForwardPass2(const Problem& p, const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows,
-                  const uint8_t* checkpoints, uint8_t* state, const BoundedPlan& plan) {
+void Pass2(const Problem& p, const Blocks& blocks, bool backward, SweepT* sweep, BlockRows<SweepT>* rows,
+           const uint8_t* checkpoints, uint8_t* state, const BoundedPlan& plan) {
   const int h = blocks.height;
-  std::optional<SweepT> backward;
-  for (int u = 0; u < blocks.bottom; ++u) {
-    const int begin = blocks.BottomBegin(u), end = blocks.BottomEnd(u);
+  const bool side = !backward;  // the other half: the backward sweep's is the bottom one
+  std::optional<SweepT> other;
+  for (int n = 0; n < blocks.Count(side); ++n) {
+    const int begin = blocks.Begin(side, n), end = blocks.End(side, n);
     const auto state_row = [&](int y) { return state + static_cast<size_t>(y - begin) * plan.row_state_bytes; };
-    if (u > 0) {
-      if (!backward) backward.emplace(p, true);
-      // A sweep at its row 0 reads no carried state: the block that ends at row H needs no restore.
-      if (end < h) backward->rings().RestoreState(h - end, checkpoints + Blocks::Slot(u) * plan.checkpoint_bytes);
-      for (int y = end - 1; y >= begin; --y) rows->Store(&*backward, h - 1 - y, y, state_row(y));
+    if (n > 0) {
+      if (!other) other.emplace(p, !backward);
+      // A sweep at its row 0 reads no carried state: the block it starts in needs no restore.
+      const int entry = EntryRow(!backward, h, begin, end);
+      if (entry > 0) other->rings().RestoreState(entry, checkpoints + Blocks::Slot(n) * plan.checkpoint_bytes);
+      InSweepOrder(!backward, h, begin, end, [&](int i, int y) { rows->Store(&*other, i, y, state_row(y)); });
       _mm_sfence();  // the packed rows are streamed
     }
-    for (int y = begin; y < end; ++y) rows->Finish(sweep, y, y, state_row(y));
-  }
-}
-
-// Pass 2 of the backward sweep, mirrored: on from row M - 1 up through the top blocks, a second
-// forward sweep filling `state` for blocks t >= 1.
-template <typename SweepT>
-void BackwardPass2(const Problem& p, const Blocks& blocks, SweepT* sweep, BlockRows<SweepT>* rows,
-                   const uint8_t* checkpoints, uint8_t* state, const BoundedPlan& plan) {
-  const int h = blocks.height;
-  std::optional<SweepT> forward;
-  for (int t = 0; t < blocks.top; ++t) {
-    const int begin = blocks.TopBegin(t), end = blocks.TopEnd(t);
-    const auto state_row = [&](int y) { return state + static_cast<size_t>(y - begin) * plan.row_state_bytes; };
-    if (t > 0) {
-      if (!forward) forward.emplace(p, false);
-      if (begin > 0) forward->rings().RestoreState(begin, checkpoints + Blocks::Slot(t) * plan.checkpoint_bytes);
-      for (int y = begin; y < end; ++y) rows->Store(&*forward, y, y, state_row(y));
-      _mm_sfence();
-    }
-    for (int y = end - 1; y >= begin; --y) rows->Finish(sweep, h - 1 - y, y, state_row(y));
+    InSweepOrder(backward, h, begin, end, [&](int i, int y) { rows->Finish(sweep, i, y, state_row(y)); });
   }
 }
 
@@ -265,9 +247,9 @@ void RunBounded(const BoundedRun& run, const BoundedPlan& plan, BoundedBuffers* 
     ParallelFor(0, 2, 1, [&](int b, int e) {
       for (int s = b; s < e; ++s) {
         if (s == 0) {
-          ForwardPass1(blocks, &forward, &forward_rows, forward_checkpoints, top_state, plan);
+          Pass1(blocks, false, &forward, &forward_rows, forward_checkpoints, top_state, plan);
         } else {
-          BackwardPass1(blocks, &backward, &backward_rows, backward_checkpoints, bottom_state, plan);
+          Pass1(blocks, true, &backward, &backward_rows, backward_checkpoints, bottom_state, plan);
         }
         _mm_sfence();  // the packed rows are streamed
       }
@@ -275,9 +257,9 @@ void RunBounded(const BoundedRun& run, const BoundedPlan& plan, BoundedBuffers* 
     ParallelFor(0, 2, 1, [&](int b, int e) {
       for (int s = b; s < e; ++s) {
         if (s == 0) {
-          ForwardPass2(p, blocks, &forward, &forward_rows, backward_checkpoints, bottom_state, plan);
+          Pass2(p, blocks, false, &forward, &forward_rows, backward_checkpoints, bottom_state, plan);
         } else {
-          BackwardPass2(p, blocks, &backward, &backward_rows, forward_checkpoints, top_state, plan);
+          Pass2(p, blocks, true, &backward, &backward_rows, forward_checkpoints, top_state, plan);
         }
       }
     });
