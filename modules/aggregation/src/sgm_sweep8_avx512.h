@@ -2,8 +2,9 @@
 // interface, 64 disparities per instruction; a last partial chunk goes through masked loads and
 // stores instead of staging buffers. Chosen at run time when ActiveSimd() is avx512 (simd.h).
 // Unlike Sweep8 it keeps its di = 1 directions in place (PathRings kInPlace: half the ring
-// memory), takes the horizontal direction's d±1 neighbours from registers, and compiles one body
-// per sum destination and for D = 128 / 256 (constant chunk counts, no per-chunk branches). Each
+// memory), takes every direction's d±1 neighbours from registers (no guard bytes between the
+// pixels' costs), and compiles one body per sum destination and for D = 128 / 256 / 512 (constant
+// chunk counts, no per-chunk branches). Each
 // of these measured faster on the KITTI fused kernel (one thread, same run as the previous build).
 #pragma once
 
