@@ -93,8 +93,8 @@ STEREO_TARGET_AVX512 inline void RightStepFloat16(__m512 v, __m512i kv, __m512* 
 // each block's left winners come first (BestIndexFloatAvx512, written to left[x]; -1 where x
 // has no candidate), then the block's pixels step every right-view chunk they feed while the
 // block is still in L1 (chunk states kept between blocks, a chunk's index stored once its last
-// pixel is done). Each chunk sees its pixels in ascending x, as in RightRowBestFloatChunked16,
-// so the same indices as RightRowBest (wta.cc): only a strict (ordered, so never NaN)
+// pixel is done). Each chunk sees its pixels in ascending x, as RightRowBest (wta.cc) scans
+// them, so the same indices: only a strict (ordered, so never NaN)
 // improvement takes the lane's k, and lanes outside [0, nd) are masked out of the load and hold
 // the start value (infinity), which never strictly improves; kNoIndex = -1. A separate right
 // pass re-read the row (W x D floats, often more than L2 holds) in an order the prefetchers do
