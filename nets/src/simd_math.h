@@ -13,10 +13,9 @@
 #define STEREO_NN_AVX2 1
 #endif
 
-// GCC 12 warns that AVX-512 intrinsics read an unset pass-through operand (GCC bug 105593); the
-// intrinsics themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include "stereo/base/simd_kernel.h"
+
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::nn::detail {
 
@@ -148,4 +147,4 @@ inline void ExpArray(const float* x, float* y, int n) {
 
 }  // namespace stereo::nn::detail
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

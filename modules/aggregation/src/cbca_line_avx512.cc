@@ -4,6 +4,7 @@
 // side by side. A tail of fewer than eight (offsets: sixteen) disparities runs the scalar form.
 #include "cbca_line.h"
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
@@ -11,10 +12,7 @@
 
 #include <cfloat>
 
-// GCC 12 warns that some intrinsics read an unset pass-through operand (GCC bug 105593).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation::cbca_internal {
 namespace {
@@ -156,7 +154,7 @@ const LineKernels* Avx512LineKernels() {
 
 }  // namespace stereo::aggregation::cbca_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 
 #else
 

@@ -6,6 +6,7 @@
 // line loops themselves are cbca_planes_lines.h's, over Avx512Ops.
 #include "cbca_planes.h"
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
@@ -15,10 +16,7 @@
 #include <cstdint>
 #include <vector>
 
-// GCC 12 warns that some intrinsics read an unset pass-through operand (GCC bug 105593).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation::cbca_planes {
 namespace {
@@ -140,7 +138,7 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
   for (int x0 = 0; x0 < w; x0 += 16) {
     for (int k0 = 0; k0 < nd; k0 += 16) {
       const int n = nd - k0 < 16 ? nd - k0 : 16;
-      const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
+      const __mmask16 lanes = simd::FirstLanes16(n);
       __m512i r[16];
       for (int i = 0; i < 16; ++i) {
         if (x0 + i >= w) {
@@ -173,7 +171,7 @@ STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int 
   for (int x0 = 0; x0 < w; x0 += 16) {
     for (int k0 = 0; k0 < nd; k0 += 16) {
       const int n = nd - k0 < 16 ? nd - k0 : 16;
-      const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
+      const __mmask16 lanes = simd::FirstLanes16(n);
       __m512i r[16];
       for (int j = 0; j < 16; ++j) {
         if (j >= n) {
@@ -264,7 +262,7 @@ const PlaneKernels* Avx512PlaneKernels() {
 
 }  // namespace stereo::aggregation::cbca_planes
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 
 #else
 

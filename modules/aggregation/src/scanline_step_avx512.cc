@@ -11,6 +11,7 @@
 // (min is exact), so the bits are the same.
 #include "scanline_step.h"
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
@@ -21,10 +22,7 @@
 #include <cstddef>
 #include <limits>
 
-// GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation::scanline_internal {
 namespace {
@@ -51,7 +49,7 @@ STEREO_TARGET_AVX512 float Step(const float* cp, const float* lq, float minq, co
     lmin = _mm512_min_ps(lmin, v);
   }
   if (k < nd) {
-    const __mmask16 m = static_cast<__mmask16>((1u << (nd - k)) - 1);
+    const __mmask16 m = simd::FirstLanes16(nd - k);
     const __m128i flags = _mm_maskz_loadu_epi8(m, er + k);
     const __mmask16 edge = _mm_test_epi8_mask(flags, flags);
     const __m512 p1 = _mm512_mask_blend_ps(edge, p1a, p1b), p2 = _mm512_mask_blend_ps(edge, p2a, p2b);
@@ -322,7 +320,7 @@ ColumnStepsFn ColumnStepsAvx512(int nd) {
 
 }  // namespace stereo::aggregation::scanline_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 
 #else
 

@@ -15,6 +15,7 @@
 // sweeps stream their stores.
 #pragma once
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
@@ -24,11 +25,7 @@
 #include <cstdint>
 #include <cstring>
 
-// GCC 12 warns that the 512 -> 256-bit down-convert reads an unset pass-through operand (GCC bug
-// 105593); the conversion itself is well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation::sgm_internal {
 
@@ -238,5 +235,5 @@ STEREO_TARGET_AVX2 inline void UnpackStateAvx2(const uint8_t* src, const PackedS
 
 }  // namespace stereo::aggregation::sgm_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif  // STEREO_SIMD_X86

@@ -8,6 +8,7 @@
 // of these measured faster on the KITTI fused kernel (one thread, same run as the previous build).
 #pragma once
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #define STEREO_SGM_AVX512 1
@@ -21,10 +22,7 @@
 #include "sgm_rings.h"
 #include "sgm_sweep8.h"
 
-// GCC 12 warns that the 512 -> 256-bit cast intrinsic reads an unset pass-through operand
-// (GCC bug 105593); the cast itself is well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation::sgm_internal {
 
@@ -267,5 +265,5 @@ class Sweep8x64 {
 
 }  // namespace stereo::aggregation::sgm_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif

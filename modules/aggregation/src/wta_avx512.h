@@ -5,6 +5,7 @@
 // Same results as the AVX2 and scalar forms: the first minimum on ties, strict improvements only.
 #pragma once
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
@@ -15,17 +16,10 @@
 #include <limits>
 #include <vector>
 
-// GCC 12 warns that the 512 -> 256-bit extract reads an unset pass-through operand (GCC bug
-// 105593); the extract itself is well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation {
 namespace {
-
-// Lanes [0, n) of a 32-lane uint16 block, n in [0, 32].
-inline __mmask32 FirstLanes(int n) { return n >= 32 ? ~__mmask32{0} : (__mmask32{1} << n) - 1; }
 
 // Index of the first minimum of curve[lo..hi] (hi >= lo).
 STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo, int hi) {
@@ -35,7 +29,7 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   const uint16_t* c = curve + lo;
   int k = 0;
   for (; k + 32 <= n; k += 32) vmin = _mm512_min_epu16(vmin, _mm512_loadu_si512(c + k));
-  if (k < n) vmin = _mm512_min_epu16(vmin, _mm512_mask_loadu_epi16(vff, FirstLanes(n - k), c + k));
+  if (k < n) vmin = _mm512_min_epu16(vmin, _mm512_mask_loadu_epi16(vff, simd::FirstLanes32(n - k), c + k));
   const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(vmin), _mm512_extracti64x4_epi64(vmin, 1));
   const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
   const __m512i vb = _mm512_set1_epi16(static_cast<short>(_mm_extract_epi16(_mm_minpos_epu16(m128), 0)));
@@ -45,7 +39,7 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
     __mmask32 eq[4];
 #pragma GCC unroll 4
     for (int b = 0; b < 4; ++b) {
-      const __mmask32 lanes = FirstLanes(std::clamp(n - 32 * b, 0, 32));
+      const __mmask32 lanes = simd::FirstLanes32(std::clamp(n - 32 * b, 0, 32));
       eq[b] = _mm512_mask_cmpeq_epu16_mask(lanes, vb, _mm512_maskz_loadu_epi16(lanes, c + 32 * b));
     }
     const uint64_t low = _cvtmask64_u64(_mm512_kunpackd(eq[1], eq[0]));
@@ -54,7 +48,7 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
     return lo + static_cast<int>(first_low < 64 ? first_low : 64 + _tzcnt_u64(high));
   }
   for (k = 0; k < n; k += 32) {
-    const __mmask32 lanes = FirstLanes(n - k);
+    const __mmask32 lanes = simd::FirstLanes32(n - k);
     const __mmask32 eq = _mm512_mask_cmpeq_epu16_mask(lanes, vb, _mm512_maskz_loadu_epi16(lanes, c + k));
     if (eq != 0) return lo + k + __builtin_ctz(eq);
   }
@@ -137,7 +131,7 @@ STEREO_TARGET_AVX512 inline void SubpixelBlock16(__m512i kd, __m512i cm, __m512i
   }
   const __m512 both = _mm512_insertf32x8(_mm512_castps256_ps512(half[0]), half[1], 1);
   const __m512 result = _mm512_mask_mov_ps(_mm512_set1_ps(std::numeric_limits<float>::quiet_NaN()), valid, both);
-  _mm512_mask_storeu_ps(out, static_cast<__mmask16>(FirstLanes(n)), result);
+  _mm512_mask_storeu_ps(out, simd::FirstLanes16(n), result);
 }
 
 // Whether the vector fits below may index a row: every element offset of the row (and one past
@@ -163,7 +157,7 @@ STEREO_TARGET_AVX512 inline void LeftRowSubpixelU16Avx512(const uint16_t* row, i
   const __m512i zero = _mm512_setzero_si512(), one = _mm512_set1_epi32(1);
   for (int x0 = 0; x0 < width; x0 += 16) {
     const int n = std::min(16, width - x0);
-    const __mmask16 stored = static_cast<__mmask16>(FirstLanes(n));
+    const __mmask16 stored = simd::FirstLanes16(n);
     const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
     // lo = max(0, x - width + 1 - dmin), hi = min(nd - 1, x - dmin): candidates with x - d inside.
     const __m512i lo = _mm512_max_epi32(zero, _mm512_add_epi32(x, _mm512_set1_epi32(1 - width - dmin)));
@@ -193,7 +187,7 @@ STEREO_TARGET_AVX512 inline void RightRowSubpixelU16Avx512(const uint16_t* row, 
   const __m512i zero = _mm512_setzero_si512(), vs = _mm512_set1_epi32(s), step = _mm512_set1_epi32(s + 1);
   for (int x0 = 0; x0 < width; x0 += 16) {
     const int n = std::min(16, width - x0);
-    const __mmask16 stored = static_cast<__mmask16>(FirstLanes(n));
+    const __mmask16 stored = simd::FirstLanes16(n);
     const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
     // lo = max(0, -xr - dmin), hi = min(nd - 1, width - 1 - xr - dmin): candidates with xr + d inside.
     const __m512i lo = _mm512_max_epi32(zero, _mm512_sub_epi32(_mm512_set1_epi32(-dmin), xr));
@@ -202,7 +196,7 @@ STEREO_TARGET_AVX512 inline void RightRowSubpixelU16Avx512(const uint16_t* row, 
     // Lane i reads index[q0 - i]: the 16 entries from q0 - 15, reversed (those inside the array).
     const int q0 = width - 1 - dmin - x0, first = q0 - 15;
     const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
-    const __mmask16 inside = static_cast<__mmask16>(FirstLanes(in_hi) & ~FirstLanes(in_lo));
+    const __mmask16 inside = static_cast<__mmask16>(simd::FirstLanes16(in_hi) & ~simd::FirstLanes16(in_lo));
     const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
     const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
     const __m512i k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, lo);
@@ -298,5 +292,5 @@ STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int 
 }  // namespace
 }  // namespace stereo::aggregation
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif  // STEREO_SIMD_X86

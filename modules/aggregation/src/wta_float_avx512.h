@@ -5,8 +5,9 @@
 // value on ties, strict improvements only for the right view.
 #pragma once
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
-#include "wta_avx512.h"  // FirstLanes, RightLanes, RightChunkPixels
+#include "wta_avx512.h"  // RightLanes, RightChunkPixels
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
@@ -15,20 +16,13 @@
 #include <limits>
 #include <vector>
 
-// GCC 12 warns that the reductions' 512 -> 256-bit extracts read an unset pass-through operand
-// (GCC bug 105593); the extracts themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::aggregation {
 namespace {
 
 // The 16-lane masks are the low halves of wta_avx512.h's 32-lane ones: whether lane i is valid
 // does not depend on the block's width.
-// Lanes [0, n) of a 16-lane block (n >= 0; all 16 for n >= 16).
-inline __mmask16 FirstLanes16(int n) { return static_cast<__mmask16>(FirstLanes(n)); }
-
 // Index of the first extreme number of curve[lo..hi] (hi >= lo; the minimum for costs, the
 // maximum for similarities); `lo` when every value is NaN. As BestIndexFloat (wta.cc): the
 // extreme value first, then the first index holding it (NaN equals nothing).
@@ -48,7 +42,7 @@ STEREO_TARGET_AVX512 inline int BestIndexFloatAvx512(const float* curve, int lo,
     vbest = kSimilarity ? _mm512_max_ps(v, vbest) : _mm512_min_ps(v, vbest);
   }
   if (k < n) {
-    const __mmask16 lanes = FirstLanes16(n - k);
+    const __mmask16 lanes = simd::FirstLanes16(n - k);
     const __m512 v = _mm512_maskz_loadu_ps(lanes, c + k);
     vbest = kSimilarity ? _mm512_mask_max_ps(vbest, lanes, v, vbest) : _mm512_mask_min_ps(vbest, lanes, v, vbest);
   }
@@ -60,7 +54,7 @@ STEREO_TARGET_AVX512 inline int BestIndexFloatAvx512(const float* curve, int lo,
     uint64_t half[2] = {0, 0};
 #pragma GCC unroll 8
     for (int b = 0; b < 8; ++b) {
-      const __mmask16 lanes = FirstLanes16(std::clamp(n - 16 * b, 0, 16));
+      const __mmask16 lanes = simd::FirstLanes16(std::clamp(n - 16 * b, 0, 16));
       const __mmask16 eq = _mm512_mask_cmp_ps_mask(lanes, vb, _mm512_maskz_loadu_ps(lanes, c + 16 * b), _CMP_EQ_OQ);
       half[b / 4] |= static_cast<uint64_t>(eq) << (16 * (b % 4));
     }
@@ -68,7 +62,7 @@ STEREO_TARGET_AVX512 inline int BestIndexFloatAvx512(const float* curve, int lo,
     return first + static_cast<int>(first_low < 64 ? first_low : 64 + _tzcnt_u64(half[1]));
   }
   for (k = 0; k < n; k += 16) {
-    const __mmask16 lanes = FirstLanes16(n - k);
+    const __mmask16 lanes = simd::FirstLanes16(n - k);
     const __mmask16 eq = _mm512_mask_cmp_ps_mask(lanes, vb, _mm512_maskz_loadu_ps(lanes, c + k), _CMP_EQ_OQ);
     if (eq != 0) return first + k + __builtin_ctz(eq);
   }
@@ -152,5 +146,5 @@ STEREO_TARGET_AVX512 inline void BothViewsFloatAvx512(const float* row, int widt
 }  // namespace
 }  // namespace stereo::aggregation
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif  // STEREO_SIMD_X86

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
@@ -20,10 +21,7 @@
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
-// GCC 12 warns that the 512 -> 256-bit cast intrinsics read an unset pass-through operand (GCC
-// bug 105593); the casts themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 #include "census_window_avx512.h"
 
@@ -310,4 +308,4 @@ bool CsCensusOptions::IsValid(std::string* error) const {
 
 }  // namespace stereo::census
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
@@ -20,11 +21,7 @@
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
 
-// GCC 12 warns that the 512 -> 256-bit cast and the shift intrinsics read an unset pass-through
-// operand (GCC bug 105593); the instructions themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::census {
 namespace {
@@ -383,4 +380,4 @@ void HammingCostVolume(const Context& context, const CensusDescriptors& left,
 
 }  // namespace stereo::census
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

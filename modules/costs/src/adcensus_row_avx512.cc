@@ -3,16 +3,13 @@
 // terms come from the same tables and are added as the scalar loop adds them, so the same bits.
 #include "adcensus_row.h"
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
-// GCC 12 warns that the 512 -> 256-bit and masked intrinsics read an unset pass-through operand
-// (GCC bug 105593); the operations themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::costs::adcensus_internal {
 namespace {
@@ -74,7 +71,7 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
 
 STEREO_TARGET_AVX512 bool WholeNumbersAvx512(const float* values, int n) {
   for (int i = 0; i < n; i += 16) {
-    const __mmask16 lanes = n - i >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << (n - i)) - 1);
+    const __mmask16 lanes = simd::FirstLanes16(n - i);
     const __m512 v = _mm512_maskz_loadu_ps(lanes, values + i);
     // Ordered compares: a NaN fails them all, as it fails the scalar test v == floor(v).
     const __mmask16 whole = _mm512_cmp_ps_mask(v, _mm512_roundscale_ps(v, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC), _CMP_EQ_OQ) &
@@ -95,7 +92,7 @@ IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits) {
 
 }  // namespace stereo::costs::adcensus_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 
 #else
 

@@ -14,16 +14,13 @@
 
 #include "stereo/core/disparity_map.h"
 #include "stereo/core/frame.h"
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
-// GCC 12 warns that masked conversions and reductions read an unset pass-through operand (GCC
-// bug 105593); the instructions are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 #endif
 
 namespace stereo::refine::internal {
@@ -32,8 +29,6 @@ namespace stereo::refine::internal {
 namespace {
 
 constexpr int kLanes = 16;
-
-inline __mmask16 TailLanes(int n) { return n >= kLanes ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << n) - 1); }
 
 // Finite lanes of v (not NaN, not +-Inf: fpclass 0x01 QNaN, 0x08 +Inf, 0x10 -Inf, 0x80 SNaN).
 STEREO_TARGET_AVX512 inline __mmask16 Finite(__mmask16 lanes, __m512 v) {
@@ -66,7 +61,7 @@ STEREO_TARGET_AVX512 void RowHitsAvx512(const LrRow& row, unsigned char* hit) {
     }
   };
   for (int x0 = 0; x0 < width; x0 += kLanes) {
-    const __mmask16 lanes = TailLanes(width - x0);
+    const __mmask16 lanes = simd::FirstLanes16(width - x0);
     const __m512 dr = _mm512_maskz_loadu_ps(lanes, row.right + x0);
     const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), iota);
     // As the scalar form: lo = max(ceil(dR - m) - 1, min_d, -xr), hi = min(floor(dR + m) + 1,
@@ -118,7 +113,7 @@ STEREO_TARGET_AVX512 void RowClassifyAvx512(const LrRow& row, const unsigned cha
   const __m128i occlusion_class = _mm_set1_epi8(static_cast<char>(kOcclusion));
   const __m128i mismatch_class = _mm_set1_epi8(static_cast<char>(kMismatch));
   for (int x0 = 0; x0 < width; x0 += kLanes) {
-    const __mmask16 lanes = TailLanes(width - x0);
+    const __mmask16 lanes = simd::FirstLanes16(width - x0);
     const __m512 d = _mm512_maskz_loadu_ps(lanes, row.left + x0);
     const __mmask16 valid = Finite(lanes, d);
     // xr = std::round(x - d): trunc, plus one away from zero where the dropped part is >= 1/2
@@ -152,5 +147,5 @@ void RowClassifyAvx512(const LrRow& row, const unsigned char* hit) { RowClassify
 }  // namespace stereo::refine::internal
 
 #ifdef STEREO_SIMD_X86
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif

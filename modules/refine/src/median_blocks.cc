@@ -5,16 +5,13 @@
 
 #include <cstdint>
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
-// GCC 12 warns that the 512-bit min / max read an unset pass-through operand (GCC bug 105593);
-// the operations themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::refine::median_internal {
 
@@ -141,4 +138,4 @@ MedianBlock PickMedianBlock(int) { return {}; }
 
 }  // namespace stereo::refine::median_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

@@ -4,16 +4,13 @@
 #include <cmath>
 #include <cstdint>
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
-// GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593); the
-// instructions are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 #endif
 
 namespace stereo::refine::internal {
@@ -65,12 +62,6 @@ bool BuildVoteRowScalar(const float* row, int width, int min_disparity, int num_
 #ifdef STEREO_SIMD_X86
 namespace {
 
-// Lanes [0, n) of a block (none for n <= 0).
-inline __mmask16 Lanes(int n) {
-  if (n <= 0) return 0;
-  return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << n) - 1);
-}
-
 // Inclusive prefix sums of 16 int32 lanes (lane i: v[0] + ... + v[i]).
 STEREO_TARGET_AVX512 inline __m512i PrefixSum16(__m512i v) {
   const __m512i zero = _mm512_setzero_si512();
@@ -98,7 +89,7 @@ STEREO_TARGET_AVX512 bool BuildVoteRowAvx512(const float* row, int width, int mi
   out.voters[0] = 0;
   // Bins and voter sums.
   for (int x = 0; x < width; x += 16) {
-    const __mmask16 lanes = Lanes(width - x);
+    const __mmask16 lanes = simd::FirstLanes16(width - x);
     const __m512 v = _mm512_maskz_loadu_ps(lanes, row + x);
     const __m512 t = _mm512_roundscale_ps(v, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
     // RoundHalfAway: t + copysign(1, v) where |v - t| >= 0.5 (ordered: NaN keeps t).
@@ -123,12 +114,12 @@ STEREO_TARGET_AVX512 bool BuildVoteRowAvx512(const float* row, int width, int mi
   int* run_bin = out.run_bin;
   __m512i previous_block = _mm512_set1_epi32(-1);  // column -1: a bin no column holds
   for (int x = 0; x < width; x += 16) {
-    const __mmask16 lanes = Lanes(width - x);
+    const __mmask16 lanes = simd::FirstLanes16(width - x);
     const __m512i b = _mm512_maskz_loadu_epi32(lanes, out.bins + x);
     // Neighbours x - 1 (lanes shifted up by one, the previous block's last lane first) and
     // x + 1 (beyond the row: -1, so the last column ends its run).
     const __m512i prev = _mm512_alignr_epi32(b, previous_block, 15);
-    const __m512i after = _mm512_mask_loadu_epi32(_mm512_set1_epi32(-1), Lanes(width - 1 - x), out.bins + x + 1);
+    const __m512i after = _mm512_mask_loadu_epi32(_mm512_set1_epi32(-1), simd::FirstLanes16(width - 1 - x), out.bins + x + 1);
     previous_block = b;
     const __mmask16 starts = lanes & _mm512_cmpneq_epi32_mask(b, prev);
     const __mmask16 ends = lanes & _mm512_cmpneq_epi32_mask(b, after);
@@ -160,5 +151,5 @@ bool VoteRowAvx512Fits(int, int) { return false; }
 }  // namespace stereo::refine::internal
 
 #ifdef STEREO_SIMD_X86
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif

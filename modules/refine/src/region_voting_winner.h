@@ -6,6 +6,7 @@
 
 #include <cstdint>
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
@@ -21,31 +22,23 @@ inline int FirstMaxBinScalar(const int* votes, int n) {
 }
 
 #ifdef STEREO_SIMD_X86
-// GCC 12 warns that the reduction's 512 -> 256-bit extracts read an unset pass-through operand
-// (GCC bug 105593); the extracts themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-
-inline __mmask16 BinLanes(int n) {
-  return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << n) - 1);
-}
+STEREO_IGNORE_GCC105593_BEGIN
 
 STEREO_TARGET_AVX512 inline int FirstMaxBinAvx512(const int* votes, int n) {
   // Masked-off lanes hold INT32_MIN, below every count (counts are >= 0).
   const __m512i floor = _mm512_set1_epi32(INT32_MIN);
   __m512i best = floor;
   for (int b = 0; b < n; b += 16) {
-    best = _mm512_max_epi32(best, _mm512_mask_loadu_epi32(floor, BinLanes(n - b), votes + b));
+    best = _mm512_max_epi32(best, _mm512_mask_loadu_epi32(floor, simd::FirstLanes16(n - b), votes + b));
   }
   const __m512i top = _mm512_set1_epi32(_mm512_reduce_max_epi32(best));
   for (int b = 0;; b += 16) {
-    const __mmask16 hit = _mm512_mask_cmpeq_epi32_mask(BinLanes(n - b), top, _mm512_maskz_loadu_epi32(BinLanes(n - b), votes + b));
+    const __mmask16 hit = _mm512_mask_cmpeq_epi32_mask(simd::FirstLanes16(n - b), top, _mm512_maskz_loadu_epi32(simd::FirstLanes16(n - b), votes + b));
     if (hit != 0) return b + __builtin_ctz(hit);
   }
 }
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif
 
 }  // namespace stereo::refine::internal

@@ -8,16 +8,13 @@
 
 #include "cross_arm_rows.h"
 #include "stereo/base/parallel.h"
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
-// GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593); the
-// instructions are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 #endif
 
 namespace stereo::support::arms_internal {
@@ -41,9 +38,6 @@ STEREO_TARGET_AVX512 inline __mmask64 Below(__m512i d, int bound) {
 STEREO_TARGET_AVX512 inline __m512i AbsDiff(__m512i a, __m512i b) {
   return _mm512_sub_epi8(_mm512_max_epu8(a, b), _mm512_min_epu8(a, b));
 }
-
-// Lanes [0, n) of a 16-lane block (n >= 0).
-inline __mmask16 Lanes16(int n) { return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << n) - 1); }
 
 // 16 floats to 16 bytes; *whole stays true while each lane of `lanes` is an integer in [0, 255]
 // (ordered compares: false for NaN).
@@ -78,13 +72,13 @@ STEREO_TARGET_AVX512 bool RowToBytes(const float* src, int width, uint8_t* const
   }
   for (int x = 0; x < width; x += 16) {
     const int n = std::min(16, width - x);
-    const __mmask16 lanes = Lanes16(n);
+    const __mmask16 lanes = simd::FirstLanes16(n);
     if (C == 3) {
       const float* p = src + 3 * x;
       const int values = 3 * n;
-      const __m512 a = _mm512_maskz_loadu_ps(Lanes16(values), p);
-      const __m512 b = _mm512_maskz_loadu_ps(Lanes16(std::max(0, values - 16)), p + 16);
-      const __m512 c = _mm512_maskz_loadu_ps(Lanes16(std::max(0, values - 32)), p + 32);
+      const __m512 a = _mm512_maskz_loadu_ps(simd::FirstLanes16(values), p);
+      const __m512 b = _mm512_maskz_loadu_ps(simd::FirstLanes16(std::max(0, values - 16)), p + 16);
+      const __m512 c = _mm512_maskz_loadu_ps(simd::FirstLanes16(std::max(0, values - 32)), p + 32);
       for (int ch = 0; ch < 3; ++ch) {
         const __m512 t = _mm512_permutex2var_ps(a, from_ab[ch], b);
         const __m512 v = _mm512_permutex2var_ps(t, from_tc[ch], c);
@@ -250,5 +244,5 @@ ByteArmRowFn ArmRowBytesAvx512(int) { return nullptr; }
 }  // namespace stereo::support::arms_internal
 
 #ifdef STEREO_SIMD_X86
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif

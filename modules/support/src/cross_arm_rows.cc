@@ -8,16 +8,13 @@
 
 #include "stereo/base/parallel.h"
 
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 #endif
 
-// GCC 12 warns that the 512 -> 256-bit conversions read an unset pass-through operand (GCC bug
-// 105593); the conversions themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::support::arms_internal {
 
@@ -219,4 +216,4 @@ ArmRowFn ArmRowAvx512(int) { return nullptr; }
 
 }  // namespace stereo::support::arms_internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

@@ -10,11 +10,9 @@
 #include "stereo/base/parallel.h"
 #include "stereo/nn/kernels.h"
 
-// GCC 12 warns that some AVX-512 intrinsics read an
-// unset pass-through operand (GCC bug 105593); the operations themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+#include "stereo/base/simd_kernel.h"
+
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::nn::kernels::internal {
 namespace {
@@ -131,4 +129,4 @@ double MeasureFmaPeakGflops(int threads, double seconds, double* per_cpu_second)
 
 }  // namespace stereo::nn::kernels::internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

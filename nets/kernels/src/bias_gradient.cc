@@ -7,6 +7,7 @@
 
 #include "conv_internal.h"
 #include "stereo/base/parallel.h"
+#include "stereo/base/simd_kernel.h"
 #include "transpose16.h"
 
 namespace stereo::nn::kernels::internal {
@@ -14,10 +15,7 @@ namespace {
 
 constexpr int kBiasBlock = 16;  // channels per vector pair (and per parallel chunk)
 
-// (LoadTransposed16 inlined: GCC 12's false -Wmaybe-uninitialized on the shuffle intrinsics, see
-// transpose16.h.)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 // dbias[k0 + c] for c < min(16, k - k0): positions in blocks of 16 transposed so that each one is a
 // vector of the 16 channels, converted to double and added in position order (image by image).
 __attribute__((target("avx512f"))) void SumChannelBlock(int n, int k, int64_t pixels, const float* dy, int k0,
@@ -41,7 +39,7 @@ __attribute__((target("avx512f"))) void SumChannelBlock(int n, int k, int64_t pi
   _mm512_storeu_pd(sum + 8, hi);
   for (int c = 0; c < channels; ++c) dbias[k0 + c] = float(sum[c]);
 }
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 
 }  // namespace
 

@@ -11,12 +11,10 @@
 #include "sgemm_avx2.h"
 #include "slab_problem.h"
 #include "stereo/base/parallel.h"
+#include "stereo/base/simd_kernel.h"
 #include "transpose16.h"
 
-// GCC 12 warns that some AVX-512 intrinsics (the 16x16 transposes) read an unset pass-through
-// operand (GCC bug 105593) where the build is not -march=native; the operations are well defined.
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::nn::kernels::internal {
 namespace slab {
@@ -180,10 +178,6 @@ void WeightColumns(int rows, int len, const float* slab, const int64_t* offsets,
   }
 }
 
-// (LoadTransposed16 inlined: GCC 12's false -Wmaybe-uninitialized on the shuffle intrinsics, see
-// transpose16.h.)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 // bt[j * ld + c] = src[c * src_stride + j] for j < n (n <= 16) and c < 16, where rows c >= channels
 // read as zero: a 16-position, 16-channel block of dy^T, transposed in registers (the scalar loop's
 // strided stores cost more than the GEMM where K is small, e.g. 27 for the 3-channel first conv).
@@ -193,7 +187,6 @@ __attribute__((target("avx512f"))) void TransposeBlock16(const float* src, int64
   LoadTransposed16(src, src_stride, channels, n, r);
   for (int j = 0; j < n; ++j) _mm512_storeu_ps(bt + int64_t(j) * ld, r[j]);
 }
-#pragma GCC diagnostic pop
 
 // Positions [pos, pos + valid) of the dy^T tile from src (column kk of position pos + j =
 // src[kk * src_stride + j], zero for kk >= kg) and zeros at the next `junk` positions, all kg_pad
@@ -343,3 +336,5 @@ void SlabConvBackwardWeight(const Conv3dShape& s, const float* dy, const float* 
 }
 
 }  // namespace stereo::nn::kernels::internal
+
+STEREO_IGNORE_GCC105593_END

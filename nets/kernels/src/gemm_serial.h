@@ -3,12 +3,9 @@
 // this library is compiled with EIGEN_DONT_PARALLELIZE.
 #pragma once
 
-// GCC 12 warns that the AVX-512 intrinsics of Eigen's products read an unset pass-through operand
-// (GCC bug 105593; Eigen is included inside the guard because the warning follows the templates'
-// definitions); the operations themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+#include "stereo/base/simd_kernel.h"
+
+STEREO_IGNORE_GCC105593_BEGIN
 
 #include <Eigen/Core>
 
@@ -55,4 +52,4 @@ void GemmSerial(bool trans_a, bool trans_b, int m, int n, int k, const T* a, int
 
 }  // namespace stereo::nn::kernels::internal
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

@@ -10,11 +10,9 @@
 #include <cstring>
 #include <string>
 
-// GCC 12 warns that some AVX-512 intrinsics read an
-// unset pass-through operand (GCC bug 105593); the operations themselves are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+#include "stereo/base/simd_kernel.h"
+
+STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::nn::kernels::internal {
 namespace {
@@ -376,4 +374,4 @@ int GemmFmaLanes() { return internal::UseAvx512Sgemm() ? 16 : internal::HasAvx2F
 
 }  // namespace stereo::nn::kernels
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END

@@ -6,12 +6,11 @@
 
 #include <cstdint>
 
+#include "stereo/base/simd_kernel.h"
+
 namespace stereo::nn::kernels::internal {
 
-// GCC 12 warns about the self-initialised _mm512_undefined_ps() inside the unpack and shuffle
-// intrinsics when they are inlined into loops; nothing here reads an undefined lane.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 // r[j] = (src[j], src[src_stride + j], ..., src[15 * src_stride + j]) for j < 16: rows c >= channels
 // and positions j >= n (n <= 16) read as zero, and nothing outside them is read.
 __attribute__((target("avx512f"))) inline void LoadTransposed16(const float* src, int64_t src_stride, int channels,
@@ -44,6 +43,6 @@ __attribute__((target("avx512f"))) inline void LoadTransposed16(const float* src
     r[8 + i] = _mm512_shuffle_f32x4(t[i], t[8 + i], 0xdd);  // position 8 + i or 12 + (i - 4)
   }
 }
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 
 }  // namespace stereo::nn::kernels::internal
