@@ -15,8 +15,14 @@
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
+#include <new>
 #include <string>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "stereo/base/parallel.h"
 #include "stereo/core/simd.h"
@@ -105,6 +111,22 @@ Scratch& ThreadScratch() {
 
 }  // namespace
 
+PlaneStorage::~PlaneStorage() { std::free(data_); }
+
+uint32_t* PlaneStorage::Reserve(size_t words) {
+  constexpr size_t kHugePage = size_t{2} << 20;
+  const size_t bytes = (std::max<size_t>(words, 1) * sizeof(uint32_t) + kHugePage - 1) / kHugePage * kHugePage;
+  if (bytes <= bytes_) return static_cast<uint32_t*>(data_);
+  std::free(data_);
+  data_ = std::aligned_alloc(kHugePage, bytes);
+  bytes_ = data_ != nullptr ? bytes : 0;
+  if (data_ == nullptr) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  madvise(data_, bytes, MADV_HUGEPAGE);  // advice only, before the first touch
+#endif
+  return static_cast<uint32_t*>(data_);
+}
+
 void AggregateShortArms(const Context& context, const CrossArms& la, const CrossArms* ra,
                         const CbcaOptions& options, CostVolume* volume, PlaneBuffers* b) {
   const SimdLevel simd = ActiveSimd();
@@ -130,10 +152,8 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
                     "cbca planes " + std::to_string(g.nd) + "x" + std::to_string(g.hp) + "x" +
                         std::to_string(g.wp) + " uint32 plus arm words and per-thread rows");
   BuildArms(la, ra, g, b);
-  // 64-byte aligned planes (rows too: wp is a multiple of 16), so that pass 1 can stream them.
-  b->planes.resize(g.plane * g.nd + 16);
-  uint32_t* planes = b->planes.data();
-  planes += (64 - reinterpret_cast<uintptr_t>(planes) % 64) % 64 / sizeof(uint32_t);
+  // Aligned planes (rows too: wp is a multiple of 16), so that pass 1 can stream them.
+  uint32_t* planes = b->planes.Reserve(g.plane * g.nd);
   float* cells = volume->data<float>();
   const size_t cell_row = static_cast<size_t>(g.w) * g.nd;
   auto plane_row = [&](int kk, int y) { return planes + kk * g.plane + static_cast<size_t>(y) * g.wp; };

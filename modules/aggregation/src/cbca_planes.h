@@ -99,9 +99,27 @@ const PlaneKernels& ScalarPlaneKernels();
 const PlaneKernels* Avx512PlaneKernels();
 const PlaneKernels* Avx2PlaneKernels();
 
+// Storage of the planes: 2 MiB aligned and advised for transparent huge pages, and not zeroed
+// (pass 1 writes every word before it is read). The column passes step a plane row (~5 KB)
+// apart at every access and the volume passes hop between planes, so with 4 KiB pages nearly
+// each of those accesses would miss the first-level TLB.
+class PlaneStorage {
+ public:
+  PlaneStorage() = default;
+  PlaneStorage(const PlaneStorage&) = delete;
+  PlaneStorage& operator=(const PlaneStorage&) = delete;
+  ~PlaneStorage();
+  // At least `words` words, keeping the contents of neither the old buffer nor the new one.
+  uint32_t* Reserve(size_t words);
+
+ private:
+  void* data_ = nullptr;
+  size_t bytes_ = 0;
+};
+
 // The planes and the arm words, kept by the stage between frames.
 struct PlaneBuffers {
-  std::vector<uint32_t> planes;        // nd x Hp x Wp cell words
+  PlaneStorage planes;                 // nd x Hp x Wp cell words
   std::vector<uint16_t> near_h, far_h;  // Hp x Wp; H x far_stride (the right image's rows)
   std::vector<uint16_t> near_v, far_v;  // Wp x Hp; far columns x Hp (the right image's columns)
 };
