@@ -112,10 +112,12 @@ namespace {
 // r[i] lane j <- r[j] lane i.
 STEREO_AVX2_INLINE void Transpose8(__m256i r[8]) {
   __m256i t[8], u[8];
+  #pragma GCC unroll 16
   for (int i = 0; i < 8; i += 2) {
     t[i] = _mm256_unpacklo_epi32(r[i], r[i + 1]);
     t[i + 1] = _mm256_unpackhi_epi32(r[i], r[i + 1]);
   }
+  #pragma GCC unroll 16
   for (int g = 0; g < 8; g += 4) {
     u[g] = _mm256_unpacklo_epi64(t[g], t[g + 2]);
     u[g + 1] = _mm256_unpackhi_epi64(t[g], t[g + 2]);
@@ -123,6 +125,7 @@ STEREO_AVX2_INLINE void Transpose8(__m256i r[8]) {
     u[g + 3] = _mm256_unpackhi_epi64(t[g + 1], t[g + 3]);
   }
   // u[4g + m] holds, in 128-bit half L, column 4L + m of rows 4g .. 4g + 3.
+  #pragma GCC unroll 16
   for (int m = 0; m < 4; ++m) {
     r[m] = _mm256_permute2x128_si256(u[m], u[4 + m], 0x20);
     r[4 + m] = _mm256_permute2x128_si256(u[m], u[4 + m], 0x31);
@@ -149,6 +152,7 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
       const int n = nd - k0 < 8 ? nd - k0 : 8;
       const __m256i lanes = LaneMask(n);
       __m256i r[8];
+      #pragma GCC unroll 16
       for (int i = 0; i < 8; ++i) {
         if (x0 + i >= w) {
           r[i] = _mm256_setzero_si256();
@@ -166,9 +170,11 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
         r[i] = _mm256_and_si256(_mm256_add_epi32(q, one), _mm256_castps_si256(ok));
       }
       r[0] = _mm256_add_epi32(r[0], Load(&carries[k0]));
+      #pragma GCC unroll 16
       for (int i = 1; i < 8; ++i) r[i] = _mm256_add_epi32(r[i], r[i - 1]);
       Store(&carries[k0], r[7]);
       Transpose8(r);
+      #pragma GCC unroll 16
       for (int j = 0; j < n; ++j) Store(rows + (k0 + j) * row_stride + x0, r[j]);
     }
   }
@@ -181,6 +187,7 @@ STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w,
       const int n = nd - k0 < 8 ? nd - k0 : 8;
       const __m256i lanes = LaneMask(n);
       __m256i r[8];
+      #pragma GCC unroll 16
       for (int j = 0; j < 8; ++j) {
         if (j >= n) {
           r[j] = _mm256_setzero_si256();
@@ -191,7 +198,9 @@ STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w,
         r[j] = _mm256_castps_si256(_mm256_loadu_ps(row));
       }
       Transpose8(r);
-      for (int i = 0; i < 8 && x0 + i < w; ++i) {
+      #pragma GCC unroll 16
+      for (int i = 0; i < 8; ++i) {
+        if (x0 + i >= w) break;
         _mm256_maskstore_ps(cells + static_cast<size_t>(x0 + i) * nd + k0, lanes, _mm256_castsi256_ps(r[i]));
       }
     }
@@ -203,14 +212,17 @@ STEREO_TARGET_AVX2 void StripToLines(const uint32_t* strip, size_t strip_stride,
                                      uint32_t* lines, size_t line_stride) {
   __m256i sums[2] = {_mm256_setzero_si256(), _mm256_setzero_si256()};
   for (int r0 = 0; r0 < rows; r0 += 8) {
+    #pragma GCC unroll 16
     for (int half = 0; half < 16; half += 8) {
       __m256i r[8];
       __m256i& sum = sums[half / 8];
+      #pragma GCC unroll 16
       for (int i = 0; i < 8; ++i) {
         sum = _mm256_add_epi32(sum, Load(strip + (r0 + i) * strip_stride + half));
         r[i] = sum;
       }
       Transpose8(r);
+      #pragma GCC unroll 16
       for (int c = 0; c < 8; ++c) Store(lines + (half + c) * line_stride + r0, r[c]);
     }
   }
@@ -220,15 +232,19 @@ STEREO_TARGET_AVX2 void StripToLines(const uint32_t* strip, size_t strip_stride,
 STEREO_TARGET_AVX2 void LinesToStrip(const uint32_t* lines, size_t line_stride, int rows,
                                      uint32_t* strip, size_t strip_stride, uint32_t* row_sums) {
   for (int r0 = 0; r0 < rows; r0 += 8) {
+    #pragma GCC unroll 16
     for (int half = 0; half < 16; half += 8) {
       __m256i r[8];
+      #pragma GCC unroll 16
       for (int c = 0; c < 8; ++c) r[c] = Load(lines + (half + c) * line_stride + r0);
       if (row_sums != nullptr) {
         r[0] = _mm256_add_epi32(r[0], Load(row_sums + r0));
+        #pragma GCC unroll 16
         for (int c = 1; c < 8; ++c) r[c] = _mm256_add_epi32(r[c], r[c - 1]);
         Store(row_sums + r0, r[7]);
       }
       Transpose8(r);
+      #pragma GCC unroll 16
       for (int i = 0; i < 8; ++i) Store(strip + (r0 + i) * strip_stride + half, r[i]);
     }
   }

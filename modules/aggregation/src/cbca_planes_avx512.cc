@@ -103,10 +103,12 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline __m512i Load(const ui
 // r[i] lane j <- r[j] lane i.
 STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m512i r[16]) {
   __m512i t[16], u[16];
+  #pragma GCC unroll 16
   for (int i = 0; i < 16; i += 2) {
     t[i] = _mm512_unpacklo_epi32(r[i], r[i + 1]);
     t[i + 1] = _mm512_unpackhi_epi32(r[i], r[i + 1]);
   }
+  #pragma GCC unroll 16
   for (int g = 0; g < 16; g += 4) {
     u[g] = _mm512_unpacklo_epi64(t[g], t[g + 2]);
     u[g + 1] = _mm512_unpackhi_epi64(t[g], t[g + 2]);
@@ -114,6 +116,7 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m5
     u[g + 3] = _mm512_unpackhi_epi64(t[g + 1], t[g + 3]);
   }
   // u[4g + m] holds, in 128-bit lane L, column 4L + m of rows 4g .. 4g + 3.
+  #pragma GCC unroll 16
   for (int m = 0; m < 4; ++m) {
     const __m512i s_lo = _mm512_shuffle_i32x4(u[m], u[4 + m], 0x44);
     const __m512i s_hi = _mm512_shuffle_i32x4(u[m], u[4 + m], 0xee);
@@ -142,6 +145,7 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
       const int n = nd - k0 < 16 ? nd - k0 : 16;
       const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
       __m512i r[16];
+      #pragma GCC unroll 16
       for (int i = 0; i < 16; ++i) {
         if (x0 + i >= w) {
           r[i] = _mm512_setzero_si512();
@@ -160,9 +164,11 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
         r[i] = _mm512_maskz_add_epi32(ok, q, one);
       }
       r[0] = _mm512_add_epi32(r[0], Load(&carries[k0]));
+      #pragma GCC unroll 16
       for (int i = 1; i < 16; ++i) r[i] = _mm512_add_epi32(r[i], r[i - 1]);
       _mm512_storeu_si512(&carries[k0], r[15]);
       Transpose16(r);
+      #pragma GCC unroll 16
       for (int j = 0; j < n; ++j) _mm512_storeu_si512(rows + (k0 + j) * row_stride + x0, r[j]);
     }
   }
@@ -170,24 +176,28 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
 
 STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int w, int nd,
                                       float* cells) {
-  for (int x0 = 0; x0 < w; x0 += 16) {
-    for (int k0 = 0; k0 < nd; k0 += 16) {
-      const int n = nd - k0 < 16 ? nd - k0 : 16;
-      const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
+  // Disparity groups outside, x-blocks inside: 16 plane rows are read side by side, few enough
+  // streams for the hardware prefetchers (all nd at each x-block were too many, even with
+  // software prefetch); the writes are whole lines either way.
+  for (int k0 = 0; k0 < nd; k0 += 16) {
+    const int n = nd - k0 < 16 ? nd - k0 : 16;
+    const __mmask16 lanes = static_cast<__mmask16>((1u << n) - 1);
+    for (int x0 = 0; x0 < w; x0 += 16) {
       __m512i r[16];
+      #pragma GCC unroll 16
       for (int j = 0; j < 16; ++j) {
         if (j >= n) {
           r[j] = _mm512_setzero_si512();
           continue;
         }
-        // nd rows far apart (planes) are too many streams for the hardware prefetchers.
         const float* row = rows + (k0 + j) * row_stride + x0;
-        if (x0 + 32 < w) _mm_prefetch(reinterpret_cast<const char*>(row + 32), _MM_HINT_T0);
         r[j] = _mm512_loadu_si512(row);
       }
       Transpose16(r);
       // Whole aligned lines are streamed: the volume is not read back by this stage.
-      for (int i = 0; i < 16 && x0 + i < w; ++i) {
+      #pragma GCC unroll 16
+      for (int i = 0; i < 16; ++i) {
+        if (x0 + i >= w) break;
         float* cell = cells + static_cast<size_t>(x0 + i) * nd + k0;
         if (n == 16 && (reinterpret_cast<uintptr_t>(cell) & 63) == 0) {
           _mm512_stream_si512(reinterpret_cast<__m512i*>(cell), r[i]);
@@ -206,6 +216,7 @@ STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_strid
   __m512i sum = _mm512_setzero_si512();
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
+    #pragma GCC unroll 16
     for (int i = 0; i < 16; ++i) {
       // Rows a plane row apart, a prefetcher's blind spot: fetch the same rows of the next strip
       // (16 lines of 16 rows later), far enough ahead for lines coming from L3 or DRAM. Past the
@@ -215,6 +226,7 @@ STEREO_TARGET_AVX512 void StripToLines(const uint32_t* strip, size_t strip_strid
       r[i] = sum;
     }
     Transpose16(r);
+    #pragma GCC unroll 16
     for (int c = 0; c < 16; ++c) _mm512_storeu_si512(lines + c * line_stride + r0, r[c]);
   }
 }
@@ -225,13 +237,16 @@ STEREO_TARGET_AVX512 void LinesToStrip(const uint32_t* lines, size_t line_stride
                                        uint32_t* strip, size_t strip_stride, uint32_t* row_sums) {
   for (int r0 = 0; r0 < rows; r0 += 16) {
     __m512i r[16];
+    #pragma GCC unroll 16
     for (int c = 0; c < 16; ++c) r[c] = Load(lines + c * line_stride + r0);
     if (row_sums != nullptr) {
       r[0] = _mm512_add_epi32(r[0], Load(row_sums + r0));
+      #pragma GCC unroll 16
       for (int c = 1; c < 16; ++c) r[c] = _mm512_add_epi32(r[c], r[c - 1]);
       _mm512_storeu_si512(row_sums + r0, r[15]);
     }
     Transpose16(r);
+    #pragma GCC unroll 16
     for (int i = 0; i < 16; ++i) _mm512_storeu_si512(strip + (r0 + i) * strip_stride, r[i]);
   }
 }
