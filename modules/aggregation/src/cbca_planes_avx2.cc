@@ -2,7 +2,8 @@
 // integer sums and float operations per cell as the scalar forms, so the same bits. AVX2 has no
 // two-table permute, so a segment end is two VPERMD (one per block) and a blend on bit 3 of the
 // index; the in-register scan shifts lanes by VPERMD plus a zeroing blend. The line loops
-// themselves are cbca_planes_lines.h's, over Avx2Ops.
+// themselves are cbca_planes_lines.h's, over Avx2Ops. The fixed-count loops over a block's
+// vectors are unrolled by pragma, as in cbca_planes_avx512.cc, so the blocks stay in registers.
 #include "cbca_planes.h"
 
 #include "stereo/core/simd.h"

@@ -4,6 +4,9 @@
 // block's last sum; a segment is two VPERMT2D lookups into the prefix sums of three consecutive
 // blocks (an arm word's high byte is ignored by the index: only its low five bits count). The
 // line loops themselves are cbca_planes_lines.h's, over Avx512Ops.
+// The fixed-count loops over a block's 16 vectors carry `#pragma GCC unroll 16`: at -O2 GCC
+// leaves them rolled and keeps the arrays on the stack, a store and a load per vector and step of
+// the transposes, which cost about a third of a column pass.
 #include "cbca_planes.h"
 
 #include "stereo/core/simd.h"
