@@ -175,6 +175,38 @@ TEST(RegionVoting, MatchesReferenceWithWideRangesAndRuns) {
   }
 }
 
+// A map taller than two of the vote's row bands (64 rows) with holes across the bands' edges
+// that take several rounds to close: a hole's region reads rows of the neighbouring band, and a
+// round's changes in one band must reach the next round's regions in the other (the filled rows
+// of each band decide which rows' tables and change sums are renewed).
+TEST(RegionVoting, MatchesReferenceAcrossRowBands) {
+  const auto wide = support::ComputeCrossArms(
+      Image::FromMat(cv::Mat(157, 83, CV_8UC1, cv::Scalar(120)), "flat"), {9, 4, 20.0f, 6.0f});
+  for (bool integer : {true, false}) {
+    cv::Mat in = RandomDisparity(83, 157, 3.0f, 5.9f, 0.25, integer, 57);
+    in(cv::Rect(10, 50, 24, 30)).setTo(NAN);   // across rows 63 / 64
+    in(cv::Rect(40, 110, 30, 35)).setTo(NAN);  // across rows 127 / 128
+    in(cv::Rect(70, 0, 13, 157)).setTo(NAN);   // every band, the right edge
+    RegionVotingOptions o;
+    o.tau_s = 8;
+    o.tau_h = 0.3f;
+    o.iterations = 6;
+    cv::Mat fast = in.clone(), fast_classes(157, 83, CV_8UC1, cv::Scalar(kOcclusion));
+    cv::Mat slow_classes = fast_classes.clone();
+    const int filled = RegionVoting(o, wide, 0, 16, &fast, &fast_classes);
+    const cv::Mat slow = ReferenceVoting(o, wide, 0, 16, in, &slow_classes);
+    EXPECT_TRUE(SameMap(fast, slow)) << "integer " << integer;
+    EXPECT_EQ(cv::countNonZero(fast_classes != slow_classes), 0);
+    EXPECT_EQ(filled, testing::CountNan(in) - testing::CountNan(fast));
+    EXPECT_GT(filled, 2500);
+    // More than one round did work: one round alone fills less.
+    RegionVotingOptions one = o;
+    one.iterations = 1;
+    cv::Mat once = in.clone();
+    EXPECT_LT(RegionVoting(one, wide, 0, 16, &once, nullptr), filled);
+  }
+}
+
 TEST(RegionVoting, RejectsBadOptions) {
   std::string error;
   RegionVotingOptions o;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "refine_util.h"
@@ -17,6 +18,8 @@ namespace stereo::refine {
 
 namespace {
 constexpr int kColumnGrain = RegionVotingBuffers::kColumnGrain;
+constexpr int kBandRows = RegionVotingBuffers::kBandRows;
+static_assert(kBandRows <= 64, "a band's filled rows are the bits of one uint64_t");
 
 // Moves a window of rows [*w0, *w1] onto [y0, y1]: step(yy, 1) for each row that enters it,
 // step(yy, -1) for each that leaves; a window disjoint from the new one starts again (reset(),
@@ -71,8 +74,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // histogram is built, and a region without changes has the vote set it failed with last time.
   cv::Mat& changed = buffers->changed;
   cv::Mat& voters = buffers->voters;
-  changed.create(height, width + 1, CV_32SC1);
-  changed.setTo(cv::Scalar(0));
+  changed.create(height, width + 1, CV_32SC1);  // read from the second iteration on
   voters.create(height, width + 1, CV_32SC1);
   // Bin of each pixel of the previous map; num_bins (a dummy bin that never wins) = none, so the
   // vote loop needs no test.
@@ -94,24 +96,56 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
   // Per row: every voter's value is an integer (then it equals its bin's disparity).
   std::vector<char> integral_rows(height);
   // Rows whose values the last iteration changed (all before the first): only they need their
-  // copy in `previous`, bins, voter sums and runs rebuilt; the other rows' are still exact.
-  std::vector<char> row_changed(height, 1);
+  // copy in `previous`, bins, voter sums, runs and change sums rebuilt; the other rows' are
+  // still exact. changed_nonzero: rows whose change sums may not be all zero (any row before
+  // the second iteration, whose sums are the first to be read).
+  std::vector<char> row_changed(height, 1), changed_nonzero(height, 1);
 #ifdef STEREO_SIMD_X86
   const bool avx512 = ActiveSimd() == SimdLevel::kAvx512;
 #endif
   const bool vector_rows = ActiveSimd() == SimdLevel::kAvx512 && internal::VoteRowAvx512Fits(min_disparity, num_bins);
+  // The vote's tasks: bands of kBandRows rows, each cut into chunks of kColumnGrain columns,
+  // band-major. The row passes go in rows and ParallelFor gives the first part of a range to the
+  // calling thread, the rest to the other, so a thread mostly votes in the rows whose tables it
+  // built itself: on this kind of machine data one core wrote is read by the other at about
+  // DRAM speed (tasks of whole columns split the image the other way and read every row).
   const int num_chunks = (width + kColumnGrain - 1) / kColumnGrain;
-  std::vector<std::vector<int>>& holes_per_chunk = buffers->holes_per_chunk;
-  holes_per_chunk.resize(num_chunks);
+  const int num_bands = (height + kBandRows - 1) / kBandRows;
+  const int num_tasks = num_bands * num_chunks;
+  std::vector<std::vector<int>>& holes_per_task = buffers->holes_per_task;
+  holes_per_task.resize(num_tasks);
+  std::vector<uint64_t>& filled_rows = buffers->filled_rows;
   for (int iteration = 0; iteration < options.iterations; ++iteration) {
     if (iteration == 0) disparity->copyTo(previous);
-    // Rows are independent (row prefix sums): in parallel.
+    if (iteration > 0) {
+      for (int band = 0; band < num_bands; ++band) {
+        uint64_t rows = 0;
+        for (int c = 0; c < num_chunks; ++c) rows |= filled_rows[static_cast<size_t>(band) * num_chunks + c];
+        const int y_end = std::min(height, (band + 1) * kBandRows);
+        for (int y = band * kBandRows; y < y_end; ++y) row_changed[y] = (rows >> (y - band * kBandRows)) & 1;
+      }
+    }
+    // Rows are independent (row prefix sums): in parallel. A row the last vote filled gets its
+    // change sums (pixels NaN in `previous`, valid now) before its copy is renewed; a row it
+    // did not fill has none (zeroed if the iteration before had some).
     ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
       for (int y = y_begin; y < y_end; ++y) {
-        if (!row_changed[y]) continue;
         if (iteration > 0) {
-          const float* src = disparity->ptr<float>(y);
-          std::copy(src, src + width, previous.ptr<float>(y));
+          int* changed_row = changed.ptr<int>(y);
+          if (!row_changed[y]) {
+            if (changed_nonzero[y]) std::fill(changed_row, changed_row + width + 1, 0);
+            changed_nonzero[y] = 0;
+            continue;
+          }
+          const float* before = previous.ptr<float>(y);
+          const float* after = disparity->ptr<float>(y);
+          int so_far = 0;  // a local: see BuildVoteRowScalar
+          for (int x = 0; x < width; ++x) {
+            so_far += static_cast<int>(!DisparityMap::IsValid(before[x]) & DisparityMap::IsValid(after[x]));
+            changed_row[x + 1] = so_far;
+          }
+          changed_nonzero[y] = 1;
+          std::copy(after, after + width, previous.ptr<float>(y));
         }
         const float* row = previous.ptr<float>(y);
         internal::VoteRow tables;
@@ -132,27 +166,30 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
     // The row segments of a region depend only on the row and the column (each row's own
     // horizontal arms at column x), so the pixels of one column share them: walking a column,
     // its histogram keeps the rows of the last region and only adds and removes the rows by
-    // which the next region differs. Columns are independent (every region reads the previous
-    // map): chunks of them in parallel. A chunk visits its holes row by row, each column with
-    // its own histogram, so that its columns' regions read the same rows while they are in L1
-    // (column by column, each walk fetched every row's lines of the arms and tables again).
-    std::vector<int> filled_per_chunk(num_chunks, 0);
-    ParallelFor(0, width, kColumnGrain, [&](int x_begin, int x_end) {
-      const int chunk = x_begin / kColumnGrain, columns = x_end - x_begin;
-      // The chunk's holes in raster order; after the first iteration only those still open.
-      std::vector<int>& holes = holes_per_chunk[chunk];
+    // which the next region differs. Every region reads the previous map, so the tasks are
+    // independent. A task visits its holes row by row, each column with its own histogram, so
+    // that its columns' regions read the same rows while they are in L1 (column by column, each
+    // walk fetched every row's lines of the arms and tables again).
+    filled_rows.assign(num_tasks, 0);
+    std::vector<int> filled_per_task(num_tasks, 0);
+    ParallelFor(0, num_tasks, 1, [&](int task, int) {
+      const int band = task / num_chunks, chunk = task % num_chunks;
+      const int x_begin = chunk * kColumnGrain, columns = std::min(kColumnGrain, width - x_begin);
+      const int y_first = band * kBandRows, y_stop = std::min(height, y_first + kBandRows);
+      // The task's holes in raster order; after the first iteration only those still open.
+      std::vector<int>& holes = holes_per_task[task];
       if (iteration == 0) {
         holes.clear();
-        for (int y = 0; y < height; ++y) {
+        for (int y = y_first; y < y_stop; ++y) {
           const float* row = previous.ptr<float>(y) + x_begin;
           for (int i = 0; i < columns; ++i) {
-            if (!DisparityMap::IsValid(row[i])) holes.push_back(y * kColumnGrain + i);
+            if (!DisparityMap::IsValid(row[i])) holes.push_back((y - y_first) * kColumnGrain + i);
           }
         }
       } else {
         size_t kept = 0;
         for (const int hole : holes) {
-          const int y = hole / kColumnGrain, i = hole % kColumnGrain;
+          const int y = y_first + hole / kColumnGrain, i = hole % kColumnGrain;
           if (!DisparityMap::IsValid(previous.ptr<float>(y)[x_begin + i])) holes[kept++] = hole;
         }
         holes.resize(kept);
@@ -175,8 +212,9 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
       std::fill(voters_in, voters_in + kColumnGrain, 0);
       std::fill(changed_in, changed_in + kColumnGrain, 0);
       int count = 0;
+      uint64_t rows_filled = 0;
       for (const int hole : holes) {
-        const int y = hole / kColumnGrain, i = hole % kColumnGrain, x = x_begin + i;
+        const int y = y_first + hole / kColumnGrain, i = hole % kColumnGrain, x = x_begin + i;
         int* votes = &all_votes[static_cast<size_t>(i) * stride];
         auto segment = [&](int yy, int* x0, int* x1) {
           *x0 = std::max(0, x - arms.left.ptr<short>(yy)[x]);
@@ -244,28 +282,17 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           }
           disparity->ptr<float>(y)[x] = static_cast<float>(mean);
           if (classify) outliers->ptr<unsigned char>(y)[x] = kConsistent;
+          rows_filled |= uint64_t{1} << (y - y_first);
           ++count;
         }
       }
-      filled_per_chunk[chunk] = count;
+      filled_per_task[task] = count;
+      filled_rows[task] = rows_filled;
     });
     int changed_pixels = 0;
-    for (int c : filled_per_chunk) changed_pixels += c;
+    for (int c : filled_per_task) changed_pixels += c;
     filled += changed_pixels;
     if (changed_pixels == 0) break;
-    ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
-      for (int y = y_begin; y < y_end; ++y) {
-        const float* before = previous.ptr<float>(y);
-        const float* after = disparity->ptr<float>(y);
-        int* changed_row = changed.ptr<int>(y);
-        int so_far = 0;  // a local: see BuildVoteRowScalar
-        for (int x = 0; x < width; ++x) {
-          so_far += static_cast<int>(!DisparityMap::IsValid(before[x]) & DisparityMap::IsValid(after[x]));
-          changed_row[x + 1] = so_far;
-        }
-        row_changed[y] = so_far > 0;
-      }
-    });
   }
   return filled;
 }

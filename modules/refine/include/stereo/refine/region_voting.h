@@ -10,6 +10,7 @@
 // and, when outliers exist, becomes kConsistent. Stops after `iterations` or when nothing changes.
 #pragma once
 
+#include <cstdint>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -55,10 +56,13 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
 // The per-call matrices of RegionVoting (and the stage's cross arms), kept by a stage so that
 // consecutive frames reuse their pages (a fresh page costs a zeroing fault on first touch).
 struct RegionVotingBuffers {
-  static constexpr int kColumnGrain = 16;  // columns per ParallelFor chunk of the vote
-  // Per chunk of kColumnGrain columns: its open holes y * kColumnGrain + i (column x_begin + i),
-  // in raster order.
-  std::vector<std::vector<int>> holes_per_chunk;
+  static constexpr int kColumnGrain = 16;  // columns per task of the vote
+  static constexpr int kBandRows = 64;     // rows per task of the vote (at most 64: see filled_rows)
+  // Per task of the vote (band of kBandRows rows, chunk of kColumnGrain columns; band-major):
+  // its open holes (y - band start) * kColumnGrain + i (column x_begin + i), in raster order,
+  // and bit r of filled_rows set when the last iteration filled a hole of the band's row r.
+  std::vector<std::vector<int>> holes_per_task;
+  std::vector<uint64_t> filled_rows;
   support::CrossArms arms;
   cv::Mat previous, changed, voters, bins;
   // Per row, runs of equal bins: run_of[x] = the run of column x, run_last[r] = its last column,
