@@ -287,6 +287,26 @@ TEST(Interpolate, OcclusionTakesLowestMismatchTakesClosestColour) {
   EXPECT_THROW(InterpolateOutliers(only, g, cv::Mat(), &untouched), InvalidArgument);
 }
 
+// Rays longer than an int16 step count (an image 40000 pixels wide): the one valid pixel at
+// x = 0 reaches every hole of the row within max_steps, and none beyond it.
+TEST(Interpolate, RaysLongerThanInt16Steps) {
+  cv::Mat row(1, 40000, CV_32FC1, cv::Scalar(NAN));
+  row.at<float>(0, 0) = 5.0f;
+  InterpolateOptions far;
+  far.max_steps = 100000;
+  cv::Mat all = row.clone();
+  InterpolateOutliers(far, cv::Mat(), cv::Mat(), &all);
+  EXPECT_EQ(testing::CountNan(all), 0);
+  EXPECT_EQ(all.at<float>(0, 39999), 5.0f);
+  InterpolateOptions near;
+  near.max_steps = 1000;
+  cv::Mat some = row.clone();
+  InterpolateOutliers(near, cv::Mat(), cv::Mat(), &some);
+  EXPECT_EQ(testing::CountNan(some), 40000 - 1001);
+  EXPECT_EQ(some.at<float>(0, 1000), 5.0f);
+  EXPECT_TRUE(std::isnan(some.at<float>(0, 1001)));
+}
+
 TEST(Interpolate, MatchesReferenceOnOddSizes) {
   const cv::Mat in = RandomDisparity(131, 97, -5.0f, 30.0f, 0.6, false, 61);
   cv::Mat classes(97, 131, CV_8UC1);

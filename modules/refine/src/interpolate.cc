@@ -1,5 +1,8 @@
 #include "stereo/refine/interpolate.h"
 
+#include <algorithm>
+#include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include "refine_util.h"
@@ -49,13 +52,11 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   disparity->copyTo(input);
   const float* in = input.ptr<float>(0);
   const int n = width * height;
-  std::vector<int>& nearest = buffers->nearest;
   std::vector<float>& best = buffers->best;
   std::vector<float>& best_color = buffers->best_color;
   std::vector<int>& holes = buffers->holes;
   std::vector<int>& hole_x = buffers->hole_x;
   std::vector<int>& hole_y = buffers->hole_y;
-  nearest.resize(n);
   holes.clear();
   hole_x.clear();
   hole_y.clear();
@@ -72,36 +73,49 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   best.assign(holes.size(), DisparityMap::kInvalid);
   best_color.assign(holes.size(), 0.0f);
   const int count = static_cast<int>(holes.size());
-  for (const auto& dir : kDirections) {
-    const int dx = dir[0], dy = dir[1];
-    const int offset = dy * width + dx;  // p + dir as a pixel index
-    // p + dir must be visited before p: later rows first for dy > 0, later columns first for
-    // dy = 0 and dx > 0 (the list is in raster order).
-    const bool backwards = dy > 0 || (dy == 0 && dx > 0);
-    for (int step = 0; step < count; ++step) {
-      const int i = backwards ? count - 1 - step : step;
-      const int p = holes[i], x = hole_x[i], y = hole_y[i];
-      const int xx = x + dx, yy = y + dy;
-      int steps = -1;
-      if (xx >= 0 && xx < width && yy >= 0 && yy < height) {
-        const int next = p + offset;
-        steps = DisparityMap::IsValid(in[next]) ? 1 : (nearest[next] < 0 ? -1 : nearest[next] + 1);
-      }
-      nearest[p] = steps;
-      if (steps < 0 || steps > options.max_steps) continue;
-      const float d = in[p + steps * offset];
-      const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
-      if (classes != nullptr && classes[x] == kMismatch) {
-        const float color = internal::ColorL1(guide, y, x, y + steps * dy, x + steps * dx);
-        if (!DisparityMap::IsValid(best[i]) || color < best_color[i] ||
-            (color == best_color[i] && d < best[i])) {
-          best[i] = d;
-          best_color[i] = color;
+  // nearest[] holds 0 for a valid pixel (a hole's entry is -1 or >= 1), so the recursion's
+  // "is p + dir valid, else its steps" is one read of one array (these reads miss the caches;
+  // two arrays were read before), and int16 entries (every ray is shorter than 32767 steps up
+  // to that image size) halve its footprint; larger images take int32 entries.
+  auto run = [&](auto& nearest) {
+    nearest.resize(n);
+    for (int p = 0; p < n; ++p) nearest[p] = DisparityMap::IsValid(in[p]) ? 0 : -1;
+    for (const auto& dir : kDirections) {
+      const int dx = dir[0], dy = dir[1];
+      const int offset = dy * width + dx;  // p + dir as a pixel index
+      // p + dir must be visited before p: later rows first for dy > 0, later columns first for
+      // dy = 0 and dx > 0 (the list is in raster order).
+      const bool backwards = dy > 0 || (dy == 0 && dx > 0);
+      for (int step = 0; step < count; ++step) {
+        const int i = backwards ? count - 1 - step : step;
+        const int p = holes[i], x = hole_x[i], y = hole_y[i];
+        const int xx = x + dx, yy = y + dy;
+        int steps = -1;
+        if (xx >= 0 && xx < width && yy >= 0 && yy < height) {
+          const int there = nearest[p + offset];
+          steps = there < 0 ? -1 : there + 1;
         }
-      } else if (!DisparityMap::IsValid(best[i]) || d < best[i]) {
-        best[i] = d;
+        nearest[p] = static_cast<std::remove_reference_t<decltype(nearest[p])>>(steps);
+        if (steps < 0 || steps > options.max_steps) continue;
+        const float d = in[p + steps * offset];
+        const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
+        if (classes != nullptr && classes[x] == kMismatch) {
+          const float color = internal::ColorL1(guide, y, x, y + steps * dy, x + steps * dx);
+          if (!DisparityMap::IsValid(best[i]) || color < best_color[i] ||
+              (color == best_color[i] && d < best[i])) {
+            best[i] = d;
+            best_color[i] = color;
+          }
+        } else if (!DisparityMap::IsValid(best[i]) || d < best[i]) {
+          best[i] = d;
+        }
       }
     }
+  };
+  if (std::max(width, height) <= 32767) {
+    run(buffers->nearest);
+  } else {
+    run(buffers->nearest_wide);
   }
   for (int i = 0; i < count; ++i) {
     const int x = hole_x[i], y = hole_y[i];

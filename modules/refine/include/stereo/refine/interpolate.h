@@ -14,6 +14,7 @@
 
 #include <mutex>
 #include <string>
+#include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -44,7 +45,10 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
 // their pages (a fresh page costs a zeroing fault on first touch).
 struct InterpolateBuffers {
   cv::Mat input;
-  std::vector<int> nearest;  // per pixel: steps to the nearest valid pixel of the current direction
+  // Per pixel: 0 for a valid pixel; for a hole, the steps to the nearest valid pixel of the
+  // current direction (-1: none). nearest_wide for images beyond 32767 pixels in width or height.
+  std::vector<int16_t> nearest;
+  std::vector<int32_t> nearest_wide;
   std::vector<float> best, best_color;  // per hole: entry i belongs to holes[i]
   std::vector<int> holes;  // the invalid pixels' indices y * width + x, in raster order
   std::vector<int> hole_x, hole_y;  // their coordinates
