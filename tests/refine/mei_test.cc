@@ -434,6 +434,18 @@ TEST(Discontinuity, MatchesReferenceOnOddSizes) {
     SetNumThreads(-1);
     EXPECT_TRUE(SameMap(a, b));
   }
+  // Rows narrower than and just past one 16-pixel block (the AVX-512 edge scan's tails; the
+  // suite runs again under STEREO_SIMD=scalar), values outside the range among them.
+  for (const int width : {7, 17, 33}) {
+    CostVolume cost(width, 9, 0, 8, CostType::kF32, Polarity::kCost);
+    std::mt19937 rng(73);
+    for (size_t i = 0; i < cost.num_elements(); ++i) cost.data<float>()[i] = static_cast<float>(rng() % 50);
+    cv::Mat in = RandomDisparity(width, 9, -2.0f, 10.0f, 0.15, false, 74);
+    cv::Mat fast = in.clone();
+    AdjustDiscontinuities({1.0f}, cost, &fast);
+    EXPECT_TRUE(SameMap(fast, ReferenceDiscontinuity(1.0f, cost, in))) << "width " << width;
+    EXPECT_GT(cv::countNonZero(fast != in), 3) << "width " << width;
+  }
   std::string error;
   EXPECT_FALSE((DiscontinuityOptions{-1.0f}.IsValid(&error)));
   cv::Mat d(4, 4, CV_32FC1, cv::Scalar(1));

@@ -2,12 +2,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "stereo/core/simd.h"
+
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+#endif
 
 namespace stereo::refine {
 namespace {
@@ -15,6 +21,62 @@ namespace {
 // Rows per ParallelFor chunk of the two passes (fixed, so results never depend on threads): each
 // chunk also runs the horizontal pass of the row above and below it, so larger chunks repeat less.
 constexpr int kPassRows = 32;
+
+#ifdef STEREO_SIMD_X86
+// Lanes [0, n) of a block (none for n <= 0).
+inline __mmask16 FirstLanes(int n) {
+  if (n <= 0) return 0;
+  return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << n) - 1);
+}
+
+// GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593); the
+// instructions are well defined.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+// Lanes holding a finite value (DisparityMap::IsValid).
+STEREO_TARGET_AVX512 inline __mmask16 Finite(__m512 v) {
+  return _mm512_cmp_ps_mask(_mm512_abs_ps(v), _mm512_set1_ps(std::numeric_limits<float>::infinity()), _CMP_LT_OQ);
+}
+
+// Lanes where neighbour e is a candidate for d (AdjustRow's is_candidate).
+STEREO_TARGET_AVX512 inline __mmask16 Candidate(__m512 d, __m512 e, __m512 limit) {
+  return Finite(e) & _mm512_cmp_ps_mask(_mm512_abs_ps(_mm512_sub_ps(e, d)), limit, _CMP_GT_OQ);
+}
+
+// AdjustRow's edge pixels, 16 per step, into out (ascending x; returns their count): a finite
+// d with a neighbour e that is finite and |e - d| > threshold, the float difference of the
+// scalar test (ordered compares, so NaN fails them as it fails the scalar ones). Along x
+// (horizontal) the neighbours are row[x -+ 1], else before[x] and after[x] (null: none).
+STEREO_TARGET_AVX512 int EdgePixelsAvx512(float threshold, bool horizontal, int width, const float* row,
+                                          const float* before, const float* after, int* out) {
+  const __m512 none = _mm512_set1_ps(DisparityMap::kInvalid);
+  const __m512 limit = _mm512_set1_ps(threshold);
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  int count = 0;
+  __m512 previous = none;  // the block before (column -1: none)
+  for (int x = 0; x < width; x += 16) {
+    const __mmask16 lanes = FirstLanes(width - x);
+    const __m512 d = _mm512_mask_loadu_ps(none, lanes, row + x);
+    __m512 e0, e1;
+    if (horizontal) {
+      e0 = _mm512_castsi512_ps(_mm512_alignr_epi32(_mm512_castps_si512(d), _mm512_castps_si512(previous), 15));
+      e1 = _mm512_mask_loadu_ps(none, FirstLanes(width - 1 - x), row + x + 1);
+      previous = d;
+    } else {
+      e0 = before != nullptr ? _mm512_mask_loadu_ps(none, lanes, before + x) : none;
+      e1 = after != nullptr ? _mm512_mask_loadu_ps(none, lanes, after + x) : none;
+    }
+    const __mmask16 edges = lanes & Finite(d) & (Candidate(d, e0, limit) | Candidate(d, e1, limit));
+    _mm512_mask_compressstoreu_epi32(out + count, edges, _mm512_add_epi32(_mm512_set1_epi32(x), lane));
+    count += __builtin_popcount(edges);
+  }
+  return count;
+}
+
+#pragma GCC diagnostic pop
+#endif
 
 // One row of one pass: out = row with its edge pixels moved (see discontinuity.h). Along x
 // (dx != 0) the neighbours are row[x -+ 1]; along y `before` / `after` hold the rows above and
@@ -53,11 +115,19 @@ void AdjustRow(float threshold, const CostVolume& cost, int dx, int y, const flo
   // volume, so they are listed first and their cells prefetched a few list entries ahead
   // (most pixels are no edge, and a prefetch per pixel would fetch their cells for nothing).
   std::vector<int>& edges = *edges_buffer;
-  edges.clear();
-  for (int x = 0; x < width; ++x) {
-    const float d = row[x];
-    if (!DisparityMap::IsValid(d)) continue;
-    if (is_candidate(d, neighbour(x, -1)) || is_candidate(d, neighbour(x, 1))) edges.push_back(x);
+#ifdef STEREO_SIMD_X86
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    edges.resize(width);
+    edges.resize(EdgePixelsAvx512(threshold, dx != 0, width, row, before, after, edges.data()));
+  } else
+#endif
+  {
+    edges.clear();
+    for (int x = 0; x < width; ++x) {
+      const float d = row[x];
+      if (!DisparityMap::IsValid(d)) continue;
+      if (is_candidate(d, neighbour(x, -1)) || is_candidate(d, neighbour(x, 1))) edges.push_back(x);
+    }
   }
   auto prefetch = [&](int x) {
     const float d = row[x];
