@@ -175,6 +175,38 @@ TEST(RegionVoting, MatchesReferenceWithWideRangesAndRuns) {
   }
 }
 
+// A map taller than two of the vote's row bands (64 rows) with holes across the bands' edges
+// that take several rounds to close: a hole's region reads rows of the neighbouring band, and a
+// round's changes in one band must reach the next round's regions in the other (the filled rows
+// of each band decide which rows' tables and change sums are renewed).
+TEST(RegionVoting, MatchesReferenceAcrossRowBands) {
+  const auto wide = support::ComputeCrossArms(
+      Image::FromMat(cv::Mat(157, 83, CV_8UC1, cv::Scalar(120)), "flat"), {9, 4, 20.0f, 6.0f});
+  for (bool integer : {true, false}) {
+    cv::Mat in = RandomDisparity(83, 157, 3.0f, 5.9f, 0.25, integer, 57);
+    in(cv::Rect(10, 50, 24, 30)).setTo(NAN);   // across rows 63 / 64
+    in(cv::Rect(40, 110, 30, 35)).setTo(NAN);  // across rows 127 / 128
+    in(cv::Rect(70, 0, 13, 157)).setTo(NAN);   // every band, the right edge
+    RegionVotingOptions o;
+    o.tau_s = 8;
+    o.tau_h = 0.3f;
+    o.iterations = 6;
+    cv::Mat fast = in.clone(), fast_classes(157, 83, CV_8UC1, cv::Scalar(kOcclusion));
+    cv::Mat slow_classes = fast_classes.clone();
+    const int filled = RegionVoting(o, wide, 0, 16, &fast, &fast_classes);
+    const cv::Mat slow = ReferenceVoting(o, wide, 0, 16, in, &slow_classes);
+    EXPECT_TRUE(SameMap(fast, slow)) << "integer " << integer;
+    EXPECT_EQ(cv::countNonZero(fast_classes != slow_classes), 0);
+    EXPECT_EQ(filled, testing::CountNan(in) - testing::CountNan(fast));
+    EXPECT_GT(filled, 2500);
+    // More than one round did work: one round alone fills less.
+    RegionVotingOptions one = o;
+    one.iterations = 1;
+    cv::Mat once = in.clone();
+    EXPECT_LT(RegionVoting(one, wide, 0, 16, &once, nullptr), filled);
+  }
+}
+
 TEST(RegionVoting, RejectsBadOptions) {
   std::string error;
   RegionVotingOptions o;
@@ -253,6 +285,26 @@ TEST(Interpolate, OcclusionTakesLowestMismatchTakesClosestColour) {
   InterpolateOutliers(only, g, classes, &untouched);
   EXPECT_TRUE(std::isnan(untouched.at<float>(4, 4)));
   EXPECT_THROW(InterpolateOutliers(only, g, cv::Mat(), &untouched), InvalidArgument);
+}
+
+// Rays longer than an int16 step count (an image 40000 pixels wide): the one valid pixel at
+// x = 0 reaches every hole of the row within max_steps, and none beyond it.
+TEST(Interpolate, RaysLongerThanInt16Steps) {
+  cv::Mat row(1, 40000, CV_32FC1, cv::Scalar(NAN));
+  row.at<float>(0, 0) = 5.0f;
+  InterpolateOptions far;
+  far.max_steps = 100000;
+  cv::Mat all = row.clone();
+  InterpolateOutliers(far, cv::Mat(), cv::Mat(), &all);
+  EXPECT_EQ(testing::CountNan(all), 0);
+  EXPECT_EQ(all.at<float>(0, 39999), 5.0f);
+  InterpolateOptions near;
+  near.max_steps = 1000;
+  cv::Mat some = row.clone();
+  InterpolateOutliers(near, cv::Mat(), cv::Mat(), &some);
+  EXPECT_EQ(testing::CountNan(some), 40000 - 1001);
+  EXPECT_EQ(some.at<float>(0, 1000), 5.0f);
+  EXPECT_TRUE(std::isnan(some.at<float>(0, 1001)));
 }
 
 TEST(Interpolate, MatchesReferenceOnOddSizes) {
@@ -381,6 +433,18 @@ TEST(Discontinuity, MatchesReferenceOnOddSizes) {
     AdjustDiscontinuities({}, cost, &b);
     SetNumThreads(-1);
     EXPECT_TRUE(SameMap(a, b));
+  }
+  // Rows narrower than and just past one 16-pixel block (the AVX-512 edge scan's tails; the
+  // suite runs again under STEREO_SIMD=scalar), values outside the range among them.
+  for (const int width : {7, 17, 33}) {
+    CostVolume cost(width, 9, 0, 8, CostType::kF32, Polarity::kCost);
+    std::mt19937 rng(73);
+    for (size_t i = 0; i < cost.num_elements(); ++i) cost.data<float>()[i] = static_cast<float>(rng() % 50);
+    cv::Mat in = RandomDisparity(width, 9, -2.0f, 10.0f, 0.15, false, 74);
+    cv::Mat fast = in.clone();
+    AdjustDiscontinuities({1.0f}, cost, &fast);
+    EXPECT_TRUE(SameMap(fast, ReferenceDiscontinuity(1.0f, cost, in))) << "width " << width;
+    EXPECT_GT(cv::countNonZero(fast != in), 3) << "width " << width;
   }
   std::string error;
   EXPECT_FALSE((DiscontinuityOptions{-1.0f}.IsValid(&error)));
