@@ -9,6 +9,7 @@
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
+#include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
 
 #ifdef STEREO_SIMD_X86
@@ -23,17 +24,7 @@ namespace {
 constexpr int kPassRows = 32;
 
 #ifdef STEREO_SIMD_X86
-// Lanes [0, n) of a block (none for n <= 0).
-inline __mmask16 FirstLanes(int n) {
-  if (n <= 0) return 0;
-  return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << n) - 1);
-}
-
-// GCC 12 warns that masked intrinsics read an unset pass-through operand (GCC bug 105593); the
-// instructions are well defined.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
+STEREO_IGNORE_GCC105593_BEGIN
 
 // Lanes holding a finite value (DisparityMap::IsValid).
 STEREO_TARGET_AVX512 inline __mmask16 Finite(__m512 v) {
@@ -57,12 +48,12 @@ STEREO_TARGET_AVX512 int EdgePixelsAvx512(float threshold, bool horizontal, int 
   int count = 0;
   __m512 previous = none;  // the block before (column -1: none)
   for (int x = 0; x < width; x += 16) {
-    const __mmask16 lanes = FirstLanes(width - x);
+    const __mmask16 lanes = simd::FirstLanes16(width - x);
     const __m512 d = _mm512_mask_loadu_ps(none, lanes, row + x);
     __m512 e0, e1;
     if (horizontal) {
       e0 = _mm512_castsi512_ps(_mm512_alignr_epi32(_mm512_castps_si512(d), _mm512_castps_si512(previous), 15));
-      e1 = _mm512_mask_loadu_ps(none, FirstLanes(width - 1 - x), row + x + 1);
+      e1 = _mm512_mask_loadu_ps(none, simd::FirstLanes16(width - 1 - x), row + x + 1);
       previous = d;
     } else {
       e0 = before != nullptr ? _mm512_mask_loadu_ps(none, lanes, before + x) : none;
@@ -75,7 +66,7 @@ STEREO_TARGET_AVX512 int EdgePixelsAvx512(float threshold, bool horizontal, int 
   return count;
 }
 
-#pragma GCC diagnostic pop
+STEREO_IGNORE_GCC105593_END
 #endif
 
 // One row of one pass: out = row with its edge pixels moved (see discontinuity.h). Along x
