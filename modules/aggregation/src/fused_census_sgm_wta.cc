@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <mutex>
 #include <optional>
 #include <vector>
@@ -60,12 +61,26 @@ double StagedDramBytes(int width, int height, int num_disparities) {
   return 11.0 * width * height * num_disparities;
 }
 
+// What one sweep of the one-pass kernel works in, kept from frame to frame: fresh pages cost a
+// fault each on first touch (~15 us per 4 KiB page on a VM), and a KITTI D = 128 sweep's rows
+// alone are ~120 pages.
+struct FusedSweepBuffers {
+  fused_internal::GrowingBuffer costs, total;  // one Hamming row (uint8), one summed row (uint16)
+  std::vector<uint64_t> hamming_scratch;
+  wta_internal::RowScratch wta_scratch;
+  std::vector<unsigned char> rows_scratch;
+};
+
 struct FusedCensusSgmWtaStage::Buffers {
   std::mutex mutex;
   census::CensusDescriptors left, right;
   cv::Mat left_gray, right_gray;  // CensusBlocks' conversions (kept: no new pages per frame)
   fused_internal::GrowingBuffer state;
   fused_internal::BoundedBuffers bounded;
+  FusedSweepBuffers sweeps[2];  // the forward and the backward sweep's
+  // The last maps handed out, taken again once the frames that held them have let go (a new
+  // map is ~450 fresh pages at KITTI size, each a fault on first touch).
+  cv::Mat left_map, right_map;
 };
 
 FusedCensusSgmWtaStage::FusedCensusSgmWtaStage(const census::CensusCostStage* census,
@@ -97,6 +112,7 @@ struct FusedRun {
   const FusedRowStage* rows;      // run on each row after its WTA, or null
   StereoFrame* frame;             // what `rows` works on
   fused_internal::CensusBlocks* census;  // left / right transformed as the sweeps reach their rows
+  FusedSweepBuffers* sweeps;             // [0] the forward sweep's, [1] the backward one's
 };
 
 template <typename SweepT>
@@ -104,18 +120,19 @@ void FusedSweep(const FusedRun& run, bool backward) {
   const Problem& p = *run.p;
   SweepT sweep(p, backward);
   const size_t row_elems = static_cast<size_t>(p.width) * run.stride;
-  std::vector<uint8_t> costs(row_elems + 64);
-  std::vector<uint64_t> scratch;
-  fused_internal::GrowingBuffer total_buffer;
-  uint16_t* total = reinterpret_cast<uint16_t*>(total_buffer.Get((row_elems + 32) * sizeof(uint16_t)));
-  wta_internal::RowScratch wta_scratch;
-  std::vector<unsigned char> rows_scratch;
+  FusedSweepBuffers& buffers = run.sweeps[backward ? 1 : 0];
+  uint8_t* costs = buffers.costs.Get(row_elems + 64);
+  std::memset(costs, 0, row_elems + 64);  // lanes past nd as a new zeroed row had them (never read as costs)
+  std::vector<uint64_t>& scratch = buffers.hamming_scratch;
+  uint16_t* total = reinterpret_cast<uint16_t*>(buffers.total.Get((row_elems + 32) * sizeof(uint16_t)));
+  wta_internal::RowScratch& wta_scratch = buffers.wta_scratch;
+  std::vector<unsigned char>& rows_scratch = buffers.rows_scratch;
   const bool stream = run.stride % 32 == 0;
   for (int i = 0; i < p.height; ++i) {
     if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
     run.census->Ensure(y);
-    census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs.data(), &scratch, run.stride);
+    census::HammingCostRow(*run.left, *run.right, y, run.dmin, p.nd, costs, &scratch, run.stride);
     uint16_t* state_row = run.state ? run.state + y * row_elems : nullptr;
     uint8_t* packed_row = run.packed_state ? run.packed_state + y * run.packed_row_bytes : nullptr;
     std::lock_guard<std::mutex> lock((*run.locks)[y]);
@@ -123,17 +140,17 @@ void FusedSweep(const FusedRun& run, bool backward) {
     (*run.done)[y] = 1;
     if (!second) {
       if (packed_row != nullptr) {
-        sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {packed_row, nullptr});
+        sweep.Row(i, costs, nullptr, total, false, run.stride, {packed_row, nullptr});
       } else {
-        sweep.Row(i, costs.data(), nullptr, state_row, stream, run.stride);
+        sweep.Row(i, costs, nullptr, state_row, stream, run.stride);
       }
       _mm_sfence();  // streamed stores visible before the other sweep takes the lock
       continue;
     }
     if (packed_row != nullptr) {
-      sweep.Row(i, costs.data(), nullptr, total, false, run.stride, {nullptr, packed_row});
+      sweep.Row(i, costs, nullptr, total, false, run.stride, {nullptr, packed_row});
     } else {
-      sweep.Row(i, costs.data(), state_row, total, false, run.stride);
+      sweep.Row(i, costs, state_row, total, false, run.stride);
     }
     wta_internal::WtaRowU16(total, p.width, p.nd, run.stride, run.dmin, *run.wta, run.disparity->values.ptr<float>(y),
                             run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr,
@@ -164,9 +181,19 @@ void FusedSweepDirs(const FusedRun& run, bool backward) {
 }
 
 // Shaped, not filled: the WTA rows write every pixel of both maps (a NaN fill of a new map was
-// ~0.1 ms per map on the main thread before the sweeps).
-DisparityMap* PrepareMap(int width, int height, DisparityMap* map) {
-  map->values.create(height, width, CV_32FC1);
+// ~0.1 ms per map on the main thread before the sweeps). A map the frame does not have yet is
+// `cached` (the last one handed out) when nothing but the cache holds that any more, so a run
+// of frames writes the same pages; else a new one, cached in turn.
+DisparityMap* PrepareMap(int width, int height, cv::Mat* cached, DisparityMap* map) {
+  const auto shaped = [&](const cv::Mat& m) { return m.rows == height && m.cols == width && m.type() == CV_32FC1; };
+  if (!shaped(map->values)) {
+    if (cached->u != nullptr && cached->u->refcount == 1 && shaped(*cached) && cached->isContinuous()) {
+      map->values = *cached;
+    } else {
+      map->values.create(height, width, CV_32FC1);
+      *cached = map->values;
+    }
+  }
   map->confidence.release();
   return map;
 }
@@ -281,8 +308,9 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     census::ShapeCensusDescriptors(context, census_blocks.left_gray(), co.window_w, co.window_h, &buffers_->left);
     census::ShapeCensusDescriptors(context, census_blocks.right_gray(), co.window_w, co.window_h, &buffers_->right);
     p.cmax = static_cast<uint32_t>(buffers_->left.num_bits);  // the census volume's cost bound
-    DisparityMap* left_map = PrepareMap(width, height, &frame->disparity);
-    DisparityMap* right_map = wo.right ? PrepareMap(width, height, &frame->disparity_right) : nullptr;
+    DisparityMap* left_map = PrepareMap(width, height, &buffers_->left_map, &frame->disparity);
+    DisparityMap* right_map =
+        wo.right ? PrepareMap(width, height, &buffers_->right_map, &frame->disparity_right) : nullptr;
     if (bounded) {
       census_blocks.EnsureAll();
       ProgressCounter progress(context, fused_internal::BoundedRowsSwept(p, *bounded));
@@ -301,7 +329,7 @@ void FusedCensusSgmWtaStage::Run(const Context& context, StereoFrame* frame) con
     if (rows_) rows_->Begin(frame);
     FusedRun run{&p, &buffers_->left, &buffers_->right, frame->min_disparity, stride, &wo,
                  nullptr, nullptr, sizes.packed_row_bytes, &locks, &done, left_map, right_map,
-                 rows_.get(), frame, &census_blocks};
+                 rows_.get(), frame, &census_blocks, buffers_->sweeps};
     uint8_t* state = buffers_->state.Get(state_bytes);
     if (packed) {
       run.packed_state = state;

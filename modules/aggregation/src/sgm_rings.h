@@ -31,25 +31,33 @@
 #include <vector>
 
 #include "sgm_internal.h"
+#include "stereo/base/buffer_allocator.h"
 
 namespace stereo::aggregation::sgm_internal {
 
 // A `fill`-initialised, 64-byte aligned array (whole-chunk loads and stores never split a cache
-// line).
+// line), drawn from the recycling allocator (stereo/base/buffer_allocator.h): the sweeps make
+// their rings anew every frame, and fresh pages would fault on first touch each time (~15 us per
+// 4 KiB page on a VM; a KITTI D = 128 sweep's rings are ~120 pages).
 template <typename T>
 class AlignedArray {
  public:
   AlignedArray(size_t n, T fill) {
     const size_t bytes = (n * sizeof(T) + 63) / 64 * 64;
-    data_.reset(static_cast<T*>(std::aligned_alloc(64, bytes)));
-    if (!data_) throw std::bad_alloc();
-    std::fill(data_.get(), data_.get() + bytes / sizeof(T), fill);
+    size_t capacity = 0;
+    T* data = static_cast<T*>(AcquireBuffer(bytes, &capacity));
+    if (data == nullptr) throw std::bad_alloc();
+    data_ = std::unique_ptr<T, Release>(data, Release{capacity});
+    std::fill(data, data + bytes / sizeof(T), fill);
   }
   T* get() const { return data_.get(); }
 
  private:
-  struct Free { void operator()(T* p) const { std::free(p); } };
-  std::unique_ptr<T, Free> data_;
+  struct Release {
+    size_t capacity;
+    void operator()(T* p) const { ReleaseBuffer(p, capacity); }
+  };
+  std::unique_ptr<T, Release> data_;
 };
 
 // P2(p, r) of sgm.h for adaptive_p2 at image pixel (y, x) of a sweep; (pi, pj) = p - r in sweep
