@@ -272,6 +272,39 @@ TEST_F(FusedCensusSgmWta, IdenticalOnColourViews) {
 
 // Outside the kernel's range the chain runs staged: P2 too large for 8-bit paths at plan time,
 // more than 1024 disparities at run time (the fused stage then runs the three stages itself).
+// The kernel hands out its last maps again (no fresh pages per frame) only once no frame holds
+// them: a frame kept by the caller is never written by a later run.
+TEST_F(FusedCensusSgmWta, ReusesItsMapsOnlyOnceNoFrameHoldsThem) {
+  if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  Case c{97, 31, -2, 64};
+  Pipeline pipeline = Chain(c);
+  Context context;
+  context.num_threads = 2;
+  const StereoFrame input_a = Pair(c.w, c.h, c.dmin, c.nd, 11), input_b = Pair(c.w, c.h, c.dmin, c.nd, 12);
+  StereoFrame a = input_a;
+  pipeline.Run(context, &a);
+  ASSERT_TRUE(pipeline.timings()[0].fused);
+  const cv::Mat a_left = a.disparity.values.clone(), a_right = a.disparity_right.values.clone();
+  auto b = std::make_unique<StereoFrame>(input_b);
+  pipeline.Run(context, b.get());
+  // `a` still holds its maps: b got new ones and a's values are untouched.
+  EXPECT_NE(b->disparity.values.data, a.disparity.values.data);
+  EXPECT_NE(b->disparity_right.values.data, a.disparity_right.values.data);
+  EXPECT_EQ(Differences(a.disparity.values, a_left), 0);
+  EXPECT_EQ(Differences(a.disparity_right.values, a_right), 0);
+  EXPECT_GT(Differences(b->disparity.values, a_left), c.w * c.h / 4);  // a different pair
+  // Once b is gone its maps serve the next frame, which comes out as a fresh run's.
+  const uchar* b_left = b->disparity.values.data;
+  const uchar* b_right = b->disparity_right.values.data;
+  b.reset();
+  StereoFrame again = input_a;
+  pipeline.Run(context, &again);
+  EXPECT_EQ(again.disparity.values.data, b_left);
+  EXPECT_EQ(again.disparity_right.values.data, b_right);
+  EXPECT_EQ(Differences(again.disparity.values, a_left), 0);
+  EXPECT_EQ(Differences(again.disparity_right.values, a_right), 0);
+}
+
 TEST_F(FusedCensusSgmWta, FallsBackToTheStagedChainOutsideItsRange) {
   Case big_p2{61, 23, 0, 30};
   big_p2.p2 = 194;
