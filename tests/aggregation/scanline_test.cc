@@ -129,6 +129,49 @@ TEST(Scanline, InPlaceBandsMatchReferenceForAnyHeight) {
   }
 }
 
+// The in-place schedule splits the rows into a top half of whole bands (8 rows) near h / 2 and
+// a bottom half, which hand over one path row each way (rows m - 1 and m). Heights with no split
+// (one band), a bottom half of one row (9), one band + 1 and odd heights; a width past the sweeps'
+// column chunks; non-computable cells in one row only (the first, either boundary row, the last),
+// so that one half's sweep meets them and must be stepped again, and the largest cost in the
+// other half. The costs stay below pi2, so that a stale boundary row (or a replacement by the
+// wrong maximum) changes the paths after it. Against the naive recursion, and bit for bit across
+// 1, 2 and 3 threads (3 also splits each half's columns).
+TEST(Scanline, HalvesHandOverTheirBoundaryRows) {
+  ScanlineOptions o;
+  o.pi1 = 1.5f;
+  o.pi2 = 6.0f;
+  const int w = 133, nd = 19, dmin = -2;
+  for (int height : {8, 9, 10, 23, 25, 41}) {
+    const Image left = BlockyImage(w, height, 3, 50 + height), right = BlockyImage(w, height, 3, 51 + height);
+    const int m = height > 8 ? (height + 8) / 16 * 8 : height / 2;  // the split (no split: the middle)
+    for (int bad_row : {0, m - 1, m, height - 1}) {
+      CostVolume in = RandomVolume<float>(w, height, dmin, nd, 2.0, 60 + height + bad_row, 0.0);
+      const float worst = static_cast<float>(in.WorstValue());
+      for (int x : {0, 1, 2, w - 1}) {
+        for (int k : {x % nd, (x + 5) % nd}) in.at<float>(bad_row, x, k) = worst;
+      }
+      in.at<float>(bad_row < m ? height - 1 : 0, w / 2, 3) = 2.5f;  // the largest cost, in the other half
+      const std::vector<double> ref = NaiveScanline(in, left, right, o);
+      CostVolume first;
+      for (int threads : {1, 2, 3}) {
+        SetNumThreads(threads);
+        CostVolume out = in;
+        AggregateScanlineInPlace(Context{}, left, right, o, &out);
+        SetNumThreads(-1);
+        double err = 0;
+        for (size_t i = 0; i < ref.size(); ++i) {
+          err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+        }
+        EXPECT_LT(err, 1e-5) << "height " << height << " bad row " << bad_row << " threads " << threads;
+        if (threads == 1) first = out;
+        else EXPECT_EQ(std::memcmp(out.raw(), first.raw(), out.size_bytes()), 0) << "height " << height
+                                                                                  << " threads " << threads;
+      }
+    }
+  }
+}
+
 // A stage keeps its path rows between frames (filled once per shape): frames of repeated and
 // changing sizes through one stage give the out-of-place result each time.
 TEST(Scanline, StageReusesItsBuffersAcrossFrames) {

@@ -1,7 +1,7 @@
 // Scanline optimisation in place: the four directions' path costs are combined row by row and
-// written over the costs, with the bottom -> top paths recomputed per band of rows from sparse
-// checkpoints (see AggregateScanlineInPlace), so no second volume is needed. Work is split by
-// fixed column blocks and row chunks; additions into the output happen in a fixed order
+// written over the costs, with one vertical direction recomputed per band of rows from sparse
+// checkpoints (see AggregateScanlineInPlace), so no second volume is needed. The rows are split
+// into two halves, each worked by one task; additions into the output happen in a fixed order
 // (left->right + right->left, + top->bottom, + bottom->top, * 1/4) for any thread count.
 #include "stereo/aggregation/scanline.h"
 
@@ -10,19 +10,22 @@
 #endif
 
 #include <algorithm>
+#include <atomic>
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
+#include <functional>
 #include <limits>
+#include <thread>
 #include <vector>
 
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
 #include "scanline_recursion.h"
-#include "scanline_register_runs.h"
 #include "scanline_step.h"
+#include "scanline_vertical_runs.h"
 #include "stereo/core/simd.h"
 #include "volume_access.h"
 
@@ -40,25 +43,23 @@ bool ScanlineOptions::IsValid(std::string* error) const {
 namespace {
 
 constexpr int kRowGrain = 4;
-// Columns that the vertical sweeps advance together row by row: 32 (16 KB of a row's cells per
-// step at D = 128) measured ~8 % faster than 16 in five alternated runs. Values do not depend on it.
-constexpr int kColumnBlock = 32;
 
 using scanline_internal::EdgeFlags;
 using scanline_internal::ReversedFlags;
 
 using scanline_internal::Context2;
-using scanline_internal::MinOf;
-using scanline_internal::PathBuffer;
 using scanline_internal::PathRows;
-using scanline_internal::Step;
 
+using scanline_internal::BandPaths;
 using scanline_internal::ChunkScan;
+using scanline_internal::Halves;
 using scanline_internal::kBand;
+using scanline_internal::kColumnBlock;
+using scanline_internal::kRegisterBandChunk;
 using scanline_internal::kRegisterChunk;
-using scanline_internal::RegisterBand;
-using scanline_internal::RegisterCheckpoints;
 using scanline_internal::ScanCells;
+using scanline_internal::SweepDown;
+using scanline_internal::SweepUp;
 
 // Float costs of one cell: non-computable cells (and non-finite values) become `cmax`.
 template <typename T>
@@ -85,16 +86,6 @@ inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* b
   return buf;
 }
 
-// The vertical sweeps step a column block row by row: the block's next cells lie a volume row
-// away, beyond the hardware prefetchers, and each step would wait for its cell. Fetch the run of
-// cells `kPrefetchRows` rows ahead.
-constexpr int kPrefetchRows = 2;
-inline void PrefetchCells(const float* first, int cells, int nd) {
-  const char* p = reinterpret_cast<const char*>(first);
-  const size_t bytes = static_cast<size_t>(cells) * nd * sizeof(float);
-  for (size_t b = 0; b < bytes; b += 64) __builtin_prefetch(p + b);
-}
-
 void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
                          const ScanlineOptions& options) {
   ThrowIfInvalid(options, "scanline");
@@ -118,10 +109,11 @@ void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Imag
 struct ScanlineBuffers {
   EdgeFlags left_edges, right_edges;
   ReversedFlags right_x, right_y;
-  std::vector<float> row_max;
   std::vector<int> bad_first, bad_last;
   ChunkScan chunk_scan;
-  PathRows checkpoints, bottom_up, top_down;
+  PathRows down_checkpoints, up_checkpoints;
+  PathRows bottom_up[2], top_down[2];  // per half: one band's vertical paths, slot y % kBand
+  std::thread::id owner[2];            // the thread that ran each half's last phase
 };
 
 namespace {
@@ -132,16 +124,24 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
 }  // namespace
 
 // Schedule (every value as the four-volume definition computes it, additions in its order
-// ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4):
-//   0. the scan for non-computable cells and their replacement by the largest computable cost
-//      (with the AVX-512 steps, the scan rides on pass 1, whose chunks that met such cells are
-//      then stepped again);
-//   1. bottom -> top over all rows, parallel over column blocks, keeping the path costs of rows
-//      kBand, 2 kBand, ... as checkpoints;
-//   2. bands of kBand rows from the top: per column block, the band's bottom -> top costs again
-//      from the checkpoint below it and its top -> bottom costs (carried from the band above);
-//      then per row both horizontal directions and the sum, written over the row's costs, which
-//      no later step reads.
+// ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4). The rows are split into a top and a bottom half
+// (Halves); each phase runs the two halves as two tasks, and a task takes the half its thread ran
+// before, so a half's cells and paths stay in one core's caches (on the 2-vCPU machines here, data
+// one core wrote reads from the other at about DRAM speed). Only two path rows cross between the
+// halves.
+//   1. Each half sweeps its rows once, keeping checkpoints every kBand rows: the top half top ->
+//      bottom down to row m - 1, the bottom half bottom -> top up to row m. The sweeps scan the
+//      cells they step over for non-computable ones and the largest computable cost.
+//   1b. If there were non-computable cells: each half replaces its own by the largest cost (of
+//      both halves) and steps the chunks of columns that met them again.
+//   2. Each half works through its bands of kBand rows, the bottom half from its top down, the
+//      top half from its bottom up: per chunk of columns, the band's direction against the
+//      half's sweep again from its checkpoint, and the other direction carried from the band
+//      before (for the first band, from the other half's boundary row); then per row both
+//      horizontal directions and the sum, written over the row's costs, which no later step
+//      reads.
+// Each path is the same recursion per column or row whatever the split, so the halves, chunks
+// and thread count never change a value.
 void AggregateScanlineInPlace(const Context& context, const Image& left, const Image& right,
                               const ScanlineOptions& options, CostVolume* volume) {
   ScanlineBuffers buffers;
@@ -149,6 +149,31 @@ void AggregateScanlineInPlace(const Context& context, const Image& left, const I
 }
 
 namespace {
+
+// Runs body(half) for the top (0) and bottom (1) halves as two tasks. A task takes the half its
+// thread ran last (`owner`) where it can; with one thread both run in turn.
+void ForEachHalf(std::thread::id* owner, const std::function<void(int)>& body) {
+  const std::thread::id last[2] = {owner[0], owner[1]};
+  std::atomic<bool> taken[2] = {false, false};
+  ParallelFor(0, 2, 1, [&](int, int) {
+    int half = last[1] == std::this_thread::get_id() ? 1 : 0;
+    if (taken[half].exchange(true)) half = 1 - half;  // the other task has it; this one is free
+    owner[half] = std::this_thread::get_id();
+    body(half);
+  });
+}
+
+// body(i) for i in [0, n): split over the threads when there are more than two (the halves then
+// share their cores anyway), else in this task, so that its half stays on its core.
+void ForEachInHalf(bool split, int n, const std::function<void(int)>& body) {
+  if (!split) {
+    for (int i = 0; i < n; ++i) body(i);
+    return;
+  }
+  ParallelFor(0, n, 1, [&](int b, int e) {
+    for (int i = b; i < e; ++i) body(i);
+  });
+}
 
 void ScanlineInPlace(const Context& context, const Image& left, const Image& right,
                      const ScanlineOptions& options, CostVolume* volume, ScanlineBuffers* buffers) {
@@ -158,11 +183,12 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
                           CostTypeName(volume->type()));
   }
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
-  const int num_bands = (h + kBand - 1) / kBand;
+  const Halves g(h);
   const size_t path = static_cast<size_t>(nd) + 2;  // padded path costs of one pixel
   const size_t image_paths = path * w;
-  // + one row per thread: the register checkpoint pass's path row (RegisterCheckpoints).
-  const int path_rows = 2 * kBand + num_bands + NumThreads();
+  // Both halves' checkpoints and band rings, + one row per thread: the sweeps' path row between
+  // checkpoints.
+  const int path_rows = std::max(1, g.NumDown()) + std::max(1, g.NumUp()) + 4 * kBand + NumThreads();
   CheckMemoryBudget(context, path_rows * image_paths * sizeof(float),
                     "scanline path costs of " + std::to_string(path_rows) + " rows of " +
                         std::to_string(w) + "x" + std::to_string(nd));
@@ -190,203 +216,110 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.p2[i] = options.pi2 / divisors[i];
   }
   float* vol = volume->data<float>();
-  const float worst = FLT_MAX;
   auto at = [&](int y, int x) { return vol + (static_cast<size_t>(y) * w + x) * nd; };
 
-  // Non-computable cells cost the largest computable cost of the volume (max is exact, so the
-  // per-row and per-chunk maxima combine in any order).
-  // The same scan notes, per row, the first and last pixel holding a non-computable cell: the
-  // replacement below visits only those spans (for a matching cost, the few columns where x - d
-  // leaves the right image), not the whole volume again.
-  std::vector<float>& row_max = buffers->row_max;
-  std::vector<int>& bad_first = buffers->bad_first;
-  std::vector<int>& bad_last = buffers->bad_last;
-  row_max.assign(h, 0.0f);
-  bad_first.assign(h, w);
-  bad_last.assign(h, -1);
-  auto scan_rows = [&](int y_begin, int y_end) {
-    ParallelFor(y_begin, y_end, kRowGrain, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y) ScanCells(c, at, nd, y, 0, w, &row_max[y], &bad_first[y], &bad_last[y]);
+  PathRows& down = buffers->down_checkpoints;
+  PathRows& up = buffers->up_checkpoints;
+  down.Reset(std::max(1, g.NumDown()), w, path);
+  up.Reset(std::max(1, g.NumUp()), w, path);
+  for (int half = 0; half < 2; ++half) {
+    buffers->bottom_up[half].Reset(kBand, w, path);
+    buffers->top_down[half].Reset(kBand, w, path);
+  }
+  const bool split = NumThreads() > 2;
+  const int sweep_width = c.columns_simd != nullptr ? kRegisterChunk : kColumnBlock;
+  const int band_width = c.columns_simd != nullptr ? kRegisterBandChunk : kColumnBlock;
+  const int sweep_chunks = (w + sweep_width - 1) / sweep_width;
+  const int band_chunks = (w + band_width - 1) / band_width;
+  ChunkScan& scan = buffers->chunk_scan;
+  scan.Reset(sweep_chunks, h, w);
+
+  // 1. A half's sweep to its checkpoints, chunk by chunk; with `redo`, only the chunks it marks
+  // and without the scan.
+  auto sweep = [&](int half, const std::vector<uint8_t>* redo) {
+    ForEachInHalf(split, sweep_chunks, [&](int chunk) {
+      const size_t k = scan.Index(half, chunk);
+      if (redo != nullptr && !(*redo)[k]) return;
+      const int x0 = chunk * sweep_width, x1 = std::min(w, x0 + sweep_width);
+      static thread_local PathRows state;
+      state.Reset(1, w, path);
+      float chunk_max = 0.0f;
+      bool chunk_bad = false;
+      auto scan_row = [&](int y) {
+        if (redo != nullptr) return;
+        const size_t i = static_cast<size_t>(chunk) * h + y;
+        chunk_bad |= ScanCells(c, at, nd, y, x0, x1, &chunk_max, &scan.first[i], &scan.last[i]);
+      };
+      if (half == 0) SweepDown(c, at, g, x0, x1, &state, &down, scan_row);
+      else SweepUp(c, at, g, x0, x1, &state, &up, scan_row);
+      if (redo == nullptr) {
+        scan.max[k] = chunk_max;
+        scan.bad[k] = chunk_bad;
+      }
     });
   };
-  PathRows& checkpoints = buffers->checkpoints;  // slot b: row (b + 1) * kBand
-  PathRows& bottom_up = buffers->bottom_up;      // slot y % kBand
-  PathRows& top_down = buffers->top_down;
-  checkpoints.Reset(std::max(1, num_bands - 1), w, path);
-  bottom_up.Reset(kBand, w, path);
-  top_down.Reset(kBand, w, path);
-  const int num_blocks = (w + kColumnBlock - 1) / kColumnBlock;
-  // With the register steps, the checkpoint pass scans the rows it steps over (1. below); the
-  // rows above the first checkpoint are scanned on their own.
-  ChunkScan& chunk_scan = buffers->chunk_scan;
-  const int register_chunks = (w + kRegisterChunk - 1) / kRegisterChunk;
-  chunk_scan.Reset(c.columns_simd != nullptr ? register_chunks : 0, h, w);
-  if (c.columns_simd != nullptr) {
-    scan_rows(0, std::min(h, kBand));
-    RegisterCheckpoints(c, at, &checkpoints, &chunk_scan, nullptr);
-    for (int chunk = 0; chunk < register_chunks; ++chunk) {
-      for (int y = kBand; y < h; ++y) {
-        const size_t i = static_cast<size_t>(chunk) * h + y;
-        bad_first[y] = std::min(bad_first[y], chunk_scan.first[i]);
-        bad_last[y] = std::max(bad_last[y], chunk_scan.last[i]);
-      }
-    }
-  } else {
-    scan_rows(0, h);
-  }
-  float cmax = *std::max_element(row_max.begin(), row_max.end());
-  for (float m : chunk_scan.max) cmax = std::max(cmax, m);  // empty without the register steps
-  // The replacement once, in place (the volume is overwritten anyway), so that the path sweeps
-  // below read the costs straight from the volume; computable cells are left as they are.
-  ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, worst, cmax, at(y, x));
-    }
-  });
+  ForEachHalf(buffers->owner, [&](int half) { sweep(half, nullptr); });
 
-  // 1. Checkpoints of the bottom -> top paths (each column is its own recursion, so any
-  // grouping of columns gives the same values).
-  if (c.columns_simd != nullptr) {
-    // Chunks that stepped over non-computable cells again, now with their replacements.
-    if (std::find(chunk_scan.bad.begin(), chunk_scan.bad.end(), 1) != chunk_scan.bad.end()) {
-      RegisterCheckpoints(c, at, &checkpoints, nullptr, &chunk_scan.bad);
-    }
-  } else {
-  // The columns of a block advance together row by row, so each step reads one contiguous run
-  // of the block's cells instead of one cell a row apart per column.
-  ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-    std::vector<PathBuffer> buffers_a(kColumnBlock, PathBuffer(nd)), buffers_b(kColumnBlock, PathBuffer(nd));
-    PathBuffer* a[kColumnBlock];
-    PathBuffer* b[kColumnBlock];
-    for (int block = b0; block < b1; ++block) {
-      const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-      for (int j = 0; j < kColumnBlock; ++j) {
-        a[j] = &buffers_a[j];
-        b[j] = &buffers_b[j];
-      }
-      for (int y = h - 1; y >= kBand; --y) {
-        if (y - kPrefetchRows >= kBand) PrefetchCells(at(y - kPrefetchRows, x0), x1 - x0, nd);
-        for (int x = x0; x < x1; ++x) {
-          const int j = x - x0;
-          const float* cp = at(y, x);
-          if (y == h - 1) {
-            a[j]->Start(cp, nd);
-          } else {
-            b[j]->min = Step(c, y, x, y + 1, x, cp, a[j]->Data(), a[j]->min, b[j]->Data());
-            std::swap(a[j], b[j]);
-          }
-          if (y % kBand == 0) {
-            float* dst = checkpoints.Costs(y / kBand - 1, w, x);
-            const float* src = a[j]->Data();
-            for (int k = 0; k < nd; ++k) dst[k] = src[k];
-            checkpoints.Min(y / kBand - 1, w, x) = a[j]->min;
-          }
+  // 1b. Non-computable cells cost the largest computable cost of the volume (max is exact, so the
+  // chunks' maxima combine in any order). The replacement is made in place (the volume is
+  // overwritten anyway), so that the later steps read the costs straight from the volume, and
+  // visits per row only the span from the first to the last pixel holding such a cell (for a
+  // matching cost, the few columns where x - d leaves the right image).
+  const float cmax = *std::max_element(scan.max.begin(), scan.max.end());
+  if (std::find(scan.bad.begin(), scan.bad.end(), 1) != scan.bad.end()) {
+    std::vector<int>& bad_first = buffers->bad_first;
+    std::vector<int>& bad_last = buffers->bad_last;
+    bad_first.assign(h, w);
+    bad_last.assign(h, -1);
+    ForEachHalf(buffers->owner, [&](int half) {
+      const int y_begin = half == 0 ? 0 : g.m, y_end = half == 0 ? g.m : h;
+      for (int y = y_begin; y < y_end; ++y) {
+        for (int chunk = 0; chunk < sweep_chunks; ++chunk) {
+          const size_t i = static_cast<size_t>(chunk) * h + y;
+          bad_first[y] = std::min(bad_first[y], scan.first[i]);
+          bad_last[y] = std::max(bad_last[y], scan.last[i]);
         }
+        for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, FLT_MAX, cmax, at(y, x));
       }
-    }
-  });
+      sweep(half, &scan.bad);
+    });
   }
 
-  // Progress (from this thread, between parallel passes): the checkpoint pass sweeps one of the
-  // four directions over the whole image, so it counts as 1/4 and the bands share the rest.
+  // Progress (from this thread only): the sweeps cover one of the four directions over the
+  // whole image, so they count as 1/4 and the bands share the rest.
   if (context.progress) context.progress(0.25);
+  const std::thread::id caller = std::this_thread::get_id();
+  std::atomic<int> bands_done{0};
 
-  // 2. Bands from the top.
-  for (int band = 0; band < num_bands; ++band) {
-    if (band > 0 && context.progress) context.progress(0.25 + 0.75 * band / num_bands);
-    const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
-    if (c.columns_simd != nullptr) RegisterBand(c, at, band, checkpoints, &bottom_up, &top_down);
-    else ParallelFor(0, num_blocks, 1, [&](int b0, int b1) {
-      for (int block = b0; block < b1; ++block) {
-        const int x0 = block * kColumnBlock, x1 = std::min(w, x0 + kColumnBlock);
-        // Row by row across the block's columns, as in the checkpoint pass.
-        // Bottom -> top through the band, from the checkpoint row y_end (or the image bottom).
-        for (int y = y_end - 1; y >= y_begin; --y) {
-          if (y - kPrefetchRows >= y_begin) PrefetchCells(at(y - kPrefetchRows, x0), x1 - x0, nd);
-          for (int x = x0; x < x1; ++x) {
-            const float* cp = at(y, x);
-            const int slot = y % kBand;
-            float* l = bottom_up.Costs(slot, w, x);
-            if (y == h - 1) {
-              for (int k = 0; k < nd; ++k) l[k] = cp[k];
-              bottom_up.Min(slot, w, x) = MinOf(l, nd);
-              continue;
-            }
-            const bool from_checkpoint = y == y_end - 1;
-            const float* lq = from_checkpoint ? checkpoints.Costs(band, w, x)
-                                              : bottom_up.Costs((y + 1) % kBand, w, x);
-            const float minq = from_checkpoint ? checkpoints.Min(band, w, x)
-                                               : bottom_up.Min((y + 1) % kBand, w, x);
-            bottom_up.Min(slot, w, x) = Step(c, y, x, y + 1, x, cp, lq, minq, l);
-          }
-        }
-        // Top -> bottom, carried from the band above (slot (y - 1) % kBand).
-        for (int y = y_begin; y < y_end; ++y) {
-          for (int x = x0; x < x1; ++x) {
-            const float* cp = at(y, x);
-            const int slot = y % kBand;
-            float* l = top_down.Costs(slot, w, x);
-            if (y == 0) {
-              for (int k = 0; k < nd; ++k) l[k] = cp[k];
-              top_down.Min(slot, w, x) = MinOf(l, nd);
-              continue;
-            }
-            const int q = (y - 1) % kBand;
-            top_down.Min(slot, w, x) =
-                Step(c, y, x, y - 1, x, cp, top_down.Costs(q, w, x), top_down.Min(q, w, x), l);
-          }
-        }
+  // 2. The bands, the bottom half's from its top down, the top half's from its bottom up.
+  ForEachHalf(buffers->owner, [&](int half) {
+    PathRows* bottom_up = &buffers->bottom_up[half];
+    PathRows* top_down = &buffers->top_down[half];
+    const int first = half == 0 ? g.split_band - 1 : g.split_band;
+    const int stop = half == 0 ? -1 : g.num_bands;
+    for (int band = first; band != stop; band += half == 0 ? -1 : 1) {
+      const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
+      ForEachInHalf(split, band_chunks, [&](int chunk) {
+        const int x0 = chunk * band_width, x1 = std::min(w, x0 + band_width);
+        BandPaths(c, at, g, band, x0, x1, &down, &up, bottom_up, top_down);
+      });
+      ForEachInHalf(split, y_end - y_begin, [&](int i) {
+        const int y = y_begin + i, slot = y % kBand;
+        // One row of left -> right costs per thread, kept between calls (no fresh pages).
+        static thread_local std::vector<float> left_right;
+        left_right.resize(static_cast<size_t>(w) * nd);
+        const scanline_internal::RowSweep row{
+            at(y, 0), w, nd, &c.left->ex[static_cast<size_t>(y) * w], c.right_x->Row(y, 0, c.dmin),
+            c.p1, c.p2, top_down->Costs(slot, w, 0), bottom_up->Costs(slot, w, 0), path,
+            left_right.data()};
+        scanline_internal::Row(c, row);
+      });
+      const int done = ++bands_done;
+      if (context.progress && std::this_thread::get_id() == caller) {
+        context.progress(0.25 + 0.75 * done / g.num_bands);
       }
-    });
-    // One row per chunk: a band has only kBand rows, and rows are independent, so a thread
-    // that is held up leaves the others more than one chunk to take.
-    ParallelFor(y_begin, y_end, 1, [&](int y0, int y1) {
-      PathBuffer pa(nd), pb(nd);
-      // One row of left -> right costs per thread, kept between calls (no fresh pages).
-      static thread_local std::vector<float> left_right;
-      left_right.resize(static_cast<size_t>(w) * nd);
-      for (int y = y0; y < y1; ++y) {
-        const int slot = y % kBand;
-        if (c.row_simd != nullptr) {
-          const scanline_internal::RowSweep row{
-              at(y, 0), w, nd, &c.left->ex[static_cast<size_t>(y) * w], c.right_x->Row(y, 0, c.dmin),
-              c.p1, c.p2, top_down.Costs(slot, w, 0), bottom_up.Costs(slot, w, 0), path,
-              left_right.data()};
-          c.row_simd(row);
-          continue;
-        }
-        PathBuffer* a = &pa;
-        PathBuffer* b = &pb;
-        for (int x = 0; x < w; ++x) {  // left -> right, kept for the row
-          const float* cp = at(y, x);
-          if (x == 0) {
-            a->Start(cp, nd);
-          } else {
-            b->min = Step(c, y, x, y, x - 1, cp, a->Data(), a->min, b->Data());
-            std::swap(a, b);
-          }
-          float* dst = &left_right[static_cast<size_t>(x) * nd];
-          const float* la = a->Data();
-          for (int k = 0; k < nd; ++k) dst[k] = la[k];
-        }
-        for (int x = w - 1; x >= 0; --x) {  // right -> left, then the four-way mean
-          float* cell = at(y, x);
-          const float* cp = cell;
-          if (x == w - 1) {
-            a->Start(cp, nd);
-          } else {
-            b->min = Step(c, y, x, y, x + 1, cp, a->Data(), a->min, b->Data());
-            std::swap(a, b);
-          }
-          const float* lr = &left_right[static_cast<size_t>(x) * nd];
-          const float* rl = a->Data();
-          const float* tb = top_down.Costs(slot, w, x);
-          const float* bt = bottom_up.Costs(slot, w, x);
-          for (int k = 0; k < nd; ++k) cell[k] = (((lr[k] + rl[k]) + tb[k]) + bt[k]) * 0.25f;
-        }
-      }
-    });
-  }
+    }
+  });
   if (context.progress) context.progress(1.0);
 }
 

@@ -69,24 +69,15 @@ inline float MinOf(const float* v, int n) {
   return m;
 }
 
-// One step of the recursion at p = (y, x) coming from q = p - r = (qy, qx): writes l (D values)
-// from the path costs lq of q and the costs cp of p; returns min_k l[k] for the next step.
-// lq and l point at element 0 of buffers padded with +inf at [-1] and [nd], so the +-1 neighbours
-// need no bounds tests (min with +inf is a no-op). Arithmetic as in the reference order:
-// l = (cp + min(lq, lq-+1 + P1, minq + P2)) - minq.
-inline float Step(const Context2& c, int y, int x, int qy, int qx, const float* __restrict cp,
-           const float* __restrict lq, float minq, float* __restrict l) {
-  const uint8_t* er;
-  int d1;
-  if (qy == y) {
-    const int hi = std::max(x, qx);
-    d1 = c.left->ex[static_cast<size_t>(y) * c.w + hi];
-    er = c.right_x->Row(y, hi, c.dmin);
-  } else {
-    const int ye = std::max(y, qy);
-    d1 = c.left->ey[static_cast<size_t>(ye) * c.w + x];
-    er = c.right_y->Row(ye, x, c.dmin);
-  }
+// One step of the recursion into a pixel p from its predecessor q on the path: writes l (D
+// values) from the path costs lq of q and the costs cp of p; returns min_k l[k] for the next
+// step. d1 is the left image's colour-edge flag of the pair (p, q) and er[k] the right image's at
+// disparity index k (EdgeFlags, ReversedFlags: the flags of the pair's pixel that lies to the
+// right / below). lq and l point at element 0 of buffers padded with +inf at [-1] and [nd], so the
+// +-1 neighbours need no bounds tests (min with +inf is a no-op). Arithmetic as in the reference
+// order: l = (cp + min(lq, lq-+1 + P1, minq + P2)) - minq.
+inline float Step(const Context2& c, int d1, const uint8_t* er, const float* __restrict cp,
+                  const float* __restrict lq, float minq, float* __restrict l) {
   const int nd = c.nd;
   const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
   const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
@@ -143,5 +134,97 @@ struct PathBuffer {
     min = MinOf(Data(), nd);
   }
 };
+
+// The vertical steps advance a chunk of columns row by row: the chunk's next cells lie a volume
+// row away, beyond the hardware prefetchers, and each step would wait for its cell. Fetch the
+// run of cells `kPrefetchRows` rows ahead.
+constexpr int kPrefetchRows = 2;
+inline void PrefetchCells(const float* first, int cells, int nd) {
+  const char* p = reinterpret_cast<const char*>(first);
+  const size_t bytes = static_cast<size_t>(cells) * nd * sizeof(float);
+  for (size_t b = 0; b < bytes; b += 64) __builtin_prefetch(p + b);
+}
+
+// ColumnSteps (scanline_step.h) in the general form, any D: row by row across the columns, so
+// each step reads one contiguous run of the row's cells; a row that is not kept leaves its paths
+// in one of two scratch rows. Row 0 reads `src`, every later row the row before, so a kept row
+// may be `src` (the run's first step reads it before any row is written) except row 0's.
+inline void ColumnStepsGeneric(const Context2& c, const ColumnSteps& s) {
+  const int n = s.x1 - s.x0;
+  const size_t path = s.path;
+  // Scratch paths padded with +inf (never written: steps write [0, nd) only); refilled only
+  // when the padding's place moves.
+  static thread_local std::vector<float> scratch[2], scratch_min[2];
+  static thread_local size_t scratch_path = 0;
+  if (scratch_path != path || scratch[0].size() < static_cast<size_t>(n) * path) {
+    for (int i = 0; i < 2; ++i) {
+      scratch[i].assign(static_cast<size_t>(n) * path, std::numeric_limits<float>::infinity());
+      scratch_min[i].assign(n, 0.0f);
+    }
+    scratch_path = path;
+  }
+  auto costs = [&](int r, int x) {
+    return s.dst[r] != nullptr ? s.dst[r] + x * path : &scratch[r & 1][(x - s.x0) * path + 1];
+  };
+  auto min_of = [&](int r, int x) -> float& {
+    return s.dst[r] != nullptr ? s.dst_min[r][x] : scratch_min[r & 1][x - s.x0];
+  };
+  for (int r = 0; r < s.rows; ++r) {
+    if (r + kPrefetchRows < s.rows) PrefetchCells(s.cells[r + kPrefetchRows] + static_cast<size_t>(s.x0) * s.nd, n, s.nd);
+    for (int x = s.x0; x < s.x1; ++x) {
+      const float* lq = r == 0 ? s.src + x * path : costs(r - 1, x);
+      const float minq = r == 0 ? s.src_min[x] : min_of(r - 1, x);
+      min_of(r, x) = Step(c, s.left_ey[r][x], s.right_ey[r] - x, s.cells[r] + static_cast<size_t>(x) * s.nd, lq,
+                          minq, costs(r, x));
+    }
+  }
+}
+
+// RowSweep (scanline_step.h) in the general form, any D: left -> right kept for the row in
+// row.left_right, then right -> left with the four-way mean.
+inline void RowSweepGeneric(const Context2& c, const RowSweep& row) {
+  const int w = row.w, nd = row.nd;
+  PathBuffer pa(nd), pb(nd);
+  PathBuffer* a = &pa;
+  PathBuffer* b = &pb;
+  for (int x = 0; x < w; ++x) {
+    const float* cp = row.cells + static_cast<size_t>(x) * nd;
+    if (x == 0) {
+      a->Start(cp, nd);
+    } else {
+      b->min = Step(c, row.left_ex[x], row.right_ex - x, cp, a->Data(), a->min, b->Data());
+      std::swap(a, b);
+    }
+    float* dst = &row.left_right[static_cast<size_t>(x) * nd];
+    const float* la = a->Data();
+    for (int k = 0; k < nd; ++k) dst[k] = la[k];
+  }
+  for (int x = w - 1; x >= 0; --x) {
+    float* cell = row.cells + static_cast<size_t>(x) * nd;
+    if (x == w - 1) {
+      a->Start(cell, nd);
+    } else {
+      b->min = Step(c, row.left_ex[x + 1], row.right_ex - (x + 1), cell, a->Data(), a->min, b->Data());
+      std::swap(a, b);
+    }
+    const float* lr = &row.left_right[static_cast<size_t>(x) * nd];
+    const float* rl = a->Data();
+    const float* tb = row.top_down + x * row.path;
+    const float* bt = row.bottom_up + x * row.path;
+    for (int k = 0; k < nd; ++k) cell[k] = (((lr[k] + rl[k]) + tb[k]) + bt[k]) * 0.25f;
+  }
+}
+
+// The vertical and horizontal kernels: the AVX-512 ones where the context has them, else the
+// general forms.
+inline void Columns(const Context2& c, const ColumnSteps& s) {
+  if (s.rows == 0) return;
+  if (c.columns_simd != nullptr) c.columns_simd(s);
+  else ColumnStepsGeneric(c, s);
+}
+inline void Row(const Context2& c, const RowSweep& row) {
+  if (c.row_simd != nullptr) c.row_simd(row);
+  else RowSweepGeneric(c, row);
+}
 
 }  // namespace stereo::aggregation::scanline_internal
