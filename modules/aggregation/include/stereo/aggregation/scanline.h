@@ -46,7 +46,7 @@ void AggregateScanline(const Context& context, const CostVolume& in, const Image
                        const Image& right, const ScanlineOptions& options, CostVolume* out);
 
 // The same on a float32 kCost volume, overwriting it; the extra memory is about
-// (16 + H / 8) rows of W x (D + 2) floats, plus one such row per thread, instead of a second
+// (32 + H / 8) rows of W x (D + 2) floats, plus one such row per thread, instead of a second
 // volume. Identical results.
 // Throws as AggregateScanline, and for a volume that is not float32.
 void AggregateScanlineInPlace(const Context& context, const Image& left, const Image& right,
