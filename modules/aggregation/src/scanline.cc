@@ -163,13 +163,11 @@ void ForEachHalf(std::thread::id* owner, const std::function<void(int)>& body) {
   });
 }
 
-// body(i) for i in [0, n): split over the threads when there are more than two (the halves then
-// share their cores anyway), else in this task, so that its half stays on its core.
-void ForEachInHalf(bool split, int n, const std::function<void(int)>& body) {
-  if (!split) {
-    for (int i = 0; i < n; ++i) body(i);
-    return;
-  }
+// body(i) for i in [0, n), the items of one half's phase as tasks of their own. A thread waiting
+// inside a ParallelFor takes only that call's tasks, so while both halves run, each thread works
+// through its own half's items; a thread whose half is done (or a third one) takes items of the
+// other half, which keeps both busy when the machine holds one of them up.
+void ForEachInHalf(int n, const std::function<void(int)>& body) {
   ParallelFor(0, n, 1, [&](int b, int e) {
     for (int i = b; i < e; ++i) body(i);
   });
@@ -226,7 +224,6 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     buffers->bottom_up[half].Reset(kBand, w, path);
     buffers->top_down[half].Reset(kBand, w, path);
   }
-  const bool split = NumThreads() > 2;
   const int sweep_width = c.columns_simd != nullptr ? kRegisterChunk : kColumnBlock;
   const int band_width = c.columns_simd != nullptr ? kRegisterBandChunk : kColumnBlock;
   const int sweep_chunks = (w + sweep_width - 1) / sweep_width;
@@ -237,7 +234,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   // 1. A half's sweep to its checkpoints, chunk by chunk; with `redo`, only the chunks it marks
   // and without the scan.
   auto sweep = [&](int half, const std::vector<uint8_t>* redo) {
-    ForEachInHalf(split, sweep_chunks, [&](int chunk) {
+    ForEachInHalf(sweep_chunks, [&](int chunk) {
       const size_t k = scan.Index(half, chunk);
       if (redo != nullptr && !(*redo)[k]) return;
       const int x0 = chunk * sweep_width, x1 = std::min(w, x0 + sweep_width);
@@ -299,11 +296,11 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     const int stop = half == 0 ? -1 : g.num_bands;
     for (int band = first; band != stop; band += half == 0 ? -1 : 1) {
       const int y_begin = band * kBand, y_end = std::min(h, y_begin + kBand);
-      ForEachInHalf(split, band_chunks, [&](int chunk) {
+      ForEachInHalf(band_chunks, [&](int chunk) {
         const int x0 = chunk * band_width, x1 = std::min(w, x0 + band_width);
         BandPaths(c, at, g, band, x0, x1, &down, &up, bottom_up, top_down);
       });
-      ForEachInHalf(split, y_end - y_begin, [&](int i) {
+      ForEachInHalf(y_end - y_begin, [&](int i) {
         const int y = y_begin + i, slot = y % kBand;
         // One row of left -> right costs per thread, kept between calls (no fresh pages).
         static thread_local std::vector<float> left_right;
