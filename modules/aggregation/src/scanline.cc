@@ -181,12 +181,15 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
                           CostTypeName(volume->type()));
   }
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
-  const Halves g(h);
+  // One thread works without the split (one half: the order of the schedule before the halves),
+  // which keeps the other half's band rings unallocated.
+  const Halves g(h, NumThreads() > 1);
+  const int num_halves = g.m > 0 ? 2 : 1;
   const size_t path = static_cast<size_t>(nd) + 2;  // padded path costs of one pixel
   const size_t image_paths = path * w;
-  // Both halves' checkpoints and band rings, + one row per thread: the sweeps' path row between
-  // checkpoints.
-  const int path_rows = std::max(1, g.NumDown()) + std::max(1, g.NumUp()) + 4 * kBand + NumThreads();
+  // The checkpoints, each half's two band rings, + one row per thread: the sweeps' path row
+  // between checkpoints.
+  const int path_rows = std::max(1, g.NumDown()) + std::max(1, g.NumUp()) + num_halves * 2 * kBand + NumThreads();
   CheckMemoryBudget(context, path_rows * image_paths * sizeof(float),
                     "scanline path costs of " + std::to_string(path_rows) + " rows of " +
                         std::to_string(w) + "x" + std::to_string(nd));
@@ -220,7 +223,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
   PathRows& up = buffers->up_checkpoints;
   down.Reset(std::max(1, g.NumDown()), w, path);
   up.Reset(std::max(1, g.NumUp()), w, path);
-  for (int half = 0; half < 2; ++half) {
+  for (int half = 2 - num_halves; half < 2; ++half) {
     buffers->bottom_up[half].Reset(kBand, w, path);
     buffers->top_down[half].Reset(kBand, w, path);
   }

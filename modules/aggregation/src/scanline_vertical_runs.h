@@ -141,14 +141,14 @@ bool ScanCells(const Context2& c, const At& at, int nd, int y, int x0, int x1, f
 // sweeps top -> bottom keeping the paths of rows kBand - 1, 2 kBand - 1, ..., m - 1 (the down
 // checkpoints); the bottom half, rows [m, h), sweeps bottom -> top keeping rows lowest,
 // lowest + kBand, ... (the up checkpoints), lowest = m, or kBand where there is no top half
-// (the first band's paths then start at row 0). m is a whole number of bands near h / 2, 0 for
-// a single band; it depends on h only.
+// (the first band's paths then start at row 0). m is a whole number of bands near h / 2, or 0
+// (no top half) for a single band or without `split`.
 struct Halves {
   int h, num_bands, split_band, m, lowest;
-  explicit Halves(int height)
+  Halves(int height, bool split)
       : h(height),
         num_bands((height + kBand - 1) / kBand),
-        split_band(num_bands < 2 ? 0 : std::clamp((height + kBand) / (2 * kBand), 1, num_bands - 1)),
+        split_band(num_bands < 2 || !split ? 0 : std::clamp((height + kBand) / (2 * kBand), 1, num_bands - 1)),
         m(split_band * kBand),
         lowest(m > 0 ? m : kBand) {}
   int NumDown() const { return split_band; }
