@@ -126,9 +126,9 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
 // Schedule (every value as the four-volume definition computes it, additions in its order
 // ((L_lr + L_rl) + L_tb) + L_bt, then * 1/4). The rows are split into a top and a bottom half
 // (Halves); each phase runs the two halves as two tasks, and a task takes the half its thread ran
-// before, so a half's cells and paths stay in one core's caches (on the 2-vCPU machines here, data
-// one core wrote reads from the other at about DRAM speed). Only two path rows cross between the
-// halves.
+// before, so a half's cells and paths stay in one core's caches (a probe on the 2-vCPU machines
+// here read what one core wrote at ~1/3 of that core's speed from the other). Only two path rows
+// cross between the halves. One thread works on one half (m = 0: the bands from the top).
 //   1. Each half sweeps its rows once, keeping checkpoints every kBand rows: the top half top ->
 //      bottom down to row m - 1, the bottom half bottom -> top up to row m. The sweeps scan the
 //      cells they step over for non-computable ones and the largest computable cost.
