@@ -156,6 +156,10 @@ STEREO_TARGET_AVX512 inline void StoreMean(const Path<NV>& lr, const Path<NV>& r
   }
 }
 
+// How far ahead the row sweeps fetch a cell, in pixels (8 for less CPU than 4 or none in
+// alternated runs at KITTI size, D = 128).
+constexpr int kRowAhead = 8;
+
 // Both directions at once, as two independent chains (each step waits for its predecessor's
 // minimum, so one chain alone leaves the core idle): left -> right at x = i and right -> left at
 // x = w - 1 - i. Until they meet each stores its path in `left_right` (the left half holds
@@ -180,8 +184,15 @@ STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
   LoadCell(cell(0), tail, &lr);
   LoadCell(cell(w - 1), tail, &rl);
   __m512 lr_min = BroadcastMin(lr), rl_min = BroadcastMin(rl);
+  const int cell_bytes = nd * static_cast<int>(sizeof(float));
+  auto prefetch = [&](const float* p) {
+    for (int b = 0; b < cell_bytes; b += 64) _mm_prefetch(reinterpret_cast<const char*>(p) + b, _MM_HINT_T0);
+  };
   for (int i = 0; i < w; ++i) {
     const int xl = i, xr = w - 1 - i;  // left -> right is at xl, right -> left at xr
+    // The steps wait for the cells they add (in a profile, at the load of a cell's last line), so
+    // both chains fetch theirs kRowAhead pixels ahead.
+    if (i + kRowAhead < w) prefetch(cell(xl + kRowAhead)), prefetch(cell(xr - kRowAhead));
     if (i > 0) {
       lr_min = StepRegisters(cell(xl), r.right_ex - xl, tail, penalties(xl), lr_min, &lr);
       rl_min = StepRegisters(cell(xr), r.right_ex - (xr + 1), tail, penalties(xr + 1), rl_min, &rl);
