@@ -9,6 +9,8 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include <vector>
+
 STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::costs::adcensus_internal {
@@ -23,6 +25,34 @@ STEREO_TARGET_AVX512 inline __m512 Lookup64(__m512i h, const __m512 (&t)[4]) {
   return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(32)), lo, hi);
 }
 
+// The right row's operands for the 16-lane step, rebuilt once per row (O(width) against the
+// row's O(width * D) cells): at 3 channels the intensities packed into the low three bytes of
+// one word per pixel, so that the AD sum of 16 cells takes one load, a byte absolute difference
+// and two multiply-adds instead of three loads and nine ops; the descriptor words split into
+// 32-bit halves, so that the Hamming distances come out in 32-bit lanes with no narrowing
+// shuffles. Both give the same integers as the planar form.
+template <int C, int Words>
+struct RightRowOperands {
+  std::vector<uint32_t> packed;  // C == 3: rrev's three channels, byte c = channel c
+  std::vector<uint32_t> halves;  // 2 * Words planes: plane 2w + b = bits [32b, 32b + 32) of word w
+  RightRowOperands(int width, const int32_t* rrev, const uint64_t* rdesc)
+      : packed(C == 3 ? width : 0), halves(static_cast<size_t>(2 * Words) * width) {
+    if (C == 3) {
+      for (int j = 0; j < width; ++j) {
+        packed[j] = static_cast<uint32_t>(rrev[j]) | static_cast<uint32_t>(rrev[width + j]) << 8 |
+                    static_cast<uint32_t>(rrev[2 * width + j]) << 16;
+      }
+    }
+    for (int w = 0; w < Words; ++w) {
+      for (int j = 0; j < width; ++j) {
+        const uint64_t word = rdesc[w * width + j];
+        halves[static_cast<size_t>(2 * w) * width + j] = static_cast<uint32_t>(word);
+        halves[static_cast<size_t>(2 * w + 1) * width + j] = static_cast<uint32_t>(word >> 32);
+      }
+    }
+  }
+};
+
 // PermuteCensus: Words == 1 and fewer than 64 descriptor bits, the table padded to 64 entries.
 template <int C, int Words, bool PermuteCensus>
 STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
@@ -33,30 +63,42 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
   if (PermuteCensus) {
     for (int i = 0; i < 4; ++i) table[i] = _mm512_loadu_ps(census_term + 16 * i);
   }
+  const RightRowOperands<C, Words> right(width, rrev, rdesc);
+  // Byte weights of the packed AD sum: channel bytes 1, the empty top byte 0 (its difference
+  // is 0 anyway); then pairs of 16-bit partial sums added into the 32-bit lane.
+  const __m512i byte_ones = _mm512_set1_epi32(0x00010101);
+  const __m512i word_ones = _mm512_set1_epi16(1);
   for (int x = 0; x < width; ++x) {
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
     const int base = PreparePixel(x, width, min_disparity, num_disparities, worst, out, &kb, &ke);
     __m512i lv[C];
-    for (int c = 0; c < C; ++c) lv[c] = _mm512_set1_epi32(lrow[c * width + x]);
-    __m512i ld[Words];
-    for (int w = 0; w < Words; ++w) ld[w] = _mm512_set1_epi64(static_cast<long long>(ldesc[w * width + x]));
+    if (C == 3) {
+      lv[0] = _mm512_set1_epi32(static_cast<int>(lrow[x] | lrow[width + x] << 8 | lrow[2 * width + x] << 16));
+    } else {
+      lv[0] = _mm512_set1_epi32(lrow[x]);
+    }
+    __m512i ld[2 * Words];
+    for (int w = 0; w < Words; ++w) {
+      ld[2 * w] = _mm512_set1_epi32(static_cast<int>(static_cast<uint32_t>(ldesc[w * width + x])));
+      ld[2 * w + 1] = _mm512_set1_epi32(static_cast<int>(static_cast<uint32_t>(ldesc[w * width + x] >> 32)));
+    }
     int k = kb;
     for (; k + 16 <= ke; k += 16) {
       const int j = base + k;
-      __m512i sum = _mm512_setzero_si512();
-      for (int c = 0; c < C; ++c) {
-        const __m512i r = _mm512_loadu_si512(rrev + c * width + j);
-        sum = _mm512_add_epi32(sum, _mm512_abs_epi32(_mm512_sub_epi32(lv[c], r)));
+      __m512i sum;
+      if (C == 3) {
+        const __m512i r = _mm512_loadu_si512(right.packed.data() + j);
+        const __m512i diff = _mm512_sub_epi8(_mm512_max_epu8(lv[0], r), _mm512_min_epu8(lv[0], r));
+        sum = _mm512_madd_epi16(_mm512_maddubs_epi16(diff, byte_ones), word_ones);
+      } else {
+        sum = _mm512_abs_epi32(_mm512_sub_epi32(lv[0], _mm512_loadu_si512(rrev + j)));
       }
-      __m512i h0 = _mm512_setzero_si512(), h1 = _mm512_setzero_si512();
-      for (int w = 0; w < Words; ++w) {
-        const uint64_t* rd = rdesc + w * width + j;
-        h0 = _mm512_add_epi64(h0, _mm512_popcnt_epi64(_mm512_xor_si512(ld[w], _mm512_loadu_si512(rd))));
-        h1 = _mm512_add_epi64(h1, _mm512_popcnt_epi64(_mm512_xor_si512(ld[w], _mm512_loadu_si512(rd + 8))));
+      __m512i hamming = _mm512_setzero_si512();
+      for (int h = 0; h < 2 * Words; ++h) {
+        const __m512i r = _mm512_loadu_si512(right.halves.data() + static_cast<size_t>(h) * width + j);
+        hamming = _mm512_add_epi32(hamming, _mm512_popcnt_epi32(_mm512_xor_si512(ld[h], r)));
       }
-      const __m512i hamming = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(h0)),
-                                                 _mm512_cvtepi64_epi32(h1), 1);
       const __m512 ad = _mm512_i32gather_ps(sum, ad_term, 4);
       const __m512 census = PermuteCensus ? Lookup64(hamming, table) : _mm512_i32gather_ps(hamming, census_term, 4);
       _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
