@@ -87,6 +87,34 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
   }
 }
 
+// Row y's operands of the integral path (layout in adcensus_row.h): intensities as ints, the
+// right row and its descriptors reversed. The sizes come by value: read through the loop body's
+// captured references, every int store might alias them, and the copies would stay scalar.
+void PrepareIntegralRow(int y, int width, const std::vector<cv::Mat>& lp, const std::vector<cv::Mat>& rp,
+                        const census::CensusDescriptors& ld, const census::CensusDescriptors& rd,
+                        int32_t* lrow, int32_t* rrev, uint64_t* ldesc, uint64_t* rdesc) {
+  for (size_t c = 0; c < lp.size(); ++c) {
+    const float* l = lp[c].ptr<float>(y);
+    const float* r = rp[c].ptr<float>(y);
+    int32_t* lc = lrow + c * width;
+    int32_t* rc = rrev + c * width + width - 1;
+    for (int x = 0; x < width; ++x) {
+      lc[x] = static_cast<int32_t>(l[x]);
+      rc[-x] = static_cast<int32_t>(r[x]);
+    }
+  }
+  for (int w = 0; w < ld.num_words; ++w) {
+    const uint64_t* l = ld.row(w, y);
+    const uint64_t* r = rd.row(w, y);
+    uint64_t* lw = ldesc + static_cast<size_t>(w) * width;
+    uint64_t* rw = rdesc + static_cast<size_t>(w) * width + width - 1;
+    for (int x = 0; x < width; ++x) {
+      lw[x] = l[x];
+      rw[-x] = r[x];
+    }
+  }
+}
+
 using adcensus_internal::IntegralRowFn;
 
 IntegralRowFn PickIntegralRow(int channels, int words, int census_bits) {
@@ -157,22 +185,7 @@ void ComputeAdCensusCost(const Context& context, const Image& left, const Image&
       std::vector<int32_t> lrow(static_cast<size_t>(channels) * width), rrev(lrow.size());
       std::vector<uint64_t> ldesc(static_cast<size_t>(words) * width), rdesc(ldesc.size());
       for (int y = y0; y < y1; ++y) {
-        for (int c = 0; c < channels; ++c) {
-          const float* l = lp[c].ptr<float>(y);
-          const float* r = rp[c].ptr<float>(y);
-          for (int x = 0; x < width; ++x) {
-            lrow[static_cast<size_t>(c) * width + x] = static_cast<int32_t>(l[x]);
-            rrev[static_cast<size_t>(c) * width + width - 1 - x] = static_cast<int32_t>(r[x]);
-          }
-        }
-        for (int w = 0; w < words; ++w) {
-          const uint64_t* l = ld.row(w, y);
-          const uint64_t* r = rd.row(w, y);
-          for (int x = 0; x < width; ++x) {
-            ldesc[static_cast<size_t>(w) * width + x] = l[x];
-            rdesc[static_cast<size_t>(w) * width + width - 1 - x] = r[x];
-          }
-        }
+        PrepareIntegralRow(y, width, lp, rp, ld, rd, lrow.data(), rrev.data(), ldesc.data(), rdesc.data());
         row_fn(width, min_disparity, num_disparities, lrow.data(), rrev.data(), ldesc.data(),
                rdesc.data(), ad_term_of_sum.data(), census_term.data(), worst, cost->pixel<float>(y, 0));
       }
