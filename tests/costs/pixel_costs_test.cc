@@ -86,65 +86,18 @@ TEST(AdCost, MatchesNaiveReference) {
   }
 }
 
-// FNV-1a of a volume's bytes: the recorded digests below pin its exact floats.
-uint64_t VolumeDigest(const CostVolume& v) {
-  const unsigned char* p = static_cast<const unsigned char*>(v.raw());
-  uint64_t hash = 14695981039346656037ull;
-  for (size_t i = 0; i < v.size_bytes(); ++i) hash = (hash ^ p[i]) * 1099511628211ull;
-  return hash;
-}
+// One AD-Census volume pinned by the FNV-1a digest of its bytes (8-bit random images).
+struct AdCensusDigestCase {
+  int width, height, channels, min_disparity, num_disparities, w, h;
+  float lambda_ad;
+  uint64_t digest;
+};
 
-// The AD-Census volume's exact floats as the AVX2 integral-row path made them before its
-// AVX-512 form (digests recorded from it): every path (STEREO_SIMD reruns) must reproduce them.
-// D covers whole 16-lane blocks and tails, a negative minimum, 1 and 2 descriptor words, 1 and
-// 3 channels; the buffers a stage keeps are reused across the cases (sizes differ).
-TEST(AdCensusCost, ReproducesTheEarlierFloatsBitForBit) {
-  struct Case {
-    int width, height, channels, min_disparity, num_disparities, w, h;
-    uint64_t digest;
-  };
-  const Case cases[] = {
-      {61, 29, 3, -3, 70, 9, 7, 2369507546048694245ull},
-      {53, 17, 1, 0, 37, 9, 9, 16890165137792064663ull},
-      {40, 20, 3, 2, 16, 7, 7, 12434521973607260312ull},
-      // 1 channel, 1 word: digest recorded from the AVX2 form (STEREO_SIMD=avx2).
-      {45, 19, 1, -2, 40, 7, 5, 400083381751680590ull},
-  };
-  AdCensusBuffers buffers;
-  uint32_t seed = 90;
-  for (const Case& c : cases) {
-    const Image l = RandomImage(c.width, c.height, c.channels, 8, seed++);
-    const Image r = RandomImage(c.width, c.height, c.channels, 8, seed++);
-    AdCensusOptions o;
-    o.window_w = c.w;
-    o.window_h = c.h;
-    o.lambda_ad = 300.0f;
-    CostVolume v;
-    ComputeAdCensusCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v, &buffers);
-    const uint64_t hash = VolumeDigest(v);
-    EXPECT_EQ(hash, c.digest) << c.width << "x" << c.height << "x" << c.channels << " D "
-                              << c.num_disparities << " window " << c.w << "x" << c.h;
-  }
-}
-
-// The same at the preset's lambda_ad (10) and smaller, where the AD table ends in a long run of
-// 1.0f, and with 9x9 windows (2 descriptor words) at 3 channels; digests recorded from the
-// planar AVX-512 form (three channel loads, 64-bit popcounts), every path must reproduce them.
-TEST(AdCensusCost, SmallLambdaAdReproducesTheRecordedFloats) {
-  struct Case {
-    int width, height, channels, min_disparity, num_disparities, w, h;
-    float lambda_ad;
-    uint64_t digest;
-  };
-  const Case cases[] = {
-      {61, 29, 3, -3, 70, 9, 7, 10.0f, 2605595958558617045ull},
-      {37, 13, 3, 1, 45, 9, 9, 10.0f, 17512865902406558908ull},
-      {61, 29, 3, -3, 70, 9, 7, 10.5f, 14819154808264826516ull},
-      {53, 17, 1, 0, 37, 9, 9, 10.0f, 11216943878289772917ull},
-      {45, 19, 1, -2, 40, 7, 5, 3.0f, 5378483346316953763ull},
-  };
-  uint32_t seed = 120;
-  for (const Case& c : cases) {
+// Each case's volume against its digest, the images drawn from consecutive seeds; with buffers,
+// through the overload that reuses them.
+void ExpectAdCensusDigests(const std::vector<AdCensusDigestCase>& cases, uint32_t seed,
+                           AdCensusBuffers* buffers) {
+  for (const AdCensusDigestCase& c : cases) {
     const Image l = RandomImage(c.width, c.height, c.channels, 8, seed++);
     const Image r = RandomImage(c.width, c.height, c.channels, 8, seed++);
     AdCensusOptions o;
@@ -152,11 +105,44 @@ TEST(AdCensusCost, SmallLambdaAdReproducesTheRecordedFloats) {
     o.window_h = c.h;
     o.lambda_ad = c.lambda_ad;
     CostVolume v;
-    ComputeAdCensusCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v);
-    const uint64_t hash = VolumeDigest(v);
+    if (buffers) {
+      ComputeAdCensusCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v, buffers);
+    } else {
+      ComputeAdCensusCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v);
+    }
+    const unsigned char* p = static_cast<const unsigned char*>(v.raw());
+    uint64_t hash = 14695981039346656037ull;
+    for (size_t i = 0; i < v.size_bytes(); ++i) hash = (hash ^ p[i]) * 1099511628211ull;
     EXPECT_EQ(hash, c.digest) << c.width << "x" << c.height << "x" << c.channels << " D "
-                              << c.num_disparities << " lambda_ad " << c.lambda_ad;
+                              << c.num_disparities << " window " << c.w << "x" << c.h
+                              << " lambda_ad " << c.lambda_ad;
   }
+}
+
+// The AD-Census volume's exact floats as the AVX2 integral-row path made them before its
+// AVX-512 form (digests recorded from it): every path (STEREO_SIMD reruns) must reproduce them.
+// D covers whole 16-lane blocks and tails, a negative minimum, 1 and 2 descriptor words, 1 and
+// 3 channels; the buffers a stage keeps are reused across the cases (sizes differ).
+TEST(AdCensusCost, ReproducesTheEarlierFloatsBitForBit) {
+  AdCensusBuffers buffers;
+  ExpectAdCensusDigests({{61, 29, 3, -3, 70, 9, 7, 300.0f, 2369507546048694245ull},
+                         {53, 17, 1, 0, 37, 9, 9, 300.0f, 16890165137792064663ull},
+                         {40, 20, 3, 2, 16, 7, 7, 300.0f, 12434521973607260312ull},
+                         // 1 channel, 1 word: digest recorded from the AVX2 form (STEREO_SIMD=avx2).
+                         {45, 19, 1, -2, 40, 7, 5, 300.0f, 400083381751680590ull}},
+                        90, &buffers);
+}
+
+// The same at the preset's lambda_ad (10) and smaller, where the AD table ends in a long run of
+// 1.0f, and with 9x9 windows (2 descriptor words) at 3 channels; digests recorded from the
+// planar AVX-512 form (three channel loads, 64-bit popcounts), every path must reproduce them.
+TEST(AdCensusCost, SmallLambdaAdReproducesTheRecordedFloats) {
+  ExpectAdCensusDigests({{61, 29, 3, -3, 70, 9, 7, 10.0f, 2605595958558617045ull},
+                         {37, 13, 3, 1, 45, 9, 9, 10.0f, 17512865902406558908ull},
+                         {61, 29, 3, -3, 70, 9, 7, 10.5f, 14819154808264826516ull},
+                         {53, 17, 1, 0, 37, 9, 9, 10.0f, 11216943878289772917ull},
+                         {45, 19, 1, -2, 40, 7, 5, 3.0f, 5378483346316953763ull}},
+                        120, nullptr);
 }
 
 TEST(AdCost, StageReadsFrameAndRejectsBadInput) {
