@@ -89,7 +89,9 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
 
 // Row y's operands of the integral path (layout in adcensus_row.h): intensities as ints, the
 // right row and its descriptors reversed. The sizes come by value: read through the loop body's
-// captured references, every int store might alias them, and the copies would stay scalar.
+// captured references, every int store might alias them, so each was reloaded per value copied.
+// (GCC's -O2 vectoriser still leaves these loops scalar; unrolled vector forms measured no gain,
+// the copies wait on the previous row's volume stores either way.)
 void PrepareIntegralRow(int y, int width, const std::vector<cv::Mat>& lp, const std::vector<cv::Mat>& rp,
                         const census::CensusDescriptors& ld, const census::CensusDescriptors& rd,
                         int32_t* lrow, int32_t* rrev, uint64_t* ldesc, uint64_t* rdesc) {
