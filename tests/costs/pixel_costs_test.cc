@@ -91,15 +91,28 @@ struct AdCensusDigestCase {
   int width, height, channels, min_disparity, num_disparities, w, h;
   float lambda_ad;
   uint64_t digest;
+  int shift = 0;  // intensities divided by 2^shift (floor): low contrast, small AD sums
 };
+
+// floor(v / 2^shift) for every intensity: still whole numbers, so the tabulated path runs.
+Image LowerContrast(Image image, int shift) {
+  image.pixels = image.pixels.clone();
+  for (int y = 0; y < image.pixels.rows; ++y) {
+    float* row = image.pixels.ptr<float>(y);
+    for (int i = 0; i < image.pixels.cols * image.pixels.channels(); ++i) {
+      row[i] = std::floor(row[i] / static_cast<float>(1 << shift));
+    }
+  }
+  return image;
+}
 
 // Each case's volume against its digest, the images drawn from consecutive seeds; with buffers,
 // through the overload that reuses them.
 void ExpectAdCensusDigests(const std::vector<AdCensusDigestCase>& cases, uint32_t seed,
                            AdCensusBuffers* buffers) {
   for (const AdCensusDigestCase& c : cases) {
-    const Image l = RandomImage(c.width, c.height, c.channels, 8, seed++);
-    const Image r = RandomImage(c.width, c.height, c.channels, 8, seed++);
+    const Image l = LowerContrast(RandomImage(c.width, c.height, c.channels, 8, seed++), c.shift);
+    const Image r = LowerContrast(RandomImage(c.width, c.height, c.channels, 8, seed++), c.shift);
     AdCensusOptions o;
     o.window_w = c.w;
     o.window_h = c.h;
@@ -115,7 +128,7 @@ void ExpectAdCensusDigests(const std::vector<AdCensusDigestCase>& cases, uint32_
     for (size_t i = 0; i < v.size_bytes(); ++i) hash = (hash ^ p[i]) * 1099511628211ull;
     EXPECT_EQ(hash, c.digest) << c.width << "x" << c.height << "x" << c.channels << " D "
                               << c.num_disparities << " window " << c.w << "x" << c.h
-                              << " lambda_ad " << c.lambda_ad;
+                              << " lambda_ad " << c.lambda_ad << " shift " << c.shift;
   }
 }
 
@@ -143,6 +156,16 @@ TEST(AdCensusCost, SmallLambdaAdReproducesTheRecordedFloats) {
                          {53, 17, 1, 0, 37, 9, 9, 10.0f, 11216943878289772917ull},
                          {45, 19, 1, -2, 40, 7, 5, 3.0f, 5378483346316953763ull}},
                         120, nullptr);
+}
+
+// Low-contrast pairs, where whole 16-lane blocks of AD sums fall below 64 (the AVX-512 form
+// then reads the AD term from registers) next to blocks that do not: 0..31 and 0..15 at 3
+// channels, 0..63 at 1. Digests recorded from the AVX2 and scalar forms (gathers, plain loads).
+TEST(AdCensusCost, LowContrastReproducesTheRecordedFloats) {
+  ExpectAdCensusDigests({{61, 29, 3, -3, 70, 9, 7, 10.0f, 11916632738537737697ull, 3},
+                         {37, 13, 3, 1, 45, 9, 9, 12.5f, 1470595816271938692ull, 4},
+                         {53, 17, 1, 0, 37, 9, 7, 10.0f, 16636749322378207621ull, 2}},
+                        140, nullptr);
 }
 
 TEST(AdCost, StageReadsFrameAndRejectsBadInput) {
