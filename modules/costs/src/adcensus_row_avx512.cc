@@ -63,6 +63,8 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
   if (PermuteCensus) {
     for (int i = 0; i < 4; ++i) table[i] = _mm512_loadu_ps(census_term + 16 * i);
   }
+  __m512 ad_table[4];
+  for (int i = 0; i < 4; ++i) ad_table[i] = _mm512_loadu_ps(ad_term + 16 * i);
   const RightRowOperands<C, Words> right(width, rrev, rdesc);
   // Byte weights of the packed AD sum: channel bytes 1, the empty top byte 0 (its difference
   // is 0 anyway); then pairs of 16-bit partial sums added into the 32-bit lane.
@@ -99,7 +101,10 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
         const __m512i r = _mm512_loadu_si512(right.halves.data() + static_cast<size_t>(h) * width + j);
         hamming = _mm512_add_epi32(hamming, _mm512_popcnt_epi32(_mm512_xor_si512(ld[h], r)));
       }
-      const __m512 ad = _mm512_i32gather_ps(sum, ad_term, 4);
+      // Where all 16 sums are below 64 (dark or flat regions), the table's first 64 entries from
+      // registers: a gather costs more than a predictable branch and two permutes.
+      const __m512 ad = _mm512_cmpge_epu32_mask(sum, _mm512_set1_epi32(64)) == 0 ? Lookup64(sum, ad_table)
+                                                                                   : _mm512_i32gather_ps(sum, ad_term, 4);
       const __m512 census = PermuteCensus ? Lookup64(hamming, table) : _mm512_i32gather_ps(hamming, census_term, 4);
       _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
     }
