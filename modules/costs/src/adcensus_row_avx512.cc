@@ -19,7 +19,7 @@ namespace {
 // census_term[h] for 16 Hamming distances h < 64 from the table's first 64 entries held in
 // four registers: two 32-entry permutes and a select on bit 5 instead of a gather (the same
 // table entries, so the same bits).
-STEREO_TARGET_AVX512 inline __m512 Lookup64(__m512i h, const __m512 (&t)[4]) {
+STEREO_TARGET_AVX512 inline __m512 Lookup64(__m512i h, const __m512* t) {
   const __m512 lo = _mm512_permutex2var_ps(t[0], h, t[1]);
   const __m512 hi = _mm512_permutex2var_ps(t[2], h, t[3]);
   return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(32)), lo, hi);
@@ -53,6 +53,20 @@ struct RightRowOperands {
   }
 };
 
+// The same for h < 128 from the first 128 entries in eight registers (selects on bits 5 and 6).
+STEREO_TARGET_AVX512 inline __m512 Lookup128(__m512i h, const __m512* t) {
+  const __m512 a = Lookup64(h, t);
+  const __m512 b = Lookup64(h, t + 4);
+  return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(64)), a, b);
+}
+
+// The same for h < 256 from the first 256 entries in sixteen registers (then bit 7).
+STEREO_TARGET_AVX512 inline __m512 Lookup256(__m512i h, const __m512* t) {
+  const __m512 a = Lookup128(h, t);
+  const __m512 b = Lookup128(h, t + 8);
+  return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(128)), a, b);
+}
+
 // PermuteCensus: Words == 1 and fewer than 64 descriptor bits, the table padded to 64 entries.
 template <int C, int Words, bool PermuteCensus>
 STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
@@ -63,8 +77,8 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
   if (PermuteCensus) {
     for (int i = 0; i < 4; ++i) table[i] = _mm512_loadu_ps(census_term + 16 * i);
   }
-  __m512 ad_table[4];
-  for (int i = 0; i < 4; ++i) ad_table[i] = _mm512_loadu_ps(ad_term + 16 * i);
+  __m512 ad_table[16];  // the AD table holds 255 * C + 1 >= 256 entries
+  for (int i = 0; i < 16; ++i) ad_table[i] = _mm512_loadu_ps(ad_term + 16 * i);
   const RightRowOperands<C, Words> right(width, rrev, rdesc);
   // Byte weights of the packed AD sum: channel bytes 1, the empty top byte 0 (its difference
   // is 0 anyway); then pairs of 16-bit partial sums added into the 32-bit lane.
@@ -101,9 +115,10 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
         const __m512i r = _mm512_loadu_si512(right.halves.data() + static_cast<size_t>(h) * width + j);
         hamming = _mm512_add_epi32(hamming, _mm512_popcnt_epi32(_mm512_xor_si512(ld[h], r)));
       }
-      // Where all 16 sums are below 64 (dark or flat regions), the table's first 64 entries from
-      // registers: a gather costs more than a predictable branch and two permutes.
-      const __m512 ad = _mm512_cmpge_epu32_mask(sum, _mm512_set1_epi32(64)) == 0 ? Lookup64(sum, ad_table)
+      // Where all 16 sums are below 256 (most blocks of real pairs; always at 1 channel), the
+      // table's first 256 entries from registers: eight permutes and seven blends cost less than
+      // the gather, which stays for the rest.
+      const __m512 ad = _mm512_cmpge_epu32_mask(sum, _mm512_set1_epi32(256)) == 0 ? Lookup256(sum, ad_table)
                                                                                    : _mm512_i32gather_ps(sum, ad_term, 4);
       const __m512 census = PermuteCensus ? Lookup64(hamming, table) : _mm512_i32gather_ps(hamming, census_term, 4);
       _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
