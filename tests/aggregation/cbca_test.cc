@@ -277,6 +277,40 @@ TEST(Cbca, ThreadCountDoesNotChangeResult) {
   }
 }
 
+// The stage keeps a frame's quantisation and tries it first on the next frame (cbca_planes.h):
+// frames with the same range, a wider and a narrower one, negative costs and back must each give
+// the floats of a fresh run.
+TEST(Cbca, StageReusesTheQuantisationOnlyWhereTheRangeAllowsIt) {
+  const int w = 37, h = 21, dmin = -2, nd = 19;
+  const Image left = BlockyImage(w, h, 3, 31), right = BlockyImage(w, h, 3, 32);
+  CbcaOptions o = SmallArms();
+  o.iterations = 4;
+  const float scales[] = {1.0f, 1.0f, 40.0f, 0.01f, 1.0f, 1.0f};
+  const float shifts[] = {0.0f, 0.0f, 0.0f, 0.0f, -0.7f, 0.0f};
+  auto volume = [&](int f) {
+    CostVolume v = RandomVolume<float>(w, h, dmin, nd, 2.0, 41 + f, 0.05);
+    for (size_t i = 0; i < v.num_elements(); ++i) {
+      float& c = v.data<float>()[i];
+      if (c != v.WorstValue()) c = c * scales[f] + shifts[f];
+    }
+    return v;
+  };
+  const CbcaStage stage(o);
+  for (int f = 0; f < 6; ++f) {
+    StereoFrame frame;
+    frame.left = left;
+    frame.right = right;
+    frame.min_disparity = dmin;
+    frame.max_disparity = dmin + nd;
+    frame.cost = volume(f);
+    stage.Run(Context{}, &frame);
+    CostVolume fresh;
+    AggregateCbca(Context{}, volume(f), left, right, o, &fresh);
+    ASSERT_EQ(frame.cost.size_bytes(), fresh.size_bytes());
+    EXPECT_EQ(std::memcmp(frame.cost.raw(), fresh.raw(), fresh.size_bytes()), 0) << "frame " << f;
+  }
+}
+
 TEST(Cbca, RejectsBadOptionsAndSizes) {
   std::string error;
   CbcaOptions o;

@@ -70,17 +70,8 @@ void BuildArms(const CrossArms& la, const CrossArms* ra, const Layout& g, PlaneB
 }
 
 // q = round((v - offset) * scale) with scale = 2^s, the largest power of two that maps the
-// computable range (in double: it may exceed FLT_MAX) into [0, kQuantMax].
-Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
-  const float* v = volume.data<float>();
-  const size_t row = static_cast<size_t>(volume.width()) * volume.num_disparities();
-  const int h = volume.height(), grain = 8;
-  std::vector<float> lo((h + grain - 1) / grain), hi(lo.size());
-  ParallelFor(0, h, grain, [&](int y0, int y1) {
-    k.value_range(v + y0 * row, (y1 - y0) * row, &lo[y0 / grain], &hi[y0 / grain]);
-  });
-  const float vmin = *std::min_element(lo.begin(), lo.end());
-  const float vmax = *std::max_element(hi.begin(), hi.end());
+// computable range [vmin, vmax] (in double: it may exceed FLT_MAX) into [0, kQuantMax].
+Quant QuantOfRange(float vmin, float vmax) {
   Quant quant;
   if (vmin > vmax) return quant;  // nothing computable
   quant.offset = std::min(0.0f, vmin);
@@ -98,6 +89,22 @@ Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
   quant.offset_scaled = quant.offset * quant.scale;
   quant.scale_first = s <= 0;
   return quant;
+}
+
+Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
+  const float* v = volume.data<float>();
+  const size_t row = static_cast<size_t>(volume.width()) * volume.num_disparities();
+  const int h = volume.height(), grain = 8;
+  std::vector<float> lo((h + grain - 1) / grain), hi(lo.size());
+  ParallelFor(0, h, grain, [&](int y0, int y1) {
+    k.value_range(v + y0 * row, (y1 - y0) * row, &lo[y0 / grain], &hi[y0 / grain]);
+  });
+  return QuantOfRange(*std::min_element(lo.begin(), lo.end()), *std::max_element(hi.begin(), hi.end()));
+}
+
+bool SameQuant(const Quant& a, const Quant& b) {
+  return a.offset == b.offset && a.scale == b.scale && a.inv_scale == b.inv_scale &&
+         a.offset_scaled == b.offset_scaled && a.scale_first == b.scale_first;
 }
 
 struct Scratch {
@@ -134,7 +141,9 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
                                : simd == SimdLevel::kAvx2 ? Avx2PlaneKernels()
                                                           : nullptr;
   const PlaneKernels& k = widest != nullptr ? *widest : ScalarPlaneKernels();
-  const Quant quant = ChooseQuant(k, *volume);
+  // The previous frame's quantisation where there is one (pass 1 checks it, below), else one
+  // from a scan of the volume's range.
+  Quant quant = b->has_last_quant ? b->last_quant : ChooseQuant(k, *volume);
   Layout g;
   g.w = volume->width();
   g.h = volume->height();
@@ -164,17 +173,35 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
   };
 
   // Pass 1: quantise and sum the horizontal segments; the padding rows of every plane are 0.
-  ParallelFor(0, g.h, 2, [&](int y0, int y1) {
-    Scratch& s = ThreadScratch();
-    s.rows.resize(static_cast<size_t>(g.nd) * g.wp);
-    for (int y = y0; y < y1; ++y) {
-      k.quantize_row(cells + y * cell_row, g.nd, g.w, quant, s.rows.data(), g.wp);
-      for (int kk = 0; kk < g.nd; ++kk) {
-        k.line_sums(&s.rows[kk * static_cast<size_t>(g.wp)], &b->near_h[static_cast<size_t>(y) * g.wp],
-                    g.FarRow(*b, y, g.dmin + kk), g.wp, plane_row(kk, y));
+  // It also finds the volume's range: if that range gives another quantisation than the one
+  // tried, pass 1 runs again with that one, so the words never depend on the previous frame.
+  std::vector<float> row_lo(g.h, FLT_MAX), row_hi(g.h, -FLT_MAX);
+  auto pass1 = [&] {
+    ParallelFor(0, g.h, 2, [&](int y0, int y1) {
+      Scratch& s = ThreadScratch();
+      s.rows.resize(static_cast<size_t>(g.nd) * g.wp);
+      for (int y = y0; y < y1; ++y) {
+        k.quantize_row(cells + y * cell_row, g.nd, g.w, quant, s.rows.data(), g.wp, &row_lo[y], &row_hi[y]);
+        for (int kk = 0; kk < g.nd; ++kk) {
+          k.line_sums(&s.rows[kk * static_cast<size_t>(g.wp)], &b->near_h[static_cast<size_t>(y) * g.wp],
+                      g.FarRow(*b, y, g.dmin + kk), g.wp, plane_row(kk, y));
+        }
       }
-    }
-  });
+    });
+  };
+  pass1();
+  float vmin = FLT_MAX, vmax = -FLT_MAX;
+  for (int y = 0; y < g.h; ++y) {
+    vmin = std::min(vmin, row_lo[y]);
+    vmax = std::max(vmax, row_hi[y]);
+  }
+  const Quant exact = QuantOfRange(vmin, vmax);
+  if (!SameQuant(exact, quant)) {
+    quant = exact;
+    pass1();
+  }
+  b->last_quant = quant;
+  b->has_last_quant = true;
   if (g.hp > g.h) {
     for (int kk = 0; kk < g.nd; ++kk) std::fill(plane_row(kk, g.h), plane_row(kk, g.hp), 0u);
   }

@@ -62,9 +62,10 @@ struct PlaneKernels {
   void (*line_means)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
                      Quant quant, float empty, float* out);
   // Quantises the w cells of one volume row (cells of nd floats) into nd prefixed rows
-  // (rows + k * row_stride; the words are padded with 0 up to a multiple of 16).
+  // (rows + k * row_stride; the words are padded with 0 up to a multiple of 16), and folds the
+  // row's computable values into [*lo, *hi] (value_range's definition) from the same read.
   void (*quantize_row)(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
-                       size_t row_stride);
+                       size_t row_stride, float* lo, float* hi);
   // The inverse layout change: nd rows of w floats into the w cells of one volume row.
   void (*rows_to_cells)(const float* rows, size_t row_stride, int w, int nd, float* cells);
   // Prefixed lines of the strip's columns: lines[c * line_stride + r] = the sum of
@@ -120,6 +121,10 @@ class PlaneStorage {
 // The planes and the arm words, kept by the stage between frames.
 struct PlaneBuffers {
   PlaneStorage planes;                 // nd x Hp x Wp cell words
+  // The previous frame's quantisation, which pass 1 tries first: a frame whose range gives the
+  // same one needs no separate scan of the volume for its range.
+  Quant last_quant;
+  bool has_last_quant = false;
   std::vector<uint16_t> near_h, far_h;  // Hp x Wp; H x far_stride (the right image's rows)
   std::vector<uint16_t> near_v, far_v;  // Wp x Hp; far columns x Hp (the right image's columns)
 };

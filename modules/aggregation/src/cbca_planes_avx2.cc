@@ -140,7 +140,7 @@ STEREO_AVX2_INLINE __m256i LaneMask(int n) {
 // As the AVX-512 form: the sums along x are added before the transpose, carried per group of 8
 // disparities.
 STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
-                                    size_t row_stride) {
+                                    size_t row_stride, float* lo, float* hi) {
   static thread_local std::vector<uint32_t> carries;
   carries.assign(static_cast<size_t>(nd + 7) / 8 * 8, 0u);
   const __m256 offset = _mm256_set1_ps(quant.offset), scale = _mm256_set1_ps(quant.scale);
@@ -148,10 +148,12 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
   const __m256 limit = _mm256_set1_ps(FLT_MAX), sign = _mm256_set1_ps(-0.0f);
   const __m256i top = _mm256_set1_epi32(kQuantMax), one = _mm256_set1_epi32(kOne);
   const int wp = (w + 15) / 16 * 16;
+  __m256 a = limit, b = _mm256_set1_ps(-FLT_MAX);  // the range; not computable, so ignored
   for (int x0 = 0; x0 < wp; x0 += 8) {
     for (int k0 = 0; k0 < nd; k0 += 8) {
       const int n = nd - k0 < 8 ? nd - k0 : 8;
       const __m256i lanes = LaneMask(n);
+      const __m256 used = _mm256_castsi256_ps(lanes);
       __m256i r[8];
       #pragma GCC unroll 16
       for (int i = 0; i < 8; ++i) {
@@ -164,6 +166,9 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
         const __m256 v = _mm256_maskload_ps(cell, lanes);
         // |v| < FLT_MAX (ordered: NaN fails).
         const __m256 ok = _mm256_cmp_ps(_mm256_andnot_ps(sign, v), limit, _CMP_LT_OQ);
+        const __m256 counted = _mm256_and_ps(ok, used);
+        a = _mm256_blendv_ps(a, _mm256_min_ps(a, v), counted);
+        b = _mm256_blendv_ps(b, _mm256_max_ps(b, v), counted);
         const __m256 t = quant.scale_first ? _mm256_sub_ps(_mm256_mul_ps(v, scale), offset_scaled)
                                            : _mm256_mul_ps(_mm256_sub_ps(v, offset), scale);
         __m256i q = _mm256_cvtps_epi32(t);
@@ -179,6 +184,11 @@ STEREO_TARGET_AVX2 void QuantizeRow(const float* cells, int nd, int w, Quant qua
       for (int j = 0; j < n; ++j) Store(rows + (k0 + j) * row_stride + x0, r[j]);
     }
   }
+  alignas(32) float lanes_lo[8], lanes_hi[8];
+  _mm256_store_ps(lanes_lo, a);
+  _mm256_store_ps(lanes_hi, b);
+  ExtendComputableRange(lanes_lo, 8, lo, hi);
+  ExtendComputableRange(lanes_hi, 8, lo, hi);
 }
 
 STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w, int nd,

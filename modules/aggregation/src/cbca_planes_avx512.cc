@@ -134,13 +134,14 @@ STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void Transpose16(__m5
 // transpose a block's vectors are consecutive x (lanes: disparities), so the sums along x are
 // one add per vector, carried from block to block per group of 16 disparities.
 STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows,
-                                      size_t row_stride) {
+                                      size_t row_stride, float* lo, float* hi) {
   static thread_local std::vector<uint32_t> carries;
   carries.assign(static_cast<size_t>(nd + 15) / 16 * 16, 0u);
   const __m512 offset = _mm512_set1_ps(quant.offset), scale = _mm512_set1_ps(quant.scale);
   const __m512 offset_scaled = _mm512_set1_ps(quant.offset_scaled);
   const __m512 limit = _mm512_set1_ps(FLT_MAX);
   const __m512i top = _mm512_set1_epi32(kQuantMax), one = _mm512_set1_epi32(kOne);
+  __m512 a = limit, b = _mm512_set1_ps(-FLT_MAX);  // the range; not computable, so ignored
   for (int x0 = 0; x0 < w; x0 += 16) {
     for (int k0 = 0; k0 < nd; k0 += 16) {
       const int n = nd - k0 < 16 ? nd - k0 : 16;
@@ -158,6 +159,8 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
         const __m512 v = _mm512_maskz_loadu_ps(lanes, cell);
         // |v| < FLT_MAX (ordered: NaN fails).
         const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(v), limit, _CMP_LT_OQ);
+        a = _mm512_mask_min_ps(a, ok & lanes, a, v);
+        b = _mm512_mask_max_ps(b, ok & lanes, b, v);
         const __m512 t = quant.scale_first ? _mm512_sub_ps(_mm512_mul_ps(v, scale), offset_scaled)
                                            : _mm512_mul_ps(_mm512_sub_ps(v, offset), scale);
         __m512i q = _mm512_cvtps_epi32(t);
@@ -173,6 +176,11 @@ STEREO_TARGET_AVX512 void QuantizeRow(const float* cells, int nd, int w, Quant q
       for (int j = 0; j < n; ++j) _mm512_storeu_si512(rows + (k0 + j) * row_stride + x0, r[j]);
     }
   }
+  alignas(64) float lanes_lo[16], lanes_hi[16];
+  _mm512_store_ps(lanes_lo, a);
+  _mm512_store_ps(lanes_hi, b);
+  ExtendComputableRange(lanes_lo, 16, lo, hi);
+  ExtendComputableRange(lanes_hi, 16, lo, hi);
 }
 
 STEREO_TARGET_AVX512 void RowsToCells(const float* rows, size_t row_stride, int w, int nd,

@@ -74,7 +74,9 @@ inline uint32_t CellWord(float v, Quant quant) {
   return kOne + static_cast<uint32_t>(std::clamp<long>(q, 0, kQuantMax));
 }
 
-void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows, size_t row_stride) {
+void QuantizeRow(const float* cells, int nd, int w, Quant quant, uint32_t* rows, size_t row_stride,
+                 float* lo, float* hi) {
+  ExtendComputableRange(cells, static_cast<size_t>(w) * nd, lo, hi);
   const int wp = (w + 15) / 16 * 16;
   for (int k = 0; k < nd; ++k) {
     uint32_t* row = rows + k * row_stride;
