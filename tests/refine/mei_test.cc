@@ -207,6 +207,37 @@ TEST(RegionVoting, MatchesReferenceAcrossRowBands) {
   }
 }
 
+// A stage keeps its RegionVotingBuffers between frames, so every matrix the vote reads must be
+// written first in each call: buffers of the right size filled with junk (what an earlier frame or
+// a fresh allocation may leave) must give the map of fresh buffers.
+TEST(RegionVoting, ReusedBuffersHoldingJunkGiveTheSameMap) {
+  const auto arms = support::ComputeCrossArms(
+      Image::FromMat(cv::Mat(61, 47, CV_8UC1, cv::Scalar(90)), "flat"), {9, 4, 20.0f, 6.0f});
+  cv::Mat in = RandomDisparity(47, 61, 2.0f, 7.9f, 0.3, true, 91);
+  in(cv::Rect(0, 10, 12, 20)).setTo(NAN);  // regions starting at column 0, filled over rounds
+  RegionVotingOptions o;
+  o.tau_s = 8;
+  o.tau_h = 0.3f;
+  o.iterations = 4;
+  cv::Mat fresh = in.clone();
+  const int filled = RegionVoting(o, arms, 0, 16, &fresh, nullptr);
+  ASSERT_GT(filled, 200);
+  for (int junk : {0, 7, -12345, 1 << 20}) {
+    RegionVotingBuffers buffers;
+    for (cv::Mat* m : {&buffers.changed, &buffers.voters}) {
+      m->create(61, 48, CV_32SC1);
+      m->setTo(junk);
+    }
+    for (cv::Mat* m : {&buffers.bins, &buffers.run_of, &buffers.run_last, &buffers.run_bin}) {
+      m->create(61, 47, CV_32SC1);
+      m->setTo(junk);
+    }
+    cv::Mat reused = in.clone();
+    EXPECT_EQ(RegionVoting(o, arms, 0, 16, &reused, nullptr, &buffers), filled) << "junk " << junk;
+    EXPECT_TRUE(SameMap(reused, fresh)) << "junk " << junk;
+  }
+}
+
 TEST(RegionVoting, RejectsBadOptions) {
   std::string error;
   RegionVotingOptions o;

@@ -140,6 +140,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           const float* before = previous.ptr<float>(y);
           const float* after = disparity->ptr<float>(y);
           int so_far = 0;  // a local: see BuildVoteRowScalar
+          changed_row[0] = 0;  // reused buffers hold an earlier frame's (or no) values here
           for (int x = 0; x < width; ++x) {
             so_far += static_cast<int>(!DisparityMap::IsValid(before[x]) & DisparityMap::IsValid(after[x]));
             changed_row[x + 1] = so_far;
