@@ -1,5 +1,8 @@
 // The tail masks of stereo/base/simd_kernel.h: every kernel that loads or stores a vector's last,
 // partial block relies on them to touch exactly the first n lanes.
+#include <algorithm>
+#include <cstdint>
+
 #include <gtest/gtest.h>
 
 #include "stereo/base/simd_kernel.h"
@@ -9,27 +12,26 @@
 namespace stereo::simd {
 namespace {
 
-TEST(SimdKernel, FirstLanes16HoldsExactlyTheFirstNLanes) {
-  for (int n = -3; n <= 20; ++n) {
-    const unsigned mask = FirstLanes16(n);
-    const int expected = n < 0 ? 0 : (n > 16 ? 16 : n);
-    EXPECT_EQ(__builtin_popcount(mask), expected) << "n = " << n;
-    EXPECT_EQ(mask, expected == 0 ? 0u : (0xFFFFu >> (16 - expected))) << "n = " << n;
+// first_lanes(n) for n from below 0 to past the vector: popcount and value of the first n bits.
+template <typename Mask>
+void ExpectFirstLanes(Mask (*first_lanes)(int), int lanes) {
+  const uint64_t all = (uint64_t{1} << lanes) - 1;
+  for (int n = -3; n <= lanes + 8; ++n) {
+    const uint64_t mask = first_lanes(n);
+    const int expected = std::clamp(n, 0, lanes);
+    EXPECT_EQ(__builtin_popcountll(mask), expected) << lanes << " lanes, n = " << n;
+    EXPECT_EQ(mask, expected == 0 ? 0u : (all >> (lanes - expected))) << lanes << " lanes, n = " << n;
   }
-  EXPECT_EQ(FirstLanes16(1), 0x0001u);
+}
+
+TEST(SimdKernel, FirstLanes16HoldsExactlyTheFirstNLanes) {
+  ExpectFirstLanes(&FirstLanes16, 16);
   EXPECT_EQ(FirstLanes16(15), 0x7FFFu);
-  EXPECT_EQ(FirstLanes16(16), 0xFFFFu);
 }
 
 TEST(SimdKernel, FirstLanes32HoldsExactlyTheFirstNLanes) {
-  for (int n = -3; n <= 40; ++n) {
-    const uint32_t mask = FirstLanes32(n);
-    const int expected = n < 0 ? 0 : (n > 32 ? 32 : n);
-    EXPECT_EQ(__builtin_popcount(mask), expected) << "n = " << n;
-    EXPECT_EQ(mask, expected == 0 ? 0u : (0xFFFFFFFFu >> (32 - expected))) << "n = " << n;
-  }
+  ExpectFirstLanes(&FirstLanes32, 32);
   EXPECT_EQ(FirstLanes32(31), 0x7FFFFFFFu);
-  EXPECT_EQ(FirstLanes32(32), 0xFFFFFFFFu);
 }
 
 }  // namespace
