@@ -16,7 +16,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
-#include <cstring>
 #include <new>
 #include <string>
 
@@ -210,7 +209,7 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
   // Passes 2 .. iterations + 1 one plane at a time, so that a plane stays in cache from pass to
   // pass; the last one leaves the plane's float means in place of its words.
   const float empty = volume->polarity() == Polarity::kSimilarity ? -FLT_MAX : FLT_MAX;
-  auto rows = [&](int kk, bool final, Scratch& s) {
+  auto rows = [&](int kk, bool final) {
     for (int y = 0; y < g.h; ++y) {
       uint32_t* row = plane_row(kk, y);
       const uint16_t* near = &b->near_h[static_cast<size_t>(y) * g.wp];
@@ -218,8 +217,7 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
       if (!final) {
         k.line_fused(row, near, far, g.wp, row);
       } else {
-        k.line_means(row, near, far, g.wp, quant, empty, s.means.data());
-        std::memcpy(row, s.means.data(), g.wp * sizeof(float));
+        k.line_means(row, near, far, g.wp, quant, empty, reinterpret_cast<float*>(row));
       }
     }
   };
@@ -247,14 +245,14 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
     Scratch& s = ThreadScratch();
     s.lines.resize(16 * static_cast<size_t>(g.hp));
     s.row_sums.resize(g.hp);
-    s.means.resize(16 * static_cast<size_t>(std::max(g.hp, g.wp)));
+    s.means.resize(16 * static_cast<size_t>(g.hp));  // a column pass's 16 lines of means
     for (int kk = k0; kk < k1; ++kk) {
       // Stage 2 of iteration t and stage 1 of t + 1 along columns for even t (horizontal-first
       // iterations end vertically), along rows for odd t.
       for (int t = 0; t < last; ++t) {
-        if (t % 2 == 0) columns(kk, false, s); else rows(kk, false, s);
+        if (t % 2 == 0) columns(kk, false, s); else rows(kk, false);
       }
-      if (last % 2 == 0) columns(kk, true, s); else rows(kk, true, s);
+      if (last % 2 == 0) columns(kk, true, s); else rows(kk, true);
     }
   });
   for (int t = 0; t < options.iterations - 1; ++t) done();

@@ -58,7 +58,8 @@ struct PlaneKernels {
   // sums are written to out.
   void (*line_fused)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
                      uint32_t* out);
-  // The last stage 2: out[i] = float(sum) / float(count) * inv_scale + offset, or `empty`.
+  // The last stage 2: out[i] = float(sum) / float(count) * inv_scale + offset, or `empty`. out
+  // may be `in` itself (the means' float bits in place of the words: the row passes do that).
   void (*line_means)(const uint32_t* in, const uint16_t* near, const uint16_t* far, int len,
                      Quant quant, float empty, float* out);
   // Quantises the w cells of one volume row (cells of nd floats) into nd prefixed rows
