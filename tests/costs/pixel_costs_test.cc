@@ -158,10 +158,10 @@ TEST(AdCensusCost, SmallLambdaAdReproducesTheRecordedFloats) {
                         120, nullptr);
 }
 
-// Low-contrast pairs at 3 channels, where whole 16-lane blocks of AD sums fall below 256 (the
-// AVX-512 form then reads the AD term from registers) next to blocks that do not (0..127), or
-// all do (0..31); 1 channel (every block below 256). Digests recorded from the AVX2 and scalar
-// forms (gathers, plain loads).
+// Low-contrast pairs at 3 channels, where whole groups of AD sums fall below 256 (the AVX-512
+// form then looks up only the table's first 256 entries, held in registers) next to groups that
+// do not (0..127), or all do (0..31); 1 channel (every sum below 256). Digests recorded from the
+// AVX2 and scalar forms (gathers, plain loads).
 TEST(AdCensusCost, LowContrastReproducesTheRecordedFloats) {
   ExpectAdCensusDigests({{61, 29, 3, -3, 70, 9, 7, 10.0f, 2134191445604371805ull, 1},
                          {37, 13, 3, 1, 45, 9, 9, 12.5f, 16863741246714189443ull, 3},

@@ -1,6 +1,7 @@
 // The AVX-512 form of the AD-Census integral-image row (adcensus_row.h): 16 disparities per
-// step, the Hamming distances by VPOPCNTQ instead of one scalar popcount per disparity; both
-// terms come from the same tables and are added as the scalar loop adds them, so the same bits.
+// step, the Hamming distances by VPOPCNTQ instead of one scalar popcount per disparity, the AD
+// term by byte permutes (VBMI) from the table's bytes; both terms come from the same tables and
+// are added as the scalar loop adds them, so the same bits.
 #include "adcensus_row.h"
 
 #include "stereo/base/simd_kernel.h"
@@ -9,9 +10,15 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include <cstring>
 #include <vector>
 
 STEREO_IGNORE_GCC105593_BEGIN
+
+// The AVX-512 target plus VBMI (byte permutes), which this file's Row checks for at run time.
+#define STEREO_TARGET_AVX512_VBMI                                                                        \
+  __attribute__((target("avx2,fma,bmi,bmi2,popcnt,avx512f,avx512bw,avx512dq,avx512vl,avx512vpopcntdq," \
+                        "avx512vbmi")))
 
 namespace stereo::costs::adcensus_internal {
 namespace {
@@ -35,8 +42,10 @@ template <int C, int Words>
 struct RightRowOperands {
   std::vector<uint32_t> packed;  // C == 3: rrev's three channels, byte c = channel c
   std::vector<uint32_t> halves;  // 2 * Words planes: plane 2w + b = bits [32b, 32b + 32) of word w
+  const int32_t* planar;         // C == 1: rrev itself
+  int width;
   RightRowOperands(int width, const int32_t* rrev, const uint64_t* rdesc)
-      : packed(C == 3 ? width : 0), halves(static_cast<size_t>(2 * Words) * width) {
+      : packed(C == 3 ? width : 0), halves(static_cast<size_t>(2 * Words) * width), planar(rrev), width(width) {
     if (C == 3) {
       for (int j = 0; j < width; ++j) {
         packed[j] = static_cast<uint32_t>(rrev[j]) | static_cast<uint32_t>(rrev[width + j]) << 8 |
@@ -53,37 +62,110 @@ struct RightRowOperands {
   }
 };
 
-// The same for h < 128 from the first 128 entries in eight registers (selects on bits 5 and 6).
-STEREO_TARGET_AVX512 inline __m512 Lookup128(__m512i h, const __m512* t) {
-  const __m512 a = Lookup64(h, t);
-  const __m512 b = Lookup64(h, t + 4);
-  return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(64)), a, b);
+// The AD table split into its floats' four bytes (plane b = bits [8b, 8b + 8) of every entry), so
+// that VPERMI2B looks up 64 entries per instruction from 128-entry halves of a plane: a 3-channel
+// sum takes 766 values, where a float lookup (32 entries per permute) needed a gather for every
+// block holding a sum >= 256 (a fifth of the blocks of a KITTI pair). Lookups of the same
+// entries, so the same floats. Entries past the table (766, 767) are 0 and never selected.
+constexpr int kAdPlaneEntries = 768;
+struct AdPlanes {
+  alignas(64) uint8_t bytes[4][kAdPlaneEntries];
+  AdPlanes(const float* ad_term, int entries) {
+    for (int e = 0; e < kAdPlaneEntries; ++e) {
+      uint32_t bits = 0;
+      if (e < entries) std::memcpy(&bits, ad_term + e, sizeof(bits));
+      for (int b = 0; b < 4; ++b) bytes[b][e] = static_cast<uint8_t>(bits >> (8 * b));
+    }
+  }
+};
+
+// 64 bytes of one plane for the 64 indices i (bytes; entries base + (i & 255)) from the four
+// registers t holding entries [base, base + 256) of that plane.
+STEREO_TARGET_AVX512_VBMI inline __m512i PlaneLookup256(__m512i i, __mmask64 bit7, const __m512i* t) {
+  return _mm512_mask_blend_epi8(bit7, _mm512_permutex2var_epi8(t[0], i, t[1]),
+                                _mm512_permutex2var_epi8(t[2], i, t[3]));
 }
 
-// The same for h < 256 from the first 256 entries in sixteen registers (then bit 7).
-STEREO_TARGET_AVX512 inline __m512 Lookup256(__m512i h, const __m512* t) {
-  const __m512 a = Lookup128(h, t);
-  const __m512 b = Lookup128(h, t + 8);
-  return _mm512_mask_blend_ps(_mm512_test_epi32_mask(h, _mm512_set1_epi32(128)), a, b);
+// The AD terms of four blocks of 16 sums (s[0..3], each < kAdPlaneEntries) into ad[0..3]; low
+// holds entries [0, 256) of each plane (low[4 * b + r]), the planes the rest. The sums are packed
+// to bytes in the order of the saturating packs (per 128-bit lane: 4 of s[0], 4 of s[1], 4 of s[2],
+// 4 of s[3]), which the byte and word unpacks that rebuild the floats undo, so each block's terms
+// come back in its own lane order.
+STEREO_TARGET_AVX512_VBMI inline void AdTerms64(const __m512i* s, const __m512i* low, const AdPlanes& planes,
+                                                __m512* ad) {
+  const __m512i words01 = _mm512_packus_epi32(s[0], s[1]), words23 = _mm512_packus_epi32(s[2], s[3]);
+  const __m512i byte_mask = _mm512_set1_epi16(0xff);
+  const __m512i index = _mm512_packus_epi16(_mm512_and_si512(words01, byte_mask), _mm512_and_si512(words23, byte_mask));
+  const __mmask64 bit7 = _mm512_test_epi8_mask(index, _mm512_set1_epi8(static_cast<char>(0x80)));
+  __m512i p[4];
+  #pragma GCC unroll 4
+  for (int b = 0; b < 4; ++b) p[b] = PlaneLookup256(index, bit7, low + 4 * b);
+  // Sums >= 256 (three channels only): entries [256, 512) and [512, 768) by bits 8 and 9.
+  const __m512i high = _mm512_packus_epi16(_mm512_srli_epi16(words01, 8), _mm512_srli_epi16(words23, 8));
+  if (_mm512_test_epi8_mask(high, high) != 0) {
+    #pragma GCC unroll 2
+    for (int part = 1; part < 3; ++part) {
+      const __mmask64 in_part = _mm512_cmpeq_epi8_mask(high, _mm512_set1_epi8(static_cast<char>(part)));
+      if (in_part == 0) continue;
+      #pragma GCC unroll 4
+      for (int b = 0; b < 4; ++b) {
+        const uint8_t* t = planes.bytes[b] + 256 * part;
+        const __m512i r[4] = {_mm512_load_si512(t), _mm512_load_si512(t + 64), _mm512_load_si512(t + 128),
+                              _mm512_load_si512(t + 192)};
+        p[b] = _mm512_mask_blend_epi8(in_part, p[b], PlaneLookup256(index, bit7, r));
+      }
+    }
+  }
+  const __m512i lo01 = _mm512_unpacklo_epi8(p[0], p[1]), hi01 = _mm512_unpackhi_epi8(p[0], p[1]);
+  const __m512i lo23 = _mm512_unpacklo_epi8(p[2], p[3]), hi23 = _mm512_unpackhi_epi8(p[2], p[3]);
+  ad[0] = _mm512_castsi512_ps(_mm512_unpacklo_epi16(lo01, lo23));
+  ad[1] = _mm512_castsi512_ps(_mm512_unpackhi_epi16(lo01, lo23));
+  ad[2] = _mm512_castsi512_ps(_mm512_unpacklo_epi16(hi01, hi23));
+  ad[3] = _mm512_castsi512_ps(_mm512_unpackhi_epi16(hi01, hi23));
+}
+
+// The AD sum and the census term of the 16 cells whose reversed right indices start at j (lv:
+// the left pixel's packed or single intensity, ld its descriptor halves).
+template <int C, int Words, bool PermuteCensus>
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline void Block(__m512i lv, const __m512i* ld,
+                                                                      const RightRowOperands<C, Words>& right, int j,
+                                                                      const __m512* table, const float* census_term,
+                                                                      __m512i* sum, __m512* census) {
+  if (C == 3) {
+    // Byte weights of the packed AD sum: channel bytes 1, the empty top byte 0 (its difference
+    // is 0 anyway); then pairs of 16-bit partial sums added into the 32-bit lane.
+    const __m512i r = _mm512_loadu_si512(right.packed.data() + j);
+    const __m512i diff = _mm512_sub_epi8(_mm512_max_epu8(lv, r), _mm512_min_epu8(lv, r));
+    *sum = _mm512_madd_epi16(_mm512_maddubs_epi16(diff, _mm512_set1_epi32(0x00010101)), _mm512_set1_epi16(1));
+  } else {
+    *sum = _mm512_abs_epi32(_mm512_sub_epi32(lv, _mm512_loadu_si512(right.planar + j)));
+  }
+  __m512i hamming = _mm512_setzero_si512();
+  for (int h = 0; h < 2 * Words; ++h) {
+    const __m512i r = _mm512_loadu_si512(right.halves.data() + static_cast<size_t>(h) * right.width + j);
+    hamming = _mm512_add_epi32(hamming, _mm512_popcnt_epi32(_mm512_xor_si512(ld[h], r)));
+  }
+  *census = PermuteCensus ? Lookup64(hamming, table) : _mm512_i32gather_ps(hamming, census_term, 4);
 }
 
 // PermuteCensus: Words == 1 and fewer than 64 descriptor bits, the table padded to 64 entries.
+// Cells go in groups of four 16-lane blocks (the AD lookup's 64 bytes); a last group of one to
+// three blocks looks up zero sums for the missing ones and stores only its own.
 template <int C, int Words, bool PermuteCensus>
-STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
-                              const int32_t* lrow, const int32_t* rrev, const uint64_t* ldesc,
-                              const uint64_t* rdesc, const float* ad_term,
-                              const float* census_term, float worst, float* out_row) {
+STEREO_TARGET_AVX512_VBMI void Row(int width, int min_disparity, int num_disparities,
+                                   const int32_t* lrow, const int32_t* rrev, const uint64_t* ldesc,
+                                   const uint64_t* rdesc, const float* ad_term,
+                                   const float* census_term, float worst, float* out_row) {
   __m512 table[4];
   if (PermuteCensus) {
     for (int i = 0; i < 4; ++i) table[i] = _mm512_loadu_ps(census_term + 16 * i);
   }
-  __m512 ad_table[16];  // the AD table holds 255 * C + 1 >= 256 entries
-  for (int i = 0; i < 16; ++i) ad_table[i] = _mm512_loadu_ps(ad_term + 16 * i);
+  const AdPlanes planes(ad_term, 255 * C + 1);
+  __m512i low[16];
+  for (int b = 0; b < 4; ++b) {
+    for (int r = 0; r < 4; ++r) low[4 * b + r] = _mm512_load_si512(planes.bytes[b] + 64 * r);
+  }
   const RightRowOperands<C, Words> right(width, rrev, rdesc);
-  // Byte weights of the packed AD sum: channel bytes 1, the empty top byte 0 (its difference
-  // is 0 anyway); then pairs of 16-bit partial sums added into the 32-bit lane.
-  const __m512i byte_ones = _mm512_set1_epi32(0x00010101);
-  const __m512i word_ones = _mm512_set1_epi16(1);
   for (int x = 0; x < width; ++x) {
     float* out = out_row + static_cast<size_t>(x) * num_disparities;
     int kb, ke;
@@ -100,28 +182,28 @@ STEREO_TARGET_AVX512 void Row(int width, int min_disparity, int num_disparities,
       ld[2 * w + 1] = _mm512_set1_epi32(static_cast<int>(static_cast<uint32_t>(ldesc[w * width + x] >> 32)));
     }
     int k = kb;
-    for (; k + 16 <= ke; k += 16) {
-      const int j = base + k;
-      __m512i sum;
-      if (C == 3) {
-        const __m512i r = _mm512_loadu_si512(right.packed.data() + j);
-        const __m512i diff = _mm512_sub_epi8(_mm512_max_epu8(lv[0], r), _mm512_min_epu8(lv[0], r));
-        sum = _mm512_madd_epi16(_mm512_maddubs_epi16(diff, byte_ones), word_ones);
-      } else {
-        sum = _mm512_abs_epi32(_mm512_sub_epi32(lv[0], _mm512_loadu_si512(rrev + j)));
+    for (; k + 64 <= ke; k += 64) {
+      __m512i sum[4];
+      __m512 census[4], ad[4];
+      #pragma GCC unroll 4
+      for (int q = 0; q < 4; ++q) {
+        Block<C, Words, PermuteCensus>(lv[0], ld, right, base + k + 16 * q, table, census_term, &sum[q], &census[q]);
       }
-      __m512i hamming = _mm512_setzero_si512();
-      for (int h = 0; h < 2 * Words; ++h) {
-        const __m512i r = _mm512_loadu_si512(right.halves.data() + static_cast<size_t>(h) * width + j);
-        hamming = _mm512_add_epi32(hamming, _mm512_popcnt_epi32(_mm512_xor_si512(ld[h], r)));
+      AdTerms64(sum, low, planes, ad);
+      #pragma GCC unroll 4
+      for (int q = 0; q < 4; ++q) _mm512_storeu_ps(out + k + 16 * q, _mm512_add_ps(ad[q], census[q]));
+    }
+    if (k + 16 <= ke) {
+      const int blocks = (ke - k) / 16;
+      const __m512i zero = _mm512_setzero_si512();
+      __m512i sum[4] = {zero, zero, zero, zero};
+      __m512 census[4], ad[4];
+      for (int q = 0; q < blocks; ++q) {
+        Block<C, Words, PermuteCensus>(lv[0], ld, right, base + k + 16 * q, table, census_term, &sum[q], &census[q]);
       }
-      // Where all 16 sums are below 256 (most blocks of real pairs; always at 1 channel), the
-      // table's first 256 entries from registers: eight permutes and seven blends cost less than
-      // the gather, which stays for the rest.
-      const __m512 ad = _mm512_cmpge_epu32_mask(sum, _mm512_set1_epi32(256)) == 0 ? Lookup256(sum, ad_table)
-                                                                                   : _mm512_i32gather_ps(sum, ad_term, 4);
-      const __m512 census = PermuteCensus ? Lookup64(hamming, table) : _mm512_i32gather_ps(hamming, census_term, 4);
-      _mm512_storeu_ps(out + k, _mm512_add_ps(ad, census));
+      AdTerms64(sum, low, planes, ad);
+      for (int q = 0; q < blocks; ++q) _mm512_storeu_ps(out + k + 16 * q, _mm512_add_ps(ad[q], census[q]));
+      k += 16 * blocks;
     }
     for (; k < ke; ++k) {
       out[k] = CellCost<C, Words>(width, x, base + k, lrow, rrev, ldesc, rdesc, ad_term, census_term);
@@ -145,6 +227,9 @@ STEREO_TARGET_AVX512 bool WholeNumbersAvx512(const float* values, int n) {
 }
 
 IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits) {
+  // The AD lookup's byte permutes are AVX-512 VBMI (Ice Lake, Zen 4 and later, as VPOPCNTDQ);
+  // without it the AVX2 form runs.
+  if (!__builtin_cpu_supports("avx512vbmi")) return nullptr;
   if (words == 1 && census_bits < kCensusTableEntries) {
     return channels == 1 ? Row<1, 1, true> : Row<3, 1, true>;
   }
