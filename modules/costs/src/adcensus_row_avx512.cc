@@ -10,7 +10,6 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
-#include <cstring>
 #include <vector>
 
 STEREO_IGNORE_GCC105593_BEGIN
@@ -70,14 +69,18 @@ struct RightRowOperands {
 constexpr int kAdPlaneEntries = 768;
 struct AdPlanes {
   alignas(64) uint8_t bytes[4][kAdPlaneEntries];
-  AdPlanes(const float* ad_term, int entries) {
-    for (int e = 0; e < kAdPlaneEntries; ++e) {
-      uint32_t bits = 0;
-      if (e < entries) std::memcpy(&bits, ad_term + e, sizeof(bits));
-      for (int b = 0; b < 4; ++b) bytes[b][e] = static_cast<uint8_t>(bits >> (8 * b));
+};
+
+// Built per row (the row function's only view of the table): 16 entries per step.
+STEREO_TARGET_AVX512 inline void BuildAdPlanes(const float* ad_term, int entries, AdPlanes* planes) {
+  for (int e = 0; e < kAdPlaneEntries; e += 16) {
+    const __m512i v = _mm512_castps_si512(_mm512_maskz_loadu_ps(simd::FirstLanes16(entries - e), ad_term + e));
+    #pragma GCC unroll 4
+    for (int b = 0; b < 4; ++b) {
+      _mm_store_si128(reinterpret_cast<__m128i*>(planes->bytes[b] + e), _mm512_cvtepi32_epi8(_mm512_srli_epi32(v, 8 * b)));
     }
   }
-};
+}
 
 // 64 bytes of one plane for the 64 indices i (bytes; entries base + (i & 255)) from the four
 // registers t holding entries [base, base + 256) of that plane.
@@ -160,7 +163,8 @@ STEREO_TARGET_AVX512_VBMI void Row(int width, int min_disparity, int num_dispari
   if (PermuteCensus) {
     for (int i = 0; i < 4; ++i) table[i] = _mm512_loadu_ps(census_term + 16 * i);
   }
-  const AdPlanes planes(ad_term, 255 * C + 1);
+  AdPlanes planes;
+  BuildAdPlanes(ad_term, 255 * C + 1, &planes);
   __m512i low[16];
   for (int b = 0; b < 4; ++b) {
     for (int r = 0; r < 4; ++r) low[4 * b + r] = _mm512_load_si512(planes.bytes[b] + 64 * r);
