@@ -57,8 +57,8 @@ using scanline_internal::kBand;
 using scanline_internal::kColumnBlock;
 using scanline_internal::kRegisterBandChunk;
 using scanline_internal::kRegisterChunk;
-using scanline_internal::ScanCells;
 using scanline_internal::SweepDown;
+using scanline_internal::SweepScan;
 using scanline_internal::SweepUp;
 
 // Float costs of one cell: non-computable cells (and non-finite values) become `cmax`.
@@ -245,13 +245,13 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
       state.Reset(1, w, path);
       float chunk_max = 0.0f;
       bool chunk_bad = false;
-      auto scan_row = [&](int y) {
-        if (redo != nullptr) return;
-        const size_t i = static_cast<size_t>(chunk) * h + y;
-        chunk_bad |= ScanCells(c, at, nd, y, x0, x1, &chunk_max, &scan.first[i], &scan.last[i]);
-      };
-      if (half == 0) SweepDown(c, at, g, x0, x1, &state, &down, scan_row);
-      else SweepUp(c, at, g, x0, x1, &state, &up, scan_row);
+      SweepScan row_scan;
+      if (redo == nullptr) {
+        row_scan = {&chunk_max, &chunk_bad, &scan.first[static_cast<size_t>(chunk) * h],
+                    &scan.last[static_cast<size_t>(chunk) * h]};
+      }
+      if (half == 0) SweepDown(c, at, g, x0, x1, &state, &down, row_scan);
+      else SweepUp(c, at, g, x0, x1, &state, &up, row_scan);
       if (redo == nullptr) {
         scan.max[k] = chunk_max;
         scan.bad[k] = chunk_bad;

@@ -63,9 +63,18 @@ struct ColumnSteps {
   const uint8_t* right_ey[kMaxColumnRows];
   float* dst[kMaxColumnRows];
   float* dst_min[kMaxColumnRows];
+  // Optional (scan_max null: none): the scan for non-computable cells (ScanCellsFn below) of the
+  // cells the steps read, so that a sweep reads them once: *scan_max = max(*scan_max, the
+  // computable costs), and for row r, *scan_first[r] / *scan_last[r] = min / max of themselves
+  // and every pixel holding a non-computable cost, *scan_bad = true if there is one.
+  float* scan_max;
+  bool* scan_bad;
+  int* scan_first[kMaxColumnRows];
+  int* scan_last[kMaxColumnRows];
 };
 using ColumnStepsFn = void (*)(const ColumnSteps& steps);
-// The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits.
+// The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits. It
+// carries the optional scan; the general form (scanline_recursion.h) does not.
 ColumnStepsFn ColumnStepsAvx512(int nd);
 
 // The scan for non-computable cells over pixels [x0, x1) of a row whose pixel x has its nd costs

@@ -110,9 +110,18 @@ STEREO_TARGET_AVX512 inline void StoreCell(const Path<NV>& p, __mmask16 tail, fl
 // Two operations fewer per vector than the general step, same bits: min(a + P1, b + P1) is
 // min(a, b) + P1 (rounding is monotonic, so the smaller sum is the sum of the smaller term), and
 // mq + P2 takes one of two values per step, added once and chosen per lane.
-template <int NV>
+// The scan of the cells a step reads (ColumnSteps::scan_max): the running maximum of the
+// computable costs (max(v, max) keeps max unless v is larger, as std::max) and whether a
+// computable test failed. Lanes past nd load as 0 and count as computable, as in ScanCells.
+struct CellScan {
+  __m512 max;
+  __mmask16 all_ok;
+};
+
+template <int NV, bool Scan = false>
 __attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(
-    const float* cp, const uint8_t* er, __mmask16 tail, const StepPenalties& pen, __m512 mq, Path<NV>* p) {
+    const float* cp, const uint8_t* er, __mmask16 tail, const StepPenalties& pen, __m512 mq, Path<NV>* p,
+    CellScan* scan = nullptr) {
   const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
   const __m512 p1a = _mm512_set1_ps(pen.p1_off), p1b = _mm512_set1_ps(pen.p1_on);
   const __m512 jump_a = _mm512_add_ps(mq, _mm512_set1_ps(pen.p2_off));
@@ -134,6 +143,11 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(
     __m512 best = _mm512_min_ps(p->v[j], _mm512_add_ps(_mm512_min_ps(down, up), p1));
     best = _mm512_min_ps(best, jump);
     const __m512 c = last ? _mm512_maskz_loadu_ps(tail, cp + 16 * j) : _mm512_loadu_ps(cp + 16 * j);
+    if constexpr (Scan) {
+      const __mmask16 ok = _mm512_cmp_ps_mask(_mm512_abs_ps(c), _mm512_set1_ps(FLT_MAX), _CMP_LT_OQ);
+      scan->all_ok &= ok;
+      scan->max = _mm512_mask_max_ps(scan->max, ok, c, scan->max);
+    }
     const __m512 v = _mm512_sub_ps(_mm512_add_ps(c, best), mq);
     next.v[j] = last ? _mm512_mask_mov_ps(inf, tail, v) : v;
   }
@@ -211,13 +225,27 @@ STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
   }
 }
 
-// One column's run: its path p (minimum m) through rows [0, s.rows).
-template <int NV>
+// One column's run: its path p (minimum m) through rows [0, s.rows), with the scan of its
+// cells where Scan (row r's bounds noted at once: a failed test is rare).
+template <int NV, bool Scan>
 __attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepColumnRow(const ColumnSteps& s, int r, int x,
-                                                                                __mmask16 tail, __m512 m, Path<NV>* p) {
+                                                                                __mmask16 tail, __m512 m, Path<NV>* p,
+                                                                                __m512* scan_max) {
   const int d1 = s.left_ey[r][x];
   const StepPenalties pen{s.p1[d1], s.p1[d1 + 1], s.p2[d1], s.p2[d1 + 1]};
-  m = StepRegisters(s.cells[r] + static_cast<size_t>(x) * s.nd, s.right_ey[r] - x, tail, pen, m, p);
+  const float* cells = s.cells[r] + static_cast<size_t>(x) * s.nd;
+  if constexpr (Scan) {
+    CellScan scan{*scan_max, 0xffff};
+    m = StepRegisters<NV, true>(cells, s.right_ey[r] - x, tail, pen, m, p, &scan);
+    *scan_max = scan.max;
+    if (scan.all_ok != 0xffff) {
+      *s.scan_first[r] = std::min(*s.scan_first[r], x);
+      *s.scan_last[r] = std::max(*s.scan_last[r], x);
+      *s.scan_bad = true;
+    }
+  } else {
+    m = StepRegisters(cells, s.right_ey[r] - x, tail, pen, m, p);
+  }
   if (s.dst[r] != nullptr) {
     StoreCell(*p, tail, s.dst[r] + static_cast<size_t>(x) * s.path);
     s.dst_min[r][x] = _mm512_cvtss_f32(m);
@@ -231,11 +259,13 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline void PrefetchColumn(c
   for (int b = 0; b < s.nd * static_cast<int>(sizeof(float)); b += 64) _mm_prefetch(ahead + b, _MM_HINT_T0);
 }
 
-template <int NV>
-STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
+template <int NV, bool Scan>
+STEREO_TARGET_AVX512 void StepColumnsOf(const ColumnSteps& s) {
   const int nd = s.nd;
   const __mmask16 tail = nd % 16 == 0 ? static_cast<__mmask16>(0xffff)
                                       : static_cast<__mmask16>((1u << (nd % 16)) - 1);
+  // One running maximum per column of a pair (max is exact: how they combine does not matter).
+  __m512 max_a = _mm512_set1_ps(Scan ? *s.scan_max : 0.0f), max_b = max_a;
   // A column's path stays in registers through the run's rows, so only the rows that are kept
   // cost a store, and only the first a load. Each row's step waits for the row before, so two
   // columns (independent recursions) are stepped side by side to overlap their chains.
@@ -248,16 +278,23 @@ STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
     for (int r = 0; r < s.rows; ++r) {
       // The run's rows are a volume row apart, one stream each: fetch two columns ahead.
       if (x + 3 < s.x1) PrefetchColumn<NV>(s, r, x + 2), PrefetchColumn<NV>(s, r, x + 3);
-      ma = StepColumnRow(s, r, x, tail, ma, &a);
-      mb = StepColumnRow(s, r, x + 1, tail, mb, &b);
+      ma = StepColumnRow<NV, Scan>(s, r, x, tail, ma, &a, &max_a);
+      mb = StepColumnRow<NV, Scan>(s, r, x + 1, tail, mb, &b, &max_b);
     }
   }
   if (x < s.x1) {
     Path<NV> p;
     LoadCell(s.src + static_cast<size_t>(x) * s.path, tail, &p);
     __m512 m = _mm512_set1_ps(s.src_min[x]);
-    for (int r = 0; r < s.rows; ++r) m = StepColumnRow(s, r, x, tail, m, &p);
+    for (int r = 0; r < s.rows; ++r) m = StepColumnRow<NV, Scan>(s, r, x, tail, m, &p, &max_a);
   }
+  if (Scan) *s.scan_max = _mm512_reduce_max_ps(_mm512_max_ps(max_a, max_b));
+}
+
+template <int NV>
+STEREO_TARGET_AVX512 void StepColumns(const ColumnSteps& s) {
+  if (s.scan_max != nullptr) StepColumnsOf<NV, true>(s);
+  else StepColumnsOf<NV, false>(s);
 }
 
 // One running maximum per vector of the cell, so that consecutive vectors do not wait for each

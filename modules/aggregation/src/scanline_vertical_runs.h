@@ -78,7 +78,7 @@ struct VerticalRun {
   scanline_internal::ColumnSteps steps;
   VerticalRun(const Context2& c, int x0, int x1, PathRows* src, int src_slot)
       : steps{x0, x1, c.nd, 0, c.p1, c.p2, src->Costs(src_slot, c.w, 0), &src->Min(src_slot, c.w, 0), src->path,
-              {}, {}, {}, {}, {}} {}
+              {}, {}, {}, {}, {}, nullptr, nullptr, {}, {}} {}
   // The next step: into the row of costs `cells`, across the pair of rows whose lower one is ye;
   // its paths are kept in dst's slot, or not at all (dst null).
   void Add(const Context2& c, const float* cells, int ye, PathRows* dst, int dst_slot) {
@@ -88,6 +88,14 @@ struct VerticalRun {
     steps.right_ey[r] = c.right_y->Row(ye, 0, c.dmin);
     steps.dst[r] = dst != nullptr ? dst->Costs(dst_slot, c.w, 0) : nullptr;
     steps.dst_min[r] = dst != nullptr ? &dst->Min(dst_slot, c.w, 0) : nullptr;
+  }
+  // The scan of the last added row's cells (row y), by the steps themselves.
+  void ScanLastRow(float* max, bool* bad, int* first, int* last) {
+    const int r = steps.rows - 1;
+    steps.scan_max = max;
+    steps.scan_bad = bad;
+    steps.scan_first[r] = first;
+    steps.scan_last[r] = last;
   }
   void Run(const Context2& c) const { Columns(c, steps); }
 };
@@ -137,6 +145,28 @@ bool ScanCells(const Context2& c, const At& at, int nd, int y, int x0, int x1, f
   return bad;
 }
 
+// Where a sweep to the checkpoints notes its scan of the cells it steps over (one chunk's entries
+// of ChunkScan); max null: no scan (a chunk's second sweep). The AVX-512 column steps scan the
+// cells they step over themselves (one read of the volume's rows instead of two); rows that are
+// not stepped, and the general steps, get a separate scan, run before the run's steps so that
+// these find the cells in the cache.
+struct SweepScan {
+  float* max = nullptr;
+  bool* bad = nullptr;
+  int* first = nullptr;  // [y]
+  int* last = nullptr;   // [y]
+  template <typename At>
+  void Row(const Context2& c, const At& at, int y, int x0, int x1) const {
+    if (max != nullptr && ScanCells(c, at, c.nd, y, x0, x1, max, first + y, last + y)) *bad = true;
+  }
+  // Row y, just added to `run` as the cells of its last step.
+  template <typename At>
+  void SteppedRow(const Context2& c, const At& at, int y, int x0, int x1, VerticalRun* run) const {
+    if (max != nullptr && c.columns_simd != nullptr) run->ScanLastRow(max, bad, first + y, last + y);
+    else Row(c, at, y, x0, x1);
+  }
+};
+
 // The rows' split between the schedule's two halves (scanline.cc). The top half, rows [0, m),
 // sweeps top -> bottom keeping the paths of rows kBand - 1, 2 kBand - 1, ..., m - 1 (the down
 // checkpoints); the bottom half, rows [m, h), sweeps bottom -> top keeping rows lowest,
@@ -158,13 +188,13 @@ struct Halves {
 };
 
 // The top half's sweep for columns [x0, x1): top -> bottom over rows [0, m), keeping the down
-// checkpoints; scan_row(y) runs before row y is stepped, so that the steps find its cells in the
-// cache. `state` holds the path row between checkpoints.
-template <typename At, typename ScanRow>
+// checkpoints, with the scan of every row's cells. `state` holds the path row between
+// checkpoints.
+template <typename At>
 void SweepDown(const Context2& c, const At& at, const Halves& g, int x0, int x1, PathRows* state,
-               PathRows* down, const ScanRow& scan_row) {
+               PathRows* down, const SweepScan& scan) {
   if (g.m == 0) return;
-  scan_row(0);
+  scan.Row(c, at, 0, x0, x1);
   StartPaths(at(0, 0), c.nd, c.w, x0, x1, state, 0);
   PathRows* src = state;
   int src_slot = 0;
@@ -172,8 +202,8 @@ void SweepDown(const Context2& c, const At& at, const Halves& g, int x0, int x1,
     const int y_kept = (y_first / kBand + 1) * kBand - 1;  // the run's checkpoint row
     VerticalRun run(c, x0, x1, src, src_slot);
     for (int y = y_first; y <= y_kept; ++y) {
-      scan_row(y);
       run.Add(c, at(y, 0), y, y == y_kept ? down : nullptr, g.DownSlot(y_kept));
+      scan.SteppedRow(c, at, y, x0, x1, &run);
     }
     run.Run(c);
     src = down;
@@ -184,24 +214,24 @@ void SweepDown(const Context2& c, const At& at, const Halves& g, int x0, int x1,
 
 // The bottom half's sweep for columns [x0, x1): bottom -> top over rows [lowest, h), keeping the
 // up checkpoints; rows [m, lowest) (the first band where there is no top half) are only scanned.
-template <typename At, typename ScanRow>
+template <typename At>
 void SweepUp(const Context2& c, const At& at, const Halves& g, int x0, int x1, PathRows* state,
-             PathRows* up, const ScanRow& scan_row) {
+             PathRows* up, const SweepScan& scan) {
   const int h = c.h;
-  for (int y = g.m; y < std::min(h, g.lowest); ++y) scan_row(y);
+  for (int y = g.m; y < std::min(h, g.lowest); ++y) scan.Row(c, at, y, x0, x1);
   if (h - 1 < g.lowest) return;
   // Row h - 1's path lives in its checkpoint slot if it is one, else in `state`.
   const bool start_kept = (h - 1) % kBand == 0;
   PathRows* src = start_kept ? up : state;
   int src_slot = start_kept ? g.UpSlot(h - 1) : 0;
-  scan_row(h - 1);
+  scan.Row(c, at, h - 1, x0, x1);
   StartPaths(at(h - 1, 0), c.nd, c.w, x0, x1, src, src_slot);
   for (int y_top = h - 2; y_top >= g.lowest;) {
     const int y_low = y_top / kBand * kBand;  // the run's checkpoint row
     VerticalRun run(c, x0, x1, src, src_slot);
     for (int y = y_top; y >= y_low; --y) {
-      scan_row(y);
       run.Add(c, at(y, 0), y + 1, y == y_low ? up : nullptr, g.UpSlot(y_low));
+      scan.SteppedRow(c, at, y, x0, x1, &run);
     }
     run.Run(c);
     src = up;
