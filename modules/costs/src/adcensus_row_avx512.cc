@@ -77,7 +77,8 @@ STEREO_TARGET_AVX512 inline void BuildAdPlanes(const float* ad_term, int entries
     const __m512i v = _mm512_castps_si512(_mm512_maskz_loadu_ps(simd::FirstLanes16(entries - e), ad_term + e));
     #pragma GCC unroll 4
     for (int b = 0; b < 4; ++b) {
-      _mm_store_si128(reinterpret_cast<__m128i*>(planes->bytes[b] + e), _mm512_cvtepi32_epi8(_mm512_srli_epi32(v, 8 * b)));
+      const __m128i bytes = _mm512_cvtepi32_epi8(_mm512_srli_epi32(v, 8 * b));
+      _mm_store_si128(reinterpret_cast<__m128i*>(planes->bytes[b] + e), bytes);
     }
   }
 }
