@@ -211,7 +211,10 @@ TEST(PackedState, Sweep8x64PackedRowsGiveTheUint16Sums) {
   for (int nd : kOddDisparities) {
     for (bool backward : {false, true}) ExpectPackedSweepsMatchUint16<Sweep8x64<4, false>>(nd, backward);
   }
-  ExpectPackedSweepsMatchUint16<Sweep8x64<4, false>>(128, true);  // aligned pixels: streamed stores
+  // The constant chunk counts (D = 128, 256, 512): whole chunks, high words stored per pixel.
+  for (int nd : {128, 256, 512}) {
+    for (bool backward : {false, true}) ExpectPackedSweepsMatchUint16<Sweep8x64<4, false>>(nd, backward);
+  }
 }
 #endif
 

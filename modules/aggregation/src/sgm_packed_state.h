@@ -97,6 +97,23 @@ STEREO_TARGET_AVX512 inline void StoreChunk64Bytes(__m512i low_bytes_of, __mmask
   }
 }
 
+// StoreChunk64Bytes' two high words, gathered in a register instead of stored one by one:
+// `line` shifted down by two words with the chunk's bit 8 and bit 9 masks in its top lanes (6:
+// bit 8, 7: bit 9). After four chunks, HighWordsLine turns `line` into the four chunks' eight
+// high words in order (after two, its lanes 4-7 hold two chunks' four words), so that a pixel's
+// high words take one vector store instead of two 8-byte stores a chunk.
+STEREO_TARGET_AVX512 inline __m512i ShiftInHighMasks(__m512i line, __mmask64 bit8, __mmask64 bit9) {
+  const __m128i masks = _mm_insert_epi64(_mm_cvtsi64_si128(static_cast<long long>(_cvtmask64_u64(bit8))),
+                                         static_cast<long long>(_cvtmask64_u64(bit9)), 1);
+  return _mm512_alignr_epi64(_mm512_castsi128_si512(masks), line, 2);
+}
+
+// ShiftInHighMasks' register after four chunks as their high words: each 128-bit lane's dwords
+// (bit 8 low, high, bit 9 low, high) -> (bit 8 low, bit 9 low | bit 8 high, bit 9 high).
+STEREO_TARGET_AVX512 inline __m512i HighWordsLine(__m512i line) {
+  return _mm512_shuffle_epi32(line, _MM_PERM_DBCA);
+}
+
 STEREO_TARGET_AVX512 inline void StoreChunk64(__m512i s0, __m512i s1, uint8_t* low, int low_bytes, bool stream,
                                               uint64_t* high) {
   const __m512i bit8 = _mm512_set1_epi16(0x100), bit9 = _mm512_set1_epi16(0x200);

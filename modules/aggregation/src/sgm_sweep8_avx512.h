@@ -144,6 +144,7 @@ class Sweep8x64 {
         prev_chunk[t] = vff;
         cur_chunk[t] = _mm512_load_si512(lp[t]);
       }
+      __m512i high_line = vzero;  // kPackedOut, kChunks >= 2: the last chunks' bit 8 / 9 masks
       uint16_t* dst16 = dst + x * stride;
       const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
       // Every direction's d - 1 and d + 1 neighbours come from aligned chunks in registers: no
@@ -198,6 +199,22 @@ class Sweep8x64 {
         // tail branch).
         const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
         const int tail_bytes = static_cast<int>(low_stride) - full;
+        if constexpr (kMode == RowMode::kPackedOut && kChunks >= 2) {
+          // Whole chunks: plain aligned stores, the high words gathered in a register and stored
+          // as a whole 64-byte line every four chunks (D = 128: a pixel's 32 bytes). Measured at
+          // 1500x1000, D = 256, 1 thread: the first sweep ~25 % cheaper (KITTI ~17 %) than with
+          // streamed stores (64-byte low bytes, 8-byte high words, or whole high-word lines),
+          // whose throughput (~9 GB/s, far below DRAM's) held the sweep up.
+          _mm512_store_si512(reinterpret_cast<__m512i*>(packed.dst + low_at), sum8);
+          high_line = ShiftInHighMasks(high_line, bit8, bit9);
+          if (k % 256 == 192) {
+            _mm512_store_si512(reinterpret_cast<__m512i*>(packed_high + high_at - 6), HighWordsLine(high_line));
+          } else if (kChunks == 2 && k == 64) {
+            _mm256_store_si256(reinterpret_cast<__m256i*>(packed_high + high_at - 2),
+                               _mm512_extracti64x4_epi64(HighWordsLine(high_line), 1));
+          }
+          continue;
+        }
         if constexpr (kMode == RowMode::kPackedOut) {  // packed state out: the chunk's values
           if (tail) {
             StoreChunk64Bytes(sum8, bit8, bit9, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
