@@ -12,7 +12,8 @@
 // tests and unpacking two masked adds). Values past nd in a pixel's last group are unspecified
 // (the writers store there what their lanes hold, or nothing); readers must not use them. When
 // nd rounded up to 8 is a multiple of 32 (e.g. D = 128) every pixel starts 32-byte aligned and the
-// sweeps stream their stores.
+// sweeps stream their stores, except the 64-lane sweep's D = 128 / 256 / 512 bodies, which store
+// whole vectors plainly (measured cheaper, sgm_sweep8_avx512.h).
 #pragma once
 
 #include "stereo/base/simd_kernel.h"
@@ -76,8 +77,9 @@ STEREO_TARGET_AVX512 inline __m512i UnpackGroup(__m256i low, uint64_t high, __m5
 // the pixel's low bytes from k on, capped at 64 (>= 1). `stream`: the 64 low bytes with a
 // streamed store (low 64-byte aligned; the caller fences), else a store masked to low_bytes, so
 // that the next pixel's bytes are never touched. The second group's word is written only where
-// the pixel has one (low_bytes > 32). The high words are always streamed (the caller fences): a
-// plain store would first read their lines from DRAM.
+// the pixel has one (low_bytes > 32). The high words are always streamed (the caller fences): as
+// 8-byte plain stores next to the low bytes' they measured dearer (64-lane sweep, D = 192,
+// 1500 pixels: first sweep 62 against 49 ms).
 // This form takes the values as their low bytes and bits 8 and 9 as masks (lane i = value k + i),
 // as the 64-lane sweep adds them in 8 bits; StoreChunk64 below takes uint16 values.
 STEREO_TARGET_AVX512 inline void StoreChunk64Bytes(__m512i low_bytes_of, __mmask64 bit8, __mmask64 bit9, uint8_t* low,
