@@ -116,27 +116,23 @@ STEREO_TARGET_AVX512 inline void LoadChunk64(const uint8_t* low, int low_bytes, 
   *a1 = low_bytes > 32 ? UnpackGroup(_mm512_extracti64x4_epi64(lo, 1), high[1], bit8, bit9) : _mm512_setzero_si512();
 }
 
-// The same layout with AVX2: one 32-value group per step as two 16-lane halves.
-// Bits 8 and 9 of 32 uint16 values (a: values 0-15, b: 16-31) as the layout's high word.
-STEREO_TARGET_AVX2 inline uint64_t PackHighAvx2(__m256i a, __m256i b) {
-  // Bit 8 (resp. 9) shifted into each word's sign; signed saturation keeps the sign per byte;
-  // packs interleaves 128-bit lanes and permute4x64(0xD8) puts the 32 bytes back in order.
-  const __m256i s8 = _mm256_permute4x64_epi64(_mm256_packs_epi16(_mm256_slli_epi16(a, 7), _mm256_slli_epi16(b, 7)), 0xD8);
-  const __m256i s9 = _mm256_permute4x64_epi64(_mm256_packs_epi16(_mm256_slli_epi16(a, 6), _mm256_slli_epi16(b, 6)), 0xD8);
-  return static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s8))) |
-         static_cast<uint64_t>(static_cast<uint32_t>(_mm256_movemask_epi8(s9))) << 32;
+// The same layout with AVX2: one 32-value group per step. The sweep (sgm_sweep8.h) hands a group
+// over as bytes: its low bytes (value order) and "high bytes" h = bits 8 and 9 of each value (0..3,
+// value order); the whole-row forms below as uint16 halves (a: values 0-15, b: 16-31).
+// The layout's high word of a group from its high bytes: bit 0 (resp. 1) of each byte moved to its
+// bit 7 by a 16-bit shift (a byte's bit 7 then comes from that byte alone: all movemask reads).
+STEREO_TARGET_AVX2 inline uint64_t HighWordAvx2(__m256i h) {
+  const uint32_t m8 = static_cast<uint32_t>(_mm256_movemask_epi8(_mm256_slli_epi16(h, 7)));
+  const uint32_t m9 = static_cast<uint32_t>(_mm256_movemask_epi8(_mm256_slli_epi16(h, 6)));
+  return static_cast<uint64_t>(m8) | static_cast<uint64_t>(m9) << 32;
 }
 
-// A group's 32 values (a: 0-15, b: 16-31) into the layout: low bytes at `low` (streamed when
-// `stream`: 32 bytes, low 32-byte aligned; else the first low_bytes, a multiple of 8 in 8..32:
-// below 32 a 16- and/or an 8-byte store, cheaper than vpmaskmovq on some AMD cores), the high
-// word streamed to *high; the caller fences (_mm_sfence).
-STEREO_TARGET_AVX2 inline void StoreGroupAvx2(__m256i a, __m256i b, uint8_t* low, int low_bytes, bool stream,
-                                              uint64_t* high) {
-  const __m256i low_byte = _mm256_set1_epi16(0xFF);
-  // packus interleaves 128-bit lanes; permute4x64(0xD8) puts the 32 bytes back in order.
-  const __m256i lo = _mm256_permute4x64_epi64(
-      _mm256_packus_epi16(_mm256_and_si256(a, low_byte), _mm256_and_si256(b, low_byte)), 0xD8);
+// A group's low bytes and high bytes into the layout: low bytes at `low` (streamed when `stream`:
+// 32 bytes, low 32-byte aligned; else the first low_bytes, a multiple of 8 in 8..32: below 32 a
+// 16- and/or an 8-byte store, cheaper than vpmaskmovq on some AMD cores), the high word streamed
+// to *high (a plain store would first read its line from DRAM); the caller fences (_mm_sfence).
+STEREO_TARGET_AVX2 inline void StoreGroupBytesAvx2(__m256i lo, __m256i h, uint8_t* low, int low_bytes, bool stream,
+                                                   uint64_t* high) {
   if (stream) {
     _mm256_stream_si256(reinterpret_cast<__m256i*>(low), lo);
   } else if (low_bytes >= 32) {
@@ -150,37 +146,74 @@ STEREO_TARGET_AVX2 inline void StoreGroupAvx2(__m256i a, __m256i b, uint8_t* low
       _mm_storel_epi64(out, _mm256_castsi256_si128(lo));
     }
   }
-  _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(PackHighAvx2(a, b)));
+  _mm_stream_si64(reinterpret_cast<long long*>(high), static_cast<long long>(HighWordAvx2(h)));
 }
 
-// `value` in the 16-bit lanes whose bit is set in the 16-bit mask m, 0 elsewhere.
-STEREO_TARGET_AVX2 inline __m256i ExpandMask16(uint32_t m, __m256i bits, __m256i value) {
-  const __m256i set = _mm256_cmpeq_epi16(_mm256_and_si256(_mm256_set1_epi16(static_cast<short>(m)), bits), bits);
-  return _mm256_and_si256(set, value);
+// 32 uint16 values < 1024 in "unpacked order" (as _mm256_unpacklo / unpackhi_epi8 leave a byte
+// vector's lanes: lo = values 0-7 and 16-23, hi = 8-15 and 24-31) into the layout, as above:
+// packus of such a pair is already in value order (no cross-lane permute).
+STEREO_TARGET_AVX2 inline void StoreGroupUnpackedAvx2(__m256i lo, __m256i hi, uint8_t* low, int low_bytes,
+                                                      bool stream, uint64_t* high) {
+  const __m256i low_byte = _mm256_set1_epi16(0xFF);
+  const __m256i bytes = _mm256_packus_epi16(_mm256_and_si256(lo, low_byte), _mm256_and_si256(hi, low_byte));
+  const __m256i h = _mm256_packus_epi16(_mm256_srli_epi16(lo, 8), _mm256_srli_epi16(hi, 8));
+  StoreGroupBytesAvx2(bytes, h, low, low_bytes, stream, high);
+}
+
+// Values 0-15 and 16-31 (a, b) to unpacked order and back (the same swap of 128-bit lanes).
+STEREO_TARGET_AVX2 inline void SwapMiddleLanesAvx2(__m256i a, __m256i b, __m256i* lo, __m256i* hi) {
+  *lo = _mm256_permute2x128_si256(a, b, 0x20);
+  *hi = _mm256_permute2x128_si256(a, b, 0x31);
+}
+
+// A group's 32 values (a: 0-15, b: 16-31) into the layout (StoreGroupBytesAvx2's stores).
+STEREO_TARGET_AVX2 inline void StoreGroupAvx2(__m256i a, __m256i b, uint8_t* low, int low_bytes, bool stream,
+                                              uint64_t* high) {
+  __m256i lo, hi;
+  SwapMiddleLanesAvx2(a, b, &lo, &hi);
+  StoreGroupUnpackedAvx2(lo, hi, low, low_bytes, stream, high);
+}
+
+// StoreGroupBytesAvx2 read back: the low bytes (lanes < low_bytes exact; reads no byte of `low`
+// past low_bytes) and the high bytes (0..3) of the group whose word is *high.
+STEREO_TARGET_AVX2 inline void LoadGroupBytesAvx2(const uint8_t* low, int low_bytes, const uint64_t* high,
+                                                  __m256i* lo, __m256i* h) {
+  const __m128i* in = reinterpret_cast<const __m128i*>(low);
+  if (low_bytes >= 32) {
+    *lo = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(low));
+  } else if (low_bytes >= 16) {
+    const __m128i upper = low_bytes > 16 ? _mm_loadl_epi64(in + 1) : _mm_setzero_si128();
+    *lo = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_loadu_si128(in)), upper, 1);
+  } else {
+    *lo = _mm256_inserti128_si256(_mm256_castsi128_si256(_mm_loadl_epi64(in)), _mm_setzero_si128(), 1);
+  }
+  // Byte i takes byte i / 8 (bit 8 of values 8 (i / 8) ..) and byte 4 + i / 8 (bit 9) of the
+  // word, which pshufb finds in each 128-bit lane's copy, and tests bit i % 8 of them.
+  const __m256i word = _mm256_set1_epi64x(static_cast<long long>(*high));
+  const __m256i of8 = _mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1,
+                                       2, 2, 2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 3, 3);
+  const __m256i of9 = _mm256_add_epi8(of8, _mm256_set1_epi8(4));
+  const __m256i bit = _mm256_set1_epi64x(static_cast<long long>(0x8040201008040201ull));
+  const __m256i b8 = _mm256_min_epu8(_mm256_and_si256(_mm256_shuffle_epi8(word, of8), bit), _mm256_set1_epi8(1));
+  const __m256i b9 = _mm256_cmpeq_epi8(_mm256_and_si256(_mm256_shuffle_epi8(word, of9), bit), bit);
+  *h = _mm256_or_si256(b8, _mm256_and_si256(b9, _mm256_set1_epi8(2)));
+}
+
+// The same as uint16 values in unpacked order (see StoreGroupUnpackedAvx2).
+STEREO_TARGET_AVX2 inline void LoadGroupUnpackedAvx2(const uint8_t* low, int low_bytes, const uint64_t* high,
+                                                     __m256i* lo, __m256i* hi) {
+  __m256i bytes, h;
+  LoadGroupBytesAvx2(low, low_bytes, high, &bytes, &h);
+  *lo = _mm256_unpacklo_epi8(bytes, h);
+  *hi = _mm256_unpackhi_epi8(bytes, h);
 }
 
 // StoreGroupAvx2 read back: lanes < low_bytes exact; reads no byte of `low` past low_bytes.
-STEREO_TARGET_AVX2 inline void LoadGroupAvx2(const uint8_t* low, int low_bytes, uint64_t high, __m256i* a,
+STEREO_TARGET_AVX2 inline void LoadGroupAvx2(const uint8_t* low, int low_bytes, const uint64_t* high, __m256i* a,
                                              __m256i* b) {
-  const __m256i bits = _mm256_setr_epi16(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192,
-                                         16384, static_cast<short>(32768));
-  const __m256i bit8 = _mm256_set1_epi16(0x100), bit9 = _mm256_set1_epi16(0x200);
-  const __m128i* in = reinterpret_cast<const __m128i*>(low);
-  __m128i lo0, lo1 = _mm_setzero_si128();
-  if (low_bytes >= 32) {
-    lo0 = _mm_loadu_si128(in);
-    lo1 = _mm_loadu_si128(in + 1);
-  } else if (low_bytes >= 16) {
-    lo0 = _mm_loadu_si128(in);
-    if (low_bytes > 16) lo1 = _mm_loadl_epi64(in + 1);
-  } else {
-    lo0 = _mm_loadl_epi64(in);
-  }
-  const uint32_t m8 = static_cast<uint32_t>(high), m9 = static_cast<uint32_t>(high >> 32);
-  *a = _mm256_or_si256(_mm256_cvtepu8_epi16(lo0),
-                       _mm256_or_si256(ExpandMask16(m8 & 0xFFFF, bits, bit8), ExpandMask16(m9 & 0xFFFF, bits, bit9)));
-  *b = _mm256_or_si256(_mm256_cvtepu8_epi16(lo1),
-                       _mm256_or_si256(ExpandMask16(m8 >> 16, bits, bit8), ExpandMask16(m9 >> 16, bits, bit9)));
+  __m256i lo, hi;
+  LoadGroupUnpackedAvx2(low, low_bytes, high, &lo, &hi);
+  SwapMiddleLanesAvx2(lo, hi, a, b);
 }
 
 // Whole-row forms of the layout, through the chunk helpers the sweeps (sgm_sweep8.h,
@@ -225,7 +258,7 @@ STEREO_TARGET_AVX2 inline void UnpackStateAvx2(const uint8_t* src, const PackedS
     for (size_t k = 0; k < layout.groups * 32; k += 32) {
       const PackedChunk c = layout.Chunk(x, k, 32);
       __m256i a, b;
-      LoadGroupAvx2(src + c.low, c.low_bytes, high[c.high], &a, &b);
+      LoadGroupAvx2(src + c.low, c.low_bytes, high + c.high, &a, &b);
       __m256i* o = reinterpret_cast<__m256i*>(dst + x * dst_stride + k);
       _mm256_storeu_si256(o, a);
       _mm256_storeu_si256(o + 1, b);

@@ -62,9 +62,13 @@ class Sweep8 {
   STEREO_TARGET_AVX2 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
                               size_t stride, const PackedRow& packed = {}) {
     if (dst == nullptr && packed.dst == nullptr) {
-      RowImpl<false>(i, costs, add, dst, stream, stride, packed);
+      RowImpl<RowMode::kPathsOnly>(i, costs, add, dst, stream, stride, packed);
+    } else if (packed.dst != nullptr) {
+      RowImpl<RowMode::kPackedOut>(i, costs, add, dst, stream, stride, packed);
+    } else if (packed.add != nullptr) {
+      RowImpl<RowMode::kPackedIn>(i, costs, add, dst, stream, stride, packed);
     } else {
-      RowImpl<true>(i, costs, add, dst, stream, stride, packed);
+      RowImpl<RowMode::kRows>(i, costs, add, dst, stream, stride, packed);
     }
   }
 
@@ -74,7 +78,11 @@ class Sweep8 {
   void set_backward(bool backward) { backward_ = backward; }
 
  private:
-  template <bool kSums>
+  // Where a row's sums go (one body each: no per-chunk branches on it): uint16 rows (dst, add),
+  // the packed state out or in, or nowhere.
+  enum class RowMode { kRows, kPackedOut, kPackedIn, kPathsOnly };
+
+  template <RowMode kMode>
   STEREO_TARGET_AVX2 void RowImpl(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
                                   size_t stride, const PackedRow& packed) {
     const Problem& p = p_;
@@ -87,9 +95,10 @@ class Sweep8 {
     alignas(32) uint16_t tail_sums[32];
     const size_t low_stride = packed_.low_stride, groups = packed_.groups;
     const bool stream_packed = low_stride % 32 == 0;  // every pixel's low bytes 32-byte aligned
-    uint64_t* packed_high = packed.dst ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
+    uint64_t* packed_high =
+        kMode == RowMode::kPackedOut ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
     const uint64_t* add_high =
-        packed.add ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
+        kMode == RowMode::kPackedIn ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
     const int nd = p.nd, full = full_, ndp = ndp_;
     for (int j = 0; j < p.width; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
@@ -103,11 +112,11 @@ class Sweep8 {
         const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
         const char* in_ahead = reinterpret_cast<const char*>(costs + xa * stride);
         for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
-        if (add != nullptr) {
+        if (kMode == RowMode::kRows && add != nullptr) {
           const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
         }
-        if (add_high != nullptr) {
+        if (kMode == RowMode::kPackedIn) {
           const char* add_ahead = reinterpret_cast<const char*>(packed.add + xa * low_stride);
           for (int b = 0; b < nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
           _mm_prefetch(reinterpret_cast<const char*>(add_high + xa * groups), _MM_HINT_T0);
@@ -135,8 +144,11 @@ class Sweep8 {
         const __m256i cv =
             tail ? _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_costs_.get()))
                  : _mm256_min_epu8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c8 + k)), vcmax);
-        // Direction sums in uint16, lanes interleaved as unpacklo/unpackhi leave them.
-        __m256i sum_lo = vzero, sum_hi = vzero;
+        // Direction sums in uint16, lanes interleaved as unpacklo/unpackhi leave them; for the
+        // packed state out, in 8 bits with their carries counted (bits 8 and 9: the sum of <= 4
+        // path costs is < 1024, PackedStateFits), which the layout takes as they are.
+        __m256i sum_lo = vzero, sum_hi = vzero, sum8 = vzero;
+        __m256i carries = _mm256_set1_epi8(static_cast<char>(kDirs - 1));  // less one per add without
 #pragma GCC unroll 8
         for (int t = 0; t < kDirs; ++t) {
           const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k));
@@ -149,45 +161,45 @@ class Sweep8 {
           const __m256i v = _mm256_adds_epu8(cv, m);
           _mm256_store_si256(reinterpret_cast<__m256i*>(l[t] + k), v);
           vmin[t] = _mm256_min_epu8(vmin[t], v);
-          if constexpr (kSums) {
+          if constexpr (kMode == RowMode::kPackedOut) {
+            if (t == 0) {
+              sum8 = v;
+            } else {
+              sum8 = _mm256_add_epi8(sum8, v);
+              // No carry exactly where the wrapped sum is still >= the value added.
+              carries = _mm256_add_epi8(carries, _mm256_cmpeq_epi8(_mm256_max_epu8(sum8, v), sum8));
+            }
+          } else if constexpr (kMode != RowMode::kPathsOnly) {
             sum_lo = _mm256_add_epi16(sum_lo, _mm256_unpacklo_epi8(v, vzero));
             sum_hi = _mm256_add_epi16(sum_hi, _mm256_unpackhi_epi8(v, vzero));
           }
         }
-        if constexpr (!kSums) continue;
-        // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
-        const __m256i s0 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x20);
-        const __m256i s1 = _mm256_permute2x128_si256(sum_lo, sum_hi, 0x31);
+        if constexpr (kMode == RowMode::kPathsOnly) continue;
         // Packed state: this chunk's low bytes and high word, and the pixel's low bytes from k on in
         // its last chunk (whole chunks pass 32 as a constant: their inlined helpers keep no tail branch).
         const size_t low_at = static_cast<size_t>(x) * low_stride + k, high_at = static_cast<size_t>(x) * groups + k / 32;
         const int tail_bytes = static_cast<int>(low_stride) - full;
-        if (packed_high != nullptr) {  // packed state out
+        if constexpr (kMode == RowMode::kPackedOut) {
           if (tail) {
-            StoreGroupAvx2(s0, s1, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
+            StoreGroupBytesAvx2(sum8, carries, packed.dst + low_at, tail_bytes, stream_packed, packed_high + high_at);
           } else {
-            StoreGroupAvx2(s0, s1, packed.dst + low_at, 32, stream_packed, packed_high + high_at);
+            StoreGroupBytesAvx2(sum8, carries, packed.dst + low_at, 32, stream_packed, packed_high + high_at);
           }
           continue;
         }
-        if (add_high != nullptr) {  // packed state in
-          __m256i a0, a1;
+        if constexpr (kMode == RowMode::kPackedIn) {  // the state's values added in unpacked order
+          __m256i a_lo, a_hi;
           if (tail) {
-            LoadGroupAvx2(packed.add + low_at, tail_bytes, add_high[high_at], &a0, &a1);
+            LoadGroupUnpackedAvx2(packed.add + low_at, tail_bytes, add_high + high_at, &a_lo, &a_hi);
           } else {
-            LoadGroupAvx2(packed.add + low_at, 32, add_high[high_at], &a0, &a1);
+            LoadGroupUnpackedAvx2(packed.add + low_at, 32, add_high + high_at, &a_lo, &a_hi);
           }
-          __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
-          if (tail) {
-            _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), _mm256_add_epi16(a0, s0));
-            _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums + 16), _mm256_add_epi16(a1, s1));
-            for (int d = 0; d < nd - full; ++d) dst16[k + d] = tail_sums[d];
-          } else {
-            _mm256_storeu_si256(o, _mm256_add_epi16(a0, s0));
-            _mm256_storeu_si256(o + 1, _mm256_add_epi16(a1, s1));
-          }
-          continue;
+          sum_lo = _mm256_add_epi16(sum_lo, a_lo);
+          sum_hi = _mm256_add_epi16(sum_hi, a_hi);
         }
+        // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
+        __m256i s0, s1;
+        SwapMiddleLanesAvx2(sum_lo, sum_hi, &s0, &s1);
         if (tail) {
           _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums), s0);
           _mm256_store_si256(reinterpret_cast<__m256i*>(tail_sums + 16), s1);
@@ -197,11 +209,11 @@ class Sweep8 {
           continue;
         }
         __m256i* o = reinterpret_cast<__m256i*>(dst16 + k);
-        if (add16 != nullptr) {
+        if (kMode == RowMode::kRows && add16 != nullptr) {
           const __m256i* a = reinterpret_cast<const __m256i*>(add16 + k);
           _mm256_storeu_si256(o, _mm256_add_epi16(_mm256_loadu_si256(a), s0));
           _mm256_storeu_si256(o + 1, _mm256_add_epi16(_mm256_loadu_si256(a + 1), s1));
-        } else if (stream) {
+        } else if (kMode == RowMode::kRows && stream) {
           _mm256_stream_si256(o, s0);  // not read again soon: no read-for-ownership
           _mm256_stream_si256(o + 1, s1);
         } else {

@@ -99,15 +99,15 @@ void ScalarPixel(const uint64_t* a, const uint64_t* r, size_t plane, int k_begin
 // 32 disparities at a time with the nibble-LUT popcount. The right row is stored nibble-split
 // (low and high nibbles of every byte in separate planes) so that XOR with the equally split
 // left descriptor directly yields pshufb indices. vpsadbw sums the 8 byte counts of each 64-bit
-// lane; three packs and one permute + shuffle put the 32 counts in disparity order.
+// lane; seven packs and one permute + shuffle put the 32 counts in disparity order.
 // Measured on the 2-core Zen 1 build machine: ~1.45x faster than a scalar POPCNT loop.
 template <int kWords>
 STEREO_TARGET_AVX2 void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t plane, int num_blocks, uint8_t* out) {
   const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
                                        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
   const __m256i zero = _mm256_setzero_si256();
-  const __m256i order = _mm256_setr_epi8(0, 2, 8, 10, 1, 3, 9, 11, 4, 6, 12, 14, 5, 7, 13, 15,
-                                         0, 2, 8, 10, 1, 3, 9, 11, 4, 6, 12, 14, 5, 7, 13, 15);
+  const __m256i order = _mm256_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15,
+                                         0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15);
   __m256i al[kWords], ah[kWords];
   for (int w = 0; w < kWords; ++w) {
     al[w] = _mm256_set1_epi64x(static_cast<long long>(a[w] & kLowNibbles));
@@ -129,11 +129,12 @@ STEREO_TARGET_AVX2 void Avx2Pixel(const uint64_t* a, const uint64_t* r, size_t p
       }
       s[i] = _mm256_sad_epu8(count, zero);  // lane q: Hamming distance of disparity k + 4i + q
     }
-    const __m256i p01 = _mm256_or_si256(s[0], _mm256_slli_epi64(s[1], 32));
-    const __m256i p23 = _mm256_or_si256(s[2], _mm256_slli_epi64(s[3], 32));
-    const __m256i p45 = _mm256_or_si256(s[4], _mm256_slli_epi64(s[5], 32));
-    const __m256i p67 = _mm256_or_si256(s[6], _mm256_slli_epi64(s[7], 32));
-    const __m256i bytes = _mm256_packus_epi16(_mm256_packus_epi32(p01, p23), _mm256_packus_epi32(p45, p67));
+    // vpsadbw zeroes bits 16-63 of each lane, so packus_epi32 of two such vectors keeps every
+    // count (as words with a zero word after each), and packus_epi32 of two of those, read as
+    // dwords, keeps all of them again: 7 packs for the 32 counts, no shifts or ORs.
+    const __m256i q0 = _mm256_packus_epi32(_mm256_packus_epi32(s[0], s[1]), _mm256_packus_epi32(s[2], s[3]));
+    const __m256i q1 = _mm256_packus_epi32(_mm256_packus_epi32(s[4], s[5]), _mm256_packus_epi32(s[6], s[7]));
+    const __m256i bytes = _mm256_packus_epi16(q0, q1);
     const __m256i sorted = _mm256_shuffle_epi8(_mm256_permute4x64_epi64(bytes, 0xd8), order);
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k), sorted);
   }
