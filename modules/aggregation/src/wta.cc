@@ -277,6 +277,52 @@ STEREO_TARGET_AVX2 void RightRowBestChunked16(const uint16_t* row, const uint16_
 }
 #endif
 
+#ifdef STEREO_SIMD_X86
+// The AVX2 rows' sub-pixel fits (no uniqueness): the scalar loops below record each pixel's fit as
+// integers, kd = dmin + k, num = cm - cp and twice = 2 * denom where the fit applies (else 0 and 1:
+// an offset of +0.0, the loop's `offset = 0.0`), valid = 0 where the pixel has no candidate; then
+// FinishSubpixelAvx2 does the loop's double division 4 pixels at a time and rounds kd + offset to
+// float once, as the loop does: the same bits, without a call and a division per pixel (KITTI
+// D = 128 under STEREO_SIMD=avx2: SubpixelOffset and its division were ~1/4 of the WTA rows).
+struct SubpixelFits {
+  std::vector<int32_t> kd, num, twice, valid;
+  void Resize(int width) {
+    for (auto* v : {&kd, &num, &twice, &valid}) {
+      if (v->size() < static_cast<size_t>(width)) v->resize(width);
+    }
+  }
+  void Invalid(int x) { kd[x] = 0, num[x] = 0, twice[x] = 1, valid[x] = 0; }
+  // Costs at k - 1, k and k + 1 (read only when `inside`: lo < k < hi).
+  template <typename Get>
+  void Fit(int x, int kd_x, bool inside, bool parabola, const Get& get, int k) {
+    kd[x] = kd_x, num[x] = 0, twice[x] = 1, valid[x] = -1;
+    if (!inside) return;
+    const int32_t cm = static_cast<int32_t>(get(k - 1)), c0 = static_cast<int32_t>(get(k)),
+                  cp = static_cast<int32_t>(get(k + 1));
+    const int32_t den = parabola ? cm - 2 * c0 + cp : std::max(cm - c0, cp - c0);
+    if (den > 0) num[x] = cm - cp, twice[x] = 2 * den;
+  }
+};
+
+STEREO_TARGET_AVX2 void FinishSubpixelAvx2(const SubpixelFits& f, int width, float* out) {
+  const __m128 invalid = _mm_set1_ps(DisparityMap::kInvalid);
+  int x = 0;
+  for (; x + 4 <= width; x += 4) {
+    const auto load = [&](const std::vector<int32_t>& v) {
+      return _mm256_cvtepi32_pd(_mm_loadu_si128(reinterpret_cast<const __m128i*>(v.data() + x)));
+    };
+    const __m256d offset = _mm256_div_pd(load(f.num), load(f.twice));
+    const __m128 value = _mm256_cvtpd_ps(_mm256_add_pd(load(f.kd), offset));
+    const __m128 valid = _mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(f.valid.data() + x)));
+    _mm_storeu_ps(out + x, _mm_blendv_ps(invalid, value, valid));
+  }
+  for (; x < width; ++x) {
+    out[x] = f.valid[x] ? static_cast<float>(f.kd[x] + static_cast<double>(f.num[x]) / f.twice[x])
+                        : DisparityMap::kInvalid;
+  }
+}
+#endif
+
 // One row of the volume (W x nd values, disparity innermost): left disparities to out, and the
 // right view to rout when it is not null. `data`, `data_end`: readable memory around `row` (the
 // whole volume, or just the row), for the vector edge reads of the right view.
@@ -329,10 +375,20 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
                              out);
   }
 #endif
+  // AVX2, uint16 costs, a sub-pixel fit and no uniqueness: the fits recorded, finished 4 at a time.
+  [[maybe_unused]] const bool avx2_fit =
+      std::is_same_v<T, uint16_t> && !kSimilarity && simd && !avx512 && vector_fit;
+#ifdef STEREO_SIMD_X86
+  thread_local SubpixelFits fits;
+  if (avx2_fit) fits.Resize(width);
+#endif
   for (int x = left_best != nullptr && vector_fit ? width : 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
     if (lo > hi) {
+#ifdef STEREO_SIMD_X86
+      if (avx2_fit) fits.Invalid(x);
+#endif
       out[x] = DisparityMap::kInvalid;
       continue;
     }
@@ -357,6 +413,12 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
         continue;
       }
     }
+#ifdef STEREO_SIMD_X86
+    if (avx2_fit) {
+      fits.Fit(x, dmin + k, k > lo && k < hi, parabola, [&](int t) { return curve[t]; }, k);
+      continue;
+    }
+#endif
     const auto get = [&](int t) { return AsCost<T, kSimilarity>(curve[t]); };
     if (!IsUnique(options.uniqueness, lo, hi, k, get(k), get)) {
       out[x] = DisparityMap::kInvalid;
@@ -368,6 +430,9 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     }
     out[x] = static_cast<float>(dmin + k + offset);
   }
+#ifdef STEREO_SIMD_X86
+  if (avx2_fit) FinishSubpixelAvx2(fits, width, out);
+#endif
   if (rout == nullptr) return;
 #ifdef STEREO_SIMD_X86
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
@@ -398,6 +463,9 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     // Candidates: d with xr + d inside the image.
     const int lo = std::max(0, -xr - dmin), hi = std::min(nd - 1, width - 1 - xr - dmin);
     if (lo > hi) {
+#ifdef STEREO_SIMD_X86
+      if (avx2_fit) fits.Invalid(xr);
+#endif
       rout[xr] = DisparityMap::kInvalid;
       continue;
     }
@@ -409,6 +477,13 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
         continue;
       }
     }
+#ifdef STEREO_SIMD_X86
+    if (avx2_fit) {
+      const auto cost = [&](int t) { return row[static_cast<size_t>(xr + dmin + t) * stride + t]; };
+      fits.Fit(xr, dmin + k, k > lo && k < hi, parabola, cost, k);
+      continue;
+    }
+#endif
     const auto get = [&](int t) {
       return AsCost<T, kSimilarity>(row[static_cast<size_t>(xr + dmin + t) * stride + t]);
     };
@@ -422,6 +497,9 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     }
     rout[xr] = static_cast<float>(dmin + k + offset);
   }
+#ifdef STEREO_SIMD_X86
+  if (avx2_fit) FinishSubpixelAvx2(fits, width, rout);
+#endif
 }
 
 template <typename T, bool kSimilarity, typename I>
