@@ -63,9 +63,10 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
 }
 
 // uint16 costs with a sub-pixel fit and no uniqueness (the AVX-512 rows fit 16 pixels at a time
-// in vectors, the AVX2 rows divide 4 at a time, with a scalar tail): the naive reference's double arithmetic bit for bit, not just within 1e-5, in both
-// views, on widths that are not a multiple of 16, ranges with negative and positive minima, the
-// fixed-count winner loops (128, 256) and ties (fits at the range ends and flat neighbours).
+// in vectors, the AVX2 rows divide 4 at a time, with a scalar tail): the naive reference's double
+// arithmetic bit for bit, not just within 1e-5, in both views, on widths that are not a multiple
+// of 16, ranges with negative and positive minima, the fixed-count winner loops (128, 256) and
+// ties (fits at the range ends and flat neighbours).
 TEST(Wta, Uint16SubpixelIsTheReferenceBitForBit) {
   const std::vector<CostVolume> volumes = {
       RandomVolume<uint16_t>(131, 9, -5, 37, 2000, 21), RandomVolume<uint16_t>(67, 7, 4, 48, 9, 22),
