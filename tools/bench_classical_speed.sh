@@ -52,6 +52,13 @@ row() {  # title, then stereo bench arguments
 }
 echo "machine: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores," \
      "$(grep -qw avx512bw /proc/cpuinfo && echo AVX-512 || echo AVX2 only); load: $(cut -d' ' -f1-3 /proc/loadavg)"
+# A running DAMON page-out scheme (e.g. on cloud VMs) slowed the large rows by up to ~20 % and
+# cut the measured copy bandwidth by ~40 % on the README's machine: say so next to the figures.
+damon_on=0
+for state in /sys/kernel/mm/damon/admin/kdamonds/*/state; do
+  [[ -r "$state" && "$(cat "$state")" == on ]] && damon_on=1
+done
+[[ $damon_on == 1 ]] && echo "note: a DAMON kdamond is running (/sys/kernel/mm/damon/admin/kdamonds/*/state);"                              "its page-out scheme slows runs with large idle buffers"
 K=("$kitti/image_2/000046_10.png" "$kitti/image_3/000046_10.png")
 row "KITTI 1242x375, D = 128, 2 threads" "${K[@]}" -p "$chain" --max-disp 128 --runs $runs --threads 2
 row "KITTI, 1 thread" "${K[@]}" -p "$chain" --max-disp 128 --runs $runs --threads 1
