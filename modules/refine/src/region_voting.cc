@@ -222,8 +222,10 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
           *x1 = std::min(width - 1, x + arms.right.ptr<short>(yy)[x]);
         };
         // Adds (sign 1) or removes (-1) the votes of row yy's segment, run by run: the first
-        // and the last run clipped to the segment, the ones between whole.
-        auto vote_row = [&](int yy, int sign) {
+        // and the last run clipped to the segment, the ones between whole. It and count_row are
+        // inlined into SlideRows: as calls (GCC's choice) each row paid the call and rebuilt the
+        // row pointers (KITTI, one thread: region_voting ~19.6 -> ~17.5 ms).
+        auto vote_row = [&](int yy, int sign) __attribute__((always_inline)) {
           const int* of_row = run_of.ptr<int>(yy);
           const int* last_row = run_last.ptr<int>(yy);
           const int* run_bin_row = run_bin.ptr<int>(yy);
@@ -241,7 +243,7 @@ int RegionVoting(const RegionVotingOptions& options, const support::CrossArms& a
         const int y0 = std::max(0, y - arms.up.ptr<short>(y)[x]);
         const int y1 = std::min(height - 1, y + arms.down.ptr<short>(y)[x]);
         // Adds (sign 1) or removes (-1) row yy's segment to the counts.
-        auto count_row = [&](int yy, int sign) {
+        auto count_row = [&](int yy, int sign) __attribute__((always_inline)) {
           int x0, x1;
           segment(yy, &x0, &x1);
           const int* v = voters.ptr<int>(yy);
