@@ -3,6 +3,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
   SOURCES
     src/box.cc
     src/cbca.cc
+    src/cbca_long_arms.cc
     src/cbca_line_avx512.cc
     src/cbca_planes.cc
     src/cbca_planes_avx2.cc
@@ -27,4 +28,4 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
 endif()
 # The cbca and scanline inner loops run over the disparity (scanline) or along rows (cbca) with
 # trip counts unknown at compile time; -O2's very-cheap vectoriser skips such loops.
-set_source_files_properties(src/cbca.cc src/scanline.cc PROPERTIES COMPILE_OPTIONS "-O3")
+set_source_files_properties(src/cbca.cc src/cbca_long_arms.cc src/scanline.cc PROPERTIES COMPILE_OPTIONS "-O3")

@@ -1,7 +1,8 @@
-// Private to cbca.cc: the per-cell steps of its prefix-sum line stages in AVX-512 form, chosen at
-// run time (stereo/core/simd.h). Each does the same double operations per disparity as the
-// inline forms in cbca.cc (adds, differences and quotients of the same values, rounded the same
-// way), only eight or sixteen disparities per instruction, so the results are the same bits.
+// Private to cbca_long_arms.cc: the per-cell steps of its prefix-sum line stages in AVX-512
+// form, chosen at run time (stereo/core/simd.h). Each does the same double operations per
+// disparity as the inline forms in cbca_line_steps.h (adds, differences and quotients of the
+// same values, rounded the same way), only eight or sixteen disparities per instruction, so the
+// results are the same bits.
 #pragma once
 
 #include <algorithm>
