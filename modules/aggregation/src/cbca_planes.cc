@@ -90,13 +90,21 @@ Quant QuantOfRange(float vmin, float vmax) {
   return quant;
 }
 
-Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
+// A first guess at the frame's quantisation, for a stage's first frame (later frames try the
+// previous one): the range of every kGuessRowStride-th volume row. Pass 1 folds the exact range
+// and runs again where it gives another quantisation, so the guess only saves time: an eighth
+// of a full scan (which cost ~10 ms of a KITTI frame's ~140), and a cost range is nearly always
+// in the same power-of-two bucket on a sample of rows as on all of them.
+constexpr int kGuessRowStride = 8;
+Quant GuessQuant(const PlaneKernels& k, const CostVolume& volume) {
   const float* v = volume.data<float>();
   const size_t row = static_cast<size_t>(volume.width()) * volume.num_disparities();
-  const int h = volume.height(), grain = 8;
-  std::vector<float> lo((h + grain - 1) / grain), hi(lo.size());
-  ParallelFor(0, h, grain, [&](int y0, int y1) {
-    k.value_range(v + y0 * row, (y1 - y0) * row, &lo[y0 / grain], &hi[y0 / grain]);
+  const int samples = (volume.height() + kGuessRowStride - 1) / kGuessRowStride;
+  std::vector<float> lo(samples), hi(samples);
+  ParallelFor(0, samples, 4, [&](int i0, int i1) {
+    for (int i = i0; i < i1; ++i) {
+      k.value_range(v + static_cast<size_t>(i) * kGuessRowStride * row, row, &lo[i], &hi[i]);
+    }
   });
   return QuantOfRange(*std::min_element(lo.begin(), lo.end()), *std::max_element(hi.begin(), hi.end()));
 }
@@ -140,9 +148,9 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
                                : simd == SimdLevel::kAvx2 ? Avx2PlaneKernels()
                                                           : nullptr;
   const PlaneKernels& k = widest != nullptr ? *widest : ScalarPlaneKernels();
-  // The previous frame's quantisation where there is one (pass 1 checks it, below), else one
-  // from a scan of the volume's range.
-  Quant quant = b->has_last_quant ? b->last_quant : ChooseQuant(k, *volume);
+  // The previous frame's quantisation where there is one, else a guess from a sample of rows
+  // (pass 1 checks either, below).
+  Quant quant = b->has_last_quant ? b->last_quant : GuessQuant(k, *volume);
   Layout g;
   g.w = volume->width();
   g.h = volume->height();
