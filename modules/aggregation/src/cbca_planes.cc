@@ -31,10 +31,6 @@ namespace {
 
 int RoundUp16(int n) { return (n + 15) / 16 * 16; }
 
-inline uint16_t ArmPair(const cv::Mat& lo, const cv::Mat& hi, int y, int x) {
-  return static_cast<uint16_t>(hi.at<int16_t>(y, x) | (lo.at<int16_t>(y, x) << 8));
-}
-
 // The geometry of one frame's planes and arm words.
 struct Layout {
   int w = 0, h = 0, wp = 0, hp = 0, nd = 0, dmin = 0;
@@ -49,20 +45,49 @@ struct Layout {
   }
 };
 
+// Arm pairs of one image row: out[x] = hi | lo << 8 for x < w.
+inline void ArmPairsOfRow(const cv::Mat& lo, const cv::Mat& hi, int y, int w, uint16_t* out) {
+  const int16_t* l = lo.ptr<int16_t>(y);
+  const int16_t* r = hi.ptr<int16_t>(y);
+  for (int x = 0; x < w; ++x) out[x] = static_cast<uint16_t>(r[x] | (l[x] << 8));
+}
+
 void BuildArms(const CrossArms& la, const CrossArms* ra, const Layout& g, PlaneBuffers* b) {
-  b->near_h.assign(static_cast<size_t>(g.hp) * g.wp, 0);
-  b->near_v.assign(static_cast<size_t>(g.wp) * g.hp, 0);
-  b->far_h.assign(static_cast<size_t>(g.h) * g.far_count, kNoArmPair);
-  b->far_v.assign(static_cast<size_t>(g.far_count) * g.hp, kNoArmPair);
+  b->near_h.resize(static_cast<size_t>(g.hp) * g.wp);
+  b->near_v.resize(static_cast<size_t>(g.wp) * g.hp);
+  b->far_h.resize(static_cast<size_t>(g.h) * g.far_count);
+  b->far_v.resize(static_cast<size_t>(g.far_count) * g.hp);
+  uint16_t* near_h = b->near_h.data();
+  uint16_t* near_v = b->near_v.data();
+  uint16_t* far_h = b->far_h.data();
+  uint16_t* far_v = b->far_v.data();
+  // Padding arm pairs are 0, far ones outside the right image kNoArmPair. The row arrays are
+  // written once, row by row in parallel below, padding included (filling them whole first and
+  // reading the Mats through at<>() cost ~40 % of this function); the transposed ones are filled
+  // whole first, then their image entries are written.
+  std::fill(near_v, near_v + b->near_v.size(), uint16_t{0});
+  std::fill(far_v, far_v + b->far_v.size(), kNoArmPair);
+  std::fill(near_h + static_cast<size_t>(g.h) * g.wp, near_h + b->near_h.size(), uint16_t{0});
   // Rows in parallel: each row writes its own entries of every array.
   ParallelFor(0, g.h, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
+      uint16_t* nh = near_h + static_cast<size_t>(y) * g.wp;
+      ArmPairsOfRow(la.left, la.right, y, g.w, nh);
+      std::fill(nh + g.w, nh + g.wp, uint16_t{0});
+      uint16_t* fh = far_h + static_cast<size_t>(y) * g.far_count;
+      std::fill(fh, fh + g.far_count, kNoArmPair);
+      if (ra != nullptr) ArmPairsOfRow(ra->left, ra->right, y, g.w, fh + g.far_offset);
+      const int16_t* up = la.up.ptr<int16_t>(y);
+      const int16_t* down = la.down.ptr<int16_t>(y);
       for (int x = 0; x < g.w; ++x) {
-        b->near_h[static_cast<size_t>(y) * g.wp + x] = ArmPair(la.left, la.right, y, x);
-        b->near_v[static_cast<size_t>(x) * g.hp + y] = ArmPair(la.up, la.down, y, x);
-        if (ra == nullptr) continue;
-        b->far_h[static_cast<size_t>(y) * g.far_count + g.far_offset + x] = ArmPair(ra->left, ra->right, y, x);
-        b->far_v[static_cast<size_t>(g.far_offset + x) * g.hp + y] = ArmPair(ra->up, ra->down, y, x);
+        near_v[static_cast<size_t>(x) * g.hp + y] = static_cast<uint16_t>(down[x] | (up[x] << 8));
+      }
+      if (ra == nullptr) continue;
+      const int16_t* rup = ra->up.ptr<int16_t>(y);
+      const int16_t* rdown = ra->down.ptr<int16_t>(y);
+      uint16_t* fv = far_v + static_cast<size_t>(g.far_offset) * g.hp + y;
+      for (int x = 0; x < g.w; ++x) {
+        fv[static_cast<size_t>(x) * g.hp] = static_cast<uint16_t>(rdown[x] | (rup[x] << 8));
       }
     }
   });
