@@ -31,10 +31,6 @@ namespace {
 
 int RoundUp16(int n) { return (n + 15) / 16 * 16; }
 
-inline uint16_t ArmPair(const cv::Mat& lo, const cv::Mat& hi, int y, int x) {
-  return static_cast<uint16_t>(hi.at<int16_t>(y, x) | (lo.at<int16_t>(y, x) << 8));
-}
-
 // The geometry of one frame's planes and arm words.
 struct Layout {
   int w = 0, h = 0, wp = 0, hp = 0, nd = 0, dmin = 0;
@@ -49,20 +45,49 @@ struct Layout {
   }
 };
 
+// Arm pairs of one image row: out[x] = hi | lo << 8 for x < w.
+inline void ArmPairsOfRow(const cv::Mat& lo, const cv::Mat& hi, int y, int w, uint16_t* out) {
+  const int16_t* l = lo.ptr<int16_t>(y);
+  const int16_t* r = hi.ptr<int16_t>(y);
+  for (int x = 0; x < w; ++x) out[x] = static_cast<uint16_t>(r[x] | (l[x] << 8));
+}
+
 void BuildArms(const CrossArms& la, const CrossArms* ra, const Layout& g, PlaneBuffers* b) {
-  b->near_h.assign(static_cast<size_t>(g.hp) * g.wp, 0);
-  b->near_v.assign(static_cast<size_t>(g.wp) * g.hp, 0);
-  b->far_h.assign(static_cast<size_t>(g.h) * g.far_count, kNoArmPair);
-  b->far_v.assign(static_cast<size_t>(g.far_count) * g.hp, kNoArmPair);
+  b->near_h.resize(static_cast<size_t>(g.hp) * g.wp);
+  b->near_v.resize(static_cast<size_t>(g.wp) * g.hp);
+  b->far_h.resize(static_cast<size_t>(g.h) * g.far_count);
+  b->far_v.resize(static_cast<size_t>(g.far_count) * g.hp);
+  uint16_t* near_h = b->near_h.data();
+  uint16_t* near_v = b->near_v.data();
+  uint16_t* far_h = b->far_h.data();
+  uint16_t* far_v = b->far_v.data();
+  // Padding arm pairs are 0, far ones outside the right image kNoArmPair. The row arrays are
+  // written once, row by row in parallel below, padding included (filling them whole first and
+  // reading the Mats through at<>() cost ~40 % of this function); the transposed ones are filled
+  // whole first, then their image entries are written.
+  std::fill(near_v, near_v + b->near_v.size(), uint16_t{0});
+  std::fill(far_v, far_v + b->far_v.size(), kNoArmPair);
+  std::fill(near_h + static_cast<size_t>(g.h) * g.wp, near_h + b->near_h.size(), uint16_t{0});
   // Rows in parallel: each row writes its own entries of every array.
   ParallelFor(0, g.h, 16, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
+      uint16_t* nh = near_h + static_cast<size_t>(y) * g.wp;
+      ArmPairsOfRow(la.left, la.right, y, g.w, nh);
+      std::fill(nh + g.w, nh + g.wp, uint16_t{0});
+      uint16_t* fh = far_h + static_cast<size_t>(y) * g.far_count;
+      std::fill(fh, fh + g.far_count, kNoArmPair);
+      if (ra != nullptr) ArmPairsOfRow(ra->left, ra->right, y, g.w, fh + g.far_offset);
+      const int16_t* up = la.up.ptr<int16_t>(y);
+      const int16_t* down = la.down.ptr<int16_t>(y);
       for (int x = 0; x < g.w; ++x) {
-        b->near_h[static_cast<size_t>(y) * g.wp + x] = ArmPair(la.left, la.right, y, x);
-        b->near_v[static_cast<size_t>(x) * g.hp + y] = ArmPair(la.up, la.down, y, x);
-        if (ra == nullptr) continue;
-        b->far_h[static_cast<size_t>(y) * g.far_count + g.far_offset + x] = ArmPair(ra->left, ra->right, y, x);
-        b->far_v[static_cast<size_t>(g.far_offset + x) * g.hp + y] = ArmPair(ra->up, ra->down, y, x);
+        near_v[static_cast<size_t>(x) * g.hp + y] = static_cast<uint16_t>(down[x] | (up[x] << 8));
+      }
+      if (ra == nullptr) continue;
+      const int16_t* rup = ra->up.ptr<int16_t>(y);
+      const int16_t* rdown = ra->down.ptr<int16_t>(y);
+      uint16_t* fv = far_v + static_cast<size_t>(g.far_offset) * g.hp + y;
+      for (int x = 0; x < g.w; ++x) {
+        fv[static_cast<size_t>(x) * g.hp] = static_cast<uint16_t>(rdown[x] | (rup[x] << 8));
       }
     }
   });
@@ -90,13 +115,21 @@ Quant QuantOfRange(float vmin, float vmax) {
   return quant;
 }
 
-Quant ChooseQuant(const PlaneKernels& k, const CostVolume& volume) {
+// A first guess at the frame's quantisation, for a stage's first frame (later frames try the
+// previous one): the range of every kGuessRowStride-th volume row. Pass 1 folds the exact range
+// and runs again where it gives another quantisation, so the guess only saves time: an eighth
+// of a full scan (which cost ~10 ms of a KITTI frame's ~140), and a cost range is nearly always
+// in the same power-of-two bucket on a sample of rows as on all of them.
+constexpr int kGuessRowStride = 8;
+Quant GuessQuant(const PlaneKernels& k, const CostVolume& volume) {
   const float* v = volume.data<float>();
   const size_t row = static_cast<size_t>(volume.width()) * volume.num_disparities();
-  const int h = volume.height(), grain = 8;
-  std::vector<float> lo((h + grain - 1) / grain), hi(lo.size());
-  ParallelFor(0, h, grain, [&](int y0, int y1) {
-    k.value_range(v + y0 * row, (y1 - y0) * row, &lo[y0 / grain], &hi[y0 / grain]);
+  const int samples = (volume.height() + kGuessRowStride - 1) / kGuessRowStride;
+  std::vector<float> lo(samples), hi(samples);
+  ParallelFor(0, samples, 4, [&](int i0, int i1) {
+    for (int i = i0; i < i1; ++i) {
+      k.value_range(v + static_cast<size_t>(i) * kGuessRowStride * row, row, &lo[i], &hi[i]);
+    }
   });
   return QuantOfRange(*std::min_element(lo.begin(), lo.end()), *std::max_element(hi.begin(), hi.end()));
 }
@@ -140,9 +173,9 @@ void AggregateShortArms(const Context& context, const CrossArms& la, const Cross
                                : simd == SimdLevel::kAvx2 ? Avx2PlaneKernels()
                                                           : nullptr;
   const PlaneKernels& k = widest != nullptr ? *widest : ScalarPlaneKernels();
-  // The previous frame's quantisation where there is one (pass 1 checks it, below), else one
-  // from a scan of the volume's range.
-  Quant quant = b->has_last_quant ? b->last_quant : ChooseQuant(k, *volume);
+  // The previous frame's quantisation where there is one, else a guess from a sample of rows
+  // (pass 1 checks either, below).
+  Quant quant = b->has_last_quant ? b->last_quant : GuessQuant(k, *volume);
   Layout g;
   g.w = volume->width();
   g.h = volume->height();
