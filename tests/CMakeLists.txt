@@ -23,3 +23,4 @@ add_subdirectory(reliability)
 add_subdirectory(integration)
 add_subdirectory(train)
 add_subdirectory(hybrid)
+add_subdirectory(simd)  # last: it reads what the folders above registered

@@ -28,3 +28,6 @@ endif()
 # The cbca and scanline inner loops run over the disparity (scanline) or along rows (cbca) with
 # trip counts unknown at compile time; -O2's very-cheap vectoriser skips such loops.
 set_source_files_properties(src/cbca.cc src/scanline.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# The files with AVX2 kernels: no AVX-512 in their baseline (StereoHelpers.cmake says why).
+stereo_avx2_kernel_sources(TARGET stereo_aggregation SOURCES src/cbca_planes_avx2.cc src/fused_bounded.cc
+  src/fused_census_sgm_wta.cc src/sgm_avx2.cc src/sgm_avx2_u8.cc src/wta.cc)

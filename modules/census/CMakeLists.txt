@@ -7,3 +7,4 @@ stereo_add_library(NAME stereo_census ALIAS census
     src/census_cost.cc
     src/register.cc
   DEPS stereo::core stereo::support)
+stereo_avx2_kernel_sources(TARGET stereo_census SOURCES src/census_transform.cc src/hamming.cc)

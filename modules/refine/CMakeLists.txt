@@ -18,3 +18,4 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/subpixel_enhance.cc
     src/weighted_median.cc
   DEPS stereo::core stereo::support)
+stereo_avx2_kernel_sources(TARGET stereo_refine SOURCES src/median_blocks.cc)

@@ -4,3 +4,4 @@
 stereo_add_library(NAME stereo_support ALIAS support
   SOURCES src/cross_arms.cc src/cross_arm_rows.cc src/cross_arm_bytes.cc src/cost_common.cc
   DEPS stereo::core)
+stereo_avx2_kernel_sources(TARGET stereo_support SOURCES src/cross_arm_rows.cc)
