@@ -304,15 +304,19 @@ struct SubpixelFits {
   }
 };
 
+// v[x .. x + 3] as doubles. A function, not a lambda in FinishSubpixelAvx2: a lambda does not take
+// its enclosing function's target, so a portable build (no AVX baseline) could not inline the
+// intrinsic into it.
+STEREO_TARGET_AVX2 inline __m256d LoadAsDoubles(const std::vector<int32_t>& v, int x) {
+  return _mm256_cvtepi32_pd(_mm_loadu_si128(reinterpret_cast<const __m128i*>(v.data() + x)));
+}
+
 STEREO_TARGET_AVX2 void FinishSubpixelAvx2(const SubpixelFits& f, int width, float* out) {
   const __m128 invalid = _mm_set1_ps(DisparityMap::kInvalid);
   int x = 0;
   for (; x + 4 <= width; x += 4) {
-    const auto load = [&](const std::vector<int32_t>& v) {
-      return _mm256_cvtepi32_pd(_mm_loadu_si128(reinterpret_cast<const __m128i*>(v.data() + x)));
-    };
-    const __m256d offset = _mm256_div_pd(load(f.num), load(f.twice));
-    const __m128 value = _mm256_cvtpd_ps(_mm256_add_pd(load(f.kd), offset));
+    const __m256d offset = _mm256_div_pd(LoadAsDoubles(f.num, x), LoadAsDoubles(f.twice, x));
+    const __m128 value = _mm256_cvtpd_ps(_mm256_add_pd(LoadAsDoubles(f.kd, x), offset));
     const __m128 valid = _mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(f.valid.data() + x)));
     _mm_storeu_ps(out + x, _mm_blendv_ps(invalid, value, valid));
   }
