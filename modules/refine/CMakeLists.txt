@@ -7,6 +7,7 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/fill.cc
     src/interpolate.cc
     src/lr_check.cc
+    src/lr_check_avx2.cc
     src/lr_check_avx512.cc
     src/median.cc
     src/median_blocks.cc
@@ -18,4 +19,4 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/subpixel_enhance.cc
     src/weighted_median.cc
   DEPS stereo::core stereo::support)
-stereo_avx2_kernel_sources(TARGET stereo_refine SOURCES src/median_blocks.cc)
+stereo_avx2_kernel_sources(TARGET stereo_refine SOURCES src/lr_check_avx2.cc src/median_blocks.cc)

@@ -71,7 +71,7 @@ TEST(LrCheck, MatchesReferenceOnOddSizesAndNegativeRange) {
   }
 }
 
-// Every row tail of the 16-lane form (widths around multiples of 16), a range wider than the
+// Row tails of the 16- and 8-lane forms (widths around multiples of 16), a range wider than the
 // images, a max_diff from 0 to 40 (up to 83 candidates per right pixel), NaN and +-Inf.
 TEST(LrCheck, MatchesReferenceOnRowTailsAndWideRanges) {
   for (int width : {1, 15, 16, 17, 31, 33, 250}) {

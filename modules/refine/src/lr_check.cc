@@ -18,10 +18,14 @@ using internal::LrRow;
 namespace internal {
 
 void RowHitsScalar(const LrRow& row, unsigned char* hit) {
+  std::fill(hit, hit + row.width, 0);
+  RowHitsScalarFrom(row, 0, hit);
+}
+
+void RowHitsScalarFrom(const LrRow& row, int xr_begin, unsigned char* hit) {
   const int width = row.width;
   const float max_diff = row.max_diff;
-  std::fill(hit, hit + width, 0);
-  for (int xr = 0; xr < width; ++xr) {
+  for (int xr = xr_begin; xr < width; ++xr) {
     const float dr = row.right[xr];
     if (!DisparityMap::IsValid(dr)) continue;
     // Candidates c = x - xr with |c - dr| <= max_diff: a superset of whole numbers around dr,
@@ -40,9 +44,11 @@ void RowHitsScalar(const LrRow& row, unsigned char* hit) {
   }
 }
 
-void RowClassifyScalar(const LrRow& row, const unsigned char* hit) {
+void RowClassifyScalar(const LrRow& row, const unsigned char* hit) { RowClassifyScalarFrom(row, 0, hit); }
+
+void RowClassifyScalarFrom(const LrRow& row, int x_begin, const unsigned char* hit) {
   const int width = row.width;
-  for (int x = 0; x < width; ++x) {
+  for (int x = x_begin; x < width; ++x) {
     const float d = row.left[x];
     bool consistent = false;
     if (DisparityMap::IsValid(d)) {
@@ -81,6 +87,7 @@ void LeftRightCheckRow(const LrCheckOptions& options, const cv::Mat& disparity_r
                        int max_disparity, int y, cv::Mat* disparity, cv::Mat* outliers,
                        std::vector<unsigned char>* hit) {
   static const bool wide = ActiveSimd() == SimdLevel::kAvx512 && internal::HaveLrRowsAvx512();
+  static const bool avx2 = !wide && ActiveSimd() == SimdLevel::kAvx2 && internal::HaveLrRowsAvx2();
   const int width = disparity->cols;
   hit->resize(static_cast<size_t>(width) + 1);
   LrRow row{disparity_right.ptr<float>(y), disparity->ptr<float>(y), outliers->ptr<unsigned char>(y),
@@ -88,6 +95,9 @@ void LeftRightCheckRow(const LrCheckOptions& options, const cv::Mat& disparity_r
   if (wide) {
     internal::RowHitsAvx512(row, hit->data());
     internal::RowClassifyAvx512(row, hit->data());
+  } else if (avx2) {
+    internal::RowHitsAvx2(row, hit->data());
+    internal::RowClassifyAvx2(row, hit->data());
   } else {
     internal::RowHitsScalar(row, hit->data());
     internal::RowClassifyScalar(row, hit->data());

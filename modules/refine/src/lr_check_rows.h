@@ -1,6 +1,6 @@
 // Private to lr_check.cc: the two row loops of the left-right check (lr_check.h), in a scalar
-// form and an AVX-512 form with the same results bit for bit (lr_check_test compares both with
-// the naive reference; simd_scalar.* reruns force the scalar form).
+// form and AVX-512 and AVX2 forms with the same results bit for bit (lr_check_test compares them
+// with the naive reference; simd_scalar.* and simd_avx2.* reruns force the narrower forms).
 //   RowHits:     hit[x] = 1 iff some valid right pixel xr has an integer candidate c = x - xr in
 //                [min_d, max_d) with |c - right[xr]| <= max_diff (the mismatch test), else 0.
 //   RowClassify: the consistency test of every left pixel; rejects become NaN with the class
@@ -22,6 +22,10 @@ struct LrRow {
 
 void RowHitsScalar(const LrRow& row, unsigned char* hit);
 void RowClassifyScalar(const LrRow& row, const unsigned char* hit);
+// The same for the pixels from xr_begin / x_begin on (RowHitsScalarFrom does not clear `hit`):
+// the vector forms' last partial group.
+void RowHitsScalarFrom(const LrRow& row, int xr_begin, unsigned char* hit);
+void RowClassifyScalarFrom(const LrRow& row, int x_begin, const unsigned char* hit);
 
 // AVX-512 forms; call only when ActiveSimd() is avx512 (stereo/core/simd.h). RowHitsAvx512's
 // `hit` holds width + 1 bytes (the last one is scratch).
@@ -30,5 +34,11 @@ void RowClassifyAvx512(const LrRow& row, const unsigned char* hit);
 
 // Whether this build carries the AVX-512 forms (x86 with GCC or Clang).
 bool HaveLrRowsAvx512();
+
+// AVX2 forms (lr_check_avx2.cc), 8 pixels per instruction; call only when ActiveSimd() >= avx2.
+// RowHitsAvx2's `hit` holds width + 1 bytes (the last one is scratch).
+void RowHitsAvx2(const LrRow& row, unsigned char* hit);
+void RowClassifyAvx2(const LrRow& row, const unsigned char* hit);
+bool HaveLrRowsAvx2();
 
 }  // namespace stereo::refine::internal
