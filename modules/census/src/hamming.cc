@@ -284,34 +284,23 @@ HammingPath ChooseHammingPath() {
   return HammingPath::kScalar;
 }
 
+#ifdef STEREO_SIMD_X86
+// The AVX2 path's pixels of a row, rrev its reversed nibble-split right row: a function with the
+// AVX2 target of its own, so that Avx2Pixel (and POPCNT in the tail) is inlined into the loop in
+// a portable build too, where the default target of HammingRow could not inline it (a call per
+// pixel: the portable AVX2 Hamming rows took ~20 % more time than the native ones).
 template <int kWords>
-void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
-                int min_disparity, int num_disparities, uint8_t worst, std::vector<uint64_t>* rrev,
-                uint8_t* out_row, size_t stride) {
-  static const HammingPath path = ChooseHammingPath();
-#ifdef STEREO_HAMMING_AVX512
-  if (path == HammingPath::kAvx512) {
-    Avx512Row<kWords>(left, right, y, min_disparity, num_disparities, worst, rrev, out_row, stride);
-    return;
-  }
-#endif
+STEREO_TARGET_AVX2 void Avx2Pixels(const CensusDescriptors& left, int y, int min_disparity, int num_disparities,
+                                   uint8_t worst, const uint64_t* rrev, int pad, uint8_t* out_row, size_t stride) {
   const int width = left.width;
-  const int pad = num_disparities + std::abs(min_disparity);
-  ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, /*avx512=*/false, rrev);
   const size_t plane = static_cast<size_t>(width) + 2 * pad;
+  const int num_blocks = num_disparities / 32;
   for (int x = 0; x < width; ++x) {
     uint8_t* out = out_row + x * stride;
     int kb, ke;
     support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-    const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
-    uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
-#ifdef STEREO_SIMD_X86
-    if (path == HammingPath::kScalar) {
-      ScalarPixel<kWords>(a, r, plane, kb, ke, out);
-      support::FillOutside(out, kb, ke, num_disparities, worst);
-      continue;
-    }
-    const int num_blocks = num_disparities / 32;
+    const uint64_t* r = rrev + pad + (width - 1 - x + min_disparity);
+    const uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
     int vector_end = 32 * num_blocks;
     if (kb < ke && ke - kb >= 32) {
       Avx2Pixel<kWords>(a, r, plane, num_blocks, out);
@@ -327,9 +316,39 @@ void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, i
       }
       out[k] = static_cast<uint8_t>(count);
     }
-#else
-    ScalarPixel<kWords>(a, r, plane, kb, ke, out);
+    support::FillOutside(out, kb, ke, num_disparities, worst);
+  }
+}
 #endif
+
+template <int kWords>
+void HammingRow(const CensusDescriptors& left, const CensusDescriptors& right, int y,
+                int min_disparity, int num_disparities, uint8_t worst, std::vector<uint64_t>* rrev,
+                uint8_t* out_row, size_t stride) {
+  static const HammingPath path = ChooseHammingPath();
+#ifdef STEREO_HAMMING_AVX512
+  if (path == HammingPath::kAvx512) {
+    Avx512Row<kWords>(left, right, y, min_disparity, num_disparities, worst, rrev, out_row, stride);
+    return;
+  }
+#endif
+  const int width = left.width;
+  const int pad = num_disparities + std::abs(min_disparity);
+  ReversedDescriptorRow(right, y, pad, path == HammingPath::kAvx2, /*avx512=*/false, rrev);
+#ifdef STEREO_SIMD_X86
+  if (path == HammingPath::kAvx2) {
+    Avx2Pixels<kWords>(left, y, min_disparity, num_disparities, worst, rrev->data(), pad, out_row, stride);
+    return;
+  }
+#endif
+  const size_t plane = static_cast<size_t>(width) + 2 * pad;
+  for (int x = 0; x < width; ++x) {
+    uint8_t* out = out_row + x * stride;
+    int kb, ke;
+    support::ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
+    const uint64_t* r = rrev->data() + pad + (width - 1 - x + min_disparity);
+    const uint64_t a[2] = {left.row(0, y)[x], left.row(kWords - 1, y)[x]};
+    ScalarPixel<kWords>(a, r, plane, kb, ke, out);
     support::FillOutside(out, kb, ke, num_disparities, worst);
   }
 }
