@@ -6,6 +6,9 @@ stereo_add_test(aggregation_fused_test SOURCES fused_test.cc LIBS stereo::aggreg
 stereo_add_test(aggregation_packed_state_test SOURCES packed_state_test.cc LIBS stereo::aggregation)
 # The fused kernel's state packing is a private header.
 target_include_directories(aggregation_packed_state_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
+stereo_add_test(aggregation_growing_buffer_test SOURCES growing_buffer_test.cc LIBS stereo::aggregation)
+# The fused kernel's reused buffers are a private header.
+target_include_directories(aggregation_growing_buffer_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
 stereo_add_test(aggregation_box_test SOURCES box_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)

@@ -7,6 +7,10 @@
 #include <optional>
 #include <vector>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include "fused_sweep_type.h"  // includes <immintrin.h> on x86
 #include "sgm_packed_state.h"
 #include "stereo/base/parallel.h"
@@ -17,8 +21,17 @@ namespace stereo::aggregation::fused_internal {
 uint8_t* GrowingBuffer::Get(size_t bytes) {
   if (bytes > size_) {
     data_.reset();
-    data_.reset(static_cast<uint8_t*>(std::aligned_alloc(64, (bytes + 63) / 64 * 64)));
+    // From 2 MiB on: 2 MiB-aligned and advised for transparent huge pages before the first touch.
+    // The one-pass state streams W x H x D x 1.25 bytes through 4 KiB pages otherwise, a TLB miss
+    // every 4 KiB on both sweeps (2964x2000, D = 512, 2 threads, alternated: ~-11 % CPU).
+    constexpr size_t kHugePage = size_t{2} << 20;
+    const size_t align = bytes >= kHugePage ? kHugePage : 64;
+    const size_t rounded = (bytes + align - 1) / align * align;
+    data_.reset(static_cast<uint8_t*>(std::aligned_alloc(align, rounded)));
     if (!data_) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    if (align == kHugePage) madvise(data_.get(), rounded, MADV_HUGEPAGE);  // advice only
+#endif
     size_ = bytes;
   }
   return data_.get();

@@ -33,7 +33,8 @@
 
 namespace stereo::aggregation::fused_internal {
 
-// 64-byte aligned bytes that only grow; contents are neither kept nor initialised.
+// 64-byte aligned bytes that only grow; contents are neither kept nor initialised. From 2 MiB on
+// the storage is 2 MiB-aligned and advised for transparent huge pages (fused_bounded.cc).
 class GrowingBuffer {
  public:
   uint8_t* Get(size_t bytes);
