@@ -1,7 +1,8 @@
-// fused_internal::GrowingBuffer (fused_bounded.h): the fused kernel's reused state and row
-// storage. Small requests are 64-byte aligned; from 2 MiB on the storage is 2 MiB-aligned and
-// advised for transparent huge pages (checked in /proc/self/smaps, where the kernel lists the
-// advice as VmFlags "hg" whatever the system's THP mode).
+// fused_internal::GrowingBuffer (fused_bounded.h), the fused kernel's reused state and row
+// storage, and sgm_internal::AlignedArray (sgm_rings.h), the sweeps' path rings. Small ones are
+// 64-byte aligned; from 2 MiB on the storage is 2 MiB-aligned and advised for transparent huge
+// pages (GrowingBuffer itself, AlignedArray through the recycling allocator), checked in
+// /proc/self/smaps, where the kernel lists the advice as VmFlags "hg" whatever the THP mode.
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -11,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "fused_bounded.h"
+#include "sgm_rings.h"
 
 namespace stereo::aggregation::fused_internal {
 namespace {
@@ -62,6 +64,22 @@ TEST(GrowingBuffer, LargeRequestsTakeHugePageAdvisedStorage) {
   uint8_t* grown = buffer.Get(5 * kHugePage);
   EXPECT_EQ(reinterpret_cast<uintptr_t>(grown) % kHugePage, 0u);
   std::memset(grown, 1, 5 * kHugePage);
+}
+
+TEST(AlignedArray, SmallAndLargeArraysAreAlignedAndFilled) {
+  const sgm_internal::AlignedArray<uint8_t> small(1000, 7);
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(small.get()) % 64, 0u);
+  EXPECT_EQ(small.get()[999], 7);
+  const size_t n = kHugePage + 4097;  // a ring of wide, deep rows
+  const sgm_internal::AlignedArray<uint16_t> large(n, 0xFFFF);
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(large.get()) % kHugePage, 0u);
+  for (size_t i = 0; i < n; i += 4093) ASSERT_EQ(large.get()[i], 0xFFFF) << i;
+  EXPECT_EQ(large.get()[n - 1], 0xFFFF);
+#if defined(__linux__)
+  const std::string flags = VmFlagsOf(large.get());
+  if (flags.empty()) GTEST_SKIP() << "no /proc/self/smaps entry for the array";
+  EXPECT_NE((flags + " ").find(" hg "), std::string::npos) << flags;
+#endif
 }
 
 }  // namespace

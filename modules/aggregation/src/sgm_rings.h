@@ -38,24 +38,33 @@ namespace stereo::aggregation::sgm_internal {
 // A `fill`-initialised, 64-byte aligned array (whole-chunk loads and stores never split a cache
 // line), drawn from the recycling allocator (stereo/base/buffer_allocator.h): the sweeps make
 // their rings anew every frame, and fresh pages would fault on first touch each time (~15 us per
-// 4 KiB page on a VM; a KITTI D = 128 sweep's rings are ~120 pages).
+// 4 KiB page on a VM; a KITTI D = 128 sweep's rings are ~120 pages). From 2 MiB on (a ring of
+// 2964 pixels x 512 disparities is 1.5 MB a row) the array starts on a 2 MiB boundary inside a
+// buffer 2 MiB larger: the allocator advises its fresh big buffers for transparent huge pages,
+// which back only whole aligned 2 MiB spans, so that an unaligned 3 MB ring had at most one
+// (fused 2964x2000, D = 512, 2 threads: ~-5 % CPU aligned).
 template <typename T>
 class AlignedArray {
  public:
   AlignedArray(size_t n, T fill) {
+    constexpr size_t kHugePage = size_t{2} << 20;
     const size_t bytes = (n * sizeof(T) + 63) / 64 * 64;
+    const size_t slack = bytes >= kHugePage ? kHugePage : 0;
     size_t capacity = 0;
-    T* data = static_cast<T*>(AcquireBuffer(bytes, &capacity));
-    if (data == nullptr) throw std::bad_alloc();
-    data_ = std::unique_ptr<T, Release>(data, Release{capacity});
+    uint8_t* base = static_cast<uint8_t*>(AcquireBuffer(bytes + slack, &capacity));
+    if (base == nullptr) throw std::bad_alloc();
+    const size_t skip = slack == 0 ? 0 : (kHugePage - reinterpret_cast<uintptr_t>(base) % kHugePage) % kHugePage;
+    T* data = reinterpret_cast<T*>(base + skip);
+    data_ = std::unique_ptr<T, Release>(data, Release{base, capacity});
     std::fill(data, data + bytes / sizeof(T), fill);
   }
   T* get() const { return data_.get(); }
 
  private:
   struct Release {
+    uint8_t* base;
     size_t capacity;
-    void operator()(T* p) const { ReleaseBuffer(p, capacity); }
+    void operator()(T*) const { ReleaseBuffer(base, capacity); }
   };
   std::unique_ptr<T, Release> data_;
 };
