@@ -4,6 +4,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/box.cc
     src/cbca.cc
     src/cbca_long_arms.cc
+    src/cbca_line_avx2.cc
     src/cbca_line_avx512.cc
     src/cbca_planes.cc
     src/cbca_planes_avx2.cc
@@ -13,6 +14,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/fused_census_sgm_wta.cc
     src/register.cc
     src/scanline.cc
+    src/scanline_step_avx2.cc
     src/scanline_step_avx512.cc
     src/sgm.cc
     src/sgm_avx2.cc
@@ -30,5 +32,5 @@ endif()
 # trip counts unknown at compile time; -O2's very-cheap vectoriser skips such loops.
 set_source_files_properties(src/cbca.cc src/cbca_long_arms.cc src/scanline.cc PROPERTIES COMPILE_OPTIONS "-O3")
 # The files with AVX2 kernels: no AVX-512 in their baseline (StereoHelpers.cmake says why).
-stereo_avx2_kernel_sources(TARGET stereo_aggregation SOURCES src/cbca_planes_avx2.cc src/fused_bounded.cc
-  src/fused_census_sgm_wta.cc src/sgm_avx2.cc src/sgm_avx2_u8.cc src/wta.cc)
+stereo_avx2_kernel_sources(TARGET stereo_aggregation SOURCES src/cbca_line_avx2.cc src/cbca_planes_avx2.cc src/fused_bounded.cc
+  src/fused_census_sgm_wta.cc src/scanline_step_avx2.cc src/sgm_avx2.cc src/sgm_avx2_u8.cc src/wta.cc)

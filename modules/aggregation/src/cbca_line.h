@@ -1,6 +1,6 @@
 // Private to cbca_long_arms.cc: the per-cell steps of its prefix-sum line stages in AVX-512
-// form, chosen at run time (stereo/core/simd.h). Each does the same double operations per
-// disparity as the inline forms in cbca_line_steps.h (adds, differences and quotients of the
+// and AVX2 form, chosen at run time (stereo/core/simd.h). Each does the same double operations per
+// disparity as the scalar forms below (adds, differences and quotients of the
 // same values, rounded the same way), only eight or sixteen disparities per instruction, so the
 // results are the same bits.
 #pragma once
@@ -79,5 +79,7 @@ struct LineKernels {
 
 // Null when the build has no x86 SIMD paths; use only when ActiveSimd() is avx512.
 const LineKernels* Avx512LineKernels();
+// The AVX2 forms (cbca_line_avx2.cc); null without x86 SIMD paths; only when ActiveSimd() >= avx2.
+const LineKernels* Avx2LineKernels();
 
 }  // namespace stereo::aggregation::cbca_internal

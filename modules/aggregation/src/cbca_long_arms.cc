@@ -14,8 +14,8 @@
 // accumulated in double in a fixed order (x along rows, y down columns) exactly as the earlier
 // slice-wise implementation did, so the results are bit-identical to it and independent of the
 // thread count (each line is independent; the split is by fixed grains). Where ActiveSimd() is
-// avx512 the per-cell steps run in their AVX-512 forms (cbca_line.h): the same double operations
-// per disparity, so the same bits.
+// avx512 or avx2 the per-cell steps run in their AVX-512 or AVX2 forms (cbca_line.h): the same
+// double operations per disparity, so the same bits.
 #include "cbca_long_arms.h"
 
 #include <algorithm>
@@ -48,7 +48,7 @@ struct LineScratch {
   // pass reuses a cell's offsets reach cells later), each block off_stride long.
   std::vector<int32_t> off_lo, off_hi;
   int mask = 0, off_stride = 0, off_cells = 0;
-  const LineKernels* simd = nullptr;  // AVX-512 cell steps, null: the inline ones
+  const LineKernels* simd = nullptr;  // SIMD cell steps, null: the scalar ones
   void Resize(int reach, int nd) {
     int slots = 1;
     while (slots < 2 * reach + 2) slots *= 2;
@@ -169,8 +169,10 @@ void RunPasses(const Context& context, const CbcaOptions& options, const ArmPair
   const int w = volume->width(), h = volume->height(), nd = volume->num_disparities();
   float* cells = volume->data<float>();
   const size_t cell = static_cast<size_t>(nd);
-  const LineKernels* simd =
-      ActiveSimd() == SimdLevel::kAvx512 ? Avx512LineKernels() : nullptr;
+  const SimdLevel level = ActiveSimd();
+  const LineKernels* simd = level == SimdLevel::kAvx512 ? Avx512LineKernels()
+                            : level == SimdLevel::kAvx2 ? Avx2LineKernels()
+                                                        : nullptr;
   // kind 0: stage 1, 1: stage 2, 2: stage 2 fused with the next pass's stage 1.
   auto rows = [&](int kind, float empty) {
     ParallelFor(0, h, kRowGrain, [&](int y0, int y1) {

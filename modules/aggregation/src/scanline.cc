@@ -210,6 +210,9 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.row_simd = scanline_internal::RowSweepAvx512(nd);
     c.columns_simd = scanline_internal::ColumnStepsAvx512(nd);
     c.scan_simd = scanline_internal::ScanCellsAvx512(nd);
+  } else if (ActiveSimd() == SimdLevel::kAvx2) {
+    c.step_simd = scanline_internal::StepAvx2();
+    c.scan_simd = scanline_internal::ScanCellsAvx2();
   }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {

@@ -2,10 +2,6 @@
 // one pixel's path costs, its path rows and its per-frame context.
 #pragma once
 
-#if defined(__AVX2__)
-#include <immintrin.h>
-#endif
-
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
@@ -46,25 +42,16 @@ struct Context2 {
   const ReversedFlags* right_y = nullptr;  // right-image ey, reversed
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
-  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
+  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 or AVX2 step where ActiveSimd() allows it
   scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
   scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a run of rows
-  scanline_internal::ScanCellsFn scan_simd = nullptr;  // and the scan for non-computable cells
+  scanline_internal::ScanCellsFn scan_simd = nullptr;  // the AVX-512 or AVX2 scan for non-computable cells
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).
 inline float MinOf(const float* v, int n) {
   int k = 0;
   float m = v[0];
-#if defined(__AVX2__)
-  if (n >= 8) {
-    __m256 lanes = _mm256_loadu_ps(v);
-    for (k = 8; k + 8 <= n; k += 8) lanes = _mm256_min_ps(lanes, _mm256_loadu_ps(v + k));
-    const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lanes), _mm256_extractf128_ps(lanes, 1));
-    const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
-    m = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
-  }
-#endif
   for (; k < n; ++k) m = std::min(m, v[k]);
   return m;
 }
@@ -84,31 +71,6 @@ inline float Step(const Context2& c, int d1, const uint8_t* er, const float* __r
   if (c.step_simd != nullptr) return c.step_simd(cp, lq, minq, er, nd, {p1_off, p1_on, p2_off, p2_on}, l);
   float out_min = std::numeric_limits<float>::infinity();
   int k = 0;
-#if defined(__AVX2__)
-  const __m256 p1a = _mm256_set1_ps(p1_off), p1b = _mm256_set1_ps(p1_on);
-  const __m256 p2a = _mm256_set1_ps(p2_off), p2b = _mm256_set1_ps(p2_on);
-  const __m256 mq = _mm256_set1_ps(minq);
-  __m256 lmin = _mm256_set1_ps(std::numeric_limits<float>::infinity());
-  for (; k + 8 <= nd; k += 8) {
-    int64_t bytes;
-    std::memcpy(&bytes, er + k, 8);
-    const __m256 edge = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
-        _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes)), _mm256_setzero_si256()));
-    const __m256 p1 = _mm256_blendv_ps(p1a, p1b, edge), p2 = _mm256_blendv_ps(p2a, p2b, edge);
-    __m256 m = _mm256_loadu_ps(lq + k);
-    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k - 1), p1));
-    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k + 1), p1));
-    m = _mm256_min_ps(m, _mm256_add_ps(mq, p2));
-    const __m256 v = _mm256_sub_ps(_mm256_add_ps(_mm256_loadu_ps(cp + k), m), mq);
-    _mm256_storeu_ps(l + k, v);
-    lmin = _mm256_min_ps(lmin, v);
-  }
-  if (k > 0) {
-    const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lmin), _mm256_extractf128_ps(lmin, 1));
-    const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
-    out_min = _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
-  }
-#endif
   for (; k < nd; ++k) {
     const bool on = er[k] != 0;
     const float p1 = on ? p1_on : p1_off, p2 = on ? p2_on : p2_off;

@@ -19,6 +19,9 @@ struct StepPenalties {
 using StepFn = float (*)(const float* cp, const float* lq, float minq, const uint8_t* er, int nd,
                          const StepPenalties& p, float* l);
 StepFn StepAvx512();
+// The AVX2 form (scanline_step_avx2.cc), 8 disparities per instruction, the same bits; null
+// without x86 SIMD paths; call only when ActiveSimd() >= avx2.
+StepFn StepAvx2();
 
 // Both horizontal sweeps of one image row (left -> right and right -> left) and the four-way mean
 // written over the row's cells, per cell
@@ -85,5 +88,7 @@ ColumnStepsFn ColumnStepsAvx512(int nd);
 // call only when ActiveSimd() is avx512.
 using ScanCellsFn = bool (*)(const float* cells, int nd, int x0, int x1, float* m, int* first, int* last);
 ScanCellsFn ScanCellsAvx512(int nd);
+// The AVX2 form, any nd (null without x86 SIMD paths); call only when ActiveSimd() >= avx2.
+ScanCellsFn ScanCellsAvx2();
 
 }  // namespace stereo::aggregation::scanline_internal

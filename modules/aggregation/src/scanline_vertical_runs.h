@@ -4,10 +4,6 @@
 // cells and the largest cost, and one band's bottom -> top and top -> bottom paths.
 #pragma once
 
-#if defined(__AVX2__)
-#include <immintrin.h>
-#endif
-
 #include <algorithm>
 #include <cfloat>
 #include <cstddef>
@@ -27,26 +23,6 @@ inline bool CellMax(const float* p, int nd, float* m) {
   int k = 0;
   bool bad = false;
   float best = *m;
-#if defined(__AVX2__)
-  if (nd >= 8) {
-    const __m256 limit = _mm256_set1_ps(FLT_MAX);
-    const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
-    __m256 lanes = _mm256_set1_ps(best);
-    __m256 all_ok = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
-    for (; k + 8 <= nd; k += 8) {
-      const __m256 v = _mm256_loadu_ps(p + k);
-      const __m256 ok = _mm256_cmp_ps(_mm256_and_ps(v, abs_mask), limit, _CMP_LT_OQ);
-      all_ok = _mm256_and_ps(all_ok, ok);
-      // max_ps(a, b) returns b unless a > b: non-computable lanes (a = 0 after the mask, or
-      // -0) never replace a lane value >= +0.
-      lanes = _mm256_max_ps(_mm256_and_ps(v, ok), lanes);
-    }
-    bad = _mm256_movemask_ps(all_ok) != 0xff;
-    alignas(32) float l[8];
-    _mm256_store_ps(l, lanes);
-    for (float v : l) best = std::max(best, v);
-  }
-#endif
   for (; k < nd; ++k) {
     if (internal::Computable(p[k], FLT_MAX)) best = std::max(best, p[k]);
     else bad = true;

@@ -1,7 +1,4 @@
 // adcensus: Mei et al. 2011 combination of colour AD and Census Hamming distance.
-#if defined(__AVX2__)
-#include <immintrin.h>
-#endif
 
 #include <algorithm>
 #include <cmath>
@@ -38,7 +35,8 @@ bool IsIntegral(const cv::Mat& pixels) {
   return true;
 }
 
-// One row of the integral-image path: intensities as ints, so the AD sum is exact integer
+// One row of the integral-image path, scalar form (the AVX2 and AVX-512 ones: adcensus_row.h):
+// intensities as ints, so the AD sum is exact integer
 // arithmetic (the same value the float path computes for whole numbers) and indexes the table
 // directly. C channels and Words descriptor words are compile-time constants so the per-disparity
 // loop has no inner loops. lrow[c][x] / rrev[c][j] as in ReversedRows; ldesc[w][x] / rdesc[w][j]
@@ -52,34 +50,6 @@ void IntegralRow(int width, int min_disparity, int num_disparities, const int32_
     int kb, ke;
     const int base = adcensus_internal::PreparePixel(x, width, min_disparity, num_disparities, worst, out, &kb, &ke);
     int k = kb;
-#if defined(__AVX2__)
-    int lv[C];
-    for (int c = 0; c < C; ++c) lv[c] = lrow[c * width + x];
-    uint64_t ld[Words];
-    for (int w = 0; w < Words; ++w) ld[w] = ldesc[w * width + x];
-    // Eight disparities at a time: the AD sums in int32 lanes and both terms from their tables
-    // (gathers), added as the scalar loop adds them; the Hamming distances stay scalar popcounts.
-    __m256i lv8[C];
-    for (int c = 0; c < C; ++c) lv8[c] = _mm256_set1_epi32(lv[c]);
-    for (; k + 8 <= ke; k += 8) {
-      const int j = base + k;
-      __m256i sum = _mm256_setzero_si256();
-      for (int c = 0; c < C; ++c) {
-        const __m256i r = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rrev + c * width + j));
-        sum = _mm256_add_epi32(sum, _mm256_abs_epi32(_mm256_sub_epi32(lv8[c], r)));
-      }
-      alignas(32) int32_t hamming[8];
-      for (int i = 0; i < 8; ++i) {
-        int h = 0;
-        for (int w = 0; w < Words; ++w) h += __builtin_popcountll(ld[w] ^ rdesc[w * width + j + i]);
-        hamming[i] = h;
-      }
-      const __m256 ad = _mm256_i32gather_ps(ad_term, sum, 4);
-      const __m256 census = _mm256_i32gather_ps(
-          census_term, _mm256_load_si256(reinterpret_cast<const __m256i*>(hamming)), 4);
-      _mm256_storeu_ps(out + k, _mm256_add_ps(ad, census));
-    }
-#endif
     for (; k < ke; ++k) {
       out[k] = adcensus_internal::CellCost<C, Words>(width, x, base + k, lrow, rrev, ldesc, rdesc,
                                                      ad_term, census_term);
@@ -122,6 +92,9 @@ using adcensus_internal::IntegralRowFn;
 IntegralRowFn PickIntegralRow(int channels, int words, int census_bits) {
   if (ActiveSimd() == SimdLevel::kAvx512) {
     if (IntegralRowFn fn = adcensus_internal::IntegralRowAvx512(channels, words, census_bits)) return fn;
+  }
+  if (ActiveSimd() >= SimdLevel::kAvx2) {
+    if (IntegralRowFn fn = adcensus_internal::IntegralRowAvx2(channels, words)) return fn;
   }
   if (channels == 1) return words == 1 ? IntegralRow<1, 1> : IntegralRow<1, 2>;
   return words == 1 ? IntegralRow<3, 1> : IntegralRow<3, 2>;

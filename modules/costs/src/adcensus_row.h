@@ -45,6 +45,9 @@ constexpr int kCensusTableEntries = 64;
 // The AVX-512 form for 1 or 3 channels and 1 or 2 descriptor words (same bits as the scalar and
 // AVX2 forms); null when the build has no x86 SIMD paths. Call only when ActiveSimd() is avx512.
 IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits);
+// The AVX2 form (adcensus_row_avx2.cc) for 1 or 3 channels and 1 or 2 descriptor words; null
+// when the build has no x86 SIMD paths. Call only when ActiveSimd() >= avx2.
+IntegralRowFn IntegralRowAvx2(int channels, int words);
 
 // Whether every one of the n values is a whole number in [0, 255] (IsIntegral in
 // adcensus_cost.cc, one row at a time), 16 values per step; false for NaN. Call only when

@@ -1,0 +1,125 @@
+// The AVX2 forms of scanline's step and scan for non-computable cells (scanline_step.h), chosen
+// at run time where ActiveSimd() is avx2 (they were inline code under #if __AVX2__ before, so a
+// portable build never ran them and a native one ran them under STEREO_SIMD=scalar too). Eight
+// disparities per instruction, the same float operations in the same order per disparity as the
+// scalar recursion (scanline_recursion.h), so the same bits (min and max are exact); a tail of
+// fewer than eight runs the scalar form.
+#include "scanline_step.h"
+
+#include "stereo/core/simd.h"
+#include "volume_access.h"
+
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cfloat>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+
+namespace stereo::aggregation::scanline_internal {
+namespace {
+
+STEREO_TARGET_AVX2 __attribute__((always_inline)) inline float MinOfLanes(__m256 lanes) {
+  const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lanes), _mm256_extractf128_ps(lanes, 1));
+  const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
+  return _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
+}
+
+STEREO_TARGET_AVX2 float Step(const float* __restrict cp, const float* __restrict lq, float minq,
+                              const uint8_t* er, int nd, const StepPenalties& pen, float* __restrict l) {
+  float out_min = std::numeric_limits<float>::infinity();
+  int k = 0;
+  const __m256 p1a = _mm256_set1_ps(pen.p1_off), p1b = _mm256_set1_ps(pen.p1_on);
+  const __m256 p2a = _mm256_set1_ps(pen.p2_off), p2b = _mm256_set1_ps(pen.p2_on);
+  const __m256 mq = _mm256_set1_ps(minq);
+  __m256 lmin = _mm256_set1_ps(std::numeric_limits<float>::infinity());
+  for (; k + 8 <= nd; k += 8) {
+    int64_t bytes;
+    std::memcpy(&bytes, er + k, 8);
+    const __m256 edge = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
+        _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes)), _mm256_setzero_si256()));
+    const __m256 p1 = _mm256_blendv_ps(p1a, p1b, edge), p2 = _mm256_blendv_ps(p2a, p2b, edge);
+    __m256 m = _mm256_loadu_ps(lq + k);
+    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k - 1), p1));
+    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k + 1), p1));
+    m = _mm256_min_ps(m, _mm256_add_ps(mq, p2));
+    const __m256 v = _mm256_sub_ps(_mm256_add_ps(_mm256_loadu_ps(cp + k), m), mq);
+    _mm256_storeu_ps(l + k, v);
+    lmin = _mm256_min_ps(lmin, v);
+  }
+  if (k > 0) out_min = MinOfLanes(lmin);
+  for (; k < nd; ++k) {
+    const bool on = er[k] != 0;
+    const float p1 = on ? pen.p1_on : pen.p1_off, p2 = on ? pen.p2_on : pen.p2_off;
+    float m = lq[k];
+    m = std::min(m, lq[k - 1] + p1);
+    m = std::min(m, lq[k + 1] + p1);
+    m = std::min(m, minq + p2);
+    l[k] = cp[k] + m - minq;
+    out_min = std::min(out_min, l[k]);
+  }
+  return out_min;
+}
+
+// *m = max(*m, the cell's computable values) for *m >= +0; returns whether the cell holds a
+// non-computable value (CellMax of scanline_vertical_runs.h).
+STEREO_TARGET_AVX2 __attribute__((always_inline)) inline bool CellMax(const float* p, int nd, float* m) {
+  int k = 0;
+  bool bad = false;
+  float best = *m;
+  if (nd >= 8) {
+    const __m256 limit = _mm256_set1_ps(FLT_MAX);
+    const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+    __m256 lanes = _mm256_set1_ps(best);
+    __m256 all_ok = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+    for (; k + 8 <= nd; k += 8) {
+      const __m256 v = _mm256_loadu_ps(p + k);
+      const __m256 ok = _mm256_cmp_ps(_mm256_and_ps(v, abs_mask), limit, _CMP_LT_OQ);
+      all_ok = _mm256_and_ps(all_ok, ok);
+      // max_ps(a, b) returns b unless a > b: non-computable lanes (a = 0 after the mask, or
+      // -0) never replace a lane value >= +0.
+      lanes = _mm256_max_ps(_mm256_and_ps(v, ok), lanes);
+    }
+    bad = _mm256_movemask_ps(all_ok) != 0xff;
+    alignas(32) float l[8];
+    _mm256_store_ps(l, lanes);
+    for (float v : l) best = std::max(best, v);
+  }
+  for (; k < nd; ++k) {
+    if (internal::Computable(p[k], FLT_MAX)) best = std::max(best, p[k]);
+    else bad = true;
+  }
+  *m = best;
+  return bad;
+}
+
+STEREO_TARGET_AVX2 bool ScanCells(const float* cells, int nd, int x0, int x1, float* m, int* first,
+                                  int* last) {
+  bool bad = false;
+  for (int x = x0; x < x1; ++x) {
+    if (CellMax(cells + static_cast<size_t>(x) * nd, nd, m)) {
+      *first = std::min(*first, x);
+      *last = x;
+      bad = true;
+    }
+  }
+  return bad;
+}
+
+}  // namespace
+
+StepFn StepAvx2() { return Step; }
+ScanCellsFn ScanCellsAvx2() { return ScanCells; }
+
+}  // namespace stereo::aggregation::scanline_internal
+
+#else
+
+namespace stereo::aggregation::scanline_internal {
+StepFn StepAvx2() { return nullptr; }
+ScanCellsFn ScanCellsAvx2() { return nullptr; }
+}  // namespace stereo::aggregation::scanline_internal
+
+#endif
