@@ -155,10 +155,15 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline __m512 StepRegisters(
   return BroadcastMin(next);
 }
 
-// out = (((lr + rl) + tb) + bt) * 1/4 over one cell, stored in its nd lanes.
+// out = (((lr + rl) + tb) + bt) * 1/4 over one cell x of row r, stored in its nd lanes. Called
+// from SweepRow itself, not from a lambda (a lambda has no target attribute, so a portable
+// build's GCC could not inline it there: the paths left the registers for every call).
 template <int NV>
-STEREO_TARGET_AVX512 inline void StoreMean(const Path<NV>& lr, const Path<NV>& rl, const float* tb,
-                                           const float* bt, __mmask16 tail, float* out) {
+STEREO_TARGET_AVX512 __attribute__((always_inline)) inline void StoreMean(const RowSweep& r, const Path<NV>& lr,
+                                                                          const Path<NV>& rl, int x, __mmask16 tail) {
+  const float* tb = r.top_down + static_cast<size_t>(x) * r.path;
+  const float* bt = r.bottom_up + static_cast<size_t>(x) * r.path;
+  float* out = r.cells + static_cast<size_t>(x) * r.nd;
   const __m512 quarter = _mm512_set1_ps(0.25f);
   #pragma GCC unroll 16
   for (int j = 0; j < NV; ++j) {
@@ -190,10 +195,6 @@ STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
     const int d1 = r.left_ex[hi];
     return StepPenalties{r.p1[d1], r.p1[d1 + 1], r.p2[d1], r.p2[d1 + 1]};
   };
-  auto mean = [&](const Path<NV>& lr, const Path<NV>& rl, int x) {
-    StoreMean(lr, rl, r.top_down + static_cast<size_t>(x) * r.path, r.bottom_up + static_cast<size_t>(x) * r.path,
-              tail, cell(x));
-  };
   Path<NV> lr, rl, other;
   LoadCell(cell(0), tail, &lr);
   LoadCell(cell(w - 1), tail, &rl);
@@ -215,12 +216,12 @@ STEREO_TARGET_AVX512 void SweepRow(const RowSweep& r) {
       StoreCell(lr, tail, saved(xl));
       StoreCell(rl, tail, saved(xr));
     } else if (xl == xr) {
-      mean(lr, rl, xl);
+      StoreMean(r, lr, rl, xl, tail);
     } else {
       LoadCell(saved(xl), tail, &other);
-      mean(lr, other, xl);
+      StoreMean(r, lr, other, xl, tail);
       LoadCell(saved(xr), tail, &other);
-      mean(other, rl, xr);
+      StoreMean(r, other, rl, xr, tail);
     }
   }
 }
