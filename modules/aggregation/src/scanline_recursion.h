@@ -68,20 +68,9 @@ inline float Step(const Context2& c, int d1, const uint8_t* er, const float* __r
   const int nd = c.nd;
   const float p1_off = c.p1[d1], p1_on = c.p1[d1 + 1];
   const float p2_off = c.p2[d1], p2_on = c.p2[d1 + 1];
-  if (c.step_simd != nullptr) return c.step_simd(cp, lq, minq, er, nd, {p1_off, p1_on, p2_off, p2_on}, l);
-  float out_min = std::numeric_limits<float>::infinity();
-  int k = 0;
-  for (; k < nd; ++k) {
-    const bool on = er[k] != 0;
-    const float p1 = on ? p1_on : p1_off, p2 = on ? p2_on : p2_off;
-    float m = lq[k];
-    m = std::min(m, lq[k - 1] + p1);
-    m = std::min(m, lq[k + 1] + p1);
-    m = std::min(m, minq + p2);
-    l[k] = cp[k] + m - minq;
-    out_min = std::min(out_min, l[k]);
-  }
-  return out_min;
+  const StepPenalties pen{p1_off, p1_on, p2_off, p2_on};
+  if (c.step_simd != nullptr) return c.step_simd(cp, lq, minq, er, nd, pen, l);
+  return StepCells(cp, lq, minq, er, 0, nd, pen, l, std::numeric_limits<float>::infinity());
 }
 
 // A path buffer of nd values padded with +inf on both sides; Data() is element 0.

@@ -4,6 +4,7 @@
 // ones. lq and l are padded with +inf at [-1] and [nd]. Returns min_k l[k].
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 
@@ -12,6 +13,24 @@ namespace stereo::aggregation::scanline_internal {
 struct StepPenalties {
   float p1_off, p1_on, p2_off, p2_on;
 };
+
+// The scalar step over disparity indices [k, nd): the whole step from k = 0 (the recursion's
+// general form) or the tail of a SIMD form. Writes l[k, nd) and returns min(out_min, them).
+inline float StepCells(const float* __restrict cp, const float* __restrict lq, float minq,
+                       const uint8_t* er, int k, int nd, const StepPenalties& pen,
+                       float* __restrict l, float out_min) {
+  for (; k < nd; ++k) {
+    const bool on = er[k] != 0;
+    const float p1 = on ? pen.p1_on : pen.p1_off, p2 = on ? pen.p2_on : pen.p2_off;
+    float m = lq[k];
+    m = std::min(m, lq[k - 1] + p1);
+    m = std::min(m, lq[k + 1] + p1);
+    m = std::min(m, minq + p2);
+    l[k] = cp[k] + m - minq;
+    out_min = std::min(out_min, l[k]);
+  }
+  return out_min;
+}
 
 // The AVX-512 form, 16 disparities per instruction; the same float operations in the same order
 // per disparity as the scalar recursion, so the same bits (min is exact). Null when the build

@@ -50,17 +50,7 @@ STEREO_TARGET_AVX2 float Step(const float* __restrict cp, const float* __restric
     lmin = _mm256_min_ps(lmin, v);
   }
   if (k > 0) out_min = MinOfLanes(lmin);
-  for (; k < nd; ++k) {
-    const bool on = er[k] != 0;
-    const float p1 = on ? pen.p1_on : pen.p1_off, p2 = on ? pen.p2_on : pen.p2_off;
-    float m = lq[k];
-    m = std::min(m, lq[k - 1] + p1);
-    m = std::min(m, lq[k + 1] + p1);
-    m = std::min(m, minq + p2);
-    l[k] = cp[k] + m - minq;
-    out_min = std::min(out_min, l[k]);
-  }
-  return out_min;
+  return StepCells(cp, lq, minq, er, k, nd, pen, l, out_min);
 }
 
 // *m = max(*m, the cell's computable values) for *m >= +0; returns whether the cell holds a
