@@ -35,17 +35,6 @@ STEREO_TARGET_AVX2 inline __m256i LessOrEqual(__m256 a, __m256 b) {
   return _mm256_castps_si256(_mm256_cmp_ps(a, b, _CMP_LE_OQ));
 }
 
-// Left pixels [a, b] of each lane hit (a == b == width: none; hit[width] is scratch).
-inline void SetHits(const int32_t* starts, const int32_t* ends, int n, unsigned char* hit) {
-  for (int l = 0; l < n; ++l) {
-    const int a = starts[l], b = ends[l];
-    hit[a] = 1;
-    hit[std::min(a + 1, b)] = 1;
-    hit[b] = 1;
-    for (int x = a + 2; x < b; ++x) hit[x] = 1;
-  }
-}
-
 }  // namespace
 
 bool HaveLrRowsAvx2() { return true; }

@@ -51,15 +51,6 @@ STEREO_TARGET_AVX512 void RowHitsAvx512(const LrRow& row, unsigned char* hit) {
   // group later, once the stores can be read back without a store-forwarding stall.
   alignas(64) int32_t starts[2][kLanes], ends[2][kLanes];
   int pending = 0;  // lanes of the previous group still to set
-  const auto set_hits = [hit](const int32_t* a_lanes, const int32_t* b_lanes, int n) {
-    for (int l = 0; l < n; ++l) {
-      const int a = a_lanes[l], b = b_lanes[l];
-      hit[a] = 1;
-      hit[std::min(a + 1, b)] = 1;
-      hit[b] = 1;
-      for (int x = a + 2; x < b; ++x) hit[x] = 1;
-    }
-  };
   for (int x0 = 0; x0 < width; x0 += kLanes) {
     const __mmask16 lanes = simd::FirstLanes16(width - x0);
     const __m512 dr = _mm512_maskz_loadu_ps(lanes, row.right + x0);
@@ -95,11 +86,11 @@ STEREO_TARGET_AVX512 void RowHitsAvx512(const LrRow& row, unsigned char* hit) {
     const int slot = (x0 / kLanes) & 1;
     _mm512_store_si512(starts[slot], _mm512_mask_add_epi32(_mm512_set1_epi32(width), any, xr, first));
     _mm512_store_si512(ends[slot], _mm512_mask_add_epi32(_mm512_set1_epi32(width), any, xr, last));
-    set_hits(starts[slot ^ 1], ends[slot ^ 1], pending);
+    SetHits(starts[slot ^ 1], ends[slot ^ 1], pending, hit);
     pending = std::min(kLanes, width - x0);
   }
   const int last_slot = ((width - 1) / kLanes) & 1;
-  set_hits(starts[last_slot], ends[last_slot], pending);
+  SetHits(starts[last_slot], ends[last_slot], pending, hit);
 }
 
 STEREO_TARGET_AVX512 void RowClassifyAvx512(const LrRow& row, const unsigned char* hit) {

@@ -7,6 +7,8 @@
 //                kMismatch where hit[x], else kOcclusion.
 #pragma once
 
+#include <algorithm>
+#include <cstdint>
 
 namespace stereo::refine::internal {
 
@@ -19,6 +21,18 @@ struct LrRow {
   int min_disparity = 0, max_disparity = 0;  // [min, max), max exclusive
   float max_diff = 0.0f;
 };
+
+// The vector forms' interval stores: left pixels [starts[l], ends[l]] of each of n lanes are
+// hit (starts[l] == ends[l] == width: none; hit[width] is scratch), by plain byte stores.
+inline void SetHits(const int32_t* starts, const int32_t* ends, int n, unsigned char* hit) {
+  for (int l = 0; l < n; ++l) {
+    const int a = starts[l], b = ends[l];
+    hit[a] = 1;
+    hit[std::min(a + 1, b)] = 1;
+    hit[b] = 1;
+    for (int x = a + 2; x < b; ++x) hit[x] = 1;
+  }
+}
 
 void RowHitsScalar(const LrRow& row, unsigned char* hit);
 void RowClassifyScalar(const LrRow& row, const unsigned char* hit);
