@@ -4,6 +4,7 @@ stereo_add_library(NAME stereo_costs ALIAS costs
   SOURCES
     src/ad_cost.cc
     src/bt_cost.cc
+    src/bt_row_avx2.cc
     src/grad_cost.cc
     src/adcensus_cost.cc
     src/adcensus_row_avx2.cc
@@ -11,4 +12,4 @@ stereo_add_library(NAME stereo_costs ALIAS costs
     src/register.cc
   DEPS stereo::core stereo::support stereo::census)
 # The files with AVX2 kernels: no AVX-512 in their baseline (StereoHelpers.cmake says why).
-stereo_avx2_kernel_sources(TARGET stereo_costs SOURCES src/adcensus_row_avx2.cc)
+stereo_avx2_kernel_sources(TARGET stereo_costs SOURCES src/adcensus_row_avx2.cc src/bt_row_avx2.cc)

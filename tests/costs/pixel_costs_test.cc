@@ -243,6 +243,29 @@ TEST(BtCost, MatchesNaiveReference) {
   }
 }
 
+// Exact, not near: the AVX2 row (bt_row_avx2.cc, chosen at run time) computes the definition's
+// expression lane for lane, so each path (this suite runs again under STEREO_SIMD=avx2 and
+// scalar) must give the naive reference's bits, in the vector body and in the tails.
+TEST(BtCost, EqualsTheNaiveReferenceBitForBitOnThisSimdPath) {
+  uint32_t seed = 700;
+  for (const Case& c : kCases) {
+    const Image l = RandomImage(c.width, c.height, c.channels, c.bits, seed++);
+    const Image r = RandomImage(c.width, c.height, c.channels, c.bits, seed++);
+    for (float trunc : {0.0f, 9.5f}) {
+      BtOptions o;
+      o.trunc = trunc;
+      CostVolume v;
+      ComputeBtCost(Context{}, l, r, c.min_disparity, c.num_disparities, o, &v);
+      const std::vector<float> want = NaiveBt(l, r, c.min_disparity, c.num_disparities, trunc);
+      ASSERT_EQ(v.num_elements(), want.size());
+      size_t differ = 0;
+      for (size_t i = 0; i < want.size(); ++i) differ += std::memcmp(v.data<float>() + i, &want[i], sizeof(float)) != 0;
+      EXPECT_EQ(differ, 0u) << "bt " << c.width << "x" << c.channels << " D=" << c.num_disparities
+                            << " trunc " << trunc;
+    }
+  }
+}
+
 TEST(BtCost, IsZeroForHalfPixelShiftOfALinearRamp) {
   // The point of BT: a ramp sampled half a pixel apart still matches with zero cost.
   cv::Mat l(3, 20, CV_32FC1), r(3, 20, CV_32FC1);

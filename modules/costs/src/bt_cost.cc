@@ -1,20 +1,16 @@
 // bt: Birchfield-Tomasi sampling-insensitive dissimilarity, averaged over colour channels.
-#if defined(__AVX2__)
-#include <immintrin.h>
-#endif
-
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
+#include "bt_row.h"
+#include "stereo/core/simd.h"
 #include "stereo/support/cost_common.h"
 #include "stereo/costs/pixel_costs.h"
 #include "stereo/base/parallel.h"
 
 namespace stereo::costs {
 namespace {
-
-constexpr int kMaxChannels = 3;  // CheckPair admits 1 or 3
 
 // Minimum / maximum of I(x) and the half-way values to its neighbours, for every pixel of a row.
 void HalfSampleRange(const float* row, int width, float* lo, float* hi) {
@@ -54,55 +50,25 @@ void ComputeBtCost(const Context& context, const Image& left, const Image& right
   const std::vector<cv::Mat> lp = BtPlanes(left), rp = BtPlanes(right);
   const float worst = static_cast<float>(cost->WorstValue());
   const float trunc = options.trunc > 0.0f ? options.trunc : worst;
-  const float channel_count = static_cast<float>(channels);
 
-  support::ForEachCostCurve(rp, min_disparity, worst, cost,
-                   [&](int y, int x, float* out, int kb, int ke, const float* rrow) {
-    float l[kMaxChannels], l_lo[kMaxChannels], l_hi[kMaxChannels];
-    const float* r[kMaxChannels];
-    const float* r_lo[kMaxChannels];
-    const float* r_hi[kMaxChannels];
-    for (int c = 0; c < channels; ++c) {
-      l[c] = lp[c].ptr<float>(y)[x];
-      l_lo[c] = lp[channels + c].ptr<float>(y)[x];
-      l_hi[c] = lp[2 * channels + c].ptr<float>(y)[x];
-      r[c] = rrow + static_cast<size_t>(c) * width;
-      r_lo[c] = rrow + static_cast<size_t>(channels + c) * width;
-      r_hi[c] = rrow + static_cast<size_t>(2 * channels + c) * width;
-    }
-    int k = kb;
-#if defined(__AVX2__)
-    // Eight disparities at a time, each lane computing exactly the scalar expression below:
-    // std::max(a, b) is _mm256_max_ps(b, a) and std::min(a, b) is _mm256_min_ps(b, a), also for
-    // equal or signed-zero operands, and the channel sum starts at 0 and adds in channel order.
-    const __m256 zero = _mm256_setzero_ps(), count = _mm256_set1_ps(channel_count);
-    const __m256 limit = _mm256_set1_ps(trunc);
-    for (; k + 8 <= ke; k += 8) {
-      __m256 sum = zero;
-      for (int c = 0; c < channels; ++c) {
-        const __m256 lv = _mm256_set1_ps(l[c]);
-        const __m256 rv = _mm256_loadu_ps(r[c] + k);
-        const __m256 d_lr = _mm256_max_ps(
-            _mm256_max_ps(_mm256_sub_ps(_mm256_loadu_ps(r_lo[c] + k), lv),
-                          _mm256_sub_ps(lv, _mm256_loadu_ps(r_hi[c] + k))),
-            zero);
-        const __m256 d_rl = _mm256_max_ps(
-            _mm256_max_ps(_mm256_sub_ps(_mm256_set1_ps(l_lo[c]), rv),
-                          _mm256_sub_ps(rv, _mm256_set1_ps(l_hi[c]))),
-            zero);
-        sum = _mm256_add_ps(sum, _mm256_min_ps(d_rl, d_lr));
-      }
-      _mm256_storeu_ps(out + k, _mm256_min_ps(limit, _mm256_div_ps(sum, count)));
-    }
-#endif
-    for (; k < ke; ++k) {
-      float sum = 0.0f;
-      for (int c = 0; c < channels; ++c) {
-        const float d_lr = std::max(0.0f, std::max(l[c] - r_hi[c][k], r_lo[c][k] - l[c]));
-        const float d_rl = std::max(0.0f, std::max(r[c][k] - l_hi[c], l_lo[c] - r[c][k]));
-        sum += std::min(d_lr, d_rl);
-      }
-      out[k] = std::min(sum / channel_count, trunc);
+  const bool avx2 = ActiveSimd() >= SimdLevel::kAvx2;
+  // Rows in chunks of kRowGrain, each row's right planes reversed once, as ForEachCostCurve
+  // visits them; the row kernel is chosen once, at run time.
+  ParallelFor(0, left.height(), support::kRowGrain, [&](int y0, int y1) {
+    std::vector<float> rrev;
+    bt_internal::BtRowInput in;
+    in.width = width;
+    in.channels = channels;
+    in.min_disparity = min_disparity;
+    in.num_disparities = num_disparities;
+    in.worst = worst;
+    in.trunc = trunc;
+    for (int y = y0; y < y1; ++y) {
+      support::ReversedRows(rp, y, &rrev);
+      in.rrev = rrev.data();
+      for (int p = 0; p < 3 * channels; ++p) in.left[p] = lp[p].ptr<float>(y);
+      float* out_row = cost->pixel<float>(y, 0);
+      if (!(avx2 && bt_internal::BtRowAvx2(in, out_row))) bt_internal::BtRowScalar(in, out_row);
     }
   });
 }
