@@ -17,3 +17,8 @@ stereo_add_library(NAME stereo_nn_kernels ALIAS nn_kernels
 target_compile_definitions(stereo_nn_kernels PRIVATE EIGEN_DONT_PARALLELIZE)
 target_compile_options(stereo_nn_kernels PRIVATE -O3)
 
+# The files with AVX2 kernels (target("avx2,fma") functions): no AVX-512 in their baseline
+# (StereoHelpers.cmake says why; under STEREO_NATIVE GCC had put EVEX code into the AVX2 GEMM
+# blocks, slab stores and weight kernels). Their AVX-512 kernels keep it by target("avx512f").
+stereo_avx2_kernel_sources(TARGET stereo_nn_kernels
+  SOURCES src/sgemm_avx2.cc src/conv_slab.cc src/conv_slab_weight.cc)

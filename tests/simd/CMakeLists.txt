@@ -13,7 +13,7 @@ if(Python3_Interpreter_FOUND AND CMAKE_OBJDUMP AND avx2_targets)
   list(JOIN avx2_objects "," only)
   add_test(NAME simd_avx2_kernels_are_avx2_code
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/non_avx2_code.py --objdump ${CMAKE_OBJDUMP}
-            --allow "Avx512|Sweep8x64|ArmRow16|MedianBlock16|BuildCombs|RightRowBestChunked32" --only ${only}
+            --allow "Avx512|Sweep8x64|ArmRow16|MedianBlock16|BuildCombs|RightRowBestChunked32|Block512|WeightKernel512|TransposeBlock16|StorePair" --only ${only}
             ${object_lists})
 else()
   message(STATUS "stereo: simd_avx2_kernels_are_avx2_code not added (needs python3 and objdump)")
