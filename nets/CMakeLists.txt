@@ -7,6 +7,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
   SOURCES
     src/autograd.cc
     src/batchnorm_kernels.cc
+    src/batchnorm_kernels_avx2.cc
     src/block_copy.cc
     src/blocks.cc
     src/conv_kernels.cc
@@ -30,6 +31,12 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/sum_to_shape.cc
     src/tensor_expand.cc
   DEPS stereo::base stereo::nn_kernels Eigen3::Eigen)
+# The files with AVX2 forms chosen at run time: no AVX-512 in their baseline (StereoHelpers.cmake).
+stereo_avx2_kernel_sources(TARGET stereo_nn SOURCES src/batchnorm_kernels_avx2.cc)
+# Its scalar tails must not depend on the tuning's FMA contraction (-march=native's Zen tuning
+# left `tc += g * (x - mean)` a multiply and an add, generic tuning fused it): no contraction;
+# the one product the native build had fused (FinishMoments) is an explicit std::fma.
+set_property(SOURCE src/batchnorm_kernels_avx2.cc APPEND PROPERTY COMPILE_OPTIONS -ffp-contract=off)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc

@@ -8,6 +8,13 @@ foreach(t ops_fast_test ops_fast_elementwise_test buffer_pool_test)
   stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn)
   target_include_directories(nn_${t} PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
 endforeach()
+# Batch norm's float32 loops choose their AVX2 form at run time (batchnorm_kernels_avx2.cc): its
+# fast-path test again with STEREO_SIMD forcing the AVX2 form (on an AVX-512 machine) and the
+# generic loops, each against the float64 path.
+foreach(level scalar avx2)
+  gtest_discover_tests(nn_ops_fast_test TEST_PREFIX "simd_${level}." TEST_FILTER "OpsFast.BatchNorm*"
+    DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
+endforeach()
 
 # GANet-deep (nets/models).
 foreach(t ganet_deep_test ganet_parity_test)
