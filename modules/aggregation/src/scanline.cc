@@ -5,10 +5,6 @@
 // (left->right + right->left, + top->bottom, + bottom->top, * 1/4) for any thread count.
 #include "stereo/aggregation/scanline.h"
 
-#if defined(__AVX2__)
-#include <immintrin.h>
-#endif
-
 #include <algorithm>
 #include <atomic>
 #include <cfloat>
@@ -18,7 +14,6 @@
 #include <functional>
 #include <limits>
 #include <thread>
-#include <type_traits>
 #include <vector>
 
 #include "stereo/base/error.h"
@@ -60,31 +55,6 @@ using scanline_internal::kRegisterChunk;
 using scanline_internal::SweepDown;
 using scanline_internal::SweepScan;
 using scanline_internal::SweepUp;
-
-// Float costs of one cell: non-computable cells (and non-finite values) become `cmax`.
-template <typename T>
-inline const float* LoadCell(const T* src, int nd, T worst, float cmax, float* buf) {
-  if constexpr (std::is_same_v<T, float>) {
-    int k = 0;
-#if defined(__AVX2__)
-    const __m256 hi = _mm256_set1_ps(FLT_MAX), lo = _mm256_set1_ps(-FLT_MAX);
-    const __m256 w = _mm256_set1_ps(worst), m = _mm256_set1_ps(cmax);
-    for (; k + 8 <= nd; k += 8) {
-      const __m256 v = _mm256_loadu_ps(src + k);
-      const __m256 ok = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(v, hi, _CMP_LT_OQ),
-                                                    _mm256_cmp_ps(v, lo, _CMP_GT_OQ)),
-                                      _mm256_cmp_ps(v, w, _CMP_NEQ_OQ));
-      _mm256_storeu_ps(buf + k, _mm256_blendv_ps(m, v, ok));
-    }
-#endif
-    for (; k < nd; ++k) buf[k] = internal::Computable(src[k], worst) ? src[k] : cmax;
-  } else {
-    for (int k = 0; k < nd; ++k) {
-      buf[k] = internal::Computable(src[k], worst) ? static_cast<float>(src[k]) : cmax;
-    }
-  }
-  return buf;
-}
 
 void CheckScanlineInputs(const CostVolume& volume, const Image& left, const Image& right,
                          const ScanlineOptions& options) {
@@ -214,6 +184,9 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.step_simd = scanline_internal::StepAvx2();
     c.scan_simd = scanline_internal::ScanCellsAvx2();
   }
+  if (ActiveSimd() >= SimdLevel::kAvx2 && scanline_internal::ReplaceNonComputableAvx2() != nullptr) {
+    c.replace = scanline_internal::ReplaceNonComputableAvx2();
+  }
   const float divisors[3] = {1.0f, 4.0f, 10.0f};  // Mei et al.: no edge, one edge, both edges
   for (int i = 0; i < 3; ++i) {
     c.p1[i] = options.pi1 / divisors[i];
@@ -282,7 +255,7 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
           bad_first[y] = std::min(bad_first[y], scan.first[i]);
           bad_last[y] = std::max(bad_last[y], scan.last[i]);
         }
-        for (int x = bad_first[y]; x <= bad_last[y]; ++x) LoadCell(at(y, x), nd, FLT_MAX, cmax, at(y, x));
+        for (int x = bad_first[y]; x <= bad_last[y]; ++x) c.replace(at(y, x), nd, cmax);
       }
       sweep(half, &scan.bad);
     });

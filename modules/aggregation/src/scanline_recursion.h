@@ -46,6 +46,9 @@ struct Context2 {
   scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
   scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a run of rows
   scanline_internal::ScanCellsFn scan_simd = nullptr;  // the AVX-512 or AVX2 scan for non-computable cells
+  // Non-computable costs to the volume's largest computable one: the AVX2 form where ActiveSimd()
+  // allows it (under avx512 too: the replacement visits few cells, ~0.2 % of a KITTI volume).
+  scanline_internal::ReplaceFn replace = scanline_internal::ReplaceNonComputable;
 };
 
 // Minimum of n floats (min is exact, so the order does not matter).

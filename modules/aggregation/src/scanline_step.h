@@ -5,6 +5,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cfloat>
 #include <cstddef>
 #include <cstdint>
 
@@ -109,5 +110,16 @@ using ScanCellsFn = bool (*)(const float* cells, int nd, int x0, int x1, float* 
 ScanCellsFn ScanCellsAvx512(int nd);
 // The AVX2 form, any nd (null without x86 SIMD paths); call only when ActiveSimd() >= avx2.
 ScanCellsFn ScanCellsAvx2();
+
+// The replacement of non-computable costs (|v| >= FLT_MAX, NaN) among cell[0, nd) by cmax, in
+// place; from index k: the whole cell (k = 0) or the tail of the AVX2 form.
+inline void ReplaceNonComputableFrom(int k, float* cell, int nd, float cmax) {
+  for (; k < nd; ++k) cell[k] = cell[k] < FLT_MAX && cell[k] > -FLT_MAX ? cell[k] : cmax;
+}
+inline void ReplaceNonComputable(float* cell, int nd, float cmax) { ReplaceNonComputableFrom(0, cell, nd, cmax); }
+using ReplaceFn = void (*)(float* cell, int nd, float cmax);
+// The AVX2 form, the same values (a select); null without x86 SIMD paths; call only when
+// ActiveSimd() >= avx2.
+ReplaceFn ReplaceNonComputableAvx2();
 
 }  // namespace stereo::aggregation::scanline_internal

@@ -1,6 +1,7 @@
-// The AVX2 forms of scanline's step and scan for non-computable cells (scanline_step.h), chosen
-// at run time where ActiveSimd() is avx2 (they were inline code under #if __AVX2__ before, so a
-// portable build never ran them and a native one ran them under STEREO_SIMD=scalar too). Eight
+// The AVX2 forms of scanline's step, scan for non-computable cells and their replacement
+// (scanline_step.h), chosen at run time where ActiveSimd() allows them (they were inline code
+// under #if __AVX2__ before, so a portable build never ran them and a native one ran them under
+// STEREO_SIMD=scalar too). Eight
 // disparities per instruction, the same float operations in the same order per disparity as the
 // scalar recursion (scanline_recursion.h), so the same bits (min and max are exact); a tail of
 // fewer than eight runs the scalar form.
@@ -98,10 +99,22 @@ STEREO_TARGET_AVX2 bool ScanCells(const float* cells, int nd, int x0, int x1, fl
   return bad;
 }
 
+STEREO_TARGET_AVX2 void Replace(float* cell, int nd, float cmax) {
+  const __m256 hi = _mm256_set1_ps(FLT_MAX), lo = _mm256_set1_ps(-FLT_MAX), m = _mm256_set1_ps(cmax);
+  int k = 0;
+  for (; k + 8 <= nd; k += 8) {
+    const __m256 v = _mm256_loadu_ps(cell + k);
+    const __m256 ok = _mm256_and_ps(_mm256_cmp_ps(v, hi, _CMP_LT_OQ), _mm256_cmp_ps(v, lo, _CMP_GT_OQ));
+    _mm256_storeu_ps(cell + k, _mm256_blendv_ps(m, v, ok));
+  }
+  ReplaceNonComputableFrom(k, cell, nd, cmax);
+}
+
 }  // namespace
 
 StepFn StepAvx2() { return Step; }
 ScanCellsFn ScanCellsAvx2() { return ScanCells; }
+ReplaceFn ReplaceNonComputableAvx2() { return Replace; }
 
 }  // namespace stereo::aggregation::scanline_internal
 
@@ -110,6 +123,7 @@ ScanCellsFn ScanCellsAvx2() { return ScanCells; }
 namespace stereo::aggregation::scanline_internal {
 StepFn StepAvx2() { return nullptr; }
 ScanCellsFn ScanCellsAvx2() { return nullptr; }
+ReplaceFn ReplaceNonComputableAvx2() { return nullptr; }
 }  // namespace stereo::aggregation::scanline_internal
 
 #endif
