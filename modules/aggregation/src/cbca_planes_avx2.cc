@@ -1,7 +1,7 @@
 // The AVX2 forms of cbca's plane kernels (cbca_planes.h), 8 cells of a line per vector: the same
 // integer sums and float operations per cell as the scalar forms, so the same bits. AVX2 has no
 // two-table permute, so a segment end is two VPERMD (one per block) and a blend on bit 3 of the
-// index; the in-register scan shifts lanes by VPERMD plus a zeroing blend. The line loops
+// index; the in-register scan shifts within 128-bit halves, then carries across them. The line loops
 // themselves are cbca_planes_lines.h's, over Avx2Ops. The fixed-count loops over a block's
 // vectors are unrolled by pragma, as in cbca_planes_avx512.cc, so the blocks stay in registers.
 #include "cbca_planes.h"
@@ -22,14 +22,6 @@ namespace {
 #define STEREO_AVX2_STATIC STEREO_TARGET_AVX2 __attribute__((always_inline)) static inline
 
 STEREO_AVX2_INLINE __m256i Lanes() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }
-
-// v's lanes moved up by K, zeros in.
-template <int K>
-STEREO_AVX2_INLINE __m256i ShiftUp(__m256i v) {
-  const __m256i index = _mm256_setr_epi32((0 - K) & 7, (1 - K) & 7, (2 - K) & 7, (3 - K) & 7,
-                                          (4 - K) & 7, (5 - K) & 7, (6 - K) & 7, (7 - K) & 7);
-  return _mm256_blend_epi32(_mm256_permutevar8x32_epi32(v, index), _mm256_setzero_si256(), (1 << K) - 1);
-}
 
 // Lane i of (a, b) seen as one 16-lane table, by the low four bits of index[i].
 STEREO_AVX2_INLINE __m256i Lookup(__m256i a, __m256i b, __m256i index) {
@@ -54,11 +46,16 @@ struct Avx2Ops {
   STEREO_AVX2_STATIC void Store(uint32_t* p, V v) { cbca_planes::Store(p, v); }
   STEREO_AVX2_STATIC void Stream(uint32_t* p, V v) { _mm256_stream_si256(reinterpret_cast<V*>(p), v); }
   STEREO_AVX2_STATIC void Fence() { _mm_sfence(); }
-  // Three shift-and-add steps, then the previous block's last sum.
+  // Two shift-and-add steps within each 128-bit half (in-lane byte shifts, one-cycle on every
+  // AVX2 core, where the lane-crossing VPERMD shifts they replace take three cycles and, on Zen 1,
+  // several uops), the low half's last sum into the high half (VINSERTI128 of the broadcast, not
+  // VPERM2I128: 8 uops on Zen 1), then the previous block's last sum. Integer adds in another
+  // order: the same sums.
   STEREO_AVX2_STATIC V Scan(V v, V previous) {
-    v = _mm256_add_epi32(v, ShiftUp<1>(v));
-    v = _mm256_add_epi32(v, ShiftUp<2>(v));
-    v = _mm256_add_epi32(v, ShiftUp<4>(v));
+    v = _mm256_add_epi32(v, _mm256_slli_si256(v, 4));
+    v = _mm256_add_epi32(v, _mm256_slli_si256(v, 8));
+    const __m128i low_last = _mm256_castsi256_si128(_mm256_shuffle_epi32(v, 0xff));  // lane 3 x 4
+    v = _mm256_add_epi32(v, _mm256_inserti128_si256(_mm256_setzero_si256(), low_last, 1));
     return _mm256_add_epi32(v, _mm256_permutevar8x32_epi32(previous, _mm256_set1_epi32(7)));
   }
   // I[x + hi] in (cur, next) and I[x - lo - 1] in (prev, cur) as 16-entry table indices.
