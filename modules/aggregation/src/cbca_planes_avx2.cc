@@ -206,10 +206,14 @@ STEREO_TARGET_AVX2 void RowsToCells(const float* rows, size_t row_stride, int w,
         r[j] = _mm256_castps_si256(_mm256_loadu_ps(row));
       }
       Transpose8(r);
+      // Plain stores for whole groups: VMASKMOVPS to memory is microcoded on AMD cores (tens of
+      // uops on Zen 1 and 2), and only the last group of an nd that is not a multiple of 8 needs it.
       #pragma GCC unroll 16
       for (int i = 0; i < 8; ++i) {
         if (x0 + i >= w) break;
-        _mm256_maskstore_ps(cells + static_cast<size_t>(x0 + i) * nd + k0, lanes, _mm256_castsi256_ps(r[i]));
+        float* cell = cells + static_cast<size_t>(x0 + i) * nd + k0;
+        if (n == 8) _mm256_storeu_ps(cell, _mm256_castsi256_ps(r[i]));
+        else _mm256_maskstore_ps(cell, lanes, _mm256_castsi256_ps(r[i]));
       }
     }
   }
