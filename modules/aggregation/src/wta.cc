@@ -378,6 +378,10 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
     LeftRowSubpixelU16Avx512(reinterpret_cast<const uint16_t*>(row), width, nd, stride, dmin, parabola, left_best,
                              out);
   }
+  const bool vector_plain = left_best != nullptr && plain;  // the winners are the disparities
+  if (vector_plain) LeftRowPlainU16Avx512(width, nd, dmin, left_best, out);
+#else
+  const bool vector_plain = false;
 #endif
   // AVX2, uint16 costs, a sub-pixel fit and no uniqueness: the fits recorded, finished 4 at a time.
   [[maybe_unused]] const bool avx2_fit =
@@ -386,7 +390,7 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   thread_local SubpixelFits fits;
   if (avx2_fit) fits.Resize(width);
 #endif
-  for (int x = left_best != nullptr && vector_fit ? width : 0; x < width; ++x) {
+  for (int x = (left_best != nullptr && vector_fit) || vector_plain ? width : 0; x < width; ++x) {
     // Disparities whose match x - d lies inside the right image.
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
     if (lo > hi) {
@@ -442,6 +446,10 @@ void WtaRow(const T* row, [[maybe_unused]] const T* data, [[maybe_unused]] const
   if constexpr (std::is_same_v<T, uint16_t> && !kSimilarity && std::is_same_v<I, uint16_t>) {
     if (avx512 && nd < kChunkedMaxDisparities) {
       RightRowBestChunked32(row, width, nd, stride, &index);
+      if (plain) {
+        RightRowPlainU16Avx512(width, nd, dmin, index.data(), static_cast<int>(index.size()), rout);
+        return;
+      }
       if (vector_fit) {
         RightRowSubpixelU16Avx512(row, width, nd, stride, dmin, parabola, index.data(), static_cast<int>(index.size()),
                                   rout);

@@ -212,6 +212,54 @@ STEREO_TARGET_AVX512 inline void RightRowSubpixelU16Avx512(const uint16_t* row, 
   }
 }
 
+// Without uniqueness or sub-pixel fit the winners are the disparities: 16 pixels per step instead
+// of WtaRow's scalar loops (~2.5 % of the fused kernel's CPU at 2964x2000, D = 512). dmin + k in
+// int32 converts to float exactly, as the scalar static_cast does; NaN where no candidate is inside.
+STEREO_TARGET_AVX512 inline __m512 PlainDisparities16(__m512i k, int dmin, __mmask16 valid) {
+  const __m512 d = _mm512_cvtepi32_ps(_mm512_add_epi32(k, _mm512_set1_epi32(dmin)));
+  return _mm512_mask_mov_ps(_mm512_set1_ps(std::numeric_limits<float>::quiet_NaN()), valid, d);
+}
+
+// The left view from LeftRowBestU16Avx512's winners, as WtaRow's plain loop writes it.
+STEREO_TARGET_AVX512 inline void LeftRowPlainU16Avx512(int width, int nd, int dmin, const uint16_t* winners,
+                                                       float* out) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i zero = _mm512_setzero_si512();
+  for (int x0 = 0; x0 < width; x0 += 16) {
+    const __mmask16 stored = simd::FirstLanes16(std::min(16, width - x0));
+    const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+    // lo = max(0, x - width + 1 - dmin), hi = min(nd - 1, x - dmin), as LeftRowSubpixelU16Avx512.
+    const __m512i lo = _mm512_max_epi32(zero, _mm512_add_epi32(x, _mm512_set1_epi32(1 - width - dmin)));
+    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(x, _mm512_set1_epi32(dmin)));
+    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
+    const __m512i k = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(valid, winners + x0));
+    _mm512_mask_storeu_ps(out + x0, stored, PlainDisparities16(k, dmin, valid));
+  }
+}
+
+// The right view from its chunked winners index[q] (0xFFFF: the range's first), as WtaRow's plain
+// loop writes it; the index read as RightRowSubpixelU16Avx512 reads it.
+STEREO_TARGET_AVX512 inline void RightRowPlainU16Avx512(int width, int nd, int dmin, const uint16_t* index,
+                                                        int index_size, float* out) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i reverse = _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  const __m512i zero = _mm512_setzero_si512();
+  for (int x0 = 0; x0 < width; x0 += 16) {
+    const __mmask16 stored = simd::FirstLanes16(std::min(16, width - x0));
+    const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+    const __m512i lo = _mm512_max_epi32(zero, _mm512_sub_epi32(_mm512_set1_epi32(-dmin), xr));
+    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(_mm512_set1_epi32(width - 1 - dmin), xr));
+    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
+    const int q0 = width - 1 - dmin - x0, first = q0 - 15;
+    const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
+    const __mmask16 inside = static_cast<__mmask16>(simd::FirstLanes16(in_hi) & ~simd::FirstLanes16(in_lo));
+    const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
+    const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
+    const __m512i k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, lo);
+    _mm512_mask_storeu_ps(out + x0, stored, PlainDisparities16(k, dmin, valid));
+  }
+}
+
 // The right view by output chunk (RightRowBestChunked16 in wta.cc and the form below): output
 // positions q in [q0, q0 + lanes) take candidates k = q - (W-1-x) in [0, nd) from the pixels
 // x in [x_begin, x_end]; k0 is the first pixel's k in lane 0.
