@@ -46,6 +46,9 @@ TEST(Wta, MatchesNaiveOnAllTypesBothViewsAndNegativeMinDisparity) {
       RandomVolume<uint16_t>(161, 5, 3, 130, 5000, 7),   // AVX-512 right view: head, body, tail
       RandomVolume<uint16_t>(197, 5, -3, 128, 40, 8),    // AVX-512 left view: 128 candidates, ties
       RandomVolume<uint16_t>(301, 3, 0, 256, 3000, 9),   // and 256
+      RandomVolume<uint16_t>(601, 3, 0, 512, 3000, 11),  // and 512 (16 blocks)
+      RandomVolume<uint16_t>(557, 3, -4, 500, 40, 12),   // a partial 16th block, ties
+      RandomVolume<uint16_t>(263, 3, 2, 250, 3000, 13),  // a partial 8th block
       RandomVolume<float>(131, 23, -5, 37, 2.0, 4),
       RandomVolume<float>(53, 17, -3, 21, 1.0, 5, 0.05, Polarity::kSimilarity),
       RandomVolume<float>(45, 7, -2, 7, 3.0, 8),     // float: fewer disparities than lanes

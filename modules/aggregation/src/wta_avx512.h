@@ -55,28 +55,37 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   return lo;  // not reached: the minimum is one of the values
 }
 
-// Index of the first minimum of the 32 * kBlocks (1..8) values at c, without a branch: the form
+// Index of the first minimum of the 32 * kBlocks (1..16) values at c, without a branch: the form
 // above picks the half holding the first hit with a branch, which mispredicts wherever the
-// winners move between the halves, and is a call per pixel.
-template <int kBlocks>
-__attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c) {
-  static_assert(kBlocks >= 1 && kBlocks <= 8, "up to 256 values");
+// winners move between the halves, and is a call per pixel. kMasked: of the first n values only
+// (32 (kBlocks - 1) < n <= 32 kBlocks; the others read as 0xFFFF, which never precede the first
+// minimum: a tie at 0xFFFF finds lane 0 first).
+template <int kBlocks, bool kMasked = false>
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c,
+                                                                                        int n = 32 * kBlocks) {
+  static_assert(kBlocks >= 1 && kBlocks <= 16, "up to 512 values");
   __m512i v[kBlocks];
-#pragma GCC unroll 8
-  for (int b = 0; b < kBlocks; ++b) v[b] = _mm512_loadu_si512(c + 32 * b);
+#pragma GCC unroll 16
+  for (int b = 0; b < kBlocks; ++b) {
+    if (kMasked && b == kBlocks - 1) {
+      v[b] = _mm512_mask_loadu_epi16(_mm512_set1_epi16(-1), simd::FirstLanes32(n - 32 * b), c + 32 * b);
+    } else {
+      v[b] = _mm512_loadu_si512(c + 32 * b);
+    }
+  }
   __m512i m = v[0];
-#pragma GCC unroll 8
+#pragma GCC unroll 16
   for (int b = 1; b < kBlocks; ++b) m = _mm512_min_epu16(m, v[b]);
   const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(m), _mm512_extracti64x4_epi64(m, 1));
   const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
   const __m512i vb = _mm512_broadcastw_epi16(_mm_minpos_epu16(m128));
-  __mmask32 eq[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-#pragma GCC unroll 8
+  __mmask32 eq[16] = {};
+#pragma GCC unroll 16
   for (int b = 0; b < kBlocks; ++b) eq[b] = _mm512_cmpeq_epu16_mask(vb, v[b]);
   // The first set bit of the words w[0..], from the last word back (conditional moves).
   constexpr int kWords = (kBlocks + 1) / 2;
   int first = 0;
-#pragma GCC unroll 4
+#pragma GCC unroll 8
   for (int w = kWords - 1; w >= 0; --w) {
     const uint64_t bits = _cvtmask64_u64(_mm512_kunpackd(eq[2 * w + 1], eq[2 * w]));
     first = bits != 0 ? 64 * w + static_cast<int>(_tzcnt_u64(bits)) : first;
@@ -87,8 +96,48 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU1
 // The left view's winners of one row as WtaRow finds them (the first minimum over the disparities
 // [lo, hi] whose match lies inside the right image): index[x] = k, or 0xFFFF where there is none.
 // One loop with the search inlined, so that the out-of-order core overlaps neighbouring pixels.
+// With kBlocks = nd / 32 rounded up (nd <= 512): every pixel through the branchless search, whole
+// ranges (n == 32 kBlocks) without masks, others (borders, a partial last block) with their last
+// block masked. At 2964x2000, D = 512, a sixth of the pixels lie within D of the left border (n <
+// D), and the whole ranges (n = 512) had no case below: both took BestIndexU16Avx512's loops and
+// its data-dependent branch.
+template <int kBlocks>
+STEREO_TARGET_AVX512 void LeftRowBestBlocksU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
+                                                     uint16_t* index) {
+  for (int x = 0; x < width; ++x) {
+    const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
+    const uint16_t* curve = row + static_cast<size_t>(x) * stride + lo;
+    const int n = hi - lo + 1;
+    int k;
+    if (n == 32 * kBlocks) {
+      k = lo + BestIndexBlocksU16Avx512<kBlocks>(curve);
+    } else if (n <= 0) {
+      k = 0xFFFF;
+    } else {
+      // n < 32 kBlocks: the blocks it needs, the last one masked.
+      switch ((n + 31) / 32) {
+#define STEREO_WTA_MASKED_CASE(b) \
+  case b: k = lo + BestIndexBlocksU16Avx512<(b <= kBlocks ? b : 1), true>(curve, n); break;
+        STEREO_WTA_MASKED_CASE(1) STEREO_WTA_MASKED_CASE(2) STEREO_WTA_MASKED_CASE(3) STEREO_WTA_MASKED_CASE(4)
+        STEREO_WTA_MASKED_CASE(5) STEREO_WTA_MASKED_CASE(6) STEREO_WTA_MASKED_CASE(7) STEREO_WTA_MASKED_CASE(8)
+        STEREO_WTA_MASKED_CASE(9) STEREO_WTA_MASKED_CASE(10) STEREO_WTA_MASKED_CASE(11) STEREO_WTA_MASKED_CASE(12)
+        STEREO_WTA_MASKED_CASE(13) STEREO_WTA_MASKED_CASE(14) STEREO_WTA_MASKED_CASE(15)
+#undef STEREO_WTA_MASKED_CASE
+        default: k = lo + BestIndexBlocksU16Avx512<kBlocks, true>(curve, n); break;
+      }
+    }
+    index[x] = static_cast<uint16_t>(k);
+  }
+}
+
 STEREO_TARGET_AVX512 inline void LeftRowBestU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
                                                       uint16_t* index) {
+  switch ((nd + 31) / 32) {
+    case 4: LeftRowBestBlocksU16Avx512<4>(row, width, nd, stride, dmin, index); return;
+    case 8: LeftRowBestBlocksU16Avx512<8>(row, width, nd, stride, dmin, index); return;
+    case 16: LeftRowBestBlocksU16Avx512<16>(row, width, nd, stride, dmin, index); return;
+    default: break;
+  }
   for (int x = 0; x < width; ++x) {
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
     const uint16_t* curve = row + static_cast<size_t>(x) * stride;
