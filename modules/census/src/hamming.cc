@@ -214,7 +214,10 @@ STEREO_TARGET_AVX512 void Avx512BorderPixels(const PixelRun& r, int x0, int x1, 
     int kb, ke;
     support::ValidIndexRange(x, r.width, r.min_disparity, r.num_disparities, &kb, &ke);
     const uint64_t a[2] = {r.left0[x], r.left1[x]};
-    if (kb < ke) Avx512Pixel<kWords>(a, r.comb, r.pad + (r.width - 1 - x + r.min_disparity), r.num_disparities, out);
+    // Only the blocks of 64 up to ke: those past it FillOutside would overwrite (at 2964 x 2000,
+    // D = 512, the left border's pixels x < D hold x + 1 valid disparities, a sixth of the row).
+    const int computed = std::min(r.num_disparities, (ke + 63) / 64 * 64);
+    if (kb < ke) Avx512Pixel<kWords>(a, r.comb, r.pad + (r.width - 1 - x + r.min_disparity), computed, out);
     support::FillOutside(out, kb, ke, r.num_disparities, worst);
   }
 }
