@@ -55,28 +55,37 @@ STEREO_TARGET_AVX512 inline int BestIndexU16Avx512(const uint16_t* curve, int lo
   return lo;  // not reached: the minimum is one of the values
 }
 
-// Index of the first minimum of the 32 * kBlocks (1..8) values at c, without a branch: the form
+// Index of the first minimum of the 32 * kBlocks (1..16) values at c, without a branch: the form
 // above picks the half holding the first hit with a branch, which mispredicts wherever the
-// winners move between the halves, and is a call per pixel.
-template <int kBlocks>
-__attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c) {
-  static_assert(kBlocks >= 1 && kBlocks <= 8, "up to 256 values");
+// winners move between the halves, and is a call per pixel. kMasked: of the first n values only
+// (32 (kBlocks - 1) < n <= 32 kBlocks; the others read as 0xFFFF, which never precede the first
+// minimum: a tie at 0xFFFF finds lane 0 first).
+template <int kBlocks, bool kMasked = false>
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU16Avx512(const uint16_t* c,
+                                                                                        int n = 32 * kBlocks) {
+  static_assert(kBlocks >= 1 && kBlocks <= 16, "up to 512 values");
   __m512i v[kBlocks];
-#pragma GCC unroll 8
-  for (int b = 0; b < kBlocks; ++b) v[b] = _mm512_loadu_si512(c + 32 * b);
+#pragma GCC unroll 16
+  for (int b = 0; b < kBlocks; ++b) {
+    if (kMasked && b == kBlocks - 1) {
+      v[b] = _mm512_mask_loadu_epi16(_mm512_set1_epi16(-1), simd::FirstLanes32(n - 32 * b), c + 32 * b);
+    } else {
+      v[b] = _mm512_loadu_si512(c + 32 * b);
+    }
+  }
   __m512i m = v[0];
-#pragma GCC unroll 8
+#pragma GCC unroll 16
   for (int b = 1; b < kBlocks; ++b) m = _mm512_min_epu16(m, v[b]);
   const __m256i m256 = _mm256_min_epu16(_mm512_castsi512_si256(m), _mm512_extracti64x4_epi64(m, 1));
   const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(m256), _mm256_extracti128_si256(m256, 1));
   const __m512i vb = _mm512_broadcastw_epi16(_mm_minpos_epu16(m128));
-  __mmask32 eq[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-#pragma GCC unroll 8
+  __mmask32 eq[16] = {};
+#pragma GCC unroll 16
   for (int b = 0; b < kBlocks; ++b) eq[b] = _mm512_cmpeq_epu16_mask(vb, v[b]);
   // The first set bit of the words w[0..], from the last word back (conditional moves).
   constexpr int kWords = (kBlocks + 1) / 2;
   int first = 0;
-#pragma GCC unroll 4
+#pragma GCC unroll 8
   for (int w = kWords - 1; w >= 0; --w) {
     const uint64_t bits = _cvtmask64_u64(_mm512_kunpackd(eq[2 * w + 1], eq[2 * w]));
     first = bits != 0 ? 64 * w + static_cast<int>(_tzcnt_u64(bits)) : first;
@@ -87,8 +96,48 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU1
 // The left view's winners of one row as WtaRow finds them (the first minimum over the disparities
 // [lo, hi] whose match lies inside the right image): index[x] = k, or 0xFFFF where there is none.
 // One loop with the search inlined, so that the out-of-order core overlaps neighbouring pixels.
+// With kBlocks = nd / 32 rounded up (nd <= 512): every pixel through the branchless search, whole
+// ranges (n == 32 kBlocks) without masks, others (borders, a partial last block) with their last
+// block masked. At 2964x2000, D = 512, a sixth of the pixels lie within D of the left border (n <
+// D), and the whole ranges (n = 512) had no case below: both took BestIndexU16Avx512's loops and
+// its data-dependent branch.
+template <int kBlocks>
+STEREO_TARGET_AVX512 void LeftRowBestBlocksU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
+                                                     uint16_t* index) {
+  for (int x = 0; x < width; ++x) {
+    const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
+    const uint16_t* curve = row + static_cast<size_t>(x) * stride + lo;
+    const int n = hi - lo + 1;
+    int k;
+    if (n == 32 * kBlocks) {
+      k = lo + BestIndexBlocksU16Avx512<kBlocks>(curve);
+    } else if (n <= 0) {
+      k = 0xFFFF;
+    } else {
+      // n < 32 kBlocks: the blocks it needs, the last one masked.
+      switch ((n + 31) / 32) {
+#define STEREO_WTA_MASKED_CASE(b) \
+  case b: k = lo + BestIndexBlocksU16Avx512<(b <= kBlocks ? b : 1), true>(curve, n); break;
+        STEREO_WTA_MASKED_CASE(1) STEREO_WTA_MASKED_CASE(2) STEREO_WTA_MASKED_CASE(3) STEREO_WTA_MASKED_CASE(4)
+        STEREO_WTA_MASKED_CASE(5) STEREO_WTA_MASKED_CASE(6) STEREO_WTA_MASKED_CASE(7) STEREO_WTA_MASKED_CASE(8)
+        STEREO_WTA_MASKED_CASE(9) STEREO_WTA_MASKED_CASE(10) STEREO_WTA_MASKED_CASE(11) STEREO_WTA_MASKED_CASE(12)
+        STEREO_WTA_MASKED_CASE(13) STEREO_WTA_MASKED_CASE(14) STEREO_WTA_MASKED_CASE(15)
+#undef STEREO_WTA_MASKED_CASE
+        default: k = lo + BestIndexBlocksU16Avx512<kBlocks, true>(curve, n); break;
+      }
+    }
+    index[x] = static_cast<uint16_t>(k);
+  }
+}
+
 STEREO_TARGET_AVX512 inline void LeftRowBestU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
                                                       uint16_t* index) {
+  switch ((nd + 31) / 32) {
+    case 4: LeftRowBestBlocksU16Avx512<4>(row, width, nd, stride, dmin, index); return;
+    case 8: LeftRowBestBlocksU16Avx512<8>(row, width, nd, stride, dmin, index); return;
+    case 16: LeftRowBestBlocksU16Avx512<16>(row, width, nd, stride, dmin, index); return;
+    default: break;
+  }
   for (int x = 0; x < width; ++x) {
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
     const uint16_t* curve = row + static_cast<size_t>(x) * stride;
@@ -209,6 +258,54 @@ STEREO_TARGET_AVX512 inline void RightRowSubpixelU16Avx512(const uint16_t* row, 
     const __m512i c0 = GatherCosts(row, at, fits, false);
     const __m512i cp = GatherCosts(row, _mm512_add_epi32(at, vs), fits, true);
     SubpixelBlock16(_mm512_add_epi32(k, _mm512_set1_epi32(dmin)), cm, c0, cp, fits, valid, parabola, n, out + x0);
+  }
+}
+
+// Without uniqueness or sub-pixel fit the winners are the disparities: 16 pixels per step instead
+// of WtaRow's scalar loops (~2.5 % of the fused kernel's CPU at 2964x2000, D = 512). dmin + k in
+// int32 converts to float exactly, as the scalar static_cast does; NaN where no candidate is inside.
+STEREO_TARGET_AVX512 inline __m512 PlainDisparities16(__m512i k, int dmin, __mmask16 valid) {
+  const __m512 d = _mm512_cvtepi32_ps(_mm512_add_epi32(k, _mm512_set1_epi32(dmin)));
+  return _mm512_mask_mov_ps(_mm512_set1_ps(std::numeric_limits<float>::quiet_NaN()), valid, d);
+}
+
+// The left view from LeftRowBestU16Avx512's winners, as WtaRow's plain loop writes it.
+STEREO_TARGET_AVX512 inline void LeftRowPlainU16Avx512(int width, int nd, int dmin, const uint16_t* winners,
+                                                       float* out) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i zero = _mm512_setzero_si512();
+  for (int x0 = 0; x0 < width; x0 += 16) {
+    const __mmask16 stored = simd::FirstLanes16(std::min(16, width - x0));
+    const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+    // lo = max(0, x - width + 1 - dmin), hi = min(nd - 1, x - dmin), as LeftRowSubpixelU16Avx512.
+    const __m512i lo = _mm512_max_epi32(zero, _mm512_add_epi32(x, _mm512_set1_epi32(1 - width - dmin)));
+    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(x, _mm512_set1_epi32(dmin)));
+    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
+    const __m512i k = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(valid, winners + x0));
+    _mm512_mask_storeu_ps(out + x0, stored, PlainDisparities16(k, dmin, valid));
+  }
+}
+
+// The right view from its chunked winners index[q] (0xFFFF: the range's first), as WtaRow's plain
+// loop writes it; the index read as RightRowSubpixelU16Avx512 reads it.
+STEREO_TARGET_AVX512 inline void RightRowPlainU16Avx512(int width, int nd, int dmin, const uint16_t* index,
+                                                        int index_size, float* out) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i reverse = _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  const __m512i zero = _mm512_setzero_si512();
+  for (int x0 = 0; x0 < width; x0 += 16) {
+    const __mmask16 stored = simd::FirstLanes16(std::min(16, width - x0));
+    const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+    const __m512i lo = _mm512_max_epi32(zero, _mm512_sub_epi32(_mm512_set1_epi32(-dmin), xr));
+    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(_mm512_set1_epi32(width - 1 - dmin), xr));
+    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
+    const int q0 = width - 1 - dmin - x0, first = q0 - 15;
+    const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
+    const __mmask16 inside = static_cast<__mmask16>(simd::FirstLanes16(in_hi) & ~simd::FirstLanes16(in_lo));
+    const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
+    const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
+    const __m512i k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, lo);
+    _mm512_mask_storeu_ps(out + x0, stored, PlainDisparities16(k, dmin, valid));
   }
 }
 
