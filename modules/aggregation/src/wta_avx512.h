@@ -196,6 +196,52 @@ STEREO_TARGET_AVX512 inline __m512i GatherCosts(const uint16_t* row, __m512i at,
   return high ? _mm512_srli_epi32(pairs, 16) : _mm512_and_si512(pairs, _mm512_set1_epi32(0xFFFF));
 }
 
+// The 16 pixels x = x0 + lane of a row with their candidate range [lo, hi], the lanes inside the
+// row (stored), those with a candidate (valid) and their winners k (valid lanes only).
+struct WinnerLanes16 {
+  __mmask16 stored, valid;
+  __m512i x, lo, hi, k;
+};
+
+// The left view from LeftRowBestU16Avx512's winners: lo = max(0, x - width + 1 - dmin),
+// hi = min(nd - 1, x - dmin), the candidates with x - d inside.
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline WinnerLanes16 LeftWinners16(int x0, int width, int nd,
+                                                                                    int dmin, const uint16_t* winners) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  WinnerLanes16 w;
+  w.stored = simd::FirstLanes16(std::min(16, width - x0));
+  w.x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+  w.lo = _mm512_max_epi32(_mm512_setzero_si512(), _mm512_add_epi32(w.x, _mm512_set1_epi32(1 - width - dmin)));
+  w.hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(w.x, _mm512_set1_epi32(dmin)));
+  w.valid = w.stored & _mm512_cmple_epi32_mask(w.lo, w.hi);
+  w.k = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(w.valid, winners + x0));
+  return w;
+}
+
+// The right view (x is xr) from its chunked winners index[q] (0xFFFF: no strict improvement, the
+// range's first; `index_size` entries): lo = max(0, -xr - dmin), hi = min(nd - 1, width - 1 - xr -
+// dmin), the candidates with xr + d inside; lane i reads index[q0 - i], q0 = width - 1 - dmin - x0.
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline WinnerLanes16 RightWinners16(int x0, int width, int nd,
+                                                                                     int dmin, const uint16_t* index,
+                                                                                     int index_size) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i reverse = _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  WinnerLanes16 w;
+  w.stored = simd::FirstLanes16(std::min(16, width - x0));
+  w.x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
+  w.lo = _mm512_max_epi32(_mm512_setzero_si512(), _mm512_sub_epi32(_mm512_set1_epi32(-dmin), w.x));
+  w.hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(_mm512_set1_epi32(width - 1 - dmin), w.x));
+  w.valid = w.stored & _mm512_cmple_epi32_mask(w.lo, w.hi);
+  // The 16 entries from q0 - 15, reversed (those inside the array).
+  const int first = width - 1 - dmin - x0 - 15;
+  const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
+  const __mmask16 inside = static_cast<__mmask16>(simd::FirstLanes16(in_hi) & ~simd::FirstLanes16(in_lo));
+  const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
+  const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
+  w.k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, w.lo);
+  return w;
+}
+
 // The left view's disparities of one row from LeftRowBestU16Avx512's winners, with a sub-pixel fit
 // and no uniqueness (WtaRow's scalar loop otherwise). SubpixelRowFits must hold.
 STEREO_TARGET_AVX512 inline void LeftRowSubpixelU16Avx512(const uint16_t* row, int width, int nd, size_t stride,
@@ -206,14 +252,10 @@ STEREO_TARGET_AVX512 inline void LeftRowSubpixelU16Avx512(const uint16_t* row, i
   const __m512i zero = _mm512_setzero_si512(), one = _mm512_set1_epi32(1);
   for (int x0 = 0; x0 < width; x0 += 16) {
     const int n = std::min(16, width - x0);
-    const __mmask16 stored = simd::FirstLanes16(n);
-    const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
-    // lo = max(0, x - width + 1 - dmin), hi = min(nd - 1, x - dmin): candidates with x - d inside.
-    const __m512i lo = _mm512_max_epi32(zero, _mm512_add_epi32(x, _mm512_set1_epi32(1 - width - dmin)));
-    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(x, _mm512_set1_epi32(dmin)));
-    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
-    const __m512i k = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(valid, winners + x0));
-    const __mmask16 fits = valid & _mm512_cmpgt_epi32_mask(k, lo) & _mm512_cmplt_epi32_mask(k, hi);
+    const WinnerLanes16 w = LeftWinners16(x0, width, nd, dmin, winners);
+    const __m512i k = w.k;
+    const __mmask16 valid = w.valid;
+    const __mmask16 fits = valid & _mm512_cmpgt_epi32_mask(k, w.lo) & _mm512_cmplt_epi32_mask(k, w.hi);
     // Costs k - 1 and k as one pair, k + 1 as the high half of the pair at k (k < hi: inside).
     const __m512i at = _mm512_add_epi32(_mm512_add_epi32(_mm512_set1_epi32(x0 * static_cast<int>(stride)), lane_at), k);
     const __m512i at_m = _mm512_sub_epi32(at, one);
@@ -230,26 +272,14 @@ STEREO_TARGET_AVX512 inline void LeftRowSubpixelU16Avx512(const uint16_t* row, i
 STEREO_TARGET_AVX512 inline void RightRowSubpixelU16Avx512(const uint16_t* row, int width, int nd, size_t stride,
                                                            int dmin, bool parabola, const uint16_t* index,
                                                            int index_size, float* out) {
-  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i reverse = _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
   const int s = static_cast<int>(stride);
-  const __m512i zero = _mm512_setzero_si512(), vs = _mm512_set1_epi32(s), step = _mm512_set1_epi32(s + 1);
+  const __m512i vs = _mm512_set1_epi32(s), step = _mm512_set1_epi32(s + 1);
   for (int x0 = 0; x0 < width; x0 += 16) {
     const int n = std::min(16, width - x0);
-    const __mmask16 stored = simd::FirstLanes16(n);
-    const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
-    // lo = max(0, -xr - dmin), hi = min(nd - 1, width - 1 - xr - dmin): candidates with xr + d inside.
-    const __m512i lo = _mm512_max_epi32(zero, _mm512_sub_epi32(_mm512_set1_epi32(-dmin), xr));
-    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(_mm512_set1_epi32(width - 1 - dmin), xr));
-    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
-    // Lane i reads index[q0 - i]: the 16 entries from q0 - 15, reversed (those inside the array).
-    const int q0 = width - 1 - dmin - x0, first = q0 - 15;
-    const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
-    const __mmask16 inside = static_cast<__mmask16>(simd::FirstLanes16(in_hi) & ~simd::FirstLanes16(in_lo));
-    const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
-    const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
-    const __m512i k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, lo);
-    const __mmask16 fits = valid & _mm512_cmpgt_epi32_mask(k, lo) & _mm512_cmplt_epi32_mask(k, hi);
+    const WinnerLanes16 w = RightWinners16(x0, width, nd, dmin, index, index_size);
+    const __m512i xr = w.x, k = w.k;
+    const __mmask16 valid = w.valid;
+    const __mmask16 fits = valid & _mm512_cmpgt_epi32_mask(k, w.lo) & _mm512_cmplt_epi32_mask(k, w.hi);
     // Cost t at (xr + dmin) * stride + t * (stride + 1): k - 1 and k as low halves (the next
     // element is inside, before candidate k + 1), k + 1 as the high half of the element before it.
     const __m512i at = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_add_epi32(xr, _mm512_set1_epi32(dmin)), vs),
@@ -272,17 +302,9 @@ STEREO_TARGET_AVX512 inline __m512 PlainDisparities16(__m512i k, int dmin, __mma
 // The left view from LeftRowBestU16Avx512's winners, as WtaRow's plain loop writes it.
 STEREO_TARGET_AVX512 inline void LeftRowPlainU16Avx512(int width, int nd, int dmin, const uint16_t* winners,
                                                        float* out) {
-  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i zero = _mm512_setzero_si512();
   for (int x0 = 0; x0 < width; x0 += 16) {
-    const __mmask16 stored = simd::FirstLanes16(std::min(16, width - x0));
-    const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
-    // lo = max(0, x - width + 1 - dmin), hi = min(nd - 1, x - dmin), as LeftRowSubpixelU16Avx512.
-    const __m512i lo = _mm512_max_epi32(zero, _mm512_add_epi32(x, _mm512_set1_epi32(1 - width - dmin)));
-    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(x, _mm512_set1_epi32(dmin)));
-    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
-    const __m512i k = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(valid, winners + x0));
-    _mm512_mask_storeu_ps(out + x0, stored, PlainDisparities16(k, dmin, valid));
+    const WinnerLanes16 w = LeftWinners16(x0, width, nd, dmin, winners);
+    _mm512_mask_storeu_ps(out + x0, w.stored, PlainDisparities16(w.k, dmin, w.valid));
   }
 }
 
@@ -290,22 +312,9 @@ STEREO_TARGET_AVX512 inline void LeftRowPlainU16Avx512(int width, int nd, int dm
 // loop writes it; the index read as RightRowSubpixelU16Avx512 reads it.
 STEREO_TARGET_AVX512 inline void RightRowPlainU16Avx512(int width, int nd, int dmin, const uint16_t* index,
                                                         int index_size, float* out) {
-  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i reverse = _mm512_setr_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
-  const __m512i zero = _mm512_setzero_si512();
   for (int x0 = 0; x0 < width; x0 += 16) {
-    const __mmask16 stored = simd::FirstLanes16(std::min(16, width - x0));
-    const __m512i xr = _mm512_add_epi32(_mm512_set1_epi32(x0), lane);
-    const __m512i lo = _mm512_max_epi32(zero, _mm512_sub_epi32(_mm512_set1_epi32(-dmin), xr));
-    const __m512i hi = _mm512_min_epi32(_mm512_set1_epi32(nd - 1), _mm512_sub_epi32(_mm512_set1_epi32(width - 1 - dmin), xr));
-    const __mmask16 valid = stored & _mm512_cmple_epi32_mask(lo, hi);
-    const int q0 = width - 1 - dmin - x0, first = q0 - 15;
-    const int in_lo = std::clamp(-first, 0, 16), in_hi = std::clamp(index_size - first, 0, 16);
-    const __mmask16 inside = static_cast<__mmask16>(simd::FirstLanes16(in_hi) & ~simd::FirstLanes16(in_lo));
-    const __m512i entries = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(inside, index + first));
-    const __m512i at_q = _mm512_permutexvar_epi32(reverse, entries);
-    const __m512i k = _mm512_mask_blend_epi32(_mm512_cmpeq_epi32_mask(at_q, _mm512_set1_epi32(0xFFFF)), at_q, lo);
-    _mm512_mask_storeu_ps(out + x0, stored, PlainDisparities16(k, dmin, valid));
+    const WinnerLanes16 w = RightWinners16(x0, width, nd, dmin, index, index_size);
+    _mm512_mask_storeu_ps(out + x0, w.stored, PlainDisparities16(w.k, dmin, w.valid));
   }
 }
 
