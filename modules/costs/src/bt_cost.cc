@@ -52,24 +52,20 @@ void ComputeBtCost(const Context& context, const Image& left, const Image& right
   const float trunc = options.trunc > 0.0f ? options.trunc : worst;
 
   const bool avx2 = ActiveSimd() >= SimdLevel::kAvx2;
-  // Rows in chunks of kRowGrain, each row's right planes reversed once, as ForEachCostCurve
-  // visits them; the row kernel is chosen once, at run time.
-  ParallelFor(0, left.height(), support::kRowGrain, [&](int y0, int y1) {
-    std::vector<float> rrev;
-    bt_internal::BtRowInput in;
-    in.width = width;
-    in.channels = channels;
-    in.min_disparity = min_disparity;
-    in.num_disparities = num_disparities;
-    in.worst = worst;
-    in.trunc = trunc;
-    for (int y = y0; y < y1; ++y) {
-      support::ReversedRows(rp, y, &rrev);
-      in.rrev = rrev.data();
-      for (int p = 0; p < 3 * channels; ++p) in.left[p] = lp[p].ptr<float>(y);
-      float* out_row = cost->pixel<float>(y, 0);
-      if (!(avx2 && bt_internal::BtRowAvx2(in, out_row))) bt_internal::BtRowScalar(in, out_row);
-    }
+  bt_internal::BtRowInput shape;
+  shape.width = width;
+  shape.channels = channels;
+  shape.min_disparity = min_disparity;
+  shape.num_disparities = num_disparities;
+  shape.worst = worst;
+  shape.trunc = trunc;
+  // The row kernel is chosen once, at run time.
+  support::ForEachCostRow(rp, left.height(), [&](int y, const float* rrev) {
+    bt_internal::BtRowInput in = shape;
+    in.rrev = rrev;
+    for (int p = 0; p < 3 * channels; ++p) in.left[p] = lp[p].ptr<float>(y);
+    float* out_row = cost->pixel<float>(y, 0);
+    if (!(avx2 && bt_internal::BtRowAvx2(in, out_row))) bt_internal::BtRowScalar(in, out_row);
   });
 }
 

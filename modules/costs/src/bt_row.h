@@ -52,9 +52,7 @@ inline void BtCells(const BtRowInput& in, int x, const float* r, int k, int ke, 
 // Left pixel x: sets the cells outside the right image to `worst`, returns the reversed right
 // rows' pointer of disparity index 0 and the computable range [*kb, *ke).
 inline const float* PrepareBtPixel(const BtRowInput& in, int x, float* out, int* kb, int* ke) {
-  support::ValidIndexRange(x, in.width, in.min_disparity, in.num_disparities, kb, ke);
-  support::FillOutside(out, *kb, *ke, in.num_disparities, in.worst);
-  return in.rrev + (in.width - 1 - x + in.min_disparity);
+  return support::BeginCostCurve(in.rrev, x, in.width, in.min_disparity, in.num_disparities, in.worst, out, kb, ke);
 }
 
 // The row's W x D costs into out_row (pixel-major, D per pixel), one disparity at a time.

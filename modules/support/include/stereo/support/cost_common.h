@@ -54,26 +54,44 @@ inline void FillOutside(T* out, int k_begin, int k_end, int n, T value) {
   std::fill(out + k_end, out + n, value);
 }
 
-// Visits every pixel's cost curve of a float volume shaped by PrepareVolume: rows in chunks of
-// kRowGrain (ParallelFor), each row's right planes reversed once (ReversedRows), and per pixel
-// the cells whose match x - d falls outside the right image set to `worst`. Then
+// Calls row(y, rrev) for every row of a volume `height` rows tall: rows in chunks of kRowGrain
+// (ParallelFor), rrev holding the right planes' row y reversed (ReversedRows). For a stage
+// whose row kernel is chosen at run time (a target-attributed function cannot be a lambda).
+template <typename Row>
+void ForEachCostRow(const std::vector<cv::Mat>& right_planes, int height, Row row) {
+  ParallelFor(0, height, kRowGrain, [&](int y0, int y1) {
+    std::vector<float> rrev;
+    for (int y = y0; y < y1; ++y) {
+      ReversedRows(right_planes, y, &rrev);
+      row(y, static_cast<const float*>(rrev.data()));
+    }
+  });
+}
+
+// Left pixel x's cost curve `out` of a row: the cells whose match x - d falls outside the right
+// image set to `worst`, the computable range [*k_begin, *k_end), and the pointer r into the
+// reversed rows with r[p * width + k] = right plane p at x - (min_disparity + k).
+inline const float* BeginCostCurve(const float* rrev, int x, int width, int min_disparity, int num_disparities,
+                                   float worst, float* out, int* k_begin, int* k_end) {
+  ValidIndexRange(x, width, min_disparity, num_disparities, k_begin, k_end);
+  FillOutside(out, *k_begin, *k_end, num_disparities, worst);
+  return rrev + (width - 1 - x + min_disparity);
+}
+
+// Visits every pixel's cost curve of a float volume shaped by PrepareVolume, row by row as
+// ForEachCostRow, each curve begun by BeginCostCurve. Then
 //   curve(y, x, out, k_begin, k_end, r)
 // fills out[k_begin, k_end), where r[p * width + k] is right plane p at x - (min_disparity + k).
 template <typename Curve>
 void ForEachCostCurve(const std::vector<cv::Mat>& right_planes, int min_disparity, float worst,
                       CostVolume* cost, Curve curve) {
   const int width = cost->width(), num_disparities = cost->num_disparities();
-  ParallelFor(0, cost->height(), kRowGrain, [&](int y0, int y1) {
-    std::vector<float> rrev;
-    for (int y = y0; y < y1; ++y) {
-      ReversedRows(right_planes, y, &rrev);
-      for (int x = 0; x < width; ++x) {
-        float* out = cost->pixel<float>(y, x);
-        int kb, ke;
-        ValidIndexRange(x, width, min_disparity, num_disparities, &kb, &ke);
-        FillOutside(out, kb, ke, num_disparities, worst);
-        curve(y, x, out, kb, ke, rrev.data() + (width - 1 - x + min_disparity));
-      }
+  ForEachCostRow(right_planes, cost->height(), [&](int y, const float* rrev) {
+    for (int x = 0; x < width; ++x) {
+      float* out = cost->pixel<float>(y, x);
+      int kb, ke;
+      const float* r = BeginCostCurve(rrev, x, width, min_disparity, num_disparities, worst, out, &kb, &ke);
+      curve(y, x, out, kb, ke, r);
     }
   });
 }
