@@ -45,6 +45,13 @@ foreach(level scalar avx2)
   endforeach()
 endforeach()
 
+# The same suites with the 64-lane SGM sweep's AVX-512BW body (STEREO_NO_VBMI, sgm_sweep8_avx512.h)
+# where the CPU would take its VBMI one: a Skylake-X's path, checked on a VBMI machine.
+foreach(suite aggregation_sgm_test aggregation_fused_test aggregation_packed_state_test)
+  gtest_discover_tests(${suite} TEST_PREFIX "simd_novbmi." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "STEREO_NO_VBMI=1")
+endforeach()
+
 # cbca, scanline and the cross arms with STEREO_SIMD forcing the narrower paths (their golden
 # digests and naive references must hold on every path).
 foreach(level scalar avx2)

@@ -216,6 +216,17 @@ TEST(PackedState, Sweep8x64PackedRowsGiveTheUint16Sums) {
     for (bool backward : {false, true}) ExpectPackedSweepsMatchUint16<Sweep8x64<4, false>>(nd, backward);
   }
 }
+
+// STEREO_NO_VBMI=1 (the simd_novbmi. suites) must really select the AVX-512BW body, so that the
+// sweep cases above cover it on a VBMI machine; without it a VBMI CPU takes the VBMI body.
+TEST(PackedState, Sweep8x64TakesVbmiUnlessSwitchedOff) {
+  const char* off = std::getenv("STEREO_NO_VBMI");
+  if (off != nullptr && std::string(off) == "1") {
+    EXPECT_FALSE(UseSweep8x64Vbmi());
+  } else if (off == nullptr) {
+    EXPECT_EQ(UseSweep8x64Vbmi(), __builtin_cpu_supports("avx512vbmi") != 0);
+  }
+}
 #endif
 
 }  // namespace

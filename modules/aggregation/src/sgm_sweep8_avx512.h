@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cstdint>
+#include <cstdlib>
 
 #include "sgm_internal.h"
 #include "sgm_rings.h"
@@ -38,12 +39,52 @@ inline bool UseSweep8x64(const Problem& p) {
   return ActiveSimd() == SimdLevel::kAvx512 && (p.nd + 63) / 64 * 64 == (p.nd + 31) / 32 * 32;
 }
 
+// Whether Sweep8x64 takes the d ± 1 neighbours with VBMI byte permutes (Ice Lake, Zen 4 and
+// later; Skylake-X has AVX-512BW without VBMI): where the CPU has VBMI and STEREO_NO_VBMI is unset
+// or "0" (read once), so that the tests run the AVX-512BW body on a VBMI machine too. Both bodies
+// give the same bytes. Measured (Zen 5, fused chain, CPU ms, alternated rounds): KITTI 1 thread
+// 31.7 -> 30.6, 2 threads 32.4 -> 30.7; 1500x1000 D = 256 187 -> 178; 2964x2000 D = 512 1544 -> 1493.
+inline bool UseSweep8x64Vbmi() {
+  static const bool use = [] {
+    __builtin_cpu_init();
+    const char* off = std::getenv("STEREO_NO_VBMI");
+    return __builtin_cpu_supports("avx512vbmi") && (off == nullptr || *off == '\0' || (off[0] == '0' && off[1] == '\0'));
+  }();
+  return use;
+}
+
+// VPERMT2B (VBMI): lane i of the result is byte idx[i] of the pair (t0: 0-63, t1: 64-127). Asm,
+// because a function's target cannot follow a template parameter: the sweep's bodies keep the
+// AVX-512BW target with and without VBMI, and the non-VBMI body holds no VBMI instruction by
+// construction. Runs only where UseSweep8x64Vbmi().
+STEREO_TARGET_AVX512 inline __m512i PermuteBytePairVbmi(__m512i t0, __m512i idx, __m512i t1) {
+  __asm__("vpermt2b %2, %1, %0" : "+v"(t0) : "v"(idx), "v"(t1));
+  return t0;
+}
+
+// The permute indices of a chunk's d - 1 neighbours from (chunk k - 1, chunk k) -- lane 0 takes
+// byte 63 of chunk k - 1, lane i > 0 byte i - 1 of chunk k -- and of its d + 1 neighbours from
+// (chunk k, chunk k + 1): lane i < 63 takes byte i + 1 of chunk k, lane 63 byte 0 of chunk k + 1.
+struct NeighbourBytes {
+  alignas(64) uint8_t down[64];
+  alignas(64) uint8_t up[64];
+};
+constexpr NeighbourBytes MakeNeighbourBytes() {
+  NeighbourBytes n{};
+  for (int i = 0; i < 64; ++i) {
+    n.down[i] = static_cast<uint8_t>(i == 0 ? 63 : 64 + i - 1);
+    n.up[i] = static_cast<uint8_t>(i + 1);
+  }
+  return n;
+}
+inline constexpr NeighbourBytes kNeighbourBytes = MakeNeighbourBytes();
+
 template <int kDirs, bool kAdaptive>
 class Sweep8x64 {
  public:
   Sweep8x64(const Problem& p, bool backward)
       : p_(p), backward_(backward), ndp_((p.nd + 63) / 64 * 64), full_(p.nd / 64 * 64),
-        rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd) {
+        rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd), vbmi_(UseSweep8x64Vbmi()) {
     assert(p.dirs[0].di == 0 && p.dirs[0].dj == 1);  // Row's t = 0 is the horizontal direction
   }
 
@@ -52,38 +93,49 @@ class Sweep8x64 {
   // and no packed row, only the path costs advance (a checkpoint pass: no sums at all).
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
                                 bool stream, size_t stride, const PackedRow& packed = {}) {
-    if (dst == nullptr && packed.dst == nullptr) {
-      RowChunks<RowMode::kPathsOnly>(i, costs, add, dst, stream, stride, packed);
-    } else if (packed.dst != nullptr) {
-      RowChunks<RowMode::kPackedOut>(i, costs, add, dst, stream, stride, packed);
-    } else if (packed.add != nullptr) {
-      RowChunks<RowMode::kPackedIn>(i, costs, add, dst, stream, stride, packed);
+    if (vbmi_) {
+      RowModes<true>(i, costs, add, dst, stream, stride, packed);
     } else {
-      RowChunks<RowMode::kRows>(i, costs, add, dst, stream, stride, packed);
+      RowModes<false>(i, costs, add, dst, stream, stride, packed);
     }
   }
 
   // Where a row's sums go: uint16 rows (dst, add), the packed state out or in, or nowhere.
   enum class RowMode { kRows, kPackedOut, kPackedIn, kPathsOnly };
 
-  // The common chunk counts with no partial chunk get a body with a constant trip count (fully
-  // unrolled: no per-chunk branches, the delayed in-place stores resolved at compile time).
-  template <RowMode kMode>
-  STEREO_TARGET_AVX512 void RowChunks(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
-                                      size_t stride, const PackedRow& packed) {
-    if (p_.nd == 128) {
-      RowImpl<kMode, 2>(i, costs, add, dst, stream, stride, packed);
-    } else if (p_.nd == 256) {
-      RowImpl<kMode, 4>(i, costs, add, dst, stream, stride, packed);
-    } else if (p_.nd == 512) {
-      RowImpl<kMode, 8>(i, costs, add, dst, stream, stride, packed);
+  template <bool kVbmi>
+  STEREO_TARGET_AVX512 void RowModes(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
+                                     size_t stride, const PackedRow& packed) {
+    if (dst == nullptr && packed.dst == nullptr) {
+      RowChunks<RowMode::kPathsOnly, kVbmi>(i, costs, add, dst, stream, stride, packed);
+    } else if (packed.dst != nullptr) {
+      RowChunks<RowMode::kPackedOut, kVbmi>(i, costs, add, dst, stream, stride, packed);
+    } else if (packed.add != nullptr) {
+      RowChunks<RowMode::kPackedIn, kVbmi>(i, costs, add, dst, stream, stride, packed);
     } else {
-      RowImpl<kMode, 0>(i, costs, add, dst, stream, stride, packed);
+      RowChunks<RowMode::kRows, kVbmi>(i, costs, add, dst, stream, stride, packed);
     }
   }
 
-  // Row with kChunks chunks of 64 lanes and no partial one (nd == 64 kChunks), or any nd (0).
-  template <RowMode kMode, int kChunks>
+  // The common chunk counts with no partial chunk get a body with a constant trip count (fully
+  // unrolled: no per-chunk branches, the delayed in-place stores resolved at compile time).
+  template <RowMode kMode, bool kVbmi>
+  STEREO_TARGET_AVX512 void RowChunks(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
+                                      size_t stride, const PackedRow& packed) {
+    if (p_.nd == 128) {
+      RowImpl<kMode, 2, kVbmi>(i, costs, add, dst, stream, stride, packed);
+    } else if (p_.nd == 256) {
+      RowImpl<kMode, 4, kVbmi>(i, costs, add, dst, stream, stride, packed);
+    } else if (p_.nd == 512) {
+      RowImpl<kMode, 8, kVbmi>(i, costs, add, dst, stream, stride, packed);
+    } else {
+      RowImpl<kMode, 0, kVbmi>(i, costs, add, dst, stream, stride, packed);
+    }
+  }
+
+  // Row with kChunks chunks of 64 lanes and no partial one (nd == 64 kChunks), or any nd (0);
+  // kVbmi: the neighbours by byte permutes (one op each) instead of VALIGNQ + VPALIGNR pairs.
+  template <RowMode kMode, int kChunks, bool kVbmi>
   STEREO_TARGET_AVX512 void RowImpl(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
                                     size_t stride, const PackedRow& packed) {
     const Problem& p = p_;
@@ -97,6 +149,7 @@ class Sweep8x64 {
     // Sums leave unpacklo/unpackhi per 128-bit lane: these put them back in disparity order.
     const __m512i order0 = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
     const __m512i order1 = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+    const __m512i down_bytes = _mm512_load_si512(kNeighbourBytes.down), up_bytes = _mm512_load_si512(kNeighbourBytes.up);
     const int nd = p.nd, full = kChunks > 0 ? 64 * kChunks : full_, ndp = kChunks > 0 ? 64 * kChunks : ndp_;
     const int rest = nd - full;  // lanes of the partial last chunk (0: none)
     const __mmask64 tail_mask = rest == 0 ? 0 : (~0ull >> (64 - rest));
@@ -168,8 +221,14 @@ class Sweep8x64 {
           // Chunk k + 1 (0xFF past the last: the upper guard) is loaded before chunk k is stored.
           const __m512i next = k + 64 < ndp ? _mm512_load_si512(lp[t] + k + 64) : vff;
           const __m512i a = cur_chunk[t];
-          const __m512i b = _mm512_alignr_epi8(a, _mm512_alignr_epi64(a, prev_chunk[t], 6), 15);  // bytes k - 1 ..
-          const __m512i e = _mm512_alignr_epi8(_mm512_alignr_epi64(next, a, 2), a, 1);            // bytes k + 1 ..
+          __m512i b, e;  // bytes k - 1 .., k + 1 ..
+          if constexpr (kVbmi) {
+            b = PermuteBytePairVbmi(prev_chunk[t], down_bytes, a);
+            e = PermuteBytePairVbmi(a, up_bytes, next);
+          } else {
+            b = _mm512_alignr_epi8(a, _mm512_alignr_epi64(a, prev_chunk[t], 6), 15);
+            e = _mm512_alignr_epi8(_mm512_alignr_epi64(next, a, 2), a, 1);
+          }
           prev_chunk[t] = a;
           cur_chunk[t] = next;
           __m512i m = _mm512_min_epu8(_mm512_adds_epu8(_mm512_min_epu8(b, e), vp1), a);
@@ -278,6 +337,7 @@ class Sweep8x64 {
   int ndp_, full_;
   PathRings<uint8_t, kDirs, true> rings_;
   PackedStateLayout packed_;  // of a packed state row
+  bool vbmi_;                 // UseSweep8x64Vbmi(), read once
 };
 
 }  // namespace stereo::aggregation::sgm_internal
