@@ -48,7 +48,8 @@ inline bool UseSweep8x64Vbmi() {
   static const bool use = [] {
     __builtin_cpu_init();
     const char* off = std::getenv("STEREO_NO_VBMI");
-    return __builtin_cpu_supports("avx512vbmi") && (off == nullptr || *off == '\0' || (off[0] == '0' && off[1] == '\0'));
+    const bool switched_off = off != nullptr && *off != '\0' && !(off[0] == '0' && off[1] == '\0');
+    return __builtin_cpu_supports("avx512vbmi") && !switched_off;
   }();
   return use;
 }
@@ -149,7 +150,8 @@ class Sweep8x64 {
     // Sums leave unpacklo/unpackhi per 128-bit lane: these put them back in disparity order.
     const __m512i order0 = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
     const __m512i order1 = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
-    const __m512i down_bytes = _mm512_load_si512(kNeighbourBytes.down), up_bytes = _mm512_load_si512(kNeighbourBytes.up);
+    const __m512i down_bytes = _mm512_load_si512(kNeighbourBytes.down);
+    const __m512i up_bytes = _mm512_load_si512(kNeighbourBytes.up);
     const int nd = p.nd, full = kChunks > 0 ? 64 * kChunks : full_, ndp = kChunks > 0 ? 64 * kChunks : ndp_;
     const int rest = nd - full;  // lanes of the partial last chunk (0: none)
     const __mmask64 tail_mask = rest == 0 ? 0 : (~0ull >> (64 - rest));
