@@ -255,7 +255,7 @@ void RunBounded(const BoundedRun& run, const BoundedPlan& plan, BoundedBuffers* 
     // Top blocks' sums (the forward sweep's, finished by the backward one) and bottom blocks'.
     uint8_t* top_state = buffers->block_state[0].Get(static_cast<size_t>(plan.block_rows) * plan.row_state_bytes);
     uint8_t* bottom_state = buffers->block_state[1].Get(static_cast<size_t>(plan.block_rows) * plan.row_state_bytes);
-    SweepT forward(p, false), backward(p, true);
+    SweepT forward(p, false, CostRows::kJustComputed), backward(p, true, CostRows::kJustComputed);
     BlockRows<SweepT> forward_rows(run, plan), backward_rows(run, plan);
     ParallelFor(0, 2, 1, [&](int b, int e) {
       for (int s = b; s < e; ++s) {

@@ -118,7 +118,7 @@ struct FusedRun {
 template <typename SweepT>
 void FusedSweep(const FusedRun& run, bool backward) {
   const Problem& p = *run.p;
-  SweepT sweep(p, backward);
+  SweepT sweep(p, backward, CostRows::kJustComputed);  // each row's Hamming costs, computed just before it
   const size_t row_elems = static_cast<size_t>(p.width) * run.stride;
   FusedSweepBuffers& buffers = run.sweeps[backward ? 1 : 0];
   uint8_t* costs = buffers.costs.Get(row_elems + 64);

@@ -40,14 +40,22 @@ struct PackedRow {
 // Whether Sweep8 applies to `p` (uint8 costs with Cmax + P2 <= 255, at most 1024 disparities).
 inline bool Sweep8Applies(const Problem& p) { return p.cmax + p.p2 <= 255 && p.nd <= 1024; }
 
+// Where a sweep's cost rows come from, which decides whether it prefetches them (12 pixels
+// ahead, like its state rows): a volume in memory (yes), or a row computed just before the sweep
+// row (the fused kernel's Hamming rows, still in L2 / L3, where the hardware prefetcher keeps up
+// and the prefetch loops only cost: fused AVX-512 1500x1000 D = 256 -4 %, 2964x2000 D = 512
+// -4.7 % CPU without them, alternated on a loaded machine).
+enum class CostRows { kFromVolume, kJustComputed };
+
 // The forward (backward = false: rows top to bottom, pixels left to right, p.dirs) or backward
 // (mirrored) half of the directions. Row(i, ...) must be called for i = 0, 1, ..., height - 1.
 template <int kDirs, bool kAdaptive>
 class Sweep8 {
  public:
-  Sweep8(const Problem& p, bool backward)
-      : p_(p), backward_(backward), ndp_((p.nd + 31) / 32 * 32), full_(p.nd / 32 * 32),
-        rings_(p, ndp_, kSweep8Pad), tail_costs_(32, 0xFF), packed_(static_cast<size_t>(p.width), p.nd) {}
+  Sweep8(const Problem& p, bool backward, CostRows cost_rows = CostRows::kFromVolume)
+      : p_(p), backward_(backward), prefetch_costs_(cost_rows == CostRows::kFromVolume), ndp_((p.nd + 31) / 32 * 32),
+        full_(p.nd / 32 * 32), rings_(p, ndp_, kSweep8Pad), tail_costs_(32, 0xFF),
+        packed_(static_cast<size_t>(p.width), p.nd) {}
 
   // Sweep row i (image row y = i, or height - 1 - i backward). `costs`: the image row's W x nd
   // uint8 costs (disparity innermost; values above Cmax count as Cmax). Writes
@@ -111,7 +119,9 @@ class Sweep8 {
       if (j + kPrefetchPixels < p.width) {
         const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
         const char* in_ahead = reinterpret_cast<const char*>(costs + xa * stride);
-        for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        if (prefetch_costs_) {
+          for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        }
         if (kMode == RowMode::kRows && add != nullptr) {
           const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
@@ -229,6 +239,7 @@ class Sweep8 {
   static constexpr int kPrefetchPixels = 12;
   const Problem& p_;
   bool backward_;
+  bool prefetch_costs_;  // CostRows::kFromVolume
   int ndp_, full_;
   PathRings<uint8_t, kDirs> rings_;
   AlignedArray<uint8_t> tail_costs_;

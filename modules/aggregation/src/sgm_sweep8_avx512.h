@@ -41,8 +41,9 @@ inline bool UseSweep8x64(const Problem& p) {
 template <int kDirs, bool kAdaptive>
 class Sweep8x64 {
  public:
-  Sweep8x64(const Problem& p, bool backward)
-      : p_(p), backward_(backward), ndp_((p.nd + 63) / 64 * 64), full_(p.nd / 64 * 64),
+  Sweep8x64(const Problem& p, bool backward, CostRows cost_rows = CostRows::kFromVolume)
+      : p_(p), backward_(backward), prefetch_costs_(cost_rows == CostRows::kFromVolume), ndp_((p.nd + 63) / 64 * 64),
+        full_(p.nd / 64 * 64),
         rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd) {
     assert(p.dirs[0].di == 0 && p.dirs[0].dj == 1);  // Row's t = 0 is the horizontal direction
   }
@@ -113,7 +114,9 @@ class Sweep8x64 {
       if (j + kPrefetchPixels < p.width) {
         const int xa = backward_ ? x - kPrefetchPixels : x + kPrefetchPixels;
         const char* in_ahead = reinterpret_cast<const char*>(costs + xa * stride);
-        for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        if (prefetch_costs_) {
+          for (int b = 0; b < nd; b += 64) _mm_prefetch(in_ahead + b, _MM_HINT_T0);
+        }
         if (kMode == RowMode::kRows && add != nullptr) {
           const char* add_ahead = reinterpret_cast<const char*>(add + xa * stride);
           for (int b = 0; b < 2 * nd; b += 64) _mm_prefetch(add_ahead + b, _MM_HINT_T0);
@@ -275,6 +278,7 @@ class Sweep8x64 {
   static constexpr int kPrefetchPixels = 12;
   const Problem& p_;
   bool backward_;
+  bool prefetch_costs_;  // CostRows::kFromVolume (sgm_sweep8.h)
   int ndp_, full_;
   PathRings<uint8_t, kDirs, true> rings_;
   PackedStateLayout packed_;  // of a packed state row
