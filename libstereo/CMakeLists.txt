@@ -11,7 +11,6 @@ set(STEREO_CORE_SOURCES
   src/pipeline.cc
   src/progress.cc
   src/registry.cc
-  src/simd.cc
   src/tiling.cc)
 # Each sub-area lists its own sources (appending to STEREO_CORE_SOURCES, paths relative to here).
 include(${CMAKE_CURRENT_SOURCE_DIR}/src/io/sources.cmake)

@@ -28,9 +28,9 @@ struct SplitMean {
   T Centre(T x) const { return (x - hi) - lo; }
 };
 
-// Whether the float32 channel loops run their AVX2 forms (batchnorm_kernels_avx2.cc): the CPU
-// has AVX2 and FMA and STEREO_SIMD (read once) is not "scalar". A build without x86 SIMD paths
-// never does.
+// Whether the float32 channel loops run their AVX2 forms (batchnorm_kernels_avx2.cc):
+// ActiveSimd() is avx2 or wider (the CPU has AVX2 + FMA and STEREO_SIMD is not "scalar"). A build
+// without x86 SIMD paths never does. Throws InvalidArgument for an invalid STEREO_SIMD.
 bool UseBatchNormAvx2();
 
 // The AVX2 forms of ChannelMoments / ChannelAffine / ChannelGradSums / ChannelGradInput for

@@ -13,6 +13,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "stereo/base/simd.h"
+
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 
@@ -96,15 +98,9 @@ struct GradInputOp {
 
 }  // namespace
 
-bool UseBatchNormAvx2() {
-  static const bool use = [] {
-    if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return false;
-    // STEREO_SIMD=scalar switches every SIMD path off (stereo/core/simd.h), these loops too.
-    const char* env = std::getenv("STEREO_SIMD");
-    return env == nullptr || std::strcmp(env, "scalar") != 0;
-  }();
-  return use;
-}
+// ActiveSimd() (stereo/base/simd.h) is the one reading of the CPU and of STEREO_SIMD: scalar
+// switches these loops off as it does every SIMD path, and an invalid value throws here too.
+bool UseBatchNormAvx2() { return ActiveSimd() >= SimdLevel::kAvx2; }
 
 STEREO_NN_TARGET_AVX2 void ChannelMomentsAvx2(const float* x, const ChannelLayout& l, double* mean, double* var) {
   const double k = x[0];

@@ -5,6 +5,12 @@ target_include_directories(lac_ops_test PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
 stereo_add_test(lac_model_test SOURCES lac_model_test.cc LIBS stereo::nn_models)
 target_compile_definitions(lac_model_test PRIVATE
   STEREO_LAC_REFERENCE_DIR="${PROJECT_SOURCE_DIR}/../shared/lac_reference")
+# The parity with the official model again on the AVX2 kernels alone and on the scalar ones
+# (im2col + Eigen convs, generic batch norm and exp loops).
+foreach(level scalar avx2)
+  gtest_discover_tests(lac_model_test TEST_PREFIX "simd_${level}." TEST_FILTER "LacReference.*"
+    DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
+endforeach()
 stereo_add_test(lac_recompute_test SOURCES lac_recompute_test.cc LIBS stereo::nn_models)
 stereo_add_test(lac_slab_inference_test SOURCES lac_slab_inference_test.cc LIBS stereo::nn_models)
 # The stage, the preset and the bridge stages need the built-in registration (apps/).

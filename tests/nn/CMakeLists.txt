@@ -16,6 +16,27 @@ foreach(level scalar avx2)
     DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
 endforeach()
 
+# The nets' kernel choices follow ActiveSimd() (stereo/base/simd.h): plain, then under each forced
+# level and an invalid value (which must throw the classical stages' error from a conv and a
+# batch norm).
+stereo_add_test(nn_simd_choice_test SOURCES simd_choice_test.cc LIBS stereo::nn)
+target_include_directories(nn_simd_choice_test PRIVATE ${PROJECT_SOURCE_DIR}/nets/src)
+foreach(level scalar avx2 invalid)
+  set(value ${level})
+  if(level STREQUAL "invalid")
+    set(value "avx3")
+  endif()
+  gtest_discover_tests(nn_simd_choice_test TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${value}")
+endforeach()
+
+# Softmax's bits are the same on every path (its exp and row sums): plain and per forced level.
+stereo_add_test(nn_softmax_bits_test SOURCES softmax_bits_test.cc LIBS stereo::nn)
+foreach(level scalar avx2)
+  gtest_discover_tests(nn_softmax_bits_test TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
+endforeach()
+
 # GANet-deep (nets/models).
 foreach(t ganet_deep_test ganet_parity_test)
   stereo_add_test(nn_${t} SOURCES ${t}.cc LIBS stereo::nn_models)

@@ -71,7 +71,8 @@ using testing::ToFloat;
 // offset table).
 constexpr int64_t kSlack = 2 << 10;
 
-bool HasAvx2Fma() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
+// The slab kernels run where the GEMMs have FMA lanes (ActiveSimd() avx2 or wider).
+bool HasAvx2Fma() { return GemmFmaLanes() > 0; }
 
 // Peak growth of the live heap while fn runs on a fresh thread with one worker.
 int64_t HeapGrowth(const std::function<void()>& fn) {

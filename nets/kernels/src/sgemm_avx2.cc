@@ -6,10 +6,9 @@
 
 #include <algorithm>
 #include <cassert>
-#include <cstdlib>
 #include <cstring>
-#include <string>
 
+#include "stereo/base/simd.h"
 #include "stereo/base/simd_kernel.h"
 
 STEREO_IGNORE_GCC105593_BEGIN
@@ -266,21 +265,12 @@ __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, in
 
 }  // namespace
 
-bool UseAvx512Sgemm() {
-  static const bool use = [] {
-    if (!__builtin_cpu_supports("avx512f")) return false;
-    // STEREO_SIMD=avx2 or scalar caps every SIMD path (stereo/core/simd.h), these kernels too.
-    const char* env = std::getenv("STEREO_SIMD");
-    const std::string cap = env == nullptr ? "" : env;
-    return cap != "avx2" && cap != "scalar";
-  }();
-  return use;
-}
+// Both follow ActiveSimd() (stereo/base/simd.h): the one reading of the CPU and of STEREO_SIMD
+// that the classical stages use, so STEREO_SIMD=scalar leaves these kernels off too and an
+// invalid value throws its InvalidArgument here as well.
+bool UseAvx512Sgemm() { return ActiveSimd() >= SimdLevel::kAvx512; }
 
-bool HasAvx2Fma() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
-}
+bool HasAvx2Fma() { return ActiveSimd() >= SimdLevel::kAvx2; }
 
 void PackA(int m, int k, const float* a, int64_t lda, bool trans, float* packed) {
   for (int i0 = 0; i0 < m; i0 += kSgemmMr) {

@@ -16,11 +16,11 @@ constexpr int kSgemmMr = 4;   // rows of C per micro-kernel call (output channel
 constexpr int kSgemmNr = 24;  // columns of C per micro-kernel call (pixels): 3 AVX registers
 constexpr int kSgemmKc = 160;  // deepest k block (a longer k runs in equal blocks of at most this)
 
-// True when the CPU has AVX2 and FMA (checked once).
+// True when the AVX2 + FMA kernels may run: ActiveSimd() (stereo/base/simd.h: the CPU, capped by
+// STEREO_SIMD, read once) is avx2 or wider. Throws InvalidArgument for an invalid STEREO_SIMD.
 bool HasAvx2Fma();
 // True when the GEMMs run an AVX-512 8x48 micro-kernel (4x64 for the last 49-64 columns, edge
-// blocks masked) instead: the CPU has AVX-512F and STEREO_SIMD does not cap it at avx2 / scalar
-// (read once). Same results bit for bit.
+// blocks masked) instead: ActiveSimd() is avx512. Same results bit for bit.
 bool UseAvx512Sgemm();
 
 // Packs op(A) (m x k; A row-major with row stride lda, transposed if trans) into `packed`, which

@@ -1,33 +1,6 @@
-// Which instruction set the kernels use: detected once from the CPU (cpuid), capped by the
-// STEREO_SIMD environment variable (scalar | avx2 | avx512) so that tests and benchmarks can
-// force a slower path. A kernel takes the widest path that is <= ActiveSimd() and that its
-// translation unit compiled in; results never depend on the path (every path is tested
-// against the scalar reference).
-//   avx2   = AVX2 + FMA + BMI2 + POPCNT (Haswell, Zen 1 and later)
-//   avx512 = avx2 + AVX-512 F/BW/DQ/VL + VPOPCNTDQ (Ice Lake, Zen 4 and later)
+// The SIMD level (SimdLevel, ActiveSimd, STEREO_TARGET_AVX2 / _AVX512) is defined in
+// stereo::base (stereo/base/simd.h) so that the CNN engine shares it; this name stays for the
+// kernel files of stereo::core's modules that include it.
 #pragma once
 
-// The SIMD kernels are compiled with function target attributes rather than the build's -march,
-// so that a portable build (-DSTEREO_NATIVE=OFF: baseline x86-64) still carries the AVX2 and
-// AVX-512 paths and picks one at run time. A kernel function is marked STEREO_TARGET_AVX2 or
-// STEREO_TARGET_AVX512 and called only when ActiveSimd() allows it; helpers it calls must be
-// plain inline code (inlined into it) or carry the same or a narrower target.
-#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
-#define STEREO_SIMD_X86 1
-#define STEREO_TARGET_AVX2 __attribute__((target("avx2,fma,bmi,bmi2,popcnt")))
-#define STEREO_TARGET_AVX512 \
-  __attribute__((target("avx2,fma,bmi,bmi2,popcnt,avx512f,avx512bw,avx512dq,avx512vl,avx512vpopcntdq")))
-#endif
-
-namespace stereo {
-
-enum class SimdLevel { kScalar = 0, kAvx2 = 1, kAvx512 = 2 };
-
-const char* SimdLevelName(SimdLevel level);  // "scalar", "avx2", "avx512"
-// What this CPU supports.
-SimdLevel DetectedSimd();
-// DetectedSimd() capped by STEREO_SIMD (read once, at the first call). An unknown value throws
-// InvalidArgument naming it and the accepted values; a level above the CPU's is capped to it.
-SimdLevel ActiveSimd();
-
-}  // namespace stereo
+#include "stereo/base/simd.h"

@@ -1,4 +1,4 @@
-// What the SIMD kernel files share besides the dispatch (stereo/core/simd.h): a guard for a false
+// What the SIMD kernel files share besides the dispatch (stereo/base/simd.h): a guard for a false
 // GCC warning and the lane masks of a vector's tail. Preprocessor and inline code only, so that the
 // lowest layer (stereo::base, used by the CNN kernels too) can carry it.
 #pragma once

@@ -137,8 +137,9 @@ struct ConvTranspose3dShape {
 
 // ---- conv2d (T = float or double) ----
 // y = conv(x, w) + bias; bias has k entries or is null.
-// Lanes of the widest FMA the float convolution GEMMs run on this CPU: 16 with AVX-512F (unless
-// STEREO_SIMD=avx2 or scalar caps it), 8 with AVX2 + FMA, 0 without (the portable fallbacks).
+// Lanes of the widest FMA the float convolution GEMMs run: 16 where ActiveSimd()
+// (stereo/base/simd.h: the CPU capped by STEREO_SIMD) is avx512, 8 where it is avx2, 0 for
+// scalar (the im2col + Eigen fallbacks). Throws InvalidArgument for an invalid STEREO_SIMD.
 // `stereo bench-nn` measures its FMA peak at this width.
 int GemmFmaLanes();
 

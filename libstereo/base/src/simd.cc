@@ -1,4 +1,4 @@
-#include "stereo/core/simd.h"
+#include "stereo/base/simd.h"
 
 #include <cstdlib>
 #include <string>

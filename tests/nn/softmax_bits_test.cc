@@ -1,0 +1,58 @@
+// Softmax and log-softmax give the same bits on every SIMD path and in every build: their exp
+// (simd_math.h) runs a 16-lane, an 8-lane or the scalar form per element with the same operations,
+// and a row's sum is taken in the 8-lane form's order on every path. This suite runs plain and under
+// STEREO_SIMD=scalar and avx2 (tests/nn/CMakeLists.txt) against hashes recorded from the native
+// AVX-512 build, on shapes whose rows reach the 16-lane, 8-lane and scalar bodies.
+#include <cstdint>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "stereo/nn/autograd.h"
+#include "stereo/nn/ops.h"
+#include "stereo/nn/tensor.h"
+
+namespace stereo::nn {
+namespace {
+
+uint64_t Fnv1a(const Tensor& t, uint64_t h) {
+  const auto* bytes = static_cast<const unsigned char*>(t.raw());
+  for (size_t i = 0; i < t.nbytes(); ++i) h = (h ^ bytes[i]) * 1099511628211ull;
+  return h;
+}
+
+// Hash of the output and of the input gradient (for a fixed random output gradient).
+uint64_t ForwardBackwardHash(const Shape& shape, int dim, bool log, uint64_t seed) {
+  Rng rng(seed);
+  Tensor x = Tensor::Rand(shape, -6.0, 6.0, &rng).set_requires_grad(true);
+  Tensor y = log ? LogSoftmax(x, dim) : Softmax(x, dim);
+  Tensor probe = Tensor::Rand(shape, -1.0, 1.0, &rng);
+  Dot(y, probe).Backward();
+  return Fnv1a(x.grad(), Fnv1a(y, 1469598103934665603ull));
+}
+
+TEST(SoftmaxBits, EveryPathGivesTheRecordedBits) {
+  struct Case {
+    Shape shape;
+    int dim;
+    uint64_t softmax, log_softmax;
+  };
+  // Rows of 37 and 203 (the last dim: 8-lane sums and a tail), inner sizes of 29 (16 + 8 + 5) and
+  // 423 (three blocks of 128 and one of 39).
+  const std::vector<Case> cases = {
+      {{5, 37}, 1, 1211850545942324531ull, 12993338224831431401ull},
+      {{3, 203}, -1, 15832845679555009780ull, 8990155603703454433ull},
+      {{2, 19, 1, 29}, 1, 16287501704035757299ull, 1385280756222073229ull},
+      {{2, 11, 3, 141}, 1, 11003418220530165031ull, 2012591893160976667ull},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const Case& c = cases[i];
+    const uint64_t s = ForwardBackwardHash(c.shape, c.dim, false, 7 + i);
+    const uint64_t l = ForwardBackwardHash(c.shape, c.dim, true, 7 + i);
+    EXPECT_EQ(s, c.softmax) << "softmax, case " << i;
+    EXPECT_EQ(l, c.log_softmax) << "log_softmax, case " << i;
+  }
+}
+
+}  // namespace
+}  // namespace stereo::nn
