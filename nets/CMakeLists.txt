@@ -11,6 +11,8 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/block_copy.cc
     src/blocks.cc
     src/conv_kernels.cc
+    src/exp_rows.cc
+    src/exp_rows_avx2.cc
     src/grad_check.cc
     src/layers.cc
     src/module.cc
@@ -32,7 +34,7 @@ stereo_add_library(NAME stereo_nn ALIAS nn
     src/tensor_expand.cc
   DEPS stereo::base stereo::nn_kernels Eigen3::Eigen)
 # The files with AVX2 forms chosen at run time: no AVX-512 in their baseline (StereoHelpers.cmake).
-stereo_avx2_kernel_sources(TARGET stereo_nn SOURCES src/batchnorm_kernels_avx2.cc)
+stereo_avx2_kernel_sources(TARGET stereo_nn SOURCES src/batchnorm_kernels_avx2.cc src/exp_rows_avx2.cc)
 # Its scalar tails must not depend on the tuning's FMA contraction (-march=native's Zen tuning
 # left `tc += g * (x - mean)` a multiply and an add, generic tuning fused it): no contraction;
 # the one product the native build had fused (FinishMoments) is an explicit std::fma.
@@ -40,7 +42,9 @@ set_property(SOURCE src/batchnorm_kernels_avx2.cc APPEND PROPERTY COMPILE_OPTION
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
 set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc
-  src/ops_stereo.cc src/ops_lac.cc src/op_util.cc src/ops_norm.cc PROPERTIES COMPILE_OPTIONS "-O3")
+  src/ops_stereo.cc src/ops_lac.cc src/op_util.cc src/ops_norm.cc src/exp_rows.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# The exp rows' vector forms were inlined into ops_reduce.cc (-O3) before they were chosen at run time.
+set_property(SOURCE src/exp_rows_avx2.cc APPEND PROPERTY COMPILE_OPTIONS -O3)
 # The fused product-sum must round each product as Mul does: no contraction into FMAs.
 set_source_files_properties(src/sum_to_shape.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 # GA-Net's SGA/LGA sum their terms in the official kernel's order (tools/make_ganet_reference.py

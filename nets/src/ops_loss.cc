@@ -112,26 +112,14 @@ T NearestDistance(T g, int64_t dn) {
 }
 
 // Weights e_d (unnormalised) of `count` pixels for one disparity d: e[j] = exp((near[j] - |d - g[j]|) * inv_b).
+// float32: LaplaceExp (simd_math.h), its vector forms chosen at run time (a portable build
+// runs them too); the same operations per element on every path.
 template <typename T>
 void LaplaceWeights(T d, const T* g, const T* near, T inv_b, T* e, int count) {
-  int j = 0;
-#ifdef STEREO_NN_AVX2
   if constexpr (std::is_same_v<T, float>) {
-    const __m256 vd = _mm256_set1_ps(d), vinv = _mm256_set1_ps(inv_b);
-    const __m256 sign = _mm256_set1_ps(-0.0f);
-    for (; j + 8 <= count; j += 8) {
-      const __m256 dist = _mm256_andnot_ps(sign, _mm256_sub_ps(vd, _mm256_loadu_ps(g + j)));
-      _mm256_storeu_ps(e + j, detail::Exp8(_mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(near + j), dist), vinv)));
-    }
-  }
-#endif
-  for (; j < count; ++j) {
-    const T arg = (near[j] - std::fabs(d - g[j])) * inv_b;
-    if constexpr (std::is_same_v<T, float>) {
-      e[j] = detail::ExpScalar(arg);
-    } else {
-      e[j] = std::exp(arg);
-    }
+    detail::LaplaceExp(d, g, near, inv_b, e, count);
+  } else {
+    for (int j = 0; j < count; ++j) e[j] = std::exp((near[j] - std::fabs(d - g[j])) * inv_b);
   }
 }
 

@@ -207,11 +207,15 @@ void SoftmaxForwardF32(const float* x, float* y, const DimSplit& s, bool log) {
       for (int j = 0; j < n; ++j) m[j] = xb[j], z[j] = 0.0f;
       for (int64_t k = 1; k < size; ++k) {
         const float* xr = xb + k * inner;
-        for (int j = 0; j < n; ++j) m[j] = std::max(m[j], xr[j]);
+        // std::max(m[j], xr[j]) by value: the reference it returns made GCC load through a chosen
+        // pointer, a compare and branch per element (not vectorised); the select is the same
+        // (NaN in m stays, NaN in x is skipped, -0 vs +0 keeps m).
+        for (int j = 0; j < n; ++j) {
+          const float v = xr[j];
+          m[j] = m[j] < v ? v : m[j];
+        }
       }
-      for (int64_t k = 0; k < size; ++k) {
-        detail::ExpSubAccumulate(xb + k * inner, m, log ? nullptr : yb + k * inner, z, n);
-      }
+      detail::ExpSubAccumulateRows(xb, inner, size, m, log ? nullptr : yb, z, n);
       if (log) {
         for (int j = 0; j < n; ++j) m[j] += std::log(z[j]);  // m becomes log-sum-exp
         for (int64_t k = 0; k < size; ++k) {

@@ -1,19 +1,28 @@
 // Vectorised float helpers for the memory-bound ops: exp (Cephes' expf polynomial, within 2 ulp
-// of std::exp on [-87, 88], 0 below), with an AVX2 body and a scalar tail that performs the same
-// operations in the same order (fused multiply-adds included), so a result never depends on
-// whether an element fell into the vector body or the tail.
+// of std::exp on [-87, 88], 0 below) in a scalar form (ExpScalar), an 8-lane AVX2 form (Exp8)
+// and a 16-lane AVX-512 form (Exp16) that perform the same operations in the same order (fused
+// multiply-adds included), so a result never depends on which form computed an element.
+// The row functions below choose their form at run time from ActiveSimd() (exp_rows.cc,
+// exp_rows_avx2.cc), so a portable build runs the vector forms too: there ExpScalar's std::fma
+// is a library call (softmax_d192 forward: 1967 ms portable with the compile-time choice, 113 ms
+// native) and STEREO_SIMD=scalar runs the scalar form.
 #pragma once
 
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 
-#if defined(__AVX2__) && defined(__FMA__)
+#include "stereo/base/simd.h"  // STEREO_SIMD_X86
+#include "stereo/base/simd_kernel.h"
+
+#ifdef STEREO_SIMD_X86
 #include <immintrin.h>
+#endif
+// This translation unit's baseline has AVX2 + FMA: the elementwise and loss ops' vector forms,
+// still chosen at compile time (elementwise_simd.h, ops_loss.cc), may call Exp8.
+#if defined(__AVX2__) && defined(__FMA__)
 #define STEREO_NN_AVX2 1
 #endif
-
-#include "stereo/base/simd_kernel.h"
 
 STEREO_IGNORE_GCC105593_BEGIN
 
@@ -46,8 +55,10 @@ inline float ExpScalar(float x) {
   return p * scale;
 }
 
-#ifdef STEREO_NN_AVX2
-inline __m256 Exp8(__m256 x) {
+#ifdef STEREO_SIMD_X86
+// Exp8 and Exp16 are inlined into AVX2 / AVX-512 code only (a TU whose baseline has AVX2 + FMA, or
+// a kernel with the same target): always_inline makes any other call a compile error.
+__attribute__((target("avx2,fma"), always_inline)) inline __m256 Exp8(__m256 x) {
   x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(kExpLo)), _mm256_set1_ps(kExpHi));
   const __m256 fx = _mm256_floor_ps(_mm256_fmadd_ps(x, _mm256_set1_ps(kLog2e), _mm256_set1_ps(0.5f)));
   __m256 r = _mm256_fmadd_ps(fx, _mm256_set1_ps(-kExpC1), x);
@@ -63,11 +74,9 @@ inline __m256 Exp8(__m256 x) {
   const __m256i bits = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvttps_epi32(fx), _mm256_set1_epi32(127)), 23);
   return _mm256_mul_ps(p, _mm256_castsi256_ps(bits));
 }
-#endif
 
-#if defined(STEREO_NN_AVX2) && defined(__AVX512F__)
 // Exp8's operations on 16 lanes (floor as round-to-minus-infinity): the same value per lane.
-inline __m512 Exp16(__m512 x) {
+__attribute__((target("avx2,fma,avx512f"), always_inline)) inline __m512 Exp16(__m512 x) {
   x = _mm512_min_ps(_mm512_max_ps(x, _mm512_set1_ps(kExpLo)), _mm512_set1_ps(kExpHi));
   const __m512 fx = _mm512_roundscale_ps(_mm512_fmadd_ps(x, _mm512_set1_ps(kLog2e), _mm512_set1_ps(0.5f)),
                                          _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
@@ -86,64 +95,26 @@ inline __m512 Exp16(__m512 x) {
 }
 #endif
 
-// y[i] = exp(x[i] - m[i]); s[i] += y[i] (y may be null: only the sums). Every element gets the
-// same operations whichever body runs it.
+// For each row k < rows (row k of x and of y at k * stride): y[i] = exp(x[i] - m[i]), s[i] += y[i]
+// (y may be null: only the sums), rows in order. Every element gets the same operations whichever
+// form runs it. One call takes a whole block of rows, so the choice and the constants' broadcasts
+// happen once per block, not once per row of 128.
+void ExpSubAccumulateRows(const float* x, int64_t stride, int64_t rows, const float* m, float* y, float* s, int n);
 inline void ExpSubAccumulate(const float* x, const float* m, float* y, float* s, int n) {
-  int i = 0;
-#if defined(STEREO_NN_AVX2) && defined(__AVX512F__)
-  for (; i + 16 <= n; i += 16) {
-    const __m512 e = Exp16(_mm512_sub_ps(_mm512_loadu_ps(x + i), _mm512_loadu_ps(m + i)));
-    if (y) _mm512_storeu_ps(y + i, e);
-    _mm512_storeu_ps(s + i, _mm512_add_ps(_mm512_loadu_ps(s + i), e));
-  }
-#endif
-#ifdef STEREO_NN_AVX2
-  for (; i + 8 <= n; i += 8) {
-    const __m256 e = Exp8(_mm256_sub_ps(_mm256_loadu_ps(x + i), _mm256_loadu_ps(m + i)));
-    if (y) _mm256_storeu_ps(y + i, e);
-    _mm256_storeu_ps(s + i, _mm256_add_ps(_mm256_loadu_ps(s + i), e));
-  }
-#endif
-  for (; i < n; ++i) {
-    const float e = ExpScalar(x[i] - m[i]);
-    if (y) y[i] = e;
-    s[i] += e;
-  }
+  ExpSubAccumulateRows(x, 0, 1, m, y, s, n);
 }
 
-// y[i] = exp(x[i] - m) for a scalar m; returns the sum of y in a fixed order (8 lanes, then
-// lanes combined, then the tail).
-inline float ExpSubRow(const float* x, float m, float* y, int n) {
-  int i = 0;
-  float total = 0.0f;
-#ifdef STEREO_NN_AVX2
-  __m256 acc = _mm256_setzero_ps();
-  const __m256 vm = _mm256_set1_ps(m);
-  for (; i + 8 <= n; i += 8) {
-    const __m256 e = Exp8(_mm256_sub_ps(_mm256_loadu_ps(x + i), vm));
-    if (y) _mm256_storeu_ps(y + i, e);
-    acc = _mm256_add_ps(acc, e);
-  }
-  alignas(32) float lanes[8];
-  _mm256_store_ps(lanes, acc);
-  for (float v : lanes) total += v;
-#endif
-  for (; i < n; ++i) {
-    const float e = ExpScalar(x[i] - m);
-    if (y) y[i] = e;
-    total += e;
-  }
-  return total;
-}
+// y[i] = exp(x[i] - m) for a scalar m (y may be null); returns the sum of y in a fixed order on
+// every path: 8 lane sums over the first n - n % 8 elements (lane l takes i % 8 == l), the lanes
+// added in order, then the tail.
+float ExpSubRow(const float* x, float m, float* y, int n);
 
 // y[i] = exp(x[i]) in place or out of place.
-inline void ExpArray(const float* x, float* y, int n) {
-  int i = 0;
-#ifdef STEREO_NN_AVX2
-  for (; i + 8 <= n; i += 8) _mm256_storeu_ps(y + i, Exp8(_mm256_loadu_ps(x + i)));
-#endif
-  for (; i < n; ++i) y[i] = ExpScalar(x[i]);
-}
+void ExpArray(const float* x, float* y, int n);
+
+// e[j] = exp((near[j] - |d - g[j]|) * inv_b): the Laplacian cross-entropy's weights of one
+// disparity d (ops_loss.cc), argument and exp in one pass.
+void LaplaceExp(float d, const float* g, const float* near, float inv_b, float* e, int n);
 
 }  // namespace stereo::nn::detail
 

@@ -30,10 +30,11 @@ foreach(level scalar avx2 invalid)
     DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${value}")
 endforeach()
 
-# Softmax's bits are the same on every path (its exp and row sums): plain and per forced level.
-stereo_add_test(nn_softmax_bits_test SOURCES softmax_bits_test.cc LIBS stereo::nn)
+# The exp-based ops' bits are the same on every path (softmax, the Laplacian cross-entropy): plain
+# and per forced level.
+stereo_add_test(nn_exp_bits_test SOURCES exp_bits_test.cc LIBS stereo::nn)
 foreach(level scalar avx2)
-  gtest_discover_tests(nn_softmax_bits_test TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST
+  gtest_discover_tests(nn_exp_bits_test TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST
     DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
 endforeach()
 

@@ -1,8 +1,9 @@
-// Softmax and log-softmax give the same bits on every SIMD path and in every build: their exp
-// (simd_math.h) runs a 16-lane, an 8-lane or the scalar form per element with the same operations,
-// and a row's sum is taken in the 8-lane form's order on every path. This suite runs plain and under
-// STEREO_SIMD=scalar and avx2 (tests/nn/CMakeLists.txt) against hashes recorded from the native
-// AVX-512 build, on shapes whose rows reach the 16-lane, 8-lane and scalar bodies.
+// The ops built on simd_math.h's exp (softmax, log-softmax, the Laplacian cross-entropy) give the
+// same bits on every SIMD path and in every build: the exp runs a 16-lane, an 8-lane or the scalar
+// form per element with the same operations, and a row's sum is taken in the 8-lane form's order
+// on every path. This suite runs plain and under STEREO_SIMD=scalar and avx2
+// (tests/nn/CMakeLists.txt) against hashes recorded from the native AVX-512 build when each op
+// still chose its vector form at compile time, on shapes whose rows reach every body.
 #include <cstdint>
 #include <vector>
 
@@ -52,6 +53,18 @@ TEST(SoftmaxBits, EveryPathGivesTheRecordedBits) {
     EXPECT_EQ(s, c.softmax) << "softmax, case " << i;
     EXPECT_EQ(l, c.log_softmax) << "log_softmax, case " << i;
   }
+}
+
+// Loss value and log_prob gradient of LaplacianCrossEntropy on a 2 x 13 x 5 x 29 volume (blocks
+// of pixels with 8-lane bodies and tails), with a mask and ground truth partly outside [0, D).
+TEST(LaplacianCeBits, EveryPathGivesTheRecordedBits) {
+  Rng rng(31);
+  Tensor lp = LogSoftmax(Tensor::Rand({2, 13, 5, 29}, -4.0, 4.0, &rng), 1).Detach().set_requires_grad(true);
+  Tensor gt = Tensor::Rand({2, 5, 29}, -1.5, 14.5, &rng);
+  Tensor mask = Tensor::Rand({2, 5, 29}, 0.0, 1.0, &rng);
+  Tensor loss = LaplacianCrossEntropy(lp, gt, mask, 2.0);
+  loss.Backward();
+  EXPECT_EQ(Fnv1a(lp.grad(), Fnv1a(loss, 1469598103934665603ull)), 3268709177974893780ull);
 }
 
 }  // namespace
