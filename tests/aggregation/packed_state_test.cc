@@ -224,7 +224,7 @@ TEST(PackedState, Sweep8x64TakesVbmiUnlessSwitchedOff) {
   if (off != nullptr && std::string(off) == "1") {
     EXPECT_FALSE(UseSweep8x64Vbmi());
   } else if (off == nullptr) {
-    EXPECT_EQ(UseSweep8x64Vbmi(), __builtin_cpu_supports("avx512vbmi") != 0);
+    EXPECT_EQ(UseSweep8x64Vbmi(), __builtin_cpu_supports("avx512vbmi") != 0 && ActiveSimd() == SimdLevel::kAvx512);
   }
 }
 #endif

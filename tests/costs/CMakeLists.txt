@@ -7,6 +7,10 @@ foreach(level scalar avx2)
   gtest_discover_tests(costs_pixel_costs_test TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST
     DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
 endforeach()
+# And with the AVX-512 adcensus row's VBMI lookup switched off (STEREO_NO_VBMI: the AVX2 form runs
+# there, as on a Skylake-X).
+gtest_discover_tests(costs_pixel_costs_test TEST_PREFIX "simd_novbmi." DISCOVERY_MODE PRE_TEST
+  DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "STEREO_NO_VBMI=1")
 # The scalar-fallback build (tests/census: built without AVX2) with the runtime-dispatched
 # AVX-512 paths also switched off, so that the plain scalar loops run.
 if(TARGET census_scalar_fallback_test)

@@ -46,7 +46,9 @@ Tensor RunBatchNorm() {
 TEST(NnSimdChoice, KernelsFollowActiveSimd) {
   if (!EnvIsValid()) GTEST_SKIP() << "STEREO_SIMD='" << Env() << "' is invalid: the next test's case";
   const SimdLevel level = ActiveSimd();
-  EXPECT_EQ(kernels::GemmFmaLanes(), level == SimdLevel::kAvx512 ? 16 : level == SimdLevel::kAvx2 ? 8 : 0);
+  // The AVX-512 GEMMs need only AVX-512F (Skylake-X too, whose ActiveSimd() is avx2), unless capped.
+  const bool avx512f = __builtin_cpu_supports("avx512f") && SimdCap() == SimdLevel::kAvx512;
+  EXPECT_EQ(kernels::GemmFmaLanes(), level < SimdLevel::kAvx2 ? 0 : avx512f ? 16 : 8);
   EXPECT_EQ(detail::UseBatchNormAvx2(), level >= SimdLevel::kAvx2);
   if (Env() == "scalar") {
     EXPECT_EQ(kernels::GemmFmaLanes(), 0) << "STEREO_SIMD=scalar left a GEMM SIMD kernel on";

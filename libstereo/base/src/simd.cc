@@ -33,25 +33,39 @@ SimdLevel DetectedSimd() {
 #endif
 }
 
+SimdLevel SimdCap() {
+  static const SimdLevel cap = [] {
+    const char* env = std::getenv("STEREO_SIMD");
+    if (env == nullptr || *env == '\0') return SimdLevel::kAvx512;
+    const std::string value = env;
+    if (value == "scalar") return SimdLevel::kScalar;
+    if (value == "avx2") return SimdLevel::kAvx2;
+    if (value == "avx512") return SimdLevel::kAvx512;
+    throw InvalidArgument("STEREO_SIMD='" + value + "': expected scalar, avx2 or avx512");
+  }();
+  return cap;
+}
+
 SimdLevel ActiveSimd() {
   static const SimdLevel level = [] {
-    const SimdLevel detected = DetectedSimd();
-    const char* env = std::getenv("STEREO_SIMD");
-    if (env == nullptr || *env == '\0') return detected;
-    const std::string value = env;
-    SimdLevel wanted;
-    if (value == "scalar") {
-      wanted = SimdLevel::kScalar;
-    } else if (value == "avx2") {
-      wanted = SimdLevel::kAvx2;
-    } else if (value == "avx512") {
-      wanted = SimdLevel::kAvx512;
-    } else {
-      throw InvalidArgument("STEREO_SIMD='" + value + "': expected scalar, avx2 or avx512");
-    }
-    return static_cast<int>(wanted) < static_cast<int>(detected) ? wanted : detected;
+    const SimdLevel detected = DetectedSimd(), cap = SimdCap();
+    return static_cast<int>(cap) < static_cast<int>(detected) ? cap : detected;
   }();
   return level;
+}
+
+bool UseAvx512Vbmi() {
+  static const bool use = [] {
+    if (ActiveSimd() != SimdLevel::kAvx512) return false;
+#if defined(__x86_64__) || defined(__i386__)
+    const char* off = std::getenv("STEREO_NO_VBMI");
+    const bool switched_off = off != nullptr && *off != '\0' && std::string(off) != "0";
+    return __builtin_cpu_supports("avx512vbmi") && !switched_off;
+#else
+    return false;
+#endif
+  }();
+  return use;
 }
 
 }  // namespace stereo

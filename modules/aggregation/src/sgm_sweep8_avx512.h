@@ -39,20 +39,11 @@ inline bool UseSweep8x64(const Problem& p) {
   return ActiveSimd() == SimdLevel::kAvx512 && (p.nd + 63) / 64 * 64 == (p.nd + 31) / 32 * 32;
 }
 
-// Whether Sweep8x64 takes the d ± 1 neighbours with VBMI byte permutes (Ice Lake, Zen 4 and
-// later; Skylake-X has AVX-512BW without VBMI): where the CPU has VBMI and STEREO_NO_VBMI is unset
-// or "0" (read once), so that the tests run the AVX-512BW body on a VBMI machine too. Both bodies
+// Whether Sweep8x64 takes the d ± 1 neighbours with VBMI byte permutes: UseAvx512Vbmi()
+// (stereo/base/simd.h; STEREO_NO_VBMI=1 runs the AVX-512BW body on a VBMI machine). Both bodies
 // give the same bytes. Measured (Zen 5, fused chain, CPU ms, alternated rounds): KITTI 1 thread
 // 31.7 -> 30.6, 2 threads 32.4 -> 30.7; 1500x1000 D = 256 187 -> 178; 2964x2000 D = 512 1544 -> 1493.
-inline bool UseSweep8x64Vbmi() {
-  static const bool use = [] {
-    __builtin_cpu_init();
-    const char* off = std::getenv("STEREO_NO_VBMI");
-    const bool switched_off = off != nullptr && *off != '\0' && !(off[0] == '0' && off[1] == '\0');
-    return __builtin_cpu_supports("avx512vbmi") && !switched_off;
-  }();
-  return use;
-}
+inline bool UseSweep8x64Vbmi() { return UseAvx512Vbmi(); }
 
 // VPERMT2B (VBMI): lane i of the result is byte idx[i] of the pair (t0: 0-63, t1: 64-127). Asm,
 // because a function's target cannot follow a template parameter: the sweep's bodies keep the

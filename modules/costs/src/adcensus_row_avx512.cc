@@ -233,8 +233,8 @@ STEREO_TARGET_AVX512 bool WholeNumbersAvx512(const float* values, int n) {
 
 IntegralRowFn IntegralRowAvx512(int channels, int words, int census_bits) {
   // The AD lookup's byte permutes are AVX-512 VBMI (Ice Lake, Zen 4 and later, as VPOPCNTDQ);
-  // without it the AVX2 form runs.
-  if (!__builtin_cpu_supports("avx512vbmi")) return nullptr;
+  // without it (or with STEREO_NO_VBMI=1, stereo/base/simd.h) the AVX2 form runs.
+  if (!UseAvx512Vbmi()) return nullptr;
   if (words == 1 && census_bits < kCensusTableEntries) {
     return channels == 1 ? Row<1, 1, true> : Row<3, 1, true>;
   }

@@ -265,10 +265,16 @@ __attribute__((target("avx512f,avx2,fma"))) void Block512(int rows, int cols, in
 
 }  // namespace
 
-// Both follow ActiveSimd() (stereo/base/simd.h): the one reading of the CPU and of STEREO_SIMD
-// that the classical stages use, so STEREO_SIMD=scalar leaves these kernels off too and an
-// invalid value throws its InvalidArgument here as well.
-bool UseAvx512Sgemm() { return ActiveSimd() >= SimdLevel::kAvx512; }
+// Both follow the one reading of the CPU and of STEREO_SIMD that the classical stages use
+// (stereo/base/simd.h), so STEREO_SIMD=scalar leaves these kernels off too and an invalid value
+// throws its InvalidArgument here as well. The AVX-512 kernels need only AVX-512F: they run where
+// the STEREO_SIMD cap allows avx512 and the CPU has AVX-512F, also on Skylake-X / Cascade Lake,
+// whose ActiveSimd() is avx2 (no VPOPCNTDQ for the classical stages).
+bool UseAvx512Sgemm() {
+  static const bool use = ActiveSimd() >= SimdLevel::kAvx2 && SimdCap() == SimdLevel::kAvx512 &&
+                          __builtin_cpu_supports("avx512f");
+  return use;
+}
 
 bool HasAvx2Fma() { return ActiveSimd() >= SimdLevel::kAvx2; }
 

@@ -34,5 +34,13 @@ SimdLevel DetectedSimd();
 // DetectedSimd() capped by STEREO_SIMD (read once, at the first call). An unknown value throws
 // InvalidArgument naming it and the accepted values; a level above the CPU's is capped to it.
 SimdLevel ActiveSimd();
+// STEREO_SIMD's cap alone (avx512 when unset), for kernels that need less than the avx512 level's
+// whole set: the CNN engine's AVX-512F GEMM also runs on Skylake-X / Cascade Lake, which lack
+// VPOPCNTDQ and so have ActiveSimd() == avx2.
+SimdLevel SimdCap();
+// AVX-512 VBMI byte permutes (Ice Lake, Zen 4 and later; not Skylake-X) where ActiveSimd() is
+// avx512 and STEREO_NO_VBMI is unset, empty or "0" (read once): with STEREO_NO_VBMI=1 the tests run
+// the AVX-512BW bodies (SGM sweep, adcensus cost row) on a VBMI machine too.
+bool UseAvx512Vbmi();
 
 }  // namespace stereo
