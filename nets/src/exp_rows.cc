@@ -49,9 +49,13 @@ float ExpSubRow(const float* x, float m, float* y, int n) {
       lanes[l] += e;
     }
   }
+  return FinishExpSubRow(lanes, x, m, y, i, n);
+}
+
+float FinishExpSubRow(const float* lanes, const float* x, float m, float* y, int i0, int n) {
   float total = 0.0f;
-  for (float v : lanes) total += v;
-  for (; i < n; ++i) {
+  for (int l = 0; l < 8; ++l) total += lanes[l];
+  for (int i = i0; i < n; ++i) {
     const float e = ExpScalar(x[i] - m);
     if (y) y[i] = e;
     total += e;

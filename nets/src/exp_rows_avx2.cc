@@ -61,14 +61,7 @@ __attribute__((target("avx2,fma"))) float ExpSubRowAvx2(const float* x, float m,
   }
   alignas(32) float lanes[8];
   _mm256_store_ps(lanes, acc);
-  float total = 0.0f;
-  for (float v : lanes) total += v;
-  for (; i < n; ++i) {
-    const float e = ExpScalar(x[i] - m);
-    if (y) y[i] = e;
-    total += e;
-  }
-  return total;
+  return FinishExpSubRow(lanes, x, m, y, i, n);
 }
 
 namespace {

@@ -108,6 +108,9 @@ inline void ExpSubAccumulate(const float* x, const float* m, float* y, float* s,
 // every path: 8 lane sums over the first n - n % 8 elements (lane l takes i % 8 == l), the lanes
 // added in order, then the tail.
 float ExpSubRow(const float* x, float m, float* y, int n);
+// ExpSubRow's last steps, shared by its forms so that they add in one order: the 8 lane sums in
+// lane order, then exp(x[i] - m) for i in [i0, n) one by one (into y[i] too unless y is null).
+float FinishExpSubRow(const float* lanes, const float* x, float m, float* y, int i0, int n);
 
 // y[i] = exp(x[i]) in place or out of place.
 void ExpArray(const float* x, float* y, int n);
