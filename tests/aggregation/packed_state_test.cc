@@ -222,9 +222,9 @@ TEST(PackedState, Sweep8x64PackedRowsGiveTheUint16Sums) {
 TEST(PackedState, Sweep8x64TakesVbmiUnlessSwitchedOff) {
   const char* off = std::getenv("STEREO_NO_VBMI");
   if (off != nullptr && std::string(off) == "1") {
-    EXPECT_FALSE(UseSweep8x64Vbmi());
+    EXPECT_FALSE(UseAvx512Vbmi());
   } else if (off == nullptr) {
-    EXPECT_EQ(UseSweep8x64Vbmi(), __builtin_cpu_supports("avx512vbmi") != 0 && ActiveSimd() == SimdLevel::kAvx512);
+    EXPECT_EQ(UseAvx512Vbmi(), __builtin_cpu_supports("avx512vbmi") != 0 && ActiveSimd() == SimdLevel::kAvx512);
   }
 }
 #endif

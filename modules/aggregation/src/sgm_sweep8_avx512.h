@@ -17,7 +17,6 @@
 #include <algorithm>
 #include <cassert>
 #include <cstdint>
-#include <cstdlib>
 
 #include "sgm_internal.h"
 #include "sgm_rings.h"
@@ -39,16 +38,10 @@ inline bool UseSweep8x64(const Problem& p) {
   return ActiveSimd() == SimdLevel::kAvx512 && (p.nd + 63) / 64 * 64 == (p.nd + 31) / 32 * 32;
 }
 
-// Whether Sweep8x64 takes the d ± 1 neighbours with VBMI byte permutes: UseAvx512Vbmi()
-// (stereo/base/simd.h; STEREO_NO_VBMI=1 runs the AVX-512BW body on a VBMI machine). Both bodies
-// give the same bytes. Measured (Zen 5, fused chain, CPU ms, alternated rounds): KITTI 1 thread
-// 31.7 -> 30.6, 2 threads 32.4 -> 30.7; 1500x1000 D = 256 187 -> 178; 2964x2000 D = 512 1544 -> 1493.
-inline bool UseSweep8x64Vbmi() { return UseAvx512Vbmi(); }
-
 // VPERMT2B (VBMI): lane i of the result is byte idx[i] of the pair (t0: 0-63, t1: 64-127). Asm,
 // because a function's target cannot follow a template parameter: the sweep's bodies keep the
 // AVX-512BW target with and without VBMI, and the non-VBMI body holds no VBMI instruction by
-// construction. Runs only where UseSweep8x64Vbmi().
+// construction. Runs only where UseAvx512Vbmi().
 STEREO_TARGET_AVX512 inline __m512i PermuteBytePairVbmi(__m512i t0, __m512i idx, __m512i t1) {
   __asm__("vpermt2b %2, %1, %0" : "+v"(t0) : "v"(idx), "v"(t1));
   return t0;
@@ -77,7 +70,7 @@ class Sweep8x64 {
   Sweep8x64(const Problem& p, bool backward, CostRows cost_rows = CostRows::kFromVolume)
       : p_(p), backward_(backward), prefetch_costs_(cost_rows == CostRows::kFromVolume), ndp_((p.nd + 63) / 64 * 64),
         full_(p.nd / 64 * 64), rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd),
-        vbmi_(UseSweep8x64Vbmi()) {
+        vbmi_(UseAvx512Vbmi()) {
     assert(p.dirs[0].di == 0 && p.dirs[0].dj == 1);  // Row's t = 0 is the horizontal direction
   }
 
@@ -334,7 +327,11 @@ class Sweep8x64 {
   int ndp_, full_;
   PathRings<uint8_t, kDirs, true> rings_;
   PackedStateLayout packed_;  // of a packed state row
-  bool vbmi_;                 // UseSweep8x64Vbmi(), read once
+  // The d ± 1 neighbours by VBMI byte permutes: UseAvx512Vbmi() (stereo/base/simd.h;
+  // STEREO_NO_VBMI=1 runs the AVX-512BW body on a VBMI machine). Both bodies give the same bytes.
+  // Measured (Zen 5, fused chain, CPU ms, alternated rounds): KITTI 1 thread 31.7 -> 30.6,
+  // 2 threads 32.4 -> 30.7; 1500x1000 D = 256 187 -> 178; 2964x2000 D = 512 1544 -> 1493.
+  bool vbmi_;
 };
 
 }  // namespace stereo::aggregation::sgm_internal
