@@ -3,6 +3,7 @@ stereo_add_test(aggregation_sgm_test SOURCES sgm_test.cc LIBS stereo::aggregatio
 # The SGM test switches between the AVX2 and scalar sweeps through a private header.
 target_include_directories(aggregation_sgm_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
 stereo_add_test(aggregation_fused_test SOURCES fused_test.cc LIBS stereo::aggregation)
+stereo_add_test(aggregation_fused_reference_test SOURCES fused_reference_test.cc LIBS stereo::aggregation stereo::census)
 stereo_add_test(aggregation_packed_state_test SOURCES packed_state_test.cc LIBS stereo::aggregation)
 # The fused kernel's state packing is a private header.
 target_include_directories(aggregation_packed_state_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
@@ -39,7 +40,8 @@ endif()
 # STEREO_SIMD forcing the narrower paths (stereo/core/simd.h). A level the CPU lacks is capped to
 # what it has; the fused test's SimdLevel case says so and skips.
 foreach(level scalar avx2)
-  foreach(suite aggregation_sgm_test aggregation_wta_test aggregation_fused_test aggregation_packed_state_test)
+  foreach(suite aggregation_sgm_test aggregation_wta_test aggregation_fused_test aggregation_fused_reference_test
+                aggregation_packed_state_test)
     gtest_discover_tests(${suite} TEST_PREFIX "simd_${level}." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
       PROPERTIES ENVIRONMENT "STEREO_SIMD=${level}")
   endforeach()
@@ -47,7 +49,7 @@ endforeach()
 
 # The same suites with the 64-lane SGM sweep's AVX-512BW body (STEREO_NO_VBMI, sgm_sweep8_avx512.h)
 # where the CPU would take its VBMI one: a Skylake-X's path, checked on a VBMI machine.
-foreach(suite aggregation_sgm_test aggregation_fused_test aggregation_packed_state_test)
+foreach(suite aggregation_sgm_test aggregation_fused_test aggregation_fused_reference_test aggregation_packed_state_test)
   gtest_discover_tests(${suite} TEST_PREFIX "simd_novbmi." DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
     PROPERTIES ENVIRONMENT "STEREO_NO_VBMI=1")
 endforeach()

@@ -1,0 +1,128 @@
+// The fused census > sgm > wta kernel against the textbook: SGM summed in int64 one path at a
+// time (sgm_reference.h) on the census volume of the staged census stage, and a naive argmin with
+// the same sub-pixel fit (wta_reference.h). fused_test.cc compares the fused kernel with the
+// staged chain, which shares its 64-lane sweep: a wrong byte in that sweep would pass there and
+// fail here (the closing note of the VBMI round found only the SGM test caught such a byte).
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "sgm_reference.h"
+#include "stereo/aggregation/fused.h"
+#include "stereo/aggregation/sgm.h"
+#include "stereo/aggregation/wta.h"
+#include "stereo/census/census_costs.h"
+#include "stereo/core/fusion.h"
+#include "stereo/core/pipeline.h"
+#include "stereo/core/simd.h"
+#include "wta_reference.h"
+
+namespace stereo::aggregation {
+namespace {
+
+// Smooth ramps under noise, the right view shifted by a disparity that steps every 23 columns.
+StereoFrame RampPair(int w, int h, int dmin, int nd, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> grain(0, 60);
+  const int margin = nd + std::abs(dmin) + 4;
+  cv::Mat scene(h, w + 2 * margin, CV_32FC1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < scene.cols; ++x) scene.at<float>(y, x) = static_cast<float>((x * 5 + y * 3) % 180 + grain(rng));
+  cv::Mat l(h, w, CV_32FC1), r(h, w, CV_32FC1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int d = dmin + (x / 23 * 11 + y) % nd;
+      l.at<float>(y, x) = scene.at<float>(y, x + margin);
+      r.at<float>(y, x) = scene.at<float>(y, x + margin + d);
+    }
+  StereoFrame f;
+  f.left.pixels = l;
+  f.right.pixels = r;
+  f.min_disparity = dmin;
+  f.max_disparity = dmin + nd;
+  return f;
+}
+
+struct ReferenceCase {
+  int w, h, dmin, nd, paths;
+};
+
+// The textbook's disparities (left and right views) for the census volume of `frame`.
+void TextbookDisparities(const StereoFrame& frame, const SgmOptions& so, const WtaOptions& wo, cv::Mat* left,
+                         cv::Mat* right) {
+  StereoFrame census = frame;
+  census::CensusCostStage(census::CensusOptions{}).Run(Context{}, &census);
+  const CostVolume& in = census.cost;
+  const std::vector<int64_t> sums = testing::NaiveSgm(in, frame.left.pixels, so);
+  CostVolume summed(in.width(), in.height(), in.min_disparity(), in.num_disparities(), CostType::kF32,
+                    Polarity::kCost);
+  for (size_t i = 0; i < sums.size(); ++i) summed.data<float>()[i] = static_cast<float>(sums[i]);
+  *left = cv::Mat(in.height(), in.width(), CV_32FC1);
+  *right = cv::Mat(in.height(), in.width(), CV_32FC1);
+  for (int y = 0; y < in.height(); ++y)
+    for (int x = 0; x < in.width(); ++x) {
+      left->at<float>(y, x) = testing::NaivePick(summed, y, x, false, wo.uniqueness, wo.subpixel);
+      right->at<float>(y, x) = testing::NaivePick(summed, y, x, true, wo.uniqueness, wo.subpixel);
+    }
+}
+
+// Pixels where a and b differ (NaN equal to NaN).
+int Mismatches(const cv::Mat& a, const cv::Mat& b) {
+  int n = 0;
+  for (int y = 0; y < a.rows; ++y)
+    for (int x = 0; x < a.cols; ++x) {
+      const float u = a.at<float>(y, x), v = b.at<float>(y, x);
+      n += std::isnan(u) ? !std::isnan(v) : !(u == v);
+    }
+  return n;
+}
+
+TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBody) {
+  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) {
+    GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  }
+  RegisterFusedKernels(&FusionRegistry::Global());
+  // D = 128 / 256 / 512 are the 64-lane sweep's constant-chunk bodies; 100 a partial last chunk,
+  // 37 less than one 64-lane chunk.
+  const ReferenceCase cases[] = {{71, 23, -3, 37, 8},  {131, 19, -5, 100, 8}, {157, 17, 0, 128, 8},
+                                 {157, 17, 2, 128, 4}, {301, 11, 0, 256, 8},  {533, 7, -1, 512, 8}};
+  for (const ReferenceCase& c : cases) {
+    SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " [" + std::to_string(c.dmin) + ", " +
+                 std::to_string(c.dmin + c.nd) + ") paths=" + std::to_string(c.paths));
+    const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w + c.nd));
+    SgmOptions so;
+    so.num_paths = c.paths;
+    so.p1 = 8;
+    so.p2 = 77;
+    WtaOptions wo;
+    wo.subpixel = Subpixel::kParabola;
+    wo.right = true;
+    cv::Mat left, right;
+    TextbookDisparities(input, so, wo, &left, &right);
+
+    Pipeline chain;
+    chain.Add(std::make_unique<census::CensusCostStage>(census::CensusOptions{}));
+    chain.Add(std::make_unique<SgmStage>(so));
+    chain.Add(std::make_unique<WtaStage>(wo));
+    for (int threads : {1, 2}) {
+      StereoFrame fused = input;
+      Context context;
+      context.num_threads = threads;
+      chain.Run(context, &fused);
+      ASSERT_EQ(chain.timings().size(), 1u);
+      ASSERT_TRUE(chain.timings()[0].fused);
+      EXPECT_EQ(Mismatches(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
+      EXPECT_EQ(Mismatches(fused.disparity_right.values, right), 0) << "right view, " << threads << " thread(s)";
+      // Teeth: most pixels hold a number.
+      EXPECT_GT(fused.disparity.Density(), 0.5);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace stereo::aggregation
