@@ -16,6 +16,7 @@
 #include "stereo/aggregation/fused.h"
 #include "stereo/aggregation/sgm.h"
 #include "stereo/aggregation/wta.h"
+#include "stereo/base/error.h"
 #include "stereo/census/census_costs.h"
 #include "stereo/core/fusion.h"
 #include "stereo/core/pipeline.h"
@@ -121,6 +122,54 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
       // Teeth: most pixels hold a number.
       EXPECT_GT(fused.disparity.Density(), 0.5);
     }
+  }
+}
+
+// The bounded-memory form (checkpointed sweeps, blocks recomputed from their checkpoints) under a
+// budget that gives blocks of a tenth to a quarter of the height, D = 128 and 256.
+TEST(FusedReference, BoundedMemoryRunsMatchTheTextbook) {
+  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) {
+    GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  }
+  RegisterFusedKernels(&FusionRegistry::Global());
+  const ReferenceCase cases[] = {{131, 181, -2, 128, 8}, {263, 97, 0, 256, 8}};
+  for (const ReferenceCase& c : cases) {
+    SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " D=" + std::to_string(c.nd));
+    SgmOptions so;
+    so.num_paths = c.paths;
+    so.p1 = 8;
+    so.p2 = 77;
+    WtaOptions wo;
+    wo.right = true;
+    const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.h + c.nd));
+    cv::Mat left, right;
+    TextbookDisparities(input, so, wo, &left, &right);
+    Pipeline chain;
+    chain.Add(std::make_unique<census::CensusCostStage>(census::CensusOptions{}));
+    chain.Add(std::make_unique<SgmStage>(so));
+    chain.Add(std::make_unique<WtaStage>(wo));
+    // The smallest budget whose plan has blocks of at least a tenth of the height and fits.
+    Context context;
+    context.num_threads = 2;
+    StereoFrame fused;
+    int rows = 0;
+    for (double budget = 1 << 16; budget < 1e9; budget *= 1.05) {
+      context.max_memory_bytes = static_cast<size_t>(budget);
+      rows = FusedBlockRows(context, census::CensusOptions{}, so, c.w, c.h, c.nd);
+      if (rows < c.h / 10) continue;
+      try {
+        fused = input;
+        chain.Run(context, &fused);
+        break;
+      } catch (const ResourceError&) {  // the plan does not fit this budget yet
+      }
+    }
+    ASSERT_GE(rows, c.h / 10);
+    ASSERT_LE(rows, c.h / 4);
+    ASSERT_TRUE(chain.timings()[0].fused);
+    EXPECT_EQ(Mismatches(fused.disparity.values, left), 0) << "left view, blocks of " << rows << " rows";
+    EXPECT_EQ(Mismatches(fused.disparity_right.values, right), 0) << "right view, blocks of " << rows << " rows";
+    EXPECT_GT(fused.disparity.Density(), 0.5);
   }
 }
 
