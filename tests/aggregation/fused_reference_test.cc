@@ -3,7 +3,7 @@
 // the same sub-pixel fit (wta_reference.h). fused_test.cc compares the fused kernel with the
 // staged chain, which shares its 64-lane sweep: a wrong byte in that sweep would pass there and
 // fail here (the closing note of the VBMI round found only the SGM test caught such a byte).
-#include <cmath>
+#include <cstdlib>
 #include <cstdint>
 #include <memory>
 #include <random>
@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include "disparity_differences.h"
 #include "sgm_reference.h"
 #include "stereo/aggregation/fused.h"
 #include "stereo/aggregation/sgm.h"
@@ -72,15 +73,13 @@ void TextbookDisparities(const StereoFrame& frame, const SgmOptions& so, const W
     }
 }
 
-// Pixels where a and b differ (NaN equal to NaN).
-int Mismatches(const cv::Mat& a, const cv::Mat& b) {
-  int n = 0;
-  for (int y = 0; y < a.rows; ++y)
-    for (int x = 0; x < a.cols; ++x) {
-      const float u = a.at<float>(y, x), v = b.at<float>(y, x);
-      n += std::isnan(u) ? !std::isnan(v) : !(u == v);
-    }
-  return n;
+// census > sgm > wta with the defaults of census and these options (the Pipeline fuses it).
+Pipeline CensusSgmWta(const SgmOptions& so, const WtaOptions& wo) {
+  Pipeline chain;
+  chain.Add(std::make_unique<census::CensusCostStage>(census::CensusOptions{}));
+  chain.Add(std::make_unique<SgmStage>(so));
+  chain.Add(std::make_unique<WtaStage>(wo));
+  return chain;
 }
 
 TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBody) {
@@ -106,10 +105,7 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
     cv::Mat left, right;
     TextbookDisparities(input, so, wo, &left, &right);
 
-    Pipeline chain;
-    chain.Add(std::make_unique<census::CensusCostStage>(census::CensusOptions{}));
-    chain.Add(std::make_unique<SgmStage>(so));
-    chain.Add(std::make_unique<WtaStage>(wo));
+    Pipeline chain = CensusSgmWta(so, wo);
     for (int threads : {1, 2}) {
       StereoFrame fused = input;
       Context context;
@@ -117,8 +113,9 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
       chain.Run(context, &fused);
       ASSERT_EQ(chain.timings().size(), 1u);
       ASSERT_TRUE(chain.timings()[0].fused);
-      EXPECT_EQ(Mismatches(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
-      EXPECT_EQ(Mismatches(fused.disparity_right.values, right), 0) << "right view, " << threads << " thread(s)";
+      EXPECT_EQ(testing::Differences(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
+      EXPECT_EQ(testing::Differences(fused.disparity_right.values, right), 0)
+          << "right view, " << threads << " thread(s)";
       // Teeth: most pixels hold a number.
       EXPECT_GT(fused.disparity.Density(), 0.5);
     }
@@ -144,10 +141,7 @@ TEST(FusedReference, BoundedMemoryRunsMatchTheTextbook) {
     const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.h + c.nd));
     cv::Mat left, right;
     TextbookDisparities(input, so, wo, &left, &right);
-    Pipeline chain;
-    chain.Add(std::make_unique<census::CensusCostStage>(census::CensusOptions{}));
-    chain.Add(std::make_unique<SgmStage>(so));
-    chain.Add(std::make_unique<WtaStage>(wo));
+    Pipeline chain = CensusSgmWta(so, wo);
     // The smallest budget whose plan has blocks of at least a tenth of the height and fits.
     Context context;
     context.num_threads = 2;
@@ -167,8 +161,9 @@ TEST(FusedReference, BoundedMemoryRunsMatchTheTextbook) {
     ASSERT_GE(rows, c.h / 10);
     ASSERT_LE(rows, c.h / 4);
     ASSERT_TRUE(chain.timings()[0].fused);
-    EXPECT_EQ(Mismatches(fused.disparity.values, left), 0) << "left view, blocks of " << rows << " rows";
-    EXPECT_EQ(Mismatches(fused.disparity_right.values, right), 0) << "right view, blocks of " << rows << " rows";
+    EXPECT_EQ(testing::Differences(fused.disparity.values, left), 0) << "left view, blocks of " << rows << " rows";
+    EXPECT_EQ(testing::Differences(fused.disparity_right.values, right), 0)
+        << "right view, blocks of " << rows << " rows";
     EXPECT_GT(fused.disparity.Density(), 0.5);
   }
 }

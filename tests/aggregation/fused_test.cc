@@ -18,6 +18,7 @@
 #include "stereo/core/fusion.h"
 #include "stereo/core/pipeline.h"
 #include "stereo/core/simd.h"
+#include "disparity_differences.h"
 
 namespace stereo::aggregation {
 namespace {
@@ -97,17 +98,7 @@ Pipeline Chain(const Case& c) {
   return p;
 }
 
-// Exact equality, NaN equal to NaN; counts the differing pixels.
-int Differences(const cv::Mat& a, const cv::Mat& b) {
-  if (a.size() != b.size() || a.type() != b.type()) return -1;
-  int n = 0;
-  for (int y = 0; y < a.rows; ++y)
-    for (int x = 0; x < a.cols; ++x) {
-      const float u = a.at<float>(y, x), v = b.at<float>(y, x);
-      n += std::isnan(u) ? !std::isnan(v) : !(u == v);
-    }
-  return n;
-}
+using testing::Differences;
 
 class FusedCensusSgmWta : public ::testing::Test {
  protected:
