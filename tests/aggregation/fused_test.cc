@@ -2,7 +2,6 @@
 // right disparities (NaN == NaN) on odd sizes, negative minimum disparities, D not a multiple of
 // 32 or 64, every path count, subpixel mode, uniqueness, adaptive P2 and one or two descriptor
 // words, for 1 and 2 threads; and the Pipeline's choice of when to fuse.
-#include <cmath>
 #include <cstdlib>
 #include <cstdint>
 #include <memory>
