@@ -2,9 +2,9 @@
 // time (sgm_reference.h) on the census volume of the staged census stage, and a naive argmin with
 // the same sub-pixel fit (wta_reference.h). fused_test.cc compares the fused kernel with the
 // staged chain, which shares its 64-lane sweep: a wrong byte in that sweep would pass there and
-// fail here (the closing note of the VBMI round found only the SGM test caught such a byte).
-#include <cstdlib>
+// fail here (a wrong VPERMT2B index in the d + 1 neighbours passes fused_test and fails here).
 #include <cstdint>
+#include <cstdlib>
 #include <memory>
 #include <random>
 #include <string>
