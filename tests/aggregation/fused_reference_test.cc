@@ -73,6 +73,22 @@ void TextbookDisparities(const StereoFrame& frame, const SgmOptions& so, const W
     }
 }
 
+// SGM with P1 = 8, P2 = 77 (8-bit path costs with census 9x7) and `paths` paths.
+SgmOptions PenaltiesWithPaths(int paths) {
+  SgmOptions so;
+  so.num_paths = paths;
+  so.p1 = 8;
+  so.p2 = 77;
+  return so;
+}
+
+// Whether the fused kernel can run here (AVX2 or better); registers it with the Pipeline if so.
+bool FusedKernelRuns() {
+  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) return false;
+  RegisterFusedKernels(&FusionRegistry::Global());
+  return true;
+}
+
 // census > sgm > wta with the defaults of census and these options (the Pipeline fuses it).
 Pipeline CensusSgmWta(const SgmOptions& so, const WtaOptions& wo) {
   Pipeline chain;
@@ -83,10 +99,7 @@ Pipeline CensusSgmWta(const SgmOptions& so, const WtaOptions& wo) {
 }
 
 TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBody) {
-  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) {
-    GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
-  }
-  RegisterFusedKernels(&FusionRegistry::Global());
+  if (!FusedKernelRuns()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   // D = 128 / 256 / 512 are the 64-lane sweep's constant-chunk bodies; 100 a partial last chunk,
   // 37 less than one 64-lane chunk.
   const ReferenceCase cases[] = {{71, 23, -3, 37, 8},  {131, 19, -5, 100, 8}, {157, 17, 0, 128, 8},
@@ -95,10 +108,7 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
     SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " [" + std::to_string(c.dmin) + ", " +
                  std::to_string(c.dmin + c.nd) + ") paths=" + std::to_string(c.paths));
     const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w + c.nd));
-    SgmOptions so;
-    so.num_paths = c.paths;
-    so.p1 = 8;
-    so.p2 = 77;
+    const SgmOptions so = PenaltiesWithPaths(c.paths);
     WtaOptions wo;
     wo.subpixel = Subpixel::kParabola;
     wo.right = true;
@@ -125,17 +135,11 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
 // The bounded-memory form (checkpointed sweeps, blocks recomputed from their checkpoints) under a
 // budget that gives blocks of a tenth to a quarter of the height, D = 128 and 256.
 TEST(FusedReference, BoundedMemoryRunsMatchTheTextbook) {
-  if (static_cast<int>(ActiveSimd()) < static_cast<int>(SimdLevel::kAvx2)) {
-    GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
-  }
-  RegisterFusedKernels(&FusionRegistry::Global());
+  if (!FusedKernelRuns()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   const ReferenceCase cases[] = {{131, 181, -2, 128, 8}, {263, 97, 0, 256, 8}};
   for (const ReferenceCase& c : cases) {
     SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " D=" + std::to_string(c.nd));
-    SgmOptions so;
-    so.num_paths = c.paths;
-    so.p1 = 8;
-    so.p2 = 77;
+    const SgmOptions so = PenaltiesWithPaths(c.paths);
     WtaOptions wo;
     wo.right = true;
     const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.h + c.nd));
