@@ -5,6 +5,14 @@
 //
 // Used when Cmax + P2 <= 255 (uint8 costs): 32 disparities per instruction; all directions of a
 // pixel per chunk; the direction sums widened to uint16 in registers and written once per row.
+// What made Sweep8x64 faster (sgm_sweep8_avx512.h) did not carry over here (Zen 5 forced onto
+// AVX2, fused KITTI D = 128 and 1500x1000 D = 256, alternated binaries, CPU ms): the d +- 1
+// neighbours from registers (VPERM2I128 + two VPALIGNR a direction: +10 %, with or without chunk
+// k kept in a register; the horizontal direction's split loads reading a never-stored buffer gave
+// <= 1 %, so they wait on no store), in-place rings (one more live register a direction: +2..4 %)
+// and bodies with constant chunk counts (KITTI level, 1500 +4 %). The ops and spills (16 ymm
+// registers) those add cost more than the unaligned loads they replace, so it keeps those loads
+// and the guard bytes.
 #pragma once
 
 #include "stereo/core/simd.h"
@@ -100,6 +108,7 @@ class Sweep8 {
     const __m256i vp1 = _mm256_set1_epi8(static_cast<char>(std::min<uint32_t>(p.p1, 255)));
     const __m256i vp2 = _mm256_set1_epi8(static_cast<char>(p.p2));
     const __m256i vzero = _mm256_setzero_si256();
+    const __m256i vones = _mm256_set1_epi8(1);
     alignas(32) uint16_t tail_sums[32];
     const size_t low_stride = packed_.low_stride, groups = packed_.groups;
     const bool stream_packed = low_stride % 32 == 0;  // every pixel's low bytes 32-byte aligned
@@ -159,6 +168,7 @@ class Sweep8 {
         // path costs is < 1024, PackedStateFits), which the layout takes as they are.
         __m256i sum_lo = vzero, sum_hi = vzero, sum8 = vzero;
         __m256i carries = _mm256_set1_epi8(static_cast<char>(kDirs - 1));  // less one per add without
+        __m256i pending = vzero;  // an even direction's costs, until the odd one's
 #pragma GCC unroll 8
         for (int t = 0; t < kDirs; ++t) {
           const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(lp[t] + k));
@@ -180,8 +190,17 @@ class Sweep8 {
               carries = _mm256_add_epi8(carries, _mm256_cmpeq_epi8(_mm256_max_epu8(sum8, v), sum8));
             }
           } else if constexpr (kMode != RowMode::kPathsOnly) {
-            sum_lo = _mm256_add_epi16(sum_lo, _mm256_unpacklo_epi8(v, vzero));
-            sum_hi = _mm256_add_epi16(sum_hi, _mm256_unpackhi_epi8(v, vzero));
+            if (t % 2 == 0 && t + 1 < kDirs) {
+              pending = v;  // summed with the next direction's
+            } else if (t % 2 == 0) {
+              sum_lo = _mm256_add_epi16(sum_lo, _mm256_unpacklo_epi8(v, vzero));
+              sum_hi = _mm256_add_epi16(sum_hi, _mm256_unpackhi_epi8(v, vzero));
+            } else {
+              // A pair of directions at once: their bytes interleaved, each pair of lanes summed
+              // into a uint16 lane (VPMADDUBSW by ones, exact: <= 510), in unpacked order.
+              sum_lo = _mm256_add_epi16(sum_lo, _mm256_maddubs_epi16(_mm256_unpacklo_epi8(pending, v), vones));
+              sum_hi = _mm256_add_epi16(sum_hi, _mm256_maddubs_epi16(_mm256_unpackhi_epi8(pending, v), vones));
+            }
           }
         }
         if constexpr (kMode == RowMode::kPathsOnly) continue;
@@ -206,6 +225,16 @@ class Sweep8 {
           }
           sum_lo = _mm256_add_epi16(sum_lo, a_lo);
           sum_hi = _mm256_add_epi16(sum_hi, a_hi);
+          if (!tail) {
+            // In disparity order as 128-bit quarters (unpacklo holds chunk lanes 0-7 and 16-23,
+            // unpackhi 8-15 and 24-31): two stores more, two cross-lane permutes fewer.
+            __m128i* q = reinterpret_cast<__m128i*>(dst16 + k);
+            _mm_storeu_si128(q, _mm256_castsi256_si128(sum_lo));
+            _mm_storeu_si128(q + 1, _mm256_castsi256_si128(sum_hi));
+            _mm_storeu_si128(q + 2, _mm256_extracti128_si256(sum_lo, 1));
+            _mm_storeu_si128(q + 3, _mm256_extracti128_si256(sum_hi, 1));
+            continue;
+          }
         }
         // Back to disparity order: unpacklo holds chunk lanes 0-7 and 16-23, unpackhi 8-15, 24-31.
         __m256i s0, s1;
