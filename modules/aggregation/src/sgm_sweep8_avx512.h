@@ -6,6 +6,11 @@
 // pixels' costs), and compiles one body per sum destination and for D = 128 / 256 / 512 (constant
 // chunk counts, no per-chunk branches). Each
 // of these measured faster on the KITTI fused kernel (one thread, same run as the previous build).
+// It sweeps one row at a time: two rows at once (row i + 1 two pixels behind row i, so that it
+// reads the vertical rings row i has just stored) gave the same bits but measured slower (fused,
+// 1 thread, CPU: KITTI +4.7 %, 1500x1000 level, 2964x2000 +11 %): each row's scalar state doubles
+// the per-pixel set-up, which costs more than the ring reads from L1 save. Rolled chunk loops
+// instead of the constant-count bodies: 1500x1000 +11 %, 2964x2000 level.
 #pragma once
 
 #include "stereo/base/simd_kernel.h"
