@@ -14,6 +14,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/fused_census_sgm_wta.cc
     src/register.cc
     src/scanline.cc
+    src/scanline_paths_avx2.cc
     src/scanline_step_avx2.cc
     src/scanline_step_avx512.cc
     src/sgm.cc
@@ -33,4 +34,4 @@ endif()
 set_source_files_properties(src/cbca.cc src/cbca_long_arms.cc src/scanline.cc PROPERTIES COMPILE_OPTIONS "-O3")
 # The files with AVX2 kernels: no AVX-512 in their baseline (StereoHelpers.cmake says why).
 stereo_avx2_kernel_sources(TARGET stereo_aggregation SOURCES src/cbca_line_avx2.cc src/cbca_planes_avx2.cc src/fused_bounded.cc
-  src/fused_census_sgm_wta.cc src/scanline_step_avx2.cc src/sgm_avx2.cc src/sgm_avx2_u8.cc src/wta.cc)
+  src/fused_census_sgm_wta.cc src/scanline_paths_avx2.cc src/scanline_step_avx2.cc src/sgm_avx2.cc src/sgm_avx2_u8.cc src/wta.cc)

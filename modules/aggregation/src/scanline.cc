@@ -182,6 +182,8 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.scan_simd = scanline_internal::ScanCellsAvx512(nd);
   } else if (ActiveSimd() == SimdLevel::kAvx2) {
     c.step_simd = scanline_internal::StepAvx2();
+    c.row_simd = scanline_internal::RowSweepAvx2();
+    c.columns_simd = scanline_internal::ColumnStepsAvx2();
     c.scan_simd = scanline_internal::ScanCellsAvx2();
   }
   if (ActiveSimd() >= SimdLevel::kAvx2 && scanline_internal::ReplaceNonComputableAvx2() != nullptr) {

@@ -66,6 +66,9 @@ using RowSweepFn = void (*)(const RowSweep& row);
 // The AVX-512 form with the path in registers, for nd <= 256 (else null, as when the build has
 // no x86 SIMD paths); the same bits as the general step. Call only when ActiveSimd() is avx512.
 RowSweepFn RowSweepAvx512(int nd);
+// The AVX2 form (scanline_paths_avx2.cc), two interleaved chains, any nd; the same bits; null
+// without x86 SIMD paths; call only when ActiveSimd() >= avx2.
+RowSweepFn RowSweepAvx2();
 
 // A run of up to kMaxColumnRows rows of vertical steps over columns [x0, x1), each column's path
 // kept in registers from row to row: pixel x's path src + x * path (minimum src_min[x]) steps
@@ -99,6 +102,9 @@ using ColumnStepsFn = void (*)(const ColumnSteps& steps);
 // The AVX-512 form, path in registers (nd <= 256, else null); the general step's bits. It
 // carries the optional scan; the general form (scanline_recursion.h) does not.
 ColumnStepsFn ColumnStepsAvx512(int nd);
+// The AVX2 form (scanline_paths_avx2.cc), paths in L1 buffers, any nd, with the optional scan;
+// null without x86 SIMD paths; call only when ActiveSimd() >= avx2.
+ColumnStepsFn ColumnStepsAvx2();
 
 // The scan for non-computable cells over pixels [x0, x1) of a row whose pixel x has its nd costs
 // at cells + x * nd: *m = max(*m, the computable costs) for *m >= +0 (computable: |v| < FLT_MAX;
