@@ -111,15 +111,16 @@ TEST(CrossArms, MatchesNaiveRulesOnNarrowAndBlockEdgeWidths) {
   }
 }
 
-// Whole-number images (8-bit sources; the AVX-512 byte kernel for widths >= 64): widths around
-// its 64-pixel blocks, integer and fractional thresholds, tau2 above tau1, l2 = 0, and arms longer
+// Whole-number images (8-bit sources; the byte kernels for widths >= 64 on AVX-512, >= 32 on
+// AVX2): widths around their 32- and 64-pixel blocks, integer and fractional thresholds, tau2 above tau1, l2 = 0, and arms longer
 // than 255 (l1 = 400 on a smooth ramp); one fractional value sends the image to the float kernel.
 TEST(CrossArms, MatchesNaiveRulesOnWholeNumberImages) {
   struct Case {
     int width, height, channels, l1, l2;
     float tau1, tau2;
   };
-  for (const Case& t : std::vector<Case>{{64, 21, 3, 34, 17, 20.0f, 6.0f}, {65, 19, 1, 21, 0, 20.5f, 6.5f},
+  for (const Case& t : std::vector<Case>{{32, 9, 3, 20, 5, 20.0f, 6.0f}, {47, 11, 1, 34, 17, 15.0f, 5.0f},
+                                         {64, 21, 3, 34, 17, 20.0f, 6.0f}, {65, 19, 1, 21, 0, 20.5f, 6.5f},
                                          {131, 23, 3, 30, 9, 10.0f, 30.0f}, {200, 9, 3, 7, 3, 20.0f, 6.0f},
                                          {127, 70, 1, 60, 5, 255.5f, 0.5f}, {450, 6, 3, 400, 300, 9.0f, 8.0f}}) {
     for (bool fractional : {false, true}) {

@@ -81,5 +81,9 @@ bool BuildBytePlanesAvx512(const cv::Mat& pixels, BytePlanes* planes);
 // 64 pixels per vector (images of width >= 64, at most kMaxSimdChannels channels); null when the
 // build has no x86 SIMD paths. Call only when ActiveSimd() is avx512.
 ByteArmRowFn ArmRowBytesAvx512(int channels);
+// The AVX2 forms (cross_arm_bytes_avx2.cc): the planes by plain loops, 32 pixels per vector
+// (width >= 32); false / null as above. Call only when ActiveSimd() is at least avx2.
+bool BuildBytePlanesAvx2(const cv::Mat& pixels, BytePlanes* planes);
+ByteArmRowFn ArmRowBytesAvx2(int channels);
 
 }  // namespace stereo::support::arms_internal

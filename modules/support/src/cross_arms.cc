@@ -84,12 +84,21 @@ void ComputeCrossArms(const Image& image, const CrossArmOptions& options, CrossA
     if (level == SimdLevel::kAvx512 && width >= 16) row_fn = arms_internal::ArmRowAvx512(channels);
     if (row_fn == nullptr && level >= SimdLevel::kAvx2 && width >= 8) row_fn = arms_internal::ArmRowAvx2(channels);
   }
-  // Whole-number images (8-bit sources) on AVX-512: the 8-bit kernel, same lengths.
+  // Whole-number images (8-bit sources): the 8-bit kernels, 64 pixels per vector on AVX-512,
+  // 32 on AVX2 (where the float kernel takes 16 or 8); same lengths.
+  arms_internal::ByteArmRowFn byte_fn = nullptr;
+  bool (*build_bytes)(const cv::Mat&, arms_internal::BytePlanes*) = nullptr;
   if (row_fn != nullptr && ActiveSimd() == SimdLevel::kAvx512 && width >= 64) {
+    byte_fn = arms_internal::ArmRowBytesAvx512(channels);
+    build_bytes = arms_internal::BuildBytePlanesAvx512;
+  } else if (row_fn != nullptr && ActiveSimd() >= SimdLevel::kAvx2 && width >= 32) {
+    byte_fn = arms_internal::ArmRowBytesAvx2(channels);
+    build_bytes = arms_internal::BuildBytePlanesAvx2;
+  }
+  if (byte_fn != nullptr) {
     static thread_local std::vector<uint8_t> byte_storage;  // kept: see PaddedPlanes
     arms_internal::BytePlanes bytes(&byte_storage);
-    const arms_internal::ByteArmRowFn byte_fn = arms_internal::ArmRowBytesAvx512(channels);
-    if (byte_fn != nullptr && arms_internal::BuildBytePlanesAvx512(pixels, &bytes)) {
+    if (build_bytes(pixels, &bytes)) {
       ParallelFor(0, height, 16, [&](int y0, int y1) {
         for (int y = y0; y < y1; ++y) {
           byte_fn(bytes, y, options, arms.left.ptr<int16_t>(y), arms.right.ptr<int16_t>(y),
