@@ -259,6 +259,14 @@ struct ColumnPath {
   __m256 min;
 };
 
+// Column x's path from the run's source row, in the buffers `path` and `next`. (A function, not
+// a lambda: a lambda would not carry the target attribute.)
+STEREO_TARGET_AVX2 inline ColumnPath StartColumn(const ColumnSteps& s, const Blocks& b, int x, float* path,
+                                                 float* next) {
+  LoadPath(s.src + static_cast<size_t>(x) * s.path, b, path);
+  return ColumnPath{path, next, _mm256_set1_ps(s.src_min[x])};
+}
+
 // Row r's step of column x; keeps the path where the run says so.
 template <bool Scan>
 STEREO_TARGET_AVX2 __attribute__((always_inline)) inline void StepColumn(const ColumnSteps& s, const Blocks& b, int r,
@@ -299,13 +307,10 @@ STEREO_TARGET_AVX2 void StepColumnsOf(const ColumnSteps& s) {
   static thread_local PathSlot slots[4];
   for (PathSlot& slot : slots) slot.Reset(s.nd);
   CellScan scan{_mm256_set1_ps(Scan ? *s.scan_max : 0.0f), _mm256_setzero_ps()};
-  auto start = [&](int x, int slot) {
-    LoadPath(s.src + static_cast<size_t>(x) * s.path, b, slots[slot].data());
-    return ColumnPath{slots[slot].data(), slots[slot + 1].data(), _mm256_set1_ps(s.src_min[x])};
-  };
   int x = s.x0;
   for (; x + 1 < s.x1; x += 2) {
-    ColumnPath a = start(x, 0), c = start(x + 1, 2);
+    ColumnPath a = StartColumn(s, b, x, slots[0].data(), slots[1].data());
+    ColumnPath c = StartColumn(s, b, x + 1, slots[2].data(), slots[3].data());
     for (int r = 0; r < s.rows; ++r) {
       if (x + 3 < s.x1) PrefetchColumn(s, r, x + 2), PrefetchColumn(s, r, x + 3);
       StepColumn<Scan>(s, b, r, x, &a, &scan);
@@ -313,7 +318,7 @@ STEREO_TARGET_AVX2 void StepColumnsOf(const ColumnSteps& s) {
     }
   }
   if (x < s.x1) {
-    ColumnPath a = start(x, 0);
+    ColumnPath a = StartColumn(s, b, x, slots[0].data(), slots[1].data());
     for (int r = 0; r < s.rows; ++r) StepColumn<Scan>(s, b, r, x, &a, &scan);
   }
   if (Scan) {
