@@ -3,7 +3,7 @@
 # HH in the same process and alternation) on KITTI 2015 000046 (D = 128; 2 threads, 1 thread,
 # AVX2 only), Middlebury 2014 Motorcycle at quarter size (D = 70), that pair upscaled to
 # 1500x1000 (D = 256) and 2964x2000 (D = 512) with and without a memory budget (bounded fused
-# kernel), and the adcensus preset at KITTI size.
+# kernel), and the adcensus preset at KITTI size (also AVX2 only).
 #
 # usage: tools/bench_classical_speed.sh [--stereo build/bin/stereo] [--data ../shared/data] [--quick]
 #   --quick: fewer runs, and no 2964x2000 rows (MODE_HH alone takes about a minute there)
@@ -73,3 +73,4 @@ if [[ $quick == 0 ]]; then
     -p "$chain" --max-disp 512 --runs 1 --no-staged --no-baseline --max-memory 1G
 fi
 row "adcensus preset, KITTI, 2 threads" "${K[@]}" -p adcensus --max-disp 128 --runs $few
+STEREO_SIMD=avx2 row "adcensus preset, KITTI, 2 threads, STEREO_SIMD=avx2" "${K[@]}" -p adcensus --max-disp 128 --runs $few
