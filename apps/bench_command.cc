@@ -78,7 +78,8 @@ int RunBench(int argc, char** argv) {
                    "and the median process CPU time of each method and stage with its ratio (compare those on\n"
                    "a busy machine, where wall times mostly measure the other load). When stages of the pipeline\n"
                    "run fused (census>sgm>wta), the staged chain is timed too, in the same alternation, with the\n"
-                   "estimated DRAM traffic of both next to this machine's measured copy bandwidth.");
+                   "estimated DRAM traffic of both next to this machine's measured copy bandwidth, which is\n"
+                   "printed for every pipeline (stages that stream a cost volume follow it).");
   flags.Positional("LEFT", &left_path, "left image");
   flags.Positional("RIGHT", &right_path, "right image");
   flags.String("-p", "--pipeline", &spec_argument, "SPEC", "pipeline spec, preset or file (default: sgm, else sad)");
@@ -205,7 +206,9 @@ int RunBench(int argc, char** argv) {
     time_it(&hh, record, [&] { sgbm_hh->compute(left8, right8, out); });
   }
 
-  const double copy_gbs = fused_census_sgm ? CopyBandwidthGbs() : 0.0;
+  // Measured after the runs, for every pipeline: the stages that stream a cost volume (cbca,
+  // scanline, the staged chain) follow this machine's memory speed, which swings on shared VMs.
+  const double copy_gbs = CopyBandwidthGbs();
   const double fused_bytes = aggregation::FusedDramBytes(frame.left.width(), frame.left.height(), frame.num_disparities());
   const double staged_bytes = aggregation::StagedDramBytes(frame.left.width(), frame.left.height(), frame.num_disparities());
   const double mpix_disp = frame.left.width() * static_cast<double>(frame.left.height()) / 1e6 * frame.num_disparities();
@@ -228,7 +231,7 @@ int RunBench(int argc, char** argv) {
       out += (i ? ", " : "") + std::string("\"") + stage_order[i] + "\": " + JsonNumber(Median(stage_cpu_ms[stage_order[i]]));
     }
     out += "}, \"fused\": " + std::string(fused ? "true" : "false") + ", \"simd\": \"" +
-           SimdLevelName(ActiveSimd()) + "\"";
+           SimdLevelName(ActiveSimd()) + "\", \"copy_gbs\": " + JsonNumber(copy_gbs);
     if (staged) {
       out += ", \"staged\": {\"median_ms\": " + JsonNumber(Median(staged_series.ms)) +
              ", \"median_cpu_ms\": " + JsonNumber(Median(staged_series.cpu_ms)) +
@@ -280,6 +283,9 @@ int RunBench(int argc, char** argv) {
       std::printf("          staged (not timed)");
     }
     std::printf("; this machine copies at %.1f GB/s (read + write, %d thread(s))\n", copy_gbs, NumThreads());
+  } else {
+    std::printf("bandwidth this machine copies at %.1f GB/s (read + write, %d thread(s), after the runs)\n", copy_gbs,
+                NumThreads());
   }
   if (!no_baseline) {
     for (const auto& [name, series] : {std::pair<const char*, const Series*>{"cv::StereoSGBM 3way", &three_way},

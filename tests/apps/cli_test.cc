@@ -1,5 +1,6 @@
 // End-to-end tests of the `stereo` binary: outputs, exit codes and messages.
 #include <cmath>
+#include <cstdlib>
 #include <algorithm>
 #include <sstream>
 
@@ -238,6 +239,12 @@ TEST(StereoBench, JsonHasPipelineStagesAndBothBaselines) {
                           "\"ms_per_mpix_disp\": ", "\"peak_rss_bytes\": "}) {
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   }
+  // The machine's copy bandwidth, measured for every pipeline (a memory speed in GB/s).
+  const size_t at = r.out.find("\"copy_gbs\": ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const double gbs = std::atof(r.out.c_str() + at + 12);
+  EXPECT_GT(gbs, 0.1) << r.out;
+  EXPECT_LT(gbs, 10000.0) << r.out;
 }
 
 // census > sgm > wta runs fused unless --no-fuse; bench then times the staged chain too and
