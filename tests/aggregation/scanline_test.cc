@@ -99,6 +99,29 @@ TEST(Scanline, MatchesMeiRecursionOnOddSizes) {
   }
 }
 
+// Widths of 1-3 pixels (the row sweeps' two chains meet at once or after one step) and 8, and
+// ranges of 1 disparity (all padding), 7 (a partial vector only), 8, 9 and 17 (one vector and a
+// partial one on the 8- and 16-lane forms), against the naive recursion.
+TEST(Scanline, MatchesMeiRecursionOnTinyWidthsAndRanges) {
+  ScanlineOptions o;
+  o.pi1 = 1.5f;
+  o.pi2 = 6.0f;
+  for (int width : {1, 2, 3, 8}) {
+    for (int nd : {1, 7, 8, 9, 17}) {
+      const Image left = BlockyImage(width, 11, 3, 3 + width, 10.0f), right = BlockyImage(width, 11, 3, 4 + width, 10.0f);
+      const CostVolume in = RandomVolume<float>(width, 11, 0, nd, 2.0, 5 * width + nd);
+      CostVolume out;
+      AggregateScanline(Context{}, in, left, right, o, &out);
+      const std::vector<double> ref = NaiveScanline(in, left, right, o);
+      double err = 0;
+      for (size_t i = 0; i < ref.size(); ++i) {
+        err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+      }
+      EXPECT_LT(err, 1e-5) << "width " << width << " nd " << nd;
+    }
+  }
+}
+
 // The in-place schedule works in bands of 16 rows with bottom -> top checkpoints: heights below,
 // at and around band multiples, a float volume with non-computable cells, against the naive
 // recursion; the in-place call and the stage give the out-of-place result bit for bit.
