@@ -81,6 +81,15 @@ std::vector<double> NaiveScanline(const CostVolume& in, const Image& left, const
   return sum;
 }
 
+// Largest error of a float volume against the naive recursion, relative where |ref| > 1.
+double MaxRelativeError(const CostVolume& out, const std::vector<double>& ref) {
+  double err = 0;
+  for (size_t i = 0; i < ref.size(); ++i) {
+    err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
+  }
+  return err;
+}
+
 TEST(Scanline, MatchesMeiRecursionOnOddSizes) {
   const Image left = BlockyImage(131, 31, 3, 1, 10.0f), right = BlockyImage(131, 31, 3, 2, 10.0f);
   ScanlineOptions o;
@@ -90,10 +99,7 @@ TEST(Scanline, MatchesMeiRecursionOnOddSizes) {
     AggregateScanline(Context{}, in, left, right, o, &out);
     ASSERT_EQ(out.type(), CostType::kF32);
     const std::vector<double> ref = NaiveScanline(in, left, right, o);
-    double err = 0;
-    for (size_t i = 0; i < ref.size(); ++i) {
-      err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
-    }
+    const double err = MaxRelativeError(out, ref);
     // float accumulation along paths of up to 131 steps vs double
     EXPECT_LT(err, 1e-5) << CostTypeName(in.type());
   }
@@ -113,10 +119,7 @@ TEST(Scanline, MatchesMeiRecursionOnTinyWidthsAndRanges) {
       CostVolume out;
       AggregateScanline(Context{}, in, left, right, o, &out);
       const std::vector<double> ref = NaiveScanline(in, left, right, o);
-      double err = 0;
-      for (size_t i = 0; i < ref.size(); ++i) {
-        err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
-      }
+      const double err = MaxRelativeError(out, ref);
       EXPECT_LT(err, 1e-5) << "width " << width << " nd " << nd;
     }
   }
@@ -135,10 +138,7 @@ TEST(Scanline, InPlaceBandsMatchReferenceForAnyHeight) {
     CostVolume out;
     AggregateScanline(Context{}, in, left, right, o, &out);
     const std::vector<double> ref = NaiveScanline(in, left, right, o);
-    double err = 0;
-    for (size_t i = 0; i < ref.size(); ++i) {
-      err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
-    }
+    const double err = MaxRelativeError(out, ref);
     EXPECT_LT(err, 1e-5) << "height " << height;
     CostVolume inplace = in;
     AggregateScanlineInPlace(Context{}, left, right, o, &inplace);
@@ -182,10 +182,7 @@ TEST(Scanline, HalvesHandOverTheirBoundaryRows) {
         CostVolume out = in;
         AggregateScanlineInPlace(Context{}, left, right, o, &out);
         SetNumThreads(-1);
-        double err = 0;
-        for (size_t i = 0; i < ref.size(); ++i) {
-          err = std::max(err, std::fabs(out.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
-        }
+        const double err = MaxRelativeError(out, ref);
         EXPECT_LT(err, 1e-5) << "height " << height << " bad row " << bad_row << " threads " << threads;
         if (threads == 1) first = out;
         else EXPECT_EQ(std::memcmp(out.raw(), first.raw(), out.size_bytes()), 0) << "height " << height
@@ -309,10 +306,7 @@ TEST(Scanline, ReproducesTheEarlierFloatsWithBorderOnlyWorstCells) {
     ScanlineStage(o).Run(Context{}, &frame);
     EXPECT_EQ(VolumeDigest(frame.cost), c.digest) << c.w << "x" << c.h << " dmin " << c.dmin << " nd " << c.nd;
     const std::vector<double> ref = NaiveScanline(in, left, right, o);
-    double err = 0;
-    for (size_t i = 0; i < ref.size(); ++i) {
-      err = std::max(err, std::fabs(frame.cost.data<float>()[i] - ref[i]) / std::max(1.0, std::fabs(ref[i])));
-    }
+    const double err = MaxRelativeError(frame.cost, ref);
     EXPECT_LT(err, 1e-5) << c.w << "x" << c.h << " nd " << c.nd;
   }
 }
