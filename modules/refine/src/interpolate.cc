@@ -8,6 +8,7 @@
 #include "refine_util.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
+#include "stereo/base/parallel.h"
 #include "stereo/core/frame.h"
 
 namespace stereo::refine {
@@ -16,6 +17,9 @@ namespace {
 constexpr int kDirections[16][2] = {{1, 0},  {2, 1},   {1, 1},   {1, 2},   {0, 1},  {-1, 2},
                                     {-1, 1}, {-2, 1},  {-1, 0},  {-2, -1}, {-1, -1}, {-1, -2},
                                     {0, -1}, {1, -2},  {1, -1},  {2, -1}};
+
+// Holes ahead at which a direction's candidate pass prefetches the source pixels.
+constexpr int kHolesAhead = 16;
 
 }  // namespace
 
@@ -41,19 +45,20 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   // walking from p (or -1), by dynamic programming: nearest[p] = 1 if p + dir is valid, else
   // nearest[p + dir] + 1 (-1 stays -1). That is O(16 N) whatever the hole sizes, and equal to
   // walking step by step; the found pixel is p + steps * dir, so no pixel index is divided back
-  // into its coordinates (four integer divisions per hole and direction before). Both the
-  // occlusion rule (min d) and the mismatch rule (min (colour, d)) are order-free, so directions
-  // can be processed one after the other. Only holes (invalid pixels) need nearest[] and a fill,
-  // and the recursion only reads nearest[] of holes, so each direction walks the list of holes:
-  // forwards or backwards so that p + dir comes before p (rows for dy != 0; within the row for
-  // dy = 0). Single-threaded: each pass is a few simple operations per hole, cheaper than
-  // waking threads 16 times.
+  // into its coordinates (four integer divisions per hole and direction before). Only holes
+  // (invalid pixels) need nearest[] and a fill, and the recursion only reads nearest[] of holes,
+  // so each direction walks the list of holes: forwards or backwards so that p + dir comes
+  // before p (rows for dy != 0; within the row for dy = 0).
+  // Both the occlusion rule (min d) and the mismatch rule (min (colour, d)) take a candidate
+  // only when it is strictly better, so the result is the first of the best candidates in
+  // direction order. The directions therefore go in kGroups fixed groups (each a task with its
+  // own nearest[] and winners, so the two threads share the work), and the groups' winners are
+  // merged in group order by the same strict rule: the same first best candidate whatever the
+  // thread count (one thread ran all 16 directions before: KITTI 4.1 ms wall).
   cv::Mat& input = buffers->input;  // sources are never pixels filled by this pass
   disparity->copyTo(input);
   const float* in = input.ptr<float>(0);
   const int n = width * height;
-  std::vector<float>& best = buffers->best;
-  std::vector<float>& best_color = buffers->best_color;
   std::vector<int>& holes = buffers->holes;
   std::vector<int>& hole_x = buffers->hole_x;
   std::vector<int>& hole_y = buffers->hole_y;
@@ -68,24 +73,45 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
       hole_y.push_back(y);
     }
   }
+  const int count = static_cast<int>(holes.size());
+  // Per hole: whether the mismatch rule picks its winner.
+  std::vector<char>& mismatch = buffers->mismatch;
+  mismatch.resize(holes.size());
+  for (int i = 0; i < count; ++i) {
+    mismatch[i] = !outliers.empty() && outliers.ptr<unsigned char>(hole_y[i])[hole_x[i]] == kMismatch;
+  }
   // The winners are kept per hole (best[i] for holes[i]): only holes get one, so nothing of
   // image size is cleared per frame.
-  best.assign(holes.size(), DisparityMap::kInvalid);
-  best_color.assign(holes.size(), 0.0f);
-  const int count = static_cast<int>(holes.size());
+  for (InterpolateBuffers::Group& group : buffers->groups) {
+    group.best.assign(holes.size(), DisparityMap::kInvalid);
+    group.best_color.assign(holes.size(), 0.0f);
+  }
+  // Whether candidate (d, color) beats the winner (best, best_color) of a hole of class `cls`.
+  auto better = [](bool mismatch, float d, float color, float best, float best_color) {
+    if (!DisparityMap::IsValid(best)) return true;
+    return mismatch ? color < best_color || (color == best_color && d < best) : d < best;
+  };
   // nearest[] holds 0 for a valid pixel (a hole's entry is -1 or >= 1), so the recursion's
   // "is p + dir valid, else its steps" is one read of one array (these reads miss the caches;
   // two arrays were read before), and int16 entries (every ray is shorter than 32767 steps up
   // to that image size) halve its footprint; larger images take int32 entries.
-  auto run = [&](auto& nearest) {
+  auto run = [&](auto& nearest, int first_direction, int end_direction, InterpolateBuffers::Group& group) {
+    std::vector<float>& best = group.best;
+    std::vector<float>& best_color = group.best_color;
+    std::vector<int>& found = group.found;
+    found.resize(holes.size());
     nearest.resize(n);
     for (int p = 0; p < n; ++p) nearest[p] = DisparityMap::IsValid(in[p]) ? 0 : -1;
-    for (const auto& dir : kDirections) {
-      const int dx = dir[0], dy = dir[1];
+    for (int direction = first_direction; direction < end_direction; ++direction) {
+      const int dx = kDirections[direction][0], dy = kDirections[direction][1];
       const int offset = dy * width + dx;  // p + dir as a pixel index
       // p + dir must be visited before p: later rows first for dy > 0, later columns first for
       // dy = 0 and dx > 0 (the list is in raster order).
       const bool backwards = dy > 0 || (dy == 0 && dx > 0);
+      // First the recursion alone (found[i]: hole i's steps to its source, -1 for none within
+      // max_steps), then the candidates: their source pixels (of the input map and the guide)
+      // miss the caches, and with the steps known they are prefetched a few holes ahead (inside
+      // the recursion's loop each miss stalled it: ~60 % of this stage's samples).
       for (int step = 0; step < count; ++step) {
         const int i = backwards ? count - 1 - step : step;
         const int p = holes[i], x = hole_x[i], y = hole_y[i];
@@ -96,26 +122,59 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
           steps = there < 0 ? -1 : there + 1;
         }
         nearest[p] = static_cast<std::remove_reference_t<decltype(nearest[p])>>(steps);
-        if (steps < 0 || steps > options.max_steps) continue;
-        const float d = in[p + steps * offset];
-        const unsigned char* classes = outliers.empty() ? nullptr : outliers.ptr<unsigned char>(y);
-        if (classes != nullptr && classes[x] == kMismatch) {
+        found[i] = steps > options.max_steps ? -1 : steps;
+      }
+      auto prefetch = [&](int i) {
+        const int steps = found[i];
+        if (steps < 0) return;
+        internal::PrefetchLine(in + holes[i] + steps * offset);
+        if (mismatch[i]) {
+          internal::PrefetchLine(guide.ptr<float>(hole_y[i] + steps * dy) + (hole_x[i] + steps * dx) * guide.channels());
+        }
+      };
+      for (int i = 0; i < std::min(count, kHolesAhead); ++i) prefetch(i);
+      for (int i = 0; i < count; ++i) {
+        if (i + kHolesAhead < count) prefetch(i + kHolesAhead);
+        const int steps = found[i];
+        if (steps < 0) continue;
+        const int x = hole_x[i], y = hole_y[i];
+        const float d = in[holes[i] + steps * offset];
+        if (mismatch[i]) {
           const float color = internal::ColorL1(guide, y, x, y + steps * dy, x + steps * dx);
-          if (!DisparityMap::IsValid(best[i]) || color < best_color[i] ||
-              (color == best_color[i] && d < best[i])) {
+          if (better(true, d, color, best[i], best_color[i])) {
             best[i] = d;
             best_color[i] = color;
           }
-        } else if (!DisparityMap::IsValid(best[i]) || d < best[i]) {
+        } else if (better(false, d, 0.0f, best[i], best_color[i])) {
           best[i] = d;
         }
       }
     }
   };
-  if (std::max(width, height) <= 32767) {
-    run(buffers->nearest);
-  } else {
-    run(buffers->nearest_wide);
+  constexpr int kGroups = InterpolateBuffers::kGroups;
+  constexpr int kPerGroup = 16 / kGroups;
+  static_assert(16 % kGroups == 0, "the groups share the 16 directions evenly");
+  const bool narrow = std::max(width, height) <= 32767;
+  ParallelFor(0, kGroups, 1, [&](int g, int) {
+    InterpolateBuffers::Group& group = buffers->groups[g];
+    if (narrow) {
+      run(group.nearest, g * kPerGroup, (g + 1) * kPerGroup, group);
+    } else {
+      run(group.nearest_wide, g * kPerGroup, (g + 1) * kPerGroup, group);
+    }
+  });
+  std::vector<float>& best = buffers->groups[0].best;
+  std::vector<float>& best_color = buffers->groups[0].best_color;
+  for (int g = 1; g < kGroups; ++g) {
+    const std::vector<float>& other = buffers->groups[g].best;
+    const std::vector<float>& other_color = buffers->groups[g].best_color;
+    for (int i = 0; i < count; ++i) {
+      if (!DisparityMap::IsValid(other[i])) continue;
+      if (better(mismatch[i], other[i], other_color[i], best[i], best_color[i])) {
+        best[i] = other[i];
+        best_color[i] = other_color[i];
+      }
+    }
   }
   for (int i = 0; i < count; ++i) {
     const int x = hole_x[i], y = hole_y[i];

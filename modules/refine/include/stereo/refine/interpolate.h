@@ -44,14 +44,23 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
 // The per-call arrays of InterpolateOutliers, kept by a stage so that consecutive frames reuse
 // their pages (a fresh page costs a zeroing fault on first touch).
 struct InterpolateBuffers {
+  // The 16 directions run as kGroups fixed groups of consecutive directions (tasks that may run
+  // on different threads), each with its own arrays; a fixed count, so the same result on any
+  // number of threads.
+  static constexpr int kGroups = 2;
+  struct Group {
+    // Per pixel: 0 for a valid pixel; for a hole, the steps to the nearest valid pixel of the
+    // current direction (-1: none). nearest_wide for images beyond 32767 pixels in width or height.
+    std::vector<int16_t> nearest;
+    std::vector<int32_t> nearest_wide;
+    std::vector<float> best, best_color;  // per hole: entry i belongs to holes[i]
+    std::vector<int> found;  // per hole: the current direction's steps to its source (-1: none)
+  };
   cv::Mat input;
-  // Per pixel: 0 for a valid pixel; for a hole, the steps to the nearest valid pixel of the
-  // current direction (-1: none). nearest_wide for images beyond 32767 pixels in width or height.
-  std::vector<int16_t> nearest;
-  std::vector<int32_t> nearest_wide;
-  std::vector<float> best, best_color;  // per hole: entry i belongs to holes[i]
+  Group groups[kGroups];
   std::vector<int> holes;  // the invalid pixels' indices y * width + x, in raster order
   std::vector<int> hole_x, hole_y;  // their coordinates
+  std::vector<char> mismatch;  // per hole: whether it is classified kMismatch
 };
 
 // The same, with its arrays in *buffers (reused when the sizes match). Identical results.
