@@ -17,6 +17,7 @@ stereo_add_library(NAME stereo_refine ALIAS refine
     src/register.cc
     src/speckle.cc
     src/subpixel_enhance.cc
+    src/subpixel_rows.cc
     src/weighted_median.cc
   DEPS stereo::core stereo::support)
 stereo_avx2_kernel_sources(TARGET stereo_refine SOURCES src/lr_check_avx2.cc src/median_blocks.cc)

@@ -79,6 +79,22 @@ TEST(SubpixelEnhance, MatchesReferenceOnOddSizes) {
     EXPECT_TRUE(SameMap(a, b));
     EXPECT_GT(refined, 3000);
     EXPECT_LT(refined, 131 * 97 * 3 / 4);
+    // Values on halves (x.5 rounds away from zero, -0.5 included) and fractions.
+    cv::Mat halves = testing::RandomDisparity(131, 97, -4.0f, 13.0f, 0.1, false, 83);
+    for (int y = 0; y < halves.rows; ++y) {
+      for (int x = 0; x < halves.cols; ++x) {
+        float& v = halves.at<float>(y, x);
+        if ((x + y) % 3 != 0) v = std::floor(v * 2.0f) / 2.0f;
+      }
+    }
+    cv::Mat c = halves.clone(), e = halves.clone();
+    SetNumThreads(1);
+    SubpixelEnhance(cost, &c);
+    SetNumThreads(2);
+    SubpixelEnhance(cost, &e);
+    SetNumThreads(-1);
+    EXPECT_TRUE(SameMap(c, ReferenceSubpixel(cost, halves)));
+    EXPECT_TRUE(SameMap(c, e));
   }
   cv::Mat d(4, 4, CV_32FC1, cv::Scalar(1));
   EXPECT_THROW(SubpixelEnhance(CostVolume(), &d), InvalidArgument);

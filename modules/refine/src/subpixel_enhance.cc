@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "refine_util.h"
+#include "subpixel_rows.h"
+#include "stereo/core/simd.h"
 #include "stereo/core/disparity_map.h"
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
@@ -24,11 +26,20 @@ int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity) {
   const bool lower_is_better = cost.polarity() == Polarity::kCost;
   const int num = cost.num_disparities();
   const float* f32 = cost.type() == CostType::kF32 ? cost.data<float>() : nullptr;
+  // AVX-512 on a float volume: 16 pixels per step with the three costs gathered (the scalar
+  // loop called roundf twice per pixel and waited on one cost line at a time).
+  const bool vector_rows = f32 != nullptr && ActiveSimd() == SimdLevel::kAvx512 &&
+                           internal::SubpixelRowAvx512Fits(cost.min_disparity(), num);
   std::vector<int> refined_per_chunk((height + internal::kRowGrain - 1) / internal::kRowGrain, 0);
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
     int refined = 0;
     for (int y = y_begin; y < y_end; ++y) {
       float* row = disparity->ptr<float>(y);
+      if (vector_rows) {
+        refined += internal::SubpixelRowAvx512(f32 + static_cast<size_t>(y) * width * num, width, num,
+                                               cost.min_disparity(), lower_is_better, row);
+        continue;
+      }
       for (int x = 0; x < width; ++x) {
         if (f32 != nullptr && x + internal::kPrefetchAhead < width) {
           internal::PrefetchCost(f32, cost, y, x + internal::kPrefetchAhead, row[x + internal::kPrefetchAhead]);
