@@ -81,7 +81,7 @@ void AdjustRow(float threshold, const CostVolume& cost, int dx, int y, const flo
   const float* f32 = cost.type() == CostType::kF32 ? cost.data<float>() : nullptr;
   // Cost of pixel (x, y) at float disparity d; nullopt-like `false` when outside the volume.
   auto lookup = [&](int x, float d, double* value) {
-    const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
+    const double k = static_cast<double>(internal::RoundHalfAway(d)) - cost.min_disparity();
     if (!(k >= 0.0 && k < cost.num_disparities())) return false;
     *value = f32 != nullptr  // the usual float volume: a direct read (Get converts per type)
                  ? f32[(static_cast<size_t>(y) * width + x) * cost.num_disparities() + static_cast<size_t>(k)]

@@ -26,6 +26,15 @@ void CheckOutliers(const cv::Mat& outliers, int width, int height, const std::st
 // Throws InvalidArgument unless `guide` is a CV_32FC1 / CV_32FC3 matrix of width x height.
 void CheckGuide(const cv::Mat& guide, int width, int height, const std::string& stage);
 
+// std::round(v) for a float v (half away from zero), inline: the difference to the truncated
+// value is exact (|v - trunc(v)| < 1, same sign), so the result is std::round's bit for bit,
+// NaN and infinities included (GCC calls roundf for it, also for std::round of a float widened
+// to double, whose result is the same integer).
+inline float RoundHalfAway(float v) {
+  const float t = std::trunc(v);
+  return std::fabs(v - t) >= 0.5f ? t + std::copysign(1.0f, v) : t;
+}
+
 // Sum over channels of |a - b| between guide pixels (y0, x0) and (y1, x1) (8-bit scale), in
 // channel order. std::fabs(a - b) is the same float as (a > b ? a - b : b - a) (b - a is
 // exactly -(a - b)), without the branch that the data would mispredict; colour guides get the
@@ -59,7 +68,7 @@ inline void PrefetchLine(const void* p) {
 // d is valid and inside the range; no effect on any result.
 inline void PrefetchCost(const float* f32, const CostVolume& cost, int y, int x, float d) {
   if (!DisparityMap::IsValid(d)) return;
-  const double k = std::round(static_cast<double>(d)) - cost.min_disparity();
+  const double k = static_cast<double>(RoundHalfAway(d)) - cost.min_disparity();
   if (!(k >= 0.0 && k < cost.num_disparities())) return;
   PrefetchLine(f32 + (static_cast<size_t>(y) * cost.width() + x) * cost.num_disparities() +
                static_cast<size_t>(k));

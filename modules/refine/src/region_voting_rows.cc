@@ -1,6 +1,8 @@
 // The row tables of region voting (region_voting_rows.h), scalar and AVX-512.
 #include "region_voting_rows.h"
 
+#include "refine_util.h"
+
 #include <cmath>
 #include <cstdint>
 
@@ -15,14 +17,6 @@ STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::refine::internal {
 namespace {
-
-// std::round(v) for a float v (half away from zero), inline: the difference to the truncated
-// value is exact (|v - trunc(v)| < 1, same sign), so the result is std::round's bit for bit,
-// NaN and infinities included (a library call per pixel before).
-inline float RoundHalfAway(float v) {
-  const float t = std::trunc(v);
-  return std::fabs(v - t) >= 0.5f ? t + std::copysign(1.0f, v) : t;
-}
 
 constexpr int kFloatExact = 1 << 24;  // integers up to this magnitude are exact in float
 

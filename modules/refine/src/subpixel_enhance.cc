@@ -45,7 +45,7 @@ int SubpixelEnhance(const CostVolume& cost, cv::Mat* disparity) {
           internal::PrefetchCost(f32, cost, y, x + internal::kPrefetchAhead, row[x + internal::kPrefetchAhead]);
         }
         if (!DisparityMap::IsValid(row[x])) continue;
-        const double kd = std::round(static_cast<double>(row[x])) - cost.min_disparity();
+        const double kd = static_cast<double>(internal::RoundHalfAway(row[x])) - cost.min_disparity();
         if (!(kd >= 1.0 && kd <= num - 2)) continue;
         const int k = static_cast<int>(kd);
         double minus, centre, plus;
