@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
@@ -128,6 +129,26 @@ STEREO_TARGET_AVX512 bool BuildVoteRowAvx512(const float* row, int width, int mi
   return not_integral == 0;
 }
 
+STEREO_TARGET_AVX512 void ChangedRowAvx512(const float* now, int width, float* previous, int* changed) {
+  const __m512 infinity = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+  const __m512i ones = _mm512_set1_epi32(1);
+  int so_far = 0;
+  changed[0] = 0;
+  for (int x = 0; x < width; x += 16) {
+    const __mmask16 lanes = simd::FirstLanes16(width - x);
+    const __m512 before = _mm512_maskz_loadu_ps(lanes, previous + x);
+    const __m512 after = _mm512_maskz_loadu_ps(lanes, now + x);
+    // Finite (DisparityMap::IsValid): |v| < infinity, ordered (NaN fails).
+    const __mmask16 was = _mm512_cmp_ps_mask(_mm512_abs_ps(before), infinity, _CMP_LT_OQ);
+    const __mmask16 is = _mm512_cmp_ps_mask(_mm512_abs_ps(after), infinity, _CMP_LT_OQ);
+    const __mmask16 filled = lanes & is & static_cast<__mmask16>(~was);
+    const __m512i sums = _mm512_add_epi32(_mm512_set1_epi32(so_far), PrefixSum16(_mm512_maskz_mov_epi32(filled, ones)));
+    _mm512_mask_storeu_epi32(changed + x + 1, lanes, sums);
+    so_far += __builtin_popcount(filled);
+    _mm512_mask_storeu_ps(previous + x, lanes, after);
+  }
+}
+
 bool VoteRowAvx512Fits(int min_disparity, int num_bins) {
   const long long hi = static_cast<long long>(min_disparity) + num_bins;
   return min_disparity >= -kFloatExact && hi <= kFloatExact;
@@ -138,6 +159,7 @@ bool VoteRowAvx512Fits(int min_disparity, int num_bins) {
 bool BuildVoteRowAvx512(const float* row, int width, int min_disparity, int num_bins, const VoteRow& out) {
   return BuildVoteRowScalar(row, width, min_disparity, num_bins, out);
 }
+void ChangedRowAvx512(const float*, int, float*, int*) {}
 bool VoteRowAvx512Fits(int, int) { return false; }
 
 #endif  // STEREO_SIMD_X86

@@ -23,6 +23,11 @@ struct VoteRow {
 bool BuildVoteRowScalar(const float* row, int width, int min_disparity, int num_bins, const VoteRow& out);
 // Call only when ActiveSimd() is avx512 and VoteRowAvx512Fits(min_disparity, num_bins).
 bool BuildVoteRowAvx512(const float* row, int width, int min_disparity, int num_bins, const VoteRow& out);
+// The change sums of a row the last vote filled, with the row's copy renewed: changed[x + 1] =
+// the number of columns in [0, x] NaN (invalid) in `previous` and valid in `now`, changed[0] = 0;
+// then previous[x] = now[x]. The scalar form is in region_voting.cc; call only when
+// ActiveSimd() is avx512.
+void ChangedRowAvx512(const float* now, int width, float* previous, int* changed);
 // Whether this build carries the AVX-512 form and the range's ends are exact in float (the
 // vector form compares rounded values with them in float, the scalar one in double).
 bool VoteRowAvx512Fits(int min_disparity, int num_bins);
