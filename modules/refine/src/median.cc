@@ -50,6 +50,13 @@ cv::Mat MedianFilter(const MedianOptions& options, const cv::Mat& disparity) {
             for (int i = x; i < x + block.lanes; ++i) out_row[i] = median_at(i, y, values);
           }
         }
+        // The row's last inside pixels by one more block ending at width - r - 1 (it overlaps
+        // the one before and writes the same medians there): pixel by pixel they took about as
+        // long as all the blocks of the row.
+        const int last_block = width - r - block.lanes;
+        if (x < width - r && last_block >= r && block.fn(disparity, last_block, y, out_row + last_block)) {
+          x = width - r;
+        }
       }
       for (; x < width; ++x) out_row[x] = median_at(x, y, values);
     }
