@@ -10,6 +10,14 @@
 #include "stereo/base/error.h"
 #include "stereo/base/parallel.h"
 #include "stereo/core/frame.h"
+#include "stereo/base/simd_kernel.h"
+#include "stereo/core/simd.h"
+
+#ifdef STEREO_SIMD_X86
+#include <immintrin.h>
+
+#include <limits>
+#endif
 
 namespace stereo::refine {
 namespace {
@@ -20,6 +28,53 @@ constexpr int kDirections[16][2] = {{1, 0},  {2, 1},   {1, 1},   {1, 2},   {0, 1
 
 // Holes ahead at which a direction's candidate pass prefetches the source pixels.
 constexpr int kHolesAhead = 16;
+
+#ifdef STEREO_SIMD_X86
+STEREO_IGNORE_GCC105593_BEGIN
+
+// Lanes of v that are holes (not finite, as !DisparityMap::IsValid), among `lanes`.
+STEREO_TARGET_AVX512 inline __mmask16 HoleLanes(__m512 v, __mmask16 lanes) {
+  return lanes & static_cast<__mmask16>(~_mm512_cmp_ps_mask(
+                     _mm512_abs_ps(v), _mm512_set1_ps(std::numeric_limits<float>::infinity()), _CMP_LT_OQ));
+}
+
+// The number of holes of in[0, n).
+STEREO_TARGET_AVX512 int CountHolesAvx512(const float* in, int n) {
+  int count = 0;
+  for (int p = 0; p < n; p += 16) {
+    const __mmask16 lanes = simd::FirstLanes16(n - p);
+    count += __builtin_popcount(HoleLanes(_mm512_maskz_loadu_ps(lanes, in + p), lanes));
+  }
+  return count;
+}
+
+// The holes of a width x height map in raster order (index, x, y; the arrays hold
+// CountHolesAvx512's count), and start[p] = 0 for a valid pixel, -1 for a hole (unless null).
+STEREO_TARGET_AVX512 void ListHolesAvx512(const float* in, int width, int height, int* holes, int* hole_x,
+                                          int* hole_y, int16_t* start) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  int count = 0;
+  for (int y = 0; y < height; ++y) {
+    const float* row = in + static_cast<size_t>(y) * width;
+    const __m512i vy = _mm512_set1_epi32(y);
+    for (int x = 0; x < width; x += 16) {
+      const __mmask16 lanes = simd::FirstLanes16(width - x);
+      const __mmask16 hole = HoleLanes(_mm512_maskz_loadu_ps(lanes, row + x), lanes);
+      if (start != nullptr) {
+        _mm256_mask_storeu_epi16(start + static_cast<size_t>(y) * width + x, lanes, _mm256_movm_epi16(hole));
+      }
+      if (hole == 0) continue;
+      const __m512i vx = _mm512_add_epi32(_mm512_set1_epi32(x), lane);
+      _mm512_mask_compressstoreu_epi32(holes + count, hole, _mm512_add_epi32(_mm512_set1_epi32(y * width), vx));
+      _mm512_mask_compressstoreu_epi32(hole_x + count, hole, vx);
+      _mm512_mask_compressstoreu_epi32(hole_y + count, hole, vy);
+      count += __builtin_popcount(hole);
+    }
+  }
+}
+
+STEREO_IGNORE_GCC105593_END
+#endif
 
 }  // namespace
 
@@ -62,15 +117,35 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   std::vector<int>& holes = buffers->holes;
   std::vector<int>& hole_x = buffers->hole_x;
   std::vector<int>& hole_y = buffers->hole_y;
-  holes.clear();
-  hole_x.clear();
-  hole_y.clear();
-  for (int y = 0; y < height; ++y) {
-    for (int x = 0; x < width; ++x) {
-      if (DisparityMap::IsValid(in[y * width + x])) continue;
-      holes.push_back(y * width + x);
-      hole_x.push_back(x);
-      hole_y.push_back(y);
+  const bool narrow = std::max(width, height) <= 32767;
+  // The recursion's start values (0 valid, -1 hole), for the groups to copy: written by the
+  // vector listing pass (int16 entries only; otherwise each group writes its own).
+  std::vector<int16_t>& start = buffers->start;
+  bool have_start = false;
+#ifdef STEREO_SIMD_X86
+  if (ActiveSimd() == SimdLevel::kAvx512) {
+    // Vector passes (count, then list with compress stores): the push_back loop took ~0.5 ms
+    // a KITTI frame on one thread while the other waited.
+    const int total = CountHolesAvx512(in, n);
+    holes.resize(total);
+    hole_x.resize(total);
+    hole_y.resize(total);
+    start.resize(narrow ? n : 0);
+    ListHolesAvx512(in, width, height, holes.data(), hole_x.data(), hole_y.data(), narrow ? start.data() : nullptr);
+    have_start = narrow;
+  } else
+#endif
+  {
+    holes.clear();
+    hole_x.clear();
+    hole_y.clear();
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        if (DisparityMap::IsValid(in[y * width + x])) continue;
+        holes.push_back(y * width + x);
+        hole_x.push_back(x);
+        hole_y.push_back(y);
+      }
     }
   }
   const int count = static_cast<int>(holes.size());
@@ -101,7 +176,15 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
     std::vector<int>& found = group.found;
     found.resize(holes.size());
     nearest.resize(n);
-    for (int p = 0; p < n; ++p) nearest[p] = DisparityMap::IsValid(in[p]) ? 0 : -1;
+    if constexpr (std::is_same_v<std::remove_reference_t<decltype(nearest[0])>, int16_t>) {
+      if (have_start) {
+        std::copy(start.begin(), start.end(), nearest.begin());
+      } else {
+        for (int p = 0; p < n; ++p) nearest[p] = DisparityMap::IsValid(in[p]) ? 0 : -1;
+      }
+    } else {
+      for (int p = 0; p < n; ++p) nearest[p] = DisparityMap::IsValid(in[p]) ? 0 : -1;
+    }
     for (int direction = first_direction; direction < end_direction; ++direction) {
       const int dx = kDirections[direction][0], dy = kDirections[direction][1];
       const int offset = dy * width + dx;  // p + dir as a pixel index
@@ -154,7 +237,6 @@ void InterpolateOutliers(const InterpolateOptions& options, const cv::Mat& guide
   constexpr int kGroups = InterpolateBuffers::kGroups;
   constexpr int kPerGroup = 16 / kGroups;
   static_assert(16 % kGroups == 0, "the groups share the 16 directions evenly");
-  const bool narrow = std::max(width, height) <= 32767;
   ParallelFor(0, kGroups, 1, [&](int g, int) {
     InterpolateBuffers::Group& group = buffers->groups[g];
     if (narrow) {

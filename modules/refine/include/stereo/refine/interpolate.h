@@ -61,6 +61,7 @@ struct InterpolateBuffers {
   std::vector<int> holes;  // the invalid pixels' indices y * width + x, in raster order
   std::vector<int> hole_x, hole_y;  // their coordinates
   std::vector<char> mismatch;  // per hole: whether it is classified kMismatch
+  std::vector<int16_t> start;  // per pixel: 0 valid, -1 hole (what each group's nearest starts from)
 };
 
 // The same, with its arrays in *buffers (reused when the sizes match). Identical results.
