@@ -35,15 +35,20 @@ cv::Mat MedianFilter(const MedianOptions& options, const cv::Mat& disparity) {
     const float below = *std::max_element(values, mid);
     return (below + *mid) / 2.0f;
   };
-  const median_internal::MedianBlock block = median_internal::PickMedianBlock(options.kernel);
+  const median_internal::MedianBlock inside = median_internal::PickMedianBlock(options.kernel);
+  // Rows the image's top or bottom clips: their own networks (pixel by pixel they took about as
+  // long as all the other rows' blocks).
+  const median_internal::MedianBlock border = median_internal::PickMedianBorderBlock(options.kernel);
   ParallelFor(0, height, internal::kRowGrain, [&](int y_begin, int y_end) {
     float values[25];
     for (int y = y_begin; y < y_end; ++y) {
       float* out_row = out.ptr<float>(y);
       int x = 0;
-      if (block.fn != nullptr && y >= r && y + r < height) {
-        // Windows inside the image with all K*K values finite: a register of pixels per
-        // selection network (the same median). Other blocks go pixel by pixel.
+      const median_internal::MedianBlock& block = y >= r && y + r < height ? inside : border;
+      if (block.fn != nullptr) {
+        // Windows with all their values finite (K * K inside the image, fewer in the clipped
+        // rows): a register of pixels per selection network (the same median). Other blocks and
+        // the clipped columns go pixel by pixel.
         for (; x < r; ++x) out_row[x] = median_at(x, y, values);
         for (; x + block.lanes + r <= width; x += block.lanes) {
           if (!block.fn(disparity, x, y, out_row + x)) {

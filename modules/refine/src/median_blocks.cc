@@ -3,6 +3,7 @@
 // (AVX-512) pixels at once.
 #include "median_blocks.h"
 
+#include <algorithm>
 #include <cstdint>
 
 #include "stereo/base/simd_kernel.h"
@@ -27,7 +28,9 @@ struct Network {
   int8_t lo[256] = {}, hi[256] = {};
 };
 
-constexpr Network MedianNetwork(int n) {
+// The same pruned to the comparators that can move a value into position a or b (both order
+// statistics of an even count's median).
+constexpr Network SelectionNetwork(int n, int a, int b) {
   Network all;
   constexpr int kInputs = 32;
   for (int p = 1; p < kInputs; p <<= 1) {
@@ -44,7 +47,7 @@ constexpr Network MedianNetwork(int n) {
     }
   }
   bool needed[kInputs] = {};
-  needed[n / 2] = true;
+  needed[a] = needed[b] = true;
   bool keep[256] = {};
   for (int c = all.size - 1; c >= 0; --c) {
     if (needed[all.lo[c]] || needed[all.hi[c]]) {
@@ -62,9 +65,17 @@ constexpr Network MedianNetwork(int n) {
   return pruned;
 }
 
+constexpr Network MedianNetwork(int n) { return SelectionNetwork(n, n / 2, n / 2); }
+
 template <int N>
 struct NetworkOf {
   static constexpr Network kNet = MedianNetwork(N);
+};
+
+// For an even count the two middle values (n / 2 - 1 and n / 2), for an odd one the middle.
+template <int N>
+struct MiddleNetworkOf {
+  static constexpr Network kNet = SelectionNetwork(N, N % 2 == 0 ? N / 2 - 1 : N / 2, N / 2);
 };
 
 // The comparators run fully unrolled, so every index is a constant and the K * K values stay
@@ -120,7 +131,57 @@ STEREO_TARGET_AVX512 bool MedianBlock16(const cv::Mat& disparity, int x0, int y,
   return true;
 }
 
+// MedianBlock16 for a window clipped to kRows rows from y_lo (rows at the image's top or
+// bottom): n = kRows * K values; an even n takes the mean of the two middle values as the
+// scalar path does ((below + mid) / 2).
+template <int K, int kRows>
+STEREO_TARGET_AVX512 bool ClippedBlockAvx512(const cv::Mat& disparity, int x0, int y_lo, float* out) {
+  constexpr int r = K / 2, n = kRows * K;
+  constexpr const Network& net = MiddleNetworkOf<n>::kNet;
+  __m512 v[n];
+  __mmask16 finite = 0xFFFF;
+  for (int dy = 0; dy < kRows; ++dy) {
+    const float* row = disparity.ptr<float>(y_lo + dy) + x0 - r;
+    for (int dx = 0; dx < K; ++dx) {
+      const __m512 value = _mm512_loadu_ps(row + dx);
+      v[dy * K + dx] = value;
+      finite = _mm512_mask_cmp_ps_mask(finite, _mm512_sub_ps(value, value), _mm512_setzero_ps(), _CMP_EQ_OQ);
+    }
+  }
+  if (finite != 0xFFFF) return false;
+#pragma GCC unroll 256
+  for (int c = 0; c < net.size; ++c) {
+    const __m512 a = v[net.lo[c]], b = v[net.hi[c]];
+    v[net.lo[c]] = _mm512_min_ps(a, b);
+    v[net.hi[c]] = _mm512_max_ps(a, b);
+  }
+  const __m512 median = n % 2 == 1 ? v[n / 2] : _mm512_div_ps(_mm512_add_ps(v[n / 2 - 1], v[n / 2]), _mm512_set1_ps(2.0f));
+  _mm512_storeu_ps(out, median);
+  return true;
+}
+
+template <int K>
+STEREO_TARGET_AVX512 bool BorderBlockAvx512(const cv::Mat& disparity, int x0, int y, float* out) {
+  constexpr int r = K / 2;
+  const int y_lo = std::max(0, y - r), rows = std::min(disparity.rows - 1, y + r) - y_lo + 1;
+  switch (rows) {
+    case 1: return ClippedBlockAvx512<K, 1>(disparity, x0, y_lo, out);
+    case 2: return ClippedBlockAvx512<K, 2>(disparity, x0, y_lo, out);
+    case 3: return ClippedBlockAvx512<K, 3>(disparity, x0, y_lo, out);
+    case 4: if constexpr (K >= 5) return ClippedBlockAvx512<K, 4>(disparity, x0, y_lo, out); break;
+    case 5: if constexpr (K >= 5) return ClippedBlockAvx512<K, 5>(disparity, x0, y_lo, out); break;
+    default: break;
+  }
+  return false;
+}
+
 }  // namespace
+
+MedianBlock PickMedianBorderBlock(int kernel) {
+  if (kernel != 3 && kernel != 5) return {};
+  if (ActiveSimd() == SimdLevel::kAvx512) return {kernel == 3 ? BorderBlockAvx512<3> : BorderBlockAvx512<5>, 16};
+  return {};
+}
 
 MedianBlock PickMedianBlock(int kernel) {
   if (kernel != 3 && kernel != 5) return {};
@@ -133,6 +194,7 @@ MedianBlock PickMedianBlock(int kernel) {
 #else
 
 MedianBlock PickMedianBlock(int) { return {}; }
+MedianBlock PickMedianBorderBlock(int) { return {}; }
 
 #endif  // STEREO_SIMD_X86
 

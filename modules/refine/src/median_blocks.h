@@ -20,5 +20,10 @@ struct MedianBlock {
 
 // The widest form ActiveSimd() allows for kernel 3 or 5.
 MedianBlock PickMedianBlock(int kernel);
+// The same for the rows whose windows the image's top or bottom clips (columns inside): fn's y
+// is the pixels' row, the window rows [max(0, y - r), min(rows - 1, y + r)]; an even count of
+// values gives the mean of the two middle ones, as nth_element's path. AVX-512 only (null
+// otherwise).
+MedianBlock PickMedianBorderBlock(int kernel);
 
 }  // namespace stereo::refine::median_internal
