@@ -66,8 +66,81 @@ STEREO_TARGET_AVX512 int EdgePixelsAvx512(float threshold, bool horizontal, int 
   return count;
 }
 
+// Lanes whose value v rounds (half away from zero) into the volume's range [lowest, beyond):
+// the scalar lookup's test on round(v) - min_disparity, with the range's ends exact in float
+// (VectorEdgesFit). *cell gets the lane's cell offset x * num + k (valid lanes only).
+STEREO_TARGET_AVX512 inline __mmask16 InRange(__m512 v, __m512i cells_x, __m512 lowest, __m512 beyond,
+                                              __m512i vmin, __m512i* cell) {
+  const __m512 sign = _mm512_set1_ps(-0.0f);
+  const __m512 t = _mm512_roundscale_ps(v, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
+  const __mmask16 carry = _mm512_cmp_ps_mask(_mm512_andnot_ps(sign, _mm512_sub_ps(v, t)), _mm512_set1_ps(0.5f), _CMP_GE_OQ);
+  const __m512 rounded = _mm512_mask_add_ps(t, carry, t, _mm512_or_ps(_mm512_set1_ps(1.0f), _mm512_and_ps(sign, v)));
+  const __mmask16 inside = _mm512_cmp_ps_mask(rounded, lowest, _CMP_GE_OQ) & _mm512_cmp_ps_mask(rounded, beyond, _CMP_LT_OQ);
+  *cell = _mm512_add_epi32(cells_x, _mm512_sub_epi32(_mm512_cvttps_epi32(rounded), vmin));
+  return inside;
+}
+
+// AdjustRow's moves for its edge pixels edges[0, num_edges) of a float volume (row_costs: the
+// row's cells), 16 edges per step: the neighbours and the costs by gathers, the same choice as
+// the scalar loop (the own cost, or the worst value when it lies outside the range, then side
+// -1, then side +1, each taken only when strictly better; costs compared in float, which orders
+// them as the scalar double compare does: every value, the worst included, is a float), the
+// moved values scattered into out (the edges are distinct columns).
+STEREO_TARGET_AVX512 void AdjustEdgesAvx512(float threshold, const float* row_costs, int num, int min_disparity,
+                                            bool lower_is_better, float worst, bool horizontal, int width,
+                                            const float* row, const float* before, const float* after,
+                                            const int* edges, int num_edges, float* out) {
+  const __m512 none = _mm512_set1_ps(DisparityMap::kInvalid);
+  const __m512 limit = _mm512_set1_ps(threshold);
+  const __m512 lowest = _mm512_set1_ps(static_cast<float>(min_disparity));
+  const __m512 beyond = _mm512_set1_ps(static_cast<float>(min_disparity + num));
+  const __m512i vmin = _mm512_set1_epi32(min_disparity);
+  const __m512i vnum = _mm512_set1_epi32(num);
+  const __m512i ones = _mm512_set1_epi32(1);
+  const __m512 vworst = _mm512_set1_ps(worst);
+  for (int i = 0; i < num_edges; i += 16) {
+    const __mmask16 lanes = simd::FirstLanes16(num_edges - i);
+    const __m512i xs = _mm512_maskz_loadu_epi32(lanes, edges + i);
+    const __m512 d = _mm512_mask_i32gather_ps(none, lanes, xs, row, 4);
+    __m512 e0 = none, e1 = none;
+    if (horizontal) {
+      const __mmask16 left = _mm512_mask_cmpgt_epi32_mask(lanes, xs, _mm512_setzero_si512());
+      const __mmask16 right = _mm512_mask_cmplt_epi32_mask(lanes, xs, _mm512_set1_epi32(width - 1));
+      e0 = _mm512_mask_i32gather_ps(none, left, _mm512_sub_epi32(xs, ones), row, 4);
+      e1 = _mm512_mask_i32gather_ps(none, right, _mm512_add_epi32(xs, ones), row, 4);
+    } else {
+      if (before != nullptr) e0 = _mm512_mask_i32gather_ps(none, lanes, xs, before, 4);
+      if (after != nullptr) e1 = _mm512_mask_i32gather_ps(none, lanes, xs, after, 4);
+    }
+    const __m512i cells_x = _mm512_mullo_epi32(xs, vnum);
+    __m512i cell_d, cell0, cell1;
+    const __mmask16 in0 = lanes & Candidate(d, e0, limit) & InRange(e0, cells_x, lowest, beyond, vmin, &cell0);
+    const __mmask16 in1 = lanes & Candidate(d, e1, limit) & InRange(e1, cells_x, lowest, beyond, vmin, &cell1);
+    if ((in0 | in1) == 0) continue;
+    const __mmask16 own = (in0 | in1) & InRange(d, cells_x, lowest, beyond, vmin, &cell_d);
+    const __m512 c_own = _mm512_mask_i32gather_ps(vworst, own, cell_d, row_costs, 4);
+    const __m512 c0 = _mm512_mask_i32gather_ps(vworst, in0, cell0, row_costs, 4);
+    const __m512 c1 = _mm512_mask_i32gather_ps(vworst, in1, cell1, row_costs, 4);
+    const __mmask16 better0 = in0 & (lower_is_better ? _mm512_cmp_ps_mask(c0, c_own, _CMP_LT_OQ)
+                                                     : _mm512_cmp_ps_mask(c0, c_own, _CMP_GT_OQ));
+    const __m512 best = _mm512_mask_blend_ps(better0, c_own, c0);
+    const __mmask16 better1 = in1 & (lower_is_better ? _mm512_cmp_ps_mask(c1, best, _CMP_LT_OQ)
+                                                     : _mm512_cmp_ps_mask(c1, best, _CMP_GT_OQ));
+    const __m512 moved = _mm512_mask_blend_ps(better1, _mm512_mask_blend_ps(better0, d, e0), e1);
+    _mm512_mask_i32scatter_ps(out, better0 | better1, xs, moved, 4);
+  }
+}
+
 STEREO_IGNORE_GCC105593_END
 #endif
+
+// Whether AdjustEdgesAvx512 takes this float volume: the range's ends exact in float, a row's
+// cell offsets in int32.
+bool VectorEdgesFit(const CostVolume& cost) {
+  const long long lo = cost.min_disparity(), hi = lo + cost.num_disparities();
+  return lo >= -(1LL << 24) && hi <= (1LL << 24) &&
+         static_cast<long long>(cost.width()) * cost.num_disparities() < (1LL << 31);
+}
 
 // One row of one pass: out = row with its edge pixels moved (see discontinuity.h). Along x
 // (dx != 0) the neighbours are row[x -+ 1]; along y `before` / `after` hold the rows above and
@@ -132,6 +205,21 @@ void AdjustRow(float threshold, const CostVolume& cost, int dx, int y, const flo
   if (f32 != nullptr) {
     for (int i = 0; i < std::min(num_edges, internal::kPrefetchAhead); ++i) prefetch(edges[i]);
   }
+#ifdef STEREO_SIMD_X86
+  if (f32 != nullptr && ActiveSimd() == SimdLevel::kAvx512 && VectorEdgesFit(cost)) {
+    // 16 edges per step, the cells of the edges kPrefetchAhead on prefetched 16 at a time.
+    const float* row_costs = f32 + static_cast<size_t>(y) * width * cost.num_disparities();
+    for (int i = 0; i < num_edges; i += 16) {
+      for (int j = i + internal::kPrefetchAhead; j < std::min(num_edges, i + 16 + internal::kPrefetchAhead); ++j) {
+        prefetch(edges[j]);
+      }
+      AdjustEdgesAvx512(threshold, row_costs, cost.num_disparities(), cost.min_disparity(), lower_is_better,
+                        static_cast<float>(worst), dx != 0, width, row, before, after, edges.data() + i,
+                        std::min(16, num_edges - i), out);
+    }
+    return;
+  }
+#endif
   for (int i = 0; i < num_edges; ++i) {
     if (f32 != nullptr && i + internal::kPrefetchAhead < num_edges) prefetch(edges[i + internal::kPrefetchAhead]);
     const int x = edges[i];
