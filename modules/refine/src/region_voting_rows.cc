@@ -1,8 +1,11 @@
 // The row tables of region voting (region_voting_rows.h), scalar and AVX-512.
 #include "region_voting_rows.h"
 
+#include "refine_util.h"
+
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "stereo/base/simd_kernel.h"
 #include "stereo/core/simd.h"
@@ -15,14 +18,6 @@ STEREO_IGNORE_GCC105593_BEGIN
 
 namespace stereo::refine::internal {
 namespace {
-
-// std::round(v) for a float v (half away from zero), inline: the difference to the truncated
-// value is exact (|v - trunc(v)| < 1, same sign), so the result is std::round's bit for bit,
-// NaN and infinities included (a library call per pixel before).
-inline float RoundHalfAway(float v) {
-  const float t = std::trunc(v);
-  return std::fabs(v - t) >= 0.5f ? t + std::copysign(1.0f, v) : t;
-}
 
 constexpr int kFloatExact = 1 << 24;  // integers up to this magnitude are exact in float
 
@@ -134,6 +129,26 @@ STEREO_TARGET_AVX512 bool BuildVoteRowAvx512(const float* row, int width, int mi
   return not_integral == 0;
 }
 
+STEREO_TARGET_AVX512 void ChangedRowAvx512(const float* now, int width, float* previous, int* changed) {
+  const __m512 infinity = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+  const __m512i ones = _mm512_set1_epi32(1);
+  int so_far = 0;
+  changed[0] = 0;
+  for (int x = 0; x < width; x += 16) {
+    const __mmask16 lanes = simd::FirstLanes16(width - x);
+    const __m512 before = _mm512_maskz_loadu_ps(lanes, previous + x);
+    const __m512 after = _mm512_maskz_loadu_ps(lanes, now + x);
+    // Finite (DisparityMap::IsValid): |v| < infinity, ordered (NaN fails).
+    const __mmask16 was = _mm512_cmp_ps_mask(_mm512_abs_ps(before), infinity, _CMP_LT_OQ);
+    const __mmask16 is = _mm512_cmp_ps_mask(_mm512_abs_ps(after), infinity, _CMP_LT_OQ);
+    const __mmask16 filled = lanes & is & static_cast<__mmask16>(~was);
+    const __m512i sums = _mm512_add_epi32(_mm512_set1_epi32(so_far), PrefixSum16(_mm512_maskz_mov_epi32(filled, ones)));
+    _mm512_mask_storeu_epi32(changed + x + 1, lanes, sums);
+    so_far += __builtin_popcount(filled);
+    _mm512_mask_storeu_ps(previous + x, lanes, after);
+  }
+}
+
 bool VoteRowAvx512Fits(int min_disparity, int num_bins) {
   const long long hi = static_cast<long long>(min_disparity) + num_bins;
   return min_disparity >= -kFloatExact && hi <= kFloatExact;
@@ -144,6 +159,7 @@ bool VoteRowAvx512Fits(int min_disparity, int num_bins) {
 bool BuildVoteRowAvx512(const float* row, int width, int min_disparity, int num_bins, const VoteRow& out) {
   return BuildVoteRowScalar(row, width, min_disparity, num_bins, out);
 }
+void ChangedRowAvx512(const float*, int, float*, int*) {}
 bool VoteRowAvx512Fits(int, int) { return false; }
 
 #endif  // STEREO_SIMD_X86
