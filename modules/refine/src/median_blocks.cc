@@ -106,38 +106,13 @@ STEREO_TARGET_AVX2 bool MedianBlock8(const cv::Mat& disparity, int x0, int y, fl
   return true;
 }
 
-template <int K>
-STEREO_TARGET_AVX512 bool MedianBlock16(const cv::Mat& disparity, int x0, int y, float* out) {
-  constexpr int r = K / 2, n = K * K;
-  constexpr const Network& net = NetworkOf<n>::kNet;
-  __m512 v[n];
-  __mmask16 finite = 0xFFFF;
-  for (int dy = 0; dy < K; ++dy) {
-    const float* row = disparity.ptr<float>(y - r + dy) + x0 - r;
-    for (int dx = 0; dx < K; ++dx) {
-      const __m512 value = _mm512_loadu_ps(row + dx);
-      v[dy * K + dx] = value;
-      finite = _mm512_mask_cmp_ps_mask(finite, _mm512_sub_ps(value, value), _mm512_setzero_ps(), _CMP_EQ_OQ);
-    }
-  }
-  if (finite != 0xFFFF) return false;
-#pragma GCC unroll 256
-  for (int c = 0; c < net.size; ++c) {
-    const __m512 a = v[net.lo[c]], b = v[net.hi[c]];
-    v[net.lo[c]] = _mm512_min_ps(a, b);
-    v[net.hi[c]] = _mm512_max_ps(a, b);
-  }
-  _mm512_storeu_ps(out, v[n / 2]);
-  return true;
-}
-
-// MedianBlock16 for a window clipped to kRows rows from y_lo (rows at the image's top or
-// bottom): n = kRows * K values; an even n takes the mean of the two middle values as the
-// scalar path does ((below + mid) / 2).
-template <int K, int kRows>
-STEREO_TARGET_AVX512 bool ClippedBlockAvx512(const cv::Mat& disparity, int x0, int y_lo, float* out) {
+// The median of the kRows x K windows (rows y_lo .. y_lo + kRows - 1) of 16 pixels from x0, by
+// the compare-exchanges of kNet (the full median network, or one pruned to the one or two middle
+// positions); an even n = kRows * K takes the mean of the two middle values as the scalar path
+// does ((below + mid) / 2). False where a window holds a value that is not finite.
+template <int K, int kRows, const Network& kNet>
+STEREO_TARGET_AVX512 bool WindowMedianAvx512(const cv::Mat& disparity, int x0, int y_lo, float* out) {
   constexpr int r = K / 2, n = kRows * K;
-  constexpr const Network& net = MiddleNetworkOf<n>::kNet;
   __m512 v[n];
   __mmask16 finite = 0xFFFF;
   for (int dy = 0; dy < kRows; ++dy) {
@@ -150,14 +125,27 @@ STEREO_TARGET_AVX512 bool ClippedBlockAvx512(const cv::Mat& disparity, int x0, i
   }
   if (finite != 0xFFFF) return false;
 #pragma GCC unroll 256
-  for (int c = 0; c < net.size; ++c) {
-    const __m512 a = v[net.lo[c]], b = v[net.hi[c]];
-    v[net.lo[c]] = _mm512_min_ps(a, b);
-    v[net.hi[c]] = _mm512_max_ps(a, b);
+  for (int c = 0; c < kNet.size; ++c) {
+    const __m512 a = v[kNet.lo[c]], b = v[kNet.hi[c]];
+    v[kNet.lo[c]] = _mm512_min_ps(a, b);
+    v[kNet.hi[c]] = _mm512_max_ps(a, b);
   }
   const __m512 median = n % 2 == 1 ? v[n / 2] : _mm512_div_ps(_mm512_add_ps(v[n / 2 - 1], v[n / 2]), _mm512_set1_ps(2.0f));
   _mm512_storeu_ps(out, median);
   return true;
+}
+
+// A whole K x K window: the full median network.
+template <int K>
+STEREO_TARGET_AVX512 bool MedianBlock16(const cv::Mat& disparity, int x0, int y, float* out) {
+  return WindowMedianAvx512<K, K, NetworkOf<K * K>::kNet>(disparity, x0, y - K / 2, out);
+}
+
+// A window clipped to kRows rows from y_lo (rows at the image's top or bottom): the network
+// pruned to the middle.
+template <int K, int kRows>
+STEREO_TARGET_AVX512 bool ClippedBlockAvx512(const cv::Mat& disparity, int x0, int y_lo, float* out) {
+  return WindowMedianAvx512<K, kRows, MiddleNetworkOf<kRows * K>::kNet>(disparity, x0, y_lo, out);
 }
 
 template <int K>
