@@ -14,6 +14,8 @@
 
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
+
+#include "round_half_away_avx512.h"
 #endif
 
 namespace stereo::refine {
@@ -71,10 +73,7 @@ STEREO_TARGET_AVX512 int EdgePixelsAvx512(float threshold, bool horizontal, int 
 // (VectorEdgesFit). *cell gets the lane's cell offset x * num + k (valid lanes only).
 STEREO_TARGET_AVX512 inline __mmask16 InRange(__m512 v, __m512i cells_x, __m512 lowest, __m512 beyond,
                                               __m512i vmin, __m512i* cell) {
-  const __m512 sign = _mm512_set1_ps(-0.0f);
-  const __m512 t = _mm512_roundscale_ps(v, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
-  const __mmask16 carry = _mm512_cmp_ps_mask(_mm512_andnot_ps(sign, _mm512_sub_ps(v, t)), _mm512_set1_ps(0.5f), _CMP_GE_OQ);
-  const __m512 rounded = _mm512_mask_add_ps(t, carry, t, _mm512_or_ps(_mm512_set1_ps(1.0f), _mm512_and_ps(sign, v)));
+  const __m512 rounded = internal::RoundHalfAwayAvx512(v);
   const __mmask16 inside = _mm512_cmp_ps_mask(rounded, lowest, _CMP_GE_OQ) & _mm512_cmp_ps_mask(rounded, beyond, _CMP_LT_OQ);
   *cell = _mm512_add_epi32(cells_x, _mm512_sub_epi32(_mm512_cvttps_epi32(rounded), vmin));
   return inside;

@@ -20,6 +20,8 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include "round_half_away_avx512.h"
+
 STEREO_IGNORE_GCC105593_BEGIN
 #endif
 
@@ -95,10 +97,9 @@ STEREO_TARGET_AVX512 void RowHitsAvx512(const LrRow& row, unsigned char* hit) {
 
 STEREO_TARGET_AVX512 void RowClassifyAvx512(const LrRow& row, const unsigned char* hit) {
   const int width = row.width;
-  const __m512 vm = _mm512_set1_ps(row.max_diff), half = _mm512_set1_ps(0.5f), one = _mm512_set1_ps(1.0f);
+  const __m512 vm = _mm512_set1_ps(row.max_diff);
   const __m512 vwidth = _mm512_set1_ps(static_cast<float>(width)), zero = _mm512_setzero_ps();
   const __m512 invalid = _mm512_set1_ps(DisparityMap::kInvalid);
-  const __m512i sign = _mm512_set1_epi32(INT_MIN);
   const __m512 iota = _mm512_setr_ps(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   const __m128i consistent_class = _mm_set1_epi8(static_cast<char>(kConsistent));
   const __m128i occlusion_class = _mm_set1_epi8(static_cast<char>(kOcclusion));
@@ -107,13 +108,9 @@ STEREO_TARGET_AVX512 void RowClassifyAvx512(const LrRow& row, const unsigned cha
     const __mmask16 lanes = simd::FirstLanes16(width - x0);
     const __m512 d = _mm512_maskz_loadu_ps(lanes, row.left + x0);
     const __mmask16 valid = Finite(lanes, d);
-    // xr = std::round(x - d): trunc, plus one away from zero where the dropped part is >= 1/2
-    // (v - trunc(v) is exact in float).
+    // xr = std::round(x - d).
     const __m512 v = _mm512_sub_ps(_mm512_add_ps(_mm512_set1_ps(static_cast<float>(x0)), iota), d);
-    const __m512 t = _mm512_roundscale_ps(v, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
-    const __mmask16 away = _mm512_cmp_ps_mask(_mm512_abs_ps(_mm512_sub_ps(v, t)), half, _CMP_GE_OQ);
-    const __m512 step = _mm512_castsi512_ps(_mm512_or_si512(_mm512_and_si512(_mm512_castps_si512(v), sign), _mm512_castps_si512(one)));
-    const __m512 xr = _mm512_mask_add_ps(t, away, t, step);
+    const __m512 xr = RoundHalfAwayAvx512(v);
     const __mmask16 inside = _mm512_mask_cmp_ps_mask(_mm512_mask_cmp_ps_mask(valid, xr, zero, _CMP_GE_OQ), xr, vwidth, _CMP_LT_OQ);
     const __m512i index = _mm512_maskz_cvttps_epi32(inside, xr);
     const __m512 dr = _mm512_mask_i32gather_ps(zero, inside, index, row.right, 4);

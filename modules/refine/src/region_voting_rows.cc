@@ -13,6 +13,8 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include "round_half_away_avx512.h"
+
 STEREO_IGNORE_GCC105593_BEGIN
 #endif
 
@@ -70,9 +72,6 @@ STEREO_TARGET_AVX512 inline __m512i PrefixSum16(__m512i v) {
 
 STEREO_TARGET_AVX512 bool BuildVoteRowAvx512(const float* row, int width, int min_disparity, int num_bins,
                                              const VoteRow& out) {
-  const __m512 half = _mm512_set1_ps(0.5f);
-  const __m512 one = _mm512_set1_ps(1.0f);
-  const __m512 sign = _mm512_set1_ps(-0.0f);
   const __m512 lowest = _mm512_set1_ps(static_cast<float>(min_disparity));
   const __m512 beyond = _mm512_set1_ps(static_cast<float>(min_disparity + num_bins));
   const __m512i vmin = _mm512_set1_epi32(min_disparity);
@@ -86,10 +85,7 @@ STEREO_TARGET_AVX512 bool BuildVoteRowAvx512(const float* row, int width, int mi
   for (int x = 0; x < width; x += 16) {
     const __mmask16 lanes = simd::FirstLanes16(width - x);
     const __m512 v = _mm512_maskz_loadu_ps(lanes, row + x);
-    const __m512 t = _mm512_roundscale_ps(v, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
-    // RoundHalfAway: t + copysign(1, v) where |v - t| >= 0.5 (ordered: NaN keeps t).
-    const __mmask16 carry = _mm512_cmp_ps_mask(_mm512_andnot_ps(sign, _mm512_sub_ps(v, t)), half, _CMP_GE_OQ);
-    const __m512 rounded = _mm512_mask_add_ps(t, carry, t, _mm512_or_ps(one, _mm512_and_ps(sign, v)));
+    const __m512 rounded = RoundHalfAwayAvx512(v);
     // rounded is an integer (or NaN / infinite): compared with the range's exact float ends as
     // the scalar form compares rounded - min_disparity with [0, num_bins) in double.
     const __mmask16 valid = lanes & _mm512_cmp_ps_mask(rounded, lowest, _CMP_GE_OQ) &

@@ -10,6 +10,8 @@
 #ifdef STEREO_SIMD_X86
 #include <immintrin.h>
 
+#include "round_half_away_avx512.h"
+
 STEREO_IGNORE_GCC105593_BEGIN
 #endif
 
@@ -64,9 +66,6 @@ bool SubpixelRowAvx512Fits(int min_disparity, int num_disparities) {
 
 STEREO_TARGET_AVX512 int SubpixelRowAvx512(const float* costs, int width, int num_disparities, int min_disparity,
                                            bool lower_is_better, float* row) {
-  const __m512 half = _mm512_set1_ps(0.5f);
-  const __m512 one = _mm512_set1_ps(1.0f);
-  const __m512 sign = _mm512_set1_ps(-0.0f);
   // The scalar test 1 <= round(d) - min_disparity <= num - 2 on the rounded value, whose ends
   // are exact floats (SubpixelRowAvx512Fits).
   const __m512 first = _mm512_set1_ps(static_cast<float>(min_disparity + 1));
@@ -87,10 +86,7 @@ STEREO_TARGET_AVX512 int SubpixelRowAvx512(const float* costs, int width, int nu
     }
     const __mmask16 lanes = simd::FirstLanes16(width - x);
     const __m512 d = _mm512_maskz_loadu_ps(lanes, row + x);
-    // std::round (half away from zero): t + copysign(1, d) where |d - t| >= 0.5 (NaN keeps t).
-    const __m512 t = _mm512_roundscale_ps(d, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC);
-    const __mmask16 carry = _mm512_cmp_ps_mask(_mm512_andnot_ps(sign, _mm512_sub_ps(d, t)), half, _CMP_GE_OQ);
-    const __m512 rounded = _mm512_mask_add_ps(t, carry, t, _mm512_or_ps(one, _mm512_and_ps(sign, d)));
+    const __m512 rounded = RoundHalfAwayAvx512(d);
     const __mmask16 inside = lanes & _mm512_cmp_ps_mask(rounded, first, _CMP_GE_OQ) &
                              _mm512_cmp_ps_mask(rounded, last, _CMP_LE_OQ);
     if (inside == 0) continue;
