@@ -181,7 +181,6 @@ void ScanlineInPlace(const Context& context, const Image& left, const Image& rig
     c.columns_simd = scanline_internal::ColumnStepsAvx512(nd);
     c.scan_simd = scanline_internal::ScanCellsAvx512(nd);
   } else if (ActiveSimd() == SimdLevel::kAvx2) {
-    c.step_simd = scanline_internal::StepAvx2();
     c.row_simd = scanline_internal::RowSweepAvx2();
     c.columns_simd = scanline_internal::ColumnStepsAvx2();
     c.scan_simd = scanline_internal::ScanCellsAvx2();

@@ -42,7 +42,7 @@ struct Context2 {
   const ReversedFlags* right_y = nullptr;  // right-image ey, reversed
   int w = 0, h = 0, nd = 0, dmin = 0;
   float p1[3] = {}, p2[3] = {};  // penalties for 0, 1 or 2 colour edges (pi / 1, 4, 10)
-  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 or AVX2 step where ActiveSimd() allows it
+  scanline_internal::StepFn step_simd = nullptr;  // the AVX-512 step where ActiveSimd() allows it
   scanline_internal::RowSweepFn row_simd = nullptr;  // the AVX-512 horizontal sweeps, likewise
   scanline_internal::ColumnStepsFn columns_simd = nullptr;  // and vertical steps of a run of rows
   scanline_internal::ScanCellsFn scan_simd = nullptr;  // the AVX-512 or AVX2 scan for non-computable cells

@@ -39,9 +39,6 @@ inline float StepCells(const float* __restrict cp, const float* __restrict lq, f
 using StepFn = float (*)(const float* cp, const float* lq, float minq, const uint8_t* er, int nd,
                          const StepPenalties& p, float* l);
 StepFn StepAvx512();
-// The AVX2 form (scanline_step_avx2.cc), 8 disparities per instruction, the same bits; null
-// without x86 SIMD paths; call only when ActiveSimd() >= avx2.
-StepFn StepAvx2();
 
 // Both horizontal sweeps of one image row (left -> right and right -> left) and the four-way mean
 // written over the row's cells, per cell

@@ -1,10 +1,9 @@
-// The AVX2 forms of scanline's step, scan for non-computable cells and their replacement
+// The AVX2 forms of scanline's scan for non-computable cells and their replacement
 // (scanline_step.h), chosen at run time where ActiveSimd() allows them (they were inline code
 // under #if __AVX2__ before, so a portable build never ran them and a native one ran them under
-// STEREO_SIMD=scalar too). Eight
-// disparities per instruction, the same float operations in the same order per disparity as the
-// scalar recursion (scanline_recursion.h), so the same bits (min and max are exact); a tail of
-// fewer than eight runs the scalar form.
+// STEREO_SIMD=scalar too). Eight disparities per instruction; max is exact and the replacement a
+// select, so the same bits as the scalar forms; a tail of fewer than eight runs the scalar form.
+// The AVX2 steps themselves are the row sweep and column steps of scanline_paths_avx2.cc.
 #include "scanline_step.h"
 
 #include "stereo/core/simd.h"
@@ -16,43 +15,9 @@
 #include <algorithm>
 #include <cfloat>
 #include <cstdint>
-#include <cstring>
-#include <limits>
 
 namespace stereo::aggregation::scanline_internal {
 namespace {
-
-STEREO_TARGET_AVX2 __attribute__((always_inline)) inline float MinOfLanes(__m256 lanes) {
-  const __m128 h = _mm_min_ps(_mm256_castps256_ps128(lanes), _mm256_extractf128_ps(lanes, 1));
-  const __m128 q = _mm_min_ps(h, _mm_movehl_ps(h, h));
-  return _mm_cvtss_f32(_mm_min_ss(q, _mm_shuffle_ps(q, q, 1)));
-}
-
-STEREO_TARGET_AVX2 float Step(const float* __restrict cp, const float* __restrict lq, float minq,
-                              const uint8_t* er, int nd, const StepPenalties& pen, float* __restrict l) {
-  float out_min = std::numeric_limits<float>::infinity();
-  int k = 0;
-  const __m256 p1a = _mm256_set1_ps(pen.p1_off), p1b = _mm256_set1_ps(pen.p1_on);
-  const __m256 p2a = _mm256_set1_ps(pen.p2_off), p2b = _mm256_set1_ps(pen.p2_on);
-  const __m256 mq = _mm256_set1_ps(minq);
-  __m256 lmin = _mm256_set1_ps(std::numeric_limits<float>::infinity());
-  for (; k + 8 <= nd; k += 8) {
-    int64_t bytes;
-    std::memcpy(&bytes, er + k, 8);
-    const __m256 edge = _mm256_castsi256_ps(_mm256_cmpgt_epi32(
-        _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes)), _mm256_setzero_si256()));
-    const __m256 p1 = _mm256_blendv_ps(p1a, p1b, edge), p2 = _mm256_blendv_ps(p2a, p2b, edge);
-    __m256 m = _mm256_loadu_ps(lq + k);
-    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k - 1), p1));
-    m = _mm256_min_ps(m, _mm256_add_ps(_mm256_loadu_ps(lq + k + 1), p1));
-    m = _mm256_min_ps(m, _mm256_add_ps(mq, p2));
-    const __m256 v = _mm256_sub_ps(_mm256_add_ps(_mm256_loadu_ps(cp + k), m), mq);
-    _mm256_storeu_ps(l + k, v);
-    lmin = _mm256_min_ps(lmin, v);
-  }
-  if (k > 0) out_min = MinOfLanes(lmin);
-  return StepCells(cp, lq, minq, er, k, nd, pen, l, out_min);
-}
 
 // *m = max(*m, the cell's computable values) for *m >= +0; returns whether the cell holds a
 // non-computable value (CellMax of scanline_vertical_runs.h).
@@ -112,7 +77,6 @@ STEREO_TARGET_AVX2 void Replace(float* cell, int nd, float cmax) {
 
 }  // namespace
 
-StepFn StepAvx2() { return Step; }
 ScanCellsFn ScanCellsAvx2() { return ScanCells; }
 ReplaceFn ReplaceNonComputableAvx2() { return Replace; }
 
@@ -121,7 +85,6 @@ ReplaceFn ReplaceNonComputableAvx2() { return Replace; }
 #else
 
 namespace stereo::aggregation::scanline_internal {
-StepFn StepAvx2() { return nullptr; }
 ScanCellsFn ScanCellsAvx2() { return nullptr; }
 ReplaceFn ReplaceNonComputableAvx2() { return nullptr; }
 }  // namespace stereo::aggregation::scanline_internal
