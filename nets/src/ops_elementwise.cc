@@ -191,15 +191,17 @@ enum class Saves { kNothing, kInput, kOutput };
 // backward); float32 then always runs it, and large outputs are written with streaming stores.
 // df must read only what `saves` names: the argument it does not save is another tensor of the
 // same size (so every load stays in bounds), not x or y.
-// reuse_a: the caller handed `a` over (see Relu(Tensor&&)); only the float32 vector path writes
-// over its input (the scalar loops are written with __restrict).
+// reuse_a: the caller handed `a` over (see Relu(Tensor&&)): float32 output then overwrites it, on
+// the vector path and on the scalar loops (a build without AVX2 at compile time, the portable one,
+// whose inference had allocated a buffer per activation); in place, the loop runs without
+// __restrict (each element is read before it is written).
 template <typename F, typename DF, typename V = NoVector>
 Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, [[maybe_unused]] V vec = {},
              bool reuse_a = false) {
   detail::CheckFloatTensor(a, name, "input");
   constexpr bool kVector = !std::is_same_v<V, NoVector> && detail::kHaveStreamingStores;
   const bool records = AnyRequiresGrad({a});  // its argument list must be gone before IsSoleOwner
-  const bool in_place = kVector && reuse_a && !records && a.dtype() == DType::kF32 && a.IsSoleOwner();
+  const bool in_place = reuse_a && !records && a.dtype() == DType::kF32 && a.IsSoleOwner();
   Tensor out = in_place ? a : Tensor::Empty(a.shape(), a.dtype());
   const int n = detail::ToInt(a.numel(), name);
   // Unused where the build has no AVX2 (the portable build's scalar loops).
@@ -218,6 +220,12 @@ Tensor Unary(const Tensor& a, const char* name, Saves saves, F f, DF df, [[maybe
       return;
     }
 #endif
+    if (in_place) {
+      ParallelFor(0, n, kElementwiseGrain, [&, y](int s, int e) {
+        for (int i = s; i < e; ++i) y[i] = f(y[i]);
+      });
+      return;
+    }
     ParallelFor(0, n, kElementwiseGrain, [&, x, y](int s, int e) {
       const T* __restrict xs = x;
       T* __restrict ys = y;
