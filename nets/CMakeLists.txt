@@ -41,8 +41,12 @@ stereo_avx2_kernel_sources(TARGET stereo_nn SOURCES src/batchnorm_kernels_avx2.c
 set_property(SOURCE src/batchnorm_kernels_avx2.cc APPEND PROPERTY COMPILE_OPTIONS -ffp-contract=off)
 # The memory-bound op loops rely on auto-vectorisation with runtime alias checks and epilogues,
 # which GCC's -O2 cost model ("very cheap") refuses; these files get -O3.
-set_source_files_properties(src/ops_elementwise.cc src/ops_reduce.cc src/ops_resample.cc src/ops_shape.cc
+set_source_files_properties(src/ops_elementwise.cc src/ops_resample.cc src/ops_shape.cc
   src/ops_stereo.cc src/ops_lac.cc src/op_util.cc src/ops_norm.cc src/exp_rows.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# Softmax's row sums and its backward products must round as the portable build rounds them:
+# no contraction into FMAs (-march=native had fused them, and nn_exp_bits_test's recorded bits
+# then held for the native build only).
+set_source_files_properties(src/ops_reduce.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
 # The exp rows' vector forms were inlined into ops_reduce.cc (-O3) before they were chosen at run time.
 set_property(SOURCE src/exp_rows_avx2.cc APPEND PROPERTY COMPILE_OPTIONS -O3)
 # The fused product-sum must round each product as Mul does: no contraction into FMAs.

@@ -34,10 +34,15 @@ learned=(sgm+csr sgm+dsr hybrid)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-# The kernel level `stereo bench` reports, run as "$@".
+# The kernel level `stereo bench` reports, run as "$@", or "exit N" where it fails.
 kernels_of() {
-  "$@" bench "${sample[@]}" -p sad --runs 1 --no-baseline --no-staged 2>/dev/null |
-    sed -n 's/.*kernels \([a-z0-9]*\).*/\1/p' | head -1
+  local out rc=0
+  out=$("$@" bench "${sample[@]}" -p sad --runs 1 --no-baseline --no-staged 2>/dev/null) || rc=$?
+  if (( rc != 0 )); then
+    echo "exit $rc$( (( rc == 132 )) && echo ', SIGILL: an instruction this CPU lacks')"
+    return
+  fi
+  sed -n 's/.*kernels \([a-z0-9]*\).*/\1/p' <<<"$out" | head -1
 }
 
 # OpenCV dispatches its own kernels by CPUID too (cvtColor's float gray conversion with FMA differs

@@ -2,8 +2,11 @@
 // same bits on every SIMD path and in every build: the exp runs a 16-lane, an 8-lane or the scalar
 // form per element with the same operations, and a row's sum is taken in the 8-lane form's order
 // on every path. This suite runs plain and under STEREO_SIMD=scalar and avx2
-// (tests/nn/CMakeLists.txt) against hashes recorded from the native AVX-512 build when each op
-// still chose its vector form at compile time, on shapes whose rows reach every body.
+// (tests/nn/CMakeLists.txt) against recorded hashes, on shapes whose rows reach every body. They
+// were recorded from the native AVX-512 build, whose -march=native had fused softmax's backward
+// products into FMAs, so the portable build (same paths, no contraction) missed six of the eight;
+// since ops_reduce.cc is compiled without contraction (nets/CMakeLists.txt) both builds give
+// these, re-recorded 2026-12-25.
 #include <cstdint>
 #include <vector>
 
@@ -41,10 +44,10 @@ TEST(SoftmaxBits, EveryPathGivesTheRecordedBits) {
   // Rows of 37 and 203 (the last dim: 8-lane sums and a tail), inner sizes of 29 (16 + 8 + 5) and
   // 423 (three blocks of 128 and one of 39).
   const std::vector<Case> cases = {
-      {{5, 37}, 1, 1211850545942324531ull, 12993338224831431401ull},
-      {{3, 203}, -1, 15832845679555009780ull, 8990155603703454433ull},
-      {{2, 19, 1, 29}, 1, 16287501704035757299ull, 1385280756222073229ull},
-      {{2, 11, 3, 141}, 1, 11003418220530165031ull, 2012591893160976667ull},
+      {{5, 37}, 1, 1211850545942324531ull, 1903442672812189054ull},
+      {{3, 203}, -1, 15832845679555009780ull, 3362156743285581892ull},
+      {{2, 19, 1, 29}, 1, 16365840009329126556ull, 17674632365600680370ull},
+      {{2, 11, 3, 141}, 1, 13488304485673665759ull, 10754205933465768567ull},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     const Case& c = cases[i];
