@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The portable build (-DSTEREO_NATIVE=OFF, what `cmake --install` packages) on CPUs this machine
 # is not, under qemu-user's emulation: an AMD EPYC (Zen 1: AVX2, no AVX-512), a Nehalem (SSE4.2 and
-# POPCNT, no AVX) and the x86-64 baseline (qemu64: SSE2 only). On each, `stereo bench` must report
+# POPCNT, no AVX) and the x86-64 baseline (qemu64: SSE3, no SSSE3 or POPCNT). On each, `stereo bench` must report
 # the kernel level the runtime dispatch is expected to pick there, and every preset that needs no
 # weights file must run on the bundled sample pair and give the same disparities, bit for bit, as
 # the same binary on this CPU with STEREO_SIMD forced to that level. An instruction the emulated CPU
