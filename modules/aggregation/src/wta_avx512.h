@@ -347,52 +347,117 @@ STEREO_TARGET_AVX512 inline void RightStep32(__m512i v, __m512i ones, __m512i* v
   *kv = _mm512_add_epi16(*kv, ones);
 }
 
+// The right view's indices of one chunk of 32 output positions q0 = 32 chunk .. q0 + 31, as
+// RightRowBestChunked16 (wta.cc) computes them. Candidate lanes with k outside [0, nd) are masked
+// out of the load and count as the maximum, which never strictly improves. The chunk's pixels
+// split into a head (lanes below k = 0), a body (all 32 lanes inside the curve) and a tail (lanes
+// at k >= nd) so that only head and tail pay for the mask and the body's loop has no branch (a
+// mask for every pixel and a branch between both kinds before; KITTI D = 128, 1 thread, loaded
+// machine: the fused kernel ~1 ms faster).
+struct RightRowConstants {
+  __m512i lanes, ones, vff, vnd;
+};
+STEREO_TARGET_AVX512 inline RightRowConstants MakeRightRowConstants(int nd) {
+  return {_mm512_set_epi16(31, 30, 29, 28, 27, 26, 25, 24, 23, 22, 21, 20, 19, 18, 17, 16, 15, 14, 13, 12, 11, 10, 9,
+                           8, 7, 6, 5, 4, 3, 2, 1, 0),
+          _mm512_set1_epi16(1), _mm512_set1_epi16(-1), _mm512_set1_epi16(static_cast<short>(nd))};
+}
+
+STEREO_TARGET_AVX512 inline void RightChunkBest32(const uint16_t* row, int width, int nd, size_t stride, int chunk,
+                                                  const RightRowConstants& v, uint16_t* index) {
+  const int q0 = 32 * chunk;
+  const RightChunk c = RightChunkPixels(width, nd, q0, 32);
+  const ptrdiff_t sstride = static_cast<ptrdiff_t>(stride);
+  __m512i vmin = v.vff, vidx = v.vff;  // vidx: kNoIndex
+  __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(c.k0)), v.lanes);
+  // Pixel x reads k0 = c.k0 + (x - x_begin); the body is 0 <= k0 <= nd - 32.
+  const int body_begin = std::clamp(c.x_begin - c.k0, c.x_begin, c.x_end + 1);
+  const int body_end = std::clamp(c.x_begin - c.k0 + nd - 32, body_begin - 1, c.x_end);  // inclusive
+  // Head and tail: the lanes inside the curve are those with kv < nd as unsigned (k < 0 wraps
+  // to >= 0x8000), one compare on the register that holds each lane's k (RightLanes' scalar
+  // bounds per pixel were most of these steps' cost).
+  int x = c.x_begin;
+  for (; x < body_begin; ++x) {
+    const int k0 = c.k0 + (x - c.x_begin);
+    RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(kv, v.vnd), row + (x * sstride + k0)), v.ones,
+                &vmin, &vidx, &kv);
+  }
+  for (; x <= body_end; ++x) {
+    const int k0 = c.k0 + (x - c.x_begin);
+    RightStep32(_mm512_loadu_si512(row + static_cast<size_t>(x) * stride + k0), v.ones, &vmin, &vidx, &kv);
+  }
+  for (; x <= c.x_end; ++x) {
+    const int k0 = c.k0 + (x - c.x_begin);
+    RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(kv, v.vnd), row + (x * sstride + k0)), v.ones,
+                &vmin, &vidx, &kv);
+  }
+  _mm512_storeu_si512(index + q0, vidx);
+}
+
+// One pixel of a chunk pair (below) with both chunks' lanes masked to the curve.
+STEREO_TARGET_AVX512 inline void RightPairMaskedStep(const uint16_t* at, const RightRowConstants& v, __m512i* vmin0,
+                                                     __m512i* vidx0, __m512i* kv0, __m512i* vmin1, __m512i* vidx1,
+                                                     __m512i* kv1) {
+  RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(*kv0, v.vnd), at), v.ones, vmin0, vidx0, kv0);
+  RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(*kv1, v.vnd), at + 32), v.ones, vmin1, vidx1,
+              kv1);
+}
+
+// Chunks `chunk` and `chunk + 1` (both inside the row) in one pass over their pixels: each pixel
+// x reads 64 contiguous values, candidates k0 .. k0 + 63 with k0 = q0 - (W-1-x). Outside a chunk's
+// own pixels all its lanes lie outside [0, nd) and are masked, so each chunk sees what
+// RightChunkBest32 gives it, and x ascending still visits each q's k ascending. The body (all 64
+// lanes inside the curve) loads without masks.
+STEREO_TARGET_AVX512 inline void RightChunkPairBest32(const uint16_t* row, int width, int nd, size_t stride, int chunk,
+                                                      const RightRowConstants& v, uint16_t* index) {
+  const int q0 = 32 * chunk;
+  const int x_begin = RightChunkPixels(width, nd, q0 + 32, 32).x_begin;  // the second chunk starts first
+  const int x_end = RightChunkPixels(width, nd, q0, 32).x_end;
+  const ptrdiff_t sstride = static_cast<ptrdiff_t>(stride);
+  const int k_begin = q0 - (width - 1 - x_begin);
+  __m512i vmin0 = v.vff, vidx0 = v.vff, vmin1 = v.vff, vidx1 = v.vff;
+  __m512i kv0 = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(k_begin)), v.lanes);
+  __m512i kv1 = _mm512_add_epi16(kv0, _mm512_set1_epi16(32));
+  // The body: k0 >= 0 and k0 + 64 <= nd.
+  const int body_begin = std::clamp(width - 1 - q0, x_begin, x_end + 1);
+  const int body_end = std::clamp(width - 1 - q0 + nd - 64, body_begin - 1, x_end);  // inclusive
+  int x = x_begin;
+  for (; x < body_begin; ++x) {
+    RightPairMaskedStep(row + (x * sstride + (q0 - (width - 1 - x))), v, &vmin0, &vidx0, &kv0, &vmin1, &vidx1, &kv1);
+  }
+  for (; x <= body_end; ++x) {
+    const uint16_t* at = row + static_cast<size_t>(x) * stride + (q0 - (width - 1 - x));
+    RightStep32(_mm512_loadu_si512(at), v.ones, &vmin0, &vidx0, &kv0);
+    RightStep32(_mm512_loadu_si512(at + 32), v.ones, &vmin1, &vidx1, &kv1);
+  }
+  for (; x <= x_end; ++x) {
+    RightPairMaskedStep(row + (x * sstride + (q0 - (width - 1 - x))), v, &vmin0, &vidx0, &kv0, &vmin1, &vidx1, &kv1);
+  }
+  _mm512_storeu_si512(index + q0, vidx0);
+  _mm512_storeu_si512(index + q0 + 32, vidx1);
+}
+
+// From this many candidates on, chunks go in pairs. A chunk's pass reads (nd + 31) pixels' 64
+// bytes, each load split over two cache lines: from nd ~ 352 on (~48 KB) that no longer stays
+// in L1 for the next chunk, which reads the other half of each second line; a pair reads three
+// lines a pixel instead of four, in one pass. Measured (Zen 5 class, one row hot, us): W = 2964,
+// nd = 512: 67 -> 51, 448: 52 -> 42, 384: 43 -> 37, but 320: 29 -> 32 and 256: level; W = 1500,
+// nd = 256: 11.2 -> 11.6; nd = 128: level.
+constexpr int kRightPairMinDisparities = 352;
+
 // The right view's indices of one row, as RightRowBestChunked16 (wta.cc) computes them, 32
-// output positions q per register. Candidate lanes with k outside [0, nd) are masked out of the
-// load and count as the maximum, which never strictly improves. Each chunk's pixels split into
-// a head (lanes below k = 0), a body (all 32 lanes inside the curve) and a tail (lanes at k >= nd)
-// so that only head and tail pay for the mask and the body's loop has no branch (a mask for
-// every pixel and a branch between both kinds before; KITTI D = 128, 1 thread, loaded machine:
-// the fused kernel ~1 ms faster).
+// output positions q per register.
 STEREO_TARGET_AVX512 inline void RightRowBestChunked32(const uint16_t* row, int width, int nd, size_t stride,
                                                        std::vector<uint16_t>* index) {
   const int span = width + nd - 1;
   const int chunks = (span + 31) / 32;
   index->resize(static_cast<size_t>(chunks) * 32);
-  const __m512i lanes = _mm512_set_epi16(31, 30, 29, 28, 27, 26, 25, 24, 23, 22, 21, 20, 19, 18, 17, 16, 15, 14,
-                                         13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
-  const __m512i ones = _mm512_set1_epi16(1);
-  const __m512i vff = _mm512_set1_epi16(-1);
-  const __m512i vnd = _mm512_set1_epi16(static_cast<short>(nd));
-  const ptrdiff_t sstride = static_cast<ptrdiff_t>(stride);
-  for (int chunk = 0; chunk < chunks; ++chunk) {
-    const int q0 = 32 * chunk;
-    const RightChunk c = RightChunkPixels(width, nd, q0, 32);
-    __m512i vmin = vff, vidx = vff;  // vidx: kNoIndex
-    __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(c.k0)), lanes);
-    // Pixel x reads k0 = c.k0 + (x - x_begin); the body is 0 <= k0 <= nd - 32.
-    const int body_begin = std::clamp(c.x_begin - c.k0, c.x_begin, c.x_end + 1);
-    const int body_end = std::clamp(c.x_begin - c.k0 + nd - 32, body_begin - 1, c.x_end);  // inclusive
-    // Head and tail: the lanes inside the curve are those with kv < nd as unsigned (k < 0 wraps
-    // to >= 0x8000), one compare on the register that holds each lane's k (RightLanes' scalar
-    // bounds per pixel were most of these steps' cost).
-    int x = c.x_begin;
-    for (; x < body_begin; ++x) {
-      const int k0 = c.k0 + (x - c.x_begin);
-      RightStep32(_mm512_mask_loadu_epi16(vff, _mm512_cmplt_epu16_mask(kv, vnd), row + (static_cast<ptrdiff_t>(x) * sstride + k0)),
-                  ones, &vmin, &vidx, &kv);
-    }
-    for (; x <= body_end; ++x) {
-      const int k0 = c.k0 + (x - c.x_begin);
-      RightStep32(_mm512_loadu_si512(row + static_cast<size_t>(x) * stride + k0), ones, &vmin, &vidx, &kv);
-    }
-    for (; x <= c.x_end; ++x) {
-      const int k0 = c.k0 + (x - c.x_begin);
-      RightStep32(_mm512_mask_loadu_epi16(vff, _mm512_cmplt_epu16_mask(kv, vnd), row + (static_cast<ptrdiff_t>(x) * sstride + k0)),
-                  ones, &vmin, &vidx, &kv);
-    }
-    _mm512_storeu_si512(index->data() + q0, vidx);
+  const RightRowConstants v = MakeRightRowConstants(nd);
+  int chunk = 0;
+  if (nd >= kRightPairMinDisparities) {
+    for (; chunk + 1 < chunks; chunk += 2) RightChunkPairBest32(row, width, nd, stride, chunk, v, index->data());
   }
+  for (; chunk < chunks; ++chunk) RightChunkBest32(row, width, nd, stride, chunk, v, index->data());
 }
 
 }  // namespace
