@@ -22,6 +22,7 @@ stereo_add_library(NAME stereo_aggregation ALIAS aggregation
     src/sgm_avx2_u8.cc
     src/sgm_scalar.cc
     src/wta.cc
+    src/wta_row_parts.cc
   DEPS stereo::core stereo::support stereo::census)
 # GCC's generic/Zen tuning splits unaligned 256-bit loads and stores into two 128-bit halves; the
 # SGM and WTA kernels do mostly unaligned 256-bit accesses, so keep them whole.

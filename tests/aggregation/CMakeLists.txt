@@ -13,6 +13,8 @@ stereo_add_test(aggregation_growing_buffer_test SOURCES growing_buffer_test.cc L
 target_include_directories(aggregation_growing_buffer_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
 stereo_add_test(aggregation_box_test SOURCES box_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_wta_test SOURCES wta_test.cc LIBS stereo::aggregation)
+stereo_add_test(aggregation_wta_parts_test SOURCES wta_parts_test.cc LIBS stereo::aggregation)
+target_include_directories(aggregation_wta_parts_test PRIVATE ${PROJECT_SOURCE_DIR}/modules/aggregation/src)
 stereo_add_test(aggregation_cbca_test SOURCES cbca_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_scanline_test SOURCES scanline_test.cc LIBS stereo::aggregation)
 stereo_add_test(aggregation_stages_test SOURCES stages_test.cc LIBS stereo::aggregation)

@@ -132,6 +132,38 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
   }
 }
 
+// Rows of sums larger than 1 MiB (W x D rounded up to 32, uint16) with the plain WTA go through
+// the second sweep part by part (the sums never held as a row, wta_row.h's RowWinnersByParts):
+// odd widths that end in a partial part, a D with a partial 64-lane chunk, negative and positive
+// minimum disparities, 4 and 8 paths, both views, 1 and 2 threads.
+TEST(FusedReference, PlainWinnersOfRowsLargerThanL2MatchTheTextbook) {
+  if (!FusedKernelRuns()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  const ReferenceCase cases[] = {{1061, 9, -3, 512, 8}, {2111, 8, 2, 250, 8}, {1093, 7, 0, 512, 4}};
+  for (const ReferenceCase& c : cases) {
+    SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " [" + std::to_string(c.dmin) + ", " +
+                 std::to_string(c.dmin + c.nd) + ") paths=" + std::to_string(c.paths));
+    ASSERT_GT(static_cast<size_t>(c.w) * ((c.nd + 31) / 32 * 32) * 2, size_t{1} << 20);
+    const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w + c.nd));
+    const SgmOptions so = PenaltiesWithPaths(c.paths);
+    WtaOptions wo;
+    wo.right = true;
+    cv::Mat left, right;
+    TextbookDisparities(input, so, wo, &left, &right);
+    Pipeline chain = CensusSgmWta(so, wo);
+    for (int threads : {1, 2}) {
+      StereoFrame fused = input;
+      Context context;
+      context.num_threads = threads;
+      chain.Run(context, &fused);
+      ASSERT_TRUE(chain.timings()[0].fused);
+      EXPECT_EQ(testing::Differences(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
+      EXPECT_EQ(testing::Differences(fused.disparity_right.values, right), 0)
+          << "right view, " << threads << " thread(s)";
+      EXPECT_GT(fused.disparity.Density(), 0.5);
+    }
+  }
+}
+
 // The bounded-memory form (checkpointed sweeps, blocks recomputed from their checkpoints) under a
 // budget that gives blocks of a tenth to a quarter of the height, D = 128 and 256.
 TEST(FusedReference, BoundedMemoryRunsMatchTheTextbook) {

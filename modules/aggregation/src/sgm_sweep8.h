@@ -60,6 +60,7 @@ enum class CostRows { kFromVolume, kJustComputed };
 template <int kDirs, bool kAdaptive>
 class Sweep8 {
  public:
+  static constexpr bool kRowParts = false;  // whole rows only (Sweep8x64 has RowPart)
   Sweep8(const Problem& p, bool backward, CostRows cost_rows = CostRows::kFromVolume)
       : p_(p), backward_(backward), prefetch_costs_(cost_rows == CostRows::kFromVolume), ndp_((p.nd + 31) / 32 * 32),
         full_(p.nd / 32 * 32), rings_(p, ndp_, kSweep8Pad), tail_costs_(32, 0xFF),

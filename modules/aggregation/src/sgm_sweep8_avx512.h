@@ -72,6 +72,7 @@ inline constexpr NeighbourBytes kNeighbourBytes = MakeNeighbourBytes();
 template <int kDirs, bool kAdaptive>
 class Sweep8x64 {
  public:
+  static constexpr bool kRowParts = true;  // RowPart below
   Sweep8x64(const Problem& p, bool backward, CostRows cost_rows = CostRows::kFromVolume)
       : p_(p), backward_(backward), prefetch_costs_(cost_rows == CostRows::kFromVolume), ndp_((p.nd + 63) / 64 * 64),
         full_(p.nd / 64 * 64), rings_(p, ndp_, kSweep8x64Pad), packed_(static_cast<size_t>(p.width), p.nd),
@@ -84,10 +85,36 @@ class Sweep8x64 {
   // and no packed row, only the path costs advance (a checkpoint pass: no sums at all).
   STEREO_TARGET_AVX512 void Row(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst,
                                 bool stream, size_t stride, const PackedRow& packed = {}) {
+    rings_.BeginRow(i);
+    const PixelSpan whole{0, p_.width, 0};
     if (vbmi_) {
-      RowModes<true>(i, costs, add, dst, stream, stride, packed);
+      RowModes<true>(i, whole, costs, add, dst, stream, stride, packed);
     } else {
-      RowModes<false>(i, costs, add, dst, stream, stride, packed);
+      RowModes<false>(i, whole, costs, add, dst, stream, stride, packed);
+    }
+  }
+
+  // Sweep steps [j_begin, j_end) of a row (step j is pixel x = j, or width - 1 - j backward);
+  // a row's parts must come in order and cover [0, width). Pixel x's sums go to
+  // dst + (x - dst_x0) * stride, so that dst may hold only the part's pixels. Sums only: the
+  // stored state added from `add` or `packed.add` (a second sweep's row), never stored.
+  struct PixelSpan {
+    int j_begin, j_end, dst_x0;
+  };
+  STEREO_TARGET_AVX512 void RowPart(int i, const PixelSpan& span, const uint8_t* costs, const uint16_t* add,
+                                    uint16_t* dst, size_t stride, const PackedRow& packed = {}) {
+    assert(dst != nullptr && packed.dst == nullptr);
+    if (span.j_begin == 0) rings_.BeginRow(i);
+    if (packed.add != nullptr) {
+      if (vbmi_) {
+        RowChunks<RowMode::kPackedIn, true, true>(i, span, costs, add, dst, false, stride, packed);
+      } else {
+        RowChunks<RowMode::kPackedIn, false, true>(i, span, costs, add, dst, false, stride, packed);
+      }
+    } else if (vbmi_) {
+      RowChunks<RowMode::kRows, true, true>(i, span, costs, add, dst, false, stride, packed);
+    } else {
+      RowChunks<RowMode::kRows, false, true>(i, span, costs, add, dst, false, stride, packed);
     }
   }
 
@@ -95,43 +122,43 @@ class Sweep8x64 {
   enum class RowMode { kRows, kPackedOut, kPackedIn, kPathsOnly };
 
   template <bool kVbmi>
-  STEREO_TARGET_AVX512 void RowModes(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
-                                     size_t stride, const PackedRow& packed) {
+  STEREO_TARGET_AVX512 void RowModes(int i, const PixelSpan& whole, const uint8_t* costs, const uint16_t* add,
+                                     uint16_t* dst, bool stream, size_t stride, const PackedRow& packed) {
     if (dst == nullptr && packed.dst == nullptr) {
-      RowChunks<RowMode::kPathsOnly, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowChunks<RowMode::kPathsOnly, kVbmi, false>(i, whole, costs, add, dst, stream, stride, packed);
     } else if (packed.dst != nullptr) {
-      RowChunks<RowMode::kPackedOut, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowChunks<RowMode::kPackedOut, kVbmi, false>(i, whole, costs, add, dst, stream, stride, packed);
     } else if (packed.add != nullptr) {
-      RowChunks<RowMode::kPackedIn, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowChunks<RowMode::kPackedIn, kVbmi, false>(i, whole, costs, add, dst, stream, stride, packed);
     } else {
-      RowChunks<RowMode::kRows, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowChunks<RowMode::kRows, kVbmi, false>(i, whole, costs, add, dst, stream, stride, packed);
     }
   }
 
   // The common chunk counts with no partial chunk get a body with a constant trip count (fully
   // unrolled: no per-chunk branches, the delayed in-place stores resolved at compile time).
-  template <RowMode kMode, bool kVbmi>
-  STEREO_TARGET_AVX512 void RowChunks(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
-                                      size_t stride, const PackedRow& packed) {
+  // kPart: a part of the row (RowPart), else the whole row (the span unused).
+  template <RowMode kMode, bool kVbmi, bool kPart>
+  STEREO_TARGET_AVX512 void RowChunks(int i, const PixelSpan& span, const uint8_t* costs, const uint16_t* add,
+                                      uint16_t* dst, bool stream, size_t stride, const PackedRow& packed) {
     if (p_.nd == 128) {
-      RowImpl<kMode, 2, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowImpl<kMode, 2, kVbmi, kPart>(i, span, costs, add, dst, stream, stride, packed);
     } else if (p_.nd == 256) {
-      RowImpl<kMode, 4, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowImpl<kMode, 4, kVbmi, kPart>(i, span, costs, add, dst, stream, stride, packed);
     } else if (p_.nd == 512) {
-      RowImpl<kMode, 8, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowImpl<kMode, 8, kVbmi, kPart>(i, span, costs, add, dst, stream, stride, packed);
     } else {
-      RowImpl<kMode, 0, kVbmi>(i, costs, add, dst, stream, stride, packed);
+      RowImpl<kMode, 0, kVbmi, kPart>(i, span, costs, add, dst, stream, stride, packed);
     }
   }
 
   // Row with kChunks chunks of 64 lanes and no partial one (nd == 64 kChunks), or any nd (0);
   // kVbmi: the neighbours by byte permutes (one op each) instead of VALIGNQ + VPALIGNR pairs.
-  template <RowMode kMode, int kChunks, bool kVbmi>
-  STEREO_TARGET_AVX512 void RowImpl(int i, const uint8_t* costs, const uint16_t* add, uint16_t* dst, bool stream,
-                                    size_t stride, const PackedRow& packed) {
+  template <RowMode kMode, int kChunks, bool kVbmi, bool kPart>
+  STEREO_TARGET_AVX512 void RowImpl(int i, const PixelSpan& span, const uint8_t* costs, const uint16_t* add,
+                                    uint16_t* dst, bool stream, size_t stride, const PackedRow& packed) {
     const Problem& p = p_;
     const int y = backward_ ? p.height - 1 - i : i;
-    rings_.BeginRow(i);
     const __m512i vcmax = _mm512_set1_epi8(static_cast<char>(p.cmax));
     const __m512i vp1 = _mm512_set1_epi8(static_cast<char>(std::min<uint32_t>(p.p1, 255)));
     const __m512i vp2 = _mm512_set1_epi8(static_cast<char>(p.p2));
@@ -152,7 +179,12 @@ class Sweep8x64 {
         kMode == RowMode::kPackedOut ? reinterpret_cast<uint64_t*>(packed.dst + packed_.HighOffset()) : nullptr;
     const uint64_t* add_high =
         kMode == RowMode::kPackedIn ? reinterpret_cast<const uint64_t*>(packed.add + packed_.HighOffset()) : nullptr;
-    for (int j = 0; j < p.width; ++j) {
+    // Locals (the ring stores, uint8_t, may alias the span); constants for a whole row, whose body
+    // is then the one the row-at-once sweep always had (KITTI, 1 thread: +1.4 % with the span read
+    // at run time).
+    const int j_begin = kPart ? span.j_begin : 0, j_end = kPart ? span.j_end : p.width;
+    const int dst_x0 = kPart ? span.dst_x0 : 0;
+    for (int j = j_begin; j < j_end; ++j) {
       const int x = backward_ ? p.width - 1 - j : j;
       const uint8_t* c8 = costs + x * stride;
       if (j + kPrefetchPixels < p.width) {
@@ -192,7 +224,7 @@ class Sweep8x64 {
         cur_chunk[t] = _mm512_load_si512(lp[t]);
       }
       __m512i high_line = vzero;  // kPackedOut, kChunks >= 2: the last chunks' bit 8 / 9 masks
-      uint16_t* dst16 = dst + x * stride;
+      uint16_t* dst16 = kPart ? dst + (x - dst_x0) * static_cast<ptrdiff_t>(stride) : dst + x * stride;
       const uint16_t* add16 = add == nullptr ? nullptr : add + x * stride;
       // Every direction's d - 1 and d + 1 neighbours come from aligned chunks in registers: no
       // split loads (the horizontal direction reads what the previous pixel has just stored, and a

@@ -1,4 +1,4 @@
-// Private to wta.cc: the AVX-512BW forms of the two uint16 winner-takes-all loops, 32 lanes per
+// Private to wta.cc and wta_row_parts.cc: the AVX-512BW forms of the two uint16 winner-takes-all loops, 32 lanes per
 // instruction with mask registers instead of the AVX2 forms' compare-and-blend. Measured on Zen 4
 // (KITTI 1242x375, D = 128, one thread, the fused kernel's WTA rows of a frame): left view 8.5 ->
 // 6.4, right view 9.0 -> 5.7 million TSC cycles.
@@ -101,12 +101,14 @@ __attribute__((always_inline)) STEREO_TARGET_AVX512 inline int BestIndexBlocksU1
 // block masked. At 2964x2000, D = 512, a sixth of the pixels lie within D of the left border (n <
 // D), and the whole ranges (n = 512) had no case below: both took BestIndexU16Avx512's loops and
 // its data-dependent branch.
+// Pixels [x_begin, x_end) of the row, pixel x's costs at row + (x - row_x0) * stride (row_x0 = 0:
+// a whole row; else a part of one that holds only those pixels).
 template <int kBlocks>
 STEREO_TARGET_AVX512 void LeftRowBestBlocksU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
-                                                     uint16_t* index) {
-  for (int x = 0; x < width; ++x) {
+                                                     uint16_t* index, int x_begin, int x_end, int row_x0) {
+  for (int x = x_begin; x < x_end; ++x) {
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
-    const uint16_t* curve = row + static_cast<size_t>(x) * stride + lo;
+    const uint16_t* curve = row + static_cast<size_t>(x - row_x0) * stride + lo;
     const int n = hi - lo + 1;
     int k;
     if (n == 32 * kBlocks) {
@@ -130,17 +132,21 @@ STEREO_TARGET_AVX512 void LeftRowBestBlocksU16Avx512(const uint16_t* row, int wi
   }
 }
 
+// The winners of pixels [x_begin, x_end) (default: the whole row) into index[x]; pixel x's costs
+// at row + (x - row_x0) * stride.
 STEREO_TARGET_AVX512 inline void LeftRowBestU16Avx512(const uint16_t* row, int width, int nd, size_t stride, int dmin,
-                                                      uint16_t* index) {
+                                                      uint16_t* index, int x_begin = 0, int x_end = -1,
+                                                      int row_x0 = 0) {
+  if (x_end < 0) x_end = width;
   switch ((nd + 31) / 32) {
-    case 4: LeftRowBestBlocksU16Avx512<4>(row, width, nd, stride, dmin, index); return;
-    case 8: LeftRowBestBlocksU16Avx512<8>(row, width, nd, stride, dmin, index); return;
-    case 16: LeftRowBestBlocksU16Avx512<16>(row, width, nd, stride, dmin, index); return;
+    case 4: LeftRowBestBlocksU16Avx512<4>(row, width, nd, stride, dmin, index, x_begin, x_end, row_x0); return;
+    case 8: LeftRowBestBlocksU16Avx512<8>(row, width, nd, stride, dmin, index, x_begin, x_end, row_x0); return;
+    case 16: LeftRowBestBlocksU16Avx512<16>(row, width, nd, stride, dmin, index, x_begin, x_end, row_x0); return;
     default: break;
   }
-  for (int x = 0; x < width; ++x) {
+  for (int x = x_begin; x < x_end; ++x) {
     const int lo = std::max(0, x - width + 1 - dmin), hi = std::min(nd - 1, x - dmin);
-    const uint16_t* curve = row + static_cast<size_t>(x) * stride;
+    const uint16_t* curve = row + static_cast<size_t>(x - row_x0) * stride;
     int k;
     switch (hi - lo + 1) {
       case 32: k = lo + BestIndexBlocksU16Avx512<1>(curve + lo); break;
@@ -363,34 +369,47 @@ STEREO_TARGET_AVX512 inline RightRowConstants MakeRightRowConstants(int nd) {
           _mm512_set1_epi16(1), _mm512_set1_epi16(-1), _mm512_set1_epi16(static_cast<short>(nd))};
 }
 
+// Steps x = x_from .. x_to (inclusive, ascending, inside the chunk's pixels c) of chunk `q0`'s
+// running winners (vmin, vidx); pixel x's costs at row + (x - row_x0) * stride.
+// Inlined, and on locals: through the pointers (__m512i may alias the row) each step would store
+// and reload both (the row-at-once loop 2.7x slower when it was a call).
+__attribute__((always_inline)) STEREO_TARGET_AVX512 inline void RightChunkSteps32(
+    const uint16_t* row, int row_x0, int nd, size_t stride, const RightChunk& c, int x_from, int x_to,
+    const RightRowConstants& v, __m512i* vmin_io, __m512i* vidx_io) {
+  __m512i vmin = *vmin_io, vidx = *vidx_io;
+  const ptrdiff_t sstride = static_cast<ptrdiff_t>(stride);
+  __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(c.k0 + (x_from - c.x_begin))), v.lanes);
+  // Pixel x reads k0 = c.k0 + (x - x_begin); the body is 0 <= k0 <= nd - 32.
+  const int body_begin = std::clamp(c.x_begin - c.k0, x_from, x_to + 1);
+  const int body_end = std::clamp(c.x_begin - c.k0 + nd - 32, body_begin - 1, x_to);  // inclusive
+  // Head and tail: the lanes inside the curve are those with kv < nd as unsigned (k < 0 wraps
+  // to >= 0x8000), one compare on the register that holds each lane's k (RightLanes' scalar
+  // bounds per pixel were most of these steps' cost).
+  int x = x_from;
+  for (; x < body_begin; ++x) {
+    const int k0 = c.k0 + (x - c.x_begin);
+    RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(kv, v.vnd), row + ((x - row_x0) * sstride + k0)),
+                v.ones, &vmin, &vidx, &kv);
+  }
+  for (; x <= body_end; ++x) {
+    const int k0 = c.k0 + (x - c.x_begin);
+    RightStep32(_mm512_loadu_si512(row + static_cast<size_t>(x - row_x0) * stride + k0), v.ones, &vmin, &vidx, &kv);
+  }
+  for (; x <= x_to; ++x) {
+    const int k0 = c.k0 + (x - c.x_begin);
+    RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(kv, v.vnd), row + ((x - row_x0) * sstride + k0)),
+                v.ones, &vmin, &vidx, &kv);
+  }
+  *vmin_io = vmin;
+  *vidx_io = vidx;
+}
+
 STEREO_TARGET_AVX512 inline void RightChunkBest32(const uint16_t* row, int width, int nd, size_t stride, int chunk,
                                                   const RightRowConstants& v, uint16_t* index) {
   const int q0 = 32 * chunk;
   const RightChunk c = RightChunkPixels(width, nd, q0, 32);
-  const ptrdiff_t sstride = static_cast<ptrdiff_t>(stride);
   __m512i vmin = v.vff, vidx = v.vff;  // vidx: kNoIndex
-  __m512i kv = _mm512_add_epi16(_mm512_set1_epi16(static_cast<short>(c.k0)), v.lanes);
-  // Pixel x reads k0 = c.k0 + (x - x_begin); the body is 0 <= k0 <= nd - 32.
-  const int body_begin = std::clamp(c.x_begin - c.k0, c.x_begin, c.x_end + 1);
-  const int body_end = std::clamp(c.x_begin - c.k0 + nd - 32, body_begin - 1, c.x_end);  // inclusive
-  // Head and tail: the lanes inside the curve are those with kv < nd as unsigned (k < 0 wraps
-  // to >= 0x8000), one compare on the register that holds each lane's k (RightLanes' scalar
-  // bounds per pixel were most of these steps' cost).
-  int x = c.x_begin;
-  for (; x < body_begin; ++x) {
-    const int k0 = c.k0 + (x - c.x_begin);
-    RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(kv, v.vnd), row + (x * sstride + k0)), v.ones,
-                &vmin, &vidx, &kv);
-  }
-  for (; x <= body_end; ++x) {
-    const int k0 = c.k0 + (x - c.x_begin);
-    RightStep32(_mm512_loadu_si512(row + static_cast<size_t>(x) * stride + k0), v.ones, &vmin, &vidx, &kv);
-  }
-  for (; x <= c.x_end; ++x) {
-    const int k0 = c.k0 + (x - c.x_begin);
-    RightStep32(_mm512_mask_loadu_epi16(v.vff, _mm512_cmplt_epu16_mask(kv, v.vnd), row + (x * sstride + k0)), v.ones,
-                &vmin, &vidx, &kv);
-  }
+  RightChunkSteps32(row, 0, nd, stride, c, c.x_begin, c.x_end, v, &vmin, &vidx);
   _mm512_storeu_si512(index + q0, vidx);
 }
 
