@@ -208,6 +208,40 @@ TEST_F(FusedCensusSgmWta, BoundedMemoryRunsAreIdenticalForEveryBlockHeight) {
   }
 }
 
+// Rows of sums larger than 1 MiB with the plain WTA go through the second sweep part by part
+// (fused_row_parts.h), in the one-pass kernel and in the bounded one's second sweeps; with a
+// sub-pixel fit the whole row is kept. The staged chain's bits either way.
+TEST_F(FusedCensusSgmWta, RowsLargerThanL2AreIdenticalOnePassAndBounded) {
+  if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
+  Case c{1061, 97, -3, 512};
+  c.subpixel = Subpixel::kNone;
+  ASSERT_GT(static_cast<size_t>(c.w) * c.nd * 2, size_t{1} << 20);
+  ExpectIdentical(c);
+  census::CensusOptions co;
+  SgmOptions so;
+  so.p1 = c.p1;
+  so.p2 = c.p2;
+  // The smallest budget whose bounded plan runs.
+  Context context;
+  size_t bounded = 0;
+  for (double budget = 1 << 20; budget < 1e9 && bounded == 0; budget *= 1.1) {
+    context.max_memory_bytes = static_cast<size_t>(budget);
+    if (FusedBlockRows(context, co, so, c.w, c.h, c.nd) == 0) break;
+    try {
+      StereoFrame probe = Pair(c.w, c.h, c.dmin, c.nd, 1);
+      Pipeline pipeline = Chain(c);
+      pipeline.Run(context, &probe);
+      bounded = context.max_memory_bytes;
+    } catch (const ResourceError&) {  // below the smallest plan
+    }
+  }
+  ASSERT_GT(bounded, 0u) << "no budget gave a bounded plan";
+  ExpectIdentical(c, true, bounded);
+  Case fitted = c;
+  fitted.subpixel = Subpixel::kParabola;
+  ExpectIdentical(fitted, true, bounded);
+}
+
 TEST_F(FusedCensusSgmWta, IdenticalForEveryWtaModeAndPenalty) {
   if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   for (Subpixel sp : {Subpixel::kNone, Subpixel::kParabola, Subpixel::kEquiangular}) {

@@ -11,6 +11,7 @@
 #include <sys/mman.h>
 #endif
 
+#include "fused_row_parts.h"
 #include "fused_sweep_type.h"  // includes <immintrin.h> on x86
 #include "sgm_packed_state.h"
 #include "stereo/base/parallel.h"
@@ -97,7 +98,8 @@ template <typename SweepT>
 class BlockRows {
  public:
   BlockRows(const BoundedRun& run, const BoundedPlan& plan)
-      : run_(run), plan_(plan), rows_(static_cast<size_t>(run.p->width) * run.stride) {}
+      : run_(run), plan_(plan), rows_(static_cast<size_t>(run.p->width) * run.stride),
+        by_parts_(RowsGoByParts(static_cast<size_t>(run.p->width) * run.stride, *run.wta, run.p->nd)) {}
 
   // Image row y as sweep row i, path costs only.
   void PathsOnly(SweepT* sweep, int i, int y) {
@@ -115,9 +117,21 @@ class BlockRows {
     }
     RowSwept(*run_.p);
   }
-  // Image row y as sweep row i, its sums added to `state`'s, then the row's WTA.
+  // Image row y as sweep row i, its sums added to `state`'s, then the row's WTA (part by part for
+  // rows larger than L2: fused_row_parts.h).
   void Finish(SweepT* sweep, int i, int y, const uint8_t* state) {
     Hamming(y);
+    float* left_row = run_.disparity->values.ptr<float>(y);
+    float* right_row = run_.disparity_right ? run_.disparity_right->values.ptr<float>(y) : nullptr;
+    if constexpr (SweepT::kRowParts) {
+      if (by_parts_) {
+        const uint16_t* state16 = plan_.packed ? nullptr : reinterpret_cast<const uint16_t*>(state);
+        SecondSweepByParts(sweep, *run_.p, i, run_.stride, run_.dmin, rows_.costs.data(), state16,
+                           plan_.packed ? state : nullptr, rows_.sums.data(), &winners_, left_row, right_row);
+        RowSwept(*run_.p);
+        return;
+      }
+    }
     if (plan_.packed) {
       sweep->Row(i, rows_.costs.data(), nullptr, rows_.sums.data(), false, run_.stride, {nullptr, state});
     } else {
@@ -126,9 +140,7 @@ class BlockRows {
     }
     RowSwept(*run_.p);
     wta_internal::WtaRowU16(rows_.sums.data(), run_.p->width, run_.p->nd, run_.stride, run_.dmin, *run_.wta,
-                            run_.disparity->values.ptr<float>(y),
-                            run_.disparity_right ? run_.disparity_right->values.ptr<float>(y) : nullptr,
-                            &wta_scratch_);
+                            left_row, right_row, &wta_scratch_);
   }
 
  private:
@@ -140,6 +152,8 @@ class BlockRows {
   const BoundedPlan& plan_;
   RowBuffers rows_;
   wta_internal::RowScratch wta_scratch_;
+  bool by_parts_;  // only read where SweepT::kRowParts
+  wta_internal::RowWinnersByParts winners_;
 };
 
 // Rows [begin, end) in the order a sweep runs them (top-down forward, bottom-up backward):

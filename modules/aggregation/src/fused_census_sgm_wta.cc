@@ -18,6 +18,7 @@
 
 #include "fused_bounded.h"
 #include "fused_census_blocks.h"
+#include "fused_row_parts.h"
 #include "sgm_internal.h"
 #include "sgm_packed_state.h"
 #include "sgm_sweep8.h"
@@ -117,43 +118,6 @@ struct FusedRun {
   FusedSweepBuffers* sweeps;             // [0] the forward sweep's, [1] the backward one's
 };
 
-// Pixels per part of a second-sweep row (SecondSweepByParts): ~32 KB of sums (D = 256: 64
-// pixels, D = 512: 32), which the WTA reads back from L1 / L2 instead of a whole row from L3.
-// (8 to 64 KB parts measured level at 1500x1000, D = 256.)
-int PartPixels(int stride) { return std::clamp(32768 / (2 * stride), 16, 64); }
-
-// Rows of sums larger than this (the L2 of the CPUs that run the AVX-512 sweep is 1-2 MB) go by
-// parts. Measured on Zen 5 class, fused kernel, alternated with the row-at-once form (ABBA):
-// 2964x2000, D = 512 (3 MB rows) 2 threads 715.2 -> 670.1 ms, 1 thread 1353.7 -> 1300.3;
-// 1500x1000, D = 256 (768 KB) level (170.0 / 168.7, 1 thread); KITTI, D = 128 (318 KB) 15.5 ->
-// 15.9 ms (2 threads) and 30.6 -> 31.7 (1 thread): there the whole row stays in L2, and the parts
-// only add their set-up (the sweep's per-part start, the right view's chunks visited once per part).
-constexpr size_t kRowPartsMinBytes = size_t{1} << 20;
-
-// The second sweep of row i with the plain WTA taken part by part (wta_row.h): the sums of each
-// part of PartPixels pixels go to `part` and on to the winners, never to a whole row. Same
-// disparities as Row + WtaRowU16.
-template <typename SweepT>
-void SecondSweepByParts(const FusedRun& run, int i, bool backward, const uint8_t* costs, const uint16_t* state_row,
-                        const uint8_t* packed_row, uint16_t* part, SweepT* sweep,
-                        wta_internal::RowWinnersByParts* winners, float* left_row, float* right_row) {
-  const Problem& p = *run.p;
-  const int step = PartPixels(run.stride);
-  winners->Begin(p.width, p.nd, run.stride, run.dmin, right_row != nullptr, !backward);
-  for (int j0 = 0; j0 < p.width; j0 += step) {
-    const int j1 = std::min(p.width, j0 + step);
-    const int x_begin = backward ? p.width - j1 : j0, x_end = backward ? p.width - j0 : j1;
-    const typename SweepT::PixelSpan span{j0, j1, x_begin};
-    if (packed_row != nullptr) {
-      sweep->RowPart(i, span, costs, nullptr, part, run.stride, {nullptr, packed_row});
-    } else {
-      sweep->RowPart(i, span, costs, state_row, part, run.stride);
-    }
-    winners->Add(part, x_begin, x_end);
-  }
-  winners->Finish(left_row, right_row);
-}
-
 template <typename SweepT>
 void FusedSweep(const FusedRun& run, bool backward) {
   const Problem& p = *run.p;
@@ -167,8 +131,7 @@ void FusedSweep(const FusedRun& run, bool backward) {
   wta_internal::RowScratch& wta_scratch = buffers.wta_scratch;
   std::vector<unsigned char>& rows_scratch = buffers.rows_scratch;
   const bool stream = run.stride % 32 == 0;
-  const bool by_parts = SweepT::kRowParts && row_elems * sizeof(uint16_t) > kRowPartsMinBytes &&
-                        wta_internal::RowWinnersByParts::Applies(*run.wta, p.nd);
+  const bool by_parts = SweepT::kRowParts && fused_internal::RowsGoByParts(row_elems, *run.wta, p.nd);
   for (int i = 0; i < p.height; ++i) {
     if (i > 0) RowSwept(p);
     const int y = backward ? p.height - 1 - i : i;
@@ -192,8 +155,8 @@ void FusedSweep(const FusedRun& run, bool backward) {
     float* right_row = run.disparity_right ? run.disparity_right->values.ptr<float>(y) : nullptr;
     if constexpr (SweepT::kRowParts) {
       if (by_parts) {
-        SecondSweepByParts(run, i, backward, costs, state_row, packed_row, total, &sweep, &buffers.winners,
-                           left_row, right_row);
+        fused_internal::SecondSweepByParts(&sweep, p, i, run.stride, run.dmin, costs, state_row, packed_row, total,
+                                           &buffers.winners, left_row, right_row);
         if (run.rows != nullptr) run.rows->Row(run.frame, y, &rows_scratch);
         continue;
       }

@@ -355,6 +355,7 @@ class Sweep8x64 {
   // sweep may change direction between them (the rings have the same shape both ways).
   PathRings<uint8_t, kDirs, true>& rings() { return rings_; }
   void set_backward(bool backward) { backward_ = backward; }
+  bool backward() const { return backward_; }
 
  private:
   static constexpr int kPrefetchPixels = 12;
