@@ -98,38 +98,41 @@ Pipeline CensusSgmWta(const SgmOptions& so, const WtaOptions& wo) {
   return chain;
 }
 
+// The fused kernel's disparities (both views, 1 and 2 threads) for case c with these WTA
+// options against the textbook's.
+void ExpectFusedMatchesTextbook(const ReferenceCase& c, const WtaOptions& wo) {
+  SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " [" + std::to_string(c.dmin) + ", " +
+               std::to_string(c.dmin + c.nd) + ") paths=" + std::to_string(c.paths));
+  const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w + c.nd));
+  const SgmOptions so = PenaltiesWithPaths(c.paths);
+  cv::Mat left, right;
+  TextbookDisparities(input, so, wo, &left, &right);
+  Pipeline chain = CensusSgmWta(so, wo);
+  for (int threads : {1, 2}) {
+    StereoFrame fused = input;
+    Context context;
+    context.num_threads = threads;
+    chain.Run(context, &fused);
+    ASSERT_EQ(chain.timings().size(), 1u);
+    ASSERT_TRUE(chain.timings()[0].fused);
+    EXPECT_EQ(testing::Differences(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
+    EXPECT_EQ(testing::Differences(fused.disparity_right.values, right), 0)
+        << "right view, " << threads << " thread(s)";
+    // Teeth: most pixels hold a number.
+    EXPECT_GT(fused.disparity.Density(), 0.5);
+  }
+}
+
 TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBody) {
   if (!FusedKernelRuns()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   // D = 128 / 256 / 512 are the 64-lane sweep's constant-chunk bodies; 100 a partial last chunk,
   // 37 less than one 64-lane chunk.
   const ReferenceCase cases[] = {{71, 23, -3, 37, 8},  {131, 19, -5, 100, 8}, {157, 17, 0, 128, 8},
                                  {157, 17, 2, 128, 4}, {301, 11, 0, 256, 8},  {533, 7, -1, 512, 8}};
-  for (const ReferenceCase& c : cases) {
-    SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " [" + std::to_string(c.dmin) + ", " +
-                 std::to_string(c.dmin + c.nd) + ") paths=" + std::to_string(c.paths));
-    const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w + c.nd));
-    const SgmOptions so = PenaltiesWithPaths(c.paths);
-    WtaOptions wo;
-    wo.subpixel = Subpixel::kParabola;
-    wo.right = true;
-    cv::Mat left, right;
-    TextbookDisparities(input, so, wo, &left, &right);
-
-    Pipeline chain = CensusSgmWta(so, wo);
-    for (int threads : {1, 2}) {
-      StereoFrame fused = input;
-      Context context;
-      context.num_threads = threads;
-      chain.Run(context, &fused);
-      ASSERT_EQ(chain.timings().size(), 1u);
-      ASSERT_TRUE(chain.timings()[0].fused);
-      EXPECT_EQ(testing::Differences(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
-      EXPECT_EQ(testing::Differences(fused.disparity_right.values, right), 0)
-          << "right view, " << threads << " thread(s)";
-      // Teeth: most pixels hold a number.
-      EXPECT_GT(fused.disparity.Density(), 0.5);
-    }
-  }
+  WtaOptions wo;
+  wo.subpixel = Subpixel::kParabola;
+  wo.right = true;
+  for (const ReferenceCase& c : cases) ExpectFusedMatchesTextbook(c, wo);
 }
 
 // Rows of sums larger than 1 MiB (W x D rounded up to 32, uint16) with the plain WTA go through
@@ -139,28 +142,11 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
 TEST(FusedReference, PlainWinnersOfRowsLargerThanL2MatchTheTextbook) {
   if (!FusedKernelRuns()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   const ReferenceCase cases[] = {{1061, 9, -3, 512, 8}, {2111, 8, 2, 250, 8}, {1093, 7, 0, 512, 4}};
+  WtaOptions wo;
+  wo.right = true;
   for (const ReferenceCase& c : cases) {
-    SCOPED_TRACE(std::to_string(c.w) + "x" + std::to_string(c.h) + " [" + std::to_string(c.dmin) + ", " +
-                 std::to_string(c.dmin + c.nd) + ") paths=" + std::to_string(c.paths));
     ASSERT_GT(static_cast<size_t>(c.w) * ((c.nd + 31) / 32 * 32) * 2, size_t{1} << 20);
-    const StereoFrame input = RampPair(c.w, c.h, c.dmin, c.nd, static_cast<unsigned>(c.w + c.nd));
-    const SgmOptions so = PenaltiesWithPaths(c.paths);
-    WtaOptions wo;
-    wo.right = true;
-    cv::Mat left, right;
-    TextbookDisparities(input, so, wo, &left, &right);
-    Pipeline chain = CensusSgmWta(so, wo);
-    for (int threads : {1, 2}) {
-      StereoFrame fused = input;
-      Context context;
-      context.num_threads = threads;
-      chain.Run(context, &fused);
-      ASSERT_TRUE(chain.timings()[0].fused);
-      EXPECT_EQ(testing::Differences(fused.disparity.values, left), 0) << "left view, " << threads << " thread(s)";
-      EXPECT_EQ(testing::Differences(fused.disparity_right.values, right), 0)
-          << "right view, " << threads << " thread(s)";
-      EXPECT_GT(fused.disparity.Density(), 0.5);
-    }
+    ExpectFusedMatchesTextbook(c, wo);
   }
 }
 
