@@ -135,7 +135,7 @@ TEST(FusedReference, BothViewsMatchTheTextbookOnOddSizesAndEveryConstantChunkBod
   for (const ReferenceCase& c : cases) ExpectFusedMatchesTextbook(c, wo);
 }
 
-// Rows of sums larger than 1 MiB (W x D rounded up to 32, uint16) with the plain WTA go through
+// Rows of sums larger than 512 KiB (W x D rounded up to 32, uint16) with the plain WTA go through
 // the second sweep part by part (the sums never held as a row, wta_row.h's RowWinnersByParts):
 // odd widths that end in a partial part, a D with a partial 64-lane chunk, negative and positive
 // minimum disparities, 4 and 8 paths, both views, 1 and 2 threads.
@@ -145,7 +145,7 @@ TEST(FusedReference, PlainWinnersOfRowsLargerThanL2MatchTheTextbook) {
   WtaOptions wo;
   wo.right = true;
   for (const ReferenceCase& c : cases) {
-    ASSERT_GT(static_cast<size_t>(c.w) * ((c.nd + 31) / 32 * 32) * 2, size_t{1} << 20);
+    ASSERT_GT(static_cast<size_t>(c.w) * ((c.nd + 31) / 32 * 32) * 2, size_t{1} << 19);  // fused_row_parts.h
     ExpectFusedMatchesTextbook(c, wo);
   }
 }

@@ -208,14 +208,14 @@ TEST_F(FusedCensusSgmWta, BoundedMemoryRunsAreIdenticalForEveryBlockHeight) {
   }
 }
 
-// Rows of sums larger than 1 MiB with the plain WTA go through the second sweep part by part
+// Rows of sums larger than 512 KiB with the plain WTA go through the second sweep part by part
 // (fused_row_parts.h), in the one-pass kernel and in the bounded one's second sweeps; with a
 // sub-pixel fit the whole row is kept. The staged chain's bits either way.
 TEST_F(FusedCensusSgmWta, RowsLargerThanL2AreIdenticalOnePassAndBounded) {
   if (!KernelAvailable()) GTEST_SKIP() << "the fused kernel needs AVX2 (STEREO_SIMD or the CPU says no)";
   Case c{1061, 97, -3, 512};
   c.subpixel = Subpixel::kNone;
-  ASSERT_GT(static_cast<size_t>(c.w) * c.nd * 2, size_t{1} << 20);
+  ASSERT_GT(static_cast<size_t>(c.w) * c.nd * 2, size_t{1} << 19);  // fused_row_parts.h
   ExpectIdentical(c);
   census::CensusOptions co;
   SgmOptions so;

@@ -118,7 +118,7 @@ class BlockRows {
     RowSwept(*run_.p);
   }
   // Image row y as sweep row i, its sums added to `state`'s, then the row's WTA (part by part for
-  // rows larger than L2: fused_row_parts.h).
+  // rows too large to stay in L2: fused_row_parts.h).
   void Finish(SweepT* sweep, int i, int y, const uint8_t* state) {
     Hamming(y);
     float* left_row = run_.disparity->values.ptr<float>(y);

@@ -2,7 +2,7 @@
 // sweeps of sgm_sweep8.h over Hamming rows computed on the fly, the first sweep at a row leaving
 // its sums in the state buffer (10-bit packed, sgm_packed_state.h, for 4 and 8 paths), the second
 // adding its own into a row buffer and running the WTA row code of wta.cc on it (rows of sums
-// larger than L2, plain WTA: part by part instead, SecondSweepByParts).
+// too large to stay in L2, plain WTA: part by part instead, fused_row_parts.h).
 #include "stereo/aggregation/fused.h"
 
 #include <algorithm>

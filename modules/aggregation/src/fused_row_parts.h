@@ -18,13 +18,14 @@ namespace stereo::aggregation::fused_internal {
 // D = 256.)
 inline int PartPixels(int stride) { return std::clamp(32768 / (2 * stride), 16, 64); }
 
-// Rows of sums larger than this (the L2 of the CPUs that run the AVX-512 sweep is 1-2 MB) go by
-// parts. Measured on Zen 5 class, fused kernel, alternated with the row-at-once form (ABBA):
-// 2964x2000, D = 512 (3 MB rows) 2 threads 715.2 -> 670.1 ms, 1 thread 1353.7 -> 1300.3;
-// 1500x1000, D = 256 (768 KB) level (170.0 / 168.7, 1 thread); KITTI, D = 128 (318 KB) 15.5 ->
-// 15.9 ms (2 threads) and 30.6 -> 31.7 (1 thread): there the whole row stays in L2, and the parts
-// only add their set-up (the sweep's per-part start, the right view's chunks visited once per part).
-constexpr size_t kRowPartsMinBytes = size_t{1} << 20;
+// Rows of sums larger than this go by parts (the row no longer fits L2 beside the sweep's path
+// rings, ~1.1 MB at 1500x1000, D = 256). Measured on Zen 5 class (1 MB L2), fused kernel,
+// alternated with the row-at-once form (ABBA): 2964x2000, D = 512 (3 MB rows) 2 threads 715.2 ->
+// 670.1 ms, 1 thread 1353.7 -> 1300.3; 1500x1000, D = 256 (768 KB) 2 threads 97.3 -> 91.9 and
+// 100.3 -> 94.1, 1 thread 177.2 -> 172.5; but KITTI, D = 128 (318 KB) 15.3 -> 15.7 (2 threads),
+// 30.7 -> 31.3 (1 thread): there the whole row stays in L2, and the parts only add their set-up
+// (the sweep's per-part start, the right view's chunks visited once per part).
+constexpr size_t kRowPartsMinBytes = size_t{1} << 19;
 
 // Whether rows of `row_elems` uint16 sums with these WTA options go by parts (the sweep class
 // must have RowPart too: SweepT::kRowParts).
