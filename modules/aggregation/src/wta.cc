@@ -28,7 +28,7 @@ namespace stereo::aggregation {
 namespace {
 
 constexpr int kRowGrain = 4;
-constexpr int kChunkedMaxDisparities = 32000;  // disparity indices + 16 lanes fit in int16
+using wta_internal::kChunkedMaxDisparities;
 
 // Sub-pixel offset for costs (lower is better) around the winner.
 double SubpixelOffset(Subpixel mode, double cm, double c0, double cp) {

@@ -10,6 +10,10 @@
 
 namespace stereo::aggregation::wta_internal {
 
+// The chunked right-view searches (wta_avx512.h, wta.cc's AVX2 form) hold disparity indices plus
+// up to 32 lanes in int16: they run for fewer disparities than this.
+constexpr int kChunkedMaxDisparities = 32000;
+
 struct RowScratch {
   std::vector<uint16_t> best, index16;
   std::vector<int32_t> index32;

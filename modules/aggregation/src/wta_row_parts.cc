@@ -25,8 +25,6 @@ namespace stereo::aggregation::wta_internal {
 #ifdef STEREO_SIMD_X86
 namespace {
 
-constexpr int kMaxDisparities = 32000;  // as the row-at-once chunks: indices + 32 lanes fit in int16
-
 // The right view's chunks that take candidates from pixels [x_begin, x_end) of `part`.
 STEREO_TARGET_AVX512 void AddRightPart(const uint16_t* part, int x_begin, int x_end, int width, int nd,
                                        size_t stride, bool ascending, uint16_t* held_min, uint16_t* held_index) {
@@ -63,7 +61,7 @@ STEREO_TARGET_AVX512 void AddRightPart(const uint16_t* part, int x_begin, int x_
 bool RowWinnersByParts::Applies(const WtaOptions& options, int nd) {
 #ifdef STEREO_SIMD_X86
   return ActiveSimd() == SimdLevel::kAvx512 && options.uniqueness == 0 && options.subpixel == Subpixel::kNone &&
-         nd < kMaxDisparities;
+         nd < kChunkedMaxDisparities;
 #else
   (void)options;
   (void)nd;
